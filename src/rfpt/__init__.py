@@ -1,0 +1,32 @@
+"""rfpt: Robust Fixed Point Transformation adaptive control with double compartment filtering.
+
+Reference implementation of Varga, Horvath, Tar, *FPI-Based Adaptive Control with Simultaneous
+Noise Filtering and Low Frequency Delay*, Actuators 2025, 14, 490.
+"""
+
+from .controllers import Controller, CTCConfig, RFPTConfig
+from .sim import (
+    Actuator,
+    Plant,
+    Sensor,
+    SimulationResult,
+    Trajectory,
+    simulate,
+    van_der_pol_plant,
+)
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "Actuator",
+    "CTCConfig",
+    "Controller",
+    "Plant",
+    "RFPTConfig",
+    "Sensor",
+    "SimulationResult",
+    "Trajectory",
+    "__version__",
+    "simulate",
+    "van_der_pol_plant",
+]

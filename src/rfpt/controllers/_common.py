@@ -1,0 +1,92 @@
+"""What every controller shares: the diagnostic block, fault codes and measurement front-end.
+
+Every compiled controller keeps its parameters in one float array and its state in another
+(explicit state, no hidden globals), so that the same step function serves the per-step API,
+the compiled simulation loop, the batch engine and, transcribed, the C port.  The first
+``N_DIAG`` entries of every controller state are the diagnostics of its latest cycle, in the
+order given below, so that the simulation loop can record them whatever the controller.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from ..blocks import backward_acceleration, backward_velocity
+
+# --- diagnostics of the latest cycle (state[0:N_DIAG]) ------------------------------------
+D_Q_USED = 0
+"""Position the error rule used (filtered where the variant filters it)."""
+D_DQ_RAW = 1
+"""Velocity estimate before filtering (eq. 32a, or the measured one)."""
+D_DQ_USED = 2
+"""Velocity the error rule used."""
+D_DDQ_RAW = 3
+"""Realized-acceleration estimate before filtering (eq. 32b, or the measured one)."""
+D_DDQ_REAL_USED = 4
+"""Realized acceleration the deformation used (filtered where the variant filters it)."""
+D_DDQ_DES = 5
+"""Desired acceleration (eq. 14)."""
+D_DDQ_DEF = 6
+"""Deformed acceleration (eq. 15); equals the desired one where nothing deforms."""
+D_DDQ_DEF_USED = 7
+"""Previous deformed acceleration as the deformation saw it (filtered or delayed)."""
+D_FAULT = 8
+"""Fault code of the cycle (``FAULT_NONE`` when healthy)."""
+N_DIAG = 9
+
+DIAGNOSTIC_NAMES = (
+    "q_used", "dq_raw", "dq_used", "ddq_raw", "ddq_real_used", "ddq_des", "ddq_def",
+    "ddq_def_used", "fault",
+)
+
+# --- fault codes ---------------------------------------------------------------------------
+FAULT_NONE = 0
+FAULT_NONFINITE_MEASUREMENT = 1
+FAULT_NONFINITE_OUTPUT = 2
+FAULT_REASONS = {
+    FAULT_NONE: "none",
+    FAULT_NONFINITE_MEASUREMENT: "non-finite measurement (NaN or inf): last valid output held",
+    FAULT_NONFINITE_OUTPUT: "non-finite control output computed: last valid output held",
+}
+
+# --- derivative sources --------------------------------------------------------------------
+DERIVATIVES_BACKWARD = 0
+"""Velocity and acceleration from eq. 32 on the sampled positions (as on hardware)."""
+DERIVATIVES_MEASURED = 1
+"""Velocity and acceleration given to the controller (e.g. the true plant values)."""
+DERIVATIVE_SOURCES = {"backward_difference": DERIVATIVES_BACKWARD,
+                      "measured": DERIVATIVES_MEASURED}
+
+HISTORY = 4
+"""Position samples kept for eq. 32b."""
+
+
+@njit(cache=True)
+def push_position(hist: np.ndarray, q: float) -> None:
+    """Shift the position history (newest first) and insert ``q``."""
+    for i in range(hist.shape[0] - 1, 0, -1):
+        hist[i] = hist[i - 1]
+    hist[0] = q
+
+
+@njit(cache=True)
+def estimate_derivatives(hist: np.ndarray, dt: float, source: int, dq_meas: float,
+                         ddq_meas: float) -> tuple[float, float]:
+    """Velocity and acceleration of the newest sample: eq. 32a/32b, or the measured pair."""
+    if source == DERIVATIVES_MEASURED:
+        return dq_meas, ddq_meas
+    return (backward_velocity(hist[0], hist[1], hist[2], dt),
+            backward_acceleration(hist[0], hist[1], hist[2], hist[3], dt))
+
+
+@njit(cache=True)
+def measurement_is_finite(source: int, q: float, dq: float, ddq: float) -> bool:
+    """Whether the cycle's measurement is usable (every value it uses is finite)."""
+    if not math.isfinite(q):
+        return False
+    if source == DERIVATIVES_MEASURED and not (math.isfinite(dq) and math.isfinite(ddq)):
+        return False
+    return True

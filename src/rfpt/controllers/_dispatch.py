@@ -1,0 +1,20 @@
+"""Compiled dispatch over controller kinds: one entry point for the simulation loop."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._rfpt import rfpt_step
+
+CONTROLLER_RFPT = 0
+"""RFPT (all feedback variants) and plain CTC, which is RFPT with adaptation off."""
+
+
+@njit(cache=True)
+def controller_step(kind: int, p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float,
+                    ddq_meas: float, q_nom: float, dq_nom: float, ddq_nom: float) -> float:
+    """One control cycle of the controller of kind ``kind``; returns its output."""
+    if kind == CONTROLLER_RFPT:
+        return rfpt_step(p, s, q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom)
+    return np.nan

@@ -1,0 +1,344 @@
+"""RFPT adaptive computed-torque control (paper §2, Fig. 1) with its feedback treatments.
+
+One control cycle at ``t_k`` (PAPER-NOTES §3.3):
+
+1. sample the position ``q_k``; estimate velocity and acceleration (eq. 32a/32b);
+2. form the position and velocity the error rule uses: raw (``exact_delay``), or through a
+   double compartment each (``double_compartment``, eq. 22/29); in
+   ``double_compartment_aligned`` the nominal ``q_N`` and ``dq_N`` pass through identical
+   compartments too, so that the rule compares time-aligned signals (PAPER-NOTES §5);
+3. desired acceleration from the kinematic prescription (eq. 14);
+4. the pair (previous deformed acceleration, realized acceleration answering it) is taken raw
+   and one cycle old (``exact_delay``) or through identical double compartments;
+5. deformation (eq. 15), initialized with ``q_def(0) = q_des(0)``;
+6. control input from the approximate model, ``Q = Psi~(q_def, dq, q)`` (eq. 3b).
+
+A non-finite measurement (or a non-finite result) never reaches the output: the controller
+holds its last valid output (0 before the first one), flags ``FAULT_NONFINITE_*`` in its
+diagnostics and keeps its state as it was, so the next valid sample continues the run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from numba import njit
+
+from ..blocks import (
+    MAX_ORDER,
+    deformation,
+    desired_acceleration,
+    discretize_compartments,
+    double_compartment_step,
+    integrate_error,
+    prescription_gains,
+)
+from ..plants import MODEL_AFFINE, MODEL_VAN_DER_POL, inverse_model
+from ._common import (
+    D_DDQ_DEF,
+    D_DDQ_DEF_USED,
+    D_DDQ_DES,
+    D_DDQ_RAW,
+    D_DDQ_REAL_USED,
+    D_DQ_RAW,
+    D_DQ_USED,
+    D_FAULT,
+    D_Q_USED,
+    DERIVATIVE_SOURCES,
+    FAULT_NONE,
+    FAULT_NONFINITE_MEASUREMENT,
+    FAULT_NONFINITE_OUTPUT,
+    HISTORY,
+    N_DIAG,
+    estimate_derivatives,
+    measurement_is_finite,
+    push_position,
+)
+
+Variant = Literal["exact_delay", "double_compartment", "double_compartment_aligned"]
+
+VARIANT_EXACT_DELAY = 0
+VARIANT_DOUBLE_COMPARTMENT = 1
+VARIANT_DOUBLE_COMPARTMENT_ALIGNED = 2
+VARIANTS = {
+    "exact_delay": VARIANT_EXACT_DELAY,
+    "double_compartment": VARIANT_DOUBLE_COMPARTMENT,
+    "double_compartment_aligned": VARIANT_DOUBLE_COMPARTMENT_ALIGNED,
+}
+
+MODELS = {"van_der_pol": MODEL_VAN_DER_POL, "affine": MODEL_AFFINE}
+MODEL_PARAMETERS = {"van_der_pol": ("k", "a", "b1", "b2", "m"), "affine": ("a_m", "b_m")}
+MAX_MODEL_PARAMS = 5
+
+# --- parameter layout -----------------------------------------------------------------------
+P_VARIANT = 0
+P_ORDER = 1
+P_K_C = 2
+P_B_C = 3
+P_A_C = 4
+P_DT = 5
+P_FILTER_POSITION = 6
+P_FILTER_VELOCITY = 7
+P_DERIVATIVES = 8
+P_MODEL_KIND = 9
+P_MODEL = 10  # MAX_MODEL_PARAMS entries
+P_GAINS = P_MODEL + MAX_MODEL_PARAMS  # MAX_ORDER entries
+P_FILTER_QV = P_GAINS + MAX_ORDER  # 6 entries: phi00, phi10, phi11, gamma0, gamma1, 1/tau
+P_FILTER_ACC = P_FILTER_QV + 6  # 6 entries, same order, for the acceleration pair
+P_ADAPTIVE = P_FILTER_ACC + 6  # 1: deform (RFPT); 0: q_def = q_des (plain computed torque)
+N_PARAMS = P_ADAPTIVE + 1
+
+# --- state layout (after the diagnostics block) -----------------------------------------------
+S_HIST = N_DIAG  # HISTORY entries, newest first
+S_STARTED = S_HIST + HISTORY
+S_U_LAST = S_STARTED + 1
+S_DEF_PREV = S_U_LAST + 1
+S_INTEGRALS = S_DEF_PREV + 1  # MAX_ORDER - 2 entries
+S_F_Q = S_INTEGRALS + MAX_ORDER - 2  # 2 entries each below
+S_F_DQ = S_F_Q + 2
+S_F_QN = S_F_DQ + 2
+S_F_DQN = S_F_QN + 2
+S_F_DEF = S_F_DQN + 2
+S_F_REAL = S_F_DEF + 2
+N_CORE = S_F_REAL + 2
+S_BACKUP = N_CORE  # N_CORE entries: the state before the cycle, to roll back a bad cycle
+N_STATE = 2 * N_CORE
+
+
+@dataclass(frozen=True)
+class RFPTConfig:
+    """Parameters of the RFPT controller (paper §2, §4; defaults: the van der Pol case).
+
+    Attributes
+    ----------
+    variant : {"exact_delay", "double_compartment", "double_compartment_aligned"}
+        Feedback treatment (see module docstring).
+    lambda_ : float
+        Prescription parameter Lambda [1/s] (eq. 14), > 0.
+    order : int
+        Order of the kinematic prescription (eq. 7); 3 is the paper's PID-type rule.
+    k_c, b_c, a_c : float
+        Deformation parameters of eq. 15: ``k_c`` [acceleration units], ``b_c = +-1``,
+        ``a_c`` [1 / acceleration units].
+    dt : float
+        Control period [s].
+    tau : float
+        Time constant [s] of the compartments on position and velocity (eq. 22).
+    tau_acc : float or None
+        Time constant [s] of the compartments on the (deformed, realized) acceleration pair;
+        ``None``: the same as ``tau`` (PAPER-NOTES §3.4).
+    discretization : {"exact", "euler"}
+        Discretization of the compartments; ``"euler"`` only for contrast.
+    filter_position, filter_velocity : bool
+        Which signals the compartments filter for the error rule (PAPER-NOTES §3.10); the
+        van der Pol case filters both (§4), the motor only the velocity (§4.2).
+    derivatives : {"backward_difference", "measured"}
+        Velocity/acceleration from eq. 32 on the sampled position, or given each cycle.
+    model : {"van_der_pol", "affine"}
+        The approximate inverse model Psi~ (eq. 31 inverted, or eq. 33).
+    model_params : dict
+        Its parameters: ``k, a, b1, b2, m`` or ``a_m, b_m``.
+    """
+
+    variant: Variant = "double_compartment"
+    lambda_: float = 16.0
+    order: int = 3
+    k_c: float = 1.0e5
+    b_c: float = -1.0
+    a_c: float = 0.9e-5
+    dt: float = 1.0e-3
+    tau: float = 1.0e-3
+    tau_acc: float | None = None
+    discretization: Literal["exact", "euler"] = "exact"
+    filter_position: bool = True
+    filter_velocity: bool = True
+    derivatives: Literal["backward_difference", "measured"] = "backward_difference"
+    model: Literal["van_der_pol", "affine"] = "van_der_pol"
+    model_params: dict = field(default_factory=lambda: {"k": 100.0, "a": 1.0, "b1": 1.0,
+                                                         "b2": 2.0, "m": 1.0})
+
+    def __post_init__(self) -> None:
+        _positive("lambda_", self.lambda_)
+        _positive("k_c", self.k_c)
+        _positive("a_c", self.a_c)
+        _positive("dt", self.dt)
+        _positive("tau", self.tau)
+        if self.tau_acc is not None:
+            _positive("tau_acc", self.tau_acc)
+        if self.b_c not in (-1, 1, -1.0, 1.0):
+            raise ValueError(f"b_c must be -1 or +1, got {self.b_c!r}")
+        if self.variant not in VARIANTS:
+            raise ValueError(f"variant must be one of {sorted(VARIANTS)}, got {self.variant!r}")
+        if not (isinstance(self.order, int) and 1 <= self.order <= MAX_ORDER):
+            raise ValueError(f"order must be an integer in 1..{MAX_ORDER}, got {self.order!r}")
+        if self.discretization not in ("exact", "euler"):
+            raise ValueError(f"discretization must be 'exact' or 'euler', got "
+                             f"{self.discretization!r}")
+        if self.derivatives not in DERIVATIVE_SOURCES:
+            raise ValueError(f"derivatives must be one of {sorted(DERIVATIVE_SOURCES)}, got "
+                             f"{self.derivatives!r}")
+        if self.model not in MODELS:
+            raise ValueError(f"model must be one of {sorted(MODELS)}, got {self.model!r}")
+        names = MODEL_PARAMETERS[self.model]
+        if set(self.model_params) != set(names):
+            raise ValueError(f"model_params for model {self.model!r} must have exactly the keys "
+                             f"{list(names)}, got {sorted(self.model_params)}")
+        for name in names:
+            v = self.model_params[name]
+            if not (isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)):
+                raise ValueError(f"model_params.{name} must be a finite number, got {v!r}")
+
+    def pack(self) -> np.ndarray:
+        """The flat parameter array the compiled step function reads."""
+        return pack_rfpt(self)
+
+
+def _positive(name: str, value: object) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
+            value) or value <= 0:
+        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+
+
+def _filter_coefficients(tau: float, dt: float, method: str) -> list[float]:
+    c = discretize_compartments(tau, dt, 2, method)  # type: ignore[arg-type]
+    return [c.phi[0, 0], c.phi[1, 0], c.phi[1, 1], c.gamma[0], c.gamma[1], 1.0 / tau]
+
+
+def pack_rfpt(cfg: RFPTConfig) -> np.ndarray:
+    """Flat parameter array of an :class:`RFPTConfig` (layout ``P_*`` of this module)."""
+    p = np.zeros(N_PARAMS)
+    p[P_VARIANT] = VARIANTS[cfg.variant]
+    p[P_ORDER] = cfg.order
+    p[P_K_C] = cfg.k_c
+    p[P_B_C] = cfg.b_c
+    p[P_A_C] = cfg.a_c
+    p[P_DT] = cfg.dt
+    p[P_FILTER_POSITION] = float(cfg.filter_position)
+    p[P_FILTER_VELOCITY] = float(cfg.filter_velocity)
+    p[P_DERIVATIVES] = DERIVATIVE_SOURCES[cfg.derivatives]
+    p[P_MODEL_KIND] = MODELS[cfg.model]
+    for i, name in enumerate(MODEL_PARAMETERS[cfg.model]):
+        p[P_MODEL + i] = cfg.model_params[name]
+    p[P_GAINS:P_GAINS + cfg.order] = prescription_gains(cfg.lambda_, cfg.order)
+    p[P_FILTER_QV:P_FILTER_QV + 6] = _filter_coefficients(cfg.tau, cfg.dt, cfg.discretization)
+    tau_acc = cfg.tau if cfg.tau_acc is None else cfg.tau_acc
+    p[P_FILTER_ACC:P_FILTER_ACC + 6] = _filter_coefficients(tau_acc, cfg.dt, cfg.discretization)
+    p[P_ADAPTIVE] = 1.0
+    return p
+
+
+def rfpt_initial_state() -> np.ndarray:
+    """A fresh controller state: not started; filters and history are set at the first sample."""
+    return np.zeros(N_STATE)
+
+
+@njit(cache=True)
+def _filt(p: np.ndarray, off: int, s: np.ndarray, soff: int, u: float) -> float:
+    return double_compartment_step(p[off], p[off + 1], p[off + 2], p[off + 3], p[off + 4],
+                                   p[off + 5], s[soff:soff + 2], u)
+
+
+@njit(cache=True)
+def _rest(p: np.ndarray, off: int, s: np.ndarray, soff: int, u0: float) -> None:
+    """Put a double compartment at rest under a constant input ``u0`` (S_1 = S_2 = tau u0)."""
+    tau = 1.0 / p[off + 5]
+    s[soff] = tau * u0
+    s[soff + 1] = tau * u0
+
+
+@njit(cache=True)
+def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_meas: float,
+              q_nom: float, dq_nom: float, ddq_nom: float) -> float:
+    """One cycle of RFPT control; returns the control input ``Q`` and updates ``s`` in place.
+
+    Parameters
+    ----------
+    p : ndarray
+        From :func:`pack_rfpt`.
+    s : ndarray
+        From :func:`rfpt_initial_state`; diagnostics of the cycle in ``s[:N_DIAG]``.
+    q_meas : float
+        Sampled position at this control instant.
+    dq_meas, ddq_meas : float
+        Measured velocity and acceleration; read only with ``derivatives = "measured"``.
+    q_nom, dq_nom, ddq_nom : float
+        Nominal trajectory and its derivatives at this instant.
+    """
+    variant = int(p[P_VARIANT])
+    source = int(p[P_DERIVATIVES])
+    if not measurement_is_finite(source, q_meas, dq_meas, ddq_meas):
+        s[D_FAULT] = FAULT_NONFINITE_MEASUREMENT
+        return s[S_U_LAST]
+    dt = p[P_DT]
+    order = int(p[P_ORDER])
+    filtered = variant != VARIANT_EXACT_DELAY
+    aligned = variant == VARIANT_DOUBLE_COMPARTMENT_ALIGNED
+    hist = s[S_HIST:S_HIST + HISTORY]
+    first = s[S_STARTED] == 0.0
+    if first:
+        # quiet past (PAPER-NOTES §3.5): history at the first sample, position filters at rest
+        for i in range(HISTORY):
+            hist[i] = q_meas
+        _rest(p, P_FILTER_QV, s, S_F_Q, q_meas)
+        _rest(p, P_FILTER_QV, s, S_F_QN, q_nom)
+        _rest(p, P_FILTER_QV, s, S_F_DQN, dq_nom)
+    # keep the pre-cycle state to roll back if the result is not finite (no allocation)
+    s[S_BACKUP:S_BACKUP + N_CORE] = s[:N_CORE]
+    push_position(hist, q_meas)
+    dq_raw, ddq_raw = estimate_derivatives(hist, dt, source, dq_meas, ddq_meas)
+
+    filter_q = filtered and p[P_FILTER_POSITION] != 0.0
+    filter_dq = filtered and p[P_FILTER_VELOCITY] != 0.0
+    q_used = _filt(p, P_FILTER_QV, s, S_F_Q, q_meas) if filter_q else q_meas
+    dq_used = _filt(p, P_FILTER_QV, s, S_F_DQ, dq_raw) if filter_dq else dq_raw
+    q_ref = q_nom
+    dq_ref = dq_nom
+    if aligned:
+        if filter_q:
+            q_ref = _filt(p, P_FILTER_QV, s, S_F_QN, q_nom)
+        if filter_dq:
+            dq_ref = _filt(p, P_FILTER_QV, s, S_F_DQN, dq_nom)
+
+    e = q_ref - q_used
+    de = dq_ref - dq_used
+    integrals = s[S_INTEGRALS:S_INTEGRALS + MAX_ORDER - 2]
+    integrate_error(integrals, e, dt, max(order - 2, 0))
+    ddq_des = desired_acceleration(ddq_nom, de, e, integrals, p[P_GAINS:P_GAINS + order])
+
+    if first or p[P_ADAPTIVE] == 0.0:
+        ddq_def = ddq_des  # initial condition of eq. 15 (and plain CTC: no deformation)
+        def_used = ddq_des
+        real_used = ddq_raw
+    else:
+        def_in = s[S_DEF_PREV]
+        if filtered:
+            def_used = _filt(p, P_FILTER_ACC, s, S_F_DEF, def_in)
+            real_used = _filt(p, P_FILTER_ACC, s, S_F_REAL, ddq_raw)
+        else:
+            def_used = def_in
+            real_used = ddq_raw
+        ddq_def = deformation(def_used, real_used, ddq_des, p[P_K_C], p[P_B_C], p[P_A_C])
+
+    u = inverse_model(int(p[P_MODEL_KIND]), p[P_MODEL:P_MODEL + MAX_MODEL_PARAMS], ddq_def,
+                      dq_used, q_used)
+    if not (math.isfinite(u) and math.isfinite(ddq_def)):
+        s[:N_CORE] = s[S_BACKUP:S_BACKUP + N_CORE]
+        s[D_FAULT] = FAULT_NONFINITE_OUTPUT
+        return s[S_U_LAST]
+
+    s[S_STARTED] = 1.0
+    s[S_DEF_PREV] = ddq_def
+    s[S_U_LAST] = u
+    s[D_Q_USED] = q_used
+    s[D_DQ_RAW] = dq_raw
+    s[D_DQ_USED] = dq_used
+    s[D_DDQ_RAW] = ddq_raw
+    s[D_DDQ_REAL_USED] = real_used
+    s[D_DDQ_DES] = ddq_des
+    s[D_DDQ_DEF] = ddq_def
+    s[D_DDQ_DEF_USED] = def_used
+    s[D_FAULT] = FAULT_NONE
+    return u

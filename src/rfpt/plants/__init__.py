@@ -1,0 +1,35 @@
+"""Plants: the controlled systems and the approximate models the controllers use."""
+
+from ._dispatch import (
+    MAX_PLANT_STATE,
+    MODEL_AFFINE,
+    MODEL_VAN_DER_POL,
+    PLANT_STATE_SIZE,
+    PLANT_VAN_DER_POL,
+    inverse_model,
+    plant_derivative,
+    rk4_step,
+)
+from ._vdp import (
+    PAPER_APPROXIMATE,
+    PAPER_EXACT,
+    VanDerPolParams,
+    van_der_pol_acceleration,
+    van_der_pol_inverse,
+)
+
+__all__ = [
+    "MAX_PLANT_STATE",
+    "MODEL_AFFINE",
+    "MODEL_VAN_DER_POL",
+    "PAPER_APPROXIMATE",
+    "PAPER_EXACT",
+    "PLANT_STATE_SIZE",
+    "PLANT_VAN_DER_POL",
+    "VanDerPolParams",
+    "inverse_model",
+    "plant_derivative",
+    "rk4_step",
+    "van_der_pol_acceleration",
+    "van_der_pol_inverse",
+]

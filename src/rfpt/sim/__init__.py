@@ -1,0 +1,27 @@
+"""Sampled-data simulation: the compiled closed loop, its inputs and its results."""
+
+from ._loop import LOG_COLUMNS, N_LOG, closed_loop, measure, saturate
+from ._result import COLUMN_DOCS, COLUMNS, FaultEvent, Metrics, SimulationResult, tracking_metrics
+from ._simulate import Actuator, Plant, Sensor, simulate, van_der_pol_plant
+from ._trajectory import Trajectory, nominal
+
+__all__ = [
+    "Actuator",
+    "COLUMNS",
+    "COLUMN_DOCS",
+    "FaultEvent",
+    "LOG_COLUMNS",
+    "Metrics",
+    "N_LOG",
+    "Plant",
+    "Sensor",
+    "SimulationResult",
+    "Trajectory",
+    "closed_loop",
+    "measure",
+    "nominal",
+    "saturate",
+    "simulate",
+    "tracking_metrics",
+    "van_der_pol_plant",
+]

@@ -1,0 +1,163 @@
+"""Result of one closed-loop run: time series, metrics, faults; to xarray/pandas, plots."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from ..controllers import DIAGNOSTIC_NAMES, FAULT_NONE, FAULT_REASONS
+from ._loop import LOG_COLUMNS
+
+COLUMNS = LOG_COLUMNS + DIAGNOSTIC_NAMES
+
+COLUMN_DOCS = {
+    "t": "control instant [s]",
+    "q": "true plant position at the instant",
+    "dq": "true plant velocity",
+    "ddq": "true plant acceleration just before the instant (answering the previous input)",
+    "q_measured": "sampled (noisy, quantized) position the controller received",
+    "q_nominal": "nominal position",
+    "dq_nominal": "nominal velocity",
+    "ddq_nominal": "nominal acceleration",
+    "u_command": "controller output",
+    "u_applied": "input the plant received (after saturation)",
+    "q_used": "position the error rule used (filtered where the variant filters it)",
+    "dq_raw": "velocity estimate before filtering (eq. 32a)",
+    "dq_used": "velocity the error rule used",
+    "ddq_raw": "acceleration estimate before filtering (eq. 32b)",
+    "ddq_real_used": "realized acceleration the deformation used",
+    "ddq_des": "desired acceleration (eq. 14)",
+    "ddq_def": "deformed acceleration (eq. 15)",
+    "ddq_def_used": "previous deformed acceleration as the deformation used it",
+    "fault": "fault code of the cycle (0: healthy)",
+}
+
+
+@dataclass(frozen=True)
+class Metrics:
+    """Tracking metrics of a run, with ``e = q_N - q`` on the true position (PAPER-NOTES §3.7).
+
+    Attributes
+    ----------
+    max_error : float
+        ``max |e|`` over the whole run.
+    steady_state_max_error : float
+        ``max |e|`` over the last half of the run.
+    rms_error : float
+        Root mean square of ``e`` over the whole run.
+    control_effort : float
+        Root mean square of the applied input.
+    control_total_variation : float
+        ``sum |u_k - u_{k-1}|`` of the applied input.
+    diverged : bool
+        A non-finite state, or an error larger than ``divergence_bound``.
+    """
+
+    max_error: float
+    steady_state_max_error: float
+    rms_error: float
+    control_effort: float
+    control_total_variation: float
+    diverged: bool
+
+    def to_dict(self) -> dict[str, Any]:
+        return {k: (bool(v) if isinstance(v, bool | np.bool_) else float(v))
+                for k, v in self.__dict__.items()}
+
+
+def tracking_metrics(q_nominal: np.ndarray, q: np.ndarray, u: np.ndarray,
+                     divergence_bound: float = np.inf) -> Metrics:
+    """Metrics of :class:`Metrics` from the nominal and true positions and the applied input."""
+    e = np.asarray(q_nominal) - np.asarray(q)
+    n = e.size
+    finite = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(u)))
+    abs_e = np.abs(e)
+    with np.errstate(invalid="ignore"):
+        max_error = float(np.max(abs_e)) if finite else float("inf")
+        ss = float(np.max(abs_e[n // 2:])) if finite else float("inf")
+        rms = float(np.sqrt(np.mean(e * e))) if finite else float("inf")
+        effort = float(np.sqrt(np.mean(u * u))) if finite else float("inf")
+        tv = float(np.sum(np.abs(np.diff(u)))) if finite else float("inf")
+    diverged = (not finite) or max_error > divergence_bound
+    return Metrics(max_error, ss, rms, effort, tv, diverged)
+
+
+@dataclass(frozen=True)
+class FaultEvent:
+    """A cycle in which the controller raised a fault."""
+
+    t: float
+    step: int
+    code: int
+    reason: str
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one run (one row per control cycle) and what produced it.
+
+    Columns (see ``COLUMN_DOCS``) are attributes: ``result.q``, ``result.ddq_def``, ...
+    """
+
+    data: np.ndarray
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        if name in COLUMNS:
+            return self.data[:, COLUMNS.index(name)]
+        raise AttributeError(name)
+
+    @property
+    def error(self) -> np.ndarray:
+        """Tracking error ``e = q_N - q`` on the true position."""
+        return self.q_nominal - self.q
+
+    def metrics(self, divergence_bound: float = np.inf) -> Metrics:
+        """Tracking metrics (steady state: last half of the run)."""
+        return tracking_metrics(self.q_nominal, self.q, self.u_applied, divergence_bound)
+
+    @property
+    def faults(self) -> list[FaultEvent]:
+        """Every cycle in which the controller flagged a fault, in order."""
+        codes = self.fault.astype(int)
+        idx = np.flatnonzero(codes != FAULT_NONE)
+        return [FaultEvent(float(self.t[i]), int(i), int(codes[i]),
+                           FAULT_REASONS.get(int(codes[i]), "unknown")) for i in idx]
+
+    def to_pandas(self):
+        """The time series as a ``pandas.DataFrame`` indexed by ``t``."""
+        import pandas as pd
+
+        return pd.DataFrame(self.data, columns=list(COLUMNS)).set_index("t")
+
+    def to_xarray(self):
+        """The time series as an ``xarray.Dataset`` along ``t``, metadata in the attributes."""
+        import xarray as xr
+
+        t = self.t
+        ds = xr.Dataset(
+            {c: ("t", self.data[:, i], {"description": COLUMN_DOCS.get(c, c)})
+             for i, c in enumerate(COLUMNS) if c != "t"},
+            coords={"t": ("t", t, {"units": "s"})},
+        )
+        for k, v in self.meta.items():
+            ds.attrs[k] = v if isinstance(v, str | int | float) else repr(v)
+        return ds
+
+    def save(self, path) -> None:
+        """Write the time series to ``.csv`` or ``.nc`` (NetCDF), by the file's ending."""
+        path = str(path)
+        if path.endswith(".nc"):
+            self.to_xarray().to_netcdf(path, engine="h5netcdf")
+        elif path.endswith(".csv"):
+            self.to_pandas().to_csv(path)
+        else:
+            raise ValueError(f"output format: use a .csv or .nc file name, got {path!r}")
+
+    def plot(self, axes=None, title: str | None = None):
+        """Overview figure: positions, velocities, accelerations, input, error."""
+        from ..io.plots import plot_run
+
+        return plot_run(self, axes=axes, title=title)
