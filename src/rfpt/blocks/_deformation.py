@@ -34,7 +34,8 @@ def deformation_slope(q_def_prev: float, q_real_prev: float, q_des: float, respo
     """
     arg = a_c * (q_real_prev - q_des)
     ch = math.cosh(arg)
-    return (1.0 + b_c * math.tanh(arg)) + (q_def_prev + k_c) * b_c * a_c * response_slope / (ch * ch)
+    tanh_term = 1.0 + b_c * math.tanh(arg)
+    return tanh_term + (q_def_prev + k_c) * b_c * a_c * response_slope / (ch * ch)
 
 
 

@@ -70,7 +70,7 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     log : ndarray, shape (n_steps, N_LOG)
         Filled with the columns ``LOG_COLUMNS`` followed by the controller diagnostics.
     """
-    np.random.seed(seed)
+    np.random.seed(seed)  # noqa: NPY002 -- numba: per-thread legacy MT19937, seeded per run
     n_steps = log.shape[0]
     n = x.shape[0]
     work = np.empty((5, MAX_PLANT_STATE))
@@ -81,7 +81,7 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     for k in range(n_steps):
         t = k * dt
         plant_derivative(plant_kind, plant_p, x, u_applied, t, dx[:n])
-        noise = np.random.standard_normal()
+        noise = np.random.standard_normal()  # noqa: NPY002
         y = measure(sensor, x[0], noise)
         while next_fault < fault_steps.shape[0] and fault_steps[next_fault] < k:
             next_fault += 1

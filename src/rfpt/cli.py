@@ -1,0 +1,54 @@
+"""The ``rfpt`` command line.
+
+Each feature registers its sub-command here through a ``register(subparsers)`` function that
+adds a parser and sets ``func`` (called with the parsed arguments, returning an exit code).
+Bad input (a ``ValueError`` raised by validation) ends in a one-line message and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable, Sequence
+
+EXIT_BAD_INPUT = 2
+
+
+def _registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
+    from .experiments import _cli as experiments_cli
+
+    return [experiments_cli.register]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser with every sub-command registered."""
+    from . import __version__
+
+    parser = argparse.ArgumentParser(
+        prog="rfpt",
+        description="Robust Fixed Point Transformation adaptive control: simulate, reproduce "
+                    "the paper, analyse.")
+    parser.add_argument("--version", action="version", version=f"rfpt {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for register in _registrars():
+        register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``rfpt`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return EXIT_BAD_INPUT
+    try:
+        return int(args.func(args) or 0)
+    except (ValueError, FileNotFoundError, KeyError) as exc:
+        msg = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+        print(f"rfpt: error: {msg}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
