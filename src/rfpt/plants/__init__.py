@@ -10,6 +10,7 @@ from ._dispatch import (
     plant_derivative,
     rk4_step,
 )
+from ._drive import PWM_MAX, pwm_duty, pwm_signed
 from ._vdp import (
     PAPER_APPROXIMATE,
     PAPER_EXACT,
@@ -23,12 +24,15 @@ __all__ = [
     "MODEL_AFFINE",
     "MODEL_VAN_DER_POL",
     "PAPER_APPROXIMATE",
+    "PWM_MAX",
     "PAPER_EXACT",
     "PLANT_STATE_SIZE",
     "PLANT_VAN_DER_POL",
     "VanDerPolParams",
     "inverse_model",
     "plant_derivative",
+    "pwm_duty",
+    "pwm_signed",
     "rk4_step",
     "van_der_pol_acceleration",
     "van_der_pol_inverse",
