@@ -1,0 +1,39 @@
+"""Implementations of the ``rfpt run`` and ``rfpt reproduce`` sub-commands."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from ._scenario import load_scenario
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    """``rfpt run SCENARIO --out DIR``: one run, its time series, metrics and figure."""
+    scenario = load_scenario(args.scenario)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    result = scenario.simulate()
+    series = out / f"{scenario.name}.{args.format}"
+    result.save(series)
+    metrics = result.metrics().to_dict()
+    faults = [f.__dict__ for f in result.faults]
+    (out / "metrics.json").write_text(json.dumps(
+        {"scenario": scenario.name, **metrics, "faults": faults[:100],
+         "n_faults": len(faults)}, indent=2))
+    fig = result.plot(title=scenario.name)
+    fig.savefig(out / f"{scenario.name}.png", dpi=110)
+    print(f"{scenario.name}: max error {metrics['max_error']:.4g}, steady-state max error "
+          f"{metrics['steady_state_max_error']:.4g}; wrote {series}, {out / 'metrics.json'}")
+    return 0
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """``rfpt reproduce vdp --out DIR``."""
+    from .reproduce_vdp import reproduce_vdp
+
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    reproduce_vdp(Path(args.out), n_seeds=args.seeds)
+    return 0

@@ -1,0 +1,383 @@
+"""Scenarios as data: a TOML file -> a validated :class:`Scenario`.
+
+A scenario names the plant and its true parameters, the controller with its gains, filters and
+approximate model, the nominal trajectory, the sensor, the actuator, the duration and the seed.
+Every field is checked; an unknown key, a value of the wrong type or out of range raises a
+:class:`ScenarioError` (a ``ValueError``) whose one-line message names the field (dotted path)
+and the value.  Plants and controllers are looked up in registries, so further kinds plug in
+with :func:`register_plant` and :func:`register_controller_builder`.
+
+Example (the paper's van der Pol case, §4.1)::
+
+    name = "vdp_double_compartment_noisy"
+    duration = 20.0              # s
+    seed = 1
+
+    [plant]
+    kind = "van_der_pol"
+    k = 150.0                    # N/m   (Table 1, exact)
+    a = 1.2                      # m
+    b1 = 1.5                     # N s/m^3
+    b2 = 2.5                     # N s/m
+    m = 1.5                      # kg
+
+    [controller]
+    kind = "rfpt"
+    variant = "double_compartment"
+    dt = 0.001                   # s
+    lambda = 16.0                # 1/s
+    k_c = 1.0e5
+    b_c = -1
+    a_c = 9.0e-6
+    tau = 0.001                  # s, compartment time constant
+
+    [controller.model]           # the approximate model (Table 1, approximate)
+    kind = "van_der_pol"
+    k = 100.0
+    a = 1.0
+    b1 = 1.0
+    b2 = 2.0
+    m = 1.0
+
+    [trajectory]
+    kind = "sine"
+    amplitude = 1.5              # m
+    omega = 10.0                 # rad/s
+
+    [sensor]
+    noise_sigma = 5.0e-4         # m
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ..controllers import CTCConfig, RFPTConfig
+from ..sim import Actuator, Plant, Sensor, SimulationResult, Trajectory, simulate
+from ..sim import van_der_pol_plant as _vdp_plant
+
+
+class ScenarioError(ValueError):
+    """A scenario field is missing, unknown, of the wrong type or out of range."""
+
+
+_MISSING = object()
+
+
+class Table:
+    """A TOML table being read: hands out fields by name, remembers which were read.
+
+    Every access names the field's dotted path in its error message; :meth:`done` rejects the
+    keys nobody asked for.
+    """
+
+    def __init__(self, data: Any, path: str) -> None:
+        if not isinstance(data, Mapping):
+            raise ScenarioError(f"{path or 'scenario'}: expected a table, got {data!r}")
+        self.data = data
+        self.path = path
+        self.used: set[str] = set()
+
+    def _name(self, key: str) -> str:
+        return f"{self.path}.{key}" if self.path else key
+
+    def has(self, key: str) -> bool:
+        return key in self.data
+
+    def table(self, key: str, required: bool = True) -> Table:
+        self.used.add(key)
+        if key not in self.data:
+            if required:
+                raise ScenarioError(f"{self._name(key)}: missing table [{self._name(key)}]")
+            return Table({}, self._name(key))
+        return Table(self.data[key], self._name(key))
+
+    def raw(self, key: str, default: Any = _MISSING) -> Any:
+        self.used.add(key)
+        if key not in self.data:
+            if default is _MISSING:
+                raise ScenarioError(f"{self._name(key)}: missing (required)")
+            return default
+        return self.data[key]
+
+    def number(self, key: str, default: Any = _MISSING, *, min: float | None = None,
+               max: float | None = None, min_exclusive: bool = False,
+               allow_inf: bool = False) -> float:
+        v = self.raw(key, default)
+        if isinstance(v, bool) or not isinstance(v, int | float):
+            raise ScenarioError(f"{self._name(key)}: expected a number, got {v!r}")
+        v = float(v)
+        if math.isnan(v) or (math.isinf(v) and not allow_inf):
+            raise ScenarioError(f"{self._name(key)}: expected a finite number, got {v!r}")
+        if min is not None and (v <= min if min_exclusive else v < min):
+            op = ">" if min_exclusive else ">="
+            raise ScenarioError(f"{self._name(key)}: must be {op} {min:g}, got {v!r}")
+        if max is not None and v > max:
+            raise ScenarioError(f"{self._name(key)}: must be <= {max:g}, got {v!r}")
+        return v
+
+    def integer(self, key: str, default: Any = _MISSING, *, min: int | None = None,
+                max: int | None = None) -> int:
+        v = self.raw(key, default)
+        if isinstance(v, bool) or not isinstance(v, int):
+            raise ScenarioError(f"{self._name(key)}: expected an integer, got {v!r}")
+        if (min is not None and v < min) or (max is not None and v > max):
+            raise ScenarioError(f"{self._name(key)}: must be in [{min}, {max}], got {v!r}")
+        return v
+
+    def boolean(self, key: str, default: Any = _MISSING) -> bool:
+        v = self.raw(key, default)
+        if not isinstance(v, bool):
+            raise ScenarioError(f"{self._name(key)}: expected true or false, got {v!r}")
+        return v
+
+    def choice(self, key: str, choices: Any, default: Any = _MISSING) -> str:
+        v = self.raw(key, default)
+        if not isinstance(v, str) or v not in choices:
+            raise ScenarioError(f"{self._name(key)}: must be one of {sorted(choices)}, "
+                                f"got {v!r}")
+        return v
+
+    def string(self, key: str, default: Any = _MISSING) -> str:
+        v = self.raw(key, default)
+        if not isinstance(v, str):
+            raise ScenarioError(f"{self._name(key)}: expected a string, got {v!r}")
+        return v
+
+    def done(self) -> None:
+        unknown = [k for k in self.data if k not in self.used]
+        if unknown:
+            k = unknown[0]
+            raise ScenarioError(f"{self._name(k)}: unknown key (value {self.data[k]!r})")
+
+
+# --- registries ------------------------------------------------------------------------------
+PlantBuilder = Callable[[Table], Plant]
+ControllerBuilder = Callable[[Table, float], Any]
+PLANTS: dict[str, PlantBuilder] = {}
+CONTROLLERS: dict[str, ControllerBuilder] = {}
+MODEL_PARAMS = {"van_der_pol": ("k", "a", "b1", "b2", "m"), "affine": ("a_m", "b_m")}
+
+
+def register_plant(name: str, builder: PlantBuilder) -> None:
+    """Make ``[plant] kind = name`` build a plant with ``builder(table)``."""
+    PLANTS[name] = builder
+
+
+def register_controller_builder(name: str, builder: ControllerBuilder) -> None:
+    """Make ``[controller] kind = name`` build a config with ``builder(table, dt)``."""
+    CONTROLLERS[name] = builder
+
+
+def _build_van_der_pol(t: Table) -> Plant:
+    params = {n: t.number(n) for n in ("k", "a", "b1", "b2")}
+    params["m"] = t.number("m", min=0.0, min_exclusive=True)
+    init = t.table("initial", required=False)
+    q0 = init.number("q", 0.0)
+    dq0 = init.number("dq", 0.0)
+    init.done()
+    return _vdp_plant(**params, q0=q0, dq0=dq0)
+
+
+register_plant("van_der_pol", _build_van_der_pol)
+
+
+def _model(t: Table) -> tuple[str, dict[str, float]]:
+    m = t.table("model")
+    kind = m.choice("kind", MODEL_PARAMS)
+    params = {n: m.number(n) for n in MODEL_PARAMS[kind]}
+    if kind == "van_der_pol" and params["m"] <= 0:
+        raise ScenarioError(f"controller.model.m: must be > 0, got {params['m']!r}")
+    m.done()
+    return kind, params
+
+
+def _common_prescription(t: Table) -> dict[str, Any]:
+    return {
+        "lambda_": t.number("lambda", min=0.0, min_exclusive=True),
+        "order": t.integer("order", 3, min=1, max=5),
+        "derivatives": t.choice("derivatives", ("backward_difference", "measured"),
+                                "backward_difference"),
+    }
+
+
+def _build_rfpt(t: Table, dt: float) -> RFPTConfig:
+    kw = _common_prescription(t)
+    kind, params = _model(t)
+    tau_acc = t.raw("tau_acc", None)
+    if tau_acc is not None:
+        tau_acc = t.number("tau_acc", min=0.0, min_exclusive=True)
+    b_c = t.number("b_c")
+    if b_c not in (-1.0, 1.0):
+        raise ScenarioError(f"controller.b_c: must be -1 or +1, got {b_c!r}")
+    return RFPTConfig(
+        variant=t.choice("variant", ("exact_delay", "double_compartment",
+                                     "double_compartment_aligned")),
+        dt=dt,
+        k_c=t.number("k_c", min=0.0, min_exclusive=True),
+        b_c=b_c,
+        a_c=t.number("a_c", min=0.0, min_exclusive=True),
+        tau=t.number("tau", min=0.0, min_exclusive=True),
+        tau_acc=tau_acc,
+        discretization=t.choice("discretization", ("exact", "euler"), "exact"),
+        filter_position=t.boolean("filter_position", True),
+        filter_velocity=t.boolean("filter_velocity", True),
+        model=kind, model_params=params, **kw)
+
+
+def _build_ctc(t: Table, dt: float) -> CTCConfig:
+    kw = _common_prescription(t)
+    kind, params = _model(t)
+    return CTCConfig(dt=dt, model=kind, model_params=params, **kw)
+
+
+register_controller_builder("rfpt", _build_rfpt)
+register_controller_builder("ctc", _build_ctc)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated scenario: everything one closed-loop run needs.
+
+    ``source`` keeps the TOML document it came from (for provenance and overrides).
+    """
+
+    name: str
+    plant: Plant
+    controller: Any
+    trajectory: Trajectory
+    sensor: Sensor
+    actuator: Actuator
+    duration: float
+    seed: int
+    substeps: int = 4
+    description: str = ""
+    source: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
+
+    def simulate(self, seed: int | None = None,
+                 injected: dict[int, float] | None = None) -> SimulationResult:
+        """Run the scenario (with its own seed unless ``seed`` is given)."""
+        result = simulate(self.plant, self.controller, self.trajectory, self.duration,
+                          sensor=self.sensor, actuator=self.actuator,
+                          seed=self.seed if seed is None else seed, substeps=self.substeps,
+                          injected=injected)
+        result.meta["scenario"] = self.name
+        return result
+
+    def with_overrides(self, overrides: Mapping[str, Any]) -> Scenario:
+        """A new scenario with dotted-path fields replaced, e.g. ``{"controller.tau": 2e-3}``."""
+        return scenario_from_dict(apply_overrides(self.source, overrides))
+
+
+def apply_overrides(doc: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
+    """Copy of a scenario document with dotted-path keys set (tables are created as needed)."""
+    out = copy.deepcopy(dict(doc))
+    for path, value in overrides.items():
+        parts = path.split(".")
+        node = out
+        for p in parts[:-1]:
+            nxt = node.get(p)
+            if nxt is None:
+                nxt = node[p] = {}
+            elif not isinstance(nxt, dict):
+                raise ScenarioError(f"{path}: {p!r} is not a table")
+            node = nxt
+        node[parts[-1]] = value
+    return out
+
+
+def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
+    """Validate a scenario document (the parsed TOML) into a :class:`Scenario`."""
+    top = Table(doc, "")
+    name = top.string("name", "scenario")
+    description = top.string("description", "")
+    duration = top.number("duration", min=0.0, min_exclusive=True)
+    seed = top.integer("seed", 0, min=0, max=2**32 - 1)
+
+    pt = top.table("plant")
+    pkind = pt.choice("kind", PLANTS)
+    plant = PLANTS[pkind](pt)
+    pt.done()
+
+    ct = top.table("controller")
+    ckind = ct.choice("kind", CONTROLLERS)
+    dt = ct.number("dt", min=0.0, min_exclusive=True)
+    if duration < dt:
+        raise ScenarioError(f"duration: must be at least one control period ({dt:g} s), got "
+                            f"{duration!r}")
+    controller = CONTROLLERS[ckind](ct, dt)
+    ct.done()
+
+    tt = top.table("trajectory")
+    trajectory = Trajectory(
+        kind=tt.choice("kind", ("sine", "smooth_sine")),
+        amplitude=tt.number("amplitude"),
+        omega=tt.number("omega"),
+        phase=tt.number("phase", 0.0),
+        offset=tt.number("offset", 0.0),
+        ramp_time=tt.number("ramp_time", 1.0, min=0.0, min_exclusive=True),
+    )
+    tt.done()
+
+    st = top.table("sensor", required=False)
+    sensor = Sensor(noise_sigma=st.number("noise_sigma", 0.0, min=0.0),
+                    quantum=st.number("quantum", 0.0, min=0.0))
+    st.done()
+
+    at = top.table("actuator", required=False)
+    u_min = at.number("u_min", -math.inf, allow_inf=True)
+    u_max = at.number("u_max", math.inf, allow_inf=True)
+    if not u_min < u_max:
+        raise ScenarioError(f"actuator.u_max: must be > actuator.u_min ({u_min!r}), got "
+                            f"{u_max!r}")
+    at.done()
+    actuator = Actuator(u_min, u_max)
+
+    sim = top.table("simulation", required=False)
+    substeps = sim.integer("substeps", 4, min=1, max=1000)
+    sim.done()
+    top.done()
+    return Scenario(name=name, plant=plant, controller=controller, trajectory=trajectory,
+                    sensor=sensor, actuator=actuator, duration=duration, seed=seed,
+                    substeps=substeps, description=description, source=copy.deepcopy(dict(doc)))
+
+
+SCENARIO_DIR = Path(__file__).parent / "scenarios"
+
+
+def shipped_scenarios() -> list[str]:
+    """Names of the scenario files shipped with rfpt (usable with :func:`load_scenario`)."""
+    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario TOML file, or a shipped scenario by name.
+
+    Raises
+    ------
+    ScenarioError
+        With a one-line message naming the field and the bad value.
+    FileNotFoundError
+        If the file does not exist and is not a shipped scenario's name.
+    """
+    p = Path(path)
+    if not p.exists():
+        shipped = SCENARIO_DIR / f"{p.name.removesuffix('.toml')}.toml"
+        if shipped.exists():
+            p = shipped
+        else:
+            raise FileNotFoundError(f"scenario file not found: {str(path)!r} (shipped: "
+                                    f"{', '.join(shipped_scenarios())})")
+    try:
+        doc = tomllib.loads(p.read_text(encoding="utf-8"))
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{p}: not UTF-8 text: {exc}") from None
+    return scenario_from_dict(doc)
