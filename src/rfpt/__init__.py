@@ -4,8 +4,12 @@ Reference implementation of Varga, Horvath, Tar, *FPI-Based Adaptive Control wit
 Noise Filtering and Low Frequency Delay*, Actuators 2025, 14, 490.
 """
 
-from .controllers import Controller, CTCConfig, RFPTConfig
-from .sim import (
+from ._jit_cache import configure as _configure_jit_cache
+
+_configure_jit_cache()
+
+from .controllers import Controller  # noqa: E402, CTCConfig, RFPTConfig
+from .sim import (  # noqa: E402
     Actuator,
     Plant,
     Sensor,

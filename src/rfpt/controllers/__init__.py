@@ -3,10 +3,12 @@
 from ._api import Controller, ControllerConfig, Fault, controller_kind, register_controller
 from ._common import (
     DIAGNOSTIC_NAMES,
+    FAULT_MEASUREMENT_LOST,
     FAULT_NONE,
     FAULT_NONFINITE_MEASUREMENT,
     FAULT_NONFINITE_OUTPUT,
     FAULT_REASONS,
+    MAX_SUBSTITUTED,
     N_DIAG,
 )
 from ._ctc import CTCConfig
@@ -19,10 +21,12 @@ __all__ = [
     "Controller",
     "ControllerConfig",
     "DIAGNOSTIC_NAMES",
+    "FAULT_MEASUREMENT_LOST",
     "FAULT_NONE",
     "FAULT_NONFINITE_MEASUREMENT",
     "FAULT_NONFINITE_OUTPUT",
     "FAULT_REASONS",
+    "MAX_SUBSTITUTED",
     "Fault",
     "N_DIAG",
     "RFPTConfig",

@@ -46,11 +46,17 @@ DIAGNOSTIC_NAMES = (
 FAULT_NONE = 0
 FAULT_NONFINITE_MEASUREMENT = 1
 FAULT_NONFINITE_OUTPUT = 2
+FAULT_MEASUREMENT_LOST = 3
 FAULT_REASONS = {
     FAULT_NONE: "none",
-    FAULT_NONFINITE_MEASUREMENT: "non-finite measurement (NaN or inf): last valid output held",
+    FAULT_NONFINITE_MEASUREMENT: "non-finite measurement (NaN or inf): replaced by the linear "
+                                 "extrapolation of the last two samples",
     FAULT_NONFINITE_OUTPUT: "non-finite control output computed: last valid output held",
+    FAULT_MEASUREMENT_LOST: "no finite measurement for more than max_substituted cycles: last "
+                            "valid output held, restart from a quiet past at the next sample",
 }
+MAX_SUBSTITUTED = 5
+"""Consecutive non-finite samples bridged by extrapolation before the output is held."""
 
 # --- derivative sources --------------------------------------------------------------------
 DERIVATIVES_BACKWARD = 0

@@ -13,9 +13,15 @@ One control cycle at ``t_k`` (PAPER-NOTES §3.3):
 5. deformation (eq. 15), initialized with ``q_def(0) = q_des(0)``;
 6. control input from the approximate model, ``Q = Psi~(q_def, dq, q)`` (eq. 3b).
 
-A non-finite measurement (or a non-finite result) never reaches the output: the controller
-holds its last valid output (0 before the first one), flags ``FAULT_NONFINITE_*`` in its
-diagnostics and keeps its state as it was, so the next valid sample continues the run.
+A non-finite measurement never reaches the output.  For up to ``MAX_SUBSTITUTED``
+consecutive cycles the missing sample is replaced by the linear extrapolation of the last two
+(``2 q_{k-1} - q_{k-2}``; with measured derivatives, the last valid ones), so the eq. 32
+history keeps its time grid; the deformation is held (a substitute tells nothing about the
+realized acceleration), and the cycle is flagged ``FAULT_NONFINITE_MEASUREMENT``.  Beyond
+that (or before any valid sample) the controller holds its last valid output (0 before the
+first one), flags ``FAULT_MEASUREMENT_LOST`` and restarts from a quiet past at the next valid
+sample.  A cycle whose result is not finite is rolled back, the last valid output held and
+``FAULT_NONFINITE_OUTPUT`` flagged.
 """
 
 from __future__ import annotations
@@ -48,10 +54,12 @@ from ._common import (
     D_FAULT,
     D_Q_USED,
     DERIVATIVE_SOURCES,
+    FAULT_MEASUREMENT_LOST,
     FAULT_NONE,
     FAULT_NONFINITE_MEASUREMENT,
     FAULT_NONFINITE_OUTPUT,
     HISTORY,
+    MAX_SUBSTITUTED,
     N_DIAG,
     estimate_derivatives,
     measurement_is_finite,
@@ -103,7 +111,8 @@ S_F_QN = S_F_DQ + 2
 S_F_DQN = S_F_QN + 2
 S_F_DEF = S_F_DQN + 2
 S_F_REAL = S_F_DEF + 2
-N_CORE = S_F_REAL + 2
+S_MISSED = S_F_REAL + 2  # consecutive non-finite samples
+N_CORE = S_MISSED + 1
 S_BACKUP = N_CORE  # N_CORE entries: the state before the cycle, to roll back a bad cycle
 N_STATE = 2 * N_CORE
 
@@ -269,14 +278,24 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     """
     variant = int(p[P_VARIANT])
     source = int(p[P_DERIVATIVES])
+    hist = s[S_HIST:S_HIST + HISTORY]
+    fault = FAULT_NONE
     if not measurement_is_finite(source, q_meas, dq_meas, ddq_meas):
-        s[D_FAULT] = FAULT_NONFINITE_MEASUREMENT
-        return s[S_U_LAST]
+        s[S_MISSED] += 1.0
+        if s[S_STARTED] == 0.0 or s[S_MISSED] > MAX_SUBSTITUTED:
+            s[S_STARTED] = 0.0
+            s[D_FAULT] = FAULT_MEASUREMENT_LOST
+            return s[S_U_LAST]
+        q_meas = 2.0 * hist[0] - hist[1]
+        dq_meas = s[D_DQ_RAW]
+        ddq_meas = s[D_DDQ_RAW]
+        fault = FAULT_NONFINITE_MEASUREMENT
+    else:
+        s[S_MISSED] = 0.0
     dt = p[P_DT]
     order = int(p[P_ORDER])
     filtered = variant != VARIANT_EXACT_DELAY
     aligned = variant == VARIANT_DOUBLE_COMPARTMENT_ALIGNED
-    hist = s[S_HIST:S_HIST + HISTORY]
     first = s[S_STARTED] == 0.0
     if first:
         # quiet past (PAPER-NOTES §3.5): history at the first sample, position filters at rest
@@ -312,6 +331,11 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
         ddq_def = ddq_des  # initial condition of eq. 15 (and plain CTC: no deformation)
         def_used = ddq_des
         real_used = ddq_raw
+    elif fault == FAULT_NONFINITE_MEASUREMENT:
+        # a substituted sample tells nothing about the realized acceleration: hold q_def
+        ddq_def = s[S_DEF_PREV]
+        def_used = s[D_DDQ_DEF_USED]
+        real_used = s[D_DDQ_REAL_USED]
     else:
         def_in = s[S_DEF_PREV]
         if filtered:
@@ -340,5 +364,5 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     s[D_DDQ_DES] = ddq_des
     s[D_DDQ_DEF] = ddq_def
     s[D_DDQ_DEF_USED] = def_used
-    s[D_FAULT] = FAULT_NONE
+    s[D_FAULT] = fault
     return u

@@ -1,7 +1,7 @@
 """Sampled-data simulation: the compiled closed loop, its inputs and its results."""
 
-from ._loop import LOG_COLUMNS, N_LOG, closed_loop, measure, saturate
-from ._result import COLUMN_DOCS, COLUMNS, FaultEvent, Metrics, SimulationResult, tracking_metrics
+from ._loop import LOG_COLUMNS, N_LOG, N_METRICS, N_TIMING, closed_loop, measure, saturate
+from ._result import COLUMN_DOCS, COLUMNS, FaultEvent, Metrics, SimulationResult, metrics_from_array
 from ._simulate import Actuator, Plant, Sensor, simulate, van_der_pol_plant
 from ._trajectory import Trajectory, nominal
 
@@ -13,6 +13,8 @@ __all__ = [
     "LOG_COLUMNS",
     "Metrics",
     "N_LOG",
+    "N_METRICS",
+    "N_TIMING",
     "Plant",
     "Sensor",
     "SimulationResult",
@@ -22,6 +24,6 @@ __all__ = [
     "nominal",
     "saturate",
     "simulate",
-    "tracking_metrics",
+    "metrics_from_array",
     "van_der_pol_plant",
 ]

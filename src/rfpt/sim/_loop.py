@@ -14,6 +14,7 @@ import numpy as np
 from numba import njit
 
 from ..controllers import N_DIAG, controller_step
+from ..controllers._common import D_FAULT
 from ..plants import MAX_PLANT_STATE, plant_derivative, rk4_step
 from ._trajectory import nominal
 
@@ -55,27 +56,66 @@ def saturate(actuator: np.ndarray, u: float) -> float:
     return min(max(u, actuator[ACTUATOR_MIN]), actuator[ACTUATOR_MAX])
 
 
+# timing layout (digital-controller effects; all zero = the ideal fixed-cycle loop)
+N_TIMING = 8
+"""Entries of the timing array; the meaning of each is defined with the timing effects."""
+
+# metrics layout, accumulated on the fly (e = q_N - q on the true position)
+M_MAX_ERROR = 0
+M_SS_MAX_ERROR = 1
+M_SUM_SQ_ERROR = 2
+M_SUM_SQ_INPUT = 3
+M_INPUT_TOTAL_VARIATION = 4
+M_DIVERGED = 5
+M_DIVERGED_AT = 6
+M_N_FAULTS = 7
+M_FIRST_FAULT_AT = 8
+M_STEPS = 9
+N_METRICS = 10
+
+
+@njit(cache=True)
+def init_metrics(m: np.ndarray) -> None:
+    """Reset a metrics array before a run."""
+    m[:] = 0.0
+    m[M_DIVERGED_AT] = -1.0
+    m[M_FIRST_FAULT_AT] = -1.0
+
+
 @njit(cache=True)
 def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: int,
                 ctrl_p: np.ndarray, ctrl_s: np.ndarray, traj_p: np.ndarray, sensor: np.ndarray,
-                actuator: np.ndarray, dt: float, n_sub: int, seed: int, fault_steps: np.ndarray,
-                fault_values: np.ndarray, log: np.ndarray) -> None:
-    """Run ``log.shape[0]`` control cycles from plant state ``x`` (updated in place).
+                actuator: np.ndarray, timing: np.ndarray, dt: float, n_steps: int, n_sub: int,
+                seed: int, fault_steps: np.ndarray, fault_values: np.ndarray,
+                error_bound: float, log: np.ndarray, log_every: int,
+                metrics: np.ndarray) -> None:
+    """Run ``n_steps`` control cycles from plant state ``x`` (updated in place).
 
     Parameters
     ----------
+    timing : ndarray, shape (N_TIMING,)
+        Digital-controller timing effects (zeros: fixed cycle, fresh sample every cycle).
     fault_steps, fault_values : ndarray
         Injected measurements: at cycle ``fault_steps[i]`` (ascending) the sampled position is
         replaced by ``fault_values[i]`` (NaN, inf, a spike, ...).
-    log : ndarray, shape (n_steps, N_LOG)
-        Filled with the columns ``LOG_COLUMNS`` followed by the controller diagnostics.
+    error_bound : float
+        A run whose ``|e|`` exceeds it, or whose plant state turns non-finite, is marked
+        diverged and stopped.
+    log : ndarray, shape (n_log, N_LOG)
+        Every ``log_every``-th cycle fills a row with ``LOG_COLUMNS`` then the controller
+        diagnostics; a log with zero rows records nothing (summary-only runs).
+    metrics : ndarray, shape (N_METRICS,)
+        Filled with the run's metrics (layout ``M_*``), accumulated on the fly; steady state
+        is the second half, cycles ``n_steps // 2`` on.
     """
     np.random.seed(seed)  # noqa: NPY002 -- numba: per-thread legacy MT19937, seeded per run
-    n_steps = log.shape[0]
+    init_metrics(metrics)
     n = x.shape[0]
+    n_log = log.shape[0]
     work = np.empty((5, MAX_PLANT_STATE))
     dx = np.empty(MAX_PLANT_STATE)
     h = dt / n_sub
+    ss_start = n_steps // 2
     u_applied = 0.0
     next_fault = 0
     for k in range(n_steps):
@@ -89,19 +129,46 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             y = fault_values[next_fault]
         qn, dqn, ddqn = nominal(traj_p, t)
         u = controller_step(ctrl_kind, ctrl_p, ctrl_s, y, x[1], dx[1], qn, dqn, ddqn)
-        row = log[k]
-        row[L_T] = t
-        row[L_Q] = x[0]
-        row[L_DQ] = x[1]
-        row[L_DDQ] = dx[1]
-        row[L_Y] = y
-        row[L_QN] = qn
-        row[L_DQN] = dqn
-        row[L_DDQN] = ddqn
-        row[L_U] = u
+        u_prev = u_applied
         u_applied = saturate(actuator, u)
-        row[L_UA] = u_applied
-        for i in range(N_DIAG):
-            row[N_LOG_BASE + i] = ctrl_s[i]
+
+        # metrics on the fly
+        e = abs(qn - x[0])
+        metrics[M_STEPS] = k + 1
+        if not (math.isfinite(e) and math.isfinite(x[1]) and math.isfinite(u_applied)) \
+                or e > error_bound:
+            metrics[M_DIVERGED] = 1.0
+            metrics[M_DIVERGED_AT] = t
+            if math.isfinite(e):
+                metrics[M_MAX_ERROR] = max(metrics[M_MAX_ERROR], e)
+            else:
+                metrics[M_MAX_ERROR] = np.inf
+            break
+        metrics[M_MAX_ERROR] = max(metrics[M_MAX_ERROR], e)
+        if k >= ss_start:
+            metrics[M_SS_MAX_ERROR] = max(metrics[M_SS_MAX_ERROR], e)
+        metrics[M_SUM_SQ_ERROR] += e * e
+        metrics[M_SUM_SQ_INPUT] += u_applied * u_applied
+        if k > 0:
+            metrics[M_INPUT_TOTAL_VARIATION] += abs(u_applied - u_prev)
+        if ctrl_s[D_FAULT] != 0.0:
+            if metrics[M_N_FAULTS] == 0.0:
+                metrics[M_FIRST_FAULT_AT] = t
+            metrics[M_N_FAULTS] += 1.0
+
+        if k % log_every == 0 and k // log_every < n_log:
+            row = log[k // log_every]
+            row[L_T] = t
+            row[L_Q] = x[0]
+            row[L_DQ] = x[1]
+            row[L_DDQ] = dx[1]
+            row[L_Y] = y
+            row[L_QN] = qn
+            row[L_DQN] = dqn
+            row[L_DDQN] = ddqn
+            row[L_U] = u
+            row[L_UA] = u_applied
+            for i in range(N_DIAG):
+                row[N_LOG_BASE + i] = ctrl_s[i]
         for j in range(n_sub):
             rk4_step(plant_kind, plant_p, x, u_applied, t + j * h, h, work)

@@ -8,7 +8,16 @@ from typing import Any
 import numpy as np
 
 from ..controllers import DIAGNOSTIC_NAMES, FAULT_NONE, FAULT_REASONS
-from ._loop import LOG_COLUMNS
+from ._loop import (
+    LOG_COLUMNS,
+    M_DIVERGED,
+    M_INPUT_TOTAL_VARIATION,
+    M_MAX_ERROR,
+    M_SS_MAX_ERROR,
+    M_STEPS,
+    M_SUM_SQ_ERROR,
+    M_SUM_SQ_INPUT,
+)
 
 COLUMNS = LOG_COLUMNS + DIAGNOSTIC_NAMES
 
@@ -52,7 +61,8 @@ class Metrics:
     control_total_variation : float
         ``sum |u_k - u_{k-1}|`` of the applied input.
     diverged : bool
-        A non-finite state, or an error larger than ``divergence_bound``.
+        A non-finite state, or an error larger than the run's error bound; the run stopped
+        there and the error metrics are ``inf``.
     """
 
     max_error: float
@@ -67,21 +77,18 @@ class Metrics:
                 for k, v in self.__dict__.items()}
 
 
-def tracking_metrics(q_nominal: np.ndarray, q: np.ndarray, u: np.ndarray,
-                     divergence_bound: float = np.inf) -> Metrics:
-    """Metrics of :class:`Metrics` from the nominal and true positions and the applied input."""
-    e = np.asarray(q_nominal) - np.asarray(q)
-    n = e.size
-    finite = bool(np.all(np.isfinite(e)) and np.all(np.isfinite(u)))
-    abs_e = np.abs(e)
-    with np.errstate(invalid="ignore"):
-        max_error = float(np.max(abs_e)) if finite else float("inf")
-        ss = float(np.max(abs_e[n // 2:])) if finite else float("inf")
-        rms = float(np.sqrt(np.mean(e * e))) if finite else float("inf")
-        effort = float(np.sqrt(np.mean(u * u))) if finite else float("inf")
-        tv = float(np.sum(np.abs(np.diff(u)))) if finite else float("inf")
-    diverged = (not finite) or max_error > divergence_bound
-    return Metrics(max_error, ss, rms, effort, tv, diverged)
+def metrics_from_array(m: np.ndarray) -> Metrics:
+    """:class:`Metrics` from the loop's on-the-fly metrics array (layout ``M_*``)."""
+    steps = max(float(m[M_STEPS]), 1.0)
+    diverged = bool(m[M_DIVERGED] != 0.0)
+    return Metrics(
+        max_error=float(m[M_MAX_ERROR]) if not diverged else float("inf"),
+        steady_state_max_error=float(m[M_SS_MAX_ERROR]) if not diverged else float("inf"),
+        rms_error=float(np.sqrt(m[M_SUM_SQ_ERROR] / steps)) if not diverged else float("inf"),
+        control_effort=float(np.sqrt(m[M_SUM_SQ_INPUT] / steps)),
+        control_total_variation=float(m[M_INPUT_TOTAL_VARIATION]),
+        diverged=diverged,
+    )
 
 
 @dataclass(frozen=True)
@@ -102,6 +109,7 @@ class SimulationResult:
     """
 
     data: np.ndarray
+    metrics_array: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)
 
     def __getattr__(self, name: str) -> np.ndarray:
@@ -114,9 +122,9 @@ class SimulationResult:
         """Tracking error ``e = q_N - q`` on the true position."""
         return self.q_nominal - self.q
 
-    def metrics(self, divergence_bound: float = np.inf) -> Metrics:
-        """Tracking metrics (steady state: last half of the run)."""
-        return tracking_metrics(self.q_nominal, self.q, self.u_applied, divergence_bound)
+    def metrics(self) -> Metrics:
+        """Tracking metrics, accumulated over every cycle (steady state: last half)."""
+        return metrics_from_array(self.metrics_array)
 
     @property
     def faults(self) -> list[FaultEvent]:

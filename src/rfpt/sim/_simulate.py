@@ -10,7 +10,7 @@ import numpy as np
 
 from ..controllers import ControllerConfig, controller_kind
 from ..plants import PLANT_STATE_SIZE
-from ._loop import N_LOG, closed_loop
+from ._loop import N_LOG, N_METRICS, N_TIMING, closed_loop
 from ._result import SimulationResult
 from ._trajectory import Trajectory
 
@@ -86,8 +86,8 @@ def van_der_pol_plant(k: float = 150.0, a: float = 1.2, b1: float = 1.5, b2: flo
 
 def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
              duration: float, *, sensor: Sensor | None = None, actuator: Actuator | None = None,
-             seed: int = 0, substeps: int = 4,
-             injected: dict[int, float] | None = None) -> SimulationResult:
+             seed: int = 0, substeps: int = 4, injected: dict[int, float] | None = None,
+             error_bound: float = 1.0e6, log_every: int = 1) -> SimulationResult:
     """Run one sampled-data closed loop in compiled code.
 
     Parameters
@@ -108,6 +108,10 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
         RK4 sub-steps per control period.
     injected : dict, optional
         ``{cycle: value}``: replace the sampled position at those cycles (fault injection).
+    error_bound : float
+        A tracking error beyond it (or a non-finite state) marks the run diverged and stops it.
+    log_every : int
+        Keep every ``log_every``-th cycle in the time series (metrics use every cycle).
     """
     sensor = sensor or Sensor()
     actuator = actuator or Actuator()
@@ -127,10 +131,15 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     steps = np.array(sorted(injected), dtype=np.int64) if injected else np.zeros(0, np.int64)
     values = np.array([injected[int(s)] for s in steps], dtype=float) if injected else \
         np.zeros(0)
-    log = np.empty((n_steps, N_LOG))
+    if not (isinstance(log_every, int) and log_every >= 1):
+        raise ValueError(f"log_every must be an integer >= 1, got {log_every!r}")
+    log = np.full(((n_steps + log_every - 1) // log_every, N_LOG), np.nan)
+    metrics = np.zeros(N_METRICS)
+    timing = np.zeros(N_TIMING)
     closed_loop(plant.kind, plant.params, x, kind, params, state, trajectory.pack(),
-                sensor.pack(), actuator.pack(), dt, substeps, int(seed), steps, values, log)
+                sensor.pack(), actuator.pack(), timing, dt, n_steps, substeps, int(seed), steps,
+                values, float(error_bound), log, log_every, metrics)
     meta = {"plant": plant.name, "controller": type(controller).__name__,
             "variant": getattr(controller, "variant", "ctc"), "dt": dt, "seed": int(seed),
             "noise_sigma": sensor.noise_sigma, "duration": float(duration)}
-    return SimulationResult(log, meta)
+    return SimulationResult(log, metrics, meta)
