@@ -1,0 +1,325 @@
+"""Batch engine: many closed-loop runs in one compiled call, parallel over cores.
+
+Runs that share the plant kind and the controller kind (the integer codes and the lengths of
+their packed arrays) form one batch.  Their packed parameter arrays are stacked row by row
+(plant parameters ``N x P``, initial states ``N x S``, controller parameters ``N x C``,
+trajectories, sensors, actuators, timing, control periods, step counts, sub-steps, seeds) and
+:func:`batch_closed_loop` calls the very :func:`~rfpt.sim._loop.closed_loop` of the single run
+on each row, in a numba ``prange``.  Every run gets its own state arrays; ``closed_loop`` seeds
+numba's per-thread random generator at the start of the run, so a run's result does not depend
+on the thread it lands on, nor on the other runs of the batch.
+
+Metrics are accumulated on the fly by ``closed_loop``; time series are kept only when asked
+(``log_every > 0``), decimated, so that memory stays bounded by ``N x N_METRICS`` floats for
+summary-only batches.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+from numba import njit, prange
+
+from ..controllers import controller_kind
+from ._loop import N_LOG, N_METRICS, N_TIMING, closed_loop
+from ._result import Metrics, metrics_from_array
+
+DEFAULT_ERROR_BOUND = 1.0e6
+"""Error bound of a run (the default of :func:`rfpt.simulate`)."""
+
+
+@njit(parallel=True, cache=True)
+def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, x0: np.ndarray, ctrl_kind: int,
+                      ctrl_p: np.ndarray, ctrl_state_size: int, traj_p: np.ndarray,
+                      sensor: np.ndarray, actuator: np.ndarray, timing: np.ndarray,
+                      dt: np.ndarray, n_steps: np.ndarray, n_sub: np.ndarray, seeds: np.ndarray,
+                      error_bound: np.ndarray, log: np.ndarray, log_every: int,
+                      metrics: np.ndarray, final_state: np.ndarray) -> None:
+    """Run ``N`` closed loops, row ``i`` of every stacked array being run ``i``.
+
+    Parameters
+    ----------
+    plant_p, x0, ctrl_p, traj_p, sensor, actuator, timing : ndarray, shape (N, ...)
+        Stacked packed arrays, one row per run.
+    dt, n_steps, n_sub, seeds, error_bound : ndarray, shape (N,)
+        Control period [s], control cycles, RK4 sub-steps, noise seed, error bound of each run.
+    log : ndarray, shape (N, n_log, N_LOG)
+        Decimated time series (``n_log = 0``: summary only).
+    log_every : int
+        Keep every ``log_every``-th cycle in ``log``.
+    metrics : ndarray, shape (N, N_METRICS)
+        Output: the metrics of each run (layout ``M_*`` of the loop).
+    final_state : ndarray, shape (N, S)
+        Output: the plant state at the end of each run.
+    """
+    n = plant_p.shape[0]
+    no_faults = np.zeros(0, dtype=np.int64)
+    no_values = np.zeros(0)
+    for i in prange(n):
+        x = x0[i].copy()
+        state = np.zeros(ctrl_state_size)
+        closed_loop(plant_kind, plant_p[i], x, ctrl_kind, ctrl_p[i], state, traj_p[i],
+                    sensor[i], actuator[i], timing[i], dt[i], n_steps[i], n_sub[i], seeds[i],
+                    no_faults, no_values, error_bound[i], log[i], log_every, metrics[i])
+        final_state[i] = x
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One run of a batch: what :func:`rfpt.simulate` takes, as plain objects.
+
+    ``plant``, ``controller``, ``trajectory``, ``sensor``, ``actuator`` are those of
+    :func:`rfpt.simulate`; a :class:`rfpt.experiments.Scenario` converts with
+    :func:`run_spec`.
+    """
+
+    plant: Any
+    controller: Any
+    trajectory: Any
+    sensor: Any
+    actuator: Any
+    duration: float
+    seed: int
+    substeps: int = 4
+    error_bound: float = DEFAULT_ERROR_BOUND
+
+
+def run_spec(scenario: Any, seed: int | None = None) -> RunSpec:
+    """The :class:`RunSpec` of a scenario (with its own seed unless ``seed`` is given)."""
+    return RunSpec(scenario.plant, scenario.controller, scenario.trajectory, scenario.sensor,
+                   scenario.actuator, float(scenario.duration),
+                   int(scenario.seed if seed is None else seed), int(scenario.substeps))
+
+
+@dataclass
+class PackedBatch:
+    """Stacked packed arrays of runs that share plant and controller kinds (one batch).
+
+    Plain numpy arrays only, so that a batch pickles cheaply to a Dask worker.
+    """
+
+    plant_kind: int
+    ctrl_kind: int
+    ctrl_state_size: int
+    plant_p: np.ndarray
+    x0: np.ndarray
+    ctrl_p: np.ndarray
+    traj_p: np.ndarray
+    sensor: np.ndarray
+    actuator: np.ndarray
+    timing: np.ndarray
+    dt: np.ndarray
+    n_steps: np.ndarray
+    n_sub: np.ndarray
+    seeds: np.ndarray
+    error_bound: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.seeds.shape[0])
+
+    def take(self, idx: np.ndarray) -> PackedBatch:
+        """The runs ``idx`` of this batch, as a new batch."""
+        arrays = {k: getattr(self, k)[idx] for k in _ROW_FIELDS}
+        return PackedBatch(self.plant_kind, self.ctrl_kind, self.ctrl_state_size, **arrays)
+
+
+_ROW_FIELDS = ("plant_p", "x0", "ctrl_p", "traj_p", "sensor", "actuator", "timing", "dt",
+               "n_steps", "n_sub", "seeds", "error_bound")
+
+
+def batch_key(spec: RunSpec) -> tuple[int, int, int, int, int, int]:
+    """Runs with equal keys can share one compiled batch call."""
+    kind, size = controller_kind(spec.controller)
+    return (int(spec.plant.kind), len(spec.plant.params), len(spec.plant.x0), kind,
+            len(spec.controller.pack()), size)
+
+
+def _n_steps(duration: float, dt: float) -> int:
+    return int(round(duration / dt))
+
+
+def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
+    """Stack the packed arrays of runs that share one :func:`batch_key`.
+
+    Raises
+    ------
+    ValueError
+        If the runs do not share plant and controller kinds, or a seed is out of range.
+    """
+    if not specs:
+        raise ValueError("pack_runs: no runs given")
+    key = batch_key(specs[0])
+    rows: dict[str, list[Any]] = {k: [] for k in _ROW_FIELDS}
+    packed_ctrl: dict[int, np.ndarray] = {}
+    for j, s in enumerate(specs):
+        if batch_key(s) != key:
+            raise ValueError(f"run {j}: plant/controller kind {batch_key(s)} differs from the "
+                             f"batch's {key}; group runs with batch_key()")
+        if not (isinstance(s.seed, int | np.integer) and 0 <= s.seed < 2**32):
+            raise ValueError(f"run {j}: seed must be an integer in [0, 2**32), got {s.seed!r}")
+        cid = id(s.controller)
+        if cid not in packed_ctrl:
+            packed_ctrl[cid] = s.controller.pack()
+        dt = float(s.controller.dt)
+        rows["plant_p"].append(s.plant.params)
+        rows["x0"].append(s.plant.x0)
+        rows["ctrl_p"].append(packed_ctrl[cid])
+        rows["traj_p"].append(s.trajectory.pack())
+        rows["sensor"].append(s.sensor.pack())
+        rows["actuator"].append(s.actuator.pack())
+        rows["timing"].append(np.zeros(N_TIMING))
+        rows["dt"].append(dt)
+        rows["n_steps"].append(_n_steps(s.duration, dt))
+        rows["n_sub"].append(int(s.substeps))
+        rows["seeds"].append(int(s.seed))
+        rows["error_bound"].append(float(s.error_bound))
+    ints = {"n_steps", "n_sub", "seeds"}
+    arrays = {k: np.ascontiguousarray(np.array(v, dtype=np.int64 if k in ints else float))
+              for k, v in rows.items()}
+    return PackedBatch(key[0], key[3], key[5], **arrays)
+
+
+@dataclass
+class BatchResult:
+    """Outcome of a batch, one row per run in the order the runs were given.
+
+    Attributes
+    ----------
+    metrics_array : ndarray, shape (N, N_METRICS)
+        On-the-fly metrics of each run (layout ``M_*``); :meth:`metrics` names them.
+    final_state : ndarray, shape (N, S_max)
+        Plant state at the end of each run (NaN-padded to the longest state).
+    log : ndarray or None, shape (N, n_log, N_LOG)
+        Decimated time series when asked for (``log_every > 0``), else ``None``.
+    log_every : int
+        Decimation of ``log``.
+    """
+
+    metrics_array: np.ndarray
+    final_state: np.ndarray
+    log: np.ndarray | None = None
+    log_every: int = 0
+
+    def __len__(self) -> int:
+        return int(self.metrics_array.shape[0])
+
+    def metrics(self, i: int) -> Metrics:
+        """Named metrics of run ``i`` (the same conversion as a single run's)."""
+        return metrics_from_array(self.metrics_array[i])
+
+    def metrics_columns(self) -> dict[str, np.ndarray]:
+        """Every named metric as an array over the runs (``diverged`` as bool)."""
+        rows = [metrics_from_array(m).to_dict() for m in self.metrics_array]
+        names = list(Metrics.__dataclass_fields__)
+        out = {name: np.array([r[name] for r in rows]) for name in names}
+        out["diverged"] = out["diverged"].astype(bool)
+        return out
+
+
+def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = None,
+               threads: int | None = None) -> BatchResult:
+    """Run one packed batch in the compiled engine.
+
+    Parameters
+    ----------
+    batch : PackedBatch
+        From :func:`pack_runs`.
+    log_every : int
+        ``0``: summary only; ``k >= 1``: keep every ``k``-th cycle of each run.
+    n_log : int, optional
+        Rows of the time series (default: enough for the longest run).
+    threads : int, optional
+        numba threads for this call (default: numba's current setting).
+    """
+    if isinstance(log_every, bool) or not isinstance(log_every, int | np.integer) \
+            or log_every < 0:
+        raise ValueError(f"log_every must be an integer >= 0, got {log_every!r}")
+    n = len(batch)
+    if log_every:
+        longest = int(batch.n_steps.max()) if n else 0
+        rows = (longest + log_every - 1) // log_every if n_log is None else int(n_log)
+        log = np.full((n, rows, N_LOG), np.nan)
+    else:
+        log = np.zeros((n, 0, N_LOG))
+    metrics = np.zeros((n, N_METRICS))
+    final = np.zeros_like(batch.x0)
+    old = numba.get_num_threads()
+    if threads is not None:
+        if not (isinstance(threads, int) and 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
+            raise ValueError(f"threads must be an integer in 1..{numba.config.NUMBA_NUM_THREADS}"
+                             f", got {threads!r}")
+        numba.set_num_threads(threads)
+    try:
+        if n:
+            batch_closed_loop(batch.plant_kind, batch.plant_p, batch.x0, batch.ctrl_kind,
+                              batch.ctrl_p, batch.ctrl_state_size, batch.traj_p, batch.sensor,
+                              batch.actuator, batch.timing, batch.dt, batch.n_steps,
+                              batch.n_sub, batch.seeds, batch.error_bound, log,
+                              max(log_every, 1), metrics, final)
+    finally:
+        numba.set_num_threads(old)
+    return BatchResult(metrics, final, log if log_every else None, int(log_every))
+
+
+def simulate_batch(runs: Sequence[Any], *, seeds: Sequence[int] | None = None,
+                   log_every: int = 0, threads: int | None = None) -> BatchResult:
+    """Run many closed loops (scenarios or :class:`RunSpec`) in compiled, parallel code.
+
+    Parameters
+    ----------
+    runs : sequence of Scenario or RunSpec
+        The runs; they may differ in any numeric parameter.  Runs of different plant or
+        controller kinds are grouped into separate compiled calls.
+    seeds : sequence of int, optional
+        Noise seed of each run (default: each run's own seed).
+    log_every : int
+        ``0``: summary only (metrics); ``k >= 1``: keep every ``k``-th cycle.
+    threads : int, optional
+        numba threads (default: all that numba uses).
+
+    Returns
+    -------
+    BatchResult
+        Rows in the order of ``runs``; run ``i`` equals
+        ``simulate(..., seed=seeds[i])`` of the same run.
+    """
+    if seeds is not None and len(seeds) != len(runs):
+        raise ValueError(f"seeds: expected {len(runs)} seeds (one per run), got {len(seeds)}")
+    specs = []
+    for i, r in enumerate(runs):
+        seed = None if seeds is None else seeds[i]
+        if isinstance(r, RunSpec):
+            specs.append(r if seed is None else RunSpec(**{**r.__dict__, "seed": int(seed)}))
+        else:
+            specs.append(run_spec(r, seed))
+    groups: dict[tuple, list[int]] = {}
+    for i, s in enumerate(specs):
+        groups.setdefault(batch_key(s), []).append(i)
+    n = len(specs)
+    s_max = max((len(s.plant.x0) for s in specs), default=0)
+    metrics = np.zeros((n, N_METRICS))
+    final = np.full((n, s_max), np.nan)
+    longest = max((_n_steps(s.duration, float(s.controller.dt)) for s in specs), default=0)
+    n_log = (longest + log_every - 1) // log_every if log_every else 0
+    log = np.full((n, n_log, N_LOG), np.nan) if log_every else None
+    for idx in groups.values():
+        res = run_packed(pack_runs([specs[i] for i in idx]), log_every=log_every,
+                         n_log=n_log, threads=threads)
+        metrics[idx] = res.metrics_array
+        final[idx, :res.final_state.shape[1]] = res.final_state
+        if log is not None:
+            log[idx] = res.log
+    return BatchResult(metrics, final, log, int(log_every))
+
+
+def steps_of(batch: PackedBatch) -> int:
+    """Total control cycles a batch asks for (for rates: cycles per second)."""
+    return int(batch.n_steps.sum())
+
+
+__all__ = ["BatchResult", "PackedBatch", "RunSpec", "batch_closed_loop", "batch_key",
+           "pack_runs", "run_packed", "run_spec", "simulate_batch", "steps_of"]
