@@ -1,0 +1,27 @@
+"""Parameter sweeps and Monte Carlo studies: TOML description, batch runs, NetCDF results.
+
+>>> from rfpt.sweep import load_sweep, run_sweep          # doctest: +SKIP
+>>> ds = run_sweep(load_sweep("examples/tau_noise_sweep.toml"), "out/")  # doctest: +SKIP
+"""
+
+from ._api import run_sweep
+from ._runner import ChunkTask, Progress, pack_chunk, run_chunk
+from ._spec import Axis, Sweep, SweepError, load_sweep, sweep_from_dict
+from ._store import METRIC_DOCS, SweepStore, build_dataset, netcdf_engine
+
+__all__ = [
+    "Axis",
+    "ChunkTask",
+    "METRIC_DOCS",
+    "Progress",
+    "Sweep",
+    "SweepError",
+    "SweepStore",
+    "build_dataset",
+    "load_sweep",
+    "netcdf_engine",
+    "pack_chunk",
+    "run_chunk",
+    "run_sweep",
+    "sweep_from_dict",
+]

@@ -1,0 +1,69 @@
+"""Running a sweep end to end: validate, run pending chunks, store, assemble the Dataset."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import IO, Any
+
+from ._runner import Progress, execute, in_process
+from ._spec import Sweep, load_sweep
+from ._store import SweepStore
+
+
+def run_sweep(sweep: Sweep | str | Path, out: str | Path, *, resume: bool = False,
+              scheduler: str | None = None, workers: int | None = None,
+              threads: int | None = None, max_chunks: int | None = None,
+              progress: bool | IO[str] = True, report: bool = True) -> Any:
+    """Run a sweep into folder ``out`` and return its ``xarray.Dataset``.
+
+    Parameters
+    ----------
+    sweep : Sweep or path
+        A validated sweep, or a sweep TOML file (validated here, before any run).
+    out : path
+        Output folder: chunk files, ``sweep.nc``, summary and plot.
+    resume : bool
+        Continue an interrupted sweep in ``out`` (only the chunks not stored yet run).
+    scheduler : str, optional
+        Address of a Dask scheduler: chunks run there as tasks.
+    workers : int, optional
+        Start a loopback ``LocalCluster`` with this many single-threaded worker processes.
+    threads : int, optional
+        numba threads in-process (default: all); Dask workers use one each.
+    max_chunks : int, optional
+        Stop after this many chunks (the rest with ``resume=True``); the partial Dataset
+        is written all the same.
+    progress : bool or stream
+        Progress line (runs done/total, rate, ETA) on stderr, or on the given stream.
+    report : bool
+        Also write the summary (CSV, markdown) and the plot.
+    """
+    if not isinstance(sweep, Sweep):
+        sweep = load_sweep(sweep)
+    if scheduler is not None and workers is not None:
+        raise ValueError("give --scheduler or --workers, not both")
+    if max_chunks is not None and not (isinstance(max_chunks, int) and max_chunks >= 0):
+        raise ValueError(f"--max-chunks must be an integer >= 0, got {max_chunks!r}")
+    store = SweepStore(out, sweep, resume=resume)
+    pending = store.pending_chunks()
+    if max_chunks is not None:
+        pending = pending[:max_chunks]
+    done_runs = sweep.size - sum(len(sweep.chunk_range(c)) for c in store.pending_chunks())
+    stream = progress if not isinstance(progress, bool) else None
+    bar = Progress(sweep.size, done_runs, stream=stream, enabled=progress is not False)
+    if pending:
+        if scheduler is None and workers is None:
+            execute(sweep, store, chunks=pending, submit=in_process(sweep, threads),
+                    progress=bar)
+        else:
+            from ._dask import dask_client, on_client
+
+            with dask_client(scheduler, workers) as client:
+                execute(sweep, store, chunks=pending, submit=on_client(sweep, client),
+                        progress=bar)
+    ds = store.write_dataset()
+    if report:
+        from ._report import write_report
+
+        write_report(ds, sweep, Path(out))
+    return ds

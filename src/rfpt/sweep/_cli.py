@@ -1,0 +1,55 @@
+"""CLI sub-command ``rfpt sweep``."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``sweep`` to the ``rfpt`` command line."""
+    p = sub.add_parser("sweep", help="run a parameter sweep / Monte Carlo study to NetCDF",
+                       description="Run every point of a sweep file (grid or Monte Carlo) in "
+                                   "the compiled batch engine; write DIR/sweep.nc, a summary "
+                                   "(CSV, markdown) and a plot.")
+    p.add_argument("sweep", help="sweep TOML file (base scenario + [axes])")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--resume", action="store_true",
+                   help="continue an interrupted sweep in --out (runs only missing chunks)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--scheduler", metavar="ADDRESS",
+                       help="Dask scheduler address (tcp://host:port): chunks run there")
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="start a loopback Dask LocalCluster with N worker processes")
+    p.add_argument("--threads", type=int, default=None,
+                   help="numba threads in-process (default: all cores)")
+    p.add_argument("--chunk-size", type=int, default=None,
+                   help="runs per chunk (overrides sweep.chunk_size)")
+    p.add_argument("--max-chunks", type=int, default=None,
+                   help="stop after N chunks (continue later with --resume)")
+    p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+    p.add_argument("--no-report", action="store_true", help="no summary table / plot")
+    p.set_defaults(func=cmd_sweep)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """``rfpt sweep SWEEP.toml --out DIR``."""
+    from pathlib import Path
+
+    from ._api import run_sweep
+    from ._spec import SweepError, load_sweep
+
+    sweep = load_sweep(args.sweep, validate=False)
+    if args.chunk_size is not None:
+        if args.chunk_size < 1:
+            raise SweepError(f"--chunk-size must be >= 1, got {args.chunk_size}")
+        sweep.chunk_size = args.chunk_size
+    sweep.validate()
+    ds = run_sweep(sweep, args.out, resume=args.resume, scheduler=args.scheduler,
+                   workers=args.workers, threads=args.threads, max_chunks=args.max_chunks,
+                   progress=not args.no_progress, report=not args.no_report)
+    out = Path(args.out)
+    state = "complete" if ds.attrs["complete"] else \
+        f"partial ({ds.attrs['runs_done']}/{ds.attrs['runs']} runs; continue with --resume)"
+    print(f"{sweep.name}: {state}; wrote {out / 'sweep.nc'} (dims: "
+          f"{', '.join(f'{d}={n}' for d, n in ds.sizes.items())})")
+    return 0

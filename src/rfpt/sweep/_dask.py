@@ -1,0 +1,84 @@
+"""Chunks of runs as tasks on a Dask distributed cluster.
+
+Each task is :func:`rfpt.sweep._runner.run_chunk` on one packed chunk (plain numpy arrays):
+the worker runs the compiled batch engine on it with one numba thread (a worker process per
+core).  Results come back as they finish and are stored at once by the caller.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+from typing import Any
+
+import numpy as np
+
+from ._runner import pack_chunk, run_chunk
+from ._spec import Sweep
+
+
+def _task(task, threads: int) -> tuple[int, np.ndarray]:
+    return run_chunk(task, threads=threads)
+
+
+@contextmanager
+def dask_client(scheduler: str | None = None, workers: int | None = None) -> Iterator[Any]:
+    """A ``distributed.Client``: to ``scheduler``, or on a loopback ``LocalCluster``.
+
+    ``workers`` starts ``LocalCluster(n_workers=workers, processes=True,
+    threads_per_worker=1, host="127.0.0.1")``, closed on exit.
+    """
+    from distributed import Client, LocalCluster
+
+    if scheduler is not None:
+        client = Client(scheduler)
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    if not (isinstance(workers, int) and workers >= 1):
+        raise ValueError(f"--workers must be an integer >= 1, got {workers!r}")
+    cluster = LocalCluster(n_workers=workers, processes=True, threads_per_worker=1,
+                           host="127.0.0.1", dashboard_address=None)
+    try:
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+    finally:
+        cluster.close()
+
+
+def on_client(sweep: Sweep, client: Any, threads: int = 1, in_flight: int | None = None):
+    """A ``submit`` for :func:`rfpt.sweep._runner.execute` that runs chunks on ``client``.
+
+    At most ``in_flight`` chunks (default: twice the workers, plus two) are packed and
+    submitted ahead, so memory stays bounded however long the sweep.
+    """
+    from distributed import as_completed
+
+    def submit(todo: list[int]):
+        n_workers = max(len(client.scheduler_info().get("workers", {})), 1)
+        ahead = in_flight or 2 * n_workers + 2
+        queue = list(todo)
+        fp = sweep.fingerprint()[:12]
+        futures = as_completed()
+        running = 0
+
+        def add() -> None:
+            c = queue.pop(0)
+            futures.add(client.submit(_task, pack_chunk(sweep, c), threads,
+                                      key=f"rfpt-chunk-{fp}-{c}", pure=False))
+
+        while queue and running < ahead:
+            add()
+            running += 1
+        for fut in futures:
+            chunk, metrics = fut.result()
+            fut.release()
+            yield chunk, metrics
+            if queue:
+                add()
+    return submit

@@ -1,0 +1,121 @@
+"""Running a sweep: chunks of runs through the batch engine, in-process or on Dask workers.
+
+A chunk is a contiguous range of flat run indices.  It is packed here (plain numpy arrays,
+grouped by plant/controller kind) and run by :func:`run_chunk`, the same function in-process
+and on a Dask worker; every finished chunk goes to the :class:`~rfpt.sweep._store.SweepStore`
+at once, so an interrupted sweep keeps what it did.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass
+from typing import IO, Any
+
+import numpy as np
+
+from ..sim._batch import PackedBatch, batch_key, pack_runs, run_packed, run_spec
+from ..sim._loop import N_METRICS
+from ._spec import Sweep
+from ._store import SweepStore
+
+
+@dataclass
+class ChunkTask:
+    """Everything a worker needs to run one chunk: packed groups and where their rows go."""
+
+    chunk: int
+    n_runs: int
+    groups: list[tuple[np.ndarray, PackedBatch]]
+
+
+def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask:
+    """Pack the runs of chunk ``chunk`` of a validated sweep."""
+    rng = sweep.chunk_range(chunk)
+    specs = []
+    for flat in rng:
+        sc, seed = sweep.scenario_of(flat)
+        specs.append(run_spec(sc, seed))
+    groups: dict[tuple, list[int]] = {}
+    for i, s in enumerate(specs):
+        groups.setdefault(batch_key(s), []).append(i)
+    packed = [(np.array(idx, dtype=np.int64), pack_runs([specs[i] for i in idx]))
+              for idx in groups.values()]
+    return ChunkTask(chunk, len(specs), packed)
+
+
+def run_chunk(task: ChunkTask, threads: int | None = None) -> tuple[int, np.ndarray]:
+    """Run a packed chunk in the compiled batch engine; ``(chunk, metrics N x N_METRICS)``."""
+    metrics = np.full((task.n_runs, N_METRICS), np.nan)
+    for idx, batch in task.groups:
+        metrics[idx] = run_packed(batch, threads=threads).metrics_array
+    return task.chunk, metrics
+
+
+class Progress:
+    """A progress line on a stream (stderr): runs done/total, rate, ETA.
+
+    On a terminal the line is redrawn in place; otherwise a line is printed at most every
+    ``interval`` seconds and at the end.
+    """
+
+    def __init__(self, total: int, done: int = 0, stream: IO[str] | None = None,
+                 interval: float = 2.0, enabled: bool = True) -> None:
+        self.total = total
+        self.done = done
+        self.start_done = done
+        self.stream = stream if stream is not None else sys.stderr
+        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
+        self.interval = interval if not self.tty else 0.1
+        self.enabled = enabled
+        self.t0 = time.perf_counter()
+        self.t_last = -1e9
+
+    def line(self) -> str:
+        elapsed = time.perf_counter() - self.t0
+        ran = self.done - self.start_done
+        rate = ran / elapsed if elapsed > 0 else 0.0
+        left = self.total - self.done
+        eta = left / rate if rate > 0 else float("nan")
+        frac = self.done / self.total if self.total else 1.0
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        eta_s = f"{eta:7.1f} s" if eta == eta else "      ? s"
+        return (f"[{bar}] {self.done}/{self.total} runs  {rate:9.1f} runs/s  ETA {eta_s}")
+
+    def update(self, n: int) -> None:
+        self.done += n
+        now = time.perf_counter()
+        if not self.enabled:
+            return
+        if now - self.t_last >= self.interval or self.done >= self.total:
+            self.t_last = now
+            end = "\n" if (not self.tty or self.done >= self.total) else ""
+            self.stream.write(("\r" if self.tty else "") + self.line() + end)
+            self.stream.flush()
+
+
+def execute(sweep: Sweep, store: SweepStore, *, chunks: Iterable[int],
+            submit: Callable[[list[int]], Iterable[tuple[int, np.ndarray]]],
+            progress: Progress | None = None) -> int:
+    """Hand ``chunks`` to ``submit`` (which yields finished chunks) and store each one.
+
+    Returns the number of chunks stored.
+    """
+    todo = list(chunks)
+    stored = 0
+    for chunk, metrics in submit(todo):
+        store.write_chunk(chunk, metrics)
+        stored += 1
+        if progress is not None:
+            progress.update(metrics.shape[0])
+    return stored
+
+
+def in_process(sweep: Sweep, threads: int | None = None) -> Callable[[list[int]], Any]:
+    """A ``submit`` that runs chunks one after the other in this process, on all cores."""
+    def submit(todo: list[int]):
+        for c in todo:
+            yield run_chunk(pack_chunk(sweep, c), threads=threads)
+    return submit
