@@ -220,6 +220,12 @@ class BatchResult:
         return out
 
 
+def _check_log_every(log_every: object) -> None:
+    if isinstance(log_every, bool) or not isinstance(log_every, int | np.integer) \
+            or log_every < 0:
+        raise ValueError(f"log_every must be an integer >= 0, got {log_every!r}")
+
+
 def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = None,
                threads: int | None = None) -> BatchResult:
     """Run one packed batch in the compiled engine.
@@ -235,9 +241,7 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
     threads : int, optional
         numba threads for this call (default: numba's current setting).
     """
-    if isinstance(log_every, bool) or not isinstance(log_every, int | np.integer) \
-            or log_every < 0:
-        raise ValueError(f"log_every must be an integer >= 0, got {log_every!r}")
+    _check_log_every(log_every)
     n = len(batch)
     if log_every:
         longest = int(batch.n_steps.max()) if n else 0
@@ -287,6 +291,7 @@ def simulate_batch(runs: Sequence[Any], *, seeds: Sequence[int] | None = None,
         Rows in the order of ``runs``; run ``i`` equals
         ``simulate(..., seed=seeds[i])`` of the same run.
     """
+    _check_log_every(log_every)
     if seeds is not None and len(seeds) != len(runs):
         raise ValueError(f"seeds: expected {len(runs)} seeds (one per run), got {len(seeds)}")
     specs = []

@@ -1,0 +1,63 @@
+"""The batch engine gives exactly the single-run results, whatever the thread or the order."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rfpt.experiments import load_scenario
+from rfpt.sim._batch import pack_runs, run_packed, run_spec, simulate_batch
+
+
+@pytest.fixture(scope="module")
+def scenarios():
+    base = load_scenario("vdp_double_compartment_noisy").with_overrides({"duration": 0.3})
+    overrides = [
+        {}, {"controller.tau": 2.0e-3}, {"plant.m": 1.8, "plant.k": 120.0},
+        {"sensor.noise_sigma": 1.0e-3}, {"trajectory.amplitude": 0.7, "trajectory.omega": 6.0},
+        {"controller.variant": "exact_delay"}, {"controller.lambda": 10.0},
+        {"seed": 12345}, {"duration": 0.25},
+    ]
+    ctc = load_scenario("vdp_ctc_noisy").with_overrides({"duration": 0.3})
+    return [base.with_overrides(o) for o in overrides] + [ctc]
+
+
+def test_batch_equals_single_runs_exactly(scenarios):
+    seeds = list(range(3, 3 + len(scenarios)))
+    res = simulate_batch(scenarios, seeds=seeds, log_every=3)
+    for i, sc in enumerate(scenarios):
+        single = sc.simulate(seed=seeds[i])
+        np.testing.assert_array_equal(res.metrics_array[i], single.metrics_array)
+        assert res.metrics(i) == single.metrics()
+        # the decimated time series are the single run's every third row
+        rows = single.data[::3]
+        np.testing.assert_array_equal(res.log[i, :rows.shape[0]], rows)
+        assert np.isnan(res.log[i, rows.shape[0]:]).all()
+
+
+def test_result_independent_of_thread_and_order(scenarios):
+    specs = [run_spec(sc, seed=s) for sc in scenarios[:4] for s in range(8)]
+    batch = pack_runs(specs)
+    one = run_packed(batch, threads=1).metrics_array
+    two = run_packed(batch, threads=2).metrics_array
+    np.testing.assert_array_equal(one, two)
+    perm = np.random.default_rng(0).permutation(len(specs))
+    shuffled = run_packed(batch.take(perm), threads=2).metrics_array
+    np.testing.assert_array_equal(shuffled, one[perm])
+    # different seeds give different noise
+    assert len({tuple(r) for r in one[:8]}) == 8
+
+
+def test_summary_only_keeps_no_time_series(scenarios):
+    res = simulate_batch(scenarios[:2])
+    assert res.log is None
+    assert res.metrics_columns()["max_error"].shape == (2,)
+
+
+def test_bad_batch_input_is_named(scenarios):
+    with pytest.raises(ValueError, match="seeds"):
+        simulate_batch(scenarios[:2], seeds=[1])
+    with pytest.raises(ValueError, match="log_every"):
+        simulate_batch(scenarios[:1], log_every=-1)
+    with pytest.raises(ValueError, match="seed"):
+        simulate_batch(scenarios[:1], seeds=[-1])
