@@ -27,7 +27,7 @@ MODEL_AFFINE = 1
 """Approximate model kind: ``Q = A_m q_def + B_m`` (eq. 33); parameters ``[A_m, B_m]``."""
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # performance: no call, fewer refcounts
 def plant_derivative(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float,
                      dx: np.ndarray) -> None:
     """Write the time derivative of the plant state ``x`` under input ``u`` into ``dx``."""
@@ -39,7 +39,7 @@ def plant_derivative(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float
             dx[i] = np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # performance: no call, fewer refcounts
 def rk4_step(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float, h: float,
              work: np.ndarray) -> None:
     """One classical Runge-Kutta step of length ``h`` [s] with ``u`` held; ``x`` in place.
