@@ -1,0 +1,285 @@
+"""rfpt benchmarks, each measured in the same run as its baseline.
+
+    PYTHONPATH=src python benchmarks/run.py --json bench.json [--quick]
+
+* single run: ns per control step of the van der Pol double-compartment loop (20 s,
+  dt = 1 ms, 4 RK4 sub-steps, eq. 32 derivatives, noise), against the very same functions as
+  plain Python (``NUMBA_DISABLE_JIT=1``, in a subprocess, shorter run, per step) and against a
+  plain C loop (benchmarks/c/rfpt_loop.c, gcc -O2) whose final state is checked against rfpt's;
+* batch: control steps per second over 1000 seeds with 1 and 2 numba threads;
+* cold start: wall time of the CLI in a fresh process, JIT cache warm and empty;
+* memory: peak RSS of a 100,000-run summary-only sweep (1 s runs), in a subprocess;
+* per-step API: median ns of one ``Controller.step`` call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+SRC = ROOT / "src"
+SCENARIO = "vdp_double_compartment_noisy"
+
+
+def _env(**extra: str) -> dict[str, str]:
+    env = dict(os.environ)
+    env["PYTHONPATH"] = str(SRC) + os.pathsep + env.get("PYTHONPATH", "")
+    env.update(extra)
+    return env
+
+
+def _loop_args(duration: float | None = None):
+    from rfpt.controllers import controller_kind
+    from rfpt.experiments import load_scenario
+    from rfpt.sim import N_LOG, N_METRICS, N_TIMING
+
+    sc = load_scenario(SCENARIO)
+    if duration is not None:
+        sc = sc.with_overrides({"duration": duration})
+    kind, size = controller_kind(sc.controller)
+    n_steps = int(round(sc.duration / sc.controller.dt))
+
+    def make():
+        return (sc.plant.kind, sc.plant.params, sc.plant.x0.copy(), kind, sc.controller.pack(),
+                np.zeros(size), sc.trajectory.pack(), sc.sensor.pack(), sc.actuator.pack(),
+                np.zeros(N_TIMING), float(sc.controller.dt), n_steps, sc.substeps, sc.seed,
+                np.zeros(0, np.int64), np.zeros(0), 1.0e6, np.zeros((0, N_LOG)), 1,
+                np.zeros(N_METRICS))
+    return sc, n_steps, make
+
+
+def bench_single(repeats: int) -> dict:
+    from rfpt.sim import closed_loop
+
+    sc, n_steps, make = _loop_args()
+    closed_loop(*make())  # compile / load the cache
+    best = np.inf
+    for _ in range(repeats):
+        a = make()
+        t0 = time.perf_counter()
+        closed_loop(*a)
+        best = min(best, (time.perf_counter() - t0) / n_steps * 1e9)
+    final = a[2]
+    return {"single_run_ns_per_step": best, "final_state": final.tolist(),
+            "metrics": a[-1].tolist(), "n_steps": n_steps}
+
+
+def bench_python(duration: float) -> dict:
+    code = textwrap.dedent(f"""
+        import json, sys, time
+        sys.path.insert(0, {str(ROOT / 'benchmarks')!r})
+        from run import _loop_args
+        from rfpt.sim import closed_loop
+        sc, n, make = _loop_args({duration!r})
+        a = make()
+        t0 = time.perf_counter()
+        closed_loop(*a)
+        print(json.dumps({{"ns": (time.perf_counter() - t0) / n * 1e9, "n": n}}))
+    """)
+    out = subprocess.run([sys.executable, "-c", code], env=_env(NUMBA_DISABLE_JIT="1"),
+                         capture_output=True, text=True, check=True)
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    return {"python_loop_ns_per_step": r["ns"], "python_loop_steps": r["n"]}
+
+
+def bench_c(repeats: int, reference: dict) -> dict:
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        return {"c_loop_ns_per_step": None, "c_loop_note": "gcc not found"}
+    sc, n_steps, _ = _loop_args()
+    exe = Path(tempfile.mkdtemp(prefix="rfpt-bench-")) / "rfpt_loop"
+    subprocess.run([gcc, "-O2", "-o", str(exe), str(ROOT / "benchmarks" / "c" / "rfpt_loop.c"),
+                    "-lm"], check=True)
+    act = sc.actuator.pack()
+    args = [repeats, sc.controller.dt, n_steps, sc.substeps, sc.seed, *sc.plant.params,
+            *sc.controller.pack(), *sc.trajectory.pack(), *sc.sensor.pack(),
+            max(act[0], -1e308), min(act[1], 1e308)]
+    out = subprocess.run([str(exe), *[str(a) if isinstance(a, int) else repr(float(a))
+                                      for a in args]], capture_output=True, text=True,
+                         check=True).stdout.split()
+    ns, x0, x1 = float(out[0]), float(out[1]), float(out[2])
+    ref = reference["final_state"]
+    diff = max(abs(x0 - ref[0]), abs(x1 - ref[1]))
+    return {"c_loop_ns_per_step": ns, "c_final_state": [x0, x1],
+            "c_final_state_max_abs_diff": diff, "c_final_state_ok": diff <= 1e-9}
+
+
+def bench_batch(n_seeds: int) -> dict:
+    import numba
+
+    from rfpt.experiments import load_scenario
+    from rfpt.sim._batch import pack_runs, run_packed, run_spec, steps_of
+
+    sc = load_scenario(SCENARIO)
+    batch = pack_runs([run_spec(sc, seed=s) for s in range(n_seeds)])
+    run_packed(batch.take(np.arange(2)), threads=1)  # compile / load the cache
+    out = {"batch_runs": n_seeds, "batch_steps": steps_of(batch)}
+    results = {}
+    for threads in (1, 2):
+        if threads > numba.config.NUMBA_NUM_THREADS:
+            out[f"batch_steps_per_second_{threads}_thread{'s' if threads > 1 else ''}"] = None
+            continue
+        t0 = time.perf_counter()
+        res = run_packed(batch, threads=threads)
+        dt = time.perf_counter() - t0
+        results[threads] = res.metrics_array
+        key = f"batch_steps_per_second_{threads}_thread{'s' if threads > 1 else ''}"
+        out[key] = steps_of(batch) / dt
+    if len(results) == 2:
+        out["batch_1_vs_2_threads_identical"] = bool(np.array_equal(results[1], results[2]))
+    return out
+
+
+def _cli_command(out_dir: str) -> tuple[list[str], str]:
+    """``rfpt reproduce vdp`` if it has landed, else ``rfpt run``, else a scenario run."""
+    import importlib.util
+
+    if importlib.util.find_spec("rfpt.experiments.reproduce_vdp") is not None:
+        return ([sys.executable, "-m", "rfpt.cli", "reproduce", "vdp", "--out", out_dir],
+                "rfpt reproduce vdp --out TMP")
+    probe = subprocess.run([sys.executable, "-m", "rfpt.cli", "run", SCENARIO, "--out",
+                            out_dir], env=_env(), capture_output=True, text=True)
+    if probe.returncode == 0:
+        return ([sys.executable, "-m", "rfpt.cli", "run", SCENARIO, "--out", out_dir],
+                f"rfpt run {SCENARIO} --out TMP (reproduce vdp not landed)")
+    code = (f"from rfpt.experiments import load_scenario; "
+            f"print(load_scenario({SCENARIO!r}).simulate().metrics())")
+    return ([sys.executable, "-c", code],
+            f"python -c 'load_scenario({SCENARIO!r}).simulate()' (reproduce vdp not landed; "
+            f"rfpt run failed: {probe.stderr.strip().splitlines()[-1][:120]})")
+
+
+def bench_cold_start() -> dict:
+    tmp = Path(tempfile.mkdtemp(prefix="rfpt-cold-"))
+    cmd, label = _cli_command(str(tmp / "out"))
+    out = {"cold_start_command": label}
+    for name in ("off", "on"):
+        cache = tmp / f"cache-{name}"
+        cache.mkdir()
+        env = _env(NUMBA_CACHE_DIR=str(cache), RFPT_CACHE_DIR=str(cache))
+        if name == "on":  # populate the cache first, then time a fresh process
+            subprocess.run(cmd, env=env, capture_output=True, check=True)
+        t0 = time.perf_counter()
+        subprocess.run(cmd, env=env, capture_output=True, check=True)
+        out[f"cold_start_s_cache_{name}"] = time.perf_counter() - t0
+    out["cold_start_s"] = out["cold_start_s_cache_on"]
+    shutil.rmtree(tmp, ignore_errors=True)
+    return out
+
+
+def bench_memory(runs: int, duration: float) -> dict:
+    code = textwrap.dedent(f"""
+        import json, resource, sys, tempfile, time
+        from rfpt.sweep import run_sweep, sweep_from_dict
+        doc = {{"name": "mem", "base": {SCENARIO!r}, "fixed": {{"duration": {duration!r}}},
+               "sweep": {{"chunk_size": 5000}}, "axes": {{"seed": {{"range": [0, {runs}]}}}}}}
+        t0 = time.perf_counter()
+        ds = run_sweep(sweep_from_dict(doc), tempfile.mkdtemp(), progress=False, report=False)
+        wall = time.perf_counter() - t0
+        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        print(json.dumps({{"rss": rss, "wall": wall, "done": int(ds.attrs["runs_done"])}}))
+    """)
+    out = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True,
+                         text=True, check=True)
+    r = json.loads(out.stdout.strip().splitlines()[-1])
+    return {"sweep_100k_peak_rss_mb": r["rss"], "sweep_100k_runs": r["done"],
+            "sweep_100k_run_duration_s": duration, "sweep_100k_wall_s": r["wall"]}
+
+
+def bench_api(n: int = 20000) -> dict:
+    from rfpt.controllers import Controller, RFPTConfig
+
+    ctrl = Controller(RFPTConfig())
+    for _ in range(100):
+        ctrl.step(0.0, 0.0, 0.0, 0.0)
+    times = np.empty(n)
+    clock = time.perf_counter_ns
+    for i in range(n):
+        q = 1.0e-4 * (i % 100)
+        t0 = clock()
+        ctrl.step(q, 0.0, 0.0, 0.0)
+        times[i] = clock() - t0
+    return {"per_step_api_median_ns": float(np.median(times))}
+
+
+def machine() -> dict:
+    try:
+        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+    except OSError:
+        lscpu = ""
+    info = {ln.split(":", 1)[0].strip(): ln.split(":", 1)[1].strip()
+            for ln in lscpu.splitlines() if ":" in ln}
+    load = os.getloadavg() if hasattr(os, "getloadavg") else None
+    import numba
+
+    return {"model": info.get("Model name"), "cpus": info.get("CPU(s)"),
+            "python": platform.python_version(), "numba": numba.__version__,
+            "loadavg_at_start": load}
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", help="write the results to this JSON file")
+    ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
+    ap.add_argument("--skip", nargs="*", default=[],
+                    choices=["python", "c", "batch", "cold", "memory", "api"])
+    ap.add_argument("--mem-duration", type=float, default=1.0,
+                    help="simulated seconds of each run of the 100,000-run sweep")
+    args = ap.parse_args()
+    sys.path.insert(0, str(SRC))
+    res: dict = {"command": " ".join(["python", "benchmarks/run.py", *sys.argv[1:]]),
+                 "machine": machine()}
+    print(f"machine: {res['machine']}", flush=True)
+    res.update(bench_single(repeats=5 if args.quick else 15))
+    print(f"single run: {res['single_run_ns_per_step']:.1f} ns/step", flush=True)
+    if "c" not in args.skip:
+        res.update(bench_c(5 if args.quick else 15, res))
+        print(f"C loop: {res['c_loop_ns_per_step']:.1f} ns/step; final state {res['c_final_state']}"
+              f" vs rfpt {res['final_state']} (max diff {res['c_final_state_max_abs_diff']:.3g}"
+              f", ok={res['c_final_state_ok']})", flush=True)
+        res["single_vs_c_ratio"] = res["single_run_ns_per_step"] / res["c_loop_ns_per_step"]
+    if "python" not in args.skip:
+        res.update(bench_python(0.1 if args.quick else 0.5))
+        res["python_vs_single_speedup"] = (res["python_loop_ns_per_step"]
+                                           / res["single_run_ns_per_step"])
+        print(f"plain Python: {res['python_loop_ns_per_step']:.0f} ns/step "
+              f"({res['python_vs_single_speedup']:.0f}x slower)", flush=True)
+    if "api" not in args.skip:
+        res.update(bench_api())
+        print(f"Controller.step: median {res['per_step_api_median_ns']:.0f} ns", flush=True)
+    if "batch" not in args.skip:
+        res.update(bench_batch(100 if args.quick else 1000))
+        s1, s2 = res["batch_steps_per_second_1_thread"], res["batch_steps_per_second_2_threads"]
+        if s1 and s2:
+            res["batch_scaling_1_to_2"] = s2 / s1
+        print(f"batch: {s1:.3g} steps/s (1 thread), {s2:.3g} steps/s (2 threads)", flush=True)
+    if "cold" not in args.skip:
+        res.update(bench_cold_start())
+        print(f"cold start ({res['cold_start_command']}): cache on "
+              f"{res['cold_start_s_cache_on']:.2f} s, off {res['cold_start_s_cache_off']:.2f} s",
+              flush=True)
+    if "memory" not in args.skip:
+        res.update(bench_memory(10_000 if args.quick else 100_000, args.mem_duration))
+        print(f"sweep of {res['sweep_100k_runs']} runs: peak RSS "
+              f"{res['sweep_100k_peak_rss_mb']:.0f} MB, {res['sweep_100k_wall_s']:.1f} s",
+              flush=True)
+    res["loadavg_at_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
+    if args.json:
+        Path(args.json).write_text(json.dumps(res, indent=1, default=float))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
