@@ -1,0 +1,100 @@
+"""CLI sub-command ``rfpt analyze`` (``filter``, ``convergence``)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def _positive_float(name: str):
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = math.nan
+        if not (math.isfinite(v) and v > 0):
+            raise ValueError(f"{name} must be a finite number > 0, got {text!r}")
+        return v
+
+    return parse
+
+
+def _check_int(name: str, v: int, lo: int) -> int:
+    if v < lo:
+        raise ValueError(f"{name} must be an integer >= {lo}, got {v!r}")
+    return v
+
+
+def _cmd_filter(args: argparse.Namespace) -> int:
+    from ._report import filter_analysis
+
+    tau = _positive_float("--tau")(args.tau)
+    dt = _positive_float("--dt")(args.dt)
+    n = _check_int("--n", args.n, 1)
+    s = filter_analysis(args.out, tau=tau, n=n, dt=dt, seed=args.seed,
+                        n_samples=_check_int("--samples", args.samples, 1000))
+    print(f"filter: {n} compartments, tau = {tau:g} s: low-frequency delay "
+          f"{s['low_frequency_delay_s']:.4g} s, noise gain {s['noise_gain']:.4g} "
+          f"(white), {s['noise_gain_by_source']['acceleration']:.4g} (eq. 32b); wrote "
+          f"{args.out}/filter.json and {len(s.get('figures', []))} figures")
+    return 0
+
+
+def _cmd_convergence(args: argparse.Namespace) -> int:
+    from ._report import convergence_analysis
+
+    if args.mass_error is not None and not (0 <= args.mass_error < 1):
+        raise ValueError(f"--mass-error must be in [0, 1), got {args.mass_error!r}")
+    if not (0 < args.contraction < 1):
+        raise ValueError(f"--contraction must be in (0, 1), got {args.contraction!r}")
+    if args.seed is not None and args.seed < 0:
+        raise ValueError(f"--seed must be an integer >= 0, got {args.seed!r}")
+    s = convergence_analysis(args.out, args.scenario, seed=args.seed,
+                             mass_error=args.mass_error,
+                             slope_range=tuple(args.slope_range) if args.slope_range else None,
+                             contraction=args.contraction,
+                             grid=_check_int("--grid", args.grid, 5))
+    lo, hi = s["a_c_range"]
+    print(f"convergence: {s['scenario']}: share |G'| >= 1 = {s['share_abs_g_prime_ge_1']:.3%}, "
+          f"G'* = {s['g_prime_at_fixed_point']:.3g}, filtered-loop spectral radius "
+          f"{s['filtered_loop_spectral_radius']:.3g}; recommended B_c = "
+          f"{s['recommended_b_c_sign']:+d}, A_c in [{lo}, {hi}]; wrote "
+          f"{args.out}/convergence.json")
+    for w in s["warnings"]:
+        print(f"warning: {w}")
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``analyze filter`` and ``analyze convergence`` to the ``rfpt`` command line."""
+    from ._report import DEFAULT_SCENARIO
+
+    p = sub.add_parser("analyze", help="analyse the compartment filters or the convergence of "
+                                       "the deformation (paper §2.2, §3)")
+    asub = p.add_subparsers(dest="analysis", metavar="ANALYSIS", required=True)
+
+    f = asub.add_parser("filter", help="frequency response, delay and noise gain of the "
+                                       "compartments (Figs. 2-3)")
+    f.add_argument("--out", required=True, help="output folder (filter.json, PNG figures)")
+    f.add_argument("--tau", default="1e-3", help="compartment time constant [s] (1e-3)")
+    f.add_argument("--n", type=int, default=2, help="number of compartments (2: the paper's)")
+    f.add_argument("--dt", default="1e-3", help="control period [s] (1e-3)")
+    f.add_argument("--seed", type=int, default=0, help="seed of the noise-gain simulation")
+    f.add_argument("--samples", type=int, default=200_000,
+                   help="samples of the noise-gain simulation")
+    f.set_defaults(func=_cmd_filter)
+
+    c = asub.add_parser("convergence", help="G' along a run, basin maps, chaos, filtered loop, "
+                                            "recommended B_c and A_c")
+    c.add_argument("--out", required=True, help="output folder (convergence.json, PNG figures)")
+    c.add_argument("--scenario", default=DEFAULT_SCENARIO,
+                   help=f"scenario file or shipped name (default {DEFAULT_SCENARIO})")
+    c.add_argument("--seed", type=int, default=None, help="noise seed (default: the scenario's)")
+    c.add_argument("--mass-error", type=float, default=0.5,
+                   help="relative bound of the model's mass error for the recommendation (0.5)")
+    c.add_argument("--slope-range", type=float, nargs=2, metavar=("LO", "HI"), default=None,
+                   help="bounds of F' for the recommendation (instead of --mass-error)")
+    c.add_argument("--contraction", type=float, default=0.9,
+                   help="required contraction factor of the recommendation (0.9)")
+    c.add_argument("--grid", type=int, default=61, help="points per axis of the basin maps")
+    c.set_defaults(func=_cmd_convergence)
