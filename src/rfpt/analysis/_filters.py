@@ -63,6 +63,21 @@ def _check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
         raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
 
 
+def _quiet(convert, sys):
+    """A python-control conversion without scipy's warning about exact leading zeros."""
+    import warnings
+
+    from scipy.signal import BadCoefficients
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BadCoefficients)
+        return convert(sys)
+
+
+def _to_tf(sys: control.StateSpace) -> control.TransferFunction:
+    return _quiet(control.ss2tf, sys)
+
+
 def compartment_state_space(tau: float, n: int = 2, *, normalized: bool = True
                             ) -> control.StateSpace:
     """Continuous-time state space of a chain of ``n`` compartments (eq. 22).
@@ -90,7 +105,7 @@ def compartment_transfer_function(tau: float, n: int = 2, *, normalized: bool = 
     ``1 / (tau s + 1)**n`` when ``normalized`` (eq. 29), ``tau**(1-n)...``: for ``n = 2``
     unnormalized it is ``(1/tau) / (s**2 + 2 s / tau + 1 / tau**2)`` (eq. 24); ``tau`` in s.
     """
-    return control.ss2tf(compartment_state_space(tau, n, normalized=normalized))
+    return _to_tf(compartment_state_space(tau, n, normalized=normalized))
 
 
 def compartment_discrete_state_space(tau: float, dt: float, n: int = 2,
@@ -124,7 +139,7 @@ def compartment_discrete_transfer_function(tau: float, dt: float, n: int = 2,
                                            convention: Convention = "zoh"
                                            ) -> control.TransferFunction:
     """Discrete transfer function of the chain; see :func:`compartment_discrete_state_space`."""
-    return control.ss2tf(compartment_discrete_state_space(tau, dt, n, method, convention))
+    return _to_tf(compartment_discrete_state_space(tau, dt, n, method, convention))
 
 
 def difference_filter(dt: float, which: Literal["velocity", "acceleration"]
@@ -255,7 +270,7 @@ def white_noise_gain(sys: control.LTI) -> float:
     """
     if not sys.isdtime(strict=True):
         raise ValueError("white_noise_gain needs a discrete-time system (give dt)")
-    ss = control.ss(sys)
+    ss = _quiet(control.ss, sys)
     a, b, c, d = (np.asarray(m, dtype=float) for m in (ss.A, ss.B, ss.C, ss.D))
     if a.size == 0:
         return float(np.sqrt(np.sum(d * d)))
