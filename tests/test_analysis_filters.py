@@ -87,6 +87,7 @@ def test_discrete_zoh_matches_continuous_at_sample_instants(n, ratio):
     assert np.allclose(np.squeeze(yk), y_block, atol=1e-12)
 
 
+@pytest.mark.filterwarnings("ignore::scipy.signal.BadCoefficients")  # 1/z**n has leading zeros
 def test_euler_at_dt_equal_tau_is_a_pure_delay_without_filtering():
     dt = tau = 1e-3
     for n in (1, 2, 3):
