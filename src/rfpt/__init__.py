@@ -8,7 +8,9 @@ from ._jit_cache import configure as _configure_jit_cache
 
 _configure_jit_cache()
 
-from .controllers import Controller  # noqa: E402, CTCConfig, RFPTConfig
+from . import blocks, controllers, experiments, plants, sim  # noqa: E402
+from .controllers import Controller, CTCConfig, RFPTConfig  # noqa: E402
+from .experiments import Scenario, load_scenario  # noqa: E402
 from .sim import (  # noqa: E402
     Actuator,
     Plant,
@@ -28,9 +30,16 @@ __all__ = [
     "Plant",
     "RFPTConfig",
     "Sensor",
+    "Scenario",
     "SimulationResult",
     "Trajectory",
     "__version__",
+    "blocks",
+    "controllers",
+    "experiments",
+    "load_scenario",
+    "plants",
+    "sim",
     "simulate",
     "van_der_pol_plant",
 ]

@@ -18,7 +18,9 @@ exactly::
 with ``P`` the regularized lower incomplete gamma function (for n = 2 this is eq. 30 over one
 sample: ``Phi = e^{-a} [[1, 0], [a, 1]]``).  Explicit Euler (``Phi = I + A dt``,
 ``Gamma = B dt``) is offered for contrast only: at ``dt = tau`` it degenerates into a pure
-delay of ``n`` whole samples with no filtering at all.
+delay of whole samples with no filtering at all (``n`` samples with the input held over the
+next period; ``n - 1`` with the convention used here, the newest sample held over the
+preceding period, which is how the controller feeds its compartments).
 """
 
 from __future__ import annotations
@@ -113,8 +115,7 @@ def discretize_compartments(
         Number of compartments.
     method : {"exact", "euler"}
         ``"exact"``: zero-order-hold matrix exponential (closed form, see module docstring).
-        ``"euler"``: explicit Euler, for contrast; at ``dt == tau`` a pure delay of ``n``
-        samples.
+        ``"euler"``: explicit Euler, for contrast; at ``dt == tau`` a pure delay.
     """
     _check_tau_n(tau, n)
     if not (isinstance(dt, int | float) and math.isfinite(dt) and dt > 0):

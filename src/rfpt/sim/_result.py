@@ -158,7 +158,7 @@ class SimulationResult:
         """Write the time series to ``.csv`` or ``.nc`` (NetCDF), by the file's ending."""
         path = str(path)
         if path.endswith(".nc"):
-            self.to_xarray().to_netcdf(path, engine="h5netcdf")
+            self.to_xarray().to_netcdf(path)
         elif path.endswith(".csv"):
             self.to_pandas().to_csv(path)
         else:

@@ -1,0 +1,84 @@
+"""Figures of closed-loop runs (matplotlib, Agg backend; imported only when plotting)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def robust_limits(*series: np.ndarray, pct: float = 99.5, pad: float = 0.1) -> tuple[float, float]:
+    """y-limits that contain ``pct`` % of the samples of every series (spikes clipped from view,
+    never from the data)."""
+    vals = np.concatenate([np.asarray(s)[np.isfinite(s)] for s in series])
+    if vals.size == 0:
+        return -1.0, 1.0
+    lo, hi = np.percentile(vals, [100 - pct, pct])
+    if hi <= lo:
+        hi, lo = lo + 1.0, lo - 1.0
+    span = hi - lo
+    return float(lo - pad * span), float(hi + pad * span)
+
+
+def window(result, t0: float, t1: float) -> np.ndarray:
+    """Boolean mask of the samples of ``result`` with ``t0 <= t <= t1`` [s]."""
+    return (result.t >= t0) & (result.t <= t1)
+
+
+def plot_run(result, axes=None, title: str | None = None, unit: str = "m"):
+    """Overview of one run: position, velocity, accelerations, input and tracking error.
+
+    Returns the matplotlib figure.
+    """
+    plt = _plt()
+    if axes is None:
+        fig, axes = plt.subplots(5, 1, figsize=(9, 11), sharex=True, constrained_layout=True)
+    else:
+        fig = np.ravel(axes)[0].figure
+    ax = np.ravel(axes)
+    t = result.t
+    ax[0].plot(t, result.q_measured, lw=0.5, color="0.6", label="measured")
+    ax[0].plot(t, result.q_nominal, "k--", lw=1, label="nominal $q^N$")
+    ax[0].plot(t, result.q, lw=1, label="true $q^R$")
+    ax[0].set_ylabel(f"position [{unit}]")
+    ax[1].plot(t, result.dq_raw, lw=0.4, color="0.6", label="eq. 32a estimate")
+    ax[1].plot(t, result.dq_used, lw=1, label="used by the error rule")
+    ax[1].plot(t, result.dq_nominal, "k--", lw=1, label="nominal")
+    ax[1].set_ylim(*robust_limits(result.dq_nominal, result.dq_used))
+    ax[1].set_ylabel(f"velocity [{unit}/s]")
+    ax[2].plot(t, result.ddq_des, lw=1, label=r"desired $\ddot q^{Des}$")
+    ax[2].plot(t, result.ddq_def, lw=0.7, label=r"deformed $\ddot q^{Def}$")
+    ax[2].plot(t, result.ddq_real_used, lw=0.7, label=r"realized (used) $\ddot q^{R}$")
+    ax[2].set_ylim(*robust_limits(result.ddq_des, result.ddq_def))
+    ax[2].set_ylabel(f"acceleration [{unit}/s²]")
+    ax[3].plot(t, result.u_applied, lw=0.7)
+    ax[3].set_ylim(*robust_limits(result.u_applied))
+    ax[3].set_ylabel("control input")
+    ax[4].plot(t, result.error, lw=1)
+    ax[4].axhline(0, color="k", lw=0.5)
+    ax[4].set_ylabel(f"error $q^N - q^R$ [{unit}]")
+    ax[4].set_xlabel("time [s]")
+    for a in ax[:3]:
+        a.legend(loc="upper right", fontsize=8)
+    for a in ax:
+        a.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def overlay(ax, results: Sequence, labels: Sequence[str], column: str, mask=None, **kw) -> None:
+    """Plot one column of several runs on ``ax``."""
+    for r, lab in zip(results, labels, strict=True):
+        m = slice(None) if mask is None else mask
+        y = r.error if column == "error" else getattr(r, column)
+        ax.plot(r.t[m], y[m], label=lab, **kw)
