@@ -85,6 +85,8 @@ class Table:
         self.used: set[str] = set()
 
     def _name(self, key: str) -> str:
+        if not (isinstance(key, str) and key.replace("_", "a").isalnum() and key.isascii()):
+            key = repr(key)  # a key with spaces, newlines or odd characters, quoted
         return f"{self.path}.{key}" if self.path else key
 
     def has(self, key: str) -> bool:
