@@ -4,6 +4,8 @@ from ._dispatch import (
     MAX_PLANT_STATE,
     MODEL_AFFINE,
     MODEL_VAN_DER_POL,
+    PLANT_DC_MOTOR,
+    PLANT_DC_MOTOR_INDUCTIVE,
     PLANT_STATE_SIZE,
     PLANT_VAN_DER_POL,
     inverse_model,
@@ -11,6 +13,14 @@ from ._dispatch import (
     rk4_step,
 )
 from ._drive import PWM_MAX, pwm_duty, pwm_signed
+from ._motor import (
+    FIT0185,
+    MotorDatasheet,
+    MotorParameters,
+    derive_motor_parameters,
+    steady_state,
+    torsional_stiffness,
+)
 from ._vdp import (
     PAPER_APPROXIMATE,
     PAPER_EXACT,
@@ -20,6 +30,14 @@ from ._vdp import (
 )
 
 __all__ = [
+    "FIT0185",
+    "MotorDatasheet",
+    "MotorParameters",
+    "PLANT_DC_MOTOR",
+    "PLANT_DC_MOTOR_INDUCTIVE",
+    "derive_motor_parameters",
+    "steady_state",
+    "torsional_stiffness",
     "MAX_PLANT_STATE",
     "MODEL_AFFINE",
     "MODEL_VAN_DER_POL",

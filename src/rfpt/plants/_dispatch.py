@@ -10,12 +10,20 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._motor import motor_derivative
 from ._vdp import van_der_pol_acceleration, van_der_pol_inverse
 
 PLANT_VAN_DER_POL = 0
 """Kind code of the van der Pol oscillator; parameters ``[k, a, b1, b2, m]``; state ``[q, dq]``."""
 
-PLANT_STATE_SIZE = {PLANT_VAN_DER_POL: 2}
+PLANT_DC_MOTOR = 1
+"""Kind code of the DC gear motor with a quasi-static armature current (``L = 0``);
+parameters: layout ``MP_*`` of ``rfpt.plants._motor``; input: signed PWM duty; state
+``[q, w]``."""
+PLANT_DC_MOTOR_INDUCTIVE = 2
+"""Kind code of the DC gear motor with its armature inductance; state ``[q, w, i]``."""
+
+PLANT_STATE_SIZE = {PLANT_VAN_DER_POL: 2, PLANT_DC_MOTOR: 2, PLANT_DC_MOTOR_INDUCTIVE: 3}
 """Length of the state vector of each plant kind."""
 
 MAX_PLANT_STATE = 4
@@ -34,6 +42,8 @@ def plant_derivative(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float
     if kind == PLANT_VAN_DER_POL:
         dx[0] = x[1]
         dx[1] = van_der_pol_acceleration(p[0], p[1], p[2], p[3], p[4], x[0], x[1], u)
+    elif kind == PLANT_DC_MOTOR or kind == PLANT_DC_MOTOR_INDUCTIVE:
+        motor_derivative(p, x, u, dx)
     else:
         for i in range(x.shape[0]):
             dx[i] = np.nan
