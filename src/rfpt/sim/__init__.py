@@ -2,7 +2,16 @@
 
 from ._loop import LOG_COLUMNS, N_LOG, N_METRICS, N_TIMING, closed_loop, measure, saturate
 from ._result import COLUMN_DOCS, COLUMNS, FaultEvent, Metrics, SimulationResult, metrics_from_array
-from ._simulate import Actuator, Plant, Sensor, simulate, van_der_pol_plant
+from ._simulate import (
+    Actuator,
+    Plant,
+    Sensor,
+    controller_dt_index,
+    dc_motor_plant,
+    simulate,
+    van_der_pol_plant,
+)
+from ._timing import Timing
 from ._trajectory import Trajectory, nominal
 
 __all__ = [
@@ -18,7 +27,10 @@ __all__ = [
     "Plant",
     "Sensor",
     "SimulationResult",
+    "Timing",
     "Trajectory",
+    "controller_dt_index",
+    "dc_motor_plant",
     "closed_loop",
     "measure",
     "nominal",

@@ -3,7 +3,10 @@
 Every ``dt`` the controller samples the plant, computes its output, and the output is held
 (zero-order hold) while the plant is integrated with ``n_sub`` classical RK4 sub-steps.  The
 sensor adds seeded Gaussian noise and, optionally, quantizes (an encoder).  The actuator
-saturates.  The loop calls the very step functions of the per-step API.
+saturates, or, as the PWM drive of eq. 34, turns the command into a signed whole duty.  The
+``timing`` array switches on digital-controller effects (jitter, latencies, missed cycles;
+see :mod:`rfpt.sim._timing`); all zero is the ideal fixed-cycle loop.  The loop calls the very
+step functions of the per-step API.
 """
 
 from __future__ import annotations
@@ -15,17 +18,41 @@ from numba import njit
 
 from ..controllers import N_DIAG, controller_step
 from ..controllers._common import D_FAULT
-from ..plants import MAX_PLANT_STATE, plant_derivative, rk4_step
+from ..plants import MAX_PLANT_STATE, plant_derivative, pwm_signed, rk4_step
+from ._timing import (
+    FREE_RUNNING_MIN_PERIOD,
+    JITTER_NONE,
+    MODEL_TIMER,
+    N_TIMING,  # noqa: F401 -- re-exported: the timing array's length, defined with its layout
+    T_DT_INDEX,
+    T_JITTER_KIND,
+    T_JITTER_MODEL,
+    T_JITTER_SCALE,
+    T_MEASURED_DT,
+    T_MISS_PROBABILITY,
+    T_OUTPUT_LATENCY,
+    T_READ_LATENCY,
+    TIMER_OFFSET_LIMIT,
+    draw_jitter,
+    rng_seed,
+    rng_uniform,
+)
 from ._trajectory import nominal
 
 # sensor layout
 SENSOR_NOISE_SIGMA = 0
 SENSOR_QUANTUM = 1
 N_SENSOR = 2
-# actuator layout
+# actuator layout (a 2-entry array is a plain saturation)
 ACTUATOR_MIN = 0
 ACTUATOR_MAX = 1
-N_ACTUATOR = 2
+ACTUATOR_PWM_MAX = 2
+"""Full-scale duty of a PWM drive (eq. 34); 0: no PWM, the clipped command is applied."""
+ACTUATOR_POLARITY = 3
+"""+1: a positive command drives positive; -1: reversed wiring (PAPER-NOTES §3.8)."""
+ACTUATOR_DEAD_BAND = 4
+"""Duty counts below which the bridge outputs nothing."""
+N_ACTUATOR = 5
 
 # log columns
 LOG_COLUMNS = (
@@ -52,13 +79,19 @@ def measure(sensor: np.ndarray, q_true: float, noise: float) -> float:
 
 @njit(cache=True)
 def saturate(actuator: np.ndarray, u: float) -> float:
-    """Input the plant receives for command ``u``: clipped to the actuator limits."""
-    return min(max(u, actuator[ACTUATOR_MIN]), actuator[ACTUATOR_MAX])
+    """Input the plant receives for command ``u``: clipped to the actuator limits.
 
-
-# timing layout (digital-controller effects; all zero = the ideal fixed-cycle loop)
-N_TIMING = 8
-"""Entries of the timing array; the meaning of each is defined with the timing effects."""
+    With a PWM drive (``actuator[ACTUATOR_PWM_MAX] > 0``) the clipped command becomes the
+    signed whole duty of eq. 34 (:func:`rfpt.plants.pwm_signed`, with the drive's polarity),
+    zero inside the dead band.
+    """
+    v = min(max(u, actuator[ACTUATOR_MIN]), actuator[ACTUATOR_MAX])
+    if actuator.shape[0] > ACTUATOR_PWM_MAX and actuator[ACTUATOR_PWM_MAX] > 0.0:
+        duty = pwm_signed(v, actuator[ACTUATOR_PWM_MAX], actuator[ACTUATOR_POLARITY])
+        if abs(duty) < actuator[ACTUATOR_DEAD_BAND]:
+            return 0.0
+        return duty
+    return v
 
 # metrics layout, accumulated on the fly (e = q_N - q on the true position)
 M_MAX_ERROR = 0
@@ -71,7 +104,8 @@ M_DIVERGED_AT = 6
 M_N_FAULTS = 7
 M_FIRST_FAULT_AT = 8
 M_STEPS = 9
-N_METRICS = 10
+M_MISSED_CYCLES = 10
+N_METRICS = 11
 
 
 @njit(cache=True)
@@ -80,6 +114,19 @@ def init_metrics(m: np.ndarray) -> None:
     m[:] = 0.0
     m[M_DIVERGED_AT] = -1.0
     m[M_FIRST_FAULT_AT] = -1.0
+
+
+@njit(cache=True)
+def integrate_held(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, u: float, t0: float,
+                   length: float, h_max: float, work: np.ndarray) -> None:
+    """Integrate the plant over ``[t0, t0 + length]`` with ``u`` held: equal RK4 sub-steps no
+    longer than ``h_max`` (``length = n h_max`` gives exactly ``n`` steps of ``h_max``)."""
+    if length <= 0.0:
+        return
+    m = max(int(math.ceil(length / h_max - 1e-9)), 1)
+    hs = length / m
+    for j in range(m):
+        rk4_step(plant_kind, plant_p, x, u, t0 + j * hs, hs, work)
 
 
 @njit(cache=True)
@@ -94,7 +141,9 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     Parameters
     ----------
     timing : ndarray, shape (N_TIMING,)
-        Digital-controller timing effects (zeros: fixed cycle, fresh sample every cycle).
+        Digital-controller timing effects, layout ``T_*`` of :mod:`rfpt.sim._timing` (zeros:
+        fixed cycle, fresh sample every cycle, output applied at once).  ``ctrl_p`` is never
+        written: with a measured dt the loop works on a private copy.
     fault_steps, fault_values : ndarray
         Injected measurements: at cycle ``fault_steps[i]`` (ascending) the sampled position is
         replaced by ``fault_values[i]`` (NaN, inf, a spike, ...).
@@ -103,10 +152,11 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
         diverged and stopped.
     log : ndarray, shape (n_log, N_LOG)
         Every ``log_every``-th cycle fills a row with ``LOG_COLUMNS`` then the controller
-        diagnostics; a log with zero rows records nothing (summary-only runs).
+        diagnostics; a log with zero rows records nothing (summary-only runs).  ``t`` is the
+        realized (true) instant of the cycle, ``u_applied`` the output of the cycle.
     metrics : ndarray, shape (N_METRICS,)
         Filled with the run's metrics (layout ``M_*``), accumulated on the fly; steady state
-        is the second half, cycles ``n_steps // 2`` on.
+        is the second half, cycles ``n_steps // 2`` on; errors at the true instants.
     """
     np.random.seed(seed)  # noqa: NPY002 -- numba: per-thread legacy MT19937, seeded per run
     init_metrics(metrics)
@@ -116,26 +166,74 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     dx = np.empty(MAX_PLANT_STATE)
     h = dt / n_sub
     ss_start = n_steps // 2
-    u_applied = 0.0
     next_fault = 0
+
+    # timing effects
+    jitter_kind = int(timing[T_JITTER_KIND])
+    jitter_scale = timing[T_JITTER_SCALE]
+    timer_model = int(timing[T_JITTER_MODEL]) == MODEL_TIMER
+    measured_dt = timing[T_MEASURED_DT] != 0.0
+    dt_index = int(timing[T_DT_INDEX])
+    read_latency = timing[T_READ_LATENCY]
+    output_latency = timing[T_OUTPUT_LATENCY]
+    p_miss = timing[T_MISS_PROBABILITY]
+    rng = np.empty(1, dtype=np.uint64)
+    rng_seed(rng, seed)
+    p_ctrl = ctrl_p.copy() if measured_dt else ctrl_p
+    offset_limit = TIMER_OFFSET_LIMIT * dt
+
+    u = 0.0  # the latest command
+    u_out = 0.0  # the latest output after the actuator (applied from t_k + output_latency)
+    u_applied = 0.0  # the input the plant receives now
+    t = 0.0  # realized instant of the cycle
+    eps = 0.0  # its offset from the timer's tick
+    t_exec = -dt  # instant of the latest executed cycle
+    # the sample of cycle 0 is taken at -read_latency: the plant is at rest before t = 0
+    plant_derivative(plant_kind, plant_p, x, u_applied, 0.0, dx[:n])
+    s_q = x[0]
+    s_dq = x[1]
+    s_ddq = dx[1]
     for k in range(n_steps):
-        t = k * dt
         plant_derivative(plant_kind, plant_p, x, u_applied, t, dx[:n])
         noise = np.random.standard_normal()  # noqa: NPY002
-        y = measure(sensor, x[0], noise)
+        if read_latency > 0.0:
+            y = measure(sensor, s_q, noise)
+            dq_sample = s_dq
+            ddq_sample = s_ddq
+        else:
+            y = measure(sensor, x[0], noise)
+            dq_sample = x[1]
+            ddq_sample = dx[1]
         while next_fault < fault_steps.shape[0] and fault_steps[next_fault] < k:
             next_fault += 1
         if next_fault < fault_steps.shape[0] and fault_steps[next_fault] == k:
             y = fault_values[next_fault]
         qn, dqn, ddqn = nominal(traj_p, t)
-        u = controller_step(ctrl_kind, ctrl_p, ctrl_s, y, x[1], dx[1], qn, dqn, ddqn)
-        u_prev = u_applied
-        u_applied = saturate(actuator, u)
+        missed = p_miss > 0.0 and k > 0 and rng_uniform(rng) < p_miss
+        u_prev = u_out
+        if missed:
+            metrics[M_MISSED_CYCLES] += 1.0
+        else:
+            if measured_dt:
+                p_ctrl[dt_index] = t - t_exec
+                u = controller_step(ctrl_kind, p_ctrl, ctrl_s, y, dq_sample, ddq_sample, qn,
+                                    dqn, ddqn)
+            else:
+                t_ctrl = k * dt
+                if t_ctrl == t:
+                    u = controller_step(ctrl_kind, ctrl_p, ctrl_s, y, dq_sample, ddq_sample,
+                                        qn, dqn, ddqn)
+                else:  # the controller believes it runs at its tick
+                    cq, cdq, cddq = nominal(traj_p, t_ctrl)
+                    u = controller_step(ctrl_kind, ctrl_p, ctrl_s, y, dq_sample, ddq_sample,
+                                        cq, cdq, cddq)
+            t_exec = t
+            u_out = saturate(actuator, u)
 
         # metrics on the fly
         e = abs(qn - x[0])
         metrics[M_STEPS] = k + 1
-        if not (math.isfinite(e) and math.isfinite(x[1]) and math.isfinite(u_applied)) \
+        if not (math.isfinite(e) and math.isfinite(x[1]) and math.isfinite(u_out)) \
                 or e > error_bound:
             metrics[M_DIVERGED] = 1.0
             metrics[M_DIVERGED_AT] = t
@@ -148,10 +246,10 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
         if k >= ss_start:
             metrics[M_SS_MAX_ERROR] = max(metrics[M_SS_MAX_ERROR], e)
         metrics[M_SUM_SQ_ERROR] += e * e
-        metrics[M_SUM_SQ_INPUT] += u_applied * u_applied
+        metrics[M_SUM_SQ_INPUT] += u_out * u_out
         if k > 0:
-            metrics[M_INPUT_TOTAL_VARIATION] += abs(u_applied - u_prev)
-        if ctrl_s[D_FAULT] != 0.0:
+            metrics[M_INPUT_TOTAL_VARIATION] += abs(u_out - u_prev)
+        if not missed and ctrl_s[D_FAULT] != 0.0:
             if metrics[M_N_FAULTS] == 0.0:
                 metrics[M_FIRST_FAULT_AT] = t
             metrics[M_N_FAULTS] += 1.0
@@ -167,8 +265,48 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             row[L_DQN] = dqn
             row[L_DDQN] = ddqn
             row[L_U] = u
-            row[L_UA] = u_applied
+            row[L_UA] = u_out
             for i in range(N_DIAG):
                 row[N_LOG_BASE + i] = ctrl_s[i]
-        for j in range(n_sub):
-            rk4_step(plant_kind, plant_p, x, u_applied, t + j * h, h, work)
+
+        # the next instant
+        if jitter_kind == JITTER_NONE:
+            eps_next = 0.0
+            length = dt
+            t_next = (k + 1) * dt
+        elif timer_model:
+            eps_next = min(max(draw_jitter(jitter_kind, jitter_scale, rng), -offset_limit),
+                           offset_limit)
+            length = dt + (eps_next - eps)
+            t_next = (k + 1) * dt + eps_next
+        else:
+            eps_next = 0.0
+            length = max(dt + draw_jitter(jitter_kind, jitter_scale, rng),
+                         FREE_RUNNING_MIN_PERIOD * dt)
+            t_next = t + length
+        # events in [t, t_next]: the new output applied, the next sample taken
+        apply_at = min(output_latency, length) if not missed else -1.0
+        sample_at = max(length - read_latency, 0.0) if read_latency > 0.0 else -1.0
+        if apply_at == 0.0:
+            u_applied = u_out
+            apply_at = -1.0
+        pos = 0.0
+        for _ in range(2):
+            if apply_at >= 0.0 and (sample_at < 0.0 or apply_at <= sample_at):
+                integrate_held(plant_kind, plant_p, x, u_applied, t + pos, apply_at - pos, h,
+                               work)
+                pos = apply_at
+                u_applied = u_out
+                apply_at = -1.0
+            elif sample_at >= 0.0:
+                integrate_held(plant_kind, plant_p, x, u_applied, t + pos, sample_at - pos, h,
+                               work)
+                pos = sample_at
+                plant_derivative(plant_kind, plant_p, x, u_applied, t + pos, dx[:n])
+                s_q = x[0]
+                s_dq = x[1]
+                s_ddq = dx[1]
+                sample_at = -1.0
+        integrate_held(plant_kind, plant_p, x, u_applied, t + pos, length - pos, h, work)
+        t = t_next
+        eps = eps_next

@@ -9,9 +9,10 @@ from typing import Any
 import numpy as np
 
 from ..controllers import ControllerConfig, controller_kind
-from ..plants import PLANT_STATE_SIZE
-from ._loop import N_LOG, N_METRICS, N_TIMING, closed_loop
+from ..plants import PLANT_STATE_SIZE, MotorParameters
+from ._loop import N_LOG, N_METRICS, closed_loop
 from ._result import SimulationResult
+from ._timing import Timing
 from ._trajectory import Trajectory
 
 
@@ -36,18 +37,44 @@ class Sensor:
 
 @dataclass(frozen=True)
 class Actuator:
-    """Actuator limits on the controller output (the plant receives the clipped value)."""
+    """Actuator on the controller output: limits, and optionally the PWM drive of eq. 34.
+
+    Attributes
+    ----------
+    u_min, u_max : float
+        Limits on the command (the plant receives the clipped value).
+    pwm_max : float
+        0: no PWM drive.  > 0: the clipped command becomes the signed whole duty
+        ``polarity * sign(Q) * min(|Q|, pwm_max)`` of eq. 34 (255 for 8 bit), which the plant
+        receives (e.g. a DC motor behind an H-bridge).
+    polarity : float
+        +1: a positive command drives the plant positively; -1: reversed (PAPER-NOTES §3.8).
+    dead_band : float
+        Duty counts below which the drive outputs nothing (0: none).
+    """
 
     u_min: float = -math.inf
     u_max: float = math.inf
+    pwm_max: float = 0.0
+    polarity: float = 1.0
+    dead_band: float = 0.0
 
     def __post_init__(self) -> None:
         if not (self.u_min < self.u_max):
             raise ValueError(f"actuator: u_min must be < u_max, got {self.u_min!r}, "
                              f"{self.u_max!r}")
+        if not (math.isfinite(self.pwm_max) and self.pwm_max >= 0):
+            raise ValueError(f"actuator.pwm_max must be a finite number >= 0, got "
+                             f"{self.pwm_max!r}")
+        if self.polarity not in (-1, 1):
+            raise ValueError(f"actuator.polarity must be +1 or -1, got {self.polarity!r}")
+        if not (math.isfinite(self.dead_band) and 0 <= self.dead_band <= max(self.pwm_max, 0)):
+            raise ValueError(f"actuator.dead_band must be in [0, pwm_max], got "
+                             f"{self.dead_band!r}")
 
     def pack(self) -> np.ndarray:
-        return np.array([self.u_min, self.u_max], dtype=float)
+        return np.array([self.u_min, self.u_max, self.pwm_max, self.polarity, self.dead_band],
+                        dtype=float)
 
 
 @dataclass(frozen=True)
@@ -84,10 +111,59 @@ def van_der_pol_plant(k: float = 150.0, a: float = 1.2, b1: float = 1.5, b2: flo
                  info={"k": k, "a": a, "b1": b1, "b2": b2, "m": m})
 
 
+def dc_motor_plant(params: MotorParameters | None = None, q0: float = 0.0, dq0: float = 0.0,
+                   name: str = "dc_motor") -> Plant:
+    """The DC gear motor behind its H-bridge (paper §4.2), at rest; input: signed PWM duty.
+
+    Parameters
+    ----------
+    params : MotorParameters, optional
+        Default: the FIT0185 of Table 2 through :func:`rfpt.plants.derive_motor_parameters`
+        with the assumed values of the shipped motor scenarios (rotor inertia 3e-6 kg m^2,
+        load inertia 1e-4 kg m^2, inductance 1 mH, 60 % Coulomb friction, w_c = 0.02 rad/s).
+    q0, dq0 : float
+        Initial angle [rad] and speed [rad/s]; the current starts at 0.
+    """
+    from ..plants import PLANT_DC_MOTOR, PLANT_DC_MOTOR_INDUCTIVE, derive_motor_parameters
+
+    if params is None:
+        params = derive_motor_parameters(rotor_inertia=3.0e-6, load_inertia=1.0e-4,
+                                         inductance=1.0e-3, coulomb_fraction=0.6,
+                                         coulomb_speed=0.02)
+    inductive = params.inductance > 0
+    info: dict[str, Any] = dict(params._asdict())
+    if inductive:
+        info["fastest_time_constant"] = params.inductance / params.resistance
+        info["fastest_time_constant_name"] = "electrical time constant L/R"
+    x0 = [q0, dq0, 0.0] if inductive else [q0, dq0]
+    return Plant(PLANT_DC_MOTOR_INDUCTIVE if inductive else PLANT_DC_MOTOR, params.pack(),
+                 np.array(x0, dtype=float), name=name, info=info)
+
+
+def controller_dt_index(controller: object) -> int:
+    """Index of the control period ``dt`` in a controller's packed parameter array.
+
+    RFPT and CTC configs keep it at ``P_DT``; another config declares it with a
+    ``dt_param_index`` attribute.  Needed for ``timing.controller_dt = "measured"``.
+    """
+    from ..controllers import CTCConfig, RFPTConfig
+    from ..controllers._rfpt import P_DT
+
+    if isinstance(controller, RFPTConfig | CTCConfig):
+        return P_DT
+    index = getattr(controller, "dt_param_index", None)
+    if index is None:
+        raise ValueError(f"timing.controller_dt = 'measured': controller "
+                         f"{type(controller).__name__} does not declare where its dt lives "
+                         f"(a dt_param_index attribute)")
+    return int(index)
+
+
 def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
              duration: float, *, sensor: Sensor | None = None, actuator: Actuator | None = None,
              seed: int = 0, substeps: int = 4, injected: dict[int, float] | None = None,
-             error_bound: float = 1.0e6, log_every: int = 1) -> SimulationResult:
+             error_bound: float = 1.0e6, log_every: int = 1,
+             timing: Timing | None = None) -> SimulationResult:
     """Run one sampled-data closed loop in compiled code.
 
     Parameters
@@ -112,10 +188,22 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
         A tracking error beyond it (or a non-finite state) marks the run diverged and stops it.
     log_every : int
         Keep every ``log_every``-th cycle in the time series (metrics use every cycle).
+    timing : Timing, optional
+        Digital-controller timing effects (default: none, the ideal fixed cycle).  A measured
+        ``controller_dt`` needs a controller that says where its ``dt`` lives
+        (:func:`controller_dt_index`).
     """
     sensor = sensor or Sensor()
     actuator = actuator or Actuator()
+    timing = timing or Timing()
     dt = float(controller.dt)
+    timing.check(dt)
+    fastest = plant.info.get("fastest_time_constant")
+    if fastest is not None and dt / substeps > fastest:
+        raise ValueError(f"substeps: the RK4 sub-step dt/substeps = {dt / substeps:.3g} s is "
+                         f"longer than the plant's fastest time constant {fastest:.3g} s "
+                         f"({plant.info.get('fastest_time_constant_name', 'plant')}); use at "
+                         f"least {math.ceil(dt / fastest)} sub-steps")
     if isinstance(duration, bool) or not isinstance(duration, int | float) or not math.isfinite(
             duration) or duration <= 0:
         raise ValueError(f"duration must be a finite number > 0 [s], got {duration!r}")
@@ -135,11 +223,12 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
         raise ValueError(f"log_every must be an integer >= 1, got {log_every!r}")
     log = np.full(((n_steps + log_every - 1) // log_every, N_LOG), np.nan)
     metrics = np.zeros(N_METRICS)
-    timing = np.zeros(N_TIMING)
+    dt_index = controller_dt_index(controller) if timing.controller_dt == "measured" else -1
     closed_loop(plant.kind, plant.params, x, kind, params, state, trajectory.pack(),
-                sensor.pack(), actuator.pack(), timing, dt, n_steps, substeps, int(seed), steps,
-                values, float(error_bound), log, log_every, metrics)
+                sensor.pack(), actuator.pack(), timing.pack(dt_index), dt, n_steps, substeps,
+                int(seed), steps, values, float(error_bound), log, log_every, metrics)
     meta = {"plant": plant.name, "controller": type(controller).__name__,
             "variant": getattr(controller, "variant", "ctc"), "dt": dt, "seed": int(seed),
-            "noise_sigma": sensor.noise_sigma, "duration": float(duration)}
+            "noise_sigma": sensor.noise_sigma, "duration": float(duration),
+            "timing": timing.effects()}
     return SimulationResult(log, metrics, meta)
