@@ -59,7 +59,9 @@ from pathlib import Path
 from typing import Any
 
 from ..controllers import CTCConfig, RFPTConfig
-from ..sim import Actuator, Plant, Sensor, SimulationResult, Trajectory, simulate
+from ..plants import KG_CM, RPM, MotorDatasheet, derive_motor_parameters, torsional_stiffness
+from ..sim import Actuator, Plant, Sensor, SimulationResult, Timing, Trajectory, simulate
+from ..sim import dc_motor_plant as _motor_plant
 from ..sim import van_der_pol_plant as _vdp_plant
 
 
@@ -188,6 +190,46 @@ def _build_van_der_pol(t: Table) -> Plant:
 register_plant("van_der_pol", _build_van_der_pol)
 
 
+def _build_dc_motor(t: Table) -> Plant:
+    """``[plant] kind = "dc_motor"``: datasheet values, assumed values, optional spring."""
+    ds = t.table("datasheet")
+    sheet = MotorDatasheet(
+        rated_voltage=ds.number("rated_voltage", min=0.0, min_exclusive=True),
+        no_load_speed=ds.number("no_load_speed_rpm", min=0.0, min_exclusive=True) * RPM,
+        no_load_current=ds.number("no_load_current", min=0.0, min_exclusive=True),
+        stall_torque=ds.number("stall_torque_kg_cm", min=0.0, min_exclusive=True) * KG_CM,
+        stall_current=ds.number("stall_current", min=0.0, min_exclusive=True),
+        gear_ratio=ds.number("gear_ratio", min=0.0, min_exclusive=True))
+    ds.done()
+    if sheet.no_load_current >= sheet.stall_current:
+        raise ScenarioError(f"plant.datasheet.no_load_current: must be < stall_current "
+                            f"({sheet.stall_current!r}), got {sheet.no_load_current!r}")
+    sp = t.table("spring", required=False)
+    stiffness = torsional_stiffness(sp.number("stiffness", 0.0, min=0.0),
+                                    sp.number("lever_arm", 0.0, min=0.0))
+    rest = sp.number("rest_angle", 0.0)
+    sp.done()
+    params = derive_motor_parameters(
+        sheet,
+        rotor_inertia=t.number("rotor_inertia", min=0.0, min_exclusive=True),
+        load_inertia=t.number("load_inertia", 0.0, min=0.0),
+        inductance=t.number("inductance", 0.0, min=0.0),
+        coulomb_fraction=t.number("coulomb_fraction", 0.5, min=0.0, max=1.0),
+        coulomb_speed=t.number("coulomb_speed", 0.02, min=0.0, min_exclusive=True),
+        spring_stiffness=stiffness, spring_rest_angle=rest,
+        supply_voltage=t.number("supply_voltage", sheet.rated_voltage, min=0.0,
+                                min_exclusive=True),
+        pwm_max=t.number("pwm_max", 255.0, min=0.0, min_exclusive=True))
+    init = t.table("initial", required=False)
+    q0 = init.number("q", 0.0)
+    dq0 = init.number("dq", 0.0)
+    init.done()
+    return _motor_plant(params, q0=q0, dq0=dq0)
+
+
+register_plant("dc_motor", _build_dc_motor)
+
+
 def _model(t: Table) -> tuple[str, dict[str, float]]:
     m = t.table("model")
     kind = m.choice("kind", MODEL_PARAMS)
@@ -258,6 +300,7 @@ class Scenario:
     seed: int
     substeps: int = 4
     description: str = ""
+    timing: Timing = field(default_factory=Timing)
     source: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def simulate(self, seed: int | None = None,
@@ -266,7 +309,7 @@ class Scenario:
         result = simulate(self.plant, self.controller, self.trajectory, self.duration,
                           sensor=self.sensor, actuator=self.actuator,
                           seed=self.seed if seed is None else seed, substeps=self.substeps,
-                          injected=injected)
+                          injected=injected, timing=self.timing)
         result.meta["scenario"] = self.name
         return result
 
@@ -326,8 +369,14 @@ def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
     tt.done()
 
     st = top.table("sensor", required=False)
-    sensor = Sensor(noise_sigma=st.number("noise_sigma", 0.0, min=0.0),
-                    quantum=st.number("quantum", 0.0, min=0.0))
+    quantum = st.number("quantum", 0.0, min=0.0)
+    if st.has("counts_per_revolution"):  # an encoder on a rotary shaft: quantum 2 pi / counts
+        counts = st.integer("counts_per_revolution", min=1)
+        if st.has("quantum"):
+            raise ScenarioError(f"sensor.counts_per_revolution: give either it or "
+                                f"sensor.quantum, not both (got {counts!r} and {quantum!r})")
+        quantum = 2.0 * math.pi / counts
+    sensor = Sensor(noise_sigma=st.number("noise_sigma", 0.0, min=0.0), quantum=quantum)
     st.done()
 
     at = top.table("actuator", required=False)
@@ -336,16 +385,51 @@ def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
     if not u_min < u_max:
         raise ScenarioError(f"actuator.u_max: must be > actuator.u_min ({u_min!r}), got "
                             f"{u_max!r}")
+    pwm_max = at.number("pwm_max", 0.0, min=0.0)
+    polarity = at.number("polarity", 1.0)
+    if polarity not in (-1.0, 1.0):
+        raise ScenarioError(f"actuator.polarity: must be +1 or -1, got {polarity!r}")
+    dead_band = at.number("dead_band", 0.0, min=0.0, max=pwm_max)
     at.done()
-    actuator = Actuator(u_min, u_max)
+    actuator = Actuator(u_min, u_max, pwm_max=pwm_max, polarity=polarity, dead_band=dead_band)
+    plant_pwm = plant.info.get("pwm_max")
+    if plant_pwm is not None and pwm_max != plant_pwm:
+        raise ScenarioError(f"actuator.pwm_max: the {pkind} plant takes a PWM duty of full "
+                            f"scale {plant_pwm:g} (plant.pwm_max), got {pwm_max!r}")
+
+    tm = top.table("timing", required=False)
+    try:
+        timing = Timing(
+            jitter=tm.choice("jitter", ("none", "uniform", "normal"), "none"),
+            jitter_scale=tm.number("jitter_scale", 0.0, min=0.0),
+            jitter_model=tm.choice("jitter_model", ("timer", "free_running"), "timer"),
+            controller_dt=tm.choice("controller_dt", ("nominal", "measured"), "nominal"),
+            read_latency=tm.number("read_latency", 0.0, min=0.0),
+            output_latency=tm.number("output_latency", 0.0, min=0.0),
+            miss_probability=tm.number("miss_probability", 0.0, min=0.0),
+        )
+        timing.check(dt)
+    except ValueError as exc:
+        if isinstance(exc, ScenarioError):
+            raise
+        raise ScenarioError(str(exc)) from None
+    tm.done()
 
     sim = top.table("simulation", required=False)
     substeps = sim.integer("substeps", 4, min=1, max=1000)
+    fastest = plant.info.get("fastest_time_constant")
+    if fastest is not None and dt / substeps > fastest:
+        raise ScenarioError(
+            f"simulation.substeps: the RK4 sub-step dt/substeps = {dt / substeps:.3g} s is "
+            f"longer than the plant's {plant.info.get('fastest_time_constant_name', '')} "
+            f"{fastest:.3g} s; use at least {math.ceil(dt / fastest)} sub-steps (or "
+            f"plant.inductance = 0: quasi-static current), got {substeps!r}")
     sim.done()
     top.done()
     return Scenario(name=name, plant=plant, controller=controller, trajectory=trajectory,
                     sensor=sensor, actuator=actuator, duration=duration, seed=seed,
-                    substeps=substeps, description=description, source=copy.deepcopy(dict(doc)))
+                    substeps=substeps, description=description, timing=timing,
+                    source=copy.deepcopy(dict(doc)))
 
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"

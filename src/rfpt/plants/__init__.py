@@ -15,6 +15,8 @@ from ._dispatch import (
 from ._drive import PWM_MAX, pwm_duty, pwm_signed
 from ._motor import (
     FIT0185,
+    KG_CM,
+    RPM,
     MotorDatasheet,
     MotorParameters,
     derive_motor_parameters,
@@ -31,6 +33,8 @@ from ._vdp import (
 
 __all__ = [
     "FIT0185",
+    "KG_CM",
+    "RPM",
     "MotorDatasheet",
     "MotorParameters",
     "PLANT_DC_MOTOR",
