@@ -30,10 +30,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
-    """``rfpt reproduce vdp --out DIR``."""
-    from .reproduce_vdp import reproduce_vdp
-
+    """``rfpt reproduce vdp|motor --out DIR``."""
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.case == "motor":
+        from .reproduce_motor import reproduce_motor
+
+        reproduce_motor(Path(args.out), n_seeds=args.seeds, duration=args.duration)
+        return 0
+    from .reproduce_vdp import reproduce_vdp
+
     reproduce_vdp(Path(args.out), n_seeds=args.seeds)
     return 0

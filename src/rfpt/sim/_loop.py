@@ -187,7 +187,9 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     u_applied = 0.0  # the input the plant receives now
     t = 0.0  # realized instant of the cycle
     eps = 0.0  # its offset from the timer's tick
-    t_exec = -dt  # instant of the latest executed cycle
+    t_exec = -dt  # instants of the three latest executed cycles (measured dt)
+    t_exec2 = -2.0 * dt
+    t_exec3 = -3.0 * dt
     # the sample of cycle 0 is taken at -read_latency: the plant is at rest before t = 0
     plant_derivative(plant_kind, plant_p, x, u_applied, 0.0, dx[:n])
     s_q = x[0]
@@ -215,7 +217,7 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             metrics[M_MISSED_CYCLES] += 1.0
         else:
             if measured_dt:
-                p_ctrl[dt_index] = t - t_exec
+                p_ctrl[dt_index] = (t - t_exec3) / 3.0  # mean period over eq. 32b's stencil
                 u = controller_step(ctrl_kind, p_ctrl, ctrl_s, y, dq_sample, ddq_sample, qn,
                                     dqn, ddqn)
             else:
@@ -227,6 +229,8 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
                     cq, cdq, cddq = nominal(traj_p, t_ctrl)
                     u = controller_step(ctrl_kind, ctrl_p, ctrl_s, y, dq_sample, ddq_sample,
                                         cq, cdq, cddq)
+            t_exec3 = t_exec2
+            t_exec2 = t_exec
             t_exec = t
             u_out = saturate(actuator, u)
 

@@ -13,11 +13,15 @@ the ideal fixed-cycle loop, bit for bit.
   keep their order.
 - **The controller's dt.**  ``controller_dt = "nominal"``: the controller believes it runs at
   ``k dt`` with period ``dt`` (trajectory evaluated at ``k dt``).  ``"measured"``: it reads a
-  clock; the trajectory is evaluated at the true instant and the realized period since its
-  previous executed cycle is written, before each cycle, into a private copy of the
-  controller's parameter array at index ``dt_index`` (for RFPT/CTC: the ``dt`` used by
-  eq. 32 and the error integral).  The compartments keep their coefficients for the nominal
-  ``dt``, as a firmware with precomputed coefficients does.
+  clock; the trajectory is evaluated at the true instant, and before each cycle the mean
+  realized period over the eq. 32b stencil, ``(t_k - t_{k-3}) / 3`` over the executed
+  cycles, is written into a private copy of the controller's parameter array at index
+  ``dt_index`` (for RFPT/CTC: the ``dt`` of eq. 32 and of the error integral).  The
+  compartments keep their coefficients for the nominal ``dt``, as a firmware with
+  precomputed coefficients does.  (Eq. 32 assumes equal spacing, so no single dt corrects
+  unequally spaced samples; the latest period alone, ``t_k - t_{k-1}``, was tried first and
+  makes the loop far worse: eq. 32b divided by a squared period that fluctuates from cycle
+  to cycle.)
 - **Encoder read latency.**  The encoder counts in interrupts, so the count is always that of
   the true shaft angle; the control task reads it ``read_latency`` before its instant: the
   sample of cycle ``k`` is the angle at ``t_k - read_latency``.
@@ -52,7 +56,7 @@ T_JITTER_SCALE = 1
 T_JITTER_MODEL = 2
 """0: timer (instants k dt + eps), 1: free running (periods dt + eps)."""
 T_MEASURED_DT = 3
-"""0: the controller uses the nominal dt and k dt; 1: the measured period and true time."""
+"""0: the controller uses the nominal dt and k dt; 1: the measured mean period and true time."""
 T_DT_INDEX = 4
 """Index of ``dt`` in the controller's parameter array (read when ``T_MEASURED_DT`` is 1)."""
 T_READ_LATENCY = 5
