@@ -409,16 +409,26 @@ def write_report(rows, n_seeds: int, elapsed_s: float, path: Path, duration: flo
         "the encoder counts, i.e. quantized, while we use the true angle) are unknown; any of "
         "them moves the number by a count or two (1 count = 7.5e-4 rad). The spring adds "
         "little, as in the paper.",
-        "- **Timing effects.** A timer-triggered controller that assumes the nominal δt "
-        "samples the angle at a slightly wrong instant: jitter ε acts like position noise of "
-        "size |q̇|·ε, which eq. 32b amplifies by 1/δt²; read and output latencies add a pure "
-        "delay to the loop that the iteration (which compares q̈R with the q̈Def of one "
-        "cycle ago) sees as a mismatch; a missed cycle gives eq. 32 one interval of 2δt "
-        "taken as δt, a velocity spike the compartments smear out. The exact-delay variant "
-        "is hit first, the double compartment tolerates much more (see the table and "
-        "`timing_study.png`), which supports the paper's claim that the neglected details "
-        "do not play a significant role for the filtered controller at the levels of a "
-        "Cortex-M7 loop.",
+        "- **Timing effects with the nominal δt (what a timer-driven firmware does).** "
+        "A jitter ε makes the sample a position error of about |q̇|·ε, which eq. 32b "
+        "amplifies by 1/δt². The double compartment shrugs off uniform jitter up to ±400 µs "
+        "(40 % of the cycle), the exact delay roughly doubles its error at ±400 µs "
+        "(statements about the default 20 s run). Read and output "
+        "latencies up to half a cycle change little: the iteration learns a consistent delay "
+        "away, since it only compares the response with the command of one cycle ago. Missed "
+        "cycles matter most: each one gives eq. 32 an interval of 2δt taken as δt, a spike in "
+        "the velocity and acceleration estimates; at 1 % of the cycles the double "
+        "compartment's error grows by about two thirds, at 5 % it is several times larger. At the "
+        "levels of a Cortex-M7 loop (tens of µs, rare overruns) the effects are small, in line "
+        "with the paper's statement that the neglected details do not play a significant role.",
+        "- **Measuring δt does not help, it hurts.** Writing the measured period into eq. 32 "
+        "(the mean over its stencil, (t_k − t_{k−3})/3) makes the loop worse than keeping the "
+        "nominal δt and diverges at ±400 µs. Eq. 32 assumes equally spaced samples; dividing "
+        "by a squared period that changes from cycle to cycle adds a fluctuation to the "
+        "realized acceleration that the deformation (gain A_c·K_c) feeds back, while the "
+        "numerator still carries the unequal spacing. A firmware that wants to use its "
+        "timestamps needs difference formulas for unequal spacing (not implemented here); "
+        "until then, the nominal δt is the better choice.",
         "",
         "Figures: `fig8_unloaded.png`, `fig9_unloaded.png`, `fig10_spring.png`, "
         "`fig10_spring_realistic_timing.png`, `timing_study.png`. Numbers: `metrics.json`.",
