@@ -1,0 +1,133 @@
+/*
+ * replay.c - host harness for the golden-vector replay and the cost benchmark (ctypes).
+ *
+ * Compiled together with src/rfpt.c and one generated rfpt_config.h (found on the include
+ * path), so what is tested is the header exactly as a firmware project would compile it.
+ */
+#define _POSIX_C_SOURCE 199309L
+#include <time.h>
+
+#include "rfpt.h"
+#include "rfpt_config.h"
+
+static const rfpt_params_t params = RFPT_CONFIG_INIT;
+
+/* sizeof(RFPT_REAL): 8 for the double build, 4 for the float build */
+int rfpt_host_real_size(void) { return (int)sizeof(RFPT_REAL); }
+
+/* the compiled parameters back in the packed (Python P_*) order, as double */
+void rfpt_host_params(double *out)
+{
+    int i, k = 0;
+    out[k++] = params.variant;
+    out[k++] = params.order;
+    out[k++] = params.k_c;
+    out[k++] = params.b_c;
+    out[k++] = params.a_c;
+    out[k++] = params.dt;
+    out[k++] = params.filter_position;
+    out[k++] = params.filter_velocity;
+    out[k++] = params.derivatives;
+    out[k++] = params.model_kind;
+    for (i = 0; i < RFPT_MAX_MODEL_PARAMS; ++i)
+        out[k++] = params.model[i];
+    for (i = 0; i < RFPT_MAX_ORDER; ++i)
+        out[k++] = params.gains[i];
+    {
+        const rfpt_compartment_t *f[2] = {&params.filter_qv, &params.filter_acc};
+        for (i = 0; i < 2; ++i) {
+            out[k++] = f[i]->phi00;
+            out[k++] = f[i]->phi10;
+            out[k++] = f[i]->phi11;
+            out[k++] = f[i]->gamma0;
+            out[k++] = f[i]->gamma1;
+            out[k++] = f[i]->inv_tau;
+        }
+    }
+    out[k++] = params.adaptive;
+}
+
+/* number of packed parameters the header declares */
+int rfpt_host_n_packed(void) { return RFPT_CONFIG_N_PACKED; }
+
+/*
+ * Replay n cycles; in is n x 6 row-major (q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom).
+ * Writes the output u, the diagnostics of each cycle (n x 8, the order of rfpt_diag_t without
+ * the fault), the fault code and the signed PWM (eq. 34).
+ */
+void rfpt_host_replay(const double *in, long n, int32_t pwm_max, int32_t polarity, double *u,
+                      double *diag, int32_t *fault, int32_t *pwm)
+{
+    rfpt_state_t s;
+    long k;
+    rfpt_init(&s);
+    for (k = 0; k < n; ++k) {
+        const double *r = in + 6 * k;
+        RFPT_REAL uk;
+        double *d;
+        uk = rfpt_step(&params, &s, (RFPT_REAL)r[0], (RFPT_REAL)r[1], (RFPT_REAL)r[2],
+                       (RFPT_REAL)r[3], (RFPT_REAL)r[4], (RFPT_REAL)r[5]);
+        u[k] = uk;
+        d = diag + 8 * k;
+        d[0] = s.diag.q_used;
+        d[1] = s.diag.dq_raw;
+        d[2] = s.diag.dq_used;
+        d[3] = s.diag.ddq_raw;
+        d[4] = s.diag.ddq_real_used;
+        d[5] = s.diag.ddq_des;
+        d[6] = s.diag.ddq_def;
+        d[7] = s.diag.ddq_def_used;
+        fault[k] = s.diag.fault;
+        pwm[k] = rfpt_pwm_signed(uk, pwm_max, polarity);
+    }
+}
+
+/* C compartment coefficients for (tau, dt), in the packed order */
+int rfpt_host_compartment(double tau, double dt, double *out)
+{
+    rfpt_compartment_t c;
+    int rc = rfpt_compartment_coefficients((RFPT_REAL)tau, (RFPT_REAL)dt, &c);
+    if (rc == 0) {
+        out[0] = c.phi00;
+        out[1] = c.phi10;
+        out[2] = c.phi11;
+        out[3] = c.gamma0;
+        out[4] = c.gamma1;
+        out[5] = c.inv_tau;
+    }
+    return rc;
+}
+
+/*
+ * Cost benchmark: `repeats` replays of the n inputs (pre-converted to RFPT_REAL in `work`,
+ * n x 6), each from a fresh state; returns the best per-replay time [ns] of the loop alone.
+ */
+double rfpt_host_time(const double *in, long n, int repeats, void *work)
+{
+    RFPT_REAL *w = (RFPT_REAL *)work;
+    volatile RFPT_REAL sink = 0;
+    double best = -1.0;
+    long k;
+    int r;
+    for (k = 0; k < 6 * n; ++k)
+        w[k] = (RFPT_REAL)in[k];
+    for (r = 0; r < repeats; ++r) {
+        rfpt_state_t s;
+        struct timespec t0, t1;
+        RFPT_REAL acc = 0;
+        double ns;
+        rfpt_init(&s);
+        clock_gettime(CLOCK_MONOTONIC, &t0);
+        for (k = 0; k < n; ++k) {
+            const RFPT_REAL *x = w + 6 * k;
+            acc += rfpt_step(&params, &s, x[0], x[1], x[2], x[3], x[4], x[5]);
+        }
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        sink = acc;
+        ns = (double)(t1.tv_sec - t0.tv_sec) * 1e9 + (double)(t1.tv_nsec - t0.tv_nsec);
+        if (best < 0 || ns < best)
+            best = ns;
+    }
+    (void)sink;
+    return best;
+}

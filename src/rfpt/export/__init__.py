@@ -1,0 +1,40 @@
+"""Embedded realization: C configuration headers, golden vectors and the host build.
+
+``rfpt export c SCENARIO --out DIR`` writes ``rfpt_config.h`` for the portable C controller in
+``firmware/`` (and, with ``--golden``, the golden vectors of the scenario's Python run).
+"""
+
+from ._golden import (
+    INPUT_COLUMNS,
+    PWM_TOLERANCE_FLOAT,
+    TOLERANCE_DOUBLE,
+    TOLERANCE_FLOAT,
+    GoldenVectors,
+    load_golden,
+    record_golden,
+    relative_errors,
+    save_golden,
+)
+from ._header import DriveSettings, c_literal, export_c_header, fingerprint, render_c_header
+from ._host import HostController, ReplayOutput, build_host_library, firmware_dir
+
+__all__ = [
+    "INPUT_COLUMNS",
+    "PWM_TOLERANCE_FLOAT",
+    "TOLERANCE_DOUBLE",
+    "TOLERANCE_FLOAT",
+    "DriveSettings",
+    "GoldenVectors",
+    "HostController",
+    "ReplayOutput",
+    "build_host_library",
+    "c_literal",
+    "export_c_header",
+    "fingerprint",
+    "firmware_dir",
+    "load_golden",
+    "record_golden",
+    "relative_errors",
+    "render_c_header",
+    "save_golden",
+]

@@ -1,0 +1,188 @@
+"""Golden vectors: every controller input and output of one Python run, cycle by cycle.
+
+The Python controller is the reference.  A run of :func:`rfpt.simulate` logs, each control
+cycle, exactly what the controller received (sampled position, the true velocity and
+acceleration that a ``derivatives = "measured"`` controller reads, the nominal trajectory
+sample) and what it returned; :func:`record_golden` takes these columns and checks that the
+per-step :class:`rfpt.Controller` replays them bit for bit before anything is written.
+
+Comparison metric (docs/firmware.md): the error of cycle ``k`` is taken relative to the
+signal's full scale over the run, ``|u_C[k] - u_Py[k]| / max_j |u_Py[j]|``: the output crosses
+zero, where an element-wise relative error means nothing, and an actuator resolves a fraction of
+its full scale, not of the present value.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..controllers import Controller
+from ..plants import pwm_signed
+from ._header import DriveSettings, packed_parameters
+
+INPUT_COLUMNS = ("q_measured", "dq", "ddq", "q_nominal", "dq_nominal", "ddq_nominal")
+"""Per-cycle controller inputs, in the order of ``rfpt_step``'s arguments after the state."""
+
+TOLERANCE_DOUBLE = 1.0e-9
+"""Largest relative error of the ``double`` build (the same IEEE operations: rounding only)."""
+
+TOLERANCE_FLOAT = 1.0e-2
+"""Largest relative error of the ``float`` build over a 20 s replay: float rounding in the
+deformation (eq. 15), which the open-loop replay integrates (docs/firmware.md)."""
+
+PWM_TOLERANCE_FLOAT = 1
+"""Largest PWM difference [counts] of the ``float`` build (the double build must be exact)."""
+
+BIN_MAGIC = 0x52465054  # "RFPT"
+BIN_VERSION = 1
+BIN_COLUMNS = 8  # INPUT_COLUMNS, u, pwm
+BIN_HEADER = 16  # float64 words
+
+
+@dataclass(frozen=True)
+class GoldenVectors:
+    """Inputs and outputs of one Python controller run.
+
+    Attributes
+    ----------
+    name : str
+        Name of the run (the scenario's).
+    params : ndarray
+        Packed controller parameters the run used.
+    inputs : ndarray, shape (n, 6)
+        Per-cycle inputs, columns ``INPUT_COLUMNS``.
+    u : ndarray, shape (n,)
+        Controller output of each cycle.
+    ddq_def : ndarray, shape (n,)
+        Deformed acceleration of each cycle (eq. 15).
+    fault : ndarray of int, shape (n,)
+        Fault code of each cycle.
+    drive : DriveSettings or None
+        PWM drive of eq. 34; ``pwm`` is the signed duty of ``u`` under it.
+    pwm : ndarray of int, shape (n,)
+        Signed PWM duty (zeros without a drive).
+    dt : float
+        Control period [s].
+    """
+
+    name: str
+    params: np.ndarray
+    inputs: np.ndarray
+    u: np.ndarray
+    ddq_def: np.ndarray
+    fault: np.ndarray
+    drive: DriveSettings | None
+    pwm: np.ndarray
+    dt: float
+    meta: dict = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        """Number of cycles."""
+        return int(self.u.shape[0])
+
+    def head(self, n: int) -> GoldenVectors:
+        """The first ``n`` cycles (the controller has state: a prefix, never a decimation)."""
+        if not (isinstance(n, int) and n >= 1):
+            raise ValueError(f"n must be an integer >= 1, got {n!r}")
+        return GoldenVectors(self.name, self.params, self.inputs[:n], self.u[:n],
+                             self.ddq_def[:n], self.fault[:n], self.drive, self.pwm[:n],
+                             self.dt, dict(self.meta))
+
+
+def record_golden(config, result, *, name: str = "run",
+                  drive: DriveSettings | None = None) -> GoldenVectors:
+    """Golden vectors of a :class:`~rfpt.SimulationResult` produced with ``config``.
+
+    Raises
+    ------
+    RuntimeError
+        If the per-step :class:`~rfpt.Controller` does not replay the logged outputs exactly.
+    """
+    if int(getattr(result, "log_every", 1) or 1) != 1:
+        raise ValueError("golden vectors need every cycle: simulate with log_every=1")
+    rows = np.isfinite(np.asarray(result.t, dtype=float))  # a stopped run leaves NaN rows
+    inputs = np.column_stack([getattr(result, c)[rows] for c in INPUT_COLUMNS]).astype(float)
+    u = np.array(result.u_command[rows], dtype=float)
+    ctrl = Controller(config)
+    replay = np.array([ctrl.step(r[0], r[3], r[4], r[5], dq=r[1], ddq=r[2]) for r in inputs])
+    same = (replay == u) | (np.isnan(replay) & np.isnan(u))
+    if not np.all(same):
+        k = int(np.flatnonzero(~same)[0])
+        raise RuntimeError(f"the per-step controller does not replay the logged run: cycle {k}, "
+                           f"{replay[k]!r} != {u[k]!r}")
+    if drive is not None:
+        pwm = np.array([pwm_signed(x, float(drive.pwm_max), float(drive.polarity)) for x in u])
+    else:
+        pwm = np.zeros(u.shape[0])
+    return GoldenVectors(name=name, params=packed_parameters(config), inputs=inputs, u=u,
+                         ddq_def=np.array(result.ddq_def[rows], dtype=float),
+                         fault=np.array(result.fault[rows], dtype=np.int32), drive=drive,
+                         pwm=pwm.astype(np.int32), dt=float(config.dt),
+                         meta=dict(getattr(result, "meta", {})))
+
+
+def relative_errors(expected: np.ndarray, actual: np.ndarray) -> np.ndarray:
+    """Per-cycle error relative to the full scale (module docstring); inf where one is NaN.
+
+    ``|actual - expected| / max|expected|`` (the maximum over the finite ``expected``).
+    """
+    expected = np.asarray(expected, dtype=float)
+    actual = np.asarray(actual, dtype=float)
+    if expected.shape != actual.shape:
+        raise ValueError(f"expected and actual must have the same shape, got {expected.shape} "
+                         f"and {actual.shape}")
+    finite = np.isfinite(expected)
+    scale = np.max(np.abs(expected[finite])) if np.any(finite) else 1.0
+    if scale == 0.0:
+        scale = 1.0
+    with np.errstate(invalid="ignore"):
+        err = np.abs(actual - expected) / scale
+    both_equal = actual == expected  # equal infinities
+    err = np.where(both_equal, 0.0, err)
+    return np.where(np.isnan(err), np.inf, err)
+
+
+def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float =
+                TOLERANCE_DOUBLE, tolerance_float: float = TOLERANCE_FLOAT) -> dict[str, Path]:
+    """Write ``golden.npz`` (all columns) and ``vectors.bin`` (for the emulated target).
+
+    ``vectors.bin`` is little-endian float64: a header of ``BIN_HEADER`` words (magic, version,
+    cycles, columns, has_drive, pwm_max, polarity, tolerance_double, tolerance_float, PWM
+    tolerance of the float build, full scale of ``u``, then zeros), then one row per cycle: ``INPUT_COLUMNS``, ``u``,
+    ``pwm``.
+    """
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    npz = folder / "golden.npz"
+    np.savez_compressed(npz, name=g.name, params=g.params, inputs=g.inputs, u=g.u,
+                        ddq_def=g.ddq_def, fault=g.fault, pwm=g.pwm, dt=g.dt,
+                        pwm_max=g.drive.pwm_max if g.drive else 0,
+                        polarity=g.drive.polarity if g.drive else 0)
+    finite = np.isfinite(g.u)
+    full_scale = float(np.max(np.abs(g.u[finite]))) if np.any(finite) else 1.0
+    header = [float(BIN_MAGIC), float(BIN_VERSION), float(g.n), float(BIN_COLUMNS),
+              1.0 if g.drive else 0.0, float(g.drive.pwm_max) if g.drive else 0.0,
+              float(g.drive.polarity) if g.drive else 0.0, tolerance_double, tolerance_float,
+              float(PWM_TOLERANCE_FLOAT), full_scale]
+    header += [0.0] * (BIN_HEADER - len(header))
+    rows = np.column_stack([g.inputs, g.u, g.pwm.astype(float)]).astype("<f8")
+    binf = folder / "vectors.bin"
+    with open(binf, "wb") as f:
+        f.write(struct.pack(f"<{BIN_HEADER}d", *header))
+        f.write(rows.tobytes())
+    return {"npz": npz, "bin": binf}
+
+
+def load_golden(path: str | Path) -> GoldenVectors:
+    """Read a ``golden.npz`` written by :func:`save_golden`."""
+    with np.load(Path(path)) as z:
+        pwm_max = int(z["pwm_max"])
+        drive = DriveSettings(pwm_max, int(z["polarity"])) if pwm_max else None
+        return GoldenVectors(name=str(z["name"]), params=z["params"], inputs=z["inputs"],
+                             u=z["u"], ddq_def=z["ddq_def"], fault=z["fault"], drive=drive,
+                             pwm=z["pwm"], dt=float(z["dt"]))

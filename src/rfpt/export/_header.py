@@ -1,0 +1,230 @@
+"""C configuration header of the firmware controller, generated from the packed parameters.
+
+The header holds the very numbers :func:`rfpt.controllers.pack_rfpt` (or ``CTCConfig.pack``)
+produces, written as exact C99 hexadecimal floating literals, in the order of the firmware's
+``rfpt_params_t`` (``firmware/include/rfpt.h``), so that the simulated and the deployed
+controller cannot drift apart: nothing is recomputed here, in particular not the compartment
+coefficients (eq. 22, 30).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..blocks import MAX_ORDER as _BLOCKS_MAX_ORDER
+from ..controllers._common import HISTORY, MAX_SUBSTITUTED
+from ..controllers._rfpt import (
+    MAX_MODEL_PARAMS,
+    N_PARAMS,
+    P_A_C,
+    P_ADAPTIVE,
+    P_B_C,
+    P_DERIVATIVES,
+    P_DT,
+    P_FILTER_ACC,
+    P_FILTER_POSITION,
+    P_FILTER_QV,
+    P_FILTER_VELOCITY,
+    P_GAINS,
+    P_K_C,
+    P_MODEL,
+    P_MODEL_KIND,
+    P_ORDER,
+    P_VARIANT,
+)
+
+MAX_ORDER = P_FILTER_QV - P_GAINS
+"""Gains the firmware stores (``RFPT_MAX_ORDER``)."""
+assert MAX_ORDER == _BLOCKS_MAX_ORDER
+
+_INT_FIELDS = (
+    ("variant", P_VARIANT), ("order", P_ORDER),
+)
+_REAL_FIELDS = (("k_c", P_K_C), ("b_c", P_B_C), ("a_c", P_A_C), ("dt", P_DT))
+_FLAG_FIELDS = (("filter_position", P_FILTER_POSITION), ("filter_velocity", P_FILTER_VELOCITY),
+                ("derivatives", P_DERIVATIVES), ("model_kind", P_MODEL_KIND))
+_COMPARTMENT_FIELDS = ("phi00", "phi10", "phi11", "gamma0", "gamma1", "inv_tau")
+
+
+@dataclass(frozen=True)
+class DriveSettings:
+    """PWM drive of eq. 34 as the firmware applies it.
+
+    Attributes
+    ----------
+    pwm_max : int
+        Largest duty (255 for the 8-bit PWM of eq. 34).
+    polarity : int
+        +1 when a positive command drives the motor in the positive direction, else -1.
+    """
+
+    pwm_max: int = 255
+    polarity: int = 1
+
+    def __post_init__(self) -> None:
+        if isinstance(self.pwm_max, bool) or not isinstance(self.pwm_max, int | np.integer) \
+                or not 1 <= self.pwm_max <= 2**31 - 1:
+            raise ValueError(f"pwm_max must be an integer in 1..2**31-1, got {self.pwm_max!r}")
+        if self.polarity not in (1, -1):
+            raise ValueError(f"polarity must be +1 or -1, got {self.polarity!r}")
+
+
+def c_literal(x: float) -> str:
+    """Exact C99 literal of a float64 (hexadecimal floating constant; ``NAN``/``INFINITY``)."""
+    x = float(x)
+    if math.isnan(x):
+        return "NAN"
+    if math.isinf(x):
+        return "INFINITY" if x > 0 else "(-INFINITY)"
+    return x.hex()
+
+
+def _int_field(p: np.ndarray, index: int, name: str) -> int:
+    v = float(p[index])
+    if not v.is_integer():
+        raise ValueError(f"packed parameter {name} (index {index}) must be a whole number, "
+                         f"got {v!r}")
+    return int(v)
+
+
+def packed_parameters(config) -> np.ndarray:
+    """The flat parameter array of an ``RFPTConfig`` or ``CTCConfig`` (its ``pack()``)."""
+    pack = getattr(config, "pack", None)
+    if pack is None:
+        raise ValueError(f"controller config must be an RFPTConfig or CTCConfig, got "
+                         f"{type(config).__name__}")
+    p = np.asarray(pack(), dtype=float)
+    if p.shape != (N_PARAMS,):
+        raise ValueError(f"packed parameters must have {N_PARAMS} entries, got {p.shape}")
+    return p
+
+
+def fingerprint(p: np.ndarray) -> str:
+    """Short SHA-256 of the packed parameters (little-endian float64): names a configuration."""
+    return hashlib.sha256(np.asarray(p, dtype="<f8").tobytes()).hexdigest()[:16]
+
+
+def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str = "",
+                    drive: DriveSettings | None = None, quantum: float = 0.0) -> str:
+    """Text of the configuration header for the packed parameters ``p``.
+
+    Parameters
+    ----------
+    p : ndarray
+        Packed parameters (:func:`packed_parameters`), used verbatim.
+    prefix : str
+        Prefix of every macro; ``PREFIX_INIT`` initializes an ``rfpt_params_t``.
+    source : str
+        Where the configuration came from (scenario file), for the header's comment.
+    drive : DriveSettings, optional
+        PWM settings of eq. 34 to emit as ``PREFIX_PWM_MAX`` and ``PREFIX_PWM_POLARITY``.
+    quantum : float
+        Encoder resolution [rad or m per count]; emitted as ``PREFIX_POSITION_PER_COUNT``
+        when > 0.
+    """
+    if not re.fullmatch(r"[A-Z][A-Z0-9_]*", prefix):
+        raise ValueError(f"prefix must be an upper-case C identifier, got {prefix!r}")
+    p = np.asarray(p, dtype=float)
+    if p.shape != (N_PARAMS,):
+        raise ValueError(f"packed parameters must have {N_PARAMS} entries, got {p.shape}")
+    bad = [i for i in range(N_PARAMS) if not math.isfinite(p[i])]
+    if bad:
+        raise ValueError(f"packed parameters must be finite, got {p[bad[0]]!r} at index "
+                         f"{bad[0]}")
+    guard = f"{prefix}_H"
+
+    def real(i: int) -> str:
+        return f"{c_literal(p[i])} /* {p[i]!r} */"
+
+    lines = [
+        f"/* {prefix}: RFPT controller configuration, generated by `rfpt export c`.",
+        f" * Source: {source or '(a controller config object)'}",
+        f" * Fingerprint (SHA-256 of the packed float64 parameters): {fingerprint(p)}",
+        " * Do not edit: regenerate it from the scenario so that simulated and deployed",
+        " * controller stay the same.  Values are exact hexadecimal literals of the Python",
+        " * parameters (rfpt.controllers.pack_rfpt); decimal values in the comments. */",
+        f"#ifndef {guard}",
+        f"#define {guard}",
+        "",
+        '#include "rfpt.h"',
+        "",
+        f"#if RFPT_HISTORY != {HISTORY} || RFPT_MAX_ORDER != {MAX_ORDER} || "
+        f"RFPT_MAX_MODEL_PARAMS != {MAX_MODEL_PARAMS} || "
+        f"RFPT_MAX_SUBSTITUTED != {MAX_SUBSTITUTED}",
+        '#error "rfpt_config.h was generated for another version of the controller (rfpt.h)"',
+        "#endif",
+        "",
+        f'#define {prefix}_FINGERPRINT "{fingerprint(p)}"',
+        f"#define {prefix}_DT {c_literal(p[P_DT])} /* control period [s] */",
+    ]
+    if drive is not None:
+        lines += [f"#define {prefix}_PWM_MAX {int(drive.pwm_max)} /* eq. 34 */",
+                  f"#define {prefix}_PWM_POLARITY {int(drive.polarity)}"]
+    if quantum > 0:
+        lines.append(f"#define {prefix}_POSITION_PER_COUNT {c_literal(quantum)} "
+                     f"/* encoder resolution per count ({quantum!r}) */")
+    body = []
+    for name, i in _INT_FIELDS:
+        body.append(f".{name} = {_int_field(p, i, name)}")
+    for name, i in _REAL_FIELDS:
+        body.append(f".{name} = {real(i)}")
+    for name, i in _FLAG_FIELDS:
+        body.append(f".{name} = {_int_field(p, i, name)}")
+    body.append(".model = {" + ", ".join(c_literal(p[P_MODEL + j])
+                                         for j in range(MAX_MODEL_PARAMS)) + "}")
+    body.append(".gains = {" + ", ".join(c_literal(p[P_GAINS + j])
+                                         for j in range(MAX_ORDER)) + "}")
+    for name, off in (("filter_qv", P_FILTER_QV), ("filter_acc", P_FILTER_ACC)):
+        items = ", ".join(f".{f} = {c_literal(p[off + j])}"
+                          for j, f in enumerate(_COMPARTMENT_FIELDS))
+        body.append(f".{name} = {{{items}}}")
+    body.append(f".adaptive = {_int_field(p, P_ADAPTIVE, 'adaptive')}")
+    body.append(".model_fn = NULL")
+    lines.append("")
+    lines.append("/* static const rfpt_params_t params = " + prefix + "_INIT; */")
+    lines.append(f"#define {prefix}_INIT {{ \\")
+    lines += [f"    {b}, \\" for b in body[:-1]]
+    lines.append(f"    {body[-1]} }}")
+    lines.append("")
+    lines.append(f"/* The packed parameter array itself (rfpt.controllers._rfpt P_* layout). */")
+    lines.append(f"#define {prefix}_N_PACKED {N_PARAMS}")
+    lines.append(f"#define {prefix}_PACKED {{ \\")
+    for i in range(0, N_PARAMS, 4):
+        chunk = ", ".join(c_literal(v) for v in p[i:i + 4])
+        tail = ", \\" if i + 4 < N_PARAMS else " }"
+        lines.append(f"    {chunk}{tail}")
+    lines += ["", f"#endif /* {guard} */", ""]
+    return "\n".join(lines)
+
+
+def export_c_header(config, path: str | Path, *, prefix: str = "RFPT_CONFIG",
+                    source: str = "", drive: DriveSettings | None = None,
+                    quantum: float = 0.0) -> Path:
+    """Write the firmware configuration header of a controller config.
+
+    Parameters
+    ----------
+    config : RFPTConfig or CTCConfig
+        The controller configuration; its ``pack()`` is written verbatim.
+    path : str or Path
+        Header file to write (its folder is created).
+    prefix, source, drive, quantum
+        See :func:`render_c_header`.
+
+    Returns
+    -------
+    Path
+        The written file.
+    """
+    text = render_c_header(packed_parameters(config), prefix=prefix, source=source,
+                           drive=drive, quantum=quantum)
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text)
+    return path

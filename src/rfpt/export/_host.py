@@ -1,0 +1,169 @@
+"""Host build of the firmware controller, loaded through :mod:`ctypes` (replay and benchmark).
+
+The C library (``firmware/src/rfpt.c``) is compiled with the system ``gcc`` together with the
+host harness ``firmware/host/replay.c`` and one generated ``rfpt_config.h``.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+
+from ..controllers._common import DIAGNOSTIC_NAMES
+from ..controllers._rfpt import N_PARAMS
+from ._header import DriveSettings
+
+Precision = Literal["double", "float"]
+
+HOST_CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-pedantic",
+               "-ffp-contract=off", "-fPIC", "-shared")
+"""Compiler flags of the host build; ``-ffp-contract=off``: no fused multiply-add, as numba."""
+
+
+def firmware_dir() -> Path:
+    """The ``firmware/`` folder of the source tree (``RFPT_FIRMWARE_DIR`` overrides it)."""
+    env = os.environ.get("RFPT_FIRMWARE_DIR")
+    d = Path(env) if env else Path(__file__).resolve().parents[3] / "firmware"
+    if not (d / "src" / "rfpt.c").is_file():
+        raise FileNotFoundError(f"firmware sources not found in {d} (set RFPT_FIRMWARE_DIR to "
+                                f"the repository's firmware/ folder)")
+    return d
+
+
+def _check_precision(precision: str) -> None:
+    if precision not in ("double", "float"):
+        raise ValueError(f"precision must be 'double' or 'float', got {precision!r}")
+
+
+def build_host_library(header: str | Path, precision: Precision, build_dir: str | Path, *,
+                       compiler: str = "gcc", extra_flags: tuple[str, ...] = ()) -> Path:
+    """Compile the controller with the configuration header ``header`` into a shared library.
+
+    Parameters
+    ----------
+    header : str or Path
+        A generated ``rfpt_config.h`` (any file name; it is copied as ``rfpt_config.h``).
+    precision : {"double", "float"}
+        ``RFPT_REAL``; ``"float"`` defines ``RFPT_USE_FLOAT``.
+    build_dir : str or Path
+        Where the library goes; its name carries a hash of sources, header and flags, so that a
+        rebuilt library never collides with one already loaded in this process.
+    """
+    _check_precision(precision)
+    if shutil.which(compiler) is None:
+        raise FileNotFoundError(f"C compiler {compiler!r} not found")
+    fw = firmware_dir()
+    header = Path(header)
+    sources = [fw / "src" / "rfpt.c", fw / "host" / "replay.c"]
+    flags = list(HOST_CFLAGS) + (["-DRFPT_USE_FLOAT"] if precision == "float" else []) + \
+        list(extra_flags)
+    h = hashlib.sha256()
+    for f in [*sources, fw / "include" / "rfpt.h", header]:
+        h.update(f.read_bytes())
+    h.update(" ".join(flags).encode())
+    key = h.hexdigest()[:16]
+    out_dir = Path(build_dir) / f"host-{precision}-{key}"
+    lib = out_dir / "librfpt_host.so"
+    if lib.is_file():
+        return lib
+    out_dir.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(header, out_dir / "rfpt_config.h")
+    tmp = out_dir / f".librfpt_host.{os.getpid()}.so"
+    cmd = [compiler, *flags, f"-I{fw / 'include'}", f"-I{out_dir}", *map(str, sources),
+           "-o", str(tmp), "-lm"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"host build failed ({' '.join(cmd)}):\n{proc.stderr}")
+    os.replace(tmp, lib)
+    return lib
+
+
+@dataclass(frozen=True)
+class ReplayOutput:
+    """What the C controller produced for each replayed cycle."""
+
+    u: np.ndarray
+    """Control output (force, or the command of eq. 33)."""
+    diagnostics: np.ndarray
+    """Internal signals of each cycle, shape (n, 8): ``DIAGNOSTIC_NAMES`` without the fault."""
+    fault: np.ndarray
+    """Fault code of the cycle (0: healthy)."""
+    pwm: np.ndarray
+    """Signed PWM duty of eq. 34 computed from ``u``."""
+
+    def __getattr__(self, name: str) -> np.ndarray:
+        if name in DIAGNOSTIC_NAMES[:8]:
+            return self.diagnostics[:, DIAGNOSTIC_NAMES.index(name)]
+        raise AttributeError(name)
+
+
+_D = ctypes.POINTER(ctypes.c_double)
+_I = ctypes.POINTER(ctypes.c_int32)
+
+
+class HostController:
+    """A compiled host build of the firmware controller (one configuration, one precision)."""
+
+    def __init__(self, library: str | Path) -> None:
+        self.path = Path(library)
+        lib = ctypes.CDLL(str(self.path))
+        lib.rfpt_host_real_size.restype = ctypes.c_int
+        lib.rfpt_host_n_packed.restype = ctypes.c_int
+        lib.rfpt_host_params.argtypes = [_D]
+        lib.rfpt_host_params.restype = None
+        lib.rfpt_host_replay.argtypes = [_D, ctypes.c_long, ctypes.c_int32, ctypes.c_int32, _D,
+                                         _D, _I, _I]
+        lib.rfpt_host_replay.restype = None
+        lib.rfpt_host_compartment.argtypes = [ctypes.c_double, ctypes.c_double, _D]
+        lib.rfpt_host_compartment.restype = ctypes.c_int
+        lib.rfpt_host_time.argtypes = [_D, ctypes.c_long, ctypes.c_int, ctypes.c_void_p]
+        lib.rfpt_host_time.restype = ctypes.c_double
+        self._lib = lib
+        self.precision: Precision = "double" if lib.rfpt_host_real_size() == 8 else "float"
+        if lib.rfpt_host_n_packed() != N_PARAMS:
+            raise RuntimeError(f"header declares {lib.rfpt_host_n_packed()} packed parameters, "
+                               f"Python has {N_PARAMS}")
+
+    def params(self) -> np.ndarray:
+        """The compiled parameters, in the packed order of ``pack_rfpt``."""
+        out = np.zeros(N_PARAMS)
+        self._lib.rfpt_host_params(out.ctypes.data_as(_D))
+        return out
+
+    def replay(self, inputs: np.ndarray, drive: DriveSettings | None = None) -> ReplayOutput:
+        """Run the controller from a fresh state over ``inputs`` (n x 6, see ``INPUT_COLUMNS``)."""
+        x = np.ascontiguousarray(inputs, dtype=np.float64)
+        if x.ndim != 2 or x.shape[1] != 6:
+            raise ValueError(f"inputs must have shape (n, 6), got {x.shape}")
+        drive = drive or DriveSettings()
+        n = x.shape[0]
+        u = np.empty(n)
+        diag = np.empty((n, 8))
+        fault = np.empty(n, dtype=np.int32)
+        pwm = np.empty(n, dtype=np.int32)
+        self._lib.rfpt_host_replay(x.ctypes.data_as(_D), n, drive.pwm_max, drive.polarity,
+                                   u.ctypes.data_as(_D), diag.ctypes.data_as(_D),
+                                   fault.ctypes.data_as(_I), pwm.ctypes.data_as(_I))
+        return ReplayOutput(u, diag, fault, pwm)
+
+    def compartment_coefficients(self, tau: float, dt: float) -> np.ndarray:
+        """``rfpt_compartment_coefficients`` of the C library, in the packed order."""
+        out = np.zeros(6)
+        if self._lib.rfpt_host_compartment(float(tau), float(dt), out.ctypes.data_as(_D)) != 0:
+            raise ValueError(f"tau and dt must be > 0, got tau={tau!r}, dt={dt!r}")
+        return out
+
+    def best_replay_ns(self, inputs: np.ndarray, repeats: int = 5) -> float:
+        """Best wall time [ns] of one replay of ``inputs`` (the C loop alone, clock_gettime)."""
+        x = np.ascontiguousarray(inputs, dtype=np.float64)
+        work = np.empty(x.size, dtype=np.float64)  # large enough for either precision
+        return float(self._lib.rfpt_host_time(x.ctypes.data_as(_D), x.shape[0], int(repeats),
+                                              work.ctypes.data))
