@@ -131,3 +131,9 @@ double rfpt_host_time(const double *in, long n, int repeats, void *work)
     (void)sink;
     return best;
 }
+
+/* eq. 34 of the library, for one command */
+int32_t rfpt_host_pwm(double q_cmd, int32_t pwm_max, int32_t polarity)
+{
+    return rfpt_pwm_signed((RFPT_REAL)q_cmd, pwm_max, polarity);
+}

@@ -16,8 +16,9 @@ EXIT_BAD_INPUT = 2
 
 def _registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
     from .experiments import _cli as experiments_cli
+    from .export import _cli as export_cli
 
-    return [experiments_cli.register]
+    return [experiments_cli.register, export_cli.register]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -17,8 +17,17 @@ from ._golden import (
 )
 from ._header import DriveSettings, c_literal, export_c_header, fingerprint, render_c_header
 from ._host import HostController, ReplayOutput, build_host_library, firmware_dir
+from ._scenario import (
+    HEADER_NAME,
+    drive_of,
+    export_golden_set,
+    export_scenario,
+    firmware_scenarios,
+    golden_of,
+)
 
 __all__ = [
+    "HEADER_NAME",
     "INPUT_COLUMNS",
     "PWM_TOLERANCE_FLOAT",
     "TOLERANCE_DOUBLE",
@@ -29,9 +38,14 @@ __all__ = [
     "ReplayOutput",
     "build_host_library",
     "c_literal",
+    "drive_of",
     "export_c_header",
+    "export_golden_set",
+    "export_scenario",
     "fingerprint",
     "firmware_dir",
+    "firmware_scenarios",
+    "golden_of",
     "load_golden",
     "record_golden",
     "relative_errors",

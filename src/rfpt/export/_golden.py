@@ -7,9 +7,10 @@ sample) and what it returned; :func:`record_golden` takes these columns and chec
 per-step :class:`rfpt.Controller` replays them bit for bit before anything is written.
 
 Comparison metric (docs/firmware.md): the error of cycle ``k`` is taken relative to the
-signal's full scale over the run, ``|u_C[k] - u_Py[k]| / max_j |u_Py[j]|``: the output crosses
-zero, where an element-wise relative error means nothing, and an actuator resolves a fraction of
-its full scale, not of the present value.
+output's full scale, ``|u_C[k] - u_Py[k]| / U``: the PWM range ``pwm_max`` for a PWM output
+(eq. 34), else the largest ``|u_Py|`` of the run.  The output crosses zero, where an element-wise
+relative error means nothing, and an actuator resolves a fraction of its full scale, not of the
+present value.
 """
 
 from __future__ import annotations
@@ -81,6 +82,15 @@ class GoldenVectors:
     meta: dict = field(default_factory=dict)
 
     @property
+    def full_scale(self) -> float:
+        """Full scale of the output: ``pwm_max`` with a drive, else the largest ``|u|``."""
+        if self.drive is not None:
+            return float(self.drive.pwm_max)
+        finite = np.isfinite(self.u)
+        scale = float(np.max(np.abs(self.u[finite]))) if np.any(finite) else 1.0
+        return scale if scale > 0 else 1.0
+
+    @property
     def n(self) -> int:
         """Number of cycles."""
         return int(self.u.shape[0])
@@ -126,10 +136,12 @@ def record_golden(config, result, *, name: str = "run",
                          meta=dict(getattr(result, "meta", {})))
 
 
-def relative_errors(expected: np.ndarray, actual: np.ndarray) -> np.ndarray:
+def relative_errors(expected: np.ndarray, actual: np.ndarray,
+                    full_scale: float | None = None) -> np.ndarray:
     """Per-cycle error relative to the full scale (module docstring); inf where one is NaN.
 
-    ``|actual - expected| / max|expected|`` (the maximum over the finite ``expected``).
+    ``|actual - expected| / full_scale``; ``full_scale`` defaults to the largest finite
+    ``|expected|`` (pass :attr:`GoldenVectors.full_scale`).
     """
     expected = np.asarray(expected, dtype=float)
     actual = np.asarray(actual, dtype=float)
@@ -137,7 +149,12 @@ def relative_errors(expected: np.ndarray, actual: np.ndarray) -> np.ndarray:
         raise ValueError(f"expected and actual must have the same shape, got {expected.shape} "
                          f"and {actual.shape}")
     finite = np.isfinite(expected)
-    scale = np.max(np.abs(expected[finite])) if np.any(finite) else 1.0
+    if full_scale is None:
+        scale = np.max(np.abs(expected[finite])) if np.any(finite) else 1.0
+    else:
+        if not (np.isfinite(full_scale) and full_scale > 0):
+            raise ValueError(f"full_scale must be a finite number > 0, got {full_scale!r}")
+        scale = float(full_scale)
     if scale == 0.0:
         scale = 1.0
     with np.errstate(invalid="ignore"):
@@ -153,8 +170,8 @@ def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float
 
     ``vectors.bin`` is little-endian float64: a header of ``BIN_HEADER`` words (magic, version,
     cycles, columns, has_drive, pwm_max, polarity, tolerance_double, tolerance_float, PWM
-    tolerance of the float build, full scale of ``u``, then zeros), then one row per cycle: ``INPUT_COLUMNS``, ``u``,
-    ``pwm``.
+    tolerance of the float build, :attr:`GoldenVectors.full_scale`, then zeros), then one row per cycle:
+    ``INPUT_COLUMNS``, ``u``, ``pwm``.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -163,8 +180,7 @@ def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float
                         ddq_def=g.ddq_def, fault=g.fault, pwm=g.pwm, dt=g.dt,
                         pwm_max=g.drive.pwm_max if g.drive else 0,
                         polarity=g.drive.polarity if g.drive else 0)
-    finite = np.isfinite(g.u)
-    full_scale = float(np.max(np.abs(g.u[finite]))) if np.any(finite) else 1.0
+    full_scale = g.full_scale
     header = [float(BIN_MAGIC), float(BIN_VERSION), float(g.n), float(BIN_COLUMNS),
               1.0 if g.drive else 0.0, float(g.drive.pwm_max) if g.drive else 0.0,
               float(g.drive.polarity) if g.drive else 0.0, tolerance_double, tolerance_float,

@@ -126,6 +126,8 @@ class HostController:
         lib.rfpt_host_compartment.restype = ctypes.c_int
         lib.rfpt_host_time.argtypes = [_D, ctypes.c_long, ctypes.c_int, ctypes.c_void_p]
         lib.rfpt_host_time.restype = ctypes.c_double
+        lib.rfpt_host_pwm.argtypes = [ctypes.c_double, ctypes.c_int32, ctypes.c_int32]
+        lib.rfpt_host_pwm.restype = ctypes.c_int32
         self._lib = lib
         self.precision: Precision = "double" if lib.rfpt_host_real_size() == 8 else "float"
         if lib.rfpt_host_n_packed() != N_PARAMS:
@@ -153,6 +155,10 @@ class HostController:
                                    u.ctypes.data_as(_D), diag.ctypes.data_as(_D),
                                    fault.ctypes.data_as(_I), pwm.ctypes.data_as(_I))
         return ReplayOutput(u, diag, fault, pwm)
+
+    def pwm_signed(self, q_cmd: float, pwm_max: int, polarity: int) -> int:
+        """``rfpt_pwm_signed`` of the C library (eq. 34)."""
+        return int(self._lib.rfpt_host_pwm(float(q_cmd), int(pwm_max), int(polarity)))
 
     def compartment_coefficients(self, tau: float, dt: float) -> np.ndarray:
         """``rfpt_compartment_coefficients`` of the C library, in the packed order."""

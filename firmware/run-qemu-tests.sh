@@ -1,0 +1,128 @@
+#!/usr/bin/env bash
+# run-qemu-tests.sh - build the RFPT controller for the Cortex-M7 and replay the golden vectors
+# of each scenario on QEMU's mps2-an500 board, in double and in float.
+#
+# usage: firmware/run-qemu-tests.sh [--vectors DIR] [--build DIR] [--verbose]
+#
+#   --vectors DIR  one sub-folder per scenario holding rfpt_config.h and vectors.bin, as
+#                  written by `rfpt export c SCENARIO --out DIR/NAME --golden`.  Default:
+#                  firmware/build/vectors, generated for the shipped van der Pol and motor
+#                  scenarios when absent (needs python3 with rfpt importable; src/ is put on
+#                  PYTHONPATH).
+#   --build DIR    where the ELF files go (default firmware/build/target).
+#   --verbose      print each run's line (scenario, precision, error, stack, fingerprint).
+#
+# Prints one line "N vectors matched, max relative error E (...)" and exits 0 when every cycle
+# of every run matched; exits 1 on any mismatch, 2 on a build or run error, and 77 when the
+# toolchain (arm-none-eabi-gcc, qemu-system-arm) is absent.
+set -euo pipefail
+
+HERE="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
+ROOT="$(cd "$HERE/.." && pwd)"
+VECTORS=""
+BUILD="$HERE/build/target"
+VERBOSE=0
+while [ $# -gt 0 ]; do
+    case "$1" in
+        --vectors) VECTORS="$2"; shift 2 ;;
+        --build) BUILD="$2"; shift 2 ;;
+        --verbose|-v) VERBOSE=1; shift ;;
+        -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+        *) echo "run-qemu-tests.sh: unknown argument $1" >&2; exit 2 ;;
+    esac
+done
+
+CC=arm-none-eabi-gcc
+SIZE=arm-none-eabi-size
+QEMU=qemu-system-arm
+for tool in "$CC" "$SIZE" "$QEMU"; do
+    if ! command -v "$tool" >/dev/null 2>&1; then
+        echo "run-qemu-tests.sh: $tool not found (apt-get install gcc-arm-none-eabi" \
+             "libnewlib-arm-none-eabi qemu-system-arm)" >&2
+        exit 77
+    fi
+done
+
+if [ -z "$VECTORS" ]; then
+    VECTORS="$HERE/build/vectors"
+    if [ ! -d "$VECTORS" ]; then
+        PYTHONPATH="$ROOT/src${PYTHONPATH:+:$PYTHONPATH}" python3 -m rfpt.cli export \
+            golden-set --out "$VECTORS" >/dev/null || exit 2
+    fi
+fi
+
+ARCH=(-mcpu=cortex-m7 -mfpu=fpv5-d16 -mfloat-abi=hard -mthumb)
+CFLAGS=(-std=c99 -O2 -g -Wall -Wextra -Werror -ffunction-sections -fdata-sections
+        -ffp-contract=off -fstack-usage)
+mkdir -p "$BUILD"
+
+total=0
+worst_double=0
+worst_float=0
+failed=0
+lines=()
+shopt -s nullglob
+dirs=("$VECTORS"/*/)
+if [ ${#dirs[@]} -eq 0 ]; then
+    echo "run-qemu-tests.sh: no scenario folders in $VECTORS" >&2
+    exit 2
+fi
+for dir in "${dirs[@]}"; do
+    name="$(basename "$dir")"
+    if [ ! -f "$dir/rfpt_config.h" ] || [ ! -f "$dir/vectors.bin" ]; then
+        echo "run-qemu-tests.sh: $dir lacks rfpt_config.h or vectors.bin" >&2
+        exit 2
+    fi
+    for precision in double float; do
+        out="$BUILD/$name/$precision"
+        mkdir -p "$out"
+        defs=(-DRFPT_SCENARIO_LABEL="\"$name\"")
+        [ "$precision" = float ] && defs+=(-DRFPT_USE_FLOAT)
+        inc=(-I"$HERE/include" -I"$dir" -I"$HERE/target")
+        objs=()
+        for src in "$HERE/src/rfpt.c" "$HERE/target/main.c" "$HERE/target/startup.c" \
+                   "$HERE/target/semihost.c"; do
+            obj="$out/$(basename "${src%.c}").o"
+            (cd "$out" && "$CC" "${ARCH[@]}" "${CFLAGS[@]}" "${defs[@]}" "${inc[@]}" \
+                -c "$src" -o "$obj") || exit 2
+            objs+=("$obj")
+        done
+        "$CC" "${ARCH[@]}" -DVECTORS_BIN="\"$dir/vectors.bin\"" -c "$HERE/target/vectors.S" \
+            -o "$out/vectors.o" || exit 2
+        "$CC" "${ARCH[@]}" -nostartfiles --specs=nano.specs --specs=nosys.specs \
+            -T "$HERE/target/mps2_an500.ld" -Wl,--gc-sections -Wl,-Map="$out/replay.map" \
+            "${objs[@]}" "$out/vectors.o" -lm -o "$out/replay.elf" || exit 2
+        "$SIZE" "$out/rfpt.o" > "$out/size-controller.txt"
+        set +e
+        line="$(timeout 120 "$QEMU" -M mps2-an500 -nographic -monitor none -serial none \
+            -semihosting-config enable=on,target=native -kernel "$out/replay.elf" 2>&1)"
+        rc=$?
+        set -e
+        lines+=("$line")
+        [ "$VERBOSE" = 1 ] && echo "$line"
+        if [ $rc -ne 0 ] && [ $rc -ne 1 ]; then
+            echo "run-qemu-tests.sh: QEMU failed on $name $precision (exit $rc): $line" >&2
+            exit 2
+        fi
+        if [ $rc -ne 0 ] || ! grep -q "vectors matched" <<<"$line"; then
+            failed=1
+            [ "$VERBOSE" = 1 ] || echo "$line" >&2
+            continue
+        fi
+        n="$(sed -n 's/.*: \([0-9]*\) vectors matched.*/\1/p' <<<"$line")"
+        e="$(sed -n 's/.*max relative error \([^,]*\),.*/\1/p' <<<"$line")"
+        total=$((total + n))
+        if [ "$precision" = double ]; then
+            worst_double="$(awk -v a="$worst_double" -v b="$e" 'BEGIN{print (b+0>a+0)?b:a}')"
+        else
+            worst_float="$(awk -v a="$worst_float" -v b="$e" 'BEGIN{print (b+0>a+0)?b:a}')"
+        fi
+    done
+done
+if [ $failed -ne 0 ]; then
+    echo "MISMATCH: $total vectors matched before the failing runs (see above)"
+    exit 1
+fi
+worst="$(awk -v a="$worst_double" -v b="$worst_float" 'BEGIN{print (b+0>a+0)?b:a}')"
+echo "$total vectors matched, max relative error $worst (double $worst_double," \
+     "float $worst_float; ${#dirs[@]} scenarios x 2 precisions on qemu mps2-an500 Cortex-M7)"

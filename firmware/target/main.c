@@ -1,0 +1,192 @@
+/*
+ * main.c - golden-vector replay on the emulated Cortex-M7 (QEMU mps2-an500, semihosting).
+ *
+ * Runs the controller, compiled with the scenario's rfpt_config.h, over every cycle of
+ * vectors.bin (the Python run's inputs) and compares each output with Python's: the error
+ * relative to the full scale of the run (docs/firmware.md) must stay within the tolerance of
+ * the build's precision, and the PWM duty of eq. 34 must be equal (double) or within the float
+ * tolerance in counts.  Prints one line; exits 0 only if every cycle matched.
+ */
+#include <math.h>
+#include <stdint.h>
+
+#include "rfpt.h"
+#include "rfpt_config.h"
+#include "semihost.h"
+
+#ifndef RFPT_SCENARIO_LABEL
+#define RFPT_SCENARIO_LABEL "scenario"
+#endif
+
+extern const double golden_vectors[];
+
+/* header words of vectors.bin (rfpt.export._golden.save_golden) */
+enum { H_MAGIC, H_VERSION, H_N, H_COLS, H_HAS_DRIVE, H_PWM_MAX, H_POLARITY, H_TOL_DOUBLE,
+       H_TOL_FLOAT, H_PWM_TOL_FLOAT, H_FULL_SCALE, H_WORDS = 16 };
+
+static const rfpt_params_t params = RFPT_CONFIG_INIT;
+
+static char *put_str(char *p, const char *s)
+{
+    while (*s)
+        *p++ = *s++;
+    return p;
+}
+
+static char *put_uint(char *p, unsigned long v)
+{
+    char tmp[12];
+    int n = 0;
+    do {
+        tmp[n++] = (char)('0' + v % 10u);
+        v /= 10u;
+    } while (v);
+    while (n)
+        *p++ = tmp[--n];
+    return p;
+}
+
+/* x >= 0 in scientific notation with 3 significant digits, e.g. 4.73e-03 */
+static char *put_sci(char *p, double x)
+{
+    int e = 0;
+    unsigned long m;
+    if (!(x == x))
+        return put_str(p, "nan");
+    if (x > 1e300)
+        return put_str(p, "inf");
+    if (x == 0.0)
+        return put_str(p, "0");
+    while (x >= 10.0) {
+        x /= 10.0;
+        ++e;
+    }
+    while (x < 1.0) {
+        x *= 10.0;
+        --e;
+    }
+    m = (unsigned long)(x * 100.0 + 0.5);
+    if (m >= 1000u) {
+        m /= 10u;
+        ++e;
+    }
+    *p++ = (char)('0' + m / 100u);
+    *p++ = '.';
+    *p++ = (char)('0' + (m / 10u) % 10u);
+    *p++ = (char)('0' + m % 10u);
+    *p++ = 'e';
+    *p++ = e < 0 ? '-' : '+';
+    if (e < 0)
+        e = -e;
+    if (e < 10)
+        *p++ = '0';
+    return put_uint(p, (unsigned long)e);
+}
+
+typedef struct {
+    unsigned long n, bad, first_bad;
+    double max_err;
+    uint32_t sp_in_replay; /* stack pointer in the replay loop, where rfpt_step is called */
+} replay_result_t;
+
+__attribute__((noinline)) static void replay(const double *h, replay_result_t *r)
+{
+    const unsigned long n = (unsigned long)h[H_N];
+    const unsigned long cols = (unsigned long)h[H_COLS];
+    const double *row = h + H_WORDS;
+    const int has_drive = h[H_HAS_DRIVE] != 0.0;
+    const int32_t pwm_max = (int32_t)h[H_PWM_MAX];
+    const int32_t polarity = (int32_t)h[H_POLARITY];
+    const double full_scale = h[H_FULL_SCALE] > 0.0 ? h[H_FULL_SCALE] : 1.0;
+#ifdef RFPT_USE_FLOAT
+    const double tol = h[H_TOL_FLOAT];
+    const int32_t pwm_tol = (int32_t)h[H_PWM_TOL_FLOAT];
+#else
+    const double tol = h[H_TOL_DOUBLE];
+    const int32_t pwm_tol = 0;
+#endif
+    rfpt_state_t s;
+    unsigned long k;
+    rfpt_init(&s);
+    __asm volatile("mov %0, sp" : "=r"(r->sp_in_replay));
+    r->n = n;
+    r->bad = 0;
+    r->first_bad = 0;
+    r->max_err = 0.0;
+    for (k = 0; k < n; ++k, row += cols) {
+        RFPT_REAL u = rfpt_step(&params, &s, (RFPT_REAL)row[0], (RFPT_REAL)row[1],
+                                (RFPT_REAL)row[2], (RFPT_REAL)row[3], (RFPT_REAL)row[4],
+                                (RFPT_REAL)row[5]);
+        double err = fabs((double)u - row[6]) / full_scale;
+        int ok = err <= tol;
+        if (!(err == err))
+            err = INFINITY;
+        if (err > r->max_err)
+            r->max_err = err;
+        if (has_drive) {
+            int32_t d = rfpt_pwm_signed(u, pwm_max, polarity) - (int32_t)row[7];
+            if (d > pwm_tol || d < -pwm_tol)
+                ok = 0;
+        }
+        if (!ok && r->bad++ == 0)
+            r->first_bad = k;
+    }
+}
+
+#define STACK_PAINT 0xC5C5C5C5u
+#define STACK_WINDOW 4096u
+
+int main(void)
+{
+    static char line[160];
+    replay_result_t r;
+    volatile uint32_t *w;
+    uint32_t sp, lowest = 0, i;
+    char *p = line;
+
+    if (golden_vectors[H_MAGIC] != 1380339796.0 || golden_vectors[H_VERSION] != 1.0 ||
+        golden_vectors[H_COLS] < 8.0) {
+        semihost_write0("vectors.bin: bad magic, version or columns\n");
+        return 2;
+    }
+    /* paint the stack below us, replay, and find how deep the replay wrote */
+    __asm volatile("mov %0, sp" : "=r"(sp));
+    w = (volatile uint32_t *)(sp - STACK_WINDOW);
+    for (i = 0; i < STACK_WINDOW / 4u - 16u; ++i)
+        w[i] = STACK_PAINT;
+    replay(golden_vectors, &r);
+    for (i = 0; i < STACK_WINDOW / 4u - 16u; ++i)
+        if (w[i] != STACK_PAINT) {
+            lowest = (uint32_t)(uintptr_t)&w[i];
+            break;
+        }
+
+    p = put_str(p, RFPT_SCENARIO_LABEL);
+#ifdef RFPT_USE_FLOAT
+    p = put_str(p, " float: ");
+#else
+    p = put_str(p, " double: ");
+#endif
+    if (r.bad == 0) {
+        p = put_uint(p, r.n);
+        p = put_str(p, " vectors matched, max relative error ");
+    } else {
+        p = put_str(p, "MISMATCH in ");
+        p = put_uint(p, r.bad);
+        p = put_str(p, " of ");
+        p = put_uint(p, r.n);
+        p = put_str(p, " vectors (first at cycle ");
+        p = put_uint(p, r.first_bad);
+        p = put_str(p, "), max relative error ");
+    }
+    p = put_sci(p, r.max_err);
+    /* deepest write below the replay loop's frame: rfpt_step and everything it calls */
+    p = put_str(p, ", rfpt_step stack ");
+    p = put_uint(p, lowest ? r.sp_in_replay - lowest : 0);
+    p = put_str(p, " B, config ");
+    p = put_str(p, RFPT_CONFIG_FINGERPRINT);
+    p = put_str(p, "\n");
+    *p = '\0';
+    semihost_write0(line);
+    return r.bad == 0 ? 0 : 1;
+}

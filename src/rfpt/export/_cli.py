@@ -1,0 +1,61 @@
+"""CLI sub-command ``rfpt export c``: the firmware configuration of a scenario."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``export c`` to the ``rfpt`` command line."""
+    p = sub.add_parser("export", help="export a scenario for another realization")
+    targets = p.add_subparsers(dest="target", metavar="TARGET")
+    targets.required = True
+    c = targets.add_parser(
+        "c", help="C configuration header for the firmware controller (firmware/)",
+        description="Write rfpt_config.h (the packed controller parameters as exact C99 "
+                    "literals, compartment coefficients included) for the C library in "
+                    "firmware/; with --golden also the golden vectors of the scenario's Python "
+                    "run (golden.npz, vectors.bin).")
+    c.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
+    c.add_argument("--out", required=True, help="output folder")
+    c.add_argument("--golden", action="store_true",
+                   help="also run the scenario in Python and write its golden vectors")
+    c.add_argument("--cycles", type=int, default=None,
+                   help="keep only the first N control cycles of the golden run")
+    c.add_argument("--pwm-max", type=int, default=None, help="PWM full scale of eq. 34")
+    c.add_argument("--polarity", type=int, default=None, choices=[-1, 1],
+                   help="PWM polarity (+1: a positive command drives positively)")
+    c.set_defaults(func=cmd_export_c)
+
+    gs = targets.add_parser(
+        "golden-set", help="headers and golden vectors of the firmware replay's scenarios",
+        description="Write OUT/NAME/{rfpt_config.h, golden.npz, vectors.bin} for each scenario "
+                    "(default: the van der Pol and the motor scenario of the firmware tests).")
+    gs.add_argument("scenarios", nargs="*", help="scenario files or shipped names")
+    gs.add_argument("--out", required=True, help="output folder")
+    gs.add_argument("--cycles", type=int, default=None,
+                    help="keep only the first N control cycles of each run")
+    gs.set_defaults(func=cmd_export_golden_set)
+
+
+def cmd_export_c(args: argparse.Namespace) -> int:
+    """``rfpt export c``: write the header (and golden vectors) and list what was written."""
+    from ..experiments import load_scenario
+    from ._scenario import export_scenario
+
+    scenario = load_scenario(args.scenario)
+    written = export_scenario(scenario, args.out, golden=args.golden, cycles=args.cycles,
+                              pwm_max=args.pwm_max, polarity=args.polarity,
+                              source=str(args.scenario))
+    for path in written.values():
+        print(path)
+    return 0
+
+
+def cmd_export_golden_set(args: argparse.Namespace) -> int:
+    """``rfpt export golden-set``: one folder per scenario."""
+    from ._scenario import export_golden_set
+
+    for folder in export_golden_set(args.out, args.scenarios or None, args.cycles):
+        print(folder)
+    return 0

@@ -1,0 +1,134 @@
+"""Export a scenario for the firmware: its configuration header and its golden vectors."""
+
+from __future__ import annotations
+
+import math
+import re
+from pathlib import Path
+from typing import Any
+
+from ._golden import GoldenVectors, record_golden, save_golden
+from ._header import DriveSettings, export_c_header
+
+HEADER_NAME = "rfpt_config.h"
+
+
+def drive_of(scenario: Any, pwm_max: int | None = None,
+             polarity: int | None = None) -> DriveSettings | None:
+    """PWM drive (eq. 34) of a scenario, or ``None`` for a force/torque output.
+
+    ``pwm_max`` and ``polarity`` are taken from the arguments, else from a ``pwm_max`` /
+    ``polarity`` entry of the scenario document (top-level tables, or ``plant.drive``), else
+    the quasi model-free controller (``model = "affine"``, eq. 33) drives an 8-bit PWM of
+    polarity +1.
+    """
+    found: dict[str, Any] = {}
+    doc = getattr(scenario, "source", {}) or {}
+    tables = [v for v in doc.values() if isinstance(v, dict)]
+    plant = doc.get("plant", {})
+    if isinstance(plant, dict) and isinstance(plant.get("drive"), dict):
+        tables.insert(0, plant["drive"])
+    for t in tables:
+        for key in ("pwm_max", "polarity"):
+            if key in t and key not in found:
+                found[key] = t[key]
+    if pwm_max is not None:
+        found["pwm_max"] = pwm_max
+    if polarity is not None:
+        found["polarity"] = polarity
+    affine = getattr(scenario.controller, "model", None) == "affine"
+    if not found and not affine:
+        return None
+    pm = found.get("pwm_max", 255)
+    if isinstance(pm, float) and pm.is_integer():
+        pm = int(pm)
+    pol = found.get("polarity", 1)
+    if isinstance(pol, float) and pol.is_integer():
+        pol = int(pol)
+    return DriveSettings(pwm_max=pm, polarity=pol)
+
+
+def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
+                    cycles: int | None = None, pwm_max: int | None = None,
+                    polarity: int | None = None, source: str = "") -> dict[str, Path]:
+    """Write ``rfpt_config.h`` (and with ``golden``, the golden vectors) of a scenario.
+
+    Parameters
+    ----------
+    scenario : rfpt.experiments.Scenario
+        A loaded scenario.
+    out : str or Path
+        Output folder.
+    golden : bool
+        Also run the scenario in Python and write ``golden.npz`` and ``vectors.bin``.
+    cycles : int, optional
+        Keep only the first ``cycles`` control cycles of the golden run.
+    pwm_max, polarity : int, optional
+        Override the PWM drive of eq. 34 (see :func:`drive_of`).
+    source : str
+        Provenance written into the header (the scenario file).
+    """
+    if cycles is not None and not (isinstance(cycles, int) and cycles >= 1):
+        raise ValueError(f"cycles must be an integer >= 1, got {cycles!r}")
+    out = Path(out)
+    drive = drive_of(scenario, pwm_max, polarity)
+    quantum = float(getattr(scenario.sensor, "quantum", 0.0) or 0.0)
+    written = {"header": export_c_header(
+        scenario.controller, out / HEADER_NAME, source=source or scenario.name, drive=drive,
+        quantum=quantum if math.isfinite(quantum) else 0.0)}
+    if golden:
+        g = golden_of(scenario, drive)
+        if cycles is not None:
+            g = g.head(min(cycles, g.n))
+        written.update(save_golden(g, out))
+    return written
+
+
+def golden_of(scenario: Any, drive: DriveSettings | None = None) -> GoldenVectors:
+    """Golden vectors of a scenario's own Python run (its seed)."""
+    result = scenario.simulate()
+    name = re.sub(r"[^A-Za-z0-9_]+", "_", scenario.name)
+    return record_golden(scenario.controller, result, name=name, drive=drive)
+
+
+VDP_SCENARIO = "vdp_double_compartment_noisy"
+"""The shipped van der Pol scenario of the firmware replay (paper §4.1, noisy)."""
+
+MOTOR_STAND_IN = "motor_controller_on_vdp.toml"
+"""``firmware/scenarios/`` file used while no DC motor scenario is shipped."""
+
+
+def firmware_scenarios() -> list[str]:
+    """Scenarios of the firmware replay: the van der Pol one and a motor one.
+
+    The motor one is the first shipped scenario whose name starts with ``motor`` or
+    ``dc_motor`` and whose controller is the quasi model-free one (``model = "affine"``);
+    while none is shipped, ``firmware/scenarios/motor_controller_on_vdp.toml`` stands in.
+    """
+    from ..experiments import load_scenario, shipped_scenarios
+    from ._host import firmware_dir
+
+    out = [VDP_SCENARIO]
+    for name in shipped_scenarios():
+        if name.startswith(("motor", "dc_motor")) and \
+                getattr(load_scenario(name).controller, "model", None) == "affine":
+            out.append(name)
+            break
+    else:
+        out.append(str(firmware_dir() / "scenarios" / MOTOR_STAND_IN))
+    return out
+
+
+def export_golden_set(out: str | Path, scenarios: list[str] | None = None,
+                      cycles: int | None = None) -> list[Path]:
+    """Export header and golden vectors of each scenario into ``out/NAME`` (default set:
+    :func:`firmware_scenarios`); returns the folders."""
+    from ..experiments import load_scenario
+
+    folders = []
+    for ref in scenarios or firmware_scenarios():
+        sc = load_scenario(ref)
+        folder = Path(out) / re.sub(r"[^A-Za-z0-9_]+", "_", sc.name)
+        export_scenario(sc, folder, golden=True, cycles=cycles, source=str(ref))
+        folders.append(folder)
+    return folders
