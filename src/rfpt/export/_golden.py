@@ -170,8 +170,8 @@ def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float
 
     ``vectors.bin`` is little-endian float64: a header of ``BIN_HEADER`` words (magic, version,
     cycles, columns, has_drive, pwm_max, polarity, tolerance_double, tolerance_float, PWM
-    tolerance of the float build, :attr:`GoldenVectors.full_scale`, then zeros), then one row per cycle:
-    ``INPUT_COLUMNS``, ``u``, ``pwm``.
+    tolerance of the float build, :attr:`GoldenVectors.full_scale`, then zeros), then one row
+    per cycle: ``INPUT_COLUMNS``, ``u``, ``pwm``.
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

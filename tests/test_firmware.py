@@ -1,0 +1,268 @@
+"""The C controller in firmware/ against the Python reference: host replay (gcc + ctypes) and
+the emulated Cortex-M7 (arm-none-eabi-gcc + QEMU mps2-an500).
+
+Golden vectors come from the shipped van der Pol scenario and the motor scenario of the
+firmware set (:func:`rfpt.export.firmware_scenarios`); each replay runs every cycle of the 20 s
+runs from a fresh controller state.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rfpt.blocks import discretize_compartments
+from rfpt.cli import main as cli_main
+from rfpt.controllers import CTCConfig, RFPTConfig
+from rfpt.controllers._rfpt import P_FILTER_ACC, P_K_C
+from rfpt.export import (
+    HEADER_NAME,
+    PWM_TOLERANCE_FLOAT,
+    TOLERANCE_DOUBLE,
+    TOLERANCE_FLOAT,
+    DriveSettings,
+    HostController,
+    build_host_library,
+    c_literal,
+    export_c_header,
+    export_golden_set,
+    firmware_dir,
+    load_golden,
+    record_golden,
+    relative_errors,
+    render_c_header,
+)
+from rfpt.plants import pwm_signed
+from rfpt.sim import Sensor, Trajectory, simulate, van_der_pol_plant
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
+
+QEMU_SCRIPT = firmware_dir() / "run-qemu-tests.sh"
+HAVE_ARM = all(shutil.which(t) for t in ("arm-none-eabi-gcc", "qemu-system-arm"))
+NEEDS_ARM = pytest.mark.skipif(not HAVE_ARM, reason="arm-none-eabi-gcc or qemu-system-arm "
+                               "absent (apt-get install gcc-arm-none-eabi "
+                               "libnewlib-arm-none-eabi qemu-system-arm)")
+
+
+@pytest.fixture(scope="session")
+def golden_dir(tmp_path_factory) -> Path:
+    """Headers and golden vectors of the firmware scenario set."""
+    out = tmp_path_factory.mktemp("golden")
+    folders = export_golden_set(out)
+    assert len(folders) == 2
+    return out
+
+
+@pytest.fixture(scope="session")
+def build_dir(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("build")
+
+
+def _scenario_dirs(golden_dir: Path) -> list[Path]:
+    return sorted(p for p in golden_dir.iterdir() if p.is_dir())
+
+
+def _lib(header: Path, precision: str, build_dir: Path) -> HostController:
+    return HostController(build_host_library(header, precision, build_dir))
+
+
+@pytest.fixture(scope="session", params=["vdp", "motor"])
+def case(request, golden_dir):
+    """(folder, golden vectors) of one scenario."""
+    dirs = _scenario_dirs(golden_dir)
+    folder = next(d for d in dirs if d.name.startswith("vdp") == (request.param == "vdp"))
+    return folder, load_golden(folder / "golden.npz")
+
+
+def test_golden_set_covers_both_outputs(golden_dir):
+    kinds = {}
+    for d in _scenario_dirs(golden_dir):
+        g = load_golden(d / "golden.npz")
+        assert g.n == 20000 and np.all(np.isfinite(g.u))
+        kinds[d.name] = g.drive
+    # one force output (van der Pol, eq. 31 model) and one PWM output (eq. 33-34)
+    assert sorted(v is None for v in kinds.values()) == [False, True]
+    motor = next(load_golden(d / "golden.npz") for d in _scenario_dirs(golden_dir)
+                 if kinds[d.name] is not None)
+    assert np.any(motor.pwm > 0) and np.any(motor.pwm < 0)
+    header = (next(d for d in _scenario_dirs(golden_dir) if kinds[d.name]) / HEADER_NAME)
+    assert "#define RFPT_CONFIG_PWM_MAX 255" in header.read_text()
+    assert "RFPT_CONFIG_POSITION_PER_COUNT" in header.read_text()
+
+
+def test_compiled_parameters_are_the_python_ones(case, build_dir):
+    folder, g = case
+    d = _lib(folder / HEADER_NAME, "double", build_dir)
+    assert d.precision == "double"
+    np.testing.assert_array_equal(d.params(), g.params)  # bit for bit
+    f = _lib(folder / HEADER_NAME, "float", build_dir)
+    assert f.precision == "float"
+    np.testing.assert_array_equal(f.params(), g.params.astype(np.float32).astype(float))
+
+
+def test_double_build_replays_python(case, build_dir):
+    folder, g = case
+    out = _lib(folder / HEADER_NAME, "double", build_dir).replay(g.inputs, g.drive)
+    err = relative_errors(g.u, out.u, g.full_scale)
+    assert err.max() <= TOLERANCE_DOUBLE
+    # element-wise too (where the output is not within rounding of zero)
+    big = np.abs(g.u) > 1e-6 * g.full_scale
+    assert np.max(np.abs(out.u[big] - g.u[big]) / np.abs(g.u[big])) <= TOLERANCE_DOUBLE
+    np.testing.assert_allclose(out.ddq_def, g.ddq_def, rtol=1e-9, atol=1e-9 * g.full_scale)
+    np.testing.assert_array_equal(out.fault, g.fault)
+    if g.drive is not None:
+        np.testing.assert_array_equal(out.pwm, g.pwm)
+
+
+def test_float_build_within_stated_tolerance(case, build_dir):
+    folder, g = case
+    out = _lib(folder / HEADER_NAME, "float", build_dir).replay(g.inputs, g.drive)
+    err = relative_errors(g.u, out.u, g.full_scale)
+    assert err.max() <= TOLERANCE_FLOAT
+    assert err.max() > 1e-7  # it is a float build: rounding shows
+    if g.drive is not None:
+        assert np.max(np.abs(out.pwm - g.pwm)) <= PWM_TOLERANCE_FLOAT
+
+
+def _tampered_header(folder: Path, tmp: Path, index: int, factor: float) -> Path:
+    g = load_golden(folder / "golden.npz")
+    p = g.params.copy()
+    p[index] *= factor
+    header = tmp / HEADER_NAME
+    header.write_text(render_c_header(p, source="tampered"))
+    return header
+
+
+@pytest.mark.parametrize("index, factor", [(P_FILTER_ACC, 1 + 1e-6), (P_K_C, 1.001)])
+def test_replay_fails_when_c_parameters_differ(case, build_dir, tmp_path, index, factor):
+    folder, g = case
+    header = _tampered_header(folder, tmp_path, index, factor)
+    out = _lib(header, "double", build_dir).replay(g.inputs, g.drive)
+    assert relative_errors(g.u, out.u, g.full_scale).max() > TOLERANCE_DOUBLE
+
+
+def test_fault_handling_matches_python(build_dir, tmp_path):
+    """NaN/inf samples bridged, a lost measurement held, a huge spike rolled back."""
+    cfg = RFPTConfig()
+    injected = {300: math.nan, 301: math.inf, 302: math.nan}
+    injected.update({k: math.nan for k in range(900, 908)})  # > MAX_SUBSTITUTED: lost
+    injected[1500] = 1e300  # finite input, non-finite result: the cycle is rolled back
+    res = simulate(van_der_pol_plant(), cfg, Trajectory(), 2.0, sensor=Sensor(5e-4), seed=4,
+                   injected=injected)
+    g = record_golden(cfg, res, name="faults")
+    assert set(np.unique(g.fault)) == {0, 1, 2, 3}
+    header = export_c_header(cfg, tmp_path / HEADER_NAME)
+    out = _lib(header, "double", build_dir).replay(g.inputs)
+    np.testing.assert_array_equal(out.fault, g.fault)
+    np.testing.assert_array_equal(out.u, g.u)
+
+
+CONFIGS = {
+    "exact_delay": RFPTConfig(variant="exact_delay"),
+    "aligned_tau_acc_order5": RFPTConfig(variant="double_compartment_aligned", order=5,
+                                         lambda_=10.0, tau_acc=2e-3),
+    "measured_order2_euler": RFPTConfig(derivatives="measured", order=2,
+                                        discretization="euler"),
+    "ctc": CTCConfig(),
+}
+
+
+@pytest.mark.parametrize("name", sorted(CONFIGS))
+def test_every_variant_replays_python(name, build_dir, tmp_path):
+    cfg = CONFIGS[name]
+    res = simulate(van_der_pol_plant(), cfg, Trajectory(kind="smooth_sine"), 2.0,
+                   sensor=Sensor(2e-4), seed=2)
+    g = record_golden(cfg, res, name=name)
+    header = export_c_header(cfg, tmp_path / HEADER_NAME)
+    out = _lib(header, "double", build_dir).replay(g.inputs)
+    assert relative_errors(g.u, out.u).max() <= TOLERANCE_DOUBLE
+    np.testing.assert_array_equal(out.fault, g.fault)
+
+
+def test_c_compartment_coefficients_match_python(golden_dir, build_dir):
+    lib = _lib(_scenario_dirs(golden_dir)[0] / HEADER_NAME, "double", build_dir)
+    for tau, dt in [(1e-3, 1e-3), (5e-3, 1e-3), (2e-3, 1e-4), (1e-2, 5e-3)]:
+        c = discretize_compartments(tau, dt, 2, "exact")
+        ref = [c.phi[0, 0], c.phi[1, 0], c.phi[1, 1], c.gamma[0], c.gamma[1], 1.0 / tau]
+        np.testing.assert_allclose(lib.compartment_coefficients(tau, dt), ref, rtol=1e-14)
+    with pytest.raises(ValueError, match="tau"):
+        lib.compartment_coefficients(0.0, 1e-3)
+
+
+def test_c_pwm_mapping_is_eq34_of_python(golden_dir, build_dir):
+    lib = _lib(_scenario_dirs(golden_dir)[0] / HEADER_NAME, "double", build_dir)
+    values = [0.0, -0.0, 0.4, -0.4, 1.0, 127.9, -127.9, 254.999, 255.0, 255.5, -300.0, 1e12,
+              math.inf, -math.inf, math.nan]
+    for q in values:
+        for polarity in (1, -1):
+            assert lib.pwm_signed(q, 255, polarity) == int(pwm_signed(q, 255.0, polarity)), q
+
+
+def test_header_literals_are_exact_and_input_is_checked():
+    for x in (0.1, -1.0, 1e-300, 9e-6, 2.0**-1074):
+        assert float.fromhex(c_literal(x)) == x
+    p = RFPTConfig().pack()
+    with pytest.raises(ValueError, match="33 entries"):
+        render_c_header(p[:-1])
+    bad = p.copy()
+    bad[P_K_C] = math.inf
+    with pytest.raises(ValueError, match="index 2"):
+        render_c_header(bad)
+    with pytest.raises(ValueError, match="prefix"):
+        render_c_header(p, prefix="bad-prefix")
+    with pytest.raises(ValueError, match="polarity"):
+        DriveSettings(255, 0)
+    with pytest.raises(ValueError, match="RFPTConfig or CTCConfig"):
+        export_c_header(object(), "x.h")
+
+
+def test_cli_export_c(tmp_path, capsys):
+    assert cli_main(["export", "c", "vdp_exact_delay", "--out", str(tmp_path / "h")]) == 0
+    text = (tmp_path / "h" / HEADER_NAME).read_text()
+    assert re.search(r"\.variant = 0, \\", text) and "RFPT_CONFIG_INIT" in text
+    assert cli_main(["export", "c", "no_such_scenario", "--out", str(tmp_path)]) == 2
+    assert cli_main(["export", "c", "vdp_exact_delay", "--out", str(tmp_path / "g"),
+                     "--golden", "--cycles", "0"]) == 2
+    assert "cycles must be an integer >= 1, got 0" in capsys.readouterr().err
+
+
+def _run_qemu(vectors: Path, build: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(["bash", str(QEMU_SCRIPT), "--vectors", str(vectors), "--build",
+                           str(build), "--verbose"], capture_output=True, text=True,
+                          timeout=600)
+
+
+@NEEDS_ARM
+def test_cortex_m7_replay_matches(golden_dir, build_dir):
+    proc = _run_qemu(golden_dir, build_dir / "target")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    last = proc.stdout.strip().splitlines()[-1]
+    m = re.match(r"(\d+) vectors matched, max relative error (\S+) \(double (\S+), float (\S+);",
+                 last)
+    assert m, last
+    assert int(m[1]) == 4 * 20000
+    assert float(m[3]) <= TOLERANCE_DOUBLE and float(m[4]) <= TOLERANCE_FLOAT
+    # footprint targets: rfpt_step stack <= 512 B (measured on the target), code <= 8 KB
+    stacks = [int(s) for s in re.findall(r"rfpt_step stack (\d+) B", proc.stdout)]
+    assert len(stacks) == 4 and max(stacks) <= 512
+    for size in (build_dir / "target").glob("*/*/size-controller.txt"):
+        text, data, bss = map(int, size.read_text().splitlines()[1].split()[:3])
+        assert text <= 8192 and data == 0 and bss == 0
+
+
+@NEEDS_ARM
+def test_cortex_m7_replay_fails_when_c_parameters_differ(golden_dir, build_dir, tmp_path):
+    src = next(d for d in _scenario_dirs(golden_dir) if d.name.startswith("vdp"))
+    bad = tmp_path / "vectors" / src.name
+    bad.mkdir(parents=True)
+    shutil.copy(src / "vectors.bin", bad / "vectors.bin")
+    _tampered_header(src, bad, P_FILTER_ACC, 1 + 1e-6)
+    proc = _run_qemu(tmp_path / "vectors", tmp_path / "target")
+    assert proc.returncode == 1, proc.stdout + proc.stderr
+    assert "MISMATCH" in proc.stdout
