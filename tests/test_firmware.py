@@ -30,6 +30,7 @@ from rfpt.export import (
     HostController,
     build_host_library,
     c_literal,
+    closed_loop_errors,
     export_c_header,
     export_golden_set,
     firmware_dir,
@@ -128,6 +129,27 @@ def test_float_build_within_stated_tolerance(case, build_dir):
     assert err.max() > 1e-7  # it is a float build: rounding shows
     if g.drive is not None:
         assert np.max(np.abs(out.pwm - g.pwm)) <= PWM_TOLERANCE_FLOAT
+
+
+@pytest.mark.parametrize("which", ["vdp", "motor"])
+def test_float_build_tracks_like_python_in_closed_loop(which, build_dir):
+    """The replay's float error is open-loop accumulation: in the loop the plant contracts it."""
+    from rfpt.experiments import load_scenario
+    from rfpt.export import firmware_scenarios
+
+    refs = firmware_scenarios()
+    ref = next(r for r in refs if Path(r).name.startswith("vdp") == (which == "vdp"))
+    sc = load_scenario(ref)
+    header = export_c_header(sc.controller, build_dir / f"cl-{which}" / HEADER_NAME)
+    e_py = closed_loop_errors(sc, None)
+    e_c = closed_loop_errors(sc, _lib(header, "double", build_dir))
+    np.testing.assert_array_equal(e_c, e_py)  # the same closed loop, bit for bit
+    e_f = closed_loop_errors(sc, _lib(header, "float", build_dir))
+    # within a millimetre-per-metre of the trajectory, or one encoder count
+    bound = max(1e-3 * sc.trajectory.amplitude, sc.sensor.quantum)
+    assert np.max(np.abs(e_f - e_py)) <= bound
+    half = e_py.size // 2
+    assert np.max(np.abs(e_f[half:])) == pytest.approx(np.max(np.abs(e_py[half:])), rel=0.02)
 
 
 def _tampered_header(folder: Path, tmp: Path, index: int, factor: float) -> Path:

@@ -137,3 +137,15 @@ int32_t rfpt_host_pwm(double q_cmd, int32_t pwm_max, int32_t polarity)
 {
     return rfpt_pwm_signed((RFPT_REAL)q_cmd, pwm_max, polarity);
 }
+
+/* per-step use from the host (closed loop with a simulated plant): caller-owned state */
+int rfpt_host_state_size(void) { return (int)sizeof(rfpt_state_t); }
+
+void rfpt_host_state_init(void *state) { rfpt_init((rfpt_state_t *)state); }
+
+double rfpt_host_step(void *state, double q, double dq, double ddq, double q_nom, double dq_nom,
+                      double ddq_nom)
+{
+    return rfpt_step(&params, (rfpt_state_t *)state, (RFPT_REAL)q, (RFPT_REAL)dq,
+                     (RFPT_REAL)ddq, (RFPT_REAL)q_nom, (RFPT_REAL)dq_nom, (RFPT_REAL)ddq_nom);
+}

@@ -4,6 +4,7 @@
 ``firmware/`` (and, with ``--golden``, the golden vectors of the scenario's Python run).
 """
 
+from ._closed_loop import closed_loop_errors
 from ._golden import (
     INPUT_COLUMNS,
     PWM_TOLERANCE_FLOAT,
@@ -38,6 +39,7 @@ __all__ = [
     "ReplayOutput",
     "build_host_library",
     "c_literal",
+    "closed_loop_errors",
     "drive_of",
     "export_c_header",
     "export_golden_set",

@@ -126,6 +126,11 @@ class HostController:
         lib.rfpt_host_compartment.restype = ctypes.c_int
         lib.rfpt_host_time.argtypes = [_D, ctypes.c_long, ctypes.c_int, ctypes.c_void_p]
         lib.rfpt_host_time.restype = ctypes.c_double
+        lib.rfpt_host_state_size.restype = ctypes.c_int
+        lib.rfpt_host_state_init.argtypes = [ctypes.c_void_p]
+        lib.rfpt_host_state_init.restype = None
+        lib.rfpt_host_step.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 6
+        lib.rfpt_host_step.restype = ctypes.c_double
         lib.rfpt_host_pwm.argtypes = [ctypes.c_double, ctypes.c_int32, ctypes.c_int32]
         lib.rfpt_host_pwm.restype = ctypes.c_int32
         self._lib = lib
@@ -155,6 +160,18 @@ class HostController:
                                    u.ctypes.data_as(_D), diag.ctypes.data_as(_D),
                                    fault.ctypes.data_as(_I), pwm.ctypes.data_as(_I))
         return ReplayOutput(u, diag, fault, pwm)
+
+    def new_state(self) -> ctypes.Array:
+        """A fresh, caller-owned ``rfpt_state_t`` for :meth:`step`."""
+        buf = (ctypes.c_uint8 * self._lib.rfpt_host_state_size())()
+        self._lib.rfpt_host_state_init(buf)
+        return buf
+
+    def step(self, state: ctypes.Array, q: float, q_nominal: float, dq_nominal: float,
+             ddq_nominal: float, dq: float = 0.0, ddq: float = 0.0) -> float:
+        """One cycle of the C controller (``rfpt_step``) on a state from :meth:`new_state`."""
+        return float(self._lib.rfpt_host_step(state, q, dq, ddq, q_nominal, dq_nominal,
+                                              ddq_nominal))
 
     def pwm_signed(self, q_cmd: float, pwm_max: int, polarity: int) -> int:
         """``rfpt_pwm_signed`` of the C library (eq. 34)."""
