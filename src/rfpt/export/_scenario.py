@@ -17,18 +17,21 @@ def drive_of(scenario: Any, pwm_max: int | None = None,
              polarity: int | None = None) -> DriveSettings | None:
     """PWM drive (eq. 34) of a scenario, or ``None`` for a force/torque output.
 
-    ``pwm_max`` and ``polarity`` are taken from the arguments, else from a ``pwm_max`` /
-    ``polarity`` entry of the scenario document (top-level tables, or ``plant.drive``), else
-    the quasi model-free controller (``model = "affine"``, eq. 33) drives an 8-bit PWM of
-    polarity +1.
+    ``pwm_max`` and ``polarity`` are taken from the arguments, else from the scenario's
+    actuator (attributes, or its ``[actuator]`` table), else from ``[plant.drive]`` or any
+    top-level table; a quasi model-free controller (``model = "affine"``, eq. 33) without any
+    of them drives an 8-bit PWM of polarity +1.
     """
     found: dict[str, Any] = {}
+    actuator = getattr(scenario, "actuator", None)
+    for key in ("pwm_max", "polarity"):
+        if getattr(actuator, key, None) is not None:
+            found[key] = getattr(actuator, key)
     doc = getattr(scenario, "source", {}) or {}
-    tables = [v for v in doc.values() if isinstance(v, dict)]
-    plant = doc.get("plant", {})
-    if isinstance(plant, dict) and isinstance(plant.get("drive"), dict):
-        tables.insert(0, plant["drive"])
+    tables = [doc.get("actuator"), (doc.get("plant") or {}).get("drive")] + list(doc.values())
     for t in tables:
+        if not isinstance(t, dict):
+            continue
         for key in ("pwm_max", "polarity"):
             if key in t and key not in found:
                 found[key] = t[key]
