@@ -24,23 +24,26 @@ def drive_of(scenario: Any, pwm_max: int | None = None,
     """
     found: dict[str, Any] = {}
     actuator = getattr(scenario, "actuator", None)
-    for key in ("pwm_max", "polarity"):
-        if getattr(actuator, key, None) is not None:
-            found[key] = getattr(actuator, key)
+    if (getattr(actuator, "pwm_max", None) or 0) > 0:  # the simulated drive (0: none)
+        found["pwm_max"] = actuator.pwm_max
+        found["polarity"] = getattr(actuator, "polarity", 1)
     doc = getattr(scenario, "source", {}) or {}
     tables = [doc.get("actuator"), (doc.get("plant") or {}).get("drive")] + list(doc.values())
     for t in tables:
         if not isinstance(t, dict):
             continue
         for key in ("pwm_max", "polarity"):
-            if key in t and key not in found:
-                found[key] = t[key]
+            v = t.get(key)
+            if key in found or isinstance(v, bool) or not isinstance(v, int | float):
+                continue
+            if key == "polarity" or v > 0:
+                found[key] = v
     if pwm_max is not None:
         found["pwm_max"] = pwm_max
     if polarity is not None:
         found["polarity"] = polarity
     affine = getattr(scenario.controller, "model", None) == "affine"
-    if not found and not affine:
+    if "pwm_max" not in found and not affine:
         return None
     pm = found.get("pwm_max", 255)
     if isinstance(pm, float) and pm.is_integer():
