@@ -32,11 +32,13 @@ TOLERANCE_DOUBLE = 1.0e-9
 """Largest relative error of the ``double`` build (the same IEEE operations: rounding only)."""
 
 TOLERANCE_FLOAT = 1.0e-2
-"""Largest relative error of the ``float`` build over a 20 s replay: float rounding in the
-deformation (eq. 15), which the open-loop replay integrates (docs/firmware.md)."""
+"""Largest relative error of the ``float`` build over a 20 s replay: float rounding inside
+eq. 32b (``1/dt^2``), which the open-loop replay lets the deformation (eq. 15) accumulate
+(docs/firmware.md)."""
 
-PWM_TOLERANCE_FLOAT = 1
-"""Largest PWM difference [counts] of the ``float`` build (the double build must be exact)."""
+PWM_TOLERANCE_FLOAT = 3
+"""Largest PWM difference [counts] of the ``float`` build: ``|dQ| <= TOLERANCE_FLOAT * 255``
+(2.55 counts) moves ``floor(|Q|)`` by at most 3 (the double build must be exact)."""
 
 BIN_MAGIC = 0x52465054  # "RFPT"
 BIN_VERSION = 1
