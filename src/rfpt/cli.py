@@ -17,9 +17,11 @@ EXIT_BAD_INPUT = 2
 def _registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
     from .analysis import _cli as analysis_cli
     from .experiments import _cli as experiments_cli
+    from .export import _cli as export_cli
     from .sweep import _cli as sweep_cli
 
-    return [experiments_cli.register, analysis_cli.register, sweep_cli.register]
+    return [experiments_cli.register, analysis_cli.register, sweep_cli.register,
+            export_cli.register]
 
 
 def build_parser() -> argparse.ArgumentParser:

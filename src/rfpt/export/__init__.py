@@ -1,0 +1,56 @@
+"""Embedded realization: C configuration headers, golden vectors and the host build.
+
+``rfpt export c SCENARIO --out DIR`` writes ``rfpt_config.h`` for the portable C controller in
+``firmware/`` (and, with ``--golden``, the golden vectors of the scenario's Python run).
+"""
+
+from ._closed_loop import closed_loop_errors
+from ._golden import (
+    INPUT_COLUMNS,
+    PWM_TOLERANCE_FLOAT,
+    TOLERANCE_DOUBLE,
+    TOLERANCE_FLOAT,
+    GoldenVectors,
+    load_golden,
+    record_golden,
+    relative_errors,
+    save_golden,
+)
+from ._header import DriveSettings, c_literal, export_c_header, fingerprint, render_c_header
+from ._host import HostController, ReplayOutput, build_host_library, firmware_dir
+from ._scenario import (
+    HEADER_NAME,
+    drive_of,
+    export_golden_set,
+    export_scenario,
+    firmware_scenarios,
+    golden_of,
+)
+
+__all__ = [
+    "HEADER_NAME",
+    "INPUT_COLUMNS",
+    "PWM_TOLERANCE_FLOAT",
+    "TOLERANCE_DOUBLE",
+    "TOLERANCE_FLOAT",
+    "DriveSettings",
+    "GoldenVectors",
+    "HostController",
+    "ReplayOutput",
+    "build_host_library",
+    "c_literal",
+    "closed_loop_errors",
+    "drive_of",
+    "export_c_header",
+    "export_golden_set",
+    "export_scenario",
+    "fingerprint",
+    "firmware_dir",
+    "firmware_scenarios",
+    "golden_of",
+    "load_golden",
+    "record_golden",
+    "relative_errors",
+    "render_c_header",
+    "save_golden",
+]
