@@ -6,10 +6,15 @@ One control cycle at ``t_k`` (PAPER-NOTES §3.3):
 2. form the position and velocity the error rule uses: raw (``exact_delay``), or through a
    double compartment each (``double_compartment``, eq. 22/29); in
    ``double_compartment_aligned`` the nominal ``q_N`` and ``dq_N`` pass through identical
-   compartments too, so that the rule compares time-aligned signals (PAPER-NOTES §5);
+   compartments too, so that the rule compares time-aligned signals (PAPER-NOTES §5); in
+   ``lowpass_delay`` (the "formerly used" treatment, paper §1, §3) each of these signals goes
+   through a separate first-order low-pass (one compartment, eq. 22a, output ``S_1 / tau``)
+   followed by an exact delay line of ``delay_samples`` whole samples;
 3. desired acceleration from the kinematic prescription (eq. 14);
 4. the pair (previous deformed acceleration, realized acceleration answering it) is taken raw
-   and one cycle old (``exact_delay``) or through identical double compartments;
+   and one cycle old (``exact_delay``), through identical double compartments, or (in
+   ``lowpass_delay``) through identical first-order low-passes (``tau_acc``) each followed by
+   the same exact delay line;
 5. deformation (eq. 15), initialized with ``q_def(0) = q_des(0)``;
 6. control input from the approximate model, ``Q = Psi~(q_def, dq, q)`` (eq. 3b).
 
@@ -35,7 +40,9 @@ from numba import njit
 
 from ..blocks import (
     MAX_ORDER,
+    compartment_chain_step,
     deformation,
+    delay_line_step,
     desired_acceleration,
     discretize_compartments,
     double_compartment_step,
@@ -66,16 +73,21 @@ from ._common import (
     push_position,
 )
 
-Variant = Literal["exact_delay", "double_compartment", "double_compartment_aligned"]
+Variant = Literal["exact_delay", "double_compartment", "double_compartment_aligned",
+                  "lowpass_delay"]
 
 VARIANT_EXACT_DELAY = 0
 VARIANT_DOUBLE_COMPARTMENT = 1
 VARIANT_DOUBLE_COMPARTMENT_ALIGNED = 2
+VARIANT_LOWPASS_DELAY = 3
 VARIANTS = {
     "exact_delay": VARIANT_EXACT_DELAY,
     "double_compartment": VARIANT_DOUBLE_COMPARTMENT,
     "double_compartment_aligned": VARIANT_DOUBLE_COMPARTMENT_ALIGNED,
+    "lowpass_delay": VARIANT_LOWPASS_DELAY,
 }
+MAX_DELAY_SAMPLES = 16
+"""Longest exact delay line of the ``lowpass_delay`` variant [samples]."""
 
 MODELS = {"van_der_pol": MODEL_VAN_DER_POL, "affine": MODEL_AFFINE}
 MODEL_PARAMETERS = {"van_der_pol": ("k", "a", "b1", "b2", "m"), "affine": ("a_m", "b_m")}
@@ -97,7 +109,10 @@ P_GAINS = P_MODEL + MAX_MODEL_PARAMS  # MAX_ORDER entries
 P_FILTER_QV = P_GAINS + MAX_ORDER  # 6 entries: phi00, phi10, phi11, gamma0, gamma1, 1/tau
 P_FILTER_ACC = P_FILTER_QV + 6  # 6 entries, same order, for the acceleration pair
 P_ADAPTIVE = P_FILTER_ACC + 6  # 1: deform (RFPT); 0: q_def = q_des (plain computed torque)
-N_PARAMS = P_ADAPTIVE + 1
+P_LOWPASS_QV = P_ADAPTIVE + 1  # 3 entries: phi, gamma, 1/tau of the first-order low-pass
+P_LOWPASS_ACC = P_LOWPASS_QV + 3  # 3 entries, same order, for the acceleration pair
+P_DELAY = P_LOWPASS_ACC + 3  # delay line length [samples] of lowpass_delay
+N_PARAMS = P_DELAY + 1
 
 # --- state layout (after the diagnostics block) -----------------------------------------------
 S_HIST = N_DIAG  # HISTORY entries, newest first
@@ -112,7 +127,11 @@ S_F_DQN = S_F_QN + 2
 S_F_DEF = S_F_DQN + 2
 S_F_REAL = S_F_DEF + 2
 S_MISSED = S_F_REAL + 2  # consecutive non-finite samples
-N_CORE = S_MISSED + 1
+S_DELAY_Q = S_MISSED + 1  # MAX_DELAY_SAMPLES + 1 entries each: delay lines of lowpass_delay
+S_DELAY_DQ = S_DELAY_Q + MAX_DELAY_SAMPLES + 1
+S_DELAY_DEF = S_DELAY_DQ + MAX_DELAY_SAMPLES + 1
+S_DELAY_REAL = S_DELAY_DEF + MAX_DELAY_SAMPLES + 1
+N_CORE = S_DELAY_REAL + MAX_DELAY_SAMPLES + 1
 S_BACKUP = N_CORE  # N_CORE entries: the state before the cycle, to roll back a bad cycle
 N_STATE = 2 * N_CORE
 
@@ -123,7 +142,8 @@ class RFPTConfig:
 
     Attributes
     ----------
-    variant : {"exact_delay", "double_compartment", "double_compartment_aligned"}
+    variant : {"exact_delay", "double_compartment", "double_compartment_aligned", \
+"lowpass_delay"}
         Feedback treatment (see module docstring).
     lambda_ : float
         Prescription parameter Lambda [1/s] (eq. 14), > 0.
@@ -135,10 +155,18 @@ class RFPTConfig:
     dt : float
         Control period [s].
     tau : float
-        Time constant [s] of the compartments on position and velocity (eq. 22).
+        Time constant [s] of the compartments on position and velocity (eq. 22); in
+        ``lowpass_delay`` the time constant of their first-order low-passes.
     tau_acc : float or None
-        Time constant [s] of the compartments on the (deformed, realized) acceleration pair;
-        ``None``: the same as ``tau`` (PAPER-NOTES §3.4).
+        Time constant [s] of the compartments (``lowpass_delay``: of the first-order
+        low-passes) on the (deformed, realized) acceleration pair; ``None``: the same as
+        ``tau`` (PAPER-NOTES §3.4).
+    delay_samples : int
+        ``lowpass_delay`` only: length of the exact delay line after each low-pass, in whole
+        control periods (0..``MAX_DELAY_SAMPLES``).  The default 1 with ``tau = dt`` gives a
+        low-frequency delay ``tau + dt = 2 tau``, the same as the double compartment's
+        (eq. 28-29), so the two treatments differ in how they filter, not in how much they
+        delay.
     discretization : {"exact", "euler"}
         Discretization of the compartments; ``"euler"`` only for contrast.
     filter_position, filter_velocity : bool
@@ -161,6 +189,7 @@ class RFPTConfig:
     dt: float = 1.0e-3
     tau: float = 1.0e-3
     tau_acc: float | None = None
+    delay_samples: int = 1
     discretization: Literal["exact", "euler"] = "exact"
     filter_position: bool = True
     filter_velocity: bool = True
@@ -177,6 +206,10 @@ class RFPTConfig:
         _positive("tau", self.tau)
         if self.tau_acc is not None:
             _positive("tau_acc", self.tau_acc)
+        if not (isinstance(self.delay_samples, int) and not isinstance(self.delay_samples, bool)
+                and 0 <= self.delay_samples <= MAX_DELAY_SAMPLES):
+            raise ValueError(f"delay_samples must be an integer in 0..{MAX_DELAY_SAMPLES}, got "
+                             f"{self.delay_samples!r}")
         if self.b_c not in (-1, 1, -1.0, 1.0):
             raise ValueError(f"b_c must be -1 or +1, got {self.b_c!r}")
         if self.variant not in VARIANTS:
@@ -216,6 +249,12 @@ def _filter_coefficients(tau: float, dt: float, method: str) -> list[float]:
     return [c.phi[0, 0], c.phi[1, 0], c.phi[1, 1], c.gamma[0], c.gamma[1], 1.0 / tau]
 
 
+def _lowpass_coefficients(tau: float, dt: float, method: str) -> list[float]:
+    """One compartment (eq. 22a with output ``S_1 / tau``): the first-order low-pass."""
+    c = discretize_compartments(tau, dt, 1, method)  # type: ignore[arg-type]
+    return [c.phi[0, 0], c.gamma[0], 1.0 / tau]
+
+
 def pack_rfpt(cfg: RFPTConfig) -> np.ndarray:
     """Flat parameter array of an :class:`RFPTConfig` (layout ``P_*`` of this module)."""
     p = np.zeros(N_PARAMS)
@@ -236,6 +275,10 @@ def pack_rfpt(cfg: RFPTConfig) -> np.ndarray:
     tau_acc = cfg.tau if cfg.tau_acc is None else cfg.tau_acc
     p[P_FILTER_ACC:P_FILTER_ACC + 6] = _filter_coefficients(tau_acc, cfg.dt, cfg.discretization)
     p[P_ADAPTIVE] = 1.0
+    p[P_LOWPASS_QV:P_LOWPASS_QV + 3] = _lowpass_coefficients(cfg.tau, cfg.dt, cfg.discretization)
+    p[P_LOWPASS_ACC:P_LOWPASS_ACC + 3] = _lowpass_coefficients(tau_acc, cfg.dt,
+                                                               cfg.discretization)
+    p[P_DELAY] = cfg.delay_samples
     return p
 
 
@@ -256,6 +299,26 @@ def _rest(p: np.ndarray, off: int, s: np.ndarray, soff: int, u0: float) -> None:
     tau = 1.0 / p[off + 5]
     s[soff] = tau * u0
     s[soff + 1] = tau * u0
+
+
+@njit(cache=True)
+def _lowpass_delay(p: np.ndarray, off: int, s: np.ndarray, soff: int, doff: int,
+                   u: float) -> float:
+    """First-order low-pass (one compartment at ``s[soff]``) then the exact delay line."""
+    y = compartment_chain_step(p[off:off + 1].reshape((1, 1)), p[off + 1:off + 2], p[off + 2],
+                               s[soff:soff + 1], u)
+    n = int(p[P_DELAY])
+    return delay_line_step(s[doff:doff + n + 1], y)
+
+
+@njit(cache=True)
+def _lowpass_delay_rest(p: np.ndarray, off: int, s: np.ndarray, soff: int, doff: int,
+                        u0: float) -> None:
+    """Low-pass at rest under ``u0`` (``S_1 = tau u0``), its delay line filled with ``u0``."""
+    s[soff] = u0 / p[off + 2]
+    n = int(p[P_DELAY])
+    s[doff:doff + n] = u0
+    s[doff + n] = 0.0
 
 
 @njit(cache=True)
@@ -296,6 +359,7 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     order = int(p[P_ORDER])
     filtered = variant != VARIANT_EXACT_DELAY
     aligned = variant == VARIANT_DOUBLE_COMPARTMENT_ALIGNED
+    lowpass = variant == VARIANT_LOWPASS_DELAY
     first = s[S_STARTED] == 0.0
     if first:
         # quiet past (PAPER-NOTES §3.5): history at the first sample, position filters at rest
@@ -304,6 +368,11 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
         _rest(p, P_FILTER_QV, s, S_F_Q, q_meas)
         _rest(p, P_FILTER_QV, s, S_F_QN, q_nom)
         _rest(p, P_FILTER_QV, s, S_F_DQN, dq_nom)
+        if lowpass:  # quiet past: position at rest at q(0), the others at 0
+            _lowpass_delay_rest(p, P_LOWPASS_QV, s, S_F_Q, S_DELAY_Q, q_meas)
+            _lowpass_delay_rest(p, P_LOWPASS_QV, s, S_F_DQ, S_DELAY_DQ, 0.0)
+            _lowpass_delay_rest(p, P_LOWPASS_ACC, s, S_F_DEF, S_DELAY_DEF, 0.0)
+            _lowpass_delay_rest(p, P_LOWPASS_ACC, s, S_F_REAL, S_DELAY_REAL, 0.0)
     # keep the pre-cycle state to roll back if the result is not finite (no allocation)
     s[S_BACKUP:S_BACKUP + N_CORE] = s[:N_CORE]
     push_position(hist, q_meas)
@@ -311,8 +380,14 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
 
     filter_q = filtered and p[P_FILTER_POSITION] != 0.0
     filter_dq = filtered and p[P_FILTER_VELOCITY] != 0.0
-    q_used = _filt(p, P_FILTER_QV, s, S_F_Q, q_meas) if filter_q else q_meas
-    dq_used = _filt(p, P_FILTER_QV, s, S_F_DQ, dq_raw) if filter_dq else dq_raw
+    if lowpass:
+        q_used = _lowpass_delay(p, P_LOWPASS_QV, s, S_F_Q, S_DELAY_Q, q_meas) if filter_q \
+            else q_meas
+        dq_used = _lowpass_delay(p, P_LOWPASS_QV, s, S_F_DQ, S_DELAY_DQ, dq_raw) if filter_dq \
+            else dq_raw
+    else:
+        q_used = _filt(p, P_FILTER_QV, s, S_F_Q, q_meas) if filter_q else q_meas
+        dq_used = _filt(p, P_FILTER_QV, s, S_F_DQ, dq_raw) if filter_dq else dq_raw
     q_ref = q_nom
     dq_ref = dq_nom
     if aligned:
@@ -338,7 +413,10 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
         real_used = s[D_DDQ_REAL_USED]
     else:
         def_in = s[S_DEF_PREV]
-        if filtered:
+        if lowpass:
+            def_used = _lowpass_delay(p, P_LOWPASS_ACC, s, S_F_DEF, S_DELAY_DEF, def_in)
+            real_used = _lowpass_delay(p, P_LOWPASS_ACC, s, S_F_REAL, S_DELAY_REAL, ddq_raw)
+        elif filtered:
             def_used = _filt(p, P_FILTER_ACC, s, S_F_DEF, def_in)
             real_used = _filt(p, P_FILTER_ACC, s, S_F_REAL, ddq_raw)
         else:
