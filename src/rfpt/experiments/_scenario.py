@@ -218,8 +218,9 @@ def _build_rfpt(t: Table, dt: float) -> RFPTConfig:
         raise ScenarioError(f"controller.b_c: must be -1 or +1, got {b_c!r}")
     return RFPTConfig(
         variant=t.choice("variant", ("exact_delay", "double_compartment",
-                                     "double_compartment_aligned")),
+                                     "double_compartment_aligned", "lowpass_delay")),
         dt=dt,
+        delay_samples=t.integer("delay_samples", 1, min=0, max=16),
         k_c=t.number("k_c", min=0.0, min_exclusive=True),
         b_c=b_c,
         a_c=t.number("a_c", min=0.0, min_exclusive=True),
