@@ -5,10 +5,19 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ._adrc import adrc_step
+from ._pid import pid_step
 from ._rfpt import rfpt_step
+from ._smc import smc_step
 
 CONTROLLER_RFPT = 0
 """RFPT (all feedback variants) and plain CTC, which is RFPT with adaptation off."""
+CONTROLLER_PID = 1
+"""PID with a filtered derivative and anti-windup (baseline)."""
+CONTROLLER_ADRC = 2
+"""Linear ADRC: extended state observer plus PD (baseline)."""
+CONTROLLER_SMC = 3
+"""Sliding-mode control, boundary layer or super-twisting (baseline)."""
 
 
 @njit(cache=True)
@@ -17,4 +26,10 @@ def controller_step(kind: int, p: np.ndarray, s: np.ndarray, q_meas: float, dq_m
     """One control cycle of the controller of kind ``kind``; returns its output."""
     if kind == CONTROLLER_RFPT:
         return rfpt_step(p, s, q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom)
+    if kind == CONTROLLER_PID:
+        return pid_step(p, s, q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom)
+    if kind == CONTROLLER_ADRC:
+        return adrc_step(p, s, q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom)
+    if kind == CONTROLLER_SMC:
+        return smc_step(p, s, q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom)
     return np.nan
