@@ -1,5 +1,6 @@
-"""Controllers: RFPT adaptive computed torque (three feedback treatments) and baselines."""
+"""Controllers: RFPT adaptive computed torque (four feedback treatments) and baselines."""
 
+from ._adrc import ADRCConfig, adrc_step
 from ._api import Controller, ControllerConfig, Fault, controller_kind, register_controller
 from ._common import (
     DIAGNOSTIC_NAMES,
@@ -12,11 +13,28 @@ from ._common import (
     N_DIAG,
 )
 from ._ctc import CTCConfig
-from ._dispatch import CONTROLLER_RFPT, controller_step
+from ._dispatch import (
+    CONTROLLER_ADRC,
+    CONTROLLER_PID,
+    CONTROLLER_RFPT,
+    CONTROLLER_SMC,
+    controller_step,
+)
+from ._pid import PIDConfig, pid_step
 from ._rfpt import VARIANTS, RFPTConfig, pack_rfpt, rfpt_initial_state, rfpt_step
+from ._smc import SMCConfig, smc_step
 
 __all__ = [
+    "ADRCConfig",
+    "CONTROLLER_ADRC",
+    "CONTROLLER_PID",
     "CONTROLLER_RFPT",
+    "CONTROLLER_SMC",
+    "PIDConfig",
+    "SMCConfig",
+    "adrc_step",
+    "pid_step",
+    "smc_step",
     "CTCConfig",
     "Controller",
     "ControllerConfig",

@@ -7,16 +7,29 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import _adrc, _pid, _smc
+from ._adrc import ADRCConfig
 from ._common import DIAGNOSTIC_NAMES, FAULT_NONE, FAULT_REASONS, N_DIAG
 from ._ctc import CTCConfig
-from ._dispatch import CONTROLLER_RFPT, controller_step
+from ._dispatch import (
+    CONTROLLER_ADRC,
+    CONTROLLER_PID,
+    CONTROLLER_RFPT,
+    CONTROLLER_SMC,
+    controller_step,
+)
+from ._pid import PIDConfig
 from ._rfpt import N_STATE, RFPTConfig
+from ._smc import SMCConfig
 
-ControllerConfig = RFPTConfig | CTCConfig
+ControllerConfig = RFPTConfig | CTCConfig | PIDConfig | ADRCConfig | SMCConfig
 
 _KINDS: dict[type, tuple[int, int]] = {
     RFPTConfig: (CONTROLLER_RFPT, N_STATE),
     CTCConfig: (CONTROLLER_RFPT, N_STATE),
+    PIDConfig: (CONTROLLER_PID, _pid.N_STATE),
+    ADRCConfig: (CONTROLLER_ADRC, _adrc.N_STATE),
+    SMCConfig: (CONTROLLER_SMC, _smc.N_STATE),
 }
 """Controller config class -> (compiled kind, state size)."""
 
