@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..controllers import CTCConfig, RFPTConfig
+from ..controllers import ADRCConfig, CTCConfig, PIDConfig, RFPTConfig, SMCConfig
 from ..sim import Actuator, Plant, Sensor, SimulationResult, Trajectory, simulate
 from ..sim import van_der_pol_plant as _vdp_plant
 
@@ -238,8 +238,56 @@ def _build_ctc(t: Table, dt: float) -> CTCConfig:
     return CTCConfig(dt=dt, model=kind, model_params=params, **kw)
 
 
+def _limits(t: Table) -> dict[str, float]:
+    u_min = t.number("u_min", -math.inf, allow_inf=True)
+    u_max = t.number("u_max", math.inf, allow_inf=True)
+    if not u_min < u_max:
+        raise ScenarioError(f"{t._name('u_max')}: must be > u_min ({u_min!r}), got {u_max!r}")
+    return {"u_min": u_min, "u_max": u_max}
+
+
+def _build_pid(t: Table, dt: float) -> PIDConfig:
+    tt = t.raw("tracking_time", None)
+    return PIDConfig(
+        dt=dt, k_p=t.number("k_p", min=0.0), k_i=t.number("k_i", min=0.0),
+        k_d=t.number("k_d", min=0.0),
+        derivative_filter_tau=t.number("derivative_filter_tau", 0.0, min=0.0),
+        anti_windup=t.choice("anti_windup", ("back_calculation", "clamping", "none"),
+                             "back_calculation"),
+        tracking_time=None if tt is None else t.number("tracking_time", min=0.0,
+                                                       min_exclusive=True),
+        derivative_on=t.choice("derivative_on", ("error", "measurement"), "error"),
+        **_limits(t))
+
+
+def _build_adrc(t: Table, dt: float) -> ADRCConfig:
+    b0 = t.number("b0")
+    if b0 == 0.0:
+        raise ScenarioError(f"{t._name('b0')}: must be nonzero, got {b0!r}")
+    return ADRCConfig(dt=dt, b0=b0,
+                      omega_c=t.number("omega_c", min=0.0, min_exclusive=True),
+                      omega_o=t.number("omega_o", min=0.0, min_exclusive=True), **_limits(t))
+
+
+def _build_smc(t: Table, dt: float) -> SMCConfig:
+    kind, params = _model(t)
+    return SMCConfig(
+        dt=dt, model=kind, model_params=params,
+        lambda_=t.number("lambda", min=0.0, min_exclusive=True), k=t.number("k", min=0.0),
+        phi=t.number("phi", min=0.0, min_exclusive=True),
+        switching=t.choice("switching", ("boundary_layer", "super_twisting"), "boundary_layer"),
+        k1=t.number("k1", 15.0, min=0.0), k2=t.number("k2", 110.0, min=0.0),
+        velocity_filter_tau=t.number("velocity_filter_tau", 0.0, min=0.0),
+        derivatives=t.choice("derivatives", ("backward_difference", "measured"),
+                             "backward_difference"),
+        **_limits(t))
+
+
 register_controller_builder("rfpt", _build_rfpt)
 register_controller_builder("ctc", _build_ctc)
+register_controller_builder("pid", _build_pid)
+register_controller_builder("adrc", _build_adrc)
+register_controller_builder("smc", _build_smc)
 
 
 @dataclass(frozen=True)
