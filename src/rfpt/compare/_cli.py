@@ -1,0 +1,38 @@
+"""CLI sub-command ``rfpt compare``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def _cmd(args: argparse.Namespace) -> int:
+    from ._compare import run_comparison
+
+    if args.monte_carlo < 0:
+        raise ValueError(f"--monte-carlo must be >= 0, got {args.monte_carlo}")
+    if args.budget is not None and args.budget < 1:
+        raise ValueError(f"--budget must be >= 1, got {args.budget}")
+    run_comparison(args.plant, Path(args.out), quick=args.quick, budget=args.budget,
+                   monte_carlo_runs=args.monte_carlo, mc_seed=args.seed,
+                   converged_below=args.converged_below)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``compare`` to the ``rfpt`` command line."""
+    p = sub.add_parser("compare", help="tune and compare RFPT against PID, CTC, ADRC and SMC "
+                                       "on the same plant, trajectories and noise seeds")
+    p.add_argument("--plant", choices=["vdp", "motor"], default="vdp", help="which plant")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--quick", action="store_true",
+                   help="one seed, short runs, small tuning budget (smoke test)")
+    p.add_argument("--budget", type=int, default=None,
+                   help="tuning budget: cost evaluations per controller (default 40)")
+    p.add_argument("--monte-carlo", type=int, default=0, metavar="N",
+                   help="also run N robustness draws (plant parameters within +-50 %%)")
+    p.add_argument("--seed", type=int, default=12345, help="seed of the Monte Carlo draws")
+    p.add_argument("--converged-below", type=float, default=None,
+                   help="steady-state max error counted as converged (default 5 %% of the "
+                        "trajectory amplitude)")
+    p.set_defaults(func=_cmd)

@@ -1,0 +1,69 @@
+"""``run_comparison``: tune, evaluate, report (the body of ``rfpt compare``)."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from . import _roster, _tuning
+from ._report import plot_traces, write_report
+from ._roster import plant_context, roster
+from ._runner import EVALUATION_SEEDS, evaluate, monte_carlo
+from ._tuning import DEFAULT_BUDGET, tune
+
+
+def procedure_text(budget: int, training_duration: float) -> str:
+    """The tuning procedure as stated in the report."""
+    return (f"Same closed-loop bandwidth, same budget. {_roster.__doc__.split('.. ')[0]}"
+            f"\n\nSearch: {_tuning.__doc__.split('Procedure')[1]}"
+            f"\nBudget here: {budget} cost evaluations per controller; training runs of "
+            f"{training_duration:g} s, noise seeds {list(_tuning.TRAINING_SEEDS)}.")
+
+
+def run_comparison(plant: str, out: Path, *, quick: bool = False, budget: int | None = None,
+                   monte_carlo_runs: int = 0, mc_seed: int = 12345,
+                   converged_below: float | None = None, log=print) -> dict:
+    """Tune every controller, run the comparison, write ``out``; returns what was written.
+
+    ``quick``: one evaluation seed, short runs and a small budget (for tests).
+    """
+    t0 = time.perf_counter()
+    ctx = plant_context(plant)
+    out.mkdir(parents=True, exist_ok=True)
+    budget = budget if budget is not None else (4 if quick else DEFAULT_BUDGET)
+    train_dur = 3.0 if quick else 10.0
+    duration = 4.0 if quick else float(ctx.base.duration)
+    seeds = EVALUATION_SEEDS[:1] if quick else EVALUATION_SEEDS
+    entries = roster(ctx)
+    tuned, tuning = {}, []
+    for e in entries:
+        r = tune(e, ctx, budget=budget, duration=train_dur)
+        tuned[e.name] = r.best
+        tuning.append(r.to_dict())
+        log(f"tuned {e.name}: cost {r.start_cost:.4g} -> {r.best_cost:.4g} {r.best}")
+    rows, traces = evaluate(ctx, entries, tuned, duration, seeds)
+    (out / "comparison.json").write_text(json.dumps({"rows": rows}, indent=1))
+    (out / "tuning.json").write_text(json.dumps({"procedure": procedure_text(
+        budget, train_dur), "controllers": tuning}, indent=1))
+    plots = plot_traces(traces, out, plant)
+    mc = mc_info = None
+    if monte_carlo_runs:
+        amp = abs(ctx.base.trajectory.amplitude) or 1.0
+        thr = converged_below if converged_below is not None else 0.05 * amp
+        mc_dur = 4.0 if quick else float(ctx.base.duration)
+        mc = monte_carlo(ctx, {e.name: e.build(tuned[e.name]) for e in entries},
+                         monte_carlo_runs, mc_seed, mc_dur, thr)
+        mc_info = {"runs": monte_carlo_runs, "seed": mc_seed, "duration": mc_dur,
+                   "converged_below": thr,
+                   "engine": "Plain loop over rfpt.simulate (the batch engine had not landed)"}
+        (out / "monte_carlo.json").write_text(json.dumps({**mc_info, "controllers": mc},
+                                                         indent=1))
+    elapsed = time.perf_counter() - t0
+    report = write_report(out, plant=plant, ctx=ctx, rows=rows, tuning=tuning,
+                          procedure=procedure_text(budget, train_dur), plots=plots,
+                          controllers=[e.name for e in entries], monte_carlo=mc,
+                          mc_info=mc_info, seeds=seeds, duration=duration, elapsed=elapsed)
+    log(f"wrote {out / 'comparison.json'}, {report} and {len(plots)} figures in "
+        f"{elapsed:.1f} s")
+    return {"rows": rows, "tuning": tuning, "monte_carlo": mc, "plots": plots}

@@ -1,0 +1,231 @@
+"""The controllers of the comparison, their tunable parameters and their starting points.
+
+Every controller gets the approximate model, control period, actuator and sensor of the
+plant's base scenario, and the same closed-loop bandwidth, ``Lambda`` of the paper's
+kinematic prescription (eq. 14), wherever the law has one; the bandwidth is *not* tuned (with
+a free bandwidth and no effort penalty every search ran to the upper bound of its bandwidth,
+see docs/comparison.md).  The remaining parameters are tuned (:mod:`._tuning`) from these
+starting points:
+
+- ``ctc``: ``Lambda`` (eq. 14 is a triple pole at ``-Lambda``); nothing left to tune;
+- ``pid``: ``K_p, K_i, K_d`` put the triple pole ``-Lambda`` on the approximate model
+  linearized at ``q = 0`` (:meth:`~rfpt.controllers.PIDConfig.pole_placement`); tuned: the
+  derivative filter, from ``T_f = T_d / 10`` (Åström & Hägglund 2006, §3.3);
+- ``adrc``: ``omega_c = Lambda``, ``b0 = 1 / m~``; tuned: ``omega_o`` from ``5 omega_c``
+  within Gao's (2003) rule ``3..10 omega_c`` (the observer bandwidth acts as a loop
+  bandwidth: left free, it ran to any bound given);
+- ``smc``: ``lambda = Lambda`` and ``K = Lambda phi``, so that inside the boundary layer the
+  error obeys ``(d/dt + Lambda)^2 e = 0`` (``K / phi`` is a bandwidth too: left free, it ran
+  to its bound); tuned: ``phi``, from 3 standard deviations of the noise that eq. 32a and
+  the surface put on ``s``;
+- ``rfpt_*``: ``Lambda`` and ``K_c`` of the paper; tuned: ``A_c K_c`` and ``tau`` (not for
+  ``exact_delay``) from the paper's values.
+
+The ``*_paper`` entries are never tuned: the paper's RFPT as published.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+from ..blocks import VELOCITY_NOISE_GAIN
+from ..controllers import ADRCConfig, CTCConfig, PIDConfig, RFPTConfig, SMCConfig
+from ..experiments import load_scenario
+from ..experiments._scenario import Scenario, shipped_scenarios
+from ..sim import Sensor, Trajectory
+
+CONTROLLER_NAMES = (
+    "pid", "ctc", "adrc", "smc", "rfpt_exact_delay", "rfpt_lowpass_delay",
+    "rfpt_double_compartment", "rfpt_double_compartment_aligned", "rfpt_exact_delay_paper",
+    "rfpt_double_compartment_paper",
+)
+
+
+@dataclass(frozen=True)
+class PlantContext:
+    """What every controller of the comparison shares on one plant.
+
+    Attributes
+    ----------
+    plant_name : str
+        ``"vdp"`` or ``"motor"``.
+    base : Scenario
+        The shipped RFPT scenario the plant, sensor, actuator, duration and paper values come
+        from.
+    trajectories : dict
+        Evaluation trajectories by name: the shipped ones plus ``"unseen"``.
+    training : Trajectory
+        The trajectory the tuning uses (never evaluated).
+    noisy_sensor : Sensor
+        The sensor of the noisy runs (noise-free runs use an ideal sensor).
+    """
+
+    plant_name: str
+    base: Scenario
+    trajectories: dict[str, Trajectory]
+    training: Trajectory
+    noisy_sensor: Sensor
+
+    @property
+    def rfpt(self) -> RFPTConfig:
+        return self.base.controller
+
+    @property
+    def dt(self) -> float:
+        return float(self.rfpt.dt)
+
+    def linear_model(self) -> tuple[float, float, float]:
+        """``(mass, damping, stiffness)`` of the approximate model linearized at ``q = 0``."""
+        mp = self.rfpt.model_params
+        if self.rfpt.model == "van_der_pol":
+            return mp["m"], mp["b2"] - mp["b1"] * mp["a"] ** 2, mp["k"]
+        return mp["a_m"], 0.0, 0.0
+
+    def position_noise(self) -> float:
+        """Standard deviation of the position measurement error [position units]."""
+        s = self.noisy_sensor
+        return math.hypot(s.noise_sigma, s.quantum / math.sqrt(12.0))
+
+    def limits(self) -> dict[str, float]:
+        return {"u_min": self.base.actuator.u_min, "u_max": self.base.actuator.u_max}
+
+
+@dataclass(frozen=True)
+class Tunable:
+    """One tunable parameter, searched in log space within ``[low, high]``."""
+
+    name: str
+    start: float
+    low: float
+    high: float
+
+
+@dataclass(frozen=True)
+class Entry:
+    """A controller of the comparison: how to build it from its tunable parameter values."""
+
+    name: str
+    tunables: tuple[Tunable, ...]
+    build: Callable[[dict[str, float]], Any]
+    description: str
+
+    def start(self) -> dict[str, float]:
+        return {t.name: t.start for t in self.tunables}
+
+
+def _span(name: str, start: float, factor: float = 20.0) -> Tunable:
+    return Tunable(name, start, start / factor, start * factor)
+
+
+def roster(ctx: PlantContext) -> list[Entry]:
+    """The controllers compared on ``ctx``'s plant, in report order."""
+    base = ctx.rfpt
+    lam = float(base.lambda_)
+    mass, damping, stiffness = ctx.linear_model()
+    lim = ctx.limits()
+    model = {"model": base.model, "model_params": dict(base.model_params)}
+    pid0 = PIDConfig.pole_placement(lam, mass, damping, stiffness, dt=ctx.dt)
+    t_f0 = pid0.k_d / pid0.k_p / 10.0 if pid0.k_p > 0 else ctx.dt
+    sigma = max(ctx.position_noise(), 1e-9)
+    sigma_s = math.hypot(VELOCITY_NOISE_GAIN * sigma / ctx.dt, lam * sigma)
+    phi0 = 3.0 * sigma_s
+
+    def pid(v: dict[str, float]) -> PIDConfig:
+        return PIDConfig(k_p=pid0.k_p, k_i=pid0.k_i, k_d=pid0.k_d, dt=ctx.dt,
+                         derivative_filter_tau=v["derivative_filter_tau"], **lim)
+
+    def ctc(v: dict[str, float]) -> CTCConfig:
+        return CTCConfig(lambda_=lam, order=base.order, dt=ctx.dt,
+                         derivatives=base.derivatives, **model)
+
+    def adrc(v: dict[str, float]) -> ADRCConfig:
+        return ADRCConfig(b0=1.0 / mass, omega_c=lam, omega_o=v["omega_o"], dt=ctx.dt, **lim)
+
+    def smc(v: dict[str, float]) -> SMCConfig:
+        return SMCConfig(lambda_=lam, k=lam * v["phi"], phi=v["phi"], dt=ctx.dt,
+                         derivatives=base.derivatives, **model, **lim)
+
+    def rfpt(variant: str, tuned_tau: bool) -> Callable[[dict[str, float]], RFPTConfig]:
+        def build(v: dict[str, float]) -> RFPTConfig:
+            kw: dict[str, Any] = {"variant": variant, "a_c": v["ac_kc"] / base.k_c}
+            if tuned_tau:
+                kw["tau"] = v["tau"]
+            return dataclasses.replace(base, **kw)
+        return build
+
+    rf = [_span("ac_kc", base.a_c * base.k_c, 4.0)]
+    tau = _span("tau", float(base.tau), 8.0)
+    entries = [
+        Entry("pid", (_span("derivative_filter_tau", t_f0),), pid,
+              "PID on the measured position, filtered derivative, back-calculation"),
+        Entry("ctc", (), ctc, "computed torque, approximate model, no adaptation"),
+        Entry("adrc", (Tunable("omega_o", 5.0 * lam, 3.0 * lam, 10.0 * lam),), adrc,
+              "linear ADRC, b0 = 1/m~"),
+        Entry("smc", (_span("phi", phi0),),
+              smc, "sliding mode, boundary layer, approximate model"),
+        Entry("rfpt_exact_delay", tuple(rf), rfpt("exact_delay", False),
+              "RFPT, raw signals, one-cycle-old pair"),
+        Entry("rfpt_lowpass_delay", (*rf, tau), rfpt("lowpass_delay", True),
+              "RFPT, first-order low-pass + exact delay (formerly used)"),
+        Entry("rfpt_double_compartment", (*rf, tau), rfpt("double_compartment", True),
+              "RFPT, double compartment (the paper's)"),
+        Entry("rfpt_double_compartment_aligned", (*rf, tau),
+              rfpt("double_compartment_aligned", True),
+              "RFPT, double compartment, nominal filtered alike"),
+        Entry("rfpt_exact_delay_paper", (), lambda v: dataclasses.replace(
+            base, variant="exact_delay"), "RFPT exact delay, the paper's values (not tuned)"),
+        Entry("rfpt_double_compartment_paper", (), lambda v: dataclasses.replace(
+            base, variant="double_compartment"),
+            "RFPT double compartment, the paper's values (not tuned)"),
+    ]
+    assert tuple(e.name for e in entries) == CONTROLLER_NAMES
+    return entries
+
+
+def _plant_scenarios(plant: str) -> list[str]:
+    prefix = {"vdp": "vdp_", "motor": "motor_"}[plant]
+    return [n for n in shipped_scenarios() if n.startswith(prefix)]
+
+
+def plant_context(plant: str) -> PlantContext:
+    """The comparison context of ``plant`` (``"vdp"`` or ``"motor"``) from shipped scenarios.
+
+    Raises
+    ------
+    ValueError
+        For an unknown plant, or when no shipped scenario of the plant exists (the DC motor
+        plant lands separately).
+    """
+    if plant not in ("vdp", "motor"):
+        raise ValueError(f"--plant must be 'vdp' or 'motor', got {plant!r}")
+    names = _plant_scenarios(plant)
+    scenarios = [load_scenario(n) for n in names]
+    rfpt = [s for s in scenarios if isinstance(s.controller, RFPTConfig)]
+    if not rfpt:
+        raise ValueError(f"--plant {plant}: no shipped '{plant}_*' RFPT scenario found (the "
+                         f"DC motor plant and its scenarios have not landed in this build)")
+
+    def noisy(s: Scenario) -> bool:
+        return s.sensor.noise_sigma > 0 or s.sensor.quantum > 0
+
+    dc = [s for s in rfpt if s.controller.variant == "double_compartment" and noisy(s)]
+    base = (dc or [s for s in rfpt if noisy(s)] or rfpt)[0]
+    noisy_sensor = base.sensor if noisy(base) else next(
+        (s.sensor for s in scenarios if noisy(s)), Sensor())
+    trajectories: dict[str, Trajectory] = {}
+    for s in scenarios:
+        if s.trajectory not in trajectories.values():
+            trajectories[s.trajectory.kind if s.trajectory.kind not in trajectories
+                         else f"{s.trajectory.kind}_{len(trajectories)}"] = s.trajectory
+    ref = base.trajectory
+    amp = abs(ref.amplitude) * 2.0 / 3.0
+    training = Trajectory(kind="smooth_sine", amplitude=amp, omega=0.7 * ref.omega,
+                          offset=ref.offset, ramp_time=1.0)
+    trajectories["unseen"] = Trajectory(kind="smooth_sine", amplitude=amp,
+                                        omega=1.5 * ref.omega, offset=ref.offset,
+                                        ramp_time=0.5)
+    return PlantContext(plant, base, trajectories, training, noisy_sensor)
