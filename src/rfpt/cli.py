@@ -15,9 +15,10 @@ EXIT_BAD_INPUT = 2
 
 
 def _registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
+    from .compare import _cli as compare_cli
     from .experiments import _cli as experiments_cli
 
-    return [experiments_cli.register]
+    return [experiments_cli.register, compare_cli.register]
 
 
 def build_parser() -> argparse.ArgumentParser:
