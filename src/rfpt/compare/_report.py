@@ -9,7 +9,7 @@ import numpy as np
 
 from ._runner import METRIC_KEYS
 
-COLUMNS = {"max_error": "max |e|", "steady_state_max_error": "steady-state max |e|",
+COLUMNS = {"max_error": "max abs(e)", "steady_state_max_error": "steady-state max abs(e)",
            "rms_error": "rms e", "control_effort": "rms u",
            "control_total_variation": "TV(u)", "diverged": "diverged"}
 PAPER_VDP = ("Paper §4.1 (noise-free; the paper's figures, PAPER-NOTES §1): without the "
@@ -134,8 +134,10 @@ def write_report(out: Path, *, plant: str, ctx, rows: list[dict], tuning: list[d
                   f"{mc_info['runs']} plants, every nonzero parameter uniform within ±50 % of "
                   f"its nominal value (seed {mc_info['seed']}), noisy sensor, trajectory of "
                   f"`{base.name}`, {mc_info['duration']:g} s; converged = not diverged and "
-                  f"steady-state max |e| < {mc_info['converged_below']:g}. {mc_info['engine']}.",
-                  "", "| controller | converged | diverged | ss max |e| median | p90 | p99 |",
+                  f"steady-state max abs(e) < {mc_info['converged_below']:g}. "
+                  f"{mc_info['engine']}.", "",
+                  "| controller | converged | diverged | steady-state max abs(e): median "
+                  "| p90 | p99 |",
                   "|---|---|---|---|---|---|"]
         for name, m in monte_carlo.items():
             lines.append(f"| {name} | {m['converged_share']:.1%} | {m['diverged_share']:.1%} | "
