@@ -43,7 +43,7 @@ def _env(**extra: str) -> dict[str, str]:
 def _loop_args(duration: float | None = None):
     from rfpt.controllers import controller_kind
     from rfpt.experiments import load_scenario
-    from rfpt.sim import N_LOG, N_METRICS, N_TIMING
+    from rfpt.sim import N_FAULT_FIELDS, N_LOG, N_METRICS, N_TIMING
 
     sc = load_scenario(SCENARIO)
     if duration is not None:
@@ -55,7 +55,7 @@ def _loop_args(duration: float | None = None):
         return (sc.plant.kind, sc.plant.params, sc.plant.x0.copy(), kind, sc.controller.pack(),
                 np.zeros(size), sc.trajectory.pack(), sc.sensor.pack(), sc.actuator.pack(),
                 np.zeros(N_TIMING), float(sc.controller.dt), n_steps, sc.substeps, sc.seed,
-                np.zeros(0, np.int64), np.zeros(0), 1.0e6, np.zeros((0, N_LOG)), 1,
+                np.zeros((0, N_FAULT_FIELDS)), 1.0e6, np.zeros((0, N_LOG)), 1,
                 np.zeros(N_METRICS))
     return sc, n_steps, make
 

@@ -63,6 +63,7 @@ from ..plants import KG_CM, RPM, MotorDatasheet, derive_motor_parameters, torsio
 from ..sim import Actuator, Plant, Sensor, SimulationResult, Timing, Trajectory, simulate
 from ..sim import dc_motor_plant as _motor_plant
 from ..sim import van_der_pol_plant as _vdp_plant
+from ..sim._faults import FAULT_KINDS, FaultError, Faults, InjectedFault
 
 
 class ScenarioError(ValueError):
@@ -352,15 +353,18 @@ class Scenario:
     substeps: int = 4
     description: str = ""
     timing: Timing = field(default_factory=Timing)
+    faults: Faults = field(default_factory=Faults)
     source: dict[str, Any] = field(default_factory=dict, repr=False, compare=False)
 
     def simulate(self, seed: int | None = None,
-                 injected: dict[int, float] | None = None) -> SimulationResult:
-        """Run the scenario (with its own seed unless ``seed`` is given)."""
+                 injected: dict[int, float] | None = None,
+                 error_bound: float = 1.0e6) -> SimulationResult:
+        """Run the scenario (with its own seed unless ``seed`` is given) and its faults."""
         result = simulate(self.plant, self.controller, self.trajectory, self.duration,
                           sensor=self.sensor, actuator=self.actuator,
                           seed=self.seed if seed is None else seed, substeps=self.substeps,
-                          injected=injected, timing=self.timing)
+                          injected=injected, timing=self.timing, faults=self.faults,
+                          error_bound=error_bound)
         result.meta["scenario"] = self.name
         return result
 
@@ -476,11 +480,49 @@ def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
             f"{fastest:.3g} s; use at least {math.ceil(dt / fastest)} sub-steps (or "
             f"plant.inductance = 0: quasi-static current), got {substeps!r}")
     sim.done()
+    faults = _read_faults(top.table("faults", required=False), dt, int(round(duration / dt)),
+                          sensor, actuator)
     top.done()
     return Scenario(name=name, plant=plant, controller=controller, trajectory=trajectory,
                     sensor=sensor, actuator=actuator, duration=duration, seed=seed,
                     substeps=substeps, description=description, timing=timing,
-                    source=copy.deepcopy(dict(doc)))
+                    faults=faults, source=copy.deepcopy(dict(doc)))
+
+
+def _read_faults(ft: Table, dt: float, n_steps: int, sensor: Sensor,
+                 actuator: Actuator) -> Faults:
+    """``[faults]``: ``enabled``, ``seed`` and a list of ``[[faults.events]]`` tables."""
+    enabled = ft.boolean("enabled", True)
+    seed = ft.integer("seed", 0, min=0, max=2**32 - 1)
+    events_doc = ft.raw("events", [])
+    if not isinstance(events_doc, list):
+        raise ScenarioError(f"faults.events: expected a list of tables ([[faults.events]]), "
+                            f"got {events_doc!r}")
+    events = []
+    for i, doc in enumerate(events_doc):
+        et = Table(doc, f"faults.events[{i}]")
+        kind = et.choice("kind", FAULT_KINDS)
+        start = et.number("start", min=0.0)
+        duration = et.raw("duration", None)
+        if duration is not None:
+            duration = et.number("duration", min=0.0, min_exclusive=True)
+        value = et.raw("value", math.nan)  # nan/inf allowed: checked by kind below
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ScenarioError(f"faults.events[{i}].value: expected a number, got {value!r}")
+        value = float(value)
+        count = et.integer("count", 0, min=0, max=10**6)
+        et.done()
+        try:
+            events.append(InjectedFault(kind, start, duration, value, count))
+        except FaultError as exc:
+            raise ScenarioError(f"faults.events[{i}].{exc}") from None
+    ft.done()
+    faults = Faults(tuple(events), seed=seed, enabled=enabled)
+    try:  # resolve against the run (encoder quantum, actuator limits, spike windows)
+        faults.schedule(dt, n_steps, sensor.quantum, actuator.pack())
+    except FaultError as exc:
+        raise ScenarioError(str(exc)) from None
+    return faults
 
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"

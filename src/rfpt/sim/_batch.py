@@ -25,7 +25,8 @@ import numpy as np
 from numba import njit, prange
 
 from ..controllers import controller_kind
-from ._loop import N_LOG, N_METRICS, N_TIMING, closed_loop
+from ._faults import Faults, pad_schedules
+from ._loop import N_LOG, N_METRICS, closed_loop
 from ._result import Metrics, metrics_from_array
 
 DEFAULT_ERROR_BOUND = 1.0e6
@@ -37,7 +38,8 @@ def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, x0: np.ndarray, ctrl
                       ctrl_p: np.ndarray, ctrl_state_size: int, traj_p: np.ndarray,
                       sensor: np.ndarray, actuator: np.ndarray, timing: np.ndarray,
                       dt: np.ndarray, n_steps: np.ndarray, n_sub: np.ndarray, seeds: np.ndarray,
-                      error_bound: np.ndarray, log: np.ndarray, log_every: int,
+                      faults: np.ndarray, error_bound: np.ndarray, log: np.ndarray,
+                      log_every: int,
                       metrics: np.ndarray, final_state: np.ndarray) -> None:
     """Run ``N`` closed loops, row ``i`` of every stacked array being run ``i``.
 
@@ -47,6 +49,9 @@ def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, x0: np.ndarray, ctrl
         Stacked packed arrays, one row per run.
     dt, n_steps, n_sub, seeds, error_bound : ndarray, shape (N,)
         Control period [s], control cycles, RK4 sub-steps, noise seed, error bound of each run.
+    faults : ndarray, shape (N, E, N_FAULT_FIELDS)
+        Fault schedule of each run (:func:`rfpt.sim._faults.pad_schedules`; padding rows never
+        start).
     log : ndarray, shape (N, n_log, N_LOG)
         Decimated time series (``n_log = 0``: summary only).
     log_every : int
@@ -57,14 +62,12 @@ def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, x0: np.ndarray, ctrl
         Output: the plant state at the end of each run.
     """
     n = plant_p.shape[0]
-    no_faults = np.zeros(0, dtype=np.int64)
-    no_values = np.zeros(0)
     for i in prange(n):
         x = x0[i].copy()
         state = np.zeros(ctrl_state_size)
         closed_loop(plant_kind, plant_p[i], x, ctrl_kind, ctrl_p[i], state, traj_p[i],
                     sensor[i], actuator[i], timing[i], dt[i], n_steps[i], n_sub[i], seeds[i],
-                    no_faults, no_values, error_bound[i], log[i], log_every, metrics[i])
+                    faults[i], error_bound[i], log[i], log_every, metrics[i])
         final_state[i] = x
 
 
@@ -72,9 +75,9 @@ def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, x0: np.ndarray, ctrl
 class RunSpec:
     """One run of a batch: what :func:`rfpt.simulate` takes, as plain objects.
 
-    ``plant``, ``controller``, ``trajectory``, ``sensor``, ``actuator`` are those of
-    :func:`rfpt.simulate`; a :class:`rfpt.experiments.Scenario` converts with
-    :func:`run_spec`.
+    ``plant``, ``controller``, ``trajectory``, ``sensor``, ``actuator``, ``timing`` and
+    ``faults`` are those of :func:`rfpt.simulate`; a :class:`rfpt.experiments.Scenario`
+    converts with :func:`run_spec`.
     """
 
     plant: Any
@@ -86,13 +89,18 @@ class RunSpec:
     seed: int
     substeps: int = 4
     error_bound: float = DEFAULT_ERROR_BOUND
+    timing: Any = None
+    faults: Faults | None = None
 
 
-def run_spec(scenario: Any, seed: int | None = None) -> RunSpec:
+def run_spec(scenario: Any, seed: int | None = None,
+             error_bound: float = DEFAULT_ERROR_BOUND) -> RunSpec:
     """The :class:`RunSpec` of a scenario (with its own seed unless ``seed`` is given)."""
     return RunSpec(scenario.plant, scenario.controller, scenario.trajectory, scenario.sensor,
                    scenario.actuator, float(scenario.duration),
-                   int(scenario.seed if seed is None else seed), int(scenario.substeps))
+                   int(scenario.seed if seed is None else seed), int(scenario.substeps),
+                   float(error_bound), getattr(scenario, "timing", None),
+                   getattr(scenario, "faults", None))
 
 
 @dataclass
@@ -117,6 +125,7 @@ class PackedBatch:
     n_sub: np.ndarray
     seeds: np.ndarray
     error_bound: np.ndarray
+    faults: np.ndarray
 
     def __len__(self) -> int:
         return int(self.seeds.shape[0])
@@ -128,7 +137,7 @@ class PackedBatch:
 
 
 _ROW_FIELDS = ("plant_p", "x0", "ctrl_p", "traj_p", "sensor", "actuator", "timing", "dt",
-               "n_steps", "n_sub", "seeds", "error_bound")
+               "n_steps", "n_sub", "seeds", "error_bound", "faults")
 
 
 def batch_key(spec: RunSpec) -> tuple[int, int, int, int, int, int]:
@@ -152,6 +161,9 @@ def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
     """
     if not specs:
         raise ValueError("pack_runs: no runs given")
+    from ._simulate import controller_dt_index, fault_schedule
+    from ._timing import Timing
+
     key = batch_key(specs[0])
     rows: dict[str, list[Any]] = {k: [] for k in _ROW_FIELDS}
     packed_ctrl: dict[int, np.ndarray] = {}
@@ -171,15 +183,22 @@ def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
         rows["traj_p"].append(s.trajectory.pack())
         rows["sensor"].append(s.sensor.pack())
         rows["actuator"].append(s.actuator.pack())
-        rows["timing"].append(np.zeros(N_TIMING))
+        timing = s.timing if s.timing is not None else Timing()
+        timing.check(dt)
+        dt_index = controller_dt_index(s.controller) if timing.controller_dt == "measured" \
+            else -1
+        rows["timing"].append(timing.pack(dt_index))
         rows["dt"].append(dt)
-        rows["n_steps"].append(_n_steps(s.duration, dt))
+        n_steps = _n_steps(s.duration, dt)
+        rows["n_steps"].append(n_steps)
+        rows["faults"].append(fault_schedule(s.faults, dt, n_steps, s.sensor, s.actuator))
         rows["n_sub"].append(int(s.substeps))
         rows["seeds"].append(int(s.seed))
         rows["error_bound"].append(float(s.error_bound))
     ints = {"n_steps", "n_sub", "seeds"}
     arrays = {k: np.ascontiguousarray(np.array(v, dtype=np.int64 if k in ints else float))
-              for k, v in rows.items()}
+              for k, v in rows.items() if k != "faults"}
+    arrays["faults"] = pad_schedules(rows["faults"])
     return PackedBatch(key[0], key[3], key[5], **arrays)
 
 
@@ -262,7 +281,7 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
             batch_closed_loop(batch.plant_kind, batch.plant_p, batch.x0, batch.ctrl_kind,
                               batch.ctrl_p, batch.ctrl_state_size, batch.traj_p, batch.sensor,
                               batch.actuator, batch.timing, batch.dt, batch.n_steps,
-                              batch.n_sub, batch.seeds, batch.error_bound, log,
+                              batch.n_sub, batch.seeds, batch.faults, batch.error_bound, log,
                               max(log_every, 1), metrics, final)
     finally:
         numba.set_num_threads(old)

@@ -5,8 +5,9 @@ Every ``dt`` the controller samples the plant, computes its output, and the outp
 sensor adds seeded Gaussian noise and, optionally, quantizes (an encoder).  The actuator
 saturates, or, as the PWM drive of eq. 34, turns the command into a signed whole duty.  The
 ``timing`` array switches on digital-controller effects (jitter, latencies, missed cycles;
-see :mod:`rfpt.sim._timing`); all zero is the ideal fixed-cycle loop.  The loop calls the very
-step functions of the per-step API.
+see :mod:`rfpt.sim._timing`); all zero is the ideal fixed-cycle loop.  A fault schedule
+(:mod:`rfpt.sim._faults`) injects sensor, actuator and timing faults; an empty one is the
+healthy loop, bit for bit.  The loop calls the very step functions of the per-step API.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from numba import njit
 from ..controllers import N_DIAG, controller_step
 from ..controllers._common import D_FAULT
 from ..plants import MAX_PLANT_STATE, plant_derivative, pwm_signed, rk4_step
+from ._faults import apply_faults
 from ._timing import (
     FREE_RUNNING_MIN_PERIOD,
     JITTER_NONE,
@@ -105,7 +107,11 @@ M_N_FAULTS = 7
 M_FIRST_FAULT_AT = 8
 M_STEPS = 9
 M_MISSED_CYCLES = 10
-N_METRICS = 11
+M_FIRST_FAULT_CODE = 11
+"""Fault code of the first cycle with a controller fault (0: none)."""
+M_RUN_ERROR = 12
+"""1: the run raised an exception (set by the sweep runner; the loop leaves 0)."""
+N_METRICS = 13
 
 
 @njit(cache=True)
@@ -133,8 +139,7 @@ def integrate_held(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, u: float
 def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: int,
                 ctrl_p: np.ndarray, ctrl_s: np.ndarray, traj_p: np.ndarray, sensor: np.ndarray,
                 actuator: np.ndarray, timing: np.ndarray, dt: float, n_steps: int, n_sub: int,
-                seed: int, fault_steps: np.ndarray, fault_values: np.ndarray,
-                error_bound: float, log: np.ndarray, log_every: int,
+                seed: int, faults: np.ndarray, error_bound: float, log: np.ndarray, log_every: int,
                 metrics: np.ndarray) -> None:
     """Run ``n_steps`` control cycles from plant state ``x`` (updated in place).
 
@@ -144,9 +149,10 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
         Digital-controller timing effects, layout ``T_*`` of :mod:`rfpt.sim._timing` (zeros:
         fixed cycle, fresh sample every cycle, output applied at once).  ``ctrl_p`` is never
         written: with a measured dt the loop works on a private copy.
-    fault_steps, fault_values : ndarray
-        Injected measurements: at cycle ``fault_steps[i]`` (ascending) the sampled position is
-        replaced by ``fault_values[i]`` (NaN, inf, a spike, ...).
+    faults : ndarray, shape (n_events, N_FAULT_FIELDS)
+        Fault schedule sorted by start cycle (:mod:`rfpt.sim._faults`): sensor faults act on
+        the sample after noise and quantization, actuator faults on the input the plant
+        receives, overruns miss cycles like ``timing``'s random misses.  No rows: healthy.
     error_bound : float
         A run whose ``|e|`` exceeds it, or whose plant state turns non-finite, is marked
         diverged and stopped.
@@ -166,7 +172,8 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     dx = np.empty(MAX_PLANT_STATE)
     h = dt / n_sub
     ss_start = n_steps // 2
-    next_fault = 0
+    has_faults = faults.shape[0] > 0
+    cursor = np.zeros(2, dtype=np.int64)
 
     # timing effects
     jitter_kind = int(timing[T_JITTER_KIND])
@@ -183,7 +190,9 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     offset_limit = TIMER_OFFSET_LIMIT * dt
 
     u = 0.0  # the latest command
-    u_out = 0.0  # the latest output after the actuator (applied from t_k + output_latency)
+    u_sat = 0.0  # the latest command after the actuator (saturation, PWM)
+    u_out = 0.0  # the latest output (applied from t_k + output_latency): u_sat unless forced
+    y_last = 0.0  # the latest sample the controller received
     u_applied = 0.0  # the input the plant receives now
     t = 0.0  # realized instant of the cycle
     eps = 0.0  # its offset from the timer's tick
@@ -206,12 +215,15 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             y = measure(sensor, x[0], noise)
             dq_sample = x[1]
             ddq_sample = dx[1]
-        while next_fault < fault_steps.shape[0] and fault_steps[next_fault] < k:
-            next_fault += 1
-        if next_fault < fault_steps.shape[0] and fault_steps[next_fault] == k:
-            y = fault_values[next_fault]
+        forced = False
+        forced_value = 0.0
+        overrun = False
+        if has_faults:
+            y, forced, forced_value, overrun = apply_faults(faults, cursor, k, y, y_last)
         qn, dqn, ddqn = nominal(traj_p, t)
         missed = p_miss > 0.0 and k > 0 and rng_uniform(rng) < p_miss
+        if overrun and k > 0:
+            missed = True
         u_prev = u_out
         if missed:
             metrics[M_MISSED_CYCLES] += 1.0
@@ -232,7 +244,9 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             t_exec3 = t_exec2
             t_exec2 = t_exec
             t_exec = t
-            u_out = saturate(actuator, u)
+            y_last = y
+            u_sat = saturate(actuator, u)
+        u_out = forced_value if forced else u_sat
 
         # metrics on the fly
         e = abs(qn - x[0])
@@ -256,6 +270,7 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
         if not missed and ctrl_s[D_FAULT] != 0.0:
             if metrics[M_N_FAULTS] == 0.0:
                 metrics[M_FIRST_FAULT_AT] = t
+                metrics[M_FIRST_FAULT_CODE] = ctrl_s[D_FAULT]
             metrics[M_N_FAULTS] += 1.0
 
         if k % log_every == 0 and k // log_every < n_log:

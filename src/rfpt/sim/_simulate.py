@@ -10,6 +10,7 @@ import numpy as np
 
 from ..controllers import ControllerConfig, controller_kind
 from ..plants import PLANT_STATE_SIZE, MotorParameters
+from ._faults import Faults, injected_schedule, merge_schedules
 from ._loop import N_LOG, N_METRICS, closed_loop
 from ._result import SimulationResult
 from ._timing import Timing
@@ -163,7 +164,7 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
              duration: float, *, sensor: Sensor | None = None, actuator: Actuator | None = None,
              seed: int = 0, substeps: int = 4, injected: dict[int, float] | None = None,
              error_bound: float = 1.0e6, log_every: int = 1,
-             timing: Timing | None = None) -> SimulationResult:
+             timing: Timing | None = None, faults: Faults | None = None) -> SimulationResult:
     """Run one sampled-data closed loop in compiled code.
 
     Parameters
@@ -192,6 +193,9 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
         Digital-controller timing effects (default: none, the ideal fixed cycle).  A measured
         ``controller_dt`` needs a controller that says where its ``dt`` lives
         (:func:`controller_dt_index`).
+    faults : Faults, optional
+        Injected sensor, actuator and timing faults (:mod:`rfpt.sim._faults`); with
+        ``injected`` both apply.  None (or disabled): the healthy run, bit for bit.
     """
     sensor = sensor or Sensor()
     actuator = actuator or Actuator()
@@ -216,9 +220,7 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     params = controller.pack()
     state = np.zeros(size)
     x = np.array(plant.x0, dtype=float)
-    steps = np.array(sorted(injected), dtype=np.int64) if injected else np.zeros(0, np.int64)
-    values = np.array([injected[int(s)] for s in steps], dtype=float) if injected else \
-        np.zeros(0)
+    schedule = fault_schedule(faults, dt, n_steps, sensor, actuator, injected)
     if not (isinstance(log_every, int) and log_every >= 1):
         raise ValueError(f"log_every must be an integer >= 1, got {log_every!r}")
     log = np.full(((n_steps + log_every - 1) // log_every, N_LOG), np.nan)
@@ -226,9 +228,20 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     dt_index = controller_dt_index(controller) if timing.controller_dt == "measured" else -1
     closed_loop(plant.kind, plant.params, x, kind, params, state, trajectory.pack(),
                 sensor.pack(), actuator.pack(), timing.pack(dt_index), dt, n_steps, substeps,
-                int(seed), steps, values, float(error_bound), log, log_every, metrics)
+                int(seed), schedule, float(error_bound), log, log_every, metrics)
     meta = {"plant": plant.name, "controller": type(controller).__name__,
             "variant": getattr(controller, "variant", "ctc"), "dt": dt, "seed": int(seed),
             "noise_sigma": sensor.noise_sigma, "duration": float(duration),
             "timing": timing.effects()}
+    if faults is not None and faults.active:
+        meta["faults"] = [ev.__dict__ for ev in faults.events]
     return SimulationResult(log, metrics, meta)
+
+
+def fault_schedule(faults: Faults | None, dt: float, n_steps: int, sensor: Sensor,
+                   actuator: Actuator, injected: dict[int, float] | None = None) -> np.ndarray:
+    """The loop's fault schedule of a run: ``faults`` events and ``injected`` samples."""
+    own = faults.schedule(dt, n_steps, sensor.quantum, actuator.pack()) if faults is not None \
+        else None
+    legacy = injected_schedule(injected)
+    return legacy if own is None else merge_schedules(legacy, own)
