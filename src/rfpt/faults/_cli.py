@@ -1,0 +1,49 @@
+"""CLI sub-command ``rfpt faults``."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``faults`` to the ``rfpt`` command line."""
+    p = sub.add_parser("faults", help="run a scenario under injected faults, write a report",
+                       description="Run an RFPT scenario under each fault kind (sensor dropout, "
+                                   "stuck, spikes, encoder counts, NaN, actuator stuck and "
+                                   "saturated, overruns) at a few severities, for each RFPT "
+                                   "variant; write DIR/faults.json, DIR/report.md and figures.")
+    p.add_argument("scenario", help="scenario TOML file or shipped scenario name")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--start", type=float, default=3.0, help="fault start [s] (default 3)")
+    p.add_argument("--duration", type=float, default=6.0,
+                   help="simulated time per run [s] (default 6)")
+    p.add_argument("--seed", type=int, default=None, help="noise seed (default: scenario's)")
+    p.add_argument("--variants", nargs="+", default=None, metavar="VARIANT",
+                   help="RFPT variants (default: all three)")
+    p.add_argument("--kinds", nargs="+", default=None, metavar="KIND",
+                   help="fault kinds (default: all)")
+    p.add_argument("--actuator-limit", type=float, default=None, metavar="U",
+                   help="symmetric actuator limits [-U, U] for a scenario without limits")
+    p.add_argument("--threads", type=int, default=None, help="numba threads")
+    p.set_defaults(func=cmd_faults)
+
+
+def cmd_faults(args: argparse.Namespace) -> int:
+    """``rfpt faults SCENARIO --out DIR``."""
+    from ..experiments import load_scenario
+    from ._report import write_fault_report
+    from ._table import VARIANTS, fault_table
+
+    sc = load_scenario(args.scenario)
+    rows, notes = fault_table(sc, variants=args.variants or VARIANTS, start=args.start,
+                              duration=args.duration, kinds=args.kinds, seed=args.seed,
+                              actuator_limit=args.actuator_limit, threads=args.threads)
+    out = write_fault_report(rows, notes, args.out, title=sc.name,
+                             meta={"scenario": sc.name, "start": args.start,
+                                   "duration": args.duration, "seed": args.seed,
+                                   "actuator_limit": args.actuator_limit})
+    n_flag = sum(r["fault_flagged"] for r in rows)
+    n_rec = sum(r["recovered"] for r in rows)
+    print(f"{sc.name}: {len(rows)} fault runs, {n_flag} flagged, {n_rec} recovered; wrote "
+          f"{out / 'faults.json'}, {out / 'report.md'}")
+    return 0

@@ -1,0 +1,119 @@
+"""Writing the fault table: ``faults.json``, ``report.md`` and two figures."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ._table import BAND_FACTOR, FLAG_WINDOW, MIN_HOLD, SEVERITIES, VARIANTS
+
+JSON_KEYS = ("fault", "severity", "variant", "output_finite", "max_abs_output", "fault_flagged",
+             "recovered", "recovery_time_s")
+"""The keys every row of ``faults.json`` has (further keys: diagnostics of the row)."""
+
+
+def _clean(v: Any) -> Any:
+    if isinstance(v, float) and not math.isfinite(v):
+        return None if math.isnan(v) else (1e308 if v > 0 else -1e308)
+    return v
+
+
+def _atomic_text(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "yes" if v else "**no**"
+    if isinstance(v, float):
+        return f"{v:.3g}"
+    return str(v)
+
+
+def markdown(rows: list[dict[str, Any]], notes: list[str], title: str) -> str:
+    """The report: definitions, the table, and the faults never flagged."""
+    cols = ("fault", "severity", "variant", "output_finite", "max_abs_output",
+            "fault_flagged", "flag_delay_cycles", "recovered", "recovery_time_s",
+            "max_error_during", "max_error_after", "band")
+    lines = [f"# Fault report: {title}", "",
+             f"- flagged: a controller fault code within {FLAG_WINDOW} cycles of the fault start",
+             f"- recovered: after the fault ends, |e| stays within {BAND_FACTOR:g} x the "
+             f"fault-free run's max |e| over the same stretch (plus the offset for "
+             f"encoder_counts) to the end, for at least {MIN_HOLD:g} s; recovery time from the "
+             f"fault end",
+             "- severities: " + "; ".join(f"{k}: {', '.join(f'{s:g}' for s in v[0])} ({v[1]})"
+                                          for k, v in SEVERITIES.items()), ""]
+    lines += [f"- note: {n}" for n in notes]
+    lines += ["", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+    for r in rows:
+        lines.append("| " + " | ".join(_fmt(r.get(c)) for c in cols) + " |")
+    unflagged = sorted({r["fault"] for r in rows if not r["fault_flagged"]})
+    never = sorted({f for f in unflagged
+                    if not any(r["fault_flagged"] for r in rows if r["fault"] == f)})
+    lost = sorted(f"{r['fault']} {r['severity']:g} ({r['variant']})" for r in rows
+                  if not r["recovered"])
+    lines += ["", f"Faults never flagged (any severity, any variant): {', '.join(never) or '-'}",
+              "", f"Not recovered: {', '.join(lost) or '-'}", ""]
+    return "\n".join(lines)
+
+
+def figures(rows: list[dict[str, Any]], out: Path) -> list[Path]:
+    """Max error during the fault and recovery time, per fault and severity, per variant."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    written = []
+    faults = list(dict.fromkeys(r["fault"] for r in rows))
+    variants = [v for v in VARIANTS if any(r["variant"] == v for r in rows)]
+    for key, ylabel, name in (("max_error_during", "max |e| during the fault", "faults_error.png"),
+                              ("recovery_time_s", "recovery time [s] (missing: not recovered)",
+                               "faults_recovery.png")):
+        fig, ax = plt.subplots(figsize=(10, 4.5), constrained_layout=True)
+        labels = [f"{r['fault']}\n{r['severity']:g}" for r in rows if r["variant"] == variants[0]]
+        x = np.arange(len(labels))
+        w = 0.8 / max(len(variants), 1)
+        for j, v in enumerate(variants):
+            vals = [r[key] if r[key] is not None else np.nan for r in rows if r["variant"] == v]
+            ax.bar(x + (j - (len(variants) - 1) / 2) * w, vals, w, label=v)
+        ax.set_xticks(x, labels, rotation=90, fontsize=7)
+        ax.set_ylabel(ylabel)
+        if key == "max_error_during":
+            ax.set_yscale("log")
+        ax.legend(fontsize=8)
+        ax.set_title(", ".join(faults))
+        p = out / name
+        fig.savefig(p, dpi=100)
+        plt.close(fig)
+        written.append(p)
+    return written
+
+
+def write_fault_report(rows: list[dict[str, Any]], notes: list[str], out: str | Path,
+                       title: str = "", meta: dict[str, Any] | None = None) -> Path:
+    """Write ``DIR/faults.json``, ``DIR/report.md`` and the figures; returns ``DIR``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    doc = {"rows": [{k: _clean(v) for k, v in r.items()} for r in rows], "notes": notes,
+           "definitions": {"flag_window_cycles": FLAG_WINDOW, "band_factor": BAND_FACTOR,
+                           "min_hold_s": MIN_HOLD,
+                           "severities": {k: {"values": list(v[0]), "unit": v[1]}
+                                          for k, v in SEVERITIES.items()}},
+           "meta": meta or {}}
+    _atomic_text(out / "faults.json", json.dumps(doc, indent=1, allow_nan=False))
+    _atomic_text(out / "report.md", markdown(rows, notes, title))
+    try:
+        figures(rows, out)
+    except ImportError:  # pragma: no cover - matplotlib is a declared dependency
+        pass
+    return out

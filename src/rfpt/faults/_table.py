@@ -1,0 +1,241 @@
+"""The fault table: a scenario under each fault kind at a few severities, per RFPT variant.
+
+Definitions (also in ``docs/faults.md``); ``k0`` is the fault's first cycle, ``k1`` the first
+cycle after it (for the persistent ``encoder_counts`` offset, ``k1 = k0``: the offset is a step
+that never ends), ``e = q_N - q`` on the true position, and the *reference* is the fault-free
+run of the same scenario, variant and seed:
+
+- **output_finite**: the controller's command and the plant's input are finite in every cycle.
+- **max_abs_output**: ``max |u_applied|`` over the run (the input the plant received).
+- **fault_flagged**: the controller raised a fault code (any code of ``FAULT_REASONS``) in a
+  cycle ``k0 <= k < k0 + FLAG_WINDOW`` (``FLAG_WINDOW = 20`` cycles).
+- **recovered**: with the band ``B = BAND_FACTOR * max |e_ref|`` over ``[t(k1), T]``
+  (``BAND_FACTOR = 2``; plus the offset ``|counts * quantum|`` for ``encoder_counts``, which the
+  controller cannot see), ``|e|`` is within ``B`` in every cycle from some ``k_r >= k1`` to the
+  end of the run, and that final stretch lasts at least ``MIN_HOLD = 1 s``.  The run must not
+  have diverged.
+- **recovery_time_s**: ``t(k_r) - t(k1)``, ``k_r`` the first cycle of that final stretch;
+  ``None`` when not recovered.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from ..controllers import DIAGNOSTIC_NAMES, FAULT_REASONS
+from ..sim import Actuator, Faults, InjectedFault
+from ..sim._batch import run_spec, simulate_batch
+from ..sim._loop import L_Q, L_QN, L_T, L_U, L_UA, M_DIVERGED, N_LOG_BASE
+
+VARIANTS = ("exact_delay", "double_compartment", "double_compartment_aligned")
+FLAG_WINDOW = 20
+"""Cycles after the fault's start within which a fault code counts as flagging it."""
+BAND_FACTOR = 2.0
+"""Recovery band: this many times the reference run's max |e| after the fault."""
+MIN_HOLD = 1.0
+"""Seconds the error must stay within the band, to the end of the run, to count as recovered."""
+WINDOW_CYCLES = 50
+"""Length of the magnitude faults (stuck) and of the spike window [cycles]."""
+SPIKES = 3
+"""Seeded spikes per spike case."""
+DIVERGED_ERROR_BOUND = 1.0e3
+"""Error bound of the fault runs (position units): beyond it a run counts as diverged."""
+
+_F = DIAGNOSTIC_NAMES.index("fault")
+
+
+@dataclass(frozen=True)
+class FaultCase:
+    """A fault kind at a severity: what the severity means and the event it gives."""
+
+    fault: str
+    severity: float
+    unit: str
+    event: InjectedFault
+
+
+SEVERITIES: dict[str, tuple[tuple[float, ...], str]] = {
+    "dropout": ((5, 20, 50), "cycles without a new sample"),
+    "stuck": ((0.0, 0.1, 1.0), "stuck value minus the true position at the start, in "
+                               "trajectory amplitudes (50 cycles)"),
+    "spike": ((0.01, 0.1, 1.0), "spike magnitude in trajectory amplitudes (3 seeded spikes in "
+                                "50 cycles)"),
+    "encoder_counts": ((1, 10, 100), "encoder counts lost (persistent offset)"),
+    "nonfinite": ((1, 5, 20), "cycles of NaN samples"),
+    "actuator_stuck": ((10, 50, 200), "cycles with the actuator stuck at 0"),
+    "actuator_saturated": ((10, 50, 200), "cycles with the actuator at its upper limit"),
+    "overrun": ((2, 10, 50), "consecutive missed cycles"),
+}
+"""Default severities of the fault table per kind, and what the number means."""
+
+
+def fault_cases(scenario: Any, start: float, reference_q: Callable[[float], float],
+                kinds: Sequence[str] | None = None) -> tuple[list[FaultCase], list[str]]:
+    """The fault cases for ``scenario`` starting at ``start`` [s], and notes on skipped kinds.
+
+    ``reference_q(t)`` is the true position of the fault-free run at ``t`` (for ``stuck``).
+    """
+    dt = float(scenario.controller.dt)
+    amp = abs(float(scenario.trajectory.amplitude)) or 1.0
+    act = scenario.actuator
+    notes = []
+    cases: list[FaultCase] = []
+    for kind in kinds or SEVERITIES:
+        if kind not in SEVERITIES:
+            raise ValueError(f"--kinds: unknown fault kind {kind!r}; known: {sorted(SEVERITIES)}")
+        sev, unit = SEVERITIES[kind]
+        if kind == "encoder_counts" and not scenario.sensor.quantum > 0:
+            notes.append("encoder_counts: skipped, the scenario's sensor has no encoder quantum")
+            continue
+        if kind == "actuator_saturated" and not _limited(act):
+            notes.append("actuator_saturated: skipped, the scenario's actuator has no finite "
+                         "limit (give --actuator-limit)")
+            continue
+        for s in sev:
+            if kind in ("dropout", "nonfinite", "actuator_stuck", "actuator_saturated",
+                        "overrun"):
+                ev = InjectedFault(kind, start, duration=s * dt,
+                                   value=1.0 if kind == "actuator_saturated" else
+                                   (0.0 if kind == "actuator_stuck" else math.nan))
+            elif kind == "stuck":
+                ev = InjectedFault(kind, start, duration=WINDOW_CYCLES * dt,
+                                   value=reference_q(start) + s * amp)
+            elif kind == "spike":
+                ev = InjectedFault(kind, start, duration=WINDOW_CYCLES * dt, value=s * amp,
+                                   count=SPIKES)
+            else:  # encoder_counts
+                ev = InjectedFault(kind, start, value=float(s))
+            cases.append(FaultCase(kind, float(s), unit, ev))
+    return cases, notes
+
+
+def _limited(act: Actuator) -> bool:
+    return act.pwm_max > 0 or (math.isfinite(act.u_min) and math.isfinite(act.u_max))
+
+
+def with_variant(scenario: Any, variant: str) -> Any:
+    """The scenario with another RFPT variant."""
+    return dataclasses.replace(scenario,
+                               controller=dataclasses.replace(scenario.controller,
+                                                              variant=variant))
+
+
+def evaluate(log: np.ndarray, ref_log: np.ndarray, k0: int, k1: int, dt: float,
+             offset: float, diverged: bool) -> dict[str, Any]:
+    """The table's columns for one faulted run (``log``) against its reference run."""
+    n = int(np.count_nonzero(np.isfinite(log[:, L_T])))
+    log = log[:n]
+    u_cmd, u_app = log[:, L_U], log[:, L_UA]
+    finite = bool(np.all(np.isfinite(u_cmd)) and np.all(np.isfinite(u_app)))
+    codes = log[:, N_LOG_BASE + _F]
+    window = codes[k0:min(k0 + FLAG_WINDOW, n)]
+    hits = np.flatnonzero(window != 0)
+    first_code = int(window[hits[0]]) if hits.size else 0
+    e = np.abs(log[:, L_QN] - log[:, L_Q])
+    e_ref = np.abs(ref_log[:, L_QN] - ref_log[:, L_Q])
+    band = BAND_FACTOR * float(np.max(e_ref[k1:])) + abs(offset) if k1 < e_ref.shape[0] \
+        else math.nan
+    recovered, t_rec = False, None
+    n_total = ref_log.shape[0]
+    if not diverged and n == n_total and k1 < n:
+        outside = np.flatnonzero(~(e[k1:] <= band))
+        k_r = k1 + (int(outside[-1]) + 1 if outside.size else 0)
+        if (n - k_r) * dt >= MIN_HOLD:
+            recovered, t_rec = True, (k_r - k1) * dt
+    during = e[k0:max(k1, k0 + 1)]
+    return {
+        "output_finite": finite,
+        "max_abs_output": float(np.max(np.abs(u_app))) if n else math.nan,
+        "max_abs_command": float(np.max(np.abs(u_cmd))) if n else math.nan,
+        "fault_flagged": bool(hits.size),
+        "flag_delay_cycles": int(hits[0]) if hits.size else None,
+        "flag_code": first_code,
+        "flag_reason": FAULT_REASONS.get(first_code, f"fault code {first_code}")
+        if first_code else None,
+        "recovered": recovered,
+        "recovery_time_s": t_rec,
+        "band": band,
+        "max_error_during": float(np.max(during)) if during.size else math.nan,
+        "max_error_after": float(np.max(e[k1:])) if k1 < n else math.nan,
+        "diverged": bool(diverged),
+    }
+
+
+def fault_table(scenario: Any, *, variants: Sequence[str] = VARIANTS, start: float = 3.0,
+                duration: float | None = 6.0, kinds: Sequence[str] | None = None,
+                seed: int | None = None, actuator_limit: float | None = None,
+                threads: int | None = None) -> tuple[list[dict[str, Any]], list[str]]:
+    """Run the fault table of ``scenario`` (module docstring); ``(rows, notes)``.
+
+    Parameters
+    ----------
+    scenario : Scenario
+        An RFPT scenario (its own ``[faults]`` are replaced by each case's).
+    variants : sequence of str
+        RFPT variants to run.
+    start : float
+        Start of every fault [s].
+    duration : float, optional
+        Simulated time per run [s] (default 6 s; ``None``: the scenario's).
+    seed : int, optional
+        Noise seed (default: the scenario's).
+    actuator_limit : float, optional
+        Symmetric limits ``[-U, U]`` for a scenario whose actuator has none (needed by
+        ``actuator_saturated``).
+    """
+    if duration is not None:
+        if not (isinstance(duration, int | float) and math.isfinite(duration) and duration > 0):
+            raise ValueError(f"--duration must be a finite number > 0 [s], got {duration!r}")
+        scenario = dataclasses.replace(scenario, duration=float(duration))
+    dt = float(scenario.controller.dt)
+    if not (isinstance(start, int | float) and 0 <= start and start + MIN_HOLD + 0.5 <
+            scenario.duration):
+        raise ValueError(f"--start must be in [0, duration - {MIN_HOLD + 0.5:g} s] (room to "
+                         f"recover), got {start!r} with duration {scenario.duration:g} s")
+    if actuator_limit is not None:
+        if not (math.isfinite(actuator_limit) and actuator_limit > 0):
+            raise ValueError(f"--actuator-limit must be a finite number > 0, got "
+                             f"{actuator_limit!r}")
+        if scenario.actuator.pwm_max > 0:
+            raise ValueError("--actuator-limit: the scenario has a PWM drive (limit pwm_max)")
+        scenario = dataclasses.replace(scenario, actuator=dataclasses.replace(
+            scenario.actuator, u_min=-float(actuator_limit), u_max=float(actuator_limit)))
+    if not hasattr(scenario.controller, "variant"):
+        raise ValueError(f"rfpt faults: the scenario's controller must be RFPT, got "
+                         f"{type(scenario.controller).__name__}")
+    for v in variants:
+        if v not in VARIANTS:
+            raise ValueError(f"--variants: unknown variant {v!r}; known: {list(VARIANTS)}")
+    seed = int(scenario.seed if seed is None else seed)
+    healthy = {v: dataclasses.replace(with_variant(scenario, v), faults=Faults())
+               for v in variants}
+    refs = simulate_batch([run_spec(healthy[v], seed, DIVERGED_ERROR_BOUND) for v in variants],
+                          log_every=1, threads=threads)
+    ref_log = {v: refs.log[i] for i, v in enumerate(variants)}
+    runs, meta = [], []
+    notes: list[str] = []
+    k_start = int(math.ceil(start / dt - 1e-9))
+    for v in variants:
+        q_start = float(ref_log[v][k_start, L_Q])
+        cases, notes = fault_cases(scenario, start, lambda t, q=q_start: q, kinds)
+        for c in cases:
+            sc = dataclasses.replace(healthy[v], faults=Faults((c.event,), seed=seed))
+            runs.append(run_spec(sc, seed, DIVERGED_ERROR_BOUND))
+            meta.append((v, c))
+    res = simulate_batch(runs, log_every=1, threads=threads)
+    rows = []
+    for i, (v, c) in enumerate(meta):
+        k0, k1f = c.event.cycles(dt)
+        k1 = k0 if math.isinf(k1f) else int(k1f)
+        offset = c.event.value * scenario.sensor.quantum if c.fault == "encoder_counts" else 0.0
+        row = {"fault": c.fault, "severity": c.severity, "variant": v}
+        row.update(evaluate(res.log[i], ref_log[v], k0, k1, dt, offset,
+                            bool(res.metrics_array[i][M_DIVERGED])))
+        rows.append(row)
+    return rows, notes
