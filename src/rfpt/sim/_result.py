@@ -129,7 +129,9 @@ class SimulationResult:
     @property
     def faults(self) -> list[FaultEvent]:
         """Every cycle in which the controller flagged a fault, in order."""
-        codes = self.fault.astype(int)
+        raw = self.fault
+        ran = np.isfinite(raw)  # rows after a diverged run stopped stay NaN
+        codes = np.where(ran, raw, FAULT_NONE).astype(int)
         idx = np.flatnonzero(codes != FAULT_NONE)
         return [FaultEvent(float(self.t[i]), int(i), int(codes[i]),
                            FAULT_REASONS.get(int(codes[i]), "unknown")) for i in idx]

@@ -50,6 +50,12 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     out = Path(args.out)
     state = "complete" if ds.attrs["complete"] else \
         f"partial ({ds.attrs['runs_done']}/{ds.attrs['runs']} runs; continue with --resume)"
+    import json
+
+    errors = json.loads(ds.attrs.get("run_errors", "{}"))
+    failed = json.loads(ds.attrs.get("failed_chunks", "{}"))
+    extra = (f"; {len(errors)} runs raised (run_error = 1)" if errors else "") + \
+        (f"; {len(failed)} chunks failed (rerun with --resume)" if failed else "")
     print(f"{sweep.name}: {state}; wrote {out / 'sweep.nc'} (dims: "
-          f"{', '.join(f'{d}={n}' for d, n in ds.sizes.items())})")
+          f"{', '.join(f'{d}={n}' for d, n in ds.sizes.items())}){extra}")
     return 0

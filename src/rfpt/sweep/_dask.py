@@ -13,12 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from ._runner import pack_chunk, run_chunk
+from ._runner import _one_line, pack_chunk, run_chunk, run_errors
 from ._spec import Sweep
 
 
-def _task(task, threads: int) -> tuple[int, np.ndarray]:
-    return run_chunk(task, threads=threads)
+def _task(task, threads: int) -> tuple[int, np.ndarray, dict[int, str]]:
+    chunk, metrics = run_chunk(task, threads=threads)
+    return chunk, metrics, run_errors(chunk)
 
 
 @contextmanager
@@ -67,18 +68,34 @@ def on_client(sweep: Sweep, client: Any, threads: int = 1, in_flight: int | None
         futures = as_completed()
         running = 0
 
+        chunk_of: dict[str, int] = {}
+        failed: list[tuple[int, None, str]] = []
+
         def add() -> None:
             c = queue.pop(0)
-            futures.add(client.submit(_task, pack_chunk(sweep, c), threads,
-                                      key=f"rfpt-chunk-{fp}-{c}", pure=False))
+            try:
+                task = pack_chunk(sweep, c)
+            except Exception as exc:  # noqa: BLE001 -- recorded, the sweep goes on
+                failed.append((c, None, _one_line(exc)))
+                return
+            key = f"rfpt-chunk-{fp}-{c}"
+            chunk_of[key] = c
+            futures.add(client.submit(_task, task, threads, key=key, pure=False))
 
         while queue and running < ahead:
             add()
             running += 1
         for fut in futures:
-            chunk, metrics = fut.result()
+            try:
+                item = fut.result()
+            except Exception as exc:  # noqa: BLE001 -- a lost worker: chunk stays pending
+                item = (chunk_of.get(fut.key, -1), None, _one_line(exc))
             fut.release()
-            yield chunk, metrics
+            yield item
+            while failed:
+                yield failed.pop()
             if queue:
                 add()
+        while failed:
+            yield failed.pop()
     return submit

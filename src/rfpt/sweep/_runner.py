@@ -17,7 +17,7 @@ from typing import IO, Any
 import numpy as np
 
 from ..sim._batch import PackedBatch, batch_key, pack_runs, run_packed, run_spec
-from ..sim._loop import N_METRICS
+from ..sim._loop import M_RUN_ERROR, N_METRICS
 from ._spec import Sweep
 from ._store import SweepStore
 
@@ -47,11 +47,44 @@ def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask:
 
 
 def run_chunk(task: ChunkTask, threads: int | None = None) -> tuple[int, np.ndarray]:
-    """Run a packed chunk in the compiled batch engine; ``(chunk, metrics N x N_METRICS)``."""
+    """Run a packed chunk in the compiled batch engine; ``(chunk, metrics N x N_METRICS)``.
+
+    An exception never escapes: a group whose batch call raises is re-run one run at a time,
+    and a run that raises on its own gets NaN metrics with ``M_RUN_ERROR = 1``
+    (:func:`run_errors` has the messages), so one bad run costs only itself.
+    """
     metrics = np.full((task.n_runs, N_METRICS), np.nan)
+    errors: dict[int, str] = {}
     for idx, batch in task.groups:
-        metrics[idx] = run_packed(batch, threads=threads).metrics_array
+        try:
+            metrics[idx] = run_packed(batch, threads=threads).metrics_array
+            continue
+        except Exception:  # noqa: BLE001 -- recorded per run below
+            pass
+        for j, row in enumerate(idx):
+            try:
+                metrics[row] = run_packed(batch.take(np.array([j])),
+                                          threads=threads).metrics_array[0]
+            except Exception as exc:  # noqa: BLE001 -- a failed run is data, not a crash
+                metrics[row] = np.nan
+                metrics[row, M_RUN_ERROR] = 1.0
+                errors[int(row)] = _one_line(exc)
+    _LAST_ERRORS[task.chunk] = errors
     return task.chunk, metrics
+
+
+_LAST_ERRORS: dict[int, dict[int, str]] = {}
+"""Messages of the failed runs of the chunks this process ran (chunk -> row -> message)."""
+
+
+def run_errors(chunk: int) -> dict[int, str]:
+    """Messages of the runs of ``chunk`` that raised (row within the chunk -> message)."""
+    return _LAST_ERRORS.pop(chunk, {})
+
+
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0] if text else ''}"[:500]
 
 
 class Progress:
@@ -105,8 +138,13 @@ def execute(sweep: Sweep, store: SweepStore, *, chunks: Iterable[int],
     """
     todo = list(chunks)
     stored = 0
-    for chunk, metrics in submit(todo):
-        store.write_chunk(chunk, metrics)
+    for item in submit(todo):
+        chunk, metrics = item[0], item[1]
+        if metrics is None:  # the whole chunk failed (e.g. a lost worker): stays pending
+            store.record_failed_chunk(chunk, item[2] if len(item) > 2 else "unknown error")
+            continue
+        errors = item[2] if len(item) > 2 else run_errors(chunk)
+        store.write_chunk(chunk, metrics, errors)
         stored += 1
         if progress is not None:
             progress.update(metrics.shape[0])
@@ -117,5 +155,11 @@ def in_process(sweep: Sweep, threads: int | None = None) -> Callable[[list[int]]
     """A ``submit`` that runs chunks one after the other in this process, on all cores."""
     def submit(todo: list[int]):
         for c in todo:
-            yield run_chunk(pack_chunk(sweep, c), threads=threads)
+            try:
+                task = pack_chunk(sweep, c)
+            except Exception as exc:  # noqa: BLE001 -- recorded, the sweep goes on
+                yield c, None, _one_line(exc)
+                continue
+            chunk, metrics = run_chunk(task, threads=threads)
+            yield chunk, metrics, run_errors(chunk)
     return submit

@@ -5,6 +5,10 @@ Layout of the output folder::
     DIR/sweep.json                the sweep (resolved axes, base scenario) and its fingerprint
     DIR/chunks/chunk_000012.npy   metrics of the runs of chunk 12 (N x N_METRICS), written to
                                   a temporary file then renamed: a chunk file is whole or absent
+    DIR/chunks/errors_000012.json messages of the runs of chunk 12 that raised (only if any;
+                                  written, atomically, before the chunk file)
+    DIR/failed_chunks.json        chunks whose task failed as a whole (left pending: --resume
+                                  runs them again)
     DIR/sweep.nc                  the Dataset (NetCDF), rewritten (atomically) at the end
 
 ``--resume`` reads ``sweep.json``, checks that the sweep is the same (fingerprint), and runs
@@ -20,10 +24,14 @@ from typing import Any
 
 import numpy as np
 
+from ..controllers import FAULT_REASONS
 from ..sim._loop import (
     M_DIVERGED_AT,
     M_FIRST_FAULT_AT,
+    M_FIRST_FAULT_CODE,
+    M_MISSED_CYCLES,
     M_N_FAULTS,
+    M_RUN_ERROR,
     M_STEPS,
     N_METRICS,
 )
@@ -40,6 +48,11 @@ METRIC_DOCS = {
     "diverged_at": ("time of divergence (-1: none)", "s"),
     "n_faults": ("control cycles with a controller fault", "1"),
     "first_fault_at": ("time of the first fault (-1: none)", "s"),
+    "first_fault_code": ("fault code of the first fault (0: none; names in the attribute "
+                         "fault_reasons)", "1"),
+    "missed_cycles": ("control cycles missed (overruns)", "1"),
+    "run_error": ("1: the run raised an exception (metrics NaN; message in the attribute "
+                  "run_errors)", "1"),
     "steps": ("control cycles run", "1"),
 }
 """Metric variables of a sweep Dataset: description and unit."""
@@ -119,16 +132,49 @@ class SweepStore:
         done = self.done_chunks()
         return [c for c in range(self.sweep.n_chunks) if c not in done]
 
-    def write_chunk(self, c: int, metrics: np.ndarray) -> None:
-        """Store the metrics of chunk ``c`` (atomically)."""
+    def errors_path(self, c: int) -> Path:
+        return self.chunk_dir / f"errors_{c:06d}.json"
+
+    def write_chunk(self, c: int, metrics: np.ndarray,
+                    errors: dict[int, str] | None = None) -> None:
+        """Store the metrics of chunk ``c`` (atomically), and the messages of failed runs."""
         expected = (len(self.sweep.chunk_range(c)), N_METRICS)
         if metrics.shape != expected:
             raise ValueError(f"chunk {c}: metrics of shape {metrics.shape}, expected {expected}")
+        if errors:
+            doc = {str(int(k)): str(v) for k, v in errors.items()}
+            _atomic_write(self.errors_path(c), lambda p: p.write_text(json.dumps(doc)))
 
         def write(p: Path) -> None:
             with open(p, "wb") as f:
                 np.save(f, metrics)
         _atomic_write(self.chunk_path(c), write)
+
+    def record_failed_chunk(self, c: int, message: str) -> None:
+        """Note a chunk whose task failed as a whole; it stays pending (``--resume``)."""
+        path = self.out / "failed_chunks.json"
+        doc = json.loads(path.read_text()) if path.exists() else {}
+        doc[str(int(c))] = str(message)
+        _atomic_write(path, lambda p: p.write_text(json.dumps(doc, indent=1)))
+
+    def failed_chunks(self) -> dict[int, str]:
+        """Chunks whose task failed as a whole and have not been stored since."""
+        path = self.out / "failed_chunks.json"
+        if not path.exists():
+            return {}
+        done = self.done_chunks()
+        return {int(k): v for k, v in json.loads(path.read_text()).items()
+                if int(k) not in done}
+
+    def run_errors(self) -> dict[int, str]:
+        """Messages of the runs that raised, by flat run index."""
+        out: dict[int, str] = {}
+        for c in self.done_chunks():
+            p = self.errors_path(c)
+            if p.exists():
+                start = self.sweep.chunk_range(c).start
+                out.update({start + int(k): v for k, v in json.loads(p.read_text()).items()})
+        return out
 
     def metrics_array(self) -> tuple[np.ndarray, np.ndarray]:
         """``(metrics size x N_METRICS, done mask size)``: NaN rows for chunks not run yet."""
@@ -144,7 +190,11 @@ class SweepStore:
     def dataset(self):
         """The sweep as an ``xarray.Dataset`` (runs not done yet: NaN, ``run_done`` false)."""
         m, done = self.metrics_array()
-        return build_dataset(self.sweep, m, done)
+        ds = build_dataset(self.sweep, m, done)
+        ds.attrs["run_errors"] = json.dumps({str(k): v for k, v in self.run_errors().items()})
+        ds.attrs["failed_chunks"] = json.dumps({str(k): v for k, v in
+                                                self.failed_chunks().items()})
+        return ds
 
     def write_dataset(self, name: str = "sweep.nc"):
         """Assemble and write the Dataset to ``DIR/name`` (atomically); returns it."""
@@ -157,13 +207,17 @@ class SweepStore:
 def _named_metrics(m: np.ndarray, done: np.ndarray) -> dict[str, np.ndarray]:
     names = list(Metrics.__dataclass_fields__)
     cols = {n: np.full(m.shape[0], np.nan) for n in names}
-    for i in np.flatnonzero(done):
+    ok = done & ~(m[:, M_RUN_ERROR] == 1.0)
+    for i in np.flatnonzero(ok):
         d = metrics_from_array(m[i]).to_dict()
         for n in names:
             cols[n][i] = float(d[n])
     cols["diverged_at"] = m[:, M_DIVERGED_AT]
     cols["n_faults"] = m[:, M_N_FAULTS]
     cols["first_fault_at"] = m[:, M_FIRST_FAULT_AT]
+    cols["first_fault_code"] = m[:, M_FIRST_FAULT_CODE]
+    cols["missed_cycles"] = m[:, M_MISSED_CYCLES]
+    cols["run_error"] = np.where(done, np.nan_to_num(m[:, M_RUN_ERROR]), np.nan)
     cols["steps"] = m[:, M_STEPS]
     return cols
 
@@ -208,6 +262,7 @@ def build_dataset(sweep: Sweep, metrics: np.ndarray, done: np.ndarray):
         "scenario_json": json.dumps(sweep.base, default=str),
         "runs": int(sweep.size),
         "runs_done": int(done.sum()),
+        "fault_reasons": json.dumps({str(k): v for k, v in FAULT_REASONS.items()}),
         "complete": int(bool(done.all())),
     })
     return ds
