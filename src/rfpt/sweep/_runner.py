@@ -37,7 +37,7 @@ def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask:
     specs = []
     for flat in rng:
         sc, seed = sweep.scenario_of(flat)
-        specs.append(run_spec(sc, seed))
+        specs.append(run_spec(sc, seed, sweep.error_bound))
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(specs):
         groups.setdefault(batch_key(s), []).append(i)

@@ -14,6 +14,7 @@ A sweep file (TOML)::
     samples = 100                           # monte_carlo: draws of the random axes
     seed = 0                                # default seed of the random axes
     chunk_size = 256                        # runs per chunk (one task, one file)
+    error_bound = 1.0e6                     # |e| beyond it: the run is diverged and stops
 
     [axes]                                  # dotted scenario paths, plus `seed`
     "controller.tau" = [0.5e-3, 1.0e-3, 2.0e-3]                 # a list
@@ -104,6 +105,7 @@ class Sweep:
     samples: int
     chunk_size: int
     source: dict[str, Any] = field(repr=False, default_factory=dict)
+    error_bound: float = 1.0e6
     _combos: list[Scenario] = field(default_factory=list, repr=False)
     _combo_of: np.ndarray | None = field(default=None, repr=False)
 
@@ -153,6 +155,8 @@ class Sweep:
         """Hash of everything that defines the runs and their chunking."""
         doc = {"base": self.base, "axes": [[a.name, list(a.values), a.random] for a in self.axes],
                "mode": self.mode, "samples": self.samples, "chunk_size": self.chunk_size}
+        if self.error_bound != 1.0e6:  # (absent by default: old fingerprints stay valid)
+            doc["error_bound"] = self.error_bound
         return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
 
     # --- validation of every point, and the run of a flat index ---------------------------
@@ -357,7 +361,7 @@ def sweep_from_dict(doc: Mapping[str, Any], base_dir: Path | None = None,
     if not isinstance(st, dict):
         raise SweepError(f"sweep: expected a table, got {st!r}")
     for k in st:
-        if k not in ("mode", "samples", "seed", "chunk_size"):
+        if k not in ("mode", "samples", "seed", "chunk_size", "error_bound"):
             raise SweepError(f"sweep.{k}: unknown key (value {st[k]!r})")
     mode = st.get("mode", "grid")
     if mode not in MODES:
@@ -374,6 +378,10 @@ def sweep_from_dict(doc: Mapping[str, Any], base_dir: Path | None = None,
     chunk = st.get("chunk_size", 256)
     if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
         raise SweepError(f"sweep.chunk_size: expected an integer >= 1, got {chunk!r}")
+    bound = st.get("error_bound", 1.0e6)
+    if isinstance(bound, bool) or not isinstance(bound, int | float) or not bound > 0 or \
+            math.isnan(bound):
+        raise SweepError(f"sweep.error_bound: expected a number > 0 (inf: none), got {bound!r}")
     axes_doc = doc.get("axes")
     if not isinstance(axes_doc, dict) or not axes_doc:
         raise SweepError(f"axes: expected a non-empty [axes] table, got {axes_doc!r}")
@@ -383,7 +391,7 @@ def sweep_from_dict(doc: Mapping[str, Any], base_dir: Path | None = None,
         raise SweepError("axes: a monte_carlo sweep needs at least one random axis (uniform, "
                          "loguniform, normal, integers)")
     sweep = Sweep(name, base, axes, mode, int(samples or 0), chunk,
-                  source=copy.deepcopy(dict(doc)))
+                  source=copy.deepcopy(dict(doc)), error_bound=float(bound))
     if validate:
         sweep.validate()
     return sweep
