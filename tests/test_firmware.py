@@ -35,6 +35,7 @@ from rfpt.export import (
     export_golden_set,
     firmware_dir,
     load_golden,
+    packed_parameters,
     record_golden,
     relative_errors,
     render_c_header,
@@ -229,7 +230,7 @@ def test_c_pwm_mapping_is_eq34_of_python(golden_dir, build_dir):
 def test_header_literals_are_exact_and_input_is_checked():
     for x in (0.1, -1.0, 1e-300, 9e-6, 2.0**-1074):
         assert float.fromhex(c_literal(x)) == x
-    p = RFPTConfig().pack()
+    p = packed_parameters(RFPTConfig())
     with pytest.raises(ValueError, match="33 entries"):
         render_c_header(p[:-1])
     bad = p.copy()
@@ -242,6 +243,8 @@ def test_header_literals_are_exact_and_input_is_checked():
         DriveSettings(255, 0)
     with pytest.raises(ValueError, match="RFPTConfig or CTCConfig"):
         export_c_header(object(), "x.h")
+    with pytest.raises(ValueError, match="controller.variant: 'lowpass_delay' is not"):
+        export_c_header(RFPTConfig(variant="lowpass_delay"), "x.h")
 
 
 def test_cli_export_c(tmp_path, capsys):

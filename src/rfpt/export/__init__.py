@@ -16,7 +16,15 @@ from ._golden import (
     relative_errors,
     save_golden,
 )
-from ._header import DriveSettings, c_literal, export_c_header, fingerprint, render_c_header
+from ._header import (
+    FIRMWARE_PARAMS,
+    DriveSettings,
+    c_literal,
+    export_c_header,
+    fingerprint,
+    packed_parameters,
+    render_c_header,
+)
 from ._host import HostController, ReplayOutput, build_host_library, firmware_dir
 from ._scenario import (
     HEADER_NAME,
@@ -28,6 +36,7 @@ from ._scenario import (
 )
 
 __all__ = [
+    "FIRMWARE_PARAMS",
     "HEADER_NAME",
     "INPUT_COLUMNS",
     "PWM_TOLERANCE_FLOAT",
@@ -49,6 +58,7 @@ __all__ = [
     "firmware_scenarios",
     "golden_of",
     "load_golden",
+    "packed_parameters",
     "record_golden",
     "relative_errors",
     "render_c_header",

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from ..blocks import MAX_ORDER as _BLOCKS_MAX_ORDER
+from ..controllers import CTCConfig, RFPTConfig
 from ..controllers._common import HISTORY, MAX_SUBSTITUTED
 from ..controllers._rfpt import (
     MAX_MODEL_PARAMS,
@@ -93,16 +94,28 @@ def _int_field(p: np.ndarray, index: int, name: str) -> int:
     return int(v)
 
 
+FIRMWARE_PARAMS = P_ADAPTIVE + 1
+"""Leading entries of the packed RFPT layout that the C firmware implements.
+
+The entries after them belong to the ``lowpass_delay`` variant, which exists in Python only
+(it is the "formerly used" treatment, kept for comparison, not for deployment)."""
+
+
 def packed_parameters(config) -> np.ndarray:
-    """The flat parameter array of an ``RFPTConfig`` or ``CTCConfig`` (its ``pack()``)."""
+    """The firmware's part of an ``RFPTConfig``/``CTCConfig``'s ``pack()`` (see
+    ``FIRMWARE_PARAMS``)."""
     pack = getattr(config, "pack", None)
-    if pack is None:
+    if pack is None or not isinstance(config, RFPTConfig | CTCConfig):
         raise ValueError(f"controller config must be an RFPTConfig or CTCConfig, got "
                          f"{type(config).__name__}")
+    if getattr(config, "variant", None) == "lowpass_delay":
+        raise ValueError("controller.variant: 'lowpass_delay' is not implemented in the C "
+                         "firmware (exact_delay, double_compartment, "
+                         "double_compartment_aligned and CTC are)")
     p = np.asarray(pack(), dtype=float)
     if p.shape != (N_PARAMS,):
         raise ValueError(f"packed parameters must have {N_PARAMS} entries, got {p.shape}")
-    return p
+    return p[:FIRMWARE_PARAMS].copy()
 
 
 def fingerprint(p: np.ndarray) -> str:
@@ -131,9 +144,10 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     if not re.fullmatch(r"[A-Z][A-Z0-9_]*", prefix):
         raise ValueError(f"prefix must be an upper-case C identifier, got {prefix!r}")
     p = np.asarray(p, dtype=float)
-    if p.shape != (N_PARAMS,):
-        raise ValueError(f"packed parameters must have {N_PARAMS} entries, got {p.shape}")
-    bad = [i for i in range(N_PARAMS) if not math.isfinite(p[i])]
+    if p.shape != (FIRMWARE_PARAMS,):
+        raise ValueError(f"packed parameters must have {FIRMWARE_PARAMS} entries, got "
+                         f"{p.shape}")
+    bad = [i for i in range(FIRMWARE_PARAMS) if not math.isfinite(p[i])]
     if bad:
         raise ValueError(f"packed parameters must be finite, got {p[bad[0]]!r} at index "
                          f"{bad[0]}")
@@ -193,11 +207,11 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     lines.append(f"    {body[-1]} }}")
     lines.append("")
     lines.append("/* The packed parameter array itself (rfpt.controllers._rfpt P_* layout). */")
-    lines.append(f"#define {prefix}_N_PACKED {N_PARAMS}")
+    lines.append(f"#define {prefix}_N_PACKED {FIRMWARE_PARAMS}")
     lines.append(f"#define {prefix}_PACKED {{ \\")
-    for i in range(0, N_PARAMS, 4):
+    for i in range(0, FIRMWARE_PARAMS, 4):
         chunk = ", ".join(c_literal(v) for v in p[i:i + 4])
-        tail = ", \\" if i + 4 < N_PARAMS else " }"
+        tail = ", \\" if i + 4 < FIRMWARE_PARAMS else " }"
         lines.append(f"    {chunk}{tail}")
     lines += ["", f"#endif /* {guard} */", ""]
     return "\n".join(lines)

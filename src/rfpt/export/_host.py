@@ -18,8 +18,7 @@ from typing import Literal
 import numpy as np
 
 from ..controllers._common import DIAGNOSTIC_NAMES
-from ..controllers._rfpt import N_PARAMS
-from ._header import DriveSettings
+from ._header import FIRMWARE_PARAMS, DriveSettings
 
 Precision = Literal["double", "float"]
 
@@ -135,13 +134,13 @@ class HostController:
         lib.rfpt_host_pwm.restype = ctypes.c_int32
         self._lib = lib
         self.precision: Precision = "double" if lib.rfpt_host_real_size() == 8 else "float"
-        if lib.rfpt_host_n_packed() != N_PARAMS:
+        if lib.rfpt_host_n_packed() != FIRMWARE_PARAMS:
             raise RuntimeError(f"header declares {lib.rfpt_host_n_packed()} packed parameters, "
-                               f"Python has {N_PARAMS}")
+                               f"Python has {FIRMWARE_PARAMS}")
 
     def params(self) -> np.ndarray:
         """The compiled parameters, in the packed order of ``pack_rfpt``."""
-        out = np.zeros(N_PARAMS)
+        out = np.zeros(FIRMWARE_PARAMS)
         self._lib.rfpt_host_params(out.ctypes.data_as(_D))
         return out
 
