@@ -111,7 +111,8 @@ class InjectedFault:
         Kind-specific (position units, plant input units, whole counts, or a sign).
     count : int
         ``spike`` only: number of one-cycle spikes at distinct seeded random cycles inside
-        ``[start, start + duration)`` (0: one spike lasting the whole duration, at ``start``).
+        ``[start, start + duration)``, clipped to the run (0: one spike lasting the whole
+        duration, at ``start``).
     """
 
     kind: str
@@ -198,13 +199,14 @@ class Faults:
         rng = np.random.default_rng(int(self.seed))
         for i, ev in enumerate(self.events):
             try:
-                rows.extend(_rows(ev, dt, quantum, actuator, rng))
+                rows.extend(_rows(ev, dt, n_steps, quantum, actuator, rng))
             except FaultError as exc:
                 raise FaultError(f"faults.events[{i}].{exc}") from None
         return build_schedule(rows)
 
 
-def _rows(ev: InjectedFault, dt: float, quantum: float, actuator: np.ndarray | None,
+def _rows(ev: InjectedFault, dt: float, n_steps: int, quantum: float,
+          actuator: np.ndarray | None,
           rng: np.random.Generator) -> list[tuple[float, float, float, float]]:
     op = float(FAULT_KINDS[ev.kind])
     k0, k1 = ev.cycles(dt)
@@ -221,10 +223,12 @@ def _rows(ev: InjectedFault, dt: float, quantum: float, actuator: np.ndarray | N
     elif ev.kind in ACTUATOR_KINDS:
         value = _actuator_value(ev, actuator)
     if ev.kind == "spike" and ev.count:
-        n_window = int(k1 - k0)
+        if k0 >= n_steps:  # the window starts after the run: nothing to draw
+            return []
+        n_window = int(min(k1, n_steps) - k0)  # the window, clipped to the run
         if ev.count > n_window:
             raise FaultError(f"count: {ev.count} spikes do not fit in the window of "
-                             f"{n_window} cycles")
+                             f"{n_window} cycles (clipped to the run)")
         ks = np.sort(rng.choice(n_window, size=ev.count, replace=False)) + k0
         return [(op, float(k), float(k + 1), value) for k in ks]
     return [(op, float(k0), float(k1), value)]

@@ -68,6 +68,12 @@ DETERMINISTIC_KINDS = ("linspace", "logspace", "range")
 SEED_AXIS = "seed"
 SAMPLE_DIM = "sample"
 MODES = ("grid", "monte_carlo")
+MAX_AXIS_VALUES = 10**7
+"""Most values one axis (or ``sweep.samples``) may have (checked before anything is drawn)."""
+MAX_RUNS = 10**9
+"""Most runs a sweep may have."""
+MAX_COMBINATIONS = 10**5
+"""Most distinct scenario combinations (non-seed axes) validated before a sweep runs."""
 
 
 @dataclass(frozen=True)
@@ -250,6 +256,9 @@ def _num(name: str, t: Mapping[str, Any], required: bool = True) -> int:
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise SweepError(f"axes.{name}.num: expected an integer >= 1 (empty range otherwise), "
                          f"got {n!r}")
+    if n > MAX_AXIS_VALUES:
+        raise SweepError(f"axes.{name}.num: at most {MAX_AXIS_VALUES} values per axis, got "
+                         f"{n!r}")
     return n
 
 
@@ -292,7 +301,11 @@ def _axis(name: str, spec: Any, position: int, mode: str, samples: int,
         if step == 0:
             raise SweepError(f"axes.{name}.step: must not be 0, got {spec['step']!r}")
         ints = all(isinstance(x, int) for x in (*spec[kind], spec.get("step", 1)))
-        n = math.ceil((b - a) / step)
+        span = (b - a) / step
+        if not math.isfinite(span) or span > MAX_AXIS_VALUES:
+            raise SweepError(f"axes.{name}.range: at most {MAX_AXIS_VALUES} values per axis, "
+                             f"got {spec[kind]!r} (step {step:g})")
+        n = math.ceil(span)
         if n <= 0:
             raise SweepError(f"axes.{name}.range: empty range {spec[kind]!r} (step {step:g})")
         vals = [int(spec[kind][0]) + i * int(spec.get("step", 1)) for i in range(n)] if ints \
@@ -370,6 +383,8 @@ def sweep_from_dict(doc: Mapping[str, Any], base_dir: Path | None = None,
     if mode == "monte_carlo" and (isinstance(samples, bool) or not isinstance(samples, int)
                                   or samples < 1):
         raise SweepError(f"sweep.samples: expected an integer >= 1, got {samples!r}")
+    if mode == "monte_carlo" and samples > MAX_AXIS_VALUES:
+        raise SweepError(f"sweep.samples: at most {MAX_AXIS_VALUES}, got {samples!r}")
     if mode == "grid" and "samples" in st:
         raise SweepError(f"sweep.samples: only for mode = \"monte_carlo\", got {samples!r}")
     seed = st.get("seed", 0)
@@ -392,6 +407,15 @@ def sweep_from_dict(doc: Mapping[str, Any], base_dir: Path | None = None,
                          "loguniform, normal, integers)")
     sweep = Sweep(name, base, axes, mode, int(samples or 0), chunk,
                   source=copy.deepcopy(dict(doc)), error_bound=float(bound))
+    size = math.prod(sweep.shape)
+    if size > MAX_RUNS:
+        raise SweepError(f"axes: at most {MAX_RUNS} runs per sweep, got {size} (shape "
+                         f"{sweep.shape})")
+    combos = math.prod(len(a.values) for a in sweep.grid_axes if not a.is_seed) * \
+        (sweep.samples if any(not a.is_seed for a in sweep.sample_axes) else 1)
+    if combos > MAX_COMBINATIONS:
+        raise SweepError(f"axes: at most {MAX_COMBINATIONS} distinct scenario combinations "
+                         f"(non-seed axes) per sweep, got {combos}; split the sweep")
     if validate:
         sweep.validate()
     return sweep
