@@ -102,9 +102,12 @@ def bench_c(repeats: int, reference: dict) -> dict:
     exe = Path(tempfile.mkdtemp(prefix="rfpt-bench-")) / "rfpt_loop"
     subprocess.run([gcc, "-O2", "-o", str(exe), str(ROOT / "benchmarks" / "c" / "rfpt_loop.c"),
                     "-lm"], check=True)
+    from rfpt.controllers._rfpt import P_ADAPTIVE
+
     act = sc.actuator.pack()
+    # the C baseline implements the RFPT layout up to P_ADAPTIVE (not lowpass_delay's tail)
     args = [repeats, sc.controller.dt, n_steps, sc.substeps, sc.seed, *sc.plant.params,
-            *sc.controller.pack(), *sc.trajectory.pack(), *sc.sensor.pack(),
+            *sc.controller.pack()[:P_ADAPTIVE + 1], *sc.trajectory.pack(), *sc.sensor.pack(),
             max(act[0], -1e308), min(act[1], 1e308)]
     out = subprocess.run([str(exe), *[str(a) if isinstance(a, int) else repr(float(a))
                                       for a in args]], capture_output=True, text=True,

@@ -11,7 +11,6 @@ from rfpt.experiments import ScenarioError, load_scenario
 from rfpt.plants import (
     FIT0185,
     KG_CM,
-    MAX_PLANT_STATE,
     PLANT_DC_MOTOR,
     RPM,
     derive_motor_parameters,
@@ -53,10 +52,9 @@ def test_spring_load_equilibrium_angle():
     p = derive_motor_parameters(FIT0185, spring_stiffness=k_spring,
                                 **{**ASSUMED, "coulomb_fraction": 0.0})
     x = np.zeros(2)
-    work = np.empty((5, MAX_PLANT_STATE))
     duty = 20.0
     for j in range(80000):
-        rk4_step(PLANT_DC_MOTOR, p.pack(), x, duty, j * 2.5e-4, 2.5e-4, work)
+        rk4_step(PLANT_DC_MOTOR, p.pack(), x, duty, j * 2.5e-4, 2.5e-4)
     torque = p.torque_constant * (12.0 * duty / 255.0) / p.resistance
     assert x[0] == pytest.approx(torque / k_spring, rel=1e-3)
     assert abs(x[1]) < 1e-6

@@ -7,7 +7,7 @@ import pytest
 
 import rfpt
 from rfpt.controllers import FAULT_MEASUREMENT_LOST, FAULT_NONFINITE_MEASUREMENT
-from rfpt.plants import MAX_PLANT_STATE, plant_derivative, rk4_step
+from rfpt.plants import plant_derivative, rk4_step
 from rfpt.sim import measure, nominal, saturate
 from rfpt.sim._loop import N_LOG_BASE
 
@@ -19,7 +19,6 @@ def stepwise(plant, cfg, traj, duration, sensor, seed, substeps=4):
     n = int(round(duration / dt))
     rng = np.random.RandomState(seed)  # noqa: NPY002 -- the same MT19937 stream as numba's
     x = plant.x0.copy()
-    work = np.empty((5, MAX_PLANT_STATE))
     dx = np.empty(plant.x0.size)
     tp, sp = traj.pack(), sensor.pack()
     act = rfpt.Actuator().pack()
@@ -36,7 +35,7 @@ def stepwise(plant, cfg, traj, duration, sensor, seed, substeps=4):
         u_applied = saturate(act, u)
         for j in range(substeps):
             rk4_step(plant.kind, plant.params, x, u_applied, t + j * dt / substeps,
-                     dt / substeps, work)
+                     dt / substeps)
     return np.array(rows)
 
 

@@ -8,7 +8,7 @@ from scipy import integrate, stats
 
 from rfpt.controllers import controller_kind, controller_step
 from rfpt.experiments import load_scenario
-from rfpt.plants import MAX_PLANT_STATE, plant_derivative, rk4_step
+from rfpt.plants import plant_derivative, rk4_step
 from rfpt.sim import Timing, measure, nominal, saturate, simulate
 from rfpt.sim._loop import M_MISSED_CYCLES
 
@@ -28,7 +28,7 @@ def _reference_fixed_cycle(sc, n_steps, seed):
     p, s = sc.controller.pack(), np.zeros(size)
     x = np.array(sc.plant.x0, dtype=float)
     n = x.size
-    work, dx = np.empty((5, MAX_PLANT_STATE)), np.empty(n)
+    dx = np.empty(n)
     sensor, act, traj = sc.sensor.pack(), sc.actuator.pack(), sc.trajectory.pack()
     rng = np.random.RandomState(seed)  # numba's np.random is the same MT19937 stream  # noqa: NPY002
     h = DT / sc.substeps
@@ -43,7 +43,7 @@ def _reference_fixed_cycle(sc, n_steps, seed):
         qs.append(x[0])
         us.append(u_applied)
         for j in range(sc.substeps):
-            rk4_step(sc.plant.kind, sc.plant.params, x, u_applied, t + j * h, h, work)
+            rk4_step(sc.plant.kind, sc.plant.params, x, u_applied, t + j * h, h)
     return np.array(qs), np.array(us)
 
 

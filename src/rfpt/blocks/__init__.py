@@ -8,6 +8,7 @@ from ._compartment import (
     discretize_compartments,
     double_compartment_matrices,
     double_compartment_step,
+    double_compartment_update,
     filter_signal,
 )
 from ._deformation import (
@@ -29,8 +30,10 @@ from ._prescription import (
     MAX_ORDER,
     PIDGains,
     desired_acceleration,
+    desired_acceleration_at,
     equivalent_pid_gains,
     integrate_error,
+    integrate_error_at,
     prescription_gains,
 )
 
@@ -51,13 +54,16 @@ __all__ = [
     "delay_line_state",
     "delay_line_step",
     "desired_acceleration",
+    "desired_acceleration_at",
     "discretize_compartments",
     "double_compartment_matrices",
     "double_compartment_step",
+    "double_compartment_update",
     "equivalent_pid_gains",
     "false_fixed_point",
     "filter_signal",
     "integrate_error",
+    "integrate_error_at",
     "iterate_deformation",
     "linear_response_fixed_point",
     "prescription_gains",

@@ -143,19 +143,29 @@ def compartment_steady_state(tau: float, u0: float, n: int = 2) -> np.ndarray:
     return np.full(n, tau * u0)
 
 
+@njit(cache=True, inline="always")
+def double_compartment_update(phi00: float, phi10: float, phi11: float, gamma0: float,
+                              gamma1: float, inv_tau: float, x: np.ndarray, i0: int,
+                              u: float) -> float:
+    """Advance the double compartment (eq. 22) by one period and return ``S_2 / tau`` (eq. 29).
+
+    ``[S_1, S_2]`` are ``x[i0]``, ``x[i0 + 1]`` (updated in place) with the input ``u`` held
+    over the period; the coefficients are those of :func:`discretize_compartments`
+    (``phi01 = 0``).  The offset form lets a controller keep its compartments inside one
+    state array without slicing on the hot path.
+    """
+    s1 = phi00 * x[i0] + gamma0 * u
+    s2 = phi10 * x[i0] + phi11 * x[i0 + 1] + gamma1 * u
+    x[i0] = s1
+    x[i0 + 1] = s2
+    return s2 * inv_tau
+
+
 @njit(cache=True)
 def double_compartment_step(phi00: float, phi10: float, phi11: float, gamma0: float,
                             gamma1: float, inv_tau: float, x: np.ndarray, u: float) -> float:
-    """Advance the double compartment (eq. 22) by one period and return ``S_2 / tau`` (eq. 29).
-
-    ``x`` (shape (2,), ``[S_1, S_2]``) is updated in place with the input ``u`` held over the
-    period; the coefficients are those of :func:`discretize_compartments` (``phi01 = 0``).
-    """
-    s1 = phi00 * x[0] + gamma0 * u
-    s2 = phi10 * x[0] + phi11 * x[1] + gamma1 * u
-    x[0] = s1
-    x[1] = s2
-    return s2 * inv_tau
+    """:func:`double_compartment_update` on ``x = [S_1, S_2]`` (eq. 22, 29)."""
+    return double_compartment_update(phi00, phi10, phi11, gamma0, gamma1, inv_tau, x, 0, u)
 
 
 @njit(cache=True)

@@ -53,6 +53,22 @@ def equivalent_pid_gains(lambda_: float) -> PIDGains:
     return PIDGains(k_p=float(g[1]), k_i=float(g[2]), k_d=float(g[0]))
 
 
+@njit(cache=True, inline="always")
+def desired_acceleration_at(nominal_acc: float, de: float, e: float, s: np.ndarray,
+                            i_integrals: int, p: np.ndarray, i_gains: int, order: int) -> float:
+    """Desired acceleration of the kinematic prescription, eq. 14 (any order, eq. 7).
+
+    Offset form: the gains of :func:`prescription_gains` are ``p[i_gains:i_gains + order]``
+    and the error integrals ``int e, int int e, ...`` are ``s[i_integrals:]``.
+    """
+    acc = nominal_acc + p[i_gains] * de
+    if order >= 2:
+        acc += p[i_gains + 1] * e
+    for l in range(2, order):
+        acc += p[i_gains + l] * s[i_integrals + l - 2]
+    return acc
+
+
 @njit(cache=True)
 def desired_acceleration(nominal_acc: float, de: float, e: float, integrals: np.ndarray,
                          gains: np.ndarray) -> float:
@@ -61,22 +77,22 @@ def desired_acceleration(nominal_acc: float, de: float, e: float, integrals: np.
     ``gains`` from :func:`prescription_gains` (length ``n``); ``integrals`` holds
     ``int e, int int e, ...`` (at least ``n - 2`` entries).
     """
-    n = gains.shape[0]
-    acc = nominal_acc + gains[0] * de
-    if n >= 2:
-        acc += gains[1] * e
-    for l in range(2, n):
-        acc += gains[l] * integrals[l - 2]
-    return acc
+    return desired_acceleration_at(nominal_acc, de, e, integrals, 0, gains, 0, gains.shape[0])
+
+
+@njit(cache=True, inline="always")
+def integrate_error_at(s: np.ndarray, i0: int, e: float, dt: float, n_integrals: int) -> None:
+    """Advance the error integrals ``s[i0], s[i0 + 1], ...`` by one period (rectangle rule).
+
+    Newest sample included: ``I_1 += e dt``, ``I_2 += I_1 dt``, ...
+    """
+    prev = e
+    for i in range(n_integrals):
+        s[i0 + i] += prev * dt
+        prev = s[i0 + i]
 
 
 @njit(cache=True)
 def integrate_error(integrals: np.ndarray, e: float, dt: float, n_integrals: int) -> None:
-    """Advance the error integrals ``int e, int int e, ...`` by one period (rectangle rule).
-
-    Updated in place, newest sample included: ``I_1 += e dt``, ``I_2 += I_1 dt``, ...
-    """
-    prev = e
-    for i in range(n_integrals):
-        integrals[i] += prev * dt
-        prev = integrals[i]
+    """:func:`integrate_error_at` on an array of its own."""
+    integrate_error_at(integrals, 0, e, dt, n_integrals)

@@ -70,22 +70,36 @@ HISTORY = 4
 """Position samples kept for eq. 32b."""
 
 
+@njit(cache=True, inline="always")
+def push_position_at(s: np.ndarray, i0: int, q: float) -> None:
+    """Shift the ``HISTORY`` positions ``s[i0:i0 + HISTORY]`` (newest first), insert ``q``."""
+    for i in range(HISTORY - 1, 0, -1):
+        s[i0 + i] = s[i0 + i - 1]
+    s[i0] = q
+
+
 @njit(cache=True)
 def push_position(hist: np.ndarray, q: float) -> None:
-    """Shift the position history (newest first) and insert ``q``."""
-    for i in range(hist.shape[0] - 1, 0, -1):
-        hist[i] = hist[i - 1]
-    hist[0] = q
+    """Shift the position history ``hist`` (``HISTORY`` entries, newest first), insert ``q``."""
+    push_position_at(hist, 0, q)
+
+
+@njit(cache=True, inline="always")
+def estimate_derivatives_at(s: np.ndarray, i0: int, dt: float, source: int, dq_meas: float,
+                            ddq_meas: float) -> tuple[float, float]:
+    """Velocity and acceleration of the newest sample of the history at ``s[i0:]``: eq.
+    32a/32b, or the measured pair."""
+    if source == DERIVATIVES_MEASURED:
+        return dq_meas, ddq_meas
+    return (backward_velocity(s[i0], s[i0 + 1], s[i0 + 2], dt),
+            backward_acceleration(s[i0], s[i0 + 1], s[i0 + 2], s[i0 + 3], dt))
 
 
 @njit(cache=True)
 def estimate_derivatives(hist: np.ndarray, dt: float, source: int, dq_meas: float,
                          ddq_meas: float) -> tuple[float, float]:
-    """Velocity and acceleration of the newest sample: eq. 32a/32b, or the measured pair."""
-    if source == DERIVATIVES_MEASURED:
-        return dq_meas, ddq_meas
-    return (backward_velocity(hist[0], hist[1], hist[2], dt),
-            backward_acceleration(hist[0], hist[1], hist[2], hist[3], dt))
+    """:func:`estimate_derivatives_at` on a history array of its own."""
+    return estimate_derivatives_at(hist, 0, dt, source, dq_meas, ddq_meas)
 
 
 @njit(cache=True)

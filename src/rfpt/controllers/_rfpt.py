@@ -43,13 +43,13 @@ from ..blocks import (
     compartment_chain_step,
     deformation,
     delay_line_step,
-    desired_acceleration,
+    desired_acceleration_at,
     discretize_compartments,
-    double_compartment_step,
-    integrate_error,
+    double_compartment_update,
+    integrate_error_at,
     prescription_gains,
 )
-from ..plants import MODEL_AFFINE, MODEL_VAN_DER_POL, inverse_model
+from ..plants import MODEL_AFFINE, MODEL_VAN_DER_POL, inverse_model_at
 from ._common import (
     D_DDQ_DEF,
     D_DDQ_DEF_USED,
@@ -68,9 +68,9 @@ from ._common import (
     HISTORY,
     MAX_SUBSTITUTED,
     N_DIAG,
-    estimate_derivatives,
+    estimate_derivatives_at,
     measurement_is_finite,
-    push_position,
+    push_position_at,
 )
 
 Variant = Literal["exact_delay", "double_compartment", "double_compartment_aligned",
@@ -287,10 +287,10 @@ def rfpt_initial_state() -> np.ndarray:
     return np.zeros(N_STATE)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _filt(p: np.ndarray, off: int, s: np.ndarray, soff: int, u: float) -> float:
-    return double_compartment_step(p[off], p[off + 1], p[off + 2], p[off + 3], p[off + 4],
-                                   p[off + 5], s[soff:soff + 2], u)
+    return double_compartment_update(p[off], p[off + 1], p[off + 2], p[off + 3], p[off + 4],
+                                     p[off + 5], s, soff, u)
 
 
 @njit(cache=True)
@@ -321,7 +321,7 @@ def _lowpass_delay_rest(p: np.ndarray, off: int, s: np.ndarray, soff: int, doff:
     s[doff + n] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # performance: inlined into the loop
 def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_meas: float,
               q_nom: float, dq_nom: float, ddq_nom: float) -> float:
     """One cycle of RFPT control; returns the control input ``Q`` and updates ``s`` in place.
@@ -341,7 +341,6 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     """
     variant = int(p[P_VARIANT])
     source = int(p[P_DERIVATIVES])
-    hist = s[S_HIST:S_HIST + HISTORY]
     fault = FAULT_NONE
     if not measurement_is_finite(source, q_meas, dq_meas, ddq_meas):
         s[S_MISSED] += 1.0
@@ -349,7 +348,7 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
             s[S_STARTED] = 0.0
             s[D_FAULT] = FAULT_MEASUREMENT_LOST
             return s[S_U_LAST]
-        q_meas = 2.0 * hist[0] - hist[1]
+        q_meas = 2.0 * s[S_HIST] - s[S_HIST + 1]
         dq_meas = s[D_DQ_RAW]
         ddq_meas = s[D_DDQ_RAW]
         fault = FAULT_NONFINITE_MEASUREMENT
@@ -364,7 +363,7 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     if first:
         # quiet past (PAPER-NOTES §3.5): history at the first sample, position filters at rest
         for i in range(HISTORY):
-            hist[i] = q_meas
+            s[S_HIST + i] = q_meas
         _rest(p, P_FILTER_QV, s, S_F_Q, q_meas)
         _rest(p, P_FILTER_QV, s, S_F_QN, q_nom)
         _rest(p, P_FILTER_QV, s, S_F_DQN, dq_nom)
@@ -373,10 +372,13 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
             _lowpass_delay_rest(p, P_LOWPASS_QV, s, S_F_DQ, S_DELAY_DQ, 0.0)
             _lowpass_delay_rest(p, P_LOWPASS_ACC, s, S_F_DEF, S_DELAY_DEF, 0.0)
             _lowpass_delay_rest(p, P_LOWPASS_ACC, s, S_F_REAL, S_DELAY_REAL, 0.0)
-    # keep the pre-cycle state to roll back if the result is not finite (no allocation)
-    s[S_BACKUP:S_BACKUP + N_CORE] = s[:N_CORE]
-    push_position(hist, q_meas)
-    dq_raw, ddq_raw = estimate_derivatives(hist, dt, source, dq_meas, ddq_meas)
+    # keep the pre-cycle state to roll back if the result is not finite (no allocation; the
+    # delay lines only where the variant has them)
+    n_backup = N_CORE if lowpass else S_DELAY_Q
+    for i in range(n_backup):
+        s[S_BACKUP + i] = s[i]
+    push_position_at(s, S_HIST, q_meas)
+    dq_raw, ddq_raw = estimate_derivatives_at(s, S_HIST, dt, source, dq_meas, ddq_meas)
 
     filter_q = filtered and p[P_FILTER_POSITION] != 0.0
     filter_dq = filtered and p[P_FILTER_VELOCITY] != 0.0
@@ -398,9 +400,8 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
 
     e = q_ref - q_used
     de = dq_ref - dq_used
-    integrals = s[S_INTEGRALS:S_INTEGRALS + MAX_ORDER - 2]
-    integrate_error(integrals, e, dt, max(order - 2, 0))
-    ddq_des = desired_acceleration(ddq_nom, de, e, integrals, p[P_GAINS:P_GAINS + order])
+    integrate_error_at(s, S_INTEGRALS, e, dt, max(order - 2, 0))
+    ddq_des = desired_acceleration_at(ddq_nom, de, e, s, S_INTEGRALS, p, P_GAINS, order)
 
     if first or p[P_ADAPTIVE] == 0.0:
         ddq_def = ddq_des  # initial condition of eq. 15 (and plain CTC: no deformation)
@@ -424,10 +425,10 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
             real_used = ddq_raw
         ddq_def = deformation(def_used, real_used, ddq_des, p[P_K_C], p[P_B_C], p[P_A_C])
 
-    u = inverse_model(int(p[P_MODEL_KIND]), p[P_MODEL:P_MODEL + MAX_MODEL_PARAMS], ddq_def,
-                      dq_used, q_used)
+    u = inverse_model_at(int(p[P_MODEL_KIND]), p, P_MODEL, ddq_def, dq_used, q_used)
     if not (math.isfinite(u) and math.isfinite(ddq_def)):
-        s[:N_CORE] = s[S_BACKUP:S_BACKUP + N_CORE]
+        for i in range(n_backup):
+            s[i] = s[S_BACKUP + i]
         s[D_FAULT] = FAULT_NONFINITE_OUTPUT
         return s[S_U_LAST]
 

@@ -38,7 +38,6 @@ def closed_loop_errors(scenario, host: HostController | None = None,
     plant = scenario.plant
     n = PLANT_STATE_SIZE[plant.kind]
     x = np.array(plant.x0, dtype=float)
-    work = np.empty((5, max(n, 4)))
     dx = np.empty(n)
     traj = scenario.trajectory.pack()
     sensor = scenario.sensor.pack()
@@ -67,5 +66,5 @@ def closed_loop_errors(scenario, host: HostController | None = None,
         u_applied = saturate(actuator, u)
         err[k] = qn - x[0]
         for j in range(n_sub):
-            rk4_step(plant.kind, plant.params, x, u_applied, t + j * h, h, work)
+            rk4_step(plant.kind, plant.params, x, u_applied, t + j * h, h)
     return err

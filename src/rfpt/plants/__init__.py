@@ -9,8 +9,10 @@ from ._dispatch import (
     PLANT_STATE_SIZE,
     PLANT_VAN_DER_POL,
     inverse_model,
+    inverse_model_at,
     plant_derivative,
     rk4_step,
+    rk4_steps,
 )
 from ._drive import PWM_MAX, pwm_duty, pwm_signed
 from ._motor import (
@@ -52,10 +54,12 @@ __all__ = [
     "PLANT_VAN_DER_POL",
     "VanDerPolParams",
     "inverse_model",
+    "inverse_model_at",
     "plant_derivative",
     "pwm_duty",
     "pwm_signed",
     "rk4_step",
+    "rk4_steps",
     "van_der_pol_acceleration",
     "van_der_pol_inverse",
 ]

@@ -246,17 +246,19 @@ def shaft_acceleration(p: np.ndarray, angle: float, speed: float, current: float
             - spring_torque(p, angle)) / p[MP_INERTIA]
 
 
-@njit(cache=True)
-def motor_derivative(p: np.ndarray, x: np.ndarray, duty: float, dx: np.ndarray) -> None:
-    """State derivative of the motor under a held duty; state ``[q, w]`` (``L = 0``) or
-    ``[q, w, i]`` (``L > 0``), chosen by the length of ``x``."""
+@njit(cache=True, inline="always")
+def motor_rhs(p: np.ndarray, inductive: bool, angle: float, speed: float, current: float,
+              duty: float) -> tuple[float, float, float]:
+    """State derivative of the motor under a held duty: ``(dq, dw, di)``.
+
+    State ``[q, w]`` with the quasi-static current (``L = 0``, ``di`` returned as 0) or
+    ``[q, w, i]`` (``inductive``).
+    """
     v = bridge_voltage(p, duty)
-    dx[0] = x[1]
-    if x.shape[0] >= 3:
-        dx[1] = shaft_acceleration(p, x[0], x[1], x[2])
-        dx[2] = current_rate(p, v, x[1], x[2])
-    else:
-        dx[1] = shaft_acceleration(p, x[0], x[1], quasi_static_current(p, v, x[1]))
+    if inductive:
+        return (speed, shaft_acceleration(p, angle, speed, current),
+                current_rate(p, v, speed, current))
+    return speed, shaft_acceleration(p, angle, speed, quasi_static_current(p, v, speed)), 0.0
 
 
 # --- checks against the datasheet (open loop) -------------------------------------------------
@@ -280,16 +282,15 @@ def steady_state(params: MotorParameters, duty: float, *, blocked: bool = False,
         ``speed`` [rad/s], ``current`` [A] and ``torque`` [N m], the motor's electromagnetic
         output torque ``k_t i`` (at stall: the stall torque).
     """
-    from ._dispatch import MAX_PLANT_STATE, PLANT_DC_MOTOR, PLANT_DC_MOTOR_INDUCTIVE, rk4_step
+    from ._dispatch import PLANT_DC_MOTOR, PLANT_DC_MOTOR_INDUCTIVE, rk4_step
 
     p = params.pack()
     inductive = params.inductance > 0
     kind = PLANT_DC_MOTOR_INDUCTIVE if inductive else PLANT_DC_MOTOR
     x = np.zeros(3 if inductive else 2)
     x[0] = params.spring_rest_angle
-    work = np.empty((5, MAX_PLANT_STATE))
     for j in range(int(round(duration / h))):
-        rk4_step(kind, p, x, float(duty), j * h, h, work)
+        rk4_step(kind, p, x, float(duty), j * h, h)
         if blocked:
             x[0] = params.spring_rest_angle
             x[1] = 0.0

@@ -32,7 +32,7 @@ PAPER_APPROXIMATE = VanDerPolParams(k=100.0, a=1.0, b1=1.0, b2=2.0, m=1.0)
 """Table 1, approximate values: the controller's model."""
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def van_der_pol_acceleration(k: float, a: float, b1: float, b2: float, m: float, q: float,
                              dq: float, force: float) -> float:
     """Acceleration [m/s^2] of the van der Pol oscillator under ``force`` [N], eq. 31."""

@@ -18,7 +18,7 @@ from numba import njit
 
 from ..controllers import N_DIAG, controller_step
 from ..controllers._common import D_FAULT
-from ..plants import MAX_PLANT_STATE, plant_derivative, pwm_signed, rk4_step
+from ..plants import plant_derivative, pwm_signed, rk4_steps
 from ._timing import (
     FREE_RUNNING_MIN_PERIOD,
     JITTER_NONE,
@@ -118,15 +118,13 @@ def init_metrics(m: np.ndarray) -> None:
 
 @njit(cache=True)
 def integrate_held(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, u: float, t0: float,
-                   length: float, h_max: float, work: np.ndarray) -> None:
+                   length: float, h_max: float) -> None:
     """Integrate the plant over ``[t0, t0 + length]`` with ``u`` held: equal RK4 sub-steps no
     longer than ``h_max`` (``length = n h_max`` gives exactly ``n`` steps of ``h_max``)."""
     if length <= 0.0:
         return
     m = max(int(math.ceil(length / h_max - 1e-9)), 1)
-    hs = length / m
-    for j in range(m):
-        rk4_step(plant_kind, plant_p, x, u, t0 + j * hs, hs, work)
+    rk4_steps(plant_kind, plant_p, x, u, t0, length / m, m)
 
 
 @njit(cache=True)
@@ -162,8 +160,7 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     init_metrics(metrics)
     n = x.shape[0]
     n_log = log.shape[0]
-    work = np.empty((5, MAX_PLANT_STATE))
-    dx = np.empty(MAX_PLANT_STATE)
+    dx = np.empty(n)
     h = dt / n_sub
     ss_start = n_steps // 2
     next_fault = 0
@@ -191,12 +188,22 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     t_exec2 = -2.0 * dt
     t_exec3 = -3.0 * dt
     # the sample of cycle 0 is taken at -read_latency: the plant is at rest before t = 0
-    plant_derivative(plant_kind, plant_p, x, u_applied, 0.0, dx[:n])
+    plant_derivative(plant_kind, plant_p, x, u_applied, 0.0, dx)
     s_q = x[0]
     s_dq = x[1]
     s_ddq = dx[1]
+    max_e = 0.0
+    ss_max_e = 0.0
+    sum_sq_e = 0.0
+    sum_sq_u = 0.0
+    tv_u = 0.0
+    steps = 0
+    log_row = 0
+    log_countdown = 0
+    any_timing = (jitter_kind != JITTER_NONE or read_latency > 0.0 or output_latency > 0.0
+                  or p_miss > 0.0)
     for k in range(n_steps):
-        plant_derivative(plant_kind, plant_p, x, u_applied, t, dx[:n])
+        plant_derivative(plant_kind, plant_p, x, u_applied, t, dx)
         noise = np.random.standard_normal()  # noqa: NPY002
         if read_latency > 0.0:
             y = measure(sensor, s_q, noise)
@@ -234,32 +241,29 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             t_exec = t
             u_out = saturate(actuator, u)
 
-        # metrics on the fly
+        # metrics on the fly (hot accumulators in locals, stored after the loop)
         e = abs(qn - x[0])
-        metrics[M_STEPS] = k + 1
+        steps = k + 1
         if not (math.isfinite(e) and math.isfinite(x[1]) and math.isfinite(u_out)) \
                 or e > error_bound:
             metrics[M_DIVERGED] = 1.0
             metrics[M_DIVERGED_AT] = t
-            if math.isfinite(e):
-                metrics[M_MAX_ERROR] = max(metrics[M_MAX_ERROR], e)
-            else:
-                metrics[M_MAX_ERROR] = np.inf
+            max_e = max(max_e, e) if math.isfinite(e) else np.inf
             break
-        metrics[M_MAX_ERROR] = max(metrics[M_MAX_ERROR], e)
+        max_e = max(max_e, e)
         if k >= ss_start:
-            metrics[M_SS_MAX_ERROR] = max(metrics[M_SS_MAX_ERROR], e)
-        metrics[M_SUM_SQ_ERROR] += e * e
-        metrics[M_SUM_SQ_INPUT] += u_out * u_out
+            ss_max_e = max(ss_max_e, e)
+        sum_sq_e += e * e
+        sum_sq_u += u_out * u_out
         if k > 0:
-            metrics[M_INPUT_TOTAL_VARIATION] += abs(u_out - u_prev)
+            tv_u += abs(u_out - u_prev)
         if not missed and ctrl_s[D_FAULT] != 0.0:
             if metrics[M_N_FAULTS] == 0.0:
                 metrics[M_FIRST_FAULT_AT] = t
             metrics[M_N_FAULTS] += 1.0
 
-        if k % log_every == 0 and k // log_every < n_log:
-            row = log[k // log_every]
+        if log_countdown == 0 and log_row < n_log:
+            row = log[log_row]
             row[L_T] = t
             row[L_Q] = x[0]
             row[L_DQ] = x[1]
@@ -272,7 +276,14 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             row[L_UA] = u_out
             for i in range(N_DIAG):
                 row[N_LOG_BASE + i] = ctrl_s[i]
+            log_row += 1
+        log_countdown = log_every - 1 if log_countdown == 0 else log_countdown - 1
 
+        if not any_timing:  # the fixed cycle: n_sub equal sub-steps, output applied at once
+            u_applied = u_out
+            rk4_steps(plant_kind, plant_p, x, u_applied, t, h, n_sub)
+            t = (k + 1) * dt
+            continue
         # the next instant
         if jitter_kind == JITTER_NONE:
             eps_next = 0.0
@@ -297,20 +308,24 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
         pos = 0.0
         for _ in range(2):
             if apply_at >= 0.0 and (sample_at < 0.0 or apply_at <= sample_at):
-                integrate_held(plant_kind, plant_p, x, u_applied, t + pos, apply_at - pos, h,
-                               work)
+                integrate_held(plant_kind, plant_p, x, u_applied, t + pos, apply_at - pos, h)
                 pos = apply_at
                 u_applied = u_out
                 apply_at = -1.0
             elif sample_at >= 0.0:
-                integrate_held(plant_kind, plant_p, x, u_applied, t + pos, sample_at - pos, h,
-                               work)
+                integrate_held(plant_kind, plant_p, x, u_applied, t + pos, sample_at - pos, h)
                 pos = sample_at
-                plant_derivative(plant_kind, plant_p, x, u_applied, t + pos, dx[:n])
+                plant_derivative(plant_kind, plant_p, x, u_applied, t + pos, dx)
                 s_q = x[0]
                 s_dq = x[1]
                 s_ddq = dx[1]
                 sample_at = -1.0
-        integrate_held(plant_kind, plant_p, x, u_applied, t + pos, length - pos, h, work)
+        integrate_held(plant_kind, plant_p, x, u_applied, t + pos, length - pos, h)
         t = t_next
         eps = eps_next
+    metrics[M_STEPS] = steps
+    metrics[M_MAX_ERROR] = max_e
+    metrics[M_SS_MAX_ERROR] = ss_max_e
+    metrics[M_SUM_SQ_ERROR] = sum_sq_e
+    metrics[M_SUM_SQ_INPUT] = sum_sq_u
+    metrics[M_INPUT_TOTAL_VARIATION] = tv_u
