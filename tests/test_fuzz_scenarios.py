@@ -96,7 +96,7 @@ def test_fuzzed_scenario_documents_never_escape(muts):
     sc = _check(doc)
     if sc is not None:  # accepted documents give a usable, fully numeric configuration
         p = sc.controller.pack()
-        assert np.all(np.isfinite(p))
+        assert not np.any(np.isnan(p))  # (guards switched off are +inf by design)
 
 
 @settings(max_examples=300, deadline=None)

@@ -4,11 +4,18 @@ from ._adrc import ADRCConfig, adrc_step
 from ._api import Controller, ControllerConfig, Fault, controller_kind, register_controller
 from ._common import (
     DIAGNOSTIC_NAMES,
+    DIVERGENCE_FAULTS,
+    FAULT_ADAPTATION_OFF,
+    FAULT_DEFORMATION_BOUND,
+    FAULT_DEFORMATION_DIVERGING,
+    FAULT_IMPLAUSIBLE_MEASUREMENT,
     FAULT_MEASUREMENT_LOST,
     FAULT_NONE,
     FAULT_NONFINITE_MEASUREMENT,
     FAULT_NONFINITE_OUTPUT,
     FAULT_REASONS,
+    FAULT_SATURATED,
+    FAULT_TRACKING_ERROR,
     MAX_SUBSTITUTED,
     N_DIAG,
 )
@@ -20,6 +27,7 @@ from ._dispatch import (
     CONTROLLER_SMC,
     controller_step,
 )
+from ._guards import Guards
 from ._pid import PIDConfig, pid_step
 from ._rfpt import VARIANTS, RFPTConfig, pack_rfpt, rfpt_initial_state, rfpt_step
 from ._smc import SMCConfig, smc_step
@@ -39,13 +47,21 @@ __all__ = [
     "Controller",
     "ControllerConfig",
     "DIAGNOSTIC_NAMES",
+    "DIVERGENCE_FAULTS",
+    "FAULT_ADAPTATION_OFF",
+    "FAULT_DEFORMATION_BOUND",
+    "FAULT_DEFORMATION_DIVERGING",
+    "FAULT_IMPLAUSIBLE_MEASUREMENT",
     "FAULT_MEASUREMENT_LOST",
     "FAULT_NONE",
     "FAULT_NONFINITE_MEASUREMENT",
     "FAULT_NONFINITE_OUTPUT",
     "FAULT_REASONS",
+    "FAULT_SATURATED",
+    "FAULT_TRACKING_ERROR",
     "MAX_SUBSTITUTED",
     "Fault",
+    "Guards",
     "N_DIAG",
     "RFPTConfig",
     "VARIANTS",

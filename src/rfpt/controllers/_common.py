@@ -47,6 +47,15 @@ FAULT_NONE = 0
 FAULT_NONFINITE_MEASUREMENT = 1
 FAULT_NONFINITE_OUTPUT = 2
 FAULT_MEASUREMENT_LOST = 3
+FAULT_IMPLAUSIBLE_MEASUREMENT = 4
+FAULT_DEFORMATION_BOUND = 5
+FAULT_DEFORMATION_DIVERGING = 6
+FAULT_TRACKING_ERROR = 7
+FAULT_SATURATED = 8
+FAULT_ADAPTATION_OFF = 9
+DIVERGENCE_FAULTS = (FAULT_DEFORMATION_BOUND, FAULT_DEFORMATION_DIVERGING, FAULT_TRACKING_ERROR,
+                     FAULT_SATURATED)
+"""Faults that switch the adaptation off until ``reset()`` (see ``_guards``)."""
 FAULT_REASONS = {
     FAULT_NONE: "none",
     FAULT_NONFINITE_MEASUREMENT: "non-finite measurement (NaN or inf): replaced by the linear "
@@ -54,6 +63,20 @@ FAULT_REASONS = {
     FAULT_NONFINITE_OUTPUT: "non-finite control output computed: last valid output held",
     FAULT_MEASUREMENT_LOST: "no finite measurement for more than max_substituted cycles: last "
                             "valid output held, restart from a quiet past at the next sample",
+    FAULT_IMPLAUSIBLE_MEASUREMENT: "implausible jump of the measured position (guards.max_jump): "
+                                   "replaced by the linear extrapolation of the last two "
+                                   "samples",
+    FAULT_DEFORMATION_BOUND: "deformation |q_def - q_des| beyond guards.max_deformation: "
+                             "adaptation off (computed torque) until reset()",
+    FAULT_DEFORMATION_DIVERGING: "deformation |q_def - q_des| growing for guards.growth_cycles "
+                                 "cycles above guards.growth_floor (iteration repelled, "
+                                 "|G'| > 1): adaptation off until reset()",
+    FAULT_TRACKING_ERROR: "tracking error beyond guards.max_error: adaptation off until "
+                          "reset()",
+    FAULT_SATURATED: "output saturated for more than guards.max_saturated_cycles cycles: "
+                     "adaptation off until reset()",
+    FAULT_ADAPTATION_OFF: "adaptation off after a divergence fault (computed torque with the "
+                          "approximate model) until reset()",
 }
 MAX_SUBSTITUTED = 5
 """Consecutive non-finite samples bridged by extrapolation before the output is held."""

@@ -61,16 +61,37 @@ from ._common import (
     D_FAULT,
     D_Q_USED,
     DERIVATIVE_SOURCES,
+    FAULT_ADAPTATION_OFF,
+    FAULT_DEFORMATION_BOUND,
+    FAULT_DEFORMATION_DIVERGING,
+    FAULT_IMPLAUSIBLE_MEASUREMENT,
     FAULT_MEASUREMENT_LOST,
     FAULT_NONE,
     FAULT_NONFINITE_MEASUREMENT,
     FAULT_NONFINITE_OUTPUT,
+    FAULT_SATURATED,
+    FAULT_TRACKING_ERROR,
     HISTORY,
     MAX_SUBSTITUTED,
     N_DIAG,
     estimate_derivatives_at,
     measurement_is_finite,
     push_position_at,
+)
+from ._guards import (
+    G_GROWTH_CYCLES,
+    G_GROWTH_FLOOR,
+    G_MAX_DEFORMATION,
+    G_MAX_ERROR,
+    G_MAX_JUMP,
+    G_MAX_SATURATED,
+    G_U_LIMIT,
+    N_GUARDS,
+    Guards,
+    deformation_out_of_bounds,
+    growth_count,
+    implausible_jump,
+    saturation_count,
 )
 
 Variant = Literal["exact_delay", "double_compartment", "double_compartment_aligned",
@@ -112,7 +133,8 @@ P_ADAPTIVE = P_FILTER_ACC + 6  # 1: deform (RFPT); 0: q_def = q_des (plain compu
 P_LOWPASS_QV = P_ADAPTIVE + 1  # 3 entries: phi, gamma, 1/tau of the first-order low-pass
 P_LOWPASS_ACC = P_LOWPASS_QV + 3  # 3 entries, same order, for the acceleration pair
 P_DELAY = P_LOWPASS_ACC + 3  # delay line length [samples] of lowpass_delay
-N_PARAMS = P_DELAY + 1
+P_GUARDS = P_DELAY + 1  # N_GUARDS entries: the runtime guards (layout G_* of _guards)
+N_PARAMS = P_GUARDS + N_GUARDS
 
 # --- state layout (after the diagnostics block) -----------------------------------------------
 S_HIST = N_DIAG  # HISTORY entries, newest first
@@ -127,7 +149,11 @@ S_F_DQN = S_F_QN + 2
 S_F_DEF = S_F_DQN + 2
 S_F_REAL = S_F_DEF + 2
 S_MISSED = S_F_REAL + 2  # consecutive non-finite samples
-S_DELAY_Q = S_MISSED + 1  # MAX_DELAY_SAMPLES + 1 entries each: delay lines of lowpass_delay
+S_FALLBACK = S_MISSED + 1  # 1: a divergence fault switched the adaptation off
+S_GROWTH = S_FALLBACK + 1  # consecutive cycles of growing |q_def - q_des|
+S_DEVIATION = S_GROWTH + 1  # |q_def - q_des| of the previous cycle
+S_SATURATED = S_DEVIATION + 1  # consecutive saturated cycles
+S_DELAY_Q = S_SATURATED + 1  # MAX_DELAY_SAMPLES + 1 entries each: delay lines of lowpass_delay
 S_DELAY_DQ = S_DELAY_Q + MAX_DELAY_SAMPLES + 1
 S_DELAY_DEF = S_DELAY_DQ + MAX_DELAY_SAMPLES + 1
 S_DELAY_REAL = S_DELAY_DEF + MAX_DELAY_SAMPLES + 1
@@ -178,6 +204,8 @@ class RFPTConfig:
         The approximate inverse model Psi~ (eq. 31 inverted, or eq. 33).
     model_params : dict
         Its parameters: ``k, a, b1, b2, m`` or ``a_m, b_m``.
+    guards : Guards
+        Runtime guards (plausibility, divergence detection); all off by default.
     """
 
     variant: Variant = "double_compartment"
@@ -197,8 +225,11 @@ class RFPTConfig:
     model: Literal["van_der_pol", "affine"] = "van_der_pol"
     model_params: dict = field(default_factory=lambda: {"k": 100.0, "a": 1.0, "b1": 1.0,
                                                          "b2": 2.0, "m": 1.0})
+    guards: Guards = field(default_factory=Guards)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.guards, Guards):
+            raise ValueError(f"guards must be a Guards, got {type(self.guards).__name__}")
         _positive("lambda_", self.lambda_)
         _positive("k_c", self.k_c)
         _positive("a_c", self.a_c)
@@ -279,6 +310,7 @@ def pack_rfpt(cfg: RFPTConfig) -> np.ndarray:
     p[P_LOWPASS_ACC:P_LOWPASS_ACC + 3] = _lowpass_coefficients(tau_acc, cfg.dt,
                                                                cfg.discretization)
     p[P_DELAY] = cfg.delay_samples
+    p[P_GUARDS:P_GUARDS + N_GUARDS] = cfg.guards.pack()
     return p
 
 
@@ -342,7 +374,10 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     variant = int(p[P_VARIANT])
     source = int(p[P_DERIVATIVES])
     fault = FAULT_NONE
-    if not measurement_is_finite(source, q_meas, dq_meas, ddq_meas):
+    finite = measurement_is_finite(source, q_meas, dq_meas, ddq_meas)
+    plausible = finite and not (s[S_STARTED] != 0.0 and implausible_jump(
+        q_meas, s[S_HIST], p[P_GUARDS + G_MAX_JUMP]))
+    if not plausible:
         s[S_MISSED] += 1.0
         if s[S_STARTED] == 0.0 or s[S_MISSED] > MAX_SUBSTITUTED:
             s[S_STARTED] = 0.0
@@ -351,7 +386,7 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
         q_meas = 2.0 * s[S_HIST] - s[S_HIST + 1]
         dq_meas = s[D_DQ_RAW]
         ddq_meas = s[D_DDQ_RAW]
-        fault = FAULT_NONFINITE_MEASUREMENT
+        fault = FAULT_NONFINITE_MEASUREMENT if not finite else FAULT_IMPLAUSIBLE_MEASUREMENT
     else:
         s[S_MISSED] = 0.0
     dt = p[P_DT]
@@ -403,11 +438,15 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     integrate_error_at(s, S_INTEGRALS, e, dt, max(order - 2, 0))
     ddq_des = desired_acceleration_at(ddq_nom, de, e, s, S_INTEGRALS, p, P_GAINS, order)
 
-    if first or p[P_ADAPTIVE] == 0.0:
-        ddq_def = ddq_des  # initial condition of eq. 15 (and plain CTC: no deformation)
+    fallback = s[S_FALLBACK] != 0.0
+    if first or p[P_ADAPTIVE] == 0.0 or fallback:
+        # initial condition of eq. 15; plain CTC; the fallback after a divergence fault
+        ddq_def = ddq_des
         def_used = ddq_des
         real_used = ddq_raw
-    elif fault == FAULT_NONFINITE_MEASUREMENT:
+        if fallback:
+            fault = FAULT_ADAPTATION_OFF
+    elif fault != FAULT_NONE:
         # a substituted sample tells nothing about the realized acceleration: hold q_def
         ddq_def = s[S_DEF_PREV]
         def_used = s[D_DDQ_DEF_USED]
@@ -424,8 +463,29 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
             def_used = def_in
             real_used = ddq_raw
         ddq_def = deformation(def_used, real_used, ddq_des, p[P_K_C], p[P_B_C], p[P_A_C])
+        # divergence guards on the deformation (off: infinite bounds never trip)
+        deviation = abs(ddq_def - ddq_des)
+        s[S_GROWTH] = growth_count(deviation, s[S_DEVIATION], s[S_GROWTH],
+                                   p[P_GUARDS + G_GROWTH_FLOOR])
+        s[S_DEVIATION] = deviation
+        if deformation_out_of_bounds(ddq_def, ddq_des, p[P_GUARDS + G_MAX_DEFORMATION]):
+            fault = FAULT_DEFORMATION_BOUND
+        elif s[S_GROWTH] >= p[P_GUARDS + G_GROWTH_CYCLES]:
+            fault = FAULT_DEFORMATION_DIVERGING
+        elif abs(e) > p[P_GUARDS + G_MAX_ERROR]:
+            fault = FAULT_TRACKING_ERROR
+        if fault != FAULT_NONE:  # a divergence fault: computed torque from this cycle on
+            s[S_FALLBACK] = 1.0
+            ddq_def = ddq_des
 
     u = inverse_model_at(int(p[P_MODEL_KIND]), p, P_MODEL, ddq_def, dq_used, q_used)
+    s[S_SATURATED] = saturation_count(u, p[P_GUARDS + G_U_LIMIT], s[S_SATURATED])
+    if s[S_SATURATED] > p[P_GUARDS + G_MAX_SATURATED] and s[S_FALLBACK] == 0.0 \
+            and p[P_ADAPTIVE] != 0.0:
+        s[S_FALLBACK] = 1.0
+        fault = FAULT_SATURATED
+        ddq_def = ddq_des
+        u = inverse_model_at(int(p[P_MODEL_KIND]), p, P_MODEL, ddq_def, dq_used, q_used)
     if not (math.isfinite(u) and math.isfinite(ddq_def)):
         for i in range(n_backup):
             s[i] = s[S_BACKUP + i]

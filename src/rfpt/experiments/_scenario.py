@@ -58,7 +58,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from ..controllers import ADRCConfig, CTCConfig, PIDConfig, RFPTConfig, SMCConfig
+from ..controllers import ADRCConfig, CTCConfig, Guards, PIDConfig, RFPTConfig, SMCConfig
 from ..plants import KG_CM, RPM, MotorDatasheet, derive_motor_parameters, torsional_stiffness
 from ..sim import Actuator, Plant, Sensor, SimulationResult, Timing, Trajectory, simulate
 from ..sim import dc_motor_plant as _motor_plant
@@ -251,6 +251,18 @@ def _common_prescription(t: Table) -> dict[str, Any]:
     }
 
 
+def _guards(t: Table) -> Guards:
+    """``[controller.guards]``: the runtime guards (all off when the table is absent)."""
+    g = t.table("guards", required=False)
+    bounds = {n: g.number(n, math.inf, min=0.0, min_exclusive=True, allow_inf=True)
+              for n in ("max_jump", "max_deformation", "growth_floor", "max_error", "u_limit")}
+    out = Guards(growth_cycles=g.integer("growth_cycles", 3, min=1, max=10**6),
+                 max_saturated_cycles=g.integer("max_saturated_cycles", 100, min=1,
+                                                max=10**9), **bounds)
+    g.done()
+    return out
+
+
 def _build_rfpt(t: Table, dt: float) -> RFPTConfig:
     kw = _common_prescription(t)
     kind, params = _model(t)
@@ -273,6 +285,7 @@ def _build_rfpt(t: Table, dt: float) -> RFPTConfig:
         discretization=t.choice("discretization", ("exact", "euler"), "exact"),
         filter_position=t.boolean("filter_position", True),
         filter_velocity=t.boolean("filter_velocity", True),
+        guards=_guards(t),
         model=kind, model_params=params, **kw)
 
 

@@ -97,8 +97,9 @@ def _int_field(p: np.ndarray, index: int, name: str) -> int:
 FIRMWARE_PARAMS = P_ADAPTIVE + 1
 """Leading entries of the packed RFPT layout that the C firmware implements.
 
-The entries after them belong to the ``lowpass_delay`` variant, which exists in Python only
-(it is the "formerly used" treatment, kept for comparison, not for deployment)."""
+The entries after them belong to the ``lowpass_delay`` variant (the "formerly used"
+treatment, kept for comparison, not for deployment) and to the runtime guards, which exist in
+Python only so far."""
 
 
 def packed_parameters(config) -> np.ndarray:
@@ -112,6 +113,10 @@ def packed_parameters(config) -> np.ndarray:
         raise ValueError("controller.variant: 'lowpass_delay' is not implemented in the C "
                          "firmware (exact_delay, double_compartment, "
                          "double_compartment_aligned and CTC are)")
+    guards = getattr(config, "guards", None)
+    if guards is not None and guards.active:
+        raise ValueError("controller.guards: the runtime guards are not implemented in the C "
+                         "firmware yet; export a configuration without [controller.guards]")
     p = np.asarray(pack(), dtype=float)
     if p.shape != (N_PARAMS,):
         raise ValueError(f"packed parameters must have {N_PARAMS} entries, got {p.shape}")

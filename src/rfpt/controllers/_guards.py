@@ -1,0 +1,130 @@
+"""Runtime guards of the RFPT controller: plausibility of measurements, divergence detection.
+
+RFPT has two known ways to fail (paper §2.2): the iteration runs to the false fixed point
+``q_def = -K_c`` (or away from the dynamic one, e.g. with the wrong sign of ``B_c``), or it
+enters the chaotic regime where ``|G'| >= 1``.  The guards watch for both through what the
+controller can see, each rule one function here:
+
+``max_jump``
+    A sample farther than ``max_jump`` (position units) from the previous one is implausible
+    (no physical motion covers it in one period at the known velocity bound; choose
+    ``>= v_max dt + 6 sqrt(2) sigma`` plus one encoder count): it is bridged like a NaN sample
+    (linear extrapolation, the deformation held, at most ``MAX_SUBSTITUTED`` cycles), and
+    flagged ``FAULT_IMPLAUSIBLE_MEASUREMENT``.
+``max_deformation``
+    ``|q_def - q_des|`` beyond it: the deformation left any plausible range (``K_c / 2`` is
+    halfway to the false fixed point) -> ``FAULT_DEFORMATION_BOUND``.
+``growth_floor``, ``growth_cycles``
+    ``|q_def - q_des|`` above ``growth_floor`` and growing for ``growth_cycles`` consecutive
+    cycles: the iteration is being repelled from its fixed point (``|G'| > 1`` persistently,
+    eq. 19) -> ``FAULT_DEFORMATION_DIVERGING``.
+``max_error``
+    The controller's own tracking error ``|e|`` beyond it -> ``FAULT_TRACKING_ERROR``.
+``u_limit``, ``max_saturated_cycles``
+    ``|Q| >= u_limit`` for more than ``max_saturated_cycles`` consecutive cycles ->
+    ``FAULT_SATURATED``.
+
+Reaction to a divergence fault (the last four): the controller falls back to plain computed
+torque with its approximate model (``q_def = q_des``, no adaptation), a bounded law that needs
+no realized acceleration, and stays there, flagging ``FAULT_ADAPTATION_OFF`` every cycle,
+until :meth:`~rfpt.controllers.Controller.reset`.  The cycle that trips a guard already
+outputs the fallback.  Every guard is off by default (infinite bounds); a guard that never
+trips changes nothing: a healthy run is bit-identical with guards on and off.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from numba import njit
+
+
+@dataclass(frozen=True)
+class Guards:
+    """Thresholds of the runtime guards (see the module docstring); ``inf`` switches one off.
+
+    Attributes
+    ----------
+    max_jump : float
+        Largest plausible change of the sampled position in one period [m or rad].
+    max_deformation : float
+        Largest plausible ``|q_def - q_des|`` [acceleration units].
+    growth_floor : float
+        ``|q_def - q_des|`` above which sustained growth counts as divergence.
+    growth_cycles : int
+        Consecutive cycles of growth above ``growth_floor`` that trip the guard.
+    max_error : float
+        Largest plausible tracking error ``|q_N - q|`` as the controller sees it.
+    u_limit : float
+        Output magnitude counted as saturated (e.g. the actuator limit).
+    max_saturated_cycles : int
+        Consecutive saturated cycles tolerated.
+    """
+
+    max_jump: float = math.inf
+    max_deformation: float = math.inf
+    growth_floor: float = math.inf
+    growth_cycles: int = 3
+    max_error: float = math.inf
+    u_limit: float = math.inf
+    max_saturated_cycles: int = 100
+
+    def __post_init__(self) -> None:
+        for name in ("max_jump", "max_deformation", "growth_floor", "max_error", "u_limit"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v) or v <= 0:
+                raise ValueError(f"guards.{name} must be a number > 0 (inf: off), got {v!r}")
+        for name in ("growth_cycles", "max_saturated_cycles"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"guards.{name} must be an integer >= 1, got {v!r}")
+
+    @property
+    def active(self) -> bool:
+        """Whether any guard is switched on."""
+        return any(math.isfinite(getattr(self, n)) for n in (
+            "max_jump", "max_deformation", "growth_floor", "max_error", "u_limit"))
+
+    def pack(self) -> list[float]:
+        """The guard entries of the controller's parameter array (layout ``G_*``)."""
+        return [self.max_jump, self.max_deformation, self.growth_floor,
+                float(self.growth_cycles), self.max_error, self.u_limit,
+                float(self.max_saturated_cycles)]
+
+
+# layout of the packed guards (relative to the controller's guard offset)
+G_MAX_JUMP = 0
+G_MAX_DEFORMATION = 1
+G_GROWTH_FLOOR = 2
+G_GROWTH_CYCLES = 3
+G_MAX_ERROR = 4
+G_U_LIMIT = 5
+G_MAX_SATURATED = 6
+N_GUARDS = 7
+
+
+@njit(cache=True, inline="always")
+def implausible_jump(q: float, q_prev: float, max_jump: float) -> bool:
+    """The sample moved farther than the physics allows in one period."""
+    return abs(q - q_prev) > max_jump
+
+
+@njit(cache=True, inline="always")
+def deformation_out_of_bounds(q_def: float, q_des: float, max_deformation: float) -> bool:
+    """``|q_def - q_des|`` beyond its plausible range."""
+    return abs(q_def - q_des) > max_deformation
+
+
+@njit(cache=True, inline="always")
+def growth_count(deviation: float, previous: float, count: float, floor: float) -> float:
+    """Consecutive cycles in which ``|q_def - q_des|`` grew while above ``floor``."""
+    if deviation > floor and deviation > previous:
+        return count + 1.0
+    return 0.0
+
+
+@njit(cache=True, inline="always")
+def saturation_count(u: float, u_limit: float, count: float) -> float:
+    """Consecutive cycles with ``|u| >= u_limit``."""
+    return count + 1.0 if abs(u) >= u_limit else 0.0

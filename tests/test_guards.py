@@ -1,0 +1,124 @@
+"""Runtime guards of the RFPT controller: silent on healthy runs, quick on real faults."""
+
+import dataclasses
+import math
+
+import numpy as np
+import pytest
+
+import rfpt
+from rfpt.controllers import (
+    DIVERGENCE_FAULTS,
+    FAULT_ADAPTATION_OFF,
+    FAULT_IMPLAUSIBLE_MEASUREMENT,
+    FAULT_SATURATED,
+    FAULT_TRACKING_ERROR,
+    Guards,
+)
+
+
+def with_guards(sc, guards):
+    return dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, guards=guards))
+
+
+def healthy_guards(res, margin=2.0):
+    """Every guard on, each bound ``margin`` times what the healthy run shows."""
+    dev = np.abs(res.ddq_def - res.ddq_des)
+    return Guards(max_jump=margin * np.max(np.abs(np.diff(res.q_measured))),
+                  max_deformation=margin * dev.max(), growth_floor=margin * dev.max(),
+                  max_error=margin * np.max(np.abs(res.q_nominal - res.q_used)),
+                  u_limit=margin * np.max(np.abs(res.u_command)), max_saturated_cycles=1)
+
+
+@pytest.mark.parametrize("name", ["vdp_double_compartment_noisy", "vdp_exact_delay_noisy",
+                                  "vdp_double_compartment_aligned_noisy",
+                                  "motor_double_compartment"])
+def test_guards_never_change_a_healthy_run(name):
+    sc = rfpt.load_scenario(name)
+    for seed in (1, 2):
+        off = sc.simulate(seed=seed)
+        on = with_guards(sc, healthy_guards(off)).simulate(seed=seed)
+        assert on.faults == []
+        np.testing.assert_array_equal(on.data, off.data)
+
+
+VDP_GUARDS = Guards(max_deformation=3000.0, growth_floor=2000.0)
+"""About twice what healthy noisy double-compartment runs show (|q_def - q_des| <= 1.5e3)."""
+
+
+@pytest.mark.parametrize("seed", [1, 2, 3, 4])
+def test_wrong_sign_of_bc_is_caught_before_the_actuator_limit(seed):
+    """Bc = +1 on the paper's van der Pol (PAPER-NOTES §3.8) repels the iteration."""
+    sc = rfpt.load_scenario("vdp_double_compartment_noisy").with_overrides(
+        {"controller.b_c": 1, "actuator.u_min": -3000.0, "actuator.u_max": 3000.0})
+    unguarded = sc.simulate(seed=seed)
+    # without guards the iteration runs away and pins the output at the limit
+    assert unguarded.metrics().steady_state_max_error > 1.0
+    assert np.mean(np.abs(unguarded.u_applied) == 3000.0) > 0.9
+    res = with_guards(sc, VDP_GUARDS).simulate(seed=seed)
+    first = res.faults[0]
+    assert first.code in DIVERGENCE_FAULTS and first.step <= 10
+    assert np.all(np.abs(res.u_command) < 3000.0)  # never reached the limit
+    assert np.all(np.isfinite(res.data[:, :10]))
+    assert {f.code for f in res.faults[1:]} == {FAULT_ADAPTATION_OFF}
+    m = res.metrics()
+    assert not m.diverged and m.steady_state_max_error < 0.05  # computed torque holds it
+
+
+def test_reset_recovers_from_the_fallback():
+    cfg = dataclasses.replace(rfpt.RFPTConfig(b_c=1.0), guards=VDP_GUARDS)
+    ctrl = rfpt.Controller(cfg)
+    sc = rfpt.load_scenario("vdp_double_compartment_noisy")
+    res = rfpt.simulate(sc.plant, cfg, sc.trajectory, 0.05, sensor=sc.sensor, seed=1)
+    for row in res.data[:30]:  # replay the run's inputs through the per-step API
+        ctrl.step(row[4], row[5], row[6], row[7])
+    assert ctrl.fault is not None and ctrl.fault.code == FAULT_ADAPTATION_OFF
+    ctrl.reset()
+    ctrl.step(0.0, 0.0, 15.0, 0.0)
+    assert ctrl.fault is None and ctrl.diagnostics["ddq_def"] == ctrl.diagnostics["ddq_des"]
+    ctrl.step(1e-3, 0.015, 15.0, -0.1)
+    assert ctrl.fault is None  # adapting again: q_def follows eq. 15, not the fallback
+
+
+def test_implausible_spike_is_bridged_and_flagged():
+    sc = rfpt.load_scenario("vdp_double_compartment_noisy")
+    base = sc.simulate()
+    spike_step = 8000
+    injected = {spike_step: float(base.q_measured[spike_step]) + 0.5}
+    unguarded = sc.simulate(injected=injected)
+    guarded = with_guards(sc, Guards(max_jump=0.05)).simulate(injected=injected)
+    codes = {f.step: f.code for f in guarded.faults}
+    assert codes == {spike_step: FAULT_IMPLAUSIBLE_MEASUREMENT}
+    kick = np.max(np.abs(unguarded.u_command[spike_step:spike_step + 20]))
+    calm = np.max(np.abs(guarded.u_command[spike_step:spike_step + 20]))
+    assert calm < 0.2 * kick
+    np.testing.assert_allclose(guarded.metrics().steady_state_max_error,
+                               base.metrics().steady_state_max_error, rtol=0.05)
+
+
+def test_saturation_and_tracking_error_guards():
+    sc = rfpt.load_scenario("vdp_double_compartment_noisy")
+    sat = with_guards(sc, Guards(u_limit=500.0, max_saturated_cycles=5)).simulate()
+    assert sat.faults[0].code == FAULT_SATURATED  # 6 consecutive cycles with |u| >= 500 N
+    assert np.all(np.abs(sat.u_command[sat.faults[0].step - 5:sat.faults[0].step]) >= 500.0)
+    err = with_guards(sc, Guards(max_error=0.1)).simulate()
+    assert err.faults[0].code == FAULT_TRACKING_ERROR
+    assert all(f.code == FAULT_ADAPTATION_OFF for f in err.faults[1:])
+
+
+@pytest.mark.parametrize("field,value", [("max_jump", 0.0), ("growth_floor", -1.0),
+                                         ("max_error", math.nan), ("growth_cycles", 0),
+                                         ("max_saturated_cycles", 1.5)])
+def test_bad_guard_values_are_named(field, value):
+    with pytest.raises(ValueError, match=f"guards.{field}"):
+        Guards(**{field: value})
+
+
+def test_scenario_guards_table_and_firmware_refusal(tmp_path):
+    sc = rfpt.load_scenario("vdp_double_compartment_noisy")
+    g = sc.with_overrides({"controller.guards.max_deformation": 3000.0}).controller.guards
+    assert g.max_deformation == 3000.0 and math.isinf(g.max_jump)
+    from rfpt.export import export_c_header
+
+    with pytest.raises(ValueError, match="controller.guards"):
+        export_c_header(with_guards(sc, g).controller, tmp_path / "x.h")
