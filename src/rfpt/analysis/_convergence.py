@@ -135,7 +135,7 @@ def share_abs_ge_1(g_prime: np.ndarray) -> float:
 # The simple map (eq. 17) on an affine response
 # --------------------------------------------------------------------------------------------
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _orbit(slope, offset, q_des, k_c, b_c, a_c, x0, out):
     x = x0
     out[0] = x
@@ -320,7 +320,7 @@ def bifurcation_diagram(a_k_values, *, slope: float = 1.0 / 1.5, offset: float =
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lyapunov(slope, offset, q_des, k_c, b_c, a_c, x0, n_transient, n):
     x = x0
     for _ in range(n_transient):

@@ -143,7 +143,7 @@ def compartment_steady_state(tau: float, u0: float, n: int = 2) -> np.ndarray:
     return np.full(n, tau * u0)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def double_compartment_update(phi00: float, phi10: float, phi11: float, gamma0: float,
                               gamma1: float, inv_tau: float, x: np.ndarray, i0: int,
                               u: float) -> float:
@@ -161,14 +161,14 @@ def double_compartment_update(phi00: float, phi10: float, phi11: float, gamma0: 
     return s2 * inv_tau
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def double_compartment_step(phi00: float, phi10: float, phi11: float, gamma0: float,
                             gamma1: float, inv_tau: float, x: np.ndarray, u: float) -> float:
     """:func:`double_compartment_update` on ``x = [S_1, S_2]`` (eq. 22, 29)."""
     return double_compartment_update(phi00, phi10, phi11, gamma0, gamma1, inv_tau, x, 0, u)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def compartment_chain_step(phi: np.ndarray, gamma: np.ndarray, inv_tau: float, x: np.ndarray,
                            u: float) -> float:
     """Advance a chain of compartments by one period and return ``S_n / tau`` (eq. 22, 29).
@@ -196,7 +196,7 @@ def filter_signal(u: np.ndarray, tau: float, dt: float, n: int = 2,
     return _filter_loop(coeffs.phi, coeffs.gamma, 1.0 / tau, x, np.asarray(u, dtype=float))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _filter_loop(phi, gamma, inv_tau, x, u):
     y = np.empty_like(u)
     for k in range(u.shape[0]):

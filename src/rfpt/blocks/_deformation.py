@@ -17,14 +17,14 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def deformation(q_def_prev: float, q_real_prev: float, q_des: float, k_c: float, b_c: float,
                 a_c: float) -> float:
     """Deformed acceleration of this cycle, eq. 15."""
     return (q_def_prev + k_c) * (1.0 + b_c * math.tanh(a_c * (q_real_prev - q_des))) - k_c
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def deformation_slope(q_def_prev: float, q_real_prev: float, q_des: float, response_slope: float,
                       k_c: float, b_c: float, a_c: float) -> float:
     """Derivative ``G'`` of the iteration with respect to ``q_def_prev``, eq. 21.

@@ -18,7 +18,7 @@ def delay_line_state(n_samples: int, initial: float = 0.0) -> np.ndarray:
     return state
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def delay_line_step(state: np.ndarray, u: float) -> float:
     """Push ``u`` and return the sample that entered ``n`` steps ago: ``y[k] = u[k - n]``.
 

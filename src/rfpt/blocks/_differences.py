@@ -17,7 +17,7 @@ ACCELERATION_NOISE_GAIN = math.sqrt(2.0**2 + 5.0**2 + 4.0**2 + 1.0**2)
 """Standard deviation of eq. 32b per unit white position noise, times ``dt**2``."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def backward_velocity(q0: float, q1: float, q2: float, dt: float) -> float:
     """Velocity from the three newest positions, eq. 32a.
 
@@ -26,7 +26,7 @@ def backward_velocity(q0: float, q1: float, q2: float, dt: float) -> float:
     return (3.0 * q0 - 4.0 * q1 + q2) / (2.0 * dt)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def backward_acceleration(q0: float, q1: float, q2: float, q3: float, dt: float) -> float:
     """Acceleration from the four newest positions, eq. 32b.
 

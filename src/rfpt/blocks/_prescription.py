@@ -53,7 +53,7 @@ def equivalent_pid_gains(lambda_: float) -> PIDGains:
     return PIDGains(k_p=float(g[1]), k_i=float(g[2]), k_d=float(g[0]))
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def desired_acceleration_at(nominal_acc: float, de: float, e: float, s: np.ndarray,
                             i_integrals: int, p: np.ndarray, i_gains: int, order: int) -> float:
     """Desired acceleration of the kinematic prescription, eq. 14 (any order, eq. 7).
@@ -69,7 +69,7 @@ def desired_acceleration_at(nominal_acc: float, de: float, e: float, s: np.ndarr
     return acc
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def desired_acceleration(nominal_acc: float, de: float, e: float, integrals: np.ndarray,
                          gains: np.ndarray) -> float:
     """Desired acceleration of the kinematic prescription, eq. 14 (any order, eq. 7).
@@ -80,7 +80,7 @@ def desired_acceleration(nominal_acc: float, de: float, e: float, integrals: np.
     return desired_acceleration_at(nominal_acc, de, e, integrals, 0, gains, 0, gains.shape[0])
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def integrate_error_at(s: np.ndarray, i0: int, e: float, dt: float, n_integrals: int) -> None:
     """Advance the error integrals ``s[i0], s[i0 + 1], ...`` by one period (rectangle rule).
 
@@ -92,7 +92,7 @@ def integrate_error_at(s: np.ndarray, i0: int, e: float, dt: float, n_integrals:
         prev = s[i0 + i]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def integrate_error(integrals: np.ndarray, e: float, dt: float, n_integrals: int) -> None:
     """:func:`integrate_error_at` on an array of its own."""
     integrate_error_at(integrals, 0, e, dt, n_integrals)

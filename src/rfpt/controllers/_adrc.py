@@ -135,7 +135,7 @@ class ADRCConfig:
         return p
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _predict(p: np.ndarray, z: np.ndarray, u_prev: float) -> None:
     """``z <- A z + B u_prev`` (the ESO's model: a double integrator plus a constant f)."""
     h = p[P_DT]
@@ -144,7 +144,7 @@ def _predict(p: np.ndarray, z: np.ndarray, u_prev: float) -> None:
     z[1] += h * (z[2] + b0 * u_prev)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def adrc_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_meas: float,
               q_nom: float, dq_nom: float, ddq_nom: float) -> float:
     """One ADRC cycle (module docstring); returns the limited output, updates ``s`` in place.

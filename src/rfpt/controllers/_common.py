@@ -93,7 +93,7 @@ HISTORY = 4
 """Position samples kept for eq. 32b."""
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def push_position_at(s: np.ndarray, i0: int, q: float) -> None:
     """Shift the ``HISTORY`` positions ``s[i0:i0 + HISTORY]`` (newest first), insert ``q``."""
     for i in range(HISTORY - 1, 0, -1):
@@ -101,13 +101,13 @@ def push_position_at(s: np.ndarray, i0: int, q: float) -> None:
     s[i0] = q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def push_position(hist: np.ndarray, q: float) -> None:
     """Shift the position history ``hist`` (``HISTORY`` entries, newest first), insert ``q``."""
     push_position_at(hist, 0, q)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def estimate_derivatives_at(s: np.ndarray, i0: int, dt: float, source: int, dq_meas: float,
                             ddq_meas: float) -> tuple[float, float]:
     """Velocity and acceleration of the newest sample of the history at ``s[i0:]``: eq.
@@ -118,14 +118,14 @@ def estimate_derivatives_at(s: np.ndarray, i0: int, dt: float, source: int, dq_m
             backward_acceleration(s[i0], s[i0 + 1], s[i0 + 2], s[i0 + 3], dt))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def estimate_derivatives(hist: np.ndarray, dt: float, source: int, dq_meas: float,
                          ddq_meas: float) -> tuple[float, float]:
     """:func:`estimate_derivatives_at` on a history array of its own."""
     return estimate_derivatives_at(hist, 0, dt, source, dq_meas, ddq_meas)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def measurement_is_finite(source: int, q: float, dq: float, ddq: float) -> bool:
     """Whether the cycle's measurement is usable (every value it uses is finite)."""
     if not math.isfinite(q):

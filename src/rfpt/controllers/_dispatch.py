@@ -20,7 +20,7 @@ CONTROLLER_SMC = 3
 """Sliding-mode control, boundary layer or super-twisting (baseline)."""
 
 
-@njit(cache=True, inline="always")  # performance: inlined into the loop
+@njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loop
 def controller_step(kind: int, p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float,
                     ddq_meas: float, q_nom: float, dq_nom: float, ddq_nom: float) -> float:
     """One control cycle of the controller of kind ``kind``; returns its output."""

@@ -104,19 +104,19 @@ G_MAX_SATURATED = 6
 N_GUARDS = 7
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def implausible_jump(q: float, q_prev: float, max_jump: float) -> bool:
     """The sample moved farther than the physics allows in one period."""
     return abs(q - q_prev) > max_jump
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def deformation_out_of_bounds(q_def: float, q_des: float, max_deformation: float) -> bool:
     """``|q_def - q_des|`` beyond its plausible range."""
     return abs(q_def - q_des) > max_deformation
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def growth_count(deviation: float, previous: float, count: float, floor: float) -> float:
     """Consecutive cycles in which ``|q_def - q_des|`` grew while above ``floor``."""
     if deviation > floor and deviation > previous:
@@ -124,7 +124,7 @@ def growth_count(deviation: float, previous: float, count: float, floor: float) 
     return 0.0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def saturation_count(u: float, u_limit: float, count: float) -> float:
     """Consecutive cycles with ``|u| >= u_limit``."""
     return count + 1.0 if abs(u) >= u_limit else 0.0

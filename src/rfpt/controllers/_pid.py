@@ -174,7 +174,7 @@ class PIDConfig:
         return p
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pid_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_meas: float,
              q_nom: float, dq_nom: float, ddq_nom: float) -> float:
     """One PID cycle (module docstring); returns the limited output, updates ``s`` in place.

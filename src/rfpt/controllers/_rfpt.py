@@ -319,13 +319,13 @@ def rfpt_initial_state() -> np.ndarray:
     return np.zeros(N_STATE)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def _filt(p: np.ndarray, off: int, s: np.ndarray, soff: int, u: float) -> float:
     return double_compartment_update(p[off], p[off + 1], p[off + 2], p[off + 3], p[off + 4],
                                      p[off + 5], s, soff, u)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _rest(p: np.ndarray, off: int, s: np.ndarray, soff: int, u0: float) -> None:
     """Put a double compartment at rest under a constant input ``u0`` (S_1 = S_2 = tau u0)."""
     tau = 1.0 / p[off + 5]
@@ -333,7 +333,7 @@ def _rest(p: np.ndarray, off: int, s: np.ndarray, soff: int, u0: float) -> None:
     s[soff + 1] = tau * u0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lowpass_delay(p: np.ndarray, off: int, s: np.ndarray, soff: int, doff: int,
                    u: float) -> float:
     """First-order low-pass (one compartment at ``s[soff]``) then the exact delay line."""
@@ -343,7 +343,7 @@ def _lowpass_delay(p: np.ndarray, off: int, s: np.ndarray, soff: int, doff: int,
     return delay_line_step(s[doff:doff + n + 1], y)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _lowpass_delay_rest(p: np.ndarray, off: int, s: np.ndarray, soff: int, doff: int,
                         u0: float) -> None:
     """Low-pass at rest under ``u0`` (``S_1 = tau u0``), its delay line filled with ``u0``."""
@@ -353,7 +353,7 @@ def _lowpass_delay_rest(p: np.ndarray, off: int, s: np.ndarray, soff: int, doff:
     s[doff + n] = 0.0
 
 
-@njit(cache=True, inline="always")  # performance: inlined into the loop
+@njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loop
 def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_meas: float,
               q_nom: float, dq_nom: float, ddq_nom: float) -> float:
     """One cycle of RFPT control; returns the control input ``Q`` and updates ``s`` in place.

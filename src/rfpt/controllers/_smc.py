@@ -174,7 +174,7 @@ class SMCConfig:
         return p
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def smc_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_meas: float,
              q_nom: float, dq_nom: float, ddq_nom: float) -> float:
     """One sliding-mode cycle (module docstring); returns the limited output."""

@@ -35,7 +35,7 @@ MODEL_AFFINE = 1
 """Approximate model kind: ``Q = A_m q_def + B_m`` (eq. 33); parameters ``[A_m, B_m]``."""
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def plant_rhs(kind: int, p: np.ndarray, x0: float, x1: float, x2: float, u: float,
               t: float) -> tuple[float, float, float]:
     """Time derivative of the plant state ``(x0, x1, x2)`` under input ``u``, in scalars.
@@ -52,7 +52,7 @@ def plant_rhs(kind: int, p: np.ndarray, x0: float, x1: float, x2: float, u: floa
     return np.nan, np.nan, np.nan
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def plant_derivative(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float,
                      dx: np.ndarray) -> None:
     """Write the time derivative of the plant state ``x`` under input ``u`` into ``dx``."""
@@ -64,7 +64,7 @@ def plant_derivative(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float
         dx[2] = d2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def rk4_steps(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float, h: float,
               n_steps: int) -> None:
     """``n_steps`` classical Runge-Kutta steps of length ``h`` [s] from time ``t`` with ``u``
@@ -95,13 +95,13 @@ def rk4_steps(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float, h: fl
         x[2] = a2
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def rk4_step(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float, h: float) -> None:
     """One classical Runge-Kutta step of length ``h`` [s] with ``u`` held (:func:`rk4_steps`)."""
     rk4_steps(kind, p, x, u, t, h, 1)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def inverse_model_at(kind: int, p: np.ndarray, i0: int, ddq: float, dq: float,
                      q: float) -> float:
     """Control input that the approximate model (Psi~, eq. 2a/3b) computes for ``ddq``;
@@ -114,7 +114,7 @@ def inverse_model_at(kind: int, p: np.ndarray, i0: int, ddq: float, dq: float,
     return np.nan
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def inverse_model(kind: int, p: np.ndarray, ddq: float, dq: float, q: float) -> float:
     """Control input that the approximate model (Psi~, eq. 2a/3b) computes for ``ddq``."""
     return inverse_model_at(kind, p, 0, ddq, dq, q)

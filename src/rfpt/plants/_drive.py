@@ -15,7 +15,7 @@ PWM_MAX = 255
 """Largest duty of an 8-bit PWM (eq. 34)."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pwm_duty(q_cmd: float, pwm_max: float) -> float:
     """Duty of eq. 34: ``min(|Q|, pwm_max)`` truncated to a whole count (0 for a NaN command)."""
     if not math.isfinite(q_cmd):
@@ -23,7 +23,7 @@ def pwm_duty(q_cmd: float, pwm_max: float) -> float:
     return math.floor(min(abs(q_cmd), pwm_max))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def pwm_signed(q_cmd: float, pwm_max: float, polarity: float) -> float:
     """Signed duty ``polarity * sign(Q) * pwm_duty(Q)`` in ``[-pwm_max, pwm_max]`` (eq. 34)."""
     if math.isnan(q_cmd):

@@ -209,44 +209,44 @@ def derive_motor_parameters(datasheet: MotorDatasheet = FIT0185, *, rotor_inerti
 
 
 # --- the equations (compiled) -----------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def bridge_voltage(p: np.ndarray, duty: float) -> float:
     """Average armature voltage [V] of the H-bridge for a signed duty: ``U_s duty / u_max``."""
     return p[MP_SUPPLY] * duty / p[MP_PWM_MAX]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quasi_static_current(p: np.ndarray, voltage: float, speed: float) -> float:
     """Armature current [A] with the inductance neglected: ``(v - k_e w) / R``."""
     return (voltage - p[MP_BACK_EMF] * speed) / p[MP_RESISTANCE]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def current_rate(p: np.ndarray, voltage: float, speed: float, current: float) -> float:
     """``di/dt`` [A/s] of the armature circuit: ``(v - R i - k_e w) / L``."""
     return (voltage - p[MP_RESISTANCE] * current - p[MP_BACK_EMF] * speed) / p[MP_INDUCTANCE]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def friction_torque(p: np.ndarray, speed: float) -> float:
     """Friction torque [N m] at the output: ``b w + T_c tanh(w / w_c)`` (smoothed Coulomb)."""
     return p[MP_VISCOUS] * speed + p[MP_COULOMB] * math.tanh(speed / p[MP_COULOMB_SPEED])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def spring_torque(p: np.ndarray, angle: float) -> float:
     """Restoring torque [N m] of the linearized spring load: ``k_spring (q - q_rest)``."""
     return p[MP_SPRING] * (angle - p[MP_SPRING_REST])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def shaft_acceleration(p: np.ndarray, angle: float, speed: float, current: float) -> float:
     """Output-shaft acceleration [rad/s^2]: ``(k_t i - friction - spring) / J``."""
     return (p[MP_TORQUE_CONSTANT] * current - friction_torque(p, speed)
             - spring_torque(p, angle)) / p[MP_INERTIA]
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def motor_rhs(p: np.ndarray, inductive: bool, angle: float, speed: float, current: float,
               duty: float) -> tuple[float, float, float]:
     """State derivative of the motor under a held duty: ``(dq, dw, di)``.

@@ -32,14 +32,14 @@ PAPER_APPROXIMATE = VanDerPolParams(k=100.0, a=1.0, b1=1.0, b2=2.0, m=1.0)
 """Table 1, approximate values: the controller's model."""
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, error_model="numpy", inline="always")
 def van_der_pol_acceleration(k: float, a: float, b1: float, b2: float, m: float, q: float,
                              dq: float, force: float) -> float:
     """Acceleration [m/s^2] of the van der Pol oscillator under ``force`` [N], eq. 31."""
     return (-k * q + b1 * (a * a - q * q) * dq - b2 * dq + force) / m
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def van_der_pol_inverse(k: float, a: float, b1: float, b2: float, m: float, ddq: float,
                         dq: float, q: float) -> float:
     """Force [N] that eq. 31 needs for acceleration ``ddq``: the inverse model Psi (eq. 1, 3b)."""

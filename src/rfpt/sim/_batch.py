@@ -32,7 +32,7 @@ DEFAULT_ERROR_BOUND = 1.0e6
 """Error bound of a run (the default of :func:`rfpt.simulate`)."""
 
 
-@njit(parallel=True, cache=True)
+@njit(parallel=True, cache=True, error_model="numpy")
 def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, x0: np.ndarray, ctrl_kind: int,
                       ctrl_p: np.ndarray, ctrl_state_size: int, traj_p: np.ndarray,
                       sensor: np.ndarray, actuator: np.ndarray, timing: np.ndarray,

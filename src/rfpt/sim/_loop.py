@@ -64,7 +64,7 @@ N_LOG_BASE = len(LOG_COLUMNS)
 N_LOG = N_LOG_BASE + N_DIAG
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def measure(sensor: np.ndarray, q_true: float, noise: float) -> float:
     """Sampled position: true position plus ``sigma * noise``, quantized if a quantum is set.
 
@@ -77,7 +77,7 @@ def measure(sensor: np.ndarray, q_true: float, noise: float) -> float:
     return y
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def saturate(actuator: np.ndarray, u: float) -> float:
     """Input the plant receives for command ``u``: clipped to the actuator limits.
 
@@ -108,7 +108,7 @@ M_MISSED_CYCLES = 10
 N_METRICS = 11
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def init_metrics(m: np.ndarray) -> None:
     """Reset a metrics array before a run."""
     m[:] = 0.0
@@ -116,7 +116,7 @@ def init_metrics(m: np.ndarray) -> None:
     m[M_FIRST_FAULT_AT] = -1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def integrate_held(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, u: float, t0: float,
                    length: float, h_max: float) -> None:
     """Integrate the plant over ``[t0, t0 + length]`` with ``u`` held: equal RK4 sub-steps no
@@ -127,7 +127,7 @@ def integrate_held(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, u: float
     rk4_steps(plant_kind, plant_p, x, u, t0, length / m, m)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: int,
                 ctrl_p: np.ndarray, ctrl_s: np.ndarray, traj_p: np.ndarray, sensor: np.ndarray,
                 actuator: np.ndarray, timing: np.ndarray, dt: float, n_steps: int, n_sub: int,

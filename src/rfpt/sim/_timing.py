@@ -180,13 +180,13 @@ _S11 = np.uint64(11)
 _TIMING_STREAM = np.uint64(0x7431D1C0FFEE)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rng_seed(state: np.ndarray, seed: int) -> None:
     """Seed the timing generator ``state`` (uint64 array of one entry) from a run's seed."""
     state[0] = np.uint64(seed) ^ _TIMING_STREAM
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rng_uniform(state: np.ndarray) -> float:
     """Next uniform number in [0, 1) of the SplitMix64 generator ``state`` (53 bits)."""
     state[0] += _GOLDEN
@@ -197,7 +197,7 @@ def rng_uniform(state: np.ndarray) -> float:
     return float(z >> _S11) * (1.0 / 9007199254740992.0)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rng_normal(state: np.ndarray) -> float:
     """Next standard normal number (Box-Muller, one of the pair)."""
     u1 = 1.0 - rng_uniform(state)  # (0, 1]
@@ -205,7 +205,7 @@ def rng_normal(state: np.ndarray) -> float:
     return math.sqrt(-2.0 * math.log(u1)) * math.cos(2.0 * math.pi * u2)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def draw_jitter(kind: int, scale: float, state: np.ndarray) -> float:
     """One jitter value ``eps`` [s] of the configured distribution (0 for ``JITTER_NONE``)."""
     if kind == JITTER_UNIFORM:

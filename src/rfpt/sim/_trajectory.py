@@ -64,7 +64,7 @@ class Trajectory:
         return out[0], out[1], out[2]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def nominal(p: np.ndarray, t: float) -> tuple[float, float, float]:
     """Nominal position, velocity and acceleration at time ``t`` of a packed trajectory."""
     a = p[T_AMPLITUDE]
