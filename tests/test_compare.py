@@ -17,7 +17,6 @@ from rfpt.compare import (
     training_cost,
     tune,
 )
-from rfpt.experiments._scenario import shipped_scenarios
 
 KEYS = {"controller": str, "scenario": str, "max_error": float,
         "steady_state_max_error": float, "rms_error": float, "control_effort": float,
@@ -72,11 +71,13 @@ def test_compare_report_states_the_tuning_and_marks_the_best(quick_run):
     assert {t["controller"] for t in tuning["controllers"]} == set(CONTROLLER_NAMES)
 
 
-def test_compare_motor_fails_clearly_until_the_motor_lands(tmp_path, capsys):
-    if any(n.startswith("motor_") for n in shipped_scenarios()):
-        pytest.skip("the motor scenarios are here: --plant motor runs")
-    assert main(["compare", "--plant", "motor", "--out", str(tmp_path)]) == 2
-    assert "motor" in capsys.readouterr().err
+def test_compare_motor_runs_end_to_end(tmp_path):
+    out = tmp_path / "motor"
+    assert main(["compare", "--plant", "motor", "--quick", "--out", str(out)]) == 0
+    rows = json.loads((out / "comparison.json").read_text())["rows"]
+    assert {r["controller"] for r in rows} >= {"pid", "ctc", "rfpt_double_compartment"}
+    finite = [r for r in rows if not r["diverged"]]
+    assert finite and all(math.isfinite(r["steady_state_max_error"]) for r in finite)
 
 
 def test_tuning_never_ends_worse_than_its_start_and_is_seeded():
