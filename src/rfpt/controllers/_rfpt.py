@@ -253,20 +253,25 @@ class RFPTConfig:
         if self.derivatives not in DERIVATIVE_SOURCES:
             raise ValueError(f"derivatives must be one of {sorted(DERIVATIVE_SOURCES)}, got "
                              f"{self.derivatives!r}")
-        if self.model not in MODELS:
-            raise ValueError(f"model must be one of {sorted(MODELS)}, got {self.model!r}")
-        names = MODEL_PARAMETERS[self.model]
-        if set(self.model_params) != set(names):
-            raise ValueError(f"model_params for model {self.model!r} must have exactly the keys "
-                             f"{list(names)}, got {sorted(self.model_params)}")
-        for name in names:
-            v = self.model_params[name]
-            if not (isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)):
-                raise ValueError(f"model_params.{name} must be a finite number, got {v!r}")
+        check_model(self.model, self.model_params)
 
     def pack(self) -> np.ndarray:
         """The flat parameter array the compiled step function reads."""
         return pack_rfpt(self)
+
+
+def check_model(model: str, model_params: dict) -> None:
+    """Validate an approximate model's name and parameters (errors name the field)."""
+    if model not in MODELS:
+        raise ValueError(f"model must be one of {sorted(MODELS)}, got {model!r}")
+    names = MODEL_PARAMETERS[model]
+    if set(model_params) != set(names):
+        raise ValueError(f"model_params for model {model!r} must have exactly the keys "
+                         f"{list(names)}, got {sorted(model_params)}")
+    for name in names:
+        v = model_params[name]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise ValueError(f"model_params.{name} must be a finite number, got {v!r}")
 
 
 def _positive(name: str, value: object) -> None:

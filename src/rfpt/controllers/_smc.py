@@ -53,7 +53,7 @@ from ._common import (
     estimate_derivatives,
     push_position,
 )
-from ._rfpt import MAX_MODEL_PARAMS, MODEL_PARAMETERS, MODELS
+from ._rfpt import MAX_MODEL_PARAMS, MODEL_PARAMETERS, MODELS, check_model
 
 SWITCHING = {"boundary_layer": 0, "super_twisting": 1}
 
@@ -138,16 +138,7 @@ class SMCConfig:
         if self.derivatives not in DERIVATIVE_SOURCES:
             raise ValueError(f"derivatives must be one of {sorted(DERIVATIVE_SOURCES)}, got "
                              f"{self.derivatives!r}")
-        if self.model not in MODELS:
-            raise ValueError(f"model must be one of {sorted(MODELS)}, got {self.model!r}")
-        names = MODEL_PARAMETERS[self.model]
-        if set(self.model_params) != set(names):
-            raise ValueError(f"model_params for model {self.model!r} must have exactly the keys "
-                             f"{list(names)}, got {sorted(self.model_params)}")
-        for name in names:
-            v = self.model_params[name]
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ValueError(f"model_params.{name} must be a finite number, got {v!r}")
+        check_model(self.model, self.model_params)
 
     def reaching_time(self, s0: float) -> float:
         """Time [s] the boundary-layer law takes from ``|s| = |s0|`` to the layer, exact model:
