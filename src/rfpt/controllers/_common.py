@@ -47,6 +47,15 @@ FAULT_NONE = 0
 FAULT_NONFINITE_MEASUREMENT = 1
 FAULT_NONFINITE_OUTPUT = 2
 FAULT_MEASUREMENT_LOST = 3
+FAULT_IMPLAUSIBLE_MEASUREMENT = 4
+FAULT_DEFORMATION_BOUND = 5
+FAULT_DEFORMATION_DIVERGING = 6
+FAULT_TRACKING_ERROR = 7
+FAULT_SATURATED = 8
+FAULT_ADAPTATION_OFF = 9
+DIVERGENCE_FAULTS = (FAULT_DEFORMATION_BOUND, FAULT_DEFORMATION_DIVERGING, FAULT_TRACKING_ERROR,
+                     FAULT_SATURATED)
+"""Faults that switch the adaptation off until ``reset()`` (see ``_guards``)."""
 FAULT_REASONS = {
     FAULT_NONE: "none",
     FAULT_NONFINITE_MEASUREMENT: "non-finite measurement (NaN or inf): replaced by the linear "
@@ -54,6 +63,20 @@ FAULT_REASONS = {
     FAULT_NONFINITE_OUTPUT: "non-finite control output computed: last valid output held",
     FAULT_MEASUREMENT_LOST: "no finite measurement for more than max_substituted cycles: last "
                             "valid output held, restart from a quiet past at the next sample",
+    FAULT_IMPLAUSIBLE_MEASUREMENT: "implausible jump of the measured position (guards.max_jump): "
+                                   "replaced by the linear extrapolation of the last two "
+                                   "samples",
+    FAULT_DEFORMATION_BOUND: "deformation |q_def - q_des| beyond guards.max_deformation: "
+                             "adaptation off (computed torque) until reset()",
+    FAULT_DEFORMATION_DIVERGING: "deformation |q_def - q_des| growing for guards.growth_cycles "
+                                 "cycles above guards.growth_floor (iteration repelled, "
+                                 "|G'| > 1): adaptation off until reset()",
+    FAULT_TRACKING_ERROR: "tracking error beyond guards.max_error: adaptation off until "
+                          "reset()",
+    FAULT_SATURATED: "output saturated for more than guards.max_saturated_cycles cycles: "
+                     "adaptation off until reset()",
+    FAULT_ADAPTATION_OFF: "adaptation off after a divergence fault (computed torque with the "
+                          "approximate model) until reset()",
 }
 MAX_SUBSTITUTED = 5
 """Consecutive non-finite samples bridged by extrapolation before the output is held."""
@@ -70,25 +93,39 @@ HISTORY = 4
 """Position samples kept for eq. 32b."""
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
+def push_position_at(s: np.ndarray, i0: int, q: float) -> None:
+    """Shift the ``HISTORY`` positions ``s[i0:i0 + HISTORY]`` (newest first), insert ``q``."""
+    for i in range(HISTORY - 1, 0, -1):
+        s[i0 + i] = s[i0 + i - 1]
+    s[i0] = q
+
+
+@njit(cache=True, error_model="numpy")
 def push_position(hist: np.ndarray, q: float) -> None:
-    """Shift the position history (newest first) and insert ``q``."""
-    for i in range(hist.shape[0] - 1, 0, -1):
-        hist[i] = hist[i - 1]
-    hist[0] = q
+    """Shift the position history ``hist`` (``HISTORY`` entries, newest first), insert ``q``."""
+    push_position_at(hist, 0, q)
 
 
-@njit(cache=True)
-def estimate_derivatives(hist: np.ndarray, dt: float, source: int, dq_meas: float,
-                         ddq_meas: float) -> tuple[float, float]:
-    """Velocity and acceleration of the newest sample: eq. 32a/32b, or the measured pair."""
+@njit(cache=True, error_model="numpy", inline="always")
+def estimate_derivatives_at(s: np.ndarray, i0: int, dt: float, source: int, dq_meas: float,
+                            ddq_meas: float) -> tuple[float, float]:
+    """Velocity and acceleration of the newest sample of the history at ``s[i0:]``: eq.
+    32a/32b, or the measured pair."""
     if source == DERIVATIVES_MEASURED:
         return dq_meas, ddq_meas
-    return (backward_velocity(hist[0], hist[1], hist[2], dt),
-            backward_acceleration(hist[0], hist[1], hist[2], hist[3], dt))
+    return (backward_velocity(s[i0], s[i0 + 1], s[i0 + 2], dt),
+            backward_acceleration(s[i0], s[i0 + 1], s[i0 + 2], s[i0 + 3], dt))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
+def estimate_derivatives(hist: np.ndarray, dt: float, source: int, dq_meas: float,
+                         ddq_meas: float) -> tuple[float, float]:
+    """:func:`estimate_derivatives_at` on a history array of its own."""
+    return estimate_derivatives_at(hist, 0, dt, source, dq_meas, ddq_meas)
+
+
+@njit(cache=True, error_model="numpy")
 def measurement_is_finite(source: int, q: float, dq: float, ddq: float) -> bool:
     """Whether the cycle's measurement is usable (every value it uses is finite)."""
     if not math.isfinite(q):

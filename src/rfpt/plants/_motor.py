@@ -209,54 +209,56 @@ def derive_motor_parameters(datasheet: MotorDatasheet = FIT0185, *, rotor_inerti
 
 
 # --- the equations (compiled) -----------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def bridge_voltage(p: np.ndarray, duty: float) -> float:
     """Average armature voltage [V] of the H-bridge for a signed duty: ``U_s duty / u_max``."""
     return p[MP_SUPPLY] * duty / p[MP_PWM_MAX]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def quasi_static_current(p: np.ndarray, voltage: float, speed: float) -> float:
     """Armature current [A] with the inductance neglected: ``(v - k_e w) / R``."""
     return (voltage - p[MP_BACK_EMF] * speed) / p[MP_RESISTANCE]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def current_rate(p: np.ndarray, voltage: float, speed: float, current: float) -> float:
     """``di/dt`` [A/s] of the armature circuit: ``(v - R i - k_e w) / L``."""
     return (voltage - p[MP_RESISTANCE] * current - p[MP_BACK_EMF] * speed) / p[MP_INDUCTANCE]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def friction_torque(p: np.ndarray, speed: float) -> float:
     """Friction torque [N m] at the output: ``b w + T_c tanh(w / w_c)`` (smoothed Coulomb)."""
     return p[MP_VISCOUS] * speed + p[MP_COULOMB] * math.tanh(speed / p[MP_COULOMB_SPEED])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def spring_torque(p: np.ndarray, angle: float) -> float:
     """Restoring torque [N m] of the linearized spring load: ``k_spring (q - q_rest)``."""
     return p[MP_SPRING] * (angle - p[MP_SPRING_REST])
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def shaft_acceleration(p: np.ndarray, angle: float, speed: float, current: float) -> float:
     """Output-shaft acceleration [rad/s^2]: ``(k_t i - friction - spring) / J``."""
     return (p[MP_TORQUE_CONSTANT] * current - friction_torque(p, speed)
             - spring_torque(p, angle)) / p[MP_INERTIA]
 
 
-@njit(cache=True)
-def motor_derivative(p: np.ndarray, x: np.ndarray, duty: float, dx: np.ndarray) -> None:
-    """State derivative of the motor under a held duty; state ``[q, w]`` (``L = 0``) or
-    ``[q, w, i]`` (``L > 0``), chosen by the length of ``x``."""
+@njit(cache=True, error_model="numpy", inline="always")
+def motor_rhs(p: np.ndarray, inductive: bool, angle: float, speed: float, current: float,
+              duty: float) -> tuple[float, float, float]:
+    """State derivative of the motor under a held duty: ``(dq, dw, di)``.
+
+    State ``[q, w]`` with the quasi-static current (``L = 0``, ``di`` returned as 0) or
+    ``[q, w, i]`` (``inductive``).
+    """
     v = bridge_voltage(p, duty)
-    dx[0] = x[1]
-    if x.shape[0] >= 3:
-        dx[1] = shaft_acceleration(p, x[0], x[1], x[2])
-        dx[2] = current_rate(p, v, x[1], x[2])
-    else:
-        dx[1] = shaft_acceleration(p, x[0], x[1], quasi_static_current(p, v, x[1]))
+    if inductive:
+        return (speed, shaft_acceleration(p, angle, speed, current),
+                current_rate(p, v, speed, current))
+    return speed, shaft_acceleration(p, angle, speed, quasi_static_current(p, v, speed)), 0.0
 
 
 # --- checks against the datasheet (open loop) -------------------------------------------------
@@ -280,16 +282,15 @@ def steady_state(params: MotorParameters, duty: float, *, blocked: bool = False,
         ``speed`` [rad/s], ``current`` [A] and ``torque`` [N m], the motor's electromagnetic
         output torque ``k_t i`` (at stall: the stall torque).
     """
-    from ._dispatch import MAX_PLANT_STATE, PLANT_DC_MOTOR, PLANT_DC_MOTOR_INDUCTIVE, rk4_step
+    from ._dispatch import PLANT_DC_MOTOR, PLANT_DC_MOTOR_INDUCTIVE, rk4_step
 
     p = params.pack()
     inductive = params.inductance > 0
     kind = PLANT_DC_MOTOR_INDUCTIVE if inductive else PLANT_DC_MOTOR
     x = np.zeros(3 if inductive else 2)
     x[0] = params.spring_rest_angle
-    work = np.empty((5, MAX_PLANT_STATE))
     for j in range(int(round(duration / h))):
-        rk4_step(kind, p, x, float(duty), j * h, h, work)
+        rk4_step(kind, p, x, float(duty), j * h, h)
         if blocked:
             x[0] = params.spring_rest_angle
             x[1] = 0.0

@@ -307,7 +307,7 @@ def pad_schedules(schedules: Sequence[np.ndarray]) -> np.ndarray:
 
 
 # --- the loop's side -----------------------------------------------------------------------
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def apply_faults(schedule: np.ndarray, cursor: np.ndarray, k: int, y: float,
                  y_last: float) -> tuple[float, bool, float, bool]:
     """The faults active in cycle ``k``: ``(sample, actuator forced, forced value, missed)``.

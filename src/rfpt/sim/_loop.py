@@ -19,7 +19,7 @@ from numba import njit
 
 from ..controllers import N_DIAG, controller_step
 from ..controllers._common import D_FAULT
-from ..plants import MAX_PLANT_STATE, plant_derivative, pwm_signed, rk4_step
+from ..plants import plant_derivative, pwm_signed, rk4_steps
 from ._faults import apply_faults
 from ._timing import (
     FREE_RUNNING_MIN_PERIOD,
@@ -66,7 +66,7 @@ N_LOG_BASE = len(LOG_COLUMNS)
 N_LOG = N_LOG_BASE + N_DIAG
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def measure(sensor: np.ndarray, q_true: float, noise: float) -> float:
     """Sampled position: true position plus ``sigma * noise``, quantized if a quantum is set.
 
@@ -79,7 +79,7 @@ def measure(sensor: np.ndarray, q_true: float, noise: float) -> float:
     return y
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def saturate(actuator: np.ndarray, u: float) -> float:
     """Input the plant receives for command ``u``: clipped to the actuator limits.
 
@@ -114,7 +114,7 @@ M_RUN_ERROR = 12
 N_METRICS = 13
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def init_metrics(m: np.ndarray) -> None:
     """Reset a metrics array before a run."""
     m[:] = 0.0
@@ -122,20 +122,18 @@ def init_metrics(m: np.ndarray) -> None:
     m[M_FIRST_FAULT_AT] = -1.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def integrate_held(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, u: float, t0: float,
-                   length: float, h_max: float, work: np.ndarray) -> None:
+                   length: float, h_max: float) -> None:
     """Integrate the plant over ``[t0, t0 + length]`` with ``u`` held: equal RK4 sub-steps no
     longer than ``h_max`` (``length = n h_max`` gives exactly ``n`` steps of ``h_max``)."""
     if length <= 0.0:
         return
     m = max(int(math.ceil(length / h_max - 1e-9)), 1)
-    hs = length / m
-    for j in range(m):
-        rk4_step(plant_kind, plant_p, x, u, t0 + j * hs, hs, work)
+    rk4_steps(plant_kind, plant_p, x, u, t0, length / m, m)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: int,
                 ctrl_p: np.ndarray, ctrl_s: np.ndarray, traj_p: np.ndarray, sensor: np.ndarray,
                 actuator: np.ndarray, timing: np.ndarray, dt: float, n_steps: int, n_sub: int,
@@ -168,8 +166,7 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     init_metrics(metrics)
     n = x.shape[0]
     n_log = log.shape[0]
-    work = np.empty((5, MAX_PLANT_STATE))
-    dx = np.empty(MAX_PLANT_STATE)
+    dx = np.empty(n)
     h = dt / n_sub
     ss_start = n_steps // 2
     has_faults = faults.shape[0] > 0
@@ -200,12 +197,22 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     t_exec2 = -2.0 * dt
     t_exec3 = -3.0 * dt
     # the sample of cycle 0 is taken at -read_latency: the plant is at rest before t = 0
-    plant_derivative(plant_kind, plant_p, x, u_applied, 0.0, dx[:n])
+    plant_derivative(plant_kind, plant_p, x, u_applied, 0.0, dx)
     s_q = x[0]
     s_dq = x[1]
     s_ddq = dx[1]
+    max_e = 0.0
+    ss_max_e = 0.0
+    sum_sq_e = 0.0
+    sum_sq_u = 0.0
+    tv_u = 0.0
+    steps = 0
+    log_row = 0
+    log_countdown = 0
+    any_timing = (jitter_kind != JITTER_NONE or read_latency > 0.0 or output_latency > 0.0
+                  or p_miss > 0.0)
     for k in range(n_steps):
-        plant_derivative(plant_kind, plant_p, x, u_applied, t, dx[:n])
+        plant_derivative(plant_kind, plant_p, x, u_applied, t, dx)
         noise = np.random.standard_normal()  # noqa: NPY002
         if read_latency > 0.0:
             y = measure(sensor, s_q, noise)
@@ -248,33 +255,30 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             u_sat = saturate(actuator, u)
         u_out = forced_value if forced else u_sat
 
-        # metrics on the fly
+        # metrics on the fly (hot accumulators in locals, stored after the loop)
         e = abs(qn - x[0])
-        metrics[M_STEPS] = k + 1
+        steps = k + 1
         if not (math.isfinite(e) and math.isfinite(x[1]) and math.isfinite(u_out)) \
                 or e > error_bound:
             metrics[M_DIVERGED] = 1.0
             metrics[M_DIVERGED_AT] = t
-            if math.isfinite(e):
-                metrics[M_MAX_ERROR] = max(metrics[M_MAX_ERROR], e)
-            else:
-                metrics[M_MAX_ERROR] = np.inf
+            max_e = max(max_e, e) if math.isfinite(e) else np.inf
             break
-        metrics[M_MAX_ERROR] = max(metrics[M_MAX_ERROR], e)
+        max_e = max(max_e, e)
         if k >= ss_start:
-            metrics[M_SS_MAX_ERROR] = max(metrics[M_SS_MAX_ERROR], e)
-        metrics[M_SUM_SQ_ERROR] += e * e
-        metrics[M_SUM_SQ_INPUT] += u_out * u_out
+            ss_max_e = max(ss_max_e, e)
+        sum_sq_e += e * e
+        sum_sq_u += u_out * u_out
         if k > 0:
-            metrics[M_INPUT_TOTAL_VARIATION] += abs(u_out - u_prev)
+            tv_u += abs(u_out - u_prev)
         if not missed and ctrl_s[D_FAULT] != 0.0:
             if metrics[M_N_FAULTS] == 0.0:
                 metrics[M_FIRST_FAULT_AT] = t
                 metrics[M_FIRST_FAULT_CODE] = ctrl_s[D_FAULT]
             metrics[M_N_FAULTS] += 1.0
 
-        if k % log_every == 0 and k // log_every < n_log:
-            row = log[k // log_every]
+        if log_countdown == 0 and log_row < n_log:
+            row = log[log_row]
             row[L_T] = t
             row[L_Q] = x[0]
             row[L_DQ] = x[1]
@@ -287,7 +291,14 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             row[L_UA] = u_out
             for i in range(N_DIAG):
                 row[N_LOG_BASE + i] = ctrl_s[i]
+            log_row += 1
+        log_countdown = log_every - 1 if log_countdown == 0 else log_countdown - 1
 
+        if not any_timing:  # the fixed cycle: n_sub equal sub-steps, output applied at once
+            u_applied = u_out
+            rk4_steps(plant_kind, plant_p, x, u_applied, t, h, n_sub)
+            t = (k + 1) * dt
+            continue
         # the next instant
         if jitter_kind == JITTER_NONE:
             eps_next = 0.0
@@ -304,7 +315,7 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
                          FREE_RUNNING_MIN_PERIOD * dt)
             t_next = t + length
         # events in [t, t_next]: the new output applied, the next sample taken
-        apply_at = min(output_latency, length) if not missed else -1.0
+        apply_at = min(output_latency, length) if not missed or forced else -1.0
         sample_at = max(length - read_latency, 0.0) if read_latency > 0.0 else -1.0
         if apply_at == 0.0:
             u_applied = u_out
@@ -312,20 +323,24 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
         pos = 0.0
         for _ in range(2):
             if apply_at >= 0.0 and (sample_at < 0.0 or apply_at <= sample_at):
-                integrate_held(plant_kind, plant_p, x, u_applied, t + pos, apply_at - pos, h,
-                               work)
+                integrate_held(plant_kind, plant_p, x, u_applied, t + pos, apply_at - pos, h)
                 pos = apply_at
                 u_applied = u_out
                 apply_at = -1.0
             elif sample_at >= 0.0:
-                integrate_held(plant_kind, plant_p, x, u_applied, t + pos, sample_at - pos, h,
-                               work)
+                integrate_held(plant_kind, plant_p, x, u_applied, t + pos, sample_at - pos, h)
                 pos = sample_at
-                plant_derivative(plant_kind, plant_p, x, u_applied, t + pos, dx[:n])
+                plant_derivative(plant_kind, plant_p, x, u_applied, t + pos, dx)
                 s_q = x[0]
                 s_dq = x[1]
                 s_ddq = dx[1]
                 sample_at = -1.0
-        integrate_held(plant_kind, plant_p, x, u_applied, t + pos, length - pos, h, work)
+        integrate_held(plant_kind, plant_p, x, u_applied, t + pos, length - pos, h)
         t = t_next
         eps = eps_next
+    metrics[M_STEPS] = steps
+    metrics[M_MAX_ERROR] = max_e
+    metrics[M_SS_MAX_ERROR] = ss_max_e
+    metrics[M_SUM_SQ_ERROR] = sum_sq_e
+    metrics[M_SUM_SQ_INPUT] = sum_sq_u
+    metrics[M_INPUT_TOTAL_VARIATION] = tv_u
