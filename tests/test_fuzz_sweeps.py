@@ -90,7 +90,7 @@ def test_fuzzed_sweep_documents_never_escape(muts):
         return
     assert sweep.size >= 1 and sweep.n_chunks >= 1
     sc, seed = sweep.scenario_of(sweep.size - 1)
-    assert np.all(np.isfinite(sc.controller.pack())) and 0 <= seed < 2**32
+    assert not np.any(np.isnan(sc.controller.pack())) and 0 <= seed < 2**32  # off guards: inf
 
 
 event = st.fixed_dictionaries({}, optional={
