@@ -8,7 +8,8 @@ run of the same scenario, variant and seed:
 - **output_finite**: the controller's command and the plant's input are finite in every cycle.
 - **max_abs_output**: ``max |u_applied|`` over the run (the input the plant received).
 - **fault_flagged**: the controller raised a fault code (any code of ``FAULT_REASONS``) in a
-  cycle ``k0 <= k < k0 + FLAG_WINDOW`` (``FLAG_WINDOW = 20`` cycles).
+  cycle ``k0 <= k < k0 + FLAG_WINDOW`` (``FLAG_WINDOW = 20`` cycles) in which the reference run
+  raised none.
 - **recovered**: with the band ``B = BAND_FACTOR * max |e_ref|`` over ``[t(k1), T]``
   (``BAND_FACTOR = 2``; plus the offset ``|counts * quantum|`` for ``encoder_counts``, which the
   controller cannot see), ``|e|`` is within ``B`` in every cycle from some ``k_r >= k1`` to the
@@ -134,8 +135,12 @@ def evaluate(log: np.ndarray, ref_log: np.ndarray, k0: int, k1: int, dt: float,
     u_cmd, u_app = log[:, L_U], log[:, L_UA]
     finite = bool(np.all(np.isfinite(u_cmd)) and np.all(np.isfinite(u_app)))
     codes = log[:, N_LOG_BASE + _F]
-    window = codes[k0:min(k0 + FLAG_WINDOW, n)]
-    hits = np.flatnonzero(window != 0)
+    ref_codes = ref_log[:, N_LOG_BASE + _F]
+    stop = min(k0 + FLAG_WINDOW, n, ref_log.shape[0])
+    window = codes[k0:stop]
+    # a code counts only where the fault-free run raised none (a guard that already tripped
+    # there, e.g. a permanent fallback, does not flag this fault)
+    hits = np.flatnonzero((window != 0) & ~(ref_codes[k0:stop] != 0))
     first_code = int(window[hits[0]]) if hits.size else 0
     e = np.abs(log[:, L_QN] - log[:, L_Q])
     e_ref = np.abs(ref_log[:, L_QN] - ref_log[:, L_Q])
