@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..sim import Plant, Sensor, SimulationResult, simulate
+from ..sim._batch import RunSpec, simulate_batch
 from ._roster import Entry, PlantContext
 
 EVALUATION_SEEDS = (1, 2, 3)
@@ -71,20 +72,24 @@ def draw_plants(plant: Plant, n: int, seed: int, spread: float = 0.5) -> list[Pl
 
 def monte_carlo(ctx: PlantContext, configs: dict[str, object], n: int, seed: int,
                 duration: float, converged_below: float) -> dict:
-    """Robustness Monte Carlo (module docstring), by a plain loop over :func:`simulate`.
+    """Robustness Monte Carlo (module docstring), in the compiled batch engine.
 
-    Returns, per controller, the share of runs that converge (not diverged, steady-state max
-    error below ``converged_below``) and quantiles of the steady-state max error.
+    Every controller runs on the same ``n`` drawn plants with the same noise seeds, all runs of
+    a controller in one :func:`~rfpt.sim.simulate_batch` call (parallel over cores; each run
+    equals the single run ``simulate(...)``).  Returns, per controller, the share of runs that
+    converge (not diverged, steady-state max error below ``converged_below``) and quantiles of
+    the steady-state max error.
     """
     plants = draw_plants(ctx.base.plant, n, seed)
     traj = ctx.base.trajectory
     out: dict[str, dict] = {}
     for name, cfg in configs.items():
+        specs = [RunSpec(plant, cfg, traj, ctx.noisy_sensor, ctx.base.actuator, duration,
+                         seed + 1 + i, ctx.base.substeps) for i, plant in enumerate(plants)]
+        batch = simulate_batch(specs) if specs else None
         ss = np.empty(n)
-        for i, plant in enumerate(plants):
-            m = simulate(plant, cfg, traj, duration, sensor=ctx.noisy_sensor,
-                         actuator=ctx.base.actuator, seed=seed + 1 + i,
-                         substeps=ctx.base.substeps, log_every=10**9).metrics()
+        for i in range(n):
+            m = batch.metrics(i)
             ss[i] = math.inf if m.diverged else m.steady_state_max_error
         conv = ss < converged_below
         q = np.quantile(ss, [0.5, 0.9, 0.99]) if n else [math.nan] * 3
