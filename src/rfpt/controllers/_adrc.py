@@ -54,6 +54,7 @@ from ._common import (
     FAULT_MEASUREMENT_LOST,
     FAULT_NONE,
     N_DIAG,
+    check_output_limits,
 )
 
 # --- parameter layout ------------------------------------------------------------------------
@@ -109,19 +110,16 @@ class ADRCConfig:
     u_max: float = math.inf
 
     def __post_init__(self) -> None:
-        for name in ("b0", "omega_c", "omega_o", "dt", "u_min", "u_max"):
+        check_output_limits(self.u_min, self.u_max)
+        for name in ("b0", "omega_c", "omega_o", "dt"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v) or (
-                    math.isinf(v) and name not in ("u_min", "u_max")):
+            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise ValueError(f"{name} must be a finite number, got {v!r}")
         if self.b0 == 0.0:
             raise ValueError(f"b0 must be nonzero, got {self.b0!r}")
         for name in ("omega_c", "omega_o", "dt"):
             if getattr(self, name) <= 0:
                 raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        if not self.u_min < self.u_max:
-            raise ValueError(f"u_min must be < u_max, got u_min={self.u_min!r}, "
-                             f"u_max={self.u_max!r}")
 
     def pack(self) -> np.ndarray:
         """The flat parameter array the compiled step function reads."""

@@ -125,6 +125,15 @@ def estimate_derivatives(hist: np.ndarray, dt: float, source: int, dq_meas: floa
     return estimate_derivatives_at(hist, 0, dt, source, dq_meas, ddq_meas)
 
 
+def check_output_limits(u_min: object, u_max: object) -> None:
+    """Validate a controller's output limits: numbers (``+-inf`` allowed), ``u_min < u_max``."""
+    for name, v in (("u_min", u_min), ("u_max", u_max)):
+        if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v):
+            raise ValueError(f"{name} must be a number, got {v!r}")
+    if not u_min < u_max:  # type: ignore[operator]
+        raise ValueError(f"u_min must be < u_max, got u_min={u_min!r}, u_max={u_max!r}")
+
+
 @njit(cache=True, error_model="numpy")
 def measurement_is_finite(source: int, q: float, dq: float, ddq: float) -> bool:
     """Whether the cycle's measurement is usable (every value it uses is finite)."""

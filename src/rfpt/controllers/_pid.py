@@ -53,6 +53,7 @@ from ._common import (
     FAULT_MEASUREMENT_LOST,
     FAULT_NONE,
     N_DIAG,
+    check_output_limits,
 )
 
 ANTI_WINDUP = {"none": 0, "back_calculation": 1, "clamping": 2}
@@ -127,11 +128,7 @@ class PIDConfig:
             _number(name, getattr(self, name), nonneg=True)
         _number("dt", self.dt, positive=True)
         _number("derivative_filter_tau", self.derivative_filter_tau, nonneg=True)
-        _number("u_min", self.u_min, allow_inf=True)
-        _number("u_max", self.u_max, allow_inf=True)
-        if not self.u_min < self.u_max:
-            raise ValueError(f"u_min must be < u_max, got u_min={self.u_min!r}, "
-                             f"u_max={self.u_max!r}")
+        check_output_limits(self.u_min, self.u_max)
         if self.anti_windup not in ANTI_WINDUP:
             raise ValueError(f"anti_windup must be one of {sorted(ANTI_WINDUP)}, got "
                              f"{self.anti_windup!r}")

@@ -50,6 +50,7 @@ from ._common import (
     FAULT_NONE,
     HISTORY,
     N_DIAG,
+    check_output_limits,
     estimate_derivatives,
     push_position,
 )
@@ -125,13 +126,7 @@ class SMCConfig:
                 raise ValueError(f"{name} must be > 0, got {v!r}")
             if v < 0:
                 raise ValueError(f"{name} must be >= 0, got {v!r}")
-        for name in ("u_min", "u_max"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v):
-                raise ValueError(f"{name} must be a number, got {v!r}")
-        if not self.u_min < self.u_max:
-            raise ValueError(f"u_min must be < u_max, got u_min={self.u_min!r}, "
-                             f"u_max={self.u_max!r}")
+        check_output_limits(self.u_min, self.u_max)
         if self.switching not in SWITCHING:
             raise ValueError(f"switching must be one of {sorted(SWITCHING)}, got "
                              f"{self.switching!r}")
