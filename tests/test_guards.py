@@ -122,3 +122,22 @@ def test_scenario_guards_table_and_firmware_refusal(tmp_path):
 
     with pytest.raises(ValueError, match="controller.guards"):
         export_c_header(with_guards(sc, g).controller, tmp_path / "x.h")
+
+
+def test_rearm_switches_the_adaptation_back_on():
+    """A transient fault trips the guard; with rearm_cycles the deformation comes back."""
+    sc = rfpt.load_scenario("vdp_double_compartment_noisy")
+    base = sc.simulate()
+    injected = {k: float(base.q_measured[k]) + 0.3 for k in range(8000, 8003)}  # 3-cycle glitch
+    g = Guards(max_deformation=3000.0, growth_floor=2000.0, rearm_cycles=200)
+    res = with_guards(sc, g).simulate(injected=injected)
+    trips = [f for f in res.faults if f.code in DIVERGENCE_FAULTS]
+    assert trips and 8000 <= trips[0].step < 8010
+    off = [f.step for f in res.faults if f.code == FAULT_ADAPTATION_OFF]
+    assert len(off) == 200 and off[-1] == trips[0].step + 200  # then adapting again
+    tail = slice(off[-1] + 500, None)
+    assert np.all(res.fault[tail] == 0)
+    assert np.max(np.abs(res.error[tail])) < 2 * base.metrics().steady_state_max_error
+    latched = with_guards(sc, dataclasses.replace(g, rearm_cycles=0)).simulate(
+        injected=injected)
+    assert latched.fault[-1] == FAULT_ADAPTATION_OFF  # without rearm: until reset()

@@ -27,7 +27,9 @@ controller can see, each rule one function here:
 Reaction to a divergence fault (the last four): the controller falls back to plain computed
 torque with its approximate model (``q_def = q_des``, no adaptation), a bounded law that needs
 no realized acceleration, and stays there, flagging ``FAULT_ADAPTATION_OFF`` every cycle,
-until :meth:`~rfpt.controllers.Controller.reset`.  The cycle that trips a guard already
+until :meth:`~rfpt.controllers.Controller.reset` — or, with ``rearm_cycles > 0``, for that
+many cycles, after which the deformation starts again from ``q_def = q_des`` (and trips again
+if the cause persists).  The cycle that trips a guard already
 outputs the fallback.  Every guard is off by default (infinite bounds); a guard that never
 trips changes nothing: a healthy run is bit-identical with guards on and off.
 """
@@ -60,6 +62,9 @@ class Guards:
         Output magnitude counted as saturated (e.g. the actuator limit).
     max_saturated_cycles : int
         Consecutive saturated cycles tolerated.
+    rearm_cycles : int
+        Cycles in the fallback after which the adaptation switches itself back on (the pair's
+        filters are kept current meanwhile); 0: stay in the fallback until ``reset()``.
     """
 
     max_jump: float = math.inf
@@ -69,6 +74,7 @@ class Guards:
     max_error: float = math.inf
     u_limit: float = math.inf
     max_saturated_cycles: int = 100
+    rearm_cycles: int = 0
 
     def __post_init__(self) -> None:
         for name in ("max_jump", "max_deformation", "growth_floor", "max_error", "u_limit"):
@@ -79,6 +85,9 @@ class Guards:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ValueError(f"guards.{name} must be an integer >= 1, got {v!r}")
+        v = self.rearm_cycles
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise ValueError(f"guards.rearm_cycles must be an integer >= 0, got {v!r}")
 
     @property
     def active(self) -> bool:
@@ -90,7 +99,7 @@ class Guards:
         """The guard entries of the controller's parameter array (layout ``G_*``)."""
         return [self.max_jump, self.max_deformation, self.growth_floor,
                 float(self.growth_cycles), self.max_error, self.u_limit,
-                float(self.max_saturated_cycles)]
+                float(self.max_saturated_cycles), float(self.rearm_cycles)]
 
 
 # layout of the packed guards (relative to the controller's guard offset)
@@ -101,7 +110,8 @@ G_GROWTH_CYCLES = 3
 G_MAX_ERROR = 4
 G_U_LIMIT = 5
 G_MAX_SATURATED = 6
-N_GUARDS = 7
+G_REARM_CYCLES = 7
+N_GUARDS = 8
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -85,6 +85,7 @@ from ._guards import (
     G_MAX_ERROR,
     G_MAX_JUMP,
     G_MAX_SATURATED,
+    G_REARM_CYCLES,
     G_U_LIMIT,
     N_GUARDS,
     Guards,
@@ -358,6 +359,20 @@ def _lowpass_delay_rest(p: np.ndarray, off: int, s: np.ndarray, soff: int, doff:
     s[doff + n] = 0.0
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _feed_pair(p: np.ndarray, s: np.ndarray, variant: int, def_in: float,
+               real_in: float) -> tuple[float, float]:
+    """The (previous deformed, realized) acceleration pair as the deformation sees it:
+    through identical compartments, low-pass + delay lines, or raw (one cycle old)."""
+    if variant == VARIANT_LOWPASS_DELAY:
+        return (_lowpass_delay(p, P_LOWPASS_ACC, s, S_F_DEF, S_DELAY_DEF, def_in),
+                _lowpass_delay(p, P_LOWPASS_ACC, s, S_F_REAL, S_DELAY_REAL, real_in))
+    if variant != VARIANT_EXACT_DELAY:
+        return (_filt(p, P_FILTER_ACC, s, S_F_DEF, def_in),
+                _filt(p, P_FILTER_ACC, s, S_F_REAL, real_in))
+    return def_in, real_in
+
+
 @njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loop
 def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_meas: float,
               q_nom: float, dq_nom: float, ddq_nom: float) -> float:
@@ -451,22 +466,22 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
         real_used = ddq_raw
         if fallback:
             fault = FAULT_ADAPTATION_OFF
+            # keep the pair's filters current, so that a re-armed deformation starts on
+            # the recent past
+            _feed_pair(p, s, variant, s[S_DEF_PREV], ddq_raw)
+            s[S_FALLBACK] += 1.0
+            rearm = p[P_GUARDS + G_REARM_CYCLES]
+            if rearm > 0.0 and s[S_FALLBACK] > rearm:  # adaptation back on next cycle
+                s[S_FALLBACK] = 0.0
+                s[S_GROWTH] = 0.0
+                s[S_SATURATED] = 0.0
     elif fault != FAULT_NONE:
         # a substituted sample tells nothing about the realized acceleration: hold q_def
         ddq_def = s[S_DEF_PREV]
         def_used = s[D_DDQ_DEF_USED]
         real_used = s[D_DDQ_REAL_USED]
     else:
-        def_in = s[S_DEF_PREV]
-        if lowpass:
-            def_used = _lowpass_delay(p, P_LOWPASS_ACC, s, S_F_DEF, S_DELAY_DEF, def_in)
-            real_used = _lowpass_delay(p, P_LOWPASS_ACC, s, S_F_REAL, S_DELAY_REAL, ddq_raw)
-        elif filtered:
-            def_used = _filt(p, P_FILTER_ACC, s, S_F_DEF, def_in)
-            real_used = _filt(p, P_FILTER_ACC, s, S_F_REAL, ddq_raw)
-        else:
-            def_used = def_in
-            real_used = ddq_raw
+        def_used, real_used = _feed_pair(p, s, variant, s[S_DEF_PREV], ddq_raw)
         ddq_def = deformation(def_used, real_used, ddq_des, p[P_K_C], p[P_B_C], p[P_A_C])
         # divergence guards on the deformation (off: infinite bounds never trip)
         deviation = abs(ddq_def - ddq_des)

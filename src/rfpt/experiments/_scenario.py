@@ -259,7 +259,8 @@ def _guards(t: Table) -> Guards:
               for n in ("max_jump", "max_deformation", "growth_floor", "max_error", "u_limit")}
     out = Guards(growth_cycles=g.integer("growth_cycles", 3, min=1, max=10**6),
                  max_saturated_cycles=g.integer("max_saturated_cycles", 100, min=1,
-                                                max=10**9), **bounds)
+                                                max=10**9),
+                 rearm_cycles=g.integer("rearm_cycles", 0, min=0, max=10**9), **bounds)
     g.done()
     return out
 

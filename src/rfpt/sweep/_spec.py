@@ -223,6 +223,8 @@ class Sweep:
                      or msg.startswith(k + ".")]
             if not named:
                 named = [k for k in over if k.split(".")[-1] in msg] or list(over)
+            if not named:  # no axis at this point: the base or [fixed] is what is wrong
+                raise SweepError(f"base/fixed: {msg}") from None
             desc = ", ".join(f"{k} = {over[k]!r}" for k in named)
             raise SweepError(f"axes.{named[0]}: point {desc}: {msg}") from None
 
