@@ -76,7 +76,7 @@ def test_low_frequency_delay_is_n_tau(n):
 
 
 def test_euler_at_h_equal_tau_is_a_pure_delay():
-    """PAPER-NOTES §3.6: explicit Euler with h = tau turns S2/tau into a pure delay.
+    """docs/conventions.md §3.6: explicit Euler with h = tau turns S2/tau into a pure delay.
 
     With the newest sample held over the preceding period (the loop's convention), y[k] is
     u[k-1]: n - 1 = 1 sample here (n = 2 samples with the input held over the next period).

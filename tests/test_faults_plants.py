@@ -77,7 +77,8 @@ def test_tracking_recovers_after_the_fault(tables, plant):
 
 
 def test_bc_sign_error_is_detected_as_divergence_before_the_state_is_non_finite():
-    """Bc = +1 on the paper's van der Pol (PAPER-NOTES 3.8): the loop's error bound stops it."""
+    """Bc = +1 on the paper's van der Pol (docs/conventions.md §3.8): the loop's error bound
+    stops it."""
     sc = load_scenario("vdp_double_compartment_noisy").with_overrides(
         {"controller.b_c": 1, "duration": 5.0})
     for bound, latest in ((1.0e6, 2.5), (10.0, 0.1)):

@@ -48,7 +48,7 @@ VDP_GUARDS = Guards(max_deformation=3000.0, growth_floor=2000.0)
 
 @pytest.mark.parametrize("seed", [1, 2, 3, 4])
 def test_wrong_sign_of_bc_is_caught_before_the_actuator_limit(seed):
-    """Bc = +1 on the paper's van der Pol (PAPER-NOTES §3.8) repels the iteration."""
+    """Bc = +1 on the paper's van der Pol (docs/conventions.md §3.8) repels the iteration."""
     sc = rfpt.load_scenario("vdp_double_compartment_noisy").with_overrides(
         {"controller.b_c": 1, "actuator.u_min": -3000.0, "actuator.u_max": 3000.0})
     unguarded = sc.simulate(seed=seed)

@@ -123,7 +123,7 @@ def test_compartments_beat_the_exact_delay_on_encoder_counts():
 
 
 def test_paper_b_c_needs_the_reversed_polarity():
-    """PAPER-NOTES §3.8: B_c = +1 diverges with a positive drive and works when reversed."""
+    """docs/conventions.md §3.8: B_c = +1 diverges with a positive drive and works when reversed."""
     sc = load_scenario("motor_double_compartment").with_overrides({"duration": 6.0})
     good = sc.simulate().metrics()
     wrong = sc.with_overrides({"controller.b_c": 1}).simulate()

@@ -54,7 +54,7 @@ static RFPT_REAL double_compartment_step(const rfpt_compartment_t *c, RFPT_REAL 
 
 static void double_compartment_rest(const rfpt_compartment_t *c, RFPT_REAL x[2], RFPT_REAL u0)
 {
-    /* at rest under a constant input u0: S_1 = S_2 = tau u0 (PAPER-NOTES 3.5, quiet past) */
+    /* at rest under a constant input u0: S_1 = S_2 = tau u0 (docs/conventions.md §3.5, quiet past) */
     RFPT_REAL tau = RFPT_C(1.0) / c->inv_tau;
     x[0] = tau * u0;
     x[1] = tau * u0;
@@ -207,7 +207,7 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
     c = s->core;
     first = c.started == 0;
     if (first) {
-        /* quiet past (PAPER-NOTES 3.5): history at the first sample, position filters at rest */
+        /* quiet past (docs/conventions.md §3.5): history at the first sample, position filters at rest */
         for (i = 0; i < RFPT_HISTORY; ++i)
             c.hist[i] = q_meas;
         double_compartment_rest(&p->filter_qv, c.f_q, q_meas);

@@ -5,7 +5,8 @@ response ``F`` (here affine, ``F(x) = slope x + offset``, ``slope = F'`` of eq. 
 eq. 15 (:func:`rfpt.blocks.deformation`).  Near its fixed point it contracts iff
 ``|G'| < 1`` (eq. 19-21), ``G' = 1 + B_c A_c (x* + K_c) F'``.
 
-The *filtered loop* is what the controller actually iterates (PAPER-NOTES §3.3, §4): the pair
+The *filtered loop* is what the controller actually iterates (docs/conventions.md §3.3, §4):
+the pair
 (previous deformed acceleration, realized acceleration answering it) reaches ``G`` through the
 compartments, and the realized acceleration is estimated from sampled positions by eq. 32b::
 
@@ -585,7 +586,7 @@ def recommend_deformation(slope_range: tuple[float, float], k_c: float,
     loop : dict, optional
         Keyword arguments of :func:`filtered_loop_poles` (``tau_acc``, ``dt``, ``n``,
         ``method``, ``measurement``, ``filtered``) to give the range where the filtered loop
-        contracts too (PAPER-NOTES §4).
+        contracts too (docs/conventions.md §4).
     """
     s_lo, s_hi = sorted(float(v) for v in slope_range)
     if not (math.isfinite(s_lo) and math.isfinite(s_hi)) or s_lo * s_hi <= 0:

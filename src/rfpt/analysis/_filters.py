@@ -12,7 +12,7 @@ Two discrete-time conventions exist for the same coefficients ``(Phi, Gamma)``:
     ``y[k] = C x[k]``: input ``u[k]`` is held over ``[t_k, t_{k+1})``; at the sample instants
     it reproduces the continuous response exactly.
 ``"controller"``
-    what the controller does (PAPER-NOTES §3.3): the newest input ``u[k]`` is taken as held
+    what the controller does (docs/conventions.md §3.3): the newest input ``u[k]`` is taken as held
     over ``[t_{k-1}, t_k]`` and the output read at ``t_k``, ``y[k] = C (Phi x[k-1] + Gamma u[k])``.
     It is the ``"zoh"`` system times ``z`` (one sample earlier): its low-frequency delay is
     one ``dt`` less, about ``n tau - dt/2`` against about ``n tau + dt/2`` for ``"zoh"``

@@ -12,7 +12,7 @@ from ._runner import METRIC_KEYS
 COLUMNS = {"max_error": "max abs(e)", "steady_state_max_error": "steady-state max abs(e)",
            "rms_error": "rms e", "control_effort": "rms u",
            "control_total_variation": "TV(u)", "diverged": "diverged"}
-PAPER_VDP = ("Paper §4.1 (noise-free; the paper's figures, PAPER-NOTES §1): without the "
+PAPER_VDP = ("Paper §4.1 (noise-free; the paper's figures, docs/conventions.md §1): without the "
              "compartment model max |e| ≈ 0.274 m, steady-state ≈ 0.082 m; with it ≈ 0.147 m "
              "and ≈ 0.025 m.")
 

@@ -1,12 +1,12 @@
 """RFPT adaptive computed-torque control (paper §2, Fig. 1) with its feedback treatments.
 
-One control cycle at ``t_k`` (PAPER-NOTES §3.3):
+One control cycle at ``t_k`` (docs/conventions.md §3.3):
 
 1. sample the position ``q_k``; estimate velocity and acceleration (eq. 32a/32b);
 2. form the position and velocity the error rule uses: raw (``exact_delay``), or through a
    double compartment each (``double_compartment``, eq. 22/29); in
    ``double_compartment_aligned`` the nominal ``q_N`` and ``dq_N`` pass through identical
-   compartments too, so that the rule compares time-aligned signals (PAPER-NOTES §5); in
+   compartments too, so that the rule compares time-aligned signals (docs/conventions.md §5); in
    ``lowpass_delay`` (the "formerly used" treatment, paper §1, §3) each of these signals goes
    through a separate first-order low-pass (one compartment, eq. 22a, output ``S_1 / tau``)
    followed by an exact delay line of ``delay_samples`` whole samples;
@@ -187,7 +187,7 @@ class RFPTConfig:
     tau_acc : float or None
         Time constant [s] of the compartments (``lowpass_delay``: of the first-order
         low-passes) on the (deformed, realized) acceleration pair; ``None``: the same as
-        ``tau`` (PAPER-NOTES §3.4).
+        ``tau`` (docs/conventions.md §3.4).
     delay_samples : int
         ``lowpass_delay`` only: length of the exact delay line after each low-pass, in whole
         control periods (0..``MAX_DELAY_SAMPLES``).  The default 1 with ``tau = dt`` gives a
@@ -197,7 +197,7 @@ class RFPTConfig:
     discretization : {"exact", "euler"}
         Discretization of the compartments; ``"euler"`` only for contrast.
     filter_position, filter_velocity : bool
-        Which signals the compartments filter for the error rule (PAPER-NOTES §3.10); the
+        Which signals the compartments filter for the error rule (docs/conventions.md §3.10); the
         van der Pol case filters both (§4), the motor only the velocity (§4.2).
     derivatives : {"backward_difference", "measured"}
         Velocity/acceleration from eq. 32 on the sampled position, or given each cycle.
@@ -416,7 +416,8 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     lowpass = variant == VARIANT_LOWPASS_DELAY
     first = s[S_STARTED] == 0.0
     if first:
-        # quiet past (PAPER-NOTES §3.5): history at the first sample, position filters at rest
+        # quiet past (docs/conventions.md §3.5): history at the first sample, position
+        # filters at rest
         for i in range(HISTORY):
             s[S_HIST + i] = q_meas
         _rest(p, P_FILTER_QV, s, S_F_Q, q_meas)

@@ -8,7 +8,7 @@ delay, the double compartment and the time-aligned double compartment:
 
 - the ideal fixed cycle (deterministic: the encoder is noise-free, so no seed);
 - a "realistic MCU" timing (jitter, read and output latency, rare overruns; several seeds);
-- the B_c sign / drive polarity question (PAPER-NOTES §3.8);
+- the B_c sign / drive polarity question (docs/conventions.md §3.8);
 - a study of the steady-state error against jitter, latencies and missed cycles.
 
 Writes figures in the manner of Figs. 8, 9 and 10, ``metrics.json`` and ``report.md``.
@@ -316,7 +316,7 @@ def write_report(rows, n_seeds: int, elapsed_s: float, path: Path, duration: flo
         f"- **Encoder**: 8384 counts/rev (2096 CPR × 4), {quantum:.3e} rad per count, counting "
         "the true angle (floor to whole counts); no other noise. Velocity and acceleration by "
         "eq. 32 on the counts; the compartments filter the estimates, not q (§4.2, "
-        "PAPER-NOTES §3.10).",
+        "docs/conventions.md §3.10).",
         "- **Drive**: eq. 34, 8-bit signed PWM from 12 V, averaged H-bridge.",
         "- **Controller**: eq. 33 with A_m = 1, B_m = 0 (Q = q̈Def in PWM counts), "
         "τ = 5 ms, δt = 1 ms, Λ = 15 s⁻¹, K_c = 1e6, A_c = 0.6/K_c, **B_c = −1 with polarity "

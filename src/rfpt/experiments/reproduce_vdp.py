@@ -4,7 +4,7 @@ Runs the shipped van der Pol scenarios, noise-free and with sigma = 5e-4 m over 
 for RFPT with the exact delay, with the double compartment, with the time-aligned double
 compartment, and for plain computed torque; writes figures in the manner of Figs. 4, 5 and 6,
 ``metrics.json`` and ``report.md`` with the paper's numbers next to ours.  Nothing is tuned to
-the paper's numbers: the settings are Table 1, §4.1 and PAPER-NOTES §3.
+the paper's numbers: the settings are Table 1, §4.1 and docs/conventions.md §3.
 """
 
 from __future__ import annotations
@@ -257,7 +257,7 @@ def write_report(summary, n_seeds: int, elapsed_s: float, path: Path) -> None:
         " approximate model), Λ = 16 s⁻¹, K_c = 1e5, B_c = −1, A_c = 0.9/K_c, δt = τ = 1 ms, "
         f"q_N(t) = {amp:g} sin({omega:g} t) m for 20 s from rest, eq. 32 derivatives on the "
         "sampled position, exact ZOH compartments with a quiet past, 4 RK4 sub-steps per cycle "
-        "(PAPER-NOTES §3). e = q_N − q on the true position; steady state = last 10 s. "
+        "(docs/conventions.md §3). e = q_N − q on the true position; steady state = last 10 s. "
         f"Noisy cases: σ = {NOISE_SIGMA:g} m, seeds 1–{n_seeds}, shown as median "
         "[min–max]. Nothing was tuned to the paper's numbers.",
         "",
@@ -286,7 +286,8 @@ def write_report(summary, n_seeds: int, elapsed_s: float, path: Path) -> None:
         f"{ed0['steady_state_max_error_median']:.4f} m steady state, the paper 0.082 m. With "
         "unfiltered, one-cycle-old signals and no noise, the iteration tracks almost "
         "perfectly in our simulation. The paper does not give its trajectory, the alignment "
-        "of its samples or how it got its velocity and acceleration (PAPER-NOTES §3.1–3.3), "
+        "of its samples or how it got its velocity and acceleration "
+        "(docs/conventions.md §3.1–3.3), "
         "so we cannot tell which of these makes its exact-delay case worse. What we can say: "
         f"with noise, our exact-delay steady-state error is "
         f"{edn['steady_state_max_error_median']:.4f} m, the same order as the paper's 0.082 m, "

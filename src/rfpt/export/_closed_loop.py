@@ -2,7 +2,8 @@
 
 The golden-vector replay is open loop: the recorded inputs do not answer the C controller's
 outputs, so nothing contracts the rounding that the deformation (eq. 15) accumulates.  In the
-deployed loop the plant's response does (PAPER-NOTES 3.8, ``G' = 1 + B_c A_c K_c F'``).  This
+deployed loop the plant's response does (docs/conventions.md §3.8,
+``G' = 1 + B_c A_c K_c F'``).  This
 loop runs the Python and the C controller against the same plant, trajectory and noise sequence
 and compares the tracking errors they achieve.
 """

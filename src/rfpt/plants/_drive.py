@@ -2,7 +2,7 @@
 
 The quasi model-free controller's output ``Q`` (eq. 33) becomes an 8-bit duty ``min(|Q|, 255)``
 with direction ``sign(Q)``; ``polarity`` (+1 or -1) says whether a positive command drives the
-motor in the positive direction (PAPER-NOTES §3.8).
+motor in the positive direction (docs/conventions.md §3.8).
 """
 
 from __future__ import annotations

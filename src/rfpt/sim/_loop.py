@@ -51,7 +51,7 @@ ACTUATOR_MAX = 1
 ACTUATOR_PWM_MAX = 2
 """Full-scale duty of a PWM drive (eq. 34); 0: no PWM, the clipped command is applied."""
 ACTUATOR_POLARITY = 3
-"""+1: a positive command drives positive; -1: reversed wiring (PAPER-NOTES §3.8)."""
+"""+1: a positive command drives positive; -1: reversed wiring (docs/conventions.md §3.8)."""
 ACTUATOR_DEAD_BAND = 4
 """Duty counts below which the bridge outputs nothing."""
 N_ACTUATOR = 5

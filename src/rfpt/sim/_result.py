@@ -46,7 +46,8 @@ COLUMN_DOCS = {
 
 @dataclass(frozen=True)
 class Metrics:
-    """Tracking metrics of a run, with ``e = q_N - q`` on the true position (PAPER-NOTES §3.7).
+    """Tracking metrics of a run, with ``e = q_N - q`` on the true position
+    (docs/conventions.md §3.7).
 
     Attributes
     ----------

@@ -49,7 +49,7 @@ class Actuator:
         ``polarity * sign(Q) * min(|Q|, pwm_max)`` of eq. 34 (255 for 8 bit), which the plant
         receives (e.g. a DC motor behind an H-bridge).
     polarity : float
-        +1: a positive command drives the plant positively; -1: reversed (PAPER-NOTES §3.8).
+        +1: a positive command drives the plant positively; -1: reversed (docs/conventions.md §3.8).
     dead_band : float
         Duty counts below which the drive outputs nothing (0: none).
     """

@@ -28,7 +28,7 @@ N_TRAJECTORY = 6
 class Trajectory:
     """A nominal trajectory (SI: position in m or rad, ``omega`` in rad/s, times in s).
 
-    Defaults: PAPER-NOTES §3.1, ``q_N(t) = 1.5 sin(10 t)``.
+    Defaults: docs/conventions.md §3.1, ``q_N(t) = 1.5 sin(10 t)``.
     """
 
     kind: Literal["sine", "smooth_sine"] = "sine"

@@ -2,7 +2,7 @@
 
 The table has one row per combination of the non-seed grid axes; the runs over ``seed`` (and
 ``sample``) are summarized by median, minimum and maximum of each error metric and the
-fraction of diverged runs (PAPER-NOTES §3.7: with noise, quote several seeds, never one).
+fraction of diverged runs (docs/conventions.md §3.7: with noise, quote several seeds, never one).
 """
 
 from __future__ import annotations
