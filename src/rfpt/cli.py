@@ -21,9 +21,10 @@ def _registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
     from .export import _cli as export_cli
     from .faults import _cli as faults_cli
     from .sweep import _cli as sweep_cli
+    from .tune import _cli as tune_cli
 
     return [experiments_cli.register, analysis_cli.register, sweep_cli.register,
-            export_cli.register, compare_cli.register, faults_cli.register]
+            export_cli.register, compare_cli.register, faults_cli.register, tune_cli.register]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -38,13 +39,21 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for register in _registrars():
         register(sub)
+    for command in sub.choices.values():  # every command: no progress bar with --quiet
+        if not any("--quiet" in a.option_strings for a in command._actions):
+            command.add_argument("--quiet", action="store_true",
+                                 help="no progress bar (there is none when standard error is "
+                                      "not a terminal either)")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``rfpt`` console script."""
+    from . import _progress
+
     parser = build_parser()
     args = parser.parse_args(argv)
+    _progress.set_quiet(getattr(args, "quiet", False))
     if not getattr(args, "func", None):
         parser.print_help()
         return EXIT_BAD_INPUT

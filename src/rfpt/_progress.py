@@ -1,0 +1,115 @@
+"""Progress bars with an ETA for the long commands (reproduce, compare, faults, sweep, tune).
+
+One helper for every command: :func:`progress` (a context manager giving a bar with
+``update(n)``) and :func:`track` (an iterator wrapper).  A bar is drawn with tqdm on standard
+error only when standard error is a terminal and the command was not asked to be quiet
+(``--quiet``, which :func:`rfpt.cli.main` passes on through :func:`set_quiet`); otherwise the
+helpers do nothing and print nothing, so pipes, logs and CI output stay clean.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from typing import IO, Any, TypeVar
+
+T = TypeVar("T")
+
+_QUIET = False
+
+
+def set_quiet(quiet: bool) -> None:
+    """Default of the ``quiet`` argument of :func:`progress` and :func:`track` (the CLI sets
+    it from ``--quiet`` at every invocation)."""
+    global _QUIET
+    _QUIET = bool(quiet)
+
+
+def is_quiet() -> bool:
+    """The current default set by :func:`set_quiet`."""
+    return _QUIET
+
+
+def enabled(quiet: bool | None = None, file: IO[str] | None = None) -> bool:
+    """Whether a bar is drawn: not quiet, and ``file`` (default standard error) a terminal."""
+    if _QUIET if quiet is None else quiet:
+        return False
+    stream = sys.stderr if file is None else file
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # closed or not a real stream
+        return False
+
+
+class _NoBar:
+    """What :func:`progress` gives when no bar is drawn: the same methods, doing nothing."""
+
+    n = 0
+
+    def update(self, n: float = 1) -> None:
+        self.n += n
+
+    def set_postfix_str(self, s: str = "", refresh: bool = True) -> None:
+        pass
+
+    def set_description_str(self, desc: str = "", refresh: bool = True) -> None:
+        pass
+
+    def refresh(self) -> None:
+        pass
+
+    def close(self) -> None:
+        pass
+
+
+@contextmanager
+def progress(total: float | None, desc: str = "", *, quiet: bool | None = None,
+             unit: str = "it", file: IO[str] | None = None) -> Iterator[Any]:
+    """A progress bar with an ETA for ``total`` units of work.
+
+    Parameters
+    ----------
+    total : float or None
+        Units of work expected (``None``: unknown, no ETA).
+    desc : str
+        Label in front of the bar.
+    quiet : bool, optional
+        No bar when true (default: the setting of :func:`set_quiet`).
+    unit : str
+        Name of one unit (``"run"``, ``"trial"``).
+    file : text stream, optional
+        Where to draw (default standard error); no bar unless it is a terminal.
+
+    Yields
+    ------
+    bar
+        A ``tqdm`` bar, or an object with the same ``update``/``set_postfix_str`` methods that
+        draws nothing.
+    """
+    if not enabled(quiet, file):
+        yield _NoBar()
+        return
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr if file is None else file,
+               dynamic_ncols=True, leave=True, mininterval=0.2)
+    try:
+        yield bar
+    finally:
+        bar.close()
+
+
+def track(iterable: Iterable[T], desc: str = "", *, total: float | None = None,
+          quiet: bool | None = None, unit: str = "it",
+          file: IO[str] | None = None) -> Iterator[T]:
+    """Iterate ``iterable`` with a progress bar (see :func:`progress`)."""
+    if total is None:
+        try:
+            total = len(iterable)  # type: ignore[arg-type]
+        except TypeError:
+            total = None
+    with progress(total, desc, quiet=quiet, unit=unit, file=file) as bar:
+        for item in iterable:
+            yield item
+            bar.update(1)
