@@ -1,7 +1,8 @@
 """Progress bars with an ETA for the long commands (reproduce, compare, faults, sweep, tune).
 
 One helper for every command: :func:`progress` (a context manager giving a bar with
-``update(n)``) and :func:`track` (an iterator wrapper).  A bar is drawn with tqdm on standard
+``update(n)``), :func:`track` (an iterator wrapper) and :func:`start_bar` (a bar to close by
+hand).  A bar is drawn with tqdm on standard
 error only when standard error is a terminal and the command was not asked to be quiet
 (``--quiet``, which :func:`rfpt.cli.main` passes on through :func:`set_quiet`); otherwise the
 helpers do nothing and print nothing, so pipes, logs and CI output stay clean.
@@ -63,6 +64,18 @@ class _NoBar:
         pass
 
 
+def start_bar(total: float | None, desc: str = "", *, quiet: bool | None = None,
+              unit: str = "it", file: IO[str] | None = None) -> Any:
+    """A bar as :func:`progress` yields it, for loops that cannot sit in a ``with`` block:
+    call ``update(n)`` as work finishes and ``close()`` at the end."""
+    if not enabled(quiet, file):
+        return _NoBar()
+    from tqdm import tqdm
+
+    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr if file is None else file,
+                dynamic_ncols=True, leave=True, mininterval=0.2)
+
+
 @contextmanager
 def progress(total: float | None, desc: str = "", *, quiet: bool | None = None,
              unit: str = "it", file: IO[str] | None = None) -> Iterator[Any]:
@@ -87,13 +100,7 @@ def progress(total: float | None, desc: str = "", *, quiet: bool | None = None,
         A ``tqdm`` bar, or an object with the same ``update``/``set_postfix_str`` methods that
         draws nothing.
     """
-    if not enabled(quiet, file):
-        yield _NoBar()
-        return
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, desc=desc, unit=unit, file=sys.stderr if file is None else file,
-               dynamic_ncols=True, leave=True, mininterval=0.2)
+    bar = start_bar(total, desc, quiet=quiet, unit=unit, file=file)
     try:
         yield bar
     finally:

@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import start_bar
 from ..sim._loop import M_MISSED_CYCLES
 from ._scenario import Scenario, load_scenario
 
@@ -98,10 +99,13 @@ def _row(sc: Scenario, res, load: str, seed: int | None, group: str) -> dict[str
             "missed_cycles": int(res.metrics_array[M_MISSED_CYCLES])}
 
 
-def _run(sc: Scenario, load: str, seeds: list[int | None], group: str, rows: list) -> Any:
+def _run(sc: Scenario, load: str, seeds: list[int | None], group: str, rows: list,
+         bar: Any = None) -> Any:
     first = None
     for seed in seeds:
         res = sc.simulate(seed=0 if seed is None else seed)
+        if bar is not None:
+            bar.update(1)
         rows.append(_row(sc, res, load, seed, group))
         if first is None:
             first = res
@@ -114,23 +118,30 @@ def run_cases(n_seeds: int, duration: float | None = None) -> tuple[list[dict[st
     rows: list[dict[str, Any]] = []
     examples: dict[Any, Any] = {}
     seeds: list[int | None] = list(range(1, n_seeds + 1))
+    n_study = sum(len(STUDY_VARIANTS) * (n_seeds if any(
+        k in timing_of(level) for k in ("jitter_scale", "miss_probability")) and level else 1)
+        for _, _, levels, timing_of in STUDY for level in levels)
+    bar = start_bar(len(LOADS) * len(VARIANTS) * (1 + n_seeds) + 2 + n_study,
+                    "reproduce motor", unit="run")
     for load in LOADS:
         for variant in VARIANTS:
             sc = case_scenario(variant, load, duration=duration)
-            examples[("ideal", load, variant)] = _run(sc, load, [None], "ideal", rows)
+            examples[("ideal", load, variant)] = _run(sc, load, [None], "ideal", rows, bar)
             sc = case_scenario(variant, load, REALISTIC_TIMING, duration=duration)
-            examples[("realistic", load, variant)] = _run(sc, load, seeds, "realistic", rows)
+            examples[("realistic", load, variant)] = _run(sc, load, seeds, "realistic", rows,
+                                                          bar)
     for polarity in (1, -1):  # the paper's B_c = +1 with either drive polarity
         sc = case_scenario("double_compartment", "none", duration=duration,
                            **{"controller.b_c": 1, "actuator.polarity": polarity})
-        examples[("paper_bc", polarity)] = _run(sc, "none", [None], "paper_b_c", rows)
+        examples[("paper_bc", polarity)] = _run(sc, "none", [None], "paper_b_c", rows, bar)
     for _, _, levels, timing_of in STUDY:
         for level in levels:
             timing = timing_of(level)
             random = any(k in timing for k in ("jitter_scale", "miss_probability")) and level
             for variant in STUDY_VARIANTS:
                 sc = case_scenario(variant, "none", timing, duration=duration)
-                _run(sc, "none", seeds if random else [None], "study", rows)
+                _run(sc, "none", seeds if random else [None], "study", rows, bar)
+    bar.close()
     return rows, examples
 
 

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import start_bar
 from ._scenario import Scenario, load_scenario
 
 PAPER = {
@@ -54,18 +55,21 @@ def run_cases(n_seeds: int) -> tuple[list[dict[str, Any]], dict[tuple[str, float
     """Every case; returns the metrics rows and, per (variant, sigma), one run for figures."""
     rows: list[dict[str, Any]] = []
     examples: dict[tuple[str, float], Any] = {}
+    bar = start_bar(len(VARIANTS) * (1 + n_seeds), "reproduce vdp", unit="run")
     for sigma in (0.0, NOISE_SIGMA):
         seeds: list[int | None] = [None] if sigma == 0.0 else list(range(1, n_seeds + 1))
         for variant in VARIANTS:
             sc = case_scenario(variant, sigma)
             for seed in seeds:
                 res = sc.simulate(seed=0 if seed is None else seed)
+                bar.update(1)
                 m = res.metrics()
                 rows.append({"variant": variant, "noise_sigma": sigma, "seed": seed,
                              "max_error": m.max_error,
                              "steady_state_max_error": m.steady_state_max_error,
                              "rms_error": m.rms_error, "diverged": m.diverged})
                 examples.setdefault((variant, sigma), res)
+    bar.close()
     return rows, examples
 
 

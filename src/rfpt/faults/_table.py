@@ -29,9 +29,10 @@ from typing import Any
 
 import numpy as np
 
+from .._progress import start_bar
 from ..controllers import DIAGNOSTIC_NAMES, FAULT_REASONS
 from ..sim import Actuator, Faults, InjectedFault
-from ..sim._batch import run_spec, simulate_batch
+from ..sim._batch import BatchResult, run_spec, simulate_batch
 from ..sim._loop import L_Q, L_QN, L_T, L_U, L_UA, M_DIVERGED, N_LOG_BASE
 
 VARIANTS = ("exact_delay", "double_compartment", "double_compartment_aligned")
@@ -233,7 +234,17 @@ def fault_table(scenario: Any, *, variants: Sequence[str] = VARIANTS, start: flo
             sc = dataclasses.replace(healthy[v], faults=Faults((c.event,), seed=seed))
             runs.append(run_spec(sc, seed, DIVERGED_ERROR_BOUND))
             meta.append((v, c))
-    res = simulate_batch(runs, log_every=1, threads=threads)
+    bar = start_bar(len(runs), "faults", unit="run")  # in parts, for the progress bar
+    step = max(16, -(-len(runs) // 20))
+    parts = []
+    for i in range(0, len(runs), step):
+        parts.append(simulate_batch(runs[i:i + step], log_every=1, threads=threads))
+        bar.update(len(parts[-1]))
+    bar.close()
+    res = BatchResult(np.concatenate([p.metrics_array for p in parts]),
+                      np.concatenate([p.final_state for p in parts]),
+                      np.concatenate([p.log for p in parts]), 1) if parts else \
+        simulate_batch([], log_every=1)
     rows = []
     for i, (v, c) in enumerate(meta):
         k0, k1f = c.event.cycles(dt)

@@ -35,6 +35,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """``rfpt sweep SWEEP.toml --out DIR``."""
     from pathlib import Path
 
+    from .. import _progress
     from ._api import run_sweep
     from ._spec import SweepError, load_sweep
 
@@ -46,7 +47,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     sweep.validate()
     ds = run_sweep(sweep, args.out, resume=args.resume, scheduler=args.scheduler,
                    workers=args.workers, threads=args.threads, max_chunks=args.max_chunks,
-                   progress=not args.no_progress, report=not args.no_report)
+                   progress=not args.no_progress and _progress.enabled(),  # off: --quiet, no tty
+                   report=not args.no_report)
     out = Path(args.out)
     state = "complete" if ds.attrs["complete"] else \
         f"partial ({ds.attrs['runs_done']}/{ds.attrs['runs']} runs; continue with --resume)"
