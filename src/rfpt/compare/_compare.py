@@ -6,6 +6,7 @@ import json
 import time
 from pathlib import Path
 
+from .._progress import start_bar
 from . import _roster, _tuning
 from ._report import plot_traces, write_report
 from ._roster import plant_context, roster
@@ -37,11 +38,14 @@ def run_comparison(plant: str, out: Path, *, quick: bool = False, budget: int | 
     seeds = EVALUATION_SEEDS[:1] if quick else EVALUATION_SEEDS
     entries = roster(ctx)
     tuned, tuning = {}, []
+    bar = start_bar(sum(budget if e.tunables else 1 for e in entries), "compare: tuning",
+                    unit="eval")
     for e in entries:
-        r = tune(e, ctx, budget=budget, duration=train_dur)
+        r = tune(e, ctx, budget=budget, duration=train_dur, on_evaluation=lambda c: bar.update())
         tuned[e.name] = r.best
         tuning.append(r.to_dict())
         log(f"tuned {e.name}: cost {r.start_cost:.4g} -> {r.best_cost:.4g} {r.best}")
+    bar.close()
     rows, traces = evaluate(ctx, entries, tuned, duration, seeds)
     (out / "comparison.json").write_text(json.dumps({"rows": rows}, indent=1))
     (out / "tuning.json").write_text(json.dumps({"procedure": procedure_text(

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._progress import track
 from ..sim import Plant, Sensor, SimulationResult, simulate
 from ..sim._batch import RunSpec, simulate_batch
 from ._roster import Entry, PlantContext
@@ -83,7 +84,7 @@ def monte_carlo(ctx: PlantContext, configs: dict[str, object], n: int, seed: int
     plants = draw_plants(ctx.base.plant, n, seed)
     traj = ctx.base.trajectory
     out: dict[str, dict] = {}
-    for name, cfg in configs.items():
+    for name, cfg in track(configs.items(), "compare: Monte Carlo", unit="controller"):
         specs = [RunSpec(plant, cfg, traj, ctx.noisy_sensor, ctx.base.actuator, duration,
                          seed + 1 + i, ctx.base.substeps) for i, plant in enumerate(plants)]
         batch = simulate_batch(specs) if specs else None

@@ -4,12 +4,11 @@ Procedure (the same for every controller, RFPT included):
 
 1. fix the closed-loop bandwidth at the paper's ``Lambda`` and start the other parameters at
    the points of :mod:`._roster` (the paper's values for RFPT);
-2. search those parameters in log space with a seeded (1+1) evolution strategy (Rechenberg's
-   1/5 success rule: the step grows by 1.5 after a success and shrinks by 1.5^(-1/4) after a
-   failure), initial step ``ln 2``, within ``[start / 20, 20 start]`` (``/ 4``, ``4 x`` for
-   ``A_c K_c``, ``/ 8``, ``8 x`` for ``tau``, ``[3 Lambda, 10 Lambda]`` for the ADRC
-   observer bandwidth), for a fixed ``budget`` of cost
-   evaluations, the start point counting as the first;
+2. search those parameters in log space with the tuner of ``rfpt tune``
+   (:func:`rfpt.tune.minimize`: optuna's seeded multivariate TPE sampler, the first 10
+   evaluations random) within ``[start / 20, 20 start]`` (``/ 4``, ``4 x`` for ``A_c K_c``,
+   ``/ 8``, ``8 x`` for ``tau``, ``[3 Lambda, 10 Lambda]`` for the ADRC observer bandwidth),
+   for a fixed ``budget`` of cost evaluations, the start point counting as the first;
 3. cost of a parameter set: the mean over the training runs of ``rms_error +
    steady_state_max_error`` [m or rad]; a run that diverges costs infinity.  Training runs: the
    training trajectory (never evaluated), once noise-free and once per training noise seed
@@ -19,9 +18,8 @@ Procedure (the same for every controller, RFPT included):
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
-
-import numpy as np
 
 from ..sim import Sensor, simulate
 from ._roster import Entry, PlantContext
@@ -74,32 +72,25 @@ def training_cost(entry: Entry, values: dict[str, float], ctx: PlantContext, dur
 
 
 def tune(entry: Entry, ctx: PlantContext, *, budget: int = DEFAULT_BUDGET,
-         duration: float = 10.0, seed: int = 0) -> TuningResult:
+         duration: float = 10.0, seed: int = 0,
+         on_evaluation: Callable[[float], None] | None = None) -> TuningResult:
     """Tune ``entry`` on the training runs with ``budget`` cost evaluations (module docstring).
 
     Entries without tunable parameters are evaluated once at their (fixed) values.
+    ``on_evaluation(cost)`` is called after every evaluation (the progress bar).
     """
+    from ..tune import ParamRange, minimize
+
     if not (isinstance(budget, int) and budget >= 1):
         raise ValueError(f"budget must be an integer >= 1, got {budget!r}")
     start = entry.start()
-    best_cost = training_cost(entry, start, ctx, duration)
-    history = [best_cost]
     if not entry.tunables:
-        return TuningResult(entry.name, start, start, best_cost, best_cost, 1, history)
-    rng = np.random.default_rng(seed)
-    lo = np.log([t.low for t in entry.tunables])
-    hi = np.log([t.high for t in entry.tunables])
-    x = np.log([t.start for t in entry.tunables])
-    step = math.log(2.0)
-    for _ in range(budget - 1):
-        cand = np.clip(x + step * rng.standard_normal(x.size), lo, hi)
-        values = {t.name: float(math.exp(c)) for t, c in zip(entry.tunables, cand, strict=True)}
-        cost = training_cost(entry, values, ctx, duration)
-        history.append(cost)
-        if cost < best_cost:
-            x, best_cost = cand, cost
-            step *= 1.5
-        else:
-            step *= 1.5 ** -0.25
-    best = {t.name: float(math.exp(c)) for t, c in zip(entry.tunables, x, strict=True)}
+        cost = training_cost(entry, start, ctx, duration)
+        if on_evaluation is not None:
+            on_evaluation(cost)
+        return TuningResult(entry.name, start, start, cost, cost, 1, [cost])
+    space = [ParamRange(t.name, t.low, t.high, True, t.start) for t in entry.tunables]
+    best, best_cost, history = minimize(
+        lambda values: training_cost(entry, values, ctx, duration), space, budget, seed=seed,
+        on_trial=on_evaluation)
     return TuningResult(entry.name, start, best, history[0], best_cost, len(history), history)

@@ -17,7 +17,7 @@ from ._problem import (
 )
 from ._report import best_trial, pareto_mask, pareto_trials, tuned_document
 from ._space import PARAMETERS, ParamRange, default_ranges, parse_range, search_space
-from ._study import make_sampler, open_storage, open_study, split_trials
+from ._study import make_sampler, minimize, open_storage, open_study, split_trials
 from ._tune import make_objective, tune_scenario
 
 __all__ = [
@@ -35,6 +35,7 @@ __all__ = [
     "make_objective",
     "make_problem",
     "make_sampler",
+    "minimize",
     "open_storage",
     "open_study",
     "pareto_mask",

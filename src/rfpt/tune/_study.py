@@ -144,3 +144,37 @@ def split_trials(n_trials: int, workers: int) -> list[int]:
     """``n_trials`` shared among ``workers`` as evenly as possible (first ones get more)."""
     base, extra = divmod(n_trials, workers)
     return [base + (1 if k < extra else 0) for k in range(workers)]
+
+
+def minimize(cost: Callable[[dict[str, float]], float], space: Sequence[Any], budget: int, *,
+             seed: int = 0, start: bool = True,
+             on_trial: Callable[[float], None] | None = None) -> tuple[dict[str, float], float,
+                                                                        list[float]]:
+    """Minimize ``cost(params)`` over ``space`` (:class:`~rfpt.tune.ParamRange` s) with
+    ``budget`` evaluations: seeded multivariate TPE in an in-memory study, the ranges' start
+    point evaluated first (when ``start`` and inside the ranges).
+
+    Returns the best parameters, their cost and the cost of every evaluation in order
+    (``inf`` for a parameter set the cost rejects).
+    """
+    from ._space import in_range
+
+    optuna = _quiet_optuna()
+    budget = _validate.integer("budget", budget, ge=1)
+    study = optuna.create_study(direction="minimize", sampler=make_sampler("tpe", seed))
+    first = {r.name: r.start for r in space}
+    if start and all(in_range(r, first[r.name]) for r in space):
+        study.enqueue_trial(first)
+    history: list[float] = []
+
+    def objective(trial: Any) -> float:
+        c = float(cost({r.name: r.suggest(trial) for r in space}))
+        c = c if math.isfinite(c) else math.inf
+        history.append(c)
+        if on_trial is not None:
+            on_trial(c)
+        return c
+
+    study.optimize(objective, n_trials=budget, catch=())
+    best = min(study.trials, key=lambda t: (t.value, t.number))
+    return dict(best.params), float(best.value), history
