@@ -10,6 +10,7 @@ helpers do nothing and print nothing, so pipes, logs and CI output stay clean.
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Iterable, Iterator
 from contextlib import contextmanager
@@ -72,8 +73,15 @@ def start_bar(total: float | None, desc: str = "", *, quiet: bool | None = None,
         return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=desc, unit=unit, file=sys.stderr if file is None else file,
-                dynamic_ncols=True, leave=True, mininterval=0.2)
+    stream = sys.stderr if file is None else file
+    try:  # a terminal that reports no size (a fresh pseudo-terminal): 80 x 24
+        size = os.get_terminal_size(stream.fileno())
+        sized = size.columns > 0 and size.lines > 0
+    except (AttributeError, OSError, ValueError):
+        sized = False
+    return tqdm(total=total, desc=desc, unit=unit, file=stream, dynamic_ncols=sized,
+                ncols=None if sized else 80, nrows=None if sized else 24, leave=True,
+                mininterval=0.2)
 
 
 @contextmanager
