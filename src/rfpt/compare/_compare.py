@@ -60,7 +60,7 @@ def run_comparison(plant: str, out: Path, *, quick: bool = False, budget: int | 
                          monte_carlo_runs, mc_seed, mc_dur, thr)
         mc_info = {"runs": monte_carlo_runs, "seed": mc_seed, "duration": mc_dur,
                    "converged_below": thr,
-                   "engine": "Plain loop over rfpt.simulate (the batch engine had not landed)"}
+                   "engine": "compiled batch engine (rfpt.sim.simulate_batch)"}
         (out / "monte_carlo.json").write_text(json.dumps({**mc_info, "controllers": mc},
                                                          indent=1))
     elapsed = time.perf_counter() - t0
