@@ -15,6 +15,7 @@ from rfpt.experiments import load_scenario
 from rfpt.tune import (
     HELD_OUT_SEEDS,
     TRAINING_SEEDS,
+    draw_mismatch,
     g_prime_margin,
     make_problem,
     pareto_mask,
@@ -132,8 +133,13 @@ def test_robust_draws_of_model_mismatch():
     lo, hi = pr.slope_range  # F' = m~ / m over the nominal plant and the draws
     assert lo == pytest.approx(1 / max(masses + [1.5]), rel=1e-6)
     assert hi == pytest.approx(1 / min(masses + [1.5]), rel=1e-6)
-    values, diverged = pr.evaluate({r.name: r.start for r in pr.space})
+    start = {r.name: r.start for r in pr.space}
+    values, diverged = pr.evaluate(start)
     assert diverged == 0 and math.isfinite(values[0])
+    held = pr.held_out(start)  # fresh draws, none of the training plants or seeds
+    assert len(held["draws"]["steady_state_max_error"]["per_seed"]) == 4
+    fresh = [p.params[4] for p in draw_mismatch(sc.plant, 4, 8, 0.3)]
+    assert not set(fresh) & set(masses)
 
 
 def test_pareto_mask():

@@ -35,6 +35,8 @@ TRAINING_SEEDS = (1001, 1002, 1003)
 """Noise seeds of the training runs without ``robust`` (the held-out check uses others)."""
 HELD_OUT_SEEDS = (1, 2, 3, 4, 5)
 """Noise seeds of the held-out check of the start and the best parameters."""
+HELD_OUT_DRAW_SEED = 2001
+"""First noise seed of the held-out mismatch draws (``robust``)."""
 OBJECTIVES = {"ss_max_error": "steady_state_max_error",
               "control_total_variation": "control_total_variation",
               "rms_error": "rms_error", "max_error": "max_error",
@@ -159,15 +161,25 @@ class Problem:
     def held_out(self, params: Mapping[str, float],
                  seeds: Sequence[int] = HELD_OUT_SEEDS) -> dict[str, Any]:
         """Metrics of ``params`` on the scenario's own plant with the held-out noise seeds:
-        per metric the mean and the max over the seeds."""
-        cols = self.run_metrics(params, [self.scenario.plant] * len(seeds), seeds)
-        out: dict[str, Any] = {"diverged_runs": int(cols["diverged"].sum())}
-        for key in ("steady_state_max_error", "rms_error", "max_error",
-                    "control_total_variation"):
-            v = cols[key]
-            out[key] = {"mean": float(np.mean(v)), "max": float(np.max(v)),
-                        "per_seed": [float(x) for x in v]}
+        per metric the mean and the max over the seeds.  With ``robust = N`` also on ``N``
+        fresh mismatch draws (draw seed ``seed + 1``, noise seeds ``2001 + i``): ``"draws"``."""
+        out = _summary(self.run_metrics(params, [self.scenario.plant] * len(seeds), seeds))
+        n = self.settings.get("robust", 0)
+        if n:
+            plants = draw_mismatch(self.scenario.plant, n, self.settings["seed"] + 1,
+                                   self.settings["spread"])
+            out["draws"] = _summary(self.run_metrics(
+                params, plants, [HELD_OUT_DRAW_SEED + i for i in range(n)]))
         return out
+
+
+def _summary(cols: dict[str, np.ndarray]) -> dict[str, Any]:
+    out: dict[str, Any] = {"diverged_runs": int(cols["diverged"].sum())}
+    for key in ("steady_state_max_error", "rms_error", "max_error", "control_total_variation"):
+        v = cols[key]
+        out[key] = {"mean": float(np.mean(v)), "max": float(np.max(v)),
+                    "per_seed": [float(x) for x in v]}
+    return out
 
 
 def make_problem(scenario: Any, space: list[ParamRange], objectives: tuple[str, ...], *,
