@@ -174,3 +174,19 @@ def test_resuming_another_problem_is_refused(tmp_path, capsys):
                  "rms_error"])
     err = capsys.readouterr().err
     assert code == 2 and "--study-name" in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_plant_without_a_response_slope_is_tuned_without_the_constraint(tmp_path):
+    # the DC motor with inductance has three states: no F' to measure, no constraint
+    d = tune_scenario("motor_double_compartment", tmp_path / "m", trials=4, storage=None,
+                      log=lambda s: None)
+    assert d["convergence"]["slope_range"] is None
+    assert "no convergence constraint" in d["convergence"]["note"]
+    assert d["best"]["max_abs_g_prime"] is None and d["n_feasible"] == 4
+    assert d["best"]["values"][0] <= d["start_values"][0]
+    json.loads((tmp_path / "m" / "tune.json").read_text())  # strict JSON
+
+
+def test_only_rfpt_scenarios(tmp_path, capsys):
+    assert main(["tune", "vdp_ctc_noisy", "--out", str(tmp_path), "--trials", "1"]) == 2
+    assert "controller.kind must be 'rfpt'" in capsys.readouterr().err

@@ -12,8 +12,9 @@ diverges makes it ``inf``.
 
 Constraint (eq. 19-21, :func:`rfpt.analysis.recommend_deformation`): the simple map contracts at
 the fixed point iff ``|G'| < 1``, ``G' = 1 + B_c A_c (x* + K_c) F'``; the constraint value is
-``max |G'| - 1`` over the response slopes ``F'`` of the training plants and the fixed points
-``x*`` (desired accelerations) met along a run, feasible when ``<= 0``.
+``max |G'| - 1`` over the response slopes ``F'`` of the training plants (measured along a 1 s
+run by :func:`rfpt.analysis.response_slope_along_run`) and the fixed points ``x*`` within
+``+- A omega^2`` (the trajectory's peak acceleration), feasible when ``<= 0``.
 """
 
 from __future__ import annotations

@@ -155,12 +155,18 @@ def write_outputs(out: Path, study: Any, problem: Any, result: dict[str, Any]) -
     else:
         result["importances_skipped"] = why
     result["files"] = files
-    (out / "tune.json").write_text(json.dumps(result, indent=1, default=_json_default))
+    (out / "tune.json").write_text(json.dumps(_plain(result), indent=1, allow_nan=False))
 
 
-def _json_default(x: Any) -> Any:
+def _plain(x: Any) -> Any:
+    """JSON-ready copy: numpy scalars as Python numbers, tuples as lists, non-finite numbers
+    (a diverged run's metrics) as ``null``."""
+    if isinstance(x, dict):
+        return {str(k): _plain(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [_plain(v) for v in x]
     if isinstance(x, np.generic):
-        return x.item()
-    if isinstance(x, tuple):
-        return list(x)
-    raise TypeError(f"not JSON serializable: {type(x).__name__}")
+        x = x.item()
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
