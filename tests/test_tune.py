@@ -101,6 +101,9 @@ def test_seeded_and_reproducible(tmp_path):
     a, b, c = run(3, "a"), run(3, "b"), run(4, "c")
     assert a == b
     assert a != c
+    n = tune_scenario(SCENARIO, tmp_path / "n", trials=5, storage=None, sampler="nsga2",
+                      log=lambda s: None)
+    assert n["sampler"] == "nsga2" and n["n_trials"] == 5 and n["best"] is not None
 
 
 def test_convergence_constraint_is_eq_21_and_infeasible_trials_are_not_run(tmp_path):
@@ -157,6 +160,8 @@ def test_pareto_mask():
     (["--trials", "-1"], "--trials must be an integer"),
     (["--workers", "2", "--storage", "memory"], "--workers must be 1 without"),
     (["--sampler", "grid"], "--sampler must be one of"),
+    (["--spread", "1.5"], "--spread must be a finite number >= 0 and < 1"),
+    (["--robust", "-1"], "--robust must be an integer in 0..10000"),
 ])
 def test_bad_input_one_line_exit_2(tmp_path, capsys, argv, fragment):
     code = main(["tune", SCENARIO, "--out", str(tmp_path / "o"), "--trials", "2", *argv])

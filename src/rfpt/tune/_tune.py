@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -63,7 +65,10 @@ def make_objective(problem: Problem) -> Callable[[Any], list[float]]:
 
 def _config(problem: Problem) -> dict[str, Any]:
     """What identifies the problem a study tunes (checked when a study is resumed)."""
-    return {"scenario": problem.scenario.name, "objectives": list(problem.objectives),
+    source = json.dumps(problem.scenario.source, sort_keys=True, default=str)
+    return {"scenario": problem.scenario.name,
+            "scenario_sha1": hashlib.sha1(source.encode()).hexdigest(),
+            "objectives": list(problem.objectives),
             "space": [r.to_dict() for r in problem.space], **problem.settings}
 
 
