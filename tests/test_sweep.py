@@ -127,7 +127,7 @@ seed = { range = [0, 3] }
     out = tmp_path / "out"
     assert main(["sweep", str(f), "--out", str(out)]) == 0
     cap = capsys.readouterr()
-    assert "6/6 runs" in cap.err and "runs/s" in cap.err and "ETA" in cap.err
+    assert cap.err == ""  # no progress line: stderr is not a terminal (issue 15)
     assert "controller.tau" in cap.out and "complete" in cap.out
     ds = xr.load_dataset(out / "sweep.nc")
     assert ds["max_error"].dims == ("controller.tau", "seed")
