@@ -55,30 +55,44 @@ def _tune_cmd(tmp, name, *extra):
             str(tmp / name), "--trials", "3", "--storage", "memory", *extra]
 
 
-def test_rfpt_tune_shows_a_bar_on_a_terminal_and_nothing_with_quiet_or_a_pipe(tmp_path):
+def test_rfpt_tune_shows_a_bar_on_a_terminal_and_nothing_on_a_pipe(tmp_path):
     env = {**os.environ, "PYTHONWARNINGS": "default"}
-    ttys = {}
-    procs = {}
-    for name, extra in (("tty", ()), ("quiet", ("--quiet",))):
-        master, slave = os.openpty()
-        procs[name] = subprocess.Popen(_tune_cmd(tmp_path, name, *extra), stderr=slave,
-                                       stdout=subprocess.PIPE, env=env)
-        os.close(slave)
-        sink: list[bytes] = []
-        ttys[name] = (master, sink, _drain(master, sink))
-    procs["pipe"] = subprocess.Popen(_tune_cmd(tmp_path, "pipe"), stderr=subprocess.PIPE,
-                                     stdout=subprocess.PIPE, env=env)
-    outs = {name: p.communicate(timeout=300) for name, p in procs.items()}
-    assert all(p.returncode == 0 for p in procs.values()), outs
-    text = {}
-    for name, (master, sink, reader) in ttys.items():
-        reader.join(10)
-        os.close(master)
-        text[name] = b"".join(sink).decode(errors="replace")
-    assert "tune vdp_double_compartment_noisy" in text["tty"] and "3/3" in text["tty"]
-    assert "trial" in text["tty"]
-    assert text["quiet"] == ""
+    master, slave = os.openpty()
+    tty = subprocess.Popen(_tune_cmd(tmp_path, "tty"), stderr=slave, stdout=subprocess.PIPE,
+                           env=env)
+    os.close(slave)
+    got: list[bytes] = []
+    reader = _drain(master, got)
+    pipe = subprocess.Popen(_tune_cmd(tmp_path, "pipe"), stderr=subprocess.PIPE,
+                            stdout=subprocess.PIPE, env=env)
+    outs = {"tty": tty.communicate(timeout=300), "pipe": pipe.communicate(timeout=300)}
+    assert tty.returncode == 0 and pipe.returncode == 0, outs
+    reader.join(10)
+    os.close(master)
+    text = b"".join(got).decode(errors="replace")
+    assert "tune vdp_double_compartment_noisy" in text and "3/3" in text and "trial" in text
     assert outs["pipe"][1] == b""
-    for name in procs:  # the command did its work every time
+    for name in outs:  # the command did its work both times
         assert (tmp_path / name / "tune.json").exists()
         assert b"3 trials; best" in outs[name][0]
+
+
+def test_rfpt_faults_bar_on_a_terminal_nothing_when_captured(tmp_path, monkeypatch, capsys):
+    from rfpt.cli import main
+
+    argv = ["faults", "vdp_double_compartment_noisy", "--duration", "2.5", "--start", "0.5",
+            "--variants", "double_compartment"]
+    assert main([*argv, "--out", str(tmp_path / "a")]) == 0
+    assert capsys.readouterr().err == ""  # captured: not a terminal
+    master, slave = os.openpty()
+    got: list[bytes] = []
+    reader = _drain(master, got)
+    with os.fdopen(slave, "w") as tty:
+        monkeypatch.setattr(sys, "stderr", tty)
+        assert main([*argv, "--out", str(tmp_path / "b")]) == 0
+        assert main([*argv, "--out", str(tmp_path / "c"), "--quiet"]) == 0
+        monkeypatch.undo()
+    reader.join(5)
+    os.close(master)
+    text = b"".join(got).decode(errors="replace")
+    assert text.count("faults: 100%") == 1 and "18/18" in text  # one bar: not with --quiet
