@@ -95,9 +95,13 @@ def n_trials_in(study: Any) -> int:
 
 
 def run_trials(study: Any, objective: Callable[[Any], Any], n_trials: int, *,
-               desc: str = "tune", on_done: Callable[[], int] | None = None) -> None:
-    """``n_trials`` trials of ``objective`` in this process, with a progress bar."""
-    with _progress.progress(n_trials, desc, unit="trial") as bar:
+               total: int | None = None, desc: str = "tune",
+               on_done: Callable[[], int] | None = None) -> None:
+    """``n_trials`` trials of ``objective`` in this process, with a progress bar over
+    ``total`` trials (default ``n_trials``; more when worker processes add trials too, which
+    ``on_done()`` counts: then the bar follows until the workers end)."""
+    total = n_trials if total is None else total
+    with _progress.progress(total, desc, unit="trial") as bar:
         def tick(study: Any, trial: Any) -> None:
             if on_done is None:
                 bar.update(1)
@@ -109,7 +113,7 @@ def run_trials(study: Any, objective: Callable[[Any], Any], n_trials: int, *,
                 bar.set_postfix_str(f"best {min(best):.3g}")
         study.optimize(objective, n_trials=n_trials, callbacks=[tick], catch=())
         if on_done is not None:
-            while bar.n < n_trials and _others_running():
+            while bar.n < total and _others_running():
                 time.sleep(0.5)
                 bar.update(max(0, on_done() - bar.n))
 

@@ -147,7 +147,6 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
     seed = _validate.integer("--seed", seed, ge=0, le=2**31 - 1)
     objs = parse_objectives(objectives)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     if storage == "default":
         storage = f"sqlite:///{(out / 'study.db').resolve()}"
     if workers > 1 and storage is None:
@@ -161,6 +160,7 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
     problem = make_problem(sc, space, objs, robust=robust, spread=spread, seed=seed,
                            threads=1 if workers > 1 else None)
     make_sampler(sampler, seed)  # validates the name before anything is written
+    out.mkdir(parents=True, exist_ok=True)
     stor = open_storage(storage)
     name = study_name or sc.name
     study = open_study(stor, name, ["minimize"] * len(objs), _config(problem))
@@ -181,7 +181,7 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
                                 for k in range(1, workers) if shares[k]])
     try:
         done = (lambda: n_trials_in(study) - n_before) if workers > 1 else None
-        run_trials(study, make_objective(problem), shares[0] if trials else 0,
+        run_trials(study, make_objective(problem), shares[0], total=trials,
                    desc=f"tune {sc.name}", on_done=done)
     finally:
         codes = join_workers()
