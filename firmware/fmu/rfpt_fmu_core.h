@@ -1,0 +1,68 @@
+/*
+ * rfpt_fmu_core.h - the RFPT controller behind an FMU: one instance, its inputs, its outputs.
+ *
+ * Shared by the FMI 2 (rfpt_fmi2.c) and FMI 3 (rfpt_fmi3.c) co-simulation wrappers; this
+ * interface is the only place that calls the controller's C API (rfpt.h).
+ *
+ * Time: the controller runs one cycle (rfpt_step) at every control instant
+ * t_k = t_start + k dt (dt = RFPT_CONFIG_DT) that falls inside a communication step
+ * [t, t + h), with the inputs set before the step, and holds its output until the next
+ * instant.  With h = dt (the intended use) every doStep(t_k, dt) runs exactly cycle k, and the
+ * outputs read after it are the command computed from the inputs at t_k, to be held over
+ * [t_k, t_k + dt): a master that steps the controller before the plant gets the sampled-data
+ * loop of rfpt.simulate.
+ */
+#ifndef RFPT_FMU_CORE_H
+#define RFPT_FMU_CORE_H
+
+#include <stdint.h>
+
+#include "rfpt.h"
+
+/* Value references (the generated modelDescription.xml uses the same numbers). */
+enum rfpt_fmu_vr {
+    RFPT_FMU_VR_Q_MEASURED = 1,
+    RFPT_FMU_VR_Q_NOMINAL = 2,
+    RFPT_FMU_VR_DQ_NOMINAL = 3,
+    RFPT_FMU_VR_DDQ_NOMINAL = 4,
+    RFPT_FMU_VR_DQ_MEASURED = 5,
+    RFPT_FMU_VR_DDQ_MEASURED = 6,
+    RFPT_FMU_VR_U = 10,       /* output: control input Q (eq. 3) */
+    RFPT_FMU_VR_FAULT = 11,   /* output (integer): enum rfpt_fault of the latest cycle */
+    RFPT_FMU_VR_PWM = 12,     /* output (integer): signed PWM duty of eq. 34 (drive only) */
+    RFPT_FMU_VR_DIAG = 20,    /* 20..27 local: rfpt_diag_t, q_used .. ddq_def_used */
+    RFPT_FMU_VR_PARAM_REAL = 100, /* 100.. calculated parameters (real), generated values */
+    RFPT_FMU_VR_PARAM_INT = 200   /* 200.. calculated parameters (integer), generated values */
+};
+
+#define RFPT_FMU_N_INPUTS 6
+#define RFPT_FMU_N_DIAG 8
+
+typedef struct {
+    rfpt_params_t params;
+    rfpt_state_t state;
+    double in[RFPT_FMU_N_INPUTS]; /* indexed by value reference - 1 */
+    double u;                     /* output held since the latest cycle */
+    int32_t pwm;
+    double t_start;               /* first control instant [s] */
+    double t;                     /* current communication point [s] */
+    long long next_cycle;         /* index k of the next control instant t_start + k dt */
+} rfpt_fmu_t;
+
+/* Fresh controller (rfpt_init) whose first control instant is t_start [s]; inputs 0. */
+void rfpt_fmu_reset(rfpt_fmu_t *c, double t_start);
+
+/* Advance from communication point t over h > 0 [s]: one rfpt_step per control instant in
+ * [t, t + h).  Returns 0, or -1 if t is not the current communication point or h <= 0. */
+int rfpt_fmu_do_step(rfpt_fmu_t *c, double t, double h);
+
+/* Real variable of value reference vr; returns 0, or -1 for an unknown reference. */
+int rfpt_fmu_get_real(const rfpt_fmu_t *c, uint32_t vr, double *value);
+
+/* Set a real input; returns 0, or -1 if vr is not an input. */
+int rfpt_fmu_set_real(rfpt_fmu_t *c, uint32_t vr, double value);
+
+/* Integer variable of value reference vr (fault, pwm, integer parameters); 0 or -1. */
+int rfpt_fmu_get_integer(const rfpt_fmu_t *c, uint32_t vr, int32_t *value);
+
+#endif /* RFPT_FMU_CORE_H */

@@ -1,0 +1,385 @@
+"""The C99 controller as a self-contained co-simulation FMU (FMI 2.0 or FMI 3.0).
+
+``rfpt export fmu SCENARIO --out DIR`` compiles the firmware controller (``firmware/src/rfpt.c``)
+with the scenario's configuration header (:func:`rfpt.export.export_c_header`) and the FMI
+wrapper of ``firmware/fmu/`` into ``DIR/<name>.fmu``:
+
+- ``modelDescription.xml``: inputs ``q_measured``, ``q_nominal``, ``dq_nominal``,
+  ``ddq_nominal`` (and ``dq_measured``, ``ddq_measured``, read only by a
+  ``derivatives = "measured"`` controller), outputs ``u`` (the control input of eq. 3) and
+  ``fault`` (the fault code of the cycle; ``pwm``, the signed duty of eq. 34, with a PWM drive),
+  the cycle's internal signals as local variables, and the controller's parameters (Λ, K_c,
+  A_c, τ, ...) as calculated parameters: they are compiled in (the C API has no run-time
+  parameter change), readable but not settable;
+- ``binaries/linux64/`` (FMI 2) or ``binaries/x86_64-linux/`` (FMI 3): the host build
+  (``gcc``, or the compiler named by ``CC``);
+- ``sources/``: everything needed to rebuild the binary for another platform (one translation
+  unit, ``rfpt_fmi2.c`` or ``rfpt_fmi3.c``), listed in the FMI 2 ``<SourceFiles>`` or the
+  FMI 3 ``sources/buildDescription.xml``;
+- ``documentation/LICENSE-FMI.txt``: the licence of the FMI headers (2-clause BSD).
+
+Time grid (``firmware/fmu/rfpt_fmu_core.h``): one controller cycle per control instant
+``t_start + k dt`` inside a communication step, with the inputs set before the step; with
+communication step ``dt`` the outputs read after ``doStep(t_k, dt)`` are the command computed
+from the inputs at ``t_k``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import shlex
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+from xml.sax.saxutils import quoteattr
+
+import numpy as np
+
+from .. import __version__
+from .._validate import choice
+from ..controllers._common import DIAGNOSTIC_NAMES
+from ..controllers._rfpt import MODEL_PARAMETERS, MODELS, P_A_C, P_B_C, P_DT, P_K_C, VARIANTS
+from ._header import c_literal, fingerprint, packed_parameters, render_c_header
+from ._host import firmware_dir
+from ._scenario import HEADER_NAME, drive_of
+
+FMI_VERSIONS = ("2", "3")
+"""Supported FMI versions (co-simulation)."""
+
+PRECISIONS = ("double", "float")
+"""``RFPT_REAL`` of the compiled controller."""
+
+FMU_CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-ffp-contract=off", "-fPIC", "-shared",
+              "-fvisibility=hidden")
+"""Flags of the FMU binary: those of the host build (no fused multiply-add, as numba), and only
+the FMI functions exported."""
+
+PLATFORM_DIR = {"2": "linux64", "3": "x86_64-linux"}
+"""Binary folder of a Linux x86-64 build, per FMI version."""
+
+WRAPPER = {"2": "rfpt_fmi2.c", "3": "rfpt_fmi3.c"}
+"""The one translation unit of the FMU, per FMI version."""
+
+_FMI_HEADERS = {"2": ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+                "3": ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+
+# value references: the numbers of enum rfpt_fmu_vr in firmware/fmu/rfpt_fmu_core.h
+VR_INPUTS = (("q_measured", 1, "sampled position at the control instant [m or rad, the "
+                               "scenario's unit]; NaN: a failed read (bridged, docs/firmware.md)"),
+             ("q_nominal", 2, "nominal position at the control instant"),
+             ("dq_nominal", 3, "nominal velocity at the control instant"),
+             ("ddq_nominal", 4, "nominal acceleration at the control instant"),
+             ("dq_measured", 5, "measured velocity; read only with derivatives = measured"),
+             ("ddq_measured", 6, "measured acceleration; read only with derivatives = measured"))
+VR_U = 10
+VR_FAULT = 11
+VR_PWM = 12
+VR_DIAG = 20
+VR_PARAM_REAL = 100
+VR_PARAM_INT = 200
+
+
+@dataclass(frozen=True)
+class FmuParameter:
+    """One calculated parameter of the FMU: name, value, description."""
+
+    name: str
+    value: float | int
+    description: str
+
+
+def model_identifier(name: str) -> str:
+    """C identifier (and file name) of the FMU for a scenario name."""
+    ident = re.sub(r"[^A-Za-z0-9_]+", "_", name).strip("_") or "rfpt"
+    return ident if not ident[0].isdigit() else "rfpt_" + ident
+
+
+def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]:
+    """Real and integer parameters the FMU reports, from a controller config.
+
+    The values of ``dt``, ``k_c``, ``b_c``, ``a_c`` and the model's are the packed ones the
+    binary is compiled with; ``lambda``, ``tau``, ``tau_acc`` are the config's (the binary holds
+    the gains of eq. 7 and the compartment coefficients of eq. 22, 30 computed from them).
+    """
+    p = packed_parameters(config)
+    real = [FmuParameter("dt", float(p[P_DT]), "control period [s]"),
+            FmuParameter("lambda", float(config.lambda_), "Lambda of eq. 14 [1/s]")]
+    adaptive = hasattr(config, "k_c")
+    if adaptive:
+        tau_acc = config.tau if config.tau_acc is None else config.tau_acc
+        real += [FmuParameter("k_c", float(p[P_K_C]), "K_c of eq. 15"),
+                 FmuParameter("b_c", float(p[P_B_C]), "B_c of eq. 15 (-1 or +1)"),
+                 FmuParameter("a_c", float(p[P_A_C]), "A_c of eq. 15"),
+                 FmuParameter("tau", float(config.tau),
+                              "compartment time constant of eq. 22 on q, dq [s]"),
+                 FmuParameter("tau_acc", float(tau_acc),
+                              "compartment time constant on the accelerations [s]")]
+    for name in MODEL_PARAMETERS[config.model]:
+        real.append(FmuParameter(f"model_{name}", float(config.model_params[name]),
+                                 f"approximate model ({config.model}) parameter {name}"))
+    variant = getattr(config, "variant", "exact_delay")
+    ints = [FmuParameter("order", int(config.order), "prescription order (eq. 7; 3: eq. 14)"),
+            FmuParameter("variant", int(VARIANTS[variant]),
+                         "0 exact_delay, 1 double_compartment, 2 double_compartment_aligned"),
+            FmuParameter("adaptive", int(adaptive), "1: RFPT deformation eq. 15; 0: plain CTC"),
+            FmuParameter("model_kind", int(MODELS[config.model]),
+                         "0 van_der_pol (eq. 31), 1 affine (eq. 33)")]
+    return real, ints
+
+
+def _source_hash(fw: Path, version: str) -> str:
+    h = hashlib.sha256()
+    for f in [fw / "src" / "rfpt.c", fw / "include" / "rfpt.h",
+              fw / "fmu" / "rfpt_fmu_core.c", fw / "fmu" / "rfpt_fmu_core.h",
+              fw / "fmu" / WRAPPER[version]]:
+        h.update(f.read_bytes())
+    return h.hexdigest()
+
+
+def instantiation_token(params: np.ndarray, version: str, precision: str,
+                        source_hash: str) -> str:
+    """GUID (FMI 2) / instantiation token (FMI 3): names parameters, sources, version and
+    precision, so that a binary refuses a model description made for another one."""
+    key = f"rfpt:{__version__}:{fingerprint(params)}:{version}:{precision}:{source_hash}"
+    return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, key)) + "}"
+
+
+def render_model_header(identifier: str, token: str, precision: str,
+                        real: list[FmuParameter], ints: list[FmuParameter]) -> str:
+    """Text of ``rfpt_fmu_model.h``: identifier, token, precision and parameter values."""
+    lines = ["/* rfpt_fmu_model.h: this FMU, generated by `rfpt export fmu`.  Do not edit. */",
+             "#ifndef RFPT_FMU_MODEL_H", "#define RFPT_FMU_MODEL_H", ""]
+    if precision == "float":
+        lines += ["#ifndef RFPT_USE_FLOAT", "#define RFPT_USE_FLOAT", "#endif", ""]
+    lines += [f'#define RFPT_FMU_MODEL_IDENTIFIER "{identifier}"',
+              f'#define RFPT_FMU_TOKEN "{token}"',
+              "/* value references 100.. */",
+              "#define RFPT_FMU_PARAM_REAL_VALUES { "
+              + ", ".join(f"{c_literal(x.value)} /* {x.name} */" for x in real) + " }",
+              "/* value references 200.. */",
+              "#define RFPT_FMU_PARAM_INT_VALUES { "
+              + ", ".join(f"{int(x.value)} /* {x.name} */" for x in ints) + " }",
+              "", "#endif", ""]
+    return "\n".join(lines)
+
+
+def _xml_real(version: str, name: str, vr: int, causality: str, variability: str,
+              description: str, *, start: float | None = None, initial: str | None = None,
+              integer: bool = False) -> str:
+    attrs = (f"name={quoteattr(name)} valueReference=\"{vr}\" causality=\"{causality}\" "
+             f"variability=\"{variability}\"")
+    if initial is not None:
+        attrs += f" initial=\"{initial}\""
+    attrs += f" description={quoteattr(description)}"
+    start_attr = "" if start is None else f" start=\"{start!r}\""
+    if version == "2":
+        tag = "Integer" if integer else "Real"
+        return (f"    <ScalarVariable {attrs}>\n      <{tag}{start_attr}/>\n"
+                f"    </ScalarVariable>")
+    tag = "Int32" if integer else "Float64"
+    return f"    <{tag} {attrs}{start_attr}/>"
+
+
+def render_model_description(version: str, identifier: str, token: str, description: str,
+                             real: list[FmuParameter], ints: list[FmuParameter], *,
+                             has_pwm: bool, dt: float, stop_time: float) -> str:
+    """Text of ``modelDescription.xml`` (FMI 2.0 or 3.0 co-simulation)."""
+    variables: list[tuple[int, str]] = []  # (value reference, xml)
+    for name, vr, desc in VR_INPUTS:
+        variables.append((vr, _xml_real(version, name, vr, "input", "continuous", desc,
+                                        start=0.0)))
+    out_init = "exact"
+    variables.append((VR_U, _xml_real(
+        version, "u", VR_U, "output", "discrete",
+        "control input Q of the latest cycle (eq. 3: force [N], torque, or the command of "
+        "eq. 33), held until the next control instant", start=0.0, initial=out_init)))
+    variables.append((VR_FAULT, _xml_real(
+        version, "fault", VR_FAULT, "output", "discrete",
+        "fault code of the latest cycle: 0 none, 1 non-finite measurement (bridged), "
+        "2 non-finite output (rolled back), 3 measurement lost (output held)", start=0,
+        initial=out_init, integer=True)))
+    if has_pwm:
+        variables.append((VR_PWM, _xml_real(
+            version, "pwm", VR_PWM, "output", "discrete",
+            "signed PWM duty of eq. 34 for u", start=0, initial=out_init, integer=True)))
+    for i, name in enumerate(DIAGNOSTIC_NAMES[:8]):
+        variables.append((VR_DIAG + i, _xml_real(
+            version, name, VR_DIAG + i, "local", "discrete",
+            f"internal signal {name} of the latest cycle", start=0.0, initial="exact")))
+    for i, par in enumerate(real):
+        variables.append((VR_PARAM_REAL + i, _xml_real(
+            version, par.name, VR_PARAM_REAL + i, "calculatedParameter", "fixed",
+            f"{par.description}; compiled in: {par.value!r}", initial="calculated")))
+    for i, par in enumerate(ints):
+        variables.append((VR_PARAM_INT + i, _xml_real(
+            version, par.name, VR_PARAM_INT + i, "calculatedParameter", "fixed",
+            f"{par.description}; compiled in: {par.value!r}", initial="calculated",
+            integer=True)))
+    outputs = [VR_U, VR_FAULT] + ([VR_PWM] if has_pwm else [])
+    initial_unknowns = [VR_PARAM_REAL + i for i in range(len(real))] + \
+        [VR_PARAM_INT + i for i in range(len(ints))]
+    index = {vr: k + 1 for k, (vr, _) in enumerate(variables)}
+    gen = f"rfpt {__version__}"
+    exp = f"  <DefaultExperiment startTime=\"0.0\" stopTime=\"{stop_time!r}\" " \
+          f"stepSize=\"{dt!r}\"/>"
+    head = ['<?xml version="1.0" encoding="UTF-8"?>']
+    if version == "2":
+        head.append(
+            f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(identifier)} '
+            f'guid="{token}" description={quoteattr(description)} generationTool="{gen}" '
+            f'variableNamingConvention="flat" numberOfEventIndicators="0">')
+        head += [f'  <CoSimulation modelIdentifier="{identifier}" '
+                 'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" '
+                 'canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="false">',
+                 "    <SourceFiles>", f'      <File name="{WRAPPER["2"]}"/>',
+                 "    </SourceFiles>", "  </CoSimulation>", exp, "  <ModelVariables>"]
+        body = [x for _, x in variables]
+        tail = ["  </ModelVariables>", "  <ModelStructure>", "    <Outputs>"]
+        tail += [f'      <Unknown index="{index[vr]}" dependencies=""/>' for vr in outputs]
+        tail += ["    </Outputs>", "    <InitialUnknowns>"]
+        tail += [f'      <Unknown index="{index[vr]}" dependencies=""/>'
+                 for vr in initial_unknowns]
+        tail += ["    </InitialUnknowns>", "  </ModelStructure>", "</fmiModelDescription>", ""]
+    else:
+        head.append(
+            f'<fmiModelDescription fmiVersion="3.0" modelName={quoteattr(identifier)} '
+            f'instantiationToken="{token}" description={quoteattr(description)} '
+            f'generationTool="{gen}" variableNamingConvention="flat">')
+        head += [f'  <CoSimulation modelIdentifier="{identifier}" '
+                 'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true" '
+                 'canSerializeFMUState="true" providesIntermediateUpdate="false" '
+                 'hasEventMode="false" canReturnEarlyAfterIntermediateUpdate="false"/>',
+                 exp, "  <ModelVariables>"]
+        body = [x for _, x in variables]
+        tail = ["  </ModelVariables>", "  <ModelStructure>"]
+        tail += [f'    <Output valueReference="{vr}" dependencies=""/>' for vr in outputs]
+        tail += [f'    <InitialUnknown valueReference="{vr}" dependencies=""/>'
+                 for vr in initial_unknowns]
+        tail += ["  </ModelStructure>", "</fmiModelDescription>", ""]
+    return "\n".join(head + body + tail)
+
+
+def render_build_description(identifier: str) -> str:
+    """Text of the FMI 3 ``sources/buildDescription.xml``."""
+    flags = " ".join(f for f in FMU_CFLAGS if f not in ("-fPIC", "-shared"))
+    return "\n".join([
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        '<fmiBuildDescription fmiVersion="3.0">',
+        f'  <BuildConfiguration modelIdentifier="{identifier}">',
+        f'    <SourceFileSet language="C99" compilerOptions="{flags}">',
+        f'      <SourceFile name="{WRAPPER["3"]}"/>',
+        "    </SourceFileSet>",
+        '    <Library name="m"/>',
+        "  </BuildConfiguration>",
+        "</fmiBuildDescription>", ""])
+
+
+def compiler_command() -> list[str]:
+    """The C compiler: ``$CC`` if set (it may carry flags), else ``gcc``; checked on ``PATH``.
+
+    Raises
+    ------
+    ValueError
+        ``CC: C compiler 'x' not found`` when it is not on ``PATH`` (a one-line error, exit 2
+        from the CLI).
+    """
+    cc = os.environ.get("CC", "").strip()
+    cmd = shlex.split(cc) if cc else ["gcc"]
+    if shutil.which(cmd[0]) is None:
+        field = "CC" if cc else "CC (unset: gcc)"
+        raise ValueError(f"{field}: C compiler {cmd[0]!r} not found on PATH; install gcc or "
+                         f"set CC to a C99 compiler")
+    return cmd
+
+
+def export_fmu(scenario: Any, out: str | Path, *, fmi: str = "2", precision: str = "double",
+               source: str = "") -> Path:
+    """Build ``out/<name>.fmu``: the scenario's controller as a co-simulation FMU.
+
+    Parameters
+    ----------
+    scenario : rfpt.experiments.Scenario
+        A loaded scenario (its controller must be one the C port implements).
+    out : str or Path
+        Output folder (created).
+    fmi : {"2", "3"}
+        FMI version of the FMU.
+    precision : {"double", "float"}
+        ``RFPT_REAL`` of the compiled controller (the FMU's variables are always 64-bit).
+    source : str
+        Provenance for the configuration header (the scenario file).
+
+    Returns
+    -------
+    Path
+        The written ``.fmu``.
+
+    Raises
+    ------
+    ValueError
+        A field the FMU cannot honour: ``fmi``, ``precision``, ``controller.variant``
+        (``lowpass_delay``), ``controller.guards``, or ``CC`` (no compiler); one line each.
+    """
+    fmi = choice("fmi", str(fmi), FMI_VERSIONS)
+    precision = choice("precision", precision, PRECISIONS)
+    config = scenario.controller
+    params = packed_parameters(config)  # raises for what the C port does not implement
+    cc = compiler_command()
+    fw = firmware_dir()
+    fmu_dir = fw / "fmu"
+    drive = drive_of(scenario)
+    quantum = float(getattr(scenario.sensor, "quantum", 0.0) or 0.0)
+    header = render_c_header(params, source=source or scenario.name, drive=drive,
+                             quantum=quantum if np.isfinite(quantum) else 0.0)
+    identifier = model_identifier(scenario.name)
+    token = instantiation_token(params, fmi, precision, _source_hash(fw, fmi))
+    real, ints = fmu_parameters(config)
+    model_h = render_model_header(identifier, token, precision, real, ints)
+    description = (f"RFPT controller of scenario {scenario.name} "
+                   f"({precision}, C99 firmware port)")
+    md = render_model_description(fmi, identifier, token, description, real, ints,
+                                  has_pwm=drive is not None, dt=float(config.dt),
+                                  stop_time=float(scenario.duration))
+    sources = {
+        "rfpt.c": (fw / "src" / "rfpt.c").read_text(),
+        "rfpt.h": (fw / "include" / "rfpt.h").read_text(),
+        "rfpt_fmu_core.c": (fmu_dir / "rfpt_fmu_core.c").read_text(),
+        "rfpt_fmu_core.h": (fmu_dir / "rfpt_fmu_core.h").read_text(),
+        WRAPPER[fmi]: (fmu_dir / WRAPPER[fmi]).read_text(),
+        HEADER_NAME: header,
+        "rfpt_fmu_model.h": model_h,
+    }
+    for h in _FMI_HEADERS[fmi]:
+        sources[h] = (fmu_dir / f"fmi{fmi}" / h).read_text()
+    if fmi == "3":
+        sources["buildDescription.xml"] = render_build_description(identifier)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="rfpt-fmu-") as tmp:
+        src_dir = Path(tmp) / "sources"
+        src_dir.mkdir()
+        for name, text in sources.items():
+            (src_dir / name).write_text(text)
+        lib = Path(tmp) / f"{identifier}.so"
+        cmd = [*cc, *FMU_CFLAGS, f"-I{src_dir}", str(src_dir / WRAPPER[fmi]), "-o", str(lib),
+               "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"FMU build failed ({' '.join(cmd)}):\n{proc.stderr}")
+        fmu = out / f"{identifier}.fmu"
+        part = out / f".{identifier}.fmu.{os.getpid()}"
+        with zipfile.ZipFile(part, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("modelDescription.xml", md)
+            z.write(lib, f"binaries/{PLATFORM_DIR[fmi]}/{identifier}.so")
+            for name in sources:
+                z.write(src_dir / name, f"sources/{name}")
+            z.write(fmu_dir / "LICENSE-FMI.txt", "documentation/LICENSE-FMI.txt")
+        os.replace(part, fmu)
+    return fmu
