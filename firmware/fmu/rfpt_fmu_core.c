@@ -73,6 +73,7 @@ int rfpt_fmu_get_real(const rfpt_fmu_t *c, uint32_t vr, double *value)
         return 0;
     }
     switch (vr) {
+    case RFPT_FMU_VR_TIME: *value = c->t; return 0;
     case RFPT_FMU_VR_U: *value = c->u; return 0;
     case RFPT_FMU_VR_DIAG + 0: *value = (double)d->q_used; return 0;
     case RFPT_FMU_VR_DIAG + 1: *value = (double)d->dq_raw; return 0;

@@ -21,6 +21,7 @@
 
 /* Value references (the generated modelDescription.xml uses the same numbers). */
 enum rfpt_fmu_vr {
+    RFPT_FMU_VR_TIME = 0,     /* FMI 3 independent variable: the communication point [s] */
     RFPT_FMU_VR_Q_MEASURED = 1,
     RFPT_FMU_VR_Q_NOMINAL = 2,
     RFPT_FMU_VR_DQ_NOMINAL = 3,

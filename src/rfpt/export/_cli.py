@@ -1,4 +1,5 @@
-"""CLI sub-command ``rfpt export c``: the firmware configuration of a scenario."""
+"""CLI sub-commands ``rfpt export c``/``golden-set``/``fmu``: the scenario for the firmware
+and as a co-simulation FMU."""
 
 from __future__ import annotations
 
@@ -37,6 +38,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                     help="keep only the first N control cycles of each run")
     gs.set_defaults(func=cmd_export_golden_set)
 
+    f = targets.add_parser(
+        "fmu", help="co-simulation FMU (FMI 2 or 3) of the C controller",
+        description="Build OUT/NAME.fmu: the C99 controller of firmware/ with the scenario's "
+                    "configuration compiled in (host C compiler: $CC or gcc, Linux x86-64), "
+                    "its modelDescription.xml and its sources (docs/fmu.md).")
+    f.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
+    f.add_argument("--out", required=True, help="output folder")
+    f.add_argument("--fmi", default="2", help="FMI version: 2 (default) or 3")
+    f.add_argument("--precision", default="double",
+                   help="RFPT_REAL of the compiled controller: double (default) or float")
+    f.set_defaults(func=cmd_export_fmu)
+
 
 def cmd_export_c(args: argparse.Namespace) -> int:
     """``rfpt export c``: write the header (and golden vectors) and list what was written."""
@@ -58,4 +71,15 @@ def cmd_export_golden_set(args: argparse.Namespace) -> int:
 
     for folder in export_golden_set(args.out, args.scenarios or None, args.cycles):
         print(folder)
+    return 0
+
+
+def cmd_export_fmu(args: argparse.Namespace) -> int:
+    """``rfpt export fmu``: build the FMU and print its path."""
+    from ..experiments import load_scenario
+    from ._fmu import export_fmu
+
+    scenario = load_scenario(args.scenario)
+    print(export_fmu(scenario, args.out, fmi=args.fmi, precision=args.precision,
+                     source=str(args.scenario)))
     return 0

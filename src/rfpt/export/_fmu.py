@@ -257,7 +257,9 @@ def render_model_description(version: str, identifier: str, token: str, descript
                  'canSerializeFMUState="true" providesIntermediateUpdate="false" '
                  'hasEventMode="false" canReturnEarlyAfterIntermediateUpdate="false"/>',
                  exp, "  <ModelVariables>"]
-        body = [x for _, x in variables]
+        body = ['    <Float64 name="time" valueReference="0" causality="independent" '
+                'variability="continuous" description="simulation time [s]"/>']
+        body += [x for _, x in variables]
         tail = ["  </ModelVariables>", "  <ModelStructure>"]
         tail += [f'    <Output valueReference="{vr}" dependencies=""/>' for vr in outputs]
         tail += [f'    <InitialUnknown valueReference="{vr}" dependencies=""/>'
@@ -371,7 +373,7 @@ def export_fmu(scenario: Any, out: str | Path, *, fmi: str = "2", precision: str
         cmd = [*cc, *FMU_CFLAGS, f"-I{src_dir}", str(src_dir / WRAPPER[fmi]), "-o", str(lib),
                "-lm"]
         proc = subprocess.run(cmd, capture_output=True, text=True)
-        if proc.returncode != 0:
+        if proc.returncode != 0 or proc.stderr.strip():
             raise RuntimeError(f"FMU build failed ({' '.join(cmd)}):\n{proc.stderr}")
         fmu = out / f"{identifier}.fmu"
         part = out / f".{identifier}.fmu.{os.getpid()}"
