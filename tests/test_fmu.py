@@ -1,0 +1,412 @@
+"""The controller FMU of ``rfpt export fmu`` (FMI 2 and FMI 3 co-simulation), loaded by fmpy.
+
+Every FMU here is built by the real exporter with the host gcc and run by fmpy: validation of
+the model description, the replay of the scenario's golden vectors through
+``fmpy.simulate_fmu`` (double: bit-equal; float: the firmware's stated tolerance), the closed
+loop with a van der Pol plant FMU built with pythonfmu3 (a co-simulation master written with
+fmpy) against ``Scenario.simulate``, a rebuild from the FMU's own ``sources/``, and the
+one-line errors of the command line.
+"""
+
+from __future__ import annotations
+
+import shutil
+import subprocess
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+from fmpy import extract, instantiate_fmu, read_model_description, simulate_fmu  # noqa: E402
+from fmpy.model_description import read_build_description  # noqa: E402
+from fmpy.validation import validate_fmu  # noqa: E402
+
+from rfpt.cli import main as cli_main  # noqa: E402
+from rfpt.experiments import load_scenario  # noqa: E402
+from rfpt.export import (  # noqa: E402
+    TOLERANCE_FLOAT,
+    HostController,
+    build_host_library,
+    drive_of,
+    export_c_header,
+    firmware_dir,
+    golden_of,
+    record_golden,
+    relative_errors,
+)
+from rfpt.export._fmu import FMU_CFLAGS, PLATFORM_DIR, export_fmu  # noqa: E402
+from rfpt.sim import nominal, saturate  # noqa: E402
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
+
+SCENARIO = "vdp_double_compartment"
+FIRMWARE_VDP = "vdp_double_compartment_noisy"
+INPUTS = ("q_measured", "dq_measured", "ddq_measured", "q_nominal", "dq_nominal",
+          "ddq_nominal")
+"""FMU input names, in the order of the golden vectors' ``INPUT_COLUMNS``."""
+PLANT_SCRIPT = Path(__file__).parent / "fmu_plant" / "vdp_plant.py"
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(SCENARIO)
+
+
+@pytest.fixture(scope="module")
+def reference(scenario):
+    """rfpt's own closed loop of the scenario (every cycle logged)."""
+    return scenario.simulate()
+
+
+@pytest.fixture(scope="module")
+def golden(scenario, reference):
+    return record_golden(scenario.controller, reference, name=SCENARIO)
+
+
+@pytest.fixture(scope="module")
+def fmus(scenario, tmp_path_factory):
+    """One FMU per (FMI version, precision), built on first use."""
+    out = tmp_path_factory.mktemp("fmu")
+    cache: dict[tuple[str, str], Path] = {}
+
+    def get(fmi: str, precision: str = "double") -> Path:
+        key = (fmi, precision)
+        if key not in cache:
+            cache[key] = export_fmu(scenario, out / f"fmi{fmi}-{precision}", fmi=fmi,
+                                    precision=precision)
+        return cache[key]
+
+    return get
+
+
+def _signals(inputs: np.ndarray, dt: float) -> np.ndarray:
+    """fmpy input signal: one row per control instant t_k = k dt."""
+    sig = np.zeros(inputs.shape[0], dtype=[("time", float)] + [(n, float) for n in INPUTS])
+    sig["time"] = np.arange(inputs.shape[0]) * dt
+    for i, name in enumerate(INPUTS):
+        sig[name] = inputs[:, i]
+    return sig
+
+
+def _source_files(fmu: Path) -> list[str]:
+    """The source list an importer reads: FMI 2 ``<SourceFiles>``, FMI 3
+    ``sources/buildDescription.xml`` (validated against its schema by fmpy)."""
+    md = read_model_description(str(fmu))
+    build = md.buildConfigurations if md.fmiVersion.startswith("2") else \
+        read_build_description(str(fmu))
+    assert len(build) == 1 and len(build[0].sourceFileSets) == 1
+    return build[0].sourceFileSets[0].sourceFiles
+
+
+def _replay(fmu: Path, inputs: np.ndarray, dt: float, outputs=("u", "fault")) -> np.ndarray:
+    """``fmpy.simulate_fmu`` with communication step dt over the recorded inputs.
+
+    The controller runs cycle k in ``doStep(t_k, dt)``, so the result row at t_(k+1) holds the
+    output of cycle k (row 0 is the state after initialization, before any cycle).
+    """
+    n = inputs.shape[0]
+    res = simulate_fmu(str(fmu), start_time=0.0, stop_time=n * dt, step_size=dt,
+                       output_interval=dt, input=_signals(inputs, dt), output=list(outputs))
+    assert res.shape[0] == n + 1
+    np.testing.assert_allclose(res["time"][1:], np.arange(1, n + 1) * dt, rtol=0, atol=1e-12)
+    return res[1:]
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_fmu_validates_and_carries_its_sources(fmus, scenario, fmi):
+    fmu = fmus(fmi)
+    assert fmu.name == f"{SCENARIO}.fmu"
+    assert validate_fmu(str(fmu)) == []
+    md = read_model_description(str(fmu))
+    assert md.fmiVersion == ("2.0" if fmi == "2" else "3.0")
+    assert md.coSimulation is not None and md.modelExchange is None
+    var = {v.name: v for v in md.modelVariables}
+    for name in INPUTS:
+        assert var[name].causality == "input"
+    assert var["u"].causality == "output" and var["fault"].causality == "output"
+    assert "pwm" not in var  # a force output: no PWM drive in this scenario
+    assert var["lambda"].causality == "calculatedParameter"
+    assert float(md.defaultExperiment.stepSize) == scenario.controller.dt
+    with zipfile.ZipFile(fmu) as z:
+        names = set(z.namelist())
+    ident = SCENARIO
+    assert f"binaries/{PLATFORM_DIR[fmi]}/{ident}.so" in names
+    for f in ("rfpt.c", "rfpt.h", "rfpt_config.h", "rfpt_fmu_core.c", "rfpt_fmu_model.h",
+              f"rfpt_fmi{fmi}.c", f"fmi{fmi}Functions.h"):
+        assert f"sources/{f}" in names
+    assert "documentation/LICENSE-FMI.txt" in names
+    assert ("sources/buildDescription.xml" in names) == (fmi == "3")
+    assert _source_files(fmu) == [f"rfpt_fmi{fmi}.c"]
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_fmu_reports_the_compiled_parameters(fmus, scenario, fmi):
+    fmu = fmus(fmi)
+    md = read_model_description(str(fmu))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    inst = instantiate_fmu(extract(str(fmu)), md, fmi_type="CoSimulation")
+    try:
+        get_real = inst.getReal if fmi == "2" else inst.getFloat64
+        get_int = inst.getInteger if fmi == "2" else inst.getInt32
+        cfg = scenario.controller
+        names = ["dt", "lambda", "k_c", "b_c", "a_c", "tau", "model_k", "model_m"]
+        assert get_real([vr[n] for n in names]) == [
+            cfg.dt, cfg.lambda_, cfg.k_c, cfg.b_c, cfg.a_c, cfg.tau, cfg.model_params["k"],
+            cfg.model_params["m"]]
+        assert get_int([vr["order"], vr["variant"], vr["adaptive"]]) == [cfg.order, 1, 1]
+    finally:
+        inst.freeInstance()
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_simulate_fmu_replays_the_golden_vectors_bit_for_bit(fmus, golden, fmi):
+    res = _replay(fmus(fmi), golden.inputs, golden.dt, outputs=("u", "fault", "ddq_def"))
+    assert np.array_equal(res["u"], golden.u)  # every one of the 20000 cycles, exactly
+    assert np.array_equal(res["fault"], golden.fault)
+    assert np.array_equal(res["ddq_def"], golden.ddq_def)
+
+
+@pytest.fixture(scope="module")
+def noisy(tmp_path_factory):
+    """The firmware replay's van der Pol scenario (§4.1, noisy), its golden vectors and its
+    float FMUs: the run for which docs/firmware.md states the float tolerance."""
+    sc = load_scenario(FIRMWARE_VDP)
+    out = tmp_path_factory.mktemp("noisy")
+    return sc, golden_of(sc), {fmi: export_fmu(sc, out / fmi, fmi=fmi, precision="float")
+                               for fmi in ("2", "3")}
+
+
+def _host_float(config, folder: Path) -> HostController:
+    return HostController(build_host_library(export_c_header(config, folder / "h.h"), "float",
+                                             folder / "host"))
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_float_fmu_replays_within_the_firmware_tolerance(noisy, fmi):
+    sc, g, fmu = noisy
+    res = _replay(fmu[fmi], g.inputs, g.dt)
+    err = relative_errors(g.u, res["u"], g.full_scale)
+    assert 0.0 < err.max() <= TOLERANCE_FLOAT  # > 0: really the float build
+    # the very float controller of the firmware's host replay, cycle for cycle
+    assert np.array_equal(_host_float(sc.controller, fmu[fmi].parent).replay(g.inputs).u,
+                          res["u"])
+
+
+def test_float_fmu_is_the_host_float_build_on_the_noise_free_scenario(fmus, scenario, golden):
+    """Noise-free §4.1 run: the float FMU equals the host float build bit for bit (its open-loop
+    error against Python, 1.18e-2 of full scale over 20 s, is the float firmware's own)."""
+    fmu = fmus("2", "float")
+    res = _replay(fmu, golden.inputs, golden.dt)
+    assert np.array_equal(_host_float(scenario.controller, fmu.parent).replay(golden.inputs).u,
+                          res["u"])
+    assert relative_errors(golden.u, res["u"], golden.full_scale).max() < 2 * TOLERANCE_FLOAT
+
+
+def test_pwm_output_of_a_motor_controller_fmu(tmp_path):
+    """The quasi model-free controller (eq. 33) with its PWM drive (eq. 34): output ``pwm``."""
+    sc = load_scenario(str(firmware_dir() / "scenarios" / "motor_controller_on_vdp.toml"))
+    drive = drive_of(sc)
+    assert drive is not None
+    g = golden_of(sc, drive).head(3000)
+    fmu = export_fmu(sc, tmp_path, fmi="2")
+    assert validate_fmu(str(fmu)) == []
+    res = _replay(fmu, g.inputs, g.dt, outputs=("u", "pwm", "fault"))
+    assert np.array_equal(res["u"], g.u)
+    assert np.array_equal(res["pwm"], g.pwm)
+    assert np.abs(g.pwm).max() > 0
+
+
+def _vrs(md) -> dict[str, int]:
+    return {v.name: v.valueReference for v in md.modelVariables}
+
+
+@pytest.fixture(scope="module")
+def plant_fmu(tmp_path_factory) -> Path:
+    """The van der Pol plant as an FMI 3 FMU (pythonfmu3)."""
+    pythonfmu3 = pytest.importorskip("pythonfmu3")
+    out = tmp_path_factory.mktemp("plant")
+    return Path(pythonfmu3.FmuBuilder.build_FMU(PLANT_SCRIPT, dest=out))
+
+
+def co_simulate(controller_fmu: Path, plant_fmu: Path, scenario) -> tuple[np.ndarray, ...]:
+    """A fixed-step co-simulation master (fmpy): controller FMU, then plant FMU, every dt.
+
+    At each control instant t_k: read the plant's position (velocity, acceleration), evaluate
+    the nominal trajectory, set the controller's inputs, step the controller over [t_k, t_k+dt]
+    (it runs cycle k), saturate its command as the scenario's actuator does, set it as the
+    plant's force and step the plant (RK4 sub-steps with the force held).  Returns the true
+    position at t_k, the command of cycle k and its fault code.
+    """
+    cmd = read_model_description(str(controller_fmu))
+    pmd = read_model_description(str(plant_fmu))
+    cv, pv = _vrs(cmd), _vrs(pmd)
+    ctrl = instantiate_fmu(extract(str(controller_fmu)), cmd, fmi_type="CoSimulation")
+    plant = instantiate_fmu(extract(str(plant_fmu)), pmd, fmi_type="CoSimulation")
+    fmi2 = cmd.fmiVersion.startswith("2")
+    try:
+        if fmi2:
+            ctrl.setupExperiment(startTime=0.0)
+            ctrl.enterInitializationMode()
+            set_in, get_out, get_int = ctrl.setReal, ctrl.getReal, ctrl.getInteger
+        else:
+            ctrl.enterInitializationMode(startTime=0.0)
+            set_in, get_out, get_int = ctrl.setFloat64, ctrl.getFloat64, ctrl.getInt32
+        ctrl.exitInitializationMode()
+        pl = scenario.plant
+        plant.enterInitializationMode(startTime=0.0)
+        plant.setFloat64([pv[n] for n in ("k", "a", "b1", "b2", "m")],
+                         [float(x) for x in pl.params[:5]])
+        plant.setFloat64([pv["q0"], pv["dq0"]], [float(pl.x0[0]), float(pl.x0[1])])
+        plant.setInt32([pv["substeps"]], [int(scenario.substeps)])
+        plant.exitInitializationMode()
+        dt = float(scenario.controller.dt)
+        n = int(round(scenario.duration / dt))
+        traj = scenario.trajectory.pack()
+        actuator = scenario.actuator.pack()
+        inputs = [cv[x] for x in ("q_measured", "q_nominal", "dq_nominal", "ddq_nominal",
+                                  "dq_measured", "ddq_measured")]
+        q, u, fault = np.empty(n), np.empty(n), np.empty(n, dtype=int)
+        for k in range(n):
+            t = k * dt
+            y, dy, ddy = plant.getFloat64([pv["q"], pv["dq"], pv["ddq"]])
+            qn, dqn, ddqn = nominal(traj, t)
+            set_in(inputs, [y, qn, dqn, ddqn, dy, ddy])
+            ctrl.doStep(t, dt)
+            u[k] = get_out([cv["u"]])[0]
+            fault[k] = get_int([cv["fault"]])[0]
+            plant.setFloat64([pv["force"]], [saturate(actuator, u[k])])
+            plant.doStep(t, dt)
+            q[k] = y
+        return q, u, fault
+    finally:
+        ctrl.terminate()
+        ctrl.freeInstance()
+        plant.terminate()
+        plant.freeInstance()
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_closed_loop_through_the_fmu_equals_rfpt_run(fmus, plant_fmu, scenario, reference,
+                                                     fmi):
+    q, u, fault = co_simulate(fmus(fmi), plant_fmu, scenario)
+    assert q.shape == reference.q.shape  # the whole 20 s run
+    dq = np.max(np.abs(q - reference.q)) / np.max(np.abs(reference.q))
+    du = np.max(np.abs(u - reference.u_command)) / np.max(np.abs(reference.u_command))
+    assert dq <= 1e-9 and du <= 1e-9
+    assert np.array_equal(fault, reference.fault)
+    # and it is a closed loop that tracks: the steady-state error of the paper's §4.1 run
+    e = np.abs(reference.q_nominal - q)[q.shape[0] // 2:]
+    assert e.max() < 0.05
+
+
+def test_time_grid_and_fmu_state(fmus, scenario, golden):
+    """A step of 2 dt runs two cycles on held inputs; a saved FMU state replays exactly."""
+    fmu = fmus("2")
+    md = read_model_description(str(fmu))
+    vr = _vrs(md)
+    inputs = [vr[n] for n in INPUTS]
+    dt = golden.dt
+    inst = instantiate_fmu(extract(str(fmu)), md, fmi_type="CoSimulation")
+    host = HostController(build_host_library(
+        export_c_header(scenario.controller, fmu.parent / "h.h"), "double",
+        fmu.parent / "host"))
+    try:
+        inst.setupExperiment(startTime=0.0)
+        inst.enterInitializationMode()
+        inst.exitInitializationMode()
+        rows = golden.inputs[:40]
+        state = host.new_state()
+        for k in range(0, 40, 2):  # communication step 2 dt: cycles k and k+1, inputs of k
+            inst.setReal(inputs, list(rows[k]))
+            inst.doStep(k * dt, 2 * dt)
+            r = rows[k]
+            host.step(state, r[0], r[3], r[4], r[5], r[1], r[2])
+            expected = host.step(state, r[0], r[3], r[4], r[5], r[1], r[2])
+            assert inst.getReal([vr["u"]])[0] == expected
+        saved = inst.getFMUstate()
+        t = 40 * dt
+        inst.setReal(inputs, list(golden.inputs[40]))
+        inst.doStep(t, dt)
+        first = inst.getReal([vr["u"]])[0]
+        inst.setFMUstate(saved)  # the state holds the inputs too: those of cycle 38
+        assert inst.getReal(inputs) == list(rows[38])
+        inst.setReal(inputs, list(golden.inputs[40]))
+        inst.doStep(t, dt)
+        assert inst.getReal([vr["u"]])[0] == first
+        inst.freeFMUstate(saved)
+        with pytest.raises(Exception):  # noqa: B017 - fmpy raises on fmi2Error
+            inst.doStep(t + 5 * dt, dt)  # not the current communication point
+    finally:
+        inst.freeInstance()
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_rebuild_from_the_fmu_sources(fmus, golden, tmp_path, fmi):
+    """The documented rebuild: one compiler call on the FMU's own sources/."""
+    fmu = fmus(fmi)
+    work = tmp_path / "unzipped"
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(work)
+    (src,) = _source_files(fmu)
+    lib = next((work / "binaries" / PLATFORM_DIR[fmi]).glob("*.so"))
+    lib.unlink()
+    subprocess.run(["gcc", *FMU_CFLAGS, "-I", str(work / "sources"),
+                    str(work / "sources" / src), "-o", str(lib), "-lm"], check=True)
+    rebuilt = tmp_path / fmu.name
+    with zipfile.ZipFile(rebuilt, "w") as z:
+        for f in work.rglob("*"):
+            if f.is_file():
+                z.write(f, f.relative_to(work).as_posix())
+    head = golden.head(2000)
+    res = _replay(rebuilt, head.inputs, head.dt)
+    assert np.array_equal(res["u"], head.u)
+
+
+def _lowpass_scenario(tmp_path: Path) -> Path:
+    from rfpt.experiments._scenario import __file__ as scen_file
+
+    text = (Path(scen_file).parent / "scenarios" / f"{SCENARIO}.toml").read_text()
+    text = text.replace('variant = "double_compartment"', 'variant = "lowpass_delay"')
+    assert "lowpass_delay" in text
+    path = tmp_path / "lowpass.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("case", ["lowpass_delay", "fmi", "precision", "cc", "no_gcc"])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, case):
+    argv = ["export", "fmu", SCENARIO, "--out", str(tmp_path / "out")]
+    expect = {"lowpass_delay": "controller.variant: 'lowpass_delay'",
+              "fmi": "fmi must be one of '2', '3', got '1'",
+              "precision": "precision must be one of 'double', 'float', got 'half'",
+              "cc": "CC: C compiler 'no-such-cc' not found",
+              "no_gcc": "CC (unset: gcc): C compiler 'gcc' not found"}[case]
+    if case == "lowpass_delay":
+        argv[2] = str(_lowpass_scenario(tmp_path))
+    elif case == "fmi":
+        argv += ["--fmi", "1"]
+    elif case == "precision":
+        argv += ["--precision", "half"]
+    elif case == "cc":
+        monkeypatch.setenv("CC", "no-such-cc")
+    else:
+        monkeypatch.delenv("CC", raising=False)
+        empty = tmp_path / "bin"
+        empty.mkdir()
+        monkeypatch.setenv("PATH", str(empty))
+    assert cli_main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("rfpt: error: ") and "\n" not in err
+    assert expect in err
+    assert not (tmp_path / "out").exists() or not list((tmp_path / "out").iterdir())
+
+
+def test_cli_builds_the_fmu(tmp_path, capsys):
+    assert cli_main(["export", "fmu", SCENARIO, "--out", str(tmp_path), "--fmi", "3",
+                     "--precision", "float"]) == 0
+    path = Path(capsys.readouterr().out.strip())
+    assert path == tmp_path / f"{SCENARIO}.fmu" and path.is_file()
+    assert validate_fmu(str(path)) == []
+    assert "RFPT_USE_FLOAT" in zipfile.ZipFile(path).read("sources/rfpt_fmu_model.h").decode()
