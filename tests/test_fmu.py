@@ -31,12 +31,13 @@ from rfpt.export import (  # noqa: E402
     build_host_library,
     drive_of,
     export_c_header,
+    export_fmu,
     firmware_dir,
     golden_of,
     record_golden,
     relative_errors,
 )
-from rfpt.export._fmu import FMU_CFLAGS, PLATFORM_DIR, export_fmu  # noqa: E402
+from rfpt.export._fmu import FMU_CFLAGS, PLATFORM_DIR  # noqa: E402
 from rfpt.sim import nominal, saturate  # noqa: E402
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
@@ -342,18 +343,30 @@ def test_time_grid_and_fmu_state(fmus, scenario, golden):
         inst.freeInstance()
 
 
+@pytest.mark.parametrize("builder", ["gcc", "fmpy"])
 @pytest.mark.parametrize("fmi", ["2", "3"])
-def test_rebuild_from_the_fmu_sources(fmus, golden, tmp_path, fmi):
-    """The documented rebuild: one compiler call on the FMU's own sources/."""
+def test_rebuild_from_the_fmu_sources(fmus, golden, tmp_path, fmi, builder):
+    """The FMU rebuilt from its own sources/ alone (binary removed): with the documented
+    compiler call, or by fmpy's importer build (``fmpy.build.build_platform_binary``: CMake,
+    reading the FMI 2 source list or the FMI 3 buildDescription.xml)."""
     fmu = fmus(fmi)
     work = tmp_path / "unzipped"
     with zipfile.ZipFile(fmu) as z:
         z.extractall(work)
-    (src,) = _source_files(fmu)
-    lib = next((work / "binaries" / PLATFORM_DIR[fmi]).glob("*.so"))
-    lib.unlink()
-    subprocess.run(["gcc", *FMU_CFLAGS, "-I", str(work / "sources"),
-                    str(work / "sources" / src), "-o", str(lib), "-lm"], check=True)
+    shutil.rmtree(work / "binaries")
+    lib = work / "binaries" / PLATFORM_DIR[fmi] / f"{SCENARIO}.so"
+    if builder == "gcc":
+        (src,) = _source_files(fmu)
+        lib.parent.mkdir(parents=True)
+        subprocess.run(["gcc", *FMU_CFLAGS, "-I", str(work / "sources"),
+                        str(work / "sources" / src), "-o", str(lib), "-lm"], check=True)
+    else:
+        pytest.importorskip("cmake")
+        from fmpy.build import build_platform_binary
+
+        (tmp_path / "build").mkdir()
+        build_platform_binary(work, build_dir=tmp_path / "build")
+    assert lib.is_file()
     rebuilt = tmp_path / fmu.name
     with zipfile.ZipFile(rebuilt, "w") as z:
         for f in work.rglob("*"):
@@ -362,6 +375,34 @@ def test_rebuild_from_the_fmu_sources(fmus, golden, tmp_path, fmi):
     head = golden.head(2000)
     res = _replay(rebuilt, head.inputs, head.dt)
     assert np.array_equal(res["u"], head.u)
+
+
+def test_a_failed_read_is_bridged_and_reported(fmus, golden):
+    """NaN for q_measured (a failed encoder read): the output stays finite, fault code 1
+    (bridged) for up to 5 cycles, then 3 (measurement lost); as the C controller does."""
+    fmu = fmus("3")
+    md = read_model_description(str(fmu))
+    vr = _vrs(md)
+    inputs = [vr[n] for n in INPUTS]
+    inst = instantiate_fmu(extract(str(fmu)), md, fmi_type="CoSimulation")
+    try:
+        inst.enterInitializationMode(startTime=0.0)
+        inst.exitInitializationMode()
+        faults, outputs = [], []
+        for k in range(20):
+            row = list(golden.inputs[k])
+            if k >= 10:
+                row[0] = float("nan")
+            inst.setFloat64(inputs, row)
+            inst.doStep(k * golden.dt, golden.dt)
+            outputs.append(inst.getFloat64([vr["u"]])[0])
+            faults.append(inst.getInt32([vr["fault"]])[0])
+        assert faults == [0] * 10 + [1] * 5 + [3] * 5
+        assert np.all(np.isfinite(outputs))
+        assert outputs[:10] == list(golden.u[:10])
+        assert outputs[15:] == [outputs[14]] * 5  # the last valid output is held
+    finally:
+        inst.freeInstance()
 
 
 def _lowpass_scenario(tmp_path: Path) -> Path:

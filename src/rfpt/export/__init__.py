@@ -1,10 +1,13 @@
 """Embedded realization: C configuration headers, golden vectors and the host build.
 
 ``rfpt export c SCENARIO --out DIR`` writes ``rfpt_config.h`` for the portable C controller in
-``firmware/`` (and, with ``--golden``, the golden vectors of the scenario's Python run).
+``firmware/`` (and, with ``--golden``, the golden vectors of the scenario's Python run);
+``rfpt export fmu SCENARIO --out DIR`` builds the same controller as a co-simulation FMU
+(FMI 2 or 3, :func:`export_fmu`).
 """
 
 from ._closed_loop import closed_loop_errors
+from ._fmu import FMI_VERSIONS, export_fmu
 from ._golden import (
     INPUT_COLUMNS,
     PWM_TOLERANCE_FLOAT,
@@ -36,6 +39,7 @@ from ._scenario import (
 )
 
 __all__ = [
+    "FMI_VERSIONS",
     "FIRMWARE_PARAMS",
     "HEADER_NAME",
     "INPUT_COLUMNS",
@@ -51,6 +55,7 @@ __all__ = [
     "closed_loop_errors",
     "drive_of",
     "export_c_header",
+    "export_fmu",
     "export_golden_set",
     "export_scenario",
     "fingerprint",
