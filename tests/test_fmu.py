@@ -451,3 +451,31 @@ def test_cli_builds_the_fmu(tmp_path, capsys):
     assert path == tmp_path / f"{SCENARIO}.fmu" and path.is_file()
     assert validate_fmu(str(path)) == []
     assert "RFPT_USE_FLOAT" in zipfile.ZipFile(path).read("sources/rfpt_fmu_model.h").decode()
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_wrapper_under_address_and_undefined_behaviour_sanitizers(fmus, golden, tmp_path, fmi):
+    """The FMU's own sources driven directly from C (tests/fmu_harness/harness.c) under ASan
+    and UBSan: instantiate, reject setting an output, step, save/serialize/restore the state
+    halfway, free; the outputs are the golden ones bit for bit."""
+    fmu = fmus(fmi)
+    with zipfile.ZipFile(fmu) as z:
+        z.extractall(tmp_path)
+    harness = Path(__file__).parent / "fmu_harness" / "harness.c"
+    exe = tmp_path / "harness"
+    cmd = ["gcc", "-std=c99", "-O1", "-g", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror",
+           "-fsanitize=address,undefined", "-fno-sanitize-recover=all",
+           *(["-DHARNESS_FMI3"] if fmi == "3" else []), "-I", str(tmp_path / "sources"),
+           "-include", str(tmp_path / "sources" / f"rfpt_fmi{fmi}.c"), str(harness), "-o",
+           str(exe), "-lm"]
+    build = subprocess.run(cmd, capture_output=True, text=True)
+    if build.returncode != 0 and "sanitize" in build.stderr:
+        pytest.skip(f"gcc sanitizer runtimes absent: {build.stderr.strip().splitlines()[-1]}")
+    assert build.returncode == 0, build.stderr
+    head = golden.head(3000)
+    head.inputs.astype("<f8").tofile(tmp_path / "in.bin")
+    run = subprocess.run([str(exe), str(tmp_path / "in.bin"), repr(head.dt),
+                          str(tmp_path / "out.bin")], capture_output=True, text=True)
+    assert run.returncode == 0, run.stderr
+    assert "ERROR: AddressSanitizer" not in run.stderr and "runtime error" not in run.stderr
+    assert np.array_equal(np.fromfile(tmp_path / "out.bin", dtype="<f8"), head.u)

@@ -205,7 +205,8 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
         return fmi2Error;
     for (i = 0; i < nvr; ++i)
         if (rfpt_fmu_set_real(&m->core, vr[i], value[i]) != 0) {
-            logf_(m, fmi2Error, "fmi2SetReal: not an input (the parameters are compiled in)");
+            logf_(m, fmi2Error, "fmi2SetReal: not an input (outputs and the compiled-in "
+                                "parameters cannot be set)");
             return fmi2Error;
         }
     return fmi2OK;

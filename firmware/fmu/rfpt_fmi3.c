@@ -203,7 +203,8 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
         return fmi3Error;
     for (i = 0; i < nValueReferences; ++i)
         if (rfpt_fmu_set_real(&m->core, valueReferences[i], values[i]) != 0) {
-            log_(m, fmi3Error, "fmi3SetFloat64: not an input (the parameters are compiled in)");
+            log_(m, fmi3Error, "fmi3SetFloat64: not an input (outputs and the compiled-in "
+                               "parameters cannot be set)");
             return fmi3Error;
         }
     return fmi3OK;
