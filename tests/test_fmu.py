@@ -10,6 +10,7 @@ one-line errors of the command line.
 
 from __future__ import annotations
 
+import dataclasses
 import shutil
 import subprocess
 import zipfile
@@ -207,10 +208,12 @@ def test_float_fmu_is_the_host_float_build_on_the_noise_free_scenario(fmus, scen
 
 def test_pwm_output_of_a_motor_controller_fmu(tmp_path):
     """The quasi model-free controller (eq. 33) with its PWM drive (eq. 34): output ``pwm``."""
-    sc = load_scenario(str(firmware_dir() / "scenarios" / "motor_controller_on_vdp.toml"))
+    sc = dataclasses.replace(
+        load_scenario(str(firmware_dir() / "scenarios" / "motor_controller_on_vdp.toml")),
+        duration=3.0)
     drive = drive_of(sc)
     assert drive is not None
-    g = golden_of(sc, drive).head(3000)
+    g = golden_of(sc, drive)
     fmu = export_fmu(sc, tmp_path, fmi="2")
     assert validate_fmu(str(fmu)) == []
     res = _replay(fmu, g.inputs, g.dt, outputs=("u", "pwm", "fault"))
@@ -479,3 +482,22 @@ def test_wrapper_under_address_and_undefined_behaviour_sanitizers(fmus, golden, 
     assert run.returncode == 0, run.stderr
     assert "ERROR: AddressSanitizer" not in run.stderr and "runtime error" not in run.stderr
     assert np.array_equal(np.fromfile(tmp_path / "out.bin", dtype="<f8"), head.u)
+
+
+@pytest.mark.parametrize(("name", "fmi"), [("vdp_ctc_noisy", "3"), ("vdp_exact_delay", "2"),
+                                           ("vdp_double_compartment_aligned_noisy", "3"),
+                                           ("motor_double_compartment", "3")])
+def test_every_c_variant_replays_bit_for_bit(tmp_path, name, fmi):
+    """Plain CTC, exact delay, aligned compartments, the shipped DC motor scenario (eq. 33 with
+    the PWM of eq. 34): a 1.5 s run of each (1500 cycles), bit-equal."""
+    sc = dataclasses.replace(load_scenario(name), duration=1.5)
+    g = golden_of(sc, drive_of(sc))
+    assert g.n == 1500
+    fmu = export_fmu(sc, tmp_path, fmi=fmi)
+    assert validate_fmu(str(fmu)) == []
+    has_pwm = g.drive is not None
+    res = _replay(fmu, g.inputs, g.dt, outputs=("u", "fault") + (("pwm",) if has_pwm else ()))
+    assert np.array_equal(res["u"], g.u)
+    assert np.array_equal(res["fault"], g.fault)
+    if has_pwm:
+        assert np.array_equal(res["pwm"], g.pwm)
