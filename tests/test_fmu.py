@@ -340,8 +340,10 @@ def test_time_grid_and_fmu_state(fmus, scenario, golden):
         inst.doStep(t, dt)
         assert inst.getReal([vr["u"]])[0] == first
         inst.freeFMUstate(saved)
-        with pytest.raises(Exception):  # noqa: B017 - fmpy raises on fmi2Error
-            inst.doStep(t + 5 * dt, dt)  # not the current communication point
+        for start, step in ((t + 5 * dt, dt), (t + dt, 0.0), (t + dt, float("inf"))):
+            # not the current communication point; a step that is not a positive finite size
+            with pytest.raises(Exception):  # noqa: B017 - fmpy raises on fmi2Error
+                inst.doStep(start, step)
     finally:
         inst.freeInstance()
 

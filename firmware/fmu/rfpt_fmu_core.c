@@ -11,6 +11,10 @@
 #include "rfpt_fmu_core.h"
 #include "rfpt_config.h"
 
+#if RFPT_FMU_N_DIAG != 8
+#error "rfpt_fmu_model.h lists another set of diagnostics than rfpt_diag_t"
+#endif
+
 static const rfpt_params_t rfpt_fmu_params = RFPT_CONFIG_INIT;
 static const double rfpt_fmu_param_real[] = RFPT_FMU_PARAM_REAL_VALUES;
 static const int32_t rfpt_fmu_param_int[] = RFPT_FMU_PARAM_INT_VALUES;
@@ -33,11 +37,17 @@ static double rfpt_fmu_instant(const rfpt_fmu_t *c, long long k)
     return c->t_start + (double)k * RFPT_CONFIG_DT; /* the double literal, also in a float build */
 }
 
+/* the input of value reference vr, as RFPT_REAL */
+#define RFPT_FMU_IN(c, vr) ((RFPT_REAL)(c)->in[(vr) - RFPT_FMU_VR_Q_MEASURED])
+
 static void rfpt_fmu_cycle(rfpt_fmu_t *c)
 {
-    const double *x = c->in;
-    RFPT_REAL u = rfpt_step(&c->params, &c->state, (RFPT_REAL)x[0], (RFPT_REAL)x[4],
-                            (RFPT_REAL)x[5], (RFPT_REAL)x[1], (RFPT_REAL)x[2], (RFPT_REAL)x[3]);
+    RFPT_REAL u = rfpt_step(&c->params, &c->state, RFPT_FMU_IN(c, RFPT_FMU_VR_Q_MEASURED),
+                            RFPT_FMU_IN(c, RFPT_FMU_VR_DQ_MEASURED),
+                            RFPT_FMU_IN(c, RFPT_FMU_VR_DDQ_MEASURED),
+                            RFPT_FMU_IN(c, RFPT_FMU_VR_Q_NOMINAL),
+                            RFPT_FMU_IN(c, RFPT_FMU_VR_DQ_NOMINAL),
+                            RFPT_FMU_IN(c, RFPT_FMU_VR_DDQ_NOMINAL));
     c->u = (double)u;
 #ifdef RFPT_CONFIG_PWM_MAX
     c->pwm = rfpt_pwm_signed(u, RFPT_CONFIG_PWM_MAX, RFPT_CONFIG_PWM_POLARITY);
@@ -50,7 +60,7 @@ int rfpt_fmu_do_step(rfpt_fmu_t *c, double t, double h)
     /* communication points within 1e-9 dt of each other are the same instant */
     const double eps = 1e-9 * dt;
     double end;
-    if (!(h > 0.0) || !(fabs(t - c->t) <= eps + 1e-12 * fabs(t)))
+    if (!(h > 0.0 && isfinite(h)) || !(fabs(t - c->t) <= eps + 1e-12 * fabs(t)))
         return -1;
     end = t + h;
     while (rfpt_fmu_instant(c, c->next_cycle) < end - eps) {
@@ -72,19 +82,22 @@ int rfpt_fmu_get_real(const rfpt_fmu_t *c, uint32_t vr, double *value)
         *value = rfpt_fmu_param_real[vr - RFPT_FMU_VR_PARAM_REAL];
         return 0;
     }
-    switch (vr) {
-    case RFPT_FMU_VR_TIME: *value = c->t; return 0;
-    case RFPT_FMU_VR_U: *value = c->u; return 0;
-    case RFPT_FMU_VR_DIAG + 0: *value = (double)d->q_used; return 0;
-    case RFPT_FMU_VR_DIAG + 1: *value = (double)d->dq_raw; return 0;
-    case RFPT_FMU_VR_DIAG + 2: *value = (double)d->dq_used; return 0;
-    case RFPT_FMU_VR_DIAG + 3: *value = (double)d->ddq_raw; return 0;
-    case RFPT_FMU_VR_DIAG + 4: *value = (double)d->ddq_real_used; return 0;
-    case RFPT_FMU_VR_DIAG + 5: *value = (double)d->ddq_des; return 0;
-    case RFPT_FMU_VR_DIAG + 6: *value = (double)d->ddq_def; return 0;
-    case RFPT_FMU_VR_DIAG + 7: *value = (double)d->ddq_def_used; return 0;
-    default: return -1;
+    if (vr >= RFPT_FMU_VR_DIAG && vr < RFPT_FMU_VR_DIAG + RFPT_FMU_N_DIAG) {
+        /* the order of rfpt_diag_t (rfpt.controllers._common.DIAGNOSTIC_NAMES) */
+        const RFPT_REAL diag[8] = {d->q_used, d->dq_raw, d->dq_used, d->ddq_raw,
+                                   d->ddq_real_used, d->ddq_des, d->ddq_def, d->ddq_def_used};
+        *value = (double)diag[vr - RFPT_FMU_VR_DIAG];
+        return 0;
     }
+    if (vr == RFPT_FMU_VR_TIME) {
+        *value = c->t;
+        return 0;
+    }
+    if (vr == RFPT_FMU_VR_U) {
+        *value = c->u;
+        return 0;
+    }
+    return -1;
 }
 
 int rfpt_fmu_set_real(rfpt_fmu_t *c, uint32_t vr, double value)

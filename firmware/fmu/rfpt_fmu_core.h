@@ -19,30 +19,18 @@
 
 #include "rfpt.h"
 
-/* Value references (the generated modelDescription.xml uses the same numbers). */
-enum rfpt_fmu_vr {
-    RFPT_FMU_VR_TIME = 0,     /* FMI 3 independent variable: the communication point [s] */
-    RFPT_FMU_VR_Q_MEASURED = 1,
-    RFPT_FMU_VR_Q_NOMINAL = 2,
-    RFPT_FMU_VR_DQ_NOMINAL = 3,
-    RFPT_FMU_VR_DDQ_NOMINAL = 4,
-    RFPT_FMU_VR_DQ_MEASURED = 5,
-    RFPT_FMU_VR_DDQ_MEASURED = 6,
-    RFPT_FMU_VR_U = 10,       /* output: control input Q (eq. 3) */
-    RFPT_FMU_VR_FAULT = 11,   /* output (integer): enum rfpt_fault of the latest cycle */
-    RFPT_FMU_VR_PWM = 12,     /* output (integer): signed PWM duty of eq. 34 (drive only) */
-    RFPT_FMU_VR_DIAG = 20,    /* 20..27 local: rfpt_diag_t, q_used .. ddq_def_used */
-    RFPT_FMU_VR_PARAM_REAL = 100, /* 100.. calculated parameters (real), generated values */
-    RFPT_FMU_VR_PARAM_INT = 200   /* 200.. calculated parameters (integer), generated values */
-};
-
-#define RFPT_FMU_N_INPUTS 6
-#define RFPT_FMU_N_DIAG 8
+/* Value references: RFPT_FMU_VR_TIME, RFPT_FMU_VR_Q_MEASURED .. RFPT_FMU_VR_DDQ_MEASURED
+ * (RFPT_FMU_N_INPUTS consecutive inputs), RFPT_FMU_VR_U, RFPT_FMU_VR_FAULT, RFPT_FMU_VR_PWM
+ * (outputs), RFPT_FMU_VR_DIAG (RFPT_FMU_N_DIAG locals, the order of rfpt_diag_t),
+ * RFPT_FMU_VR_PARAM_REAL and RFPT_FMU_VR_PARAM_INT (calculated parameters) come from the
+ * generated rfpt_fmu_model.h, written from the same declaration as modelDescription.xml
+ * (rfpt.export._fmu). */
+#include "rfpt_fmu_model.h"
 
 typedef struct {
     rfpt_params_t params;
     rfpt_state_t state;
-    double in[RFPT_FMU_N_INPUTS]; /* indexed by value reference - 1 */
+    double in[RFPT_FMU_N_INPUTS]; /* indexed by value reference - RFPT_FMU_VR_Q_MEASURED */
     double u;                     /* output held since the latest cycle */
     int32_t pwm;
     double t_start;               /* first control instant [s] */

@@ -41,8 +41,11 @@ static void logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status sta
 
 int main(int argc, char **argv)
 {
-    const unsigned int in_vr[6] = {1, 5, 6, 2, 3, 4}; /* the golden columns' order */
-    const unsigned int u_vr = 10;
+    /* the inputs in the order of the golden columns */
+    const unsigned int in_vr[6] = {RFPT_FMU_VR_Q_MEASURED, RFPT_FMU_VR_DQ_MEASURED,
+                                   RFPT_FMU_VR_DDQ_MEASURED, RFPT_FMU_VR_Q_NOMINAL,
+                                   RFPT_FMU_VR_DQ_NOMINAL, RFPT_FMU_VR_DDQ_NOMINAL};
+    const unsigned int u_vr = RFPT_FMU_VR_U;
     double dt, *in, *u;
     long n, k;
     FILE *f;

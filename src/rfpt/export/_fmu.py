@@ -43,6 +43,7 @@ from xml.sax.saxutils import quoteattr
 import numpy as np
 
 from .. import __version__
+from .._layout import Layout
 from .._validate import choice
 from ..controllers._common import DIAGNOSTIC_NAMES
 from ..controllers._rfpt import MODEL_PARAMETERS, MODELS, P_A_C, P_B_C, P_DT, P_K_C, VARIANTS
@@ -70,20 +71,42 @@ WRAPPER = {"2": "rfpt_fmi2.c", "3": "rfpt_fmi3.c"}
 _FMI_HEADERS = {"2": ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
                 "3": ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
 
-# value references: the numbers of enum rfpt_fmu_vr in firmware/fmu/rfpt_fmu_core.h
-VR_INPUTS = (("q_measured", 1, "sampled position at the control instant [m or rad, the "
-                               "scenario's unit]; NaN: a failed read (bridged, docs/firmware.md)"),
-             ("q_nominal", 2, "nominal position at the control instant"),
-             ("dq_nominal", 3, "nominal velocity at the control instant"),
-             ("ddq_nominal", 4, "nominal acceleration at the control instant"),
-             ("dq_measured", 5, "measured velocity; read only with derivatives = measured"),
-             ("ddq_measured", 6, "measured acceleration; read only with derivatives = measured"))
-VR_U = 10
-VR_FAULT = 11
-VR_PWM = 12
-VR_DIAG = 20
+# Value references, declared once: rfpt_fmu_model.h receives them as RFPT_FMU_VR_* macros,
+# which firmware/fmu/rfpt_fmu_core.c reads; modelDescription.xml is written from the same.
+VR_TIME = 0
+"""FMI 3 independent variable ``time`` [s]."""
+VR_INPUTS = Layout(("q_measured", 1), ("q_nominal", 1), ("dq_nominal", 1), ("ddq_nominal", 1),
+                   ("dq_measured", 1), ("ddq_measured", 1), start=1)
+"""Inputs of one cycle (``rfpt_step``'s arguments)."""
+VR_OUTPUTS = Layout(("u", 1), ("fault", 1), ("pwm", 1), start=10)
+"""Outputs; ``pwm`` only with a PWM drive."""
+VR_DIAG = Layout(*((name, 1) for name in DIAGNOSTIC_NAMES[:8]), start=20)
+"""Internal signals of the latest cycle, in the order of ``rfpt_diag_t``."""
 VR_PARAM_REAL = 100
+"""First calculated real parameter (:func:`fmu_parameters`)."""
 VR_PARAM_INT = 200
+"""First calculated integer parameter."""
+
+INPUT_DESCRIPTIONS = {
+    "q_measured": "sampled position at the control instant [m or rad, the scenario's unit]; "
+                  "NaN: a failed read (bridged, docs/firmware.md)",
+    "q_nominal": "nominal position at the control instant",
+    "dq_nominal": "nominal velocity at the control instant",
+    "ddq_nominal": "nominal acceleration at the control instant",
+    "dq_measured": "measured velocity; read only with derivatives = measured",
+    "ddq_measured": "measured acceleration; read only with derivatives = measured",
+}
+
+
+def value_reference_macros() -> list[str]:
+    """``#define RFPT_FMU_VR_*`` lines of every value reference (and the block sizes)."""
+    consts = {"RFPT_FMU_VR_TIME": VR_TIME}
+    for layout in (VR_INPUTS, VR_OUTPUTS):
+        consts.update(layout.constants("RFPT_FMU_VR_"))
+    consts.update({"RFPT_FMU_N_INPUTS": VR_INPUTS.size, "RFPT_FMU_VR_DIAG": VR_DIAG.start,
+                   "RFPT_FMU_N_DIAG": VR_DIAG.size, "RFPT_FMU_VR_PARAM_REAL": VR_PARAM_REAL,
+                   "RFPT_FMU_VR_PARAM_INT": VR_PARAM_INT})
+    return [f"#define {name} {value}" for name, value in consts.items()]
 
 
 @dataclass(frozen=True)
@@ -151,6 +174,12 @@ def instantiation_token(params: np.ndarray, version: str, precision: str,
     return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, key)) + "}"
 
 
+def _c_array(name: str, items: list[str]) -> list[str]:
+    """A ``#define NAME { a, b, ... }`` initializer, one item per line."""
+    body = [f"    {item}{',' if i + 1 < len(items) else ''} \\" for i, item in enumerate(items)]
+    return [f"#define {name} {{ \\", *body, "}"]
+
+
 def render_model_header(identifier: str, token: str, precision: str,
                         real: list[FmuParameter], ints: list[FmuParameter]) -> str:
     """Text of ``rfpt_fmu_model.h``: identifier, token, precision and parameter values."""
@@ -160,12 +189,13 @@ def render_model_header(identifier: str, token: str, precision: str,
         lines += ["#ifndef RFPT_USE_FLOAT", "#define RFPT_USE_FLOAT", "#endif", ""]
     lines += [f'#define RFPT_FMU_MODEL_IDENTIFIER "{identifier}"',
               f'#define RFPT_FMU_TOKEN "{token}"',
-              "/* value references 100.. */",
-              "#define RFPT_FMU_PARAM_REAL_VALUES { "
-              + ", ".join(f"{c_literal(x.value)} /* {x.name} */" for x in real) + " }",
-              "/* value references 200.. */",
-              "#define RFPT_FMU_PARAM_INT_VALUES { "
-              + ", ".join(f"{int(x.value)} /* {x.name} */" for x in ints) + " }",
+              "", "/* value references (rfpt.export._fmu) */", *value_reference_macros(), "",
+              "/* calculated parameters, value references RFPT_FMU_VR_PARAM_REAL.. */",
+              *_c_array("RFPT_FMU_PARAM_REAL_VALUES",
+                        [f"{c_literal(x.value)} /* {x.name} = {x.value!r} */" for x in real]),
+              "/* calculated parameters, value references RFPT_FMU_VR_PARAM_INT.. */",
+              *_c_array("RFPT_FMU_PARAM_INT_VALUES",
+                        [f"{int(x.value)} /* {x.name} */" for x in ints]),
               "", "#endif", ""]
     return "\n".join(lines)
 
@@ -192,26 +222,27 @@ def render_model_description(version: str, identifier: str, token: str, descript
                              has_pwm: bool, dt: float, stop_time: float) -> str:
     """Text of ``modelDescription.xml`` (FMI 2.0 or 3.0 co-simulation)."""
     variables: list[tuple[int, str]] = []  # (value reference, xml)
-    for name, vr, desc in VR_INPUTS:
-        variables.append((vr, _xml_real(version, name, vr, "input", "continuous", desc,
-                                        start=0.0)))
+    for name, vr, _ in VR_INPUTS.items():
+        variables.append((vr, _xml_real(version, name, vr, "input", "continuous",
+                                        INPUT_DESCRIPTIONS[name], start=0.0)))
+    vr_u, vr_fault, vr_pwm = VR_OUTPUTS.offsets("u", "fault", "pwm")
     out_init = "exact"
-    variables.append((VR_U, _xml_real(
-        version, "u", VR_U, "output", "discrete",
+    variables.append((vr_u, _xml_real(
+        version, "u", vr_u, "output", "discrete",
         "control input Q of the latest cycle (eq. 3: force [N], torque, or the command of "
         "eq. 33), held until the next control instant", start=0.0, initial=out_init)))
-    variables.append((VR_FAULT, _xml_real(
-        version, "fault", VR_FAULT, "output", "discrete",
+    variables.append((vr_fault, _xml_real(
+        version, "fault", vr_fault, "output", "discrete",
         "fault code of the latest cycle: 0 none, 1 non-finite measurement (bridged), "
         "2 non-finite output (rolled back), 3 measurement lost (output held)", start=0,
         initial=out_init, integer=True)))
     if has_pwm:
-        variables.append((VR_PWM, _xml_real(
-            version, "pwm", VR_PWM, "output", "discrete",
+        variables.append((vr_pwm, _xml_real(
+            version, "pwm", vr_pwm, "output", "discrete",
             "signed PWM duty of eq. 34 for u", start=0, initial=out_init, integer=True)))
-    for i, name in enumerate(DIAGNOSTIC_NAMES[:8]):
-        variables.append((VR_DIAG + i, _xml_real(
-            version, name, VR_DIAG + i, "local", "discrete",
+    for name, vr, _ in VR_DIAG.items():
+        variables.append((vr, _xml_real(
+            version, name, vr, "local", "discrete",
             f"internal signal {name} of the latest cycle", start=0.0, initial="exact")))
     for i, par in enumerate(real):
         variables.append((VR_PARAM_REAL + i, _xml_real(
@@ -222,7 +253,7 @@ def render_model_description(version: str, identifier: str, token: str, descript
             version, par.name, VR_PARAM_INT + i, "calculatedParameter", "fixed",
             f"{par.description}; compiled in: {par.value!r}", initial="calculated",
             integer=True)))
-    outputs = [VR_U, VR_FAULT] + ([VR_PWM] if has_pwm else [])
+    outputs = [vr_u, vr_fault] + ([vr_pwm] if has_pwm else [])
     initial_unknowns = [VR_PARAM_REAL + i for i in range(len(real))] + \
         [VR_PARAM_INT + i for i in range(len(ints))]
     index = {vr: k + 1 for k, (vr, _) in enumerate(variables)}
@@ -257,7 +288,7 @@ def render_model_description(version: str, identifier: str, token: str, descript
                  'canSerializeFMUState="true" providesIntermediateUpdate="false" '
                  'hasEventMode="false" canReturnEarlyAfterIntermediateUpdate="false"/>',
                  exp, "  <ModelVariables>"]
-        body = ['    <Float64 name="time" valueReference="0" causality="independent" '
+        body = [f'    <Float64 name="time" valueReference="{VR_TIME}" causality="independent" '
                 'variability="continuous" description="simulation time [s]"/>']
         body += [x for _, x in variables]
         tail = ["  </ModelVariables>", "  <ModelStructure>"]
