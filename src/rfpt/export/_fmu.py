@@ -46,7 +46,16 @@ from .. import __version__
 from .._layout import Layout
 from .._validate import choice
 from ..controllers._common import DIAGNOSTIC_NAMES
-from ..controllers._rfpt import MODEL_PARAMETERS, MODELS, P_A_C, P_B_C, P_DT, P_K_C, VARIANTS
+from ..controllers._rfpt import (
+    MODEL_PARAMETERS,
+    MODELS,
+    P_A_C,
+    P_ADAPTIVE,
+    P_B_C,
+    P_DT,
+    P_K_C,
+    VARIANTS,
+)
 from ._header import c_literal, fingerprint, packed_parameters, render_c_header
 from ._host import firmware_dir
 from ._scenario import HEADER_NAME, drive_of
@@ -134,8 +143,8 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
     p = packed_parameters(config)
     real = [FmuParameter("dt", float(p[P_DT]), "control period [s]"),
             FmuParameter("lambda", float(config.lambda_), "Lambda of eq. 14 [1/s]")]
-    adaptive = hasattr(config, "k_c")
-    if adaptive:
+    adaptive = int(p[P_ADAPTIVE])  # 0 for CTCConfig (no deformation, no compartments)
+    if hasattr(config, "k_c"):
         tau_acc = config.tau if config.tau_acc is None else config.tau_acc
         real += [FmuParameter("k_c", float(p[P_K_C]), "K_c of eq. 15"),
                  FmuParameter("b_c", float(p[P_B_C]), "B_c of eq. 15 (-1 or +1)"),
@@ -151,7 +160,7 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
     ints = [FmuParameter("order", int(config.order), "prescription order (eq. 7; 3: eq. 14)"),
             FmuParameter("variant", int(VARIANTS[variant]),
                          "0 exact_delay, 1 double_compartment, 2 double_compartment_aligned"),
-            FmuParameter("adaptive", int(adaptive), "1: RFPT deformation eq. 15; 0: plain CTC"),
+            FmuParameter("adaptive", adaptive, "1: RFPT deformation eq. 15; 0: plain CTC"),
             FmuParameter("model_kind", int(MODELS[config.model]),
                          "0 van_der_pol (eq. 31), 1 affine (eq. 33)")]
     return real, ints
