@@ -25,6 +25,7 @@ from fmpy.model_description import read_build_description  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 
 from rfpt.cli import main as cli_main  # noqa: E402
+from rfpt.controllers import Controller  # noqa: E402
 from rfpt.experiments import load_scenario  # noqa: E402
 from rfpt.export import (  # noqa: E402
     TOLERANCE_FLOAT,
@@ -503,3 +504,36 @@ def test_every_c_variant_replays_bit_for_bit(tmp_path, name, fmi):
     assert np.array_equal(res["fault"], g.fault)
     if has_pwm:
         assert np.array_equal(res["pwm"], g.pwm)
+
+
+def test_two_instances_are_independent(fmus, scenario, golden):
+    """No global state: two instances of one FMU, stepped in turn on different inputs, each
+    give the golden outputs of their own input sequence."""
+    fmu = fmus("3")
+    md = read_model_description(str(fmu))
+    vr = _vrs(md)
+    inputs = [vr[n] for n in INPUTS]
+    unzipped = extract(str(fmu))
+    a = instantiate_fmu(unzipped, md, fmi_type="CoSimulation")
+    b = instantiate_fmu(unzipped, md, fmi_type="CoSimulation")
+    try:
+        for inst in (a, b):
+            inst.enterInitializationMode(startTime=0.0)
+            inst.exitInitializationMode()
+        ua, ub = [], []
+        for k in range(500):
+            t = k * golden.dt
+            a.setFloat64(inputs, list(golden.inputs[k]))
+            b.setFloat64(inputs, list(golden.inputs[1000 + k]))  # another stretch of the run
+            a.doStep(t, golden.dt)
+            b.doStep(t, golden.dt)
+            ua.append(a.getFloat64([vr["u"]])[0])
+            ub.append(b.getFloat64([vr["u"]])[0])
+    finally:
+        a.freeInstance()
+        b.freeInstance()
+    assert ua == list(golden.u[:500])
+    ctrl = Controller(scenario.controller)  # the Python controller from a fresh state
+    expected = [ctrl.step(r[0], r[3], r[4], r[5], dq=r[1], ddq=r[2])
+                for r in golden.inputs[1000:1500]]
+    assert ub == expected and ub != ua
