@@ -1,0 +1,174 @@
+"""The tuning page: Panel widgets and Bokeh figures around a :class:`TuningSession`.
+
+Every slider release (``value_throttled``) or variant change reruns the compiled simulation and
+replaces the data of the figures' ``ColumnDataSource`` objects; the time from the change to the
+updated data is shown on the page (``redraw ... ms``) and kept in :attr:`TuningPage.redraw_ms`.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import time
+from typing import Any
+
+import numpy as np
+
+from ._session import VARIANTS, PlotData, Settings, TuningSession
+
+#: Slider definitions: name -> (label, start, end, step); values in the slider's unit.
+SLIDERS: dict[str, tuple[str, float, float, float]] = {
+    "lambda": ("Λ [1/s] (eq. 14)", 1.0, 60.0, 0.5),
+    "log10_k_c": ("log₁₀ K_c (eq. 15)", 2.0, 8.0, 0.05),
+    "a_c_k_c": ("A_c·K_c (eq. 15)", 0.05, 1.95, 0.05),
+    "tau_ms": ("τ [ms] (eq. 22)", 0.1, 20.0, 0.1),
+    "noise_milli": ("noise σ [mm or mrad]", 0.0, 5.0, 0.05),
+    "mismatch": ("model mismatch: model inertia × (m̃ or a_m)", 0.2, 3.0, 0.05),
+}
+
+
+def _finite(x: np.ndarray) -> np.ndarray:
+    """NaN for non-finite values (Bokeh's JSON has no inf)."""
+    x = np.asarray(x, dtype=float).copy()
+    x[~np.isfinite(x)] = np.nan
+    return x
+
+
+class TuningPage:
+    """The page of one browser session.
+
+    Parameters
+    ----------
+    session : TuningSession
+        The base scenario and the redraw computation.
+    """
+
+    def __init__(self, session: TuningSession) -> None:
+        import panel as pn
+        from bokeh.models import ColumnDataSource
+        from bokeh.plotting import figure
+
+        self.session = session
+        d = session.defaults
+        values = {"lambda": d.lambda_, "log10_k_c": d.log10_k_c, "a_c_k_c": d.a_c_k_c,
+                  "tau_ms": d.tau * 1e3, "noise_milli": d.noise_sigma * 1e3,
+                  "mismatch": d.mismatch}
+        self.widgets: dict[str, Any] = {}
+        for key, (label, lo, hi, step) in SLIDERS.items():
+            val = values[key]
+            self.widgets[key] = pn.widgets.FloatSlider(
+                name=label, start=min(lo, val), end=max(hi, val), step=step, value=val,
+                css_classes=[f"rfpt-slider-{key}"], sizing_mode="stretch_width")
+        if session.inertia_key is None:
+            self.widgets["mismatch"].disabled = True
+        self.widgets["variant"] = pn.widgets.Select(
+            name="variant", options=list(VARIANTS), value=d.variant,
+            sizing_mode="stretch_width")
+        self.download = pn.widgets.FileDownload(
+            callback=self._toml_file, filename=f"{session.base.name}_tuned.toml",
+            label="save scenario", button_type="primary", sizing_mode="stretch_width")
+        self.status = pn.pane.HTML("", sizing_mode="stretch_width")
+        self.redraw_ms = math.nan
+        self.data: PlotData | None = None
+
+        self.src_time = ColumnDataSource({k: [] for k in
+                                          ("t", "error", "u", "ddq_des", "ddq_def", "g")})
+        self.src_bode = ColumnDataSource({"omega": [], "mag": [], "phase": []})
+        opts = {"height": 210, "sizing_mode": "stretch_width", "tools": "pan,box_zoom,reset"}
+        f_err = figure(title="tracking error e = q_N − q", x_axis_label="t [s]", **opts)
+        f_err.line("t", "error", source=self.src_time, color="#1f77b4")
+        f_u = figure(title="control input u (applied)", x_axis_label="t [s]",
+                     x_range=f_err.x_range, **opts)
+        f_u.line("t", "u", source=self.src_time, color="#2ca02c")
+        f_acc = figure(title="q̈_Def (deformed) vs q̈_Des (desired)", x_axis_label="t [s]",
+                       x_range=f_err.x_range, **opts)
+        f_acc.line("t", "ddq_def", source=self.src_time, color="#d62728", legend_label="q̈_Def")
+        f_acc.line("t", "ddq_des", source=self.src_time, color="#000000", legend_label="q̈_Des")
+        f_acc.legend.location = "bottom_right"
+        f_acc.legend.background_fill_alpha = 0.6
+        f_g = figure(title="G′ along the run (eq. 21; |G′| < 1 contracts)",
+                     x_axis_label="t [s]", x_range=f_err.x_range, **opts)
+        f_g.scatter("t", "g", source=self.src_time, size=2, color="#9467bd")
+        f_mag = figure(title="compartment filter (eq. 29, n = 2): |H| [dB]",
+                       x_axis_type="log", x_axis_label="ω [rad/s]", **opts)
+        f_mag.line("omega", "mag", source=self.src_bode, color="#ff7f0e")
+        f_ph = figure(title="phase [deg]", x_axis_type="log", x_axis_label="ω [rad/s]",
+                      x_range=f_mag.x_range, **opts)
+        f_ph.line("omega", "phase", source=self.src_bode, color="#ff7f0e")
+        self.figures = {"error": f_err, "u": f_u, "acc": f_acc, "g_prime": f_g,
+                        "bode_magnitude": f_mag, "bode_phase": f_ph}
+
+        for key, w in self.widgets.items():
+            w.param.watch(self._on_change, "value" if key == "variant" else "value_throttled")
+        controls = pn.Column(
+            pn.pane.Markdown(f"### {session.base.name}\n{session.base.description}"),
+            *self.widgets.values(), self.download, self.status, width=340)
+        plots = pn.GridBox(*(pn.pane.Bokeh(f, sizing_mode="stretch_width")
+                             for f in self.figures.values()), ncols=2,
+                           sizing_mode="stretch_width")
+        self.layout = pn.Row(controls, plots, sizing_mode="stretch_width")
+        self.update()
+
+    # ---------------------------------------------------------------------------------------
+    def settings(self) -> Settings:
+        """The current widget values as :class:`Settings`."""
+        w = self.widgets
+        return Settings(lambda_=float(w["lambda"].value), log10_k_c=float(w["log10_k_c"].value),
+                        a_c_k_c=float(w["a_c_k_c"].value), tau=float(w["tau_ms"].value) * 1e-3,
+                        noise_sigma=float(w["noise_milli"].value) * 1e-3,
+                        mismatch=float(w["mismatch"].value), variant=str(w["variant"].value))
+
+    def set(self, key: str, value: Any) -> None:
+        """Change one widget as a user would (a slider release), which redraws the page."""
+        w = self.widgets[key]
+        import param
+
+        if key == "variant":
+            w.value = value
+            return
+        with param.parameterized.batch_call_watchers(w):
+            w.value = value
+        with param.edit_constant(w):
+            w.value_throttled = value
+
+    def _on_change(self, event: Any) -> None:
+        self.update()
+
+    def update(self) -> None:
+        """Rerun the simulation with the current settings and replace the plotted data."""
+        t0 = time.perf_counter()
+        try:
+            d = self.session.run(self.settings())
+        except ValueError as exc:
+            self.status.object = (f'<div class="rfpt-status rfpt-error" style="color:#b00">'
+                                  f'{str(exc).splitlines()[0]}</div>')
+            return
+        self.src_time.data = {"t": d.t, "error": _finite(d.error), "u": _finite(d.u),
+                              "ddq_des": _finite(d.ddq_des), "ddq_def": _finite(d.ddq_def),
+                              "g": _finite(d.g_prime)}
+        self.src_bode.data = {"omega": d.omega, "mag": _finite(d.magnitude_db),
+                              "phase": _finite(d.phase_deg)}
+        self.data = d
+        self.redraw_ms = (time.perf_counter() - t0) * 1e3
+        m = d.metrics
+        diverged = " — <b>diverged</b>" if m["diverged"] else ""
+        self.status.object = (
+            '<div class="rfpt-status">'
+            f'max |e| <span class="rfpt-max-error">{m["max_error"]:.6g}</span>, '
+            f'steady-state max |e| <span class="rfpt-ss-error">'
+            f'{m["steady_state_max_error"]:.6g}</span>, '
+            f'rms e {m["rms_error"]:.4g}{diverged}<br>'
+            f'share |G′| ≥ 1: {d.share_g_ge_1:.3f}<br>'
+            f'redraw <span class="rfpt-redraw-ms">{self.redraw_ms:.1f}</span> ms</div>')
+
+    def _toml_file(self) -> io.BytesIO:
+        return io.BytesIO(self.session.toml(self.settings()).encode())
+
+    def servable(self) -> Any:
+        """The Panel layout of the page."""
+        return self.layout
+
+
+def build_page(session: TuningSession) -> Any:
+    """A fresh page (its Panel layout) for one browser session."""
+    return TuningPage(session).servable()
