@@ -57,16 +57,16 @@ class TuningPage:
         for key, (label, lo, hi, step) in SLIDERS.items():
             val = values[key]
             self.widgets[key] = pn.widgets.FloatSlider(
-                name=label, start=min(lo, val), end=max(hi, val), step=step, value=val,
+                label=label, start=min(lo, val), end=max(hi, val), step=step, value=val,
                 css_classes=[f"rfpt-slider-{key}"], sizing_mode="stretch_width")
         if session.inertia_key is None:
             self.widgets["mismatch"].disabled = True
         self.widgets["variant"] = pn.widgets.Select(
-            name="variant", options=list(VARIANTS), value=d.variant,
+            label="variant", options=list(VARIANTS), value=d.variant,
             sizing_mode="stretch_width")
         self.download = pn.widgets.FileDownload(
             callback=self._toml_file, filename=f"{session.base.name}_tuned.toml",
-            label="save scenario", button_type="primary", sizing_mode="stretch_width")
+            label="save scenario", color="primary", sizing_mode="stretch_width")
         self.status = pn.pane.HTML("", sizing_mode="stretch_width")
         self.redraw_ms = math.nan
         self.data: PlotData | None = None
@@ -143,6 +143,12 @@ class TuningPage:
             self.status.object = (f'<div class="rfpt-status rfpt-error" style="color:#b00">'
                                   f'{str(exc).splitlines()[0]}</div>')
             return
+        import panel as pn
+
+        with pn.io.hold():  # one message to the browser for all the changes
+            self._show(d, t0)
+
+    def _show(self, d: PlotData, t0: float) -> None:
         self.src_time.data = {"t": d.t, "error": _finite(d.error), "u": _finite(d.u),
                               "ddq_des": _finite(d.ddq_des), "ddq_def": _finite(d.ddq_def),
                               "g": _finite(d.g_prime)}
