@@ -9,7 +9,9 @@
 * batch: control steps per second over 1000 seeds with 1 and 2 numba threads;
 * cold start: wall time of the CLI in a fresh process, JIT cache warm and empty;
 * memory: peak RSS of a 100,000-run summary-only sweep (1 s runs), in a subprocess;
-* per-step API: median ns of one ``Controller.step`` call.
+* per-step API: median ns of one ``Controller.step`` call;
+* tuning page (``rfpt app``): ms from a slider change to updated plot data on the server, for
+  the 20 s van der Pol case (``app_redraw_ms``, median over changes of every slider).
 """
 
 from __future__ import annotations
@@ -217,6 +219,31 @@ def bench_api(n: int = 20000) -> dict:
     return {"per_step_api_median_ns": float(np.median(times))}
 
 
+def bench_app(n_rounds: int) -> dict:
+    from rfpt.app import SLIDERS, TuningPage, TuningSession
+    from rfpt.experiments import load_scenario
+
+    page = TuningPage(TuningSession(load_scenario(SCENARIO)))  # compiles / loads the cache
+    wall, compute = [], []
+    for _ in range(n_rounds):
+        for key, (_label, _lo, hi, step) in SLIDERS.items():
+            start = page.widgets[key].value
+            value = start + step if start + step <= hi else start - step
+            for v in (value, start):  # a change and back
+                t0 = time.perf_counter()
+                page.set(key, v)
+                wall.append((time.perf_counter() - t0) * 1e3)
+                compute.append(page.data.compute_ms)
+        for v in ("exact_delay", "double_compartment"):
+            t0 = time.perf_counter()
+            page.set("variant", v)
+            wall.append((time.perf_counter() - t0) * 1e3)
+            compute.append(page.data.compute_ms)
+    return {"app_redraw_ms": float(np.median(wall)), "app_redraw_ms_max": float(np.max(wall)),
+            "app_redraw_compute_ms": float(np.median(compute)), "app_redraw_changes": len(wall),
+            "app_redraw_points_per_curve": int(len(page.data.t))}
+
+
 def machine() -> dict:
     try:
         lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
@@ -237,7 +264,7 @@ def main() -> int:
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
     ap.add_argument("--skip", nargs="*", default=[],
-                    choices=["python", "c", "batch", "cold", "memory", "api"])
+                    choices=["python", "c", "batch", "cold", "memory", "api", "app"])
     ap.add_argument("--mem-duration", type=float, default=1.0,
                     help="simulated seconds of each run of the 100,000-run sweep")
     args = ap.parse_args()
@@ -262,6 +289,11 @@ def main() -> int:
     if "api" not in args.skip:
         res.update(bench_api())
         print(f"Controller.step: median {res['per_step_api_median_ns']:.0f} ns", flush=True)
+    if "app" not in args.skip:
+        res.update(bench_app(1 if args.quick else 3))
+        print(f"rfpt app redraw: median {res['app_redraw_ms']:.1f} ms, max "
+              f"{res['app_redraw_ms_max']:.1f} ms over {res['app_redraw_changes']} changes",
+              flush=True)
     if "batch" not in args.skip:
         res.update(bench_batch(100 if args.quick else 1000))
         s1, s2 = res["batch_steps_per_second_1_thread"], res["batch_steps_per_second_2_threads"]
