@@ -28,7 +28,7 @@ MODEL_INERTIA = {"van_der_pol": "m", "affine": "a_m"}
 
 #: Points per plotted curve (the run is logged every ``ceil(n_cycles / MAX_POINTS)`` cycles;
 #: the metrics use every cycle).
-MAX_POINTS = 2000
+MAX_POINTS = 1000
 
 #: Points of the Bode plot, log-spaced from 0.1 rad/s to the Nyquist frequency.
 BODE_POINTS = 200
