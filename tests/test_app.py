@@ -115,3 +115,16 @@ def test_cli_bad_input(capsys, tmp_path):
         msg = _one_line_exit_2(capsys, ["app", "--port", str(port), "--no-browser"])
         assert f"--port: 127.0.0.1:{port} is in use" in msg
     assert "--port" in _one_line_exit_2(capsys, ["app", "--port", "70000", "--no-browser"])
+
+
+def test_motor_scenario_affine_model_and_no_g_prime():
+    s = TuningSession(rfpt.load_scenario("motor_double_compartment")
+                      .with_overrides({"duration": 2.0}))
+    assert s.inertia_key == "a_m"
+    d = s.run(s.with_settings(s.defaults, mismatch=1.5))
+    assert s.document(s.with_settings(s.defaults, mismatch=1.5))["controller"]["model"][
+        "a_m"] == pytest.approx(1.5)
+    assert math.isnan(d.share_g_ge_1) and np.isnan(d.g_prime).all()  # three plant states
+    assert not d.metrics["diverged"]
+    page = TuningPage(s)
+    assert "n/a" in page.status.object

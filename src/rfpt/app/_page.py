@@ -158,13 +158,15 @@ class TuningPage:
         self.redraw_ms = (time.perf_counter() - t0) * 1e3
         m = d.metrics
         diverged = " — <b>diverged</b>" if m["diverged"] else ""
+        share = (f"{d.share_g_ge_1:.3f}" if math.isfinite(d.share_g_ge_1) else
+                 "n/a (the plant has more than two states)")
         self.status.object = (
             '<div class="rfpt-status">'
             f'max |e| <span class="rfpt-max-error">{m["max_error"]:.6g}</span>, '
             f'steady-state max |e| <span class="rfpt-ss-error">'
             f'{m["steady_state_max_error"]:.6g}</span>, '
             f'rms e {m["rms_error"]:.4g}{diverged}<br>'
-            f'share |G′| ≥ 1: {d.share_g_ge_1:.3f}<br>'
+            f'share |G′| ≥ 1: {share}<br>'
             f'redraw <span class="rfpt-redraw-ms">{self.redraw_ms:.1f}</span> ms</div>')
 
     def _toml_file(self) -> io.BytesIO:

@@ -93,6 +93,8 @@ class PlotData:
     magnitude_db: np.ndarray
     phase_deg: np.ndarray
     metrics: dict[str, Any]
+    #: share of the plotted cycles with ``|G'| >= 1``; NaN when ``G'`` is not available (a
+    #: plant with more than two states: no response slope from the run)
     share_g_ge_1: float
     compute_ms: float
 
@@ -204,7 +206,8 @@ class TuningSession:
         return PlotData(
             t=r.t, error=r.error, u=r.u_applied, ddq_des=r.ddq_des, ddq_def=r.ddq_def,
             g_prime=g, omega=omega, magnitude_db=mag_db, phase_deg=np.degrees(fr.phase),
-            metrics=metrics, share_g_ge_1=an.share_abs_ge_1(g),
+            metrics=metrics,
+            share_g_ge_1=an.share_abs_ge_1(g) if np.isfinite(g).any() else math.nan,
             compute_ms=(time.perf_counter() - t0) * 1e3)
 
     def with_settings(self, settings: Settings, **changes: Any) -> Settings:
