@@ -18,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 CHROMIUM = "/usr/bin/chromium"
@@ -91,22 +92,23 @@ def _free_port() -> int:
 
 
 @pytest.fixture
-def app_server():
+def app_server(tmp_path):
     port = _free_port()
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep
                + os.environ.get("PYTHONPATH", ""))
-    proc = subprocess.Popen([sys.executable, "-m", "rfpt.cli", "app", "--port", str(port),
-                             "--no-browser"], env=env, stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
+    log = tmp_path / "app.log"
+    with open(log, "w") as out:  # a file, not a pipe: the server's output never blocks it
+        proc = subprocess.Popen([sys.executable, "-m", "rfpt.cli", "app", "--port", str(port),
+                                 "--no-browser"], env=env, stdout=out,
+                                stderr=subprocess.STDOUT, text=True)
+    url = f"http://127.0.0.1:{port}/"
     try:
-        line = ""
         deadline = time.monotonic() + 300  # a cold numba cache compiles the loop first
-        while time.monotonic() < deadline:
-            line = proc.stdout.readline()
-            if "serving" in line or proc.poll() is not None:
-                break
-        assert f"http://127.0.0.1:{port}/" in line, f"rfpt app did not start: {line!r}"
-        yield f"http://127.0.0.1:{port}/"
+        while (url not in log.read_text() and proc.poll() is None
+               and time.monotonic() < deadline):
+            time.sleep(0.2)
+        assert url in log.read_text(), f"rfpt app did not start:\n{log.read_text()[-2000:]}"
+        yield url
     finally:
         proc.send_signal(signal.SIGINT)
         try:
@@ -173,7 +175,7 @@ def test_app_in_headless_chromium(app_server, tmp_path):
             expected = session.run(session.with_settings(session.defaults, lambda_=lam))
             assert float(f"{expected.metrics['max_error']:.6g}") == e1
             assert float(f"{sc.simulate().metrics().max_error:.6g}") == e1
-            assert list(expected.error[:50]) == pytest.approx(plotted1[:50], rel=1e-12)
+            np.testing.assert_allclose(plotted1, expected.error, rtol=1e-12, atol=1e-15)
 
             shot = tmp_path / "app.png"
             page.screenshot(path=str(shot))
