@@ -41,25 +41,26 @@ JS_ERROR = """() => {
   return null;
 }"""
 
-# time from the slider's release (mouseup) to the new max error in the page's text [ms]
+# times from the slider's release (mouseup) to the new plot data in the browser's Bokeh
+# document and to the first animation frame after it (the repaint) [ms]
 JS_ARM = """() => {
-  window.__rfpt_t0 = null;
-  document.addEventListener("mouseup", () => { window.__rfpt_t0 = performance.now(); },
+  window.__rfpt = {t0: null, data: null, paint: null};
+  document.addEventListener("mouseup", () => { window.__rfpt.t0 = performance.now(); },
                             {capture: true, once: true});
-}"""
-JS_CHANGED = """(e0) => {
   for (const doc of Bokeh.documents) {
     for (const m of doc._all_models.values()) {
-      const text = m.text;
-      if (typeof text === "string" && text.includes("rfpt-max-error")) {
-        const match = text.match(/rfpt-max-error(?:"|&quot;)(?:>|&gt;)([-+.\\deinf]+)/);
-        const v = match ? parseFloat(match[1]) : e0;
-        if (v !== e0 && window.__rfpt_t0 !== null) { return performance.now() - window.__rfpt_t0; }
+      if (m.data != null && typeof m.data === "object" && m.data.error != null) {
+        m.connect(m.properties.data.change, () => {
+          const r = window.__rfpt;
+          if (r.t0 === null || r.data !== null) { return; }
+          r.data = performance.now() - r.t0;
+          requestAnimationFrame(() => { r.paint = performance.now() - r.t0; });
+        });
       }
     }
   }
-  return false;
 }"""
+JS_TIMES = "() => (window.__rfpt.paint === null ? false : window.__rfpt)"
 
 JS_TEXT_CHANGED = """(e0) => {
   const find = (root) => {
@@ -149,8 +150,7 @@ def test_app_in_headless_chromium(app_server, tmp_path):
             page.mouse.move(x + 60, y, steps=6)
             page.evaluate(JS_ARM)
             page.mouse.up()
-            seen_ms = page.wait_for_function(JS_CHANGED, arg=e0, polling="raf",
-                                             timeout=20000).json_value()
+            seen = page.wait_for_function(JS_TIMES, timeout=20000).json_value()
             page.wait_for_function(JS_TEXT_CHANGED, arg=e0, timeout=20000)
             e1 = _max_error(page)
             assert e1 != e0, "the max error did not change after moving the slider"
@@ -161,8 +161,9 @@ def test_app_in_headless_chromium(app_server, tmp_path):
             value = page.evaluate(JS_LAMBDA)
             assert value > 16.0  # moved right from the scenario's 16 1/s
             server_ms = float(page.locator(".rfpt-redraw-ms").inner_text())
-            print(f"\nredraw: {server_ms:.1f} ms on the server, {seen_ms:.0f} ms from the "
-                  f"slider release to the updated text in the browser")
+            print(f"\nredraw: {server_ms:.1f} ms on the server; from the slider's release to "
+                  f"the new data in the browser {seen['data']:.0f} ms, to its repaint "
+                  f"{seen['paint']:.0f} ms")
 
             with page.expect_download() as dl_info:
                 page.get_by_text("save scenario").click()
