@@ -128,3 +128,13 @@ def test_motor_scenario_affine_model_and_no_g_prime():
     assert not d.metrics["diverged"]
     page = TuningPage(s)
     assert "n/a" in page.status.object
+
+
+def test_page_redraws_the_bode_plot_only_when_the_filter_changes(session):
+    page = TuningPage(session)
+    bode = page.src_bode.data
+    page.set("lambda", 20.0)
+    assert page.src_bode.data is bode  # the filter did not change
+    page.set("tau_ms", 2.0)
+    assert page.src_bode.data is not bode
+    assert page.src_bode.data["mag"][-1] < bode["mag"][-1]  # a slower filter attenuates more

@@ -152,8 +152,13 @@ class TuningPage:
         self.src_time.data = {"t": d.t, "error": _finite(d.error), "u": _finite(d.u),
                               "ddq_des": _finite(d.ddq_des), "ddq_def": _finite(d.ddq_def),
                               "g": _finite(d.g_prime)}
-        self.src_bode.data = {"omega": d.omega, "mag": _finite(d.magnitude_db),
-                              "phase": _finite(d.phase_deg)}
+        bode = (d.omega, d.magnitude_db, d.phase_deg)
+        if self.data is None or not all(np.array_equal(a, b, equal_nan=True) for a, b in
+                                        zip(bode, (self.data.omega, self.data.magnitude_db,
+                                                   self.data.phase_deg), strict=True)):
+            # only τ changes the filter: the Bode figures are not redrawn otherwise
+            self.src_bode.data = {"omega": d.omega, "mag": _finite(d.magnitude_db),
+                                  "phase": _finite(d.phase_deg)}
         self.data = d
         self.redraw_ms = (time.perf_counter() - t0) * 1e3
         m = d.metrics
