@@ -3,6 +3,7 @@ the Panel page's redraw, and the CLI's bad input (one line, exit 2)."""
 
 from __future__ import annotations
 
+import json
 import math
 import socket
 
@@ -46,6 +47,9 @@ def test_settings_applied_and_saved_toml_loads(session, tmp_path):
     assert sc.plant.params.tolist() == session.base.plant.params.tolist()  # true plant kept
     # the saved scenario runs to the metrics the page shows
     assert sc.simulate().metrics().max_error == session.run(s).metrics["max_error"]
+    assert main(["run", str(path), "--out", str(tmp_path / "run")]) == 0  # `rfpt run` takes it
+    saved = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert saved["max_error"] == session.run(s).metrics["max_error"]
 
 
 def test_run_is_the_full_simulation_decimated(session):
