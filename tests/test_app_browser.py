@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import signal
 import socket
 import subprocess
 import sys
@@ -111,7 +110,7 @@ def app_server(tmp_path):
         assert url in log.read_text(), f"rfpt app did not start:\n{log.read_text()[-2000:]}"
         yield url
     finally:
-        proc.send_signal(signal.SIGINT)
+        proc.terminate()  # (SIGINT may be ignored when the tests run in the background)
         try:
             proc.wait(timeout=10)
         except subprocess.TimeoutExpired:
