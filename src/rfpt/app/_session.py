@@ -165,7 +165,9 @@ class TuningSession:
         import tomli_w
 
         doc = self.document(settings)
-        doc["description"] = (f"{doc.get('description', '')} (tuned in rfpt app)").strip()
+        mark = "(tuned in rfpt app)"
+        text = str(doc.get("description", ""))
+        doc["description"] = text if text.endswith(mark) else f"{text} {mark}".strip()
         scenario_from_dict(doc)  # what we write must load
         return tomli_w.dumps(_toml_safe(doc))
 
@@ -174,8 +176,8 @@ class TuningSession:
 
         ``G'`` (eq. 21) is evaluated at the logged cycles with the response slope ``F'`` of
         :func:`rfpt.analysis.response_slope_along_run` (eq. 16); the Bode plot is the
-        compartment chain of the acceleration pair (eq. 29, ``n = 2``, exact ZOH) at the
-        controller's ``tau_acc`` and ``dt``.
+        two-compartment chain (eq. 29, ``n = 2``) at the controller's ``tau``, ``dt`` and
+        ``discretization``.
         """
         from .. import analysis as an
         from ..sim import SimulationResult, simulate
@@ -190,13 +192,11 @@ class TuningSession:
             substeps=sc.substeps, timing=sc.timing, faults=sc.faults, log_every=every)
         try:
             slope = an.response_slope_along_run(r, sc.plant, sc.controller, sc.actuator)
-            g = an.g_prime_along_run(r, sc.controller, slope)
-            g[0] = np.nan if every == 1 else g[0]
+            g = an.g_prime_along_run(r, sc.controller, slope)  # NaN at cycle 0 (no pair yet)
         except ValueError:  # a plant with more than two states: no F' from the run
             g = np.full(r.t.shape, np.nan)
         c = sc.controller
-        tau_acc = float(c.tau_acc if getattr(c, "tau_acc", None) else c.tau)
-        tf = an.compartment_discrete_transfer_function(tau_acc, float(c.dt), 2,
+        tf = an.compartment_discrete_transfer_function(float(c.tau), float(c.dt), 2,
                                                        str(c.discretization))
         omega = np.logspace(-1.0, math.log10(math.pi / float(c.dt)), BODE_POINTS)
         fr = an.frequency_response(tf, omega)
