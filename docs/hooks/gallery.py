@@ -7,6 +7,9 @@ first line the title), its source, what it printed and every PNG it wrote.  A sc
 fails the build, with its last lines of output.  ``gallery/index.md`` lists the examples, and
 the "Gallery" entry of the nav becomes a section with one page per script.
 
+Under ``mkdocs serve`` a rebuild reuses a script's last run while neither the script nor any of
+rfpt's sources changed (``mkdocs build`` always runs every script).
+
 Scripts run, and are listed, in the order of their file names (``01_...``, ``02_...``).  To add
 an example, drop a script into ``examples/gallery/``: a module docstring starting with
 ``# Title``, figures saved with ``savefig("name.png")`` into the current folder.  Scripts that
@@ -34,6 +37,24 @@ TIMEOUT_S = 600
 log = logging.getLogger("mkdocs.hooks.gallery")
 
 _examples: list[dict] = []
+_serving = False
+_cache: dict[Path, tuple[str, str, dict[str, bytes], float]] = {}
+
+
+def _sources_key(script: Path) -> str:
+    """What a run depends on: the script and rfpt's sources (sizes and modification times)."""
+    parts = [script.read_text(encoding="utf-8")]
+    for p in sorted((ROOT / "src" / "rfpt").rglob("*")):
+        if p.is_file() and p.suffix in (".py", ".toml"):
+            st = p.stat()
+            parts.append(f"{p}:{st.st_size}:{st.st_mtime_ns}")
+    return "\n".join(parts)
+
+
+def on_startup(command, dirty):
+    """Remember whether this is ``mkdocs serve`` (rebuilds may reuse unchanged runs)."""
+    global _serving
+    _serving = command == "serve"
 
 
 def _split_docstring(source: str, path: Path) -> tuple[str, str]:
@@ -89,14 +110,22 @@ def on_files(files, config):
         for script in scripts:
             name = script.stem
             doc, code = _split_docstring(script.read_text(encoding="utf-8"), script)
-            folder = Path(tmp) / name
-            folder.mkdir()
-            output, seconds = _run(script, folder)
-            log.info("gallery: %s ran in %.1f s", script.name, seconds)
-            figures = sorted(p.name for p in folder.glob("*.png"))
+            key = _sources_key(script)
+            cached = _cache.get(script) if _serving else None
+            if cached is not None and cached[0] == key:
+                _, output, figures_bytes, seconds = cached
+                log.info("gallery: %s unchanged, its last run reused", script.name)
+            else:
+                folder = Path(tmp) / name
+                folder.mkdir()
+                output, seconds = _run(script, folder)
+                log.info("gallery: %s ran in %.1f s", script.name, seconds)
+                figures_bytes = {p.name: p.read_bytes() for p in sorted(folder.glob("*.png"))}
+                _cache[script] = (key, output, figures_bytes, seconds)
+            figures = sorted(figures_bytes)
             for fig in figures:
                 files.append(File.generated(config, f"gallery/{name}/{fig}",
-                                            content=(folder / fig).read_bytes()))
+                                            content=figures_bytes[fig]))
             files.append(File.generated(config, f"gallery/{name}.md",
                                         content=_page(name, doc, code, output, figures,
                                                       seconds)))
