@@ -41,7 +41,11 @@ def _cmd_filter(args: argparse.Namespace) -> int:
 
 
 def _cmd_convergence(args: argparse.Namespace) -> int:
+    from ..robots._cli import cmd_convergence_robot, is_robot_scenario
     from ._report import convergence_analysis
+
+    if is_robot_scenario(args.scenario):
+        return cmd_convergence_robot(args)
 
     if args.mass_error is not None and not (0 <= args.mass_error < 1):
         raise ValueError(f"--mass-error must be in [0, 1), got {args.mass_error!r}")

@@ -16,11 +16,13 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_commands.cmd_run)
 
     r = sub.add_parser("reproduce", help="reproduce a result of the paper")
-    r.add_argument("case", choices=["vdp", "motor"],
-                   help="which result: vdp (§4.1, Figs. 4-6), motor (§4.2, Figs. 8-10)")
+    r.add_argument("case", choices=["vdp", "motor", "arm"],
+                   help="which result: vdp (§4.1, Figs. 4-6), motor (§4.2, Figs. 8-10), arm "
+                        "(the benchmark arm, docs/robots.md)")
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--seeds", type=int, default=5,
                    help="seeds per case where randomness enters (noise, timing effects)")
     r.add_argument("--duration", type=float, default=None,
-                   help="motor only: simulated time per run [s] (default: the scenarios' 20 s)")
+                   help="motor and arm only: simulated time per run [s] (default: 20 s motor, "
+                        "10 s arm)")
     r.set_defaults(func=_commands.cmd_reproduce)

@@ -11,6 +11,10 @@ from ._scenario import load_scenario
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``rfpt run SCENARIO --out DIR``: one run, its time series, metrics and figure."""
+    from ..robots._cli import cmd_run_robot, is_robot_scenario
+
+    if is_robot_scenario(args.scenario):
+        return cmd_run_robot(args)
     scenario = load_scenario(args.scenario)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -33,6 +37,10 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """``rfpt reproduce vdp|motor --out DIR``."""
     if args.seeds < 1:
         raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.case == "arm":
+        from ..robots._cli import cmd_reproduce_arm
+
+        return cmd_reproduce_arm(args)
     if args.case == "motor":
         from .reproduce_motor import reproduce_motor
 

@@ -249,6 +249,37 @@ def simulate_arm2(controller: JointRFPTConfig | JointPIDConfig | SlotineLiConfig
                     diverged=done < n_cycles, seconds=seconds)
 
 
+class Arm2Plant:
+    """The closed-form arm as a Python-level plant (compiled RK4, ``n_sub`` sub-steps)."""
+
+    n_joints = 2
+
+    def __init__(self, params: Arm2Parameters | None = None, dt: float = 1e-3,
+                 n_sub: int = 4) -> None:
+        self.p = (params if params is not None else Arm2Parameters()).pack()
+        self.dt = number("plant.dt", dt, gt=0.0)
+        self.n_sub = integer("plant.n_sub", n_sub, ge=1)
+        self.x = np.zeros(4)
+
+    @property
+    def q(self) -> np.ndarray:
+        """Joint angles [rad]."""
+        return self.x[:2].copy()
+
+    def reset(self, q0: np.ndarray | None = None, dq0: np.ndarray | None = None) -> None:
+        """Back to ``(q0, dq0)`` (zeros by default)."""
+        self.x[:] = 0.0
+        if q0 is not None:
+            self.x[:2] = q0
+        if dq0 is not None:
+            self.x[2:] = dq0
+
+    def step(self, tau: np.ndarray) -> None:
+        """One control period under the held torques ``tau`` [N m]."""
+        arm2_rk4(self.p, self.x, float(tau[0]), float(tau[1]), self.dt / self.n_sub,
+                 self.n_sub)
+
+
 class PinocchioPlant:
     """Pinocchio's forward dynamics (ABA) as a plant: RK4 with ``n_sub`` sub-steps, the torque
     held over the control period ``dt`` [s]."""
@@ -355,5 +386,5 @@ def simulate_robot(controller: JointRFPTConfig | JointPIDConfig | SlotineLiConfi
                     diverged=done < n_cycles, seconds=seconds)
 
 
-__all__ = ["MODEL_EXTERNAL", "CosineTrajectory", "PinocchioPlant", "RobotRun", "simulate_arm2",
-           "simulate_robot"]
+__all__ = ["MODEL_EXTERNAL", "Arm2Plant", "CosineTrajectory", "PinocchioPlant", "RobotRun",
+           "simulate_arm2", "simulate_robot"]

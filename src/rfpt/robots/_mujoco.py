@@ -134,6 +134,15 @@ class MujocoPlant:
         for _ in range(self.n_sub):
             mj_step(self.model, self.data)
 
+    def mass_matrix(self, q: np.ndarray) -> np.ndarray:
+        """Joint-space inertia matrix ``H(q)`` [kg m^2] (with armature), ``mj_fullM``."""
+        d = self._mj.MjData(self.model)
+        d.qpos[:] = q
+        self._mj.mj_forward(self.model, d)
+        m = np.zeros((self.n_joints, self.n_joints))
+        self._mj.mj_fullM(self.model, m, d.qM)
+        return m
+
     def acceleration(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """MuJoCo's forward dynamics ``qacc`` [rad/s^2] at ``(q, dq)`` under ``tau`` (no
         stepping; friction loss, if any, acts through MuJoCo's constraint solver)."""
