@@ -342,8 +342,9 @@ def simulate_robot(controller: JointRFPTConfig | JointPIDConfig | SlotineLiConfi
     sensor = _sensor(noise_sigma, encoder_counts)
     quantum = sensor[SENSOR_QUANTUM]
     log = np.full((n_cycles, 4, n), np.nan)
-    idx = S_JOINTS + np.arange(n) * SJ_SIZE
-    i_q, i_dq, i_def, i_des = idx + J_Q_USED, idx + J_DQ_USED, idx + J_DDQ_DEF, idx + J_DDQ_DES
+    end = S_JOINTS + n * SJ_SIZE  # strided views of the live controller state (no copies)
+    q_used, dq_used, ddq_def, ddq_des = (cs[S_JOINTS + o:end:SJ_SIZE] for o in (
+        J_Q_USED, J_DQ_USED, J_DDQ_DEF, J_DDQ_DES))
     tau = np.zeros(n)
     tau_last = np.zeros(n)
     err = np.zeros((2, n))
@@ -356,7 +357,7 @@ def simulate_robot(controller: JointRFPTConfig | JointPIDConfig | SlotineLiConfi
     for k in range(n_cycles):
         q = plant.q
         e = np.abs(qn[k] - q)
-        if not np.all(e <= max_error):
+        if not e.max() <= max_error:  # also catches NaN
             done = k
             break
         np.maximum(err[0], e, out=err[0])
@@ -368,15 +369,15 @@ def simulate_robot(controller: JointRFPTConfig | JointPIDConfig | SlotineLiConfi
         log[k, L_Q] = q
         step(kind, cp, cs, y, qn[k], dqn[k], ddqn[k], tau)
         if external:
-            u = inverse(cs[i_q], cs[i_dq], cs[i_def])
-            if np.all(np.isfinite(u)):
+            u = inverse(q_used, dq_used, ddq_def)
+            if np.isfinite(u.sum()):
                 tau_last = u
             u = tau_last
         else:
             u = tau
         if kind == CTRL_RFPT:
-            log[k, L_DDQ_DES] = cs[i_des]
-            log[k, L_DDQ_DEF] = cs[i_def]
+            log[k, L_DDQ_DES] = ddq_des
+            log[k, L_DDQ_DEF] = ddq_def
         log[k, L_TAU] = u
         plant.step(u)
     seconds = time.perf_counter() - start

@@ -90,6 +90,7 @@ class MujocoPlant:
         if gravity is not None:
             m.opt.gravity[:] = finite_array(f"{field}.gravity", gravity, shape=(3,))
         self.torque_limit = _per_joint(f"{field}.torque_limit", torque_limit, n, ge=0.0)
+        self._limited = bool(np.any(np.isfinite(self.torque_limit)))
         # one motor per joint, gear 1, in joint order: drive through ctrl; else qfrc_applied
         self._use_ctrl = bool(m.nu == n and np.all(m.actuator_trntype == 0)
                               and np.array_equal(m.jnt_dofadr[m.actuator_trnid[:, 0]],
@@ -124,15 +125,14 @@ class MujocoPlant:
     def step(self, tau: np.ndarray) -> None:
         """Hold the torques ``tau`` [N m] (saturated at ``torque_limit``) over one control
         period: ``n_sub`` MuJoCo steps."""
-        np.clip(tau, -self.torque_limit, self.torque_limit, out=self._tau)
-        np.not_equal(self._tau, tau, out=self.saturated)
-        if self._use_ctrl:
-            self.data.ctrl[:] = self._tau
+        target = self.data.ctrl if self._use_ctrl else self.data.qfrc_applied
+        if self._limited:
+            np.clip(tau, -self.torque_limit, self.torque_limit, out=self._tau)
+            np.not_equal(self._tau, tau, out=self.saturated)
+            target[:] = self._tau
         else:
-            self.data.qfrc_applied[:] = self._tau
-        mj_step = self._mj.mj_step
-        for _ in range(self.n_sub):
-            mj_step(self.model, self.data)
+            target[:] = tau
+        self._mj.mj_step(self.model, self.data, self.n_sub)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix ``H(q)`` [kg m^2] (with armature), ``mj_fullM``."""
@@ -140,7 +140,10 @@ class MujocoPlant:
         d.qpos[:] = q
         self._mj.mj_forward(self.model, d)
         m = np.zeros((self.n_joints, self.n_joints))
-        self._mj.mj_fullM(self.model, m, d.qM)
+        if hasattr(d, "qM"):  # MuJoCo 3
+            self._mj.mj_fullM(self.model, m, d.qM)
+        else:  # MuJoCo 4: mj_fullM(m, d, dst)
+            self._mj.mj_fullM(self.model, d, m)
         return m
 
     def acceleration(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
