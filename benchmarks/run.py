@@ -217,6 +217,32 @@ def bench_api(n: int = 20000) -> dict:
     return {"per_step_api_median_ns": float(np.median(times))}
 
 
+def bench_robots(repeats: int) -> dict:
+    """n-joint loops (docs/robots.md): the compiled 2-joint loop on the closed-form arm (the
+    benchmark run with sigma = 1e-4, like the SISO loop's noisy scenario) and the Python-level
+    MuJoCo + Pinocchio loops of the shipped arm2 / arm6 scenarios, with MuJoCo's default
+    (semi-implicit Euler) integrator stepping once per control period, and with the scenarios'
+    RK4 x 4 sub-steps."""
+    from rfpt.robots import JointRFPTConfig
+    from rfpt.robots._loop import simulate_arm2
+    from rfpt.robots._scenario import load_robot_scenario
+
+    cfg = JointRFPTConfig()
+    simulate_arm2(cfg, 0.1, noise_sigma=1e-4, seed=1)  # compile / load the cache
+    best = min(simulate_arm2(cfg, 10.0, noise_sigma=1e-4, seed=1).seconds
+               for _ in range(repeats)) / 10_000 * 1e9
+    out: dict = {"arm2_compiled_ns_per_step": best}
+    for key, name in (("arm2", "arm2_mujoco_pinocchio"), ("arm6", "arm6_mujoco_pinocchio")):
+        sc = load_robot_scenario(name)
+        sc.simulate(duration=0.1)
+        for suffix, integrator, n_sub in (("", "Euler", 1), ("_rk4x4", "RK4", 4)):
+            sc.plant["integrator"] = integrator
+            sc.plant["n_sub"] = n_sub
+            t = min(sc.simulate(duration=1.0).seconds for _ in range(max(repeats // 3, 2)))
+            out[f"{key}_mujoco_pinocchio{suffix}_us_per_step"] = t / 1000 * 1e6
+    return out
+
+
 def machine() -> dict:
     try:
         lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
@@ -237,7 +263,7 @@ def main() -> int:
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
     ap.add_argument("--skip", nargs="*", default=[],
-                    choices=["python", "c", "batch", "cold", "memory", "api"])
+                    choices=["python", "c", "batch", "cold", "memory", "api", "robots"])
     ap.add_argument("--mem-duration", type=float, default=1.0,
                     help="simulated seconds of each run of the 100,000-run sweep")
     args = ap.parse_args()
@@ -262,6 +288,16 @@ def main() -> int:
     if "api" not in args.skip:
         res.update(bench_api())
         print(f"Controller.step: median {res['per_step_api_median_ns']:.0f} ns", flush=True)
+    if "robots" not in args.skip:
+        res.update(bench_robots(3 if args.quick else 9))
+        res["arm2_compiled_vs_siso_ratio"] = (res["arm2_compiled_ns_per_step"]
+                                              / res["single_run_ns_per_step"])
+        print(f"robots: arm2 compiled {res['arm2_compiled_ns_per_step']:.0f} ns/step "
+              f"({res['arm2_compiled_vs_siso_ratio']:.2f}x the SISO loop); MuJoCo + Pinocchio "
+              f"arm2 {res['arm2_mujoco_pinocchio_us_per_step']:.1f} us/step, arm6 "
+              f"{res['arm6_mujoco_pinocchio_us_per_step']:.1f} us/step (RK4 x 4: "
+              f"{res['arm2_mujoco_pinocchio_rk4x4_us_per_step']:.1f}, "
+              f"{res['arm6_mujoco_pinocchio_rk4x4_us_per_step']:.1f})", flush=True)
     if "batch" not in args.skip:
         res.update(bench_batch(100 if args.quick else 1000))
         s1, s2 = res["batch_steps_per_second_1_thread"], res["batch_steps_per_second_2_threads"]

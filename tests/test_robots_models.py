@@ -111,3 +111,12 @@ def test_bad_robot_files_and_perturbations(tmp_path):
         MujocoPlant(tmp_path / "missing.xml")
     with pytest.raises(ValueError, match=r"^plant\.torque_limit must be"):
         MujocoPlant(asset_path("arm2.xml"), torque_limit=[1.0, 2.0, 3.0])
+
+
+def test_rotate_is_exact_to_rounding():
+    from rfpt.robots._arm2 import rotate
+
+    for q in (0.3, -2.0, 5.5):
+        for d in (0.0, 1e-7, -3e-4, 9.9e-4, 0.2, -1.5):
+            c, s = rotate(math.cos(q), math.sin(q), q, d)
+            assert abs(c - math.cos(q + d)) < 4e-16 and abs(s - math.sin(q + d)) < 4e-16

@@ -95,66 +95,115 @@ def lumped_parameters(m1: float, l1: float, lc1: float, i1: float, me: float, lc
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def arm2_mass_matrix(p: np.ndarray, i0: int, q2: float) -> tuple[float, float, float]:
-    """``(H11, H12, H22)`` of the arm's inertia matrix [kg m^2], docs/robots.md §3."""
-    c = math.cos(q2)
-    sn = math.sin(q2)
-    h12 = p[i0 + A2] + p[i0 + A3] * c + p[i0 + A4] * sn
-    return p[i0 + A1] + 2.0 * p[i0 + A3] * c + 2.0 * p[i0 + A4] * sn, h12, p[i0 + A2]
+def arm2_mass_matrix_cs(p: np.ndarray, i0: int, c2: float, s2: float
+                        ) -> tuple[float, float, float]:
+    """``(H11, H12, H22)`` [kg m^2] from ``c2 = cos q2``, ``s2 = sin q2``, docs/robots.md §3."""
+    h12 = p[i0 + A2] + p[i0 + A3] * c2 + p[i0 + A4] * s2
+    return p[i0 + A1] + 2.0 * p[i0 + A3] * c2 + 2.0 * p[i0 + A4] * s2, h12, p[i0 + A2]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def arm2_bias(p: np.ndarray, i0: int, q2: float, dq1: float, dq2: float) -> tuple[float, float]:
-    """Velocity terms of the torques (Coriolis, centrifugal, viscous friction) [N m],
-    docs/robots.md §3: ``tau = H ddq + bias``."""
-    h = p[i0 + A3] * math.sin(q2) - p[i0 + A4] * math.cos(q2)
+def arm2_mass_matrix(p: np.ndarray, i0: int, q2: float) -> tuple[float, float, float]:
+    """``(H11, H12, H22)`` of the arm's inertia matrix [kg m^2], docs/robots.md §3."""
+    return arm2_mass_matrix_cs(p, i0, math.cos(q2), math.sin(q2))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def arm2_bias_cs(p: np.ndarray, i0: int, c2: float, s2: float, dq1: float,
+                 dq2: float) -> tuple[float, float]:
+    """Velocity terms of the torques (Coriolis, centrifugal, viscous friction) [N m] from
+    ``cos q2``, ``sin q2``, docs/robots.md §3: ``tau = H ddq + bias``."""
+    h = p[i0 + A3] * s2 - p[i0 + A4] * c2
     fv = p[i0 + FV]
     return (-h * dq2 * dq1 - h * (dq1 + dq2) * dq2 + fv * dq1,
             h * dq1 * dq1 + fv * dq2)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def arm2_bias(p: np.ndarray, i0: int, q2: float, dq1: float, dq2: float) -> tuple[float, float]:
+    """Velocity terms of the torques [N m] (:func:`arm2_bias_cs` at ``q2``)."""
+    return arm2_bias_cs(p, i0, math.cos(q2), math.sin(q2), dq1, dq2)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def arm2_inverse_dynamics(p: np.ndarray, i0: int, q2: float, dq1: float, dq2: float,
                           ddq1: float, ddq2: float) -> tuple[float, float]:
     """Joint torques [N m] for the accelerations ``ddq`` [rad/s^2], docs/robots.md §3."""
-    h11, h12, h22 = arm2_mass_matrix(p, i0, q2)
-    b1, b2 = arm2_bias(p, i0, q2, dq1, dq2)
+    c2 = math.cos(q2)
+    s2 = math.sin(q2)
+    h11, h12, h22 = arm2_mass_matrix_cs(p, i0, c2, s2)
+    b1, b2 = arm2_bias_cs(p, i0, c2, s2, dq1, dq2)
     return h11 * ddq1 + h12 * ddq2 + b1, h12 * ddq1 + h22 * ddq2 + b2
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def arm2_forward_dynamics_cs(p: np.ndarray, i0: int, c2: float, s2: float, dq1: float,
+                             dq2: float, tau1: float, tau2: float) -> tuple[float, float]:
+    """Joint accelerations [rad/s^2] under the torques ``tau`` [N m] from ``cos q2``,
+    ``sin q2``: ``H^-1 (tau - bias)`` (docs/robots.md §3; the 2x2 system in closed form)."""
+    h11, h12, h22 = arm2_mass_matrix_cs(p, i0, c2, s2)
+    b1, b2 = arm2_bias_cs(p, i0, c2, s2, dq1, dq2)
+    r1 = tau1 - b1
+    r2 = tau2 - b2
+    inv_det = 1.0 / (h11 * h22 - h12 * h12)
+    return (h22 * r1 - h12 * r2) * inv_det, (h11 * r2 - h12 * r1) * inv_det
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def arm2_forward_dynamics(p: np.ndarray, i0: int, q2: float, dq1: float, dq2: float,
                           tau1: float, tau2: float) -> tuple[float, float]:
     """Joint accelerations [rad/s^2] under the torques ``tau`` [N m]: ``H^-1 (tau - bias)``
-    (docs/robots.md §3; the 2x2 system solved in closed form)."""
-    h11, h12, h22 = arm2_mass_matrix(p, i0, q2)
-    b1, b2 = arm2_bias(p, i0, q2, dq1, dq2)
-    r1 = tau1 - b1
-    r2 = tau2 - b2
-    det = h11 * h22 - h12 * h12
-    return (h22 * r1 - h12 * r2) / det, (h11 * r2 - h12 * r1) / det
+    (docs/robots.md §3)."""
+    return arm2_forward_dynamics_cs(p, i0, math.cos(q2), math.sin(q2), dq1, dq2, tau1, tau2)
+
+
+SHIFT_TAYLOR_LIMIT = 1.0e-3
+"""Largest angle step [rad] for which :func:`rotate` uses its series (the first omitted term,
+``d^8 / 8!``, is below 1e-28: exact in double precision)."""
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def rotate(c: float, s: float, q: float, d: float) -> tuple[float, float]:
+    """``(cos(q + d), sin(q + d))`` from ``c = cos q``, ``s = sin q`` by the angle-addition
+    formulas; for ``|d| < SHIFT_TAYLOR_LIMIT`` ``cos d`` and ``sin d`` by their Taylor series
+    (exact to rounding), else by ``math.cos`` / ``math.sin`` of ``q + d``."""
+    if abs(d) < SHIFT_TAYLOR_LIMIT:
+        d2 = d * d
+        cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
+        sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
+        return c * cd - s * sd, s * cd + c * sd
+    return math.cos(q + d), math.sin(q + d)
 
 
 @njit(cache=True, error_model="numpy")
 def arm2_rk4(p: np.ndarray, x: np.ndarray, tau1: float, tau2: float, h: float,
              n_sub: int) -> None:
     """Advance the arm's state ``x = [q1, q2, dq1, dq2]`` by ``n_sub`` classical RK4 steps of
-    ``h`` [s] with the torques held (zero-order hold), in place."""
+    ``h`` [s] with the torques held (zero-order hold), in place.  ``cos``/``sin`` of the stage
+    angles come from the step's start angle by :func:`rotate` (two trigonometric calls per
+    control period; the sub-steps chain the same way)."""
+    c0 = math.cos(x[1])
+    s0 = math.sin(x[1])
     for _ in range(n_sub):
         q1, q2, w1, w2 = x[0], x[1], x[2], x[3]
-        a1, a2 = arm2_forward_dynamics(p, 0, q2, w1, w2, tau1, tau2)
+        a1, a2 = arm2_forward_dynamics_cs(p, 0, c0, s0, w1, w2, tau1, tau2)
         k1q1, k1q2, k1w1, k1w2 = w1, w2, a1, a2
         w1b, w2b = w1 + 0.5 * h * k1w1, w2 + 0.5 * h * k1w2
-        a1, a2 = arm2_forward_dynamics(p, 0, q2 + 0.5 * h * k1q2, w1b, w2b, tau1, tau2)
+        cb, sb = rotate(c0, s0, q2, 0.5 * h * k1q2)
+        a1, a2 = arm2_forward_dynamics_cs(p, 0, cb, sb, w1b, w2b, tau1, tau2)
         k2q1, k2q2, k2w1, k2w2 = w1b, w2b, a1, a2
         w1c, w2c = w1 + 0.5 * h * k2w1, w2 + 0.5 * h * k2w2
-        a1, a2 = arm2_forward_dynamics(p, 0, q2 + 0.5 * h * k2q2, w1c, w2c, tau1, tau2)
+        cc, sc = rotate(c0, s0, q2, 0.5 * h * k2q2)
+        a1, a2 = arm2_forward_dynamics_cs(p, 0, cc, sc, w1c, w2c, tau1, tau2)
         k3q1, k3q2, k3w1, k3w2 = w1c, w2c, a1, a2
         w1d, w2d = w1 + h * k3w1, w2 + h * k3w2
-        a1, a2 = arm2_forward_dynamics(p, 0, q2 + h * k3q2, w1d, w2d, tau1, tau2)
+        cd, sd = rotate(c0, s0, q2, h * k3q2)
+        a1, a2 = arm2_forward_dynamics_cs(p, 0, cd, sd, w1d, w2d, tau1, tau2)
         k4q1, k4q2, k4w1, k4w2 = w1d, w2d, a1, a2
         x[0] = q1 + h / 6.0 * (k1q1 + 2.0 * k2q1 + 2.0 * k3q1 + k4q1)
-        x[1] = q2 + h / 6.0 * (k1q2 + 2.0 * k2q2 + 2.0 * k3q2 + k4q2)
+        dq2_step = h / 6.0 * (k1q2 + 2.0 * k2q2 + 2.0 * k3q2 + k4q2)
+        x[1] = q2 + dq2_step
+        c0, s0 = rotate(c0, s0, q2, dq2_step)
         x[2] = w1 + h / 6.0 * (k1w1 + 2.0 * k2w1 + 2.0 * k3w1 + k4w1)
         x[3] = w2 + h / 6.0 * (k1w2 + 2.0 * k2w2 + 2.0 * k3w2 + k4w2)
 
