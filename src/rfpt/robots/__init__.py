@@ -1,14 +1,64 @@
-"""Robots: n-joint RFPT control with closed-form, Pinocchio and MuJoCo models (docs/robots.md)."""
+"""Robots: n-joint RFPT control with closed-form, Pinocchio and MuJoCo models (docs/robots.md).
+
+Pinocchio (``pin``) and MuJoCo (``mujoco``) are the ``robots`` extra; they are imported only
+when a :class:`PinocchioModel` or a :class:`MujocoPlant` is built.
+"""
 
 from ._arm2 import Arm2Model, Arm2Parameters, lumped_parameters
+from ._assets import ASSETS, asset_path
+from ._baselines import JointPIDConfig, SlotineLiConfig
 from ._controller import MAX_JOINTS, JointController, JointRFPTConfig, joint_rfpt_step
+from ._convergence import (
+    contracting_gain_limit,
+    contraction_matrix,
+    convergence_summary,
+    model_error_gain_limit,
+    response_jacobian,
+    rho_along_run,
+    spectral_radius,
+)
+from ._loop import (
+    Arm2Plant,
+    CosineTrajectory,
+    PinocchioPlant,
+    RobotRun,
+    simulate_arm2,
+    simulate_robot,
+)
+from ._mujoco import MujocoPlant
+from ._pinocchio import PinocchioModel, apply_perturbations
+from ._scenario import RobotScenario, load_robot_scenario
+from ._tuning import tune_slotine_li
 
 __all__ = [
+    "ASSETS",
     "MAX_JOINTS",
     "Arm2Model",
     "Arm2Parameters",
+    "Arm2Plant",
+    "CosineTrajectory",
     "JointController",
+    "JointPIDConfig",
     "JointRFPTConfig",
+    "MujocoPlant",
+    "PinocchioModel",
+    "PinocchioPlant",
+    "RobotRun",
+    "RobotScenario",
+    "SlotineLiConfig",
+    "apply_perturbations",
+    "asset_path",
+    "contracting_gain_limit",
+    "contraction_matrix",
+    "convergence_summary",
     "joint_rfpt_step",
+    "load_robot_scenario",
     "lumped_parameters",
+    "model_error_gain_limit",
+    "response_jacobian",
+    "rho_along_run",
+    "simulate_arm2",
+    "simulate_robot",
+    "spectral_radius",
+    "tune_slotine_li",
 ]
