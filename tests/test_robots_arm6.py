@@ -1,0 +1,32 @@
+"""The 6-joint URDF arm end to end: MuJoCo plant, perturbed Pinocchio model, RFPT
+(docs/robots.md §4)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from rfpt.robots import MujocoPlant, PinocchioModel, asset_path, load_robot_scenario
+
+
+def test_arm6_models_agree_with_gravity():
+    pin_model = PinocchioModel(asset_path("arm6.urdf"))
+    mj = MujocoPlant(asset_path("arm6.urdf"))
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        q, dq, tau = rng.normal(size=6), rng.normal(size=6), rng.normal(size=6)
+        ddq = pin_model.forward_dynamics(q, dq, tau)
+        assert np.max(np.abs(mj.acceleration(q, dq, tau) - ddq)) < 1e-9 * np.max(np.abs(ddq))
+        assert np.max(np.abs(mj.mass_matrix(q) - pin_model.mass_matrix(q))) < 1e-12
+    bent = np.array([0.0, 0.5, -0.5, 0.0, 0.3, 0.0])  # gravity acts once the arm leans
+    assert abs(pin_model.inverse_dynamics(bent, np.zeros(6), np.zeros(6))[1]) > 1.0
+
+
+def test_arm6_scenario_rfpt_beats_ctc_on_every_joint():
+    sc = load_robot_scenario("arm6_mujoco_pinocchio")
+    rfpt = sc.simulate(duration=2.0)
+    sc.controller["kind"] = "ctc"
+    ctc = sc.simulate(duration=2.0)
+    assert not rfpt.diverged and not ctc.diverged
+    assert rfpt.q.shape == (2000, 6)
+    assert np.all(3.0 * rfpt.steady_state_max_error < ctc.steady_state_max_error)
+    assert np.max(rfpt.steady_state_max_error[:5]) < 5e-3
