@@ -1,0 +1,115 @@
+/*
+ * rfpt_mimo.h - the n-joint RFPT controller (rfpt.robots, docs/robots.md), C99.
+ *
+ * Mirrors rfpt.robots._controller.joint_rfpt_step operation for operation, on the same flat
+ * arrays: the parameters are JointRFPTConfig.pack() (double), the state starts as zeros of
+ * rfpt_mimo_state_size(n) entries and is updated in place.  No heap, no globals.
+ *
+ * One control cycle:
+ *     int fault = rfpt_mimo_step(params, state, q, q_nom, dq_nom, ddq_nom, tau, model, ctx);
+ * q, q_nom, dq_nom, ddq_nom, tau: n joints each.  The approximate model maps the deformed
+ * accelerations to torques: pass a function (model by function pointer), or NULL to use the
+ * parameters' model kind (RFPT_MIMO_MODEL_ARM2: the closed-form benchmark arm built in;
+ * RFPT_MIMO_MODEL_EXTERNAL: tau = the deformed accelerations, for the caller to map).
+ *
+ * The layout constants below are generated from rfpt.robots._controller's Layouts; a test
+ * (tests/test_robots_firmware.py) checks them against Python.  Double precision only.
+ */
+#ifndef RFPT_MIMO_H
+#define RFPT_MIMO_H
+
+#include <stddef.h>
+
+#define RFPT_MAX_JOINTS 16
+#define RFPT_MIMO_MAX_ORDER 5
+#define RFPT_MIMO_HISTORY 4
+
+#define RFPT_MIMO_MODEL_EXTERNAL 0
+#define RFPT_MIMO_MODEL_ARM2 1
+
+#define RFPT_MIMO_FAULT_NONE 0
+#define RFPT_MIMO_FAULT_NONFINITE_MEASUREMENT 1
+#define RFPT_MIMO_FAULT_NONFINITE_OUTPUT 2
+#define RFPT_MIMO_FAULT_MEASUREMENT_LOST 3
+#define RFPT_MIMO_MAX_SUBSTITUTED 5
+
+/* global parameters */
+#define RFPT_MIMO_P_N_JOINTS 0
+#define RFPT_MIMO_P_VARIANT 1
+#define RFPT_MIMO_P_ORDER 2
+#define RFPT_MIMO_P_DEFORMATION 3
+#define RFPT_MIMO_P_SIGMOID 4
+#define RFPT_MIMO_P_K_C 5
+#define RFPT_MIMO_P_B_C 6
+#define RFPT_MIMO_P_A_C 7
+#define RFPT_MIMO_P_DT 8
+#define RFPT_MIMO_P_H_LIMIT 9
+#define RFPT_MIMO_P_FILTER_POSITION 10
+#define RFPT_MIMO_P_FILTER_VELOCITY 11
+#define RFPT_MIMO_P_ADAPTIVE 12
+#define RFPT_MIMO_P_MODEL_KIND 13
+#define RFPT_MIMO_P_MODEL 14
+#define RFPT_MIMO_P_FILTER_QV 19
+#define RFPT_MIMO_P_FILTER_ACC 25
+#define RFPT_MIMO_P_SIZE 31
+
+/* per-joint parameters, at RFPT_MIMO_P_SIZE + j * RFPT_MIMO_PJ_SIZE */
+#define RFPT_MIMO_PJ_GAINS 0
+#define RFPT_MIMO_PJ_SISO_MODEL_KIND 5
+#define RFPT_MIMO_PJ_SISO_MODEL 6
+#define RFPT_MIMO_PJ_SIZE 11
+
+/* global state */
+#define RFPT_MIMO_S_FAULT 0
+#define RFPT_MIMO_S_H_NORM 1
+#define RFPT_MIMO_S_STARTED 2
+#define RFPT_MIMO_S_SUBSTITUTED 3
+#define RFPT_MIMO_S_SIZE 4
+
+/* per-joint state, at RFPT_MIMO_S_SIZE + j * RFPT_MIMO_J_SIZE */
+#define RFPT_MIMO_J_Q_USED 0
+#define RFPT_MIMO_J_DQ_RAW 1
+#define RFPT_MIMO_J_DQ_USED 2
+#define RFPT_MIMO_J_DDQ_RAW 3
+#define RFPT_MIMO_J_DDQ_REAL_USED 4
+#define RFPT_MIMO_J_DDQ_DES 5
+#define RFPT_MIMO_J_DDQ_DEF 6
+#define RFPT_MIMO_J_DDQ_DEF_USED 7
+#define RFPT_MIMO_J_FAULT 8
+#define RFPT_MIMO_J_Q_IN 9
+#define RFPT_MIMO_J_HIST 10
+#define RFPT_MIMO_J_INTEGRALS 14
+#define RFPT_MIMO_J_F_Q 17
+#define RFPT_MIMO_J_F_DQ 19
+#define RFPT_MIMO_J_F_QN 21
+#define RFPT_MIMO_J_F_DQN 23
+#define RFPT_MIMO_J_F_DEF 25
+#define RFPT_MIMO_J_F_REAL 27
+#define RFPT_MIMO_J_DEF_PREV 29
+#define RFPT_MIMO_J_U_LAST 30
+#define RFPT_MIMO_J_MISSED 31
+#define RFPT_MIMO_J_SIZE 32
+/* arm2 model parameters (at RFPT_MIMO_P_MODEL): a1, a2, a3, a4 [kg m^2], fv [N m s] */
+#define RFPT_MIMO_ARM2_A1 0
+#define RFPT_MIMO_ARM2_A2 1
+#define RFPT_MIMO_ARM2_A3 2
+#define RFPT_MIMO_ARM2_A4 3
+#define RFPT_MIMO_ARM2_FV 4
+
+/* The approximate model: tau = H~(q) ddq + n~(q, dq) for n joints; ctx is the caller's. */
+typedef void (*rfpt_mimo_model_fn)(int n, const double *q, const double *dq, const double *ddq,
+                                   double *tau, void *ctx);
+
+size_t rfpt_mimo_params_size(int n_joints);
+size_t rfpt_mimo_state_size(int n_joints);
+
+/* The closed-form benchmark arm's inverse dynamics (docs/robots.md §3); p = its 5 parameters. */
+void rfpt_mimo_arm2_inverse(const double *p, double q2, double dq1, double dq2, double ddq1,
+                            double ddq2, double *tau1, double *tau2);
+
+/* One cycle; returns the fault code.  n = params[RFPT_MIMO_P_N_JOINTS] <= RFPT_MAX_JOINTS. */
+int rfpt_mimo_step(const double *params, double *state, const double *q, const double *q_nom,
+                   const double *dq_nom, const double *ddq_nom, double *tau,
+                   rfpt_mimo_model_fn model, void *ctx);
+
+#endif /* RFPT_MIMO_H */

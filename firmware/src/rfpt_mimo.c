@@ -1,0 +1,303 @@
+/*
+ * rfpt_mimo.c - the n-joint RFPT controller, C99 transcription of
+ * rfpt.robots._controller.joint_rfpt_step (docs/robots.md §1), operation for operation, so that
+ * double-precision results are bit-equal to Python (tests/test_robots_firmware.py).  Build with
+ * -ffp-contract=off and without -ffast-math (see docs/firmware.md).
+ */
+#include "rfpt_mimo.h"
+
+#include <math.h>
+#include <string.h>
+
+#define P_N RFPT_MIMO_P_N_JOINTS
+#define J(s, j, f) ((s)[RFPT_MIMO_S_SIZE + (j) * RFPT_MIMO_J_SIZE + (f)])
+#define PJ(p, j, f) ((p)[RFPT_MIMO_P_SIZE + (j) * RFPT_MIMO_PJ_SIZE + (f)])
+
+size_t rfpt_mimo_params_size(int n_joints)
+{
+    return (size_t)RFPT_MIMO_P_SIZE + (size_t)n_joints * RFPT_MIMO_PJ_SIZE;
+}
+
+size_t rfpt_mimo_state_size(int n_joints)
+{
+    return 2u * ((size_t)RFPT_MIMO_S_SIZE + (size_t)n_joints * RFPT_MIMO_J_SIZE);
+}
+
+/* ---- eq. 32a/32b (blocks/_differences.py) ------------------------------------------------ */
+static double backward_velocity(const double *h, double dt)
+{
+    return (3.0 * h[0] - 4.0 * h[1] + h[2]) / (2.0 * dt);
+}
+
+static double backward_acceleration(const double *h, double dt)
+{
+    return (2.0 * h[0] - 5.0 * h[1] + 4.0 * h[2] - h[3]) / (dt * dt);
+}
+
+static void push_position(double *h, double q)
+{
+    int i;
+    for (i = RFPT_MIMO_HISTORY - 1; i > 0; --i)
+        h[i] = h[i - 1];
+    h[0] = q;
+}
+
+/* ---- eq. 22/29/30: double compartment (blocks/_compartment.py) --------------------------- */
+static double compartment(const double *c, double *x, double u)
+{
+    /* c = phi00, phi10, phi11, gamma0, gamma1, 1/tau */
+    double s1 = c[0] * x[0] + c[3] * u;
+    double s2 = c[1] * x[0] + c[2] * x[1] + c[4] * u;
+    x[0] = s1;
+    x[1] = s2;
+    return s2 * c[5];
+}
+
+static void compartment_rest(const double *c, double *x, double u0)
+{
+    double tau = 1.0 / c[5];
+    x[0] = tau * u0;
+    x[1] = tau * u0;
+}
+
+/* ---- eq. 14 / eq. 7: prescription (blocks/_prescription.py) ------------------------------- */
+static void integrate_error(double *integrals, double e, double dt, int n_integrals)
+{
+    double prev = e;
+    int i;
+    for (i = 0; i < n_integrals; ++i) {
+        integrals[i] += prev * dt;
+        prev = integrals[i];
+    }
+}
+
+static double desired_acceleration(double nominal, double de, double e, const double *integrals,
+                                   const double *gains, int order)
+{
+    double acc = nominal + gains[0] * de;
+    int l;
+    if (order >= 2)
+        acc += gains[1] * e;
+    for (l = 2; l < order; ++l)
+        acc += gains[l] * integrals[l - 2];
+    return acc;
+}
+
+/* ---- eq. 15 (blocks/_deformation.py) ------------------------------------------------------ */
+static double deformation(double def_prev, double real_prev, double des, double k_c, double b_c,
+                          double a_c)
+{
+    return (def_prev + k_c) * (1.0 + b_c * tanh(a_c * (real_prev - des))) - k_c;
+}
+
+/* ---- docs/robots.md §1, eqs. 2.7-2.10: the projection form -------------------------------- */
+static double sigmoid(int kind, double z)
+{
+    if (kind == 0)
+        return tanh(z);
+    return z / (1.0 + fabs(z));
+}
+
+static double projection_deformation(const double *p, double *s, int n)
+{
+    double norm2 = 0.0, norm, b, kc_over_norm;
+    int j;
+    for (j = 0; j < n; ++j) {
+        double hj = J(s, j, RFPT_MIMO_J_DDQ_REAL_USED) - J(s, j, RFPT_MIMO_J_DDQ_DES);
+        norm2 += hj * hj;
+    }
+    norm = sqrt(norm2);
+    if (!(norm >= p[RFPT_MIMO_P_H_LIMIT])) {
+        for (j = 0; j < n; ++j)
+            J(s, j, RFPT_MIMO_J_DDQ_DEF) = J(s, j, RFPT_MIMO_J_DDQ_DEF_USED);
+        return norm;
+    }
+    b = p[RFPT_MIMO_P_B_C] * sigmoid((int)p[RFPT_MIMO_P_SIGMOID], p[RFPT_MIMO_P_A_C] * norm);
+    kc_over_norm = p[RFPT_MIMO_P_K_C] / norm;
+    for (j = 0; j < n; ++j) {
+        double hj = J(s, j, RFPT_MIMO_J_DDQ_REAL_USED) - J(s, j, RFPT_MIMO_J_DDQ_DES);
+        J(s, j, RFPT_MIMO_J_DDQ_DEF) = (1.0 + b) * J(s, j, RFPT_MIMO_J_DDQ_DEF_USED)
+                                       + b * kc_over_norm * hj;
+    }
+    return norm;
+}
+
+/* ---- docs/robots.md §3: the benchmark arm (robots/_arm2.py) ------------------------------ */
+void rfpt_mimo_arm2_inverse(const double *p, double q2, double dq1, double dq2, double ddq1,
+                            double ddq2, double *tau1, double *tau2)
+{
+    double c2 = cos(q2), s2 = sin(q2);
+    double h12 = p[RFPT_MIMO_ARM2_A2] + p[RFPT_MIMO_ARM2_A3] * c2 + p[RFPT_MIMO_ARM2_A4] * s2;
+    double h11 = p[RFPT_MIMO_ARM2_A1] + 2.0 * p[RFPT_MIMO_ARM2_A3] * c2
+                 + 2.0 * p[RFPT_MIMO_ARM2_A4] * s2;
+    double h22 = p[RFPT_MIMO_ARM2_A2];
+    double h = p[RFPT_MIMO_ARM2_A3] * s2 - p[RFPT_MIMO_ARM2_A4] * c2;
+    double fv = p[RFPT_MIMO_ARM2_FV];
+    double b1 = -h * dq2 * dq1 - h * (dq1 + dq2) * dq2 + fv * dq1;
+    double b2 = h * dq1 * dq1 + fv * dq2;
+    *tau1 = h11 * ddq1 + h12 * ddq2 + b1;
+    *tau2 = h12 * ddq1 + h22 * ddq2 + b2;
+}
+
+static void model_torques(const double *p, const double *s, int n, double *tau,
+                          rfpt_mimo_model_fn model, void *ctx)
+{
+    int j;
+    if (model != NULL) {
+        double q[RFPT_MAX_JOINTS], dq[RFPT_MAX_JOINTS], ddq[RFPT_MAX_JOINTS];
+        for (j = 0; j < n; ++j) {
+            q[j] = J(s, j, RFPT_MIMO_J_Q_USED);
+            dq[j] = J(s, j, RFPT_MIMO_J_DQ_USED);
+            ddq[j] = J(s, j, RFPT_MIMO_J_DDQ_DEF);
+        }
+        model(n, q, dq, ddq, tau, ctx);
+        return;
+    }
+    if ((int)p[RFPT_MIMO_P_MODEL_KIND] == RFPT_MIMO_MODEL_ARM2 && n == 2) {
+        rfpt_mimo_arm2_inverse(p + RFPT_MIMO_P_MODEL, J(s, 1, RFPT_MIMO_J_Q_USED),
+                               J(s, 0, RFPT_MIMO_J_DQ_USED), J(s, 1, RFPT_MIMO_J_DQ_USED),
+                               J(s, 0, RFPT_MIMO_J_DDQ_DEF), J(s, 1, RFPT_MIMO_J_DDQ_DEF),
+                               &tau[0], &tau[1]);
+        return;
+    }
+    for (j = 0; j < n; ++j)
+        tau[j] = J(s, j, RFPT_MIMO_J_DDQ_DEF);
+}
+
+/* ---- one cycle (robots/_controller.py joint_rfpt_step) ----------------------------------- */
+int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_nom,
+                   const double *dq_nom, const double *ddq_nom, double *tau,
+                   rfpt_mimo_model_fn model, void *ctx)
+{
+    int n = (int)p[P_N];
+    size_t core = (size_t)RFPT_MIMO_S_SIZE + (size_t)n * RFPT_MIMO_J_SIZE;
+    int started = s[RFPT_MIMO_S_STARTED] != 0.0;
+    int fault = RFPT_MIMO_FAULT_NONE, substituted = 0, lost = 0, first, projection, ok;
+    int variant = (int)p[RFPT_MIMO_P_VARIANT], order = (int)p[RFPT_MIMO_P_ORDER];
+    int filtered = variant != 0, aligned = variant == 2;
+    int filter_q = filtered && p[RFPT_MIMO_P_FILTER_POSITION] != 0.0;
+    int filter_dq = filtered && p[RFPT_MIMO_P_FILTER_VELOCITY] != 0.0;
+    double dt = p[RFPT_MIMO_P_DT];
+    const double *fqv = p + RFPT_MIMO_P_FILTER_QV, *facc = p + RFPT_MIMO_P_FILTER_ACC;
+    int j, i;
+
+    if (n < 1 || n > RFPT_MAX_JOINTS)
+        return RFPT_MIMO_FAULT_NONFINITE_OUTPUT;
+    for (j = 0; j < n; ++j) { /* measurement front-end per joint (SISO rules) */
+        J(s, j, RFPT_MIMO_J_FAULT) = RFPT_MIMO_FAULT_NONE;
+        if (isfinite(q[j])) {
+            J(s, j, RFPT_MIMO_J_MISSED) = 0.0;
+            J(s, j, RFPT_MIMO_J_Q_IN) = q[j];
+        } else {
+            J(s, j, RFPT_MIMO_J_MISSED) += 1.0;
+            if (!started || J(s, j, RFPT_MIMO_J_MISSED) > RFPT_MIMO_MAX_SUBSTITUTED)
+                lost = 1;
+            J(s, j, RFPT_MIMO_J_Q_IN) = 2.0 * J(s, j, RFPT_MIMO_J_HIST)
+                                        - J(s, j, RFPT_MIMO_J_HIST + 1);
+            J(s, j, RFPT_MIMO_J_FAULT) = RFPT_MIMO_FAULT_NONFINITE_MEASUREMENT;
+            substituted = 1;
+            fault = RFPT_MIMO_FAULT_NONFINITE_MEASUREMENT;
+        }
+    }
+    if (lost) {
+        s[RFPT_MIMO_S_STARTED] = 0.0;
+        s[RFPT_MIMO_S_FAULT] = RFPT_MIMO_FAULT_MEASUREMENT_LOST;
+        for (j = 0; j < n; ++j)
+            tau[j] = J(s, j, RFPT_MIMO_J_U_LAST);
+        return RFPT_MIMO_FAULT_MEASUREMENT_LOST;
+    }
+    first = !started;
+    if (first) { /* quiet past (docs/conventions.md §3.5) */
+        for (j = 0; j < n; ++j) {
+            for (i = 0; i < RFPT_MIMO_HISTORY; ++i)
+                J(s, j, RFPT_MIMO_J_HIST + i) = J(s, j, RFPT_MIMO_J_Q_IN);
+            compartment_rest(fqv, &J(s, j, RFPT_MIMO_J_F_Q), J(s, j, RFPT_MIMO_J_Q_IN));
+            compartment_rest(fqv, &J(s, j, RFPT_MIMO_J_F_QN), q_nom[j]);
+            compartment_rest(fqv, &J(s, j, RFPT_MIMO_J_F_DQN), dq_nom[j]);
+        }
+    }
+    memcpy(s + core, s, core * sizeof(double)); /* the pre-cycle state, for a rollback */
+
+    for (j = 0; j < n; ++j) { /* error rule and prescription per joint */
+        const double *gains = &PJ(p, j, RFPT_MIMO_PJ_GAINS);
+        double qm = J(s, j, RFPT_MIMO_J_Q_IN), dq_raw, ddq_raw, q_used, dq_used, q_ref, dq_ref;
+        double e, de;
+        push_position(&J(s, j, RFPT_MIMO_J_HIST), qm);
+        dq_raw = backward_velocity(&J(s, j, RFPT_MIMO_J_HIST), dt);
+        ddq_raw = backward_acceleration(&J(s, j, RFPT_MIMO_J_HIST), dt);
+        q_used = filter_q ? compartment(fqv, &J(s, j, RFPT_MIMO_J_F_Q), qm) : qm;
+        dq_used = filter_dq ? compartment(fqv, &J(s, j, RFPT_MIMO_J_F_DQ), dq_raw) : dq_raw;
+        q_ref = q_nom[j];
+        dq_ref = dq_nom[j];
+        if (aligned) {
+            if (filter_q)
+                q_ref = compartment(fqv, &J(s, j, RFPT_MIMO_J_F_QN), q_nom[j]);
+            if (filter_dq)
+                dq_ref = compartment(fqv, &J(s, j, RFPT_MIMO_J_F_DQN), dq_nom[j]);
+        }
+        e = q_ref - q_used;
+        de = dq_ref - dq_used;
+        integrate_error(&J(s, j, RFPT_MIMO_J_INTEGRALS), e, dt, order - 2 > 0 ? order - 2 : 0);
+        J(s, j, RFPT_MIMO_J_Q_USED) = q_used;
+        J(s, j, RFPT_MIMO_J_DQ_RAW) = dq_raw;
+        J(s, j, RFPT_MIMO_J_DQ_USED) = dq_used;
+        J(s, j, RFPT_MIMO_J_DDQ_RAW) = ddq_raw;
+        J(s, j, RFPT_MIMO_J_DDQ_DES) = desired_acceleration(
+            ddq_nom[j], de, e, &J(s, j, RFPT_MIMO_J_INTEGRALS), gains, order);
+    }
+
+    projection = (int)p[RFPT_MIMO_P_DEFORMATION] == 0;
+    if (first || p[RFPT_MIMO_P_ADAPTIVE] == 0.0) { /* initial condition; plain CTC */
+        for (j = 0; j < n; ++j) {
+            J(s, j, RFPT_MIMO_J_DDQ_DEF) = J(s, j, RFPT_MIMO_J_DDQ_DES);
+            J(s, j, RFPT_MIMO_J_DDQ_DEF_USED) = J(s, j, RFPT_MIMO_J_DDQ_DES);
+            J(s, j, RFPT_MIMO_J_DDQ_REAL_USED) = J(s, j, RFPT_MIMO_J_DDQ_RAW);
+        }
+    } else {
+        for (j = 0; j < n; ++j) {
+            int hold = J(s, j, RFPT_MIMO_J_FAULT) != RFPT_MIMO_FAULT_NONE
+                       || (projection && substituted);
+            if (hold) { /* a substitute tells nothing about the realized acceleration */
+                J(s, j, RFPT_MIMO_J_DDQ_DEF) = J(s, j, RFPT_MIMO_J_DEF_PREV);
+                continue;
+            }
+            if (filtered) {
+                J(s, j, RFPT_MIMO_J_DDQ_DEF_USED) = compartment(
+                    facc, &J(s, j, RFPT_MIMO_J_F_DEF), J(s, j, RFPT_MIMO_J_DEF_PREV));
+                J(s, j, RFPT_MIMO_J_DDQ_REAL_USED) = compartment(
+                    facc, &J(s, j, RFPT_MIMO_J_F_REAL), J(s, j, RFPT_MIMO_J_DDQ_RAW));
+            } else {
+                J(s, j, RFPT_MIMO_J_DDQ_DEF_USED) = J(s, j, RFPT_MIMO_J_DEF_PREV);
+                J(s, j, RFPT_MIMO_J_DDQ_REAL_USED) = J(s, j, RFPT_MIMO_J_DDQ_RAW);
+            }
+            if (!projection) /* eq. 15 per joint */
+                J(s, j, RFPT_MIMO_J_DDQ_DEF) = deformation(
+                    J(s, j, RFPT_MIMO_J_DDQ_DEF_USED), J(s, j, RFPT_MIMO_J_DDQ_REAL_USED),
+                    J(s, j, RFPT_MIMO_J_DDQ_DES), p[RFPT_MIMO_P_K_C], p[RFPT_MIMO_P_B_C],
+                    p[RFPT_MIMO_P_A_C]);
+        }
+        if (projection && !substituted)
+            s[RFPT_MIMO_S_H_NORM] = projection_deformation(p, s, n);
+    }
+
+    model_torques(p, s, n, tau, model, ctx);
+    ok = 1;
+    for (j = 0; j < n; ++j)
+        if (!(isfinite(tau[j]) && isfinite(J(s, j, RFPT_MIMO_J_DDQ_DEF))))
+            ok = 0;
+    if (!ok) {
+        memcpy(s, s + core, core * sizeof(double));
+        s[RFPT_MIMO_S_FAULT] = RFPT_MIMO_FAULT_NONFINITE_OUTPUT;
+        for (j = 0; j < n; ++j)
+            tau[j] = J(s, j, RFPT_MIMO_J_U_LAST);
+        return RFPT_MIMO_FAULT_NONFINITE_OUTPUT;
+    }
+    s[RFPT_MIMO_S_STARTED] = 1.0;
+    s[RFPT_MIMO_S_SUBSTITUTED] = substituted ? 1.0 : 0.0;
+    for (j = 0; j < n; ++j) {
+        J(s, j, RFPT_MIMO_J_DEF_PREV) = J(s, j, RFPT_MIMO_J_DDQ_DEF);
+        J(s, j, RFPT_MIMO_J_U_LAST) = tau[j];
+    }
+    s[RFPT_MIMO_S_FAULT] = fault;
+    return fault;
+}

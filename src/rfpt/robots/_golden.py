@@ -1,0 +1,86 @@
+"""Golden vectors of the n-joint controller for the C port (firmware/src/rfpt_mimo.c).
+
+A run drives :class:`~rfpt.robots.JointController` on the closed-form benchmark arm with seeded
+noise and injected NaN samples (one joint bridged, then both lost), and records each cycle's
+inputs and what the compiled step returned (the torques of the closed-form arm model, or, for
+``model = "external"``, the deformed accelerations the caller's model maps) with the fault
+code.  The C replay must
+reproduce them bit for bit in double precision (host and emulated Cortex-M7).
+
+File layout (little-endian float64): per run a header ``[MAGIC, VERSION, n_joints, n_cycles,
+n_params, 0, 0, 0]``, the parameters, then ``n_cycles`` rows ``q[n], q_nom[n], dq_nom[n],
+ddq_nom[n], tau[n], fault``; after the last run one word ``0``.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from ._arm2 import Arm2Model, Arm2Parameters
+from ._controller import JointController, JointRFPTConfig
+from ._loop import Arm2Plant, CosineTrajectory
+
+MAGIC = 4835.0
+VERSION = 1.0
+HEADER = 8
+
+
+def golden_configs() -> list[JointRFPTConfig]:
+    """The configurations the firmware tests replay: every variant in both forms, the rational
+    sigmoid, CTC."""
+    out = [JointRFPTConfig(variant=v, deformation=d)
+           for v in ("exact_delay", "double_compartment", "double_compartment_aligned")
+           for d in ("projection", "componentwise")]
+    out.append(JointRFPTConfig(sigmoid="rational", order=4, lambda_=(12.0, 18.0)))
+    out.append(JointRFPTConfig(adaptive=False))
+    # no model (tau = the deformed accelerations): only IEEE-exact operations (+ tanh)
+    out.append(JointRFPTConfig(model="external", sigmoid="rational"))
+    out.append(JointRFPTConfig(model="external", variant="double_compartment_aligned",
+                               deformation="componentwise"))
+    return out
+
+
+def golden_run(cfg: JointRFPTConfig, n_cycles: int = 400, seed: int = 1,
+               sigma: float = 1e-4) -> np.ndarray:
+    """One run's block of the golden file (module docstring)."""
+    n = cfg.n_joints
+    ctrl = JointController(cfg, Arm2Model(cfg.arm) if cfg.model == "external" else None)
+    plant = Arm2Plant(Arm2Parameters(), cfg.dt, 4)
+    plant.reset()
+    rng = np.random.default_rng(seed)
+    t = np.arange(n_cycles) * cfg.dt
+    qn, dqn, ddqn = CosineTrajectory().sample(t)
+    rows = np.zeros((n_cycles, 5 * n + 1))
+    for k in range(n_cycles):
+        y = plant.q + sigma * rng.standard_normal(n)
+        if 100 <= k < 103:
+            y[0] = math.nan  # bridged (joint 0's deformation held)
+        if 250 <= k < 257:
+            y[1] = math.inf  # beyond MAX_SUBSTITUTED: lost, restart
+        tau = ctrl.step(y, qn[k], dqn[k], ddqn[k])
+        fault = ctrl.fault[0] if ctrl.fault else 0
+        # what the compiled step returned: the torques, or (external) the deformed accelerations
+        out = ctrl._out.copy()
+        rows[k] = np.concatenate([y, qn[k], dqn[k], ddqn[k], out, [fault]])
+        plant.step(tau)
+    p = cfg.pack()
+    header = np.array([MAGIC, VERSION, n, n_cycles, p.size, 0, 0, 0], dtype=float)
+    return np.concatenate([header, p, rows.ravel()])
+
+
+def golden_vectors(configs: list[JointRFPTConfig] | None = None, n_cycles: int = 400
+                   ) -> np.ndarray:
+    """Every run's block, then the end word."""
+    configs = golden_configs() if configs is None else configs
+    return np.concatenate([golden_run(c, n_cycles) for c in configs] + [np.zeros(1)])
+
+
+def save_golden_vectors(path: str | Path, n_cycles: int = 400) -> Path:
+    """Write :func:`golden_vectors` as little-endian float64 (``vectors.bin``)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    golden_vectors(n_cycles=n_cycles).astype("<f8").tofile(path)
+    return path

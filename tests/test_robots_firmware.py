@@ -1,0 +1,146 @@
+"""The n-joint C controller (firmware/src/rfpt_mimo.c) against Python: layout, host replay
+(gcc + ctypes, bit for bit), the model by function pointer, and the emulated Cortex-M7."""
+
+from __future__ import annotations
+
+import ctypes
+import re
+import shutil
+import subprocess
+
+import numpy as np
+import pytest
+
+from rfpt.export._host import HOST_CFLAGS
+from rfpt.robots import Arm2Model, JointController, JointRFPTConfig
+from rfpt.robots._controller import PJ, SJ, P, S, n_params, n_state
+from rfpt.robots._golden import MAGIC, golden_vectors, save_golden_vectors
+from rfpt.robots._loop import Arm2Plant, CosineTrajectory
+
+pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
+FW = __import__("pathlib").Path(__file__).resolve().parents[1] / "firmware"
+HAVE_ARM = all(shutil.which(t) for t in ("arm-none-eabi-gcc", "qemu-system-arm"))
+
+
+def test_header_layout_matches_python():
+    text = (FW / "include" / "rfpt_mimo.h").read_text()
+    defines = {m[0]: int(m[1]) for m in re.findall(r"#define (RFPT_MIMO_\w+) (\d+)\n", text)}
+    for layout, prefix in ((P, "RFPT_MIMO_P_"), (PJ, "RFPT_MIMO_PJ_"), (S, "RFPT_MIMO_S_"),
+                           (SJ, "RFPT_MIMO_J_")):
+        for name, value in layout.constants(prefix).items():
+            assert defines[name] == value, name
+        assert defines[f"{prefix}SIZE"] == layout.size
+
+
+@pytest.fixture(scope="module")
+def lib(tmp_path_factory):
+    out = tmp_path_factory.mktemp("mimo") / "librfpt_mimo.so"
+    subprocess.run(["gcc", *HOST_CFLAGS, f"-I{FW / 'include'}", str(FW / "src" / "rfpt_mimo.c"),
+                    "-o", str(out), "-lm"], check=True)
+    lib = ctypes.CDLL(str(out))
+    dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+    lib.rfpt_mimo_step.argtypes = [dp, dp, dp, dp, dp, dp, dp, ctypes.c_void_p,
+                                   ctypes.c_void_p]
+    lib.rfpt_mimo_step.restype = ctypes.c_int
+    lib.rfpt_mimo_params_size.restype = ctypes.c_size_t
+    lib.rfpt_mimo_state_size.restype = ctypes.c_size_t
+    return lib
+
+
+def _runs(v):
+    i = 0
+    while v[i] == MAGIC:
+        n, nc, npar = int(v[i + 2]), int(v[i + 3]), int(v[i + 4])
+        p = v[i + 8:i + 8 + npar].copy()
+        rows = v[i + 8 + npar:i + 8 + npar + nc * (5 * n + 1)].reshape(nc, 5 * n + 1)
+        yield n, p, rows
+        i += 8 + npar + nc * (5 * n + 1)
+
+
+def test_host_replay_bit_for_bit(lib):
+    runs = list(_runs(golden_vectors(n_cycles=300)))
+    assert len(runs) == 10
+    for n, p, rows in runs:
+        assert lib.rfpt_mimo_params_size(n) == n_params(n) == p.size
+        assert lib.rfpt_mimo_state_size(n) == n_state(n)
+        s = np.zeros(n_state(n))
+        tau = np.zeros(n)
+        faults = set()
+        for r in rows:
+            f = lib.rfpt_mimo_step(p, s, r[:n].copy(), r[n:2 * n].copy(), r[2 * n:3 * n].copy(),
+                                   r[3 * n:4 * n].copy(), tau, None, None)
+            assert f == int(r[5 * n])
+            assert np.array_equal(tau.view(np.uint64), r[4 * n:5 * n].view(np.uint64))
+            faults.add(f)
+        assert faults == {0, 1, 3}  # healthy, bridged, lost
+
+
+MODEL_FN = ctypes.CFUNCTYPE(None, ctypes.c_int, ctypes.POINTER(ctypes.c_double),
+                            ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double),
+                            ctypes.POINTER(ctypes.c_double), ctypes.c_void_p)
+
+
+def test_model_by_function_pointer(lib):
+    model = Arm2Model()  # any model: here the exact arm, evaluated by Python
+
+    @MODEL_FN
+    def fn(n, q, dq, ddq, tau, ctx):
+        t = model.inverse_dynamics(np.ctypeslib.as_array(q, (n,)),
+                                   np.ctypeslib.as_array(dq, (n,)),
+                                   np.ctypeslib.as_array(ddq, (n,)))
+        for j in range(n):
+            tau[j] = t[j]
+
+    cfg = JointRFPTConfig(model="external")
+    ctrl = JointController(cfg, model)
+    p = cfg.pack()
+    s = np.zeros(n_state(2))
+    tau_c = np.zeros(2)
+    plant = Arm2Plant()
+    plant.reset()
+    qn, dqn, ddqn = CosineTrajectory().sample(np.arange(300) * 1e-3)
+    fp = ctypes.cast(fn, ctypes.c_void_p)
+    for k in range(300):
+        y = plant.q
+        tau_py = ctrl.step(y, qn[k], dqn[k], ddqn[k])
+        lib.rfpt_mimo_step(p, s, y.copy(), qn[k].copy(), dqn[k].copy(), ddqn[k].copy(), tau_c,
+                           fp, None)
+        assert np.array_equal(tau_c, tau_py)
+        plant.step(tau_py)
+    assert np.max(np.abs(plant.q)) > 0.05
+
+
+@pytest.mark.skipif(not HAVE_ARM, reason="arm-none-eabi-gcc or qemu-system-arm absent")
+def test_qemu_cortex_m7_replay(tmp_path):
+    vectors = save_golden_vectors(tmp_path / "vectors.bin", n_cycles=300)
+    arch = ["-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb"]
+    cflags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffunction-sections",
+              "-fdata-sections", "-ffp-contract=off", "-DRFPT_MIMO_TOLERANCE=1e-15"]
+    objs = []
+    for src in (FW / "src" / "rfpt_mimo.c", FW / "target" / "main_mimo.c",
+                FW / "target" / "startup.c", FW / "target" / "semihost.c"):
+        obj = tmp_path / (src.stem + ".o")
+        subprocess.run(["arm-none-eabi-gcc", *arch, *cflags, f"-I{FW / 'include'}",
+                        f"-I{FW / 'target'}", "-c", str(src), "-o", str(obj)], check=True)
+        objs.append(str(obj))
+    subprocess.run(["arm-none-eabi-gcc", *arch, f'-DVECTORS_BIN="{vectors}"', "-c",
+                    str(FW / "target" / "vectors.S"), "-o", str(tmp_path / "vectors.o")],
+                   check=True)
+    elf = tmp_path / "replay.elf"
+    subprocess.run(["arm-none-eabi-gcc", *arch, "-nostartfiles", "--specs=nano.specs",
+                    "--specs=nosys.specs", "-T", str(FW / "target" / "mps2_an500.ld"),
+                    "-Wl,--gc-sections", *objs, str(tmp_path / "vectors.o"), "-lm", "-o",
+                    str(elf)], check=True)
+    r = subprocess.run(["qemu-system-arm", "-M", "mps2-an500", "-nographic", "-monitor",
+                        "none", "-serial", "none", "-semihosting-config",
+                        "enable=on,target=native", "-kernel", str(elf)],
+                       capture_output=True, text=True, timeout=300)
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out
+    lines = [ln for ln in out.splitlines() if ln.startswith("mimo: run")]
+    assert len(lines) == 10
+    # the runs without the arm model's cos/sin (model "external") are bit-equal on the target;
+    # with it, newlib's cos/sin round differently from glibc's in a few cycles (<= 1e-16)
+    assert "300/300 cycles bit-equal" in lines[8] and "300/300 cycles bit-equal" in lines[9]
+    equal, total = map(int, re.search(r"mimo: (\d+) of (\d+) vectors", out).groups())
+    assert total == 3000 and equal >= 0.9 * total
