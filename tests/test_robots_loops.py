@@ -76,3 +76,18 @@ def test_joint_count_mismatch_is_one_line_error():
         simulate_robot(JointRFPTConfig(n_joints=3, model="external"), plant,
                        model=PinocchioModel(asset_path("arm2.urdf")),
                        trajectory=CosineTrajectory(), duration=0.1)
+
+
+def test_batch_engine_equals_single_runs():
+    from rfpt.robots import simulate_arm2_batch
+
+    cfgs = [JointRFPTConfig(variant="exact_delay"), JointRFPTConfig(),
+            JointRFPTConfig(deformation="componentwise", variant="double_compartment_aligned")]
+    metrics, diverged = simulate_arm2_batch(cfgs, 1.0, noise_sigma=1e-4, seeds=[1, 2, 3])
+    assert not diverged.any()
+    for i, c in enumerate(cfgs):
+        r = simulate_arm2(c, 1.0, noise_sigma=1e-4, seed=i + 1)
+        assert np.array_equal(metrics[i, 0], r.max_error)
+        assert np.array_equal(metrics[i, 1], r.steady_state_max_error)
+    with pytest.raises(ValueError, match=r"^seeds must be 3 seeds"):
+        simulate_arm2_batch(cfgs, 1.0, seeds=[1])

@@ -23,6 +23,7 @@ from ._loop import (
     PinocchioPlant,
     RobotRun,
     simulate_arm2,
+    simulate_arm2_batch,
     simulate_robot,
 )
 from ._mujoco import MujocoPlant
@@ -58,6 +59,7 @@ __all__ = [
     "response_jacobian",
     "rho_along_run",
     "simulate_arm2",
+    "simulate_arm2_batch",
     "simulate_robot",
     "spectral_radius",
     "tune_slotine_li",

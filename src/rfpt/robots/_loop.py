@@ -18,7 +18,7 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from .._validate import ConfigError, integer, number
 from ..sim._loop import N_SENSOR, SENSOR_NOISE_SIGMA, SENSOR_QUANTUM, measure
@@ -387,5 +387,87 @@ def simulate_robot(controller: JointRFPTConfig | JointPIDConfig | SlotineLiConfi
                     diverged=done < n_cycles, seconds=seconds)
 
 
+
+@njit(cache=True, error_model="numpy", parallel=True)
+def arm2_batch_loop(plant: np.ndarray, kind: int, cps: np.ndarray, state_size: int,
+                    q_nom: np.ndarray, dq_nom: np.ndarray, ddq_nom: np.ndarray,
+                    noise: np.ndarray, sensor: np.ndarray, dt: float, n_sub: int,
+                    max_error: float, metrics: np.ndarray, done: np.ndarray) -> None:
+    """:func:`arm2_closed_loop` for every row of ``cps`` (parameter rows of one controller
+    kind) with its own ``noise[r]``, in parallel (``prange``), without logs; ``metrics[r]``
+    and the cycles run ``done[r]`` per row."""
+    n_cycles = q_nom.shape[0]
+    for r in prange(cps.shape[0]):
+        x = np.zeros(4)
+        cs = np.zeros(state_size)
+        log = np.empty((1, 4, 2))
+        y = np.empty(2)
+        tau = np.zeros(2)
+        h = dt / n_sub
+        half = n_cycles // 2
+        m = metrics[r]
+        m[:, :] = 0.0
+        done[r] = n_cycles
+        for k in range(n_cycles):
+            bad = False
+            for j in range(2):
+                e = abs(q_nom[k, j] - x[j])
+                if not (e <= max_error):
+                    bad = True
+                if e > m[0, j]:
+                    m[0, j] = e
+                if k >= half and e > m[1, j]:
+                    m[1, j] = e
+                y[j] = measure(sensor, x[j], noise[r, k, j])
+            if bad:
+                done[r] = k
+                break
+            robot_controller_step(kind, cps[r], cs, y, q_nom[k], dq_nom[k], ddq_nom[k], tau)
+            _log_accelerations(kind, cs, 2, log, 0)
+            arm2_rk4(plant, x, tau[0], tau[1], h, n_sub)
+
+
+def simulate_arm2_batch(controllers: list, duration: float = 10.0, *,
+                        plant: Arm2Parameters | None = None,
+                        trajectory: CosineTrajectory | None = None, dt: float = 1e-3,
+                        n_sub: int = 4, noise_sigma: float = 0.0,
+                        seeds: list[int | None] | None = None,
+                        max_error: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
+    """Many runs of the closed-form arm at once (the batch engine for robots): one run per
+    controller config (all of one kind and joint count) and seed, in parallel.
+
+    Returns ``(metrics, diverged)``: ``metrics[r] = [max_error, steady_state_max_error]`` per
+    joint [rad] (shape (R, 2, 2)), ``diverged[r]`` bool; bit-equal to :func:`simulate_arm2`
+    run by run (tested).
+    """
+    plant = plant if plant is not None else Arm2Parameters()
+    trajectory = trajectory if trajectory is not None else CosineTrajectory()
+    if not controllers:
+        raise ConfigError("controllers", "a non-empty list", controllers)
+    seeds = [None] * len(controllers) if seeds is None else list(seeds)
+    if len(seeds) != len(controllers):
+        raise ConfigError("seeds", f"{len(controllers)} seeds (one per controller)", seeds)
+    kinds = {controller_kind(c) for c in controllers}
+    if len(kinds) != 1:
+        raise ConfigError("controllers", "configs of one controller kind", controllers)
+    for c in controllers:
+        _check_joints(c, 2, trajectory)
+    number("duration", duration, gt=0.0)
+    n_cycles = int(round(duration / number("dt", dt, gt=0.0)))
+    qn, dqn, ddqn = trajectory.sample(np.arange(n_cycles) * dt)
+    arrays = [controller_arrays(c) for c in controllers]
+    sizes = {a[1].size for a in arrays}
+    if len(sizes) != 1:
+        raise ConfigError("controllers", "configs with one parameter layout", controllers)
+    cps = np.stack([a[1] for a in arrays])
+    noise = np.stack([_noise(s, noise_sigma, n_cycles, 2) for s in seeds])
+    metrics = np.zeros((len(controllers), 2, 2))
+    done = np.zeros(len(controllers), dtype=np.int64)
+    arm2_batch_loop(plant.pack(), kinds.pop(), cps, arrays[0][2].size, qn, dqn, ddqn, noise,
+                    _sensor(noise_sigma, 0), dt, integer("n_sub", n_sub, ge=1), max_error,
+                    metrics, done)
+    return metrics, done < n_cycles
+
+
 __all__ = ["MODEL_EXTERNAL", "Arm2Plant", "CosineTrajectory", "PinocchioPlant", "RobotRun",
-           "simulate_arm2", "simulate_robot"]
+           "simulate_arm2", "simulate_arm2_batch", "simulate_robot"]
