@@ -115,3 +115,26 @@ def test_nan_on_one_joint_is_bridged_then_held():
         held = ctrl.step(np.array([np.nan, -5e-3]), z, z, z)
     assert ctrl.fault[0] == 3
     assert np.array_equal(held, ctrl.step(np.array([np.nan, 0.0]), z, z, z))
+
+
+def test_guards_fall_back_to_computed_torque_and_bridge_jumps():
+    from rfpt.controllers import Guards
+    from rfpt.robots import simulate_arm2
+
+    wrong = JointRFPTConfig(b_c=1.0)  # the wrong sign: the deformation runs away (§2)
+    assert simulate_arm2(wrong, 2.0).diverged
+    guarded = JointRFPTConfig(b_c=1.0, guards=Guards(max_deformation=5e4))
+    r = simulate_arm2(guarded, 2.0)
+    ctc = simulate_arm2(JointRFPTConfig(adaptive=False), 2.0)
+    assert not r.diverged
+    assert np.all(r.steady_state_max_error < 1.5 * ctc.steady_state_max_error)
+    assert np.all(r.ddq_def[-1] == r.ddq_des[-1])  # computed torque after the trip
+    # a jump no motion can make is bridged like a NaN sample
+    ctrl = JointController(JointRFPTConfig(guards=Guards(max_jump=0.01)))
+    z = np.zeros(2)
+    for k in range(5):
+        ctrl.step(np.array([1e-3 * k, 0.0]), z, z, z)
+    ctrl.step(np.array([0.5, 0.0]), z, z, z)
+    assert ctrl.fault[0] == 4 and ctrl.joint_diagnostics["fault"].tolist() == [4.0, 0.0]
+    with pytest.raises(ValueError, match=r"^controller\.guards\.u_limit must be inf"):
+        JointRFPTConfig(model="external", guards=Guards(u_limit=10.0))

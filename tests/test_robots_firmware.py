@@ -58,8 +58,9 @@ def _runs(v):
 
 
 def test_host_replay_bit_for_bit(lib):
-    runs = list(_runs(golden_vectors(n_cycles=300)))
-    assert len(runs) == 10
+    runs = list(_runs(golden_vectors()))
+    assert len(runs) == 12
+    seen = set()
     for n, p, rows in runs:
         assert lib.rfpt_mimo_params_size(n) == n_params(n) == p.size
         assert lib.rfpt_mimo_state_size(n) == n_state(n)
@@ -72,7 +73,10 @@ def test_host_replay_bit_for_bit(lib):
             assert f == int(r[5 * n])
             assert np.array_equal(tau.view(np.uint64), r[4 * n:5 * n].view(np.uint64))
             faults.add(f)
-        assert faults == {0, 1, 3}  # healthy, bridged, lost
+        assert {0, 3} <= faults  # healthy, lost
+        seen |= faults
+    # bridged, runaway deformation caught, growth, saturation, adaptation off
+    assert {1, 5, 6, 8, 9} <= seen
 
 
 MODEL_FN = ctypes.CFUNCTYPE(None, ctypes.c_int, ctypes.POINTER(ctypes.c_double),
@@ -112,7 +116,7 @@ def test_model_by_function_pointer(lib):
 
 @pytest.mark.skipif(not HAVE_ARM, reason="arm-none-eabi-gcc or qemu-system-arm absent")
 def test_qemu_cortex_m7_replay(tmp_path):
-    vectors = save_golden_vectors(tmp_path / "vectors.bin", n_cycles=300)
+    vectors = save_golden_vectors(tmp_path / "vectors.bin")
     arch = ["-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb"]
     cflags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffunction-sections",
               "-fdata-sections", "-ffp-contract=off", "-DRFPT_MIMO_TOLERANCE=1e-15"]
@@ -138,9 +142,9 @@ def test_qemu_cortex_m7_replay(tmp_path):
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
     lines = [ln for ln in out.splitlines() if ln.startswith("mimo: run")]
-    assert len(lines) == 10
+    assert len(lines) == 12
     # the runs without the arm model's cos/sin (model "external") are bit-equal on the target;
     # with it, newlib's cos/sin round differently from glibc's in a few cycles (<= 1e-16)
-    assert "300/300 cycles bit-equal" in lines[8] and "300/300 cycles bit-equal" in lines[9]
+    assert "400/400 cycles bit-equal" in lines[10] and "400/400 cycles bit-equal" in lines[11]
     equal, total = map(int, re.search(r"mimo: (\d+) of (\d+) vectors", out).groups())
-    assert total == 3000 and equal >= 0.9 * total
+    assert total == 4800 and equal >= 0.9 * total

@@ -164,6 +164,54 @@ static void model_torques(const double *p, const double *s, int n, double *tau,
         tau[j] = J(s, j, RFPT_MIMO_J_DDQ_DEF);
 }
 
+/* ---- runtime guards (controllers/_guards.py, robots/_controller.py _divergence_guards) ---- */
+static int implausible_jump(double q, double q_prev, double max_jump)
+{
+    return fabs(q - q_prev) > max_jump;
+}
+
+static int deformation_out_of_bounds(double q_def, double q_des, double max_deformation)
+{
+    return fabs(q_def - q_des) > max_deformation;
+}
+
+static double growth_count(double deviation, double previous, double count, double floor_)
+{
+    if (deviation > floor_ && deviation > previous)
+        return count + 1.0;
+    return 0.0;
+}
+
+static double saturation_count(double u, double u_limit, double count)
+{
+    return fabs(u) >= u_limit ? count + 1.0 : 0.0;
+}
+
+static int divergence_guards(const double *p, double *s, int n, double max_abs_e)
+{
+    const double *g = p + RFPT_MIMO_P_GUARDS;
+    double deviation = 0.0;
+    int out_of_bounds = 0, j;
+    for (j = 0; j < n; ++j) {
+        double d = fabs(J(s, j, RFPT_MIMO_J_DDQ_DEF) - J(s, j, RFPT_MIMO_J_DDQ_DES));
+        if (!(d <= deviation))
+            deviation = d;
+        if (deformation_out_of_bounds(J(s, j, RFPT_MIMO_J_DDQ_DEF), J(s, j, RFPT_MIMO_J_DDQ_DES),
+                                      g[RFPT_MIMO_G_MAX_DEFORMATION]))
+            out_of_bounds = 1;
+    }
+    s[RFPT_MIMO_S_GROWTH] = growth_count(deviation, s[RFPT_MIMO_S_DEVIATION],
+                                         s[RFPT_MIMO_S_GROWTH], g[RFPT_MIMO_G_GROWTH_FLOOR]);
+    s[RFPT_MIMO_S_DEVIATION] = deviation;
+    if (out_of_bounds)
+        return RFPT_MIMO_FAULT_DEFORMATION_BOUND;
+    if (s[RFPT_MIMO_S_GROWTH] >= g[RFPT_MIMO_G_GROWTH_CYCLES])
+        return RFPT_MIMO_FAULT_DEFORMATION_DIVERGING;
+    if (max_abs_e > g[RFPT_MIMO_G_MAX_ERROR])
+        return RFPT_MIMO_FAULT_TRACKING_ERROR;
+    return RFPT_MIMO_FAULT_NONE;
+}
+
 /* ---- one cycle (robots/_controller.py joint_rfpt_step) ----------------------------------- */
 int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_nom,
                    const double *dq_nom, const double *ddq_nom, double *tau,
@@ -179,24 +227,30 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
     int filter_dq = filtered && p[RFPT_MIMO_P_FILTER_VELOCITY] != 0.0;
     double dt = p[RFPT_MIMO_P_DT];
     const double *fqv = p + RFPT_MIMO_P_FILTER_QV, *facc = p + RFPT_MIMO_P_FILTER_ACC;
-    int j, i;
+    const double *g = p + RFPT_MIMO_P_GUARDS;
+    double max_abs_e = 0.0, max_abs_tau = 0.0;
+    int j, i, fallback;
 
     if (n < 1 || n > RFPT_MAX_JOINTS)
         return RFPT_MIMO_FAULT_NONFINITE_OUTPUT;
     for (j = 0; j < n; ++j) { /* measurement front-end per joint (SISO rules) */
+        int finite = isfinite(q[j]);
         J(s, j, RFPT_MIMO_J_FAULT) = RFPT_MIMO_FAULT_NONE;
-        if (isfinite(q[j])) {
+        if (finite && !(started && implausible_jump(q[j], J(s, j, RFPT_MIMO_J_HIST),
+                                                    g[RFPT_MIMO_G_MAX_JUMP]))) {
             J(s, j, RFPT_MIMO_J_MISSED) = 0.0;
             J(s, j, RFPT_MIMO_J_Q_IN) = q[j];
         } else {
+            int jf = !finite ? RFPT_MIMO_FAULT_NONFINITE_MEASUREMENT
+                             : RFPT_MIMO_FAULT_IMPLAUSIBLE_MEASUREMENT;
             J(s, j, RFPT_MIMO_J_MISSED) += 1.0;
             if (!started || J(s, j, RFPT_MIMO_J_MISSED) > RFPT_MIMO_MAX_SUBSTITUTED)
                 lost = 1;
             J(s, j, RFPT_MIMO_J_Q_IN) = 2.0 * J(s, j, RFPT_MIMO_J_HIST)
                                         - J(s, j, RFPT_MIMO_J_HIST + 1);
-            J(s, j, RFPT_MIMO_J_FAULT) = RFPT_MIMO_FAULT_NONFINITE_MEASUREMENT;
+            J(s, j, RFPT_MIMO_J_FAULT) = jf;
             substituted = 1;
-            fault = RFPT_MIMO_FAULT_NONFINITE_MEASUREMENT;
+            fault = jf;
         }
     }
     if (lost) {
@@ -237,6 +291,8 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
         }
         e = q_ref - q_used;
         de = dq_ref - dq_used;
+        if (!(fabs(e) <= max_abs_e))
+            max_abs_e = fabs(e);
         integrate_error(&J(s, j, RFPT_MIMO_J_INTEGRALS), e, dt, order - 2 > 0 ? order - 2 : 0);
         J(s, j, RFPT_MIMO_J_Q_USED) = q_used;
         J(s, j, RFPT_MIMO_J_DQ_RAW) = dq_raw;
@@ -247,11 +303,27 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
     }
 
     projection = (int)p[RFPT_MIMO_P_DEFORMATION] == 0;
-    if (first || p[RFPT_MIMO_P_ADAPTIVE] == 0.0) { /* initial condition; plain CTC */
+    fallback = s[RFPT_MIMO_S_FALLBACK] != 0.0;
+    if (first || p[RFPT_MIMO_P_ADAPTIVE] == 0.0 || fallback) {
+        /* initial condition; plain CTC; the fallback after a divergence fault */
         for (j = 0; j < n; ++j) {
+            if (fallback && filtered) { /* keep the pair's filters current for a re-arm */
+                compartment(facc, &J(s, j, RFPT_MIMO_J_F_DEF), J(s, j, RFPT_MIMO_J_DEF_PREV));
+                compartment(facc, &J(s, j, RFPT_MIMO_J_F_REAL), J(s, j, RFPT_MIMO_J_DDQ_RAW));
+            }
             J(s, j, RFPT_MIMO_J_DDQ_DEF) = J(s, j, RFPT_MIMO_J_DDQ_DES);
             J(s, j, RFPT_MIMO_J_DDQ_DEF_USED) = J(s, j, RFPT_MIMO_J_DDQ_DES);
             J(s, j, RFPT_MIMO_J_DDQ_REAL_USED) = J(s, j, RFPT_MIMO_J_DDQ_RAW);
+        }
+        if (fallback) {
+            double rearm = g[RFPT_MIMO_G_REARM_CYCLES];
+            fault = RFPT_MIMO_FAULT_ADAPTATION_OFF;
+            s[RFPT_MIMO_S_FALLBACK] += 1.0;
+            if (rearm > 0.0 && s[RFPT_MIMO_S_FALLBACK] > rearm) { /* back on next cycle */
+                s[RFPT_MIMO_S_FALLBACK] = 0.0;
+                s[RFPT_MIMO_S_GROWTH] = 0.0;
+                s[RFPT_MIMO_S_SATURATED] = 0.0;
+            }
         }
     } else {
         for (j = 0; j < n; ++j) {
@@ -278,9 +350,31 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
         }
         if (projection && !substituted)
             s[RFPT_MIMO_S_H_NORM] = projection_deformation(p, s, n);
+        if (!substituted) { /* divergence guards (off: infinite bounds never trip) */
+            int guard_fault = divergence_guards(p, s, n, max_abs_e);
+            if (guard_fault != RFPT_MIMO_FAULT_NONE) { /* computed torque from now on */
+                fault = guard_fault;
+                s[RFPT_MIMO_S_FALLBACK] = 1.0;
+                for (j = 0; j < n; ++j)
+                    J(s, j, RFPT_MIMO_J_DDQ_DEF) = J(s, j, RFPT_MIMO_J_DDQ_DES);
+            }
+        }
     }
 
     model_torques(p, s, n, tau, model, ctx);
+    for (j = 0; j < n; ++j)
+        if (!(fabs(tau[j]) <= max_abs_tau))
+            max_abs_tau = fabs(tau[j]);
+    s[RFPT_MIMO_S_SATURATED] = saturation_count(max_abs_tau, g[RFPT_MIMO_G_U_LIMIT],
+                                                s[RFPT_MIMO_S_SATURATED]);
+    if (s[RFPT_MIMO_S_SATURATED] > g[RFPT_MIMO_G_MAX_SATURATED]
+        && s[RFPT_MIMO_S_FALLBACK] == 0.0 && p[RFPT_MIMO_P_ADAPTIVE] != 0.0) {
+        s[RFPT_MIMO_S_FALLBACK] = 1.0;
+        fault = RFPT_MIMO_FAULT_SATURATED;
+        for (j = 0; j < n; ++j)
+            J(s, j, RFPT_MIMO_J_DDQ_DEF) = J(s, j, RFPT_MIMO_J_DDQ_DES);
+        model_torques(p, s, n, tau, model, ctx);
+    }
     ok = 1;
     for (j = 0; j < n; ++j)
         if (!(isfinite(tau[j]) && isfinite(J(s, j, RFPT_MIMO_J_DDQ_DEF))))

@@ -47,15 +47,37 @@ from ..blocks import (
 )
 from ..controllers._common import (
     DERIVATIVES_BACKWARD,
+    FAULT_ADAPTATION_OFF,
+    FAULT_DEFORMATION_BOUND,
+    FAULT_DEFORMATION_DIVERGING,
+    FAULT_IMPLAUSIBLE_MEASUREMENT,
     FAULT_MEASUREMENT_LOST,
     FAULT_NONE,
     FAULT_NONFINITE_MEASUREMENT,
     FAULT_NONFINITE_OUTPUT,
     FAULT_REASONS,
+    FAULT_SATURATED,
+    FAULT_TRACKING_ERROR,
     HISTORY,
     MAX_SUBSTITUTED,
     estimate_derivatives_at,
     push_position_at,
+)
+from ..controllers._guards import (
+    G_GROWTH_CYCLES,
+    G_GROWTH_FLOOR,
+    G_MAX_DEFORMATION,
+    G_MAX_ERROR,
+    G_MAX_JUMP,
+    G_MAX_SATURATED,
+    G_REARM_CYCLES,
+    G_U_LIMIT,
+    N_GUARDS,
+    Guards,
+    deformation_out_of_bounds,
+    growth_count,
+    implausible_jump,
+    saturation_count,
 )
 from ..controllers._rfpt import MAX_MODEL_PARAMS, MODEL_PARAMETERS, MODELS, check_model
 from ..plants import inverse_model_at
@@ -76,17 +98,22 @@ MODEL_KINDS = {"external": MODEL_EXTERNAL, "arm2": MODEL_ARM2, "siso": MODEL_SIS
 P = Layout(("n_joints", 1), ("variant", 1), ("order", 1), ("deformation", 1), ("sigmoid", 1),
            ("k_c", 1), ("b_c", 1), ("a_c", 1), ("dt", 1), ("h_limit", 1),
            ("filter_position", 1), ("filter_velocity", 1), ("adaptive", 1), ("model_kind", 1),
-           ("model", N_ARM2), ("filter_qv", 6), ("filter_acc", 6))
+           ("model", N_ARM2), ("filter_qv", 6), ("filter_acc", 6), ("guards", N_GUARDS))
 (P_N, P_VARIANT, P_ORDER, P_DEFORMATION, P_SIGMOID, P_K_C, P_B_C, P_A_C, P_DT, P_H_LIMIT,
  P_FILTER_POSITION, P_FILTER_VELOCITY, P_ADAPTIVE, P_MODEL_KIND, P_MODEL, P_FILTER_QV,
- P_FILTER_ACC) = P.offsets(*P.fields)
+ P_FILTER_ACC, P_GUARDS) = P.offsets(*P.fields)
 PJ = Layout(("gains", MAX_ORDER), ("siso_model_kind", 1), ("siso_model", MAX_MODEL_PARAMS))
 """Per-joint parameters, at ``P.end + j * PJ.size``."""
 PJ_GAINS, PJ_SISO_KIND, PJ_SISO_MODEL = PJ.offsets("gains", "siso_model_kind", "siso_model")
 
 # --- state layout: global diagnostics and flags, then one block per joint ------------------
-S = Layout(("fault", 1), ("h_norm", 1), ("started", 1), ("substituted", 1))
-S_FAULT, S_H_NORM, S_STARTED, S_SUBSTITUTED = S.offsets(*S.fields)
+S = Layout(("fault", 1), ("h_norm", 1), ("started", 1), ("substituted", 1), ("fallback", 1),
+           ("growth", 1), ("deviation", 1), ("saturated", 1))
+(S_FAULT, S_H_NORM, S_STARTED, S_SUBSTITUTED, S_FALLBACK, S_GROWTH, S_DEVIATION,
+ S_SATURATED) = S.offsets(*S.fields)
+"""``fallback``: cycles since a divergence guard switched the adaptation off (0: on);
+``growth``: consecutive cycles of growing ``max_j |ddq_def_j - ddq_des_j|`` (``deviation``);
+``saturated``: consecutive cycles with some ``|tau_j| >= guards.u_limit``."""
 SJ = Layout(("q_used", 1), ("dq_raw", 1), ("dq_used", 1), ("ddq_raw", 1), ("ddq_real_used", 1),
             ("ddq_des", 1), ("ddq_def", 1), ("ddq_def_used", 1), ("fault", 1), ("q_in", 1),
             ("hist", HISTORY), ("integrals", MAX_ORDER - 2), ("f_q", 2), ("f_dq", 2),
@@ -167,6 +194,12 @@ class JointRFPTConfig:
     siso_model : str
         ``model = "siso"``: a model of :class:`rfpt.RFPTConfig` (``affine``,
         ``van_der_pol``), the same for every joint, with ``siso_params`` (dict).
+    guards : rfpt.controllers.Guards
+        The SISO runtime guards (docs/guards.md), over the joints: ``max_jump`` per joint
+        (an implausible sample is bridged like a NaN), ``max_deformation`` on every joint's
+        ``|ddq_def - ddq_des|``, the growth rule on their maximum, ``max_error`` on the largest
+        ``|e_j|``, ``u_limit`` on the largest ``|tau_j|``; a divergence fault switches the
+        whole controller to computed torque (all off by default).
     """
 
     n_joints: int = 2
@@ -190,6 +223,7 @@ class JointRFPTConfig:
     arm: Arm2Parameters = field(default_factory=Arm2Parameters.approximate)
     siso_model: str = "affine"
     siso_params: dict = field(default_factory=lambda: {"a_m": 1.0, "b_m": 0.0})
+    guards: Guards = field(default_factory=Guards)
 
     def __post_init__(self) -> None:
         integer("controller.n_joints", self.n_joints, ge=1, le=MAX_JOINTS)
@@ -208,6 +242,12 @@ class JointRFPTConfig:
             raise ConfigError("controller.n_joints", "2 for model 'arm2'", self.n_joints)
         if not isinstance(self.arm, Arm2Parameters):
             raise ConfigError("controller.arm", "an Arm2Parameters", self.arm)
+        if not isinstance(self.guards, Guards):
+            raise ConfigError("controller.guards", "a Guards", self.guards)
+        if self.model == "external" and math.isfinite(self.guards.u_limit):
+            raise ConfigError("controller.guards.u_limit", "inf with model 'external' (the "
+                              "torques are computed outside the compiled step)",
+                              self.guards.u_limit)
         if self.model == "siso":
             try:
                 check_model(self.siso_model, self.siso_params)
@@ -237,6 +277,7 @@ class JointRFPTConfig:
         p[P.slice("filter_qv")] = _filter_coefficients(self.tau, self.dt)
         tau_acc = self.tau if self.tau_acc is None else self.tau_acc
         p[P.slice("filter_acc")] = _filter_coefficients(tau_acc, self.dt)
+        p[P.slice("guards")] = self.guards.pack()
         lambdas = _per_joint("controller.lambda_", self.lambda_, n)
         for j in range(n):
             o = P_JOINTS + j * PJ_SIZE
@@ -329,6 +370,33 @@ def model_torques(p: np.ndarray, s: np.ndarray, n: int, tau: np.ndarray) -> None
 
 
 @njit(cache=True, error_model="numpy")
+def _divergence_guards(p: np.ndarray, s: np.ndarray, n: int, max_abs_e: float) -> int:
+    """The SISO divergence guards over the joints (docs/guards.md): a joint's deformation
+    beyond ``max_deformation``, the largest deviation growing for ``growth_cycles`` cycles
+    above ``growth_floor``, the largest error beyond ``max_error``; returns the fault code."""
+    deviation = 0.0
+    out_of_bounds = False
+    for j in range(n):
+        o = S_JOINTS + j * SJ_SIZE
+        d = abs(s[o + J_DDQ_DEF] - s[o + J_DDQ_DES])
+        if not d <= deviation:
+            deviation = d
+        if deformation_out_of_bounds(s[o + J_DDQ_DEF], s[o + J_DDQ_DES],
+                                     p[P_GUARDS + G_MAX_DEFORMATION]):
+            out_of_bounds = True
+    s[S_GROWTH] = growth_count(deviation, s[S_DEVIATION], s[S_GROWTH],
+                               p[P_GUARDS + G_GROWTH_FLOOR])
+    s[S_DEVIATION] = deviation
+    if out_of_bounds:
+        return FAULT_DEFORMATION_BOUND
+    if s[S_GROWTH] >= p[P_GUARDS + G_GROWTH_CYCLES]:
+        return FAULT_DEFORMATION_DIVERGING
+    if max_abs_e > p[P_GUARDS + G_MAX_ERROR]:
+        return FAULT_TRACKING_ERROR
+    return FAULT_NONE
+
+
+@njit(cache=True, error_model="numpy")
 def joint_rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarray,
                     dq_nom: np.ndarray, ddq_nom: np.ndarray, tau: np.ndarray) -> int:
     """One n-joint RFPT cycle (module docstring); writes the torques into ``tau`` and returns
@@ -357,7 +425,9 @@ def joint_rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarr
         o = S_JOINTS + j * SJ_SIZE
         qj = q[j]
         s[o + J_FAULT] = FAULT_NONE
-        if math.isfinite(qj):
+        finite = math.isfinite(qj)
+        if finite and not (started and implausible_jump(qj, s[o + J_HIST],
+                                                        p[P_GUARDS + G_MAX_JUMP])):
             s[o + J_MISSED] = 0.0
             s[o + J_Q_IN] = qj
         else:
@@ -365,9 +435,10 @@ def joint_rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarr
             if not started or s[o + J_MISSED] > MAX_SUBSTITUTED:
                 lost = True
             s[o + J_Q_IN] = 2.0 * s[o + J_HIST] - s[o + J_HIST + 1]
-            s[o + J_FAULT] = FAULT_NONFINITE_MEASUREMENT
+            jf = FAULT_NONFINITE_MEASUREMENT if not finite else FAULT_IMPLAUSIBLE_MEASUREMENT
+            s[o + J_FAULT] = jf
             substituted = True
-            fault = FAULT_NONFINITE_MEASUREMENT
+            fault = jf
     if lost:
         s[S_STARTED] = 0.0
         s[S_FAULT] = FAULT_MEASUREMENT_LOST
@@ -394,6 +465,7 @@ def joint_rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarr
     for i in range(core):  # the pre-cycle state, to roll back a non-finite cycle
         s[core + i] = s[i]
 
+    max_abs_e = 0.0
     for j in range(n):  # error rule and prescription per joint
         o = S_JOINTS + j * SJ_SIZE
         pj = P_JOINTS + j * PJ_SIZE
@@ -412,6 +484,8 @@ def joint_rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarr
                 dq_ref = _filt(p, P_FILTER_QV, s, o + J_F_DQN, dq_nom[j])
         e = q_ref - q_used
         de = dq_ref - dq_used
+        if not abs(e) <= max_abs_e:
+            max_abs_e = abs(e)
         integrate_error_at(s, o + J_INTEGRALS, e, dt, max(order - 2, 0))
         s[o + J_Q_USED] = q_used
         s[o + J_DQ_RAW] = dq_raw
@@ -421,12 +495,25 @@ def joint_rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarr
                                                    pj + PJ_GAINS, order)
 
     projection = int(p[P_DEFORMATION]) == 0
-    if first or p[P_ADAPTIVE] == 0.0:  # initial condition of the deformation; plain CTC
+    fallback = s[S_FALLBACK] != 0.0
+    if first or p[P_ADAPTIVE] == 0.0 or fallback:
+        # initial condition of the deformation; plain CTC; the fallback after a divergence
         for j in range(n):
             o = S_JOINTS + j * SJ_SIZE
+            if fallback and filtered:  # keep the pair's filters current for a re-arm
+                _filt(p, P_FILTER_ACC, s, o + J_F_DEF, s[o + J_DEF_PREV])
+                _filt(p, P_FILTER_ACC, s, o + J_F_REAL, s[o + J_DDQ_RAW])
             s[o + J_DDQ_DEF] = s[o + J_DDQ_DES]
             s[o + J_DDQ_DEF_USED] = s[o + J_DDQ_DES]
             s[o + J_DDQ_REAL_USED] = s[o + J_DDQ_RAW]
+        if fallback:
+            fault = FAULT_ADAPTATION_OFF
+            s[S_FALLBACK] += 1.0
+            rearm = p[P_GUARDS + G_REARM_CYCLES]
+            if rearm > 0.0 and s[S_FALLBACK] > rearm:  # adaptation back on next cycle
+                s[S_FALLBACK] = 0.0
+                s[S_GROWTH] = 0.0
+                s[S_SATURATED] = 0.0
     else:
         for j in range(n):
             o = S_JOINTS + j * SJ_SIZE
@@ -448,8 +535,29 @@ def joint_rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarr
                                                p[P_A_C])
         if projection and not substituted:
             s[S_H_NORM] = projection_deformation(p, s, n)
+        if not substituted:  # divergence guards (off: infinite bounds never trip)
+            guard_fault = _divergence_guards(p, s, n, max_abs_e)
+            if guard_fault != FAULT_NONE:  # computed torque from this cycle on
+                fault = guard_fault
+                s[S_FALLBACK] = 1.0
+                for j in range(n):
+                    o = S_JOINTS + j * SJ_SIZE
+                    s[o + J_DDQ_DEF] = s[o + J_DDQ_DES]
 
     model_torques(p, s, n, tau)
+    max_abs_tau = 0.0
+    for j in range(n):
+        if not abs(tau[j]) <= max_abs_tau:
+            max_abs_tau = abs(tau[j])
+    s[S_SATURATED] = saturation_count(max_abs_tau, p[P_GUARDS + G_U_LIMIT], s[S_SATURATED])
+    if s[S_SATURATED] > p[P_GUARDS + G_MAX_SATURATED] and s[S_FALLBACK] == 0.0 \
+            and p[P_ADAPTIVE] != 0.0:
+        s[S_FALLBACK] = 1.0
+        fault = FAULT_SATURATED
+        for j in range(n):
+            o = S_JOINTS + j * SJ_SIZE
+            s[o + J_DDQ_DEF] = s[o + J_DDQ_DES]
+        model_torques(p, s, n, tau)
     ok = True
     for j in range(n):
         if not (math.isfinite(tau[j]) and math.isfinite(s[S_JOINTS + j * SJ_SIZE

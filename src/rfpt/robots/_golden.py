@@ -19,6 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..controllers._guards import Guards
 from ._arm2 import Arm2Model, Arm2Parameters
 from ._controller import JointController, JointRFPTConfig
 from ._loop import Arm2Plant, CosineTrajectory
@@ -36,6 +37,12 @@ def golden_configs() -> list[JointRFPTConfig]:
            for d in ("projection", "componentwise")]
     out.append(JointRFPTConfig(sigmoid="rational", order=4, lambda_=(12.0, 18.0)))
     out.append(JointRFPTConfig(adaptive=False))
+    # the runtime guards: a runaway deformation (wrong B_c) caught and re-armed; implausible
+    # jumps bridged; saturation
+    out.append(JointRFPTConfig(b_c=1.0, guards=Guards(max_deformation=5e4, rearm_cycles=40)))
+    out.append(JointRFPTConfig(deformation="componentwise", guards=Guards(
+        max_jump=0.05, u_limit=60.0, max_saturated_cycles=3, growth_floor=50.0,
+        growth_cycles=4, max_error=0.2, rearm_cycles=30)))
     # no model (tau = the deformed accelerations): only IEEE-exact operations (+ tanh)
     out.append(JointRFPTConfig(model="external", sigmoid="rational"))
     out.append(JointRFPTConfig(model="external", variant="double_compartment_aligned",
@@ -60,6 +67,8 @@ def golden_run(cfg: JointRFPTConfig, n_cycles: int = 400, seed: int = 1,
             y[0] = math.nan  # bridged (joint 0's deformation held)
         if 250 <= k < 257:
             y[1] = math.inf  # beyond MAX_SUBSTITUTED: lost, restart
+        if k == 320:
+            y[0] += 0.3  # a spike (implausible where guards.max_jump is set)
         tau = ctrl.step(y, qn[k], dqn[k], ddqn[k])
         fault = ctrl.fault[0] if ctrl.fault else 0
         # what the compiled step returned: the torques, or (external) the deformed accelerations
