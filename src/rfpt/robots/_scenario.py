@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from .._validate import ConfigError, choice, integer, number
+from ..controllers._guards import Guards
 from ._arm2 import Arm2Model, Arm2Parameters
 from ._assets import ASSETS, asset_path
 from ._baselines import JointPIDConfig, SlotineLiConfig
@@ -161,8 +162,12 @@ class RobotScenario:
         if kind in ("rfpt", "ctc"):
             _unknown(t, ("kind", "variant", "deformation", "sigmoid", "lambda", "order", "k_c",
                          "b_c", "a_c", "h_limit", "dt", "tau", "tau_acc", "filter_position",
-                         "filter_velocity"), "controller")
+                         "filter_velocity", "guards"), "controller")
             arm = isinstance(model, Arm2Model)
+            g = t.get("guards", {})
+            if not isinstance(g, dict):
+                raise ConfigError("controller.guards", "a table", g)
+            _unknown(g, tuple(Guards.__dataclass_fields__), "controller.guards")
             return JointRFPTConfig(
                 n_joints=n_joints, variant=choice("controller.variant",
                                                   t.get("variant", "double_compartment"),
@@ -177,7 +182,7 @@ class RobotScenario:
                 filter_position=t.get("filter_position", True),
                 filter_velocity=t.get("filter_velocity", True), adaptive=kind == "rfpt",
                 model="arm2" if arm else "external",
-                arm=model.params if arm else Arm2Parameters.approximate())
+                arm=model.params if arm else Arm2Parameters.approximate(), guards=Guards(**g))
         if kind == "pid":
             _unknown(t, ("kind", "lambda", "dt"), "controller")
             q0 = self.trajectory.sample(np.zeros(1))[0][0]
