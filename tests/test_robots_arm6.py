@@ -30,3 +30,20 @@ def test_arm6_scenario_rfpt_beats_ctc_on_every_joint():
     assert rfpt.q.shape == (2000, 6)
     assert np.all(3.0 * rfpt.steady_state_max_error < ctc.steady_state_max_error)
     assert np.max(rfpt.steady_state_max_error[:5]) < 5e-3
+
+
+def test_arm6_convergence_analysis_predicts_the_exact_delay_failure(tmp_path):
+    from rfpt.cli import main
+
+    assert main(["analyze", "convergence", "--scenario", "arm6_mujoco_pinocchio", "--out",
+                 str(tmp_path)]) == 0
+    c = __import__("json").loads((tmp_path / "convergence.json").read_text())
+    assert c["share_rho_ge_1"] == 1.0 and c["a_c_range"][1] < 9e-6  # the scenario's A_c
+    sc = load_robot_scenario("arm6_mujoco_pinocchio")
+    sc.controller["variant"] = "exact_delay"  # the unfiltered iteration the analysis is for
+    sc.sensor["noise_sigma"] = 0.0
+    bad = sc.simulate(duration=2.0)
+    assert bad.diverged or np.max(bad.max_error) > 1.0
+    sc.controller["a_c"] = 0.4 * c["a_c_range"][1]  # well inside the recommended range
+    good = sc.simulate(duration=2.0)
+    assert not good.diverged and np.max(good.steady_state_max_error) < 0.02

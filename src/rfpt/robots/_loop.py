@@ -352,6 +352,7 @@ def simulate_robot(controller: JointRFPTConfig | JointPIDConfig | SlotineLiConfi
     half = n_cycles // 2
     inverse = model.inverse_dynamics if external else None
     step = robot_controller_step
+    check_unstable = hasattr(plant, "unstable")
     done = n_cycles
     start = time.perf_counter()
     for k in range(n_cycles):
@@ -380,6 +381,9 @@ def simulate_robot(controller: JointRFPTConfig | JointPIDConfig | SlotineLiConfi
             log[k, L_DDQ_DEF] = ddq_def
         log[k, L_TAU] = u
         plant.step(u)
+        if check_unstable and plant.unstable:  # MuJoCo reset a blown-up state
+            done = k + 1
+            break
     seconds = time.perf_counter() - start
     return RobotRun(t=t[:done], q_nominal=qn[:done], q=log[:done, L_Q], tau=log[:done, L_TAU],
                     ddq_des=log[:done, L_DDQ_DES], ddq_def=log[:done, L_DDQ_DEF],

@@ -100,6 +100,10 @@ class MujocoPlant:
             raise ConfigError(f"{field}.path", "a model with one gear-1 motor per joint in "
                               "joint order, or no actuators", str(path))
         self.data = mujoco.MjData(m)
+        self._bad = self.data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
+        self.unstable = False
+        """MuJoCo found a non-finite or huge acceleration and reset its state (the run is
+        lost from there; the loops stop and report it as diverged)."""
         self.saturated = np.zeros(n, dtype=bool)
         self._tau = np.zeros(n)
 
@@ -116,6 +120,7 @@ class MujocoPlant:
     def reset(self, q0: np.ndarray | None = None, dq0: np.ndarray | None = None) -> None:
         """Back to the initial state ``(q0, dq0)`` (zeros by default)."""
         self._mj.mj_resetData(self.model, self.data)
+        self.unstable = False
         if q0 is not None:
             self.data.qpos[:] = q0
         if dq0 is not None:
@@ -133,6 +138,8 @@ class MujocoPlant:
         else:
             target[:] = tau
         self._mj.mj_step(self.model, self.data, self.n_sub)
+        if self._bad.number:
+            self.unstable = True
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix ``H(q)`` [kg m^2] (with armature), ``mj_fullM``."""
