@@ -32,8 +32,10 @@ def test_arm6_scenario_rfpt_beats_ctc_on_every_joint():
     assert np.max(rfpt.steady_state_max_error[:5]) < 5e-3
 
 
-def test_arm6_convergence_analysis_predicts_the_exact_delay_failure(tmp_path):
+def test_arm6_convergence_analysis_predicts_the_exact_delay_failure(tmp_path, monkeypatch):
     from rfpt.cli import main
+
+    monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT into the working directory
 
     assert main(["analyze", "convergence", "--scenario", "arm6_mujoco_pinocchio", "--out",
                  str(tmp_path)]) == 0

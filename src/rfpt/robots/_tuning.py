@@ -3,12 +3,13 @@
 The procedure of the project's controller comparison (docs/comparison.md), applied to the
 adaptation gain: ``Lambda_s = Lambda`` and ``K_D`` fixed by
 :meth:`~rfpt.robots.SlotineLiConfig.same_bandwidth` (the bandwidth), ``Gamma = gamma I``
-searched in log space by a seeded (1+1) evolution strategy (1/5 success rule: step x 1.5 after a
-success, x 1.5^(-1/4) after a failure; initial step ln 2) within ``[start / 20, 20 start]`` for
-a fixed budget of cost evaluations.  Cost: the mean over the training runs of ``rms error +
-steady-state max error`` [rad] (both joints summed); a diverging run costs infinity.  Training
-runs: a training trajectory (amplitudes 20 deg and 35 deg, 0.8 Hz; never evaluated), once
-noise-free and with sigma = 1e-4 rad for the training seeds 1001 and 1002 (never evaluated).
+searched in log space by the tuner of ``rfpt tune`` (:func:`rfpt.tune.minimize`: optuna's
+seeded multivariate TPE sampler, the start point evaluated first) within
+``[start / 20, 20 start]`` for a fixed budget of cost evaluations.  Cost: the mean over the
+training runs of ``rms error + steady-state max error`` [rad] (both joints summed); a
+diverging run costs infinity.  Training runs: a training trajectory (amplitudes 20 deg and
+35 deg, 0.8 Hz; never evaluated), once noise-free and with sigma = 1e-4 rad for the training
+seeds 1001 and 1002 (never evaluated).
 """
 
 from __future__ import annotations
@@ -45,20 +46,12 @@ def tune_slotine_li(lambda_: float = 16.0, *, start: float = 1.0, budget: int = 
                     seed: int = 0, duration: float = 4.0) -> dict:
     """Tune ``gamma`` (module docstring); returns ``{"gamma", "cost", "start_cost",
     "evaluations", "k_d", "lambda_s"}``."""
-    rng = np.random.default_rng(seed)
-    lo, hi = math.log(start / 20.0), math.log(start * 20.0)
-    x = math.log(start)
-    best = slotine_li_cost(start, lambda_, duration)
-    first = best
-    step = math.log(2.0)
-    for _ in range(budget - 1):
-        cand = min(max(x + step * rng.standard_normal(), lo), hi)
-        cost = slotine_li_cost(math.exp(cand), lambda_, duration)
-        if cost < best:
-            x, best = cand, cost
-            step *= 1.5
-        else:
-            step *= 1.5 ** -0.25
-    cfg = SlotineLiConfig.same_bandwidth(lambda_, math.exp(x))
-    return {"gamma": math.exp(x), "cost": best, "start_cost": first, "evaluations": budget,
-            "k_d": list(cfg.k_d), "lambda_s": cfg.lambda_s}
+    from ..tune import ParamRange, minimize
+
+    space = [ParamRange("gamma", start / 20.0, start * 20.0, True, start)]
+    best, cost, history = minimize(
+        lambda v: slotine_li_cost(v["gamma"], lambda_, duration), space, budget, seed=seed)
+    gamma = best["gamma"]
+    cfg = SlotineLiConfig.same_bandwidth(lambda_, gamma)
+    return {"gamma": gamma, "cost": cost, "start_cost": history[0],
+            "evaluations": len(history), "k_d": list(cfg.k_d), "lambda_s": cfg.lambda_s}

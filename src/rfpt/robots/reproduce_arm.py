@@ -209,8 +209,8 @@ def _report(doc: dict, n_seeds: int) -> str:
               "(K_p = 3 Lambda^2 H~_jj, K_i = Lambda^3 H~_jj, K_d = 3 Lambda H~_jj).",
               f"- Slotine-Li: Lambda_s = {t['lambda_s']:g} 1/s, K_D = 2 Lambda H~_jj(0) = "
               f"{t['k_d'][0]:.3g}, {t['k_d'][1]:.3g} N m s/rad, Gamma = {t['gamma']:.4g} I "
-              f"(tuned: (1+1)-ES, {t['evaluations']} evaluations, training cost "
-              f"{t['start_cost']:.4g} -> {t['cost']:.4g}).", "",
+              f"(tuned: rfpt.tune.minimize, optuna TPE, {t['evaluations']} evaluations, "
+              f"training cost {t['start_cost']:.4g} -> {t['cost']:.4g}).", "",
               "## Convergence (docs/robots.md §2)", "",
               f"rho(I + B_c A_c K_c H^-1 H~) along the RFPT double-compartment run: "
               f"{c['rho_min']:.3f} .. {c['rho_max']:.3f}, share of cycles with rho >= 1: "
