@@ -317,7 +317,7 @@ def sigmoid(kind: int, z: float) -> float:
     return z / (1.0 + abs(z))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def projection_deformation(p: np.ndarray, s: np.ndarray, n: int) -> float:
     """The MIMO deformation, docs/robots.md §1 eqs. 2.7-2.10, on the per-joint pair
     (``ddq_def_used``, ``ddq_real_used``) and ``ddq_des`` of the state; writes ``ddq_def``
@@ -369,7 +369,7 @@ def model_torques(p: np.ndarray, s: np.ndarray, n: int, tau: np.ndarray) -> None
             tau[j] = s[S_JOINTS + j * SJ_SIZE + J_DDQ_DEF]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _divergence_guards(p: np.ndarray, s: np.ndarray, n: int, max_abs_e: float) -> int:
     """The SISO divergence guards over the joints (docs/guards.md): a joint's deformation
     beyond ``max_deformation``, the largest deviation growing for ``growth_cycles`` cycles
@@ -396,7 +396,7 @@ def _divergence_guards(p: np.ndarray, s: np.ndarray, n: int, max_abs_e: float) -
     return FAULT_NONE
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loops
 def joint_rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarray,
                     dq_nom: np.ndarray, ddq_nom: np.ndarray, tau: np.ndarray) -> int:
     """One n-joint RFPT cycle (module docstring); writes the torques into ``tau`` and returns

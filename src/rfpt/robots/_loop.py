@@ -107,7 +107,7 @@ def robot_controller_step(kind: int, p: np.ndarray, s: np.ndarray, q: np.ndarray
         slotine_li_step(p, s, q, q_nom, dq_nom, ddq_nom, tau)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _log_accelerations(kind: int, s: np.ndarray, n: int, log: np.ndarray, k: int) -> None:
     for j in range(n):
         if kind == CTRL_RFPT:
