@@ -219,19 +219,30 @@ def bench_api(n: int = 20000) -> dict:
 
 def bench_robots(repeats: int) -> dict:
     """n-joint loops (docs/robots.md): the compiled 2-joint loop on the closed-form arm (the
-    benchmark run with sigma = 1e-4, like the SISO loop's noisy scenario) and the Python-level
+    benchmark run with sigma = 1e-4, like the SISO loop's noisy scenario; timed interleaved with
+    the SISO loop, best of ``repeats`` each, for the ratio) and the Python-level
     MuJoCo + Pinocchio loops of the shipped arm2 / arm6 scenarios, with MuJoCo's default
     (semi-implicit Euler) integrator stepping once per control period, and with the scenarios'
     RK4 x 4 sub-steps."""
     from rfpt.robots import JointRFPTConfig
     from rfpt.robots._loop import simulate_arm2
     from rfpt.robots._scenario import load_robot_scenario
+    from rfpt.sim import closed_loop
 
     cfg = JointRFPTConfig()
     simulate_arm2(cfg, 0.1, noise_sigma=1e-4, seed=1)  # compile / load the cache
-    best = min(simulate_arm2(cfg, 10.0, noise_sigma=1e-4, seed=1).seconds
-               for _ in range(repeats)) / 10_000 * 1e9
-    out: dict = {"arm2_compiled_ns_per_step": best}
+    _, n_siso, make = _loop_args()
+    closed_loop(*make())
+    best, best_siso = np.inf, np.inf
+    for _ in range(repeats):  # interleaved with the SISO loop: both see the same load
+        a = make()
+        t0 = time.perf_counter()
+        closed_loop(*a)
+        best_siso = min(best_siso, (time.perf_counter() - t0) / n_siso * 1e9)
+        best = min(best, simulate_arm2(cfg, 10.0, noise_sigma=1e-4, seed=1).seconds
+                   / 10_000 * 1e9)
+    out: dict = {"arm2_compiled_ns_per_step": best, "siso_interleaved_ns_per_step": best_siso,
+                 "arm2_compiled_vs_siso_ratio": best / best_siso}
     for key, name in (("arm2", "arm2_mujoco_pinocchio"), ("arm6", "arm6_mujoco_pinocchio")):
         sc = load_robot_scenario(name)
         sc.simulate(duration=0.1)
@@ -289,9 +300,7 @@ def main() -> int:
         res.update(bench_api())
         print(f"Controller.step: median {res['per_step_api_median_ns']:.0f} ns", flush=True)
     if "robots" not in args.skip:
-        res.update(bench_robots(3 if args.quick else 9))
-        res["arm2_compiled_vs_siso_ratio"] = (res["arm2_compiled_ns_per_step"]
-                                              / res["single_run_ns_per_step"])
+        res.update(bench_robots(3 if args.quick else 15))
         print(f"robots: arm2 compiled {res['arm2_compiled_ns_per_step']:.0f} ns/step "
               f"({res['arm2_compiled_vs_siso_ratio']:.2f}x the SISO loop); MuJoCo + Pinocchio "
               f"arm2 {res['arm2_mujoco_pinocchio_us_per_step']:.1f} us/step, arm6 "
