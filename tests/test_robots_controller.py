@@ -138,3 +138,15 @@ def test_guards_fall_back_to_computed_torque_and_bridge_jumps():
     assert ctrl.fault[0] == 4 and ctrl.joint_diagnostics["fault"].tolist() == [4.0, 0.0]
     with pytest.raises(ValueError, match=r"^controller\.guards\.u_limit must be inf"):
         JointRFPTConfig(model="external", guards=Guards(u_limit=10.0))
+
+
+@pytest.mark.parametrize("order", [1, 2, 4, 5])
+def test_componentwise_equals_siso_for_every_prescription_order(order):
+    siso = Controller(RFPTConfig(variant="double_compartment_aligned", order=order,
+                                 lambda_=10.0, model="affine", model_params=AFFINE))
+    mimo = JointController(JointRFPTConfig(n_joints=1, variant="double_compartment_aligned",
+                                           order=order, lambda_=10.0,
+                                           deformation="componentwise", model="siso",
+                                           siso_model="affine", siso_params=AFFINE))
+    r = _drive(siso, mimo, n=600)
+    assert np.array_equal(r["u_siso"], r["u_mimo"])
