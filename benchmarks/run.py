@@ -244,6 +244,43 @@ def bench_app(n_rounds: int) -> dict:
             "app_redraw_points_per_curve": int(len(page.data.t))}
 
 
+def bench_robots(repeats: int) -> dict:
+    """n-joint loops (docs/robots.md): the compiled 2-joint loop on the closed-form arm (the
+    benchmark run with sigma = 1e-4, like the SISO loop's noisy scenario; timed interleaved with
+    the SISO loop, best of ``repeats`` each, for the ratio) and the Python-level
+    MuJoCo + Pinocchio loops of the shipped arm2 / arm6 scenarios, with MuJoCo's default
+    (semi-implicit Euler) integrator stepping once per control period, and with the scenarios'
+    RK4 x 4 sub-steps."""
+    from rfpt.robots import JointRFPTConfig
+    from rfpt.robots._loop import simulate_arm2
+    from rfpt.robots._scenario import load_robot_scenario
+    from rfpt.sim import closed_loop
+
+    cfg = JointRFPTConfig()
+    simulate_arm2(cfg, 0.1, noise_sigma=1e-4, seed=1)  # compile / load the cache
+    _, n_siso, make = _loop_args()
+    closed_loop(*make())
+    best, best_siso = np.inf, np.inf
+    for _ in range(repeats):  # interleaved with the SISO loop: both see the same load
+        a = make()
+        t0 = time.perf_counter()
+        closed_loop(*a)
+        best_siso = min(best_siso, (time.perf_counter() - t0) / n_siso * 1e9)
+        best = min(best, simulate_arm2(cfg, 10.0, noise_sigma=1e-4, seed=1).seconds
+                   / 10_000 * 1e9)
+    out: dict = {"arm2_compiled_ns_per_step": best, "siso_interleaved_ns_per_step": best_siso,
+                 "arm2_compiled_vs_siso_ratio": best / best_siso}
+    for key, name in (("arm2", "arm2_mujoco_pinocchio"), ("arm6", "arm6_mujoco_pinocchio")):
+        sc = load_robot_scenario(name)
+        sc.simulate(duration=0.1)
+        for suffix, integrator, n_sub in (("", "Euler", 1), ("_rk4x4", "RK4", 4)):
+            sc.plant["integrator"] = integrator
+            sc.plant["n_sub"] = n_sub
+            t = min(sc.simulate(duration=1.0).seconds for _ in range(max(repeats // 3, 2)))
+            out[f"{key}_mujoco_pinocchio{suffix}_us_per_step"] = t / 1000 * 1e6
+    return out
+
+
 def machine() -> dict:
     try:
         lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
@@ -264,7 +301,7 @@ def main() -> int:
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
     ap.add_argument("--skip", nargs="*", default=[],
-                    choices=["python", "c", "batch", "cold", "memory", "api", "app"])
+                    choices=["python", "c", "batch", "cold", "memory", "api", "app", "robots"])
     ap.add_argument("--mem-duration", type=float, default=1.0,
                     help="simulated seconds of each run of the 100,000-run sweep")
     args = ap.parse_args()
@@ -294,6 +331,14 @@ def main() -> int:
         print(f"rfpt app redraw: median {res['app_redraw_ms']:.1f} ms, max "
               f"{res['app_redraw_ms_max']:.1f} ms over {res['app_redraw_changes']} changes",
               flush=True)
+    if "robots" not in args.skip:
+        res.update(bench_robots(3 if args.quick else 15))
+        print(f"robots: arm2 compiled {res['arm2_compiled_ns_per_step']:.0f} ns/step "
+              f"({res['arm2_compiled_vs_siso_ratio']:.2f}x the SISO loop); MuJoCo + Pinocchio "
+              f"arm2 {res['arm2_mujoco_pinocchio_us_per_step']:.1f} us/step, arm6 "
+              f"{res['arm6_mujoco_pinocchio_us_per_step']:.1f} us/step (RK4 x 4: "
+              f"{res['arm2_mujoco_pinocchio_rk4x4_us_per_step']:.1f}, "
+              f"{res['arm6_mujoco_pinocchio_rk4x4_us_per_step']:.1f})", flush=True)
     if "batch" not in args.skip:
         res.update(bench_batch(100 if args.quick else 1000))
         s1, s2 = res["batch_steps_per_second_1_thread"], res["batch_steps_per_second_2_threads"]
