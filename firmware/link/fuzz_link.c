@@ -1,0 +1,180 @@
+/*
+ * fuzz_link.c - random byte streams into the target side of rfpt_link, for gcc
+ * -fsanitize=address,undefined on the host (tests/test_pil_link.py).
+ *
+ * usage: fuzz_link N SEED.  Each of the N streams goes into a fresh link and is one of: random
+ * bytes (zeros frequent, so that frames are short), a valid CYCLE/HELLO/RESET frame with random
+ * bytes flipped, or a random payload with a valid CRC (so the message decoder sees every
+ * length and field).  Every answer the target sends must itself be a valid frame.  Prints one
+ * line and exits 0; a sanitizer report aborts (exit != 0).
+ */
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "rfpt.h"
+#include "rfpt_config.h"
+#include "rfpt_link.h"
+
+static const rfpt_params_t params = RFPT_CONFIG_INIT;
+
+static uint64_t rng_state;
+
+static uint32_t rnd(void) /* xorshift64* */
+{
+    rng_state ^= rng_state >> 12;
+    rng_state ^= rng_state << 25;
+    rng_state ^= rng_state >> 27;
+    return (uint32_t)((rng_state * 0x2545F4914F6CDD1DULL) >> 32);
+}
+
+typedef struct {
+    uint8_t buf[4 * RFPT_LINK_MAX_FRAME];
+    size_t len;
+    unsigned long frames_out, bad_out;
+} sink_t;
+
+static void sink_write(void *ctx, uint8_t b)
+{
+    sink_t *s = (sink_t *)ctx;
+    if (b == 0) {
+        uint8_t payload[RFPT_LINK_MAX_PAYLOAD];
+        if (rfpt_link_unframe(s->buf, s->len, payload, sizeof payload) < 0)
+            s->bad_out++;
+        s->frames_out++;
+        s->len = 0;
+    } else if (s->len < sizeof s->buf) {
+        s->buf[s->len++] = b;
+    } else {
+        s->bad_out++;
+    }
+}
+
+static int no_read(void *ctx)
+{
+    (void)ctx;
+    return -1;
+}
+
+static uint32_t counter(void *ctx)
+{
+    (void)ctx;
+    return rnd();
+}
+
+static double random_real(void)
+{
+    switch (rnd() % 6) {
+    case 0: return 0.0;
+    case 1: return (double)NAN;
+    case 2: return 1e308 * ((rnd() & 1) ? 10.0 : -10.0); /* +-inf */
+    case 3: {
+        uint64_t v = ((uint64_t)rnd() << 32) | rnd();
+        double x;
+        memcpy(&x, &v, sizeof x);
+        return x;
+    }
+    default: return ((double)rnd() / 4294967296.0 - 0.5) * 4.0;
+    }
+}
+
+static size_t valid_payload(uint8_t *p, uint32_t seq, int n_joints)
+{
+    rfpt_link_cycle_t c;
+    int j;
+    uint32_t kind = rnd() % 8;
+    if (kind == 0 || kind == 1) {
+        p[0] = RFPT_LINK_VERSION;
+        p[1] = kind == 0 ? RFPT_LINK_HELLO : RFPT_LINK_RESET;
+        p[2] = (uint8_t)seq;
+        p[3] = (uint8_t)(seq >> 8);
+        p[4] = (uint8_t)(seq >> 16);
+        p[5] = (uint8_t)(seq >> 24);
+        return RFPT_LINK_HEADER;
+    }
+    memset(&c, 0, sizeof c);
+    c.seq = seq;
+    c.n_joints = (uint8_t)((rnd() % 8) ? n_joints : 1 + (int)(rnd() % RFPT_LINK_MAX_JOINTS));
+    c.flags = (rnd() % 4 == 0) ? RFPT_LINK_CYCLE_PARAM : 0;
+    c.t = random_real();
+    c.dt = (rnd() % 4) ? (double)params.dt : random_real();
+    for (j = 0; j < c.n_joints; ++j) {
+        c.joint[j].q = random_real();
+        c.joint[j].dq = random_real();
+        c.joint[j].ddq = random_real();
+        c.joint[j].q_nom = random_real();
+        c.joint[j].dq_nom = random_real();
+        c.joint[j].ddq_nom = random_real();
+    }
+    c.param_index = (uint8_t)(rnd() % 40);
+    c.param_value = random_real();
+    return rfpt_link_encode_cycle(&c, p);
+}
+
+int main(int argc, char **argv)
+{
+    static rfpt_link_t link;
+    static sink_t sink;
+    static uint8_t stream[8 * RFPT_LINK_MAX_FRAME];
+    unsigned long n = argc > 1 ? strtoul(argv[1], NULL, 10) : 100000ul, i, answered = 0;
+    unsigned long bytes = 0, rejected = 0, acted = 0;
+    rfpt_link_io_t io;
+    rng_state = (argc > 2 ? strtoull(argv[2], NULL, 10) : 1ull) * 0x9E3779B97F4A7C15ULL + 1;
+    io.read_byte = no_read;
+    io.write_byte = sink_write;
+    io.read_cycles = counter;
+    io.cycle_mask = 0xFFFFFFu;
+    io.clock_hz = 25000000u;
+    io.ctx = &sink;
+    for (i = 0; i < n; ++i) {
+        size_t len = 0, k;
+        uint32_t mode = rnd() % 3;
+        int n_joints = 1 + (int)(rnd() % RFPT_LINK_MAX_JOINTS);
+        if (rfpt_link_init(&link, &params, n_joints, RFPT_CONFIG_FINGERPRINT, &io) != 0)
+            return 2;
+        sink.len = 0;
+        if (mode == 0) { /* random bytes */
+            len = rnd() % (2 * RFPT_LINK_MAX_FRAME);
+            for (k = 0; k < len; ++k)
+                stream[k] = (rnd() % 8 == 0) ? 0 : (uint8_t)rnd();
+        } else { /* a few frames, valid ones mutated (mode 1) or random CRC-valid payloads */
+            int frames = 1 + (int)(rnd() % 6);
+            uint32_t seq = rnd() % 4;
+            while (frames-- > 0 && len + RFPT_LINK_MAX_FRAME <= sizeof stream) {
+                uint8_t p[RFPT_LINK_MAX_PAYLOAD];
+                size_t m, flips;
+                if (mode == 1) {
+                    m = valid_payload(p, seq, n_joints);
+                    seq += rnd() % 3;
+                } else {
+                    m = rnd() % (RFPT_LINK_MAX_PAYLOAD + 1);
+                    for (k = 0; k < m; ++k)
+                        p[k] = (uint8_t)rnd();
+                    if (m >= 2 && rnd() % 2)
+                        p[0] = RFPT_LINK_VERSION;
+                    if (m >= 2 && rnd() % 2)
+                        p[1] = (uint8_t)(rnd() % 2 ? RFPT_LINK_CYCLE : rnd());
+                }
+                m = rfpt_link_frame(p, m, stream + len);
+                if (mode == 1)
+                    for (flips = (rnd() % 2) ? 0 : 1 + rnd() % 2; flips > 0 && m > 1; --flips)
+                        stream[len + rnd() % m] ^= (uint8_t)(1u << (rnd() % 8));
+                len += m;
+            }
+        }
+        bytes += len;
+        for (k = 0; k < len; ++k)
+            answered += (unsigned long)rfpt_link_feed(&link, stream[k]);
+        rejected += link.crc_errors;
+        acted += link.frames;
+    }
+    if (sink.bad_out) {
+        printf("fuzz_link: %lu invalid frames sent by the target\n", sink.bad_out);
+        return 1;
+    }
+    printf("fuzz_link: %lu streams, %lu bytes, %lu frames answered (%lu rejected, %lu cycles "
+           "run), %lu answers all valid\n", n, bytes, answered, rejected, acted,
+           sink.frames_out);
+    return 0;
+}
