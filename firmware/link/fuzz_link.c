@@ -96,7 +96,8 @@ static size_t valid_payload(uint8_t *p, uint32_t seq, int n_joints)
     memset(&c, 0, sizeof c);
     c.seq = seq;
     c.n_joints = (uint8_t)((rnd() % 8) ? n_joints : 1 + (int)(rnd() % RFPT_LINK_MAX_JOINTS));
-    c.flags = (rnd() % 4 == 0) ? RFPT_LINK_CYCLE_PARAM : 0;
+    c.flags = (uint8_t)(((rnd() % 4 == 0) ? RFPT_LINK_CYCLE_PARAM : 0) |
+                        ((rnd() % 2) ? RFPT_LINK_CYCLE_DERIVATIVES : 0));
     c.t = random_real();
     c.dt = (rnd() % 4) ? (double)params.dt : random_real();
     for (j = 0; j < c.n_joints; ++j) {

@@ -161,9 +161,9 @@ size_t rfpt_link_encode_cycle(const rfpt_link_cycle_t *c, uint8_t *p)
     o += 8;
     for (j = 0; j < n; ++j) {
         const rfpt_link_joint_in_t *q = &c->joint[j];
-        const double v[6] = {q->q, q->dq, q->ddq, q->q_nom, q->dq_nom, q->ddq_nom};
-        int i;
-        for (i = 0; i < 6; ++i, o += 8)
+        const double v[6] = {q->q, q->q_nom, q->dq_nom, q->ddq_nom, q->dq, q->ddq};
+        int i, m = (c->flags & RFPT_LINK_CYCLE_DERIVATIVES) ? 6 : 4;
+        for (i = 0; i < m; ++i, o += 8)
             put_f64(p + o, v[i]);
     }
     if (c->flags & RFPT_LINK_CYCLE_PARAM) {
@@ -176,7 +176,7 @@ size_t rfpt_link_encode_cycle(const rfpt_link_cycle_t *c, uint8_t *p)
 
 int rfpt_link_decode_cycle(const uint8_t *p, size_t n, rfpt_link_cycle_t *c)
 {
-    size_t o = RFPT_LINK_HEADER, want;
+    size_t o = RFPT_LINK_HEADER, want, joint;
     int j;
     if (n < RFPT_LINK_HEADER)
         return RFPT_LINK_ERR_LENGTH;
@@ -191,9 +191,11 @@ int rfpt_link_decode_cycle(const uint8_t *p, size_t n, rfpt_link_cycle_t *c)
     c->flags = p[o++];
     if (c->n_joints < 1 || c->n_joints > RFPT_LINK_MAX_JOINTS)
         return RFPT_LINK_ERR_JOINTS;
-    want = RFPT_LINK_HEADER + RFPT_LINK_CYCLE_FIXED + (size_t)c->n_joints * RFPT_LINK_JOINT_IN +
+    joint = RFPT_LINK_JOINT_IN + ((c->flags & RFPT_LINK_CYCLE_DERIVATIVES) ? RFPT_LINK_JOINT_DERIV
+                                                                          : 0);
+    want = RFPT_LINK_HEADER + RFPT_LINK_CYCLE_FIXED + (size_t)c->n_joints * joint +
            ((c->flags & RFPT_LINK_CYCLE_PARAM) ? RFPT_LINK_PARAM_BODY : 0);
-    if (n != want || (c->flags & ~RFPT_LINK_CYCLE_PARAM) != 0)
+    if (n != want || (c->flags & ~(RFPT_LINK_CYCLE_PARAM | RFPT_LINK_CYCLE_DERIVATIVES)) != 0)
         return RFPT_LINK_ERR_LENGTH;
     c->t = get_f64(p + o);
     o += 8;
@@ -202,12 +204,15 @@ int rfpt_link_decode_cycle(const uint8_t *p, size_t n, rfpt_link_cycle_t *c)
     for (j = 0; j < c->n_joints; ++j) {
         rfpt_link_joint_in_t *q = &c->joint[j];
         q->q = get_f64(p + o);
-        q->dq = get_f64(p + o + 8);
-        q->ddq = get_f64(p + o + 16);
-        q->q_nom = get_f64(p + o + 24);
-        q->dq_nom = get_f64(p + o + 32);
-        q->ddq_nom = get_f64(p + o + 40);
-        o += RFPT_LINK_JOINT_IN;
+        q->q_nom = get_f64(p + o + 8);
+        q->dq_nom = get_f64(p + o + 16);
+        q->ddq_nom = get_f64(p + o + 24);
+        q->dq = q->ddq = 0.0;
+        if (c->flags & RFPT_LINK_CYCLE_DERIVATIVES) {
+            q->dq = get_f64(p + o + 32);
+            q->ddq = get_f64(p + o + 40);
+        }
+        o += joint;
     }
     c->param_index = 0;
     c->param_value = 0.0;

@@ -79,10 +79,12 @@ enum rfpt_link_error {
 };
 
 /* flags of a CYCLE */
-#define RFPT_LINK_CYCLE_PARAM 0x01 /* a parameter update follows the joints */
+#define RFPT_LINK_CYCLE_PARAM 0x01       /* a parameter update follows the joints */
+#define RFPT_LINK_CYCLE_DERIVATIVES 0x02 /* each joint carries measured dq, ddq too */
 
 #define RFPT_LINK_HEADER 6                 /* version, type, seq */
-#define RFPT_LINK_JOINT_IN 48              /* 6 x f64 */
+#define RFPT_LINK_JOINT_IN 32              /* 4 x f64: q, q_nom, dq_nom, ddq_nom */
+#define RFPT_LINK_JOINT_DERIV 16           /* 2 x f64: dq, ddq (RFPT_LINK_CYCLE_DERIVATIVES) */
 #define RFPT_LINK_JOINT_OUT 9              /* f64 command, u8 fault */
 #define RFPT_LINK_CYCLE_FIXED 18           /* u8 n, u8 flags, f64 t, f64 dt */
 #define RFPT_LINK_PARAM_BODY 9             /* u8 index, f64 value */
@@ -90,8 +92,8 @@ enum rfpt_link_error {
 #define RFPT_LINK_INFO_BODY 32             /* see rfpt_link_info_t */
 #define RFPT_LINK_ERROR_BODY 4             /* u8 code, u8 target version, u16 crc_errors */
 #define RFPT_LINK_MAX_PAYLOAD                                                                   \
-    (RFPT_LINK_HEADER + RFPT_LINK_CYCLE_FIXED + RFPT_LINK_JOINT_IN * RFPT_LINK_MAX_JOINTS +     \
-     RFPT_LINK_PARAM_BODY)
+    (RFPT_LINK_HEADER + RFPT_LINK_CYCLE_FIXED +                                              \
+     (RFPT_LINK_JOINT_IN + RFPT_LINK_JOINT_DERIV) * RFPT_LINK_MAX_JOINTS + RFPT_LINK_PARAM_BODY)
 /* COBS of payload + CRC, plus the delimiter */
 #define RFPT_LINK_MAX_FRAME ((RFPT_LINK_MAX_PAYLOAD + 2) + (RFPT_LINK_MAX_PAYLOAD + 2) / 254 + 2)
 #define RFPT_LINK_SEQ_NONE 0xFFFFFFFFu     /* seq of an ERROR answering an unreadable frame */
@@ -119,14 +121,16 @@ long rfpt_link_unframe(const uint8_t *frame, size_t n, uint8_t *payload, size_t 
 /* --- messages ------------------------------------------------------------------------------ */
 
 typedef struct {
-    double q, dq, ddq;          /* measured position, velocity, acceleration (the latter two
-                                   read only by a controller with measured derivatives) */
+    double q;                   /* measured position */
     double q_nom, dq_nom, ddq_nom; /* nominal trajectory at the sampling instant */
+    double dq, ddq;             /* measured velocity, acceleration: sent only with
+                                   RFPT_LINK_CYCLE_DERIVATIVES (else 0), read only by a
+                                   controller with derivatives = RFPT_DERIVATIVES_MEASURED */
 } rfpt_link_joint_in_t;
 
 typedef struct {
     uint32_t seq;
-    uint8_t n_joints, flags;    /* flags: RFPT_LINK_CYCLE_PARAM */
+    uint8_t n_joints, flags;    /* flags: RFPT_LINK_CYCLE_PARAM, _DERIVATIVES */
     double t;                   /* sampling instant [s] */
     double dt;                  /* control period [s] (must equal the compiled one) */
     rfpt_link_joint_in_t joint[RFPT_LINK_MAX_JOINTS];

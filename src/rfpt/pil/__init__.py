@@ -1,0 +1,64 @@
+"""Processor- and hardware-in-the-loop: the C controller on a target, the plant on the host,
+one frame of the rfpt_link protocol per control cycle (docs/pil.md, docs/protocol.md)."""
+
+from ._api import run_hil, run_on, run_pil, write_outputs
+from ._build import build_fuzzer, build_host_link, build_target
+from ._device import DeviceSimulator
+from ._plant import HostPlant, loop_noise
+from ._protocol import (
+    VERSION,
+    Cycle,
+    Error,
+    FrameReader,
+    Info,
+    JointSample,
+    ProtocolError,
+    Reply,
+    VersionMismatch,
+    cobs_decode,
+    cobs_encode,
+    crc16,
+    decode,
+    frame,
+    unframe,
+)
+from ._session import HostLink, LinkError, LinkFaults, LinkStats, PilRun, TargetSilent, run_loop
+from ._transport import QemuTarget, SerialPort, Transport
+
+__all__ = [
+    "VERSION",
+    "Cycle",
+    "DeviceSimulator",
+    "Error",
+    "FrameReader",
+    "HostLink",
+    "HostPlant",
+    "Info",
+    "JointSample",
+    "LinkError",
+    "LinkFaults",
+    "LinkStats",
+    "PilRun",
+    "ProtocolError",
+    "QemuTarget",
+    "Reply",
+    "SerialPort",
+    "TargetSilent",
+    "Transport",
+    "VersionMismatch",
+    "build_fuzzer",
+    "build_host_link",
+    "build_target",
+    "cobs_decode",
+    "cobs_encode",
+    "crc16",
+    "decode",
+    "frame",
+    "loop_noise",
+    "run_hil",
+    "run_loop",
+    "run_on",
+    "run_pil",
+    "unframe",
+    "write_outputs",
+]

@@ -1,0 +1,107 @@
+"""``rfpt pil`` and ``rfpt hil``: build, connect, run, write the results."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from .. import _validate as v
+from ..export import export_scenario, fingerprint, packed_parameters
+from ._build import build_target
+from ._session import (
+    LOCKSTEP_TIMEOUT_S,
+    SILENT_AFTER_S,
+    HostLink,
+    LinkError,
+    LinkFaults,
+    PilRun,
+    run_loop,
+)
+from ._transport import QemuTarget, SerialPort, Transport
+
+
+def _check_target(scenario, info, precision: str | None) -> None:
+    fp = fingerprint(packed_parameters(scenario.controller))[:16]
+    if info.fingerprint and info.fingerprint != fp:
+        raise LinkError(f"the target runs configuration {info.fingerprint}, the scenario's is "
+                        f"{fp} (rebuild the target from this scenario: rfpt export c)")
+    if precision is not None and info.precision != precision:
+        raise LinkError(f"the target is a {info.precision} build, {precision} was asked for")
+
+
+def run_on(transport: Transport, scenario, *, mode: str, cycles: int | None = None,
+           realtime: bool = False, timeout: float = LOCKSTEP_TIMEOUT_S,
+           silent_after: float = SILENT_AFTER_S, faults: LinkFaults | None = None,
+           precision: str | None = None) -> PilRun:
+    """Close the loop of ``scenario`` with the target behind ``transport``."""
+    link = HostLink(transport, silent_after=v.number("pil.silent_after", silent_after, gt=0.0))
+    info = link.hello()
+    _check_target(scenario, info, precision)
+    return run_loop(scenario, link, info, cycles=cycles, realtime=realtime, timeout=timeout,
+                    faults=faults, mode=mode)
+
+
+def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: bool = False,
+            precision: str = "double", timeout: float = LOCKSTEP_TIMEOUT_S,
+            silent_after: float = SILENT_AFTER_S, faults: LinkFaults | None = None,
+            qemu: str = "qemu-system-arm") -> PilRun:
+    """Processor in the loop on QEMU ``mps2-an500``: export the scenario's ``rfpt_config.h``,
+    build the target image (arm-none-eabi-gcc), start QEMU with UART0 on a loopback TCP socket
+    and run the loop; writes the results into ``out`` (:func:`write_outputs`)."""
+    v.choice("pil.precision", precision, ("double", "float"))
+    out = Path(out)
+    header = export_scenario(scenario, out / "target", source=scenario.name)["header"]
+    elf = build_target(header, precision, out / "build")
+    with QemuTarget(elf, qemu=qemu) as target:
+        run = run_on(target, scenario, mode="pil-realtime" if realtime else "pil-lockstep",
+                     cycles=cycles, realtime=realtime, timeout=timeout,
+                     silent_after=silent_after, faults=faults, precision=precision)
+    write_outputs(run, out)
+    return run
+
+
+def run_hil(scenario, out: str | Path, *, port: str, baud: int = 115200,
+            cycles: int | None = None, realtime: bool = False,
+            timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
+            faults: LinkFaults | None = None) -> PilRun:
+    """Hardware in the loop: the same host code on a real serial port (pyserial)."""
+    with SerialPort(port, baud) as target:
+        run = run_on(target, scenario, mode="hil-realtime" if realtime else "hil-lockstep",
+                     cycles=cycles, realtime=realtime, timeout=timeout,
+                     silent_after=silent_after, faults=faults)
+    write_outputs(run, out)
+    return run
+
+
+def _json_safe(x: Any) -> Any:
+    if isinstance(x, dict):
+        return {k: _json_safe(val) for k, val in x.items()}
+    if isinstance(x, list | tuple):
+        return [_json_safe(val) for val in x]
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
+
+
+def write_outputs(run: PilRun, out: str | Path) -> dict[str, Path]:
+    """``pil.json``, ``metrics.json``, the time series (CSV) and a figure in ``out``."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    name = run.result.meta.get("scenario", "run")
+    paths = {"pil": out / "pil.json", "metrics": out / "metrics.json",
+             "series": out / f"{name}.csv", "figure": out / f"{name}.png"}
+    paths["pil"].write_text(json.dumps(_json_safe(run.summary()), indent=2))
+    paths["metrics"].write_text(json.dumps(_json_safe(
+        {"scenario": name, "mode": run.mode, **run.result.metrics().to_dict()}), indent=2))
+    run.result.save(paths["series"])
+    import matplotlib
+
+    matplotlib.use("Agg")
+    fig = run.result.plot(title=f"{name} ({run.mode})")
+    fig.savefig(paths["figure"], dpi=100)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    return paths

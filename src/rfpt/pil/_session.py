@@ -1,0 +1,545 @@
+"""The host side of processor/hardware in the loop: one frame per control cycle.
+
+The host simulates the plant (:class:`~rfpt.pil._plant.HostPlant`), sends each cycle's sample
+and nominal values to the target and applies the command it answers.  Lockstep: the host waits
+for each answer (wall time does not matter), so the run is deterministic and, in the double
+build, equal to :func:`rfpt.simulate`'s closed loop.  Real time: cycles start at ``k dt`` on
+the wall clock; an answer that misses its deadline (the next tick) is not applied, and the
+measured round-trip times and start jitter are recorded and fed back into the simulator's
+timing model (:class:`rfpt.Timing`) for an offline comparison.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .. import _validate as v
+from ..controllers._common import D_FAULT
+from ..sim import N_METRICS, SimulationResult, Timing, simulate
+from ..sim._loop import (
+    L_DDQ,
+    L_DDQN,
+    L_DQ,
+    L_DQN,
+    L_Q,
+    L_QN,
+    L_T,
+    L_U,
+    L_UA,
+    L_Y,
+    M_DIVERGED,
+    M_DIVERGED_AT,
+    M_FIRST_FAULT_AT,
+    M_FIRST_FAULT_CODE,
+    M_INPUT_TOTAL_VARIATION,
+    M_MAX_ERROR,
+    M_N_FAULTS,
+    M_SS_MAX_ERROR,
+    M_STEPS,
+    M_SUM_SQ_ERROR,
+    M_SUM_SQ_INPUT,
+    N_LOG,
+    N_LOG_BASE,
+    init_metrics,
+)
+from . import _protocol as proto
+from ._plant import HostPlant
+from ._transport import Transport
+
+ACTION_OK, ACTION_CORRUPT, ACTION_DROP, ACTION_DUPLICATE, ACTION_LATE = range(5)
+ACTION_NAMES = ("ok", "corrupt", "drop", "duplicate", "late")
+
+LOCKSTEP_TIMEOUT_S = 2.0
+"""Lockstep: how long the host waits for one answer before it counts the cycle as lost [s]."""
+SILENT_AFTER_S = 5.0
+"""A target that sends nothing for this long is silent: the host stops the plant [s]."""
+HELLO_TIMEOUT_S = 10.0
+"""How long the host waits for the target's INFO at the start [s]."""
+
+
+class LinkError(ValueError):
+    """The target refused the run's frames (joint count, dt, configuration): a one-line
+    message."""
+
+
+class TargetSilent(RuntimeError):
+    """The target sent nothing within the silence timeout."""
+
+
+@dataclass(frozen=True)
+class LinkFaults:
+    """Host-side fault injection on the frames the host sends, one action per cycle.
+
+    Attributes
+    ----------
+    corrupt, drop, duplicate, late : float
+        Probability per cycle that the frame has one bit flipped (the CRC must reject it),
+        is never sent, is sent twice, or is sent only after its answer's deadline.
+    seed : int
+        Seed of the schedule (NumPy ``default_rng``).
+    """
+
+    corrupt: float = 0.0
+    drop: float = 0.0
+    duplicate: float = 0.0
+    late: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("corrupt", "drop", "duplicate", "late"):
+            v.number(f"link_faults.{name}", getattr(self, name), ge=0.0, le=1.0)
+        v.integer("link_faults.seed", self.seed, ge=0)
+        total = self.corrupt + self.drop + self.duplicate + self.late
+        if total > 1.0:
+            raise v.ConfigError("link_faults", "probabilities summing to <= 1", total)
+
+    def schedule(self, n: int) -> np.ndarray:
+        """The action of each of ``n`` cycles (``ACTION_*``); cycle 0 is always sent intact."""
+        rng = np.random.default_rng(self.seed)
+        u = rng.random(n)
+        edges = np.cumsum([self.corrupt, self.drop, self.duplicate, self.late])
+        actions = np.searchsorted(edges, u, side="right") + 1
+        actions[u >= edges[-1]] = ACTION_OK
+        actions[0] = ACTION_OK
+        return actions.astype(np.int64)
+
+    def corrupt_frame(self, frame: bytes, rng: np.random.Generator) -> bytes:
+        """``frame`` with one bit flipped in one byte before the delimiter, never producing a
+        zero byte (so that the target sees exactly one bad frame)."""
+        b = bytearray(frame)
+        while True:
+            i = int(rng.integers(0, len(b) - 1))
+            flipped = b[i] ^ (1 << int(rng.integers(0, 8)))
+            if flipped != 0:
+                b[i] = flipped
+                return bytes(b)
+
+
+@dataclass
+class LinkStats:
+    """Counters of one run (what ``pil.json`` reports)."""
+
+    frames_sent: int = 0
+    frames_lost: int = 0
+    """Cycles whose command never arrived in time (lost, rejected or late): the plant kept
+    the previous input."""
+    crc_errors: int = 0
+    injected: dict[str, int] = field(default_factory=lambda: {a: 0 for a in ACTION_NAMES[1:]})
+    target_rejected: int = 0
+    """Frames the target reported rejecting (its CRC counter)."""
+    host_rejected: int = 0
+    """Frames from the target that failed COBS/CRC on the host."""
+    stale_replies: int = 0
+    """Answers that arrived after their cycle's deadline (discarded)."""
+    duplicate_replies: int = 0
+    """Second answers to one cycle (the target answers a duplicate frame again, flagged)."""
+    gap_replies: int = 0
+    """Answers flagged by the target: lost frames before them were bridged with NaN."""
+    timeouts: int = 0
+    deadline_misses: int = 0
+
+
+class HostLink:
+    """The protocol over a :class:`Transport`: hello, one exchange per cycle, counters."""
+
+    def __init__(self, transport: Transport, silent_after: float = SILENT_AFTER_S) -> None:
+        self.transport = transport
+        self.reader = proto.FrameReader()
+        self.silent_after = float(silent_after)
+        self.stats = LinkStats()
+        self._last_rx = time.monotonic()
+        self._target_crc = 0
+        self._queue: list[proto.Reply | proto.Info | proto.Error] = []
+
+    def _pump(self, timeout: float) -> None:
+        data = self.transport.recv(timeout)
+        now = time.monotonic()
+        if data:
+            for payload in self.reader.feed(data):
+                self._last_rx = now
+                try:
+                    msg = proto.decode(payload)
+                except proto.VersionMismatch:
+                    raise
+                except proto.ProtocolError:
+                    self.stats.host_rejected += 1
+                    continue
+                self._queue.append(msg)
+        self.stats.host_rejected = max(self.stats.host_rejected, self.reader.bad)
+        if now - self._last_rx > self.silent_after:
+            raise TargetSilent(f"the target sent nothing for {self.silent_after:g} s")
+
+    def _note(self, msg) -> None:
+        if isinstance(msg, proto.Reply | proto.Error):
+            self._target_crc = msg.crc_errors
+
+    def hello(self, timeout: float = HELLO_TIMEOUT_S, reset: bool = True) -> proto.Info:
+        """Ask the target who it is (and with ``reset``, start its controllers afresh)."""
+        deadline = time.monotonic() + timeout
+        self._last_rx = time.monotonic()
+        payload = proto.reset(0) if reset else proto.hello(0)
+        self.transport.send(b"\x00" + proto.frame(payload))  # a leading delimiter resyncs
+        next_try = time.monotonic() + 1.0
+        while True:
+            while self._queue:
+                msg = self._queue.pop(0)
+                if isinstance(msg, proto.Info):
+                    self._target_crc = 0
+                    return msg
+                if isinstance(msg, proto.Error) and msg.code == proto.ERR_VERSION:
+                    raise proto.VersionMismatch(msg.target_version)
+            now = time.monotonic()
+            if now > deadline:
+                raise TargetSilent(f"the target did not answer HELLO within {timeout:g} s")
+            if now > next_try:  # a board that was still booting: ask again
+                self.transport.send(b"\x00" + proto.frame(payload))
+                next_try = now + 1.0
+            self._last_rx = now
+            self._pump(min(0.1, deadline - now))
+
+    def exchange(self, cycle: proto.Cycle, action: int, deadline_s: float,
+                 rng: np.random.Generator, faults: LinkFaults) -> tuple[proto.Reply | None,
+                                                                        float]:
+        """Send one cycle (with the injected ``action``) and wait for its answer until
+        ``deadline_s`` (``time.monotonic``); returns ``(reply or None, arrival time)``."""
+        wire = proto.frame(cycle.encode())
+        if action != ACTION_OK:
+            self.stats.injected[ACTION_NAMES[action]] += 1
+        if action == ACTION_CORRUPT:
+            self.transport.send(faults.corrupt_frame(wire, rng))
+        elif action == ACTION_DUPLICATE:
+            self.transport.send(wire + wire)
+        elif action in (ACTION_OK,):
+            self.transport.send(wire)
+        if action != ACTION_DROP and action != ACTION_LATE:
+            self.stats.frames_sent += 1 + (action == ACTION_DUPLICATE)
+        reply = self._wait(cycle.seq, deadline_s)
+        arrived = time.monotonic()
+        if action == ACTION_LATE:  # its deadline has passed: now it goes out
+            self.transport.send(wire)
+            self.stats.frames_sent += 1
+        if reply is None:
+            self.stats.frames_lost += 1
+        return reply, arrived
+
+    def _wait(self, seq: int, deadline_s: float) -> proto.Reply | None:
+        while True:
+            while self._queue:
+                msg = self._queue.pop(0)
+                self._note(msg)
+                if isinstance(msg, proto.Reply):
+                    if msg.seq == seq:
+                        if msg.flags & proto.FLAG_GAP:
+                            self.stats.gap_replies += 1
+                        return msg
+                    if msg.flags & proto.FLAG_DUPLICATE:
+                        self.stats.duplicate_replies += 1
+                    else:
+                        self.stats.stale_replies += 1
+                elif isinstance(msg, proto.Error):
+                    if msg.code == proto.ERR_VERSION:
+                        raise proto.VersionMismatch(msg.target_version)
+                    if msg.code == proto.ERR_CRC:
+                        return None  # our frame was rejected: this cycle is lost
+                    if msg.code == proto.ERR_STALE:
+                        continue
+                    if msg.seq == seq:
+                        raise LinkError(f"the target refused cycle {seq}: {msg.reason}")
+            remaining = deadline_s - time.monotonic()
+            if remaining <= 0:
+                self.stats.timeouts += 1
+                return None
+            self._pump(min(remaining, 0.05))
+
+    def drain(self, seconds: float = 0.05) -> None:
+        """Read what is still in flight (late answers, counters) for ``seconds``."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            try:
+                self._pump(max(end - time.monotonic(), 0.0))
+            except TargetSilent:
+                break
+            while self._queue:
+                msg = self._queue.pop(0)
+                self._note(msg)
+                if isinstance(msg, proto.Reply):
+                    if msg.flags & proto.FLAG_DUPLICATE:
+                        self.stats.duplicate_replies += 1
+                    else:
+                        self.stats.stale_replies += 1
+
+    def finish(self) -> LinkStats:
+        """Final counters: CRC errors seen on both ends."""
+        s = self.stats
+        s.target_rejected = self._target_crc
+        s.host_rejected = max(s.host_rejected, self.reader.bad)
+        s.crc_errors = s.target_rejected + s.host_rejected
+        return s
+
+
+@dataclass
+class PilRun:
+    """Result of one PIL/HIL run."""
+
+    mode: str
+    result: SimulationResult
+    stats: LinkStats
+    info: proto.Info
+    rtt_us: np.ndarray
+    """Round-trip time of each answered cycle [us] (send to arrival)."""
+    start_jitter_us: np.ndarray
+    """Real time: lateness of each cycle's start against its tick [us]."""
+    target_cycles: np.ndarray
+    """Target clock ticks of each answered cycle (its own cycle time)."""
+    stopped: str = ""
+    reference: SimulationResult | None = None
+    offline: dict[str, Any] | None = None
+
+    @property
+    def cycles(self) -> int:
+        return int(self.result.metrics_array[M_STEPS])
+
+    def deviation(self) -> tuple[float, float]:
+        """``(max |q_PIL - q_sim|, that / max |q_sim|)`` against the Python closed loop."""
+        if self.reference is None:
+            return math.nan, math.nan
+        n = self.cycles
+        q, q_ref = self.result.q[:n], self.reference.q[:n]
+        dev = float(np.max(np.abs(q - q_ref))) if n else 0.0
+        scale = float(np.max(np.abs(q_ref))) if n else 0.0
+        return dev, dev / scale if scale > 0 else dev
+
+    def summary(self) -> dict[str, Any]:
+        """The content of ``pil.json``."""
+        s = self.stats
+        dev, rel = self.deviation()
+        rtt = self.rtt_us
+        us_per_tick = 1e6 / self.info.clock_hz if self.info.clock_hz else math.nan
+        out: dict[str, Any] = {
+            "mode": self.mode,
+            "cycles": self.cycles,
+            "frames_sent": s.frames_sent,
+            "frames_lost": s.frames_lost,
+            "crc_errors": s.crc_errors,
+            "max_abs_deviation_vs_simulation": dev,
+            "max_rel_deviation_vs_simulation": rel,
+            "rtt_us_median": float(np.median(rtt)) if rtt.size else math.nan,
+            "rtt_us_p99": float(np.percentile(rtt, 99)) if rtt.size else math.nan,
+            "rtt_us_max": float(np.max(rtt)) if rtt.size else math.nan,
+            "target": {"precision": self.info.precision, "n_joints": self.info.n_joints,
+                       "clock_hz": self.info.clock_hz, "dt": self.info.dt,
+                       "fingerprint": self.info.fingerprint,
+                       "protocol_version": proto.VERSION},
+            "target_cycle_us_median": float(np.median(self.target_cycles) * us_per_tick)
+            if self.target_cycles.size else math.nan,
+            "target_cycle_us_max": float(np.max(self.target_cycles) * us_per_tick)
+            if self.target_cycles.size else math.nan,
+            "injected": dict(s.injected),
+            "target_rejected": s.target_rejected,
+            "host_rejected": s.host_rejected,
+            "stale_replies": s.stale_replies,
+            "duplicate_replies": s.duplicate_replies,
+            "gap_replies": s.gap_replies,
+            "timeouts": s.timeouts,
+            "deadline_misses": s.deadline_misses,
+            "stopped": self.stopped,
+            "metrics": self.result.metrics().to_dict(),
+            "reference": "rfpt.simulate: the scenario's ideal fixed-cycle closed loop, same "
+                         "seed (timing effects and faults off)",
+        }
+        if self.reference is not None:
+            out["reference_metrics"] = self.reference.metrics().to_dict()
+        if self.start_jitter_us.size:
+            j = self.start_jitter_us
+            out["start_jitter_us_median"] = float(np.median(j))
+            out["start_jitter_us_p99"] = float(np.percentile(j, 99))
+        if self.offline is not None:
+            out["offline"] = self.offline
+        return out
+
+
+def _metrics(log: np.ndarray, n: int, diverged_at: float, n_faults: int,
+             first_fault: tuple[float, int]) -> np.ndarray:
+    """The loop's metrics array (layout ``M_*`` of the compiled loop) of ``n`` logged cycles."""
+    m = np.zeros(N_METRICS)
+    init_metrics(m)
+    e = np.abs(log[:n, L_QN] - log[:n, L_Q])
+    ua = log[:n, L_UA]
+    m[M_STEPS] = n
+    if n:
+        m[M_MAX_ERROR] = float(np.max(e))
+        ss = e[n // 2:] if diverged_at < 0 else e[log.shape[0] // 2:n]
+        m[M_SS_MAX_ERROR] = float(np.max(ss)) if ss.size else 0.0
+        m[M_SUM_SQ_ERROR] = float(np.sum(e * e))
+        m[M_SUM_SQ_INPUT] = float(np.sum(ua * ua))
+        m[M_INPUT_TOTAL_VARIATION] = float(np.sum(np.abs(np.diff(ua))))
+    if diverged_at >= 0:
+        m[M_DIVERGED] = 1.0
+        m[M_DIVERGED_AT] = diverged_at
+    m[M_N_FAULTS] = n_faults
+    if n_faults:
+        m[M_FIRST_FAULT_AT], m[M_FIRST_FAULT_CODE] = first_fault
+    return m
+
+
+def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None = None,
+             realtime: bool = False, timeout: float = LOCKSTEP_TIMEOUT_S,
+             faults: LinkFaults | None = None, mode: str | None = None,
+             error_bound: float = 1.0e6, reference: bool = True) -> PilRun:
+    """Close the loop over ``link`` for ``cycles`` control cycles.
+
+    Parameters
+    ----------
+    scenario : rfpt.experiments.Scenario
+        The plant side (and the controller the target was built from).
+    link : HostLink
+        A link whose :meth:`HostLink.hello` has returned ``info``.
+    cycles : int, optional
+        Default: the scenario's ``round(duration / dt)``.
+    realtime : bool
+        Pace the cycles at ``dt`` on the wall clock (else lockstep).
+    timeout : float
+        Lockstep: how long to wait for an answer [s] (real time: the next tick).
+    faults : LinkFaults, optional
+        Host-side injection on the frames sent.
+    """
+    dt = float(scenario.controller.dt)
+    n = int(round(scenario.duration / dt)) if cycles is None else \
+        v.integer("pil.cycles", cycles, ge=1)
+    v.number("pil.timeout", timeout, gt=0.0)
+    if abs(info.dt - dt) > 1e-9 * dt:
+        raise LinkError(f"the target runs dt = {info.dt:g} s, the scenario dt = {dt:g} s")
+    if info.n_joints != 1:
+        raise LinkError(f"the target controls {info.n_joints} joints, the scenario's plant 1")
+    faults = faults or LinkFaults()
+    actions = faults.schedule(n)
+    rng = np.random.default_rng(faults.seed + 1)
+    measured = getattr(scenario.controller, "derivatives", "") == "measured"
+    plant = HostPlant(scenario, n)
+    log = np.full((n, N_LOG), np.nan)
+    rtt, jitter, ticks = [], [], []
+    u_cmd = 0.0
+    diverged_at = -1.0
+    n_faults, first_fault = 0, (-1.0, 0)
+    stopped = ""
+    done = 0
+    t_plant = 0.0
+    start = time.monotonic() + 0.02
+    for k in range(n):
+        if realtime:
+            tick = start + k * dt
+            _sleep_until(tick)
+            wake = time.monotonic()
+            eps = min(max(wake - tick, 0.0), 0.45 * dt)
+            jitter.append((wake - tick) * 1e6)
+            t = k * dt + eps
+            plant.advance(t_plant, t)
+            t_plant = t
+            deadline = start + (k + 1) * dt
+        else:
+            t = k * dt
+            wake = time.monotonic()
+            deadline = wake + timeout
+        y, q, dq, ddq = plant.sample(k, t)
+        qn, dqn, ddqn = plant.nominal(t)
+        cqn, cdqn, cddqn = (qn, dqn, ddqn) if t == k * dt else plant.nominal(k * dt)
+        cycle = proto.Cycle(k, k * dt, dt, (proto.JointSample(y, cqn, cdqn, cddqn, dq, ddq),),
+                            derivatives=measured)
+        sent = time.monotonic()
+        try:
+            reply, arrived = link.exchange(cycle, int(actions[k]), deadline, rng, faults)
+        except TargetSilent as exc:
+            stopped = f"cycle {k}: {exc}; the plant was stopped (input 0)"
+            plant.u_applied = 0.0
+            break
+        fault = 0
+        if reply is not None:
+            rtt.append((arrived - sent) * 1e6)
+            ticks.append(reply.cycles)
+            u_cmd = reply.u[0]
+            fault = reply.fault[0]
+            u_new = plant.actuate(u_cmd)
+        else:
+            if realtime:
+                link.stats.deadline_misses += 1
+            u_new = plant.u_applied
+        row = log[k]
+        row[L_T], row[L_Q], row[L_DQ], row[L_DDQ], row[L_Y] = t, q, dq, ddq, y
+        row[L_QN], row[L_DQN], row[L_DDQN] = qn, dqn, ddqn
+        row[L_U], row[L_UA] = u_cmd, u_new
+        row[N_LOG_BASE + D_FAULT] = fault
+        if fault:
+            if n_faults == 0:
+                first_fault = (t, fault)
+            n_faults += 1
+        done = k + 1
+        e = abs(qn - q)
+        if not (math.isfinite(e) and math.isfinite(dq) and math.isfinite(u_new)) \
+                or e > error_bound:
+            diverged_at = t
+            stopped = f"cycle {k}: diverged (|e| = {e:g}); the plant was stopped (input 0)"
+            plant.u_applied = 0.0
+            break
+        if realtime:  # the new input acts from its arrival on (sample-to-actuation latency)
+            if reply is not None:
+                t_apply = t + min(max(arrived - wake, 0.0), 0.999 * dt)
+                plant.advance(t_plant, t_apply)
+                t_plant = t_apply
+            plant.u_applied = u_new
+        else:
+            plant.u_applied = u_new
+            plant.period(t)
+    link.drain(0.05)
+    stats = link.finish()
+    metrics = _metrics(log, done, diverged_at, n_faults, first_fault)
+    meta = {"scenario": scenario.name, "mode": mode or ("realtime" if realtime else "lockstep"),
+            "dt": dt, "seed": int(scenario.seed)}
+    result = SimulationResult(log[:done] if done < n else log, metrics, meta)
+    run = PilRun(meta["mode"], result, stats, info, np.asarray(rtt, dtype=float),
+                 np.asarray(jitter, dtype=float), np.asarray(ticks, dtype=float), stopped)
+    if reference:
+        run.reference = simulate(scenario.plant, scenario.controller, scenario.trajectory,
+                                 n * dt, sensor=scenario.sensor, actuator=scenario.actuator,
+                                 seed=scenario.seed, substeps=scenario.substeps,
+                                 error_bound=error_bound)
+    if realtime and reference and run.rtt_us.size:
+        run.offline = offline_comparison(scenario, run, n, error_bound)
+    return run
+
+
+def measured_timing(run: PilRun, dt: float) -> Timing:
+    """The simulator's timing model fitted to a real-time run: release jitter (normal, timer
+    model) of the measured start lateness, output latency = the median round-trip time, and
+    missed cycles at the measured deadline-miss rate."""
+    j = run.start_jitter_us * 1e-6
+    scale = float(np.std(np.minimum(j, 0.45 * dt))) if j.size else 0.0
+    latency = min(float(np.median(run.rtt_us)) * 1e-6, 0.999 * dt)
+    miss = min(run.stats.deadline_misses / max(run.cycles, 1), 0.99)
+    return Timing(jitter="normal" if scale > 0 else "none", jitter_scale=scale,
+                  jitter_model="timer", output_latency=latency, miss_probability=miss)
+
+
+def offline_comparison(scenario, run: PilRun, n: int, error_bound: float) -> dict[str, Any]:
+    """Run the simulator with the timing measured in real time (:func:`measured_timing`):
+    like for like with the real-time PIL run."""
+    dt = float(scenario.controller.dt)
+    timing = measured_timing(run, dt)
+    sim = simulate(scenario.plant, scenario.controller, scenario.trajectory, n * dt,
+                   sensor=scenario.sensor, actuator=scenario.actuator, seed=scenario.seed,
+                   substeps=scenario.substeps, timing=timing, error_bound=error_bound)
+    return {"timing": timing.effects(), "metrics": sim.metrics().to_dict()}
+
+
+def _sleep_until(t: float) -> None:
+    """Sleep until ``time.monotonic() >= t`` (the last 0.5 ms spinning)."""
+    while True:
+        left = t - time.monotonic()
+        if left <= 0:
+            return
+        if left > 6e-4:
+            time.sleep(left - 5e-4)
