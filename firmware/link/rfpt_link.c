@@ -401,7 +401,9 @@ static void handle_cycle(rfpt_link_t *l, const uint8_t *payload, size_t n)
         send_error(l, c.seq, RFPT_LINK_ERR_JOINTS);
         return;
     }
-    if (!(fabs(c.dt - (double)l->params.dt) <= 1e-9 * (double)l->params.dt)) {
+    /* the compiled dt, to its precision's rounding (a float build stores dt rounded) */
+    if (!(fabs(c.dt - (double)l->params.dt) <=
+          (sizeof(RFPT_REAL) == 4 ? 1e-6 : 1e-9) * (double)l->params.dt)) {
         send_error(l, c.seq, RFPT_LINK_ERR_DT);
         return;
     }

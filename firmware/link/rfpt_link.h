@@ -42,7 +42,9 @@
 extern "C" {
 #endif
 
-#define RFPT_LINK_VERSION 1
+#ifndef RFPT_LINK_VERSION
+#define RFPT_LINK_VERSION 1 /* (a build may define another, e.g. to test a mismatch) */
+#endif
 
 #ifndef RFPT_LINK_MAX_JOINTS
 #define RFPT_LINK_MAX_JOINTS 8

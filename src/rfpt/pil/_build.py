@@ -91,14 +91,16 @@ def build_target(header: str | Path, precision: Precision, build_dir: str | Path
     return elf
 
 
-def build_host_link(header: str | Path, precision: Precision, build_dir: str | Path) -> Path:
+def build_host_link(header: str | Path, precision: Precision, build_dir: str | Path, *,
+                    extra_flags: tuple[str, ...] = ()) -> Path:
     """Shared library of the link and the controller for the host (``firmware/link/
-    host_link.c``): the codecs and the device simulator, loaded through :mod:`ctypes`."""
+    host_link.c``): the codecs and the device simulator, loaded through :mod:`ctypes`;
+    ``extra_flags`` go to the compiler (e.g. ``-DRFPT_LINK_VERSION=2``)."""
     cc = need_tool("gcc", "gcc")
     fw = firmware_dir()
     header = Path(header)
     sources = [fw / "src" / "rfpt.c", fw / "link" / "rfpt_link.c", fw / "link" / "host_link.c"]
-    flags = [*HOST_CFLAGS, *_precision_flags(precision)]
+    flags = [*HOST_CFLAGS, *_precision_flags(precision), *extra_flags]
     deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h", header]
     out = Path(build_dir) / f"link-{precision}-{_key(deps, flags)}"
     lib = out / "libpil_host.so"

@@ -14,9 +14,9 @@ import numpy as np
 
 from . import _protocol as proto
 
-_U8 = ctypes.POINTER(ctypes.c_uint8)
 _D = ctypes.POINTER(ctypes.c_double)
 _I = ctypes.POINTER(ctypes.c_int32)
+_OUT = ctypes.c_void_p  # an output buffer (create_string_buffer)
 
 
 class HostLinkLibrary:
@@ -27,29 +27,28 @@ class HostLinkLibrary:
         sz = ctypes.c_size_t
         lib.pil_host_crc16.argtypes = [ctypes.c_char_p, sz]
         lib.pil_host_crc16.restype = ctypes.c_uint
-        lib.pil_host_cobs_encode.argtypes = [ctypes.c_char_p, sz, ctypes.c_char_p]
+        lib.pil_host_cobs_encode.argtypes = [ctypes.c_char_p, sz, _OUT]
         lib.pil_host_cobs_encode.restype = sz
-        lib.pil_host_cobs_decode.argtypes = [ctypes.c_char_p, sz, ctypes.c_char_p, sz]
+        lib.pil_host_cobs_decode.argtypes = [ctypes.c_char_p, sz, _OUT, sz]
         lib.pil_host_cobs_decode.restype = ctypes.c_long
-        lib.pil_host_frame.argtypes = [ctypes.c_char_p, sz, ctypes.c_char_p]
+        lib.pil_host_frame.argtypes = [ctypes.c_char_p, sz, _OUT]
         lib.pil_host_frame.restype = sz
-        lib.pil_host_unframe.argtypes = [ctypes.c_char_p, sz, ctypes.c_char_p, sz]
+        lib.pil_host_unframe.argtypes = [ctypes.c_char_p, sz, _OUT, sz]
         lib.pil_host_unframe.restype = ctypes.c_long
         lib.pil_host_decode_cycle.argtypes = [ctypes.c_char_p, sz, _D]
         lib.pil_host_decode_cycle.restype = ctypes.c_int
-        lib.pil_host_encode_cycle.argtypes = [_D, ctypes.c_char_p]
+        lib.pil_host_encode_cycle.argtypes = [_D, _OUT]
         lib.pil_host_encode_cycle.restype = sz
         lib.pil_host_encode_reply.argtypes = [ctypes.c_uint32, ctypes.c_int, ctypes.c_int,
                                               ctypes.c_uint, ctypes.c_uint32, _D, _I,
-                                              ctypes.c_char_p]
+                                              _OUT]
         lib.pil_host_encode_reply.restype = sz
         lib.pil_host_decode_reply.argtypes = [ctypes.c_char_p, sz, _D]
         lib.pil_host_decode_reply.restype = ctypes.c_int
         lib.pil_host_device_size.restype = ctypes.c_int
         lib.pil_host_device_init.argtypes = [ctypes.c_void_p, ctypes.c_int]
         lib.pil_host_device_init.restype = ctypes.c_int
-        lib.pil_host_device_feed.argtypes = [ctypes.c_void_p, ctypes.c_char_p, sz,
-                                             ctypes.c_char_p, sz]
+        lib.pil_host_device_feed.argtypes = [ctypes.c_void_p, ctypes.c_char_p, sz, _OUT, sz]
         lib.pil_host_device_feed.restype = sz
         lib.pil_host_device_counters.argtypes = [ctypes.c_void_p, _D]
         lib.pil_host_device_counters.restype = None
@@ -63,7 +62,8 @@ class HostLinkLibrary:
 
     def cobs_encode(self, data: bytes) -> bytes:
         out = ctypes.create_string_buffer(len(data) + len(data) // 254 + 2)
-        return out.raw[:self.lib.pil_host_cobs_encode(data, len(data), out)]
+        n = self.lib.pil_host_cobs_encode(data, len(data), out)
+        return out.raw[:n]
 
     def cobs_decode(self, data: bytes) -> bytes | None:
         out = ctypes.create_string_buffer(len(data) + 1)
@@ -92,7 +92,8 @@ class HostLinkLibrary:
     def encode_cycle(self, flat: np.ndarray) -> bytes:
         buf = ctypes.create_string_buffer(1024)
         x = np.ascontiguousarray(flat, dtype=float)
-        return buf.raw[:self.lib.pil_host_encode_cycle(x.ctypes.data_as(_D), buf)]
+        n = self.lib.pil_host_encode_cycle(x.ctypes.data_as(_D), buf)
+        return buf.raw[:n]
 
     def encode_reply(self, r: proto.Reply) -> bytes:
         u = np.ascontiguousarray(r.u, dtype=float)

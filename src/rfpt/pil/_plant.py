@@ -56,6 +56,17 @@ class HostPlant:
         self.actuator = scenario.actuator.pack()
         self.noise = loop_noise(scenario.seed, n_cycles)
         self.u_applied = 0.0
+        self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Call every compiled function once on a scratch state, so that loading them does not
+        delay the first cycle (a lockstep deadline, or a real-time tick)."""
+        x, dx = self.x.copy(), self.dx.copy()
+        plant_derivative(self.kind, self.params, x, 0.0, 0.0, dx)
+        measure(self.sensor, 0.0, 0.0)
+        nominal(self.traj, 0.0)
+        saturate(self.actuator, 0.0)
+        rk4_steps(self.kind, self.params, x, 0.0, 0.0, self.h, 1)
 
     def sample(self, k: int, t: float) -> tuple[float, float, float, float]:
         """Cycle ``k`` at instant ``t`` [s]: ``(y, q, dq, ddq)``, the sensor's sample of the

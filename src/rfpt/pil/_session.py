@@ -202,11 +202,12 @@ class HostLink:
             self._last_rx = now
             self._pump(min(0.1, deadline - now))
 
-    def exchange(self, cycle: proto.Cycle, action: int, deadline_s: float,
-                 rng: np.random.Generator, faults: LinkFaults) -> tuple[proto.Reply | None,
-                                                                        float]:
+    def exchange(self, cycle: proto.Cycle, action: int, deadline_s: float | None,
+                 rng: np.random.Generator, faults: LinkFaults,
+                 timeout: float = LOCKSTEP_TIMEOUT_S) -> tuple[proto.Reply | None, float]:
         """Send one cycle (with the injected ``action``) and wait for its answer until
-        ``deadline_s`` (``time.monotonic``); returns ``(reply or None, arrival time)``."""
+        ``deadline_s`` (``time.monotonic``; ``None``: ``timeout`` seconds after sending);
+        returns ``(reply or None, arrival time)``."""
         wire = proto.frame(cycle.encode())
         if action != ACTION_OK:
             self.stats.injected[ACTION_NAMES[action]] += 1
@@ -218,6 +219,8 @@ class HostLink:
             self.transport.send(wire)
         if action != ACTION_DROP and action != ACTION_LATE:
             self.stats.frames_sent += 1 + (action == ACTION_DUPLICATE)
+        if deadline_s is None:
+            deadline_s = time.monotonic() + timeout
         reply = self._wait(cycle.seq, deadline_s)
         arrived = time.monotonic()
         if action == ACTION_LATE:  # its deadline has passed: now it goes out
@@ -412,7 +415,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     n = int(round(scenario.duration / dt)) if cycles is None else \
         v.integer("pil.cycles", cycles, ge=1)
     v.number("pil.timeout", timeout, gt=0.0)
-    if abs(info.dt - dt) > 1e-9 * dt:
+    if abs(info.dt - dt) > (1e-6 if info.real_size == 4 else 1e-9) * dt:  # float: rounded dt
         raise LinkError(f"the target runs dt = {info.dt:g} s, the scenario dt = {dt:g} s")
     if info.n_joints != 1:
         raise LinkError(f"the target controls {info.n_joints} joints, the scenario's plant 1")
@@ -444,7 +447,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         else:
             t = k * dt
             wake = time.monotonic()
-            deadline = wake + timeout
+            deadline = None
         y, q, dq, ddq = plant.sample(k, t)
         qn, dqn, ddqn = plant.nominal(t)
         cqn, cdqn, cddqn = (qn, dqn, ddqn) if t == k * dt else plant.nominal(k * dt)
@@ -452,7 +455,8 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
                             derivatives=measured)
         sent = time.monotonic()
         try:
-            reply, arrived = link.exchange(cycle, int(actions[k]), deadline, rng, faults)
+            reply, arrived = link.exchange(cycle, int(actions[k]), deadline, rng, faults,
+                                           timeout)
         except TargetSilent as exc:
             stopped = f"cycle {k}: {exc}; the plant was stopped (input 0)"
             plant.u_applied = 0.0
