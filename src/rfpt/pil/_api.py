@@ -9,7 +9,7 @@ from typing import Any
 
 from .. import _validate as v
 from ..export import export_scenario, fingerprint, packed_parameters
-from ._build import build_target
+from ._build import build_target, need_tool
 from ._session import (
     LOCKSTEP_TIMEOUT_S,
     SILENT_AFTER_S,
@@ -51,6 +51,7 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
     build the target image (arm-none-eabi-gcc), start QEMU with UART0 on a loopback TCP socket
     and run the loop; writes the results into ``out`` (:func:`write_outputs`)."""
     v.choice("pil.precision", precision, ("double", "float"))
+    need_tool(qemu, "qemu-system-arm")  # before building: fail fast
     out = Path(out)
     header = export_scenario(scenario, out / "target", source=scenario.name)["header"]
     elf = build_target(header, precision, out / "build")

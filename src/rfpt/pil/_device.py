@@ -8,6 +8,7 @@ import ctypes
 import os
 import select
 import threading
+import time
 from pathlib import Path
 
 import numpy as np
@@ -120,9 +121,13 @@ class DeviceSimulator:
         Read and write end, e.g. the master of :func:`os.openpty`.
     n_joints : int
         Joints the device controls.
+    mute_after : int, optional
+        Stop answering once this many cycles were run (a board that hangs).
     """
 
-    def __init__(self, library: str | Path, fd: int, n_joints: int = 1) -> None:
+    def __init__(self, library: str | Path, fd: int, n_joints: int = 1,
+                 mute_after: int | None = None) -> None:
+        self.mute_after = mute_after
         self.link = HostLinkLibrary(library)
         self.fd = fd
         self._mem = (ctypes.c_uint8 * self.link.lib.pil_host_device_size())()
@@ -130,6 +135,7 @@ class DeviceSimulator:
             raise ValueError(f"device.n_joints must be in 1..{self.link.max_joints}, got "
                              f"{n_joints!r}")
         self._out = ctypes.create_string_buffer(1 << 16)
+        self.muted_at: float | None = None
         self._stop = threading.Event()
         self._mute = threading.Event()
         self._thread = threading.Thread(target=self._serve, name="rfpt-device", daemon=True)
@@ -148,6 +154,8 @@ class DeviceSimulator:
 
     def mute(self) -> None:
         """Stop answering (a board that hangs): the host must notice the silence."""
+        if not self._mute.is_set():
+            self.muted_at = time.monotonic()
         self._mute.set()
 
     def _serve(self) -> None:
@@ -159,6 +167,8 @@ class DeviceSimulator:
                 data = os.read(self.fd, 4096)
             except OSError:
                 return
+            if self.mute_after is not None and self.counters()["frames"] >= self.mute_after:
+                self.mute()
             if not data or self._mute.is_set():
                 continue
             answer = self.feed(data)

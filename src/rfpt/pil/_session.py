@@ -506,13 +506,13 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     result = SimulationResult(log[:done] if done < n else log, metrics, meta)
     run = PilRun(meta["mode"], result, stats, info, np.asarray(rtt, dtype=float),
                  np.asarray(jitter, dtype=float), np.asarray(ticks, dtype=float), stopped)
-    if reference:
+    if reference and done:
         run.reference = simulate(scenario.plant, scenario.controller, scenario.trajectory,
-                                 n * dt, sensor=scenario.sensor, actuator=scenario.actuator,
+                                 done * dt, sensor=scenario.sensor, actuator=scenario.actuator,
                                  seed=scenario.seed, substeps=scenario.substeps,
                                  error_bound=error_bound)
     if realtime and reference and run.rtt_us.size:
-        run.offline = offline_comparison(scenario, run, n, error_bound)
+        run.offline = offline_comparison(scenario, run, done, error_bound)
     return run
 
 
