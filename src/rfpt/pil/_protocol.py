@@ -49,34 +49,43 @@ class ProtocolError(ValueError):
     """A frame that cannot be read (the host never acts on it)."""
 
 
-def crc16(data: bytes) -> int:
-    """CRC-16/CCITT-FALSE of ``data`` (poly 0x1021, init 0xFFFF; ``crc16(b"123456789")`` is
-    0x29B1)."""
-    crc = 0xFFFF
-    for byte in data:
-        crc ^= byte << 8
+def _crc_table() -> tuple[int, ...]:
+    table = []
+    for byte in range(256):
+        crc = byte << 8
         for _ in range(8):
             crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
+        table.append(crc)
+    return tuple(table)
+
+
+_CRC_TABLE = _crc_table()
+
+
+def crc16(data: bytes) -> int:
+    """CRC-16/CCITT-FALSE of ``data`` (poly 0x1021, init 0xFFFF, not reflected, no final XOR;
+    ``crc16(b"123456789")`` is 0x29B1), table-driven."""
+    crc = 0xFFFF
+    table = _CRC_TABLE
+    for byte in data:
+        crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ byte]
     return crc
 
 
 def cobs_encode(data: bytes) -> bytes:
-    """Consistent overhead byte stuffing: ``data`` without any zero byte (no delimiter)."""
-    out = bytearray(b"\x00")
-    code_at, code = 0, 1
-    for byte in data:
-        if byte == 0:
-            out[code_at] = code
-            code_at, code = len(out), 1
-            out.append(0)
-        else:
-            out.append(byte)
-            code += 1
-            if code == 0xFF:
-                out[code_at] = code
-                code_at, code = len(out), 1
-                out.append(0)
-    out[code_at] = code
+    """Consistent overhead byte stuffing: ``data`` without any zero byte (no delimiter).
+
+    Each zero-delimited run becomes blocks ``len+1, bytes``; a run of 254 bytes or more is cut
+    into ``0xFF`` blocks of 254 bytes (which imply no zero), as ``rfpt_cobs_encode`` does.
+    """
+    out = bytearray()
+    for run in bytes(data).split(b"\x00"):
+        while len(run) >= 254:
+            out.append(0xFF)
+            out += run[:254]
+            run = run[254:]
+        out.append(len(run) + 1)
+        out += run
     return bytes(out)
 
 

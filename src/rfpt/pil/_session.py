@@ -142,6 +142,8 @@ class LinkStats:
     """Answers flagged by the target: lost frames before them were bridged with NaN."""
     timeouts: int = 0
     deadline_misses: int = 0
+    host_overruns: int = 0
+    """Real time: cycles the host started more than a period late (its schedule re-anchored)."""
 
 
 class HostLink:
@@ -154,7 +156,10 @@ class HostLink:
         self.stats = LinkStats()
         self._last_rx = time.monotonic()
         self._target_crc = 0
-        self._queue: list[proto.Reply | proto.Info | proto.Error] = []
+        self._queue: list[tuple[proto.Reply | proto.Info | proto.Error, float]] = []
+        self._sent_at: dict[int, float] = {}
+        self.rtt_s: list[float] = []
+        """Round-trip time of every cycle answered, in time or late [s] (send to arrival)."""
 
     def _pump(self, timeout: float) -> None:
         data = self.transport.recv(timeout)
@@ -169,14 +174,18 @@ class HostLink:
                 except proto.ProtocolError:
                     self.stats.host_rejected += 1
                     continue
-                self._queue.append(msg)
+                self._queue.append((msg, now))
         self.stats.host_rejected = max(self.stats.host_rejected, self.reader.bad)
         if now - self._last_rx > self.silent_after:
             raise TargetSilent(f"the target sent nothing for {self.silent_after:g} s")
 
-    def _note(self, msg) -> None:
+    def _note(self, msg, at: float) -> None:
         if isinstance(msg, proto.Reply | proto.Error):
             self._target_crc = msg.crc_errors
+        if isinstance(msg, proto.Reply):
+            sent = self._sent_at.pop(msg.seq, None)
+            if sent is not None:
+                self.rtt_s.append(at - sent)
 
     def hello(self, timeout: float = HELLO_TIMEOUT_S, reset: bool = True) -> proto.Info:
         """Ask the target who it is (and with ``reset``, start its controllers afresh)."""
@@ -187,7 +196,7 @@ class HostLink:
         next_try = time.monotonic() + 1.0
         while True:
             while self._queue:
-                msg = self._queue.pop(0)
+                msg, _ = self._queue.pop(0)
                 if isinstance(msg, proto.Info):
                     self._target_crc = 0
                     return msg
@@ -219,6 +228,7 @@ class HostLink:
             self.transport.send(wire)
         if action != ACTION_DROP and action != ACTION_LATE:
             self.stats.frames_sent += 1 + (action == ACTION_DUPLICATE)
+            self._sent_at[cycle.seq] = time.monotonic()
         if deadline_s is None:
             deadline_s = time.monotonic() + timeout
         reply = self._wait(cycle.seq, deadline_s)
@@ -226,6 +236,7 @@ class HostLink:
         if action == ACTION_LATE:  # its deadline has passed: now it goes out
             self.transport.send(wire)
             self.stats.frames_sent += 1
+            self._sent_at[cycle.seq] = time.monotonic()
         if reply is None:
             self.stats.frames_lost += 1
         return reply, arrived
@@ -233,8 +244,8 @@ class HostLink:
     def _wait(self, seq: int, deadline_s: float) -> proto.Reply | None:
         while True:
             while self._queue:
-                msg = self._queue.pop(0)
-                self._note(msg)
+                msg, at = self._queue.pop(0)
+                self._note(msg, at)
                 if isinstance(msg, proto.Reply):
                     if msg.seq == seq:
                         if msg.flags & proto.FLAG_GAP:
@@ -268,8 +279,8 @@ class HostLink:
             except TargetSilent:
                 break
             while self._queue:
-                msg = self._queue.pop(0)
-                self._note(msg)
+                msg, at = self._queue.pop(0)
+                self._note(msg, at)
                 if isinstance(msg, proto.Reply):
                     if msg.flags & proto.FLAG_DUPLICATE:
                         self.stats.duplicate_replies += 1
@@ -294,7 +305,7 @@ class PilRun:
     stats: LinkStats
     info: proto.Info
     rtt_us: np.ndarray
-    """Round-trip time of each answered cycle [us] (send to arrival)."""
+    """Round-trip time of each answered cycle [us] (send to arrival; late answers too)."""
     start_jitter_us: np.ndarray
     """Real time: lateness of each cycle's start against its tick [us]."""
     target_cycles: np.ndarray
@@ -350,6 +361,7 @@ class PilRun:
             "gap_replies": s.gap_replies,
             "timeouts": s.timeouts,
             "deadline_misses": s.deadline_misses,
+            "host_overruns": s.host_overruns,
             "stopped": self.stopped,
             "metrics": self.result.metrics().to_dict(),
             "reference": "rfpt.simulate: the scenario's ideal fixed-cycle closed loop, same "
@@ -425,7 +437,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     measured = getattr(scenario.controller, "derivatives", "") == "measured"
     plant = HostPlant(scenario, n)
     log = np.full((n, N_LOG), np.nan)
-    rtt, jitter, ticks = [], [], []
+    jitter, ticks = [], []
     u_cmd = 0.0
     diverged_at = -1.0
     n_faults, first_fault = 0, (-1.0, 0)
@@ -438,6 +450,10 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
             tick = start + k * dt
             _sleep_until(tick)
             wake = time.monotonic()
+            if wake - tick > dt:  # the host overran a whole period: re-anchor its clock
+                link.stats.host_overruns += 1
+                start = wake - k * dt
+                tick = wake
             eps = min(max(wake - tick, 0.0), 0.45 * dt)
             jitter.append((wake - tick) * 1e6)
             t = k * dt + eps
@@ -453,7 +469,6 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         cqn, cdqn, cddqn = (qn, dqn, ddqn) if t == k * dt else plant.nominal(k * dt)
         cycle = proto.Cycle(k, k * dt, dt, (proto.JointSample(y, cqn, cdqn, cddqn, dq, ddq),),
                             derivatives=measured)
-        sent = time.monotonic()
         try:
             reply, arrived = link.exchange(cycle, int(actions[k]), deadline, rng, faults,
                                            timeout)
@@ -463,7 +478,6 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
             break
         fault = 0
         if reply is not None:
-            rtt.append((arrived - sent) * 1e6)
             ticks.append(reply.cycles)
             u_cmd = reply.u[0]
             fault = reply.fault[0]
@@ -504,7 +518,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     meta = {"scenario": scenario.name, "mode": mode or ("realtime" if realtime else "lockstep"),
             "dt": dt, "seed": int(scenario.seed)}
     result = SimulationResult(log[:done] if done < n else log, metrics, meta)
-    run = PilRun(meta["mode"], result, stats, info, np.asarray(rtt, dtype=float),
+    run = PilRun(meta["mode"], result, stats, info, np.asarray(link.rtt_s, dtype=float) * 1e6,
                  np.asarray(jitter, dtype=float), np.asarray(ticks, dtype=float), stopped)
     if reference and done:
         run.reference = simulate(scenario.plant, scenario.controller, scenario.trajectory,
