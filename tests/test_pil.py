@@ -59,6 +59,19 @@ def test_pil_lockstep_motor_5000_cycles_equals_python(tmp_path):
 
 
 @NEEDS_QEMU
+def test_pil_float_build_within_the_firmwares_closed_loop_tolerance(tmp_path):
+    """docs/firmware.md: a float build tracks like Python within a millimetre per metre of the
+    trajectory (or one encoder count)."""
+    assert cli_main(["pil", VDP, "--out", str(tmp_path), "--cycles", "2000", "--precision",
+                     "float"]) == 0
+    s = _summary(tmp_path)
+    assert s["target"]["precision"] == "float" and s["frames_lost"] == 0
+    sc = load_scenario(VDP)
+    dev = s["max_abs_deviation_vs_simulation"]
+    assert 0 < dev <= max(1e-3 * sc.trajectory.amplitude, sc.sensor.quantum)
+
+
+@NEEDS_QEMU
 def test_pil_one_percent_corrupted_frames(tmp_path):
     n = 2000
     assert cli_main(["pil", VDP, "--out", str(tmp_path), "--cycles", str(n), "--corrupt",

@@ -143,6 +143,9 @@ class LinkStats:
     timeouts: int = 0
     deadline_misses: int = 0
     host_overruns: int = 0
+    busy_skips: int = 0
+    """Real time: cycles not sent because the previous frame was still unanswered (a target
+    slower than dt); the target bridges them like lost frames."""
     """Real time: cycles the host started more than a period late (its schedule re-anchored)."""
 
 
@@ -270,6 +273,30 @@ class HostLink:
                 return None
             self._pump(min(remaining, 0.05))
 
+    def busy(self, max_age: float) -> bool:
+        """Whether a frame sent less than ``max_age`` seconds ago is still unanswered (older
+        ones are presumed lost and forgotten)."""
+        now = time.monotonic()
+        for seq in [q for q, t in self._sent_at.items() if now - t > max_age]:
+            del self._sent_at[seq]
+        return bool(self._sent_at)
+
+    def skip(self, deadline_s: float) -> None:
+        """Real time: send nothing this cycle (the target is still busy), but read what
+        arrives until ``deadline_s``."""
+        self.stats.busy_skips += 1
+        self.stats.frames_lost += 1
+        while True:
+            while self._queue:
+                msg, at = self._queue.pop(0)
+                self._note(msg, at)
+                if isinstance(msg, proto.Reply):
+                    self.stats.stale_replies += 1
+            remaining = deadline_s - time.monotonic()
+            if remaining <= 0:
+                return
+            self._pump(min(remaining, 0.05))
+
     def drain(self, seconds: float = 0.05) -> None:
         """Read what is still in flight (late answers, counters) for ``seconds``."""
         end = time.monotonic() + seconds
@@ -362,6 +389,7 @@ class PilRun:
             "timeouts": s.timeouts,
             "deadline_misses": s.deadline_misses,
             "host_overruns": s.host_overruns,
+            "busy_skips": s.busy_skips,
             "stopped": self.stopped,
             "metrics": self.result.metrics().to_dict(),
             "reference": "rfpt.simulate: the scenario's ideal fixed-cycle closed loop, same "
@@ -470,8 +498,12 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         cycle = proto.Cycle(k, k * dt, dt, (proto.JointSample(y, cqn, cdqn, cddqn, dq, ddq),),
                             derivatives=measured)
         try:
-            reply, arrived = link.exchange(cycle, int(actions[k]), deadline, rng, faults,
-                                           timeout)
+            if realtime and link.busy(timeout):
+                link.skip(deadline)
+                reply, arrived = None, time.monotonic()
+            else:
+                reply, arrived = link.exchange(cycle, int(actions[k]), deadline, rng, faults,
+                                               timeout)
         except TargetSilent as exc:
             stopped = f"cycle {k}: {exc}; the plant was stopped (input 0)"
             plant.u_applied = 0.0
