@@ -31,6 +31,14 @@ def _check_target(scenario, info, precision: str | None) -> None:
         raise LinkError(f"the target is a {info.precision} build, {precision} was asked for")
 
 
+def check_options(cycles: int | None, timeout: float, silent_after: float) -> None:
+    """Validate the run options before anything is built or opened."""
+    if cycles is not None:
+        v.integer("pil.cycles", cycles, ge=1)
+    v.number("pil.timeout", timeout, gt=0.0)
+    v.number("pil.silent_after", silent_after, gt=0.0)
+
+
 def run_on(transport: Transport, scenario, *, mode: str, cycles: int | None = None,
            realtime: bool = False, timeout: float = LOCKSTEP_TIMEOUT_S,
            silent_after: float = SILENT_AFTER_S, faults: LinkFaults | None = None,
@@ -51,6 +59,7 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
     build the target image (arm-none-eabi-gcc), start QEMU with UART0 on a loopback TCP socket
     and run the loop; writes the results into ``out`` (:func:`write_outputs`)."""
     v.choice("pil.precision", precision, ("double", "float"))
+    check_options(cycles, timeout, silent_after)
     need_tool(qemu, "qemu-system-arm")  # before building: fail fast
     out = Path(out)
     header = export_scenario(scenario, out / "target", source=scenario.name)["header"]
@@ -68,6 +77,7 @@ def run_hil(scenario, out: str | Path, *, port: str, baud: int = 115200,
             timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
             faults: LinkFaults | None = None) -> PilRun:
     """Hardware in the loop: the same host code on a real serial port (pyserial)."""
+    check_options(cycles, timeout, silent_after)
     with SerialPort(port, baud) as target:
         run = run_on(target, scenario, mode="hil-realtime" if realtime else "hil-lockstep",
                      cycles=cycles, realtime=realtime, timeout=timeout,

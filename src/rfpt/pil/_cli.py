@@ -15,6 +15,7 @@ def _common(p: argparse.ArgumentParser) -> None:
                    help="pace the cycles at dt on the wall clock (default: lockstep)")
     p.add_argument("--timeout", type=float, default=None, metavar="S",
                    help="lockstep: seconds to wait for an answer before the cycle counts as "
+                        "lost; real time: age after which an unanswered frame is presumed "
                         "lost (default 2)")
     p.add_argument("--silent-after", type=float, default=None, metavar="S",
                    help="a target silent this long is declared dead and the plant stopped "

@@ -144,6 +144,9 @@ class LinkStats:
     deadline_misses: int = 0
     host_overruns: int = 0
     busy_skips: int = 0
+    late_applied: int = 0
+    """Real time: late answers applied when they arrived (a command is never thrown away
+    while it is the newest one)."""
     """Real time: cycles not sent because the previous frame was still unanswered (a target
     slower than dt); the target bridges them like lost frames."""
     """Real time: cycles the host started more than a period late (its schedule re-anchored)."""
@@ -161,6 +164,7 @@ class HostLink:
         self._target_crc = 0
         self._queue: list[tuple[proto.Reply | proto.Info | proto.Error, float]] = []
         self._sent_at: dict[int, float] = {}
+        self._late: list[tuple[proto.Reply, float]] = []
         self.rtt_s: list[float] = []
         """Round-trip time of every cycle answered, in time or late [s] (send to arrival)."""
 
@@ -258,6 +262,7 @@ class HostLink:
                         self.stats.duplicate_replies += 1
                     else:
                         self.stats.stale_replies += 1
+                        self._late.append((msg, at))
                 elif isinstance(msg, proto.Error):
                     if msg.code == proto.ERR_VERSION:
                         raise proto.VersionMismatch(msg.target_version)
@@ -272,6 +277,12 @@ class HostLink:
                 self.stats.timeouts += 1
                 return None
             self._pump(min(remaining, 0.05))
+
+    def take_late(self) -> list[tuple[proto.Reply, float]]:
+        """The answers that arrived after their deadline since the last call, with their
+        arrival times."""
+        late, self._late = self._late, []
+        return late
 
     def busy(self, max_age: float) -> bool:
         """Whether a frame sent less than ``max_age`` seconds ago is still unanswered (older
@@ -292,6 +303,7 @@ class HostLink:
                 self._note(msg, at)
                 if isinstance(msg, proto.Reply):
                     self.stats.stale_replies += 1
+                    self._late.append((msg, at))
             remaining = deadline_s - time.monotonic()
             if remaining <= 0:
                 return
@@ -390,6 +402,7 @@ class PilRun:
             "deadline_misses": s.deadline_misses,
             "host_overruns": s.host_overruns,
             "busy_skips": s.busy_skips,
+            "late_applied": s.late_applied,
             "stopped": self.stopped,
             "metrics": self.result.metrics().to_dict(),
             "reference": "rfpt.simulate: the scenario's ideal fixed-cycle closed loop, same "
@@ -472,6 +485,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     stopped = ""
     done = 0
     t_plant = 0.0
+    last_applied = -1
     start = time.monotonic() + 0.02
     for k in range(n):
         if realtime:
@@ -498,7 +512,8 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         cycle = proto.Cycle(k, k * dt, dt, (proto.JointSample(y, cqn, cdqn, cddqn, dq, ddq),),
                             derivatives=measured)
         try:
-            if realtime and link.busy(timeout):
+            skipped = realtime and link.busy(timeout)
+            if skipped:
                 link.skip(deadline)
                 reply, arrived = None, time.monotonic()
             else:
@@ -511,12 +526,29 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         fault = 0
         if reply is not None:
             ticks.append(reply.cycles)
-            u_cmd = reply.u[0]
             fault = reply.fault[0]
+        elif realtime and not skipped:
+            link.stats.deadline_misses += 1
+        if realtime:  # each command acts from its arrival on, late ones too if newest
+            events = [(r.seq, at, r) for r, at in link.take_late()]
+            if reply is not None:
+                events.append((reply.seq, arrived, reply))
+            for seq_r, at, r in sorted(events, key=lambda e: e[0]):
+                if seq_r <= last_applied:
+                    continue
+                t_apply = max(t + min(max(at - wake, 0.0), 0.999 * dt), t_plant)
+                plant.advance(t_plant, t_apply)
+                t_plant = t_apply
+                u_cmd = r.u[0]
+                plant.u_applied = plant.actuate(u_cmd)
+                last_applied = seq_r
+                if r is not reply:
+                    link.stats.late_applied += 1
+            u_new = plant.u_applied
+        elif reply is not None:
+            u_cmd = reply.u[0]
             u_new = plant.actuate(u_cmd)
         else:
-            if realtime:
-                link.stats.deadline_misses += 1
             u_new = plant.u_applied
         row = log[k]
         row[L_T], row[L_Q], row[L_DQ], row[L_DDQ], row[L_Y] = t, q, dq, ddq, y
@@ -535,13 +567,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
             stopped = f"cycle {k}: diverged (|e| = {e:g}); the plant was stopped (input 0)"
             plant.u_applied = 0.0
             break
-        if realtime:  # the new input acts from its arrival on (sample-to-actuation latency)
-            if reply is not None:
-                t_apply = t + min(max(arrived - wake, 0.0), 0.999 * dt)
-                plant.advance(t_plant, t_apply)
-                t_plant = t_apply
-            plant.u_applied = u_new
-        else:
+        if not realtime:
             plant.u_applied = u_new
             plant.period(t)
     link.drain(0.05)
@@ -565,11 +591,13 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
 def measured_timing(run: PilRun, dt: float) -> Timing:
     """The simulator's timing model fitted to a real-time run: release jitter (normal, timer
     model) of the measured start lateness, output latency = the median round-trip time, and
-    missed cycles at the measured deadline-miss rate."""
+    missed cycles at the rate of cycles whose sample never reached the controller (busy
+    skips); late answers are applied late in PIL, which the timing model cannot express
+    (its latencies stay below dt)."""
     j = run.start_jitter_us * 1e-6
     scale = float(np.std(np.minimum(j, 0.45 * dt))) if j.size else 0.0
     latency = min(float(np.median(run.rtt_us)) * 1e-6, 0.999 * dt)
-    miss = min(run.stats.deadline_misses / max(run.cycles, 1), 0.99)
+    miss = min(run.stats.busy_skips / max(run.cycles, 1), 0.99)
     return Timing(jitter="normal" if scale > 0 else "none", jitter_scale=scale,
                   jitter_model="timer", output_latency=latency, miss_probability=miss)
 
