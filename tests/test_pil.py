@@ -96,7 +96,9 @@ def test_pil_realtime_records_round_trips_and_fits_the_timing_model(tmp_path):
     s = _summary(tmp_path)
     assert s["mode"] == "pil-realtime" and s["cycles"] == 400
     assert 0 < s["rtt_us_median"] <= s["rtt_us_p99"]
-    assert s["deadline_misses"] == s["frames_lost"]
+    # every cycle without its command in time: answered late, or not sent (target busy)
+    assert s["frames_lost"] == s["deadline_misses"] + s["busy_skips"]
+    assert s["late_applied"] <= s["deadline_misses"]
     timing = s["offline"]["timing"]
     assert timing["output_latency"] == pytest.approx(min(s["rtt_us_median"] * 1e-6,
                                                          0.999e-3))
