@@ -6,7 +6,7 @@ for each answer (wall time does not matter), so the run is deterministic and, in
 build, equal to :func:`rfpt.simulate`'s closed loop.  Real time: cycles start at ``k dt`` on
 the wall clock; an answer that misses its deadline (the next tick) is not applied, and the
 measured round-trip times and start jitter are recorded and fed back into the simulator's
-timing model (:class:`rfpt.Timing`) for an offline comparison.
+timing model (:class:`rfpt.sim.Timing`) for an offline comparison.
 """
 
 from __future__ import annotations
@@ -583,7 +583,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
                                  done * dt, sensor=scenario.sensor, actuator=scenario.actuator,
                                  seed=scenario.seed, substeps=scenario.substeps,
                                  error_bound=error_bound)
-    if realtime and reference and run.rtt_us.size:
+    if realtime and reference and done and run.rtt_us.size:
         run.offline = offline_comparison(scenario, run, done, error_bound)
     return run
 

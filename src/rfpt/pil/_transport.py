@@ -144,6 +144,15 @@ class SerialPort(Transport):
         self._port.flush()
 
     def recv(self, timeout: float) -> bytes:
+        try:
+            fd = self._port.fileno()
+        except (AttributeError, OSError, NotImplementedError):  # pragma: no cover - not POSIX
+            fd = None
+        if fd is not None:  # wait with select: no port reconfiguration per call
+            r, _, _ = select.select([fd], [], [], max(timeout, 0.0))
+            if not r:
+                return b""
+            return self._port.read(max(self._port.in_waiting, 1))
         self._port.timeout = max(timeout, 0.0)
         first = self._port.read(1)
         if not first:
