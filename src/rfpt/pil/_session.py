@@ -161,6 +161,7 @@ class HostLink:
         self.silent_after = float(silent_after)
         self.stats = LinkStats()
         self._last_rx = time.monotonic()
+        self._answered = True  # nothing sent since the last frame received
         self._target_crc = 0
         self._queue: list[tuple[proto.Reply | proto.Info | proto.Error, float]] = []
         self._sent_at: dict[int, float] = {}
@@ -174,6 +175,7 @@ class HostLink:
         if data:
             for payload in self.reader.feed(data):
                 self._last_rx = now
+                self._answered = True
                 try:
                     msg = proto.decode(payload)
                 except proto.VersionMismatch:
@@ -225,6 +227,9 @@ class HostLink:
         ``deadline_s`` (``time.monotonic``; ``None``: ``timeout`` seconds after sending);
         returns ``(reply or None, arrival time)``."""
         wire = proto.frame(cycle.encode())
+        if self._answered:  # the silence clock starts at the first send after a frame came
+            self._last_rx = time.monotonic()
+            self._answered = False
         if action != ACTION_OK:
             self.stats.injected[ACTION_NAMES[action]] += 1
         if action == ACTION_CORRUPT:
