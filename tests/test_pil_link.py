@@ -226,3 +226,32 @@ def test_fuzzed_frame_parser_has_no_sanitizer_report(header, tmp_path):
     m = [int(x) for x in proc.stdout.split("(")[1].split(")")[0].split() if x.isdigit()]
     rejected, run = m
     assert rejected > 10_000 and run > 1_000  # both paths were exercised
+
+
+@pytest.mark.parametrize("name, offset, value", [("P_K_C", 0, 2.0e5), ("P_A_C", 0, 4.0e-6),
+                                                  ("P_B_C", 0, 1.0), ("P_MODEL", 0, 120.0),
+                                                  ("P_GAINS", 1, 500.0)])
+def test_parameter_update_is_the_python_parameter_of_that_index(clib, name, offset, value):
+    """An update of packed index i changes what Python's parameter i changes: the same
+    outputs, bit for bit, as the Python controller whose array is changed at that cycle."""
+    from rfpt.controllers import _rfpt, controller_kind, controller_step
+
+    index = getattr(_rfpt, name) + offset
+    cfg = load_scenario("vdp_double_compartment_noisy").controller
+    kind, size = controller_kind(cfg)
+    p = cfg.pack()
+    s = np.zeros(size)
+    dev = _device(clib)
+    rng = np.random.default_rng(index)
+    for k in range(40):
+        t = k * 1e-3
+        y = 1.5 * math.sin(10 * t) + 1e-3 * rng.standard_normal()
+        nom = (1.5 * math.sin(10 * t), 15 * math.cos(10 * t), -150 * math.sin(10 * t))
+        update = (index, value) if k == 20 else None
+        c = proto.Cycle(k, t, 1e-3, (proto.JointSample(y, *nom),), update)
+        (r,) = _replies(dev.feed(proto.frame(c.encode())))
+        if update is not None:
+            assert r.flags & proto.FLAG_PARAM_APPLIED
+            p[index] = value
+        u = controller_step(kind, p, s, y, 0.0, 0.0, *nom)
+        assert r.u[0] == u, (name, k)
