@@ -301,6 +301,16 @@ size_t rfpt_link_encode_error(uint32_t seq, uint8_t code, uint16_t crc_errors, u
 
 /* --- the target side ----------------------------------------------------------------------- */
 
+/* The only calls into the controller's API (rfpt.h): a fresh state, and one cycle. */
+static void controller_reset(rfpt_link_t *l, int j) { rfpt_init(&l->ctrl[j]); }
+
+static RFPT_REAL controller_cycle(rfpt_link_t *l, int j, RFPT_REAL q, RFPT_REAL dq,
+                                  RFPT_REAL ddq, RFPT_REAL q_nom, RFPT_REAL dq_nom,
+                                  RFPT_REAL ddq_nom)
+{
+    return rfpt_step(&l->params, &l->ctrl[j], q, dq, ddq, q_nom, dq_nom, ddq_nom);
+}
+
 int rfpt_link_init(rfpt_link_t *l, const rfpt_params_t *p, int n_joints, const char *fingerprint,
                    const rfpt_link_io_t *io)
 {
@@ -313,7 +323,7 @@ int rfpt_link_init(rfpt_link_t *l, const rfpt_params_t *p, int n_joints, const c
     l->fingerprint = fingerprint;
     l->n_joints = n_joints;
     for (j = 0; j < n_joints; ++j)
-        rfpt_init(&l->ctrl[j]);
+        controller_reset(l, j);
     return 0;
 }
 
@@ -431,18 +441,18 @@ static void handle_cycle(rfpt_link_t *l, const uint8_t *payload, size_t n)
         flags |= RFPT_LINK_FLAG_GAP;
         for (k = 0; k < bridge; ++k)
             for (j = 0; j < l->n_joints; ++j)
-                (void)rfpt_step(&l->params, &l->ctrl[j], nan, nan, nan,
-                                (RFPT_REAL)l->last_nom[j][0], (RFPT_REAL)l->last_nom[j][1],
-                                (RFPT_REAL)l->last_nom[j][2]);
+                (void)controller_cycle(l, j, nan, nan, nan, (RFPT_REAL)l->last_nom[j][0],
+                                       (RFPT_REAL)l->last_nom[j][1],
+                                       (RFPT_REAL)l->last_nom[j][2]);
         l->bridged += bridge;
     }
     r->seq = c.seq;
     r->n_joints = (uint8_t)l->n_joints;
     for (j = 0; j < l->n_joints; ++j) {
         const rfpt_link_joint_in_t *q = &c.joint[j];
-        r->u[j] = (double)rfpt_step(&l->params, &l->ctrl[j], (RFPT_REAL)q->q, (RFPT_REAL)q->dq,
-                                    (RFPT_REAL)q->ddq, (RFPT_REAL)q->q_nom,
-                                    (RFPT_REAL)q->dq_nom, (RFPT_REAL)q->ddq_nom);
+        r->u[j] = (double)controller_cycle(l, j, (RFPT_REAL)q->q, (RFPT_REAL)q->dq,
+                                           (RFPT_REAL)q->ddq, (RFPT_REAL)q->q_nom,
+                                           (RFPT_REAL)q->dq_nom, (RFPT_REAL)q->ddq_nom);
         r->fault[j] = (uint8_t)l->ctrl[j].diag.fault;
         l->last_nom[j][0] = q->q_nom;
         l->last_nom[j][1] = q->dq_nom;
@@ -487,7 +497,7 @@ void rfpt_link_handle(rfpt_link_t *l, const uint8_t *payload, size_t n)
             break;
         }
         for (j = 0; j < l->n_joints; ++j)
-            rfpt_init(&l->ctrl[j]);
+            controller_reset(l, j);
         memset(l->last_nom, 0, sizeof l->last_nom);
         l->have_seq = 0;
         l->crc_errors = 0;
