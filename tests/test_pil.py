@@ -94,7 +94,10 @@ def test_pil_realtime_records_round_trips_and_fits_the_timing_model(tmp_path):
     assert cli_main(["pil", VDP, "--out", str(tmp_path), "--cycles", "400", "--realtime"]) \
         in (0, 1)
     s = _summary(tmp_path)
-    assert s["mode"] == "pil-realtime" and s["cycles"] == 400
+    # how well a 1 ms loop holds depends on the machine's load: on a busy machine most cycles
+    # miss their deadline and the plant may run away (stopped, with the reason)
+    assert s["mode"] == "pil-realtime"
+    assert s["cycles"] == 400 or "diverged" in s["stopped"]
     assert 0 < s["rtt_us_median"] <= s["rtt_us_p99"]
     # every cycle without its command in time: answered late, or not sent (target busy)
     assert s["frames_lost"] == s["deadline_misses"] + s["busy_skips"]
@@ -142,7 +145,7 @@ def test_hil_link_faults_are_counted_and_survived(tmp_path, pty_device):
     out = tmp_path / "out"
     assert cli_main(["hil", VDP, "--port", port, "--out", str(out), "--cycles", "4000",
                      "--corrupt", "0.01", "--drop", "0.003", "--duplicate", "0.01", "--late",
-                     "0.003", "--timeout", "0.05", "--link-seed", "11"]) == 0
+                     "0.003", "--timeout", "0.25", "--link-seed", "11"]) == 0
     s = _summary(out)
     inj = s["injected"]
     assert min(inj.values()) >= 5

@@ -166,6 +166,7 @@ class HostLink:
         self._queue: list[tuple[proto.Reply | proto.Info | proto.Error, float]] = []
         self._sent_at: dict[int, float] = {}
         self._late: list[tuple[proto.Reply, float]] = []
+        self._arrived = 0.0
         self.rtt_s: list[float] = []
         """Round-trip time of every cycle answered, in time or late [s] (send to arrival)."""
 
@@ -244,7 +245,7 @@ class HostLink:
         if deadline_s is None:
             deadline_s = time.monotonic() + timeout
         reply = self._wait(cycle.seq, deadline_s)
-        arrived = time.monotonic()
+        arrived = self._arrived if reply is not None else time.monotonic()
         if action == ACTION_LATE:  # its deadline has passed: now it goes out
             self.transport.send(wire)
             self.stats.frames_sent += 1
@@ -262,6 +263,7 @@ class HostLink:
                     if msg.seq == seq:
                         if msg.flags & proto.FLAG_GAP:
                             self.stats.gap_replies += 1
+                        self._arrived = at
                         return msg
                     if msg.flags & proto.FLAG_DUPLICATE:
                         self.stats.duplicate_replies += 1
