@@ -69,6 +69,11 @@ nav:
       - Faults: faults.md
       - Guards: guards.md
       - Firmware: firmware.md
+      - Controller as an FMU: fmu.md
+      - Processor/hardware in the loop: pil.md
+      - Serial protocol: protocol.md
+      - Robots: robots.md
+      - Tuning (rfpt tune): tuning.md
       - Tuning page (rfpt app): app.md
       - Benchmarks: benchmarks.md
   # the hook fills this section with one page per examples/gallery/*.py script
@@ -86,3 +91,6 @@ nav:
       - rfpt.faults: api/faults.md
       - rfpt.export: api/export.md
       - rfpt.app: api/app.md
+      - rfpt.tune: api/tune.md
+      - rfpt.robots: api/robots.md
+      - rfpt.pil: api/pil.md
