@@ -41,6 +41,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .._validate import ConfigError, number
 from ._common import (
     D_DDQ_DEF,
     D_DDQ_DEF_USED,
@@ -111,15 +112,10 @@ class ADRCConfig:
 
     def __post_init__(self) -> None:
         check_output_limits(self.u_min, self.u_max)
-        for name in ("b0", "omega_c", "omega_o", "dt"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ValueError(f"{name} must be a finite number, got {v!r}")
-        if self.b0 == 0.0:
-            raise ValueError(f"b0 must be nonzero, got {self.b0!r}")
+        if number("b0", self.b0) == 0.0:
+            raise ConfigError("b0", "nonzero", self.b0)
         for name in ("omega_c", "omega_o", "dt"):
-            if getattr(self, name) <= 0:
-                raise ValueError(f"{name} must be > 0, got {getattr(self, name)!r}")
+            number(name, getattr(self, name), gt=0.0)
 
     def pack(self) -> np.ndarray:
         """The flat parameter array the compiled step function reads."""

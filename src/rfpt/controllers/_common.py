@@ -14,33 +14,29 @@ import math
 import numpy as np
 from numba import njit
 
+from .._layout import Layout
+from .._validate import ConfigError, number
 from ..blocks import backward_acceleration, backward_velocity
 
 # --- diagnostics of the latest cycle (state[0:N_DIAG]) ------------------------------------
-D_Q_USED = 0
-"""Position the error rule used (filtered where the variant filters it)."""
-D_DQ_RAW = 1
-"""Velocity estimate before filtering (eq. 32a, or the measured one)."""
-D_DQ_USED = 2
-"""Velocity the error rule used."""
-D_DDQ_RAW = 3
-"""Realized-acceleration estimate before filtering (eq. 32b, or the measured one)."""
-D_DDQ_REAL_USED = 4
-"""Realized acceleration the deformation used (filtered where the variant filters it)."""
-D_DDQ_DES = 5
-"""Desired acceleration (eq. 14)."""
-D_DDQ_DEF = 6
-"""Deformed acceleration (eq. 15); equals the desired one where nothing deforms."""
-D_DDQ_DEF_USED = 7
-"""Previous deformed acceleration as the deformation saw it (filtered or delayed)."""
-D_FAULT = 8
-"""Fault code of the cycle (``FAULT_NONE`` when healthy)."""
-N_DIAG = 9
-
-DIAGNOSTIC_NAMES = (
-    "q_used", "dq_raw", "dq_used", "ddq_raw", "ddq_real_used", "ddq_des", "ddq_def",
-    "ddq_def_used", "fault",
+DIAGNOSTICS = Layout(
+    ("q_used", 1),  # position the error rule used (filtered where the variant filters it)
+    ("dq_raw", 1),  # velocity estimate before filtering (eq. 32a, or the measured one)
+    ("dq_used", 1),  # velocity the error rule used
+    ("ddq_raw", 1),  # realized-acceleration estimate before filtering (eq. 32b, or measured)
+    ("ddq_real_used", 1),  # realized acceleration the deformation used (filtered or delayed)
+    ("ddq_des", 1),  # desired acceleration (eq. 14)
+    ("ddq_def", 1),  # deformed acceleration (eq. 15); the desired one where nothing deforms
+    ("ddq_def_used", 1),  # previous deformed acceleration as the deformation saw it
+    ("fault", 1),  # fault code of the cycle (FAULT_NONE when healthy)
 )
+"""The diagnostics block every controller state starts with (``rfpt_diag_t`` of rfpt.h has
+this field order)."""
+(D_Q_USED, D_DQ_RAW, D_DQ_USED, D_DDQ_RAW, D_DDQ_REAL_USED, D_DDQ_DES, D_DDQ_DEF,
+ D_DDQ_DEF_USED, D_FAULT) = DIAGNOSTICS.offsets(*DIAGNOSTICS.fields)
+N_DIAG = DIAGNOSTICS.end
+
+DIAGNOSTIC_NAMES = tuple(DIAGNOSTICS.fields)
 
 # --- fault codes ---------------------------------------------------------------------------
 FAULT_NONE = 0
@@ -127,11 +123,10 @@ def estimate_derivatives(hist: np.ndarray, dt: float, source: int, dq_meas: floa
 
 def check_output_limits(u_min: object, u_max: object) -> None:
     """Validate a controller's output limits: numbers (``+-inf`` allowed), ``u_min < u_max``."""
-    for name, v in (("u_min", u_min), ("u_max", u_max)):
-        if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v):
-            raise ValueError(f"{name} must be a number, got {v!r}")
-    if not u_min < u_max:  # type: ignore[operator]
-        raise ValueError(f"u_min must be < u_max, got u_min={u_min!r}, u_max={u_max!r}")
+    lo = number("u_min", u_min, finite=False)
+    hi = number("u_max", u_max, finite=False)
+    if not lo < hi:
+        raise ConfigError("u_min", f"< u_max = {hi!r}", u_min)
 
 
 @njit(cache=True, error_model="numpy")

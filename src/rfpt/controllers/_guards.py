@@ -41,6 +41,12 @@ from dataclasses import dataclass
 
 from numba import njit
 
+from .._layout import Layout
+from .._validate import integer, number
+
+INT32_MAX = 2**31 - 1
+"""Largest cycle count a guard takes (an ``int32_t`` in the firmware)."""
+
 
 @dataclass(frozen=True)
 class Guards:
@@ -78,16 +84,10 @@ class Guards:
 
     def __post_init__(self) -> None:
         for name in ("max_jump", "max_deformation", "growth_floor", "max_error", "u_limit"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v) or v <= 0:
-                raise ValueError(f"guards.{name} must be a number > 0 (inf: off), got {v!r}")
+            number(f"guards.{name}", getattr(self, name), gt=0.0, finite=False)  # inf: off
         for name in ("growth_cycles", "max_saturated_cycles"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"guards.{name} must be an integer >= 1, got {v!r}")
-        v = self.rearm_cycles
-        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-            raise ValueError(f"guards.rearm_cycles must be an integer >= 0, got {v!r}")
+            integer(f"guards.{name}", getattr(self, name), ge=1, le=INT32_MAX)
+        integer("guards.rearm_cycles", self.rearm_cycles, ge=0, le=INT32_MAX)
 
     @property
     def active(self) -> bool:
@@ -97,21 +97,20 @@ class Guards:
 
     def pack(self) -> list[float]:
         """The guard entries of the controller's parameter array (layout ``G_*``)."""
-        return [self.max_jump, self.max_deformation, self.growth_floor,
-                float(self.growth_cycles), self.max_error, self.u_limit,
-                float(self.max_saturated_cycles), float(self.rearm_cycles)]
+        return [float(getattr(self, name)) for name in GUARD_FIELDS.fields]
 
 
-# layout of the packed guards (relative to the controller's guard offset)
-G_MAX_JUMP = 0
-G_MAX_DEFORMATION = 1
-G_GROWTH_FLOOR = 2
-G_GROWTH_CYCLES = 3
-G_MAX_ERROR = 4
-G_U_LIMIT = 5
-G_MAX_SATURATED = 6
-G_REARM_CYCLES = 7
-N_GUARDS = 8
+GUARD_FIELDS = Layout(
+    ("max_jump", 1), ("max_deformation", 1), ("growth_floor", 1), ("growth_cycles", 1),
+    ("max_error", 1), ("u_limit", 1), ("max_saturated_cycles", 1), ("rearm_cycles", 1),
+)
+"""Packed guards, relative to the controller's guard offset (``rfpt_guards_t`` of rfpt.h has
+this field order); the names are the :class:`Guards` attributes."""
+(G_MAX_JUMP, G_MAX_DEFORMATION, G_GROWTH_FLOOR, G_GROWTH_CYCLES, G_MAX_ERROR, G_U_LIMIT,
+ G_MAX_SATURATED, G_REARM_CYCLES) = GUARD_FIELDS.offsets(*GUARD_FIELDS.fields)
+N_GUARDS = GUARD_FIELDS.size
+GUARD_INTEGER_FIELDS = ("growth_cycles", "max_saturated_cycles", "rearm_cycles")
+"""Guards that count cycles (``int32_t`` in C)."""
 
 
 @njit(cache=True, error_model="numpy", inline="always")

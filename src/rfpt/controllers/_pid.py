@@ -39,6 +39,7 @@ from typing import Literal
 import numpy as np
 from numba import njit
 
+from .._validate import choice, number
 from ..blocks import integrate_error
 from ._common import (
     D_DDQ_DEF,
@@ -70,18 +71,6 @@ S_D = S_INTEGRAL + 1  # D-term
 S_X_PREV = S_D + 1  # x_{k-1}
 S_U_LAST = S_X_PREV + 1
 N_STATE = S_U_LAST + 1
-
-
-def _number(name: str, v: object, *, positive: bool = False, nonneg: bool = False,
-            allow_inf: bool = False) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v) or (
-            math.isinf(v) and not allow_inf):
-        raise ValueError(f"{name} must be a finite number, got {v!r}")
-    if positive and not v > 0:
-        raise ValueError(f"{name} must be > 0, got {v!r}")
-    if nonneg and not v >= 0:
-        raise ValueError(f"{name} must be >= 0, got {v!r}")
-    return float(v)
 
 
 @dataclass(frozen=True)
@@ -124,19 +113,14 @@ class PIDConfig:
     derivative_on: Literal["error", "measurement"] = "error"
 
     def __post_init__(self) -> None:
-        for name in ("k_p", "k_i", "k_d"):
-            _number(name, getattr(self, name), nonneg=True)
-        _number("dt", self.dt, positive=True)
-        _number("derivative_filter_tau", self.derivative_filter_tau, nonneg=True)
+        for name in ("k_p", "k_i", "k_d", "derivative_filter_tau"):
+            number(name, getattr(self, name), ge=0.0)
+        number("dt", self.dt, gt=0.0)
         check_output_limits(self.u_min, self.u_max)
-        if self.anti_windup not in ANTI_WINDUP:
-            raise ValueError(f"anti_windup must be one of {sorted(ANTI_WINDUP)}, got "
-                             f"{self.anti_windup!r}")
-        if self.derivative_on not in DERIVATIVE_ON:
-            raise ValueError(f"derivative_on must be one of {sorted(DERIVATIVE_ON)}, got "
-                             f"{self.derivative_on!r}")
+        choice("anti_windup", self.anti_windup, ANTI_WINDUP)
+        choice("derivative_on", self.derivative_on, DERIVATIVE_ON)
         if self.tracking_time is not None:
-            _number("tracking_time", self.tracking_time, positive=True)
+            number("tracking_time", self.tracking_time, gt=0.0)
 
     @classmethod
     def pole_placement(cls, lambda_: float, mass: float, damping: float, stiffness: float,
@@ -144,8 +128,8 @@ class PIDConfig:
         """Gains that put the closed loop of ``mass q'' + damping q' + stiffness q = u`` at a
         triple pole ``-lambda_``: ``mass s^3 + (damping + K_d) s^2 + (stiffness + K_p) s + K_i
         = mass (s + lambda_)^3`` (gains clipped at 0); ``kwargs`` go to the config."""
-        _number("lambda_", lambda_, positive=True)
-        _number("mass", mass, positive=True)
+        number("lambda_", lambda_, gt=0.0)
+        number("mass", mass, gt=0.0)
         k_p = max(3.0 * lambda_**2 * mass - stiffness, 0.0)
         k_d = max(3.0 * lambda_ * mass - damping, 0.0)
         return cls(k_p=k_p, k_i=lambda_**3 * mass, k_d=k_d, **kwargs)  # type: ignore[arg-type]

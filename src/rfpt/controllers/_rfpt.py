@@ -38,6 +38,8 @@ from typing import Literal
 import numpy as np
 from numba import njit
 
+from .._layout import Layout
+from .._validate import ConfigError, choice, integer, number, sign
 from ..blocks import (
     MAX_ORDER,
     compartment_chain_step,
@@ -115,50 +117,57 @@ MODELS = {"van_der_pol": MODEL_VAN_DER_POL, "affine": MODEL_AFFINE}
 MODEL_PARAMETERS = {"van_der_pol": ("k", "a", "b1", "b2", "m"), "affine": ("a_m", "b_m")}
 MAX_MODEL_PARAMS = 5
 
-# --- parameter layout -----------------------------------------------------------------------
-P_VARIANT = 0
-P_ORDER = 1
-P_K_C = 2
-P_B_C = 3
-P_A_C = 4
-P_DT = 5
-P_FILTER_POSITION = 6
-P_FILTER_VELOCITY = 7
-P_DERIVATIVES = 8
-P_MODEL_KIND = 9
-P_MODEL = 10  # MAX_MODEL_PARAMS entries
-P_GAINS = P_MODEL + MAX_MODEL_PARAMS  # MAX_ORDER entries
-P_FILTER_QV = P_GAINS + MAX_ORDER  # 6 entries: phi00, phi10, phi11, gamma0, gamma1, 1/tau
-P_FILTER_ACC = P_FILTER_QV + 6  # 6 entries, same order, for the acceleration pair
-P_ADAPTIVE = P_FILTER_ACC + 6  # 1: deform (RFPT); 0: q_def = q_des (plain computed torque)
-P_LOWPASS_QV = P_ADAPTIVE + 1  # 3 entries: phi, gamma, 1/tau of the first-order low-pass
-P_LOWPASS_ACC = P_LOWPASS_QV + 3  # 3 entries, same order, for the acceleration pair
-P_DELAY = P_LOWPASS_ACC + 3  # delay line length [samples] of lowpass_delay
-P_GUARDS = P_DELAY + 1  # N_GUARDS entries: the runtime guards (layout G_* of _guards)
-N_PARAMS = P_GUARDS + N_GUARDS
+# --- parameter layout (declared once: the constants, the C struct order of rfpt.h and the
+# exported header all derive from it; the firmware implements the fields up to the guards) ---
+PARAMS = Layout(
+    ("variant", 1), ("order", 1), ("k_c", 1), ("b_c", 1), ("a_c", 1), ("dt", 1),
+    ("filter_position", 1), ("filter_velocity", 1), ("derivatives", 1), ("model_kind", 1),
+    ("model", MAX_MODEL_PARAMS),
+    ("gains", MAX_ORDER),
+    ("filter_qv", 6),  # phi00, phi10, phi11, gamma0, gamma1, 1/tau of a double compartment
+    ("filter_acc", 6),  # same order, for the acceleration pair
+    ("adaptive", 1),  # 1: deform (RFPT); 0: q_def = q_des (plain computed torque)
+    ("guards", N_GUARDS),  # the runtime guards (layout G_* of _guards)
+    ("lowpass_qv", 3),  # phi, gamma, 1/tau of the first-order low-pass of lowpass_delay
+    ("lowpass_acc", 3),  # same order, for the acceleration pair
+    ("delay", 1),  # delay line length [samples] of lowpass_delay
+)
+"""Packed RFPT parameters; ``rfpt_params_t`` in firmware/include/rfpt.h has this field order
+up to ``guards`` (:data:`FIRMWARE_FIELDS`)."""
+FIRMWARE_FIELDS = PARAMS.fields[:PARAMS.fields.index("guards") + 1]
+"""Parameter fields the C firmware implements (``lowpass_delay`` is Python only)."""
+(P_VARIANT, P_ORDER, P_K_C, P_B_C, P_A_C, P_DT, P_FILTER_POSITION, P_FILTER_VELOCITY,
+ P_DERIVATIVES, P_MODEL_KIND, P_MODEL, P_GAINS, P_FILTER_QV, P_FILTER_ACC, P_ADAPTIVE,
+ P_GUARDS, P_LOWPASS_QV, P_LOWPASS_ACC, P_DELAY) = PARAMS.offsets(*PARAMS.fields)
+N_PARAMS = PARAMS.end
 
 # --- state layout (after the diagnostics block) -----------------------------------------------
-S_HIST = N_DIAG  # HISTORY entries, newest first
-S_STARTED = S_HIST + HISTORY
-S_U_LAST = S_STARTED + 1
-S_DEF_PREV = S_U_LAST + 1
-S_INTEGRALS = S_DEF_PREV + 1  # MAX_ORDER - 2 entries
-S_F_Q = S_INTEGRALS + MAX_ORDER - 2  # 2 entries each below
-S_F_DQ = S_F_Q + 2
-S_F_QN = S_F_DQ + 2
-S_F_DQN = S_F_QN + 2
-S_F_DEF = S_F_DQN + 2
-S_F_REAL = S_F_DEF + 2
-S_MISSED = S_F_REAL + 2  # consecutive non-finite samples
-S_FALLBACK = S_MISSED + 1  # 1: a divergence fault switched the adaptation off
-S_GROWTH = S_FALLBACK + 1  # consecutive cycles of growing |q_def - q_des|
-S_DEVIATION = S_GROWTH + 1  # |q_def - q_des| of the previous cycle
-S_SATURATED = S_DEVIATION + 1  # consecutive saturated cycles
-S_DELAY_Q = S_SATURATED + 1  # MAX_DELAY_SAMPLES + 1 entries each: delay lines of lowpass_delay
-S_DELAY_DQ = S_DELAY_Q + MAX_DELAY_SAMPLES + 1
-S_DELAY_DEF = S_DELAY_DQ + MAX_DELAY_SAMPLES + 1
-S_DELAY_REAL = S_DELAY_DEF + MAX_DELAY_SAMPLES + 1
-N_CORE = S_DELAY_REAL + MAX_DELAY_SAMPLES + 1
+CORE = Layout(
+    ("hist", HISTORY),  # positions, newest first
+    ("started", 1),
+    ("u_last", 1),  # last valid output
+    ("def_prev", 1),  # q_def of the previous cycle
+    ("integrals", MAX_ORDER - 2),  # int e, int int e, ...
+    ("f_q", 2), ("f_dq", 2), ("f_qn", 2), ("f_dqn", 2), ("f_def", 2), ("f_real", 2),  # [S1, S2]
+    ("missed", 1),  # consecutive non-finite samples
+    ("fallback", 1),  # > 0: a divergence fault switched the adaptation off (cycles since)
+    ("growth", 1),  # consecutive cycles of growing |q_def - q_des|
+    ("deviation", 1),  # |q_def - q_des| of the previous cycle
+    ("saturated", 1),  # consecutive saturated cycles
+    ("delay_q", MAX_DELAY_SAMPLES + 1),  # delay lines of lowpass_delay
+    ("delay_dq", MAX_DELAY_SAMPLES + 1),
+    ("delay_def", MAX_DELAY_SAMPLES + 1),
+    ("delay_real", MAX_DELAY_SAMPLES + 1),
+    start=N_DIAG,
+)
+"""The RFPT state after the diagnostics block; ``rfpt_core_t`` in rfpt.h has this field order
+up to ``saturated`` (the delay lines are Python only)."""
+FIRMWARE_STATE_FIELDS = CORE.fields[:CORE.fields.index("saturated") + 1]
+"""State fields of ``rfpt_core_t``."""
+(S_HIST, S_STARTED, S_U_LAST, S_DEF_PREV, S_INTEGRALS, S_F_Q, S_F_DQ, S_F_QN, S_F_DQN, S_F_DEF,
+ S_F_REAL, S_MISSED, S_FALLBACK, S_GROWTH, S_DEVIATION, S_SATURATED, S_DELAY_Q, S_DELAY_DQ,
+ S_DELAY_DEF, S_DELAY_REAL) = CORE.offsets(*CORE.fields)
+N_CORE = CORE.end
 S_BACKUP = N_CORE  # N_CORE entries: the state before the cycle, to roll back a bad cycle
 N_STATE = 2 * N_CORE
 
@@ -231,29 +240,16 @@ class RFPTConfig:
     def __post_init__(self) -> None:
         if not isinstance(self.guards, Guards):
             raise ValueError(f"guards must be a Guards, got {type(self.guards).__name__}")
-        _positive("lambda_", self.lambda_)
-        _positive("k_c", self.k_c)
-        _positive("a_c", self.a_c)
-        _positive("dt", self.dt)
-        _positive("tau", self.tau)
+        for name in ("lambda_", "k_c", "a_c", "dt", "tau"):
+            number(name, getattr(self, name), gt=0.0)
         if self.tau_acc is not None:
-            _positive("tau_acc", self.tau_acc)
-        if not (isinstance(self.delay_samples, int) and not isinstance(self.delay_samples, bool)
-                and 0 <= self.delay_samples <= MAX_DELAY_SAMPLES):
-            raise ValueError(f"delay_samples must be an integer in 0..{MAX_DELAY_SAMPLES}, got "
-                             f"{self.delay_samples!r}")
-        if self.b_c not in (-1, 1, -1.0, 1.0):
-            raise ValueError(f"b_c must be -1 or +1, got {self.b_c!r}")
-        if self.variant not in VARIANTS:
-            raise ValueError(f"variant must be one of {sorted(VARIANTS)}, got {self.variant!r}")
-        if not (isinstance(self.order, int) and 1 <= self.order <= MAX_ORDER):
-            raise ValueError(f"order must be an integer in 1..{MAX_ORDER}, got {self.order!r}")
-        if self.discretization not in ("exact", "euler"):
-            raise ValueError(f"discretization must be 'exact' or 'euler', got "
-                             f"{self.discretization!r}")
-        if self.derivatives not in DERIVATIVE_SOURCES:
-            raise ValueError(f"derivatives must be one of {sorted(DERIVATIVE_SOURCES)}, got "
-                             f"{self.derivatives!r}")
+            number("tau_acc", self.tau_acc, gt=0.0)
+        integer("delay_samples", self.delay_samples, ge=0, le=MAX_DELAY_SAMPLES)
+        sign("b_c", self.b_c)
+        choice("variant", self.variant, VARIANTS)
+        integer("order", self.order, ge=1, le=MAX_ORDER)
+        choice("discretization", self.discretization, ("exact", "euler"))
+        choice("derivatives", self.derivatives, DERIVATIVE_SOURCES)
         check_model(self.model, self.model_params)
 
     def pack(self) -> np.ndarray:
@@ -263,22 +259,14 @@ class RFPTConfig:
 
 def check_model(model: str, model_params: dict) -> None:
     """Validate an approximate model's name and parameters (errors name the field)."""
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {sorted(MODELS)}, got {model!r}")
+    choice("model", model, MODELS)
     names = MODEL_PARAMETERS[model]
-    if set(model_params) != set(names):
-        raise ValueError(f"model_params for model {model!r} must have exactly the keys "
-                         f"{list(names)}, got {sorted(model_params)}")
+    if not isinstance(model_params, dict) or set(model_params) != set(names):
+        keys = sorted(model_params) if isinstance(model_params, dict) else model_params
+        raise ConfigError("model_params", f"a table with exactly the keys {list(names)} "
+                          f"for model {model!r}", keys)
     for name in names:
-        v = model_params[name]
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise ValueError(f"model_params.{name} must be a finite number, got {v!r}")
-
-
-def _positive(name: str, value: object) -> None:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
-            value) or value <= 0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+        number(f"model_params.{name}", model_params[name])
 
 
 def _filter_coefficients(tau: float, dt: float, method: str) -> list[float]:

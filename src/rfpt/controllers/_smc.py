@@ -33,6 +33,7 @@ from typing import Literal
 import numpy as np
 from numba import njit
 
+from .._validate import choice, number
 from ..blocks import compartment_chain_step, discretize_compartments
 from ..plants import inverse_model
 from ._common import (
@@ -119,20 +120,12 @@ class SMCConfig:
 
     def __post_init__(self) -> None:
         for name in ("lambda_", "k", "phi", "k1", "k2", "dt", "velocity_filter_tau"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ValueError(f"{name} must be a finite number, got {v!r}")
-            if name in ("lambda_", "phi", "dt") and v <= 0:
-                raise ValueError(f"{name} must be > 0, got {v!r}")
-            if v < 0:
-                raise ValueError(f"{name} must be >= 0, got {v!r}")
+            positive = name in ("lambda_", "phi", "dt")
+            number(name, getattr(self, name), gt=0.0 if positive else None,
+                   ge=None if positive else 0.0)
         check_output_limits(self.u_min, self.u_max)
-        if self.switching not in SWITCHING:
-            raise ValueError(f"switching must be one of {sorted(SWITCHING)}, got "
-                             f"{self.switching!r}")
-        if self.derivatives not in DERIVATIVE_SOURCES:
-            raise ValueError(f"derivatives must be one of {sorted(DERIVATIVE_SOURCES)}, got "
-                             f"{self.derivatives!r}")
+        choice("switching", self.switching, SWITCHING)
+        choice("derivatives", self.derivatives, DERIVATIVE_SOURCES)
         check_model(self.model, self.model_params)
 
     def reaching_time(self, s0: float) -> float:
