@@ -19,9 +19,20 @@ import pytest
 
 from rfpt.blocks import discretize_compartments
 from rfpt.cli import main as cli_main
-from rfpt.controllers import CTCConfig, RFPTConfig
+from rfpt.controllers import (
+    FAULT_ADAPTATION_OFF,
+    FAULT_DEFORMATION_BOUND,
+    FAULT_DEFORMATION_DIVERGING,
+    FAULT_IMPLAUSIBLE_MEASUREMENT,
+    FAULT_MEASUREMENT_LOST,
+    FAULT_NONFINITE_MEASUREMENT,
+    FAULT_TRACKING_ERROR,
+    CTCConfig,
+    RFPTConfig,
+)
 from rfpt.controllers._rfpt import P_FILTER_ACC, P_K_C
 from rfpt.export import (
+    FIRMWARE_PARAMS,
     HEADER_NAME,
     PWM_TOLERANCE_FLOAT,
     TOLERANCE_DOUBLE,
@@ -57,7 +68,7 @@ def golden_dir(tmp_path_factory) -> Path:
     """Headers and golden vectors of the firmware scenario set."""
     out = tmp_path_factory.mktemp("golden")
     folders = export_golden_set(out)
-    assert len(folders) == 2
+    assert len(folders) == 4
     return out
 
 
@@ -74,28 +85,48 @@ def _lib(header: Path, precision: str, build_dir: Path) -> HostController:
     return HostController(build_host_library(header, precision, build_dir))
 
 
-@pytest.fixture(scope="session", params=["vdp", "motor"])
+@pytest.fixture(scope="session", params=["vdp", "motor", "faults_vdp_guarded",
+                                        "faults_vdp_bc_sign_error"])
 def case(request, golden_dir):
     """(folder, golden vectors) of one scenario."""
     dirs = _scenario_dirs(golden_dir)
-    folder = next(d for d in dirs if d.name.startswith("vdp") == (request.param == "vdp"))
+    prefix = {"vdp": "vdp_", "motor": "motor"}.get(request.param, request.param)
+    folder = next(d for d in dirs if d.name.startswith(prefix))
     return folder, load_golden(folder / "golden.npz")
 
 
 def test_golden_set_covers_both_outputs(golden_dir):
     kinds = {}
     for d in _scenario_dirs(golden_dir):
+        if d.name.startswith("faults_"):
+            continue
         g = load_golden(d / "golden.npz")
         assert g.n >= 10000 and np.all(np.isfinite(g.u))  # whole runs, every cycle
         kinds[d.name] = g.drive
     # one force output (van der Pol, eq. 31 model) and one PWM output (eq. 33-34)
     assert sorted(v is None for v in kinds.values()) == [False, True]
     motor = next(load_golden(d / "golden.npz") for d in _scenario_dirs(golden_dir)
-                 if kinds[d.name] is not None)
+                 if kinds.get(d.name) is not None)
     assert np.any(motor.pwm > 0) and np.any(motor.pwm < 0)
-    header = (next(d for d in _scenario_dirs(golden_dir) if kinds[d.name]) / HEADER_NAME)
+    header = (next(d for d in _scenario_dirs(golden_dir) if kinds.get(d.name)) / HEADER_NAME)
     assert "#define RFPT_CONFIG_PWM_MAX 255" in header.read_text()
     assert "RFPT_CONFIG_POSITION_PER_COUNT" in header.read_text()
+
+
+def test_golden_set_holds_guarded_fault_sequences(golden_dir):
+    """Dropout, stuck, spike, NaN and saturation, and the wrong sign of B_c, with the guards on:
+    every guard fault code the Python controller raised is in the vectors the C must match."""
+    codes = set()
+    for name in ("faults_vdp_guarded", "faults_vdp_bc_sign_error"):
+        g = load_golden(golden_dir / name / "golden.npz")
+        assert np.all(np.isfinite(g.u))
+        codes |= set(np.unique(g.fault).tolist())
+    assert {FAULT_NONFINITE_MEASUREMENT, FAULT_MEASUREMENT_LOST, FAULT_IMPLAUSIBLE_MEASUREMENT,
+            FAULT_DEFORMATION_BOUND, FAULT_DEFORMATION_DIVERGING, FAULT_TRACKING_ERROR,
+            FAULT_ADAPTATION_OFF} <= codes
+    bc = load_golden(golden_dir / "faults_vdp_bc_sign_error" / "golden.npz")
+    first = int(np.argmax(bc.fault == FAULT_DEFORMATION_BOUND))
+    assert 0 < first < 20 and np.all(np.abs(bc.u) < 3000.0)  # flagged within the limits
 
 
 def test_compiled_parameters_are_the_python_ones(case, build_dir):
@@ -118,6 +149,7 @@ def test_double_build_replays_python(case, build_dir):
     assert np.max(np.abs(out.u[big] - g.u[big]) / np.abs(g.u[big])) <= TOLERANCE_DOUBLE
     np.testing.assert_allclose(out.ddq_def, g.ddq_def, rtol=1e-9, atol=1e-9 * g.full_scale)
     np.testing.assert_array_equal(out.fault, g.fault)
+    np.testing.assert_array_equal(out.u, g.u)  # bit-equal: the same IEEE operations
     if g.drive is not None:
         np.testing.assert_array_equal(out.pwm, g.pwm)
 
@@ -231,7 +263,7 @@ def test_header_literals_are_exact_and_input_is_checked():
     for x in (0.1, -1.0, 1e-300, 9e-6, 2.0**-1074):
         assert float.fromhex(c_literal(x)) == x
     p = packed_parameters(RFPTConfig())
-    with pytest.raises(ValueError, match="33 entries"):
+    with pytest.raises(ValueError, match=f"{FIRMWARE_PARAMS} entries"):
         render_c_header(p[:-1])
     bad = p.copy()
     bad[P_K_C] = math.inf
@@ -276,7 +308,7 @@ def test_cortex_m7_replay_matches(golden_dir, build_dir):
     assert float(m[3]) <= TOLERANCE_DOUBLE and float(m[4]) <= TOLERANCE_FLOAT
     # footprint targets: rfpt_step stack <= 512 B (measured on the target), code <= 8 KB
     stacks = [int(s) for s in re.findall(r"rfpt_step stack (\d+) B", proc.stdout)]
-    assert len(stacks) == 4 and max(stacks) <= 512
+    assert len(stacks) == 2 * len(_scenario_dirs(golden_dir)) and max(stacks) <= 512
     for size in (build_dir / "target").glob("*/*/size-controller.txt"):
         text, data, bss = map(int, size.read_text().splitlines()[1].split()[:3])
         assert text <= 8192 and data == 0 and bss == 0

@@ -114,14 +114,15 @@ def test_bad_guard_values_are_named(field, value):
         Guards(**{field: value})
 
 
-def test_scenario_guards_table_and_firmware_refusal(tmp_path):
+def test_scenario_guards_table_exports_to_c(tmp_path):
     sc = rfpt.load_scenario("vdp_double_compartment_noisy")
     g = sc.with_overrides({"controller.guards.max_deformation": 3000.0}).controller.guards
     assert g.max_deformation == 3000.0 and math.isinf(g.max_jump)
     from rfpt.export import export_c_header
 
-    with pytest.raises(ValueError, match="controller.guards"):
-        export_c_header(with_guards(sc, g).controller, tmp_path / "x.h")
+    text = export_c_header(with_guards(sc, g).controller, tmp_path / "x.h").read_text()
+    assert ".max_deformation = 0x1.7700000000000p+11" in text  # 3000.0, exact
+    assert ".max_jump = INFINITY" in text  # a guard off
 
 
 def test_rearm_switches_the_adaptation_back_on():

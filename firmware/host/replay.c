@@ -45,7 +45,18 @@ void rfpt_host_params(double *out)
         }
     }
     out[k++] = params.adaptive;
+    out[k++] = params.guards.max_jump;
+    out[k++] = params.guards.max_deformation;
+    out[k++] = params.guards.growth_floor;
+    out[k++] = params.guards.growth_cycles;
+    out[k++] = params.guards.max_error;
+    out[k++] = params.guards.u_limit;
+    out[k++] = params.guards.max_saturated_cycles;
+    out[k++] = params.guards.rearm_cycles;
 }
+
+/* rfpt_params_check of the compiled parameters (enum rfpt_status) */
+int rfpt_host_check(void) { return rfpt_params_check(&params); }
 
 /* number of packed parameters the header declares */
 int rfpt_host_n_packed(void) { return RFPT_CONFIG_N_PACKED; }
@@ -60,7 +71,7 @@ void rfpt_host_replay(const double *in, long n, int32_t pwm_max, int32_t polarit
 {
     rfpt_state_t s;
     long k;
-    rfpt_init(&s);
+    rfpt_init(&s, &params);
     for (k = 0; k < n; ++k) {
         const double *r = in + 6 * k;
         RFPT_REAL uk;
@@ -116,7 +127,7 @@ double rfpt_host_time(const double *in, long n, int repeats, void *work)
         struct timespec t0, t1;
         RFPT_REAL acc = 0;
         double ns;
-        rfpt_init(&s);
+        rfpt_init(&s, &params);
         clock_gettime(CLOCK_MONOTONIC, &t0);
         for (k = 0; k < n; ++k) {
             const RFPT_REAL *x = w + 6 * k;
@@ -141,7 +152,7 @@ int32_t rfpt_host_pwm(double q_cmd, int32_t pwm_max, int32_t polarity)
 /* per-step use from the host (closed loop with a simulated plant): caller-owned state */
 int rfpt_host_state_size(void) { return (int)sizeof(rfpt_state_t); }
 
-void rfpt_host_state_init(void *state) { rfpt_init((rfpt_state_t *)state); }
+int rfpt_host_state_init(void *state) { return rfpt_init((rfpt_state_t *)state, &params); }
 
 double rfpt_host_step(void *state, double q, double dq, double ddq, double q_nom, double dq_nom,
                       double ddq_nom)

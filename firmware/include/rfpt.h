@@ -17,7 +17,7 @@
  *
  *   static const rfpt_params_t params = RFPT_CONFIG_INIT;   // from rfpt_config.h
  *   static rfpt_state_t ctrl;
- *   rfpt_init(&ctrl);                                        // once, before the first cycle
+ *   if (rfpt_init(&ctrl, &params) != RFPT_OK) halt();       // once: checks the parameters
  *   ...
  *   // at the control instant t_k (timer interrupt):
  *   q   = encoder_count * RFPT_CONFIG_RAD_PER_COUNT;         // 1. sample the position
@@ -32,6 +32,23 @@
  * fault is RFPT_FAULT_MEASUREMENT_LOST and the next valid sample restarts from a quiet past.  A
  * cycle whose result is not finite is discarded (state unchanged, last valid output returned,
  * RFPT_FAULT_NONFINITE_OUTPUT).
+ *
+ * Checked API.  rfpt_params_check() validates a parameter block (order range, B_c = +-1, finite
+ * positive K_c/A_c/dt, known variant, derivative source and model, finite coefficients, guard
+ * bounds); rfpt_init() and rfpt_set_params() call it and arm the state only for a block that
+ * passed (the state remembers which block).  rfpt_step() with a block other than the one its
+ * state was armed with (or an unarmed state) holds the last valid output (0 before any) and
+ * flags RFPT_FAULT_INVALID_PARAMETERS without reading the block; with the armed block it never
+ * reads or writes out of bounds (fuzzed under AddressSanitizer and UndefinedBehaviorSanitizer,
+ * tests/test_firmware_safety.py).  Do not modify an armed block in place: build the new one and
+ * pass it to rfpt_set_params().
+ *
+ * Runtime guards (rfpt.controllers._guards, docs/guards.md): the same rules and fault codes as
+ * Python.  An implausible jump of the sample (guards.max_jump) is bridged like a NaN sample;
+ * a divergence of the deformation (max_deformation, growth_floor/growth_cycles), a tracking
+ * error beyond max_error, or more than max_saturated_cycles saturated outputs (|Q| >= u_limit)
+ * switch the adaptation off (plain computed torque, RFPT_FAULT_ADAPTATION_OFF every cycle)
+ * for rearm_cycles cycles (0: until rfpt_init).  INFINITY switches a bound off.
  */
 #ifndef RFPT_H
 #define RFPT_H
@@ -80,7 +97,32 @@ enum rfpt_fault {
     RFPT_FAULT_NONE = 0,
     RFPT_FAULT_NONFINITE_MEASUREMENT = 1,
     RFPT_FAULT_NONFINITE_OUTPUT = 2,
-    RFPT_FAULT_MEASUREMENT_LOST = 3
+    RFPT_FAULT_MEASUREMENT_LOST = 3,
+    RFPT_FAULT_IMPLAUSIBLE_MEASUREMENT = 4,
+    RFPT_FAULT_DEFORMATION_BOUND = 5,
+    RFPT_FAULT_DEFORMATION_DIVERGING = 6,
+    RFPT_FAULT_TRACKING_ERROR = 7,
+    RFPT_FAULT_SATURATED = 8,
+    RFPT_FAULT_ADAPTATION_OFF = 9,
+    RFPT_FAULT_INVALID_PARAMETERS = 10
+};
+
+/* What rfpt_params_check() found wrong (the first field that fails), RFPT_OK otherwise. */
+enum rfpt_status {
+    RFPT_OK = 0,
+    RFPT_ERR_NULL = 1,        /* a NULL pointer */
+    RFPT_ERR_VARIANT = 2,     /* variant not one of enum rfpt_variant */
+    RFPT_ERR_ORDER = 3,       /* order outside 1..RFPT_MAX_ORDER */
+    RFPT_ERR_K_C = 4,         /* K_c not finite and > 0 */
+    RFPT_ERR_B_C = 5,         /* B_c not -1 or +1 */
+    RFPT_ERR_A_C = 6,         /* A_c not finite and > 0 */
+    RFPT_ERR_DT = 7,          /* dt not finite and > 0 */
+    RFPT_ERR_FLAG = 8,        /* filter_position, filter_velocity or adaptive not 0 or 1 */
+    RFPT_ERR_DERIVATIVES = 9, /* derivatives not one of enum rfpt_derivatives */
+    RFPT_ERR_MODEL = 10,      /* model_kind unknown (and no model_fn) */
+    RFPT_ERR_COEFFICIENTS = 11, /* a model parameter, gain or compartment coefficient not
+                                 * finite, or a compartment's inv_tau not > 0 */
+    RFPT_ERR_GUARDS = 12      /* a guard bound NaN or <= 0, or a cycle count out of range */
 };
 
 /*
@@ -97,7 +139,21 @@ typedef struct {
     RFPT_REAL inv_tau; /* 1/tau [1/s]: the output is S_2 / tau (eq. 29) */
 } rfpt_compartment_t;
 
-/* Parameters; field order = the Python parameter layout P_* (rfpt.controllers._rfpt). */
+/* Runtime guards; field order = rfpt.controllers._guards.GUARD_FIELDS.  Bounds > 0, INFINITY
+ * switches one off; growth_cycles, max_saturated_cycles >= 1; rearm_cycles >= 0. */
+typedef struct {
+    RFPT_REAL max_jump;           /* largest plausible |q_k - q_(k-1)| [m or rad] */
+    RFPT_REAL max_deformation;    /* largest plausible |q_def - q_des| */
+    RFPT_REAL growth_floor;       /* |q_def - q_des| above which sustained growth trips */
+    int32_t growth_cycles;        /* consecutive growing cycles that trip */
+    RFPT_REAL max_error;          /* largest plausible tracking error |e| */
+    RFPT_REAL u_limit;            /* |Q| counted as saturated */
+    int32_t max_saturated_cycles; /* consecutive saturated cycles tolerated */
+    int32_t rearm_cycles;         /* cycles in the fallback before the adaptation re-arms */
+} rfpt_guards_t;
+
+/* Parameters; field order = the Python parameter layout rfpt.controllers._rfpt.PARAMS (up to
+ * the guards: the fields the firmware implements). */
 typedef struct {
     int32_t variant;          /* enum rfpt_variant */
     int32_t order;            /* prescription order, 1..RFPT_MAX_ORDER (3: eq. 14) */
@@ -114,6 +170,7 @@ typedef struct {
     rfpt_compartment_t filter_qv;    /* compartments on q, dq (and q_N, dq_N when aligned) */
     rfpt_compartment_t filter_acc;   /* compartments on the (q_def, q_real) pair */
     int32_t adaptive;         /* 1: deformation eq. 15 (RFPT); 0: q_def = q_des (plain CTC) */
+    rfpt_guards_t guards;     /* runtime guards (all INFINITY: off) */
     rfpt_model_fn model_fn;   /* optional hook, NULL: model_kind */
 } rfpt_params_t;
 
@@ -123,7 +180,8 @@ typedef struct {
     int32_t fault; /* enum rfpt_fault */
 } rfpt_diag_t;
 
-/* What one cycle updates; committed only when the cycle's result is finite. */
+/* What one cycle updates; committed only when the cycle's result is finite.  Field order =
+ * rfpt.controllers._rfpt.CORE (up to saturated). */
 typedef struct {
     RFPT_REAL hist[RFPT_HISTORY]; /* positions, newest first */
     int32_t started;
@@ -131,7 +189,11 @@ typedef struct {
     RFPT_REAL def_prev;           /* q_def of the previous cycle */
     RFPT_REAL integrals[RFPT_MAX_ORDER - 2]; /* int e, int int e, ... */
     RFPT_REAL f_q[2], f_dq[2], f_qn[2], f_dqn[2], f_def[2], f_real[2]; /* [S_1, S_2] each */
-    int32_t missed;               /* consecutive non-finite samples */
+    int32_t missed;               /* consecutive non-finite (or implausible) samples */
+    int32_t fallback;             /* > 0: adaptation off, cycles since the divergence fault */
+    int32_t growth;               /* consecutive cycles of growing |q_def - q_des| */
+    RFPT_REAL deviation;          /* |q_def - q_des| of the previous cycle */
+    int32_t saturated;            /* consecutive saturated cycles */
 } rfpt_core_t;
 
 /* One controller instance (the diagnostics are state too: a substituted sample reuses the
@@ -139,10 +201,25 @@ typedef struct {
 typedef struct {
     rfpt_core_t core;
     rfpt_diag_t diag;
+    const rfpt_params_t *armed; /* the block rfpt_init/rfpt_set_params checked; NULL: none */
 } rfpt_state_t;
 
-/* A fresh state: not started; history and filters are set at the first sample (quiet past). */
-void rfpt_init(rfpt_state_t *s);
+/* RFPT_OK, or the first problem of the parameter block (enum rfpt_status); never reads past
+ * the block. */
+int rfpt_params_check(const rfpt_params_t *p);
+
+/* A fresh state: not started; history and filters are set at the first sample (quiet past).
+ * Returns rfpt_params_check(p); the state is armed only when it is RFPT_OK. */
+int rfpt_init(rfpt_state_t *s, const rfpt_params_t *p);
+
+/*
+ * Change the parameters at run time (a retune, a new dt): checks the new block p first.
+ * RFPT_OK: the state stays armed, keeps its history, filters and guard counters, and drops the
+ * integrals the new order does not use; pass p to rfpt_step from the next cycle on.  Otherwise
+ * the state is left exactly as it was (keep stepping with the old block) and the status says
+ * why.
+ */
+int rfpt_set_params(rfpt_state_t *s, const rfpt_params_t *p);
 
 /*
  * One RFPT cycle; returns the control input Q (force [N], torque, or the PWM command of the

@@ -156,11 +156,127 @@ int32_t rfpt_pwm_signed(RFPT_REAL q_cmd, int32_t pwm_max, int32_t polarity)
     return (q_cmd >= RFPT_C(0.0)) ? polarity * duty : -polarity * duty;
 }
 
+/* ---- parameter check (controllers/_rfpt.py RFPTConfig, controllers/_guards.py Guards) --- */
+
+static int finite_positive(RFPT_REAL x)
+{
+    return isfinite(x) && x > RFPT_C(0.0);
+}
+
+static int compartment_ok(const rfpt_compartment_t *c)
+{
+    return isfinite(c->phi00) && isfinite(c->phi10) && isfinite(c->phi11) && isfinite(c->gamma0)
+           && isfinite(c->gamma1) && finite_positive(c->inv_tau);
+}
+
+static int bound_ok(RFPT_REAL x)
+{
+    return x > RFPT_C(0.0); /* NaN fails; +INFINITY: the guard is off */
+}
+
+int rfpt_params_check(const rfpt_params_t *p)
+{
+    int i;
+    if (p == NULL)
+        return RFPT_ERR_NULL;
+    if (p->variant < RFPT_VARIANT_EXACT_DELAY
+        || p->variant > RFPT_VARIANT_DOUBLE_COMPARTMENT_ALIGNED)
+        return RFPT_ERR_VARIANT;
+    if (p->order < 1 || p->order > RFPT_MAX_ORDER)
+        return RFPT_ERR_ORDER;
+    if (!finite_positive(p->k_c))
+        return RFPT_ERR_K_C;
+    if (!(p->b_c == RFPT_C(1.0) || p->b_c == RFPT_C(-1.0)))
+        return RFPT_ERR_B_C;
+    if (!finite_positive(p->a_c))
+        return RFPT_ERR_A_C;
+    if (!finite_positive(p->dt))
+        return RFPT_ERR_DT;
+    if ((p->filter_position != 0 && p->filter_position != 1)
+        || (p->filter_velocity != 0 && p->filter_velocity != 1)
+        || (p->adaptive != 0 && p->adaptive != 1))
+        return RFPT_ERR_FLAG;
+    if (p->derivatives != RFPT_DERIVATIVES_BACKWARD && p->derivatives != RFPT_DERIVATIVES_MEASURED)
+        return RFPT_ERR_DERIVATIVES;
+    if (p->model_fn == NULL && p->model_kind != RFPT_MODEL_VAN_DER_POL
+        && p->model_kind != RFPT_MODEL_AFFINE)
+        return RFPT_ERR_MODEL;
+    for (i = 0; i < RFPT_MAX_MODEL_PARAMS; ++i)
+        if (!isfinite(p->model[i]))
+            return RFPT_ERR_COEFFICIENTS;
+    for (i = 0; i < RFPT_MAX_ORDER; ++i)
+        if (!isfinite(p->gains[i]))
+            return RFPT_ERR_COEFFICIENTS;
+    if (!compartment_ok(&p->filter_qv) || !compartment_ok(&p->filter_acc))
+        return RFPT_ERR_COEFFICIENTS;
+    if (!bound_ok(p->guards.max_jump) || !bound_ok(p->guards.max_deformation)
+        || !bound_ok(p->guards.growth_floor) || !bound_ok(p->guards.max_error)
+        || !bound_ok(p->guards.u_limit) || p->guards.growth_cycles < 1
+        || p->guards.max_saturated_cycles < 1 || p->guards.rearm_cycles < 0)
+        return RFPT_ERR_GUARDS;
+    return RFPT_OK;
+}
+
+/* ---- runtime guards (controllers/_guards.py), one rule each ------------------------------ */
+
+static int implausible_jump(RFPT_REAL q, RFPT_REAL q_prev, RFPT_REAL max_jump)
+{
+    /* the sample moved farther than the physics allows in one period */
+    return RFPT_FABS(q - q_prev) > max_jump;
+}
+
+static int deformation_out_of_bounds(RFPT_REAL q_def, RFPT_REAL q_des, RFPT_REAL max_deformation)
+{
+    return RFPT_FABS(q_def - q_des) > max_deformation;
+}
+
+static int32_t increment(int32_t count)
+{
+    return count < INT32_MAX ? count + 1 : count;
+}
+
+static int32_t growth_count(RFPT_REAL deviation, RFPT_REAL previous, int32_t count,
+                            RFPT_REAL floor_)
+{
+    /* consecutive cycles in which |q_def - q_des| grew while above floor_ */
+    if (deviation > floor_ && deviation > previous)
+        return increment(count);
+    return 0;
+}
+
+static int32_t saturation_count(RFPT_REAL u, RFPT_REAL u_limit, int32_t count)
+{
+    /* consecutive cycles with |u| >= u_limit */
+    return RFPT_FABS(u) >= u_limit ? increment(count) : 0;
+}
+
 /* ---- one control cycle (controllers/_rfpt.py: rfpt_step) -------------------------------- */
 
-void rfpt_init(rfpt_state_t *s)
+int rfpt_init(rfpt_state_t *s, const rfpt_params_t *p)
 {
+    int rc;
+    if (s == NULL)
+        return RFPT_ERR_NULL;
     memset(s, 0, sizeof *s);
+    s->armed = NULL;
+    rc = rfpt_params_check(p);
+    if (rc == RFPT_OK)
+        s->armed = p;
+    return rc;
+}
+
+int rfpt_set_params(rfpt_state_t *s, const rfpt_params_t *p)
+{
+    int rc, i;
+    if (s == NULL)
+        return RFPT_ERR_NULL;
+    rc = rfpt_params_check(p);
+    if (rc != RFPT_OK)
+        return rc;
+    for (i = (p->order - 2 > 0 ? p->order - 2 : 0); i < RFPT_MAX_ORDER - 2; ++i)
+        s->core.integrals[i] = RFPT_C(0.0); /* unused at this order: start from 0 if used again */
+    s->armed = p;
+    return RFPT_OK;
 }
 
 static int measurement_is_finite(int source, RFPT_REAL q, RFPT_REAL dq, RFPT_REAL ddq)
@@ -172,25 +288,50 @@ static int measurement_is_finite(int source, RFPT_REAL q, RFPT_REAL dq, RFPT_REA
     return 1;
 }
 
+/* the (previous deformed, realized) acceleration pair as the deformation sees it: through
+ * identical double compartments, or raw (one cycle old) */
+static void feed_pair(const rfpt_params_t *p, rfpt_core_t *c, int filtered, RFPT_REAL def_in,
+                      RFPT_REAL real_in, RFPT_REAL *def_out, RFPT_REAL *real_out)
+{
+    if (filtered) {
+        *def_out = double_compartment_step(&p->filter_acc, c->f_def, def_in);
+        *real_out = double_compartment_step(&p->filter_acc, c->f_real, real_in);
+    } else {
+        *def_out = def_in;
+        *real_out = real_in;
+    }
+}
+
 RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
                     RFPT_REAL dq_meas, RFPT_REAL ddq_meas, RFPT_REAL q_nom, RFPT_REAL dq_nom,
                     RFPT_REAL ddq_nom)
 {
     rfpt_core_t c; /* the cycle works on a copy, committed only if its result is finite */
-    const int source = p->derivatives;
-    const int filtered = p->variant != RFPT_VARIANT_EXACT_DELAY;
-    const int aligned = p->variant == RFPT_VARIANT_DOUBLE_COMPARTMENT_ALIGNED;
-    const int filter_q = filtered && p->filter_position != 0;
-    const int filter_dq = filtered && p->filter_velocity != 0;
-    const RFPT_REAL dt = p->dt;
-    const int order = p->order;
+    const rfpt_guards_t *g;
+    int source, filtered, aligned, filter_q, filter_dq, order, finite, plausible;
+    RFPT_REAL dt;
     int first, i, fault = RFPT_FAULT_NONE;
     RFPT_REAL dq_raw, ddq_raw, q_used, dq_used, q_ref, dq_ref, e, de, ddq_des;
     RFPT_REAL ddq_def, def_used, real_used, u;
 
-    if (!measurement_is_finite(source, q_meas, dq_meas, ddq_meas)) {
-        if (s->core.missed < INT32_MAX)
-            s->core.missed += 1;
+    if (p == NULL || s->armed != p) { /* not the block the state was armed with */
+        s->diag.fault = RFPT_FAULT_INVALID_PARAMETERS;
+        return s->core.u_last;
+    }
+    g = &p->guards;
+    source = p->derivatives;
+    filtered = p->variant != RFPT_VARIANT_EXACT_DELAY;
+    aligned = p->variant == RFPT_VARIANT_DOUBLE_COMPARTMENT_ALIGNED;
+    filter_q = filtered && p->filter_position != 0;
+    filter_dq = filtered && p->filter_velocity != 0;
+    dt = p->dt;
+    order = p->order;
+
+    finite = measurement_is_finite(source, q_meas, dq_meas, ddq_meas);
+    plausible = finite && !(s->core.started != 0
+                            && implausible_jump(q_meas, s->core.hist[0], g->max_jump));
+    if (!plausible) {
+        s->core.missed = increment(s->core.missed);
         if (s->core.started == 0 || s->core.missed > RFPT_MAX_SUBSTITUTED) {
             s->core.started = 0; /* restart from a quiet past at the next valid sample */
             s->diag.fault = RFPT_FAULT_MEASUREMENT_LOST;
@@ -200,7 +341,7 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
         q_meas = RFPT_C(2.0) * s->core.hist[0] - s->core.hist[1];
         dq_meas = s->diag.dq_raw;
         ddq_meas = s->diag.ddq_raw;
-        fault = RFPT_FAULT_NONFINITE_MEASUREMENT;
+        fault = finite ? RFPT_FAULT_IMPLAUSIBLE_MEASUREMENT : RFPT_FAULT_NONFINITE_MEASUREMENT;
     } else {
         s->core.missed = 0;
     }
@@ -241,27 +382,57 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
     integrate_error(c.integrals, e, dt, order - 2 > 0 ? order - 2 : 0);
     ddq_des = desired_acceleration(ddq_nom, de, e, c.integrals, p->gains, order);
 
-    if (first || p->adaptive == 0) {
-        ddq_def = ddq_des; /* initial condition of eq. 15 (and plain CTC: no deformation) */
+    if (first || p->adaptive == 0 || c.fallback != 0) {
+        /* initial condition of eq. 15; plain CTC; the fallback after a divergence fault */
+        ddq_def = ddq_des;
         def_used = ddq_des;
         real_used = ddq_raw;
-    } else if (fault == RFPT_FAULT_NONFINITE_MEASUREMENT) {
+        if (c.fallback != 0) {
+            RFPT_REAL d_unused, r_unused;
+            fault = RFPT_FAULT_ADAPTATION_OFF;
+            /* keep the pair's filters current, so that a re-armed deformation starts on the
+             * recent past */
+            feed_pair(p, &c, filtered, c.def_prev, ddq_raw, &d_unused, &r_unused);
+            c.fallback = increment(c.fallback);
+            if (g->rearm_cycles > 0 && c.fallback > g->rearm_cycles) {
+                c.fallback = 0; /* adaptation back on next cycle */
+                c.growth = 0;
+                c.saturated = 0;
+            }
+        }
+    } else if (fault != RFPT_FAULT_NONE) {
         /* a substituted sample tells nothing about the realized acceleration: hold q_def */
         ddq_def = c.def_prev;
         def_used = s->diag.ddq_def_used;
         real_used = s->diag.ddq_real_used;
     } else {
-        if (filtered) {
-            def_used = double_compartment_step(&p->filter_acc, c.f_def, c.def_prev);
-            real_used = double_compartment_step(&p->filter_acc, c.f_real, ddq_raw);
-        } else {
-            def_used = c.def_prev;
-            real_used = ddq_raw;
-        }
+        RFPT_REAL deviation;
+        feed_pair(p, &c, filtered, c.def_prev, ddq_raw, &def_used, &real_used);
         ddq_def = deformation(def_used, real_used, ddq_des, p->k_c, p->b_c, p->a_c);
+        /* divergence guards on the deformation (off: infinite bounds never trip) */
+        deviation = RFPT_FABS(ddq_def - ddq_des);
+        c.growth = growth_count(deviation, c.deviation, c.growth, g->growth_floor);
+        c.deviation = deviation;
+        if (deformation_out_of_bounds(ddq_def, ddq_des, g->max_deformation))
+            fault = RFPT_FAULT_DEFORMATION_BOUND;
+        else if (c.growth >= g->growth_cycles)
+            fault = RFPT_FAULT_DEFORMATION_DIVERGING;
+        else if (RFPT_FABS(e) > g->max_error)
+            fault = RFPT_FAULT_TRACKING_ERROR;
+        if (fault != RFPT_FAULT_NONE) { /* a divergence fault: computed torque from now on */
+            c.fallback = 1;
+            ddq_def = ddq_des;
+        }
     }
 
     u = inverse_model(p, ddq_def, dq_used, q_used);
+    c.saturated = saturation_count(u, g->u_limit, c.saturated);
+    if (c.saturated > g->max_saturated_cycles && c.fallback == 0 && p->adaptive != 0) {
+        c.fallback = 1;
+        fault = RFPT_FAULT_SATURATED;
+        ddq_def = ddq_des;
+        u = inverse_model(p, ddq_def, dq_used, q_used);
+    }
     if (!(isfinite(u) && isfinite(ddq_def))) {
         s->diag.fault = RFPT_FAULT_NONFINITE_OUTPUT;
         return s->core.u_last;

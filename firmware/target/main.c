@@ -85,6 +85,7 @@ static char *put_sci(char *p, double x)
 
 typedef struct {
     unsigned long n, bad, first_bad;
+    int bad_params; /* rfpt_init rejected the configuration */
     double max_err;
     uint32_t sp_in_replay; /* stack pointer in the replay loop, where rfpt_step is called */
 } replay_result_t;
@@ -107,12 +108,13 @@ __attribute__((noinline)) static void replay(const double *h, replay_result_t *r
 #endif
     rfpt_state_t s;
     unsigned long k;
-    rfpt_init(&s);
+    int armed = rfpt_init(&s, &params) == RFPT_OK;
     __asm volatile("mov %0, sp" : "=r"(r->sp_in_replay));
     r->n = n;
     r->bad = 0;
     r->first_bad = 0;
     r->max_err = 0.0;
+    r->bad_params = !armed;
     for (k = 0; k < n; ++k, row += cols) {
         RFPT_REAL u = rfpt_step(&params, &s, (RFPT_REAL)row[0], (RFPT_REAL)row[1],
                                 (RFPT_REAL)row[2], (RFPT_REAL)row[3], (RFPT_REAL)row[4],
@@ -123,6 +125,10 @@ __attribute__((noinline)) static void replay(const double *h, replay_result_t *r
             err = INFINITY;
         if (err > r->max_err)
             r->max_err = err;
+#ifndef RFPT_USE_FLOAT
+        if (s.diag.fault != (int32_t)row[8]) /* the same fault code every cycle (double) */
+            ok = 0;
+#endif
         if (has_drive) {
             int32_t d = rfpt_pwm_signed(u, pwm_max, polarity) - (int32_t)row[7];
             if (d > pwm_tol || d < -pwm_tol)
@@ -144,8 +150,8 @@ int main(void)
     uint32_t sp, lowest = 0, i;
     char *p = line;
 
-    if (golden_vectors[H_MAGIC] != 1380339796.0 || golden_vectors[H_VERSION] != 1.0 ||
-        golden_vectors[H_COLS] < 8.0) {
+    if (golden_vectors[H_MAGIC] != 1380339796.0 || golden_vectors[H_VERSION] != 2.0 ||
+        golden_vectors[H_COLS] < 9.0) {
         semihost_write0("vectors.bin: bad magic, version or columns\n");
         return 2;
     }
@@ -167,6 +173,10 @@ int main(void)
 #else
     p = put_str(p, " double: ");
 #endif
+    if (r.bad_params) {
+        semihost_write0("rfpt_init rejected the configuration (rfpt_params_check)\n");
+        return 2;
+    }
     if (r.bad == 0) {
         p = put_uint(p, r.n);
         p = put_str(p, " vectors matched, max relative error ");

@@ -49,6 +49,9 @@ FAULT_DEFORMATION_DIVERGING = 6
 FAULT_TRACKING_ERROR = 7
 FAULT_SATURATED = 8
 FAULT_ADAPTATION_OFF = 9
+FAULT_INVALID_PARAMETERS = 10
+"""Raised only by the C library: ``rfpt_step`` called with a parameter block its state was not
+armed with by ``rfpt_init``/``rfpt_set_params`` (Python validates every config up front)."""
 DIVERGENCE_FAULTS = (FAULT_DEFORMATION_BOUND, FAULT_DEFORMATION_DIVERGING, FAULT_TRACKING_ERROR,
                      FAULT_SATURATED)
 """Faults that switch the adaptation off until ``reset()`` (see ``_guards``)."""
@@ -73,6 +76,9 @@ FAULT_REASONS = {
                      "adaptation off until reset()",
     FAULT_ADAPTATION_OFF: "adaptation off after a divergence fault (computed torque with the "
                           "approximate model) until reset()",
+    FAULT_INVALID_PARAMETERS: "C library only: parameter block not armed by rfpt_init or "
+                              "rfpt_set_params (rfpt_params_check failed): last valid output "
+                              "held",
 }
 MAX_SUBSTITUTED = 5
 """Consecutive non-finite samples bridged by extrapolation before the output is held."""

@@ -41,8 +41,8 @@ PWM_TOLERANCE_FLOAT = 3
 (2.55 counts) moves ``floor(|Q|)`` by at most 3 (the double build must be exact)."""
 
 BIN_MAGIC = 0x52465054  # "RFPT"
-BIN_VERSION = 1
-BIN_COLUMNS = 8  # INPUT_COLUMNS, u, pwm
+BIN_VERSION = 2
+BIN_COLUMNS = 9  # INPUT_COLUMNS, u, pwm, fault
 BIN_HEADER = 16  # float64 words
 
 
@@ -173,7 +173,8 @@ def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float
     ``vectors.bin`` is little-endian float64: a header of ``BIN_HEADER`` words (magic, version,
     cycles, columns, has_drive, pwm_max, polarity, tolerance_double, tolerance_float, PWM
     tolerance of the float build, :attr:`GoldenVectors.full_scale`, then zeros), then one row
-    per cycle: ``INPUT_COLUMNS``, ``u``, ``pwm``.
+    per cycle: ``INPUT_COLUMNS``, ``u``, ``pwm``, ``fault`` (the double build must reproduce
+    the fault code of every cycle).
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
@@ -188,7 +189,8 @@ def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float
               float(g.drive.polarity) if g.drive else 0.0, tolerance_double, tolerance_float,
               float(PWM_TOLERANCE_FLOAT), full_scale]
     header += [0.0] * (BIN_HEADER - len(header))
-    rows = np.column_stack([g.inputs, g.u, g.pwm.astype(float)]).astype("<f8")
+    rows = np.column_stack([g.inputs, g.u, g.pwm.astype(float),
+                            g.fault.astype(float)]).astype("<f8")
     binf = folder / "vectors.bin"
     with open(binf, "wb") as f:
         f.write(struct.pack(f"<{BIN_HEADER}d", *header))

@@ -20,37 +20,21 @@ import numpy as np
 from ..blocks import MAX_ORDER as _BLOCKS_MAX_ORDER
 from ..controllers import CTCConfig, RFPTConfig
 from ..controllers._common import HISTORY, MAX_SUBSTITUTED
-from ..controllers._rfpt import (
-    MAX_MODEL_PARAMS,
-    N_PARAMS,
-    P_A_C,
-    P_ADAPTIVE,
-    P_B_C,
-    P_DERIVATIVES,
-    P_DT,
-    P_FILTER_ACC,
-    P_FILTER_POSITION,
-    P_FILTER_QV,
-    P_FILTER_VELOCITY,
-    P_GAINS,
-    P_K_C,
-    P_MODEL,
-    P_MODEL_KIND,
-    P_ORDER,
-    P_VARIANT,
-)
+from ..controllers._guards import GUARD_FIELDS, GUARD_INTEGER_FIELDS, INT32_MAX
+from ..controllers._rfpt import FIRMWARE_FIELDS, MAX_MODEL_PARAMS, N_PARAMS, P_DT, PARAMS
 
-MAX_ORDER = P_FILTER_QV - P_GAINS
+MAX_ORDER = PARAMS.width("gains")
 """Gains the firmware stores (``RFPT_MAX_ORDER``)."""
 assert MAX_ORDER == _BLOCKS_MAX_ORDER
 
-_INT_FIELDS = (
-    ("variant", P_VARIANT), ("order", P_ORDER),
-)
-_REAL_FIELDS = (("k_c", P_K_C), ("b_c", P_B_C), ("a_c", P_A_C), ("dt", P_DT))
-_FLAG_FIELDS = (("filter_position", P_FILTER_POSITION), ("filter_velocity", P_FILTER_VELOCITY),
-                ("derivatives", P_DERIVATIVES), ("model_kind", P_MODEL_KIND))
-_COMPARTMENT_FIELDS = ("phi00", "phi10", "phi11", "gamma0", "gamma1", "inv_tau")
+INT_FIELDS = ("variant", "order", "filter_position", "filter_velocity", "derivatives",
+              "model_kind", "adaptive")
+"""Parameter fields that are ``int32_t`` in ``rfpt_params_t``."""
+COMPARTMENT_FIELDS = ("phi00", "phi10", "phi11", "gamma0", "gamma1", "inv_tau")
+"""Members of ``rfpt_compartment_t``, in the packed order of ``filter_qv`` / ``filter_acc``."""
+STRUCT_FIELDS = {"filter_qv": COMPARTMENT_FIELDS, "filter_acc": COMPARTMENT_FIELDS,
+                 "guards": tuple(GUARD_FIELDS.fields)}
+"""Parameter fields that are C structs, with their members in packed order."""
 
 
 @dataclass(frozen=True)
@@ -88,18 +72,35 @@ def c_literal(x: float) -> str:
 
 def _int_field(p: np.ndarray, index: int, name: str) -> int:
     v = float(p[index])
-    if not v.is_integer():
-        raise ValueError(f"packed parameter {name} (index {index}) must be a whole number, "
-                         f"got {v!r}")
+    if not (v.is_integer() and abs(v) <= INT32_MAX):
+        raise ValueError(f"packed parameter {name} (index {index}) must be a whole number "
+                         f"that fits an int32_t, got {v!r}")
     return int(v)
 
 
-FIRMWARE_PARAMS = P_ADAPTIVE + 1
-"""Leading entries of the packed RFPT layout that the C firmware implements.
+def _c_field(p: np.ndarray, name: str) -> str:
+    """The designated initializer of one ``rfpt_params_t`` field (layout ``PARAMS``)."""
+    off, width = PARAMS.offset(name), PARAMS.width(name)
+    if name in INT_FIELDS:
+        return f".{name} = {_int_field(p, off, name)}"
+    if name in STRUCT_FIELDS:
+        items = []
+        for j, member in enumerate(STRUCT_FIELDS[name]):
+            if member in GUARD_INTEGER_FIELDS and name == "guards":
+                items.append(f".{member} = {_int_field(p, off + j, f'{name}.{member}')}")
+            else:
+                items.append(f".{member} = {c_literal(p[off + j])}")
+        return f".{name} = {{{', '.join(items)}}}"
+    if width > 1:
+        return f".{name} = {{" + ", ".join(c_literal(p[off + j]) for j in range(width)) + "}"
+    return f".{name} = {c_literal(p[off])} /* {float(p[off])!r} */"
+
+
+FIRMWARE_PARAMS = PARAMS.offset(FIRMWARE_FIELDS[-1]) + PARAMS.width(FIRMWARE_FIELDS[-1])
+"""Leading entries of the packed RFPT layout that the C firmware implements (up to the guards).
 
 The entries after them belong to the ``lowpass_delay`` variant (the "formerly used"
-treatment, kept for comparison, not for deployment) and to the runtime guards, which exist in
-Python only so far."""
+treatment, kept for comparison, not for deployment)."""
 
 
 def packed_parameters(config) -> np.ndarray:
@@ -113,10 +114,6 @@ def packed_parameters(config) -> np.ndarray:
         raise ValueError("controller.variant: 'lowpass_delay' is not implemented in the C "
                          "firmware (exact_delay, double_compartment, "
                          "double_compartment_aligned and CTC are)")
-    guards = getattr(config, "guards", None)
-    if guards is not None and guards.active:
-        raise ValueError("controller.guards: the runtime guards are not implemented in the C "
-                         "firmware yet; export a configuration without [controller.guards]")
     p = np.asarray(pack(), dtype=float)
     if p.shape != (N_PARAMS,):
         raise ValueError(f"packed parameters must have {N_PARAMS} entries, got {p.shape}")
@@ -152,14 +149,14 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     if p.shape != (FIRMWARE_PARAMS,):
         raise ValueError(f"packed parameters must have {FIRMWARE_PARAMS} entries, got "
                          f"{p.shape}")
-    bad = [i for i in range(FIRMWARE_PARAMS) if not math.isfinite(p[i])]
+    g0 = PARAMS.offset("guards")
+    g1 = g0 + PARAMS.width("guards")
+    bad = [i for i in range(FIRMWARE_PARAMS) if not (
+        math.isfinite(p[i]) or (g0 <= i < g1 and p[i] == math.inf))]  # inf: a guard off
     if bad:
         raise ValueError(f"packed parameters must be finite, got {p[bad[0]]!r} at index "
-                         f"{bad[0]}")
+                         f"{bad[0]} ({PARAMS.entry_names()[bad[0]]})")
     guard = f"{prefix}_H"
-
-    def real(i: int) -> str:
-        return f"{c_literal(p[i])} /* {float(p[i])!r} */"
 
     lines = [
         f"/* {prefix}: RFPT controller configuration, generated by `rfpt export c`.",
@@ -171,6 +168,7 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
         f"#ifndef {guard}",
         f"#define {guard}",
         "",
+        "#include <math.h> /* INFINITY: a guard switched off */",
         '#include "rfpt.h"',
         "",
         f"#if RFPT_HISTORY != {HISTORY} || RFPT_MAX_ORDER != {MAX_ORDER} || "
@@ -188,22 +186,7 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     if quantum > 0:
         lines.append(f"#define {prefix}_POSITION_PER_COUNT {c_literal(quantum)} "
                      f"/* encoder resolution per count ({quantum!r}) */")
-    body = []
-    for name, i in _INT_FIELDS:
-        body.append(f".{name} = {_int_field(p, i, name)}")
-    for name, i in _REAL_FIELDS:
-        body.append(f".{name} = {real(i)}")
-    for name, i in _FLAG_FIELDS:
-        body.append(f".{name} = {_int_field(p, i, name)}")
-    body.append(".model = {" + ", ".join(c_literal(p[P_MODEL + j])
-                                         for j in range(MAX_MODEL_PARAMS)) + "}")
-    body.append(".gains = {" + ", ".join(c_literal(p[P_GAINS + j])
-                                         for j in range(MAX_ORDER)) + "}")
-    for name, off in (("filter_qv", P_FILTER_QV), ("filter_acc", P_FILTER_ACC)):
-        items = ", ".join(f".{f} = {c_literal(p[off + j])}"
-                          for j, f in enumerate(_COMPARTMENT_FIELDS))
-        body.append(f".{name} = {{{items}}}")
-    body.append(f".adaptive = {_int_field(p, P_ADAPTIVE, 'adaptive')}")
+    body = [_c_field(p, name) for name in FIRMWARE_FIELDS]
     body.append(".model_fn = NULL")
     lines.append("")
     lines.append("/* static const rfpt_params_t params = " + prefix + "_INIT; */")

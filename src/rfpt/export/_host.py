@@ -127,7 +127,8 @@ class HostController:
         lib.rfpt_host_time.restype = ctypes.c_double
         lib.rfpt_host_state_size.restype = ctypes.c_int
         lib.rfpt_host_state_init.argtypes = [ctypes.c_void_p]
-        lib.rfpt_host_state_init.restype = None
+        lib.rfpt_host_state_init.restype = ctypes.c_int
+        lib.rfpt_host_check.restype = ctypes.c_int
         lib.rfpt_host_step.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 6
         lib.rfpt_host_step.restype = ctypes.c_double
         lib.rfpt_host_pwm.argtypes = [ctypes.c_double, ctypes.c_int32, ctypes.c_int32]
@@ -163,8 +164,14 @@ class HostController:
     def new_state(self) -> ctypes.Array:
         """A fresh, caller-owned ``rfpt_state_t`` for :meth:`step`."""
         buf = (ctypes.c_uint8 * self._lib.rfpt_host_state_size())()
-        self._lib.rfpt_host_state_init(buf)
+        rc = self._lib.rfpt_host_state_init(buf)
+        if rc != 0:
+            raise RuntimeError(f"rfpt_init rejected the compiled parameters (status {rc})")
         return buf
+
+    def check(self) -> int:
+        """``rfpt_params_check`` of the compiled parameters (0: ``RFPT_OK``)."""
+        return int(self._lib.rfpt_host_check())
 
     def step(self, state: ctypes.Array, q: float, q_nominal: float, dq_nominal: float,
              ddq_nominal: float, dq: float = 0.0, ddq: float = 0.0) -> float:

@@ -103,9 +103,14 @@ VDP_SCENARIO = "vdp_double_compartment_noisy"
 MOTOR_STAND_IN = "motor_controller_on_vdp.toml"
 """``firmware/scenarios/`` file used while no DC motor scenario is shipped."""
 
+FAULT_SCENARIOS = ("faults_vdp_guarded.toml", "faults_vdp_bc_sign_error.toml")
+"""``firmware/scenarios/`` files whose golden vectors hold fault sequences with the guards on
+(dropout, stuck, spike, NaN, actuator saturation; the wrong sign of B_c)."""
+
 
 def firmware_scenarios() -> list[str]:
-    """Scenarios of the firmware replay: the van der Pol one and a motor one.
+    """Scenarios of the firmware replay: the van der Pol one, a motor one and the guarded
+    fault sequences (:data:`FAULT_SCENARIOS`).
 
     The motor one is the first shipped scenario whose name starts with ``motor`` or
     ``dc_motor`` and whose controller is the quasi model-free one (``model = "affine"``);
@@ -122,6 +127,7 @@ def firmware_scenarios() -> list[str]:
             break
     else:
         out.append(str(firmware_dir() / "scenarios" / MOTOR_STAND_IN))
+    out += [str(firmware_dir() / "scenarios" / name) for name in FAULT_SCENARIOS]
     return out
 
 

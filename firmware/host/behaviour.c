@@ -1,0 +1,302 @@
+/*
+ * behaviour.c - small tests of the C library, one per behaviour, run from
+ * tests/test_firmware_safety.py (built with -fsanitize=address,undefined).
+ *
+ * usage: behaviour NAME   (exit 0: passed; 1: failed, with the reason on stderr)
+ *        behaviour --list (the names)
+ */
+#include <stdio.h>
+#include <string.h>
+
+#include "params_util.h"
+#include "rfpt.h"
+
+#define CHECK(cond)                                                                     \
+    do {                                                                                \
+        if (!(cond)) {                                                                  \
+            fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, #cond);    \
+            return 1;                                                                   \
+        }                                                                               \
+    } while (0)
+
+/* a few cycles of a sine at rest-to-motion, for the tests that need a running controller */
+static RFPT_REAL run(const rfpt_params_t *p, rfpt_state_t *s, int n, int k0)
+{
+    RFPT_REAL u = RFPT_C(0.0);
+    int k;
+    for (k = k0; k < k0 + n; ++k) {
+        RFPT_REAL t = (RFPT_REAL)k * p->dt;
+        RFPT_REAL qn = (RFPT_REAL)sin((double)t);
+        u = rfpt_step(p, s, qn * RFPT_C(0.99), 0, 0, qn, (RFPT_REAL)cos((double)t), -qn);
+    }
+    return u;
+}
+
+static int NanBeforeFirstSample(void)
+{
+    rfpt_params_t p;
+    rfpt_state_t s;
+    RFPT_REAL u;
+    util_vdp_params(&p);
+    CHECK(rfpt_init(&s, &p) == RFPT_OK);
+    u = rfpt_step(&p, &s, (RFPT_REAL)NAN, 0, 0, 0, 0, 0);
+    CHECK(u == RFPT_C(0.0) && s.diag.fault == RFPT_FAULT_MEASUREMENT_LOST);
+    CHECK(s.core.started == 0);
+    u = rfpt_step(&p, &s, RFPT_C(0.0), 0, 0, 0, 0, 0); /* the first valid sample starts it */
+    CHECK(isfinite(u) && s.diag.fault == RFPT_FAULT_NONE && s.core.started == 1);
+    return 0;
+}
+
+static int SixNansInARow(void)
+{
+    rfpt_params_t p;
+    rfpt_state_t s;
+    RFPT_REAL u, u_last;
+    int k;
+    util_vdp_params(&p);
+    CHECK(rfpt_init(&s, &p) == RFPT_OK);
+    u_last = run(&p, &s, 100, 0);
+    for (k = 0; k < RFPT_MAX_SUBSTITUTED; ++k) { /* bridged by extrapolation */
+        u = rfpt_step(&p, &s, (RFPT_REAL)NAN, 0, 0, 0, 0, 0);
+        CHECK(isfinite(u) && s.diag.fault == RFPT_FAULT_NONFINITE_MEASUREMENT);
+        u_last = u;
+    }
+    u = rfpt_step(&p, &s, (RFPT_REAL)NAN, 0, 0, 0, 0, 0); /* the sixth: lost, output held */
+    CHECK(u == u_last && s.diag.fault == RFPT_FAULT_MEASUREMENT_LOST && s.core.started == 0);
+    u = rfpt_step(&p, &s, RFPT_C(0.1), 0, 0, RFPT_C(0.1), 0, 0); /* restart, quiet past */
+    CHECK(isfinite(u) && s.diag.fault == RFPT_FAULT_NONE && s.core.hist[3] == RFPT_C(0.1));
+    return 0;
+}
+
+static int OrderOutOfRangeRejected(void)
+{
+    rfpt_params_t p;
+    rfpt_state_t s;
+    RFPT_REAL u;
+    util_vdp_params(&p);
+    p.order = RFPT_MAX_ORDER + 1;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_ORDER);
+    CHECK(rfpt_init(&s, &p) == RFPT_ERR_ORDER);
+    u = rfpt_step(&p, &s, RFPT_C(0.0), 0, 0, 0, 0, 0); /* never run: no write to integrals */
+    CHECK(u == RFPT_C(0.0) && s.diag.fault == RFPT_FAULT_INVALID_PARAMETERS);
+    p.order = 0;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_ORDER);
+    p.order = -2147483647 - 1;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_ORDER);
+    return 0;
+}
+
+static int BcNotUnitRejected(void)
+{
+    rfpt_params_t p;
+    util_vdp_params(&p);
+    p.b_c = RFPT_C(0.5);
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_B_C);
+    p.b_c = (RFPT_REAL)NAN;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_B_C);
+    p.b_c = RFPT_C(1.0);
+    CHECK(rfpt_params_check(&p) == RFPT_OK);
+    return 0;
+}
+
+static int NonFinitePositiveParametersRejected(void)
+{
+    rfpt_params_t p;
+    util_vdp_params(&p);
+    p.k_c = (RFPT_REAL)INFINITY;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_K_C);
+    util_vdp_params(&p);
+    p.a_c = RFPT_C(0.0);
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_A_C);
+    util_vdp_params(&p);
+    p.dt = (RFPT_REAL)NAN;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_DT);
+    util_vdp_params(&p);
+    p.filter_acc.inv_tau = RFPT_C(-1.0);
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_COEFFICIENTS);
+    return 0;
+}
+
+static int UnknownVariantAndModelRejected(void)
+{
+    rfpt_params_t p;
+    util_vdp_params(&p);
+    p.variant = 3; /* lowpass_delay: Python only */
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_VARIANT);
+    util_vdp_params(&p);
+    p.model_kind = 2;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_MODEL);
+    util_vdp_params(&p);
+    p.derivatives = 5;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_DERIVATIVES);
+    CHECK(rfpt_params_check(NULL) == RFPT_ERR_NULL);
+    return 0;
+}
+
+static int GuardBoundsChecked(void)
+{
+    rfpt_params_t p;
+    util_vdp_params(&p);
+    CHECK(rfpt_params_check(&p) == RFPT_OK); /* INFINITY: off */
+    p.guards.max_error = (RFPT_REAL)NAN;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_GUARDS);
+    util_vdp_params(&p);
+    p.guards.u_limit = RFPT_C(0.0);
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_GUARDS);
+    util_vdp_params(&p);
+    p.guards.growth_cycles = 0;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_GUARDS);
+    util_vdp_params(&p);
+    p.guards.rearm_cycles = -1;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_GUARDS);
+    return 0;
+}
+
+static int StepWithAnotherBlockRefused(void)
+{
+    rfpt_params_t p, other;
+    rfpt_state_t s;
+    RFPT_REAL u_last, u;
+    util_vdp_params(&p);
+    other = p;
+    CHECK(rfpt_init(&s, &p) == RFPT_OK);
+    u_last = run(&p, &s, 50, 0);
+    u = rfpt_step(&other, &s, RFPT_C(0.0), 0, 0, 0, 0, 0); /* not the armed block */
+    CHECK(u == u_last && s.diag.fault == RFPT_FAULT_INVALID_PARAMETERS);
+    return 0;
+}
+
+static int SetParamsRejectsBadBlockAndKeepsState(void)
+{
+    rfpt_params_t p, bad;
+    rfpt_state_t s, before;
+    util_vdp_params(&p);
+    CHECK(rfpt_init(&s, &p) == RFPT_OK);
+    run(&p, &s, 50, 0);
+    bad = p;
+    bad.order = 9;
+    before = s;
+    CHECK(rfpt_set_params(&s, &bad) == RFPT_ERR_ORDER);
+    CHECK(memcmp(&before, &s, sizeof s) == 0);
+    CHECK(isfinite(run(&p, &s, 10, 50)) && s.diag.fault == RFPT_FAULT_NONE);
+    return 0;
+}
+
+static int SetParamsSwitchesBlockAndDropsUnusedIntegrals(void)
+{
+    rfpt_params_t p, q;
+    rfpt_state_t s;
+    util_vdp_params(&p);
+    p.order = 4;
+    util_gains(RFPT_C(16.0), 4, p.gains);
+    CHECK(rfpt_init(&s, &p) == RFPT_OK);
+    run(&p, &s, 200, 0);
+    CHECK(s.core.integrals[1] != RFPT_C(0.0));
+    util_vdp_params(&q); /* order 3: the second integral is unused */
+    CHECK(rfpt_set_params(&s, &q) == RFPT_OK);
+    CHECK(s.core.integrals[1] == RFPT_C(0.0) && s.core.integrals[0] != RFPT_C(0.0));
+    CHECK(isfinite(run(&q, &s, 10, 200)) && s.diag.fault == RFPT_FAULT_NONE);
+    rfpt_step(&p, &s, 0, 0, 0, 0, 0, 0); /* the old block is no longer armed */
+    CHECK(s.diag.fault == RFPT_FAULT_INVALID_PARAMETERS);
+    return 0;
+}
+
+static int ImplausibleJumpBridged(void)
+{
+    rfpt_params_t p;
+    rfpt_state_t s;
+    RFPT_REAL u;
+    util_vdp_params(&p);
+    p.guards.max_jump = RFPT_C(0.05);
+    CHECK(rfpt_init(&s, &p) == RFPT_OK);
+    run(&p, &s, 100, 0);
+    u = rfpt_step(&p, &s, s.core.hist[0] + RFPT_C(1.0), 0, 0, 0, 0, 0);
+    CHECK(isfinite(u) && s.diag.fault == RFPT_FAULT_IMPLAUSIBLE_MEASUREMENT);
+    CHECK(s.diag.ddq_def == s.core.def_prev); /* the deformation held */
+    return 0;
+}
+
+static int WrongBcSignFallsBackBeforeSaturating(void)
+{
+    /* B_c = +1 on the van der Pol plant model repels the iteration (docs/guards.md): the
+     * deformation bound trips, and the output returns to computed torque */
+    rfpt_params_t p;
+    rfpt_state_t s;
+    int k, tripped = -1;
+    util_vdp_params(&p);
+    p.b_c = RFPT_C(1.0);
+    p.guards.max_deformation = RFPT_C(3000.0);
+    p.guards.growth_floor = RFPT_C(2000.0);
+    CHECK(rfpt_init(&s, &p) == RFPT_OK);
+    for (k = 0; k < 3000 && tripped < 0; ++k) {
+        RFPT_REAL t = (RFPT_REAL)k * p.dt, qn = (RFPT_REAL)sin((double)t);
+        /* the plant lags: a realized acceleration that does not follow the command */
+        rfpt_step(&p, &s, qn * RFPT_C(0.9), 0, 0, qn, (RFPT_REAL)cos((double)t), -qn);
+        if (s.diag.fault == RFPT_FAULT_DEFORMATION_BOUND
+            || s.diag.fault == RFPT_FAULT_DEFORMATION_DIVERGING)
+            tripped = k;
+    }
+    CHECK(tripped > 0);
+    CHECK(s.diag.ddq_def == s.diag.ddq_des);
+    rfpt_step(&p, &s, 0, 0, 0, 0, 0, 0);
+    CHECK(s.diag.fault == RFPT_FAULT_ADAPTATION_OFF);
+    return 0;
+}
+
+static int SaturationFallsBackAndRearms(void)
+{
+    rfpt_params_t p;
+    rfpt_state_t s;
+    int k, saturated_at = -1, rearmed = 0;
+    util_vdp_params(&p);
+    p.guards.u_limit = RFPT_C(1.0e-6); /* every output counts as saturated */
+    p.guards.max_saturated_cycles = 5;
+    p.guards.rearm_cycles = 10;
+    CHECK(rfpt_init(&s, &p) == RFPT_OK);
+    for (k = 0; k < 40; ++k) {
+        run(&p, &s, 1, k);
+        if (s.diag.fault == RFPT_FAULT_SATURATED && saturated_at < 0)
+            saturated_at = k;
+        if (saturated_at >= 0 && k > saturated_at && s.diag.fault == RFPT_FAULT_SATURATED)
+            rearmed = 1; /* re-armed after rearm_cycles, saturated again, tripped again */
+    }
+    CHECK(saturated_at == 5); /* cycles 0..5 saturated: more than 5 */
+    CHECK(rearmed);
+    return 0;
+}
+
+typedef int (*test_fn)(void);
+static const struct {
+    const char *name;
+    test_fn fn;
+} tests[] = {
+    {"NanBeforeFirstSample", NanBeforeFirstSample},
+    {"SixNansInARow", SixNansInARow},
+    {"OrderOutOfRangeRejected", OrderOutOfRangeRejected},
+    {"BcNotUnitRejected", BcNotUnitRejected},
+    {"NonFinitePositiveParametersRejected", NonFinitePositiveParametersRejected},
+    {"UnknownVariantAndModelRejected", UnknownVariantAndModelRejected},
+    {"GuardBoundsChecked", GuardBoundsChecked},
+    {"StepWithAnotherBlockRefused", StepWithAnotherBlockRefused},
+    {"SetParamsRejectsBadBlockAndKeepsState", SetParamsRejectsBadBlockAndKeepsState},
+    {"SetParamsSwitchesBlockAndDropsUnusedIntegrals",
+     SetParamsSwitchesBlockAndDropsUnusedIntegrals},
+    {"ImplausibleJumpBridged", ImplausibleJumpBridged},
+    {"WrongBcSignFallsBackBeforeSaturating", WrongBcSignFallsBackBeforeSaturating},
+    {"SaturationFallsBackAndRearms", SaturationFallsBackAndRearms},
+};
+
+int main(int argc, char **argv)
+{
+    size_t i;
+    if (argc == 2 && strcmp(argv[1], "--list") == 0) {
+        for (i = 0; i < sizeof tests / sizeof tests[0]; ++i)
+            printf("%s\n", tests[i].name);
+        return 0;
+    }
+    for (i = 0; argc == 2 && i < sizeof tests / sizeof tests[0]; ++i)
+        if (strcmp(argv[1], tests[i].name) == 0)
+            return tests[i].fn();
+    fprintf(stderr, "usage: behaviour NAME | --list\n");
+    return 2;
+}
