@@ -6,6 +6,7 @@ import json
 
 from rfpt.cli import main
 from rfpt.faults._report import JSON_KEYS
+from rfpt.faults._table import FLAG_WINDOW
 
 
 def test_cli_writes_json_report_and_figures(tmp_path, capsys):
@@ -16,7 +17,7 @@ def test_cli_writes_json_report_and_figures(tmp_path, capsys):
     assert "12 fault runs" in capsys.readouterr().out
     doc = json.loads((out / "faults.json").read_text())
     rows = doc["rows"]
-    assert len(rows) == 12 and doc["definitions"]["flag_window_cycles"] == 20
+    assert len(rows) == 12 and doc["definitions"]["flag_window_cycles"] == FLAG_WINDOW
     for r in rows:
         assert set(JSON_KEYS) <= set(r)
         assert isinstance(r["fault"], str) and isinstance(r["severity"], float)

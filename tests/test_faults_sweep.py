@@ -4,6 +4,7 @@ killed sweep (SIGKILL mid-run) leaves only whole chunk files and resumes to the 
 from __future__ import annotations
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -26,7 +27,10 @@ def doc(**over):
     d = {"name": "robust", "base": "vdp_double_compartment_noisy",
          "fixed": {"duration": 0.5,
                    "faults": {"events": [{"kind": "nonfinite", "start": 0.2,
-                                          "duration": 0.003}]}},
+                                          "duration": 0.003}]},
+                   # unguarded: the wrong sign of b_c must diverge (the shipped guards catch it)
+                   **{f"controller.guards.{g}": math.inf for g in (
+                       "max_jump", "max_deformation", "growth_floor", "max_error", "u_limit")}},
          "sweep": {"chunk_size": 2, "error_bound": 10.0},
          "axes": {"controller.b_c": [-1, 1], "seed": {"range": [0, 2]}}}
     d.update(over)

@@ -36,7 +36,7 @@ def healthy_guards(res, margin=2.0):
 def test_guards_never_change_a_healthy_run(name):
     sc = rfpt.load_scenario(name)
     for seed in (1, 2):
-        off = sc.simulate(seed=seed)
+        off = with_guards(sc, Guards()).simulate(seed=seed)
         on = with_guards(sc, healthy_guards(off)).simulate(seed=seed)
         assert on.faults == []
         np.testing.assert_array_equal(on.data, off.data)
@@ -51,7 +51,7 @@ def test_wrong_sign_of_bc_is_caught_before_the_actuator_limit(seed):
     """Bc = +1 on the paper's van der Pol (docs/conventions.md §3.8) repels the iteration."""
     sc = rfpt.load_scenario("vdp_double_compartment_noisy").with_overrides(
         {"controller.b_c": 1, "actuator.u_min": -3000.0, "actuator.u_max": 3000.0})
-    unguarded = sc.simulate(seed=seed)
+    unguarded = with_guards(sc, Guards()).simulate(seed=seed)
     # without guards the iteration runs away and pins the output at the limit
     assert unguarded.metrics().steady_state_max_error > 1.0
     assert np.mean(np.abs(unguarded.u_applied) == 3000.0) > 0.9
@@ -81,7 +81,7 @@ def test_reset_recovers_from_the_fallback():
 
 
 def test_implausible_spike_is_bridged_and_flagged():
-    sc = rfpt.load_scenario("vdp_double_compartment_noisy")
+    sc = with_guards(rfpt.load_scenario("vdp_double_compartment_noisy"), Guards())
     base = sc.simulate()
     spike_step = 8000
     injected = {spike_step: float(base.q_measured[spike_step]) + 0.5}
@@ -97,7 +97,7 @@ def test_implausible_spike_is_bridged_and_flagged():
 
 
 def test_saturation_and_tracking_error_guards():
-    sc = rfpt.load_scenario("vdp_double_compartment_noisy")
+    sc = with_guards(rfpt.load_scenario("vdp_double_compartment_noisy"), Guards())
     sat = with_guards(sc, Guards(u_limit=500.0, max_saturated_cycles=5)).simulate()
     assert sat.faults[0].code == FAULT_SATURATED  # 6 consecutive cycles with |u| >= 500 N
     assert np.all(np.abs(sat.u_command[sat.faults[0].step - 5:sat.faults[0].step]) >= 500.0)
@@ -116,7 +116,8 @@ def test_bad_guard_values_are_named(field, value):
 
 def test_scenario_guards_table_exports_to_c(tmp_path):
     sc = rfpt.load_scenario("vdp_double_compartment_noisy")
-    g = sc.with_overrides({"controller.guards.max_deformation": 3000.0}).controller.guards
+    g = sc.with_overrides({"controller.guards.max_deformation": 3000.0,
+                           "controller.guards.max_jump": math.inf}).controller.guards
     assert g.max_deformation == 3000.0 and math.isinf(g.max_jump)
     from rfpt.export import export_c_header
 
@@ -127,7 +128,7 @@ def test_scenario_guards_table_exports_to_c(tmp_path):
 
 def test_rearm_switches_the_adaptation_back_on():
     """A transient fault trips the guard; with rearm_cycles the deformation comes back."""
-    sc = rfpt.load_scenario("vdp_double_compartment_noisy")
+    sc = with_guards(rfpt.load_scenario("vdp_double_compartment_noisy"), Guards())
     base = sc.simulate()
     injected = {k: float(base.q_measured[k]) + 0.3 for k in range(8000, 8003)}  # 3-cycle glitch
     g = Guards(max_deformation=3000.0, growth_floor=2000.0, rearm_cycles=200)

@@ -1,5 +1,6 @@
 """The compiled closed loop: per-step API equivalence, prescribed error decay, faults."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -115,9 +116,14 @@ def test_per_step_api_nan_and_reset():
 def test_divergence_stops_the_run_and_is_flagged():
     sc = rfpt.experiments.load_scenario("vdp_double_compartment")
     bad = sc.with_overrides({"controller.b_c": 1})  # the wrong sign for this plant
-    res = bad.simulate()
+    unguarded = dataclasses.replace(bad, controller=dataclasses.replace(
+        bad.controller, guards=rfpt.controllers.Guards()))
+    res = unguarded.simulate()
     m = res.metrics()
     assert m.diverged and math.isinf(m.max_error)
+    # the shipped scenario's calibrated guards catch it: computed torque, no divergence
+    guarded = bad.simulate()
+    assert not guarded.metrics().diverged and guarded.faults[0].step < 20
 
 
 def test_log_every_decimates_without_changing_metrics():

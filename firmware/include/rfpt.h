@@ -142,7 +142,7 @@ typedef struct {
 /* Runtime guards; field order = rfpt.controllers._guards.GUARD_FIELDS.  Bounds > 0, INFINITY
  * switches one off; growth_cycles, max_saturated_cycles >= 1; rearm_cycles >= 0. */
 typedef struct {
-    RFPT_REAL max_jump;           /* largest plausible |q_k - q_(k-1)| [m or rad] */
+    RFPT_REAL max_jump;           /* largest plausible |q_k - (2 q_(k-1) - q_(k-2))| */
     RFPT_REAL max_deformation;    /* largest plausible |q_def - q_des| */
     RFPT_REAL growth_floor;       /* |q_def - q_des| above which sustained growth trips */
     int32_t growth_cycles;        /* consecutive growing cycles that trip */
@@ -194,6 +194,7 @@ typedef struct {
     int32_t growth;               /* consecutive cycles of growing |q_def - q_des| */
     RFPT_REAL deviation;          /* |q_def - q_des| of the previous cycle */
     int32_t saturated;            /* consecutive saturated cycles */
+    int32_t error_hold;           /* 1: tracking-error guard waits since a re-arm for |e| back in */
 } rfpt_core_t;
 
 /* One controller instance (the diagnostics are state too: a substituted sample reuses the

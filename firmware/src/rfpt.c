@@ -219,10 +219,11 @@ int rfpt_params_check(const rfpt_params_t *p)
 
 /* ---- runtime guards (controllers/_guards.py), one rule each ------------------------------ */
 
-static int implausible_jump(RFPT_REAL q, RFPT_REAL q_prev, RFPT_REAL max_jump)
+static int implausible_jump(RFPT_REAL q, RFPT_REAL q_prev, RFPT_REAL q_prev2, RFPT_REAL max_jump)
 {
-    /* the sample moved farther than the physics allows in one period */
-    return RFPT_FABS(q - q_prev) > max_jump;
+    /* farther from the linear extrapolation of the last two than any physical acceleration
+     * takes it in one period */
+    return RFPT_FABS(q - (RFPT_C(2.0) * q_prev - q_prev2)) > max_jump;
 }
 
 static int deformation_out_of_bounds(RFPT_REAL q_def, RFPT_REAL q_des, RFPT_REAL max_deformation)
@@ -242,6 +243,12 @@ static int32_t growth_count(RFPT_REAL deviation, RFPT_REAL previous, int32_t cou
     if (deviation > floor_ && deviation > previous)
         return increment(count);
     return 0;
+}
+
+static int tracking_error_trips(RFPT_REAL e, RFPT_REAL max_error, int32_t hold)
+{
+    /* |e| > max_error, unless on hold after a re-arm until |e| is back within the bound */
+    return hold == 0 && RFPT_FABS(e) > max_error;
 }
 
 static int32_t saturation_count(RFPT_REAL u, RFPT_REAL u_limit, int32_t count)
@@ -329,7 +336,8 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
 
     finite = measurement_is_finite(source, q_meas, dq_meas, ddq_meas);
     plausible = finite && !(s->core.started != 0
-                            && implausible_jump(q_meas, s->core.hist[0], g->max_jump));
+                            && implausible_jump(q_meas, s->core.hist[0], s->core.hist[1],
+                                                g->max_jump));
     if (!plausible) {
         s->core.missed = increment(s->core.missed);
         if (s->core.started == 0 || s->core.missed > RFPT_MAX_SUBSTITUTED) {
@@ -398,6 +406,7 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
                 c.fallback = 0; /* adaptation back on next cycle */
                 c.growth = 0;
                 c.saturated = 0;
+                c.error_hold = 1; /* the fallback's own error must not trip the re-armed one */
             }
         }
     } else if (fault != RFPT_FAULT_NONE) {
@@ -417,8 +426,10 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
             fault = RFPT_FAULT_DEFORMATION_BOUND;
         else if (c.growth >= g->growth_cycles)
             fault = RFPT_FAULT_DEFORMATION_DIVERGING;
-        else if (RFPT_FABS(e) > g->max_error)
+        else if (tracking_error_trips(e, g->max_error, c.error_hold))
             fault = RFPT_FAULT_TRACKING_ERROR;
+        if (RFPT_FABS(e) <= g->max_error)
+            c.error_hold = 0;
         if (fault != RFPT_FAULT_NONE) { /* a divergence fault: computed torque from now on */
             c.fallback = 1;
             ddq_def = ddq_des;

@@ -16,6 +16,7 @@ EXIT_BAD_INPUT = 2
 
 def _registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
     from .analysis import _cli as analysis_cli
+    from .calibrate import _cli as calibrate_cli
     from .compare import _cli as compare_cli
     from .experiments import _cli as experiments_cli
     from .export import _cli as export_cli
@@ -23,7 +24,8 @@ def _registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
     from .sweep import _cli as sweep_cli
 
     return [experiments_cli.register, analysis_cli.register, sweep_cli.register,
-            export_cli.register, compare_cli.register, faults_cli.register]
+            export_cli.register, compare_cli.register, faults_cli.register,
+            calibrate_cli.register]
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -62,7 +62,8 @@ FAULT_REASONS = {
     FAULT_NONFINITE_OUTPUT: "non-finite control output computed: last valid output held",
     FAULT_MEASUREMENT_LOST: "no finite measurement for more than max_substituted cycles: last "
                             "valid output held, restart from a quiet past at the next sample",
-    FAULT_IMPLAUSIBLE_MEASUREMENT: "implausible jump of the measured position (guards.max_jump): "
+    FAULT_IMPLAUSIBLE_MEASUREMENT: "implausible jump of the measured position away from the "
+                                   "extrapolation of the last two (guards.max_jump): "
                                    "replaced by the linear extrapolation of the last two "
                                    "samples",
     FAULT_DEFORMATION_BOUND: "deformation |q_def - q_des| beyond guards.max_deformation: "

@@ -6,11 +6,14 @@ enters the chaotic regime where ``|G'| >= 1``.  The guards watch for both throug
 controller can see, each rule one function here:
 
 ``max_jump``
-    A sample farther than ``max_jump`` (position units) from the previous one is implausible
-    (no physical motion covers it in one period at the known velocity bound; choose
-    ``>= v_max dt + 6 sqrt(2) sigma`` plus one encoder count): it is bridged like a NaN sample
-    (linear extrapolation, the deformation held, at most ``MAX_SUBSTITUTED`` cycles), and
-    flagged ``FAULT_IMPLAUSIBLE_MEASUREMENT``.
+    A sample farther than ``max_jump`` (position units) from the linear extrapolation of the
+    last two, ``2 q_(k-1) - q_(k-2)``, is implausible (that residual is ``q'' dt^2`` plus the
+    noise: no physical acceleration covers it in one period; choose ``>= a_max dt^2 +
+    4 sqrt(6) sigma`` plus one encoder count, or let ``rfpt calibrate`` take it from healthy
+    runs).  Unlike a bound on ``|q_k - q_(k-1)|`` it does not trip when the plant really moves
+    fast (after a disturbance).  The sample is bridged like a NaN sample (linear extrapolation,
+    the deformation held, at most ``MAX_SUBSTITUTED`` cycles), and flagged
+    ``FAULT_IMPLAUSIBLE_MEASUREMENT``.
 ``max_deformation``
     ``|q_def - q_des|`` beyond it: the deformation left any plausible range (``K_c / 2`` is
     halfway to the false fixed point) -> ``FAULT_DEFORMATION_BOUND``.
@@ -19,7 +22,9 @@ controller can see, each rule one function here:
     cycles: the iteration is being repelled from its fixed point (``|G'| > 1`` persistently,
     eq. 19) -> ``FAULT_DEFORMATION_DIVERGING``.
 ``max_error``
-    The controller's own tracking error ``|e|`` beyond it -> ``FAULT_TRACKING_ERROR``.
+    The controller's own tracking error ``|e|`` beyond it -> ``FAULT_TRACKING_ERROR``.  After a
+    re-arm this guard waits until ``|e|`` is back within the bound (the fallback's own error
+    would otherwise trip the re-armed deformation at once).
 ``u_limit``, ``max_saturated_cycles``
     ``|Q| >= u_limit`` for more than ``max_saturated_cycles`` consecutive cycles ->
     ``FAULT_SATURATED``.
@@ -55,7 +60,8 @@ class Guards:
     Attributes
     ----------
     max_jump : float
-        Largest plausible change of the sampled position in one period [m or rad].
+        Largest plausible distance of a sample from the linear extrapolation of the last two
+        [m or rad].
     max_deformation : float
         Largest plausible ``|q_def - q_des|`` [acceleration units].
     growth_floor : float
@@ -114,9 +120,10 @@ GUARD_INTEGER_FIELDS = ("growth_cycles", "max_saturated_cycles", "rearm_cycles")
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def implausible_jump(q: float, q_prev: float, max_jump: float) -> bool:
-    """The sample moved farther than the physics allows in one period."""
-    return abs(q - q_prev) > max_jump
+def implausible_jump(q: float, q_prev: float, q_prev2: float, max_jump: float) -> bool:
+    """The sample is farther from the linear extrapolation ``2 q_prev - q_prev2`` of the last
+    two than any physical acceleration takes it in one period."""
+    return abs(q - (2.0 * q_prev - q_prev2)) > max_jump
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -131,6 +138,13 @@ def growth_count(deviation: float, previous: float, count: float, floor: float) 
     if deviation > floor and deviation > previous:
         return count + 1.0
     return 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def tracking_error_trips(e: float, max_error: float, hold: float) -> bool:
+    """``|e| > max_error``, unless the guard is on hold after a re-arm (``hold != 0``: the
+    fallback left a large error; the guard re-arms once ``|e|`` is back within the bound)."""
+    return hold == 0.0 and abs(e) > max_error
 
 
 @njit(cache=True, error_model="numpy", inline="always")

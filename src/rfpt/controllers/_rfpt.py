@@ -95,6 +95,7 @@ from ._guards import (
     growth_count,
     implausible_jump,
     saturation_count,
+    tracking_error_trips,
 )
 
 Variant = Literal["exact_delay", "double_compartment", "double_compartment_aligned",
@@ -154,6 +155,7 @@ CORE = Layout(
     ("growth", 1),  # consecutive cycles of growing |q_def - q_des|
     ("deviation", 1),  # |q_def - q_des| of the previous cycle
     ("saturated", 1),  # consecutive saturated cycles
+    ("error_hold", 1),  # 1: tracking-error guard suspended since a re-arm, until |e| is back in
     ("delay_q", MAX_DELAY_SAMPLES + 1),  # delay lines of lowpass_delay
     ("delay_dq", MAX_DELAY_SAMPLES + 1),
     ("delay_def", MAX_DELAY_SAMPLES + 1),
@@ -161,12 +163,12 @@ CORE = Layout(
     start=N_DIAG,
 )
 """The RFPT state after the diagnostics block; ``rfpt_core_t`` in rfpt.h has this field order
-up to ``saturated`` (the delay lines are Python only)."""
-FIRMWARE_STATE_FIELDS = CORE.fields[:CORE.fields.index("saturated") + 1]
+up to ``error_hold`` (the delay lines are Python only)."""
+FIRMWARE_STATE_FIELDS = CORE.fields[:CORE.fields.index("error_hold") + 1]
 """State fields of ``rfpt_core_t``."""
 (S_HIST, S_STARTED, S_U_LAST, S_DEF_PREV, S_INTEGRALS, S_F_Q, S_F_DQ, S_F_QN, S_F_DQN, S_F_DEF,
- S_F_REAL, S_MISSED, S_FALLBACK, S_GROWTH, S_DEVIATION, S_SATURATED, S_DELAY_Q, S_DELAY_DQ,
- S_DELAY_DEF, S_DELAY_REAL) = CORE.offsets(*CORE.fields)
+ S_F_REAL, S_MISSED, S_FALLBACK, S_GROWTH, S_DEVIATION, S_SATURATED, S_ERROR_HOLD, S_DELAY_Q,
+ S_DELAY_DQ, S_DELAY_DEF, S_DELAY_REAL) = CORE.offsets(*CORE.fields)
 N_CORE = CORE.end
 S_BACKUP = N_CORE  # N_CORE entries: the state before the cycle, to roll back a bad cycle
 N_STATE = 2 * N_CORE
@@ -384,7 +386,7 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     fault = FAULT_NONE
     finite = measurement_is_finite(source, q_meas, dq_meas, ddq_meas)
     plausible = finite and not (s[S_STARTED] != 0.0 and implausible_jump(
-        q_meas, s[S_HIST], p[P_GUARDS + G_MAX_JUMP]))
+        q_meas, s[S_HIST], s[S_HIST + 1], p[P_GUARDS + G_MAX_JUMP]))
     if not plausible:
         s[S_MISSED] += 1.0
         if s[S_STARTED] == 0.0 or s[S_MISSED] > MAX_SUBSTITUTED:
@@ -464,6 +466,9 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
                 s[S_FALLBACK] = 0.0
                 s[S_GROWTH] = 0.0
                 s[S_SATURATED] = 0.0
+                # the fallback's own tracking error must not trip the re-armed deformation:
+                # the tracking-error guard waits until |e| is back within its bound
+                s[S_ERROR_HOLD] = 1.0
     elif fault != FAULT_NONE:
         # a substituted sample tells nothing about the realized acceleration: hold q_def
         ddq_def = s[S_DEF_PREV]
@@ -481,8 +486,10 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
             fault = FAULT_DEFORMATION_BOUND
         elif s[S_GROWTH] >= p[P_GUARDS + G_GROWTH_CYCLES]:
             fault = FAULT_DEFORMATION_DIVERGING
-        elif abs(e) > p[P_GUARDS + G_MAX_ERROR]:
+        elif tracking_error_trips(e, p[P_GUARDS + G_MAX_ERROR], s[S_ERROR_HOLD]):
             fault = FAULT_TRACKING_ERROR
+        if abs(e) <= p[P_GUARDS + G_MAX_ERROR]:
+            s[S_ERROR_HOLD] = 0.0
         if fault != FAULT_NONE:  # a divergence fault: computed torque from this cycle on
             s[S_FALLBACK] = 1.0
             ddq_def = ddq_des

@@ -19,7 +19,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="simulated time per run [s] (default 6)")
     p.add_argument("--seed", type=int, default=None, help="noise seed (default: scenario's)")
     p.add_argument("--variants", nargs="+", default=None, metavar="VARIANT",
-                   help="RFPT variants (default: all three)")
+                   help="RFPT variants (default: all three; the scenario's own variant when "
+                        "it carries guards, which are calibrated per variant)")
     p.add_argument("--kinds", nargs="+", default=None, metavar="KIND",
                    help="fault kinds (default: all)")
     p.add_argument("--actuator-limit", type=float, default=None, metavar="U",
@@ -35,7 +36,9 @@ def cmd_faults(args: argparse.Namespace) -> int:
     from ._table import VARIANTS, fault_table
 
     sc = load_scenario(args.scenario)
-    rows, notes = fault_table(sc, variants=args.variants or VARIANTS, start=args.start,
+    guarded = getattr(getattr(sc.controller, "guards", None), "active", False)
+    default = (sc.controller.variant,) if guarded else VARIANTS
+    rows, notes = fault_table(sc, variants=args.variants or default, start=args.start,
                               duration=args.duration, kinds=args.kinds, seed=args.seed,
                               actuator_limit=args.actuator_limit, threads=args.threads)
     out = write_fault_report(rows, notes, args.out, title=sc.name,

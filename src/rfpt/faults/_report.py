@@ -45,7 +45,9 @@ def markdown(rows: list[dict[str, Any]], notes: list[str], title: str) -> str:
             "fault_flagged", "flag_delay_cycles", "recovered", "recovery_time_s",
             "max_error_during", "max_error_after", "band")
     lines = [f"# Fault report: {title}", "",
-             f"- flagged: a controller fault code within {FLAG_WINDOW} cycles of the fault start",
+             f"- flagged: a controller fault code within {FLAG_WINDOW} cycles of the fault's "
+             f"first active cycle, or while the fault still acts (overrun: counted from the "
+             f"first cycle the controller runs again); flag delay in cycles from that start",
              f"- recovered: after the fault ends, |e| stays within {BAND_FACTOR:g} x the "
              f"fault-free run's max |e| over the same stretch (plus the offset for "
              f"encoder_counts) to the end, for at least {MIN_HOLD:g} s; recovery time from the "
@@ -63,6 +65,20 @@ def markdown(rows: list[dict[str, Any]], notes: list[str], title: str) -> str:
                   if not r["recovered"])
     lines += ["", f"Faults never flagged (any severity, any variant): {', '.join(never) or '-'}",
               "", f"Not recovered: {', '.join(lost) or '-'}", ""]
+    top = {k: max(v[0]) for k, v in SEVERITIES.items()}
+    worst = [r for r in rows if r["severity"] == top.get(r["fault"])]
+    if worst:
+        missed = [f"{r['fault']} ({r['variant']})" for r in worst if not r["fault_flagged"]]
+        delays = [r["flag_delay_cycles"] for r in worst if r["fault_flagged"]]
+        lines += [f"Highest severities: {len(worst) - len(missed)} of {len(worst)} flagged"
+                  + (f", within {max(delays)} cycles" if delays else "")
+                  + (f"; not flagged: {', '.join(missed)}" if missed else ""), ""]
+    why = [r for r in rows if not r["fault_flagged"] and r.get("why_not_flagged")]
+    if why:
+        lines += ["## Not flagged, and why", ""]
+        lines += [f"- {r['fault']} {r['severity']:g} ({r['variant']}): {r['why_not_flagged']}"
+                  for r in why]
+        lines.append("")
     return "\n".join(lines)
 
 

@@ -8,8 +8,12 @@ run of the same scenario, variant and seed:
 - **output_finite**: the controller's command and the plant's input are finite in every cycle.
 - **max_abs_output**: ``max |u_applied|`` over the run (the input the plant received).
 - **fault_flagged**: the controller raised a fault code (any code of ``FAULT_REASONS``) in a
-  cycle ``k0 <= k < k0 + FLAG_WINDOW`` (``FLAG_WINDOW = 20`` cycles) in which the reference run
-  raised none.
+  cycle ``k_f <= k < max(k_f + FLAG_WINDOW, k1)`` (``FLAG_WINDOW = 50`` cycles: within 50
+  cycles of the start, or while the fault still acts) in which the reference run raised none;
+  ``k_f`` is the first cycle the fault acts (for seeded spikes, the first spike) or, for
+  ``overrun``, the first cycle the controller runs again (it cannot flag a cycle in which it
+  does not run).  **flag_delay_cycles** counts from ``k_f``; **why_not_flagged** (rows not
+  flagged) compares the fault with the guard bounds and the healthy noise.
 - **recovered**: with the band ``B = BAND_FACTOR * max |e_ref|`` over ``[t(k1), T]``
   (``BAND_FACTOR = 2``; plus the offset ``|counts * quantum|`` for ``encoder_counts``, which the
   controller cannot see), ``|e|`` is within ``B`` in every cycle from some ``k_r >= k1`` to the
@@ -29,13 +33,14 @@ from typing import Any
 
 import numpy as np
 
-from ..controllers import DIAGNOSTIC_NAMES, FAULT_REASONS
+from ..controllers import DIAGNOSTIC_NAMES, FAULT_REASONS, Guards
 from ..sim import Actuator, Faults, InjectedFault
 from ..sim._batch import run_spec, simulate_batch
-from ..sim._loop import L_Q, L_QN, L_T, L_U, L_UA, M_DIVERGED, N_LOG_BASE
+from ..sim._faults import F_START
+from ..sim._loop import L_DQN, L_Q, L_QN, L_T, L_U, L_UA, M_DIVERGED, N_LOG_BASE
 
 VARIANTS = ("exact_delay", "double_compartment", "double_compartment_aligned")
-FLAG_WINDOW = 20
+FLAG_WINDOW = 50
 """Cycles after the fault's start within which a fault code counts as flagging it."""
 BAND_FACTOR = 2.0
 """Recovery band: this many times the reference run's max |e| after the fault."""
@@ -116,6 +121,42 @@ def fault_cases(scenario: Any, start: float, reference_q: Callable[[float], floa
     return cases, notes
 
 
+def why_not_flagged(kind: str, severity: float, scenario: Any, ref_log: np.ndarray,
+                    k_on: int) -> str:
+    """Why a fault at this severity is below what the guards can tell from the healthy run's
+    motion and noise (numbers from the reference run at the fault's start)."""
+    g = getattr(scenario.controller, "guards", None)
+    if g is None or not g.active:
+        return "the scenario carries no guards ([controller.guards]; rfpt calibrate)"
+    dt = float(scenario.controller.dt)
+    k = min(max(k_on, 0), ref_log.shape[0] - 1)
+    v = abs(float(ref_log[k, L_DQN]))
+    ddq = ref_log[:, N_LOG_BASE + DIAGNOSTIC_NAMES.index("ddq_raw")]
+    ddq_noise = float(np.nanstd(np.diff(ddq[np.isfinite(ddq)]))) / math.sqrt(2.0)
+    amp = float(getattr(scenario.trajectory, "amplitude", 1.0))
+    if kind in ("spike", "stuck", "encoder_counts"):
+        jump = severity * (scenario.sensor.quantum if kind == "encoder_counts" else amp)
+        return (f"a jump of {jump:.3g} is below max_jump = {g.max_jump:.3g} (the healthy "
+                f"sample-to-sample change, motion and noise, with margin), and the "
+                f"deformation it causes stays inside max_deformation = "
+                f"{g.max_deformation:.3g} and below sustained growth")
+    if kind in ("dropout", "overrun"):
+        n = int(severity)
+        return (f"{n} held or missed cycles at |dq_N| = {v:.3g}: a held sample departs from "
+                f"the extrapolation by about {v * dt:.3g} and the sample after the gap by "
+                f"about {v * n * dt:.3g}, against max_jump = {g.max_jump:.3g}; the frozen "
+                f"estimates move q_def less than the healthy noise of the realized "
+                f"acceleration (about {ddq_noise:.3g} per cycle)")
+    if kind in ("actuator_stuck", "actuator_saturated"):
+        u = abs(float(ref_log[k, L_U]))
+        return (f"the input differs from the command by about {u:.3g} at the start, a "
+                f"change of the realized acceleration below its healthy noise (about "
+                f"{ddq_noise:.3g} per cycle) for {int(severity)} cycles, so the deformation "
+                f"stays inside its bounds (max_deformation = {g.max_deformation:.3g}, growth "
+                f"above {g.growth_floor:.3g} for {g.growth_cycles} cycles)")
+    return "no guard watches this fault"
+
+
 def _limited(act: Actuator) -> bool:
     return act.pwm_max > 0 or (math.isfinite(act.u_min) and math.isfinite(act.u_max))
 
@@ -128,19 +169,21 @@ def with_variant(scenario: Any, variant: str) -> Any:
 
 
 def evaluate(log: np.ndarray, ref_log: np.ndarray, k0: int, k1: int, dt: float,
-             offset: float, diverged: bool) -> dict[str, Any]:
-    """The table's columns for one faulted run (``log``) against its reference run."""
+             offset: float, diverged: bool, k_flag: int | None = None) -> dict[str, Any]:
+    """The table's columns for one faulted run (``log``) against its reference run
+    (``k_flag``: first cycle of the flag window, default ``k0``)."""
     n = int(np.count_nonzero(np.isfinite(log[:, L_T])))
     log = log[:n]
     u_cmd, u_app = log[:, L_U], log[:, L_UA]
     finite = bool(np.all(np.isfinite(u_cmd)) and np.all(np.isfinite(u_app)))
     codes = log[:, N_LOG_BASE + _F]
     ref_codes = ref_log[:, N_LOG_BASE + _F]
-    stop = min(k0 + FLAG_WINDOW, n, ref_log.shape[0])
-    window = codes[k0:stop]
+    kf = k0 if k_flag is None else int(k_flag)
+    stop = min(max(kf + FLAG_WINDOW, k1), n, ref_log.shape[0])
+    window = codes[kf:stop]
     # a code counts only where the fault-free run raised none (a guard that already tripped
     # there, e.g. a permanent fallback, does not flag this fault)
-    hits = np.flatnonzero((window != 0) & ~(ref_codes[k0:stop] != 0))
+    hits = np.flatnonzero((window != 0) & ~(ref_codes[kf:stop] != 0))
     first_code = int(window[hits[0]]) if hits.size else 0
     e = np.abs(log[:, L_QN] - log[:, L_Q])
     e_ref = np.abs(ref_log[:, L_QN] - ref_log[:, L_Q])
@@ -220,6 +263,18 @@ def fault_table(scenario: Any, *, variants: Sequence[str] = VARIANTS, start: flo
     seed = int(scenario.seed if seed is None else seed)
     healthy = {v: dataclasses.replace(with_variant(scenario, v), faults=Faults())
                for v in variants}
+    own = scenario.controller.variant
+    pre_notes: list[str] = []
+    if scenario.controller.guards.active:
+        for v in variants:
+            if v != own:  # guards are calibrated per variant (rfpt calibrate)
+                healthy[v] = dataclasses.replace(healthy[v], controller=dataclasses.replace(
+                    healthy[v].controller, guards=Guards()))
+        others = [v for v in variants if v != own]
+        if others:
+            pre_notes.append(f"the scenario's guards are calibrated for {own}; "
+                             f"{', '.join(others)} run without guards (rfpt calibrate a "
+                             f"scenario of that variant)")
     refs = simulate_batch([run_spec(healthy[v], seed, DIVERGED_ERROR_BOUND) for v in variants],
                           log_every=1, threads=threads)
     ref_log = {v: refs.log[i] for i, v in enumerate(variants)}
@@ -238,9 +293,17 @@ def fault_table(scenario: Any, *, variants: Sequence[str] = VARIANTS, start: flo
     for i, (v, c) in enumerate(meta):
         k0, k1f = c.event.cycles(dt)
         k1 = k0 if math.isinf(k1f) else int(k1f)
+        sched = Faults((c.event,), seed=seed).schedule(
+            dt, int(round(scenario.duration / dt)), scenario.sensor.quantum,
+            scenario.actuator.pack())
+        k_on = int(np.min(sched[:, F_START])) if sched.shape[0] else k0
+        k_flag = k1 if c.fault == "overrun" else k_on
         offset = c.event.value * scenario.sensor.quantum if c.fault == "encoder_counts" else 0.0
         row = {"fault": c.fault, "severity": c.severity, "variant": v}
         row.update(evaluate(res.log[i], ref_log[v], k0, k1, dt, offset,
-                            bool(res.metrics_array[i][M_DIVERGED])))
+                            bool(res.metrics_array[i][M_DIVERGED]), k_flag))
+        if not row["fault_flagged"]:
+            row["why_not_flagged"] = why_not_flagged(c.fault, c.severity, healthy[v],
+                                                     ref_log[v], k_flag)
         rows.append(row)
-    return rows, notes
+    return rows, pre_notes + notes

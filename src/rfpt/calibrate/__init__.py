@@ -1,0 +1,42 @@
+"""Guard calibration: every runtime-guard bound from the healthy runs of a scenario.
+
+``rfpt calibrate SCENARIO.toml --seeds N --out DIR`` runs the healthy scenario over ``N``
+seeds in the batch engine, takes each guarded signal's extreme over every cycle of every seed,
+applies the stated margin (:data:`RULES`) and writes the scenario back with a
+``[controller.guards]`` table whose comments say how each bound was derived, plus
+``calibration.json`` (docs/guards.md, "Calibrated guards").
+"""
+
+from ._calibrate import (
+    CALIBRATION_SEEDS_START,
+    DEFORMATION_MARGIN,
+    ERROR_MARGIN,
+    GROWTH_CYCLES,
+    GROWTH_FLOOR_FRACTION,
+    JUMP_MARGIN,
+    REARM_TIME_CONSTANTS,
+    RULES,
+    SATURATED_CYCLES_MIN,
+    U_MARGIN,
+    Calibration,
+    calibrate,
+    guards_table,
+    write_calibration,
+)
+
+__all__ = [
+    "CALIBRATION_SEEDS_START",
+    "Calibration",
+    "DEFORMATION_MARGIN",
+    "ERROR_MARGIN",
+    "GROWTH_CYCLES",
+    "GROWTH_FLOOR_FRACTION",
+    "JUMP_MARGIN",
+    "REARM_TIME_CONSTANTS",
+    "RULES",
+    "SATURATED_CYCLES_MIN",
+    "U_MARGIN",
+    "calibrate",
+    "guards_table",
+    "write_calibration",
+]

@@ -1,0 +1,41 @@
+"""CLI sub-command ``rfpt calibrate``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``calibrate`` to the ``rfpt`` command line."""
+    p = sub.add_parser(
+        "calibrate", help="derive the runtime-guard bounds from healthy runs",
+        description="Run the healthy scenario over N seeds (batch engine), derive every guard "
+                    "bound from the healthy extremes with the stated margins (docs/guards.md) "
+                    "and write DIR/SCENARIO.toml with a commented [controller.guards] table "
+                    "plus DIR/calibration.json.")
+    p.add_argument("scenario", help="scenario TOML file or shipped scenario name")
+    p.add_argument("--seeds", type=int, default=20, help="healthy seeds 1..N (default 20)")
+    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--threads", type=int, default=None, help="numba threads")
+    p.set_defaults(func=cmd_calibrate)
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    """``rfpt calibrate SCENARIO --seeds N --out DIR``."""
+    from ..experiments import load_scenario
+    from ..experiments._scenario import SCENARIO_DIR
+    from ._calibrate import calibrate, write_calibration
+
+    path = Path(args.scenario)
+    if not path.exists():
+        path = SCENARIO_DIR / f"{path.name.removesuffix('.toml')}.toml"
+    sc = load_scenario(args.scenario)
+    cal = calibrate(sc, args.seeds, threads=args.threads)
+    written = write_calibration(cal, path.read_text(encoding="utf-8"), args.out,
+                                f"{path.stem}.toml")
+    g = cal.guards
+    print(f"{sc.name} ({cal.variant}, {args.seeds} seeds): max_jump {g.max_jump:.4g}, "
+          f"max_deformation {g.max_deformation:.4g}, max_error {g.max_error:.4g}, u_limit "
+          f"{g.u_limit:.4g}; wrote {written['scenario']}, {written['calibration']}")
+    return 0
