@@ -49,6 +49,9 @@ def test_calibrate_writes_commented_guards_and_json(tmp_path):
     guard_lines = written[written.index("[controller.guards]"):].splitlines()[1:9]
     assert all("#" in line for line in guard_lines)  # each bound says how it was derived
     assert load_scenario(out["scenario"]).controller.guards == g
+    # recalibrating a calibrated file replaces its table (one table, same text)
+    again = write_calibration(cal, written, tmp_path / "again", "x.toml")["scenario"]
+    assert again.read_text() == written and written.count("[controller.guards]") == 1
     js = json.loads(out["calibration"].read_text())
     assert js["variant"] == "double_compartment" and len(js["healthy_extremes"]["jump"][
         "per_seed"]) == 3 and "max_jump" in js["rules"]

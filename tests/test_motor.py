@@ -1,5 +1,6 @@
 """DC gear motor plant, encoder, PWM drive and the motor scenarios (paper §4.2, Table 2)."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -7,6 +8,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from rfpt.controllers import Guards
 from rfpt.experiments import ScenarioError, load_scenario
 from rfpt.plants import (
     FIT0185,
@@ -126,7 +128,9 @@ def test_paper_b_c_needs_the_reversed_polarity():
     """docs/conventions.md §3.8: B_c = +1 diverges with a positive drive and works when reversed."""
     sc = load_scenario("motor_double_compartment").with_overrides({"duration": 6.0})
     good = sc.simulate().metrics()
-    wrong = sc.with_overrides({"controller.b_c": 1}).simulate()
+    wrong_sc = sc.with_overrides({"controller.b_c": 1})
+    wrong = dataclasses.replace(wrong_sc, controller=dataclasses.replace(
+        wrong_sc.controller, guards=Guards())).simulate()  # unguarded: it runs away
     paper = sc.with_overrides({"controller.b_c": 1, "actuator.polarity": -1}).simulate()
     half = len(wrong.t) // 2
     assert np.mean(np.abs(wrong.u_applied[half:]) == 255) > 0.9
@@ -134,6 +138,10 @@ def test_paper_b_c_needs_the_reversed_polarity():
     assert np.all(wrong.ddq_def[half:] < -1e5)  # the false fixed point -K_c
     assert paper.metrics().steady_state_max_error == pytest.approx(
         good.steady_state_max_error, rel=0.3)
+    # with the shipped (calibrated) guards the wrong sign is flagged before the PWM limit
+    guarded = wrong_sc.simulate()
+    first = guarded.faults[0]
+    assert first.step < 200 and np.all(np.abs(guarded.u_command[:first.step + 1]) < 255)
 
 
 def test_spring_scenario_loads_the_motor():

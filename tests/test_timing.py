@@ -1,12 +1,13 @@
 """Digital-controller timing effects of the closed loop (jitter, latencies, missed cycles)."""
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 from scipy import integrate, stats
 
-from rfpt.controllers import controller_kind, controller_step
+from rfpt.controllers import Guards, controller_kind, controller_step
 from rfpt.experiments import load_scenario
 from rfpt.plants import plant_derivative, rk4_step
 from rfpt.sim import Timing, measure, nominal, saturate, simulate
@@ -17,6 +18,8 @@ DT = 1.0e-3
 
 def _run(name, timing=None, duration=2.0, seed=3, **overrides):
     sc = load_scenario(name).with_overrides({"duration": duration, **overrides})
+    # the timing model under test, not the guards calibrated for the scenario's own timing
+    sc = dataclasses.replace(sc, controller=dataclasses.replace(sc.controller, guards=Guards()))
     res = simulate(sc.plant, sc.controller, sc.trajectory, sc.duration, sensor=sc.sensor,
                    actuator=sc.actuator, seed=seed, substeps=sc.substeps, timing=timing)
     return sc, res

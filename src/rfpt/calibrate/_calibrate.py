@@ -333,7 +333,9 @@ def with_guards_table(text: str, table: str) -> str:
             break
     while insert_at > 0 and out[insert_at - 1].strip() == "":
         insert_at -= 1
-    block = ["", *table.rstrip("\n").splitlines(), ""]
+    block = ["", *table.rstrip("\n").splitlines()]
+    if insert_at == len(out):
+        block.append("")
     merged = out[:insert_at] + block + [x for x in out[insert_at:]]
     return "\n".join(merged).rstrip("\n") + "\n"
 
