@@ -11,8 +11,10 @@ from rfpt.controllers import (
     DIVERGENCE_FAULTS,
     FAULT_ADAPTATION_OFF,
     FAULT_IMPLAUSIBLE_MEASUREMENT,
+    FAULT_MEASUREMENT_LOST,
     FAULT_SATURATED,
     FAULT_TRACKING_ERROR,
+    N_DIAG,
     Guards,
 )
 
@@ -143,3 +145,30 @@ def test_rearm_switches_the_adaptation_back_on():
     latched = with_guards(sc, dataclasses.replace(g, rearm_cycles=0)).simulate(
         injected=injected)
     assert latched.fault[-1] == FAULT_ADAPTATION_OFF  # without rearm: until reset()
+
+
+def test_restart_after_a_measurement_loss_seeds_the_last_velocity():
+    """20 NaN samples mid-motion (more than MAX_SUBSTITUTED: the measurement is lost): the
+    restart seeds the eq. 32 history with the last velocity estimate, so that eq. 32 gives that
+    velocity and no acceleration on the restart cycle (a quiet past there would estimate
+    q' = 0 on a plant moving at several m/s)."""
+    from rfpt.sim import Faults, InjectedFault
+
+    sc = dataclasses.replace(rfpt.load_scenario("vdp_double_compartment_noisy"), duration=4.0,
+                             faults=Faults((InjectedFault("nonfinite", 3.0, 0.02),)))
+    res = sc.simulate()
+    lost = [f.step for f in res.faults if f.code == FAULT_MEASUREMENT_LOST]
+    assert lost and lost[-1] == 3019
+    assert np.all(np.isfinite(res.u_command)) and not res.metrics().diverged
+    ctrl = rfpt.Controller(sc.controller)
+    for row in res.data[:3020]:
+        ctrl.step(row[4], row[5], row[6], row[7])
+    dq_last = ctrl.diagnostics["dq_raw"]
+    assert abs(dq_last) > 1.0
+    q = float(res.data[3020, 4])
+    ctrl.step(q, res.data[3020, 5], res.data[3020, 6], res.data[3020, 7])
+    hist = ctrl.state[N_DIAG:N_DIAG + 4]
+    dt = sc.controller.dt
+    np.testing.assert_array_equal(hist, [q] + [q - (i + 1) * dt * dq_last for i in (0, 1, 2)])
+    assert ctrl.diagnostics["dq_raw"] == pytest.approx(dq_last, rel=1e-9)  # eq. 32: no kink
+    assert ctrl.diagnostics["ddq_raw"] == pytest.approx(0.0, abs=1e-6 * abs(dq_last) / dt)

@@ -11,6 +11,8 @@
 #include "params_util.h"
 #include "rfpt.h"
 
+#define RFPT_FABS_TEST(x) ((x) < 0 ? -(x) : (x))
+
 #define CHECK(cond)                                                                     \
     do {                                                                                \
         if (!(cond)) {                                                                  \
@@ -51,7 +53,7 @@ static int SixNansInARow(void)
 {
     rfpt_params_t p;
     rfpt_state_t s;
-    RFPT_REAL u, u_last;
+    RFPT_REAL u, u_last, dq_last;
     int k;
     util_vdp_params(&p);
     CHECK(rfpt_init(&s, &p) == RFPT_OK);
@@ -63,8 +65,13 @@ static int SixNansInARow(void)
     }
     u = rfpt_step(&p, &s, (RFPT_REAL)NAN, 0, 0, 0, 0, 0); /* the sixth: lost, output held */
     CHECK(u == u_last && s.diag.fault == RFPT_FAULT_MEASUREMENT_LOST && s.core.started == 0);
-    u = rfpt_step(&p, &s, RFPT_C(0.1), 0, 0, RFPT_C(0.1), 0, 0); /* restart, quiet past */
-    CHECK(isfinite(u) && s.diag.fault == RFPT_FAULT_NONE && s.core.hist[3] == RFPT_C(0.1));
+    dq_last = s.diag.dq_raw;
+    CHECK(dq_last != RFPT_C(0.0));
+    u = rfpt_step(&p, &s, RFPT_C(0.1), 0, 0, RFPT_C(0.1), 0, 0); /* restart */
+    /* the history seeded with the last velocity (then shifted by the new sample) */
+    CHECK(isfinite(u) && s.diag.fault == RFPT_FAULT_NONE);
+    CHECK(s.core.hist[3] == RFPT_C(0.1) - (RFPT_REAL)3 * p.dt * dq_last);
+    CHECK(RFPT_FABS_TEST(s.diag.dq_raw - dq_last) <= 1e-9 * RFPT_FABS_TEST(dq_last));
     return 0;
 }
 

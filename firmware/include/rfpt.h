@@ -29,7 +29,8 @@
  * for up to RFPT_MAX_SUBSTITUTED consecutive cycles, by the linear extrapolation of the last two
  * (2 q[k-1] - q[k-2]) with the deformation held (fault RFPT_FAULT_NONFINITE_MEASUREMENT); beyond
  * that, or before any valid sample, the last valid output (0 before the first) is held, the
- * fault is RFPT_FAULT_MEASUREMENT_LOST and the next valid sample restarts from a quiet past.  A
+ * fault is RFPT_FAULT_MEASUREMENT_LOST and the next valid sample restarts the controller, its
+ * eq. 32 history seeded with the last velocity estimate (a quiet past at the very first start).  A
  * cycle whose result is not finite is discarded (state unchanged, last valid output returned,
  * RFPT_FAULT_NONFINITE_OUTPUT).
  *

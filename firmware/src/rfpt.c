@@ -295,6 +295,13 @@ static int measurement_is_finite(int source, RFPT_REAL q, RFPT_REAL dq, RFPT_REA
     return 1;
 }
 
+/* entry i of a restarted history before q is pushed: the motion at the last velocity estimate
+ * (eq. 32 then gives dq_last and no acceleration) */
+static RFPT_REAL restart_history(RFPT_REAL q, RFPT_REAL dq_last, RFPT_REAL dt, int i)
+{
+    return q - (RFPT_REAL)(i + 1) * dt * dq_last;
+}
+
 /* the (previous deformed, realized) acceleration pair as the deformation sees it: through
  * identical double compartments, or raw (one cycle old) */
 static void feed_pair(const rfpt_params_t *p, rfpt_core_t *c, int filtered, RFPT_REAL def_in,
@@ -356,9 +363,11 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
     c = s->core;
     first = c.started == 0;
     if (first) {
-        /* quiet past (docs/conventions.md §3.5): history at the first sample, position filters at rest */
+        /* quiet past (docs/conventions.md §3.5): history at the first sample, position filters
+         * at rest; after a measurement loss the history is seeded with the last velocity
+         * estimate (0 at the very first start: the quiet past itself) */
         for (i = 0; i < RFPT_HISTORY; ++i)
-            c.hist[i] = q_meas;
+            c.hist[i] = restart_history(q_meas, s->diag.dq_raw, dt, i);
         double_compartment_rest(&p->filter_qv, c.f_q, q_meas);
         double_compartment_rest(&p->filter_qv, c.f_qn, q_nom);
         double_compartment_rest(&p->filter_qv, c.f_dqn, dq_nom);

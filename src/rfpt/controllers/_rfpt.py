@@ -24,9 +24,10 @@ consecutive cycles the missing sample is replaced by the linear extrapolation of
 history keeps its time grid; the deformation is held (a substitute tells nothing about the
 realized acceleration), and the cycle is flagged ``FAULT_NONFINITE_MEASUREMENT``.  Beyond
 that (or before any valid sample) the controller holds its last valid output (0 before the
-first one), flags ``FAULT_MEASUREMENT_LOST`` and restarts from a quiet past at the next valid
-sample.  A cycle whose result is not finite is rolled back, the last valid output held and
-``FAULT_NONFINITE_OUTPUT`` flagged.
+first one), flags ``FAULT_MEASUREMENT_LOST`` and restarts at the next valid sample, its eq. 32
+history seeded with the last velocity estimate (:func:`restart_history`; the quiet past at the
+very first start).  A cycle whose result is not finite is rolled back, the last valid output
+held and ``FAULT_NONFINITE_OUTPUT`` flagged.
 """
 
 from __future__ import annotations
@@ -350,6 +351,15 @@ def _lowpass_delay_rest(p: np.ndarray, off: int, s: np.ndarray, soff: int, doff:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def restart_history(q: float, dq_last: float, dt: float, i: int) -> float:
+    """Entry ``i`` of a restarted history before ``q`` is pushed: ``q - (i + 1) dt dq_last``,
+    the motion at the last velocity estimate, so that eq. 32 gives ``dq_last`` and no
+    acceleration on the first cycle (a gentle restart after a measurement loss; the quiet past
+    of docs/conventions.md §3.5 when ``dq_last = 0``)."""
+    return q - float(i + 1) * dt * dq_last
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _feed_pair(p: np.ndarray, s: np.ndarray, variant: int, def_in: float,
                real_in: float) -> tuple[float, float]:
     """The (previous deformed, realized) acceleration pair as the deformation sees it:
@@ -407,9 +417,10 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     first = s[S_STARTED] == 0.0
     if first:
         # quiet past (docs/conventions.md §3.5): history at the first sample, position
-        # filters at rest
+        # filters at rest; after a measurement loss the history is seeded with the last
+        # velocity estimate instead (0 at the very first start: the quiet past itself)
         for i in range(HISTORY):
-            s[S_HIST + i] = q_meas
+            s[S_HIST + i] = restart_history(q_meas, s[D_DQ_RAW], dt, i)
         _rest(p, P_FILTER_QV, s, S_F_Q, q_meas)
         _rest(p, P_FILTER_QV, s, S_F_QN, q_nom)
         _rest(p, P_FILTER_QV, s, S_F_DQN, dq_nom)
