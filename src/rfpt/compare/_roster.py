@@ -33,7 +33,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..blocks import VELOCITY_NOISE_GAIN
-from ..controllers import ADRCConfig, CTCConfig, PIDConfig, RFPTConfig, SMCConfig
+from ..controllers import ADRCConfig, CTCConfig, Guards, PIDConfig, RFPTConfig, SMCConfig
 from ..experiments import load_scenario
 from ..experiments._scenario import Scenario, shipped_scenarios
 from ..sim import Sensor, Trajectory
@@ -123,7 +123,9 @@ def _span(name: str, start: float, factor: float = 20.0) -> Tunable:
 
 def roster(ctx: PlantContext) -> list[Entry]:
     """The controllers compared on ``ctx``'s plant, in report order."""
-    base = ctx.rfpt
+    # the paper's controllers, tuned over tau and A_c: without the scenario's guards, which
+    # are calibrated for its own variant and tau (docs/guards.md); the baselines have none
+    base = dataclasses.replace(ctx.rfpt, guards=Guards())
     lam = float(base.lambda_)
     mass, damping, stiffness = ctx.linear_model()
     lim = ctx.limits()

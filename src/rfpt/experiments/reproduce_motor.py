@@ -17,6 +17,7 @@ Nothing is tuned to the paper's numbers.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import time
@@ -25,6 +26,7 @@ from typing import Any
 
 import numpy as np
 
+from ..controllers import Guards
 from ..sim._loop import M_MISSED_CYCLES
 from ._scenario import Scenario, load_scenario
 
@@ -82,7 +84,11 @@ def case_scenario(variant: str, load: str, timing: dict[str, Any] | None = None,
     if duration is not None:
         ov["duration"] = duration
     ov.update(overrides)
-    return load_scenario(LOADS[load]).with_overrides(ov)
+    sc = load_scenario(LOADS[load]).with_overrides(ov)
+    # the paper's controller: no runtime guards (the shipped ones are calibrated for one
+    # variant and timing, docs/guards.md)
+    return dataclasses.replace(sc, controller=dataclasses.replace(sc.controller,
+                                                                  guards=Guards()))
 
 
 def _row(sc: Scenario, res, load: str, seed: int | None, group: str) -> dict[str, Any]:

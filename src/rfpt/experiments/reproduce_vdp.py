@@ -9,6 +9,7 @@ the paper's numbers: the settings are Table 1, §4.1 and docs/conventions.md §3
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import time
 from pathlib import Path
@@ -16,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ..controllers import Guards
 from ._scenario import Scenario, load_scenario
 
 PAPER = {
@@ -46,8 +48,11 @@ def case_scenario(variant: str, noise_sigma: float) -> Scenario:
         base = load_scenario("vdp_ctc_noisy")
         return base.with_overrides({"sensor.noise_sigma": noise_sigma})
     base = load_scenario("vdp_double_compartment")
-    return base.with_overrides({"controller.variant": variant,
-                                "sensor.noise_sigma": noise_sigma})
+    sc = base.with_overrides({"controller.variant": variant, "sensor.noise_sigma": noise_sigma})
+    # the paper's controller: no runtime guards (the shipped ones are calibrated for one
+    # variant and noise level, docs/guards.md)
+    return dataclasses.replace(sc, controller=dataclasses.replace(sc.controller,
+                                                                  guards=Guards()))
 
 
 def run_cases(n_seeds: int) -> tuple[list[dict[str, Any]], dict[tuple[str, float], Any]]:
