@@ -11,8 +11,10 @@ from rfpt.controllers import (
     DIVERGENCE_FAULTS,
     FAULT_ADAPTATION_OFF,
     FAULT_IMPLAUSIBLE_MEASUREMENT,
+    FAULT_MEASUREMENT_LOST,
     FAULT_SATURATED,
     FAULT_TRACKING_ERROR,
+    N_DIAG,
     Guards,
 )
 
@@ -36,7 +38,7 @@ def healthy_guards(res, margin=2.0):
 def test_guards_never_change_a_healthy_run(name):
     sc = rfpt.load_scenario(name)
     for seed in (1, 2):
-        off = sc.simulate(seed=seed)
+        off = with_guards(sc, Guards()).simulate(seed=seed)
         on = with_guards(sc, healthy_guards(off)).simulate(seed=seed)
         assert on.faults == []
         np.testing.assert_array_equal(on.data, off.data)
@@ -51,7 +53,7 @@ def test_wrong_sign_of_bc_is_caught_before_the_actuator_limit(seed):
     """Bc = +1 on the paper's van der Pol (docs/conventions.md §3.8) repels the iteration."""
     sc = rfpt.load_scenario("vdp_double_compartment_noisy").with_overrides(
         {"controller.b_c": 1, "actuator.u_min": -3000.0, "actuator.u_max": 3000.0})
-    unguarded = sc.simulate(seed=seed)
+    unguarded = with_guards(sc, Guards()).simulate(seed=seed)
     # without guards the iteration runs away and pins the output at the limit
     assert unguarded.metrics().steady_state_max_error > 1.0
     assert np.mean(np.abs(unguarded.u_applied) == 3000.0) > 0.9
@@ -81,7 +83,7 @@ def test_reset_recovers_from_the_fallback():
 
 
 def test_implausible_spike_is_bridged_and_flagged():
-    sc = rfpt.load_scenario("vdp_double_compartment_noisy")
+    sc = with_guards(rfpt.load_scenario("vdp_double_compartment_noisy"), Guards())
     base = sc.simulate()
     spike_step = 8000
     injected = {spike_step: float(base.q_measured[spike_step]) + 0.5}
@@ -97,7 +99,7 @@ def test_implausible_spike_is_bridged_and_flagged():
 
 
 def test_saturation_and_tracking_error_guards():
-    sc = rfpt.load_scenario("vdp_double_compartment_noisy")
+    sc = with_guards(rfpt.load_scenario("vdp_double_compartment_noisy"), Guards())
     sat = with_guards(sc, Guards(u_limit=500.0, max_saturated_cycles=5)).simulate()
     assert sat.faults[0].code == FAULT_SATURATED  # 6 consecutive cycles with |u| >= 500 N
     assert np.all(np.abs(sat.u_command[sat.faults[0].step - 5:sat.faults[0].step]) >= 500.0)
@@ -114,19 +116,21 @@ def test_bad_guard_values_are_named(field, value):
         Guards(**{field: value})
 
 
-def test_scenario_guards_table_and_firmware_refusal(tmp_path):
+def test_scenario_guards_table_exports_to_c(tmp_path):
     sc = rfpt.load_scenario("vdp_double_compartment_noisy")
-    g = sc.with_overrides({"controller.guards.max_deformation": 3000.0}).controller.guards
+    g = sc.with_overrides({"controller.guards.max_deformation": 3000.0,
+                           "controller.guards.max_jump": math.inf}).controller.guards
     assert g.max_deformation == 3000.0 and math.isinf(g.max_jump)
     from rfpt.export import export_c_header
 
-    with pytest.raises(ValueError, match="controller.guards"):
-        export_c_header(with_guards(sc, g).controller, tmp_path / "x.h")
+    text = export_c_header(with_guards(sc, g).controller, tmp_path / "x.h").read_text()
+    assert ".max_deformation = 0x1.7700000000000p+11" in text  # 3000.0, exact
+    assert ".max_jump = INFINITY" in text  # a guard off
 
 
 def test_rearm_switches_the_adaptation_back_on():
     """A transient fault trips the guard; with rearm_cycles the deformation comes back."""
-    sc = rfpt.load_scenario("vdp_double_compartment_noisy")
+    sc = with_guards(rfpt.load_scenario("vdp_double_compartment_noisy"), Guards())
     base = sc.simulate()
     injected = {k: float(base.q_measured[k]) + 0.3 for k in range(8000, 8003)}  # 3-cycle glitch
     g = Guards(max_deformation=3000.0, growth_floor=2000.0, rearm_cycles=200)
@@ -141,3 +145,30 @@ def test_rearm_switches_the_adaptation_back_on():
     latched = with_guards(sc, dataclasses.replace(g, rearm_cycles=0)).simulate(
         injected=injected)
     assert latched.fault[-1] == FAULT_ADAPTATION_OFF  # without rearm: until reset()
+
+
+def test_restart_after_a_measurement_loss_seeds_the_last_velocity():
+    """20 NaN samples mid-motion (more than MAX_SUBSTITUTED: the measurement is lost): the
+    restart seeds the eq. 32 history with the last velocity estimate, so that eq. 32 gives that
+    velocity and no acceleration on the restart cycle (a quiet past there would estimate
+    q' = 0 on a plant moving at several m/s)."""
+    from rfpt.sim import Faults, InjectedFault
+
+    sc = dataclasses.replace(rfpt.load_scenario("vdp_double_compartment_noisy"), duration=4.0,
+                             faults=Faults((InjectedFault("nonfinite", 3.0, 0.02),)))
+    res = sc.simulate()
+    lost = [f.step for f in res.faults if f.code == FAULT_MEASUREMENT_LOST]
+    assert lost and lost[-1] == 3019
+    assert np.all(np.isfinite(res.u_command)) and not res.metrics().diverged
+    ctrl = rfpt.Controller(sc.controller)
+    for row in res.data[:3020]:
+        ctrl.step(row[4], row[5], row[6], row[7])
+    dq_last = ctrl.diagnostics["dq_raw"]
+    assert abs(dq_last) > 1.0
+    q = float(res.data[3020, 4])
+    ctrl.step(q, res.data[3020, 5], res.data[3020, 6], res.data[3020, 7])
+    hist = ctrl.state[N_DIAG:N_DIAG + 4]
+    dt = sc.controller.dt
+    np.testing.assert_array_equal(hist, [q] + [q - (i + 1) * dt * dq_last for i in (0, 1, 2)])
+    assert ctrl.diagnostics["dq_raw"] == pytest.approx(dq_last, rel=1e-9)  # eq. 32: no kink
+    assert ctrl.diagnostics["ddq_raw"] == pytest.approx(0.0, abs=1e-6 * abs(dq_last) / dt)

@@ -258,6 +258,7 @@ fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
     if (!m || !FMUstate)
         return fmi2Error;
     m->core = *(const rfpt_fmu_t *)FMUstate;
+    rfpt_fmu_rearm(&m->core);
     return fmi2OK;
 }
 

@@ -352,6 +352,7 @@ fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
     if (!m || !FMUState)
         return fmi3Error;
     m->core = *(const rfpt_fmu_t *)FMUState;
+    rfpt_fmu_rearm(&m->core);
     return fmi3OK;
 }
 

@@ -41,6 +41,10 @@ typedef struct {
 /* Fresh controller (rfpt_init) whose first control instant is t_start [s]; inputs 0. */
 void rfpt_fmu_reset(rfpt_fmu_t *c, double t_start);
 
+/* After a copy of the whole struct (FMU state restored, possibly saved from another instance):
+ * arm the controller state with this instance's own parameter block again (rfpt_set_params). */
+void rfpt_fmu_rearm(rfpt_fmu_t *c);
+
 /* Advance from communication point t over h > 0 [s]: one rfpt_step per control instant in
  * [t, t + h).  Returns 0, or -1 if t is not the current communication point or h <= 0. */
 int rfpt_fmu_do_step(rfpt_fmu_t *c, double t, double h);
