@@ -160,3 +160,8 @@ double rfpt_host_step(void *state, double q, double dq, double ddq, double q_nom
     return rfpt_step(&params, (rfpt_state_t *)state, (RFPT_REAL)q, (RFPT_REAL)dq,
                      (RFPT_REAL)ddq, (RFPT_REAL)q_nom, (RFPT_REAL)dq_nom, (RFPT_REAL)ddq_nom);
 }
+
+void rfpt_host_applied(void *state, double u_applied)
+{
+    rfpt_applied(&params, (rfpt_state_t *)state, (RFPT_REAL)u_applied);
+}

@@ -235,6 +235,17 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
                     RFPT_REAL dq_meas, RFPT_REAL ddq_meas, RFPT_REAL q_nom, RFPT_REAL dq_nom,
                     RFPT_REAL ddq_nom);
 
+/*
+ * Saturation-aware deformation (RFPT anti-windup): tell the controller the input its actuator
+ * applied after the latest rfpt_step (read back from the drive: the clipped command, or what a
+ * faulty drive delivers), in the units of rfpt_step's output.  When it differs from that
+ * output, the next deformation (eq. 15) starts from the acceleration the approximate model
+ * maps u_applied to, so that q_def does not run to the false fixed point -K_c under a long
+ * saturation.  Not calling it is the paper's controller (the Python anti_windup = false);
+ * an equal or non-finite u_applied, an unarmed or unstarted state change nothing.
+ */
+void rfpt_applied(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_applied);
+
 /* PWM duty of eq. 34: min(|Q|, pwm_max) truncated to whole counts; 0 for NaN. */
 int32_t rfpt_pwm_duty(RFPT_REAL q_cmd, int32_t pwm_max);
 

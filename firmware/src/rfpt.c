@@ -132,6 +132,29 @@ static RFPT_REAL inverse_model(const rfpt_params_t *p, RFPT_REAL ddq, RFPT_REAL 
     }
 }
 
+static RFPT_REAL model_acceleration(const rfpt_params_t *p, RFPT_REAL u, RFPT_REAL dq,
+                                    RFPT_REAL q, RFPT_REAL ddq_at)
+{
+    /* acceleration the approximate model maps the input u to: eq. 3b inverted
+     * (plants/_dispatch.py model_acceleration_at); with a model_fn hook, its secant through
+     * ddq_at and ddq_at + 1 (exact for a model affine in ddq, as eq. 31 and 33 are) */
+    const RFPT_REAL *m = p->model;
+    if (p->model_fn != NULL) {
+        RFPT_REAL u0 = p->model_fn(m, ddq_at, dq, q);
+        return ddq_at + (u - u0) / (p->model_fn(m, ddq_at + RFPT_C(1.0), dq, q) - u0);
+    }
+    switch (p->model_kind) {
+    case RFPT_MODEL_VAN_DER_POL:
+        /* eq. 31: (-k q + b1 (a^2 - q^2) dq - b2 dq + Q) / m */
+        return (-m[0] * q + m[2] * (m[1] * m[1] - q * q) * dq - m[3] * dq + u) / m[4];
+    case RFPT_MODEL_AFFINE:
+        /* eq. 33 inverted: (Q - B_m) / A_m */
+        return (u - m[1]) / m[0];
+    default:
+        return (RFPT_REAL)NAN;
+    }
+}
+
 /* ---- eq. 34: PWM mapping (plants/_drive.py) --------------------------------------------- */
 
 int32_t rfpt_pwm_duty(RFPT_REAL q_cmd, int32_t pwm_max)
@@ -472,4 +495,18 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
     s->diag.ddq_def_used = def_used;
     s->diag.fault = fault;
     return u;
+}
+
+/* ---- saturation-aware deformation (controllers/_rfpt.py: rfpt_applied) ------------------ */
+
+void rfpt_applied(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_applied)
+{
+    RFPT_REAL ddq;
+    if (p == NULL || s == NULL || s->armed != p || s->core.started == 0
+        || u_applied == s->core.u_last || !isfinite(u_applied))
+        return;
+    /* the previous deformed acceleration becomes the one the applied input answers */
+    ddq = model_acceleration(p, u_applied, s->diag.dq_used, s->diag.q_used, s->core.def_prev);
+    if (isfinite(ddq))
+        s->core.def_prev = ddq;
 }

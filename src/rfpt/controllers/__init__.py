@@ -26,6 +26,7 @@ from ._dispatch import (
     CONTROLLER_PID,
     CONTROLLER_RFPT,
     CONTROLLER_SMC,
+    controller_applied,
     controller_step,
 )
 from ._guards import Guards
@@ -68,6 +69,7 @@ __all__ = [
     "RFPTConfig",
     "VARIANTS",
     "controller_kind",
+    "controller_applied",
     "controller_step",
     "pack_rfpt",
     "register_controller",

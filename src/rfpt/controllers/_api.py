@@ -16,6 +16,7 @@ from ._dispatch import (
     CONTROLLER_PID,
     CONTROLLER_RFPT,
     CONTROLLER_SMC,
+    controller_applied,
     controller_step,
 )
 from ._pid import PIDConfig
@@ -101,6 +102,16 @@ class Controller:
         return controller_step(self._kind, self._params, self._state, float(q), float(dq),
                                float(ddq), float(q_nominal), float(dq_nominal),
                                float(ddq_nominal))
+
+    def applied(self, u_applied: float) -> None:
+        """Tell the controller the input its actuator applied after the latest :meth:`step`.
+
+        A real system reads it back from its actuator (the clipped command, or what a faulty
+        drive delivers).  RFPT with ``anti_windup = True`` then starts the next deformation
+        from the acceleration the approximate model maps ``u_applied`` to (saturation-aware
+        deformation, docs/guards.md); otherwise, and for the baselines, nothing changes.
+        """
+        controller_applied(self._kind, self._params, self._state, float(u_applied))
 
     @property
     def fault(self) -> Fault | None:

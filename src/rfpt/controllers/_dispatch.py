@@ -7,7 +7,7 @@ from numba import njit
 
 from ._adrc import adrc_step
 from ._pid import pid_step
-from ._rfpt import rfpt_step
+from ._rfpt import rfpt_applied, rfpt_step
 from ._smc import smc_step
 
 CONTROLLER_RFPT = 0
@@ -33,3 +33,12 @@ def controller_step(kind: int, p: np.ndarray, s: np.ndarray, q_meas: float, dq_m
     if kind == CONTROLLER_SMC:
         return smc_step(p, s, q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom)
     return np.nan
+
+
+@njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loop
+def controller_applied(kind: int, p: np.ndarray, s: np.ndarray, u_applied: float) -> None:
+    """Tell the controller of kind ``kind`` the input its actuator applied after the latest
+    cycle (RFPT's saturation-aware deformation, :func:`rfpt.controllers._rfpt.rfpt_applied`;
+    the baselines clip their own output and ignore it)."""
+    if kind == CONTROLLER_RFPT:
+        rfpt_applied(p, s, u_applied)

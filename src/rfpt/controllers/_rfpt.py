@@ -40,7 +40,7 @@ import numpy as np
 from numba import njit
 
 from .._layout import Layout
-from .._validate import ConfigError, choice, integer, number, sign
+from .._validate import ConfigError, boolean, choice, integer, number, sign
 from ..blocks import (
     MAX_ORDER,
     compartment_chain_step,
@@ -52,7 +52,7 @@ from ..blocks import (
     integrate_error_at,
     prescription_gains,
 )
-from ..plants import MODEL_AFFINE, MODEL_VAN_DER_POL, inverse_model_at
+from ..plants import MODEL_AFFINE, MODEL_VAN_DER_POL, inverse_model_at, model_acceleration_at
 from ._common import (
     D_DDQ_DEF,
     D_DDQ_DEF_USED,
@@ -133,6 +133,7 @@ PARAMS = Layout(
     ("lowpass_qv", 3),  # phi, gamma, 1/tau of the first-order low-pass of lowpass_delay
     ("lowpass_acc", 3),  # same order, for the acceleration pair
     ("delay", 1),  # delay line length [samples] of lowpass_delay
+    ("anti_windup", 1),  # 1: the applied input sets the previous q_def (rfpt_applied)
 )
 """Packed RFPT parameters; ``rfpt_params_t`` in firmware/include/rfpt.h has this field order
 up to ``guards`` (:data:`FIRMWARE_FIELDS`)."""
@@ -140,7 +141,7 @@ FIRMWARE_FIELDS = PARAMS.fields[:PARAMS.fields.index("guards") + 1]
 """Parameter fields the C firmware implements (``lowpass_delay`` is Python only)."""
 (P_VARIANT, P_ORDER, P_K_C, P_B_C, P_A_C, P_DT, P_FILTER_POSITION, P_FILTER_VELOCITY,
  P_DERIVATIVES, P_MODEL_KIND, P_MODEL, P_GAINS, P_FILTER_QV, P_FILTER_ACC, P_ADAPTIVE,
- P_GUARDS, P_LOWPASS_QV, P_LOWPASS_ACC, P_DELAY) = PARAMS.offsets(*PARAMS.fields)
+ P_GUARDS, P_LOWPASS_QV, P_LOWPASS_ACC, P_DELAY, P_ANTI_WINDUP) = PARAMS.offsets(*PARAMS.fields)
 N_PARAMS = PARAMS.end
 
 # --- state layout (after the diagnostics block) -----------------------------------------------
@@ -219,6 +220,13 @@ class RFPTConfig:
         Its parameters: ``k, a, b1, b2, m`` or ``a_m, b_m``.
     guards : Guards
         Runtime guards (plausibility, divergence detection); all off by default.
+    anti_windup : bool
+        Saturation-aware deformation (:func:`rfpt_applied`): when the input the actuator
+        applied differs from the output (clipped, or forced by a fault), the next deformation
+        starts from the acceleration the model maps the applied input to, so that ``q_def``
+        does not run to the false fixed point ``-K_c`` under a long saturation.  Off by
+        default: the paper's controller, whose healthy runs saturate at the start on the motor
+        (docs/guards.md).
     """
 
     variant: Variant = "double_compartment"
@@ -239,6 +247,7 @@ class RFPTConfig:
     model_params: dict = field(default_factory=lambda: {"k": 100.0, "a": 1.0, "b1": 1.0,
                                                          "b2": 2.0, "m": 1.0})
     guards: Guards = field(default_factory=Guards)
+    anti_windup: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.guards, Guards):
@@ -254,6 +263,7 @@ class RFPTConfig:
         choice("discretization", self.discretization, ("exact", "euler"))
         choice("derivatives", self.derivatives, DERIVATIVE_SOURCES)
         check_model(self.model, self.model_params)
+        boolean("anti_windup", self.anti_windup)
 
     def pack(self) -> np.ndarray:
         """The flat parameter array the compiled step function reads."""
@@ -308,6 +318,7 @@ def pack_rfpt(cfg: RFPTConfig) -> np.ndarray:
                                                                cfg.discretization)
     p[P_DELAY] = cfg.delay_samples
     p[P_GUARDS:P_GUARDS + N_GUARDS] = cfg.guards.pack()
+    p[P_ANTI_WINDUP] = float(cfg.anti_windup)
     return p
 
 
@@ -532,3 +543,32 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     s[D_DDQ_DEF_USED] = def_used
     s[D_FAULT] = fault
     return u
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def applied_deformation(p: np.ndarray, s: np.ndarray, u_applied: float) -> float:
+    """The deformed acceleration the applied input answers: the approximate model's
+    acceleration (eq. 3b inverted, :func:`rfpt.plants.model_acceleration_at`) for
+    ``u_applied`` at the velocity and position the cycle used."""
+    return model_acceleration_at(int(p[P_MODEL_KIND]), p, P_MODEL, u_applied, s[D_DQ_USED],
+                                 s[D_Q_USED])
+
+
+@njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loop
+def rfpt_applied(p: np.ndarray, s: np.ndarray, u_applied: float) -> None:
+    """Tell the controller the input the actuator applied after its latest cycle.
+
+    Saturation-aware deformation (RFPT anti-windup, issue 13 item 5): when ``anti_windup`` is
+    on and ``u_applied`` differs from the cycle's output, the previous deformed acceleration
+    of the next cycle is :func:`applied_deformation` -- the realized acceleration then answers
+    what was applied, and the iteration (eq. 15) does not integrate the part of ``q_def`` the
+    actuator never delivered (which parks it at ``-K_c`` under a long saturation).  An equal
+    or non-finite ``u_applied``, a controller not started, or ``anti_windup`` off change
+    nothing (healthy unsaturated runs are bit-identical with it on and off).
+    """
+    if p[P_ANTI_WINDUP] == 0.0 or s[S_STARTED] == 0.0 or u_applied == s[S_U_LAST] \
+            or not math.isfinite(u_applied):
+        return
+    ddq = applied_deformation(p, s, u_applied)
+    if math.isfinite(ddq):
+        s[S_DEF_PREV] = ddq

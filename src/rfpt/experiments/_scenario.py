@@ -288,6 +288,7 @@ def _build_rfpt(t: Table, dt: float) -> RFPTConfig:
         filter_position=t.boolean("filter_position", True),
         filter_velocity=t.boolean("filter_velocity", True),
         guards=_guards(t),
+        anti_windup=t.boolean("anti_windup", False),
         model=kind, model_params=params, **kw)
 
 

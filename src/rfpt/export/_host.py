@@ -131,6 +131,8 @@ class HostController:
         lib.rfpt_host_check.restype = ctypes.c_int
         lib.rfpt_host_step.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 6
         lib.rfpt_host_step.restype = ctypes.c_double
+        lib.rfpt_host_applied.argtypes = [ctypes.c_void_p, ctypes.c_double]
+        lib.rfpt_host_applied.restype = None
         lib.rfpt_host_pwm.argtypes = [ctypes.c_double, ctypes.c_int32, ctypes.c_int32]
         lib.rfpt_host_pwm.restype = ctypes.c_int32
         self._lib = lib
@@ -178,6 +180,10 @@ class HostController:
         """One cycle of the C controller (``rfpt_step``) on a state from :meth:`new_state`."""
         return float(self._lib.rfpt_host_step(state, q, dq, ddq, q_nominal, dq_nominal,
                                               ddq_nominal))
+
+    def applied(self, state: ctypes.Array, u_applied: float) -> None:
+        """``rfpt_applied``: tell the C controller the input its actuator applied."""
+        self._lib.rfpt_host_applied(state, float(u_applied))
 
     def pwm_signed(self, q_cmd: float, pwm_max: int, polarity: int) -> int:
         """``rfpt_pwm_signed`` of the C library (eq. 34)."""

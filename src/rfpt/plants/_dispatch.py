@@ -114,6 +114,20 @@ def inverse_model_at(kind: int, p: np.ndarray, i0: int, ddq: float, dq: float,
     return np.nan
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def model_acceleration_at(kind: int, p: np.ndarray, i0: int, u: float, dq: float,
+                          q: float) -> float:
+    """Acceleration the approximate model (Psi~, eq. 3b) maps the input ``u`` to: the inverse
+    of :func:`inverse_model_at` (eq. 31 for the van der Pol model, ``(Q - B_m) / A_m`` for the
+    quasi model-free eq. 33); its parameters are ``p[i0:]``."""
+    if kind == MODEL_VAN_DER_POL:
+        return van_der_pol_acceleration(p[i0], p[i0 + 1], p[i0 + 2], p[i0 + 3], p[i0 + 4], q, dq,
+                                        u)
+    elif kind == MODEL_AFFINE:
+        return (u - p[i0 + 1]) / p[i0]
+    return np.nan
+
+
 @njit(cache=True, error_model="numpy")
 def inverse_model(kind: int, p: np.ndarray, ddq: float, dq: float, q: float) -> float:
     """Control input that the approximate model (Psi~, eq. 2a/3b) computes for ``ddq``."""

@@ -17,8 +17,10 @@ import math
 import numpy as np
 from numba import njit
 
-from ..controllers import N_DIAG, controller_step
+from ..controllers import N_DIAG, controller_applied, controller_step
 from ..controllers._common import D_FAULT
+from ..controllers._dispatch import CONTROLLER_RFPT
+from ..controllers._rfpt import P_ANTI_WINDUP
 from ..plants import plant_derivative, pwm_signed, rk4_steps
 from ._faults import apply_faults
 from ._timing import (
@@ -93,6 +95,20 @@ def saturate(actuator: np.ndarray, u: float) -> float:
         if abs(duty) < actuator[ACTUATOR_DEAD_BAND]:
             return 0.0
         return duty
+    return v
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def applied_command(actuator: np.ndarray, u: float, forced: bool, forced_value: float) -> float:
+    """The applied input in the controller's units, as an actuator read-back gives it: the
+    command clipped to the limits, or the forced input of an actuator fault (a PWM drive's
+    duty back through its polarity; the duty's whole-count rounding is not fed back)."""
+    pwm = actuator.shape[0] > ACTUATOR_PWM_MAX and actuator[ACTUATOR_PWM_MAX] > 0.0
+    if forced:
+        return actuator[ACTUATOR_POLARITY] * forced_value if pwm else forced_value
+    v = min(max(u, actuator[ACTUATOR_MIN]), actuator[ACTUATOR_MAX])
+    if pwm:  # eq. 34 limits the duty to pwm_max
+        v = min(max(v, -actuator[ACTUATOR_PWM_MAX]), actuator[ACTUATOR_PWM_MAX])
     return v
 
 # metrics layout, accumulated on the fly (e = q_N - q on the true position)
@@ -184,6 +200,8 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     rng = np.empty(1, dtype=np.uint64)
     rng_seed(rng, seed)
     p_ctrl = ctrl_p.copy() if measured_dt else ctrl_p
+    # saturation-aware deformation: the controller is told the applied input each cycle
+    anti_windup = ctrl_kind == CONTROLLER_RFPT and ctrl_p[P_ANTI_WINDUP] != 0.0
     offset_limit = TIMER_OFFSET_LIMIT * dt
 
     u = 0.0  # the latest command
@@ -254,6 +272,9 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             y_last = y
             u_sat = saturate(actuator, u)
         u_out = forced_value if forced else u_sat
+        if anti_windup and not missed:
+            controller_applied(ctrl_kind, p_ctrl, ctrl_s,
+                               applied_command(actuator, u, forced, forced_value))
 
         # metrics on the fly (hot accumulators in locals, stored after the loop)
         e = abs(qn - x[0])
