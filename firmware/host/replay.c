@@ -5,6 +5,7 @@
  * path), so what is tested is the header exactly as a firmware project would compile it.
  */
 #define _POSIX_C_SOURCE 199309L
+#include <string.h>
 #include <time.h>
 
 #include "rfpt.h"
@@ -157,11 +158,67 @@ int rfpt_host_state_init(void *state) { return rfpt_init((rfpt_state_t *)state, 
 double rfpt_host_step(void *state, double q, double dq, double ddq, double q_nom, double dq_nom,
                       double ddq_nom)
 {
-    return rfpt_step(&params, (rfpt_state_t *)state, (RFPT_REAL)q, (RFPT_REAL)dq,
+    rfpt_state_t *st = (rfpt_state_t *)state;
+    return rfpt_step(st->armed != NULL ? st->armed : &params, st, (RFPT_REAL)q, (RFPT_REAL)dq,
                      (RFPT_REAL)ddq, (RFPT_REAL)q_nom, (RFPT_REAL)dq_nom, (RFPT_REAL)ddq_nom);
 }
 
 void rfpt_host_applied(void *state, double u_applied)
 {
     rfpt_applied(&params, (rfpt_state_t *)state, (RFPT_REAL)u_applied);
+}
+
+int rfpt_host_start_from(void *state, double u_now, double q, double dq, double ddq,
+                         double q_nom, double dq_nom, double ddq_nom)
+{
+    rfpt_state_t *st = (rfpt_state_t *)state;
+    return rfpt_start_from(st->armed != NULL ? st->armed : &params, st, (RFPT_REAL)u_now,
+                           (RFPT_REAL)q, (RFPT_REAL)dq, (RFPT_REAL)ddq, (RFPT_REAL)q_nom,
+                           (RFPT_REAL)dq_nom, (RFPT_REAL)ddq_nom);
+}
+
+/* a second parameter block, filled from packed (Python P_*) doubles: the inverse of
+ * rfpt_host_params; then rfpt_set_params onto it (one update per state at a time) */
+static rfpt_params_t updated;
+
+int rfpt_host_set_params_packed(void *state, const double *in)
+{
+    int i, k = 0;
+    memset(&updated, 0, sizeof updated);
+    updated.variant = (int32_t)in[k++];
+    updated.order = (int32_t)in[k++];
+    updated.k_c = (RFPT_REAL)in[k++];
+    updated.b_c = (RFPT_REAL)in[k++];
+    updated.a_c = (RFPT_REAL)in[k++];
+    updated.dt = (RFPT_REAL)in[k++];
+    updated.filter_position = (int32_t)in[k++];
+    updated.filter_velocity = (int32_t)in[k++];
+    updated.derivatives = (int32_t)in[k++];
+    updated.model_kind = (int32_t)in[k++];
+    for (i = 0; i < RFPT_MAX_MODEL_PARAMS; ++i)
+        updated.model[i] = (RFPT_REAL)in[k++];
+    for (i = 0; i < RFPT_MAX_ORDER; ++i)
+        updated.gains[i] = (RFPT_REAL)in[k++];
+    {
+        rfpt_compartment_t *f[2] = {&updated.filter_qv, &updated.filter_acc};
+        for (i = 0; i < 2; ++i) {
+            f[i]->phi00 = (RFPT_REAL)in[k++];
+            f[i]->phi10 = (RFPT_REAL)in[k++];
+            f[i]->phi11 = (RFPT_REAL)in[k++];
+            f[i]->gamma0 = (RFPT_REAL)in[k++];
+            f[i]->gamma1 = (RFPT_REAL)in[k++];
+            f[i]->inv_tau = (RFPT_REAL)in[k++];
+        }
+    }
+    updated.adaptive = (int32_t)in[k++];
+    updated.guards.max_jump = (RFPT_REAL)in[k++];
+    updated.guards.max_deformation = (RFPT_REAL)in[k++];
+    updated.guards.growth_floor = (RFPT_REAL)in[k++];
+    updated.guards.growth_cycles = (int32_t)in[k++];
+    updated.guards.max_error = (RFPT_REAL)in[k++];
+    updated.guards.u_limit = (RFPT_REAL)in[k++];
+    updated.guards.max_saturated_cycles = (int32_t)in[k++];
+    updated.guards.rearm_cycles = (int32_t)in[k++];
+    updated.model_fn = NULL;
+    return rfpt_set_params((rfpt_state_t *)state, &updated);
 }

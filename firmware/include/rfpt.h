@@ -123,7 +123,9 @@ enum rfpt_status {
     RFPT_ERR_MODEL = 10,      /* model_kind unknown (and no model_fn) */
     RFPT_ERR_COEFFICIENTS = 11, /* a model parameter, gain or compartment coefficient not
                                  * finite, or a compartment's inv_tau not > 0 */
-    RFPT_ERR_GUARDS = 12      /* a guard bound NaN or <= 0, or a cycle count out of range */
+    RFPT_ERR_GUARDS = 12,     /* a guard bound NaN or <= 0, or a cycle count out of range */
+    RFPT_ERR_NOT_ARMED = 13,  /* rfpt_start_from: the state is not armed with this block */
+    RFPT_ERR_INPUT = 14       /* rfpt_start_from: a non-finite argument (ddq: NaN allowed) */
 };
 
 /*
@@ -182,7 +184,7 @@ typedef struct {
 } rfpt_diag_t;
 
 /* What one cycle updates; committed only when the cycle's result is finite.  Field order =
- * rfpt.controllers._rfpt.CORE (up to saturated). */
+ * rfpt.controllers._rfpt.CORE (up to de_last). */
 typedef struct {
     RFPT_REAL hist[RFPT_HISTORY]; /* positions, newest first */
     int32_t started;
@@ -196,6 +198,8 @@ typedef struct {
     RFPT_REAL deviation;          /* |q_def - q_des| of the previous cycle */
     int32_t saturated;            /* consecutive saturated cycles */
     int32_t error_hold;           /* 1: tracking-error guard waits since a re-arm for |e| back in */
+    RFPT_REAL e_last;             /* e = q_ref - q_used of the latest cycle (bumpless updates) */
+    RFPT_REAL de_last;            /* de = dq_ref - dq_used of the latest cycle */
 } rfpt_core_t;
 
 /* One controller instance (the diagnostics are state too: a substituted sample reuses the
@@ -206,6 +210,20 @@ typedef struct {
     const rfpt_params_t *armed; /* the block rfpt_init/rfpt_set_params checked; NULL: none */
 } rfpt_state_t;
 
+/*
+ * Bumpless start: take over mid-motion from another controller (call it at the switch instant
+ * instead of rfpt_step, on a state armed with p; rfpt_step from the next cycle on).  u_now is
+ * the other controller's output now, q the sample, dq a velocity estimate (eq. 32a on the last
+ * three samples), ddq the realized acceleration (eq. 32b on the last four; NAN: the model's
+ * acceleration for u_now).  RFPT starts at its fixed point: eq. 32 history = the motion at
+ * (dq, ddq), compartments as a ramp leaves them, q_def = the model's acceleration for u_now,
+ * the first integral making q_des = ddq.  Returns RFPT_OK (the output of this instant is
+ * u_now), RFPT_ERR_NOT_ARMED or RFPT_ERR_INPUT (state untouched).
+ */
+int rfpt_start_from(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now, RFPT_REAL q,
+                    RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL q_nom, RFPT_REAL dq_nom,
+                    RFPT_REAL ddq_nom);
+
 /* RFPT_OK, or the first problem of the parameter block (enum rfpt_status); never reads past
  * the block. */
 int rfpt_params_check(const rfpt_params_t *p);
@@ -215,11 +233,14 @@ int rfpt_params_check(const rfpt_params_t *p);
 int rfpt_init(rfpt_state_t *s, const rfpt_params_t *p);
 
 /*
- * Change the parameters at run time (a retune, a new dt): checks the new block p first.
- * RFPT_OK: the state stays armed, keeps its history, filters and guard counters, and drops the
- * integrals the new order does not use; pass p to rfpt_step from the next cycle on.  Otherwise
- * the state is left exactly as it was (keep stepping with the old block) and the status says
- * why.
+ * Change the parameters at run time (a retune, a new dt) without a jump in the output: checks
+ * the new block p first.  RFPT_OK: the state stays armed, keeps its history, deformation and
+ * guard counters; the compartment contents are scaled by tau_new / tau_old (their outputs
+ * unchanged), the integrals the new order does not use are dropped, and the first integral
+ * absorbs a change of the prescription gains (q_des of eq. 14 at the latest errors unchanged;
+ * order >= 3); the previously armed block must still be readable during the call.  Pass p to
+ * rfpt_step from the next cycle on.  Otherwise the state is left exactly as it was (keep
+ * stepping with the old block) and the status says why.
  */
 int rfpt_set_params(rfpt_state_t *s, const rfpt_params_t *p);
 

@@ -295,16 +295,46 @@ int rfpt_init(rfpt_state_t *s, const rfpt_params_t *p)
     return rc;
 }
 
+static void rescale(RFPT_REAL x[2], RFPT_REAL factor)
+{
+    x[0] *= factor;
+    x[1] *= factor;
+}
+
 int rfpt_set_params(rfpt_state_t *s, const rfpt_params_t *p)
 {
+    /* bumpless (controllers/_rfpt.py rfpt_rederive): compartment contents scaled by
+     * tau_new / tau_old (their outputs S / tau unchanged), the integrals the new order does not
+     * use cleared, the first integral absorbing the change of the gains (q_des of eq. 14 at the
+     * latest errors unchanged) */
     int rc, i;
+    const rfpt_params_t *old;
+    RFPT_REAL before = RFPT_C(0.0);
     if (s == NULL)
         return RFPT_ERR_NULL;
     rc = rfpt_params_check(p);
     if (rc != RFPT_OK)
         return rc;
+    old = s->armed;
+    if (old != NULL && s->core.started != 0) {
+        RFPT_REAL f_qv = old->filter_qv.inv_tau / p->filter_qv.inv_tau;
+        RFPT_REAL f_acc = old->filter_acc.inv_tau / p->filter_acc.inv_tau;
+        rescale(s->core.f_q, f_qv);
+        rescale(s->core.f_dq, f_qv);
+        rescale(s->core.f_def, f_acc);
+        rescale(s->core.f_real, f_acc);
+        rescale(s->core.f_qn, f_qv);
+        rescale(s->core.f_dqn, f_qv);
+        before = desired_acceleration(RFPT_C(0.0), s->core.de_last, s->core.e_last,
+                                      s->core.integrals, old->gains, old->order);
+    }
     for (i = (p->order - 2 > 0 ? p->order - 2 : 0); i < RFPT_MAX_ORDER - 2; ++i)
         s->core.integrals[i] = RFPT_C(0.0); /* unused at this order: start from 0 if used again */
+    if (old != NULL && s->core.started != 0 && old->order >= 3 && p->order >= 3) {
+        RFPT_REAL after = desired_acceleration(RFPT_C(0.0), s->core.de_last, s->core.e_last,
+                                               s->core.integrals, p->gains, p->order);
+        s->core.integrals[0] += (before - after) / p->gains[2];
+    }
     s->armed = p;
     return RFPT_OK;
 }
@@ -484,6 +514,8 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
     c.started = 1;
     c.def_prev = ddq_def;
     c.u_last = u;
+    c.e_last = e;
+    c.de_last = de;
     s->core = c;
     s->diag.q_used = q_used;
     s->diag.dq_raw = dq_raw;
@@ -509,4 +541,97 @@ void rfpt_applied(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_applied)
     ddq = model_acceleration(p, u_applied, s->diag.dq_used, s->diag.q_used, s->core.def_prev);
     if (isfinite(ddq))
         s->core.def_prev = ddq;
+}
+
+/* ---- bumpless start (controllers/_rfpt.py: rfpt_start_from) ----------------------------- */
+
+static RFPT_REAL motion_history(RFPT_REAL q, RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL dt, int i)
+{
+    /* entry i (newest first) of the motion through q at dq, ddq: eq. 32 is exact on it */
+    RFPT_REAL h = (RFPT_REAL)i * dt;
+    return q - h * dq + RFPT_C(0.5) * h * h * ddq;
+}
+
+static RFPT_REAL double_compartment_ramp(const rfpt_compartment_t *c, RFPT_REAL x[2],
+                                         RFPT_REAL u0, RFPT_REAL rate)
+{
+    /* the state under the ramp u0 + rate t: S_1 = tau u(t - tau), S_2 = tau u(t - 2 tau) */
+    RFPT_REAL tau = RFPT_C(1.0) / c->inv_tau;
+    x[0] = tau * (u0 - tau * rate);
+    x[1] = tau * (u0 - RFPT_C(2.0) * tau * rate);
+    return x[1] * c->inv_tau;
+}
+
+int rfpt_start_from(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now, RFPT_REAL q,
+                    RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL q_nom, RFPT_REAL dq_nom,
+                    RFPT_REAL ddq_nom)
+{
+    rfpt_core_t *c;
+    int i, real_known, filtered, filter_q, filter_dq;
+    RFPT_REAL rate, q_used, dq_used, q_ref, dq_ref, q_lag, dq_lag, qn_lag, dqn_lag;
+    RFPT_REAL ddq0, real, e, de, ddq_des;
+    if (p == NULL || s == NULL)
+        return RFPT_ERR_NULL;
+    if (s->armed != p)
+        return RFPT_ERR_NOT_ARMED;
+    if (!(isfinite(u_now) && isfinite(q) && isfinite(dq) && !isinf(ddq) && isfinite(q_nom)
+          && isfinite(dq_nom) && isfinite(ddq_nom)))
+        return RFPT_ERR_INPUT;
+    c = &s->core;
+    memset(c, 0, sizeof *c);
+    memset(&s->diag, 0, sizeof s->diag);
+    real_known = isfinite(ddq);
+    rate = real_known ? ddq : RFPT_C(0.0);
+    for (i = 0; i < RFPT_HISTORY; ++i)
+        c->hist[i] = motion_history(q, dq, rate, p->dt, i);
+    filtered = p->variant != RFPT_VARIANT_EXACT_DELAY;
+    filter_q = filtered && p->filter_position != 0;
+    filter_dq = filtered && p->filter_velocity != 0;
+    q_used = q;
+    dq_used = dq;
+    q_ref = q_nom;
+    dq_ref = dq_nom;
+    /* mid-motion: the compartments as they are after following the ramp for a while */
+    q_lag = double_compartment_ramp(&p->filter_qv, c->f_q, q, dq);
+    dq_lag = double_compartment_ramp(&p->filter_qv, c->f_dq, dq, rate);
+    qn_lag = double_compartment_ramp(&p->filter_qv, c->f_qn, q_nom, dq_nom);
+    dqn_lag = double_compartment_ramp(&p->filter_qv, c->f_dqn, dq_nom, ddq_nom);
+    if (filter_q)
+        q_used = q_lag;
+    if (filter_dq)
+        dq_used = dq_lag;
+    if (p->variant == RFPT_VARIANT_DOUBLE_COMPARTMENT_ALIGNED) {
+        if (filter_q)
+            q_ref = qn_lag;
+        if (filter_dq)
+            dq_ref = dqn_lag;
+    }
+    s->diag.q_used = q_used;
+    s->diag.dq_used = dq_used;
+    /* q_def: the acceleration the model maps u_now to (eq. 3b inverted) */
+    ddq0 = model_acceleration(p, u_now, dq_used, q_used, RFPT_C(0.0));
+    real = real_known ? ddq : ddq0;
+    e = q_ref - q_used;
+    de = dq_ref - dq_used;
+    ddq_des = desired_acceleration(ddq_nom, de, e, c->integrals, p->gains, p->order);
+    if (p->order >= 3) { /* the integral makes q_des the realized acceleration: a fixed point */
+        c->integrals[0] = (real - ddq_des) / p->gains[2];
+        ddq_des = desired_acceleration(ddq_nom, de, e, c->integrals, p->gains, p->order);
+    }
+    double_compartment_rest(&p->filter_acc, c->f_def, ddq0);
+    double_compartment_rest(&p->filter_acc, c->f_real, real);
+    c->started = 1;
+    c->u_last = u_now;
+    c->def_prev = ddq0;
+    c->e_last = e;
+    c->de_last = de;
+    c->deviation = RFPT_FABS(ddq0 - ddq_des);
+    s->diag.dq_raw = dq;
+    s->diag.ddq_raw = real;
+    s->diag.ddq_real_used = real;
+    s->diag.ddq_des = ddq_des;
+    s->diag.ddq_def = ddq0;
+    s->diag.ddq_def_used = ddq0;
+    s->diag.fault = RFPT_FAULT_NONE;
+    return RFPT_OK;
 }

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
+from .._validate import ConfigError, number
 from . import _adrc, _pid, _smc
 from ._adrc import ADRCConfig
 from ._common import DIAGNOSTIC_NAMES, FAULT_NONE, FAULT_REASONS, N_DIAG
@@ -20,7 +22,7 @@ from ._dispatch import (
     controller_step,
 )
 from ._pid import PIDConfig
-from ._rfpt import N_STATE, RFPTConfig
+from ._rfpt import N_STATE, RFPTConfig, rfpt_rederive, rfpt_start_from
 from ._smc import SMCConfig
 
 ControllerConfig = RFPTConfig | CTCConfig | PIDConfig | ADRCConfig | SMCConfig
@@ -112,6 +114,70 @@ class Controller:
         deformation, docs/guards.md); otherwise, and for the baselines, nothing changes.
         """
         controller_applied(self._kind, self._params, self._state, float(u_applied))
+
+    def start_from(self, u_now: float, q: float, dq: float, q_nominal: float,
+                   dq_nominal: float = 0.0, ddq_nominal: float = 0.0, *,
+                   ddq: float | None = None) -> float:
+        """Take over mid-motion from another controller without a jump (bumpless start).
+
+        Call it at the switch instant instead of :meth:`step`, with the other controller's
+        output ``u_now`` of that instant, the sampled position ``q`` and a velocity estimate
+        ``dq`` (e.g. eq. 32a on the last three samples) and, if known, the realized
+        acceleration ``ddq`` (eq. 32b on the last four; ``None``: the approximate model's for
+        ``u_now``); :meth:`step` continues from the next cycle.  RFPT starts at its fixed
+        point: its eq. 32 history is the motion at ``dq``, the compartments are at rest,
+        ``q_def`` is the acceleration the approximate model maps ``u_now`` to, and the error
+        integral makes the desired acceleration equal to the realized one (docs/guards.md,
+        "Bumpless start").  Returns ``u_now``.
+
+        Raises
+        ------
+        ValueError
+            A non-finite argument; a controller other than RFPT/CTC.
+        """
+        if self._kind != CONTROLLER_RFPT:
+            raise ConfigError("controller", "an RFPT or CTC config for start_from",
+                              type(self.config).__name__)
+        args = {"u_now": u_now, "q": q, "dq": dq, "q_nominal": q_nominal,
+                "dq_nominal": dq_nominal, "ddq_nominal": ddq_nominal}
+        if ddq is not None:
+            args["ddq"] = ddq
+        for name, v in args.items():
+            number(name, v)
+        return rfpt_start_from(self._params, self._state, float(u_now), float(q), float(dq),
+                               math.nan if ddq is None else float(ddq), float(q_nominal),
+                               float(dq_nominal), float(ddq_nominal))
+
+    def update(self, **changes: Any) -> None:
+        """Change parameters at run time without a jump in the output.
+
+        ``changes`` are fields of the controller's config (e.g. ``lambda_=12.0``,
+        ``tau=2e-3``, ``guards=Guards(...)``), validated by the config like at construction.
+        The state is kept: RFPT re-derives its coefficients and carries the compartments over
+        (their outputs unchanged) and the error integral absorbs a change of the prescription
+        gains (order >= 3), so the next output continues from the last one; the baselines keep
+        their state as it is.  ``variant`` and ``model`` cannot change at run time.
+
+        Raises
+        ------
+        ValueError
+            An unknown field, a field that cannot change, or an invalid value (the message
+            names it).
+        """
+        fields = {f.name for f in dataclasses.fields(self.config)}
+        for name in changes:
+            if name not in fields:
+                raise ConfigError(name, f"a field of {type(self.config).__name__}",
+                                  changes[name])
+            if name in ("variant", "model"):
+                raise ConfigError(name, "unchanged at run time (build a new Controller)",
+                                  changes[name])
+        new = dataclasses.replace(self.config, **changes)
+        p_new = new.pack()
+        if self._kind == CONTROLLER_RFPT:
+            rfpt_rederive(self._params, p_new, self._state)
+        self.config = new
+        self._params = p_new
 
     @property
     def fault(self) -> Fault | None:

@@ -158,6 +158,8 @@ CORE = Layout(
     ("deviation", 1),  # |q_def - q_des| of the previous cycle
     ("saturated", 1),  # consecutive saturated cycles
     ("error_hold", 1),  # 1: tracking-error guard suspended since a re-arm, until |e| is back in
+    ("e_last", 1),  # e = q_ref - q_used of the latest cycle (a bumpless gain update keeps q_des)
+    ("de_last", 1),  # de = dq_ref - dq_used of the latest cycle
     ("delay_q", MAX_DELAY_SAMPLES + 1),  # delay lines of lowpass_delay
     ("delay_dq", MAX_DELAY_SAMPLES + 1),
     ("delay_def", MAX_DELAY_SAMPLES + 1),
@@ -165,12 +167,12 @@ CORE = Layout(
     start=N_DIAG,
 )
 """The RFPT state after the diagnostics block; ``rfpt_core_t`` in rfpt.h has this field order
-up to ``error_hold`` (the delay lines are Python only)."""
-FIRMWARE_STATE_FIELDS = CORE.fields[:CORE.fields.index("error_hold") + 1]
+up to ``de_last`` (the delay lines are Python only)."""
+FIRMWARE_STATE_FIELDS = CORE.fields[:CORE.fields.index("de_last") + 1]
 """State fields of ``rfpt_core_t``."""
 (S_HIST, S_STARTED, S_U_LAST, S_DEF_PREV, S_INTEGRALS, S_F_Q, S_F_DQ, S_F_QN, S_F_DQN, S_F_DEF,
- S_F_REAL, S_MISSED, S_FALLBACK, S_GROWTH, S_DEVIATION, S_SATURATED, S_ERROR_HOLD, S_DELAY_Q,
- S_DELAY_DQ, S_DELAY_DEF, S_DELAY_REAL) = CORE.offsets(*CORE.fields)
+ S_F_REAL, S_MISSED, S_FALLBACK, S_GROWTH, S_DEVIATION, S_SATURATED, S_ERROR_HOLD, S_E_LAST,
+ S_DE_LAST, S_DELAY_Q, S_DELAY_DQ, S_DELAY_DEF, S_DELAY_REAL) = CORE.offsets(*CORE.fields)
 N_CORE = CORE.end
 S_BACKUP = N_CORE  # N_CORE entries: the state before the cycle, to roll back a bad cycle
 N_STATE = 2 * N_CORE
@@ -533,6 +535,8 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     s[S_STARTED] = 1.0
     s[S_DEF_PREV] = ddq_def
     s[S_U_LAST] = u
+    s[S_E_LAST] = e
+    s[S_DE_LAST] = de
     s[D_Q_USED] = q_used
     s[D_DQ_RAW] = dq_raw
     s[D_DQ_USED] = dq_used
@@ -572,3 +576,154 @@ def rfpt_applied(p: np.ndarray, s: np.ndarray, u_applied: float) -> None:
     ddq = applied_deformation(p, s, u_applied)
     if math.isfinite(ddq):
         s[S_DEF_PREV] = ddq
+
+
+@njit(cache=True, error_model="numpy")
+def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: float, q: float, dq: float,
+                    ddq: float, q_nom: float, dq_nom: float, ddq_nom: float) -> float:
+    """Bumpless start (issue 13 item 6): the state of a controller that has been running and
+    output ``u_now`` at this instant (switching from another controller mid-motion).
+
+    The eq. 32 history is the motion through ``q`` at velocity ``dq`` and acceleration ``ddq``
+    (:func:`motion_history`), the compartments on position and velocity in the state a ramp
+    leaves them in (:func:`_ramp`; the low-passes of ``lowpass_delay``: at rest), the ones on
+    the acceleration pair at rest, the previous
+    deformed acceleration ``q_def`` the one the approximate model maps ``u_now`` to
+    (:func:`applied_deformation`, eq. 3b inverted), the realized acceleration ``ddq`` (an
+    estimate of what the plant does now, e.g. eq. 32b; NaN: assume the model is right, ``ddq =
+    q_def``), and the first error integral chosen so that the desired acceleration (eq. 14)
+    equals ``ddq`` (order >= 3; lower orders have no integral): RFPT starts at its fixed point
+    (eq. 15 leaves ``q_def`` unchanged when the realized acceleration is the desired one), so
+    its next output differs from ``u_now`` by about one cycle's change.  Returns ``u_now``.
+    """
+    variant = int(p[P_VARIANT])
+    order = int(p[P_ORDER])
+    dt = p[P_DT]
+    s[:] = 0.0
+    real_known = math.isfinite(ddq)
+    rate = ddq if real_known else 0.0
+    for i in range(HISTORY):
+        s[S_HIST + i] = motion_history(q, dq, rate, dt, i)
+    filter_q = variant != VARIANT_EXACT_DELAY and p[P_FILTER_POSITION] != 0.0
+    filter_dq = variant != VARIANT_EXACT_DELAY and p[P_FILTER_VELOCITY] != 0.0
+    q_used = q
+    dq_used = dq
+    q_ref = q_nom
+    dq_ref = dq_nom
+    if variant == VARIANT_LOWPASS_DELAY:
+        _lowpass_delay_rest(p, P_LOWPASS_QV, s, S_F_Q, S_DELAY_Q, q)
+        _lowpass_delay_rest(p, P_LOWPASS_QV, s, S_F_DQ, S_DELAY_DQ, dq)
+    else:
+        # mid-motion: the compartments as they are after following the ramp for a while
+        q_lag = _ramp(p, P_FILTER_QV, s, S_F_Q, q, dq)
+        dq_lag = _ramp(p, P_FILTER_QV, s, S_F_DQ, dq, rate)
+        qn_lag = _ramp(p, P_FILTER_QV, s, S_F_QN, q_nom, dq_nom)
+        dqn_lag = _ramp(p, P_FILTER_QV, s, S_F_DQN, dq_nom, ddq_nom)
+        if filter_q:
+            q_used = q_lag
+        if filter_dq:
+            dq_used = dq_lag
+        if variant == VARIANT_DOUBLE_COMPARTMENT_ALIGNED:
+            if filter_q:
+                q_ref = qn_lag
+            if filter_dq:
+                dq_ref = dqn_lag
+    s[D_Q_USED] = q_used
+    s[D_DQ_USED] = dq_used
+    ddq0 = applied_deformation(p, s, u_now)
+    real = ddq if real_known else ddq0
+    e = q_ref - q_used
+    de = dq_ref - dq_used
+    ddq_des = desired_acceleration_at(ddq_nom, de, e, s, S_INTEGRALS, p, P_GAINS, order)
+    if order >= 3:
+        s[S_INTEGRALS] = (real - ddq_des) / p[P_GAINS + 2]
+        ddq_des = desired_acceleration_at(ddq_nom, de, e, s, S_INTEGRALS, p, P_GAINS, order)
+    if variant == VARIANT_LOWPASS_DELAY:
+        _lowpass_delay_rest(p, P_LOWPASS_ACC, s, S_F_DEF, S_DELAY_DEF, ddq0)
+        _lowpass_delay_rest(p, P_LOWPASS_ACC, s, S_F_REAL, S_DELAY_REAL, real)
+    else:
+        _rest(p, P_FILTER_ACC, s, S_F_DEF, ddq0)
+        _rest(p, P_FILTER_ACC, s, S_F_REAL, real)
+    s[S_STARTED] = 1.0
+    s[S_U_LAST] = u_now
+    s[S_DEF_PREV] = ddq0
+    s[S_E_LAST] = e
+    s[S_DE_LAST] = de
+    s[S_DEVIATION] = abs(ddq0 - ddq_des)
+    s[D_DQ_RAW] = dq
+    s[D_DDQ_RAW] = real
+    s[D_DDQ_REAL_USED] = real
+    s[D_DDQ_DES] = ddq_des
+    s[D_DDQ_DEF] = ddq0
+    s[D_DDQ_DEF_USED] = ddq0
+    s[D_FAULT] = FAULT_NONE
+    return u_now
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def motion_history(q: float, dq: float, ddq: float, dt: float, i: int) -> float:
+    """Entry ``i`` (newest first) of the eq. 32 history of a motion through ``q`` at velocity
+    ``dq`` and acceleration ``ddq``: ``q - i dt dq + (i dt)^2 ddq / 2``, on which eq. 32a/32b
+    are exact (they are exact on quadratics), so a bumpless start has no estimation
+    transient."""
+    h = float(i) * dt
+    return q - h * dq + 0.5 * h * h * ddq
+
+
+@njit(cache=True, error_model="numpy")
+def _ramp(p: np.ndarray, off: int, s: np.ndarray, soff: int, u0: float, rate: float) -> float:
+    """Put a double compartment in the state it reaches under the ramp ``u0 + rate t`` (the
+    steady lag of eq. 22: ``S_1 = tau u(t - tau)``, ``S_2 = tau u(t - 2 tau)``); returns its
+    output ``S_2 / tau`` (eq. 29)."""
+    tau = 1.0 / p[off + 5]
+    s[soff] = tau * (u0 - tau * rate)
+    s[soff + 1] = tau * (u0 - 2.0 * tau * rate)
+    return s[soff + 1] * p[off + 5]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rescale(s: np.ndarray, soff: int, n: int, factor: float) -> None:
+    for i in range(n):
+        s[soff + i] *= factor
+
+
+@njit(cache=True, error_model="numpy")
+def rfpt_rederive(p_old: np.ndarray, p_new: np.ndarray, s: np.ndarray) -> None:
+    """Carry a running state over to new parameters without a jump in the output (issue 13
+    item 6): every compartment's (low-pass's) content is scaled by ``tau_new / tau_old``, so
+    that its output ``S / tau`` (eq. 29) is unchanged; the integrals the new order does not
+    use are cleared; and the first error integral absorbs the change of the prescription gains,
+    so that the desired acceleration (eq. 14) at the latest errors is unchanged (order >= 3 in
+    both blocks).  History, deformation and guard counters are kept."""
+    order_old = int(p_old[P_ORDER])
+    order_new = int(p_new[P_ORDER])
+    if s[S_STARTED] == 0.0:
+        for i in range(max(order_new - 2, 0), MAX_ORDER - 2):
+            s[S_INTEGRALS + i] = 0.0
+        return
+    lowpass = int(p_new[P_VARIANT]) == VARIANT_LOWPASS_DELAY
+    if lowpass:
+        f_qv = p_old[P_LOWPASS_QV + 2] / p_new[P_LOWPASS_QV + 2]
+        f_acc = p_old[P_LOWPASS_ACC + 2] / p_new[P_LOWPASS_ACC + 2]
+        _rescale(s, S_F_Q, 1, f_qv)
+        _rescale(s, S_F_DQ, 1, f_qv)
+        _rescale(s, S_F_DEF, 1, f_acc)
+        _rescale(s, S_F_REAL, 1, f_acc)
+    else:
+        f_qv = p_old[P_FILTER_QV + 5] / p_new[P_FILTER_QV + 5]
+        f_acc = p_old[P_FILTER_ACC + 5] / p_new[P_FILTER_ACC + 5]
+        _rescale(s, S_F_Q, 2, f_qv)
+        _rescale(s, S_F_DQ, 2, f_qv)
+        _rescale(s, S_F_DEF, 2, f_acc)
+        _rescale(s, S_F_REAL, 2, f_acc)
+    f_qvn = p_old[P_FILTER_QV + 5] / p_new[P_FILTER_QV + 5]
+    _rescale(s, S_F_QN, 2, f_qvn)
+    _rescale(s, S_F_DQN, 2, f_qvn)
+    e = s[S_E_LAST]
+    de = s[S_DE_LAST]
+    before = desired_acceleration_at(0.0, de, e, s, S_INTEGRALS, p_old, P_GAINS, order_old)
+    for i in range(max(order_new - 2, 0), MAX_ORDER - 2):
+        s[S_INTEGRALS + i] = 0.0
+    if order_old >= 3 and order_new >= 3:
+        after = desired_acceleration_at(0.0, de, e, s, S_INTEGRALS, p_new, P_GAINS, order_new)
+        s[S_INTEGRALS] += (before - after) / p_new[P_GAINS + 2]

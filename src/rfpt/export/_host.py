@@ -133,6 +133,10 @@ class HostController:
         lib.rfpt_host_step.restype = ctypes.c_double
         lib.rfpt_host_applied.argtypes = [ctypes.c_void_p, ctypes.c_double]
         lib.rfpt_host_applied.restype = None
+        lib.rfpt_host_start_from.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 7
+        lib.rfpt_host_start_from.restype = ctypes.c_int
+        lib.rfpt_host_set_params_packed.argtypes = [ctypes.c_void_p, _D]
+        lib.rfpt_host_set_params_packed.restype = ctypes.c_int
         lib.rfpt_host_pwm.argtypes = [ctypes.c_double, ctypes.c_int32, ctypes.c_int32]
         lib.rfpt_host_pwm.restype = ctypes.c_int32
         self._lib = lib
@@ -184,6 +188,28 @@ class HostController:
     def applied(self, state: ctypes.Array, u_applied: float) -> None:
         """``rfpt_applied``: tell the C controller the input its actuator applied."""
         self._lib.rfpt_host_applied(state, float(u_applied))
+
+    def start_from(self, state: ctypes.Array, u_now: float, q: float, dq: float, ddq: float,
+                   q_nominal: float, dq_nominal: float = 0.0, ddq_nominal: float = 0.0) -> float:
+        """``rfpt_start_from`` (bumpless start); returns ``u_now``, the output of this instant.
+
+        Raises
+        ------
+        ValueError
+            The status is not ``RFPT_OK`` (a non-finite argument, an unarmed state).
+        """
+        rc = self._lib.rfpt_host_start_from(state, float(u_now), float(q), float(dq),
+                                            float(ddq), float(q_nominal), float(dq_nominal),
+                                            float(ddq_nominal))
+        if rc != 0:
+            raise ValueError(f"rfpt_start_from: status {rc}")
+        return float(u_now)
+
+    def set_params(self, state: ctypes.Array, packed: np.ndarray) -> int:
+        """``rfpt_set_params`` onto a block built from a packed parameter array (the firmware
+        part of ``pack_rfpt``); returns the status (0: ``RFPT_OK``)."""
+        x = np.ascontiguousarray(np.asarray(packed, dtype=np.float64)[:FIRMWARE_PARAMS])
+        return int(self._lib.rfpt_host_set_params_packed(state, x.ctypes.data_as(_D)))
 
     def pwm_signed(self, q_cmd: float, pwm_max: int, polarity: int) -> int:
         """``rfpt_pwm_signed`` of the C library (eq. 34)."""
