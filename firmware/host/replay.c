@@ -222,3 +222,12 @@ int rfpt_host_set_params_packed(void *state, const double *in)
     updated.model_fn = NULL;
     return rfpt_set_params((rfpt_state_t *)state, &updated);
 }
+
+double rfpt_host_step_timed(void *state, double dt_k, double q, double dq, double ddq,
+                            double q_nom, double dq_nom, double ddq_nom)
+{
+    rfpt_state_t *st = (rfpt_state_t *)state;
+    return rfpt_step_timed(st->armed != NULL ? st->armed : &params, st, (RFPT_REAL)dt_k,
+                           (RFPT_REAL)q, (RFPT_REAL)dq, (RFPT_REAL)ddq, (RFPT_REAL)q_nom,
+                           (RFPT_REAL)dq_nom, (RFPT_REAL)ddq_nom);
+}

@@ -184,7 +184,7 @@ typedef struct {
 } rfpt_diag_t;
 
 /* What one cycle updates; committed only when the cycle's result is finite.  Field order =
- * rfpt.controllers._rfpt.CORE (up to de_last). */
+ * rfpt.controllers._rfpt.CORE (up to hist_dt). */
 typedef struct {
     RFPT_REAL hist[RFPT_HISTORY]; /* positions, newest first */
     int32_t started;
@@ -200,6 +200,7 @@ typedef struct {
     int32_t error_hold;           /* 1: tracking-error guard waits since a re-arm for |e| back in */
     RFPT_REAL e_last;             /* e = q_ref - q_used of the latest cycle (bumpless updates) */
     RFPT_REAL de_last;            /* de = dq_ref - dq_used of the latest cycle */
+    RFPT_REAL hist_dt[RFPT_HISTORY - 1]; /* spacings t0 - t1, t1 - t2, t2 - t3 (timed steps) */
 } rfpt_core_t;
 
 /* One controller instance (the diagnostics are state too: a substituted sample reuses the
@@ -255,6 +256,19 @@ int rfpt_set_params(rfpt_state_t *s, const rfpt_params_t *p);
 RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
                     RFPT_REAL dq_meas, RFPT_REAL ddq_meas, RFPT_REAL q_nom, RFPT_REAL dq_nom,
                     RFPT_REAL ddq_nom);
+
+/*
+ * rfpt_step with a measured sample spacing dt_k = t_k - t_(k-1) [s] (a timer or cycle counter
+ * read at each control instant; the first call after rfpt_init: the nominal dt): eq. 32 is
+ * evaluated on the unequally spaced history (the state keeps the last three spacings); the
+ * error integral and the compartments keep the block's nominal dt.
+ * The Python loop's timing.controller_dt = "measured".  dt_k not finite and > 0: the last
+ * valid output is held and RFPT_FAULT_INVALID_PARAMETERS flagged.  Use one of rfpt_step and
+ * rfpt_step_timed for a state, not both.
+ */
+RFPT_REAL rfpt_step_timed(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL dt_k,
+                          RFPT_REAL q_meas, RFPT_REAL dq_meas, RFPT_REAL ddq_meas,
+                          RFPT_REAL q_nom, RFPT_REAL dq_nom, RFPT_REAL ddq_nom);
 
 /*
  * Saturation-aware deformation (RFPT anti-windup): tell the controller the input its actuator

@@ -39,6 +39,31 @@ static RFPT_REAL backward_acceleration(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
     return (RFPT_C(2.0) * q0 - RFPT_C(5.0) * q1 + RFPT_C(4.0) * q2 - q3) / (dt * dt);
 }
 
+/* eq. 32a/32b on unequally spaced samples (blocks/_differences.py *_unequal): Lagrange
+ * (Fornberg 1988) weights of the quadratic / cubic through the newest samples; spacings
+ * h1 = t0 - t1, h2 = t1 - t2, h3 = t2 - t3 */
+static RFPT_REAL backward_velocity_unequal(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
+                                           RFPT_REAL h1, RFPT_REAL h2)
+{
+    RFPT_REAL s = h1 + h2;
+    return (q0 * (RFPT_C(2.0) * h1 + h2) / (h1 * s) - q1 * s / (h1 * h2) + q2 * h1 / (h2 * s));
+}
+
+static RFPT_REAL backward_acceleration_unequal(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
+                                               RFPT_REAL q3, RFPT_REAL h1, RFPT_REAL h2,
+                                               RFPT_REAL h3)
+{
+    /* weight of q_j: -2 (sum_{m != j} d_m) / prod_{m != j} (d_j - d_m), d_j = t_j - t_0 */
+    RFPT_REAL d1 = -h1;
+    RFPT_REAL d2 = d1 - h2;
+    RFPT_REAL d3 = d2 - h3;
+    RFPT_REAL w0 = -RFPT_C(2.0) * (d1 + d2 + d3) / ((-d1) * (-d2) * (-d3));
+    RFPT_REAL w1 = -RFPT_C(2.0) * (d2 + d3) / (d1 * (d1 - d2) * (d1 - d3));
+    RFPT_REAL w2 = -RFPT_C(2.0) * (d1 + d3) / (d2 * (d2 - d1) * (d2 - d3));
+    RFPT_REAL w3 = -RFPT_C(2.0) * (d1 + d2) / (d3 * (d3 - d1) * (d3 - d2));
+    return w0 * q0 + w1 * q1 + w2 * q2 + w3 * q3;
+}
+
 /* ---- eq. 22/29/30: double compartment, exact ZOH step (blocks/_compartment.py) --------- */
 
 static RFPT_REAL double_compartment_step(const rfpt_compartment_t *c, RFPT_REAL x[2],
@@ -369,9 +394,9 @@ static void feed_pair(const rfpt_params_t *p, rfpt_core_t *c, int filtered, RFPT
     }
 }
 
-RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
-                    RFPT_REAL dq_meas, RFPT_REAL ddq_meas, RFPT_REAL q_nom, RFPT_REAL dq_nom,
-                    RFPT_REAL ddq_nom)
+static RFPT_REAL step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL dt_k, int timed,
+                      RFPT_REAL q_meas, RFPT_REAL dq_meas, RFPT_REAL ddq_meas, RFPT_REAL q_nom,
+                      RFPT_REAL dq_nom, RFPT_REAL ddq_nom)
 {
     rfpt_core_t c; /* the cycle works on a copy, committed only if its result is finite */
     const rfpt_guards_t *g;
@@ -421,6 +446,8 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
          * estimate (0 at the very first start: the quiet past itself) */
         for (i = 0; i < RFPT_HISTORY; ++i)
             c.hist[i] = restart_history(q_meas, s->diag.dq_raw, dt, i);
+        for (i = 0; i < RFPT_HISTORY - 1; ++i)
+            c.hist_dt[i] = dt;
         double_compartment_rest(&p->filter_qv, c.f_q, q_meas);
         double_compartment_rest(&p->filter_qv, c.f_qn, q_nom);
         double_compartment_rest(&p->filter_qv, c.f_dqn, dq_nom);
@@ -428,7 +455,16 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
     for (i = RFPT_HISTORY - 1; i > 0; --i)
         c.hist[i] = c.hist[i - 1];
     c.hist[0] = q_meas;
-    if (source == RFPT_DERIVATIVES_MEASURED) {
+    if (timed && source != RFPT_DERIVATIVES_MEASURED) {
+        /* measured instants: eq. 32 on unequal spacing */
+        c.hist_dt[2] = c.hist_dt[1];
+        c.hist_dt[1] = c.hist_dt[0];
+        c.hist_dt[0] = dt_k; /* the error integral keeps the nominal dt */
+        dq_raw = backward_velocity_unequal(c.hist[0], c.hist[1], c.hist[2], c.hist_dt[0],
+                                           c.hist_dt[1]);
+        ddq_raw = backward_acceleration_unequal(c.hist[0], c.hist[1], c.hist[2], c.hist[3],
+                                                c.hist_dt[0], c.hist_dt[1], c.hist_dt[2]);
+    } else if (source == RFPT_DERIVATIVES_MEASURED) {
         dq_raw = dq_meas;
         ddq_raw = ddq_meas;
     } else {
@@ -529,6 +565,24 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
     return u;
 }
 
+RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
+                    RFPT_REAL dq_meas, RFPT_REAL ddq_meas, RFPT_REAL q_nom, RFPT_REAL dq_nom,
+                    RFPT_REAL ddq_nom)
+{
+    return step(p, s, RFPT_C(0.0), 0, q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom);
+}
+
+RFPT_REAL rfpt_step_timed(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL dt_k,
+                          RFPT_REAL q_meas, RFPT_REAL dq_meas, RFPT_REAL ddq_meas,
+                          RFPT_REAL q_nom, RFPT_REAL dq_nom, RFPT_REAL ddq_nom)
+{
+    if (!(isfinite(dt_k) && dt_k > RFPT_C(0.0))) { /* no usable spacing: hold, flag */
+        s->diag.fault = RFPT_FAULT_INVALID_PARAMETERS;
+        return s->core.u_last;
+    }
+    return step(p, s, dt_k, 1, q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom);
+}
+
 /* ---- saturation-aware deformation (controllers/_rfpt.py: rfpt_applied) ------------------ */
 
 void rfpt_applied(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_applied)
@@ -584,6 +638,8 @@ int rfpt_start_from(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now, RF
     rate = real_known ? ddq : RFPT_C(0.0);
     for (i = 0; i < RFPT_HISTORY; ++i)
         c->hist[i] = motion_history(q, dq, rate, p->dt, i);
+    for (i = 0; i < RFPT_HISTORY - 1; ++i)
+        c->hist_dt[i] = p->dt;
     filtered = p->variant != RFPT_VARIANT_EXACT_DELAY;
     filter_q = filtered && p->filter_position != 0;
     filter_dq = filtered && p->filter_velocity != 0;

@@ -24,7 +24,9 @@ from ._differences import (
     ACCELERATION_NOISE_GAIN,
     VELOCITY_NOISE_GAIN,
     backward_acceleration,
+    backward_acceleration_unequal,
     backward_velocity,
+    backward_velocity_unequal,
 )
 from ._prescription import (
     MAX_ORDER,
@@ -44,7 +46,9 @@ __all__ = [
     "PIDGains",
     "VELOCITY_NOISE_GAIN",
     "backward_acceleration",
+    "backward_acceleration_unequal",
     "backward_velocity",
+    "backward_velocity_unequal",
     "compartment_chain_matrices",
     "compartment_chain_step",
     "compartment_steady_state",

@@ -33,3 +33,41 @@ def backward_acceleration(q0: float, q1: float, q2: float, q3: float, dt: float)
     ``(2 q(t) - 5 q(t - dt) + 4 q(t - 2 dt) - q(t - 3 dt)) / dt**2``; ``q0`` is the newest.
     """
     return (2.0 * q0 - 5.0 * q1 + 4.0 * q2 - q3) / (dt * dt)
+
+
+@njit(cache=True, error_model="numpy")
+def backward_velocity_unequal(q0: float, q1: float, q2: float, h1: float, h2: float) -> float:
+    """Eq. 32a on unequally spaced samples: the derivative at the newest instant of the
+    quadratic through the three newest positions.
+
+    ``h1 = t_0 - t_1`` and ``h2 = t_1 - t_2`` [s] are the measured spacings (``q0`` at
+    ``t_0``, the newest).  The weights are the Lagrange (Fornberg) finite-difference weights for
+    an arbitrary grid (B. Fornberg, "Generation of finite difference formulas on arbitrarily
+    spaced grids", Math. Comp. 51 (1988) 699-706):
+    ``q0 (2 h1 + h2) / (h1 (h1 + h2)) - q1 (h1 + h2) / (h1 h2) + q2 h1 / (h2 (h1 + h2))``;
+    with ``h1 = h2 = dt`` this is eq. 32a.
+    """
+    s = h1 + h2
+    return (q0 * (2.0 * h1 + h2) / (h1 * s) - q1 * s / (h1 * h2) + q2 * h1 / (h2 * s))
+
+
+@njit(cache=True, error_model="numpy")
+def backward_acceleration_unequal(q0: float, q1: float, q2: float, q3: float, h1: float,
+                                  h2: float, h3: float) -> float:
+    """Eq. 32b on unequally spaced samples: the second derivative at the newest instant of the
+    cubic through the four newest positions.
+
+    ``h1, h2, h3`` [s] are the spacings ``t_0 - t_1``, ``t_1 - t_2``, ``t_2 - t_3``.  With the
+    offsets ``d_j = t_j - t_0`` the weight of ``q_j`` is the second derivative at 0 of its
+    Lagrange polynomial, ``-2 (sum_{m != j} d_m) / prod_{m != j} (d_j - d_m)`` (Fornberg 1988,
+    as :func:`backward_velocity_unequal`); exact on cubics, and eq. 32b when
+    ``h1 = h2 = h3 = dt``.
+    """
+    d1 = -h1
+    d2 = d1 - h2
+    d3 = d2 - h3
+    w0 = -2.0 * (d1 + d2 + d3) / ((-d1) * (-d2) * (-d3))
+    w1 = -2.0 * (d2 + d3) / (d1 * (d1 - d2) * (d1 - d3))
+    w2 = -2.0 * (d1 + d3) / (d2 * (d2 - d1) * (d2 - d3))
+    w3 = -2.0 * (d1 + d2) / (d3 * (d3 - d1) * (d3 - d2))
+    return w0 * q0 + w1 * q1 + w2 * q2 + w3 * q3

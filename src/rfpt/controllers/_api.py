@@ -22,7 +22,13 @@ from ._dispatch import (
     controller_step,
 )
 from ._pid import PIDConfig
-from ._rfpt import N_STATE, RFPTConfig, rfpt_rederive, rfpt_start_from
+from ._rfpt import (
+    N_STATE,
+    P_SPACING,
+    RFPTConfig,
+    rfpt_rederive,
+    rfpt_start_from,
+)
 from ._smc import SMCConfig
 
 ControllerConfig = RFPTConfig | CTCConfig | PIDConfig | ADRCConfig | SMCConfig
@@ -83,7 +89,8 @@ class Controller:
         self._state[:] = 0.0
 
     def step(self, q: float, q_nominal: float, dq_nominal: float = 0.0,
-             ddq_nominal: float = 0.0, *, dq: float = math.nan, ddq: float = math.nan) -> float:
+             ddq_nominal: float = 0.0, *, dq: float = math.nan, ddq: float = math.nan,
+             spacing: float | None = None) -> float:
         """Run one control cycle and return the control input (force, torque or PWM command).
 
         Parameters
@@ -95,12 +102,22 @@ class Controller:
         dq, ddq : float, optional
             Measured velocity and acceleration, read only by configs with
             ``derivatives = "measured"``.
+        spacing : float, optional
+            RFPT/CTC: the measured time since the previous sample [s] (a clock read at each
+            control instant).  Given on every call, eq. 32 is evaluated on the unequally
+            spaced samples (``timing.controller_dt = "measured"`` of the simulator; C:
+            ``rfpt_step_timed``); the error integral keeps the nominal ``dt``.  Pass it on
+            every call or never.
 
         Notes
         -----
         A NaN or infinite measurement never gives a NaN output: the last valid output is
         returned and :attr:`fault` says why.
         """
+        if spacing is not None:
+            if self._kind != CONTROLLER_RFPT:
+                raise ConfigError("spacing", "given only to RFPT/CTC", spacing)
+            self._params[P_SPACING] = number("spacing", spacing, gt=0.0)
         return controller_step(self._kind, self._params, self._state, float(q), float(dq),
                                float(ddq), float(q_nominal), float(dq_nominal),
                                float(ddq_nominal))

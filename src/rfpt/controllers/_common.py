@@ -16,7 +16,12 @@ from numba import njit
 
 from .._layout import Layout
 from .._validate import ConfigError, number
-from ..blocks import backward_acceleration, backward_velocity
+from ..blocks import (
+    backward_acceleration,
+    backward_acceleration_unequal,
+    backward_velocity,
+    backward_velocity_unequal,
+)
 
 # --- diagnostics of the latest cycle (state[0:N_DIAG]) ------------------------------------
 DIAGNOSTICS = Layout(
@@ -119,6 +124,16 @@ def estimate_derivatives_at(s: np.ndarray, i0: int, dt: float, source: int, dq_m
         return dq_meas, ddq_meas
     return (backward_velocity(s[i0], s[i0 + 1], s[i0 + 2], dt),
             backward_acceleration(s[i0], s[i0 + 1], s[i0 + 2], s[i0 + 3], dt))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def estimate_derivatives_unequal_at(s: np.ndarray, i0: int, h0: int) -> tuple[float, float]:
+    """Velocity and acceleration of the newest sample of the history at ``s[i0:]``, whose
+    measured spacings ``t_0 - t_1, t_1 - t_2, t_2 - t_3`` [s] are ``s[h0:h0 + 3]``: eq.
+    32a/32b on unequally spaced samples (:func:`rfpt.blocks.backward_velocity_unequal`)."""
+    return (backward_velocity_unequal(s[i0], s[i0 + 1], s[i0 + 2], s[h0], s[h0 + 1]),
+            backward_acceleration_unequal(s[i0], s[i0 + 1], s[i0 + 2], s[i0 + 3], s[h0],
+                                          s[h0 + 1], s[h0 + 2]))
 
 
 @njit(cache=True, error_model="numpy")

@@ -64,6 +64,7 @@ from ._common import (
     D_FAULT,
     D_Q_USED,
     DERIVATIVE_SOURCES,
+    DERIVATIVES_MEASURED,
     FAULT_ADAPTATION_OFF,
     FAULT_DEFORMATION_BOUND,
     FAULT_DEFORMATION_DIVERGING,
@@ -78,6 +79,7 @@ from ._common import (
     MAX_SUBSTITUTED,
     N_DIAG,
     estimate_derivatives_at,
+    estimate_derivatives_unequal_at,
     measurement_is_finite,
     push_position_at,
 )
@@ -134,6 +136,7 @@ PARAMS = Layout(
     ("lowpass_acc", 3),  # same order, for the acceleration pair
     ("delay", 1),  # delay line length [samples] of lowpass_delay
     ("anti_windup", 1),  # 1: the applied input sets the previous q_def (rfpt_applied)
+    ("spacing", 1),  # > 0: this sample's measured spacing [s], eq. 32 on unequal spacing
 )
 """Packed RFPT parameters; ``rfpt_params_t`` in firmware/include/rfpt.h has this field order
 up to ``guards`` (:data:`FIRMWARE_FIELDS`)."""
@@ -141,7 +144,8 @@ FIRMWARE_FIELDS = PARAMS.fields[:PARAMS.fields.index("guards") + 1]
 """Parameter fields the C firmware implements (``lowpass_delay`` is Python only)."""
 (P_VARIANT, P_ORDER, P_K_C, P_B_C, P_A_C, P_DT, P_FILTER_POSITION, P_FILTER_VELOCITY,
  P_DERIVATIVES, P_MODEL_KIND, P_MODEL, P_GAINS, P_FILTER_QV, P_FILTER_ACC, P_ADAPTIVE,
- P_GUARDS, P_LOWPASS_QV, P_LOWPASS_ACC, P_DELAY, P_ANTI_WINDUP) = PARAMS.offsets(*PARAMS.fields)
+ P_GUARDS, P_LOWPASS_QV, P_LOWPASS_ACC, P_DELAY, P_ANTI_WINDUP, P_SPACING) = PARAMS.offsets(
+    *PARAMS.fields)
 N_PARAMS = PARAMS.end
 
 # --- state layout (after the diagnostics block) -----------------------------------------------
@@ -160,6 +164,7 @@ CORE = Layout(
     ("error_hold", 1),  # 1: tracking-error guard suspended since a re-arm, until |e| is back in
     ("e_last", 1),  # e = q_ref - q_used of the latest cycle (a bumpless gain update keeps q_des)
     ("de_last", 1),  # de = dq_ref - dq_used of the latest cycle
+    ("hist_dt", HISTORY - 1),  # spacings t_0 - t_1, t_1 - t_2, t_2 - t_3 of the history [s]
     ("delay_q", MAX_DELAY_SAMPLES + 1),  # delay lines of lowpass_delay
     ("delay_dq", MAX_DELAY_SAMPLES + 1),
     ("delay_def", MAX_DELAY_SAMPLES + 1),
@@ -167,12 +172,13 @@ CORE = Layout(
     start=N_DIAG,
 )
 """The RFPT state after the diagnostics block; ``rfpt_core_t`` in rfpt.h has this field order
-up to ``de_last`` (the delay lines are Python only)."""
-FIRMWARE_STATE_FIELDS = CORE.fields[:CORE.fields.index("de_last") + 1]
+up to ``hist_dt`` (the delay lines are Python only)."""
+FIRMWARE_STATE_FIELDS = CORE.fields[:CORE.fields.index("hist_dt") + 1]
 """State fields of ``rfpt_core_t``."""
 (S_HIST, S_STARTED, S_U_LAST, S_DEF_PREV, S_INTEGRALS, S_F_Q, S_F_DQ, S_F_QN, S_F_DQN, S_F_DEF,
  S_F_REAL, S_MISSED, S_FALLBACK, S_GROWTH, S_DEVIATION, S_SATURATED, S_ERROR_HOLD, S_E_LAST,
- S_DE_LAST, S_DELAY_Q, S_DELAY_DQ, S_DELAY_DEF, S_DELAY_REAL) = CORE.offsets(*CORE.fields)
+ S_DE_LAST, S_HIST_DT, S_DELAY_Q, S_DELAY_DQ, S_DELAY_DEF, S_DELAY_REAL) = CORE.offsets(
+    *CORE.fields)
 N_CORE = CORE.end
 S_BACKUP = N_CORE  # N_CORE entries: the state before the cycle, to roll back a bad cycle
 N_STATE = 2 * N_CORE
@@ -434,6 +440,8 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
         # velocity estimate instead (0 at the very first start: the quiet past itself)
         for i in range(HISTORY):
             s[S_HIST + i] = restart_history(q_meas, s[D_DQ_RAW], dt, i)
+        for i in range(HISTORY - 1):
+            s[S_HIST_DT + i] = dt
         _rest(p, P_FILTER_QV, s, S_F_Q, q_meas)
         _rest(p, P_FILTER_QV, s, S_F_QN, q_nom)
         _rest(p, P_FILTER_QV, s, S_F_DQN, dq_nom)
@@ -448,7 +456,15 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     for i in range(n_backup):
         s[S_BACKUP + i] = s[i]
     push_position_at(s, S_HIST, q_meas)
-    dq_raw, ddq_raw = estimate_derivatives_at(s, S_HIST, dt, source, dq_meas, ddq_meas)
+    if p[P_SPACING] > 0.0 and source != DERIVATIVES_MEASURED:
+        # measured instants: eq. 32 on unequal spacing (the error integral keeps the nominal
+        # dt: integrating over the measured spacing made the jittered motor loop worse)
+        s[S_HIST_DT + 2] = s[S_HIST_DT + 1]
+        s[S_HIST_DT + 1] = s[S_HIST_DT]
+        s[S_HIST_DT] = p[P_SPACING]
+        dq_raw, ddq_raw = estimate_derivatives_unequal_at(s, S_HIST, S_HIST_DT)
+    else:
+        dq_raw, ddq_raw = estimate_derivatives_at(s, S_HIST, dt, source, dq_meas, ddq_meas)
 
     filter_q = filtered and p[P_FILTER_POSITION] != 0.0
     filter_dq = filtered and p[P_FILTER_VELOCITY] != 0.0
@@ -604,6 +620,8 @@ def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: float, q: float, dq: fl
     rate = ddq if real_known else 0.0
     for i in range(HISTORY):
         s[S_HIST + i] = motion_history(q, dq, rate, dt, i)
+    for i in range(HISTORY - 1):
+        s[S_HIST_DT + i] = dt
     filter_q = variant != VARIANT_EXACT_DELAY and p[P_FILTER_POSITION] != 0.0
     filter_dq = variant != VARIANT_EXACT_DELAY and p[P_FILTER_VELOCITY] != 0.0
     q_used = q

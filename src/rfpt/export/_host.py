@@ -137,6 +137,8 @@ class HostController:
         lib.rfpt_host_start_from.restype = ctypes.c_int
         lib.rfpt_host_set_params_packed.argtypes = [ctypes.c_void_p, _D]
         lib.rfpt_host_set_params_packed.restype = ctypes.c_int
+        lib.rfpt_host_step_timed.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 7
+        lib.rfpt_host_step_timed.restype = ctypes.c_double
         lib.rfpt_host_pwm.argtypes = [ctypes.c_double, ctypes.c_int32, ctypes.c_int32]
         lib.rfpt_host_pwm.restype = ctypes.c_int32
         self._lib = lib
@@ -210,6 +212,13 @@ class HostController:
         part of ``pack_rfpt``); returns the status (0: ``RFPT_OK``)."""
         x = np.ascontiguousarray(np.asarray(packed, dtype=np.float64)[:FIRMWARE_PARAMS])
         return int(self._lib.rfpt_host_set_params_packed(state, x.ctypes.data_as(_D)))
+
+    def step_timed(self, state: ctypes.Array, dt_k: float, q: float, q_nominal: float,
+                   dq_nominal: float, ddq_nominal: float, dq: float = 0.0,
+                   ddq: float = 0.0) -> float:
+        """``rfpt_step_timed``: one cycle with the measured spacing ``dt_k`` of this sample."""
+        return float(self._lib.rfpt_host_step_timed(state, dt_k, q, dq, ddq, q_nominal,
+                                                    dq_nominal, ddq_nominal))
 
     def pwm_signed(self, q_cmd: float, pwm_max: int, polarity: int) -> int:
         """``rfpt_pwm_signed`` of the C library (eq. 34)."""

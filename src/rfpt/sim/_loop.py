@@ -20,7 +20,7 @@ from numba import njit
 from ..controllers import N_DIAG, controller_applied, controller_step
 from ..controllers._common import D_FAULT
 from ..controllers._dispatch import CONTROLLER_RFPT
-from ..controllers._rfpt import P_ANTI_WINDUP
+from ..controllers._rfpt import P_ANTI_WINDUP, P_SPACING
 from ..plants import plant_derivative, pwm_signed, rk4_steps
 from ._faults import apply_faults
 from ._timing import (
@@ -200,6 +200,8 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     rng = np.empty(1, dtype=np.uint64)
     rng_seed(rng, seed)
     p_ctrl = ctrl_p.copy() if measured_dt else ctrl_p
+    # measured dt with RFPT: each sample's own spacing, eq. 32 on unequal spacing
+    timestamps = measured_dt and ctrl_kind == CONTROLLER_RFPT
     # saturation-aware deformation: the controller is told the applied input each cycle
     anti_windup = ctrl_kind == CONTROLLER_RFPT and ctrl_p[P_ANTI_WINDUP] != 0.0
     offset_limit = TIMER_OFFSET_LIMIT * dt
@@ -254,7 +256,10 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             metrics[M_MISSED_CYCLES] += 1.0
         else:
             if measured_dt:
-                p_ctrl[dt_index] = (t - t_exec3) / 3.0  # mean period over eq. 32b's stencil
+                if timestamps:
+                    p_ctrl[P_SPACING] = t - t_exec  # this sample's spacing
+                else:
+                    p_ctrl[dt_index] = (t - t_exec3) / 3.0  # mean period over eq. 32b's stencil
                 u = controller_step(ctrl_kind, p_ctrl, ctrl_s, y, dq_sample, ddq_sample, qn,
                                     dqn, ddqn)
             else:
