@@ -11,7 +11,7 @@ import pytest
 
 from rfpt import Controller, RFPTConfig
 from rfpt.controllers._common import D_DQ_USED, D_Q_USED
-from rfpt.controllers._rfpt import S_DEF_PREV
+from rfpt.controllers._rfpt import P_ANTI_WINDUP, S_DEF_PREV
 from rfpt.export import HEADER_NAME, HostController, build_host_library, export_c_header
 from rfpt.plants import (
     MODEL_VAN_DER_POL,
@@ -123,4 +123,4 @@ def test_c_anti_windup_is_bit_equal_in_closed_loop(tmp_path):
 def test_anti_windup_must_be_a_boolean():
     with pytest.raises(ValueError, match="anti_windup"):
         RFPTConfig(anti_windup=1)
-    assert dataclasses.replace(RFPTConfig(), anti_windup=True).pack()[-1] == 1.0
+    assert dataclasses.replace(RFPTConfig(), anti_windup=True).pack()[P_ANTI_WINDUP] == 1.0
