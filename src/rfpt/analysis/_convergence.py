@@ -80,7 +80,7 @@ def response_slope_along_run(result, plant, controller, actuator=None,
         Difference step [acceleration units].
     """
     from ..controllers._rfpt import MAX_MODEL_PARAMS, P_MODEL, P_MODEL_KIND
-    from ..plants import inverse_model, plant_derivative
+    from ..plants import inverse_model
 
     if np.asarray(plant.x0).shape != (2,):
         raise ValueError("response_slope_along_run: the plant state must be [q, dq] (a "
@@ -93,7 +93,6 @@ def response_slope_along_run(result, plant, controller, actuator=None,
     u_min = -math.inf if actuator is None else actuator.u_min
     u_max = math.inf if actuator is None else actuator.u_max
     out = np.empty(len(result.t))
-    dx = np.empty(2)
     for k, (t, q, dq, x, q_used, dq_used) in enumerate(zip(
             result.t, result.q, result.dq, result.ddq_def, result.q_used, result.dq_used,
             strict=True)):
@@ -101,8 +100,7 @@ def response_slope_along_run(result, plant, controller, actuator=None,
         for sgn in (1.0, -1.0):
             u = inverse_model(kind, mp, x + sgn * h, dq_used, q_used)
             u = min(max(u, u_min), u_max)
-            plant_derivative(plant.kind, plant.params, np.array([q, dq]), u, t, dx)
-            acc.append(dx[1])
+            acc.append(plant.derivative(t, np.array([q, dq]), u)[1])
         out[k] = (acc[0] - acc[1]) / (2 * h)
     return out
 

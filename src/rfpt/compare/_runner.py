@@ -10,7 +10,7 @@ controller on each draw with the noisy sensor and the base scenario's trajectory
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -65,8 +65,8 @@ def draw_plants(plant: Plant, n: int, seed: int, spread: float = 0.5) -> list[Pl
     out = []
     for _ in range(n):
         factors = rng.uniform(1.0 - spread, 1.0 + spread, plant.params.size)
-        out.append(Plant(plant.kind, plant.params * factors, plant.x0.copy(),
-                         name=plant.name, info={"factors": factors.tolist()}))
+        out.append(replace(plant, params=plant.params * factors, x0=plant.x0.copy(),
+                           info={"factors": factors.tolist()}))
     return out
 
 

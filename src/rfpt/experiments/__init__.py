@@ -11,6 +11,7 @@ from ._scenario import (
     load_scenario,
     register_controller_builder,
     register_plant,
+    resolve_paths,
     scenario_from_dict,
     shipped_scenarios,
 )
@@ -23,6 +24,7 @@ __all__ = [
     "ScenarioError",
     "Table",
     "apply_overrides",
+    "resolve_paths",
     "load_scenario",
     "register_controller_builder",
     "register_plant",

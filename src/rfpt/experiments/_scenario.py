@@ -233,6 +233,79 @@ def _build_dc_motor(t: Table) -> Plant:
 register_plant("dc_motor", _build_dc_motor)
 
 
+def _user_params(t: Table) -> dict[str, float]:
+    """``[plant.params]``: name -> number (their order is the order of ``p``)."""
+    pt = t.table("params", required=False)
+    out = {}
+    for k in list(pt.data):
+        out[str(k)] = pt.number(k)
+    pt.done()
+    return out
+
+
+def _build_python(t: Table) -> Plant:
+    """``[plant] kind = "python"``: ``function = "module:rhs"`` (a right-hand side) or
+    ``stepper = "module:Class"`` (a simulator object made with no arguments), ``x0``,
+    ``[plant.params]``; ``compiled`` (default: when numba can)."""
+    from ..plants._load import load_object
+
+    params = _user_params(t)
+    x0 = t.raw("x0")
+    name = t.string("name", "")
+    if t.has("function") == t.has("stepper"):
+        raise ScenarioError("plant.function: give either plant.function (a right-hand side) "
+                            "or plant.stepper (a simulator class), got "
+                            f"{'both' if t.has('function') else 'neither'}")
+    if t.has("function"):
+        compiled = t.raw("compiled", None)
+        if compiled is not None:
+            compiled = t.boolean("compiled")
+        func = load_object("plant.function", t.string("function"))
+        return Plant.from_function(func, x0=x0, params=params, name=name, compiled=compiled)
+    ref = t.string("stepper")
+    cls = load_object("plant.stepper", ref)
+    try:
+        stepper = cls()
+    except Exception as exc:  # noqa: BLE001 -- the user's class: one line
+        raise ScenarioError(f"plant.stepper: {ref!r} could not be made with no arguments "
+                            f"({type(exc).__name__}: {exc})") from None
+    return Plant.from_stepper(stepper, x0=x0, params=params, name=name)
+
+
+register_plant("python", _build_python)
+
+
+def _build_fmu(t: Table) -> Plant:
+    """``[plant] kind = "fmu"``: ``path``, ``inputs``, ``outputs``, ``[plant.params]``."""
+    params = _user_params(t)
+    return Plant.from_fmu(t.string("path"), inputs=t.raw("inputs"), outputs=t.raw("outputs"),
+                          parameters=params, name=t.string("name", ""))
+
+
+register_plant("fmu", _build_fmu)
+
+
+def resolve_paths(doc: dict[str, Any], base_dir: Path | None) -> dict[str, Any]:
+    """Make the user-code references of a scenario document absolute against ``base_dir``
+    (the scenario file's folder): ``plant.path`` (an FMU) and the file part of
+    ``plant.function`` / ``plant.stepper`` (``"file.py:name"``).  Returns ``doc``."""
+    if base_dir is None:
+        return doc
+    plant = doc.get("plant")
+    if not isinstance(plant, dict):
+        return doc
+    path = plant.get("path")
+    if isinstance(path, str) and plant.get("kind") == "fmu" and not Path(path).is_absolute():
+        plant["path"] = str((base_dir / path).resolve())
+    for key in ("function", "stepper"):
+        ref = plant.get(key)
+        if isinstance(ref, str) and ":" in ref:
+            module, _, name = ref.rpartition(":")
+            if module.endswith(".py") and not Path(module).is_absolute():
+                plant[key] = f"{(base_dir / module).resolve()}:{name}"
+    return doc
+
+
 def _model(t: Table) -> tuple[str, dict[str, float]]:
     m = t.table("model")
     kind = m.choice("kind", MODEL_PARAMS)
@@ -571,4 +644,4 @@ def load_scenario(path: str | Path) -> Scenario:
         raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
     except UnicodeDecodeError as exc:
         raise ScenarioError(f"{p}: not UTF-8 text: {exc}") from None
-    return scenario_from_dict(doc)
+    return scenario_from_dict(resolve_paths(doc, p.parent))

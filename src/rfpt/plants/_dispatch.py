@@ -96,6 +96,18 @@ def rk4_steps(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float, h: fl
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def plant_advance(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float, h: float,
+                  n_steps: int, work: np.ndarray) -> None:
+    """Advance a built-in plant by ``n_steps`` RK4 steps of ``h`` [s] with ``u`` held
+    (:func:`rk4_steps`); ``work`` (the scratch a user plant's integrator needs) is unused.
+
+    With :func:`plant_derivative`, the plant hook of the compiled loop
+    (:mod:`rfpt.sim._kernel`).
+    """
+    rk4_steps(kind, p, x, u, t, h, n_steps)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def rk4_step(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float, h: float) -> None:
     """One classical Runge-Kutta step of length ``h`` [s] with ``u`` held (:func:`rk4_steps`)."""
     rk4_steps(kind, p, x, u, t, h, 1)

@@ -1,7 +1,8 @@
 """Sampled-data simulation: the compiled closed loop, its inputs and its results."""
 
 from ._faults import FAULT_KINDS, N_FAULT_FIELDS, FaultError, Faults, InjectedFault
-from ._loop import LOG_COLUMNS, N_LOG, N_METRICS, N_TIMING, closed_loop, measure, saturate
+from ._kernel import closed_loop
+from ._loop import LOG_COLUMNS, N_LOG, N_METRICS, N_TIMING, measure, saturate
 from ._result import COLUMN_DOCS, COLUMNS, FaultEvent, Metrics, SimulationResult, metrics_from_array
 from ._simulate import (
     Actuator,

@@ -22,53 +22,17 @@ from typing import Any
 
 import numba
 import numpy as np
-from numba import njit, prange
 
 from ..controllers import controller_kind
+from ..plants._user import plant_identity
 from ._faults import Faults, pad_schedules
-from ._loop import N_LOG, N_METRICS, closed_loop
+from ._kernel import batch_closed_loop  # noqa: F401 -- the built-in plants' batch kernel
+from ._loop import N_LOG, N_METRICS
 from ._result import Metrics, metrics_from_array
+from ._specialize import kernel_for, run_closed_loop, runs_in_python
 
 DEFAULT_ERROR_BOUND = 1.0e6
 """Error bound of a run (the default of :func:`rfpt.simulate`)."""
-
-
-@njit(parallel=True, cache=True, error_model="numpy")
-def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, x0: np.ndarray, ctrl_kind: int,
-                      ctrl_p: np.ndarray, ctrl_state_size: int, traj_p: np.ndarray,
-                      sensor: np.ndarray, actuator: np.ndarray, timing: np.ndarray,
-                      dt: np.ndarray, n_steps: np.ndarray, n_sub: np.ndarray, seeds: np.ndarray,
-                      faults: np.ndarray, error_bound: np.ndarray, log: np.ndarray,
-                      log_every: int,
-                      metrics: np.ndarray, final_state: np.ndarray) -> None:
-    """Run ``N`` closed loops, row ``i`` of every stacked array being run ``i``.
-
-    Parameters
-    ----------
-    plant_p, x0, ctrl_p, traj_p, sensor, actuator, timing : ndarray, shape (N, ...)
-        Stacked packed arrays, one row per run.
-    dt, n_steps, n_sub, seeds, error_bound : ndarray, shape (N,)
-        Control period [s], control cycles, RK4 sub-steps, noise seed, error bound of each run.
-    faults : ndarray, shape (N, E, N_FAULT_FIELDS)
-        Fault schedule of each run (:func:`rfpt.sim._faults.pad_schedules`; padding rows never
-        start).
-    log : ndarray, shape (N, n_log, N_LOG)
-        Decimated time series (``n_log = 0``: summary only).
-    log_every : int
-        Keep every ``log_every``-th cycle in ``log``.
-    metrics : ndarray, shape (N, N_METRICS)
-        Output: the metrics of each run (layout ``M_*`` of the loop).
-    final_state : ndarray, shape (N, S)
-        Output: the plant state at the end of each run.
-    """
-    n = plant_p.shape[0]
-    for i in prange(n):
-        x = x0[i].copy()
-        state = np.zeros(ctrl_state_size)
-        closed_loop(plant_kind, plant_p[i], x, ctrl_kind, ctrl_p[i], state, traj_p[i],
-                    sensor[i], actuator[i], timing[i], dt[i], n_steps[i], n_sub[i], seeds[i],
-                    faults[i], error_bound[i], log[i], log_every, metrics[i])
-        final_state[i] = x
 
 
 @dataclass(frozen=True)
@@ -126,6 +90,9 @@ class PackedBatch:
     seeds: np.ndarray
     error_bound: np.ndarray
     faults: np.ndarray
+    plant_impl: Any = None
+    """A user plant's implementation (``None``: built-in plant); it picks the compiled loop
+    (:func:`rfpt.sim._specialize.kernel_for`)."""
 
     def __len__(self) -> int:
         return int(self.seeds.shape[0])
@@ -133,18 +100,22 @@ class PackedBatch:
     def take(self, idx: np.ndarray) -> PackedBatch:
         """The runs ``idx`` of this batch, as a new batch."""
         arrays = {k: getattr(self, k)[idx] for k in _ROW_FIELDS}
-        return PackedBatch(self.plant_kind, self.ctrl_kind, self.ctrl_state_size, **arrays)
+        return PackedBatch(self.plant_kind, self.ctrl_kind, self.ctrl_state_size, **arrays,
+                           plant_impl=self.plant_impl)
 
 
 _ROW_FIELDS = ("plant_p", "x0", "ctrl_p", "traj_p", "sensor", "actuator", "timing", "dt",
                "n_steps", "n_sub", "seeds", "error_bound", "faults")
 
 
-def batch_key(spec: RunSpec) -> tuple[int, int, int, int, int, int]:
-    """Runs with equal keys can share one compiled batch call."""
+def batch_key(spec: RunSpec) -> tuple[Any, ...]:
+    """Runs with equal keys can share one compiled batch call (a user plant adds the
+    identity of its implementation: same function, same compiled loop)."""
     kind, size = controller_kind(spec.controller)
+    impl = spec.plant.impl
+    ident = "" if impl is None else plant_identity(impl)
     return (int(spec.plant.kind), len(spec.plant.params), len(spec.plant.x0), kind,
-            len(spec.controller.pack()), size)
+            len(spec.controller.pack()), size, ident)
 
 
 def _n_steps(duration: float, dt: float) -> int:
@@ -199,7 +170,7 @@ def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
     arrays = {k: np.ascontiguousarray(np.array(v, dtype=np.int64 if k in ints else float))
               for k, v in rows.items() if k != "faults"}
     arrays["faults"] = pad_schedules(rows["faults"])
-    return PackedBatch(key[0], key[3], key[5], **arrays)
+    return PackedBatch(key[0], key[3], key[5], **arrays, plant_impl=specs[0].plant.impl)
 
 
 @dataclass
@@ -245,6 +216,23 @@ def _check_log_every(log_every: object) -> None:
         raise ValueError(f"log_every must be an integer >= 0, got {log_every!r}")
 
 
+def _run_rows_in_python(batch: PackedBatch, log: np.ndarray, log_every: int,
+                        metrics: np.ndarray, final: np.ndarray) -> None:
+    """The batch kernel's loop for plants called in Python: the runs one after the other,
+    each through the same closed loop as :func:`rfpt.simulate` (parallelism: processes or
+    Dask workers, one chunk each)."""
+    for i in range(len(batch)):
+        x = batch.x0[i].copy()
+        state = np.zeros(batch.ctrl_state_size)
+        run_closed_loop(batch.plant_kind, batch.plant_impl, batch.plant_p[i], x,
+                        batch.ctrl_kind, batch.ctrl_p[i], state, batch.traj_p[i],
+                        batch.sensor[i], batch.actuator[i], batch.timing[i], float(batch.dt[i]),
+                        int(batch.n_steps[i]), int(batch.n_sub[i]), int(batch.seeds[i]),
+                        batch.faults[i], float(batch.error_bound[i]), log[i], log_every,
+                        metrics[i])
+        final[i] = x
+
+
 def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = None,
                threads: int | None = None) -> BatchResult:
     """Run one packed batch in the compiled engine.
@@ -277,12 +265,15 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
                              f", got {threads!r}")
         numba.set_num_threads(threads)
     try:
-        if n:
-            batch_closed_loop(batch.plant_kind, batch.plant_p, batch.x0, batch.ctrl_kind,
-                              batch.ctrl_p, batch.ctrl_state_size, batch.traj_p, batch.sensor,
-                              batch.actuator, batch.timing, batch.dt, batch.n_steps,
-                              batch.n_sub, batch.seeds, batch.faults, batch.error_bound, log,
-                              max(log_every, 1), metrics, final)
+        if n and runs_in_python(batch.plant_kind):
+            _run_rows_in_python(batch, log, max(log_every, 1), metrics, final)
+        elif n:
+            kernel = kernel_for(batch.plant_kind, batch.plant_impl)
+            kernel.batch_closed_loop(batch.plant_kind, batch.plant_p, batch.x0, batch.ctrl_kind,
+                                     batch.ctrl_p, batch.ctrl_state_size, batch.traj_p,
+                                     batch.sensor, batch.actuator, batch.timing, batch.dt,
+                                     batch.n_steps, batch.n_sub, batch.seeds, batch.faults,
+                                     batch.error_bound, log, max(log_every, 1), metrics, final)
     finally:
         numba.set_num_threads(old)
     return BatchResult(metrics, final, log if log_every else None, int(log_every))

@@ -6,7 +6,7 @@ array of shape ``(n_events, N_FAULT_FIELDS)`` sorted by start cycle, one row per
 
     op, start_cycle, end_cycle, value         (active in cycles start <= k < end)
 
-The loop (:func:`rfpt.sim._loop.closed_loop`) keeps two cursors into it and, each cycle,
+The loop (:func:`rfpt.sim._kernel.closed_loop`) keeps two cursors into it and, each cycle,
 visits only the events that have started and not ended (:func:`apply_faults`), so a run without
 faults costs one comparison per cycle and no allocation.  Five operations cover every kind:
 
@@ -37,6 +37,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numba import njit
+
+from ._loop import saturate
 
 # --- schedule layout ------------------------------------------------------------------------
 F_OP = 0
@@ -235,8 +237,6 @@ def _rows(ev: InjectedFault, dt: float, n_steps: int, quantum: float,
 
 
 def _actuator_value(ev: InjectedFault, actuator: np.ndarray | None) -> float:
-    from ._loop import saturate
-
     act = np.array([-math.inf, math.inf]) if actuator is None else np.asarray(actuator, float)
     if ev.kind == "actuator_saturated":
         sign = -1.0 if ev.value == -1.0 else 1.0

@@ -3,16 +3,34 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import os
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
 
 from ..controllers import ControllerConfig, controller_kind
 from ..plants import PLANT_STATE_SIZE, MotorParameters
+from ..plants._user import (
+    PLANT_COMPILED,
+    PLANT_PYTHON,
+    PLANT_STEPPER,
+    USER_KINDS,
+    CompiledRhs,
+    PythonRhs,
+    StepperPlant,
+    check_params,
+    check_rhs,
+    check_x0,
+    numba_compiles,
+    python_function,
+    rhs_form,
+)
 from ._faults import Faults, injected_schedule, merge_schedules
-from ._loop import N_LOG, N_METRICS, closed_loop
+from ._loop import N_LOG, N_METRICS
 from ._result import SimulationResult
+from ._specialize import run_closed_loop
 from ._timing import Timing
 from ._trajectory import Trajectory
 
@@ -80,21 +98,178 @@ class Actuator:
 
 @dataclass(frozen=True)
 class Plant:
-    """A plant: its kind code, parameter array and initial state."""
+    """A plant: its kind code, parameter array and initial state.
+
+    Built-in plants come from :func:`van_der_pol_plant` and :func:`dc_motor_plant`; a user's
+    own plant from :meth:`from_function` (a right-hand side, compiled or Python),
+    :meth:`from_stepper` (an object that advances itself) or :meth:`from_fmu` (a Functional
+    Mock-up Unit).  The state vector starts with position and velocity; any number of further
+    entries follow.
+
+    Attributes
+    ----------
+    kind : int
+        Plant kind code (``rfpt.plants`` ``PLANT_*``).
+    params : ndarray
+        Parameter array the plant's equations read (``p``).
+    x0 : ndarray
+        Initial state ``[q, dq, ...]``.
+    name : str
+        Shown in results and reports.
+    info : dict
+        Named parameters and facts (e.g. the fastest time constant).
+    n_joints : int
+        Number of positions (1: a single-input single-output plant).
+    impl : object
+        A user plant's implementation (``None`` for built-in plants).
+    param_names : tuple of str
+        Names of the entries of ``params`` (scenario ``[plant.params]``), if named.
+    """
 
     kind: int
     params: np.ndarray
     x0: np.ndarray
     name: str = ""
     info: dict[str, Any] = field(default_factory=dict)
+    n_joints: int = 1
+    impl: Any = None
+    param_names: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
-        size = PLANT_STATE_SIZE.get(self.kind)
-        if size is None:
-            raise ValueError(f"unknown plant kind {self.kind!r}")
-        if np.asarray(self.x0).shape != (size,):
-            raise ValueError(f"plant {self.name!r}: x0 must have {size} entries, got "
-                             f"{np.asarray(self.x0).shape}")
+        if self.kind in USER_KINDS:
+            if self.impl is None:
+                raise ValueError(f"plant {self.name!r}: a user plant needs its impl")
+            check_x0(self.x0, "plant.x0", getattr(self.impl, "n_state", None))
+        else:
+            size = PLANT_STATE_SIZE.get(self.kind)
+            if size is None:
+                raise ValueError(f"unknown plant kind {self.kind!r}")
+            if np.asarray(self.x0).shape != (size,):
+                raise ValueError(f"plant {self.name!r}: x0 must have {size} entries, got "
+                                 f"{np.asarray(self.x0).shape}")
+        if self.n_joints != 1:
+            raise ValueError(f"plant.n_joints must be 1 in the single-joint loop, got "
+                             f"{self.n_joints!r} (n-joint plants: rfpt.robots)")
+
+    @classmethod
+    def from_function(cls, rhs: Callable[..., Any], *, x0: Any, params: Any = None,
+                      name: str = "", compiled: bool | None = None,
+                      info: dict[str, Any] | None = None) -> Plant:
+        """A plant given by its right-hand side ``dx/dt = f(t, x, u, p)``.
+
+        Parameters
+        ----------
+        rhs : callable
+            Either ``rhs(t, x, u, p) -> dx`` (returning an array) or ``rhs(t, x, u, p, dx)``
+            (writing ``dx`` in place: the fast form), told apart by the number of arguments;
+            ``t`` [s], ``x`` the state array ``[q, dq, ...]``, ``u`` the (held) input, ``p``
+            the parameter array.
+        x0 : sequence of float
+            Initial state, at least position and velocity.
+        params : sequence of float or dict, optional
+            The parameter array ``p`` (a dict keeps its order and names the entries).
+        name : str
+            Shown in results (default: the function's name).
+        compiled : bool, optional
+            ``None`` (default): compiled with numba when numba can, else called in Python;
+            ``True``: compiled or an error; ``False``: Python.
+        info : dict, optional
+            Extra facts (``fastest_time_constant`` [s] checks the RK4 sub-step).
+
+        Raises
+        ------
+        ValueError
+            A wrong signature, a bad ``x0`` or ``params``, an ``rhs`` that raises at ``x0``
+            or returns the wrong shape or non-finite values (message naming the field).
+        """
+        form = rhs_form(rhs)
+        x = check_x0(x0)
+        p, names = check_params(params)
+        check_rhs(rhs, form, x, p)
+        use_numba = compiled
+        if use_numba is None or use_numba:
+            ok = numba_compiles(rhs, form, x, p)
+            if use_numba and not ok:
+                raise ValueError(f"plant.function: numba cannot compile "
+                                 f"{getattr(rhs, '__name__', rhs)!r} (use compiled=False)")
+            use_numba = ok
+        impl = (CompiledRhs if use_numba else PythonRhs)(rhs, form, x.shape[0])
+        fname = getattr(python_function(rhs), "__name__", "plant")
+        return cls(PLANT_COMPILED if use_numba else PLANT_PYTHON, p, x,
+                   name=name or fname, info={**_named(names, p), **(info or {})},
+                   impl=impl, param_names=names)
+
+    @classmethod
+    def from_stepper(cls, stepper: Any, *, x0: Any, params: Any = None, name: str = "",
+                     info: dict[str, Any] | None = None) -> Plant:
+        """A plant that advances itself over each control period (a simulator object).
+
+        ``stepper`` has ``reset(x0, p)`` and ``advance(t, length, u) -> state`` and optionally
+        ``acceleration()`` (:class:`rfpt.plants.Stepper`); the input is held over each call.
+        """
+        x = check_x0(x0)
+        p, names = check_params(params)
+        impl = StepperPlant(stepper, x.shape[0])
+        return cls(PLANT_STEPPER, p, x, name=name or type(stepper).__name__,
+                   info={**_named(names, p), **(info or {})}, impl=impl,
+                   param_names=names)
+
+    @classmethod
+    def from_fmu(cls, path: str | os.PathLike[str], *, inputs: Any, outputs: Any,
+                 parameters: dict[str, float] | None = None, name: str = "",
+                 rtol: float | None = None) -> Plant:
+        """A co-simulation Functional Mock-up Unit (FMI 2 or 3) stepped through fmpy.
+
+        Parameters
+        ----------
+        path : path-like
+            The ``.fmu`` file.
+        inputs : str or [str]
+            The input variable the controller's (held) command drives.
+        outputs : [str]
+            Position and velocity variables, optionally an acceleration variable third.
+        parameters : dict, optional
+            Parameter values set before initialization (the plant's ``params``: a sweep can
+            vary them).
+        name : str
+            Shown in results (default: the FMU's model name).
+        rtol : float, optional
+            Relative tolerance handed to the FMU, when it takes one.
+        """
+        from ..plants._fmu import FmuStepper
+
+        stepper = FmuStepper(path, inputs=inputs, outputs=outputs,
+                             parameters=parameters or {})
+        p, names = check_params(dict(parameters or {}), "plant.params")
+        x = stepper.initial_state(p)
+        impl = StepperPlant(stepper, x.shape[0])
+        return cls(PLANT_STEPPER, p, x, name=name or stepper.model_name,
+                   info={**_named(names, p), "fmu": str(path)}, impl=impl,
+                   param_names=names)
+
+    def with_params(self, params: Any) -> Plant:
+        """The same plant with another parameter array (same length)."""
+        p = np.asarray(params, dtype=float)
+        if p.shape != np.asarray(self.params).shape:
+            raise ValueError(f"plant.params must have shape {np.asarray(self.params).shape}, "
+                             f"got {p.shape}")
+        return replace(self, params=p)
+
+    def derivative(self, t: float, x: Any, u: float) -> np.ndarray:
+        """The state derivative at ``(t, x, u)`` (Python; for analysis and checks)."""
+        xa = np.array(x, dtype=float)
+        dx = np.zeros(xa.shape[0])
+        if self.impl is not None:
+            self.impl.derivative(float(t), xa, float(u), np.asarray(self.params, float), dx)
+        else:
+            from ..plants import plant_derivative
+
+            plant_derivative(self.kind, self.params, xa, float(u), float(t), dx)
+        return dx
+
+
+def _named(names: tuple[str, ...], p: np.ndarray) -> dict[str, float]:
+    return dict(zip(names, p.tolist(), strict=True)) if names else {}
 
 
 def van_der_pol_plant(k: float = 150.0, a: float = 1.2, b1: float = 1.5, b2: float = 2.5,
@@ -226,9 +401,10 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     log = np.full(((n_steps + log_every - 1) // log_every, N_LOG), np.nan)
     metrics = np.zeros(N_METRICS)
     dt_index = controller_dt_index(controller) if timing.controller_dt == "measured" else -1
-    closed_loop(plant.kind, plant.params, x, kind, params, state, trajectory.pack(),
-                sensor.pack(), actuator.pack(), timing.pack(dt_index), dt, n_steps, substeps,
-                int(seed), schedule, float(error_bound), log, log_every, metrics)
+    run_closed_loop(plant.kind, plant.impl, np.ascontiguousarray(plant.params, dtype=float), x,
+                    kind, params, state, trajectory.pack(), sensor.pack(), actuator.pack(),
+                    timing.pack(dt_index), dt, n_steps, substeps, int(seed), schedule,
+                    float(error_bound), log, log_every, metrics)
     meta = {"plant": plant.name, "controller": type(controller).__name__,
             "variant": getattr(controller, "variant", "ctc"), "dt": dt, "seed": int(seed),
             "noise_sigma": sensor.noise_sigma, "duration": float(duration),

@@ -55,6 +55,7 @@ from ..experiments import (
     ScenarioError,
     Table,
     apply_overrides,
+    resolve_paths,
     scenario_from_dict,
 )
 
@@ -449,7 +450,7 @@ def _flatten_axes(t: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
 
 def _read_base(base: Any, base_dir: Path | None) -> dict[str, Any]:
     if isinstance(base, dict):
-        return copy.deepcopy(base)
+        return resolve_paths(copy.deepcopy(base), base_dir)
     if not isinstance(base, str):
         raise SweepError(f"base: expected a scenario path, a shipped name or a table, got "
                          f"{base!r}")
@@ -460,7 +461,7 @@ def _read_base(base: Any, base_dir: Path | None) -> dict[str, Any]:
     for p in candidates:
         if p.is_file():
             try:
-                return tomllib.loads(p.read_text(encoding="utf-8"))
+                return resolve_paths(tomllib.loads(p.read_text(encoding="utf-8")), p.parent)
             except tomllib.TOMLDecodeError as exc:
                 raise SweepError(f"base: {p}: not valid TOML: {exc}") from None
     raise SweepError(f"base: scenario not found: {base!r}")

@@ -1,0 +1,154 @@
+"""A co-simulation Functional Mock-up Unit (FMI 2 or FMI 3) as a stepper plant, via fmpy.
+
+Each control period the loop sets the held command on the FMU's input and calls ``doStep``
+over the period; the FMU integrates itself (with its own solver).  The outputs named first and
+second are the position and the velocity; a third output, if named, is the acceleration
+(otherwise the loop takes the change of velocity over the period).  Parameters are set before
+each run's initialization, from the plant's parameter array, so a sweep can vary them.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._validate import ConfigError
+
+
+def _names(path: str, value: Any, counts: tuple[int, ...]) -> tuple[str, ...]:
+    items = [value] if isinstance(value, str) else value
+    if not isinstance(items, list | tuple) or not all(isinstance(v, str) for v in items) \
+            or len(items) not in counts:
+        need = " or ".join(str(c) for c in counts)
+        raise ConfigError(path, f"a list of {need} variable names", value)
+    return tuple(items)
+
+
+class FmuStepper:
+    """A co-simulation FMU behind the :class:`rfpt.plants.Stepper` protocol.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.fmu`` file.
+    inputs : str or [str]
+        The input variable driven by the command.
+    outputs : [str]
+        Position and velocity variables, optionally the acceleration variable third.
+    parameters : dict
+        Variable name -> value set before initialization (the plant's ``params``, in order).
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, inputs: Any, outputs: Any,
+                 parameters: dict[str, float]) -> None:
+        from fmpy import read_model_description
+
+        self.path = str(Path(path).resolve())
+        if not Path(self.path).is_file():
+            raise ConfigError("plant.path", "an existing .fmu file", str(path))
+        try:
+            md = read_model_description(self.path)
+        except Exception as exc:  # noqa: BLE001 -- fmpy's errors vary: one line here
+            raise ConfigError("plant.path", f"a readable FMU ({type(exc).__name__}: "
+                              f"{str(exc).strip().splitlines()[0] if str(exc) else ''})",
+                              str(path)) from None
+        if md.coSimulation is None:
+            raise ConfigError("plant.path", "a co-simulation FMU (this one is model exchange "
+                              "only)", str(path))
+        if md.fmiVersion not in ("2.0", "3.0"):
+            raise ConfigError("plant.path", "an FMI 2.0 or 3.0 FMU", md.fmiVersion)
+        self.fmi_version = md.fmiVersion
+        self.model_name = md.modelName
+        refs = {v.name: v for v in md.modelVariables}
+        self.inputs = _names("plant.inputs", inputs, (1,))
+        self.outputs = _names("plant.outputs", outputs, (2, 3))
+        self.parameter_names = tuple(parameters)
+        for field, names in (("plant.inputs", self.inputs), ("plant.outputs", self.outputs),
+                             ("plant.params", self.parameter_names)):
+            for n in names:
+                if n not in refs:
+                    raise ConfigError(field, f"variables of the FMU (it has "
+                                      f"{sorted(refs)[:12]})", n)
+        self._vr_in = [refs[n].valueReference for n in self.inputs]
+        self._vr_out = [refs[n].valueReference for n in self.outputs]
+        self._vr_par = [refs[n].valueReference for n in self.parameter_names]
+        self._mtime = os.stat(self.path).st_mtime_ns
+        self._fmu: Any = None
+        self._initialized = False
+        self._t = 0.0
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_fmu"] = None  # a loaded library does not pickle: a worker loads its own
+        state["_initialized"] = False
+        return state
+
+    def key(self) -> str:
+        """Identifies the FMU and its wiring (runs of the same FMU share a batch)."""
+        return f"fmu-{self.path}-{self._mtime}-{self.inputs}-{self.outputs}-" \
+            f"{self.parameter_names}"
+
+    def _instance(self) -> Any:
+        if self._fmu is None:
+            from fmpy import extract, instantiate_fmu, read_model_description
+
+            md = read_model_description(self.path)
+            unzipdir = extract(self.path)
+            self._fmu = instantiate_fmu(unzipdir, md, fmi_type="CoSimulation")
+            self._initialized = False
+        return self._fmu
+
+    def _set(self, vrs: list[int], values: Any) -> None:
+        fmu = self._instance()
+        vals = [float(v) for v in values]
+        if self.fmi_version == "3.0":
+            fmu.setFloat64(vrs, vals)
+        else:
+            fmu.setReal(vrs, vals)
+
+    def _get(self, vrs: list[int]) -> list[float]:
+        fmu = self._instance()
+        return list(fmu.getFloat64(vrs) if self.fmi_version == "3.0" else fmu.getReal(vrs))
+
+    def reset(self, x0: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Reset and initialize the FMU with parameters ``p`` (``x0`` is ignored: an FMU's
+        initial state is its own, set through its parameters); returns its state."""
+        fmu = self._instance()
+        if self._initialized:
+            fmu.reset()
+        if self.fmi_version == "2.0":
+            fmu.setupExperiment(startTime=0.0)
+        if self._vr_par:
+            self._set(self._vr_par, p)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        self._initialized = True
+        self._t = 0.0
+        return self.state()
+
+    def state(self) -> np.ndarray:
+        """Position and velocity outputs."""
+        return np.array(self._get(self._vr_out[:2]), dtype=float)
+
+    def initial_state(self, p: np.ndarray) -> np.ndarray:
+        """The state the FMU starts from with parameters ``p``."""
+        return self.reset(np.zeros(2), p)
+
+    def advance(self, t: float, length: float, u: float) -> np.ndarray:
+        """Hold ``u`` on the input and step the FMU over ``length`` [s]."""
+        self._set(self._vr_in, [u])
+        out = self._instance().doStep(self._t, length)
+        terminate = bool(out[1]) if isinstance(out, tuple) else False
+        self._t += length
+        if terminate:
+            raise RuntimeError(f"FMU {self.model_name}: terminated at t = {self._t:g} s")
+        return self.state()
+
+    def acceleration(self) -> float:
+        """The acceleration output, or NaN when none was named (see :class:`StepperPlant`)."""
+        if len(self._vr_out) < 3:
+            return float("nan")
+        return self._get(self._vr_out[2:3])[0]

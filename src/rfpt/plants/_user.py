@@ -1,0 +1,369 @@
+"""User plants: a right-hand side the user writes (compiled or Python) and self-advancing
+"stepper" plants (an FMU, a simulator object).
+
+Three implementations, each the ``impl`` of a :class:`rfpt.Plant` of its kind:
+
+* :class:`CompiledRhs` (``PLANT_COMPILED``): ``rhs(t, x, u, p) -> dx`` (returning) or
+  ``rhs(t, x, u, p, dx)`` (in place), compiled with numba inside a copy of the closed loop made
+  for it (:mod:`rfpt.sim._specialize`), integrated with the loop's classical RK4;
+* :class:`PythonRhs` (``PLANT_PYTHON``): the same two forms for a function numba cannot
+  compile (or ``compiled=False``); the controller step stays compiled, the plant is called in
+  Python (numba object mode), with the same RK4 arithmetic;
+* :class:`StepperPlant` (``PLANT_STEPPER``): an object that advances itself over each control
+  period with the input held (``reset``, ``advance``, optionally ``acceleration``), e.g. an FMU
+  (:mod:`rfpt.plants._fmu`) or a MuJoCo model.
+
+The state vector starts with position and velocity; any number of further entries follow.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import inspect
+import math
+from typing import Any, Protocol
+
+import numpy as np
+
+from .._validate import ConfigError
+
+PLANT_COMPILED = 10
+"""Kind code of a user plant whose right-hand side runs compiled in the closed loop."""
+PLANT_PYTHON = 11
+"""Kind code of a user plant whose right-hand side runs in Python."""
+PLANT_STEPPER = 12
+"""Kind code of a plant that advances itself over each control period (FMU, simulator)."""
+USER_KINDS = (PLANT_COMPILED, PLANT_PYTHON, PLANT_STEPPER)
+
+FORM_RETURNING = "returning"
+"""``rhs(t, x, u, p) -> dx`` (SciPy's convention)."""
+FORM_IN_PLACE = "in_place"
+"""``rhs(t, x, u, p, dx)`` writing ``dx`` (numbalsoda's, DifferentialEquations.jl's)."""
+
+
+def python_function(func: Any) -> Any:
+    """The plain Python function behind ``func`` (a numba dispatcher's ``py_func``)."""
+    return getattr(func, "py_func", func)
+
+
+def rhs_form(func: Any, path: str = "plant.function") -> str:
+    """Which of the two right-hand-side forms ``func`` has, told apart by its signature.
+
+    Raises
+    ------
+    ConfigError
+        If ``func`` is not callable or takes neither 4 nor 5 positional arguments.
+    """
+    f = python_function(func)
+    if not callable(f):
+        raise ConfigError(path, "a function rhs(t, x, u, p) or rhs(t, x, u, p, dx)", func)
+    try:
+        sig = inspect.signature(f)
+    except (TypeError, ValueError):
+        raise ConfigError(path, "a function with an inspectable signature", func) from None
+    params = [p for p in sig.parameters.values()
+              if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
+    if len(params) == 4:
+        return FORM_RETURNING
+    if len(params) == 5:
+        return FORM_IN_PLACE
+    raise ConfigError(path, "a function rhs(t, x, u, p) or rhs(t, x, u, p, dx) (4 or 5 "
+                      f"arguments; {getattr(f, '__name__', f)} takes {len(params)})", func)
+
+
+def function_fingerprint(func: Any) -> str:
+    """A hash of what a compiled copy of ``func`` depends on: its name, its code and the
+    source file it lives in (so an edit of the user's module makes a new copy)."""
+    f = python_function(func)
+    h = hashlib.sha1()
+    h.update(f"{getattr(f, '__module__', '')}:{getattr(f, '__qualname__', '')}".encode())
+    code = getattr(f, "__code__", None)
+    if code is not None:
+        h.update(code.co_code)
+        h.update(repr(code.co_consts).encode())
+        h.update(repr(code.co_names).encode())
+    try:
+        src = inspect.getsourcefile(f)
+        if src:
+            with open(src, "rb") as fh:
+                h.update(fh.read())
+    except (OSError, TypeError):
+        pass
+    return h.hexdigest()[:16]
+
+
+def call_rhs(func: Any, form: str, t: float, x: np.ndarray, u: float, p: np.ndarray,
+             dx: np.ndarray) -> None:
+    """Evaluate a right-hand side of either form into ``dx`` (Python)."""
+    if form == FORM_IN_PLACE:
+        func(t, x, u, p, dx)
+    else:
+        dx[:] = func(t, x, u, p)
+
+
+def check_rhs(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
+              path: str = "plant.function") -> None:
+    """Call the right-hand side once at ``x0`` with ``u = 0``: it must give ``len(x0)`` finite
+    derivatives.
+
+    Raises
+    ------
+    ConfigError
+        Naming ``path`` and what came back (wrong shape, non-finite values, an exception).
+    """
+    n = x0.shape[0]
+    dx = np.zeros(n)
+    f = python_function(func)
+    try:
+        if form == FORM_IN_PLACE:
+            out = f(0.0, x0.copy(), 0.0, params.copy(), dx)
+            got = dx
+        else:
+            out = f(0.0, x0.copy(), 0.0, params.copy())
+            got = np.asarray(out, dtype=float)
+    except Exception as exc:  # noqa: BLE001 -- the user's function: reported in one line
+        text = str(exc).strip().splitlines()
+        raise ConfigError(path, f"callable at x0 (raised {type(exc).__name__}: "
+                          f"{text[0] if text else ''})", getattr(f, "__name__", f)) from None
+    if got.shape != (n,):
+        raise ConfigError(f"{path}", f"a function returning {n} derivatives (len(x0)); it "
+                          f"returned shape {got.shape}", getattr(f, "__name__", f))
+    if not np.all(np.isfinite(got)):
+        raise ConfigError(f"{path}", "a function returning finite derivatives at x0; it "
+                          f"returned {got.tolist()}", getattr(f, "__name__", f))
+
+
+_COMPILES: dict[str, bool] = {}
+
+
+def numba_compiles(func: Any, form: str, x0: np.ndarray, params: np.ndarray) -> bool:
+    """Whether numba compiles ``func`` for the loop's argument types (tried once per
+    function and process; numba's typing and lowering errors mean no)."""
+    from numba import njit
+    from numba.core.errors import NumbaError
+
+    f = python_function(func)
+    key = f"{form}-{function_fingerprint(f)}"
+    if key not in _COMPILES:
+        try:
+            jf = njit(error_model="numpy")(f)
+            x = np.ascontiguousarray(x0, dtype=float)
+            p = np.ascontiguousarray(params, dtype=float)
+            if form == FORM_IN_PLACE:
+                jf(0.0, x.copy(), 0.0, p, np.zeros(x.shape[0]))
+            else:
+                np.asarray(jf(0.0, x.copy(), 0.0, p), dtype=float)
+            _COMPILES[key] = True
+        except (NumbaError, TypeError, ValueError, NotImplementedError):
+            _COMPILES[key] = False
+    return _COMPILES[key]
+
+
+def plant_identity(impl: Any) -> str:
+    """What makes two user plants share one compiled call (their implementation's key)."""
+    key = getattr(impl, "key", None)
+    return key() if callable(key) else f"{type(impl).__name__}-{id(impl)}"
+
+
+def _rebuild_function(module: str, qualname: str, file: str | None) -> Any:
+    """Find a user function again in another process: by module name, else by file."""
+    import importlib
+    import importlib.util
+    import sys
+
+    mod = sys.modules.get(module)
+    if mod is None:
+        try:
+            mod = importlib.import_module(module)
+        except ImportError:
+            if not file:
+                raise
+            spec = importlib.util.spec_from_file_location(module, file)
+            if spec is None or spec.loader is None:
+                raise
+            mod = importlib.util.module_from_spec(spec)
+            sys.modules[module] = mod
+            spec.loader.exec_module(mod)
+    obj: Any = mod
+    for part in qualname.split("."):
+        obj = getattr(obj, part)
+    return obj
+
+
+def _rebuild_rhs(cls: type, module: str, qualname: str, file: str | None, form: str,
+                 n_state: int) -> Any:
+    return cls(_rebuild_function(module, qualname, file), form, n_state)
+
+
+class _RhsPlant:
+    """Common part of the two right-hand-side plants: pickles by reference to the user's
+    module (by name, else by file), so a worker process finds the same function."""
+
+    def __init__(self, func: Any, form: str, n_state: int) -> None:
+        self.func = python_function(func)
+        self.form = form
+        self.n_state = int(n_state)
+
+    def __reduce__(self) -> Any:
+        f = self.func
+        module = getattr(f, "__module__", None)
+        qualname = getattr(f, "__qualname__", "")
+        if module and module != "__main__" and "<locals>" not in qualname \
+                and "<lambda>" not in qualname:
+            try:
+                file = inspect.getsourcefile(f)
+            except TypeError:
+                file = None
+            return (_rebuild_rhs, (type(self), module, qualname, file, self.form,
+                                   self.n_state))
+        return (type(self), (f, self.form, self.n_state))
+
+    def start(self, x: np.ndarray, p: np.ndarray) -> None:
+        """Nothing to prepare before a run."""
+
+    def derivative(self, t: float, x: np.ndarray, u: float, p: np.ndarray,
+                   dx: np.ndarray) -> None:
+        """Write the derivative at ``(t, x, u)`` into ``dx`` (Python)."""
+        call_rhs(self.func, self.form, t, x, u, p, dx)
+
+
+class CompiledRhs(_RhsPlant):
+    """A right-hand side compiled with numba into its own copy of the closed loop."""
+
+    def key(self) -> str:
+        """Identifies the compiled copy of the loop (same function and form: same copy)."""
+        return f"{self.form}-{self.n_state}-{function_fingerprint(self.func)}"
+
+
+def rk4_advance(rhs: Any, x: np.ndarray, u: float, t: float, h: float, n_steps: int,
+                p: np.ndarray, work: np.ndarray) -> None:
+    """``n_steps`` classical Runge-Kutta steps of ``h`` [s] from ``t`` with ``u`` held, in
+    place: the arithmetic of the compiled loop's RK4, in Python.  ``rhs(t, x, u, p, dx)``."""
+    k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
+    hh = 0.5 * h
+    for j in range(n_steps):
+        tj = t + j * h
+        rhs(tj, x, u, p, k1)
+        xt[:] = x + hh * k1
+        rhs(tj + hh, xt, u, p, k2)
+        xt[:] = x + hh * k2
+        rhs(tj + hh, xt, u, p, k3)
+        xt[:] = x + h * k3
+        rhs(tj + h, xt, u, p, k4)
+        x[:] = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+
+
+class PythonRhs(_RhsPlant):
+    """A right-hand side called in Python from the compiled loop (numba object mode)."""
+
+    def key(self) -> str:
+        """Identifies the function (runs of the same function share a batch)."""
+        return f"py-{self.form}-{self.n_state}-{function_fingerprint(self.func)}"
+
+    def advance(self, x: np.ndarray, u: float, t: float, h: float, n_steps: int,
+                p: np.ndarray, work: np.ndarray) -> None:
+        """RK4 over ``n_steps`` steps of ``h`` [s], ``x`` in place (:func:`rk4_advance`)."""
+        rk4_advance(self.derivative, x, u, t, h, n_steps, p, work)
+
+
+class Stepper(Protocol):
+    """What a self-advancing plant provides (an FMU, a MuJoCo model, a simulator object).
+
+    ``reset(x0, p)`` puts it at the start of a run (initial state ``x0``, parameters ``p``;
+    it may return the state it actually starts from, e.g. an FMU's outputs);
+    ``advance(t, length, u)`` integrates it over ``[t, t + length]`` [s] with the input ``u``
+    held and returns the new state (position, velocity, then anything).  An optional
+    ``acceleration()`` returns the current acceleration; without it the loop uses the change
+    of velocity over the last period divided by its length.
+    """
+
+    def reset(self, x0: np.ndarray, p: np.ndarray) -> None: ...
+
+    def advance(self, t: float, length: float, u: float) -> Any: ...
+
+
+class StepperPlant:
+    """Adapts a :class:`Stepper` to the loop's plant hook (called from object mode)."""
+
+    def __init__(self, stepper: Any, n_state: int) -> None:
+        for name in ("reset", "advance"):
+            if not callable(getattr(stepper, name, None)):
+                raise ConfigError("plant.stepper", f"an object with a {name}() method",
+                                  type(stepper).__name__)
+        self.stepper = stepper
+        self.n_state = int(n_state)
+        self._acc = 0.0
+
+    def key(self) -> str:
+        """Identifies the stepper (runs of the same stepper share a batch)."""
+        key = getattr(self.stepper, "key", None)
+        return key() if callable(key) else f"stepper-{id(self.stepper)}"
+
+    def start(self, x: np.ndarray, p: np.ndarray) -> None:
+        """Reset the stepper to the initial state ``x`` with parameters ``p``; a stepper
+        whose ``reset`` returns a state (e.g. an FMU's outputs) overwrites ``x`` with it."""
+        self._acc = 0.0
+        got = self.stepper.reset(np.array(x, dtype=float), np.array(p, dtype=float))
+        if got is not None:
+            got = np.asarray(got, dtype=float)
+            if got.shape != x.shape:
+                raise ConfigError("plant.stepper.reset", f"returning {x.shape[0]} state "
+                                  "entries (or None)", got.shape)
+            x[:] = got
+
+    def derivative(self, t: float, x: np.ndarray, u: float, p: np.ndarray,
+                   dx: np.ndarray) -> None:
+        """``dx[0] = x[1]``, ``dx[1]`` the acceleration; further entries NaN (not known)."""
+        acc = getattr(self.stepper, "acceleration", None)
+        a = float(acc()) if callable(acc) else math.nan
+        dx[:] = np.nan
+        dx[0] = x[1]
+        dx[1] = a if math.isfinite(a) else self._acc
+
+    def advance(self, x: np.ndarray, u: float, t: float, h: float, n_steps: int,
+                p: np.ndarray, work: np.ndarray) -> None:
+        """One call of the stepper over ``n_steps * h`` [s]; its state into ``x``."""
+        length = h * n_steps
+        new = np.asarray(self.stepper.advance(float(t), float(length), float(u)), dtype=float)
+        if new.shape != x.shape:
+            raise ConfigError("plant.stepper.advance", f"returning {x.shape[0]} state entries",
+                              new.shape)
+        self._acc = (new[1] - x[1]) / length if length > 0 else self._acc
+        x[:] = new
+
+
+def check_x0(x0: Any, path: str = "plant.x0", n: int | None = None) -> np.ndarray:
+    """A plant's initial state: finite, at least position and velocity (``n`` if given)."""
+    try:
+        arr = np.asarray(x0, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(path, "a list of finite numbers [q, dq, ...]", x0) from None
+    if arr.ndim != 1 or arr.shape[0] < 2 or (n is not None and arr.shape[0] != n) \
+            or not np.all(np.isfinite(arr)):
+        need = f"{n} finite numbers" if n is not None else \
+            "a list of at least 2 finite numbers [q, dq, ...]"
+        raise ConfigError(path, need, x0)
+    return arr
+
+
+def check_params(params: Any, path: str = "plant.params") -> tuple[np.ndarray, tuple[str, ...]]:
+    """A parameter array (a sequence of numbers, or a mapping name -> number, whose order
+    is kept) and the parameter names (empty for a plain sequence)."""
+    if params is None:
+        return np.zeros(0), ()
+    if isinstance(params, dict):
+        names = tuple(str(k) for k in params)
+        vals = []
+        for k, v in params.items():
+            if isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating) \
+                    or not math.isfinite(float(v)):
+                raise ConfigError(f"{path}.{k}", "a finite number", v)
+            vals.append(float(v))
+        return np.array(vals, dtype=float), names
+    try:
+        arr = np.asarray(params, dtype=float)
+    except (TypeError, ValueError):
+        raise ConfigError(path, "a list of finite numbers or a table", params) from None
+    if arr.ndim != 1 or not np.all(np.isfinite(arr)):
+        raise ConfigError(path, "a list of finite numbers or a table", params)
+    return arr, ()
