@@ -23,7 +23,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add ``compare`` to the ``rfpt`` command line."""
     p = sub.add_parser("compare", help="tune and compare RFPT against PID, CTC, ADRC and SMC "
                                        "on the same plant, trajectories and noise seeds")
-    p.add_argument("--plant", choices=["vdp", "motor"], default="vdp", help="which plant")
+    p.add_argument("--plant", default="vdp",
+                   help="vdp, motor, or an RFPT scenario file (.toml) whose plant to use")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quick", action="store_true",
                    help="one seed, short runs, small tuning budget (smoke test)")

@@ -30,6 +30,8 @@ def run_comparison(plant: str, out: Path, *, quick: bool = False, budget: int | 
     """
     t0 = time.perf_counter()
     ctx = plant_context(plant)
+    if plant not in ("vdp", "motor"):  # a scenario file: named after its scenario
+        plant = ctx.base.name
     out.mkdir(parents=True, exist_ok=True)
     budget = budget if budget is not None else (4 if quick else DEFAULT_BUDGET)
     train_dur = 3.0 if quick else 10.0

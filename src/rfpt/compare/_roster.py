@@ -192,7 +192,9 @@ def _plant_scenarios(plant: str) -> list[str]:
 
 
 def plant_context(plant: str) -> PlantContext:
-    """The comparison context of ``plant`` (``"vdp"`` or ``"motor"``) from shipped scenarios.
+    """The comparison context of ``plant``: ``"vdp"`` or ``"motor"`` (from the shipped
+    scenarios), or the path of an RFPT scenario file (its plant, sensor, actuator, model and
+    trajectory; e.g. a user plant).
 
     Raises
     ------
@@ -200,10 +202,15 @@ def plant_context(plant: str) -> PlantContext:
         For an unknown plant, or when no shipped scenario of the plant exists (the DC motor
         plant lands separately).
     """
-    if plant not in ("vdp", "motor"):
-        raise ValueError(f"--plant must be 'vdp' or 'motor', got {plant!r}")
-    names = _plant_scenarios(plant)
-    scenarios = [load_scenario(n) for n in names]
+    from pathlib import Path
+
+    if plant in ("vdp", "motor"):
+        scenarios = [load_scenario(n) for n in _plant_scenarios(plant)]
+    elif Path(plant).suffix == ".toml" and Path(plant).is_file():
+        scenarios = [load_scenario(plant)]  # a user's RFPT scenario (e.g. a user plant)
+    else:
+        raise ValueError(f"--plant must be 'vdp', 'motor' or an RFPT scenario file (.toml), "
+                         f"got {plant!r}")
     rfpt = [s for s in scenarios if isinstance(s.controller, RFPTConfig)]
     if not rfpt:
         raise ValueError(f"--plant {plant}: no shipped '{plant}_*' RFPT scenario found (the "
