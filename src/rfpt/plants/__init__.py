@@ -25,6 +25,14 @@ from ._motor import (
     steady_state,
     torsional_stiffness,
 )
+from ._user import (
+    FORM_IN_PLACE,
+    FORM_RETURNING,
+    PLANT_COMPILED,
+    PLANT_PYTHON,
+    PLANT_STEPPER,
+    Stepper,
+)
 from ._vdp import (
     PAPER_APPROXIMATE,
     PAPER_EXACT,
@@ -34,6 +42,12 @@ from ._vdp import (
 )
 
 __all__ = [
+    "FORM_IN_PLACE",
+    "FORM_RETURNING",
+    "PLANT_COMPILED",
+    "PLANT_PYTHON",
+    "PLANT_STEPPER",
+    "Stepper",
     "FIT0185",
     "KG_CM",
     "RPM",

@@ -112,7 +112,7 @@ def check_rhs(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
         Naming ``path`` and what came back (wrong shape, non-finite values, an exception).
     """
     n = x0.shape[0]
-    dx = np.zeros(n)
+    dx = np.full(n, np.nan)  # an in-place rhs that leaves entries unset shows as NaN
     f = python_function(func)
     try:
         if form == FORM_IN_PLACE:
@@ -128,6 +128,10 @@ def check_rhs(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
     if got.shape != (n,):
         raise ConfigError(f"{path}", f"a function returning {n} derivatives (len(x0)); it "
                           f"returned shape {got.shape}", getattr(f, "__name__", f))
+    if form == FORM_IN_PLACE and np.any(np.isnan(got)):
+        unset = [i for i in range(n) if math.isnan(got[i])]
+        raise ConfigError(f"{path}", f"a function writing all {n} derivatives (len(x0)) "
+                          f"into dx; dx{unset} stayed unset or NaN", getattr(f, "__name__", f))
     if not np.all(np.isfinite(got)):
         raise ConfigError(f"{path}", "a function returning finite derivatives at x0; it "
                           f"returned {got.tolist()}", getattr(f, "__name__", f))
