@@ -9,7 +9,10 @@
 * batch: control steps per second over 1000 seeds with 1 and 2 numba threads;
 * cold start: wall time of the CLI in a fresh process, JIT cache warm and empty;
 * memory: peak RSS of a 100,000-run summary-only sweep (1 s runs), in a subprocess;
-* per-step API: median ns of one ``Controller.step`` call.
+* per-step API: median ns of one ``Controller.step`` call;
+* user plants: ns per control step of the same van der Pol run with the built-in plant and the
+  plant written as a user's right-hand side, in place and returning (each in its compiled copy
+  of the loop, interleaved in the same run), and called in Python (object mode).
 """
 
 from __future__ import annotations
@@ -61,7 +64,7 @@ def _loop_args(duration: float | None = None):
 
 
 def bench_single(repeats: int) -> dict:
-    from rfpt.sim import closed_loop
+    from rfpt.sim._kernel import closed_loop
 
     sc, n_steps, make = _loop_args()
     closed_loop(*make())  # compile / load the cache
@@ -76,12 +79,75 @@ def bench_single(repeats: int) -> dict:
             "metrics": a[-1].tolist(), "n_steps": n_steps}
 
 
+def vdp_in_place(t, x, u, p, dx):
+    """The built-in van der Pol (eq. 31) written as a user's in-place right-hand side."""
+    k, a, b1, b2, m = p[0], p[1], p[2], p[3], p[4]
+    dx[0] = x[1]
+    dx[1] = (-k * x[0] + b1 * (a * a - x[0] * x[0]) * x[1] - b2 * x[1] + u) / m
+
+
+def vdp_returning(t, x, u, p):
+    """The same, returning a new array (SciPy's convention)."""
+    k, a, b1, b2, m = p[0], p[1], p[2], p[3], p[4]
+    return np.array([x[1], (-k * x[0] + b1 * (a * a - x[0] * x[0]) * x[1] - b2 * x[1] + u) / m])
+
+
+def bench_user_plants(repeats: int, python_duration: float) -> dict:
+    """ns per control step of the same van der Pol run: built-in plant, user rhs in place and
+    returning (each in its compiled copy of the loop), and the rhs called in Python; the
+    compiled ones interleaved in the same run, best of ``repeats``."""
+    import rfpt
+    from rfpt.sim import _kernel
+    from rfpt.sim._specialize import kernel_for, run_closed_loop
+
+    sc, n_steps, make = _loop_args()
+    plants = {"builtin": sc.plant}
+    for key, f, comp in (("user", vdp_in_place, True), ("user_returning", vdp_returning, True),
+                         ("python", vdp_in_place, False)):
+        plants[key] = rfpt.Plant.from_function(f, x0=sc.plant.x0, params=sc.plant.params,
+                                               compiled=comp)
+    loops = {"builtin": _kernel.closed_loop}
+    for key in ("user", "user_returning"):
+        loops[key] = kernel_for(plants[key].kind, plants[key].impl).closed_loop
+    finals = {}
+    best = dict.fromkeys(loops, np.inf)
+    for key, loop in loops.items():  # compile / load the cache
+        a = list(make())
+        a[0] = plants[key].kind
+        loop(*a)
+        finals[key] = a[2].copy()
+    for _ in range(repeats):
+        for key, loop in loops.items():
+            a = list(make())
+            a[0] = plants[key].kind
+            t0 = time.perf_counter()
+            loop(*a)
+            best[key] = min(best[key], (time.perf_counter() - t0) / n_steps * 1e9)
+    # the Python plant: a shorter run through the object-mode hook
+    sc_py, n_py, make_py = _loop_args(python_duration)
+    a = list(make_py())
+    a[0] = plants["python"].kind
+    run_closed_loop(a[0], plants["python"].impl, *a[1:])  # compile / load
+    a = list(make_py())
+    a[0] = plants["python"].kind
+    t0 = time.perf_counter()
+    run_closed_loop(a[0], plants["python"].impl, *a[1:])
+    py_ns = (time.perf_counter() - t0) / n_py * 1e9
+    same = all(np.array_equal(finals[k], finals["builtin"]) for k in finals)
+    return {"builtin_plant_ns_per_step": best["builtin"],
+            "user_plant_ns_per_step": best["user"],
+            "user_plant_returning_ns_per_step": best["user_returning"],
+            "python_plant_ns_per_step": py_ns,
+            "user_vs_builtin_ratio": best["user"] / best["builtin"],
+            "user_plant_final_state_identical": same}
+
+
 def bench_python(duration: float) -> dict:
     code = textwrap.dedent(f"""
         import json, sys, time
         sys.path.insert(0, {str(ROOT / 'benchmarks')!r})
         from run import _loop_args
-        from rfpt.sim import closed_loop
+        from rfpt.sim._kernel import closed_loop
         sc, n, make = _loop_args({duration!r})
         a = make()
         t0 = time.perf_counter()
@@ -237,7 +303,7 @@ def main() -> int:
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
     ap.add_argument("--skip", nargs="*", default=[],
-                    choices=["python", "c", "batch", "cold", "memory", "api"])
+                    choices=["python", "c", "batch", "cold", "memory", "api", "user"])
     ap.add_argument("--mem-duration", type=float, default=1.0,
                     help="simulated seconds of each run of the 100,000-run sweep")
     args = ap.parse_args()
@@ -259,6 +325,13 @@ def main() -> int:
                                            / res["single_run_ns_per_step"])
         print(f"plain Python: {res['python_loop_ns_per_step']:.0f} ns/step "
               f"({res['python_vs_single_speedup']:.0f}x slower)", flush=True)
+    if "user" not in args.skip:
+        res.update(bench_user_plants(5 if args.quick else 15, 0.1 if args.quick else 0.5))
+        print(f"user plants: built-in {res['builtin_plant_ns_per_step']:.1f}, in place "
+              f"{res['user_plant_ns_per_step']:.1f} ({res['user_vs_builtin_ratio']:.3f}x), "
+              f"returning {res['user_plant_returning_ns_per_step']:.1f}, Python "
+              f"{res['python_plant_ns_per_step']:.0f} ns/step; final states identical: "
+              f"{res['user_plant_final_state_identical']}", flush=True)
     if "api" not in args.skip:
         res.update(bench_api())
         print(f"Controller.step: median {res['per_step_api_median_ns']:.0f} ns", flush=True)
