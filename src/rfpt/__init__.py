@@ -11,13 +11,21 @@ _configure_jit_cache()
 from . import blocks, controllers, experiments, plants, sim  # noqa: E402
 from .controllers import Controller, CTCConfig, RFPTConfig  # noqa: E402
 from .experiments import Scenario, load_scenario  # noqa: E402
+from .plants import Stepper  # noqa: E402
 from .sim import (  # noqa: E402
     Actuator,
+    BatchResult,
+    Faults,
+    InjectedFault,
     Plant,
+    RunSpec,
     Sensor,
     SimulationResult,
+    Timing,
     Trajectory,
+    dc_motor_plant,
     simulate,
+    simulate_batch,
     van_der_pol_plant,
 )
 
@@ -25,21 +33,29 @@ __version__ = "0.1.0"
 
 __all__ = [
     "Actuator",
+    "BatchResult",
     "CTCConfig",
     "Controller",
+    "Faults",
+    "InjectedFault",
     "Plant",
     "RFPTConfig",
-    "Sensor",
+    "RunSpec",
     "Scenario",
+    "Sensor",
     "SimulationResult",
+    "Stepper",
+    "Timing",
     "Trajectory",
     "__version__",
     "blocks",
     "controllers",
+    "dc_motor_plant",
     "experiments",
     "load_scenario",
     "plants",
     "sim",
     "simulate",
+    "simulate_batch",
     "van_der_pol_plant",
 ]

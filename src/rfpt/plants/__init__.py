@@ -1,19 +1,19 @@
 """Plants: the controlled systems and the approximate models the controllers use."""
 
+from ._dispatch import MAX_PLANT_STATE as MAX_PLANT_STATE
 from ._dispatch import (
-    MAX_PLANT_STATE,
     MODEL_AFFINE,
     MODEL_VAN_DER_POL,
     PLANT_DC_MOTOR,
     PLANT_DC_MOTOR_INDUCTIVE,
-    PLANT_STATE_SIZE,
     PLANT_VAN_DER_POL,
-    inverse_model,
-    inverse_model_at,
-    plant_derivative,
-    rk4_step,
-    rk4_steps,
 )
+from ._dispatch import PLANT_STATE_SIZE as PLANT_STATE_SIZE
+from ._dispatch import inverse_model as inverse_model
+from ._dispatch import inverse_model_at as inverse_model_at
+from ._dispatch import plant_derivative as plant_derivative
+from ._dispatch import rk4_step as rk4_step
+from ._dispatch import rk4_steps as rk4_steps
 from ._drive import PWM_MAX, pwm_duty, pwm_signed
 from ._motor import (
     FIT0185,
@@ -42,38 +42,34 @@ from ._vdp import (
 )
 
 __all__ = [
+    "FIT0185",
     "FORM_IN_PLACE",
     "FORM_RETURNING",
-    "PLANT_COMPILED",
-    "PLANT_PYTHON",
-    "PLANT_STEPPER",
-    "Stepper",
-    "FIT0185",
     "KG_CM",
-    "RPM",
-    "MotorDatasheet",
-    "MotorParameters",
-    "PLANT_DC_MOTOR",
-    "PLANT_DC_MOTOR_INDUCTIVE",
-    "derive_motor_parameters",
-    "steady_state",
-    "torsional_stiffness",
-    "MAX_PLANT_STATE",
     "MODEL_AFFINE",
     "MODEL_VAN_DER_POL",
     "PAPER_APPROXIMATE",
-    "PWM_MAX",
     "PAPER_EXACT",
-    "PLANT_STATE_SIZE",
+    "PLANT_COMPILED",
+    "PLANT_DC_MOTOR",
+    "PLANT_DC_MOTOR_INDUCTIVE",
+    "PLANT_PYTHON",
+    "PLANT_STEPPER",
     "PLANT_VAN_DER_POL",
+    "PWM_MAX",
+    "RPM",
+    "MotorDatasheet",
+    "MotorParameters",
+    "Stepper",
     "VanDerPolParams",
-    "inverse_model",
-    "inverse_model_at",
-    "plant_derivative",
+    "derive_motor_parameters",
     "pwm_duty",
     "pwm_signed",
-    "rk4_step",
-    "rk4_steps",
+    "steady_state",
+    "torsional_stiffness",
     "van_der_pol_acceleration",
     "van_der_pol_inverse",
 ]
+# Also importable here for rfpt's own use, not public API: the compiled dispatch
+# (plant_derivative, rk4_step, rk4_steps, inverse_model, inverse_model_at) and the built-in
+# state sizes (MAX_PLANT_STATE, PLANT_STATE_SIZE).

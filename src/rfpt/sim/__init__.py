@@ -1,48 +1,46 @@
-"""Sampled-data simulation: the compiled closed loop, its inputs and its results."""
+"""Sampled-data simulation: plants, sensor, actuator, timing, faults, single runs
+(:func:`simulate`) and batches (:func:`simulate_batch`), and their results."""
 
-from ._faults import FAULT_KINDS, N_FAULT_FIELDS, FaultError, Faults, InjectedFault
-from ._kernel import closed_loop
-from ._loop import LOG_COLUMNS, N_LOG, N_METRICS, N_TIMING, measure, saturate
-from ._result import COLUMN_DOCS, COLUMNS, FaultEvent, Metrics, SimulationResult, metrics_from_array
-from ._simulate import (
-    Actuator,
-    Plant,
-    Sensor,
-    controller_dt_index,
-    dc_motor_plant,
-    simulate,
-    van_der_pol_plant,
-)
+from ._batch import BatchResult, RunSpec, simulate_batch
+from ._faults import FAULT_KINDS, FaultError, Faults, InjectedFault
+from ._faults import N_FAULT_FIELDS as N_FAULT_FIELDS
+from ._kernel import closed_loop as closed_loop
+from ._loop import LOG_COLUMNS
+from ._loop import N_LOG as N_LOG
+from ._loop import N_METRICS as N_METRICS
+from ._loop import N_TIMING as N_TIMING
+from ._loop import measure as measure
+from ._loop import saturate as saturate
+from ._result import COLUMN_DOCS, COLUMNS, FaultEvent, Metrics, SimulationResult
+from ._result import metrics_from_array as metrics_from_array
+from ._simulate import Actuator, Plant, Sensor, dc_motor_plant, simulate, van_der_pol_plant
+from ._simulate import controller_dt_index as controller_dt_index
 from ._timing import Timing
-from ._trajectory import Trajectory, nominal
+from ._trajectory import Trajectory
+from ._trajectory import nominal as nominal
 
 __all__ = [
     "Actuator",
+    "BatchResult",
     "COLUMNS",
     "COLUMN_DOCS",
     "FAULT_KINDS",
     "FaultError",
+    "FaultEvent",
     "Faults",
     "InjectedFault",
-    "N_FAULT_FIELDS",
-    "FaultEvent",
     "LOG_COLUMNS",
     "Metrics",
-    "N_LOG",
-    "N_METRICS",
-    "N_TIMING",
     "Plant",
+    "RunSpec",
     "Sensor",
     "SimulationResult",
     "Timing",
     "Trajectory",
-    "controller_dt_index",
     "dc_motor_plant",
-    "closed_loop",
-    "measure",
-    "nominal",
-    "saturate",
     "simulate",
-    "metrics_from_array",
+    "simulate_batch",
     "van_der_pol_plant",
 ]
+# Also importable here for rfpt's own use, not public API: closed_loop, measure, saturate,
+# nominal, N_LOG, N_METRICS, N_TIMING, N_FAULT_FIELDS, controller_dt_index, metrics_from_array.

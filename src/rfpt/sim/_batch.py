@@ -336,5 +336,4 @@ def steps_of(batch: PackedBatch) -> int:
     return int(batch.n_steps.sum())
 
 
-__all__ = ["BatchResult", "PackedBatch", "RunSpec", "batch_closed_loop", "batch_key",
-           "pack_runs", "run_packed", "run_spec", "simulate_batch", "steps_of"]
+__all__ = ["BatchResult", "RunSpec", "simulate_batch"]
