@@ -265,3 +265,13 @@ def test_faults_and_compare_on_the_pendulum(tmp_path, capsys):
     assert {"pid", "ctc", "rfpt_double_compartment"} <= names
     assert (tmp_path / "c" / "report.md").read_text().startswith(
         "# Controller comparison: pendulum_rhs")
+
+
+def test_convergence_analysis_on_a_user_plant():
+    """F' = d ddq / d q_def along a run (eq. 16) from the user's rhs: a_m / (m l^2) = 0.8."""
+    from rfpt.analysis import response_slope_along_run
+
+    sc = dataclasses.replace(load_scenario(EXAMPLE / "pendulum_rhs.toml"), duration=0.3)
+    r = _run(sc, sc.plant)
+    slope = response_slope_along_run(r, sc.plant, sc.controller)
+    np.testing.assert_allclose(slope, 0.2 / (1.0 * 0.5**2), rtol=1e-6)

@@ -4,10 +4,12 @@ Runs that share the plant kind and the controller kind (the integer codes and th
 their packed arrays) form one batch.  Their packed parameter arrays are stacked row by row
 (plant parameters ``N x P``, initial states ``N x S``, controller parameters ``N x C``,
 trajectories, sensors, actuators, timing, control periods, step counts, sub-steps, seeds) and
-:func:`batch_closed_loop` calls the very :func:`~rfpt.sim._loop.closed_loop` of the single run
-on each row, in a numba ``prange``.  Every run gets its own state arrays; ``closed_loop`` seeds
-numba's per-thread random generator at the start of the run, so a run's result does not depend
-on the thread it lands on, nor on the other runs of the batch.
+:func:`~rfpt.sim._kernel.batch_closed_loop` calls the very
+:func:`~rfpt.sim._kernel.closed_loop` of the single run on each row, in a numba ``prange``
+(a user plant's own copy of both: :mod:`rfpt.sim._specialize`; Python plants run row by
+row).  Every run gets its own state arrays; ``closed_loop`` seeds numba's per-thread random
+generator at the start of the run, so a run's result does not depend on the thread it lands
+on, nor on the other runs of the batch.
 
 Metrics are accumulated on the fly by ``closed_loop``; time series are kept only when asked
 (``log_every > 0``), decimated, so that memory stays bounded by ``N x N_METRICS`` floats for
