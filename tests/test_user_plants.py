@@ -6,6 +6,7 @@ import dataclasses
 import math
 import re
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
@@ -211,10 +212,14 @@ def test_fmu_closed_loop_every_variant(tmp_path):
 
 
 def test_examples_run_from_the_cli(tmp_path, capsys):
-    build_fmu(EXAMPLE, "3")
+    from rfpt.experiments import resolve_paths
+
+    fmu = build_fmu(tmp_path, "3")
     for name in ("pendulum_rhs", "pendulum_class", "pendulum_fmu"):
-        doc = load_scenario(EXAMPLE / f"{name}.toml").source
+        doc = resolve_paths(tomllib.loads((EXAMPLE / f"{name}.toml").read_text()), EXAMPLE)
         doc["duration"] = 0.5
+        if name == "pendulum_fmu":
+            doc["plant"]["path"] = str(fmu)
         path = _write(tmp_path, doc, f"{name}.toml")
         assert main(["run", str(path), "--out", str(tmp_path / name)]) == 0, name
     out = capsys.readouterr().out
@@ -275,3 +280,22 @@ def test_convergence_analysis_on_a_user_plant():
     r = _run(sc, sc.plant)
     slope = response_slope_along_run(r, sc.plant, sc.controller)
     np.testing.assert_allclose(slope, 0.2 / (1.0 * 0.5**2), rtol=1e-6)
+
+
+def test_sweep_over_an_fmu_plant_in_process_and_on_dask(tmp_path):
+    from rfpt.sweep import run_sweep
+
+    fmu = build_fmu(tmp_path, "3")
+    doc = tomllib.loads((EXAMPLE / "pendulum_fmu.toml").read_text())
+    doc["plant"]["path"] = str(fmu)
+    base = _write(tmp_path, doc, "fmu_base.toml")
+    sweep = {"name": "fmu_grid", "base": str(base), "fixed": {"duration": 0.3},
+             "sweep": {"mode": "grid", "chunk_size": 2},
+             "axes": {"plant.params.m": [0.8, 1.2], "controller.variant": ["exact_delay",
+                                                                           "double_compartment"]}}
+    path = _write(tmp_path, sweep, "fmu_sweep.toml")
+    a = run_sweep(path, tmp_path / "a", progress=False, report=False)
+    b = run_sweep(path, tmp_path / "b", workers=2, progress=False, report=False)
+    assert int(a.attrs["runs_done"]) == 4 and not int(a["run_error"].sum())
+    for v in a.data_vars:
+        np.testing.assert_array_equal(a[v].values, b[v].values, err_msg=v)

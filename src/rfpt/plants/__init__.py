@@ -22,9 +22,9 @@ from ._motor import (
     MotorDatasheet,
     MotorParameters,
     derive_motor_parameters,
-    steady_state,
     torsional_stiffness,
 )
+from ._motor_checks import steady_state
 from ._user import (
     FORM_IN_PLACE,
     FORM_RETURNING,

@@ -17,6 +17,9 @@ import numpy as np
 
 from .._validate import ConfigError
 
+_EXTRACTED: dict[tuple[str, int], tuple[Any, str]] = {}
+"""Model description and unzipped folder of each FMU file this process loaded."""
+
 
 def _names(path: str, value: Any, counts: tuple[int, ...]) -> tuple[str, ...]:
     items = [value] if isinstance(value, str) else value
@@ -95,8 +98,10 @@ class FmuStepper:
         if self._fmu is None:
             from fmpy import extract, instantiate_fmu, read_model_description
 
-            md = read_model_description(self.path)
-            unzipdir = extract(self.path)
+            key = (self.path, self._mtime)
+            if key not in _EXTRACTED:  # once per FMU file and process (sweeps make many)
+                _EXTRACTED[key] = (read_model_description(self.path), extract(self.path))
+            md, unzipdir = _EXTRACTED[key]
             self._fmu = instantiate_fmu(unzipdir, md, fmi_type="CoSimulation")
             self._initialized = False
         return self._fmu

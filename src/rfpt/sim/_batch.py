@@ -25,6 +25,7 @@ from typing import Any
 import numba
 import numpy as np
 
+from .. import _validate as check
 from ..controllers import controller_kind
 from ..plants._user import plant_identity
 from ._faults import Faults, pad_schedules
@@ -213,9 +214,7 @@ class BatchResult:
 
 
 def _check_log_every(log_every: object) -> None:
-    if isinstance(log_every, bool) or not isinstance(log_every, int | np.integer) \
-            or log_every < 0:
-        raise ValueError(f"log_every must be an integer >= 0, got {log_every!r}")
+    check.integer("log_every", log_every, ge=0)
 
 
 def _run_rows_in_python(batch: PackedBatch, log: np.ndarray, log_every: int,
@@ -262,9 +261,7 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
     final = np.zeros_like(batch.x0)
     old = numba.get_num_threads()
     if threads is not None:
-        if not (isinstance(threads, int) and 1 <= threads <= numba.config.NUMBA_NUM_THREADS):
-            raise ValueError(f"threads must be an integer in 1..{numba.config.NUMBA_NUM_THREADS}"
-                             f", got {threads!r}")
+        check.integer("threads", threads, ge=1, le=numba.config.NUMBA_NUM_THREADS)
         numba.set_num_threads(threads)
     try:
         if n and runs_in_python(batch.plant_kind):

@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _validate as check
 from ..controllers import ControllerConfig, controller_kind
 from ..plants import PLANT_STATE_SIZE, MotorParameters
 from ..plants._user import (
@@ -45,10 +46,7 @@ class Sensor:
 
     def __post_init__(self) -> None:
         for name in ("noise_sigma", "quantum"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
-                    or v < 0:
-                raise ValueError(f"sensor.{name} must be a finite number >= 0, got {v!r}")
+            check.number(f"sensor.{name}", getattr(self, name), ge=0.0)
 
     def pack(self) -> np.ndarray:
         return np.array([self.noise_sigma, self.quantum], dtype=float)
@@ -82,14 +80,9 @@ class Actuator:
         if not (self.u_min < self.u_max):
             raise ValueError(f"actuator: u_min must be < u_max, got {self.u_min!r}, "
                              f"{self.u_max!r}")
-        if not (math.isfinite(self.pwm_max) and self.pwm_max >= 0):
-            raise ValueError(f"actuator.pwm_max must be a finite number >= 0, got "
-                             f"{self.pwm_max!r}")
-        if self.polarity not in (-1, 1):
-            raise ValueError(f"actuator.polarity must be +1 or -1, got {self.polarity!r}")
-        if not (math.isfinite(self.dead_band) and 0 <= self.dead_band <= max(self.pwm_max, 0)):
-            raise ValueError(f"actuator.dead_band must be in [0, pwm_max], got "
-                             f"{self.dead_band!r}")
+        check.number("actuator.pwm_max", self.pwm_max, ge=0.0)
+        check.sign("actuator.polarity", self.polarity)
+        check.number("actuator.dead_band", self.dead_band, ge=0.0, le=self.pwm_max)
 
     def pack(self) -> np.ndarray:
         return np.array([self.u_min, self.u_max, self.pwm_max, self.polarity, self.dead_band],
@@ -277,11 +270,9 @@ def van_der_pol_plant(k: float = 150.0, a: float = 1.2, b1: float = 1.5, b2: flo
     """The van der Pol oscillator of eq. 31 (defaults: Table 1, exact values), at rest."""
     from ..plants import PLANT_VAN_DER_POL
 
-    for name, v in (("k", k), ("a", a), ("b1", b1), ("b2", b2), ("m", m)):
-        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-            raise ValueError(f"plant.{name} must be a finite number, got {v!r}")
-    if m <= 0:
-        raise ValueError(f"plant.m must be > 0 [kg], got {m!r}")
+    for name, v in (("k", k), ("a", a), ("b1", b1), ("b2", b2)):
+        check.number(f"plant.{name}", v)
+    check.number("plant.m", m, gt=0.0)  # kg
     return Plant(PLANT_VAN_DER_POL, np.array([k, a, b1, b2, m], dtype=float),
                  np.array([q0, dq0], dtype=float), name="van_der_pol",
                  info={"k": k, "a": a, "b1": b1, "b2": b2, "m": m})
@@ -383,21 +374,16 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
                          f"longer than the plant's fastest time constant {fastest:.3g} s "
                          f"({plant.info.get('fastest_time_constant_name', 'plant')}); use at "
                          f"least {math.ceil(dt / fastest)} sub-steps")
-    if isinstance(duration, bool) or not isinstance(duration, int | float) or not math.isfinite(
-            duration) or duration <= 0:
-        raise ValueError(f"duration must be a finite number > 0 [s], got {duration!r}")
-    if not (isinstance(substeps, int) and substeps >= 1):
-        raise ValueError(f"substeps must be an integer >= 1, got {substeps!r}")
-    if not (isinstance(seed, int | np.integer) and 0 <= seed < 2**32):
-        raise ValueError(f"seed must be an integer in [0, 2**32), got {seed!r}")
+    check.number("duration", duration, gt=0.0)  # s
+    check.integer("substeps", substeps, ge=1)
+    check.integer("seed", seed, ge=0, le=2**32 - 1)
     n_steps = int(round(duration / dt))
     kind, size = controller_kind(controller)
     params = controller.pack()
     state = np.zeros(size)
     x = np.array(plant.x0, dtype=float)
     schedule = fault_schedule(faults, dt, n_steps, sensor, actuator, injected)
-    if not (isinstance(log_every, int) and log_every >= 1):
-        raise ValueError(f"log_every must be an integer >= 1, got {log_every!r}")
+    check.integer("log_every", log_every, ge=1)
     log = np.full(((n_steps + log_every - 1) // log_every, N_LOG), np.nan)
     metrics = np.zeros(N_METRICS)
     dt_index = controller_dt_index(controller) if timing.controller_dt == "measured" else -1

@@ -48,6 +48,8 @@ from typing import Literal
 import numpy as np
 from numba import njit
 
+from .. import _validate as check
+
 # --- layout of the timing array (N_TIMING = 8 entries) ---------------------------------------
 T_JITTER_KIND = 0
 """0: none, 1: uniform on [-scale, scale], 2: normal with standard deviation scale."""
@@ -111,23 +113,12 @@ class Timing:
     miss_probability: float = 0.0
 
     def __post_init__(self) -> None:
-        if self.jitter not in JITTER_KINDS:
-            raise ValueError(f"timing.jitter must be one of {sorted(JITTER_KINDS)}, got "
-                             f"{self.jitter!r}")
-        if self.jitter_model not in JITTER_MODELS:
-            raise ValueError(f"timing.jitter_model must be one of {sorted(JITTER_MODELS)}, got "
-                             f"{self.jitter_model!r}")
-        if self.controller_dt not in ("nominal", "measured"):
-            raise ValueError(f"timing.controller_dt must be 'nominal' or 'measured', got "
-                             f"{self.controller_dt!r}")
-        for name in ("jitter_scale", "read_latency", "output_latency", "miss_probability"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) \
-                    or v < 0:
-                raise ValueError(f"timing.{name} must be a finite number >= 0, got {v!r}")
-        if self.miss_probability >= 1.0:
-            raise ValueError(f"timing.miss_probability must be < 1, got "
-                             f"{self.miss_probability!r}")
+        check.choice("timing.jitter", self.jitter, JITTER_KINDS)
+        check.choice("timing.jitter_model", self.jitter_model, JITTER_MODELS)
+        check.choice("timing.controller_dt", self.controller_dt, ("nominal", "measured"))
+        for name in ("jitter_scale", "read_latency", "output_latency"):
+            check.number(f"timing.{name}", getattr(self, name), ge=0.0)  # s
+        check.number("timing.miss_probability", self.miss_probability, ge=0.0, lt=1.0)
 
     @property
     def active(self) -> bool:
