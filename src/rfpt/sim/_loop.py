@@ -17,32 +17,32 @@ import math
 import numpy as np
 from numba import njit
 
+from .._layout import Layout
 from ..controllers import N_DIAG
 from ..plants import pwm_signed
 from ._timing import N_TIMING  # noqa: F401 -- re-exported: the timing array's length
 
-# sensor layout
-SENSOR_NOISE_SIGMA = 0
-SENSOR_QUANTUM = 1
-N_SENSOR = 2
-# actuator layout (a 2-entry array is a plain saturation)
-ACTUATOR_MIN = 0
-ACTUATOR_MAX = 1
-ACTUATOR_PWM_MAX = 2
-"""Full-scale duty of a PWM drive (eq. 34); 0: no PWM, the clipped command is applied."""
-ACTUATOR_POLARITY = 3
-"""+1: a positive command drives positive; -1: reversed wiring (docs/conventions.md §3.8)."""
-ACTUATOR_DEAD_BAND = 4
-"""Duty counts below which the bridge outputs nothing."""
-N_ACTUATOR = 5
+SENSOR_LAYOUT = Layout(("noise_sigma", 1), ("quantum", 1))
+"""The sensor array: Gaussian noise sigma, quantum (position units; 0: none)."""
+SENSOR_NOISE_SIGMA, SENSOR_QUANTUM = SENSOR_LAYOUT.offsets("noise_sigma", "quantum")
+N_SENSOR = SENSOR_LAYOUT.size
+ACTUATOR_LAYOUT = Layout(("min", 1), ("max", 1), ("pwm_max", 1), ("polarity", 1),
+                         ("dead_band", 1))
+"""The actuator array (a 2-entry array is a plain saturation): limits; the full-scale duty of
+a PWM drive (eq. 34; 0: no PWM, the clipped command is applied); +1 / -1 polarity (reversed
+wiring, docs/conventions.md §3.8); the dead band [duty counts] below which the bridge outputs
+nothing."""
+ACTUATOR_MIN, ACTUATOR_MAX, ACTUATOR_PWM_MAX, ACTUATOR_POLARITY, ACTUATOR_DEAD_BAND = \
+    ACTUATOR_LAYOUT.offsets("min", "max", "pwm_max", "polarity", "dead_band")
+N_ACTUATOR = ACTUATOR_LAYOUT.size
 
-# log columns
-LOG_COLUMNS = (
-    "t", "q", "dq", "ddq", "q_measured", "q_nominal", "dq_nominal", "ddq_nominal",
-    "u_command", "u_applied",
-)
-L_T, L_Q, L_DQ, L_DDQ, L_Y, L_QN, L_DQN, L_DDQN, L_U, L_UA = range(10)
-N_LOG_BASE = len(LOG_COLUMNS)
+LOG_LAYOUT = Layout(
+    ("t", 1), ("q", 1), ("dq", 1), ("ddq", 1), ("q_measured", 1), ("q_nominal", 1),
+    ("dq_nominal", 1), ("ddq_nominal", 1), ("u_command", 1), ("u_applied", 1))
+"""The loop's own log columns; the controller diagnostics (``N_DIAG``) follow them."""
+LOG_COLUMNS = tuple(LOG_LAYOUT.fields)
+L_T, L_Q, L_DQ, L_DDQ, L_Y, L_QN, L_DQN, L_DDQN, L_U, L_UA = LOG_LAYOUT.offsets(*LOG_COLUMNS)
+N_LOG_BASE = LOG_LAYOUT.size
 N_LOG = N_LOG_BASE + N_DIAG
 
 
@@ -75,23 +75,18 @@ def saturate(actuator: np.ndarray, u: float) -> float:
         return duty
     return v
 
-# metrics layout, accumulated on the fly (e = q_N - q on the true position)
-M_MAX_ERROR = 0
-M_SS_MAX_ERROR = 1
-M_SUM_SQ_ERROR = 2
-M_SUM_SQ_INPUT = 3
-M_INPUT_TOTAL_VARIATION = 4
-M_DIVERGED = 5
-M_DIVERGED_AT = 6
-M_N_FAULTS = 7
-M_FIRST_FAULT_AT = 8
-M_STEPS = 9
-M_MISSED_CYCLES = 10
-M_FIRST_FAULT_CODE = 11
-"""Fault code of the first cycle with a controller fault (0: none)."""
-M_RUN_ERROR = 12
-"""1: the run raised an exception (set by the sweep runner; the loop leaves 0)."""
-N_METRICS = 13
+METRICS_LAYOUT = Layout(
+    ("max_error", 1), ("ss_max_error", 1), ("sum_sq_error", 1), ("sum_sq_input", 1),
+    ("input_total_variation", 1), ("diverged", 1), ("diverged_at", 1), ("n_faults", 1),
+    ("first_fault_at", 1), ("steps", 1), ("missed_cycles", 1), ("first_fault_code", 1),
+    ("run_error", 1))
+"""The metrics array, accumulated on the fly (``e = q_N - q`` on the true position);
+``first_fault_code``: the fault code of the first cycle with a controller fault (0: none);
+``run_error``: 1 when the run raised an exception (set by the sweep runner; the loop leaves 0)."""
+(M_MAX_ERROR, M_SS_MAX_ERROR, M_SUM_SQ_ERROR, M_SUM_SQ_INPUT, M_INPUT_TOTAL_VARIATION,
+ M_DIVERGED, M_DIVERGED_AT, M_N_FAULTS, M_FIRST_FAULT_AT, M_STEPS, M_MISSED_CYCLES,
+ M_FIRST_FAULT_CODE, M_RUN_ERROR) = METRICS_LAYOUT.offsets(*METRICS_LAYOUT.fields)
+N_METRICS = METRICS_LAYOUT.size
 
 
 @njit(cache=True, error_model="numpy")
