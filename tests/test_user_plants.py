@@ -299,3 +299,25 @@ def test_sweep_over_an_fmu_plant_in_process_and_on_dask(tmp_path):
     assert int(a.attrs["runs_done"]) == 4 and not int(a["run_error"].sum())
     for v in a.data_vars:
         np.testing.assert_array_equal(a[v].values, b[v].values, err_msg=v)
+
+
+@pytest.mark.parametrize("way", ["rhs", "stepper"])
+def test_per_step_api_with_a_user_plant(way):
+    """A hand-written loop (Controller.step + Plant.advance) = the compiled loop."""
+    if way == "rhs":
+        plant = rfpt.Plant.from_function(pendulum_rhs, x0=[0.0, 0.0], params=PENDULUM)
+    else:
+        plant = rfpt.Plant.from_stepper(PendulumSimulator(), x0=[0.0, 0.0], params=PENDULUM)
+    cfg = RFPTConfig(model="affine", model_params={"a_m": 0.2, "b_m": 0.0})
+    traj = rfpt.Trajectory(kind="sine", amplitude=0.5, omega=3.0)
+    n, dt = 300, cfg.dt
+    ctrl = rfpt.Controller(cfg)
+    x = plant.reset()
+    q = []
+    for k in range(n):
+        qn, dqn, ddqn = (float(v[0]) for v in traj.evaluate(k * dt))
+        u = ctrl.step(x[0], qn, dqn, ddqn)
+        q.append(x[0])
+        x = plant.advance(x, u, k * dt, dt)
+    ref = simulate(plant, cfg, traj, n * dt)
+    np.testing.assert_allclose(ref.q, q, rtol=0, atol=1e-12)

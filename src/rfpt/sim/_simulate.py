@@ -248,6 +248,36 @@ class Plant:
                              f"got {p.shape}")
         return replace(self, params=p)
 
+    def reset(self) -> np.ndarray:
+        """Start a hand-written run (per-step API): a stepper is reset; returns the initial
+        state (a copy of ``x0``, or the state an FMU starts from)."""
+        x = np.array(self.x0, dtype=float)
+        if self.impl is not None:
+            self.impl.start(x, np.asarray(self.params, float))
+        return x
+
+    def advance(self, x: Any, u: float, t: float, length: float, substeps: int = 4
+                ) -> np.ndarray:
+        """The state ``length`` [s] after state ``x`` at time ``t`` [s] with the input ``u``
+        held (per-step API): ``substeps`` classical RK4 steps, the arithmetic of the compiled
+        loop, or one call of a stepper (started with :meth:`reset`)."""
+        check.integer("substeps", substeps, ge=1)
+        xa = np.array(x, dtype=float)
+        h = float(length) / substeps
+        p = np.ascontiguousarray(self.params, dtype=float)
+        if self.impl is None:
+            from ..plants import rk4_steps
+
+            rk4_steps(self.kind, p, xa, float(u), float(t), h, substeps)
+        elif self.kind == PLANT_STEPPER:
+            self.impl.advance(xa, float(u), float(t), h, substeps, p, None)
+        else:
+            from ..plants._user import rk4_advance
+
+            rk4_advance(self.impl.derivative, xa, float(u), float(t), h, substeps, p,
+                        np.empty((5, xa.shape[0])))
+        return xa
+
     def derivative(self, t: float, x: Any, u: float) -> np.ndarray:
         """The state derivative at ``(t, x, u)`` (Python; for analysis and checks)."""
         xa = np.array(x, dtype=float)
