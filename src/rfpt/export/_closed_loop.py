@@ -37,9 +37,9 @@ def closed_loop_errors(scenario, host: HostController | None = None,
     n_sub = int(scenario.substeps)
     h = dt / n_sub
     plant = scenario.plant
-    n = PLANT_STATE_SIZE[plant.kind]
-    x = np.array(plant.x0, dtype=float)
-    dx = np.empty(n)
+    user = plant.impl is not None  # a user's plant: through its own derivative and advance
+    x = plant.reset() if user else np.array(plant.x0, dtype=float)
+    dx = np.empty(x.shape[0] if user else PLANT_STATE_SIZE[plant.kind])
     traj = scenario.trajectory.pack()
     sensor = scenario.sensor.pack()
     actuator = scenario.actuator.pack()
@@ -60,12 +60,18 @@ def closed_loop_errors(scenario, host: HostController | None = None,
     u_applied = 0.0
     for k in range(n_steps):
         t = k * dt
-        plant_derivative(plant.kind, plant.params, x, u_applied, t, dx)
+        if user:
+            dx = plant.derivative(t, x, u_applied)
+        else:
+            plant_derivative(plant.kind, plant.params, x, u_applied, t, dx)
         y = measure(sensor, x[0], noise[k])
         qn, dqn, ddqn = nominal(traj, t)
         u = step(y, qn, dqn, ddqn, x[1], dx[1])
         u_applied = saturate(actuator, u)
         err[k] = qn - x[0]
+        if user:
+            x = plant.advance(x, u_applied, t, dt, n_sub)
+            continue
         for j in range(n_sub):
             rk4_step(plant.kind, plant.params, x, u_applied, t + j * h, h)
     return err
