@@ -45,7 +45,7 @@ from numba import njit as _njit
 
 from rfpt.sim._specialize import registered_function as _registered_function
 
-_rhs = _njit(error_model="numpy")(_registered_function({key!r}))
+_rhs = _njit(error_model="numpy", inline="always")(_registered_function({key!r}))
 
 
 @_njit(cache=True, error_model="numpy", inline="always")
@@ -57,7 +57,7 @@ def plant_derivative(plant_kind, plant_p, x, u, t, dx):
 @_njit(cache=True, error_model="numpy")
 def plant_advance(plant_kind, plant_p, x, u, t, h, n_steps, work):
     """``n_steps`` classical RK4 steps of ``h`` with ``u`` held; ``work``: 5 x n scratch."""
-    n = x.shape[0]
+    n = {n_state}  # the state's length, a constant here: the loops below unroll
     k1 = work[0]
     k2 = work[1]
     k3 = work[2]
@@ -82,7 +82,7 @@ def plant_advance(plant_kind, plant_p, x, u, t, h, n_steps, work):
 
 _IN_PLACE_BODY = "    _rhs(t, x, u, plant_p, dx)"
 _RETURNING_BODY = """    d = _rhs(t, x, u, plant_p)
-    for i in range(x.shape[0]):
+    for i in range({n_state}):
         dx[i] = d[i]"""
 
 _PYTHON_HOOK = "from rfpt.plants._pyplant import plant_advance, plant_derivative\n"
@@ -142,7 +142,8 @@ def compiled_kernel(impl: CompiledRhs) -> ModuleType:
     key = impl.key()
     _FUNCTIONS[key] = impl.func
     body = _IN_PLACE_BODY if impl.form == FORM_IN_PLACE else _RETURNING_BODY
-    hook = _COMPILED_HOOK.format(key=key, form=impl.form, derivative_body=body)
+    hook = _COMPILED_HOOK.format(key=key, form=impl.form, n_state=impl.n_state,
+                                 derivative_body=body.format(n_state=impl.n_state))
     return _specialized(hook, "user")
 
 
