@@ -62,6 +62,7 @@ nav:
       - Conventions: conventions.md
       - Glossary: glossary.md
       - Scenario files: scenarios.md
+      - Your own plant: plants.md
       - Analysis: analysis.md
       - DC motor: motor.md
       - Sweeps: sweeps.md
