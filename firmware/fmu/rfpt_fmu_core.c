@@ -25,10 +25,15 @@ void rfpt_fmu_reset(rfpt_fmu_t *c, double t_start)
 {
     memset(c, 0, sizeof *c);
     c->params = rfpt_fmu_params;
-    rfpt_init(&c->state);
+    (void)rfpt_init(&c->state, &c->params); /* the exported block passed rfpt_params_check */
     c->t_start = t_start;
     c->t = t_start;
     c->next_cycle = 0;
+}
+
+void rfpt_fmu_rearm(rfpt_fmu_t *c)
+{
+    (void)rfpt_set_params(&c->state, &c->params); /* the same checked block: cannot fail */
 }
 
 /* the control instant t_start + k dt [s] */

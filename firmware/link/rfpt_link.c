@@ -302,7 +302,7 @@ size_t rfpt_link_encode_error(uint32_t seq, uint8_t code, uint16_t crc_errors, u
 /* --- the target side ----------------------------------------------------------------------- */
 
 /* The only calls into the controller's API (rfpt.h): a fresh state, and one cycle. */
-static void controller_reset(rfpt_link_t *l, int j) { rfpt_init(&l->ctrl[j]); }
+static void controller_reset(rfpt_link_t *l, int j) { (void)rfpt_init(&l->ctrl[j], &l->params); }
 
 static RFPT_REAL controller_cycle(rfpt_link_t *l, int j, RFPT_REAL q, RFPT_REAL dq,
                                   RFPT_REAL ddq, RFPT_REAL q_nom, RFPT_REAL dq_nom,
@@ -383,10 +383,17 @@ static RFPT_REAL *updatable(rfpt_params_t *p, unsigned index)
 
 static uint8_t apply_param(rfpt_link_t *l, unsigned index, double value)
 {
-    RFPT_REAL *field = updatable(&l->params, index);
+    rfpt_params_t next = l->params; /* never modify the armed block in place (rfpt.h) */
+    RFPT_REAL *field = updatable(&next, index);
+    int j;
     if (!field || !isfinite(value) || (index == 3 && value != 1.0 && value != -1.0))
         return RFPT_LINK_FLAG_PARAM_REJECTED;
     *field = (RFPT_REAL)value;
+    if (rfpt_params_check(&next) != RFPT_OK)
+        return RFPT_LINK_FLAG_PARAM_REJECTED;
+    l->params = next;
+    for (j = 0; j < l->n_joints; ++j)
+        (void)rfpt_set_params(&l->ctrl[j], &l->params); /* checked above: cannot fail */
     return RFPT_LINK_FLAG_PARAM_APPLIED;
 }
 

@@ -6,11 +6,14 @@ enters the chaotic regime where ``|G'| >= 1``.  The guards watch for both throug
 controller can see, each rule one function here:
 
 ``max_jump``
-    A sample farther than ``max_jump`` (position units) from the previous one is implausible
-    (no physical motion covers it in one period at the known velocity bound; choose
-    ``>= v_max dt + 6 sqrt(2) sigma`` plus one encoder count): it is bridged like a NaN sample
-    (linear extrapolation, the deformation held, at most ``MAX_SUBSTITUTED`` cycles), and
-    flagged ``FAULT_IMPLAUSIBLE_MEASUREMENT``.
+    A sample farther than ``max_jump`` (position units) from the linear extrapolation of the
+    last two, ``2 q_(k-1) - q_(k-2)``, is implausible (that residual is ``q'' dt^2`` plus the
+    noise: no physical acceleration covers it in one period; choose ``>= a_max dt^2 +
+    4 sqrt(6) sigma`` plus one encoder count, or let ``rfpt calibrate`` take it from healthy
+    runs).  Unlike a bound on ``|q_k - q_(k-1)|`` it does not trip when the plant really moves
+    fast (after a disturbance).  The sample is bridged like a NaN sample (linear extrapolation,
+    the deformation held, at most ``MAX_SUBSTITUTED`` cycles), and flagged
+    ``FAULT_IMPLAUSIBLE_MEASUREMENT``.
 ``max_deformation``
     ``|q_def - q_des|`` beyond it: the deformation left any plausible range (``K_c / 2`` is
     halfway to the false fixed point) -> ``FAULT_DEFORMATION_BOUND``.
@@ -19,7 +22,9 @@ controller can see, each rule one function here:
     cycles: the iteration is being repelled from its fixed point (``|G'| > 1`` persistently,
     eq. 19) -> ``FAULT_DEFORMATION_DIVERGING``.
 ``max_error``
-    The controller's own tracking error ``|e|`` beyond it -> ``FAULT_TRACKING_ERROR``.
+    The controller's own tracking error ``|e|`` beyond it -> ``FAULT_TRACKING_ERROR``.  After a
+    re-arm this guard waits until ``|e|`` is back within the bound (the fallback's own error
+    would otherwise trip the re-armed deformation at once).
 ``u_limit``, ``max_saturated_cycles``
     ``|Q| >= u_limit`` for more than ``max_saturated_cycles`` consecutive cycles ->
     ``FAULT_SATURATED``.
@@ -41,6 +46,12 @@ from dataclasses import dataclass
 
 from numba import njit
 
+from .._layout import Layout
+from .._validate import integer, number
+
+INT32_MAX = 2**31 - 1
+"""Largest cycle count a guard takes (an ``int32_t`` in the firmware)."""
+
 
 @dataclass(frozen=True)
 class Guards:
@@ -49,7 +60,8 @@ class Guards:
     Attributes
     ----------
     max_jump : float
-        Largest plausible change of the sampled position in one period [m or rad].
+        Largest plausible distance of a sample from the linear extrapolation of the last two
+        [m or rad].
     max_deformation : float
         Largest plausible ``|q_def - q_des|`` [acceleration units].
     growth_floor : float
@@ -78,16 +90,10 @@ class Guards:
 
     def __post_init__(self) -> None:
         for name in ("max_jump", "max_deformation", "growth_floor", "max_error", "u_limit"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or math.isnan(v) or v <= 0:
-                raise ValueError(f"guards.{name} must be a number > 0 (inf: off), got {v!r}")
+            number(f"guards.{name}", getattr(self, name), gt=0.0, finite=False)  # inf: off
         for name in ("growth_cycles", "max_saturated_cycles"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"guards.{name} must be an integer >= 1, got {v!r}")
-        v = self.rearm_cycles
-        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
-            raise ValueError(f"guards.rearm_cycles must be an integer >= 0, got {v!r}")
+            integer(f"guards.{name}", getattr(self, name), ge=1, le=INT32_MAX)
+        integer("guards.rearm_cycles", self.rearm_cycles, ge=0, le=INT32_MAX)
 
     @property
     def active(self) -> bool:
@@ -97,27 +103,27 @@ class Guards:
 
     def pack(self) -> list[float]:
         """The guard entries of the controller's parameter array (layout ``G_*``)."""
-        return [self.max_jump, self.max_deformation, self.growth_floor,
-                float(self.growth_cycles), self.max_error, self.u_limit,
-                float(self.max_saturated_cycles), float(self.rearm_cycles)]
+        return [float(getattr(self, name)) for name in GUARD_FIELDS.fields]
 
 
-# layout of the packed guards (relative to the controller's guard offset)
-G_MAX_JUMP = 0
-G_MAX_DEFORMATION = 1
-G_GROWTH_FLOOR = 2
-G_GROWTH_CYCLES = 3
-G_MAX_ERROR = 4
-G_U_LIMIT = 5
-G_MAX_SATURATED = 6
-G_REARM_CYCLES = 7
-N_GUARDS = 8
+GUARD_FIELDS = Layout(
+    ("max_jump", 1), ("max_deformation", 1), ("growth_floor", 1), ("growth_cycles", 1),
+    ("max_error", 1), ("u_limit", 1), ("max_saturated_cycles", 1), ("rearm_cycles", 1),
+)
+"""Packed guards, relative to the controller's guard offset (``rfpt_guards_t`` of rfpt.h has
+this field order); the names are the :class:`Guards` attributes."""
+(G_MAX_JUMP, G_MAX_DEFORMATION, G_GROWTH_FLOOR, G_GROWTH_CYCLES, G_MAX_ERROR, G_U_LIMIT,
+ G_MAX_SATURATED, G_REARM_CYCLES) = GUARD_FIELDS.offsets(*GUARD_FIELDS.fields)
+N_GUARDS = GUARD_FIELDS.size
+GUARD_INTEGER_FIELDS = ("growth_cycles", "max_saturated_cycles", "rearm_cycles")
+"""Guards that count cycles (``int32_t`` in C)."""
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def implausible_jump(q: float, q_prev: float, max_jump: float) -> bool:
-    """The sample moved farther than the physics allows in one period."""
-    return abs(q - q_prev) > max_jump
+def implausible_jump(q: float, q_prev: float, q_prev2: float, max_jump: float) -> bool:
+    """The sample is farther from the linear extrapolation ``2 q_prev - q_prev2`` of the last
+    two than any physical acceleration takes it in one period."""
+    return abs(q - (2.0 * q_prev - q_prev2)) > max_jump
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -132,6 +138,13 @@ def growth_count(deviation: float, previous: float, count: float, floor: float) 
     if deviation > floor and deviation > previous:
         return count + 1.0
     return 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def tracking_error_trips(e: float, max_error: float, hold: float) -> bool:
+    """``|e| > max_error``, unless the guard is on hold after a re-arm (``hold != 0``: the
+    fallback left a large error; the guard re-arms once ``|e|`` is back within the bound)."""
+    return hold == 0.0 and abs(e) > max_error
 
 
 @njit(cache=True, error_model="numpy", inline="always")
