@@ -95,3 +95,4 @@ nav:
       - rfpt.tune: api/tune.md
       - rfpt.robots: api/robots.md
       - rfpt.pil: api/pil.md
+      - rfpt.calibrate: api/calibrate.md
