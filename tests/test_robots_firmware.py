@@ -119,7 +119,7 @@ def test_qemu_cortex_m7_replay(tmp_path):
     vectors = save_golden_vectors(tmp_path / "vectors.bin")
     arch = ["-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb"]
     cflags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffunction-sections",
-              "-fdata-sections", "-ffp-contract=off", "-DRFPT_MIMO_TOLERANCE=1e-15"]
+              "-fdata-sections", "-ffp-contract=off"]  # no tolerance: exit 0 = all bit-equal
     objs = []
     for src in (FW / "src" / "rfpt_mimo.c", FW / "target" / "main_mimo.c",
                 FW / "target" / "startup.c", FW / "target" / "semihost.c"):
@@ -143,8 +143,26 @@ def test_qemu_cortex_m7_replay(tmp_path):
     assert r.returncode == 0, out
     lines = [ln for ln in out.splitlines() if ln.startswith("mimo: run")]
     assert len(lines) == 12
-    # the runs without the arm model's cos/sin (model "external") are bit-equal on the target;
-    # with it, newlib's cos/sin round differently from glibc's in a few cycles (<= 1e-16)
-    assert "400/400 cycles bit-equal" in lines[10] and "400/400 cycles bit-equal" in lines[11]
+    # every run bit-equal, the closed-form arm model's included: its sin/cos are the project's
+    # own (rfpt.robots._trig, rfpt_mimo_sincos), not newlib's or glibc's
+    assert all("400/400 cycles bit-equal" in ln for ln in lines), lines
     equal, total = map(int, re.search(r"mimo: (\d+) of (\d+) vectors", out).groups())
-    assert total == 4800 and equal >= 0.9 * total
+    assert total == equal == 4800
+
+
+@pytest.mark.skipif(not HAVE_ARM or shutil.which("arm-none-eabi-objdump") is None,
+                    reason="arm-none-eabi toolchain absent")
+def test_cortex_m7_build_has_no_fused_multiply_add(tmp_path):
+    # bit-equality needs a * b + c rounded twice, as numba does: ISO C99 mode turns GCC's
+    # contraction off (GNU mode would fuse dozens of operations into vfma/vfms)
+    arch = ["-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb"]
+    counts = {}
+    for std in ("c99", "gnu99"):
+        obj = tmp_path / f"rfpt_mimo_{std}.o"
+        subprocess.run(["arm-none-eabi-gcc", *arch, f"-std={std}", "-O2", f"-I{FW / 'include'}",
+                        "-c", str(FW / "src" / "rfpt_mimo.c"), "-o", str(obj)], check=True)
+        dis = subprocess.run(["arm-none-eabi-objdump", "-d", str(obj)], check=True,
+                             capture_output=True, text=True).stdout
+        counts[std] = len(re.findall(r"\bvf(?:n)?m[as]\.f64\b", dis))
+    assert counts["c99"] == 0
+    assert counts["gnu99"] > 0  # the check can see fused operations

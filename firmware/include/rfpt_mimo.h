@@ -124,6 +124,11 @@ typedef void (*rfpt_mimo_model_fn)(int n, const double *q, const double *dq, con
 size_t rfpt_mimo_params_size(int n_joints);
 size_t rfpt_mimo_state_size(int n_joints);
 
+/* (sin x, cos x), x [rad]: fdlibm's algorithm with IEEE basic operations only, bit-equal to
+ * rfpt.robots._trig.sincos on every IEEE-754 double target built without FMA contraction;
+ * platform-independent for |x| <= 1.6e6 (beyond: the C library's sin/cos). */
+void rfpt_mimo_sincos(double x, double *s, double *c);
+
 /* The closed-form benchmark arm's inverse dynamics (docs/robots.md §3); p = its 5 parameters. */
 void rfpt_mimo_arm2_inverse(const double *p, double q2, double dq1, double dq2, double ddq1,
                             double ddq2, double *tau1, double *tau2);

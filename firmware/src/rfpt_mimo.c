@@ -122,11 +122,126 @@ static double projection_deformation(const double *p, double *s, int n)
     return norm;
 }
 
+/* ---- sin/cos, bit-equal to robots/_trig.py (fdlibm: e_rem_pio2.c, k_sin.c, k_cos.c) ------ */
+#define TRIG_REDUCTION_LIMIT 1.6e6
+#define TRIG_PIO4 0.7853981633974483
+#define TRIG_TINY 7.450580596923828125e-09 /* 2^-27 */
+#define TRIG_INVPIO2 6.36619772367581382433e-01
+#define TRIG_PIO2_1 1.57079632673412561417e+00
+#define TRIG_PIO2_1T 6.07710050650619224932e-11
+#define TRIG_PIO2_2 6.07710050630396597660e-11
+#define TRIG_PIO2_2T 2.02226624879595063154e-21
+#define TRIG_PIO2_3 2.02226624871116645580e-21
+#define TRIG_PIO2_3T 8.47842766036889956997e-32
+#define TRIG_CANCEL_2 1.52587890625e-05 /* 2^-16 */
+#define TRIG_CANCEL_3 1.7763568394002505e-15 /* 2^-49 */
+
+static double kernel_sin(double x, double y)
+{
+    const double S1 = -1.66666666666666324348e-01, S2 = 8.33333333332248946124e-03,
+                 S3 = -1.98412698298579493134e-04, S4 = 2.75573137070700676789e-06,
+                 S5 = -2.50507602534068634195e-08, S6 = 1.58969099521155010221e-10;
+    double z = x * x;
+    double w = z * z;
+    double r = S2 + z * (S3 + z * S4) + z * w * (S5 + z * S6);
+    double v = z * x;
+    return x - ((z * (0.5 * y - v * r) - y) - v * S1);
+}
+
+static double kernel_cos(double x, double y)
+{
+    const double C1 = 4.16666666666666019037e-02, C2 = -1.38888888888741095749e-03,
+                 C3 = 2.48015872894767294178e-05, C4 = -2.75573143513906633035e-07,
+                 C5 = 2.08757232129817482790e-09, C6 = -1.13596475577881948265e-11;
+    double z = x * x;
+    double w = z * z;
+    double r = z * (C1 + z * (C2 + z * C3)) + w * w * (C4 + z * (C5 + z * C6));
+    double hz = 0.5 * z;
+    w = 1.0 - hz;
+    return w + (((1.0 - w) - hz) + (z * r - x * y));
+}
+
+static long reduce_pio2(double x, double *y0_out, double *y1_out)
+{
+    double t = fabs(x);
+    long n = (long)(t * TRIG_INVPIO2 + 0.5);
+    double fn = (double)n;
+    double r = t - fn * TRIG_PIO2_1;
+    double w = fn * TRIG_PIO2_1T;
+    double y0 = r - w, y1, u;
+    if (fabs(y0) < t * TRIG_CANCEL_2) {
+        u = r;
+        w = fn * TRIG_PIO2_2;
+        r = u - w;
+        w = fn * TRIG_PIO2_2T - ((u - r) - w);
+        y0 = r - w;
+        if (fabs(y0) < t * TRIG_CANCEL_3) {
+            u = r;
+            w = fn * TRIG_PIO2_3;
+            r = u - w;
+            w = fn * TRIG_PIO2_3T - ((u - r) - w);
+            y0 = r - w;
+        }
+    }
+    y1 = (r - y0) - w;
+    if (x < 0.0) {
+        *y0_out = -y0;
+        *y1_out = -y1;
+        return -n;
+    }
+    *y0_out = y0;
+    *y1_out = y1;
+    return n;
+}
+
+void rfpt_mimo_sincos(double x, double *s, double *c)
+{
+    double t = fabs(x), y0, y1, sk, ck;
+    long n;
+    if (t <= TRIG_PIO4) {
+        if (t < TRIG_TINY) {
+            *s = x;
+            *c = 1.0;
+            return;
+        }
+        *s = kernel_sin(x, 0.0);
+        *c = kernel_cos(x, 0.0);
+        return;
+    }
+    if (!(t <= TRIG_REDUCTION_LIMIT)) {
+        *s = sin(x);
+        *c = cos(x);
+        return;
+    }
+    n = reduce_pio2(x, &y0, &y1);
+    sk = kernel_sin(y0, y1);
+    ck = kernel_cos(y0, y1);
+    switch (n & 3) {
+    case 0:
+        *s = sk;
+        *c = ck;
+        break;
+    case 1:
+        *s = ck;
+        *c = -sk;
+        break;
+    case 2:
+        *s = -sk;
+        *c = -ck;
+        break;
+    default:
+        *s = -ck;
+        *c = sk;
+        break;
+    }
+}
+
 /* ---- docs/robots.md §3: the benchmark arm (robots/_arm2.py) ------------------------------ */
 void rfpt_mimo_arm2_inverse(const double *p, double q2, double dq1, double dq2, double ddq1,
                             double ddq2, double *tau1, double *tau2)
 {
-    double c2 = cos(q2), s2 = sin(q2);
+    double c2, s2;
+    rfpt_mimo_sincos(q2, &s2, &c2);
     double h12 = p[RFPT_MIMO_ARM2_A2] + p[RFPT_MIMO_ARM2_A3] * c2 + p[RFPT_MIMO_ARM2_A4] * s2;
     double h11 = p[RFPT_MIMO_ARM2_A1] + 2.0 * p[RFPT_MIMO_ARM2_A3] * c2
                  + 2.0 * p[RFPT_MIMO_ARM2_A4] * s2;
@@ -165,9 +280,9 @@ static void model_torques(const double *p, const double *s, int n, double *tau,
 }
 
 /* ---- runtime guards (controllers/_guards.py, robots/_controller.py _divergence_guards) ---- */
-static int implausible_jump(double q, double q_prev, double max_jump)
+static int implausible_jump(double q, double q_prev, double q_prev2, double max_jump)
 {
-    return fabs(q - q_prev) > max_jump;
+    return fabs(q - (2.0 * q_prev - q_prev2)) > max_jump;
 }
 
 static int deformation_out_of_bounds(double q_def, double q_des, double max_deformation)
@@ -237,6 +352,7 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
         int finite = isfinite(q[j]);
         J(s, j, RFPT_MIMO_J_FAULT) = RFPT_MIMO_FAULT_NONE;
         if (finite && !(started && implausible_jump(q[j], J(s, j, RFPT_MIMO_J_HIST),
+                                                    J(s, j, RFPT_MIMO_J_HIST + 1),
                                                     g[RFPT_MIMO_G_MAX_JUMP]))) {
             J(s, j, RFPT_MIMO_J_MISSED) = 0.0;
             J(s, j, RFPT_MIMO_J_Q_IN) = q[j];

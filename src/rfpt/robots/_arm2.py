@@ -23,6 +23,7 @@ from numba import njit
 
 from .._layout import Layout
 from .._validate import number
+from ._trig import sincos
 
 ARM2 = Layout(("a1", 1), ("a2", 1), ("a3", 1), ("a4", 1), ("fv", 1))
 """Parameter layout of the closed-form arm: lumped inertias [kg m^2], viscous friction."""
@@ -105,7 +106,8 @@ def arm2_mass_matrix_cs(p: np.ndarray, i0: int, c2: float, s2: float
 @njit(cache=True, error_model="numpy", inline="always")
 def arm2_mass_matrix(p: np.ndarray, i0: int, q2: float) -> tuple[float, float, float]:
     """``(H11, H12, H22)`` of the arm's inertia matrix [kg m^2], docs/robots.md §3."""
-    return arm2_mass_matrix_cs(p, i0, math.cos(q2), math.sin(q2))
+    s2, c2 = sincos(q2)
+    return arm2_mass_matrix_cs(p, i0, c2, s2)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -122,15 +124,15 @@ def arm2_bias_cs(p: np.ndarray, i0: int, c2: float, s2: float, dq1: float,
 @njit(cache=True, error_model="numpy", inline="always")
 def arm2_bias(p: np.ndarray, i0: int, q2: float, dq1: float, dq2: float) -> tuple[float, float]:
     """Velocity terms of the torques [N m] (:func:`arm2_bias_cs` at ``q2``)."""
-    return arm2_bias_cs(p, i0, math.cos(q2), math.sin(q2), dq1, dq2)
+    s2, c2 = sincos(q2)
+    return arm2_bias_cs(p, i0, c2, s2, dq1, dq2)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def arm2_inverse_dynamics(p: np.ndarray, i0: int, q2: float, dq1: float, dq2: float,
                           ddq1: float, ddq2: float) -> tuple[float, float]:
     """Joint torques [N m] for the accelerations ``ddq`` [rad/s^2], docs/robots.md §3."""
-    c2 = math.cos(q2)
-    s2 = math.sin(q2)
+    s2, c2 = sincos(q2)
     h11, h12, h22 = arm2_mass_matrix_cs(p, i0, c2, s2)
     b1, b2 = arm2_bias_cs(p, i0, c2, s2, dq1, dq2)
     return h11 * ddq1 + h12 * ddq2 + b1, h12 * ddq1 + h22 * ddq2 + b2
@@ -154,7 +156,8 @@ def arm2_forward_dynamics(p: np.ndarray, i0: int, q2: float, dq1: float, dq2: fl
                           tau1: float, tau2: float) -> tuple[float, float]:
     """Joint accelerations [rad/s^2] under the torques ``tau`` [N m]: ``H^-1 (tau - bias)``
     (docs/robots.md §3)."""
-    return arm2_forward_dynamics_cs(p, i0, math.cos(q2), math.sin(q2), dq1, dq2, tau1, tau2)
+    s2, c2 = sincos(q2)
+    return arm2_forward_dynamics_cs(p, i0, c2, s2, dq1, dq2, tau1, tau2)
 
 
 SHIFT_TAYLOR_LIMIT = 1.0e-3
@@ -166,13 +169,14 @@ SHIFT_TAYLOR_LIMIT = 1.0e-3
 def rotate(c: float, s: float, q: float, d: float) -> tuple[float, float]:
     """``(cos(q + d), sin(q + d))`` from ``c = cos q``, ``s = sin q`` by the angle-addition
     formulas; for ``|d| < SHIFT_TAYLOR_LIMIT`` ``cos d`` and ``sin d`` by their Taylor series
-    (exact to rounding), else by ``math.cos`` / ``math.sin`` of ``q + d``."""
+    (exact to rounding), else by :func:`~rfpt.robots._trig.sincos` of ``q + d``."""
     if abs(d) < SHIFT_TAYLOR_LIMIT:
         d2 = d * d
         cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
         sd = d * (1.0 - d2 * (1.0 / 6.0 - d2 * (1.0 / 120.0 - d2 * (1.0 / 5040.0))))
         return c * cd - s * sd, s * cd + c * sd
-    return math.cos(q + d), math.sin(q + d)
+    sn, cs = sincos(q + d)
+    return cs, sn
 
 
 @njit(cache=True, error_model="numpy")
@@ -182,8 +186,7 @@ def arm2_rk4(p: np.ndarray, x: np.ndarray, tau1: float, tau2: float, h: float,
     ``h`` [s] with the torques held (zero-order hold), in place.  ``cos``/``sin`` of the stage
     angles come from the step's start angle by :func:`rotate` (two trigonometric calls per
     control period; the sub-steps chain the same way)."""
-    c0 = math.cos(x[1])
-    s0 = math.sin(x[1])
+    s0, c0 = sincos(x[1])
     for _ in range(n_sub):
         q1, q2, w1, w2 = x[0], x[1], x[2], x[3]
         a1, a2 = arm2_forward_dynamics_cs(p, 0, c0, s0, w1, w2, tau1, tau2)

@@ -28,6 +28,7 @@ from ..controllers._pid import N_PARAMS as N_PID_PARAMS
 from ..controllers._pid import N_STATE as N_PID_STATE
 from ..controllers._pid import PIDConfig, pid_step
 from ._arm2 import Arm2Parameters, arm2_mass_matrix
+from ._trig import sincos
 
 
 @dataclass(frozen=True)
@@ -151,8 +152,7 @@ def slotine_li_regressor(q2: float, dq1: float, dq2: float, dqr1: float, dqr2: f
                                                               float, float, float, float]:
     """``Y(q, dq, dq_r, ddq_r)`` of the benchmark arm (docs/robots.md §3), row-major 2x4:
     ``Y a = H(q) ddq_r + C(q, dq) dq_r`` with ``C = [[-h dq2, -h (dq1 + dq2)], [h dq1, 0]]``."""
-    c = math.cos(q2)
-    sn = math.sin(q2)
+    sn, c = sincos(q2)
     y13 = 2.0 * c * ddqr1 + c * ddqr2 - sn * dq2 * dqr1 - sn * (dq1 + dq2) * dqr2
     y14 = 2.0 * sn * ddqr1 + sn * ddqr2 + c * dq2 * dqr1 + c * (dq1 + dq2) * dqr2
     y23 = c * ddqr1 + sn * dq1 * dqr1

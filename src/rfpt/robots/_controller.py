@@ -426,7 +426,7 @@ def joint_rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarr
         qj = q[j]
         s[o + J_FAULT] = FAULT_NONE
         finite = math.isfinite(qj)
-        if finite and not (started and implausible_jump(qj, s[o + J_HIST],
+        if finite and not (started and implausible_jump(qj, s[o + J_HIST], s[o + J_HIST + 1],
                                                         p[P_GUARDS + G_MAX_JUMP])):
             s[o + J_MISSED] = 0.0
             s[o + J_Q_IN] = qj
