@@ -166,3 +166,79 @@ def test_cortex_m7_build_has_no_fused_multiply_add(tmp_path):
         counts[std] = len(re.findall(r"\bvf(?:n)?m[as]\.f64\b", dis))
     assert counts["c99"] == 0
     assert counts["gnu99"] > 0  # the check can see fused operations
+
+
+FLOAT_TOLERANCE = 2e-3
+"""The float build's stated tolerance (docs/robots.md): open-loop replay error of the torques
+relative to the run's full scale."""
+
+
+def _build(tmp_path, precision: str):
+    out = tmp_path / f"librfpt_mimo_{precision}.so"
+    flags = ["-DRFPT_USE_FLOAT"] if precision == "float" else []
+    subprocess.run(["gcc", *HOST_CFLAGS, *flags, f"-I{FW / 'include'}",
+                    str(FW / "src" / "rfpt_mimo.c"), "-o", str(out), "-lm"], check=True)
+    lib = ctypes.CDLL(str(out))
+    dtype = np.float32 if precision == "float" else np.float64
+    dp = np.ctypeslib.ndpointer(dtype=dtype, flags="C_CONTIGUOUS")
+    lib.rfpt_mimo_step.argtypes = [dp, dp, dp, dp, dp, dp, dp, ctypes.c_void_p,
+                                   ctypes.c_void_p]
+    lib.rfpt_mimo_step.restype = ctypes.c_int
+    lib.dtype = dtype
+    return lib
+
+
+@pytest.fixture(scope="module")
+def float_lib(tmp_path_factory):
+    return _build(tmp_path_factory.mktemp("mimo_float"), "float")
+
+
+def test_float_build_replay_within_stated_tolerance(float_lib):
+    f32 = np.float32
+    for n, p, rows in _runs(golden_vectors()):
+        pf = p.astype(f32)
+        s = np.zeros(n_state(n), f32)
+        tau = np.zeros(n, f32)
+        err = 0.0
+        for r in rows:
+            f = float_lib.rfpt_mimo_step(pf, s, *(r[a * n:(a + 1) * n].astype(f32)
+                                                  for a in range(4)), tau, None, None)
+            assert f == int(r[5 * n])  # every fault code as in double
+            err = max(err, float(np.max(np.abs(tau - r[4 * n:5 * n]))))
+        full_scale = np.max(np.abs(rows[:, 4 * n:5 * n]))
+        assert 1e-9 < err / full_scale <= FLOAT_TOLERANCE  # float rounding shows, bounded
+
+
+def _closed_loop(lib, cfg, duration: float, sigma: float, seed: int = 1) -> np.ndarray:
+    """Steady-state (second half) max tracking error per joint [rad] of the C controller on the
+    closed-form arm (Python plant, double)."""
+    n_cycles = int(round(duration / cfg.dt))
+    plant = Arm2Plant()
+    plant.reset()
+    rng = np.random.default_rng(seed)
+    qn, dqn, ddqn = (a.astype(lib.dtype) for a in
+                     CosineTrajectory().sample(np.arange(n_cycles) * cfg.dt))
+    p = cfg.pack().astype(lib.dtype)
+    s = np.zeros(n_state(2), lib.dtype)
+    tau = np.zeros(2, lib.dtype)
+    err = np.zeros((n_cycles, 2))
+    for k in range(n_cycles):
+        err[k] = np.abs(qn[k] - plant.q)
+        y = (plant.q + sigma * rng.standard_normal(2)).astype(lib.dtype)
+        lib.rfpt_mimo_step(p, s, y, qn[k], dqn[k], ddqn[k], tau, None, None)
+        plant.step(tau.astype(float))
+    return err[n_cycles // 2:].max(axis=0)
+
+
+@pytest.mark.parametrize("variant", ["exact_delay", "double_compartment",
+                                     "double_compartment_aligned"])
+def test_float_build_tracks_like_double_in_closed_loop(float_lib, lib, variant):
+    """The replay's error is open-loop accumulation; in the loop the float controller tracks
+    the benchmark arm as the double one does (steady-state error within 5 %)."""
+    lib.dtype = np.float64
+    for deformation, sigma in (("projection", 0.0), ("componentwise", 0.0),
+                               ("projection", 1e-4)):
+        cfg = JointRFPTConfig(variant=variant, deformation=deformation)
+        e_f = _closed_loop(float_lib, cfg, 4.0, sigma)
+        e_d = _closed_loop(lib, cfg, 4.0, sigma)
+        assert np.all(np.abs(e_f - e_d) <= 0.05 * e_d), (deformation, sigma, e_f, e_d)

@@ -2,8 +2,8 @@
  * rfpt_mimo.h - the n-joint RFPT controller (rfpt.robots, docs/robots.md), C99.
  *
  * Mirrors rfpt.robots._controller.joint_rfpt_step operation for operation, on the same flat
- * arrays: the parameters are JointRFPTConfig.pack() (double), the state starts as zeros of
- * rfpt_mimo_state_size(n) entries and is updated in place.  No heap, no globals.
+ * arrays: the parameters are JointRFPTConfig.pack() (RFPT_MIMO_REAL), the state starts as
+ * zeros of rfpt_mimo_state_size(n) entries and is updated in place.  No heap, no globals.
  *
  * One control cycle:
  *     int fault = rfpt_mimo_step(params, state, q, q_nom, dq_nom, ddq_nom, tau, model, ctx);
@@ -13,12 +13,24 @@
  * RFPT_MIMO_MODEL_EXTERNAL: tau = the deformed accelerations, for the caller to map).
  *
  * The layout constants below are generated from rfpt.robots._controller's Layouts; a test
- * (tests/test_robots_firmware.py) checks them against Python.  Double precision only.
+ * (tests/test_robots_firmware.py) checks them against Python.
+ *
+ * Precision: RFPT_MIMO_REAL is double (bit-equal to Python) unless RFPT_USE_FLOAT is defined
+ * (then float, for single-precision FPUs, to the tolerance docs/robots.md states; the arrays
+ * are then float too: JointRFPTConfig.pack() rounded to float).
  */
 #ifndef RFPT_MIMO_H
 #define RFPT_MIMO_H
 
 #include <stddef.h>
+
+#ifdef RFPT_USE_FLOAT
+typedef float RFPT_MIMO_REAL;
+#define RFPT_MIMO_C(x) x##f
+#else
+typedef double RFPT_MIMO_REAL;
+#define RFPT_MIMO_C(x) x
+#endif
 
 #define RFPT_MAX_JOINTS 16
 #define RFPT_MIMO_MAX_ORDER 5
@@ -118,24 +130,27 @@
 #define RFPT_MIMO_ARM2_FV 4
 
 /* The approximate model: tau = H~(q) ddq + n~(q, dq) for n joints; ctx is the caller's. */
-typedef void (*rfpt_mimo_model_fn)(int n, const double *q, const double *dq, const double *ddq,
-                                   double *tau, void *ctx);
+typedef void (*rfpt_mimo_model_fn)(int n, const RFPT_MIMO_REAL *q, const RFPT_MIMO_REAL *dq,
+                                   const RFPT_MIMO_REAL *ddq, RFPT_MIMO_REAL *tau, void *ctx);
 
 size_t rfpt_mimo_params_size(int n_joints);
 size_t rfpt_mimo_state_size(int n_joints);
 
-/* (sin x, cos x), x [rad]: fdlibm's algorithm with IEEE basic operations only, bit-equal to
- * rfpt.robots._trig.sincos on every IEEE-754 double target built without FMA contraction;
- * platform-independent for |x| <= 1.6e6 (beyond: the C library's sin/cos). */
-void rfpt_mimo_sincos(double x, double *s, double *c);
+/* (sin x, cos x), x [rad]: in double, fdlibm's algorithm with IEEE basic operations only,
+ * bit-equal to rfpt.robots._trig.sincos on every IEEE-754 target built without FMA
+ * contraction, platform-independent for |x| <= 1.6e6 (beyond: the C library's sin/cos); in
+ * the float build, the C library's sinf/cosf. */
+void rfpt_mimo_sincos(RFPT_MIMO_REAL x, RFPT_MIMO_REAL *s, RFPT_MIMO_REAL *c);
 
 /* The closed-form benchmark arm's inverse dynamics (docs/robots.md §3); p = its 5 parameters. */
-void rfpt_mimo_arm2_inverse(const double *p, double q2, double dq1, double dq2, double ddq1,
-                            double ddq2, double *tau1, double *tau2);
+void rfpt_mimo_arm2_inverse(const RFPT_MIMO_REAL *p, RFPT_MIMO_REAL q2, RFPT_MIMO_REAL dq1,
+                            RFPT_MIMO_REAL dq2, RFPT_MIMO_REAL ddq1, RFPT_MIMO_REAL ddq2,
+                            RFPT_MIMO_REAL *tau1, RFPT_MIMO_REAL *tau2);
 
 /* One cycle; returns the fault code.  n = params[RFPT_MIMO_P_N_JOINTS] <= RFPT_MAX_JOINTS. */
-int rfpt_mimo_step(const double *params, double *state, const double *q, const double *q_nom,
-                   const double *dq_nom, const double *ddq_nom, double *tau,
-                   rfpt_mimo_model_fn model, void *ctx);
+int rfpt_mimo_step(const RFPT_MIMO_REAL *params, RFPT_MIMO_REAL *state, const RFPT_MIMO_REAL *q,
+                   const RFPT_MIMO_REAL *q_nom, const RFPT_MIMO_REAL *dq_nom,
+                   const RFPT_MIMO_REAL *ddq_nom, RFPT_MIMO_REAL *tau, rfpt_mimo_model_fn model,
+                   void *ctx);
 
 #endif /* RFPT_MIMO_H */

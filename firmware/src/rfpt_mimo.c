@@ -1,13 +1,27 @@
 /*
  * rfpt_mimo.c - the n-joint RFPT controller, C99 transcription of
  * rfpt.robots._controller.joint_rfpt_step (docs/robots.md §1), operation for operation, so that
- * double-precision results are bit-equal to Python (tests/test_robots_firmware.py).  Build with
- * -ffp-contract=off and without -ffast-math (see docs/firmware.md).
+ * double-precision results are bit-equal to Python (tests/test_robots_firmware.py); with
+ * RFPT_USE_FLOAT everything is float, within the tolerance docs/robots.md states.  Build with
+ * -ffp-contract=off (or -std=c99) and without -ffast-math (see docs/firmware.md).
  */
 #include "rfpt_mimo.h"
 
 #include <math.h>
 #include <string.h>
+
+/* REAL: double, or float with RFPT_USE_FLOAT (rfpt_mimo.h); LIT: a literal of that type */
+#define REAL RFPT_MIMO_REAL
+#define LIT(x) RFPT_MIMO_C(x)
+#ifdef RFPT_USE_FLOAT
+#define FABS fabsf
+#define TANH tanhf
+#define SQRT sqrtf
+#else
+#define FABS fabs
+#define TANH tanh
+#define SQRT sqrt
+#endif
 
 #define P_N RFPT_MIMO_P_N_JOINTS
 #define J(s, j, f) ((s)[RFPT_MIMO_S_SIZE + (j) * RFPT_MIMO_J_SIZE + (f)])
@@ -24,17 +38,17 @@ size_t rfpt_mimo_state_size(int n_joints)
 }
 
 /* ---- eq. 32a/32b (blocks/_differences.py) ------------------------------------------------ */
-static double backward_velocity(const double *h, double dt)
+static REAL backward_velocity(const REAL *h, REAL dt)
 {
-    return (3.0 * h[0] - 4.0 * h[1] + h[2]) / (2.0 * dt);
+    return (LIT(3.0) * h[0] - LIT(4.0) * h[1] + h[2]) / (LIT(2.0) * dt);
 }
 
-static double backward_acceleration(const double *h, double dt)
+static REAL backward_acceleration(const REAL *h, REAL dt)
 {
-    return (2.0 * h[0] - 5.0 * h[1] + 4.0 * h[2] - h[3]) / (dt * dt);
+    return (LIT(2.0) * h[0] - LIT(5.0) * h[1] + LIT(4.0) * h[2] - h[3]) / (dt * dt);
 }
 
-static void push_position(double *h, double q)
+static void push_position(REAL *h, REAL q)
 {
     int i;
     for (i = RFPT_MIMO_HISTORY - 1; i > 0; --i)
@@ -43,27 +57,27 @@ static void push_position(double *h, double q)
 }
 
 /* ---- eq. 22/29/30: double compartment (blocks/_compartment.py) --------------------------- */
-static double compartment(const double *c, double *x, double u)
+static REAL compartment(const REAL *c, REAL *x, REAL u)
 {
     /* c = phi00, phi10, phi11, gamma0, gamma1, 1/tau */
-    double s1 = c[0] * x[0] + c[3] * u;
-    double s2 = c[1] * x[0] + c[2] * x[1] + c[4] * u;
+    REAL s1 = c[0] * x[0] + c[3] * u;
+    REAL s2 = c[1] * x[0] + c[2] * x[1] + c[4] * u;
     x[0] = s1;
     x[1] = s2;
     return s2 * c[5];
 }
 
-static void compartment_rest(const double *c, double *x, double u0)
+static void compartment_rest(const REAL *c, REAL *x, REAL u0)
 {
-    double tau = 1.0 / c[5];
+    REAL tau = LIT(1.0) / c[5];
     x[0] = tau * u0;
     x[1] = tau * u0;
 }
 
 /* ---- eq. 14 / eq. 7: prescription (blocks/_prescription.py) ------------------------------- */
-static void integrate_error(double *integrals, double e, double dt, int n_integrals)
+static void integrate_error(REAL *integrals, REAL e, REAL dt, int n_integrals)
 {
-    double prev = e;
+    REAL prev = e;
     int i;
     for (i = 0; i < n_integrals; ++i) {
         integrals[i] += prev * dt;
@@ -71,10 +85,10 @@ static void integrate_error(double *integrals, double e, double dt, int n_integr
     }
 }
 
-static double desired_acceleration(double nominal, double de, double e, const double *integrals,
-                                   const double *gains, int order)
+static REAL desired_acceleration(REAL nominal, REAL de, REAL e, const REAL *integrals,
+                                 const REAL *gains, int order)
 {
-    double acc = nominal + gains[0] * de;
+    REAL acc = nominal + gains[0] * de;
     int l;
     if (order >= 2)
         acc += gains[1] * e;
@@ -84,29 +98,28 @@ static double desired_acceleration(double nominal, double de, double e, const do
 }
 
 /* ---- eq. 15 (blocks/_deformation.py) ------------------------------------------------------ */
-static double deformation(double def_prev, double real_prev, double des, double k_c, double b_c,
-                          double a_c)
+static REAL deformation(REAL def_prev, REAL real_prev, REAL des, REAL k_c, REAL b_c, REAL a_c)
 {
-    return (def_prev + k_c) * (1.0 + b_c * tanh(a_c * (real_prev - des))) - k_c;
+    return (def_prev + k_c) * (LIT(1.0) + b_c * TANH(a_c * (real_prev - des))) - k_c;
 }
 
 /* ---- docs/robots.md §1, eqs. 2.7-2.10: the projection form -------------------------------- */
-static double sigmoid(int kind, double z)
+static REAL sigmoid(int kind, REAL z)
 {
     if (kind == 0)
-        return tanh(z);
-    return z / (1.0 + fabs(z));
+        return TANH(z);
+    return z / (LIT(1.0) + FABS(z));
 }
 
-static double projection_deformation(const double *p, double *s, int n)
+static REAL projection_deformation(const REAL *p, REAL *s, int n)
 {
-    double norm2 = 0.0, norm, b, kc_over_norm;
+    REAL norm2 = LIT(0.0), norm, b, kc_over_norm;
     int j;
     for (j = 0; j < n; ++j) {
-        double hj = J(s, j, RFPT_MIMO_J_DDQ_REAL_USED) - J(s, j, RFPT_MIMO_J_DDQ_DES);
+        REAL hj = J(s, j, RFPT_MIMO_J_DDQ_REAL_USED) - J(s, j, RFPT_MIMO_J_DDQ_DES);
         norm2 += hj * hj;
     }
-    norm = sqrt(norm2);
+    norm = SQRT(norm2);
     if (!(norm >= p[RFPT_MIMO_P_H_LIMIT])) {
         for (j = 0; j < n; ++j)
             J(s, j, RFPT_MIMO_J_DDQ_DEF) = J(s, j, RFPT_MIMO_J_DDQ_DEF_USED);
@@ -115,14 +128,21 @@ static double projection_deformation(const double *p, double *s, int n)
     b = p[RFPT_MIMO_P_B_C] * sigmoid((int)p[RFPT_MIMO_P_SIGMOID], p[RFPT_MIMO_P_A_C] * norm);
     kc_over_norm = p[RFPT_MIMO_P_K_C] / norm;
     for (j = 0; j < n; ++j) {
-        double hj = J(s, j, RFPT_MIMO_J_DDQ_REAL_USED) - J(s, j, RFPT_MIMO_J_DDQ_DES);
-        J(s, j, RFPT_MIMO_J_DDQ_DEF) = (1.0 + b) * J(s, j, RFPT_MIMO_J_DDQ_DEF_USED)
+        REAL hj = J(s, j, RFPT_MIMO_J_DDQ_REAL_USED) - J(s, j, RFPT_MIMO_J_DDQ_DES);
+        J(s, j, RFPT_MIMO_J_DDQ_DEF) = (LIT(1.0) + b) * J(s, j, RFPT_MIMO_J_DDQ_DEF_USED)
                                        + b * kc_over_norm * hj;
     }
     return norm;
 }
 
 /* ---- sin/cos, bit-equal to robots/_trig.py (fdlibm: e_rem_pio2.c, k_sin.c, k_cos.c) ------ */
+#ifdef RFPT_USE_FLOAT
+void rfpt_mimo_sincos(float x, float *s, float *c)
+{
+    *s = sinf(x);
+    *c = cosf(x);
+}
+#else
 #define TRIG_REDUCTION_LIMIT 1.6e6
 #define TRIG_PIO4 0.7853981633974483
 #define TRIG_TINY 7.450580596923828125e-09 /* 2^-27 */
@@ -235,31 +255,32 @@ void rfpt_mimo_sincos(double x, double *s, double *c)
         break;
     }
 }
+#endif /* RFPT_USE_FLOAT */
 
 /* ---- docs/robots.md §3: the benchmark arm (robots/_arm2.py) ------------------------------ */
-void rfpt_mimo_arm2_inverse(const double *p, double q2, double dq1, double dq2, double ddq1,
-                            double ddq2, double *tau1, double *tau2)
+void rfpt_mimo_arm2_inverse(const REAL *p, REAL q2, REAL dq1, REAL dq2, REAL ddq1,
+                            REAL ddq2, REAL *tau1, REAL *tau2)
 {
-    double c2, s2;
+    REAL c2, s2;
     rfpt_mimo_sincos(q2, &s2, &c2);
-    double h12 = p[RFPT_MIMO_ARM2_A2] + p[RFPT_MIMO_ARM2_A3] * c2 + p[RFPT_MIMO_ARM2_A4] * s2;
-    double h11 = p[RFPT_MIMO_ARM2_A1] + 2.0 * p[RFPT_MIMO_ARM2_A3] * c2
-                 + 2.0 * p[RFPT_MIMO_ARM2_A4] * s2;
-    double h22 = p[RFPT_MIMO_ARM2_A2];
-    double h = p[RFPT_MIMO_ARM2_A3] * s2 - p[RFPT_MIMO_ARM2_A4] * c2;
-    double fv = p[RFPT_MIMO_ARM2_FV];
-    double b1 = -h * dq2 * dq1 - h * (dq1 + dq2) * dq2 + fv * dq1;
-    double b2 = h * dq1 * dq1 + fv * dq2;
+    REAL h12 = p[RFPT_MIMO_ARM2_A2] + p[RFPT_MIMO_ARM2_A3] * c2 + p[RFPT_MIMO_ARM2_A4] * s2;
+    REAL h11 = p[RFPT_MIMO_ARM2_A1] + LIT(2.0) * p[RFPT_MIMO_ARM2_A3] * c2
+               + LIT(2.0) * p[RFPT_MIMO_ARM2_A4] * s2;
+    REAL h22 = p[RFPT_MIMO_ARM2_A2];
+    REAL h = p[RFPT_MIMO_ARM2_A3] * s2 - p[RFPT_MIMO_ARM2_A4] * c2;
+    REAL fv = p[RFPT_MIMO_ARM2_FV];
+    REAL b1 = -h * dq2 * dq1 - h * (dq1 + dq2) * dq2 + fv * dq1;
+    REAL b2 = h * dq1 * dq1 + fv * dq2;
     *tau1 = h11 * ddq1 + h12 * ddq2 + b1;
     *tau2 = h12 * ddq1 + h22 * ddq2 + b2;
 }
 
-static void model_torques(const double *p, const double *s, int n, double *tau,
+static void model_torques(const REAL *p, const REAL *s, int n, REAL *tau,
                           rfpt_mimo_model_fn model, void *ctx)
 {
     int j;
     if (model != NULL) {
-        double q[RFPT_MAX_JOINTS], dq[RFPT_MAX_JOINTS], ddq[RFPT_MAX_JOINTS];
+        REAL q[RFPT_MAX_JOINTS], dq[RFPT_MAX_JOINTS], ddq[RFPT_MAX_JOINTS];
         for (j = 0; j < n; ++j) {
             q[j] = J(s, j, RFPT_MIMO_J_Q_USED);
             dq[j] = J(s, j, RFPT_MIMO_J_DQ_USED);
@@ -280,35 +301,35 @@ static void model_torques(const double *p, const double *s, int n, double *tau,
 }
 
 /* ---- runtime guards (controllers/_guards.py, robots/_controller.py _divergence_guards) ---- */
-static int implausible_jump(double q, double q_prev, double q_prev2, double max_jump)
+static int implausible_jump(REAL q, REAL q_prev, REAL q_prev2, REAL max_jump)
 {
-    return fabs(q - (2.0 * q_prev - q_prev2)) > max_jump;
+    return FABS(q - (LIT(2.0) * q_prev - q_prev2)) > max_jump;
 }
 
-static int deformation_out_of_bounds(double q_def, double q_des, double max_deformation)
+static int deformation_out_of_bounds(REAL q_def, REAL q_des, REAL max_deformation)
 {
-    return fabs(q_def - q_des) > max_deformation;
+    return FABS(q_def - q_des) > max_deformation;
 }
 
-static double growth_count(double deviation, double previous, double count, double floor_)
+static REAL growth_count(REAL deviation, REAL previous, REAL count, REAL floor_)
 {
     if (deviation > floor_ && deviation > previous)
-        return count + 1.0;
-    return 0.0;
+        return count + LIT(1.0);
+    return LIT(0.0);
 }
 
-static double saturation_count(double u, double u_limit, double count)
+static REAL saturation_count(REAL u, REAL u_limit, REAL count)
 {
-    return fabs(u) >= u_limit ? count + 1.0 : 0.0;
+    return FABS(u) >= u_limit ? count + LIT(1.0) : LIT(0.0);
 }
 
-static int divergence_guards(const double *p, double *s, int n, double max_abs_e)
+static int divergence_guards(const REAL *p, REAL *s, int n, REAL max_abs_e)
 {
-    const double *g = p + RFPT_MIMO_P_GUARDS;
-    double deviation = 0.0;
+    const REAL *g = p + RFPT_MIMO_P_GUARDS;
+    REAL deviation = LIT(0.0);
     int out_of_bounds = 0, j;
     for (j = 0; j < n; ++j) {
-        double d = fabs(J(s, j, RFPT_MIMO_J_DDQ_DEF) - J(s, j, RFPT_MIMO_J_DDQ_DES));
+        REAL d = FABS(J(s, j, RFPT_MIMO_J_DDQ_DEF) - J(s, j, RFPT_MIMO_J_DDQ_DES));
         if (!(d <= deviation))
             deviation = d;
         if (deformation_out_of_bounds(J(s, j, RFPT_MIMO_J_DDQ_DEF), J(s, j, RFPT_MIMO_J_DDQ_DES),
@@ -328,22 +349,22 @@ static int divergence_guards(const double *p, double *s, int n, double max_abs_e
 }
 
 /* ---- one cycle (robots/_controller.py joint_rfpt_step) ----------------------------------- */
-int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_nom,
-                   const double *dq_nom, const double *ddq_nom, double *tau,
+int rfpt_mimo_step(const REAL *p, REAL *s, const REAL *q, const REAL *q_nom,
+                   const REAL *dq_nom, const REAL *ddq_nom, REAL *tau,
                    rfpt_mimo_model_fn model, void *ctx)
 {
     int n = (int)p[P_N];
     size_t core = (size_t)RFPT_MIMO_S_SIZE + (size_t)n * RFPT_MIMO_J_SIZE;
-    int started = s[RFPT_MIMO_S_STARTED] != 0.0;
+    int started = s[RFPT_MIMO_S_STARTED] != LIT(0.0);
     int fault = RFPT_MIMO_FAULT_NONE, substituted = 0, lost = 0, first, projection, ok;
     int variant = (int)p[RFPT_MIMO_P_VARIANT], order = (int)p[RFPT_MIMO_P_ORDER];
     int filtered = variant != 0, aligned = variant == 2;
-    int filter_q = filtered && p[RFPT_MIMO_P_FILTER_POSITION] != 0.0;
-    int filter_dq = filtered && p[RFPT_MIMO_P_FILTER_VELOCITY] != 0.0;
-    double dt = p[RFPT_MIMO_P_DT];
-    const double *fqv = p + RFPT_MIMO_P_FILTER_QV, *facc = p + RFPT_MIMO_P_FILTER_ACC;
-    const double *g = p + RFPT_MIMO_P_GUARDS;
-    double max_abs_e = 0.0, max_abs_tau = 0.0;
+    int filter_q = filtered && p[RFPT_MIMO_P_FILTER_POSITION] != LIT(0.0);
+    int filter_dq = filtered && p[RFPT_MIMO_P_FILTER_VELOCITY] != LIT(0.0);
+    REAL dt = p[RFPT_MIMO_P_DT];
+    const REAL *fqv = p + RFPT_MIMO_P_FILTER_QV, *facc = p + RFPT_MIMO_P_FILTER_ACC;
+    const REAL *g = p + RFPT_MIMO_P_GUARDS;
+    REAL max_abs_e = LIT(0.0), max_abs_tau = LIT(0.0);
     int j, i, fallback;
 
     if (n < 1 || n > RFPT_MAX_JOINTS)
@@ -354,15 +375,15 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
         if (finite && !(started && implausible_jump(q[j], J(s, j, RFPT_MIMO_J_HIST),
                                                     J(s, j, RFPT_MIMO_J_HIST + 1),
                                                     g[RFPT_MIMO_G_MAX_JUMP]))) {
-            J(s, j, RFPT_MIMO_J_MISSED) = 0.0;
+            J(s, j, RFPT_MIMO_J_MISSED) = LIT(0.0);
             J(s, j, RFPT_MIMO_J_Q_IN) = q[j];
         } else {
             int jf = !finite ? RFPT_MIMO_FAULT_NONFINITE_MEASUREMENT
                              : RFPT_MIMO_FAULT_IMPLAUSIBLE_MEASUREMENT;
-            J(s, j, RFPT_MIMO_J_MISSED) += 1.0;
+            J(s, j, RFPT_MIMO_J_MISSED) += LIT(1.0);
             if (!started || J(s, j, RFPT_MIMO_J_MISSED) > RFPT_MIMO_MAX_SUBSTITUTED)
                 lost = 1;
-            J(s, j, RFPT_MIMO_J_Q_IN) = 2.0 * J(s, j, RFPT_MIMO_J_HIST)
+            J(s, j, RFPT_MIMO_J_Q_IN) = LIT(2.0) * J(s, j, RFPT_MIMO_J_HIST)
                                         - J(s, j, RFPT_MIMO_J_HIST + 1);
             J(s, j, RFPT_MIMO_J_FAULT) = jf;
             substituted = 1;
@@ -370,7 +391,7 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
         }
     }
     if (lost) {
-        s[RFPT_MIMO_S_STARTED] = 0.0;
+        s[RFPT_MIMO_S_STARTED] = LIT(0.0);
         s[RFPT_MIMO_S_FAULT] = RFPT_MIMO_FAULT_MEASUREMENT_LOST;
         for (j = 0; j < n; ++j)
             tau[j] = J(s, j, RFPT_MIMO_J_U_LAST);
@@ -386,12 +407,12 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
             compartment_rest(fqv, &J(s, j, RFPT_MIMO_J_F_DQN), dq_nom[j]);
         }
     }
-    memcpy(s + core, s, core * sizeof(double)); /* the pre-cycle state, for a rollback */
+    memcpy(s + core, s, core * sizeof(REAL)); /* the pre-cycle state, for a rollback */
 
     for (j = 0; j < n; ++j) { /* error rule and prescription per joint */
-        const double *gains = &PJ(p, j, RFPT_MIMO_PJ_GAINS);
-        double qm = J(s, j, RFPT_MIMO_J_Q_IN), dq_raw, ddq_raw, q_used, dq_used, q_ref, dq_ref;
-        double e, de;
+        const REAL *gains = &PJ(p, j, RFPT_MIMO_PJ_GAINS);
+        REAL qm = J(s, j, RFPT_MIMO_J_Q_IN), dq_raw, ddq_raw, q_used, dq_used, q_ref, dq_ref;
+        REAL e, de;
         push_position(&J(s, j, RFPT_MIMO_J_HIST), qm);
         dq_raw = backward_velocity(&J(s, j, RFPT_MIMO_J_HIST), dt);
         ddq_raw = backward_acceleration(&J(s, j, RFPT_MIMO_J_HIST), dt);
@@ -407,8 +428,8 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
         }
         e = q_ref - q_used;
         de = dq_ref - dq_used;
-        if (!(fabs(e) <= max_abs_e))
-            max_abs_e = fabs(e);
+        if (!(FABS(e) <= max_abs_e))
+            max_abs_e = FABS(e);
         integrate_error(&J(s, j, RFPT_MIMO_J_INTEGRALS), e, dt, order - 2 > 0 ? order - 2 : 0);
         J(s, j, RFPT_MIMO_J_Q_USED) = q_used;
         J(s, j, RFPT_MIMO_J_DQ_RAW) = dq_raw;
@@ -419,8 +440,8 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
     }
 
     projection = (int)p[RFPT_MIMO_P_DEFORMATION] == 0;
-    fallback = s[RFPT_MIMO_S_FALLBACK] != 0.0;
-    if (first || p[RFPT_MIMO_P_ADAPTIVE] == 0.0 || fallback) {
+    fallback = s[RFPT_MIMO_S_FALLBACK] != LIT(0.0);
+    if (first || p[RFPT_MIMO_P_ADAPTIVE] == LIT(0.0) || fallback) {
         /* initial condition; plain CTC; the fallback after a divergence fault */
         for (j = 0; j < n; ++j) {
             if (fallback && filtered) { /* keep the pair's filters current for a re-arm */
@@ -432,13 +453,13 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
             J(s, j, RFPT_MIMO_J_DDQ_REAL_USED) = J(s, j, RFPT_MIMO_J_DDQ_RAW);
         }
         if (fallback) {
-            double rearm = g[RFPT_MIMO_G_REARM_CYCLES];
+            REAL rearm = g[RFPT_MIMO_G_REARM_CYCLES];
             fault = RFPT_MIMO_FAULT_ADAPTATION_OFF;
-            s[RFPT_MIMO_S_FALLBACK] += 1.0;
-            if (rearm > 0.0 && s[RFPT_MIMO_S_FALLBACK] > rearm) { /* back on next cycle */
-                s[RFPT_MIMO_S_FALLBACK] = 0.0;
-                s[RFPT_MIMO_S_GROWTH] = 0.0;
-                s[RFPT_MIMO_S_SATURATED] = 0.0;
+            s[RFPT_MIMO_S_FALLBACK] += LIT(1.0);
+            if (rearm > LIT(0.0) && s[RFPT_MIMO_S_FALLBACK] > rearm) { /* back on next cycle */
+                s[RFPT_MIMO_S_FALLBACK] = LIT(0.0);
+                s[RFPT_MIMO_S_GROWTH] = LIT(0.0);
+                s[RFPT_MIMO_S_SATURATED] = LIT(0.0);
             }
         }
     } else {
@@ -470,7 +491,7 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
             int guard_fault = divergence_guards(p, s, n, max_abs_e);
             if (guard_fault != RFPT_MIMO_FAULT_NONE) { /* computed torque from now on */
                 fault = guard_fault;
-                s[RFPT_MIMO_S_FALLBACK] = 1.0;
+                s[RFPT_MIMO_S_FALLBACK] = LIT(1.0);
                 for (j = 0; j < n; ++j)
                     J(s, j, RFPT_MIMO_J_DDQ_DEF) = J(s, j, RFPT_MIMO_J_DDQ_DES);
             }
@@ -479,13 +500,13 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
 
     model_torques(p, s, n, tau, model, ctx);
     for (j = 0; j < n; ++j)
-        if (!(fabs(tau[j]) <= max_abs_tau))
-            max_abs_tau = fabs(tau[j]);
+        if (!(FABS(tau[j]) <= max_abs_tau))
+            max_abs_tau = FABS(tau[j]);
     s[RFPT_MIMO_S_SATURATED] = saturation_count(max_abs_tau, g[RFPT_MIMO_G_U_LIMIT],
                                                 s[RFPT_MIMO_S_SATURATED]);
     if (s[RFPT_MIMO_S_SATURATED] > g[RFPT_MIMO_G_MAX_SATURATED]
-        && s[RFPT_MIMO_S_FALLBACK] == 0.0 && p[RFPT_MIMO_P_ADAPTIVE] != 0.0) {
-        s[RFPT_MIMO_S_FALLBACK] = 1.0;
+        && s[RFPT_MIMO_S_FALLBACK] == LIT(0.0) && p[RFPT_MIMO_P_ADAPTIVE] != LIT(0.0)) {
+        s[RFPT_MIMO_S_FALLBACK] = LIT(1.0);
         fault = RFPT_MIMO_FAULT_SATURATED;
         for (j = 0; j < n; ++j)
             J(s, j, RFPT_MIMO_J_DDQ_DEF) = J(s, j, RFPT_MIMO_J_DDQ_DES);
@@ -496,14 +517,14 @@ int rfpt_mimo_step(const double *p, double *s, const double *q, const double *q_
         if (!(isfinite(tau[j]) && isfinite(J(s, j, RFPT_MIMO_J_DDQ_DEF))))
             ok = 0;
     if (!ok) {
-        memcpy(s, s + core, core * sizeof(double));
+        memcpy(s, s + core, core * sizeof(REAL));
         s[RFPT_MIMO_S_FAULT] = RFPT_MIMO_FAULT_NONFINITE_OUTPUT;
         for (j = 0; j < n; ++j)
             tau[j] = J(s, j, RFPT_MIMO_J_U_LAST);
         return RFPT_MIMO_FAULT_NONFINITE_OUTPUT;
     }
-    s[RFPT_MIMO_S_STARTED] = 1.0;
-    s[RFPT_MIMO_S_SUBSTITUTED] = substituted ? 1.0 : 0.0;
+    s[RFPT_MIMO_S_STARTED] = LIT(1.0);
+    s[RFPT_MIMO_S_SUBSTITUTED] = substituted ? LIT(1.0) : LIT(0.0);
     for (j = 0; j < n; ++j) {
         J(s, j, RFPT_MIMO_J_DEF_PREV) = J(s, j, RFPT_MIMO_J_DDQ_DEF);
         J(s, j, RFPT_MIMO_J_U_LAST) = tau[j];
