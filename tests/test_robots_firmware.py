@@ -242,3 +242,77 @@ def test_float_build_tracks_like_double_in_closed_loop(float_lib, lib, variant):
         e_f = _closed_loop(float_lib, cfg, 4.0, sigma)
         e_d = _closed_loop(lib, cfg, 4.0, sigma)
         assert np.all(np.abs(e_f - e_d) <= 0.05 * e_d), (deformation, sigma, e_f, e_d)
+
+
+EXPORT_MAIN = r"""
+#include "rfpt_mimo_config.h"
+const RFPT_MIMO_REAL config_params[RFPT_MIMO_CONFIG_PARAMS_SIZE] = RFPT_MIMO_CONFIG_PARAMS;
+const int config_n_joints = RFPT_MIMO_CONFIG_N_JOINTS;
+const int config_state_size = RFPT_MIMO_CONFIG_STATE_SIZE;
+const int config_model_kind = RFPT_MIMO_CONFIG_MODEL_KIND;
+const RFPT_MIMO_REAL config_dt = RFPT_MIMO_CONFIG_DT;
+"""
+
+
+@pytest.mark.parametrize("name", ["arm2_benchmark", "arm6_mujoco_pinocchio"])
+def test_export_c_robot_header_compiles_to_the_packed_parameters(tmp_path, name):
+    from rfpt.cli import main
+    from rfpt.export._robot import robot_controller
+    from rfpt.robots._scenario import load_robot_scenario
+
+    golden = ["--golden"] if name == "arm2_benchmark" else []
+    assert main(["export", "c", name, "--out", str(tmp_path), *golden]) == 0
+    cfg = robot_controller(load_robot_scenario(name))
+    p = cfg.pack()
+    (tmp_path / "config.c").write_text(EXPORT_MAIN)
+    for precision, dtype in (("double", np.float64), ("float", np.float32)):
+        so = tmp_path / f"lib_{precision}.so"
+        flags = ["-DRFPT_USE_FLOAT"] if precision == "float" else []
+        subprocess.run(["gcc", *HOST_CFLAGS, *flags, f"-I{FW / 'include'}", f"-I{tmp_path}",
+                        str(FW / "src" / "rfpt_mimo.c"), str(tmp_path / "config.c"), "-o",
+                        str(so), "-lm"], check=True)
+        lib = ctypes.CDLL(str(so))
+        ctype = ctypes.c_double if precision == "double" else ctypes.c_float
+        got = np.ctypeslib.as_array((ctype * p.size).in_dll(lib, "config_params"))
+        want = p.astype(dtype)  # exact literals: the compiler rounds them as numpy does
+        assert np.array_equal(got.view(f"u{got.itemsize}"), want.view(f"u{want.itemsize}"))
+        assert ctypes.c_int.in_dll(lib, "config_n_joints").value == cfg.n_joints
+        assert ctypes.c_int.in_dll(lib, "config_state_size").value == n_state(cfg.n_joints)
+        assert ctypes.c_int.in_dll(lib, "config_model_kind").value == (
+            1 if cfg.model == "arm2" else 0)
+        assert ctype.in_dll(lib, "config_dt").value == dtype(cfg.dt)
+    if golden:  # the exported vectors replay bit for bit with the header's parameters
+        lib = ctypes.CDLL(str(tmp_path / "lib_double.so"))
+        dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
+        lib.rfpt_mimo_step.argtypes = [dp] * 7 + [ctypes.c_void_p] * 2
+        params = np.ctypeslib.as_array((ctypes.c_double * p.size).in_dll(lib, "config_params"))
+        ((n, p_file, rows),) = list(_runs(np.fromfile(tmp_path / "vectors.bin", "<f8")))
+        assert np.array_equal(p_file, params) and rows.shape == (400, 11)
+        s = np.zeros(n_state(n))
+        tau = np.zeros(n)
+        for r in rows:
+            f = lib.rfpt_mimo_step(params.copy(), s, *(r[a * n:(a + 1) * n].copy()
+                                                       for a in range(4)), tau, None, None)
+            assert f == int(r[5 * n])
+            assert np.array_equal(tau.view(np.uint64), r[4 * n:5 * n].view(np.uint64))
+
+
+@pytest.mark.parametrize("args, message", [
+    (["arm2_benchmark", "--pwm-max", "255"], "--pwm-max must be left out"),
+    (["arm6_mujoco_pinocchio", "--golden"], "model must be a 2-joint robot"),
+    (["SLOTINE", "--golden"], "controller.kind must be 'rfpt' or 'ctc'"),
+])
+def test_export_c_robot_bad_input_exit_2(tmp_path, capsys, args, message):
+    from rfpt.cli import main
+    from rfpt.robots._scenario import SCENARIO_DIR
+
+    if args[0] == "SLOTINE":
+        text = (SCENARIO_DIR / "arm2_benchmark.toml").read_text()
+        head, rest = text.split("[controller]")
+        bad = tmp_path / "slotine.toml"
+        bad.write_text(head + '[controller]\nkind = "slotine_li"\nlambda = 16.0\n\n'
+                       + rest[rest.index("[trajectory]"):])
+        args = [str(bad), *args[1:]]
+    assert main(["export", "c", *args, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith(f"rfpt: error: {message}"), err

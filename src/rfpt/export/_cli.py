@@ -54,8 +54,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 def cmd_export_c(args: argparse.Namespace) -> int:
     """``rfpt export c``: write the header (and golden vectors) and list what was written."""
     from ..experiments import load_scenario
+    from ..robots._scenario import is_robot_scenario
+    from ._robot import cmd_export_c_robot
     from ._scenario import export_scenario
 
+    if is_robot_scenario(args.scenario):  # n-joint: rfpt_mimo_config.h (export/_robot.py)
+        return cmd_export_c_robot(args)
     scenario = load_scenario(args.scenario)
     written = export_scenario(scenario, args.out, golden=args.golden, cycles=args.cycles,
                               pwm_max=args.pwm_max, polarity=args.polarity,
