@@ -114,17 +114,19 @@ def test_model_by_function_pointer(lib):
     assert np.max(np.abs(plant.q)) > 0.05
 
 
-@pytest.mark.skipif(not HAVE_ARM, reason="arm-none-eabi-gcc or qemu-system-arm absent")
-def test_qemu_cortex_m7_replay(tmp_path):
+def _qemu_replay(tmp_path, defines: list[str]) -> subprocess.CompletedProcess:
+    """Build firmware/target/main_mimo.c with rfpt_mimo.c and the golden vectors for QEMU's
+    mps2-an500 (Cortex-M7, double-precision FPU) and run it."""
     vectors = save_golden_vectors(tmp_path / "vectors.bin")
     arch = ["-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb"]
     cflags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffunction-sections",
-              "-fdata-sections", "-ffp-contract=off"]  # no tolerance: exit 0 = all bit-equal
+              "-fdata-sections", "-ffp-contract=off", *defines]
     objs = []
     for src in (FW / "src" / "rfpt_mimo.c", FW / "target" / "main_mimo.c",
                 FW / "target" / "startup.c", FW / "target" / "semihost.c"):
         obj = tmp_path / (src.stem + ".o")
-        subprocess.run(["arm-none-eabi-gcc", *arch, *cflags, f"-I{FW / 'include'}",
+        extra = ["-Wdouble-promotion"] if src.name == "rfpt_mimo.c" else []
+        subprocess.run(["arm-none-eabi-gcc", *arch, *cflags, *extra, f"-I{FW / 'include'}",
                         f"-I{FW / 'target'}", "-c", str(src), "-o", str(obj)], check=True)
         objs.append(str(obj))
     subprocess.run(["arm-none-eabi-gcc", *arch, f'-DVECTORS_BIN="{vectors}"', "-c",
@@ -135,10 +137,15 @@ def test_qemu_cortex_m7_replay(tmp_path):
                     "--specs=nosys.specs", "-T", str(FW / "target" / "mps2_an500.ld"),
                     "-Wl,--gc-sections", *objs, str(tmp_path / "vectors.o"), "-lm", "-o",
                     str(elf)], check=True)
-    r = subprocess.run(["qemu-system-arm", "-M", "mps2-an500", "-nographic", "-monitor",
-                        "none", "-serial", "none", "-semihosting-config",
-                        "enable=on,target=native", "-kernel", str(elf)],
-                       capture_output=True, text=True, timeout=300)
+    return subprocess.run(["qemu-system-arm", "-M", "mps2-an500", "-nographic", "-monitor",
+                           "none", "-serial", "none", "-semihosting-config",
+                           "enable=on,target=native", "-kernel", str(elf)],
+                          capture_output=True, text=True, timeout=300)
+
+
+@pytest.mark.skipif(not HAVE_ARM, reason="arm-none-eabi-gcc or qemu-system-arm absent")
+def test_qemu_cortex_m7_replay(tmp_path):
+    r = _qemu_replay(tmp_path, [])  # no tolerance: exit 0 = every cycle bit-equal
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
     lines = [ln for ln in out.splitlines() if ln.startswith("mimo: run")]
@@ -148,6 +155,18 @@ def test_qemu_cortex_m7_replay(tmp_path):
     assert all("400/400 cycles bit-equal" in ln for ln in lines), lines
     equal, total = map(int, re.search(r"mimo: (\d+) of (\d+) vectors", out).groups())
     assert total == equal == 4800
+
+
+@pytest.mark.skipif(not HAVE_ARM, reason="arm-none-eabi-gcc or qemu-system-arm absent")
+def test_qemu_cortex_m7_float_replay(tmp_path):
+    # exit 0: every fault code equal and every torque within the stated tolerance
+    r = _qemu_replay(tmp_path, ["-DRFPT_USE_FLOAT", f"-DRFPT_MIMO_TOLERANCE={FLOAT_TOLERANCE}"])
+    out = r.stdout + r.stderr
+    assert r.returncode == 0, out
+    m = re.search(r"mimo: (\d+) of (\d+) vectors bit-equal, max relative error (\S+) "
+                  r"\(12 runs, float", out)
+    assert m and int(m[2]) == 4800, out
+    assert 1e-9 < float(m[3]) <= FLOAT_TOLERANCE
 
 
 @pytest.mark.skipif(not HAVE_ARM or shutil.which("arm-none-eabi-objdump") is None,

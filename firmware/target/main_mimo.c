@@ -4,7 +4,9 @@
  * header, parameters, cycles; a 0 word ends the file).  Prints one line per run (cycles whose
  * torques and fault code equal Python's bit for bit, the first that does not, the largest
  * torque error relative to the run's full scale) and a summary; exits 0 if every cycle is
- * bit-equal, or if -DRFPT_MIMO_TOLERANCE=x is given and every error is within x, else 1.
+ * bit-equal, or if -DRFPT_MIMO_TOLERANCE=x is given and every error is within x and every
+ * fault code equal, else 1.  With -DRFPT_USE_FLOAT the float build of rfpt_mimo.c is replayed
+ * (parameters and inputs rounded to float).
  */
 #include <math.h>
 #include <stdint.h>
@@ -19,7 +21,8 @@ extern const double golden_vectors[];
 #define MAX_PARAMS (RFPT_MIMO_P_SIZE + RFPT_MAX_JOINTS * RFPT_MIMO_PJ_SIZE)
 #define MAX_STATE (2 * (RFPT_MIMO_S_SIZE + RFPT_MAX_JOINTS * RFPT_MIMO_J_SIZE))
 
-static double state[MAX_STATE];
+static RFPT_MIMO_REAL state[MAX_STATE];
+static RFPT_MIMO_REAL params_r[MAX_PARAMS]; /* the run's parameters in the build's precision */
 
 static char *put_str(char *p, const char *s)
 {
@@ -98,6 +101,7 @@ int main(void)
         unsigned long n_cycles = (unsigned long)v[3], k, run_equal = 0, first = n_cycles;
         size_t n_params = (size_t)v[4];
         const double *params = v + 8;
+        size_t i;
         const double *row = params + n_params, *r;
         double scale = 0.0, run_worst = 0.0;
         if (n < 1 || n > RFPT_MAX_JOINTS || n_params != rfpt_mimo_params_size(n)) {
@@ -109,15 +113,20 @@ int main(void)
                 if (fabs(r[4 * n + j]) > scale)
                     scale = fabs(r[4 * n + j]);
         memset(state, 0, sizeof state);
+        for (i = 0; i < n_params; ++i) /* float build: each rounded once, as numpy does */
+            params_r[i] = (RFPT_MIMO_REAL)params[i];
         for (k = 0; k < n_cycles; ++k, row += 5 * n + 1) {
-            double tau[RFPT_MAX_JOINTS];
-            int fault = rfpt_mimo_step(params, state, row, row + n, row + 2 * n, row + 3 * n,
-                                       tau, NULL, NULL);
+            RFPT_MIMO_REAL tau[RFPT_MAX_JOINTS], in[4 * RFPT_MAX_JOINTS];
+            int fault;
+            for (j = 0; j < 4 * n; ++j)
+                in[j] = (RFPT_MIMO_REAL)row[j];
+            fault = rfpt_mimo_step(params_r, state, in, in + n, in + 2 * n, in + 3 * n, tau,
+                                   NULL, NULL);
             int ok = fault == (int)row[5 * n];
             faults_ok = faults_ok && ok;
             for (j = 0; j < n; ++j) {
-                double err = fabs(tau[j] - row[4 * n + j]) / scale;
-                ok = ok && same_bits(tau[j], row[4 * n + j]);
+                double err = fabs((double)tau[j] - row[4 * n + j]) / scale;
+                ok = ok && same_bits((double)tau[j], row[4 * n + j]);
                 if (!(err <= run_worst))
                     run_worst = err;
             }
@@ -157,7 +166,11 @@ int main(void)
     p = put_sci(p, worst);
     p = put_str(p, " (");
     p = put_uint(p, runs);
+#ifdef RFPT_USE_FLOAT
+    p = put_str(p, " runs, float, qemu mps2-an500 Cortex-M7)\n");
+#else
     p = put_str(p, " runs, double, qemu mps2-an500 Cortex-M7)\n");
+#endif
     *p = '\0';
     semihost_write0(line);
     if (equal == cycles)
