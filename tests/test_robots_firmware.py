@@ -14,7 +14,7 @@ import pytest
 from rfpt.export._host import HOST_CFLAGS
 from rfpt.robots import Arm2Model, JointController, JointRFPTConfig
 from rfpt.robots._controller import PJ, SJ, P, S, n_params, n_state
-from rfpt.robots._golden import MAGIC, golden_vectors, save_golden_vectors
+from rfpt.robots._golden import MAGIC, golden_configs, golden_vectors, save_golden_vectors
 from rfpt.robots._loop import Arm2Plant, CosineTrajectory
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
@@ -59,7 +59,7 @@ def _runs(v):
 
 def test_host_replay_bit_for_bit(lib):
     runs = list(_runs(golden_vectors()))
-    assert len(runs) == 12
+    assert len(runs) == len(golden_configs()) == 13
     seen = set()
     for n, p, rows in runs:
         assert lib.rfpt_mimo_params_size(n) == n_params(n) == p.size
@@ -75,8 +75,20 @@ def test_host_replay_bit_for_bit(lib):
             faults.add(f)
         assert {0, 3} <= faults  # healthy, lost
         seen |= faults
-    # bridged, runaway deformation caught, growth, saturation, adaptation off
-    assert {1, 5, 6, 8, 9} <= seen
+    # bridged, runaway deformation caught, growth, tracking error, saturation, adaptation off
+    assert {1, 5, 6, 7, 8, 9} <= seen
+
+
+def test_tracking_error_guard_waits_after_a_rearm():
+    cfg = golden_configs()[10]
+    assert cfg.guards.max_error == 2e-3
+    ((n, _, rows),) = list(_runs(golden_vectors([cfg])))
+    fault = rows[:, 5 * n].astype(int)
+    error = np.max(np.abs(rows[:, n:2 * n] - rows[:, :n]), axis=1)  # exact delay: e = q_N - q
+    rearmed = [k for k in range(1, len(rows)) if fault[k - 1] == 9 and fault[k] != 9]
+    assert len(rearmed) >= 2 and 7 in fault
+    # re-armed with |e| still beyond the bound, and no tracking-error trip on that cycle
+    assert any(error[k] > 2.0 * cfg.guards.max_error and fault[k] == 0 for k in rearmed)
 
 
 MODEL_FN = ctypes.CFUNCTYPE(None, ctypes.c_int, ctypes.POINTER(ctypes.c_double),
@@ -149,12 +161,12 @@ def test_qemu_cortex_m7_replay(tmp_path):
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
     lines = [ln for ln in out.splitlines() if ln.startswith("mimo: run")]
-    assert len(lines) == 12
+    assert len(lines) == 13
     # every run bit-equal, the closed-form arm model's included: its sin/cos are the project's
     # own (rfpt.robots._trig, rfpt_mimo_sincos), not newlib's or glibc's
     assert all("400/400 cycles bit-equal" in ln for ln in lines), lines
     equal, total = map(int, re.search(r"mimo: (\d+) of (\d+) vectors", out).groups())
-    assert total == equal == 4800
+    assert total == equal == 5200
 
 
 @pytest.mark.skipif(not HAVE_ARM, reason="arm-none-eabi-gcc or qemu-system-arm absent")
@@ -164,8 +176,8 @@ def test_qemu_cortex_m7_float_replay(tmp_path):
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
     m = re.search(r"mimo: (\d+) of (\d+) vectors bit-equal, max relative error (\S+) "
-                  r"\(12 runs, float", out)
-    assert m and int(m[2]) == 4800, out
+                  r"\(13 runs, float", out)
+    assert m and int(m[2]) == 5200, out
     assert 1e-9 < float(m[3]) <= FLOAT_TOLERANCE
 
 

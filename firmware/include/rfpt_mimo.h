@@ -87,7 +87,8 @@ typedef double RFPT_MIMO_REAL;
 #define RFPT_MIMO_S_GROWTH 5
 #define RFPT_MIMO_S_DEVIATION 6
 #define RFPT_MIMO_S_SATURATED 7
-#define RFPT_MIMO_S_SIZE 8
+#define RFPT_MIMO_S_ERROR_HOLD 8
+#define RFPT_MIMO_S_SIZE 9
 
 /* per-joint state, at RFPT_MIMO_S_SIZE + j * RFPT_MIMO_J_SIZE */
 #define RFPT_MIMO_J_Q_USED 0

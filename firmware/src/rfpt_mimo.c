@@ -318,6 +318,11 @@ static REAL growth_count(REAL deviation, REAL previous, REAL count, REAL floor_)
     return LIT(0.0);
 }
 
+static int tracking_error_trips(REAL e, REAL max_error, REAL hold)
+{
+    return hold == LIT(0.0) && FABS(e) > max_error;
+}
+
 static REAL saturation_count(REAL u, REAL u_limit, REAL count)
 {
     return FABS(u) >= u_limit ? count + LIT(1.0) : LIT(0.0);
@@ -327,7 +332,7 @@ static int divergence_guards(const REAL *p, REAL *s, int n, REAL max_abs_e)
 {
     const REAL *g = p + RFPT_MIMO_P_GUARDS;
     REAL deviation = LIT(0.0);
-    int out_of_bounds = 0, j;
+    int out_of_bounds = 0, trips, j;
     for (j = 0; j < n; ++j) {
         REAL d = FABS(J(s, j, RFPT_MIMO_J_DDQ_DEF) - J(s, j, RFPT_MIMO_J_DDQ_DES));
         if (!(d <= deviation))
@@ -339,11 +344,14 @@ static int divergence_guards(const REAL *p, REAL *s, int n, REAL max_abs_e)
     s[RFPT_MIMO_S_GROWTH] = growth_count(deviation, s[RFPT_MIMO_S_DEVIATION],
                                          s[RFPT_MIMO_S_GROWTH], g[RFPT_MIMO_G_GROWTH_FLOOR]);
     s[RFPT_MIMO_S_DEVIATION] = deviation;
+    trips = tracking_error_trips(max_abs_e, g[RFPT_MIMO_G_MAX_ERROR], s[RFPT_MIMO_S_ERROR_HOLD]);
+    if (max_abs_e <= g[RFPT_MIMO_G_MAX_ERROR]) /* back within the bound: the guard re-arms */
+        s[RFPT_MIMO_S_ERROR_HOLD] = LIT(0.0);
     if (out_of_bounds)
         return RFPT_MIMO_FAULT_DEFORMATION_BOUND;
     if (s[RFPT_MIMO_S_GROWTH] >= g[RFPT_MIMO_G_GROWTH_CYCLES])
         return RFPT_MIMO_FAULT_DEFORMATION_DIVERGING;
-    if (max_abs_e > g[RFPT_MIMO_G_MAX_ERROR])
+    if (trips)
         return RFPT_MIMO_FAULT_TRACKING_ERROR;
     return RFPT_MIMO_FAULT_NONE;
 }
@@ -460,6 +468,7 @@ int rfpt_mimo_step(const REAL *p, REAL *s, const REAL *q, const REAL *q_nom,
                 s[RFPT_MIMO_S_FALLBACK] = LIT(0.0);
                 s[RFPT_MIMO_S_GROWTH] = LIT(0.0);
                 s[RFPT_MIMO_S_SATURATED] = LIT(0.0);
+                s[RFPT_MIMO_S_ERROR_HOLD] = LIT(1.0); /* tracking-error guard waits */
             }
         }
     } else {

@@ -78,6 +78,7 @@ from ..controllers._guards import (
     growth_count,
     implausible_jump,
     saturation_count,
+    tracking_error_trips,
 )
 from ..controllers._rfpt import MAX_MODEL_PARAMS, MODEL_PARAMETERS, MODELS, check_model
 from ..plants import inverse_model_at
@@ -108,12 +109,13 @@ PJ_GAINS, PJ_SISO_KIND, PJ_SISO_MODEL = PJ.offsets("gains", "siso_model_kind", "
 
 # --- state layout: global diagnostics and flags, then one block per joint ------------------
 S = Layout(("fault", 1), ("h_norm", 1), ("started", 1), ("substituted", 1), ("fallback", 1),
-           ("growth", 1), ("deviation", 1), ("saturated", 1))
+           ("growth", 1), ("deviation", 1), ("saturated", 1), ("error_hold", 1))
 (S_FAULT, S_H_NORM, S_STARTED, S_SUBSTITUTED, S_FALLBACK, S_GROWTH, S_DEVIATION,
- S_SATURATED) = S.offsets(*S.fields)
+ S_SATURATED, S_ERROR_HOLD) = S.offsets(*S.fields)
 """``fallback``: cycles since a divergence guard switched the adaptation off (0: on);
 ``growth``: consecutive cycles of growing ``max_j |ddq_def_j - ddq_des_j|`` (``deviation``);
-``saturated``: consecutive cycles with some ``|tau_j| >= guards.u_limit``."""
+``saturated``: consecutive cycles with some ``|tau_j| >= guards.u_limit``;
+``error_hold``: 1 while the tracking-error guard waits after a re-arm (docs/guards.md)."""
 SJ = Layout(("q_used", 1), ("dq_raw", 1), ("dq_used", 1), ("ddq_raw", 1), ("ddq_real_used", 1),
             ("ddq_des", 1), ("ddq_def", 1), ("ddq_def_used", 1), ("fault", 1), ("q_in", 1),
             ("hist", HISTORY), ("integrals", MAX_ORDER - 2), ("f_q", 2), ("f_dq", 2),
@@ -373,7 +375,8 @@ def model_torques(p: np.ndarray, s: np.ndarray, n: int, tau: np.ndarray) -> None
 def _divergence_guards(p: np.ndarray, s: np.ndarray, n: int, max_abs_e: float) -> int:
     """The SISO divergence guards over the joints (docs/guards.md): a joint's deformation
     beyond ``max_deformation``, the largest deviation growing for ``growth_cycles`` cycles
-    above ``growth_floor``, the largest error beyond ``max_error``; returns the fault code."""
+    above ``growth_floor``, the largest error beyond ``max_error`` (unless on hold after a
+    re-arm, until it is back within the bound); returns the fault code."""
     deviation = 0.0
     out_of_bounds = False
     for j in range(n):
@@ -387,11 +390,14 @@ def _divergence_guards(p: np.ndarray, s: np.ndarray, n: int, max_abs_e: float) -
     s[S_GROWTH] = growth_count(deviation, s[S_DEVIATION], s[S_GROWTH],
                                p[P_GUARDS + G_GROWTH_FLOOR])
     s[S_DEVIATION] = deviation
+    trips = tracking_error_trips(max_abs_e, p[P_GUARDS + G_MAX_ERROR], s[S_ERROR_HOLD])
+    if max_abs_e <= p[P_GUARDS + G_MAX_ERROR]:  # back within the bound: the guard re-arms
+        s[S_ERROR_HOLD] = 0.0
     if out_of_bounds:
         return FAULT_DEFORMATION_BOUND
     if s[S_GROWTH] >= p[P_GUARDS + G_GROWTH_CYCLES]:
         return FAULT_DEFORMATION_DIVERGING
-    if max_abs_e > p[P_GUARDS + G_MAX_ERROR]:
+    if trips:
         return FAULT_TRACKING_ERROR
     return FAULT_NONE
 
@@ -514,6 +520,8 @@ def joint_rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarr
                 s[S_FALLBACK] = 0.0
                 s[S_GROWTH] = 0.0
                 s[S_SATURATED] = 0.0
+                # the fallback's own tracking error must not trip the re-armed deformation
+                s[S_ERROR_HOLD] = 1.0
     else:
         for j in range(n):
             o = S_JOINTS + j * SJ_SIZE

@@ -43,6 +43,9 @@ def golden_configs() -> list[JointRFPTConfig]:
     out.append(JointRFPTConfig(deformation="componentwise", guards=Guards(
         max_jump=0.05, u_limit=60.0, max_saturated_cycles=3, growth_floor=50.0,
         growth_cycles=4, max_error=0.2, rearm_cycles=30)))
+    # the tracking-error guard trips, and after each re-arm waits until |e| is back in bound
+    out.append(JointRFPTConfig(variant="exact_delay", guards=Guards(max_error=2e-3,
+                                                                    rearm_cycles=15)))
     # no model (tau = the deformed accelerations): only IEEE-exact operations (+ tanh)
     out.append(JointRFPTConfig(model="external", sigmoid="rational"))
     out.append(JointRFPTConfig(model="external", variant="double_compartment_aligned",
