@@ -11,7 +11,7 @@ in a fixed order, so every platform that rounds +, -, *, / to nearest and does n
 (tests/test_robots_trig.py, tests/test_robots_firmware.py).
 
 Accuracy: within 1 ulp of the correctly rounded value (fdlibm's kernels are accurate to below
-1 ulp; tested against ``math.sin``/``math.cos`` and a 50-digit reference on ``|x| <= 1e3``).
+1 ulp; tested against ``math.sin``/``math.cos`` and a 200-bit reference on ``|x| <= 1e3``).
 Arguments are reduced modulo pi/2 by Cody and Waite's method with pi/2 in three 33-bit parts
 (about 151 bits in all), valid for ``|x| <= REDUCTION_LIMIT``; beyond it (more than 250,000
 turns of a joint) the functions fall back to ``math.sin``/``math.cos`` and are no longer
