@@ -62,6 +62,7 @@ nav:
       - Conventions: conventions.md
       - Glossary: glossary.md
       - Scenario files: scenarios.md
+      - Your own plant: plants.md
       - Analysis: analysis.md
       - DC motor: motor.md
       - Sweeps: sweeps.md
@@ -94,3 +95,4 @@ nav:
       - rfpt.tune: api/tune.md
       - rfpt.robots: api/robots.md
       - rfpt.pil: api/pil.md
+      - rfpt.calibrate: api/calibrate.md
