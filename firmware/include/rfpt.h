@@ -123,7 +123,9 @@ enum rfpt_status {
     RFPT_ERR_MODEL = 10,      /* model_kind unknown (and no model_fn) */
     RFPT_ERR_COEFFICIENTS = 11, /* a model parameter, gain or compartment coefficient not
                                  * finite, or a compartment's inv_tau not > 0 */
-    RFPT_ERR_GUARDS = 12      /* a guard bound NaN or <= 0, or a cycle count out of range */
+    RFPT_ERR_GUARDS = 12,     /* a guard bound NaN or <= 0, or a cycle count out of range */
+    RFPT_ERR_NOT_ARMED = 13,  /* rfpt_start_from: the state is not armed with this block */
+    RFPT_ERR_INPUT = 14       /* rfpt_start_from: a non-finite argument (ddq: NaN allowed) */
 };
 
 /*
@@ -182,7 +184,7 @@ typedef struct {
 } rfpt_diag_t;
 
 /* What one cycle updates; committed only when the cycle's result is finite.  Field order =
- * rfpt.controllers._rfpt.CORE (up to saturated). */
+ * rfpt.controllers._rfpt.CORE (up to hist_dt). */
 typedef struct {
     RFPT_REAL hist[RFPT_HISTORY]; /* positions, newest first */
     int32_t started;
@@ -196,6 +198,9 @@ typedef struct {
     RFPT_REAL deviation;          /* |q_def - q_des| of the previous cycle */
     int32_t saturated;            /* consecutive saturated cycles */
     int32_t error_hold;           /* 1: tracking-error guard waits since a re-arm for |e| back in */
+    RFPT_REAL e_last;             /* e = q_ref - q_used of the latest cycle (bumpless updates) */
+    RFPT_REAL de_last;            /* de = dq_ref - dq_used of the latest cycle */
+    RFPT_REAL hist_dt[RFPT_HISTORY - 1]; /* spacings t0 - t1, t1 - t2, t2 - t3 (timed steps) */
 } rfpt_core_t;
 
 /* One controller instance (the diagnostics are state too: a substituted sample reuses the
@@ -206,6 +211,20 @@ typedef struct {
     const rfpt_params_t *armed; /* the block rfpt_init/rfpt_set_params checked; NULL: none */
 } rfpt_state_t;
 
+/*
+ * Bumpless start: take over mid-motion from another controller (call it at the switch instant
+ * instead of rfpt_step, on a state armed with p; rfpt_step from the next cycle on).  u_now is
+ * the other controller's output now, q the sample, dq a velocity estimate (eq. 32a on the last
+ * three samples), ddq the realized acceleration (eq. 32b on the last four; NAN: the model's
+ * acceleration for u_now).  RFPT starts at its fixed point: eq. 32 history = the motion at
+ * (dq, ddq), compartments as a ramp leaves them, q_def = the model's acceleration for u_now,
+ * the first integral making q_des = ddq.  Returns RFPT_OK (the output of this instant is
+ * u_now), RFPT_ERR_NOT_ARMED or RFPT_ERR_INPUT (state untouched).
+ */
+int rfpt_start_from(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now, RFPT_REAL q,
+                    RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL q_nom, RFPT_REAL dq_nom,
+                    RFPT_REAL ddq_nom);
+
 /* RFPT_OK, or the first problem of the parameter block (enum rfpt_status); never reads past
  * the block. */
 int rfpt_params_check(const rfpt_params_t *p);
@@ -215,11 +234,14 @@ int rfpt_params_check(const rfpt_params_t *p);
 int rfpt_init(rfpt_state_t *s, const rfpt_params_t *p);
 
 /*
- * Change the parameters at run time (a retune, a new dt): checks the new block p first.
- * RFPT_OK: the state stays armed, keeps its history, filters and guard counters, and drops the
- * integrals the new order does not use; pass p to rfpt_step from the next cycle on.  Otherwise
- * the state is left exactly as it was (keep stepping with the old block) and the status says
- * why.
+ * Change the parameters at run time (a retune, a new dt) without a jump in the output: checks
+ * the new block p first.  RFPT_OK: the state stays armed, keeps its history, deformation and
+ * guard counters; the compartment contents are scaled by tau_new / tau_old (their outputs
+ * unchanged), the integrals the new order does not use are dropped, and the first integral
+ * absorbs a change of the prescription gains (q_des of eq. 14 at the latest errors unchanged;
+ * order >= 3); the previously armed block must still be readable during the call.  Pass p to
+ * rfpt_step from the next cycle on.  Otherwise the state is left exactly as it was (keep
+ * stepping with the old block) and the status says why.
  */
 int rfpt_set_params(rfpt_state_t *s, const rfpt_params_t *p);
 
@@ -234,6 +256,30 @@ int rfpt_set_params(rfpt_state_t *s, const rfpt_params_t *p);
 RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
                     RFPT_REAL dq_meas, RFPT_REAL ddq_meas, RFPT_REAL q_nom, RFPT_REAL dq_nom,
                     RFPT_REAL ddq_nom);
+
+/*
+ * rfpt_step with a measured sample spacing dt_k = t_k - t_(k-1) [s] (a timer or cycle counter
+ * read at each control instant; the first call after rfpt_init: the nominal dt): eq. 32 is
+ * evaluated on the unequally spaced history (the state keeps the last three spacings); the
+ * error integral and the compartments keep the block's nominal dt.
+ * The Python loop's timing.controller_dt = "measured".  dt_k not finite and > 0: the last
+ * valid output is held and RFPT_FAULT_INVALID_PARAMETERS flagged.  Use one of rfpt_step and
+ * rfpt_step_timed for a state, not both.
+ */
+RFPT_REAL rfpt_step_timed(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL dt_k,
+                          RFPT_REAL q_meas, RFPT_REAL dq_meas, RFPT_REAL ddq_meas,
+                          RFPT_REAL q_nom, RFPT_REAL dq_nom, RFPT_REAL ddq_nom);
+
+/*
+ * Saturation-aware deformation (RFPT anti-windup): tell the controller the input its actuator
+ * applied after the latest rfpt_step (read back from the drive: the clipped command, or what a
+ * faulty drive delivers), in the units of rfpt_step's output.  When it differs from that
+ * output, the next deformation (eq. 15) starts from the acceleration the approximate model
+ * maps u_applied to, so that q_def does not run to the false fixed point -K_c under a long
+ * saturation.  Not calling it is the paper's controller (the Python anti_windup = false);
+ * an equal or non-finite u_applied, an unarmed or unstarted state change nothing.
+ */
+void rfpt_applied(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_applied);
 
 /* PWM duty of eq. 34: min(|Q|, pwm_max) truncated to whole counts; 0 for NaN. */
 int32_t rfpt_pwm_duty(RFPT_REAL q_cmd, int32_t pwm_max);

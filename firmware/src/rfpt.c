@@ -39,6 +39,31 @@ static RFPT_REAL backward_acceleration(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
     return (RFPT_C(2.0) * q0 - RFPT_C(5.0) * q1 + RFPT_C(4.0) * q2 - q3) / (dt * dt);
 }
 
+/* eq. 32a/32b on unequally spaced samples (blocks/_differences.py *_unequal): Lagrange
+ * (Fornberg 1988) weights of the quadratic / cubic through the newest samples; spacings
+ * h1 = t0 - t1, h2 = t1 - t2, h3 = t2 - t3 */
+static RFPT_REAL backward_velocity_unequal(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
+                                           RFPT_REAL h1, RFPT_REAL h2)
+{
+    RFPT_REAL s = h1 + h2;
+    return (q0 * (RFPT_C(2.0) * h1 + h2) / (h1 * s) - q1 * s / (h1 * h2) + q2 * h1 / (h2 * s));
+}
+
+static RFPT_REAL backward_acceleration_unequal(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
+                                               RFPT_REAL q3, RFPT_REAL h1, RFPT_REAL h2,
+                                               RFPT_REAL h3)
+{
+    /* weight of q_j: -2 (sum_{m != j} d_m) / prod_{m != j} (d_j - d_m), d_j = t_j - t_0 */
+    RFPT_REAL d1 = -h1;
+    RFPT_REAL d2 = d1 - h2;
+    RFPT_REAL d3 = d2 - h3;
+    RFPT_REAL w0 = -RFPT_C(2.0) * (d1 + d2 + d3) / ((-d1) * (-d2) * (-d3));
+    RFPT_REAL w1 = -RFPT_C(2.0) * (d2 + d3) / (d1 * (d1 - d2) * (d1 - d3));
+    RFPT_REAL w2 = -RFPT_C(2.0) * (d1 + d3) / (d2 * (d2 - d1) * (d2 - d3));
+    RFPT_REAL w3 = -RFPT_C(2.0) * (d1 + d2) / (d3 * (d3 - d1) * (d3 - d2));
+    return w0 * q0 + w1 * q1 + w2 * q2 + w3 * q3;
+}
+
 /* ---- eq. 22/29/30: double compartment, exact ZOH step (blocks/_compartment.py) --------- */
 
 static RFPT_REAL double_compartment_step(const rfpt_compartment_t *c, RFPT_REAL x[2],
@@ -127,6 +152,29 @@ static RFPT_REAL inverse_model(const rfpt_params_t *p, RFPT_REAL ddq, RFPT_REAL 
     case RFPT_MODEL_AFFINE:
         /* quasi model-free eq. 33: Q = A_m q_def + B_m */
         return m[0] * ddq + m[1];
+    default:
+        return (RFPT_REAL)NAN;
+    }
+}
+
+static RFPT_REAL model_acceleration(const rfpt_params_t *p, RFPT_REAL u, RFPT_REAL dq,
+                                    RFPT_REAL q, RFPT_REAL ddq_at)
+{
+    /* acceleration the approximate model maps the input u to: eq. 3b inverted
+     * (plants/_dispatch.py model_acceleration_at); with a model_fn hook, its secant through
+     * ddq_at and ddq_at + 1 (exact for a model affine in ddq, as eq. 31 and 33 are) */
+    const RFPT_REAL *m = p->model;
+    if (p->model_fn != NULL) {
+        RFPT_REAL u0 = p->model_fn(m, ddq_at, dq, q);
+        return ddq_at + (u - u0) / (p->model_fn(m, ddq_at + RFPT_C(1.0), dq, q) - u0);
+    }
+    switch (p->model_kind) {
+    case RFPT_MODEL_VAN_DER_POL:
+        /* eq. 31: (-k q + b1 (a^2 - q^2) dq - b2 dq + Q) / m */
+        return (-m[0] * q + m[2] * (m[1] * m[1] - q * q) * dq - m[3] * dq + u) / m[4];
+    case RFPT_MODEL_AFFINE:
+        /* eq. 33 inverted: (Q - B_m) / A_m */
+        return (u - m[1]) / m[0];
     default:
         return (RFPT_REAL)NAN;
     }
@@ -272,16 +320,46 @@ int rfpt_init(rfpt_state_t *s, const rfpt_params_t *p)
     return rc;
 }
 
+static void rescale(RFPT_REAL x[2], RFPT_REAL factor)
+{
+    x[0] *= factor;
+    x[1] *= factor;
+}
+
 int rfpt_set_params(rfpt_state_t *s, const rfpt_params_t *p)
 {
+    /* bumpless (controllers/_rfpt.py rfpt_rederive): compartment contents scaled by
+     * tau_new / tau_old (their outputs S / tau unchanged), the integrals the new order does not
+     * use cleared, the first integral absorbing the change of the gains (q_des of eq. 14 at the
+     * latest errors unchanged) */
     int rc, i;
+    const rfpt_params_t *old;
+    RFPT_REAL before = RFPT_C(0.0);
     if (s == NULL)
         return RFPT_ERR_NULL;
     rc = rfpt_params_check(p);
     if (rc != RFPT_OK)
         return rc;
+    old = s->armed;
+    if (old != NULL && s->core.started != 0) {
+        RFPT_REAL f_qv = old->filter_qv.inv_tau / p->filter_qv.inv_tau;
+        RFPT_REAL f_acc = old->filter_acc.inv_tau / p->filter_acc.inv_tau;
+        rescale(s->core.f_q, f_qv);
+        rescale(s->core.f_dq, f_qv);
+        rescale(s->core.f_def, f_acc);
+        rescale(s->core.f_real, f_acc);
+        rescale(s->core.f_qn, f_qv);
+        rescale(s->core.f_dqn, f_qv);
+        before = desired_acceleration(RFPT_C(0.0), s->core.de_last, s->core.e_last,
+                                      s->core.integrals, old->gains, old->order);
+    }
     for (i = (p->order - 2 > 0 ? p->order - 2 : 0); i < RFPT_MAX_ORDER - 2; ++i)
         s->core.integrals[i] = RFPT_C(0.0); /* unused at this order: start from 0 if used again */
+    if (old != NULL && s->core.started != 0 && old->order >= 3 && p->order >= 3) {
+        RFPT_REAL after = desired_acceleration(RFPT_C(0.0), s->core.de_last, s->core.e_last,
+                                               s->core.integrals, p->gains, p->order);
+        s->core.integrals[0] += (before - after) / p->gains[2];
+    }
     s->armed = p;
     return RFPT_OK;
 }
@@ -316,9 +394,9 @@ static void feed_pair(const rfpt_params_t *p, rfpt_core_t *c, int filtered, RFPT
     }
 }
 
-RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
-                    RFPT_REAL dq_meas, RFPT_REAL ddq_meas, RFPT_REAL q_nom, RFPT_REAL dq_nom,
-                    RFPT_REAL ddq_nom)
+static RFPT_REAL step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL dt_k, int timed,
+                      RFPT_REAL q_meas, RFPT_REAL dq_meas, RFPT_REAL ddq_meas, RFPT_REAL q_nom,
+                      RFPT_REAL dq_nom, RFPT_REAL ddq_nom)
 {
     rfpt_core_t c; /* the cycle works on a copy, committed only if its result is finite */
     const rfpt_guards_t *g;
@@ -368,6 +446,8 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
          * estimate (0 at the very first start: the quiet past itself) */
         for (i = 0; i < RFPT_HISTORY; ++i)
             c.hist[i] = restart_history(q_meas, s->diag.dq_raw, dt, i);
+        for (i = 0; i < RFPT_HISTORY - 1; ++i)
+            c.hist_dt[i] = dt;
         double_compartment_rest(&p->filter_qv, c.f_q, q_meas);
         double_compartment_rest(&p->filter_qv, c.f_qn, q_nom);
         double_compartment_rest(&p->filter_qv, c.f_dqn, dq_nom);
@@ -375,7 +455,16 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
     for (i = RFPT_HISTORY - 1; i > 0; --i)
         c.hist[i] = c.hist[i - 1];
     c.hist[0] = q_meas;
-    if (source == RFPT_DERIVATIVES_MEASURED) {
+    if (timed && source != RFPT_DERIVATIVES_MEASURED) {
+        /* measured instants: eq. 32 on unequal spacing */
+        c.hist_dt[2] = c.hist_dt[1];
+        c.hist_dt[1] = c.hist_dt[0];
+        c.hist_dt[0] = dt_k; /* the error integral keeps the nominal dt */
+        dq_raw = backward_velocity_unequal(c.hist[0], c.hist[1], c.hist[2], c.hist_dt[0],
+                                           c.hist_dt[1]);
+        ddq_raw = backward_acceleration_unequal(c.hist[0], c.hist[1], c.hist[2], c.hist[3],
+                                                c.hist_dt[0], c.hist_dt[1], c.hist_dt[2]);
+    } else if (source == RFPT_DERIVATIVES_MEASURED) {
         dq_raw = dq_meas;
         ddq_raw = ddq_meas;
     } else {
@@ -461,6 +550,8 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
     c.started = 1;
     c.def_prev = ddq_def;
     c.u_last = u;
+    c.e_last = e;
+    c.de_last = de;
     s->core = c;
     s->diag.q_used = q_used;
     s->diag.dq_raw = dq_raw;
@@ -472,4 +563,131 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
     s->diag.ddq_def_used = def_used;
     s->diag.fault = fault;
     return u;
+}
+
+RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
+                    RFPT_REAL dq_meas, RFPT_REAL ddq_meas, RFPT_REAL q_nom, RFPT_REAL dq_nom,
+                    RFPT_REAL ddq_nom)
+{
+    return step(p, s, RFPT_C(0.0), 0, q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom);
+}
+
+RFPT_REAL rfpt_step_timed(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL dt_k,
+                          RFPT_REAL q_meas, RFPT_REAL dq_meas, RFPT_REAL ddq_meas,
+                          RFPT_REAL q_nom, RFPT_REAL dq_nom, RFPT_REAL ddq_nom)
+{
+    if (!(isfinite(dt_k) && dt_k > RFPT_C(0.0))) { /* no usable spacing: hold, flag */
+        s->diag.fault = RFPT_FAULT_INVALID_PARAMETERS;
+        return s->core.u_last;
+    }
+    return step(p, s, dt_k, 1, q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom);
+}
+
+/* ---- saturation-aware deformation (controllers/_rfpt.py: rfpt_applied) ------------------ */
+
+void rfpt_applied(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_applied)
+{
+    RFPT_REAL ddq;
+    if (p == NULL || s == NULL || s->armed != p || s->core.started == 0
+        || u_applied == s->core.u_last || !isfinite(u_applied))
+        return;
+    /* the previous deformed acceleration becomes the one the applied input answers */
+    ddq = model_acceleration(p, u_applied, s->diag.dq_used, s->diag.q_used, s->core.def_prev);
+    if (isfinite(ddq))
+        s->core.def_prev = ddq;
+}
+
+/* ---- bumpless start (controllers/_rfpt.py: rfpt_start_from) ----------------------------- */
+
+static RFPT_REAL motion_history(RFPT_REAL q, RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL dt, int i)
+{
+    /* entry i (newest first) of the motion through q at dq, ddq: eq. 32 is exact on it */
+    RFPT_REAL h = (RFPT_REAL)i * dt;
+    return q - h * dq + RFPT_C(0.5) * h * h * ddq;
+}
+
+static RFPT_REAL double_compartment_ramp(const rfpt_compartment_t *c, RFPT_REAL x[2],
+                                         RFPT_REAL u0, RFPT_REAL rate)
+{
+    /* the state under the ramp u0 + rate t: S_1 = tau u(t - tau), S_2 = tau u(t - 2 tau) */
+    RFPT_REAL tau = RFPT_C(1.0) / c->inv_tau;
+    x[0] = tau * (u0 - tau * rate);
+    x[1] = tau * (u0 - RFPT_C(2.0) * tau * rate);
+    return x[1] * c->inv_tau;
+}
+
+int rfpt_start_from(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now, RFPT_REAL q,
+                    RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL q_nom, RFPT_REAL dq_nom,
+                    RFPT_REAL ddq_nom)
+{
+    rfpt_core_t *c;
+    int i, real_known, filtered, filter_q, filter_dq;
+    RFPT_REAL rate, q_used, dq_used, q_ref, dq_ref, q_lag, dq_lag, qn_lag, dqn_lag;
+    RFPT_REAL ddq0, real, e, de, ddq_des;
+    if (p == NULL || s == NULL)
+        return RFPT_ERR_NULL;
+    if (s->armed != p)
+        return RFPT_ERR_NOT_ARMED;
+    if (!(isfinite(u_now) && isfinite(q) && isfinite(dq) && !isinf(ddq) && isfinite(q_nom)
+          && isfinite(dq_nom) && isfinite(ddq_nom)))
+        return RFPT_ERR_INPUT;
+    c = &s->core;
+    memset(c, 0, sizeof *c);
+    memset(&s->diag, 0, sizeof s->diag);
+    real_known = isfinite(ddq);
+    rate = real_known ? ddq : RFPT_C(0.0);
+    for (i = 0; i < RFPT_HISTORY; ++i)
+        c->hist[i] = motion_history(q, dq, rate, p->dt, i);
+    for (i = 0; i < RFPT_HISTORY - 1; ++i)
+        c->hist_dt[i] = p->dt;
+    filtered = p->variant != RFPT_VARIANT_EXACT_DELAY;
+    filter_q = filtered && p->filter_position != 0;
+    filter_dq = filtered && p->filter_velocity != 0;
+    q_used = q;
+    dq_used = dq;
+    q_ref = q_nom;
+    dq_ref = dq_nom;
+    /* mid-motion: the compartments as they are after following the ramp for a while */
+    q_lag = double_compartment_ramp(&p->filter_qv, c->f_q, q, dq);
+    dq_lag = double_compartment_ramp(&p->filter_qv, c->f_dq, dq, rate);
+    qn_lag = double_compartment_ramp(&p->filter_qv, c->f_qn, q_nom, dq_nom);
+    dqn_lag = double_compartment_ramp(&p->filter_qv, c->f_dqn, dq_nom, ddq_nom);
+    if (filter_q)
+        q_used = q_lag;
+    if (filter_dq)
+        dq_used = dq_lag;
+    if (p->variant == RFPT_VARIANT_DOUBLE_COMPARTMENT_ALIGNED) {
+        if (filter_q)
+            q_ref = qn_lag;
+        if (filter_dq)
+            dq_ref = dqn_lag;
+    }
+    s->diag.q_used = q_used;
+    s->diag.dq_used = dq_used;
+    /* q_def: the acceleration the model maps u_now to (eq. 3b inverted) */
+    ddq0 = model_acceleration(p, u_now, dq_used, q_used, RFPT_C(0.0));
+    real = real_known ? ddq : ddq0;
+    e = q_ref - q_used;
+    de = dq_ref - dq_used;
+    ddq_des = desired_acceleration(ddq_nom, de, e, c->integrals, p->gains, p->order);
+    if (p->order >= 3) { /* the integral makes q_des the realized acceleration: a fixed point */
+        c->integrals[0] = (real - ddq_des) / p->gains[2];
+        ddq_des = desired_acceleration(ddq_nom, de, e, c->integrals, p->gains, p->order);
+    }
+    double_compartment_rest(&p->filter_acc, c->f_def, ddq0);
+    double_compartment_rest(&p->filter_acc, c->f_real, real);
+    c->started = 1;
+    c->u_last = u_now;
+    c->def_prev = ddq0;
+    c->e_last = e;
+    c->de_last = de;
+    c->deviation = RFPT_FABS(ddq0 - ddq_des);
+    s->diag.dq_raw = dq;
+    s->diag.ddq_raw = real;
+    s->diag.ddq_real_used = real;
+    s->diag.ddq_des = ddq_des;
+    s->diag.ddq_def = ddq0;
+    s->diag.ddq_def_used = ddq0;
+    s->diag.fault = RFPT_FAULT_NONE;
+    return RFPT_OK;
 }

@@ -11,6 +11,7 @@ from ._dispatch import (
 from ._dispatch import PLANT_STATE_SIZE as PLANT_STATE_SIZE
 from ._dispatch import inverse_model as inverse_model
 from ._dispatch import inverse_model_at as inverse_model_at
+from ._dispatch import model_acceleration_at as model_acceleration_at
 from ._dispatch import plant_derivative as plant_derivative
 from ._dispatch import rk4_step as rk4_step
 from ._dispatch import rk4_steps as rk4_steps

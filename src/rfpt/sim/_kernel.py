@@ -25,8 +25,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from rfpt.controllers import N_DIAG, controller_step
+from rfpt.controllers import N_DIAG, controller_applied, controller_step
 from rfpt.controllers._common import D_FAULT
+from rfpt.controllers._dispatch import CONTROLLER_RFPT
+from rfpt.controllers._rfpt import P_ANTI_WINDUP, P_SPACING
 from rfpt.plants._dispatch import plant_advance, plant_derivative  # rfpt:plant-hook
 from rfpt.sim._faults import apply_faults
 from rfpt.sim._loop import (
@@ -53,6 +55,7 @@ from rfpt.sim._loop import (
     M_SUM_SQ_ERROR,
     M_SUM_SQ_INPUT,
     N_LOG_BASE,
+    applied_command,
     init_metrics,
     measure,
     saturate,
@@ -140,6 +143,10 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     rng = np.empty(1, dtype=np.uint64)
     rng_seed(rng, seed)
     p_ctrl = ctrl_p.copy() if measured_dt else ctrl_p
+    # saturation-aware deformation: the controller is told the applied input each cycle
+    anti_windup = ctrl_kind == CONTROLLER_RFPT and ctrl_p[P_ANTI_WINDUP] != 0.0
+    # measured dt with RFPT: each sample's own spacing, eq. 32 on unequal spacing
+    timestamps = measured_dt and ctrl_kind == CONTROLLER_RFPT
     offset_limit = TIMER_OFFSET_LIMIT * dt
 
     u = 0.0  # the latest command
@@ -192,7 +199,10 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             metrics[M_MISSED_CYCLES] += 1.0
         else:
             if measured_dt:
-                p_ctrl[dt_index] = (t - t_exec3) / 3.0  # mean period over eq. 32b's stencil
+                if timestamps:
+                    p_ctrl[P_SPACING] = t - t_exec  # this sample's spacing
+                else:
+                    p_ctrl[dt_index] = (t - t_exec3) / 3.0  # mean period over eq. 32b's stencil
                 u = controller_step(ctrl_kind, p_ctrl, ctrl_s, y, dq_sample, ddq_sample, qn,
                                     dqn, ddqn)
             else:
@@ -210,6 +220,9 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             y_last = y
             u_sat = saturate(actuator, u)
         u_out = forced_value if forced else u_sat
+        if anti_windup and not missed:
+            controller_applied(ctrl_kind, p_ctrl, ctrl_s,
+                               applied_command(actuator, u, forced, forced_value))
 
         # metrics on the fly (hot accumulators in locals, stored after the loop)
         e = abs(qn - x[0])

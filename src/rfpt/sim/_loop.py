@@ -75,6 +75,20 @@ def saturate(actuator: np.ndarray, u: float) -> float:
         return duty
     return v
 
+
+@njit(cache=True, error_model="numpy", inline="always")
+def applied_command(actuator: np.ndarray, u: float, forced: bool, forced_value: float) -> float:
+    """The applied input in the controller's units, as an actuator read-back gives it: the
+    command clipped to the limits, or the forced input of an actuator fault (a PWM drive's
+    duty back through its polarity; the duty's whole-count rounding is not fed back)."""
+    pwm = actuator.shape[0] > ACTUATOR_PWM_MAX and actuator[ACTUATOR_PWM_MAX] > 0.0
+    if forced:
+        return actuator[ACTUATOR_POLARITY] * forced_value if pwm else forced_value
+    v = min(max(u, actuator[ACTUATOR_MIN]), actuator[ACTUATOR_MAX])
+    if pwm:  # eq. 34 limits the duty to pwm_max
+        v = min(max(v, -actuator[ACTUATOR_PWM_MAX]), actuator[ACTUATOR_PWM_MAX])
+    return v
+
 METRICS_LAYOUT = Layout(
     ("max_error", 1), ("ss_max_error", 1), ("sum_sq_error", 1), ("sum_sq_input", 1),
     ("input_total_variation", 1), ("diverged", 1), ("diverged_at", 1), ("n_faults", 1),
