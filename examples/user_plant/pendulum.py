@@ -76,3 +76,14 @@ class PendulumSimulator:
 
     def acceleration(self):
         return float(pendulum_rhs_returning(0.0, self.x, self.u, self.p)[1])
+
+
+def pendulum_inverse(ddq, dq, q, p):
+    """The approximate inverse model Psi~ of the pendulum, ``inverse(ddq_def, dq, q, p) -> u``:
+    the torque [N m] that the model says gives the acceleration ``ddq`` [rad/s^2].
+
+    ``p = [m, l, b, g]`` as for the plant; the scenario ``pendulum_model.toml`` gives it
+    deliberately wrong values (RFPT adapts for the difference).
+    """
+    m, l, b, g = p[0], p[1], p[2], p[3]
+    return m * l * l * ddq + b * dq + m * g * l * math.sin(q)

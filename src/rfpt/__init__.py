@@ -11,7 +11,7 @@ _configure_jit_cache()
 from . import blocks, controllers, experiments, plants, sim  # noqa: E402
 from .controllers import Controller, CTCConfig, RFPTConfig  # noqa: E402
 from .experiments import Scenario, load_scenario  # noqa: E402
-from .plants import Stepper  # noqa: E402
+from .plants import Model, Stepper  # noqa: E402
 from .sim import (  # noqa: E402
     Actuator,
     BatchResult,
@@ -38,6 +38,7 @@ __all__ = [
     "Controller",
     "Faults",
     "InjectedFault",
+    "Model",
     "Plant",
     "RFPTConfig",
     "RunSpec",

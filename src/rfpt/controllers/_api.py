@@ -74,6 +74,15 @@ class Controller:
         self._kind, self._size = controller_kind(config)
         self._params = config.pack()
         self._state = np.zeros(self._size)
+        self._step = controller_step
+        self._python_model = None
+        model = getattr(config, "model", None)
+        impl = getattr(model, "impl", None) if not isinstance(model, str) else None
+        if impl is not None:  # a user approximate model: its specialized step
+            from ..sim._specialize import model_dispatch, model_in_python
+
+            self._step = model_dispatch(impl).controller_step
+            self._python_model = impl if model_in_python(impl) else None
 
     def reset(self) -> None:
         """Forget every past sample: the next :meth:`step` starts like the first one."""
@@ -98,9 +107,12 @@ class Controller:
         A NaN or infinite measurement never gives a NaN output: the last valid output is
         returned and :attr:`fault` says why.
         """
-        return controller_step(self._kind, self._params, self._state, float(q), float(dq),
-                               float(ddq), float(q_nominal), float(dq_nominal),
-                               float(ddq_nominal))
+        if self._python_model is not None:
+            from ..plants import _pymodel
+
+            _pymodel.activate(self._python_model)
+        return self._step(self._kind, self._params, self._state, float(q), float(dq),
+                          float(ddq), float(q_nominal), float(dq_nominal), float(ddq_nominal))
 
     @property
     def fault(self) -> Fault | None:

@@ -7,8 +7,8 @@ from numba import njit
 
 from ._adrc import adrc_step
 from ._pid import pid_step
-from ._rfpt import rfpt_step
-from ._smc import smc_step
+from ._rfpt import rfpt_step  # rfpt:model-hook-rfpt
+from ._smc import smc_step  # rfpt:model-hook-smc
 
 CONTROLLER_RFPT = 0
 """RFPT (all feedback variants) and plain CTC, which is RFPT with adaptation off."""

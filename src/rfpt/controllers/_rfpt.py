@@ -52,7 +52,9 @@ from ..blocks import (
     integrate_error_at,
     prescription_gains,
 )
-from ..plants import MODEL_AFFINE, MODEL_VAN_DER_POL, inverse_model_at
+from ..plants import MODEL_AFFINE, MODEL_VAN_DER_POL
+from ..plants import inverse_model_at  # rfpt:model-hook
+from ..plants._model import Model, pack_model
 from ._common import (
     D_DDQ_DEF,
     D_DDQ_DEF_USED,
@@ -213,10 +215,12 @@ class RFPTConfig:
         van der Pol case filters both (§4), the motor only the velocity (§4.2).
     derivatives : {"backward_difference", "measured"}
         Velocity/acceleration from eq. 32 on the sampled position, or given each cycle.
-    model : {"van_der_pol", "affine"}
-        The approximate inverse model Psi~ (eq. 31 inverted, or eq. 33).
+    model : {"van_der_pol", "affine"} or Model
+        The approximate inverse model Psi~ (eq. 31 inverted, or eq. 33), or a user's
+        (:meth:`rfpt.Model.from_function`).
     model_params : dict
-        Its parameters: ``k, a, b1, b2, m`` or ``a_m, b_m``.
+        Its parameters: ``k, a, b1, b2, m`` or ``a_m, b_m`` (not used with a ``Model``,
+        which carries its own).
     guards : Guards
         Runtime guards (plausibility, divergence detection); all off by default.
     """
@@ -235,7 +239,7 @@ class RFPTConfig:
     filter_position: bool = True
     filter_velocity: bool = True
     derivatives: Literal["backward_difference", "measured"] = "backward_difference"
-    model: Literal["van_der_pol", "affine"] = "van_der_pol"
+    model: Literal["van_der_pol", "affine"] | Model = "van_der_pol"
     model_params: dict = field(default_factory=lambda: {"k": 100.0, "a": 1.0, "b1": 1.0,
                                                          "b2": 2.0, "m": 1.0})
     guards: Guards = field(default_factory=Guards)
@@ -261,7 +265,10 @@ class RFPTConfig:
 
 
 def check_model(model: str, model_params: dict) -> None:
-    """Validate an approximate model's name and parameters (errors name the field)."""
+    """Validate an approximate model's name and parameters (errors name the field); a user
+    :class:`rfpt.Model` was checked when it was made."""
+    if isinstance(model, Model):
+        return
     choice("model", model, MODELS)
     names = MODEL_PARAMETERS[model]
     if not isinstance(model_params, dict) or set(model_params) != set(names):
@@ -295,9 +302,7 @@ def pack_rfpt(cfg: RFPTConfig) -> np.ndarray:
     p[P_FILTER_POSITION] = float(cfg.filter_position)
     p[P_FILTER_VELOCITY] = float(cfg.filter_velocity)
     p[P_DERIVATIVES] = DERIVATIVE_SOURCES[cfg.derivatives]
-    p[P_MODEL_KIND] = MODELS[cfg.model]
-    for i, name in enumerate(MODEL_PARAMETERS[cfg.model]):
-        p[P_MODEL + i] = cfg.model_params[name]
+    pack_model(p, P_MODEL_KIND, P_MODEL, cfg.model, cfg.model_params, MODELS, MODEL_PARAMETERS)
     p[P_GAINS:P_GAINS + cfg.order] = prescription_gains(cfg.lambda_, cfg.order)
     p[P_FILTER_QV:P_FILTER_QV + 6] = _filter_coefficients(cfg.tau, cfg.dt, cfg.discretization)
     tau_acc = cfg.tau if cfg.tau_acc is None else cfg.tau_acc

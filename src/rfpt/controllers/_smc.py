@@ -35,7 +35,8 @@ from numba import njit
 
 from .._validate import choice, number
 from ..blocks import compartment_chain_step, discretize_compartments
-from ..plants import inverse_model
+from ..plants import inverse_model  # rfpt:model-hook
+from ..plants._model import pack_model
 from ._common import (
     D_DDQ_DEF,
     D_DDQ_DEF_USED,
@@ -147,9 +148,8 @@ class SMCConfig:
             p[P_FILTER] = 1.0
             p[P_FILTER_PHI], p[P_FILTER_GAMMA] = c.phi[0, 0], c.gamma[0]
             p[P_FILTER_INV_TAU] = 1.0 / self.velocity_filter_tau
-        p[P_MODEL_KIND] = MODELS[self.model]
-        for i, name in enumerate(MODEL_PARAMETERS[self.model]):
-            p[P_MODEL + i] = self.model_params[name]
+        pack_model(p, P_MODEL_KIND, P_MODEL, self.model, self.model_params, MODELS,
+                   MODEL_PARAMETERS)
         return p
 
 

@@ -60,6 +60,7 @@ from typing import Any
 
 from ..controllers import ADRCConfig, CTCConfig, Guards, PIDConfig, RFPTConfig, SMCConfig
 from ..plants import KG_CM, RPM, MotorDatasheet, derive_motor_parameters, torsional_stiffness
+from ..plants._model import Model
 from ..sim import Actuator, Plant, Sensor, SimulationResult, Timing, Trajectory, simulate
 from ..sim import dc_motor_plant as _motor_plant
 from ..sim import van_der_pol_plant as _vdp_plant
@@ -288,7 +289,8 @@ register_plant("fmu", _build_fmu)
 def resolve_paths(doc: dict[str, Any], base_dir: Path | None) -> dict[str, Any]:
     """Make the user-code references of a scenario document absolute against ``base_dir``
     (the scenario file's folder): ``plant.path`` (an FMU) and the file part of
-    ``plant.function`` / ``plant.stepper`` (``"file.py:name"``).  Returns ``doc``."""
+    ``plant.function`` / ``plant.stepper`` / ``controller.model.function``
+    (``"file.py:name"``).  Returns ``doc``."""
     if base_dir is None:
         return doc
     plant = doc.get("plant")
@@ -297,18 +299,42 @@ def resolve_paths(doc: dict[str, Any], base_dir: Path | None) -> dict[str, Any]:
     path = plant.get("path")
     if isinstance(path, str) and plant.get("kind") == "fmu" and not Path(path).is_absolute():
         plant["path"] = str((base_dir / path).resolve())
-    for key in ("function", "stepper"):
-        ref = plant.get(key)
+    refs = [(plant, key) for key in ("function", "stepper")]
+    controller = doc.get("controller")
+    model = controller.get("model") if isinstance(controller, dict) else None
+    if isinstance(model, dict):
+        refs.append((model, "function"))
+    for table, key in refs:
+        ref = table.get(key)
         if isinstance(ref, str) and ":" in ref:
             module, _, name = ref.rpartition(":")
             if module.endswith(".py") and not Path(module).is_absolute():
-                plant[key] = f"{(base_dir / module).resolve()}:{name}"
+                table[key] = f"{(base_dir / module).resolve()}:{name}"
     return doc
 
 
-def _model(t: Table) -> tuple[str, dict[str, float]]:
+def _user_model(m: Table) -> Model:
+    """``[controller.model] kind = "python"``: ``function = "module:inverse"`` (``"file.py:
+    name"`` against the scenario file), ``[controller.model.params]``, ``compiled`` (default:
+    when numba can), ``name``."""
+    from ..plants._load import load_object
+
+    params = _user_params(m)
+    name = m.string("name", "")
+    compiled = m.raw("compiled", None)
+    if compiled is not None:
+        compiled = m.boolean("compiled")
+    func = load_object("controller.model.function", m.string("function"))
+    m.done()
+    return Model.from_function(func, params=params, name=name or None, compiled=compiled,
+                               path="controller.model")
+
+
+def _model(t: Table) -> tuple[str | Model, dict[str, float]]:
     m = t.table("model")
-    kind = m.choice("kind", MODEL_PARAMS)
+    kind = m.choice("kind", (*MODEL_PARAMS, "python"))
+    if kind == "python":
+        return _user_model(m), {}
     params = {n: m.number(n) for n in MODEL_PARAMS[kind]}
     if kind == "van_der_pol" and params["m"] <= 0:
         raise ScenarioError(f"controller.model.m: must be > 0, got {params['m']!r}")

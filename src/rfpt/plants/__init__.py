@@ -24,6 +24,7 @@ from ._motor import (
     derive_motor_parameters,
     torsional_stiffness,
 )
+from ._model import MODEL_USER_COMPILED, MODEL_USER_PYTHON, Model
 from ._motor_checks import steady_state
 from ._user import (
     FORM_IN_PLACE,
@@ -47,6 +48,8 @@ __all__ = [
     "FORM_RETURNING",
     "KG_CM",
     "MODEL_AFFINE",
+    "MODEL_USER_COMPILED",
+    "MODEL_USER_PYTHON",
     "MODEL_VAN_DER_POL",
     "PAPER_APPROXIMATE",
     "PAPER_EXACT",
@@ -58,6 +61,7 @@ __all__ = [
     "PLANT_VAN_DER_POL",
     "PWM_MAX",
     "RPM",
+    "Model",
     "MotorDatasheet",
     "MotorParameters",
     "Stepper",

@@ -32,7 +32,7 @@ from ._faults import Faults, pad_schedules
 from ._kernel import batch_closed_loop  # noqa: F401 -- the built-in plants' batch kernel
 from ._loop import N_LOG, N_METRICS
 from ._result import Metrics, metrics_from_array
-from ._specialize import kernel_for, run_closed_loop, runs_in_python
+from ._specialize import kernel_for, run_closed_loop, runs_in_python, user_model_of
 
 DEFAULT_ERROR_BOUND = 1.0e6
 """Error bound of a run (the default of :func:`rfpt.simulate`)."""
@@ -96,6 +96,9 @@ class PackedBatch:
     plant_impl: Any = None
     """A user plant's implementation (``None``: built-in plant); it picks the compiled loop
     (:func:`rfpt.sim._specialize.kernel_for`)."""
+    model_impl: Any = None
+    """A user approximate model's implementation (``None``: built-in model); it picks the
+    compiled controller step."""
 
     def __len__(self) -> int:
         return int(self.seeds.shape[0])
@@ -104,7 +107,7 @@ class PackedBatch:
         """The runs ``idx`` of this batch, as a new batch."""
         arrays = {k: getattr(self, k)[idx] for k in _ROW_FIELDS}
         return PackedBatch(self.plant_kind, self.ctrl_kind, self.ctrl_state_size, **arrays,
-                           plant_impl=self.plant_impl)
+                           plant_impl=self.plant_impl, model_impl=self.model_impl)
 
 
 _ROW_FIELDS = ("plant_p", "x0", "ctrl_p", "traj_p", "sensor", "actuator", "timing", "dt",
@@ -117,8 +120,10 @@ def batch_key(spec: RunSpec) -> tuple[Any, ...]:
     kind, size = controller_kind(spec.controller)
     impl = spec.plant.impl
     ident = "" if impl is None else plant_identity(impl)
+    model = user_model_of(spec.controller)
+    model_ident = "" if model is None else model.key()
     return (int(spec.plant.kind), len(spec.plant.params), len(spec.plant.x0), kind,
-            len(spec.controller.pack()), size, ident)
+            len(spec.controller.pack()), size, ident, model_ident)
 
 
 def _n_steps(duration: float, dt: float) -> int:
@@ -173,7 +178,8 @@ def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
     arrays = {k: np.ascontiguousarray(np.array(v, dtype=np.int64 if k in ints else float))
               for k, v in rows.items() if k != "faults"}
     arrays["faults"] = pad_schedules(rows["faults"])
-    return PackedBatch(key[0], key[3], key[5], **arrays, plant_impl=specs[0].plant.impl)
+    return PackedBatch(key[0], key[3], key[5], **arrays, plant_impl=specs[0].plant.impl,
+                       model_impl=user_model_of(specs[0].controller))
 
 
 @dataclass
@@ -230,7 +236,7 @@ def _run_rows_in_python(batch: PackedBatch, log: np.ndarray, log_every: int,
                         batch.sensor[i], batch.actuator[i], batch.timing[i], float(batch.dt[i]),
                         int(batch.n_steps[i]), int(batch.n_sub[i]), int(batch.seeds[i]),
                         batch.faults[i], float(batch.error_bound[i]), log[i], log_every,
-                        metrics[i])
+                        metrics[i], model=batch.model_impl)
         final[i] = x
 
 
@@ -264,10 +270,10 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
         check.integer("threads", threads, ge=1, le=numba.config.NUMBA_NUM_THREADS)
         numba.set_num_threads(threads)
     try:
-        if n and runs_in_python(batch.plant_kind):
+        if n and runs_in_python(batch.plant_kind, batch.model_impl):
             _run_rows_in_python(batch, log, max(log_every, 1), metrics, final)
         elif n:
-            kernel = kernel_for(batch.plant_kind, batch.plant_impl)
+            kernel = kernel_for(batch.plant_kind, batch.plant_impl, batch.model_impl)
             kernel.batch_closed_loop(batch.plant_kind, batch.plant_p, batch.x0, batch.ctrl_kind,
                                      batch.ctrl_p, batch.ctrl_state_size, batch.traj_p,
                                      batch.sensor, batch.actuator, batch.timing, batch.dt,

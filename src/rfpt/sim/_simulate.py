@@ -31,7 +31,7 @@ from ..plants._user import (
 from ._faults import Faults, injected_schedule, merge_schedules
 from ._loop import N_LOG, N_METRICS
 from ._result import SimulationResult
-from ._specialize import run_closed_loop
+from ._specialize import run_closed_loop, user_model_of
 from ._timing import Timing
 from ._trajectory import Trajectory
 
@@ -420,7 +420,8 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     run_closed_loop(plant.kind, plant.impl, np.ascontiguousarray(plant.params, dtype=float), x,
                     kind, params, state, trajectory.pack(), sensor.pack(), actuator.pack(),
                     timing.pack(dt_index), dt, n_steps, substeps, int(seed), schedule,
-                    float(error_bound), log, log_every, metrics)
+                    float(error_bound), log, log_every, metrics,
+                    model=user_model_of(controller))
     meta = {"plant": plant.name, "controller": type(controller).__name__,
             "variant": getattr(controller, "variant", "ctc"), "dt": dt, "seed": int(seed),
             "noise_sigma": sensor.noise_sigma, "duration": float(duration),

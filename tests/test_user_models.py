@@ -1,0 +1,164 @@
+"""User approximate models (issue 11 item 3): ``rfpt.Model.from_function`` through the
+specialized controller step, in simulate, the per-step API, the batch engine, scenarios."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rfpt
+from rfpt.cli import main
+from rfpt.controllers import SMCConfig
+from rfpt.experiments import load_scenario
+from rfpt.plants import MODEL_USER_COMPILED, MODEL_USER_PYTHON
+from rfpt.plants._load import load_object
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLE = ROOT / "examples" / "user_plant"
+VDP_REF = f"{EXAMPLE / 'vdp_model.py'}:vdp_inverse"
+# loaded exactly as the scenario vdp_model.toml loads it: one function, one compiled copy
+vdp_inverse = load_object("controller.model.function", VDP_REF)
+TABLE1 = {"k": 100.0, "a": 1.0, "b1": 1.0, "b2": 2.0, "m": 1.0}
+
+
+@pytest.fixture(scope="module")
+def scenario():
+    return load_scenario(EXAMPLE / "vdp_model.toml")
+
+
+@pytest.fixture(scope="module")
+def builtin(scenario):
+    """The same scenario with the built-in van_der_pol model."""
+    ctrl = dataclasses.replace(scenario.controller, model="van_der_pol", model_params=TABLE1)
+    return dataclasses.replace(scenario, controller=ctrl, duration=1.0)
+
+
+def _run(sc, controller=None):
+    return rfpt.simulate(sc.plant, controller or sc.controller, sc.trajectory, sc.duration,
+                         sensor=sc.sensor, actuator=sc.actuator, seed=sc.seed,
+                         substeps=sc.substeps)
+
+
+def test_scenario_names_user_model(scenario):
+    m = scenario.controller.model
+    assert isinstance(m, rfpt.Model) and m.kind == MODEL_USER_COMPILED
+    assert m.params.tolist() == list(TABLE1.values())
+    assert m.param_names == tuple(TABLE1)
+
+
+def test_compiled_user_model_equals_builtin(scenario, builtin):
+    ref = _run(builtin)
+    got = _run(dataclasses.replace(scenario, duration=1.0))
+    assert np.isfinite(ref.data).all()
+    assert np.max(np.abs(got.data - ref.data)) <= 1e-12
+    assert np.max(np.abs(got.metrics_array - ref.metrics_array)) <= 1e-12
+
+
+def test_smc_and_ctc_use_the_user_model(scenario, builtin):
+    """SMC and CTC reach the model through the same specialized step (one compiled loop)."""
+    model = scenario.controller.model
+    for ref_cfg, usr_cfg in (
+            (SMCConfig(lambda_=16.0, k=50.0, phi=0.05), SMCConfig(lambda_=16.0, k=50.0,
+                                                                  phi=0.05, model=model)),
+            (rfpt.CTCConfig(), rfpt.CTCConfig(model=model))):
+        ref = _run(builtin, ref_cfg)
+        got = _run(builtin, usr_cfg)
+        assert np.isfinite(ref.data).all()
+        assert np.max(np.abs(got.data - ref.data)) <= 1e-12
+
+
+def test_python_user_model_equals_builtin_to_rounding(builtin):
+    model = rfpt.Model.from_function(vdp_inverse, params=TABLE1, compiled=False)
+    assert model.kind == MODEL_USER_PYTHON
+    sc = dataclasses.replace(builtin, duration=0.3)
+    ref = _run(sc)
+    got = _run(sc, dataclasses.replace(sc.controller, model=model))
+    np.testing.assert_allclose(got.data, ref.data, rtol=1e-9, atol=1e-12)
+
+
+def test_per_step_controller_with_user_model(scenario, builtin):
+    ref = rfpt.Controller(builtin.controller)
+    usr = rfpt.Controller(scenario.controller)
+    for i in range(200):
+        t = i * 1e-3
+        q = 0.3 * math.sin(7.0 * t)
+        a = ref.step(q, math.sin(10 * t), 10 * math.cos(10 * t), -100 * math.sin(10 * t))
+        b = usr.step(q, math.sin(10 * t), 10 * math.cos(10 * t), -100 * math.sin(10 * t))
+        assert abs(a - b) <= 1e-12 * max(1.0, abs(a))
+    assert np.array_equal(ref.state, usr.state)
+
+
+def test_batch_engine_with_user_model(scenario, builtin):
+    usr = dataclasses.replace(scenario, duration=1.0)
+    seeds = [1, 2, 3]
+    res = rfpt.simulate_batch([usr] * 3, seeds=seeds)
+    ref = rfpt.simulate_batch([builtin] * 3, seeds=seeds)
+    assert np.max(np.abs(res.metrics_array - ref.metrics_array)) <= 1e-12
+    one = _run(dataclasses.replace(usr, seed=2))
+    assert np.max(np.abs(res.metrics_array[1] - one.metrics_array)) <= 1e-12
+
+
+def test_pendulum_example_model_loads():
+    sc = load_scenario(EXAMPLE / "pendulum_model.toml")
+    m = sc.controller.model
+    assert m.kind == MODEL_USER_COMPILED and m.param_names == ("m", "l", "b", "g")
+    sys.path.insert(0, str(EXAMPLE))
+    try:
+        from pendulum import pendulum_inverse, pendulum_rhs
+    finally:
+        sys.path.remove(str(EXAMPLE))
+    # the inverse of the plant with the plant's own parameters: the acceleration comes back
+    p = np.array([1.0, 0.5, 0.1, 9.81])
+    dx = np.zeros(2)
+    u = pendulum_inverse(2.0, 0.3, 0.4, p)
+    pendulum_rhs(0.0, np.array([0.4, 0.3]), u, p, dx)
+    assert dx[1] == pytest.approx(2.0, rel=1e-12)
+
+
+def _bad_inverse_3(ddq, dq, q):
+    return ddq
+
+
+def _bad_inverse_nan(ddq, dq, q, p):
+    return math.nan
+
+
+def _bad_inverse_array(ddq, dq, q, p):
+    return np.array([ddq, dq])
+
+
+@pytest.mark.parametrize(("func", "params", "pattern"), [
+    (_bad_inverse_3, None, r"^model\.function must be .*4 arguments"),
+    (_bad_inverse_nan, None, r"^model\.function must be .*finite"),
+    (_bad_inverse_array, None, r"^model\.function must be .*one number"),
+    (vdp_inverse, [1.0] * 6, r"^model\.params must be .*at most 5"),
+    (vdp_inverse, {"k": math.inf}, r"^model\.params\.k must be "),
+    (42, None, r"^model\.function must be "),
+])
+def test_bad_models_are_one_line_errors(func, params, pattern):
+    with pytest.raises(ValueError, match=pattern) as info:
+        rfpt.Model.from_function(func, params=params)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize(("function", "pattern"), [
+    ("no_such_module_xyz:f", r"controller\.model\.function must be .*no_such_module_xyz"),
+    ("vdp_model.py:missing", r"controller\.model\.function must be .*missing"),
+    ("missing_file.py:f", r"controller\.model\.function must be .*missing_file"),
+])
+def test_scenario_bad_model_reference_exits_2(tmp_path, capsys, function, pattern):
+    text = (EXAMPLE / "vdp_model.toml").read_text().replace(
+        'function = "vdp_model.py:vdp_inverse"', f'function = "{function}"')
+    (tmp_path / "vdp_model.py").write_text((EXAMPLE / "vdp_model.py").read_text())
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rfpt: error: ")
+    assert re.search(pattern, err[0]), err[0]
