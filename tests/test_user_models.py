@@ -149,8 +149,8 @@ def test_bad_models_are_one_line_errors(func, params, pattern):
 
 @pytest.mark.parametrize(("function", "pattern"), [
     ("no_such_module_xyz:f", r"controller\.model\.function must be .*no_such_module_xyz"),
-    ("vdp_model.py:missing", r"controller\.model\.function must be .*missing"),
-    ("missing_file.py:f", r"controller\.model\.function must be .*missing_file"),
+    ("vdp_model.py:missing", r"controller\.model\.function must be a name defined in"),
+    ("missing_file.py:f", r"controller\.model\.function must be .*existing file"),
 ])
 def test_scenario_bad_model_reference_exits_2(tmp_path, capsys, function, pattern):
     text = (EXAMPLE / "vdp_model.toml").read_text().replace(
