@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
+import shutil
 import sys
 from pathlib import Path
 
@@ -16,6 +17,13 @@ import rfpt
 from rfpt.cli import main
 from rfpt.controllers import SMCConfig
 from rfpt.experiments import load_scenario
+from rfpt.export import (
+    HEADER_NAME,
+    HostController,
+    build_host_library,
+    export_scenario,
+    load_golden,
+)
 from rfpt.plants import MODEL_USER_COMPILED, MODEL_USER_PYTHON
 from rfpt.plants._load import load_object
 
@@ -162,3 +170,37 @@ def test_scenario_bad_model_reference_exits_2(tmp_path, capsys, function, patter
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("rfpt: error: ")
     assert re.search(pattern, err[0]), err[0]
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
+def test_export_c_writes_the_model_prototype_that_gcc_builds_and_replays(scenario, tmp_path,
+                                                                          capsys):
+    """`rfpt export c` on a user model: rfpt_user_model.h, the prototype of the firmware hook;
+    with the user's C implementation (vdp_model.c) the firmware replays the golden vectors of
+    the scenario's Python run bit for bit."""
+    out = tmp_path / "c"
+    sc = dataclasses.replace(scenario, duration=0.5)
+    written = export_scenario(sc, out, golden=True, source="vdp_model.toml")
+    proto = written["user_model"].read_text()
+    assert ("RFPT_REAL rfpt_user_model(const RFPT_REAL *p, RFPT_REAL ddq_def, RFPT_REAL dq,"
+            in proto) and "p[4] = m" in proto
+    config = (out / HEADER_NAME).read_text()
+    assert '#include "rfpt_user_model.h"' in config and ".model_fn = rfpt_user_model" in config
+    lib = build_host_library(out / HEADER_NAME, "double", tmp_path / "build",
+                             extra_sources=(EXAMPLE / "vdp_model.c",))
+    host = HostController(lib)
+    assert host.check() == 0
+    g = load_golden(out / "golden.npz")
+    got = host.replay(g.inputs, g.drive)
+    assert np.isfinite(g.u).all() and np.abs(g.u).max() > 0
+    np.testing.assert_array_equal(got.u, g.u)
+    np.testing.assert_array_equal(got.fault, g.fault)
+    # the header only declares it: without the user's implementation the build fails
+    with pytest.raises(RuntimeError, match="rfpt_user_model"):
+        build_host_library(out / HEADER_NAME, "double", tmp_path / "build2",
+                           extra_flags=("-Wl,--no-undefined",))
+    # the command line writes the same two headers
+    assert main(["export", "c", str(EXAMPLE / "vdp_model.toml"), "--out",
+                 str(tmp_path / "cli")]) == 0
+    printed = capsys.readouterr().out
+    assert "rfpt_user_model.h" in printed and "rfpt_config.h" in printed

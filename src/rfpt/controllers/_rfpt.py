@@ -53,7 +53,7 @@ from ..blocks import (
     prescription_gains,
 )
 from ..plants import MODEL_AFFINE, MODEL_VAN_DER_POL
-from ..plants import inverse_model_at  # rfpt:model-hook
+from ..plants._dispatch import inverse_model_at  # rfpt:model-hook
 from ..plants._model import Model, pack_model
 from ._common import (
     D_DDQ_DEF,

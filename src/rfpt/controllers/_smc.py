@@ -35,7 +35,7 @@ from numba import njit
 
 from .._validate import choice, number
 from ..blocks import compartment_chain_step, discretize_compartments
-from ..plants import inverse_model  # rfpt:model-hook
+from ..plants._dispatch import inverse_model  # rfpt:model-hook
 from ..plants._model import pack_model
 from ._common import (
     D_DDQ_DEF,

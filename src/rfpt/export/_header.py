@@ -126,7 +126,8 @@ def fingerprint(p: np.ndarray) -> str:
 
 
 def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str = "",
-                    drive: DriveSettings | None = None, quantum: float = 0.0) -> str:
+                    drive: DriveSettings | None = None, quantum: float = 0.0,
+                    model_fn: str | None = None) -> str:
     """Text of the configuration header for the packed parameters ``p``.
 
     Parameters
@@ -142,6 +143,10 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     quantum : float
         Encoder resolution [rad or m per count]; emitted as ``PREFIX_POSITION_PER_COUNT``
         when > 0.
+    model_fn : str, optional
+        The C function of a user approximate model (``rfpt_user_model``): the header includes
+        its prototype header and sets ``.model_fn`` to it (else ``NULL``: the built-in
+        ``model_kind``).
     """
     if not re.fullmatch(r"[A-Z][A-Z0-9_]*", prefix):
         raise ValueError(f"prefix must be an upper-case C identifier, got {prefix!r}")
@@ -170,6 +175,8 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
         "",
         "#include <math.h> /* INFINITY: a guard switched off */",
         '#include "rfpt.h"',
+        *([f'#include "{model_fn}.h" /* the user approximate model (fill it in) */']
+          if model_fn else []),
         "",
         f"#if RFPT_HISTORY != {HISTORY} || RFPT_MAX_ORDER != {MAX_ORDER} || "
         f"RFPT_MAX_MODEL_PARAMS != {MAX_MODEL_PARAMS} || "
@@ -187,7 +194,7 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
         lines.append(f"#define {prefix}_POSITION_PER_COUNT {c_literal(quantum)} "
                      f"/* encoder resolution per count ({quantum!r}) */")
     body = [_c_field(p, name) for name in FIRMWARE_FIELDS]
-    body.append(".model_fn = NULL")
+    body.append(f".model_fn = {model_fn or 'NULL'}")
     lines.append("")
     lines.append("/* static const rfpt_params_t params = " + prefix + "_INIT; */")
     lines.append(f"#define {prefix}_INIT {{ \\")
@@ -213,7 +220,9 @@ def export_c_header(config, path: str | Path, *, prefix: str = "RFPT_CONFIG",
     Parameters
     ----------
     config : RFPTConfig or CTCConfig
-        The controller configuration; its ``pack()`` is written verbatim.
+        The controller configuration; its ``pack()`` is written verbatim.  With a user
+        model (:class:`rfpt.Model`) ``rfpt_user_model.h``, its C prototype, is written
+        beside ``path``.
     path : str or Path
         Header file to write (its folder is created).
     prefix, source, drive, quantum
@@ -224,9 +233,15 @@ def export_c_header(config, path: str | Path, *, prefix: str = "RFPT_CONFIG",
     Path
         The written file.
     """
+    from ._user_model import USER_MODEL_FN, export_user_model_header, user_model_of
+
+    model = user_model_of(config)
     text = render_c_header(packed_parameters(config), prefix=prefix, source=source,
-                           drive=drive, quantum=quantum)
+                           drive=drive, quantum=quantum,
+                           model_fn=USER_MODEL_FN if model is not None else None)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
+    if model is not None:  # the prototype the user fills in, beside the header
+        export_user_model_header(model, path.parent)
     return path

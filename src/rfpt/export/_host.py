@@ -43,7 +43,8 @@ def _check_precision(precision: str) -> None:
 
 
 def build_host_library(header: str | Path, precision: Precision, build_dir: str | Path, *,
-                       compiler: str = "gcc", extra_flags: tuple[str, ...] = ()) -> Path:
+                       compiler: str = "gcc", extra_flags: tuple[str, ...] = (),
+                       extra_sources: tuple[str | Path, ...] = ()) -> Path:
     """Compile the controller with the configuration header ``header`` into a shared library.
 
     Parameters
@@ -55,17 +56,22 @@ def build_host_library(header: str | Path, precision: Precision, build_dir: str 
     build_dir : str or Path
         Where the library goes; its name carries a hash of sources, header and flags, so that a
         rebuilt library never collides with one already loaded in this process.
+    extra_sources : tuple of paths
+        Further C files of the firmware project, e.g. the user's ``rfpt_user_model``
+        implementation; headers beside ``header`` (``rfpt_user_model.h``) are on the include
+        path.
     """
     _check_precision(precision)
     if shutil.which(compiler) is None:
         raise FileNotFoundError(f"C compiler {compiler!r} not found")
     fw = firmware_dir()
     header = Path(header)
-    sources = [fw / "src" / "rfpt.c", fw / "host" / "replay.c"]
+    sources = [fw / "src" / "rfpt.c", fw / "host" / "replay.c", *map(Path, extra_sources)]
     flags = list(HOST_CFLAGS) + (["-DRFPT_USE_FLOAT"] if precision == "float" else []) + \
         list(extra_flags)
     h = hashlib.sha256()
-    for f in [*sources, fw / "include" / "rfpt.h", header]:
+    beside = sorted(header.parent.glob("*.h"))  # e.g. rfpt_user_model.h
+    for f in [*sources, fw / "include" / "rfpt.h", header, *beside]:
         h.update(f.read_bytes())
     h.update(" ".join(flags).encode())
     key = h.hexdigest()[:16]
@@ -76,7 +82,8 @@ def build_host_library(header: str | Path, precision: Precision, build_dir: str 
     out_dir.mkdir(parents=True, exist_ok=True)
     shutil.copyfile(header, out_dir / "rfpt_config.h")
     tmp = out_dir / f".librfpt_host.{os.getpid()}.so"
-    cmd = [compiler, *flags, f"-I{fw / 'include'}", f"-I{out_dir}", *map(str, sources),
+    cmd = [compiler, *flags, f"-I{fw / 'include'}", f"-I{out_dir}", f"-I{header.parent}",
+           *map(str, sources),
            "-o", str(tmp), "-lm"]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:

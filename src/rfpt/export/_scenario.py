@@ -9,6 +9,7 @@ from typing import Any
 
 from ._golden import GoldenVectors, record_golden, save_golden
 from ._header import DriveSettings, export_c_header
+from ._user_model import USER_MODEL_FN, user_model_of
 
 HEADER_NAME = "rfpt_config.h"
 
@@ -82,6 +83,8 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
     written = {"header": export_c_header(
         scenario.controller, out / HEADER_NAME, source=source or scenario.name, drive=drive,
         quantum=quantum if math.isfinite(quantum) else 0.0)}
+    if user_model_of(scenario.controller) is not None:
+        written["user_model"] = out / f"{USER_MODEL_FN}.h"
     if golden:
         g = golden_of(scenario, drive)
         if cycles is not None:

@@ -15,6 +15,7 @@ from ._dispatch import plant_derivative as plant_derivative
 from ._dispatch import rk4_step as rk4_step
 from ._dispatch import rk4_steps as rk4_steps
 from ._drive import PWM_MAX, pwm_duty, pwm_signed
+from ._model import MODEL_USER_COMPILED, MODEL_USER_PYTHON, Model
 from ._motor import (
     FIT0185,
     KG_CM,
@@ -24,7 +25,6 @@ from ._motor import (
     derive_motor_parameters,
     torsional_stiffness,
 )
-from ._model import MODEL_USER_COMPILED, MODEL_USER_PYTHON, Model
 from ._motor_checks import steady_state
 from ._user import (
     FORM_IN_PLACE,

@@ -26,8 +26,8 @@ import numpy as np
 from numba import njit, prange
 
 from rfpt.controllers import N_DIAG
-from rfpt.controllers._dispatch import controller_step  # rfpt:controller-hook
 from rfpt.controllers._common import D_FAULT
+from rfpt.controllers._dispatch import controller_step  # rfpt:controller-hook
 from rfpt.plants._dispatch import plant_advance, plant_derivative  # rfpt:plant-hook
 from rfpt.sim._faults import apply_faults
 from rfpt.sim._loop import (

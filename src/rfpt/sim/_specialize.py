@@ -40,8 +40,8 @@ CONTROLLER_HOOK = ("from rfpt.controllers._dispatch import controller_step  "
                    "# rfpt:controller-hook")
 """The line of :mod:`rfpt.sim._kernel` that a copy for a user model replaces."""
 MODEL_HOOKS = {
-    "_rfpt": "from ..plants import inverse_model_at  # rfpt:model-hook",
-    "_smc": "from ..plants import inverse_model  # rfpt:model-hook",
+    "_rfpt": "from ..plants._dispatch import inverse_model_at  # rfpt:model-hook",
+    "_smc": "from ..plants._dispatch import inverse_model  # rfpt:model-hook",
 }
 """The model hook line of each controller module that calls the approximate model."""
 DISPATCH_HOOKS = {
