@@ -204,3 +204,60 @@ def test_export_c_writes_the_model_prototype_that_gcc_builds_and_replays(scenari
                  str(tmp_path / "cli")]) == 0
     printed = capsys.readouterr().out
     assert "rfpt_user_model.h" in printed and "rfpt_config.h" in printed
+
+
+def vdp_rhs(t, x, u, p, dx):
+    """The built-in van der Pol plant (eq. 31) as a user's right-hand side."""
+    k, a, b1, b2, m = p[0], p[1], p[2], p[3], p[4]
+    dx[0] = x[1]
+    dx[1] = (-k * x[0] + b1 * (a * a - x[0] * x[0]) * x[1] - b2 * x[1] + u) / m
+
+
+def _user_vdp_plant(builtin_plant):
+    return rfpt.Plant.from_function(vdp_rhs, x0=builtin_plant.x0, params=builtin_plant.params)
+
+
+def test_tune_mismatch_keeps_a_user_plant(builtin):
+    from rfpt.tune._problem import draw_mismatch
+
+    user = _user_vdp_plant(builtin.plant)
+    drawn = draw_mismatch(user, 3, seed=5, spread=0.2)
+    ref = draw_mismatch(builtin.plant, 3, seed=5, spread=0.2)
+    for d, r in zip(drawn, ref, strict=True):
+        assert d.impl is user.impl and d.kind == user.kind
+        np.testing.assert_array_equal(d.params, r.params)
+        x = d.advance(d.x0 + [0.1, 0.0], 3.0, 0.0, 1e-3)
+        np.testing.assert_allclose(x, r.advance(r.x0 + [0.1, 0.0], 3.0, 0.0, 1e-3),
+                                   rtol=1e-12, atol=1e-15)
+
+
+def test_pil_host_plant_steps_a_user_plant_like_the_builtin(builtin):
+    from rfpt.pil import HostPlant
+
+    user_sc = dataclasses.replace(builtin, plant=_user_vdp_plant(builtin.plant))
+    a, b = HostPlant(builtin, 300), HostPlant(user_sc, 300)
+    for k in range(300):
+        t = k * 1e-3
+        sa, sb = a.sample(k, t), b.sample(k, t)
+        np.testing.assert_allclose(sb, sa, rtol=1e-12, atol=1e-13)
+        u = 50.0 * math.sin(20.0 * t)
+        a.u_applied = b.u_applied = a.actuate(u)
+        if k % 50 == 7:  # a period split by an event
+            a.advance(t, t + 4e-4)
+            b.advance(t, t + 4e-4)
+            a.advance(t + 4e-4, t + 1e-3)
+            b.advance(t + 4e-4, t + 1e-3)
+        else:
+            a.period(t)
+            b.period(t)
+    assert np.abs(a.x).max() > 1e-3
+    np.testing.assert_allclose(b.x, a.x, rtol=1e-11, atol=1e-13)
+
+
+def test_pil_refuses_a_user_model_in_one_line(scenario, tmp_path):
+    from rfpt.pil import run_pil
+
+    with pytest.raises(ValueError, match=r"^controller\.model must be a built-in model for "
+                                         r"rfpt pil") as info:
+        run_pil(scenario, tmp_path)
+    assert "\n" not in str(info.value)

@@ -31,6 +31,18 @@ def _check_target(scenario, info, precision: str | None) -> None:
         raise LinkError(f"the target is a {info.precision} build, {precision} was asked for")
 
 
+def check_builtin_model(scenario) -> None:
+    """``rfpt pil`` builds the target from the scenario alone: a user approximate model
+    (:class:`rfpt.Model`) has no C code there, so it is refused in one line."""
+    from ..plants._model import Model
+
+    model = getattr(scenario.controller, "model", None)
+    if isinstance(model, Model):
+        raise v.ConfigError("controller.model", "a built-in model for rfpt pil (the target "
+                            "image has no C code for a user model; build your firmware with "
+                            "rfpt_user_model.h of rfpt export c and run rfpt hil)", model.name)
+
+
 def check_options(cycles: int | None, timeout: float, silent_after: float) -> None:
     """Validate the run options before anything is built or opened."""
     if cycles is not None:
@@ -60,6 +72,7 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
     and run the loop; writes the results into ``out`` (:func:`write_outputs`)."""
     v.choice("pil.precision", precision, ("double", "float"))
     check_options(cycles, timeout, silent_after)
+    check_builtin_model(scenario)
     need_tool(qemu, "qemu-system-arm")  # before building: fail fast
     out = Path(out)
     header = export_scenario(scenario, out / "target", source=scenario.name)["header"]

@@ -47,6 +47,11 @@ class HostPlant:
         self.kind = int(scenario.plant.kind)
         self.params = np.asarray(scenario.plant.params, dtype=float)
         self.x = np.array(scenario.plant.x0, dtype=float)
+        # a user plant (compiled or Python rhs, stepper, FMU) is stepped through its own
+        # Plant.derivative / Plant.advance (Python, the compiled loop's RK4 arithmetic)
+        self.user = scenario.plant if scenario.plant.impl is not None else None
+        if self.user is not None:
+            self.x = self.user.reset()
         self.dx = np.empty(self.x.shape[0])
         self.dt = float(scenario.controller.dt)
         self.n_sub = int(scenario.substeps)
@@ -62,16 +67,20 @@ class HostPlant:
         """Call every compiled function once on a scratch state, so that loading them does not
         delay the first cycle (a lockstep deadline, or a real-time tick)."""
         x, dx = self.x.copy(), self.dx.copy()
-        plant_derivative(self.kind, self.params, x, 0.0, 0.0, dx)
         measure(self.sensor, 0.0, 0.0)
         nominal(self.traj, 0.0)
         saturate(self.actuator, 0.0)
-        rk4_steps(self.kind, self.params, x, 0.0, 0.0, self.h, 1)
+        if self.user is None:
+            plant_derivative(self.kind, self.params, x, 0.0, 0.0, dx)
+            rk4_steps(self.kind, self.params, x, 0.0, 0.0, self.h, 1)
 
     def sample(self, k: int, t: float) -> tuple[float, float, float, float]:
         """Cycle ``k`` at instant ``t`` [s]: ``(y, q, dq, ddq)``, the sensor's sample of the
         position (noise and quantization) and the true position, velocity and acceleration."""
-        plant_derivative(self.kind, self.params, self.x, self.u_applied, t, self.dx)
+        if self.user is None:
+            plant_derivative(self.kind, self.params, self.x, self.u_applied, t, self.dx)
+        else:
+            self.dx[:] = self.user.derivative(t, self.x, self.u_applied)
         y = measure(self.sensor, self.x[0], self.noise[k])
         return y, float(self.x[0]), float(self.x[1]), float(self.dx[1])
 
@@ -87,7 +96,10 @@ class HostPlant:
     def period(self, t: float) -> None:
         """Advance one control period from ``t`` with the applied input held: ``n_sub`` RK4
         sub-steps of ``dt / n_sub``, exactly as the compiled loop's fixed cycle."""
-        rk4_steps(self.kind, self.params, self.x, self.u_applied, t, self.h, self.n_sub)
+        if self.user is None:
+            rk4_steps(self.kind, self.params, self.x, self.u_applied, t, self.h, self.n_sub)
+        else:
+            self.x = self.user.advance(self.x, self.u_applied, t, self.dt, self.n_sub)
 
     def advance(self, t0: float, t1: float) -> None:
         """Advance from ``t0`` to ``t1`` [s] with the applied input held: equal RK4 sub-steps
@@ -96,4 +108,7 @@ class HostPlant:
         if length <= 0.0:
             return
         m = max(int(math.ceil(length / self.h - 1e-9)), 1)
-        rk4_steps(self.kind, self.params, self.x, self.u_applied, t0, length / m, m)
+        if self.user is None:
+            rk4_steps(self.kind, self.params, self.x, self.u_applied, t0, length / m, m)
+        else:
+            self.x = self.user.advance(self.x, self.u_applied, t0, length, m)

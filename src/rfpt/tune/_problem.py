@@ -19,6 +19,7 @@ run by :func:`rfpt.analysis.response_slope_along_run`) and the fixed points ``x*
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from collections.abc import Mapping, Sequence
@@ -65,8 +66,9 @@ def draw_mismatch(plant: Plant, n: int, seed: int, spread: float) -> list[Plant]
     out = []
     for _ in range(n):
         f = rng.uniform(1.0 - spread, 1.0 + spread, plant.params.size)
-        out.append(Plant(plant.kind, plant.params * f, plant.x0.copy(), name=plant.name,
-                         info={**plant.info, "factors": f.tolist()}))
+        # replace keeps a user plant's implementation (and n_joints, parameter names)
+        out.append(dataclasses.replace(plant, params=plant.params * f, x0=plant.x0.copy(),
+                                       info={**plant.info, "factors": f.tolist()}))
     return out
 
 
