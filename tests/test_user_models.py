@@ -77,8 +77,8 @@ def test_smc_and_ctc_use_the_user_model(scenario, builtin):
             (rfpt.CTCConfig(), rfpt.CTCConfig(model=model))):
         ref = _run(builtin, ref_cfg)
         got = _run(builtin, usr_cfg)
-        assert np.isfinite(ref.data).all()
-        assert np.max(np.abs(got.data - ref.data)) <= 1e-12
+        assert np.isfinite(ref.q).all() and np.abs(ref.q).max() > 0.1
+        np.testing.assert_allclose(got.data, ref.data, rtol=0.0, atol=1e-12)
 
 
 def test_python_user_model_equals_builtin_to_rounding(builtin):
