@@ -20,6 +20,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
@@ -63,6 +64,43 @@ def _loop_args(duration: float | None = None):
                 np.zeros((0, N_FAULT_FIELDS)), 1.0e6, np.zeros((0, N_LOG)), 1,
                 np.zeros(N_METRICS))
     return sc, n_steps, make
+
+
+def vdp_inverse(ddq, dq, q, p):
+    """The built-in van der Pol model (eq. 31 inverted) written as a user's inverse."""
+    k, a, b1, b2, m = p[0], p[1], p[2], p[3], p[4]
+    return m * ddq + k * q - b1 * (a * a - q * q) * dq + b2 * dq
+
+
+def bench_user_model(repeats: int) -> dict:
+    """ns per control step of the van der Pol run with the built-in model and with the same
+    model as a user's compiled inverse (its specialized copy of the step and the loop),
+    interleaved, best of ``repeats``."""
+    import rfpt
+    from rfpt.sim import _kernel
+    from rfpt.sim._specialize import kernel_for
+
+    sc, n_steps, make = _loop_args()
+    model = rfpt.Model.from_function(vdp_inverse, params=sc.controller.model_params)
+    user_p = dataclasses.replace(sc.controller, model=model).pack()
+    loops = {"builtin": (_kernel.closed_loop, None),
+             "user": (kernel_for(sc.plant.kind, None, model.impl).closed_loop, user_p)}
+    finals, best = {}, dict.fromkeys(loops, np.inf)
+    for _ in range(repeats + 1):  # the first round compiles / loads the cache
+        for key, (loop, ctrl_p) in loops.items():
+            a = list(make())
+            if ctrl_p is not None:
+                a[4] = ctrl_p
+            t0 = time.perf_counter()
+            loop(*a)
+            best[key] = min(best[key], (time.perf_counter() - t0) / n_steps * 1e9) \
+                if key in finals else np.inf
+            finals[key] = a[2].copy()
+    return {"builtin_model_ns_per_step": best["builtin"],
+            "user_model_ns_per_step": best["user"],
+            "user_model_vs_builtin_ratio": best["user"] / best["builtin"],
+            "user_model_final_state_identical": bool(np.array_equal(finals["user"],
+                                                                    finals["builtin"]))}
 
 
 def bench_single(repeats: int) -> dict:
@@ -368,7 +406,7 @@ def main() -> int:
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
     ap.add_argument("--skip", nargs="*", default=[],
                     choices=["python", "c", "batch", "cold", "memory", "api", "app", "robots",
-                             "user"])
+                             "user", "model"])
     ap.add_argument("--mem-duration", type=float, default=1.0,
                     help="simulated seconds of each run of the 100,000-run sweep")
     args = ap.parse_args()
@@ -397,6 +435,12 @@ def main() -> int:
               f"returning {res['user_plant_returning_ns_per_step']:.1f}, Python "
               f"{res['python_plant_ns_per_step']:.0f} ns/step; final states identical: "
               f"{res['user_plant_final_state_identical']}", flush=True)
+    if "model" not in args.skip:
+        res.update(bench_user_model(5 if args.quick else 15))
+        print(f"user model: built-in {res['builtin_model_ns_per_step']:.1f}, compiled user "
+              f"inverse {res['user_model_ns_per_step']:.1f} ns/step "
+              f"({res['user_model_vs_builtin_ratio']:.3f}x); final states identical: "
+              f"{res['user_model_final_state_identical']}", flush=True)
     if "api" not in args.skip:
         res.update(bench_api())
         print(f"Controller.step: median {res['per_step_api_median_ns']:.0f} ns", flush=True)

@@ -261,3 +261,11 @@ def test_pil_refuses_a_user_model_in_one_line(scenario, tmp_path):
                                          r"rfpt pil") as info:
         run_pil(scenario, tmp_path)
     assert "\n" not in str(info.value)
+
+
+def test_export_fmu_refuses_a_user_model_in_one_line(scenario):
+    from rfpt.export._fmu import fmu_parameters
+
+    with pytest.raises(ValueError, match=r"^controller\.model must be a built-in model for "
+                                         r"rfpt export fmu"):
+        fmu_parameters(scenario.controller)

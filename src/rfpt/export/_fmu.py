@@ -140,6 +140,13 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
     binary is compiled with; ``lambda``, ``tau``, ``tau_acc`` are the config's (the binary holds
     the gains of eq. 7 and the compartment coefficients of eq. 22, 30 computed from them).
     """
+    from .._validate import ConfigError
+    from ..plants._model import Model
+
+    if isinstance(getattr(config, "model", None), Model):
+        raise ConfigError("controller.model", "a built-in model for rfpt export fmu (the FMU "
+                          "is built from the scenario alone, without C code for a user "
+                          "model)", config.model.name)
     p = packed_parameters(config)
     real = [FmuParameter("dt", float(p[P_DT]), "control period [s]"),
             FmuParameter("lambda", float(config.lambda_), "Lambda of eq. 14 [1/s]")]
