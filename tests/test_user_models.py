@@ -269,3 +269,13 @@ def test_export_fmu_refuses_a_user_model_in_one_line(scenario):
     with pytest.raises(ValueError, match=r"^controller\.model must be a built-in model for "
                                          r"rfpt export fmu"):
         fmu_parameters(scenario.controller)
+
+
+def test_model_pickles_by_reference_for_workers(scenario):
+    """Sweep workers get the model by reference to the user's file: the same compiled copy."""
+    import pickle
+
+    m = scenario.controller.model
+    back = pickle.loads(pickle.dumps(m))
+    assert back.identity() == m.identity() and back.impl.func is m.impl.func
+    np.testing.assert_array_equal(back.params, m.params)
