@@ -271,6 +271,12 @@ def test_export_fmu_refuses_a_user_model_in_one_line(scenario):
         fmu_parameters(scenario.controller)
 
 
+def test_sweep_axis_over_user_model_params(scenario):
+    s2 = scenario.with_overrides({"controller.model.params.k": 120.0})
+    assert s2.controller.model.params.tolist() == [120.0, 1.0, 1.0, 2.0, 1.0]
+    assert s2.controller.model.identity() == scenario.controller.model.identity()
+
+
 def test_model_pickles_by_reference_for_workers(scenario):
     """Sweep workers get the model by reference to the user's file: the same compiled copy."""
     import pickle
