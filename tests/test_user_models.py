@@ -285,3 +285,16 @@ def test_model_pickles_by_reference_for_workers(scenario):
     back = pickle.loads(pickle.dumps(m))
     assert back.identity() == m.identity() and back.impl.func is m.impl.func
     np.testing.assert_array_equal(back.params, m.params)
+
+
+def test_response_slope_uses_the_user_model(scenario, builtin):
+    """rfpt tune and rfpt analyze convergence evaluate the model along a run (eq. 16)."""
+    from rfpt.analysis._convergence import response_slope_along_run
+
+    sc = dataclasses.replace(builtin, duration=0.05)
+    res = rfpt.simulate(sc.plant, sc.controller, sc.trajectory, sc.duration, sensor=sc.sensor,
+                        seed=1, substeps=sc.substeps, log_every=1)
+    ref = response_slope_along_run(res, sc.plant, sc.controller)
+    got = response_slope_along_run(res, sc.plant, scenario.controller)
+    assert np.isfinite(ref[1:]).all()
+    np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0.0)

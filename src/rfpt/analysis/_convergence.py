@@ -89,6 +89,8 @@ def response_slope_along_run(result, plant, controller, actuator=None,
     p = controller.pack()
     kind = int(p[P_MODEL_KIND])
     mp = p[P_MODEL:P_MODEL + MAX_MODEL_PARAMS]
+    user = getattr(controller, "model", None)  # a user's rfpt.Model: its function, in Python
+    user_inverse = None if isinstance(user, str) else getattr(user, "impl", None)
     h = 1e-6 * float(controller.k_c) if step is None else float(step)
     u_min = -math.inf if actuator is None else actuator.u_min
     u_max = math.inf if actuator is None else actuator.u_max
@@ -98,7 +100,9 @@ def response_slope_along_run(result, plant, controller, actuator=None,
             strict=True)):
         acc = []
         for sgn in (1.0, -1.0):
-            u = inverse_model(kind, mp, x + sgn * h, dq_used, q_used)
+            u = user_inverse(x + sgn * h, dq_used, q_used, user.params) \
+                if user_inverse is not None else inverse_model(kind, mp, x + sgn * h, dq_used,
+                                                               q_used)
             u = min(max(u, u_min), u_max)
             acc.append(plant.derivative(t, np.array([q, dq]), u)[1])
         out[k] = (acc[0] - acc[1]) / (2 * h)
