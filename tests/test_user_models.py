@@ -129,6 +129,14 @@ def test_pendulum_example_model_loads():
     assert dx[1] == pytest.approx(2.0, rel=1e-12)
 
 
+def test_pendulum_example_user_plant_and_user_model_run(capsys, tmp_path):
+    """Both hooks specialized at once: the compiled pendulum rhs and its compiled inverse."""
+    assert main(["run", str(EXAMPLE / "pendulum_model.toml"), "--out", str(tmp_path)]) == 0
+    line = capsys.readouterr().out
+    err = float(line.split("steady-state max error ")[1].split(";")[0])
+    assert 0.0 < err < 0.01  # rad; the affine model of pendulum_rhs.toml: 0.002369
+
+
 def _bad_inverse_3(ddq, dq, q):
     return ddq
 
@@ -298,3 +306,13 @@ def test_response_slope_uses_the_user_model(scenario, builtin):
     got = response_slope_along_run(res, sc.plant, scenario.controller)
     assert np.isfinite(ref[1:]).all()
     np.testing.assert_allclose(got, ref, rtol=1e-12, atol=0.0)
+
+
+def test_rfpt_tune_runs_on_a_user_plant(tmp_path, capsys):
+    """`rfpt tune --robust` draws mismatched copies of the plant: a user plant keeps its
+    function (it used to be rebuilt by kind and fail)."""
+    out = tmp_path / "tune"
+    assert main(["tune", str(EXAMPLE / "pendulum_rhs.toml"), "--out", str(out), "--trials",
+                 "1", "--robust", "1", "--quiet", "--storage", "memory"]) == 0
+    doc = __import__("json").loads((out / "tune.json").read_text())
+    assert doc["n_trials"] == 1
