@@ -83,6 +83,18 @@ class Controller:
         self._kind, self._size = controller_kind(config)
         self._params = config.pack()
         self._state = np.zeros(self._size)
+        self._step = controller_step
+        self._applied = controller_applied
+        self._python_model = None
+        model = getattr(config, "model", None)
+        impl = getattr(model, "impl", None) if not isinstance(model, str) else None
+        if impl is not None:  # a user approximate model: its specialized step
+            from ..sim._specialize import model_dispatch, model_in_python
+
+            dispatch = model_dispatch(impl)
+            self._step = dispatch.controller_step
+            self._applied = dispatch.controller_applied
+            self._python_model = impl if model_in_python(impl) else None
 
     def reset(self) -> None:
         """Forget every past sample: the next :meth:`step` starts like the first one."""
@@ -118,9 +130,12 @@ class Controller:
             if self._kind != CONTROLLER_RFPT:
                 raise ConfigError("spacing", "given only to RFPT/CTC", spacing)
             self._params[P_SPACING] = number("spacing", spacing, gt=0.0)
-        return controller_step(self._kind, self._params, self._state, float(q), float(dq),
-                               float(ddq), float(q_nominal), float(dq_nominal),
-                               float(ddq_nominal))
+        if self._python_model is not None:
+            from ..plants import _pymodel
+
+            _pymodel.activate(self._python_model)
+        return self._step(self._kind, self._params, self._state, float(q), float(dq),
+                          float(ddq), float(q_nominal), float(dq_nominal), float(ddq_nominal))
 
     def applied(self, u_applied: float) -> None:
         """Tell the controller the input its actuator applied after the latest :meth:`step`.
@@ -130,7 +145,11 @@ class Controller:
         from the acceleration the approximate model maps ``u_applied`` to (saturation-aware
         deformation, docs/guards.md); otherwise, and for the baselines, nothing changes.
         """
-        controller_applied(self._kind, self._params, self._state, float(u_applied))
+        if self._python_model is not None:
+            from ..plants import _pymodel
+
+            _pymodel.activate(self._python_model)
+        self._applied(self._kind, self._params, self._state, float(u_applied))
 
     def start_from(self, u_now: float, q: float, dq: float, q_nominal: float,
                    dq_nominal: float = 0.0, ddq_nominal: float = 0.0, *,
@@ -155,6 +174,10 @@ class Controller:
         if self._kind != CONTROLLER_RFPT:
             raise ConfigError("controller", "an RFPT or CTC config for start_from",
                               type(self.config).__name__)
+        if self._python_model is not None or self._step is not controller_step:
+            raise ConfigError("controller.model", "a built-in model for start_from (it maps "
+                              "u_now to an acceleration through the model)",
+                              getattr(self.config.model, "name", self.config.model))
         args = {"u_now": u_now, "q": q, "dq": dq, "q_nominal": q_nominal,
                 "dq_nominal": dq_nominal, "ddq_nominal": ddq_nominal}
         if ddq is not None:
