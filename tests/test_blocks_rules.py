@@ -140,3 +140,13 @@ def test_noise_gain_constants():
     assert np.std(v) == pytest.approx(VELOCITY_NOISE_GAIN, rel=0.01)
     assert np.std(a) == pytest.approx(ACCELERATION_NOISE_GAIN, rel=0.01)
     assert math.isclose(VELOCITY_NOISE_GAIN, math.sqrt(26) / 2)
+
+
+def test_prescription_gains_that_overflow_are_a_one_line_error():
+    """Found by the scenario fuzzer: lambda_ = 1e300 overflowed lambda_**3 inside pack()."""
+    import pytest
+
+    from rfpt import RFPTConfig
+
+    with pytest.raises(ValueError, match=r"lambda_ must be small enough .* got 1e\+300"):
+        RFPTConfig(lambda_=1e300).pack()

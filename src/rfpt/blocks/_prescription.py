@@ -36,7 +36,14 @@ def prescription_gains(lambda_: float, order: int = 3) -> np.ndarray:
     For ``n = 3``: ``[3 Lambda, 3 Lambda^2, Lambda^3]``.
     """
     _check(lambda_, order)
-    return np.array([math.comb(order, l) * lambda_**l for l in range(1, order + 1)], dtype=float)
+    try:
+        gains = [math.comb(order, l) * float(lambda_)**l for l in range(1, order + 1)]
+    except OverflowError:
+        gains = [math.inf]
+    if not all(math.isfinite(g) for g in gains):  # e.g. lambda_ = 1e300 at order 3
+        raise ValueError(f"lambda_ must be small enough that the prescription gains "
+                         f"C(n, l) lambda_^l (eq. 7, n = {order}) are finite, got {lambda_!r}")
+    return np.array(gains, dtype=float)
 
 
 class PIDGains(NamedTuple):
