@@ -149,4 +149,4 @@ def test_prescription_gains_that_overflow_are_a_one_line_error():
     from rfpt import RFPTConfig
 
     with pytest.raises(ValueError, match=r"lambda_ must be small enough .* got 1e\+300"):
-        RFPTConfig(lambda_=1e300).pack()
+        RFPTConfig(lambda_=1e300)

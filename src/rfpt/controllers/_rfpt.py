@@ -272,6 +272,7 @@ class RFPTConfig:
         sign("b_c", self.b_c)
         choice("variant", self.variant, VARIANTS)
         integer("order", self.order, ge=1, le=MAX_ORDER)
+        prescription_gains(self.lambda_, self.order)  # finite gains (eq. 7), or a one-line error
         choice("discretization", self.discretization, ("exact", "euler"))
         choice("derivatives", self.derivatives, DERIVATIVE_SOURCES)
         check_model(self.model, self.model_params)

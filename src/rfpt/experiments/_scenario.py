@@ -58,6 +58,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from ..blocks import prescription_gains
 from ..controllers import ADRCConfig, CTCConfig, Guards, PIDConfig, RFPTConfig, SMCConfig
 from ..plants import KG_CM, RPM, MotorDatasheet, derive_motor_parameters, torsional_stiffness
 from ..plants._model import Model
@@ -343,12 +344,17 @@ def _model(t: Table) -> tuple[str | Model, dict[str, float]]:
 
 
 def _common_prescription(t: Table) -> dict[str, Any]:
-    return {
+    out = {
         "lambda_": t.number("lambda", min=0.0, min_exclusive=True),
         "order": t.integer("order", 3, min=1, max=5),
         "derivatives": t.choice("derivatives", ("backward_difference", "measured"),
                                 "backward_difference"),
     }
+    try:  # the gains C(n, l) lambda^l of eq. 7 must be finite (lambda = 1e300 is not)
+        prescription_gains(out["lambda_"], out["order"])
+    except ValueError as exc:
+        raise ScenarioError(f"{t._name('lambda')}: {exc}") from None
+    return out
 
 
 def _guards(t: Table) -> Guards:
