@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import shutil
 
 import numpy as np
@@ -52,8 +53,9 @@ class _Loop:
             rk4_step(self.plant.kind, self.plant.params, self.x, u, k * DT + j * h, h)
 
 
-def _pid_then_rfpt(cfg: RFPTConfig, n: int = 2300, switch: int = SWITCH, sigma: float = 0.0):
-    loop = _Loop(sigma)
+def _pid_then_rfpt(cfg: RFPTConfig, n: int = 2300, switch: int = SWITCH, sigma: float = 0.0,
+                   seed: int = 1):
+    loop = _Loop(sigma, seed)
     pid = Controller(PIDConfig(dt=DT))
     rfpt = Controller(cfg)
     u = np.empty(n)
@@ -65,7 +67,7 @@ def _pid_then_rfpt(cfg: RFPTConfig, n: int = 2300, switch: int = SWITCH, sigma: 
         elif k == switch:
             u_pid = pid.step(y, qn, dqn, ddqn)  # the other controller's output now
             u[k] = rfpt.start_from(u_pid, y, loop.velocity_estimate(), qn, dqn, ddqn,
-                                   ddq=loop.acceleration_estimate())
+                                   ddq=loop.acceleration_estimate(), u_prev=u[k - 1])
             assert u[k] == u_pid
         else:
             u[k] = rfpt.step(y, qn, dqn, ddqn)
@@ -74,12 +76,12 @@ def _pid_then_rfpt(cfg: RFPTConfig, n: int = 2300, switch: int = SWITCH, sigma: 
     return u, err
 
 
-# first RFPT cycles / the PID's max one-cycle change over the 100 cycles before the switch:
-# the time-aligned variant stays within it; the others correct the PID's larger tracking error
-# (0.033 m) at their own rate (eq. 14 with Lambda = 16), measured 1.8x (exact_delay) and 2.9x
-# (double_compartment, whose error rule also sees the compartment's 2 tau lag); a cold start
-# mid-motion jumps by 537 N = 980x.
-RATIO = {"double_compartment_aligned": 1.0, "exact_delay": 2.0, "double_compartment": 3.0}
+# first RFPT cycles / the PID's max one-cycle change over the 100 cycles before the switch,
+# measured 0.22 (exact_delay), 0.17 (double_compartment), 0.16 (aligned), 0.21 (lowpass_delay);
+# before the compartments started in their discrete ramp state and the deformation at the
+# outputs' rate (u_prev) it was 1.8, 2.9, 0.98, 20; a cold start mid-motion jumps 980x
+RATIO = dict.fromkeys(("exact_delay", "double_compartment", "double_compartment_aligned",
+                       "lowpass_delay"), 1.0)
 
 
 @pytest.mark.parametrize("variant", sorted(RATIO))
@@ -163,11 +165,64 @@ def test_start_from_rejects_bad_input():
         Controller(PIDConfig()).start_from(1.0, 0.0, 0.0, 0.0)
 
 
+@pytest.mark.parametrize("variant", ["exact_delay", "double_compartment_aligned"])
+def test_handover_continues_the_uninterrupted_run(variant):
+    """RFPT -> a fresh RFPT by start_from: the new controller continues what the running one
+    would have output, at every phase of the sine (a test of the reconstructed state alone:
+    the error rule sees the same errors, so nothing is left for eq. 14 to correct).
+
+    Measured max |u_new - u_running| over 30 cycles / one cycle's normal change, switches at
+    0.7, 1.1, 1.3, 1.7 s: exact_delay <= 0.21, aligned <= 0.69, double_compartment <= 0.94,
+    lowpass_delay <= 0.87; without ``u_prev`` (deformation started at rest) up to 5.6-5.9.
+    """
+    bound = {"exact_delay": 0.3, "double_compartment_aligned": 1.0}[variant]
+    for switch in (700, 1100, 1300, 1700):
+        loop = _Loop()
+        running, fresh = Controller(RFPTConfig(variant=variant)), Controller(RFPTConfig(
+            variant=variant))
+        ua: list[float] = []
+        for k in range(switch + 1):
+            y, qn, dqn, ddqn = loop.sample(k)
+            ua.append(running.step(y, qn, dqn, ddqn))
+            if k < switch:
+                loop.apply(k, ua[-1])
+        twin = copy.deepcopy(loop)  # the same plant, driven by the fresh controller from here
+        ub = [fresh.start_from(ua[-1], y, loop.velocity_estimate(), qn, dqn, ddqn,
+                               ddq=loop.acceleration_estimate(), u_prev=ua[-2])]
+        loop.apply(switch, ua[-1])
+        twin.apply(switch, ub[-1])
+        for k in range(switch + 1, switch + 30):
+            for plant, ctrl, us in ((loop, running, ua), (twin, fresh, ub)):
+                y, qn, dqn, ddqn = plant.sample(k)
+                us.append(ctrl.step(y, qn, dqn, ddqn))
+                plant.apply(k, us[-1])
+        normal = np.abs(np.diff(ua[switch - 100:])).max()
+        assert np.abs(np.array(ub) - ua[switch:]).max() <= bound * normal, switch
+
+
+@pytest.mark.parametrize("variant", ["exact_delay", "double_compartment"])
+def test_noisy_switch_adds_nothing_to_rfpt_own_change(variant):
+    """With sensor noise (sigma = 10 um) one cycle's change is the noise through eq. 32 and the
+    error rule; the switch adds no step on top: the first 5 RFPT cycles change no more than
+    1.25x RFPT's own max change over the 500 cycles after.  Measured over seeds 1-5: 0.34-0.57
+    (exact_delay), 0.47-1.10 (double_compartment; 1.10 is seed 4, a noise peak among the
+    first 5 cycles)."""
+    for seed in range(1, 6):
+        u, _ = _pid_then_rfpt(RFPTConfig(variant=variant), n=SWITCH + 600, sigma=1.0e-5,
+                              seed=seed)
+        du = np.abs(np.diff(u))
+        assert du[SWITCH:SWITCH + 5].max() <= 1.25 * du[SWITCH + 100:].max(), seed
+
+
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
-def test_c_start_from_and_set_params_are_python(tmp_path):
-    """rfpt_start_from and the bumpless rfpt_set_params in C: the same outputs, bit for bit."""
-    cfg = RFPTConfig()
-    new = RFPTConfig(lambda_=12.0, tau=2.0e-3, k_c=1.2e5, a_c=0.75e-5)
+@pytest.mark.parametrize("variant, with_prev", [
+    ("double_compartment", False), ("double_compartment", True), ("exact_delay", True),
+    ("double_compartment_aligned", True)])
+def test_c_start_from_and_set_params_are_python(tmp_path, variant, with_prev):
+    """rfpt_start_from (rfpt_start_from_prev with u_prev) and the bumpless rfpt_set_params in
+    C: the same outputs, bit for bit, for every variant the firmware has."""
+    cfg = RFPTConfig(variant=variant)
+    new = RFPTConfig(variant=variant, lambda_=12.0, tau=2.0e-3, k_c=1.2e5, a_c=0.75e-5)
     lib = HostController(build_host_library(export_c_header(cfg, tmp_path / HEADER_NAME),
                                             "double", tmp_path))
     outs = []
@@ -184,8 +239,9 @@ def test_c_start_from_and_set_params_are_python(tmp_path):
             elif k == 400:
                 u0 = pid.step(y, qn, dqn, ddqn)
                 v, a = loop.velocity_estimate(), loop.acceleration_estimate()
-                u = (lib.start_from(state, u0, y, v, a, qn, dqn, ddqn) if use_c
-                     else ctrl.start_from(u0, y, v, qn, dqn, ddqn, ddq=a))
+                u_prev = us[-1] if with_prev else None
+                u = (lib.start_from(state, u0, y, v, a, qn, dqn, ddqn, u_prev=u_prev) if use_c
+                     else ctrl.start_from(u0, y, v, qn, dqn, ddqn, ddq=a, u_prev=u_prev))
             else:
                 if k == 800:
                     if use_c:

@@ -177,6 +177,15 @@ int rfpt_host_start_from(void *state, double u_now, double q, double dq, double 
                            (RFPT_REAL)dq_nom, (RFPT_REAL)ddq_nom);
 }
 
+int rfpt_host_start_from_prev(void *state, double u_now, double u_prev, double q, double dq,
+                              double ddq, double q_nom, double dq_nom, double ddq_nom)
+{
+    rfpt_state_t *st = (rfpt_state_t *)state;
+    return rfpt_start_from_prev(st->armed != NULL ? st->armed : &params, st, (RFPT_REAL)u_now,
+                                (RFPT_REAL)u_prev, (RFPT_REAL)q, (RFPT_REAL)dq, (RFPT_REAL)ddq,
+                                (RFPT_REAL)q_nom, (RFPT_REAL)dq_nom, (RFPT_REAL)ddq_nom);
+}
+
 /* a second parameter block, filled from packed (Python P_*) doubles: the inverse of
  * rfpt_host_params; then rfpt_set_params onto it (one update per state at a time) */
 static rfpt_params_t updated;

@@ -217,13 +217,26 @@ typedef struct {
  * the other controller's output now, q the sample, dq a velocity estimate (eq. 32a on the last
  * three samples), ddq the realized acceleration (eq. 32b on the last four; NAN: the model's
  * acceleration for u_now).  RFPT starts at its fixed point: eq. 32 history = the motion at
- * (dq, ddq), compartments as a ramp leaves them, q_def = the model's acceleration for u_now,
- * the first integral making q_des = ddq.  Returns RFPT_OK (the output of this instant is
- * u_now), RFPT_ERR_NOT_ARMED or RFPT_ERR_INPUT (state untouched).
+ * (dq, ddq), compartments in the steady state of their discrete recursion under the ramps of
+ * their inputs, q_def = the model's acceleration for u_now, the first integral making
+ * q_des = ddq.  Returns RFPT_OK (the output of this instant is u_now), RFPT_ERR_NOT_ARMED or
+ * RFPT_ERR_INPUT (state untouched).  rfpt_start_from_prev with u_prev = NAN.
  */
 int rfpt_start_from(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now, RFPT_REAL q,
                     RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL q_nom, RFPT_REAL dq_nom,
                     RFPT_REAL ddq_nom);
+
+/*
+ * rfpt_start_from, also given the other controller's output of the previous cycle u_prev
+ * (NAN: unknown): the rate r of the model's acceleration the two outputs show sets the
+ * history's third derivative, the ramps of the (q_def, q_real) compartments, and the first
+ * integral so that q_des leads q_real by the mismatch at which eq. 15 moves q_def on by r dt
+ * per cycle -- RFPT continues at the outputs' rate instead of starting from rest (the
+ * bumpless switch of docs/guards.md).  Same status codes (u_prev = +-inf: RFPT_ERR_INPUT).
+ */
+int rfpt_start_from_prev(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now,
+                         RFPT_REAL u_prev, RFPT_REAL q, RFPT_REAL dq, RFPT_REAL ddq,
+                         RFPT_REAL q_nom, RFPT_REAL dq_nom, RFPT_REAL ddq_nom);
 
 /* RFPT_OK, or the first problem of the parameter block (enum rfpt_status); never reads past
  * the block. */

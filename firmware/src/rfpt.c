@@ -12,12 +12,14 @@
 
 #ifdef RFPT_USE_FLOAT
 #define RFPT_TANH tanhf
+#define RFPT_ATANH atanhf
 #define RFPT_FLOOR floorf
 #define RFPT_FABS fabsf
 #define RFPT_EXPM1 expm1f
 #define RFPT_EXP expf
 #else
 #define RFPT_TANH tanh
+#define RFPT_ATANH atanh
 #define RFPT_FLOOR floor
 #define RFPT_FABS fabs
 #define RFPT_EXPM1 expm1
@@ -136,6 +138,18 @@ static RFPT_REAL deformation(RFPT_REAL q_def_prev, RFPT_REAL q_real_prev, RFPT_R
     /* (q_def_prev + K_c) [1 + B_c tanh(A_c (q_real_prev - q_des))] - K_c, eq. 15 */
     return (q_def_prev + k_c) * (RFPT_C(1.0) + b_c * RFPT_TANH(a_c * (q_real_prev - q_des)))
            - k_c;
+}
+
+static RFPT_REAL deformation_mismatch(RFPT_REAL q_def_prev, RFPT_REAL q_def_next, RFPT_REAL k_c,
+                                      RFPT_REAL b_c, RFPT_REAL a_c)
+{
+    /* eq. 15 solved for q_des - q_real_prev: the mismatch that moves q_def_prev to q_def_next
+     * in one cycle, -artanh(((q_def_next + K_c) / (q_def_prev + K_c) - 1) / B_c) / A_c; NAN
+     * when one cycle cannot make that step */
+    RFPT_REAL x = ((q_def_next + k_c) / (q_def_prev + k_c) - RFPT_C(1.0)) / b_c;
+    if (!(RFPT_FABS(x) < RFPT_C(1.0)))
+        return (RFPT_REAL)NAN;
+    return -RFPT_ATANH(x) / a_c;
 }
 
 /* ---- eq. 3b/31/33: approximate inverse model (plants/_dispatch.py, plants/_vdp.py) ------ */
@@ -599,20 +613,30 @@ void rfpt_applied(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_applied)
 
 /* ---- bumpless start (controllers/_rfpt.py: rfpt_start_from) ----------------------------- */
 
-static RFPT_REAL motion_history(RFPT_REAL q, RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL dt, int i)
+static RFPT_REAL motion_history(RFPT_REAL q, RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL jerk,
+                                RFPT_REAL dt, int i)
 {
-    /* entry i (newest first) of the motion through q at dq, ddq: eq. 32 is exact on it */
+    /* entry i (newest first) of the motion through q whose eq. 32a/32b estimates are dq, ddq,
+     * with third derivative jerk (eq. 32a lags a cubic by dt^2 jerk / 3, eq. 32b is exact) */
     RFPT_REAL h = (RFPT_REAL)i * dt;
-    return q - h * dq + RFPT_C(0.5) * h * h * ddq;
+    RFPT_REAL v = dq + dt * dt * jerk / RFPT_C(3.0);
+    return q - h * v + RFPT_C(0.5) * h * h * ddq - h * h * h * jerk / RFPT_C(6.0);
 }
 
 static RFPT_REAL double_compartment_ramp(const rfpt_compartment_t *c, RFPT_REAL x[2],
-                                         RFPT_REAL u0, RFPT_REAL rate)
+                                         RFPT_REAL u0, RFPT_REAL rate, RFPT_REAL dt)
 {
-    /* the state under the ramp u0 + rate t: S_1 = tau u(t - tau), S_2 = tau u(t - 2 tau) */
-    RFPT_REAL tau = RFPT_C(1.0) / c->inv_tau;
-    x[0] = tau * (u0 - tau * rate);
-    x[1] = tau * (u0 - RFPT_C(2.0) * tau * rate);
+    /* the steady state of the discrete recursion (eq. 22) under the sampled ramp
+     * u0 + rate (j - k) dt, just after the input u0: x = D u0 - (I - Phi)^-1 Phi D rate dt,
+     * D = (I - Phi)^-1 Gamma; returns the output S_2 / tau (eq. 29) */
+    RFPT_REAL d0 = c->gamma0 / (RFPT_C(1.0) - c->phi00);
+    RFPT_REAL d1 = (c->gamma1 + c->phi10 * d0) / (RFPT_C(1.0) - c->phi11);
+    RFPT_REAL b0 = d0 * rate * dt;
+    RFPT_REAL b1 = d1 * rate * dt;
+    RFPT_REAL y0 = c->phi00 * b0 / (RFPT_C(1.0) - c->phi00);
+    RFPT_REAL y1 = (c->phi10 * b0 + c->phi11 * b1 + c->phi10 * y0) / (RFPT_C(1.0) - c->phi11);
+    x[0] = d0 * u0 - y0;
+    x[1] = d1 * u0 - y1;
     return x[1] * c->inv_tau;
 }
 
@@ -620,26 +644,30 @@ int rfpt_start_from(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now, RF
                     RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL q_nom, RFPT_REAL dq_nom,
                     RFPT_REAL ddq_nom)
 {
+    return rfpt_start_from_prev(p, s, u_now, (RFPT_REAL)NAN, q, dq, ddq, q_nom, dq_nom,
+                                ddq_nom);
+}
+
+int rfpt_start_from_prev(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now,
+                         RFPT_REAL u_prev, RFPT_REAL q, RFPT_REAL dq, RFPT_REAL ddq,
+                         RFPT_REAL q_nom, RFPT_REAL dq_nom, RFPT_REAL ddq_nom)
+{
     rfpt_core_t *c;
     int i, real_known, filtered, filter_q, filter_dq;
     RFPT_REAL rate, q_used, dq_used, q_ref, dq_ref, q_lag, dq_lag, qn_lag, dqn_lag;
-    RFPT_REAL ddq0, real, e, de, ddq_des;
+    RFPT_REAL ddq0, real, r_def, def_next, real_next, m, target, e, de, ddq_des;
     if (p == NULL || s == NULL)
         return RFPT_ERR_NULL;
     if (s->armed != p)
         return RFPT_ERR_NOT_ARMED;
-    if (!(isfinite(u_now) && isfinite(q) && isfinite(dq) && !isinf(ddq) && isfinite(q_nom)
-          && isfinite(dq_nom) && isfinite(ddq_nom)))
+    if (!(isfinite(u_now) && !isinf(u_prev) && isfinite(q) && isfinite(dq) && !isinf(ddq)
+          && isfinite(q_nom) && isfinite(dq_nom) && isfinite(ddq_nom)))
         return RFPT_ERR_INPUT;
     c = &s->core;
     memset(c, 0, sizeof *c);
     memset(&s->diag, 0, sizeof s->diag);
     real_known = isfinite(ddq);
     rate = real_known ? ddq : RFPT_C(0.0);
-    for (i = 0; i < RFPT_HISTORY; ++i)
-        c->hist[i] = motion_history(q, dq, rate, p->dt, i);
-    for (i = 0; i < RFPT_HISTORY - 1; ++i)
-        c->hist_dt[i] = p->dt;
     filtered = p->variant != RFPT_VARIANT_EXACT_DELAY;
     filter_q = filtered && p->filter_position != 0;
     filter_dq = filtered && p->filter_velocity != 0;
@@ -647,35 +675,60 @@ int rfpt_start_from(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now, RF
     dq_used = dq;
     q_ref = q_nom;
     dq_ref = dq_nom;
-    /* mid-motion: the compartments as they are after following the ramp for a while */
-    q_lag = double_compartment_ramp(&p->filter_qv, c->f_q, q, dq);
-    dq_lag = double_compartment_ramp(&p->filter_qv, c->f_dq, dq, rate);
-    qn_lag = double_compartment_ramp(&p->filter_qv, c->f_qn, q_nom, dq_nom);
-    dqn_lag = double_compartment_ramp(&p->filter_qv, c->f_dqn, dq_nom, ddq_nom);
-    if (filter_q)
-        q_used = q_lag;
-    if (filter_dq)
-        dq_used = dq_lag;
+    /* mid-motion: every compartment as it is after following its input's ramp for a while */
+    q_lag = double_compartment_ramp(&p->filter_qv, c->f_q, q, dq, p->dt);
+    dq_lag = double_compartment_ramp(&p->filter_qv, c->f_dq, dq, rate, p->dt);
+    qn_lag = double_compartment_ramp(&p->filter_qv, c->f_qn, q_nom, dq_nom, p->dt);
+    dqn_lag = double_compartment_ramp(&p->filter_qv, c->f_dqn, dq_nom, ddq_nom, p->dt);
     if (p->variant == RFPT_VARIANT_DOUBLE_COMPARTMENT_ALIGNED) {
         if (filter_q)
             q_ref = qn_lag;
         if (filter_dq)
             dq_ref = dqn_lag;
     }
+    if (filter_q)
+        q_used = q_lag;
+    if (filter_dq)
+        dq_used = dq_lag;
     s->diag.q_used = q_used;
     s->diag.dq_used = dq_used;
     /* q_def: the acceleration the model maps u_now to (eq. 3b inverted) */
     ddq0 = model_acceleration(p, u_now, dq_used, q_used, RFPT_C(0.0));
     real = real_known ? ddq : ddq0;
+    /* the rate of q_def the other controller's outputs show (one cycle back along the ramps) */
+    r_def = RFPT_C(0.0);
+    if (isfinite(u_prev)) {
+        r_def = (ddq0 - model_acceleration(p, u_prev, dq_used - p->dt * rate,
+                                           q_used - p->dt * dq, RFPT_C(0.0))) / p->dt;
+        if (!isfinite(r_def))
+            r_def = RFPT_C(0.0);
+    }
+    for (i = 0; i < RFPT_HISTORY; ++i)
+        c->hist[i] = motion_history(q, dq, rate, r_def, p->dt, i);
+    for (i = 0; i < RFPT_HISTORY - 1; ++i)
+        c->hist_dt[i] = p->dt;
+    /* the pair as the next cycle's deformation will see it, and the pair filters' state */
+    def_next = ddq0;
+    real_next = real + p->dt * r_def;
+    if (filtered) {
+        def_next = double_compartment_ramp(&p->filter_acc, c->f_def, ddq0, r_def, p->dt);
+        real_next = double_compartment_ramp(&p->filter_acc, c->f_real, real_next, r_def, p->dt);
+        double_compartment_ramp(&p->filter_acc, c->f_def, ddq0 - p->dt * r_def, r_def, p->dt);
+        double_compartment_ramp(&p->filter_acc, c->f_real, real, r_def, p->dt);
+    }
+    /* the desired acceleration at which eq. 15 advances q_def by r dt next cycle, one cycle
+     * back (it changes at the realized acceleration's rate) */
+    m = deformation_mismatch(def_next, ddq0 + p->dt * r_def, p->k_c, p->b_c, p->a_c);
+    if (!isfinite(m))
+        m = RFPT_C(0.0);
+    target = real_next + m - p->dt * r_def;
     e = q_ref - q_used;
     de = dq_ref - dq_used;
     ddq_des = desired_acceleration(ddq_nom, de, e, c->integrals, p->gains, p->order);
-    if (p->order >= 3) { /* the integral makes q_des the realized acceleration: a fixed point */
-        c->integrals[0] = (real - ddq_des) / p->gains[2];
+    if (p->order >= 3) { /* the first integral absorbs the difference (back-calculation) */
+        c->integrals[0] = (target - ddq_des) / p->gains[2];
         ddq_des = desired_acceleration(ddq_nom, de, e, c->integrals, p->gains, p->order);
     }
-    double_compartment_rest(&p->filter_acc, c->f_def, ddq0);
-    double_compartment_rest(&p->filter_acc, c->f_real, real);
     c->started = 1;
     c->u_last = u_now;
     c->def_prev = ddq0;

@@ -14,6 +14,7 @@ from ._compartment import (
 from ._deformation import (
     contraction_factor_at_fixed_point,
     deformation,
+    deformation_mismatch,
     deformation_slope,
     false_fixed_point,
     iterate_deformation,
@@ -54,6 +55,7 @@ __all__ = [
     "compartment_steady_state",
     "contraction_factor_at_fixed_point",
     "deformation",
+    "deformation_mismatch",
     "deformation_slope",
     "delay_line_state",
     "delay_line_step",

@@ -25,6 +25,22 @@ def deformation(q_def_prev: float, q_real_prev: float, q_des: float, k_c: float,
 
 
 @njit(cache=True, error_model="numpy")
+def deformation_mismatch(q_def_prev: float, q_def_next: float, k_c: float, b_c: float,
+                         a_c: float) -> float:
+    """Eq. 15 solved for the mismatch: the ``q_des - q_real_prev`` at which the deformation
+    moves from ``q_def_prev`` to ``q_def_next`` in one cycle,
+    ``-artanh(((q_def_next + K_c) / (q_def_prev + K_c) - 1) / B_c) / A_c``.
+
+    Zero for ``q_def_next == q_def_prev`` (the fixed point); not finite when one cycle cannot
+    make that step (``|artanh| argument >= 1``, or ``q_def_prev = -K_c``).
+    """
+    x = ((q_def_next + k_c) / (q_def_prev + k_c) - 1.0) / b_c
+    if not abs(x) < 1.0:
+        return math.nan
+    return -math.atanh(x) / a_c
+
+
+@njit(cache=True, error_model="numpy")
 def deformation_slope(q_def_prev: float, q_real_prev: float, q_des: float, response_slope: float,
                       k_c: float, b_c: float, a_c: float) -> float:
     """Derivative ``G'`` of the iteration with respect to ``q_def_prev``, eq. 21.

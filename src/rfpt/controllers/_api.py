@@ -153,18 +153,22 @@ class Controller:
 
     def start_from(self, u_now: float, q: float, dq: float, q_nominal: float,
                    dq_nominal: float = 0.0, ddq_nominal: float = 0.0, *,
-                   ddq: float | None = None) -> float:
+                   ddq: float | None = None, u_prev: float | None = None) -> float:
         """Take over mid-motion from another controller without a jump (bumpless start).
 
         Call it at the switch instant instead of :meth:`step`, with the other controller's
         output ``u_now`` of that instant, the sampled position ``q`` and a velocity estimate
         ``dq`` (e.g. eq. 32a on the last three samples) and, if known, the realized
         acceleration ``ddq`` (eq. 32b on the last four; ``None``: the approximate model's for
-        ``u_now``); :meth:`step` continues from the next cycle.  RFPT starts at its fixed
-        point: its eq. 32 history is the motion at ``dq``, the compartments are at rest,
-        ``q_def`` is the acceleration the approximate model maps ``u_now`` to, and the error
-        integral makes the desired acceleration equal to the realized one (docs/guards.md,
-        "Bumpless start").  Returns ``u_now``.
+        ``u_now``) and the other controller's output of the previous cycle ``u_prev`` (``None``:
+        unknown); :meth:`step` continues from the next cycle.  RFPT starts where its own run
+        along this motion would be: its eq. 32 history is the motion at (``dq``, ``ddq``), the
+        compartments are in their steady state under the ramps of their inputs, ``q_def`` is
+        the acceleration the approximate model maps ``u_now`` to, and the error integral
+        makes the desired acceleration the one at which eq. 15 moves ``q_def`` on at the rate
+        the outputs ``u_prev``, ``u_now`` show (without ``u_prev``: the fixed point, the
+        desired acceleration equal to the realized one; docs/guards.md, "Bumpless start").
+        Returns ``u_now``.
 
         Raises
         ------
@@ -182,11 +186,14 @@ class Controller:
                 "dq_nominal": dq_nominal, "ddq_nominal": ddq_nominal}
         if ddq is not None:
             args["ddq"] = ddq
+        if u_prev is not None:
+            args["u_prev"] = u_prev
         for name, v in args.items():
             number(name, v)
         return rfpt_start_from(self._params, self._state, float(u_now), float(q), float(dq),
                                math.nan if ddq is None else float(ddq), float(q_nominal),
-                               float(dq_nominal), float(ddq_nominal))
+                               float(dq_nominal), float(ddq_nominal),
+                               math.nan if u_prev is None else float(u_prev))
 
     def update(self, **changes: Any) -> None:
         """Change parameters at run time without a jump in the output.

@@ -45,6 +45,7 @@ from ..blocks import (
     MAX_ORDER,
     compartment_chain_step,
     deformation,
+    deformation_mismatch,
     delay_line_step,
     desired_acceleration_at,
     discretize_compartments,
@@ -606,72 +607,112 @@ def rfpt_applied(p: np.ndarray, s: np.ndarray, u_applied: float) -> None:
 
 @njit(cache=True, error_model="numpy")
 def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: float, q: float, dq: float,
-                    ddq: float, q_nom: float, dq_nom: float, ddq_nom: float) -> float:
+                    ddq: float, q_nom: float, dq_nom: float, ddq_nom: float,
+                    u_prev: float) -> float:
     """Bumpless start (issue 13 item 6): the state of a controller that has been running and
     output ``u_now`` at this instant (switching from another controller mid-motion).
 
-    The eq. 32 history is the motion through ``q`` at velocity ``dq`` and acceleration ``ddq``
-    (:func:`motion_history`), the compartments on position and velocity in the state a ramp
-    leaves them in (:func:`_ramp`; the low-passes of ``lowpass_delay``: at rest), the ones on
-    the acceleration pair at rest, the previous
-    deformed acceleration ``q_def`` the one the approximate model maps ``u_now`` to
-    (:func:`applied_deformation`, eq. 3b inverted), the realized acceleration ``ddq`` (an
-    estimate of what the plant does now, e.g. eq. 32b; NaN: assume the model is right, ``ddq =
-    q_def``), and the first error integral chosen so that the desired acceleration (eq. 14)
-    equals ``ddq`` (order >= 3; lower orders have no integral): RFPT starts at its fixed point
-    (eq. 15 leaves ``q_def`` unchanged when the realized acceleration is the desired one), so
-    its next output differs from ``u_now`` by about one cycle's change.  Returns ``u_now``.
+    Every part of the state is put where RFPT's own run along the present motion would have
+    left it (docs/guards.md, "Bumpless start"):
+
+    - the eq. 32 history is the motion through ``q`` whose eq. 32a/32b estimates are ``dq``
+      and ``ddq``, changing its acceleration at the rate ``r`` (below; :func:`motion_history`);
+    - every compartment (low-pass and delay line of ``lowpass_delay``) is in the steady state
+      of its own discrete recursion under the ramp of its input (:func:`_ramp`,
+      :func:`_lowpass_delay_ramp`): position at ``dq``, velocity at ``ddq``, the nominal
+      ones at ``dq_nom``, ``ddq_nom``, the (deformed, realized) acceleration pair at the rate
+      ``r`` of the model's acceleration of the output (below);
+    - the previous deformed acceleration ``q_def`` is the one the approximate model maps
+      ``u_now`` to (:func:`applied_deformation`, eq. 3b inverted), so the output of the
+      instant is ``u_now``;
+    - the realized acceleration is ``ddq`` (an estimate of what the plant does now, e.g. eq.
+      32b; NaN: assume the model is right, ``ddq = q_def``);
+    - ``r`` is the rate of ``q_def`` the other controller's outputs show:
+      ``(q_def - q_def(u_prev)) / dt`` with ``q_def(u_prev)`` the model's acceleration of its
+      previous output ``u_prev`` one cycle back along the motion (NaN: unknown, ``r = 0``); the
+      realized acceleration is taken to change at the same rate;
+    - the first error integral (order >= 3; lower orders have none) makes the desired
+      acceleration (eq. 14) ``q_real + m``, where ``m`` is the standing mismatch at which eq. 15
+      advances ``q_def`` by ``r dt`` in the next cycle (:func:`rfpt.blocks.deformation_mismatch`;
+      ``m = 0`` for ``r = 0``: the fixed point).  The deformation then continues at the
+      output's rate instead of starting from rest, and the next outputs differ from ``u_now``
+      by about one cycle's change.
+
+    Returns ``u_now``.
     """
     variant = int(p[P_VARIANT])
     order = int(p[P_ORDER])
     dt = p[P_DT]
+    lowpass = variant == VARIANT_LOWPASS_DELAY
     s[:] = 0.0
     real_known = math.isfinite(ddq)
     rate = ddq if real_known else 0.0
-    for i in range(HISTORY):
-        s[S_HIST + i] = motion_history(q, dq, rate, dt, i)
-    for i in range(HISTORY - 1):
-        s[S_HIST_DT + i] = dt
     filter_q = variant != VARIANT_EXACT_DELAY and p[P_FILTER_POSITION] != 0.0
     filter_dq = variant != VARIANT_EXACT_DELAY and p[P_FILTER_VELOCITY] != 0.0
     q_used = q
     dq_used = dq
     q_ref = q_nom
     dq_ref = dq_nom
-    if variant == VARIANT_LOWPASS_DELAY:
-        _lowpass_delay_rest(p, P_LOWPASS_QV, s, S_F_Q, S_DELAY_Q, q)
-        _lowpass_delay_rest(p, P_LOWPASS_QV, s, S_F_DQ, S_DELAY_DQ, dq)
+    # mid-motion: every compartment as it is after following its input's ramp for a while
+    if lowpass:
+        q_lag = _lowpass_delay_ramp(p, P_LOWPASS_QV, s, S_F_Q, S_DELAY_Q, q, dq)
+        dq_lag = _lowpass_delay_ramp(p, P_LOWPASS_QV, s, S_F_DQ, S_DELAY_DQ, dq, rate)
     else:
-        # mid-motion: the compartments as they are after following the ramp for a while
         q_lag = _ramp(p, P_FILTER_QV, s, S_F_Q, q, dq)
         dq_lag = _ramp(p, P_FILTER_QV, s, S_F_DQ, dq, rate)
         qn_lag = _ramp(p, P_FILTER_QV, s, S_F_QN, q_nom, dq_nom)
         dqn_lag = _ramp(p, P_FILTER_QV, s, S_F_DQN, dq_nom, ddq_nom)
-        if filter_q:
-            q_used = q_lag
-        if filter_dq:
-            dq_used = dq_lag
         if variant == VARIANT_DOUBLE_COMPARTMENT_ALIGNED:
             if filter_q:
                 q_ref = qn_lag
             if filter_dq:
                 dq_ref = dqn_lag
+    if filter_q:
+        q_used = q_lag
+    if filter_dq:
+        dq_used = dq_lag
     s[D_Q_USED] = q_used
     s[D_DQ_USED] = dq_used
     ddq0 = applied_deformation(p, s, u_now)
     real = ddq if real_known else ddq0
+    # the rate of q_def the other controller's outputs show (one cycle back along the ramps)
+    r_def = 0.0
+    if math.isfinite(u_prev):
+        ddq_prev = model_acceleration_at(int(p[P_MODEL_KIND]), p, P_MODEL, u_prev,
+                                         dq_used - dt * rate, q_used - dt * dq)
+        r_def = (ddq0 - ddq_prev) / dt
+        if not math.isfinite(r_def):
+            r_def = 0.0
+    for i in range(HISTORY):
+        s[S_HIST + i] = motion_history(q, dq, rate, r_def, dt, i)
+    for i in range(HISTORY - 1):
+        s[S_HIST_DT + i] = dt
+    # the pair as the next cycle's deformation will see it, and the pair filters' state
+    def_next = ddq0
+    real_next = real + dt * r_def
+    if lowpass:
+        def_next = _lowpass_delay_ramp(p, P_LOWPASS_ACC, s, S_F_DEF, S_DELAY_DEF, ddq0, r_def)
+        real_next = _lowpass_delay_ramp(p, P_LOWPASS_ACC, s, S_F_REAL, S_DELAY_REAL,
+                                        real_next, r_def)
+        _lowpass_delay_ramp(p, P_LOWPASS_ACC, s, S_F_DEF, S_DELAY_DEF, ddq0 - dt * r_def, r_def)
+        _lowpass_delay_ramp(p, P_LOWPASS_ACC, s, S_F_REAL, S_DELAY_REAL, real, r_def)
+    elif variant != VARIANT_EXACT_DELAY:
+        def_next = _ramp(p, P_FILTER_ACC, s, S_F_DEF, ddq0, r_def)
+        real_next = _ramp(p, P_FILTER_ACC, s, S_F_REAL, real_next, r_def)
+        _ramp(p, P_FILTER_ACC, s, S_F_DEF, ddq0 - dt * r_def, r_def)
+        _ramp(p, P_FILTER_ACC, s, S_F_REAL, real, r_def)
+    # the desired acceleration at which eq. 15 advances q_def by r dt next cycle, one cycle
+    # back (it changes at the realized acceleration's rate)
+    m = deformation_mismatch(def_next, ddq0 + dt * r_def, p[P_K_C], p[P_B_C], p[P_A_C])
+    if not math.isfinite(m):
+        m = 0.0
+    target = real_next + m - dt * r_def
     e = q_ref - q_used
     de = dq_ref - dq_used
     ddq_des = desired_acceleration_at(ddq_nom, de, e, s, S_INTEGRALS, p, P_GAINS, order)
     if order >= 3:
-        s[S_INTEGRALS] = (real - ddq_des) / p[P_GAINS + 2]
+        s[S_INTEGRALS] = (target - ddq_des) / p[P_GAINS + 2]
         ddq_des = desired_acceleration_at(ddq_nom, de, e, s, S_INTEGRALS, p, P_GAINS, order)
-    if variant == VARIANT_LOWPASS_DELAY:
-        _lowpass_delay_rest(p, P_LOWPASS_ACC, s, S_F_DEF, S_DELAY_DEF, ddq0)
-        _lowpass_delay_rest(p, P_LOWPASS_ACC, s, S_F_REAL, S_DELAY_REAL, real)
-    else:
-        _rest(p, P_FILTER_ACC, s, S_F_DEF, ddq0)
-        _rest(p, P_FILTER_ACC, s, S_F_REAL, real)
     s[S_STARTED] = 1.0
     s[S_U_LAST] = u_now
     s[S_DEF_PREV] = ddq0
@@ -689,24 +730,61 @@ def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: float, q: float, dq: fl
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def motion_history(q: float, dq: float, ddq: float, dt: float, i: int) -> float:
-    """Entry ``i`` (newest first) of the eq. 32 history of a motion through ``q`` at velocity
-    ``dq`` and acceleration ``ddq``: ``q - i dt dq + (i dt)^2 ddq / 2``, on which eq. 32a/32b
-    are exact (they are exact on quadratics), so a bumpless start has no estimation
-    transient."""
+def motion_history(q: float, dq: float, ddq: float, jerk: float, dt: float, i: int) -> float:
+    """Entry ``i`` (newest first) of the eq. 32 history of a motion through ``q`` whose eq. 32a
+    and 32b estimates are ``dq`` and ``ddq``, with third derivative ``jerk`` [units/s^3]:
+    ``q - h v + h^2 ddq / 2 - h^3 jerk / 6`` at ``h = i dt``, where ``v = dq + dt^2 jerk / 3``
+    (eq. 32a lags a cubic by ``dt^2 jerk / 3``; eq. 32b is exact on cubics).  Eq. 32 on it
+    gives back ``dq`` and ``ddq``, and the estimates of the next cycles continue the motion
+    instead of bending it to a parabola."""
     h = float(i) * dt
-    return q - h * dq + 0.5 * h * h * ddq
+    v = dq + dt * dt * jerk / 3.0
+    return q - h * v + 0.5 * h * h * ddq - h * h * h * jerk / 6.0
 
 
 @njit(cache=True, error_model="numpy")
 def _ramp(p: np.ndarray, off: int, s: np.ndarray, soff: int, u0: float, rate: float) -> float:
-    """Put a double compartment in the state it reaches under the ramp ``u0 + rate t`` (the
-    steady lag of eq. 22: ``S_1 = tau u(t - tau)``, ``S_2 = tau u(t - 2 tau)``); returns its
-    output ``S_2 / tau`` (eq. 29)."""
-    tau = 1.0 / p[off + 5]
-    s[soff] = tau * (u0 - tau * rate)
-    s[soff + 1] = tau * (u0 - 2.0 * tau * rate)
+    """Put a double compartment in the steady state of its discrete recursion (eq. 22 as
+    discretized, ``x+ = Phi x + Gamma u``) under the sampled ramp ``u_j = u0 + rate (j - k)
+    dt``, just after the input ``u_k = u0``; returns its output ``S_2 / tau`` (eq. 29).
+
+    The steady state is ``x_j = A + (j - k) B`` with ``B = D rate dt`` (``D = (I - Phi)^-1
+    Gamma``, the recursion's own gain, ``tau`` each) and ``A = D u0 - (I - Phi)^-1 Phi B``:
+    the lag of the discrete recursion, not the continuous ``tau`` per compartment (at ``dt =
+    tau`` the exact discretization lags ``0.58 dt`` and ``1.50 dt``, not ``dt`` and
+    ``2 dt``)."""
+    phi00 = p[off]
+    phi10 = p[off + 1]
+    phi11 = p[off + 2]
+    d0 = p[off + 3] / (1.0 - phi00)
+    d1 = (p[off + 4] + phi10 * d0) / (1.0 - phi11)
+    b0 = d0 * rate * p[P_DT]
+    b1 = d1 * rate * p[P_DT]
+    y0 = phi00 * b0 / (1.0 - phi00)
+    y1 = (phi10 * b0 + phi11 * b1 + phi10 * y0) / (1.0 - phi11)
+    s[soff] = d0 * u0 - y0
+    s[soff + 1] = d1 * u0 - y1
     return s[soff + 1] * p[off + 5]
+
+
+@njit(cache=True, error_model="numpy")
+def _lowpass_delay_ramp(p: np.ndarray, off: int, s: np.ndarray, soff: int, doff: int,
+                        u0: float, rate: float) -> float:
+    """The low-pass (one compartment, eq. 22a) and delay line of ``lowpass_delay`` in the
+    steady state of the sampled ramp ``u0 + rate (j - k) dt`` just after its input ``u0``
+    (as :func:`_ramp`); returns the delay line's output of that instant."""
+    phi = p[off]
+    d = p[off + 1] / (1.0 - phi)
+    b = d * rate * p[P_DT]
+    s[soff] = d * u0 - phi * b / (1.0 - phi)
+    y = s[soff] * p[off + 2]  # the low-pass output now; it rises by b / tau per cycle
+    step = b * p[off + 2]
+    n = int(p[P_DELAY])
+    for i in range(n):  # oldest first: entry i entered n - 1 - i cycles ago
+        s[doff + i] = y - float(n - 1 - i) * step
+    s[doff + n] = 0.0
+    return y - float(n) * step
+
 
 
 @njit(cache=True, error_model="numpy", inline="always")

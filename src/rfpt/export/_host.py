@@ -142,6 +142,8 @@ class HostController:
         lib.rfpt_host_applied.restype = None
         lib.rfpt_host_start_from.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 7
         lib.rfpt_host_start_from.restype = ctypes.c_int
+        lib.rfpt_host_start_from_prev.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 8
+        lib.rfpt_host_start_from_prev.restype = ctypes.c_int
         lib.rfpt_host_set_params_packed.argtypes = [ctypes.c_void_p, _D]
         lib.rfpt_host_set_params_packed.restype = ctypes.c_int
         lib.rfpt_host_step_timed.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 7
@@ -199,17 +201,25 @@ class HostController:
         self._lib.rfpt_host_applied(state, float(u_applied))
 
     def start_from(self, state: ctypes.Array, u_now: float, q: float, dq: float, ddq: float,
-                   q_nominal: float, dq_nominal: float = 0.0, ddq_nominal: float = 0.0) -> float:
-        """``rfpt_start_from`` (bumpless start); returns ``u_now``, the output of this instant.
+                   q_nominal: float, dq_nominal: float = 0.0, ddq_nominal: float = 0.0,
+                   u_prev: float | None = None) -> float:
+        """``rfpt_start_from`` (bumpless start; with the other controller's previous output
+        ``u_prev``: ``rfpt_start_from_prev``); returns ``u_now``, the output of this instant.
 
         Raises
         ------
         ValueError
             The status is not ``RFPT_OK`` (a non-finite argument, an unarmed state).
         """
-        rc = self._lib.rfpt_host_start_from(state, float(u_now), float(q), float(dq),
-                                            float(ddq), float(q_nominal), float(dq_nominal),
-                                            float(ddq_nominal))
+        if u_prev is None:
+            rc = self._lib.rfpt_host_start_from(state, float(u_now), float(q), float(dq),
+                                                float(ddq), float(q_nominal), float(dq_nominal),
+                                                float(ddq_nominal))
+        else:
+            rc = self._lib.rfpt_host_start_from_prev(state, float(u_now), float(u_prev),
+                                                     float(q), float(dq), float(ddq),
+                                                     float(q_nominal), float(dq_nominal),
+                                                     float(ddq_nominal))
         if rc != 0:
             raise ValueError(f"rfpt_start_from: status {rc}")
         return float(u_now)
