@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from rfpt import Controller, RFPTConfig
+from rfpt.blocks import deformation, deformation_mismatch
 from rfpt.controllers import PIDConfig
 from rfpt.export import HEADER_NAME, HostController, build_host_library, export_c_header
 from rfpt.plants import PLANT_STATE_SIZE, plant_derivative, rk4_step
@@ -158,7 +159,20 @@ def test_update_is_validated():
     assert ctrl.config.lambda_ == 12.0  # a rejected update changes nothing
 
 
+def test_deformation_mismatch_inverts_eq_15():
+    """The mismatch start_from puts between q_des and q_real moves q_def by the asked step."""
+    k_c, b_c, a_c = 1.0e5, -1.0, 0.9e-5
+    for q_def, step, real in ((-103.9, 1.1, -102.8), (140.0, -0.4, 141.0), (5.0, 0.0, 3.0)):
+        m = deformation_mismatch(q_def, q_def + step, k_c, b_c, a_c)
+        assert deformation(q_def, real, real + m, k_c, b_c, a_c) == pytest.approx(
+            q_def + step, abs=1e-9)
+    assert np.isnan(deformation_mismatch(-1.0e5, 1.0, k_c, b_c, a_c))  # the false fixed point
+    assert np.isnan(deformation_mismatch(0.0, 3.0e5, k_c, b_c, a_c))  # beyond one cycle
+
+
 def test_start_from_rejects_bad_input():
+    with pytest.raises(ValueError, match="u_prev"):
+        Controller(RFPTConfig()).start_from(1.0, 0.0, 0.0, 0.0, u_prev=float("inf"))
     with pytest.raises(ValueError, match="u_now"):
         Controller(RFPTConfig()).start_from(float("nan"), 0.0, 0.0, 0.0)
     with pytest.raises(ValueError, match="controller"):
