@@ -73,6 +73,11 @@ typedef double RFPT_REAL;
 #define RFPT_MAX_ORDER 5   /* largest prescription order (eq. 7) */
 #define RFPT_MAX_MODEL_PARAMS 5
 #define RFPT_MAX_SUBSTITUTED 5 /* consecutive non-finite samples bridged by extrapolation */
+/* a model_fn hook's inverse solved for the acceleration (rfpt_applied, rfpt_start_from):
+ * at most this many secant steps, until the model's input is within the tolerance times
+ * 1 + |u| of u (controllers/_rfpt.py MODEL_INVERSION_*) */
+#define RFPT_MODEL_INVERSION_ITERATIONS 20
+#define RFPT_MODEL_INVERSION_TOLERANCE RFPT_C(1.0e-9)
 
 /* Feedback treatments (rfpt.controllers._rfpt.VARIANTS). */
 enum rfpt_variant {
@@ -220,7 +225,8 @@ typedef struct {
  * (dq, ddq), compartments in the steady state of their discrete recursion under the ramps of
  * their inputs, q_def = the model's acceleration for u_now, the first integral making
  * q_des = ddq.  Returns RFPT_OK (the output of this instant is u_now), RFPT_ERR_NOT_ARMED or
- * RFPT_ERR_INPUT (state untouched).  rfpt_start_from_prev with u_prev = NAN.
+ * RFPT_ERR_INPUT (state untouched; a model_fn hook whose inverse does not reach u_now: the
+ * state reset, not started).  rfpt_start_from_prev with u_prev = NAN.
  */
 int rfpt_start_from(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now, RFPT_REAL q,
                     RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL q_nom, RFPT_REAL dq_nom,

@@ -175,12 +175,27 @@ static RFPT_REAL model_acceleration(const rfpt_params_t *p, RFPT_REAL u, RFPT_RE
                                     RFPT_REAL q, RFPT_REAL ddq_at)
 {
     /* acceleration the approximate model maps the input u to: eq. 3b inverted
-     * (plants/_dispatch.py model_acceleration_at); with a model_fn hook, its secant through
-     * ddq_at and ddq_at + 1 (exact for a model affine in ddq, as eq. 31 and 33 are) */
+     * (controllers/_rfpt.py model_acceleration_of); with a model_fn hook, the model's inverse
+     * solved by the secant method from ddq_at and ddq_at + 1 (invert_model: exact in one step
+     * for a model affine in ddq, as eq. 31 and 33 are; NAN if it does not converge) */
     const RFPT_REAL *m = p->model;
     if (p->model_fn != NULL) {
-        RFPT_REAL u0 = p->model_fn(m, ddq_at, dq, q);
-        return ddq_at + (u - u0) / (p->model_fn(m, ddq_at + RFPT_C(1.0), dq, q) - u0);
+        RFPT_REAL xa = ddq_at, xb = ddq_at + RFPT_C(1.0), x, ux;
+        RFPT_REAL ua = p->model_fn(m, xa, dq, q);
+        RFPT_REAL ub = p->model_fn(m, xb, dq, q);
+        int i;
+        for (i = 0; i < RFPT_MODEL_INVERSION_ITERATIONS; ++i) {
+            x = xa + (u - ua) * (xb - xa) / (ub - ua);
+            ux = p->model_fn(m, x, dq, q);
+            if (RFPT_FABS(ux - u)
+                <= RFPT_MODEL_INVERSION_TOLERANCE * (RFPT_C(1.0) + RFPT_FABS(u)))
+                return x;
+            xa = xb;
+            ua = ub;
+            xb = x;
+            ub = ux;
+        }
+        return (RFPT_REAL)NAN;
     }
     switch (p->model_kind) {
     case RFPT_MODEL_VAN_DER_POL:
@@ -694,6 +709,11 @@ int rfpt_start_from_prev(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_no
     s->diag.dq_used = dq_used;
     /* q_def: the acceleration the model maps u_now to (eq. 3b inverted) */
     ddq0 = model_acceleration(p, u_now, dq_used, q_used, RFPT_C(0.0));
+    if (!isfinite(ddq0)) { /* a user model that does not reach u_now: not started */
+        memset(c, 0, sizeof *c);
+        memset(&s->diag, 0, sizeof s->diag);
+        return RFPT_ERR_INPUT;
+    }
     real = real_known ? ddq : ddq0;
     /* the rate of q_def the other controller's outputs show (one cycle back along the ramps) */
     r_def = RFPT_C(0.0);

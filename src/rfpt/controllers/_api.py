@@ -85,15 +85,18 @@ class Controller:
         self._state = np.zeros(self._size)
         self._step = controller_step
         self._applied = controller_applied
+        self._start_from = rfpt_start_from
         self._python_model = None
         model = getattr(config, "model", None)
         impl = getattr(model, "impl", None) if not isinstance(model, str) else None
         if impl is not None:  # a user approximate model: its specialized step
-            from ..sim._specialize import model_dispatch, model_in_python
+            from ..sim._specialize import model_controller, model_dispatch, model_in_python
 
             dispatch = model_dispatch(impl)
             self._step = dispatch.controller_step
             self._applied = dispatch.controller_applied
+            if self._kind == CONTROLLER_RFPT:
+                self._start_from = model_controller(impl, "_rfpt").rfpt_start_from
             self._python_model = impl if model_in_python(impl) else None
 
     def reset(self) -> None:
@@ -173,15 +176,12 @@ class Controller:
         Raises
         ------
         ValueError
-            A non-finite argument; a controller other than RFPT/CTC.
+            A non-finite argument; a controller other than RFPT/CTC; a user model whose
+            inverse does not reach ``u_now`` (the state is then left not started).
         """
         if self._kind != CONTROLLER_RFPT:
             raise ConfigError("controller", "an RFPT or CTC config for start_from",
                               type(self.config).__name__)
-        if self._python_model is not None or self._step is not controller_step:
-            raise ConfigError("controller.model", "a built-in model for start_from (it maps "
-                              "u_now to an acceleration through the model)",
-                              getattr(self.config.model, "name", self.config.model))
         args = {"u_now": u_now, "q": q, "dq": dq, "q_nominal": q_nominal,
                 "dq_nominal": dq_nominal, "ddq_nominal": ddq_nominal}
         if ddq is not None:
@@ -190,10 +190,20 @@ class Controller:
             args["u_prev"] = u_prev
         for name, v in args.items():
             number(name, v)
-        return rfpt_start_from(self._params, self._state, float(u_now), float(q), float(dq),
+        if self._python_model is not None:
+            from ..plants import _pymodel
+
+            _pymodel.activate(self._python_model)
+        out = self._start_from(self._params, self._state, float(u_now), float(q), float(dq),
                                math.nan if ddq is None else float(ddq), float(q_nominal),
                                float(dq_nominal), float(ddq_nominal),
                                math.nan if u_prev is None else float(u_prev))
+        if not math.isfinite(out):
+            raise ConfigError("u_now", "an input the approximate model reaches (its inverse, "
+                              f"solved for the acceleration, did not converge to it; "
+                              f"controller.model {getattr(self.config.model, 'name', '')!r})",
+                              u_now)
+        return out
 
     def update(self, **changes: Any) -> None:
         """Change parameters at run time without a jump in the output.

@@ -123,6 +123,12 @@ MAX_DELAY_SAMPLES = 16
 MODELS = {"van_der_pol": MODEL_VAN_DER_POL, "affine": MODEL_AFFINE}
 MODEL_PARAMETERS = {"van_der_pol": ("k", "a", "b1", "b2", "m"), "affine": ("a_m", "b_m")}
 MAX_MODEL_PARAMS = 5
+MODEL_INVERSION_ITERATIONS = 20
+"""Most secant steps solving a user model's inverse for the acceleration (:func:`invert_model`;
+``RFPT_MODEL_INVERSION_ITERATIONS`` in rfpt.h)."""
+MODEL_INVERSION_TOLERANCE = 1.0e-9
+"""Its stopping rule: the model's input at the result within this times ``1 + |u|`` of ``u``
+(``RFPT_MODEL_INVERSION_TOLERANCE`` in rfpt.h)."""
 
 # --- parameter layout (declared once: the constants, the C struct order of rfpt.h and the
 # exported header all derive from it; the firmware implements the fields up to the guards) ---
@@ -278,10 +284,6 @@ class RFPTConfig:
         choice("derivatives", self.derivatives, DERIVATIVE_SOURCES)
         check_model(self.model, self.model_params)
         boolean("anti_windup", self.anti_windup)
-        if self.anti_windup and isinstance(self.model, Model):
-            raise ConfigError("anti_windup", "false with a user model (it needs the model's "
-                              "acceleration for an applied input, which only the built-in "
-                              "models give)", self.anti_windup)
 
     def pack(self) -> np.ndarray:
         """The flat parameter array the compiled step function reads."""
@@ -576,13 +578,55 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     return u
 
 
+@njit(cache=True, error_model="numpy")
+def invert_model(p: np.ndarray, u: float, dq: float, q: float, ddq_at: float) -> float:
+    """The acceleration a user's approximate model maps the input ``u`` to: eq. 3b
+    (``Psi~(ddq, dq, q) = u``) solved for ``ddq`` by the secant method on the model's inverse,
+    from ``ddq_at`` and ``ddq_at + 1``.
+
+    Exact in one step (to rounding) for a model affine in ``ddq``, as eq. 31 and 33 are; a
+    nonlinear one iterates until the model's input at the result is within
+    ``MODEL_INVERSION_TOLERANCE * (1 + |u|)`` of ``u``, at most
+    ``MODEL_INVERSION_ITERATIONS`` steps; NaN if it does not get there (a model flat in
+    ``ddq``, or not monotonic near ``ddq_at``).  Mirrors ``model_acceleration`` of
+    firmware/src/rfpt.c with a ``model_fn`` hook.
+    """
+    kind = int(p[P_MODEL_KIND])
+    xa = ddq_at
+    ua = inverse_model_at(kind, p, P_MODEL, xa, dq, q)
+    xb = ddq_at + 1.0
+    ub = inverse_model_at(kind, p, P_MODEL, xb, dq, q)
+    for _ in range(MODEL_INVERSION_ITERATIONS):
+        x = xa + (u - ua) * (xb - xa) / (ub - ua)
+        ux = inverse_model_at(kind, p, P_MODEL, x, dq, q)
+        if abs(ux - u) <= MODEL_INVERSION_TOLERANCE * (1.0 + abs(u)):
+            return x
+        xa = xb
+        ua = ub
+        xb = x
+        ub = ux
+    return math.nan
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def model_acceleration_of(p: np.ndarray, u: float, dq: float, q: float,
+                          ddq_at: float) -> float:
+    """The acceleration the approximate model maps the input ``u`` to (eq. 3b inverted): the
+    closed form of a built-in model (:func:`rfpt.plants.model_acceleration_at`), or a user
+    model's inverse solved numerically from ``ddq_at`` (:func:`invert_model`)."""
+    kind = int(p[P_MODEL_KIND])
+    if kind == MODEL_VAN_DER_POL or kind == MODEL_AFFINE:
+        return model_acceleration_at(kind, p, P_MODEL, u, dq, q)
+    return invert_model(p, u, dq, q, ddq_at)
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def applied_deformation(p: np.ndarray, s: np.ndarray, u_applied: float) -> float:
     """The deformed acceleration the applied input answers: the approximate model's
-    acceleration (eq. 3b inverted, :func:`rfpt.plants.model_acceleration_at`) for
-    ``u_applied`` at the velocity and position the cycle used."""
-    return model_acceleration_at(int(p[P_MODEL_KIND]), p, P_MODEL, u_applied, s[D_DQ_USED],
-                                 s[D_Q_USED])
+    acceleration (eq. 3b inverted, :func:`model_acceleration_of`) for ``u_applied`` at the
+    velocity and position the cycle used (a user model's solved from the previous
+    ``q_def``)."""
+    return model_acceleration_of(p, u_applied, s[D_DQ_USED], s[D_Q_USED], s[S_DEF_PREV])
 
 
 @njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loop
@@ -638,7 +682,8 @@ def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: float, q: float, dq: fl
       output's rate instead of starting from rest, and the next outputs differ from ``u_now``
       by about one cycle's change.
 
-    Returns ``u_now``.
+    Returns ``u_now``; NaN, the state left not started, when a user model's inverse does not
+    reach ``u_now`` (:func:`invert_model`).
     """
     variant = int(p[P_VARIANT])
     order = int(p[P_ORDER])
@@ -673,13 +718,16 @@ def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: float, q: float, dq: fl
         dq_used = dq_lag
     s[D_Q_USED] = q_used
     s[D_DQ_USED] = dq_used
-    ddq0 = applied_deformation(p, s, u_now)
+    ddq0 = applied_deformation(p, s, u_now)  # (S_DEF_PREV = 0: a user model solved from 0)
+    if not math.isfinite(ddq0):  # a user model that does not reach u_now: not started
+        s[:] = 0.0
+        return math.nan
     real = ddq if real_known else ddq0
     # the rate of q_def the other controller's outputs show (one cycle back along the ramps)
     r_def = 0.0
     if math.isfinite(u_prev):
-        ddq_prev = model_acceleration_at(int(p[P_MODEL_KIND]), p, P_MODEL, u_prev,
-                                         dq_used - dt * rate, q_used - dt * dq)
+        ddq_prev = model_acceleration_of(p, u_prev, dq_used - dt * rate, q_used - dt * dq,
+                                         0.0)
         r_def = (ddq0 - ddq_prev) / dt
         if not math.isfinite(r_def):
             r_def = 0.0

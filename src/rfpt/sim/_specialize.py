@@ -196,21 +196,29 @@ def _model_module(impl: Any) -> str:
     return _load(f"rfpt_model_{_digest(text)}", text).__name__
 
 
+def model_controller(impl: Any, tag: str = "_rfpt") -> ModuleType:
+    """The generated copy of the controller module ``tag`` (``"_rfpt"`` or ``"_smc"``) whose
+    model hook line is replaced by the user model ``impl``: its functions beyond the step
+    (``rfpt_start_from``) reach the user's model too."""
+    from ..controllers import _rfpt, _smc
+
+    module = {"_rfpt": _rfpt, "_smc": _smc}[tag]
+    call = "inverse_model_at" if tag == "_rfpt" else "inverse_model"
+    text = _source(module, MODEL_HOOKS[tag]).replace(MODEL_HOOKS[tag],
+                                                     f"from {_model_module(impl)} import {call}")
+    return _load(f"rfpt.controllers._gen{tag}_{_digest(text)}", text)
+
+
 def model_dispatch(impl: Any) -> ModuleType:
     """:mod:`rfpt.controllers._dispatch` (``controller_step``) made for the user model
     ``impl``: generated copies of the controllers that call the model (RFPT, CTC and SMC),
     their model hook line replaced by the user's model, and of the dispatch importing them.
     The built-in modules are not touched."""
-    from ..controllers import _dispatch, _rfpt, _smc
+    from ..controllers import _dispatch
 
-    model = _model_module(impl)
     dispatch = _source(_dispatch, DISPATCH_HOOKS["_rfpt"])
-    for tag, module, step, call in (("_rfpt", _rfpt, "rfpt_applied, rfpt_step",
-                                     "inverse_model_at"),
-                                    ("_smc", _smc, "smc_step", "inverse_model")):
-        text = _source(module, MODEL_HOOKS[tag]).replace(MODEL_HOOKS[tag],
-                                                         f"from {model} import {call}")
-        copy = _load(f"rfpt.controllers._gen{tag}_{_digest(text)}", text)
+    for tag, step in (("_rfpt", "rfpt_applied, rfpt_step"), ("_smc", "smc_step")):
+        copy = model_controller(impl, tag)
         dispatch = dispatch.replace(DISPATCH_HOOKS[tag], f"from {copy.__name__} import {step}")
     return _load(f"rfpt.controllers._gen_dispatch_{_digest(dispatch)}", dispatch)
 
