@@ -259,9 +259,10 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
 
 /*
  * rfpt_step with a measured sample spacing dt_k = t_k - t_(k-1) [s] (a timer or cycle counter
- * read at each control instant; the first call after rfpt_init: the nominal dt): eq. 32 is
- * evaluated on the unequally spaced history (the state keeps the last three spacings); the
- * error integral and the compartments keep the block's nominal dt.
+ * read at each control instant; the first call after rfpt_init: the nominal dt): eq. 32a is
+ * evaluated on the unequally spaced history (the state keeps the last three spacings), eq.
+ * 32b per nominal cycle (docs/conventions.md §3.11); the error integral and the compartments
+ * keep the block's nominal dt.
  * The Python loop's timing.controller_dt = "measured".  dt_k not finite and > 0: the last
  * valid output is held and RFPT_FAULT_INVALID_PARAMETERS flagged.  Use one of rfpt_step and
  * rfpt_step_timed for a state, not both.

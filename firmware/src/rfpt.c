@@ -39,29 +39,17 @@ static RFPT_REAL backward_acceleration(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
     return (RFPT_C(2.0) * q0 - RFPT_C(5.0) * q1 + RFPT_C(4.0) * q2 - q3) / (dt * dt);
 }
 
-/* eq. 32a/32b on unequally spaced samples (blocks/_differences.py *_unequal): Lagrange
- * (Fornberg 1988) weights of the quadratic / cubic through the newest samples; spacings
- * h1 = t0 - t1, h2 = t1 - t2, h3 = t2 - t3 */
+/* eq. 32a on unequally spaced samples (blocks/_differences.py backward_velocity_unequal):
+ * Lagrange (Fornberg 1988) weights of the quadratic through the three newest samples;
+ * spacings h1 = t0 - t1, h2 = t1 - t2.  The acceleration of a timed step stays eq. 32b per
+ * nominal cycle (controllers/_common.py estimate_derivatives_timed_at, docs/conventions.md
+ * §3.11): weights that change every cycle turn quantization error into low-frequency
+ * acceleration error. */
 static RFPT_REAL backward_velocity_unequal(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
                                            RFPT_REAL h1, RFPT_REAL h2)
 {
     RFPT_REAL s = h1 + h2;
     return (q0 * (RFPT_C(2.0) * h1 + h2) / (h1 * s) - q1 * s / (h1 * h2) + q2 * h1 / (h2 * s));
-}
-
-static RFPT_REAL backward_acceleration_unequal(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
-                                               RFPT_REAL q3, RFPT_REAL h1, RFPT_REAL h2,
-                                               RFPT_REAL h3)
-{
-    /* weight of q_j: -2 (sum_{m != j} d_m) / prod_{m != j} (d_j - d_m), d_j = t_j - t_0 */
-    RFPT_REAL d1 = -h1;
-    RFPT_REAL d2 = d1 - h2;
-    RFPT_REAL d3 = d2 - h3;
-    RFPT_REAL w0 = -RFPT_C(2.0) * (d1 + d2 + d3) / ((-d1) * (-d2) * (-d3));
-    RFPT_REAL w1 = -RFPT_C(2.0) * (d2 + d3) / (d1 * (d1 - d2) * (d1 - d3));
-    RFPT_REAL w2 = -RFPT_C(2.0) * (d1 + d3) / (d2 * (d2 - d1) * (d2 - d3));
-    RFPT_REAL w3 = -RFPT_C(2.0) * (d1 + d2) / (d3 * (d3 - d1) * (d3 - d2));
-    return w0 * q0 + w1 * q1 + w2 * q2 + w3 * q3;
 }
 
 /* ---- eq. 22/29/30: double compartment, exact ZOH step (blocks/_compartment.py) --------- */
@@ -456,14 +444,13 @@ static RFPT_REAL step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL dt_k, i
         c.hist[i] = c.hist[i - 1];
     c.hist[0] = q_meas;
     if (timed && source != RFPT_DERIVATIVES_MEASURED) {
-        /* measured instants: eq. 32 on unequal spacing */
+        /* measured instants: eq. 32a on the unequal spacing, eq. 32b per nominal cycle */
         c.hist_dt[2] = c.hist_dt[1];
         c.hist_dt[1] = c.hist_dt[0];
         c.hist_dt[0] = dt_k; /* the error integral keeps the nominal dt */
         dq_raw = backward_velocity_unequal(c.hist[0], c.hist[1], c.hist[2], c.hist_dt[0],
                                            c.hist_dt[1]);
-        ddq_raw = backward_acceleration_unequal(c.hist[0], c.hist[1], c.hist[2], c.hist[3],
-                                                c.hist_dt[0], c.hist_dt[1], c.hist_dt[2]);
+        ddq_raw = backward_acceleration(c.hist[0], c.hist[1], c.hist[2], c.hist[3], dt);
     } else if (source == RFPT_DERIVATIVES_MEASURED) {
         dq_raw = dq_meas;
         ddq_raw = ddq_meas;

@@ -62,6 +62,10 @@ def backward_acceleration_unequal(q0: float, q1: float, q2: float, q3: float, h1
     Lagrange polynomial, ``-2 (sum_{m != j} d_m) / prod_{m != j} (d_j - d_m)`` (Fornberg 1988,
     as :func:`backward_velocity_unequal`); exact on cubics, and eq. 32b when
     ``h1 = h2 = h3 = dt``.
+
+    The controllers do not use it in the loop: weights that change from cycle to cycle turn
+    a quantized position's error into low-frequency acceleration error, and a timed RFPT step
+    keeps eq. 32b per nominal cycle (docs/conventions.md §3.11).
     """
     d1 = -h1
     d2 = d1 - h2

@@ -116,10 +116,10 @@ class Controller:
             ``derivatives = "measured"``.
         spacing : float, optional
             RFPT/CTC: the measured time since the previous sample [s] (a clock read at each
-            control instant).  Given on every call, eq. 32 is evaluated on the unequally
-            spaced samples (``timing.controller_dt = "measured"`` of the simulator; C:
-            ``rfpt_step_timed``); the error integral keeps the nominal ``dt``.  Pass it on
-            every call or never.
+            control instant).  Given on every call, eq. 32a is evaluated on the unequally
+            spaced samples and eq. 32b per nominal cycle (docs/conventions.md §3.11;
+            ``timing.controller_dt = "measured"`` of the simulator; C: ``rfpt_step_timed``);
+            the error integral keeps the nominal ``dt``.  Pass it on every call or never.
 
         Notes
         -----

@@ -81,7 +81,7 @@ from ._common import (
     MAX_SUBSTITUTED,
     N_DIAG,
     estimate_derivatives_at,
-    estimate_derivatives_unequal_at,
+    estimate_derivatives_timed_at,
     measurement_is_finite,
     push_position_at,
 )
@@ -467,12 +467,13 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
         s[S_BACKUP + i] = s[i]
     push_position_at(s, S_HIST, q_meas)
     if p[P_SPACING] > 0.0 and source != DERIVATIVES_MEASURED:
-        # measured instants: eq. 32 on unequal spacing (the error integral keeps the nominal
-        # dt: integrating over the measured spacing made the jittered motor loop worse)
+        # measured instants: eq. 32a on the unequal spacing, eq. 32b per nominal cycle (the
+        # error integral keeps the nominal dt too: integrating over the measured spacing made
+        # the jittered motor loop worse; docs/conventions.md §3.11)
         s[S_HIST_DT + 2] = s[S_HIST_DT + 1]
         s[S_HIST_DT + 1] = s[S_HIST_DT]
         s[S_HIST_DT] = p[P_SPACING]
-        dq_raw, ddq_raw = estimate_derivatives_unequal_at(s, S_HIST, S_HIST_DT)
+        dq_raw, ddq_raw = estimate_derivatives_timed_at(s, S_HIST, S_HIST_DT, dt)
     else:
         dq_raw, ddq_raw = estimate_derivatives_at(s, S_HIST, dt, source, dq_meas, ddq_meas)
 

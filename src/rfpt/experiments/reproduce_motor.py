@@ -438,19 +438,35 @@ def write_report(rows, n_seeds: int, elapsed_s: float, path: Path, duration: flo
         "compartment's error grows by about two thirds, at 5 % it is several times larger. At the "
         "levels of a Cortex-M7 loop (tens of µs, rare overruns) the effects are small, in line "
         "with the paper's statement that the neglected details do not play a significant role.",
-        "- **Measuring δt does not help, it hurts.** Writing the measured period into eq. 32 "
-        "(the mean over its stencil, (t_k − t_{k−3})/3) makes the loop worse than keeping the "
-        "nominal δt and diverges at ±400 µs. Eq. 32 assumes equally spaced samples; dividing "
-        "by a squared period that changes from cycle to cycle adds a fluctuation to the "
-        "realized acceleration that the deformation (gain A_c·K_c) feeds back, while the "
-        "numerator still carries the unequal spacing. A firmware that wants to use its "
-        "timestamps needs difference formulas for unequal spacing (not implemented here); "
-        "until then, the nominal δt is the better choice.",
+        "- **Measured instants.** With `controller_dt = \"measured\"` the controller gets "
+        "each sample's spacing: eq. 32a is evaluated on the unequally spaced samples, eq. 32b "
+        "stays per nominal cycle (docs/conventions.md §3.11: eq. 32b's own unequal-spacing "
+        "weights change every cycle and turn quantization error into low-frequency "
+        "acceleration error, which the per-cycle deformation integrates; writing the mean "
+        "measured period into eq. 32 was worse still). Steady-state max error, measured / "
+        "nominal δt at the same jitter: " + _measured_vs_nominal(rows) + ".",
         "",
         "Figures: `fig8_unloaded.png`, `fig9_unloaded.png`, `fig10_spring.png`, "
         "`fig10_spring_realistic_timing.png`, `timing_study.png`. Numbers: `metrics.json`.",
     ]
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _measured_vs_nominal(rows: list[dict[str, Any]]) -> str:
+    """'variant at level: ratio' of the study's measured-dt rows to its nominal-dt rows."""
+    parts = []
+    measured = next(s for s in STUDY if s[0].endswith("measured dt"))
+    nominal = next(s for s in STUDY if s[0].endswith("nominal dt"))
+    for level in measured[2]:
+        for x in STUDY_VARIANTS:
+            pair = []
+            for study in (measured, nominal):
+                want = _effects_of(study[3](level))
+                sel = [r["steady_state_max_error"] for r in rows if r["group"] == "study"
+                       and r["variant"] == x and r["timing"] == want]
+                pair.append(float(np.median(sel)) if sel else float("nan"))
+            parts.append(f"{x} at ±{level * 1e6:g} µs {pair[0] / pair[1]:.2f}x")
+    return ", ".join(parts)
 
 
 def _effects_of(timing: dict[str, Any]) -> dict[str, Any]:

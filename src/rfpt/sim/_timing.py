@@ -17,14 +17,16 @@ the ideal fixed-cycle loop, bit for bit.
   realized period over the eq. 32b stencil, ``(t_k - t_{k-3}) / 3`` over the executed
   cycles, is written into a private copy of the controller's parameter array at index
   ``dt_index``.  RFPT/CTC instead receive each sample's own spacing ``t_k - t_{k-1}`` and
-  keep the spacings of their eq. 32 history, so that eq. 32 is evaluated on unequally spaced
-  samples (:func:`rfpt.blocks.backward_velocity_unequal`,
-  :func:`rfpt.blocks.backward_acceleration_unequal`); the error integral and the
-  compartments keep the nominal ``dt``, as a firmware with precomputed coefficients does
-  (integrating over the measured spacing was measured worse on the jittered motor).  (Eq.
-  32 with one dt for unequal samples -- the latest period alone -- makes the loop far worse:
-  eq. 32b divided by a squared period that fluctuates from cycle to cycle; the mean period
-  over the stencil, which the other controllers get, does not correct the spacing.)
+  keep the spacings of their eq. 32 history: eq. 32a is evaluated on the unequally spaced
+  samples (:func:`rfpt.blocks.backward_velocity_unequal`), eq. 32b stays per nominal cycle
+  (docs/conventions.md §3.11: eq. 32b's own unequal-spacing weights,
+  :func:`rfpt.blocks.backward_acceleration_unequal`, turn quantization error into
+  low-frequency acceleration error); the error integral and the compartments keep the
+  nominal ``dt``, as a firmware with precomputed coefficients does (integrating over the
+  measured spacing was measured worse on the jittered motor).  (Eq. 32 with one dt for
+  unequal samples -- the latest period alone -- makes the loop far worse: eq. 32b divided by
+  a squared period that fluctuates from cycle to cycle; the mean period over the stencil,
+  which the other controllers get, does not correct the spacing.)
 - **Encoder read latency.**  The encoder counts in interrupts, so the count is always that of
   the true shaft angle; the control task reads it ``read_latency`` before its instant: the
   sample of cycle ``k`` is the angle at ``t_k - read_latency``.
