@@ -130,7 +130,10 @@ def test_fmu_validates_and_carries_its_sources(fmus, scenario, fmi):
         assert var[name].causality == "input"
     assert var["u"].causality == "output" and var["fault"].causality == "output"
     assert "pwm" not in var  # a force output: no PWM drive in this scenario
-    assert var["lambda"].causality == "calculatedParameter"
+    for name in ("lambda", "k_c", "a_c", "tau", "tau_acc", "model_k", "model_m"):
+        assert (var[name].causality, var[name].variability) == ("parameter", "tunable")
+    for name in ("dt", "b_c", "order", "variant"):
+        assert (var[name].causality, var[name].variability) == ("calculatedParameter", "fixed")
     assert float(md.defaultExperiment.stepSize) == scenario.controller.dt
     with zipfile.ZipFile(fmu) as z:
         names = set(z.namelist())
@@ -161,6 +164,136 @@ def test_fmu_reports_the_compiled_parameters(fmus, scenario, fmi):
         assert get_int([vr["order"], vr["variant"], vr["adaptive"]]) == [cfg.order, 1, 1]
     finally:
         inst.freeInstance()
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def _tuned_run(fmu: Path, scenario, golden, at: int, fmu_changes: dict, py_changes: dict | None,
+               n: int = 1500) -> tuple[np.ndarray, np.ndarray, list[float], bool]:
+    """The golden inputs through the FMU and through a Python Controller, a retune at cycle
+    ``at`` in both (FMU: set the tunable parameters between two doStep; Python:
+    ``Controller.update``); returns both outputs, the parameters read back, and whether the
+    FMU accepted the change."""
+    md = read_model_description(str(fmu))
+    vr = _vrs(md)
+    fmi3 = md.fmiVersion.startswith("3")
+    inst = instantiate_fmu(extract(str(fmu)), md, fmi_type="CoSimulation")
+    ctrl = Controller(scenario.controller)
+    accepted = True
+    u_fmu, u_py = [], []
+    try:
+        if fmi3:
+            inst.enterInitializationMode(startTime=0.0)
+        else:
+            inst.setupExperiment(startTime=0.0)
+            inst.enterInitializationMode()
+        inst.exitInitializationMode()
+        set_real = inst.setFloat64 if fmi3 else inst.setReal
+        get_real = inst.getFloat64 if fmi3 else inst.getReal
+        for k in range(n):
+            r = golden.inputs[k]
+            set_real([vr[x] for x in INPUTS], list(r))
+            if k == at:
+                try:
+                    set_real([vr[x] for x in fmu_changes], list(fmu_changes.values()))
+                except Exception:  # noqa: BLE001 - fmpy raises FMICallException on fmiError
+                    accepted = False
+                if py_changes is not None:
+                    ctrl.update(**py_changes)
+            inst.doStep(k * golden.dt, golden.dt)
+            u_fmu.append(get_real([vr["u"]])[0])
+            u_py.append(ctrl.step(r[0], r[3], r[4], r[5], dq=r[1], ddq=r[2]))
+        after = get_real([vr[x] for x in fmu_changes])
+    finally:
+        inst.freeInstance()
+    return np.array(u_fmu), np.array(u_py), after, accepted
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+@pytest.mark.parametrize("fmu_changes, py_changes", [
+    ({"lambda": 12.0}, {"lambda_": 12.0}),
+    ({"k_c": 1.2e5, "a_c": 0.75e-5}, {"k_c": 1.2e5, "a_c": 0.75e-5}),
+    ({"model_k": 50.0}, {"model_params": {"k": 50.0}}),  # merged with the other model values
+], ids=["lambda", "kc-ac", "model"])
+def test_tunable_parameters_retune_like_controller_update(fmus, scenario, golden, fmi,
+                                                          fmu_changes, py_changes):
+    """A retune set between two communication steps is Controller.update at that cycle, bit
+    for bit in double: the C core derives the gains of eq. 7 like Python and arms the block
+    bumpless (rfpt_set_params); the output does change from there on."""
+    if "model_params" in py_changes:
+        py_changes = {"model_params": {**scenario.controller.model_params,
+                                       **py_changes["model_params"]}}
+    u_fmu, u_py, after, accepted = _tuned_run(fmus(fmi), scenario, golden, 1000, fmu_changes,
+                                              py_changes)
+    assert accepted and after == list(fmu_changes.values())
+    assert np.array_equal(u_fmu, u_py)
+    assert np.array_equal(u_fmu[:1000], golden.u[:1000])
+    assert not np.array_equal(u_fmu[1000:], golden.u[1000:1500])
+
+
+def test_fmu_state_carries_the_retuned_parameters(fmus, golden):
+    """A saved (and a serialized) FMU state holds the parameters of its time: restoring it
+    after another retune brings back both the values and the outputs."""
+    fmu = fmus("2")
+    md = read_model_description(str(fmu))
+    vr = _vrs(md)
+    inst = instantiate_fmu(extract(str(fmu)), md, fmi_type="CoSimulation")
+    try:
+        inst.setupExperiment(startTime=0.0)
+        inst.enterInitializationMode()
+        inst.exitInitializationMode()
+        inputs = [vr[n] for n in INPUTS]
+
+        def run(k0: int, k1: int) -> list[float]:
+            out = []
+            for k in range(k0, k1):
+                inst.setReal(inputs, list(golden.inputs[k]))
+                inst.doStep(k * golden.dt, golden.dt)
+                out.append(inst.getReal([vr["u"]])[0])
+            return out
+
+        run(0, 500)
+        inst.setReal([vr["lambda"]], [12.0])
+        run(500, 600)
+        saved = inst.getFMUstate()
+        blob = inst.serializeFMUstate(saved)
+        first = run(600, 700)
+        inst.setReal([vr["lambda"], vr["tau"]], [20.0, 2.0e-3])
+        run(700, 710)
+        for state in (saved, inst.deSerializeFMUstate(blob)):
+            inst.setFMUstate(state)
+            assert inst.getReal([vr["lambda"], vr["tau"]]) == [12.0, 1.0e-3]
+            assert run(600, 700) == first
+    finally:
+        inst.freeInstance()
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_tuned_tau_follows_python_to_rounding(fmus, scenario, golden, fmi):
+    """tau (and tau_acc, which follows it while never set itself, like tau_acc = None): the
+    compartment coefficients of eq. 22, 30 from C's closed form are within 1e-15 of Python's,
+    so the outputs agree to ~1e-12 relative, not bit for bit."""
+    u_fmu, u_py, after, accepted = _tuned_run(fmus(fmi), scenario, golden, 1000,
+                                              {"tau": 2.0e-3}, {"tau": 2.0e-3})
+    assert accepted and after == [2.0e-3]
+    np.testing.assert_allclose(u_fmu, u_py, rtol=1e-9, atol=1e-9)
+    assert np.array_equal(u_fmu[:1000], u_py[:1000])
+    assert np.abs(u_fmu[1000:] - golden.u[1000:1500]).max() > 1e-3
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+@pytest.mark.parametrize("change", [{"lambda": -1.0}, {"k_c": 0.0}, {"tau": float("nan")},
+                                    {"dt": 2e-3}, {"b_c": 1.0}])
+def test_rejected_or_fixed_parameter_changes_nothing(fmus, scenario, golden, fmi, change):
+    """A value the check rejects, or a fixed parameter: fmiError, and the controller goes on
+    with its block unchanged (the outputs are the untuned ones)."""
+    u_fmu, _, after, accepted = _tuned_run(fmus(fmi), scenario, golden, 1000, change, None,
+                                           n=1100)
+    cfg = scenario.controller
+    before = {"lambda": cfg.lambda_, "k_c": cfg.k_c, "tau": cfg.tau, "dt": cfg.dt,
+              "b_c": cfg.b_c}
+    assert not accepted
+    assert after == [before[name] for name in change]
+    assert np.array_equal(u_fmu, golden.u[:1100])
 
 
 @pytest.mark.parametrize("fmi", ["2", "3"])

@@ -203,12 +203,19 @@ fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nv
     size_t i;
     if (!m || (nvr > 0 && (!vr || !value)))
         return fmi2Error;
-    for (i = 0; i < nvr; ++i)
-        if (rfpt_fmu_set_real(&m->core, vr[i], value[i]) != 0) {
-            logf_(m, fmi2Error, "fmi2SetReal: not an input (outputs and the compiled-in "
-                                "parameters cannot be set)");
+    for (i = 0; i < nvr; ++i) {
+        int rc = rfpt_fmu_set_real(&m->core, vr[i], value[i]);
+        if (rc == -2) {
+            logf_(m, fmi2Error, "fmi2SetReal: parameter value rejected (the derived block "
+                                "fails rfpt_params_check); the parameters are unchanged");
             return fmi2Error;
         }
+        if (rc != 0) {
+            logf_(m, fmi2Error, "fmi2SetReal: not an input or a tunable parameter (outputs "
+                                "and the fixed parameters cannot be set)");
+            return fmi2Error;
+        }
+    }
     return fmi2OK;
 }
 
@@ -302,7 +309,10 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     if (!s)
         return fmi2Error;
     memcpy(s, serializedState, sizeof *s);
-    s->params = rfpt_fmu_params; /* never trust a pointer from outside (model_fn) */
+    if (rfpt_fmu_adopt(s) != 0) { /* never trust a pointer or a block from outside */
+        m->cb.freeMemory(s);
+        return fmi2Error;
+    }
     *FMUstate = s;
     return fmi2OK;
 }

@@ -201,12 +201,19 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
     size_t i;
     if (!m || nValues != nValueReferences || (nValues > 0 && (!valueReferences || !values)))
         return fmi3Error;
-    for (i = 0; i < nValueReferences; ++i)
-        if (rfpt_fmu_set_real(&m->core, valueReferences[i], values[i]) != 0) {
-            log_(m, fmi3Error, "fmi3SetFloat64: not an input (outputs and the compiled-in "
-                               "parameters cannot be set)");
+    for (i = 0; i < nValueReferences; ++i) {
+        int rc = rfpt_fmu_set_real(&m->core, valueReferences[i], values[i]);
+        if (rc == -2) {
+            log_(m, fmi3Error, "fmi3SetFloat64: parameter value rejected (the derived block "
+                               "fails rfpt_params_check); the parameters are unchanged");
             return fmi3Error;
         }
+        if (rc != 0) {
+            log_(m, fmi3Error, "fmi3SetFloat64: not an input or a tunable parameter "
+                               "(outputs and the fixed parameters cannot be set)");
+            return fmi3Error;
+        }
+    }
     return fmi3OK;
 }
 
@@ -394,7 +401,10 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
     if (!s)
         return fmi3Error;
     memcpy(s, serializedState, sizeof *s);
-    s->params = rfpt_fmu_params; /* never trust a pointer from outside (model_fn) */
+    if (rfpt_fmu_adopt(s) != 0) { /* never trust a pointer or a block from outside */
+        free(s);
+        return fmi3Error;
+    }
     *FMUState = s;
     return fmi3OK;
 }

@@ -18,14 +18,25 @@
 static const rfpt_params_t rfpt_fmu_params = RFPT_CONFIG_INIT;
 static const double rfpt_fmu_param_real[] = RFPT_FMU_PARAM_REAL_VALUES;
 static const int32_t rfpt_fmu_param_int[] = RFPT_FMU_PARAM_INT_VALUES;
-#define RFPT_FMU_N_PARAM_REAL (sizeof rfpt_fmu_param_real / sizeof rfpt_fmu_param_real[0])
+static const int rfpt_fmu_param_tunable[] = RFPT_FMU_PARAM_REAL_TUNABLE;
 #define RFPT_FMU_N_PARAM_INT (sizeof rfpt_fmu_param_int / sizeof rfpt_fmu_param_int[0])
+
+/* rfpt_fmu_model.h: RFPT_FMU_N_PARAM_REAL is the length of its lists (compile-time check) */
+typedef char rfpt_fmu_n_param_real_check[
+    (RFPT_FMU_N_PARAM_REAL == sizeof rfpt_fmu_param_real / sizeof rfpt_fmu_param_real[0]
+     && RFPT_FMU_N_PARAM_REAL == sizeof rfpt_fmu_param_tunable / sizeof(int)) ? 1 : -1];
 
 void rfpt_fmu_reset(rfpt_fmu_t *c, double t_start)
 {
     memset(c, 0, sizeof *c);
-    c->params = rfpt_fmu_params;
-    (void)rfpt_init(&c->state, &c->params); /* the exported block passed rfpt_params_check */
+    c->params[0] = rfpt_fmu_params;
+    c->params[1] = rfpt_fmu_params;
+    c->active = 0;
+    memcpy(c->param_real, rfpt_fmu_param_real, sizeof c->param_real);
+#ifdef RFPT_FMU_TAU_ACC_FOLLOWS
+    c->tau_acc_follows = 1;
+#endif
+    (void)rfpt_init(&c->state, &c->params[0]); /* the exported block passed rfpt_params_check */
     c->t_start = t_start;
     c->t = t_start;
     c->next_cycle = 0;
@@ -33,7 +44,84 @@ void rfpt_fmu_reset(rfpt_fmu_t *c, double t_start)
 
 void rfpt_fmu_rearm(rfpt_fmu_t *c)
 {
-    (void)rfpt_set_params(&c->state, &c->params); /* the same checked block: cannot fail */
+    /* the copied state and block belong together (checked when they were armed); only the
+     * pointer still names the block of the struct it was copied from */
+    c->state.armed = &c->params[c->active];
+}
+
+int rfpt_fmu_adopt(rfpt_fmu_t *c)
+{
+    int i;
+    if (c->active != 0 && c->active != 1)
+        return -1;
+    for (i = 0; i < 2; ++i) {
+        c->params[i].model_fn = rfpt_fmu_params.model_fn;
+        if (rfpt_params_check(&c->params[i]) != RFPT_OK)
+            return -1;
+    }
+    rfpt_fmu_rearm(c);
+    return 0;
+}
+
+/* A retune: the armed block with real parameter i set to value and what derives from it
+ * recomputed, checked and armed bumpless (rfpt_set_params); 0, or -2 (nothing changed). */
+static int rfpt_fmu_retune(rfpt_fmu_t *c, int i, double value)
+{
+    const rfpt_params_t *cur = &c->params[c->active];
+    rfpt_params_t *next = &c->params[1 - c->active];
+    const RFPT_REAL v = (RFPT_REAL)value;
+    if (!isfinite(value))
+        return -2;
+    *next = *cur;
+    if (0) {
+    }
+#ifdef RFPT_FMU_PR_LAMBDA
+    else if (i == RFPT_FMU_PR_LAMBDA) {
+        if (rfpt_prescription_gains(v, next->order, next->gains) != 0)
+            return -2;
+    }
+#endif
+#ifdef RFPT_FMU_PR_K_C
+    else if (i == RFPT_FMU_PR_K_C)
+        next->k_c = v;
+#endif
+#ifdef RFPT_FMU_PR_A_C
+    else if (i == RFPT_FMU_PR_A_C)
+        next->a_c = v;
+#endif
+#ifdef RFPT_FMU_PR_TAU
+    else if (i == RFPT_FMU_PR_TAU) {
+        if (rfpt_compartment_coefficients(v, next->dt, &next->filter_qv) != 0)
+            return -2;
+#ifdef RFPT_FMU_PR_TAU_ACC
+        if (c->tau_acc_follows) /* Python's tau_acc = None: the accelerations' pair too */
+            next->filter_acc = next->filter_qv;
+#endif
+    }
+#endif
+#ifdef RFPT_FMU_PR_TAU_ACC
+    else if (i == RFPT_FMU_PR_TAU_ACC) {
+        if (rfpt_compartment_coefficients(v, next->dt, &next->filter_acc) != 0)
+            return -2;
+    }
+#endif
+#ifdef RFPT_FMU_PR_MODEL
+    else if (i >= RFPT_FMU_PR_MODEL && i < RFPT_FMU_PR_MODEL + RFPT_FMU_N_MODEL)
+        next->model[i - RFPT_FMU_PR_MODEL] = v;
+#endif
+    else
+        return -2;
+    if (rfpt_set_params(&c->state, next) != RFPT_OK)
+        return -2; /* the state is untouched and stays armed with the current block */
+    c->active = 1 - c->active;
+    c->param_real[i] = value;
+#if defined(RFPT_FMU_PR_TAU) && defined(RFPT_FMU_PR_TAU_ACC)
+    if (i == RFPT_FMU_PR_TAU && c->tau_acc_follows)
+        c->param_real[RFPT_FMU_PR_TAU_ACC] = value;
+    if (i == RFPT_FMU_PR_TAU_ACC)
+        c->tau_acc_follows = 0;
+#endif
+    return 0;
 }
 
 /* the control instant t_start + k dt [s] */
@@ -47,7 +135,7 @@ static double rfpt_fmu_instant(const rfpt_fmu_t *c, long long k)
 
 static void rfpt_fmu_cycle(rfpt_fmu_t *c)
 {
-    RFPT_REAL u = rfpt_step(&c->params, &c->state, RFPT_FMU_IN(c, RFPT_FMU_VR_Q_MEASURED),
+    RFPT_REAL u = rfpt_step(&c->params[c->active], &c->state, RFPT_FMU_IN(c, RFPT_FMU_VR_Q_MEASURED),
                             RFPT_FMU_IN(c, RFPT_FMU_VR_DQ_MEASURED),
                             RFPT_FMU_IN(c, RFPT_FMU_VR_DDQ_MEASURED),
                             RFPT_FMU_IN(c, RFPT_FMU_VR_Q_NOMINAL),
@@ -84,7 +172,7 @@ int rfpt_fmu_get_real(const rfpt_fmu_t *c, uint32_t vr, double *value)
         return 0;
     }
     if (vr >= RFPT_FMU_VR_PARAM_REAL && vr < RFPT_FMU_VR_PARAM_REAL + RFPT_FMU_N_PARAM_REAL) {
-        *value = rfpt_fmu_param_real[vr - RFPT_FMU_VR_PARAM_REAL];
+        *value = c->param_real[vr - RFPT_FMU_VR_PARAM_REAL];
         return 0;
     }
     if (vr >= RFPT_FMU_VR_DIAG && vr < RFPT_FMU_VR_DIAG + RFPT_FMU_N_DIAG) {
@@ -111,6 +199,9 @@ int rfpt_fmu_set_real(rfpt_fmu_t *c, uint32_t vr, double value)
         c->in[vr - RFPT_FMU_VR_Q_MEASURED] = value;
         return 0;
     }
+    if (vr >= RFPT_FMU_VR_PARAM_REAL && vr < RFPT_FMU_VR_PARAM_REAL + RFPT_FMU_N_PARAM_REAL
+        && rfpt_fmu_param_tunable[vr - RFPT_FMU_VR_PARAM_REAL])
+        return rfpt_fmu_retune(c, (int)(vr - RFPT_FMU_VR_PARAM_REAL), value);
     return -1;
 }
 

@@ -28,7 +28,10 @@
 #include "rfpt_fmu_model.h"
 
 typedef struct {
-    rfpt_params_t params;
+    rfpt_params_t params[2];      /* the armed block [active] and the spare a retune fills */
+    int active;
+    double param_real[RFPT_FMU_N_PARAM_REAL]; /* current values of the real parameters */
+    int tau_acc_follows;          /* 1: tau_acc was never set, it follows tau (as in Python) */
     rfpt_state_t state;
     double in[RFPT_FMU_N_INPUTS]; /* indexed by value reference - RFPT_FMU_VR_Q_MEASURED */
     double u;                     /* output held since the latest cycle */
@@ -42,8 +45,13 @@ typedef struct {
 void rfpt_fmu_reset(rfpt_fmu_t *c, double t_start);
 
 /* After a copy of the whole struct (FMU state restored, possibly saved from another instance):
- * arm the controller state with this instance's own parameter block again (rfpt_set_params). */
+ * point the controller state at this copy's own armed parameter block again. */
 void rfpt_fmu_rearm(rfpt_fmu_t *c);
+
+/* A struct read from outside (a deserialized FMU state): the model hook of the compiled block
+ * (never a pointer from outside), both parameter blocks checked (rfpt_params_check), the state
+ * armed with the active one.  Returns 0, or -1 if the data is not a state of this FMU. */
+int rfpt_fmu_adopt(rfpt_fmu_t *c);
 
 /* Advance from communication point t over h > 0 [s]: one rfpt_step per control instant in
  * [t, t + h).  Returns 0, or -1 if t is not the current communication point or h <= 0. */
@@ -52,7 +60,12 @@ int rfpt_fmu_do_step(rfpt_fmu_t *c, double t, double h);
 /* Real variable of value reference vr; returns 0, or -1 for an unknown reference. */
 int rfpt_fmu_get_real(const rfpt_fmu_t *c, uint32_t vr, double *value);
 
-/* Set a real input; returns 0, or -1 if vr is not an input. */
+/* Set a real input or a tunable parameter; returns 0, -1 if vr is neither, or -2 if the
+ * parameter value is rejected (the derived block fails rfpt_params_check, e.g. Lambda <= 0):
+ * then nothing changes.  A tunable parameter (Lambda, K_c, A_c, tau, tau_acc, the model's)
+ * takes effect from the next cycle, bumpless (rfpt_set_params): the gains of eq. 7 and the
+ * compartment coefficients of eq. 22, 30 are derived in C (rfpt_prescription_gains,
+ * rfpt_compartment_coefficients). */
 int rfpt_fmu_set_real(rfpt_fmu_t *c, uint32_t vr, double value);
 
 /* Integer variable of value reference vr (fault, pwm, integer parameters); 0 or -1. */

@@ -94,6 +94,17 @@ void rfpt_host_replay(const double *in, long n, int32_t pwm_max, int32_t polarit
     }
 }
 
+/* C prescription gains of eq. 7 for (lambda, order): RFPT_MAX_ORDER entries */
+int rfpt_host_gains(double lambda, int order, double *out)
+{
+    RFPT_REAL g[RFPT_MAX_ORDER];
+    int i, rc = rfpt_prescription_gains((RFPT_REAL)lambda, order, g);
+    if (rc == 0)
+        for (i = 0; i < RFPT_MAX_ORDER; ++i)
+            out[i] = (double)g[i];
+    return rc;
+}
+
 /* C compartment coefficients for (tau, dt), in the packed order */
 int rfpt_host_compartment(double tau, double dt, double *out)
 {

@@ -294,6 +294,13 @@ int32_t rfpt_pwm_signed(RFPT_REAL q_cmd, int32_t pwm_max, int32_t polarity);
  * them.  Returns 0, or -1 (c untouched) unless tau > 0 and dt > 0. */
 int rfpt_compartment_coefficients(RFPT_REAL tau, RFPT_REAL dt, rfpt_compartment_t *c);
 
+/* The gains C(n, l) Lambda^l, l = 1..n, of the prescription of order n (eq. 7; n = 3: eq. 14),
+ * as the exported header holds them (bit-equal to Python's prescription_gains in double), for
+ * firmware that retunes Lambda at run time (then rfpt_set_params); entries past n are 0.
+ * Returns 0, or -1 (gains untouched) unless 1 <= order <= RFPT_MAX_ORDER, Lambda > 0 is finite
+ * and every gain is finite. */
+int rfpt_prescription_gains(RFPT_REAL lambda, int order, RFPT_REAL gains[RFPT_MAX_ORDER]);
+
 #ifdef __cplusplus
 }
 #endif

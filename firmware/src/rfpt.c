@@ -16,12 +16,14 @@
 #define RFPT_FABS fabsf
 #define RFPT_EXPM1 expm1f
 #define RFPT_EXP expf
+#define RFPT_POW powf
 #else
 #define RFPT_TANH tanh
 #define RFPT_FLOOR floor
 #define RFPT_FABS fabs
 #define RFPT_EXPM1 expm1
 #define RFPT_EXP exp
+#define RFPT_POW pow
 #endif
 
 /* ---- eq. 32a/32b: second-order backward differences (blocks/_differences.py) ------------ */
@@ -91,6 +93,26 @@ int rfpt_compartment_coefficients(RFPT_REAL tau, RFPT_REAL dt, rfpt_compartment_
 }
 
 /* ---- eq. 7/14: kinematic prescription (blocks/_prescription.py) ------------------------- */
+
+int rfpt_prescription_gains(RFPT_REAL lambda, int order, RFPT_REAL gains[RFPT_MAX_ORDER])
+{
+    /* C(n, l) Lambda^l, l = 1..n (eq. 7; prescription_gains: math.comb(n, l) * lambda**l) */
+    RFPT_REAL g[RFPT_MAX_ORDER];
+    RFPT_REAL comb = RFPT_C(1.0);
+    int l;
+    if (gains == NULL || order < 1 || order > RFPT_MAX_ORDER || !(lambda > RFPT_C(0.0))
+        || !isfinite(lambda))
+        return -1;
+    for (l = 1; l <= order; ++l) {
+        comb = comb * (RFPT_REAL)(order - l + 1) / (RFPT_REAL)l; /* exact: small integers */
+        g[l - 1] = comb * RFPT_POW(lambda, (RFPT_REAL)l);
+        if (!isfinite(g[l - 1]))
+            return -1;
+    }
+    for (l = 0; l < RFPT_MAX_ORDER; ++l)
+        gains[l] = l < order ? g[l] : RFPT_C(0.0);
+    return 0;
+}
 
 static void integrate_error(RFPT_REAL *integrals, RFPT_REAL e, RFPT_REAL dt, int n_integrals)
 {

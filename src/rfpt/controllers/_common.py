@@ -134,9 +134,10 @@ def estimate_derivatives_timed_at(s: np.ndarray, i0: int, h0: int,
     (:func:`rfpt.blocks.backward_velocity_unequal`) and eq. 32b per nominal cycle ``dt`` [s].
 
     Why not eq. 32b on the unequal spacing too
-    (:func:`rfpt.blocks.backward_acceleration_unequal`): its weights change from cycle to cycle, so a sample's
-    error no longer cancels over the four cycles it enters (fixed weights sum to zero), and
-    part of the encoder's quantization error turns into low-frequency acceleration error --
+    (:func:`rfpt.blocks.backward_acceleration_unequal`): its weights change from cycle to
+    cycle, so a sample's error no longer cancels over the four cycles it enters (fixed weights
+    sum to zero), and part of the encoder's quantization error turns into low-frequency
+    acceleration error --
     the band the deformation (an iteration per cycle) and eq. 14 act on.  Measured on the
     jittered motor: 2.9x the error below 5 Hz of eq. 32b at ``dt``, and a 40 % worse loop.
     """

@@ -8,9 +8,11 @@ wrapper of ``firmware/fmu/`` into ``DIR/<name>.fmu``:
   ``ddq_nominal`` (and ``dq_measured``, ``ddq_measured``, read only by a
   ``derivatives = "measured"`` controller), outputs ``u`` (the control input of eq. 3) and
   ``fault`` (the fault code of the cycle; ``pwm``, the signed duty of eq. 34, with a PWM drive),
-  the cycle's internal signals as local variables, and the controller's parameters (Λ, K_c,
-  A_c, τ, ...) as calculated parameters: they are compiled in (the C API has no run-time
-  parameter change), readable but not settable;
+  the cycle's internal signals as local variables, and the controller's parameters: Λ, K_c,
+  A_c, τ, τ_acc and the model's as tunable parameters (set between communication steps; the
+  C core derives the gains of eq. 7 and the compartment coefficients of eq. 22, 30 and arms
+  the new block bumpless with ``rfpt_set_params``), ``dt``, B_c and the integers as
+  calculated parameters (compiled in);
 - ``binaries/linux64/`` (FMI 2) or ``binaries/x86_64-linux/`` (FMI 3): the host build
   (``gcc``, or the compiler named by ``CC``);
 - ``sources/``: everything needed to rebuild the binary for another platform (one translation
@@ -120,11 +122,20 @@ def value_reference_macros() -> list[str]:
 
 @dataclass(frozen=True)
 class FmuParameter:
-    """One calculated parameter of the FMU: name, value, description."""
+    """One parameter of the FMU: name, value, description, and whether an importer may set it
+    (a tunable parameter, derived and armed in C) or only read it (a calculated parameter)."""
 
     name: str
     value: float | int
     description: str
+    tunable: bool = False
+
+
+TUNABLE_MACROS = {"lambda": "RFPT_FMU_PR_LAMBDA", "k_c": "RFPT_FMU_PR_K_C",
+                  "a_c": "RFPT_FMU_PR_A_C", "tau": "RFPT_FMU_PR_TAU",
+                  "tau_acc": "RFPT_FMU_PR_TAU_ACC"}
+"""Index macros (into the real parameters) of the tunable parameters that
+``firmware/fmu/rfpt_fmu_core.c`` derives from; the model's are ``RFPT_FMU_PR_MODEL + i``."""
 
 
 def model_identifier(name: str) -> str:
@@ -139,6 +150,9 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
     The values of ``dt``, ``k_c``, ``b_c``, ``a_c`` and the model's are the packed ones the
     binary is compiled with; ``lambda``, ``tau``, ``tau_acc`` are the config's (the binary holds
     the gains of eq. 7 and the compartment coefficients of eq. 22, 30 computed from them).
+    Tunable (settable between communication steps, derived in C and armed bumpless):
+    ``lambda``, ``k_c``, ``a_c``, the model's parameters, and ``tau``/``tau_acc`` with the exact
+    discretization; ``dt``, ``b_c`` and the integers are fixed.
     """
     from .._validate import ConfigError
     from ..plants._model import Model
@@ -149,20 +163,26 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
                           "model)", config.model.name)
     p = packed_parameters(config)
     real = [FmuParameter("dt", float(p[P_DT]), "control period [s]"),
-            FmuParameter("lambda", float(config.lambda_), "Lambda of eq. 14 [1/s]")]
+            FmuParameter("lambda", float(config.lambda_), "Lambda of eq. 14 [1/s]",
+                         tunable=True)]
     adaptive = int(p[P_ADAPTIVE])  # 0 for CTCConfig (no deformation, no compartments)
     if hasattr(config, "k_c"):
         tau_acc = config.tau if config.tau_acc is None else config.tau_acc
-        real += [FmuParameter("k_c", float(p[P_K_C]), "K_c of eq. 15"),
+        exact = config.discretization == "exact"  # rfpt_compartment_coefficients: exact only
+        follows = " (follows tau until set)" if config.tau_acc is None else ""
+        real += [FmuParameter("k_c", float(p[P_K_C]), "K_c of eq. 15", tunable=True),
                  FmuParameter("b_c", float(p[P_B_C]), "B_c of eq. 15 (-1 or +1)"),
-                 FmuParameter("a_c", float(p[P_A_C]), "A_c of eq. 15"),
+                 FmuParameter("a_c", float(p[P_A_C]), "A_c of eq. 15", tunable=True),
                  FmuParameter("tau", float(config.tau),
-                              "compartment time constant of eq. 22 on q, dq [s]"),
+                              "compartment time constant of eq. 22 on q, dq [s]",
+                              tunable=exact),
                  FmuParameter("tau_acc", float(tau_acc),
-                              "compartment time constant on the accelerations [s]")]
+                              f"compartment time constant on the accelerations [s]{follows}",
+                              tunable=exact)]
     for name in MODEL_PARAMETERS[config.model]:
         real.append(FmuParameter(f"model_{name}", float(config.model_params[name]),
-                                 f"approximate model ({config.model}) parameter {name}"))
+                                 f"approximate model ({config.model}) parameter {name}",
+                                 tunable=True))
     variant = getattr(config, "variant", "exact_delay")
     ints = [FmuParameter("order", int(config.order), "prescription order (eq. 7; 3: eq. 14)"),
             FmuParameter("variant", int(VARIANTS[variant]),
@@ -196,8 +216,24 @@ def _c_array(name: str, items: list[str]) -> list[str]:
     return [f"#define {name} {{ \\", *body, "}"]
 
 
+def tunable_macros(real: list[FmuParameter], tau_acc_follows: bool) -> list[str]:
+    """``#define`` lines that tell ``rfpt_fmu_core.c`` where the tunable parameters are."""
+    lines = [f"#define RFPT_FMU_N_PARAM_REAL {len(real)}"]
+    names = [x.name for x in real]
+    for name, macro in TUNABLE_MACROS.items():
+        if name in names and real[names.index(name)].tunable:
+            lines.append(f"#define {macro} {names.index(name)}")
+    model = [i for i, x in enumerate(real) if x.name.startswith("model_")]
+    if model:
+        lines += [f"#define RFPT_FMU_PR_MODEL {model[0]}", f"#define RFPT_FMU_N_MODEL {len(model)}"]
+    if tau_acc_follows:
+        lines.append("#define RFPT_FMU_TAU_ACC_FOLLOWS 1 /* tau_acc = tau until set itself */")
+    return lines
+
+
 def render_model_header(identifier: str, token: str, precision: str,
-                        real: list[FmuParameter], ints: list[FmuParameter]) -> str:
+                        real: list[FmuParameter], ints: list[FmuParameter], *,
+                        tau_acc_follows: bool = False) -> str:
     """Text of ``rfpt_fmu_model.h``: identifier, token, precision and parameter values."""
     lines = ["/* rfpt_fmu_model.h: this FMU, generated by `rfpt export fmu`.  Do not edit. */",
              "#ifndef RFPT_FMU_MODEL_H", "#define RFPT_FMU_MODEL_H", ""]
@@ -206,9 +242,12 @@ def render_model_header(identifier: str, token: str, precision: str,
     lines += [f'#define RFPT_FMU_MODEL_IDENTIFIER "{identifier}"',
               f'#define RFPT_FMU_TOKEN "{token}"',
               "", "/* value references (rfpt.export._fmu) */", *value_reference_macros(), "",
-              "/* calculated parameters, value references RFPT_FMU_VR_PARAM_REAL.. */",
+              "/* real parameters, value references RFPT_FMU_VR_PARAM_REAL.. */",
               *_c_array("RFPT_FMU_PARAM_REAL_VALUES",
                         [f"{c_literal(x.value)} /* {x.name} = {x.value!r} */" for x in real]),
+              *_c_array("RFPT_FMU_PARAM_REAL_TUNABLE",
+                        [f"{int(x.tunable)} /* {x.name} */" for x in real]),
+              *tunable_macros(real, tau_acc_follows),
               "/* calculated parameters, value references RFPT_FMU_VR_PARAM_INT.. */",
               *_c_array("RFPT_FMU_PARAM_INT_VALUES",
                         [f"{int(x.value)} /* {x.name} */" for x in ints]),
@@ -261,16 +300,22 @@ def render_model_description(version: str, identifier: str, token: str, descript
             version, name, vr, "local", "discrete",
             f"internal signal {name} of the latest cycle", start=0.0, initial="exact")))
     for i, par in enumerate(real):
-        variables.append((VR_PARAM_REAL + i, _xml_real(
-            version, par.name, VR_PARAM_REAL + i, "calculatedParameter", "fixed",
-            f"{par.description}; compiled in: {par.value!r}", initial="calculated")))
+        if par.tunable:
+            variables.append((VR_PARAM_REAL + i, _xml_real(
+                version, par.name, VR_PARAM_REAL + i, "parameter", "tunable",
+                f"{par.description}; tunable (bumpless, from the next control cycle)",
+                start=par.value, initial="exact")))
+        else:
+            variables.append((VR_PARAM_REAL + i, _xml_real(
+                version, par.name, VR_PARAM_REAL + i, "calculatedParameter", "fixed",
+                f"{par.description}; compiled in: {par.value!r}", initial="calculated")))
     for i, par in enumerate(ints):
         variables.append((VR_PARAM_INT + i, _xml_real(
             version, par.name, VR_PARAM_INT + i, "calculatedParameter", "fixed",
             f"{par.description}; compiled in: {par.value!r}", initial="calculated",
             integer=True)))
     outputs = [vr_u, vr_fault] + ([vr_pwm] if has_pwm else [])
-    initial_unknowns = [VR_PARAM_REAL + i for i in range(len(real))] + \
+    initial_unknowns = [VR_PARAM_REAL + i for i, x in enumerate(real) if not x.tunable] + \
         [VR_PARAM_INT + i for i in range(len(ints))]
     index = {vr: k + 1 for k, (vr, _) in enumerate(variables)}
     gen = f"rfpt {__version__}"
@@ -390,7 +435,8 @@ def export_fmu(scenario: Any, out: str | Path, *, fmi: str = "2", precision: str
     identifier = model_identifier(scenario.name)
     token = instantiation_token(params, fmi, precision, _source_hash(fw, fmi))
     real, ints = fmu_parameters(config)
-    model_h = render_model_header(identifier, token, precision, real, ints)
+    model_h = render_model_header(identifier, token, precision, real, ints,
+                                  tau_acc_follows=getattr(config, "tau_acc", 0.0) is None)
     description = (f"RFPT controller of scenario {scenario.name} "
                    f"({precision}, C99 firmware port)")
     md = render_model_description(fmi, identifier, token, description, real, ints,

@@ -128,6 +128,8 @@ class HostController:
         lib.rfpt_host_replay.argtypes = [_D, ctypes.c_long, ctypes.c_int32, ctypes.c_int32, _D,
                                          _D, _I, _I]
         lib.rfpt_host_replay.restype = None
+        lib.rfpt_host_gains.argtypes = [ctypes.c_double, ctypes.c_int, _D]
+        lib.rfpt_host_gains.restype = ctypes.c_int
         lib.rfpt_host_compartment.argtypes = [ctypes.c_double, ctypes.c_double, _D]
         lib.rfpt_host_compartment.restype = ctypes.c_int
         lib.rfpt_host_time.argtypes = [_D, ctypes.c_long, ctypes.c_int, ctypes.c_void_p]
@@ -230,6 +232,14 @@ class HostController:
     def pwm_signed(self, q_cmd: float, pwm_max: int, polarity: int) -> int:
         """``rfpt_pwm_signed`` of the C library (eq. 34)."""
         return int(self._lib.rfpt_host_pwm(float(q_cmd), int(pwm_max), int(polarity)))
+
+    def prescription_gains(self, lambda_: float, order: int) -> np.ndarray:
+        """``rfpt_prescription_gains`` of the C library (eq. 7): the ``order`` gains."""
+        out = np.zeros(8)
+        if self._lib.rfpt_host_gains(float(lambda_), int(order), out.ctypes.data_as(_D)) != 0:
+            raise ValueError(f"lambda_ must be > 0 with finite gains and order in range, got "
+                             f"lambda_={lambda_!r}, order={order!r}")
+        return out[:int(order)]
 
     def compartment_coefficients(self, tau: float, dt: float) -> np.ndarray:
         """``rfpt_compartment_coefficients`` of the C library, in the packed order."""
