@@ -278,9 +278,10 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
 
 /*
  * rfpt_step with a measured sample spacing dt_k = t_k - t_(k-1) [s] (a timer or cycle counter
- * read at each control instant; the first call after rfpt_init: the nominal dt): eq. 32 is
- * evaluated on the unequally spaced history (the state keeps the last three spacings); the
- * error integral and the compartments keep the block's nominal dt.
+ * read at each control instant; the first call after rfpt_init: the nominal dt): eq. 32a is
+ * evaluated on the unequally spaced history (the state keeps the last three spacings), eq.
+ * 32b per nominal cycle (docs/conventions.md §3.11); the error integral and the compartments
+ * keep the block's nominal dt.
  * The Python loop's timing.controller_dt = "measured".  dt_k not finite and > 0: the last
  * valid output is held and RFPT_FAULT_INVALID_PARAMETERS flagged.  Use one of rfpt_step and
  * rfpt_step_timed for a state, not both.
@@ -311,6 +312,13 @@ int32_t rfpt_pwm_signed(RFPT_REAL q_cmd, int32_t pwm_max, int32_t polarity);
  * (eq. 22, 30), for firmware that changes dt at run time; the exported header already holds
  * them.  Returns 0, or -1 (c untouched) unless tau > 0 and dt > 0. */
 int rfpt_compartment_coefficients(RFPT_REAL tau, RFPT_REAL dt, rfpt_compartment_t *c);
+
+/* The gains C(n, l) Lambda^l, l = 1..n, of the prescription of order n (eq. 7; n = 3: eq. 14),
+ * as the exported header holds them (bit-equal to Python's prescription_gains in double), for
+ * firmware that retunes Lambda at run time (then rfpt_set_params); entries past n are 0.
+ * Returns 0, or -1 (gains untouched) unless 1 <= order <= RFPT_MAX_ORDER, Lambda > 0 is finite
+ * and every gain is finite. */
+int rfpt_prescription_gains(RFPT_REAL lambda, int order, RFPT_REAL gains[RFPT_MAX_ORDER]);
 
 #ifdef __cplusplus
 }

@@ -17,6 +17,7 @@
 #define RFPT_FABS fabsf
 #define RFPT_EXPM1 expm1f
 #define RFPT_EXP expf
+#define RFPT_POW powf
 #else
 #define RFPT_TANH tanh
 #define RFPT_ATANH atanh
@@ -24,6 +25,7 @@
 #define RFPT_FABS fabs
 #define RFPT_EXPM1 expm1
 #define RFPT_EXP exp
+#define RFPT_POW pow
 #endif
 
 /* ---- eq. 32a/32b: second-order backward differences (blocks/_differences.py) ------------ */
@@ -41,29 +43,17 @@ static RFPT_REAL backward_acceleration(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
     return (RFPT_C(2.0) * q0 - RFPT_C(5.0) * q1 + RFPT_C(4.0) * q2 - q3) / (dt * dt);
 }
 
-/* eq. 32a/32b on unequally spaced samples (blocks/_differences.py *_unequal): Lagrange
- * (Fornberg 1988) weights of the quadratic / cubic through the newest samples; spacings
- * h1 = t0 - t1, h2 = t1 - t2, h3 = t2 - t3 */
+/* eq. 32a on unequally spaced samples (blocks/_differences.py backward_velocity_unequal):
+ * Lagrange (Fornberg 1988) weights of the quadratic through the three newest samples;
+ * spacings h1 = t0 - t1, h2 = t1 - t2.  The acceleration of a timed step stays eq. 32b per
+ * nominal cycle (controllers/_common.py estimate_derivatives_timed_at, docs/conventions.md
+ * §3.11): weights that change every cycle turn quantization error into low-frequency
+ * acceleration error. */
 static RFPT_REAL backward_velocity_unequal(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
                                            RFPT_REAL h1, RFPT_REAL h2)
 {
     RFPT_REAL s = h1 + h2;
     return (q0 * (RFPT_C(2.0) * h1 + h2) / (h1 * s) - q1 * s / (h1 * h2) + q2 * h1 / (h2 * s));
-}
-
-static RFPT_REAL backward_acceleration_unequal(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
-                                               RFPT_REAL q3, RFPT_REAL h1, RFPT_REAL h2,
-                                               RFPT_REAL h3)
-{
-    /* weight of q_j: -2 (sum_{m != j} d_m) / prod_{m != j} (d_j - d_m), d_j = t_j - t_0 */
-    RFPT_REAL d1 = -h1;
-    RFPT_REAL d2 = d1 - h2;
-    RFPT_REAL d3 = d2 - h3;
-    RFPT_REAL w0 = -RFPT_C(2.0) * (d1 + d2 + d3) / ((-d1) * (-d2) * (-d3));
-    RFPT_REAL w1 = -RFPT_C(2.0) * (d2 + d3) / (d1 * (d1 - d2) * (d1 - d3));
-    RFPT_REAL w2 = -RFPT_C(2.0) * (d1 + d3) / (d2 * (d2 - d1) * (d2 - d3));
-    RFPT_REAL w3 = -RFPT_C(2.0) * (d1 + d2) / (d3 * (d3 - d1) * (d3 - d2));
-    return w0 * q0 + w1 * q1 + w2 * q2 + w3 * q3;
 }
 
 /* ---- eq. 22/29/30: double compartment, exact ZOH step (blocks/_compartment.py) --------- */
@@ -105,6 +95,26 @@ int rfpt_compartment_coefficients(RFPT_REAL tau, RFPT_REAL dt, rfpt_compartment_
 }
 
 /* ---- eq. 7/14: kinematic prescription (blocks/_prescription.py) ------------------------- */
+
+int rfpt_prescription_gains(RFPT_REAL lambda, int order, RFPT_REAL gains[RFPT_MAX_ORDER])
+{
+    /* C(n, l) Lambda^l, l = 1..n (eq. 7; prescription_gains: math.comb(n, l) * lambda**l) */
+    RFPT_REAL g[RFPT_MAX_ORDER];
+    RFPT_REAL comb = RFPT_C(1.0);
+    int l;
+    if (gains == NULL || order < 1 || order > RFPT_MAX_ORDER || !(lambda > RFPT_C(0.0))
+        || !isfinite(lambda))
+        return -1;
+    for (l = 1; l <= order; ++l) {
+        comb = comb * (RFPT_REAL)(order - l + 1) / (RFPT_REAL)l; /* exact: small integers */
+        g[l - 1] = comb * RFPT_POW(lambda, (RFPT_REAL)l);
+        if (!isfinite(g[l - 1]))
+            return -1;
+    }
+    for (l = 0; l < RFPT_MAX_ORDER; ++l)
+        gains[l] = l < order ? g[l] : RFPT_C(0.0);
+    return 0;
+}
 
 static void integrate_error(RFPT_REAL *integrals, RFPT_REAL e, RFPT_REAL dt, int n_integrals)
 {
@@ -485,14 +495,13 @@ static RFPT_REAL step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL dt_k, i
         c.hist[i] = c.hist[i - 1];
     c.hist[0] = q_meas;
     if (timed && source != RFPT_DERIVATIVES_MEASURED) {
-        /* measured instants: eq. 32 on unequal spacing */
+        /* measured instants: eq. 32a on the unequal spacing, eq. 32b per nominal cycle */
         c.hist_dt[2] = c.hist_dt[1];
         c.hist_dt[1] = c.hist_dt[0];
         c.hist_dt[0] = dt_k; /* the error integral keeps the nominal dt */
         dq_raw = backward_velocity_unequal(c.hist[0], c.hist[1], c.hist[2], c.hist_dt[0],
                                            c.hist_dt[1]);
-        ddq_raw = backward_acceleration_unequal(c.hist[0], c.hist[1], c.hist[2], c.hist[3],
-                                                c.hist_dt[0], c.hist_dt[1], c.hist_dt[2]);
+        ddq_raw = backward_acceleration(c.hist[0], c.hist[1], c.hist[2], c.hist[3], dt);
     } else if (source == RFPT_DERIVATIVES_MEASURED) {
         dq_raw = dq_meas;
         ddq_raw = ddq_meas;
