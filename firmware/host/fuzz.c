@@ -8,8 +8,11 @@
  * then half of them get one field set to a value rfpt_params_check must reject; that block's
  * status must name that field.  Every block goes through rfpt_init and CYCLES cycles of
  * rfpt_step with random samples (smooth motion, NaN, +-inf, 1e300, jumps) and, half-way,
- * rfpt_set_params with another random block.  Checked: the output is always finite; a
- * rejected block is never run (fault RFPT_FAULT_INVALID_PARAMETERS, output 0).  The sanitizers
+ * rfpt_set_params with another random block; a quarter of the way, rfpt_start_from_prev with
+ * random arguments (a bumpless switch), and rfpt_applied with a random applied input every
+ * fifth cycle.  Checked: the output is always finite; a rejected block is never run (fault
+ * RFPT_FAULT_INVALID_PARAMETERS, output 0); rfpt_start_from_prev returns RFPT_OK (and the
+ * state's output is u_now), RFPT_ERR_NOT_ARMED or RFPT_ERR_INPUT.  The sanitizers
  * report any out-of-bounds access or undefined behaviour and abort.
  *
  * Built with -DRFPT_FUZZ_UNCHECKED the driver arms every block without the check (what
@@ -173,9 +176,24 @@ int main(int argc, char **argv)
             RFPT_REAL qn = (RFPT_REAL)sin((double)t), u;
             if (k == n_cycles / 2 && rfpt_set_params(s, q) == RFPT_OK)
                 cur = q;
+            if (k == n_cycles / 4) { /* a bumpless switch from another controller */
+                RFPT_REAL u_now = random_sample(RFPT_C(0.0));
+                int sr = rfpt_start_from_prev(cur, s, u_now, random_sample(RFPT_C(0.0)),
+                                              random_sample(qn), random_sample(RFPT_C(0.0)),
+                                              random_sample(RFPT_C(0.0)), qn,
+                                              (RFPT_REAL)cos((double)t), -qn);
+                if (!(sr == RFPT_ERR_NOT_ARMED || sr == RFPT_ERR_INPUT
+                      || (sr == RFPT_OK && s->core.u_last == u_now)))
+                    return fail("rfpt_start_from_prev gave an unexpected status", b);
+                ++cycles;
+                t += RFPT_C(0.01);
+                continue;
+            }
             u = rfpt_step(cur, s, random_sample(qn), random_sample(RFPT_C(0.0)),
                           random_sample(RFPT_C(0.0)), qn, (RFPT_REAL)cos((double)t),
                           -qn);
+            if (k % 5 == 4)
+                rfpt_applied(cur, s, u + random_sample(RFPT_C(0.0)));
             ++cycles;
             if (!isfinite(u))
                 return fail("rfpt_step returned a non-finite output", b);
