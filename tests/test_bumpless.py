@@ -179,7 +179,7 @@ def test_start_from_rejects_bad_input():
         Controller(PIDConfig()).start_from(1.0, 0.0, 0.0, 0.0)
 
 
-@pytest.mark.parametrize("variant", ["exact_delay", "double_compartment_aligned"])
+@pytest.mark.parametrize("variant", sorted(RATIO))
 def test_handover_continues_the_uninterrupted_run(variant):
     """RFPT -> a fresh RFPT by start_from: the new controller continues what the running one
     would have output, at every phase of the sine (a test of the reconstructed state alone:
@@ -189,7 +189,7 @@ def test_handover_continues_the_uninterrupted_run(variant):
     0.7, 1.1, 1.3, 1.7 s: exact_delay <= 0.21, aligned <= 0.69, double_compartment <= 0.94,
     lowpass_delay <= 0.87; without ``u_prev`` (deformation started at rest) up to 5.6-5.9.
     """
-    bound = {"exact_delay": 0.3, "double_compartment_aligned": 1.0}[variant]
+    bound = 0.3 if variant == "exact_delay" else 1.0
     for switch in (700, 1100, 1300, 1700):
         loop = _Loop()
         running, fresh = Controller(RFPTConfig(variant=variant)), Controller(RFPTConfig(
