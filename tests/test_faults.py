@@ -145,7 +145,8 @@ def test_faults_table_in_a_scenario_file():
 @pytest.mark.parametrize("event, match", [
     ({"kind": "smoke", "start": 1.0}, r"faults\.events\[0\]\.kind: must be one of.*'smoke'"),
     ({"kind": "stuck", "start": 1.0}, r"faults\.events\[0\]\.value: .*finite value, got nan"),
-    ({"kind": "dropout", "start": -1.0}, r"faults\.events\[0\]\.start: must be >= 0"),
+    ({"kind": "dropout", "start": -1.0},
+     r"faults\.events\[0\]\.start: must be a finite number >= 0, got -1\.0"),
     ({"kind": "dropout", "start": 1.0, "duration": 0}, r"faults\.events\[0\]\.duration"),
     ({"kind": "nonfinite", "start": 1.0, "value": 2.0}, r"faults\.events\[0\]\.value.*2\.0"),
     ({"kind": "encoder_counts", "start": 1.0, "value": 1.5}, r"\.value.*1\.5"),

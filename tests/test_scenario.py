@@ -50,24 +50,24 @@ def _set(doc, path, value):
 
 
 @pytest.mark.parametrize("path,value,needle", [
-    ("controller.tau", 0.0, "controller.tau: must be > 0, got 0.0"),
-    ("controller.tau", -1e-3, "controller.tau: must be > 0, got -0.001"),
-    ("controller.lambda", 0, "controller.lambda: must be > 0, got 0"),
-    ("controller.lambda", -3.0, "controller.lambda: must be > 0, got -3.0"),
-    ("controller.dt", 0.0, "controller.dt: must be > 0, got 0.0"),
-    ("trajectory.amplitude", "big", "trajectory.amplitude: expected a number, got 'big'"),
-    ("trajectory.omega", True, "trajectory.omega: expected a number, got True"),
+    ("controller.tau", 0.0, "controller.tau: must be a finite number > 0, got 0.0"),
+    ("controller.tau", -1e-3, "controller.tau: must be a finite number > 0, got -0.001"),
+    ("controller.lambda", 0, "controller.lambda: must be a finite number > 0, got 0"),
+    ("controller.lambda", -3.0, "controller.lambda: must be a finite number > 0, got -3.0"),
+    ("controller.dt", 0.0, "controller.dt: must be a finite number > 0, got 0.0"),
+    ("trajectory.amplitude", "big", "trajectory.amplitude: must be a finite number, got 'big'"),
+    ("trajectory.omega", True, "trajectory.omega: must be a finite number, got True"),
     ("controller.b_c", 0.5, "controller.b_c: must be -1 or +1, got 0.5"),
     ("controller.variant", "magic", "controller.variant: must be one of"),
     ("plant.kind", "pendulum", "plant.kind: must be one of"),
     ("plant", KeyError, "plant: missing table [plant]"),
     ("controller.k_c", KeyError, "controller.k_c: missing (required)"),
-    ("sensor.noise_sigma", -1.0, "sensor.noise_sigma: must be >= 0, got -1.0"),
+    ("sensor.noise_sigma", -1.0, "sensor.noise_sigma: must be a finite number >= 0, got -1.0"),
     ("controller.tua", 0.001, "controller.tua: unknown key (value 0.001)"),
     ("colour", "red", "colour: unknown key (value 'red')"),
-    ("controller.model.m", 0.0, "controller.model.m: must be > 0, got 0.0"),
-    ("seed", -1, "seed: must be in"),
-    ("duration", float("nan"), "duration: expected a finite number, got nan"),
+    ("controller.model.m", 0.0, "controller.model.m: must be a finite number > 0, got 0.0"),
+    ("seed", -1, "seed: must be an integer in 0..4294967295, got -1"),
+    ("duration", float("nan"), "duration: must be a finite number > 0, got nan"),
 ])
 def test_bad_field_is_named_with_its_value(path, value, needle):
     doc = _set(base_doc(), path, value)

@@ -4,17 +4,24 @@ Each check returns the validated value or raises :class:`ConfigError`, a ``Value
 one-line message names the dotted field path and the offending value (the CLI turns it into
 ``rfpt: error: ...`` and exit code 2).  Limits come from the constants of the code that imposes
 them (``MAX_ORDER``, ``MAX_DELAY_SAMPLES``, ...), never from literals restated here.
+
+The readers of files (scenarios, sweeps, fault tables) raise a :class:`FieldError`, whose
+message puts a colon after the path (``controller.tau: must be ..., got ...``) and which also
+carries the readers' one-line messages about several fields (``plant.function: give either
+...``); :func:`raising` re-raises the checks' errors as such a class.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Collection
+from collections.abc import Collection, Iterator, Mapping
+from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 
-__all__ = ["ConfigError", "boolean", "choice", "finite_array", "integer", "number", "sign"]
+__all__ = ["ConfigError", "FieldError", "boolean", "choice", "finite_array", "integer",
+           "mapping", "number", "raising", "sequence", "sign", "string"]
 
 
 class ConfigError(ValueError):
@@ -25,7 +32,50 @@ class ConfigError(ValueError):
         self.path = path
         self.value = value
         self.requirement = requirement
-        super().__init__(f"{path} must be {requirement}, got {_show(value)}")
+        super().__init__(self.render(path, requirement, value))
+
+    @staticmethod
+    def render(path: str, requirement: str, value: Any) -> str:
+        """The one-line message."""
+        return f"{path} must be {requirement}, got {_show(value)}"
+
+
+class FieldError(ConfigError):
+    """A bad field of a file being read: ``path: must be <requirement>, got <value>``.
+
+    ``FieldError(path, requirement, value)`` is a failed check; ``FieldError(message)`` a
+    reader's own one-line message, which starts with the dotted path and a colon
+    (``"duration: must be at least one control period (0.001 s), got 0.0"``).
+    """
+
+    def __init__(self, path: str, requirement: str | None = None, value: Any = None) -> None:
+        if requirement is not None:
+            super().__init__(path, requirement, value)
+            return
+        message = path
+        self.path = message.partition(":")[0]
+        self.value = value
+        self.requirement = ""
+        ValueError.__init__(self, message)
+
+    @staticmethod
+    def render(path: str, requirement: str, value: Any) -> str:
+        """The one-line message."""
+        return f"{path}: must be {requirement}, got {_show(value)}"
+
+
+@contextmanager
+def raising(error: type[ConfigError], prefix: str = "") -> Iterator[None]:
+    """Re-raise a :class:`ConfigError` of the checks inside as ``error`` (a subclass), its
+    path prefixed by ``prefix``; other exceptions pass unchanged."""
+    try:
+        yield
+    except ConfigError as exc:
+        if isinstance(exc, error) and not prefix:
+            raise
+        if exc.requirement:
+            raise error(prefix + exc.path, exc.requirement, exc.value) from None
+        raise error(prefix + str(exc)) from None
 
 
 def _show(value: Any) -> str:
@@ -40,17 +90,24 @@ def _is_real(value: Any) -> bool:
 
 
 def number(path: str, value: Any, *, gt: float | None = None, ge: float | None = None,
-           lt: float | None = None, le: float | None = None, finite: bool = True) -> float:
-    """A real number (not a bool), finite unless ``finite=False``, within the given bounds."""
+           lt: float | None = None, le: float | None = None, finite: bool = True,
+           nan: bool = False, unit: str = "") -> float:
+    """A real number (not a bool), finite unless ``finite=False``, within the given bounds.
+
+    ``nan=True`` (with ``finite=False``, no bounds) also lets NaN through; ``unit`` is shown
+    in the message (``"s"``: ``a finite number >= 0 [s]``).
+    """
     bounds = [f"{op} {b:g}" for op, b in ((">", gt), (">=", ge), ("<", lt), ("<=", le))
               if b is not None]
     requirement = ("a finite number" if finite else "a number") + (
-        " " + " and ".join(bounds) if bounds else "")
+        " " + " and ".join(bounds) if bounds else "") + (f" [{unit}]" if unit else "")
     if not _is_real(value):
         raise ConfigError(path, requirement, value)
     v = float(value)
-    if math.isnan(v) or (finite and math.isinf(v)):
+    if (math.isnan(v) and not nan) or (finite and math.isinf(v)):
         raise ConfigError(path, requirement, value)
+    if math.isnan(v):
+        return v
     if (gt is not None and not v > gt) or (ge is not None and not v >= ge) \
             or (lt is not None and not v < lt) or (le is not None and not v <= le):
         raise ConfigError(path, requirement, value)
@@ -92,6 +149,33 @@ def boolean(path: str, value: Any) -> bool:
     if not isinstance(value, bool | np.bool_):
         raise ConfigError(path, "true or false", value)
     return bool(value)
+
+
+def string(path: str, value: Any, *, nonempty: bool = False) -> str:
+    """A ``str`` (not empty with ``nonempty=True``)."""
+    if not isinstance(value, str) or (nonempty and not value):
+        raise ConfigError(path, "a non-empty string" if nonempty else "a string", value)
+    return value
+
+
+def mapping(path: str, value: Any, *, nonempty: bool = False,
+            what: str = "a table") -> Mapping[str, Any]:
+    """A mapping (a TOML table; not empty with ``nonempty=True``); ``what`` names it in the
+    message."""
+    if not isinstance(value, Mapping) or (nonempty and not value):
+        article, _, rest = what.partition(" ")
+        raise ConfigError(path, f"a non-empty {rest}" if nonempty and article in ("a", "an")
+                          else what, value)
+    return value
+
+
+def sequence(path: str, value: Any, *, length: int | None = None,
+             what: str = "a list") -> list[Any] | tuple[Any, ...]:
+    """A list or tuple (not a string), of ``length`` items if given; ``what`` names it in the
+    message."""
+    if not isinstance(value, list | tuple) or (length is not None and len(value) != length):
+        raise ConfigError(path, what, value)
+    return value
 
 
 def sign(path: str, value: Any) -> float:

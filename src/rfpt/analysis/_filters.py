@@ -21,7 +21,6 @@ Two discrete-time conventions exist for the same coefficients ``(Phi, Gamma)``:
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Literal
 
@@ -31,6 +30,7 @@ from scipy.linalg import solve_discrete_lyapunov
 from scipy.optimize import brentq
 from scipy.signal import butter
 
+from .. import _validate as check
 from ..blocks import (
     backward_acceleration,
     backward_velocity,
@@ -49,18 +49,6 @@ PAPER_OMEGA = 12.0
 """The paper's upper frequency of fast mechanical motion, Omega = 12 1/s (§3, Fig. 2)."""
 PAPER_DT = 1.0e-3
 """The paper's control period, 1 ms (§4)."""
-
-
-def _check_positive(name: str, value: object) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float | np.floating) or not \
-            math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
-    return float(value)
-
-
-def _check_choice(name: str, value: object, choices: tuple[str, ...]) -> None:
-    if value not in choices:
-        raise ValueError(f"{name} must be one of {list(choices)}, got {value!r}")
 
 
 def _quiet(convert, sys):
@@ -124,7 +112,7 @@ def compartment_discrete_state_space(tau: float, dt: float, n: int = 2,
     convention : {"zoh", "controller"}
         Sample alignment (module docstring).
     """
-    _check_choice("convention", convention, ("zoh", "controller"))
+    check.choice("convention", convention, ("zoh", "controller"))
     coeffs = discretize_compartments(tau, dt, n, method)
     _, _, c = compartment_chain_matrices(tau, n)
     phi = coeffs.phi
@@ -149,8 +137,8 @@ def difference_filter(dt: float, which: Literal["velocity", "acceleration"]
     The taps are read off the block functions by feeding them unit impulses, so the formula
     lives only in :mod:`rfpt.blocks._differences`.  ``dt`` [s].
     """
-    dt = _check_positive("dt", dt)
-    _check_choice("which", which, ("velocity", "acceleration"))
+    dt = check.number("dt", dt, gt=0.0)
+    check.choice("which", which, ("velocity", "acceleration"))
     n_taps = 3 if which == "velocity" else 4
     taps = np.empty(n_taps)
     for i in range(n_taps):
@@ -203,7 +191,7 @@ def unwrapped_phase(sys: control.LTI, omega: np.ndarray) -> np.ndarray:
     """
     omega = np.asarray(omega, dtype=float)
     if np.any(omega < 0):
-        raise ValueError("omega must be >= 0 [1/s]")
+        raise check.ConfigError("omega", "frequencies >= 0 [1/s]", omega)
     top = float(omega.max()) if omega.size else 0.0
     grid = np.union1d(np.linspace(0.0, top, 4097), omega)
     tg = group_delay(sys, grid)
@@ -218,7 +206,8 @@ def phase_delay(sys: control.LTI, omega: np.ndarray) -> np.ndarray:
     """Phase delay ``-Phi(omega) / omega`` [s], the delay of eq. 28, at ``omega`` > 0 [1/s]."""
     omega = np.asarray(omega, dtype=float)
     if np.any(omega <= 0):
-        raise ValueError("omega must be > 0 [1/s] for the phase delay -Phi/omega")
+        raise check.ConfigError("omega", "frequencies > 0 [1/s] for the phase delay -Phi/omega",
+                                omega)
     return -unwrapped_phase(sys, omega) / omega
 
 
@@ -281,7 +270,7 @@ def white_noise_gain(sys: control.LTI) -> float:
 
 
 def _source_system(dt: float, source: NoiseSource) -> control.TransferFunction | None:
-    _check_choice("source", source, ("white", "velocity", "acceleration"))
+    check.choice("source", source, ("white", "velocity", "acceleration"))
     return None if source == "white" else difference_filter(dt, source)
 
 
@@ -317,8 +306,7 @@ def simulated_noise_gain(tau: float, dt: float, n: int = 2, method: Discretizati
     :func:`rfpt.blocks.filter_signal`; the sample standard deviation of the output after a
     start-up of ``50 n tau / dt`` samples is returned.
     """
-    if not (isinstance(n_samples, int) and n_samples >= 1000):
-        raise ValueError(f"n_samples must be an integer >= 1000, got {n_samples!r}")
+    check.integer("n_samples", n_samples, ge=1000)
     rng = np.random.default_rng(seed)
     w = rng.standard_normal(n_samples)
     pre = _source_system(dt, source)
@@ -382,13 +370,11 @@ def former_treatment(tau: float, dt: float, n: int = 2, source: NoiseSource = "a
     followed by an exact delay of ``exact_delay_s`` [s] (a whole number of samples; default
     ``n tau``, the delay the compartments model), so its delays accumulate.
     """
-    tau = _check_positive("tau", tau)
-    dt = _check_positive("dt", dt)
-    if not (isinstance(order, int) and order >= 1):
-        raise ValueError(f"order must be an integer >= 1, got {order!r}")
-    exact = n * tau if exact_delay_s is None else float(exact_delay_s)
-    if not (math.isfinite(exact) and exact >= 0):
-        raise ValueError(f"exact_delay_s must be a finite number >= 0 [s], got {exact_delay_s!r}")
+    tau = check.number("tau", tau, gt=0.0)
+    dt = check.number("dt", dt, gt=0.0)
+    check.integer("order", order, ge=1)
+    exact = n * tau if exact_delay_s is None else check.number("exact_delay_s", exact_delay_s,
+                                                                ge=0.0, unit="s")
     target = noise_gain(tau, dt, n, "exact", source)
     pre = _source_system(dt, source)
     nyquist = 0.5 / dt
@@ -427,8 +413,8 @@ def filter_summary(tau: float = PAPER_TAU, n: int = 2, dt: float = PAPER_DT,
     ``noise_gain_euler``, ``delay_at_omega`` ([[omega 1/s, phase delay s], ...], continuous),
     ``group_delay_at_omega``, ``former_treatment``.
     """
-    tau = _check_positive("tau", tau)
-    dt = _check_positive("dt", dt)
+    tau = check.number("tau", tau, gt=0.0)
+    dt = check.number("dt", dt, gt=0.0)
     if omegas is None:
         omegas = np.array([1.0, PAPER_OMEGA, 100.0, 1.0 / tau, 0.5 * np.pi / dt])
     cont = compartment_transfer_function(tau, n)

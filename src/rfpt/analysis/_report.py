@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _validate as check
 from . import _convergence as cv
 from . import _filters as fl
 
@@ -44,10 +45,9 @@ def filter_analysis(out: str | Path, tau: float = fl.PAPER_TAU, n: int = 2,
     every noise gain (``noise_gain_simulated_by_source``, ``seed``, ``n_samples``) and the
     list of figures.
     """
-    tau = fl._check_positive("tau", tau)
-    dt = fl._check_positive("dt", dt)
-    if not (isinstance(n, int) and n >= 1):
-        raise ValueError(f"n (number of compartments) must be an integer >= 1, got {n!r}")
+    tau = check.number("tau", tau, gt=0.0)
+    dt = check.number("dt", dt, gt=0.0)
+    check.integer("n", n, ge=1)  # the number of compartments
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     summary = fl.filter_summary(tau, n, dt)
@@ -92,8 +92,7 @@ def convergence_analysis(out: str | Path, scenario: str | Path = DEFAULT_SCENARI
     """
     from ..experiments import load_scenario
 
-    if not (isinstance(grid, int) and grid >= 5):
-        raise ValueError(f"grid must be an integer >= 5, got {grid!r}")
+    check.integer("grid", grid, ge=5)
     sc = load_scenario(scenario)
     cfg = sc.controller
     if not hasattr(cfg, "a_c") or getattr(cfg, "pack", None) is None:

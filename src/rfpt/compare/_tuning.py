@@ -21,6 +21,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from .. import _validate as check
 from ..sim import Sensor, simulate
 from ._roster import Entry, PlantContext
 
@@ -81,8 +82,7 @@ def tune(entry: Entry, ctx: PlantContext, *, budget: int = DEFAULT_BUDGET,
     """
     from ..tune import ParamRange, minimize
 
-    if not (isinstance(budget, int) and budget >= 1):
-        raise ValueError(f"budget must be an integer >= 1, got {budget!r}")
+    check.integer("budget", budget, ge=1)
     start = entry.start()
     if not entry.tunables:
         cost = training_cost(entry, start, ctx, duration)

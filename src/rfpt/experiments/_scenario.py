@@ -58,6 +58,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from .. import _validate as check
 from ..blocks import prescription_gains
 from ..controllers import ADRCConfig, CTCConfig, Guards, PIDConfig, RFPTConfig, SMCConfig
 from ..plants import KG_CM, RPM, MotorDatasheet, derive_motor_parameters, torsional_stiffness
@@ -65,11 +66,12 @@ from ..plants._model import Model
 from ..sim import Actuator, Plant, Sensor, SimulationResult, Timing, Trajectory, simulate
 from ..sim import dc_motor_plant as _motor_plant
 from ..sim import van_der_pol_plant as _vdp_plant
-from ..sim._faults import FAULT_KINDS, FaultError, Faults, InjectedFault
+from ..sim._faults import FAULT_KINDS, Faults, InjectedFault
 
 
-class ScenarioError(ValueError):
-    """A scenario field is missing, unknown, of the wrong type or out of range."""
+class ScenarioError(check.FieldError):
+    """A scenario field is missing, unknown, of the wrong type or out of range (a
+    ``ValueError``; ``.path`` is the dotted field)."""
 
 
 _MISSING = object()
@@ -78,14 +80,14 @@ _MISSING = object()
 class Table:
     """A TOML table being read: hands out fields by name, remembers which were read.
 
-    Every access names the field's dotted path in its error message; :meth:`done` rejects the
-    keys nobody asked for.
+    Every access checks its field with :mod:`rfpt._validate` and names the field's dotted path
+    in its error message (a :class:`ScenarioError`); :meth:`done` rejects the keys nobody asked
+    for.
     """
 
     def __init__(self, data: Any, path: str) -> None:
-        if not isinstance(data, Mapping):
-            raise ScenarioError(f"{path or 'scenario'}: expected a table, got {data!r}")
-        self.data = data
+        with check.raising(ScenarioError):
+            self.data = check.mapping(path or "scenario", data)
         self.path = path
         self.used: set[str] = set()
 
@@ -113,49 +115,37 @@ class Table:
             return default
         return self.data[key]
 
+    def _checked(self, fn: Callable[..., Any], key: str, default: Any, *args: Any,
+                 **kwargs: Any) -> Any:
+        """``fn(dotted path, value, ...)`` of :mod:`rfpt._validate`, raising ScenarioError."""
+        v = self.raw(key, default)
+        with check.raising(ScenarioError):
+            return fn(self._name(key), v, *args, **kwargs)
+
     def number(self, key: str, default: Any = _MISSING, *, min: float | None = None,
                max: float | None = None, min_exclusive: bool = False,
                allow_inf: bool = False) -> float:
-        v = self.raw(key, default)
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise ScenarioError(f"{self._name(key)}: expected a number, got {v!r}")
-        v = float(v)
-        if math.isnan(v) or (math.isinf(v) and not allow_inf):
-            raise ScenarioError(f"{self._name(key)}: expected a finite number, got {v!r}")
-        if min is not None and (v <= min if min_exclusive else v < min):
-            op = ">" if min_exclusive else ">="
-            raise ScenarioError(f"{self._name(key)}: must be {op} {min:g}, got {v!r}")
-        if max is not None and v > max:
-            raise ScenarioError(f"{self._name(key)}: must be <= {max:g}, got {v!r}")
-        return v
+        """A real number (finite unless ``allow_inf``) in ``[min, max]`` (``(min, max]`` with
+        ``min_exclusive``)."""
+        return self._checked(check.number, key, default, gt=min if min_exclusive else None,
+                             ge=None if min_exclusive else min, le=max, finite=not allow_inf)
 
     def integer(self, key: str, default: Any = _MISSING, *, min: int | None = None,
                 max: int | None = None) -> int:
-        v = self.raw(key, default)
-        if isinstance(v, bool) or not isinstance(v, int):
-            raise ScenarioError(f"{self._name(key)}: expected an integer, got {v!r}")
-        if (min is not None and v < min) or (max is not None and v > max):
-            raise ScenarioError(f"{self._name(key)}: must be in [{min}, {max}], got {v!r}")
-        return v
+        """A whole number in ``[min, max]``."""
+        return self._checked(check.integer, key, default, ge=min, le=max)
 
     def boolean(self, key: str, default: Any = _MISSING) -> bool:
-        v = self.raw(key, default)
-        if not isinstance(v, bool):
-            raise ScenarioError(f"{self._name(key)}: expected true or false, got {v!r}")
-        return v
+        """``true`` or ``false``."""
+        return self._checked(check.boolean, key, default)
 
     def choice(self, key: str, choices: Any, default: Any = _MISSING) -> str:
-        v = self.raw(key, default)
-        if not isinstance(v, str) or v not in choices:
-            raise ScenarioError(f"{self._name(key)}: must be one of {sorted(choices)}, "
-                                f"got {v!r}")
-        return v
+        """One of the strings ``choices``."""
+        return self._checked(check.choice, key, default, choices)
 
     def string(self, key: str, default: Any = _MISSING) -> str:
-        v = self.raw(key, default)
-        if not isinstance(v, str):
-            raise ScenarioError(f"{self._name(key)}: expected a string, got {v!r}")
-        return v
+        """A string."""
+        return self._checked(check.string, key, default)
 
     def done(self) -> None:
         unknown = [k for k in self.data if k not in self.used]
@@ -336,9 +326,8 @@ def _model(t: Table) -> tuple[str | Model, dict[str, float]]:
     kind = m.choice("kind", (*MODEL_PARAMS, "python"))
     if kind == "python":
         return _user_model(m), {}
-    params = {n: m.number(n) for n in MODEL_PARAMS[kind]}
-    if kind == "van_der_pol" and params["m"] <= 0:
-        raise ScenarioError(f"controller.model.m: must be > 0, got {params['m']!r}")
+    params = {n: m.number(n, min=0.0 if (kind, n) == ("van_der_pol", "m") else None,
+                          min_exclusive=True) for n in MODEL_PARAMS[kind]}
     m.done()
     return kind, params
 
@@ -376,9 +365,7 @@ def _build_rfpt(t: Table, dt: float) -> RFPTConfig:
     tau_acc = t.raw("tau_acc", None)
     if tau_acc is not None:
         tau_acc = t.number("tau_acc", min=0.0, min_exclusive=True)
-    b_c = t.number("b_c")
-    if b_c not in (-1.0, 1.0):
-        raise ScenarioError(f"controller.b_c: must be -1 or +1, got {b_c!r}")
+    b_c = t._checked(check.sign, "b_c", _MISSING)
     return RFPTConfig(
         variant=t.choice("variant", ("exact_delay", "double_compartment",
                                      "double_compartment_aligned", "lowpass_delay")),
@@ -561,9 +548,7 @@ def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
         raise ScenarioError(f"actuator.u_max: must be > actuator.u_min ({u_min!r}), got "
                             f"{u_max!r}")
     pwm_max = at.number("pwm_max", 0.0, min=0.0)
-    polarity = at.number("polarity", 1.0)
-    if polarity not in (-1.0, 1.0):
-        raise ScenarioError(f"actuator.polarity: must be +1 or -1, got {polarity!r}")
+    polarity = at._checked(check.sign, "polarity", 1.0)
     dead_band = at.number("dead_band", 0.0, min=0.0, max=pwm_max)
     at.done()
     actuator = Actuator(u_min, u_max, pwm_max=pwm_max, polarity=polarity, dead_band=dead_band)
@@ -614,10 +599,8 @@ def _read_faults(ft: Table, dt: float, n_steps: int, sensor: Sensor,
     """``[faults]``: ``enabled``, ``seed`` and a list of ``[[faults.events]]`` tables."""
     enabled = ft.boolean("enabled", True)
     seed = ft.integer("seed", 0, min=0, max=2**32 - 1)
-    events_doc = ft.raw("events", [])
-    if not isinstance(events_doc, list):
-        raise ScenarioError(f"faults.events: expected a list of tables ([[faults.events]]), "
-                            f"got {events_doc!r}")
+    events_doc = ft._checked(check.sequence, "events", [],
+                             what="a list of tables ([[faults.events]])")
     events = []
     for i, doc in enumerate(events_doc):
         et = Table(doc, f"faults.events[{i}]")
@@ -626,22 +609,16 @@ def _read_faults(ft: Table, dt: float, n_steps: int, sensor: Sensor,
         duration = et.raw("duration", None)
         if duration is not None:
             duration = et.number("duration", min=0.0, min_exclusive=True)
-        value = et.raw("value", math.nan)  # nan/inf allowed: checked by kind below
-        if isinstance(value, bool) or not isinstance(value, int | float):
-            raise ScenarioError(f"faults.events[{i}].value: expected a number, got {value!r}")
-        value = float(value)
+        # nan/inf allowed: checked by kind below
+        value = et._checked(check.number, "value", math.nan, finite=False, nan=True)
         count = et.integer("count", 0, min=0, max=10**6)
         et.done()
-        try:
+        with check.raising(ScenarioError, prefix=f"faults.events[{i}]."):
             events.append(InjectedFault(kind, start, duration, value, count))
-        except FaultError as exc:
-            raise ScenarioError(f"faults.events[{i}].{exc}") from None
     ft.done()
     faults = Faults(tuple(events), seed=seed, enabled=enabled)
-    try:  # resolve against the run (encoder quantum, actuator limits, spike windows)
-        faults.schedule(dt, n_steps, sensor.quantum, actuator.pack())
-    except FaultError as exc:
-        raise ScenarioError(str(exc)) from None
+    with check.raising(ScenarioError):  # resolve against the run (encoder quantum, actuator
+        faults.schedule(dt, n_steps, sensor.quantum, actuator.pack())  # limits, spike windows)
     return faults
 
 

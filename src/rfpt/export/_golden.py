@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _validate as check
 from ..controllers import Controller
 from ..plants import pwm_signed
 from ._header import DriveSettings, packed_parameters
@@ -99,8 +100,7 @@ class GoldenVectors:
 
     def head(self, n: int) -> GoldenVectors:
         """The first ``n`` cycles (the controller has state: a prefix, never a decimation)."""
-        if not (isinstance(n, int) and n >= 1):
-            raise ValueError(f"n must be an integer >= 1, got {n!r}")
+        check.integer("n", n, ge=1)
         return GoldenVectors(self.name, self.params, self.inputs[:n], self.u[:n],
                              self.ddq_def[:n], self.fault[:n], self.drive, self.pwm[:n],
                              self.dt, dict(self.meta))

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _validate as check
 from ..blocks import MAX_ORDER as _BLOCKS_MAX_ORDER
 from ..controllers import CTCConfig, RFPTConfig
 from ..controllers._common import HISTORY, MAX_SUBSTITUTED
@@ -53,11 +54,8 @@ class DriveSettings:
     polarity: int = 1
 
     def __post_init__(self) -> None:
-        if isinstance(self.pwm_max, bool) or not isinstance(self.pwm_max, int | np.integer) \
-                or not 1 <= self.pwm_max <= 2**31 - 1:
-            raise ValueError(f"pwm_max must be an integer in 1..2**31-1, got {self.pwm_max!r}")
-        if self.polarity not in (1, -1):
-            raise ValueError(f"polarity must be +1 or -1, got {self.polarity!r}")
+        check.integer("pwm_max", self.pwm_max, ge=1, le=INT32_MAX)
+        check.sign("polarity", self.polarity)
 
 
 def c_literal(x: float) -> str:

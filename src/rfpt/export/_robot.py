@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from .._validate import ConfigError
+from .._validate import ConfigError, integer
 from ..robots._controller import PJ, SJ, JointRFPTConfig, P, S, n_params, n_state
 from ._header import c_literal, fingerprint
 
@@ -136,9 +136,8 @@ def export_robot_scenario(scenario: Any, out: str | Path, *, golden: bool = Fals
     """
     from ..robots._golden import golden_run
 
-    if cycles is not None and (isinstance(cycles, bool) or not isinstance(cycles, int)
-                               or cycles < 4):
-        raise ConfigError("--cycles", "an integer >= 4", cycles)
+    if cycles is not None:
+        integer("--cycles", cycles, ge=4)
     cfg = robot_controller(scenario)
     if not isinstance(cfg, JointRFPTConfig):
         raise ConfigError("controller.kind", "'rfpt' or 'ctc' (the n-joint firmware runs the "

@@ -7,6 +7,7 @@ import re
 from pathlib import Path
 from typing import Any
 
+from .. import _validate as check
 from ._golden import GoldenVectors, record_golden, save_golden
 from ._header import DriveSettings, export_c_header
 from ._user_model import USER_MODEL_FN, user_model_of
@@ -75,8 +76,8 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
     source : str
         Provenance written into the header (the scenario file).
     """
-    if cycles is not None and not (isinstance(cycles, int) and cycles >= 1):
-        raise ValueError(f"cycles must be an integer >= 1, got {cycles!r}")
+    if cycles is not None:
+        check.integer("cycles", cycles, ge=1)
     out = Path(out)
     drive = drive_of(scenario, pwm_max, polarity)
     quantum = float(getattr(scenario.sensor, "quantum", 0.0) or 0.0)

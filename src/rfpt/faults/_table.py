@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _validate as check
 from .._progress import start_bar
 from ..controllers import DIAGNOSTIC_NAMES, FAULT_REASONS, Guards
 from ..sim import Actuator, Faults, InjectedFault
@@ -239,18 +240,15 @@ def fault_table(scenario: Any, *, variants: Sequence[str] = VARIANTS, start: flo
         ``actuator_saturated``).
     """
     if duration is not None:
-        if not (isinstance(duration, int | float) and math.isfinite(duration) and duration > 0):
-            raise ValueError(f"--duration must be a finite number > 0 [s], got {duration!r}")
-        scenario = dataclasses.replace(scenario, duration=float(duration))
+        duration = check.number("--duration", duration, gt=0.0, unit="s")
+        scenario = dataclasses.replace(scenario, duration=duration)
     dt = float(scenario.controller.dt)
     if not (isinstance(start, int | float) and 0 <= start and start + MIN_HOLD + 0.5 <
             scenario.duration):
         raise ValueError(f"--start must be in [0, duration - {MIN_HOLD + 0.5:g} s] (room to "
                          f"recover), got {start!r} with duration {scenario.duration:g} s")
     if actuator_limit is not None:
-        if not (math.isfinite(actuator_limit) and actuator_limit > 0):
-            raise ValueError(f"--actuator-limit must be a finite number > 0, got "
-                             f"{actuator_limit!r}")
+        actuator_limit = check.number("--actuator-limit", actuator_limit, gt=0.0)
         if scenario.actuator.pwm_max > 0:
             raise ValueError("--actuator-limit: the scenario has a PWM drive (limit pwm_max)")
         scenario = dataclasses.replace(scenario, actuator=dataclasses.replace(

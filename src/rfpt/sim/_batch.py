@@ -150,8 +150,7 @@ def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
         if batch_key(s) != key:
             raise ValueError(f"run {j}: plant/controller kind {batch_key(s)} differs from the "
                              f"batch's {key}; group runs with batch_key()")
-        if not (isinstance(s.seed, int | np.integer) and 0 <= s.seed < 2**32):
-            raise ValueError(f"run {j}: seed must be an integer in [0, 2**32), got {s.seed!r}")
+        check.integer(f"specs[{j}].seed", s.seed, ge=0, le=2**32 - 1)
         cid = id(s.controller)
         if cid not in packed_ctrl:
             packed_ctrl[cid] = s.controller.pack()

@@ -38,6 +38,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
+from .. import _validate as check
 from ._loop import saturate
 
 # --- schedule layout ------------------------------------------------------------------------
@@ -92,8 +93,9 @@ PERSISTENT_KINDS = ("encoder_counts",)
 _HUGE = 1.0e300
 
 
-class FaultError(ValueError):
-    """A fault event field is missing, unknown, of the wrong type or out of range."""
+class FaultError(check.FieldError):
+    """A fault event field is missing, unknown, of the wrong type or out of range (a
+    ``ValueError``; ``.path`` is the field, relative to the event)."""
 
 
 @dataclass(frozen=True)
@@ -124,21 +126,18 @@ class InjectedFault:
     count: int = 0
 
     def __post_init__(self) -> None:
-        if self.kind not in FAULT_KINDS:
-            raise FaultError(f"kind: must be one of {sorted(FAULT_KINDS)}, got {self.kind!r}")
-        _finite("start", self.start, minimum=0.0)
-        if self.duration is not None:
-            _finite("duration", self.duration, minimum=0.0, exclusive=True)
-        if isinstance(self.count, bool) or not isinstance(self.count, int) or self.count < 0:
-            raise FaultError(f"count: expected an integer >= 0, got {self.count!r}")
+        with check.raising(FaultError):
+            check.choice("kind", self.kind, FAULT_KINDS)
+            check.number("start", self.start, ge=0.0, unit="s")
+            if self.duration is not None:
+                check.number("duration", self.duration, gt=0.0, unit="s")
+            check.integer("count", self.count, ge=0)
+            v = check.number("value", self.value, finite=False, nan=True)
         if self.count and self.kind != "spike":
             raise FaultError(f"count: only for kind = 'spike', got {self.count!r}")
         if self.count and self.duration is None:
             raise FaultError(f"duration: seeded spikes (count = {self.count}) need a window "
                              f"duration, got {self.duration!r}")
-        v = self.value
-        if isinstance(v, bool) or not isinstance(v, int | float):
-            raise FaultError(f"value: expected a number, got {v!r}")
         needs_value = ("stuck", "spike", "encoder_counts", "actuator_stuck")
         if self.kind in needs_value and not math.isfinite(v):
             raise FaultError(f"value: kind {self.kind!r} needs a finite value, got {v!r}")
@@ -173,9 +172,8 @@ class Faults:
     enabled: bool = True
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.seed, int | np.integer) and not isinstance(self.seed, bool)
-                and 0 <= self.seed < 2**32):
-            raise FaultError(f"seed: expected an integer in [0, 2**32), got {self.seed!r}")
+        with check.raising(FaultError):
+            check.integer("seed", self.seed, ge=0, le=2**32 - 1)
 
     @property
     def active(self) -> bool:
@@ -200,10 +198,8 @@ class Faults:
         rows: list[tuple[float, float, float, float]] = []
         rng = np.random.default_rng(int(self.seed))
         for i, ev in enumerate(self.events):
-            try:
+            with check.raising(FaultError, prefix=f"faults.events[{i}]."):
                 rows.extend(_rows(ev, dt, n_steps, quantum, actuator, rng))
-            except FaultError as exc:
-                raise FaultError(f"faults.events[{i}].{exc}") from None
         return build_schedule(rows)
 
 
@@ -256,13 +252,6 @@ def _actuator_value(ev: InjectedFault, actuator: np.ndarray | None) -> float:
 def _cycle_at(t: float, dt: float) -> int:
     """First cycle ``k`` with ``k dt >= t`` (to rounding)."""
     return int(math.ceil(t / dt - 1e-9))
-
-
-def _finite(name: str, v: object, minimum: float, exclusive: bool = False) -> None:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v) or \
-            (v <= minimum if exclusive else v < minimum):
-        op = ">" if exclusive else ">="
-        raise FaultError(f"{name}: expected a finite number {op} {minimum:g} [s], got {v!r}")
 
 
 def empty_schedule() -> np.ndarray:

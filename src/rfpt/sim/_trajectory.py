@@ -15,6 +15,8 @@ from typing import Literal
 import numpy as np
 from numba import njit
 
+from .. import _validate as check
+
 TRAJ_SINE = 0
 TRAJ_SMOOTH_SINE = 1
 TRAJECTORY_KINDS = {"sine": TRAJ_SINE, "smooth_sine": TRAJ_SMOOTH_SINE}
@@ -39,15 +41,10 @@ class Trajectory:
     ramp_time: float = 1.0
 
     def __post_init__(self) -> None:
-        if self.kind not in TRAJECTORY_KINDS:
-            raise ValueError(f"trajectory.kind must be one of {sorted(TRAJECTORY_KINDS)}, got "
-                             f"{self.kind!r}")
-        for name in ("amplitude", "omega", "phase", "offset", "ramp_time"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise ValueError(f"trajectory.{name} must be a finite number, got {v!r}")
-        if self.ramp_time <= 0:
-            raise ValueError(f"trajectory.ramp_time must be > 0 [s], got {self.ramp_time!r}")
+        check.choice("trajectory.kind", self.kind, TRAJECTORY_KINDS)
+        for name in ("amplitude", "omega", "phase", "offset"):
+            check.number(f"trajectory.{name}", getattr(self, name))
+        check.number("trajectory.ramp_time", self.ramp_time, gt=0.0, unit="s")
 
     def pack(self) -> np.ndarray:
         """Flat array for the compiled loop."""

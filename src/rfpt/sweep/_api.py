@@ -5,6 +5,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import IO, Any
 
+from .. import _validate as check
 from ._runner import Progress, execute, in_process
 from ._spec import Sweep, load_sweep
 from ._store import SweepStore
@@ -42,8 +43,8 @@ def run_sweep(sweep: Sweep | str | Path, out: str | Path, *, resume: bool = Fals
         sweep = load_sweep(sweep)
     if scheduler is not None and workers is not None:
         raise ValueError("give --scheduler or --workers, not both")
-    if max_chunks is not None and not (isinstance(max_chunks, int) and max_chunks >= 0):
-        raise ValueError(f"--max-chunks must be an integer >= 0, got {max_chunks!r}")
+    if max_chunks is not None:
+        check.integer("--max-chunks", max_chunks, ge=0)
     store = SweepStore(out, sweep, resume=resume)
     pending = store.pending_chunks()
     if max_chunks is not None:

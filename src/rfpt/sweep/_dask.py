@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _validate as check
 from ._runner import _one_line, pack_chunk, run_chunk, run_errors
 from ._spec import Sweep
 
@@ -38,8 +39,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         finally:
             client.close()
         return
-    if not (isinstance(workers, int) and workers >= 1):
-        raise ValueError(f"--workers must be an integer >= 1, got {workers!r}")
+    check.integer("--workers", workers, ge=1)
     cluster = LocalCluster(n_workers=workers, processes=True, threads_per_worker=1,
                            host="127.0.0.1", dashboard_address=None)
     try:

@@ -49,6 +49,7 @@ from typing import Any
 
 import numpy as np
 
+from .. import _validate as check
 from ..experiments import (
     SCENARIO_DIR,
     Scenario,
@@ -60,8 +61,9 @@ from ..experiments import (
 )
 
 
-class SweepError(ValueError):
-    """A sweep field or axis is missing, unknown, of the wrong type or out of range."""
+class SweepError(check.FieldError):
+    """A sweep field or axis is missing, unknown, of the wrong type or out of range (a
+    ``ValueError``; ``.path`` is the dotted field)."""
 
 
 RANDOM_KINDS = ("uniform", "loguniform", "normal", "integers")
@@ -239,14 +241,13 @@ class Sweep:
 
 
 def _number(name: str, v: Any) -> float:
-    if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-        raise SweepError(f"axes.{name}: expected a finite number, got {v!r}")
-    return float(v)
+    with check.raising(SweepError):
+        return check.number(f"axes.{name}", v)
 
 
 def _pair(name: str, key: str, v: Any) -> tuple[float, float]:
-    if not (isinstance(v, list) and len(v) == 2):
-        raise SweepError(f"axes.{name}.{key}: expected [start, stop], got {v!r}")
+    with check.raising(SweepError):
+        check.sequence(f"axes.{name}.{key}", v, length=2, what="[start, stop]")
     return _number(f"{name}.{key}", v[0]), _number(f"{name}.{key}", v[1])
 
 
@@ -255,14 +256,8 @@ def _num(name: str, t: Mapping[str, Any], required: bool = True) -> int:
         if required:
             raise SweepError(f"axes.{name}.num: missing (how many values)")
         return 0
-    n = t["num"]
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise SweepError(f"axes.{name}.num: expected an integer >= 1 (empty range otherwise), "
-                         f"got {n!r}")
-    if n > MAX_AXIS_VALUES:
-        raise SweepError(f"axes.{name}.num: at most {MAX_AXIS_VALUES} values per axis, got "
-                         f"{n!r}")
-    return n
+    with check.raising(SweepError):
+        return check.integer(f"axes.{name}.num", t["num"], ge=1, le=MAX_AXIS_VALUES)
 
 
 def _axis(name: str, spec: Any, position: int, mode: str, samples: int,
@@ -277,9 +272,9 @@ def _axis(name: str, spec: Any, position: int, mode: str, samples: int,
         if len({json.dumps(v) for v in spec}) != len(spec):
             raise SweepError(f"axes.{name}: repeated values in {spec!r}")
         return Axis(name, tuple(spec))
-    if not isinstance(spec, dict):
-        raise SweepError(f"axes.{name}: expected a list of values or a table (linspace, "
-                         f"logspace, range, uniform, loguniform, normal, integers), got {spec!r}")
+    with check.raising(SweepError):
+        check.mapping(f"axes.{name}", spec, what="a list of values or a table (linspace, "
+                      "logspace, range, uniform, loguniform, normal, integers)")
     kinds = [k for k in (*DETERMINISTIC_KINDS, *RANDOM_KINDS) if k in spec]
     if len(kinds) != 1:
         raise SweepError(f"axes.{name}: give exactly one of {list(DETERMINISTIC_KINDS)} or "
@@ -315,9 +310,9 @@ def _axis(name: str, spec: Any, position: int, mode: str, samples: int,
             else [a + i * step for i in range(n)]
         return Axis(name, tuple(vals))
     # random draws
-    seed = spec.get("seed", sweep_seed + position)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise SweepError(f"axes.{name}.seed: expected an integer >= 0, got {seed!r}")
+    with check.raising(SweepError):
+        seed = check.integer(f"axes.{name}.seed", spec.get("seed", sweep_seed + position),
+                             ge=0)
     if mode == "monte_carlo":
         if "num" in spec:
             raise SweepError(f"axes.{name}.num: a random axis of a monte_carlo sweep draws "
@@ -357,52 +352,37 @@ def sweep_from_dict(doc: Mapping[str, Any], base_dir: Path | None = None,
     SweepError
         One line, naming the field or axis and the value.
     """
-    if not isinstance(doc, Mapping):
-        raise SweepError(f"sweep: expected a table, got {doc!r}")
+    with check.raising(SweepError):
+        check.mapping("sweep", doc)
     known = {"name", "description", "base", "fixed", "sweep", "axes"}
     for k in doc:
         if k not in known:
             raise SweepError(f"{k}: unknown key (value {doc[k]!r}); known: {sorted(known)}")
-    name = doc.get("name", "sweep")
-    if not isinstance(name, str):
-        raise SweepError(f"name: expected a string, got {name!r}")
+    with check.raising(SweepError):
+        name = check.string("name", doc.get("name", "sweep"))
     if "base" not in doc:
         raise SweepError("base: missing (a scenario file, a shipped name, or a [base] table)")
     base = _read_base(doc["base"], base_dir)
-    fixed = doc.get("fixed", {})
-    if not isinstance(fixed, dict):
-        raise SweepError(f"fixed: expected a table of dotted paths, got {fixed!r}")
+    with check.raising(SweepError):
+        fixed = check.mapping("fixed", doc.get("fixed", {}), what="a table of dotted paths")
     base = apply_overrides(base, _flatten(fixed))
-    st = doc.get("sweep", {})
-    if not isinstance(st, dict):
-        raise SweepError(f"sweep: expected a table, got {st!r}")
+    with check.raising(SweepError):
+        st = check.mapping("sweep", doc.get("sweep", {}))
     for k in st:
         if k not in ("mode", "samples", "seed", "chunk_size", "error_bound"):
             raise SweepError(f"sweep.{k}: unknown key (value {st[k]!r})")
-    mode = st.get("mode", "grid")
-    if mode not in MODES:
-        raise SweepError(f"sweep.mode: must be one of {list(MODES)}, got {mode!r}")
-    samples = st.get("samples", 0 if mode == "grid" else None)
-    if mode == "monte_carlo" and (isinstance(samples, bool) or not isinstance(samples, int)
-                                  or samples < 1):
-        raise SweepError(f"sweep.samples: expected an integer >= 1, got {samples!r}")
-    if mode == "monte_carlo" and samples > MAX_AXIS_VALUES:
-        raise SweepError(f"sweep.samples: at most {MAX_AXIS_VALUES}, got {samples!r}")
+    with check.raising(SweepError):
+        mode = check.choice("sweep.mode", st.get("mode", "grid"), MODES)
+        samples = st.get("samples", 0 if mode == "grid" else None)
+        if mode == "monte_carlo":
+            samples = check.integer("sweep.samples", samples, ge=1, le=MAX_AXIS_VALUES)
+        seed = check.integer("sweep.seed", st.get("seed", 0), ge=0)
+        chunk = check.integer("sweep.chunk_size", st.get("chunk_size", 256), ge=1)
+        bound = check.number("sweep.error_bound", st.get("error_bound", 1.0e6), gt=0.0,
+                             finite=False)  # inf: no bound
+        axes_doc = check.mapping("axes", doc.get("axes"), nonempty=True, what="an [axes] table")
     if mode == "grid" and "samples" in st:
         raise SweepError(f"sweep.samples: only for mode = \"monte_carlo\", got {samples!r}")
-    seed = st.get("seed", 0)
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise SweepError(f"sweep.seed: expected an integer >= 0, got {seed!r}")
-    chunk = st.get("chunk_size", 256)
-    if isinstance(chunk, bool) or not isinstance(chunk, int) or chunk < 1:
-        raise SweepError(f"sweep.chunk_size: expected an integer >= 1, got {chunk!r}")
-    bound = st.get("error_bound", 1.0e6)
-    if isinstance(bound, bool) or not isinstance(bound, int | float) or not bound > 0 or \
-            math.isnan(bound):
-        raise SweepError(f"sweep.error_bound: expected a number > 0 (inf: none), got {bound!r}")
-    axes_doc = doc.get("axes")
-    if not isinstance(axes_doc, dict) or not axes_doc:
-        raise SweepError(f"axes: expected a non-empty [axes] table, got {axes_doc!r}")
     axes = tuple(_axis(k, v, i, mode, int(samples or 0), seed)
                  for i, (k, v) in enumerate(_flatten_axes(axes_doc).items()))
     if mode == "monte_carlo" and not any(a.random for a in axes):
@@ -452,8 +432,7 @@ def _read_base(base: Any, base_dir: Path | None) -> dict[str, Any]:
     if isinstance(base, dict):
         return resolve_paths(copy.deepcopy(base), base_dir)
     if not isinstance(base, str):
-        raise SweepError(f"base: expected a scenario path, a shipped name or a table, got "
-                         f"{base!r}")
+        raise SweepError("base", "a scenario path, a shipped name or a table", base)
     candidates = [Path(base)]
     if base_dir is not None and not Path(base).is_absolute():
         candidates.insert(0, base_dir / base)
