@@ -26,7 +26,7 @@ from ._loop import (
     simulate_arm2_batch,
     simulate_robot,
 )
-from ._mujoco import MujocoPlant
+from ._mujoco import MujocoPlant, MujocoWarning
 from ._pinocchio import PinocchioModel, apply_perturbations
 from ._scenario import RobotScenario, load_robot_scenario
 from ._tuning import tune_slotine_li
@@ -42,6 +42,7 @@ __all__ = [
     "JointPIDConfig",
     "JointRFPTConfig",
     "MujocoPlant",
+    "MujocoWarning",
     "PinocchioModel",
     "PinocchioPlant",
     "RobotRun",

@@ -6,16 +6,45 @@ The plant applies the torque through the model's motor actuators when it has one
 forces (``qfrc_applied``; a URDF).  Joint damping, friction loss and armature come from the
 file or are set here; ``torque_limit`` saturates the applied torque (the actuator's physical
 limit, reported per cycle in :attr:`MujocoPlant.saturated`).
+
+MuJoCo's warnings (an unstable simulation, a bad value) would go to a ``MUJOCO_LOG.TXT`` in the
+current folder and to the console; every MuJoCo call of the plant routes them to Python's
+:mod:`warnings` instead, as a :class:`MujocoWarning` (the user's own MuJoCo warning callback is
+put back after each call).
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import warnings
+from collections.abc import Callable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from .._validate import ConfigError, finite_array, integer, number
+
+
+class MujocoWarning(RuntimeWarning):
+    """A warning of MuJoCo's, e.g. ``Nan, Inf or huge value in QACC at DOF 0. The simulation
+    is unstable.``"""
+
+
+_pending: list[str] = []
+"""Messages MuJoCo sent during the current call (raised as warnings once it returns: a Python
+exception must not unwind through MuJoCo's C code)."""
+
+
+def _mujoco_call(mujoco: Any, fn: Callable[..., Any], *args: Any) -> Any:
+    """``fn(*args)`` with MuJoCo's warnings collected, then raised as :class:`MujocoWarning`."""
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(_pending.append)
+    try:
+        return fn(*args)
+    finally:
+        mujoco.set_mju_user_warning(previous)
+        while _pending:
+            warnings.warn(f"MuJoCo: {_pending.pop(0).strip()}", MujocoWarning, stacklevel=3)
 
 
 def _per_joint(path: str, value: object, n: int, *, ge: float = 0.0) -> np.ndarray:
@@ -62,7 +91,7 @@ class MujocoPlant:
         self.dt = number(f"{field}.dt", dt, gt=0.0)
         self.n_sub = integer(f"{field}.n_sub", n_sub, ge=1)
         try:
-            self.model = mujoco.MjModel.from_xml_path(str(path))
+            self.model = _mujoco_call(mujoco, mujoco.MjModel.from_xml_path, str(path))
         except Exception as err:  # MuJoCo raises ValueError with a long message
             raise ConfigError(f"{field}.path", "an MJCF or URDF file MuJoCo can load ("
                               + str(err).splitlines()[0][:120] + ")", str(path)) from None
@@ -100,10 +129,12 @@ class MujocoPlant:
             raise ConfigError(f"{field}.path", "a model with one gear-1 motor per joint in "
                               "joint order, or no actuators", str(path))
         self.data = mujoco.MjData(m)
-        self._bad = self.data.warning[int(mujoco.mjtWarning.mjWARN_BADQACC)]
+        self._bad = [self.data.warning[int(w)] for w in (
+            mujoco.mjtWarning.mjWARN_BADQPOS, mujoco.mjtWarning.mjWARN_BADQVEL,
+            mujoco.mjtWarning.mjWARN_BADQACC)]
         self.unstable = False
-        """MuJoCo found a non-finite or huge acceleration and reset its state (the run is
-        lost from there; the loops stop and report it as diverged)."""
+        """MuJoCo found a non-finite or huge position, velocity or acceleration and reset its
+        state (the run is lost from there; the loops stop and report it as diverged)."""
         self.saturated = np.zeros(n, dtype=bool)
         self._tau = np.zeros(n)
 
@@ -125,7 +156,7 @@ class MujocoPlant:
             self.data.qpos[:] = q0
         if dq0 is not None:
             self.data.qvel[:] = dq0
-        self._mj.mj_forward(self.model, self.data)
+        _mujoco_call(self._mj, self._mj.mj_forward, self.model, self.data)
 
     def step(self, tau: np.ndarray) -> None:
         """Hold the torques ``tau`` [N m] (saturated at ``torque_limit``) over one control
@@ -137,15 +168,15 @@ class MujocoPlant:
             target[:] = self._tau
         else:
             target[:] = tau
-        self._mj.mj_step(self.model, self.data, self.n_sub)
-        if self._bad.number:
+        _mujoco_call(self._mj, self._mj.mj_step, self.model, self.data, self.n_sub)
+        if any(w.number for w in self._bad):
             self.unstable = True
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix ``H(q)`` [kg m^2] (with armature), ``mj_fullM``."""
         d = self._mj.MjData(self.model)
         d.qpos[:] = q
-        self._mj.mj_forward(self.model, d)
+        _mujoco_call(self._mj, self._mj.mj_forward, self.model, d)
         m = np.zeros((self.n_joints, self.n_joints))
         if hasattr(d, "qM"):  # MuJoCo 3
             self._mj.mj_fullM(self.model, m, d.qM)
@@ -163,5 +194,5 @@ class MujocoPlant:
             d.ctrl[:] = tau
         else:
             d.qfrc_applied[:] = tau
-        self._mj.mj_forward(self.model, d)
+        _mujoco_call(self._mj, self._mj.mj_forward, self.model, d)
         return d.qacc.copy()
