@@ -96,3 +96,41 @@ def test_rfpt_faults_bar_on_a_terminal_nothing_when_captured(tmp_path, monkeypat
     os.close(master)
     text = b"".join(got).decode(errors="replace")
     assert text.count("faults: 100%") == 1 and "18/18" in text  # one bar: not with --quiet
+
+
+def test_rfpt_sweep_bar_on_a_terminal_nothing_when_captured_quiet_or_no_progress(
+        tmp_path, monkeypatch, capsys):
+    import tomli_w
+
+    from rfpt.cli import main
+    from rfpt.sweep import run_sweep, sweep_from_dict
+
+    doc = {"name": "bar", "base": "vdp_double_compartment_noisy", "fixed": {"duration": 0.05},
+           "sweep": {"chunk_size": 2}, "axes": {"seed": {"range": [0, 6]}}}
+    f = tmp_path / "bar.toml"
+    f.write_text(tomli_w.dumps(doc))
+    assert main(["sweep", str(f), "--out", str(tmp_path / "a"), "--no-report"]) == 0
+    captured = capsys.readouterr()
+    assert captured.err == "" and "bar: complete" in captured.out  # captured: not a terminal
+    master, slave = os.openpty()
+    got: list[bytes] = []
+    reader = _drain(master, got)
+    with os.fdopen(slave, "w") as tty:
+        monkeypatch.setattr(sys, "stderr", tty)
+        assert main(["sweep", str(f), "--out", str(tmp_path / "b"), "--no-report"]) == 0
+        assert main(["sweep", str(f), "--out", str(tmp_path / "c"), "--no-report",
+                     "--quiet"]) == 0
+        assert main(["sweep", str(f), "--out", str(tmp_path / "d"), "--no-report",
+                     "--no-progress"]) == 0
+        monkeypatch.undo()
+        # the Python API: a bar on the given terminal, resumed from the runs already done
+        sweep = sweep_from_dict(doc)
+        run_sweep(sweep, tmp_path / "e", max_chunks=1, progress=False, report=False)
+        run_sweep(sweep, tmp_path / "e", resume=True, progress=tty, report=False)
+    reader.join(5)
+    os.close(master)
+    text = b"".join(got).decode(errors="replace")
+    assert text.count("sweep bar: 100%") == 2, text  # not with --quiet nor --no-progress
+    assert "6/6" in text and "run" in text
+    assert "2/6" in text  # the resumed run's bar starts at the chunk already stored
+    assert "[####" not in text  # the sweep's own progress line is gone

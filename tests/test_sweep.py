@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import io
 from pathlib import Path
 
 import numpy as np
@@ -147,13 +146,3 @@ def test_shipped_examples_are_valid():
         s = load_sweep(f)
         assert s.size > 0
         assert "axes" in s.source
-
-
-def test_progress_line():
-    from rfpt.sweep import Progress
-
-    buf = io.StringIO()
-    p = Progress(10, stream=buf, interval=0.0)
-    p.update(4)
-    p.update(6)
-    assert "10/10 runs" in buf.getvalue() and "ETA" in buf.getvalue()

@@ -47,7 +47,8 @@ def enabled(quiet: bool | None = None, file: IO[str] | None = None) -> bool:
 class _NoBar:
     """What :func:`progress` gives when no bar is drawn: the same methods, doing nothing."""
 
-    n = 0
+    def __init__(self, initial: float = 0) -> None:
+        self.n = initial
 
     def update(self, n: float = 1) -> None:
         self.n += n
@@ -66,11 +67,11 @@ class _NoBar:
 
 
 def start_bar(total: float | None, desc: str = "", *, quiet: bool | None = None,
-              unit: str = "it", file: IO[str] | None = None) -> Any:
+              unit: str = "it", file: IO[str] | None = None, initial: float = 0) -> Any:
     """A bar as :func:`progress` yields it, for loops that cannot sit in a ``with`` block:
     call ``update(n)`` as work finishes and ``close()`` at the end."""
     if not enabled(quiet, file):
-        return _NoBar()
+        return _NoBar(initial)
     from tqdm import tqdm
 
     stream = sys.stderr if file is None else file
@@ -81,12 +82,13 @@ def start_bar(total: float | None, desc: str = "", *, quiet: bool | None = None,
         sized = False
     return tqdm(total=total, desc=desc, unit=unit, file=stream, dynamic_ncols=sized,
                 ncols=None if sized else 80, nrows=None if sized else 24, leave=True,
-                mininterval=0.2)
+                mininterval=0.2, initial=initial)
 
 
 @contextmanager
 def progress(total: float | None, desc: str = "", *, quiet: bool | None = None,
-             unit: str = "it", file: IO[str] | None = None) -> Iterator[Any]:
+             unit: str = "it", file: IO[str] | None = None,
+             initial: float = 0) -> Iterator[Any]:
     """A progress bar with an ETA for ``total`` units of work.
 
     Parameters
@@ -101,6 +103,8 @@ def progress(total: float | None, desc: str = "", *, quiet: bool | None = None,
         Name of one unit (``"run"``, ``"trial"``).
     file : text stream, optional
         Where to draw (default standard error); no bar unless it is a terminal.
+    initial : float
+        Units already done (a resumed job: the rate and ETA count only the new ones).
 
     Yields
     ------
@@ -108,7 +112,7 @@ def progress(total: float | None, desc: str = "", *, quiet: bool | None = None,
         A ``tqdm`` bar, or an object with the same ``update``/``set_postfix_str`` methods that
         draws nothing.
     """
-    bar = start_bar(total, desc, quiet=quiet, unit=unit, file=file)
+    bar = start_bar(total, desc, quiet=quiet, unit=unit, file=file, initial=initial)
     try:
         yield bar
     finally:

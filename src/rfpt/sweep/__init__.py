@@ -5,7 +5,7 @@
 """
 
 from ._api import run_sweep
-from ._runner import ChunkTask, Progress, pack_chunk, run_chunk
+from ._runner import ChunkTask, pack_chunk, run_chunk
 from ._spec import Axis, Sweep, SweepError, load_sweep, sweep_from_dict
 from ._store import METRIC_DOCS, SweepStore, build_dataset, netcdf_engine
 
@@ -13,7 +13,6 @@ __all__ = [
     "Axis",
     "ChunkTask",
     "METRIC_DOCS",
-    "Progress",
     "Sweep",
     "SweepError",
     "SweepStore",

@@ -5,8 +5,9 @@ from __future__ import annotations
 from pathlib import Path
 from typing import IO, Any
 
+from .. import _progress
 from .. import _validate as check
-from ._runner import Progress, execute, in_process
+from ._runner import execute, in_process
 from ._spec import Sweep, load_sweep
 from ._store import SweepStore
 
@@ -35,7 +36,9 @@ def run_sweep(sweep: Sweep | str | Path, out: str | Path, *, resume: bool = Fals
         Stop after this many chunks (the rest with ``resume=True``); the partial Dataset
         is written all the same.
     progress : bool or stream
-        Progress line (runs done/total, rate, ETA) on stderr, or on the given stream.
+        A progress bar (runs done/total, rate, ETA; :mod:`rfpt._progress`) on standard error,
+        or on the given stream, when that is a terminal and rfpt is not quiet
+        (:func:`rfpt._progress.set_quiet`, the CLI's ``--quiet``); ``False``: none.
     report : bool
         Also write the summary (CSV, markdown) and the plot.
     """
@@ -51,17 +54,19 @@ def run_sweep(sweep: Sweep | str | Path, out: str | Path, *, resume: bool = Fals
         pending = pending[:max_chunks]
     done_runs = sweep.size - sum(len(sweep.chunk_range(c)) for c in store.pending_chunks())
     stream = progress if not isinstance(progress, bool) else None
-    bar = Progress(sweep.size, done_runs, stream=stream, enabled=progress is not False)
     if pending:
-        if scheduler is None and workers is None:
-            execute(sweep, store, chunks=pending, submit=in_process(sweep, threads),
-                    progress=bar)
-        else:
-            from ._dask import dask_client, on_client
-
-            with dask_client(scheduler, workers) as client:
-                execute(sweep, store, chunks=pending, submit=on_client(sweep, client),
+        with _progress.progress(sweep.size, f"sweep {sweep.name}", unit="run", file=stream,
+                                initial=done_runs,
+                                quiet=True if progress is False else None) as bar:
+            if scheduler is None and workers is None:
+                execute(sweep, store, chunks=pending, submit=in_process(sweep, threads),
                         progress=bar)
+            else:
+                from ._dask import dask_client, on_client
+
+                with dask_client(scheduler, workers) as client:
+                    execute(sweep, store, chunks=pending, submit=on_client(sweep, client),
+                            progress=bar)
     ds = store.write_dataset()
     if report:
         from ._report import write_report

@@ -26,7 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="runs per chunk (overrides sweep.chunk_size)")
     p.add_argument("--max-chunks", type=int, default=None,
                    help="stop after N chunks (continue later with --resume)")
-    p.add_argument("--no-progress", action="store_true", help="no progress line on stderr")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar on stderr (as --quiet)")
     p.add_argument("--no-report", action="store_true", help="no summary table / plot")
     p.set_defaults(func=cmd_sweep)
 
@@ -35,7 +36,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     """``rfpt sweep SWEEP.toml --out DIR``."""
     from pathlib import Path
 
-    from .. import _progress
     from ._api import run_sweep
     from ._spec import SweepError, load_sweep
 
@@ -47,7 +47,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     sweep.validate()
     ds = run_sweep(sweep, args.out, resume=args.resume, scheduler=args.scheduler,
                    workers=args.workers, threads=args.threads, max_chunks=args.max_chunks,
-                   progress=not args.no_progress and _progress.enabled(),  # off: --quiet, no tty
+                   progress=not args.no_progress,  # a bar unless --quiet or stderr no tty
                    report=not args.no_report)
     out = Path(args.out)
     state = "complete" if ds.attrs["complete"] else \

@@ -8,11 +8,9 @@ at once, so an interrupted sweep keeps what it did.
 
 from __future__ import annotations
 
-import sys
-import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 
@@ -87,54 +85,13 @@ def _one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[0] if text else ''}"[:500]
 
 
-class Progress:
-    """A progress line on a stream (stderr): runs done/total, rate, ETA.
-
-    On a terminal the line is redrawn in place; otherwise a line is printed at most every
-    ``interval`` seconds and at the end.
-    """
-
-    def __init__(self, total: int, done: int = 0, stream: IO[str] | None = None,
-                 interval: float = 2.0, enabled: bool = True) -> None:
-        self.total = total
-        self.done = done
-        self.start_done = done
-        self.stream = stream if stream is not None else sys.stderr
-        self.tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self.interval = interval if not self.tty else 0.1
-        self.enabled = enabled
-        self.t0 = time.perf_counter()
-        self.t_last = -1e9
-
-    def line(self) -> str:
-        elapsed = time.perf_counter() - self.t0
-        ran = self.done - self.start_done
-        rate = ran / elapsed if elapsed > 0 else 0.0
-        left = self.total - self.done
-        eta = left / rate if rate > 0 else float("nan")
-        frac = self.done / self.total if self.total else 1.0
-        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
-        eta_s = f"{eta:7.1f} s" if eta == eta else "      ? s"
-        return (f"[{bar}] {self.done}/{self.total} runs  {rate:9.1f} runs/s  ETA {eta_s}")
-
-    def update(self, n: int) -> None:
-        self.done += n
-        now = time.perf_counter()
-        if not self.enabled:
-            return
-        if now - self.t_last >= self.interval or self.done >= self.total:
-            self.t_last = now
-            end = "\n" if (not self.tty or self.done >= self.total) else ""
-            self.stream.write(("\r" if self.tty else "") + self.line() + end)
-            self.stream.flush()
-
-
 def execute(sweep: Sweep, store: SweepStore, *, chunks: Iterable[int],
             submit: Callable[[list[int]], Iterable[tuple[int, np.ndarray]]],
-            progress: Progress | None = None) -> int:
+            progress: Any = None) -> int:
     """Hand ``chunks`` to ``submit`` (which yields finished chunks) and store each one.
 
-    Returns the number of chunks stored.
+    ``progress`` (a bar of :mod:`rfpt._progress`) is advanced by the runs of every stored
+    chunk.  Returns the number of chunks stored.
     """
     todo = list(chunks)
     stored = 0
