@@ -81,6 +81,17 @@ def test_smc_and_ctc_use_the_user_model(scenario, builtin):
         np.testing.assert_allclose(got.data, ref.data, rtol=0.0, atol=1e-12)
 
 
+@pytest.mark.parametrize("config", [rfpt.RFPTConfig, rfpt.CTCConfig, SMCConfig])
+def test_configs_declare_that_model_takes_a_user_model(config):
+    """The annotation and the docstring of ``model`` name rfpt.Model next to the built-ins."""
+    import typing
+
+    hint = typing.get_type_hints(config)["model"]
+    assert rfpt.Model in typing.get_args(hint)
+    assert typing.Literal["van_der_pol", "affine"] in typing.get_args(hint)
+    assert re.search(r'model : \{"van_der_pol", "affine"\} or Model\n', config.__doc__)
+
+
 def test_python_user_model_equals_builtin_to_rounding(builtin):
     model = rfpt.Model.from_function(vdp_inverse, params=TABLE1, compiled=False)
     assert model.kind == MODEL_USER_PYTHON

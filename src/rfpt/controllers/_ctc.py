@@ -12,6 +12,7 @@ from typing import Literal
 
 import numpy as np
 
+from ..plants._model import Model
 from ._rfpt import P_ADAPTIVE, RFPTConfig, pack_rfpt
 
 
@@ -29,15 +30,19 @@ class CTCConfig:
         Control period [s].
     derivatives : {"backward_difference", "measured"}
         Velocity/acceleration source (eq. 32 or given).
-    model, model_params
-        The approximate inverse model, as in :class:`~rfpt.controllers.RFPTConfig`.
+    model : {"van_der_pol", "affine"} or Model
+        The approximate inverse model Psi~ (eq. 31 inverted, or eq. 33), or a user's
+        (:meth:`rfpt.Model.from_function`), as in :class:`~rfpt.controllers.RFPTConfig`.
+    model_params : dict
+        Its parameters: ``k, a, b1, b2, m`` or ``a_m, b_m`` (not used with a ``Model``,
+        which carries its own).
     """
 
     lambda_: float = 16.0
     order: int = 3
     dt: float = 1.0e-3
     derivatives: Literal["backward_difference", "measured"] = "backward_difference"
-    model: Literal["van_der_pol", "affine"] = "van_der_pol"
+    model: Literal["van_der_pol", "affine"] | Model = "van_der_pol"
     model_params: dict = field(default_factory=lambda: {"k": 100.0, "a": 1.0, "b1": 1.0,
                                                          "b2": 2.0, "m": 1.0})
 

@@ -36,7 +36,7 @@ from numba import njit
 from .._validate import choice, number
 from ..blocks import compartment_chain_step, discretize_compartments
 from ..plants._dispatch import inverse_model  # rfpt:model-hook
-from ..plants._model import pack_model
+from ..plants._model import Model, pack_model
 from ._common import (
     D_DDQ_DEF,
     D_DDQ_DEF_USED,
@@ -98,8 +98,12 @@ class SMCConfig:
         Time constant [s] of a first-order low-pass on the velocity estimate; 0: none.
     derivatives : {"backward_difference", "measured"}
         Velocity from eq. 32a on the sampled position, or given each cycle.
-    model, model_params
-        The approximate inverse model, as in :class:`~rfpt.controllers.RFPTConfig`.
+    model : {"van_der_pol", "affine"} or Model
+        The approximate inverse model Psi~ (eq. 31 inverted, or eq. 33), or a user's
+        (:meth:`rfpt.Model.from_function`), as in :class:`~rfpt.controllers.RFPTConfig`.
+    model_params : dict
+        Its parameters: ``k, a, b1, b2, m`` or ``a_m, b_m`` (not used with a ``Model``,
+        which carries its own).
     u_min, u_max : float
         Output limits (may be infinite).
     """
@@ -113,7 +117,7 @@ class SMCConfig:
     dt: float = 1.0e-3
     velocity_filter_tau: float = 0.0
     derivatives: Literal["backward_difference", "measured"] = "backward_difference"
-    model: Literal["van_der_pol", "affine"] = "van_der_pol"
+    model: Literal["van_der_pol", "affine"] | Model = "van_der_pol"
     model_params: dict = field(default_factory=lambda: {"k": 100.0, "a": 1.0, "b1": 1.0,
                                                          "b2": 2.0, "m": 1.0})
     u_min: float = -math.inf
