@@ -68,6 +68,8 @@ def _set(doc, path, value):
     ("controller.model.m", 0.0, "controller.model.m: must be a finite number > 0, got 0.0"),
     ("seed", -1, "seed: must be an integer in 0..4294967295, got -1"),
     ("duration", float("nan"), "duration: must be a finite number > 0, got nan"),
+    ("duration", 1.797693134862316e305, "duration: must be at most 9.01e+15 control periods "
+     "(9.01e+12 s), got 1.797693134862316e+305"),  # found by the scenario fuzzer
 ])
 def test_bad_field_is_named_with_its_value(path, value, needle):
     doc = _set(base_doc(), path, value)

@@ -75,6 +75,9 @@ class ScenarioError(check.FieldError):
 
 
 _MISSING = object()
+MAX_CYCLES = float(2**53)
+"""Most control cycles a run may have: cycle numbers are float64 in the fault schedule
+(:mod:`rfpt.sim._faults`), exact up to 2**53."""
 
 
 class Table:
@@ -146,6 +149,10 @@ class Table:
     def string(self, key: str, default: Any = _MISSING) -> str:
         """A string."""
         return self._checked(check.string, key, default)
+
+    def sign(self, key: str, default: Any = _MISSING) -> float:
+        """+1 or -1."""
+        return self._checked(check.sign, key, default)
 
     def done(self) -> None:
         unknown = [k for k in self.data if k not in self.used]
@@ -365,7 +372,7 @@ def _build_rfpt(t: Table, dt: float) -> RFPTConfig:
     tau_acc = t.raw("tau_acc", None)
     if tau_acc is not None:
         tau_acc = t.number("tau_acc", min=0.0, min_exclusive=True)
-    b_c = t._checked(check.sign, "b_c", _MISSING)
+    b_c = t.sign("b_c")
     return RFPTConfig(
         variant=t.choice("variant", ("exact_delay", "double_compartment",
                                      "double_compartment_aligned", "lowpass_delay")),
@@ -516,6 +523,9 @@ def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
     if duration < dt:
         raise ScenarioError(f"duration: must be at least one control period ({dt:g} s), got "
                             f"{duration!r}")
+    if not duration / dt <= MAX_CYCLES:
+        raise ScenarioError(f"duration: must be at most {MAX_CYCLES:.3g} control periods "
+                            f"({MAX_CYCLES * dt:.3g} s), got {duration!r}")
     controller = CONTROLLERS[ckind](ct, dt)
     ct.done()
 
@@ -548,7 +558,7 @@ def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
         raise ScenarioError(f"actuator.u_max: must be > actuator.u_min ({u_min!r}), got "
                             f"{u_max!r}")
     pwm_max = at.number("pwm_max", 0.0, min=0.0)
-    polarity = at._checked(check.sign, "polarity", 1.0)
+    polarity = at.sign("polarity", 1.0)
     dead_band = at.number("dead_band", 0.0, min=0.0, max=pwm_max)
     at.done()
     actuator = Actuator(u_min, u_max, pwm_max=pwm_max, polarity=polarity, dead_band=dead_band)
