@@ -154,9 +154,7 @@ def relative_errors(expected: np.ndarray, actual: np.ndarray,
     if full_scale is None:
         scale = np.max(np.abs(expected[finite])) if np.any(finite) else 1.0
     else:
-        if not (np.isfinite(full_scale) and full_scale > 0):
-            raise ValueError(f"full_scale must be a finite number > 0, got {full_scale!r}")
-        scale = float(full_scale)
+        scale = check.number("full_scale", full_scale, gt=0.0)
     if scale == 0.0:
         scale = 1.0
     with np.errstate(invalid="ignore"):

@@ -17,6 +17,7 @@ from typing import Literal
 
 import numpy as np
 
+from .. import _validate as check
 from ..controllers._common import DIAGNOSTIC_NAMES
 from ._header import FIRMWARE_PARAMS, DriveSettings
 
@@ -38,8 +39,7 @@ def firmware_dir() -> Path:
 
 
 def _check_precision(precision: str) -> None:
-    if precision not in ("double", "float"):
-        raise ValueError(f"precision must be 'double' or 'float', got {precision!r}")
+    check.choice("precision", precision, ("double", "float"))
 
 
 def build_host_library(header: str | Path, precision: Precision, build_dir: str | Path, *,

@@ -13,6 +13,7 @@ import subprocess
 from pathlib import Path
 from typing import Literal
 
+from .. import _validate as check
 from ..export import firmware_dir
 
 Precision = Literal["double", "float"]
@@ -53,8 +54,7 @@ def _run(cmd: list[str], what: str) -> None:
 
 
 def _precision_flags(precision: str) -> list[str]:
-    if precision not in ("double", "float"):
-        raise ValueError(f"precision must be 'double' or 'float', got {precision!r}")
+    check.choice("precision", precision, ("double", "float"))
     return ["-DRFPT_USE_FLOAT"] if precision == "float" else []
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validate import number
 from ._convergence import convergence_summary, rho_along_run
 from ._scenario import is_robot_scenario, load_robot_scenario
 
@@ -92,8 +93,7 @@ def cmd_reproduce_arm(args: argparse.Namespace) -> int:
     from .reproduce_arm import reproduce_arm
 
     duration = 10.0 if getattr(args, "duration", None) is None else args.duration
-    if not duration > 0:
-        raise ValueError(f"--duration must be > 0, got {duration!r}")
+    number("--duration", duration, gt=0.0, unit="s")
     doc = reproduce_arm(Path(args.out), n_seeds=args.seeds, duration=duration)
     print(f"reproduce arm: {len(doc['cases'])} runs + {len(doc['encoder_cases'])} encoder runs "
           f"in {doc['seconds']:.1f} s; wrote {args.out}/metrics.json, report.md, figures")
