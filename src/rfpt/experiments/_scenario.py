@@ -333,8 +333,9 @@ def _model(t: Table) -> tuple[str | Model, dict[str, float]]:
     kind = m.choice("kind", (*MODEL_PARAMS, "python"))
     if kind == "python":
         return _user_model(m), {}
-    params = {n: m.number(n, min=0.0 if (kind, n) == ("van_der_pol", "m") else None,
-                          min_exclusive=True) for n in MODEL_PARAMS[kind]}
+    positive = ("m",) if kind == "van_der_pol" else ()  # the mass of eq. 31
+    params = {n: m.number(n, min=0.0 if n in positive else None, min_exclusive=True)
+              for n in MODEL_PARAMS[kind]}
     m.done()
     return kind, params
 
