@@ -28,7 +28,7 @@ from ._loop import (
 )
 from ._mujoco import MujocoPlant, MujocoWarning
 from ._pinocchio import PinocchioModel, apply_perturbations
-from ._scenario import RobotScenario, load_robot_scenario
+from ._scenario import RobotScenario, load_robot_scenario, robot_scenario_from_dict
 from ._tuning import tune_slotine_li
 
 __all__ = [
@@ -58,6 +58,7 @@ __all__ = [
     "lumped_parameters",
     "model_error_gain_limit",
     "response_jacobian",
+    "robot_scenario_from_dict",
     "rho_along_run",
     "simulate_arm2",
     "simulate_arm2_batch",

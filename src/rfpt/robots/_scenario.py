@@ -197,9 +197,22 @@ class RobotScenario:
                                               number("controller.gamma", t.get("gamma", 3.0),
                                                      ge=0.0), model.params, dt)
 
-    def simulate(self, *, seed: int | None = None, noise_sigma: float | None = None,
-                 duration: float | None = None) -> RobotRun:
-        """Run the scenario (the compiled loop when plant and model are both ``arm2``)."""
+    @property
+    def seed(self) -> int:
+        """The sensor noise seed of the scenario (``sensor.seed``, default 0)."""
+        return integer("sensor.seed", self.sensor.get("seed", 0), ge=0)
+
+    def validate(self) -> None:
+        """Build plant, model and controller once (every field checked, nothing run).
+
+        Raises
+        ------
+        ValueError
+            One line naming the field (``rfpt._validate.ConfigError``).
+        """
+        self._build()
+
+    def _build(self) -> tuple[object, object, object]:
         plant = self.build_plant()
         model = self.build_model()
         n = 2 if isinstance(plant, Arm2Parameters) else plant.n_joints
@@ -210,6 +223,15 @@ class RobotScenario:
         ctrl = self.build_controller(model, n)
         s = self.sensor
         _unknown(s, ("noise_sigma", "seed", "encoder_counts"), "sensor")
+        number("sensor.noise_sigma", s.get("noise_sigma", 0.0), ge=0.0)
+        integer("sensor.encoder_counts", s.get("encoder_counts", 0), ge=0)
+        return plant, model, ctrl
+
+    def simulate(self, *, seed: int | None = None, noise_sigma: float | None = None,
+                 duration: float | None = None) -> RobotRun:
+        """Run the scenario (the compiled loop when plant and model are both ``arm2``)."""
+        plant, model, ctrl = self._build()
+        s = self.sensor
         sigma = s.get("noise_sigma", 0.0) if noise_sigma is None else noise_sigma
         seed = s.get("seed", 0) if seed is None else seed
         counts = s.get("encoder_counts", 0)

@@ -8,6 +8,7 @@ at once, so an interrupted sweep keeps what it did.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -15,7 +16,19 @@ from typing import Any
 import numpy as np
 
 from ..sim._batch import PackedBatch, batch_key, pack_runs, run_packed, run_spec
-from ..sim._loop import M_RUN_ERROR, N_METRICS
+from ..sim._loop import (
+    M_DIVERGED,
+    M_DIVERGED_AT,
+    M_INPUT_TOTAL_VARIATION,
+    M_MAX_ERROR,
+    M_RUN_ERROR,
+    M_SS_MAX_ERROR,
+    M_STEPS,
+    M_SUM_SQ_ERROR,
+    M_SUM_SQ_INPUT,
+    N_METRICS,
+    init_metrics,
+)
 from ._spec import Sweep
 from ._store import SweepStore
 
@@ -29,9 +42,48 @@ class ChunkTask:
     groups: list[tuple[np.ndarray, PackedBatch]]
 
 
-def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask:
+@dataclass
+class RobotChunkTask:
+    """The runs of one chunk of a robot sweep: validated robot scenarios and their seeds (a
+    plain picklable object: plants are built where the chunk runs)."""
+
+    chunk: int
+    runs: list[tuple[Any, int]]
+
+    @property
+    def n_runs(self) -> int:
+        return len(self.runs)
+
+
+def robot_metrics(run: Any) -> np.ndarray:
+    """The sweep's metrics row (layout ``M_*``) of an n-joint run (:class:`rfpt.robots.
+    RobotRun`): per cycle, ``e`` is the largest joint error ``max_j |q_N,j - q_j|`` [rad] and
+    ``u`` the largest joint torque ``max_j |tau_j|`` [N m]."""
+    m = np.zeros(N_METRICS)
+    init_metrics(m)
+    n = run.t.shape[0]
+    if n:
+        e = np.max(np.abs(run.q_nominal - run.q), axis=1)
+        u = np.max(np.abs(run.tau), axis=1)
+        finite = np.isfinite(e) & np.isfinite(u)
+        m[M_MAX_ERROR] = float(np.max(e)) if finite.all() else math.inf
+        m[M_SS_MAX_ERROR] = float(np.max(e[n // 2:])) if finite.all() else math.inf
+        m[M_SUM_SQ_ERROR] = float(np.sum(e * e))
+        m[M_SUM_SQ_INPUT] = float(np.sum(u * u))
+        m[M_INPUT_TOTAL_VARIATION] = float(np.sum(np.max(np.abs(np.diff(run.tau, axis=0)),
+                                                         axis=1))) if n > 1 else 0.0
+    m[M_STEPS] = n
+    if run.diverged:
+        m[M_DIVERGED] = 1.0
+        m[M_DIVERGED_AT] = float(run.t[-1]) if n else 0.0
+    return m
+
+
+def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask | RobotChunkTask:
     """Pack the runs of chunk ``chunk`` of a validated sweep."""
     rng = sweep.chunk_range(chunk)
+    if sweep.robot:
+        return RobotChunkTask(chunk, [sweep.scenario_of(flat) for flat in rng])
     specs = []
     for flat in rng:
         sc, seed = sweep.scenario_of(flat)
@@ -44,15 +96,27 @@ def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask:
     return ChunkTask(chunk, len(specs), packed)
 
 
-def run_chunk(task: ChunkTask, threads: int | None = None) -> tuple[int, np.ndarray]:
+def run_chunk(task: ChunkTask | RobotChunkTask,
+              threads: int | None = None) -> tuple[int, np.ndarray]:
     """Run a packed chunk in the compiled batch engine; ``(chunk, metrics N x N_METRICS)``.
 
     An exception never escapes: a group whose batch call raises is re-run one run at a time,
     and a run that raises on its own gets NaN metrics with ``M_RUN_ERROR = 1``
-    (:func:`run_errors` has the messages), so one bad run costs only itself.
+    (:func:`run_errors` has the messages), so one bad run costs only itself.  A robot chunk
+    runs :meth:`rfpt.robots.RobotScenario.simulate` run by run (the compiled loop for the
+    closed-form arm, the Python loop for MuJoCo/Pinocchio).
     """
     metrics = np.full((task.n_runs, N_METRICS), np.nan)
     errors: dict[int, str] = {}
+    if isinstance(task, RobotChunkTask):
+        for row, (scenario, seed) in enumerate(task.runs):
+            try:
+                metrics[row] = robot_metrics(scenario.simulate(seed=seed))
+            except Exception as exc:  # noqa: BLE001 -- a failed run is data, not a crash
+                metrics[row, M_RUN_ERROR] = 1.0
+                errors[row] = _one_line(exc)
+        _LAST_ERRORS[task.chunk] = errors
+        return task.chunk, metrics
     for idx, batch in task.groups:
         try:
             metrics[idx] = run_packed(batch, threads=threads).metrics_array

@@ -32,6 +32,11 @@ plus the axis's position in ``[axes]``.
 Every point is validated through the scenario reader (``scenario_from_dict(apply_overrides(
 base, point))``) before any run starts: an unknown parameter, an empty range, a negative
 ``tau`` fail with a one-line message naming the axis and the value.
+
+The base may also be a robot scenario (``kind = "robot"``, :mod:`rfpt.robots`; a shipped
+robot scenario by name): its points are read by
+:func:`rfpt.robots.robot_scenario_from_dict` and checked by building plant, model and
+controller; the runs go through :meth:`rfpt.robots.RobotScenario.simulate`.
 """
 
 from __future__ import annotations
@@ -115,8 +120,14 @@ class Sweep:
     chunk_size: int
     source: dict[str, Any] = field(repr=False, default_factory=dict)
     error_bound: float = 1.0e6
-    _combos: list[Scenario] = field(default_factory=list, repr=False)
+    base_dir: Path | None = field(default=None, repr=False)
+    _combos: list[Any] = field(default_factory=list, repr=False)
     _combo_of: np.ndarray | None = field(default=None, repr=False)
+
+    @property
+    def robot(self) -> bool:
+        """Whether the base is a robot scenario (``kind = "robot"``)."""
+        return self.base.get("kind") == "robot"
 
     @property
     def grid_axes(self) -> tuple[Axis, ...]:
@@ -216,14 +227,21 @@ class Sweep:
         self._combo_of = code  # lookup order is C order over (grid_others..., j)
         assert len(lookup) == len(combos)
 
-    def _read_point(self, over: Mapping[str, Any]) -> Scenario:
+    def _read_point(self, over: Mapping[str, Any]) -> Any:
         try:
+            if self.robot:
+                from ..robots import robot_scenario_from_dict
+
+                rs = robot_scenario_from_dict(apply_overrides(self.base, over),
+                                              self.base_dir or Path("."))
+                rs.validate()
+                return rs
             return scenario_from_dict(apply_overrides(self.base, over))
-        except ScenarioError as exc:
+        except check.ConfigError as exc:
             msg = str(exc)
             # name the axis whose field the reader rejected (else every axis of the point)
             named = [k for k in over if msg.startswith(k + ":") or msg.startswith(k + " ")
-                     or msg.startswith(k + ".")]
+                     or msg.startswith(k + ".") or exc.path == k]
             if not named:
                 named = [k for k in over if k.split(".")[-1] in msg] or list(over)
             if not named:  # no axis at this point: the base or [fixed] is what is wrong
@@ -231,8 +249,9 @@ class Sweep:
             desc = ", ".join(f"{k} = {over[k]!r}" for k in named)
             raise SweepError(f"axes.{named[0]}: point {desc}: {msg}") from None
 
-    def scenario_of(self, flat: int) -> tuple[Scenario, int]:
-        """The validated scenario of run ``flat`` and its noise seed."""
+    def scenario_of(self, flat: int) -> tuple[Any, int]:
+        """The validated scenario of run ``flat`` (a :class:`~rfpt.experiments.Scenario`, or
+        a :class:`~rfpt.robots.RobotScenario`) and its noise seed."""
         if self._combo_of is None:
             self.validate()
         sc = self._combos[int(self._combo_of[flat])]
@@ -362,7 +381,7 @@ def sweep_from_dict(doc: Mapping[str, Any], base_dir: Path | None = None,
         name = check.string("name", doc.get("name", "sweep"))
     if "base" not in doc:
         raise SweepError("base: missing (a scenario file, a shipped name, or a [base] table)")
-    base = _read_base(doc["base"], base_dir)
+    base, found_in = _read_base(doc["base"], base_dir)
     with check.raising(SweepError):
         fixed = check.mapping("fixed", doc.get("fixed", {}), what="a table of dotted paths")
     base = apply_overrides(base, _flatten(fixed))
@@ -389,7 +408,8 @@ def sweep_from_dict(doc: Mapping[str, Any], base_dir: Path | None = None,
         raise SweepError("axes: a monte_carlo sweep needs at least one random axis (uniform, "
                          "loguniform, normal, integers)")
     sweep = Sweep(name, base, axes, mode, int(samples or 0), chunk,
-                  source=copy.deepcopy(dict(doc)), error_bound=float(bound))
+                  source=copy.deepcopy(dict(doc)), error_bound=float(bound),
+                  base_dir=found_in)
     size = math.prod(sweep.shape)
     if size > MAX_RUNS:
         raise SweepError(f"axes: at most {MAX_RUNS} runs per sweep, got {size} (shape "
@@ -428,21 +448,26 @@ def _flatten_axes(t: Mapping[str, Any], prefix: str = "") -> dict[str, Any]:
     return out
 
 
-def _read_base(base: Any, base_dir: Path | None) -> dict[str, Any]:
+def _read_base(base: Any, base_dir: Path | None) -> tuple[dict[str, Any], Path | None]:
+    """The base scenario document and the folder its relative file names are read from."""
     if isinstance(base, dict):
-        return resolve_paths(copy.deepcopy(base), base_dir)
+        return resolve_paths(copy.deepcopy(base), base_dir), base_dir
     if not isinstance(base, str):
         raise SweepError("base", "a scenario path, a shipped name or a table", base)
+    from ..robots._scenario import SCENARIO_DIR as ROBOT_SCENARIO_DIR
+
     candidates = [Path(base)]
     if base_dir is not None and not Path(base).is_absolute():
         candidates.insert(0, base_dir / base)
-    candidates.append(SCENARIO_DIR / f"{Path(base).name.removesuffix('.toml')}.toml")
+    stem = f"{Path(base).name.removesuffix('.toml')}.toml"
+    candidates += [SCENARIO_DIR / stem, ROBOT_SCENARIO_DIR / stem]
     for p in candidates:
         if p.is_file():
             try:
-                return resolve_paths(tomllib.loads(p.read_text(encoding="utf-8")), p.parent)
+                doc = tomllib.loads(p.read_text(encoding="utf-8"))
             except tomllib.TOMLDecodeError as exc:
                 raise SweepError(f"base: {p}: not valid TOML: {exc}") from None
+            return resolve_paths(doc, p.parent), p.parent
     raise SweepError(f"base: scenario not found: {base!r}")
 
 
