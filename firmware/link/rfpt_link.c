@@ -301,20 +301,50 @@ size_t rfpt_link_encode_error(uint32_t seq, uint8_t code, uint16_t crc_errors, u
 
 /* --- the target side ----------------------------------------------------------------------- */
 
-/* The only calls into the controller's API (rfpt.h): a fresh state, and one cycle. */
-static void controller_reset(rfpt_link_t *l, int j) { (void)rfpt_init(&l->ctrl[j], &l->params); }
-
-static RFPT_REAL controller_cycle(rfpt_link_t *l, int j, RFPT_REAL q, RFPT_REAL dq,
-                                  RFPT_REAL ddq, RFPT_REAL q_nom, RFPT_REAL dq_nom,
-                                  RFPT_REAL ddq_nom)
+/* The only calls into the controller's API (rfpt.h, or the external controller): a fresh
+ * state, and one cycle of every joint. */
+static void controllers_reset(rfpt_link_t *l)
 {
-    return rfpt_step(&l->params, &l->ctrl[j], q, dq, ddq, q_nom, dq_nom, ddq_nom);
+    int j;
+    if (l->external) {
+        l->ext.reset(l->ext.ctx);
+        return;
+    }
+    for (j = 0; j < l->n_joints; ++j)
+        (void)rfpt_init(&l->ctrl[j], &l->params);
+}
+
+static void controllers_cycle(rfpt_link_t *l, const rfpt_link_joint_in_t *in, double *u,
+                              uint8_t *fault)
+{
+    int j;
+    if (l->external) {
+        l->ext.step(l->ext.ctx, l->n_joints, in, u, fault);
+        return;
+    }
+    for (j = 0; j < l->n_joints; ++j) {
+        const rfpt_link_joint_in_t *q = &in[j];
+        u[j] = (double)rfpt_step(&l->params, &l->ctrl[j], (RFPT_REAL)q->q, (RFPT_REAL)q->dq,
+                                 (RFPT_REAL)q->ddq, (RFPT_REAL)q->q_nom, (RFPT_REAL)q->dq_nom,
+                                 (RFPT_REAL)q->ddq_nom);
+        fault[j] = (uint8_t)l->ctrl[j].diag.fault;
+    }
+}
+
+/* The compiled control period [s] and sizeof the controller's real type. */
+static double link_dt(const rfpt_link_t *l)
+{
+    return l->external ? l->ext.dt : (double)l->params.dt;
+}
+
+static size_t link_real_size(const rfpt_link_t *l)
+{
+    return l->external ? (size_t)l->ext.real_size : sizeof(RFPT_REAL);
 }
 
 int rfpt_link_init(rfpt_link_t *l, const rfpt_params_t *p, int n_joints, const char *fingerprint,
                    const rfpt_link_io_t *io)
 {
-    int j;
     if (!l || !p || !io || n_joints < 1 || n_joints > RFPT_LINK_MAX_JOINTS)
         return -1;
     memset(l, 0, sizeof *l);
@@ -322,8 +352,23 @@ int rfpt_link_init(rfpt_link_t *l, const rfpt_params_t *p, int n_joints, const c
     l->params = *p;
     l->fingerprint = fingerprint;
     l->n_joints = n_joints;
-    for (j = 0; j < n_joints; ++j)
-        controller_reset(l, j);
+    controllers_reset(l);
+    return 0;
+}
+
+int rfpt_link_init_controller(rfpt_link_t *l, int n_joints, const char *fingerprint,
+                              const rfpt_link_io_t *io, const rfpt_link_controller_t *ctrl)
+{
+    if (!l || !io || !ctrl || !ctrl->reset || !ctrl->step || n_joints < 1 ||
+        n_joints > RFPT_LINK_MAX_JOINTS)
+        return -1;
+    memset(l, 0, sizeof *l);
+    l->io = *io;
+    l->ext = *ctrl;
+    l->external = 1;
+    l->fingerprint = fingerprint;
+    l->n_joints = n_joints;
+    controllers_reset(l);
     return 0;
 }
 
@@ -348,10 +393,10 @@ static void send_info(rfpt_link_t *l, uint32_t seq)
     size_t k;
     memset(&info, 0, sizeof info);
     info.n_joints = (uint8_t)l->n_joints;
-    info.real_size = (uint8_t)sizeof(RFPT_REAL);
+    info.real_size = (uint8_t)link_real_size(l);
     info.max_joints = RFPT_LINK_MAX_JOINTS;
     info.clock_hz = l->io.read_cycles ? l->io.clock_hz : 0u;
-    info.dt = (double)l->params.dt;
+    info.dt = link_dt(l);
     for (k = 0; l->fingerprint && k < sizeof info.fingerprint && l->fingerprint[k]; ++k)
         info.fingerprint[k] = l->fingerprint[k];
     send_payload(l, p, rfpt_link_encode_info(seq, &info, p));
@@ -383,6 +428,9 @@ static RFPT_REAL *updatable(rfpt_params_t *p, unsigned index)
 
 static uint8_t apply_param(rfpt_link_t *l, unsigned index, double value)
 {
+    if (l->external)
+        return l->ext.set_param ? l->ext.set_param(l->ext.ctx, index, value)
+                                : (uint8_t)RFPT_LINK_FLAG_PARAM_REJECTED;
     rfpt_params_t next = l->params; /* never modify the armed block in place (rfpt.h) */
     RFPT_REAL *field = updatable(&next, index);
     int j;
@@ -419,8 +467,7 @@ static void handle_cycle(rfpt_link_t *l, const uint8_t *payload, size_t n)
         return;
     }
     /* the compiled dt, to its precision's rounding (a float build stores dt rounded) */
-    if (!(fabs(c.dt - (double)l->params.dt) <=
-          (sizeof(RFPT_REAL) == 4 ? 1e-6 : 1e-9) * (double)l->params.dt)) {
+    if (!(fabs(c.dt - link_dt(l)) <= (link_real_size(l) == 4 ? 1e-6 : 1e-9) * link_dt(l))) {
         send_error(l, c.seq, RFPT_LINK_ERR_DT);
         return;
     }
@@ -443,27 +490,28 @@ static void handle_cycle(rfpt_link_t *l, const uint8_t *payload, size_t n)
     if (c.flags & RFPT_LINK_CYCLE_PARAM)
         flags |= apply_param(l, c.param_index, c.param_value);
     if (gap > 0) { /* lost frames: one NaN sample each, the controller bridges or holds */
-        const RFPT_REAL nan = (RFPT_REAL)NAN;
+        rfpt_link_joint_in_t lost[RFPT_LINK_MAX_JOINTS];
+        double u_lost[RFPT_LINK_MAX_JOINTS];
+        uint8_t f_lost[RFPT_LINK_MAX_JOINTS];
         uint32_t bridge = gap < RFPT_LINK_MAX_BRIDGED ? gap : RFPT_LINK_MAX_BRIDGED;
         flags |= RFPT_LINK_FLAG_GAP;
+        for (j = 0; j < l->n_joints; ++j) {
+            lost[j].q = lost[j].dq = lost[j].ddq = (double)NAN;
+            lost[j].q_nom = l->last_nom[j][0];
+            lost[j].dq_nom = l->last_nom[j][1];
+            lost[j].ddq_nom = l->last_nom[j][2];
+        }
         for (k = 0; k < bridge; ++k)
-            for (j = 0; j < l->n_joints; ++j)
-                (void)controller_cycle(l, j, nan, nan, nan, (RFPT_REAL)l->last_nom[j][0],
-                                       (RFPT_REAL)l->last_nom[j][1],
-                                       (RFPT_REAL)l->last_nom[j][2]);
+            controllers_cycle(l, lost, u_lost, f_lost);
         l->bridged += bridge;
     }
     r->seq = c.seq;
     r->n_joints = (uint8_t)l->n_joints;
+    controllers_cycle(l, c.joint, r->u, r->fault);
     for (j = 0; j < l->n_joints; ++j) {
-        const rfpt_link_joint_in_t *q = &c.joint[j];
-        r->u[j] = (double)controller_cycle(l, j, (RFPT_REAL)q->q, (RFPT_REAL)q->dq,
-                                           (RFPT_REAL)q->ddq, (RFPT_REAL)q->q_nom,
-                                           (RFPT_REAL)q->dq_nom, (RFPT_REAL)q->ddq_nom);
-        r->fault[j] = (uint8_t)l->ctrl[j].diag.fault;
-        l->last_nom[j][0] = q->q_nom;
-        l->last_nom[j][1] = q->dq_nom;
-        l->last_nom[j][2] = q->ddq_nom;
+        l->last_nom[j][0] = c.joint[j].q_nom;
+        l->last_nom[j][1] = c.joint[j].dq_nom;
+        l->last_nom[j][2] = c.joint[j].ddq_nom;
     }
     r->cycles = (now(l) - c0) & l->io.cycle_mask;
     r->flags = flags;
@@ -476,7 +524,6 @@ static void handle_cycle(rfpt_link_t *l, const uint8_t *payload, size_t n)
 
 void rfpt_link_handle(rfpt_link_t *l, const uint8_t *payload, size_t n)
 {
-    int j;
     uint32_t seq;
     if (n < RFPT_LINK_HEADER) {
         send_error(l, RFPT_LINK_SEQ_NONE, RFPT_LINK_ERR_LENGTH);
@@ -503,8 +550,7 @@ void rfpt_link_handle(rfpt_link_t *l, const uint8_t *payload, size_t n)
             send_error(l, seq, RFPT_LINK_ERR_LENGTH);
             break;
         }
-        for (j = 0; j < l->n_joints; ++j)
-            controller_reset(l, j);
+        controllers_reset(l);
         memset(l->last_nom, 0, sizeof l->last_nom);
         l->have_seq = 0;
         l->crc_errors = 0;

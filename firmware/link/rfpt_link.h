@@ -179,8 +179,25 @@ typedef struct {
     void *ctx;
 } rfpt_link_io_t;
 
+/* A controller other than rfpt.h's single-joint rfpt_step, e.g. the n-joint controller of
+ * rfpt_mimo.h (firmware/pil/main.c with PIL_MIMO): the link then calls these instead of one
+ * rfpt_step per joint (rfpt_link_init_controller). */
+typedef struct {
+    void (*reset)(void *ctx); /* fresh controller state (RESET, init) */
+    /* one cycle of all n joints together: in[j] -> u[j], fault[j]; a bridged lost frame has
+     * q = dq = ddq = NaN and the previous frame's nominal values */
+    void (*step)(void *ctx, int n, const rfpt_link_joint_in_t *in, double *u, uint8_t *fault);
+    /* a parameter update: RFPT_LINK_FLAG_PARAM_APPLIED or _REJECTED (NULL: all refused) */
+    uint8_t (*set_param)(void *ctx, unsigned index, double value);
+    double dt;         /* the compiled control period [s], as the controller stores it */
+    uint8_t real_size; /* sizeof of the controller's real type: 8 double, 4 float */
+    void *ctx;
+} rfpt_link_controller_t;
+
 typedef struct {
     rfpt_link_io_t io;
+    rfpt_link_controller_t ext;               /* used instead of rfpt_step when external */
+    int external;
     rfpt_params_t params;                     /* RAM copy: the host may update it */
     const char *fingerprint;                  /* RFPT_CONFIG_FINGERPRINT, or NULL */
     int n_joints;
@@ -201,6 +218,12 @@ typedef struct {
  * Returns 0, or -1 for a bad joint count or a NULL argument. */
 int rfpt_link_init(rfpt_link_t *l, const rfpt_params_t *p, int n_joints, const char *fingerprint,
                    const rfpt_link_io_t *io);
+
+/* A link serving n_joints (1..RFPT_LINK_MAX_JOINTS) joints with the controller *ctrl (all joints
+ * in one call a cycle) instead of rfpt.h's.  Returns 0, or -1 for a bad joint count, a NULL
+ * argument or a controller without reset/step. */
+int rfpt_link_init_controller(rfpt_link_t *l, int n_joints, const char *fingerprint,
+                              const rfpt_link_io_t *io, const rfpt_link_controller_t *ctrl);
 
 /* One received byte; returns 1 when it completed a frame (answered), else 0. */
 int rfpt_link_feed(rfpt_link_t *l, uint8_t byte);

@@ -8,12 +8,23 @@
  * The three functions a board supplies to rfpt_link are here: read byte and write byte on
  * UART0, and the cycle counter (SysTick, 24 bits, on the 25 MHz processor clock; a real
  * Cortex-M7 would use DWT->CYCCNT).
+ *
+ * With -DPIL_MIMO the controller is the n-joint one of rfpt_mimo.h (a robot scenario's
+ * rfpt_mimo_config.h, the closed-form arm model built in), behind the link's external
+ * controller hook: one rfpt_mimo_step for all joints a cycle.  Its parameters are fixed (a
+ * parameter update is refused).
  */
 #include <stdint.h>
+#include <string.h>
 
 #include "rfpt.h"
-#include "rfpt_config.h"
 #include "rfpt_link.h"
+#ifdef PIL_MIMO
+#include "rfpt_mimo.h"
+#include "rfpt_mimo_config.h"
+#else
+#include "rfpt_config.h"
+#endif
 
 #ifndef PIL_N_JOINTS
 #define PIL_N_JOINTS 1
@@ -44,8 +55,46 @@
 #define SYST_RVR (*(volatile uint32_t *)0xE000E014u)
 #define SYST_CVR (*(volatile uint32_t *)0xE000E018u)
 
-static const rfpt_params_t params = RFPT_CONFIG_INIT;
 static rfpt_link_t link;
+
+#ifdef PIL_MIMO
+#undef PIL_N_JOINTS
+#define PIL_N_JOINTS RFPT_MIMO_CONFIG_N_JOINTS
+static const RFPT_MIMO_REAL mimo_params[RFPT_MIMO_CONFIG_PARAMS_SIZE] = RFPT_MIMO_CONFIG_PARAMS;
+static RFPT_MIMO_REAL mimo_state[RFPT_MIMO_CONFIG_STATE_SIZE];
+
+static void mimo_reset(void *ctx)
+{
+    (void)ctx;
+    memset(mimo_state, 0, sizeof mimo_state); /* the controller starts from zeros */
+}
+
+/* One cycle of every joint: the link's samples in the controller's precision, the model kind
+ * of the parameters (NULL model: RFPT_MIMO_MODEL_ARM2 built in). */
+static void mimo_step(void *ctx, int n, const rfpt_link_joint_in_t *in, double *u,
+                      uint8_t *fault)
+{
+    RFPT_MIMO_REAL q[RFPT_MAX_JOINTS] = {0}, qn[RFPT_MAX_JOINTS] = {0},
+                   dqn[RFPT_MAX_JOINTS] = {0}, ddqn[RFPT_MAX_JOINTS] = {0},
+                   tau[RFPT_MAX_JOINTS] = {0};
+    int j;
+    (void)ctx;
+    for (j = 0; j < n; ++j) {
+        q[j] = (RFPT_MIMO_REAL)in[j].q;
+        qn[j] = (RFPT_MIMO_REAL)in[j].q_nom;
+        dqn[j] = (RFPT_MIMO_REAL)in[j].dq_nom;
+        ddqn[j] = (RFPT_MIMO_REAL)in[j].ddq_nom;
+    }
+    int code = rfpt_mimo_step(mimo_params, mimo_state, q, qn, dqn, ddqn, tau, NULL, NULL);
+    for (j = 0; j < n; ++j) { /* the joint's own fault code, else the controller's */
+        int own = (int)mimo_state[RFPT_MIMO_S_SIZE + j * RFPT_MIMO_J_SIZE + RFPT_MIMO_J_FAULT];
+        u[j] = (double)tau[j];
+        fault[j] = (uint8_t)(own ? own : code);
+    }
+}
+#else
+static const rfpt_params_t params = RFPT_CONFIG_INIT;
+#endif
 
 static int uart_read(void *ctx)
 {
@@ -88,8 +137,23 @@ int main(void)
     io.cycle_mask = 0xFFFFFFu;
     io.clock_hz = PIL_CLOCK_HZ;
     io.ctx = 0;
+#ifdef PIL_MIMO
+    {
+        rfpt_link_controller_t ctrl;
+        ctrl.reset = mimo_reset;
+        ctrl.step = mimo_step;
+        ctrl.set_param = 0; /* fixed parameters: every update refused */
+        ctrl.dt = (double)mimo_params[RFPT_MIMO_P_DT];
+        ctrl.real_size = (uint8_t)sizeof(RFPT_MIMO_REAL);
+        ctrl.ctx = 0;
+        if (rfpt_link_init_controller(&link, PIL_N_JOINTS, RFPT_MIMO_CONFIG_FINGERPRINT, &io,
+                                      &ctrl) != 0)
+            return 1;
+    }
+#else
     if (rfpt_link_init(&link, &params, PIL_N_JOINTS, RFPT_CONFIG_FINGERPRINT, &io) != 0)
         return 1;
+#endif
     for (;;) {
         (void)rfpt_link_poll(&link);
         UART_INTCLEAR = UART_INT_RX;

@@ -7,9 +7,12 @@ import math
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .. import _validate as v
 from ..export import export_scenario, fingerprint, packed_parameters
 from ._build import build_target, need_tool
+from ._robot import RobotPilRun, robot_controller_config, run_robot_loop, write_robot_outputs
 from ._session import (
     LOCKSTEP_TIMEOUT_S,
     SILENT_AFTER_S,
@@ -82,6 +85,62 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
                      cycles=cycles, realtime=realtime, timeout=timeout,
                      silent_after=silent_after, faults=faults, precision=precision)
     write_outputs(run, out)
+    return run
+
+
+def _check_robot_target(config, info, precision: str | None) -> None:
+    from ..export._header import fingerprint as fp_of
+
+    fp = fp_of(np.asarray(config.pack(), dtype=float))[:16]
+    if info.fingerprint and info.fingerprint != fp:
+        raise LinkError(f"the target runs configuration {info.fingerprint}, the scenario's is "
+                        f"{fp} (rebuild the target from this scenario: rfpt export c)")
+    if precision is not None and info.precision != precision:
+        raise LinkError(f"the target is a {info.precision} build, {precision} was asked for")
+
+
+def run_robot_on(transport: Transport, scenario, *, mode: str, cycles: int | None = None,
+                 realtime: bool = False, timeout: float = LOCKSTEP_TIMEOUT_S,
+                 silent_after: float = SILENT_AFTER_S, faults: LinkFaults | None = None,
+                 precision: str | None = None) -> RobotPilRun:
+    """Close the loop of the robot ``scenario`` with the n-joint target behind ``transport``
+    (lockstep only)."""
+    if realtime:
+        raise v.ConfigError("pil.realtime", "off for a robot scenario (lockstep only)", True)
+    config = robot_controller_config(scenario)
+    link = HostLink(transport, silent_after=v.number("pil.silent_after", silent_after, gt=0.0))
+    info = link.hello()
+    _check_robot_target(config, info, precision)
+    return run_robot_loop(scenario, link, info, cycles=cycles, timeout=timeout, faults=faults,
+                          mode=mode)
+
+
+def run_pil_robot(scenario, out: str | Path, *, cycles: int | None = None,
+                  realtime: bool = False, precision: str = "double",
+                  timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
+                  faults: LinkFaults | None = None,
+                  qemu: str = "qemu-system-arm") -> RobotPilRun:
+    """Processor in the loop of a robot scenario (:class:`rfpt.robots.RobotScenario`) on QEMU
+    ``mps2-an500``: export its ``rfpt_mimo_config.h``, build the target with the n-joint
+    controller (``firmware/src/rfpt_mimo.c``, the closed-form arm model), step the robot plant
+    on the host and compare with the scenario's Python robot loop; writes the results into
+    ``out`` (:func:`rfpt.pil._robot.write_robot_outputs`)."""
+    from ..export._robot import export_robot_scenario
+
+    v.choice("pil.precision", precision, ("double", "float"))
+    check_options(cycles, timeout, silent_after)
+    if realtime:
+        raise v.ConfigError("pil.realtime", "off for a robot scenario (lockstep only)", True)
+    robot_controller_config(scenario)  # refuse what the target cannot run before building
+    need_tool(qemu, "qemu-system-arm")
+    out = Path(out)
+    header = export_robot_scenario(scenario, out / "target", source=scenario.name)["header"]
+    elf = build_target(header, precision, out / "build", mimo=True)
+    with QemuTarget(elf, qemu=qemu) as target:
+        run = run_robot_on(target, scenario, mode="pil-lockstep", cycles=cycles,
+                           timeout=timeout, silent_after=silent_after, faults=faults,
+                           precision=precision)
+    write_robot_outputs(run, out)
     return run
 
 

@@ -59,10 +59,14 @@ def _precision_flags(precision: str) -> list[str]:
 
 
 def build_target(header: str | Path, precision: Precision, build_dir: str | Path, *,
-                 n_joints: int = 1) -> Path:
+                 n_joints: int = 1, mimo: bool = False) -> Path:
     """The PIL image for QEMU ``mps2-an500``: ``firmware/pil/main.c``, the link and the
     controller with ``header`` (an ``rfpt_config.h``), linked with the start-up code and the
-    linker script of ``firmware/target/``.  Returns the ELF file."""
+    linker script of ``firmware/target/``.  Returns the ELF file.
+
+    With ``mimo``, ``header`` is a robot scenario's ``rfpt_mimo_config.h`` and the controller
+    the n-joint one of ``firmware/src/rfpt_mimo.c`` (``-DPIL_MIMO``; the joint count is the
+    header's, ``n_joints`` is ignored)."""
     cc = need_tool("arm-none-eabi-gcc", "gcc-arm-none-eabi libnewlib-arm-none-eabi")
     fw = firmware_dir()
     header = Path(header)
@@ -71,12 +75,16 @@ def build_target(header: str | Path, precision: Precision, build_dir: str | Path
     flags = [*ARM_ARCH, *ARM_CFLAGS, *_precision_flags(precision), f"-DPIL_N_JOINTS={n_joints}"]
     deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h",
             fw / "target" / "mps2_an500.ld", header]
-    out = Path(build_dir) / f"pil-{precision}-{_key(deps, flags)}"
+    if mimo:
+        sources.append(fw / "src" / "rfpt_mimo.c")
+        deps += [sources[-1], fw / "include" / "rfpt_mimo.h"]
+        flags.append("-DPIL_MIMO")
+    out = Path(build_dir) / f"pil-{'mimo-' if mimo else ''}{precision}-{_key(deps, flags)}"
     elf = out / "pil.elf"
     if elf.is_file():
         return elf
     out.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(header, out / "rfpt_config.h")
+    shutil.copyfile(header, out / ("rfpt_mimo_config.h" if mimo else "rfpt_config.h"))
     inc = [f"-I{fw / 'include'}", f"-I{fw / 'link'}", f"-I{fw / 'target'}", f"-I{out}"]
     objs = []
     for src in sources:

@@ -64,7 +64,8 @@ def _options(args: argparse.Namespace) -> dict:
 
 def _report(run, out) -> int:
     s = run.summary()
-    print(f"{run.result.meta.get('scenario')}: {s['mode']}, {s['cycles']} cycles, frames sent "
+    name = run.name if hasattr(run, "name") else run.result.meta.get("scenario")
+    print(f"{name}: {s['mode']}, {s['cycles']} cycles, frames sent "
           f"{s['frames_sent']}, lost {s['frames_lost']}, CRC errors {s['crc_errors']}, max "
           f"deviation vs simulation {s['max_abs_deviation_vs_simulation']:.3g} "
           f"({s['max_rel_deviation_vs_simulation']:.3g} relative), RTT median "
@@ -94,10 +95,15 @@ def _guard(fn):
 def cmd_pil(args: argparse.Namespace) -> int:
     """``rfpt pil SCENARIO --out DIR``."""
     from ..experiments import load_scenario
-    from ._api import run_pil
+    from ..robots._scenario import is_robot_scenario, load_robot_scenario
+    from ._api import run_pil, run_pil_robot
 
-    scenario = load_scenario(args.scenario)
     opts = _options(args)
+    if is_robot_scenario(args.scenario):  # n joints: the rfpt_mimo target (docs/pil.md §6)
+        robot = load_robot_scenario(args.scenario)
+        run = _guard(lambda: run_pil_robot(robot, args.out, precision=args.precision, **opts))
+        return 1 if run is None else _report(run, args.out)
+    scenario = load_scenario(args.scenario)
     run = _guard(lambda: run_pil(scenario, args.out, precision=args.precision, **opts))
     return 1 if run is None else _report(run, args.out)
 

@@ -376,40 +376,11 @@ class PilRun:
 
     def summary(self) -> dict[str, Any]:
         """The content of ``pil.json``."""
-        s = self.stats
         dev, rel = self.deviation()
-        rtt = self.rtt_us
-        us_per_tick = 1e6 / self.info.clock_hz if self.info.clock_hz else math.nan
         out: dict[str, Any] = {
             "mode": self.mode,
             "cycles": self.cycles,
-            "frames_sent": s.frames_sent,
-            "frames_lost": s.frames_lost,
-            "crc_errors": s.crc_errors,
-            "max_abs_deviation_vs_simulation": dev,
-            "max_rel_deviation_vs_simulation": rel,
-            "rtt_us_median": float(np.median(rtt)) if rtt.size else math.nan,
-            "rtt_us_p99": float(np.percentile(rtt, 99)) if rtt.size else math.nan,
-            "rtt_us_max": float(np.max(rtt)) if rtt.size else math.nan,
-            "target": {"precision": self.info.precision, "n_joints": self.info.n_joints,
-                       "clock_hz": self.info.clock_hz, "dt": self.info.dt,
-                       "fingerprint": self.info.fingerprint,
-                       "protocol_version": proto.VERSION},
-            "target_cycle_us_median": float(np.median(self.target_cycles) * us_per_tick)
-            if self.target_cycles.size else math.nan,
-            "target_cycle_us_max": float(np.max(self.target_cycles) * us_per_tick)
-            if self.target_cycles.size else math.nan,
-            "injected": dict(s.injected),
-            "target_rejected": s.target_rejected,
-            "host_rejected": s.host_rejected,
-            "stale_replies": s.stale_replies,
-            "duplicate_replies": s.duplicate_replies,
-            "gap_replies": s.gap_replies,
-            "timeouts": s.timeouts,
-            "deadline_misses": s.deadline_misses,
-            "host_overruns": s.host_overruns,
-            "busy_skips": s.busy_skips,
-            "late_applied": s.late_applied,
+            **link_fields(self.stats, self.info, self.rtt_us, self.target_cycles, dev, rel),
             "stopped": self.stopped,
             "metrics": self.result.metrics().to_dict(),
             "reference": "rfpt.simulate: the scenario's ideal fixed-cycle closed loop, same "
@@ -424,6 +395,42 @@ class PilRun:
         if self.offline is not None:
             out["offline"] = self.offline
         return out
+
+
+def link_fields(s: LinkStats, info: proto.Info, rtt: np.ndarray, target_cycles: np.ndarray,
+                dev: float, rel: float) -> dict[str, Any]:
+    """The link's part of ``pil.json``: frames, losses, CRC errors, the deviation from the
+    reference run, round-trip times [us], the target and its own cycle time [us], injected
+    faults and the counters of :class:`LinkStats`."""
+    us_per_tick = 1e6 / info.clock_hz if info.clock_hz else math.nan
+    return {
+        "frames_sent": s.frames_sent,
+        "frames_lost": s.frames_lost,
+        "crc_errors": s.crc_errors,
+        "max_abs_deviation_vs_simulation": dev,
+        "max_rel_deviation_vs_simulation": rel,
+        "rtt_us_median": float(np.median(rtt)) if rtt.size else math.nan,
+        "rtt_us_p99": float(np.percentile(rtt, 99)) if rtt.size else math.nan,
+        "rtt_us_max": float(np.max(rtt)) if rtt.size else math.nan,
+        "target": {"precision": info.precision, "n_joints": info.n_joints,
+                   "clock_hz": info.clock_hz, "dt": info.dt, "fingerprint": info.fingerprint,
+                   "protocol_version": proto.VERSION},
+        "target_cycle_us_median": float(np.median(target_cycles) * us_per_tick)
+        if target_cycles.size else math.nan,
+        "target_cycle_us_max": float(np.max(target_cycles) * us_per_tick)
+        if target_cycles.size else math.nan,
+        "injected": dict(s.injected),
+        "target_rejected": s.target_rejected,
+        "host_rejected": s.host_rejected,
+        "stale_replies": s.stale_replies,
+        "duplicate_replies": s.duplicate_replies,
+        "gap_replies": s.gap_replies,
+        "timeouts": s.timeouts,
+        "deadline_misses": s.deadline_misses,
+        "host_overruns": s.host_overruns,
+        "busy_skips": s.busy_skips,
+        "late_applied": s.late_applied,
+    }
 
 
 def _metrics(log: np.ndarray, n: int, diverged_at: float, n_faults: int,
