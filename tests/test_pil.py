@@ -201,11 +201,11 @@ def test_qemu_not_installed(tmp_path, capsys, monkeypatch):
 
 
 def test_protocol_version_mismatch(tmp_path, pty_device, capsys):
-    _, port = pty_device(extra_flags=("-DRFPT_LINK_VERSION=2",))
+    _, port = pty_device(extra_flags=("-DRFPT_LINK_VERSION=9",))
     rc = cli_main(["hil", VDP, "--port", port, "--out", str(tmp_path / "out"), "--cycles",
                    "10"])
     assert rc == 2
-    assert "protocol version mismatch: the target speaks version 2, this host version 1" in \
+    assert "protocol version mismatch: the target speaks version 9, this host version 2" in \
         _one_line_error(capsys)
 
 

@@ -67,18 +67,18 @@ def test_cobs_rejects_what_is_not_cobs(clib):
         assert clib.cobs_decode(bad) is None
 
 
-def _cycle(seq=7, n=2, param=None, derivatives=False) -> proto.Cycle:
+def _cycle(seq=7, n=2, params=(), derivatives=False) -> proto.Cycle:
     joints = tuple(proto.JointSample(q=0.1 * j - 1e-17, q_nominal=math.pi * j,
                                      dq_nominal=-2.5 + j, ddq_nominal=1e300 * (j + 1),
                                      dq=float("nan") if j else 3.0, ddq=-0.0)
                    for j in range(n))
-    return proto.Cycle(seq, 1.234, 1e-3, joints, param, derivatives)
+    return proto.Cycle(seq, 1.234, 1e-3, joints, params, derivatives)
 
 
-@pytest.mark.parametrize("param", [None, (2, 2.5e5)])
+@pytest.mark.parametrize("params", [(), ((2, 2.5e5),), ((15, 4096.0), (16, 768.0), (17, 48.0))])
 @pytest.mark.parametrize("derivatives", [False, True])
-def test_python_encodes_c_decodes_the_cycle(clib, param, derivatives):
-    c = _cycle(param=param, derivatives=derivatives)
+def test_python_encodes_c_decodes_the_cycle(clib, params, derivatives):
+    c = _cycle(params=params, derivatives=derivatives)
     payload = c.encode()
     wire = proto.frame(payload)
     assert clib.frame(payload) == wire  # the same bytes on the wire
@@ -93,8 +93,9 @@ def test_python_encodes_c_decodes_the_cycle(clib, param, derivatives):
                 s.q_nominal, s.dq_nominal, s.ddq_nominal]
         assert np.array_equal(got, want, equal_nan=True)
         assert [struct.pack("<d", x) for x in got] == [struct.pack("<d", x) for x in want]
-    if param is not None:
-        assert tuple(flat[17:19]) == param  # after 2 joints of 6
+    assert flat[17] == len(params)  # after 2 joints of 6: the updates
+    for i, update in enumerate(params):
+        assert tuple(flat[18 + 2 * i:20 + 2 * i]) == update
     # and the C encoder writes the same payload back
     assert clib.encode_cycle(flat) == payload
     assert proto.decode(clib.encode_cycle(flat)).encode() == payload
@@ -165,7 +166,7 @@ def test_target_side_acts_once_and_bridges_lost_frames(clib):
     (e_n,) = _replies(dev.feed(proto.frame(_cycle(seq=4, n=2).encode())))
     assert e_n.code == proto.ERR_JOINTS
     v2 = bytearray(_cycle(seq=4, n=1).encode())
-    v2[0] = 2
+    v2[0] = proto.VERSION + 7
     (e_v,) = _replies(dev.feed(proto.frame(bytes(v2))))
     assert e_v.code == proto.ERR_VERSION
     assert dev.counters()["frames"] == 2
@@ -196,23 +197,26 @@ def test_parameter_update_applies_and_refuses(clib):
     dev = _device(clib)
 
     def send(seq, param):
-        c = proto.Cycle(seq, 0.0, 1e-3, (proto.JointSample(0.01, 0.0, 0.0, 0.0),), param)
+        c = proto.Cycle(seq, 0.0, 1e-3, (proto.JointSample(0.01, 0.0, 0.0, 0.0),), (param,))
         return _replies(dev.feed(proto.frame(c.encode())))[0]
 
     assert send(0, (2, 2.0e5)).flags & proto.FLAG_PARAM_APPLIED      # K_c
     assert send(1, (5, 2.0e-3)).flags & proto.FLAG_PARAM_REJECTED   # dt: structure, fixed
     assert send(2, (3, 0.5)).flags & proto.FLAG_PARAM_REJECTED      # B_c must be +-1
     assert send(3, (4, float("nan"))).flags & proto.FLAG_PARAM_REJECTED
+    c = proto.Cycle(4, 0.0, 1e-3, (proto.JointSample(0.01, 0.0, 0.0, 0.0),),
+                    ((2, 3.0e5), (1, 99.0)))  # K_c with the order: all or nothing
+    assert _replies(dev.feed(proto.frame(c.encode())))[0].flags & proto.FLAG_PARAM_REJECTED
 
 
 def test_version_mismatch_is_reported_by_a_target_of_another_version(header, tmp_path):
     lib = HostLinkLibrary(build_host_link(header, "double", tmp_path,
-                                          extra_flags=("-DRFPT_LINK_VERSION=2",)))
+                                          extra_flags=("-DRFPT_LINK_VERSION=9",)))
     dev = DeviceSimulator(lib.lib._name, fd=-1)
     reader = proto.FrameReader()
     (payload,) = reader.feed(dev.feed(proto.frame(proto.hello())))
-    with pytest.raises(proto.VersionMismatch, match="target speaks version 2, this host "
-                                                     "version 1"):
+    with pytest.raises(proto.VersionMismatch, match="target speaks version 9, this host "
+                                                     "version 2"):
         proto.decode(payload)
 
 
@@ -233,7 +237,10 @@ def test_fuzzed_frame_parser_has_no_sanitizer_report(header, tmp_path):
                                                   ("P_GAINS", 1, 500.0)])
 def test_parameter_update_is_the_python_parameter_of_that_index(clib, name, offset, value):
     """An update of packed index i changes what Python's parameter i changes: the same
-    outputs, bit for bit, as the Python controller whose array is changed at that cycle."""
+    outputs, bit for bit, as the Python controller whose array is changed at that cycle and
+    carried over bumplessly (rfpt_rederive, as Controller.update does; for the gains, the
+    error integral absorbs the change, which needs the previous block readable on the
+    target: the link builds the update in a second copy)."""
     from rfpt.controllers import _rfpt, controller_kind, controller_step
 
     index = getattr(_rfpt, name) + offset
@@ -247,11 +254,44 @@ def test_parameter_update_is_the_python_parameter_of_that_index(clib, name, offs
         t = k * 1e-3
         y = 1.5 * math.sin(10 * t) + 1e-3 * rng.standard_normal()
         nom = (1.5 * math.sin(10 * t), 15 * math.cos(10 * t), -150 * math.sin(10 * t))
-        update = (index, value) if k == 20 else None
+        update = ((index, value),) if k == 20 else ()
         c = proto.Cycle(k, t, 1e-3, (proto.JointSample(y, *nom),), update)
         (r,) = _replies(dev.feed(proto.frame(c.encode())))
-        if update is not None:
+        if update:
             assert r.flags & proto.FLAG_PARAM_APPLIED
-            p[index] = value
+            p_new = p.copy()
+            p_new[index] = value
+            _rfpt.rfpt_rederive(p, p_new, s)  # the bumpless carry-over of Controller.update
+            p = p_new
         u = controller_step(kind, p, s, y, 0.0, 0.0, *nom)
         assert r.u[0] == u, (name, k)
+
+
+@pytest.mark.parametrize("name, value", [("lambda", 12.0), ("lambda", 40), ("k_c", 3.0e5)])
+def test_set_update_applies_atomically_like_controller_update(clib, name, value):
+    """``--set NAME=VALUE`` (rfpt.pil._updates): every packed entry the config change touches
+    (lambda: all gains of eq. 14) goes in one frame and is applied together; the outputs equal,
+    bit for bit, a Python rfpt.Controller whose update() runs at the same cycle."""
+    from rfpt import Controller
+    from rfpt.pil._updates import ParamUpdate, resolve
+
+    cfg = load_scenario("vdp_double_compartment_noisy").controller
+    ctrl = Controller(cfg)
+    pending = resolve(cfg, ParamUpdate(name, value, 20))
+    assert pending.accepted is None and 1 <= len(pending.entries) <= proto.MAX_PARAMS
+    if name == "lambda":
+        assert len(pending.entries) == cfg.order  # the gains only
+    dev = _device(clib)
+    rng = np.random.default_rng(11)
+    for k in range(60):
+        t = k * 1e-3
+        y = 1.5 * math.sin(10 * t) + 1e-3 * rng.standard_normal()
+        nom = (1.5 * math.sin(10 * t), 15 * math.cos(10 * t), -150 * math.sin(10 * t))
+        entries = pending.entries if k == 20 else ()
+        c = proto.Cycle(k, t, 1e-3, (proto.JointSample(y, *nom),), entries)
+        (r,) = _replies(dev.feed(proto.frame(c.encode())))
+        if entries:
+            assert r.flags & proto.FLAG_PARAM_APPLIED
+            ctrl.update(**{"lambda_" if name == "lambda" else name: value})
+        u = ctrl.step(y, *nom)
+        assert r.u[0] == u, k

@@ -108,8 +108,11 @@ static size_t valid_payload(uint8_t *p, uint32_t seq, int n_joints)
         c.joint[j].dq_nom = random_real();
         c.joint[j].ddq_nom = random_real();
     }
-    c.param_index = (uint8_t)(rnd() % 40);
-    c.param_value = random_real();
+    c.n_params = (uint8_t)(1 + rnd() % RFPT_LINK_MAX_PARAMS);
+    for (j = 0; j < c.n_params; ++j) {
+        c.param_index[j] = (uint8_t)(rnd() % 40);
+        c.param_value[j] = random_real();
+    }
     return rfpt_link_encode_cycle(&c, p);
 }
 

@@ -40,7 +40,8 @@ long pil_host_unframe(const uint8_t *frame, size_t n, uint8_t *payload, size_t c
     return rfpt_link_unframe(frame, n, payload, cap);
 }
 
-/* CYCLE payload -> flat: seq, n, flags, t, dt, 6 per joint, param_index, param_value */
+/* CYCLE payload -> flat: seq, n, flags, t, dt, 6 per joint, n_params, then
+ * RFPT_LINK_MAX_PARAMS pairs (param_index, param_value) */
 int pil_host_decode_cycle(const uint8_t *payload, size_t n, double *out)
 {
     rfpt_link_cycle_t c;
@@ -60,8 +61,11 @@ int pil_host_decode_cycle(const uint8_t *payload, size_t n, double *out)
         out[k++] = c.joint[j].dq_nom;
         out[k++] = c.joint[j].ddq_nom;
     }
-    out[k++] = c.param_index;
-    out[k++] = c.param_value;
+    out[k++] = c.n_params;
+    for (j = 0; j < RFPT_LINK_MAX_PARAMS; ++j) {
+        out[k++] = j < c.n_params ? c.param_index[j] : 0.0;
+        out[k++] = j < c.n_params ? c.param_value[j] : 0.0;
+    }
     return 0;
 }
 
@@ -84,8 +88,11 @@ size_t pil_host_encode_cycle(const double *in, uint8_t *payload)
         c.joint[j].dq_nom = in[k + 4];
         c.joint[j].ddq_nom = in[k + 5];
     }
-    c.param_index = (uint8_t)in[k];
-    c.param_value = in[k + 1];
+    c.n_params = (uint8_t)in[k];
+    for (j = 0; j < RFPT_LINK_MAX_PARAMS; ++j) {
+        c.param_index[j] = (uint8_t)in[k + 1 + 2 * j];
+        c.param_value[j] = in[k + 2 + 2 * j];
+    }
     return rfpt_link_encode_cycle(&c, payload);
 }
 

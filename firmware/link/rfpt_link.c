@@ -167,9 +167,12 @@ size_t rfpt_link_encode_cycle(const rfpt_link_cycle_t *c, uint8_t *p)
             put_f64(p + o, v[i]);
     }
     if (c->flags & RFPT_LINK_CYCLE_PARAM) {
-        p[o++] = c->param_index;
-        put_f64(p + o, c->param_value);
-        o += 8;
+        unsigned i, m = c->n_params > RFPT_LINK_MAX_PARAMS ? RFPT_LINK_MAX_PARAMS : c->n_params;
+        p[o++] = (uint8_t)m;
+        for (i = 0; i < m; ++i, o += RFPT_LINK_PARAM_BODY) {
+            p[o] = c->param_index[i];
+            put_f64(p + o + 1, c->param_value[i]);
+        }
     }
     return o;
 }
@@ -193,8 +196,14 @@ int rfpt_link_decode_cycle(const uint8_t *p, size_t n, rfpt_link_cycle_t *c)
         return RFPT_LINK_ERR_JOINTS;
     joint = RFPT_LINK_JOINT_IN + ((c->flags & RFPT_LINK_CYCLE_DERIVATIVES) ? RFPT_LINK_JOINT_DERIV
                                                                           : 0);
-    want = RFPT_LINK_HEADER + RFPT_LINK_CYCLE_FIXED + (size_t)c->n_joints * joint +
-           ((c->flags & RFPT_LINK_CYCLE_PARAM) ? RFPT_LINK_PARAM_BODY : 0);
+    want = RFPT_LINK_HEADER + RFPT_LINK_CYCLE_FIXED + (size_t)c->n_joints * joint;
+    c->n_params = 0;
+    if (c->flags & RFPT_LINK_CYCLE_PARAM) { /* u8 count (1..RFPT_LINK_MAX_PARAMS), the updates */
+        if (n <= want || p[want] < 1 || p[want] > RFPT_LINK_MAX_PARAMS)
+            return RFPT_LINK_ERR_LENGTH;
+        c->n_params = p[want];
+        want += 1 + (size_t)c->n_params * RFPT_LINK_PARAM_BODY;
+    }
     if (n != want || (c->flags & ~(RFPT_LINK_CYCLE_PARAM | RFPT_LINK_CYCLE_DERIVATIVES)) != 0)
         return RFPT_LINK_ERR_LENGTH;
     c->t = get_f64(p + o);
@@ -214,11 +223,12 @@ int rfpt_link_decode_cycle(const uint8_t *p, size_t n, rfpt_link_cycle_t *c)
         }
         o += joint;
     }
-    c->param_index = 0;
-    c->param_value = 0.0;
-    if (c->flags & RFPT_LINK_CYCLE_PARAM) {
-        c->param_index = p[o];
-        c->param_value = get_f64(p + o + 1);
+    if (c->n_params > 0) {
+        unsigned i;
+        for (i = 0, ++o; i < c->n_params; ++i, o += RFPT_LINK_PARAM_BODY) {
+            c->param_index[i] = p[o];
+            c->param_value[i] = get_f64(p + o + 1);
+        }
     }
     return 0;
 }
@@ -311,7 +321,7 @@ static void controllers_reset(rfpt_link_t *l)
         return;
     }
     for (j = 0; j < l->n_joints; ++j)
-        (void)rfpt_init(&l->ctrl[j], &l->params);
+        (void)rfpt_init(&l->ctrl[j], &l->params[l->active]);
 }
 
 static void controllers_cycle(rfpt_link_t *l, const rfpt_link_joint_in_t *in, double *u,
@@ -324,7 +334,7 @@ static void controllers_cycle(rfpt_link_t *l, const rfpt_link_joint_in_t *in, do
     }
     for (j = 0; j < l->n_joints; ++j) {
         const rfpt_link_joint_in_t *q = &in[j];
-        u[j] = (double)rfpt_step(&l->params, &l->ctrl[j], (RFPT_REAL)q->q, (RFPT_REAL)q->dq,
+        u[j] = (double)rfpt_step(&l->params[l->active], &l->ctrl[j], (RFPT_REAL)q->q, (RFPT_REAL)q->dq,
                                  (RFPT_REAL)q->ddq, (RFPT_REAL)q->q_nom, (RFPT_REAL)q->dq_nom,
                                  (RFPT_REAL)q->ddq_nom);
         fault[j] = (uint8_t)l->ctrl[j].diag.fault;
@@ -334,7 +344,7 @@ static void controllers_cycle(rfpt_link_t *l, const rfpt_link_joint_in_t *in, do
 /* The compiled control period [s] and sizeof the controller's real type. */
 static double link_dt(const rfpt_link_t *l)
 {
-    return l->external ? l->ext.dt : (double)l->params.dt;
+    return l->external ? l->ext.dt : (double)l->params[l->active].dt;
 }
 
 static size_t link_real_size(const rfpt_link_t *l)
@@ -349,7 +359,7 @@ int rfpt_link_init(rfpt_link_t *l, const rfpt_params_t *p, int n_joints, const c
         return -1;
     memset(l, 0, sizeof *l);
     l->io = *io;
-    l->params = *p;
+    l->params[0] = *p;
     l->fingerprint = fingerprint;
     l->n_joints = n_joints;
     controllers_reset(l);
@@ -426,22 +436,31 @@ static RFPT_REAL *updatable(rfpt_params_t *p, unsigned index)
     return NULL;
 }
 
-static uint8_t apply_param(rfpt_link_t *l, unsigned index, double value)
+/* A CYCLE's parameter updates, applied together or not at all: built in the inactive copy
+ * (the armed block stays readable, rfpt.h), checked, then every joint's state carried over
+ * bumplessly (rfpt_set_params) and the copies swapped. */
+static uint8_t apply_params(rfpt_link_t *l, unsigned n, const uint8_t *index,
+                            const double *value)
 {
-    if (l->external)
-        return l->ext.set_param ? l->ext.set_param(l->ext.ctx, index, value)
-                                : (uint8_t)RFPT_LINK_FLAG_PARAM_REJECTED;
-    rfpt_params_t next = l->params; /* never modify the armed block in place (rfpt.h) */
-    RFPT_REAL *field = updatable(&next, index);
+    rfpt_params_t *next = &l->params[1 - l->active];
+    unsigned i;
     int j;
-    if (!field || !isfinite(value) || (index == 3 && value != 1.0 && value != -1.0))
+    if (l->external)
+        return l->ext.set_params ? l->ext.set_params(l->ext.ctx, n, index, value)
+                                 : (uint8_t)RFPT_LINK_FLAG_PARAM_REJECTED;
+    *next = l->params[l->active];
+    for (i = 0; i < n; ++i) {
+        RFPT_REAL *field = updatable(next, index[i]);
+        if (!field || !isfinite(value[i]) ||
+            (index[i] == 3 && value[i] != 1.0 && value[i] != -1.0))
+            return RFPT_LINK_FLAG_PARAM_REJECTED;
+        *field = (RFPT_REAL)value[i];
+    }
+    if (rfpt_params_check(next) != RFPT_OK)
         return RFPT_LINK_FLAG_PARAM_REJECTED;
-    *field = (RFPT_REAL)value;
-    if (rfpt_params_check(&next) != RFPT_OK)
-        return RFPT_LINK_FLAG_PARAM_REJECTED;
-    l->params = next;
     for (j = 0; j < l->n_joints; ++j)
-        (void)rfpt_set_params(&l->ctrl[j], &l->params); /* checked above: cannot fail */
+        (void)rfpt_set_params(&l->ctrl[j], next); /* checked above: cannot fail */
+    l->active = 1 - l->active;
     return RFPT_LINK_FLAG_PARAM_APPLIED;
 }
 
@@ -487,8 +506,8 @@ static void handle_cycle(rfpt_link_t *l, const uint8_t *payload, size_t n)
         gap = ahead - 1;
     }
     c0 = now(l);
-    if (c.flags & RFPT_LINK_CYCLE_PARAM)
-        flags |= apply_param(l, c.param_index, c.param_value);
+    if (c.n_params > 0)
+        flags |= apply_params(l, c.n_params, c.param_index, c.param_value);
     if (gap > 0) { /* lost frames: one NaN sample each, the controller bridges or holds */
         rfpt_link_joint_in_t lost[RFPT_LINK_MAX_JOINTS];
         double u_lost[RFPT_LINK_MAX_JOINTS];

@@ -43,13 +43,14 @@ extern "C" {
 #endif
 
 #ifndef RFPT_LINK_VERSION
-#define RFPT_LINK_VERSION 1 /* (a build may define another, e.g. to test a mismatch) */
+#define RFPT_LINK_VERSION 2 /* (a build may define another, e.g. to test a mismatch) */
 #endif
 
 #ifndef RFPT_LINK_MAX_JOINTS
 #define RFPT_LINK_MAX_JOINTS 8
 #endif
 #define RFPT_LINK_MAX_BRIDGED 255 /* NaN cycles run at most for one gap */
+#define RFPT_LINK_MAX_PARAMS 8     /* parameter updates one CYCLE carries (applied together) */
 
 /* frame types */
 enum rfpt_link_type {
@@ -81,7 +82,7 @@ enum rfpt_link_error {
 };
 
 /* flags of a CYCLE */
-#define RFPT_LINK_CYCLE_PARAM 0x01       /* a parameter update follows the joints */
+#define RFPT_LINK_CYCLE_PARAM 0x01       /* parameter updates follow the joints */
 #define RFPT_LINK_CYCLE_DERIVATIVES 0x02 /* each joint carries measured dq, ddq too */
 
 #define RFPT_LINK_HEADER 6                 /* version, type, seq */
@@ -89,13 +90,15 @@ enum rfpt_link_error {
 #define RFPT_LINK_JOINT_DERIV 16           /* 2 x f64: dq, ddq (RFPT_LINK_CYCLE_DERIVATIVES) */
 #define RFPT_LINK_JOINT_OUT 9              /* f64 command, u8 fault */
 #define RFPT_LINK_CYCLE_FIXED 18           /* u8 n, u8 flags, f64 t, f64 dt */
-#define RFPT_LINK_PARAM_BODY 9             /* u8 index, f64 value */
+#define RFPT_LINK_PARAM_BODY 9             /* u8 index, f64 value (each update; after a u8
+                                              count 1..RFPT_LINK_MAX_PARAMS) */
 #define RFPT_LINK_REPLY_FIXED 8            /* u8 n, u8 flags, u16 crc_errors, u32 cycles */
 #define RFPT_LINK_INFO_BODY 32             /* see rfpt_link_info_t */
 #define RFPT_LINK_ERROR_BODY 4             /* u8 code, u8 target version, u16 crc_errors */
 #define RFPT_LINK_MAX_PAYLOAD                                                                   \
     (RFPT_LINK_HEADER + RFPT_LINK_CYCLE_FIXED +                                              \
-     (RFPT_LINK_JOINT_IN + RFPT_LINK_JOINT_DERIV) * RFPT_LINK_MAX_JOINTS + RFPT_LINK_PARAM_BODY)
+     (RFPT_LINK_JOINT_IN + RFPT_LINK_JOINT_DERIV) * RFPT_LINK_MAX_JOINTS + 1 +                 \
+     RFPT_LINK_PARAM_BODY * RFPT_LINK_MAX_PARAMS)
 /* COBS of payload + CRC, plus the delimiter */
 #define RFPT_LINK_MAX_FRAME ((RFPT_LINK_MAX_PAYLOAD + 2) + (RFPT_LINK_MAX_PAYLOAD + 2) / 254 + 2)
 #define RFPT_LINK_SEQ_NONE 0xFFFFFFFFu     /* seq of an ERROR answering an unreadable frame */
@@ -136,8 +139,9 @@ typedef struct {
     double t;                   /* sampling instant [s] */
     double dt;                  /* control period [s] (must equal the compiled one) */
     rfpt_link_joint_in_t joint[RFPT_LINK_MAX_JOINTS];
-    uint8_t param_index;        /* index in the packed parameter order (rfpt_config.h) */
-    double param_value;
+    uint8_t n_params;           /* parameter updates (RFPT_LINK_CYCLE_PARAM), all or none applied */
+    uint8_t param_index[RFPT_LINK_MAX_PARAMS]; /* index in the packed order (rfpt_config.h) */
+    double param_value[RFPT_LINK_MAX_PARAMS];
 } rfpt_link_cycle_t;
 
 typedef struct {
@@ -187,8 +191,9 @@ typedef struct {
     /* one cycle of all n joints together: in[j] -> u[j], fault[j]; a bridged lost frame has
      * q = dq = ddq = NaN and the previous frame's nominal values */
     void (*step)(void *ctx, int n, const rfpt_link_joint_in_t *in, double *u, uint8_t *fault);
-    /* a parameter update: RFPT_LINK_FLAG_PARAM_APPLIED or _REJECTED (NULL: all refused) */
-    uint8_t (*set_param)(void *ctx, unsigned index, double value);
+    /* n parameter updates, all or none: RFPT_LINK_FLAG_PARAM_APPLIED or _REJECTED (NULL: all
+     * refused) */
+    uint8_t (*set_params)(void *ctx, unsigned n, const uint8_t *index, const double *value);
     double dt;         /* the compiled control period [s], as the controller stores it */
     uint8_t real_size; /* sizeof of the controller's real type: 8 double, 4 float */
     void *ctx;
@@ -198,7 +203,9 @@ typedef struct {
     rfpt_link_io_t io;
     rfpt_link_controller_t ext;               /* used instead of rfpt_step when external */
     int external;
-    rfpt_params_t params;                     /* RAM copy: the host may update it */
+    rfpt_params_t params[2];                  /* RAM copies, the host may update them: the
+                                                 active one and the next one being built */
+    int active;
     const char *fingerprint;                  /* RFPT_CONFIG_FINGERPRINT, or NULL */
     int n_joints;
     rfpt_state_t ctrl[RFPT_LINK_MAX_JOINTS];

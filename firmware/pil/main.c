@@ -142,7 +142,7 @@ int main(void)
         rfpt_link_controller_t ctrl;
         ctrl.reset = mimo_reset;
         ctrl.step = mimo_step;
-        ctrl.set_param = 0; /* fixed parameters: every update refused */
+        ctrl.set_params = 0; /* fixed parameters: every update refused */
         ctrl.dt = (double)mimo_params[RFPT_MIMO_P_DT];
         ctrl.real_size = (uint8_t)sizeof(RFPT_MIMO_REAL);
         ctrl.ctx = 0;

@@ -23,6 +23,7 @@ from ._session import (
     run_loop,
 )
 from ._transport import QemuTarget, SerialPort, Transport
+from ._updates import ParamUpdate, check_updates
 
 
 def _check_target(scenario, info, precision: str | None) -> None:
@@ -57,25 +58,28 @@ def check_options(cycles: int | None, timeout: float, silent_after: float) -> No
 def run_on(transport: Transport, scenario, *, mode: str, cycles: int | None = None,
            realtime: bool = False, timeout: float = LOCKSTEP_TIMEOUT_S,
            silent_after: float = SILENT_AFTER_S, faults: LinkFaults | None = None,
-           precision: str | None = None) -> PilRun:
-    """Close the loop of ``scenario`` with the target behind ``transport``."""
+           precision: str | None = None, updates: list[ParamUpdate] | None = None) -> PilRun:
+    """Close the loop of ``scenario`` with the target behind ``transport``; ``updates``: the
+    parameter updates of ``--set`` (:class:`rfpt.pil._updates.ParamUpdate`)."""
     link = HostLink(transport, silent_after=v.number("pil.silent_after", silent_after, gt=0.0))
     info = link.hello()
     _check_target(scenario, info, precision)
     return run_loop(scenario, link, info, cycles=cycles, realtime=realtime, timeout=timeout,
-                    faults=faults, mode=mode)
+                    faults=faults, mode=mode, updates=updates)
 
 
 def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: bool = False,
             precision: str = "double", timeout: float = LOCKSTEP_TIMEOUT_S,
             silent_after: float = SILENT_AFTER_S, faults: LinkFaults | None = None,
-            qemu: str = "qemu-system-arm") -> PilRun:
+            qemu: str = "qemu-system-arm", updates: list[ParamUpdate] | None = None) -> PilRun:
     """Processor in the loop on QEMU ``mps2-an500``: export the scenario's ``rfpt_config.h``,
     build the target image (arm-none-eabi-gcc), start QEMU with UART0 on a loopback TCP socket
-    and run the loop; writes the results into ``out`` (:func:`write_outputs`)."""
+    and run the loop; writes the results into ``out`` (:func:`write_outputs`).  ``updates``:
+    parameter updates sent at their cycles (``--set``, :mod:`rfpt.pil._updates`)."""
     v.choice("pil.precision", precision, ("double", "float"))
     check_options(cycles, timeout, silent_after)
     check_builtin_model(scenario)
+    check_updates(scenario.controller, updates or [])
     need_tool(qemu, "qemu-system-arm")  # before building: fail fast
     out = Path(out)
     header = export_scenario(scenario, out / "target", source=scenario.name)["header"]
@@ -83,7 +87,8 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
     with QemuTarget(elf, qemu=qemu) as target:
         run = run_on(target, scenario, mode="pil-realtime" if realtime else "pil-lockstep",
                      cycles=cycles, realtime=realtime, timeout=timeout,
-                     silent_after=silent_after, faults=faults, precision=precision)
+                     silent_after=silent_after, faults=faults, precision=precision,
+                     updates=updates)
     write_outputs(run, out)
     return run
 
@@ -118,8 +123,8 @@ def run_robot_on(transport: Transport, scenario, *, mode: str, cycles: int | Non
 def run_pil_robot(scenario, out: str | Path, *, cycles: int | None = None,
                   realtime: bool = False, precision: str = "double",
                   timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
-                  faults: LinkFaults | None = None,
-                  qemu: str = "qemu-system-arm") -> RobotPilRun:
+                  faults: LinkFaults | None = None, qemu: str = "qemu-system-arm",
+                  updates: list[ParamUpdate] | None = None) -> RobotPilRun:
     """Processor in the loop of a robot scenario (:class:`rfpt.robots.RobotScenario`) on QEMU
     ``mps2-an500``: export its ``rfpt_mimo_config.h``, build the target with the n-joint
     controller (``firmware/src/rfpt_mimo.c``, the closed-form arm model), step the robot plant
@@ -131,6 +136,10 @@ def run_pil_robot(scenario, out: str | Path, *, cycles: int | None = None,
     check_options(cycles, timeout, silent_after)
     if realtime:
         raise v.ConfigError("pil.realtime", "off for a robot scenario (lockstep only)", True)
+    if updates:
+        raise v.ConfigError("pil.set", "left out for a robot scenario (the n-joint target's "
+                            "parameters are fixed)", f"{updates[0].name}={updates[0].value}"
+                            f"@{updates[0].cycle}")
     robot_controller_config(scenario)  # refuse what the target cannot run before building
     need_tool(qemu, "qemu-system-arm")
     out = Path(out)
@@ -147,13 +156,14 @@ def run_pil_robot(scenario, out: str | Path, *, cycles: int | None = None,
 def run_hil(scenario, out: str | Path, *, port: str, baud: int = 115200,
             cycles: int | None = None, realtime: bool = False,
             timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
-            faults: LinkFaults | None = None) -> PilRun:
+            faults: LinkFaults | None = None, updates: list[ParamUpdate] | None = None) -> PilRun:
     """Hardware in the loop: the same host code on a real serial port (pyserial)."""
     check_options(cycles, timeout, silent_after)
+    check_updates(scenario.controller, updates or [])
     with SerialPort(port, baud) as target:
         run = run_on(target, scenario, mode="hil-realtime" if realtime else "hil-lockstep",
                      cycles=cycles, realtime=realtime, timeout=timeout,
-                     silent_after=silent_after, faults=faults)
+                     silent_after=silent_after, faults=faults, updates=updates)
     write_outputs(run, out)
     return run
 

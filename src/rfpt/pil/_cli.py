@@ -25,6 +25,11 @@ def _common(p: argparse.ArgumentParser) -> None:
         p.add_argument(f"--{name}", type=float, default=0.0, metavar="P",
                        help=f"probability per cycle that the frame is {what}")
     p.add_argument("--link-seed", type=int, default=0, help="seed of the injected link faults")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE@CYCLE",
+                   help="send a parameter update of the controller (a field of its config, "
+                        "e.g. lambda=12@2000) with the frame of that cycle; the target checks "
+                        "and applies it bumplessly or refuses it (recorded in pil.json); "
+                        "repeatable")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -53,13 +58,15 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _options(args: argparse.Namespace) -> dict:
     from ._session import LOCKSTEP_TIMEOUT_S, SILENT_AFTER_S, LinkFaults
+    from ._updates import parse_set
 
     faults = LinkFaults(corrupt=args.corrupt, drop=args.drop, duplicate=args.duplicate,
                         late=args.late, seed=args.link_seed)
+    updates = [parse_set(text) for text in args.set]
     return {"cycles": args.cycles, "realtime": args.realtime,
             "timeout": LOCKSTEP_TIMEOUT_S if args.timeout is None else args.timeout,
             "silent_after": SILENT_AFTER_S if args.silent_after is None else args.silent_after,
-            "faults": faults}
+            "faults": faults, "updates": updates}
 
 
 def _report(run, out) -> int:
@@ -70,6 +77,9 @@ def _report(run, out) -> int:
           f"deviation vs simulation {s['max_abs_deviation_vs_simulation']:.3g} "
           f"({s['max_rel_deviation_vs_simulation']:.3g} relative), RTT median "
           f"{s['rtt_us_median']:.0f} us, p99 {s['rtt_us_p99']:.0f} us; wrote {out}/pil.json")
+    for u in s.get("parameter_updates", []):
+        verdict = {True: "applied", False: "refused", None: "not sent"}[u["accepted"]]
+        print(f"  --set {u['name']}={u['value']}@{u['cycle']}: {verdict} ({u['reason']})")
     if run.stopped:
         print(f"rfpt: {s['mode']}: stopped at {run.stopped}", file=sys.stderr)
         return 1

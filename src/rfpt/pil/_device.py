@@ -85,8 +85,9 @@ class HostLinkLibrary:
 
     def decode_cycle(self, payload: bytes) -> tuple[int, np.ndarray]:
         """``(error code, flat fields)``: seq, n, flags, t, dt, 6 per joint (q, dq, ddq, q_nom,
-        dq_nom, ddq_nom), param index, param value."""
-        out = np.zeros(5 + 6 * self.max_joints + 2)
+        dq_nom, ddq_nom), the number of parameter updates, then ``MAX_PARAMS`` pairs (index,
+        value)."""
+        out = np.zeros(5 + 6 * self.max_joints + 1 + 2 * proto.MAX_PARAMS)
         err = self.lib.pil_host_decode_cycle(payload, len(payload), out.ctypes.data_as(_D))
         return int(err), out
 

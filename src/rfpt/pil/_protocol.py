@@ -11,9 +11,11 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
-VERSION = 1
+VERSION = 2
 """Protocol version (``RFPT_LINK_VERSION``)."""
 MAX_JOINTS = 8
+MAX_PARAMS = 8
+"""Parameter updates one ``CYCLE`` carries at most (``RFPT_LINK_MAX_PARAMS``)."""
 """Joints one frame carries at most (``RFPT_LINK_MAX_JOINTS``)."""
 SEQ_NONE = 0xFFFFFFFF
 """Sequence number of an ERROR answering an unreadable frame."""
@@ -148,8 +150,9 @@ class Cycle:
     dt: float
     """Control period [s] (the target refuses one other than its compiled dt)."""
     joints: tuple[JointSample, ...]
-    param: tuple[int, float] | None = None
-    """Optional parameter update: (index in the packed parameter order, value)."""
+    params: tuple[tuple[int, float], ...] = ()
+    """Parameter updates, applied together before the cycle runs: ``(index in the packed
+    parameter order, value)`` each, at most :data:`MAX_PARAMS`."""
     derivatives: bool = False
     """Send the measured velocity and acceleration too (a ``measured`` controller)."""
 
@@ -157,7 +160,10 @@ class Cycle:
         n = len(self.joints)
         if not 1 <= n <= MAX_JOINTS:
             raise ValueError(f"cycle.joints: 1..{MAX_JOINTS} joints, got {n}")
-        flags = (CYCLE_PARAM if self.param is not None else 0) | \
+        if len(self.params) > MAX_PARAMS:
+            raise ValueError(f"cycle.params: at most {MAX_PARAMS} updates, got "
+                             f"{len(self.params)}")
+        flags = (CYCLE_PARAM if self.params else 0) | \
             (CYCLE_DERIVATIVES if self.derivatives else 0)
         out = [_HEADER.pack(VERSION, CYCLE, self.seq & 0xFFFFFFFF),
                _CYCLE_FIXED.pack(n, flags, self.t, self.dt)]
@@ -165,8 +171,9 @@ class Cycle:
             out.append(_JOINT_IN.pack(j.q, j.q_nominal, j.dq_nominal, j.ddq_nominal))
             if self.derivatives:
                 out.append(_JOINT_DERIV.pack(j.dq, j.ddq))
-        if self.param is not None:
-            out.append(_PARAM.pack(int(self.param[0]), float(self.param[1])))
+        if self.params:
+            out.append(bytes([len(self.params)]))
+            out += [_PARAM.pack(int(i), float(x)) for i, x in self.params]
         return b"".join(out)
 
 
@@ -267,7 +274,13 @@ def decode(payload: bytes) -> Cycle | Reply | Info | Error:
         n, flags, t, dt = _CYCLE_FIXED.unpack_from(body)
         deriv = bool(flags & CYCLE_DERIVATIVES)
         size = _JOINT_IN.size + (_JOINT_DERIV.size if deriv else 0)
-        want = _CYCLE_FIXED.size + n * size + (_PARAM.size if flags & CYCLE_PARAM else 0)
+        want = _CYCLE_FIXED.size + n * size
+        count = 0
+        if flags & CYCLE_PARAM:  # u8 count, then the updates
+            count = body[want] if len(body) > want else 0
+            if not 1 <= count <= MAX_PARAMS:
+                raise ProtocolError("CYCLE: wrong length")
+            want += 1 + count * _PARAM.size
         if not 1 <= n <= MAX_JOINTS or len(body) != want or \
                 flags & ~(CYCLE_PARAM | CYCLE_DERIVATIVES):
             raise ProtocolError("CYCLE: wrong length")
@@ -277,10 +290,9 @@ def decode(payload: bytes) -> Cycle | Reply | Info | Error:
             q, qn, dqn, ddqn = _JOINT_IN.unpack_from(body, at)
             dq, ddq = _JOINT_DERIV.unpack_from(body, at + _JOINT_IN.size) if deriv else (0.0, 0.0)
             joints.append(JointSample(q, qn, dqn, ddqn, dq, ddq))
-        param = None
-        if flags & CYCLE_PARAM:
-            param = _PARAM.unpack_from(body, _CYCLE_FIXED.size + n * size)
-        return Cycle(seq, t, dt, tuple(joints), param, deriv)
+        at = _CYCLE_FIXED.size + n * size + 1
+        params = tuple(_PARAM.unpack_from(body, at + i * _PARAM.size) for i in range(count))
+        return Cycle(seq, t, dt, tuple(joints), params, deriv)
     raise ProtocolError(f"unknown frame type 0x{kind:02x}")
 
 

@@ -359,6 +359,11 @@ class PilRun:
     stopped: str = ""
     reference: SimulationResult | None = None
     offline: dict[str, Any] | None = None
+    updates: list[dict[str, Any]] = field(default_factory=list)
+    """``--set``: each parameter update and what became of it."""
+    reference_updated: tuple[np.ndarray, np.ndarray] | None = None
+    """With updates the target applied: ``(q, u)`` of the Python closed loop whose
+    :meth:`rfpt.Controller.update` runs at the same cycles (the reference then)."""
 
     @property
     def cycles(self) -> int:
@@ -369,7 +374,9 @@ class PilRun:
         if self.reference is None:
             return math.nan, math.nan
         n = self.cycles
-        q, q_ref = self.result.q[:n], self.reference.q[:n]
+        q = self.result.q[:n]
+        q_ref = self.reference.q[:n] if self.reference_updated is None else \
+            self.reference_updated[0][:n]
         dev = float(np.max(np.abs(q - q_ref))) if n else 0.0
         scale = float(np.max(np.abs(q_ref))) if n else 0.0
         return dev, dev / scale if scale > 0 else dev
@@ -388,6 +395,17 @@ class PilRun:
         }
         if self.reference is not None:
             out["reference_metrics"] = self.reference.metrics().to_dict()
+        if self.updates:
+            out["parameter_updates"] = self.updates
+        if self.reference_updated is not None:
+            n = self.cycles
+            u, u_ref = self.result.u_command[:n], self.reference_updated[1][:n]
+            out["reference"] = ("the Python closed loop (rfpt.Controller, rfpt.pil.HostPlant) "
+                                "with Controller.update at the cycles the target applied the "
+                                "updates; reference_metrics: rfpt.simulate without them")
+            out["max_abs_command_deviation_vs_reference"] = float(np.max(np.abs(u - u_ref)))
+            out["commands_bit_equal"] = bool(np.array_equal(u.view(np.int64),
+                                                            u_ref.view(np.int64)))
         if self.start_jitter_us.size:
             j = self.start_jitter_us
             out["start_jitter_us_median"] = float(np.median(j))
@@ -460,7 +478,8 @@ def _metrics(log: np.ndarray, n: int, diverged_at: float, n_faults: int,
 def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None = None,
              realtime: bool = False, timeout: float = LOCKSTEP_TIMEOUT_S,
              faults: LinkFaults | None = None, mode: str | None = None,
-             error_bound: float = 1.0e6, reference: bool = True) -> PilRun:
+             error_bound: float = 1.0e6, reference: bool = True,
+             updates: list | None = None) -> PilRun:
     """Close the loop over ``link`` for ``cycles`` control cycles.
 
     Parameters
@@ -477,7 +496,11 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         Lockstep: how long to wait for an answer [s] (real time: the next tick).
     faults : LinkFaults, optional
         Host-side injection on the frames sent.
+    updates : list of rfpt.pil._updates.ParamUpdate, optional
+        Parameter updates sent with the frames of their cycles (``--set``).
     """
+    from ._updates import UpdateSchedule, python_reference
+
     dt = float(scenario.controller.dt)
     n = int(round(scenario.duration / dt)) if cycles is None else \
         v.integer("pil.cycles", cycles, ge=1)
@@ -491,6 +514,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     rng = np.random.default_rng(faults.seed + 1)
     measured = getattr(scenario.controller, "derivatives", "") == "measured"
     plant = HostPlant(scenario, n)
+    schedule = UpdateSchedule(scenario.controller, updates)
     log = np.full((n, N_LOG), np.nan)
     jitter, ticks = [], []
     u_cmd = 0.0
@@ -524,7 +548,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         qn, dqn, ddqn = plant.nominal(t)
         cqn, cdqn, cddqn = (qn, dqn, ddqn) if t == k * dt else plant.nominal(k * dt)
         cycle = proto.Cycle(k, k * dt, dt, (proto.JointSample(y, cqn, cdqn, cddqn, dq, ddq),),
-                            derivatives=measured)
+                            schedule.entries(k), derivatives=measured)
         try:
             skipped = realtime and link.busy(timeout)
             if skipped:
@@ -538,6 +562,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
             plant.u_applied = 0.0
             break
         fault = 0
+        schedule.answer(k, reply)
         if reply is not None:
             ticks.append(reply.cycles)
             fault = reply.fault[0]
@@ -592,6 +617,10 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     result = SimulationResult(log[:done] if done < n else log, metrics, meta)
     run = PilRun(meta["mode"], result, stats, info, np.asarray(link.rtt_s, dtype=float) * 1e6,
                  np.asarray(jitter, dtype=float), np.asarray(ticks, dtype=float), stopped)
+    run.updates = schedule.records()
+    applied = schedule.applied()
+    if reference and done and applied:
+        run.reference_updated = python_reference(scenario, done, applied, error_bound)
     if reference and done:
         run.reference = simulate(scenario.plant, scenario.controller, scenario.trajectory,
                                  done * dt, sensor=scenario.sensor, actuator=scenario.actuator,
