@@ -14,7 +14,14 @@
   plant written as a user's right-hand side, in place and returning (each in its compiled copy
   of the loop, interleaved in the same run), and called in Python (object mode);
 * tuning page (``rfpt app``): ms from a slider change to updated plot data on the server, for
-  the 20 s van der Pol case (``app_redraw_ms``, median over changes of every slider).
+  the 20 s van der Pol case (``app_redraw_ms``, median over changes of every slider);
+* processor in the loop (``pil_*``, benchmarks/bench_pil.py): lockstep cycles per second and
+  round-trip times (median, p99) of the C controller on QEMU mps2-an500 over its UART, in
+  lockstep and in real time (van der Pol), and lockstep for the 2-joint arm (the n-joint
+  target); skipped with a note when arm-none-eabi-gcc or qemu-system-arm is missing.
+
+``--only NAME ...`` runs only the named parts (``single`` is the single-run figure the others
+are compared with), e.g. ``--only pil``.
 """
 
 from __future__ import annotations
@@ -385,6 +392,17 @@ def bench_robots(repeats: int) -> dict:
     return out
 
 
+def bench_pil_keys(cycles: int) -> dict:
+    """The ``pil_*`` keys of benchmarks/bench_pil.py (QEMU): lockstep cycles per second and
+    round-trip times, lockstep and real time."""
+    if shutil.which("arm-none-eabi-gcc") is None or shutil.which("qemu-system-arm") is None:
+        return {"pil_skipped": "arm-none-eabi-gcc or qemu-system-arm not found"}
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_pil
+
+    return bench_pil.run(cycles)
+
+
 def machine() -> dict:
     try:
         lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
@@ -404,18 +422,27 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
-    ap.add_argument("--skip", nargs="*", default=[],
-                    choices=["python", "c", "batch", "cold", "memory", "api", "app", "robots",
-                             "user", "model"])
+    parts = ["single", "python", "c", "batch", "cold", "memory", "api", "app", "robots", "user",
+             "model", "pil"]
+    ap.add_argument("--skip", nargs="*", default=[], choices=parts[1:])
+    ap.add_argument("--only", nargs="*", default=None, choices=parts,
+                    help="run only these parts (e.g. --only pil)")
+    ap.add_argument("--pil-cycles", type=int, default=None,
+                    help="cycles of each PIL run (default 5000, --quick 1000)")
     ap.add_argument("--mem-duration", type=float, default=1.0,
                     help="simulated seconds of each run of the 100,000-run sweep")
     args = ap.parse_args()
+    if args.only is not None:
+        args.skip = [p for p in parts if p not in args.only]
     sys.path.insert(0, str(SRC))
     res: dict = {"command": " ".join(["python", "benchmarks/run.py", *sys.argv[1:]]),
                  "machine": machine()}
     print(f"machine: {res['machine']}", flush=True)
-    res.update(bench_single(repeats=5 if args.quick else 15))
-    print(f"single run: {res['single_run_ns_per_step']:.1f} ns/step", flush=True)
+    if "single" not in args.skip:
+        res.update(bench_single(repeats=5 if args.quick else 15))
+        print(f"single run: {res['single_run_ns_per_step']:.1f} ns/step", flush=True)
+    else:  # the parts compared with it need it
+        args.skip = sorted(set(args.skip) | {"c", "python"})
     if "c" not in args.skip:
         res.update(bench_c(5 if args.quick else 15, res))
         print(f"C loop: {res['c_loop_ns_per_step']:.1f} ns/step; final state {res['c_final_state']}"
@@ -473,6 +500,18 @@ def main() -> int:
         print(f"sweep of {res['sweep_100k_runs']} runs: peak RSS "
               f"{res['sweep_100k_peak_rss_mb']:.0f} MB, {res['sweep_100k_wall_s']:.1f} s",
               flush=True)
+    if "pil" not in args.skip:
+        res.update(bench_pil_keys(args.pil_cycles or (1000 if args.quick else 5000)))
+        if "pil_skipped" in res:
+            print(f"PIL: skipped ({res['pil_skipped']})", flush=True)
+        else:
+            print(f"PIL (QEMU): lockstep {res['pil_lockstep_cycles_per_s']:.0f} cycles/s, RTT "
+                  f"median {res['pil_lockstep_rtt_us_median']:.0f} us, p99 "
+                  f"{res['pil_lockstep_rtt_us_p99']:.0f} us; real time RTT median "
+                  f"{res['pil_realtime_rtt_us_median']:.0f} us, p99 "
+                  f"{res['pil_realtime_rtt_us_p99']:.0f} us, deadline misses "
+                  f"{res['pil_realtime_deadline_misses']}; arm2 lockstep "
+                  f"{res['pil_arm2_lockstep_cycles_per_s']:.0f} cycles/s", flush=True)
     res["loadavg_at_end"] = os.getloadavg() if hasattr(os, "getloadavg") else None
     if args.json:
         Path(args.json).write_text(json.dumps(res, indent=1, default=float))

@@ -1,7 +1,7 @@
 """Processor- and hardware-in-the-loop: the C controller on a target, the plant on the host,
 one frame of the rfpt_link protocol per control cycle (docs/pil.md, docs/protocol.md)."""
 
-from ._api import run_hil, run_on, run_pil, write_outputs
+from ._api import run_hil, run_on, run_pil, run_pil_robot, run_robot_on, write_outputs
 from ._build import build_fuzzer, build_host_link, build_target
 from ._device import DeviceSimulator
 from ._plant import HostPlant, loop_noise
@@ -22,8 +22,10 @@ from ._protocol import (
     frame,
     unframe,
 )
+from ._robot import RobotHostPlant, RobotPilRun, run_robot_loop, write_robot_outputs
 from ._session import HostLink, LinkError, LinkFaults, LinkStats, PilRun, TargetSilent, run_loop
 from ._transport import QemuTarget, SerialPort, Transport
+from ._updates import ParamUpdate, parse_set
 
 __all__ = [
     "VERSION",
@@ -38,10 +40,13 @@ __all__ = [
     "LinkError",
     "LinkFaults",
     "LinkStats",
+    "ParamUpdate",
     "PilRun",
     "ProtocolError",
     "QemuTarget",
     "Reply",
+    "RobotHostPlant",
+    "RobotPilRun",
     "SerialPort",
     "TargetSilent",
     "Transport",
@@ -55,10 +60,15 @@ __all__ = [
     "decode",
     "frame",
     "loop_noise",
+    "parse_set",
     "run_hil",
     "run_loop",
     "run_on",
     "run_pil",
+    "run_pil_robot",
+    "run_robot_loop",
+    "run_robot_on",
     "unframe",
     "write_outputs",
+    "write_robot_outputs",
 ]

@@ -19,6 +19,7 @@ A lost answer holds the previous torques (zero-order hold), as a drive would.
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -143,6 +144,8 @@ class RobotPilRun:
     reference: Any = None
     """The scenario's Python robot loop (:class:`rfpt.robots.RobotRun`), same seed."""
     updates: list = field(default_factory=list)
+    loop_seconds: float = 0.0
+    """Wall time of the cycles (the loop alone) [s]."""
 
     @property
     def cycles(self) -> int:
@@ -193,6 +196,9 @@ class RobotPilRun:
             "mode": self.mode, "cycles": self.cycles, "n_joints": int(self.q.shape[1]),
             **link_fields(self.stats, self.info, self.rtt_us, self.target_cycles, dev, rel),
             **self.torque_comparison(),
+            "loop_seconds": self.loop_seconds,
+            "cycles_per_second": self.cycles / self.loop_seconds if self.loop_seconds > 0
+            else math.nan,
             "stopped": self.stopped,
             "metrics": self.metrics(),
             "reference": "the scenario's Python robot loop (rfpt.robots), same seed",
@@ -247,6 +253,7 @@ def run_robot_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | 
     tau = np.zeros(nj)
     ticks: list[int] = []
     stopped, diverged, done = "", False, 0
+    loop_start = time.perf_counter()
     for k in range(n):
         q = plant.q
         e = np.abs(plant.qn[k] - q)
@@ -276,12 +283,14 @@ def run_robot_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | 
             diverged = True
             stopped = f"cycle {k}: the plant's simulation became unstable"
             break
+    loop_seconds = time.perf_counter() - loop_start
     link.drain(0.05)
     stats = link.finish()
     t = np.arange(done) * dt
     run = RobotPilRun(mode, scenario.name, t, plant.qn[:done], q_log[:done], tau_log[:done],
                       fault_log[:done], n, stats, info, np.asarray(link.rtt_s) * 1e6,
-                      np.asarray(ticks, dtype=float), stopped, diverged)
+                      np.asarray(ticks, dtype=float), stopped, diverged,
+                      loop_seconds=loop_seconds)
     if reference:
         run.reference = scenario.simulate(duration=n * dt)
     return run

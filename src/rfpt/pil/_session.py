@@ -361,6 +361,8 @@ class PilRun:
     offline: dict[str, Any] | None = None
     updates: list[dict[str, Any]] = field(default_factory=list)
     """``--set``: each parameter update and what became of it."""
+    loop_seconds: float = 0.0
+    """Wall time of the cycles (the loop alone: no build, boot or reference run) [s]."""
     reference_updated: tuple[np.ndarray, np.ndarray] | None = None
     """With updates the target applied: ``(q, u)`` of the Python closed loop whose
     :meth:`rfpt.Controller.update` runs at the same cycles (the reference then)."""
@@ -388,6 +390,9 @@ class PilRun:
             "mode": self.mode,
             "cycles": self.cycles,
             **link_fields(self.stats, self.info, self.rtt_us, self.target_cycles, dev, rel),
+            "loop_seconds": self.loop_seconds,
+            "cycles_per_second": self.cycles / self.loop_seconds if self.loop_seconds > 0
+            else math.nan,
             "stopped": self.stopped,
             "metrics": self.result.metrics().to_dict(),
             "reference": "rfpt.simulate: the scenario's ideal fixed-cycle closed loop, same "
@@ -525,6 +530,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     t_plant = 0.0
     last_applied = -1
     start = time.monotonic() + 0.02
+    loop_start = time.perf_counter()
     for k in range(n):
         if realtime:
             tick = start + k * dt
@@ -609,6 +615,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         if not realtime:
             plant.u_applied = u_new
             plant.period(t)
+    loop_seconds = time.perf_counter() - loop_start
     link.drain(0.05)
     stats = link.finish()
     metrics = _metrics(log, done, diverged_at, n_faults, first_fault)
@@ -616,7 +623,8 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
             "dt": dt, "seed": int(scenario.seed)}
     result = SimulationResult(log[:done] if done < n else log, metrics, meta)
     run = PilRun(meta["mode"], result, stats, info, np.asarray(link.rtt_s, dtype=float) * 1e6,
-                 np.asarray(jitter, dtype=float), np.asarray(ticks, dtype=float), stopped)
+                 np.asarray(jitter, dtype=float), np.asarray(ticks, dtype=float), stopped,
+                 loop_seconds=loop_seconds)
     run.updates = schedule.records()
     applied = schedule.applied()
     if reference and done and applied:
