@@ -123,6 +123,27 @@ def test_robot_pil_survives_corrupted_frames_as_the_link_semantics_say(clean_run
     assert np.array_equal(run.q, q) and np.array_equal(run.tau, tau)
 
 
+@NEEDS_QEMU
+def test_robot_pil_with_a_mujoco_plant_on_the_host(clean_run, tmp_path):
+    """The arm simulated by MuJoCo on the host (the closed-form model on the target): the run
+    is the scenario's Python loop (simulate_robot) bit for bit."""
+    pytest.importorskip("mujoco")
+    scenario_path, out, _ = clean_run
+    text = scenario_path.read_text()
+    text = text[:text.index("[plant]")] + ('[plant]\nkind = "mujoco"\npath = "arm2.xml"\n'
+                                           'n_sub = 4\nintegrator = "RK4"\n\n') \
+        + text[text.index("[model]"):]
+    path = tmp_path / "arm2_mujoco_plant.toml"
+    path.write_text(text)
+    scenario = load_robot_scenario(path)
+    elf = next((out / "build").glob("pil-mimo-double-*/pil.elf"))  # the same controller
+    with QemuTarget(elf) as target:
+        run = run_robot_on(target, scenario, mode="pil-lockstep", cycles=300)
+    s = run.summary()
+    assert s["frames_lost"] == 0 and s["cycles"] == 300
+    assert s["max_abs_deviation_vs_simulation"] == 0.0 and s["torques_bit_equal"] is True
+
+
 def test_robot_pil_refuses_a_pinocchio_model_in_one_line(tmp_path, capsys):
     assert cli_main(["pil", "arm2_mujoco_pinocchio", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()
