@@ -144,6 +144,33 @@ def test_robot_pil_with_a_mujoco_plant_on_the_host(clean_run, tmp_path):
     assert s["max_abs_deviation_vs_simulation"] == 0.0 and s["torques_bit_equal"] is True
 
 
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
+def test_robot_hil_over_a_pseudo_terminal_equals_python(tmp_path):
+    """`rfpt hil ROBOT.toml`: the same host side on a serial port, here a pseudo-terminal with
+    the host-compiled n-joint target (rfpt_link_mimo.c) on the other end."""
+    import os
+
+    from rfpt.export._robot import export_robot_scenario
+    from rfpt.pil import DeviceSimulator, build_host_link
+
+    path = _noisy_arm(tmp_path)
+    header = export_robot_scenario(load_robot_scenario(path), tmp_path / "hdr")["header"]
+    lib = build_host_link(header, "double", tmp_path / "build", mimo=True)
+    master, slave = os.openpty()
+    try:
+        with DeviceSimulator(lib, master, n_joints=2) as dev:
+            out = tmp_path / "out"
+            assert cli_main(["hil", str(path), "--port", os.ttyname(slave), "--baud",
+                             "921600", "--out", str(out), "--cycles", "1000"]) == 0
+            assert dev.counters()["frames"] == 1000
+    finally:
+        os.close(master)
+        os.close(slave)
+    s = json.loads((out / "pil.json").read_text())
+    assert s["mode"] == "hil-lockstep" and s["n_joints"] == 2 and s["frames_lost"] == 0
+    assert s["max_abs_deviation_vs_simulation"] == 0.0 and s["torques_bit_equal"] is True
+
+
 def test_robot_pil_refuses_a_pinocchio_model_in_one_line(tmp_path, capsys):
     assert cli_main(["pil", "arm2_mujoco_pinocchio", "--out", str(tmp_path)]) == 2
     err = capsys.readouterr().err.strip()

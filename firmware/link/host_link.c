@@ -9,10 +9,15 @@
 #include <time.h>
 
 #include "rfpt.h"
-#include "rfpt_config.h"
 #include "rfpt_link.h"
-
+#ifdef PIL_MIMO /* the device runs the n-joint controller (rfpt_link_mimo.h) */
+#include "rfpt_link_mimo.h"
+#include "rfpt_mimo_config.h"
+static const RFPT_MIMO_REAL mimo_params[RFPT_MIMO_CONFIG_PARAMS_SIZE] = RFPT_MIMO_CONFIG_PARAMS;
+#else
+#include "rfpt_config.h"
 static const rfpt_params_t config_params = RFPT_CONFIG_INIT;
+#endif
 
 int pil_host_version(void) { return RFPT_LINK_VERSION; }
 int pil_host_max_joints(void) { return RFPT_LINK_MAX_JOINTS; }
@@ -138,6 +143,10 @@ int pil_host_decode_reply(const uint8_t *payload, size_t n, double *out)
 
 typedef struct {
     rfpt_link_t link;
+#ifdef PIL_MIMO
+    rfpt_link_mimo_t mimo;
+    RFPT_MIMO_REAL state[RFPT_MIMO_CONFIG_STATE_SIZE];
+#endif
     uint8_t *out;
     size_t out_len, out_cap;
 } pil_device_t;
@@ -177,7 +186,19 @@ int pil_host_device_init(void *mem, int n_joints)
     io.ctx = d;
     d->out = NULL;
     d->out_len = d->out_cap = 0;
+#ifdef PIL_MIMO
+    {
+        rfpt_link_controller_t ctrl;
+        d->mimo.params = mimo_params;
+        d->mimo.state = d->state;
+        if (rfpt_link_mimo_controller(&d->mimo, &ctrl) != n_joints)
+            return -1;
+        return rfpt_link_init_controller(&d->link, n_joints, RFPT_MIMO_CONFIG_FINGERPRINT, &io,
+                                         &ctrl);
+    }
+#else
     return rfpt_link_init(&d->link, &config_params, n_joints, RFPT_CONFIG_FINGERPRINT, &io);
+#endif
 }
 
 /* Feed n received bytes; the answers go to out (room for cap bytes); returns their length. */
@@ -186,6 +207,10 @@ size_t pil_host_device_feed(void *mem, const uint8_t *in, size_t n, uint8_t *out
     pil_device_t *d = (pil_device_t *)mem;
     size_t i;
     d->link.io.ctx = d; /* the buffer may have moved (ctypes) */
+#ifdef PIL_MIMO
+    d->mimo.state = d->state;
+    d->link.ext.ctx = &d->mimo;
+#endif
     d->out = out;
     d->out_len = 0;
     d->out_cap = cap;

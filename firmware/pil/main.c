@@ -11,16 +11,15 @@
  *
  * With -DPIL_MIMO the controller is the n-joint one of rfpt_mimo.h (a robot scenario's
  * rfpt_mimo_config.h, the closed-form arm model built in), behind the link's external
- * controller hook: one rfpt_mimo_step for all joints a cycle.  Its parameters are fixed (a
- * parameter update is refused).
+ * controller hook (rfpt_link_mimo.h): one rfpt_mimo_step for all joints a cycle.  Its
+ * parameters are fixed (a parameter update is refused).
  */
 #include <stdint.h>
-#include <string.h>
 
 #include "rfpt.h"
 #include "rfpt_link.h"
 #ifdef PIL_MIMO
-#include "rfpt_mimo.h"
+#include "rfpt_link_mimo.h"
 #include "rfpt_mimo_config.h"
 #else
 #include "rfpt_config.h"
@@ -58,40 +57,9 @@
 static rfpt_link_t link;
 
 #ifdef PIL_MIMO
-#undef PIL_N_JOINTS
-#define PIL_N_JOINTS RFPT_MIMO_CONFIG_N_JOINTS
 static const RFPT_MIMO_REAL mimo_params[RFPT_MIMO_CONFIG_PARAMS_SIZE] = RFPT_MIMO_CONFIG_PARAMS;
 static RFPT_MIMO_REAL mimo_state[RFPT_MIMO_CONFIG_STATE_SIZE];
-
-static void mimo_reset(void *ctx)
-{
-    (void)ctx;
-    memset(mimo_state, 0, sizeof mimo_state); /* the controller starts from zeros */
-}
-
-/* One cycle of every joint: the link's samples in the controller's precision, the model kind
- * of the parameters (NULL model: RFPT_MIMO_MODEL_ARM2 built in). */
-static void mimo_step(void *ctx, int n, const rfpt_link_joint_in_t *in, double *u,
-                      uint8_t *fault)
-{
-    RFPT_MIMO_REAL q[RFPT_MAX_JOINTS] = {0}, qn[RFPT_MAX_JOINTS] = {0},
-                   dqn[RFPT_MAX_JOINTS] = {0}, ddqn[RFPT_MAX_JOINTS] = {0},
-                   tau[RFPT_MAX_JOINTS] = {0};
-    int j;
-    (void)ctx;
-    for (j = 0; j < n; ++j) {
-        q[j] = (RFPT_MIMO_REAL)in[j].q;
-        qn[j] = (RFPT_MIMO_REAL)in[j].q_nom;
-        dqn[j] = (RFPT_MIMO_REAL)in[j].dq_nom;
-        ddqn[j] = (RFPT_MIMO_REAL)in[j].ddq_nom;
-    }
-    int code = rfpt_mimo_step(mimo_params, mimo_state, q, qn, dqn, ddqn, tau, NULL, NULL);
-    for (j = 0; j < n; ++j) { /* the joint's own fault code, else the controller's */
-        int own = (int)mimo_state[RFPT_MIMO_S_SIZE + j * RFPT_MIMO_J_SIZE + RFPT_MIMO_J_FAULT];
-        u[j] = (double)tau[j];
-        fault[j] = (uint8_t)(own ? own : code);
-    }
-}
+static rfpt_link_mimo_t mimo = {mimo_params, mimo_state};
 #else
 static const rfpt_params_t params = RFPT_CONFIG_INIT;
 #endif
@@ -140,14 +108,9 @@ int main(void)
 #ifdef PIL_MIMO
     {
         rfpt_link_controller_t ctrl;
-        ctrl.reset = mimo_reset;
-        ctrl.step = mimo_step;
-        ctrl.set_params = 0; /* fixed parameters: every update refused */
-        ctrl.dt = (double)mimo_params[RFPT_MIMO_P_DT];
-        ctrl.real_size = (uint8_t)sizeof(RFPT_MIMO_REAL);
-        ctrl.ctx = 0;
-        if (rfpt_link_init_controller(&link, PIL_N_JOINTS, RFPT_MIMO_CONFIG_FINGERPRINT, &io,
-                                      &ctrl) != 0)
+        int n = rfpt_link_mimo_controller(&mimo, &ctrl);
+        if (n < 0 || rfpt_link_init_controller(&link, n, RFPT_MIMO_CONFIG_FINGERPRINT, &io,
+                                               &ctrl) != 0)
             return 1;
     }
 #else

@@ -1,7 +1,15 @@
 """Processor- and hardware-in-the-loop: the C controller on a target, the plant on the host,
 one frame of the rfpt_link protocol per control cycle (docs/pil.md, docs/protocol.md)."""
 
-from ._api import run_hil, run_on, run_pil, run_pil_robot, run_robot_on, write_outputs
+from ._api import (
+    run_hil,
+    run_hil_robot,
+    run_on,
+    run_pil,
+    run_pil_robot,
+    run_robot_on,
+    write_outputs,
+)
 from ._build import build_fuzzer, build_host_link, build_target
 from ._device import DeviceSimulator
 from ._plant import HostPlant, loop_noise
@@ -62,6 +70,7 @@ __all__ = [
     "loop_noise",
     "parse_set",
     "run_hil",
+    "run_hil_robot",
     "run_loop",
     "run_on",
     "run_pil",

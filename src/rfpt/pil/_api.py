@@ -153,6 +153,27 @@ def run_pil_robot(scenario, out: str | Path, *, cycles: int | None = None,
     return run
 
 
+def run_hil_robot(scenario, out: str | Path, *, port: str, baud: int = 115200,
+                  cycles: int | None = None, realtime: bool = False,
+                  timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
+                  faults: LinkFaults | None = None,
+                  updates: list[ParamUpdate] | None = None) -> RobotPilRun:
+    """Hardware in the loop of a robot scenario: a board running the n-joint controller
+    behind rfpt_link (``rfpt_link_mimo.h``) on a serial port; lockstep only."""
+    check_options(cycles, timeout, silent_after)
+    if updates:
+        raise v.ConfigError("pil.set", "left out for a robot scenario (the n-joint target's "
+                            "parameters are fixed)", f"{updates[0].name}={updates[0].value}"
+                            f"@{updates[0].cycle}")
+    robot_controller_config(scenario)
+    with SerialPort(port, baud) as target:
+        run = run_robot_on(target, scenario, mode="hil-lockstep", cycles=cycles,
+                           realtime=realtime, timeout=timeout, silent_after=silent_after,
+                           faults=faults)
+    write_robot_outputs(run, out)
+    return run
+
+
 def run_hil(scenario, out: str | Path, *, port: str, baud: int = 115200,
             cycles: int | None = None, realtime: bool = False,
             timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,

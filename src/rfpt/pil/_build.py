@@ -58,6 +58,14 @@ def _precision_flags(precision: str) -> list[str]:
     return ["-DRFPT_USE_FLOAT"] if precision == "float" else []
 
 
+def _add_mimo(fw: Path, sources: list[Path], deps: list[Path], flags: list[str]) -> None:
+    """The n-joint controller and its link adapter (``-DPIL_MIMO``)."""
+    extra = [fw / "src" / "rfpt_mimo.c", fw / "link" / "rfpt_link_mimo.c"]
+    sources += extra
+    deps += [*extra, fw / "include" / "rfpt_mimo.h", fw / "link" / "rfpt_link_mimo.h"]
+    flags.append("-DPIL_MIMO")
+
+
 def build_target(header: str | Path, precision: Precision, build_dir: str | Path, *,
                  n_joints: int = 1, mimo: bool = False) -> Path:
     """The PIL image for QEMU ``mps2-an500``: ``firmware/pil/main.c``, the link and the
@@ -76,9 +84,7 @@ def build_target(header: str | Path, precision: Precision, build_dir: str | Path
     deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h",
             fw / "target" / "mps2_an500.ld", header]
     if mimo:
-        sources.append(fw / "src" / "rfpt_mimo.c")
-        deps += [sources[-1], fw / "include" / "rfpt_mimo.h"]
-        flags.append("-DPIL_MIMO")
+        _add_mimo(fw, sources, deps, flags)
     out = Path(build_dir) / f"pil-{'mimo-' if mimo else ''}{precision}-{_key(deps, flags)}"
     elf = out / "pil.elf"
     if elf.is_file():
@@ -100,22 +106,26 @@ def build_target(header: str | Path, precision: Precision, build_dir: str | Path
 
 
 def build_host_link(header: str | Path, precision: Precision, build_dir: str | Path, *,
-                    extra_flags: tuple[str, ...] = ()) -> Path:
+                    extra_flags: tuple[str, ...] = (), mimo: bool = False) -> Path:
     """Shared library of the link and the controller for the host (``firmware/link/
     host_link.c``): the codecs and the device simulator, loaded through :mod:`ctypes`;
-    ``extra_flags`` go to the compiler (e.g. ``-DRFPT_LINK_VERSION=2``)."""
+    ``extra_flags`` go to the compiler (e.g. ``-DRFPT_LINK_VERSION=9``).  With ``mimo``,
+    ``header`` is a robot scenario's ``rfpt_mimo_config.h`` and the device runs the n-joint
+    controller (as :func:`build_target` with ``mimo``)."""
     cc = need_tool("gcc", "gcc")
     fw = firmware_dir()
     header = Path(header)
     sources = [fw / "src" / "rfpt.c", fw / "link" / "rfpt_link.c", fw / "link" / "host_link.c"]
     flags = [*HOST_CFLAGS, *_precision_flags(precision), *extra_flags]
     deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h", header]
-    out = Path(build_dir) / f"link-{precision}-{_key(deps, flags)}"
+    if mimo:
+        _add_mimo(fw, sources, deps, flags)
+    out = Path(build_dir) / f"link-{'mimo-' if mimo else ''}{precision}-{_key(deps, flags)}"
     lib = out / "libpil_host.so"
     if lib.is_file():
         return lib
     out.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(header, out / "rfpt_config.h")
+    shutil.copyfile(header, out / ("rfpt_mimo_config.h" if mimo else "rfpt_config.h"))
     tmp = out / f".libpil_host.{os.getpid()}.so"
     _run([cc, *flags, f"-I{fw / 'include'}", f"-I{fw / 'link'}", f"-I{out}",
           *map(str, sources), "-o", str(tmp), "-lm"], "host link build")

@@ -121,9 +121,15 @@ def cmd_pil(args: argparse.Namespace) -> int:
 def cmd_hil(args: argparse.Namespace) -> int:
     """``rfpt hil SCENARIO --port PORT --baud B --out DIR``."""
     from ..experiments import load_scenario
-    from ._api import run_hil
+    from ..robots._scenario import is_robot_scenario, load_robot_scenario
+    from ._api import run_hil, run_hil_robot
 
-    scenario = load_scenario(args.scenario)
     opts = _options(args)
+    if is_robot_scenario(args.scenario):  # a board running the n-joint controller
+        robot = load_robot_scenario(args.scenario)
+        run = _guard(lambda: run_hil_robot(robot, args.out, port=args.port, baud=args.baud,
+                                           **opts))
+        return 1 if run is None else _report(run, args.out)
+    scenario = load_scenario(args.scenario)
     run = _guard(lambda: run_hil(scenario, args.out, port=args.port, baud=args.baud, **opts))
     return 1 if run is None else _report(run, args.out)
