@@ -124,6 +124,23 @@ def test_robot_pil_survives_corrupted_frames_as_the_link_semantics_say(clean_run
 
 
 @NEEDS_QEMU
+def test_robot_pil_float_build_tracks_like_the_double_controller(clean_run, tmp_path):
+    """The float build of the n-joint controller (single precision on the Cortex-M7) against
+    the Python loop in double: tracking errors within 5 % per joint (docs/robots.md's
+    closed-loop float criterion), the state within 1e-3 rad."""
+    scenario_path, _, _ = clean_run
+    out = tmp_path / "float"
+    assert cli_main(["pil", str(scenario_path), "--out", str(out), "--cycles", str(CYCLES),
+                     "--precision", "float"]) == 0
+    s = json.loads((out / "pil.json").read_text())
+    assert s["target"]["precision"] == "float" and s["frames_lost"] == 0
+    assert 0 < s["max_abs_deviation_vs_simulation"] < 1e-3
+    for key in ("max_error", "steady_state_max_error"):
+        got, ref = np.array(s["metrics"][key]), np.array(s["reference_metrics"][key])
+        assert np.all(np.abs(got - ref) <= 0.05 * ref), key
+
+
+@NEEDS_QEMU
 def test_robot_pil_with_a_mujoco_plant_on_the_host(clean_run, tmp_path):
     """The arm simulated by MuJoCo on the host (the closed-form model on the target): the run
     is the scenario's Python loop (simulate_robot) bit for bit."""
