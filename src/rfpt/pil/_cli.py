@@ -25,6 +25,11 @@ def _common(p: argparse.ArgumentParser) -> None:
         p.add_argument(f"--{name}", type=float, default=0.0, metavar="P",
                        help=f"probability per cycle that the frame is {what}")
     p.add_argument("--link-seed", type=int, default=0, help="seed of the injected link faults")
+    p.add_argument("--set", action="append", default=[], metavar="NAME=VALUE@CYCLE",
+                   help="send a parameter update of the controller (a field of its config, "
+                        "e.g. lambda=12@2000) with the frame of that cycle; the target checks "
+                        "and applies it bumplessly or refuses it (recorded in pil.json); "
+                        "repeatable")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -53,22 +58,28 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def _options(args: argparse.Namespace) -> dict:
     from ._session import LOCKSTEP_TIMEOUT_S, SILENT_AFTER_S, LinkFaults
+    from ._updates import parse_set
 
     faults = LinkFaults(corrupt=args.corrupt, drop=args.drop, duplicate=args.duplicate,
                         late=args.late, seed=args.link_seed)
+    updates = [parse_set(text) for text in args.set]
     return {"cycles": args.cycles, "realtime": args.realtime,
             "timeout": LOCKSTEP_TIMEOUT_S if args.timeout is None else args.timeout,
             "silent_after": SILENT_AFTER_S if args.silent_after is None else args.silent_after,
-            "faults": faults}
+            "faults": faults, "updates": updates}
 
 
 def _report(run, out) -> int:
     s = run.summary()
-    print(f"{run.result.meta.get('scenario')}: {s['mode']}, {s['cycles']} cycles, frames sent "
+    name = run.name if hasattr(run, "name") else run.result.meta.get("scenario")
+    print(f"{name}: {s['mode']}, {s['cycles']} cycles, frames sent "
           f"{s['frames_sent']}, lost {s['frames_lost']}, CRC errors {s['crc_errors']}, max "
           f"deviation vs simulation {s['max_abs_deviation_vs_simulation']:.3g} "
           f"({s['max_rel_deviation_vs_simulation']:.3g} relative), RTT median "
           f"{s['rtt_us_median']:.0f} us, p99 {s['rtt_us_p99']:.0f} us; wrote {out}/pil.json")
+    for u in s.get("parameter_updates", []):
+        verdict = {True: "applied", False: "refused", None: "not sent"}[u["accepted"]]
+        print(f"  --set {u['name']}={u['value']}@{u['cycle']}: {verdict} ({u['reason']})")
     if run.stopped:
         print(f"rfpt: {s['mode']}: stopped at {run.stopped}", file=sys.stderr)
         return 1
@@ -94,10 +105,15 @@ def _guard(fn):
 def cmd_pil(args: argparse.Namespace) -> int:
     """``rfpt pil SCENARIO --out DIR``."""
     from ..experiments import load_scenario
-    from ._api import run_pil
+    from ..robots._scenario import is_robot_scenario, load_robot_scenario
+    from ._api import run_pil, run_pil_robot
 
-    scenario = load_scenario(args.scenario)
     opts = _options(args)
+    if is_robot_scenario(args.scenario):  # n joints: the rfpt_mimo target (docs/pil.md §6)
+        robot = load_robot_scenario(args.scenario)
+        run = _guard(lambda: run_pil_robot(robot, args.out, precision=args.precision, **opts))
+        return 1 if run is None else _report(run, args.out)
+    scenario = load_scenario(args.scenario)
     run = _guard(lambda: run_pil(scenario, args.out, precision=args.precision, **opts))
     return 1 if run is None else _report(run, args.out)
 
@@ -105,9 +121,15 @@ def cmd_pil(args: argparse.Namespace) -> int:
 def cmd_hil(args: argparse.Namespace) -> int:
     """``rfpt hil SCENARIO --port PORT --baud B --out DIR``."""
     from ..experiments import load_scenario
-    from ._api import run_hil
+    from ..robots._scenario import is_robot_scenario, load_robot_scenario
+    from ._api import run_hil, run_hil_robot
 
-    scenario = load_scenario(args.scenario)
     opts = _options(args)
+    if is_robot_scenario(args.scenario):  # a board running the n-joint controller
+        robot = load_robot_scenario(args.scenario)
+        run = _guard(lambda: run_hil_robot(robot, args.out, port=args.port, baud=args.baud,
+                                           **opts))
+        return 1 if run is None else _report(run, args.out)
+    scenario = load_scenario(args.scenario)
     run = _guard(lambda: run_hil(scenario, args.out, port=args.port, baud=args.baud, **opts))
     return 1 if run is None else _report(run, args.out)

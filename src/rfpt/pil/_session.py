@@ -359,6 +359,13 @@ class PilRun:
     stopped: str = ""
     reference: SimulationResult | None = None
     offline: dict[str, Any] | None = None
+    updates: list[dict[str, Any]] = field(default_factory=list)
+    """``--set``: each parameter update and what became of it."""
+    loop_seconds: float = 0.0
+    """Wall time of the cycles (the loop alone: no build, boot or reference run) [s]."""
+    reference_updated: tuple[np.ndarray, np.ndarray] | None = None
+    """With updates the target applied: ``(q, u)`` of the Python closed loop whose
+    :meth:`rfpt.Controller.update` runs at the same cycles (the reference then)."""
 
     @property
     def cycles(self) -> int:
@@ -369,47 +376,23 @@ class PilRun:
         if self.reference is None:
             return math.nan, math.nan
         n = self.cycles
-        q, q_ref = self.result.q[:n], self.reference.q[:n]
+        q = self.result.q[:n]
+        q_ref = self.reference.q[:n] if self.reference_updated is None else \
+            self.reference_updated[0][:n]
         dev = float(np.max(np.abs(q - q_ref))) if n else 0.0
         scale = float(np.max(np.abs(q_ref))) if n else 0.0
         return dev, dev / scale if scale > 0 else dev
 
     def summary(self) -> dict[str, Any]:
         """The content of ``pil.json``."""
-        s = self.stats
         dev, rel = self.deviation()
-        rtt = self.rtt_us
-        us_per_tick = 1e6 / self.info.clock_hz if self.info.clock_hz else math.nan
         out: dict[str, Any] = {
             "mode": self.mode,
             "cycles": self.cycles,
-            "frames_sent": s.frames_sent,
-            "frames_lost": s.frames_lost,
-            "crc_errors": s.crc_errors,
-            "max_abs_deviation_vs_simulation": dev,
-            "max_rel_deviation_vs_simulation": rel,
-            "rtt_us_median": float(np.median(rtt)) if rtt.size else math.nan,
-            "rtt_us_p99": float(np.percentile(rtt, 99)) if rtt.size else math.nan,
-            "rtt_us_max": float(np.max(rtt)) if rtt.size else math.nan,
-            "target": {"precision": self.info.precision, "n_joints": self.info.n_joints,
-                       "clock_hz": self.info.clock_hz, "dt": self.info.dt,
-                       "fingerprint": self.info.fingerprint,
-                       "protocol_version": proto.VERSION},
-            "target_cycle_us_median": float(np.median(self.target_cycles) * us_per_tick)
-            if self.target_cycles.size else math.nan,
-            "target_cycle_us_max": float(np.max(self.target_cycles) * us_per_tick)
-            if self.target_cycles.size else math.nan,
-            "injected": dict(s.injected),
-            "target_rejected": s.target_rejected,
-            "host_rejected": s.host_rejected,
-            "stale_replies": s.stale_replies,
-            "duplicate_replies": s.duplicate_replies,
-            "gap_replies": s.gap_replies,
-            "timeouts": s.timeouts,
-            "deadline_misses": s.deadline_misses,
-            "host_overruns": s.host_overruns,
-            "busy_skips": s.busy_skips,
-            "late_applied": s.late_applied,
+            **link_fields(self.stats, self.info, self.rtt_us, self.target_cycles, dev, rel),
+            "loop_seconds": self.loop_seconds,
+            "cycles_per_second": self.cycles / self.loop_seconds if self.loop_seconds > 0
+            else math.nan,
             "stopped": self.stopped,
             "metrics": self.result.metrics().to_dict(),
             "reference": "rfpt.simulate: the scenario's ideal fixed-cycle closed loop, same "
@@ -417,6 +400,17 @@ class PilRun:
         }
         if self.reference is not None:
             out["reference_metrics"] = self.reference.metrics().to_dict()
+        if self.updates:
+            out["parameter_updates"] = self.updates
+        if self.reference_updated is not None:
+            n = self.cycles
+            u, u_ref = self.result.u_command[:n], self.reference_updated[1][:n]
+            out["reference"] = ("the Python closed loop (rfpt.Controller, rfpt.pil.HostPlant) "
+                                "with Controller.update at the cycles the target applied the "
+                                "updates; reference_metrics: rfpt.simulate without them")
+            out["max_abs_command_deviation_vs_reference"] = float(np.max(np.abs(u - u_ref)))
+            out["commands_bit_equal"] = bool(np.array_equal(u.view(np.int64),
+                                                            u_ref.view(np.int64)))
         if self.start_jitter_us.size:
             j = self.start_jitter_us
             out["start_jitter_us_median"] = float(np.median(j))
@@ -424,6 +418,42 @@ class PilRun:
         if self.offline is not None:
             out["offline"] = self.offline
         return out
+
+
+def link_fields(s: LinkStats, info: proto.Info, rtt: np.ndarray, target_cycles: np.ndarray,
+                dev: float, rel: float) -> dict[str, Any]:
+    """The link's part of ``pil.json``: frames, losses, CRC errors, the deviation from the
+    reference run, round-trip times [us], the target and its own cycle time [us], injected
+    faults and the counters of :class:`LinkStats`."""
+    us_per_tick = 1e6 / info.clock_hz if info.clock_hz else math.nan
+    return {
+        "frames_sent": s.frames_sent,
+        "frames_lost": s.frames_lost,
+        "crc_errors": s.crc_errors,
+        "max_abs_deviation_vs_simulation": dev,
+        "max_rel_deviation_vs_simulation": rel,
+        "rtt_us_median": float(np.median(rtt)) if rtt.size else math.nan,
+        "rtt_us_p99": float(np.percentile(rtt, 99)) if rtt.size else math.nan,
+        "rtt_us_max": float(np.max(rtt)) if rtt.size else math.nan,
+        "target": {"precision": info.precision, "n_joints": info.n_joints,
+                   "clock_hz": info.clock_hz, "dt": info.dt, "fingerprint": info.fingerprint,
+                   "protocol_version": proto.VERSION},
+        "target_cycle_us_median": float(np.median(target_cycles) * us_per_tick)
+        if target_cycles.size else math.nan,
+        "target_cycle_us_max": float(np.max(target_cycles) * us_per_tick)
+        if target_cycles.size else math.nan,
+        "injected": dict(s.injected),
+        "target_rejected": s.target_rejected,
+        "host_rejected": s.host_rejected,
+        "stale_replies": s.stale_replies,
+        "duplicate_replies": s.duplicate_replies,
+        "gap_replies": s.gap_replies,
+        "timeouts": s.timeouts,
+        "deadline_misses": s.deadline_misses,
+        "host_overruns": s.host_overruns,
+        "busy_skips": s.busy_skips,
+        "late_applied": s.late_applied,
+    }
 
 
 def _metrics(log: np.ndarray, n: int, diverged_at: float, n_faults: int,
@@ -453,7 +483,8 @@ def _metrics(log: np.ndarray, n: int, diverged_at: float, n_faults: int,
 def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None = None,
              realtime: bool = False, timeout: float = LOCKSTEP_TIMEOUT_S,
              faults: LinkFaults | None = None, mode: str | None = None,
-             error_bound: float = 1.0e6, reference: bool = True) -> PilRun:
+             error_bound: float = 1.0e6, reference: bool = True,
+             updates: list | None = None) -> PilRun:
     """Close the loop over ``link`` for ``cycles`` control cycles.
 
     Parameters
@@ -470,7 +501,11 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         Lockstep: how long to wait for an answer [s] (real time: the next tick).
     faults : LinkFaults, optional
         Host-side injection on the frames sent.
+    updates : list of rfpt.pil._updates.ParamUpdate, optional
+        Parameter updates sent with the frames of their cycles (``--set``).
     """
+    from ._updates import UpdateSchedule, python_reference
+
     dt = float(scenario.controller.dt)
     n = int(round(scenario.duration / dt)) if cycles is None else \
         v.integer("pil.cycles", cycles, ge=1)
@@ -484,6 +519,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     rng = np.random.default_rng(faults.seed + 1)
     measured = getattr(scenario.controller, "derivatives", "") == "measured"
     plant = HostPlant(scenario, n)
+    schedule = UpdateSchedule(scenario.controller, updates)
     log = np.full((n, N_LOG), np.nan)
     jitter, ticks = [], []
     u_cmd = 0.0
@@ -494,6 +530,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     t_plant = 0.0
     last_applied = -1
     start = time.monotonic() + 0.02
+    loop_start = time.perf_counter()
     for k in range(n):
         if realtime:
             tick = start + k * dt
@@ -517,7 +554,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         qn, dqn, ddqn = plant.nominal(t)
         cqn, cdqn, cddqn = (qn, dqn, ddqn) if t == k * dt else plant.nominal(k * dt)
         cycle = proto.Cycle(k, k * dt, dt, (proto.JointSample(y, cqn, cdqn, cddqn, dq, ddq),),
-                            derivatives=measured)
+                            schedule.entries(k), derivatives=measured)
         try:
             skipped = realtime and link.busy(timeout)
             if skipped:
@@ -531,6 +568,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
             plant.u_applied = 0.0
             break
         fault = 0
+        schedule.answer(k, reply)
         if reply is not None:
             ticks.append(reply.cycles)
             fault = reply.fault[0]
@@ -577,6 +615,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         if not realtime:
             plant.u_applied = u_new
             plant.period(t)
+    loop_seconds = time.perf_counter() - loop_start
     link.drain(0.05)
     stats = link.finish()
     metrics = _metrics(log, done, diverged_at, n_faults, first_fault)
@@ -584,7 +623,12 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
             "dt": dt, "seed": int(scenario.seed)}
     result = SimulationResult(log[:done] if done < n else log, metrics, meta)
     run = PilRun(meta["mode"], result, stats, info, np.asarray(link.rtt_s, dtype=float) * 1e6,
-                 np.asarray(jitter, dtype=float), np.asarray(ticks, dtype=float), stopped)
+                 np.asarray(jitter, dtype=float), np.asarray(ticks, dtype=float), stopped,
+                 loop_seconds=loop_seconds)
+    run.updates = schedule.records()
+    applied = schedule.applied()
+    if reference and done and applied:
+        run.reference_updated = python_reference(scenario, done, applied, error_bound)
     if reference and done:
         run.reference = simulate(scenario.plant, scenario.controller, scenario.trajectory,
                                  done * dt, sensor=scenario.sensor, actuator=scenario.actuator,
