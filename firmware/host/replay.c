@@ -10,6 +10,7 @@
 
 #include "rfpt.h"
 #include "rfpt_config.h"
+#include "../target/golden_row.h"
 
 static const rfpt_params_t params = RFPT_CONFIG_INIT;
 
@@ -63,22 +64,31 @@ int rfpt_host_check(void) { return rfpt_params_check(&params); }
 int rfpt_host_n_packed(void) { return RFPT_CONFIG_N_PACKED; }
 
 /*
- * Replay n cycles; in is n x 6 row-major (q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom).
- * Writes the output u, the diagnostics of each cycle (n x 8, the order of rfpt_diag_t without
- * the fault), the fault code and the signed PWM (eq. 34).
+ * Replay n cycles; in is n x 6 row-major (q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom),
+ * calls NULL (every cycle rfpt_step, one state) or n x 5 (call, spacing, u_now, u_applied,
+ * init: the calls of each cycle, made by golden_row_run as on the target).  Writes the output
+ * u, the diagnostics of each cycle (n x 8, the order of rfpt_diag_t without the fault), the
+ * fault code and the signed PWM (eq. 34).
  */
-void rfpt_host_replay(const double *in, long n, int32_t pwm_max, int32_t polarity, double *u,
-                      double *diag, int32_t *fault, int32_t *pwm)
+void rfpt_host_replay(const double *in, const double *calls, long n, int32_t pwm_max,
+                      int32_t polarity, double *u, double *diag, int32_t *fault, int32_t *pwm)
 {
     rfpt_state_t s;
     long k;
+    int i;
+    double row[G_COLUMNS_CALLS];
     rfpt_init(&s, &params);
+    for (i = 0; i < G_COLUMNS_CALLS; ++i)
+        row[i] = 0.0;
     for (k = 0; k < n; ++k) {
-        const double *r = in + 6 * k;
         RFPT_REAL uk;
         double *d;
-        uk = rfpt_step(&params, &s, (RFPT_REAL)r[0], (RFPT_REAL)r[1], (RFPT_REAL)r[2],
-                       (RFPT_REAL)r[3], (RFPT_REAL)r[4], (RFPT_REAL)r[5]);
+        for (i = 0; i < 6; ++i)
+            row[G_Q + i] = in[6 * k + i];
+        if (calls != NULL)
+            for (i = 0; i < 5; ++i)
+                row[G_CALL + i] = calls[5 * k + i];
+        uk = golden_row_run(&params, &s, row, calls != NULL);
         u[k] = uk;
         d = diag + 8 * k;
         d[0] = s.diag.q_used;

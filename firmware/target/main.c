@@ -5,11 +5,15 @@
  * vectors.bin (the Python run's inputs) and compares each output with Python's: the error
  * relative to the full scale of the run (docs/firmware.md) must stay within the tolerance of
  * the build's precision, and the PWM duty of eq. 34 must be equal (double) or within the float
- * tolerance in counts.  Prints one line; exits 0 only if every cycle matched.
+ * tolerance in counts.  Version 3 vectors name the call of each cycle (rfpt_step,
+ * rfpt_step_timed, rfpt_start_from, then rfpt_applied, rfpt_init where a new instance starts;
+ * golden_row.h, shared with the host replay): the line then counts the calls made, and the
+ * mismatches per call.  Prints one line; exits 0 only if every cycle matched.
  */
 #include <math.h>
 #include <stdint.h>
 
+#include "golden_row.h"
 #include "rfpt.h"
 #include "rfpt_config.h"
 #include "semihost.h"
@@ -85,6 +89,10 @@ static char *put_sci(char *p, double x)
 
 typedef struct {
     unsigned long n, bad, first_bad;
+    int with_calls;                     /* version 3 vectors: a call per cycle */
+    unsigned long calls[GOLDEN_CALLS];  /* cycles per call (enum GOLDEN_CALL_*) */
+    unsigned long bad_calls[GOLDEN_CALLS];
+    unsigned long applied;              /* rfpt_applied calls */
     int bad_params; /* rfpt_init rejected the configuration */
     double max_err;
     uint32_t sp_in_replay; /* stack pointer in the replay loop, where rfpt_step is called */
@@ -106,36 +114,46 @@ __attribute__((noinline)) static void replay(const double *h, replay_result_t *r
     const double tol = h[H_TOL_DOUBLE];
     const int32_t pwm_tol = 0;
 #endif
+    const int with_calls = h[H_VERSION] == 3.0 && cols >= G_COLUMNS_CALLS;
     rfpt_state_t s;
     unsigned long k;
-    int armed = rfpt_init(&s, &params) == RFPT_OK;
+    int i, armed = rfpt_init(&s, &params) == RFPT_OK;
     __asm volatile("mov %0, sp" : "=r"(r->sp_in_replay));
     r->n = n;
     r->bad = 0;
     r->first_bad = 0;
     r->max_err = 0.0;
     r->bad_params = !armed;
+    r->with_calls = with_calls;
+    r->applied = 0;
+    for (i = 0; i < GOLDEN_CALLS; ++i)
+        r->calls[i] = r->bad_calls[i] = 0;
     for (k = 0; k < n; ++k, row += cols) {
-        RFPT_REAL u = rfpt_step(&params, &s, (RFPT_REAL)row[0], (RFPT_REAL)row[1],
-                                (RFPT_REAL)row[2], (RFPT_REAL)row[3], (RFPT_REAL)row[4],
-                                (RFPT_REAL)row[5]);
-        double err = fabs((double)u - row[6]) / full_scale;
+        const int call = golden_row_call(row, with_calls);
+        RFPT_REAL u = golden_row_run(&params, &s, row, with_calls);
+        double err = fabs((double)u - row[G_U]) / full_scale;
         int ok = err <= tol;
         if (!(err == err))
             err = INFINITY;
         if (err > r->max_err)
             r->max_err = err;
 #ifndef RFPT_USE_FLOAT
-        if (s.diag.fault != (int32_t)row[8]) /* the same fault code every cycle (double) */
+        if (s.diag.fault != (int32_t)row[G_FAULT]) /* the same fault code every cycle (double) */
             ok = 0;
 #endif
         if (has_drive) {
-            int32_t d = rfpt_pwm_signed(u, pwm_max, polarity) - (int32_t)row[7];
+            int32_t d = rfpt_pwm_signed(u, pwm_max, polarity) - (int32_t)row[G_PWM];
             if (d > pwm_tol || d < -pwm_tol)
                 ok = 0;
         }
-        if (!ok && r->bad++ == 0)
-            r->first_bad = k;
+        ++r->calls[call];
+        if (golden_row_applies(row, with_calls))
+            ++r->applied;
+        if (!ok) {
+            ++r->bad_calls[call];
+            if (r->bad++ == 0)
+                r->first_bad = k;
+        }
     }
 }
 
@@ -144,14 +162,17 @@ __attribute__((noinline)) static void replay(const double *h, replay_result_t *r
 
 int main(void)
 {
-    static char line[160];
+    static const char *const call_names[GOLDEN_CALLS] = {"rfpt_step", "rfpt_step_timed",
+                                                          "rfpt_start_from"};
+    static char line[400];
     replay_result_t r;
     volatile uint32_t *w;
     uint32_t sp, lowest = 0, i;
     char *p = line;
 
-    if (golden_vectors[H_MAGIC] != 1380339796.0 || golden_vectors[H_VERSION] != 2.0 ||
-        golden_vectors[H_COLS] < 9.0) {
+    if (golden_vectors[H_MAGIC] != 1380339796.0 ||
+        !((golden_vectors[H_VERSION] == 2.0 && golden_vectors[H_COLS] >= G_COLUMNS) ||
+          (golden_vectors[H_VERSION] == 3.0 && golden_vectors[H_COLS] >= G_COLUMNS_CALLS))) {
         semihost_write0("vectors.bin: bad magic, version or columns\n");
         return 2;
     }
@@ -190,10 +211,26 @@ int main(void)
         p = put_str(p, "), max relative error ");
     }
     p = put_sci(p, r.max_err);
-    /* deepest write below the replay loop's frame: rfpt_step and everything it calls */
+    /* deepest write below the replay loop's frame: rfpt_step and everything it calls (with
+     * calls: the deepest of the entry points the vectors call) */
     p = put_str(p, ", rfpt_step stack ");
     p = put_uint(p, lowest ? r.sp_in_replay - lowest : 0);
-    p = put_str(p, " B, config ");
+    p = put_str(p, " B, ");
+    if (r.with_calls) { /* e.g. "calls rfpt_step 2699 (0 bad), ..., rfpt_applied 5398, " */
+        p = put_str(p, "calls ");
+        for (i = 0; i < GOLDEN_CALLS; ++i) {
+            p = put_str(p, call_names[i]);
+            p = put_str(p, " ");
+            p = put_uint(p, r.calls[i]);
+            p = put_str(p, " (");
+            p = put_uint(p, r.bad_calls[i]);
+            p = put_str(p, " bad), ");
+        }
+        p = put_str(p, "rfpt_applied ");
+        p = put_uint(p, r.applied);
+        p = put_str(p, ", ");
+    }
+    p = put_str(p, "config ");
     p = put_str(p, RFPT_CONFIG_FINGERPRINT);
     p = put_str(p, "\n");
     *p = '\0';

@@ -7,8 +7,14 @@
 """
 
 from ._closed_loop import closed_loop_errors
+from ._entry import EntrySchedule, record_entry_points, replay_calls
 from ._fmu import FMI_VERSIONS, export_fmu
 from ._golden import (
+    CALL_COLUMNS,
+    CALL_NAMES,
+    CALL_START_FROM,
+    CALL_STEP,
+    CALL_TIMED,
     INPUT_COLUMNS,
     PWM_TOLERANCE_FLOAT,
     TOLERANCE_DOUBLE,
@@ -30,6 +36,7 @@ from ._header import (
 )
 from ._host import HostController, ReplayOutput, build_host_library, firmware_dir
 from ._scenario import (
+    ENTRY_POINT_SCENARIOS,
     HEADER_NAME,
     drive_of,
     export_golden_set,
@@ -39,6 +46,13 @@ from ._scenario import (
 )
 
 __all__ = [
+    "CALL_COLUMNS",
+    "CALL_NAMES",
+    "CALL_START_FROM",
+    "CALL_STEP",
+    "CALL_TIMED",
+    "ENTRY_POINT_SCENARIOS",
+    "EntrySchedule",
     "FMI_VERSIONS",
     "FIRMWARE_PARAMS",
     "HEADER_NAME",
@@ -63,9 +77,11 @@ __all__ = [
     "firmware_scenarios",
     "golden_of",
     "load_golden",
+    "record_entry_points",
     "packed_parameters",
     "record_golden",
     "relative_errors",
     "render_c_header",
+    "replay_calls",
     "save_golden",
 ]

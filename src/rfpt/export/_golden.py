@@ -28,6 +28,23 @@ from ._header import DriveSettings, packed_parameters
 INPUT_COLUMNS = ("q_measured", "dq", "ddq", "q_nominal", "dq_nominal", "ddq_nominal")
 """Per-cycle controller inputs, in the order of ``rfpt_step``'s arguments after the state."""
 
+CALL_COLUMNS = ("call", "spacing", "u_now", "u_applied", "init")
+"""Per-cycle call of an entry-point vector (:attr:`GoldenVectors.calls`): which C entry point
+the cycle makes (``CALL_*``), the measured spacing ``dt_k`` [s] of ``rfpt_step_timed``, the
+other controller's output ``u_now`` of ``rfpt_start_from``, the input the actuator applied
+(``rfpt_applied`` after the call; NaN: no call) and 1 where ``rfpt_init`` precedes the call (a
+new controller instance)."""
+
+CALL_STEP = 0
+"""``rfpt_step`` (Python ``Controller.step``)."""
+CALL_TIMED = 1
+"""``rfpt_step_timed`` with the cycle's spacing (``Controller.step(..., spacing=dt_k)``)."""
+CALL_START_FROM = 2
+"""``rfpt_start_from`` (``Controller.start_from``): ``dq``, ``ddq`` of the row are the velocity
+and acceleration estimates it is given; its output is ``u_now``."""
+CALL_NAMES = {CALL_STEP: "rfpt_step", CALL_TIMED: "rfpt_step_timed",
+              CALL_START_FROM: "rfpt_start_from"}
+
 TOLERANCE_DOUBLE = 1.0e-9
 """Largest relative error of the ``double`` build (the same IEEE operations: rounding only)."""
 
@@ -43,6 +60,8 @@ PWM_TOLERANCE_FLOAT = 3
 BIN_MAGIC = 0x52465054  # "RFPT"
 BIN_VERSION = 2
 BIN_COLUMNS = 9  # INPUT_COLUMNS, u, pwm, fault
+BIN_VERSION_CALLS = 3  # vectors with a call per cycle
+BIN_COLUMNS_CALLS = BIN_COLUMNS + len(CALL_COLUMNS)  # ..., then CALL_COLUMNS
 BIN_HEADER = 16  # float64 words
 
 
@@ -70,6 +89,11 @@ class GoldenVectors:
         Signed PWM duty (zeros without a drive).
     dt : float
         Control period [s].
+    meta : dict
+        Provenance of the run.
+    calls : ndarray, shape (n, 5), or None
+        Entry-point vectors: the call of each cycle, columns ``CALL_COLUMNS``; ``None``:
+        every cycle is a plain ``rfpt_step`` from one fresh state.
     """
 
     name: str
@@ -82,6 +106,7 @@ class GoldenVectors:
     pwm: np.ndarray
     dt: float
     meta: dict = field(default_factory=dict)
+    calls: np.ndarray | None = None
 
     @property
     def full_scale(self) -> float:
@@ -103,7 +128,8 @@ class GoldenVectors:
             raise ValueError(f"n must be an integer >= 1, got {n!r}")
         return GoldenVectors(self.name, self.params, self.inputs[:n], self.u[:n],
                              self.ddq_def[:n], self.fault[:n], self.drive, self.pwm[:n],
-                             self.dt, dict(self.meta))
+                             self.dt, dict(self.meta),
+                             None if self.calls is None else self.calls[:n])
 
 
 def record_golden(config, result, *, name: str = "run",
@@ -174,23 +200,30 @@ def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float
     cycles, columns, has_drive, pwm_max, polarity, tolerance_double, tolerance_float, PWM
     tolerance of the float build, :attr:`GoldenVectors.full_scale`, then zeros), then one row
     per cycle: ``INPUT_COLUMNS``, ``u``, ``pwm``, ``fault`` (the double build must reproduce
-    the fault code of every cycle).
+    the fault code of every cycle).  Version ``BIN_VERSION`` has these 9 columns; entry-point
+    vectors (``g.calls`` set) are version ``BIN_VERSION_CALLS`` with ``CALL_COLUMNS`` after
+    them (14 columns).
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     npz = folder / "golden.npz"
+    extra = {} if g.calls is None else {"calls": g.calls}
     np.savez_compressed(npz, name=g.name, params=g.params, inputs=g.inputs, u=g.u,
                         ddq_def=g.ddq_def, fault=g.fault, pwm=g.pwm, dt=g.dt,
                         pwm_max=g.drive.pwm_max if g.drive else 0,
-                        polarity=g.drive.polarity if g.drive else 0)
+                        polarity=g.drive.polarity if g.drive else 0, **extra)
     full_scale = g.full_scale
-    header = [float(BIN_MAGIC), float(BIN_VERSION), float(g.n), float(BIN_COLUMNS),
+    version, columns = ((BIN_VERSION, BIN_COLUMNS) if g.calls is None else
+                        (BIN_VERSION_CALLS, BIN_COLUMNS_CALLS))
+    header = [float(BIN_MAGIC), float(version), float(g.n), float(columns),
               1.0 if g.drive else 0.0, float(g.drive.pwm_max) if g.drive else 0.0,
               float(g.drive.polarity) if g.drive else 0.0, tolerance_double, tolerance_float,
               float(PWM_TOLERANCE_FLOAT), full_scale]
     header += [0.0] * (BIN_HEADER - len(header))
-    rows = np.column_stack([g.inputs, g.u, g.pwm.astype(float),
-                            g.fault.astype(float)]).astype("<f8")
+    cols = [g.inputs, g.u, g.pwm.astype(float), g.fault.astype(float)]
+    if g.calls is not None:
+        cols.append(np.asarray(g.calls, dtype=float))
+    rows = np.column_stack(cols).astype("<f8")
     binf = folder / "vectors.bin"
     with open(binf, "wb") as f:
         f.write(struct.pack(f"<{BIN_HEADER}d", *header))
@@ -199,10 +232,11 @@ def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float
 
 
 def load_golden(path: str | Path) -> GoldenVectors:
-    """Read a ``golden.npz`` written by :func:`save_golden`."""
+    """Read a ``golden.npz`` written by :func:`save_golden` (with or without calls)."""
     with np.load(Path(path)) as z:
         pwm_max = int(z["pwm_max"])
         drive = DriveSettings(pwm_max, int(z["polarity"])) if pwm_max else None
+        calls = z["calls"] if "calls" in z.files else None
         return GoldenVectors(name=str(z["name"]), params=z["params"], inputs=z["inputs"],
                              u=z["u"], ddq_def=z["ddq_def"], fault=z["fault"], drive=drive,
-                             pwm=z["pwm"], dt=float(z["dt"]))
+                             pwm=z["pwm"], dt=float(z["dt"]), calls=calls)

@@ -71,7 +71,8 @@ def build_host_library(header: str | Path, precision: Precision, build_dir: str 
         list(extra_flags)
     h = hashlib.sha256()
     beside = sorted(header.parent.glob("*.h"))  # e.g. rfpt_user_model.h
-    for f in [*sources, fw / "include" / "rfpt.h", header, *beside]:
+    for f in [*sources, fw / "include" / "rfpt.h", fw / "target" / "golden_row.h", header,
+              *beside]:
         h.update(f.read_bytes())
     h.update(" ".join(flags).encode())
     key = h.hexdigest()[:16]
@@ -125,8 +126,8 @@ class HostController:
         lib.rfpt_host_n_packed.restype = ctypes.c_int
         lib.rfpt_host_params.argtypes = [_D]
         lib.rfpt_host_params.restype = None
-        lib.rfpt_host_replay.argtypes = [_D, ctypes.c_long, ctypes.c_int32, ctypes.c_int32, _D,
-                                         _D, _I, _I]
+        lib.rfpt_host_replay.argtypes = [_D, _D, ctypes.c_long, ctypes.c_int32, ctypes.c_int32,
+                                         _D, _D, _I, _I]
         lib.rfpt_host_replay.restype = None
         lib.rfpt_host_compartment.argtypes = [ctypes.c_double, ctypes.c_double, _D]
         lib.rfpt_host_compartment.restype = ctypes.c_int
@@ -160,18 +161,32 @@ class HostController:
         self._lib.rfpt_host_params(out.ctypes.data_as(_D))
         return out
 
-    def replay(self, inputs: np.ndarray, drive: DriveSettings | None = None) -> ReplayOutput:
-        """Run the controller from a fresh state over ``inputs`` (n x 6, see ``INPUT_COLUMNS``)."""
+    def replay(self, inputs: np.ndarray, drive: DriveSettings | None = None,
+               calls: np.ndarray | None = None) -> ReplayOutput:
+        """Run the controller from a fresh state over ``inputs`` (n x 6, see ``INPUT_COLUMNS``).
+
+        ``calls`` (n x 5, ``CALL_COLUMNS``; :attr:`GoldenVectors.calls`) names the entry points
+        of each cycle (``rfpt_step``, ``rfpt_step_timed``, ``rfpt_start_from``, then
+        ``rfpt_applied``, a new instance where ``init`` is set), made by the same C code as on
+        the emulated target (``firmware/target/golden_row.h``); ``None``: ``rfpt_step`` every
+        cycle.
+        """
         x = np.ascontiguousarray(inputs, dtype=np.float64)
         if x.ndim != 2 or x.shape[1] != 6:
             raise ValueError(f"inputs must have shape (n, 6), got {x.shape}")
-        drive = drive or DriveSettings()
         n = x.shape[0]
+        c = None
+        if calls is not None:
+            c = np.ascontiguousarray(calls, dtype=np.float64)
+            if c.shape != (n, 5):
+                raise ValueError(f"calls must have shape ({n}, 5), got {c.shape}")
+        drive = drive or DriveSettings()
         u = np.empty(n)
         diag = np.empty((n, 8))
         fault = np.empty(n, dtype=np.int32)
         pwm = np.empty(n, dtype=np.int32)
-        self._lib.rfpt_host_replay(x.ctypes.data_as(_D), n, drive.pwm_max, drive.polarity,
+        c_ptr = None if c is None else c.ctypes.data_as(_D)
+        self._lib.rfpt_host_replay(x.ctypes.data_as(_D), c_ptr, n, drive.pwm_max, drive.polarity,
                                    u.ctypes.data_as(_D), diag.ctypes.data_as(_D),
                                    fault.ctypes.data_as(_I), pwm.ctypes.data_as(_I))
         return ReplayOutput(u, diag, fault, pwm)

@@ -7,6 +7,7 @@ import re
 from pathlib import Path
 from typing import Any
 
+from ._entry import record_entry_points
 from ._golden import GoldenVectors, record_golden, save_golden
 from ._header import DriveSettings, export_c_header
 from ._user_model import USER_MODEL_FN, user_model_of
@@ -57,7 +58,8 @@ def drive_of(scenario: Any, pwm_max: int | None = None,
 
 def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
                     cycles: int | None = None, pwm_max: int | None = None,
-                    polarity: int | None = None, source: str = "") -> dict[str, Path]:
+                    polarity: int | None = None, source: str = "",
+                    entry_points: bool = False) -> dict[str, Path]:
     """Write ``rfpt_config.h`` (and with ``golden``, the golden vectors) of a scenario.
 
     Parameters
@@ -69,11 +71,16 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
     golden : bool
         Also run the scenario in Python and write ``golden.npz`` and ``vectors.bin``.
     cycles : int, optional
-        Keep only the first ``cycles`` control cycles of the golden run.
+        Keep only the first ``cycles`` control cycles of the golden run (entry-point
+        vectors: ``cycles`` per segment, at least 40).
     pwm_max, polarity : int, optional
         Override the PWM drive of eq. 34 (see :func:`drive_of`).
     source : str
         Provenance written into the header (the scenario file).
+    entry_points : bool
+        The golden vectors exercise every C entry point (``rfpt_step``, ``rfpt_step_timed``,
+        ``rfpt_applied``, ``rfpt_start_from``; :func:`record_entry_points`) instead of the
+        scenario's own run of ``rfpt_step``.
     """
     if cycles is not None and not (isinstance(cycles, int) and cycles >= 1):
         raise ValueError(f"cycles must be an integer >= 1, got {cycles!r}")
@@ -86,9 +93,13 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
     if user_model_of(scenario.controller) is not None:
         written["user_model"] = out / f"{USER_MODEL_FN}.h"
     if golden:
-        g = golden_of(scenario, drive)
-        if cycles is not None:
-            g = g.head(min(cycles, g.n))
+        if entry_points:  # cycles: per segment
+            g = record_entry_points(scenario, name=_folder_name(scenario), drive=drive,
+                                    cycles=cycles)
+        else:
+            g = golden_of(scenario, drive)
+            if cycles is not None:
+                g = g.head(min(cycles, g.n))
         written.update(save_golden(g, out))
     return written
 
@@ -96,8 +107,11 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
 def golden_of(scenario: Any, drive: DriveSettings | None = None) -> GoldenVectors:
     """Golden vectors of a scenario's own Python run (its seed)."""
     result = scenario.simulate()
-    name = re.sub(r"[^A-Za-z0-9_]+", "_", scenario.name)
-    return record_golden(scenario.controller, result, name=name, drive=drive)
+    return record_golden(scenario.controller, result, name=_folder_name(scenario), drive=drive)
+
+
+def _folder_name(scenario: Any) -> str:
+    return re.sub(r"[^A-Za-z0-9_]+", "_", scenario.name)
 
 
 VDP_SCENARIO = "vdp_double_compartment_noisy"
@@ -110,10 +124,16 @@ FAULT_SCENARIOS = ("faults_vdp_guarded.toml", "faults_vdp_bc_sign_error.toml")
 """``firmware/scenarios/`` files whose golden vectors hold fault sequences with the guards on
 (dropout, stuck, spike, NaN, actuator saturation; the wrong sign of B_c)."""
 
+ENTRY_POINT_SCENARIOS = ("entry_points_vdp.toml",)
+"""``firmware/scenarios/`` files whose golden vectors exercise the C entry points beyond
+``rfpt_step`` (:func:`record_entry_points`: ``rfpt_step_timed`` on jittered and missed
+cycles, ``rfpt_applied`` under a saturating actuator, ``rfpt_start_from`` from a PID)."""
+
 
 def firmware_scenarios() -> list[str]:
-    """Scenarios of the firmware replay: the van der Pol one, a motor one and the guarded
-    fault sequences (:data:`FAULT_SCENARIOS`).
+    """Scenarios of the firmware replay: the van der Pol one, a motor one, the guarded
+    fault sequences (:data:`FAULT_SCENARIOS`) and the entry-point vectors
+    (:data:`ENTRY_POINT_SCENARIOS`).
 
     The motor one is the first shipped scenario whose name starts with ``motor`` or
     ``dc_motor`` and whose controller is the quasi model-free one (``model = "affine"``);
@@ -130,20 +150,24 @@ def firmware_scenarios() -> list[str]:
             break
     else:
         out.append(str(firmware_dir() / "scenarios" / MOTOR_STAND_IN))
-    out += [str(firmware_dir() / "scenarios" / name) for name in FAULT_SCENARIOS]
+    out += [str(firmware_dir() / "scenarios" / name)
+            for name in FAULT_SCENARIOS + ENTRY_POINT_SCENARIOS]
     return out
 
 
 def export_golden_set(out: str | Path, scenarios: list[str] | None = None,
                       cycles: int | None = None) -> list[Path]:
     """Export header and golden vectors of each scenario into ``out/NAME`` (default set:
-    :func:`firmware_scenarios`); returns the folders."""
+    :func:`firmware_scenarios`); returns the folders.  The files of
+    :data:`ENTRY_POINT_SCENARIOS` get entry-point vectors (``export_scenario(...,
+    entry_points=True)``)."""
     from ..experiments import load_scenario
 
     folders = []
     for ref in scenarios or firmware_scenarios():
         sc = load_scenario(ref)
         folder = Path(out) / re.sub(r"[^A-Za-z0-9_]+", "_", sc.name)
-        export_scenario(sc, folder, golden=True, cycles=cycles, source=str(ref))
+        export_scenario(sc, folder, golden=True, cycles=cycles, source=str(ref),
+                        entry_points=Path(str(ref)).name in ENTRY_POINT_SCENARIOS)
         folders.append(folder)
     return folders
