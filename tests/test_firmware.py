@@ -3,7 +3,9 @@ the emulated Cortex-M7 (arm-none-eabi-gcc + QEMU mps2-an500).
 
 Golden vectors come from the shipped van der Pol scenario and the motor scenario of the
 firmware set (:func:`rfpt.export.firmware_scenarios`); each replay runs every cycle of the
-scenario's run (20 s: 20000 cycles) from a fresh controller state.
+scenario's run (20 s: 20000 cycles) from a fresh controller state.  The entry-point vectors
+(``entry_points_vdp``) name each cycle's call (rfpt_step, rfpt_step_timed, rfpt_start_from,
+rfpt_applied): tests/test_firmware_entry_points.py.
 """
 
 from __future__ import annotations
@@ -68,7 +70,7 @@ def golden_dir(tmp_path_factory) -> Path:
     """Headers and golden vectors of the firmware scenario set."""
     out = tmp_path_factory.mktemp("golden")
     folders = export_golden_set(out)
-    assert len(folders) == 4
+    assert len(folders) == 5
     return out
 
 
@@ -86,7 +88,7 @@ def _lib(header: Path, precision: str, build_dir: Path) -> HostController:
 
 
 @pytest.fixture(scope="session", params=["vdp", "motor", "faults_vdp_guarded",
-                                        "faults_vdp_bc_sign_error"])
+                                        "faults_vdp_bc_sign_error", "entry_points_vdp"])
 def case(request, golden_dir):
     """(folder, golden vectors) of one scenario."""
     dirs = _scenario_dirs(golden_dir)
@@ -98,7 +100,7 @@ def case(request, golden_dir):
 def test_golden_set_covers_both_outputs(golden_dir):
     kinds = {}
     for d in _scenario_dirs(golden_dir):
-        if d.name.startswith("faults_"):
+        if d.name.startswith(("faults_", "entry_points_")):
             continue
         g = load_golden(d / "golden.npz")
         assert g.n >= 10000 and np.all(np.isfinite(g.u))  # whole runs, every cycle
@@ -141,7 +143,7 @@ def test_compiled_parameters_are_the_python_ones(case, build_dir):
 
 def test_double_build_replays_python(case, build_dir):
     folder, g = case
-    out = _lib(folder / HEADER_NAME, "double", build_dir).replay(g.inputs, g.drive)
+    out = _lib(folder / HEADER_NAME, "double", build_dir).replay(g.inputs, g.drive, g.calls)
     err = relative_errors(g.u, out.u, g.full_scale)
     assert err.max() <= TOLERANCE_DOUBLE
     # element-wise too (where the output is not within rounding of zero)
@@ -156,7 +158,7 @@ def test_double_build_replays_python(case, build_dir):
 
 def test_float_build_within_stated_tolerance(case, build_dir):
     folder, g = case
-    out = _lib(folder / HEADER_NAME, "float", build_dir).replay(g.inputs, g.drive)
+    out = _lib(folder / HEADER_NAME, "float", build_dir).replay(g.inputs, g.drive, g.calls)
     err = relative_errors(g.u, out.u, g.full_scale)
     assert err.max() <= TOLERANCE_FLOAT
     assert err.max() > 1e-7  # it is a float build: rounding shows
@@ -198,7 +200,7 @@ def _tampered_header(folder: Path, tmp: Path, index: int, factor: float) -> Path
 def test_replay_fails_when_c_parameters_differ(case, build_dir, tmp_path, index, factor):
     folder, g = case
     header = _tampered_header(folder, tmp_path, index, factor)
-    out = _lib(header, "double", build_dir).replay(g.inputs, g.drive)
+    out = _lib(header, "double", build_dir).replay(g.inputs, g.drive, g.calls)
     assert relative_errors(g.u, out.u, g.full_scale).max() > TOLERANCE_DOUBLE
 
 

@@ -101,6 +101,7 @@ void rfpt_host_replay(const double *in, const double *calls, long n, int32_t pwm
         d[7] = s.diag.ddq_def_used;
         fault[k] = s.diag.fault;
         pwm[k] = rfpt_pwm_signed(uk, pwm_max, polarity);
+        golden_row_apply(&params, &s, row, calls != NULL);
     }
 }
 

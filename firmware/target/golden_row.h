@@ -46,8 +46,20 @@ static inline int golden_row_applies(const double *row, int with_calls)
     return with_calls && row[G_U_APPLIED] == row[G_U_APPLIED];
 }
 
-/* Make the row's calls on (p, s); returns the cycle's output (NaN if rfpt_init or
- * rfpt_start_from refuses: a mismatch).  The fault code of the cycle is s->diag.fault. */
+/* The row's notification after its call: rfpt_applied with u_applied, if any (returns 1 if
+ * it called). */
+static inline int golden_row_apply(const rfpt_params_t *p, rfpt_state_t *s, const double *row,
+                                   int with_calls)
+{
+    if (!golden_row_applies(row, with_calls))
+        return 0;
+    rfpt_applied(p, s, (RFPT_REAL)row[G_U_APPLIED]);
+    return 1;
+}
+
+/* Make the row's call on (p, s) (rfpt_init first where init is set); returns the cycle's
+ * output (NaN if rfpt_init or rfpt_start_from refuses: a mismatch).  The fault code of the
+ * cycle is s->diag.fault; golden_row_apply follows. */
 static inline RFPT_REAL golden_row_run(const rfpt_params_t *p, rfpt_state_t *s,
                                        const double *row, int with_calls)
 {
@@ -73,8 +85,6 @@ static inline RFPT_REAL golden_row_run(const rfpt_params_t *p, rfpt_state_t *s,
                       (RFPT_REAL)row[G_DDQ_NOM]);
         break;
     }
-    if (golden_row_applies(row, with_calls))
-        rfpt_applied(p, s, (RFPT_REAL)row[G_U_APPLIED]);
     return u;
 }
 

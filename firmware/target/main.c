@@ -93,10 +93,34 @@ typedef struct {
     unsigned long calls[GOLDEN_CALLS];  /* cycles per call (enum GOLDEN_CALL_*) */
     unsigned long bad_calls[GOLDEN_CALLS];
     unsigned long applied;              /* rfpt_applied calls */
+    uint32_t stack_calls[GOLDEN_CALLS]; /* deepest stack [B] of each call (with calls) */
+    uint32_t stack_applied;             /* ... of rfpt_applied */
     int bad_params; /* rfpt_init rejected the configuration */
     double max_err;
     uint32_t sp_in_replay; /* stack pointer in the replay loop, where rfpt_step is called */
 } replay_result_t;
+
+#define STACK_PAINT 0xC5C5C5C5u
+#define STACK_WINDOW 4096u
+
+static volatile uint32_t *stack_lo; /* bottom of the painted stack window (main) */
+static uint32_t stack_words;        /* its length in words */
+
+/* Deepest stack use [B] below sp since the window was last painted; paints it again (below
+ * sp only: the caller's frame is above). */
+__attribute__((always_inline)) static inline uint32_t
+stack_depth_repaint(uint32_t sp)
+{
+    uint32_t i, depth = 0;
+    for (i = 0; i < stack_words; ++i)
+        if (stack_lo[i] != STACK_PAINT)
+            break;
+    if (i < stack_words && (uint32_t)(uintptr_t)&stack_lo[i] < sp)
+        depth = sp - (uint32_t)(uintptr_t)&stack_lo[i];
+    for (; i < stack_words && (uint32_t)(uintptr_t)&stack_lo[i] < sp; ++i)
+        stack_lo[i] = STACK_PAINT;
+    return depth;
+}
 
 __attribute__((noinline)) static void replay(const double *h, replay_result_t *r)
 {
@@ -126,12 +150,20 @@ __attribute__((noinline)) static void replay(const double *h, replay_result_t *r
     r->bad_params = !armed;
     r->with_calls = with_calls;
     r->applied = 0;
+    r->stack_applied = 0;
     for (i = 0; i < GOLDEN_CALLS; ++i)
-        r->calls[i] = r->bad_calls[i] = 0;
+        r->calls[i] = r->bad_calls[i] = r->stack_calls[i] = 0;
+    if (with_calls) /* each call's own depth: paint again after each (rfpt_init's use gone) */
+        (void)stack_depth_repaint(r->sp_in_replay);
     for (k = 0; k < n; ++k, row += cols) {
         const int call = golden_row_call(row, with_calls);
         RFPT_REAL u = golden_row_run(&params, &s, row, with_calls);
         double err = fabs((double)u - row[G_U]) / full_scale;
+        if (with_calls) {
+            uint32_t d = stack_depth_repaint(r->sp_in_replay);
+            if (d > r->stack_calls[call])
+                r->stack_calls[call] = d;
+        }
         int ok = err <= tol;
         if (!(err == err))
             err = INFINITY;
@@ -147,8 +179,12 @@ __attribute__((noinline)) static void replay(const double *h, replay_result_t *r
                 ok = 0;
         }
         ++r->calls[call];
-        if (golden_row_applies(row, with_calls))
+        if (golden_row_apply(&params, &s, row, with_calls)) {
+            uint32_t d = stack_depth_repaint(r->sp_in_replay);
+            if (d > r->stack_applied)
+                r->stack_applied = d;
             ++r->applied;
+        }
         if (!ok) {
             ++r->bad_calls[call];
             if (r->bad++ == 0)
@@ -156,9 +192,6 @@ __attribute__((noinline)) static void replay(const double *h, replay_result_t *r
         }
     }
 }
-
-#define STACK_PAINT 0xC5C5C5C5u
-#define STACK_WINDOW 4096u
 
 int main(void)
 {
@@ -181,6 +214,8 @@ int main(void)
     w = (volatile uint32_t *)(sp - STACK_WINDOW);
     for (i = 0; i < STACK_WINDOW / 4u - 16u; ++i)
         w[i] = STACK_PAINT;
+    stack_lo = w;
+    stack_words = STACK_WINDOW / 4u - 16u;
     replay(golden_vectors, &r);
     for (i = 0; i < STACK_WINDOW / 4u - 16u; ++i)
         if (w[i] != STACK_PAINT) {
@@ -214,9 +249,17 @@ int main(void)
     /* deepest write below the replay loop's frame: rfpt_step and everything it calls (with
      * calls: the deepest of the entry points the vectors call) */
     p = put_str(p, ", rfpt_step stack ");
-    p = put_uint(p, lowest ? r.sp_in_replay - lowest : 0);
+    if (r.with_calls) { /* the deepest of the calls, each measured on its own */
+        lowest = r.stack_applied;
+        for (i = 0; i < GOLDEN_CALLS; ++i)
+            if (r.stack_calls[i] > lowest)
+                lowest = r.stack_calls[i];
+        p = put_uint(p, lowest);
+    } else {
+        p = put_uint(p, lowest ? r.sp_in_replay - lowest : 0);
+    }
     p = put_str(p, " B, ");
-    if (r.with_calls) { /* e.g. "calls rfpt_step 2699 (0 bad), ..., rfpt_applied 5398, " */
+    if (r.with_calls) { /* "calls rfpt_step 2699 (0 bad, 376 B), ..., rfpt_applied 5398 (.. B), " */
         p = put_str(p, "calls ");
         for (i = 0; i < GOLDEN_CALLS; ++i) {
             p = put_str(p, call_names[i]);
@@ -224,11 +267,15 @@ int main(void)
             p = put_uint(p, r.calls[i]);
             p = put_str(p, " (");
             p = put_uint(p, r.bad_calls[i]);
-            p = put_str(p, " bad), ");
+            p = put_str(p, " bad, ");
+            p = put_uint(p, r.stack_calls[i]);
+            p = put_str(p, " B), ");
         }
         p = put_str(p, "rfpt_applied ");
         p = put_uint(p, r.applied);
-        p = put_str(p, ", ");
+        p = put_str(p, " (");
+        p = put_uint(p, r.stack_applied);
+        p = put_str(p, " B), ");
     }
     p = put_str(p, "config ");
     p = put_str(p, RFPT_CONFIG_FINGERPRINT);
