@@ -34,6 +34,7 @@ from rfpt.controllers import (
 )
 from rfpt.controllers._rfpt import P_FILTER_ACC, P_K_C
 from rfpt.export import (
+    CALL_NAMES,
     FIRMWARE_PARAMS,
     HEADER_NAME,
     PWM_TOLERANCE_FLOAT,
@@ -314,15 +315,33 @@ def test_cortex_m7_replay_matches(golden_dir, build_dir):
     for size in (build_dir / "target").glob("*/*/size-controller.txt"):
         text, data, bss = map(int, size.read_text().splitlines()[1].split()[:3])
         assert text <= 8192 and data == 0 and bss == 0
+    # the entry-point vectors: every call the Python run made, made on the target, none bad
+    g = load_golden(golden_dir / "entry_points_vdp" / "golden.npz")
+    made = {CALL_NAMES[c]: int(np.sum(g.calls[:, 0] == c)) for c in CALL_NAMES}
+    made["rfpt_applied"] = int(np.sum(~np.isnan(g.calls[:, 3])))
+    for precision in ("double", "float"):
+        line = next(x for x in proc.stdout.splitlines()
+                    if x.startswith(f"entry_points_vdp {precision}: "))
+        found = {k: int(v) for k, v in re.findall(r"(rfpt_\w+) (\d+) \(", line)}
+        assert found == made, line
+        assert re.findall(r"\((\d+) bad", line) == ["0", "0", "0"], line
+        call_stacks = [int(b) for b in re.findall(r"(\d+) B\)", line)]
+        assert len(call_stacks) == 4 and 0 < min(call_stacks) and max(call_stacks) <= 512
 
 
 @NEEDS_ARM
 def test_cortex_m7_replay_fails_when_c_parameters_differ(golden_dir, build_dir, tmp_path):
-    src = next(d for d in _scenario_dirs(golden_dir) if d.name.startswith("vdp"))
-    bad = tmp_path / "vectors" / src.name
-    bad.mkdir(parents=True)
-    shutil.copy(src / "vectors.bin", bad / "vectors.bin")
-    _tampered_header(src, bad, P_FILTER_ACC, 1 + 1e-6)
+    for prefix in ("vdp", "entry_points"):
+        src = next(d for d in _scenario_dirs(golden_dir) if d.name.startswith(prefix))
+        bad = tmp_path / "vectors" / src.name
+        bad.mkdir(parents=True)
+        shutil.copy(src / "vectors.bin", bad / "vectors.bin")
+        _tampered_header(src, bad, P_FILTER_ACC, 1 + 1e-6)
     proc = _run_qemu(tmp_path / "vectors", tmp_path / "target")
     assert proc.returncode == 1, proc.stdout + proc.stderr
-    assert "MISMATCH" in proc.stdout
+    lines = [x for x in proc.stdout.splitlines() if " double: " in x]
+    assert len(lines) == 2 and all("MISMATCH" in x for x in lines), proc.stdout
+    # on the entry-point vectors, both kinds of step mismatch
+    entry = next(x for x in lines if x.startswith("entry_points"))
+    bad = {k: int(v) for k, v in re.findall(r"(rfpt_step\w*) \d+ \((\d+) bad", entry)}
+    assert bad["rfpt_step"] > 0 and bad["rfpt_step_timed"] > 0, entry
