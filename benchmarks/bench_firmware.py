@@ -54,19 +54,26 @@ def target_footprint(vectors: Path, build: Path) -> dict:
         raise RuntimeError(f"QEMU replay failed:\n{proc.stdout}{proc.stderr}")
     result: dict = {"summary": proc.stdout.strip().splitlines()[-1]}
     stacks = {}
-    for m in re.finditer(r"^(\S+) (double|float): .*rfpt_step stack (\d+) B", proc.stdout,
+    by_call: dict = {}  # entry-point vectors: the deepest stack of each call, measured alone
+    for m in re.finditer(r"^(\S+) (double|float): .*rfpt_step stack (\d+) B(.*)$", proc.stdout,
                          re.M):
         stacks[m[2]] = max(stacks.get(m[2], 0), int(m[3]))
+        for name, b in re.findall(r"(rfpt_\w+) \d+ \((?:\d+ bad, )?(\d+) B\)", m[4]):
+            by_call.setdefault(m[2], {})[name] = max(by_call.get(m[2], {}).get(name, 0),
+                                                     int(b))
     for precision in ("double", "float"):
         out = next(build.glob(f"*/{precision}"))
         text, data, bss = map(int, (out / "size-controller.txt").read_text().splitlines()[1]
                               .split()[:3])
         su = (out / "rfpt.su").read_text()
-        frame = int(re.search(r"rfpt_step\s+(\d+)", su)[1])
+        # rfpt_step is a thin wrapper of the shared cycle `step` (also rfpt_step_timed's)
+        frame = int(re.search(r":rfpt_step\s+(\d+)", su)[1]) + \
+            max((int(b) for b in re.findall(r":step(?:\.part\.\d+)?\s+(\d+)", su)), default=0)
         deps = _symbol_sizes(out / "replay.elf", LIBM_DEPENDENCIES[precision])
         result[precision] = {"text": text, "data": data, "bss": bss,
                              "library_text": deps, "text_with_library": text + sum(deps.values()),
-                             "rfpt_step_frame": frame, "stack_measured": stacks[precision]}
+                             "rfpt_step_frame": frame, "stack_measured": stacks[precision],
+                             "stack_by_call": by_call.get(precision, {})}
     return result
 
 
@@ -75,6 +82,8 @@ def host_cost(vectors: Path, build: Path, repeats: int) -> dict:
     out: dict = {}
     for folder in sorted(p for p in vectors.iterdir() if p.is_dir()):
         g = load_golden(folder / "golden.npz")
+        if g.calls is not None:  # entry-point vectors: a call per cycle, not a cost run
+            continue
         out[folder.name] = {}
         for precision in ("double", "float"):
             lib = HostController(build_host_library(folder / HEADER_NAME, precision, build))
@@ -123,6 +132,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"  {p:6s} rfpt.o text {f['text']} data {f['data']} bss {f['bss']} B; "
                   f"with library ({lib}) {f['text_with_library']} B; rfpt_step frame "
                   f"{f['rfpt_step_frame']} B, measured stack {f['stack_measured']} B")
+            if f["stack_by_call"]:
+                calls = ", ".join(f"{k} {v} B" for k, v in f["stack_by_call"].items())
+                print(f"         measured stack per call: {calls}")
     if args.json:
         Path(args.json).write_text(json.dumps(figures, indent=2))
     return 0
