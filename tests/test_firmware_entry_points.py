@@ -220,3 +220,18 @@ def test_vectors_without_calls_stay_version_2(entry, libs, tmp_path):
     out = libs["double"].replay(back.inputs, back.drive, back.calls)
     np.testing.assert_array_equal(out.u, expected)
     assert not np.array_equal(expected, g.u[:50])  # the actuator saturated: applied mattered
+
+
+def test_cli_export_c_entry_points(tmp_path, capsys):
+    from rfpt.cli import main as cli_main
+
+    out = tmp_path / "e"
+    assert cli_main(["export", "c", str(SCENARIO), "--out", str(out), "--entry-points",
+                     "--cycles", "100"]) == 0
+    g = load_golden(out / "golden.npz")
+    assert g.n == 2 * (100 - 10) - 2 and np.sum(g.calls[:, CALL] == CALL_START_FROM) == 2
+    lib = HostController(build_host_library(out / HEADER_NAME, "double", tmp_path))
+    np.testing.assert_array_equal(lib.replay(g.inputs, g.drive, g.calls).u, g.u)
+    assert cli_main(["export", "c", str(SCENARIO), "--out", str(tmp_path / "f"),
+                     "--entry-points", "--cycles", "10"]) == 2
+    assert "cycles must be an integer >= 40, got 10" in capsys.readouterr().err

@@ -21,6 +21,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--out", required=True, help="output folder")
     c.add_argument("--golden", action="store_true",
                    help="also run the scenario in Python and write its golden vectors")
+    c.add_argument("--entry-points", action="store_true",
+                   help="golden vectors that also exercise rfpt_step_timed, rfpt_applied and "
+                        "rfpt_start_from, recorded per step (implies --golden; --cycles: per "
+                        "segment; docs/firmware.md)")
     c.add_argument("--cycles", type=int, default=None,
                    help="keep only the first N control cycles of the golden run")
     c.add_argument("--pwm-max", type=int, default=None, help="PWM full scale of eq. 34")
@@ -31,7 +35,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     gs = targets.add_parser(
         "golden-set", help="headers and golden vectors of the firmware replay's scenarios",
         description="Write OUT/NAME/{rfpt_config.h, golden.npz, vectors.bin} for each scenario "
-                    "(default: the van der Pol and the motor scenario of the firmware tests).")
+                    "(default: the van der Pol, the motor, the fault and the entry-point "
+                    "scenarios of the firmware tests, rfpt.export.firmware_scenarios).")
     gs.add_argument("scenarios", nargs="*", help="scenario files or shipped names")
     gs.add_argument("--out", required=True, help="output folder")
     gs.add_argument("--cycles", type=int, default=None,
@@ -61,9 +66,10 @@ def cmd_export_c(args: argparse.Namespace) -> int:
     if is_robot_scenario(args.scenario):  # n-joint: rfpt_mimo_config.h (export/_robot.py)
         return cmd_export_c_robot(args)
     scenario = load_scenario(args.scenario)
-    written = export_scenario(scenario, args.out, golden=args.golden, cycles=args.cycles,
-                              pwm_max=args.pwm_max, polarity=args.polarity,
-                              source=str(args.scenario))
+    written = export_scenario(scenario, args.out, golden=args.golden or args.entry_points,
+                              cycles=args.cycles, pwm_max=args.pwm_max,
+                              polarity=args.polarity, source=str(args.scenario),
+                              entry_points=args.entry_points)
     for path in written.values():
         print(path)
     return 0

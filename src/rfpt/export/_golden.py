@@ -44,6 +44,7 @@ CALL_START_FROM = 2
 and acceleration estimates it is given; its output is ``u_now``."""
 CALL_NAMES = {CALL_STEP: "rfpt_step", CALL_TIMED: "rfpt_step_timed",
               CALL_START_FROM: "rfpt_start_from"}
+"""``CALL_*`` code -> the C function the cycle calls (as the target's line names it)."""
 
 TOLERANCE_DOUBLE = 1.0e-9
 """Largest relative error of the ``double`` build (the same IEEE operations: rounding only)."""
