@@ -71,7 +71,7 @@ def golden_dir(tmp_path_factory) -> Path:
     """Headers and golden vectors of the firmware scenario set."""
     out = tmp_path_factory.mktemp("golden")
     folders = export_golden_set(out)
-    assert len(folders) == 5
+    assert len(folders) == 6
     return out
 
 
@@ -89,7 +89,8 @@ def _lib(header: Path, precision: str, build_dir: Path) -> HostController:
 
 
 @pytest.fixture(scope="session", params=["vdp", "motor", "faults_vdp_guarded",
-                                        "faults_vdp_bc_sign_error", "entry_points_vdp"])
+                                        "faults_vdp_bc_sign_error", "entry_points_vdp",
+                                        "entry_points_motor"])
 def case(request, golden_dir):
     """(folder, golden vectors) of one scenario."""
     dirs = _scenario_dirs(golden_dir)
@@ -316,12 +317,13 @@ def test_cortex_m7_replay_matches(golden_dir, build_dir):
         text, data, bss = map(int, size.read_text().splitlines()[1].split()[:3])
         assert text <= 8192 and data == 0 and bss == 0
     # the entry-point vectors: every call the Python run made, made on the target, none bad
-    g = load_golden(golden_dir / "entry_points_vdp" / "golden.npz")
-    made = {CALL_NAMES[c]: int(np.sum(g.calls[:, 0] == c)) for c in CALL_NAMES}
-    made["rfpt_applied"] = int(np.sum(~np.isnan(g.calls[:, 3])))
-    for precision in ("double", "float"):
+    for name, precision in [(n, p) for n in ("entry_points_vdp", "entry_points_motor")
+                            for p in ("double", "float")]:
+        g = load_golden(golden_dir / name / "golden.npz")
+        made = {CALL_NAMES[c]: int(np.sum(g.calls[:, 0] == c)) for c in CALL_NAMES}
+        made["rfpt_applied"] = int(np.sum(~np.isnan(g.calls[:, 3])))
         line = next(x for x in proc.stdout.splitlines()
-                    if x.startswith(f"entry_points_vdp {precision}: "))
+                    if x.startswith(f"{name} {precision}: "))
         found = {k: int(v) for k, v in re.findall(r"(rfpt_\w+) (\d+) \(", line)}
         assert found == made, line
         assert re.findall(r"\((\d+) bad", line) == ["0", "0", "0"], line

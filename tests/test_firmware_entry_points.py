@@ -24,6 +24,7 @@ from rfpt.export import (
     CALL_TIMED,
     ENTRY_POINT_SCENARIOS,
     HEADER_NAME,
+    PWM_TOLERANCE_FLOAT,
     TOLERANCE_DOUBLE,
     TOLERANCE_FLOAT,
     HostController,
@@ -40,16 +41,18 @@ from rfpt.export import (
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
 
-SCENARIO = firmware_dir() / "scenarios" / ENTRY_POINT_SCENARIOS[0]
+SCENARIO = firmware_dir() / "scenarios" / ENTRY_POINT_SCENARIOS[0]  # van der Pol
 CALL, SPACING, U_NOW, U_APPLIED, INIT = range(len(CALL_COLUMNS))
 
 
-@pytest.fixture(scope="module")
-def entry(tmp_path_factory):
-    """(scenario, folder, vectors) of the shipped entry-point scenario."""
-    sc = load_scenario(str(SCENARIO))
-    folder = tmp_path_factory.mktemp("entry") / "entry_points_vdp"
-    export_scenario(sc, folder, golden=True, entry_points=True, source=str(SCENARIO))
+@pytest.fixture(scope="module", params=ENTRY_POINT_SCENARIOS)
+def entry(request, tmp_path_factory):
+    """(scenario, folder, vectors) of a shipped entry-point scenario (van der Pol force
+    output, motor PWM output)."""
+    path = firmware_dir() / "scenarios" / request.param
+    sc = load_scenario(str(path))
+    folder = tmp_path_factory.mktemp("entry") / sc.name
+    export_scenario(sc, folder, golden=True, entry_points=True, source=str(path))
     return sc, folder, load_golden(folder / "golden.npz")
 
 
@@ -62,9 +65,12 @@ def libs(entry, tmp_path_factory):
 
 
 def _kinds(g) -> dict[str, np.ndarray]:
-    """Rows whose output depends on each entry point (the 5 cycles after a start_from)."""
+    """Rows whose output depends on each entry point (after a start_from: the rest of its
+    segment)."""
     call = g.calls[:, CALL]
-    after_start = (np.flatnonzero(call == CALL_START_FROM)[:, None] + np.arange(1, 6)).ravel()
+    ends = np.append(np.flatnonzero(g.calls[:, INIT])[1:], g.n)
+    after_start = np.concatenate([np.arange(k + 1, ends[ends > k][0])
+                                  for k in np.flatnonzero(call == CALL_START_FROM)])
     changed = np.flatnonzero(g.calls[:, U_APPLIED] != g.u)  # the actuator clipped
     after_applied = changed[changed + 1 < g.n] + 1
     mask = {name: np.zeros(g.n, dtype=bool) for name in ("rfpt_step", "rfpt_step_timed",
@@ -134,6 +140,9 @@ def test_host_double_replays_every_entry_point_bit_equal(entry, libs):
     np.testing.assert_array_equal(out.u, g.u)
     np.testing.assert_array_equal(out.fault, g.fault)
     np.testing.assert_array_equal(out.ddq_def, g.ddq_def)
+    if g.drive is not None:  # the motor: the PWM duty of eq. 34 too
+        assert np.any(g.pwm > 0) and np.any(g.pwm < 0)
+        np.testing.assert_array_equal(out.pwm, g.pwm)
 
 
 def test_host_float_within_tolerance(entry, libs):
@@ -143,6 +152,8 @@ def test_host_float_within_tolerance(entry, libs):
     assert 1e-7 < err.max() <= TOLERANCE_FLOAT
     for rows in _kinds(g).values():
         assert err[rows].max() <= TOLERANCE_FLOAT
+    if g.drive is not None:
+        assert np.max(np.abs(out.pwm - g.pwm)) <= PWM_TOLERANCE_FLOAT
 
 
 @pytest.mark.parametrize("drop", ["rfpt_applied", "rfpt_step_timed", "rfpt_start_from"])
@@ -219,7 +230,8 @@ def test_vectors_without_calls_stay_version_2(entry, libs, tmp_path):
     expected = replay_calls(sc.controller, dataclasses.replace(back, calls=steps))
     out = libs["double"].replay(back.inputs, back.drive, back.calls)
     np.testing.assert_array_equal(out.u, expected)
-    assert not np.array_equal(expected, g.u[:50])  # the actuator saturated: applied mattered
+    if np.any(g.calls[:50, U_APPLIED] != g.u[:50]):  # clipped early (van der Pol): it mattered
+        assert not np.array_equal(expected, g.u[:50])
 
 
 def test_cli_export_c_entry_points(tmp_path, capsys):

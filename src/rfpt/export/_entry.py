@@ -31,7 +31,8 @@ from .._validate import ConfigError, integer
 from ..blocks import backward_velocity, backward_velocity_unequal
 from ..controllers import Controller, CTCConfig, PIDConfig, RFPTConfig
 from ..plants import pwm_signed, rk4_step
-from ..sim import measure, nominal
+from ..sim import measure, nominal, saturate
+from ..sim._loop import applied_command
 from ._golden import (
     CALL_COLUMNS,
     CALL_START_FROM,
@@ -118,7 +119,7 @@ def _segment(scenario: Any, cfg: Any, sched: EntrySchedule, timed: bool,
     x = np.array(plant.x0, dtype=float)
     traj = scenario.trajectory.pack()
     sensor = scenario.sensor.pack()
-    act = scenario.actuator
+    act = scenario.actuator.pack()
     dt = float(cfg.dt)
     n_sub = int(scenario.substeps)
     ctrl = Controller(cfg)
@@ -128,7 +129,7 @@ def _segment(scenario: Any, cfg: Any, sched: EntrySchedule, timed: bool,
     samples: list[tuple[float, float]] = []  # (t, y) of every sample taken
     rows: list[tuple] = []
     t_prev_call: float | None = None
-    u_held = 0.0
+    u_plant = 0.0
     k = 0
     while k < sched.cycles:
         t = t_of(k)
@@ -162,13 +163,16 @@ def _segment(scenario: Any, cfg: Any, sched: EntrySchedule, timed: bool,
                 u = ctrl.start_from(u_pid, y, dq_in, qn, dqn, ddqn)
             else:
                 u = u_pid
-        u_held = min(max(u, act.u_min), act.u_max)  # the actuator's limits
+        # what the plant receives (the limits; a PWM drive's duty, eq. 34) and what the
+        # actuator reads back in the controller's units (the simulator's rules)
+        u_plant = saturate(act, u)
+        u_back = applied_command(act, u, False, 0.0)
         if rfpt_drives:
             fault = ctrl.fault.code if ctrl.fault is not None else 0
             ddq_def = ctrl.diagnostics["ddq_def"]
-            ctrl.applied(u_held)  # read back from the drive
+            ctrl.applied(u_back)  # read back from the drive
             rows.append(((y, dq_in, ddq_in, qn, dqn, ddqn), u, ddq_def, fault,
-                         (call, spacing, u_now, u_held, 1.0 if not rows else 0.0)))
+                         (call, spacing, u_now, u_back, 1.0 if not rows else 0.0)))
             t_prev_call = t
         # hold the input until the next sample taken
         k_next = k + 1
@@ -177,7 +181,7 @@ def _segment(scenario: Any, cfg: Any, sched: EntrySchedule, timed: bool,
         t_next = t_of(k_next) if k_next < sched.cycles else t + dt
         h = (t_next - t) / n_sub
         for j in range(n_sub):
-            rk4_step(plant.kind, plant.params, x, u_held, t + j * h, h)
+            rk4_step(plant.kind, plant.params, x, u_plant, t + j * h, h)
         k = k_next
     return rows
 

@@ -124,10 +124,11 @@ FAULT_SCENARIOS = ("faults_vdp_guarded.toml", "faults_vdp_bc_sign_error.toml")
 """``firmware/scenarios/`` files whose golden vectors hold fault sequences with the guards on
 (dropout, stuck, spike, NaN, actuator saturation; the wrong sign of B_c)."""
 
-ENTRY_POINT_SCENARIOS = ("entry_points_vdp.toml",)
+ENTRY_POINT_SCENARIOS = ("entry_points_vdp.toml", "entry_points_motor.toml")
 """``firmware/scenarios/`` files whose golden vectors exercise the C entry points beyond
 ``rfpt_step`` (:func:`record_entry_points`: ``rfpt_step_timed`` on jittered and missed
-cycles, ``rfpt_applied`` under a saturating actuator, ``rfpt_start_from`` from a PID)."""
+cycles, ``rfpt_applied`` under a saturating actuator, ``rfpt_start_from`` from a PID): the
+van der Pol force output (eq. 31 model) and the motor's PWM output (eq. 33-34)."""
 
 
 def firmware_scenarios() -> list[str]:
