@@ -12,8 +12,9 @@ two segments, each starting from ``rfpt_init``:
 
 In both, the actuator saturates (the scenario's ``[actuator]`` limits) and every call is
 followed by ``rfpt_applied`` with the clipped input; another controller (a PID) takes over
-mid-motion and RFPT comes back through ``rfpt_start_from`` with the PID's output of that
-instant and eq. 32 estimates of the velocity and acceleration.  The recorded calls alone,
+mid-motion (``PIDConfig(dt=dt)``, its defaults) and RFPT comes back through
+``rfpt_start_from`` with the PID's output of that instant, the eq. 32a velocity estimate and
+no acceleration (NaN: the model's acceleration for the PID's output).  The recorded calls alone,
 replayed on a fresh :class:`rfpt.Controller` (:func:`replay_calls`), reproduce every output
 bit for bit; this is checked before anything is returned.
 """
@@ -81,7 +82,9 @@ class EntrySchedule:
 
 def _jitter(timing: Any, rng: np.random.Generator, n: int) -> np.ndarray:
     """Offsets ``eps_k`` [s] of the sample instants from the timer's ticks (the scenario's
-    ``timing.jitter`` distribution and ``timing.jitter_scale``; none: zeros)."""
+    ``timing.jitter`` distribution and ``timing.jitter_scale``; none: zeros).  The instants
+    are ``k dt + eps_k`` (``jitter_model = "timer"``; a free-running model is not modelled
+    here: the vectors only need unequal spacings)."""
     kind = getattr(timing, "jitter", "none")
     scale = float(getattr(timing, "jitter_scale", 0.0))
     if kind == "uniform":
@@ -129,7 +132,6 @@ def _segment(scenario: Any, cfg: Any, sched: EntrySchedule, timed: bool,
     samples: list[tuple[float, float]] = []  # (t, y) of every sample taken
     rows: list[tuple] = []
     t_prev_call: float | None = None
-    u_plant = 0.0
     k = 0
     while k < sched.cycles:
         t = t_of(k)
