@@ -105,6 +105,17 @@ void rfpt_host_replay(const double *in, const double *calls, long n, int32_t pwm
     }
 }
 
+/* C prescription gains of eq. 7 for (lambda, order): RFPT_MAX_ORDER entries */
+int rfpt_host_gains(double lambda, int order, double *out)
+{
+    RFPT_REAL g[RFPT_MAX_ORDER];
+    int i, rc = rfpt_prescription_gains((RFPT_REAL)lambda, order, g);
+    if (rc == 0)
+        for (i = 0; i < RFPT_MAX_ORDER; ++i)
+            out[i] = (double)g[i];
+    return rc;
+}
+
 /* C compartment coefficients for (tau, dt), in the packed order */
 int rfpt_host_compartment(double tau, double dt, double *out)
 {
@@ -186,6 +197,15 @@ int rfpt_host_start_from(void *state, double u_now, double q, double dq, double 
     return rfpt_start_from(st->armed != NULL ? st->armed : &params, st, (RFPT_REAL)u_now,
                            (RFPT_REAL)q, (RFPT_REAL)dq, (RFPT_REAL)ddq, (RFPT_REAL)q_nom,
                            (RFPT_REAL)dq_nom, (RFPT_REAL)ddq_nom);
+}
+
+int rfpt_host_start_from_prev(void *state, double u_now, double u_prev, double q, double dq,
+                              double ddq, double q_nom, double dq_nom, double ddq_nom)
+{
+    rfpt_state_t *st = (rfpt_state_t *)state;
+    return rfpt_start_from_prev(st->armed != NULL ? st->armed : &params, st, (RFPT_REAL)u_now,
+                                (RFPT_REAL)u_prev, (RFPT_REAL)q, (RFPT_REAL)dq, (RFPT_REAL)ddq,
+                                (RFPT_REAL)q_nom, (RFPT_REAL)dq_nom, (RFPT_REAL)ddq_nom);
 }
 
 /* a second parameter block, filled from packed (Python P_*) doubles: the inverse of

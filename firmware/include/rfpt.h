@@ -73,6 +73,11 @@ typedef double RFPT_REAL;
 #define RFPT_MAX_ORDER 5   /* largest prescription order (eq. 7) */
 #define RFPT_MAX_MODEL_PARAMS 5
 #define RFPT_MAX_SUBSTITUTED 5 /* consecutive non-finite samples bridged by extrapolation */
+/* a model_fn hook's inverse solved for the acceleration (rfpt_applied, rfpt_start_from):
+ * at most this many secant steps, until the model's input is within the tolerance times
+ * 1 + |u| of u (controllers/_rfpt.py MODEL_INVERSION_*) */
+#define RFPT_MODEL_INVERSION_ITERATIONS 20
+#define RFPT_MODEL_INVERSION_TOLERANCE RFPT_C(1.0e-9)
 
 /* Feedback treatments (rfpt.controllers._rfpt.VARIANTS). */
 enum rfpt_variant {
@@ -217,13 +222,27 @@ typedef struct {
  * the other controller's output now, q the sample, dq a velocity estimate (eq. 32a on the last
  * three samples), ddq the realized acceleration (eq. 32b on the last four; NAN: the model's
  * acceleration for u_now).  RFPT starts at its fixed point: eq. 32 history = the motion at
- * (dq, ddq), compartments as a ramp leaves them, q_def = the model's acceleration for u_now,
- * the first integral making q_des = ddq.  Returns RFPT_OK (the output of this instant is
- * u_now), RFPT_ERR_NOT_ARMED or RFPT_ERR_INPUT (state untouched).
+ * (dq, ddq), compartments in the steady state of their discrete recursion under the ramps of
+ * their inputs, q_def = the model's acceleration for u_now, the first integral making
+ * q_des = ddq.  Returns RFPT_OK (the output of this instant is u_now), RFPT_ERR_NOT_ARMED or
+ * RFPT_ERR_INPUT (state untouched; a model_fn hook whose inverse does not reach u_now: the
+ * state reset, not started).  rfpt_start_from_prev with u_prev = NAN.
  */
 int rfpt_start_from(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now, RFPT_REAL q,
                     RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL q_nom, RFPT_REAL dq_nom,
                     RFPT_REAL ddq_nom);
+
+/*
+ * rfpt_start_from, also given the other controller's output of the previous cycle u_prev
+ * (NAN: unknown): the rate r of the model's acceleration the two outputs show sets the
+ * history's third derivative, the ramps of the (q_def, q_real) compartments, and the first
+ * integral so that q_des leads q_real by the mismatch at which eq. 15 moves q_def on by r dt
+ * per cycle -- RFPT continues at the outputs' rate instead of starting from rest (the
+ * bumpless switch of docs/guards.md).  Same status codes (u_prev = +-inf: RFPT_ERR_INPUT).
+ */
+int rfpt_start_from_prev(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now,
+                         RFPT_REAL u_prev, RFPT_REAL q, RFPT_REAL dq, RFPT_REAL ddq,
+                         RFPT_REAL q_nom, RFPT_REAL dq_nom, RFPT_REAL ddq_nom);
 
 /* RFPT_OK, or the first problem of the parameter block (enum rfpt_status); never reads past
  * the block. */
@@ -259,9 +278,10 @@ RFPT_REAL rfpt_step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL q_meas,
 
 /*
  * rfpt_step with a measured sample spacing dt_k = t_k - t_(k-1) [s] (a timer or cycle counter
- * read at each control instant; the first call after rfpt_init: the nominal dt): eq. 32 is
- * evaluated on the unequally spaced history (the state keeps the last three spacings); the
- * error integral and the compartments keep the block's nominal dt.
+ * read at each control instant; the first call after rfpt_init: the nominal dt): eq. 32a is
+ * evaluated on the unequally spaced history (the state keeps the last three spacings), eq.
+ * 32b per nominal cycle (docs/conventions.md §3.11); the error integral and the compartments
+ * keep the block's nominal dt.
  * The Python loop's timing.controller_dt = "measured".  dt_k not finite and > 0: the last
  * valid output is held and RFPT_FAULT_INVALID_PARAMETERS flagged.  Use one of rfpt_step and
  * rfpt_step_timed for a state, not both.
@@ -292,6 +312,13 @@ int32_t rfpt_pwm_signed(RFPT_REAL q_cmd, int32_t pwm_max, int32_t polarity);
  * (eq. 22, 30), for firmware that changes dt at run time; the exported header already holds
  * them.  Returns 0, or -1 (c untouched) unless tau > 0 and dt > 0. */
 int rfpt_compartment_coefficients(RFPT_REAL tau, RFPT_REAL dt, rfpt_compartment_t *c);
+
+/* The gains C(n, l) Lambda^l, l = 1..n, of the prescription of order n (eq. 7; n = 3: eq. 14),
+ * as the exported header holds them (bit-equal to Python's prescription_gains in double), for
+ * firmware that retunes Lambda at run time (then rfpt_set_params); entries past n are 0.
+ * Returns 0, or -1 (gains untouched) unless 1 <= order <= RFPT_MAX_ORDER, Lambda > 0 is finite
+ * and every gain is finite. */
+int rfpt_prescription_gains(RFPT_REAL lambda, int order, RFPT_REAL gains[RFPT_MAX_ORDER]);
 
 #ifdef __cplusplus
 }

@@ -12,16 +12,20 @@
 
 #ifdef RFPT_USE_FLOAT
 #define RFPT_TANH tanhf
+#define RFPT_ATANH atanhf
 #define RFPT_FLOOR floorf
 #define RFPT_FABS fabsf
 #define RFPT_EXPM1 expm1f
 #define RFPT_EXP expf
+#define RFPT_POW powf
 #else
 #define RFPT_TANH tanh
+#define RFPT_ATANH atanh
 #define RFPT_FLOOR floor
 #define RFPT_FABS fabs
 #define RFPT_EXPM1 expm1
 #define RFPT_EXP exp
+#define RFPT_POW pow
 #endif
 
 /* ---- eq. 32a/32b: second-order backward differences (blocks/_differences.py) ------------ */
@@ -39,29 +43,17 @@ static RFPT_REAL backward_acceleration(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
     return (RFPT_C(2.0) * q0 - RFPT_C(5.0) * q1 + RFPT_C(4.0) * q2 - q3) / (dt * dt);
 }
 
-/* eq. 32a/32b on unequally spaced samples (blocks/_differences.py *_unequal): Lagrange
- * (Fornberg 1988) weights of the quadratic / cubic through the newest samples; spacings
- * h1 = t0 - t1, h2 = t1 - t2, h3 = t2 - t3 */
+/* eq. 32a on unequally spaced samples (blocks/_differences.py backward_velocity_unequal):
+ * Lagrange (Fornberg 1988) weights of the quadratic through the three newest samples;
+ * spacings h1 = t0 - t1, h2 = t1 - t2.  The acceleration of a timed step stays eq. 32b per
+ * nominal cycle (controllers/_common.py estimate_derivatives_timed_at, docs/conventions.md
+ * §3.11): weights that change every cycle turn quantization error into low-frequency
+ * acceleration error. */
 static RFPT_REAL backward_velocity_unequal(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
                                            RFPT_REAL h1, RFPT_REAL h2)
 {
     RFPT_REAL s = h1 + h2;
     return (q0 * (RFPT_C(2.0) * h1 + h2) / (h1 * s) - q1 * s / (h1 * h2) + q2 * h1 / (h2 * s));
-}
-
-static RFPT_REAL backward_acceleration_unequal(RFPT_REAL q0, RFPT_REAL q1, RFPT_REAL q2,
-                                               RFPT_REAL q3, RFPT_REAL h1, RFPT_REAL h2,
-                                               RFPT_REAL h3)
-{
-    /* weight of q_j: -2 (sum_{m != j} d_m) / prod_{m != j} (d_j - d_m), d_j = t_j - t_0 */
-    RFPT_REAL d1 = -h1;
-    RFPT_REAL d2 = d1 - h2;
-    RFPT_REAL d3 = d2 - h3;
-    RFPT_REAL w0 = -RFPT_C(2.0) * (d1 + d2 + d3) / ((-d1) * (-d2) * (-d3));
-    RFPT_REAL w1 = -RFPT_C(2.0) * (d2 + d3) / (d1 * (d1 - d2) * (d1 - d3));
-    RFPT_REAL w2 = -RFPT_C(2.0) * (d1 + d3) / (d2 * (d2 - d1) * (d2 - d3));
-    RFPT_REAL w3 = -RFPT_C(2.0) * (d1 + d2) / (d3 * (d3 - d1) * (d3 - d2));
-    return w0 * q0 + w1 * q1 + w2 * q2 + w3 * q3;
 }
 
 /* ---- eq. 22/29/30: double compartment, exact ZOH step (blocks/_compartment.py) --------- */
@@ -104,6 +96,26 @@ int rfpt_compartment_coefficients(RFPT_REAL tau, RFPT_REAL dt, rfpt_compartment_
 
 /* ---- eq. 7/14: kinematic prescription (blocks/_prescription.py) ------------------------- */
 
+int rfpt_prescription_gains(RFPT_REAL lambda, int order, RFPT_REAL gains[RFPT_MAX_ORDER])
+{
+    /* C(n, l) Lambda^l, l = 1..n (eq. 7; prescription_gains: math.comb(n, l) * lambda**l) */
+    RFPT_REAL g[RFPT_MAX_ORDER];
+    RFPT_REAL comb = RFPT_C(1.0);
+    int l;
+    if (gains == NULL || order < 1 || order > RFPT_MAX_ORDER || !(lambda > RFPT_C(0.0))
+        || !isfinite(lambda))
+        return -1;
+    for (l = 1; l <= order; ++l) {
+        comb = comb * (RFPT_REAL)(order - l + 1) / (RFPT_REAL)l; /* exact: small integers */
+        g[l - 1] = comb * RFPT_POW(lambda, (RFPT_REAL)l);
+        if (!isfinite(g[l - 1]))
+            return -1;
+    }
+    for (l = 0; l < RFPT_MAX_ORDER; ++l)
+        gains[l] = l < order ? g[l] : RFPT_C(0.0);
+    return 0;
+}
+
 static void integrate_error(RFPT_REAL *integrals, RFPT_REAL e, RFPT_REAL dt, int n_integrals)
 {
     /* I_1 += e dt, I_2 += I_1 dt, ... (rectangle rule, newest sample included) */
@@ -138,6 +150,18 @@ static RFPT_REAL deformation(RFPT_REAL q_def_prev, RFPT_REAL q_real_prev, RFPT_R
            - k_c;
 }
 
+static RFPT_REAL deformation_mismatch(RFPT_REAL q_def_prev, RFPT_REAL q_def_next, RFPT_REAL k_c,
+                                      RFPT_REAL b_c, RFPT_REAL a_c)
+{
+    /* eq. 15 solved for q_des - q_real_prev: the mismatch that moves q_def_prev to q_def_next
+     * in one cycle, -artanh(((q_def_next + K_c) / (q_def_prev + K_c) - 1) / B_c) / A_c; NAN
+     * when one cycle cannot make that step */
+    RFPT_REAL x = ((q_def_next + k_c) / (q_def_prev + k_c) - RFPT_C(1.0)) / b_c;
+    if (!(RFPT_FABS(x) < RFPT_C(1.0)))
+        return (RFPT_REAL)NAN;
+    return -RFPT_ATANH(x) / a_c;
+}
+
 /* ---- eq. 3b/31/33: approximate inverse model (plants/_dispatch.py, plants/_vdp.py) ------ */
 
 static RFPT_REAL inverse_model(const rfpt_params_t *p, RFPT_REAL ddq, RFPT_REAL dq, RFPT_REAL q)
@@ -161,12 +185,27 @@ static RFPT_REAL model_acceleration(const rfpt_params_t *p, RFPT_REAL u, RFPT_RE
                                     RFPT_REAL q, RFPT_REAL ddq_at)
 {
     /* acceleration the approximate model maps the input u to: eq. 3b inverted
-     * (plants/_dispatch.py model_acceleration_at); with a model_fn hook, its secant through
-     * ddq_at and ddq_at + 1 (exact for a model affine in ddq, as eq. 31 and 33 are) */
+     * (controllers/_rfpt.py model_acceleration_of); with a model_fn hook, the model's inverse
+     * solved by the secant method from ddq_at and ddq_at + 1 (invert_model: exact in one step
+     * for a model affine in ddq, as eq. 31 and 33 are; NAN if it does not converge) */
     const RFPT_REAL *m = p->model;
     if (p->model_fn != NULL) {
-        RFPT_REAL u0 = p->model_fn(m, ddq_at, dq, q);
-        return ddq_at + (u - u0) / (p->model_fn(m, ddq_at + RFPT_C(1.0), dq, q) - u0);
+        RFPT_REAL xa = ddq_at, xb = ddq_at + RFPT_C(1.0), x, ux;
+        RFPT_REAL ua = p->model_fn(m, xa, dq, q);
+        RFPT_REAL ub = p->model_fn(m, xb, dq, q);
+        int i;
+        for (i = 0; i < RFPT_MODEL_INVERSION_ITERATIONS; ++i) {
+            x = xa + (u - ua) * (xb - xa) / (ub - ua);
+            ux = p->model_fn(m, x, dq, q);
+            if (RFPT_FABS(ux - u)
+                <= RFPT_MODEL_INVERSION_TOLERANCE * (RFPT_C(1.0) + RFPT_FABS(u)))
+                return x;
+            xa = xb;
+            ua = ub;
+            xb = x;
+            ub = ux;
+        }
+        return (RFPT_REAL)NAN;
     }
     switch (p->model_kind) {
     case RFPT_MODEL_VAN_DER_POL:
@@ -456,14 +495,13 @@ static RFPT_REAL step(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL dt_k, i
         c.hist[i] = c.hist[i - 1];
     c.hist[0] = q_meas;
     if (timed && source != RFPT_DERIVATIVES_MEASURED) {
-        /* measured instants: eq. 32 on unequal spacing */
+        /* measured instants: eq. 32a on the unequal spacing, eq. 32b per nominal cycle */
         c.hist_dt[2] = c.hist_dt[1];
         c.hist_dt[1] = c.hist_dt[0];
         c.hist_dt[0] = dt_k; /* the error integral keeps the nominal dt */
         dq_raw = backward_velocity_unequal(c.hist[0], c.hist[1], c.hist[2], c.hist_dt[0],
                                            c.hist_dt[1]);
-        ddq_raw = backward_acceleration_unequal(c.hist[0], c.hist[1], c.hist[2], c.hist[3],
-                                                c.hist_dt[0], c.hist_dt[1], c.hist_dt[2]);
+        ddq_raw = backward_acceleration(c.hist[0], c.hist[1], c.hist[2], c.hist[3], dt);
     } else if (source == RFPT_DERIVATIVES_MEASURED) {
         dq_raw = dq_meas;
         ddq_raw = ddq_meas;
@@ -599,20 +637,30 @@ void rfpt_applied(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_applied)
 
 /* ---- bumpless start (controllers/_rfpt.py: rfpt_start_from) ----------------------------- */
 
-static RFPT_REAL motion_history(RFPT_REAL q, RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL dt, int i)
+static RFPT_REAL motion_history(RFPT_REAL q, RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL jerk,
+                                RFPT_REAL dt, int i)
 {
-    /* entry i (newest first) of the motion through q at dq, ddq: eq. 32 is exact on it */
+    /* entry i (newest first) of the motion through q whose eq. 32a/32b estimates are dq, ddq,
+     * with third derivative jerk (eq. 32a lags a cubic by dt^2 jerk / 3, eq. 32b is exact) */
     RFPT_REAL h = (RFPT_REAL)i * dt;
-    return q - h * dq + RFPT_C(0.5) * h * h * ddq;
+    RFPT_REAL v = dq + dt * dt * jerk / RFPT_C(3.0);
+    return q - h * v + RFPT_C(0.5) * h * h * ddq - h * h * h * jerk / RFPT_C(6.0);
 }
 
 static RFPT_REAL double_compartment_ramp(const rfpt_compartment_t *c, RFPT_REAL x[2],
-                                         RFPT_REAL u0, RFPT_REAL rate)
+                                         RFPT_REAL u0, RFPT_REAL rate, RFPT_REAL dt)
 {
-    /* the state under the ramp u0 + rate t: S_1 = tau u(t - tau), S_2 = tau u(t - 2 tau) */
-    RFPT_REAL tau = RFPT_C(1.0) / c->inv_tau;
-    x[0] = tau * (u0 - tau * rate);
-    x[1] = tau * (u0 - RFPT_C(2.0) * tau * rate);
+    /* the steady state of the discrete recursion (eq. 22) under the sampled ramp
+     * u0 + rate (j - k) dt, just after the input u0: x = D u0 - (I - Phi)^-1 Phi D rate dt,
+     * D = (I - Phi)^-1 Gamma; returns the output S_2 / tau (eq. 29) */
+    RFPT_REAL d0 = c->gamma0 / (RFPT_C(1.0) - c->phi00);
+    RFPT_REAL d1 = (c->gamma1 + c->phi10 * d0) / (RFPT_C(1.0) - c->phi11);
+    RFPT_REAL b0 = d0 * rate * dt;
+    RFPT_REAL b1 = d1 * rate * dt;
+    RFPT_REAL y0 = c->phi00 * b0 / (RFPT_C(1.0) - c->phi00);
+    RFPT_REAL y1 = (c->phi10 * b0 + c->phi11 * b1 + c->phi10 * y0) / (RFPT_C(1.0) - c->phi11);
+    x[0] = d0 * u0 - y0;
+    x[1] = d1 * u0 - y1;
     return x[1] * c->inv_tau;
 }
 
@@ -620,26 +668,30 @@ int rfpt_start_from(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now, RF
                     RFPT_REAL dq, RFPT_REAL ddq, RFPT_REAL q_nom, RFPT_REAL dq_nom,
                     RFPT_REAL ddq_nom)
 {
+    return rfpt_start_from_prev(p, s, u_now, (RFPT_REAL)NAN, q, dq, ddq, q_nom, dq_nom,
+                                ddq_nom);
+}
+
+int rfpt_start_from_prev(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now,
+                         RFPT_REAL u_prev, RFPT_REAL q, RFPT_REAL dq, RFPT_REAL ddq,
+                         RFPT_REAL q_nom, RFPT_REAL dq_nom, RFPT_REAL ddq_nom)
+{
     rfpt_core_t *c;
     int i, real_known, filtered, filter_q, filter_dq;
     RFPT_REAL rate, q_used, dq_used, q_ref, dq_ref, q_lag, dq_lag, qn_lag, dqn_lag;
-    RFPT_REAL ddq0, real, e, de, ddq_des;
+    RFPT_REAL ddq0, real, r_def, def_next, real_next, m, target, e, de, ddq_des;
     if (p == NULL || s == NULL)
         return RFPT_ERR_NULL;
     if (s->armed != p)
         return RFPT_ERR_NOT_ARMED;
-    if (!(isfinite(u_now) && isfinite(q) && isfinite(dq) && !isinf(ddq) && isfinite(q_nom)
-          && isfinite(dq_nom) && isfinite(ddq_nom)))
+    if (!(isfinite(u_now) && !isinf(u_prev) && isfinite(q) && isfinite(dq) && !isinf(ddq)
+          && isfinite(q_nom) && isfinite(dq_nom) && isfinite(ddq_nom)))
         return RFPT_ERR_INPUT;
     c = &s->core;
     memset(c, 0, sizeof *c);
     memset(&s->diag, 0, sizeof s->diag);
     real_known = isfinite(ddq);
     rate = real_known ? ddq : RFPT_C(0.0);
-    for (i = 0; i < RFPT_HISTORY; ++i)
-        c->hist[i] = motion_history(q, dq, rate, p->dt, i);
-    for (i = 0; i < RFPT_HISTORY - 1; ++i)
-        c->hist_dt[i] = p->dt;
     filtered = p->variant != RFPT_VARIANT_EXACT_DELAY;
     filter_q = filtered && p->filter_position != 0;
     filter_dq = filtered && p->filter_velocity != 0;
@@ -647,35 +699,65 @@ int rfpt_start_from(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_now, RF
     dq_used = dq;
     q_ref = q_nom;
     dq_ref = dq_nom;
-    /* mid-motion: the compartments as they are after following the ramp for a while */
-    q_lag = double_compartment_ramp(&p->filter_qv, c->f_q, q, dq);
-    dq_lag = double_compartment_ramp(&p->filter_qv, c->f_dq, dq, rate);
-    qn_lag = double_compartment_ramp(&p->filter_qv, c->f_qn, q_nom, dq_nom);
-    dqn_lag = double_compartment_ramp(&p->filter_qv, c->f_dqn, dq_nom, ddq_nom);
-    if (filter_q)
-        q_used = q_lag;
-    if (filter_dq)
-        dq_used = dq_lag;
+    /* mid-motion: every compartment as it is after following its input's ramp for a while */
+    q_lag = double_compartment_ramp(&p->filter_qv, c->f_q, q, dq, p->dt);
+    dq_lag = double_compartment_ramp(&p->filter_qv, c->f_dq, dq, rate, p->dt);
+    qn_lag = double_compartment_ramp(&p->filter_qv, c->f_qn, q_nom, dq_nom, p->dt);
+    dqn_lag = double_compartment_ramp(&p->filter_qv, c->f_dqn, dq_nom, ddq_nom, p->dt);
     if (p->variant == RFPT_VARIANT_DOUBLE_COMPARTMENT_ALIGNED) {
         if (filter_q)
             q_ref = qn_lag;
         if (filter_dq)
             dq_ref = dqn_lag;
     }
+    if (filter_q)
+        q_used = q_lag;
+    if (filter_dq)
+        dq_used = dq_lag;
     s->diag.q_used = q_used;
     s->diag.dq_used = dq_used;
     /* q_def: the acceleration the model maps u_now to (eq. 3b inverted) */
     ddq0 = model_acceleration(p, u_now, dq_used, q_used, RFPT_C(0.0));
+    if (!isfinite(ddq0)) { /* a user model that does not reach u_now: not started */
+        memset(c, 0, sizeof *c);
+        memset(&s->diag, 0, sizeof s->diag);
+        return RFPT_ERR_INPUT;
+    }
     real = real_known ? ddq : ddq0;
+    /* the rate of q_def the other controller's outputs show (one cycle back along the ramps) */
+    r_def = RFPT_C(0.0);
+    if (isfinite(u_prev)) {
+        r_def = (ddq0 - model_acceleration(p, u_prev, dq_used - p->dt * rate,
+                                           q_used - p->dt * dq, RFPT_C(0.0))) / p->dt;
+        if (!isfinite(r_def))
+            r_def = RFPT_C(0.0);
+    }
+    for (i = 0; i < RFPT_HISTORY; ++i)
+        c->hist[i] = motion_history(q, dq, rate, r_def, p->dt, i);
+    for (i = 0; i < RFPT_HISTORY - 1; ++i)
+        c->hist_dt[i] = p->dt;
+    /* the pair as the next cycle's deformation will see it, and the pair filters' state */
+    def_next = ddq0;
+    real_next = real + p->dt * r_def;
+    if (filtered) {
+        def_next = double_compartment_ramp(&p->filter_acc, c->f_def, ddq0, r_def, p->dt);
+        real_next = double_compartment_ramp(&p->filter_acc, c->f_real, real_next, r_def, p->dt);
+        double_compartment_ramp(&p->filter_acc, c->f_def, ddq0 - p->dt * r_def, r_def, p->dt);
+        double_compartment_ramp(&p->filter_acc, c->f_real, real, r_def, p->dt);
+    }
+    /* the desired acceleration at which eq. 15 advances q_def by r dt next cycle, one cycle
+     * back (it changes at the realized acceleration's rate) */
+    m = deformation_mismatch(def_next, ddq0 + p->dt * r_def, p->k_c, p->b_c, p->a_c);
+    if (!isfinite(m))
+        m = RFPT_C(0.0);
+    target = real_next + m - p->dt * r_def;
     e = q_ref - q_used;
     de = dq_ref - dq_used;
     ddq_des = desired_acceleration(ddq_nom, de, e, c->integrals, p->gains, p->order);
-    if (p->order >= 3) { /* the integral makes q_des the realized acceleration: a fixed point */
-        c->integrals[0] = (real - ddq_des) / p->gains[2];
+    if (p->order >= 3) { /* the first integral absorbs the difference (back-calculation) */
+        c->integrals[0] = (target - ddq_des) / p->gains[2];
         ddq_des = desired_acceleration(ddq_nom, de, e, c->integrals, p->gains, p->order);
     }
-    double_compartment_rest(&p->filter_acc, c->f_def, ddq0);
-    double_compartment_rest(&p->filter_acc, c->f_real, real);
     c->started = 1;
     c->u_last = u_now;
     c->def_prev = ddq0;

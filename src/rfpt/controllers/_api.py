@@ -85,15 +85,18 @@ class Controller:
         self._state = np.zeros(self._size)
         self._step = controller_step
         self._applied = controller_applied
+        self._start_from = rfpt_start_from
         self._python_model = None
         model = getattr(config, "model", None)
         impl = getattr(model, "impl", None) if not isinstance(model, str) else None
         if impl is not None:  # a user approximate model: its specialized step
-            from ..sim._specialize import model_dispatch, model_in_python
+            from ..sim._specialize import model_controller, model_dispatch, model_in_python
 
             dispatch = model_dispatch(impl)
             self._step = dispatch.controller_step
             self._applied = dispatch.controller_applied
+            if self._kind == CONTROLLER_RFPT:
+                self._start_from = model_controller(impl, "_rfpt").rfpt_start_from
             self._python_model = impl if model_in_python(impl) else None
 
     def reset(self) -> None:
@@ -116,10 +119,10 @@ class Controller:
             ``derivatives = "measured"``.
         spacing : float, optional
             RFPT/CTC: the measured time since the previous sample [s] (a clock read at each
-            control instant).  Given on every call, eq. 32 is evaluated on the unequally
-            spaced samples (``timing.controller_dt = "measured"`` of the simulator; C:
-            ``rfpt_step_timed``); the error integral keeps the nominal ``dt``.  Pass it on
-            every call or never.
+            control instant).  Given on every call, eq. 32a is evaluated on the unequally
+            spaced samples and eq. 32b per nominal cycle (docs/conventions.md §3.11;
+            ``timing.controller_dt = "measured"`` of the simulator; C: ``rfpt_step_timed``);
+            the error integral keeps the nominal ``dt``.  Pass it on every call or never.
 
         Notes
         -----
@@ -153,40 +156,54 @@ class Controller:
 
     def start_from(self, u_now: float, q: float, dq: float, q_nominal: float,
                    dq_nominal: float = 0.0, ddq_nominal: float = 0.0, *,
-                   ddq: float | None = None) -> float:
+                   ddq: float | None = None, u_prev: float | None = None) -> float:
         """Take over mid-motion from another controller without a jump (bumpless start).
 
         Call it at the switch instant instead of :meth:`step`, with the other controller's
         output ``u_now`` of that instant, the sampled position ``q`` and a velocity estimate
         ``dq`` (e.g. eq. 32a on the last three samples) and, if known, the realized
         acceleration ``ddq`` (eq. 32b on the last four; ``None``: the approximate model's for
-        ``u_now``); :meth:`step` continues from the next cycle.  RFPT starts at its fixed
-        point: its eq. 32 history is the motion at ``dq``, the compartments are at rest,
-        ``q_def`` is the acceleration the approximate model maps ``u_now`` to, and the error
-        integral makes the desired acceleration equal to the realized one (docs/guards.md,
-        "Bumpless start").  Returns ``u_now``.
+        ``u_now``) and the other controller's output of the previous cycle ``u_prev`` (``None``:
+        unknown); :meth:`step` continues from the next cycle.  RFPT starts where its own run
+        along this motion would be: its eq. 32 history is the motion at (``dq``, ``ddq``), the
+        compartments are in their steady state under the ramps of their inputs, ``q_def`` is
+        the acceleration the approximate model maps ``u_now`` to, and the error integral
+        makes the desired acceleration the one at which eq. 15 moves ``q_def`` on at the rate
+        the outputs ``u_prev``, ``u_now`` show (without ``u_prev``: the fixed point, the
+        desired acceleration equal to the realized one; docs/guards.md, "Bumpless start").
+        Returns ``u_now``.
 
         Raises
         ------
         ValueError
-            A non-finite argument; a controller other than RFPT/CTC.
+            A non-finite argument; a controller other than RFPT/CTC; a user model whose
+            inverse does not reach ``u_now`` (the state is then left not started).
         """
         if self._kind != CONTROLLER_RFPT:
             raise ConfigError("controller", "an RFPT or CTC config for start_from",
                               type(self.config).__name__)
-        if self._python_model is not None or self._step is not controller_step:
-            raise ConfigError("controller.model", "a built-in model for start_from (it maps "
-                              "u_now to an acceleration through the model)",
-                              getattr(self.config.model, "name", self.config.model))
         args = {"u_now": u_now, "q": q, "dq": dq, "q_nominal": q_nominal,
                 "dq_nominal": dq_nominal, "ddq_nominal": ddq_nominal}
         if ddq is not None:
             args["ddq"] = ddq
+        if u_prev is not None:
+            args["u_prev"] = u_prev
         for name, v in args.items():
             number(name, v)
-        return rfpt_start_from(self._params, self._state, float(u_now), float(q), float(dq),
+        if self._python_model is not None:
+            from ..plants import _pymodel
+
+            _pymodel.activate(self._python_model)
+        out = self._start_from(self._params, self._state, float(u_now), float(q), float(dq),
                                math.nan if ddq is None else float(ddq), float(q_nominal),
-                               float(dq_nominal), float(ddq_nominal))
+                               float(dq_nominal), float(ddq_nominal),
+                               math.nan if u_prev is None else float(u_prev))
+        if not math.isfinite(out):
+            raise ConfigError("u_now", "an input the approximate model reaches (its inverse, "
+                              f"solved for the acceleration, did not converge to it; "
+                              f"controller.model {getattr(self.config.model, 'name', '')!r})",
+                              u_now)
+        return out
 
     def update(self, **changes: Any) -> None:
         """Change parameters at run time without a jump in the output.

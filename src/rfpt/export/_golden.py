@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _validate as check
 from ..controllers import Controller
 from ..plants import pwm_signed
 from ._header import DriveSettings, packed_parameters
@@ -125,8 +126,7 @@ class GoldenVectors:
 
     def head(self, n: int) -> GoldenVectors:
         """The first ``n`` cycles (the controller has state: a prefix, never a decimation)."""
-        if not (isinstance(n, int) and n >= 1):
-            raise ValueError(f"n must be an integer >= 1, got {n!r}")
+        check.integer("n", n, ge=1)
         return GoldenVectors(self.name, self.params, self.inputs[:n], self.u[:n],
                              self.ddq_def[:n], self.fault[:n], self.drive, self.pwm[:n],
                              self.dt, dict(self.meta),
@@ -181,9 +181,7 @@ def relative_errors(expected: np.ndarray, actual: np.ndarray,
     if full_scale is None:
         scale = np.max(np.abs(expected[finite])) if np.any(finite) else 1.0
     else:
-        if not (np.isfinite(full_scale) and full_scale > 0):
-            raise ValueError(f"full_scale must be a finite number > 0, got {full_scale!r}")
-        scale = float(full_scale)
+        scale = check.number("full_scale", full_scale, gt=0.0)
     if scale == 0.0:
         scale = 1.0
     with np.errstate(invalid="ignore"):

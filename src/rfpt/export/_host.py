@@ -17,6 +17,7 @@ from typing import Literal
 
 import numpy as np
 
+from .. import _validate as check
 from ..controllers._common import DIAGNOSTIC_NAMES
 from ._header import FIRMWARE_PARAMS, DriveSettings
 
@@ -38,8 +39,7 @@ def firmware_dir() -> Path:
 
 
 def _check_precision(precision: str) -> None:
-    if precision not in ("double", "float"):
-        raise ValueError(f"precision must be 'double' or 'float', got {precision!r}")
+    check.choice("precision", precision, ("double", "float"))
 
 
 def build_host_library(header: str | Path, precision: Precision, build_dir: str | Path, *,
@@ -129,6 +129,8 @@ class HostController:
         lib.rfpt_host_replay.argtypes = [_D, _D, ctypes.c_long, ctypes.c_int32, ctypes.c_int32,
                                          _D, _D, _I, _I]
         lib.rfpt_host_replay.restype = None
+        lib.rfpt_host_gains.argtypes = [ctypes.c_double, ctypes.c_int, _D]
+        lib.rfpt_host_gains.restype = ctypes.c_int
         lib.rfpt_host_compartment.argtypes = [ctypes.c_double, ctypes.c_double, _D]
         lib.rfpt_host_compartment.restype = ctypes.c_int
         lib.rfpt_host_time.argtypes = [_D, ctypes.c_long, ctypes.c_int, ctypes.c_void_p]
@@ -143,6 +145,8 @@ class HostController:
         lib.rfpt_host_applied.restype = None
         lib.rfpt_host_start_from.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 7
         lib.rfpt_host_start_from.restype = ctypes.c_int
+        lib.rfpt_host_start_from_prev.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 8
+        lib.rfpt_host_start_from_prev.restype = ctypes.c_int
         lib.rfpt_host_set_params_packed.argtypes = [ctypes.c_void_p, _D]
         lib.rfpt_host_set_params_packed.restype = ctypes.c_int
         lib.rfpt_host_step_timed.argtypes = [ctypes.c_void_p] + [ctypes.c_double] * 7
@@ -214,17 +218,25 @@ class HostController:
         self._lib.rfpt_host_applied(state, float(u_applied))
 
     def start_from(self, state: ctypes.Array, u_now: float, q: float, dq: float, ddq: float,
-                   q_nominal: float, dq_nominal: float = 0.0, ddq_nominal: float = 0.0) -> float:
-        """``rfpt_start_from`` (bumpless start); returns ``u_now``, the output of this instant.
+                   q_nominal: float, dq_nominal: float = 0.0, ddq_nominal: float = 0.0,
+                   u_prev: float | None = None) -> float:
+        """``rfpt_start_from`` (bumpless start; with the other controller's previous output
+        ``u_prev``: ``rfpt_start_from_prev``); returns ``u_now``, the output of this instant.
 
         Raises
         ------
         ValueError
             The status is not ``RFPT_OK`` (a non-finite argument, an unarmed state).
         """
-        rc = self._lib.rfpt_host_start_from(state, float(u_now), float(q), float(dq),
-                                            float(ddq), float(q_nominal), float(dq_nominal),
-                                            float(ddq_nominal))
+        if u_prev is None:
+            rc = self._lib.rfpt_host_start_from(state, float(u_now), float(q), float(dq),
+                                                float(ddq), float(q_nominal), float(dq_nominal),
+                                                float(ddq_nominal))
+        else:
+            rc = self._lib.rfpt_host_start_from_prev(state, float(u_now), float(u_prev),
+                                                     float(q), float(dq), float(ddq),
+                                                     float(q_nominal), float(dq_nominal),
+                                                     float(ddq_nominal))
         if rc != 0:
             raise ValueError(f"rfpt_start_from: status {rc}")
         return float(u_now)
@@ -245,6 +257,14 @@ class HostController:
     def pwm_signed(self, q_cmd: float, pwm_max: int, polarity: int) -> int:
         """``rfpt_pwm_signed`` of the C library (eq. 34)."""
         return int(self._lib.rfpt_host_pwm(float(q_cmd), int(pwm_max), int(polarity)))
+
+    def prescription_gains(self, lambda_: float, order: int) -> np.ndarray:
+        """``rfpt_prescription_gains`` of the C library (eq. 7): the ``order`` gains."""
+        out = np.zeros(8)
+        if self._lib.rfpt_host_gains(float(lambda_), int(order), out.ctypes.data_as(_D)) != 0:
+            raise ValueError(f"lambda_ must be > 0 with finite gains and order in range, got "
+                             f"lambda_={lambda_!r}, order={order!r}")
+        return out[:int(order)]
 
     def compartment_coefficients(self, tau: float, dt: float) -> np.ndarray:
         """``rfpt_compartment_coefficients`` of the C library, in the packed order."""

@@ -7,6 +7,7 @@ import re
 from pathlib import Path
 from typing import Any
 
+from .. import _validate as check
 from ._entry import record_entry_points
 from ._golden import GoldenVectors, record_golden, save_golden
 from ._header import DriveSettings, export_c_header
@@ -82,8 +83,8 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
         ``rfpt_applied``, ``rfpt_start_from``; :func:`record_entry_points`) instead of the
         scenario's own run of ``rfpt_step``.
     """
-    if cycles is not None and not (isinstance(cycles, int) and cycles >= 1):
-        raise ValueError(f"cycles must be an integer >= 1, got {cycles!r}")
+    if cycles is not None:
+        check.integer("cycles", cycles, ge=1)
     out = Path(out)
     drive = drive_of(scenario, pwm_max, polarity)
     quantum = float(getattr(scenario.sensor, "quantum", 0.0) or 0.0)
