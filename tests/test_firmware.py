@@ -328,9 +328,10 @@ def test_cortex_m7_replay_matches(golden_dir, build_dir):
         assert found == made, line
         if precision == "double":  # bit-equal: the target prints 0 only for exactly 0.0
             assert "vectors matched, max relative error 0," in line, line
-        assert re.findall(r"\((\d+) bad", line) == ["0", "0", "0"], line
+        assert re.findall(r"\((\d+) bad", line) == ["0"] * len(CALL_NAMES), line
         call_stacks = [int(b) for b in re.findall(r"(\d+) B\)", line)]
-        assert len(call_stacks) == 4 and 0 < min(call_stacks) and max(call_stacks) <= 512
+        assert len(call_stacks) == len(CALL_NAMES) + 1 and 0 < min(call_stacks) <= \
+            max(call_stacks) <= 512
 
 
 @NEEDS_ARM

@@ -20,6 +20,7 @@ from rfpt.experiments import load_scenario
 from rfpt.export import (
     CALL_COLUMNS,
     CALL_START_FROM,
+    CALL_START_FROM_PREV,
     CALL_STEP,
     CALL_TIMED,
     ENTRY_POINT_SCENARIOS,
@@ -42,7 +43,8 @@ from rfpt.export import (
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
 
 SCENARIO = firmware_dir() / "scenarios" / ENTRY_POINT_SCENARIOS[0]  # van der Pol
-CALL, SPACING, U_NOW, U_APPLIED, INIT = range(len(CALL_COLUMNS))
+CALL, SPACING, U_NOW, U_APPLIED, INIT, U_PREV = range(len(CALL_COLUMNS))
+STARTS = (CALL_START_FROM, CALL_START_FROM_PREV)
 
 
 @pytest.fixture(scope="module", params=ENTRY_POINT_SCENARIOS)
@@ -69,16 +71,21 @@ def _kinds(g) -> dict[str, np.ndarray]:
     segment)."""
     call = g.calls[:, CALL]
     ends = np.append(np.flatnonzero(g.calls[:, INIT])[1:], g.n)
-    after_start = np.concatenate([np.arange(k + 1, ends[ends > k][0])
-                                  for k in np.flatnonzero(call == CALL_START_FROM)])
+
+    def after(kind: int) -> np.ndarray:
+        return np.concatenate([np.arange(k + 1, ends[ends > k][0])
+                               for k in np.flatnonzero(call == kind)])
+
     changed = np.flatnonzero(g.calls[:, U_APPLIED] != g.u)  # the actuator clipped
-    after_applied = changed[changed + 1 < g.n] + 1
     mask = {name: np.zeros(g.n, dtype=bool) for name in ("rfpt_step", "rfpt_step_timed",
-                                                         "rfpt_start_from", "rfpt_applied")}
+                                                         "rfpt_start_from",
+                                                         "rfpt_start_from_prev",
+                                                         "rfpt_applied")}
     mask["rfpt_step"][call == CALL_STEP] = True
     mask["rfpt_step_timed"][call == CALL_TIMED] = True
-    mask["rfpt_start_from"][after_start] = True
-    mask["rfpt_applied"][after_applied] = True
+    mask["rfpt_start_from"][after(CALL_START_FROM)] = True
+    mask["rfpt_start_from_prev"][after(CALL_START_FROM_PREV)] = True
+    mask["rfpt_applied"][changed[changed + 1 < g.n] + 1] = True
     return mask
 
 
@@ -88,11 +95,15 @@ def test_vectors_exercise_every_entry_point(entry):
     n = int(round(sc.duration / sc.controller.dt))  # cycles per segment
     # two segments, each from rfpt_init: plain steps, then timed steps
     assert np.flatnonzero(g.calls[:, INIT]).tolist() == [0, int(np.argmax(call == CALL_TIMED))]
-    assert set(np.unique(call)) == {CALL_STEP, CALL_TIMED, CALL_START_FROM}
-    # a start_from in each segment, from the PID's output (not RFPT's last one)
-    starts = np.flatnonzero(call == CALL_START_FROM)
-    assert starts.size == 2
+    assert set(np.unique(call)) == {CALL_STEP, CALL_TIMED, CALL_START_FROM,
+                                    CALL_START_FROM_PREV}
+    # a start_from in each segment (the timed one: with u_prev), from the PID's output
+    starts = np.flatnonzero(np.isin(call, STARTS))
+    assert call[starts].tolist() == [CALL_START_FROM, CALL_START_FROM_PREV]
     assert np.array_equal(g.u[starts], g.calls[starts, U_NOW])
+    assert np.isnan(g.calls[starts[0], U_PREV]) and np.isfinite(g.calls[starts[1], U_PREV])
+    assert g.calls[starts[1], U_PREV] != g.calls[starts[1], U_NOW]
+    assert np.all(np.isnan(g.calls[call != CALL_START_FROM_PREV, U_PREV]))
     assert np.all(np.abs(g.u[starts] - g.u[starts - 1]) > 1.0)
     assert np.all(np.isnan(g.inputs[starts, 2]))  # ddq unknown: the model's acceleration
     # jittered spacings (the scenario's +-0.1 ms) and two missed cycles (about 2 dt)
@@ -118,8 +129,8 @@ def test_recorded_calls_replay_python_from_the_files(entry):
     np.testing.assert_array_equal(replay_calls(cfg, g), g.u)
     raw = (folder / "vectors.bin").read_bytes()
     head = struct.unpack("<16d", raw[:128])
-    assert head[:4] == (float(0x52465054), 3.0, float(g.n), 14.0)
-    rows = np.frombuffer(raw[128:], dtype="<f8").reshape(g.n, 14)
+    assert head[:4] == (float(0x52465054), 3.0, float(g.n), 15.0)
+    rows = np.frombuffer(raw[128:], dtype="<f8").reshape(g.n, 15)
     np.testing.assert_array_equal(rows[:, :6], g.inputs)
     np.testing.assert_array_equal(rows[:, 6], g.u)
     np.testing.assert_array_equal(rows[:, 8], g.fault)
@@ -156,7 +167,8 @@ def test_host_float_within_tolerance(entry, libs):
         assert np.max(np.abs(out.pwm - g.pwm)) <= PWM_TOLERANCE_FLOAT
 
 
-@pytest.mark.parametrize("drop", ["rfpt_applied", "rfpt_step_timed", "rfpt_start_from"])
+@pytest.mark.parametrize("drop", ["rfpt_applied", "rfpt_step_timed", "rfpt_start_from",
+                                  "rfpt_start_from_prev"])
 def test_replay_fails_without_the_entry_point(entry, libs, drop):
     """Replace one entry point by what a caller without it would do: the replay no longer
     matches (the vectors would catch a C entry point that did nothing)."""
@@ -166,18 +178,20 @@ def test_replay_fails_without_the_entry_point(entry, libs, drop):
         calls[:, U_APPLIED] = math.nan  # no notification
     elif drop == "rfpt_step_timed":
         calls[calls[:, CALL] == CALL_TIMED, CALL] = CALL_STEP  # the nominal dt
-    else:
+    elif drop == "rfpt_start_from":
         calls[calls[:, CALL] == CALL_START_FROM, CALL] = CALL_STEP  # a cold step instead
+    else:  # rfpt_start_from without the previous output
+        calls[calls[:, CALL] == CALL_START_FROM_PREV, CALL] = CALL_START_FROM
     out = libs["double"].replay(g.inputs, g.drive, calls)
     err = relative_errors(g.u, out.u, g.full_scale)
     assert err.max() > TOLERANCE_DOUBLE
 
 
 @pytest.mark.parametrize("column, factor", [(U_NOW, 1 + 1e-9), (U_APPLIED, 1 + 1e-9),
-                                            (SPACING, 1 + 1e-9)])
+                                            (SPACING, 1 + 1e-9), (U_PREV, 1 + 1e-9)])
 def test_replay_is_bit_sensitive_to_each_argument(entry, libs, column, factor):
-    """One argument of rfpt_start_from, rfpt_applied or rfpt_step_timed off by 1e-9: the
-    double replay is no longer bit-equal after it."""
+    """One argument of rfpt_start_from, rfpt_applied, rfpt_step_timed or rfpt_start_from_prev
+    off by 1e-9: the double replay is no longer bit-equal after it."""
     _, _, g = entry
     calls = g.calls.copy()
     calls[:, column] *= factor
@@ -241,7 +255,7 @@ def test_cli_export_c_entry_points(tmp_path, capsys):
     assert cli_main(["export", "c", str(SCENARIO), "--out", str(out), "--entry-points",
                      "--cycles", "100"]) == 0
     g = load_golden(out / "golden.npz")
-    assert g.n == 2 * (100 - 10) - 2 and np.sum(g.calls[:, CALL] == CALL_START_FROM) == 2
+    assert g.n == 2 * (100 - 10) - 2 and np.sum(np.isin(g.calls[:, CALL], STARTS)) == 2
     lib = HostController(build_host_library(out / HEADER_NAME, "double", tmp_path))
     np.testing.assert_array_equal(lib.replay(g.inputs, g.drive, g.calls).u, g.u)
     assert cli_main(["export", "c", str(SCENARIO), "--out", str(tmp_path / "f"),

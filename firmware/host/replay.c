@@ -65,8 +65,8 @@ int rfpt_host_n_packed(void) { return RFPT_CONFIG_N_PACKED; }
 
 /*
  * Replay n cycles; in is n x 6 row-major (q_meas, dq_meas, ddq_meas, q_nom, dq_nom, ddq_nom),
- * calls NULL (every cycle rfpt_step, one state) or n x 5 (call, spacing, u_now, u_applied,
- * init: the calls of each cycle, made by golden_row_run as on the target).  Writes the output
+ * calls NULL (every cycle rfpt_step, one state) or n x 6 (call, spacing, u_now, u_applied,
+ * init, u_prev: the calls of each cycle, made by golden_row_run as on the target).  Writes the output
  * u, the diagnostics of each cycle (n x 8, the order of rfpt_diag_t without the fault), the
  * fault code and the signed PWM (eq. 34).
  */
@@ -86,8 +86,8 @@ void rfpt_host_replay(const double *in, const double *calls, long n, int32_t pwm
         for (i = 0; i < 6; ++i)
             row[G_Q + i] = in[6 * k + i];
         if (calls != NULL)
-            for (i = 0; i < 5; ++i)
-                row[G_CALL + i] = calls[5 * k + i];
+            for (i = 0; i < G_COLUMNS_CALLS - G_CALL; ++i)
+                row[G_CALL + i] = calls[(G_COLUMNS_CALLS - G_CALL) * k + i];
         uk = golden_row_run(&params, &s, row, calls != NULL);
         u[k] = uk;
         d = diag + 8 * k;

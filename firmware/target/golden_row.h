@@ -6,12 +6,14 @@
  * (rfpt.export._golden.save_golden).  Version 2 rows (9 columns) are plain rfpt_step cycles
  * from one state; version 3 rows (GOLDEN_COLUMNS_CALLS columns) also say, per cycle:
  *   call       GOLDEN_CALL_STEP (rfpt_step), GOLDEN_CALL_TIMED (rfpt_step_timed with the
- *              row's spacing) or GOLDEN_CALL_START_FROM (rfpt_start_from with u_now and the
+ *              row's spacing), GOLDEN_CALL_START_FROM (rfpt_start_from with u_now and the
  *              row's dq, ddq as the velocity and acceleration estimates; its output is u_now)
+ *              or GOLDEN_CALL_START_FROM_PREV (rfpt_start_from_prev, also given u_prev)
  *   spacing    the measured spacing dt_k [s] of rfpt_step_timed
  *   u_now      the other controller's output of rfpt_start_from
  *   u_applied  the input the actuator applied: rfpt_applied after the call (NaN: no call)
  *   init       1: rfpt_init before the call (a new controller instance)
+ *   u_prev     the other controller's previous output of rfpt_start_from_prev
  */
 #ifndef GOLDEN_ROW_H
 #define GOLDEN_ROW_H
@@ -25,13 +27,13 @@
 enum {
     G_Q, G_DQ, G_DDQ, G_Q_NOM, G_DQ_NOM, G_DDQ_NOM, G_U, G_PWM, G_FAULT,
     G_COLUMNS = 9,
-    G_CALL = 9, G_SPACING, G_U_NOW, G_U_APPLIED, G_INIT,
-    G_COLUMNS_CALLS = 14
+    G_CALL = 9, G_SPACING, G_U_NOW, G_U_APPLIED, G_INIT, G_U_PREV,
+    G_COLUMNS_CALLS = 15
 };
 
 /* rfpt.export._golden.CALL_* */
 enum { GOLDEN_CALL_STEP = 0, GOLDEN_CALL_TIMED = 1, GOLDEN_CALL_START_FROM = 2,
-       GOLDEN_CALLS = 3 };
+       GOLDEN_CALL_START_FROM_PREV = 3, GOLDEN_CALLS = 4 };
 
 /* the call of a row (GOLDEN_CALL_STEP for a version 2 row) */
 static inline int golden_row_call(const double *row, int with_calls)
@@ -77,6 +79,13 @@ static inline RFPT_REAL golden_row_run(const rfpt_params_t *p, rfpt_state_t *s,
                             (RFPT_REAL)row[G_DQ], (RFPT_REAL)row[G_DDQ],
                             (RFPT_REAL)row[G_Q_NOM], (RFPT_REAL)row[G_DQ_NOM],
                             (RFPT_REAL)row[G_DDQ_NOM]) == RFPT_OK
+                ? (RFPT_REAL)row[G_U_NOW] : (RFPT_REAL)NAN;
+        break;
+    case GOLDEN_CALL_START_FROM_PREV:
+        u = rfpt_start_from_prev(p, s, (RFPT_REAL)row[G_U_NOW], (RFPT_REAL)row[G_U_PREV],
+                                 (RFPT_REAL)row[G_Q], (RFPT_REAL)row[G_DQ],
+                                 (RFPT_REAL)row[G_DDQ], (RFPT_REAL)row[G_Q_NOM],
+                                 (RFPT_REAL)row[G_DQ_NOM], (RFPT_REAL)row[G_DDQ_NOM]) == RFPT_OK
                 ? (RFPT_REAL)row[G_U_NOW] : (RFPT_REAL)NAN;
         break;
     default:

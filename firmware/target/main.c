@@ -6,7 +6,8 @@
  * relative to the full scale of the run (docs/firmware.md) must stay within the tolerance of
  * the build's precision, and the PWM duty of eq. 34 must be equal (double) or within the float
  * tolerance in counts.  Version 3 vectors name the call of each cycle (rfpt_step,
- * rfpt_step_timed, rfpt_start_from, then rfpt_applied, rfpt_init where a new instance starts;
+ * rfpt_step_timed, rfpt_start_from, rfpt_start_from_prev, then rfpt_applied, rfpt_init where
+ * a new instance starts;
  * golden_row.h, shared with the host replay): the line then counts the calls made, and the
  * mismatches per call.  Prints one line; exits 0 only if every cycle matched.
  */
@@ -196,8 +197,9 @@ __attribute__((noinline)) static void replay(const double *h, replay_result_t *r
 int main(void)
 {
     static const char *const call_names[GOLDEN_CALLS] = {"rfpt_step", "rfpt_step_timed",
-                                                          "rfpt_start_from"};
-    static char line[400];
+                                                          "rfpt_start_from",
+                                                          "rfpt_start_from_prev"};
+    static char line[480];
     replay_result_t r;
     volatile uint32_t *w;
     uint32_t sp, lowest = 0, i;

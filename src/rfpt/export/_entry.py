@@ -12,11 +12,12 @@ two segments, each starting from ``rfpt_init``:
 
 In both, the actuator saturates (the scenario's ``[actuator]`` limits) and every call is
 followed by ``rfpt_applied`` with the clipped input; another controller (a PID) takes over
-mid-motion (``PIDConfig(dt=dt)``, its defaults) and RFPT comes back through
-``rfpt_start_from`` with the PID's output of that instant, the eq. 32a velocity estimate and
-no acceleration (NaN: the model's acceleration for the PID's output).  The recorded calls alone,
-replayed on a fresh :class:`rfpt.Controller` (:func:`replay_calls`), reproduce every output
-bit for bit; this is checked before anything is returned.
+mid-motion (``PIDConfig(dt=dt)``, its defaults) and RFPT comes back with the PID's output of
+that instant, the eq. 32a velocity estimate and no acceleration (NaN: the model's acceleration
+for the PID's output): through ``rfpt_start_from`` in the plain segment, through
+``rfpt_start_from_prev`` (also given the PID's previous output) in the timed one.  The
+recorded calls alone, replayed on a fresh :class:`rfpt.Controller` (:func:`replay_calls`),
+reproduce every output bit for bit; this is checked before anything is returned.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from ..sim._loop import applied_command
 from ._golden import (
     CALL_COLUMNS,
     CALL_START_FROM,
+    CALL_START_FROM_PREV,
     CALL_STEP,
     CALL_TIMED,
     GoldenVectors,
@@ -117,7 +119,7 @@ def _check(scenario: Any) -> RFPTConfig | CTCConfig:
 
 def _segment(scenario: Any, cfg: Any, sched: EntrySchedule, timed: bool,
              rng_noise: np.random.Generator, eps: np.ndarray) -> list[tuple]:
-    """One segment's rows: (inputs(6), u, ddq_def, fault, calls(5))."""
+    """One segment's rows: (inputs(6), u, ddq_def, fault, calls(6))."""
     plant = scenario.plant
     x = np.array(plant.x0, dtype=float)
     traj = scenario.trajectory.pack()
@@ -127,6 +129,7 @@ def _segment(scenario: Any, cfg: Any, sched: EntrySchedule, timed: bool,
     n_sub = int(scenario.substeps)
     ctrl = Controller(cfg)
     pid: Controller | None = None
+    u_pid_prev = math.nan
     missed = set(sched.missed) if timed else set()
     t_of = (lambda k: k * dt + float(eps[k])) if timed else (lambda k: k * dt)
     samples: list[tuple[float, float]] = []  # (t, y) of every sample taken
@@ -142,7 +145,8 @@ def _segment(scenario: Any, cfg: Any, sched: EntrySchedule, timed: bool,
         samples.append((t, y))
         qn, dqn, ddqn = nominal(traj, t)
         rfpt_drives = k < sched.handover or k >= sched.restart
-        call, spacing, u_now, dq_in, ddq_in = CALL_STEP, math.nan, math.nan, 0.0, 0.0
+        call, spacing, u_now, u_prev = CALL_STEP, math.nan, math.nan, math.nan
+        dq_in, ddq_in = 0.0, 0.0
         if k < sched.handover or k > sched.restart:
             if timed:
                 call = CALL_TIMED
@@ -161,10 +165,16 @@ def _segment(scenario: Any, cfg: Any, sched: EntrySchedule, timed: bool,
                 dq_in = (backward_velocity_unequal(q0, q1, q2, t0 - t1, t1 - t2) if timed
                          else backward_velocity(q0, q1, q2, dt))
                 ddq_in = math.nan
-                call, u_now = CALL_START_FROM, u_pid
-                u = ctrl.start_from(u_pid, y, dq_in, qn, dqn, ddqn)
+                u_now = u_pid
+                if timed:  # also given the PID's previous output (rfpt_start_from_prev)
+                    call, u_prev = CALL_START_FROM_PREV, u_pid_prev
+                    u = ctrl.start_from(u_pid, y, dq_in, qn, dqn, ddqn, u_prev=u_prev)
+                else:
+                    call = CALL_START_FROM
+                    u = ctrl.start_from(u_pid, y, dq_in, qn, dqn, ddqn)
             else:
                 u = u_pid
+            u_pid_prev = u_pid
         # what the plant receives (the limits; a PWM drive's duty, eq. 34) and what the
         # actuator reads back in the controller's units (the simulator's rules)
         u_plant = saturate(act, u)
@@ -174,7 +184,7 @@ def _segment(scenario: Any, cfg: Any, sched: EntrySchedule, timed: bool,
             ddq_def = ctrl.diagnostics["ddq_def"]
             ctrl.applied(u_back)  # read back from the drive
             rows.append(((y, dq_in, ddq_in, qn, dqn, ddqn), u, ddq_def, fault,
-                         (call, spacing, u_now, u_back, 1.0 if not rows else 0.0)))
+                         (call, spacing, u_now, u_back, 1.0 if not rows else 0.0, u_prev)))
             t_prev_call = t
         # hold the input until the next sample taken
         k_next = k + 1
@@ -191,8 +201,9 @@ def _segment(scenario: Any, cfg: Any, sched: EntrySchedule, timed: bool,
 def record_entry_points(scenario: Any, *, name: str | None = None,
                         drive: DriveSettings | None = None,
                         cycles: int | None = None) -> GoldenVectors:
-    """Golden vectors that exercise ``rfpt_step``, ``rfpt_step_timed``, ``rfpt_applied`` and
-    ``rfpt_start_from`` (module docstring) on a scenario's plant and controller.
+    """Golden vectors that exercise ``rfpt_step``, ``rfpt_step_timed``, ``rfpt_applied``,
+    ``rfpt_start_from`` and ``rfpt_start_from_prev`` (module docstring) on a scenario's plant
+    and controller.
 
     Parameters
     ----------
@@ -255,14 +266,15 @@ def replay_calls(config: RFPTConfig | CTCConfig, g: GoldenVectors) -> np.ndarray
     out = np.empty(g.n)
     for k in range(g.n):
         q, dq, ddq, qn, dqn, ddqn = g.inputs[k]
-        call, spacing, u_now, u_applied, init = g.calls[k]
+        call, spacing, u_now, u_applied, init, u_prev = g.calls[k]
         if init:
             ctrl = Controller(config)
         if call == CALL_TIMED:
             out[k] = ctrl.step(q, qn, dqn, ddqn, dq=dq, ddq=ddq, spacing=spacing)
-        elif call == CALL_START_FROM:
+        elif call in (CALL_START_FROM, CALL_START_FROM_PREV):
             out[k] = ctrl.start_from(u_now, q, dq, qn, dqn, ddqn,
-                                     ddq=None if math.isnan(ddq) else ddq)
+                                     ddq=None if math.isnan(ddq) else ddq,
+                                     u_prev=u_prev if call == CALL_START_FROM_PREV else None)
         else:
             out[k] = ctrl.step(q, qn, dqn, ddqn, dq=dq, ddq=ddq)
         if not math.isnan(u_applied):

@@ -29,12 +29,13 @@ from ._header import DriveSettings, packed_parameters
 INPUT_COLUMNS = ("q_measured", "dq", "ddq", "q_nominal", "dq_nominal", "ddq_nominal")
 """Per-cycle controller inputs, in the order of ``rfpt_step``'s arguments after the state."""
 
-CALL_COLUMNS = ("call", "spacing", "u_now", "u_applied", "init")
+CALL_COLUMNS = ("call", "spacing", "u_now", "u_applied", "init", "u_prev")
 """Per-cycle call of an entry-point vector (:attr:`GoldenVectors.calls`): which C entry point
 the cycle makes (``CALL_*``), the measured spacing ``dt_k`` [s] of ``rfpt_step_timed``, the
 other controller's output ``u_now`` of ``rfpt_start_from``, the input the actuator applied
-(``rfpt_applied`` after the call; NaN: no call) and 1 where ``rfpt_init`` precedes the call (a
-new controller instance)."""
+(``rfpt_applied`` after the call; NaN: no call), 1 where ``rfpt_init`` precedes the call (a
+new controller instance), and the other controller's previous output ``u_prev`` of
+``rfpt_start_from_prev``."""
 
 CALL_STEP = 0
 """``rfpt_step`` (Python ``Controller.step``)."""
@@ -43,8 +44,11 @@ CALL_TIMED = 1
 CALL_START_FROM = 2
 """``rfpt_start_from`` (``Controller.start_from``): ``dq``, ``ddq`` of the row are the velocity
 and acceleration estimates it is given; its output is ``u_now``."""
+CALL_START_FROM_PREV = 3
+"""``rfpt_start_from_prev`` (``Controller.start_from(..., u_prev=)``): ``rfpt_start_from``
+also given the other controller's previous output ``u_prev``."""
 CALL_NAMES = {CALL_STEP: "rfpt_step", CALL_TIMED: "rfpt_step_timed",
-              CALL_START_FROM: "rfpt_start_from"}
+              CALL_START_FROM: "rfpt_start_from", CALL_START_FROM_PREV: "rfpt_start_from_prev"}
 """``CALL_*`` code -> the C function the cycle calls (as the target's line names it)."""
 
 TOLERANCE_DOUBLE = 1.0e-9
@@ -63,7 +67,7 @@ BIN_MAGIC = 0x52465054  # "RFPT"
 BIN_VERSION = 2
 BIN_COLUMNS = 9  # INPUT_COLUMNS, u, pwm, fault
 BIN_VERSION_CALLS = 3  # vectors with a call per cycle
-BIN_COLUMNS_CALLS = BIN_COLUMNS + len(CALL_COLUMNS)  # ..., then CALL_COLUMNS
+BIN_COLUMNS_CALLS = BIN_COLUMNS + len(CALL_COLUMNS)  # ..., then CALL_COLUMNS (15)
 BIN_HEADER = 16  # float64 words
 
 
@@ -93,7 +97,7 @@ class GoldenVectors:
         Control period [s].
     meta : dict
         Provenance of the run.
-    calls : ndarray, shape (n, 5), or None
+    calls : ndarray, shape (n, 6), or None
         Entry-point vectors: the call of each cycle, columns ``CALL_COLUMNS``; ``None``:
         every cycle is a plain ``rfpt_step`` from one fresh state.
     """
@@ -201,7 +205,7 @@ def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float
     per cycle: ``INPUT_COLUMNS``, ``u``, ``pwm``, ``fault`` (the double build must reproduce
     the fault code of every cycle).  Version ``BIN_VERSION`` has these 9 columns; entry-point
     vectors (``g.calls`` set) are version ``BIN_VERSION_CALLS`` with ``CALL_COLUMNS`` after
-    them (14 columns).
+    them (15 columns).
     """
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)

@@ -169,11 +169,11 @@ class HostController:
                calls: np.ndarray | None = None) -> ReplayOutput:
         """Run the controller from a fresh state over ``inputs`` (n x 6, see ``INPUT_COLUMNS``).
 
-        ``calls`` (n x 5, ``CALL_COLUMNS``; :attr:`GoldenVectors.calls`) names the entry points
-        of each cycle (``rfpt_step``, ``rfpt_step_timed``, ``rfpt_start_from``, then
-        ``rfpt_applied``, a new instance where ``init`` is set), made by the same C code as on
-        the emulated target (``firmware/target/golden_row.h``); ``None``: ``rfpt_step`` every
-        cycle.
+        ``calls`` (n x 6, ``CALL_COLUMNS``; :attr:`GoldenVectors.calls`) names the entry points
+        of each cycle (``rfpt_step``, ``rfpt_step_timed``, ``rfpt_start_from``,
+        ``rfpt_start_from_prev``, then ``rfpt_applied``, a new instance where ``init`` is
+        set), made by the same C code as on the emulated target
+        (``firmware/target/golden_row.h``); ``None``: ``rfpt_step`` every cycle.
         """
         x = np.ascontiguousarray(inputs, dtype=np.float64)
         if x.ndim != 2 or x.shape[1] != 6:
@@ -182,8 +182,8 @@ class HostController:
         c = None
         if calls is not None:
             c = np.ascontiguousarray(calls, dtype=np.float64)
-            if c.shape != (n, 5):
-                raise ValueError(f"calls must have shape ({n}, 5), got {c.shape}")
+            if c.shape != (n, 6):
+                raise ValueError(f"calls must have shape ({n}, 6), got {c.shape}")
         drive = drive or DriveSettings()
         u = np.empty(n)
         diag = np.empty((n, 8))
