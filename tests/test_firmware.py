@@ -3,7 +3,9 @@ the emulated Cortex-M7 (arm-none-eabi-gcc + QEMU mps2-an500).
 
 Golden vectors come from the shipped van der Pol scenario and the motor scenario of the
 firmware set (:func:`rfpt.export.firmware_scenarios`); each replay runs every cycle of the
-scenario's run (20 s: 20000 cycles) from a fresh controller state.
+scenario's run (20 s: 20000 cycles) from a fresh controller state.  The entry-point vectors
+(``entry_points_vdp``) name each cycle's call (rfpt_step, rfpt_step_timed, rfpt_start_from,
+rfpt_applied): tests/test_firmware_entry_points.py.
 """
 
 from __future__ import annotations
@@ -32,6 +34,7 @@ from rfpt.controllers import (
 )
 from rfpt.controllers._rfpt import P_FILTER_ACC, P_K_C
 from rfpt.export import (
+    CALL_NAMES,
     FIRMWARE_PARAMS,
     HEADER_NAME,
     PWM_TOLERANCE_FLOAT,
@@ -68,7 +71,7 @@ def golden_dir(tmp_path_factory) -> Path:
     """Headers and golden vectors of the firmware scenario set."""
     out = tmp_path_factory.mktemp("golden")
     folders = export_golden_set(out)
-    assert len(folders) == 4
+    assert len(folders) == 6
     return out
 
 
@@ -86,7 +89,8 @@ def _lib(header: Path, precision: str, build_dir: Path) -> HostController:
 
 
 @pytest.fixture(scope="session", params=["vdp", "motor", "faults_vdp_guarded",
-                                        "faults_vdp_bc_sign_error"])
+                                        "faults_vdp_bc_sign_error", "entry_points_vdp",
+                                        "entry_points_motor"])
 def case(request, golden_dir):
     """(folder, golden vectors) of one scenario."""
     dirs = _scenario_dirs(golden_dir)
@@ -98,7 +102,7 @@ def case(request, golden_dir):
 def test_golden_set_covers_both_outputs(golden_dir):
     kinds = {}
     for d in _scenario_dirs(golden_dir):
-        if d.name.startswith("faults_"):
+        if d.name.startswith(("faults_", "entry_points_")):
             continue
         g = load_golden(d / "golden.npz")
         assert g.n >= 10000 and np.all(np.isfinite(g.u))  # whole runs, every cycle
@@ -141,7 +145,7 @@ def test_compiled_parameters_are_the_python_ones(case, build_dir):
 
 def test_double_build_replays_python(case, build_dir):
     folder, g = case
-    out = _lib(folder / HEADER_NAME, "double", build_dir).replay(g.inputs, g.drive)
+    out = _lib(folder / HEADER_NAME, "double", build_dir).replay(g.inputs, g.drive, g.calls)
     err = relative_errors(g.u, out.u, g.full_scale)
     assert err.max() <= TOLERANCE_DOUBLE
     # element-wise too (where the output is not within rounding of zero)
@@ -156,7 +160,7 @@ def test_double_build_replays_python(case, build_dir):
 
 def test_float_build_within_stated_tolerance(case, build_dir):
     folder, g = case
-    out = _lib(folder / HEADER_NAME, "float", build_dir).replay(g.inputs, g.drive)
+    out = _lib(folder / HEADER_NAME, "float", build_dir).replay(g.inputs, g.drive, g.calls)
     err = relative_errors(g.u, out.u, g.full_scale)
     assert err.max() <= TOLERANCE_FLOAT
     assert err.max() > 1e-7  # it is a float build: rounding shows
@@ -198,7 +202,7 @@ def _tampered_header(folder: Path, tmp: Path, index: int, factor: float) -> Path
 def test_replay_fails_when_c_parameters_differ(case, build_dir, tmp_path, index, factor):
     folder, g = case
     header = _tampered_header(folder, tmp_path, index, factor)
-    out = _lib(header, "double", build_dir).replay(g.inputs, g.drive)
+    out = _lib(header, "double", build_dir).replay(g.inputs, g.drive, g.calls)
     assert relative_errors(g.u, out.u, g.full_scale).max() > TOLERANCE_DOUBLE
 
 
@@ -312,15 +316,37 @@ def test_cortex_m7_replay_matches(golden_dir, build_dir):
     for size in (build_dir / "target").glob("*/*/size-controller.txt"):
         text, data, bss = map(int, size.read_text().splitlines()[1].split()[:3])
         assert text <= 8192 and data == 0 and bss == 0
+    # the entry-point vectors: every call the Python run made, made on the target, none bad
+    for name, precision in [(n, p) for n in ("entry_points_vdp", "entry_points_motor")
+                            for p in ("double", "float")]:
+        g = load_golden(golden_dir / name / "golden.npz")
+        made = {CALL_NAMES[c]: int(np.sum(g.calls[:, 0] == c)) for c in CALL_NAMES}
+        made["rfpt_applied"] = int(np.sum(~np.isnan(g.calls[:, 3])))
+        line = next(x for x in proc.stdout.splitlines()
+                    if x.startswith(f"{name} {precision}: "))
+        found = {k: int(v) for k, v in re.findall(r"(rfpt_\w+) (\d+) \(", line)}
+        assert found == made, line
+        if precision == "double":  # bit-equal: the target prints 0 only for exactly 0.0
+            assert "vectors matched, max relative error 0," in line, line
+        assert re.findall(r"\((\d+) bad", line) == ["0"] * len(CALL_NAMES), line
+        call_stacks = [int(b) for b in re.findall(r"(\d+) B\)", line)]
+        assert len(call_stacks) == len(CALL_NAMES) + 1 and 0 < min(call_stacks) <= \
+            max(call_stacks) <= 512
 
 
 @NEEDS_ARM
 def test_cortex_m7_replay_fails_when_c_parameters_differ(golden_dir, build_dir, tmp_path):
-    src = next(d for d in _scenario_dirs(golden_dir) if d.name.startswith("vdp"))
-    bad = tmp_path / "vectors" / src.name
-    bad.mkdir(parents=True)
-    shutil.copy(src / "vectors.bin", bad / "vectors.bin")
-    _tampered_header(src, bad, P_FILTER_ACC, 1 + 1e-6)
+    for prefix in ("vdp", "entry_points"):
+        src = next(d for d in _scenario_dirs(golden_dir) if d.name.startswith(prefix))
+        bad = tmp_path / "vectors" / src.name
+        bad.mkdir(parents=True)
+        shutil.copy(src / "vectors.bin", bad / "vectors.bin")
+        _tampered_header(src, bad, P_FILTER_ACC, 1 + 1e-6)
     proc = _run_qemu(tmp_path / "vectors", tmp_path / "target")
     assert proc.returncode == 1, proc.stdout + proc.stderr
-    assert "MISMATCH" in proc.stdout
+    lines = [x for x in proc.stdout.splitlines() if " double: " in x]
+    assert len(lines) == 2 and all("MISMATCH" in x for x in lines), proc.stdout
+    # on the entry-point vectors, both kinds of step mismatch
+    entry = next(x for x in lines if x.startswith("entry_points"))
+    bad = {k: int(v) for k, v in re.findall(r"(rfpt_step\w*) \d+ \((\d+) bad", entry)}
+    assert bad["rfpt_step"] > 0 and bad["rfpt_step_timed"] > 0, entry

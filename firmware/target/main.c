@@ -5,11 +5,16 @@
  * vectors.bin (the Python run's inputs) and compares each output with Python's: the error
  * relative to the full scale of the run (docs/firmware.md) must stay within the tolerance of
  * the build's precision, and the PWM duty of eq. 34 must be equal (double) or within the float
- * tolerance in counts.  Prints one line; exits 0 only if every cycle matched.
+ * tolerance in counts.  Version 3 vectors name the call of each cycle (rfpt_step,
+ * rfpt_step_timed, rfpt_start_from, rfpt_start_from_prev, then rfpt_applied, rfpt_init where
+ * a new instance starts;
+ * golden_row.h, shared with the host replay): the line then counts the calls made, and the
+ * mismatches per call.  Prints one line; exits 0 only if every cycle matched.
  */
 #include <math.h>
 #include <stdint.h>
 
+#include "golden_row.h"
 #include "rfpt.h"
 #include "rfpt_config.h"
 #include "semihost.h"
@@ -85,10 +90,38 @@ static char *put_sci(char *p, double x)
 
 typedef struct {
     unsigned long n, bad, first_bad;
+    int with_calls;                     /* version 3 vectors: a call per cycle */
+    unsigned long calls[GOLDEN_CALLS];  /* cycles per call (enum GOLDEN_CALL_*) */
+    unsigned long bad_calls[GOLDEN_CALLS];
+    unsigned long applied;              /* rfpt_applied calls */
+    uint32_t stack_calls[GOLDEN_CALLS]; /* deepest stack [B] of each call (with calls) */
+    uint32_t stack_applied;             /* ... of rfpt_applied */
     int bad_params; /* rfpt_init rejected the configuration */
     double max_err;
     uint32_t sp_in_replay; /* stack pointer in the replay loop, where rfpt_step is called */
 } replay_result_t;
+
+#define STACK_PAINT 0xC5C5C5C5u
+#define STACK_WINDOW 4096u
+
+static volatile uint32_t *stack_lo; /* bottom of the painted stack window (main) */
+static uint32_t stack_words;        /* its length in words */
+
+/* Deepest stack use [B] below sp since the window was last painted; paints it again (below
+ * sp only: the caller's frame is above). */
+__attribute__((always_inline)) static inline uint32_t
+stack_depth_repaint(uint32_t sp)
+{
+    uint32_t i, depth = 0;
+    for (i = 0; i < stack_words; ++i)
+        if (stack_lo[i] != STACK_PAINT)
+            break;
+    if (i < stack_words && (uint32_t)(uintptr_t)&stack_lo[i] < sp)
+        depth = sp - (uint32_t)(uintptr_t)&stack_lo[i];
+    for (; i < stack_words && (uint32_t)(uintptr_t)&stack_lo[i] < sp; ++i)
+        stack_lo[i] = STACK_PAINT;
+    return depth;
+}
 
 __attribute__((noinline)) static void replay(const double *h, replay_result_t *r)
 {
@@ -106,52 +139,75 @@ __attribute__((noinline)) static void replay(const double *h, replay_result_t *r
     const double tol = h[H_TOL_DOUBLE];
     const int32_t pwm_tol = 0;
 #endif
+    const int with_calls = h[H_VERSION] == 3.0 && cols >= G_COLUMNS_CALLS;
     rfpt_state_t s;
     unsigned long k;
-    int armed = rfpt_init(&s, &params) == RFPT_OK;
+    int i, armed = rfpt_init(&s, &params) == RFPT_OK;
     __asm volatile("mov %0, sp" : "=r"(r->sp_in_replay));
     r->n = n;
     r->bad = 0;
     r->first_bad = 0;
     r->max_err = 0.0;
     r->bad_params = !armed;
+    r->with_calls = with_calls;
+    r->applied = 0;
+    r->stack_applied = 0;
+    for (i = 0; i < GOLDEN_CALLS; ++i)
+        r->calls[i] = r->bad_calls[i] = r->stack_calls[i] = 0;
+    if (with_calls) /* each call's own depth: paint again after each (rfpt_init's use gone) */
+        (void)stack_depth_repaint(r->sp_in_replay);
     for (k = 0; k < n; ++k, row += cols) {
-        RFPT_REAL u = rfpt_step(&params, &s, (RFPT_REAL)row[0], (RFPT_REAL)row[1],
-                                (RFPT_REAL)row[2], (RFPT_REAL)row[3], (RFPT_REAL)row[4],
-                                (RFPT_REAL)row[5]);
-        double err = fabs((double)u - row[6]) / full_scale;
+        const int call = golden_row_call(row, with_calls);
+        RFPT_REAL u = golden_row_run(&params, &s, row, with_calls);
+        double err = fabs((double)u - row[G_U]) / full_scale;
+        if (with_calls) {
+            uint32_t d = stack_depth_repaint(r->sp_in_replay);
+            if (d > r->stack_calls[call])
+                r->stack_calls[call] = d;
+        }
         int ok = err <= tol;
         if (!(err == err))
             err = INFINITY;
         if (err > r->max_err)
             r->max_err = err;
 #ifndef RFPT_USE_FLOAT
-        if (s.diag.fault != (int32_t)row[8]) /* the same fault code every cycle (double) */
+        if (s.diag.fault != (int32_t)row[G_FAULT]) /* the same fault code every cycle (double) */
             ok = 0;
 #endif
         if (has_drive) {
-            int32_t d = rfpt_pwm_signed(u, pwm_max, polarity) - (int32_t)row[7];
+            int32_t d = rfpt_pwm_signed(u, pwm_max, polarity) - (int32_t)row[G_PWM];
             if (d > pwm_tol || d < -pwm_tol)
                 ok = 0;
         }
-        if (!ok && r->bad++ == 0)
-            r->first_bad = k;
+        ++r->calls[call];
+        if (golden_row_apply(&params, &s, row, with_calls)) {
+            uint32_t d = stack_depth_repaint(r->sp_in_replay);
+            if (d > r->stack_applied)
+                r->stack_applied = d;
+            ++r->applied;
+        }
+        if (!ok) {
+            ++r->bad_calls[call];
+            if (r->bad++ == 0)
+                r->first_bad = k;
+        }
     }
 }
 
-#define STACK_PAINT 0xC5C5C5C5u
-#define STACK_WINDOW 4096u
-
 int main(void)
 {
-    static char line[160];
+    static const char *const call_names[GOLDEN_CALLS] = {"rfpt_step", "rfpt_step_timed",
+                                                          "rfpt_start_from",
+                                                          "rfpt_start_from_prev"};
+    static char line[480];
     replay_result_t r;
     volatile uint32_t *w;
     uint32_t sp, lowest = 0, i;
     char *p = line;
 
-    if (golden_vectors[H_MAGIC] != 1380339796.0 || golden_vectors[H_VERSION] != 2.0 ||
-        golden_vectors[H_COLS] < 9.0) {
+    if (golden_vectors[H_MAGIC] != 1380339796.0 ||
+        !((golden_vectors[H_VERSION] == 2.0 && golden_vectors[H_COLS] >= G_COLUMNS) ||
+          (golden_vectors[H_VERSION] == 3.0 && golden_vectors[H_COLS] >= G_COLUMNS_CALLS))) {
         semihost_write0("vectors.bin: bad magic, version or columns\n");
         return 2;
     }
@@ -160,6 +216,8 @@ int main(void)
     w = (volatile uint32_t *)(sp - STACK_WINDOW);
     for (i = 0; i < STACK_WINDOW / 4u - 16u; ++i)
         w[i] = STACK_PAINT;
+    stack_lo = w;
+    stack_words = STACK_WINDOW / 4u - 16u;
     replay(golden_vectors, &r);
     for (i = 0; i < STACK_WINDOW / 4u - 16u; ++i)
         if (w[i] != STACK_PAINT) {
@@ -190,10 +248,38 @@ int main(void)
         p = put_str(p, "), max relative error ");
     }
     p = put_sci(p, r.max_err);
-    /* deepest write below the replay loop's frame: rfpt_step and everything it calls */
+    /* deepest write below the replay loop's frame: rfpt_step and everything it calls (with
+     * calls: the deepest of the entry points the vectors call) */
     p = put_str(p, ", rfpt_step stack ");
-    p = put_uint(p, lowest ? r.sp_in_replay - lowest : 0);
-    p = put_str(p, " B, config ");
+    if (r.with_calls) { /* the deepest of the calls, each measured on its own */
+        lowest = r.stack_applied;
+        for (i = 0; i < GOLDEN_CALLS; ++i)
+            if (r.stack_calls[i] > lowest)
+                lowest = r.stack_calls[i];
+        p = put_uint(p, lowest);
+    } else {
+        p = put_uint(p, lowest ? r.sp_in_replay - lowest : 0);
+    }
+    p = put_str(p, " B, ");
+    if (r.with_calls) { /* "calls rfpt_step 2699 (0 bad, 376 B), ..., rfpt_applied 5398 (.. B), " */
+        p = put_str(p, "calls ");
+        for (i = 0; i < GOLDEN_CALLS; ++i) {
+            p = put_str(p, call_names[i]);
+            p = put_str(p, " ");
+            p = put_uint(p, r.calls[i]);
+            p = put_str(p, " (");
+            p = put_uint(p, r.bad_calls[i]);
+            p = put_str(p, " bad, ");
+            p = put_uint(p, r.stack_calls[i]);
+            p = put_str(p, " B), ");
+        }
+        p = put_str(p, "rfpt_applied ");
+        p = put_uint(p, r.applied);
+        p = put_str(p, " (");
+        p = put_uint(p, r.stack_applied);
+        p = put_str(p, " B), ");
+    }
+    p = put_str(p, "config ");
     p = put_str(p, RFPT_CONFIG_FINGERPRINT);
     p = put_str(p, "\n");
     *p = '\0';
