@@ -267,3 +267,32 @@ def test_c_start_from_and_set_params_are_python(tmp_path, variant, with_prev):
             loop.apply(k, u)
         outs.append(np.array(us))
     np.testing.assert_array_equal(outs[1], outs[0])
+
+
+def test_takeover_with_a_large_error_does_not_trip_the_tracking_guard():
+    """The other controller's tracking error (the PID's, ~0.03 m) above the guard's bound:
+    after start_from the tracking-error guard waits until |e| is back within it, as after a
+    re-arm, so RFPT is not thrown into its computed-torque fallback at once."""
+    from rfpt.controllers import FAULT_TRACKING_ERROR, Guards
+
+    bound = 0.01
+    cfg = RFPTConfig(guards=Guards(max_error=bound))
+    faults = []
+    loop = _Loop()
+    pid, rfpt = Controller(PIDConfig(dt=DT)), Controller(cfg)
+    err_at_switch = None
+    for k in range(SWITCH + 400):
+        y, qn, dqn, ddqn = loop.sample(k)
+        if k < SWITCH:
+            u = pid.step(y, qn, dqn, ddqn)
+        elif k == SWITCH:
+            err_at_switch = abs(qn - y)
+            u = rfpt.start_from(pid.step(y, qn, dqn, ddqn), y, loop.velocity_estimate(), qn,
+                                dqn, ddqn, ddq=loop.acceleration_estimate())
+        else:
+            u = rfpt.step(y, qn, dqn, ddqn)
+            faults.append(rfpt.fault)
+        loop.apply(k, u)
+    assert err_at_switch > bound  # the PID hands over above the bound
+    assert all(f is None or f.code != FAULT_TRACKING_ERROR for f in faults)
+    assert all(f is None for f in faults)  # and RFPT tracks on without any fault

@@ -759,6 +759,7 @@ int rfpt_start_from_prev(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_no
         ddq_des = desired_acceleration(ddq_nom, de, e, c->integrals, p->gains, p->order);
     }
     c->started = 1;
+    c->error_hold = 1; /* the other controller's error must not trip the tracking guard */
     c->u_last = u_now;
     c->def_prev = ddq0;
     c->e_last = e;

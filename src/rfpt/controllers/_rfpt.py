@@ -676,6 +676,8 @@ def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: float, q: float, dq: fl
       ``(q_def - q_def(u_prev)) / dt`` with ``q_def(u_prev)`` the model's acceleration of its
       previous output ``u_prev`` one cycle back along the motion (NaN: unknown, ``r = 0``); the
       realized acceleration is taken to change at the same rate;
+    - the tracking-error guard is suspended until ``|e|`` is back within its bound (the other
+      controller's error is not RFPT's fault), as after a re-arm;
     - the first error integral (order >= 3; lower orders have none) makes the desired
       acceleration (eq. 14) ``q_real + m``, where ``m`` is the standing mismatch at which eq. 15
       advances ``q_def`` by ``r dt`` in the next cycle (:func:`rfpt.blocks.deformation_mismatch`;
@@ -763,6 +765,9 @@ def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: float, q: float, dq: fl
         s[S_INTEGRALS] = (target - ddq_des) / p[P_GAINS + 2]
         ddq_des = desired_acceleration_at(ddq_nom, de, e, s, S_INTEGRALS, p, P_GAINS, order)
     s[S_STARTED] = 1.0
+    # the other controller's tracking error must not trip the tracking-error guard: it waits
+    # until |e| is back within its bound, as after a re-arm
+    s[S_ERROR_HOLD] = 1.0
     s[S_U_LAST] = u_now
     s[S_DEF_PREV] = ddq0
     s[S_E_LAST] = e
