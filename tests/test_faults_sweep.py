@@ -57,7 +57,9 @@ def test_a_run_that_raises_is_recorded_and_the_others_run(tmp_path):
     idx, batch = task.groups[0]
     # the batch call raises, then each run is retried alone (and raises too)
     bad = batch.take(np.arange(len(batch)))
-    bad.seeds = bad.seeds.reshape(-1, 1)  # a corrupt task: numba cannot type the call, raises
+    # a corrupt task: numba cannot type an object array, the call raises before compiling
+    # (a reshaped int array would compile a second loop for ~25 s, then fail at run time)
+    bad.seeds = bad.seeds.astype(object)
     task.groups[0] = (idx, bad)
     chunk, metrics = run_chunk(task, threads=1)
     errors = run_errors(chunk)

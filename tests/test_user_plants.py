@@ -25,7 +25,13 @@ ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE = ROOT / "examples" / "user_plant"
 sys.path.insert(0, str(EXAMPLE))
 from build_fmu import build as build_fmu  # noqa: E402
-from pendulum import PendulumSimulator, pendulum_rhs, pendulum_rhs_returning  # noqa: E402
+from pendulum import PendulumSimulator, pendulum_rhs_returning  # noqa: E402
+
+from rfpt.plants._load import load_object  # noqa: E402
+
+# loaded exactly as pendulum_rhs.toml loads it: the scenario's function, so the runs below share
+# its compiled copy of the loop instead of compiling one more (each copy costs 30-60 s cold)
+pendulum_rhs = load_object("plant.function", f"{EXAMPLE / 'pendulum.py'}:pendulum_rhs")
 
 PENDULUM = {"m": 1.0, "l": 0.5, "b": 0.1, "g": 9.81}
 VARIANTS = ("exact_delay", "double_compartment", "double_compartment_aligned", "lowpass_delay")
@@ -176,7 +182,11 @@ def test_pendulum_three_ways_agree(tmp_path):
     sc = dataclasses.replace(sc, duration=0.5)
     ref = _run(sc, sc.plant)
     assert sc.plant.kind == PLANT_COMPILED
-    ret = rfpt.Plant.from_function(pendulum_rhs_returning, x0=[0.0, 0.0], params=PENDULUM)
+    # the returning form in Python (the compiled returning form has its own copy of the loop,
+    # proven bit-close by test_user_vdp_rhs_gives_the_builtin_trajectory[vdp_returning])
+    ret = rfpt.Plant.from_function(pendulum_rhs_returning, x0=[0.0, 0.0], params=PENDULUM,
+                                   compiled=False)
+    assert ret.kind == PLANT_PYTHON
     stepper = rfpt.Plant.from_stepper(PendulumSimulator(), x0=[0.0, 0.0], params=PENDULUM)
     assert stepper.kind == PLANT_STEPPER
     plants = [ret, stepper]

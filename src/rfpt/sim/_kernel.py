@@ -198,22 +198,19 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
         if missed:
             metrics[M_MISSED_CYCLES] += 1.0
         else:
+            cq, cdq, cddq = qn, dqn, ddqn  # the nominal the controller believes is now
             if measured_dt:
                 if timestamps:
                     p_ctrl[P_SPACING] = t - t_exec  # this sample's spacing
                 else:
                     p_ctrl[dt_index] = (t - t_exec3) / 3.0  # mean period over eq. 32b's stencil
-                u = controller_step(ctrl_kind, p_ctrl, ctrl_s, y, dq_sample, ddq_sample, qn,
-                                    dqn, ddqn)
             else:
                 t_ctrl = k * dt
-                if t_ctrl == t:
-                    u = controller_step(ctrl_kind, ctrl_p, ctrl_s, y, dq_sample, ddq_sample,
-                                        qn, dqn, ddqn)
-                else:  # the controller believes it runs at its tick
+                if t_ctrl != t:  # the controller believes it runs at its tick
                     cq, cdq, cddq = nominal(traj_p, t_ctrl)
-                    u = controller_step(ctrl_kind, ctrl_p, ctrl_s, y, dq_sample, ddq_sample,
-                                        cq, cdq, cddq)
+            # one call site: the controller step is inlined once (compile time, docs/benchmarks.md)
+            u = controller_step(ctrl_kind, p_ctrl, ctrl_s, y, dq_sample, ddq_sample, cq, cdq,
+                                cddq)
             t_exec3 = t_exec2
             t_exec2 = t_exec
             t_exec = t
