@@ -149,3 +149,21 @@ def test_result_exports(tmp_path):
     assert res.to_pandas().shape[0] == 20000
     with pytest.raises(ValueError, match="csv or .nc"):
         res.save(tmp_path / "r.txt")
+
+
+def test_the_loop_inlines_each_controller_call_at_one_site():
+    """``controller_step`` and ``controller_applied`` are inlined into ``closed_loop``, and
+    numba compiles an inlined function again at every call site, in the shipped loop and in
+    every specialized copy of it (user plants and models).  One call site each keeps the
+    loop's compilation at half its former time (docs/benchmarks.md, test suite time)."""
+    import ast
+    from pathlib import Path
+
+    from rfpt.sim import _kernel
+
+    tree = ast.parse(Path(_kernel.__file__).read_text())
+    loop = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "closed_loop")
+    names = [n.func.id for n in ast.walk(loop)
+             if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)]
+    assert names.count("controller_step") == 1
+    assert names.count("controller_applied") == 1
