@@ -30,7 +30,7 @@ from pendulum import PendulumSimulator, pendulum_rhs_returning  # noqa: E402
 from rfpt.plants._load import load_object  # noqa: E402
 
 # loaded exactly as pendulum_rhs.toml loads it: the scenario's function, so the runs below share
-# its compiled copy of the loop instead of compiling one more (each copy costs 30-60 s cold)
+# its compiled copy of the loop instead of compiling one more (each copy: tens of seconds)
 pendulum_rhs = load_object("plant.function", f"{EXAMPLE / 'pendulum.py'}:pendulum_rhs")
 
 PENDULUM = {"m": 1.0, "l": 0.5, "b": 0.1, "g": 9.81}
@@ -79,10 +79,9 @@ def test_user_vdp_rhs_gives_the_builtin_trajectory(vdp, rhs):
     assert np.max(np.abs(got.metrics_array - ref.metrics_array)) <= 1e-12
 
 
-
 def test_a_new_process_loads_the_compiled_copy_from_the_cache(vdp):
     """A sweep process, a Dask worker or the next session loads a user plant's copy of the
-    loop from numba's disk cache instead of compiling it again (30-60 s cold): the generated
+    loop from numba's disk cache instead of compiling it again (tens of seconds): the generated
     module's name, path and text are the same in every process."""
     import os
     import subprocess
@@ -108,6 +107,7 @@ def test_a_new_process_loads_the_compiled_copy_from_the_cache(vdp):
     hits, misses, q_hex = int(out[0]), int(out[1]), out[2]
     assert (hits, misses) == (1, 0)
     assert q_hex == q.tobytes().hex()
+
 
 def test_python_plant_gives_the_compiled_trajectory(vdp):
     compiled = rfpt.Plant.from_function(vdp_in_place, x0=vdp.plant.x0, params=vdp.plant.params)
