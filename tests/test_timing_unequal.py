@@ -147,3 +147,16 @@ def test_measured_timing_tracks_no_worse_than_nominal(jitter):
         assert m["measured"].max_error <= m["nominal"].max_error
         assert m["measured"].rms_error <= m["nominal"].rms_error
         assert not np.any(res["measured"].fault)
+
+
+def test_a_plain_step_after_timed_steps_uses_the_nominal_dt():
+    """A step without ``spacing`` is rfpt_step (eq. 32 at the nominal dt), even after timed
+    steps: the last spacing is not kept (it was, while C's rfpt_step never reads one)."""
+    t, q = _jittered_samples(60, 3)
+    mixed = Controller(RFPTConfig())
+    for k in range(40):
+        mixed.step(q[k], 0.5, spacing=(t[k] - t[k - 1]) if k else 1e-3)
+    mixed.reset()
+    fresh = Controller(RFPTConfig())
+    for k in range(40, 60):
+        assert mixed.step(q[k], 0.5) == fresh.step(q[k], 0.5)

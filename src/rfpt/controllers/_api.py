@@ -133,6 +133,8 @@ class Controller:
             if self._kind != CONTROLLER_RFPT:
                 raise ConfigError("spacing", "given only to RFPT/CTC", spacing)
             self._params[P_SPACING] = number("spacing", spacing, gt=0.0)
+        elif self._kind == CONTROLLER_RFPT:
+            self._params[P_SPACING] = 0.0  # a plain step: eq. 32 at the nominal dt (C rfpt_step)
         if self._python_model is not None:
             from ..plants import _pymodel
 
