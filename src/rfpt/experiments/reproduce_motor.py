@@ -161,6 +161,12 @@ def _select(rows, **kw) -> list[dict[str, Any]]:
     return [r for r in rows if all(r[k] == v for k, v in kw.items())]
 
 
+def _study_errors(rows, variant: str, timing: dict[str, Any]) -> list[float]:
+    """Steady-state max errors of the timing study's runs of ``variant`` with ``timing``."""
+    return [r["steady_state_max_error"]
+            for r in _select(rows, group="study", variant=variant, timing=timing)]
+
+
 def _fmt(s: dict[str, float], digits: int = 4) -> str:
     if s["n"] == 1:
         return f"{s['median']:.{digits}f}"
@@ -404,8 +410,7 @@ def write_report(rows, n_seeds: int, elapsed_s: float, path: Path, duration: flo
             want = _effects_of(timing_of(level))
             cells = []
             for x in STUDY_VARIANTS:
-                sel = [r["steady_state_max_error"] for r in rows if r["group"] == "study"
-                       and r["variant"] == x and r["timing"] == want]
+                sel = _study_errors(rows, x, want)
                 cells.append(_fmt(_stats(sel)) if sel else "–")
             unit = f"{level * 1e6:g} µs" if key != "miss_probability" else f"{level:g}"
             lines.append(f"| {name} | {unit} | {cells[0]} | {cells[1]} |")
@@ -461,10 +466,8 @@ def _measured_vs_nominal(rows: list[dict[str, Any]]) -> str:
         for x in STUDY_VARIANTS:
             pair = []
             for study in (measured, nominal):
-                want = _effects_of(study[3](level))
-                sel = [r["steady_state_max_error"] for r in rows if r["group"] == "study"
-                       and r["variant"] == x and r["timing"] == want]
-                pair.append(float(np.median(sel)) if sel else float("nan"))
+                sel = _study_errors(rows, x, _effects_of(study[3](level)))
+                pair.append(_stats(sel)["median"] if sel else float("nan"))
             parts.append(f"{x} at ±{level * 1e6:g} µs {pair[0] / pair[1]:.2f}x")
     return ", ".join(parts)
 
