@@ -32,7 +32,7 @@ import numpy as np
 from .._validate import ConfigError, integer
 from ..blocks import backward_velocity, backward_velocity_unequal
 from ..controllers import Controller, CTCConfig, PIDConfig, RFPTConfig
-from ..plants import pwm_signed, rk4_step
+from ..plants import rk4_step
 from ..sim import measure, nominal, saturate
 from ..sim._loop import applied_command
 from ._golden import (
@@ -42,6 +42,8 @@ from ._golden import (
     CALL_STEP,
     CALL_TIMED,
     GoldenVectors,
+    pwm_of,
+    require_replay,
 )
 from ._header import DriveSettings, packed_parameters
 
@@ -237,22 +239,13 @@ def record_entry_points(scenario: Any, *, name: str | None = None,
     inputs = np.array([r[0] for r in rows], dtype=float)
     u = np.array([r[1] for r in rows], dtype=float)
     calls = np.array([r[4] for r in rows], dtype=float)
-    if drive is not None:
-        pwm = np.array([pwm_signed(x, float(drive.pwm_max), float(drive.polarity)) for x in u])
-    else:
-        pwm = np.zeros(u.shape[0])
     g = GoldenVectors(name=name or scenario.name, params=packed_parameters(cfg), inputs=inputs,
                       u=u, ddq_def=np.array([r[2] for r in rows], dtype=float),
                       fault=np.array([r[3] for r in rows], dtype=np.int32), drive=drive,
-                      pwm=pwm.astype(np.int32), dt=float(cfg.dt),
+                      pwm=pwm_of(u, drive), dt=float(cfg.dt),
                       meta={"scenario": scenario.name, "schedule": dataclasses.asdict(sched)},
                       calls=calls)
-    replay = replay_calls(cfg, g)
-    same = (replay == u) | (np.isnan(replay) & np.isnan(u))
-    if not np.all(same):
-        k = int(np.flatnonzero(~same)[0])
-        raise RuntimeError(f"the recorded calls do not replay the run: row {k}, "
-                           f"{replay[k]!r} != {u[k]!r}")
+    require_replay(replay_calls(cfg, g), u, "the recorded calls do not replay the run: row")
     return g
 
 

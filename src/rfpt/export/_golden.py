@@ -153,20 +153,29 @@ def record_golden(config, result, *, name: str = "run",
     u = np.array(result.u_command[rows], dtype=float)
     ctrl = Controller(config)
     replay = np.array([ctrl.step(r[0], r[3], r[4], r[5], dq=r[1], ddq=r[2]) for r in inputs])
-    same = (replay == u) | (np.isnan(replay) & np.isnan(u))
-    if not np.all(same):
-        k = int(np.flatnonzero(~same)[0])
-        raise RuntimeError(f"the per-step controller does not replay the logged run: cycle {k}, "
-                           f"{replay[k]!r} != {u[k]!r}")
-    if drive is not None:
-        pwm = np.array([pwm_signed(x, float(drive.pwm_max), float(drive.polarity)) for x in u])
-    else:
-        pwm = np.zeros(u.shape[0])
+    require_replay(replay, u, "the per-step controller does not replay the logged run: cycle")
     return GoldenVectors(name=name, params=packed_parameters(config), inputs=inputs, u=u,
                          ddq_def=np.array(result.ddq_def[rows], dtype=float),
                          fault=np.array(result.fault[rows], dtype=np.int32), drive=drive,
-                         pwm=pwm.astype(np.int32), dt=float(config.dt),
+                         pwm=pwm_of(u, drive), dt=float(config.dt),
                          meta=dict(getattr(result, "meta", {})))
+
+
+def require_replay(replay: np.ndarray, u: np.ndarray, what: str) -> None:
+    """Raise ``RuntimeError("<what> k, replay != u")`` at the first row where a replay differs
+    from the recorded outputs (bit for bit; NaN equals NaN)."""
+    same = (replay == u) | (np.isnan(replay) & np.isnan(u))
+    if not np.all(same):
+        k = int(np.flatnonzero(~same)[0])
+        raise RuntimeError(f"{what} {k}, {replay[k]!r} != {u[k]!r}")
+
+
+def pwm_of(u: np.ndarray, drive: DriveSettings | None) -> np.ndarray:
+    """The signed PWM duties of eq. 34 for the outputs ``u`` (int32; zeros without a drive)."""
+    if drive is None:
+        return np.zeros(u.shape[0], dtype=np.int32)
+    return np.array([pwm_signed(x, float(drive.pwm_max), float(drive.polarity)) for x in u]
+                    ).astype(np.int32)
 
 
 def relative_errors(expected: np.ndarray, actual: np.ndarray,
