@@ -30,11 +30,11 @@ from . import _protocol as proto
 from ._session import (
     LOCKSTEP_TIMEOUT_S,
     HostLink,
-    LinkError,
     LinkFaults,
     LinkStats,
     TargetSilent,
     link_fields,
+    run_cycles,
 )
 
 MAX_ERROR_RAD = 10.0
@@ -234,14 +234,7 @@ def run_robot_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | 
     """
     config = robot_controller_config(scenario)
     dt = float(config.dt)
-    n = int(round(scenario.duration / dt)) if cycles is None else \
-        v.integer("pil.cycles", cycles, ge=1)
-    v.number("pil.timeout", timeout, gt=0.0)
-    if abs(info.dt - dt) > (1e-6 if info.real_size == 4 else 1e-9) * dt:
-        raise LinkError(f"the target runs dt = {info.dt:g} s, the scenario dt = {dt:g} s")
-    if info.n_joints != config.n_joints:
-        raise LinkError(f"the target controls {info.n_joints} joints, the scenario's robot "
-                        f"{config.n_joints}")
+    n = run_cycles(info, dt, config.n_joints, scenario.duration, cycles, timeout, "robot")
     faults = faults or LinkFaults()
     actions = faults.schedule(n)
     rng = np.random.default_rng(faults.seed + 1)

@@ -480,6 +480,21 @@ def _metrics(log: np.ndarray, n: int, diverged_at: float, n_faults: int,
     return m
 
 
+def run_cycles(info: proto.Info, dt: float, n_joints: int, duration: float,
+               cycles: int | None, timeout: float, what: str) -> int:
+    """The number of cycles of a run (``cycles``, default ``round(duration / dt)``), after
+    checking ``timeout`` and that the target runs this ``dt`` [s] (a float target's rounded dt
+    within 1e-6) and ``n_joints`` joints (the scenario's ``what``); one-line errors."""
+    n = int(round(duration / dt)) if cycles is None else v.integer("pil.cycles", cycles, ge=1)
+    v.number("pil.timeout", timeout, gt=0.0)
+    if abs(info.dt - dt) > (1e-6 if info.real_size == 4 else 1e-9) * dt:  # float: rounded dt
+        raise LinkError(f"the target runs dt = {info.dt:g} s, the scenario dt = {dt:g} s")
+    if info.n_joints != n_joints:
+        raise LinkError(f"the target controls {info.n_joints} joints, the scenario's {what} "
+                        f"{n_joints}")
+    return n
+
+
 def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None = None,
              realtime: bool = False, timeout: float = LOCKSTEP_TIMEOUT_S,
              faults: LinkFaults | None = None, mode: str | None = None,
@@ -507,13 +522,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     from ._updates import UpdateSchedule, python_reference
 
     dt = float(scenario.controller.dt)
-    n = int(round(scenario.duration / dt)) if cycles is None else \
-        v.integer("pil.cycles", cycles, ge=1)
-    v.number("pil.timeout", timeout, gt=0.0)
-    if abs(info.dt - dt) > (1e-6 if info.real_size == 4 else 1e-9) * dt:  # float: rounded dt
-        raise LinkError(f"the target runs dt = {info.dt:g} s, the scenario dt = {dt:g} s")
-    if info.n_joints != 1:
-        raise LinkError(f"the target controls {info.n_joints} joints, the scenario's plant 1")
+    n = run_cycles(info, dt, 1, scenario.duration, cycles, timeout, "plant")
     faults = faults or LinkFaults()
     actions = faults.schedule(n)
     rng = np.random.default_rng(faults.seed + 1)
