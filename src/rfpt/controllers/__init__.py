@@ -1,7 +1,8 @@
-"""Controllers: RFPT adaptive computed torque (four feedback treatments) and baselines."""
+"""Controllers: RFPT adaptive computed torque for one axis or n joints (four feedback
+treatments, two deformation forms) and the baselines."""
 
 from ._adrc import ADRCConfig, adrc_step
-from ._api import Controller, ControllerConfig, Fault, controller_kind, register_controller
+from ._api import Controller, ControllerConfig, Fault, controller_joints, controller_kind
 from ._common import (
     DIAGNOSTIC_NAMES,
     DIVERGENCE_FAULTS,
@@ -25,13 +26,23 @@ from ._dispatch import (
     CONTROLLER_ADRC,
     CONTROLLER_PID,
     CONTROLLER_RFPT,
+    CONTROLLER_SLOTINE_LI,
     CONTROLLER_SMC,
     controller_applied,
     controller_step,
 )
 from ._guards import Guards
 from ._pid import PIDConfig, pid_step
-from ._rfpt import VARIANTS, RFPTConfig, pack_rfpt, rfpt_initial_state, rfpt_step
+from ._rfpt import rfpt_step
+from ._rfpt_config import (
+    MAX_JOINTS,
+    VARIANTS,
+    JointRFPTConfig,
+    RFPTConfig,
+    pack_rfpt,
+    rfpt_initial_state,
+)
+from ._slotine_li import JointPIDConfig, SlotineLiConfig
 from ._smc import SMCConfig, smc_step
 
 __all__ = [
@@ -39,12 +50,8 @@ __all__ = [
     "CONTROLLER_ADRC",
     "CONTROLLER_PID",
     "CONTROLLER_RFPT",
+    "CONTROLLER_SLOTINE_LI",
     "CONTROLLER_SMC",
-    "PIDConfig",
-    "SMCConfig",
-    "adrc_step",
-    "pid_step",
-    "smc_step",
     "CTCConfig",
     "Controller",
     "ControllerConfig",
@@ -62,17 +69,26 @@ __all__ = [
     "FAULT_REASONS",
     "FAULT_SATURATED",
     "FAULT_TRACKING_ERROR",
-    "MAX_SUBSTITUTED",
     "Fault",
     "Guards",
+    "JointPIDConfig",
+    "JointRFPTConfig",
+    "MAX_JOINTS",
+    "MAX_SUBSTITUTED",
     "N_DIAG",
+    "PIDConfig",
     "RFPTConfig",
+    "SMCConfig",
+    "SlotineLiConfig",
     "VARIANTS",
-    "controller_kind",
+    "adrc_step",
     "controller_applied",
+    "controller_joints",
+    "controller_kind",
     "controller_step",
     "pack_rfpt",
-    "register_controller",
+    "pid_step",
     "rfpt_initial_state",
     "rfpt_step",
+    "smc_step",
 ]

@@ -17,44 +17,52 @@ from ._dispatch import (
     CONTROLLER_ADRC,
     CONTROLLER_PID,
     CONTROLLER_RFPT,
+    CONTROLLER_SLOTINE_LI,
     CONTROLLER_SMC,
     controller_applied,
+    controller_fault,
     controller_step,
+    diagnostics_offset,
 )
 from ._pid import PIDConfig
-from ._rfpt import (
-    N_STATE,
-    P_SPACING,
-    RFPTConfig,
-    rfpt_rederive,
-    rfpt_start_from,
-)
+from ._rfpt_config import G_H_NORM, P_SPACING, SJ_SIZE, RFPTConfig, n_state
+from ._rfpt_start import rfpt_rederive, rfpt_start_from
+from ._slotine_li import JointPIDConfig, SlotineLiConfig
 from ._smc import SMCConfig
 
-ControllerConfig = RFPTConfig | CTCConfig | PIDConfig | ADRCConfig | SMCConfig
+ControllerConfig = (RFPTConfig | CTCConfig | PIDConfig | ADRCConfig | SMCConfig
+                    | JointPIDConfig | SlotineLiConfig)
 
-_KINDS: dict[type, tuple[int, int]] = {
-    RFPTConfig: (CONTROLLER_RFPT, N_STATE),
-    CTCConfig: (CONTROLLER_RFPT, N_STATE),
-    PIDConfig: (CONTROLLER_PID, _pid.N_STATE),
-    ADRCConfig: (CONTROLLER_ADRC, _adrc.N_STATE),
-    SMCConfig: (CONTROLLER_SMC, _smc.N_STATE),
-}
-"""Controller config class -> (compiled kind, state size)."""
-
-
-def register_controller(config_cls: type, kind: int, state_size: int) -> None:
-    """Make a controller config class usable by :class:`Controller` and the simulator."""
-    _KINDS[config_cls] = (kind, state_size)
+_ONE_AXIS = {PIDConfig: (CONTROLLER_PID, _pid.N_STATE), ADRCConfig: (CONTROLLER_ADRC,
+             _adrc.N_STATE), SMCConfig: (CONTROLLER_SMC, _smc.N_STATE)}
 
 
 def controller_kind(config: object) -> tuple[int, int]:
     """(compiled kind, state size) of a controller config."""
-    try:
-        return _KINDS[type(config)]
-    except KeyError:
-        raise TypeError(f"unknown controller config type {type(config).__name__}; known: "
-                        f"{sorted(c.__name__ for c in _KINDS)}") from None
+    if isinstance(config, RFPTConfig | CTCConfig):
+        return CONTROLLER_RFPT, n_state(config.n_joints)
+    if type(config) in _ONE_AXIS:
+        return _ONE_AXIS[type(config)]
+    if isinstance(config, JointPIDConfig):
+        return CONTROLLER_PID, config.n_joints * _pid.N_STATE
+    if isinstance(config, SlotineLiConfig):
+        return CONTROLLER_SLOTINE_LI, config.state_size()
+    known = sorted(c.__name__ for c in (RFPTConfig, CTCConfig, PIDConfig, ADRCConfig,
+                                         SMCConfig, JointPIDConfig, SlotineLiConfig))
+    raise TypeError(f"unknown controller config type {type(config).__name__}; known: {known}")
+
+
+def controller_joints(config: object) -> int:
+    """Number of joints a controller config drives."""
+    return int(getattr(config, "n_joints", 1) or 1)
+
+
+def model_argument(config: object) -> Any:
+    """The compiled cycle's model argument for a controller config (a user's compiled model,
+    or the placeholder)."""
+    from ..plants._model import model_function
+
+    return model_function(getattr(config, "model", None))
 
 
 class Fault(NamedTuple):
@@ -68,8 +76,18 @@ class Controller:
     """A controller for a real-time loop: ``u = ctrl.step(q, q_nom, dq_nom, ddq_nom)``.
 
     The same compiled step function runs here and in :func:`rfpt.simulate`.  Call
-    :meth:`step` once per control period with the sampled position and the nominal trajectory
-    sample; :meth:`reset` returns to the initial state.
+    :meth:`step` once per control period with the sampled position(s) and the nominal
+    trajectory sample; :meth:`reset` returns to the initial state.  One axis takes and returns
+    numbers; ``n`` joints take and return vectors of ``n``.
+
+    Parameters
+    ----------
+    config : RFPTConfig, CTCConfig or a baseline config
+        The controller.
+    model : object, optional
+        A robot model with ``inverse_dynamics(q, dq, ddq) -> tau`` (e.g.
+        ``rfpt.robots.PinocchioModel``) for a config whose ``model`` is ``"none"``: the same as
+        giving it as the config's model.
 
     Examples
     --------
@@ -78,45 +96,61 @@ class Controller:
     >>> u = ctrl.step(0.0, 0.0, 0.0, 0.0)
     """
 
-    def __init__(self, config: ControllerConfig) -> None:
+    def __init__(self, config: ControllerConfig, model: object | None = None) -> None:
+        if model is not None:
+            if not isinstance(config, RFPTConfig | CTCConfig) or not (
+                    isinstance(config.model, str) and config.model in ("none", "external")):
+                raise ConfigError("model", "given only with a config whose model is 'none'",
+                                  type(model).__name__)
+            config = dataclasses.replace(config, model=model)
         self.config = config
         self._kind, self._size = controller_kind(config)
+        self.n = controller_joints(config)
         self._params = config.pack()
         self._state = np.zeros(self._size)
-        self._step = controller_step
-        self._applied = controller_applied
-        self._start_from = rfpt_start_from
-        self._python_model = None
-        model = getattr(config, "model", None)
-        impl = getattr(model, "impl", None) if not isinstance(model, str) else None
-        if impl is not None:  # a user approximate model: its specialized step
-            from ..sim._specialize import model_controller, model_dispatch, model_in_python
+        self._model_fn = model_argument(config)
+        n = self.n
+        self._in = np.zeros((6, n))
+        self._u = np.zeros(n)
 
-            dispatch = model_dispatch(impl)
-            self._step = dispatch.controller_step
-            self._applied = dispatch.controller_applied
-            if self._kind == CONTROLLER_RFPT:
-                self._start_from = model_controller(impl, "_rfpt").rfpt_start_from
-            self._python_model = impl if model_in_python(impl) else None
+    @property
+    def n_joints(self) -> int:
+        """Number of joints (1: one axis)."""
+        return self.n
 
     def reset(self) -> None:
         """Forget every past sample: the next :meth:`step` starts like the first one."""
         self._state[:] = 0.0
 
-    def step(self, q: float, q_nominal: float, dq_nominal: float = 0.0,
-             ddq_nominal: float = 0.0, *, dq: float = math.nan, ddq: float = math.nan,
-             spacing: float | None = None) -> float:
-        """Run one control cycle and return the control input (force, torque or PWM command).
+    def _vector(self, name: str, value: object, row: int, broadcast: bool = False) -> None:
+        if np.ndim(value) == 0 and (self.n == 1 or broadcast):
+            self._in[row, :] = value
+            return
+        a = np.asarray(value, dtype=float)
+        if a.shape != (self.n,) and not (self.n == 1 and a.shape == (1,)):
+            what = "a number" if self.n == 1 else f"a vector of {self.n} joint values"
+            raise ConfigError(name, what, value)
+        self._in[row, :] = a.reshape(self.n)
+
+    def _output(self, u: np.ndarray) -> float | np.ndarray:
+        return float(u[0]) if self.n == 1 else u.copy()
+
+    def step(self, q: Any, q_nominal: Any, dq_nominal: Any = 0.0, ddq_nominal: Any = 0.0, *,
+             dq: Any = math.nan, ddq: Any = math.nan,
+             spacing: float | None = None) -> float | np.ndarray:
+        """Run one control cycle and return the control input(s) (force, torque or PWM
+        command; a number for one axis, a vector of ``n`` for ``n`` joints).
 
         Parameters
         ----------
-        q : float
-            Sampled position at this instant.
-        q_nominal, dq_nominal, ddq_nominal : float
+        q : float or array_like
+            Sampled position(s) at this instant.
+        q_nominal, dq_nominal, ddq_nominal : float or array_like
             Nominal trajectory and derivatives at this instant.
-        dq, ddq : float, optional
+        dq, ddq : float or array_like, optional
             Measured velocity and acceleration, read only by configs with
-            ``derivatives = "measured"``.
+            ``derivatives = "measured"``.  A number given for ``n`` joints (also for the
+            nominal velocity and acceleration) applies to every joint.
         spacing : float, optional
             RFPT/CTC: the measured time since the previous sample [s] (a clock read at each
             control instant).  Given on every call, eq. 32a is evaluated on the unequally
@@ -135,30 +169,31 @@ class Controller:
             self._params[P_SPACING] = number("spacing", spacing, gt=0.0)
         elif self._kind == CONTROLLER_RFPT:
             self._params[P_SPACING] = 0.0  # a plain step: eq. 32 at the nominal dt (C rfpt_step)
-        if self._python_model is not None:
-            from ..plants import _pymodel
+        for row, (name, v) in enumerate((("q", q), ("dq", dq), ("ddq", ddq),
+                                         ("q_nominal", q_nominal), ("dq_nominal", dq_nominal),
+                                         ("ddq_nominal", ddq_nominal))):
+            self._vector(name, v, row, broadcast=row in (1, 2, 4, 5))
+        i = self._in
+        controller_step(self._kind, self._params, self._state, i[0], i[1], i[2], i[3], i[4],
+                        i[5], self._u, self._model_fn)
+        return self._output(self._u)
 
-            _pymodel.activate(self._python_model)
-        return self._step(self._kind, self._params, self._state, float(q), float(dq),
-                          float(ddq), float(q_nominal), float(dq_nominal), float(ddq_nominal))
+    def applied(self, u_applied: Any) -> None:
+        """Tell the controller the input(s) its actuators applied after the latest
+        :meth:`step`.
 
-    def applied(self, u_applied: float) -> None:
-        """Tell the controller the input its actuator applied after the latest :meth:`step`.
-
-        A real system reads it back from its actuator (the clipped command, or what a faulty
+        A real system reads them back from its actuator (the clipped command, or what a faulty
         drive delivers).  RFPT with ``anti_windup = True`` then starts the next deformation
-        from the acceleration the approximate model maps ``u_applied`` to (saturation-aware
+        from the accelerations the approximate model maps ``u_applied`` to (saturation-aware
         deformation, docs/guards.md); otherwise, and for the baselines, nothing changes.
         """
-        if self._python_model is not None:
-            from ..plants import _pymodel
+        self._vector("u_applied", u_applied, 0)
+        controller_applied(self._kind, self._params, self._state, self._in[0].copy(),
+                           self._model_fn)
 
-            _pymodel.activate(self._python_model)
-        self._applied(self._kind, self._params, self._state, float(u_applied))
-
-    def start_from(self, u_now: float, q: float, dq: float, q_nominal: float,
-                   dq_nominal: float = 0.0, ddq_nominal: float = 0.0, *,
-                   ddq: float | None = None, u_prev: float | None = None) -> float:
+    def start_from(self, u_now: Any, q: Any, dq: Any, q_nominal: Any, dq_nominal: Any = 0.0,
+                   ddq_nominal: Any = 0.0, *, ddq: Any = None,
+                   u_prev: Any = None) -> float | np.ndarray:
         """Take over mid-motion from another controller without a jump (bumpless start).
 
         Call it at the switch instant instead of :meth:`step`, with the other controller's
@@ -173,39 +208,39 @@ class Controller:
         makes the desired acceleration the one at which eq. 15 moves ``q_def`` on at the rate
         the outputs ``u_prev``, ``u_now`` show (without ``u_prev``: the fixed point, the
         desired acceleration equal to the realized one; docs/guards.md, "Bumpless start").
-        Returns ``u_now``.
+        Numbers for one axis, vectors for ``n`` joints.  Returns ``u_now``.
 
         Raises
         ------
         ValueError
-            A non-finite argument; a controller other than RFPT/CTC; a user model whose
-            inverse does not reach ``u_now`` (the state is then left not started).
+            A non-finite argument; a controller other than RFPT/CTC; a model whose inverse
+            does not reach ``u_now`` (the state is then left not started).
         """
         if self._kind != CONTROLLER_RFPT:
             raise ConfigError("controller", "an RFPT or CTC config for start_from",
                               type(self.config).__name__)
+        n = self.n
         args = {"u_now": u_now, "q": q, "dq": dq, "q_nominal": q_nominal,
-                "dq_nominal": dq_nominal, "ddq_nominal": ddq_nominal}
-        if ddq is not None:
-            args["ddq"] = ddq
-        if u_prev is not None:
-            args["u_prev"] = u_prev
+                "dq_nominal": dq_nominal, "ddq_nominal": ddq_nominal, "ddq": ddq,
+                "u_prev": u_prev}
+        vec = {}
         for name, v in args.items():
-            number(name, v)
-        if self._python_model is not None:
-            from ..plants import _pymodel
-
-            _pymodel.activate(self._python_model)
-        out = self._start_from(self._params, self._state, float(u_now), float(q), float(dq),
-                               math.nan if ddq is None else float(ddq), float(q_nominal),
-                               float(dq_nominal), float(ddq_nominal),
-                               math.nan if u_prev is None else float(u_prev))
-        if not math.isfinite(out):
+            if v is None:
+                vec[name] = np.full(n, np.nan)
+                continue
+            self._vector(name, v, 0)
+            for j, x in enumerate(self._in[0]):
+                number(name if n == 1 else f"{name}[{j}]", float(x))
+            vec[name] = self._in[0].copy()
+        ok = rfpt_start_from(self._params, self._state, vec["u_now"], vec["q"], vec["dq"],
+                             vec["ddq"], vec["q_nominal"], vec["dq_nominal"],
+                             vec["ddq_nominal"], vec["u_prev"], self._model_fn)
+        if not ok:
             raise ConfigError("u_now", "an input the approximate model reaches (its inverse, "
                               f"solved for the acceleration, did not converge to it; "
                               f"controller.model {getattr(self.config.model, 'name', '')!r})",
                               u_now)
-        return out
+        return self._output(vec["u_now"])
 
     def update(self, **changes: Any) -> None:
         """Change parameters at run time without a jump in the output.
@@ -215,7 +250,8 @@ class Controller:
         The state is kept: RFPT re-derives its coefficients and carries the compartments over
         (their outputs unchanged) and the error integral absorbs a change of the prescription
         gains (order >= 3), so the next output continues from the last one; the baselines keep
-        their state as it is.  ``variant`` and ``model`` cannot change at run time.
+        their state as it is.  ``variant``, ``model`` and ``n_joints`` cannot change at run
+        time.
 
         Raises
         ------
@@ -228,7 +264,7 @@ class Controller:
             if name not in fields:
                 raise ConfigError(name, f"a field of {type(self.config).__name__}",
                                   changes[name])
-            if name in ("variant", "model"):
+            if name in ("variant", "model", "n_joints"):
                 raise ConfigError(name, "unchanged at run time (build a new Controller)",
                                   changes[name])
         new = dataclasses.replace(self.config, **changes)
@@ -241,16 +277,33 @@ class Controller:
     @property
     def fault(self) -> Fault | None:
         """The fault of the latest cycle, or ``None`` when it was healthy."""
-        code = int(self._state[N_DIAG - 1])
+        code = controller_fault(self._kind, self._params, self._state, self.n)
         if code == FAULT_NONE:
             return None
         return Fault(code, FAULT_REASONS.get(code, f"fault code {code}"))
 
     @property
-    def diagnostics(self) -> dict[str, float]:
-        """Internal signals of the latest cycle (desired and deformed accelerations, ...)."""
-        return {name: float(v) for name, v in zip(DIAGNOSTIC_NAMES, self._state[:N_DIAG],
-                                                    strict=True)}
+    def joint_diagnostics(self) -> dict[str, np.ndarray]:
+        """Per-joint signals of the latest cycle (``q_used``, ``ddq_des``, ``ddq_def``, ...),
+        each a vector of ``n``."""
+        idx = np.array([diagnostics_offset(self._kind, j) for j in range(self.n)])
+        return {name: self._state[idx + i].copy() for i, name in enumerate(DIAGNOSTIC_NAMES)}
+
+    @property
+    def diagnostics(self) -> dict[str, Any]:
+        """Internal signals of the latest cycle (desired and deformed accelerations, ...):
+        numbers for one axis, vectors for ``n`` joints."""
+        if self.n == 1:
+            return {name: float(v) for name, v in zip(DIAGNOSTIC_NAMES, self._state[:N_DIAG],
+                                                        strict=True)}
+        return self.joint_diagnostics
+
+    @property
+    def h_norm(self) -> float:
+        """``|h|`` of the latest projection-form deformation (RFPT)."""
+        if self._kind != CONTROLLER_RFPT:
+            return math.nan
+        return float(self._state[self.n * SJ_SIZE + G_H_NORM])
 
     @property
     def state(self) -> np.ndarray:

@@ -7,13 +7,14 @@ deformation switched off, so it shares every block (and the compiled step) with 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 
-from ..plants._model import Model
-from ._rfpt import P_ADAPTIVE, RFPTConfig, pack_rfpt
+from ..plants._arm2 import Arm2Parameters
+from ._rfpt_config import RFPTConfig, pack_rfpt
 
 
 @dataclass(frozen=True)
@@ -22,40 +23,45 @@ class CTCConfig:
 
     Attributes
     ----------
-    lambda_ : float
-        Prescription parameter Lambda [1/s] (eq. 14).
+    lambda_ : float or sequence of float
+        Prescription parameter Lambda [1/s] (eq. 14), one for all joints or one each.
     order : int
         Prescription order (eq. 7).
     dt : float
         Control period [s].
     derivatives : {"backward_difference", "measured"}
         Velocity/acceleration source (eq. 32 or given).
-    model : {"van_der_pol", "affine"} or Model
-        The approximate inverse model Psi~ (eq. 31 inverted, or eq. 33), or a user's
-        (:meth:`rfpt.Model.from_function`), as in :class:`~rfpt.controllers.RFPTConfig`.
-    model_params : dict
-        Its parameters: ``k, a, b1, b2, m`` or ``a_m, b_m`` (not used with a ``Model``,
-        which carries its own).
+    model : str, Arm2Parameters, Model or robot model
+        The approximate inverse model Psi~, as in ``RFPTConfig``.
+    model_params : dict or sequence of dict
+        Parameters of a built-in one-axis model: ``k, a, b1, b2, m`` or ``a_m, b_m``.
+    arm : Arm2Parameters
+        ``model = "arm2"``: the arm model's parameters.
+    n_joints : int or None
+        Number of joints (``None``: as ``RFPTConfig`` infers it).
     """
 
-    lambda_: float = 16.0
+    lambda_: float | Sequence[float] = 16.0
     order: int = 3
     dt: float = 1.0e-3
     derivatives: Literal["backward_difference", "measured"] = "backward_difference"
-    model: Literal["van_der_pol", "affine"] | Model = "van_der_pol"
-    model_params: dict = field(default_factory=lambda: {"k": 100.0, "a": 1.0, "b1": 1.0,
-                                                         "b2": 2.0, "m": 1.0})
+    model: Any = "van_der_pol"
+    model_params: Any = field(default_factory=lambda: {"k": 100.0, "a": 1.0, "b1": 1.0,
+                                                        "b2": 2.0, "m": 1.0})
+    arm: Arm2Parameters = field(default_factory=Arm2Parameters.approximate)
+    n_joints: int | None = None
 
     def __post_init__(self) -> None:
-        self._as_rfpt()  # the same validation
+        object.__setattr__(self, "n_joints", self.as_rfpt().n_joints)  # the same validation
 
-    def _as_rfpt(self) -> RFPTConfig:
+    def as_rfpt(self) -> RFPTConfig:
+        """The RFPT configuration this is: ``exact_delay`` with the deformation off."""
+        params = self.model_params
         return RFPTConfig(variant="exact_delay", lambda_=self.lambda_, order=self.order,
                           dt=self.dt, derivatives=self.derivatives, model=self.model,
-                          model_params=dict(self.model_params))
+                          model_params=dict(params) if isinstance(params, dict) else params,
+                          arm=self.arm, n_joints=self.n_joints, adaptive=False)
 
     def pack(self) -> np.ndarray:
         """The flat parameter array (RFPT layout, adaptation off)."""
-        p = pack_rfpt(self._as_rfpt())
-        p[P_ADAPTIVE] = 0.0
-        return p
+        return pack_rfpt(self.as_rfpt())

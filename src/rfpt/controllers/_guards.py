@@ -42,55 +42,77 @@ trips changes nothing: a healthy run is bit-identical with guards on and off.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+
+import numpy as np
 
 from numba import njit
 
 from .._layout import Layout
-from .._validate import integer, number
+from .._validate import ConfigError, integer, number
 
 INT32_MAX = 2**31 - 1
 """Largest cycle count a guard takes (an ``int32_t`` in the firmware)."""
+
+
+JOINT_BOUNDS = ("max_jump", "max_deformation", "max_error", "u_limit")
+"""Guard bounds that may differ per joint (a number for all joints, or one per joint)."""
+
+
+def _bound_values(name: str, value: object) -> list[float]:
+    if isinstance(value, Sequence | np.ndarray) and not isinstance(value, str):
+        values = list(value)
+        if not values:
+            raise ConfigError(f"guards.{name}", "a number or one number per joint", value)
+        return [number(f"guards.{name}[{i}]", v, gt=0.0, finite=False)
+                for i, v in enumerate(values)]
+    return [number(f"guards.{name}", value, gt=0.0, finite=False)]  # inf: off
 
 
 @dataclass(frozen=True)
 class Guards:
     """Thresholds of the runtime guards (see the module docstring); ``inf`` switches one off.
 
+    The bounds of ``JOINT_BOUNDS`` apply to every joint (a number) or joint by joint (a
+    sequence of one number per joint); a divergence fault on any joint switches the whole
+    controller to computed torque.
+
     Attributes
     ----------
-    max_jump : float
+    max_jump : float or sequence of float
         Largest plausible distance of a sample from the linear extrapolation of the last two
         [m or rad].
-    max_deformation : float
+    max_deformation : float or sequence of float
         Largest plausible ``|q_def - q_des|`` [acceleration units].
     growth_floor : float
-        ``|q_def - q_des|`` above which sustained growth counts as divergence.
+        ``max_j |q_def_j - q_des_j|`` above which sustained growth counts as divergence.
     growth_cycles : int
         Consecutive cycles of growth above ``growth_floor`` that trip the guard.
-    max_error : float
+    max_error : float or sequence of float
         Largest plausible tracking error ``|q_N - q|`` as the controller sees it.
-    u_limit : float
+    u_limit : float or sequence of float
         Output magnitude counted as saturated (e.g. the actuator limit).
     max_saturated_cycles : int
-        Consecutive saturated cycles tolerated.
+        Consecutive saturated cycles tolerated (a cycle is saturated when any joint is).
     rearm_cycles : int
         Cycles in the fallback after which the adaptation switches itself back on (the pair's
         filters are kept current meanwhile); 0: stay in the fallback until ``reset()``.
     """
 
-    max_jump: float = math.inf
-    max_deformation: float = math.inf
+    max_jump: float | Sequence[float] = math.inf
+    max_deformation: float | Sequence[float] = math.inf
     growth_floor: float = math.inf
     growth_cycles: int = 3
-    max_error: float = math.inf
-    u_limit: float = math.inf
+    max_error: float | Sequence[float] = math.inf
+    u_limit: float | Sequence[float] = math.inf
     max_saturated_cycles: int = 100
     rearm_cycles: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("max_jump", "max_deformation", "growth_floor", "max_error", "u_limit"):
-            number(f"guards.{name}", getattr(self, name), gt=0.0, finite=False)  # inf: off
+        for name in JOINT_BOUNDS:
+            _bound_values(name, getattr(self, name))
+        number("guards.growth_floor", self.growth_floor, gt=0.0, finite=False)
         for name in ("growth_cycles", "max_saturated_cycles"):
             integer(f"guards.{name}", getattr(self, name), ge=1, le=INT32_MAX)
         integer("guards.rearm_cycles", self.rearm_cycles, ge=0, le=INT32_MAX)
@@ -98,20 +120,56 @@ class Guards:
     @property
     def active(self) -> bool:
         """Whether any guard is switched on."""
-        return any(math.isfinite(getattr(self, n)) for n in (
-            "max_jump", "max_deformation", "growth_floor", "max_error", "u_limit"))
+        return math.isfinite(self.growth_floor) or any(
+            math.isfinite(v) for name in JOINT_BOUNDS
+            for v in _bound_values(name, getattr(self, name)))
+
+    def check_joints(self, n: int) -> None:
+        """Every per-joint bound gives one number or ``n`` numbers (one per joint)."""
+        for name in JOINT_BOUNDS:
+            values = _bound_values(name, getattr(self, name))
+            if len(values) not in (1, n):
+                raise ConfigError(f"guards.{name}", f"a number or {n} numbers (one per "
+                                  "joint)", getattr(self, name))
+
+    def joint_bound(self, name: str, j: int) -> float:
+        """Joint ``j``'s value of the bound ``name`` (one of ``JOINT_BOUNDS``)."""
+        values = _bound_values(name, getattr(self, name))
+        return values[0] if len(values) == 1 else values[j]
+
+    def pack_global(self) -> list[float]:
+        """The guard entries of the controller's global parameters (layout ``GG_*``)."""
+        return [float(getattr(self, name)) for name in GLOBAL_GUARDS.fields]
+
+    def pack_joint(self, j: int, n: int) -> list[float]:
+        """Joint ``j``'s guard bounds (layout ``JG_*``) of ``n`` joints."""
+        self.check_joints(n)
+        return [self.joint_bound(name, j) for name in JOINT_GUARDS.fields]
 
     def pack(self) -> list[float]:
-        """The guard entries of the controller's parameter array (layout ``G_*``)."""
-        return [float(getattr(self, name)) for name in GUARD_FIELDS.fields]
+        """All eight guards of one axis in ``GUARD_FIELDS`` order (the baselines' and the
+        firmware's one-axis view)."""
+        return [float(self.joint_bound(name, 0)) if name in JOINT_BOUNDS
+                else float(getattr(self, name)) for name in GUARD_FIELDS.fields]
 
 
+GLOBAL_GUARDS = Layout(("growth_floor", 1), ("growth_cycles", 1), ("max_saturated_cycles", 1),
+                       ("rearm_cycles", 1))
+"""Guards over all joints, relative to the controller's global guard offset
+(``rfpt_guards_t`` of rfpt.h)."""
+GG_GROWTH_FLOOR, GG_GROWTH_CYCLES, GG_MAX_SATURATED, GG_REARM_CYCLES = GLOBAL_GUARDS.offsets(
+    *GLOBAL_GUARDS.fields)
+JOINT_GUARDS = Layout(("max_jump", 1), ("max_deformation", 1), ("max_error", 1),
+                      ("u_limit", 1))
+"""A joint's guard bounds, relative to its guard offset (``rfpt_joint_guards_t``)."""
+JG_MAX_JUMP, JG_MAX_DEFORMATION, JG_MAX_ERROR, JG_U_LIMIT = JOINT_GUARDS.offsets(
+    *JOINT_GUARDS.fields)
 GUARD_FIELDS = Layout(
     ("max_jump", 1), ("max_deformation", 1), ("growth_floor", 1), ("growth_cycles", 1),
     ("max_error", 1), ("u_limit", 1), ("max_saturated_cycles", 1), ("rearm_cycles", 1),
 )
-"""Packed guards, relative to the controller's guard offset (``rfpt_guards_t`` of rfpt.h has
-this field order); the names are the :class:`Guards` attributes."""
+"""The eight guards of one axis in one list (:meth:`Guards.pack`; the names are the
+:class:`Guards` attributes)."""
 (G_MAX_JUMP, G_MAX_DEFORMATION, G_GROWTH_FLOOR, G_GROWTH_CYCLES, G_MAX_ERROR, G_U_LIMIT,
  G_MAX_SATURATED, G_REARM_CYCLES) = GUARD_FIELDS.offsets(*GUARD_FIELDS.fields)
 N_GUARDS = GUARD_FIELDS.size
@@ -148,6 +206,13 @@ def tracking_error_trips(e: float, max_error: float, hold: float) -> bool:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def saturation_count(u: float, u_limit: float, count: float) -> float:
-    """Consecutive cycles with ``|u| >= u_limit``."""
-    return count + 1.0 if abs(u) >= u_limit else 0.0
+def is_saturated(u: float, u_limit: float) -> bool:
+    """The output counts as saturated: ``|u| >= u_limit`` (never for a NaN ``u``)."""
+    return abs(u) >= u_limit
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def saturation_count(saturated: bool, count: float) -> float:
+    """Consecutive saturated cycles (a cycle is saturated when any joint's output is,
+    :func:`is_saturated`)."""
+    return count + 1.0 if saturated else 0.0

@@ -35,8 +35,7 @@ from numba import njit
 
 from .._validate import choice, number
 from ..blocks import compartment_chain_step, discretize_compartments
-from ..plants._dispatch import inverse_model  # rfpt:model-hook
-from ..plants._model import Model, pack_model
+from ..plants._model import Model
 from ._common import (
     D_DDQ_DEF,
     D_DDQ_DEF_USED,
@@ -56,14 +55,16 @@ from ._common import (
     estimate_derivatives,
     push_position,
 )
-from ._rfpt import MAX_MODEL_PARAMS, MODEL_PARAMETERS, MODELS, check_model
+from ._models import one_axis_input, pack_one_axis_model
+from ._rfpt_config import MAX_MODEL_PARAMS, check_model
 
 SWITCHING = {"boundary_layer": 0, "super_twisting": 1}
 
 # --- parameter layout ------------------------------------------------------------------------
 (P_LAMBDA, P_K, P_PHI, P_K1, P_K2, P_SWITCHING, P_DT, P_UMIN, P_UMAX, P_DERIVATIVES,
- P_FILTER, P_FILTER_PHI, P_FILTER_GAMMA, P_FILTER_INV_TAU, P_MODEL_KIND) = range(15)
-P_MODEL = 15  # MAX_MODEL_PARAMS entries
+ P_FILTER, P_FILTER_PHI, P_FILTER_GAMMA, P_FILTER_INV_TAU, P_MODEL_KIND, P_MODEL_SIZE,
+ P_MODEL_REF) = range(17)
+P_MODEL = 17  # MAX_MODEL_PARAMS entries
 N_PARAMS = P_MODEL + MAX_MODEL_PARAMS
 
 # --- state layout (after the diagnostics block) ----------------------------------------------
@@ -73,7 +74,8 @@ S_FILTER = S_HIST + HISTORY  # 1 entry: the velocity low-pass
 S_W = S_FILTER + 1  # super-twisting integral term
 S_SIGMA = S_W + 1  # latest sliding variable
 S_U_LAST = S_SIGMA + 1
-N_STATE = S_U_LAST + 1
+S_SCRATCH = S_U_LAST + 1  # 4 entries: a user model's call vectors
+N_STATE = S_SCRATCH + 4
 
 
 @dataclass(frozen=True)
@@ -152,14 +154,14 @@ class SMCConfig:
             p[P_FILTER] = 1.0
             p[P_FILTER_PHI], p[P_FILTER_GAMMA] = c.phi[0, 0], c.gamma[0]
             p[P_FILTER_INV_TAU] = 1.0 / self.velocity_filter_tau
-        pack_model(p, P_MODEL_KIND, P_MODEL, self.model, self.model_params, MODELS,
-                   MODEL_PARAMETERS)
+        pack_one_axis_model(p, P_MODEL_KIND, P_MODEL_SIZE, P_MODEL, self.model,
+                            self.model_params)
         return p
 
 
 @njit(cache=True, error_model="numpy")
 def smc_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_meas: float,
-             q_nom: float, dq_nom: float, ddq_nom: float) -> float:
+             q_nom: float, dq_nom: float, ddq_nom: float, model_fn) -> float:
     """One sliding-mode cycle (module docstring); returns the limited output."""
     source = int(p[P_DERIVATIVES])
     if not math.isfinite(q_meas) or (source == 1 and not math.isfinite(dq_meas)):
@@ -191,8 +193,8 @@ def smc_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_me
         s[S_W] += h * p[P_K2] * sgn
         v = p[P_K1] * math.sqrt(abs(sigma)) * sgn + s[S_W]
     a = ddq_nom + lam * de + v
-    u = inverse_model(int(p[P_MODEL_KIND]), p[P_MODEL:P_MODEL + MAX_MODEL_PARAMS], a, dq,
-                      q_meas)
+    u = one_axis_input(p, P_MODEL_KIND, P_MODEL_SIZE, P_MODEL, P_MODEL_REF, a, dq, q_meas,
+                       s[S_SCRATCH:S_SCRATCH + 4], model_fn)
     u = min(max(u, p[P_UMIN]), p[P_UMAX])
     s[S_SIGMA] = sigma
     s[S_U_LAST] = u

@@ -67,7 +67,7 @@ class RobotHostPlant:
     (module docstring): :meth:`sample` at each control instant, :meth:`step` over a period."""
 
     def __init__(self, scenario, config, n_cycles: int) -> None:
-        from ..robots._arm2 import Arm2Parameters, arm2_rk4
+        from ..plants._arm2 import Arm2Parameters, arm2_rk4
         from ..robots._loop import _noise, _sensor
         from ..sim._loop import SENSOR_QUANTUM, measure
 

@@ -16,7 +16,7 @@ from ._dispatch import plant_derivative as plant_derivative
 from ._dispatch import rk4_step as rk4_step
 from ._dispatch import rk4_steps as rk4_steps
 from ._drive import PWM_MAX, pwm_duty, pwm_signed
-from ._model import MODEL_USER_COMPILED, MODEL_USER_PYTHON, Model
+from ._model import Model
 from ._motor import (
     FIT0185,
     KG_CM,
@@ -49,8 +49,6 @@ __all__ = [
     "FORM_RETURNING",
     "KG_CM",
     "MODEL_AFFINE",
-    "MODEL_USER_COMPILED",
-    "MODEL_USER_PYTHON",
     "MODEL_VAN_DER_POL",
     "PAPER_APPROXIMATE",
     "PAPER_EXACT",

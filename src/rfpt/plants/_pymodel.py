@@ -1,51 +1,87 @@
-"""The model hook of the controller step for an approximate model that runs in Python.
+"""Approximate models that run in Python, called from the compiled controller cycle.
 
-A :class:`rfpt.plants._model.PythonInverse` is called from the compiled controller step in
-numba object mode; the built-in models keep their compiled code.  :func:`activate` names the
-model of the run (or the per-step controller) about to step: one at a time per process.
+A model numba cannot compile (a :class:`rfpt.Model` of a Python function, or a robot model
+object with ``inverse_dynamics(q, dq, ddq)`` such as Pinocchio's) is registered here under an
+integer key, which the controller's packed parameters carry (``model_ref``); the compiled cycle
+calls :func:`python_model_call` with that key, which runs the model in numba object mode.  The
+entry lives as long as its owner (the controller or the run that registered it), so several
+controllers with Python models can step in one process at once.
 """
 
 from __future__ import annotations
 
+import itertools
+import weakref
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 from numba import njit, objmode
 
-from ._dispatch import inverse_model_at as _builtin_inverse_model_at
-from ._model import MODEL_USER_PYTHON
+from .._pointers import array_address, array_at
 
-_ACTIVE: list[Any] = [None]
+Adapter = Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
+"""``f(p, ddq, dq, q, u)``: writes the model's inputs for the accelerations ``ddq`` into
+``u``."""
+
+_REGISTRY: dict[int, Adapter] = {}
+_KEYS = itertools.count(1)
 
 
-def activate(impl: Any) -> None:
-    """Make ``impl`` the model the object-mode hook calls."""
-    _ACTIVE[0] = impl
+_KEY_OF: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def _call(p: np.ndarray, ddq: float, dq: float, q: float) -> float:
-    impl = _ACTIVE[0]
-    return float(impl.func(ddq, dq, q, p[:impl.n_params]))
+def register(adapter: Adapter, owner: object | None = None) -> int:
+    """Register a model adapter; returns its key (dropped when ``owner`` is collected)."""
+    key = next(_KEYS)
+    _REGISTRY[key] = adapter
+    if owner is not None:
+        weakref.finalize(owner, _REGISTRY.pop, key, None)
+    return key
+
+
+def key_of(model: Any) -> int:
+    """The registry key of a Python model object (registered at its first use; one key per
+    object for as long as it lives)."""
+    key = _KEY_OF.get(model)
+    if key is None:
+        key = register(adapter_of(model), model)
+        _KEY_OF[model] = key
+    return key
+
+
+def adapter_of(model: Any) -> Adapter:
+    """The registry adapter of a model: a :class:`rfpt.Model` of a Python function, or an
+    object with ``inverse_dynamics(q, dq, ddq) -> tau``."""
+    impl = getattr(model, "impl", None)
+    if impl is not None:
+        return impl.vector_call
+    inverse = model.inverse_dynamics
+
+    def call(p: np.ndarray, ddq: np.ndarray, dq: np.ndarray, q: np.ndarray,
+             u: np.ndarray) -> None:
+        u[:] = np.asarray(inverse(q, dq, ddq), dtype=float)
+
+    return call
+
+
+def _call(key: int, p: int, n_p: int, ddq: int, dq: int, q: int, u: int, n: int) -> None:
+    adapter = _REGISTRY.get(key)
+    out = array_at(u, n)
+    if adapter is None:
+        out[:] = np.nan  # an unknown key (a state from another process): no model, no output
+        return
+    adapter(array_at(p, n_p), array_at(ddq, n).copy(), array_at(dq, n).copy(),
+            array_at(q, n).copy(), out)
 
 
 @njit(cache=True, error_model="numpy")
-def _python_inverse(p: np.ndarray, i0: int, ddq: float, dq: float, q: float) -> float:
-    with objmode(u="float64"):
-        u = _call(p[i0:], ddq, dq, q)
-    return u
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def inverse_model_at(kind: int, p: np.ndarray, i0: int, ddq: float, dq: float,
-                     q: float) -> float:
-    """Control input of the approximate model (Psi~, eq. 2a/3b) for ``ddq``: the active
-    Python model, else a built-in one; parameters ``p[i0:]``."""
-    if kind == MODEL_USER_PYTHON:
-        return _python_inverse(p, i0, ddq, dq, q)
-    return _builtin_inverse_model_at(kind, p, i0, ddq, dq, q)
-
-
-@njit(cache=True, error_model="numpy")
-def inverse_model(kind: int, p: np.ndarray, ddq: float, dq: float, q: float) -> float:
-    """Control input of the approximate model for ``ddq`` (:func:`inverse_model_at`)."""
-    return inverse_model_at(kind, p, 0, ddq, dq, q)
+def python_model_call(key: int, p: np.ndarray, ddq: np.ndarray, dq: np.ndarray,
+                      q: np.ndarray, u: np.ndarray) -> None:
+    """``u = Psi~(ddq, dq, q)`` of the Python model registered under ``key`` (object mode;
+    the arrays by address, :mod:`rfpt._pointers`)."""
+    ap, addq, adq, aq, au = array_address(p), array_address(ddq), array_address(dq), \
+        array_address(q), array_address(u)
+    n_p, n = p.shape[0], u.shape[0]
+    with objmode():
+        _call(key, ap, n_p, addq, adq, aq, au, n)

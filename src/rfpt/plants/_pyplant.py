@@ -1,48 +1,77 @@
-"""The plant hook of the closed loop for plants that run in Python.
+"""Plants that run in Python, called from the compiled closed loop.
 
 A Python right-hand side (:class:`rfpt.plants._user.PythonRhs`) or a self-advancing plant
-(:class:`rfpt.plants._user.StepperPlant`: an FMU, a simulator object) is called from the
-compiled loop in numba object mode; the controller step and everything else stay compiled.
-:func:`activate` names the plant of the run about to start (one run at a time per process:
-such runs are not run in the parallel batch kernel).
+(:class:`rfpt.plants._user.StepperPlant`: an FMU, a MuJoCo model, a simulator object) is
+registered here under an integer key that the loop receives with the plant; the loop calls
+:func:`python_plant_derivative` and :func:`python_plant_advance` with it, which run the plant in
+numba object mode, while the controller step and everything else stay compiled.  A plant with
+state of its own (a stepper) runs one run at a time: such runs are not run in the parallel
+batch kernel.
 """
 
 from __future__ import annotations
 
+import itertools
+import weakref
 from typing import Any
 
 import numpy as np
 from numba import njit, objmode
 
-_ACTIVE: list[Any] = [None]
+from .._pointers import array_address, array_at
+
+_REGISTRY: dict[int, Any] = {}
+_KEYS = itertools.count(1)
+_KEY_OF: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 
 
-def activate(impl: Any) -> None:
-    """Make ``impl`` the plant the object-mode hook calls."""
-    _ACTIVE[0] = impl
+def key_of(impl: Any) -> int:
+    """The registry key of a Python plant implementation (registered at its first use)."""
+    key = _KEY_OF.get(impl)
+    if key is None:
+        key = next(_KEYS)
+        _REGISTRY[key] = impl
+        weakref.finalize(impl, _REGISTRY.pop, key, None)
+        _KEY_OF[impl] = key
+    return key
 
 
-def _derivative(t: float, x: np.ndarray, u: float, p: np.ndarray, dx: np.ndarray) -> None:
-    _ACTIVE[0].derivative(t, x, u, p, dx)
+def _input(u: np.ndarray) -> Any:
+    """A one-axis plant's input is a number; an n-joint plant's, the vector."""
+    return float(u[0]) if u.shape[0] == 1 else u.copy()
 
 
-def _advance(x: np.ndarray, u: float, t: float, h: float, n_steps: int, p: np.ndarray,
-             work: np.ndarray) -> None:
-    _ACTIVE[0].advance(x, u, t, h, n_steps, p, work)
+def _derivative(key: int, t: float, x: int, nx: int, u: int, nu: int, p: int, np_: int,
+                dx: int) -> None:
+    _REGISTRY[key].derivative(t, array_at(x, nx), _input(array_at(u, nu)), array_at(p, np_),
+                              array_at(dx, nx))
+
+
+def _advance(key: int, x: int, nx: int, u: int, nu: int, t: float, h: float, n_steps: int,
+             p: int, np_: int, work: int) -> None:
+    _REGISTRY[key].advance(array_at(x, nx), _input(array_at(u, nu)), t, h, n_steps,
+                           array_at(p, np_), array_at(work, 5 * nx).reshape(5, nx))
 
 
 @njit(cache=True, error_model="numpy")
-def plant_derivative(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, u: float, t: float,
-                     dx: np.ndarray) -> None:
-    """Derivative of the active Python plant into ``dx`` (object mode)."""
+def python_plant_derivative(key: int, plant_p: np.ndarray, x: np.ndarray, u: np.ndarray,
+                            t: float, dx: np.ndarray) -> None:
+    """Derivative of the Python plant registered under ``key`` into ``dx`` (object mode; the
+    arrays by address, :mod:`rfpt._pointers`)."""
+    ax, au, ap, adx = array_address(x), array_address(u), array_address(plant_p), \
+        array_address(dx)
+    nx, nu, npp = x.shape[0], u.shape[0], plant_p.shape[0]
     with objmode():
-        _derivative(t, x, u, plant_p, dx)
+        _derivative(key, t, ax, nx, au, nu, ap, npp, adx)
 
 
 @njit(cache=True, error_model="numpy")
-def plant_advance(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, u: float, t: float,
-                  h: float, n_steps: int, work: np.ndarray) -> None:
-    """Advance the active Python plant over ``n_steps * h`` [s] with ``u`` held (object
-    mode)."""
+def python_plant_advance(key: int, plant_p: np.ndarray, x: np.ndarray, u: np.ndarray,
+                         t: float, h: float, n_steps: int, work: np.ndarray) -> None:
+    """Advance the Python plant registered under ``key`` over ``n_steps * h`` [s] with ``u``
+    held (object mode; the arrays by address)."""
+    ax, au, ap, aw = array_address(x), array_address(u), array_address(plant_p), \
+        array_address(work)
+    nx, nu, npp = x.shape[0], u.shape[0], plant_p.shape[0]
     with objmode():
-        _advance(x, u, t, h, n_steps, plant_p, work)
+        _advance(key, ax, nx, au, nu, t, h, n_steps, ap, npp, aw)

@@ -1,13 +1,17 @@
 """Robots: n-joint RFPT control with closed-form, Pinocchio and MuJoCo models (docs/robots.md).
 
+The controller is the one of :mod:`rfpt.controllers` (``JointController`` is
+``rfpt.Controller``, ``JointRFPTConfig`` the ``RFPTConfig`` with the robot defaults); this
+package holds the robot plants, models, scenarios and reproductions.
+
 Pinocchio (``pin``) and MuJoCo (``mujoco``) are the ``robots`` extra; they are imported only
 when a :class:`PinocchioModel` or a :class:`MujocoPlant` is built.
 """
 
-from ._arm2 import Arm2Model, Arm2Parameters, lumped_parameters
+from ..plants._arm2 import Arm2Model, Arm2Parameters, lumped_parameters
 from ._assets import ASSETS, asset_path
-from ._baselines import JointPIDConfig, SlotineLiConfig
-from ._controller import MAX_JOINTS, JointController, JointRFPTConfig, joint_rfpt_step
+from ..controllers import MAX_JOINTS, JointPIDConfig, JointRFPTConfig, SlotineLiConfig
+from ..controllers import Controller as JointController
 from ._convergence import (
     contracting_gain_limit,
     contraction_matrix,
@@ -53,7 +57,6 @@ __all__ = [
     "contracting_gain_limit",
     "contraction_matrix",
     "convergence_summary",
-    "joint_rfpt_step",
     "load_robot_scenario",
     "lumped_parameters",
     "model_error_gain_limit",

@@ -1,6 +1,6 @@
 """Golden vectors of the n-joint controller for the C port (firmware/src/rfpt_mimo.c).
 
-A run drives :class:`~rfpt.robots.JointController` on the closed-form benchmark arm with seeded
+A run drives :class:`~rfpt.robots.Controller` on the closed-form benchmark arm with seeded
 noise and injected NaN samples (one joint bridged, then both lost), and records each cycle's
 inputs and what the compiled step returned (the torques of the closed-form arm model, or, for
 ``model = "external"``, the deformed accelerations the caller's model maps) with the fault
@@ -20,8 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from ..controllers._guards import Guards
-from ._arm2 import Arm2Model, Arm2Parameters
-from ._controller import JointController, JointRFPTConfig
+from ..plants._arm2 import Arm2Model, Arm2Parameters
+from ..controllers import Controller, JointRFPTConfig
 from ._loop import Arm2Plant, CosineTrajectory
 
 MAGIC = 4835.0
@@ -57,7 +57,8 @@ def golden_run(cfg: JointRFPTConfig, n_cycles: int = 400, seed: int = 1,
                sigma: float = 1e-4) -> np.ndarray:
     """One run's block of the golden file (module docstring)."""
     n = cfg.n_joints
-    ctrl = JointController(cfg, Arm2Model(cfg.arm) if cfg.model == "external" else None)
+    ctrl = Controller(cfg)
+    external = Arm2Model(cfg.arm) if cfg.model in ("none", "external") else None
     plant = Arm2Plant(Arm2Parameters(), cfg.dt, 4)
     plant.reset()
     rng = np.random.default_rng(seed)
@@ -72,10 +73,13 @@ def golden_run(cfg: JointRFPTConfig, n_cycles: int = 400, seed: int = 1,
             y[1] = math.inf  # beyond MAX_SUBSTITUTED: lost, restart
         if k == 320:
             y[0] += 0.3  # a spike (implausible where guards.max_jump is set)
-        tau = ctrl.step(y, qn[k], dqn[k], ddqn[k])
+        # what the compiled step returns: the torques, or (no model) the deformed accelerations
+        out = ctrl.step(y, qn[k], dqn[k], ddqn[k])
         fault = ctrl.fault[0] if ctrl.fault else 0
-        # what the compiled step returned: the torques, or (external) the deformed accelerations
-        out = ctrl._out.copy()
+        tau = out
+        if external is not None:  # the caller's model maps them to torques
+            d = ctrl.joint_diagnostics
+            tau = external.inverse_dynamics(d["q_used"], d["dq_used"], d["ddq_def"])
         rows[k] = np.concatenate([y, qn[k], dqn[k], ddqn[k], out, [fault]])
         plant.step(tau)
     p = cfg.pack()

@@ -1,14 +1,14 @@
-"""n-joint closed loops: a compiled one for the closed-form arm, a Python one for MuJoCo and
-Pinocchio plants.
+"""Robot runs through the one closed loop: the closed-form arm compiled, MuJoCo and Pinocchio
+plants called in Python from the same compiled loop.
 
-Both are sampled-data loops like the SISO one (docs/architecture.md, "Sampled-data loop"): at
-each control instant ``t_k = k dt`` every joint angle is sampled (seeded Gaussian noise per
-joint, optional encoder quantization by the SISO ``measure``), the controller computes the
-torques, and the plant integrates over the period with the torques held (zero-order hold):
-classical RK4 with ``n_sub`` sub-steps for the closed-form arm and Pinocchio's ABA, MuJoCo's own
-integrator for MuJoCo.  Errors ``e = q_N - q`` on the true angles at the control instants, per
-joint; the steady state is the second half of the run.  A run whose error leaves
-``max_error`` [rad] or turns non-finite stops (``diverged``).
+The loop is :func:`rfpt.sim._kernel.closed_loop` (docs/architecture.md, "Sampled-data loop"):
+at each control instant ``t_k = k dt`` every joint angle is sampled (seeded Gaussian noise per
+joint, optional encoder quantization), the controller computes the torques, and the plant
+integrates over the period with the torques held (zero-order hold): classical RK4 with
+``n_sub`` sub-steps for the closed-form arm and Pinocchio's ABA, MuJoCo's own integrator for
+MuJoCo.  Errors ``e = q_N - q`` on the true angles at the control instants, per joint; the
+steady state is the second half of the run.  A run whose error leaves ``max_error`` [rad] or
+turns non-finite stops (``diverged``).
 """
 
 from __future__ import annotations
@@ -18,31 +18,29 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numba import njit, prange
 
 from .._validate import ConfigError, integer, number
-from ..sim._loop import N_SENSOR, SENSOR_NOISE_SIGMA, SENSOR_QUANTUM, measure
-from ._arm2 import Arm2Parameters, arm2_rk4
-from ._baselines import JointPIDConfig, SlotineLiConfig, joint_pid_step, slotine_li_step
-from ._controller import (
-    J_DDQ_DEF,
-    J_DDQ_DES,
-    J_DQ_USED,
-    J_Q_USED,
-    MODEL_EXTERNAL,
-    S_JOINTS,
-    SJ_SIZE,
-    JointRFPTConfig,
-    joint_rfpt_step,
-    n_state,
+from ..controllers import Controller, JointPIDConfig, RFPTConfig, SlotineLiConfig
+from ..plants._arm2 import Arm2Parameters, arm2_rk4
+from ..plants._loop_plants import PLANT_ARM2
+from ..plants._user import PLANT_STEPPER, StepperPlant
+from ..sim._loop import (
+    L_Q,
+    L_QN,
+    L_U,
+    M_DIVERGED,
+    M_STEPS,
+    N_LOG_BASE,
+    N_JOINT_METRICS,
+    N_METRICS,
+    log_column,
 )
+from ..sim._trajectory import pack_cosine
 
-CTRL_RFPT = 0
-CTRL_PID = 1
-CTRL_SLOTINE_LI = 2
 LOG_FIELDS = ("q", "tau", "ddq_des", "ddq_def")
-"""Per-cycle log of the loops: each an (n_cycles, n_joints) array."""
-L_Q, L_TAU, L_DDQ_DES, L_DDQ_DEF = range(4)
+"""Per-cycle series of a :class:`RobotRun`: each an (n_cycles, n_joints) array."""
+_DDQ_DES = N_LOG_BASE + 5  # the diagnostics' ddq_des and ddq_def columns (DIAGNOSTIC_NAMES)
+_DDQ_DEF = N_LOG_BASE + 6
 
 
 @dataclass(frozen=True)
@@ -67,6 +65,12 @@ class CosineTrajectory:
         """Number of joints."""
         return len(self.amplitude)
 
+    def pack(self) -> np.ndarray:
+        """The packed trajectory the compiled loop evaluates."""
+        a = np.asarray(self.amplitude, dtype=float)
+        q0 = np.zeros_like(a) if self.offset is None else np.asarray(self.offset, dtype=float)
+        return pack_cosine(a, self.frequency, q0)
+
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(q_N, dq_N, ddq_N)``, each of shape ``(len(t), n_joints)``."""
         a = np.asarray(self.amplitude, dtype=float)
@@ -74,87 +78,6 @@ class CosineTrajectory:
         q0 = np.zeros_like(a) if self.offset is None else np.asarray(self.offset, dtype=float)
         wt = w * np.asarray(t, dtype=float)[:, None]
         return q0 + a * (1.0 - np.cos(wt)), a * w * np.sin(wt), a * w * w * np.cos(wt)
-
-
-def controller_kind(config: object) -> int:
-    """The loop's controller kind of a config."""
-    if isinstance(config, JointRFPTConfig):
-        return CTRL_RFPT
-    if isinstance(config, JointPIDConfig):
-        return CTRL_PID
-    if isinstance(config, SlotineLiConfig):
-        return CTRL_SLOTINE_LI
-    raise TypeError(f"unknown robot controller config {type(config).__name__}")
-
-
-def controller_arrays(config: object) -> tuple[int, np.ndarray, np.ndarray]:
-    """``(kind, parameters, zero state)`` of a robot controller config."""
-    kind = controller_kind(config)
-    size = n_state(config.n_joints) if kind == CTRL_RFPT else config.state_size()
-    return kind, config.pack(), np.zeros(size)
-
-
-@njit(cache=True, error_model="numpy")
-def robot_controller_step(kind: int, p: np.ndarray, s: np.ndarray, q: np.ndarray,
-                          q_nom: np.ndarray, dq_nom: np.ndarray, ddq_nom: np.ndarray,
-                          tau: np.ndarray) -> None:
-    """One cycle of the robot controller of ``kind``; torques into ``tau``."""
-    if kind == CTRL_RFPT:
-        joint_rfpt_step(p, s, q, q_nom, dq_nom, ddq_nom, tau)
-    elif kind == CTRL_PID:
-        joint_pid_step(p, s, q, q_nom, tau)
-    else:
-        slotine_li_step(p, s, q, q_nom, dq_nom, ddq_nom, tau)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _log_accelerations(kind: int, s: np.ndarray, n: int, log: np.ndarray, k: int) -> None:
-    for j in range(n):
-        if kind == CTRL_RFPT:
-            log[k, L_DDQ_DES, j] = s[S_JOINTS + j * SJ_SIZE + J_DDQ_DES]
-            log[k, L_DDQ_DEF, j] = s[S_JOINTS + j * SJ_SIZE + J_DDQ_DEF]
-        else:
-            log[k, L_DDQ_DES, j] = np.nan
-            log[k, L_DDQ_DEF, j] = np.nan
-
-
-@njit(cache=True, error_model="numpy")
-def arm2_closed_loop(plant: np.ndarray, x: np.ndarray, kind: int, cp: np.ndarray,
-                     cs: np.ndarray, q_nom: np.ndarray, dq_nom: np.ndarray, ddq_nom: np.ndarray,
-                     noise: np.ndarray, sensor: np.ndarray, dt: float, n_sub: int,
-                     max_error: float, log: np.ndarray, metrics: np.ndarray) -> int:
-    """The compiled loop of the closed-form arm (module docstring); returns the cycles run.
-
-    ``x = [q1, q2, dq1, dq2]`` (updated), ``noise`` standard normal of shape (N, 2), ``log``
-    (N, 4, 2) (``LOG_FIELDS``), ``metrics`` (2, 2): max error and steady-state max error per
-    joint [rad].
-    """
-    n_cycles = q_nom.shape[0]
-    half = n_cycles // 2
-    y = np.empty(2)
-    tau = np.zeros(2)
-    h = dt / n_sub
-    metrics[:, :] = 0.0
-    for k in range(n_cycles):
-        bad = False
-        for j in range(2):
-            e = abs(q_nom[k, j] - x[j])
-            if not (e <= max_error):
-                bad = True
-            if e > metrics[0, j]:
-                metrics[0, j] = e
-            if k >= half and e > metrics[1, j]:
-                metrics[1, j] = e
-            y[j] = measure(sensor, x[j], noise[k, j])
-            log[k, L_Q, j] = x[j]
-        if bad:
-            return k
-        robot_controller_step(kind, cp, cs, y, q_nom[k], dq_nom[k], ddq_nom[k], tau)
-        log[k, L_TAU, 0] = tau[0]
-        log[k, L_TAU, 1] = tau[1]
-        _log_accelerations(kind, cs, 2, log, k)
-        arm2_rk4(plant, x, tau[0], tau[1], h, n_sub)
-    return n_cycles
 
 
 @dataclass
@@ -188,65 +111,110 @@ class RobotRun:
     seconds: float = field(default=0.0)
 
 
-def _noise(seed: int | None, sigma: float, n_cycles: int, n: int) -> np.ndarray:
-    if sigma == 0.0:
-        return np.zeros((n_cycles, n))
-    if seed is None:
-        raise ConfigError("noise.seed", "an integer when noise.sigma > 0", seed)
-    return np.random.default_rng(integer("noise.seed", seed, ge=0)).standard_normal(
-        (n_cycles, n))
-
-
 def _sensor(sigma: float, encoder_counts: int) -> np.ndarray:
-    sensor = np.zeros(N_SENSOR)
-    sensor[SENSOR_NOISE_SIGMA] = number("noise.sigma", sigma, ge=0.0)
     counts = integer("sensor.encoder_counts", encoder_counts, ge=0)
-    sensor[SENSOR_QUANTUM] = 2.0 * math.pi / counts if counts else 0.0
-    return sensor
+    return np.array([number("noise.sigma", sigma, ge=0.0),
+                     2.0 * math.pi / counts if counts else 0.0])
 
 
 def _check_joints(controller: object, n_plant: int, trajectory: CosineTrajectory) -> None:
-    if controller.n_joints != n_plant:
-        raise ConfigError("controller.n_joints", f"{n_plant} (the plant's joints)",
-                          controller.n_joints)
+    n = getattr(controller, "n_joints", None)
+    if n != n_plant:
+        raise ConfigError("controller.n_joints", f"{n_plant} (the plant's joints)", n)
     if trajectory.n_joints != n_plant:
         raise ConfigError("trajectory.amplitude", f"{n_plant} values (the plant's joints)",
                           list(trajectory.amplitude))
 
 
-def simulate_arm2(controller: JointRFPTConfig | JointPIDConfig | SlotineLiConfig,
+class RobotStepper:
+    """A Python-level robot plant (``step(tau)`` over its control period, ``q``, ``dq``,
+    ``reset(q0, dq0)``) as a stepper of the one loop: its state is ``[q, dq]``."""
+
+    def __init__(self, plant: object) -> None:
+        self.plant = plant
+        self.n = int(plant.n_joints)
+
+    def reset(self, x0: np.ndarray, p: np.ndarray) -> np.ndarray:
+        """Back to ``x0 = [q0, dq0]``; returns the state it starts from."""
+        self.plant.reset(x0[:self.n], x0[self.n:])
+        return self._state()
+
+    def _state(self) -> np.ndarray:
+        if getattr(self.plant, "unstable", False):  # MuJoCo reset a blown-up state
+            return np.full(2 * self.n, np.nan)
+        return np.concatenate([np.asarray(self.plant.q, dtype=float),
+                               np.asarray(self.plant.dq, dtype=float)])
+
+    def advance(self, t: float, length: float, u: np.ndarray) -> np.ndarray:
+        """One control period under the held torques ``u``."""
+        self.plant.step(np.asarray(u, dtype=float))
+        return self._state()
+
+
+def _run(plant_kind: int, plant_p: np.ndarray, impl: object, x0: np.ndarray, n: int,
+         controller: object, trajectory: CosineTrajectory, duration: float, dt: float,
+         n_sub: int, sensor: np.ndarray, seed: int, max_error: float) -> RobotRun:
+    from ..sim._loop import n_log, n_metrics
+    from ..sim._run import run_closed_loop
+    from ..sim._timing import N_TIMING
+
+    kind, size = _controller_kind(controller)
+    n_cycles = int(round(number("duration", duration, gt=0.0) / dt))
+    outputs = np.array([[j, n + j] for j in range(n)], dtype=np.int64)
+    log = np.full((n_cycles, n_log(n)), np.nan)
+    metrics = np.zeros(n_metrics(n))
+    x = np.array(x0, dtype=float)
+    actuator = np.tile([-np.inf, np.inf, 0.0, 1.0, 0.0], n)
+    start = time.perf_counter()
+    run_closed_loop(plant_kind, impl, plant_p, x, outputs, kind, controller.pack(),
+                    np.zeros(size), trajectory.pack(), np.tile(sensor, n), actuator,
+                    np.zeros(N_TIMING), dt, n_cycles, n_sub,
+                    integer("noise.seed", seed, ge=0, le=2**32 - 1),
+                    np.zeros((0, 5)), float(max_error), log, 1, metrics,
+                    controller=controller)
+    seconds = time.perf_counter() - start
+    done = int(metrics[M_STEPS])
+    cols = {name: [log_column(c, j) for j in range(n)]
+            for name, c in (("q", L_Q), ("qn", L_QN), ("u", L_U), ("des", _DDQ_DES),
+                            ("def", _DDQ_DEF))}
+    rows = log[:done]
+    per_joint = metrics[N_METRICS:].reshape(n, -1)
+    diverged = bool(metrics[M_DIVERGED])
+    steps = done - 1 if diverged else done  # the cycle that diverged is not a result
+    return RobotRun(t=rows[:steps, 0], q_nominal=rows[:steps, cols["qn"]],
+                    q=rows[:steps, cols["q"]], tau=rows[:steps, cols["u"]],
+                    ddq_des=rows[:steps, cols["des"]], ddq_def=rows[:steps, cols["def"]],
+                    max_error=per_joint[:, 0].copy(),
+                    steady_state_max_error=per_joint[:, 1].copy(), diverged=diverged,
+                    seconds=seconds)
+
+
+def _controller_kind(controller: object) -> tuple[int, int]:
+    from ..controllers import controller_kind
+
+    if not isinstance(controller, RFPTConfig | JointPIDConfig | SlotineLiConfig):
+        raise TypeError(f"unknown robot controller config {type(controller).__name__}")
+    return controller_kind(controller)
+
+
+def simulate_arm2(controller: RFPTConfig | JointPIDConfig | SlotineLiConfig,
                   duration: float = 10.0, *, plant: Arm2Parameters | None = None,
                   trajectory: CosineTrajectory | None = None, dt: float = 1e-3, n_sub: int = 4,
                   noise_sigma: float = 0.0, seed: int | None = None, encoder_counts: int = 0,
                   max_error: float = 10.0) -> RobotRun:
-    """Run a controller on the closed-form benchmark arm (compiled loop, module docstring).
+    """Run a controller on the closed-form benchmark arm (compiled, the one loop).
 
     Defaults: the benchmark run of docs/robots.md §3 (exact arm, 10 s, 1 ms, RK4 x 4).
     """
     plant = plant if plant is not None else Arm2Parameters()
     trajectory = trajectory if trajectory is not None else CosineTrajectory()
     _check_joints(controller, 2, trajectory)
-    if isinstance(controller, JointRFPTConfig) and controller.model == "external":
-        raise ConfigError("controller.model", "'arm2' or 'siso' in the compiled loop",
-                          controller.model)
-    number("duration", duration, gt=0.0)
-    n_cycles = int(round(duration / number("dt", dt, gt=0.0)))
-    t = np.arange(n_cycles) * dt
-    qn, dqn, ddqn = trajectory.sample(t)
-    kind, cp, cs = controller_arrays(controller)
-    log = np.full((n_cycles, 4, 2), np.nan)
-    metrics = np.zeros((2, 2))
-    x = np.zeros(4)
-    start = time.perf_counter()
-    done = arm2_closed_loop(plant.pack(), x, kind, cp, cs, qn, dqn, ddqn,
-                            _noise(seed, noise_sigma, n_cycles, 2),
-                            _sensor(noise_sigma, encoder_counts), dt,
-                            integer("n_sub", n_sub, ge=1), max_error, log, metrics)
-    seconds = time.perf_counter() - start
-    return RobotRun(t=t[:done], q_nominal=qn[:done], q=log[:done, L_Q], tau=log[:done, L_TAU],
-                    ddq_des=log[:done, L_DDQ_DES], ddq_def=log[:done, L_DDQ_DEF],
-                    max_error=metrics[0].copy(), steady_state_max_error=metrics[1].copy(),
-                    diverged=done < n_cycles, seconds=seconds)
+    if noise_sigma and seed is None:
+        raise ConfigError("noise.seed", "an integer when noise.sigma > 0", seed)
+    number("dt", dt, gt=0.0)
+    return _run(PLANT_ARM2, plant.pack(), None, np.zeros(4), 2, controller, trajectory,
+                duration, dt, integer("n_sub", n_sub, ge=1),
+                _sensor(noise_sigma, encoder_counts), seed or 0, max_error)
 
 
 class Arm2Plant:
@@ -265,6 +233,11 @@ class Arm2Plant:
     def q(self) -> np.ndarray:
         """Joint angles [rad]."""
         return self.x[:2].copy()
+
+    @property
+    def dq(self) -> np.ndarray:
+        """Joint velocities [rad/s]."""
+        return self.x[2:].copy()
 
     def reset(self, q0: np.ndarray | None = None, dq0: np.ndarray | None = None) -> None:
         """Back to ``(q0, dq0)`` (zeros by default)."""
@@ -315,120 +288,35 @@ class PinocchioPlant:
         self.q, self.dq = q, v
 
 
-def simulate_robot(controller: JointRFPTConfig | JointPIDConfig | SlotineLiConfig,
+def simulate_robot(controller: RFPTConfig | JointPIDConfig | SlotineLiConfig,
                    plant: object, *, model: object | None = None,
                    trajectory: CosineTrajectory, duration: float, noise_sigma: float = 0.0,
                    seed: int | None = None, encoder_counts: int = 0, max_error: float = 10.0,
                    q0: np.ndarray | None = None) -> RobotRun:
     """Run a controller on a Python-level plant (:class:`~rfpt.robots.MujocoPlant`,
-    :class:`PinocchioPlant`): the compiled controller step, the approximate ``model``'s
-    inverse dynamics for ``controller.model = "external"``, the plant stepped in Python.
+    :class:`PinocchioPlant`): the one compiled loop, the plant stepped in Python; a robot
+    ``model`` (e.g. Pinocchio's) for a controller whose model is ``"none"``, called from the
+    compiled controller in Python.
     """
     n = plant.n_joints
-    _check_joints(controller, n, trajectory)
+    if isinstance(controller, RFPTConfig) and isinstance(controller.model, str) \
+            and controller.model in ("none", "external"):
+        if model is None:
+            raise ConfigError("model", "a robot model for controller.model 'none'", model)
+        controller = Controller(controller, model).config
     if model is not None and getattr(model, "n_joints", n) != n:
         raise ConfigError("model.n_joints", f"{n} (the plant's joints)", model.n_joints)
-    external = isinstance(controller, JointRFPTConfig) and controller.model == "external"
-    if external and model is None:
-        raise ConfigError("model", "a robot model for controller.model 'external'", model)
+    _check_joints(controller, n, trajectory)
+    if noise_sigma and seed is None:
+        raise ConfigError("noise.seed", "an integer when noise.sigma > 0", seed)
     dt = plant.dt
-    n_cycles = int(round(number("duration", duration, gt=0.0) / dt))
-    t = np.arange(n_cycles) * dt
-    qn, dqn, ddqn = trajectory.sample(t)
-    if q0 is None:
-        q0 = qn[0]
-    kind, cp, cs = controller_arrays(controller)
-    noise = _noise(seed, noise_sigma, n_cycles, n)
-    sensor = _sensor(noise_sigma, encoder_counts)
-    quantum = sensor[SENSOR_QUANTUM]
-    log = np.full((n_cycles, 4, n), np.nan)
-    end = S_JOINTS + n * SJ_SIZE  # strided views of the live controller state (no copies)
-    q_used, dq_used, ddq_def, ddq_des = (cs[S_JOINTS + o:end:SJ_SIZE] for o in (
-        J_Q_USED, J_DQ_USED, J_DDQ_DEF, J_DDQ_DES))
-    tau = np.zeros(n)
-    tau_last = np.zeros(n)
-    err = np.zeros((2, n))
-    plant.reset(q0)
-    half = n_cycles // 2
-    inverse = model.inverse_dynamics if external else None
-    step = robot_controller_step
-    check_unstable = hasattr(plant, "unstable")
-    done = n_cycles
-    start = time.perf_counter()
-    for k in range(n_cycles):
-        q = plant.q
-        e = np.abs(qn[k] - q)
-        if not e.max() <= max_error:  # also catches NaN
-            done = k
-            break
-        np.maximum(err[0], e, out=err[0])
-        if k >= half:
-            np.maximum(err[1], e, out=err[1])
-        y = q + noise_sigma * noise[k]
-        if quantum > 0.0:
-            y = np.floor(y / quantum) * quantum
-        log[k, L_Q] = q
-        step(kind, cp, cs, y, qn[k], dqn[k], ddqn[k], tau)
-        if external:
-            u = inverse(q_used, dq_used, ddq_def)
-            if np.isfinite(u.sum()):
-                tau_last = u
-            u = tau_last
-        else:
-            u = tau
-        if kind == CTRL_RFPT:
-            log[k, L_DDQ_DES] = ddq_des
-            log[k, L_DDQ_DEF] = ddq_def
-        log[k, L_TAU] = u
-        plant.step(u)
-        if check_unstable and plant.unstable:  # MuJoCo reset a blown-up state
-            done = k + 1
-            break
-    seconds = time.perf_counter() - start
-    return RobotRun(t=t[:done], q_nominal=qn[:done], q=log[:done, L_Q], tau=log[:done, L_TAU],
-                    ddq_des=log[:done, L_DDQ_DES], ddq_def=log[:done, L_DDQ_DEF],
-                    max_error=err[0].copy(), steady_state_max_error=err[1].copy(),
-                    diverged=done < n_cycles, seconds=seconds)
-
-
-
-@njit(cache=True, error_model="numpy", parallel=True)
-def arm2_batch_loop(plant: np.ndarray, kind: int, cps: np.ndarray, state_size: int,
-                    q_nom: np.ndarray, dq_nom: np.ndarray, ddq_nom: np.ndarray,
-                    noise: np.ndarray, sensor: np.ndarray, dt: float, n_sub: int,
-                    max_error: float, metrics: np.ndarray, done: np.ndarray) -> None:
-    """:func:`arm2_closed_loop` for every row of ``cps`` (parameter rows of one controller
-    kind) with its own ``noise[r]``, in parallel (``prange``), without logs; ``metrics[r]``
-    and the cycles run ``done[r]`` per row."""
-    n_cycles = q_nom.shape[0]
-    for r in prange(cps.shape[0]):
-        x = np.zeros(4)
-        cs = np.zeros(state_size)
-        log = np.empty((1, 4, 2))
-        y = np.empty(2)
-        tau = np.zeros(2)
-        h = dt / n_sub
-        half = n_cycles // 2
-        m = metrics[r]
-        m[:, :] = 0.0
-        done[r] = n_cycles
-        for k in range(n_cycles):
-            bad = False
-            for j in range(2):
-                e = abs(q_nom[k, j] - x[j])
-                if not (e <= max_error):
-                    bad = True
-                if e > m[0, j]:
-                    m[0, j] = e
-                if k >= half and e > m[1, j]:
-                    m[1, j] = e
-                y[j] = measure(sensor, x[j], noise[r, k, j])
-            if bad:
-                done[r] = k
-                break
-            robot_controller_step(kind, cps[r], cs, y, q_nom[k], dq_nom[k], ddq_nom[k], tau)
-            _log_accelerations(kind, cs, 2, log, 0)
-            arm2_rk4(plant, x, tau[0], tau[1], h, n_sub)
+    t0 = np.zeros(1)
+    q_start = trajectory.sample(t0)[0][0] if q0 is None else np.asarray(q0, dtype=float)
+    impl = StepperPlant(RobotStepper(plant), 2 * n)
+    x0 = np.concatenate([q_start, np.zeros(n)])
+    impl.start(x0, np.zeros(0))
+    return _run(PLANT_STEPPER, np.zeros(0), impl, x0, n, controller, trajectory, duration, dt,
+                1, _sensor(noise_sigma, encoder_counts), seed or 0, max_error)
 
 
 def simulate_arm2_batch(controllers: list, duration: float = 10.0, *,
@@ -437,13 +325,17 @@ def simulate_arm2_batch(controllers: list, duration: float = 10.0, *,
                         n_sub: int = 4, noise_sigma: float = 0.0,
                         seeds: list[int | None] | None = None,
                         max_error: float = 10.0) -> tuple[np.ndarray, np.ndarray]:
-    """Many runs of the closed-form arm at once (the batch engine for robots): one run per
-    controller config (all of one kind and joint count) and seed, in parallel.
+    """Many runs of the closed-form arm at once (the batch engine): one run per controller
+    config and seed, in parallel.
 
     Returns ``(metrics, diverged)``: ``metrics[r] = [max_error, steady_state_max_error]`` per
     joint [rad] (shape (R, 2, 2)), ``diverged[r]`` bool; bit-equal to :func:`simulate_arm2`
     run by run (tested).
     """
+    from ..sim import Actuator, Sensor
+    from ..sim._batch import RunSpec, simulate_batch
+    from ..sim._simulate import Plant
+
     plant = plant if plant is not None else Arm2Parameters()
     trajectory = trajectory if trajectory is not None else CosineTrajectory()
     if not controllers:
@@ -451,27 +343,22 @@ def simulate_arm2_batch(controllers: list, duration: float = 10.0, *,
     seeds = [None] * len(controllers) if seeds is None else list(seeds)
     if len(seeds) != len(controllers):
         raise ConfigError("seeds", f"{len(controllers)} seeds (one per controller)", seeds)
-    kinds = {controller_kind(c) for c in controllers}
-    if len(kinds) != 1:
-        raise ConfigError("controllers", "configs of one controller kind", controllers)
     for c in controllers:
         _check_joints(c, 2, trajectory)
     number("duration", duration, gt=0.0)
-    n_cycles = int(round(duration / number("dt", dt, gt=0.0)))
-    qn, dqn, ddqn = trajectory.sample(np.arange(n_cycles) * dt)
-    arrays = [controller_arrays(c) for c in controllers]
-    sizes = {a[1].size for a in arrays}
-    if len(sizes) != 1:
-        raise ConfigError("controllers", "configs with one parameter layout", controllers)
-    cps = np.stack([a[1] for a in arrays])
-    noise = np.stack([_noise(s, noise_sigma, n_cycles, 2) for s in seeds])
-    metrics = np.zeros((len(controllers), 2, 2))
-    done = np.zeros(len(controllers), dtype=np.int64)
-    arm2_batch_loop(plant.pack(), kinds.pop(), cps, arrays[0][2].size, qn, dqn, ddqn, noise,
-                    _sensor(noise_sigma, 0), dt, integer("n_sub", n_sub, ge=1), max_error,
-                    metrics, done)
-    return metrics, done < n_cycles
+    if noise_sigma and any(s is None for s in seeds):
+        raise ConfigError("noise.seed", "an integer when noise.sigma > 0", seeds)
+    p = Plant(PLANT_ARM2, plant.pack(), np.zeros(4), name="arm2", n_joints=2,
+              outputs=((0, 2), (1, 3)))
+    specs = [RunSpec(p, c, trajectory, Sensor(noise_sigma), Actuator(), duration,
+                     int(s or 0), n_sub, max_error) for c, s in zip(controllers, seeds,
+                                                                    strict=True)]
+    res = simulate_batch(specs)
+    per_joint = res.metrics_array[:, N_METRICS:N_METRICS + 2 * N_JOINT_METRICS].reshape(
+        -1, 2, N_JOINT_METRICS)
+    metrics = np.stack([per_joint[:, :, 0], per_joint[:, :, 1]], axis=1)
+    return metrics, res.metrics_array[:, M_DIVERGED].astype(bool)
 
 
-__all__ = ["MODEL_EXTERNAL", "Arm2Plant", "CosineTrajectory", "PinocchioPlant", "RobotRun",
+__all__ = ["Arm2Plant", "CosineTrajectory", "PinocchioPlant", "RobotRun", "RobotStepper",
            "simulate_arm2", "simulate_arm2_batch", "simulate_robot"]

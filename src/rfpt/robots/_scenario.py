@@ -19,10 +19,10 @@ import numpy as np
 
 from .._validate import ConfigError, choice, integer, number
 from ..controllers._guards import Guards
-from ._arm2 import Arm2Model, Arm2Parameters
+from ..plants._arm2 import Arm2Model, Arm2Parameters
 from ._assets import ASSETS, asset_path
-from ._baselines import JointPIDConfig, SlotineLiConfig
-from ._controller import DEFORMATIONS, SIGMOIDS, VARIANTS, JointRFPTConfig
+from ..controllers import JointPIDConfig, SlotineLiConfig
+from ..controllers._rfpt_config import DEFORMATIONS, SIGMOIDS, VARIANTS, JointRFPTConfig
 from ._loop import CosineTrajectory, PinocchioPlant, RobotRun, simulate_arm2, simulate_robot
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"
@@ -181,7 +181,7 @@ class RobotScenario:
                 tau=t.get("tau", 1e-3), tau_acc=t.get("tau_acc"),
                 filter_position=t.get("filter_position", True),
                 filter_velocity=t.get("filter_velocity", True), adaptive=kind == "rfpt",
-                model="arm2" if arm else "external",
+                model="arm2" if arm else model,
                 arm=model.params if arm else Arm2Parameters.approximate(), guards=Guards(**g))
         if kind == "pid":
             _unknown(t, ("kind", "lambda", "dt"), "controller")
@@ -237,14 +237,6 @@ class RobotScenario:
         counts = s.get("encoder_counts", 0)
         duration = self.duration if duration is None else duration
         if isinstance(plant, Arm2Parameters):
-            if isinstance(ctrl, JointRFPTConfig) and ctrl.model == "external":
-                from ._loop import Arm2Plant
-
-                return simulate_robot(ctrl, Arm2Plant(plant, ctrl.dt, self.plant.get("n_sub",
-                                                                                     4)),
-                                      model=model, trajectory=self.trajectory,
-                                      duration=duration, noise_sigma=sigma, seed=seed,
-                                      encoder_counts=counts)
             return simulate_arm2(ctrl, duration, plant=plant, trajectory=self.trajectory,
                                  dt=ctrl.dt, n_sub=self.plant.get("n_sub", 4),
                                  noise_sigma=sigma, seed=seed, encoder_counts=counts)

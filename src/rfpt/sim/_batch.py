@@ -6,8 +6,8 @@ their packed arrays) form one batch.  Their packed parameter arrays are stacked 
 trajectories, sensors, actuators, timing, control periods, step counts, sub-steps, seeds) and
 :func:`~rfpt.sim._kernel.batch_closed_loop` calls the very
 :func:`~rfpt.sim._kernel.closed_loop` of the single run on each row, in a numba ``prange``
-(a user plant's own copy of both: :mod:`rfpt.sim._specialize`; Python plants run row by
-row).  Every run gets its own state arrays; ``closed_loop`` seeds numba's per-thread random
+(a user's compiled plant and model as first-class arguments, :mod:`rfpt.sim._run`; Python
+plants and models run row by row).  Every run gets its own state arrays; ``closed_loop`` seeds numba's per-thread random
 generator at the start of the run, so a run's result does not depend on the thread it lands
 on, nor on the other runs of the batch.
 
@@ -29,10 +29,10 @@ from .. import _validate as check
 from ..controllers import controller_kind
 from ..plants._user import plant_identity
 from ._faults import Faults, pad_schedules
-from ._kernel import batch_closed_loop  # noqa: F401 -- the built-in plants' batch kernel
-from ._loop import N_LOG, N_METRICS
+from ._loop import n_log as log_columns
+from ._loop import n_metrics
 from ._result import Metrics, metrics_from_array
-from ._specialize import kernel_for, run_closed_loop, runs_in_python, user_model_of
+from ._run import model_identity, plant_arguments, run_closed_loop, runs_in_python
 
 DEFAULT_ERROR_BOUND = 1.0e6
 """Error bound of a run (the default of :func:`rfpt.simulate`)."""
@@ -93,21 +93,33 @@ class PackedBatch:
     seeds: np.ndarray
     error_bound: np.ndarray
     faults: np.ndarray
+    outputs: np.ndarray = None  # type: ignore[assignment]
+    """Each joint's position and velocity state entries, ``(n, 2)`` int64 (one axis
+    ``[[0, 1]]``)."""
     plant_impl: Any = None
-    """A user plant's implementation (``None``: built-in plant); it picks the compiled loop
-    (:func:`rfpt.sim._specialize.kernel_for`)."""
-    model_impl: Any = None
-    """A user approximate model's implementation (``None``: built-in model); it picks the
-    compiled controller step."""
+    """A user plant's implementation (``None``: built-in plant)."""
+    controller: Any = None
+    """The first run's controller config: its model (a user's function, a Python model) is the
+    batch's."""
+
+    def __post_init__(self) -> None:
+        if self.outputs is None:
+            self.outputs = np.array([[0, 1]], dtype=np.int64)
 
     def __len__(self) -> int:
         return int(self.seeds.shape[0])
+
+    @property
+    def n_joints(self) -> int:
+        """Joints of the batch's plant."""
+        return int(self.outputs.shape[0])
 
     def take(self, idx: np.ndarray) -> PackedBatch:
         """The runs ``idx`` of this batch, as a new batch."""
         arrays = {k: getattr(self, k)[idx] for k in _ROW_FIELDS}
         return PackedBatch(self.plant_kind, self.ctrl_kind, self.ctrl_state_size, **arrays,
-                           plant_impl=self.plant_impl, model_impl=self.model_impl)
+                           outputs=self.outputs, plant_impl=self.plant_impl,
+                           controller=self.controller)
 
 
 _ROW_FIELDS = ("plant_p", "x0", "ctrl_p", "traj_p", "sensor", "actuator", "timing", "dt",
@@ -120,10 +132,10 @@ def batch_key(spec: RunSpec) -> tuple[Any, ...]:
     kind, size = controller_kind(spec.controller)
     impl = spec.plant.impl
     ident = "" if impl is None else plant_identity(impl)
-    model = user_model_of(spec.controller)
-    model_ident = "" if model is None else model.key()
+    outputs = tuple(map(tuple, spec.plant.output_indices.tolist()))
     return (int(spec.plant.kind), len(spec.plant.params), len(spec.plant.x0), kind,
-            len(spec.controller.pack()), size, ident, model_ident)
+            len(spec.controller.pack()), size, ident, model_identity(spec.controller),
+            outputs)
 
 
 def _n_steps(duration: float, dt: float) -> int:
@@ -177,8 +189,9 @@ def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
     arrays = {k: np.ascontiguousarray(np.array(v, dtype=np.int64 if k in ints else float))
               for k, v in rows.items() if k != "faults"}
     arrays["faults"] = pad_schedules(rows["faults"])
-    return PackedBatch(key[0], key[3], key[5], **arrays, plant_impl=specs[0].plant.impl,
-                       model_impl=user_model_of(specs[0].controller))
+    return PackedBatch(key[0], key[3], key[5], **arrays,
+                       outputs=specs[0].plant.output_indices, plant_impl=specs[0].plant.impl,
+                       controller=specs[0].controller)
 
 
 @dataclass
@@ -187,11 +200,11 @@ class BatchResult:
 
     Attributes
     ----------
-    metrics_array : ndarray, shape (N, N_METRICS)
+    metrics_array : ndarray, shape (N, n_metrics(n))
         On-the-fly metrics of each run (layout ``M_*``); :meth:`metrics` names them.
     final_state : ndarray, shape (N, S_max)
         Plant state at the end of each run (NaN-padded to the longest state).
-    log : ndarray or None, shape (N, n_log, N_LOG)
+    log : ndarray or None, shape (N, n_log, n_log_columns(n))
         Decimated time series when asked for (``log_every > 0``), else ``None``.
     log_every : int
         Decimation of ``log``.
@@ -231,11 +244,11 @@ def _run_rows_in_python(batch: PackedBatch, log: np.ndarray, log_every: int,
         x = batch.x0[i].copy()
         state = np.zeros(batch.ctrl_state_size)
         run_closed_loop(batch.plant_kind, batch.plant_impl, batch.plant_p[i], x,
-                        batch.ctrl_kind, batch.ctrl_p[i], state, batch.traj_p[i],
-                        batch.sensor[i], batch.actuator[i], batch.timing[i], float(batch.dt[i]),
-                        int(batch.n_steps[i]), int(batch.n_sub[i]), int(batch.seeds[i]),
-                        batch.faults[i], float(batch.error_bound[i]), log[i], log_every,
-                        metrics[i], model=batch.model_impl)
+                        batch.outputs, batch.ctrl_kind, batch.ctrl_p[i], state,
+                        batch.traj_p[i], batch.sensor[i], batch.actuator[i], batch.timing[i],
+                        float(batch.dt[i]), int(batch.n_steps[i]), int(batch.n_sub[i]),
+                        int(batch.seeds[i]), batch.faults[i], float(batch.error_bound[i]),
+                        log[i], log_every, metrics[i], controller=batch.controller)
         final[i] = x
 
 
@@ -256,28 +269,35 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
     """
     _check_log_every(log_every)
     n = len(batch)
+    width = log_columns(batch.n_joints)
     if log_every:
         longest = int(batch.n_steps.max()) if n else 0
         rows = (longest + log_every - 1) // log_every if n_log is None else int(n_log)
-        log = np.full((n, rows, N_LOG), np.nan)
+        log = np.full((n, rows, width), np.nan)
     else:
-        log = np.zeros((n, 0, N_LOG))
-    metrics = np.zeros((n, N_METRICS))
+        log = np.zeros((n, 0, width))
+    metrics = np.zeros((n, n_metrics(batch.n_joints)))
     final = np.zeros_like(batch.x0)
     old = numba.get_num_threads()
     if threads is not None:
         check.integer("threads", threads, ge=1, le=numba.config.NUMBA_NUM_THREADS)
         numba.set_num_threads(threads)
     try:
-        if n and runs_in_python(batch.plant_kind, batch.model_impl):
+        if n and runs_in_python(batch.plant_kind, batch.controller):
             _run_rows_in_python(batch, log, max(log_every, 1), metrics, final)
         elif n:
-            kernel = kernel_for(batch.plant_kind, batch.plant_impl, batch.model_impl)
-            kernel.batch_closed_loop(batch.plant_kind, batch.plant_p, batch.x0, batch.ctrl_kind,
-                                     batch.ctrl_p, batch.ctrl_state_size, batch.traj_p,
-                                     batch.sensor, batch.actuator, batch.timing, batch.dt,
-                                     batch.n_steps, batch.n_sub, batch.seeds, batch.faults,
-                                     batch.error_bound, log, max(log_every, 1), metrics, final)
+            from ..plants._model import model_function
+            from ._kernel import batch_closed_loop
+
+            ref, advance, derivative = plant_arguments(batch.plant_kind, batch.plant_impl,
+                                                       batch.n_joints)
+            batch_closed_loop(batch.plant_kind, batch.plant_p, ref, batch.x0, batch.outputs,
+                              batch.ctrl_kind, batch.ctrl_p, batch.ctrl_state_size,
+                              batch.traj_p, batch.sensor, batch.actuator, batch.timing,
+                              batch.dt, batch.n_steps, batch.n_sub, batch.seeds, batch.faults,
+                              batch.error_bound, log, max(log_every, 1), metrics, final,
+                              advance, derivative,
+                              model_function(getattr(batch.controller, "model", None)))
     finally:
         numba.set_num_threads(old)
     return BatchResult(metrics, final, log if log_every else None, int(log_every))
@@ -320,18 +340,19 @@ def simulate_batch(runs: Sequence[Any], *, seeds: Sequence[int] | None = None,
         groups.setdefault(batch_key(s), []).append(i)
     n = len(specs)
     s_max = max((len(s.plant.x0) for s in specs), default=0)
-    metrics = np.zeros((n, N_METRICS))
+    joints = max((s.plant.n_joints for s in specs), default=1)
+    metrics = np.full((n, n_metrics(joints)), np.nan)
     final = np.full((n, s_max), np.nan)
     longest = max((_n_steps(s.duration, float(s.controller.dt)) for s in specs), default=0)
     n_log = (longest + log_every - 1) // log_every if log_every else 0
-    log = np.full((n, n_log, N_LOG), np.nan) if log_every else None
+    log = np.full((n, n_log, log_columns(joints)), np.nan) if log_every else None
     for idx in groups.values():
         res = run_packed(pack_runs([specs[i] for i in idx]), log_every=log_every,
                          n_log=n_log, threads=threads)
-        metrics[idx] = res.metrics_array
+        metrics[idx, :res.metrics_array.shape[1]] = res.metrics_array
         final[idx, :res.final_state.shape[1]] = res.final_state
         if log is not None:
-            log[idx] = res.log
+            log[idx, :, :res.log.shape[2]] = res.log
     return BatchResult(metrics, final, log, int(log_every))
 
 

@@ -4,7 +4,7 @@ A run's faults are a list of :class:`InjectedFault` events (scenario table ``[fa
 ``docs/faults.md``).  Before the run they are compiled into a small **schedule**, a float64
 array of shape ``(n_events, N_FAULT_FIELDS)`` sorted by start cycle, one row per event::
 
-    op, start_cycle, end_cycle, value         (active in cycles start <= k < end)
+    op, start_cycle, end_cycle, value, joint  (active in cycles start <= k < end)
 
 The loop (:func:`rfpt.sim._kernel.closed_loop`) keeps two cursors into it and, each cycle,
 visits only the events that have started and not ended (:func:`apply_faults`), so a run without
@@ -48,7 +48,9 @@ F_START = 1
 F_END = 2
 """First cycle no longer active (``inf``: to the end of the run)."""
 F_VALUE = 3
-N_FAULT_FIELDS = 4
+F_JOINT = 4
+"""The joint whose sensor or actuator the event acts on (0 for one axis)."""
+N_FAULT_FIELDS = 5
 
 OP_SENSOR_HOLD = 1
 """The controller receives its previous sample again."""
@@ -117,6 +119,8 @@ class InjectedFault:
         ``spike`` only: number of one-cycle spikes at distinct seeded random cycles inside
         ``[start, start + duration)``, clipped to the run (0: one spike lasting the whole
         duration, at ``start``).
+    joint : int
+        The joint whose sensor or actuator fails (0: the first; one axis: 0).
     """
 
     kind: str
@@ -124,6 +128,7 @@ class InjectedFault:
     duration: float | None = None
     value: float = math.nan
     count: int = 0
+    joint: int = 0
 
     def __post_init__(self) -> None:
         with check.raising(FaultError):
@@ -132,6 +137,7 @@ class InjectedFault:
             if self.duration is not None:
                 check.number("duration", self.duration, gt=0.0, unit="s")
             check.integer("count", self.count, ge=0)
+            check.integer("joint", self.joint, ge=0, le=63)
             v = check.number("value", self.value, finite=False, nan=True)
         if self.count and self.kind != "spike":
             raise FaultError(f"count: only for kind = 'spike', got {self.count!r}")
@@ -195,7 +201,7 @@ class Faults:
         """
         if not self.active:
             return empty_schedule()
-        rows: list[tuple[float, float, float, float]] = []
+        rows: list[tuple[float, ...]] = []
         rng = np.random.default_rng(int(self.seed))
         for i, ev in enumerate(self.events):
             with check.raising(FaultError, prefix=f"faults.events[{i}]."):
@@ -205,7 +211,7 @@ class Faults:
 
 def _rows(ev: InjectedFault, dt: float, n_steps: int, quantum: float,
           actuator: np.ndarray | None,
-          rng: np.random.Generator) -> list[tuple[float, float, float, float]]:
+          rng: np.random.Generator) -> list[tuple[float, ...]]:
     op = float(FAULT_KINDS[ev.kind])
     k0, k1 = ev.cycles(dt)
     value = ev.value
@@ -228,8 +234,8 @@ def _rows(ev: InjectedFault, dt: float, n_steps: int, quantum: float,
             raise FaultError(f"count: {ev.count} spikes do not fit in the window of "
                              f"{n_window} cycles (clipped to the run)")
         ks = np.sort(rng.choice(n_window, size=ev.count, replace=False)) + k0
-        return [(op, float(k), float(k + 1), value) for k in ks]
-    return [(op, float(k0), float(k1), value)]
+        return [(op, float(k), float(k + 1), value, float(ev.joint)) for k in ks]
+    return [(op, float(k0), float(k1), value, float(ev.joint))]
 
 
 def _actuator_value(ev: InjectedFault, actuator: np.ndarray | None) -> float:
@@ -259,11 +265,13 @@ def empty_schedule() -> np.ndarray:
     return np.zeros((0, N_FAULT_FIELDS))
 
 
-def build_schedule(rows: Sequence[tuple[float, float, float, float]]) -> np.ndarray:
-    """Schedule array from ``(op, start, end, value)`` rows, sorted (stably) by start."""
+def build_schedule(rows: Sequence[tuple[float, ...]]) -> np.ndarray:
+    """Schedule array from ``(op, start, end, value[, joint])`` rows (joint 0 when left out),
+    sorted (stably) by start."""
     if not rows:
         return empty_schedule()
-    a = np.array(rows, dtype=float).reshape(-1, N_FAULT_FIELDS)
+    a = np.array([tuple(r) + (0.0,) * (N_FAULT_FIELDS - len(r)) for r in rows],
+                 dtype=float).reshape(-1, N_FAULT_FIELDS)
     order = np.argsort(a[:, F_START], kind="stable")
     return np.ascontiguousarray(a[order])
 
@@ -296,41 +304,47 @@ def pad_schedules(schedules: Sequence[np.ndarray]) -> np.ndarray:
 
 
 # --- the loop's side -----------------------------------------------------------------------
-@njit(cache=True, error_model="numpy")
-def apply_faults(schedule: np.ndarray, cursor: np.ndarray, k: int, y: float,
-                 y_last: float) -> tuple[float, bool, float, bool]:
-    """The faults active in cycle ``k``: ``(sample, actuator forced, forced value, missed)``.
+@njit(cache=True, error_model="numpy", inline="always")
+def apply_faults(schedule: np.ndarray, cursor: np.ndarray, k: int, y: np.ndarray,
+                 y_last: np.ndarray, forced: np.ndarray, forced_value: np.ndarray) -> bool:
+    """Apply the faults active in cycle ``k`` to the samples ``y`` (one per joint, in place)
+    and the actuators (``forced[j]``, ``forced_value[j]``: cleared, then set by actuator
+    faults); returns whether the cycle is missed (an overrun).
 
     ``cursor`` (int64, 2 entries, zeros before the run) holds the number of events started and
-    the first event not yet ended; both only move forward.  ``y`` is the sample after noise
-    and quantization, ``y_last`` the sample the controller last received.
+    the first event not yet ended; both only move forward.  ``y`` are the samples after noise
+    and quantization, ``y_last`` the samples the controller last received.
     """
     n = schedule.shape[0]
     while cursor[0] < n and schedule[cursor[0], F_START] <= k:
         cursor[0] += 1
     while cursor[1] < cursor[0] and schedule[cursor[1], F_END] <= k:
         cursor[1] += 1
-    forced = False
-    forced_value = 0.0
+    for j in range(forced.shape[0]):
+        forced[j] = False
+        forced_value[j] = 0.0
     missed = False
     for i in range(cursor[1], cursor[0]):
         if schedule[i, F_END] <= k:
             continue
         op = int(schedule[i, F_OP])
         v = schedule[i, F_VALUE]
+        j = int(schedule[i, F_JOINT])
+        if j >= y.shape[0]:
+            continue
         if op == OP_SENSOR_HOLD:
             if k > 0:
-                y = y_last
+                y[j] = y_last[j]
         elif op == OP_SENSOR_REPLACE:
-            y = v
+            y[j] = v
         elif op == OP_SENSOR_ADD:
-            y = y + v
+            y[j] = y[j] + v
         elif op == OP_ACTUATOR_FORCE:
-            forced = True
-            forced_value = v
+            forced[j] = True
+            forced_value[j] = v
         elif op == OP_CYCLE_MISS:
             missed = True
-    return y, forced, forced_value, missed
+    return missed
 
 
 __all__ = ["ACTUATOR_KINDS", "FAULT_KINDS", "FAULT_KIND_DOCS", "FaultError", "Faults",

@@ -1,21 +1,20 @@
-"""The compiled sampled-data closed loop and the batch kernel around it.
+"""The one compiled sampled-data closed loop, for every plant and controller of 1..n joints,
+and the batch kernel around it.
 
-Every ``dt`` the controller samples the plant, computes its output, and the output is held
-(zero-order hold) while the plant is advanced over the period (``n_sub`` classical RK4
-sub-steps for a plant given by its right-hand side).  The sensor adds seeded Gaussian noise
-and, optionally, quantizes (an encoder).  The actuator saturates, or, as the PWM drive of
-eq. 34, turns the command into a signed whole duty.  The ``timing`` array switches on
-digital-controller effects (jitter, latencies, missed cycles; see :mod:`rfpt.sim._timing`); all
-zero is the ideal fixed-cycle loop.  A fault schedule (:mod:`rfpt.sim._faults`) injects sensor,
-actuator and timing faults; an empty one is the healthy loop, bit for bit.  The loop calls the
-very step functions of the per-step API.
+Every ``dt`` the controller samples the plant (each joint's position output, with seeded
+Gaussian noise and optionally quantized, as an encoder), computes its outputs, and the outputs
+are held (zero-order hold) while the plant is advanced over the period (``n_sub`` classical
+RK4 sub-steps for a plant given by its right-hand side).  Each actuator saturates, or, as the
+PWM drive of eq. 34, turns the command into a signed whole duty.  The ``timing`` array switches
+on digital-controller effects (jitter, latencies, missed cycles; see :mod:`rfpt.sim._timing`);
+all zero is the ideal fixed-cycle loop.  A fault schedule (:mod:`rfpt.sim._faults`) injects
+sensor, actuator and timing faults; an empty one is the healthy loop, bit for bit.  The loop
+calls the very step functions of the per-step API.
 
-This file is also a template: the plant reaches the loop through the two functions of the line
-marked ``rfpt:plant-hook`` (``plant_derivative`` and ``plant_advance``).  For the built-in
-plants they come from :mod:`rfpt.plants._dispatch`; for a user's plant
-:mod:`rfpt.plants._user` writes a copy of this file with that one line replaced by the plant's
-own two functions, so that the very same loop is compiled (and cached) for that plant.  Imports
-here are therefore absolute.
+One compiled code serves every plant (docs/architecture.md, "One loop"): built-in plants are
+integer kinds, a user's compiled plant and model arrive as first-class function arguments,
+Python plants and models are called in object mode through their registry keys
+(:mod:`rfpt.plants._loop_plants`).  The loop is compiled once and cached on disk.
 """
 
 from __future__ import annotations
@@ -25,13 +24,18 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from rfpt.controllers import CONTROLLER_RFPT, N_DIAG
-from rfpt.controllers._common import D_FAULT
-from rfpt.controllers._dispatch import controller_applied, controller_step  # rfpt:controller-hook
-from rfpt.controllers._rfpt import P_ANTI_WINDUP, P_SPACING
-from rfpt.plants._dispatch import plant_advance, plant_derivative  # rfpt:plant-hook
+from rfpt.controllers._dispatch import (
+    CONTROLLER_RFPT,
+    controller_applied,
+    controller_step,
+    diagnostics_offset,
+)
+from rfpt.controllers._common import N_DIAG
+from rfpt.controllers._rfpt_config import P_ANTI_WINDUP, P_SPACING
+from rfpt.plants._loop_plants import loop_plant_advance, loop_plant_derivative
 from rfpt.sim._faults import apply_faults
 from rfpt.sim._loop import (
+    JOINT_LOG_SIZE,
     L_DDQ,
     L_DDQN,
     L_DQ,
@@ -54,11 +58,13 @@ from rfpt.sim._loop import (
     M_STEPS,
     M_SUM_SQ_ERROR,
     M_SUM_SQ_INPUT,
+    N_JOINT_METRICS,
     N_LOG_BASE,
-    applied_command,
+    N_METRICS,
+    applied_command_at,
     init_metrics,
-    measure,
-    saturate,
+    measure_at,
+    saturate_at,
 )
 from rfpt.sim._timing import (
     FREE_RUNNING_MIN_PERIOD,
@@ -77,30 +83,173 @@ from rfpt.sim._timing import (
     rng_seed,
     rng_uniform,
 )
-from rfpt.sim._trajectory import nominal
+from rfpt.sim._trajectory import reference_into
+
+# rows of the loop's per-joint work arrays: ``vin`` holds the vectors handed to the controller,
+# the trajectory, the faults and the plant (each row passed whole: rows are built once per run,
+# so no array view is made per cycle), ``v`` the element-wise ones
+(V_Y, V_DQS, V_DDQS, V_QN, V_DQN, V_DDQN, V_CQ, V_CDQ, V_CDDQ, V_U, V_YLAST, V_UAPP, V_FVAL,
+ V_APPLIED, N_VIN) = range(15)
+(V_USAT, V_UOUT, V_SQ, V_SDQ, V_SDDQ, V_UPREV, V_MAXE, V_SSMAXE, V_SSQE, V_SSQU, V_TVU,
+ N_V) = range(12)
 
 
 @njit(cache=True, error_model="numpy")
-def integrate_held(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, u: float, t0: float,
-                   length: float, h_max: float, work: np.ndarray) -> None:
+def integrate_held(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
+                   u: np.ndarray, t0: float, length: float, h_max: float, work: np.ndarray,
+                   advance_fn) -> None:
     """Integrate the plant over ``[t0, t0 + length]`` with ``u`` held: equal RK4 sub-steps no
     longer than ``h_max`` (``length = n h_max`` gives exactly ``n`` steps of ``h_max``)."""
     if length <= 0.0:
         return
     m = max(int(math.ceil(length / h_max - 1e-9)), 1)
-    plant_advance(plant_kind, plant_p, x, u, t0, length / m, m, work)
+    loop_plant_advance(plant_kind, plant_p, plant_ref, x, u, t0, length / m, m, work,
+                       advance_fn)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _take_sample(v: np.ndarray, x: np.ndarray, dx: np.ndarray, outputs: np.ndarray) -> None:
+    """The true position, velocity and acceleration outputs the next sample reads (read
+    latency: taken before the cycle's instant)."""
+    for j in range(outputs.shape[0]):
+        v[V_SQ, j] = x[outputs[j, 0]]
+        v[V_SDQ, j] = x[outputs[j, 1]]
+        v[V_SDDQ, j] = dx[outputs[j, 1]]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _sample(y: np.ndarray, dqs: np.ndarray, ddqs: np.ndarray, v: np.ndarray,
+            sensor: np.ndarray, x: np.ndarray, dx: np.ndarray, outputs: np.ndarray,
+            delayed: bool) -> None:
+    """Every joint's sample: the position output plus seeded noise (one standard normal per
+    joint and cycle, in joint order), quantized; the true velocity and acceleration (read by
+    controllers with measured derivatives)."""
+    for j in range(outputs.shape[0]):
+        noise = np.random.standard_normal()  # noqa: NPY002
+        if delayed:
+            y[j] = measure_at(sensor, j, v[V_SQ, j], noise)
+            dqs[j] = v[V_SDQ, j]
+            ddqs[j] = v[V_SDDQ, j]
+        else:
+            y[j] = measure_at(sensor, j, x[outputs[j, 0]], noise)
+            dqs[j] = x[outputs[j, 1]]
+            ddqs[j] = dx[outputs[j, 1]]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _diverged(qn: np.ndarray, v: np.ndarray, x: np.ndarray, outputs: np.ndarray,
+              error_bound: float) -> bool:
+    """A joint's error beyond the bound, or a non-finite error, velocity or output."""
+    for j in range(outputs.shape[0]):
+        e = abs(qn[j] - x[outputs[j, 0]])
+        if not (math.isfinite(e) and math.isfinite(x[outputs[j, 1]])
+                and math.isfinite(v[V_UOUT, j])) or e > error_bound:
+            return True
+    return False
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _accumulate(qn: np.ndarray, v: np.ndarray, x: np.ndarray, outputs: np.ndarray, k: int,
+                ss_start: int, diverged: bool) -> None:
+    """The per-joint metrics of the cycle (errors at the true instants)."""
+    for j in range(outputs.shape[0]):
+        e = abs(qn[j] - x[outputs[j, 0]])
+        if diverged:
+            v[V_MAXE, j] = max(v[V_MAXE, j], e) if math.isfinite(e) else np.inf
+            continue
+        v[V_MAXE, j] = max(v[V_MAXE, j], e)
+        if k >= ss_start:
+            v[V_SSMAXE, j] = max(v[V_SSMAXE, j], e)
+        v[V_SSQE, j] += e * e
+        v[V_SSQU, j] += v[V_UOUT, j] * v[V_UOUT, j]
+        if k > 0:
+            v[V_TVU, j] += abs(v[V_UOUT, j] - v[V_UPREV, j])
 
 
 @njit(cache=True, error_model="numpy")
-def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: int,
-                ctrl_p: np.ndarray, ctrl_s: np.ndarray, traj_p: np.ndarray, sensor: np.ndarray,
-                actuator: np.ndarray, timing: np.ndarray, dt: float, n_steps: int, n_sub: int,
-                seed: int, faults: np.ndarray, error_bound: float, log: np.ndarray, log_every: int,
-                metrics: np.ndarray) -> None:
+def _log(log: np.ndarray, r: int, vin: np.ndarray, v: np.ndarray, x: np.ndarray,
+         dx: np.ndarray, outputs: np.ndarray, t: float, ctrl_kind: int,
+         ctrl_s: np.ndarray) -> None:
+    """Log row ``r``: ``t``, then each joint's columns and controller diagnostics."""
+    log[r, L_T] = t
+    for j in range(outputs.shape[0]):
+        o = j * JOINT_LOG_SIZE
+        log[r, o + L_Q] = x[outputs[j, 0]]
+        log[r, o + L_DQ] = x[outputs[j, 1]]
+        log[r, o + L_DDQ] = dx[outputs[j, 1]]
+        log[r, o + L_Y] = vin[V_Y, j]
+        log[r, o + L_QN] = vin[V_QN, j]
+        log[r, o + L_DQN] = vin[V_DQN, j]
+        log[r, o + L_DDQN] = vin[V_DDQN, j]
+        log[r, o + L_U] = vin[V_U, j]
+        log[r, o + L_UA] = v[V_UOUT, j]
+        d = diagnostics_offset(ctrl_kind, j)
+        for i in range(N_DIAG):
+            log[r, o + N_LOG_BASE + i] = ctrl_s[d + i]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _worst(metrics: np.ndarray, v: np.ndarray, n: int, row: int, at: int, i: int) -> None:
+    worst = v[row, 0]
+    for j in range(n):
+        metrics[N_METRICS + j * N_JOINT_METRICS + i] = v[row, j]
+        if v[row, j] > worst:
+            worst = v[row, j]
+    metrics[at] = worst
+
+
+@njit(cache=True, error_model="numpy")
+def _store_metrics(metrics: np.ndarray, v: np.ndarray, n: int, steps: int) -> None:
+    """The accumulators into the metrics array: every joint's, and the worst joint's in the
+    first five entries (one axis: the axis)."""
+    metrics[M_STEPS] = steps
+    _worst(metrics, v, n, V_MAXE, M_MAX_ERROR, 0)
+    _worst(metrics, v, n, V_SSMAXE, M_SS_MAX_ERROR, 1)
+    _worst(metrics, v, n, V_SSQE, M_SUM_SQ_ERROR, 2)
+    _worst(metrics, v, n, V_SSQU, M_SUM_SQ_INPUT, 3)
+    _worst(metrics, v, n, V_TVU, M_INPUT_TOTAL_VARIATION, 4)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _control(ctrl_kind: int, p_ctrl: np.ndarray, ctrl_s: np.ndarray, y: np.ndarray,
+             dqs: np.ndarray, ddqs: np.ndarray, cq: np.ndarray, cdq: np.ndarray,
+             cddq: np.ndarray, u: np.ndarray, y_last: np.ndarray, v: np.ndarray,
+             actuator: np.ndarray, model_fn) -> int:
+    """The controller's cycle on the samples (at the nominal it believes is now) and the
+    actuators; returns the cycle's fault.  Inlined, at one site: a function of its own taking
+    arrays would cost two atomic reference-count operations per array and call (numba keeps
+    them where a callee can raise), more than the controller's arithmetic
+    (docs/architecture.md, "Hot path")."""
+    fault = controller_step(ctrl_kind, p_ctrl, ctrl_s, y, dqs, ddqs, cq, cdq, cddq, u,
+                            model_fn)
+    for j in range(u.shape[0]):
+        y_last[j] = y[j]
+        v[V_USAT, j] = saturate_at(actuator, j, u[j])
+    return fault
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _reference(traj_p: np.ndarray, t: float, q: np.ndarray, dq: np.ndarray,
+               ddq: np.ndarray) -> None:
+    reference_into(traj_p, t, q, dq, ddq)
+
+
+@njit(cache=True, error_model="numpy")
+def closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
+                outputs: np.ndarray, ctrl_kind: int, ctrl_p: np.ndarray, ctrl_s: np.ndarray,
+                traj_p: np.ndarray, sensor: np.ndarray, actuator: np.ndarray,
+                timing: np.ndarray, dt: float, n_steps: int, n_sub: int, seed: int,
+                faults: np.ndarray, error_bound: float, log: np.ndarray, log_every: int,
+                metrics: np.ndarray, advance_fn, derivative_fn, model_fn) -> None:
     """Run ``n_steps`` control cycles from plant state ``x`` (updated in place).
 
     Parameters
     ----------
+    plant_ref : int
+        A Python plant's registry key (:mod:`rfpt.plants._pyplant`); 0 otherwise.
+    outputs : ndarray of int64, shape (n, 2)
+        The state indices of each joint's position and velocity (``n`` joints; one axis
+        ``[[0, 1]]``).
     timing : ndarray, shape (N_TIMING,)
         Digital-controller timing effects, layout ``T_*`` of :mod:`rfpt.sim._timing` (zeros:
         fixed cycle, fresh sample every cycle, output applied at once).  ``ctrl_p`` is never
@@ -110,28 +259,54 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
         the sample after noise and quantization, actuator faults on the input the plant
         receives, overruns miss cycles like ``timing``'s random misses.  No rows: healthy.
     error_bound : float
-        A run whose ``|e|`` exceeds it, or whose plant state turns non-finite, is marked
-        diverged and stopped.
-    log : ndarray, shape (n_log, N_LOG)
-        Every ``log_every``-th cycle fills a row with ``LOG_COLUMNS`` then the controller
-        diagnostics; a log with zero rows records nothing (summary-only runs).  ``t`` is the
-        realized (true) instant of the cycle, ``u_applied`` the output of the cycle.
-    metrics : ndarray, shape (N_METRICS,)
-        Filled with the run's metrics (layout ``M_*``), accumulated on the fly; steady state
-        is the second half, cycles ``n_steps // 2`` on; errors at the true instants.
+        A run whose ``|e|`` on some joint exceeds it, or whose plant state turns non-finite,
+        is marked diverged and stopped.
+    log : ndarray, shape (n_log, 1 + n * JOINT_LOG_SIZE)
+        Every ``log_every``-th cycle fills a row (``rfpt.sim._loop.log_column``); a log with
+        zero rows records nothing (summary-only runs).  ``t`` is the realized (true) instant of
+        the cycle, ``u_applied`` the output of the cycle.
+    metrics : ndarray, shape (n_metrics(n),)
+        Filled with the run's metrics (layout ``M_*``, then every joint's), accumulated on the
+        fly; steady state is the second half, cycles ``n_steps // 2`` on; errors at the true
+        instants.
+    advance_fn, derivative_fn, model_fn : first-class functions
+        A user's compiled plant and model (``rfpt.plants._loop_plants.plant_functions``,
+        ``rfpt.plants._model.model_function``); placeholders otherwise.
     """
     np.random.seed(seed)  # noqa: NPY002 -- numba: per-thread legacy MT19937, seeded per run
     init_metrics(metrics)
-    n = x.shape[0]
+    n = outputs.shape[0]
+    scratch = (np.empty(x.shape[0]), np.empty((5, x.shape[0])), np.zeros((N_VIN, n)),
+               np.zeros((N_V, n)), np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64),
+               np.empty(1, dtype=np.uint64))
+    p_ctrl = ctrl_p.copy() if timing[T_MEASURED_DT] != 0.0 else ctrl_p
+    _cycles(plant_kind, plant_p, plant_ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, traj_p,
+            sensor, actuator, timing, dt, n_steps, n_sub, seed, faults, error_bound, log,
+            log_every, metrics, advance_fn, derivative_fn, model_fn, scratch, p_ctrl)
+
+
+@njit(cache=True, error_model="numpy", _nrt=False)
+def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
+            outputs: np.ndarray, ctrl_kind: int, ctrl_p: np.ndarray, ctrl_s: np.ndarray,
+            traj_p: np.ndarray, sensor: np.ndarray, actuator: np.ndarray, timing: np.ndarray,
+            dt: float, n_steps: int, n_sub: int, seed: int, faults: np.ndarray,
+            error_bound: float, log: np.ndarray, log_every: int, metrics: np.ndarray,
+            advance_fn, derivative_fn, model_fn, scratch: tuple, p_ctrl: np.ndarray) -> None:
+    """The cycles of :func:`closed_loop` on its work arrays.  Compiled without numba's
+    reference counting (``_nrt=False``; it allocates nothing): the arrays it hands to the
+    inlined controller, plant and trajectory would otherwise cost two atomic operations each
+    per cycle, more than the controller's arithmetic (docs/architecture.md, "Hot path")."""
+    n = outputs.shape[0]
     n_log = log.shape[0]
-    dx = np.empty(n)
-    work = np.empty((5, n))  # scratch of the plant's integrator (unused by built-in plants)
+    dx, work, vin, v, forced, cursor, rng = scratch
+    y, dqs, ddqs = vin[V_Y], vin[V_DQS], vin[V_DDQS]
+    qn, dqn, ddqn = vin[V_QN], vin[V_DQN], vin[V_DDQN]
+    cq, cdq, cddq = vin[V_CQ], vin[V_CDQ], vin[V_CDDQ]
+    u, y_last, u_applied = vin[V_U], vin[V_YLAST], vin[V_UAPP]
+    forced_value, applied = vin[V_FVAL], vin[V_APPLIED]
     h = dt / n_sub
     ss_start = n_steps // 2
     has_faults = faults.shape[0] > 0
-    cursor = np.zeros(2, dtype=np.int64)
-
-    # timing effects
     jitter_kind = int(timing[T_JITTER_KIND])
     jitter_scale = timing[T_JITTER_SCALE]
     timer_model = int(timing[T_JITTER_MODEL]) == MODEL_TIMER
@@ -140,65 +315,46 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
     read_latency = timing[T_READ_LATENCY]
     output_latency = timing[T_OUTPUT_LATENCY]
     p_miss = timing[T_MISS_PROBABILITY]
-    rng = np.empty(1, dtype=np.uint64)
     rng_seed(rng, seed)
-    p_ctrl = ctrl_p.copy() if measured_dt else ctrl_p
     # saturation-aware deformation: the controller is told the applied input each cycle
     anti_windup = ctrl_kind == CONTROLLER_RFPT and ctrl_p[P_ANTI_WINDUP] != 0.0
     # measured dt with RFPT: each sample's own spacing, eq. 32 on unequal spacing
     timestamps = measured_dt and ctrl_kind == CONTROLLER_RFPT
     offset_limit = TIMER_OFFSET_LIMIT * dt
-
-    u = 0.0  # the latest command
-    u_sat = 0.0  # the latest command after the actuator (saturation, PWM)
-    u_out = 0.0  # the latest output (applied from t_k + output_latency): u_sat unless forced
-    y_last = 0.0  # the latest sample the controller received
-    u_applied = 0.0  # the input the plant receives now
     t = 0.0  # realized instant of the cycle
     eps = 0.0  # its offset from the timer's tick
     t_exec = -dt  # instants of the three latest executed cycles (measured dt)
     t_exec2 = -2.0 * dt
     t_exec3 = -3.0 * dt
     # the sample of cycle 0 is taken at -read_latency: the plant is at rest before t = 0
-    plant_derivative(plant_kind, plant_p, x, u_applied, 0.0, dx)
-    s_q = x[0]
-    s_dq = x[1]
-    s_ddq = dx[1]
-    max_e = 0.0
-    ss_max_e = 0.0
-    sum_sq_e = 0.0
-    sum_sq_u = 0.0
-    tv_u = 0.0
+    loop_plant_derivative(plant_kind, plant_p, plant_ref, x, u_applied, 0.0, dx, derivative_fn)
+    _take_sample(v, x, dx, outputs)
     steps = 0
     log_row = 0
     log_countdown = 0
     any_timing = (jitter_kind != JITTER_NONE or read_latency > 0.0 or output_latency > 0.0
                   or p_miss > 0.0)
     for k in range(n_steps):
-        plant_derivative(plant_kind, plant_p, x, u_applied, t, dx)
-        noise = np.random.standard_normal()  # noqa: NPY002
-        if read_latency > 0.0:
-            y = measure(sensor, s_q, noise)
-            dq_sample = s_dq
-            ddq_sample = s_ddq
-        else:
-            y = measure(sensor, x[0], noise)
-            dq_sample = x[1]
-            ddq_sample = dx[1]
-        forced = False
-        forced_value = 0.0
+        loop_plant_derivative(plant_kind, plant_p, plant_ref, x, u_applied, t, dx,
+                              derivative_fn)
+        _sample(y, dqs, ddqs, v, sensor, x, dx, outputs, read_latency > 0.0)
         overrun = False
         if has_faults:
-            y, forced, forced_value, overrun = apply_faults(faults, cursor, k, y, y_last)
-        qn, dqn, ddqn = nominal(traj_p, t)
+            overrun = apply_faults(faults, cursor, k, y, y_last, forced, forced_value)
+        _reference(traj_p, t, qn, dqn, ddqn)
         missed = p_miss > 0.0 and k > 0 and rng_uniform(rng) < p_miss
         if overrun and k > 0:
             missed = True
-        u_prev = u_out
+        for j in range(n):
+            v[V_UPREV, j] = v[V_UOUT, j]
+        fault = 0
         if missed:
             metrics[M_MISSED_CYCLES] += 1.0
         else:
-            cq, cdq, cddq = qn, dqn, ddqn  # the nominal the controller believes is now
+            for j in range(n):  # the nominal the controller believes is now
+                cq[j] = qn[j]
+                cdq[j] = dqn[j]
+                cddq[j] = ddqn[j]
             if measured_dt:
                 if timestamps:
                     p_ctrl[P_SPACING] = t - t_exec  # this sample's spacing
@@ -207,62 +363,42 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             else:
                 t_ctrl = k * dt
                 if t_ctrl != t:  # the controller believes it runs at its tick
-                    cq, cdq, cddq = nominal(traj_p, t_ctrl)
-            # one call site: the controller step is inlined once (compile time, docs/benchmarks.md)
-            u = controller_step(ctrl_kind, p_ctrl, ctrl_s, y, dq_sample, ddq_sample, cq, cdq,
-                                cddq)
+                    _reference(traj_p, t_ctrl, cq, cdq, cddq)
+            fault = _control(ctrl_kind, p_ctrl, ctrl_s, y, dqs, ddqs, cq, cdq, cddq, u, y_last,
+                             v, actuator, model_fn)
             t_exec3 = t_exec2
             t_exec2 = t_exec
             t_exec = t
-            y_last = y
-            u_sat = saturate(actuator, u)
-        u_out = forced_value if forced else u_sat
+        for j in range(n):
+            v[V_UOUT, j] = forced_value[j] if forced[j] else v[V_USAT, j]
         if anti_windup and not missed:
-            controller_applied(ctrl_kind, p_ctrl, ctrl_s,
-                               applied_command(actuator, u, forced, forced_value))
+            for j in range(n):
+                applied[j] = applied_command_at(actuator, j, u[j], forced[j], forced_value[j])
+            controller_applied(ctrl_kind, p_ctrl, ctrl_s, applied, model_fn)
 
-        # metrics on the fly (hot accumulators in locals, stored after the loop)
-        e = abs(qn - x[0])
+        # metrics on the fly
         steps = k + 1
-        if not (math.isfinite(e) and math.isfinite(x[1]) and math.isfinite(u_out)) \
-                or e > error_bound:
+        if _diverged(qn, v, x, outputs, error_bound):
             metrics[M_DIVERGED] = 1.0
             metrics[M_DIVERGED_AT] = t
-            max_e = max(max_e, e) if math.isfinite(e) else np.inf
+            _accumulate(qn, v, x, outputs, k, ss_start, True)
             break
-        max_e = max(max_e, e)
-        if k >= ss_start:
-            ss_max_e = max(ss_max_e, e)
-        sum_sq_e += e * e
-        sum_sq_u += u_out * u_out
-        if k > 0:
-            tv_u += abs(u_out - u_prev)
-        if not missed and ctrl_s[D_FAULT] != 0.0:
+        _accumulate(qn, v, x, outputs, k, ss_start, False)
+        if not missed and fault != 0:
             if metrics[M_N_FAULTS] == 0.0:
                 metrics[M_FIRST_FAULT_AT] = t
-                metrics[M_FIRST_FAULT_CODE] = ctrl_s[D_FAULT]
+                metrics[M_FIRST_FAULT_CODE] = fault
             metrics[M_N_FAULTS] += 1.0
-
         if log_countdown == 0 and log_row < n_log:
-            row = log[log_row]
-            row[L_T] = t
-            row[L_Q] = x[0]
-            row[L_DQ] = x[1]
-            row[L_DDQ] = dx[1]
-            row[L_Y] = y
-            row[L_QN] = qn
-            row[L_DQN] = dqn
-            row[L_DDQN] = ddqn
-            row[L_U] = u
-            row[L_UA] = u_out
-            for i in range(N_DIAG):
-                row[N_LOG_BASE + i] = ctrl_s[i]
+            _log(log, log_row, vin, v, x, dx, outputs, t, ctrl_kind, ctrl_s)
             log_row += 1
         log_countdown = log_every - 1 if log_countdown == 0 else log_countdown - 1
 
         if not any_timing:  # the fixed cycle: n_sub equal sub-steps, output applied at once
-            u_applied = u_out
-            plant_advance(plant_kind, plant_p, x, u_applied, t, h, n_sub, work)
+            for j in range(n):
+                u_applied[j] = v[V_UOUT, j]
+            loop_plant_advance(plant_kind, plant_p, plant_ref, x, u_applied, t, h, n_sub,
+                               work, advance_fn)
             t = (k + 1) * dt
             continue
         # the next instant
@@ -280,46 +416,62 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, x: np.ndarray, ctrl_kind: 
             length = max(dt + draw_jitter(jitter_kind, jitter_scale, rng),
                          FREE_RUNNING_MIN_PERIOD * dt)
             t_next = t + length
-        # events in [t, t_next]: the new output applied, the next sample taken
-        apply_at = min(output_latency, length) if not missed or forced else -1.0
-        sample_at = max(length - read_latency, 0.0) if read_latency > 0.0 else -1.0
-        if apply_at == 0.0:
-            u_applied = u_out
-            apply_at = -1.0
-        pos = 0.0
-        for _ in range(2):
-            if apply_at >= 0.0 and (sample_at < 0.0 or apply_at <= sample_at):
-                integrate_held(plant_kind, plant_p, x, u_applied, t + pos, apply_at - pos, h, work)
-                pos = apply_at
-                u_applied = u_out
-                apply_at = -1.0
-            elif sample_at >= 0.0:
-                integrate_held(plant_kind, plant_p, x, u_applied, t + pos, sample_at - pos, h, work)
-                pos = sample_at
-                plant_derivative(plant_kind, plant_p, x, u_applied, t + pos, dx)
-                s_q = x[0]
-                s_dq = x[1]
-                s_ddq = dx[1]
-                sample_at = -1.0
-        integrate_held(plant_kind, plant_p, x, u_applied, t + pos, length - pos, h, work)
+        forced_any = False
+        for j in range(n):
+            forced_any = forced_any or forced[j]
+        _events(plant_kind, plant_p, plant_ref, x, dx, v, u_applied, outputs, t, length, h,
+                work, output_latency if not missed or forced_any else -1.0, read_latency,
+                advance_fn, derivative_fn)
         t = t_next
         eps = eps_next
-    metrics[M_STEPS] = steps
-    metrics[M_MAX_ERROR] = max_e
-    metrics[M_SS_MAX_ERROR] = ss_max_e
-    metrics[M_SUM_SQ_ERROR] = sum_sq_e
-    metrics[M_SUM_SQ_INPUT] = sum_sq_u
-    metrics[M_INPUT_TOTAL_VARIATION] = tv_u
+    _store_metrics(metrics, v, n, steps)
+
+
+@njit(cache=True, error_model="numpy")
+def _events(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
+            dx: np.ndarray, v: np.ndarray, u_applied: np.ndarray, outputs: np.ndarray,
+            t: float, length: float, h: float, work: np.ndarray, output_latency: float,
+            read_latency: float, advance_fn, derivative_fn) -> None:
+    """The period ``[t, t + length]`` with its events: the new output applied after
+    ``output_latency`` (< 0: not applied this period), the next sample taken
+    ``read_latency`` before its end; the plant integrated with the inputs held between."""
+    n = outputs.shape[0]
+    apply_at = min(output_latency, length) if output_latency >= 0.0 else -1.0
+    sample_at = max(length - read_latency, 0.0) if read_latency > 0.0 else -1.0
+    if apply_at == 0.0:
+        for j in range(n):
+            u_applied[j] = v[V_UOUT, j]
+        apply_at = -1.0
+    pos = 0.0
+    for _ in range(2):
+        if apply_at >= 0.0 and (sample_at < 0.0 or apply_at <= sample_at):
+            integrate_held(plant_kind, plant_p, plant_ref, x, u_applied, t + pos,
+                           apply_at - pos, h, work, advance_fn)
+            pos = apply_at
+            for j in range(n):
+                u_applied[j] = v[V_UOUT, j]
+            apply_at = -1.0
+        elif sample_at >= 0.0:
+            integrate_held(plant_kind, plant_p, plant_ref, x, u_applied, t + pos,
+                           sample_at - pos, h, work, advance_fn)
+            pos = sample_at
+            loop_plant_derivative(plant_kind, plant_p, plant_ref, x, u_applied, t + pos, dx,
+                                  derivative_fn)
+            _take_sample(v, x, dx, outputs)
+            sample_at = -1.0
+    integrate_held(plant_kind, plant_p, plant_ref, x, u_applied, t + pos, length - pos, h,
+                   work, advance_fn)
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
-def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, x0: np.ndarray, ctrl_kind: int,
-                      ctrl_p: np.ndarray, ctrl_state_size: int, traj_p: np.ndarray,
-                      sensor: np.ndarray, actuator: np.ndarray, timing: np.ndarray,
-                      dt: np.ndarray, n_steps: np.ndarray, n_sub: np.ndarray, seeds: np.ndarray,
+def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x0: np.ndarray,
+                      outputs: np.ndarray, ctrl_kind: int, ctrl_p: np.ndarray,
+                      ctrl_state_size: int, traj_p: np.ndarray, sensor: np.ndarray,
+                      actuator: np.ndarray, timing: np.ndarray, dt: np.ndarray,
+                      n_steps: np.ndarray, n_sub: np.ndarray, seeds: np.ndarray,
                       faults: np.ndarray, error_bound: np.ndarray, log: np.ndarray,
-                      log_every: int,
-                      metrics: np.ndarray, final_state: np.ndarray) -> None:
+                      log_every: int, metrics: np.ndarray, final_state: np.ndarray,
+                      advance_fn, derivative_fn, model_fn) -> None:
     """Run ``N`` closed loops, row ``i`` of every stacked array being run ``i``.
 
     Parameters
@@ -331,11 +483,11 @@ def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, x0: np.ndarray, ctrl
     faults : ndarray, shape (N, E, N_FAULT_FIELDS)
         Fault schedule of each run (:func:`rfpt.sim._faults.pad_schedules`; padding rows never
         start).
-    log : ndarray, shape (N, n_log, N_LOG)
+    log : ndarray, shape (N, n_log, n_log_columns)
         Decimated time series (``n_log = 0``: summary only).
     log_every : int
         Keep every ``log_every``-th cycle in ``log``.
-    metrics : ndarray, shape (N, N_METRICS)
+    metrics : ndarray, shape (N, n_metrics(n))
         Output: the metrics of each run (layout ``M_*`` of the loop).
     final_state : ndarray, shape (N, S)
         Output: the plant state at the end of each run.
@@ -344,7 +496,8 @@ def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, x0: np.ndarray, ctrl
     for i in prange(n):
         x = x0[i].copy()
         state = np.zeros(ctrl_state_size)
-        closed_loop(plant_kind, plant_p[i], x, ctrl_kind, ctrl_p[i], state, traj_p[i],
-                    sensor[i], actuator[i], timing[i], dt[i], n_steps[i], n_sub[i], seeds[i],
-                    faults[i], error_bound[i], log[i], log_every, metrics[i])
+        closed_loop(plant_kind, plant_p[i], plant_ref, x, outputs, ctrl_kind, ctrl_p[i], state,
+                    traj_p[i], sensor[i], actuator[i], timing[i], dt[i], n_steps[i], n_sub[i],
+                    seeds[i], faults[i], error_bound[i], log[i], log_every, metrics[i],
+                    advance_fn, derivative_fn, model_fn)
         final_state[i] = x

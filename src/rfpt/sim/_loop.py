@@ -44,6 +44,22 @@ LOG_COLUMNS = tuple(LOG_LAYOUT.fields)
 L_T, L_Q, L_DQ, L_DDQ, L_Y, L_QN, L_DQN, L_DDQN, L_U, L_UA = LOG_LAYOUT.offsets(*LOG_COLUMNS)
 N_LOG_BASE = LOG_LAYOUT.size
 N_LOG = N_LOG_BASE + N_DIAG
+"""Columns of a one-axis log row: ``t``, the loop's columns, the controller diagnostics."""
+JOINT_LOG_SIZE = N_LOG - 1
+"""Columns per joint of a log row: everything but ``t``.  Row of ``n`` joints: ``t``, then joint
+0's columns, joint 1's, ...; joint ``j``'s column ``L_X`` is at ``L_X + j * JOINT_LOG_SIZE``
+(one axis: the layout above)."""
+
+
+def n_log(n: int) -> int:
+    """Columns of a log row of ``n`` joints."""
+    return 1 + n * JOINT_LOG_SIZE
+
+
+def log_column(column: int, j: int) -> int:
+    """Where column ``column`` (``L_*``, or ``N_LOG_BASE + i`` for diagnostic ``i``) of joint
+    ``j`` is in a log row."""
+    return column if column == L_T else column + j * JOINT_LOG_SIZE
 
 
 @njit(cache=True, error_model="numpy")
@@ -52,8 +68,16 @@ def measure(sensor: np.ndarray, q_true: float, noise: float) -> float:
 
     The encoder quantization floors the (noisy) angle to whole counts, as a counter does.
     """
-    y = q_true + sensor[SENSOR_NOISE_SIGMA] * noise
-    quantum = sensor[SENSOR_QUANTUM]
+    return measure_at(sensor, 0, q_true, noise)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def measure_at(sensor: np.ndarray, j: int, q_true: float, noise: float) -> float:
+    """:func:`measure` with joint ``j``'s sensor (``sensor[j * N_SENSOR:]``; a sensor array of
+    one joint serves every joint)."""
+    o = j * N_SENSOR if sensor.shape[0] > N_SENSOR else 0
+    y = q_true + sensor[o + SENSOR_NOISE_SIGMA] * noise
+    quantum = sensor[o + SENSOR_QUANTUM]
     if quantum > 0.0:
         y = math.floor(y / quantum) * quantum
     return y
@@ -67,10 +91,23 @@ def saturate(actuator: np.ndarray, u: float) -> float:
     signed whole duty of eq. 34 (:func:`rfpt.plants.pwm_signed`, with the drive's polarity),
     zero inside the dead band.
     """
-    v = min(max(u, actuator[ACTUATOR_MIN]), actuator[ACTUATOR_MAX])
-    if actuator.shape[0] > ACTUATOR_PWM_MAX and actuator[ACTUATOR_PWM_MAX] > 0.0:
-        duty = pwm_signed(v, actuator[ACTUATOR_PWM_MAX], actuator[ACTUATOR_POLARITY])
-        if abs(duty) < actuator[ACTUATOR_DEAD_BAND]:
+    return saturate_at(actuator, 0, u)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _actuator_offset(actuator: np.ndarray, j: int) -> int:
+    """Joint ``j``'s block of an actuator array (one joint's array serves every joint)."""
+    return j * N_ACTUATOR if actuator.shape[0] > N_ACTUATOR else 0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def saturate_at(actuator: np.ndarray, j: int, u: float) -> float:
+    """:func:`saturate` with joint ``j``'s actuator."""
+    o = _actuator_offset(actuator, j)
+    v = min(max(u, actuator[o + ACTUATOR_MIN]), actuator[o + ACTUATOR_MAX])
+    if actuator.shape[0] > o + ACTUATOR_PWM_MAX and actuator[o + ACTUATOR_PWM_MAX] > 0.0:
+        duty = pwm_signed(v, actuator[o + ACTUATOR_PWM_MAX], actuator[o + ACTUATOR_POLARITY])
+        if abs(duty) < actuator[o + ACTUATOR_DEAD_BAND]:
             return 0.0
         return duty
     return v
@@ -81,13 +118,22 @@ def applied_command(actuator: np.ndarray, u: float, forced: bool, forced_value: 
     """The applied input in the controller's units, as an actuator read-back gives it: the
     command clipped to the limits, or the forced input of an actuator fault (a PWM drive's
     duty back through its polarity; the duty's whole-count rounding is not fed back)."""
-    pwm = actuator.shape[0] > ACTUATOR_PWM_MAX and actuator[ACTUATOR_PWM_MAX] > 0.0
+    return applied_command_at(actuator, 0, u, forced, forced_value)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def applied_command_at(actuator: np.ndarray, j: int, u: float, forced: bool,
+                       forced_value: float) -> float:
+    """:func:`applied_command` with joint ``j``'s actuator."""
+    o = _actuator_offset(actuator, j)
+    pwm = actuator.shape[0] > o + ACTUATOR_PWM_MAX and actuator[o + ACTUATOR_PWM_MAX] > 0.0
     if forced:
-        return actuator[ACTUATOR_POLARITY] * forced_value if pwm else forced_value
-    v = min(max(u, actuator[ACTUATOR_MIN]), actuator[ACTUATOR_MAX])
+        return actuator[o + ACTUATOR_POLARITY] * forced_value if pwm else forced_value
+    v = min(max(u, actuator[o + ACTUATOR_MIN]), actuator[o + ACTUATOR_MAX])
     if pwm:  # eq. 34 limits the duty to pwm_max
-        v = min(max(v, -actuator[ACTUATOR_PWM_MAX]), actuator[ACTUATOR_PWM_MAX])
+        v = min(max(v, -actuator[o + ACTUATOR_PWM_MAX]), actuator[o + ACTUATOR_PWM_MAX])
     return v
+
 
 METRICS_LAYOUT = Layout(
     ("max_error", 1), ("ss_max_error", 1), ("sum_sq_error", 1), ("sum_sq_input", 1),
@@ -101,6 +147,18 @@ METRICS_LAYOUT = Layout(
  M_DIVERGED, M_DIVERGED_AT, M_N_FAULTS, M_FIRST_FAULT_AT, M_STEPS, M_MISSED_CYCLES,
  M_FIRST_FAULT_CODE, M_RUN_ERROR) = METRICS_LAYOUT.offsets(*METRICS_LAYOUT.fields)
 N_METRICS = METRICS_LAYOUT.size
+"""Metrics of a run; with ``n`` joints the five per-joint accumulators (``JOINT_METRICS``) hold
+the worst joint's value, and every joint's follow (:func:`n_metrics`)."""
+JOINT_METRICS = Layout(("max_error", 1), ("ss_max_error", 1), ("sum_sq_error", 1),
+                       ("sum_sq_input", 1), ("input_total_variation", 1))
+"""A joint's accumulators, joint ``j``'s at ``N_METRICS + j * N_JOINT_METRICS`` (the same order
+as the first five metrics)."""
+N_JOINT_METRICS = JOINT_METRICS.size
+
+
+def n_metrics(n: int) -> int:
+    """Entries of the metrics array of a run of ``n`` joints."""
+    return N_METRICS + n * N_JOINT_METRICS
 
 
 @njit(cache=True, error_model="numpy")

@@ -29,9 +29,9 @@ from ..plants._user import (
     rhs_form,
 )
 from ._faults import Faults, injected_schedule, merge_schedules
-from ._loop import N_LOG, N_METRICS
+from ._loop import n_log, n_metrics
 from ._result import SimulationResult
-from ._specialize import run_closed_loop, user_model_of
+from ._run import run_closed_loop
 from ._timing import Timing
 from ._trajectory import Trajectory
 
@@ -117,6 +117,9 @@ class Plant:
         A user plant's implementation (``None`` for built-in plants).
     param_names : tuple of str
         Names of the entries of ``params`` (scenario ``[plant.params]``), if named.
+    outputs : tuple of (int, int) or None
+        For each joint, the state entries of its position and velocity (the controlled
+        outputs); ``None``: ``(0, 1)`` for one joint, ``(j, n + j)`` for ``n`` joints.
     """
 
     kind: int
@@ -127,6 +130,17 @@ class Plant:
     n_joints: int = 1
     impl: Any = None
     param_names: tuple[str, ...] = ()
+    outputs: tuple[tuple[int, int], ...] | None = None
+
+    @property
+    def output_indices(self) -> np.ndarray:
+        """``(n_joints, 2)`` int64: each joint's position and velocity state entries."""
+        n = self.n_joints
+        if self.outputs is not None:
+            return np.array(self.outputs, dtype=np.int64).reshape(n, 2)
+        if n == 1:
+            return np.array([[0, 1]], dtype=np.int64)
+        return np.array([[j, n + j] for j in range(n)], dtype=np.int64)
 
     def __post_init__(self) -> None:
         if self.kind in USER_KINDS:
@@ -344,7 +358,7 @@ def controller_dt_index(controller: object) -> int:
     ``dt_param_index`` attribute.  Needed for ``timing.controller_dt = "measured"``.
     """
     from ..controllers import CTCConfig, RFPTConfig
-    from ..controllers._rfpt import P_DT
+    from ..controllers._rfpt_config import P_DT
 
     if isinstance(controller, RFPTConfig | CTCConfig):
         return P_DT
@@ -414,14 +428,15 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     x = np.array(plant.x0, dtype=float)
     schedule = fault_schedule(faults, dt, n_steps, sensor, actuator, injected)
     check.integer("log_every", log_every, ge=1)
-    log = np.full(((n_steps + log_every - 1) // log_every, N_LOG), np.nan)
-    metrics = np.zeros(N_METRICS)
+    n = plant.n_joints
+    log = np.full(((n_steps + log_every - 1) // log_every, n_log(n)), np.nan)
+    metrics = np.zeros(n_metrics(n))
     dt_index = controller_dt_index(controller) if timing.controller_dt == "measured" else -1
     run_closed_loop(plant.kind, plant.impl, np.ascontiguousarray(plant.params, dtype=float), x,
-                    kind, params, state, trajectory.pack(), sensor.pack(), actuator.pack(),
-                    timing.pack(dt_index), dt, n_steps, substeps, int(seed), schedule,
-                    float(error_bound), log, log_every, metrics,
-                    model=user_model_of(controller))
+                    plant.output_indices, kind, params, state, trajectory.pack(),
+                    sensor.pack(), actuator.pack(), timing.pack(dt_index), dt, n_steps,
+                    substeps, int(seed), schedule, float(error_bound), log, log_every,
+                    metrics, controller=controller)
     meta = {"plant": plant.name, "controller": type(controller).__name__,
             "variant": getattr(controller, "variant", "ctc"), "dt": dt, "seed": int(seed),
             "noise_sigma": sensor.noise_sigma, "duration": float(duration),

@@ -19,11 +19,14 @@ from .. import _validate as check
 
 TRAJ_SINE = 0
 TRAJ_SMOOTH_SINE = 1
+TRAJ_COSINE = 2
 TRAJECTORY_KINDS = {"sine": TRAJ_SINE, "smooth_sine": TRAJ_SMOOTH_SINE}
 
 # layout of the packed trajectory
 T_KIND, T_AMPLITUDE, T_OMEGA, T_PHASE, T_OFFSET, T_RAMP = range(6)
 N_TRAJECTORY = 6
+# the n-joint cosine: kind, n, frequency [Hz], then n amplitudes and n offsets
+TC_N, TC_FREQUENCY, TC_AMPLITUDES = 1, 2, 3
 
 
 @dataclass(frozen=True)
@@ -80,3 +83,46 @@ def nominal(p: np.ndarray, t: float) -> tuple[float, float, float]:
         ddq = a * (ddr * sn + 2.0 * dr * w * cs - r * w * w * sn)
         return q, dq, ddq
     return p[T_OFFSET] + a * sn, a * w * cs, -a * w * w * sn
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def reference_into(p: np.ndarray, t: float, q: np.ndarray, dq: np.ndarray,
+                   ddq: np.ndarray) -> None:
+    """The nominal trajectory of every joint at time ``t`` into ``q``, ``dq``, ``ddq``: one
+    axis (``sine``, ``smooth_sine``: :func:`nominal`) or the n-joint ``cosine``
+    ``q0 + A (1 - cos 2 pi f t)`` per joint (docs/robots.md §3)."""
+    if int(p[T_KIND]) == TRAJ_COSINE:
+        n = int(p[TC_N])
+        w = 2.0 * math.pi * p[TC_FREQUENCY]
+        wt = w * t
+        c = math.cos(wt)
+        sn = math.sin(wt)
+        for j in range(n):
+            a = p[TC_AMPLITUDES + j]
+            q[j] = p[TC_AMPLITUDES + n + j] + a * (1.0 - c)
+            dq[j] = a * w * sn
+            ddq[j] = a * w * w * c
+        return
+    q0, dq0, ddq0 = nominal(p, t)
+    q[0] = q0
+    dq[0] = dq0
+    ddq[0] = ddq0
+
+
+def pack_cosine(amplitude: np.ndarray, frequency: float, offset: np.ndarray) -> np.ndarray:
+    """The packed n-joint cosine trajectory (layout ``TC_*``)."""
+    a = np.asarray(amplitude, dtype=float)
+    return np.concatenate([[TRAJ_COSINE, a.size, frequency], a,
+                           np.asarray(offset, dtype=float)])
+
+
+@njit(cache=True, error_model="numpy")
+def sample_reference(p: np.ndarray, t: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray,
+                                                                     np.ndarray]:
+    """:func:`reference_into` at every ``t``: arrays of shape ``(len(t), n)``."""
+    q = np.empty((t.shape[0], n))
+    dq = np.empty((t.shape[0], n))
+    ddq = np.empty((t.shape[0], n))
+    for i in range(t.shape[0]):
+        reference_into(p, t[i], q[i], dq[i], ddq[i])
+    return q, dq, ddq

@@ -1,7 +1,7 @@
 """The n-joint baselines: independent-joint PID and the Slotine-Li adaptive controller.
 
-PID: the SISO PID step (:func:`rfpt.controllers._pid.pid_step`) on every joint with its own
-gains and state.  Slotine-Li (docs/robots.md §3; Slotine & Li, *Applied Nonlinear Control*,
+PID: the one-axis PID step on every joint with its own gains and state (the dispatch runs
+every one-axis baseline joint by joint).  Slotine-Li (docs/robots.md §3; Slotine & Li, *Applied Nonlinear Control*,
 1991, §9.2): with ``q~ = q - q_N``, ``s = dq~ + Lambda_s q~``, ``dq_r = dq_N - Lambda_s q~``
 and ``ddq_r = ddq_N - Lambda_s dq~``::
 
@@ -23,12 +23,21 @@ from numba import njit
 from .._layout import Layout
 from .._validate import ConfigError, number
 from ..blocks import backward_velocity
-from ..controllers._common import HISTORY, push_position_at
-from ..controllers._pid import N_PARAMS as N_PID_PARAMS
-from ..controllers._pid import N_STATE as N_PID_STATE
-from ..controllers._pid import PIDConfig, pid_step
-from ._arm2 import Arm2Parameters, arm2_mass_matrix
-from ._trig import sincos
+from ..plants._arm2 import Arm2Parameters, arm2_mass_matrix
+from ..plants._trig import sincos
+from ._common import (
+    D_DDQ_DES,
+    D_DQ_RAW,
+    D_DQ_USED,
+    D_FAULT,
+    D_Q_USED,
+    FAULT_NONE,
+    HISTORY,
+    N_DIAG,
+    push_position_at,
+)
+from ._pid import N_STATE as N_PID_STATE
+from ._pid import PIDConfig
 
 
 @dataclass(frozen=True)
@@ -64,19 +73,10 @@ class JointPIDConfig:
         return self.n_joints * N_PID_STATE
 
 
-@njit(cache=True, error_model="numpy")
-def joint_pid_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarray,
-                   tau: np.ndarray) -> None:
-    """The SISO PID on every joint; torques into ``tau``."""
-    for j in range(q.shape[0]):
-        tau[j] = pid_step(p[j * N_PID_PARAMS:(j + 1) * N_PID_PARAMS],
-                          s[j * N_PID_STATE:(j + 1) * N_PID_STATE], q[j], math.nan, math.nan,
-                          q_nom[j], 0.0, 0.0)
-
-
 SLP = Layout(("lambda_s", 1), ("k_d", 2), ("gamma", 4), ("dt", 1), ("a0", 4))
 SL_LAMBDA, SL_KD, SL_GAMMA, SL_DT, SL_A0 = SLP.offsets(*SLP.fields)
-SLS = Layout(("a_hat", 4), ("hist", 2 * HISTORY), ("started", 1))
+SLS = Layout(("a_hat", 4), ("hist", 2 * HISTORY), ("started", 1), start=2 * N_DIAG)
+"""Slotine-Li state after the two joints' diagnostics blocks."""
 SLS_A, SLS_HIST, SLS_STARTED = SLS.offsets(*SLS.fields)
 
 
@@ -143,7 +143,7 @@ class SlotineLiConfig:
 
     def state_size(self) -> int:
         """Length of the state array."""
-        return SLS.size
+        return SLS.end
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -198,3 +198,19 @@ def slotine_li_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarr
     a[1] -= dt * p[SL_GAMMA + 1] * (y12 * s1 + y22 * s2)
     a[2] -= dt * p[SL_GAMMA + 2] * (y13 * s1 + y23 * s2)
     a[3] -= dt * p[SL_GAMMA + 3] * (y14 * s1 + y24 * s2)
+    _diagnostics(s, 0, q[0], dq1, ddqr1)
+    _diagnostics(s, 1, q[1], dq2, ddqr2)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _diagnostics(s: np.ndarray, j: int, q: float, dq: float, ddq_r: float) -> None:
+    """Joint ``j``'s diagnostics block: the sample, the eq. 32a velocity, the reference
+    acceleration as the desired one (the rest NaN)."""
+    d = j * N_DIAG
+    for i in range(N_DIAG):
+        s[d + i] = np.nan
+    s[d + D_Q_USED] = q
+    s[d + D_DQ_RAW] = dq
+    s[d + D_DQ_USED] = dq
+    s[d + D_DDQ_DES] = ddq_r
+    s[d + D_FAULT] = FAULT_NONE

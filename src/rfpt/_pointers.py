@@ -1,0 +1,38 @@
+"""Raw addresses of arrays, for calls into Python from code compiled without numba's
+reference counting (the closed loop's cycles, :mod:`rfpt.sim._kernel`).
+
+Object mode boxes arrays through numba's runtime; a plant or model that runs in Python is
+therefore handed the addresses and lengths of its float64 arrays instead, and sees them as
+numpy arrays over the same memory (:func:`array_at`; no copy).  The compiled caller keeps the
+arrays alive for the call.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import numpy as np
+from numba import types
+from numba.extending import intrinsic
+
+
+@intrinsic
+def array_address(typingctx, arr):  # type: ignore[no-untyped-def]  # noqa: ARG001
+    """The address of an array's first element, as an unsigned integer (compiled code)."""
+    sig = types.uintp(arr)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        return builder.ptrtoint(ary.data, context.get_value_type(types.uintp))
+
+    return sig, codegen
+
+
+_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+
+
+def array_at(address: int, n: int) -> np.ndarray:
+    """The ``n`` float64 values at ``address`` as a numpy array over that memory (Python)."""
+    if n == 0:
+        return np.zeros(0)
+    return np.ctypeslib.as_array(ctypes.cast(int(address), _DOUBLE_P), shape=(int(n),))

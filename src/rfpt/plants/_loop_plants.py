@@ -1,0 +1,149 @@
+"""How the one compiled closed loop reaches a plant of any kind, with inputs of n joints.
+
+Built-in plants (the one-axis van der Pol and DC motors, the closed-form benchmark arm) are
+integer kinds dispatched inline.  A user's compiled right-hand side reaches the loop through two
+first-class function arguments (``PLANT_ADVANCE``, ``PLANT_DERIVATIVE``): small wrappers
+compiled per process around the user's function (its RK4 with the function inlined,
+:func:`plant_functions`), while the loop itself is one compiled, disk-cached code for every
+plant.  Python plants (Python right-hand sides, steppers such as FMUs and MuJoCo) are called
+in numba object mode through their registry key (:mod:`rfpt.plants._pyplant`).
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import numpy as np
+from numba import njit, types
+
+from ._arm2 import arm2_forward_dynamics, arm2_rk4
+from ._dispatch import PLANT_DC_MOTOR_INDUCTIVE, plant_derivative, rk4_steps
+from ._pyplant import python_plant_advance, python_plant_derivative
+from ._user import FORM_IN_PLACE, PLANT_COMPILED
+
+PLANT_ARM2 = 3
+"""Kind code of the closed-form benchmark arm (docs/robots.md §3); parameters ``[a1, a2, a3,
+a4, fv]`` (layout ``ARM2``); state ``[q1, q2, dq1, dq2]``; inputs: two torques."""
+
+PLANT_ADVANCE = types.void(types.float64[::1], types.float64[::1], types.float64[::1],
+                           types.float64, types.float64, types.int64, types.float64[:, ::1])
+"""``advance(p, x, u, t, h, n_steps, work)``: ``n_steps`` RK4 steps of ``h`` from ``t`` with
+``u`` held, ``x`` in place; ``work``: 5 x len(x) scratch."""
+PLANT_DERIVATIVE = types.void(types.float64[::1], types.float64[::1], types.float64[::1],
+                              types.float64, types.float64[::1])
+"""``derivative(p, x, u, t, dx)``: the time derivative at ``(t, x, u)`` into ``dx``."""
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def loop_plant_derivative(kind: int, p: np.ndarray, ref: int, x: np.ndarray, u: np.ndarray,
+                          t: float, dx: np.ndarray, derivative_fn) -> None:
+    """The time derivative of the plant state ``x`` under inputs ``u`` into ``dx``."""
+    if kind <= PLANT_DC_MOTOR_INDUCTIVE:
+        plant_derivative(kind, p, x, u[0], t, dx)
+    elif kind == PLANT_ARM2:
+        a1, a2 = arm2_forward_dynamics(p, 0, x[1], x[2], x[3], u[0], u[1])
+        dx[0] = x[2]
+        dx[1] = x[3]
+        dx[2] = a1
+        dx[3] = a2
+    elif kind == PLANT_COMPILED:
+        derivative_fn(p, x, u, t, dx)
+    else:
+        python_plant_derivative(ref, p, x, u, t, dx)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def loop_plant_advance(kind: int, p: np.ndarray, ref: int, x: np.ndarray, u: np.ndarray,
+                       t: float, h: float, n_steps: int, work: np.ndarray, advance_fn) -> None:
+    """Advance the plant by ``n_steps`` steps of ``h`` [s] from ``t`` with ``u`` held."""
+    if kind <= PLANT_DC_MOTOR_INDUCTIVE:
+        rk4_steps(kind, p, x, u[0], t, h, n_steps)
+    elif kind == PLANT_ARM2:
+        arm2_rk4(p, x, u[0], u[1], h, n_steps)
+    elif kind == PLANT_COMPILED:
+        advance_fn(p, x, u, t, h, n_steps, work)
+    else:
+        python_plant_advance(ref, p, x, u, t, h, n_steps, work)
+
+
+@functools.cache
+def plant_functions(func: Any, form: str, n_state: int, n_inputs: int) -> tuple[Any, Any]:
+    """``(advance, derivative)`` first-class functions of a user's compiled right-hand side:
+    classical RK4 with the user's function inlined and the state's length a constant (its
+    loops unroll), the same arithmetic as the loop's RK4 for the built-in plants.  A one-input
+    plant's function takes the input as a number, an n-input plant's as the vector.  Made once
+    per function and process (about a second), not cached on disk: the loop they are passed
+    to is."""
+    from numba import cfunc
+
+    rhs = njit(error_model="numpy", inline="always")(func)
+    n = int(n_state)
+    scalar = n_inputs == 1
+    if form == FORM_IN_PLACE:
+        if scalar:
+            @njit(error_model="numpy", inline="always")
+            def deriv(p, x, u, t, dx):  # pragma: no cover -- compiled
+                rhs(t, x, u[0], p, dx)
+        else:
+            @njit(error_model="numpy", inline="always")
+            def deriv(p, x, u, t, dx):  # pragma: no cover -- compiled
+                rhs(t, x, u, p, dx)
+    else:
+        if scalar:
+            @njit(error_model="numpy", inline="always")
+            def deriv(p, x, u, t, dx):  # pragma: no cover -- compiled
+                d = rhs(t, x, u[0], p)
+                for i in range(n):
+                    dx[i] = d[i]
+        else:
+            @njit(error_model="numpy", inline="always")
+            def deriv(p, x, u, t, dx):  # pragma: no cover -- compiled
+                d = rhs(t, x, u, p)
+                for i in range(n):
+                    dx[i] = d[i]
+
+    def derivative(p, x, u, t, dx):  # pragma: no cover -- compiled
+        deriv(p, x, u, t, dx)
+
+    def advance(p, x, u, t, h, n_steps, work):  # pragma: no cover -- compiled
+        k1 = work[0]
+        k2 = work[1]
+        k3 = work[2]
+        k4 = work[3]
+        xt = work[4]
+        hh = 0.5 * h
+        for j in range(n_steps):
+            tj = t + j * h
+            deriv(p, x, u, tj, k1)
+            for i in range(n):
+                xt[i] = x[i] + hh * k1[i]
+            deriv(p, xt, u, tj + hh, k2)
+            for i in range(n):
+                xt[i] = x[i] + hh * k2[i]
+            deriv(p, xt, u, tj + hh, k3)
+            for i in range(n):
+                xt[i] = x[i] + h * k3[i]
+            deriv(p, xt, u, tj + h, k4)
+            for i in range(n):
+                x[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+
+    return (cfunc(PLANT_ADVANCE, error_model="numpy")(advance),
+            cfunc(PLANT_DERIVATIVE, error_model="numpy")(derivative))
+
+
+@functools.cache
+def no_plant_functions() -> tuple[Any, Any]:
+    """The plant arguments of a loop whose plant is not a user's compiled one (never called)."""
+    from numba import cfunc
+
+    def advance(p, x, u, t, h, n_steps, work):  # pragma: no cover -- compiled
+        for i in range(x.shape[0]):
+            x[i] = np.nan
+
+    def derivative(p, x, u, t, dx):  # pragma: no cover -- compiled
+        for i in range(dx.shape[0]):
+            dx[i] = np.nan
+
+    return (cfunc(PLANT_ADVANCE, cache=True, error_model="numpy")(advance),
+            cfunc(PLANT_DERIVATIVE, cache=True, error_model="numpy")(derivative))

@@ -1,0 +1,79 @@
+"""Calling the one compiled loop: the plant's and the model's arguments, Python plants
+started, runs that must go one by one.
+
+The loop (:mod:`rfpt.sim._kernel`) is one compiled, disk-cached code for every plant and model
+(docs/architecture.md, "One loop"): a built-in plant is a kind code; a user's compiled
+right-hand side and model arrive as first-class function arguments made per process
+(:func:`rfpt.plants._loop_plants.plant_functions`, :func:`rfpt.plants._model.model_function`);
+a Python plant or model is called in object mode through its registry key.  No source is
+generated and nothing but the loop itself is compiled per process beyond these small wrappers.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ..plants._loop_plants import no_plant_functions, plant_functions
+from ..plants._model import Model, model_function
+from ..plants._pyplant import key_of
+from ..plants._user import PLANT_COMPILED, PLANT_PYTHON, PLANT_STEPPER
+
+ONE_AXIS_OUTPUTS = np.array([[0, 1]], dtype=np.int64)
+"""A one-axis plant's position and velocity: state entries 0 and 1."""
+
+
+def plant_arguments(kind: int, impl: Any, n_inputs: int) -> tuple[int, Any, Any]:
+    """``(registry key, advance, derivative)`` of a plant for the loop: a Python plant's key
+    (0 otherwise) and a compiled user plant's first-class functions (placeholders
+    otherwise)."""
+    if kind == PLANT_COMPILED:
+        return (0, *plant_functions(impl.func, impl.form, impl.n_state, n_inputs))
+    if kind in (PLANT_PYTHON, PLANT_STEPPER):
+        return (key_of(impl), *no_plant_functions())
+    return (0, *no_plant_functions())
+
+
+def model_in_python(controller: Any) -> bool:
+    """True for a controller whose model is called in Python (object mode)."""
+    from ..controllers._rfpt_config import MODEL_PYTHON, model_kind_of
+
+    model = getattr(controller, "model", None)
+    if model is None:
+        return False
+    if isinstance(model, Model):
+        return not model.compiled
+    return model_kind_of(model) == MODEL_PYTHON
+
+
+def runs_in_python(kind: int, controller: Any = None) -> bool:
+    """True for plants (and models) called in Python: their runs go one by one, not in the
+    parallel batch kernel."""
+    return kind in (PLANT_PYTHON, PLANT_STEPPER) or model_in_python(controller)
+
+
+def model_identity(controller: Any) -> Any:
+    """What a batch of runs must share about the controller's model (its function)."""
+    model = getattr(controller, "model", None)
+    if isinstance(model, Model):
+        return model.identity()
+    if model is None or isinstance(model, str):
+        return model
+    return ("python", id(model))
+
+
+def run_closed_loop(kind: int, impl: Any, plant_p: np.ndarray, x: np.ndarray,
+                    outputs: np.ndarray, ctrl_kind: int, ctrl_p: np.ndarray,
+                    ctrl_s: np.ndarray, *rest: Any, controller: Any = None) -> None:
+    """Run :func:`rfpt.sim._kernel.closed_loop` for the plant (kind, implementation,
+    parameters) from state ``x`` with the loop's arguments after ``ctrl_s``; a Python plant
+    is started first."""
+    from ._kernel import closed_loop
+
+    ref, advance, derivative = plant_arguments(kind, impl, outputs.shape[0])
+    if kind in (PLANT_PYTHON, PLANT_STEPPER):
+        impl.start(x, plant_p)
+    model_fn = model_function(getattr(controller, "model", None))
+    closed_loop(kind, plant_p, ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, *rest, advance,
+                derivative, model_fn)
