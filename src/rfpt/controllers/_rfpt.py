@@ -108,11 +108,13 @@ from ._guards import (
 )
 from ._models import model_accelerations, model_inputs
 from ._rfpt_config import (
+    DEFORMATION_PROJECTION,
     DL_DEF,
     DL_DQ,
     DL_Q,
     DL_REAL,
     DL_SIZE,
+    G_DEVIATION,
     G_ERROR_HOLD,
     G_FALLBACK,
     G_FAULT,
@@ -120,10 +122,9 @@ from ._rfpt_config import (
     G_H_NORM,
     G_HIST_DT,
     G_SATURATED,
-    G_DEVIATION,
+    G_SIZE,
     G_STARTED,
     G_SUBSTITUTED,
-    G_SIZE,
     P_A_C,
     P_ADAPTIVE,
     P_ANTI_WINDUP,
@@ -172,7 +173,6 @@ from ._rfpt_config import (
     VARIANT_DOUBLE_COMPARTMENT_ALIGNED,
     VARIANT_EXACT_DELAY,
     VARIANT_LOWPASS_DELAY,
-    DEFORMATION_PROJECTION,
 )
 
 

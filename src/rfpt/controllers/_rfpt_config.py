@@ -27,7 +27,7 @@ from .._layout import Layout
 from .._validate import ConfigError, boolean, choice, integer, number, sign
 from ..blocks import MAX_ORDER, discretize_compartments, prescription_gains
 from ..plants import MODEL_AFFINE, MODEL_VAN_DER_POL
-from ..plants._arm2 import N_ARM2, Arm2Parameters
+from ..plants._arm2 import Arm2Parameters
 from ..plants._model import Model
 from ..plants._pymodel import key_of
 from ._common import DERIVATIVE_SOURCES, DIAGNOSTICS, HISTORY, N_DIAG

@@ -1,8 +1,8 @@
 """The n-joint baselines: independent-joint PID and the Slotine-Li adaptive controller.
 
 PID: the one-axis PID step on every joint with its own gains and state (the dispatch runs
-every one-axis baseline joint by joint).  Slotine-Li (docs/robots.md §3; Slotine & Li, *Applied Nonlinear Control*,
-1991, §9.2): with ``q~ = q - q_N``, ``s = dq~ + Lambda_s q~``, ``dq_r = dq_N - Lambda_s q~``
+every one-axis baseline joint by joint).  Slotine-Li (docs/robots.md §3; Slotine & Li,
+*Applied Nonlinear Control*, 1991, §9.2): with ``q~ = q - q_N``, ``s = dq~ + Lambda_s q~``, ``dq_r = dq_N - Lambda_s q~``
 and ``ddq_r = ddq_N - Lambda_s dq~``::
 
     tau = Y(q, dq, dq_r, ddq_r) a^ - K_D s,       da^/dt = -Gamma Y^T s
@@ -14,7 +14,6 @@ other controller of the benchmark.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np

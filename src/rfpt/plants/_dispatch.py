@@ -23,7 +23,12 @@ parameters: layout ``MP_*`` of ``rfpt.plants._motor``; input: signed PWM duty; s
 PLANT_DC_MOTOR_INDUCTIVE = 2
 """Kind code of the DC gear motor with its armature inductance; state ``[q, w, i]``."""
 
-PLANT_STATE_SIZE = {PLANT_VAN_DER_POL: 2, PLANT_DC_MOTOR: 2, PLANT_DC_MOTOR_INDUCTIVE: 3}
+PLANT_ARM2 = 3
+"""Kind code of the closed-form benchmark arm (docs/robots.md §3); parameters ``[a1, a2, a3,
+a4, fv]`` (layout ``ARM2``); state ``[q1, q2, dq1, dq2]``; inputs: the two joint torques."""
+
+PLANT_STATE_SIZE = {PLANT_VAN_DER_POL: 2, PLANT_DC_MOTOR: 2, PLANT_DC_MOTOR_INDUCTIVE: 3,
+                    PLANT_ARM2: 4}
 """Length of the state vector of each plant kind."""
 
 MAX_PLANT_STATE = 3

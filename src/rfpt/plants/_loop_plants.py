@@ -18,13 +18,9 @@ import numpy as np
 from numba import njit, types
 
 from ._arm2 import arm2_forward_dynamics, arm2_rk4
-from ._dispatch import PLANT_DC_MOTOR_INDUCTIVE, plant_derivative, rk4_steps
+from ._dispatch import PLANT_ARM2, PLANT_DC_MOTOR_INDUCTIVE, plant_derivative, rk4_steps
 from ._pyplant import python_plant_advance, python_plant_derivative
 from ._user import FORM_IN_PLACE, PLANT_COMPILED
-
-PLANT_ARM2 = 3
-"""Kind code of the closed-form benchmark arm (docs/robots.md §3); parameters ``[a1, a2, a3,
-a4, fv]`` (layout ``ARM2``); state ``[q1, q2, dq1, dq2]``; inputs: two torques."""
 
 PLANT_ADVANCE = types.void(types.float64[::1], types.float64[::1], types.float64[::1],
                            types.float64, types.float64, types.int64, types.float64[:, ::1])

@@ -3,9 +3,10 @@
 
 Three implementations, each the ``impl`` of a :class:`rfpt.Plant` of its kind:
 
-* :class:`CompiledRhs` (``PLANT_COMPILED``): ``rhs(t, x, u, p) -> dx`` (returning) or
-  ``rhs(t, x, u, p, dx)`` (in place), compiled with numba inside a copy of the closed loop made
-  for it (:mod:`rfpt.sim._specialize`), integrated with the loop's classical RK4;
+* ``CompiledRhs`` (``PLANT_COMPILED``): ``rhs(t, x, u, p) -> dx`` (returning) or
+  ``rhs(t, x, u, p, dx)`` (in place), compiled with numba into two small first-class functions
+  the one loop calls (``rfpt.plants._loop_plants.plant_functions``), integrated with the
+  loop's classical RK4; ``u`` is a number for one joint, a vector for ``n``;
 * :class:`PythonRhs` (``PLANT_PYTHON``): the same two forms for a function numba cannot
   compile (or ``compiled=False``); the controller step stays compiled, the plant is called in
   Python (numba object mode), with the same RK4 arithmetic;
@@ -102,7 +103,7 @@ def call_rhs(func: Any, form: str, t: float, x: np.ndarray, u: float, p: np.ndar
 
 
 def check_rhs(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
-              path: str = "plant.function") -> None:
+              path: str = "plant.function", u: Any = 0.0) -> None:
     """Call the right-hand side once at ``x0`` with ``u = 0``: it must give ``len(x0)`` finite
     derivatives.
 
@@ -116,10 +117,10 @@ def check_rhs(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
     f = python_function(func)
     try:
         if form == FORM_IN_PLACE:
-            out = f(0.0, x0.copy(), 0.0, params.copy(), dx)
+            out = f(0.0, x0.copy(), _copy(u), params.copy(), dx)
             got = dx
         else:
-            out = f(0.0, x0.copy(), 0.0, params.copy())
+            out = f(0.0, x0.copy(), _copy(u), params.copy())
             got = np.asarray(out, dtype=float)
     except Exception as exc:  # noqa: BLE001 -- the user's function: reported in one line
         text = str(exc).strip().splitlines()
@@ -140,23 +141,28 @@ def check_rhs(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
 _COMPILES: dict[str, bool] = {}
 
 
-def numba_compiles(func: Any, form: str, x0: np.ndarray, params: np.ndarray) -> bool:
+def _copy(u: Any) -> Any:
+    return u.copy() if isinstance(u, np.ndarray) else u
+
+
+def numba_compiles(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
+                   u: Any = 0.0) -> bool:
     """Whether numba compiles ``func`` for the loop's argument types (tried once per
     function and process; numba's typing and lowering errors mean no)."""
     from numba import njit
     from numba.core.errors import NumbaError
 
     f = python_function(func)
-    key = f"{form}-{function_fingerprint(f)}"
+    key = f"{form}-{np.ndim(u)}-{function_fingerprint(f)}"
     if key not in _COMPILES:
         try:
             jf = njit(error_model="numpy")(f)
             x = np.ascontiguousarray(x0, dtype=float)
             p = np.ascontiguousarray(params, dtype=float)
             if form == FORM_IN_PLACE:
-                jf(0.0, x.copy(), 0.0, p, np.zeros(x.shape[0]))
+                jf(0.0, x.copy(), _copy(u), p, np.zeros(x.shape[0]))
             else:
-                np.asarray(jf(0.0, x.copy(), 0.0, p), dtype=float)
+                np.asarray(jf(0.0, x.copy(), _copy(u), p), dtype=float)
             _COMPILES[key] = True
         except (NumbaError, TypeError, ValueError, NotImplementedError):
             _COMPILES[key] = False
@@ -328,7 +334,8 @@ class StepperPlant:
                 p: np.ndarray, work: np.ndarray) -> None:
         """One call of the stepper over ``n_steps * h`` [s]; its state into ``x``."""
         length = h * n_steps
-        new = np.asarray(self.stepper.advance(float(t), float(length), float(u)), dtype=float)
+        u_in = u if isinstance(u, np.ndarray) else float(u)
+        new = np.asarray(self.stepper.advance(float(t), float(length), u_in), dtype=float)
         if new.shape != x.shape:
             raise ConfigError("plant.stepper.advance", f"returning {x.shape[0]} state entries",
                               new.shape)

@@ -8,10 +8,10 @@ Pinocchio (``pin``) and MuJoCo (``mujoco``) are the ``robots`` extra; they are i
 when a :class:`PinocchioModel` or a :class:`MujocoPlant` is built.
 """
 
-from ..plants._arm2 import Arm2Model, Arm2Parameters, lumped_parameters
-from ._assets import ASSETS, asset_path
 from ..controllers import MAX_JOINTS, JointPIDConfig, JointRFPTConfig, SlotineLiConfig
 from ..controllers import Controller as JointController
+from ..plants._arm2 import Arm2Model, Arm2Parameters, lumped_parameters
+from ._assets import ASSETS, asset_path
 from ._convergence import (
     contracting_gain_limit,
     contraction_matrix,

@@ -19,9 +19,9 @@ from pathlib import Path
 
 import numpy as np
 
+from ..controllers import Controller, JointRFPTConfig
 from ..controllers._guards import Guards
 from ..plants._arm2 import Arm2Model, Arm2Parameters
-from ..controllers import Controller, JointRFPTConfig
 from ._loop import Arm2Plant, CosineTrajectory
 
 MAGIC = 4835.0

@@ -15,25 +15,19 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from .._validate import ConfigError, integer, number
 from ..controllers import Controller, JointPIDConfig, RFPTConfig, SlotineLiConfig
 from ..plants._arm2 import Arm2Parameters, arm2_rk4
-from ..plants._loop_plants import PLANT_ARM2
-from ..plants._user import PLANT_STEPPER, StepperPlant
+from ..sim import Actuator, Plant, Sensor, SimulationResult, arm2_plant, simulate
 from ..sim._loop import (
-    L_Q,
-    L_QN,
-    L_U,
     M_DIVERGED,
-    M_STEPS,
-    N_LOG_BASE,
     N_JOINT_METRICS,
+    N_LOG_BASE,
     N_METRICS,
-    log_column,
 )
 from ..sim._trajectory import pack_cosine
 
@@ -80,41 +74,15 @@ class CosineTrajectory:
         return q0 + a * (1.0 - np.cos(wt)), a * w * np.sin(wt), a * w * w * np.cos(wt)
 
 
-@dataclass
-class RobotRun:
-    """Result of an n-joint run.
-
-    Attributes
-    ----------
-    t : ndarray (N,)
-        Control instants [s].
-    q_nominal, q, tau, ddq_des, ddq_def : ndarray (N, n)
-        Nominal and true angles [rad], torques [N m], desired and deformed accelerations
-        [rad/s^2] (NaN for PID and Slotine-Li).
-    max_error, steady_state_max_error : ndarray (n,)
-        ``max |q_N - q|`` over the run and over its second half [rad].
-    diverged : bool
-        The run stopped early (error beyond ``max_error`` or non-finite).
-    seconds : float
-        Wall-clock time of the loop [s].
-    """
-
-    t: np.ndarray
-    q_nominal: np.ndarray
-    q: np.ndarray
-    tau: np.ndarray
-    ddq_des: np.ndarray
-    ddq_def: np.ndarray
-    max_error: np.ndarray
-    steady_state_max_error: np.ndarray
-    diverged: bool
-    seconds: float = field(default=0.0)
+RobotRun = SimulationResult
+"""The result of a robot run: the one result type (``rfpt.SimulationResult``, per-joint
+columns of shape ``(N, n)``, ``max_error`` / ``steady_state_max_error`` per joint)."""
 
 
-def _sensor(sigma: float, encoder_counts: int) -> np.ndarray:
+def _sensor(sigma: float, encoder_counts: int) -> Sensor:
     counts = integer("sensor.encoder_counts", encoder_counts, ge=0)
-    return np.array([number("noise.sigma", sigma, ge=0.0),
-                     2.0 * math.pi / counts if counts else 0.0])
+    return Sensor(noise_sigma=number("noise.sigma", sigma, ge=0.0),
+                  quantum=2.0 * math.pi / counts if counts else 0.0)
 
 
 def _check_joints(controller: object, n_plant: int, trajectory: CosineTrajectory) -> None:
@@ -151,42 +119,16 @@ class RobotStepper:
         return self._state()
 
 
-def _run(plant_kind: int, plant_p: np.ndarray, impl: object, x0: np.ndarray, n: int,
-         controller: object, trajectory: CosineTrajectory, duration: float, dt: float,
-         n_sub: int, sensor: np.ndarray, seed: int, max_error: float) -> RobotRun:
-    from ..sim._loop import n_log, n_metrics
-    from ..sim._run import run_closed_loop
-    from ..sim._timing import N_TIMING
-
-    kind, size = _controller_kind(controller)
-    n_cycles = int(round(number("duration", duration, gt=0.0) / dt))
-    outputs = np.array([[j, n + j] for j in range(n)], dtype=np.int64)
-    log = np.full((n_cycles, n_log(n)), np.nan)
-    metrics = np.zeros(n_metrics(n))
-    x = np.array(x0, dtype=float)
-    actuator = np.tile([-np.inf, np.inf, 0.0, 1.0, 0.0], n)
+def _run(plant: Plant, controller: object, trajectory: CosineTrajectory, duration: float,
+         n_sub: int, sensor: Sensor, seed: int | None, max_error: float) -> SimulationResult:
+    if sensor.noise_sigma and seed is None:
+        raise ConfigError("noise.seed", "an integer when noise.sigma > 0", seed)
+    _controller_kind(controller)
     start = time.perf_counter()
-    run_closed_loop(plant_kind, impl, plant_p, x, outputs, kind, controller.pack(),
-                    np.zeros(size), trajectory.pack(), np.tile(sensor, n), actuator,
-                    np.zeros(N_TIMING), dt, n_cycles, n_sub,
-                    integer("noise.seed", seed, ge=0, le=2**32 - 1),
-                    np.zeros((0, 5)), float(max_error), log, 1, metrics,
-                    controller=controller)
-    seconds = time.perf_counter() - start
-    done = int(metrics[M_STEPS])
-    cols = {name: [log_column(c, j) for j in range(n)]
-            for name, c in (("q", L_Q), ("qn", L_QN), ("u", L_U), ("des", _DDQ_DES),
-                            ("def", _DDQ_DEF))}
-    rows = log[:done]
-    per_joint = metrics[N_METRICS:].reshape(n, -1)
-    diverged = bool(metrics[M_DIVERGED])
-    steps = done - 1 if diverged else done  # the cycle that diverged is not a result
-    return RobotRun(t=rows[:steps, 0], q_nominal=rows[:steps, cols["qn"]],
-                    q=rows[:steps, cols["q"]], tau=rows[:steps, cols["u"]],
-                    ddq_des=rows[:steps, cols["des"]], ddq_def=rows[:steps, cols["def"]],
-                    max_error=per_joint[:, 0].copy(),
-                    steady_state_max_error=per_joint[:, 1].copy(), diverged=diverged,
-                    seconds=seconds)
+    res = simulate(plant, controller, trajectory, duration, sensor=sensor, actuator=Actuator(),
+                   seed=int(seed or 0), substeps=n_sub, error_bound=float(max_error))
+    res.meta["seconds"] = time.perf_counter() - start
+    return res
 
 
 def _controller_kind(controller: object) -> tuple[int, int]:
@@ -201,7 +143,7 @@ def simulate_arm2(controller: RFPTConfig | JointPIDConfig | SlotineLiConfig,
                   duration: float = 10.0, *, plant: Arm2Parameters | None = None,
                   trajectory: CosineTrajectory | None = None, dt: float = 1e-3, n_sub: int = 4,
                   noise_sigma: float = 0.0, seed: int | None = None, encoder_counts: int = 0,
-                  max_error: float = 10.0) -> RobotRun:
+                  max_error: float = 10.0) -> SimulationResult:
     """Run a controller on the closed-form benchmark arm (compiled, the one loop).
 
     Defaults: the benchmark run of docs/robots.md §3 (exact arm, 10 s, 1 ms, RK4 x 4).
@@ -209,12 +151,11 @@ def simulate_arm2(controller: RFPTConfig | JointPIDConfig | SlotineLiConfig,
     plant = plant if plant is not None else Arm2Parameters()
     trajectory = trajectory if trajectory is not None else CosineTrajectory()
     _check_joints(controller, 2, trajectory)
-    if noise_sigma and seed is None:
-        raise ConfigError("noise.seed", "an integer when noise.sigma > 0", seed)
-    number("dt", dt, gt=0.0)
-    return _run(PLANT_ARM2, plant.pack(), None, np.zeros(4), 2, controller, trajectory,
-                duration, dt, integer("n_sub", n_sub, ge=1),
-                _sensor(noise_sigma, encoder_counts), seed or 0, max_error)
+    if abs(number("dt", dt, gt=0.0) - float(controller.dt)) > 1e-15:
+        raise ConfigError("dt", f"the controller's dt {controller.dt!r}", dt)
+    return _run(arm2_plant(plant), controller, trajectory, duration,
+                integer("n_sub", n_sub, ge=1), _sensor(noise_sigma, encoder_counts), seed,
+                max_error)
 
 
 class Arm2Plant:
@@ -288,15 +229,24 @@ class PinocchioPlant:
         self.q, self.dq = q, v
 
 
+def robot_plant(plant: object, q0: np.ndarray | None = None) -> Plant:
+    """A Python-level robot plant (``MujocoPlant``, ``PinocchioPlant``, ``Arm2Plant``) as a
+    plant of the one loop (a stepper whose state is ``[q, dq]``), starting at rest at ``q0``."""
+    n = int(plant.n_joints)
+    q_start = np.zeros(n) if q0 is None else np.asarray(q0, dtype=float)
+    return Plant.from_stepper(RobotStepper(plant), x0=np.concatenate([q_start, np.zeros(n)]),
+                              name=type(plant).__name__, n_joints=n)
+
+
 def simulate_robot(controller: RFPTConfig | JointPIDConfig | SlotineLiConfig,
                    plant: object, *, model: object | None = None,
                    trajectory: CosineTrajectory, duration: float, noise_sigma: float = 0.0,
                    seed: int | None = None, encoder_counts: int = 0, max_error: float = 10.0,
-                   q0: np.ndarray | None = None) -> RobotRun:
-    """Run a controller on a Python-level plant (:class:`~rfpt.robots.MujocoPlant`,
-    :class:`PinocchioPlant`): the one compiled loop, the plant stepped in Python; a robot
-    ``model`` (e.g. Pinocchio's) for a controller whose model is ``"none"``, called from the
-    compiled controller in Python.
+                   q0: np.ndarray | None = None) -> SimulationResult:
+    """Run a controller on a Python-level plant (``rfpt.robots.MujocoPlant``,
+    ``PinocchioPlant``): the one compiled loop, the plant stepped in Python; a robot ``model``
+    (e.g. Pinocchio's) for a controller whose model is ``"none"``, called from the compiled
+    controller in Python.
     """
     n = plant.n_joints
     if isinstance(controller, RFPTConfig) and isinstance(controller.model, str) \
@@ -307,16 +257,9 @@ def simulate_robot(controller: RFPTConfig | JointPIDConfig | SlotineLiConfig,
     if model is not None and getattr(model, "n_joints", n) != n:
         raise ConfigError("model.n_joints", f"{n} (the plant's joints)", model.n_joints)
     _check_joints(controller, n, trajectory)
-    if noise_sigma and seed is None:
-        raise ConfigError("noise.seed", "an integer when noise.sigma > 0", seed)
-    dt = plant.dt
-    t0 = np.zeros(1)
-    q_start = trajectory.sample(t0)[0][0] if q0 is None else np.asarray(q0, dtype=float)
-    impl = StepperPlant(RobotStepper(plant), 2 * n)
-    x0 = np.concatenate([q_start, np.zeros(n)])
-    impl.start(x0, np.zeros(0))
-    return _run(PLANT_STEPPER, np.zeros(0), impl, x0, n, controller, trajectory, duration, dt,
-                1, _sensor(noise_sigma, encoder_counts), seed or 0, max_error)
+    q_start = trajectory.sample(np.zeros(1))[0][0] if q0 is None else q0
+    return _run(robot_plant(plant, q_start), controller, trajectory, duration, 1,
+                _sensor(noise_sigma, encoder_counts), seed, max_error)
 
 
 def simulate_arm2_batch(controllers: list, duration: float = 10.0, *,
@@ -332,9 +275,7 @@ def simulate_arm2_batch(controllers: list, duration: float = 10.0, *,
     joint [rad] (shape (R, 2, 2)), ``diverged[r]`` bool; bit-equal to :func:`simulate_arm2`
     run by run (tested).
     """
-    from ..sim import Actuator, Sensor
     from ..sim._batch import RunSpec, simulate_batch
-    from ..sim._simulate import Plant
 
     plant = plant if plant is not None else Arm2Parameters()
     trajectory = trajectory if trajectory is not None else CosineTrajectory()
@@ -348,8 +289,7 @@ def simulate_arm2_batch(controllers: list, duration: float = 10.0, *,
     number("duration", duration, gt=0.0)
     if noise_sigma and any(s is None for s in seeds):
         raise ConfigError("noise.seed", "an integer when noise.sigma > 0", seeds)
-    p = Plant(PLANT_ARM2, plant.pack(), np.zeros(4), name="arm2", n_joints=2,
-              outputs=((0, 2), (1, 3)))
+    p = arm2_plant(plant)
     specs = [RunSpec(p, c, trajectory, Sensor(noise_sigma), Actuator(), duration,
                      int(s or 0), n_sub, max_error) for c, s in zip(controllers, seeds,
                                                                     strict=True)]

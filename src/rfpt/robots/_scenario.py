@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 
 from .._validate import ConfigError, choice, integer, number
+from ..controllers import JointPIDConfig, SlotineLiConfig
 from ..controllers._guards import Guards
+from ..controllers._rfpt_config import DEFORMATIONS, SIGMOIDS, VARIANTS, JointRFPTConfig
 from ..plants._arm2 import Arm2Model, Arm2Parameters
 from ._assets import ASSETS, asset_path
-from ..controllers import JointPIDConfig, SlotineLiConfig
-from ..controllers._rfpt_config import DEFORMATIONS, SIGMOIDS, VARIANTS, JointRFPTConfig
 from ._loop import CosineTrajectory, PinocchioPlant, RobotRun, simulate_arm2, simulate_robot
 
 SCENARIO_DIR = Path(__file__).parent / "scenarios"

@@ -18,8 +18,8 @@ import math
 
 import numpy as np
 
-from ..plants._arm2 import Arm2Parameters
 from ..controllers import SlotineLiConfig
+from ..plants._arm2 import Arm2Parameters
 from ._loop import CosineTrajectory, simulate_arm2
 
 TRAINING_TRAJECTORY = CosineTrajectory((math.radians(20.0), math.radians(35.0)), 0.8)

@@ -18,9 +18,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..controllers import JointPIDConfig, JointRFPTConfig, SlotineLiConfig
 from ..plants._arm2 import Arm2Model, Arm2Parameters
-from ..controllers import JointPIDConfig, SlotineLiConfig
-from ..controllers import JointRFPTConfig
 from ._convergence import convergence_summary, rho_along_run
 from ._loop import RobotRun, simulate_arm2
 from ._tuning import tune_slotine_li

@@ -13,7 +13,15 @@ from ._loop import measure as measure
 from ._loop import saturate as saturate
 from ._result import COLUMN_DOCS, COLUMNS, FaultEvent, Metrics, SimulationResult
 from ._result import metrics_from_array as metrics_from_array
-from ._simulate import Actuator, Plant, Sensor, dc_motor_plant, simulate, van_der_pol_plant
+from ._simulate import (
+    Actuator,
+    Plant,
+    Sensor,
+    arm2_plant,
+    dc_motor_plant,
+    simulate,
+    van_der_pol_plant,
+)
 from ._simulate import controller_dt_index as controller_dt_index
 from ._timing import Timing
 from ._trajectory import Trajectory
@@ -37,6 +45,7 @@ __all__ = [
     "SimulationResult",
     "Timing",
     "Trajectory",
+    "arm2_plant",
     "dc_motor_plant",
     "simulate",
     "simulate_batch",

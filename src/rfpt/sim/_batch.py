@@ -7,9 +7,9 @@ trajectories, sensors, actuators, timing, control periods, step counts, sub-step
 :func:`~rfpt.sim._kernel.batch_closed_loop` calls the very
 :func:`~rfpt.sim._kernel.closed_loop` of the single run on each row, in a numba ``prange``
 (a user's compiled plant and model as first-class arguments, :mod:`rfpt.sim._run`; Python
-plants and models run row by row).  Every run gets its own state arrays; ``closed_loop`` seeds numba's per-thread random
-generator at the start of the run, so a run's result does not depend on the thread it lands
-on, nor on the other runs of the batch.
+plants and models run row by row).  Every run gets its own state arrays; ``closed_loop``
+seeds numba's per-thread random generator at the start of the run, so a run's result does not
+depend on the thread it lands on, nor on the other runs of the batch.
 
 Metrics are accumulated on the fly by ``closed_loop``; time series are kept only when asked
 (``log_every > 0``), decimated, so that memory stays bounded by ``N x N_METRICS`` floats for

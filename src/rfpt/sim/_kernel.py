@@ -24,13 +24,13 @@ import math
 import numpy as np
 from numba import njit, prange
 
+from rfpt.controllers._common import N_DIAG
 from rfpt.controllers._dispatch import (
     CONTROLLER_RFPT,
     controller_applied,
     controller_step,
     diagnostics_offset,
 )
-from rfpt.controllers._common import N_DIAG
 from rfpt.controllers._rfpt_config import P_ANTI_WINDUP, P_SPACING
 from rfpt.plants._loop_plants import loop_plant_advance, loop_plant_derivative
 from rfpt.sim._faults import apply_faults

@@ -9,6 +9,7 @@ import numpy as np
 
 from ..controllers import DIAGNOSTIC_NAMES, FAULT_NONE, FAULT_REASONS
 from ._loop import (
+    JOINT_LOG_SIZE,
     LOG_COLUMNS,
     M_DIVERGED,
     M_INPUT_TOTAL_VARIATION,
@@ -17,6 +18,8 @@ from ._loop import (
     M_STEPS,
     M_SUM_SQ_ERROR,
     M_SUM_SQ_INPUT,
+    N_JOINT_METRICS,
+    N_METRICS,
 )
 
 COLUMNS = LOG_COLUMNS + DIAGNOSTIC_NAMES
@@ -102,20 +105,48 @@ class FaultEvent:
     reason: str
 
 
+def joint_metrics_array(m: np.ndarray, j: int) -> np.ndarray:
+    """The metrics array of joint ``j`` alone: its five accumulators in the first five
+    entries, the run's counters after them (:func:`metrics_from_array` reads it)."""
+    out = np.array(m[:N_METRICS], dtype=float)
+    o = N_METRICS + j * N_JOINT_METRICS
+    out[:N_JOINT_METRICS] = m[o:o + N_JOINT_METRICS]
+    return out
+
+
 @dataclass
 class SimulationResult:
-    """Time series of one run (one row per control cycle) and what produced it.
+    """Time series of one run (one row per control cycle) and what produced it, for one axis
+    or ``n`` joints.
 
-    Columns (see ``COLUMN_DOCS``) are attributes: ``result.q``, ``result.ddq_def``, ...
+    Columns (see ``COLUMN_DOCS``) are attributes: ``result.q``, ``result.ddq_def``, ...; one
+    axis: arrays of shape ``(N,)``; ``n`` joints: ``(N, n)`` (``t`` is always ``(N,)``).
     """
 
     data: np.ndarray
     metrics_array: np.ndarray
     meta: dict[str, Any] = field(default_factory=dict)
 
+    @property
+    def n_joints(self) -> int:
+        """Joints of the run (1: one axis)."""
+        return int((self.data.shape[1] - 1) // JOINT_LOG_SIZE) if self.data.ndim == 2 else 1
+
+    def column(self, name: str, joint: int | None = None) -> np.ndarray:
+        """Column ``name`` of every joint ``(N, n)``, or of one ``joint`` ``(N,)``."""
+        if name not in COLUMNS:
+            raise KeyError(f"unknown column {name!r}; columns: {', '.join(COLUMNS)}")
+        i = COLUMNS.index(name)
+        if i == 0:
+            return self.data[:, 0]
+        cols = [i + j * JOINT_LOG_SIZE for j in range(self.n_joints)]
+        return self.data[:, cols[joint]] if joint is not None else self.data[:, cols]
+
     def __getattr__(self, name: str) -> np.ndarray:
         if name in COLUMNS:
-            return self.data[:, COLUMNS.index(name)]
+            if self.n_joints == 1 or name == "t":
+                return self.data[:, COLUMNS.index(name)]
+            return self.column(name)
         raise AttributeError(name)
 
     @property
@@ -123,14 +154,51 @@ class SimulationResult:
         """Tracking error ``e = q_N - q`` on the true position."""
         return self.q_nominal - self.q
 
-    def metrics(self) -> Metrics:
-        """Tracking metrics, accumulated over every cycle (steady state: last half)."""
-        return metrics_from_array(self.metrics_array)
+    def metrics(self, joint: int | None = None) -> Metrics:
+        """Tracking metrics, accumulated over every cycle (steady state: last half); with ``n``
+        joints the worst joint's (each metric its own worst), or one ``joint``'s."""
+        if joint is None:
+            return metrics_from_array(self.metrics_array)
+        return metrics_from_array(joint_metrics_array(self.metrics_array, joint))
+
+    def joint_metrics(self) -> list[Metrics]:
+        """Every joint's :class:`Metrics`."""
+        return [self.metrics(j) for j in range(self.n_joints)]
+
+    @property
+    def max_error(self) -> np.ndarray:
+        """``max |q_N - q|`` over the run, per joint [rad or m] (finite up to a divergence)."""
+        return self._per_joint(0)
+
+    @property
+    def steady_state_max_error(self) -> np.ndarray:
+        """``max |q_N - q|`` over the run's second half, per joint."""
+        return self._per_joint(1)
+
+    def _per_joint(self, i: int) -> np.ndarray:
+        n = self.n_joints
+        m = self.metrics_array
+        if m.shape[0] < N_METRICS + n * N_JOINT_METRICS:  # a one-axis array of the old width
+            return np.array([m[i]])
+        return np.array([m[N_METRICS + j * N_JOINT_METRICS + i] for j in range(n)])
+
+    @property
+    def diverged(self) -> bool:
+        """The run stopped early (an error beyond the bound, or a non-finite state)."""
+        return bool(self.metrics_array[M_DIVERGED] != 0.0)
+
+    @property
+    def tau(self) -> np.ndarray:
+        """The applied inputs (torques of a robot) ``(N, n)`` (one axis ``(N,)``)."""
+        return self.u_applied
 
     @property
     def faults(self) -> list[FaultEvent]:
         """Every cycle in which the controller flagged a fault, in order."""
         raw = self.fault
+        if raw.ndim == 2:  # n joints: the cycle's code (a joint's own substitution, else 0)
+            raw = np.where(np.isfinite(raw), raw, 0.0).max(axis=1) * np.where(
+                np.isfinite(raw[:, 0]), 1.0, np.nan)
         ran = np.isfinite(raw)  # rows after a diverged run stopped stay NaN
         codes = np.where(ran, raw, FAULT_NONE).astype(int)
         idx = np.flatnonzero(codes != FAULT_NONE)
@@ -138,21 +206,31 @@ class SimulationResult:
                            FAULT_REASONS.get(int(codes[i]), "unknown")) for i in idx]
 
     def to_pandas(self):
-        """The time series as a ``pandas.DataFrame`` indexed by ``t``."""
+        """The time series as a ``pandas.DataFrame`` indexed by ``t`` (``n`` joints: columns
+        ``q[0]``, ``q[1]``, ...)."""
         import pandas as pd
 
-        return pd.DataFrame(self.data, columns=list(COLUMNS)).set_index("t")
+        if self.n_joints == 1:
+            return pd.DataFrame(self.data, columns=list(COLUMNS)).set_index("t")
+        names = ["t"] + [f"{c}[{j}]" for j in range(self.n_joints) for c in COLUMNS[1:]]
+        return pd.DataFrame(self.data, columns=names).set_index("t")
 
     def to_xarray(self):
-        """The time series as an ``xarray.Dataset`` along ``t``, metadata in the attributes."""
+        """The time series as an ``xarray.Dataset`` along ``t`` (and ``joint`` for ``n``
+        joints), metadata in the attributes."""
         import xarray as xr
 
         t = self.t
-        ds = xr.Dataset(
-            {c: ("t", self.data[:, i], {"description": COLUMN_DOCS.get(c, c)})
-             for i, c in enumerate(COLUMNS) if c != "t"},
-            coords={"t": ("t", t, {"units": "s"})},
-        )
+        if self.n_joints == 1:
+            data_vars = {c: ("t", self.data[:, i], {"description": COLUMN_DOCS.get(c, c)})
+                         for i, c in enumerate(COLUMNS) if c != "t"}
+            coords = {"t": ("t", t, {"units": "s"})}
+        else:
+            data_vars = {c: (("t", "joint"), self.column(c),
+                             {"description": COLUMN_DOCS.get(c, c)})
+                         for c in COLUMNS if c != "t"}
+            coords = {"t": ("t", t, {"units": "s"}), "joint": np.arange(self.n_joints)}
+        ds = xr.Dataset(data_vars, coords=coords)
         for k, v in self.meta.items():
             ds.attrs[k] = v if isinstance(v, str | int | float) else repr(v)
         return ds

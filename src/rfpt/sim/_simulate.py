@@ -143,6 +143,8 @@ class Plant:
         return np.array([[j, n + j] for j in range(n)], dtype=np.int64)
 
     def __post_init__(self) -> None:
+        from ..controllers import MAX_JOINTS
+
         if self.kind in USER_KINDS:
             if self.impl is None:
                 raise ValueError(f"plant {self.name!r}: a user plant needs its impl")
@@ -154,14 +156,21 @@ class Plant:
             if np.asarray(self.x0).shape != (size,):
                 raise ValueError(f"plant {self.name!r}: x0 must have {size} entries, got "
                                  f"{np.asarray(self.x0).shape}")
-        if self.n_joints != 1:
-            raise ValueError(f"plant.n_joints must be 1 in the single-joint loop, got "
-                             f"{self.n_joints!r} (n-joint plants: rfpt.robots)")
+        check.integer("plant.n_joints", self.n_joints, ge=1, le=MAX_JOINTS)
+        n_state = np.asarray(self.x0).shape[0]
+        idx = self.output_indices
+        if idx.shape != (self.n_joints, 2):
+            raise check.ConfigError("plant.outputs", f"{self.n_joints} pairs (position, "
+                                    "velocity) of state indices", self.outputs)
+        if idx.min() < 0 or idx.max() >= n_state:
+            raise check.ConfigError("plant.outputs", f"state indices 0..{n_state - 1}",
+                                    idx.tolist())
 
     @classmethod
     def from_function(cls, rhs: Callable[..., Any], *, x0: Any, params: Any = None,
                       name: str = "", compiled: bool | None = None,
-                      info: dict[str, Any] | None = None) -> Plant:
+                      info: dict[str, Any] | None = None, n_joints: int = 1,
+                      outputs: Any = None) -> Plant:
         """A plant given by its right-hand side ``dx/dt = f(t, x, u, p)``.
 
         Parameters
@@ -182,6 +191,11 @@ class Plant:
             ``True``: compiled or an error; ``False``: Python.
         info : dict, optional
             Extra facts (``fastest_time_constant`` [s] checks the RK4 sub-step).
+        n_joints : int
+            Inputs and controlled outputs (1: ``u`` is a number; ``n``: a vector of ``n``).
+        outputs : sequence of (int, int), optional
+            Each joint's position and velocity state entries (default ``(0, 1)`` for one
+            joint, ``(j, n + j)`` for ``n``).
 
         Raises
         ------
@@ -192,10 +206,12 @@ class Plant:
         form = rhs_form(rhs)
         x = check_x0(x0)
         p, names = check_params(params)
-        check_rhs(rhs, form, x, p)
+        n = check.integer("plant.n_joints", n_joints, ge=1)
+        u0 = 0.0 if n == 1 else np.zeros(n)
+        check_rhs(rhs, form, x, p, u=u0)
         use_numba = compiled
         if use_numba is None or use_numba:
-            ok = numba_compiles(rhs, form, x, p)
+            ok = numba_compiles(rhs, form, x, p, u=u0)
             if use_numba and not ok:
                 raise ValueError(f"plant.function: numba cannot compile "
                                  f"{getattr(rhs, '__name__', rhs)!r} (use compiled=False)")
@@ -204,22 +220,25 @@ class Plant:
         fname = getattr(python_function(rhs), "__name__", "plant")
         return cls(PLANT_COMPILED if use_numba else PLANT_PYTHON, p, x,
                    name=name or fname, info={**_named(names, p), **(info or {})},
-                   impl=impl, param_names=names)
+                   n_joints=n, impl=impl, param_names=names, outputs=_outputs(outputs))
 
     @classmethod
     def from_stepper(cls, stepper: Any, *, x0: Any, params: Any = None, name: str = "",
-                     info: dict[str, Any] | None = None) -> Plant:
+                     info: dict[str, Any] | None = None, n_joints: int = 1,
+                     outputs: Any = None) -> Plant:
         """A plant that advances itself over each control period (a simulator object).
 
         ``stepper`` has ``reset(x0, p)`` and ``advance(t, length, u) -> state`` and optionally
-        ``acceleration()`` (:class:`rfpt.plants.Stepper`); the input is held over each call.
+        ``acceleration()`` (``rfpt.plants.Stepper``); the input is held over each call (a
+        number for one joint, a vector of ``n_joints`` otherwise).
         """
         x = check_x0(x0)
         p, names = check_params(params)
         impl = StepperPlant(stepper, x.shape[0])
         return cls(PLANT_STEPPER, p, x, name=name or type(stepper).__name__,
-                   info={**_named(names, p), **(info or {})}, impl=impl,
-                   param_names=names)
+                   info={**_named(names, p), **(info or {})},
+                   n_joints=check.integer("plant.n_joints", n_joints, ge=1), impl=impl,
+                   param_names=names, outputs=_outputs(outputs))
 
     @classmethod
     def from_fmu(cls, path: str | os.PathLike[str], *, inputs: Any, outputs: Any,
@@ -279,16 +298,21 @@ class Plant:
         xa = np.array(x, dtype=float)
         h = float(length) / substeps
         p = np.ascontiguousarray(self.params, dtype=float)
-        if self.impl is None:
+        u = _input(u, self.n_joints)
+        if self.impl is None and self.n_joints > 1:
+            from ..plants._arm2 import arm2_rk4
+
+            arm2_rk4(p, xa, float(u[0]), float(u[1]), h, substeps)
+        elif self.impl is None:
             from ..plants import rk4_steps
 
             rk4_steps(self.kind, p, xa, float(u), float(t), h, substeps)
         elif self.kind == PLANT_STEPPER:
-            self.impl.advance(xa, float(u), float(t), h, substeps, p, None)
+            self.impl.advance(xa, u, float(t), h, substeps, p, None)
         else:
             from ..plants._user import rk4_advance
 
-            rk4_advance(self.impl.derivative, xa, float(u), float(t), h, substeps, p,
+            rk4_advance(self.impl.derivative, xa, u, float(t), h, substeps, p,
                         np.empty((5, xa.shape[0])))
         return xa
 
@@ -296,13 +320,55 @@ class Plant:
         """The state derivative at ``(t, x, u)`` (Python; for analysis and checks)."""
         xa = np.array(x, dtype=float)
         dx = np.zeros(xa.shape[0])
+        u = _input(u, self.n_joints)
         if self.impl is not None:
-            self.impl.derivative(float(t), xa, float(u), np.asarray(self.params, float), dx)
+            self.impl.derivative(float(t), xa, u, np.asarray(self.params, float), dx)
+        elif self.n_joints > 1:
+            from ..plants._arm2 import arm2_forward_dynamics
+
+            a1, a2 = arm2_forward_dynamics(np.asarray(self.params, float), 0, xa[1], xa[2],
+                                           xa[3], float(u[0]), float(u[1]))
+            dx[:] = [xa[2], xa[3], a1, a2]
         else:
             from ..plants import plant_derivative
 
             plant_derivative(self.kind, self.params, xa, float(u), float(t), dx)
         return dx
+
+
+def _input(u: Any, n: int) -> Any:
+    """A plant's input: a number for one joint, a vector of ``n`` otherwise."""
+    if n == 1:
+        return float(np.asarray(u, dtype=float).reshape(-1)[0]) if np.ndim(u) else float(u)
+    a = np.asarray(u, dtype=float)
+    if a.shape != (n,):
+        raise check.ConfigError("u", f"a vector of {n} inputs (one per joint)", u)
+    return a
+
+
+def _outputs(outputs: Any) -> tuple[tuple[int, int], ...] | None:
+    if outputs is None:
+        return None
+    try:
+        pairs = tuple((int(a), int(b)) for a, b in outputs)
+    except (TypeError, ValueError):
+        raise check.ConfigError("plant.outputs", "pairs (position, velocity) of state "
+                                "indices, one per joint", outputs) from None
+    return pairs
+
+
+def arm2_plant(params: Any = None, q0: Any = (0.0, 0.0), dq0: Any = (0.0, 0.0)) -> Plant:
+    """The closed-form two-link benchmark arm (docs/robots.md §3; default: the exact arm),
+    two joints, state ``[q1, q2, dq1, dq2]``, inputs: the joint torques [N m]."""
+    from ..plants._arm2 import Arm2Parameters
+    from ..plants._loop_plants import PLANT_ARM2
+
+    params = params if params is not None else Arm2Parameters()
+    if not isinstance(params, Arm2Parameters):
+        raise check.ConfigError("plant.params", "an Arm2Parameters", params)
+    x0 = np.concatenate([np.asarray(q0, dtype=float), np.asarray(dq0, dtype=float)])
+    return Plant(PLANT_ARM2, params.pack(), x0, name="arm2", n_joints=2,
+                 outputs=((0, 2), (1, 3)), info={"arm": params})
 
 
 def _named(names: tuple[str, ...], p: np.ndarray) -> dict[str, float]:
@@ -410,6 +476,7 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     sensor = sensor or Sensor()
     actuator = actuator or Actuator()
     timing = timing or Timing()
+    check_joint_counts(plant, controller, trajectory)
     dt = float(controller.dt)
     timing.check(dt)
     fastest = plant.info.get("fastest_time_constant")
@@ -444,6 +511,22 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     if faults is not None and faults.active:
         meta["faults"] = [ev.__dict__ for ev in faults.events]
     return SimulationResult(log, metrics, meta)
+
+
+def check_joint_counts(plant: Plant, controller: object, trajectory: object) -> None:
+    """Plant, controller and trajectory drive the same number of joints (one line naming
+    both counts otherwise)."""
+    from ..controllers import controller_joints
+
+    n = plant.n_joints
+    nc = controller_joints(controller)
+    if nc != n:
+        raise check.ConfigError("controller.n_joints", f"{n} (the plant's joints, plant "
+                                f"{plant.name!r})", nc)
+    nt = int(getattr(trajectory, "n_joints", 1))
+    if nt != n:
+        raise check.ConfigError("trajectory.n_joints", f"{n} (the plant's joints, plant "
+                                f"{plant.name!r})", nt)
 
 
 def fault_schedule(faults: Faults | None, dt: float, n_steps: int, sensor: Sensor,
