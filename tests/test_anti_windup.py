@@ -11,7 +11,8 @@ import pytest
 
 from rfpt import Controller, RFPTConfig
 from rfpt.controllers._common import D_DQ_USED, D_Q_USED
-from rfpt.controllers._rfpt import P_ANTI_WINDUP, S_DEF_PREV
+from rfpt.controllers._rfpt_config import P_ANTI_WINDUP, P_JOINTS, PJ_MODEL
+from rfpt.controllers._rfpt_config import SJ_DEF_PREV as S_DEF_PREV
 from rfpt.export import HEADER_NAME, HostController, build_host_library, export_c_header
 from rfpt.plants import (
     MODEL_VAN_DER_POL,
@@ -39,7 +40,7 @@ def test_applied_input_sets_the_models_acceleration():
     s = ctrl.state
     p = cfg.pack()
     # the model maps the new previous q_def back to the applied input
-    back = inverse_model(MODEL_VAN_DER_POL, p[10:15], s[S_DEF_PREV], s[D_DQ_USED], s[D_Q_USED])
+    back = inverse_model(MODEL_VAN_DER_POL, p[P_JOINTS + PJ_MODEL:P_JOINTS + PJ_MODEL + 5], s[S_DEF_PREV], s[D_DQ_USED], s[D_Q_USED])
     assert back == pytest.approx(u - 50.0, rel=1e-12)
     assert s[S_DEF_PREV] == pytest.approx(before - 50.0 / cfg.model_params["m"], rel=1e-9)
     off = Controller(RFPTConfig())

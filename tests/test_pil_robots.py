@@ -66,7 +66,7 @@ def _replay_with_lost_frames(scenario, cycles: int, lost: set[int]) -> tuple:
     """The Python robot loop of the compiled arm with the link's loss semantics: a lost
     cycle holds the torques; the next frame's cycle first runs the controller on a NaN sample
     with the previous frame's nominal values (docs/protocol.md §3), its output unused."""
-    from rfpt.robots._arm2 import arm2_rk4
+    from rfpt.plants._arm2 import arm2_rk4
     from rfpt.robots._controller import n_state
     from rfpt.robots._loop import _noise, _sensor, robot_controller_step
     from rfpt.sim._loop import measure

@@ -163,7 +163,7 @@ def test_qemu_cortex_m7_replay(tmp_path):
     lines = [ln for ln in out.splitlines() if ln.startswith("mimo: run")]
     assert len(lines) == 13
     # every run bit-equal, the closed-form arm model's included: its sin/cos are the project's
-    # own (rfpt.robots._trig, rfpt_mimo_sincos), not newlib's or glibc's
+    # own (rfpt.plants._trig, rfpt_mimo_sincos), not newlib's or glibc's
     assert all("400/400 cycles bit-equal" in ln for ln in lines), lines
     equal, total = map(int, re.search(r"mimo: (\d+) of (\d+) vectors", out).groups())
     assert total == equal == 5200

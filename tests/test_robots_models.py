@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from rfpt.robots import Arm2Model, Arm2Parameters
-from rfpt.robots._arm2 import arm2_rk4
+from rfpt.plants._arm2 import arm2_rk4
 from rfpt.robots._assets import asset_path
 from rfpt.robots._mujoco import MujocoPlant
 from rfpt.robots._pinocchio import PinocchioModel
@@ -114,7 +114,7 @@ def test_bad_robot_files_and_perturbations(tmp_path):
 
 
 def test_rotate_is_exact_to_rounding():
-    from rfpt.robots._arm2 import rotate
+    from rfpt.plants._arm2 import rotate
 
     for q in (0.3, -2.0, 5.5):
         for d in (0.0, 1e-7, -3e-4, 9.9e-4, 0.2, -1.5):

@@ -15,7 +15,8 @@ import rfpt
 from rfpt import Controller, RFPTConfig
 from rfpt.controllers import PIDConfig
 from rfpt.controllers._common import D_DQ_USED, D_Q_USED
-from rfpt.controllers._rfpt import MODEL_INVERSION_TOLERANCE, S_DEF_PREV
+from rfpt.controllers._rfpt_config import MODEL_INVERSION_TOLERANCE
+from rfpt.controllers._rfpt_config import SJ_DEF_PREV as S_DEF_PREV
 from rfpt.export import HEADER_NAME, HostController, build_host_library, export_c_header
 from rfpt.plants._load import load_object
 
