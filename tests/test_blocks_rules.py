@@ -150,3 +150,15 @@ def test_prescription_gains_that_overflow_are_a_one_line_error():
 
     with pytest.raises(ValueError, match=r"lambda_ must be small enough .* got 1e\+300"):
         RFPTConfig(lambda_=1e300)
+
+
+def test_prescription_gains_that_underflow_are_a_one_line_error():
+    """lambda_ = 1e-70 at order 5: lambda_**5 underflows to 0, a gain the firmware's
+    rfpt_params_check refuses (every gain of the order > 0); Python refuses it too."""
+    import pytest
+
+    from rfpt import RFPTConfig
+
+    with pytest.raises(ValueError, match=r"lambda_ must be large enough .* got 1e-70"):
+        RFPTConfig(lambda_=1e-70, order=5)
+    assert RFPTConfig(lambda_=1e-70, order=3).pack()[17] > 0  # 1e-210: still a number

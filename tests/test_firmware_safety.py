@@ -31,7 +31,8 @@ BEHAVIOURS = [
     "GuardBoundsChecked", "StepWithAnotherBlockRefused",
     "SetParamsRejectsBadBlockAndKeepsState", "SetParamsSwitchesBlockAndDropsUnusedIntegrals",
     "ImplausibleJumpBridged", "WrongBcSignFallsBackBeforeSaturating",
-    "SaturationFallsBackAndRearms",
+    "SaturationFallsBackAndRearms", "ZeroOrNegativeGainRejected", "ExtremeTauCoefficientsRefused",
+    "PwmBadArgumentsGiveZero",
 ]
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")

@@ -1,13 +1,17 @@
 """The framed serial protocol (docs/protocol.md): Python and the C firmware/link agree byte for
-byte, the C target side handles loss, duplicates and corruption, and its frame parser survives
-100,000 random byte streams under AddressSanitizer and UndefinedBehaviorSanitizer."""
+byte, the C target side handles loss, duplicates and corruption, refuses bad parameter updates,
+restores its compiled block on RESET, and its frame parser survives 100,000 random byte streams
+under AddressSanitizer and UndefinedBehaviorSanitizer; 10^7 corrupted frames: none acted on."""
 
 from __future__ import annotations
 
 import math
+import re
 import shutil
 import struct
 import subprocess
+import zlib
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +25,9 @@ from rfpt.pil._device import DeviceSimulator, HostLinkLibrary
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
 
 FUZZ_STREAMS = 100_000
+CORRUPTED_FRAMES = 10_000_000
+"""Frames with 2-8 substituted bytes through the frame check (docs/protocol.md §1)."""
+FW = Path(__file__).resolve().parents[1] / "firmware"
 
 
 @pytest.fixture(scope="module")
@@ -38,12 +45,16 @@ def _device(clib: HostLinkLibrary) -> DeviceSimulator:
     return DeviceSimulator(clib.lib._name, fd=-1)
 
 
-def test_crc16_is_ccitt_false_in_both_implementations(clib):
-    assert proto.crc16(b"123456789") == 0x29B1  # the catalogued check value
+def test_crc32_is_zlibs_in_both_implementations(clib):
+    assert proto.crc32(b"123456789") == 0xCBF43926  # the catalogued check value
     rng = np.random.default_rng(3)
-    for n in (0, 1, 2, 7, 100, 419):
+    for n in (0, 1, 2, 3, 4, 7, 100, 419, 481, 485):
         data = rng.integers(0, 256, n, dtype=np.uint8).tobytes()
-        assert clib.crc16(data) == proto.crc16(data)
+        assert clib.crc32(data) == proto.crc32(data) == zlib.crc32(data)
+    # the C table is the one generated from the polynomial (one definition)
+    text = (FW / "link" / "rfpt_link.c").read_text()
+    assert f"crc32_table[256] = {proto.crc32_c_table()};" in text
+    assert len(proto.crc32_table()) == 256 and proto.crc32_table()[1] == 0x77073096
 
 
 @pytest.mark.parametrize("n", [0, 1, 2, 253, 254, 255, 256, 508, 509, 700])
@@ -209,6 +220,77 @@ def test_parameter_update_applies_and_refuses(clib):
     assert _replies(dev.feed(proto.frame(c.encode())))[0].flags & proto.FLAG_PARAM_REJECTED
 
 
+def _params_run(dev, seqs, update_at=None, update=(), y0=0.0):
+    """Cycles ``seqs`` of a sine through the device (an update at ``update_at``); returns the
+    replies."""
+    out = []
+    for k in seqs:
+        t = k * 1e-3
+        y = 0.09 * math.sin(10 * t) + y0  # within the scenario's max_jump guard
+        nom = (0.1 * math.sin(10 * t), math.cos(10 * t), -10 * math.sin(10 * t))
+        c = proto.Cycle(k, t, 1e-3, (proto.JointSample(y, *nom),),
+                        update if k == update_at else ())
+        (r,) = _replies(dev.feed(proto.frame(c.encode())))
+        out.append(r)
+    return out
+
+
+@pytest.mark.parametrize("update", [
+    ((17, 0.0),),                  # gains[order-1] = 0 (eq. 14 would divide by it)
+    ((16, -768.0),),               # a negative gain
+    ((15, 48.0), (16, 768.0), (17, -1.0)),  # with good ones: all or nothing
+    ((2, -1.0e5),), ((4, 0.0),),   # K_c, A_c not > 0
+    ((17, float("inf")),), ((1, 9.0),),  # a non-finite gain; the order is not updatable
+], ids=["last-gain-zero", "negative-gain", "mixed", "k_c", "a_c", "inf", "order"])
+def test_refused_update_leaves_the_controller_running(clib, update):
+    """An update the C check refuses is answered PARAM_REJECTED and changes nothing: the
+    outputs go on changing, finite, bit-equal to the run without any update (before the fix a
+    zero gain was applied and every later cycle was NONFINITE_OUTPUT with the output frozen)."""
+    plain = _params_run(_device(clib), range(60))
+    dev = _device(clib)
+    got = _params_run(dev, range(60), update_at=20, update=update)
+    assert got[20].flags & proto.FLAG_PARAM_REJECTED
+    assert not got[20].flags & proto.FLAG_PARAM_APPLIED
+    u = np.array([r.u[0] for r in got])
+    assert np.all(np.isfinite(u)) and np.all(np.diff(u[20:]) != 0)
+    assert all(r.fault == (0,) for r in got[1:])
+    assert [r.u for r in got] == [r.u for r in plain]
+
+
+def test_reset_restores_the_compiled_block_and_info_reports_the_block_in_force(clib):
+    """After an applied update, HELLO reports the fingerprint of the block in force (the host's
+    rfpt.export.fingerprint of the updated packed parameters, bit for bit in double); RESET
+    restores the compiled block: its fingerprint, its gains, and the outputs of a fresh
+    target."""
+    from rfpt.export import fingerprint, packed_parameters
+    from rfpt.pil._api import _check_target
+
+    sc = load_scenario("vdp_double_compartment_noisy")
+    p0 = packed_parameters(sc.controller)
+    compiled = fingerprint(p0)
+    dev = _device(clib)
+    c_fp, gains0 = dev.parameters()
+    assert c_fp == compiled  # the C SHA-256 of the packed block is Python's
+    (info,) = _replies(dev.feed(proto.frame(proto.hello(1))))
+    assert info.fingerprint == compiled
+    fresh = _params_run(_device(clib), range(40))
+    new_gains = ((15, 60.0), (16, 1200.0), (17, 8000.0))  # lambda = 20
+    got = _params_run(dev, range(40), update_at=10, update=new_gains)
+    assert got[10].flags & proto.FLAG_PARAM_APPLIED
+    assert list(dev.parameters()[1][:3]) == [60.0, 1200.0, 8000.0]
+    (info,) = _replies(dev.feed(proto.frame(proto.hello(2))))
+    p1 = p0.copy()
+    p1[15:18] = [60.0, 1200.0, 8000.0]
+    assert info.fingerprint == fingerprint(p1) != compiled
+    with pytest.raises(Exception, match="the target runs configuration"):
+        _check_target(sc, info, "double")  # a host refuses a target running altered gains
+    (info,) = _replies(dev.feed(proto.frame(proto.reset(3))))
+    assert info.fingerprint == compiled
+    _check_target(sc, info, "double")
+    assert np.array_equal(dev.parameters()[1], gains0)
+    assert [r.u for r in _params_run(dev, range(40))] == [r.u for r in fresh]
+
+
 def test_version_mismatch_is_reported_by_a_target_of_another_version(header, tmp_path):
     lib = HostLinkLibrary(build_host_link(header, "double", tmp_path,
                                           extra_flags=("-DRFPT_LINK_VERSION=9",)))
@@ -216,11 +298,14 @@ def test_version_mismatch_is_reported_by_a_target_of_another_version(header, tmp
     reader = proto.FrameReader()
     (payload,) = reader.feed(dev.feed(proto.frame(proto.hello())))
     with pytest.raises(proto.VersionMismatch, match="target speaks version 9, this host "
-                                                     "version 2"):
+                                                     f"version {proto.VERSION}"):
         proto.decode(payload)
 
 
 def test_fuzzed_frame_parser_has_no_sanitizer_report(header, tmp_path):
+    """Random streams, mutated frames and CRC-valid random payloads (a quarter of the CYCLEs
+    with parameter updates, half of them values the check refuses): no sanitizer report, every
+    answer a valid frame, every command of a REPLY finite."""
     exe = build_fuzzer(header, tmp_path)
     proc = subprocess.run([str(exe), str(FUZZ_STREAMS), "20261215"], capture_output=True,
                           text=True, timeout=300)
@@ -230,6 +315,27 @@ def test_fuzzed_frame_parser_has_no_sanitizer_report(header, tmp_path):
     m = [int(x) for x in proc.stdout.split("(")[1].split(")")[0].split() if x.isdigit()]
     rejected, run = m
     assert rejected > 10_000 and run > 1_000  # both paths were exercised
+    # the corruption measurement under the sanitizers too (shorter)
+    proc = subprocess.run([str(exe), "--corrupt", "20000", "7"], capture_output=True,
+                          text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "20000 corrupted frames" in proc.stdout and "0 acted on" in proc.stdout
+
+
+def test_ten_million_corrupted_frames_none_acted_on(header, tmp_path):
+    """The frame check measured (docs/protocol.md §1): 10^7 valid frames of every type and
+    length, each with 2 to 8 bytes substituted, into a link that would run any valid one:
+    not one passes the CRC-32 (CRC-16 let 2 of 3,000,000 through, issue 21)."""
+    exe = build_fuzzer(header, tmp_path, sanitize=False)
+    proc = subprocess.run([str(exe), "--corrupt", str(CORRUPTED_FRAMES), "20261217"],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    m = re.search(r"(\d+) corrupted frames \((\d+) bytes, ([\d.]+) bytes substituted per frame\), "
+                  r"(\d+) passed the CRC, (\d+) acted on", proc.stdout)
+    assert m, proc.stdout
+    frames, _, per_frame, undetected, acted = m.groups()
+    assert int(frames) == CORRUPTED_FRAMES and 4.9 < float(per_frame) < 5.1
+    assert int(undetected) == 0 and int(acted) == 0
 
 
 @pytest.mark.parametrize("name, offset, value", [("P_K_C", 0, 2.0e5), ("P_A_C", 0, 4.0e-6),

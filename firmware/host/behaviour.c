@@ -272,6 +272,96 @@ static int SaturationFallsBackAndRearms(void)
     return 0;
 }
 
+static int ZeroOrNegativeGainRejected(void)
+{
+    /* the Python rule (Lambda > 0, eq. 7): every gain of the order finite and > 0 */
+    rfpt_params_t p;
+    rfpt_state_t s, before;
+    RFPT_REAL u_prev, u;
+    int k;
+    util_vdp_params(&p);
+    p.gains[p.order - 1] = RFPT_C(0.0); /* rfpt_set_params would divide by it */
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_GAINS);
+    CHECK(rfpt_init(&s, &p) == RFPT_ERR_GAINS && s.armed == NULL);
+    util_vdp_params(&p);
+    p.gains[0] = -RFPT_C(48.0);
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_GAINS);
+    util_vdp_params(&p);
+    p.gains[1] = (RFPT_REAL)NAN;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_GAINS);
+    util_vdp_params(&p);
+    p.gains[3] = (RFPT_REAL)INFINITY; /* past the order: unused, but finite */
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_GAINS);
+    p.gains[3] = -RFPT_C(1.0); /* past the order any finite value is harmless */
+    CHECK(rfpt_params_check(&p) == RFPT_OK);
+    util_vdp_params(&p);
+    p.order = RFPT_MAX_ORDER + 1;
+    CHECK(rfpt_params_check(&p) == RFPT_ERR_ORDER);
+    /* a running controller refuses the update and keeps running, output finite, changing */
+    {
+        rfpt_params_t bad;
+        util_vdp_params(&p);
+        CHECK(rfpt_init(&s, &p) == RFPT_OK);
+        run(&p, &s, 100, 0);
+        bad = p;
+        bad.gains[bad.order - 1] = RFPT_C(0.0);
+        before = s;
+        CHECK(rfpt_set_params(&s, &bad) == RFPT_ERR_GAINS);
+        CHECK(memcmp(&before, &s, sizeof s) == 0 && s.armed == &p);
+        u_prev = s.core.u_last;
+        for (k = 100; k < 120; ++k) {
+            u = run(&p, &s, 1, k);
+            CHECK(isfinite(u) && u != u_prev && s.diag.fault == RFPT_FAULT_NONE);
+            u_prev = u;
+        }
+    }
+    /* nor do rfpt_prescription_gains give a zero gain: Lambda^5 underflowing */
+    {
+        RFPT_REAL g[RFPT_MAX_ORDER] = {1, 2, 3, 4, 5};
+        CHECK(rfpt_prescription_gains((RFPT_REAL)1e-70, 5, g) == -1 && g[4] == RFPT_C(5.0));
+        CHECK(rfpt_prescription_gains(RFPT_C(16.0), 3, g) == 0 && g[2] == RFPT_C(4096.0));
+    }
+    return 0;
+}
+
+static int ExtremeTauCoefficientsRefused(void)
+{
+    /* 1/tau or dt/tau overflows: an error and the compartment untouched, never success with
+     * NaN/inf coefficients */
+    static const double taus[] = {1e-320, 4.9e-324, 1e-310}; /* 1/tau = inf, or NaN */
+    rfpt_compartment_t c, before;
+    size_t i;
+    CHECK(rfpt_compartment_coefficients(RFPT_C(1e-3), RFPT_C(1e-3), &c) == 0);
+    for (i = 0; i < sizeof taus / sizeof taus[0]; ++i) {
+        before = c;
+        CHECK(rfpt_compartment_coefficients((RFPT_REAL)taus[i], RFPT_C(1e-3), &c) == -1);
+        CHECK(memcmp(&before, &c, sizeof c) == 0);
+    }
+    CHECK(rfpt_compartment_coefficients(RFPT_C(1e-3), (RFPT_REAL)INFINITY, &c) == -1);
+    CHECK(rfpt_compartment_coefficients(RFPT_C(1e-3), RFPT_C(1e-3), NULL) == -1);
+    /* tiny (1e-300 s in double) and large taus are fine: finite coefficients the check takes */
+    CHECK(rfpt_compartment_coefficients((RFPT_REAL)1e-30, RFPT_C(1e-3), &c) == 0);
+    CHECK(isfinite(c.phi00) && isfinite(c.gamma1) && c.inv_tau > RFPT_C(0.0));
+    CHECK(rfpt_compartment_coefficients((RFPT_REAL)1e30, RFPT_C(1e-3), &c) == 0);
+    CHECK(isfinite(c.phi00) && isfinite(c.gamma1) && c.inv_tau > RFPT_C(0.0));
+    return 0;
+}
+
+static int PwmBadArgumentsGiveZero(void)
+{
+    CHECK(rfpt_pwm_duty(RFPT_C(100.0), 255) == 100 && rfpt_pwm_duty(RFPT_C(1e9), 255) == 255);
+    CHECK(rfpt_pwm_duty(RFPT_C(100.0), 0) == 0 && rfpt_pwm_duty(RFPT_C(100.0), -5) == 0);
+    CHECK(rfpt_pwm_duty((RFPT_REAL)INFINITY, INT32_MIN) == 0);
+    CHECK(rfpt_pwm_signed(-RFPT_C(100.5), 255, 1) == -100);
+    CHECK(rfpt_pwm_signed(-RFPT_C(100.5), 255, -1) == 100);
+    CHECK(rfpt_pwm_signed(RFPT_C(100.0), 255, 0) == 0);
+    CHECK(rfpt_pwm_signed(RFPT_C(100.0), 255, 2) == 0);
+    CHECK(rfpt_pwm_signed(RFPT_C(100.0), 255, INT32_MIN) == 0);
+    CHECK(rfpt_pwm_signed(-(RFPT_REAL)INFINITY, 0, 1) == 0);
+    CHECK(rfpt_pwm_signed(-(RFPT_REAL)INFINITY, INT32_MAX, -1) == INT32_MAX);
+    return 0;
+}
+
 typedef int (*test_fn)(void);
 static const struct {
     const char *name;
@@ -291,6 +381,9 @@ static const struct {
     {"ImplausibleJumpBridged", ImplausibleJumpBridged},
     {"WrongBcSignFallsBackBeforeSaturating", WrongBcSignFallsBackBeforeSaturating},
     {"SaturationFallsBackAndRearms", SaturationFallsBackAndRearms},
+    {"ZeroOrNegativeGainRejected", ZeroOrNegativeGainRejected},
+    {"ExtremeTauCoefficientsRefused", ExtremeTauCoefficientsRefused},
+    {"PwmBadArgumentsGiveZero", PwmBadArgumentsGiveZero},
 };
 
 int main(int argc, char **argv)

@@ -5,8 +5,11 @@
  * usage: fuzz SEED N_BLOCKS CYCLES
  *
  * Each block starts valid (random variant, order, K_c, A_c, dt, filters, model, gains, guards),
- * then half of them get one field set to a value rfpt_params_check must reject; that block's
- * status must name that field.  Every block goes through rfpt_init and CYCLES cycles of
+ * then half of them get one field set to a value rfpt_params_check must reject (among them the
+ * gains the Python RFPTConfig cannot produce: gains[order-1] = 0, a negative or NaN gain; an
+ * order above RFPT_MAX_ORDER; compartment coefficients of an extreme tau); that block's status
+ * must name that field.  rfpt_compartment_coefficients of extreme tau (1e-320 .. 1e300 s)
+ * must return an error, or finite coefficients that pass the check.  Every block goes through rfpt_init and CYCLES cycles of
  * rfpt_step with random samples (smooth motion, NaN, +-inf, 1e300, jumps) and, half-way,
  * rfpt_set_params with another random block; a quarter of the way, rfpt_start_from_prev with
  * random arguments (a bumpless switch), and rfpt_applied with a random applied input every
@@ -94,10 +97,31 @@ static void random_valid(rfpt_params_t *p)
     p->model_fn = NULL;
 }
 
+/* a time constant from 1e-320 s (1/tau overflows) to 1e300 s */
+static RFPT_REAL extreme_tau(void)
+{
+    static const double taus[] = {1e-320, 4.9e-324, 1e-310, 1e-300, 1e-200, 1e300, 1e-40};
+    return (RFPT_REAL)taus[below(7)];
+}
+
+/* rfpt_compartment_coefficients: an error (c untouched) or coefficients rfpt_params_check
+ * takes; returns 1 when that holds */
+static int coefficients_checked(RFPT_REAL tau, RFPT_REAL dt)
+{
+    rfpt_params_t q;
+    rfpt_compartment_t before;
+    util_vdp_params(&q);
+    q.dt = dt;
+    before = q.filter_qv;
+    if (rfpt_compartment_coefficients(tau, dt, &q.filter_qv) != 0)
+        return memcmp(&before, &q.filter_qv, sizeof before) == 0;
+    return rfpt_params_check(&q) == RFPT_OK;
+}
+
 /* one field made invalid; returns the status rfpt_params_check must give */
 static int mutate(rfpt_params_t *p)
 {
-    switch (below(13)) {
+    switch (below(16)) {
     case 0: p->variant = bad_ints[2 + below(6)]; return RFPT_ERR_VARIANT;
     case 1: p->order = below(2) ? RFPT_MAX_ORDER + 1 + below(1000) : -below(1000);
         return RFPT_ERR_ORDER;
@@ -109,6 +133,16 @@ static int mutate(rfpt_params_t *p)
     case 7: p->derivatives = below(2) ? 2 : INT32_MIN; return RFPT_ERR_DERIVATIVES;
     case 8: p->model_kind = below(2) ? 2 : -1; return RFPT_ERR_MODEL;
     case 9: p->gains[below(RFPT_MAX_ORDER)] = below(2) ? (RFPT_REAL)NAN : (RFPT_REAL)INFINITY;
+        return RFPT_ERR_GAINS;
+    case 13: /* the highest gain zero: Lambda^n underflowed, or a hand-made block */
+        p->gains[p->order - 1] = below(2) ? RFPT_C(0.0) : -RFPT_C(0.0);
+        return RFPT_ERR_GAINS;
+    case 14: /* a negative gain of the order (Lambda > 0 gives none) */
+        p->gains[below(p->order)] = -(RFPT_REAL)log_uniform(1e-300, 1e6);
+        return RFPT_ERR_GAINS;
+    case 15: /* what the unchecked coefficients of tau = 1e-320 s were: 1/tau = inf, NaN */
+        p->filter_qv.inv_tau = (RFPT_REAL)INFINITY;
+        p->filter_qv.phi10 = (RFPT_REAL)NAN;
         return RFPT_ERR_COEFFICIENTS;
     case 10: p->filter_acc.inv_tau = below(2) ? RFPT_C(0.0) : (RFPT_REAL)NAN;
         return RFPT_ERR_COEFFICIENTS;
@@ -159,6 +193,8 @@ int main(int argc, char **argv)
         random_valid(p);
         if (below(2))
             expect = mutate(p);
+        if (!coefficients_checked(extreme_tau(), p->dt > RFPT_C(0.0) ? p->dt : RFPT_C(1e-3)))
+            return fail("rfpt_compartment_coefficients accepted non-finite coefficients", b);
         rc = rfpt_params_check(p);
         if (rc != expect)
             return fail("rfpt_params_check gave an unexpected status", b);

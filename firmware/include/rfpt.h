@@ -34,9 +34,10 @@
  * cycle whose result is not finite is discarded (state unchanged, last valid output returned,
  * RFPT_FAULT_NONFINITE_OUTPUT).
  *
- * Checked API.  rfpt_params_check() validates a parameter block (order range, B_c = +-1, finite
- * positive K_c/A_c/dt, known variant, derivative source and model, finite coefficients, guard
- * bounds); rfpt_init() and rfpt_set_params() call it and arm the state only for a block that
+ * Checked API.  rfpt_params_check() validates a parameter block with the rules of the Python
+ * RFPTConfig (order range, B_c = +-1, finite positive K_c/A_c/dt, known variant, derivative
+ * source and model, finite model and compartment coefficients, every prescription gain of the
+ * order finite and > 0, guard bounds); rfpt_init() and rfpt_set_params() call it and arm the state only for a block that
  * passed (the state remembers which block).  rfpt_step() with a block other than the one its
  * state was armed with (or an unarmed state) holds the last valid output (0 before any) and
  * flags RFPT_FAULT_INVALID_PARAMETERS without reading the block; with the armed block it never
@@ -126,11 +127,13 @@ enum rfpt_status {
     RFPT_ERR_FLAG = 8,        /* filter_position, filter_velocity or adaptive not 0 or 1 */
     RFPT_ERR_DERIVATIVES = 9, /* derivatives not one of enum rfpt_derivatives */
     RFPT_ERR_MODEL = 10,      /* model_kind unknown (and no model_fn) */
-    RFPT_ERR_COEFFICIENTS = 11, /* a model parameter, gain or compartment coefficient not
-                                 * finite, or a compartment's inv_tau not > 0 */
+    RFPT_ERR_COEFFICIENTS = 11, /* a model parameter or compartment coefficient not finite,
+                                 * or a compartment's inv_tau not > 0 */
     RFPT_ERR_GUARDS = 12,     /* a guard bound NaN or <= 0, or a cycle count out of range */
     RFPT_ERR_NOT_ARMED = 13,  /* rfpt_start_from: the state is not armed with this block */
-    RFPT_ERR_INPUT = 14       /* rfpt_start_from: a non-finite argument (ddq: NaN allowed) */
+    RFPT_ERR_INPUT = 14,      /* rfpt_start_from: a non-finite argument (ddq: NaN allowed) */
+    RFPT_ERR_GAINS = 15       /* a prescription gain gains[l - 1], l <= order, not finite and
+                               * > 0 (Lambda > 0, eq. 7), or one past the order not finite */
 };
 
 /*
@@ -301,23 +304,27 @@ RFPT_REAL rfpt_step_timed(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL dt_
  */
 void rfpt_applied(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL u_applied);
 
-/* PWM duty of eq. 34: min(|Q|, pwm_max) truncated to whole counts; 0 for NaN. */
+/* PWM duty of eq. 34: min(|Q|, pwm_max) truncated to whole counts; 0 for NaN.  pwm_max < 1
+ * (no duty range) is a bad argument: 0, no drive. */
 int32_t rfpt_pwm_duty(RFPT_REAL q_cmd, int32_t pwm_max);
 
 /* Signed duty polarity * sign(Q) * rfpt_pwm_duty(Q) in [-pwm_max, pwm_max] (eq. 34);
- * polarity +1 or -1 says whether a positive command drives the motor positively. */
+ * polarity +1 or -1 says whether a positive command drives the motor positively.  A polarity
+ * other than +-1 or pwm_max < 1 is a bad argument: 0, no drive. */
 int32_t rfpt_pwm_signed(RFPT_REAL q_cmd, int32_t pwm_max, int32_t polarity);
 
 /* Exact ZOH coefficients of a double compartment for time constant tau and period dt [s]
  * (eq. 22, 30), for firmware that changes dt at run time; the exported header already holds
- * them.  Returns 0, or -1 (c untouched) unless tau > 0 and dt > 0. */
+ * them.  Returns 0, or -1 (c untouched) unless tau > 0 and dt > 0 are finite and every
+ * coefficient is finite with 1/tau finite and > 0 (rfpt_params_check's rule; an extreme tau,
+ * e.g. 1e-320 s, overflows 1/tau or dt/tau). */
 int rfpt_compartment_coefficients(RFPT_REAL tau, RFPT_REAL dt, rfpt_compartment_t *c);
 
 /* The gains C(n, l) Lambda^l, l = 1..n, of the prescription of order n (eq. 7; n = 3: eq. 14),
  * as the exported header holds them (bit-equal to Python's prescription_gains in double), for
  * firmware that retunes Lambda at run time (then rfpt_set_params); entries past n are 0.
  * Returns 0, or -1 (gains untouched) unless 1 <= order <= RFPT_MAX_ORDER, Lambda > 0 is finite
- * and every gain is finite. */
+ * and every gain is finite and > 0 (rfpt_params_check's rule: no overflow, no underflow). */
 int rfpt_prescription_gains(RFPT_REAL lambda, int order, RFPT_REAL gains[RFPT_MAX_ORDER]);
 
 #ifdef __cplusplus

@@ -148,6 +148,16 @@ void rfpt_mimo_arm2_inverse(const RFPT_MIMO_REAL *p, RFPT_MIMO_REAL q2, RFPT_MIM
                             RFPT_MIMO_REAL dq2, RFPT_MIMO_REAL ddq1, RFPT_MIMO_REAL ddq2,
                             RFPT_MIMO_REAL *tau1, RFPT_MIMO_REAL *tau2);
 
+/* The rules of the Python JointRFPTConfig on a packed block (robots/_controller.py): joint
+ * count 1..RFPT_MAX_JOINTS, variant, deformation, sigmoid and model kind known, order
+ * 1..RFPT_MIMO_MAX_ORDER, K_c, A_c, h_limit, dt finite and > 0, B_c = +-1, flags 0 or 1, the
+ * arm model and compartment coefficients finite (1/tau > 0), the guard bounds > 0 (INFINITY:
+ * off) with their cycle counts in range, and per joint every prescription gain of the order
+ * finite and > 0 (eq. 7, Lambda > 0), the others and the SISO model finite.  Returns 0, or 1 +
+ * the index of the first entry that breaks a rule (never reads past the block of its joint
+ * count).  rfpt_link_mimo_controller refuses a block that fails it. */
+int rfpt_mimo_params_check(const RFPT_MIMO_REAL *params);
+
 /* One cycle; returns the fault code.  n = params[RFPT_MIMO_P_N_JOINTS] <= RFPT_MAX_JOINTS. */
 int rfpt_mimo_step(const RFPT_MIMO_REAL *params, RFPT_MIMO_REAL *state, const RFPT_MIMO_REAL *q,
                    const RFPT_MIMO_REAL *q_nom, const RFPT_MIMO_REAL *dq_nom,

@@ -5,8 +5,17 @@
  * usage: fuzz_link N SEED.  Each of the N streams goes into a fresh link and is one of: random
  * bytes (zeros frequent, so that frames are short), a valid CYCLE/HELLO/RESET frame with random
  * bytes flipped, or a random payload with a valid CRC (so the message decoder sees every
- * length and field).  Every answer the target sends must itself be a valid frame.  Prints one
- * line and exits 0; a sanitizer report aborts (exit != 0).
+ * length and field; a quarter of the CYCLEs carry parameter updates, many of them bad: zero,
+ * negative, NaN or huge gains, K_c, A_c, B_c).  Every answer the target sends must itself be a
+ * valid frame, and every command of a REPLY finite.  Prints one line and exits 0; a sanitizer
+ * report aborts (exit != 0).
+ *
+ * usage: fuzz_link --corrupt N SEED.  The frame check measured: N valid frames (CYCLE, HELLO,
+ * RESET; 1 to 8 joints, with and without updates) each with 2 to 8 of its bytes substituted by
+ * other random values (a zero among them splits the frame), fed to one link that would act on
+ * any of them.  Counted: the corrupted frames the CRC did not catch (answered with anything but
+ * ERROR(CRC)) and those acted on (answered with a REPLY or an INFO).  Prints one line; exits 1
+ * if any corrupted frame was acted on.
  */
 #include <math.h>
 #include <stdio.h>
@@ -32,7 +41,8 @@ static uint32_t rnd(void) /* xorshift64* */
 typedef struct {
     uint8_t buf[4 * RFPT_LINK_MAX_FRAME];
     size_t len;
-    unsigned long frames_out, bad_out;
+    unsigned long frames_out, bad_out, nonfinite_out;
+    unsigned long crc_errors_out, acting_out; /* ERROR(CRC) answers; REPLY or INFO answers */
 } sink_t;
 
 static void sink_write(void *ctx, uint8_t b)
@@ -40,8 +50,23 @@ static void sink_write(void *ctx, uint8_t b)
     sink_t *s = (sink_t *)ctx;
     if (b == 0) {
         uint8_t payload[RFPT_LINK_MAX_PAYLOAD];
-        if (rfpt_link_unframe(s->buf, s->len, payload, sizeof payload) < 0)
+        long n = rfpt_link_unframe(s->buf, s->len, payload, sizeof payload);
+        rfpt_link_reply_t r;
+        int j;
+        if (n < 0)
             s->bad_out++;
+        else if (payload[1] == RFPT_LINK_ERROR && payload[RFPT_LINK_HEADER] == RFPT_LINK_ERR_CRC)
+            s->crc_errors_out++;
+        else if (payload[1] == RFPT_LINK_REPLY || payload[1] == RFPT_LINK_INFO)
+            s->acting_out++;
+        if (n > 0 && payload[1] == RFPT_LINK_REPLY) {
+            if (rfpt_link_decode_reply(payload, (size_t)n, &r) != 0)
+                s->bad_out++;
+            else
+                for (j = 0; j < r.n_joints; ++j)
+                    if (!isfinite(r.u[j]))
+                        s->nonfinite_out++;
+        }
         s->frames_out++;
         s->len = 0;
     } else if (s->len < sizeof s->buf) {
@@ -79,6 +104,15 @@ static double random_real(void)
     }
 }
 
+/* what rfpt_params_check must refuse: a zero or negative gain (gains[order-1] = 0 among them),
+ * K_c or A_c <= 0, B_c not +-1, or a gain so large the prescription overflows */
+static double bad_update(int index)
+{
+    static const double bad[] = {0.0, -1.0, -1e-300, 1e-320, -0.0, 1e308, 0.5, 2.0};
+    (void)index;
+    return bad[rnd() % 8];
+}
+
 static size_t valid_payload(uint8_t *p, uint32_t seq, int n_joints)
 {
     rfpt_link_cycle_t c;
@@ -110,10 +144,66 @@ static size_t valid_payload(uint8_t *p, uint32_t seq, int n_joints)
     }
     c.n_params = (uint8_t)(1 + rnd() % RFPT_LINK_MAX_PARAMS);
     for (j = 0; j < c.n_params; ++j) {
-        c.param_index[j] = (uint8_t)(rnd() % 40);
-        c.param_value[j] = random_real();
+        /* mostly the updatable ones (K_c, B_c, A_c, model, gains), any index sometimes */
+        c.param_index[j] = (uint8_t)((rnd() % 4) ? 2 + rnd() % 18 : rnd() % 40);
+        c.param_value[j] = (rnd() % 2) ? random_real() : bad_update(c.param_index[j]);
     }
     return rfpt_link_encode_cycle(&c, p);
+}
+
+/* --corrupt: valid frames with 2..8 bytes substituted, into one link that acts on any valid one */
+static int corrupt_main(unsigned long n, uint64_t seed)
+{
+    static rfpt_link_t link;
+    static sink_t sink;
+    uint8_t frame[RFPT_LINK_MAX_FRAME], p[RFPT_LINK_MAX_PAYLOAD];
+    unsigned long i, undetected = 0, acted = 0, substituted = 0, bytes = 0;
+    rfpt_link_io_t io;
+    rng_state = seed * 0x9E3779B97F4A7C15ULL + 1;
+    io.read_byte = no_read;
+    io.write_byte = sink_write;
+    io.read_cycles = NULL;
+    io.cycle_mask = 0xFFFFFFFFu;
+    io.clock_hz = 0u;
+    io.ctx = &sink;
+    for (i = 0; i < n; ++i) {
+        size_t m, k, at[8];
+        unsigned long crc_before, acting_before, subs, s_i, o;
+        if (i % 1024 == 0) { /* a fresh link now and then, with another joint count */
+            int n_joints = 1 + (int)(rnd() % RFPT_LINK_MAX_JOINTS);
+            if (rfpt_link_init(&link, &params, n_joints, RFPT_CONFIG_FINGERPRINT, &io) != 0)
+                return 2;
+        }
+        link.have_seq = 0; /* any CYCLE of the right dt and joint count would run */
+        m = valid_payload(p, (uint32_t)i, link.n_joints);
+        m = rfpt_link_frame(p, m, frame);
+        subs = 2 + rnd() % 7;
+        for (s_i = 0; s_i < subs; ++s_i) { /* distinct positions (not the delimiter) */
+            uint8_t v = (uint8_t)(1u + rnd() % 255u); /* added mod 256: another value */
+            do {
+                at[s_i] = rnd() % (m - 1);
+                for (o = 0; o < s_i && at[o] != at[s_i]; ++o)
+                    ;
+            } while (o < s_i);
+            frame[at[s_i]] = (uint8_t)(frame[at[s_i]] + v);
+        }
+        substituted += subs;
+        bytes += m;
+        crc_before = sink.crc_errors_out;
+        acting_before = sink.acting_out;
+        sink.len = 0;
+        (void)rfpt_link_feed(&link, 0); /* a delimiter first: the frame starts clean */
+        for (k = 0; k < m; ++k)
+            (void)rfpt_link_feed(&link, frame[k]);
+        if (sink.acting_out != acting_before)
+            ++acted;
+        if (sink.crc_errors_out == crc_before || sink.acting_out != acting_before)
+            ++undetected; /* no piece of it was caught by the CRC, or one was acted on */
+    }
+    printf("fuzz_link --corrupt: %lu corrupted frames (%lu bytes, %.2f bytes substituted per "
+           "frame), %lu passed the CRC, %lu acted on\n", n, bytes, (double)substituted / (double)n,
+           undetected, acted);
+    return acted == 0 && sink.bad_out == 0 ? 0 : 1;
 }
 
 int main(int argc, char **argv)
@@ -124,6 +214,9 @@ int main(int argc, char **argv)
     unsigned long n = argc > 1 ? strtoul(argv[1], NULL, 10) : 100000ul, i, answered = 0;
     unsigned long bytes = 0, rejected = 0, acted = 0;
     rfpt_link_io_t io;
+    if (argc > 1 && strcmp(argv[1], "--corrupt") == 0)
+        return corrupt_main(argc > 2 ? strtoul(argv[2], NULL, 10) : 1000000ul,
+                            argc > 3 ? strtoull(argv[3], NULL, 10) : 1ull);
     rng_state = (argc > 2 ? strtoull(argv[2], NULL, 10) : 1ull) * 0x9E3779B97F4A7C15ULL + 1;
     io.read_byte = no_read;
     io.write_byte = sink_write;
@@ -173,8 +266,9 @@ int main(int argc, char **argv)
         rejected += link.crc_errors;
         acted += link.frames;
     }
-    if (sink.bad_out) {
-        printf("fuzz_link: %lu invalid frames sent by the target\n", sink.bad_out);
+    if (sink.bad_out || sink.nonfinite_out) {
+        printf("fuzz_link: %lu invalid frames, %lu non-finite commands sent by the target\n",
+               sink.bad_out, sink.nonfinite_out);
         return 1;
     }
     printf("fuzz_link: %lu streams, %lu bytes, %lu frames answered (%lu rejected, %lu cycles "

@@ -23,7 +23,9 @@ int pil_host_version(void) { return RFPT_LINK_VERSION; }
 int pil_host_max_joints(void) { return RFPT_LINK_MAX_JOINTS; }
 int pil_host_real_size(void) { return (int)sizeof(RFPT_REAL); }
 
-unsigned pil_host_crc16(const uint8_t *d, size_t n) { return rfpt_crc16(d, n); }
+uint32_t pil_host_crc32(const uint8_t *d, size_t n) { return rfpt_crc32(d, n); }
+
+int pil_host_packed_params(void) { return RFPT_LINK_PACKED_PARAMS; }
 
 size_t pil_host_cobs_encode(const uint8_t *in, size_t n, uint8_t *out)
 {
@@ -218,6 +220,19 @@ size_t pil_host_device_feed(void *mem, const uint8_t *in, size_t n, uint8_t *out
         (void)rfpt_link_feed(&d->link, in[i]);
     return d->out_len;
 }
+
+#ifndef PIL_MIMO
+/* the fingerprint rfpt_link_params_fingerprint gives the compiled block, and the gains in force
+ * (RFPT_MAX_ORDER entries) */
+void pil_host_device_params(const void *mem, char *fingerprint, double *gains)
+{
+    const pil_device_t *d = (const pil_device_t *)mem;
+    int i;
+    rfpt_link_params_fingerprint(&d->link.compiled, fingerprint);
+    for (i = 0; i < RFPT_MAX_ORDER; ++i)
+        gains[i] = (double)d->link.params[d->link.active].gains[i];
+}
+#endif
 
 /* crc_errors, frames acted on, NaN cycles bridged */
 void pil_host_device_counters(const void *mem, double *out)

@@ -3,9 +3,10 @@
  * a target running the RFPT controller: processor- and hardware-in-the-loop (docs/protocol.md).
  *
  * Wire format, protocol version RFPT_LINK_VERSION:
- *   frame   = COBS(payload || crc16) 0x00          (COBS: no zero byte inside a frame)
- *   crc16   = CRC-16/CCITT-FALSE of the payload: polynomial 0x1021, initial value 0xFFFF, not
- *             reflected, no final XOR (check value 0x29B1 for "123456789"), little-endian
+ *   frame   = COBS(payload || crc32) 0x00          (COBS: no zero byte inside a frame)
+ *   crc32   = CRC-32 (IEEE 802.3 / ISO-HDLC, zlib's) of the payload: reflected polynomial
+ *             0xEDB88320, initial value and final XOR 0xFFFFFFFF (check value 0xCBF43926 for
+ *             "123456789"), little-endian
  *   payload = u8 version, u8 type, u32 seq, body      (every number little-endian; reals are
  *             IEEE-754 binary64 on the wire, converted to RFPT_REAL on the target)
  * The bodies of each type are listed in docs/protocol.md and at the codecs below.
@@ -13,8 +14,8 @@
  * Portable: no heap, no global state, no I/O of its own.  A board supplies three functions,
  * read byte / write byte / read cycle counter (rfpt_link_io_t), and calls rfpt_link_poll() from
  * its main loop (or rfpt_link_feed() for each byte from a UART interrupt).  One rfpt_link_t
- * holds the parameters (a RAM copy, so that the host can update them) and one controller state
- * per joint; all joints share the parameter set.
+ * holds the parameters (a RAM copy, so that the host can update them, and the compiled block,
+ * which RESET restores) and one controller state per joint; all joints share the parameter set.
  *
  * What the target does with a frame:
  *   - a frame whose CRC or COBS is wrong, or that overflows the receive buffer, is never acted
@@ -28,7 +29,13 @@
  *   - a CYCLE frame with the last sequence number again (a duplicate) is not run a second
  *     time: the previous reply is sent again, flagged RFPT_LINK_FLAG_DUPLICATE;
  *   - an older sequence number (stale), a wrong version, length, joint count or dt is answered
- *     with an ERROR frame and not acted on.
+ *     with an ERROR frame and not acted on;
+ *   - a parameter update (all of a CYCLE's, or none) is applied only when the new block passes
+ *     rfpt_params_check: a refused one leaves the running controller exactly as it was;
+ *   - RESET restores the compiled block (updates do not survive it) and fresh states; INFO
+ *     (the answer to HELLO and RESET) reports the fingerprint of the parameters in force: the
+ *     compiled RFPT_CONFIG_FINGERPRINT until an update is applied, then
+ *     rfpt_link_params_fingerprint of the block in force.
  */
 #ifndef RFPT_LINK_H
 #define RFPT_LINK_H
@@ -43,7 +50,7 @@ extern "C" {
 #endif
 
 #ifndef RFPT_LINK_VERSION
-#define RFPT_LINK_VERSION 2 /* (a build may define another, e.g. to test a mismatch) */
+#define RFPT_LINK_VERSION 3 /* (a build may define another, e.g. to test a mismatch) */
 #endif
 
 #ifndef RFPT_LINK_MAX_JOINTS
@@ -86,6 +93,8 @@ enum rfpt_link_error {
 #define RFPT_LINK_CYCLE_DERIVATIVES 0x02 /* each joint carries measured dq, ddq too */
 
 #define RFPT_LINK_HEADER 6                 /* version, type, seq */
+#define RFPT_LINK_CRC_SIZE 4               /* the CRC-32 after the payload */
+#define RFPT_LINK_PACKED_PARAMS 41         /* entries of a fingerprinted block (FIRMWARE_PARAMS) */
 #define RFPT_LINK_JOINT_IN 32              /* 4 x f64: q, q_nom, dq_nom, ddq_nom */
 #define RFPT_LINK_JOINT_DERIV 16           /* 2 x f64: dq, ddq (RFPT_LINK_CYCLE_DERIVATIVES) */
 #define RFPT_LINK_JOINT_OUT 9              /* f64 command, u8 fault */
@@ -100,13 +109,15 @@ enum rfpt_link_error {
      (RFPT_LINK_JOINT_IN + RFPT_LINK_JOINT_DERIV) * RFPT_LINK_MAX_JOINTS + 1 +                 \
      RFPT_LINK_PARAM_BODY * RFPT_LINK_MAX_PARAMS)
 /* COBS of payload + CRC, plus the delimiter */
-#define RFPT_LINK_MAX_FRAME ((RFPT_LINK_MAX_PAYLOAD + 2) + (RFPT_LINK_MAX_PAYLOAD + 2) / 254 + 2)
+#define RFPT_LINK_MAX_FRAME                                                                   \
+    ((RFPT_LINK_MAX_PAYLOAD + RFPT_LINK_CRC_SIZE)                                              \
+     + (RFPT_LINK_MAX_PAYLOAD + RFPT_LINK_CRC_SIZE) / 254 + 2)
 #define RFPT_LINK_SEQ_NONE 0xFFFFFFFFu     /* seq of an ERROR answering an unreadable frame */
 
 /* --- framing ------------------------------------------------------------------------------- */
 
-/* CRC-16/CCITT-FALSE (poly 0x1021, init 0xFFFF, no reflection, no final XOR). */
-uint16_t rfpt_crc16(const uint8_t *data, size_t n);
+/* CRC-32 of IEEE 802.3 (reflected poly 0xEDB88320, init and final XOR 0xFFFFFFFF; zlib's). */
+uint32_t rfpt_crc32(const uint8_t *data, size_t n);
 
 /* COBS-encode n bytes into out (room for n + n / 254 + 1 bytes); returns the length. */
 size_t rfpt_cobs_encode(const uint8_t *in, size_t n, uint8_t *out);
@@ -115,7 +126,7 @@ size_t rfpt_cobs_encode(const uint8_t *in, size_t n, uint8_t *out);
  * for an invalid encoding (a zero byte, a code past the end) or when cap is too small. */
 long rfpt_cobs_decode(const uint8_t *in, size_t n, uint8_t *out, size_t cap);
 
-/* A whole frame of a payload: COBS(payload || crc16 little-endian) then 0x00; out has room for
+/* A whole frame of a payload: COBS(payload || crc32 little-endian) then 0x00; out has room for
  * RFPT_LINK_MAX_FRAME bytes (n <= RFPT_LINK_MAX_PAYLOAD); returns its length (0: n too big). */
 size_t rfpt_link_frame(const uint8_t *payload, size_t n, uint8_t *out);
 
@@ -160,8 +171,17 @@ typedef struct {
     uint8_t reserved;
     uint32_t clock_hz;          /* frequency of the cycle counter [Hz] */
     double dt;                  /* compiled control period [s] */
-    char fingerprint[16];       /* first 16 characters of RFPT_CONFIG_FINGERPRINT */
+    char fingerprint[16];       /* of the parameters in force: the first 16 characters of
+                                   RFPT_CONFIG_FINGERPRINT for the compiled block, else
+                                   rfpt_link_params_fingerprint */
 } rfpt_link_info_t;
+
+/* The fingerprint of a parameter block, as rfpt.export.fingerprint computes it: the first 16
+ * hexadecimal digits of the SHA-256 of its RFPT_LINK_PACKED_PARAMS entries in the packed order
+ * (rfpt_params_t's fields up to the guards), each as little-endian binary64.  For a double
+ * build it equals the host's fingerprint of the same packed values; a float build hashes its
+ * float values widened to double. */
+void rfpt_link_params_fingerprint(const rfpt_params_t *p, char out[16]);
 
 /* Codecs: encode returns the payload length; decode returns 0 or an enum rfpt_link_error. */
 size_t rfpt_link_encode_cycle(const rfpt_link_cycle_t *c, uint8_t *payload);
@@ -194,6 +214,10 @@ typedef struct {
     /* n parameter updates, all or none: RFPT_LINK_FLAG_PARAM_APPLIED or _REJECTED (NULL: all
      * refused) */
     uint8_t (*set_params)(void *ctx, unsigned n, const uint8_t *index, const double *value);
+    /* the fingerprint of the parameters in force after an applied update (required with
+     * set_params; reset must restore the compiled parameters, whose fingerprint the link
+     * reports until the next applied update) */
+    void (*fingerprint)(void *ctx, char out[16]);
     double dt;         /* the compiled control period [s], as the controller stores it */
     uint8_t real_size; /* sizeof of the controller's real type: 8 double, 4 float */
     void *ctx;
@@ -206,6 +230,8 @@ typedef struct {
     rfpt_params_t params[2];                  /* RAM copies, the host may update them: the
                                                  active one and the next one being built */
     int active;
+    rfpt_params_t compiled;                   /* the block of rfpt_link_init: RESET restores it */
+    int modified;                             /* 1: an update applied since init or RESET */
     const char *fingerprint;                  /* RFPT_CONFIG_FINGERPRINT, or NULL */
     int n_joints;
     rfpt_state_t ctrl[RFPT_LINK_MAX_JOINTS];
@@ -221,14 +247,15 @@ typedef struct {
     uint32_t bridged;                         /* NaN cycles run for lost frames */
 } rfpt_link_t;
 
-/* A link serving n_joints (1..RFPT_LINK_MAX_JOINTS) controllers with the parameters *p.
- * Returns 0, or -1 for a bad joint count or a NULL argument. */
+/* A link serving n_joints (1..RFPT_LINK_MAX_JOINTS) controllers with the parameters *p (copied:
+ * the compiled block).  Returns 0, or -1 for a bad joint count, a NULL argument or a block
+ * that fails rfpt_params_check. */
 int rfpt_link_init(rfpt_link_t *l, const rfpt_params_t *p, int n_joints, const char *fingerprint,
                    const rfpt_link_io_t *io);
 
 /* A link serving n_joints (1..RFPT_LINK_MAX_JOINTS) joints with the controller *ctrl (all joints
  * in one call a cycle) instead of rfpt.h's.  Returns 0, or -1 for a bad joint count, a NULL
- * argument or a controller without reset/step. */
+ * argument or a controller without reset/step (or with set_params but no fingerprint). */
 int rfpt_link_init_controller(rfpt_link_t *l, int n_joints, const char *fingerprint,
                               const rfpt_link_io_t *io, const rfpt_link_controller_t *ctrl);
 

@@ -42,7 +42,7 @@ static void mimo_step(void *ctx, int n, const rfpt_link_joint_in_t *in, double *
 int rfpt_link_mimo_controller(rfpt_link_mimo_t *m, rfpt_link_controller_t *out)
 {
     int n;
-    if (!m || !m->params || !m->state || !out)
+    if (!m || !m->params || !m->state || !out || rfpt_mimo_params_check(m->params) != 0)
         return -1;
     n = n_joints(m);
     if (n < 1 || n > RFPT_MAX_JOINTS || n > RFPT_LINK_MAX_JOINTS)
@@ -50,6 +50,7 @@ int rfpt_link_mimo_controller(rfpt_link_mimo_t *m, rfpt_link_controller_t *out)
     out->reset = mimo_reset;
     out->step = mimo_step;
     out->set_params = NULL; /* fixed parameters: every update refused */
+    out->fingerprint = NULL; /* so the compiled one is always in force */
     out->dt = (double)m->params[RFPT_MIMO_P_DT];
     out->real_size = (uint8_t)sizeof(RFPT_MIMO_REAL);
     out->ctx = m;

@@ -17,8 +17,8 @@ typedef struct {
 } rfpt_link_mimo_t;
 
 /* Fill *out with the hook of the controller *m (params, state set); returns the joint count
- * (params[RFPT_MIMO_P_N_JOINTS]), or -1 for a NULL argument or a count outside
- * 1..min(RFPT_MAX_JOINTS, RFPT_LINK_MAX_JOINTS). */
+ * (params[RFPT_MIMO_P_N_JOINTS]), or -1 for a NULL argument, a block that fails
+ * rfpt_mimo_params_check or a count above RFPT_LINK_MAX_JOINTS. */
 int rfpt_link_mimo_controller(rfpt_link_mimo_t *m, rfpt_link_controller_t *out);
 
 #endif /* RFPT_LINK_MIMO_H */

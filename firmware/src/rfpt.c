@@ -77,20 +77,27 @@ static void double_compartment_rest(const rfpt_compartment_t *c, RFPT_REAL x[2],
     x[1] = tau * u0;
 }
 
+static int compartment_ok(const rfpt_compartment_t *c);
+
 int rfpt_compartment_coefficients(RFPT_REAL tau, RFPT_REAL dt, rfpt_compartment_t *c)
 {
     /* Phi = e^(-a) [[1, 0], [a, 1]], Gamma = tau [1 - e^(-a), 1 - e^(-a) (1 + a)], a = dt/tau */
     RFPT_REAL a, e;
-    if (!(tau > RFPT_C(0.0)) || !(dt > RFPT_C(0.0)) || !isfinite(tau) || !isfinite(dt))
+    rfpt_compartment_t k;
+    if (c == NULL || !(tau > RFPT_C(0.0)) || !(dt > RFPT_C(0.0)) || !isfinite(tau)
+        || !isfinite(dt))
         return -1;
     a = dt / tau;
     e = RFPT_EXP(-a);
-    c->phi00 = e;
-    c->phi10 = a * e;
-    c->phi11 = e;
-    c->gamma0 = -tau * RFPT_EXPM1(-a);
-    c->gamma1 = tau * (-RFPT_EXPM1(-a) - a * e);
-    c->inv_tau = RFPT_C(1.0) / tau;
+    k.phi00 = e;
+    k.phi10 = a * e;
+    k.phi11 = e;
+    k.gamma0 = -tau * RFPT_EXPM1(-a);
+    k.gamma1 = tau * (-RFPT_EXPM1(-a) - a * e);
+    k.inv_tau = RFPT_C(1.0) / tau;
+    if (!compartment_ok(&k)) /* extreme tau: 1/tau or dt/tau overflowed */
+        return -1;
+    *c = k;
     return 0;
 }
 
@@ -108,7 +115,7 @@ int rfpt_prescription_gains(RFPT_REAL lambda, int order, RFPT_REAL gains[RFPT_MA
     for (l = 1; l <= order; ++l) {
         comb = comb * (RFPT_REAL)(order - l + 1) / (RFPT_REAL)l; /* exact: small integers */
         g[l - 1] = comb * RFPT_POW(lambda, (RFPT_REAL)l);
-        if (!isfinite(g[l - 1]))
+        if (!(isfinite(g[l - 1]) && g[l - 1] > RFPT_C(0.0))) /* overflow or underflow */
             return -1;
     }
     for (l = 0; l < RFPT_MAX_ORDER; ++l)
@@ -225,7 +232,7 @@ int32_t rfpt_pwm_duty(RFPT_REAL q_cmd, int32_t pwm_max)
 {
     /* min(|Q|, pwm_max) truncated to whole counts (eq. 34); NaN -> 0, +-inf -> pwm_max */
     RFPT_REAL a;
-    if (isnan(q_cmd))
+    if (isnan(q_cmd) || pwm_max < 1) /* pwm_max < 1: no duty range, no drive */
         return 0;
     a = RFPT_FABS(q_cmd);
     if (!(a < (RFPT_REAL)pwm_max))
@@ -237,7 +244,7 @@ int32_t rfpt_pwm_signed(RFPT_REAL q_cmd, int32_t pwm_max, int32_t polarity)
 {
     /* polarity * sign(Q) * duty, sign(0) = +1 (eq. 34) */
     int32_t duty;
-    if (isnan(q_cmd))
+    if (isnan(q_cmd) || (polarity != 1 && polarity != -1)) /* a bad polarity: no drive */
         return 0;
     duty = rfpt_pwm_duty(q_cmd, pwm_max);
     return (q_cmd >= RFPT_C(0.0)) ? polarity * duty : -polarity * duty;
@@ -291,9 +298,12 @@ int rfpt_params_check(const rfpt_params_t *p)
     for (i = 0; i < RFPT_MAX_MODEL_PARAMS; ++i)
         if (!isfinite(p->model[i]))
             return RFPT_ERR_COEFFICIENTS;
+    /* eq. 7: C(n, l) Lambda^l with Lambda > 0 (RFPTConfig.lambda_, prescription_gains): every
+     * gain of the order finite and > 0 -- rfpt_set_params and rfpt_start_from divide by
+     * gains[2] -- and the unused ones finite */
     for (i = 0; i < RFPT_MAX_ORDER; ++i)
-        if (!isfinite(p->gains[i]))
-            return RFPT_ERR_COEFFICIENTS;
+        if (i < p->order ? !finite_positive(p->gains[i]) : !isfinite(p->gains[i]))
+            return RFPT_ERR_GAINS;
     if (!compartment_ok(&p->filter_qv) || !compartment_ok(&p->filter_acc))
         return RFPT_ERR_COEFFICIENTS;
     if (!bound_ok(p->guards.max_jump) || !bound_ok(p->guards.max_deformation)

@@ -37,6 +37,79 @@ size_t rfpt_mimo_state_size(int n_joints)
     return 2u * ((size_t)RFPT_MIMO_S_SIZE + (size_t)n_joints * RFPT_MIMO_J_SIZE);
 }
 
+/* ---- parameter check (robots/_controller.py JointRFPTConfig) ----------------------------- */
+static int positive(REAL x) { return isfinite(x) && x > LIT(0.0); }
+
+static int one_of(REAL x, int n) /* an integer code 0..n-1 */
+{
+    int i;
+    for (i = 0; i < n; ++i)
+        if (x == (REAL)i)
+            return 1;
+    return 0;
+}
+
+#define MIMO_BAD(i) return (int)(i) + 1
+
+int rfpt_mimo_params_check(const REAL *p)
+{
+    int n, order, i, j;
+    const REAL *g;
+    if (p == NULL)
+        return -1;
+    if (!(p[P_N] >= LIT(1.0) && p[P_N] <= (REAL)RFPT_MAX_JOINTS && p[P_N] == (REAL)(int)p[P_N]))
+        MIMO_BAD(P_N);
+    n = (int)p[P_N];
+    if (!one_of(p[RFPT_MIMO_P_VARIANT], 3))
+        MIMO_BAD(RFPT_MIMO_P_VARIANT);
+    if (!(p[RFPT_MIMO_P_ORDER] >= LIT(1.0) && p[RFPT_MIMO_P_ORDER] <= (REAL)RFPT_MIMO_MAX_ORDER
+          && p[RFPT_MIMO_P_ORDER] == (REAL)(int)p[RFPT_MIMO_P_ORDER]))
+        MIMO_BAD(RFPT_MIMO_P_ORDER);
+    order = (int)p[RFPT_MIMO_P_ORDER];
+    if (!one_of(p[RFPT_MIMO_P_DEFORMATION], 2))
+        MIMO_BAD(RFPT_MIMO_P_DEFORMATION);
+    if (!one_of(p[RFPT_MIMO_P_SIGMOID], 2))
+        MIMO_BAD(RFPT_MIMO_P_SIGMOID);
+    if (!positive(p[RFPT_MIMO_P_K_C]))
+        MIMO_BAD(RFPT_MIMO_P_K_C);
+    if (!(p[RFPT_MIMO_P_B_C] == LIT(1.0) || p[RFPT_MIMO_P_B_C] == LIT(-1.0)))
+        MIMO_BAD(RFPT_MIMO_P_B_C);
+    for (i = RFPT_MIMO_P_A_C; i <= RFPT_MIMO_P_H_LIMIT; ++i) /* A_c, dt, h_limit */
+        if (!positive(p[i]))
+            MIMO_BAD(i);
+    for (i = RFPT_MIMO_P_FILTER_POSITION; i <= RFPT_MIMO_P_ADAPTIVE; ++i)
+        if (!one_of(p[i], 2))
+            MIMO_BAD(i);
+    if (!one_of(p[RFPT_MIMO_P_MODEL_KIND], 3)) /* external, arm2, siso */
+        MIMO_BAD(RFPT_MIMO_P_MODEL_KIND);
+    for (i = RFPT_MIMO_P_MODEL; i < RFPT_MIMO_P_GUARDS; ++i) /* arm model, compartments */
+        if (!isfinite(p[i]))
+            MIMO_BAD(i);
+    if (!positive(p[RFPT_MIMO_P_FILTER_QV + 5]))
+        MIMO_BAD(RFPT_MIMO_P_FILTER_QV + 5);
+    if (!positive(p[RFPT_MIMO_P_FILTER_ACC + 5]))
+        MIMO_BAD(RFPT_MIMO_P_FILTER_ACC + 5);
+    g = p + RFPT_MIMO_P_GUARDS;
+    for (i = 0; i <= RFPT_MIMO_G_REARM_CYCLES; ++i) {
+        int count = i == RFPT_MIMO_G_GROWTH_CYCLES || i == RFPT_MIMO_G_MAX_SATURATED;
+        int ok = i == RFPT_MIMO_G_REARM_CYCLES ? (g[i] >= LIT(0.0) && g[i] <= LIT(2147483647.0))
+                 : count ? (g[i] >= LIT(1.0) && g[i] <= LIT(2147483647.0))
+                         : g[i] > LIT(0.0); /* NaN fails; INFINITY: the guard is off */
+        if (!ok)
+            MIMO_BAD(RFPT_MIMO_P_GUARDS + i);
+    }
+    for (j = 0; j < n; ++j)
+        for (i = 0; i < RFPT_MIMO_PJ_SIZE; ++i) {
+            REAL x = PJ(p, j, i);
+            int gain = i >= RFPT_MIMO_PJ_GAINS && i < RFPT_MIMO_PJ_GAINS + order;
+            if (gain ? !positive(x) : !isfinite(x))
+                MIMO_BAD(RFPT_MIMO_P_SIZE + j * RFPT_MIMO_PJ_SIZE + i);
+        }
+    return 0;
+}
+
+#undef MIMO_BAD
+
 /* ---- eq. 32a/32b (blocks/_differences.py) ------------------------------------------------ */
 static REAL backward_velocity(const REAL *h, REAL dt)
 {

@@ -43,6 +43,10 @@ def prescription_gains(lambda_: float, order: int = 3) -> np.ndarray:
     if not all(math.isfinite(g) for g in gains):  # e.g. lambda_ = 1e300 at order 3
         raise ValueError(f"lambda_ must be small enough that the prescription gains "
                          f"C(n, l) lambda_^l (eq. 7, n = {order}) are finite, got {lambda_!r}")
+    if not all(g > 0.0 for g in gains):  # e.g. lambda_ = 1e-70 at order 5: lambda_^5 is 0
+        raise ValueError(f"lambda_ must be large enough that the prescription gains "
+                         f"C(n, l) lambda_^l (eq. 7, n = {order}) are > 0 (no underflow; the "
+                         f"firmware's rfpt_params_check rule), got {lambda_!r}")
     return np.array(gains, dtype=float)
 
 

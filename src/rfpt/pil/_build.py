@@ -133,14 +133,17 @@ def build_host_link(header: str | Path, precision: Precision, build_dir: str | P
     return lib
 
 
-def build_fuzzer(header: str | Path, build_dir: str | Path) -> Path:
+def build_fuzzer(header: str | Path, build_dir: str | Path, *, sanitize: bool = True) -> Path:
     """The frame-parser fuzzer (``firmware/link/fuzz_link.c``) under AddressSanitizer and
-    UndefinedBehaviorSanitizer (:data:`FUZZ_CFLAGS`)."""
+    UndefinedBehaviorSanitizer (:data:`FUZZ_CFLAGS`); with ``sanitize=False`` the optimized
+    build (:data:`HOST_CFLAGS` without ``-shared``) for the long measurement of the frame check
+    (``fuzz_link --corrupt``)."""
     cc = need_tool("gcc", "gcc")
     fw = firmware_dir()
     header = Path(header)
     sources = [fw / "src" / "rfpt.c", fw / "link" / "rfpt_link.c", fw / "link" / "fuzz_link.c"]
-    flags = list(FUZZ_CFLAGS)
+    flags = list(FUZZ_CFLAGS) if sanitize else \
+        [f for f in HOST_CFLAGS if f not in ("-fPIC", "-shared")]
     deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h", header]
     out = Path(build_dir) / f"fuzz-{_key(deps, flags)}"
     exe = out / "fuzz_link"

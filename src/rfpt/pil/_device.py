@@ -26,8 +26,8 @@ class HostLinkLibrary:
     def __init__(self, path: str | Path) -> None:
         lib = ctypes.CDLL(str(path))
         sz = ctypes.c_size_t
-        lib.pil_host_crc16.argtypes = [ctypes.c_char_p, sz]
-        lib.pil_host_crc16.restype = ctypes.c_uint
+        lib.pil_host_crc32.argtypes = [ctypes.c_char_p, sz]
+        lib.pil_host_crc32.restype = ctypes.c_uint32
         lib.pil_host_cobs_encode.argtypes = [ctypes.c_char_p, sz, _OUT]
         lib.pil_host_cobs_encode.restype = sz
         lib.pil_host_cobs_decode.argtypes = [ctypes.c_char_p, sz, _OUT, sz]
@@ -53,13 +53,16 @@ class HostLinkLibrary:
         lib.pil_host_device_feed.restype = sz
         lib.pil_host_device_counters.argtypes = [ctypes.c_void_p, _D]
         lib.pil_host_device_counters.restype = None
+        if hasattr(lib, "pil_host_device_params"):  # the single-joint controller's build
+            lib.pil_host_device_params.argtypes = [ctypes.c_void_p, _OUT, _D]
+            lib.pil_host_device_params.restype = None
         self.lib = lib
         self.version = lib.pil_host_version()
         self.max_joints = lib.pil_host_max_joints()
         self.real_size = lib.pil_host_real_size()
 
-    def crc16(self, data: bytes) -> int:
-        return int(self.lib.pil_host_crc16(data, len(data)))
+    def crc32(self, data: bytes) -> int:
+        return int(self.lib.pil_host_crc32(data, len(data)))
 
     def cobs_encode(self, data: bytes) -> bytes:
         out = ctypes.create_string_buffer(len(data) + len(data) // 254 + 2)
@@ -152,6 +155,14 @@ class DeviceSimulator:
         out = np.zeros(3)
         self.link.lib.pil_host_device_counters(self._mem, out.ctypes.data_as(_D))
         return {"crc_errors": int(out[0]), "frames": int(out[1]), "bridged": int(out[2])}
+
+    def parameters(self) -> tuple[str, np.ndarray]:
+        """The fingerprint the C link computes for its compiled block
+        (``rfpt_link_params_fingerprint``) and the gains in force (``RFPT_MAX_ORDER``)."""
+        fp = ctypes.create_string_buffer(16)
+        gains = np.zeros(5)
+        self.link.lib.pil_host_device_params(self._mem, fp, gains.ctypes.data_as(_D))
+        return fp.raw.decode("ascii"), gains
 
     def mute(self) -> None:
         """Stop answering (a board that hangs): the host must notice the silence."""

@@ -1,18 +1,20 @@
 """The framed serial protocol of processor/hardware in the loop, host side (docs/protocol.md).
 
 The C implementation is ``firmware/link/rfpt_link.c``; the tests check that the two agree
-byte for byte.  Frame: ``COBS(payload || crc16_le) 0x00``, CRC-16/CCITT-FALSE (polynomial
-0x1021, initial 0xFFFF, not reflected, no final XOR); payload: ``u8 version, u8 type, u32 seq,
+byte for byte.  Frame: ``COBS(payload || crc32_le) 0x00``, CRC-32 of IEEE 802.3 / ISO-HDLC
+(``zlib.crc32``: reflected polynomial 0xEDB88320, initial and final XOR 0xFFFFFFFF; the C
+table is :func:`crc32_c_table` of this module); payload: ``u8 version, u8 type, u32 seq,
 body``, every number little-endian, reals IEEE-754 binary64.
 """
 
 from __future__ import annotations
 
 import struct
+import zlib
 from dataclasses import dataclass, field
 
-VERSION = 2
-"""Protocol version (``RFPT_LINK_VERSION``)."""
+VERSION = 3
+"""Protocol version (``RFPT_LINK_VERSION``); 3: the CRC-32 frame check (2: CRC-16)."""
 MAX_JOINTS = 8
 MAX_PARAMS = 8
 """Parameter updates one ``CYCLE`` carries at most (``RFPT_LINK_MAX_PARAMS``)."""
@@ -51,27 +53,36 @@ class ProtocolError(ValueError):
     """A frame that cannot be read (the host never acts on it)."""
 
 
-def _crc_table() -> tuple[int, ...]:
+CRC32_POLYNOMIAL = 0xEDB88320
+"""The CRC-32 polynomial (IEEE 802.3, bit-reflected), the one definition of the frame check:
+``zlib.crc32`` computes it here, the table :func:`crc32_c_table` writes it for the C side."""
+CRC_SIZE = 4
+"""Bytes of the frame check on the wire (little-endian, after the payload)."""
+
+
+def crc32(data: bytes) -> int:
+    """CRC-32 of ``data`` (IEEE 802.3 / ISO-HDLC: ``zlib.crc32``; ``crc32(b"123456789")`` is
+    0xCBF43926, the catalogued check value)."""
+    return zlib.crc32(data) & 0xFFFFFFFF
+
+
+def crc32_table() -> tuple[int, ...]:
+    """The 256-entry byte table of :data:`CRC32_POLYNOMIAL` (Sarwate's table-driven CRC)."""
     table = []
     for byte in range(256):
-        crc = byte << 8
+        c = byte
         for _ in range(8):
-            crc = ((crc << 1) ^ 0x1021) & 0xFFFF if crc & 0x8000 else (crc << 1) & 0xFFFF
-        table.append(crc)
+            c = (c >> 1) ^ CRC32_POLYNOMIAL if c & 1 else c >> 1
+        table.append(c)
     return tuple(table)
 
 
-_CRC_TABLE = _crc_table()
-
-
-def crc16(data: bytes) -> int:
-    """CRC-16/CCITT-FALSE of ``data`` (poly 0x1021, init 0xFFFF, not reflected, no final XOR;
-    ``crc16(b"123456789")`` is 0x29B1), table-driven."""
-    crc = 0xFFFF
-    table = _CRC_TABLE
-    for byte in data:
-        crc = ((crc << 8) & 0xFFFF) ^ table[(crc >> 8) ^ byte]
-    return crc
+def crc32_c_table() -> str:
+    """The C initializer of that table, as ``firmware/link/rfpt_link.c`` holds it (a test
+    checks the file against this text)."""
+    t = crc32_table()
+    rows = [", ".join(f"0x{x:08X}u" for x in t[i:i + 6]) for i in range(0, 256, 6)]
+    return "{\n" + ",\n".join(f"    {r}" for r in rows) + "}"
 
 
 def cobs_encode(data: bytes) -> bytes:
@@ -111,17 +122,17 @@ def cobs_decode(data: bytes) -> bytes:
 
 
 def frame(payload: bytes) -> bytes:
-    """The wire frame of a payload: ``COBS(payload || crc16 little-endian)`` then ``0x00``."""
-    return cobs_encode(payload + struct.pack("<H", crc16(payload))) + b"\x00"
+    """The wire frame of a payload: ``COBS(payload || crc32 little-endian)`` then ``0x00``."""
+    return cobs_encode(payload + struct.pack("<I", crc32(payload))) + b"\x00"
 
 
 def unframe(body: bytes) -> bytes:
     """The payload of a frame's bytes before its delimiter; checks COBS and the CRC."""
     raw = cobs_decode(body)
-    if len(raw) < _HEADER.size + 2:
+    if len(raw) < _HEADER.size + CRC_SIZE:
         raise ProtocolError(f"frame too short ({len(raw)} bytes)")
-    payload, (crc,) = raw[:-2], struct.unpack("<H", raw[-2:])
-    if crc != crc16(payload):
+    payload, (crc,) = raw[:-CRC_SIZE], struct.unpack("<I", raw[-CRC_SIZE:])
+    if crc != crc32(payload):
         raise ProtocolError("CRC mismatch")
     return payload
 
