@@ -12,9 +12,11 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
+import struct
 import subprocess
 import zipfile
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -166,7 +168,6 @@ def test_fmu_reports_the_compiled_parameters(fmus, scenario, fmi):
         inst.freeInstance()
 
 
-@pytest.mark.parametrize("fmi", ["2", "3"])
 def _tuned_run(fmu: Path, scenario, golden, at: int, fmu_changes: dict, py_changes: dict | None,
                n: int = 1500) -> tuple[np.ndarray, np.ndarray, list[float], bool]:
     """The golden inputs through the FMU and through a Python Controller, a retune at cycle
@@ -282,15 +283,20 @@ def test_tuned_tau_follows_python_to_rounding(fmus, scenario, golden, fmi):
 
 @pytest.mark.parametrize("fmi", ["2", "3"])
 @pytest.mark.parametrize("change", [{"lambda": -1.0}, {"k_c": 0.0}, {"tau": float("nan")},
-                                    {"dt": 2e-3}, {"b_c": 1.0}])
+                                    {"dt": 2e-3}, {"b_c": 1.0}, {"lambda": 1e6},
+                                    {"model_k": 1e308}, {"k_c": 1e-300}, {"a_c": 1.0},
+                                    {"tau": 10.0}, {"model_m": -1e9}])
 def test_rejected_or_fixed_parameter_changes_nothing(fmus, scenario, golden, fmi, change):
-    """A value the check rejects, or a fixed parameter: fmiError, and the controller goes on
-    with its block unchanged (the outputs are the untuned ones)."""
+    """A value the check rejects, one outside the min..max of the model description (Λ = 1e6,
+    model_k = 1e308, K_c = 1e-300 were accepted before, with outputs up to 1.5e308 N), or a
+    fixed parameter: fmiError, and the controller goes on with its block unchanged (the outputs
+    are the untuned ones)."""
     u_fmu, _, after, accepted = _tuned_run(fmus(fmi), scenario, golden, 1000, change, None,
                                            n=1100)
     cfg = scenario.controller
     before = {"lambda": cfg.lambda_, "k_c": cfg.k_c, "tau": cfg.tau, "dt": cfg.dt,
-              "b_c": cfg.b_c}
+              "b_c": cfg.b_c, "a_c": cfg.a_c, "model_k": cfg.model_params["k"],
+              "model_m": cfg.model_params["m"]}
     assert not accepted
     assert after == [before[name] for name in change]
     assert np.array_equal(u_fmu, golden.u[:1100])
@@ -670,3 +676,294 @@ def test_two_instances_are_independent(fmus, scenario, golden):
     expected = [ctrl.step(r[0], r[3], r[4], r[5], dq=r[1], ddq=r[2])
                 for r in golden.inputs[1000:1500]]
     assert ub == expected and ub != ua
+
+
+# --- under foreign masters (issue 21): FMUComplianceChecker-style checks with fmpy ----------
+
+
+def _start(inst, fmi3: bool, t0: float = 0.0) -> None:
+    if fmi3:
+        inst.enterInitializationMode(startTime=t0)
+    else:
+        inst.setupExperiment(startTime=t0)
+        inst.enterInitializationMode()
+    inst.exitInitializationMode()
+
+
+def master(fmu: Path, inputs: np.ndarray, dt: float, *, t0: float = 0.0,
+           accumulate: bool = False, inst=None) -> np.ndarray:
+    """A fixed-step co-simulation master written with fmpy: at each step set the recorded
+    inputs, ``doStep(t, dt)``, read ``u``.  Its time is ``t0 + k dt`` or, with ``accumulate``,
+    ``t += dt`` (as FMUComplianceChecker's master keeps it, rounding error and all).  With
+    ``inst`` it steps that (already initialized) instance from its current time on."""
+    md = read_model_description(str(fmu))
+    vr = _vrs(md)
+    fmi3 = md.fmiVersion.startswith("3")
+    own = inst is None
+    if own:
+        inst = instantiate_fmu(extract(str(fmu)), md, fmi_type="CoSimulation")
+        _start(inst, fmi3, t0)
+    set_real = inst.setFloat64 if fmi3 else inst.setReal
+    get_real = inst.getFloat64 if fmi3 else inst.getReal
+    u = np.empty(inputs.shape[0])
+    t = t0
+    try:
+        for k in range(inputs.shape[0]):
+            if not accumulate:
+                t = t0 + k * dt
+            set_real([vr[x] for x in INPUTS], list(inputs[k]))
+            inst.doStep(t, dt)
+            u[k] = get_real([vr["u"]])[0]
+            if accumulate:
+                t += dt
+    finally:
+        if own:
+            inst.freeInstance()
+    return u
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_accumulating_master_time_is_the_same_grid(fmus, golden, fmi):
+    """``t += h`` for 20,000 steps (the time drifts off k h by rounding; before, cycle 7983
+    ran a step late and the output departed by up to 2119 N): bit-equal to ``t = k h`` and to
+    the golden vectors."""
+    fmu = fmus(fmi)
+    t = 0.0
+    for _ in range(golden.n):
+        t += golden.dt
+    assert t != golden.n * golden.dt  # the drift this master really has
+    exact = master(fmu, golden.inputs, golden.dt)
+    assert np.array_equal(exact, golden.u)
+    assert np.array_equal(master(fmu, golden.inputs, golden.dt, accumulate=True), exact)
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+@pytest.mark.parametrize("t0, accumulate", [(1e6, False), (1e6, True), (1e9, False)])
+def test_large_start_time_runs_the_same_cycles(fmus, golden, fmi, t0, accumulate):
+    """Start time 1e6 s (1e9 s, the largest the grid serves): the same cycles as from 0 s, bit
+    for bit (before, 2994 of 3000 steps at 1e6 s ran no cycle)."""
+    head = golden.head(3000)
+    got = master(fmus(fmi), head.inputs, head.dt, t0=t0, accumulate=accumulate)
+    assert np.array_equal(got, head.u)
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_start_time_outside_the_grid_is_refused(fmus, fmi):
+    fmu = fmus(fmi)
+    md = read_model_description(str(fmu))
+    for t0 in (float("nan"), 2e9):
+        inst = instantiate_fmu(extract(str(fmu)), md, fmi_type="CoSimulation")
+        try:
+            with pytest.raises(Exception, match="enterInitializationMode|EnterInitialization"):
+                _start(inst, fmi == "3", t0)
+        finally:
+            inst.freeInstance()
+
+
+@pytest.fixture(scope="module")
+def lambda20_fmus(scenario, tmp_path_factory):
+    """The scenario's FMU exported with lambda = 20, per FMI version."""
+    sc = dataclasses.replace(scenario, controller=dataclasses.replace(scenario.controller,
+                                                                      lambda_=20.0))
+    out = tmp_path_factory.mktemp("lambda20")
+    return {fmi: export_fmu(sc, out / fmi, fmi=fmi) for fmi in ("2", "3")}
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_start_values_before_initialization_take_effect(fmus, lambda20_fmus, golden, fmi):
+    """``simulate_fmu(start_values={"lambda": 20})`` (fmpy sets it in the instantiated mode,
+    as ``fmusim --start-value`` does) equals the FMU exported with lambda = 20, bit for bit;
+    before, enterInitializationMode discarded it and the outputs were the untuned ones."""
+    head = golden.head(3000)
+    sig = _signals(head.inputs, head.dt)
+    kw = dict(start_time=0.0, stop_time=head.n * head.dt, step_size=head.dt,
+              output_interval=head.dt, input=sig, output=["u", "lambda"])
+    tuned = simulate_fmu(str(fmus(fmi)), start_values={"lambda": 20.0}, **kw)
+    exported = simulate_fmu(str(lambda20_fmus[fmi]), **kw)
+    assert np.array_equal(tuned["u"], exported["u"])
+    assert np.all(tuned["lambda"] == 20.0)
+    assert not np.array_equal(tuned["u"][1:], head.u)
+    # a start value outside the model description's range is refused by fmpy's master too
+    with pytest.raises(Exception):  # noqa: B017 - fmpy raises on fmiError
+        simulate_fmu(str(fmus(fmi)), start_values={"lambda": 1e6}, **kw)
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_every_tunable_parameter_has_min_and_max(fmus, fmi):
+    """The range the C core enforces is the one the model description states."""
+    from rfpt.export._fmu import TUNING_RANGE
+
+    md = read_model_description(str(fmus(fmi)))
+    tunable = [v for v in md.modelVariables if v.variability == "tunable"]
+    assert {v.name for v in tunable} >= {"lambda", "k_c", "a_c", "tau", "tau_acc", "model_k"}
+    for v in tunable:
+        lo, hi, start = float(v.min), float(v.max), float(v.start)
+        assert lo <= start <= hi, v.name
+        assert hi - lo >= start * (TUNING_RANGE - 1 / TUNING_RANGE) - 1e-12 or v.name == "lambda"
+    lam = next(v for v in tunable if v.name == "lambda")
+    assert float(lam.max) == 1000.0  # 1/dt: the prescription's 1/lambda >= one period
+
+
+def _faults_of(md) -> str:
+    return next(v for v in md.modelVariables if v.name == "fault").description
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_every_fault_code_is_documented(fmus, fmi):
+    """All fault codes the controller sets (0-10; 4, 5, 8, 9 occurred undocumented before)
+    are in the model description and in docs/fmu.md, from one definition."""
+    from rfpt.controllers._common import FAULT_REASONS
+
+    md = read_model_description(str(fmus(fmi)))
+    text = _faults_of(md)
+    docs = (Path(__file__).resolve().parents[1] / "docs" / "fmu.md").read_text()
+    fault = next(v for v in md.modelVariables if v.name == "fault")
+    assert (int(fault.min), int(fault.max)) == (min(FAULT_REASONS), max(FAULT_REASONS))
+    for code, reason in FAULT_REASONS.items():
+        assert f"{code} {reason}" in text
+        assert f"- {code}: {reason}\n" in docs
+
+
+@pytest.fixture(scope="module")
+def u_limit_case(scenario, tmp_path_factory):
+    """The scenario with guards.u_limit = 500 N (its command reaches 912 N), its golden
+    vectors and its FMI 3 FMU."""
+    cfg = dataclasses.replace(scenario.controller, guards=dataclasses.replace(
+        scenario.controller.guards, u_limit=500.0, max_saturated_cycles=1_000_000))
+    sc = dataclasses.replace(scenario, controller=cfg, duration=3.0)
+    out = tmp_path_factory.mktemp("ulimit")
+    return golden_of(sc), export_fmu(sc, out, fmi="3")
+
+
+def test_u_limit_clamps_the_output(u_limit_case):
+    """``u`` is the controller's command clamped to +-guards.u_limit (the controller's own
+    state keeps its command, as in Python, where the actuator limits)."""
+    g, fmu = u_limit_case
+    got = _replay(fmu, g.inputs, g.dt)["u"]
+    assert np.abs(g.u).max() > 500.0  # the limit is reached
+    assert np.array_equal(got, np.clip(g.u, -500.0, 500.0))
+
+
+@pytest.fixture(scope="module")
+def state_layout(fmus, tmp_path_factory) -> dict[str, dict[str, int]]:
+    """Offsets of the fields of the FMU state (tests/fmu_harness/offsets.c), per FMI version."""
+    out = {}
+    for fmi in ("2", "3"):
+        tmp = tmp_path_factory.mktemp(f"offsets{fmi}")
+        with zipfile.ZipFile(fmus(fmi)) as z:
+            z.extractall(tmp)
+        exe = tmp / "offsets"
+        subprocess.run(["gcc", "-std=c99", "-I", str(tmp / "sources"), "-include",
+                        str(tmp / "sources" / f"rfpt_fmi{fmi}.c"),
+                        str(Path(__file__).parent / "fmu_harness" / "offsets.c"), "-o",
+                        str(exe), "-lm"], check=True, capture_output=True)
+        lines = subprocess.run([str(exe)], check=True, capture_output=True,
+                               text=True).stdout.split("\n")
+        out[fmi] = {k: int(v) for k, v in (line.split() for line in lines if line)}
+    return out
+
+
+def _instances(fmu: Path, n: int = 2) -> tuple[Any, list]:
+    md = read_model_description(str(fmu))
+    unzipped = extract(str(fmu))
+    return md, [instantiate_fmu(unzipped, md, fmi_type="CoSimulation") for _ in range(n)]
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_state_restored_into_a_fresh_instance_continues_bit_equal(fmus, golden, fmi):
+    """A state saved in one instance (mid-run, after a retune) and restored into a fresh one
+    that was never initialized: the fresh one continues bit-equal (the mode is part of the
+    state; before, its next doStep failed), through the state object and its serialized bytes."""
+    fmu = fmus(fmi)
+    md, (a, b, c) = _instances(fmu, 3)
+    vr = _vrs(md)
+    fmi3 = fmi == "3"
+    try:
+        _start(a, fmi3)
+        master(fmu, golden.inputs[:500], golden.dt, inst=a)
+        (a.setFloat64 if fmi3 else a.setReal)([vr["lambda"]], [12.0])
+        saved = a.getFMUState() if fmi3 else a.getFMUstate()
+        blob = a.serializeFMUState(saved) if fmi3 else a.serializeFMUstate(saved)
+        want = master(fmu, golden.inputs[500:1500], golden.dt, t0=500 * golden.dt, inst=a)
+        assert not np.array_equal(want, golden.u[500:1500])  # the retune is in the state
+        (b.setFMUState if fmi3 else b.setFMUstate)(saved)  # the object, across instances
+        state_c = c.deserializeFMUState(blob) if fmi3 else c.deSerializeFMUstate(blob)
+        (c.setFMUState if fmi3 else c.setFMUstate)(state_c)  # the bytes, in a fresh one
+        for inst in (b, c):
+            assert (inst.getFloat64 if fmi3 else inst.getReal)([vr["lambda"]]) == [12.0]
+            got = master(fmu, golden.inputs[500:1500], golden.dt, t0=500 * golden.dt,
+                         inst=inst)
+            assert np.array_equal(got, want)
+    finally:
+        for inst in (a, b, c):
+            inst.freeInstance()
+
+
+def _crafted(blob: bytes, layout: dict[str, int], case: str) -> bytes:
+    """The serialized state with one field set to what no run of this FMU leaves."""
+    raw = bytearray(blob)
+    real = "<d" if layout["real_size"] == 8 else "<f"
+
+    def put(field: str, fmt: str, value, extra: int = 0) -> None:
+        struct.pack_into(fmt, raw, layout[field] + extra, value)
+
+    if case == "next_cycle=-1e8":
+        put("next_cycle", "<q", -100_000_000)
+    elif case == "next_cycle+1":
+        put("next_cycle", "<q", struct.unpack_from("<q", raw, layout["next_cycle"])[0] + 1)
+    elif case == "t_start=nan":
+        put("t_start", "<d", float("nan"))
+    elif case == "t=inf":
+        put("t", "<d", float("inf"))
+    elif case == "mode=7":
+        put("mode", "<i", 7)
+    elif case == "active=2":
+        put("active", "<i", 2)
+    elif case == "order=9":
+        put("params", "<i", 9, layout["params.order"])
+    elif case == "lambda=1e6":
+        put("param_real", "<d", 1e6, 8)  # dt, then lambda
+    elif case == "hist=nan":
+        put("state.core.hist", real, float("nan"))
+    elif case == "started=5":
+        put("state.core.started", "<i", 5)
+    elif case == "missed=-1":
+        put("state.core.missed", "<i", -1)
+    elif case == "fault=99":
+        put("state.diag.fault", "<i", 99)
+    elif case == "u=nan":
+        put("u", "<d", float("nan"))
+    else:
+        raise AssertionError(case)
+    return bytes(raw)
+
+
+CRAFTED = ["next_cycle=-1e8", "next_cycle+1", "t_start=nan", "t=inf", "mode=7", "active=2",
+           "order=9", "lambda=1e6", "hist=nan", "started=5", "missed=-1", "fault=99", "u=nan"]
+
+
+@pytest.mark.parametrize("fmi", ["2", "3"])
+def test_crafted_states_are_refused(fmus, golden, state_layout, fmi):
+    """Serialized states that no run of this FMU can leave (a cycle index off the time grid,
+    a NaN start time, an unknown mode, a bad parameter block or controller state) are refused
+    with fmiError on deserialization, and the instance goes on unchanged; the untouched bytes
+    are accepted (so the offsets are right)."""
+    fmu = fmus(fmi)
+    layout = state_layout[fmi]
+    md, (a,) = _instances(fmu, 1)
+    fmi3 = fmi == "3"
+    try:
+        _start(a, fmi3)
+        master(fmu, golden.inputs[:300], golden.dt, inst=a)
+        saved = a.getFMUState() if fmi3 else a.getFMUstate()
+        blob = a.serializeFMUState(saved) if fmi3 else a.serializeFMUstate(saved)
+        assert len(blob) == layout["size"]
+        deserialize = a.deserializeFMUState if fmi3 else a.deSerializeFMUstate
+        for case in CRAFTED:
+            with pytest.raises(Exception, match="[Dd]e[Ss]erialize"):
+                deserialize(_crafted(blob, layout, case))
+        (a.setFMUState if fmi3 else a.setFMUstate)(deserialize(blob))
+        got = master(fmu, golden.inputs[300:600], golden.dt, t0=300 * golden.dt, inst=a)
+        assert np.array_equal(got, golden.u[300:600])
+    finally:
+        a.freeInstance()

@@ -15,6 +15,7 @@ from rfpt.cli import main as cli_main
 from rfpt.experiments import load_scenario
 from rfpt.export import export_scenario
 from rfpt.pil import DeviceSimulator, build_host_link
+from rfpt.pil import _protocol as proto
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
 HAVE_QEMU = shutil.which("arm-none-eabi-gcc") is not None and \
@@ -205,8 +206,8 @@ def test_protocol_version_mismatch(tmp_path, pty_device, capsys):
     rc = cli_main(["hil", VDP, "--port", port, "--out", str(tmp_path / "out"), "--cycles",
                    "10"])
     assert rc == 2
-    assert "protocol version mismatch: the target speaks version 9, this host version 2" in \
-        _one_line_error(capsys)
+    assert "protocol version mismatch: the target speaks version 9, this host version " \
+        f"{proto.VERSION}" in _one_line_error(capsys)
 
 
 def test_target_with_another_configuration_is_refused(tmp_path, pty_device, capsys):

@@ -8,7 +8,9 @@
  *   cc -std=c99 -O2 -ffp-contract=off -fPIC -shared -I sources sources/rfpt_fmi2.c -lm
  *
  * Only the co-simulation interface is provided (no model exchange).  The FMU state can be
- * saved, restored and serialized (a plain copy of the instance: no pointers into it).
+ * saved, restored and serialized (a copy of the instance's core, mode included); a restored
+ * or deserialized state is checked (rfpt_fmu_adopt) and refused with fmi2Error unless it is
+ * a state of this FMU.
  */
 #include "rfpt_fmu_model.h" /* first: RFPT_USE_FLOAT for every file below */
 
@@ -20,12 +22,9 @@
 #include "rfpt.c"
 #include "rfpt_fmu_core.c"
 
-typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_TERMINATED } mode_t_;
-
 typedef struct {
     rfpt_fmu_t core;
     double start_time;
-    mode_t_ mode;
     fmi2CallbackFunctions cb;
     int logging;
     char name[64];
@@ -79,7 +78,7 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     m->name[sizeof m->name - 1] = '\0';
     m->start_time = 0.0;
     rfpt_fmu_reset(&m->core, 0.0);
-    m->mode = MODE_INSTANTIATED;
+    m->core.mode = RFPT_FMU_INSTANTIATED;
     return m;
 }
 
@@ -99,7 +98,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
     (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
-    if (!m || m->mode != MODE_INSTANTIATED)
+    if (!m || m->core.mode != RFPT_FMU_INSTANTIATED)
         return fmi2Error;
     m->start_time = startTime;
     return fmi2OK;
@@ -108,22 +107,24 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined,
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
     instance_t *m = (instance_t *)c;
-    double in[RFPT_FMU_N_INPUTS];
-    if (!m || m->mode != MODE_INSTANTIATED)
+    if (!m || m->core.mode != RFPT_FMU_INSTANTIATED)
         return fmi2Error;
-    memcpy(in, m->core.in, sizeof in); /* inputs set before initialization are kept */
-    rfpt_fmu_reset(&m->core, m->start_time);
-    memcpy(m->core.in, in, sizeof in);
-    m->mode = MODE_INITIALIZATION;
+    /* the start values set so far (inputs, tunable parameters) are kept */
+    if (rfpt_fmu_start(&m->core, m->start_time) != 0) {
+        logf_(m, fmi2Error, "fmi2EnterInitializationMode: the start time must be finite and "
+                            "within +-1e9 s (RFPT_FMU_MAX_TIME)");
+        return fmi2Error;
+    }
+    m->core.mode = RFPT_FMU_INITIALIZATION;
     return fmi2OK;
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 {
     instance_t *m = (instance_t *)c;
-    if (!m || m->mode != MODE_INITIALIZATION)
+    if (!m || m->core.mode != RFPT_FMU_INITIALIZATION)
         return fmi2Error;
-    m->mode = MODE_STEP;
+    m->core.mode = RFPT_FMU_STEP;
     return fmi2OK;
 }
 
@@ -132,7 +133,7 @@ fmi2Status fmi2Terminate(fmi2Component c)
     instance_t *m = (instance_t *)c;
     if (!m)
         return fmi2Error;
-    m->mode = MODE_TERMINATED;
+    m->core.mode = RFPT_FMU_TERMINATED;
     return fmi2OK;
 }
 
@@ -143,7 +144,7 @@ fmi2Status fmi2Reset(fmi2Component c)
         return fmi2Error;
     m->start_time = 0.0;
     rfpt_fmu_reset(&m->core, 0.0);
-    m->mode = MODE_INSTANTIATED;
+    m->core.mode = RFPT_FMU_INSTANTIATED;
     return fmi2OK;
 }
 
@@ -262,9 +263,16 @@ fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *FMUstate)
 fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate FMUstate)
 {
     instance_t *m = (instance_t *)c;
+    rfpt_fmu_t s;
     if (!m || !FMUstate)
         return fmi2Error;
-    m->core = *(const rfpt_fmu_t *)FMUstate;
+    s = *(const rfpt_fmu_t *)FMUstate; /* possibly another instance's: checked, re-armed */
+    if (rfpt_fmu_adopt(&s) != 0) {
+        logf_(m, fmi2Error, "fmi2SetFMUstate: not a state of this FMU; the instance is "
+                            "unchanged");
+        return fmi2Error;
+    }
+    m->core = s;
     rfpt_fmu_rearm(&m->core);
     return fmi2OK;
 }
@@ -311,6 +319,7 @@ fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedSta
     memcpy(s, serializedState, sizeof *s);
     if (rfpt_fmu_adopt(s) != 0) { /* never trust a pointer or a block from outside */
         m->cb.freeMemory(s);
+        logf_(m, fmi2Error, "fmi2DeSerializeFMUstate: not a state of this FMU");
         return fmi2Error;
     }
     *FMUstate = s;
@@ -366,7 +375,7 @@ fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint,
 {
     instance_t *m = (instance_t *)c;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (!m || m->mode != MODE_STEP)
+    if (!m || m->core.mode != RFPT_FMU_STEP)
         return fmi2Error;
     if (rfpt_fmu_do_step(&m->core, currentCommunicationPoint, communicationStepSize) != 0) {
         logf_(m, fmi2Error, "fmi2DoStep: the step must start at the current communication "

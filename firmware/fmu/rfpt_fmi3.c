@@ -10,7 +10,9 @@
  * Only co-simulation is provided (no model exchange, no scheduled execution, no event mode,
  * no clocks); every other function of the standard exists and returns fmi3Error.  Inputs and
  * the real outputs are Float64, the fault code and the PWM duty Int32.  The FMU state can be
- * saved, restored and serialized (a plain copy of the instance's core).
+ * saved, restored and serialized (a copy of the instance's core, mode included); a restored
+ * or deserialized state is checked (rfpt_fmu_adopt) and refused with fmi3Error unless it is
+ * a state of this FMU.
  */
 #include "rfpt_fmu_model.h" /* first: RFPT_USE_FLOAT for every file below */
 
@@ -22,11 +24,8 @@
 #include "rfpt.c"
 #include "rfpt_fmu_core.c"
 
-typedef enum { MODE_INSTANTIATED, MODE_INITIALIZATION, MODE_STEP, MODE_TERMINATED } mode_t_;
-
 typedef struct {
     rfpt_fmu_t core;
-    mode_t_ mode;
     fmi3InstanceEnvironment env;
     fmi3LogMessageCallback log;
     int logging;
@@ -106,7 +105,7 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName,
     m->log = logMessage;
     m->logging = loggingOn ? 1 : 0;
     rfpt_fmu_reset(&m->core, 0.0);
-    m->mode = MODE_INSTANTIATED;
+    m->core.mode = RFPT_FMU_INSTANTIATED;
     return m;
 }
 
@@ -137,26 +136,28 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
                                        fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
 {
     instance_t *m = (instance_t *)instance;
-    double in[RFPT_FMU_N_INPUTS];
     (void)toleranceDefined;
     (void)tolerance;
     (void)stopTimeDefined;
     (void)stopTime;
-    if (!m || m->mode != MODE_INSTANTIATED)
+    if (!m || m->core.mode != RFPT_FMU_INSTANTIATED)
         return fmi3Error;
-    memcpy(in, m->core.in, sizeof in); /* inputs set before initialization are kept */
-    rfpt_fmu_reset(&m->core, startTime);
-    memcpy(m->core.in, in, sizeof in);
-    m->mode = MODE_INITIALIZATION;
+    /* the start values set so far (inputs, tunable parameters) are kept */
+    if (rfpt_fmu_start(&m->core, startTime) != 0) {
+        log_(m, fmi3Error, "fmi3EnterInitializationMode: the start time must be finite and "
+                           "within +-1e9 s (RFPT_FMU_MAX_TIME)");
+        return fmi3Error;
+    }
+    m->core.mode = RFPT_FMU_INITIALIZATION;
     return fmi3OK;
 }
 
 fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
 {
     instance_t *m = (instance_t *)instance;
-    if (!m || m->mode != MODE_INITIALIZATION)
+    if (!m || m->core.mode != RFPT_FMU_INITIALIZATION)
         return fmi3Error;
-    m->mode = MODE_STEP;
+    m->core.mode = RFPT_FMU_STEP;
     return fmi3OK;
 }
 
@@ -165,7 +166,7 @@ fmi3Status fmi3Terminate(fmi3Instance instance)
     instance_t *m = (instance_t *)instance;
     if (!m)
         return fmi3Error;
-    m->mode = MODE_TERMINATED;
+    m->core.mode = RFPT_FMU_TERMINATED;
     return fmi3OK;
 }
 
@@ -175,7 +176,7 @@ fmi3Status fmi3Reset(fmi3Instance instance)
     if (!m)
         return fmi3Error;
     rfpt_fmu_reset(&m->core, 0.0);
-    m->mode = MODE_INSTANTIATED;
+    m->core.mode = RFPT_FMU_INSTANTIATED;
     return fmi3OK;
 }
 
@@ -356,9 +357,16 @@ fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
 {
     instance_t *m = (instance_t *)instance;
+    rfpt_fmu_t s;
     if (!m || !FMUState)
         return fmi3Error;
-    m->core = *(const rfpt_fmu_t *)FMUState;
+    s = *(const rfpt_fmu_t *)FMUState; /* possibly another instance's: checked, re-armed */
+    if (rfpt_fmu_adopt(&s) != 0) {
+        log_(m, fmi3Error, "fmi3SetFMUState: not a state of this FMU; the instance is "
+                           "unchanged");
+        return fmi3Error;
+    }
+    m->core = s;
     rfpt_fmu_rearm(&m->core);
     return fmi3OK;
 }
@@ -394,6 +402,7 @@ fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
 fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
                                    size_t size, fmi3FMUState *FMUState)
 {
+    instance_t *m = (instance_t *)instance;
     rfpt_fmu_t *s;
     if (!instance || !FMUState || size != sizeof(rfpt_fmu_t))
         return fmi3Error;
@@ -403,6 +412,7 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
     memcpy(s, serializedState, sizeof *s);
     if (rfpt_fmu_adopt(s) != 0) { /* never trust a pointer or a block from outside */
         free(s);
+        log_(m, fmi3Error, "fmi3DeserializeFMUState: not a state of this FMU");
         return fmi3Error;
     }
     *FMUState = s;
@@ -631,7 +641,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
 {
     instance_t *m = (instance_t *)instance;
     (void)noSetFMUStatePriorToCurrentPoint;
-    if (!m || m->mode != MODE_STEP)
+    if (!m || m->core.mode != RFPT_FMU_STEP)
         return fmi3Error;
     if (rfpt_fmu_do_step(&m->core, currentCommunicationPoint, communicationStepSize) != 0) {
         log_(m, fmi3Error, "fmi3DoStep: the step must start at the current communication "

@@ -19,12 +19,18 @@ static const rfpt_params_t rfpt_fmu_params = RFPT_CONFIG_INIT;
 static const double rfpt_fmu_param_real[] = RFPT_FMU_PARAM_REAL_VALUES;
 static const int32_t rfpt_fmu_param_int[] = RFPT_FMU_PARAM_INT_VALUES;
 static const int rfpt_fmu_param_tunable[] = RFPT_FMU_PARAM_REAL_TUNABLE;
+/* the min and max of each real parameter in the model description (rfpt.export._fmu
+ * fmu_parameters: one definition for both) */
+static const double rfpt_fmu_param_min[] = RFPT_FMU_PARAM_REAL_MIN;
+static const double rfpt_fmu_param_max[] = RFPT_FMU_PARAM_REAL_MAX;
 #define RFPT_FMU_N_PARAM_INT (sizeof rfpt_fmu_param_int / sizeof rfpt_fmu_param_int[0])
 
 /* rfpt_fmu_model.h: RFPT_FMU_N_PARAM_REAL is the length of its lists (compile-time check) */
 typedef char rfpt_fmu_n_param_real_check[
     (RFPT_FMU_N_PARAM_REAL == sizeof rfpt_fmu_param_real / sizeof rfpt_fmu_param_real[0]
-     && RFPT_FMU_N_PARAM_REAL == sizeof rfpt_fmu_param_tunable / sizeof(int)) ? 1 : -1];
+     && RFPT_FMU_N_PARAM_REAL == sizeof rfpt_fmu_param_tunable / sizeof(int)
+     && RFPT_FMU_N_PARAM_REAL == sizeof rfpt_fmu_param_min / sizeof(double)
+     && RFPT_FMU_N_PARAM_REAL == sizeof rfpt_fmu_param_max / sizeof(double)) ? 1 : -1];
 
 void rfpt_fmu_reset(rfpt_fmu_t *c, double t_start)
 {
@@ -40,6 +46,77 @@ void rfpt_fmu_reset(rfpt_fmu_t *c, double t_start)
     c->t_start = t_start;
     c->t = t_start;
     c->next_cycle = 0;
+    c->mode = RFPT_FMU_INSTANTIATED;
+}
+
+int rfpt_fmu_start(rfpt_fmu_t *c, double t_start)
+{
+    if (!(isfinite(t_start) && fabs(t_start) <= RFPT_FMU_MAX_TIME))
+        return -1;
+    /* the parameters in force (a start value set in the instantiated mode is a retune of the
+     * fresh controller: rfpt_set_params) and the inputs stay; the controller starts afresh */
+    (void)rfpt_init(&c->state, &c->params[c->active]);
+    c->u = 0.0;
+    c->pwm = 0;
+    c->t_start = t_start;
+    c->t = t_start;
+    c->next_cycle = 0;
+    return 0;
+}
+
+double rfpt_fmu_time_tolerance(double t)
+{
+    return 1e-3 * RFPT_CONFIG_DT + 16.0 * 2.220446049250313e-16 * fabs(t);
+}
+
+/* the index of the first control instant at or after t (within the tolerance: a t just
+ * before instant k is k), or -1 outside the grid's range */
+static long long rfpt_fmu_index_at(const rfpt_fmu_t *c, double t)
+{
+    const double dt = RFPT_CONFIG_DT; /* the double literal, also in a float build */
+    double x, r;
+    if (!(isfinite(t) && fabs(t) <= 2.0 * RFPT_FMU_MAX_TIME && t >= c->t_start - dt))
+        return -1;
+    x = (t - c->t_start) / dt;
+    r = floor(x + 0.5);
+    if (fabs(x - r) * dt <= rfpt_fmu_time_tolerance(t))
+        return r < 0.0 ? 0 : (long long)r;
+    return x < 0.0 ? 0 : (long long)ceil(x);
+}
+
+static int rfpt_fmu_finite(const RFPT_REAL *x, int n)
+{
+    int i;
+    for (i = 0; i < n; ++i)
+        if (!isfinite(x[i]))
+            return 0;
+    return 1;
+}
+
+/* the controller state of a block that passed the check: what rfpt_step can have left */
+static int rfpt_fmu_state_ok(const rfpt_state_t *s)
+{
+    const rfpt_core_t *k = &s->core;
+    const rfpt_diag_t *d = &s->diag;
+    const RFPT_REAL diag[8] = {d->q_used, d->dq_raw, d->dq_used, d->ddq_raw, d->ddq_real_used,
+                               d->ddq_des, d->ddq_def, d->ddq_def_used};
+    int i;
+    if (!(k->started == 0 || k->started == 1) || !(k->error_hold == 0 || k->error_hold == 1)
+        || k->missed < 0 || k->fallback < 0 || k->growth < 0 || k->saturated < 0
+        || d->fault < RFPT_FAULT_NONE || d->fault > RFPT_FAULT_INVALID_PARAMETERS)
+        return 0;
+    if (!rfpt_fmu_finite(k->hist, RFPT_HISTORY) || !isfinite(k->u_last)
+        || !isfinite(k->def_prev) || !rfpt_fmu_finite(k->integrals, RFPT_MAX_ORDER - 2)
+        || !rfpt_fmu_finite(k->f_q, 2) || !rfpt_fmu_finite(k->f_dq, 2)
+        || !rfpt_fmu_finite(k->f_qn, 2) || !rfpt_fmu_finite(k->f_dqn, 2)
+        || !rfpt_fmu_finite(k->f_def, 2) || !rfpt_fmu_finite(k->f_real, 2)
+        || !isfinite(k->deviation) || !isfinite(k->e_last) || !isfinite(k->de_last)
+        || !rfpt_fmu_finite(diag, 8))
+        return 0;
+    for (i = 0; i < RFPT_HISTORY - 1; ++i)
+        if (!(isfinite(k->hist_dt[i]) && k->hist_dt[i] > RFPT_C(0.0)))
+            return 0;
+    return 1;
 }
 
 void rfpt_fmu_rearm(rfpt_fmu_t *c)
@@ -54,11 +131,28 @@ int rfpt_fmu_adopt(rfpt_fmu_t *c)
     int i;
     if (c->active != 0 && c->active != 1)
         return -1;
+    if (!(c->tau_acc_follows == 0 || c->tau_acc_follows == 1))
+        return -1;
+    if (!(c->mode >= RFPT_FMU_INSTANTIATED && c->mode <= RFPT_FMU_TERMINATED))
+        return -1;
     for (i = 0; i < 2; ++i) {
         c->params[i].model_fn = rfpt_fmu_params.model_fn;
         if (rfpt_params_check(&c->params[i]) != RFPT_OK)
             return -1;
     }
+    for (i = 0; i < RFPT_FMU_N_PARAM_REAL; ++i)
+        if (!(c->param_real[i] >= rfpt_fmu_param_min[i] && c->param_real[i] <= rfpt_fmu_param_max[i]))
+            return -1;
+    if (!rfpt_fmu_state_ok(&c->state) || !isfinite(c->u))
+        return -1;
+#ifdef RFPT_CONFIG_PWM_MAX
+    if (c->pwm < -RFPT_CONFIG_PWM_MAX || c->pwm > RFPT_CONFIG_PWM_MAX)
+        return -1;
+#endif
+    if (!(isfinite(c->t_start) && fabs(c->t_start) <= RFPT_FMU_MAX_TIME))
+        return -1;
+    if (c->next_cycle < 0 || rfpt_fmu_index_at(c, c->t) != c->next_cycle)
+        return -1; /* e.g. next_cycle = -1e8, or t not on this grid */
     rfpt_fmu_rearm(c);
     return 0;
 }
@@ -70,7 +164,7 @@ static int rfpt_fmu_retune(rfpt_fmu_t *c, int i, double value)
     const rfpt_params_t *cur = &c->params[c->active];
     rfpt_params_t *next = &c->params[1 - c->active];
     const RFPT_REAL v = (RFPT_REAL)value;
-    if (!isfinite(value))
+    if (!(value >= rfpt_fmu_param_min[i] && value <= rfpt_fmu_param_max[i])) /* NaN too */
         return -2;
     *next = *cur;
     if (0) {
@@ -124,23 +218,23 @@ static int rfpt_fmu_retune(rfpt_fmu_t *c, int i, double value)
     return 0;
 }
 
-/* the control instant t_start + k dt [s] */
-static double rfpt_fmu_instant(const rfpt_fmu_t *c, long long k)
-{
-    return c->t_start + (double)k * RFPT_CONFIG_DT; /* the double literal, also in a float build */
-}
-
 /* the input of value reference vr, as RFPT_REAL */
 #define RFPT_FMU_IN(c, vr) ((RFPT_REAL)(c)->in[(vr) - RFPT_FMU_VR_Q_MEASURED])
 
 static void rfpt_fmu_cycle(rfpt_fmu_t *c)
 {
-    RFPT_REAL u = rfpt_step(&c->params[c->active], &c->state, RFPT_FMU_IN(c, RFPT_FMU_VR_Q_MEASURED),
+    const rfpt_params_t *p = &c->params[c->active];
+    RFPT_REAL u = rfpt_step(p, &c->state, RFPT_FMU_IN(c, RFPT_FMU_VR_Q_MEASURED),
                             RFPT_FMU_IN(c, RFPT_FMU_VR_DQ_MEASURED),
                             RFPT_FMU_IN(c, RFPT_FMU_VR_DDQ_MEASURED),
                             RFPT_FMU_IN(c, RFPT_FMU_VR_Q_NOMINAL),
                             RFPT_FMU_IN(c, RFPT_FMU_VR_DQ_NOMINAL),
                             RFPT_FMU_IN(c, RFPT_FMU_VR_DDQ_NOMINAL));
+    /* the output limit: |u| <= u_limit (guards.u_limit; INFINITY: none) */
+    if (u > p->guards.u_limit)
+        u = p->guards.u_limit;
+    else if (u < -p->guards.u_limit)
+        u = -p->guards.u_limit;
     c->u = (double)u;
 #ifdef RFPT_CONFIG_PWM_MAX
     c->pwm = rfpt_pwm_signed(u, RFPT_CONFIG_PWM_MAX, RFPT_CONFIG_PWM_POLARITY);
@@ -149,18 +243,19 @@ static void rfpt_fmu_cycle(rfpt_fmu_t *c)
 
 int rfpt_fmu_do_step(rfpt_fmu_t *c, double t, double h)
 {
-    const double dt = RFPT_CONFIG_DT;
-    /* communication points within 1e-9 dt of each other are the same instant */
-    const double eps = 1e-9 * dt;
-    double end;
-    if (!(h > 0.0 && isfinite(h)) || !(fabs(t - c->t) <= eps + 1e-12 * fabs(t)))
+    long long k_end;
+    if (!(h > 0.0 && isfinite(h)) || !(fabs(t - c->t) <= rfpt_fmu_time_tolerance(t)))
         return -1;
-    end = t + h;
-    while (rfpt_fmu_instant(c, c->next_cycle) < end - eps) {
+    /* the cycles of the instants in [t, t + h): up to the index at t + h, derived from the
+     * communication point (never accumulated) */
+    k_end = rfpt_fmu_index_at(c, t + h);
+    if (k_end < 0)
+        return -1;
+    while (c->next_cycle < k_end) {
         rfpt_fmu_cycle(c);
         c->next_cycle += 1;
     }
-    c->t = end;
+    c->t = t + h;
     return 0;
 }
 

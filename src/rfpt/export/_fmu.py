@@ -28,6 +28,7 @@ from the inputs at ``t_k``.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 import re
@@ -47,7 +48,7 @@ import numpy as np
 from .. import __version__
 from .._layout import Layout
 from .._validate import choice
-from ..controllers._common import DIAGNOSTIC_NAMES
+from ..controllers._common import DIAGNOSTIC_NAMES, FAULT_REASONS
 from ..controllers._rfpt import (
     MODEL_PARAMETERS,
     MODELS,
@@ -120,15 +121,52 @@ def value_reference_macros() -> list[str]:
     return [f"#define {name} {value}" for name, value in consts.items()]
 
 
+TUNING_RANGE = 1.0e3
+"""How far a tunable parameter may be set from its exported value: within a factor
+``TUNING_RANGE`` of it (Λ, K_c, A_c, τ, τ_acc, all > 0), Λ also at most ``max(Λ_0, 1/dt)``
+(the prescription's time constant 1/Λ not below one control period), a model parameter within
+``±TUNING_RANGE · max(|v_0|, 1)``.  The model description states each range as ``min`` and
+``max``; the C core refuses a value outside it (fmiError, nothing changed)."""
+
+FAULT_DESCRIPTION = "fault code of the latest cycle (enum rfpt_fault): " + "; ".join(
+    f"{code} {reason}" for code, reason in sorted(FAULT_REASONS.items()))
+"""The ``fault`` output's description: every code of ``rfpt.controllers._common``."""
+
+
 @dataclass(frozen=True)
 class FmuParameter:
-    """One parameter of the FMU: name, value, description, and whether an importer may set it
-    (a tunable parameter, derived and armed in C) or only read it (a calculated parameter)."""
+    """One parameter of the FMU: name, value, description, whether an importer may set it
+    (a tunable parameter, derived and armed in C) or only read it (a calculated parameter),
+    and the range a tunable one may take (:data:`TUNING_RANGE`; a fixed one: its value)."""
 
     name: str
     value: float | int
     description: str
     tunable: bool = False
+    min: float | None = None
+    max: float | None = None
+
+    @property
+    def bounds(self) -> tuple[float, float]:
+        """``(min, max)``: the stated range, or the value itself for a fixed parameter."""
+        if self.min is None or self.max is None:
+            return float(self.value), float(self.value)
+        return float(self.min), float(self.max)
+
+
+def _ranged(par: FmuParameter, dt: float) -> FmuParameter:
+    """A tunable parameter with its :data:`TUNING_RANGE` bounds."""
+    if not par.tunable:
+        return par
+    v = float(par.value)
+    if par.name.startswith("model_"):
+        m = TUNING_RANGE * max(abs(v), 1.0)
+        lo, hi = -m, m
+    else:
+        lo, hi = v / TUNING_RANGE, v * TUNING_RANGE
+        if par.name == "lambda":
+            hi = max(v, min(hi, 1.0 / dt))
+    return dataclasses.replace(par, min=lo, max=hi)
 
 
 TUNABLE_MACROS = {"lambda": "RFPT_FMU_PR_LAMBDA", "k_c": "RFPT_FMU_PR_K_C",
@@ -150,9 +188,10 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
     The values of ``dt``, ``k_c``, ``b_c``, ``a_c`` and the model's are the packed ones the
     binary is compiled with; ``lambda``, ``tau``, ``tau_acc`` are the config's (the binary holds
     the gains of eq. 7 and the compartment coefficients of eq. 22, 30 computed from them).
-    Tunable (settable between communication steps, derived in C and armed bumpless):
-    ``lambda``, ``k_c``, ``a_c``, the model's parameters, and ``tau``/``tau_acc`` with the exact
-    discretization; ``dt``, ``b_c`` and the integers are fixed.
+    Tunable (settable before initialization and between communication steps, derived in C
+    and armed bumpless), each within its :data:`TUNING_RANGE` bounds: ``lambda``, ``k_c``,
+    ``a_c``, the model's parameters, and ``tau``/``tau_acc`` with the exact discretization;
+    ``dt``, ``b_c`` and the integers are fixed.
     """
     from .._validate import ConfigError
     from ..plants._model import Model
@@ -190,7 +229,7 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
             FmuParameter("adaptive", adaptive, "1: RFPT deformation eq. 15; 0: plain CTC"),
             FmuParameter("model_kind", int(MODELS[config.model]),
                          "0 van_der_pol (eq. 31), 1 affine (eq. 33)")]
-    return real, ints
+    return [_ranged(x, float(p[P_DT])) for x in real], ints
 
 
 def _source_hash(fw: Path, version: str) -> str:
@@ -247,6 +286,11 @@ def render_model_header(identifier: str, token: str, precision: str,
                         [f"{c_literal(x.value)} /* {x.name} = {x.value!r} */" for x in real]),
               *_c_array("RFPT_FMU_PARAM_REAL_TUNABLE",
                         [f"{int(x.tunable)} /* {x.name} */" for x in real]),
+              "/* the min and max of the model description (a fixed one: its value) */",
+              *_c_array("RFPT_FMU_PARAM_REAL_MIN",
+                        [f"{c_literal(x.bounds[0])} /* {x.name} */" for x in real]),
+              *_c_array("RFPT_FMU_PARAM_REAL_MAX",
+                        [f"{c_literal(x.bounds[1])} /* {x.name} */" for x in real]),
               *tunable_macros(real, tau_acc_follows),
               "/* calculated parameters, value references RFPT_FMU_VR_PARAM_INT.. */",
               *_c_array("RFPT_FMU_PARAM_INT_VALUES",
@@ -257,13 +301,15 @@ def render_model_header(identifier: str, token: str, precision: str,
 
 def _xml_real(version: str, name: str, vr: int, causality: str, variability: str,
               description: str, *, start: float | None = None, initial: str | None = None,
-              integer: bool = False) -> str:
+              integer: bool = False, bounds: tuple[float, float] | None = None) -> str:
     attrs = (f"name={quoteattr(name)} valueReference=\"{vr}\" causality=\"{causality}\" "
              f"variability=\"{variability}\"")
     if initial is not None:
         attrs += f" initial=\"{initial}\""
     attrs += f" description={quoteattr(description)}"
     start_attr = "" if start is None else f" start=\"{start!r}\""
+    if bounds is not None:
+        start_attr = f" min=\"{bounds[0]!r}\" max=\"{bounds[1]!r}\"" + start_attr
     if version == "2":
         tag = "Integer" if integer else "Real"
         return (f"    <ScalarVariable {attrs}>\n      <{tag}{start_attr}/>\n"
@@ -285,12 +331,11 @@ def render_model_description(version: str, identifier: str, token: str, descript
     variables.append((vr_u, _xml_real(
         version, "u", vr_u, "output", "discrete",
         "control input Q of the latest cycle (eq. 3: force [N], torque, or the command of "
-        "eq. 33), held until the next control instant", start=0.0, initial=out_init)))
+        "eq. 33), held until the next control instant, clamped to +-guards.u_limit",
+        start=0.0, initial=out_init)))
     variables.append((vr_fault, _xml_real(
-        version, "fault", vr_fault, "output", "discrete",
-        "fault code of the latest cycle: 0 none, 1 non-finite measurement (bridged), "
-        "2 non-finite output (rolled back), 3 measurement lost (output held)", start=0,
-        initial=out_init, integer=True)))
+        version, "fault", vr_fault, "output", "discrete", FAULT_DESCRIPTION, start=0,
+        initial=out_init, integer=True, bounds=(min(FAULT_REASONS), max(FAULT_REASONS)))))
     if has_pwm:
         variables.append((vr_pwm, _xml_real(
             version, "pwm", vr_pwm, "output", "discrete",
@@ -303,8 +348,9 @@ def render_model_description(version: str, identifier: str, token: str, descript
         if par.tunable:
             variables.append((VR_PARAM_REAL + i, _xml_real(
                 version, par.name, VR_PARAM_REAL + i, "parameter", "tunable",
-                f"{par.description}; tunable (bumpless, from the next control cycle)",
-                start=par.value, initial="exact")))
+                f"{par.description}; tunable (bumpless, from the next control cycle) within "
+                f"{par.bounds[0]!r}..{par.bounds[1]!r}", start=par.value, initial="exact",
+                bounds=par.bounds)))
         else:
             variables.append((VR_PARAM_REAL + i, _xml_real(
                 version, par.name, VR_PARAM_REAL + i, "calculatedParameter", "fixed",
