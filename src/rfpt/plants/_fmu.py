@@ -5,6 +5,11 @@ over the period; the FMU integrates itself (with its own solver).  The outputs n
 second are the position and the velocity; a third output, if named, is the acceleration
 (otherwise the loop takes the change of velocity over the period).  Parameters are set before
 each run's initialization, from the plant's parameter array, so a sweep can vary them.
+
+Before anything is loaded, every named variable is checked against the model description
+(:data:`ROLES`): its causality, its type (a scalar ``Real``/``Float64``) and its size; the FMU
+must offer co-simulation and carry a binary for this platform.  Each mismatch is a one-line
+error naming the field and the variable.
 """
 
 from __future__ import annotations
@@ -19,6 +24,59 @@ from .._validate import ConfigError
 
 _EXTRACTED: dict[tuple[str, int], tuple[Any, str]] = {}
 """Model description and unzipped folder of each FMU file this process loaded."""
+
+REAL_TYPES = ("Real", "Float64")
+"""The variable types the loop exchanges (FMI 2, FMI 3): a scalar 64-bit real."""
+
+ROLES = {
+    "plant.inputs": ("input",),
+    "plant.outputs": ("output", "local"),
+    "plant.params": ("parameter",),
+}
+"""The causalities each named variable may have: the command drives an input; the position,
+velocity (and acceleration) are read from outputs (or locals, which FMI lets a master read);
+the parameters are set before initialization (``fixed`` or ``tunable``)."""
+
+
+def check_variable(field: str, var: Any) -> None:
+    """One named variable against :data:`ROLES` and :data:`REAL_TYPES`; a one-line
+    :class:`ConfigError` naming ``field`` and the variable otherwise."""
+    name = var.name
+    if var.causality not in ROLES[field]:
+        want = " or ".join(ROLES[field])
+        article = "an" if var.causality[:1] in "aeiou" else "a"
+        raise ConfigError(field, f"variables of causality {want} ({name!r} is {article} "
+                          f"{var.causality} of variability {var.variability})", name)
+    if field == "plant.params" and var.variability not in ("fixed", "tunable"):
+        raise ConfigError(field, f"fixed or tunable parameters ({name!r} has variability "
+                          f"{var.variability})", name)
+    if var.type not in REAL_TYPES:
+        raise ConfigError(field, f"Real (FMI 2) or Float64 (FMI 3) variables ({name!r} is "
+                          f"{var.type})", name)
+    dims = getattr(var, "dimensions", None) or []
+    if dims:
+        raise ConfigError(field, f"scalar variables ({name!r} is an array of "
+                          f"{len(dims)} dimension{'s' if len(dims) > 1 else ''})", name)
+
+
+def _interfaces(md: Any) -> str:
+    have = [label for attr, label in (("modelExchange", "model exchange"),
+                                      ("coSimulation", "co-simulation"),
+                                      ("scheduledExecution", "scheduled execution (clocks)"))
+            if getattr(md, attr, None) is not None]
+    return " and ".join(have) or "no interface"
+
+
+def _binary(path: str, md: Any) -> str | None:
+    """The FMU's shared library for this platform (its name in the zip), or None."""
+    import zipfile
+
+    import fmpy
+
+    folder = fmpy.platform if md.fmiVersion == "2.0" else fmpy.platform_tuple
+    name = f"binaries/{folder}/{md.coSimulation.modelIdentifier}{fmpy.sharedLibraryExtension}"
+    with zipfile.ZipFile(path) as z:
+        return name if name in z.namelist() else None
 
 
 def _names(path: str, value: Any, counts: tuple[int, ...]) -> tuple[str, ...]:
@@ -58,11 +116,19 @@ class FmuStepper:
             raise ConfigError("plant.path", f"a readable FMU ({type(exc).__name__}: "
                               f"{str(exc).strip().splitlines()[0] if str(exc) else ''})",
                               str(path)) from None
-        if md.coSimulation is None:
-            raise ConfigError("plant.path", "a co-simulation FMU (this one is model exchange "
-                              "only)", str(path))
         if md.fmiVersion not in ("2.0", "3.0"):
             raise ConfigError("plant.path", "an FMI 2.0 or 3.0 FMU", md.fmiVersion)
+        if md.coSimulation is None:
+            raise ConfigError("plant.path", f"a co-simulation FMU (this one offers "
+                              f"{_interfaces(md)} only)", str(path))
+        if _binary(self.path, md) is None:
+            import fmpy
+
+            folder = fmpy.platform if md.fmiVersion == "2.0" else fmpy.platform_tuple
+            raise ConfigError("plant.path", f"an FMU with a binary for this platform "
+                              f"(binaries/{folder}/{md.coSimulation.modelIdentifier}"
+                              f"{fmpy.sharedLibraryExtension} is missing; rebuild it from its "
+                              f"sources)", str(path))
         self.fmi_version = md.fmiVersion
         self.model_name = md.modelName
         refs = {v.name: v for v in md.modelVariables}
@@ -75,6 +141,7 @@ class FmuStepper:
                 if n not in refs:
                     raise ConfigError(field, f"variables of the FMU (it has "
                                       f"{sorted(refs)[:12]})", n)
+                check_variable(field, refs[n])
         self._vr_in = [refs[n].valueReference for n in self.inputs]
         self._vr_out = [refs[n].valueReference for n in self.outputs]
         self._vr_par = [refs[n].valueReference for n in self.parameter_names]
