@@ -215,45 +215,47 @@ void rfpt_link_params_fingerprint(const rfpt_params_t *p, char out[16])
     /* the packed order of rfpt.controllers._rfpt.FIRMWARE_FIELDS (= rfpt_params_t's), each
      * entry as little-endian binary64, as rfpt.export.fingerprint hashes them */
     static const char hex[] = "0123456789abcdef";
+    const rfpt_compartment_t *c[2];
     double v[RFPT_LINK_PACKED_PARAMS];
-    uint8_t bytes[8 * RFPT_LINK_PACKED_PARAMS], digest[32];
+    uint8_t *bytes = (uint8_t *)v, digest[32]; /* the entries, then their bytes in place */
     int i, k = 0;
-    v[k++] = (double)p->variant;
-    v[k++] = (double)p->order;
-    v[k++] = (double)p->k_c;
-    v[k++] = (double)p->b_c;
-    v[k++] = (double)p->a_c;
-    v[k++] = (double)p->dt;
-    v[k++] = (double)p->filter_position;
-    v[k++] = (double)p->filter_velocity;
-    v[k++] = (double)p->derivatives;
-    v[k++] = (double)p->model_kind;
+#define PACK(x) (v[k++] = (double)(x))
+    PACK(p->variant);
+    PACK(p->order);
+    PACK(p->k_c);
+    PACK(p->b_c);
+    PACK(p->a_c);
+    PACK(p->dt);
+    PACK(p->filter_position);
+    PACK(p->filter_velocity);
+    PACK(p->derivatives);
+    PACK(p->model_kind);
     for (i = 0; i < RFPT_MAX_MODEL_PARAMS; ++i)
-        v[k++] = (double)p->model[i];
+        PACK(p->model[i]);
     for (i = 0; i < RFPT_MAX_ORDER; ++i)
-        v[k++] = (double)p->gains[i];
-    {
-        const rfpt_compartment_t *c[2] = {&p->filter_qv, &p->filter_acc};
-        for (i = 0; i < 2; ++i) {
-            v[k++] = (double)c[i]->phi00;
-            v[k++] = (double)c[i]->phi10;
-            v[k++] = (double)c[i]->phi11;
-            v[k++] = (double)c[i]->gamma0;
-            v[k++] = (double)c[i]->gamma1;
-            v[k++] = (double)c[i]->inv_tau;
-        }
+        PACK(p->gains[i]);
+    c[0] = &p->filter_qv;
+    c[1] = &p->filter_acc;
+    for (i = 0; i < 2; ++i) {
+        PACK(c[i]->phi00);
+        PACK(c[i]->phi10);
+        PACK(c[i]->phi11);
+        PACK(c[i]->gamma0);
+        PACK(c[i]->gamma1);
+        PACK(c[i]->inv_tau);
     }
-    v[k++] = (double)p->adaptive;
-    v[k++] = (double)p->guards.max_jump;
-    v[k++] = (double)p->guards.max_deformation;
-    v[k++] = (double)p->guards.growth_floor;
-    v[k++] = (double)p->guards.growth_cycles;
-    v[k++] = (double)p->guards.max_error;
-    v[k++] = (double)p->guards.u_limit;
-    v[k++] = (double)p->guards.max_saturated_cycles;
-    v[k++] = (double)p->guards.rearm_cycles;
+    PACK(p->adaptive);
+    PACK(p->guards.max_jump);
+    PACK(p->guards.max_deformation);
+    PACK(p->guards.growth_floor);
+    PACK(p->guards.growth_cycles);
+    PACK(p->guards.max_error);
+    PACK(p->guards.u_limit);
+    PACK(p->guards.max_saturated_cycles);
+    PACK(p->guards.rearm_cycles);
+#undef PACK
     for (i = 0; i < k; ++i)
-        put_f64(bytes + 8 * i, v[i]);
+        put_f64(bytes + 8 * i, v[i]); /* v[i] is read before its own 8 bytes are written */
     sha256(bytes, 8u * (size_t)k, digest);
     for (i = 0; i < 8; ++i) {
         out[2 * i] = hex[digest[i] >> 4];
