@@ -44,7 +44,30 @@ def lib(tmp_path_factory):
     lib.rfpt_mimo_step.restype = ctypes.c_int
     lib.rfpt_mimo_params_size.restype = ctypes.c_size_t
     lib.rfpt_mimo_state_size.restype = ctypes.c_size_t
+    lib.rfpt_mimo_params_check.argtypes = [dp]
+    lib.rfpt_mimo_params_check.restype = ctypes.c_int
     return lib
+
+
+def test_params_check_takes_every_python_block_and_names_a_bad_entry(lib):
+    """rfpt_mimo_params_check: the rules of JointRFPTConfig on the packed block.  Every config
+    of the golden runs passes; one bad entry (a zero highest or a negative gain, an order above
+    the maximum, a joint count, B_c, a NaN compartment coefficient, a guard bound) is refused
+    with 1 + its index."""
+    runs = list(_runs(golden_vectors()))
+    for _, p, _ in runs:
+        assert lib.rfpt_mimo_params_check(p) == 0
+    n, p0, _ = runs[0]
+    order = int(p0[P.offset("order")])
+    gain = P.size + PJ.offset("gains")
+    cases = {gain + order - 1: 0.0, gain + 1: -3.0, P.offset("order"): 6.0,
+             P.offset("n_joints"): 0.0, P.offset("b_c"): 0.5,
+             P.offset("filter_acc") + 5: float("nan"), P.offset("guards"): 0.0,
+             P.size + (n - 1) * PJ.size + PJ.offset("gains"): float("inf")}
+    for index, value in cases.items():
+        p = p0.copy()
+        p[index] = value
+        assert lib.rfpt_mimo_params_check(p) == index + 1, (index, value)
 
 
 def _runs(v):
