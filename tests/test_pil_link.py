@@ -291,6 +291,44 @@ def test_reset_restores_the_compiled_block_and_info_reports_the_block_in_force(c
     assert [r.u for r in _params_run(dev, range(40))] == [r.u for r in fresh]
 
 
+LINK_BEHAVIOURS = ["RefusedUpdateKeepsTheControllerRunning", "ResetRestoresTheCompiledBlock",
+                   "BadCompiledBlockRefusedAtInit"]
+
+
+@pytest.fixture(scope="module")
+def link_behaviour(header, tmp_path_factory) -> Path:
+    """firmware/link/link_behaviour.c under AddressSanitizer and UndefinedBehaviorSanitizer."""
+    from rfpt.pil._build import FUZZ_CFLAGS
+
+    out = tmp_path_factory.mktemp("link-behaviour")
+    shutil.copyfile(header, out / "rfpt_config.h")
+    exe = out / "link_behaviour"
+    proc = subprocess.run(["gcc", *FUZZ_CFLAGS, f"-I{FW / 'include'}", f"-I{FW / 'link'}",
+                           f"-I{out}", str(FW / "src" / "rfpt.c"),
+                           str(FW / "link" / "rfpt_link.c"),
+                           str(FW / "link" / "link_behaviour.c"), "-o", str(exe), "-lm"],
+                          capture_output=True, text=True)
+    if proc.returncode != 0 and "sanitize" in proc.stderr:
+        pytest.skip(f"gcc cannot build with the sanitizers: {proc.stderr.strip()[:200]}")
+    assert proc.returncode == 0, proc.stderr
+    listed = subprocess.run([str(exe), "--list"], capture_output=True, text=True).stdout
+    assert listed.split() == LINK_BEHAVIOURS
+    return exe
+
+
+@pytest.mark.parametrize("name", LINK_BEHAVIOURS)
+def test_link_behaviour_under_the_sanitizers(link_behaviour, name):
+    """In C under ASan/UBSan: an update refused over the link (gains[order-1] = 0, a negative
+    gain, all-or-nothing) leaves the output changing, finite and equal to a link without it;
+    RESET then INFO gives the compiled fingerprint and the compiled gains (and HELLO before it
+    the fingerprint of the updated block, as the C SHA-256 computes it); a compiled block that
+    fails the check is refused by rfpt_link_init."""
+    proc = subprocess.run([str(link_behaviour), name], capture_output=True, text=True,
+                          timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    assert "runtime error" not in proc.stderr and "Sanitizer" not in proc.stderr
+
+
 def test_version_mismatch_is_reported_by_a_target_of_another_version(header, tmp_path):
     lib = HostLinkLibrary(build_host_link(header, "double", tmp_path,
                                           extra_flags=("-DRFPT_LINK_VERSION=9",)))

@@ -141,7 +141,8 @@ int rfpt_fmu_adopt(rfpt_fmu_t *c)
             return -1;
     }
     for (i = 0; i < RFPT_FMU_N_PARAM_REAL; ++i)
-        if (!(c->param_real[i] >= rfpt_fmu_param_min[i] && c->param_real[i] <= rfpt_fmu_param_max[i]))
+        if (!(c->param_real[i] >= rfpt_fmu_param_min[i]
+              && c->param_real[i] <= rfpt_fmu_param_max[i]))
             return -1;
     if (!rfpt_fmu_state_ok(&c->state) || !isfinite(c->u))
         return -1;

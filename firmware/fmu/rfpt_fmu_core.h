@@ -93,10 +93,10 @@ int rfpt_fmu_get_real(const rfpt_fmu_t *c, uint32_t vr, double *value);
 
 /* Set a real input or a tunable parameter; returns 0, -1 if vr is neither, or -2 if the
  * parameter value is rejected (outside the min..max of the model description, or the derived
- * block fails rfpt_params_check): then nothing changes.  A tunable parameter (Lambda, K_c, A_c, tau, tau_acc, the model's)
- * takes effect from the next cycle, bumpless (rfpt_set_params): the gains of eq. 7 and the
- * compartment coefficients of eq. 22, 30 are derived in C (rfpt_prescription_gains,
- * rfpt_compartment_coefficients). */
+ * block fails rfpt_params_check): then nothing changes. A tunable parameter (Lambda, K_c, A_c,
+ * tau, tau_acc, the model's) takes effect from the next cycle, bumpless (rfpt_set_params): the
+ * gains of eq. 7 and the compartment coefficients of eq. 22, 30 are derived in C
+ * (rfpt_prescription_gains, rfpt_compartment_coefficients). */
 int rfpt_fmu_set_real(rfpt_fmu_t *c, uint32_t vr, double value);
 
 /* Integer variable of value reference vr (fault, pwm, integer parameters); 0 or -1. */

@@ -8,15 +8,15 @@
  * then half of them get one field set to a value rfpt_params_check must reject (among them the
  * gains the Python RFPTConfig cannot produce: gains[order-1] = 0, a negative or NaN gain; an
  * order above RFPT_MAX_ORDER; compartment coefficients of an extreme tau); that block's status
- * must name that field.  rfpt_compartment_coefficients of extreme tau (1e-320 .. 1e300 s)
- * must return an error, or finite coefficients that pass the check.  Every block goes through rfpt_init and CYCLES cycles of
- * rfpt_step with random samples (smooth motion, NaN, +-inf, 1e300, jumps) and, half-way,
- * rfpt_set_params with another random block; a quarter of the way, rfpt_start_from_prev with
- * random arguments (a bumpless switch), and rfpt_applied with a random applied input every
- * fifth cycle.  Checked: the output is always finite; a rejected block is never run (fault
- * RFPT_FAULT_INVALID_PARAMETERS, output 0); rfpt_start_from_prev returns RFPT_OK (and the
- * state's output is u_now), RFPT_ERR_NOT_ARMED or RFPT_ERR_INPUT.  The sanitizers
- * report any out-of-bounds access or undefined behaviour and abort.
+ * must name that field. rfpt_compartment_coefficients of extreme tau (1e-320 .. 1e300 s) must
+ * return an error, or finite coefficients that pass the check. Every block goes through
+ * rfpt_init and CYCLES cycles of rfpt_step with random samples (smooth motion, NaN, +-inf,
+ * 1e300, jumps) and, half-way, rfpt_set_params with another random block; a quarter of the way,
+ * rfpt_start_from_prev with random arguments (a bumpless switch), and rfpt_applied with a
+ * random applied input every fifth cycle. Checked: the output is always finite; a rejected
+ * block is never run (fault RFPT_FAULT_INVALID_PARAMETERS, output 0); rfpt_start_from_prev
+ * returns RFPT_OK (and the state's output is u_now), RFPT_ERR_NOT_ARMED or RFPT_ERR_INPUT.  The
+ * sanitizers report any out-of-bounds access or undefined behaviour and abort.
  *
  * Built with -DRFPT_FUZZ_UNCHECKED the driver arms every block without the check (what
  * rfpt_step did before rfpt_params_check existed): the sanitizers must then report.

@@ -37,13 +37,13 @@
  * Checked API.  rfpt_params_check() validates a parameter block with the rules of the Python
  * RFPTConfig (order range, B_c = +-1, finite positive K_c/A_c/dt, known variant, derivative
  * source and model, finite model and compartment coefficients, every prescription gain of the
- * order finite and > 0, guard bounds); rfpt_init() and rfpt_set_params() call it and arm the state only for a block that
- * passed (the state remembers which block).  rfpt_step() with a block other than the one its
- * state was armed with (or an unarmed state) holds the last valid output (0 before any) and
- * flags RFPT_FAULT_INVALID_PARAMETERS without reading the block; with the armed block it never
- * reads or writes out of bounds (fuzzed under AddressSanitizer and UndefinedBehaviorSanitizer,
- * tests/test_firmware_safety.py).  Do not modify an armed block in place: build the new one and
- * pass it to rfpt_set_params().
+ * order finite and > 0, guard bounds); rfpt_init() and rfpt_set_params() call it and arm the
+ * state only for a block that passed (the state remembers which block).  rfpt_step() with a
+ * block other than the one its state was armed with (or an unarmed state) holds the last valid
+ * output (0 before any) and flags RFPT_FAULT_INVALID_PARAMETERS without reading the block; with
+ * the armed block it never reads or writes out of bounds (fuzzed under AddressSanitizer and
+ * UndefinedBehaviorSanitizer, tests/test_firmware_safety.py).  Do not modify an armed block in
+ * place: build the new one and pass it to rfpt_set_params().
  *
  * Runtime guards (rfpt.controllers._guards, docs/guards.md): the same rules and fault codes as
  * Python.  An implausible jump of the sample (guards.max_jump) is bridged like a NaN sample;

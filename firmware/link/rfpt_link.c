@@ -522,7 +522,7 @@ static size_t link_real_size(const rfpt_link_t *l)
 int rfpt_link_init(rfpt_link_t *l, const rfpt_params_t *p, int n_joints, const char *fingerprint,
                    const rfpt_link_io_t *io)
 {
-    if (!l || !p || !io || n_joints < 1 || n_joints > RFPT_LINK_MAX_JOINTS
+    if (!l || !p || !io || !io->write_byte || n_joints < 1 || n_joints > RFPT_LINK_MAX_JOINTS
         || rfpt_params_check(p) != RFPT_OK)
         return -1;
     memset(l, 0, sizeof *l);
@@ -538,7 +538,7 @@ int rfpt_link_init(rfpt_link_t *l, const rfpt_params_t *p, int n_joints, const c
 int rfpt_link_init_controller(rfpt_link_t *l, int n_joints, const char *fingerprint,
                               const rfpt_link_io_t *io, const rfpt_link_controller_t *ctrl)
 {
-    if (!l || !io || !ctrl || !ctrl->reset || !ctrl->step || n_joints < 1 ||
+    if (!l || !io || !io->write_byte || !ctrl || !ctrl->reset || !ctrl->step || n_joints < 1 ||
         n_joints > RFPT_LINK_MAX_JOINTS || (ctrl->set_params && !ctrl->fingerprint))
         return -1;
     memset(l, 0, sizeof *l);

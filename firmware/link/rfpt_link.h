@@ -248,8 +248,8 @@ typedef struct {
 } rfpt_link_t;
 
 /* A link serving n_joints (1..RFPT_LINK_MAX_JOINTS) controllers with the parameters *p (copied:
- * the compiled block).  Returns 0, or -1 for a bad joint count, a NULL argument or a block
- * that fails rfpt_params_check. */
+ * the compiled block).  Returns 0, or -1 for a bad joint count, a NULL argument (or no
+ * io->write_byte) or a block that fails rfpt_params_check. */
 int rfpt_link_init(rfpt_link_t *l, const rfpt_params_t *p, int n_joints, const char *fingerprint,
                    const rfpt_link_io_t *io);
 
