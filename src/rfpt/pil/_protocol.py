@@ -213,6 +213,9 @@ class Info:
     clock_hz: int
     dt: float
     fingerprint: str
+    """Of the parameters in force: the compiled ``RFPT_CONFIG_FINGERPRINT`` until an update is
+    applied, then :func:`rfpt.export.fingerprint` of the updated block (``RESET`` restores the
+    compiled one)."""
 
     @property
     def precision(self) -> str:
@@ -239,7 +242,8 @@ def hello(seq: int = 0) -> bytes:
 
 
 def reset(seq: int = 0) -> bytes:
-    """Payload of a ``RESET`` (fresh controller states; the sequence restarts)."""
+    """Payload of a ``RESET`` (the compiled parameters again, fresh controller states; the
+    sequence restarts)."""
     return _HEADER.pack(VERSION, RESET, seq & 0xFFFFFFFF)
 
 
