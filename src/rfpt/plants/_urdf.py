@@ -27,7 +27,8 @@ paths kept), ``discardvisual="true"``, ``fusestatic="true"`` and ``inertiafromge
 (a link without ``<inertial>`` has no mass, as in Pinocchio, instead of one from its collision
 meshes), and with contacts off unless ``collisions=True`` (the table and Pinocchio plants have
 none).  MuJoCo enforces the URDF's position limits; the table and Pinocchio plants do not: a
-note says so.
+note says so (in ``UrdfRobot.notes``; only the friction difference, which acts in every run,
+is also warned as a ``UrdfNote`` when the MuJoCo model is built).
 """
 
 from __future__ import annotations
@@ -423,8 +424,9 @@ def load_urdf(path: str | Path, *, lock: Sequence[str] | Mapping[str, float] = (
                and j.get("type") != "continuous" and j.find("limit") is not None
                and j.find("limit").get("lower") is not None]
     if limited:
-        notes.append("differs: MuJoCo enforces the position limits of " + ", ".join(limited)
-                     + "; the table and Pinocchio plants do not")
+        notes.append("MuJoCo enforces the position limits of " + ", ".join(limited)
+                     + "; the table and Pinocchio plants do not (a difference only where a "
+                     "run reaches a limit: not warned)")
     robot = UrdfRobot(path=path, text=ET.tostring(root, encoding="unicode"), joint_names=(),
                       locked=dict(locked), notes=tuple(notes), collisions=bool(collisions),
                       field=field)

@@ -76,22 +76,44 @@ class MujocoPlant:
         ``|tau_j|`` limit [N m] (``inf``: none).
     gravity : sequence of 3 floats, optional
         World gravity [m/s^2]; ``None`` keeps the file's (MuJoCo default ``[0, 0, -9.81]``).
+    lock : list of str or mapping
+        A URDF's joints to lock (at 0 or the given position), as for the Pinocchio model.
+    packages : mapping, optional
+        ``{package: folder}`` for a URDF's ``package://`` meshes (``example-robot-data`` and
+        ``ROS_PACKAGE_PATH`` are searched too).
     field : str
         Dotted name in error messages.
+
+    Notes
+    -----
+    A URDF goes through ``rfpt.plants._urdf.load_urdf`` (meshes resolved, joints locked,
+    contacts off, differences to the table and Pinocchio models stated as a ``UrdfNote``).
     """
 
     def __init__(self, path: str | Path, dt: float = 1e-3, n_sub: int = 4,
                  integrator: str | None = "RK4", damping: object = None,
                  frictionloss: object = None, armature: object = None,
                  torque_limit: object = float("inf"), gravity: Sequence[float] | None = None,
-                 field: str = "plant") -> None:
+                 lock: Sequence[str] | dict[str, float] = (),
+                 packages: dict[str, str | Path] | None = None, field: str = "plant") -> None:
         import mujoco
 
         self._mj = mujoco
         self.dt = number(f"{field}.dt", dt, gt=0.0)
         self.n_sub = integer(f"{field}.n_sub", n_sub, ge=1)
+        self.notes: tuple[str, ...] = ()
+        """What loading a URDF changed or what differs from the table/Pinocchio models."""
         try:
-            self.model = _mujoco_call(mujoco, mujoco.MjModel.from_xml_path, str(path))
+            if str(path).lower().endswith(".urdf"):
+                from ..plants._urdf import load_urdf
+
+                robot = load_urdf(path, lock=lock, packages=packages, field=field)
+                self.model = _mujoco_call(mujoco, robot.mujoco_model)
+                self.notes = robot.notes
+            else:
+                self.model = _mujoco_call(mujoco, mujoco.MjModel.from_xml_path, str(path))
+        except ConfigError:
+            raise
         except Exception as err:  # MuJoCo raises ValueError with a long message
             raise ConfigError(f"{field}.path", "an MJCF or URDF file MuJoCo can load ("
                               + str(err).splitlines()[0][:120] + ")", str(path)) from None
