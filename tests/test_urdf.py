@@ -188,3 +188,20 @@ def test_mujoco_plant_loads_a_urdf_with_package_meshes_and_locked_joints():
     plant.reset(np.full(7, 0.1))
     plant.step(np.zeros(7))
     assert np.all(np.isfinite(plant.q))
+
+
+def test_pinocchio_model_takes_continuous_joints_and_locks():
+    from rfpt.robots._pinocchio import PinocchioModel
+
+    pend = PinocchioModel(example_robot_data_path(PENDULUM))
+    table = RigidBodyModel(load_urdf(example_robot_data_path(PENDULUM)).table())
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q, dq, ddq = rng.uniform(-4.0, 4.0, (3, 2))
+        want = table.inverse_dynamics(q, dq, ddq)  # viscous damping in both
+        assert np.max(np.abs(pend.inverse_dynamics(q, dq, ddq) - want)) \
+            <= 1e-12 * np.max(np.abs(want))
+        assert np.allclose(pend.forward_dynamics(q, dq, want), ddq, rtol=1e-11, atol=1e-11)
+    panda = PinocchioModel(example_robot_data_path(PANDA),
+                           lock=["panda_finger_joint1", "panda_finger_joint2"])
+    assert panda.n_joints == 7 and panda.joint_names[-1] == "panda_joint7"

@@ -308,8 +308,8 @@ def _lock_positions(lock: Any, field: str) -> dict[str, Any]:
 
 def load_urdf(path: str | Path, *, lock: Sequence[str] | Mapping[str, float] = (),
               packages: Mapping[str, str | Path] | None = None, meshes: str = "resolve",
-              friction: str = "apply", collisions: bool = False,
-              field: str = "model") -> UrdfRobot:
+              friction: str = "apply", collisions: bool = False, field: str = "model",
+              text: str | None = None) -> UrdfRobot:
     """Read a URDF for Pinocchio, the table and MuJoCo alike (module docstring).
 
     Parameters
@@ -328,6 +328,9 @@ def load_urdf(path: str | Path, *, lock: Sequence[str] | Mapping[str, float] = (
         Keep MuJoCo's contacts (off by default: the other plants have none).
     field : str
         Dotted name in error messages.
+    text : str, optional
+        The URDF's content, if already read (and e.g. perturbed); ``path`` then only places
+        relative meshes and names the file in messages.
 
     Returns
     -------
@@ -344,7 +347,7 @@ def load_urdf(path: str | Path, *, lock: Sequence[str] | Mapping[str, float] = (
     choice(f"{field}.friction", friction, ("apply", "drop"))
     path = Path(path)
     try:
-        root = ET.parse(str(path)).getroot()
+        root = ET.fromstring(text) if text is not None else ET.parse(str(path)).getroot()
     except (OSError, ET.ParseError) as err:
         raise ConfigError(f"{field}.urdf", f"a readable URDF file ({type(err).__name__}: "
                           f"{str(err).splitlines()[0]})", str(path)) from None

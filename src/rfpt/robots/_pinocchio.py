@@ -144,27 +144,36 @@ class PinocchioModel:
         See the module docstring; applied in order.
     gravity : sequence of 3 floats, optional
         Gravity [m/s^2] in the world frame (Pinocchio's default ``[0, 0, -9.81]``).
+    lock : list of str or mapping
+        Joints to lock (at 0 or the given position; ``pinocchio.buildReducedModel`` through
+        ``rfpt.plants._urdf.load_urdf``, as the MuJoCo plant of the same URDF does).
     field : str
         Dotted name of this model in error messages (``model``, ``plant``).
+
+    Notes
+    -----
+    Continuous joints are angles here (Pinocchio's ``cos, sin`` pair is formed inside).
     """
 
     def __init__(self, urdf: str | Path, perturbations: Sequence[dict] = (),
-                 gravity: Sequence[float] | None = None, field: str = "model") -> None:
+                 gravity: Sequence[float] | None = None,
+                 lock: Sequence[str] | dict[str, float] = (), field: str = "model") -> None:
         import pinocchio as pin
+
+        from ..plants._urdf import load_urdf
 
         tree = apply_perturbations(_load_urdf_tree(urdf, f"{field}.urdf"), perturbations,
                                    f"{field}.perturbations")
         text = ET.tostring(tree.getroot(), encoding="unicode")
-        try:
-            self.model = pin.buildModelFromXML(text)
-        except Exception as err:  # Pinocchio raises plain exceptions
-            raise ConfigError(f"{field}.urdf", f"a URDF Pinocchio can read ({err})",
-                              str(urdf)) from None
+        self.model = load_urdf(urdf, lock=lock, meshes="drop", field=field,
+                               text=text).pinocchio_model()
         if gravity is not None:
             self.model.gravity.linear = finite_array(f"{field}.gravity", gravity, shape=(3,))
-        if self.model.nq != self.model.nv:
-            raise ConfigError(f"{field}.urdf", "a robot of revolute/prismatic joints only "
-                              "(nq == nv)", str(urdf))
+        # continuous joints: angle -> (cos, sin) at these configuration indices
+        self._continuous = [(int(self.model.idx_vs[j]), int(self.model.idx_qs[j]))
+                            for j in range(1, self.model.njoints) if self.model.nqs[j] == 2]
+        self._q_of_v = np.array([int(self.model.idx_vs[j]) for j in range(1, self.model.njoints)
+                                 for _ in range(int(self.model.nqs[j]))])
         self.data = self.model.createData()
         self.n_joints = int(self.model.nv)
         self.damping = np.array(self.model.damping, dtype=float)
@@ -172,15 +181,24 @@ class PinocchioModel:
         self.urdf_text = text
         self._pin = pin
 
+    def _q(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio's configuration of the joint angles/positions ``q``."""
+        if not self._continuous:
+            return q
+        out = np.array(q, dtype=float)[self._q_of_v]
+        for iv, iq in self._continuous:
+            out[iq], out[iq + 1] = np.cos(q[iv]), np.sin(q[iv])
+        return out
+
     def inverse_dynamics(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray) -> np.ndarray:
         """Torques [N m]: ``RNEA(q, dq, ddq) + D dq`` (module docstring)."""
-        return self._pin.rnea(self.model, self.data, q, dq, ddq) + self.damping * dq
+        return self._pin.rnea(self.model, self.data, self._q(q), dq, ddq) + self.damping * dq
 
     def forward_dynamics(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """Accelerations [rad/s^2]: ``ABA(q, dq, tau - D dq)``."""
-        return self._pin.aba(self.model, self.data, q, dq, tau - self.damping * dq)
+        return self._pin.aba(self.model, self.data, self._q(q), dq, tau - self.damping * dq)
 
     def mass_matrix(self, q: np.ndarray) -> np.ndarray:
         """Joint-space inertia matrix ``H(q)`` (CRBA, symmetrized)."""
-        m = self._pin.crba(self.model, self.data, q)
+        m = self._pin.crba(self.model, self.data, self._q(q))
         return np.triu(m) + np.triu(m, 1).T
