@@ -18,7 +18,10 @@
 * processor in the loop (``pil_*``, benchmarks/bench_pil.py): lockstep cycles per second and
   round-trip times (median, p99) of the C controller on QEMU mps2-an500 over its UART, in
   lockstep and in real time (van der Pol), and lockstep for the 2-joint arm (the n-joint
-  target); skipped with a note when arm-none-eabi-gcc or qemu-system-arm is missing.
+  target); skipped with a note when arm-none-eabi-gcc or qemu-system-arm is missing;
+* rigid-body table (``ur5_*``): ns per call of the table RNEA (``ur5_model_call_ns``) and
+  forward dynamics on the UR5, inside a compiled loop and from Python, beside Pinocchio's
+  RNEA/ABA called from Python.
 
 ``--only NAME ...`` runs only the named parts (``single`` is the single-run figure the others
 are compared with), e.g. ``--only pil``.
@@ -392,6 +395,92 @@ def bench_robots(repeats: int) -> dict:
     return out
 
 
+def _rigid_body_loops():
+    """Compiled loops of ``n`` calls of the table RNEA / forward dynamics (one position moved a
+    little each call, so that nothing is hoisted out of the loop)."""
+    from numba import njit
+
+    from rfpt.plants._rigid_body import forward_dynamics_into, rnea_into
+
+    @njit(cache=True, error_model="numpy")
+    def rnea_calls(table, q, dq, ddq, tau, work, n):  # pragma: no cover - compiled
+        q0 = q[0]
+        for k in range(n):
+            q[0] = q0 + k * 1e-9
+            rnea_into(table, q, dq, ddq, tau, work)
+        q[0] = q0
+
+    @njit(cache=True, error_model="numpy")
+    def fd_calls(table, q, dq, tau, ddq, work, n):  # pragma: no cover - compiled
+        q0 = q[0]
+        for k in range(n):
+            q[0] = q0 + k * 1e-9
+            forward_dynamics_into(table, q, dq, tau, ddq, work)
+        q[0] = q0
+
+    return rnea_calls, fd_calls
+
+
+def bench_rigid_body(repeats: int, calls: int = 20_000) -> dict:
+    """The rigid-body table on the UR5 of example-robot-data (docs/robots.md, "The rigid-body
+    table"): ns per compiled RNEA call (``ur5_model_call_ns``) and forward dynamics call,
+    measured inside a compiled loop of ``calls`` calls (median over ``repeats`` loops), and
+    per call from Python (the numba dispatcher) beside ``pinocchio.rnea`` / ``pinocchio.aba``
+    called from Python in the same run."""
+    import pinocchio as pin
+
+    from rfpt.plants._rigid_body import (
+        forward_dynamics_into,
+        pinocchio_configuration,
+        rnea_into,
+        work_size,
+    )
+    from rfpt.plants._urdf import example_robot_data_path, load_urdf
+
+    robot = load_urdf(example_robot_data_path("ur_description/urdf/ur5_robot.urdf"))
+    table = robot.table()
+    model = robot.pinocchio_model()
+    data = model.createData()
+    rng = np.random.default_rng(0)
+    q, dq, ddq = (rng.uniform(-1.0, 1.0, 6) for _ in range(3))
+    tau, out, work = np.zeros(6), np.zeros(6), np.zeros(work_size(6))
+    t = np.ascontiguousarray(table.data)
+    rnea_calls, fd_calls = _rigid_body_loops()
+    rnea_calls(t, q, dq, ddq, tau, work, 10)  # compile / load the cache
+    fd_calls(t, q, dq, tau, out, work, 10)
+    rnea_into(t, q, dq, ddq, tau, work)
+    forward_dynamics_into(t, q, dq, tau, out, work)
+
+    def per_call(fn, *args, n=calls):
+        times = []
+        for _ in range(repeats):
+            t0 = time.perf_counter_ns()
+            fn(*args, n)
+            times.append((time.perf_counter_ns() - t0) / n)
+        return float(np.median(times))
+
+    def python_loop(fn, *args):
+        def run(n):
+            for _ in range(n):
+                fn(*args)
+        return run
+
+    qp = pinocchio_configuration(table, q)
+    res = {
+        "ur5_model_call_ns": per_call(rnea_calls, t, q, dq, ddq, tau, work),
+        "ur5_forward_dynamics_call_ns": per_call(fd_calls, t, q, dq, tau, out, work),
+        "ur5_model_python_call_ns": per_call(python_loop(rnea_into, t, q, dq, ddq, tau, work),
+                                             n=calls // 10),
+        "ur5_forward_dynamics_python_call_ns": per_call(
+            python_loop(forward_dynamics_into, t, q, dq, tau, out, work), n=calls // 10),
+        "ur5_pinocchio_rnea_python_call_ns": per_call(
+            python_loop(pin.rnea, model, data, qp, dq, ddq), n=calls // 10),
+        "ur5_pinocchio_aba_python_call_ns": per_call(
+            python_loop(pin.aba, model, data, qp, dq, tau), n=calls // 10),
+    }
+    return res
+
+
 def bench_pil_keys(cycles: int) -> dict:
     """The ``pil_*`` keys of benchmarks/bench_pil.py (QEMU): lockstep cycles per second and
     round-trip times, lockstep and real time."""
@@ -423,7 +512,7 @@ def main() -> int:
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
     parts = ["single", "python", "c", "batch", "cold", "memory", "api", "app", "robots", "user",
-             "model", "pil"]
+             "model", "pil", "rigid_body"]
     ap.add_argument("--skip", nargs="*", default=[], choices=parts[1:])
     ap.add_argument("--only", nargs="*", default=None, choices=parts,
                     help="run only these parts (e.g. --only pil)")
@@ -484,6 +573,14 @@ def main() -> int:
               f"{res['arm6_mujoco_pinocchio_us_per_step']:.1f} us/step (RK4 x 4: "
               f"{res['arm2_mujoco_pinocchio_rk4x4_us_per_step']:.1f}, "
               f"{res['arm6_mujoco_pinocchio_rk4x4_us_per_step']:.1f})", flush=True)
+    if "rigid_body" not in args.skip:
+        res.update(bench_rigid_body(5 if args.quick else 31))
+        print(f"rigid-body table (UR5): RNEA {res['ur5_model_call_ns']:.0f} ns, forward "
+              f"dynamics {res['ur5_forward_dynamics_call_ns']:.0f} ns per compiled call; from "
+              f"Python {res['ur5_model_python_call_ns']:.0f} / "
+              f"{res['ur5_forward_dynamics_python_call_ns']:.0f} ns (pinocchio.rnea "
+              f"{res['ur5_pinocchio_rnea_python_call_ns']:.0f}, pinocchio.aba "
+              f"{res['ur5_pinocchio_aba_python_call_ns']:.0f} ns)", flush=True)
     if "batch" not in args.skip:
         res.update(bench_batch(100 if args.quick else 1000))
         s1, s2 = res["batch_steps_per_second_1_thread"], res["batch_steps_per_second_2_threads"]

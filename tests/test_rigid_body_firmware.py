@@ -33,7 +33,7 @@ pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C comp
 FW = __import__("pathlib").Path(__file__).resolve().parents[1] / "firmware"
 HAVE_ARM = shutil.which("arm-none-eabi-gcc") is not None
 
-RNEA_FLOAT_TOLERANCE = 1e-5
+RNEA_FLOAT_TOLERANCE = 1e-6
 """The float build's stated tolerance (docs/firmware.md): largest torque error over the states
 relative to their full scale (the largest torque)."""
 

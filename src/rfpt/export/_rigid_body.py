@@ -115,7 +115,7 @@ def render_rnea_table(table: RigidBodyTable, *, prefix: str = "RFPT_RNEA_CONFIG"
 
 
 def write_rnea_table(table: RigidBodyTable, path: str | Path, **kwargs: str) -> Path:
-    """Write :func:`render_rnea_table` to ``path`` atomically (a temporary file beside it,
+    """Write ``render_rnea_table`` to ``path`` atomically (a temporary file beside it,
     then a rename); its folder is created.  Returns the path."""
     text = render_rnea_table(table, **kwargs)
     path = Path(path)

@@ -27,6 +27,24 @@ from ._motor import (
     torsional_stiffness,
 )
 from ._motor_checks import steady_state
+from ._rigid_body import (
+    JOINT_CONTINUOUS,
+    JOINT_PRISMATIC,
+    JOINT_REVOLUTE,
+    MAX_TABLE_JOINTS,
+    RK4_REAL_AXIS_BOUND,
+    RK4_STIFFNESS_MARGIN,
+    RigidBodyModel,
+    RigidBodyTable,
+    Rk4Stiffness,
+    coulomb_shape,
+    damping_rate,
+    pinocchio_configuration,
+    rk4_stiffness,
+    rk4_substeps_for_rate,
+    table_from_pinocchio,
+)
+from ._urdf import UrdfNote, UrdfRobot, example_robot_data_path, load_urdf, package_folders
 from ._user import (
     FORM_IN_PLACE,
     FORM_RETURNING,
@@ -45,6 +63,26 @@ from ._vdp import (
 
 __all__ = [
     "FIT0185",
+    "JOINT_CONTINUOUS",
+    "JOINT_PRISMATIC",
+    "JOINT_REVOLUTE",
+    "MAX_TABLE_JOINTS",
+    "RK4_REAL_AXIS_BOUND",
+    "RK4_STIFFNESS_MARGIN",
+    "RigidBodyModel",
+    "RigidBodyTable",
+    "Rk4Stiffness",
+    "UrdfNote",
+    "UrdfRobot",
+    "coulomb_shape",
+    "damping_rate",
+    "example_robot_data_path",
+    "load_urdf",
+    "package_folders",
+    "pinocchio_configuration",
+    "rk4_stiffness",
+    "rk4_substeps_for_rate",
+    "table_from_pinocchio",
     "FORM_IN_PLACE",
     "FORM_RETURNING",
     "KG_CM",
@@ -77,4 +115,6 @@ __all__ = [
 ]
 # Also importable here for rfpt's own use, not public API: the compiled dispatch
 # (plant_derivative, rk4_step, rk4_steps, inverse_model, inverse_model_at) and the built-in
-# state sizes (MAX_PLANT_STATE, PLANT_STATE_SIZE).
+# state sizes (MAX_PLANT_STATE, PLANT_STATE_SIZE).  The rigid-body table's compiled kernels
+# (rnea_into, crba_into, forward_dynamics_into and their batches) are in
+# rfpt.plants._rigid_body.

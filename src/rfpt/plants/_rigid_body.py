@@ -1,7 +1,7 @@
 """The rigid-body model of a robot as data: a flat table, and compiled RNEA, CRBA and forward
 dynamics over it (docs/robots.md, "The rigid-body table").
 
-A :class:`RigidBodyTable` holds a serial or branched robot of revolute, continuous and prismatic
+A ``RigidBodyTable`` holds a serial or branched robot of revolute, continuous and prismatic
 joints as one flat float64 array (layouts ``TABLE_HEAD`` and ``TABLE_JOINT``), so that numba
 code (and the C99 ``firmware/src/rfpt_rnea.c``, which reads the same array) needs nothing else:
 
@@ -20,7 +20,7 @@ Conventions.  Joint ``i``'s frame sits at ``X_parent(i) * placement(i) * motion(
 by ``q_i`` along it (prismatic).  A continuous joint is a revolute joint without limits; its
 coordinate is the angle (Pinocchio's ``JointModelRUB*`` holds ``cos q, sin q`` instead:
 ``pinocchio_configuration`` converts).  This is Pinocchio's convention, and a table made by
-:func:`table_from_pinocchio` reproduces ``pinocchio.rnea`` / ``pinocchio.aba``.
+``table_from_pinocchio`` reproduces ``pinocchio.rnea`` / ``pinocchio.aba``.
 
 The inverse dynamics (RNEA, Featherstone's recursive Newton-Euler algorithm, local frames)::
 
@@ -40,7 +40,7 @@ inertia matrix (CRBA, armature on its diagonal) and a Cholesky factorization.
 Every compiled function works in caller-owned arrays: ``work`` of ``work_size(n)`` entries is
 the scratch, allocated once (no allocation per call).
 
-Perturbations (:meth:`RigidBodyTable.perturbed`) act on the table, in order, each a dict:
+Perturbations (``RigidBodyTable.perturbed``) act on the table, in order, each a dict:
 
 ``{"link": NAME, "mass_scale": s}``
     the body's mass times ``s > 0`` (its rotational inertia with it: same shape, heavier);
@@ -718,8 +718,8 @@ def _combine(m1: float, c1: np.ndarray, i1: np.ndarray, m2: float, c2: np.ndarra
 class RigidBodyTable:
     """A robot's rigid-body model as one flat array (module docstring).
 
-    Build one with :func:`table_from_pinocchio` (any URDF through Pinocchio) or
-    :meth:`from_arrays`; change it with :meth:`perturbed`.
+    Build one with ``table_from_pinocchio`` (any URDF through Pinocchio) or
+    ``from_arrays``; change it with ``perturbed``.
 
     Attributes
     ----------
@@ -914,7 +914,7 @@ class RigidBodyTable:
                 "link_names": self.link_names, "frames": self.frames}
 
     def replace(self, field: str = "table", **values: Any) -> RigidBodyTable:
-        """A checked copy with the named arrays of :meth:`from_arrays` replaced."""
+        """A checked copy with the named arrays of ``from_arrays`` replaced."""
         arrays = self._arrays()
         unknown = set(values) - set(arrays)
         if unknown:
@@ -1221,7 +1221,7 @@ def rk4_substeps_for_rate(rate: float, dt: float,
 
 @dataclass(frozen=True)
 class Rk4Stiffness:
-    """The stiffness of a table's joint friction against RK4 sub-steps (:func:`rk4_stiffness`).
+    """The stiffness of a table's joint friction against RK4 sub-steps (``rk4_stiffness``).
 
     Attributes
     ----------

@@ -1,6 +1,6 @@
 """One URDF, one joint selection, three models: Pinocchio, the rigid-body table, MuJoCo.
 
-:func:`load_urdf` reads a URDF as a real robot description comes (ROS packages, meshes,
+``load_urdf`` reads a URDF as a real robot description comes (ROS packages, meshes,
 grippers, continuous joints) and prepares it once for every plant and model built from it:
 
 * **meshes**: ``package://NAME/...`` resolved through, in this order, an explicit map
@@ -188,7 +188,7 @@ def _fix_joint(joint: ET.Element, position: float) -> None:
 
 @dataclass(frozen=True)
 class UrdfRobot:
-    """A URDF prepared for every model (:func:`load_urdf`).
+    """A URDF prepared for every model (``load_urdf``).
 
     Attributes
     ----------
@@ -236,7 +236,7 @@ class UrdfRobot:
         return pin.buildReducedModel(model, sorted(ids), q_ref)
 
     def table(self, coulomb_velocity: float = 0.0) -> RigidBodyTable:
-        """The rigid-body table of :meth:`pinocchio_model` (``table_from_pinocchio``)."""
+        """The rigid-body table of ``pinocchio_model`` (``table_from_pinocchio``)."""
         return table_from_pinocchio(self.pinocchio_model(), coulomb_velocity=coulomb_velocity,
                                     field=self.field, source=str(self.path))
 
@@ -266,7 +266,7 @@ class UrdfRobot:
         Parameters
         ----------
         warn : bool
-            Issue the notes that are model differences as one :class:`UrdfNote`.
+            Issue the notes that are model differences as one ``UrdfNote``.
 
         Raises
         ------
