@@ -421,8 +421,8 @@ def load_urdf(path: str | Path, *, lock: Sequence[str] | Mapping[str, float] = (
     elif with_friction:
         notes.append("differs: Coulomb friction (<dynamics friction>) of "
                      + ", ".join(with_friction) + " is MuJoCo's frictionloss (a constraint "
-                     "with stiction) but the table's coulomb * phi(dq) (no stiction); "
-                     "friction='drop' removes it from both")
+                     "with stiction) but the table's coulomb * phi(dq) (no stiction) and not "
+                     "applied by PinocchioModel; friction='drop' removes it from all")
     limited = [n for n, j in moving.items() if n not in locked
                and j.get("type") != "continuous" and j.find("limit") is not None
                and j.find("limit").get("lower") is not None]
