@@ -613,7 +613,7 @@ def forward_dynamics_into(table, q, dq, tau, ddq, work):  # pragma: no cover - c
         rhs[i] = tau[i] - rhs[i]
     _crba_placed(table, work, work[base:base + n * n], n)
     h = work[base:base + n * n]
-    for j in range(n):  # H = L L^T, L in the lower triangle
+    for j in range(n):  # H = L L^T, L in the lower triangle, 1 / L_jj on the diagonal
         s = h[j * n + j]
         for k in range(j):
             s -= h[j * n + k] * h[j * n + k]
@@ -621,23 +621,23 @@ def forward_dynamics_into(table, q, dq, tau, ddq, work):  # pragma: no cover - c
             for i in range(n):
                 ddq[i] = math.nan
             return
-        d = math.sqrt(s)
+        d = 1.0 / math.sqrt(s)
         h[j * n + j] = d
         for i in range(j + 1, n):
             s = h[i * n + j]
             for k in range(j):
                 s -= h[i * n + k] * h[j * n + k]
-            h[i * n + j] = s / d
+            h[i * n + j] = s * d
     for i in range(n):  # L y = rhs
         s = rhs[i]
         for k in range(i):
             s -= h[i * n + k] * ddq[k]
-        ddq[i] = s / h[i * n + i]
+        ddq[i] = s * h[i * n + i]
     for i in range(n - 1, -1, -1):  # L^T ddq = y
         s = ddq[i]
         for k in range(i + 1, n):
             s -= h[k * n + i] * ddq[k]
-        ddq[i] = s / h[i * n + i]
+        ddq[i] = s * h[i * n + i]
 
 
 @njit(cache=True, error_model="numpy")
