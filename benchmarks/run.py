@@ -426,7 +426,7 @@ def bench_rigid_body(repeats: int, calls: int = 20_000) -> dict:
     table"): ns per compiled RNEA call (``ur5_model_call_ns``) and forward dynamics call,
     measured inside a compiled loop of ``calls`` calls (median over ``repeats`` loops), and
     per call from Python (the numba dispatcher) beside ``pinocchio.rnea`` / ``pinocchio.aba``
-    called from Python in the same run."""
+    called from Python, all interleaved in the same run."""
     import pinocchio as pin
 
     from rfpt.plants._rigid_body import (
@@ -451,14 +451,6 @@ def bench_rigid_body(repeats: int, calls: int = 20_000) -> dict:
     rnea_into(t, q, dq, ddq, tau, work)
     forward_dynamics_into(t, q, dq, tau, out, work)
 
-    def per_call(fn, *args, n=calls):
-        times = []
-        for _ in range(repeats):
-            t0 = time.perf_counter_ns()
-            fn(*args, n)
-            times.append((time.perf_counter_ns() - t0) / n)
-        return float(np.median(times))
-
     def python_loop(fn, *args):
         def run(n):
             for _ in range(n):
@@ -466,19 +458,26 @@ def bench_rigid_body(repeats: int, calls: int = 20_000) -> dict:
         return run
 
     qp = pinocchio_configuration(table, q)
-    res = {
-        "ur5_model_call_ns": per_call(rnea_calls, t, q, dq, ddq, tau, work),
-        "ur5_forward_dynamics_call_ns": per_call(fd_calls, t, q, dq, tau, out, work),
-        "ur5_model_python_call_ns": per_call(python_loop(rnea_into, t, q, dq, ddq, tau, work),
-                                             n=calls // 10),
-        "ur5_forward_dynamics_python_call_ns": per_call(
-            python_loop(forward_dynamics_into, t, q, dq, tau, out, work), n=calls // 10),
-        "ur5_pinocchio_rnea_python_call_ns": per_call(
-            python_loop(pin.rnea, model, data, qp, dq, ddq), n=calls // 10),
-        "ur5_pinocchio_aba_python_call_ns": per_call(
-            python_loop(pin.aba, model, data, qp, dq, tau), n=calls // 10),
+    cases = {  # key: (function of n calls, n); interleaved, so that all see the same load
+        "ur5_model_call_ns": (lambda n: rnea_calls(t, q, dq, ddq, tau, work, n), calls),
+        "ur5_forward_dynamics_call_ns": (lambda n: fd_calls(t, q, dq, tau, out, work, n),
+                                         calls),
+        "ur5_model_python_call_ns": (python_loop(rnea_into, t, q, dq, ddq, tau, work),
+                                     calls // 10),
+        "ur5_forward_dynamics_python_call_ns": (
+            python_loop(forward_dynamics_into, t, q, dq, tau, out, work), calls // 10),
+        "ur5_pinocchio_rnea_python_call_ns": (python_loop(pin.rnea, model, data, qp, dq, ddq),
+                                              calls // 10),
+        "ur5_pinocchio_aba_python_call_ns": (python_loop(pin.aba, model, data, qp, dq, tau),
+                                             calls // 10),
     }
-    return res
+    times: dict[str, list[float]] = {k: [] for k in cases}
+    for _ in range(repeats):
+        for key, (fn, n) in cases.items():
+            t0 = time.perf_counter_ns()
+            fn(n)
+            times[key].append((time.perf_counter_ns() - t0) / n)
+    return {k: float(np.median(v)) for k, v in times.items()}
 
 
 def bench_pil_keys(cycles: int) -> dict:
