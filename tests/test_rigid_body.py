@@ -239,7 +239,7 @@ def test_xarm7_damping_needs_more_than_4_rk4_substeps(xarm7):
     assert 3.6 < stiff.h_rate_at(4) < 3.8
     assert not stiff.stable_at(4)
     assert stiff.n_sub == rk4_substeps_for_rate(stiff.rate, 1e-3) == 7
-    assert stiff.h_rate <= 0.8 * RK4_REAL_AXIS_BOUND < stiff.h_rate_at(6) * 1.0 + 1.0
+    assert stiff.h_rate <= 0.8 * RK4_REAL_AXIS_BOUND < stiff.h_rate_at(6)  # the fewest
     assert "7 RK4 sub-steps" in stiff.summary()
 
 
