@@ -294,7 +294,7 @@ class PythonReference(Reference):
         self.vectorized = bool(vectorized)
         self.duration = number(f"{field}.duration", duration, gt=0.0, finite=False, unit="s")
         self._field = field
-        first = self._call(0.0, None)
+        first = self._call(np.zeros(1) if self.vectorized else 0.0, None)
         n = first[0].shape[-1]
         self.n_joints = n if n_joints is None else integer(f"{field}.n_joints", n_joints, ge=1)
         if n != self.n_joints:
