@@ -18,7 +18,12 @@
 * processor in the loop (``pil_*``, benchmarks/bench_pil.py): lockstep cycles per second and
   round-trip times (median, p99) of the C controller on QEMU mps2-an500 over its UART, in
   lockstep and in real time (van der Pol), and lockstep for the 2-joint arm (the n-joint
-  target); skipped with a note when arm-none-eabi-gcc or qemu-system-arm is missing.
+  target); skipped with a note when arm-none-eabi-gcc or qemu-system-arm is missing;
+* trajectories (``reference_eval_*``): ns per ``rfpt.trajectories.reference_at`` call inside a
+  compiled loop stepping through a 6-joint ruckig waypoint trajectory at 1 ms
+  (``reference_eval_ns``), beside the same loop on the one-axis sine through today's
+  ``nominal``, through ``reference_at`` and through the scalar path ``reference_scalar``, and
+  the 6-joint cosine (interleaved, best of each).
 
 ``--only NAME ...`` runs only the named parts (``single`` is the single-run figure the others
 are compared with), e.g. ``--only pil``.
@@ -392,6 +397,73 @@ def bench_robots(repeats: int) -> dict:
     return out
 
 
+def bench_trajectories(repeats: int) -> dict:
+    """The trajectory evaluator in a compiled loop (module docstring): 6-joint ruckig
+    waypoints (8 seeded waypoints, UR5-like limits), the SISO sine by today's ``nominal`` and
+    by ``reference_at``, the 6-joint cosine; each loop over the same 1 ms instants."""
+    from numba import njit
+
+    from rfpt.sim import nominal
+    from rfpt.trajectories import Cosine, Sine, Waypoints, reference_at, reference_scalar
+
+    rng = np.random.default_rng(0)
+    points = np.vstack([np.zeros(6), rng.uniform(-1.5, 1.5, (7, 6))])
+    ruck = Waypoints(points, [3.15, 3.15, 3.15, 3.2, 3.2, 3.2], [8.0, 8.0, 8.0, 12.0, 12.0, 12.0],
+                     [80.0, 80.0, 80.0, 120.0, 120.0, 120.0], mode="pass")
+    t = np.arange(int(ruck.duration / 1e-3)) * 1e-3
+
+    @njit(cache=False, error_model="numpy")
+    def loop(p, t, n):
+        q, dq, ddq = np.empty(n), np.empty(n), np.empty(n)
+        acc = 0.0
+        for i in range(t.size):
+            reference_at(p, t[i], q, dq, ddq)
+            acc += q[0] + dq[n - 1] + ddq[0]
+        return acc
+
+    @njit(cache=False, error_model="numpy")
+    def loop_nominal(p, t):
+        acc = 0.0
+        for i in range(t.size):
+            q, dq, ddq = nominal(p, t[i])
+            acc += q + dq + ddq
+        return acc
+
+    @njit(cache=False, error_model="numpy")
+    def loop_scalar(p, t):
+        acc = 0.0
+        for i in range(t.size):
+            q, dq, ddq = reference_scalar(p, t[i])
+            acc += q + dq + ddq
+        return acc
+
+    from rfpt import Trajectory
+
+    packs = {"ruckig": ruck.pack(), "sine": Sine().pack(), "nominal": Trajectory().pack(),
+             "cosine": Cosine([0.5, 0.3, 0.4, 0.5, 0.5, 0.8], 0.5).pack()}
+    cases = {"reference_eval_ns": lambda: loop(packs["ruckig"], t, 6),
+             "reference_eval_sine_ns": lambda: loop(packs["sine"], t, 1),
+             "reference_eval_scalar_sine_ns": lambda: loop_scalar(packs["sine"], t),
+             "reference_eval_nominal_ns": lambda: loop_nominal(packs["nominal"], t),
+             "reference_eval_cosine6_ns": lambda: loop(packs["cosine"], t, 6)}
+    best = dict.fromkeys(cases, np.inf)
+    for f in cases.values():
+        f()  # compile
+    for _ in range(repeats):
+        for key, f in cases.items():
+            t0 = time.perf_counter()
+            f()
+            best[key] = min(best[key], (time.perf_counter() - t0) / t.size * 1e9)
+    return best | {"reference_eval_intervals": int(ruck.breakpoints.size - 1),
+                   "reference_eval_steps": int(t.size),
+                   "reference_eval_vs_nominal_ratio": best["reference_eval_ns"]
+                   / best["reference_eval_nominal_ns"],
+                   "reference_eval_sine_vs_nominal_ratio": best["reference_eval_sine_ns"]
+                   / best["reference_eval_nominal_ns"],
+                   "reference_eval_scalar_sine_vs_nominal_ratio":
+                   best["reference_eval_scalar_sine_ns"] / best["reference_eval_nominal_ns"]}
+
+
 def bench_pil_keys(cycles: int) -> dict:
     """The ``pil_*`` keys of benchmarks/bench_pil.py (QEMU): lockstep cycles per second and
     round-trip times, lockstep and real time."""
@@ -423,7 +495,7 @@ def main() -> int:
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
     parts = ["single", "python", "c", "batch", "cold", "memory", "api", "app", "robots", "user",
-             "model", "pil"]
+             "model", "pil", "trajectories"]
     ap.add_argument("--skip", nargs="*", default=[], choices=parts[1:])
     ap.add_argument("--only", nargs="*", default=None, choices=parts,
                     help="run only these parts (e.g. --only pil)")
@@ -484,6 +556,15 @@ def main() -> int:
               f"{res['arm6_mujoco_pinocchio_us_per_step']:.1f} us/step (RK4 x 4: "
               f"{res['arm2_mujoco_pinocchio_rk4x4_us_per_step']:.1f}, "
               f"{res['arm6_mujoco_pinocchio_rk4x4_us_per_step']:.1f})", flush=True)
+    if "trajectories" not in args.skip:
+        res.update(bench_trajectories(3 if args.quick else 15))
+        print(f"trajectories: 6-joint ruckig {res['reference_eval_ns']:.1f} ns/eval "
+              f"({res['reference_eval_intervals']} pieces; "
+              f"{res['reference_eval_vs_nominal_ratio']:.2f}x today's one-axis nominal "
+              f"{res['reference_eval_nominal_ns']:.1f} ns), sine "
+              f"{res['reference_eval_sine_ns']:.1f} ns (scalar path "
+              f"{res['reference_eval_scalar_sine_ns']:.1f} ns), 6-joint cosine "
+              f"{res['reference_eval_cosine6_ns']:.1f} ns", flush=True)
     if "batch" not in args.skip:
         res.update(bench_batch(100 if args.quick else 1000))
         s1, s2 = res["batch_steps_per_second_1_thread"], res["batch_steps_per_second_2_threads"]

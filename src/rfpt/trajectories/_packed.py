@@ -72,7 +72,7 @@ def pack_python(n_joints: int) -> np.ndarray:
     return np.array([KIND_PYTHON, n_joints], dtype=float)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _sine_joint(p: np.ndarray, o: int, t: float, smooth: bool) -> tuple[float, float, float]:
     # the expressions and their order are those of rfpt.sim's nominal(): bit-identical values
     a = p[o + S_AMPLITUDE]
@@ -93,7 +93,7 @@ def _sine_joint(p: np.ndarray, o: int, t: float, smooth: bool) -> tuple[float, f
     return p[o + S_OFFSET] + a * sn, a * w * cs, -a * w * w * sn
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _cosine_joint(p: np.ndarray, o: int, t: float) -> tuple[float, float, float]:
     # the expressions of rfpt.robots' CosineTrajectory.sample, in its order
     a = p[o + C_AMPLITUDE]
@@ -103,7 +103,7 @@ def _cosine_joint(p: np.ndarray, o: int, t: float) -> tuple[float, float, float]
         a * w * w * math.cos(wt)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _ppoly_locate(p: np.ndarray, t: float) -> tuple[int, float, bool]:
     """``(interval, t - x[interval], held)``: binary search; before the first breakpoint the
     start, from the last one on the end, both held at rest (NaN ``t``: NaN offset)."""
@@ -124,7 +124,7 @@ def _ppoly_locate(p: np.ndarray, t: float) -> tuple[int, float, bool]:
     return lo, t - p[x0 + lo], False
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _ppoly_joint(p: np.ndarray, base: int, k: int, h: float) -> tuple[float, float, float]:
     """Value, first and second derivative at offset ``h`` of the polynomial whose ``k``
     coefficients (highest power first) start at ``p[base]``: Horner's scheme for all three."""
@@ -138,7 +138,15 @@ def _ppoly_joint(p: np.ndarray, base: int, k: int, h: float) -> tuple[float, flo
     return v, d1, 2.0 * d2
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
+def _not_compiled(p: np.ndarray) -> tuple[float, float, float]:
+    # NaN from a loaded value: a loop storing the NaN constant made every other kind of
+    # reference_at 60 % slower (measured; LLVM rewrites such loops)
+    nan = p[H_KIND] * np.nan
+    return nan, nan, nan
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def reference_at(traj_p: np.ndarray, t: float, q: np.ndarray, dq: np.ndarray,
                  ddq: np.ndarray) -> None:
     """The reference of a packed trajectory at time ``t`` [s] for every joint: positions into
@@ -146,7 +154,14 @@ def reference_at(traj_p: np.ndarray, t: float, q: np.ndarray, dq: np.ndarray,
     long).  A Python-callable trajectory (kind ``python``) writes NaN: the loop calls it."""
     kind = int(traj_p[H_KIND])
     n = int(traj_p[H_N_JOINTS])
-    if kind == KIND_PPOLY:
+    if kind == KIND_SINE or kind == KIND_SMOOTH_SINE:
+        smooth = kind == KIND_SMOOTH_SINE
+        for j in range(n):
+            qj, dqj, ddqj = _sine_joint(traj_p, _JOINTS + j * _SINE_SIZE, t, smooth)
+            q[j] = qj
+            dq[j] = dqj
+            ddq[j] = ddqj
+    elif kind == KIND_PPOLY:
         k = int(traj_p[P_ORDER])
         i, h, held = _ppoly_locate(traj_p, t)
         row = P_BREAKPOINTS + int(traj_p[P_N_INTERVALS]) + 1 + i * n * k
@@ -155,25 +170,27 @@ def reference_at(traj_p: np.ndarray, t: float, q: np.ndarray, dq: np.ndarray,
             q[j] = qj
             dq[j] = 0.0 if held else dqj
             ddq[j] = 0.0 if held else ddqj
-    elif kind == KIND_SINE or kind == KIND_SMOOTH_SINE:
-        for j in range(n):
-            q[j], dq[j], ddq[j] = _sine_joint(traj_p, _JOINTS + j * _SINE_SIZE, t,
-                                              kind == KIND_SMOOTH_SINE)
     elif kind == KIND_COSINE:
         for j in range(n):
-            q[j], dq[j], ddq[j] = _cosine_joint(traj_p, _JOINTS + j * _COSINE_SIZE, t)
-    else:
+            qj, dqj, ddqj = _cosine_joint(traj_p, _JOINTS + j * _COSINE_SIZE, t)
+            q[j] = qj
+            dq[j] = dqj
+            ddq[j] = ddqj
+    else:  # python: the loop calls the function; NaN marks an evaluation it should not make
         for j in range(n):
-            q[j] = np.nan
-            dq[j] = np.nan
-            ddq[j] = np.nan
+            qj, dqj, ddqj = _not_compiled(traj_p)
+            q[j] = qj
+            dq[j] = dqj
+            ddq[j] = ddqj
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def reference_scalar(traj_p: np.ndarray, t: float) -> tuple[float, float, float]:
     """``(q, dq, ddq)`` of the first joint at time ``t`` [s]: the one-axis fast path (for
     ``sine`` / ``smooth_sine`` the values of ``rfpt.Trajectory`` bit for bit)."""
     kind = int(traj_p[H_KIND])
+    if kind == KIND_SINE or kind == KIND_SMOOTH_SINE:
+        return _sine_joint(traj_p, _JOINTS, t, kind == KIND_SMOOTH_SINE)
     if kind == KIND_PPOLY:
         n = int(traj_p[H_N_JOINTS])
         k = int(traj_p[P_ORDER])
@@ -183,11 +200,9 @@ def reference_scalar(traj_p: np.ndarray, t: float) -> tuple[float, float, float]
         if held:
             return qj, 0.0, 0.0
         return qj, dqj, ddqj
-    if kind == KIND_SINE or kind == KIND_SMOOTH_SINE:
-        return _sine_joint(traj_p, _JOINTS, t, kind == KIND_SMOOTH_SINE)
     if kind == KIND_COSINE:
         return _cosine_joint(traj_p, _JOINTS, t)
-    return np.nan, np.nan, np.nan
+    return _not_compiled(traj_p)
 
 
 @njit(cache=True, error_model="numpy")
