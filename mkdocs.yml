@@ -74,6 +74,7 @@ nav:
       - Processor/hardware in the loop: pil.md
       - Serial protocol: protocol.md
       - Robots: robots.md
+      - Trajectories: trajectories.md
       - Tuning (rfpt tune): tuning.md
       - Tuning page (rfpt app): app.md
       - Benchmarks: benchmarks.md
@@ -94,5 +95,6 @@ nav:
       - rfpt.app: api/app.md
       - rfpt.tune: api/tune.md
       - rfpt.robots: api/robots.md
+      - rfpt.trajectories: api/trajectories.md
       - rfpt.pil: api/pil.md
       - rfpt.calibrate: api/calibrate.md

@@ -25,7 +25,7 @@ from rfpt.trajectories import (
     reference_at,
     reference_scalar,
 )
-from rfpt.trajectories._packed import HEADER, PPOLY, SINE
+from rfpt.trajectories._packed import COSINE, HEADER, KIND_CODES, PPOLY, SINE
 
 ROOT = Path(__file__).resolve().parents[1]
 ARM6 = ROOT / "src" / "rfpt" / "robots" / "assets" / "arm6.urdf"
@@ -50,6 +50,19 @@ def test_the_package_imports_nothing_above_it():
             if isinstance(node, ast.Import):
                 assert not any(a.name.split(".")[:2] in (["rfpt", b] for b in banned)
                                for a in node.names), f.name
+
+
+def test_the_documented_packed_layout_is_the_declared_one():
+    doc = (ROOT / "docs" / "trajectories.md").read_text()
+    assert HEADER.fields == ["kind", "n_joints"] and PPOLY.start == HEADER.end == 2
+    codes = ", ".join(f"{c} `{k}`" for k, c in KIND_CODES.items())
+    row = codes.replace("`ppoly`", "`ppoly` (`waypoints`, `path`, `spline`, `samples`)")
+    assert f"| 0 | `kind` | {row} |" in doc
+    assert f"`sine`, `smooth_sine`: {HEADER.end} + {SINE.size} j" in doc
+    assert ", ".join(f"`{f}`" for f in SINE.fields) in doc
+    assert f"`cosine`: {HEADER.end} + {COSINE.size} j" in doc
+    assert f"`ppoly`: {PPOLY.end} … {PPOLY.end} + m | breakpoints" in doc
+    assert f"`ppoly`: {PPOLY.end + 1} + m + (i n + j) k" in doc
 
 
 @pytest.mark.parametrize("kind", ["sine", "smooth_sine"])

@@ -131,10 +131,6 @@ class Reference:
 
         check_limits(self, lower, upper, velocity, **options)
 
-    def __repr__(self) -> str:
-        return f"<{type(self).__name__} {self.kind!r}: {self.n_joints} joint(s), " \
-               f"duration {self.duration:g} s>"
-
 
 class Sine(Reference):
     """``q = offset + A sin(omega t + phase)`` per joint; with ``smooth=True`` (kind
