@@ -35,6 +35,10 @@ def files(tmp_path_factory):
     np.savetxt(d / "one.csv", t[:, None], delimiter=",", header="t", comments="")
     np.savetxt(d / "noheader.csv", np.c_[t, t], delimiter=",")
     np.savez(d / "ok.npz", t=t, q=np.sin(t))
+    back = t.copy()
+    back[6] = back[5]
+    np.savetxt(d / "back.csv", np.c_[back, t], delimiter=",", header="t,q", comments="")
+    np.savez(d / "nan.npz", t=t, q=np.where(t > 0.5, np.nan, t))
     (d / "ref.py").write_text("import numpy as np\n\ndef ref(t):\n"
                               "    return np.array([t]), np.array([1.0]), np.array([0.0])\n")
     return d
@@ -138,6 +142,12 @@ BAD = [
      "trajectory.columns[0]: must be a column of ok.csv (t, q1, q2), got 'q3'"),
     ({"kind": "samples", "file": "ok.npz", "time_column": "time"},
      "trajectory.time_column: must be a column of ok.npz (q, t), got 'time'"),
+    ({"kind": "samples", "file": "back.csv"},
+     "trajectory.file: must be a file of finite, strictly increasing times (line 8: 0.05 after "
+     "0.05), got '{d}/back.csv'"),
+    ({"kind": "samples", "file": "nan.npz"},
+     "trajectory.file: must be a file of finite positions (row 51, position column 0: nan), "
+     "got '{d}/nan.npz'"),
     ({"kind": "samples", "file": "ok.csv", "lam": 1.0, "cutoff": 2.0},
      "trajectory.cutoff: must be left out when lam is given (one smoothing rule), got 2.0"),
     ({"kind": "samples", "file": "ok.txt"},

@@ -132,7 +132,8 @@ class Samples(PiecewisePolynomial):
     Attributes
     ----------
     lam : ndarray (n_joints,)
-        The smoothing parameter used per joint.
+        The smoothing parameter given or set from ``cutoff`` (NaN where cross-validation
+        chose it: scipy does not report it).
     """
 
     kind = "samples"
@@ -193,8 +194,23 @@ def read_samples(file: str | Path, *, time_column: str | None = None, columns: A
         string(f"{field}.time_column", time_column, nonempty=True)
     names = _names(f"{field}.columns", columns)
     if path.suffix.lower() == ".npz":
-        return _read_npz(path, time_column or "t", names or ["q"], field)
-    return _read_csv(path, time_column, names, field)
+        t, q = _read_npz(path, time_column or "t", names or ["q"], field)
+        row, first = "row", 0
+    else:
+        t, q = _read_csv(path, time_column, names, field)
+        row, first = "line", 2
+    bad = np.flatnonzero(~np.isfinite(t[1:]) | ~(np.diff(t) > 0.0)) + 1
+    if not np.isfinite(t[0]) or bad.size:
+        i = 0 if not np.isfinite(t[0]) else int(bad[0])
+        raise ConfigError(f"{field}.file", "a file of finite, strictly increasing times "
+                          f"({row} {i + first}: {float(t[i])!r}"
+                          + (f" after {float(t[i - 1])!r})" if i else ")"),
+                          str(path))
+    if not np.all(np.isfinite(q)):
+        i, j = (int(v[0]) for v in np.nonzero(~np.isfinite(q)))
+        raise ConfigError(f"{field}.file", f"a file of finite positions ({row} {i + first}, "
+                          f"position column {j}: {float(q[i, j])!r})", str(path))
+    return t, q
 
 
 def _read_npz(path: Path, time_name: str, names: list[str],

@@ -47,16 +47,16 @@ def _polymul_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return out
 
 
-def compose_const_accel(path_spline: Any, ss: np.ndarray,
-                        sd: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def compose_const_accel(path_spline: Any, ss: np.ndarray, sd: np.ndarray,
+                        field: str = "trajectory") -> tuple[np.ndarray, np.ndarray]:
     """``(breakpoints, coefficients (7, m, n))`` of ``q(s(t))`` for grid ``ss``, path
     velocities ``sd`` and the path's scipy ``CubicSpline`` (module docstring)."""
     ds = np.diff(ss)
     vsum = sd[:-1] + sd[1:]
     if np.any(vsum <= 0.0):
         i = int(np.argmax(vsum <= 0.0))
-        raise ConfigError("path", "a path toppra can traverse (it stops between grid points "
-                          f"{i} and {i + 1})", float(ss[i]))
+        raise ConfigError(f"{field}.waypoints", "a path toppra can traverse (it stops between "
+                          f"grid points {i} and {i + 1}, s = {ss[i]:.6g})", "the path")
     t = np.concatenate([[0.0], np.cumsum(2.0 * ds / vsum)])
     u = 0.5 * (sd[1:] ** 2 - sd[:-1] ** 2) / ds
     knots = path_spline.x
@@ -144,7 +144,7 @@ class JointPath(PiecewisePolynomial):
         for _ in range(MAX_TIGHTENING + 1):
             sd = self._solve(toppra, path, grid, {k: v * scale[k] for k, v in limits.items()},
                              field)
-            x, c = compose_const_accel(path.cspl, grid, sd)
+            x, c = compose_const_accel(path.cspl, grid, sd, field)
             ratios = self._ratios(x, c, limits)
             if all(r <= 1.0 for r in ratios.values()):
                 break
