@@ -329,3 +329,15 @@ def test_a_python_callable_is_sampled_in_python_and_not_compiled():
     out = np.empty((3, 2))
     reference_at(traj.pack(), 0.5, out[0], out[1], out[2])
     assert np.isnan(out).all()
+
+
+def test_torque_limits_the_robot_cannot_hold_are_one_line(arm6):
+    pytest.importorskip("toppra")
+    from rfpt._validate import ConfigError
+
+    with pytest.raises(ConfigError, match=r"^trajectory\.max_torque must be limits under which "
+                                          r"toppra can traverse the path from rest to rest "
+                                          r"\(Error: Instance is not controllable\), got "
+                                          r"\[20\.0, 13\.0, 6\.0, 5\.0, 5\.0, 2\.0\]$"):
+        JointPath(POINTS6, 1.5, 3.0, max_torque=[20.0, 13.0, 6.0, 5.0, 5.0, 2.0],
+                  inverse_dynamics=arm6)  # gravity alone needs 15.9 / 6.3 N m on joints 1 / 2
