@@ -92,15 +92,20 @@ def test_n_joint_sine_is_the_one_joint_sine_per_joint():
 
 
 def test_cosine_is_bit_identical_to_the_robot_cosine():
+    """Bit for bit where numpy's vectorized sin/cos are the C library's (CPUs without AVX-512;
+    with it numpy has its own SIMD sin/cos, which may differ in the last bit)."""
     from rfpt.robots import CosineTrajectory
 
     t = np.arange(20000) * 1e-3
     for args in (((0.3, 0.5, -0.2), 0.7, (0.1, 0.0, 0.2)), ((math.radians(30.0),
                                                             math.radians(45.0)), 1.0, None)):
+        wt = 2.0 * math.pi * args[1] * t
+        libm = np.array_equal(np.cos(wt), [math.cos(x) for x in wt]) and np.array_equal(
+            np.sin(wt), [math.sin(x) for x in wt])
         old = CosineTrajectory(*args).sample(t)
         new = Cosine(list(args[0]), args[1], None if args[2] is None else list(args[2]))
         for a, b in zip(old, new.sample(t), strict=True):
-            assert np.array_equal(a, b)
+            assert np.array_equal(a, b) if libm else np.allclose(a, b, rtol=1e-15, atol=1e-15)
 
 
 @pytest.fixture(scope="module")
