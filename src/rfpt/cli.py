@@ -22,13 +22,16 @@ def _registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
     from .experiments import _cli as experiments_cli
     from .export import _cli as export_cli
     from .faults import _cli as faults_cli
+    from .identify import _cli as identify_cli
+    from .logs import _cli as logs_cli
     from .pil import _cli as pil_cli
     from .sweep import _cli as sweep_cli
     from .tune import _cli as tune_cli
 
     return [experiments_cli.register, analysis_cli.register, sweep_cli.register,
             export_cli.register, compare_cli.register, faults_cli.register, tune_cli.register,
-            app_cli.register, pil_cli.register, calibrate_cli.register]
+            app_cli.register, pil_cli.register, calibrate_cli.register, logs_cli.register,
+            identify_cli.register]
 
 
 def build_parser() -> argparse.ArgumentParser:

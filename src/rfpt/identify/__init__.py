@@ -1,0 +1,1 @@
+"""Identification from a log: one-axis models and robots (docs/logs.md)."""
