@@ -95,12 +95,12 @@ def fit_timing(t: np.ndarray, dt: float | None = None) -> TimingFit:
         med = float(np.median(d))
         dt = float(np.median(d[d < 1.5 * med]))
     dt = number("dt", dt, gt=0.0)
-    k = np.rint((t - t[0]) / dt)
-    # least squares t = t0 + k dt
+    # each spacing is a whole number of ticks plus jitter well below dt / 2: count them one
+    # spacing at a time (no drift of a global rounding), then t = t0 + k dt by least squares
+    steps = np.maximum(np.rint(d / dt), 1.0)
+    k = np.concatenate([[0.0], np.cumsum(steps)])
     a = np.column_stack([np.ones_like(k), k])
     (t0, dt_fit), *_ = np.linalg.lstsq(a, t, rcond=None)
-    k = np.rint((t - t0) / dt_fit)
-    steps = np.diff(k)
     missed = int(np.sum(np.maximum(steps - 1, 0)))
     ticks = int(k[-1] - k[0]) + 1
     consecutive = steps == 1
