@@ -98,9 +98,9 @@ def _fit_at(y_all: np.ndarray, f: Filtered, kind: str, delay: float,
     return fit, fit.residual_rms
 
 
-def best_delay(cost, dt: float) -> float:
+def best_delay(cost, dt: float, periods: float = MAX_DELAY_PERIODS) -> float:
     """The shift [s] minimizing ``cost(shift)`` on the grid of the module docstring."""
-    shifts = np.arange(0.0, MAX_DELAY_PERIODS + 1e-9, DELAY_STEP) * dt
+    shifts = np.arange(0.0, periods + 1e-9, DELAY_STEP) * dt
     costs = np.array([cost(s) for s in shifts])
     i = int(np.argmin(costs))
     if 0 < i < len(shifts) - 1:

@@ -53,7 +53,7 @@ def unidentifiable(y_mat: np.ndarray, names: list[str] | tuple[str, ...]) -> lis
     if zero:
         return zero
     z = y_mat / norms
-    _, s, vt = np.linalg.svd(z, full_matrices=False)
+    _, s, vt = np.linalg.svd(np.linalg.qr(z, mode="r"), full_matrices=False)
     weak = np.flatnonzero(s < RANK_TOLERANCE * s[0])
     out: list[str] = []
     for i in weak:
@@ -77,7 +77,8 @@ def check_identifiable(y_mat: np.ndarray, names: list[str] | tuple[str, ...],
 def condition_number(y_mat: np.ndarray) -> float:
     """Of the column-normalized regressor."""
     norms = np.linalg.norm(y_mat, axis=0)
-    s = np.linalg.svd(y_mat / np.where(norms > 0, norms, 1.0), compute_uv=False)
+    r = np.linalg.qr(y_mat / np.where(norms > 0, norms, 1.0), mode="r")
+    s = np.linalg.svd(r, compute_uv=False)
     return float(s[0] / s[-1]) if s[-1] > 0 else float("inf")
 
 
@@ -85,11 +86,13 @@ def linear_fit(y_mat: np.ndarray, y: np.ndarray, names: list[str] | tuple[str, .
                what: str = "the model's") -> LinearFit:
     """The least-squares fit of the module docstring (identifiability checked first)."""
     check_identifiable(y_mat, names, what)
-    theta, *_ = np.linalg.lstsq(y_mat, y, rcond=None)
+    q, rr = np.linalg.qr(y_mat)
+    theta = np.linalg.solve(rr, q.T @ y)
     r = y - y_mat @ theta
     m, p = y_mat.shape
     s2 = float(r @ r) / max(m - p, 1)
-    cov = s2 * np.linalg.inv(y_mat.T @ y_mat)
+    rinv = np.linalg.inv(rr)
+    cov = s2 * (rinv @ rinv.T)
     return LinearFit(tuple(names), theta, np.sqrt(np.maximum(np.diag(cov), 0.0)),
                      condition_number(y_mat), float(np.sqrt(np.mean(r * r))), m)
 

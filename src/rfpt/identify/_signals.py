@@ -119,7 +119,10 @@ class Filtered:
 
     def command(self, delay: float = 0.0) -> np.ndarray:
         """The command through both filters, ``delay`` [s] earlier, at the kept rows."""
-        uf = lowpass(self.u, self.fs, self.cutoff)
+        uf = self.__dict__.get("_uf")
+        if uf is None:
+            uf = lowpass(self.u, self.fs, self.cutoff)
+            object.__setattr__(self, "_uf", uf)
         if delay == 0.0:
             return uf[self.keep]
         tk = self.t - delay
