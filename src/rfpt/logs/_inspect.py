@@ -40,7 +40,7 @@ def render_inspection(log: Log, rows: list[dict[str, Any]]) -> str:
     for r in rows:
         title = r["topic"] or "(table)"
         kind = f" [{r['type']}]" if r["type"] else ""
-        lines.append(f"{title}{kind}: {r['messages']} messages, {r['rate_hz']:.6g} Hz, "
+        lines.append(f"{title}{kind}: {r['messages']} messages, {r['rate_hz']:.5g} Hz, "
                      f"{r['start']:.6f} .. {r['end']:.6f} s ({r['span']:.6g} s, stamps: "
                      f"{r['stamps']}), {r['gaps']} gap(s) > 1.5 x median spacing "
                      f"(longest {r['max_gap']:.3g} s), {r['non_monotonic']} non-increasing")

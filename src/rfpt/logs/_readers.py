@@ -22,7 +22,7 @@ columns (``JointState.name`` labels ``position``, ``velocity``, ``effort``).  Th
 a message (when the recorder received it) is the topic's ``t``.  Tables (CSV, Parquet, NPZ) are
 one topic named ``""``; columns ``x[0]``, ``x[1]``, ... are one field ``x`` of shape ``(N, k)``;
 ``t`` is the row number (name the stamp column in the mapping).  CSV numbers are parsed to the
-nearest double (``float_precision = "round_trip"``), so a log written with Python's ``repr``
+nearest double (pandas 3's default, ``float_precision = "round_trip"`` before), so a log written with Python's ``repr``
 digits reads back bit for bit.
 """
 
@@ -311,6 +311,9 @@ def _frame(df: Any) -> dict[str, Topic]:
 def _read_csv(path: Path) -> dict[str, Topic]:
     import pandas as pd
 
+    major = int(pd.__version__.split(".")[0])
+    if major >= 3:  # pandas 3 parses to the nearest double by default (and deprecates the knob)
+        return _frame(pd.read_csv(path))
     return _frame(pd.read_csv(path, float_precision="round_trip"))
 
 

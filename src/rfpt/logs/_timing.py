@@ -3,7 +3,8 @@
 With ``dt`` the nominal period (given, or the median spacing of the stamps), each stamp gets
 its tick ``k_i = round((t_i - t_0) / dt)``; a step of ``k`` by more than one is a missed cycle
 (``miss_probability`` = missed ticks / ticks).  The period and the phase are refined by least
-squares ``t_i = t_0 + k_i dt + eps_i``.  Which jitter model: the timer model
+squares ``t_i = t_0 + k_i dt + eps_i`` (timer model) or the period is the mean spacing of
+consecutive ticks (free running).  Which jitter model: the timer model
 (``t_k = k dt + eps_k``) makes consecutive spacings ``dt + eps_k - eps_{k-1}`` anti-correlated
 (lag-1 correlation -1/2), the free-running model (``t_k - t_{k-1} = dt + eps_k``) leaves them
 uncorrelated; the fit takes "timer" when the lag-1 correlation of the spacings is below -1/4.
@@ -109,6 +110,9 @@ def fit_timing(t: np.ndarray, dt: float | None = None) -> TimingFit:
     if dev.size > 3 and np.std(dev) > 0:
         rho = float(np.corrcoef(dev[:-1], dev[1:])[0, 1])
     timer = not (rho >= TIMER_CORRELATION)
+    if not timer:  # free running: the periods themselves (a random walk biases the slope)
+        dt_fit = float(np.mean(d[consecutive]))
+        dev = d[consecutive] - dt_fit
     eps = (t - t0 - k * dt_fit) if timer else dev
     sigma = float(np.std(eps))
     kurt = _kurtosis(eps)
