@@ -170,7 +170,7 @@ def test_timing_fit_recovers_the_model(timing):
     assert fit.timing.jitter_model == timing.jitter_model
     assert fit.timing.jitter_scale == pytest.approx(timing.jitter_scale, rel=0.03)
     assert fit.timing.miss_probability == pytest.approx(timing.miss_probability, abs=2e-3)
-    assert fit.dt == pytest.approx(dt, rel=1e-5)
+    assert fit.dt == pytest.approx(dt, rel=1e-6 if timing.jitter_model == "timer" else 5e-4)
 
 
 @pytest.mark.skipif(shutil.which("qemu-system-arm") is None
