@@ -305,6 +305,10 @@ def physical_fit(reg: RobotRegressor, r_mat: np.ndarray, qty: np.ndarray,
     lo[ni:] = 0.0
     sol = least_squares(residual, x0, jac=jacobian, bounds=(lo, np.full(reg.p, np.inf)),
                         method="trf", max_nfev=PHYSICAL_ITERATIONS)
+    start = float(0.5 * np.sum(residual(x0) ** 2))
+    if not (np.isfinite(sol.cost) and sol.cost <= start):  # never worse than its start
+        return theta_of(x0), {"stage": "nearest consistent (the bounded fit did not improve "
+                              "it)", "cost": start, "nfev": int(sol.nfev), "status": -1}
     return theta_of(sol.x), {"stage": "bounded least squares", "cost": float(sol.cost),
                              "nfev": int(sol.nfev), "status": int(sol.status)}
 
