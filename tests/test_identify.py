@@ -42,12 +42,12 @@ def test_the_regressors_are_the_projects_equations():
                         zip(ddq, dq, q, strict=True)], rtol=1e-13)
     # the motor's PWM form is the H-bridge motor of rfpt.plants (L = 0)
     from rfpt.plants._motor import (
+        FIT0185,
         MP_BACK_EMF,
         MP_PWM_MAX,
         MP_RESISTANCE,
         MP_SUPPLY,
         MP_TORQUE_CONSTANT,
-        FIT0185,
         derive_motor_parameters,
         motor_rhs,
     )

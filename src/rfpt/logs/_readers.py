@@ -22,8 +22,8 @@ columns (``JointState.name`` labels ``position``, ``velocity``, ``effort``).  Th
 a message (when the recorder received it) is the topic's ``t``.  Tables (CSV, Parquet, NPZ) are
 one topic named ``""``; columns ``x[0]``, ``x[1]``, ... are one field ``x`` of shape ``(N, k)``;
 ``t`` is the row number (name the stamp column in the mapping).  CSV numbers are parsed to the
-nearest double (pandas 3's default, ``float_precision = "round_trip"`` before), so a log written with Python's ``repr``
-digits reads back bit for bit.
+nearest double (pandas 3's default, ``float_precision = "round_trip"`` before), so a log
+written with Python's ``repr`` digits reads back bit for bit.
 """
 
 from __future__ import annotations
