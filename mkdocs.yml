@@ -74,6 +74,7 @@ nav:
       - Processor/hardware in the loop: pil.md
       - Serial protocol: protocol.md
       - Robots: robots.md
+      - From a log to a tuned controller: logs.md
       - Tuning (rfpt tune): tuning.md
       - Tuning page (rfpt app): app.md
       - Benchmarks: benchmarks.md
@@ -96,3 +97,5 @@ nav:
       - rfpt.robots: api/robots.md
       - rfpt.pil: api/pil.md
       - rfpt.calibrate: api/calibrate.md
+      - rfpt.logs: api/logs.md
+      - rfpt.identify: api/identify.md

@@ -20,7 +20,8 @@ ROOT = Path(__file__).resolve().parents[1]
 API_PAGES = {"rfpt": "api/index.html"} | {
     f"rfpt.{m}": f"api/{m}/index.html"
     for m in ("blocks", "controllers", "plants", "sim", "experiments", "analysis", "sweep",
-              "compare", "faults", "export", "app", "tune", "robots", "pil", "calibrate")}
+              "compare", "faults", "export", "app", "tune", "robots", "pil", "calibrate", "logs",
+              "identify")}
 
 
 @pytest.fixture(scope="module")
