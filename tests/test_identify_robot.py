@@ -151,3 +151,23 @@ def test_rfpt_and_ctc_with_the_identified_model(ur5_logs, identified):
     print("steady-state max error [rad]:", err)
     assert err[("rfpt", "identified")] <= 0.5 * err[("rfpt", "perturbed")]
     assert err[("ctc", "identified")] <= err[("ctc", "perturbed")] / 3.0
+
+
+def test_excitation_trajectory_within_limits(tmp_path, capsys):
+    import pandas as pd
+
+    from rfpt.identify import RobotRegressor
+    from rfpt.robots import asset_path
+
+    urdf = str(asset_path("arm6.urdf"))
+    assert main(["identify", "--model", "robot", "--excitation", "--urdf", urdf, "--duration",
+                 "10", "--out", str(tmp_path / "exc")]) == 0
+    df = pd.read_csv(tmp_path / "exc" / "excitation.csv")
+    reg = RobotRegressor(urdf)
+    q = df[[f"q[{j}]" for j in range(reg.n)]].to_numpy()
+    dq = df[[f"dq[{j}]" for j in range(reg.n)]].to_numpy()
+    lo, hi = np.array(reg.model.lowerPositionLimit), np.array(reg.model.upperPositionLimit)
+    assert np.all(q >= lo) and np.all(q <= hi)
+    assert np.all(np.abs(dq) <= np.array(reg.model.velocityLimit) + 1e-9)
+    cond = json.loads((tmp_path / "exc" / "excitation.json").read_text())["condition_number"]
+    assert np.isfinite(cond) and "condition number" in capsys.readouterr().out
