@@ -120,6 +120,11 @@ def test_base_parameters_within_5_percent_where_excited(ur5_logs, identified):
         assert max(doc["holdout"]["nrmse"]) <= 0.05
         assert doc["noise"][0]["sigma"] == pytest.approx(SIGMA, rel=0.05)
         assert "excited" in (o / "report.md").read_text()
+    from rfpt.robots import load_robot_scenario
+
+    sc = load_robot_scenario(identified["mcap"][0] / "identified.toml")
+    sc.validate()  # the identified robot scenario builds (MuJoCo plant, Pinocchio model)
+    assert sc.build_plant().n_joints == 6
 
 
 def test_rfpt_and_ctc_with_the_identified_model(ur5_logs, identified):

@@ -236,6 +236,28 @@ def _nearest_consistent(pin: Any, pi: np.ndarray) -> np.ndarray:
     return pin.PseudoInertia.FromMatrix(m).toDynamicParameters()
 
 
+MIN_EXTENT = 1e-3
+"""Smallest extent [m] of a link's mass distribution (the square root of the smallest
+eigenvalue of its second moment about the centre of mass, per unit mass) in the identified
+model: a distribution flat to rounding error fails MuJoCo's inertia check (``A + B >= C``)."""
+
+
+def with_extent(pin: Any, pi: np.ndarray) -> np.ndarray:
+    """The dynamic parameters with the second moment about the centre of mass raised to at
+    least ``MIN_EXTENT`` (module docstring); unchanged when it already is."""
+    inertia = pin.Inertia.FromDynamicParameters(np.asarray(pi, dtype=float))
+    m = inertia.mass
+    ic = np.array(inertia.inertia)
+    sigma = 0.5 * np.trace(ic) * np.eye(3) - ic
+    w, v = np.linalg.eigh(0.5 * (sigma + sigma.T))
+    floor = m * MIN_EXTENT * MIN_EXTENT
+    if np.all(w >= floor):
+        return np.asarray(pi, dtype=float)
+    sigma = (v * np.maximum(w, floor)) @ v.T
+    ic = np.trace(sigma) * np.eye(3) - sigma
+    return pin.Inertia(m, np.array(inertia.lever), ic).toDynamicParameters()
+
+
 def _log_cholesky(pin: Any, pi: np.ndarray) -> np.ndarray:
     """Log-Cholesky parameters of the dynamic parameters ``pi`` (solved numerically: Pinocchio
     converts only the other way)."""
@@ -284,7 +306,8 @@ def physical_fit(reg: RobotRegressor, r_mat: np.ndarray, qty: np.ndarray,
     rhs = np.concatenate([qty, w * prior / scale])
     linear, *_ = np.linalg.lstsq(a, rhs, rcond=None)
     if physically_consistent(pin, linear, n):
-        return linear, {"stage": "linear (already consistent)", "nfev": 0, "status": 1}
+        return _extent_all(pin, linear, n), {"stage": "linear (already consistent)",
+                                             "nfev": 0, "status": 1}
     for j in range(n):
         x0[10 * j:10 * j + 10] = _log_cholesky(pin, _nearest_consistent(
             pin, linear[10 * j:10 * j + 10]))
@@ -307,10 +330,19 @@ def physical_fit(reg: RobotRegressor, r_mat: np.ndarray, qty: np.ndarray,
                         method="trf", max_nfev=PHYSICAL_ITERATIONS)
     start = float(0.5 * np.sum(residual(x0) ** 2))
     if not (np.isfinite(sol.cost) and sol.cost <= start):  # never worse than its start
-        return theta_of(x0), {"stage": "nearest consistent (the bounded fit did not improve "
-                              "it)", "cost": start, "nfev": int(sol.nfev), "status": -1}
-    return theta_of(sol.x), {"stage": "bounded least squares", "cost": float(sol.cost),
-                             "nfev": int(sol.nfev), "status": int(sol.status)}
+        return _extent_all(pin, theta_of(x0), n), {
+            "stage": "nearest consistent (the bounded fit did not improve it)", "cost": start,
+            "nfev": int(sol.nfev), "status": -1}
+    return _extent_all(pin, theta_of(sol.x), n), {
+        "stage": "bounded least squares", "cost": float(sol.cost), "nfev": int(sol.nfev),
+        "status": int(sol.status)}
+
+
+def _extent_all(pin: Any, theta: np.ndarray, n: int) -> np.ndarray:
+    out = theta.copy()
+    for j in range(n):
+        out[10 * j:10 * j + 10] = with_extent(pin, theta[10 * j:10 * j + 10])
+    return out
 
 
 @dataclass
