@@ -75,6 +75,7 @@ nav:
       - Serial protocol: protocol.md
       - Robots: robots.md
       - Trajectories: trajectories.md
+      - From a log to a tuned controller: logs.md
       - Tuning (rfpt tune): tuning.md
       - Tuning page (rfpt app): app.md
       - Benchmarks: benchmarks.md
@@ -98,3 +99,5 @@ nav:
       - rfpt.trajectories: api/trajectories.md
       - rfpt.pil: api/pil.md
       - rfpt.calibrate: api/calibrate.md
+      - rfpt.logs: api/logs.md
+      - rfpt.identify: api/identify.md

@@ -21,7 +21,7 @@ API_PAGES = {"rfpt": "api/index.html"} | {
     f"rfpt.{m}": f"api/{m}/index.html"
     for m in ("blocks", "controllers", "plants", "sim", "experiments", "analysis", "sweep",
               "compare", "faults", "export", "app", "tune", "robots", "pil", "calibrate",
-              "trajectories")}
+              "trajectories", "logs", "identify")}
 
 
 @pytest.fixture(scope="module")
