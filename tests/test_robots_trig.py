@@ -1,4 +1,4 @@
-"""The arm model's sin/cos (rfpt.plants._trig, firmware rfpt_mimo_sincos): accuracy against
+"""The arm model's sin/cos (rfpt._trig, firmware rfpt_mimo_sincos): accuracy against
 the C library and a 200-bit reference, and bit-equality of the numba and C transcriptions."""
 
 from __future__ import annotations
@@ -13,7 +13,7 @@ import pytest
 from numba import njit
 
 from rfpt.export._host import HOST_CFLAGS
-from rfpt.plants._trig import REDUCTION_LIMIT, sincos
+from rfpt._trig import REDUCTION_LIMIT, sincos
 
 FW = __import__("pathlib").Path(__file__).resolve().parents[1] / "firmware"
 

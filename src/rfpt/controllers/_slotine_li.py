@@ -23,7 +23,7 @@ from .._layout import Layout
 from .._validate import ConfigError, number
 from ..blocks import backward_velocity
 from ..plants._arm2 import Arm2Parameters, arm2_mass_matrix
-from ..plants._trig import sincos
+from .._trig import sincos
 from ._common import (
     D_DDQ_DES,
     D_DQ_RAW,

@@ -23,7 +23,7 @@ from numba import njit
 
 from .._layout import Layout
 from .._validate import number
-from ._trig import sincos
+from .._trig import sincos
 
 ARM2 = Layout(("a1", 1), ("a2", 1), ("a3", 1), ("a4", 1), ("fv", 1))
 """Parameter layout of the closed-form arm: lumped inertias [kg m^2], viscous friction."""
