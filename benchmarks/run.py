@@ -61,23 +61,34 @@ def _env(**extra: str) -> dict[str, str]:
     return env
 
 
-def _loop_args(duration: float | None = None):
+def _loop_args(duration: float | None = None, plant=None, controller=None):
+    """The arguments of one call of the one compiled loop on the benchmark scenario (optionally
+    with another plant or controller config): ``(scenario, n_steps, make)``, ``make()`` building
+    fresh arrays each time."""
     from rfpt.controllers import controller_kind
     from rfpt.experiments import load_scenario
-    from rfpt.sim import N_FAULT_FIELDS, N_LOG, N_METRICS, N_TIMING
+    from rfpt.plants._model import model_function
+    from rfpt.sim import N_FAULT_FIELDS, N_TIMING
+    from rfpt.sim._loop import n_log, n_metrics
+    from rfpt.sim._run import plant_arguments
 
     sc = load_scenario(SCENARIO)
     if duration is not None:
         sc = sc.with_overrides({"duration": duration})
-    kind, size = controller_kind(sc.controller)
+    plant = plant if plant is not None else sc.plant
+    ctrl = controller if controller is not None else sc.controller
+    kind, size = controller_kind(ctrl)
     n_steps = int(round(sc.duration / sc.controller.dt))
+    ref, advance, derivative = plant_arguments(plant.kind, plant.impl, plant.n_joints)
+    model_fn = model_function(getattr(ctrl, "model", None))
 
     def make():
-        return (sc.plant.kind, sc.plant.params, sc.plant.x0.copy(), kind, sc.controller.pack(),
-                np.zeros(size), sc.trajectory.pack(), sc.sensor.pack(), sc.actuator.pack(),
-                np.zeros(N_TIMING), float(sc.controller.dt), n_steps, sc.substeps, sc.seed,
-                np.zeros((0, N_FAULT_FIELDS)), 1.0e6, np.zeros((0, N_LOG)), 1,
-                np.zeros(N_METRICS))
+        return (plant.kind, plant.params, ref, plant.x0.copy(), plant.output_indices, kind,
+                ctrl.pack(), np.zeros(size), sc.trajectory.pack(), sc.sensor.pack(),
+                sc.actuator.pack(), np.zeros(N_TIMING), float(sc.controller.dt), n_steps,
+                sc.substeps, sc.seed, np.zeros((0, N_FAULT_FIELDS)), 1.0e6,
+                np.zeros((0, n_log(plant.n_joints))), 1, np.zeros(n_metrics(plant.n_joints)),
+                advance, derivative, model_fn)
     return sc, n_steps, make
 
 
@@ -87,30 +98,32 @@ def vdp_inverse(ddq, dq, q, p):
     return m * ddq + k * q - b1 * (a * a - q * q) * dq + b2 * dq
 
 
+def _interleaved(makers: dict, repeats: int, n_steps: int) -> tuple[dict, dict]:
+    """Best ns per step of each maker's run of the one loop, interleaved; final states."""
+    from rfpt.sim._kernel import closed_loop
+
+    finals, best = {}, dict.fromkeys(makers, np.inf)
+    for r in range(repeats + 1):  # the first round compiles / loads the cache
+        for key, make in makers.items():
+            a = make()
+            t0 = time.perf_counter()
+            closed_loop(*a)
+            if r:
+                best[key] = min(best[key], (time.perf_counter() - t0) / n_steps * 1e9)
+            finals[key] = a[3].copy()
+    return best, finals
+
+
 def bench_user_model(repeats: int) -> dict:
     """ns per control step of the van der Pol run with the built-in model and with the same
-    model as a user's compiled inverse (its specialized copy of the step and the loop),
-    interleaved, best of ``repeats``."""
+    model as a user's compiled inverse (the one loop, the model through its first-class
+    function argument), interleaved, best of ``repeats``."""
     import rfpt
-    from rfpt.sim import _kernel
-    from rfpt.sim._specialize import kernel_for
 
     sc, n_steps, make = _loop_args()
     model = rfpt.Model.from_function(vdp_inverse, params=sc.controller.model_params)
-    user_p = dataclasses.replace(sc.controller, model=model).pack()
-    loops = {"builtin": (_kernel.closed_loop, None),
-             "user": (kernel_for(sc.plant.kind, None, model.impl).closed_loop, user_p)}
-    finals, best = {}, dict.fromkeys(loops, np.inf)
-    for _ in range(repeats + 1):  # the first round compiles / loads the cache
-        for key, (loop, ctrl_p) in loops.items():
-            a = list(make())
-            if ctrl_p is not None:
-                a[4] = ctrl_p
-            t0 = time.perf_counter()
-            loop(*a)
-            best[key] = min(best[key], (time.perf_counter() - t0) / n_steps * 1e9) \
-                if key in finals else np.inf
-            finals[key] = a[2].copy()
+    _, _, make_user = _loop_args(controller=dataclasses.replace(sc.controller, model=model))
+    best, finals = _interleaved({"builtin": make, "user": make_user}, repeats, n_steps)
     return {"builtin_model_ns_per_step": best["builtin"],
             "user_model_ns_per_step": best["user"],
             "user_model_vs_builtin_ratio": best["user"] / best["builtin"],
@@ -129,9 +142,9 @@ def bench_single(repeats: int) -> dict:
         t0 = time.perf_counter()
         closed_loop(*a)
         best = min(best, (time.perf_counter() - t0) / n_steps * 1e9)
-    final = a[2]
+    final = a[3]
     return {"single_run_ns_per_step": best, "final_state": final.tolist(),
-            "metrics": a[-1].tolist(), "n_steps": n_steps}
+            "metrics": a[20].tolist(), "n_steps": n_steps}
 
 
 def vdp_in_place(t, x, u, p, dx):
@@ -149,11 +162,11 @@ def vdp_returning(t, x, u, p):
 
 def bench_user_plants(repeats: int, python_duration: float) -> dict:
     """ns per control step of the same van der Pol run: built-in plant, user rhs in place and
-    returning (each in its compiled copy of the loop), and the rhs called in Python; the
-    compiled ones interleaved in the same run, best of ``repeats``."""
+    returning (the one loop, the plant through its first-class function arguments), and the
+    rhs called in Python; the compiled ones interleaved in the same run, best of
+    ``repeats``."""
     import rfpt
-    from rfpt.sim import _kernel
-    from rfpt.sim._specialize import kernel_for, run_closed_loop
+    from rfpt.sim._kernel import closed_loop
 
     sc, n_steps, make = _loop_args()
     plants = {"builtin": sc.plant}
@@ -161,32 +174,14 @@ def bench_user_plants(repeats: int, python_duration: float) -> dict:
                          ("python", vdp_in_place, False)):
         plants[key] = rfpt.Plant.from_function(f, x0=sc.plant.x0, params=sc.plant.params,
                                                compiled=comp)
-    loops = {"builtin": _kernel.closed_loop}
-    for key in ("user", "user_returning"):
-        loops[key] = kernel_for(plants[key].kind, plants[key].impl).closed_loop
-    finals = {}
-    best = dict.fromkeys(loops, np.inf)
-    for key, loop in loops.items():  # compile / load the cache
-        a = list(make())
-        a[0] = plants[key].kind
-        loop(*a)
-        finals[key] = a[2].copy()
-    for _ in range(repeats):
-        for key, loop in loops.items():
-            a = list(make())
-            a[0] = plants[key].kind
-            t0 = time.perf_counter()
-            loop(*a)
-            best[key] = min(best[key], (time.perf_counter() - t0) / n_steps * 1e9)
-    # the Python plant: a shorter run through the object-mode hook
-    sc_py, n_py, make_py = _loop_args(python_duration)
-    a = list(make_py())
-    a[0] = plants["python"].kind
-    run_closed_loop(a[0], plants["python"].impl, *a[1:])  # compile / load
-    a = list(make_py())
-    a[0] = plants["python"].kind
+    makers = {k: _loop_args(plant=plants[k])[2] for k in ("builtin", "user", "user_returning")}
+    best, finals = _interleaved(makers, repeats, n_steps)
+    # the Python plant: a shorter run through the object-mode call
+    _, n_py, make_py = _loop_args(python_duration, plant=plants["python"])
+    closed_loop(*make_py())  # compile / load
+    a = make_py()
     t0 = time.perf_counter()
-    run_closed_loop(a[0], plants["python"].impl, *a[1:])
+    closed_loop(*a)
     py_ns = (time.perf_counter() - t0) / n_py * 1e9
     same = all(np.array_equal(finals[k], finals["builtin"]) for k in finals)
     return {"builtin_plant_ns_per_step": best["builtin"],
@@ -195,6 +190,24 @@ def bench_user_plants(repeats: int, python_duration: float) -> dict:
             "python_plant_ns_per_step": py_ns,
             "user_vs_builtin_ratio": best["user"] / best["builtin"],
             "user_plant_final_state_identical": same}
+
+
+def legacy_c_arguments(controller, trajectory) -> tuple[list[float], list[float]]:
+    """The controller and trajectory in the layouts the plain C baseline reads (the one-axis
+    parameter block up to ``adaptive``, 33 entries; the sine ``[kind, A, omega, phase,
+    offset, ramp]``), from the one controller's packed blocks."""
+    from rfpt.controllers import _rfpt_config as c
+
+    p = controller.pack()
+    j = c.P_JOINTS
+    ctrl = [p[c.P_VARIANT], p[c.P_ORDER], p[c.P_K_C], p[c.P_B_C], p[c.P_A_C], p[c.P_DT],
+            p[c.P_FILTER_POSITION], p[c.P_FILTER_VELOCITY], p[c.P_DERIVATIVES],
+            p[j + c.PJ_MODEL_KIND], *p[j + c.PJ_MODEL:j + c.PJ_MODEL + 5],
+            *p[j + c.PJ_GAINS:j + c.PJ_GAINS + 5], *p[j + c.PJ_FILTER_QV:j + c.PJ_FILTER_QV + 6],
+            *p[j + c.PJ_FILTER_ACC:j + c.PJ_FILTER_ACC + 6], p[c.P_ADAPTIVE]]
+    traj = [0.0 if trajectory.kind == "sine" else 1.0, trajectory.amplitude, trajectory.omega,
+            trajectory.phase, trajectory.offset, trajectory.ramp_time]
+    return ctrl, traj
 
 
 def bench_python(duration: float) -> dict:
@@ -223,12 +236,10 @@ def bench_c(repeats: int, reference: dict) -> dict:
     exe = Path(tempfile.mkdtemp(prefix="rfpt-bench-")) / "rfpt_loop"
     subprocess.run([gcc, "-O2", "-o", str(exe), str(ROOT / "benchmarks" / "c" / "rfpt_loop.c"),
                     "-lm"], check=True)
-    from rfpt.controllers._rfpt import P_ADAPTIVE
-
     act = sc.actuator.pack()
-    # the C baseline implements the RFPT layout up to P_ADAPTIVE (not lowpass_delay's tail)
+    ctrl, traj = legacy_c_arguments(sc.controller, sc.trajectory)
     args = [repeats, sc.controller.dt, n_steps, sc.substeps, sc.seed, *sc.plant.params,
-            *sc.controller.pack()[:P_ADAPTIVE + 1], *sc.trajectory.pack(), *sc.sensor.pack(),
+            *ctrl, *traj, *sc.sensor.pack(),
             max(act[0], -1e308), min(act[1], 1e308)]
     out = subprocess.run([str(exe), *[str(a) if isinstance(a, int) else repr(float(a))
                                       for a in args]], capture_output=True, text=True,

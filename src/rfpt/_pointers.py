@@ -1,5 +1,6 @@
-"""Raw addresses of arrays, for calls into Python from code compiled without numba's
-reference counting (the closed loop's cycles, :mod:`rfpt.sim._kernel`).
+"""Raw array operations for compiled code: addresses of arrays, for calls into Python from
+code compiled without numba's reference counting (the closed loop's cycles,
+:mod:`rfpt.sim._kernel`), and a block copy.
 
 Object mode boxes arrays through numba's runtime; a plant or model that runs in Python is
 therefore handed the addresses and lengths of its float64 arrays instead, and sees them as
@@ -13,6 +14,7 @@ import ctypes
 
 import numpy as np
 from numba import types
+from numba.core import cgutils
 from numba.extending import intrinsic
 
 
@@ -24,6 +26,25 @@ def array_address(typingctx, arr):  # type: ignore[no-untyped-def]  # noqa: ARG0
     def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
         ary = context.make_array(signature.args[0])(context, builder, args[0])
         return builder.ptrtoint(ary.data, context.get_value_type(types.uintp))
+
+    return sig, codegen
+
+
+@intrinsic
+def copy_within(typingctx, arr, dst, src, n):  # type: ignore[no-untyped-def]  # noqa: ARG001
+    """Copy ``arr[src:src + n]`` to ``arr[dst:dst + n]`` with one ``memcpy`` (compiled code;
+    the two ranges must not overlap).  A loop over a runtime range of one array compiles to
+    a scalar copy (the compiler cannot prove the ranges apart): 4x slower for the controller's
+    rollback copy (docs/architecture.md, "Hot path")."""
+    sig = types.void(arr, dst, src, n)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        itemsize = context.get_abi_sizeof(context.get_data_type(signature.args[0].dtype))
+        to = builder.gep(ary.data, [args[1]])
+        frm = builder.gep(ary.data, [args[2]])
+        cgutils.raw_memcpy(builder, to, frm, args[3], itemsize)
+        return context.get_dummy_value()
 
     return sig, codegen
 

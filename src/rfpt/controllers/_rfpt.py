@@ -53,6 +53,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .._pointers import copy_within
 from ..blocks import (
     MAX_ORDER,
     compartment_chain_step,
@@ -62,6 +63,7 @@ from ..blocks import (
     double_compartment_update,
     integrate_error_at,
 )
+from ..plants._dispatch import inverse_model_at
 from ._common import (
     D_DDQ_DEF,
     D_DDQ_DEF_USED,
@@ -125,6 +127,7 @@ from ._rfpt_config import (
     G_SIZE,
     G_STARTED,
     G_SUBSTITUTED,
+    MODEL_JOINTS,
     P_A_C,
     P_ADAPTIVE,
     P_ANTI_WINDUP,
@@ -139,6 +142,7 @@ from ._rfpt_config import (
     P_H_LIMIT,
     P_JOINTS,
     P_K_C,
+    P_MODEL_KIND,
     P_N,
     P_ORDER,
     P_SIGMOID,
@@ -150,6 +154,8 @@ from ._rfpt_config import (
     PJ_GUARDS,
     PJ_LOWPASS_ACC,
     PJ_LOWPASS_QV,
+    PJ_MODEL,
+    PJ_MODEL_KIND,
     PJ_SIZE,
     SIGMOID_TANH,
     SJ_DDQ_IN,
@@ -307,7 +313,7 @@ def _front_end(p: np.ndarray, s: np.ndarray, n: int, g0: int, q: np.ndarray, dq:
     return fault, substituted, lost
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _quiet_past(p: np.ndarray, s: np.ndarray, n: int, g0: int, q_nom: np.ndarray,
                 dq_nom: np.ndarray) -> None:
     """The first cycle (or the restart after a loss): history, position compartments at rest
@@ -335,97 +341,109 @@ def _quiet_past(p: np.ndarray, s: np.ndarray, n: int, g0: int, q_nom: np.ndarray
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _error_rule(p: np.ndarray, s: np.ndarray, n: int, g0: int, q_nom: np.ndarray,
-                dq_nom: np.ndarray, ddq_nom: np.ndarray) -> float:
-    """Stages 1-3 per joint: eq. 32, the feedback treatment, eq. 14; returns ``max_j |e_j|``
-    (NaN if one is)."""
+def _joint_feedback(p: np.ndarray, s: np.ndarray, j: int, g0: int, timed: bool,
+                    q_nom: float, dq_nom: float, ddq_nom: float) -> float:
+    """Stages 1-3 of joint ``j``: eq. 32, the feedback treatment, eq. 14 (the diagnostics
+    and the errors into the state); returns the error ``e``."""
     variant = int(p[P_VARIANT])
     source = int(p[P_DERIVATIVES])
     dt = p[P_DT]
     order = int(p[P_ORDER])
     filtered = variant != VARIANT_EXACT_DELAY
-    lowpass = variant == VARIANT_LOWPASS_DELAY
-    aligned = variant == VARIANT_DOUBLE_COMPARTMENT_ALIGNED
     filter_q = filtered and p[P_FILTER_POSITION] != 0.0
     filter_dq = filtered and p[P_FILTER_VELOCITY] != 0.0
-    timed = p[P_SPACING] > 0.0 and source != DERIVATIVES_MEASURED
+    o = j * SJ_SIZE
+    pj = P_JOINTS + j * PJ_SIZE
+    qm = s[o + SJ_Q_IN]
+    push_position_at(s, o + SJ_HIST, qm)
     if timed:
-        # measured instants: eq. 32a on the unequal spacing, eq. 32b per nominal cycle (the
-        # error integral keeps the nominal dt too: integrating over the measured spacing made
-        # the jittered motor loop worse; docs/conventions.md §3.11)
-        s[g0 + G_HIST_DT + 2] = s[g0 + G_HIST_DT + 1]
-        s[g0 + G_HIST_DT + 1] = s[g0 + G_HIST_DT]
-        s[g0 + G_HIST_DT] = p[P_SPACING]
-    d_start = g0 + G_SIZE
-    max_abs_e = 0.0
-    for j in range(n):
-        o = j * SJ_SIZE
-        pj = P_JOINTS + j * PJ_SIZE
-        d0 = d_start + j * DL_SIZE
-        qm = s[o + SJ_Q_IN]
-        push_position_at(s, o + SJ_HIST, qm)
-        if timed:
-            dq_raw, ddq_raw = estimate_derivatives_timed_at(s, o + SJ_HIST, g0 + G_HIST_DT, dt)
-        else:
-            dq_raw, ddq_raw = estimate_derivatives_at(s, o + SJ_HIST, dt, source,
-                                                      s[o + SJ_DQ_IN], s[o + SJ_DDQ_IN])
-        if lowpass:
-            q_used = _lowpass_delay(p, pj + PJ_LOWPASS_QV, s, o + SJ_F_Q, d0 + DL_Q, qm) \
-                if filter_q else qm
-            dq_used = _lowpass_delay(p, pj + PJ_LOWPASS_QV, s, o + SJ_F_DQ, d0 + DL_DQ,
-                                     dq_raw) if filter_dq else dq_raw
-        else:
-            q_used = _filt(p, pj + PJ_FILTER_QV, s, o + SJ_F_Q, qm) if filter_q else qm
-            dq_used = _filt(p, pj + PJ_FILTER_QV, s, o + SJ_F_DQ, dq_raw) if filter_dq \
-                else dq_raw
-        q_ref = q_nom[j]
-        dq_ref = dq_nom[j]
-        if aligned:
-            if filter_q:
-                q_ref = _filt(p, pj + PJ_FILTER_QV, s, o + SJ_F_QN, q_nom[j])
-            if filter_dq:
-                dq_ref = _filt(p, pj + PJ_FILTER_QV, s, o + SJ_F_DQN, dq_nom[j])
-        e = q_ref - q_used
-        de = dq_ref - dq_used
-        if not abs(e) <= max_abs_e:
-            max_abs_e = abs(e)
-        integrate_error_at(s, o + SJ_INTEGRALS, e, dt, max(order - 2, 0))
-        s[o + D_DDQ_DES] = desired_acceleration_at(ddq_nom[j], de, e, s, o + SJ_INTEGRALS, p,
-                                                   pj + PJ_GAINS, order)
-        s[o + D_Q_USED] = q_used
-        s[o + D_DQ_RAW] = dq_raw
-        s[o + D_DQ_USED] = dq_used
-        s[o + D_DDQ_RAW] = ddq_raw
-        s[o + SJ_E_LAST] = e
-        s[o + SJ_DE_LAST] = de
-    return max_abs_e
+        dq_raw, ddq_raw = estimate_derivatives_timed_at(s, o + SJ_HIST, g0 + G_HIST_DT, dt)
+    else:
+        dq_raw, ddq_raw = estimate_derivatives_at(s, o + SJ_HIST, dt, source,
+                                                  s[o + SJ_DQ_IN], s[o + SJ_DDQ_IN])
+    if variant == VARIANT_LOWPASS_DELAY:
+        d0 = g0 + G_SIZE + j * DL_SIZE
+        q_used = _lowpass_delay(p, pj + PJ_LOWPASS_QV, s, o + SJ_F_Q, d0 + DL_Q, qm) \
+            if filter_q else qm
+        dq_used = _lowpass_delay(p, pj + PJ_LOWPASS_QV, s, o + SJ_F_DQ, d0 + DL_DQ,
+                                 dq_raw) if filter_dq else dq_raw
+    else:
+        q_used = _filt(p, pj + PJ_FILTER_QV, s, o + SJ_F_Q, qm) if filter_q else qm
+        dq_used = _filt(p, pj + PJ_FILTER_QV, s, o + SJ_F_DQ, dq_raw) if filter_dq \
+            else dq_raw
+    q_ref = q_nom
+    dq_ref = dq_nom
+    if variant == VARIANT_DOUBLE_COMPARTMENT_ALIGNED:
+        if filter_q:
+            q_ref = _filt(p, pj + PJ_FILTER_QV, s, o + SJ_F_QN, q_nom)
+        if filter_dq:
+            dq_ref = _filt(p, pj + PJ_FILTER_QV, s, o + SJ_F_DQN, dq_nom)
+    e = q_ref - q_used
+    de = dq_ref - dq_used
+    integrate_error_at(s, o + SJ_INTEGRALS, e, dt, max(order - 2, 0))
+    s[o + D_DDQ_DES] = desired_acceleration_at(ddq_nom, de, e, s, o + SJ_INTEGRALS, p,
+                                               pj + PJ_GAINS, order)
+    s[o + D_Q_USED] = q_used
+    s[o + D_DQ_RAW] = dq_raw
+    s[o + D_DQ_USED] = dq_used
+    s[o + D_DDQ_RAW] = ddq_raw
+    s[o + SJ_E_LAST] = e
+    s[o + SJ_DE_LAST] = de
+    return e
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _divergence_guards(p: np.ndarray, s: np.ndarray, n: int, g0: int) -> int:
-    """The divergence guards over the joints (docs/guards.md): a joint's deformation beyond
-    its ``max_deformation``, the largest deviation growing for ``growth_cycles`` cycles above
-    ``growth_floor``, a joint's error beyond its ``max_error`` (unless on hold after a re-arm,
-    until every error is back within its bound); returns the fault code."""
+def _joint_deformation(p: np.ndarray, s: np.ndarray, j: int, g0: int, ctc: bool,
+                       fallback: bool, held: bool, projection: bool) -> None:
+    """Stages 4-5 of joint ``j``: the pair and eq. 15 (componentwise), or computed torque
+    (``ctc``: first cycle, CTC, the fallback after a divergence fault; the fallback keeps the
+    pair's filters current for a re-arm), or the deformation held (``held``: a substituted
+    sample)."""
+    o = j * SJ_SIZE
+    if ctc:
+        if fallback:
+            feed_pair(p, P_JOINTS + j * PJ_SIZE, s, o, g0 + G_SIZE + j * DL_SIZE,
+                      int(p[P_VARIANT]), s[o + SJ_DEF_PREV], s[o + D_DDQ_RAW])
+        s[o + D_DDQ_DEF] = s[o + D_DDQ_DES]
+        s[o + D_DDQ_DEF_USED] = s[o + D_DDQ_DES]
+        s[o + D_DDQ_REAL_USED] = s[o + D_DDQ_RAW]
+        return
+    if held:  # a substitute tells nothing about the realized acceleration: the pair as it was
+        s[o + D_DDQ_DEF] = s[o + SJ_DEF_PREV]
+        return
+    def_used, real_used = feed_pair(p, P_JOINTS + j * PJ_SIZE, s, o, g0 + G_SIZE + j * DL_SIZE,
+                                    int(p[P_VARIANT]), s[o + SJ_DEF_PREV], s[o + D_DDQ_RAW])
+    s[o + D_DDQ_DEF_USED] = def_used
+    s[o + D_DDQ_REAL_USED] = real_used
+    if not projection:  # eq. 15 per joint
+        s[o + D_DDQ_DEF] = deformation(def_used, real_used, s[o + D_DDQ_DES], p[P_K_C],
+                                       p[P_B_C], p[P_A_C])
+
+
+@njit(cache=True, error_model="numpy")
+def _deviations(p: np.ndarray, s: np.ndarray, n: int) -> tuple[float, bool]:
+    """``max_j |q_def_j - q_des_j|`` (NaN if one is) and whether a joint's deviation is beyond
+    its ``max_deformation`` (the projection form's pass; componentwise: in the cycle's loop)."""
     deviation = 0.0
     out_of_bounds = False
-    trips = False
-    within = True
-    hold = s[g0 + G_ERROR_HOLD]
     for j in range(n):
         o = j * SJ_SIZE
-        pg = P_JOINTS + j * PJ_SIZE + PJ_GUARDS
         d = abs(s[o + D_DDQ_DEF] - s[o + D_DDQ_DES])
         if not d <= deviation:
             deviation = d
         if deformation_out_of_bounds(s[o + D_DDQ_DEF], s[o + D_DDQ_DES],
-                                     p[pg + JG_MAX_DEFORMATION]):
+                                     p[P_JOINTS + j * PJ_SIZE + PJ_GUARDS + JG_MAX_DEFORMATION]):
             out_of_bounds = True
-        e = s[o + SJ_E_LAST]
-        if tracking_error_trips(e, p[pg + JG_MAX_ERROR], hold):
-            trips = True
-        if not abs(e) <= p[pg + JG_MAX_ERROR]:
-            within = False
+    return deviation, out_of_bounds
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _guard_fault(p: np.ndarray, s: np.ndarray, g0: int, deviation: float, out_of_bounds: bool,
+                 trips: bool, within: bool) -> int:
+    """The divergence guards over the joints (docs/guards.md): a joint's deformation beyond
+    its ``max_deformation``, the largest deviation growing for ``growth_cycles`` cycles above
+    ``growth_floor``, a joint's error beyond its ``max_error`` (unless on hold after a re-arm,
+    until every error is back within its bound); returns the fault code."""
     s[g0 + G_GROWTH] = growth_count(deviation, s[g0 + G_DEVIATION], s[g0 + G_GROWTH],
                                     p[P_GUARDS + GG_GROWTH_FLOOR])
     s[g0 + G_DEVIATION] = deviation
@@ -440,7 +458,7 @@ def _divergence_guards(p: np.ndarray, s: np.ndarray, n: int, g0: int) -> int:
     return FAULT_NONE
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _fallback(p: np.ndarray, s: np.ndarray, n: int, g0: int) -> None:
     """Computed torque from this cycle on: every joint's ``q_def = q_des``."""
     s[g0 + G_FALLBACK] = 1.0
@@ -449,73 +467,34 @@ def _fallback(p: np.ndarray, s: np.ndarray, n: int, g0: int) -> None:
         s[o + D_DDQ_DEF] = s[o + D_DDQ_DES]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _deform(p: np.ndarray, s: np.ndarray, n: int, g0: int, first: bool, fault: int,
-            substituted: bool) -> int:
-    """Stages 4-5: the pair and the deformation (or computed torque: first cycle, CTC, the
-    fallback after a divergence fault) with the divergence guards; returns the fault."""
-    variant = int(p[P_VARIANT])
-    fallback = s[g0 + G_FALLBACK] != 0.0
-    d_start = g0 + G_SIZE
-    if first or p[P_ADAPTIVE] == 0.0 or fallback:
-        # initial condition of the deformation; plain CTC; the fallback after a divergence
-        for j in range(n):
-            o = j * SJ_SIZE
-            if fallback:  # keep the pair's filters current for a re-arm
-                feed_pair(p, P_JOINTS + j * PJ_SIZE, s, o, d_start + j * DL_SIZE, variant,
-                          s[o + SJ_DEF_PREV], s[o + D_DDQ_RAW])
-            s[o + D_DDQ_DEF] = s[o + D_DDQ_DES]
-            s[o + D_DDQ_DEF_USED] = s[o + D_DDQ_DES]
-            s[o + D_DDQ_REAL_USED] = s[o + D_DDQ_RAW]
-        if fallback:
-            fault = FAULT_ADAPTATION_OFF
-            s[g0 + G_FALLBACK] += 1.0
-            rearm = p[P_GUARDS + GG_REARM_CYCLES]
-            if rearm > 0.0 and s[g0 + G_FALLBACK] > rearm:  # adaptation back on next cycle
-                s[g0 + G_FALLBACK] = 0.0
-                s[g0 + G_GROWTH] = 0.0
-                s[g0 + G_SATURATED] = 0.0
-                # the fallback's own tracking error must not trip the re-armed deformation:
-                # the tracking-error guard waits until |e| is back within its bound
-                s[g0 + G_ERROR_HOLD] = 1.0
-        return fault
-    projection = int(p[P_DEFORMATION]) == DEFORMATION_PROJECTION
-    for j in range(n):
-        o = j * SJ_SIZE
-        if s[o + SJ_SAMPLE_FAULT] != FAULT_NONE or (projection and substituted):
-            s[o + D_DDQ_DEF] = s[o + SJ_DEF_PREV]  # held (the pair as it was)
-            continue
-        def_used, real_used = feed_pair(p, P_JOINTS + j * PJ_SIZE, s, o,
-                                        d_start + j * DL_SIZE, variant, s[o + SJ_DEF_PREV],
-                                        s[o + D_DDQ_RAW])
-        s[o + D_DDQ_DEF_USED] = def_used
-        s[o + D_DDQ_REAL_USED] = real_used
-        if not projection:  # eq. 15 per joint
-            s[o + D_DDQ_DEF] = deformation(def_used, real_used, s[o + D_DDQ_DES], p[P_K_C],
-                                           p[P_B_C], p[P_A_C])
-    if substituted:
-        return fault
-    if projection:
-        s[g0 + G_H_NORM] = projection_deformation(p, s, n)
-    guard_fault = _divergence_guards(p, s, n, g0)  # (off: infinite bounds never trip)
-    if guard_fault != FAULT_NONE:  # computed torque from this cycle on
-        _fallback(p, s, n, g0)
-        return guard_fault
-    return fault
+@njit(cache=True, error_model="numpy")
+def _fallback_tick(p: np.ndarray, s: np.ndarray, g0: int) -> None:
+    """A cycle in the fallback: count it; after ``rearm_cycles`` the adaptation is back on
+    next cycle (the tracking-error guard then waits until ``|e|`` is back within its bound:
+    the fallback's own error must not trip the re-armed deformation)."""
+    s[g0 + G_FALLBACK] += 1.0
+    rearm = p[P_GUARDS + GG_REARM_CYCLES]
+    if rearm > 0.0 and s[g0 + G_FALLBACK] > rearm:
+        s[g0 + G_FALLBACK] = 0.0
+        s[g0 + G_GROWTH] = 0.0
+        s[g0 + G_SATURATED] = 0.0
+        s[g0 + G_ERROR_HOLD] = 1.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _saturation(p: np.ndarray, s: np.ndarray, n: int, g0: int, u: np.ndarray) -> bool:
-    """The saturation guard: some ``|u_j| >= u_limit_j`` for more than
-    ``max_saturated_cycles`` consecutive cycles trips (returns True) unless the adaptation is
-    already off."""
+@njit(cache=True, error_model="numpy")
+def _inputs_again(p: np.ndarray, s: np.ndarray, n: int, u: np.ndarray,
+                  model_fn) -> tuple[bool, bool]:
+    """The model inputs of every joint after a change of the deformed accelerations (the
+    fallback, the projection form, a vector model); returns ``(saturated, finite)``."""
+    model_inputs(p, s, n, u, model_fn)
     saturated = False
+    finite = True
     for j in range(n):
         if is_saturated(u[j], p[P_JOINTS + j * PJ_SIZE + PJ_GUARDS + JG_U_LIMIT]):
             saturated = True
-    s[g0 + G_SATURATED] = saturation_count(saturated, s[g0 + G_SATURATED])
-    return s[g0 + G_SATURATED] > p[P_GUARDS + GG_MAX_SATURATED] and s[g0 + G_FALLBACK] == 0.0 \
-        and p[P_ADAPTIVE] != 0.0
+        if not (math.isfinite(u[j]) and math.isfinite(s[j * SJ_SIZE + D_DDQ_DEF])):
+            finite = False
+    return saturated, finite
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -567,6 +546,12 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
     model_fn : first-class function
         A user's compiled model (``rfpt.plants._model.MODEL_FUNCTION``), called for
         ``MODEL_USER``; any other kind ignores it.
+
+    Notes
+    -----
+    The stages of every joint run in one pass over the joints (a pass costs a few ns per
+    cycle even for one joint); the rare events -- a divergence fault, the saturation guard,
+    the projection form's and a vector model's second pass -- in passes of their own.
     """
     n = int(p[P_N])
     g0 = n * SJ_SIZE
@@ -582,21 +567,78 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
     lowpass = int(p[P_VARIANT]) == VARIANT_LOWPASS_DELAY
     n_backup = g0 + G_SIZE + (n * DL_SIZE if lowpass else 0)
     b0 = g0 + G_SIZE + n * DL_SIZE + 8 * n + n * n  # backup_offset(n)
-    for i in range(n_backup):
-        s[b0 + i] = s[i]
-    _error_rule(p, s, n, g0, q_nom, dq_nom, ddq_nom)
-    fault = _deform(p, s, n, g0, first, fault, substituted)
-    for attempt in range(2):  # one call site of the model (compile time)
-        model_inputs(p, s, n, u, model_fn)
-        if attempt == 1 or not _saturation(p, s, n, g0, u):
-            break
+    copy_within(s, b0, 0, n_backup)
+    timed = p[P_SPACING] > 0.0 and int(p[P_DERIVATIVES]) != DERIVATIVES_MEASURED
+    if timed:
+        # measured instants: eq. 32a on the unequal spacing, eq. 32b per nominal cycle (the
+        # error integral keeps the nominal dt too: integrating over the measured spacing made
+        # the jittered motor loop worse; docs/conventions.md §3.11)
+        s[g0 + G_HIST_DT + 2] = s[g0 + G_HIST_DT + 1]
+        s[g0 + G_HIST_DT + 1] = s[g0 + G_HIST_DT]
+        s[g0 + G_HIST_DT] = p[P_SPACING]
+    fallback = s[g0 + G_FALLBACK] != 0.0
+    ctc = first or p[P_ADAPTIVE] == 0.0 or fallback
+    projection = int(p[P_DEFORMATION]) == DEFORMATION_PROJECTION
+    guarded = not (ctc or substituted)  # the divergence guards watch the deformation
+    later = projection and guarded  # the projection form deforms after the pass
+    joint_models = int(p[P_MODEL_KIND]) == MODEL_JOINTS and not later
+    hold = s[g0 + G_ERROR_HOLD]
+    deviation = 0.0
+    out_of_bounds = False
+    trips = False
+    within = True
+    saturated = False
+    finite = True
+    for j in range(n):  # stages 1-6 of every joint, in one pass
+        o = j * SJ_SIZE
+        pg = P_JOINTS + j * PJ_SIZE + PJ_GUARDS
+        e = _joint_feedback(p, s, j, g0, timed, q_nom[j], dq_nom[j], ddq_nom[j])
+        _joint_deformation(p, s, j, g0, ctc, fallback,
+                           s[o + SJ_SAMPLE_FAULT] != FAULT_NONE or (projection and substituted),
+                           projection)
+        if guarded:
+            if not projection:
+                d = abs(s[o + D_DDQ_DEF] - s[o + D_DDQ_DES])
+                if not d <= deviation:
+                    deviation = d
+                if deformation_out_of_bounds(s[o + D_DDQ_DEF], s[o + D_DDQ_DES],
+                                             p[pg + JG_MAX_DEFORMATION]):
+                    out_of_bounds = True
+            if tracking_error_trips(e, p[pg + JG_MAX_ERROR], hold):
+                trips = True
+            if not abs(e) <= p[pg + JG_MAX_ERROR]:
+                within = False
+        if joint_models:  # stage 6 for a one-axis model per joint (the paper's case)
+            pj = P_JOINTS + j * PJ_SIZE
+            u[j] = inverse_model_at(int(p[pj + PJ_MODEL_KIND]), p, pj + PJ_MODEL,
+                                    s[o + D_DDQ_DEF], s[o + D_DQ_USED], s[o + D_Q_USED])
+            if is_saturated(u[j], p[pg + JG_U_LIMIT]):
+                saturated = True
+            if not (math.isfinite(u[j]) and math.isfinite(s[o + D_DDQ_DEF])):
+                finite = False
+    if later:  # the MIMO deformation mixes the joints
+        s[g0 + G_H_NORM] = projection_deformation(p, s, n)
+        deviation, out_of_bounds = _deviations(p, s, n)
+    if not joint_models:  # a vector model, or the projection form: every joint at once
+        saturated, finite = _inputs_again(p, s, n, u, model_fn)
+    if fallback:
+        fault = FAULT_ADAPTATION_OFF
+        _fallback_tick(p, s, g0)
+    if guarded:  # (off: infinite bounds never trip)
+        guard_fault = _guard_fault(p, s, g0, deviation, out_of_bounds, trips, within)
+        if guard_fault != FAULT_NONE:  # computed torque from this cycle on
+            fault = guard_fault
+            _fallback(p, s, n, g0)
+            saturated, finite = _inputs_again(p, s, n, u, model_fn)
+    s[g0 + G_SATURATED] = saturation_count(saturated, s[g0 + G_SATURATED])
+    if s[g0 + G_SATURATED] > p[P_GUARDS + GG_MAX_SATURATED] and s[g0 + G_FALLBACK] == 0.0 \
+            and p[P_ADAPTIVE] != 0.0:
         fault = FAULT_SATURATED  # the saturation guard trips: computed torque, inputs again
         _fallback(p, s, n, g0)
-    for j in range(n):
-        if not (math.isfinite(u[j]) and math.isfinite(s[j * SJ_SIZE + D_DDQ_DEF])):
-            for i in range(n_backup):
-                s[i] = s[b0 + i]
-            return _hold(s, n, g0, FAULT_NONFINITE_OUTPUT, u)
+        saturated, finite = _inputs_again(p, s, n, u, model_fn)
+    if not finite:
+        copy_within(s, 0, b0, n_backup)
+        return _hold(s, n, g0, FAULT_NONFINITE_OUTPUT, u)
     _commit(s, n, g0, fault, substituted, u)
     return fault
 

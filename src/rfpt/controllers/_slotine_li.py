@@ -2,8 +2,8 @@
 
 PID: the one-axis PID step on every joint with its own gains and state (the dispatch runs
 every one-axis baseline joint by joint).  Slotine-Li (docs/robots.md §3; Slotine & Li,
-*Applied Nonlinear Control*, 1991, §9.2): with ``q~ = q - q_N``, ``s = dq~ + Lambda_s q~``, ``dq_r = dq_N - Lambda_s q~``
-and ``ddq_r = ddq_N - Lambda_s dq~``::
+*Applied Nonlinear Control*, 1991, §9.2): with ``q~ = q - q_N``, ``s = dq~ + Lambda_s q~``,
+``dq_r = dq_N - Lambda_s q~`` and ``ddq_r = ddq_N - Lambda_s dq~``::
 
     tau = Y(q, dq, dq_r, ddq_r) a^ - K_D s,       da^/dt = -Gamma Y^T s
 
@@ -20,10 +20,10 @@ import numpy as np
 from numba import njit
 
 from .._layout import Layout
+from .._trig import sincos
 from .._validate import ConfigError, number
 from ..blocks import backward_velocity
 from ..plants._arm2 import Arm2Parameters, arm2_mass_matrix
-from .._trig import sincos
 from ._common import (
     D_DDQ_DES,
     D_DQ_RAW,

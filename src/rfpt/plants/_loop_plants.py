@@ -31,6 +31,17 @@ PLANT_DERIVATIVE = types.void(types.float64[::1], types.float64[::1], types.floa
 """``derivative(p, x, u, t, dx)``: the time derivative at ``(t, x, u)`` into ``dx``."""
 
 
+@njit(cache=True, error_model="numpy")
+def _arm2_derivative(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray) -> None:
+    """The closed-form arm's state derivative (a call of its own: kept out of the one-axis
+    plants' inlined path)."""
+    a1, a2 = arm2_forward_dynamics(p, 0, x[1], x[2], x[3], u[0], u[1])
+    dx[0] = x[2]
+    dx[1] = x[3]
+    dx[2] = a1
+    dx[3] = a2
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def loop_plant_derivative(kind: int, p: np.ndarray, ref: int, x: np.ndarray, u: np.ndarray,
                           t: float, dx: np.ndarray, derivative_fn) -> None:
@@ -38,11 +49,7 @@ def loop_plant_derivative(kind: int, p: np.ndarray, ref: int, x: np.ndarray, u: 
     if kind <= PLANT_DC_MOTOR_INDUCTIVE:
         plant_derivative(kind, p, x, u[0], t, dx)
     elif kind == PLANT_ARM2:
-        a1, a2 = arm2_forward_dynamics(p, 0, x[1], x[2], x[3], u[0], u[1])
-        dx[0] = x[2]
-        dx[1] = x[3]
-        dx[2] = a1
-        dx[3] = a2
+        _arm2_derivative(p, x, u, dx)
     elif kind == PLANT_COMPILED:
         derivative_fn(p, x, u, t, dx)
     else:

@@ -29,7 +29,7 @@ from ..sim._loop import (
     N_LOG_BASE,
     N_METRICS,
 )
-from ..sim._trajectory import pack_cosine
+from ..trajectories import Cosine
 
 LOG_FIELDS = ("q", "tau", "ddq_des", "ddq_def")
 """Per-cycle series of a :class:`RobotRun`: each an (n_cycles, n_joints) array."""
@@ -59,11 +59,14 @@ class CosineTrajectory:
         """Number of joints."""
         return len(self.amplitude)
 
+    def reference(self) -> Cosine:
+        """The same trajectory as an ``rfpt.trajectories.Cosine``."""
+        return Cosine(list(self.amplitude), self.frequency,
+                      None if self.offset is None else list(self.offset))
+
     def pack(self) -> np.ndarray:
         """The packed trajectory the compiled loop evaluates."""
-        a = np.asarray(self.amplitude, dtype=float)
-        q0 = np.zeros_like(a) if self.offset is None else np.asarray(self.offset, dtype=float)
-        return pack_cosine(a, self.frequency, q0)
+        return self.reference().pack()
 
     def sample(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """``(q_N, dq_N, ddq_N)``, each of shape ``(len(t), n_joints)``."""

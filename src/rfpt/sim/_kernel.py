@@ -31,7 +31,7 @@ from rfpt.controllers._dispatch import (
     controller_step,
     diagnostics_offset,
 )
-from rfpt.controllers._rfpt_config import P_ANTI_WINDUP, P_SPACING
+from rfpt.controllers._rfpt_config import P_ANTI_WINDUP, P_DERIVATIVES, P_SPACING
 from rfpt.plants._loop_plants import loop_plant_advance, loop_plant_derivative
 from rfpt.sim._faults import apply_faults
 from rfpt.sim._loop import (
@@ -83,7 +83,7 @@ from rfpt.sim._timing import (
     rng_seed,
     rng_uniform,
 )
-from rfpt.sim._trajectory import reference_into
+from rfpt.trajectories import reference_at
 
 # rows of the loop's per-joint work arrays: ``vin`` holds the vectors handed to the controller,
 # the trajectory, the faults and the plant (each row passed whole: rows are built once per run,
@@ -118,34 +118,26 @@ def _take_sample(v: np.ndarray, x: np.ndarray, dx: np.ndarray, outputs: np.ndarr
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _sample(y: np.ndarray, dqs: np.ndarray, ddqs: np.ndarray, v: np.ndarray,
-            sensor: np.ndarray, x: np.ndarray, dx: np.ndarray, outputs: np.ndarray,
-            delayed: bool) -> None:
-    """Every joint's sample: the position output plus seeded noise (one standard normal per
+def _sample_joint(sensor: np.ndarray, j: int, v: np.ndarray, x: np.ndarray, dx: np.ndarray,
+                  outputs: np.ndarray, delayed: bool) -> tuple[float, float, float]:
+    """Joint ``j``'s sample: its position output plus seeded noise (one standard normal per
     joint and cycle, in joint order), quantized; the true velocity and acceleration (read by
-    controllers with measured derivatives)."""
-    for j in range(outputs.shape[0]):
-        noise = np.random.standard_normal()  # noqa: NPY002
-        if delayed:
-            y[j] = measure_at(sensor, j, v[V_SQ, j], noise)
-            dqs[j] = v[V_SDQ, j]
-            ddqs[j] = v[V_SDDQ, j]
-        else:
-            y[j] = measure_at(sensor, j, x[outputs[j, 0]], noise)
-            dqs[j] = x[outputs[j, 1]]
-            ddqs[j] = dx[outputs[j, 1]]
+    controllers with measured derivatives); ``delayed``: the values taken before the instant
+    (read latency)."""
+    noise = np.random.standard_normal()  # noqa: NPY002
+    if delayed:
+        return measure_at(sensor, j, v[V_SQ, j], noise), v[V_SDQ, j], v[V_SDDQ, j]
+    return (measure_at(sensor, j, x[outputs[j, 0]], noise), x[outputs[j, 1]],
+            dx[outputs[j, 1]])
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _diverged(qn: np.ndarray, v: np.ndarray, x: np.ndarray, outputs: np.ndarray,
-              error_bound: float) -> bool:
-    """A joint's error beyond the bound, or a non-finite error, velocity or output."""
-    for j in range(outputs.shape[0]):
-        e = abs(qn[j] - x[outputs[j, 0]])
-        if not (math.isfinite(e) and math.isfinite(x[outputs[j, 1]])
-                and math.isfinite(v[V_UOUT, j])) or e > error_bound:
-            return True
-    return False
+def _out_of_bounds(qn: float, x: np.ndarray, outputs: np.ndarray, j: int, u_out: float,
+                   error_bound: float) -> bool:
+    """Joint ``j``'s error beyond the bound, or a non-finite error, velocity or output."""
+    e = abs(qn - x[outputs[j, 0]])
+    return not (math.isfinite(e) and math.isfinite(x[outputs[j, 1]])
+                and math.isfinite(u_out)) or e > error_bound
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -211,27 +203,9 @@ def _store_metrics(metrics: np.ndarray, v: np.ndarray, n: int, steps: int) -> No
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _control(ctrl_kind: int, p_ctrl: np.ndarray, ctrl_s: np.ndarray, y: np.ndarray,
-             dqs: np.ndarray, ddqs: np.ndarray, cq: np.ndarray, cdq: np.ndarray,
-             cddq: np.ndarray, u: np.ndarray, y_last: np.ndarray, v: np.ndarray,
-             actuator: np.ndarray, model_fn) -> int:
-    """The controller's cycle on the samples (at the nominal it believes is now) and the
-    actuators; returns the cycle's fault.  Inlined, at one site: a function of its own taking
-    arrays would cost two atomic reference-count operations per array and call (numba keeps
-    them where a callee can raise), more than the controller's arithmetic
-    (docs/architecture.md, "Hot path")."""
-    fault = controller_step(ctrl_kind, p_ctrl, ctrl_s, y, dqs, ddqs, cq, cdq, cddq, u,
-                            model_fn)
-    for j in range(u.shape[0]):
-        y_last[j] = y[j]
-        v[V_USAT, j] = saturate_at(actuator, j, u[j])
-    return fault
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def _reference(traj_p: np.ndarray, t: float, q: np.ndarray, dq: np.ndarray,
                ddq: np.ndarray) -> None:
-    reference_into(traj_p, t, q, dq, ddq)
+    reference_at(traj_p, t, q, dq, ddq)
 
 
 @njit(cache=True, error_model="numpy")
@@ -299,11 +273,6 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
     n = outputs.shape[0]
     n_log = log.shape[0]
     dx, work, vin, v, forced, cursor, rng = scratch
-    y, dqs, ddqs = vin[V_Y], vin[V_DQS], vin[V_DDQS]
-    qn, dqn, ddqn = vin[V_QN], vin[V_DQN], vin[V_DDQN]
-    cq, cdq, cddq = vin[V_CQ], vin[V_CDQ], vin[V_CDDQ]
-    u, y_last, u_applied = vin[V_U], vin[V_YLAST], vin[V_UAPP]
-    forced_value, applied = vin[V_FVAL], vin[V_APPLIED]
     h = dt / n_sub
     ss_start = n_steps // 2
     has_faults = faults.shape[0] > 0
@@ -327,34 +296,41 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
     t_exec2 = -2.0 * dt
     t_exec3 = -3.0 * dt
     # the sample of cycle 0 is taken at -read_latency: the plant is at rest before t = 0
-    loop_plant_derivative(plant_kind, plant_p, plant_ref, x, u_applied, 0.0, dx, derivative_fn)
+    loop_plant_derivative(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], 0.0, dx,
+                          derivative_fn)
     _take_sample(v, x, dx, outputs)
     steps = 0
     log_row = 0
     log_countdown = 0
     any_timing = (jitter_kind != JITTER_NONE or read_latency > 0.0 or output_latency > 0.0
                   or p_miss > 0.0)
+    delayed = read_latency > 0.0
+    # the state derivative at the instant: for a measured acceleration and the log's column
+    # (skipped otherwise: a Python plant's call costs microseconds)
+    measured = ctrl_kind == CONTROLLER_RFPT and ctrl_p[P_DERIVATIVES] != 0.0 and not delayed
     for k in range(n_steps):
-        loop_plant_derivative(plant_kind, plant_p, plant_ref, x, u_applied, t, dx,
-                              derivative_fn)
-        _sample(y, dqs, ddqs, v, sensor, x, dx, outputs, read_latency > 0.0)
+        if measured or (log_countdown == 0 and log_row < n_log):
+            loop_plant_derivative(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], t, dx,
+                                  derivative_fn)
+        _reference(traj_p, t, vin[V_QN], vin[V_DQN], vin[V_DDQN])
+        for j in range(n):  # the previous output, the samples, the nominal the controller
+            v[V_UPREV, j] = v[V_UOUT, j]  # believes is now
+            vin[V_Y, j], vin[V_DQS, j], vin[V_DDQS, j] = _sample_joint(sensor, j, v, x, dx,
+                                                                       outputs, delayed)
+            vin[V_CQ, j] = vin[V_QN, j]
+            vin[V_CDQ, j] = vin[V_DQN, j]
+            vin[V_CDDQ, j] = vin[V_DDQN, j]
         overrun = False
         if has_faults:
-            overrun = apply_faults(faults, cursor, k, y, y_last, forced, forced_value)
-        _reference(traj_p, t, qn, dqn, ddqn)
+            overrun = apply_faults(faults, cursor, k, vin[V_Y], vin[V_YLAST], forced,
+                                   vin[V_FVAL])
         missed = p_miss > 0.0 and k > 0 and rng_uniform(rng) < p_miss
         if overrun and k > 0:
             missed = True
-        for j in range(n):
-            v[V_UPREV, j] = v[V_UOUT, j]
         fault = 0
         if missed:
             metrics[M_MISSED_CYCLES] += 1.0
         else:
-            for j in range(n):  # the nominal the controller believes is now
-                cq[j] = qn[j]
-                cdq[j] = dqn[j]
-                cddq[j] = ddqn[j]
             if measured_dt:
                 if timestamps:
                     p_ctrl[P_SPACING] = t - t_exec  # this sample's spacing
@@ -363,27 +339,37 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
             else:
                 t_ctrl = k * dt
                 if t_ctrl != t:  # the controller believes it runs at its tick
-                    _reference(traj_p, t_ctrl, cq, cdq, cddq)
-            fault = _control(ctrl_kind, p_ctrl, ctrl_s, y, dqs, ddqs, cq, cdq, cddq, u, y_last,
-                             v, actuator, model_fn)
+                    _reference(traj_p, t_ctrl, vin[V_CQ], vin[V_CDQ], vin[V_CDDQ])
+            # one call site: the controller step is inlined once (compile time,
+            # docs/benchmarks.md), into code without reference counting (_cycles)
+            fault = controller_step(ctrl_kind, p_ctrl, ctrl_s, vin[V_Y], vin[V_DQS],
+                                    vin[V_DDQS], vin[V_CQ], vin[V_CDQ], vin[V_CDDQ], vin[V_U],
+                                    model_fn)
             t_exec3 = t_exec2
             t_exec2 = t_exec
             t_exec = t
-        for j in range(n):
-            v[V_UOUT, j] = forced_value[j] if forced[j] else v[V_USAT, j]
+        diverged = False
+        for j in range(n):  # the actuators, the divergence check
+            if not missed:
+                vin[V_YLAST, j] = vin[V_Y, j]
+                v[V_USAT, j] = saturate_at(actuator, j, vin[V_U, j])
+            v[V_UOUT, j] = vin[V_FVAL, j] if forced[j] else v[V_USAT, j]
+            if anti_windup and not missed:
+                vin[V_APPLIED, j] = applied_command_at(actuator, j, vin[V_U, j], forced[j],
+                                                       vin[V_FVAL, j])
+            if _out_of_bounds(vin[V_QN, j], x, outputs, j, v[V_UOUT, j], error_bound):
+                diverged = True
         if anti_windup and not missed:
-            for j in range(n):
-                applied[j] = applied_command_at(actuator, j, u[j], forced[j], forced_value[j])
-            controller_applied(ctrl_kind, p_ctrl, ctrl_s, applied, model_fn)
+            controller_applied(ctrl_kind, p_ctrl, ctrl_s, vin[V_APPLIED], model_fn)
 
         # metrics on the fly
         steps = k + 1
-        if _diverged(qn, v, x, outputs, error_bound):
+        if diverged:
             metrics[M_DIVERGED] = 1.0
             metrics[M_DIVERGED_AT] = t
-            _accumulate(qn, v, x, outputs, k, ss_start, True)
+            _accumulate(vin[V_QN], v, x, outputs, k, ss_start, True)
             break
-        _accumulate(qn, v, x, outputs, k, ss_start, False)
+        _accumulate(vin[V_QN], v, x, outputs, k, ss_start, False)
         if not missed and fault != 0:
             if metrics[M_N_FAULTS] == 0.0:
                 metrics[M_FIRST_FAULT_AT] = t
@@ -396,8 +382,8 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
 
         if not any_timing:  # the fixed cycle: n_sub equal sub-steps, output applied at once
             for j in range(n):
-                u_applied[j] = v[V_UOUT, j]
-            loop_plant_advance(plant_kind, plant_p, plant_ref, x, u_applied, t, h, n_sub,
+                vin[V_UAPP, j] = v[V_UOUT, j]
+            loop_plant_advance(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], t, h, n_sub,
                                work, advance_fn)
             t = (k + 1) * dt
             continue
@@ -419,7 +405,7 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
         forced_any = False
         for j in range(n):
             forced_any = forced_any or forced[j]
-        _events(plant_kind, plant_p, plant_ref, x, dx, v, u_applied, outputs, t, length, h,
+        _events(plant_kind, plant_p, plant_ref, x, dx, v, vin[V_UAPP], outputs, t, length, h,
                 work, output_latency if not missed or forced_any else -1.0, read_latency,
                 advance_fn, derivative_fn)
         t = t_next

@@ -188,6 +188,11 @@ class SimulationResult:
         return bool(self.metrics_array[M_DIVERGED] != 0.0)
 
     @property
+    def seconds(self) -> float:
+        """Wall-clock time of the loop [s] (NaN when not measured)."""
+        return float(self.meta.get("seconds", np.nan))
+
+    @property
     def tau(self) -> np.ndarray:
         """The applied inputs (torques of a robot) ``(N, n)`` (one axis ``(N,)``)."""
         return self.u_applied
