@@ -14,14 +14,16 @@ carries the readers' one-line messages about several fields (``plant.function: g
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Collection, Iterator, Mapping
 from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
 
-__all__ = ["ConfigError", "FieldError", "boolean", "choice", "finite_array", "integer",
-           "mapping", "number", "raising", "sequence", "sign", "string"]
+__all__ = ["FILE_STEM_RULE", "MAX_NESTING", "ConfigError", "FieldError", "available_memory",
+           "boolean", "choice", "file_stem", "finite_array", "fits_in_memory", "integer",
+           "mapping", "number", "raising", "read_toml", "sequence", "sign", "string"]
 
 
 class ConfigError(ValueError):
@@ -158,6 +160,21 @@ def string(path: str, value: Any, *, nonempty: bool = False) -> str:
     return value
 
 
+_FILE_STEM = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]{0,127}")
+FILE_STEM_RULE = ("a plain file name (1-128 of the characters A-Z a-z 0-9 . _ + -, starting "
+                  "with a letter or digit)")
+"""What a name that becomes a file name must be: a scenario's ``name`` (``NAME.nc``,
+``NAME_tuned.toml``, ``NAME.fmu``), so that the file stays inside the output folder."""
+
+
+def file_stem(path: str, value: Any) -> str:
+    """A name usable as a file name in the output folder (:data:`FILE_STEM_RULE`): no folder
+    part, not ``..``, not absolute."""
+    if not isinstance(value, str) or _FILE_STEM.fullmatch(value) is None:
+        raise ConfigError(path, FILE_STEM_RULE, value)
+    return value
+
+
 def mapping(path: str, value: Any, *, nonempty: bool = False,
             what: str = "a table") -> Mapping[str, Any]:
     """A mapping (a TOML table; not empty with ``nonempty=True``); ``what`` names it in the
@@ -198,3 +215,87 @@ def finite_array(path: str, value: Any, *, shape: tuple[int, ...] | None = None,
             or not np.all(np.isfinite(arr)):
         raise ConfigError(path, what, value)
     return arr
+
+
+MAX_NESTING = 64
+"""Deepest nesting of tables and arrays a TOML input file may have (a scenario needs 4)."""
+
+
+def _depth(doc: Any) -> int:
+    depth, level = 0, [doc]
+    while level:
+        depth += 1
+        if depth > MAX_NESTING:
+            return depth
+        level = [v for x in level for v in (x.values() if isinstance(x, dict) else x)
+                 if isinstance(v, dict | list)]
+    return depth - 1
+
+
+def read_toml(path: Any, what: str, error: type[ConfigError] = FieldError) -> dict[str, Any]:
+    """The parsed TOML file ``path`` (a scenario, a sweep) or one line naming ``what`` (the
+    argument: ``scenario``) or the file: a folder, an unreadable file, not UTF-8, not TOML,
+    nested deeper than :data:`MAX_NESTING`.  A missing file raises ``FileNotFoundError``."""
+    import tomllib
+    from pathlib import Path
+
+    p = Path(path)
+    if p.is_dir():
+        raise error(what, "a TOML file, not a folder", str(path)) from None
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise
+    except UnicodeDecodeError as exc:
+        raise error(f"{p}: not UTF-8 text: {exc}") from None
+    except OSError as exc:
+        raise error(what, f"a readable TOML file ({exc.strerror or type(exc).__name__})",
+                    str(path)) from None
+    try:
+        doc = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{p}: not valid TOML: {exc}") from None
+    except RecursionError:
+        raise error(f"{p}: not valid TOML: nested too deeply (at most {MAX_NESTING} levels "
+                    "of tables and arrays)") from None
+    if _depth(doc) > MAX_NESTING:
+        raise error(f"{p}: nested too deeply (at most {MAX_NESTING} levels of tables and "
+                    "arrays)")
+    return doc
+
+
+def available_memory() -> int | None:
+    """Bytes of memory available to a new allocation (Linux ``MemAvailable``; else the
+    physical memory; ``None`` when unknown)."""
+    import os
+
+    try:
+        with open("/proc/meminfo", encoding="ascii") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return int(os.sysconf("SC_PHYS_PAGES")) * int(os.sysconf("SC_PAGE_SIZE"))
+    except (AttributeError, OSError, ValueError):
+        return None
+
+
+def _size(n: float) -> str:
+    for unit in ("B", "KiB", "MiB", "GiB", "TiB", "PiB"):
+        if n < 1024 or unit == "PiB":
+            return f"{n:.3g} {unit}"
+        n /= 1024
+    return f"{n:.3g} PiB"  # pragma: no cover
+
+
+def fits_in_memory(path: str, value: Any, n_bytes: float, what: str,
+                   error: type[ConfigError] = ConfigError) -> None:
+    """Refuse ``value`` of the field ``path`` when what it makes (``what``, ``n_bytes``)
+    would not fit in the memory available now (:func:`available_memory`): one line instead of
+    a ``MemoryError`` after minutes, or after files were created."""
+    avail = available_memory()
+    if avail is not None and n_bytes > avail:
+        raise error(path, f"small enough for memory ({what} would need {_size(n_bytes)}, "
+                    f"{_size(avail)} available)", value)

@@ -83,7 +83,7 @@ def plot_traces(traces: dict, out: Path, plant: str) -> list[str]:
             ax.grid(alpha=0.3)
         fig.tight_layout()
         fname = f"errors_{case.replace('/', '_')}.png"
-        fig.savefig(out / fname, dpi=100)
+        save_figure(fig, out / fname, dpi=100)
         plt.close(fig)
         files.append(fname)
     return files

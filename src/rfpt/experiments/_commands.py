@@ -3,33 +3,38 @@
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
+from .._output import check_out, inside, output_folder, save_figure, write_json
 from ._scenario import load_scenario
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    """``rfpt run SCENARIO --out DIR``: one run, its time series, metrics and figure."""
+    """``rfpt run SCENARIO --out DIR``: one run, its time series, metrics and figure (the
+    folder replaced as a whole when all are written: rfpt._output)."""
     from ..robots._cli import cmd_run_robot, is_robot_scenario
 
     if is_robot_scenario(args.scenario):
         return cmd_run_robot(args)
     scenario = load_scenario(args.scenario)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    check_out(args.out)
     result = scenario.simulate()
-    series = out / f"{scenario.name}.{args.format}"
-    result.save(series)
     metrics = result.metrics().to_dict()
     faults = [f.__dict__ for f in result.faults]
-    (out / "metrics.json").write_text(json.dumps(
-        {"scenario": scenario.name, **metrics, "faults": faults[:100],
-         "n_faults": len(faults)}, indent=2))
     fig = result.plot(title=scenario.name)
-    fig.savefig(out / f"{scenario.name}.png", dpi=110)
+    with output_folder(args.out, command="rfpt run") as folder:
+        result.save(inside(folder, f"{scenario.name}.{args.format}"))
+        write_json(folder / "metrics.json", {"scenario": scenario.name, **metrics,
+                                             "faults": faults[:100], "n_faults": len(faults)},
+                   indent=2)
+        save_figure(fig, inside(folder, f"{scenario.name}.png"), dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
+    out = Path(args.out)
     print(f"{scenario.name}: max error {metrics['max_error']:.4g}, steady-state max error "
-          f"{metrics['steady_state_max_error']:.4g}; wrote {series}, {out / 'metrics.json'}")
+          f"{metrics['steady_state_max_error']:.4g}; wrote {out / f'{scenario.name}.{args.format}'}"
+          f", {out / 'metrics.json'}")
     return 0
 
 

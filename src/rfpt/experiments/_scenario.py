@@ -50,9 +50,9 @@ Example (the paper's van der Pol case, §4.1)::
 
 from __future__ import annotations
 
+import contextvars
 import copy
 import math
-import tomllib
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -67,6 +67,7 @@ from ..sim import Actuator, Plant, Sensor, SimulationResult, Timing, Trajectory,
 from ..sim import dc_motor_plant as _motor_plant
 from ..sim import van_der_pol_plant as _vdp_plant
 from ..sim._faults import FAULT_KINDS, Faults, InjectedFault
+from ..sim._simulate import log_bytes, max_noise_sigma
 
 
 class ScenarioError(check.FieldError):
@@ -232,6 +233,47 @@ def _build_dc_motor(t: Table) -> Plant:
 register_plant("dc_motor", _build_dc_motor)
 
 
+_LOAD_USER_CODE: contextvars.ContextVar[bool] = contextvars.ContextVar("rfpt_load_user_code",
+                                                                        default=True)
+"""False while :func:`scenario_from_dict` checks a document before it imports any user code
+(its first pass): the builders of user plants and models then check their fields and return a
+stand-in."""
+
+
+def user_code_allowed() -> bool:
+    """Whether a builder may import user code (a Python module, an FMU) now; ``False`` in the
+    first pass of :func:`scenario_from_dict`, which validates everything else first."""
+    return _LOAD_USER_CODE.get()
+
+
+def names_user_code(doc: Any) -> bool:
+    """Whether a scenario document names code to run: ``[plant] kind = "python"`` or
+    ``"fmu"``, or ``[controller.model] kind = "python"``."""
+    if not isinstance(doc, Mapping):
+        return False
+    plant, controller = doc.get("plant"), doc.get("controller")
+    model = controller.get("model") if isinstance(controller, Mapping) else None
+    return (isinstance(plant, Mapping) and plant.get("kind") in ("python", "fmu")) or \
+        (isinstance(model, Mapping) and model.get("kind") == "python")
+
+
+def _check_reference(path: str, ref: str) -> None:
+    """A ``"module:name"`` reference's form (and its file, for ``"file.py:name"``), checked
+    without importing anything."""
+    from ..plants._load import split_reference
+
+    with check.raising(ScenarioError):
+        module, _ = split_reference(path, ref)
+        if module.endswith(".py") and not Path(module).is_file():
+            raise check.ConfigError(path, "a reference 'pkg.module:name' or "
+                                    "'path/file.py:name' to an existing file", ref)
+
+
+def _stand_in_plant() -> Plant:
+    """What a user plant's builder returns in the first pass (nothing of it is used)."""
+    return _vdp_plant()
+
+
 def _user_params(t: Table) -> dict[str, float]:
     """``[plant.params]``: name -> number (their order is the order of ``p``)."""
     pt = t.table("params", required=False)
@@ -247,6 +289,7 @@ def _build_python(t: Table) -> Plant:
     ``stepper = "module:Class"`` (a simulator object made with no arguments), ``x0``,
     ``[plant.params]``; ``compiled`` (default: when numba can)."""
     from ..plants._load import load_object
+    from ..plants._user import check_x0
 
     params = _user_params(t)
     x0 = t.raw("x0")
@@ -259,9 +302,20 @@ def _build_python(t: Table) -> Plant:
         compiled = t.raw("compiled", None)
         if compiled is not None:
             compiled = t.boolean("compiled")
-        func = load_object("plant.function", t.string("function"))
+        ref = t.string("function")
+        if not user_code_allowed():
+            _check_reference("plant.function", ref)
+            with check.raising(ScenarioError):
+                check_x0(x0)
+            return _stand_in_plant()
+        func = load_object("plant.function", ref)
         return Plant.from_function(func, x0=x0, params=params, name=name, compiled=compiled)
     ref = t.string("stepper")
+    if not user_code_allowed():
+        _check_reference("plant.stepper", ref)
+        with check.raising(ScenarioError):
+            check_x0(x0)
+        return _stand_in_plant()
     cls = load_object("plant.stepper", ref)
     try:
         stepper = cls()
@@ -277,8 +331,13 @@ register_plant("python", _build_python)
 def _build_fmu(t: Table) -> Plant:
     """``[plant] kind = "fmu"``: ``path``, ``inputs``, ``outputs``, ``[plant.params]``."""
     params = _user_params(t)
-    return Plant.from_fmu(t.string("path"), inputs=t.raw("inputs"), outputs=t.raw("outputs"),
-                          parameters=params, name=t.string("name", ""))
+    path, inputs, outputs = t.string("path"), t.raw("inputs"), t.raw("outputs")
+    name = t.string("name", "")
+    if not user_code_allowed():  # an FMU's binary runs when it is opened: not yet
+        if not Path(path).is_file():
+            raise ScenarioError("plant.path", "an existing .fmu file", path)
+        return _stand_in_plant()
+    return Plant.from_fmu(path, inputs=inputs, outputs=outputs, parameters=params, name=name)
 
 
 register_plant("fmu", _build_fmu)
@@ -311,7 +370,7 @@ def resolve_paths(doc: dict[str, Any], base_dir: Path | None) -> dict[str, Any]:
     return doc
 
 
-def _user_model(m: Table) -> Model:
+def _user_model(m: Table) -> Model | None:
     """``[controller.model] kind = "python"``: ``function = "module:inverse"`` (``"file.py:
     name"`` against the scenario file), ``[controller.model.params]``, ``compiled`` (default:
     when numba can), ``name``."""
@@ -322,8 +381,12 @@ def _user_model(m: Table) -> Model:
     compiled = m.raw("compiled", None)
     if compiled is not None:
         compiled = m.boolean("compiled")
-    func = load_object("controller.model.function", m.string("function"))
+    ref = m.string("function")
     m.done()
+    if not user_code_allowed():
+        _check_reference("controller.model.function", ref)
+        return None
+    func = load_object("controller.model.function", ref)
     return Model.from_function(func, params=params, name=name or None, compiled=compiled,
                                path="controller.model")
 
@@ -332,7 +395,10 @@ def _model(t: Table) -> tuple[str | Model, dict[str, float]]:
     m = t.table("model")
     kind = m.choice("kind", (*MODEL_PARAMS, "python"))
     if kind == "python":
-        return _user_model(m), {}
+        model = _user_model(m)
+        if model is None:  # the first pass: a stand-in built-in model
+            return "van_der_pol", dict.fromkeys(MODEL_PARAMS["van_der_pol"], 1.0)
+        return model, {}
     positive = ("m",) if kind == "van_der_pol" else ()  # the mass of eq. 31
     params = {n: m.number(n, min=0.0 if n in positive else None, min_exclusive=True)
               for n in MODEL_PARAMS[kind]}
@@ -506,9 +572,24 @@ def apply_overrides(doc: Mapping[str, Any], overrides: Mapping[str, Any]) -> dic
 
 
 def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
-    """Validate a scenario document (the parsed TOML) into a :class:`Scenario`."""
+    """Validate a scenario document (the parsed TOML) into a :class:`Scenario`.
+
+    A document that names user code (a Python plant or model, an FMU: :func:`names_user_code`)
+    is validated twice: first with stand-ins for that code, so that a bad field anywhere is
+    reported before any of it is imported or run, then for real.
+    """
+    if names_user_code(doc):
+        token = _LOAD_USER_CODE.set(False)
+        try:
+            _read_scenario(doc)
+        finally:
+            _LOAD_USER_CODE.reset(token)
+    return _read_scenario(doc)
+
+
+def _read_scenario(doc: Mapping[str, Any]) -> Scenario:
     top = Table(doc, "")
-    name = top.string("name", "scenario")
+    name = top._checked(check.file_stem, "name", "scenario")
     description = top.string("description", "")
     duration = top.number("duration", min=0.0, min_exclusive=True)
     seed = top.integer("seed", 0, min=0, max=2**32 - 1)
@@ -527,19 +608,20 @@ def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
     if not duration / dt <= MAX_CYCLES:
         raise ScenarioError(f"duration: must be at most {MAX_CYCLES:.3g} control periods "
                             f"({MAX_CYCLES * dt:.3g} s), got {duration!r}")
+    n_cycles = int(round(duration / dt))
+    check.fits_in_memory("duration", duration, log_bytes(n_cycles),
+                         f"the time series of its {n_cycles} cycles", error=ScenarioError)
     controller = CONTROLLERS[ckind](ct, dt)
     ct.done()
 
     tt = top.table("trajectory")
-    trajectory = Trajectory(
-        kind=tt.choice("kind", ("sine", "smooth_sine")),
-        amplitude=tt.number("amplitude"),
-        omega=tt.number("omega"),
-        phase=tt.number("phase", 0.0),
-        offset=tt.number("offset", 0.0),
-        ramp_time=tt.number("ramp_time", 1.0, min=0.0, min_exclusive=True),
-    )
+    traj = {"kind": tt.choice("kind", ("sine", "smooth_sine")),
+            "amplitude": tt.number("amplitude"), "omega": tt.number("omega"),
+            "phase": tt.number("phase", 0.0), "offset": tt.number("offset", 0.0),
+            "ramp_time": tt.number("ramp_time", 1.0, min=0.0, min_exclusive=True)}
     tt.done()
+    with check.raising(ScenarioError):  # its peaks finite (names the field)
+        trajectory = Trajectory(**traj)
 
     st = top.table("sensor", required=False)
     quantum = st.number("quantum", 0.0, min=0.0)
@@ -549,7 +631,12 @@ def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
             raise ScenarioError(f"sensor.counts_per_revolution: give either it or "
                                 f"sensor.quantum, not both (got {counts!r} and {quantum!r})")
         quantum = 2.0 * math.pi / counts
-    sensor = Sensor(noise_sigma=st.number("noise_sigma", 0.0, min=0.0), quantum=quantum)
+    noise_sigma = st.number("noise_sigma", 0.0, min=0.0)
+    if noise_sigma > max_noise_sigma(dt):
+        raise ScenarioError(f"sensor.noise_sigma: must be at most {max_noise_sigma(dt):.3g} "
+                            f"(eq. 32b of a noise sample must stay finite at dt = {dt:g} s), "
+                            f"got {noise_sigma!r}")
+    sensor = Sensor(noise_sigma=noise_sigma, quantum=quantum)
     st.done()
 
     at = top.table("actuator", required=False)
@@ -659,10 +746,5 @@ def load_scenario(path: str | Path) -> Scenario:
         else:
             raise FileNotFoundError(f"scenario file not found: {str(path)!r} (shipped: "
                                     f"{', '.join(shipped_scenarios())})")
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ScenarioError(f"{p}: not valid TOML: {exc}") from None
-    except UnicodeDecodeError as exc:
-        raise ScenarioError(f"{p}: not UTF-8 text: {exc}") from None
+    doc = check.read_toml(p, "scenario", ScenarioError)
     return scenario_from_dict(resolve_paths(doc, p.parent))

@@ -18,7 +18,6 @@ Nothing is tuned to the paper's numbers.
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import time
 from pathlib import Path
@@ -26,9 +25,12 @@ from typing import Any
 
 import numpy as np
 
+from .._output import check_out, output_folder, save_figure, write_json, write_text
 from .._progress import start_bar
+from .._validate import fits_in_memory
 from ..controllers import Guards
 from ..sim._loop import M_MISSED_CYCLES
+from ..sim._simulate import log_bytes
 from ._scenario import Scenario, load_scenario
 
 PAPER = {
@@ -216,7 +218,7 @@ def figure_8(res, path: Path, title: str) -> None:
         a.grid(alpha=0.3)
         a.legend(fontsize=8, loc="upper right")
     fig.suptitle(title)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -246,7 +248,7 @@ def figure_9(res, path: Path, title: str, pwm_max: float) -> None:
         a.grid(alpha=0.3)
         a.legend(fontsize=8, loc="upper right")
     fig.suptitle(title)
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -285,7 +287,7 @@ def figure_study(rows, path: Path) -> None:
     axes[0].legend(fontsize=8)
     fig.suptitle("Unloaded motor: steady-state tracking error against digital-controller "
                  "effects (median, min–max over seeds)")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -454,7 +456,7 @@ def write_report(rows, n_seeds: int, elapsed_s: float, path: Path, duration: flo
         "Figures: `fig8_unloaded.png`, `fig9_unloaded.png`, `fig10_spring.png`, "
         "`fig10_spring_realistic_timing.png`, `timing_study.png`. Numbers: `metrics.json`.",
     ]
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_text(path, "\n".join(lines) + "\n")
 
 
 def _measured_vs_nominal(rows: list[dict[str, Any]]) -> str:
@@ -495,24 +497,29 @@ def reproduce_motor(out: Path, n_seeds: int = 5, duration: float | None = None) 
         raise ValueError(f"--seeds must be >= 1, got {n_seeds}")
     if duration is not None and not (math.isfinite(duration) and duration >= 0.1):
         raise ValueError(f"--duration must be >= 0.1 s, got {duration}")
+    base = load_scenario(LOADS["none"])
+    dur = float(duration if duration is not None else base.duration)
+    n_cycles = int(round(dur / base.controller.dt))
+    fits_in_memory("--duration", dur, len(LOADS) * 4 * log_bytes(n_cycles),
+                   f"the time series of the runs it keeps, {n_cycles} cycles each")
+    check_out(out)
     t0 = time.perf_counter()
-    out.mkdir(parents=True, exist_ok=True)
     rows, ex = run_cases(n_seeds, duration)
     metrics = {"paper": PAPER, "cases": rows}
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2), encoding="utf-8")
-    pwm = load_scenario(LOADS["none"]).actuator.pwm_max
-    figure_8(ex[("ideal", "none", "double_compartment")], out / "fig8_unloaded.png",
-             "Fig. 8 (simulation): RFPT + double compartment, FIT0185 model, no load")
-    figure_9(ex[("ideal", "none", "double_compartment")], out / "fig9_unloaded.png",
-             "Fig. 9 (simulation): no load", pwm)
-    figure_9(ex[("ideal", "spring", "double_compartment")], out / "fig10_spring.png",
-             "Fig. 10 (simulation): spring load k = 0.822 N/mm", pwm)
-    figure_9(ex[("realistic", "spring", "double_compartment")],
-             out / "fig10_spring_realistic_timing.png",
-             "Fig. 10 with realistic MCU timing (jitter, latencies, overruns; seed 1)", pwm)
-    figure_study(rows, out / "timing_study.png")
-    dur = float(duration if duration is not None else load_scenario(LOADS["none"]).duration)
-    write_report(rows, n_seeds, time.perf_counter() - t0, out / "report.md", dur)
+    pwm = base.actuator.pwm_max
+    with output_folder(out, command="rfpt reproduce motor") as folder:
+        write_json(folder / "metrics.json", metrics, indent=2)
+        figure_8(ex[("ideal", "none", "double_compartment")], folder / "fig8_unloaded.png",
+                 "Fig. 8 (simulation): RFPT + double compartment, FIT0185 model, no load")
+        figure_9(ex[("ideal", "none", "double_compartment")], folder / "fig9_unloaded.png",
+                 "Fig. 9 (simulation): no load", pwm)
+        figure_9(ex[("ideal", "spring", "double_compartment")], folder / "fig10_spring.png",
+                 "Fig. 10 (simulation): spring load k = 0.822 N/mm", pwm)
+        figure_9(ex[("realistic", "spring", "double_compartment")],
+                 folder / "fig10_spring_realistic_timing.png",
+                 "Fig. 10 with realistic MCU timing (jitter, latencies, overruns; seed 1)", pwm)
+        figure_study(rows, folder / "timing_study.png")
+        write_report(rows, n_seeds, time.perf_counter() - t0, folder / "report.md", dur)
     print(f"rfpt reproduce motor: {len(rows)} runs; wrote {out / 'metrics.json'}, "
           f"{out / 'report.md'} and 5 figures in {time.perf_counter() - t0:.1f} s")
     return metrics

@@ -10,13 +10,13 @@ the paper's numbers: the settings are Table 1, §4.1 and docs/conventions.md §3
 from __future__ import annotations
 
 import dataclasses
-import json
 import time
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .._output import check_out, output_folder, save_figure, write_json, write_text
 from .._progress import start_bar
 from ..controllers import Guards
 from ._scenario import Scenario, load_scenario
@@ -135,7 +135,7 @@ def figure_4(examples, path: Path) -> None:
         a.grid(alpha=0.3)
         a.legend(fontsize=8, loc="upper right")
     fig.suptitle("Fig. 4 (reproduction): RFPT + double compartment, van der Pol, noise-free")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -157,7 +157,7 @@ def figure_5(examples, path: Path) -> None:
         a.grid(alpha=0.3)
         a.legend(fontsize=8, loc="upper right")
     fig.suptitle("Fig. 5 (reproduction): van der Pol, noise-free")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -206,7 +206,7 @@ def figure_6(examples, path: Path) -> None:
         a.grid(alpha=0.3)
         a.legend(fontsize=7, loc="upper right")
     fig.suptitle("Fig. 6 (reproduction): van der Pol with position noise σ = 5e-4 m (seed 1)")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -234,7 +234,7 @@ def figure_summary(summary, path: Path) -> None:
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3, axis="y")
     ax.set_title("van der Pol: steady-state tracking error, reproduction vs paper")
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -329,22 +329,23 @@ def write_report(summary, n_seeds: int, elapsed_s: float, path: Path) -> None:
         "Figures: `fig4_states.png`, `fig5_force_error.png`, `fig6_noisy.png`, "
         "`summary_steady_state.png`. Numbers: `metrics.json`.",
     ]
-    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+    write_text(path, "\n".join(lines) + "\n")
 
 
 def reproduce_vdp(out: Path, n_seeds: int = 5) -> dict[str, Any]:
     """Run the reproduction and write figures, ``metrics.json`` and ``report.md`` to ``out``."""
     t0 = time.perf_counter()
-    out.mkdir(parents=True, exist_ok=True)
+    check_out(out)
     rows, examples = run_cases(n_seeds)
     summary = summarize(rows)
     metrics = {"paper": PAPER, "cases": rows}
-    (out / "metrics.json").write_text(json.dumps(metrics, indent=2), encoding="utf-8")
-    figure_4(examples, out / "fig4_states.png")
-    figure_5(examples, out / "fig5_force_error.png")
-    figure_6(examples, out / "fig6_noisy.png")
-    figure_summary(summary, out / "summary_steady_state.png")
-    write_report(summary, n_seeds, time.perf_counter() - t0, out / "report.md")
+    with output_folder(out, command="rfpt reproduce vdp") as folder:
+        write_json(folder / "metrics.json", metrics, indent=2)
+        figure_4(examples, folder / "fig4_states.png")
+        figure_5(examples, folder / "fig5_force_error.png")
+        figure_6(examples, folder / "fig6_noisy.png")
+        figure_summary(summary, folder / "summary_steady_state.png")
+        write_report(summary, n_seeds, time.perf_counter() - t0, folder / "report.md")
     print(f"rfpt reproduce vdp: {len(rows)} runs; wrote {out / 'metrics.json'}, "
           f"{out / 'report.md'} and 4 figures in {time.perf_counter() - t0:.1f} s")
     return metrics

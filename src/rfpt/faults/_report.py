@@ -109,7 +109,7 @@ def figures(rows: list[dict[str, Any]], out: Path) -> list[Path]:
         ax.legend(fontsize=8)
         ax.set_title(", ".join(faults))
         p = out / name
-        fig.savefig(p, dpi=100)
+        save_figure(fig, p, dpi=100)
         plt.close(fig)
         written.append(p)
     return written

@@ -214,7 +214,7 @@ def write_outputs(run: PilRun, out: str | Path) -> dict[str, Path]:
 
     matplotlib.use("Agg")
     fig = run.result.plot(title=f"{name} ({run.mode})")
-    fig.savefig(paths["figure"], dpi=100)
+    save_figure(fig, paths["figure"], dpi=100)
     import matplotlib.pyplot as plt
 
     plt.close(fig)

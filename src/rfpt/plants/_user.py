@@ -41,6 +41,29 @@ FORM_IN_PLACE = "in_place"
 """``rhs(t, x, u, p, dx)`` writing ``dx`` (numbalsoda's, DifferentialEquations.jl's)."""
 
 
+class UserCodeError(ValueError):
+    """The user's code (a plant's right-hand side or stepper, a model) raised during a run:
+    one line naming the field that named it, the function, the exception, the time and the
+    state (``.path``, ``.function``, ``.t``, ``.x``; the exception is chained)."""
+
+    def __init__(self, path: str, function: str, exc: BaseException | str,
+                 t: float | None = None, x: Any = None) -> None:
+        self.path, self.function, self.t = path, function, t
+        self.x = None if x is None else np.array(x, dtype=float)
+        if isinstance(exc, BaseException):
+            text = str(exc).strip().splitlines()
+            what = f"{type(exc).__name__}" + (f": {text[0]}" if text else "")
+        else:
+            what = exc
+        where = "" if t is None else f", at t = {t:.9g} s, x = " + np.array2string(
+            self.x, precision=6, separator=", ", max_line_width=10**6)
+        super().__init__(f"{path}: {function} raised {what}{where}")
+
+
+def _name_of(obj: Any) -> str:
+    return getattr(python_function(obj), "__qualname__", None) or type(obj).__name__
+
+
 def python_function(func: Any) -> Any:
     """The plain Python function behind ``func`` (a numba dispatcher's ``py_func``)."""
     return getattr(func, "py_func", func)
@@ -227,8 +250,12 @@ class _RhsPlant:
 
     def derivative(self, t: float, x: np.ndarray, u: float, p: np.ndarray,
                    dx: np.ndarray) -> None:
-        """Write the derivative at ``(t, x, u)`` into ``dx`` (Python)."""
-        call_rhs(self.func, self.form, t, x, u, p, dx)
+        """Write the derivative at ``(t, x, u)`` into ``dx`` (Python); an exception of the
+        user's function becomes a :class:`UserCodeError` naming it, ``t`` and ``x``."""
+        try:
+            call_rhs(self.func, self.form, t, x, u, p, dx)
+        except Exception as exc:  # noqa: BLE001 -- the user's function: one line
+            raise UserCodeError("plant.function", _name_of(self.func), exc, t, x) from exc
 
 
 class CompiledRhs(_RhsPlant):
@@ -307,7 +334,11 @@ class StepperPlant:
         """Reset the stepper to the initial state ``x`` with parameters ``p``; a stepper
         whose ``reset`` returns a state (e.g. an FMU's outputs) overwrites ``x`` with it."""
         self._acc = 0.0
-        got = self.stepper.reset(np.array(x, dtype=float), np.array(p, dtype=float))
+        try:
+            got = self.stepper.reset(np.array(x, dtype=float), np.array(p, dtype=float))
+        except Exception as exc:  # noqa: BLE001 -- the user's simulator: one line
+            raise UserCodeError("plant.stepper", f"{_name_of(self.stepper)}.reset", exc,
+                                0.0, x) from exc
         if got is not None:
             got = np.asarray(got, dtype=float)
             if got.shape != x.shape:
@@ -328,7 +359,12 @@ class StepperPlant:
                 p: np.ndarray, work: np.ndarray) -> None:
         """One call of the stepper over ``n_steps * h`` [s]; its state into ``x``."""
         length = h * n_steps
-        new = np.asarray(self.stepper.advance(float(t), float(length), float(u)), dtype=float)
+        try:
+            new = np.asarray(self.stepper.advance(float(t), float(length), float(u)),
+                             dtype=float)
+        except Exception as exc:  # noqa: BLE001 -- the user's simulator: one line
+            raise UserCodeError("plant.stepper", f"{_name_of(self.stepper)}.advance", exc,
+                                t, x) from exc
         if new.shape != x.shape:
             raise ConfigError("plant.stepper.advance", f"returning {x.shape[0]} state entries",
                               new.shape)

@@ -10,15 +10,15 @@ then among the shipped robot files (``arm2.urdf``, ``arm2.xml``, ``arm6.urdf``).
 from __future__ import annotations
 
 import math
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._validate import ConfigError, choice, integer, number
+from .._validate import ConfigError, choice, file_stem, fits_in_memory, integer, number, read_toml
 from ..controllers._guards import Guards
+from ..sim._simulate import max_noise_sigma
 from ._arm2 import Arm2Model, Arm2Parameters
 from ._assets import ASSETS, asset_path
 from ._baselines import JointPIDConfig, SlotineLiConfig
@@ -35,8 +35,8 @@ def is_robot_scenario(path: str | Path) -> bool:
     if p is None:
         return False
     try:
-        return tomllib.loads(p.read_text(encoding="utf-8")).get("kind") == "robot"
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError, OSError):
+        return read_toml(p, "scenario").get("kind") == "robot"
+    except (ValueError, OSError):  # the scenario reader reports it
         return False
 
 
@@ -223,7 +223,8 @@ class RobotScenario:
         ctrl = self.build_controller(model, n)
         s = self.sensor
         _unknown(s, ("noise_sigma", "seed", "encoder_counts"), "sensor")
-        number("sensor.noise_sigma", s.get("noise_sigma", 0.0), ge=0.0)
+        dt = number("controller.dt", self.controller.get("dt", 1e-3), gt=0.0)
+        number("sensor.noise_sigma", s.get("noise_sigma", 0.0), ge=0.0, le=max_noise_sigma(dt))
         integer("sensor.encoder_counts", s.get("encoder_counts", 0), ge=0)
         return plant, model, ctrl
 
@@ -283,9 +284,15 @@ def robot_scenario_from_dict(doc: dict, base: Path = Path(".")) -> RobotScenario
         frequency=tr.get("frequency", 1.0),
         offset=None if off is None else tuple(
             math.radians(number(f"trajectory.offset[{i}]", a)) for i, a in enumerate(off)))
+    duration = number("duration", doc.get("duration", 10.0), gt=0.0)
+    ct = _table(doc, "controller")
+    dt = number("controller.dt", ct.get("dt", 1e-3), gt=0.0)
+    n_cycles = int(round(duration / dt))
+    fits_in_memory("duration", duration, n_cycles * (1 + 8 * len(amp)) * 8.0,
+                   f"the time series of its {n_cycles} cycles")
     return RobotScenario(
-        name=str(doc.get("name", "robot")), description=str(doc.get("description", "")),
-        duration=number("duration", doc.get("duration", 10.0), gt=0.0),
+        name=file_stem("name", doc.get("name", "robot")),
+        description=str(doc.get("description", "")), duration=duration,
         plant=_table(doc, "plant"), model=_table(doc, "model"),
         controller=_table(doc, "controller"), trajectory=traj, sensor=_table(doc, "sensor"),
         base=base)
@@ -294,8 +301,4 @@ def robot_scenario_from_dict(doc: dict, base: Path = Path(".")) -> RobotScenario
 def load_robot_scenario(path: str | Path) -> RobotScenario:
     """Read a robot scenario TOML file, or a shipped one by name."""
     p = _resolve_scenario(path)
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError("scenario", f"valid TOML ({exc})", str(p)) from None
-    return robot_scenario_from_dict(doc, p.parent)
+    return robot_scenario_from_dict(read_toml(p, "scenario", ConfigError), p.parent)

@@ -11,13 +11,14 @@ sigma = 1e-4 and 5e-4 rad (seeds 1-5); an 8384-count encoder (noise-free).  Writ
 
 from __future__ import annotations
 
-import json
 import math
 import time
 from pathlib import Path
 
 import numpy as np
 
+from .._output import check_out, output_folder, save_figure, write_json, write_text
+from .._validate import fits_in_memory
 from ._arm2 import Arm2Model, Arm2Parameters
 from ._baselines import JointPIDConfig, SlotineLiConfig
 from ._controller import JointRFPTConfig
@@ -65,8 +66,11 @@ def _name(label: dict) -> str:
 def reproduce_arm(out: Path, *, n_seeds: int = 5, duration: float = 10.0,
                   tuning_budget: int = 40) -> dict:
     """Run the benchmark (module docstring), write its files into ``out``; returns the
-    metrics document."""
-    out.mkdir(parents=True, exist_ok=True)
+    metrics document (the folder replaced as a whole when all are written: rfpt._output)."""
+    check_out(out)
+    n_cycles = int(round(duration / JointRFPTConfig().dt))
+    fits_in_memory("--duration", duration, 10.0 * n_cycles * (1 + 8 * 2) * 8,
+                   f"the time series of the 10 runs it keeps, {n_cycles} cycles each")
     start = time.perf_counter()
     tuning = tune_slotine_li(LAMBDA, budget=tuning_budget)
     controllers = _controllers(tuning["gamma"])
@@ -96,9 +100,10 @@ def reproduce_arm(out: Path, *, n_seeds: int = 5, duration: float = 10.0,
     doc = {"cases": cases, "encoder_cases": encoder_cases, "diverged": diverged,
            "encoder_counts": ENCODER_COUNTS, "duration": duration,
            "slotine_li_tuning": tuning, "convergence": conv, "seconds": seconds}
-    (out / "metrics.json").write_text(json.dumps(doc, indent=2))
-    _figures(out, clean_runs, ref, rho)
-    (out / "report.md").write_text(_report(doc, n_seeds))
+    with output_folder(out, command="rfpt reproduce arm") as folder:
+        write_json(folder / "metrics.json", doc, indent=2)
+        _figures(folder, clean_runs, ref, rho)
+        write_text(folder / "report.md", _report(doc, n_seeds))
     return doc
 
 
@@ -124,7 +129,7 @@ def _figures(out: Path, runs: dict[str, RobotRun], ref: RobotRun, rho: np.ndarra
         ax[1, j].set_xlabel("t [s]")
     ax[0, 0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "tracking.png", dpi=110)
+    save_figure(fig, out / "tracking.png", dpi=110)
     plt.close(fig)
 
     fig, ax = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
@@ -135,7 +140,7 @@ def _figures(out: Path, runs: dict[str, RobotRun], ref: RobotRun, rho: np.ndarra
     ax[1].set_xlabel("t [s]")
     ax[0].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "torques.png", dpi=110)
+    save_figure(fig, out / "torques.png", dpi=110)
     plt.close(fig)
 
     fig, ax = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
@@ -147,7 +152,7 @@ def _figures(out: Path, runs: dict[str, RobotRun], ref: RobotRun, rho: np.ndarra
     ax[0].legend(fontsize=8)
     ax[0].set_title("RFPT double_compartment, projection: desired vs deformed acceleration")
     fig.tight_layout()
-    fig.savefig(out / "deformation.png", dpi=110)
+    save_figure(fig, out / "deformation.png", dpi=110)
     plt.close(fig)
 
     fig, ax = plt.subplots(figsize=(9, 3))
@@ -157,7 +162,7 @@ def _figures(out: Path, runs: dict[str, RobotRun], ref: RobotRun, rho: np.ndarra
     ax.set_ylabel("rho(I + B_c A_c K_c J)")
     ax.set_title("local contraction of the deformation along the run (J = H^-1 H~)")
     fig.tight_layout()
-    fig.savefig(out / "rho.png", dpi=110)
+    save_figure(fig, out / "rho.png", dpi=110)
     plt.close(fig)
 
 

@@ -158,14 +158,17 @@ class SimulationResult:
         return ds
 
     def save(self, path) -> None:
-        """Write the time series to ``.csv`` or ``.nc`` (NetCDF), by the file's ending."""
-        path = str(path)
-        if path.endswith(".nc"):
-            self.to_xarray().to_netcdf(path)
-        elif path.endswith(".csv"):
-            self.to_pandas().to_csv(path)
-        else:
-            raise ValueError(f"output format: use a .csv or .nc file name, got {path!r}")
+        """Write the time series to ``.csv`` or ``.nc`` (NetCDF), by the file's ending, in one
+        step (a temporary file renamed over ``path``: never a truncated file)."""
+        from .._output import atomic_path
+
+        if not str(path).endswith((".nc", ".csv")):
+            raise ValueError(f"output format: use a .csv or .nc file name, got {str(path)!r}")
+        with atomic_path(path) as tmp:
+            if str(path).endswith(".nc"):
+                self.to_xarray().to_netcdf(tmp)
+            else:
+                self.to_pandas().to_csv(tmp)
 
     def plot(self, axes=None, title: str | None = None):
         """Overview figure: positions, velocities, accelerations, input, error."""

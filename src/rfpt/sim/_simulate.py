@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -21,6 +22,7 @@ from ..plants._user import (
     CompiledRhs,
     PythonRhs,
     StepperPlant,
+    UserCodeError,
     check_params,
     check_rhs,
     check_x0,
@@ -34,6 +36,22 @@ from ._result import SimulationResult
 from ._specialize import run_closed_loop, user_model_of
 from ._timing import Timing
 from ._trajectory import Trajectory
+
+NOISE_Z_MAX = 40.0
+"""Bound on the magnitude of one standard normal sample of the sensor noise (float64
+generators never reach it: P(|z| > 40) < 1e-348)."""
+
+
+def max_noise_sigma(dt: float) -> float:
+    """Largest sensor noise sigma whose samples keep eq. 32b finite: the second backward
+    difference of the noise, at most ``4 * NOISE_Z_MAX * sigma / dt**2``, below the largest
+    float (``dt`` the control period [s])."""
+    return sys.float_info.max / (4.0 * NOISE_Z_MAX) * dt * dt
+
+
+def log_bytes(n_steps: int, log_every: int = 1) -> int:
+    """Bytes of the time series (``N_LOG`` float64 columns) of a run of ``n_steps`` cycles."""
+    return (n_steps + log_every - 1) // log_every * N_LOG * 8
 
 
 @dataclass(frozen=True)
@@ -412,16 +430,36 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     params = controller.pack()
     state = np.zeros(size)
     x = np.array(plant.x0, dtype=float)
-    schedule = fault_schedule(faults, dt, n_steps, sensor, actuator, injected)
     check.integer("log_every", log_every, ge=1)
+    check.fits_in_memory("duration", duration, log_bytes(n_steps, log_every),
+                         f"the time series of {n_steps} cycles")
+    schedule = fault_schedule(faults, dt, n_steps, sensor, actuator, injected)
     log = np.full(((n_steps + log_every - 1) // log_every, N_LOG), np.nan)
     metrics = np.zeros(N_METRICS)
     dt_index = controller_dt_index(controller) if timing.controller_dt == "measured" else -1
-    run_closed_loop(plant.kind, plant.impl, np.ascontiguousarray(plant.params, dtype=float), x,
-                    kind, params, state, trajectory.pack(), sensor.pack(), actuator.pack(),
-                    timing.pack(dt_index), dt, n_steps, substeps, int(seed), schedule,
-                    float(error_bound), log, log_every, metrics,
-                    model=user_model_of(controller))
+    try:
+        run_closed_loop(plant.kind, plant.impl, np.ascontiguousarray(plant.params, dtype=float),
+                        x, kind, params, state, trajectory.pack(), sensor.pack(),
+                        actuator.pack(), timing.pack(dt_index), dt, n_steps, substeps,
+                        int(seed), schedule, float(error_bound), log, log_every, metrics,
+                        model=user_model_of(controller))
+    except UserCodeError:
+        raise
+    except Exception as exc:
+        if plant.kind != PLANT_COMPILED:
+            raise
+        # the user's compiled function raised: find where by running it again in Python
+        # (the same RK4 arithmetic), which names the time and the state
+        again = replace(plant, kind=PLANT_PYTHON, impl=PythonRhs(
+            plant.impl.func, plant.impl.form, plant.impl.n_state))
+        try:
+            simulate(again, controller, trajectory, duration, sensor=sensor, actuator=actuator,
+                     seed=seed, substeps=substeps, injected=injected, error_bound=error_bound,
+                     log_every=log_every, timing=timing, faults=faults)
+        except UserCodeError as located:
+            raise located from exc
+        raise UserCodeError("plant.function", getattr(plant.impl.func, "__qualname__", "rhs"),
+                            exc) from exc
     meta = {"plant": plant.name, "controller": type(controller).__name__,
             "variant": getattr(controller, "variant", "ctc"), "dt": dt, "seed": int(seed),
             "noise_sigma": sensor.noise_sigma, "duration": float(duration),

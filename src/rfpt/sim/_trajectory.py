@@ -45,6 +45,35 @@ class Trajectory:
         for name in ("amplitude", "omega", "phase", "offset"):
             check.number(f"trajectory.{name}", getattr(self, name))
         check.number("trajectory.ramp_time", self.ramp_time, gt=0.0, unit="s")
+        self._check_peaks()
+
+    def _check_peaks(self) -> None:
+        """The nominal position, velocity and acceleration must stay finite: bounds of their
+        peaks (the ramp's: max r' = 1.875 / T, max r'' = 10 / (sqrt(3) T^2)); otherwise the
+        field that makes the peak overflow is named."""
+        a, w, off = (np.float64(abs(v)) for v in (self.amplitude, self.omega, self.offset))
+        smooth = self.kind == "smooth_sine"
+        with np.errstate(over="ignore", divide="ignore"):
+            big_t = np.float64(self.ramp_time)
+            dr = 1.875 / big_t if smooth else 0.0
+            ddr = 10.0 / math.sqrt(3.0) / big_t / big_t if smooth else 0.0
+            peaks = (("position", off + a, {"amplitude": 1, "offset": 1}),
+                     ("velocity", a * (dr + w), {"amplitude": 1, "omega": 1, "ramp_time": -1}),
+                     ("acceleration", a * (ddr + 2.0 * dr * w + w * w),
+                      {"amplitude": 1, "omega": 2, "ramp_time": -2}))
+        for what, peak, powers in peaks:
+            if math.isfinite(peak):
+                continue
+            if not smooth:
+                powers.pop("ramp_time", None)
+
+            logs = {n: k * math.log(abs(getattr(self, n))) if getattr(self, n) else -math.inf
+                    for n, k in powers.items()}
+            name = max(logs, key=logs.__getitem__)
+            raise check.ConfigError(f"trajectory.{name}", f"a value that keeps the nominal "
+                                    f"{what} finite (its peak overflows with amplitude "
+                                    f"{self.amplitude:g}, omega {self.omega:g} rad/s)",
+                                    getattr(self, name))
 
     def pack(self) -> np.ndarray:
         """Flat array for the compiled loop."""

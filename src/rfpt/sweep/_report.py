@@ -115,7 +115,7 @@ def write_report(ds: Any, sweep: Sweep, out: Path, print_rows: int = 20) -> Any:
         print(f"... ({len(lines) - 2 - print_rows} more rows in {out / 'summary.md'})")
     try:
         fig = plot_dataset(ds)
-        fig.savefig(out / "sweep.png", dpi=100)
+        save_figure(fig, out / "sweep.png", dpi=100)
         import matplotlib.pyplot as plt
 
         plt.close(fig)

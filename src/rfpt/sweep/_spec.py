@@ -46,7 +46,6 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -464,9 +463,9 @@ def _read_base(base: Any, base_dir: Path | None) -> tuple[dict[str, Any], Path |
     for p in candidates:
         if p.is_file():
             try:
-                doc = tomllib.loads(p.read_text(encoding="utf-8"))
-            except tomllib.TOMLDecodeError as exc:
-                raise SweepError(f"base: {p}: not valid TOML: {exc}") from None
+                doc = check.read_toml(p, "base", SweepError)
+            except SweepError as exc:
+                raise SweepError(f"base: {exc}") from None
             return resolve_paths(doc, p.parent), p.parent
     raise SweepError(f"base: scenario not found: {base!r}")
 
@@ -474,10 +473,7 @@ def _read_base(base: Any, base_dir: Path | None) -> tuple[dict[str, Any], Path |
 def load_sweep(path: str | Path, validate: bool = True) -> Sweep:
     """Read and validate a sweep TOML file (see the module docstring for the format)."""
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise FileNotFoundError(f"sweep file not found: {str(path)!r}")
-    try:
-        doc = tomllib.loads(p.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as exc:
-        raise SweepError(f"{p}: not valid TOML: {exc}") from None
+    doc = check.read_toml(p, "sweep", SweepError)
     return sweep_from_dict(doc, base_dir=p.parent, validate=validate)

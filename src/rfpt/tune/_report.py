@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from .._output import inside, save_figure, write_json, write_toml
 
 
 def feasible(trial: Any) -> bool:
@@ -80,7 +81,7 @@ def _plot_front(study: Any, problem: Any, path: Path) -> None:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -103,7 +104,7 @@ def _plot_history(study: Any, problem: Any, path: Path) -> None:
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
 
 
@@ -126,7 +127,7 @@ def _plot_importances(study: Any, problem: Any, path: Path) -> str | None:
     ax.set_xlabel(f"importance for log10 {problem.objectives[0]} (PED-ANOVA)")
     ax.set_title("parameter importances")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     plt.close(fig)
     return None
 
@@ -137,12 +138,11 @@ def write_outputs(out: Path, study: Any, problem: Any, result: dict[str, Any]) -
     import matplotlib
 
     matplotlib.use("Agg")
-    import tomli_w
 
     files = {}
     if result["best"] is not None:
-        toml = out / f"{problem.scenario.name}_tuned.toml"
-        toml.write_text(tomli_w.dumps(tuned_document(problem, result["best"]["params"])))
+        toml = inside(out, f"{problem.scenario.name}_tuned.toml")
+        write_toml(toml, tuned_document(problem, result["best"]["params"]))
         files["scenario"] = toml.name
     if len(problem.objectives) > 1:
         _plot_front(study, problem, out / "pareto_front.png")
@@ -155,7 +155,7 @@ def write_outputs(out: Path, study: Any, problem: Any, result: dict[str, Any]) -
     else:
         result["importances_skipped"] = why
     result["files"] = files
-    (out / "tune.json").write_text(json.dumps(_plain(result), indent=1, allow_nan=False))
+    write_json(out / "tune.json", _plain(result), indent=1, allow_nan=False)
 
 
 def _plain(x: Any) -> Any:

@@ -4,29 +4,50 @@ A study lives in an optuna storage (for ``rfpt tune`` a SQLite database): openin
 the same study name resumes it, the trials already there are kept and never recomputed, and
 several processes can add trials to it at once (SQLite's locking, a 60 s busy timeout).
 
-Reproducibility: the sampler (TPE, or NSGA-II) is seeded with ``seed + n_existing`` where
-``n_existing`` is the number of trials already in the study, so the same command on the same
-database state proposes the same parameters, and a resumed study does not repeat the random
-start-up points of the first invocation.  With ``workers = 1`` a run is reproducible trial for
-trial.  With ``workers > 1`` each worker ``k`` is seeded ``seed + n_existing + 7919 k`` and every
-trial is still a deterministic function of its parameters, but which parameters are proposed
-depends on the order in which the workers finish trials (timing): the set of trials is not
+Sampler seeds: every process that adds trials to a study (an invocation, each of its
+``--workers``) claims the next *stream index* ``k`` of the study (0, 1, 2, ... kept in the study,
+claimed under the study's lock) and seeds its sampler with ``SeedSequence([seed, k])``
+(:func:`stream_seed`).  So the same command on the same database state proposes the same
+parameters (with ``workers = 1`` a run is reproducible trial for trial), a resumed study does
+not repeat the random start-up points of an earlier invocation, and two processes started
+together with the same ``--seed`` draw different parameters.  With ``workers > 1`` every trial
+is still a deterministic function of its parameters, but which parameters are proposed depends
+on the order in which the workers finish trials (timing): the set of trials is not
 reproducible, each trial's result is.
+
+Processes and crashes: a study database on a local file is created and opened under a lock
+file beside it (``study.db.lock``), so that two processes starting together on a fresh database
+both succeed and the start point is enqueued once; worker processes end with the process that
+started them (Linux ``PR_SET_PDEATHSIG``, and a thread watching the parent's id); each trial
+records the process that runs it, and a trial left ``RUNNING`` by a process of this machine that
+no longer exists (killed) is marked ``FAIL`` when the study is opened again.  Only finished
+trials count (``n_trials``).
 """
 
 from __future__ import annotations
 
+import contextlib
+import ctypes
 import math
 import multiprocessing
+import os
+import signal
+import socket
+import sys
+import threading
 import time
 import warnings
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
 from typing import Any
 
 from .. import _progress, _validate
 
 SAMPLERS = ("tpe", "nsga2")
-WORKER_SEED_STRIDE = 7919
+OWNER_ATTR = "rfpt_process"
+"""Trial user attribute naming the process that runs the trial (``host:pid:start``)."""
+STREAMS_ATTR = "rfpt_streams"
+"""Study user attribute: how many sampler seed streams have been claimed."""
 
 
 def _quiet_optuna() -> Any:
@@ -35,6 +56,46 @@ def _quiet_optuna() -> Any:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     warnings.filterwarnings("ignore", category=optuna.exceptions.ExperimentalWarning)
     return optuna
+
+
+def sqlite_file(url: str | None) -> Path | None:
+    """The database file of a ``sqlite:///...`` URL (``None`` for another storage or an
+    in-memory database)."""
+    if not isinstance(url, str) or not url.startswith("sqlite"):
+        return None
+    from sqlalchemy.engine import make_url
+
+    try:
+        db = make_url(url).database
+    except Exception:  # noqa: BLE001 - open_storage reports a bad URL
+        return None
+    if not db or db == ":memory:" or db.startswith("file:"):
+        return None
+    return Path(db).resolve()
+
+
+@contextlib.contextmanager
+def storage_lock(url: str | None) -> Iterator[None]:
+    """Hold the lock file beside a SQLite study database (``<db>.lock``, ``fcntl.flock``)
+    while the storage is created, the study opened and the start point enqueued, so that
+    processes starting together do not race; nothing for other storages."""
+    db = sqlite_file(url)
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX: the retries of open_storage only
+        fcntl = None
+    if db is None or fcntl is None or not db.parent.is_dir():
+        yield
+        return
+    with open(f"{db}.lock", "a+b") as f:
+        fcntl.flock(f.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+
+
+_RACES = ("UNIQUE constraint failed", "already exists", "database is locked")
 
 
 def open_storage(url: str | None) -> Any:
@@ -52,11 +113,17 @@ def open_storage(url: str | None) -> Any:
         raise _validate.ConfigError("--storage", "a database URL such as "
                                     "sqlite:///DIR/study.db", url)
     kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {}
-    try:
-        return optuna.storages.RDBStorage(url, engine_kwargs=kwargs)
-    except Exception as exc:  # noqa: BLE001 - sqlalchemy/optuna raise many kinds
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-        raise ValueError(f"--storage: cannot open {url!r}: {reason}") from None
+    for attempt in range(8):
+        try:
+            return optuna.storages.RDBStorage(url, engine_kwargs=kwargs)
+        except Exception as exc:  # noqa: BLE001 - sqlalchemy/optuna raise many kinds
+            reason = str(exc).strip().splitlines()[0] if str(exc).strip() else \
+                type(exc).__name__
+            if attempt < 7 and any(r in reason for r in _RACES):
+                time.sleep(0.05 * 2 ** attempt)  # another process is creating the tables
+                continue
+            raise ValueError(f"--storage: cannot open {url!r}: {reason}") from None
+    raise AssertionError("unreachable")  # pragma: no cover
 
 
 def make_sampler(name: str, seed: int) -> Any:
@@ -90,8 +157,92 @@ def open_study(storage: Any, study_name: str, directions: Sequence[str],
 
 
 def n_trials_in(study: Any) -> int:
-    """Trials in the study (any state)."""
-    return len(study.get_trials(deepcopy=False))
+    """Finished trials in the study (complete, pruned or failed; not those running or
+    waiting)."""
+    return sum(1 for t in study.get_trials(deepcopy=False) if t.state.is_finished())
+
+
+def _start_ticks(pid: int) -> str:
+    """When process ``pid`` started (clock ticks since boot, Linux; ``""`` elsewhere): tells
+    a process from a later one that reuses its id."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii") as f:
+            return f.read().rpartition(")")[2].split()[19]
+    except (OSError, IndexError):
+        return ""
+
+
+def process_identity(pid: int | None = None) -> str:
+    """``host:pid:start`` of this process (or of ``pid``)."""
+    pid = os.getpid() if pid is None else pid
+    return f"{socket.gethostname()}:{pid}:{_start_ticks(pid)}"
+
+
+def _process_gone(identity: str) -> bool:
+    """Whether the process ``identity`` (:func:`process_identity`) of this machine has
+    ended; ``False`` when it is another machine's or cannot be told."""
+    parts = identity.rsplit(":", 2)
+    if len(parts) != 3 or parts[0] != socket.gethostname() or not parts[1].isdigit():
+        return False
+    pid, start = int(parts[1]), parts[2]
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        pass
+    return bool(start) and _start_ticks(pid) not in ("", start)
+
+
+def fail_dead_trials(study: Any) -> int:
+    """Mark ``FAIL`` every ``RUNNING`` trial whose process (:data:`OWNER_ATTR`) has ended on
+    this machine (a killed ``rfpt tune`` or worker); returns how many."""
+    from optuna.trial import TrialState
+
+    n = 0
+    for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
+        owner = t.user_attrs.get(OWNER_ATTR)
+        if isinstance(owner, str) and _process_gone(owner):
+            with contextlib.suppress(Exception):  # finished meanwhile: leave it
+                study._storage.set_trial_user_attr(t._trial_id, "failed_because",
+                                                   "its process ended while it ran")
+                study._storage.set_trial_state_values(t._trial_id, TrialState.FAIL)
+                n += 1
+    return n
+
+
+def claim_streams(study: Any, n: int) -> int:
+    """Claim ``n`` sampler seed streams of the study (call under :func:`storage_lock`);
+    returns the first index."""
+    first = int(study.user_attrs.get(STREAMS_ATTR, 0))
+    study.set_user_attr(STREAMS_ATTR, first + n)
+    return first
+
+
+def stream_seed(seed: int, stream: int) -> int:
+    """The sampler seed of stream ``stream`` of ``--seed`` (``SeedSequence([seed, stream])``)."""
+    import numpy as np
+
+    return int(np.random.SeedSequence([seed, stream]).generate_state(1)[0])
+
+
+def die_with_parent(parent: int) -> None:
+    """Make this (worker) process end when its parent ``parent`` ends: Linux
+    ``prctl(PR_SET_PDEATHSIG, SIGKILL)``, and a daemon thread that exits when the parent's id
+    changes (any system)."""
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)
+    if os.getppid() != parent:  # the parent ended before the line above
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            time.sleep(0.25)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="rfpt-parent-watch", daemon=True).start()
 
 
 def run_trials(study: Any, objective: Callable[[Any], Any], n_trials: int, *,
@@ -111,7 +262,13 @@ def run_trials(study: Any, objective: Callable[[Any], Any], n_trials: int, *,
                     if t.values is not None and math.isfinite(t.values[0])]
             if best:
                 bar.set_postfix_str(f"best {min(best):.3g}")
-        study.optimize(objective, n_trials=n_trials, callbacks=[tick], catch=())
+        identity = process_identity()
+
+        def owned(trial: Any) -> Any:  # which process runs the trial (fail_dead_trials)
+            trial.set_user_attr(OWNER_ATTR, identity)
+            return objective(trial)
+
+        study.optimize(owned, n_trials=n_trials, callbacks=[tick], catch=())
         if on_done is not None:
             while bar.n < total and _others_running():
                 time.sleep(0.5)
@@ -126,10 +283,11 @@ def _others_running() -> bool:
 
 
 def start_workers(target: Callable[..., None], args_list: Sequence[tuple]) -> None:
-    """Start one spawned process per argument tuple (joined by :func:`join_workers`)."""
+    """Start one spawned process per argument tuple (joined by :func:`join_workers`);
+    ``target`` gets this process's id as its first argument (for :func:`die_with_parent`)."""
     ctx = multiprocessing.get_context("spawn")
     for args in args_list:
-        p = ctx.Process(target=target, args=args, daemon=True)
+        p = ctx.Process(target=target, args=(os.getpid(), *args), daemon=True)
         p.start()
         _WORKERS.append(p)
 

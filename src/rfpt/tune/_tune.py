@@ -21,7 +21,9 @@ from ._problem import (
 from ._report import best_trial, feasible, pareto_trials, write_outputs
 from ._space import in_range, search_space
 from ._study import (
-    WORKER_SEED_STRIDE,
+    claim_streams,
+    die_with_parent,
+    fail_dead_trials,
     join_workers,
     make_sampler,
     n_trials_in,
@@ -29,8 +31,16 @@ from ._study import (
     open_study,
     run_trials,
     split_trials,
+    sqlite_file,
     start_workers,
+    storage_lock,
+    stream_seed,
 )
+
+RESULT = "result"
+"""The folder inside ``--out`` that holds a tuning run's report (``tune.json``, the tuned
+scenario, the figures), replaced as a whole when the run completes (rfpt._output); the study
+database ``study.db`` stays beside it, so that processes sharing it never see it move."""
 
 
 def make_objective(problem: Problem) -> Callable[[Any], list[float]]:
@@ -81,9 +91,11 @@ def _problem_of(doc: Mapping[str, Any], options: Mapping[str, Any], threads: int
                         spread=options["spread"], seed=options["seed"], threads=threads)
 
 
-def _worker(doc: dict, options: dict, storage_url: str, study_name: str, n_trials: int,
-            sampler_seed: int) -> None:
-    """One parallel worker process: adds ``n_trials`` trials to the shared study."""
+def _worker(parent: int, doc: dict, options: dict, storage_url: str, study_name: str,
+            n_trials: int, sampler_seed: int) -> None:
+    """One parallel worker process: adds ``n_trials`` trials to the shared study; ends with
+    its parent ``parent``."""
+    die_with_parent(parent)
     problem = _problem_of(doc, options, threads=1)
     study = open_study(open_storage(storage_url), study_name,
                        ["minimize"] * len(problem.objectives), _config(problem))
@@ -107,8 +119,9 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
     ----------
     scenario : path, shipped scenario name or Scenario
     out : path
-        Output folder: ``tune.json``, ``<name>_tuned.toml``, figures, and (by default) the
-        study database ``study.db``.
+        Output folder: the study database ``study.db`` (by default) and the folder
+        ``result`` (:data:`RESULT`) with ``tune.json``, ``<name>_tuned.toml`` and the figures,
+        replaced as a whole when the run completes.
     trials : int
         Trials to add to the study in this invocation (a resumed study keeps its trials).
     storage : str or None
@@ -138,6 +151,7 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
     dict
         What ``tune.json`` holds.
     """
+    from .. import _output
     from ..experiments import Scenario, load_scenario
 
     t0 = time.perf_counter()
@@ -147,11 +161,17 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
     seed = _validate.integer("--seed", seed, ge=0, le=2**31 - 1)
     objs = parse_objectives(objectives)
     out = Path(out)
+    _output.check_out(out)
+    _output.check_out(out / RESULT)
     if storage == "default":
         storage = f"sqlite:///{(out / 'study.db').resolve()}"
     if workers > 1 and storage is None:
         raise _validate.ConfigError("--workers", "1 without a database storage (--storage)",
                                     workers)
+    db = sqlite_file(storage)
+    if db is not None and db.is_relative_to((out / RESULT).resolve()):
+        raise _validate.ConfigError("--storage", f"a database outside {out / RESULT} (that "
+                                    "folder is replaced by each run)", storage)
     options = {"ranges": {k: tuple(v) for k, v in dict(ranges or {}).items()},
                "parameters": None if parameters is None else list(parameters),
                "objectives": list(objs), "robust": robust, "spread": spread, "seed": seed,
@@ -160,24 +180,28 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
     problem = make_problem(sc, space, objs, robust=robust, spread=spread, seed=seed,
                            threads=1 if workers > 1 else None)
     make_sampler(sampler, seed)  # validates the name before anything is written
-    out.mkdir(parents=True, exist_ok=True)
-    stor = open_storage(storage)
+    _output.state_folder(out, command="rfpt tune")
     name = study_name or sc.name
-    study = open_study(stor, name, ["minimize"] * len(objs), _config(problem))
+    with storage_lock(storage):  # processes starting together: one at a time here
+        stor = open_storage(storage)
+        study = open_study(stor, name, ["minimize"] * len(objs), _config(problem))
+        n_failed = fail_dead_trials(study)
+        stream = claim_streams(study, workers)
+        if not study.get_trials(deepcopy=False):  # a new study: the start point first
+            start = {r.name: r.start for r in space}
+            if all(in_range(r, start[r.name]) for r in space):
+                study.enqueue_trial(start, user_attrs={"start": True})
     n_before = n_trials_in(study)
-    if n_before == 0:
-        start = {r.name: r.start for r in space}
-        if all(in_range(r, start[r.name]) for r in space):
-            study.enqueue_trial(start, user_attrs={"start": True})
-    log(f"study {name!r} in {storage or 'memory'}: {n_before} trials so far, adding {trials} "
-        f"({workers} worker{'s' if workers > 1 else ''})")
+    log(f"study {name!r} in {storage or 'memory'}: {n_before} trials so far"
+        + (f" ({n_failed} left running by a killed process, marked failed)" if n_failed else "")
+        + f", adding {trials} ({workers} worker{'s' if workers > 1 else ''})")
     start_params = {r.name: r.start for r in space}
     held_start = problem.held_out(start_params)  # also compiles the loop before the bar
-    study.sampler = make_sampler(sampler, seed + n_before)
+    study.sampler = make_sampler(sampler, stream_seed(seed, stream))
     shares = split_trials(trials, workers)
     if workers > 1:
         start_workers(_worker, [(sc.source, options, storage, name, shares[k],
-                                 seed + n_before + WORKER_SEED_STRIDE * k)
+                                 stream_seed(seed, stream + k))
                                 for k in range(1, workers) if shares[k]])
     try:
         done = (lambda: n_trials_in(study) - n_before) if workers > 1 else None
@@ -190,13 +214,14 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
     result = _summary(study, problem, storage, name, held_start, start_params, seed, workers,
                       sampler)
     result["elapsed_s"] = time.perf_counter() - t0
-    write_outputs(out, study, problem, result)
+    with _output.output_folder(out / RESULT, command="rfpt tune") as folder:
+        write_outputs(folder, study, problem, result)
     b = result["best"]
     if b is not None:
         ho = result["held_out"]
         log(f"{result['n_trials']} trials; best {objs[0]} {b['values'][0]:.4g}; held-out "
             f"steady-state max error {ho['best']['steady_state_max_error']['mean']:.4g} (start "
-            f"{ho['start']['steady_state_max_error']['mean']:.4g}); wrote {out}")
+            f"{ho['start']['steady_state_max_error']['mean']:.4g}); wrote {out / RESULT}")
     return result
 
 
@@ -215,8 +240,9 @@ def _summary(study: Any, problem: Problem, storage: str | None, name: str,
         "objectives": list(problem.objectives),
         "directions": ["minimize"] * len(problem.objectives),
         "sampler": sampler, "seed": seed, "workers": workers,
-        "n_trials": len(trials),
+        "n_trials": sum(1 for t in trials if t.state.is_finished()),
         "n_complete": sum(1 for t in trials if t.values is not None),
+        "n_failed": sum(1 for t in trials if t.state.name == "FAIL"),
         "n_feasible": sum(1 for t in trials if feasible(t)),
         "space": [r.to_dict() for r in problem.space],
         "b_c": problem.b_c,
