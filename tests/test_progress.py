@@ -73,7 +73,7 @@ def test_rfpt_tune_shows_a_bar_on_a_terminal_and_nothing_on_a_pipe(tmp_path):
     assert "tune vdp_double_compartment_noisy" in text and "3/3" in text and "trial" in text
     assert outs["pipe"][1] == b""
     for name in outs:  # the command did its work both times
-        assert (tmp_path / name / "tune.json").exists()
+        assert (tmp_path / name / "result" / "tune.json").exists()
         assert b"3 trials; best" in outs[name][0]
 
 

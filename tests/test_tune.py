@@ -34,7 +34,7 @@ def _trials(db, name=SCENARIO):
 def test_tune_60_trials_beats_paper_settings_on_held_out_seeds_and_resumes(tmp_path, capsys):
     out = tmp_path / "tuned"
     assert main(["tune", SCENARIO, "--out", str(out), "--trials", "60", "--seed", "0"]) == 0
-    doc = json.loads((out / "tune.json").read_text())
+    doc = json.loads((out / "result" / "tune.json").read_text())
     assert doc["n_trials"] == 60
     assert set(doc) >= {"n_trials", "best", "pareto"}
     assert set(doc["best"]) >= {"params", "values"}
@@ -52,9 +52,9 @@ def test_tune_60_trials_beats_paper_settings_on_held_out_seeds_and_resumes(tmp_p
     assert len(front) >= 2 and pareto_mask(front).all()
     assert np.all(np.diff(front[:, 0]) >= 0) and np.all(np.diff(front[:, 1]) <= 0)
     for f in ("pareto_front.png", "history.png", "importances.png"):
-        assert (out / f).stat().st_size > 5000
+        assert (out / "result" / f).stat().st_size > 5000
     # the tuned scenario is a TOML `rfpt run` accepts, with the tuned values
-    toml = out / f"{SCENARIO}_tuned.toml"
+    toml = out / "result" / f"{SCENARIO}_tuned.toml"
     sc = load_scenario(toml)
     p = doc["best"]["params"]
     assert sc.controller.lambda_ == pytest.approx(p["lambda"])
@@ -76,7 +76,7 @@ def test_tune_60_trials_beats_paper_settings_on_held_out_seeds_and_resumes(tmp_p
             if t.number < 60} == before
     assert min(t.datetime_start for t in after if t.number >= 60) > max(
         v[0] for v in before.values())
-    assert json.loads((out / "tune.json").read_text())["n_trials"] == 64
+    assert json.loads((out / "result" / "tune.json").read_text())["n_trials"] == 64
     with sqlite3.connect(out / "study.db") as db:  # a real database on disk
         assert db.execute("select count(*) from trials").fetchone()[0] == 64
 
@@ -169,7 +169,7 @@ def test_bad_input_one_line_exit_2(tmp_path, capsys, argv, fragment):
     assert code == 2
     assert err.startswith("rfpt: error: ") and fragment in err
     assert len(err.strip().splitlines()) == 1
-    assert not (tmp_path / "o" / "tune.json").exists()
+    assert not (tmp_path / "o").exists()  # refused before anything was created
 
 
 def test_resuming_another_problem_is_refused(tmp_path, capsys):
@@ -189,7 +189,7 @@ def test_a_plant_without_a_response_slope_is_tuned_without_the_constraint(tmp_pa
     assert "no convergence constraint" in d["convergence"]["note"]
     assert d["best"]["max_abs_g_prime"] is None and d["n_feasible"] == 4
     assert d["best"]["values"][0] <= d["start_values"][0]
-    json.loads((tmp_path / "m" / "tune.json").read_text())  # strict JSON
+    json.loads((tmp_path / "m" / "result" / "tune.json").read_text())  # strict JSON
 
 
 def test_only_rfpt_scenarios(tmp_path, capsys):

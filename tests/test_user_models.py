@@ -325,5 +325,5 @@ def test_rfpt_tune_runs_on_a_user_plant(tmp_path, capsys):
     out = tmp_path / "tune"
     assert main(["tune", str(EXAMPLE / "pendulum_rhs.toml"), "--out", str(out), "--trials",
                  "1", "--robust", "1", "--quiet", "--storage", "memory"]) == 0
-    doc = __import__("json").loads((out / "tune.json").read_text())
+    doc = __import__("json").loads((out / "result" / "tune.json").read_text())
     assert doc["n_trials"] == 1

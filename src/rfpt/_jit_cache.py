@@ -1,17 +1,33 @@
-"""Where numba keeps rfpt's compiled code, so that a changed source never runs stale code.
+"""Where numba keeps rfpt's compiled code, so that a changed source never runs stale code, and
+nobody else can put code there.
 
 numba's on-disk cache checks only the source file of the function it caches, not the files of
 the functions it calls: after an edit of a block, a cached simulation loop would still run the
 old block.  rfpt therefore keys its cache folder on the content of all its own sources (a hash
-of their sizes and modification times, taken once at import), under
-``$RFPT_CACHE_DIR`` or ``~/.cache/rfpt``.  A user's own ``NUMBA_CACHE_DIR`` is respected.
+of their sizes and modification times, taken once at import), under ``$RFPT_CACHE_DIR`` or
+``~/.cache/rfpt``.  A user's own ``NUMBA_CACHE_DIR`` is respected.
+
+The cache holds code that runs: numba's pickled index files and the loops rfpt generates for
+user plants (:mod:`rfpt.sim._specialize`).  So the cache folder must be private
+(:func:`private_folder`): a directory, not a symbolic link, owned by the user, mode 0700.  A
+missing one is created so; one of the user's with looser permissions is tightened (emptied
+first if others could write into it); one owned by someone else is refused, and compiled code
+then lives in a fresh private temporary folder for the process (deleted at exit), never in a
+shared ``/tmp`` path.
 """
 
 from __future__ import annotations
 
+import atexit
 import hashlib
 import os
+import shutil
+import stat
+import sys
+import tempfile
 from pathlib import Path
+
+_CHOSEN: Path | None = None
 
 
 def _source_key(root: Path) -> str:
@@ -22,16 +38,83 @@ def _source_key(root: Path) -> str:
     return h.hexdigest()[:16]
 
 
+def _uid() -> int | None:
+    return os.geteuid() if hasattr(os, "geteuid") else None
+
+
+def private_folder(path: str | os.PathLike[str]) -> tuple[Path | None, str]:
+    """Make ``path`` a private folder of this user, or refuse it.
+
+    Returns ``(folder, "")`` when ``path`` is (now) a directory owned by the user with mode
+    0700: created if missing; permissions tightened if it is the user's (its content deleted
+    first when others could write into it); else ``(None, reason)`` (a symbolic link, not a
+    directory, owned by another user, cannot be created).
+    """
+    p = Path(os.path.abspath(os.fspath(path)))
+    uid = _uid()
+    try:
+        if not os.path.lexists(p):
+            p.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                p.mkdir(mode=0o700)
+            except FileExistsError:
+                pass
+        st = p.lstat()
+        if stat.S_ISLNK(st.st_mode):
+            return None, "a symbolic link"
+        if not stat.S_ISDIR(st.st_mode):
+            return None, "not a folder"
+        if uid is not None and st.st_uid != uid:
+            return None, f"owned by uid {st.st_uid}, not by this user ({uid})"
+        if st.st_mode & 0o022:  # others could have put files in it: start afresh
+            shutil.rmtree(p)
+            p.mkdir(mode=0o700)
+        os.chmod(p, 0o700)
+        st = p.lstat()
+        if (uid is not None and st.st_uid != uid) or stat.S_IMODE(st.st_mode) != 0o700:
+            return None, "its permissions cannot be made 0700"
+    except OSError as exc:
+        return None, exc.strerror or type(exc).__name__
+    return p, ""
+
+
+def _temporary() -> Path:
+    """A fresh private folder for this process only (mkdtemp: mode 0700), deleted at exit."""
+    folder = Path(tempfile.mkdtemp(prefix="rfpt-cache-"))
+    atexit.register(shutil.rmtree, folder, ignore_errors=True)
+    return folder
+
+
+def cache_dir() -> Path:
+    """The folder rfpt's compiled code goes to (chosen once per process by
+    :func:`configure`)."""
+    global _CHOSEN
+    if _CHOSEN is None:
+        configure()
+    assert _CHOSEN is not None
+    return _CHOSEN
+
+
 def configure() -> None:
-    """Point numba's cache at a folder keyed on rfpt's sources (unless the user chose one)."""
-    if os.environ.get("NUMBA_CACHE_DIR"):
-        return
+    """Point numba's cache at a private folder keyed on rfpt's sources (or the user's
+    ``NUMBA_CACHE_DIR``, if private too); warn once on standard error when a folder is
+    refused."""
+    global _CHOSEN
     import numba
 
-    base = Path(os.environ.get("RFPT_CACHE_DIR", Path.home() / ".cache" / "rfpt"))
-    folder = base / f"numba-{_source_key(Path(__file__).parent)}"
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-    except OSError:
-        return  # read-only home: numba falls back to its default locations
+    own = os.environ.get("NUMBA_CACHE_DIR")
+    if own:
+        folder, why = private_folder(own)
+        where = f"NUMBA_CACHE_DIR {own!r}"
+    else:
+        base = Path(os.environ.get("RFPT_CACHE_DIR") or Path.home() / ".cache" / "rfpt")
+        where = f"cache folder {str(base)!r}"
+        folder, why = private_folder(base)
+        if folder is not None:
+            folder, why = private_folder(folder / f"numba-{_source_key(Path(__file__).parent)}")
+    if folder is None:
+        folder = _temporary()
+        print(f"rfpt: warning: {where} not used ({why}); compiled code is kept in {folder}, "
+              "private to this process", file=sys.stderr)
+    _CHOSEN = folder
     numba.config.CACHE_DIR = str(folder)

@@ -70,11 +70,13 @@ def _absolute(out: str | os.PathLike[str]) -> Path:
     return Path(os.path.abspath(os.path.expanduser(os.fspath(out))))
 
 
-def check_out(out: str | os.PathLike[str], option: str = "--out") -> Path:
+def check_out(out: str | os.PathLike[str], option: str = "--out", *,
+              replace: bool = True) -> Path:
     """Check ``out`` before anything is created: a folder path (not a file), in a folder the
-    user can write, and if it exists empty or an earlier rfpt result (:data:`MARKER`), since
-    :func:`output_folder` replaces its content.  Returns its absolute path (symbolic links
-    resolved: the folder they point to is the one replaced).
+    user can write, and (with ``replace``) if it exists empty or an earlier rfpt result
+    (:data:`MARKER`), since :func:`output_folder` replaces its content; ``replace=False`` for
+    a folder that is added to in place (a sweep's store).  Returns its absolute path
+    (symbolic links resolved: the folder they point to is the one replaced).
 
     Raises
     ------
@@ -91,7 +93,7 @@ def check_out(out: str | os.PathLike[str], option: str = "--out") -> Path:
         raise OutputError(option, "a folder below the root", given)
     if path.exists() and not path.is_dir():
         raise OutputError(option, "a folder", given, "an existing file")
-    if path.is_dir():
+    if path.is_dir() and replace:
         try:
             entries = sorted(os.listdir(path))
         except OSError as exc:
@@ -105,9 +107,12 @@ def check_out(out: str | os.PathLike[str], option: str = "--out") -> Path:
         ancestor = ancestor.parent
     if not ancestor.is_dir():
         raise OutputError(option, "a folder path", given, f"{str(ancestor)!r} is a file")
+    if path.is_dir() and not replace:
+        ancestor = path
     if not os.access(ancestor, os.W_OK | os.X_OK):
-        raise OutputError(option, "in a folder you can write (the result is assembled beside "
-                          "it)", given, f"{str(ancestor)!r} is not writable")
+        raise OutputError(option, "in a folder you can write" + (
+            " (the result is assembled beside it)" if replace else ""), given,
+            f"{str(ancestor)!r} is not writable")
     return path
 
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._output import save_figure
 from . import _convergence as cv
 from . import _filters as fl
 

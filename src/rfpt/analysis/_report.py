@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .. import _output
 from .. import _validate as check
 from . import _convergence as cv
 from . import _filters as fl
@@ -31,9 +32,8 @@ def _json_safe(obj):
 
 
 def write_json(path: Path, data: dict) -> Path:
-    """Write ``data`` as JSON (non-finite numbers become ``null``)."""
-    path.write_text(json.dumps(_json_safe(data), indent=2) + "\n", encoding="utf-8")
-    return path
+    """Write ``data`` as JSON (non-finite numbers become ``null``), atomically."""
+    return _output.write_text(path, json.dumps(_json_safe(data), indent=2) + "\n")
 
 
 def filter_analysis(out: str | Path, tau: float = fl.PAPER_TAU, n: int = 2,
@@ -49,18 +49,19 @@ def filter_analysis(out: str | Path, tau: float = fl.PAPER_TAU, n: int = 2,
     dt = check.number("dt", dt, gt=0.0)
     check.integer("n", n, ge=1)  # the number of compartments
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    _output.check_out(out)
     summary = fl.filter_summary(tau, n, dt)
     summary["seed"] = int(seed)
     summary["n_samples"] = int(n_samples)
     summary["noise_gain_simulated_by_source"] = {
         s: fl.simulated_noise_gain(tau, dt, n, "exact", s, n_samples, seed)
         for s in ("white", "velocity", "acceleration")}
-    if figures:
-        from ._plots import filter_figures
+    with _output.output_folder(out, command="rfpt analyze filter") as folder:
+        if figures:
+            from ._plots import filter_figures
 
-        summary["figures"] = [p.name for p in filter_figures(tau, n, dt, out, seed)]
-    write_json(out / "filter.json", summary)
+            summary["figures"] = [p.name for p in filter_figures(tau, n, dt, folder, seed)]
+        write_json(folder / "filter.json", summary)
     return summary
 
 
@@ -97,9 +98,9 @@ def convergence_analysis(out: str | Path, scenario: str | Path = DEFAULT_SCENARI
     cfg = sc.controller
     if not hasattr(cfg, "a_c") or getattr(cfg, "pack", None) is None:
         raise ValueError(f"scenario {sc.name!r}: the controller has no deformation (eq. 15)")
-    result = sc.simulate(seed=seed)
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    _output.check_out(out)
+    result = sc.simulate(seed=seed)
     try:
         slope_run = cv.response_slope_along_run(result, sc.plant, cfg, sc.actuator)
     except ValueError:
@@ -211,20 +212,23 @@ def convergence_analysis(out: str | Path, scenario: str | Path = DEFAULT_SCENARI
         "filtered_loop": {"kappa": kappa.tolist(),
                           **{k: v.tolist() for k, v in curves.items()}},
     }
-    if figures:
-        from . import _plots as pl
+    with _output.output_folder(out, command="rfpt analyze convergence") as folder:
+        if figures:
+            from . import _plots as pl
 
-        t = result.t
-        figs = [
-            pl.plot_g_prime_run(t, g_run, share, out / "g_prime_run.png"),
-            pl.plot_basin_gain_slope(bm1, out / "basin_gain_slope.png",
-                                     [(a_c * k_c, slope_nom, f"{sc.name}")], rho_of_g),
-            pl.plot_basin_bc_ac(bm2, out / "basin_bc_ac.png", [(b_c, a_c, f"{sc.name}")]),
-            pl.plot_bifurcation(bif_axis, orbits, lyap, out / "bifurcation.png", slope_nom, k_c,
-                                [(a_c * k_c, f"scenario A_c K_c = {a_c * k_c:g}")]),
-            pl.plot_filtered_loop(kappa, curves, out / "filtered_loop.png",
-                                  [(kappa_run, f"scenario: 1 - G' = {kappa_run:.3g}")]),
-        ]
-        summary["figures"] = [p.name for p in figs]
-    write_json(out / "convergence.json", summary)
+            t = result.t
+            figs = [
+                pl.plot_g_prime_run(t, g_run, share, folder / "g_prime_run.png"),
+                pl.plot_basin_gain_slope(bm1, folder / "basin_gain_slope.png",
+                                         [(a_c * k_c, slope_nom, f"{sc.name}")], rho_of_g),
+                pl.plot_basin_bc_ac(bm2, folder / "basin_bc_ac.png",
+                                    [(b_c, a_c, f"{sc.name}")]),
+                pl.plot_bifurcation(bif_axis, orbits, lyap, folder / "bifurcation.png",
+                                    slope_nom, k_c,
+                                    [(a_c * k_c, f"scenario A_c K_c = {a_c * k_c:g}")]),
+                pl.plot_filtered_loop(kappa, curves, folder / "filtered_loop.png",
+                                      [(kappa_run, f"scenario: 1 - G' = {kappa_run:.3g}")]),
+            ]
+            summary["figures"] = [p.name for p in figs]
+        write_json(folder / "convergence.json", summary)
     return summary

@@ -343,11 +343,13 @@ def with_guards_table(text: str, table: str) -> str:
 def write_calibration(cal: Calibration, source_text: str, out: str | Path,
                       filename: str) -> dict[str, Path]:
     """Write ``out/filename`` (the scenario with the calibrated guards) and
-    ``out/calibration.json``."""
+    ``out/calibration.json`` (the folder replaced as a whole when both are written:
+    rfpt._output)."""
+    from .._output import output_folder, write_text
+
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
-    toml = out / filename
-    toml.write_text(with_guards_table(source_text, guards_table(cal)), encoding="utf-8")
-    js = out / "calibration.json"
-    js.write_text(json.dumps(cal.to_dict(), indent=2) + "\n", encoding="utf-8")
-    return {"scenario": toml, "calibration": js}
+    filename = Path(filename).name  # a file name only: it stays inside out
+    with output_folder(out, command="rfpt calibrate") as folder:
+        write_text(folder / filename, with_guards_table(source_text, guards_table(cal)))
+        write_text(folder / "calibration.json", json.dumps(cal.to_dict(), indent=2) + "\n")
+    return {"scenario": out / filename, "calibration": out / "calibration.json"}

@@ -23,6 +23,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
     """``rfpt calibrate SCENARIO --seeds N --out DIR``."""
+    from .._output import check_out
     from ..experiments import load_scenario
     from ..experiments._scenario import SCENARIO_DIR
     from ._calibrate import calibrate, write_calibration
@@ -31,6 +32,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     if not path.exists():
         path = SCENARIO_DIR / f"{path.name.removesuffix('.toml')}.toml"
     sc = load_scenario(args.scenario)
+    check_out(args.out)
     cal = calibrate(sc, args.seeds, threads=args.threads)
     written = write_calibration(cal, path.read_text(encoding="utf-8"), args.out,
                                 f"{path.stem}.toml")

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 
+from .._output import check_out, output_folder, write_json
 from .._progress import start_bar
 from . import _roster, _tuning
 from ._report import plot_traces, write_report
@@ -33,7 +33,7 @@ def run_comparison(plant: str, out: Path, *, quick: bool = False, budget: int | 
     ctx = plant_context(plant)
     if plant not in ("vdp", "motor"):  # a scenario file: named after its scenario
         plant = ctx.base.name
-    out.mkdir(parents=True, exist_ok=True)
+    check_out(out)
     budget = budget if budget is not None else (4 if quick else DEFAULT_BUDGET)
     train_dur = 3.0 if quick else 10.0
     duration = 4.0 if quick else float(ctx.base.duration)
@@ -49,10 +49,6 @@ def run_comparison(plant: str, out: Path, *, quick: bool = False, budget: int | 
         log(f"tuned {e.name}: cost {r.start_cost:.4g} -> {r.best_cost:.4g} {r.best}")
     bar.close()
     rows, traces = evaluate(ctx, entries, tuned, duration, seeds)
-    (out / "comparison.json").write_text(json.dumps({"rows": rows}, indent=1))
-    (out / "tuning.json").write_text(json.dumps({"procedure": procedure_text(
-        budget, train_dur), "controllers": tuning}, indent=1))
-    plots = plot_traces(traces, out, plant)
     mc = mc_info = None
     if monte_carlo_runs:
         amp = abs(ctx.base.trajectory.amplitude) or 1.0
@@ -63,13 +59,18 @@ def run_comparison(plant: str, out: Path, *, quick: bool = False, budget: int | 
         mc_info = {"runs": monte_carlo_runs, "seed": mc_seed, "duration": mc_dur,
                    "converged_below": thr,
                    "engine": "compiled batch engine (rfpt.sim.simulate_batch)"}
-        (out / "monte_carlo.json").write_text(json.dumps({**mc_info, "controllers": mc},
-                                                         indent=1))
-    elapsed = time.perf_counter() - t0
-    report = write_report(out, plant=plant, ctx=ctx, rows=rows, tuning=tuning,
-                          procedure=procedure_text(budget, train_dur), plots=plots,
-                          controllers=[e.name for e in entries], monte_carlo=mc,
-                          mc_info=mc_info, seeds=seeds, duration=duration, elapsed=elapsed)
-    log(f"wrote {out / 'comparison.json'}, {report} and {len(plots)} figures in "
+    with output_folder(out, command="rfpt compare") as folder:
+        write_json(folder / "comparison.json", {"rows": rows}, indent=1)
+        write_json(folder / "tuning.json", {"procedure": procedure_text(budget, train_dur),
+                                            "controllers": tuning}, indent=1)
+        plots = plot_traces(traces, folder, plant)
+        if mc is not None:
+            write_json(folder / "monte_carlo.json", {**mc_info, "controllers": mc}, indent=1)
+        elapsed = time.perf_counter() - t0
+        write_report(folder, plant=plant, ctx=ctx, rows=rows, tuning=tuning,
+                     procedure=procedure_text(budget, train_dur), plots=plots,
+                     controllers=[e.name for e in entries], monte_carlo=mc, mc_info=mc_info,
+                     seeds=seeds, duration=duration, elapsed=elapsed)
+    log(f"wrote {out / 'comparison.json'}, {out / 'report.md'} and {len(plots)} figures in "
         f"{elapsed:.1f} s")
     return {"rows": rows, "tuning": tuning, "monte_carlo": mc, "plots": plots}

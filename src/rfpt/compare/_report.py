@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._output import save_figure, write_text
 from ._runner import METRIC_KEYS
 
 COLUMNS = {"max_error": "max abs(e)", "steady_state_max_error": "steady-state max abs(e)",
@@ -145,6 +146,4 @@ def write_report(out: Path, *, plant: str, ctx, rows: list[dict], tuning: list[d
                          f"{_fmt(m['ss_error_p99'])} |")
         lines += [""]
     lines += ["## Figures", ""] + [f"![{p}]({p})" for p in plots] + [""]
-    path = out / "report.md"
-    path.write_text("\n".join(lines), encoding="utf-8")
-    return path
+    return write_text(out / "report.md", "\n".join(lines))

@@ -257,18 +257,6 @@ def names_user_code(doc: Any) -> bool:
         (isinstance(model, Mapping) and model.get("kind") == "python")
 
 
-def _check_reference(path: str, ref: str) -> None:
-    """A ``"module:name"`` reference's form (and its file, for ``"file.py:name"``), checked
-    without importing anything."""
-    from ..plants._load import split_reference
-
-    with check.raising(ScenarioError):
-        module, _ = split_reference(path, ref)
-        if module.endswith(".py") and not Path(module).is_file():
-            raise check.ConfigError(path, "a reference 'pkg.module:name' or "
-                                    "'path/file.py:name' to an existing file", ref)
-
-
 def _stand_in_plant() -> Plant:
     """What a user plant's builder returns in the first pass (nothing of it is used)."""
     return _vdp_plant()
@@ -288,7 +276,7 @@ def _build_python(t: Table) -> Plant:
     """``[plant] kind = "python"``: ``function = "module:rhs"`` (a right-hand side) or
     ``stepper = "module:Class"`` (a simulator object made with no arguments), ``x0``,
     ``[plant.params]``; ``compiled`` (default: when numba can)."""
-    from ..plants._load import load_object
+    from ..plants._load import check_reference, load_object
     from ..plants._user import check_x0
 
     params = _user_params(t)
@@ -304,17 +292,15 @@ def _build_python(t: Table) -> Plant:
             compiled = t.boolean("compiled")
         ref = t.string("function")
         if not user_code_allowed():
-            _check_reference("plant.function", ref)
-            with check.raising(ScenarioError):
-                check_x0(x0)
+            check_reference("plant.function", ref)
+            check_x0(x0)
             return _stand_in_plant()
         func = load_object("plant.function", ref)
         return Plant.from_function(func, x0=x0, params=params, name=name, compiled=compiled)
     ref = t.string("stepper")
     if not user_code_allowed():
-        _check_reference("plant.stepper", ref)
-        with check.raising(ScenarioError):
-            check_x0(x0)
+        check_reference("plant.stepper", ref)
+        check_x0(x0)
         return _stand_in_plant()
     cls = load_object("plant.stepper", ref)
     try:
@@ -335,7 +321,7 @@ def _build_fmu(t: Table) -> Plant:
     name = t.string("name", "")
     if not user_code_allowed():  # an FMU's binary runs when it is opened: not yet
         if not Path(path).is_file():
-            raise ScenarioError("plant.path", "an existing .fmu file", path)
+            raise check.ConfigError("plant.path", "an existing .fmu file", path)
         return _stand_in_plant()
     return Plant.from_fmu(path, inputs=inputs, outputs=outputs, parameters=params, name=name)
 
@@ -373,8 +359,8 @@ def resolve_paths(doc: dict[str, Any], base_dir: Path | None) -> dict[str, Any]:
 def _user_model(m: Table) -> Model | None:
     """``[controller.model] kind = "python"``: ``function = "module:inverse"`` (``"file.py:
     name"`` against the scenario file), ``[controller.model.params]``, ``compiled`` (default:
-    when numba can), ``name``."""
-    from ..plants._load import load_object
+    when numba can), ``name``; ``None`` in the first pass (nothing imported)."""
+    from ..plants._load import check_reference, load_object
 
     params = _user_params(m)
     name = m.string("name", "")
@@ -384,7 +370,7 @@ def _user_model(m: Table) -> Model | None:
     ref = m.string("function")
     m.done()
     if not user_code_allowed():
-        _check_reference("controller.model.function", ref)
+        check_reference("controller.model.function", ref)
         return None
     func = load_object("controller.model.function", ref)
     return Model.from_function(func, params=params, name=name or None, compiled=compiled,

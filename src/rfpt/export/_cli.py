@@ -4,6 +4,9 @@ and as a co-simulation FMU."""
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
+
+from .._output import check_out, output_folder
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -66,12 +69,14 @@ def cmd_export_c(args: argparse.Namespace) -> int:
     if is_robot_scenario(args.scenario):  # n-joint: rfpt_mimo_config.h (export/_robot.py)
         return cmd_export_c_robot(args)
     scenario = load_scenario(args.scenario)
-    written = export_scenario(scenario, args.out, golden=args.golden or args.entry_points,
-                              cycles=args.cycles, pwm_max=args.pwm_max,
-                              polarity=args.polarity, source=str(args.scenario),
-                              entry_points=args.entry_points)
+    check_out(args.out)
+    with output_folder(args.out, command="rfpt export c") as folder:
+        written = export_scenario(scenario, folder, golden=args.golden or args.entry_points,
+                                  cycles=args.cycles, pwm_max=args.pwm_max,
+                                  polarity=args.polarity, source=str(args.scenario),
+                                  entry_points=args.entry_points)
     for path in written.values():
-        print(path)
+        print(Path(args.out) / path.relative_to(folder))
     return 0
 
 
@@ -79,8 +84,11 @@ def cmd_export_golden_set(args: argparse.Namespace) -> int:
     """``rfpt export golden-set``: one folder per scenario."""
     from ._scenario import export_golden_set
 
-    for folder in export_golden_set(args.out, args.scenarios or None, args.cycles):
-        print(folder)
+    check_out(args.out)
+    with output_folder(args.out, command="rfpt export golden-set") as folder:
+        written = export_golden_set(folder, args.scenarios or None, args.cycles)
+    for path in written:
+        print(Path(args.out) / path.relative_to(folder))
     return 0
 
 
@@ -90,6 +98,9 @@ def cmd_export_fmu(args: argparse.Namespace) -> int:
     from ._fmu import export_fmu
 
     scenario = load_scenario(args.scenario)
-    print(export_fmu(scenario, args.out, fmi=args.fmi, precision=args.precision,
-                     source=str(args.scenario)))
+    check_out(args.out)
+    with output_folder(args.out, command="rfpt export fmu") as folder:
+        fmu = export_fmu(scenario, folder, fmi=args.fmi, precision=args.precision,
+                         source=str(args.scenario))
+    print(Path(args.out) / fmu.relative_to(folder))
     return 0

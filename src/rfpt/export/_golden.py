@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _validate as check
+from .._output import atomic_path, write_bytes
 from ..controllers import Controller
 from ..plants import pwm_signed
 from ._header import DriveSettings, packed_parameters
@@ -220,10 +221,11 @@ def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float
     folder.mkdir(parents=True, exist_ok=True)
     npz = folder / "golden.npz"
     extra = {} if g.calls is None else {"calls": g.calls}
-    np.savez_compressed(npz, name=g.name, params=g.params, inputs=g.inputs, u=g.u,
-                        ddq_def=g.ddq_def, fault=g.fault, pwm=g.pwm, dt=g.dt,
-                        pwm_max=g.drive.pwm_max if g.drive else 0,
-                        polarity=g.drive.polarity if g.drive else 0, **extra)
+    with atomic_path(npz) as tmp:
+        np.savez_compressed(tmp, name=g.name, params=g.params, inputs=g.inputs, u=g.u,
+                            ddq_def=g.ddq_def, fault=g.fault, pwm=g.pwm, dt=g.dt,
+                            pwm_max=g.drive.pwm_max if g.drive else 0,
+                            polarity=g.drive.polarity if g.drive else 0, **extra)
     full_scale = g.full_scale
     version, columns = ((BIN_VERSION, BIN_COLUMNS) if g.calls is None else
                         (BIN_VERSION_CALLS, BIN_COLUMNS_CALLS))
@@ -236,10 +238,8 @@ def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float
     if g.calls is not None:
         cols.append(np.asarray(g.calls, dtype=float))
     rows = np.column_stack(cols).astype("<f8")
-    binf = folder / "vectors.bin"
-    with open(binf, "wb") as f:
-        f.write(struct.pack(f"<{BIN_HEADER}d", *header))
-        f.write(rows.tobytes())
+    binf = write_bytes(folder / "vectors.bin",
+                       struct.pack(f"<{BIN_HEADER}d", *header) + rows.tobytes())
     return {"npz": npz, "bin": binf}
 
 

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from .. import _validate as check
+from .._output import write_text
 from ..blocks import MAX_ORDER as _BLOCKS_MAX_ORDER
 from ..controllers import CTCConfig, RFPTConfig
 from ..controllers._common import HISTORY, MAX_SUBSTITUTED
@@ -239,7 +240,7 @@ def export_c_header(config, path: str | Path, *, prefix: str = "RFPT_CONFIG",
                            model_fn=USER_MODEL_FN if model is not None else None)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text)
+    write_text(path, text)
     if model is not None:  # the prototype the user fills in, beside the header
         export_user_model_header(model, path.parent)
     return path

@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from .._output import check_out, output_folder, write_bytes, write_text
 from .._validate import ConfigError, integer
 from ..robots._controller import PJ, SJ, JointRFPTConfig, P, S, n_params, n_state
 from ._header import c_literal, fingerprint
@@ -144,18 +145,15 @@ def export_robot_scenario(scenario: Any, out: str | Path, *, golden: bool = Fals
                           "RFPT step and its CTC mode)", scenario.controller.get("kind"))
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    header = out / MIMO_HEADER_NAME
-    header.write_text(render_mimo_header(cfg, source=source or scenario.name),
-                      encoding="utf-8")
+    header = write_text(out / MIMO_HEADER_NAME,
+                        render_mimo_header(cfg, source=source or scenario.name))
     written = {"header": header}
     if golden:
         if cfg.n_joints != 2:
             raise ConfigError("model", "a 2-joint robot for --golden (the golden run drives "
                               "the closed-form benchmark arm)", f"{cfg.n_joints} joints")
         v = np.concatenate([golden_run(cfg, 400 if cycles is None else cycles), np.zeros(1)])
-        path = out / MIMO_VECTORS_NAME
-        v.astype("<f8").tofile(path)
-        written["vectors"] = path
+        written["vectors"] = write_bytes(out / MIMO_VECTORS_NAME, v.astype("<f8").tobytes())
     return written
 
 
@@ -168,8 +166,10 @@ def cmd_export_c_robot(args: argparse.Namespace) -> int:
             raise ConfigError(flag, "left out for a robot scenario (PWM drive of eq. 34: "
                               "SISO motor scenarios only)", value)
     scenario = load_robot_scenario(args.scenario)
-    written = export_robot_scenario(scenario, args.out, golden=args.golden,
-                                    cycles=args.cycles, source=str(args.scenario))
+    check_out(args.out)
+    with output_folder(args.out, command="rfpt export c") as folder:
+        written = export_robot_scenario(scenario, folder, golden=args.golden,
+                                        cycles=args.cycles, source=str(args.scenario))
     for path in written.values():
-        print(path)
+        print(Path(args.out) / path.name)
     return 0

@@ -166,8 +166,9 @@ def export_golden_set(out: str | Path, scenarios: list[str] | None = None,
     from ..experiments import load_scenario
 
     folders = []
-    for ref in scenarios or firmware_scenarios():
-        sc = load_scenario(ref)
+    refs = list(scenarios or firmware_scenarios())
+    loaded = [load_scenario(ref) for ref in refs]  # all of them checked before any is written
+    for ref, sc in zip(refs, loaded, strict=True):
         folder = Path(out) / re.sub(r"[^A-Za-z0-9_]+", "_", sc.name)
         export_scenario(sc, folder, golden=True, cycles=cycles, source=str(ref),
                         entry_points=Path(str(ref)).name in ENTRY_POINT_SCENARIOS)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from .._output import write_text
 from ..plants._model import Model
 
 USER_MODEL_FN = "rfpt_user_model"
@@ -61,5 +62,4 @@ def export_user_model_header(model: Model, folder: str | Path) -> Path:
     """Write ``rfpt_user_model.h`` for ``model`` into ``folder``; returns its path."""
     path = Path(folder) / f"{USER_MODEL_FN}.h"
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(render_user_model_header(model))
-    return path
+    return write_text(path, render_user_model_header(model))

@@ -31,11 +31,13 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 def cmd_faults(args: argparse.Namespace) -> int:
     """``rfpt faults SCENARIO --out DIR``."""
+    from .._output import check_out
     from ..experiments import load_scenario
     from ._report import write_fault_report
     from ._table import VARIANTS, fault_table
 
     sc = load_scenario(args.scenario)
+    check_out(args.out)
     guarded = getattr(getattr(sc.controller, "guards", None), "active", False)
     default = (sc.controller.variant,) if guarded else VARIANTS
     rows, notes = fault_table(sc, variants=args.variants or default, start=args.start,

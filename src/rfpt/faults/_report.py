@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .._output import output_folder, save_figure, write_json, write_text
 from ._table import BAND_FACTOR, FLAG_WINDOW, MIN_HOLD, SEVERITIES, VARIANTS
 
 JSON_KEYS = ("fault", "severity", "variant", "output_finite", "max_abs_output", "fault_flagged",
@@ -21,12 +20,6 @@ def _clean(v: Any) -> Any:
     if isinstance(v, float) and not math.isfinite(v):
         return None if math.isnan(v) else (1e308 if v > 0 else -1e308)
     return v
-
-
-def _atomic_text(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def _fmt(v: Any) -> str:
@@ -117,19 +110,17 @@ def figures(rows: list[dict[str, Any]], out: Path) -> list[Path]:
 
 def write_fault_report(rows: list[dict[str, Any]], notes: list[str], out: str | Path,
                        title: str = "", meta: dict[str, Any] | None = None) -> Path:
-    """Write ``DIR/faults.json``, ``DIR/report.md`` and the figures; returns ``DIR``."""
+    """Write ``DIR/faults.json``, ``DIR/report.md`` and the figures (the folder replaced as a
+    whole when all are written: rfpt._output); returns ``DIR``."""
     out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
     doc = {"rows": [{k: _clean(v) for k, v in r.items()} for r in rows], "notes": notes,
            "definitions": {"flag_window_cycles": FLAG_WINDOW, "band_factor": BAND_FACTOR,
                            "min_hold_s": MIN_HOLD,
                            "severities": {k: {"values": list(v[0]), "unit": v[1]}
                                           for k, v in SEVERITIES.items()}},
            "meta": meta or {}}
-    _atomic_text(out / "faults.json", json.dumps(doc, indent=1, allow_nan=False))
-    _atomic_text(out / "report.md", markdown(rows, notes, title))
-    try:
-        figures(rows, out)
-    except ImportError:  # pragma: no cover - matplotlib is a declared dependency
-        pass
+    with output_folder(out, command="rfpt faults") as folder:
+        write_json(folder / "faults.json", doc, indent=1, allow_nan=False)
+        write_text(folder / "report.md", markdown(rows, notes, title))
+        figures(rows, folder)
     return out

@@ -25,8 +25,12 @@ def robust_limits(*series: np.ndarray, pct: float = 99.5, pad: float = 0.1) -> t
     lo, hi = np.percentile(vals, [100 - pct, pct])
     if hi <= lo:
         hi, lo = lo + 1.0, lo - 1.0
-    span = hi - lo
-    return float(lo - pad * span), float(hi + pad * span)
+    with np.errstate(over="ignore", invalid="ignore"):  # a diverged run: values near 1e308
+        span = hi - lo
+        low, high = lo - pad * span, hi + pad * span
+    if not (np.isfinite(low) and np.isfinite(high)):
+        low, high = (lo, hi) if np.isfinite(span) else (lo / 2.0, hi / 2.0)
+    return float(low), float(high)
 
 
 def window(result, t0: float, t1: float) -> np.ndarray:

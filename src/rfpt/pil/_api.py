@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 from typing import Any
@@ -10,6 +9,7 @@ from typing import Any
 import numpy as np
 
 from .. import _validate as v
+from .._output import check_out, inside, output_folder, save_figure, write_json
 from ..export import export_scenario, fingerprint, packed_parameters
 from ._build import build_target, need_tool
 from ._robot import RobotPilRun, robot_controller_config, run_robot_loop, write_robot_outputs
@@ -81,15 +81,16 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
     check_builtin_model(scenario)
     check_updates(scenario.controller, updates or [])
     need_tool(qemu, "qemu-system-arm")  # before building: fail fast
-    out = Path(out)
-    header = export_scenario(scenario, out / "target", source=scenario.name)["header"]
-    elf = build_target(header, precision, out / "build")
-    with QemuTarget(elf, qemu=qemu) as target:
-        run = run_on(target, scenario, mode="pil-realtime" if realtime else "pil-lockstep",
-                     cycles=cycles, realtime=realtime, timeout=timeout,
-                     silent_after=silent_after, faults=faults, precision=precision,
-                     updates=updates)
-    write_outputs(run, out)
+    check_out(out)
+    with output_folder(out, command="rfpt pil") as folder:  # replaces out when complete
+        header = export_scenario(scenario, folder / "target", source=scenario.name)["header"]
+        elf = build_target(header, precision, folder / "build")
+        with QemuTarget(elf, qemu=qemu) as target:
+            run = run_on(target, scenario, mode="pil-realtime" if realtime else
+                         "pil-lockstep", cycles=cycles, realtime=realtime, timeout=timeout,
+                         silent_after=silent_after, faults=faults, precision=precision,
+                         updates=updates)
+        write_outputs(run, folder)
     return run
 
 
@@ -142,14 +143,16 @@ def run_pil_robot(scenario, out: str | Path, *, cycles: int | None = None,
                             f"@{updates[0].cycle}")
     robot_controller_config(scenario)  # refuse what the target cannot run before building
     need_tool(qemu, "qemu-system-arm")
-    out = Path(out)
-    header = export_robot_scenario(scenario, out / "target", source=scenario.name)["header"]
-    elf = build_target(header, precision, out / "build", mimo=True)
-    with QemuTarget(elf, qemu=qemu) as target:
-        run = run_robot_on(target, scenario, mode="pil-lockstep", cycles=cycles,
-                           timeout=timeout, silent_after=silent_after, faults=faults,
-                           precision=precision)
-    write_robot_outputs(run, out)
+    check_out(out)
+    with output_folder(out, command="rfpt pil") as folder:  # replaces out when complete
+        header = export_robot_scenario(scenario, folder / "target",
+                                       source=scenario.name)["header"]
+        elf = build_target(header, precision, folder / "build", mimo=True)
+        with QemuTarget(elf, qemu=qemu) as target:
+            run = run_robot_on(target, scenario, mode="pil-lockstep", cycles=cycles,
+                               timeout=timeout, silent_after=silent_after, faults=faults,
+                               precision=precision)
+        write_robot_outputs(run, folder)
     return run
 
 
@@ -166,11 +169,13 @@ def run_hil_robot(scenario, out: str | Path, *, port: str, baud: int = 115200,
                             "parameters are fixed)", f"{updates[0].name}={updates[0].value}"
                             f"@{updates[0].cycle}")
     robot_controller_config(scenario)
+    check_out(out)
     with SerialPort(port, baud) as target:
         run = run_robot_on(target, scenario, mode="hil-lockstep", cycles=cycles,
                            realtime=realtime, timeout=timeout, silent_after=silent_after,
                            faults=faults)
-    write_robot_outputs(run, out)
+    with output_folder(out, command="rfpt hil") as folder:
+        write_robot_outputs(run, folder)
     return run
 
 
@@ -181,11 +186,13 @@ def run_hil(scenario, out: str | Path, *, port: str, baud: int = 115200,
     """Hardware in the loop: the same host code on a real serial port (pyserial)."""
     check_options(cycles, timeout, silent_after)
     check_updates(scenario.controller, updates or [])
+    check_out(out)
     with SerialPort(port, baud) as target:
         run = run_on(target, scenario, mode="hil-realtime" if realtime else "hil-lockstep",
                      cycles=cycles, realtime=realtime, timeout=timeout,
                      silent_after=silent_after, faults=faults, updates=updates)
-    write_outputs(run, out)
+    with output_folder(out, command="rfpt hil") as folder:
+        write_outputs(run, folder)
     return run
 
 
@@ -200,15 +207,16 @@ def _json_safe(x: Any) -> Any:
 
 
 def write_outputs(run: PilRun, out: str | Path) -> dict[str, Path]:
-    """``pil.json``, ``metrics.json``, the time series (CSV) and a figure in ``out``."""
+    """``pil.json``, ``metrics.json``, the time series (CSV) and a figure in ``out`` (each
+    file written atomically)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     name = run.result.meta.get("scenario", "run")
     paths = {"pil": out / "pil.json", "metrics": out / "metrics.json",
-             "series": out / f"{name}.csv", "figure": out / f"{name}.png"}
-    paths["pil"].write_text(json.dumps(_json_safe(run.summary()), indent=2))
-    paths["metrics"].write_text(json.dumps(_json_safe(
-        {"scenario": name, "mode": run.mode, **run.result.metrics().to_dict()}), indent=2))
+             "series": inside(out, f"{name}.csv"), "figure": inside(out, f"{name}.png")}
+    write_json(paths["pil"], _json_safe(run.summary()), indent=2)
+    write_json(paths["metrics"], _json_safe(
+        {"scenario": name, "mode": run.mode, **run.result.metrics().to_dict()}), indent=2)
     run.result.save(paths["series"])
     import matplotlib
 

@@ -291,24 +291,25 @@ def run_robot_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | 
 
 def write_robot_outputs(run: RobotPilRun, out) -> dict:
     """``pil.json``, ``metrics.json``, the time series (CSV) and a figure in ``out``."""
-    import json
     from pathlib import Path
 
+    from .._output import atomic_path, inside, write_json
     from ..robots._cli import _plot
     from ._api import _json_safe
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     paths = {"pil": out / "pil.json", "metrics": out / "metrics.json",
-             "series": out / f"{run.name}.csv", "figure": out / f"{run.name}.png"}
-    paths["pil"].write_text(json.dumps(_json_safe(run.summary()), indent=2))
-    paths["metrics"].write_text(json.dumps(_json_safe(
-        {"scenario": run.name, "mode": run.mode, **run.metrics()}), indent=2))
+             "series": inside(out, f"{run.name}.csv"), "figure": inside(out, f"{run.name}.png")}
+    write_json(paths["pil"], _json_safe(run.summary()), indent=2)
+    write_json(paths["metrics"], _json_safe(
+        {"scenario": run.name, "mode": run.mode, **run.metrics()}), indent=2)
     nj = run.q.shape[1]
     header = ",".join(["t"] + [f"{name}_{j + 1}" for name in ("q_nominal", "q", "tau", "fault")
                                for j in range(nj)])
-    np.savetxt(paths["series"], np.hstack([run.t[:, None], run.q_nominal, run.q, run.tau,
-                                           run.fault.astype(float)]),
-               delimiter=",", header=header, comments="")
+    with atomic_path(paths["series"]) as tmp:
+        np.savetxt(tmp, np.hstack([run.t[:, None], run.q_nominal, run.q, run.tau,
+                                   run.fault.astype(float)]),
+                   delimiter=",", header=header, comments="")
     _plot(run, paths["figure"], f"{run.name} ({run.mode})")
     return paths

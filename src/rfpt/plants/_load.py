@@ -30,6 +30,15 @@ def split_reference(path: str, ref: Any) -> tuple[str, str]:
     return module, name
 
 
+def check_reference(path: str, ref: Any) -> tuple[str, str]:
+    """A reference's form, and its file for ``"file.py:name"``, checked without importing
+    anything (a scenario is validated before its code runs); ``(module or file, name)``."""
+    module, name = split_reference(path, ref)
+    if module.endswith(".py") and not Path(module).is_file():
+        raise ConfigError(path, f"a reference {_FORM} to an existing file", ref)
+    return module, name
+
+
 def file_module_name(file: Path) -> str:
     """The module name a user file is loaded under (stable across processes)."""
     digest = hashlib.sha1(str(file.resolve()).encode()).hexdigest()[:10]

@@ -92,7 +92,8 @@ def golden_vectors(configs: list[JointRFPTConfig] | None = None, n_cycles: int =
 
 def save_golden_vectors(path: str | Path, n_cycles: int = 400) -> Path:
     """Write :func:`golden_vectors` as little-endian float64 (``vectors.bin``)."""
+    from .._output import write_bytes
+
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    golden_vectors(n_cycles=n_cycles).astype("<f8").tofile(path)
-    return path
+    return write_bytes(path, golden_vectors(n_cycles=n_cycles).astype("<f8").tobytes())

@@ -21,7 +21,6 @@ import hashlib
 import importlib.util
 import os
 import sys
-import tempfile
 from pathlib import Path
 from types import ModuleType
 from typing import Any
@@ -146,14 +145,14 @@ def _source(module: ModuleType, line: str) -> str:
 
 
 def generated_dir() -> Path:
-    """Folder of the generated loops: inside numba's cache folder (rfpt's, keyed on its
-    sources), else a temporary folder."""
-    import numba
+    """Folder of the generated loops: inside rfpt's private cache folder
+    (:func:`rfpt._jit_cache.cache_dir`: owned by the user, mode 0700), also private."""
+    from .._jit_cache import cache_dir, private_folder
 
-    base = numba.config.CACHE_DIR or os.environ.get("NUMBA_CACHE_DIR") or \
-        os.path.join(tempfile.gettempdir(), "rfpt-cache")
-    folder = Path(base) / "rfpt_generated"
-    folder.mkdir(parents=True, exist_ok=True)
+    folder, why = private_folder(cache_dir() / "rfpt_generated")
+    if folder is None:
+        raise RuntimeError(f"rfpt's generated-code folder {cache_dir() / 'rfpt_generated'} "
+                           f"is not private ({why})")
     return folder
 
 

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 from typing import IO, Any
 
 from .. import _progress
 from .. import _validate as check
+from .._output import check_out
 from ._runner import execute, in_process
 from ._spec import Sweep, load_sweep
 from ._store import SweepStore
@@ -48,6 +50,20 @@ def run_sweep(sweep: Sweep | str | Path, out: str | Path, *, resume: bool = Fals
         raise ValueError("give --scheduler or --workers, not both")
     if max_chunks is not None:
         check.integer("--max-chunks", max_chunks, ge=0)
+    check_out(out, replace=False)  # the store is added to (and resumed) in place
+    with contextlib.ExitStack() as stack:
+        client = None
+        if scheduler is not None:  # reached before anything is written (fails fast)
+            from ._dask import dask_client
+
+            client = stack.enter_context(dask_client(scheduler, None))
+        return _run(sweep, out, stack, client, resume=resume, workers=workers,
+                    threads=threads, max_chunks=max_chunks, progress=progress, report=report)
+
+
+def _run(sweep: Sweep, out: str | Path, stack: contextlib.ExitStack, client: Any, *,
+         resume: bool, workers: int | None, threads: int | None, max_chunks: int | None,
+         progress: Any, report: bool) -> Any:
     store = SweepStore(out, sweep, resume=resume)
     pending = store.pending_chunks()
     if max_chunks is not None:
@@ -58,15 +74,16 @@ def run_sweep(sweep: Sweep | str | Path, out: str | Path, *, resume: bool = Fals
         with _progress.progress(sweep.size, f"sweep {sweep.name}", unit="run", file=stream,
                                 initial=done_runs,
                                 quiet=True if progress is False else None) as bar:
-            if scheduler is None and workers is None:
+            if client is None and workers is None:
                 execute(sweep, store, chunks=pending, submit=in_process(sweep, threads),
                         progress=bar)
             else:
                 from ._dask import dask_client, on_client
 
-                with dask_client(scheduler, workers) as client:
-                    execute(sweep, store, chunks=pending, submit=on_client(sweep, client),
-                            progress=bar)
+                if client is None:
+                    client = stack.enter_context(dask_client(None, workers))
+                execute(sweep, store, chunks=pending, submit=on_client(sweep, client),
+                        progress=bar)
     ds = store.write_dataset()
     if report:
         from ._report import write_report

@@ -17,6 +17,42 @@ from .. import _validate as check
 from ._runner import _one_line, pack_chunk, run_chunk, run_errors
 from ._spec import Sweep
 
+SCHEDULER_TIMEOUT_S = 5.0
+"""Seconds to reach a ``--scheduler`` before the sweep is refused (nothing written yet)."""
+
+
+def _unreachable(address: str, reason: str) -> check.ConfigError:
+    return check.ConfigError("--scheduler", "the address of a Dask scheduler that answers "
+                             f"within {SCHEDULER_TIMEOUT_S:g} s ({reason})", address)
+
+
+def connect_scheduler(address: Any) -> Any:
+    """A ``distributed.Client`` connected to the scheduler at ``address``, or one line naming
+    ``--scheduler`` after at most about :data:`SCHEDULER_TIMEOUT_S` (a refused or silent
+    address, a malformed one)."""
+    import socket
+    from urllib.parse import urlsplit
+
+    from distributed import Client
+
+    if not isinstance(address, str) or not address:
+        raise check.ConfigError("--scheduler", "an address tcp://HOST:PORT", address)
+    url = urlsplit(address if "://" in address else f"tcp://{address}")
+    try:
+        port = url.port
+    except ValueError:
+        port = None
+    if url.scheme in ("tcp", "tls") and url.hostname and port:
+        try:  # a plain connection first: a refused port fails at once
+            socket.create_connection((url.hostname, port), timeout=SCHEDULER_TIMEOUT_S).close()
+        except OSError as exc:
+            raise _unreachable(address, exc.strerror or type(exc).__name__) from None
+    try:
+        return Client(address, timeout=SCHEDULER_TIMEOUT_S)
+    except Exception as exc:  # noqa: BLE001 -- distributed raises OSError, ValueError, ...
+        text = str(exc).strip().splitlines()
+        raise _unreachable(address, text[0] if text else type(exc).__name__) from None
+
 
 def _task(task, threads: int) -> tuple[int, np.ndarray, dict[int, str]]:
     chunk, metrics = run_chunk(task, threads=threads)
@@ -33,7 +69,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        client = Client(scheduler)
+        client = connect_scheduler(scheduler)
         try:
             yield client
         finally:

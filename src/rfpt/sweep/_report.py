@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from .._output import atomic_path, save_figure, write_text
 from ._spec import SAMPLE_DIM, SEED_AXIS, Sweep
 
 SUMMARY_METRICS = ("max_error", "steady_state_max_error", "rms_error", "control_effort")
@@ -105,10 +106,11 @@ def plot_dataset(ds: Any, metric: str = "steady_state_max_error"):
 def write_report(ds: Any, sweep: Sweep, out: Path, print_rows: int = 20) -> Any:
     """Print the summary, write ``summary.csv``, ``summary.md`` and ``sweep.png``."""
     df = summary_frame(ds)
-    df.to_csv(out / "summary.csv", index=False)
+    with atomic_path(out / "summary.csv") as tmp:
+        df.to_csv(tmp, index=False)
     md = markdown_table(df)
-    (out / "summary.md").write_text(f"# Sweep {sweep.name}\n\n{ds.attrs['runs_done']} of "
-                                    f"{ds.attrs['runs']} runs\n\n{md}\n")
+    write_text(out / "summary.md", f"# Sweep {sweep.name}\n\n{ds.attrs['runs_done']} of "
+                                   f"{ds.attrs['runs']} runs\n\n{md}\n")
     lines = md.splitlines()
     print("\n".join(lines[:2 + print_rows]))
     if len(lines) > 2 + print_rows:

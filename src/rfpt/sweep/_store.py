@@ -18,12 +18,12 @@ only the chunks whose file is missing.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .._output import atomic_path
 from ..controllers import FAULT_REASONS
 from ..sim._loop import (
     M_DIVERGED_AT,
@@ -69,13 +69,8 @@ def netcdf_engine() -> str:
 
 
 def _atomic_write(path: Path, write) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    try:
+    with atomic_path(path) as tmp:  # never a truncated file (rfpt._output)
         write(tmp)
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
 
 
 class SweepStore:

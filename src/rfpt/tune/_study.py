@@ -96,6 +96,37 @@ def storage_lock(url: str | None) -> Iterator[None]:
 
 
 _RACES = ("UNIQUE constraint failed", "already exists", "database is locked")
+ORPHAN_AGE_S = 60.0
+"""A ``RUNNING`` trial without :data:`OWNER_ATTR` this old is failed too: its process ended
+before it could record itself (or it is not an rfpt trial)."""
+_OWNED: type | None = None
+
+
+def _owned_storage_class() -> type:
+    """optuna's ``RDBStorage`` whose new trials carry :data:`OWNER_ATTR` from the start (one
+    transaction), so that a process killed at any instant leaves no trial without its owner;
+    the enqueued start point gets it right after it is taken (:func:`run_trials`)."""
+    global _OWNED
+    if _OWNED is None:
+        import datetime
+
+        import optuna
+        from optuna.trial import FrozenTrial, TrialState
+
+        class OwnedRDBStorage(optuna.storages.RDBStorage):
+            def _create_new_trial(self, study_id: int,
+                                  template_trial: FrozenTrial | None = None) -> FrozenTrial:
+                if template_trial is None:
+                    template_trial = FrozenTrial(
+                        number=-1, state=TrialState.RUNNING, value=None, values=None,
+                        datetime_start=datetime.datetime.now(), datetime_complete=None,
+                        params={}, distributions={},
+                        user_attrs={OWNER_ATTR: process_identity()}, system_attrs={},
+                        intermediate_values={}, trial_id=-1)
+                return super()._create_new_trial(study_id, template_trial)
+
+        _OWNED = OwnedRDBStorage
+    return _OWNED
 
 
 def open_storage(url: str | None) -> Any:
@@ -115,7 +146,7 @@ def open_storage(url: str | None) -> Any:
     kwargs = {"connect_args": {"timeout": 60}} if url.startswith("sqlite") else {}
     for attempt in range(8):
         try:
-            return optuna.storages.RDBStorage(url, engine_kwargs=kwargs)
+            return _owned_storage_class()(url, engine_kwargs=kwargs)
         except Exception as exc:  # noqa: BLE001 - sqlalchemy/optuna raise many kinds
             reason = str(exc).strip().splitlines()[0] if str(exc).strip() else \
                 type(exc).__name__
@@ -196,13 +227,19 @@ def _process_gone(identity: str) -> bool:
 
 def fail_dead_trials(study: Any) -> int:
     """Mark ``FAIL`` every ``RUNNING`` trial whose process (:data:`OWNER_ATTR`) has ended on
-    this machine (a killed ``rfpt tune`` or worker); returns how many."""
+    this machine (a killed ``rfpt tune`` or worker), and those without an owner older than
+    :data:`ORPHAN_AGE_S`; returns how many."""
+    import datetime
+
     from optuna.trial import TrialState
 
     n = 0
+    now = datetime.datetime.now()
     for t in study.get_trials(deepcopy=False, states=(TrialState.RUNNING,)):
         owner = t.user_attrs.get(OWNER_ATTR)
-        if isinstance(owner, str) and _process_gone(owner):
+        orphan = owner is None and t.datetime_start is not None and \
+            (now - t.datetime_start).total_seconds() > ORPHAN_AGE_S
+        if orphan or (isinstance(owner, str) and _process_gone(owner)):
             with contextlib.suppress(Exception):  # finished meanwhile: leave it
                 study._storage.set_trial_user_attr(t._trial_id, "failed_because",
                                                    "its process ended while it ran")
@@ -265,7 +302,8 @@ def run_trials(study: Any, objective: Callable[[Any], Any], n_trials: int, *,
         identity = process_identity()
 
         def owned(trial: Any) -> Any:  # which process runs the trial (fail_dead_trials)
-            trial.set_user_attr(OWNER_ATTR, identity)
+            if trial.user_attrs.get(OWNER_ATTR) != identity:  # an enqueued one taken
+                trial.set_user_attr(OWNER_ATTR, identity)
             return objective(trial)
 
         study.optimize(owned, n_trials=n_trials, callbacks=[tick], catch=())

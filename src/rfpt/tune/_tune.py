@@ -163,7 +163,8 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
     out = Path(out)
     _output.check_out(out)
     _output.check_out(out / RESULT)
-    if storage == "default":
+    in_out = storage == "default"
+    if in_out:
         storage = f"sqlite:///{(out / 'study.db').resolve()}"
     if workers > 1 and storage is None:
         raise _validate.ConfigError("--workers", "1 without a database storage (--storage)",
@@ -180,17 +181,12 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
     problem = make_problem(sc, space, objs, robust=robust, spread=spread, seed=seed,
                            threads=1 if workers > 1 else None)
     make_sampler(sampler, seed)  # validates the name before anything is written
-    _output.state_folder(out, command="rfpt tune")
     name = study_name or sc.name
-    with storage_lock(storage):  # processes starting together: one at a time here
-        stor = open_storage(storage)
-        study = open_study(stor, name, ["minimize"] * len(objs), _config(problem))
-        n_failed = fail_dead_trials(study)
-        stream = claim_streams(study, workers)
-        if not study.get_trials(deepcopy=False):  # a new study: the start point first
-            start = {r.name: r.start for r in space}
-            if all(in_range(r, start[r.name]) for r in space):
-                study.enqueue_trial(start, user_attrs={"start": True})
+    if in_out:  # the study database goes into out: create it first
+        _output.state_folder(out, command="rfpt tune")
+    study, n_failed, stream = _open(storage, name, problem, workers)
+    if not in_out:  # another storage: opened (checked) before out is created
+        _output.state_folder(out, command="rfpt tune")
     n_before = n_trials_in(study)
     log(f"study {name!r} in {storage or 'memory'}: {n_before} trials so far"
         + (f" ({n_failed} left running by a killed process, marked failed)" if n_failed else "")
@@ -223,6 +219,23 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
             f"steady-state max error {ho['best']['steady_state_max_error']['mean']:.4g} (start "
             f"{ho['start']['steady_state_max_error']['mean']:.4g}); wrote {out / RESULT}")
     return result
+
+
+def _open(storage: str | None, name: str, problem: Problem, workers: int) -> tuple[Any, int,
+                                                                                   int]:
+    """Open (or create) the study under the storage's lock, fail the trials of ended
+    processes, claim ``workers`` seed streams, enqueue the start point of a new study;
+    ``(study, trials failed, first stream)``."""
+    with storage_lock(storage):  # processes starting together: one at a time here
+        study = open_study(open_storage(storage), name,
+                           ["minimize"] * len(problem.objectives), _config(problem))
+        n_failed = fail_dead_trials(study)
+        stream = claim_streams(study, workers)
+        if not study.get_trials(deepcopy=False):  # a new study: the start point first
+            start = {r.name: r.start for r in problem.space}
+            if all(in_range(r, start[r.name]) for r in problem.space):
+                study.enqueue_trial(start, user_attrs={"start": True})
+    return study, n_failed, stream
 
 
 def _summary(study: Any, problem: Problem, storage: str | None, name: str,
