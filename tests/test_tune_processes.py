@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import os
 import signal
+import sqlite3
 import subprocess
 import sys
 import time
@@ -67,6 +68,21 @@ def _alive(pid: int) -> bool:
     return state != "Z"  # a zombie has ended
 
 
+def _running_owners(db: Path) -> set[int]:
+    """Process ids that own a RUNNING trial of the study database ``db`` (read-only)."""
+    if not db.exists():
+        return set()
+    try:
+        with sqlite3.connect(f"file:{db}?mode=ro", uri=True, timeout=1) as con:
+            rows = con.execute(
+                "select a.value_json from trial_user_attributes a join trials t on "
+                "a.trial_id = t.trial_id where a.key = ? and t.state = 'RUNNING'",
+                (OWNER_ATTR,)).fetchall()
+    except sqlite3.Error:
+        return set()
+    return {int(json.loads(v).rsplit(":", 2)[1]) for (v,) in rows}
+
+
 def _dead_identity() -> str:
     pid = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
                          capture_output=True, text=True, check=True).stdout.strip()
@@ -96,18 +112,17 @@ def test_trials_of_a_dead_process_are_failed_and_only_finished_ones_count(tmp_pa
 
 def test_sigkill_of_tune_with_two_workers_leaves_no_process(tmp_path, capsys):
     scenario, out = _scenario(tmp_path), tmp_path / "out"
-    proc = _tune(scenario, out, "--trials", "200", "--workers", "2")
-    deadline = time.monotonic() + 120
+    proc = _tune(scenario, out, "--trials", "400", "--workers", "2")
+    deadline = time.monotonic() + 180
     workers: list[int] = []
     while time.monotonic() < deadline and proc.poll() is None:
         kids = _children(proc.pid)
         workers = [k for k in kids
                    if b"spawn_main" in Path(f"/proc/{k}/cmdline").read_bytes()]
-        if workers and (out / "study.db").exists():
-            time.sleep(1.5)  # the worker is adding trials
-            break
+        if workers and _running_owners(out / "study.db") >= {proc.pid, *workers}:
+            break  # both processes are running trials
         time.sleep(0.1)
-    assert workers, proc.communicate()
+    assert workers and proc.poll() is None, proc.communicate()
     everyone = _children(proc.pid)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()

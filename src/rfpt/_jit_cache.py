@@ -8,8 +8,8 @@ of their sizes and modification times, taken once at import), under ``$RFPT_CACH
 ``~/.cache/rfpt``.  A user's own ``NUMBA_CACHE_DIR`` is respected.
 
 The cache holds code that runs: numba's pickled index files and the loops rfpt generates for
-user plants (:mod:`rfpt.sim._specialize`).  So the cache folder must be private
-(:func:`private_folder`): a directory, not a symbolic link, owned by the user, mode 0700.  A
+user plants (``rfpt.sim._specialize``).  So the cache folder must be private
+(``private_folder``): a directory, not a symbolic link, owned by the user, mode 0700.  A
 missing one is created so; one of the user's with looser permissions is tightened (emptied
 first if others could write into it); one owned by someone else is refused, and compiled code
 then lives in a fresh private temporary folder for the process (deleted at exit), never in a
@@ -87,7 +87,7 @@ def _temporary() -> Path:
 
 def cache_dir() -> Path:
     """The folder rfpt's compiled code goes to (chosen once per process by
-    :func:`configure`)."""
+    ``configure``)."""
     global _CHOSEN
     if _CHOSEN is None:
         configure()

@@ -2,11 +2,11 @@
 
 Every command that writes files (``rfpt run``, ``reproduce``, ``tune``, ``compare``,
 ``calibrate``, ``faults``, ``analyze``, ``export``, ``pil``/``hil``) writes them through
-:func:`output_folder`:
+``output_folder``:
 
-1. ``--out`` is checked before anything is created (:func:`check_out`): it must be a folder
+1. ``--out`` is checked before anything is created (``check_out``): it must be a folder
    path in a folder the user can write, and, if it exists, empty or an earlier rfpt result
-   (it holds the marker file :data:`MARKER`), because its content is replaced;
+   (it holds the marker file ``MARKER``), because its content is replaced;
 2. the command writes into a fresh temporary folder beside ``--out`` (same parent, a hidden
    name ``.NAME.rfpt-PID-XXXX``);
 3. only when the command completes, that folder takes the place of ``--out`` in one atomic
@@ -20,8 +20,8 @@ temporary folder is removed by the next command writing to the same ``--out``.
 
 Inside the folder, and for files written elsewhere (a sweep's incremental store), each file is
 written atomically: into a temporary file in the same folder, flushed to disk, then renamed
-over its name (:func:`atomic_path` and the writers built on it).  A file name that comes from
-input (a scenario's ``name``) goes through :func:`inside`, which refuses anything but a plain
+over its name (``atomic_path`` and the writers built on it).  A file name that comes from
+input (a scenario's ``name``) goes through ``inside``, which refuses anything but a plain
 file name.
 """
 
@@ -74,7 +74,7 @@ def check_out(out: str | os.PathLike[str], option: str = "--out", *,
               replace: bool = True) -> Path:
     """Check ``out`` before anything is created: a folder path (not a file), in a folder the
     user can write, and (with ``replace``) if it exists empty or an earlier rfpt result
-    (:data:`MARKER`), since :func:`output_folder` replaces its content; ``replace=False`` for
+    (``MARKER``), since ``output_folder`` replaces its content; ``replace=False`` for
     a folder that is added to in place (a sweep's store).  Returns its absolute path
     (symbolic links resolved: the folder they point to is the one replaced).
 
@@ -223,9 +223,9 @@ def output_folder(out: str | os.PathLike[str], *, option: str = "--out",
     """The folder a command writes its result into, in the place of ``out`` on success.
 
     Yields a fresh temporary folder beside ``out``; when the ``with`` block completes, it
-    replaces ``out`` (created if missing) in one step, with a :data:`MARKER` file naming
+    replaces ``out`` (created if missing) in one step, with a ``MARKER`` file naming
     ``command``.  When the block raises, the temporary folder is deleted and ``out`` stays as
-    it was.  ``out`` is checked first (:func:`check_out`).
+    it was.  ``out`` is checked first (``check_out``).
 
     Raises
     ------
@@ -260,8 +260,8 @@ def state_folder(out: str | os.PathLike[str], *, option: str = "--out",
                  command: str = "") -> Path:
     """Create ``out`` for a command that keeps state there which other processes use in
     place (``rfpt tune``'s study database: a folder that must never move), marked as rfpt's
-    (:data:`MARKER`); its result goes into a subfolder through :func:`output_folder`.
-    ``out`` is checked first (:func:`check_out`)."""
+    (``MARKER``); its result goes into a subfolder through ``output_folder``.
+    ``out`` is checked first (``check_out``)."""
     given = os.fspath(out)
     final = check_out(out, option)
     try:

@@ -168,7 +168,7 @@ FILE_STEM_RULE = ("a plain file name (1-128 of the characters A-Z a-z 0-9 . _ + 
 
 
 def file_stem(path: str, value: Any) -> str:
-    """A name usable as a file name in the output folder (:data:`FILE_STEM_RULE`): no folder
+    """A name usable as a file name in the output folder (``FILE_STEM_RULE``): no folder
     part, not ``..``, not absolute."""
     if not isinstance(value, str) or _FILE_STEM.fullmatch(value) is None:
         raise ConfigError(path, FILE_STEM_RULE, value)
@@ -235,7 +235,7 @@ def _depth(doc: Any) -> int:
 def read_toml(path: Any, what: str, error: type[ConfigError] = FieldError) -> dict[str, Any]:
     """The parsed TOML file ``path`` (a scenario, a sweep) or one line naming ``what`` (the
     argument: ``scenario``) or the file: a folder, an unreadable file, not UTF-8, not TOML,
-    nested deeper than :data:`MAX_NESTING`.  A missing file raises ``FileNotFoundError``."""
+    nested deeper than ``MAX_NESTING``.  A missing file raises ``FileNotFoundError``."""
     import tomllib
     from pathlib import Path
 
@@ -293,7 +293,7 @@ def _size(n: float) -> str:
 def fits_in_memory(path: str, value: Any, n_bytes: float, what: str,
                    error: type[ConfigError] = ConfigError) -> None:
     """Refuse ``value`` of the field ``path`` when what it makes (``what``, ``n_bytes``)
-    would not fit in the memory available now (:func:`available_memory`): one line instead of
+    would not fit in the memory available now (``available_memory``): one line instead of
     a ``MemoryError`` after minutes, or after files were created."""
     avail = available_memory()
     if avail is not None and n_bytes > avail:

@@ -235,14 +235,14 @@ register_plant("dc_motor", _build_dc_motor)
 
 _LOAD_USER_CODE: contextvars.ContextVar[bool] = contextvars.ContextVar("rfpt_load_user_code",
                                                                         default=True)
-"""False while :func:`scenario_from_dict` checks a document before it imports any user code
+"""False while ``scenario_from_dict`` checks a document before it imports any user code
 (its first pass): the builders of user plants and models then check their fields and return a
 stand-in."""
 
 
 def user_code_allowed() -> bool:
     """Whether a builder may import user code (a Python module, an FMU) now; ``False`` in the
-    first pass of :func:`scenario_from_dict`, which validates everything else first."""
+    first pass of ``scenario_from_dict``, which validates everything else first."""
     return _LOAD_USER_CODE.get()
 
 
@@ -558,9 +558,9 @@ def apply_overrides(doc: Mapping[str, Any], overrides: Mapping[str, Any]) -> dic
 
 
 def scenario_from_dict(doc: Mapping[str, Any]) -> Scenario:
-    """Validate a scenario document (the parsed TOML) into a :class:`Scenario`.
+    """Validate a scenario document (the parsed TOML) into a ``Scenario``.
 
-    A document that names user code (a Python plant or model, an FMU: :func:`names_user_code`)
+    A document that names user code (a Python plant or model, an FMU: ``names_user_code``)
     is validated twice: first with stand-ins for that code, so that a bad field anywhere is
     reported before any of it is imported or run, then for real.
     """

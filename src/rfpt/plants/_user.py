@@ -251,7 +251,7 @@ class _RhsPlant:
     def derivative(self, t: float, x: np.ndarray, u: float, p: np.ndarray,
                    dx: np.ndarray) -> None:
         """Write the derivative at ``(t, x, u)`` into ``dx`` (Python); an exception of the
-        user's function becomes a :class:`UserCodeError` naming it, ``t`` and ``x``."""
+        user's function becomes a ``UserCodeError`` naming it, ``t`` and ``x``."""
         try:
             call_rhs(self.func, self.form, t, x, u, p, dx)
         except Exception as exc:  # noqa: BLE001 -- the user's function: one line

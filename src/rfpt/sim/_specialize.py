@@ -146,7 +146,7 @@ def _source(module: ModuleType, line: str) -> str:
 
 def generated_dir() -> Path:
     """Folder of the generated loops: inside rfpt's private cache folder
-    (:func:`rfpt._jit_cache.cache_dir`: owned by the user, mode 0700), also private."""
+    (``rfpt._jit_cache.cache_dir``: owned by the user, mode 0700), also private."""
     from .._jit_cache import cache_dir, private_folder
 
     folder, why = private_folder(cache_dir() / "rfpt_generated")

@@ -28,7 +28,7 @@ def _unreachable(address: str, reason: str) -> check.ConfigError:
 
 def connect_scheduler(address: Any) -> Any:
     """A ``distributed.Client`` connected to the scheduler at ``address``, or one line naming
-    ``--scheduler`` after at most about :data:`SCHEDULER_TIMEOUT_S` (a refused or silent
+    ``--scheduler`` after at most about ``SCHEDULER_TIMEOUT_S`` (a refused or silent
     address, a malformed one)."""
     import socket
     from urllib.parse import urlsplit

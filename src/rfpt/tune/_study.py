@@ -7,7 +7,7 @@ several processes can add trials to it at once (SQLite's locking, a 60 s busy ti
 Sampler seeds: every process that adds trials to a study (an invocation, each of its
 ``--workers``) claims the next *stream index* ``k`` of the study (0, 1, 2, ... kept in the study,
 claimed under the study's lock) and seeds its sampler with ``SeedSequence([seed, k])``
-(:func:`stream_seed`).  So the same command on the same database state proposes the same
+(``stream_seed``).  So the same command on the same database state proposes the same
 parameters (with ``workers = 1`` a run is reproducible trial for trial), a resumed study does
 not repeat the random start-up points of an earlier invocation, and two processes started
 together with the same ``--seed`` draw different parameters.  With ``workers > 1`` every trial
@@ -97,15 +97,15 @@ def storage_lock(url: str | None) -> Iterator[None]:
 
 _RACES = ("UNIQUE constraint failed", "already exists", "database is locked")
 ORPHAN_AGE_S = 60.0
-"""A ``RUNNING`` trial without :data:`OWNER_ATTR` this old is failed too: its process ended
+"""A ``RUNNING`` trial without ``OWNER_ATTR`` this old is failed too: its process ended
 before it could record itself (or it is not an rfpt trial)."""
 _OWNED: type | None = None
 
 
 def _owned_storage_class() -> type:
-    """optuna's ``RDBStorage`` whose new trials carry :data:`OWNER_ATTR` from the start (one
+    """optuna's ``RDBStorage`` whose new trials carry ``OWNER_ATTR`` from the start (one
     transaction), so that a process killed at any instant leaves no trial without its owner;
-    the enqueued start point gets it right after it is taken (:func:`run_trials`)."""
+    the enqueued start point gets it right after it is taken (``run_trials``)."""
     global _OWNED
     if _OWNED is None:
         import datetime
@@ -210,7 +210,7 @@ def process_identity(pid: int | None = None) -> str:
 
 
 def _process_gone(identity: str) -> bool:
-    """Whether the process ``identity`` (:func:`process_identity`) of this machine has
+    """Whether the process ``identity`` (``process_identity``) of this machine has
     ended; ``False`` when it is another machine's or cannot be told."""
     parts = identity.rsplit(":", 2)
     if len(parts) != 3 or parts[0] != socket.gethostname() or not parts[1].isdigit():
@@ -226,9 +226,9 @@ def _process_gone(identity: str) -> bool:
 
 
 def fail_dead_trials(study: Any) -> int:
-    """Mark ``FAIL`` every ``RUNNING`` trial whose process (:data:`OWNER_ATTR`) has ended on
+    """Mark ``FAIL`` every ``RUNNING`` trial whose process (``OWNER_ATTR``) has ended on
     this machine (a killed ``rfpt tune`` or worker), and those without an owner older than
-    :data:`ORPHAN_AGE_S`; returns how many."""
+    ``ORPHAN_AGE_S``; returns how many."""
     import datetime
 
     from optuna.trial import TrialState
@@ -249,7 +249,7 @@ def fail_dead_trials(study: Any) -> int:
 
 
 def claim_streams(study: Any, n: int) -> int:
-    """Claim ``n`` sampler seed streams of the study (call under :func:`storage_lock`);
+    """Claim ``n`` sampler seed streams of the study (call under ``storage_lock``);
     returns the first index."""
     first = int(study.user_attrs.get(STREAMS_ATTR, 0))
     study.set_user_attr(STREAMS_ATTR, first + n)
@@ -321,8 +321,8 @@ def _others_running() -> bool:
 
 
 def start_workers(target: Callable[..., None], args_list: Sequence[tuple]) -> None:
-    """Start one spawned process per argument tuple (joined by :func:`join_workers`);
-    ``target`` gets this process's id as its first argument (for :func:`die_with_parent`)."""
+    """Start one spawned process per argument tuple (joined by ``join_workers``);
+    ``target`` gets this process's id as its first argument (for ``die_with_parent``)."""
     ctx = multiprocessing.get_context("spawn")
     for args in args_list:
         p = ctx.Process(target=target, args=(os.getpid(), *args), daemon=True)

@@ -120,7 +120,7 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
     scenario : path, shipped scenario name or Scenario
     out : path
         Output folder: the study database ``study.db`` (by default) and the folder
-        ``result`` (:data:`RESULT`) with ``tune.json``, ``<name>_tuned.toml`` and the figures,
+        ``result`` (``RESULT``) with ``tune.json``, ``<name>_tuned.toml`` and the figures,
         replaced as a whole when the run completes.
     trials : int
         Trials to add to the study in this invocation (a resumed study keeps its trials).
