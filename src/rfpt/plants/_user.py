@@ -55,8 +55,8 @@ class UserCodeError(ValueError):
             what = f"{type(exc).__name__}" + (f": {text[0]}" if text else "")
         else:
             what = exc
-        where = "" if t is None else f", at t = {t:.9g} s, x = " + np.array2string(
-            self.x, precision=6, separator=", ", max_line_width=10**6)
+        where = "" if t is None else f", at t = {t:.9g} s, x = [" + ", ".join(
+            f"{v:.6g}" for v in self.x.tolist()) + "]"
         super().__init__(f"{path}: {function} raised {what}{where}")
 
 
