@@ -40,6 +40,7 @@ from ..sim import Actuator, Faults, InjectedFault
 from ..sim._batch import BatchResult, run_spec, simulate_batch
 from ..sim._faults import F_START
 from ..sim._loop import L_DQN, L_Q, L_QN, L_T, L_U, L_UA, M_DIVERGED, N_LOG_BASE
+from ..sim._simulate import log_bytes
 
 VARIANTS = ("exact_delay", "double_compartment", "double_compartment_aligned")
 FLAG_WINDOW = 50
@@ -241,6 +242,9 @@ def fault_table(scenario: Any, *, variants: Sequence[str] = VARIANTS, start: flo
     """
     if duration is not None:
         duration = check.number("--duration", duration, gt=0.0, unit="s")
+        cycles = int(round(duration / float(scenario.controller.dt)))
+        check.fits_in_memory("--duration", duration, 4 * log_bytes(cycles),
+                             f"the time series of its runs, {cycles} cycles each")
         scenario = dataclasses.replace(scenario, duration=duration)
     dt = float(scenario.controller.dt)
     if not (isinstance(start, int | float) and 0 <= start and start + MIN_HOLD + 0.5 <

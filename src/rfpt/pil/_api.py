@@ -11,6 +11,7 @@ import numpy as np
 from .. import _validate as v
 from .._output import check_out, inside, output_folder, save_figure, write_json
 from ..export import export_scenario, fingerprint, packed_parameters
+from ..sim._simulate import log_bytes
 from ._build import build_target, need_tool
 from ._robot import RobotPilRun, robot_controller_config, run_robot_loop, write_robot_outputs
 from ._session import (
@@ -51,6 +52,8 @@ def check_options(cycles: int | None, timeout: float, silent_after: float) -> No
     """Validate the run options before anything is built or opened."""
     if cycles is not None:
         v.integer("pil.cycles", cycles, ge=1)
+        v.fits_in_memory("pil.cycles", cycles, 3 * log_bytes(cycles),
+                         f"the time series of {cycles} cycles (the run and its simulation)")
     v.number("pil.timeout", timeout, gt=0.0)
     v.number("pil.silent_after", silent_after, gt=0.0)
 

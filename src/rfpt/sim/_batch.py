@@ -324,6 +324,10 @@ def simulate_batch(runs: Sequence[Any], *, seeds: Sequence[int] | None = None,
     final = np.full((n, s_max), np.nan)
     longest = max((_n_steps(s.duration, float(s.controller.dt)) for s in specs), default=0)
     n_log = (longest + log_every - 1) // log_every if log_every else 0
+    if log_every:  # the result's time series and one packed group's, at most
+        check.fits_in_memory("duration", max(s.duration for s in specs),
+                             2.0 * n * n_log * N_LOG * 8,
+                             f"the time series of {n} runs of up to {longest} cycles")
     log = np.full((n, n_log, N_LOG), np.nan) if log_every else None
     for idx in groups.values():
         res = run_packed(pack_runs([specs[i] for i in idx]), log_every=log_every,
