@@ -19,6 +19,7 @@ The threading layer is numba's ``workqueue`` (safe to fork).
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import signal
@@ -27,6 +28,7 @@ import time
 
 
 def _child(argv: list[str]) -> None:
+    gc.disable()  # a short run: no collections touching (and copying) the parent's pages
     devnull = os.open(os.devnull, os.O_WRONLY)
     os.dup2(devnull, 1)
     os.dup2(devnull, 2)
@@ -40,6 +42,8 @@ def _child(argv: list[str]) -> None:
 
 
 def run_batch(batch: list[dict]) -> list[dict]:
+    gc.collect()
+    gc.freeze()  # the warm heap stays shared with the children (copy-on-write)
     t0 = time.perf_counter()
     pids = []
     for req in batch:

@@ -146,7 +146,7 @@ def fresh(tmp_path):
     assert set(os.listdir(tmp_path)) - before <= {"file", "foreign"}
 
 
-def test_out_that_is_a_file_or_unwritable_or_foreign_is_one_line(fresh, capsys):
+def test_out_that_is_a_file_or_unwritable_or_foreign_is_one_line(fresh, capsys, monkeypatch):
     tmp_path, scenario = fresh
     (tmp_path / "file").write_text("mine")
     assert main(["run", str(scenario), "--out", str(tmp_path / "file")]) == 2
@@ -162,6 +162,11 @@ def test_out_that_is_a_file_or_unwritable_or_foreign_is_one_line(fresh, capsys):
     assert (tmp_path / "file").read_text() == "mine"
     assert main(["run", str(scenario), "--out", "/proc/rfpt-no-such/out"]) == 2
     assert _one_line(capsys).startswith("--out must be")
+    monkeypatch.chdir(tmp_path / "foreign")  # the folder you stand in is never swapped away
+    for out in (".", ".."):
+        assert main(["run", str(scenario), "--out", out]) == 2
+        assert _one_line(capsys).startswith("--out must be a folder that does not hold the "
+                                            "current folder")
 
 
 @pytest.mark.parametrize("fields, start", [
@@ -309,12 +314,12 @@ class Lane:
 
 
 def _kill_many(server, lanes: list[Lane], expected: set[str], changing: set[str], seed: int,
-               span: float, after_each=None) -> dict:
+               span: float, after_each=None, final: bool = False) -> dict:
     """SIGKILL the lanes' commands (at once, each in its own folder) at ``KILLS`` seeded random
     instants within ``span`` (about a full run's time: shortened to a run's measured time
     whenever one ends before its kill); after each, a lane's result is the one before (byte for
-    byte) or a complete new one (:func:`_is_new`).  Then one run to its end, checked the same
-    way."""
+    byte) or a complete new one (``_is_new``).  Then, if no run completed (or ``final``), one
+    run to its end, checked the same way."""
     rng = random.Random(seed)
     stats = {"killed": 0, "finished": 0, "replaced": 0}
     for _ in range(KILLS // len(lanes)):
@@ -336,13 +341,14 @@ def _kill_many(server, lanes: list[Lane], expected: set[str], changing: set[str]
             assert len(leftovers) <= 1, leftovers  # the killed one's, removed by the next run
             if after_each is not None:
                 after_each(lane)
-    for lane in lanes:
-        lane.reset()
-    before = [_tree(lane.result) for lane in lanes]
-    assert all(r["rc"] == 0 for r in server.ask(
-        batch=[{"argv": lane.argv, "kill_after": None} for lane in lanes]))
-    for lane, b in zip(lanes, before, strict=True):
-        _is_new(b, _tree(lane.result), expected, changing)
+    if not stats["replaced"] or final:  # a new result is checked at least once
+        for lane in lanes:
+            lane.reset()
+        before = [_tree(lane.result) for lane in lanes]
+        assert all(r["rc"] == 0 for r in server.ask(
+            batch=[{"argv": lane.argv, "kill_after": None} for lane in lanes]))
+        for lane, b in zip(lanes, before, strict=True):
+            _is_new(b, _tree(lane.result), expected, changing)
     return stats
 
 
@@ -351,11 +357,12 @@ def test_sigkill_of_rfpt_run_never_leaves_a_truncated_or_mixed_result(server, tm
     new = _write(tmp_path, _doc(seed=2, **{"sensor.noise_sigma": 1e-4}), "b.toml")
     lanes = [Lane(tmp_path / f"out{i}", ["run", str(new), "--out", str(tmp_path / f"out{i}")])
              for i in range(2)]
-    span = 0.0
-    for lane in lanes:  # the second warm run's time (code loaded), doubled: two run at once
-        warm = server.ask(warm=["run", str(earlier), "--out", str(lane.out)])
+    for _ in range(2):  # the second warm run's time (code loaded), doubled: two run at once
+        warm = server.ask(warm=["run", str(earlier), "--out", str(lanes[0].out)])
         assert warm["rc"] == 0
-        span = 2.0 * warm["seconds"]
+    span = 2.0 * warm["seconds"]
+    shutil.copytree(lanes[0].out, lanes[1].out)
+    for lane in lanes:
         lane.keep_earlier()
     names = set(_tree(lanes[0].out))
     stats = _kill_many(server, lanes, names, names - {".rfpt-output"}, seed=1, span=span)
@@ -369,11 +376,12 @@ def test_sigkill_of_rfpt_reproduce_never_leaves_a_truncated_or_mixed_result(serv
                 "--duration", duration]
 
     lanes = [Lane(tmp_path / f"out{i}", argv(i, "0.12")) for i in range(2)]
-    span = 0.0
-    for i, lane in enumerate(lanes):
-        warm = server.ask(warm=argv(i, "0.1"))
+    for _ in range(2):  # the second warm run's time (code loaded), doubled: two run at once
+        warm = server.ask(warm=argv(0, "0.1"))
         assert warm["rc"] == 0
-        span = 2.0 * warm["seconds"]
+    span = 2.0 * warm["seconds"]
+    shutil.copytree(lanes[0].out, lanes[1].out)
+    for lane in lanes:
         lane.keep_earlier()
     names = set(_tree(lanes[0].out))
     assert names == {".rfpt-output", "metrics.json", "report.md", "tracking.png",
@@ -391,11 +399,10 @@ def test_sigkill_of_rfpt_tune_never_leaves_a_truncated_or_mixed_result(server, t
 
     lanes = [Lane(tmp_path / f"out{i}", argv(i, "2"), tmp_path / f"out{i}" / "result")
              for i in range(2)]
-    span = 0.0
-    for i in range(2):  # 4 trials: every figure is there from the start
-        warm = server.ask(warm=argv(i, "4"))
-        assert warm["rc"] == 0
-        span = 2.0 * warm["seconds"]
+    warm = server.ask(warm=argv(0, "4"))  # 4 trials: every figure is there from the start
+    assert warm["rc"] == 0
+    span = 2.0 * warm["seconds"] / 2.0  # the runs killed add 2 trials, not 4
+    shutil.copytree(lanes[0].out, lanes[1].out)
     names = set(_tree(lanes[0].result))
     assert names == {".rfpt-output", "tune.json", "history.png", "pareto_front.png",
                      "importances.png", "vdp_double_compartment_noisy_tuned.toml"}
@@ -405,7 +412,7 @@ def test_sigkill_of_rfpt_tune_never_leaves_a_truncated_or_mixed_result(server, t
             assert db.execute("pragma integrity_check").fetchone()[0] == "ok"
 
     stats = _kill_many(server, lanes, names, {"tune.json", "history.png"}, seed=3, span=span,
-                       after_each=whole_database)
+                       after_each=whole_database, final=True)
     assert stats["killed"] >= KILLS // 2, stats
     # the last (complete) run failed the trials the kills left running; only finished
     # trials count

@@ -1,5 +1,6 @@
-"""The compiled-code cache lives only in a folder of the user's with mode 0700 (rfpt._jit_cache):
-another account's folder is refused, a loose one of the user's tightened or re-created."""
+"""The compiled-code cache lives only in folders of the user's that nobody else can write
+(rfpt._jit_cache): rfpt's own ones at mode 0700 (a loose one tightened or re-created), a folder
+the user names never changed (refused if others can write it), another account's refused."""
 
 from __future__ import annotations
 
@@ -39,6 +40,29 @@ def test_the_users_loose_folder_is_tightened_and_one_others_could_write_is_empti
     (shared / "planted.nbi").write_bytes(b"cos\nsystem\n(S'touch pwned'\ntR.")
     folder, why = private_folder(shared)
     assert why == "" and _mode(folder) == 0o700 and os.listdir(folder) == []
+
+
+def test_a_folder_the_user_names_is_never_changed_and_refused_if_others_can_write(tmp_path):
+    shared = tmp_path / "shared"
+    shared.mkdir()
+    os.chmod(shared, 0o1777)
+    (shared / "theirs.txt").write_text("not rfpt's to delete")
+    assert private_folder(shared, own=False) == (None, "writable by group or others (mode "
+                                                       "1777)")
+    assert _mode(shared) == 0o1777 and (shared / "theirs.txt").exists()
+    readable = tmp_path / "readable"
+    readable.mkdir()
+    os.chmod(readable, 0o755)
+    assert private_folder(readable, own=False) == (readable, "")
+    assert _mode(readable) == 0o755  # used as it is: nobody else can write into it
+    code = "import numba, rfpt; print(numba.config.CACHE_DIR)"
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_CACHE_DIR"}
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                          env={**env, "RFPT_CACHE_DIR": str(shared)}, timeout=120)
+    assert proc.returncode == 0, proc.stderr
+    assert not proc.stdout.strip().startswith(str(shared))
+    assert "writable by group or others" in proc.stderr
+    assert os.listdir(shared) == ["theirs.txt"]
 
 
 @pytest.mark.skipif(os.geteuid() != 0, reason="chown to another uid needs root")

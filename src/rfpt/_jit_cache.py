@@ -8,12 +8,14 @@ of their sizes and modification times, taken once at import), under ``$RFPT_CACH
 ``~/.cache/rfpt``.  A user's own ``NUMBA_CACHE_DIR`` is respected.
 
 The cache holds code that runs: numba's pickled index files and the loops rfpt generates for
-user plants (``rfpt.sim._specialize``).  So the cache folder must be private
-(``private_folder``): a directory, not a symbolic link, owned by the user, mode 0700.  A
-missing one is created so; one of the user's with looser permissions is tightened (emptied
-first if others could write into it); one owned by someone else is refused, and compiled code
-then lives in a fresh private temporary folder for the process (deleted at exit), never in a
-shared ``/tmp`` path.
+user plants (``rfpt.sim._specialize``).  So the folders must be private (``private_folder``):
+directories, not symbolic links, owned by the user.  rfpt's own folders (``~/.cache/rfpt``,
+its ``numba-<key>`` folder, ``rfpt_generated``) are created with mode 0700 and kept so (a
+looser one is tightened, and emptied first if others could write into it).  A folder the user
+names (``RFPT_CACHE_DIR``, ``NUMBA_CACHE_DIR``) is never changed: it must be the user's and not
+writable by group or others.  Anything else is refused, and compiled code then lives in a
+fresh private temporary folder for the process (deleted at exit), never in a shared ``/tmp``
+path.
 """
 
 from __future__ import annotations
@@ -42,13 +44,16 @@ def _uid() -> int | None:
     return os.geteuid() if hasattr(os, "geteuid") else None
 
 
-def private_folder(path: str | os.PathLike[str]) -> tuple[Path | None, str]:
+def private_folder(path: str | os.PathLike[str], *,
+                   own: bool = True) -> tuple[Path | None, str]:
     """Make ``path`` a private folder of this user, or refuse it.
 
-    Returns ``(folder, "")`` when ``path`` is (now) a directory owned by the user with mode
-    0700: created if missing; permissions tightened if it is the user's (its content deleted
-    first when others could write into it); else ``(None, reason)`` (a symbolic link, not a
-    directory, owned by another user, cannot be created).
+    Returns ``(folder, "")`` when ``path`` is (now) a directory owned by the user that no one
+    else can write: created with mode 0700 if missing; for rfpt's ``own`` folders the mode is
+    made 0700 (the content deleted first when others could write into it); a folder the user
+    named (``own=False``) is never changed, and refused when group or others can write it.
+    Else ``(None, reason)`` (a symbolic link, not a directory, another user's, writable by
+    others, cannot be created).
     """
     p = Path(os.path.abspath(os.fspath(path)))
     uid = _uid()
@@ -66,6 +71,10 @@ def private_folder(path: str | os.PathLike[str]) -> tuple[Path | None, str]:
             return None, "not a folder"
         if uid is not None and st.st_uid != uid:
             return None, f"owned by uid {st.st_uid}, not by this user ({uid})"
+        if not own:
+            if st.st_mode & 0o022:
+                return None, f"writable by group or others (mode {stat.S_IMODE(st.st_mode):o})"
+            return p, ""
         if st.st_mode & 0o022:  # others could have put files in it: start afresh
             shutil.rmtree(p)
             p.mkdir(mode=0o700)
@@ -102,14 +111,15 @@ def configure() -> None:
     global _CHOSEN
     import numba
 
-    own = os.environ.get("NUMBA_CACHE_DIR")
-    if own:
-        folder, why = private_folder(own)
-        where = f"NUMBA_CACHE_DIR {own!r}"
+    numba_dir = os.environ.get("NUMBA_CACHE_DIR")
+    if numba_dir:
+        folder, why = private_folder(numba_dir, own=False)
+        where = f"NUMBA_CACHE_DIR {numba_dir!r}"
     else:
-        base = Path(os.environ.get("RFPT_CACHE_DIR") or Path.home() / ".cache" / "rfpt")
+        given = os.environ.get("RFPT_CACHE_DIR")
+        base = Path(given) if given else Path.home() / ".cache" / "rfpt"
         where = f"cache folder {str(base)!r}"
-        folder, why = private_folder(base)
+        folder, why = private_folder(base, own=not given)
         if folder is not None:
             folder, why = private_folder(folder / f"numba-{_source_key(Path(__file__).parent)}")
     if folder is None:

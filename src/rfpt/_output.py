@@ -34,6 +34,7 @@ import json
 import os
 import re
 import shutil
+import stat
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
@@ -91,6 +92,12 @@ def check_out(out: str | os.PathLike[str], option: str = "--out", *,
         path = path.resolve()
     if path == Path(path.anchor):
         raise OutputError(option, "a folder below the root", given)
+    if replace:
+        with contextlib.suppress(OSError):
+            cwd = Path.cwd().resolve()
+            if path == cwd or path in cwd.parents:  # it is replaced: not where you stand
+                raise OutputError(option, "a folder that does not hold the current folder",
+                                  given)
     if path.exists() and not path.is_dir():
         raise OutputError(option, "a folder", given, "an existing file")
     if path.is_dir() and replace:
@@ -160,8 +167,6 @@ def _remove_stale(final: Path) -> None:
             st = p.lstat()
         except OSError:
             continue
-        import stat
-
         if stat.S_ISDIR(st.st_mode) and (uid is None or st.st_uid == uid):
             shutil.rmtree(p, ignore_errors=True)
 
@@ -192,6 +197,18 @@ def _fsync_dir(folder: Path) -> None:
             os.fsync(fd)
         finally:
             os.close(fd)
+
+
+def _fsync_tree(folder: Path) -> None:
+    """Flush every file and folder below ``folder`` to disk (also those a command wrote
+    without ``atomic_path``: compiler outputs, an FMU), before it is swapped in."""
+    for root, _dirs, files in os.walk(folder):
+        for name in files:
+            p = os.path.join(root, name)
+            if not os.path.islink(p):
+                with contextlib.suppress(OSError), open(p, "rb") as f:
+                    os.fsync(f.fileno())
+        _fsync_dir(Path(root))
 
 
 def _commit(tmp: Path, final: Path, option: str) -> None:
@@ -245,7 +262,7 @@ def output_folder(out: str | os.PathLike[str], *, option: str = "--out",
     try:
         yield tmp
         write_text(tmp / MARKER, f"{command or 'rfpt'}\n")
-        _fsync_dir(tmp)
+        _fsync_tree(tmp)
         try:
             _commit(tmp, final, option)
         except OSError as exc:

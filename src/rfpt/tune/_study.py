@@ -193,14 +193,20 @@ def n_trials_in(study: Any) -> int:
     return sum(1 for t in study.get_trials(deepcopy=False) if t.state.is_finished())
 
 
+def _proc_stat(pid: int) -> list[str]:
+    """The fields after the command name of ``/proc/PID/stat`` (Linux; ``[]`` elsewhere)."""
+    try:
+        with open(f"/proc/{pid}/stat", encoding="ascii", errors="replace") as f:
+            return f.read().rpartition(")")[2].split()
+    except OSError:
+        return []
+
+
 def _start_ticks(pid: int) -> str:
     """When process ``pid`` started (clock ticks since boot, Linux; ``""`` elsewhere): tells
     a process from a later one that reuses its id."""
-    try:
-        with open(f"/proc/{pid}/stat", encoding="ascii") as f:
-            return f.read().rpartition(")")[2].split()[19]
-    except (OSError, IndexError):
-        return ""
+    fields = _proc_stat(pid)
+    return fields[19] if len(fields) > 19 else ""
 
 
 def process_identity(pid: int | None = None) -> str:
@@ -222,6 +228,9 @@ def _process_gone(identity: str) -> bool:
         return True
     except PermissionError:
         pass
+    fields = _proc_stat(pid)
+    if fields and fields[0] in ("Z", "X"):  # ended, not yet reaped (a zombie)
+        return True
     return bool(start) and _start_ticks(pid) not in ("", start)
 
 
