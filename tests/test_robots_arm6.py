@@ -38,8 +38,8 @@ def test_arm6_convergence_analysis_predicts_the_exact_delay_failure(tmp_path, mo
     monkeypatch.chdir(tmp_path)  # MuJoCo writes MUJOCO_LOG.TXT into the working directory
 
     assert main(["analyze", "convergence", "--scenario", "arm6_mujoco_pinocchio", "--out",
-                 str(tmp_path)]) == 0
-    c = __import__("json").loads((tmp_path / "convergence.json").read_text())
+                 str(tmp_path / "out")]) == 0  # --out may not hold the working directory
+    c = __import__("json").loads((tmp_path / "out" / "convergence.json").read_text())
     assert c["share_rho_ge_1"] == 1.0 and c["a_c_range"][1] < 9e-6  # the scenario's A_c
     sc = load_robot_scenario("arm6_mujoco_pinocchio")
     sc.controller["variant"] = "exact_delay"  # the unfiltered iteration the analysis is for

@@ -446,8 +446,10 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     except UserCodeError:
         raise
     except Exception as exc:
-        if plant.kind != PLANT_COMPILED:
-            raise
+        from numba.core.errors import NumbaError
+
+        if plant.kind != PLANT_COMPILED or isinstance(exc, NumbaError):
+            raise  # not the user's function raising (a compile error is numba's own)
         # the user's compiled function raised: find where by running it again in Python
         # (the same RK4 arithmetic), which names the time and the state
         again = replace(plant, kind=PLANT_PYTHON, impl=PythonRhs(
