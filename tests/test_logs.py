@@ -147,8 +147,8 @@ def test_nan_rows_are_dropped_and_counted(tmp_path):
     s = json.loads((out / "replay.json").read_text())
     assert s["dropped_nan_rows"] == 3 and s["cycles"] == 397 and s["rows"] == 400
     assert "NaN rows dropped: 3" in (out / "report.md").read_text()
-    assert sorted(p.name for p in out.iterdir()) == ["replay.json", "replay.nc", "replay.png",
-                                                     "report.md"]
+    assert sorted(p.name for p in out.iterdir()) == [".rfpt-output", "replay.json",
+                                                     "replay.nc", "replay.png", "report.md"]
 
 
 @pytest.mark.parametrize("timing", [

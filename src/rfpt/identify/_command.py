@@ -61,7 +61,7 @@ def _excitation(args: argparse.Namespace) -> int:
     header = ",".join(["t"] + [f"q[{j}]" for j in range(traj.n_joints)]
                       + [f"dq[{j}]" for j in range(traj.n_joints)]
                       + [f"ddq[{j}]" for j in range(traj.n_joints)])
-    with staged(args.out) as tmp:
+    with staged(args.out, "rfpt identify") as tmp:
         np.savetxt(tmp / "excitation.csv", np.column_stack([t, q, dq, ddq]), delimiter=",",
                    header=header, comments="", fmt="%.17g")
         (tmp / "excitation.json").write_text(json.dumps(

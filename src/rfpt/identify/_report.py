@@ -106,7 +106,7 @@ def write_identification(ident: Any, doc: dict[str, Any], out: str | Path, *,
     import tomli_w
 
     robot = urdf_text is not None
-    with staged(out) as tmp:
+    with staged(out, "rfpt identify") as tmp:
         (tmp / "identified.toml").write_text(
             f"# rfpt identify --model {'robot' if robot else ident.kind} {source}\n"
             + tomli_w.dumps(_json_safe_toml(doc)))

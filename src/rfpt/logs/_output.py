@@ -1,45 +1,26 @@
-"""Writing a command's results under ``--out`` only, atomically: every file is made in a
-private folder inside ``--out`` and moved into place (``os.replace``) once all of them exist;
-a failure before that leaves ``--out`` as it was."""
+"""Writing a command's results under ``--out`` only (``rfpt replay``, ``rfpt identify``): the
+shared ``rfpt._output`` helper, so these commands give the guarantee of every other one (a
+fresh folder beside ``--out``, swapped in as a whole when the command completes; a failure or
+a kill leaves an earlier result as it was; docs/scenarios.md, *Where results go*)."""
 
 from __future__ import annotations
 
-import os
-import shutil
-import tempfile
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
 
-from ._log import LogError
+from .. import _output
 
 
 def check_out(out: str | Path) -> Path:
-    """``--out`` must be a folder or not exist yet (one-line error otherwise)."""
-    p = Path(out)
-    if p.exists() and not p.is_dir():
-        raise LogError(f"--out: must be a folder, got the file {str(out)!r}")
-    return p
+    """``--out`` checked before anything is created (``rfpt._output.check_out``: a folder
+    path in a writable folder; new, empty or an earlier rfpt result)."""
+    return _output.check_out(out)
 
 
 @contextmanager
-def staged(out: str | Path) -> Iterator[Path]:
-    """A temporary folder inside ``out`` to write into; its files replace those of ``out``
-    when the block ends without an error, else it is removed."""
-    out = check_out(out)
-    created = not out.exists()
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        tmp = Path(tempfile.mkdtemp(prefix=".rfpt-partial-", dir=out))
-    except OSError as exc:
-        raise LogError(f"--out: cannot write to {str(out)!r} ({exc.strerror})") from None
-    ok = False
-    try:
-        yield tmp
-        for p in sorted(tmp.iterdir()):
-            os.replace(p, out / p.name)
-        ok = True
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-        if not ok and created:
-            shutil.rmtree(out, ignore_errors=True)
+def staged(out: str | Path, command: str = "") -> Iterator[Path]:
+    """The folder to write into; it replaces ``out`` as a whole when the block ends without
+    an error, else it is removed and ``out`` stays as it was (``rfpt._output.output_folder``)."""
+    with _output.output_folder(out, command=command) as folder:
+        yield folder

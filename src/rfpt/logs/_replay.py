@@ -259,7 +259,7 @@ def write_replay(res: ReplayResult, out: str | Path) -> dict[str, Path]:
     """``report.md``, ``replay.json``, ``replay.nc`` and ``replay.png`` under ``out``
     (atomically: all or nothing)."""
     names = ("report.md", "replay.json", "replay.nc", "replay.png")
-    with staged(out) as tmp:
+    with staged(out, "rfpt replay") as tmp:
         (tmp / "replay.json").write_text(json.dumps(_json_safe(res.summary()), indent=1))
         res.to_xarray().to_netcdf(tmp / "replay.nc")
         _figure(res, tmp / "replay.png")
