@@ -40,7 +40,8 @@ def test_applied_input_sets_the_models_acceleration():
     s = ctrl.state
     p = cfg.pack()
     # the model maps the new previous q_def back to the applied input
-    back = inverse_model(MODEL_VAN_DER_POL, p[P_JOINTS + PJ_MODEL:P_JOINTS + PJ_MODEL + 5], s[S_DEF_PREV], s[D_DQ_USED], s[D_Q_USED])
+    model_p = p[P_JOINTS + PJ_MODEL:P_JOINTS + PJ_MODEL + 5]
+    back = inverse_model(MODEL_VAN_DER_POL, model_p, s[S_DEF_PREV], s[D_DQ_USED], s[D_Q_USED])
     assert back == pytest.approx(u - 50.0, rel=1e-12)
     assert s[S_DEF_PREV] == pytest.approx(before - 50.0 / cfg.model_params["m"], rel=1e-9)
     off = Controller(RFPTConfig())

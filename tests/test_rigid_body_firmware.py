@@ -180,8 +180,9 @@ MODEL_FN = ctypes.CFUNCTYPE(None, ctypes.c_int, ctypes.POINTER(ctypes.c_double),
 
 
 def test_c_controller_with_the_c_rnea_equals_python_with_the_table_model(lib, ur5):
-    from rfpt.robots import JointController, JointRFPTConfig
     from rfpt.robots._controller import n_state
+
+    from rfpt.robots import JointController, JointRFPTConfig
 
     dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
     lib.rfpt_mimo_step.argtypes = [dp] * 7 + [ctypes.c_void_p] * 2

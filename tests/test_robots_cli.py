@@ -7,9 +7,6 @@ import json
 
 import numpy as np
 import pytest
-
-from rfpt.cli import main
-from rfpt.robots import JointRFPTConfig
 from rfpt.robots._controller import (
     J_DDQ_DEF,
     J_DDQ_DEF_USED,
@@ -20,6 +17,9 @@ from rfpt.robots._controller import (
     n_state,
     projection_deformation,
 )
+
+from rfpt.cli import main
+from rfpt.robots import JointRFPTConfig
 from rfpt.robots._convergence import (
     contracting_gain_limit,
     contraction_matrix,

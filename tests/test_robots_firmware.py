@@ -10,10 +10,10 @@ import subprocess
 
 import numpy as np
 import pytest
+from rfpt.robots._controller import PJ, SJ, P, S, n_params, n_state
 
 from rfpt.export._host import HOST_CFLAGS
 from rfpt.robots import Arm2Model, JointController, JointRFPTConfig
-from rfpt.robots._controller import PJ, SJ, P, S, n_params, n_state
 from rfpt.robots._golden import MAGIC, golden_configs, golden_vectors, save_golden_vectors
 from rfpt.robots._loop import Arm2Plant, CosineTrajectory
 

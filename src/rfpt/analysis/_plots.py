@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._output import save_figure
 from . import _convergence as cv
 from . import _filters as fl
 
@@ -21,7 +22,7 @@ def _plt():
 
 def _save(fig, path: Path) -> Path:
     fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    save_figure(fig, path, dpi=120)
     _plt().close(fig)
     return path
 

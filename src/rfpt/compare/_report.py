@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._output import save_figure, write_text
 from ._runner import METRIC_KEYS
 
 COLUMNS = {"max_error": "max abs(e)", "steady_state_max_error": "steady-state max abs(e)",
@@ -83,7 +84,7 @@ def plot_traces(traces: dict, out: Path, plant: str) -> list[str]:
             ax.grid(alpha=0.3)
         fig.tight_layout()
         fname = f"errors_{case.replace('/', '_')}.png"
-        fig.savefig(out / fname, dpi=100)
+        save_figure(fig, out / fname, dpi=100)
         plt.close(fig)
         files.append(fname)
     return files
@@ -145,6 +146,4 @@ def write_report(out: Path, *, plant: str, ctx, rows: list[dict], tuning: list[d
                          f"{_fmt(m['ss_error_p99'])} |")
         lines += [""]
     lines += ["## Figures", ""] + [f"![{p}]({p})" for p in plots] + [""]
-    path = out / "report.md"
-    path.write_text("\n".join(lines), encoding="utf-8")
-    return path
+    return write_text(out / "report.md", "\n".join(lines))
