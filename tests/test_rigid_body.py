@@ -29,8 +29,8 @@ from rfpt.plants._rigid_body import (  # noqa: E402
     work_size,
 )
 from rfpt.plants._urdf import example_robot_data_path, load_urdf  # noqa: E402
-from rfpt.robots._assets import asset_path  # noqa: E402
-from rfpt.robots._pinocchio import PinocchioModel  # noqa: E402
+from rfpt.robots import asset_path  # noqa: E402
+from rfpt.robots import PinocchioModel  # noqa: E402
 
 PINOCCHIO_RTOL = 1e-12
 """Table vs Pinocchio, relative to the largest entry of Pinocchio's vector (measured ~1e-14)."""

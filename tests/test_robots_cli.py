@@ -20,7 +20,7 @@ from rfpt.robots._controller import (
 
 from rfpt.cli import main
 from rfpt.robots import JointRFPTConfig
-from rfpt.robots._convergence import (
+from rfpt.robots import (
     contracting_gain_limit,
     contraction_matrix,
     model_error_gain_limit,

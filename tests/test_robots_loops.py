@@ -7,10 +7,10 @@ import pytest
 from rfpt.robots._baselines import JointPIDConfig, SlotineLiConfig
 
 from rfpt.robots import Arm2Model, Arm2Parameters, JointRFPTConfig
-from rfpt.robots._assets import asset_path
+from rfpt.robots import asset_path
 from rfpt.robots._loop import CosineTrajectory, PinocchioPlant, simulate_arm2, simulate_robot
-from rfpt.robots._mujoco import MujocoPlant
-from rfpt.robots._pinocchio import PinocchioModel
+from rfpt.robots import MujocoPlant
+from rfpt.robots import PinocchioModel
 from test_robots_models import EXACT_TO_APPROXIMATE
 
 SHORT = 3.0  # s: the steady state (last half) is already periodic after one period

@@ -9,7 +9,7 @@ import pytest
 mujoco = pytest.importorskip("mujoco")
 
 from rfpt.robots import MujocoPlant, MujocoWarning  # noqa: E402
-from rfpt.robots._assets import asset_path  # noqa: E402
+from rfpt.robots import asset_path  # noqa: E402
 
 
 @pytest.mark.parametrize("what, q0, dq0", [

@@ -70,7 +70,7 @@ def test_ctc_with_exact_model_decays_as_prescribed_eq9():
     e0, de0 = 0.2, -1.0  # plant starts off the trajectory: q(0) = -e0, dq(0) = -de0 + dq_N(0)
     traj = rfpt.Trajectory(amplitude=0.5, omega=3.0)
     qn0, dqn0, _ = traj.evaluate(0.0)
-    plant = rfpt.van_der_pol_plant(q0=float(qn0[0]) - e0, dq0=float(dqn0[0]) - de0)
+    plant = rfpt.van_der_pol_plant(q0=qn0 - e0, dq0=dqn0 - de0)
     res = rfpt.simulate(plant, cfg, traj, 1.5, substeps=2)
     t = res.t
     # e_int(t) = (C0 + C1 t + C2 t^2) exp(-lam t), eq. 9 with eq. 13 for the constants

@@ -21,8 +21,8 @@ from rfpt.plants._urdf import (  # noqa: E402
     load_urdf,
     package_folders,
 )
-from rfpt.robots._assets import asset_path  # noqa: E402
-from rfpt.robots._mujoco import MujocoPlant  # noqa: E402
+from rfpt.robots import asset_path  # noqa: E402
+from rfpt.robots import MujocoPlant  # noqa: E402
 
 UR5 = "ur_description/urdf/ur5_robot.urdf"
 PANDA = "panda_description/urdf/panda.urdf"
@@ -191,7 +191,7 @@ def test_mujoco_plant_loads_a_urdf_with_package_meshes_and_locked_joints():
 
 
 def test_pinocchio_model_takes_continuous_joints_and_locks():
-    from rfpt.robots._pinocchio import PinocchioModel
+    from rfpt.robots import PinocchioModel
 
     pend = PinocchioModel(example_robot_data_path(PENDULUM))
     table = RigidBodyModel(load_urdf(example_robot_data_path(PENDULUM)).table())

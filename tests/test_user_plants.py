@@ -355,7 +355,7 @@ def test_per_step_api_with_a_user_plant(way):
     x = plant.reset()
     q = []
     for k in range(n):
-        qn, dqn, ddqn = (float(v[0]) for v in traj.evaluate(k * dt))
+        qn, dqn, ddqn = traj.evaluate(k * dt)
         u = ctrl.step(x[0], qn, dqn, ddqn)
         q.append(x[0])
         x = plant.advance(x, u, k * dt, dt)

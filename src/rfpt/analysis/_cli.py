@@ -41,11 +41,12 @@ def _cmd_filter(args: argparse.Namespace) -> int:
 
 
 def _cmd_convergence(args: argparse.Namespace) -> int:
-    from ..robots._cli import cmd_convergence_robot, is_robot_scenario
+    from ..experiments import load_scenario
     from ._report import convergence_analysis
 
-    if is_robot_scenario(args.scenario):
-        return cmd_convergence_robot(args)
+    scenario = load_scenario(args.scenario)
+    if scenario.n_joints > 1:
+        return _convergence_joints(args, scenario)
 
     if args.mass_error is not None and not (0 <= args.mass_error < 1):
         raise ValueError(f"--mass-error must be in [0, 1), got {args.mass_error!r}")
@@ -66,6 +67,34 @@ def _cmd_convergence(args: argparse.Namespace) -> int:
           f"{args.out}/convergence.json")
     for w in s["warnings"]:
         print(f"warning: {w}")
+    return 0
+
+
+def _convergence_joints(args: argparse.Namespace, scenario) -> int:
+    """``rfpt analyze convergence --scenario ROBOT.toml``: the spectral radius of the joint
+    deformation's response along a run (docs/robots.md §2)."""
+    from .._output import check_out, output_folder, write_json
+    from ._robot_convergence import convergence_summary, rho_along_run
+
+    cfg = scenario.controller
+    if not hasattr(cfg, "k_c"):
+        raise ValueError(f"controller.kind: 'rfpt' for a convergence analysis, got "
+                         f"{type(cfg).__name__}")
+    true_h, model_h = scenario.mass_matrices()
+    check_out(args.out)
+    run = scenario.simulate(seed=args.seed)
+    rho, eig = rho_along_run(run.q, true_h, model_h, cfg.k_c, cfg.b_c, cfg.a_c)
+    summary = {"scenario": scenario.name,
+               **convergence_summary(rho, eig, cfg.k_c, cfg.b_c, cfg.a_c,
+                                     model_error=args.mass_error),
+               "n_cycles": int(rho.size), "diverged": run.diverged}
+    with output_folder(args.out, command="rfpt analyze convergence") as folder:
+        write_json(folder / "convergence.json", summary, indent=2)
+    lo, hi = summary["a_c_range"]
+    print(f"convergence: {scenario.name}: rho in [{summary['rho_min']:.3g}, "
+          f"{summary['rho_max']:.3g}], share rho >= 1 = {summary['share_rho_ge_1']:.3%}; "
+          f"A_c in ({lo:.3g}, {hi:.3g}) contracts on the run; wrote "
+          f"{args.out}/convergence.json")
     return 0
 
 

@@ -79,7 +79,7 @@ def response_slope_along_run(result, plant, controller, actuator=None,
     step : float, optional
         Difference step [acceleration units].
     """
-    from ..controllers._rfpt import MAX_MODEL_PARAMS, P_MODEL, P_MODEL_KIND
+    from ..controllers._rfpt_config import MAX_MODEL_PARAMS, P_JOINTS, PJ_MODEL, PJ_MODEL_KIND
     from ..plants import inverse_model
 
     if np.asarray(plant.x0).shape != (2,):
@@ -87,8 +87,8 @@ def response_slope_along_run(result, plant, controller, actuator=None,
                          f"second-order plant), got {np.asarray(plant.x0).shape[0]} states; "
                          "give the response slope explicitly")
     p = controller.pack()
-    kind = int(p[P_MODEL_KIND])
-    mp = p[P_MODEL:P_MODEL + MAX_MODEL_PARAMS]
+    kind = int(p[P_JOINTS + PJ_MODEL_KIND])  # the one axis: joint 0's built-in model
+    mp = p[P_JOINTS + PJ_MODEL:P_JOINTS + PJ_MODEL + MAX_MODEL_PARAMS]
     user = getattr(controller, "model", None)  # a user's rfpt.Model: its function, in Python
     user_inverse = None if isinstance(user, str) else getattr(user, "impl", None)
     h = 1e-6 * float(controller.k_c) if step is None else float(step)

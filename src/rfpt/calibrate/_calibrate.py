@@ -45,8 +45,9 @@ from numba import njit
 
 from .._validate import integer
 from ..controllers import DIAGNOSTIC_NAMES, Guards, RFPTConfig
-from ..controllers._rfpt import (
-    P_FILTER_QV,
+from ..controllers._rfpt_config import (
+    P_JOINTS,
+    PJ_FILTER_QV,
     VARIANT_DOUBLE_COMPARTMENT_ALIGNED,
     VARIANTS,
 )
@@ -223,8 +224,8 @@ def calibrate(scenario: Any, seeds: int = 20, *, threads: int | None = None) -> 
                                  f"code {int(faults[faults != 0][0])} without guards; "
                                  f"calibrate a scenario that runs cleanly")
             y = log[:, L_Y]
-            ref = _filtered(p, P_FILTER_QV, np.ascontiguousarray(log[:, L_QN])) if aligned \
-                else log[:, L_QN]
+            ref = _filtered(p, P_JOINTS + PJ_FILTER_QV, np.ascontiguousarray(log[:, L_QN])) \
+                if aligned else log[:, L_QN]
             u = np.abs(log[:, L_U])
             ext["speed"].append(float(np.max(np.abs(log[:, L_DQN]))))
             ext["jump"].append(float(np.max(np.abs(np.diff(y, 2)))) if y.size > 2 else 0.0)

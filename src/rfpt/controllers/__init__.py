@@ -32,6 +32,7 @@ from ._dispatch import (
     controller_step,
 )
 from ._guards import Guards
+from ._joints import JointsConfig
 from ._pid import PIDConfig, pid_step
 from ._rfpt import rfpt_step
 from ._rfpt_config import (
@@ -72,6 +73,7 @@ __all__ = [
     "Fault",
     "Guards",
     "JointPIDConfig",
+    "JointsConfig",
     "JointRFPTConfig",
     "MAX_JOINTS",
     "MAX_SUBSTITUTED",

@@ -24,14 +24,15 @@ from ._dispatch import (
     controller_step,
     diagnostics_offset,
 )
+from ._joints import JointsConfig
 from ._pid import PIDConfig
 from ._rfpt_config import G_H_NORM, P_SPACING, SJ_SIZE, RFPTConfig, n_state
 from ._rfpt_start import rfpt_rederive, rfpt_start_from
-from ._slotine_li import JointPIDConfig, SlotineLiConfig
+from ._slotine_li import SlotineLiConfig
 from ._smc import SMCConfig
 
 ControllerConfig = (RFPTConfig | CTCConfig | PIDConfig | ADRCConfig | SMCConfig
-                    | JointPIDConfig | SlotineLiConfig)
+                    | JointsConfig | SlotineLiConfig)
 
 _ONE_AXIS = {PIDConfig: (CONTROLLER_PID, _pid.N_STATE), ADRCConfig: (CONTROLLER_ADRC,
              _adrc.N_STATE), SMCConfig: (CONTROLLER_SMC, _smc.N_STATE)}
@@ -43,12 +44,12 @@ def controller_kind(config: object) -> tuple[int, int]:
         return CONTROLLER_RFPT, n_state(config.n_joints)
     if type(config) in _ONE_AXIS:
         return _ONE_AXIS[type(config)]
-    if isinstance(config, JointPIDConfig):
-        return CONTROLLER_PID, config.n_joints * _pid.N_STATE
+    if isinstance(config, JointsConfig):
+        return _ONE_AXIS[config.baseline][0], config.state_size()
     if isinstance(config, SlotineLiConfig):
         return CONTROLLER_SLOTINE_LI, config.state_size()
     known = sorted(c.__name__ for c in (RFPTConfig, CTCConfig, PIDConfig, ADRCConfig,
-                                         SMCConfig, JointPIDConfig, SlotineLiConfig))
+                                         SMCConfig, JointsConfig, SlotineLiConfig))
     raise TypeError(f"unknown controller config type {type(config).__name__}; known: {known}")
 
 

@@ -35,12 +35,12 @@ from ._common import (
     N_DIAG,
     push_position_at,
 )
-from ._pid import N_STATE as N_PID_STATE
+from ._joints import JointsConfig
 from ._pid import PIDConfig
 
 
 @dataclass(frozen=True)
-class JointPIDConfig:
+class JointPIDConfig(JointsConfig):
     """Independent PID per joint (``joints``: one :class:`rfpt.controllers.PIDConfig` each)."""
 
     joints: tuple[PIDConfig, ...]
@@ -48,11 +48,7 @@ class JointPIDConfig:
     def __post_init__(self) -> None:
         if not self.joints or not all(isinstance(j, PIDConfig) for j in self.joints):
             raise ConfigError("controller.joints", "a non-empty list of PIDConfig", self.joints)
-
-    @property
-    def n_joints(self) -> int:
-        """Number of joints."""
-        return len(self.joints)
+        super().__post_init__()
 
     @classmethod
     def pole_placement(cls, lambda_: float, inertias: np.ndarray, dt: float = 1e-3
@@ -62,14 +58,6 @@ class JointPIDConfig:
         ``K_i = Lambda^3 H~_jj``, ``K_d = 3 Lambda H~_jj``."""
         return cls(tuple(PIDConfig.pole_placement(lambda_, float(m), 0.0, 0.0, dt=dt)
                          for m in inertias))
-
-    def pack(self) -> np.ndarray:
-        """The joints' PID parameter arrays one after another."""
-        return np.concatenate([j.pack() for j in self.joints])
-
-    def state_size(self) -> int:
-        """Length of the state array."""
-        return self.n_joints * N_PID_STATE
 
 
 SLP = Layout(("lambda_s", 1), ("k_d", 2), ("gamma", 4), ("dt", 1), ("a0", 4))

@@ -1,33 +1,34 @@
-"""Scenarios as data, the shipped scenario files, and the paper reproductions."""
+"""Scenarios as data (one schema for one axis and n joints), the shipped scenario files, and
+the paper reproductions."""
 
 from ._scenario import (
-    CONTROLLERS,
-    PLANTS,
     SCENARIO_DIR,
     Scenario,
-    ScenarioError,
-    Table,
     apply_overrides,
     load_scenario,
-    register_controller_builder,
-    register_plant,
     resolve_paths,
     scenario_from_dict,
     shipped_scenarios,
+    translate_legacy,
 )
+from ._toml import BuildContext, ScenarioError, Table
+from ._toml_controllers import CONTROLLERS, register_controller_builder
+from ._toml_plants import PLANTS, register_plant
 
 __all__ = [
     "CONTROLLERS",
     "PLANTS",
     "SCENARIO_DIR",
+    "BuildContext",
     "Scenario",
     "ScenarioError",
     "Table",
     "apply_overrides",
-    "resolve_paths",
     "load_scenario",
     "register_controller_builder",
     "register_plant",
+    "resolve_paths",
     "scenario_from_dict",
     "shipped_scenarios",
+    "translate_legacy",
 ]

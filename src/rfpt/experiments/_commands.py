@@ -12,19 +12,18 @@ from ._scenario import load_scenario
 def cmd_run(args: argparse.Namespace) -> int:
     """``rfpt run SCENARIO --out DIR``: one run, its time series, metrics and figure (the
     folder replaced as a whole when all are written: rfpt._output)."""
-    from ..robots._cli import cmd_run_robot, is_robot_scenario
-
-    if is_robot_scenario(args.scenario):
-        return cmd_run_robot(args)
     scenario = load_scenario(args.scenario)
     check_out(args.out)
     result = scenario.simulate()
     metrics = result.metrics().to_dict()
+    doc = {"scenario": scenario.name, "n_joints": scenario.n_joints, **metrics}
+    if scenario.n_joints > 1:  # the worst joint's above, every joint's here
+        doc["joints"] = [m.to_dict() for m in result.joint_metrics()]
     faults = [f.__dict__ for f in result.faults]
     fig = result.plot(title=scenario.name)
     with output_folder(args.out, command="rfpt run") as folder:
         result.save(inside(folder, f"{scenario.name}.{args.format}"))
-        write_json(folder / "metrics.json", {"scenario": scenario.name, **metrics,
+        write_json(folder / "metrics.json", {**doc, "seconds": result.seconds,
                                              "faults": faults[:100], "n_faults": len(faults)},
                    indent=2)
         save_figure(fig, inside(folder, f"{scenario.name}.png"), dpi=110)
@@ -32,9 +31,15 @@ def cmd_run(args: argparse.Namespace) -> int:
 
     plt.close(fig)
     out = Path(args.out)
+    if scenario.n_joints > 1:
+        errors = ", ".join(f"{m.steady_state_max_error:.3g}" for m in result.joint_metrics())
+        per_joint = f" (per joint: {errors})"
+    else:
+        per_joint = ""
     print(f"{scenario.name}: max error {metrics['max_error']:.4g}, steady-state max error "
-          f"{metrics['steady_state_max_error']:.4g}; wrote {out / f'{scenario.name}.{args.format}'}"
-          f", {out / 'metrics.json'}")
+          f"{metrics['steady_state_max_error']:.4g}{per_joint}"
+          f"{' (diverged)' if metrics['diverged'] else ''}; wrote "
+          f"{out / f'{scenario.name}.{args.format}'}, {out / 'metrics.json'}")
     return 0
 
 

@@ -93,10 +93,13 @@ def run_identify(args: argparse.Namespace) -> int:
         from ._robot import identify_robot
 
         urdf = args.urdf
-        if urdf is None and template is not None and hasattr(template, "build_model"):
-            from ..robots._scenario import _file
+        model = (template.source.get("controller") or {}).get("model") \
+            if template is not None else None
+        if urdf is None and isinstance(model, dict) and model.get("kind") == "pinocchio":
+            from ..experiments._toml_plants import find_robot_file
 
-            urdf = str(_file("model.urdf", template.model.get("urdf"), template.base))
+            urdf = str(find_robot_file("controller.model.urdf", model.get("urdf"),
+                                       template.base_dir))
         if urdf is None:
             raise LogError("identify --model robot: needs --urdf (or a robot --scenario with "
                            "model.urdf)")
@@ -131,15 +134,7 @@ def run_identify(args: argparse.Namespace) -> int:
 
 def _template_doc(template: Any, path: str | None) -> dict | None:
     """The template scenario's TOML document."""
-    if template is None:
-        return None
-    if hasattr(template, "source"):
-        return template.source
-    import tomllib
-
-    from ..robots._scenario import _resolve_scenario
-
-    return tomllib.loads(_resolve_scenario(path).read_text(encoding="utf-8"))
+    return None if template is None else template.source
 
 
 def _check_axis_doc(doc: dict) -> None:

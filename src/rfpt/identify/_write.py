@@ -1,8 +1,8 @@
 """The identified scenario: ``identified.toml`` -- the plant is the identified model with the
 identified sensor noise and timing, the controller's model is the identified model, the rest
-(controller gains, trajectory, actuator) is the template scenario's.  One function per
-scenario family (:func:`axis_scenario`, :func:`robot_scenario`): when the scenario schemas
-become one, these two are what changes.
+(controller gains, trajectory, actuator) is the template scenario's.  Both are documents of
+the one scenario schema: ``axis_scenario`` for an identified axis, ``robot_scenario`` for an
+identified robot (a URDF written beside it).
 """
 
 from __future__ import annotations
@@ -155,32 +155,33 @@ def identified_urdf(ident: Any) -> str:
 
 def robot_scenario(ident: Any, template: dict[str, Any] | None,
                    urdf_name: str = "identified.urdf") -> dict[str, Any]:
-    """The identified robot scenario document (``kind = "robot"``, today's schema,
-    src/rfpt/robots/_scenario.py): MuJoCo plant and Pinocchio model on ``urdf_name``
-    (written beside it by :func:`identified_urdf`), the plant's armature, damping and friction
-    loss the identified ones.  Today's Pinocchio model reads the URDF's damping but not its
-    ``friction`` nor an armature: until the unified schema carries them, the controller's
-    model in this file lacks the Coulomb friction and the armature (the report says so;
+    """The identified robot scenario document (docs/scenarios.md): MuJoCo plant and Pinocchio
+    model on ``urdf_name`` (written beside it by :func:`identified_urdf`), the plant's
+    armature, damping and friction loss the identified ones.  The Pinocchio model reads the
+    URDF's damping but not its ``friction`` nor an armature: the controller's model in this
+    file lacks the Coulomb friction and the armature (the report says so;
     :meth:`RobotIdentification.model` has them)."""
     n = ident.regressor.n
     th = ident.theta
     doc = copy.deepcopy(template) if template else {}
-    doc["kind"] = "robot"
+    doc.pop("kind", None)
     doc["name"] = f"{doc.get('name', 'robot')}_identified"
     doc["description"] = (f"identified from {ident.signals.rows} samples by rfpt identify "
                           "--model robot")
     doc.setdefault("duration", 10.0)
-    doc["plant"] = {"kind": "mujoco", "path": urdf_name, "n_sub": 4, "integrator": "RK4",
+    doc["plant"] = {"kind": "mujoco", "path": urdf_name, "integrator": "RK4",
                     "armature": [float(x) for x in th[10 * n:11 * n]],
                     "damping": [float(x) for x in th[11 * n:12 * n]],
                     "frictionloss": [float(x) for x in th[12 * n:13 * n]]}
-    doc["model"] = {"kind": "pinocchio", "urdf": urdf_name}
-    ctrl = doc.setdefault("controller", {"kind": "rfpt",
-                                         "variant": "double_compartment_aligned"})
+    doc.setdefault("simulation", {})["substeps"] = 4
+    ctrl = doc.setdefault("controller", {"kind": "rfpt", "variant": "double_compartment_aligned",
+                                         "lambda": 16.0, "k_c": 1e5, "b_c": -1.0,
+                                         "a_c": 0.9e-5, "tau": 1e-3})
     ctrl["dt"] = float(ctrl.get("dt", ident.timing.dt))
+    ctrl["model"] = {"kind": "pinocchio", "urdf": urdf_name}
     if "trajectory" not in doc:
         doc["trajectory"] = {"kind": "cosine", "amplitude": [10.0] * n, "frequency": 0.5}
     sigmas = [z.sigma for z in ident.noise]
-    doc["sensor"] = {"noise_sigma": float(np.mean(sigmas)),
-                     "seed": int(doc.get("sensor", {}).get("seed", 1)), "encoder_counts": 0}
+    doc["seed"] = int(doc.get("seed", 1))
+    doc["sensor"] = {"noise_sigma": float(np.mean(sigmas))}
     return doc

@@ -39,11 +39,14 @@ def window(result, t0: float, t1: float) -> np.ndarray:
 
 
 def plot_run(result, axes=None, title: str | None = None, unit: str = "m"):
-    """Overview of one run: position, velocity, accelerations, input and tracking error.
+    """Overview of one run: position, velocity, accelerations, input and tracking error (with
+    ``n`` joints: positions, the error on a log scale and the input, one line per joint).
 
     Returns the matplotlib figure.
     """
     plt = _plt()
+    if getattr(result, "n_joints", 1) > 1:
+        return _plot_joints(plt, result, axes, title, unit)
     if axes is None:
         fig, axes = plt.subplots(5, 1, figsize=(9, 11), sharex=True, constrained_layout=True)
     else:
@@ -73,6 +76,33 @@ def plot_run(result, axes=None, title: str | None = None, unit: str = "m"):
     ax[4].set_xlabel("time [s]")
     for a in ax[:3]:
         a.legend(loc="upper right", fontsize=8)
+    for a in ax:
+        a.grid(alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    return fig
+
+
+def _plot_joints(plt, result, axes, title: str | None, unit: str):
+    """:func:`plot_run` of an n-joint run."""
+    if axes is None:
+        fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, constrained_layout=True)
+    else:
+        fig = np.ravel(axes)[0].figure
+    ax = np.ravel(axes)
+    t = result.t
+    unit = "rad" if unit == "m" else unit
+    for j in range(result.n_joints):
+        line, = ax[0].plot(t, result.q[:, j], lw=1, label=f"joint {j + 1}")
+        ax[0].plot(t, result.q_nominal[:, j], "--", lw=0.8, color=line.get_color())
+        ax[1].semilogy(t, np.abs(result.error[:, j]) + 1e-12, lw=0.7, color=line.get_color())
+        ax[2].plot(t, result.u_applied[:, j], lw=0.7, color=line.get_color())
+    ax[0].set_ylabel(f"position [{unit}] (dashed: nominal)")
+    ax[1].set_ylabel(f"|q^N - q| [{unit}]")
+    ax[2].set_ylim(*robust_limits(result.u_applied))
+    ax[2].set_ylabel("applied input")
+    ax[2].set_xlabel("time [s]")
+    ax[0].legend(loc="upper right", fontsize=7, ncol=min(result.n_joints, 4))
     for a in ax:
         a.grid(alpha=0.3)
     if title:

@@ -1,18 +1,17 @@
 """Robots: n-joint RFPT control with closed-form, Pinocchio and MuJoCo models (docs/robots.md).
 
-The controller is the one of :mod:`rfpt.controllers` (``JointController`` is
-``rfpt.Controller``, ``JointRFPTConfig`` the ``RFPTConfig`` with the robot defaults); this
-package holds the robot plants, models, scenarios and reproductions.
+The names of the robot side in one place.  The controller is the one of
+:mod:`rfpt.controllers` (``JointController`` is ``rfpt.Controller``, ``JointRFPTConfig`` the
+``RFPTConfig`` with the robot defaults), the plants and models live in :mod:`rfpt.plants`,
+a robot scenario is an ``rfpt.experiments.Scenario`` whose plant has ``n`` joints
+(``load_robot_scenario`` is ``rfpt.load_scenario``), a robot run an ``rfpt.SimulationResult``.
+This package adds the benchmark helpers and the arm reproduction.
 
 Pinocchio (``pin``) and MuJoCo (``mujoco``) are the ``robots`` extra; they are imported only
 when a :class:`PinocchioModel` or a :class:`MujocoPlant` is built.
 """
 
-from ..controllers import MAX_JOINTS, JointPIDConfig, JointRFPTConfig, SlotineLiConfig
-from ..controllers import Controller as JointController
-from ..plants._arm2 import Arm2Model, Arm2Parameters, lumped_parameters
-from ._assets import ASSETS, asset_path
-from ._convergence import (
+from ..analysis._robot_convergence import (
     contracting_gain_limit,
     contraction_matrix,
     convergence_summary,
@@ -21,18 +20,22 @@ from ._convergence import (
     rho_along_run,
     spectral_radius,
 )
+from ..controllers import MAX_JOINTS, JointPIDConfig, JointRFPTConfig, SlotineLiConfig
+from ..controllers import Controller as JointController
+from ..experiments import Scenario as RobotScenario
+from ..experiments import load_scenario as load_robot_scenario
+from ..plants._arm2 import Arm2Model, Arm2Parameters, lumped_parameters
+from ..plants._mujoco import MujocoPlant, MujocoWarning
+from ..plants._pinocchio import PinocchioModel, apply_perturbations
+from ..plants._robot_files import ASSETS, asset_path
+from ..plants._robot_plants import Arm2Plant, PinocchioPlant
 from ._loop import (
-    Arm2Plant,
     CosineTrajectory,
-    PinocchioPlant,
     RobotRun,
     simulate_arm2,
     simulate_arm2_batch,
     simulate_robot,
 )
-from ._mujoco import MujocoPlant, MujocoWarning
-from ._pinocchio import PinocchioModel, apply_perturbations
-from ._scenario import RobotScenario, load_robot_scenario, robot_scenario_from_dict
 from ._tuning import tune_slotine_li
 
 __all__ = [
@@ -61,7 +64,6 @@ __all__ = [
     "lumped_parameters",
     "model_error_gain_limit",
     "response_jacobian",
-    "robot_scenario_from_dict",
     "rho_along_run",
     "simulate_arm2",
     "simulate_arm2_batch",

@@ -21,7 +21,8 @@ import numpy as np
 
 from .._validate import ConfigError, integer, number
 from ..controllers import Controller, JointPIDConfig, RFPTConfig, SlotineLiConfig
-from ..plants._arm2 import Arm2Parameters, arm2_rk4
+from ..plants._arm2 import Arm2Parameters
+from ..plants._robot_plants import Arm2Plant, PinocchioPlant
 from ..sim import Actuator, Plant, Sensor, SimulationResult, arm2_plant, simulate
 from ..sim._loop import (
     M_DIVERGED,
@@ -29,6 +30,7 @@ from ..sim._loop import (
     N_LOG_BASE,
     N_METRICS,
 )
+from ..sim._steppers import RobotStepper, robot_plant
 from ..trajectories import Cosine
 
 LOG_FIELDS = ("q", "tau", "ddq_des", "ddq_def")
@@ -97,31 +99,6 @@ def _check_joints(controller: object, n_plant: int, trajectory: CosineTrajectory
                           list(trajectory.amplitude))
 
 
-class RobotStepper:
-    """A Python-level robot plant (``step(tau)`` over its control period, ``q``, ``dq``,
-    ``reset(q0, dq0)``) as a stepper of the one loop: its state is ``[q, dq]``."""
-
-    def __init__(self, plant: object) -> None:
-        self.plant = plant
-        self.n = int(plant.n_joints)
-
-    def reset(self, x0: np.ndarray, p: np.ndarray) -> np.ndarray:
-        """Back to ``x0 = [q0, dq0]``; returns the state it starts from."""
-        self.plant.reset(x0[:self.n], x0[self.n:])
-        return self._state()
-
-    def _state(self) -> np.ndarray:
-        if getattr(self.plant, "unstable", False):  # MuJoCo reset a blown-up state
-            return np.full(2 * self.n, np.nan)
-        return np.concatenate([np.asarray(self.plant.q, dtype=float),
-                               np.asarray(self.plant.dq, dtype=float)])
-
-    def advance(self, t: float, length: float, u: np.ndarray) -> np.ndarray:
-        """One control period under the held torques ``u``."""
-        self.plant.step(np.asarray(u, dtype=float))
-        return self._state()
-
-
 def _run(plant: Plant, controller: object, trajectory: CosineTrajectory, duration: float,
          n_sub: int, sensor: Sensor, seed: int | None, max_error: float) -> SimulationResult:
     if sensor.noise_sigma and seed is None:
@@ -159,86 +136,6 @@ def simulate_arm2(controller: RFPTConfig | JointPIDConfig | SlotineLiConfig,
     return _run(arm2_plant(plant), controller, trajectory, duration,
                 integer("n_sub", n_sub, ge=1), _sensor(noise_sigma, encoder_counts), seed,
                 max_error)
-
-
-class Arm2Plant:
-    """The closed-form arm as a Python-level plant (compiled RK4, ``n_sub`` sub-steps)."""
-
-    n_joints = 2
-
-    def __init__(self, params: Arm2Parameters | None = None, dt: float = 1e-3,
-                 n_sub: int = 4) -> None:
-        self.p = (params if params is not None else Arm2Parameters()).pack()
-        self.dt = number("plant.dt", dt, gt=0.0)
-        self.n_sub = integer("plant.n_sub", n_sub, ge=1)
-        self.x = np.zeros(4)
-
-    @property
-    def q(self) -> np.ndarray:
-        """Joint angles [rad]."""
-        return self.x[:2].copy()
-
-    @property
-    def dq(self) -> np.ndarray:
-        """Joint velocities [rad/s]."""
-        return self.x[2:].copy()
-
-    def reset(self, q0: np.ndarray | None = None, dq0: np.ndarray | None = None) -> None:
-        """Back to ``(q0, dq0)`` (zeros by default)."""
-        self.x[:] = 0.0
-        if q0 is not None:
-            self.x[:2] = q0
-        if dq0 is not None:
-            self.x[2:] = dq0
-
-    def step(self, tau: np.ndarray) -> None:
-        """One control period under the held torques ``tau`` [N m]."""
-        arm2_rk4(self.p, self.x, float(tau[0]), float(tau[1]), self.dt / self.n_sub,
-                 self.n_sub)
-
-
-class PinocchioPlant:
-    """Pinocchio's forward dynamics (ABA) as a plant: RK4 with ``n_sub`` sub-steps, the torque
-    held over the control period ``dt`` [s]."""
-
-    def __init__(self, model: object, dt: float = 1e-3, n_sub: int = 4) -> None:
-        self.model = model
-        self.n_joints = model.n_joints
-        self.dt = number("plant.dt", dt, gt=0.0)
-        self.n_sub = integer("plant.n_sub", n_sub, ge=1)
-        self.q = np.zeros(self.n_joints)
-        self.dq = np.zeros(self.n_joints)
-
-    def reset(self, q0: np.ndarray | None = None, dq0: np.ndarray | None = None) -> None:
-        """Back to ``(q0, dq0)`` (zeros by default)."""
-        self.q = np.zeros(self.n_joints) if q0 is None else np.array(q0, dtype=float)
-        self.dq = np.zeros(self.n_joints) if dq0 is None else np.array(dq0, dtype=float)
-
-    def step(self, tau: np.ndarray) -> None:
-        """One control period under the held torques ``tau`` [N m]."""
-        f = self.model.forward_dynamics
-        h = self.dt / self.n_sub
-        q, v = self.q, self.dq
-        for _ in range(self.n_sub):
-            a1 = f(q, v, tau)
-            v2 = v + 0.5 * h * a1
-            a2 = f(q + 0.5 * h * v, v2, tau)
-            v3 = v + 0.5 * h * a2
-            a3 = f(q + 0.5 * h * v2, v3, tau)
-            v4 = v + h * a3
-            a4 = f(q + h * v3, v4, tau)
-            q = q + h / 6.0 * (v + 2.0 * v2 + 2.0 * v3 + v4)
-            v = v + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4)
-        self.q, self.dq = q, v
-
-
-def robot_plant(plant: object, q0: np.ndarray | None = None) -> Plant:
-    """A Python-level robot plant (``MujocoPlant``, ``PinocchioPlant``, ``Arm2Plant``) as a
-    plant of the one loop (a stepper whose state is ``[q, dq]``), starting at rest at ``q0``."""
-    n = int(plant.n_joints)
-    q_start = np.zeros(n) if q0 is None else np.asarray(q0, dtype=float)
-    return Plant.from_stepper(RobotStepper(plant), x0=np.concatenate([q_start, np.zeros(n)]),
-                              name=type(plant).__name__, n_joints=n)
 
 
 def simulate_robot(controller: RFPTConfig | JointPIDConfig | SlotineLiConfig,

@@ -19,9 +19,9 @@ import numpy as np
 
 from .._output import check_out, output_folder, save_figure, write_json, write_text
 from .._validate import fits_in_memory
+from ..analysis._robot_convergence import convergence_summary, rho_along_run
 from ..controllers import JointPIDConfig, JointRFPTConfig, SlotineLiConfig
 from ..plants._arm2 import Arm2Model, Arm2Parameters
-from ._convergence import convergence_summary, rho_along_run
 from ._loop import RobotRun, simulate_arm2
 from ._tuning import tune_slotine_li
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numba import njit
@@ -87,9 +87,17 @@ class Trajectory:
         """Flat array for the compiled loop (``rfpt.trajectories.reference_at``)."""
         return self.reference().pack()
 
-    def evaluate(self, t: np.ndarray | float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``(q_N, dq_N, ddq_N)`` at times ``t`` [s] (arrays, also for one time)."""
+    def sample(self, t: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``(q_N, dq_N, ddq_N)`` at times ``t`` [s], each of shape ``(len(t), 1)`` (the
+        interface of every ``rfpt.trajectories`` reference)."""
+        return self.reference().sample(t)
+
+    def evaluate(self, t: Any) -> tuple[Any, Any, Any]:
+        """``(q_N, dq_N, ddq_N)`` at times ``t`` [s]: arrays for an array of times, numbers
+        for one time (what ``Controller.step`` takes)."""
         q, dq, ddq = self.reference().sample(t)
+        if np.ndim(t) == 0:
+            return float(q[0, 0]), float(dq[0, 0]), float(ddq[0, 0])
         return q[:, 0], dq[:, 0], ddq[:, 0]
 
 

@@ -62,6 +62,7 @@ from ..experiments import (
     apply_overrides,
     resolve_paths,
     scenario_from_dict,
+    translate_legacy,
 )
 
 
@@ -125,8 +126,13 @@ class Sweep:
 
     @property
     def robot(self) -> bool:
-        """Whether the base is a robot scenario (``kind = "robot"``)."""
-        return self.base.get("kind") == "robot"
+        """Whether the base scenario's plant has more than one joint."""
+        from ..experiments._toml_plants import ROBOT_PLANTS
+
+        base = translate_legacy(self.base)
+        plant = base.get("plant") if isinstance(base, dict) else None
+        return isinstance(plant, dict) and (plant.get("kind") in ROBOT_PLANTS
+                                            or plant.get("n_joints", 1) != 1)
 
     @property
     def grid_axes(self) -> tuple[Axis, ...]:
@@ -228,14 +234,7 @@ class Sweep:
 
     def _read_point(self, over: Mapping[str, Any]) -> Any:
         try:
-            if self.robot:
-                from ..robots import robot_scenario_from_dict
-
-                rs = robot_scenario_from_dict(apply_overrides(self.base, over),
-                                              self.base_dir or Path("."))
-                rs.validate()
-                return rs
-            return scenario_from_dict(apply_overrides(self.base, over))
+            return scenario_from_dict(apply_overrides(self.base, over), self.base_dir)
         except check.ConfigError as exc:
             msg = str(exc)
             # name the axis whose field the reader rejected (else every axis of the point)
@@ -453,13 +452,11 @@ def _read_base(base: Any, base_dir: Path | None) -> tuple[dict[str, Any], Path |
         return resolve_paths(copy.deepcopy(base), base_dir), base_dir
     if not isinstance(base, str):
         raise SweepError("base", "a scenario path, a shipped name or a table", base)
-    from ..robots._scenario import SCENARIO_DIR as ROBOT_SCENARIO_DIR
-
     candidates = [Path(base)]
     if base_dir is not None and not Path(base).is_absolute():
         candidates.insert(0, base_dir / base)
     stem = f"{Path(base).name.removesuffix('.toml')}.toml"
-    candidates += [SCENARIO_DIR / stem, ROBOT_SCENARIO_DIR / stem]
+    candidates.append(SCENARIO_DIR / stem)
     for p in candidates:
         if p.is_file():
             try:
