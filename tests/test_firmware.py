@@ -32,10 +32,9 @@ from rfpt.controllers import (
     CTCConfig,
     RFPTConfig,
 )
-from rfpt.controllers._rfpt import P_FILTER_ACC, P_K_C
+from rfpt.controllers._rfpt_config import P_JOINTS, P_K_C, PJ_FILTER_ACC
 from rfpt.export import (
     CALL_NAMES,
-    FIRMWARE_PARAMS,
     HEADER_NAME,
     PWM_TOLERANCE_FLOAT,
     TOLERANCE_DOUBLE,
@@ -97,6 +96,10 @@ def case(request, golden_dir):
     prefix = {"vdp": "vdp_", "motor": "motor"}.get(request.param, request.param)
     folder = next(d for d in dirs if d.name.startswith(prefix))
     return folder, load_golden(folder / "golden.npz")
+
+
+P_FILTER_ACC = P_JOINTS + PJ_FILTER_ACC
+"""Joint 0's first acceleration-compartment coefficient in the packed parameters."""
 
 
 def test_golden_set_covers_both_outputs(golden_dir):
@@ -229,6 +232,11 @@ CONFIGS = {
     "measured_order2_euler": RFPTConfig(derivatives="measured", order=2,
                                         discretization="euler"),
     "ctc": CTCConfig(),
+    # the "formerly used" treatment: first-order low-passes and exact delay lines (C builds
+    # with the delay line length the header names, RFPT_MAX_DELAY_SAMPLES)
+    "lowpass_delay": RFPTConfig(variant="lowpass_delay"),
+    "lowpass_delay3_tau_acc": RFPTConfig(variant="lowpass_delay", delay_samples=3, tau=2e-3,
+                                         tau_acc=1.5e-3, filter_position=False),
 }
 
 
@@ -242,6 +250,7 @@ def test_every_variant_replays_python(name, build_dir, tmp_path):
     out = _lib(header, "double", build_dir).replay(g.inputs)
     assert relative_errors(g.u, out.u).max() <= TOLERANCE_DOUBLE
     np.testing.assert_array_equal(out.fault, g.fault)
+    np.testing.assert_array_equal(out.u, g.u)  # bit-equal: the same IEEE operations
 
 
 def test_c_compartment_coefficients_match_python(golden_dir, build_dir):
@@ -267,11 +276,11 @@ def test_header_literals_are_exact_and_input_is_checked():
     for x in (0.1, -1.0, 1e-300, 9e-6, 2.0**-1074):
         assert float.fromhex(c_literal(x)) == x
     p = packed_parameters(RFPTConfig())
-    with pytest.raises(ValueError, match=f"{FIRMWARE_PARAMS} entries"):
+    with pytest.raises(ValueError, match=f"{p.size} entries"):
         render_c_header(p[:-1])
     bad = p.copy()
     bad[P_K_C] = math.inf
-    with pytest.raises(ValueError, match="index 2"):
+    with pytest.raises(ValueError, match=f"index {P_K_C} \\(k_c\\)"):
         render_c_header(bad)
     with pytest.raises(ValueError, match="prefix"):
         render_c_header(p, prefix="bad-prefix")
@@ -279,8 +288,6 @@ def test_header_literals_are_exact_and_input_is_checked():
         DriveSettings(255, 0)
     with pytest.raises(ValueError, match="RFPTConfig or CTCConfig"):
         export_c_header(object(), "x.h")
-    with pytest.raises(ValueError, match="controller.variant: 'lowpass_delay' is not"):
-        export_c_header(RFPTConfig(variant="lowpass_delay"), "x.h")
 
 
 def test_cli_export_c(tmp_path, capsys):

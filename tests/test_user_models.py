@@ -201,7 +201,7 @@ def test_export_c_writes_the_model_prototype_that_gcc_builds_and_replays(scenari
     sc = dataclasses.replace(scenario, duration=0.5)
     written = export_scenario(sc, out, golden=True, source="vdp_model.toml")
     proto = written["user_model"].read_text()
-    assert ("RFPT_REAL rfpt_user_model(const RFPT_REAL *p, RFPT_REAL ddq_def, RFPT_REAL dq,"
+    assert ("void rfpt_user_model(const RFPT_REAL *p, int n, const RFPT_REAL *ddq_def,"
             in proto) and "p[4] = m" in proto
     config = (out / HEADER_NAME).read_text()
     assert '#include "rfpt_user_model.h"' in config and ".model_fn = rfpt_user_model" in config

@@ -93,29 +93,44 @@ static int rfpt_fmu_finite(const RFPT_REAL *x, int n)
     return 1;
 }
 
-/* the controller state of a block that passed the check: what rfpt_step can have left */
-static int rfpt_fmu_state_ok(const rfpt_state_t *s)
+static int rfpt_fmu_fault_ok(int32_t f)
 {
-    const rfpt_core_t *k = &s->core;
-    const rfpt_diag_t *d = &s->diag;
+    return f >= RFPT_FAULT_NONE && f <= RFPT_FAULT_INVALID_PARAMETERS;
+}
+
+/* the controller state of a block that passed the check: what a step can have left (the one
+ * joint, the global state, the delay line's write position in range) */
+static int rfpt_fmu_state_ok(const rfpt_state_t *s, const rfpt_params_t *p)
+{
+    const rfpt_joint_state_t *k = &s->core.joint[0];
+    const rfpt_global_state_t *g = &s->core.global;
+    const rfpt_diag_t *d = &k->diag;
     const RFPT_REAL diag[8] = {d->q_used, d->dq_raw, d->dq_used, d->ddq_raw, d->ddq_real_used,
                                d->ddq_des, d->ddq_def, d->ddq_def_used};
     int i;
-    if (!(k->started == 0 || k->started == 1) || !(k->error_hold == 0 || k->error_hold == 1)
-        || k->missed < 0 || k->fallback < 0 || k->growth < 0 || k->saturated < 0
-        || d->fault < RFPT_FAULT_NONE || d->fault > RFPT_FAULT_INVALID_PARAMETERS)
+    if (!(g->started == 0 || g->started == 1) || !(g->error_hold == 0 || g->error_hold == 1)
+        || !(g->substituted == 0 || g->substituted == 1) || k->missed < 0 || g->fallback < 0
+        || g->growth < 0 || g->saturated < 0 || !rfpt_fmu_fault_ok(d->fault)
+        || !rfpt_fmu_fault_ok(g->fault) || !rfpt_fmu_fault_ok(k->sample_fault))
         return 0;
     if (!rfpt_fmu_finite(k->hist, RFPT_HISTORY) || !isfinite(k->u_last)
         || !isfinite(k->def_prev) || !rfpt_fmu_finite(k->integrals, RFPT_MAX_ORDER - 2)
         || !rfpt_fmu_finite(k->f_q, 2) || !rfpt_fmu_finite(k->f_dq, 2)
         || !rfpt_fmu_finite(k->f_qn, 2) || !rfpt_fmu_finite(k->f_dqn, 2)
         || !rfpt_fmu_finite(k->f_def, 2) || !rfpt_fmu_finite(k->f_real, 2)
-        || !isfinite(k->deviation) || !isfinite(k->e_last) || !isfinite(k->de_last)
-        || !rfpt_fmu_finite(diag, 8))
+        || !isfinite(g->deviation) || !isfinite(k->e_last) || !isfinite(k->de_last)
+        || !isfinite(g->h_norm) || !rfpt_fmu_finite(diag, 8))
         return 0;
     for (i = 0; i < RFPT_HISTORY - 1; ++i)
-        if (!(isfinite(k->hist_dt[i]) && k->hist_dt[i] > RFPT_C(0.0)))
+        if (!(isfinite(g->hist_dt[i]) && g->hist_dt[i] > RFPT_C(0.0)))
             return 0;
+    if (p->variant == RFPT_VARIANT_LOWPASS_DELAY) {
+        const rfpt_delays_t *dl = &s->core.delays[0];
+        const RFPT_REAL *lines[4] = {dl->delay_q, dl->delay_dq, dl->delay_def, dl->delay_real};
+        for (i = 0; i < 4; ++i)
+            if (!rfpt_fmu_finite(lines[i], p->delay + 1))
+                return 0;
+    }
     return 1;
 }
 
@@ -137,14 +152,15 @@ int rfpt_fmu_adopt(rfpt_fmu_t *c)
         return -1;
     for (i = 0; i < 2; ++i) {
         c->params[i].model_fn = rfpt_fmu_params.model_fn;
-        if (rfpt_params_check(&c->params[i]) != RFPT_OK)
+        c->params[i].model_ctx = rfpt_fmu_params.model_ctx;
+        if (rfpt_params_check(&c->params[i]) != RFPT_OK || c->params[i].n_joints != 1)
             return -1;
     }
     for (i = 0; i < RFPT_FMU_N_PARAM_REAL; ++i)
         if (!(c->param_real[i] >= rfpt_fmu_param_min[i]
               && c->param_real[i] <= rfpt_fmu_param_max[i]))
             return -1;
-    if (!rfpt_fmu_state_ok(&c->state) || !isfinite(c->u))
+    if (!rfpt_fmu_state_ok(&c->state, &c->params[c->active]) || !isfinite(c->u))
         return -1;
 #ifdef RFPT_CONFIG_PWM_MAX
     if (c->pwm < -RFPT_CONFIG_PWM_MAX || c->pwm > RFPT_CONFIG_PWM_MAX)
@@ -172,7 +188,7 @@ static int rfpt_fmu_retune(rfpt_fmu_t *c, int i, double value)
     }
 #ifdef RFPT_FMU_PR_LAMBDA
     else if (i == RFPT_FMU_PR_LAMBDA) {
-        if (rfpt_prescription_gains(v, next->order, next->gains) != 0)
+        if (rfpt_prescription_gains(v, next->order, next->joint[0].gains) != 0)
             return -2;
     }
 #endif
@@ -186,23 +202,23 @@ static int rfpt_fmu_retune(rfpt_fmu_t *c, int i, double value)
 #endif
 #ifdef RFPT_FMU_PR_TAU
     else if (i == RFPT_FMU_PR_TAU) {
-        if (rfpt_compartment_coefficients(v, next->dt, &next->filter_qv) != 0)
+        if (rfpt_compartment_coefficients(v, next->dt, &next->joint[0].filter_qv) != 0)
             return -2;
 #ifdef RFPT_FMU_PR_TAU_ACC
         if (c->tau_acc_follows) /* Python's tau_acc = None: the accelerations' pair too */
-            next->filter_acc = next->filter_qv;
+            next->joint[0].filter_acc = next->joint[0].filter_qv;
 #endif
     }
 #endif
 #ifdef RFPT_FMU_PR_TAU_ACC
     else if (i == RFPT_FMU_PR_TAU_ACC) {
-        if (rfpt_compartment_coefficients(v, next->dt, &next->filter_acc) != 0)
+        if (rfpt_compartment_coefficients(v, next->dt, &next->joint[0].filter_acc) != 0)
             return -2;
     }
 #endif
 #ifdef RFPT_FMU_PR_MODEL
     else if (i >= RFPT_FMU_PR_MODEL && i < RFPT_FMU_PR_MODEL + RFPT_FMU_N_MODEL)
-        next->model[i - RFPT_FMU_PR_MODEL] = v;
+        next->joint[0].model[i - RFPT_FMU_PR_MODEL] = v;
 #endif
     else
         return -2;
@@ -232,10 +248,10 @@ static void rfpt_fmu_cycle(rfpt_fmu_t *c)
                             RFPT_FMU_IN(c, RFPT_FMU_VR_DQ_NOMINAL),
                             RFPT_FMU_IN(c, RFPT_FMU_VR_DDQ_NOMINAL));
     /* the output limit: |u| <= u_limit (guards.u_limit; INFINITY: none) */
-    if (u > p->guards.u_limit)
-        u = p->guards.u_limit;
-    else if (u < -p->guards.u_limit)
-        u = -p->guards.u_limit;
+    if (u > p->joint[0].guards.u_limit)
+        u = p->joint[0].guards.u_limit;
+    else if (u < -p->joint[0].guards.u_limit)
+        u = -p->joint[0].guards.u_limit;
     c->u = (double)u;
 #ifdef RFPT_CONFIG_PWM_MAX
     c->pwm = rfpt_pwm_signed(u, RFPT_CONFIG_PWM_MAX, RFPT_CONFIG_PWM_POLARITY);
@@ -262,7 +278,7 @@ int rfpt_fmu_do_step(rfpt_fmu_t *c, double t, double h)
 
 int rfpt_fmu_get_real(const rfpt_fmu_t *c, uint32_t vr, double *value)
 {
-    const rfpt_diag_t *d = &c->state.diag;
+    const rfpt_diag_t *d = &c->state.core.joint[0].diag;
     if (vr >= RFPT_FMU_VR_Q_MEASURED && vr < RFPT_FMU_VR_Q_MEASURED + RFPT_FMU_N_INPUTS) {
         *value = c->in[vr - RFPT_FMU_VR_Q_MEASURED];
         return 0;
@@ -304,7 +320,7 @@ int rfpt_fmu_set_real(rfpt_fmu_t *c, uint32_t vr, double value)
 int rfpt_fmu_get_integer(const rfpt_fmu_t *c, uint32_t vr, int32_t *value)
 {
     if (vr == RFPT_FMU_VR_FAULT) {
-        *value = c->state.diag.fault;
+        *value = c->state.core.joint[0].diag.fault;
         return 0;
     }
 #ifdef RFPT_CONFIG_PWM_MAX

@@ -61,7 +61,7 @@ static inline int golden_row_apply(const rfpt_params_t *p, rfpt_state_t *s, cons
 
 /* Make the row's call on (p, s) (rfpt_init first where init is set); returns the cycle's
  * output (NaN if rfpt_init or rfpt_start_from refuses: a mismatch).  The fault code of the
- * cycle is s->diag.fault; golden_row_apply follows. */
+ * cycle is s->core.joint[0].diag.fault; golden_row_apply follows. */
 static inline RFPT_REAL golden_row_run(const rfpt_params_t *p, rfpt_state_t *s,
                                        const double *row, int with_calls)
 {

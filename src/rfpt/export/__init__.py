@@ -27,15 +27,22 @@ from ._golden import (
     save_golden,
 )
 from ._header import (
-    FIRMWARE_PARAMS,
     DriveSettings,
     c_literal,
     export_c_header,
     fingerprint,
+    header_flags,
     packed_parameters,
     render_c_header,
 )
-from ._host import HostController, ReplayOutput, build_host_library, firmware_dir
+from ._host import (
+    HostBlock,
+    HostController,
+    HostState,
+    ReplayOutput,
+    build_host_library,
+    firmware_dir,
+)
 from ._scenario import (
     ENTRY_POINT_SCENARIOS,
     HEADER_NAME,
@@ -56,7 +63,6 @@ __all__ = [
     "ENTRY_POINT_SCENARIOS",
     "EntrySchedule",
     "FMI_VERSIONS",
-    "FIRMWARE_PARAMS",
     "HEADER_NAME",
     "INPUT_COLUMNS",
     "PWM_TOLERANCE_FLOAT",
@@ -64,7 +70,9 @@ __all__ = [
     "TOLERANCE_FLOAT",
     "DriveSettings",
     "GoldenVectors",
+    "HostBlock",
     "HostController",
+    "HostState",
     "ReplayOutput",
     "build_host_library",
     "c_literal",
@@ -75,6 +83,7 @@ __all__ = [
     "export_golden_set",
     "export_scenario",
     "fingerprint",
+    "header_flags",
     "firmware_dir",
     "firmware_scenarios",
     "golden_of",

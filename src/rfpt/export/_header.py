@@ -1,10 +1,12 @@
 """C configuration header of the firmware controller, generated from the packed parameters.
 
-The header holds the very numbers :func:`rfpt.controllers.pack_rfpt` (or ``CTCConfig.pack``)
-produces, written as exact C99 hexadecimal floating literals, in the order of the firmware's
-``rfpt_params_t`` (``firmware/include/rfpt.h``), so that the simulated and the deployed
-controller cannot drift apart: nothing is recomputed here, in particular not the compartment
-coefficients (eq. 22, 30).
+The header holds the very numbers ``RFPTConfig.pack`` (or ``CTCConfig.pack``) produces, for one
+axis or ``n`` joints, written as exact C99 hexadecimal floating literals in the struct
+``rfpt_params_t`` of ``firmware/include/rfpt.h`` (whose fields follow the layouts ``PARAMS``,
+``JOINT_PARAMS`` and the vector model's parameters of ``rfpt.controllers._rfpt_config``), so
+that the simulated and the deployed controller cannot drift apart: nothing is recomputed here,
+in particular not the compartment coefficients (eq. 22, 30).  It also holds the packed array
+itself and the compile-time limits the configuration needs (``RFPT_MAX_JOINTS`` ...).
 """
 
 from __future__ import annotations
@@ -18,24 +20,52 @@ from pathlib import Path
 import numpy as np
 
 from .. import _validate as check
-from ..blocks import MAX_ORDER as _BLOCKS_MAX_ORDER
 from ..controllers import CTCConfig, RFPTConfig
 from ..controllers._common import HISTORY, MAX_SUBSTITUTED
-from ..controllers._guards import GUARD_FIELDS, GUARD_INTEGER_FIELDS, INT32_MAX
-from ..controllers._rfpt import FIRMWARE_FIELDS, MAX_MODEL_PARAMS, N_PARAMS, P_DT, PARAMS
+from ..controllers._guards import GLOBAL_GUARDS, GUARD_INTEGER_FIELDS, INT32_MAX, JOINT_GUARDS
+from ..controllers._rfpt_config import (
+    JOINT_PARAMS,
+    MAX_JOINTS,
+    MAX_MODEL_PARAMS,
+    MODEL_KINDS,
+    MODEL_PYTHON,
+    MODEL_USER,
+    P_DELAY,
+    P_DT,
+    P_GUARDS,
+    P_JOINTS,
+    P_MODEL_KIND,
+    P_MODEL_REF,
+    P_MODEL_SIZE,
+    P_N,
+    P_VARIANT,
+    PARAMS,
+    PJ_GUARDS,
+    PJ_SIZE,
+    VARIANT_LOWPASS_DELAY,
+    n_params,
+)
 
-MAX_ORDER = PARAMS.width("gains")
-"""Gains the firmware stores (``RFPT_MAX_ORDER``)."""
-assert MAX_ORDER == _BLOCKS_MAX_ORDER
+MAX_ORDER = JOINT_PARAMS.width("gains")
+"""Gains the firmware stores per joint (``RFPT_MAX_ORDER``)."""
 
-INT_FIELDS = ("variant", "order", "filter_position", "filter_velocity", "derivatives",
-              "model_kind", "adaptive")
-"""Parameter fields that are ``int32_t`` in ``rfpt_params_t``."""
+INT_FIELDS = ("n_joints", "variant", "order", "deformation", "sigmoid", "filter_position",
+              "filter_velocity", "derivatives", "adaptive", "anti_windup", "delay",
+              "model_kind", "model_size", "model_ref")
+"""Parameter fields (global and per joint) that are ``int32_t`` in ``rfpt_params_t``."""
 COMPARTMENT_FIELDS = ("phi00", "phi10", "phi11", "gamma0", "gamma1", "inv_tau")
 """Members of ``rfpt_compartment_t``, in the packed order of ``filter_qv`` / ``filter_acc``."""
-STRUCT_FIELDS = {"filter_qv": COMPARTMENT_FIELDS, "filter_acc": COMPARTMENT_FIELDS,
-                 "guards": tuple(GUARD_FIELDS.fields)}
-"""Parameter fields that are C structs, with their members in packed order."""
+LOWPASS_FIELDS = ("phi", "gamma", "inv_tau")
+"""Members of ``rfpt_lowpass_t``, in the packed order of ``lowpass_qv`` / ``lowpass_acc``."""
+STRUCT_FIELDS = {"guards": tuple(GLOBAL_GUARDS.fields)}
+"""Global parameter fields that are C structs, with their members in packed order."""
+JOINT_STRUCT_FIELDS = {"filter_qv": COMPARTMENT_FIELDS, "filter_acc": COMPARTMENT_FIELDS,
+                       "lowpass_qv": LOWPASS_FIELDS, "lowpass_acc": LOWPASS_FIELDS,
+                       "guards": tuple(JOINT_GUARDS.fields)}
+"""Per-joint parameter fields that are C structs, with their members in packed order."""
+
+C_DEFAULT_LIMITS = {"RFPT_MAX_JOINTS": 1, "RFPT_MAX_MODEL_SIZE": 8, "RFPT_MAX_DELAY_SAMPLES": 0}
+"""The compile-time limits of ``rfpt.h`` without any ``-D`` (a one-axis firmware)."""
 
 
 @dataclass(frozen=True)
@@ -68,7 +98,88 @@ def c_literal(x: float) -> str:
     return x.hex()
 
 
-def _int_field(p: np.ndarray, index: int, name: str) -> int:
+def layout_macros() -> str:
+    """The packed-layout block of ``firmware/include/rfpt.h`` (``RFPT_P_*``, ``RFPT_PJ_*``,
+    ``RFPT_GG_*``, ``RFPT_JG_*``), rendered from the Python layouts; a test checks that the
+    header holds exactly this text."""
+    consts = dict(PARAMS.constants("RFPT_P_"))
+    consts["RFPT_P_JOINTS"] = P_JOINTS
+    consts.update(JOINT_PARAMS.constants("RFPT_PJ_"))
+    consts["RFPT_PJ_SIZE"] = PJ_SIZE
+    consts.update(GLOBAL_GUARDS.constants("RFPT_GG_"))
+    consts.update(JOINT_GUARDS.constants("RFPT_JG_"))
+    return "\n".join(f"#define {name} {value}" for name, value in consts.items())
+
+
+def joint_count(p: np.ndarray) -> int:
+    """Joints of a packed block."""
+    return int(p[P_N])
+
+
+def model_size(p: np.ndarray) -> int:
+    """Entries of the vector model's parameters of a packed block."""
+    return int(p[P_MODEL_SIZE])
+
+
+def packed_entry_names(n_joints: int, n_model: int = 0) -> list[str]:
+    """Name of every entry of a packed block: ``k_c``, ``guards[1]``, ``joint0.gains[2]``,
+    ``model[0]`` ..."""
+    return PARAMS.entry_names() + [f"joint{j}.{e}" for j in range(n_joints)
+                                   for e in JOINT_PARAMS.entry_names()] + \
+        [f"model[{i}]" for i in range(n_model)]
+
+
+def limits_needed(p: np.ndarray) -> dict[str, int]:
+    """The compile-time limits of ``rfpt.h`` a packed block needs beyond the defaults
+    (``RFPT_MAX_JOINTS``, ``RFPT_MAX_MODEL_SIZE``, ``RFPT_MAX_DELAY_SAMPLES``)."""
+    need = {"RFPT_MAX_JOINTS": joint_count(p), "RFPT_MAX_MODEL_SIZE": model_size(p),
+            "RFPT_MAX_DELAY_SAMPLES": int(p[P_DELAY])
+            if int(p[P_VARIANT]) == VARIANT_LOWPASS_DELAY else 0}
+    return {k: v for k, v in need.items() if v > C_DEFAULT_LIMITS[k]}
+
+
+def limit_flags(limits: dict[str, int]) -> list[str]:
+    """``-D`` flags of the limits (:func:`limits_needed`) for every file of a firmware."""
+    return [f"-D{name}={value}" for name, value in sorted(limits.items())]
+
+
+def header_flags(header: str | Path) -> list[str]:
+    """The ``-D`` flags a generated header says its configuration needs
+    (``PREFIX_CFLAGS``), for the builds of this package."""
+    text = Path(header).read_text()
+    m = re.search(r'#define [A-Z][A-Z0-9_]*_CFLAGS "([^"]*)"', text)
+    return m.group(1).split() if m and m.group(1) else []
+
+
+def packed_parameters(config) -> np.ndarray:
+    """The packed parameters of an ``RFPTConfig``/``CTCConfig`` as the C firmware runs them:
+    its ``pack()`` (one axis or ``n`` joints), a model called in Python (an ``rfpt.Model``
+    numba does not compile, a robot model object) being the C model hook (``MODEL_USER``, the
+    user's C function ``rfpt_user_model``; ``rfpt.export._user_model``) like a compiled
+    ``rfpt.Model``.
+
+    Raises
+    ------
+    ValueError
+        Another config type.
+    """
+    pack = getattr(config, "pack", None)
+    if pack is None or not isinstance(config, RFPTConfig | CTCConfig):
+        raise ValueError(f"controller config must be an RFPTConfig or CTCConfig, got "
+                         f"{type(config).__name__}")
+    p = np.array(pack(), dtype=float)
+    if int(p[P_MODEL_KIND]) == MODEL_PYTHON:  # in C: the user's function, like any model hook
+        p[P_MODEL_KIND] = MODEL_USER
+        p[P_MODEL_REF] = 0.0
+    return p
+
+
+def fingerprint(p: np.ndarray) -> str:
+    """Short SHA-256 of the packed parameters (little-endian float64): names a configuration."""
+    return hashlib.sha256(np.asarray(p, dtype="<f8").tobytes()).hexdigest()[:16]
+
+
+def _int_value(p: np.ndarray, index: int, name: str) -> int:
     v = float(p[index])
     if not (v.is_integer() and abs(v) <= INT32_MAX):
         raise ValueError(f"packed parameter {name} (index {index}) must be a whole number "
@@ -76,51 +187,55 @@ def _int_field(p: np.ndarray, index: int, name: str) -> int:
     return int(v)
 
 
-def _c_field(p: np.ndarray, name: str) -> str:
-    """The designated initializer of one ``rfpt_params_t`` field (layout ``PARAMS``)."""
-    off, width = PARAMS.offset(name), PARAMS.width(name)
+def _members(p: np.ndarray, off: int, names: tuple[str, ...], where: str,
+             ints: tuple[str, ...] = ()) -> str:
+    items = []
+    for j, member in enumerate(names):
+        if member in ints:
+            items.append(f".{member} = {_int_value(p, off + j, f'{where}.{member}')}")
+        else:
+            items.append(f".{member} = {c_literal(p[off + j])}")
+    return "{" + ", ".join(items) + "}"
+
+
+def _field(p: np.ndarray, layout, base: int, name: str, structs: dict, where: str) -> str:
+    """The designated initializer of one field of ``layout`` at ``base``."""
+    off, width = base + layout.offset(name), layout.width(name)
     if name in INT_FIELDS:
-        return f".{name} = {_int_field(p, off, name)}"
-    if name in STRUCT_FIELDS:
-        items = []
-        for j, member in enumerate(STRUCT_FIELDS[name]):
-            if member in GUARD_INTEGER_FIELDS and name == "guards":
-                items.append(f".{member} = {_int_field(p, off + j, f'{name}.{member}')}")
-            else:
-                items.append(f".{member} = {c_literal(p[off + j])}")
-        return f".{name} = {{{', '.join(items)}}}"
+        return f".{name} = {_int_value(p, off, where + name)}"
+    if name in structs:
+        return f".{name} = " + _members(p, off, structs[name], where + name,
+                                        GUARD_INTEGER_FIELDS)
     if width > 1:
         return f".{name} = {{" + ", ".join(c_literal(p[off + j]) for j in range(width)) + "}"
     return f".{name} = {c_literal(p[off])} /* {float(p[off])!r} */"
 
 
-FIRMWARE_PARAMS = PARAMS.offset(FIRMWARE_FIELDS[-1]) + PARAMS.width(FIRMWARE_FIELDS[-1])
-"""Leading entries of the packed RFPT layout that the C firmware implements (up to the guards).
-
-The entries after them belong to the ``lowpass_delay`` variant (the "formerly used"
-treatment, kept for comparison, not for deployment)."""
-
-
-def packed_parameters(config) -> np.ndarray:
-    """The firmware's part of an ``RFPTConfig``/``CTCConfig``'s ``pack()`` (see
-    ``FIRMWARE_PARAMS``)."""
-    pack = getattr(config, "pack", None)
-    if pack is None or not isinstance(config, RFPTConfig | CTCConfig):
-        raise ValueError(f"controller config must be an RFPTConfig or CTCConfig, got "
-                         f"{type(config).__name__}")
-    if getattr(config, "variant", None) == "lowpass_delay":
-        raise ValueError("controller.variant: 'lowpass_delay' is not implemented in the C "
-                         "firmware (exact_delay, double_compartment, "
-                         "double_compartment_aligned and CTC are)")
-    p = np.asarray(pack(), dtype=float)
-    if p.shape != (N_PARAMS,):
-        raise ValueError(f"packed parameters must have {N_PARAMS} entries, got {p.shape}")
-    return p[:FIRMWARE_PARAMS].copy()
-
-
-def fingerprint(p: np.ndarray) -> str:
-    """Short SHA-256 of the packed parameters (little-endian float64): names a configuration."""
-    return hashlib.sha256(np.asarray(p, dtype="<f8").tobytes()).hexdigest()[:16]
+def _check_packed(p: np.ndarray) -> tuple[int, int]:
+    """``(n_joints, model_size)`` of a packed block whose entries are all usable literals."""
+    if p.ndim != 1 or p.size < P_JOINTS + PJ_SIZE:
+        raise ValueError(f"packed parameters must have at least {P_JOINTS + PJ_SIZE} entries "
+                         f"(one joint), got shape {p.shape}")
+    n, m = p[P_N], p[P_MODEL_SIZE]
+    if not (float(n).is_integer() and 1 <= n <= MAX_JOINTS and float(m).is_integer()
+            and m >= 0):
+        raise ValueError(f"packed parameters: n_joints (index {P_N}) must be 1..{MAX_JOINTS} "
+                         f"and model_size (index {P_MODEL_SIZE}) a count, got {n!r}, {m!r}")
+    n, m = int(n), int(m)
+    if p.size != n_params(n, m):
+        raise ValueError(f"packed parameters must have {n_params(n, m)} entries ({n} joints, "
+                         f"{m} model parameters), got {p.size}")
+    names = packed_entry_names(n, m)
+    guard_entries = set(range(P_GUARDS, P_GUARDS + GLOBAL_GUARDS.size))
+    for j in range(n):
+        g0 = P_JOINTS + j * PJ_SIZE + PJ_GUARDS
+        guard_entries |= set(range(g0, g0 + JOINT_GUARDS.size))
+    bad = [i for i in range(p.size) if not (math.isfinite(p[i]) or (
+        i in guard_entries and p[i] == math.inf))]  # inf: a guard off
+    if bad:
+        raise ValueError(f"packed parameters must be finite, got {p[bad[0]]!r} at index "
+                         f"{bad[0]} ({names[bad[0]]})")
+    return n, m
 
 
 def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str = "",
@@ -131,7 +246,7 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     Parameters
     ----------
     p : ndarray
-        Packed parameters (:func:`packed_parameters`), used verbatim.
+        Packed parameters (:func:`packed_parameters`, one axis or ``n`` joints), used verbatim.
     prefix : str
         Prefix of every macro; ``PREFIX_INIT`` initializes an ``rfpt_params_t``.
     source : str
@@ -143,33 +258,35 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
         when > 0.
     model_fn : str, optional
         The C function of a user approximate model (``rfpt_user_model``): the header includes
-        its prototype header and sets ``.model_fn`` to it (else ``NULL``: the built-in
-        ``model_kind``).
+        its prototype header and sets ``.model_fn`` to it (else ``NULL``).
     """
     if not re.fullmatch(r"[A-Z][A-Z0-9_]*", prefix):
         raise ValueError(f"prefix must be an upper-case C identifier, got {prefix!r}")
     p = np.asarray(p, dtype=float)
-    if p.shape != (FIRMWARE_PARAMS,):
-        raise ValueError(f"packed parameters must have {FIRMWARE_PARAMS} entries, got "
-                         f"{p.shape}")
-    g0 = PARAMS.offset("guards")
-    g1 = g0 + PARAMS.width("guards")
-    bad = [i for i in range(FIRMWARE_PARAMS) if not (
-        math.isfinite(p[i]) or (g0 <= i < g1 and p[i] == math.inf))]  # inf: a guard off
-    if bad:
-        raise ValueError(f"packed parameters must be finite, got {p[bad[0]]!r} at index "
-                         f"{bad[0]} ({PARAMS.entry_names()[bad[0]]})")
+    n, m = _check_packed(p)
     guard = f"{prefix}_H"
-
+    limits = limits_needed(p)
+    fp = fingerprint(p)
+    kind = {v: k for k, v in MODEL_KINDS.items()}.get(int(p[P_MODEL_KIND]), "?")
     lines = [
-        f"/* {prefix}: RFPT controller configuration, generated by `rfpt export c`.",
+        f"/* {prefix}: RFPT controller configuration ({n} joint{'s' if n > 1 else ''}, model "
+        f"'{kind}'), generated by `rfpt export c`.",
         f" * Source: {source or '(a controller config object)'}",
-        f" * Fingerprint (SHA-256 of the packed float64 parameters): {fingerprint(p)}",
+        f" * Fingerprint (SHA-256 of the packed float64 parameters): {fp}",
         " * Do not edit: regenerate it from the scenario so that simulated and deployed",
         " * controller stay the same.  Values are exact hexadecimal literals of the Python",
         " * parameters (rfpt.controllers.pack_rfpt); decimal values in the comments. */",
         f"#ifndef {guard}",
         f"#define {guard}",
+        "",
+        "/* The compile-time limits of rfpt.h this configuration needs: build every file of the",
+        f" * firmware with {prefix}_CFLAGS (rfpt_params_check refuses the block, RFPT_ERR_LAYOUT,",
+        " * when rfpt.c was built with other limits). */",
+        f'#define {prefix}_CFLAGS "{" ".join(limit_flags(limits))}"',
+    ]
+    for name, value in sorted(limits.items()):
+        lines += [f"#ifndef {name}", f"#define {name} {value}", "#endif"]
+    lines += [
         "",
         "#include <math.h> /* INFINITY: a guard switched off */",
         '#include "rfpt.h"',
@@ -178,11 +295,19 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
         "",
         f"#if RFPT_HISTORY != {HISTORY} || RFPT_MAX_ORDER != {MAX_ORDER} || "
         f"RFPT_MAX_MODEL_PARAMS != {MAX_MODEL_PARAMS} || "
-        f"RFPT_MAX_SUBSTITUTED != {MAX_SUBSTITUTED}",
-        '#error "rfpt_config.h was generated for another version of the controller (rfpt.h)"',
+        f"RFPT_MAX_SUBSTITUTED != {MAX_SUBSTITUTED} || RFPT_P_JOINTS != {P_JOINTS} || "
+        f"RFPT_PJ_SIZE != {PJ_SIZE}",
+        f'#error "{prefix}: generated for another version of the controller (rfpt.h)"',
         "#endif",
+    ]
+    for name, value in sorted(limits.items()):
+        lines += [f"#if {name} < {value}",
+                  f'#error "{prefix}: build every file with -D{name}={value} ({prefix}_CFLAGS)"',
+                  "#endif"]
+    lines += [
         "",
-        f'#define {prefix}_FINGERPRINT "{fingerprint(p)}"',
+        f'#define {prefix}_FINGERPRINT "{fp}"',
+        f"#define {prefix}_N_JOINTS {n}",
         f"#define {prefix}_DT {c_literal(p[P_DT])} /* control period [s] */",
     ]
     if drive is not None:
@@ -191,20 +316,32 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     if quantum > 0:
         lines.append(f"#define {prefix}_POSITION_PER_COUNT {c_literal(quantum)} "
                      f"/* encoder resolution per count ({quantum!r}) */")
-    body = [_c_field(p, name) for name in FIRMWARE_FIELDS]
-    body.append(f".model_fn = {model_fn or 'NULL'}")
-    lines.append("")
-    lines.append("/* static const rfpt_params_t params = " + prefix + "_INIT; */")
-    lines.append(f"#define {prefix}_INIT {{ \\")
-    lines += [f"    {b}, \\" for b in body[:-1]]
-    lines.append(f"    {body[-1]} }}")
-    lines.append("")
-    lines.append("/* The packed parameter array itself (rfpt.controllers._rfpt P_* layout). */")
-    lines.append(f"#define {prefix}_N_PACKED {FIRMWARE_PARAMS}")
-    lines.append(f"#define {prefix}_PACKED {{ \\")
-    for i in range(0, FIRMWARE_PARAMS, 4):
+    body = ["    .struct_size = (uint32_t)sizeof(rfpt_params_t), \\"]
+    body += [f"    {_field(p, PARAMS, 0, name, STRUCT_FIELDS, '')}, \\" for name in PARAMS.fields]
+    body.append("    .joint = { \\")
+    for j in range(n):
+        base = P_JOINTS + j * PJ_SIZE
+        items = [_field(p, JOINT_PARAMS, base, name, JOINT_STRUCT_FIELDS, f"joint{j}.")
+                 for name in JOINT_PARAMS.fields]
+        body.append(f"        {{ /* joint {j} */ \\")
+        body += [f"            {item}{',' if k + 1 < len(items) else ''} \\"
+                 for k, item in enumerate(items)]
+        body.append(f"        }}{',' if j + 1 < n else ''} \\")
+    body.append("    }, \\")
+    if m:
+        m0 = P_JOINTS + n * PJ_SIZE
+        body.append("    .vector_model = {" + ", ".join(c_literal(x) for x in p[m0:m0 + m])
+                    + "}, \\")
+    body.append(f"    .model_fn = {model_fn or 'NULL'}, .model_ctx = NULL }}")
+    lines += ["", f"/* static const rfpt_params_t params = {prefix}_INIT; */",
+              f"#define {prefix}_INIT {{ \\", *body, "",
+              "/* The packed parameter array itself (rfpt.controllers._rfpt_config layouts; "
+              "rfpt_params_unpack). */",
+              f"#define {prefix}_N_PACKED {p.size}",
+              f"#define {prefix}_PACKED {{ \\"]
+    for i in range(0, p.size, 4):
         chunk = ", ".join(c_literal(v) for v in p[i:i + 4])
-        tail = ", \\" if i + 4 < FIRMWARE_PARAMS else " }"
+        tail = ", \\" if i + 4 < p.size else " }"
         lines.append(f"    {chunk}{tail}")
     lines += ["", f"#endif /* {guard} */", ""]
     return "\n".join(lines)
@@ -218,9 +355,9 @@ def export_c_header(config, path: str | Path, *, prefix: str = "RFPT_CONFIG",
     Parameters
     ----------
     config : RFPTConfig or CTCConfig
-        The controller configuration; its ``pack()`` is written verbatim.  With a user
-        model (:class:`rfpt.Model`) ``rfpt_user_model.h``, its C prototype, is written
-        beside ``path``.
+        The controller configuration (one axis or ``n`` joints); its ``pack()`` is written
+        verbatim.  With a user model (``rfpt.Model``) ``rfpt_user_model.h``, its C prototype,
+        is written beside ``path``.
     path : str or Path
         Header file to write (its folder is created).
     prefix, source, drive, quantum
