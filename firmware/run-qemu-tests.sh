@@ -77,6 +77,10 @@ for dir in "${dirs[@]}"; do
         out="$BUILD/$name/$precision"
         mkdir -p "$out"
         defs=(-DRFPT_SCENARIO_LABEL="\"$name\"")
+        # the compile-time limits the configuration needs (RFPT_MAX_JOINTS ...), every file
+        read -r -a limits <<<"$(sed -n 's/^#define RFPT_CONFIG_CFLAGS "\(.*\)"$/\1/p' \
+            "$dir/rfpt_config.h")"
+        defs+=("${limits[@]}")
         [ "$precision" = float ] && defs+=(-DRFPT_USE_FLOAT)
         inc=(-I"$HERE/include" -I"$dir" -I"$HERE/target")
         objs=()

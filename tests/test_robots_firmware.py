@@ -1,9 +1,11 @@
-"""The n-joint C controller (firmware/src/rfpt_mimo.c) against Python: layout, host replay
-(gcc + ctypes, bit for bit), the model by function pointer, and the emulated Cortex-M7."""
+"""The one C core (firmware/src/rfpt.c) on n joints against Python: the parameter check of
+n-joint blocks, host replay of the arm's golden vectors (gcc + ctypes, bit for bit), the vector
+model hook, the emulated Cortex-M7 (the one target program, firmware/target/main.c), the float
+build, and `rfpt export c` of robot scenarios."""
 
 from __future__ import annotations
 
-import ctypes
+import math
 import re
 import shutil
 import subprocess
@@ -11,63 +13,46 @@ import subprocess
 import numpy as np
 import pytest
 
-from rfpt.export._host import HOST_CFLAGS
+from rfpt.controllers._rfpt_config import (
+    P_B_C,
+    P_GUARDS,
+    P_JOINTS,
+    P_N,
+    P_ORDER,
+    PJ_FILTER_ACC,
+    PJ_GAINS,
+    PJ_SIZE,
+)
+from rfpt.export import HostController, build_host_library, export_c_header, packed_parameters
 from rfpt.robots import Arm2Model, JointController, JointRFPTConfig
-from rfpt.robots._controller import PJ, SJ, P, S, n_params, n_state
 from rfpt.robots._golden import MAGIC, golden_configs, golden_vectors, save_golden_vectors
 from rfpt.robots._loop import Arm2Plant, CosineTrajectory
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
 FW = __import__("pathlib").Path(__file__).resolve().parents[1] / "firmware"
 HAVE_ARM = all(shutil.which(t) for t in ("arm-none-eabi-gcc", "qemu-system-arm"))
-
-
-def test_header_layout_matches_python():
-    text = (FW / "include" / "rfpt_mimo.h").read_text()
-    defines = {m[0]: int(m[1]) for m in re.findall(r"#define (RFPT_MIMO_\w+) (\d+)\n", text)}
-    for layout, prefix in ((P, "RFPT_MIMO_P_"), (PJ, "RFPT_MIMO_PJ_"), (S, "RFPT_MIMO_S_"),
-                           (SJ, "RFPT_MIMO_J_")):
-        for name, value in layout.constants(prefix).items():
-            assert defines[name] == value, name
-        assert defines[f"{prefix}SIZE"] == layout.size
+RFPT_ERR_ORDER, RFPT_ERR_B_C, RFPT_ERR_COEFFICIENTS, RFPT_ERR_GUARDS, RFPT_ERR_GAINS = \
+    3, 5, 11, 12, 15
+RFPT_ERR_JOINTS = 16
 
 
 @pytest.fixture(scope="module")
-def lib(tmp_path_factory):
-    out = tmp_path_factory.mktemp("mimo") / "librfpt_mimo.so"
-    subprocess.run(["gcc", *HOST_CFLAGS, f"-I{FW / 'include'}", str(FW / "src" / "rfpt_mimo.c"),
-                    "-o", str(out), "-lm"], check=True)
-    lib = ctypes.CDLL(str(out))
-    dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-    lib.rfpt_mimo_step.argtypes = [dp, dp, dp, dp, dp, dp, dp, ctypes.c_void_p,
-                                   ctypes.c_void_p]
-    lib.rfpt_mimo_step.restype = ctypes.c_int
-    lib.rfpt_mimo_params_size.restype = ctypes.c_size_t
-    lib.rfpt_mimo_state_size.restype = ctypes.c_size_t
-    lib.rfpt_mimo_params_check.argtypes = [dp]
-    lib.rfpt_mimo_params_check.restype = ctypes.c_int
-    return lib
+def arm_header(tmp_path_factory):
+    """The configuration header of the benchmark arm's controller (2 joints: it sets the
+    build's RFPT_MAX_JOINTS)."""
+    return export_c_header(JointRFPTConfig(), tmp_path_factory.mktemp("arm") / "rfpt_config.h")
 
 
-def test_params_check_takes_every_python_block_and_names_a_bad_entry(lib):
-    """rfpt_mimo_params_check: the rules of JointRFPTConfig on the packed block.  Every config
-    of the golden runs passes; one bad entry (a zero highest or a negative gain, an order above
-    the maximum, a joint count, B_c, a NaN compartment coefficient, a guard bound) is refused
-    with 1 + its index."""
-    runs = list(_runs(golden_vectors()))
-    for _, p, _ in runs:
-        assert lib.rfpt_mimo_params_check(p) == 0
-    n, p0, _ = runs[0]
-    order = int(p0[P.offset("order")])
-    gain = P.size + PJ.offset("gains")
-    cases = {gain + order - 1: 0.0, gain + 1: -3.0, P.offset("order"): 6.0,
-             P.offset("n_joints"): 0.0, P.offset("b_c"): 0.5,
-             P.offset("filter_acc") + 5: float("nan"), P.offset("guards"): 0.0,
-             P.size + (n - 1) * PJ.size + PJ.offset("gains"): float("inf")}
-    for index, value in cases.items():
-        p = p0.copy()
-        p[index] = value
-        assert lib.rfpt_mimo_params_check(p) == index + 1, (index, value)
+@pytest.fixture(scope="module")
+def lib(arm_header, tmp_path_factory):
+    return HostController(build_host_library(arm_header, "double",
+                                             tmp_path_factory.mktemp("build")))
+
+
+@pytest.fixture(scope="module")
+def float_lib(arm_header, tmp_path_factory):
+    return HostController(build_host_library(arm_header, "float",
+                                             tmp_path_factory.mktemp("build_float")))
 
 
 def _runs(v):
@@ -80,21 +65,50 @@ def _runs(v):
         i += 8 + npar + nc * (5 * n + 1)
 
 
-def test_host_replay_bit_for_bit(lib):
-    runs = list(_runs(golden_vectors()))
+@pytest.fixture(scope="module")
+def runs():
+    return list(_runs(golden_vectors()))
+
+
+def test_params_check_takes_every_python_block_and_names_a_bad_entry(lib, runs):
+    """rfpt_params_check on n-joint blocks: the rules of RFPTConfig.  Every config of the golden
+    runs passes; one bad entry (a zero highest or a negative gain of one joint, an order of 6 or
+    40, 0 or 3 joints in a build for 2, B_c, a NaN compartment coefficient of the last joint, a
+    guard bound) is refused with the field's status and the joint."""
+    for _, p, _ in runs:
+        assert lib.block(p).check() == (0, -1)
+    n, p0, _ = runs[0]
+    order = int(p0[P_ORDER])
+    last = P_JOINTS + (n - 1) * PJ_SIZE
+    cases = {(P_JOINTS + PJ_GAINS + order - 1, 0.0): (RFPT_ERR_GAINS, 0),
+             (last + PJ_GAINS + 1, -3.0): (RFPT_ERR_GAINS, n - 1),
+             (P_ORDER, 6.0): (RFPT_ERR_ORDER, -1), (P_ORDER, 40.0): (RFPT_ERR_ORDER, -1),
+             (P_B_C, 0.5): (RFPT_ERR_B_C, -1),
+             (last + PJ_FILTER_ACC + 5, math.nan): (RFPT_ERR_COEFFICIENTS, n - 1),
+             (P_GUARDS, 0.0): (RFPT_ERR_GUARDS, -1)}
+    for (index, value), want in cases.items():
+        p = p0.copy()
+        p[index] = value
+        block = lib.block(p)
+        assert block.status == 0 and block.check() == want, (index, value)
+    for joints in (0, 3):  # the array no longer has that joint count's length: unpack says so
+        p = p0.copy()
+        p[P_N] = joints
+        assert lib.block(p).status == RFPT_ERR_JOINTS
+
+
+def test_host_replay_bit_for_bit(lib, runs):
     assert len(runs) == len(golden_configs()) == 13
     seen = set()
     for n, p, rows in runs:
-        assert lib.rfpt_mimo_params_size(n) == n_params(n) == p.size
-        assert lib.rfpt_mimo_state_size(n) == n_state(n)
-        s = np.zeros(n_state(n))
-        tau = np.zeros(n)
+        block = lib.block(p)
+        np.testing.assert_array_equal(lib.pack(block), p)  # the packed layout, both ways
+        s = lib.new_state(block)
         faults = set()
         for r in rows:
-            f = lib.rfpt_mimo_step(p, s, r[:n].copy(), r[n:2 * n].copy(), r[2 * n:3 * n].copy(),
-                                   r[3 * n:4 * n].copy(), tau, None, None)
+            u, f, _ = lib.step_n(s, r[:n], r[n:2 * n], r[2 * n:3 * n], r[3 * n:4 * n])
             assert f == int(r[5 * n])
-            assert np.array_equal(tau.view(np.uint64), r[4 * n:5 * n].view(np.uint64))
+            assert np.array_equal(u.view(np.uint64), r[4 * n:5 * n].view(np.uint64))
             faults.add(f)
         assert {0, 3} <= faults  # healthy, lost
         seen |= faults
@@ -114,55 +128,59 @@ def test_tracking_error_guard_waits_after_a_rearm():
     assert any(error[k] > 2.0 * cfg.guards.max_error and fault[k] == 0 for k in rearmed)
 
 
-MODEL_FN = ctypes.CFUNCTYPE(None, ctypes.c_int, ctypes.POINTER(ctypes.c_double),
-                            ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double),
-                            ctypes.POINTER(ctypes.c_double), ctypes.c_void_p)
+def test_vector_model_hook(lib):
+    """A robot model called in Python is the vector model hook in C (RFPT_MODEL_USER): here the
+    exact arm evaluated by Python through a ctypes callback; the C and the Python controller
+    give the same torques bit for bit, anti-windup (Newton's inverse on the hook) included."""
+    model = Arm2Model()
 
-
-def test_model_by_function_pointer(lib):
-    model = Arm2Model()  # any model: here the exact arm, evaluated by Python
-
-    @MODEL_FN
-    def fn(n, q, dq, ddq, tau, ctx):
+    def hook(p, n, ddq, dq, q, u, ctx):
         t = model.inverse_dynamics(np.ctypeslib.as_array(q, (n,)),
                                    np.ctypeslib.as_array(dq, (n,)),
                                    np.ctypeslib.as_array(ddq, (n,)))
         for j in range(n):
-            tau[j] = t[j]
+            u[j] = t[j]
 
-    cfg = JointRFPTConfig(model="external")
+    cfg = JointRFPTConfig(model="none", anti_windup=True)
     ctrl = JointController(cfg, model)
-    p = cfg.pack()
-    s = np.zeros(n_state(2))
-    tau_c = np.zeros(2)
+    block = lib.block(packed_parameters(ctrl.config))
+    block.set_model(hook)
+    assert block.check() == (0, -1)
+    s = lib.new_state(block)
     plant = Arm2Plant()
     plant.reset()
     qn, dqn, ddqn = CosineTrajectory().sample(np.arange(300) * 1e-3)
-    fp = ctypes.cast(fn, ctypes.c_void_p)
+    applied = 0
     for k in range(300):
         y = plant.q
         tau_py = ctrl.step(y, qn[k], dqn[k], ddqn[k])
-        lib.rfpt_mimo_step(p, s, y.copy(), qn[k].copy(), dqn[k].copy(), ddqn[k].copy(), tau_c,
-                           fp, None)
-        assert np.array_equal(tau_c, tau_py)
-        plant.step(tau_py)
-    assert np.max(np.abs(plant.q)) > 0.05
+        tau_c, _, _ = lib.step_n(s, y, qn[k], dqn[k], ddqn[k])
+        assert np.array_equal(tau_c, tau_py), k
+        tau = np.clip(tau_py, -8.0, 8.0)  # a saturating actuator: the applied torques
+        if np.any(tau != tau_py):
+            applied += 1
+        ctrl.applied(tau)
+        lib.applied(s, tau)
+        plant.step(tau)
+    assert applied > 10 and np.max(np.abs(plant.q)) > 0.05
 
 
-def _qemu_replay(tmp_path, defines: list[str]) -> subprocess.CompletedProcess:
-    """Build firmware/target/main_mimo.c with rfpt_mimo.c and the golden vectors for QEMU's
-    mps2-an500 (Cortex-M7, double-precision FPU) and run it."""
+def _qemu_replay(tmp_path, arm_header, defines: list[str]) -> subprocess.CompletedProcess:
+    """Build the one target program (firmware/target/main.c) with rfpt.c for 2 joints and the
+    arm's golden vectors for QEMU's mps2-an500 (Cortex-M7, double-precision FPU) and run it."""
     vectors = save_golden_vectors(tmp_path / "vectors.bin")
     arch = ["-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb"]
     cflags = ["-std=c99", "-O2", "-Wall", "-Wextra", "-Werror", "-ffunction-sections",
-              "-fdata-sections", "-ffp-contract=off", *defines]
+              "-fdata-sections", "-ffp-contract=off", '-DRFPT_SCENARIO_LABEL="arm2"',
+              "-DRFPT_MAX_JOINTS=2", *defines]
     objs = []
-    for src in (FW / "src" / "rfpt_mimo.c", FW / "target" / "main_mimo.c",
+    for src in (FW / "src" / "rfpt.c", FW / "target" / "main.c",
                 FW / "target" / "startup.c", FW / "target" / "semihost.c"):
         obj = tmp_path / (src.stem + ".o")
-        extra = ["-Wdouble-promotion"] if src.name == "rfpt_mimo.c" else []
+        extra = ["-Wdouble-promotion"] if src.name == "rfpt.c" else []
         subprocess.run(["arm-none-eabi-gcc", *arch, *cflags, *extra, f"-I{FW / 'include'}",
-                        f"-I{FW / 'target'}", "-c", str(src), "-o", str(obj)], check=True)
+                        f"-I{FW / 'target'}", f"-I{arm_header.parent}", "-c", str(src), "-o",
+                        str(obj)], check=True)
         objs.append(str(obj))
     subprocess.run(["arm-none-eabi-gcc", *arch, f'-DVECTORS_BIN="{vectors}"', "-c",
                     str(FW / "target" / "vectors.S"), "-o", str(tmp_path / "vectors.o")],
@@ -179,27 +197,30 @@ def _qemu_replay(tmp_path, defines: list[str]) -> subprocess.CompletedProcess:
 
 
 @pytest.mark.skipif(not HAVE_ARM, reason="arm-none-eabi-gcc or qemu-system-arm absent")
-def test_qemu_cortex_m7_replay(tmp_path):
-    r = _qemu_replay(tmp_path, [])  # no tolerance: exit 0 = every cycle bit-equal
+def test_qemu_cortex_m7_replay(tmp_path, arm_header):
+    r = _qemu_replay(tmp_path, arm_header, [])  # no tolerance: exit 0 = every cycle bit-equal
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
-    lines = [ln for ln in out.splitlines() if ln.startswith("mimo: run")]
+    lines = [ln for ln in out.splitlines() if ln.startswith("arm2: run")]
     assert len(lines) == 13
     # every run bit-equal, the closed-form arm model's included: its sin/cos are the project's
-    # own (rfpt.robots._trig, rfpt_mimo_sincos), not newlib's or glibc's
-    assert all("400/400 cycles bit-equal" in ln for ln in lines), lines
-    equal, total = map(int, re.search(r"mimo: (\d+) of (\d+) vectors", out).groups())
-    assert total == equal == 5200
+    # own (rfpt.plants._trig, rfpt_sincos), not newlib's or glibc's
+    assert all("(2 joints): 400/400 cycles bit-equal" in ln for ln in lines), lines
+    m = re.search(r"arm2: (\d+) of (\d+) vectors bit-equal, max relative error 0, "
+                  r"rfpt_step_n stack (\d+) B", out)
+    assert m and int(m[1]) == int(m[2]) == 5200, out
+    assert 0 < int(m[3]) <= 1024
 
 
 @pytest.mark.skipif(not HAVE_ARM, reason="arm-none-eabi-gcc or qemu-system-arm absent")
-def test_qemu_cortex_m7_float_replay(tmp_path):
+def test_qemu_cortex_m7_float_replay(tmp_path, arm_header):
     # exit 0: every fault code equal and every torque within the stated tolerance
-    r = _qemu_replay(tmp_path, ["-DRFPT_USE_FLOAT", f"-DRFPT_MIMO_TOLERANCE={FLOAT_TOLERANCE}"])
+    r = _qemu_replay(tmp_path, arm_header, ["-DRFPT_USE_FLOAT",
+                                            f"-DRFPT_JOINTS_TOLERANCE={FLOAT_TOLERANCE}"])
     out = r.stdout + r.stderr
     assert r.returncode == 0, out
-    m = re.search(r"mimo: (\d+) of (\d+) vectors bit-equal, max relative error (\S+) "
-                  r"\(13 runs, float", out)
+    m = re.search(r"arm2: (\d+) of (\d+) vectors bit-equal, max relative error (\S+), "
+                  r"rfpt_step_n stack \d+ B \(13 runs, float", out)
     assert m and int(m[2]) == 5200, out
     assert 1e-9 < float(m[3]) <= FLOAT_TOLERANCE
 
@@ -212,9 +233,10 @@ def test_cortex_m7_build_has_no_fused_multiply_add(tmp_path):
     arch = ["-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb"]
     counts = {}
     for std in ("c99", "gnu99"):
-        obj = tmp_path / f"rfpt_mimo_{std}.o"
-        subprocess.run(["arm-none-eabi-gcc", *arch, f"-std={std}", "-O2", f"-I{FW / 'include'}",
-                        "-c", str(FW / "src" / "rfpt_mimo.c"), "-o", str(obj)], check=True)
+        obj = tmp_path / f"rfpt_{std}.o"
+        subprocess.run(["arm-none-eabi-gcc", *arch, f"-std={std}", "-O2", "-DRFPT_MAX_JOINTS=2",
+                        f"-I{FW / 'include'}", "-c", str(FW / "src" / "rfpt.c"), "-o",
+                        str(obj)], check=True)
         dis = subprocess.run(["arm-none-eabi-objdump", "-d", str(obj)], check=True,
                              capture_output=True, text=True).stdout
         counts[std] = len(re.findall(r"\bvf(?:n)?m[as]\.f64\b", dis))
@@ -227,38 +249,16 @@ FLOAT_TOLERANCE = 2e-3
 relative to the run's full scale."""
 
 
-def _build(tmp_path, precision: str):
-    out = tmp_path / f"librfpt_mimo_{precision}.so"
-    flags = ["-DRFPT_USE_FLOAT"] if precision == "float" else []
-    subprocess.run(["gcc", *HOST_CFLAGS, *flags, f"-I{FW / 'include'}",
-                    str(FW / "src" / "rfpt_mimo.c"), "-o", str(out), "-lm"], check=True)
-    lib = ctypes.CDLL(str(out))
-    dtype = np.float32 if precision == "float" else np.float64
-    dp = np.ctypeslib.ndpointer(dtype=dtype, flags="C_CONTIGUOUS")
-    lib.rfpt_mimo_step.argtypes = [dp, dp, dp, dp, dp, dp, dp, ctypes.c_void_p,
-                                   ctypes.c_void_p]
-    lib.rfpt_mimo_step.restype = ctypes.c_int
-    lib.dtype = dtype
-    return lib
-
-
-@pytest.fixture(scope="module")
-def float_lib(tmp_path_factory):
-    return _build(tmp_path_factory.mktemp("mimo_float"), "float")
-
-
-def test_float_build_replay_within_stated_tolerance(float_lib):
-    f32 = np.float32
-    for n, p, rows in _runs(golden_vectors()):
-        pf = p.astype(f32)
-        s = np.zeros(n_state(n), f32)
-        tau = np.zeros(n, f32)
+def test_float_build_replay_within_stated_tolerance(float_lib, runs):
+    assert float_lib.precision == "float"
+    for n, p, rows in runs:
+        s = float_lib.new_state(float_lib.block(p))  # parameters rounded to float once
         err = 0.0
         for r in rows:
-            f = float_lib.rfpt_mimo_step(pf, s, *(r[a * n:(a + 1) * n].astype(f32)
-                                                  for a in range(4)), tau, None, None)
+            u, f, _ = float_lib.step_n(s, *(r[a * n:(a + 1) * n].astype(np.float32)
+                                            for a in range(4)))
             assert f == int(r[5 * n])  # every fault code as in double
-            err = max(err, float(np.max(np.abs(tau - r[4 * n:5 * n]))))
+            err = max(err, float(np.max(np.abs(u - r[4 * n:5 * n]))))
         full_scale = np.max(np.abs(rows[:, 4 * n:5 * n]))
         assert 1e-9 < err / full_scale <= FLOAT_TOLERANCE  # float rounding shows, bounded
 
@@ -266,21 +266,20 @@ def test_float_build_replay_within_stated_tolerance(float_lib):
 def _closed_loop(lib, cfg, duration: float, sigma: float, seed: int = 1) -> np.ndarray:
     """Steady-state (second half) max tracking error per joint [rad] of the C controller on the
     closed-form arm (Python plant, double)."""
+    dtype = np.float32 if lib.precision == "float" else np.float64
     n_cycles = int(round(duration / cfg.dt))
     plant = Arm2Plant()
     plant.reset()
     rng = np.random.default_rng(seed)
-    qn, dqn, ddqn = (a.astype(lib.dtype) for a in
+    qn, dqn, ddqn = (a.astype(dtype) for a in
                      CosineTrajectory().sample(np.arange(n_cycles) * cfg.dt))
-    p = cfg.pack().astype(lib.dtype)
-    s = np.zeros(n_state(2), lib.dtype)
-    tau = np.zeros(2, lib.dtype)
+    s = lib.new_state(lib.block(cfg.pack()))
     err = np.zeros((n_cycles, 2))
     for k in range(n_cycles):
         err[k] = np.abs(qn[k] - plant.q)
-        y = (plant.q + sigma * rng.standard_normal(2)).astype(lib.dtype)
-        lib.rfpt_mimo_step(p, s, y, qn[k], dqn[k], ddqn[k], tau, None, None)
-        plant.step(tau.astype(float))
+        y = (plant.q + sigma * rng.standard_normal(2)).astype(dtype)
+        tau, _, _ = lib.step_n(s, y, qn[k], dqn[k], ddqn[k])
+        plant.step(tau)
     return err[n_cycles // 2:].max(axis=0)
 
 
@@ -289,7 +288,6 @@ def _closed_loop(lib, cfg, duration: float, sigma: float, seed: int = 1) -> np.n
 def test_float_build_tracks_like_double_in_closed_loop(float_lib, lib, variant):
     """The replay's error is open-loop accumulation; in the loop the float controller tracks
     the benchmark arm as the double one does (steady-state error within 5 %)."""
-    lib.dtype = np.float64
     for deformation, sigma in (("projection", 0.0), ("componentwise", 0.0),
                                ("projection", 1e-4)):
         cfg = JointRFPTConfig(variant=variant, deformation=deformation)
@@ -298,61 +296,63 @@ def test_float_build_tracks_like_double_in_closed_loop(float_lib, lib, variant):
         assert np.all(np.abs(e_f - e_d) <= 0.05 * e_d), (deformation, sigma, e_f, e_d)
 
 
-EXPORT_MAIN = r"""
-#include "rfpt_mimo_config.h"
-const RFPT_MIMO_REAL config_params[RFPT_MIMO_CONFIG_PARAMS_SIZE] = RFPT_MIMO_CONFIG_PARAMS;
-const int config_n_joints = RFPT_MIMO_CONFIG_N_JOINTS;
-const int config_state_size = RFPT_MIMO_CONFIG_STATE_SIZE;
-const int config_model_kind = RFPT_MIMO_CONFIG_MODEL_KIND;
-const RFPT_MIMO_REAL config_dt = RFPT_MIMO_CONFIG_DT;
+STUB_MODEL = r"""
+#include "rfpt_user_model.h"
+void rfpt_user_model(const RFPT_REAL *p, int n, const RFPT_REAL *ddq, const RFPT_REAL *dq,
+                     const RFPT_REAL *q, RFPT_REAL *u, void *ctx)
+{
+    int j;
+    (void)p; (void)dq; (void)q; (void)ctx;
+    for (j = 0; j < n; ++j)
+        u[j] = ddq[j];
+}
 """
 
 
 @pytest.mark.parametrize("name", ["arm2_benchmark", "arm6_mujoco_pinocchio"])
 def test_export_c_robot_header_compiles_to_the_packed_parameters(tmp_path, name):
+    """`rfpt export c` of a robot scenario: one rfpt_config.h of the one core (the arm model
+    built in; Pinocchio's model: the vector model hook, its prototype written), compiled in
+    double and float to the packed parameters bit for bit; the arm's golden vectors replay on
+    the header's block."""
     from rfpt.cli import main
-    from rfpt.export._robot import robot_controller
+    from rfpt.export._scenario import controller_of
     from rfpt.robots._scenario import load_robot_scenario
 
     golden = ["--golden"] if name == "arm2_benchmark" else []
     assert main(["export", "c", name, "--out", str(tmp_path), *golden]) == 0
-    cfg = robot_controller(load_robot_scenario(name))
-    p = cfg.pack()
-    (tmp_path / "config.c").write_text(EXPORT_MAIN)
+    cfg = controller_of(load_robot_scenario(name))
+    p = packed_parameters(cfg)
+    text = (tmp_path / "rfpt_config.h").read_text()
+    assert f"#define RFPT_CONFIG_N_JOINTS {cfg.n_joints}" in text
+    assert f'#define RFPT_CONFIG_CFLAGS "-DRFPT_MAX_JOINTS={cfg.n_joints}"' in text
+    extra = ()
+    if name == "arm6_mujoco_pinocchio":
+        assert ".model_fn = rfpt_user_model" in text and (tmp_path / "rfpt_user_model.h").is_file()
+        (tmp_path / "stub.c").write_text(STUB_MODEL)
+        extra = (tmp_path / "stub.c",)
     for precision, dtype in (("double", np.float64), ("float", np.float32)):
-        so = tmp_path / f"lib_{precision}.so"
-        flags = ["-DRFPT_USE_FLOAT"] if precision == "float" else []
-        subprocess.run(["gcc", *HOST_CFLAGS, *flags, f"-I{FW / 'include'}", f"-I{tmp_path}",
-                        str(FW / "src" / "rfpt_mimo.c"), str(tmp_path / "config.c"), "-o",
-                        str(so), "-lm"], check=True)
-        lib = ctypes.CDLL(str(so))
-        ctype = ctypes.c_double if precision == "double" else ctypes.c_float
-        got = np.ctypeslib.as_array((ctype * p.size).in_dll(lib, "config_params"))
-        want = p.astype(dtype)  # exact literals: the compiler rounds them as numpy does
-        assert np.array_equal(got.view(f"u{got.itemsize}"), want.view(f"u{want.itemsize}"))
-        assert ctypes.c_int.in_dll(lib, "config_n_joints").value == cfg.n_joints
-        assert ctypes.c_int.in_dll(lib, "config_state_size").value == n_state(cfg.n_joints)
-        assert ctypes.c_int.in_dll(lib, "config_model_kind").value == (
-            1 if cfg.model == "arm2" else 0)
-        assert ctype.in_dll(lib, "config_dt").value == dtype(cfg.dt)
-    if golden:  # the exported vectors replay bit for bit with the header's parameters
-        lib = ctypes.CDLL(str(tmp_path / "lib_double.so"))
-        dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-        lib.rfpt_mimo_step.argtypes = [dp] * 7 + [ctypes.c_void_p] * 2
-        params = np.ctypeslib.as_array((ctypes.c_double * p.size).in_dll(lib, "config_params"))
+        host = HostController(build_host_library(tmp_path / "rfpt_config.h", precision,
+                                                 tmp_path / "build", extra_sources=extra))
+        assert host.n_joints == cfg.n_joints and host.max_joints == cfg.n_joints
+        assert host.check() == 0
+        want = p.astype(dtype).astype(float)  # exact literals: rounded as numpy does
+        assert np.array_equal(host.params().view(np.uint64), want.view(np.uint64))
+    if golden:  # the exported vectors replay bit for bit on the header's block
+        host = HostController(build_host_library(tmp_path / "rfpt_config.h", "double",
+                                                 tmp_path / "build"))
         ((n, p_file, rows),) = list(_runs(np.fromfile(tmp_path / "vectors.bin", "<f8")))
-        assert np.array_equal(p_file, params) and rows.shape == (400, 11)
-        s = np.zeros(n_state(n))
-        tau = np.zeros(n)
+        assert np.array_equal(p_file, host.params()) and rows.shape == (400, 11)
+        s = host.new_state()
         for r in rows:
-            f = lib.rfpt_mimo_step(params.copy(), s, *(r[a * n:(a + 1) * n].copy()
-                                                       for a in range(4)), tau, None, None)
+            u, f, _ = host.step_n(s, *(r[a * n:(a + 1) * n] for a in range(4)))
             assert f == int(r[5 * n])
-            assert np.array_equal(tau.view(np.uint64), r[4 * n:5 * n].view(np.uint64))
+            assert np.array_equal(u.view(np.uint64), r[4 * n:5 * n].view(np.uint64))
 
 
 @pytest.mark.parametrize("args, message", [
     (["arm2_benchmark", "--pwm-max", "255"], "--pwm-max must be left out"),
+    (["arm2_benchmark", "--entry-points"], "--entry-points must be left out"),
     (["arm6_mujoco_pinocchio", "--golden"], "model must be a 2-joint robot"),
     (["SLOTINE", "--golden"], "controller.kind must be 'rfpt' or 'ctc'"),
 ])

@@ -1,18 +1,28 @@
 /*
- * main.c - golden-vector replay on the emulated Cortex-M7 (QEMU mps2-an500, semihosting).
+ * main.c - golden-vector replay on the emulated Cortex-M7 (QEMU mps2-an500, semihosting), for
+ * one axis and for n joints (one program, the vectors' magic word says which).
  *
- * Runs the controller, compiled with the scenario's rfpt_config.h, over every cycle of
- * vectors.bin (the Python run's inputs) and compares each output with Python's: the error
- * relative to the full scale of the run (docs/firmware.md) must stay within the tolerance of
- * the build's precision, and the PWM duty of eq. 34 must be equal (double) or within the float
- * tolerance in counts.  Version 3 vectors name the call of each cycle (rfpt_step,
- * rfpt_step_timed, rfpt_start_from, rfpt_start_from_prev, then rfpt_applied, rfpt_init where
- * a new instance starts;
+ * One axis (rfpt.export._golden, magic "RFPT"): runs the controller, compiled with the
+ * scenario's rfpt_config.h, over every cycle of vectors.bin (the Python run's inputs) and
+ * compares each output with Python's: the error relative to the full scale of the run
+ * (docs/firmware.md) must stay within the tolerance of the build's precision, and the PWM duty
+ * of eq. 34 must be equal (double) or within the float tolerance in counts.  Version 3 vectors
+ * name the call of each cycle (rfpt_step, rfpt_step_timed, rfpt_start_from,
+ * rfpt_start_from_prev, then rfpt_applied, rfpt_init where a new instance starts;
  * golden_row.h, shared with the host replay): the line then counts the calls made, and the
  * mismatches per call.  Prints one line; exits 0 only if every cycle matched.
+ *
+ * n joints (rfpt.robots._golden, magic 4835): runs of packed parameter blocks (unpacked with
+ * rfpt_params_unpack, built with -DRFPT_MAX_JOINTS >= their joint count) and their cycles;
+ * rfpt_step_n on every cycle.  Prints one line per run (cycles whose outputs and fault code
+ * equal Python's bit for bit, the first that does not, the largest output error relative to
+ * the run's full scale, the deepest stack of rfpt_step_n) and a summary; exits 0 if every
+ * cycle is bit-equal, or if -DRFPT_JOINTS_TOLERANCE=x is given and every error is within x and
+ * every fault code equal, else 1.
  */
 #include <math.h>
 #include <stdint.h>
+#include <string.h>
 
 #include "golden_row.h"
 #include "rfpt.h"
@@ -171,7 +181,7 @@ __attribute__((noinline)) static void replay(const double *h, replay_result_t *r
         if (err > r->max_err)
             r->max_err = err;
 #ifndef RFPT_USE_FLOAT
-        if (s.diag.fault != (int32_t)row[G_FAULT]) /* the same fault code every cycle (double) */
+        if (s.core.joint[0].diag.fault != (int32_t)row[G_FAULT]) /* the same fault code (double) */
             ok = 0;
 #endif
         if (has_drive) {
@@ -194,6 +204,148 @@ __attribute__((noinline)) static void replay(const double *h, replay_result_t *r
     }
 }
 
+/* ---- n joints (rfpt.robots._golden: runs of header, parameters, cycles; a 0 word ends) --- */
+
+#define JOINTS_MAGIC 4835.0
+
+static int same_bits(double a, double b)
+{
+    uint64_t x, y;
+    memcpy(&x, &a, sizeof x);
+    memcpy(&y, &b, sizeof y);
+    return x == y;
+}
+
+static rfpt_params_t run_params; /* the run's block in the build's precision */
+static rfpt_state_t run_state;
+
+__attribute__((noinline)) static int replay_runs(const double *v)
+{
+    unsigned long runs = 0, cycles = 0, equal = 0;
+    uint32_t stack_max = 0;
+    double worst = 0.0;
+    int faults_ok = 1;
+    static char line[200];
+    char *p;
+    uint32_t sp;
+    __asm volatile("mov %0, sp" : "=r"(sp));
+    while (v[0] == JOINTS_MAGIC) {
+        int n = (int)v[2], j, rc;
+        unsigned long n_cycles = (unsigned long)v[3], k, run_equal = 0, first = n_cycles;
+        size_t n_params = (size_t)v[4];
+        const double *row = v + 8 + n_params, *r;
+        double scale = 0.0, run_worst = 0.0;
+        uint32_t run_stack = 0;
+        rc = rfpt_params_unpack(&run_params, v + 8, n_params);
+        if (rc == RFPT_OK)
+            rc = rfpt_init(&run_state, &run_params);
+        if (rc != RFPT_OK || n != run_params.n_joints) {
+            p = put_str(line, RFPT_SCENARIO_LABEL ": run ");
+            p = put_uint(p, runs);
+            p = put_str(p, ": parameters refused, status ");
+            p = put_uint(p, (unsigned long)rc);
+            p = put_str(p, " (a build with -DRFPT_MAX_JOINTS >= the joints?)\n");
+            *p = '\0';
+            semihost_write0(line);
+            return 2;
+        }
+        for (k = 0, r = row; k < n_cycles; ++k, r += 5 * n + 1)
+            for (j = 0; j < n; ++j)
+                if (fabs(r[4 * n + j]) > scale)
+                    scale = fabs(r[4 * n + j]);
+        (void)stack_depth_repaint(sp);
+        for (k = 0; k < n_cycles; ++k, row += 5 * n + 1) {
+            RFPT_REAL u[RFPT_MAX_JOINTS], in[4 * RFPT_MAX_JOINTS];
+            int fault, ok;
+            uint32_t d;
+            for (j = 0; j < 4 * n; ++j)
+                in[j] = (RFPT_REAL)row[j];
+            fault = rfpt_step_n(&run_params, &run_state, in, NULL, NULL, in + n, in + 2 * n,
+                                in + 3 * n, u);
+            d = stack_depth_repaint(sp);
+            if (d > run_stack)
+                run_stack = d;
+            ok = fault == (int)row[5 * n];
+            faults_ok = faults_ok && ok;
+            for (j = 0; j < n; ++j) {
+                double err = fabs((double)u[j] - row[4 * n + j]) / (scale > 0.0 ? scale : 1.0);
+                ok = ok && same_bits((double)u[j], row[4 * n + j]);
+                if (!(err <= run_worst))
+                    run_worst = err;
+            }
+            if (ok)
+                ++run_equal;
+            else if (first == n_cycles)
+                first = k;
+        }
+        p = put_str(line, RFPT_SCENARIO_LABEL ": run ");
+        p = put_uint(p, runs);
+        p = put_str(p, " (");
+        p = put_uint(p, (unsigned long)n);
+        p = put_str(p, " joints): ");
+        p = put_uint(p, run_equal);
+        p = put_str(p, "/");
+        p = put_uint(p, n_cycles);
+        p = put_str(p, " cycles bit-equal");
+        if (first < n_cycles) {
+            p = put_str(p, ", first difference at cycle ");
+            p = put_uint(p, first);
+        }
+        p = put_str(p, ", max relative error ");
+        p = put_sci(p, run_worst);
+        p = put_str(p, ", rfpt_step_n stack ");
+        p = put_uint(p, run_stack);
+        p = put_str(p, " B\n");
+        *p = '\0';
+        semihost_write0(line);
+        cycles += n_cycles;
+        equal += run_equal;
+        if (!(run_worst <= worst))
+            worst = run_worst;
+        if (run_stack > stack_max)
+            stack_max = run_stack;
+        ++runs;
+        v = row;
+    }
+    p = put_str(line, RFPT_SCENARIO_LABEL ": ");
+    p = put_uint(p, equal);
+    p = put_str(p, " of ");
+    p = put_uint(p, cycles);
+    p = put_str(p, " vectors bit-equal, max relative error ");
+    p = put_sci(p, worst);
+    p = put_str(p, ", rfpt_step_n stack ");
+    p = put_uint(p, stack_max);
+    p = put_str(p, " B (");
+    p = put_uint(p, runs);
+#ifdef RFPT_USE_FLOAT
+    p = put_str(p, " runs, float, qemu mps2-an500 Cortex-M7)\n");
+#else
+    p = put_str(p, " runs, double, qemu mps2-an500 Cortex-M7)\n");
+#endif
+    *p = '\0';
+    semihost_write0(line);
+    if (equal == cycles)
+        return 0;
+#ifdef RFPT_JOINTS_TOLERANCE
+    return (faults_ok && worst <= RFPT_JOINTS_TOLERANCE) ? 0 : 1;
+#else
+    (void)faults_ok;
+    return 1;
+#endif
+}
+
+static void paint_stack(void)
+{
+    volatile uint32_t *w;
+    uint32_t sp, i;
+    __asm volatile("mov %0, sp" : "=r"(sp));
+    w = (volatile uint32_t *)(sp - STACK_WINDOW);
+    for (i = 0; i < STACK_WINDOW / 4u - 16u; ++i)
+        w[i] = STACK_PAINT;
+    stack_lo = w;
+    stack_words = STACK_WINDOW / 4u - 16u;
+}
+
 int main(void)
 {
     static const char *const call_names[GOLDEN_CALLS] = {"rfpt_step", "rfpt_step_timed",
@@ -205,6 +357,10 @@ int main(void)
     uint32_t sp, lowest = 0, i;
     char *p = line;
 
+    if (golden_vectors[H_MAGIC] == JOINTS_MAGIC) { /* n-joint runs */
+        paint_stack();
+        return replay_runs(golden_vectors);
+    }
     if (golden_vectors[H_MAGIC] != 1380339796.0 ||
         !((golden_vectors[H_VERSION] == 2.0 && golden_vectors[H_COLS] >= G_COLUMNS) ||
           (golden_vectors[H_VERSION] == 3.0 && golden_vectors[H_COLS] >= G_COLUMNS_CALLS))) {

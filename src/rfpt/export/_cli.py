@@ -57,15 +57,21 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def cmd_export_c(args: argparse.Namespace) -> int:
-    """``rfpt export c``: write the header (and golden vectors) and list what was written."""
+    """``rfpt export c``: write the header (and golden vectors) and list what was written; one
+    axis or a robot scenario (one ``rfpt_config.h`` of the one C core)."""
+    from .._validate import ConfigError
     from ..experiments import load_scenario
-    from ..robots._scenario import is_robot_scenario
-    from ._robot import cmd_export_c_robot
+    from ..robots._scenario import is_robot_scenario, load_robot_scenario
     from ._scenario import export_scenario
 
-    if is_robot_scenario(args.scenario):  # n-joint: rfpt_mimo_config.h (export/_robot.py)
-        return cmd_export_c_robot(args)
-    scenario = load_scenario(args.scenario)
+    robot = is_robot_scenario(args.scenario)
+    if robot:
+        for flag, value in (("--pwm-max", args.pwm_max), ("--polarity", args.polarity),
+                            ("--entry-points", args.entry_points or None)):
+            if value is not None:
+                raise ConfigError(flag, "left out for a robot scenario (PWM drive of eq. 34 "
+                                  "and entry-point vectors: one-axis scenarios only)", value)
+    scenario = load_robot_scenario(args.scenario) if robot else load_scenario(args.scenario)
     written = export_scenario(scenario, args.out, golden=args.golden or args.entry_points,
                               cycles=args.cycles, pwm_max=args.pwm_max,
                               polarity=args.polarity, source=str(args.scenario),

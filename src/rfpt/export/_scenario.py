@@ -1,4 +1,6 @@
-"""Export a scenario for the firmware: its configuration header and its golden vectors."""
+"""Export a scenario for the firmware: its configuration header and its golden vectors, for one
+axis and for a robot (a scenario whose controller drives n joints: one ``rfpt_config.h`` of
+the one C core, the arm's golden vectors of ``rfpt.robots._golden``)."""
 
 from __future__ import annotations
 
@@ -7,7 +9,10 @@ import re
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from .. import _validate as check
+from ..controllers import CTCConfig, RFPTConfig
 from ._entry import record_entry_points
 from ._golden import GoldenVectors, record_golden, save_golden
 from ._header import DriveSettings, export_c_header
@@ -57,35 +62,65 @@ def drive_of(scenario: Any, pwm_max: int | None = None,
     return DriveSettings(pwm_max=pm, polarity=pol)
 
 
+VECTORS_NAME = "vectors.bin"
+"""File name of the golden vectors the emulated target replays."""
+
+
+def is_robot(scenario: Any) -> bool:
+    """Whether a loaded scenario is a robot scenario (``rfpt.robots.RobotScenario``)."""
+    return callable(getattr(scenario, "build_controller", None))
+
+
+def controller_of(scenario: Any) -> RFPTConfig | CTCConfig:
+    """The controller config the firmware runs for a loaded scenario (a robot scenario's for
+    its model and joints); a one-line error for a controller the C core does not implement."""
+    if not is_robot(scenario):
+        return scenario.controller
+    model = scenario.build_model()
+    cfg = scenario.build_controller(model, model.n_joints)
+    if not isinstance(cfg, RFPTConfig | CTCConfig):
+        raise check.ConfigError("controller.kind", "'rfpt' or 'ctc' (the firmware runs the "
+                                "RFPT step and its CTC mode)",
+                                scenario.controller.get("kind"))
+    return cfg
+
+
 def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
                     cycles: int | None = None, pwm_max: int | None = None,
                     polarity: int | None = None, source: str = "",
                     entry_points: bool = False) -> dict[str, Path]:
-    """Write ``rfpt_config.h`` (and with ``golden``, the golden vectors) of a scenario.
+    """Write ``rfpt_config.h`` (and with ``golden``, the golden vectors) of a scenario, one
+    axis or a robot.
 
     Parameters
     ----------
-    scenario : rfpt.experiments.Scenario
+    scenario : rfpt.experiments.Scenario or rfpt.robots.RobotScenario
         A loaded scenario.
     out : str or Path
         Output folder.
     golden : bool
-        Also run the scenario in Python and write ``golden.npz`` and ``vectors.bin``.
+        Also run the scenario in Python and write its golden vectors: ``golden.npz`` and
+        ``vectors.bin`` for one axis; for a robot, ``vectors.bin`` of its controller on the
+        closed-form benchmark arm (``rfpt.robots._golden.golden_run``: seeded noise, NaN
+        samples; a 2-joint controller).
     cycles : int, optional
         Keep only the first ``cycles`` control cycles of the golden run (entry-point
-        vectors: ``cycles`` per segment, at least 40).
+        vectors: ``cycles`` per segment, at least 40; a robot's run: 400 by default).
     pwm_max, polarity : int, optional
-        Override the PWM drive of eq. 34 (see :func:`drive_of`).
+        Override the PWM drive of eq. 34 (see :func:`drive_of`; one axis only).
     source : str
         Provenance written into the header (the scenario file).
     entry_points : bool
         The golden vectors exercise every C entry point (``rfpt_step``, ``rfpt_step_timed``,
         ``rfpt_applied``, ``rfpt_start_from``; :func:`record_entry_points`) instead of the
-        scenario's own run of ``rfpt_step``.
+        scenario's own run of ``rfpt_step`` (one axis).
     """
     if cycles is not None:
         check.integer("cycles", cycles, ge=1)
     out = Path(out)
+    if is_robot(scenario):
+        return _export_robot(scenario, out, golden=golden, cycles=cycles, pwm_max=pwm_max,
+                             polarity=polarity, source=source, entry_points=entry_points)
     drive = drive_of(scenario, pwm_max, polarity)
     quantum = float(getattr(scenario.sensor, "quantum", 0.0) or 0.0)
     written = {"header": export_c_header(
@@ -102,6 +137,37 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
             if cycles is not None:
                 g = g.head(min(cycles, g.n))
         written.update(save_golden(g, out))
+    return written
+
+
+def _export_robot(scenario: Any, out: Path, *, golden: bool, cycles: int | None,
+                  pwm_max: int | None, polarity: int | None, source: str,
+                  entry_points: bool) -> dict[str, Path]:
+    """:func:`export_scenario` of a robot scenario."""
+    from ..robots._golden import golden_run
+
+    for name, value in (("pwm_max", pwm_max), ("polarity", polarity)):
+        if value is not None:
+            raise check.ConfigError(name, "left out for a robot scenario (PWM drive of eq. 34: "
+                                    "one-axis motor scenarios only)", value)
+    if entry_points:
+        raise check.ConfigError("entry_points", "left out for a robot scenario (entry-point "
+                                "vectors: one-axis scenarios)", entry_points)
+    if cycles is not None and golden:
+        check.integer("cycles", cycles, ge=4)
+    cfg = controller_of(scenario)
+    if golden and cfg.n_joints != 2:
+        raise check.ConfigError("model", "a 2-joint robot for --golden (the golden run drives "
+                                "the closed-form benchmark arm)", f"{cfg.n_joints} joints")
+    written = {"header": export_c_header(cfg, out / HEADER_NAME,
+                                         source=source or scenario.name)}
+    if user_model_of(cfg) is not None:
+        written["user_model"] = out / f"{USER_MODEL_FN}.h"
+    if golden:
+        v = np.concatenate([golden_run(cfg, 400 if cycles is None else cycles), np.zeros(1)])
+        path = out / VECTORS_NAME
+        v.astype("<f8").tofile(path)
+        written["vectors"] = path
     return written
 
 

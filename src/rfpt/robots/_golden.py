@@ -1,11 +1,12 @@
-"""Golden vectors of the n-joint controller for the C port (firmware/src/rfpt_mimo.c).
+"""Golden vectors of the n-joint controller for the C core (firmware/src/rfpt.c, rfpt_step_n).
 
 A run drives :class:`~rfpt.robots.Controller` on the closed-form benchmark arm with seeded
 noise and injected NaN samples (one joint bridged, then both lost), and records each cycle's
 inputs and what the compiled step returned (the torques of the closed-form arm model, or, for
 ``model = "external"``, the deformed accelerations the caller's model maps) with the fault
 code.  The C replay must
-reproduce them bit for bit in double precision (host and emulated Cortex-M7).
+reproduce them bit for bit in double precision (host and emulated Cortex-M7:
+firmware/target/main.c, which unpacks each run's parameters with rfpt_params_unpack).
 
 File layout (little-endian float64): per run a header ``[MAGIC, VERSION, n_joints, n_cycles,
 n_params, 0, 0, 0]``, the parameters, then ``n_cycles`` rows ``q[n], q_nom[n], dq_nom[n],
