@@ -74,6 +74,8 @@ nav:
       - Processor/hardware in the loop: pil.md
       - Serial protocol: protocol.md
       - Robots: robots.md
+      - Trajectories: trajectories.md
+      - From a log to a tuned controller: logs.md
       - Tuning (rfpt tune): tuning.md
       - Tuning page (rfpt app): app.md
       - Benchmarks: benchmarks.md
@@ -94,5 +96,8 @@ nav:
       - rfpt.app: api/app.md
       - rfpt.tune: api/tune.md
       - rfpt.robots: api/robots.md
+      - rfpt.trajectories: api/trajectories.md
       - rfpt.pil: api/pil.md
       - rfpt.calibrate: api/calibrate.md
+      - rfpt.logs: api/logs.md
+      - rfpt.identify: api/identify.md

@@ -18,7 +18,15 @@
 * processor in the loop (``pil_*``, benchmarks/bench_pil.py): lockstep cycles per second and
   round-trip times (median, p99) of the C controller on QEMU mps2-an500 over its UART, in
   lockstep and in real time (van der Pol), and lockstep for the 2-joint arm (the n-joint
-  target); skipped with a note when arm-none-eabi-gcc or qemu-system-arm is missing.
+  target); skipped with a note when arm-none-eabi-gcc or qemu-system-arm is missing;
+* rigid-body table (``ur5_*``): ns per call of the table RNEA (``ur5_model_call_ns``) and
+  forward dynamics on the UR5, inside a compiled loop and from Python, beside Pinocchio's
+  RNEA/ABA called from Python.
+* trajectories (``reference_eval_*``): ns per ``rfpt.trajectories.reference_at`` call inside a
+  compiled loop stepping through a 6-joint ruckig waypoint trajectory at 1 ms
+  (``reference_eval_ns``), beside the same loop on the one-axis sine through today's
+  ``nominal``, through ``reference_at`` and through the scalar path ``reference_scalar``, and
+  the 6-joint cosine (interleaved, best of each).
 
 ``--only NAME ...`` runs only the named parts (``single`` is the single-run figure the others
 are compared with), e.g. ``--only pil``.
@@ -392,6 +400,158 @@ def bench_robots(repeats: int) -> dict:
     return out
 
 
+def _rigid_body_loops():
+    """Compiled loops of ``n`` calls of the table RNEA / forward dynamics (one position moved a
+    little each call, so that nothing is hoisted out of the loop)."""
+    from numba import njit
+
+    from rfpt.plants._rigid_body import forward_dynamics_into, rnea_into
+
+    @njit(cache=True, error_model="numpy")
+    def rnea_calls(table, q, dq, ddq, tau, work, n):  # pragma: no cover - compiled
+        q0 = q[0]
+        for k in range(n):
+            q[0] = q0 + k * 1e-9
+            rnea_into(table, q, dq, ddq, tau, work)
+        q[0] = q0
+
+    @njit(cache=True, error_model="numpy")
+    def fd_calls(table, q, dq, tau, ddq, work, n):  # pragma: no cover - compiled
+        q0 = q[0]
+        for k in range(n):
+            q[0] = q0 + k * 1e-9
+            forward_dynamics_into(table, q, dq, tau, ddq, work)
+        q[0] = q0
+
+    return rnea_calls, fd_calls
+
+
+def bench_rigid_body(repeats: int, calls: int = 20_000) -> dict:
+    """The rigid-body table on the UR5 of example-robot-data (docs/robots.md, "The rigid-body
+    table"): ns per compiled RNEA call (``ur5_model_call_ns``) and forward dynamics call,
+    measured inside a compiled loop of ``calls`` calls (median over ``repeats`` loops), and
+    per call from Python (the numba dispatcher) beside ``pinocchio.rnea`` / ``pinocchio.aba``
+    called from Python, all interleaved in the same run."""
+    import pinocchio as pin
+
+    from rfpt.plants._rigid_body import (
+        forward_dynamics_into,
+        pinocchio_configuration,
+        rnea_into,
+        work_size,
+    )
+    from rfpt.plants._urdf import example_robot_data_path, load_urdf
+
+    robot = load_urdf(example_robot_data_path("ur_description/urdf/ur5_robot.urdf"))
+    table = robot.table()
+    model = robot.pinocchio_model()
+    data = model.createData()
+    rng = np.random.default_rng(0)
+    q, dq, ddq = (rng.uniform(-1.0, 1.0, 6) for _ in range(3))
+    tau, out, work = np.zeros(6), np.zeros(6), np.zeros(work_size(6))
+    t = np.ascontiguousarray(table.data)
+    rnea_calls, fd_calls = _rigid_body_loops()
+    rnea_calls(t, q, dq, ddq, tau, work, 10)  # compile / load the cache
+    fd_calls(t, q, dq, tau, out, work, 10)
+    rnea_into(t, q, dq, ddq, tau, work)
+    forward_dynamics_into(t, q, dq, tau, out, work)
+
+    def python_loop(fn, *args):
+        def run(n):
+            for _ in range(n):
+                fn(*args)
+        return run
+
+    qp = pinocchio_configuration(table, q)
+    cases = {  # key: (function of n calls, n); interleaved, so that all see the same load
+        "ur5_model_call_ns": (lambda n: rnea_calls(t, q, dq, ddq, tau, work, n), calls),
+        "ur5_forward_dynamics_call_ns": (lambda n: fd_calls(t, q, dq, tau, out, work, n),
+                                         calls),
+        "ur5_model_python_call_ns": (python_loop(rnea_into, t, q, dq, ddq, tau, work),
+                                     calls // 10),
+        "ur5_forward_dynamics_python_call_ns": (
+            python_loop(forward_dynamics_into, t, q, dq, tau, out, work), calls // 10),
+        "ur5_pinocchio_rnea_python_call_ns": (python_loop(pin.rnea, model, data, qp, dq, ddq),
+                                              calls // 10),
+        "ur5_pinocchio_aba_python_call_ns": (python_loop(pin.aba, model, data, qp, dq, tau),
+                                             calls // 10),
+    }
+    times: dict[str, list[float]] = {k: [] for k in cases}
+    for _ in range(repeats):
+        for key, (fn, n) in cases.items():
+            t0 = time.perf_counter_ns()
+            fn(n)
+            times[key].append((time.perf_counter_ns() - t0) / n)
+    return {k: float(np.median(v)) for k, v in times.items()}
+
+
+def bench_trajectories(repeats: int) -> dict:
+    """The trajectory evaluator in a compiled loop (module docstring): 6-joint ruckig
+    waypoints (8 seeded waypoints, UR5-like limits), the SISO sine by today's ``nominal`` and
+    by ``reference_at``, the 6-joint cosine; each loop over the same 1 ms instants."""
+    from numba import njit
+
+    from rfpt.sim import nominal
+    from rfpt.trajectories import Cosine, Sine, Waypoints, reference_at, reference_scalar
+
+    rng = np.random.default_rng(0)
+    points = np.vstack([np.zeros(6), rng.uniform(-1.5, 1.5, (7, 6))])
+    ruck = Waypoints(points, [3.15, 3.15, 3.15, 3.2, 3.2, 3.2], [8.0, 8.0, 8.0, 12.0, 12.0, 12.0],
+                     [80.0, 80.0, 80.0, 120.0, 120.0, 120.0], mode="pass")
+    t = np.arange(int(ruck.duration / 1e-3)) * 1e-3
+
+    @njit(cache=False, error_model="numpy")
+    def loop(p, t, n):
+        q, dq, ddq = np.empty(n), np.empty(n), np.empty(n)
+        acc = 0.0
+        for i in range(t.size):
+            reference_at(p, t[i], q, dq, ddq)
+            acc += q[0] + dq[n - 1] + ddq[0]
+        return acc
+
+    @njit(cache=False, error_model="numpy")
+    def loop_nominal(p, t):
+        acc = 0.0
+        for i in range(t.size):
+            q, dq, ddq = nominal(p, t[i])
+            acc += q + dq + ddq
+        return acc
+
+    @njit(cache=False, error_model="numpy")
+    def loop_scalar(p, t):
+        acc = 0.0
+        for i in range(t.size):
+            q, dq, ddq = reference_scalar(p, t[i])
+            acc += q + dq + ddq
+        return acc
+
+    from rfpt import Trajectory
+
+    packs = {"ruckig": ruck.pack(), "sine": Sine().pack(), "nominal": Trajectory().pack(),
+             "cosine": Cosine([0.5, 0.3, 0.4, 0.5, 0.5, 0.8], 0.5).pack()}
+    cases = {"reference_eval_ns": lambda: loop(packs["ruckig"], t, 6),
+             "reference_eval_sine_ns": lambda: loop(packs["sine"], t, 1),
+             "reference_eval_scalar_sine_ns": lambda: loop_scalar(packs["sine"], t),
+             "reference_eval_nominal_ns": lambda: loop_nominal(packs["nominal"], t),
+             "reference_eval_cosine6_ns": lambda: loop(packs["cosine"], t, 6)}
+    best = dict.fromkeys(cases, np.inf)
+    for f in cases.values():
+        f()  # compile
+    for _ in range(repeats):
+        for key, f in cases.items():
+            t0 = time.perf_counter()
+            f()
+            best[key] = min(best[key], (time.perf_counter() - t0) / t.size * 1e9)
+    return best | {"reference_eval_intervals": int(ruck.breakpoints.size - 1),
+                   "reference_eval_steps": int(t.size),
+                   "reference_eval_vs_nominal_ratio": best["reference_eval_ns"]
+                   / best["reference_eval_nominal_ns"],
+                   "reference_eval_sine_vs_nominal_ratio": best["reference_eval_sine_ns"]
+                   / best["reference_eval_nominal_ns"],
+                   "reference_eval_scalar_sine_vs_nominal_ratio":
+                   best["reference_eval_scalar_sine_ns"] / best["reference_eval_nominal_ns"]}
+
+
 def bench_pil_keys(cycles: int) -> dict:
     """The ``pil_*`` keys of benchmarks/bench_pil.py (QEMU): lockstep cycles per second and
     round-trip times, lockstep and real time."""
@@ -423,7 +583,7 @@ def main() -> int:
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
     parts = ["single", "python", "c", "batch", "cold", "memory", "api", "app", "robots", "user",
-             "model", "pil"]
+             "model", "pil", "rigid_body", "trajectories"]
     ap.add_argument("--skip", nargs="*", default=[], choices=parts[1:])
     ap.add_argument("--only", nargs="*", default=None, choices=parts,
                     help="run only these parts (e.g. --only pil)")
@@ -484,6 +644,23 @@ def main() -> int:
               f"{res['arm6_mujoco_pinocchio_us_per_step']:.1f} us/step (RK4 x 4: "
               f"{res['arm2_mujoco_pinocchio_rk4x4_us_per_step']:.1f}, "
               f"{res['arm6_mujoco_pinocchio_rk4x4_us_per_step']:.1f})", flush=True)
+    if "rigid_body" not in args.skip:
+        res.update(bench_rigid_body(5 if args.quick else 31))
+        print(f"rigid-body table (UR5): RNEA {res['ur5_model_call_ns']:.0f} ns, forward "
+              f"dynamics {res['ur5_forward_dynamics_call_ns']:.0f} ns per compiled call; from "
+              f"Python {res['ur5_model_python_call_ns']:.0f} / "
+              f"{res['ur5_forward_dynamics_python_call_ns']:.0f} ns (pinocchio.rnea "
+              f"{res['ur5_pinocchio_rnea_python_call_ns']:.0f}, pinocchio.aba "
+              f"{res['ur5_pinocchio_aba_python_call_ns']:.0f} ns)", flush=True)
+    if "trajectories" not in args.skip:
+        res.update(bench_trajectories(3 if args.quick else 15))
+        print(f"trajectories: 6-joint ruckig {res['reference_eval_ns']:.1f} ns/eval "
+              f"({res['reference_eval_intervals']} pieces; "
+              f"{res['reference_eval_vs_nominal_ratio']:.2f}x today's one-axis nominal "
+              f"{res['reference_eval_nominal_ns']:.1f} ns), sine "
+              f"{res['reference_eval_sine_ns']:.1f} ns (scalar path "
+              f"{res['reference_eval_scalar_sine_ns']:.1f} ns), 6-joint cosine "
+              f"{res['reference_eval_cosine6_ns']:.1f} ns", flush=True)
     if "batch" not in args.skip:
         res.update(bench_batch(100 if args.quick else 1000))
         s1, s2 = res["batch_steps_per_second_1_thread"], res["batch_steps_per_second_2_threads"]

@@ -204,7 +204,7 @@ def test_qemu_cortex_m7_replay(tmp_path, arm_header):
     lines = [ln for ln in out.splitlines() if ln.startswith("arm2: run")]
     assert len(lines) == 13
     # every run bit-equal, the closed-form arm model's included: its sin/cos are the project's
-    # own (rfpt.plants._trig, rfpt_sincos), not newlib's or glibc's
+    # own (rfpt._trig, rfpt_sincos), not newlib's or glibc's
     assert all("(2 joints): 400/400 cycles bit-equal" in ln for ln in lines), lines
     m = re.search(r"arm2: (\d+) of (\d+) vectors bit-equal, max relative error 0, "
                   r"rfpt_step_n stack (\d+) B", out)

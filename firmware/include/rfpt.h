@@ -544,7 +544,7 @@ int rfpt_compartment_coefficients(RFPT_REAL tau, RFPT_REAL dt, rfpt_compartment_
 int rfpt_prescription_gains(RFPT_REAL lambda, int order, RFPT_REAL gains[RFPT_MAX_ORDER]);
 
 /* (sin x, cos x), x [rad], of the arm model: in double, fdlibm's algorithm with IEEE basic
- * operations only, bit-equal to rfpt.plants._trig.sincos on every IEEE-754 target built without
+ * operations only, bit-equal to rfpt._trig.sincos on every IEEE-754 target built without
  * FMA contraction, platform-independent for |x| <= 1.6e6 (beyond: the C library's sin/cos); in
  * the float build, the C library's sinf/cosf. */
 void rfpt_sincos(RFPT_REAL x, RFPT_REAL *s, RFPT_REAL *c);

@@ -266,7 +266,7 @@ static REAL projection_deformation(const rfpt_params_t *p, rfpt_core_t *c, int n
     return norm;
 }
 
-/* ---- sin/cos, bit-equal to plants/_trig.py (fdlibm: e_rem_pio2.c, k_sin.c, k_cos.c) ------ */
+/* ---- sin/cos, bit-equal to _trig.py (fdlibm: e_rem_pio2.c, k_sin.c, k_cos.c) ------ */
 #ifdef RFPT_USE_FLOAT
 void rfpt_sincos(float x, float *s, float *c)
 {

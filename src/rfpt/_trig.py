@@ -1,14 +1,15 @@
 """Sine and cosine computed the same way, bit for bit, in Python (numba) and in the firmware.
 
-The closed-form arm (docs/robots.md §3) needs ``cos q2`` and ``sin q2``.  ``math.cos`` and
-``math.sin`` call the platform's C library (glibc on the host), whose last bit differs from
-newlib's on the Cortex-M7, so the arm model's torques would differ between Python and the
-firmware.  These functions transcribe fdlibm's algorithm (Sun Microsystems, 1993, as kept in
-FreeBSD's msun: ``e_rem_pio2.c``, ``k_sin.c``, ``k_cos.c``) with only IEEE-754 basic operations
-in a fixed order, so every platform that rounds +, -, *, / to nearest and does not contract
-``a * b + c`` into a fused multiply-add gets the same bits.  ``firmware/src/rfpt_mimo.c``
-(``rfpt_mimo_sincos``) is the same code in C99, operation for operation
-(tests/test_robots_trig.py, tests/test_robots_firmware.py).
+The closed-form arm (docs/robots.md §3) needs ``cos q2`` and ``sin q2``, the rigid-body
+table's RNEA (``rfpt.plants._rigid_body``, ``firmware/src/rfpt_rnea.c``) the sine and cosine of
+every revolute joint.  ``math.cos`` and ``math.sin`` call the platform's C library (glibc on
+the host), whose last bit differs from newlib's on the Cortex-M7, so the models' torques would
+differ between Python and the firmware.  These functions transcribe fdlibm's algorithm (Sun
+Microsystems, 1993, as kept in FreeBSD's msun: ``e_rem_pio2.c``, ``k_sin.c``, ``k_cos.c``)
+with only IEEE-754 basic operations in a fixed order, so every platform that rounds +, -, *,
+/ to nearest and does not contract ``a * b + c`` into a fused multiply-add gets the same bits.
+``firmware/src/rfpt_mimo.c`` (``rfpt_mimo_sincos``) is the same code in C99, operation for
+operation (tests/test_robots_trig.py, tests/test_robots_firmware.py).
 
 Accuracy: within 1 ulp of the correctly rounded value (fdlibm's kernels are accurate to below
 1 ulp; tested against ``math.sin``/``math.cos`` and a 200-bit reference on ``|x| <= 1e3``).
