@@ -1,6 +1,6 @@
 """The C99 RNEA over the rigid-body table (firmware/src/rfpt_rnea.c) against the compiled Python
 one: layout, the exported table, 1,000 UR5 states bit for bit in double (real gcc), the float
-build's stated tolerance, the table check, and the model of the n-joint C controller."""
+build's stated tolerance, the table check, and the vector model hook of the C controller."""
 
 from __future__ import annotations
 
@@ -79,7 +79,7 @@ def _build(tmp_path, table, precision):
     so = tmp_path / f"librnea_{precision}.so"
     flags = ["-DRFPT_USE_FLOAT", "-Wdouble-promotion"] if precision == "float" else []
     subprocess.run(["gcc", *HOST_CFLAGS, *flags, f"-I{FW / 'include'}", f"-I{tmp_path}",
-                    str(FW / "src" / "rfpt_rnea.c"), str(FW / "src" / "rfpt_mimo.c"),
+                    str(FW / "src" / "rfpt_rnea.c"), str(FW / "src" / "rfpt.c"),
                     str(tmp_path / "harness.c"), "-o", str(so), "-lm"], check=True)
     lib = ctypes.CDLL(str(so))
     dtype = np.float32 if precision == "float" else np.float64
@@ -174,26 +174,29 @@ def test_export_refuses_a_joint_type_the_c_side_lacks(ur5, tmp_path):
     assert not (tmp_path / "t.h").exists()
 
 
-MODEL_FN = ctypes.CFUNCTYPE(None, ctypes.c_int, ctypes.POINTER(ctypes.c_double),
-                            ctypes.POINTER(ctypes.c_double), ctypes.POINTER(ctypes.c_double),
-                            ctypes.POINTER(ctypes.c_double), ctypes.c_void_p)
-
-
-def test_c_controller_with_the_c_rnea_equals_python_with_the_table_model(lib, ur5):
+def test_c_controller_with_the_c_rnea_equals_python_with_the_table_model(ur5, tmp_path):
+    """The one C core on 6 joints with the C RNEA as its vector model hook (RFPT_MODEL_USER,
+    the table as the hook's context) against the Python controller with the table model."""
+    from rfpt.export import HostController, build_host_library, export_c_header
     from rfpt.robots import JointController, JointRFPTConfig
-    from rfpt.robots._controller import n_state
 
-    dp = np.ctypeslib.ndpointer(dtype=np.float64, flags="C_CONTIGUOUS")
-    lib.rfpt_mimo_step.argtypes = [dp] * 7 + [ctypes.c_void_p] * 2
-    lib.rfpt_mimo_step.restype = ctypes.c_int
-    cfg = JointRFPTConfig(n_joints=6, model="external", lambda_=8.0, tau=0.005,
-                          tau_acc=0.005)
+    cfg = JointRFPTConfig(n_joints=6, model="none", lambda_=8.0, tau=0.005, tau_acc=0.005)
     ctrl = JointController(cfg, RigidBodyModel(ur5))
-    p = cfg.pack()
-    s = np.zeros(n_state(6))
-    tau = np.zeros(6)
+    header = export_c_header(ctrl.config, tmp_path / "rfpt_config.h")  # the hook's prototype
+    assert ".model_fn = rfpt_user_model" in header.read_text()
+    (tmp_path / "hook.c").write_text(
+        '#include "rfpt_rnea.h"\n#include "rfpt_user_model.h"\n'
+        "void rfpt_user_model(const RFPT_REAL *p, int n, const RFPT_REAL *ddq, const RFPT_REAL "
+        "*dq, const RFPT_REAL *q, RFPT_REAL *u, void *ctx)\n"
+        "{ rfpt_rnea_model(p, n, ddq, dq, q, u, ctx); }\n")
+    host = HostController(build_host_library(
+        header, "double", tmp_path / "build", extra_flags=(f"-I{FW / 'include'}",),
+        extra_sources=(FW / "src" / "rfpt_rnea.c", tmp_path / "hook.c")))
     table = np.ascontiguousarray(ur5.data)
-    fn = ctypes.cast(lib.rfpt_rnea_model, ctypes.c_void_p)
+    block = host.block(host.params())
+    block.set_model_pointer(ctypes.cast(host._lib.rfpt_rnea_model, ctypes.c_void_p),
+                            table.ctypes.data_as(ctypes.c_void_p))
+    s = host.new_state(block)
     rng = np.random.default_rng(4)
     for k in range(200):
         t = k * 1e-3
@@ -202,8 +205,7 @@ def test_c_controller_with_the_c_rnea_equals_python_with_the_table_model(lib, ur
         ddqn = -1.2 * np.sin(2.0 * t + np.arange(6))
         y = qn + 1e-3 * rng.standard_normal(6)
         want = ctrl.step(y, qn, dqn, ddqn)
-        lib.rfpt_mimo_step(p, s, y.copy(), qn, dqn, ddqn, tau, fn,
-                           table.ctypes.data_as(ctypes.c_void_p))
+        tau, _, _ = host.step_n(s, y, qn, dqn, ddqn)
         assert np.array_equal(tau.view(np.uint64), want.view(np.uint64)), k
 
 

@@ -1,4 +1,4 @@
-"""The arm model's sin/cos (rfpt._trig, firmware rfpt_mimo_sincos): accuracy against
+"""The arm model's sin/cos (rfpt._trig, firmware rfpt_sincos): accuracy against
 the C library and a 200-bit reference, and bit-equality of the numba and C transcriptions."""
 
 from __future__ import annotations
@@ -79,19 +79,19 @@ def test_special_values():
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
 def test_c_transcription_bit_equal(tmp_path):
-    out = tmp_path / "librfpt_mimo.so"
-    subprocess.run(["gcc", *HOST_CFLAGS, f"-I{FW / 'include'}", str(FW / "src" / "rfpt_mimo.c"),
+    out = tmp_path / "librfpt_trig.so"
+    subprocess.run(["gcc", *HOST_CFLAGS, f"-I{FW / 'include'}", str(FW / "src" / "rfpt.c"),
                     "-o", str(out), "-lm"], check=True)
     lib = ctypes.CDLL(str(out))
     dp = ctypes.POINTER(ctypes.c_double)
-    lib.rfpt_mimo_sincos.argtypes = [ctypes.c_double, dp, dp]
-    lib.rfpt_mimo_sincos.restype = None
+    lib.rfpt_sincos.argtypes = [ctypes.c_double, dp, dp]
+    lib.rfpt_sincos.restype = None
     x = _arguments(20_000, seed=7)
     s, c = _many(x)
     cs, cc = ctypes.c_double(), ctypes.c_double()
     got = np.empty((x.size, 2))
     for i, xi in enumerate(x):
-        lib.rfpt_mimo_sincos(float(xi), ctypes.byref(cs), ctypes.byref(cc))
+        lib.rfpt_sincos(float(xi), ctypes.byref(cs), ctypes.byref(cc))
         got[i] = cs.value, cc.value
     assert np.array_equal(got[:, 0].view(np.uint64), s.view(np.uint64))
     assert np.array_equal(got[:, 1].view(np.uint64), c.view(np.uint64))

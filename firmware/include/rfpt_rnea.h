@@ -13,7 +13,7 @@
  *
  * rfpt_rnea() is rfpt.plants._rigid_body.rnea_into operation for operation, so that a double
  * build is bit-equal to Python (tests/test_rigid_body_firmware.py); the sine and cosine are
- * rfpt_mimo_sincos (firmware/src/rfpt_mimo.c, link it too), the same on every target.
+ * rfpt_sincos (firmware/src/rfpt.c, link it too), the same on every target.
  * Build without -ffast-math and without FMA contraction (-std=c99 or -ffp-contract=off).
  *
  * No heap, no globals: the scratch (RFPT_RNEA_W_SIZE entries per joint) is on the stack,
@@ -23,11 +23,14 @@
  * Precision: RFPT_REAL as in rfpt.h (double unless RFPT_USE_FLOAT; the table is then the
  * float rounding of the Python table).
  *
- * Use as the n-joint controller's model:
+ * Use as the n-joint controller's model (the vector model hook, RFPT_MODEL_USER):
  *   static const RFPT_REAL table[] = RFPT_RNEA_CONFIG_INIT;         // generated
+ *   static rfpt_params_t params = RFPT_CONFIG_INIT;                 // model kind USER
  *   if (rfpt_rnea_table_check(table, sizeof table / sizeof table[0]) != RFPT_RNEA_OK) halt();
- *   fault = rfpt_mimo_step(params, state, q, qn, dqn, ddqn, tau, rfpt_rnea_model,
- *                          (void *)table);
+ *   params.model_fn = rfpt_rnea_model;
+ *   params.model_ctx = (void *)table;
+ *   if (rfpt_init(&state, &params) != RFPT_OK) halt();
+ *   fault = rfpt_step_n(&params, &state, q, NULL, NULL, qn, dqn, ddqn, tau);
  */
 #ifndef RFPT_RNEA_H
 #define RFPT_RNEA_H
@@ -95,10 +98,11 @@ int rfpt_rnea_table_check(const RFPT_REAL *table, size_t size);
 int rfpt_rnea(const RFPT_REAL *table, const RFPT_REAL *q, const RFPT_REAL *dq,
               const RFPT_REAL *ddq, RFPT_REAL *tau);
 
-/* rfpt_rnea as an rfpt_mimo_model_fn: ctx is the table; n must be its joint count (tau is
- * left unchanged otherwise). */
-void rfpt_rnea_model(int n, const RFPT_REAL *q, const RFPT_REAL *dq, const RFPT_REAL *ddq,
-                     RFPT_REAL *tau, void *ctx);
+/* rfpt_rnea as the controller's vector model hook (rfpt_model_fn): ctx is the table (params,
+ * the block's vector_model, unused); n must be its joint count (tau is left unchanged
+ * otherwise). */
+void rfpt_rnea_model(const RFPT_REAL *params, int n, const RFPT_REAL *ddq, const RFPT_REAL *dq,
+                     const RFPT_REAL *q, RFPT_REAL *tau, void *ctx);
 
 #ifdef __cplusplus
 }

@@ -6,8 +6,6 @@
 
 #include <math.h>
 
-#include "rfpt_mimo.h"
-
 #ifdef RFPT_USE_FLOAT
 #define RNEA_SQRT sqrtf
 #else
@@ -119,7 +117,7 @@ static void place(const real *table, int n, const real *q, real *work)
         } else {
             real s, c, t;
             real r00, r01, r02, r10, r11, r12, r20, r21, r22;
-            rfpt_mimo_sincos(q[i], &s, &c);
+            rfpt_sincos(q[i], &s, &c);
             t = RFPT_C(1.0) - c;
             r00 = c + t * ax * ax;
             r01 = t * ax * ay - s * az;
@@ -327,9 +325,11 @@ int rfpt_rnea(const real *table, const real *q, const real *dq, const real *ddq,
     return RFPT_RNEA_OK;
 }
 
-void rfpt_rnea_model(int n, const real *q, const real *dq, const real *ddq, real *tau, void *ctx)
+void rfpt_rnea_model(const real *params, int n, const real *ddq, const real *dq, const real *q,
+                     real *tau, void *ctx)
 {
     const real *table = (const real *)ctx;
+    (void)params;
     if (table == NULL || joint_count(table) != n)
         return;
     (void)rfpt_rnea(table, q, dq, ddq, tau);

@@ -8,7 +8,7 @@ differ between Python and the firmware.  These functions transcribe fdlibm's alg
 Microsystems, 1993, as kept in FreeBSD's msun: ``e_rem_pio2.c``, ``k_sin.c``, ``k_cos.c``)
 with only IEEE-754 basic operations in a fixed order, so every platform that rounds +, -, *,
 / to nearest and does not contract ``a * b + c`` into a fused multiply-add gets the same bits.
-``firmware/src/rfpt_mimo.c`` (``rfpt_mimo_sincos``) is the same code in C99, operation for
+``firmware/src/rfpt.c`` (``rfpt_sincos``) is the same code in C99, operation for
 operation (tests/test_robots_trig.py, tests/test_robots_firmware.py).
 
 Accuracy: within 1 ulp of the correctly rounded value (fdlibm's kernels are accurate to below

@@ -158,6 +158,13 @@ class HostBlock:
         self.host._lib.rfpt_host_set_model(self.buf, ctypes.cast(hook, _V), None)
 
 
+    def set_model_pointer(self, fn: ctypes.c_void_p, ctx: ctypes.c_void_p | None = None) -> None:
+        """The vector model hook as a C function pointer (e.g. ``rfpt_rnea_model`` of the
+        library) and its context (kept alive by the caller)."""
+        self._hook = (fn, ctx)
+        self.host._lib.rfpt_host_set_model(self.buf, fn, ctx)
+
+
 class HostState:
     """A caller-owned ``rfpt_state_t`` of a host build (and the block it is armed with)."""
 
