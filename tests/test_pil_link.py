@@ -16,6 +16,16 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rfpt.controllers._rfpt_config import (
+    P_A_C,
+    P_B_C,
+    P_DT,
+    P_JOINTS,
+    P_K_C,
+    P_ORDER,
+    PJ_GAINS,
+    PJ_MODEL,
+)
 from rfpt.experiments import load_scenario
 from rfpt.export import export_scenario
 from rfpt.pil import _protocol as proto
@@ -28,6 +38,10 @@ FUZZ_STREAMS = 100_000
 CORRUPTED_FRAMES = 10_000_000
 """Frames with 2-8 substituted bytes through the frame check (docs/protocol.md §1)."""
 FW = Path(__file__).resolve().parents[1] / "firmware"
+G0, G1, G2 = (P_JOINTS + PJ_GAINS + i for i in range(3))
+"""Packed indices of joint 0's gains (order 3: G2 the last)."""
+MODEL0 = P_JOINTS + PJ_MODEL
+"""Packed index of joint 0's first model parameter."""
 
 
 @pytest.fixture(scope="module")
@@ -86,7 +100,8 @@ def _cycle(seq=7, n=2, params=(), derivatives=False) -> proto.Cycle:
     return proto.Cycle(seq, 1.234, 1e-3, joints, params, derivatives)
 
 
-@pytest.mark.parametrize("params", [(), ((2, 2.5e5),), ((15, 4096.0), (16, 768.0), (17, 48.0))])
+@pytest.mark.parametrize("params", [(), ((P_K_C, 2.5e5),),
+                                    ((G0, 4096.0), (G1, 768.0), (G2, 48.0)), ((300, 1.0),)])
 @pytest.mark.parametrize("derivatives", [False, True])
 def test_python_encodes_c_decodes_the_cycle(clib, params, derivatives):
     c = _cycle(params=params, derivatives=derivatives)
@@ -211,12 +226,13 @@ def test_parameter_update_applies_and_refuses(clib):
         c = proto.Cycle(seq, 0.0, 1e-3, (proto.JointSample(0.01, 0.0, 0.0, 0.0),), (param,))
         return _replies(dev.feed(proto.frame(c.encode())))[0]
 
-    assert send(0, (2, 2.0e5)).flags & proto.FLAG_PARAM_APPLIED      # K_c
-    assert send(1, (5, 2.0e-3)).flags & proto.FLAG_PARAM_REJECTED   # dt: structure, fixed
-    assert send(2, (3, 0.5)).flags & proto.FLAG_PARAM_REJECTED      # B_c must be +-1
-    assert send(3, (4, float("nan"))).flags & proto.FLAG_PARAM_REJECTED
-    c = proto.Cycle(4, 0.0, 1e-3, (proto.JointSample(0.01, 0.0, 0.0, 0.0),),
-                    ((2, 3.0e5), (1, 99.0)))  # K_c with the order: all or nothing
+    assert send(0, (P_K_C, 2.0e5)).flags & proto.FLAG_PARAM_APPLIED
+    assert send(1, (P_DT, 2.0e-3)).flags & proto.FLAG_PARAM_REJECTED   # dt: structure, fixed
+    assert send(2, (P_B_C, 0.5)).flags & proto.FLAG_PARAM_REJECTED     # B_c must be +-1
+    assert send(3, (P_A_C, float("nan"))).flags & proto.FLAG_PARAM_REJECTED
+    assert send(4, (1000, 1.0)).flags & proto.FLAG_PARAM_REJECTED      # past the block
+    c = proto.Cycle(5, 0.0, 1e-3, (proto.JointSample(0.01, 0.0, 0.0, 0.0),),
+                    ((P_K_C, 3.0e5), (P_ORDER, 99.0)))  # K_c with the order: all or nothing
     assert _replies(dev.feed(proto.frame(c.encode())))[0].flags & proto.FLAG_PARAM_REJECTED
 
 
@@ -236,11 +252,11 @@ def _params_run(dev, seqs, update_at=None, update=(), y0=0.0):
 
 
 @pytest.mark.parametrize("update", [
-    ((17, 0.0),),                  # gains[order-1] = 0 (eq. 14 would divide by it)
-    ((16, -768.0),),               # a negative gain
-    ((15, 48.0), (16, 768.0), (17, -1.0)),  # with good ones: all or nothing
-    ((2, -1.0e5),), ((4, 0.0),),   # K_c, A_c not > 0
-    ((17, float("inf")),), ((1, 9.0),),  # a non-finite gain; the order is not updatable
+    ((G2, 0.0),),                  # gains[order-1] = 0 (eq. 14 would divide by it)
+    ((G1, -768.0),),               # a negative gain
+    ((G0, 48.0), (G1, 768.0), (G2, -1.0)),  # with good ones: all or nothing
+    ((P_K_C, -1.0e5),), ((P_A_C, 0.0),),   # K_c, A_c not > 0
+    ((G2, float("inf")),), ((P_ORDER, 9.0),),  # a non-finite gain; the order is not updatable
 ], ids=["last-gain-zero", "negative-gain", "mixed", "k_c", "a_c", "inf", "order"])
 def test_refused_update_leaves_the_controller_running(clib, update):
     """An update the C check refuses is answered PARAM_REJECTED and changes nothing: the
@@ -274,13 +290,13 @@ def test_reset_restores_the_compiled_block_and_info_reports_the_block_in_force(c
     (info,) = _replies(dev.feed(proto.frame(proto.hello(1))))
     assert info.fingerprint == compiled
     fresh = _params_run(_device(clib), range(40))
-    new_gains = ((15, 60.0), (16, 1200.0), (17, 8000.0))  # lambda = 20
+    new_gains = ((G0, 60.0), (G1, 1200.0), (G2, 8000.0))  # lambda = 20
     got = _params_run(dev, range(40), update_at=10, update=new_gains)
     assert got[10].flags & proto.FLAG_PARAM_APPLIED
     assert list(dev.parameters()[1][:3]) == [60.0, 1200.0, 8000.0]
     (info,) = _replies(dev.feed(proto.frame(proto.hello(2))))
     p1 = p0.copy()
-    p1[15:18] = [60.0, 1200.0, 8000.0]
+    p1[G0:G2 + 1] = [60.0, 1200.0, 8000.0]
     assert info.fingerprint == fingerprint(p1) != compiled
     with pytest.raises(Exception, match="the target runs configuration"):
         _check_target(sc, info, "double")  # a host refuses a target running altered gains
@@ -292,7 +308,7 @@ def test_reset_restores_the_compiled_block_and_info_reports_the_block_in_force(c
 
 
 LINK_BEHAVIOURS = ["RefusedUpdateKeepsTheControllerRunning", "ResetRestoresTheCompiledBlock",
-                   "BadCompiledBlockRefusedAtInit"]
+                   "BadCompiledBlockRefusedAtInit", "OnlyTheTunableEntriesUpdate"]
 
 
 @pytest.fixture(scope="module")
@@ -376,22 +392,25 @@ def test_ten_million_corrupted_frames_none_acted_on(header, tmp_path):
     assert int(undetected) == 0 and int(acted) == 0
 
 
-@pytest.mark.parametrize("name, offset, value", [("P_K_C", 0, 2.0e5), ("P_A_C", 0, 4.0e-6),
-                                                  ("P_B_C", 0, 1.0), ("P_MODEL", 0, 120.0),
-                                                  ("P_GAINS", 1, 500.0)])
-def test_parameter_update_is_the_python_parameter_of_that_index(clib, name, offset, value):
+@pytest.mark.parametrize("index, value", [(P_K_C, 2.0e5), (P_A_C, 4.0e-6), (P_B_C, 1.0),
+                                          (MODEL0, 120.0), (G1, 500.0)],
+                         ids=["k_c", "a_c", "b_c", "model", "gain"])
+def test_parameter_update_is_the_python_parameter_of_that_index(clib, index, value):
     """An update of packed index i changes what Python's parameter i changes: the same
     outputs, bit for bit, as the Python controller whose array is changed at that cycle and
     carried over bumplessly (rfpt_rederive, as Controller.update does; for the gains, the
     error integral absorbs the change, which needs the previous block readable on the
     target: the link builds the update in a second copy)."""
-    from rfpt.controllers import _rfpt, controller_kind, controller_step
+    from rfpt.controllers._api import model_argument
+    from rfpt.controllers._rfpt import rfpt_step
+    from rfpt.controllers._rfpt_config import rfpt_initial_state
+    from rfpt.controllers._rfpt_start import rfpt_rederive
 
-    index = getattr(_rfpt, name) + offset
     cfg = load_scenario("vdp_double_compartment_noisy").controller
-    kind, size = controller_kind(cfg)
     p = cfg.pack()
-    s = np.zeros(size)
+    s = rfpt_initial_state(1)
+    fn = model_argument(cfg)
+    u = np.zeros(1)
     dev = _device(clib)
     rng = np.random.default_rng(index)
     for k in range(40):
@@ -405,10 +424,11 @@ def test_parameter_update_is_the_python_parameter_of_that_index(clib, name, offs
             assert r.flags & proto.FLAG_PARAM_APPLIED
             p_new = p.copy()
             p_new[index] = value
-            _rfpt.rfpt_rederive(p, p_new, s)  # the bumpless carry-over of Controller.update
+            rfpt_rederive(p, p_new, s)  # the bumpless carry-over of Controller.update
             p = p_new
-        u = controller_step(kind, p, s, y, 0.0, 0.0, *nom)
-        assert r.u[0] == u, (name, k)
+        z = np.zeros(1)
+        rfpt_step(p, s, np.array([y]), z, z, *(np.array([x]) for x in nom), u, fn)
+        assert r.u[0] == u[0], (index, k)
 
 
 @pytest.mark.parametrize("name, value", [("lambda", 12.0), ("lambda", 40), ("k_c", 3.0e5)])

@@ -113,6 +113,20 @@ static double bad_update(int index)
     return bad[rnd() % 8];
 }
 
+/* mostly an updatable index (K_c, B_c, A_c, a joint's gains or model, the vector model), any
+ * index sometimes (past the block too) */
+static uint16_t random_index(void)
+{
+    const int n = params.n_joints, m = params.model_size;
+    uint16_t i;
+    if (rnd() % 4 == 0)
+        return (uint16_t)(rnd() % (RFPT_N_PACKED(n, m) + 40u));
+    do
+        i = (uint16_t)(rnd() % (unsigned)RFPT_N_PACKED(n, m));
+    while (!rfpt_link_updatable(i, n, m));
+    return i;
+}
+
 static size_t valid_payload(uint8_t *p, uint32_t seq, int n_joints)
 {
     rfpt_link_cycle_t c;
@@ -144,8 +158,7 @@ static size_t valid_payload(uint8_t *p, uint32_t seq, int n_joints)
     }
     c.n_params = (uint8_t)(1 + rnd() % RFPT_LINK_MAX_PARAMS);
     for (j = 0; j < c.n_params; ++j) {
-        /* mostly the updatable ones (K_c, B_c, A_c, model, gains), any index sometimes */
-        c.param_index[j] = (uint8_t)((rnd() % 4) ? 2 + rnd() % 18 : rnd() % 40);
+        c.param_index[j] = random_index();
         c.param_value[j] = (rnd() % 2) ? random_real() : bad_update(c.param_index[j]);
     }
     return rfpt_link_encode_cycle(&c, p);
@@ -169,9 +182,9 @@ static int corrupt_main(unsigned long n, uint64_t seed)
     for (i = 0; i < n; ++i) {
         size_t m, k, at[8];
         unsigned long crc_before, acting_before, subs, s_i, o;
-        if (i % 1024 == 0) { /* a fresh link now and then, with another joint count */
-            int n_joints = 1 + (int)(rnd() % RFPT_LINK_MAX_JOINTS);
-            if (rfpt_link_init(&link, &params, n_joints, RFPT_CONFIG_FINGERPRINT, &io) != 0)
+        if (i % 1024 == 0) { /* a fresh link now and then */
+            if (rfpt_link_init(&link, &params, params.n_joints, RFPT_CONFIG_FINGERPRINT, &io)
+                != 0)
                 return 2;
         }
         link.have_seq = 0; /* any CYCLE of the right dt and joint count would run */
@@ -227,7 +240,7 @@ int main(int argc, char **argv)
     for (i = 0; i < n; ++i) {
         size_t len = 0, k;
         uint32_t mode = rnd() % 3;
-        int n_joints = 1 + (int)(rnd() % RFPT_LINK_MAX_JOINTS);
+        int n_joints = params.n_joints; /* frames of other joint counts too (valid_payload) */
         if (rfpt_link_init(&link, &params, n_joints, RFPT_CONFIG_FINGERPRINT, &io) != 0)
             return 2;
         sink.len = 0;

@@ -2,22 +2,18 @@
  * host_link.c - host harness of rfpt_link (ctypes): the codecs for the C/Python agreement
  * tests, and a device simulator (the target side on memory buffers) for the real-port test.
  *
- * Compiled together with src/rfpt.c, link/rfpt_link.c and one generated rfpt_config.h.
+ * Compiled together with src/rfpt.c, link/rfpt_link.c and one generated rfpt_config.h (one
+ * axis or n joints: the one controller of rfpt.h, with the limits the header names).
  */
 #define _POSIX_C_SOURCE 199309L
 #include <string.h>
 #include <time.h>
 
+#include "rfpt_config.h"
 #include "rfpt.h"
 #include "rfpt_link.h"
-#ifdef PIL_MIMO /* the device runs the n-joint controller (rfpt_link_mimo.h) */
-#include "rfpt_link_mimo.h"
-#include "rfpt_mimo_config.h"
-static const RFPT_MIMO_REAL mimo_params[RFPT_MIMO_CONFIG_PARAMS_SIZE] = RFPT_MIMO_CONFIG_PARAMS;
-#else
-#include "rfpt_config.h"
+
 static const rfpt_params_t config_params = RFPT_CONFIG_INIT;
-#endif
 
 int pil_host_version(void) { return RFPT_LINK_VERSION; }
 int pil_host_max_joints(void) { return RFPT_LINK_MAX_JOINTS; }
@@ -25,7 +21,10 @@ int pil_host_real_size(void) { return (int)sizeof(RFPT_REAL); }
 
 uint32_t pil_host_crc32(const uint8_t *d, size_t n) { return rfpt_crc32(d, n); }
 
-int pil_host_packed_params(void) { return RFPT_LINK_PACKED_PARAMS; }
+int pil_host_packed_params(void) { return RFPT_CONFIG_N_PACKED; }
+
+/* joints of the compiled block */
+int pil_host_n_joints(void) { return config_params.n_joints; }
 
 size_t pil_host_cobs_encode(const uint8_t *in, size_t n, uint8_t *out)
 {
@@ -97,7 +96,7 @@ size_t pil_host_encode_cycle(const double *in, uint8_t *payload)
     }
     c.n_params = (uint8_t)in[k];
     for (j = 0; j < RFPT_LINK_MAX_PARAMS; ++j) {
-        c.param_index[j] = (uint8_t)in[k + 1 + 2 * j];
+        c.param_index[j] = (uint16_t)in[k + 1 + 2 * j];
         c.param_value[j] = in[k + 2 + 2 * j];
     }
     return rfpt_link_encode_cycle(&c, payload);
@@ -145,10 +144,6 @@ int pil_host_decode_reply(const uint8_t *payload, size_t n, double *out)
 
 typedef struct {
     rfpt_link_t link;
-#ifdef PIL_MIMO
-    rfpt_link_mimo_t mimo;
-    RFPT_MIMO_REAL state[RFPT_MIMO_CONFIG_STATE_SIZE];
-#endif
     uint8_t *out;
     size_t out_len, out_cap;
 } pil_device_t;
@@ -188,19 +183,7 @@ int pil_host_device_init(void *mem, int n_joints)
     io.ctx = d;
     d->out = NULL;
     d->out_len = d->out_cap = 0;
-#ifdef PIL_MIMO
-    {
-        rfpt_link_controller_t ctrl;
-        d->mimo.params = mimo_params;
-        d->mimo.state = d->state;
-        if (rfpt_link_mimo_controller(&d->mimo, &ctrl) != n_joints)
-            return -1;
-        return rfpt_link_init_controller(&d->link, n_joints, RFPT_MIMO_CONFIG_FINGERPRINT, &io,
-                                         &ctrl);
-    }
-#else
     return rfpt_link_init(&d->link, &config_params, n_joints, RFPT_CONFIG_FINGERPRINT, &io);
-#endif
 }
 
 /* Feed n received bytes; the answers go to out (room for cap bytes); returns their length. */
@@ -209,10 +192,7 @@ size_t pil_host_device_feed(void *mem, const uint8_t *in, size_t n, uint8_t *out
     pil_device_t *d = (pil_device_t *)mem;
     size_t i;
     d->link.io.ctx = d; /* the buffer may have moved (ctypes) */
-#ifdef PIL_MIMO
-    d->mimo.state = d->state;
-    d->link.ext.ctx = &d->mimo;
-#endif
+    d->link.ctrl.armed = &d->link.params[d->link.active]; /* and the block with it */
     d->out = out;
     d->out_len = 0;
     d->out_cap = cap;
@@ -221,18 +201,16 @@ size_t pil_host_device_feed(void *mem, const uint8_t *in, size_t n, uint8_t *out
     return d->out_len;
 }
 
-#ifndef PIL_MIMO
 /* the fingerprint rfpt_link_params_fingerprint gives the compiled block, and the gains in force
- * (RFPT_MAX_ORDER entries) */
-void pil_host_device_params(const void *mem, char *fingerprint, double *gains)
+ * of joint j (RFPT_MAX_ORDER entries) */
+void pil_host_device_params(const void *mem, int j, char *fingerprint, double *gains)
 {
     const pil_device_t *d = (const pil_device_t *)mem;
     int i;
     rfpt_link_params_fingerprint(&d->link.compiled, fingerprint);
     for (i = 0; i < RFPT_MAX_ORDER; ++i)
-        gains[i] = (double)d->link.params[d->link.active].gains[i];
+        gains[i] = (double)d->link.params[d->link.active].joint[j].gains[i];
 }
-#endif
 
 /* crc_errors, frames acted on, NaN cycles bridged */
 void pil_host_device_counters(const void *mem, double *out)

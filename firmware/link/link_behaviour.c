@@ -70,7 +70,7 @@ static int open_link(rfpt_link_t *l, sink_t *s)
 }
 
 /* one CYCLE of a slow sine (within the guards), with n_up updates; the reply into *r */
-static int cycle(rfpt_link_t *l, sink_t *s, uint32_t k, unsigned n_up, const uint8_t *index,
+static int cycle(rfpt_link_t *l, sink_t *s, uint32_t k, unsigned n_up, const uint16_t *index,
                  const double *value, rfpt_link_reply_t *r)
 {
     rfpt_link_cycle_t c;
@@ -109,13 +109,16 @@ static int info(rfpt_link_t *l, sink_t *s, int reset, uint32_t seq, char fp[16])
     return 1;
 }
 
-static const uint8_t GAIN_LAST = 15 + 2; /* packed index of gains[order-1], order 3 */
+/* packed indices of joint 0's gains (order 3: gains[2] the last) */
+#define GAIN_0 (RFPT_P_JOINTS + RFPT_PJ_GAINS)
+#define GAIN_1 (GAIN_0 + 1)
+#define GAIN_LAST (GAIN_0 + 2)
 
 static int RefusedUpdateKeepsTheControllerRunning(void)
 {
     static rfpt_link_t a, b; /* b: the same cycles without any update */
     static sink_t sa, sb;
-    const uint8_t idx[3][3] = {{GAIN_LAST}, {16}, {15, 16, GAIN_LAST}};
+    const uint16_t idx[3][3] = {{GAIN_LAST}, {GAIN_1}, {GAIN_0, GAIN_1, GAIN_LAST}};
     const double val[3][3] = {{0.0}, {-768.0}, {48.0, 768.0, -0.0}};
     const unsigned n_up[3] = {1, 1, 3};
     rfpt_link_reply_t ra, rb;
@@ -138,8 +141,9 @@ static int RefusedUpdateKeepsTheControllerRunning(void)
                 CHECK(ra.u[0] != u_prev); /* still changing: not frozen */
             u_prev = ra.u[0];
         }
-        CHECK(a.modified == 0 && memcmp(a.params[a.active].gains, compiled.gains,
-                                        sizeof compiled.gains) == 0);
+        CHECK(a.modified == 0 && memcmp(a.params[a.active].joint[0].gains,
+                                        compiled.joint[0].gains, sizeof compiled.joint[0].gains)
+                                     == 0);
     }
     return 0;
 }
@@ -148,7 +152,7 @@ static int ResetRestoresTheCompiledBlock(void)
 {
     static rfpt_link_t l, fresh;
     static sink_t s, sf;
-    const uint8_t idx[3] = {15, 16, GAIN_LAST};
+    const uint16_t idx[3] = {GAIN_0, GAIN_1, GAIN_LAST};
     const double val[3] = {60.0, 1200.0, 8000.0}; /* lambda = 20 */
     rfpt_link_reply_t r, rf;
     char fp[16], mine[16];
@@ -162,13 +166,14 @@ static int ResetRestoresTheCompiledBlock(void)
         if (k == 10)
             CHECK(r.flags & RFPT_LINK_FLAG_PARAM_APPLIED);
     }
-    CHECK(l.params[l.active].gains[2] == 8000.0);
+    CHECK(l.params[l.active].joint[0].gains[2] == 8000.0);
     CHECK(info(&l, &s, 0, 2, fp)); /* HELLO: the block in force */
     rfpt_link_params_fingerprint(&l.params[l.active], mine);
     CHECK(memcmp(fp, mine, 16) == 0 && memcmp(fp, RFPT_CONFIG_FINGERPRINT, 16) != 0);
     CHECK(info(&l, &s, 1, 3, fp)); /* RESET: the compiled block, its fingerprint */
     CHECK(memcmp(fp, RFPT_CONFIG_FINGERPRINT, 16) == 0);
-    CHECK(memcmp(l.params[l.active].gains, compiled.gains, sizeof compiled.gains) == 0);
+    CHECK(memcmp(l.params[l.active].joint[0].gains, compiled.joint[0].gains,
+                 sizeof compiled.joint[0].gains) == 0);
     for (k = 0; k < 30; ++k) { /* and the outputs of a fresh target */
         CHECK(cycle(&l, &s, k, 0, NULL, NULL, &r) && cycle(&fresh, &sf, k, 0, NULL, NULL, &rf));
         CHECK(r.u[0] == rf.u[0]);
@@ -183,9 +188,44 @@ static int BadCompiledBlockRefusedAtInit(void)
     rfpt_link_io_t io;
     memset(&io, 0, sizeof io);
     io.read_byte = no_read;
-    bad.gains[bad.order - 1] = 0.0;
+    bad.joint[0].gains[bad.order - 1] = 0.0;
     CHECK(rfpt_link_init(&l, &bad, 1, NULL, &io) == -1);
     CHECK(rfpt_link_init(&l, &compiled, 1, NULL, &io) == -1); /* no write_byte */
+    return 0;
+}
+
+static int OnlyTheTunableEntriesUpdate(void)
+{
+    /* the structure is fixed: the order, dt, a compartment coefficient, a guard, the joint
+     * count, an index past the block are refused; K_c, a gain, a model parameter are not */
+    static rfpt_link_t l;
+    static sink_t s;
+    const uint16_t fixed[] = {RFPT_P_ORDER, RFPT_P_DT, RFPT_P_N_JOINTS,
+                              RFPT_P_JOINTS + RFPT_PJ_FILTER_QV,
+                              RFPT_P_JOINTS + RFPT_PJ_GUARDS + RFPT_JG_U_LIMIT,
+                              RFPT_N_PACKED(1, 0), 65535};
+    const uint16_t tunable[] = {RFPT_P_K_C, GAIN_1, RFPT_P_JOINTS + RFPT_PJ_MODEL + 1};
+    rfpt_link_reply_t r;
+    uint32_t k = 0;
+    size_t i;
+    CHECK(open_link(&l, &s) == 0);
+    for (i = 0; i < sizeof fixed / sizeof fixed[0]; ++i) {
+        const double v = 2.0;
+        CHECK(!rfpt_link_updatable(fixed[i], 1, compiled.model_size));
+        CHECK(cycle(&l, &s, k++, 1, &fixed[i], &v, &r));
+        CHECK((r.flags & RFPT_LINK_FLAG_PARAM_REJECTED) && l.modified == 0);
+    }
+    for (i = 0; i < sizeof tunable / sizeof tunable[0]; ++i) {
+        double v;
+        double packed[RFPT_MAX_PACKED];
+        CHECK(rfpt_params_pack(&l.params[l.active], packed, RFPT_MAX_PACKED) > tunable[i]);
+        v = packed[tunable[i]] * 1.01;
+        CHECK(rfpt_link_updatable(tunable[i], 1, compiled.model_size));
+        CHECK(cycle(&l, &s, k++, 1, &tunable[i], &v, &r));
+        CHECK((r.flags & RFPT_LINK_FLAG_PARAM_APPLIED) && l.modified == 1);
+        CHECK(rfpt_params_pack(&l.params[l.active], packed, RFPT_MAX_PACKED) > tunable[i]);
+        CHECK(packed[tunable[i]] == (double)(RFPT_REAL)v);
+    }
     return 0;
 }
 
@@ -197,6 +237,7 @@ static const struct {
     {"RefusedUpdateKeepsTheControllerRunning", RefusedUpdateKeepsTheControllerRunning},
     {"ResetRestoresTheCompiledBlock", ResetRestoresTheCompiledBlock},
     {"BadCompiledBlockRefusedAtInit", BadCompiledBlockRefusedAtInit},
+    {"OnlyTheTunableEntriesUpdate", OnlyTheTunableEntriesUpdate},
 };
 
 int main(int argc, char **argv)

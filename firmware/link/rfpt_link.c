@@ -212,51 +212,15 @@ static void put_f64(uint8_t *p, double x);
 
 void rfpt_link_params_fingerprint(const rfpt_params_t *p, char out[16])
 {
-    /* the packed order of rfpt.controllers._rfpt.FIRMWARE_FIELDS (= rfpt_params_t's), each
+    /* the packed order of rfpt_params_pack (rfpt.controllers._rfpt_config's layouts), each
      * entry as little-endian binary64, as rfpt.export.fingerprint hashes them */
     static const char hex[] = "0123456789abcdef";
-    const rfpt_compartment_t *c[2];
-    double v[RFPT_LINK_PACKED_PARAMS];
+    double v[RFPT_MAX_PACKED];
     uint8_t *bytes = (uint8_t *)v, digest[32]; /* the entries, then their bytes in place */
-    int i, k = 0;
-#define PACK(x) (v[k++] = (double)(x))
-    PACK(p->variant);
-    PACK(p->order);
-    PACK(p->k_c);
-    PACK(p->b_c);
-    PACK(p->a_c);
-    PACK(p->dt);
-    PACK(p->filter_position);
-    PACK(p->filter_velocity);
-    PACK(p->derivatives);
-    PACK(p->model_kind);
-    for (i = 0; i < RFPT_MAX_MODEL_PARAMS; ++i)
-        PACK(p->model[i]);
-    for (i = 0; i < RFPT_MAX_ORDER; ++i)
-        PACK(p->gains[i]);
-    c[0] = &p->filter_qv;
-    c[1] = &p->filter_acc;
-    for (i = 0; i < 2; ++i) {
-        PACK(c[i]->phi00);
-        PACK(c[i]->phi10);
-        PACK(c[i]->phi11);
-        PACK(c[i]->gamma0);
-        PACK(c[i]->gamma1);
-        PACK(c[i]->inv_tau);
-    }
-    PACK(p->adaptive);
-    PACK(p->guards.max_jump);
-    PACK(p->guards.max_deformation);
-    PACK(p->guards.growth_floor);
-    PACK(p->guards.growth_cycles);
-    PACK(p->guards.max_error);
-    PACK(p->guards.u_limit);
-    PACK(p->guards.max_saturated_cycles);
-    PACK(p->guards.rearm_cycles);
-#undef PACK
+    size_t i, k = rfpt_params_pack(p, v, RFPT_MAX_PACKED);
     for (i = 0; i < k; ++i)
         put_f64(bytes + 8 * i, v[i]); /* v[i] is read before its own 8 bytes are written */
-    sha256(bytes, 8u * (size_t)k, digest);
+    sha256(bytes, 8u * k, digest);
     for (i = 0; i < 8; ++i) {
         out[2 * i] = hex[digest[i] >> 4];
         out[2 * i + 1] = hex[digest[i] & 0xFu];
@@ -337,8 +301,8 @@ size_t rfpt_link_encode_cycle(const rfpt_link_cycle_t *c, uint8_t *p)
         unsigned i, m = c->n_params > RFPT_LINK_MAX_PARAMS ? RFPT_LINK_MAX_PARAMS : c->n_params;
         p[o++] = (uint8_t)m;
         for (i = 0; i < m; ++i, o += RFPT_LINK_PARAM_BODY) {
-            p[o] = c->param_index[i];
-            put_f64(p + o + 1, c->param_value[i]);
+            put_u16(p + o, c->param_index[i]);
+            put_f64(p + o + 2, c->param_value[i]);
         }
     }
     return o;
@@ -393,8 +357,8 @@ int rfpt_link_decode_cycle(const uint8_t *p, size_t n, rfpt_link_cycle_t *c)
     if (c->n_params > 0) {
         unsigned i;
         for (i = 0, ++o; i < c->n_params; ++i, o += RFPT_LINK_PARAM_BODY) {
-            c->param_index[i] = p[o];
-            c->param_value[i] = get_f64(p + o + 1);
+            c->param_index[i] = get_u16(p + o);
+            c->param_value[i] = get_f64(p + o + 2);
         }
     }
     return 0;
@@ -478,73 +442,57 @@ size_t rfpt_link_encode_error(uint32_t seq, uint8_t code, uint16_t crc_errors, u
 
 /* --- the target side ----------------------------------------------------------------------- */
 
-/* The only calls into the controller's API (rfpt.h, or the external controller): a fresh
- * state, and one cycle of every joint. */
+/* The only calls into the controller's API (rfpt.h): a fresh state, and one cycle of all
+ * joints. */
 static void controllers_reset(rfpt_link_t *l)
 {
-    int j;
-    if (l->external) {
-        l->ext.reset(l->ext.ctx);
-        return;
-    }
-    for (j = 0; j < l->n_joints; ++j)
-        (void)rfpt_init(&l->ctrl[j], &l->params[l->active]);
+    (void)rfpt_init(&l->ctrl, &l->params[l->active]);
 }
 
 static void controllers_cycle(rfpt_link_t *l, const rfpt_link_joint_in_t *in, double *u,
                               uint8_t *fault)
 {
+    RFPT_REAL q[RFPT_MAX_JOINTS], dq[RFPT_MAX_JOINTS], ddq[RFPT_MAX_JOINTS];
+    RFPT_REAL qn[RFPT_MAX_JOINTS], dqn[RFPT_MAX_JOINTS], ddqn[RFPT_MAX_JOINTS];
+    RFPT_REAL out[RFPT_MAX_JOINTS];
     int j;
-    if (l->external) {
-        l->ext.step(l->ext.ctx, l->n_joints, in, u, fault);
-        return;
+    for (j = 0; j < l->n_joints; ++j) { /* the link's samples in the controller's precision */
+        q[j] = (RFPT_REAL)in[j].q;
+        dq[j] = (RFPT_REAL)in[j].dq;
+        ddq[j] = (RFPT_REAL)in[j].ddq;
+        qn[j] = (RFPT_REAL)in[j].q_nom;
+        dqn[j] = (RFPT_REAL)in[j].dq_nom;
+        ddqn[j] = (RFPT_REAL)in[j].ddq_nom;
     }
-    for (j = 0; j < l->n_joints; ++j) {
-        const rfpt_link_joint_in_t *q = &in[j];
-        u[j] = (double)rfpt_step(&l->params[l->active], &l->ctrl[j], (RFPT_REAL)q->q, (RFPT_REAL)q->dq,
-                                 (RFPT_REAL)q->ddq, (RFPT_REAL)q->q_nom, (RFPT_REAL)q->dq_nom,
-                                 (RFPT_REAL)q->ddq_nom);
-        fault[j] = (uint8_t)l->ctrl[j].diag.fault;
+    (void)rfpt_step_n(&l->params[l->active], &l->ctrl, q, dq, ddq, qn, dqn, ddqn, out);
+    for (j = 0; j < l->n_joints; ++j) { /* each joint's fault code (its own, else the cycle's) */
+        u[j] = (double)out[j];
+        fault[j] = (uint8_t)l->ctrl.core.joint[j].diag.fault;
     }
 }
 
 /* The compiled control period [s] and sizeof the controller's real type. */
 static double link_dt(const rfpt_link_t *l)
 {
-    return l->external ? l->ext.dt : (double)l->params[l->active].dt;
+    return (double)l->params[l->active].dt;
 }
 
 static size_t link_real_size(const rfpt_link_t *l)
 {
-    return l->external ? (size_t)l->ext.real_size : sizeof(RFPT_REAL);
+    (void)l;
+    return sizeof(RFPT_REAL);
 }
 
 int rfpt_link_init(rfpt_link_t *l, const rfpt_params_t *p, int n_joints, const char *fingerprint,
                    const rfpt_link_io_t *io)
 {
     if (!l || !p || !io || !io->write_byte || n_joints < 1 || n_joints > RFPT_LINK_MAX_JOINTS
-        || rfpt_params_check(p) != RFPT_OK)
+        || rfpt_params_check(p) != RFPT_OK || p->n_joints != n_joints)
         return -1;
     memset(l, 0, sizeof *l);
     l->io = *io;
     l->compiled = *p;
     l->params[0] = *p;
-    l->fingerprint = fingerprint;
-    l->n_joints = n_joints;
-    controllers_reset(l);
-    return 0;
-}
-
-int rfpt_link_init_controller(rfpt_link_t *l, int n_joints, const char *fingerprint,
-                              const rfpt_link_io_t *io, const rfpt_link_controller_t *ctrl)
-{
-    if (!l || !io || !io->write_byte || !ctrl || !ctrl->reset || !ctrl->step || n_joints < 1 ||
-        n_joints > RFPT_LINK_MAX_JOINTS || (ctrl->set_params && !ctrl->fingerprint))
-        return -1;
-    memset(l, 0, sizeof *l);
-    l->io = *io;
-    l->ext = *ctrl;
-    l->external = 1;
     l->fingerprint = fingerprint;
     l->n_joints = n_joints;
     controllers_reset(l);
@@ -576,9 +524,7 @@ static void send_info(rfpt_link_t *l, uint32_t seq)
     info.max_joints = RFPT_LINK_MAX_JOINTS;
     info.clock_hz = l->io.read_cycles ? l->io.clock_hz : 0u;
     info.dt = link_dt(l);
-    if (l->modified && l->external) /* the parameters in force, as the controller says */
-        l->ext.fingerprint(l->ext.ctx, info.fingerprint);
-    else if (l->modified)
+    if (l->modified)
         rfpt_link_params_fingerprint(&l->params[l->active], info.fingerprint);
     else /* the compiled block: its own fingerprint */
         for (k = 0; l->fingerprint && k < sizeof info.fingerprint && l->fingerprint[k]; ++k)
@@ -592,52 +538,44 @@ static void send_reply(rfpt_link_t *l, const rfpt_link_reply_t *r)
     send_payload(l, p, rfpt_link_encode_reply(r, p));
 }
 
-/* The real-valued parameter at packed index `index` (rfpt_config.h's RFPT_CONFIG_PACKED order)
- * that the host may change at run time, or NULL: K_c, B_c, A_c (eq. 15), the model (eq. 31,
- * 33) and the gains (eq. 14).  The structure (variant, order, dt, compartments) is fixed. */
-static RFPT_REAL *updatable(rfpt_params_t *p, unsigned index)
+int rfpt_link_updatable(unsigned index, int n, int m)
 {
-    switch (index) {
-    case 2: return &p->k_c;
-    case 3: return &p->b_c;
-    case 4: return &p->a_c;
-    default: break;
-    }
-    if (index >= 10 && index < 10 + RFPT_MAX_MODEL_PARAMS)
-        return &p->model[index - 10];
-    if (index >= 15 && index < 15 + RFPT_MAX_ORDER)
-        return &p->gains[index - 15];
-    return NULL;
+    int f;
+    if (index == RFPT_P_K_C || index == RFPT_P_B_C || index == RFPT_P_A_C)
+        return 1;
+    if (index < RFPT_P_JOINTS || n < 1 || m < 0)
+        return 0;
+    if (index >= (unsigned)RFPT_N_PACKED(n, 0)) /* the vector model's parameters */
+        return index < (unsigned)RFPT_N_PACKED(n, m);
+    f = (int)((index - RFPT_P_JOINTS) % RFPT_PJ_SIZE); /* the field within a joint's block */
+    return (f >= RFPT_PJ_GAINS && f < RFPT_PJ_GAINS + RFPT_MAX_ORDER)
+           || (f >= RFPT_PJ_MODEL && f < RFPT_PJ_MODEL + RFPT_MAX_MODEL_PARAMS);
 }
 
-/* A CYCLE's parameter updates, applied together or not at all: built in the inactive copy
- * (the armed block stays readable, rfpt.h), checked, then every joint's state carried over
- * bumplessly (rfpt_set_params) and the copies swapped. */
-static uint8_t apply_params(rfpt_link_t *l, unsigned n, const uint8_t *index,
+/* A CYCLE's parameter updates, applied together or not at all: the active block packed, the
+ * entries set, unpacked into the inactive copy (the armed block stays readable, rfpt.h),
+ * checked, then the state carried over bumplessly (rfpt_set_params) and the copies swapped. */
+static uint8_t apply_params(rfpt_link_t *l, unsigned n, const uint16_t *index,
                             const double *value)
 {
+    const rfpt_params_t *cur = &l->params[l->active];
     rfpt_params_t *next = &l->params[1 - l->active];
+    double v[RFPT_MAX_PACKED];
+    size_t k = rfpt_params_pack(cur, v, RFPT_MAX_PACKED);
     unsigned i;
-    int j;
-    if (l->external) {
-        uint8_t flag = l->ext.set_params ? l->ext.set_params(l->ext.ctx, n, index, value)
-                                         : (uint8_t)RFPT_LINK_FLAG_PARAM_REJECTED;
-        if (flag == RFPT_LINK_FLAG_PARAM_APPLIED)
-            l->modified = 1;
-        return flag;
-    }
-    *next = l->params[l->active];
     for (i = 0; i < n; ++i) {
-        RFPT_REAL *field = updatable(next, index[i]);
-        if (!field || !isfinite(value[i]) ||
-            (index[i] == 3 && value[i] != 1.0 && value[i] != -1.0))
+        if (!rfpt_link_updatable(index[i], cur->n_joints, cur->model_size) || index[i] >= k
+            || !isfinite(value[i])
+            || (index[i] == RFPT_P_B_C && value[i] != 1.0 && value[i] != -1.0))
             return RFPT_LINK_FLAG_PARAM_REJECTED;
-        *field = (RFPT_REAL)value[i];
+        v[index[i]] = value[i];
     }
-    if (rfpt_params_check(next) != RFPT_OK)
+    if (rfpt_params_unpack(next, v, k) != RFPT_OK)
         return RFPT_LINK_FLAG_PARAM_REJECTED;
-    for (j = 0; j < l->n_joints; ++j)
-        (void)rfpt_set_params(&l->ctrl[j], next); /* checked above: cannot fail */
+    next->model_fn = cur->model_fn; /* the firmware's model hook, not a packed entry */
+    next->model_ctx = cur->model_ctx;
+    if (rfpt_set_params(&l->ctrl, next) != RFPT_OK) /* checks next; refused: state as it was */
+        return RFPT_LINK_FLAG_PARAM_REJECTED;
     l->active = 1 - l->active;
     l->modified = 1;
     return RFPT_LINK_FLAG_PARAM_APPLIED;
@@ -748,11 +686,9 @@ void rfpt_link_handle(rfpt_link_t *l, const uint8_t *payload, size_t n)
             send_error(l, seq, RFPT_LINK_ERR_LENGTH);
             break;
         }
-        if (!l->external) { /* the compiled block again: updates do not survive a RESET */
-            l->params[0] = l->compiled;
-            l->active = 0;
-        }
-        l->modified = 0; /* an external controller's reset restores its own (see .h) */
+        l->params[0] = l->compiled; /* the compiled block again: updates do not survive it */
+        l->active = 0;
+        l->modified = 0;
         controllers_reset(l);
         memset(l->last_nom, 0, sizeof l->last_nom);
         l->have_seq = 0;

@@ -15,13 +15,14 @@
  * read byte / write byte / read cycle counter (rfpt_link_io_t), and calls rfpt_link_poll() from
  * its main loop (or rfpt_link_feed() for each byte from a UART interrupt).  One rfpt_link_t
  * holds the parameters (a RAM copy, so that the host can update them, and the compiled block,
- * which RESET restores) and one controller state per joint; all joints share the parameter set.
+ * which RESET restores) and the state of the one controller (rfpt.h) of all its joints: one
+ * axis, or n joints (the joint count of the block).
  *
  * What the target does with a frame:
  *   - a frame whose CRC or COBS is wrong, or that overflows the receive buffer, is never acted
  *     on: it is counted (crc_errors) and answered with an ERROR frame (seq 0xFFFFFFFF);
- *   - a CYCLE frame with the next sequence number runs one rfpt_step per joint and is answered
- *     with a REPLY frame;
+ *   - a CYCLE frame with the next sequence number runs one cycle of the controller
+ *     (rfpt_step_n on every joint) and is answered with a REPLY frame;
  *   - a CYCLE frame after a gap in the sequence numbers (frames lost on the way) first runs one
  *     cycle with a NaN sample per lost frame (at most RFPT_LINK_MAX_BRIDGED), so that the
  *     controller's own measurement-loss handling bridges or holds (rfpt.h), with the previous
@@ -30,7 +31,8 @@
  *     time: the previous reply is sent again, flagged RFPT_LINK_FLAG_DUPLICATE;
  *   - an older sequence number (stale), a wrong version, length, joint count or dt is answered
  *     with an ERROR frame and not acted on;
- *   - a parameter update (all of a CYCLE's, or none) is applied only when the new block passes
+ *   - a parameter update (all of a CYCLE's, or none; each an index into the packed layout of
+ *     rfpt.h, RFPT_P_* and RFPT_PJ_* per joint) is applied only when the new block passes
  *     rfpt_params_check: a refused one leaves the running controller exactly as it was;
  *   - RESET restores the compiled block (updates do not survive it) and fresh states; INFO
  *     (the answer to HELLO and RESET) reports the fingerprint of the parameters in force: the
@@ -50,7 +52,7 @@ extern "C" {
 #endif
 
 #ifndef RFPT_LINK_VERSION
-#define RFPT_LINK_VERSION 3 /* (a build may define another, e.g. to test a mismatch) */
+#define RFPT_LINK_VERSION 4 /* (a build may define another, e.g. to test a mismatch) */
 #endif
 
 #ifndef RFPT_LINK_MAX_JOINTS
@@ -94,12 +96,11 @@ enum rfpt_link_error {
 
 #define RFPT_LINK_HEADER 6                 /* version, type, seq */
 #define RFPT_LINK_CRC_SIZE 4               /* the CRC-32 after the payload */
-#define RFPT_LINK_PACKED_PARAMS 41         /* entries of a fingerprinted block (FIRMWARE_PARAMS) */
 #define RFPT_LINK_JOINT_IN 32              /* 4 x f64: q, q_nom, dq_nom, ddq_nom */
 #define RFPT_LINK_JOINT_DERIV 16           /* 2 x f64: dq, ddq (RFPT_LINK_CYCLE_DERIVATIVES) */
 #define RFPT_LINK_JOINT_OUT 9              /* f64 command, u8 fault */
 #define RFPT_LINK_CYCLE_FIXED 18           /* u8 n, u8 flags, f64 t, f64 dt */
-#define RFPT_LINK_PARAM_BODY 9             /* u8 index, f64 value (each update; after a u8
+#define RFPT_LINK_PARAM_BODY 10            /* u16 index, f64 value (each update; after a u8
                                               count 1..RFPT_LINK_MAX_PARAMS) */
 #define RFPT_LINK_REPLY_FIXED 8            /* u8 n, u8 flags, u16 crc_errors, u32 cycles */
 #define RFPT_LINK_INFO_BODY 32             /* see rfpt_link_info_t */
@@ -151,7 +152,7 @@ typedef struct {
     double dt;                  /* control period [s] (must equal the compiled one) */
     rfpt_link_joint_in_t joint[RFPT_LINK_MAX_JOINTS];
     uint8_t n_params;           /* parameter updates (RFPT_LINK_CYCLE_PARAM), all or none applied */
-    uint8_t param_index[RFPT_LINK_MAX_PARAMS]; /* index in the packed order (rfpt_config.h) */
+    uint16_t param_index[RFPT_LINK_MAX_PARAMS]; /* index in the packed order (rfpt_config.h) */
     double param_value[RFPT_LINK_MAX_PARAMS];
 } rfpt_link_cycle_t;
 
@@ -177,10 +178,10 @@ typedef struct {
 } rfpt_link_info_t;
 
 /* The fingerprint of a parameter block, as rfpt.export.fingerprint computes it: the first 16
- * hexadecimal digits of the SHA-256 of its RFPT_LINK_PACKED_PARAMS entries in the packed order
- * (rfpt_params_t's fields up to the guards), each as little-endian binary64.  For a double
- * build it equals the host's fingerprint of the same packed values; a float build hashes its
- * float values widened to double. */
+ * hexadecimal digits of the SHA-256 of its packed entries (rfpt_params_pack, the layout of the
+ * Python pack_rfpt), each as little-endian binary64.  For a double build it equals the host's
+ * fingerprint of the same packed values; a float build hashes its float values widened to
+ * double. */
 void rfpt_link_params_fingerprint(const rfpt_params_t *p, char out[16]);
 
 /* Codecs: encode returns the payload length; decode returns 0 or an enum rfpt_link_error. */
@@ -203,38 +204,16 @@ typedef struct {
     void *ctx;
 } rfpt_link_io_t;
 
-/* A controller other than rfpt.h's single-joint rfpt_step, e.g. the n-joint controller of
- * rfpt_mimo.h (firmware/pil/main.c with PIL_MIMO): the link then calls these instead of one
- * rfpt_step per joint (rfpt_link_init_controller). */
-typedef struct {
-    void (*reset)(void *ctx); /* fresh controller state (RESET, init) */
-    /* one cycle of all n joints together: in[j] -> u[j], fault[j]; a bridged lost frame has
-     * q = dq = ddq = NaN and the previous frame's nominal values */
-    void (*step)(void *ctx, int n, const rfpt_link_joint_in_t *in, double *u, uint8_t *fault);
-    /* n parameter updates, all or none: RFPT_LINK_FLAG_PARAM_APPLIED or _REJECTED (NULL: all
-     * refused) */
-    uint8_t (*set_params)(void *ctx, unsigned n, const uint8_t *index, const double *value);
-    /* the fingerprint of the parameters in force after an applied update (required with
-     * set_params; reset must restore the compiled parameters, whose fingerprint the link
-     * reports until the next applied update) */
-    void (*fingerprint)(void *ctx, char out[16]);
-    double dt;         /* the compiled control period [s], as the controller stores it */
-    uint8_t real_size; /* sizeof of the controller's real type: 8 double, 4 float */
-    void *ctx;
-} rfpt_link_controller_t;
-
 typedef struct {
     rfpt_link_io_t io;
-    rfpt_link_controller_t ext;               /* used instead of rfpt_step when external */
-    int external;
     rfpt_params_t params[2];                  /* RAM copies, the host may update them: the
                                                  active one and the next one being built */
     int active;
     rfpt_params_t compiled;                   /* the block of rfpt_link_init: RESET restores it */
     int modified;                             /* 1: an update applied since init or RESET */
     const char *fingerprint;                  /* RFPT_CONFIG_FINGERPRINT, or NULL */
-    int n_joints;
-    rfpt_state_t ctrl[RFPT_LINK_MAX_JOINTS];
+    int n_joints;                             /* the block's */
+    rfpt_state_t ctrl;                        /* the one controller of all joints */
     uint8_t rx[RFPT_LINK_MAX_FRAME];
     size_t rx_len;
     int rx_overflow;
@@ -247,17 +226,18 @@ typedef struct {
     uint32_t bridged;                         /* NaN cycles run for lost frames */
 } rfpt_link_t;
 
-/* A link serving n_joints (1..RFPT_LINK_MAX_JOINTS) controllers with the parameters *p (copied:
- * the compiled block).  Returns 0, or -1 for a bad joint count, a NULL argument (or no
- * io->write_byte) or a block that fails rfpt_params_check. */
+/* A link serving the controller of the parameters *p (copied: the compiled block; one axis or
+ * n joints) for n_joints = p->n_joints joints (at most RFPT_LINK_MAX_JOINTS).  Returns 0, or -1
+ * for another joint count, a NULL argument (or no io->write_byte) or a block that fails
+ * rfpt_params_check. */
 int rfpt_link_init(rfpt_link_t *l, const rfpt_params_t *p, int n_joints, const char *fingerprint,
                    const rfpt_link_io_t *io);
 
-/* A link serving n_joints (1..RFPT_LINK_MAX_JOINTS) joints with the controller *ctrl (all joints
- * in one call a cycle) instead of rfpt.h's.  Returns 0, or -1 for a bad joint count, a NULL
- * argument or a controller without reset/step (or with set_params but no fingerprint). */
-int rfpt_link_init_controller(rfpt_link_t *l, int n_joints, const char *fingerprint,
-                              const rfpt_link_io_t *io, const rfpt_link_controller_t *ctrl);
+/* The packed indices a CYCLE may update (rfpt.h's layout macros): K_c, B_c (+-1), A_c (eq. 15)
+ * and, per joint, the gains (eq. 14) and the built-in model's parameters (eq. 31, 33), and the
+ * vector model's parameters; the structure (joint count, variant, order, dt, compartments,
+ * guards) is fixed.  1 for one of them in a block of n joints and m model parameters. */
+int rfpt_link_updatable(unsigned index, int n, int m);
 
 /* One received byte; returns 1 when it completed a frame (answered), else 0. */
 int rfpt_link_feed(rfpt_link_t *l, uint8_t byte);

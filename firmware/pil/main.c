@@ -9,25 +9,16 @@
  * UART0, and the cycle counter (SysTick, 24 bits, on the 25 MHz processor clock; a real
  * Cortex-M7 would use DWT->CYCCNT).
  *
- * With -DPIL_MIMO the controller is the n-joint one of rfpt_mimo.h (a robot scenario's
- * rfpt_mimo_config.h, the closed-form arm model built in), behind the link's external
- * controller hook (rfpt_link_mimo.h): one rfpt_mimo_step for all joints a cycle.  Its
- * parameters are fixed (a parameter update is refused).
+ * The controller is the one of rfpt.h for the header's joints: one axis, or a robot scenario's
+ * n joints (the closed-form arm model built in), one rfpt_step_n for all joints a cycle, built
+ * with the limits the header names (RFPT_CONFIG_CFLAGS).
  */
 #include <stdint.h>
 
+#include "rfpt_config.h"
 #include "rfpt.h"
 #include "rfpt_link.h"
-#ifdef PIL_MIMO
-#include "rfpt_link_mimo.h"
-#include "rfpt_mimo_config.h"
-#else
-#include "rfpt_config.h"
-#endif
 
-#ifndef PIL_N_JOINTS
-#define PIL_N_JOINTS 1
-#endif
 #define PIL_CLOCK_HZ 25000000u /* mps2-an500 system clock */
 
 /* CMSDK APB UART0 */
@@ -56,13 +47,7 @@
 
 static rfpt_link_t link;
 
-#ifdef PIL_MIMO
-static const RFPT_MIMO_REAL mimo_params[RFPT_MIMO_CONFIG_PARAMS_SIZE] = RFPT_MIMO_CONFIG_PARAMS;
-static RFPT_MIMO_REAL mimo_state[RFPT_MIMO_CONFIG_STATE_SIZE];
-static rfpt_link_mimo_t mimo = {mimo_params, mimo_state};
-#else
 static const rfpt_params_t params = RFPT_CONFIG_INIT;
-#endif
 
 static int uart_read(void *ctx)
 {
@@ -105,18 +90,8 @@ int main(void)
     io.cycle_mask = 0xFFFFFFu;
     io.clock_hz = PIL_CLOCK_HZ;
     io.ctx = 0;
-#ifdef PIL_MIMO
-    {
-        rfpt_link_controller_t ctrl;
-        int n = rfpt_link_mimo_controller(&mimo, &ctrl);
-        if (n < 0 || rfpt_link_init_controller(&link, n, RFPT_MIMO_CONFIG_FINGERPRINT, &io,
-                                               &ctrl) != 0)
-            return 1;
-    }
-#else
-    if (rfpt_link_init(&link, &params, PIL_N_JOINTS, RFPT_CONFIG_FINGERPRINT, &io) != 0)
+    if (rfpt_link_init(&link, &params, RFPT_CONFIG_N_JOINTS, RFPT_CONFIG_FINGERPRINT, &io) != 0)
         return 1;
-#endif
     for (;;) {
         (void)rfpt_link_poll(&link);
         UART_INTCLEAR = UART_INT_RX;

@@ -7,7 +7,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
 from .. import _validate as v
 from ..export import export_scenario, fingerprint, packed_parameters
@@ -94,9 +93,7 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
 
 
 def _check_robot_target(config, info, precision: str | None) -> None:
-    from ..export._header import fingerprint as fp_of
-
-    fp = fp_of(np.asarray(config.pack(), dtype=float))[:16]
+    fp = fingerprint(packed_parameters(config))[:16]
     if info.fingerprint and info.fingerprint != fp:
         raise LinkError(f"the target runs configuration {info.fingerprint}, the scenario's is "
                         f"{fp} (rebuild the target from this scenario: rfpt export c)")
@@ -125,26 +122,24 @@ def run_pil_robot(scenario, out: str | Path, *, cycles: int | None = None,
                   timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
                   faults: LinkFaults | None = None, qemu: str = "qemu-system-arm",
                   updates: list[ParamUpdate] | None = None) -> RobotPilRun:
-    """Processor in the loop of a robot scenario (:class:`rfpt.robots.RobotScenario`) on QEMU
-    ``mps2-an500``: export its ``rfpt_mimo_config.h``, build the target with the n-joint
-    controller (``firmware/src/rfpt_mimo.c``, the closed-form arm model), step the robot plant
-    on the host and compare with the scenario's Python robot loop; writes the results into
-    ``out`` (:func:`rfpt.pil._robot.write_robot_outputs`)."""
-    from ..export._robot import export_robot_scenario
-
+    """Processor in the loop of a robot scenario (``rfpt.robots.RobotScenario``) on QEMU
+    ``mps2-an500``: export its ``rfpt_config.h``, build the target with the one controller on
+    its joints (``firmware/src/rfpt.c``, the closed-form arm model), step the robot plant on
+    the host and compare with the scenario's Python robot loop; writes the results into
+    ``out`` (``rfpt.pil._robot.write_robot_outputs``)."""
     v.choice("pil.precision", precision, ("double", "float"))
     check_options(cycles, timeout, silent_after)
     if realtime:
         raise v.ConfigError("pil.realtime", "off for a robot scenario (lockstep only)", True)
     if updates:
-        raise v.ConfigError("pil.set", "left out for a robot scenario (the n-joint target's "
-                            "parameters are fixed)", f"{updates[0].name}={updates[0].value}"
+        raise v.ConfigError("pil.set", "left out for a robot scenario (the robot loop sends "
+                            "no parameter updates)", f"{updates[0].name}={updates[0].value}"
                             f"@{updates[0].cycle}")
     robot_controller_config(scenario)  # refuse what the target cannot run before building
     need_tool(qemu, "qemu-system-arm")
     out = Path(out)
-    header = export_robot_scenario(scenario, out / "target", source=scenario.name)["header"]
-    elf = build_target(header, precision, out / "build", mimo=True)
+    header = export_scenario(scenario, out / "target", source=scenario.name)["header"]
+    elf = build_target(header, precision, out / "build")
     with QemuTarget(elf, qemu=qemu) as target:
         run = run_robot_on(target, scenario, mode="pil-lockstep", cycles=cycles,
                            timeout=timeout, silent_after=silent_after, faults=faults,
@@ -158,12 +153,12 @@ def run_hil_robot(scenario, out: str | Path, *, port: str, baud: int = 115200,
                   timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
                   faults: LinkFaults | None = None,
                   updates: list[ParamUpdate] | None = None) -> RobotPilRun:
-    """Hardware in the loop of a robot scenario: a board running the n-joint controller
-    behind rfpt_link (``rfpt_link_mimo.h``) on a serial port; lockstep only."""
+    """Hardware in the loop of a robot scenario: a board running the controller of the
+    scenario's ``rfpt_config.h`` behind rfpt_link on a serial port; lockstep only."""
     check_options(cycles, timeout, silent_after)
     if updates:
-        raise v.ConfigError("pil.set", "left out for a robot scenario (the n-joint target's "
-                            "parameters are fixed)", f"{updates[0].name}={updates[0].value}"
+        raise v.ConfigError("pil.set", "left out for a robot scenario (the robot loop sends "
+                            "no parameter updates)", f"{updates[0].name}={updates[0].value}"
                             f"@{updates[0].cycle}")
     robot_controller_config(scenario)
     with SerialPort(port, baud) as target:

@@ -14,7 +14,7 @@ from pathlib import Path
 from typing import Literal
 
 from .. import _validate as check
-from ..export import firmware_dir
+from ..export import firmware_dir, header_flags
 
 Precision = Literal["double", "float"]
 
@@ -58,39 +58,25 @@ def _precision_flags(precision: str) -> list[str]:
     return ["-DRFPT_USE_FLOAT"] if precision == "float" else []
 
 
-def _add_mimo(fw: Path, sources: list[Path], deps: list[Path], flags: list[str]) -> None:
-    """The n-joint controller and its link adapter (``-DPIL_MIMO``)."""
-    extra = [fw / "src" / "rfpt_mimo.c", fw / "link" / "rfpt_link_mimo.c"]
-    sources += extra
-    deps += [*extra, fw / "include" / "rfpt_mimo.h", fw / "link" / "rfpt_link_mimo.h"]
-    flags.append("-DPIL_MIMO")
-
-
-def build_target(header: str | Path, precision: Precision, build_dir: str | Path, *,
-                 n_joints: int = 1, mimo: bool = False) -> Path:
+def build_target(header: str | Path, precision: Precision, build_dir: str | Path) -> Path:
     """The PIL image for QEMU ``mps2-an500``: ``firmware/pil/main.c``, the link and the
-    controller with ``header`` (an ``rfpt_config.h``), linked with the start-up code and the
-    linker script of ``firmware/target/``.  Returns the ELF file.
-
-    With ``mimo``, ``header`` is a robot scenario's ``rfpt_mimo_config.h`` and the controller
-    the n-joint one of ``firmware/src/rfpt_mimo.c`` (``-DPIL_MIMO``; the joint count is the
-    header's, ``n_joints`` is ignored)."""
+    controller with ``header`` (an ``rfpt_config.h`` of one axis or a robot's n joints, built
+    with the limits it names), linked with the start-up code and the linker script of
+    ``firmware/target/``.  Returns the ELF file."""
     cc = need_tool("arm-none-eabi-gcc", "gcc-arm-none-eabi libnewlib-arm-none-eabi")
     fw = firmware_dir()
     header = Path(header)
     sources = [fw / "src" / "rfpt.c", fw / "link" / "rfpt_link.c", fw / "pil" / "main.c",
                fw / "target" / "startup.c", fw / "target" / "semihost.c"]
-    flags = [*ARM_ARCH, *ARM_CFLAGS, *_precision_flags(precision), f"-DPIL_N_JOINTS={n_joints}"]
+    flags = [*ARM_ARCH, *ARM_CFLAGS, *_precision_flags(precision), *header_flags(header)]
     deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h",
             fw / "target" / "mps2_an500.ld", header]
-    if mimo:
-        _add_mimo(fw, sources, deps, flags)
-    out = Path(build_dir) / f"pil-{'mimo-' if mimo else ''}{precision}-{_key(deps, flags)}"
+    out = Path(build_dir) / f"pil-{precision}-{_key(deps, flags)}"
     elf = out / "pil.elf"
     if elf.is_file():
         return elf
     out.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(header, out / ("rfpt_mimo_config.h" if mimo else "rfpt_config.h"))
+    shutil.copyfile(header, out / "rfpt_config.h")
     inc = [f"-I{fw / 'include'}", f"-I{fw / 'link'}", f"-I{fw / 'target'}", f"-I{out}"]
     objs = []
     for src in sources:
@@ -106,26 +92,23 @@ def build_target(header: str | Path, precision: Precision, build_dir: str | Path
 
 
 def build_host_link(header: str | Path, precision: Precision, build_dir: str | Path, *,
-                    extra_flags: tuple[str, ...] = (), mimo: bool = False) -> Path:
+                    extra_flags: tuple[str, ...] = ()) -> Path:
     """Shared library of the link and the controller for the host (``firmware/link/
-    host_link.c``): the codecs and the device simulator, loaded through :mod:`ctypes`;
-    ``extra_flags`` go to the compiler (e.g. ``-DRFPT_LINK_VERSION=9``).  With ``mimo``,
-    ``header`` is a robot scenario's ``rfpt_mimo_config.h`` and the device runs the n-joint
-    controller (as :func:`build_target` with ``mimo``)."""
+    host_link.c``): the codecs and the device simulator, loaded through ctypes;
+    ``extra_flags`` go to the compiler (e.g. ``-DRFPT_LINK_VERSION=9``).  ``header`` is the
+    scenario's ``rfpt_config.h`` (one axis or n joints; the device runs its controller)."""
     cc = need_tool("gcc", "gcc")
     fw = firmware_dir()
     header = Path(header)
     sources = [fw / "src" / "rfpt.c", fw / "link" / "rfpt_link.c", fw / "link" / "host_link.c"]
-    flags = [*HOST_CFLAGS, *_precision_flags(precision), *extra_flags]
+    flags = [*HOST_CFLAGS, *_precision_flags(precision), *header_flags(header), *extra_flags]
     deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h", header]
-    if mimo:
-        _add_mimo(fw, sources, deps, flags)
-    out = Path(build_dir) / f"link-{'mimo-' if mimo else ''}{precision}-{_key(deps, flags)}"
+    out = Path(build_dir) / f"link-{precision}-{_key(deps, flags)}"
     lib = out / "libpil_host.so"
     if lib.is_file():
         return lib
     out.mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(header, out / ("rfpt_mimo_config.h" if mimo else "rfpt_config.h"))
+    shutil.copyfile(header, out / "rfpt_config.h")
     tmp = out / f".libpil_host.{os.getpid()}.so"
     _run([cc, *flags, f"-I{fw / 'include'}", f"-I{fw / 'link'}", f"-I{out}",
           *map(str, sources), "-o", str(tmp), "-lm"], "host link build")
@@ -142,8 +125,8 @@ def build_fuzzer(header: str | Path, build_dir: str | Path, *, sanitize: bool = 
     fw = firmware_dir()
     header = Path(header)
     sources = [fw / "src" / "rfpt.c", fw / "link" / "rfpt_link.c", fw / "link" / "fuzz_link.c"]
-    flags = list(FUZZ_CFLAGS) if sanitize else \
-        [f for f in HOST_CFLAGS if f not in ("-fPIC", "-shared")]
+    flags = (list(FUZZ_CFLAGS) if sanitize else
+             [f for f in HOST_CFLAGS if f not in ("-fPIC", "-shared")]) + header_flags(header)
     deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h", header]
     out = Path(build_dir) / f"fuzz-{_key(deps, flags)}"
     exe = out / "fuzz_link"

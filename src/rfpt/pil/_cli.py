@@ -109,7 +109,7 @@ def cmd_pil(args: argparse.Namespace) -> int:
     from ._api import run_pil, run_pil_robot
 
     opts = _options(args)
-    if is_robot_scenario(args.scenario):  # n joints: the rfpt_mimo target (docs/pil.md §6)
+    if is_robot_scenario(args.scenario):  # n joints: the robot loop (docs/pil.md §6)
         robot = load_robot_scenario(args.scenario)
         run = _guard(lambda: run_pil_robot(robot, args.out, precision=args.precision, **opts))
         return 1 if run is None else _report(run, args.out)

@@ -1,5 +1,5 @@
 """A device simulator: the target side of the link (the C ``rfpt_link`` and controller,
-compiled for the host and loaded through :mod:`ctypes`) serving a file descriptor, e.g. the
+compiled for the host and loaded through ctypes) serving a file descriptor, e.g. the
 master end of a pseudo-terminal pair.  It stands in for a board in ``rfpt hil`` tests."""
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ _OUT = ctypes.c_void_p  # an output buffer (create_string_buffer)
 
 
 class HostLinkLibrary:
-    """The host build of ``firmware/link`` (:func:`rfpt.pil.build_host_link`)."""
+    """The host build of ``firmware/link`` (``rfpt.pil.build_host_link``)."""
 
     def __init__(self, path: str | Path) -> None:
         lib = ctypes.CDLL(str(path))
@@ -53,10 +53,12 @@ class HostLinkLibrary:
         lib.pil_host_device_feed.restype = sz
         lib.pil_host_device_counters.argtypes = [ctypes.c_void_p, _D]
         lib.pil_host_device_counters.restype = None
-        if hasattr(lib, "pil_host_device_params"):  # the single-joint controller's build
-            lib.pil_host_device_params.argtypes = [ctypes.c_void_p, _OUT, _D]
-            lib.pil_host_device_params.restype = None
+        lib.pil_host_device_params.argtypes = [ctypes.c_void_p, ctypes.c_int, _OUT, _D]
+        lib.pil_host_device_params.restype = None
+        lib.pil_host_n_joints.restype = ctypes.c_int
         self.lib = lib
+        self.n_joints = int(lib.pil_host_n_joints())
+        """Joints of the compiled controller."""
         self.version = lib.pil_host_version()
         self.max_joints = lib.pil_host_max_joints()
         self.real_size = lib.pil_host_real_size()
@@ -123,21 +125,23 @@ class DeviceSimulator:
         A host build of ``firmware/link`` with the scenario's ``rfpt_config.h``.
     fd : int
         Read and write end, e.g. the master of :func:`os.openpty`.
-    n_joints : int
-        Joints the device controls.
+    n_joints : int, optional
+        Joints the device controls (default and the only one accepted: the compiled
+        controller's).
     mute_after : int, optional
         Stop answering once this many cycles were run (a board that hangs).
     """
 
-    def __init__(self, library: str | Path, fd: int, n_joints: int = 1,
+    def __init__(self, library: str | Path, fd: int, n_joints: int | None = None,
                  mute_after: int | None = None) -> None:
         self.mute_after = mute_after
         self.link = HostLinkLibrary(library)
         self.fd = fd
         self._mem = (ctypes.c_uint8 * self.link.lib.pil_host_device_size())()
-        if self.link.lib.pil_host_device_init(self._mem, n_joints) != 0:
-            raise ValueError(f"device.n_joints must be in 1..{self.link.max_joints}, got "
-                             f"{n_joints!r}")
+        n = self.link.n_joints if n_joints is None else n_joints
+        if self.link.lib.pil_host_device_init(self._mem, n) != 0:
+            raise ValueError(f"device.n_joints must be {self.link.n_joints} (the compiled "
+                             f"controller's joints), got {n!r}")
         self._out = ctypes.create_string_buffer(1 << 16)
         self.muted_at: float | None = None
         self._stop = threading.Event()
@@ -156,12 +160,15 @@ class DeviceSimulator:
         self.link.lib.pil_host_device_counters(self._mem, out.ctypes.data_as(_D))
         return {"crc_errors": int(out[0]), "frames": int(out[1]), "bridged": int(out[2])}
 
-    def parameters(self) -> tuple[str, np.ndarray]:
+    def parameters(self, joint: int = 0) -> tuple[str, np.ndarray]:
         """The fingerprint the C link computes for its compiled block
-        (``rfpt_link_params_fingerprint``) and the gains in force (``RFPT_MAX_ORDER``)."""
+        (``rfpt_link_params_fingerprint``) and the gains in force of ``joint``
+        (``RFPT_MAX_ORDER``)."""
+        if not 0 <= joint < self.link.n_joints:
+            raise ValueError(f"joint must be in 0..{self.link.n_joints - 1}, got {joint!r}")
         fp = ctypes.create_string_buffer(16)
         gains = np.zeros(5)
-        self.link.lib.pil_host_device_params(self._mem, fp, gains.ctypes.data_as(_D))
+        self.link.lib.pil_host_device_params(self._mem, joint, fp, gains.ctypes.data_as(_D))
         return fp.raw.decode("ascii"), gains
 
     def mute(self) -> None:

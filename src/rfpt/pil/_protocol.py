@@ -13,12 +13,13 @@ import struct
 import zlib
 from dataclasses import dataclass, field
 
-VERSION = 3
-"""Protocol version (``RFPT_LINK_VERSION``); 3: the CRC-32 frame check (2: CRC-16)."""
+VERSION = 4
+"""Protocol version (``RFPT_LINK_VERSION``); 4: parameter updates name an entry of the n-joint
+packed layout (``u16`` index); 3: the CRC-32 frame check (2: CRC-16)."""
 MAX_JOINTS = 8
+"""Joints one frame carries at most (``RFPT_LINK_MAX_JOINTS``)."""
 MAX_PARAMS = 8
 """Parameter updates one ``CYCLE`` carries at most (``RFPT_LINK_MAX_PARAMS``)."""
-"""Joints one frame carries at most (``RFPT_LINK_MAX_JOINTS``)."""
 SEQ_NONE = 0xFFFFFFFF
 """Sequence number of an ERROR answering an unreadable frame."""
 
@@ -42,7 +43,7 @@ _HEADER = struct.Struct("<BBI")
 _CYCLE_FIXED = struct.Struct("<BBdd")
 _JOINT_IN = struct.Struct("<4d")
 _JOINT_DERIV = struct.Struct("<2d")
-_PARAM = struct.Struct("<Bd")
+_PARAM = struct.Struct("<Hd")  # index into the packed layout (rfpt.h RFPT_P_*, RFPT_PJ_*)
 _REPLY_FIXED = struct.Struct("<BBHI")
 _JOINT_OUT = struct.Struct("<dB")
 _INFO = struct.Struct("<BBBBId16s")

@@ -1,5 +1,6 @@
-"""Processor in the loop for robot scenarios: the n-joint controller (``firmware/src/
-rfpt_mimo.c``) on the target, the robot plant on the host, one frame for all joints a cycle.
+"""Processor in the loop for robot scenarios: the one controller of ``firmware/src/rfpt.c`` on
+n joints on the target (built from the scenario's ``rfpt_config.h``), the robot plant on the
+host, one frame for all joints a cycle.
 
 The host loop is the Python robot loop of the scenario (:meth:`rfpt.robots.RobotScenario.
 simulate`) cycle for cycle, with the controller step replaced by the exchange with the target:
@@ -43,17 +44,21 @@ MAX_ERROR_RAD = 10.0
 
 def robot_controller_config(scenario):
     """The scenario's n-joint controller config, refused in one line when the target cannot
-    run it: the firmware runs the RFPT step (or its CTC mode) with the closed-form arm model."""
-    from ..robots._controller import JointRFPTConfig
+    run it: the firmware runs the RFPT step (or its CTC mode); the image built from the
+    scenario alone has the closed-form arm model (a Pinocchio model is the user's C hook)."""
+    from ..controllers import RFPTConfig
+    from ..export._scenario import controller_of
 
     kind = scenario.model.get("kind", "arm2")
     if kind != "arm2":
         raise v.ConfigError("model.kind", "'arm2' for rfpt pil (the target image has the "
                             "closed-form arm model only, no Pinocchio or MuJoCo model)", kind)
-    model = scenario.build_model()
-    ctrl = scenario.build_controller(model, model.n_joints)
-    if not isinstance(ctrl, JointRFPTConfig):
-        raise v.ConfigError("controller.kind", "'rfpt' or 'ctc' for rfpt pil (the n-joint "
+    try:
+        ctrl = controller_of(scenario)
+    except v.ConfigError:
+        ctrl = None
+    if not isinstance(ctrl, RFPTConfig):
+        raise v.ConfigError("controller.kind", "'rfpt' or 'ctc' for rfpt pil (the "
                             "firmware runs the RFPT step and its CTC mode)",
                             scenario.controller.get("kind"))
     if ctrl.n_joints > proto.MAX_JOINTS:

@@ -2,9 +2,10 @@
 
 An update names a field of the scenario's controller config (``lambda``, ``k_c``, ``a_c``,
 ``order`` ...).  The host turns it into the entries of the packed firmware parameters
-(``rfpt_config.h``'s order) it changes: the config with the new value, validated like at
-construction, packed, and compared with the current one (``lambda`` changes every gain of
-eq. 14 at once).  All of them go in the ``CYCLE`` frame of that cycle (docs/protocol.md §2),
+(``rfpt_config.h``'s order: the layouts of ``rfpt.controllers._rfpt_config``, one block per
+joint) it changes: the config with the new value, validated like at construction, packed, and
+compared with the current one (``lambda`` changes every gain of eq. 14 of every joint at
+once).  All of them go in the ``CYCLE`` frame of that cycle (docs/protocol.md §2),
 and the target applies them together, bumplessly (``rfpt_set_params``), or refuses them all:
 its reply says which.  A field whose new value the config itself refuses, but that is one
 packed entry (``order = 99``), is sent as it is, for the target to check.  A refused update is
@@ -94,9 +95,8 @@ class PendingUpdate:
 
 def resolve(config, update: ParamUpdate) -> PendingUpdate:
     """The packed entries ``update`` changes against ``config`` (module docstring)."""
-    from ..controllers._rfpt import PARAMS
+    from ..controllers._rfpt_config import PARAMS
     from ..export import packed_parameters
-    from ..export._header import FIRMWARE_PARAMS
 
     name = _field(config, update.name)
     pending = PendingUpdate(update)
@@ -105,13 +105,17 @@ def resolve(config, update: ParamUpdate) -> PendingUpdate:
         new_config = dataclasses.replace(config, **{name: update.value})
         new = packed_parameters(new_config)
     except ValueError as exc:  # the config refuses it: one packed entry goes to the target
-        if name in PARAMS.fields and PARAMS.width(name) == 1 \
-                and PARAMS.offset(name) < FIRMWARE_PARAMS:
+        if name in PARAMS.fields and PARAMS.width(name) == 1:
             pending.entries = ((PARAMS.offset(name), float(update.value)),)
             pending.reason = f"sent as is (the config refuses it: {str(exc).splitlines()[0]})"
             return pending
         pending.accepted = False
         pending.reason = f"refused by the host: {str(exc).splitlines()[0]}"
+        return pending
+    if new.size != old.size:  # e.g. another joint count: never at run time
+        pending.accepted = False
+        pending.reason = (f"refused by the host: it changes the size of the packed parameters "
+                          f"({old.size} -> {new.size} entries)")
         return pending
     changed = [i for i in range(old.size)
                if not (old[i] == new[i] or (math.isnan(old[i]) and math.isnan(new[i])))]
