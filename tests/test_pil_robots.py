@@ -1,6 +1,6 @@
-"""Processor in the loop for robot scenarios (docs/pil.md §6): the n-joint controller
-(firmware/src/rfpt_mimo.c, the closed-form arm model) on QEMU's Cortex-M7, the arm on the host,
-one frame for both joints a cycle over the real TCP serial link."""
+"""Processor in the loop for robot scenarios (docs/pil.md §6): the one controller of
+firmware/src/rfpt.c on two joints (the closed-form arm model) on QEMU's Cortex-M7, the arm on
+the host, one frame for both joints a cycle over the real TCP serial link."""
 
 from __future__ import annotations
 
@@ -66,20 +66,21 @@ def _replay_with_lost_frames(scenario, cycles: int, lost: set[int]) -> tuple:
     """The Python robot loop of the compiled arm with the link's loss semantics: a lost
     cycle holds the torques; the next frame's cycle first runs the controller on a NaN sample
     with the previous frame's nominal values (docs/protocol.md §3), its output unused."""
+    from rfpt.controllers import Controller
+    from rfpt.pil._plant import loop_noise
     from rfpt.plants._arm2 import arm2_rk4
-    from rfpt.robots._controller import n_state
-    from rfpt.robots._loop import _noise, _sensor, robot_controller_step
+    from rfpt.robots._loop import _sensor
     from rfpt.sim._loop import measure
 
     model = scenario.build_model()
-    cfg = scenario.build_controller(model, 2)
-    p, st = cfg.pack(), np.zeros(n_state(2))
+    ctrl = Controller(scenario.build_controller(model, 2))
+    dt = ctrl.config.dt
     sens = scenario.sensor
-    noise = _noise(sens["seed"], sens["noise_sigma"], cycles, 2)
-    sensor = _sensor(sens["noise_sigma"], sens["encoder_counts"])
-    qn, dqn, ddqn = scenario.trajectory.sample(np.arange(cycles) * cfg.dt)
+    noise = loop_noise(sens["seed"], 2 * cycles).reshape(cycles, 2)
+    sensor = _sensor(sens["noise_sigma"], sens["encoder_counts"]).pack()
+    qn, dqn, ddqn = scenario.trajectory.sample(np.arange(cycles) * dt)
     arm, x = scenario.build_plant().pack(), np.zeros(4)
-    tau, scratch = np.zeros(2), np.zeros(2)
+    tau = np.zeros(2)
     qs, taus, last = [], [], 0
     nan = np.full(2, np.nan)
     for k in range(cycles):
@@ -87,13 +88,12 @@ def _replay_with_lost_frames(scenario, cycles: int, lost: set[int]) -> tuple:
         if k not in lost:
             if k - last > 1:  # frames last+1 .. k-1 were lost: one NaN cycle each
                 for _ in range(k - last - 1):
-                    robot_controller_step(0, p, st, nan, qn[last], dqn[last], ddqn[last],
-                                          scratch)
+                    ctrl.step(nan, qn[last], dqn[last], ddqn[last])
             y = np.array([measure(sensor, x[j], noise[k, j]) for j in range(2)])
-            robot_controller_step(0, p, st, y, qn[k], dqn[k], ddqn[k], tau)
+            tau = ctrl.step(y, qn[k], dqn[k], ddqn[k])
             last = k
         taus.append(tau.copy())
-        arm2_rk4(arm, x, tau[0], tau[1], cfg.dt / 4, 4)
+        arm2_rk4(arm, x, tau[0], tau[1], dt / 4, 4)
     return np.array(qs), np.array(taus)
 
 
@@ -105,7 +105,7 @@ def test_robot_pil_survives_corrupted_frames_as_the_link_semantics_say(clean_run
     from rfpt.pil._session import ACTION_CORRUPT
 
     scenario_path, out, clean = clean_run
-    elf = next((out / "build").glob("pil-mimo-double-*/pil.elf"))
+    elf = next((out / "build").glob("pil-double-*/pil.elf"))
     scenario = load_robot_scenario(scenario_path)
     faults = LinkFaults(corrupt=0.02, seed=3)
     with QemuTarget(elf) as target:
@@ -153,7 +153,7 @@ def test_robot_pil_with_a_mujoco_plant_on_the_host(clean_run, tmp_path):
     path = tmp_path / "arm2_mujoco_plant.toml"
     path.write_text(text)
     scenario = load_robot_scenario(path)
-    elf = next((out / "build").glob("pil-mimo-double-*/pil.elf"))  # the same controller
+    elf = next((out / "build").glob("pil-double-*/pil.elf"))  # the same controller
     with QemuTarget(elf) as target:
         run = run_robot_on(target, scenario, mode="pil-lockstep", cycles=300)
     s = run.summary()
@@ -164,15 +164,15 @@ def test_robot_pil_with_a_mujoco_plant_on_the_host(clean_run, tmp_path):
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
 def test_robot_hil_over_a_pseudo_terminal_equals_python(tmp_path):
     """`rfpt hil ROBOT.toml`: the same host side on a serial port, here a pseudo-terminal with
-    the host-compiled n-joint target (rfpt_link_mimo.c) on the other end."""
+    the host-compiled target (the one controller on two joints) on the other end."""
     import os
 
-    from rfpt.export._robot import export_robot_scenario
+    from rfpt.export import export_scenario
     from rfpt.pil import DeviceSimulator, build_host_link
 
     path = _noisy_arm(tmp_path)
-    header = export_robot_scenario(load_robot_scenario(path), tmp_path / "hdr")["header"]
-    lib = build_host_link(header, "double", tmp_path / "build", mimo=True)
+    header = export_scenario(load_robot_scenario(path), tmp_path / "hdr")["header"]
+    lib = build_host_link(header, "double", tmp_path / "build")
     master, slave = os.openpty()
     try:
         with DeviceSimulator(lib, master, n_joints=2) as dev:

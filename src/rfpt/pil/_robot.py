@@ -5,9 +5,9 @@ host, one frame for all joints a cycle.
 The host loop is the Python robot loop of the scenario (:meth:`rfpt.robots.RobotScenario.
 simulate`) cycle for cycle, with the controller step replaced by the exchange with the target:
 
-- the closed-form arm (``plant.kind = "arm2"``): the compiled loop's sampling (the SISO
-  ``measure`` with the scenario's seeded noise per joint), the torques held over the period
-  and the compiled RK4 with ``n_sub`` sub-steps (``arm2_closed_loop``), starting at rest at 0;
+- the closed-form arm (``plant.kind = "arm2"``): the one loop's sampling (``measure`` with
+  the scenario's seeded noise, one draw per joint and cycle), the torques held over the
+  period and the compiled RK4 with ``n_sub`` sub-steps, starting at rest at 0;
 - a MuJoCo or Pinocchio plant: the steps of ``simulate_robot`` (the plant reset to the
   nominal start, ``y = q + sigma noise``, floored to encoder counts), the plant's own
   ``step``.
@@ -73,8 +73,9 @@ class RobotHostPlant:
 
     def __init__(self, scenario, config, n_cycles: int) -> None:
         from ..plants._arm2 import Arm2Parameters, arm2_rk4
-        from ..robots._loop import _noise, _sensor
+        from ..robots._loop import _sensor
         from ..sim._loop import SENSOR_QUANTUM, measure
+        from ._plant import loop_noise
 
         s = scenario.sensor
         self.sigma = float(s.get("noise_sigma", 0.0))
@@ -84,8 +85,10 @@ class RobotHostPlant:
         if self.n_joints != config.n_joints:
             raise v.ConfigError("plant", f"a robot of {config.n_joints} joints (the model's)",
                                 self.n_joints)
-        self.noise = _noise(s.get("seed", 0), self.sigma, n_cycles, self.n_joints)
-        self.sensor = _sensor(self.sigma, s.get("encoder_counts", 0))
+        # the one loop's sensor draws: one standard normal per joint and cycle, in joint order
+        self.noise = loop_noise(int(s.get("seed", 0) or 0), n_cycles * self.n_joints).reshape(
+            n_cycles, self.n_joints)
+        self.sensor = _sensor(self.sigma, s.get("encoder_counts", 0)).pack()
         self.quantum = float(self.sensor[SENSOR_QUANTUM])
         self._measure = measure
         self.qn, self.dqn, self.ddqn = scenario.trajectory.sample(
