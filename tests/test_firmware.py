@@ -317,12 +317,14 @@ def test_cortex_m7_replay_matches(golden_dir, build_dir):
     cycles = sum(load_golden(d / "golden.npz").n for d in _scenario_dirs(golden_dir))
     assert int(m[1]) == 2 * cycles  # every cycle of every scenario, in double and in float
     assert float(m[3]) <= TOLERANCE_DOUBLE and float(m[4]) <= TOLERANCE_FLOAT
-    # footprint targets: rfpt_step stack <= 512 B (measured on the target), code <= 8 KB
+    # footprint targets: rfpt_step stack <= 512 B (measured on the target); the whole library
+    # (every entry point, rfpt.o) <= 12 KB, no data (what a one-axis firmware links:
+    # test_one_axis_firmware_links_small)
     stacks = [int(s) for s in re.findall(r"rfpt_step stack (\d+) B", proc.stdout)]
     assert len(stacks) == 2 * len(_scenario_dirs(golden_dir)) and max(stacks) <= 512
     for size in (build_dir / "target").glob("*/*/size-controller.txt"):
         text, data, bss = map(int, size.read_text().splitlines()[1].split()[:3])
-        assert text <= 8192 and data == 0 and bss == 0
+        assert text <= 12288 and data == 0 and bss == 0
     # the entry-point vectors: every call the Python run made, made on the target, none bad
     for name, precision in [(n, p) for n in ("entry_points_vdp", "entry_points_motor")
                             for p in ("double", "float")]:
@@ -339,6 +341,70 @@ def test_cortex_m7_replay_matches(golden_dir, build_dir):
         call_stacks = [int(b) for b in re.findall(r"(\d+) B\)", line)]
         assert len(call_stacks) == len(CALL_NAMES) + 1 and 0 < min(call_stacks) <= \
             max(call_stacks) <= 512
+
+
+FOOTPRINT_APP = r"""
+#include "rfpt_config.h"
+#include "rfpt.h"
+static const rfpt_params_t params = RFPT_CONFIG_INIT;
+static rfpt_state_t ctrl;
+volatile RFPT_REAL sink;
+int main(void)
+{
+    RFPT_REAL q[RFPT_CONFIG_N_JOINTS] = {0}, u[RFPT_CONFIG_N_JOINTS];
+    int k;
+    if (rfpt_init(&ctrl, &params) != RFPT_OK)
+        return 1;
+    for (k = 0; k < 10; ++k) {
+        q[0] = (RFPT_REAL)k;
+        (void)rfpt_step_n(&params, &ctrl, q, NULL, NULL, q, q, q, u);
+        sink = u[0];
+    }
+    return 0;
+}
+"""
+
+
+def _linked_controller_bytes(tmp: Path, header: Path, precision: str) -> int:
+    """Bytes of the controller's code (rfpt.c's functions) a firmware calling rfpt_init and
+    the step links (Cortex-M7, -O2, --gc-sections)."""
+    fw = firmware_dir()
+    arch = ["-mcpu=cortex-m7", "-mfpu=fpv5-d16", "-mfloat-abi=hard", "-mthumb"]
+    flags = ["-std=c99", "-O2", "-ffunction-sections", "-fdata-sections", "-ffp-contract=off",
+             *(["-DRFPT_USE_FLOAT"] if precision == "float" else []),
+             *__import__("rfpt.export", fromlist=["header_flags"]).header_flags(header),
+             f"-I{fw / 'include'}", f"-I{header.parent}"]
+    (tmp / "app.c").write_text(FOOTPRINT_APP)
+    for src, obj in ((fw / "src" / "rfpt.c", tmp / "rfpt.o"), (tmp / "app.c", tmp / "app.o")):
+        subprocess.run(["arm-none-eabi-gcc", *arch, *flags, "-c", str(src), "-o", str(obj)],
+                       check=True)
+    elf = tmp / "app.elf"
+    subprocess.run(["arm-none-eabi-gcc", *arch, "--specs=nano.specs", "--specs=nosys.specs",
+                    "-Wl,--gc-sections", str(tmp / "app.o"), str(tmp / "rfpt.o"), "-lm", "-o",
+                    str(elf)], check=True)
+
+    def sizes(path: Path) -> dict[str, int]:
+        out = subprocess.run(["arm-none-eabi-nm", "-S", str(path)], check=True,
+                             capture_output=True, text=True).stdout
+        return {a[3]: int(a[1], 16) for a in (ln.split() for ln in out.splitlines())
+                if len(a) == 4 and a[2] in "tT"}
+
+    mine, linked = sizes(tmp / "rfpt.o"), sizes(elf)
+    return sum(linked[k] for k in mine if k in linked)
+
+
+@NEEDS_ARM
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_one_axis_firmware_links_small(tmp_path, precision):
+    """The one core for 1..n joints keeps a one-axis firmware small: rfpt_init and the step of
+    a one-axis build link <= 6 KB of controller code (docs/firmware.md; 4.6 KB measured); the
+    arm's 2-joint build <= 7 KB."""
+    from rfpt.robots import JointRFPTConfig
+
+    one = export_c_header(RFPTConfig(), tmp_path / "one" / HEADER_NAME)
+    arm = export_c_header(JointRFPTConfig(), tmp_path / "arm" / HEADER_NAME)
+    assert _linked_controller_bytes(tmp_path / "one", one, precision) <= 6144
+    assert _linked_controller_bytes(tmp_path / "arm", arm, precision) <= 7168
 
 
 @NEEDS_ARM

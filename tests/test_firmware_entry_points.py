@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from rfpt.controllers import PIDConfig
-from rfpt.controllers._rfpt import P_FILTER_ACC, P_K_C
+from rfpt.controllers._rfpt_config import P_JOINTS, P_K_C, PJ_FILTER_ACC
 from rfpt.experiments import load_scenario
 from rfpt.export import (
     CALL_COLUMNS,
@@ -200,7 +200,8 @@ def test_replay_is_bit_sensitive_to_each_argument(entry, libs, column, factor):
     assert not np.array_equal(out.u[first + 1:], g.u[first + 1:])
 
 
-@pytest.mark.parametrize("index, factor", [(P_FILTER_ACC, 1 + 1e-6), (P_K_C, 1.001)])
+@pytest.mark.parametrize("index, factor", [(P_JOINTS + PJ_FILTER_ACC, 1 + 1e-6),
+                                           (P_K_C, 1.001)])
 def test_replay_fails_when_c_parameters_differ_for_each_entry_point(entry, tmp_path, index,
                                                                      factor):
     _, _, g = entry

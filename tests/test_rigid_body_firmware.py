@@ -78,7 +78,8 @@ def _build(tmp_path, table, precision):
     (tmp_path / "harness.c").write_text(HARNESS)
     so = tmp_path / f"librnea_{precision}.so"
     flags = ["-DRFPT_USE_FLOAT", "-Wdouble-promotion"] if precision == "float" else []
-    subprocess.run(["gcc", *HOST_CFLAGS, *flags, f"-I{FW / 'include'}", f"-I{tmp_path}",
+    subprocess.run(["gcc", *HOST_CFLAGS, *flags, "-DRFPT_WITH_ARM=1", f"-I{FW / 'include'}",
+                    f"-I{tmp_path}",
                     str(FW / "src" / "rfpt_rnea.c"), str(FW / "src" / "rfpt.c"),
                     str(tmp_path / "harness.c"), "-o", str(so), "-lm"], check=True)
     lib = ctypes.CDLL(str(so))

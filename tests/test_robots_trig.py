@@ -80,7 +80,8 @@ def test_special_values():
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
 def test_c_transcription_bit_equal(tmp_path):
     out = tmp_path / "librfpt_trig.so"
-    subprocess.run(["gcc", *HOST_CFLAGS, f"-I{FW / 'include'}", str(FW / "src" / "rfpt.c"),
+    subprocess.run(["gcc", *HOST_CFLAGS, "-DRFPT_WITH_ARM=1", f"-I{FW / 'include'}",
+                    str(FW / "src" / "rfpt.c"),
                     "-o", str(out), "-lm"], check=True)
     lib = ctypes.CDLL(str(out))
     dp = ctypes.POINTER(ctypes.c_double)

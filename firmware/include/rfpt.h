@@ -24,7 +24,8 @@
  * block built against other limits, RFPT_ERR_LAYOUT):
  *   RFPT_MAX_JOINTS          joints of one controller (default 1: a one-axis firmware)
  *   RFPT_MAX_MODEL_SIZE      parameters of the vector model (the arm: 5; a user model's)
- *   RFPT_MAX_DELAY_SAMPLES   longest delay line of the lowpass_delay variant (default 0)
+ *   RFPT_MAX_DELAY_SAMPLES   longest delay line of the lowpass_delay variant (default 0: the
+ *                            variant is not compiled in)
  *
  * One control cycle of one axis, every control period dt (the parameter set's dt, seconds):
  *
@@ -219,7 +220,8 @@ enum rfpt_fault {
 enum rfpt_status {
     RFPT_OK = 0,
     RFPT_ERR_NULL = 1,        /* a NULL pointer */
-    RFPT_ERR_VARIANT = 2,     /* variant not one of enum rfpt_variant */
+    RFPT_ERR_VARIANT = 2,     /* variant not one of enum rfpt_variant (lowpass_delay: builds
+                                 with RFPT_MAX_DELAY_SAMPLES >= 1) */
     RFPT_ERR_ORDER = 3,       /* order outside 1..RFPT_MAX_ORDER */
     RFPT_ERR_K_C = 4,         /* K_c not finite and > 0 */
     RFPT_ERR_B_C = 5,         /* B_c not -1 or +1 */
@@ -543,6 +545,16 @@ int rfpt_compartment_coefficients(RFPT_REAL tau, RFPT_REAL dt, rfpt_compartment_
  * and every gain is finite and > 0 (rfpt_params_check's rule: no overflow, no underflow). */
 int rfpt_prescription_gains(RFPT_REAL lambda, int order, RFPT_REAL gains[RFPT_MAX_ORDER]);
 
+/* The closed-form benchmark arm and its trigonometry: compiled in builds for 2 or more joints
+ * (RFPT_MAX_JOINTS >= 2; a one-axis build refuses the arm model, 2 joints), or with
+ * -DRFPT_WITH_ARM=1. */
+#ifndef RFPT_WITH_ARM
+#define RFPT_WITH_ARM (RFPT_MAX_JOINTS >= 2)
+#endif
+#if RFPT_MAX_JOINTS >= 2 && !RFPT_WITH_ARM
+#error "RFPT_WITH_ARM: the arm model of an n-joint build needs it"
+#endif
+#if RFPT_WITH_ARM
 /* (sin x, cos x), x [rad], of the arm model: in double, fdlibm's algorithm with IEEE basic
  * operations only, bit-equal to rfpt._trig.sincos on every IEEE-754 target built without
  * FMA contraction, platform-independent for |x| <= 1.6e6 (beyond: the C library's sin/cos); in
@@ -556,6 +568,8 @@ void rfpt_arm2_inverse(const RFPT_REAL *a, RFPT_REAL q2, RFPT_REAL dq1, RFPT_REA
                        RFPT_REAL ddq1, RFPT_REAL ddq2, RFPT_REAL *tau1, RFPT_REAL *tau2);
 void rfpt_arm2_forward(const RFPT_REAL *a, RFPT_REAL q2, RFPT_REAL dq1, RFPT_REAL dq2,
                        RFPT_REAL tau1, RFPT_REAL tau2, RFPT_REAL *ddq1, RFPT_REAL *ddq2);
+
+#endif /* RFPT_WITH_ARM */
 
 #ifdef __cplusplus
 }

@@ -13,7 +13,8 @@
  *
  * rfpt_rnea() is rfpt.plants._rigid_body.rnea_into operation for operation, so that a double
  * build is bit-equal to Python (tests/test_rigid_body_firmware.py); the sine and cosine are
- * rfpt_sincos (firmware/src/rfpt.c, link it too), the same on every target.
+ * rfpt_sincos (firmware/src/rfpt.c, link it too, built for 2 or more joints or with
+ * -DRFPT_WITH_ARM=1), the same on every target.
  * Build without -ffast-math and without FMA contraction (-std=c99 or -ffp-contract=off).
  *
  * No heap, no globals: the scratch (RFPT_RNEA_W_SIZE entries per joint) is on the stack,
@@ -37,6 +38,9 @@
 
 #include <stddef.h>
 
+#ifndef RFPT_WITH_ARM
+#define RFPT_WITH_ARM 1 /* rfpt_sincos */
+#endif
 #include "rfpt.h"
 
 #ifdef __cplusplus

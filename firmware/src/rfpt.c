@@ -35,6 +35,11 @@
 #define SQRT sqrt
 #endif
 
+/* lowpass_delay (the "formerly used" treatment, kept for comparison): compiled in builds with
+ * delay lines (RFPT_MAX_DELAY_SAMPLES >= 1); a build without refuses the variant */
+#define LOWPASS (RFPT_MAX_DELAY_SAMPLES > 0)
+#define IS_LOWPASS(p) (LOWPASS && (p)->variant == RFPT_VARIANT_LOWPASS_DELAY)
+
 typedef rfpt_joint_state_t joint_t;
 typedef rfpt_joint_params_t jparams_t;
 
@@ -266,6 +271,7 @@ static REAL projection_deformation(const rfpt_params_t *p, rfpt_core_t *c, int n
     return norm;
 }
 
+#if RFPT_WITH_ARM /* the arm and its trigonometry: builds for 2 or more joints */
 /* ---- sin/cos, bit-equal to _trig.py (fdlibm: e_rem_pio2.c, k_sin.c, k_cos.c) ------ */
 #ifdef RFPT_USE_FLOAT
 void rfpt_sincos(float x, float *s, float *c)
@@ -427,6 +433,8 @@ void rfpt_arm2_forward(const REAL *a, REAL q2, REAL dq1, REAL dq2, REAL tau1, RE
     *ddq2 = (h11 * r2 - h12 * r1) * inv_det;
 }
 
+#endif /* RFPT_WITH_ARM */
+
 /* ---- eq. 3b/31/33: approximate inverse model (controllers/_models.py, plants/_vdp.py) --- */
 
 static REAL joint_inverse(const jparams_t *jp, REAL ddq, REAL dq, REAL q)
@@ -471,9 +479,11 @@ static void evaluate_model(const rfpt_params_t *p, int n, const REAL *ddq, const
         for (j = 0; j < n; ++j)
             u[j] = joint_inverse(&p->joint[j], ddq[j], dq[j], q[j]);
         break;
+#if RFPT_MAX_JOINTS >= 2
     case RFPT_MODEL_ARM2:
         rfpt_arm2_inverse(p->vector_model, q[1], dq[0], dq[1], ddq[0], ddq[1], &u[0], &u[1]);
         break;
+#endif
     case RFPT_MODEL_USER:
         p->model_fn(p->vector_model, n, ddq, dq, q, u, p->model_ctx);
         break;
@@ -558,6 +568,7 @@ static int secant(const rfpt_params_t *p, REAL target, const REAL *dq, const REA
     return 0;
 }
 
+#if RFPT_MAX_JOINTS >= 2 /* Newton's method: n joints */
 /* a x = b (n x n, row-major) by Gaussian elimination with partial pivoting; x into b, a
  * destroyed; 0 for a singular or non-finite a (solve_in_place) */
 static int solve_in_place(REAL *a, REAL *b, int n)
@@ -632,6 +643,8 @@ static int newton(const rfpt_params_t *p, int n, const REAL *target, const REAL 
     return 0;
 }
 
+#endif
+
 /* the accelerations the model maps the inputs to (eq. 3b inverted; model_accelerations), on
  * the scratch vectors: inputs u in the fourth, velocities and positions in the second and
  * third, the start of a numerical inverse in the first, which receives the result */
@@ -646,15 +659,21 @@ static int model_accelerations(const rfpt_params_t *p, rfpt_state_t *s, int n)
             ok = ok && isfinite(x[j]);
         }
         return ok;
+#if RFPT_MAX_JOINTS >= 2
     case RFPT_MODEL_ARM2:
         rfpt_arm2_forward(p->vector_model, q[1], dq[0], dq[1], u[0], u[1], &x[0], &x[1]);
         return isfinite(x[0]) && isfinite(x[1]);
+#endif
     case RFPT_MODEL_NONE:
         for (j = 0; j < n; ++j)
             x[j] = u[j];
         return 1;
     case RFPT_MODEL_USER:
-        return n == 1 ? secant(p, u[0], dq, q, x, w) : newton(p, n, u, dq, q, x, w);
+#if RFPT_MAX_JOINTS >= 2
+        if (n > 1)
+            return newton(p, n, u, dq, q, x, w);
+#endif
+        return secant(p, u[0], dq, q, x, w);
     default:
         return 0;
     }
@@ -743,7 +762,8 @@ static int global_check(const rfpt_params_t *p)
         return RFPT_ERR_LAYOUT;
     if (p->n_joints < 1 || p->n_joints > RFPT_MAX_JOINTS)
         return RFPT_ERR_JOINTS;
-    if (p->variant < RFPT_VARIANT_EXACT_DELAY || p->variant > RFPT_VARIANT_LOWPASS_DELAY)
+    if (p->variant < RFPT_VARIANT_EXACT_DELAY || p->variant > RFPT_VARIANT_LOWPASS_DELAY
+        || (!LOWPASS && p->variant == RFPT_VARIANT_LOWPASS_DELAY))
         return RFPT_ERR_VARIANT;
     if (p->order < 1 || p->order > RFPT_MAX_ORDER)
         return RFPT_ERR_ORDER;
@@ -1028,7 +1048,7 @@ static void feed_pair(const rfpt_params_t *p, rfpt_core_t *c, int j, REAL def_in
 {
     const jparams_t *jp = &p->joint[j];
     joint_t *js = &c->joint[j];
-    if (p->variant == RFPT_VARIANT_LOWPASS_DELAY) {
+    if (IS_LOWPASS(p)) {
         rfpt_delays_t *dl = &c->delays[j];
         *def_out = lowpass_delay(&jp->lowpass_acc, p->delay, js->f_def, dl->delay_def, def_in);
         *real_out = lowpass_delay(&jp->lowpass_acc, p->delay, js->f_real, dl->delay_real,
@@ -1083,7 +1103,7 @@ static int front_end(const rfpt_params_t *p, rfpt_core_t *c, int n, const REAL *
 static void quiet_past(const rfpt_params_t *p, rfpt_core_t *c, int n, const REAL *q_nom,
                        const REAL *dq_nom)
 {
-    int j, i, lowpass = p->variant == RFPT_VARIANT_LOWPASS_DELAY;
+    int j, i, lowpass = IS_LOWPASS(p);
     for (j = 0; j < n; ++j) {
         const jparams_t *jp = &p->joint[j];
         joint_t *js = &c->joint[j];
@@ -1112,7 +1132,7 @@ static void error_rule(const rfpt_params_t *p, rfpt_core_t *c, int n, REAL spaci
     const int source = p->derivatives, order = p->order;
     const REAL dt = p->dt;
     const int filtered = p->variant != RFPT_VARIANT_EXACT_DELAY;
-    const int lowpass = p->variant == RFPT_VARIANT_LOWPASS_DELAY;
+    const int lowpass = IS_LOWPASS(p);
     const int aligned = p->variant == RFPT_VARIANT_DOUBLE_COMPARTMENT_ALIGNED;
     const int filter_q = filtered && p->filter_position != 0;
     const int filter_dq = filtered && p->filter_velocity != 0;
@@ -1343,7 +1363,7 @@ static int step(const rfpt_params_t *p, rfpt_state_t *s, REAL spacing, const REA
 {
     rfpt_core_t *c = &s->core;
     const int n = p->n_joints;
-    const int lowpass = p->variant == RFPT_VARIANT_LOWPASS_DELAY;
+    const int lowpass = IS_LOWPASS(p);
     int fault, substituted, lost, first, attempt, j;
     fault = front_end(p, c, n, q, dq, ddq, &substituted, &lost);
     if (lost) {
@@ -1490,7 +1510,7 @@ static void signal_ramps(const rfpt_params_t *p, rfpt_core_t *c, int j, REAL q, 
     *dq_used = dq;
     *q_ref = q_nom;
     *dq_ref = dq_nom;
-    if (p->variant == RFPT_VARIANT_LOWPASS_DELAY) {
+    if (IS_LOWPASS(p)) {
         q_lag = lowpass_delay_ramp(&jp->lowpass_qv, p->delay, js->f_q, dl->delay_q, q, dq, p->dt);
         dq_lag = lowpass_delay_ramp(&jp->lowpass_qv, p->delay, js->f_dq, dl->delay_dq, dq, rate,
                                     p->dt);
@@ -1524,7 +1544,7 @@ static void pair_ramps(const rfpt_params_t *p, rfpt_core_t *c, int j, REAL ddq0,
     const REAL dt = p->dt;
     *def_next = ddq0;
     *real_next = real + dt * r_def;
-    if (p->variant == RFPT_VARIANT_LOWPASS_DELAY) {
+    if (IS_LOWPASS(p)) {
         const rfpt_lowpass_t *acc = &jp->lowpass_acc;
         *def_next = lowpass_delay_ramp(acc, p->delay, js->f_def, dl->delay_def, ddq0, r_def, dt);
         *real_next = lowpass_delay_ramp(acc, p->delay, js->f_real, dl->delay_real, *real_next,
@@ -1669,9 +1689,9 @@ int rfpt_set_params(rfpt_state_t *s, const rfpt_params_t *p)
     if (rc != RFPT_OK)
         return rc;
     old = s->armed;
-    lowpass = p->variant == RFPT_VARIANT_LOWPASS_DELAY;
+    lowpass = IS_LOWPASS(p);
     if (old != NULL) {
-        const int old_lowpass = old->variant == RFPT_VARIANT_LOWPASS_DELAY;
+        const int old_lowpass = IS_LOWPASS(old);
         if (p->n_joints != old->n_joints)
             return RFPT_ERR_JOINTS;
         if (old_lowpass != lowpass || (lowpass && p->delay != old->delay))

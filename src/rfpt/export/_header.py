@@ -133,7 +133,8 @@ def limits_needed(p: np.ndarray) -> dict[str, int]:
     """The compile-time limits of ``rfpt.h`` a packed block needs beyond the defaults
     (``RFPT_MAX_JOINTS``, ``RFPT_MAX_MODEL_SIZE``, ``RFPT_MAX_DELAY_SAMPLES``)."""
     need = {"RFPT_MAX_JOINTS": joint_count(p), "RFPT_MAX_MODEL_SIZE": model_size(p),
-            "RFPT_MAX_DELAY_SAMPLES": int(p[P_DELAY])
+            # lowpass_delay is compiled in builds with delay lines (at least one entry)
+            "RFPT_MAX_DELAY_SAMPLES": max(int(p[P_DELAY]), 1)
             if int(p[P_VARIANT]) == VARIANT_LOWPASS_DELAY else 0}
     return {k: v for k, v in need.items() if v > C_DEFAULT_LIMITS[k]}
 
