@@ -561,16 +561,33 @@ def _lowpass_scenario(tmp_path: Path) -> Path:
     return path
 
 
-@pytest.mark.parametrize("case", ["lowpass_delay", "fmi", "precision", "cc", "no_gcc"])
+def test_lowpass_delay_fmu_replays_bit_for_bit(tmp_path):
+    """The "formerly used" treatment in C too (low-passes and a delay line: the FMU's one
+    translation unit built with the delay lines its rfpt_fmu_model.h names); tau is then a
+    fixed parameter (the C retune derives double compartments only)."""
+    sc = dataclasses.replace(load_scenario(str(_lowpass_scenario(tmp_path))), duration=1.0)
+    g = golden_of(sc, drive_of(sc))
+    fmu = export_fmu(sc, tmp_path / "out", fmi="2")
+    assert validate_fmu(str(fmu)) == []
+    assert "#define RFPT_MAX_DELAY_SAMPLES 1" in zipfile.ZipFile(fmu).read(
+        "sources/rfpt_fmu_model.h").decode()
+    md = read_model_description(str(fmu))
+    tau = next(v for v in md.modelVariables if v.name == "tau")
+    assert tau.variability == "fixed"
+    res = _replay(fmu, g.inputs, g.dt)
+    assert np.array_equal(res["u"], g.u) and np.array_equal(res["fault"], g.fault)
+
+
+@pytest.mark.parametrize("case", ["robot", "fmi", "precision", "cc", "no_gcc"])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, case):
     argv = ["export", "fmu", SCENARIO, "--out", str(tmp_path / "out")]
-    expect = {"lowpass_delay": "controller.variant: 'lowpass_delay'",
+    expect = {"robot": "controller.model must be a one-axis controller",
               "fmi": "fmi must be one of '2', '3', got '1'",
               "precision": "precision must be one of 'double', 'float', got 'half'",
               "cc": "CC: C compiler 'no-such-cc' not found",
               "no_gcc": "CC (unset: gcc): C compiler 'gcc' not found"}[case]
-    if case == "lowpass_delay":
-        argv[2] = str(_lowpass_scenario(tmp_path))
+    if case == "robot":
+        argv[2] = "arm2_benchmark"
     elif case == "fmi":
         argv += ["--fmi", "1"]
     elif case == "precision":
@@ -859,7 +876,8 @@ def state_layout(fmus, tmp_path_factory) -> dict[str, dict[str, int]]:
                         str(exe), "-lm"], check=True, capture_output=True)
         lines = subprocess.run([str(exe)], check=True, capture_output=True,
                                text=True).stdout.split("\n")
-        out[fmi] = {k: int(v) for k, v in (line.split() for line in lines if line)}
+        out[fmi] = {k.replace("[0]", "").replace(".joint", "").replace(".global", ""): int(v)
+                    for k, v in (line.split() for line in lines if line)}
     return out
 
 
@@ -930,7 +948,9 @@ def _crafted(blob: bytes, layout: dict[str, int], case: str) -> bytes:
     elif case == "missed=-1":
         put("state.core.missed", "<i", -1)
     elif case == "fault=99":
-        put("state.diag.fault", "<i", 99)
+        put("state.core.diag.fault", "<i", 99)
+    elif case == "cycle_fault=99":
+        put("state.core.fault", "<i", 99)
     elif case == "u=nan":
         put("u", "<d", float("nan"))
     else:
@@ -939,7 +959,8 @@ def _crafted(blob: bytes, layout: dict[str, int], case: str) -> bytes:
 
 
 CRAFTED = ["next_cycle=-1e8", "next_cycle+1", "t_start=nan", "t=inf", "mode=7", "active=2",
-           "order=9", "lambda=1e6", "hist=nan", "started=5", "missed=-1", "fault=99", "u=nan"]
+           "order=9", "lambda=1e6", "hist=nan", "started=5", "missed=-1", "fault=99",
+           "cycle_fault=99", "u=nan"]
 
 
 @pytest.mark.parametrize("fmi", ["2", "3"])

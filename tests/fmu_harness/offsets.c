@@ -15,10 +15,11 @@ int main(void)
     FIELD(active);
     FIELD(param_real);
     FIELD(tau_acc_follows);
-    FIELD(state.core.hist);
-    FIELD(state.core.started);
-    FIELD(state.core.missed);
-    FIELD(state.diag.fault);
+    FIELD(state.core.joint[0].hist);
+    FIELD(state.core.global.started);
+    FIELD(state.core.joint[0].missed);
+    FIELD(state.core.joint[0].diag.fault);
+    FIELD(state.core.global.fault);
     FIELD(u);
     FIELD(t_start);
     FIELD(t);

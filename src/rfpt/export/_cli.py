@@ -93,8 +93,12 @@ def cmd_export_golden_set(args: argparse.Namespace) -> int:
 def cmd_export_fmu(args: argparse.Namespace) -> int:
     """``rfpt export fmu``: build the FMU and print its path."""
     from ..experiments import load_scenario
-    from ._fmu import export_fmu
+    from ..robots._scenario import is_robot_scenario, load_robot_scenario
+    from ._fmu import export_fmu, fmu_parameters
+    from ._scenario import controller_of
 
+    if is_robot_scenario(args.scenario):  # one axis only: refused by the FMU's parameters
+        fmu_parameters(controller_of(load_robot_scenario(args.scenario)))
     scenario = load_scenario(args.scenario)
     print(export_fmu(scenario, args.out, fmi=args.fmi, precision=args.precision,
                      source=str(args.scenario)))
