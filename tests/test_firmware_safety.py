@@ -164,6 +164,8 @@ def test_python_layouts_match_rfpt_h():
     assert c.STATE.width("hist_dt") == macros["RFPT_HISTORY"] - 1
     assert macros["RFPT_MAX_SUBSTITUTED"] == _common.MAX_SUBSTITUTED
     assert macros["RFPT_MODEL_INVERSION_ITERATIONS"] == c.MODEL_INVERSION_ITERATIONS
+    tol = re.search(r"#else\n#define RFPT_MODEL_INVERSION_TOLERANCE (\S+)\n#endif", text)
+    assert tol and float(tol.group(1)) == c.MODEL_INVERSION_TOLERANCE  # the double build's
     # the delay lines hold MAX_DELAY_SAMPLES + 1 entries in Python (the position last)
     assert c.DELAYS.width("delay_q") == c.MAX_DELAY_SAMPLES + 1
     assert "delay_q[RFPT_MAX_DELAY_SAMPLES + 1]" in text

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from numba import njit
 
-from rfpt.export._host import HOST_CFLAGS
 from rfpt._trig import REDUCTION_LIMIT, sincos
+from rfpt.export._host import HOST_CFLAGS
 
 FW = __import__("pathlib").Path(__file__).resolve().parents[1] / "firmware"
 

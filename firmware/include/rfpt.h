@@ -112,9 +112,14 @@ typedef double RFPT_REAL;
 #define RFPT_MAX_SUBSTITUTED 5 /* consecutive non-finite samples bridged by extrapolation */
 /* a vector model's inverse solved for the accelerations (rfpt_applied, rfpt_start_from): at
  * most this many secant (one joint) or Newton (n joints) steps, until every joint's model input
- * is within the tolerance times 1 + |u_j| of u_j (MODEL_INVERSION_* of _rfpt_config.py) */
+ * is within the tolerance times 1 + |u_j| of u_j (MODEL_INVERSION_* of _rfpt_config.py; the
+ * float build's rounding, about 6e-8, is above Python's 1e-9: there 1e-5) */
 #define RFPT_MODEL_INVERSION_ITERATIONS 20
-#define RFPT_MODEL_INVERSION_TOLERANCE RFPT_C(1.0e-9)
+#ifdef RFPT_USE_FLOAT
+#define RFPT_MODEL_INVERSION_TOLERANCE 1.0e-5f
+#else
+#define RFPT_MODEL_INVERSION_TOLERANCE 1.0e-9
+#endif
 
 /* --- the packed parameter layout: offsets into the array of rfpt_params_pack (the Python
  * pack_rfpt), generated from rfpt.controllers._rfpt_config by

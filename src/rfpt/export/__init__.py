@@ -3,7 +3,7 @@
 ``rfpt export c SCENARIO --out DIR`` writes ``rfpt_config.h`` for the portable C controller in
 ``firmware/`` (and, with ``--golden``, the golden vectors of the scenario's Python run);
 ``rfpt export fmu SCENARIO --out DIR`` builds the same controller as a co-simulation FMU
-(FMI 2 or 3, :func:`export_fmu`).
+(FMI 2 or 3, ``export_fmu``).
 """
 
 from ._closed_loop import closed_loop_errors

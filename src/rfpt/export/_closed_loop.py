@@ -27,7 +27,7 @@ def closed_loop_errors(scenario, host: HostController | None = None,
     scenario : rfpt.experiments.Scenario
         Plant, controller, trajectory, sensor, actuator, duration.
     host : HostController, optional
-        The C controller; ``None`` runs the Python :class:`~rfpt.Controller` instead.
+        The C controller; ``None`` runs the Python ``Controller`` instead.
     seed : int, optional
         Seed of the sensor noise (NumPy ``default_rng``; default: the scenario's).
     """

@@ -1,8 +1,8 @@
 """Golden vectors of the C entry points beyond ``rfpt_step``: ``rfpt_step_timed``,
 ``rfpt_applied`` and ``rfpt_start_from``, recorded from the Python per-step controller.
 
-:func:`record_entry_points` runs a scenario's plant in a closed loop driven, cycle by cycle, by
-:class:`rfpt.Controller` (the API a real loop calls) and writes down every call it makes, in
+``record_entry_points`` runs a scenario's plant in a closed loop driven, cycle by cycle, by
+``rfpt.Controller`` (the API a real loop calls) and writes down every call it makes, in
 two segments, each starting from ``rfpt_init``:
 
 1. **plain steps** (``rfpt_step``) every ``dt``;
@@ -16,7 +16,7 @@ mid-motion (``PIDConfig(dt=dt)``, its defaults) and RFPT comes back with the PID
 that instant, the eq. 32a velocity estimate and no acceleration (NaN: the model's acceleration
 for the PID's output): through ``rfpt_start_from`` in the plain segment, through
 ``rfpt_start_from_prev`` (also given the PID's previous output) in the timed one.  The
-recorded calls alone, replayed on a fresh :class:`rfpt.Controller` (:func:`replay_calls`),
+recorded calls alone, replayed on a fresh ``rfpt.Controller`` (``replay_calls``),
 reproduce every output bit for bit; this is checked before anything is returned.
 """
 
@@ -57,7 +57,7 @@ MISSED = (0.25, 0.75)
 
 @dataclass(frozen=True)
 class EntrySchedule:
-    """Where the calls of :func:`record_entry_points` change, in cycles of one segment.
+    """Where the calls of ``record_entry_points`` change, in cycles of one segment.
 
     Attributes
     ----------
@@ -78,7 +78,7 @@ class EntrySchedule:
 
     @classmethod
     def for_cycles(cls, cycles: int) -> EntrySchedule:
-        """The default schedule (:data:`HANDOVER`, :data:`RESTART`, :data:`MISSED`)."""
+        """The default schedule (``HANDOVER``, ``RESTART``, ``MISSED``)."""
         integer("cycles", cycles, ge=40)
         return cls(cycles, int(HANDOVER * cycles), int(RESTART * cycles),
                    tuple(int(f * cycles) for f in MISSED))
@@ -98,6 +98,12 @@ def _jitter(timing: Any, rng: np.random.Generator, n: int) -> np.ndarray:
     return np.zeros(n)
 
 
+def entry_config(scenario: Any) -> RFPTConfig | CTCConfig:
+    """The controller config the entry-point vectors of a scenario run (its own, with
+    ``anti_windup = true`` for RFPT); one-line errors for what they cannot be recorded for."""
+    return _check(scenario)
+
+
 def _check(scenario: Any) -> RFPTConfig | CTCConfig:
     cfg = scenario.controller
     if not isinstance(cfg, RFPTConfig | CTCConfig):
@@ -114,7 +120,8 @@ def _check(scenario: Any) -> RFPTConfig | CTCConfig:
         raise ConfigError("plant.kind", "a built-in plant for entry-point vectors",
                           scenario.plant.name)
     if isinstance(cfg, RFPTConfig) and not cfg.anti_windup:
-        # C honours every rfpt_applied call; Python only with anti_windup = true
+        # rfpt_applied acts only with anti_windup = true (Python and C): the vectors always
+        # exercise it (the exported header is this config's: entry_config)
         cfg = dataclasses.replace(cfg, anti_windup=True)
     return cfg
 
@@ -213,7 +220,8 @@ def record_entry_points(scenario: Any, *, name: str | None = None,
         A built-in plant and an RFPT/CTC controller with ``backward_difference``
         derivatives; its ``[actuator]`` limits saturate the input, its ``[timing]`` jitter
         spaces the timed segment's samples, its seed seeds noise and jitter.  An RFPT
-        controller runs with ``anti_windup = true`` (C honours every ``rfpt_applied``).
+        controller runs with ``anti_windup = true`` (``rfpt_applied`` acts only then; the
+        header of the vectors is this config's, ``entry_config``).
     name : str, optional
         Name of the vectors (default: the scenario's).
     drive : DriveSettings, optional
@@ -250,7 +258,7 @@ def record_entry_points(scenario: Any, *, name: str | None = None,
 
 
 def replay_calls(config: RFPTConfig | CTCConfig, g: GoldenVectors) -> np.ndarray:
-    """The outputs a fresh :class:`rfpt.Controller` gives for the calls of ``g``, row by row
+    """The outputs a fresh ``rfpt.Controller`` gives for the calls of ``g``, row by row
     (a new controller where ``init`` is set); what the C replays are compared against."""
     if g.calls is None or g.calls.shape != (g.n, len(CALL_COLUMNS)):
         raise ValueError(f"g.calls: an array of shape ({g.n}, {len(CALL_COLUMNS)}), got "

@@ -1,7 +1,7 @@
 """The C99 controller as a self-contained co-simulation FMU (FMI 2.0 or FMI 3.0).
 
 ``rfpt export fmu SCENARIO --out DIR`` compiles the firmware controller (``firmware/src/rfpt.c``)
-with the scenario's configuration header (:func:`rfpt.export.export_c_header`) and the FMI
+with the scenario's configuration header (``rfpt.export.export_c_header``) and the FMI
 wrapper of ``firmware/fmu/`` into ``DIR/<name>.fmu``:
 
 - ``modelDescription.xml``: inputs ``q_measured``, ``q_nominal``, ``dq_nominal``,
@@ -95,7 +95,7 @@ VR_OUTPUTS = Layout(("u", 1), ("fault", 1), ("pwm", 1), start=10)
 VR_DIAG = Layout(*((name, 1) for name in DIAGNOSTIC_NAMES[:8]), start=20)
 """Internal signals of the latest cycle, in the order of ``rfpt_diag_t``."""
 VR_PARAM_REAL = 100
-"""First calculated real parameter (:func:`fmu_parameters`)."""
+"""First calculated real parameter (``fmu_parameters``)."""
 VR_PARAM_INT = 200
 """First calculated integer parameter."""
 
@@ -137,7 +137,7 @@ FAULT_DESCRIPTION = "fault code of the latest cycle (enum rfpt_fault): " + "; ".
 class FmuParameter:
     """One parameter of the FMU: name, value, description, whether an importer may set it
     (a tunable parameter, derived and armed in C) or only read it (a calculated parameter),
-    and the range a tunable one may take (:data:`TUNING_RANGE`; a fixed one: its value)."""
+    and the range a tunable one may take (``TUNING_RANGE``; a fixed one: its value)."""
 
     name: str
     value: float | int
@@ -155,7 +155,7 @@ class FmuParameter:
 
 
 def _ranged(par: FmuParameter, dt: float) -> FmuParameter:
-    """A tunable parameter with its :data:`TUNING_RANGE` bounds."""
+    """A tunable parameter with its ``TUNING_RANGE`` bounds."""
     if not par.tunable:
         return par
     v = float(par.value)
@@ -189,7 +189,7 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
     binary is compiled with; ``lambda``, ``tau``, ``tau_acc`` are the config's (the binary holds
     the gains of eq. 7 and the compartment coefficients of eq. 22, 30 computed from them).
     Tunable (settable before initialization and between communication steps, derived in C
-    and armed bumpless), each within its :data:`TUNING_RANGE` bounds: ``lambda``, ``k_c``,
+    and armed bumpless), each within its ``TUNING_RANGE`` bounds: ``lambda``, ``k_c``,
     ``a_c``, the model's parameters, and ``tau``/``tau_acc`` with the exact discretization;
     ``dt``, ``b_c`` and the integers are fixed.
     """

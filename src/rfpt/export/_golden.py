@@ -1,10 +1,10 @@
 """Golden vectors: every controller input and output of one Python run, cycle by cycle.
 
-The Python controller is the reference.  A run of :func:`rfpt.simulate` logs, each control
+The Python controller is the reference.  A run of ``rfpt.simulate`` logs, each control
 cycle, exactly what the controller received (sampled position, the true velocity and
 acceleration that a ``derivatives = "measured"`` controller reads, the nominal trajectory
-sample) and what it returned; :func:`record_golden` takes these columns and checks that the
-per-step :class:`rfpt.Controller` replays them bit for bit before anything is written.
+sample) and what it returned; ``record_golden`` takes these columns and checks that the
+per-step ``rfpt.Controller`` replays them bit for bit before anything is written.
 
 Comparison metric (docs/firmware.md): the error of cycle ``k`` is taken relative to the
 output's full scale, ``|u_C[k] - u_Py[k]| / U``: the PWM range ``pwm_max`` for a PWM output
@@ -30,7 +30,7 @@ INPUT_COLUMNS = ("q_measured", "dq", "ddq", "q_nominal", "dq_nominal", "ddq_nomi
 """Per-cycle controller inputs, in the order of ``rfpt_step``'s arguments after the state."""
 
 CALL_COLUMNS = ("call", "spacing", "u_now", "u_applied", "init", "u_prev")
-"""Per-cycle call of an entry-point vector (:attr:`GoldenVectors.calls`): which C entry point
+"""Per-cycle call of an entry-point vector (``GoldenVectors.calls``): which C entry point
 the cycle makes (``CALL_*``), the measured spacing ``dt_k`` [s] of ``rfpt_step_timed``, the
 other controller's output ``u_now`` of ``rfpt_start_from``, the input the actuator applied
 (``rfpt_applied`` after the call; NaN: no call), 1 where ``rfpt_init`` precedes the call (a
@@ -139,12 +139,12 @@ class GoldenVectors:
 
 def record_golden(config, result, *, name: str = "run",
                   drive: DriveSettings | None = None) -> GoldenVectors:
-    """Golden vectors of a :class:`~rfpt.SimulationResult` produced with ``config``.
+    """Golden vectors of a ``SimulationResult`` produced with ``config``.
 
     Raises
     ------
     RuntimeError
-        If the per-step :class:`~rfpt.Controller` does not replay the logged outputs exactly.
+        If the per-step ``Controller`` does not replay the logged outputs exactly.
     """
     if int(getattr(result, "log_every", 1) or 1) != 1:
         raise ValueError("golden vectors need every cycle: simulate with log_every=1")
@@ -183,7 +183,7 @@ def relative_errors(expected: np.ndarray, actual: np.ndarray,
     """Per-cycle error relative to the full scale (module docstring); inf where one is NaN.
 
     ``|actual - expected| / full_scale``; ``full_scale`` defaults to the largest finite
-    ``|expected|`` (pass :attr:`GoldenVectors.full_scale`).
+    ``|expected|`` (pass ``GoldenVectors.full_scale``).
     """
     expected = np.asarray(expected, dtype=float)
     actual = np.asarray(actual, dtype=float)
@@ -210,7 +210,7 @@ def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float
 
     ``vectors.bin`` is little-endian float64: a header of ``BIN_HEADER`` words (magic, version,
     cycles, columns, has_drive, pwm_max, polarity, tolerance_double, tolerance_float, PWM
-    tolerance of the float build, :attr:`GoldenVectors.full_scale`, then zeros), then one row
+    tolerance of the float build, ``GoldenVectors.full_scale``, then zeros), then one row
     per cycle: ``INPUT_COLUMNS``, ``u``, ``pwm``, ``fault`` (the double build must reproduce
     the fault code of every cycle).  Version ``BIN_VERSION`` has these 9 columns; entry-point
     vectors (``g.calls`` set) are version ``BIN_VERSION_CALLS`` with ``CALL_COLUMNS`` after
@@ -244,7 +244,7 @@ def save_golden(g: GoldenVectors, folder: str | Path, *, tolerance_double: float
 
 
 def load_golden(path: str | Path) -> GoldenVectors:
-    """Read a ``golden.npz`` written by :func:`save_golden` (with or without calls)."""
+    """Read a ``golden.npz`` written by ``save_golden`` (with or without calls)."""
     with np.load(Path(path)) as z:
         pwm_max = int(z["pwm_max"])
         drive = DriveSettings(pwm_max, int(z["polarity"])) if pwm_max else None

@@ -140,7 +140,7 @@ def limits_needed(p: np.ndarray) -> dict[str, int]:
 
 
 def limit_flags(limits: dict[str, int]) -> list[str]:
-    """``-D`` flags of the limits (:func:`limits_needed`) for every file of a firmware."""
+    """``-D`` flags of the limits (``limits_needed``) for every file of a firmware."""
     return [f"-D{name}={value}" for name, value in sorted(limits.items())]
 
 
@@ -247,7 +247,7 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     Parameters
     ----------
     p : ndarray
-        Packed parameters (:func:`packed_parameters`, one axis or ``n`` joints), used verbatim.
+        Packed parameters (``packed_parameters``, one axis or ``n`` joints), used verbatim.
     prefix : str
         Prefix of every macro; ``PREFIX_INIT`` initializes an ``rfpt_params_t``.
     source : str
@@ -362,7 +362,7 @@ def export_c_header(config, path: str | Path, *, prefix: str = "RFPT_CONFIG",
     path : str or Path
         Header file to write (its folder is created).
     prefix, source, drive, quantum
-        See :func:`render_c_header`.
+        See ``render_c_header``.
 
     Returns
     -------

@@ -256,7 +256,7 @@ class HostController:
         """Run the compiled one-axis controller from a fresh state over ``inputs`` (n x 6, see
         ``INPUT_COLUMNS``).
 
-        ``calls`` (n x 6, ``CALL_COLUMNS``; :attr:`GoldenVectors.calls`) names the entry points
+        ``calls`` (n x 6, ``CALL_COLUMNS``; ``GoldenVectors.calls``) names the entry points
         of each cycle (``rfpt_step``, ``rfpt_step_timed``, ``rfpt_start_from``,
         ``rfpt_start_from_prev``, then ``rfpt_applied``, a new instance where ``init`` is
         set), made by the same C code as on the emulated target
@@ -306,7 +306,7 @@ class HostController:
 
     def step(self, state: HostState, q, q_nominal, dq_nominal, ddq_nominal, dq=0.0, ddq=0.0,
              spacing: float | None = None):
-        """One cycle of the C controller on a state from :meth:`new_state`: ``rfpt_step``
+        """One cycle of the C controller on a state from ``new_state``: ``rfpt_step``
         (``spacing``: ``rfpt_step_timed``) for one joint, returning a number;
         ``rfpt_step_n`` (``rfpt_step_timed_n``) for ``n``, returning the vector."""
         s = 0.0 if spacing is None else float(spacing)

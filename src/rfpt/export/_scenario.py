@@ -13,7 +13,7 @@ import numpy as np
 
 from .. import _validate as check
 from ..controllers import CTCConfig, RFPTConfig
-from ._entry import record_entry_points
+from ._entry import entry_config, record_entry_points
 from ._golden import GoldenVectors, record_golden, save_golden
 from ._header import DriveSettings, export_c_header
 from ._user_model import USER_MODEL_FN, user_model_of
@@ -107,12 +107,12 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
         Keep only the first ``cycles`` control cycles of the golden run (entry-point
         vectors: ``cycles`` per segment, at least 40; a robot's run: 400 by default).
     pwm_max, polarity : int, optional
-        Override the PWM drive of eq. 34 (see :func:`drive_of`; one axis only).
+        Override the PWM drive of eq. 34 (see ``drive_of``; one axis only).
     source : str
         Provenance written into the header (the scenario file).
     entry_points : bool
         The golden vectors exercise every C entry point (``rfpt_step``, ``rfpt_step_timed``,
-        ``rfpt_applied``, ``rfpt_start_from``; :func:`record_entry_points`) instead of the
+        ``rfpt_applied``, ``rfpt_start_from``; ``record_entry_points``) instead of the
         scenario's own run of ``rfpt_step`` (one axis).
     """
     if cycles is not None:
@@ -123,8 +123,10 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
                              polarity=polarity, source=source, entry_points=entry_points)
     drive = drive_of(scenario, pwm_max, polarity)
     quantum = float(getattr(scenario.sensor, "quantum", 0.0) or 0.0)
+    # entry-point vectors run the config of entry_config (anti-windup on): the header too
+    config = entry_config(scenario) if golden and entry_points else scenario.controller
     written = {"header": export_c_header(
-        scenario.controller, out / HEADER_NAME, source=source or scenario.name, drive=drive,
+        config, out / HEADER_NAME, source=source or scenario.name, drive=drive,
         quantum=quantum if math.isfinite(quantum) else 0.0)}
     if user_model_of(scenario.controller) is not None:
         written["user_model"] = out / f"{USER_MODEL_FN}.h"
@@ -143,7 +145,7 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
 def _export_robot(scenario: Any, out: Path, *, golden: bool, cycles: int | None,
                   pwm_max: int | None, polarity: int | None, source: str,
                   entry_points: bool) -> dict[str, Path]:
-    """:func:`export_scenario` of a robot scenario."""
+    """``export_scenario`` of a robot scenario."""
     from ..robots._golden import golden_run
 
     for name, value in (("pwm_max", pwm_max), ("polarity", polarity)):
@@ -193,15 +195,15 @@ FAULT_SCENARIOS = ("faults_vdp_guarded.toml", "faults_vdp_bc_sign_error.toml")
 
 ENTRY_POINT_SCENARIOS = ("entry_points_vdp.toml", "entry_points_motor.toml")
 """``firmware/scenarios/`` files whose golden vectors exercise the C entry points beyond
-``rfpt_step`` (:func:`record_entry_points`: ``rfpt_step_timed`` on jittered and missed
+``rfpt_step`` (``record_entry_points``: ``rfpt_step_timed`` on jittered and missed
 cycles, ``rfpt_applied`` under a saturating actuator, ``rfpt_start_from`` from a PID): the
 van der Pol force output (eq. 31 model) and the motor's PWM output (eq. 33-34)."""
 
 
 def firmware_scenarios() -> list[str]:
     """Scenarios of the firmware replay: the van der Pol one, a motor one, the guarded
-    fault sequences (:data:`FAULT_SCENARIOS`) and the entry-point vectors
-    (:data:`ENTRY_POINT_SCENARIOS`).
+    fault sequences (``FAULT_SCENARIOS``) and the entry-point vectors
+    (``ENTRY_POINT_SCENARIOS``).
 
     The motor one is the first shipped scenario whose name starts with ``motor`` or
     ``dc_motor`` and whose controller is the quasi model-free one (``model = "affine"``);
@@ -226,8 +228,8 @@ def firmware_scenarios() -> list[str]:
 def export_golden_set(out: str | Path, scenarios: list[str] | None = None,
                       cycles: int | None = None) -> list[Path]:
     """Export header and golden vectors of each scenario into ``out/NAME`` (default set:
-    :func:`firmware_scenarios`); returns the folders.  The files of
-    :data:`ENTRY_POINT_SCENARIOS` get entry-point vectors (``export_scenario(...,
+    ``firmware_scenarios``); returns the folders.  The files of
+    ``ENTRY_POINT_SCENARIOS`` get entry-point vectors (``export_scenario(...,
     entry_points=True)``)."""
     from ..experiments import load_scenario
 

@@ -7,7 +7,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-
 from .. import _validate as v
 from ..export import export_scenario, fingerprint, packed_parameters
 from ._build import build_target, need_tool
@@ -36,7 +35,7 @@ def _check_target(scenario, info, precision: str | None) -> None:
 
 def check_builtin_model(scenario) -> None:
     """``rfpt pil`` builds the target from the scenario alone: a user approximate model
-    (:class:`rfpt.Model`) has no C code there, so it is refused in one line."""
+    (``rfpt.Model``) has no C code there, so it is refused in one line."""
     from ..plants._model import Model
 
     model = getattr(scenario.controller, "model", None)
@@ -59,7 +58,7 @@ def run_on(transport: Transport, scenario, *, mode: str, cycles: int | None = No
            silent_after: float = SILENT_AFTER_S, faults: LinkFaults | None = None,
            precision: str | None = None, updates: list[ParamUpdate] | None = None) -> PilRun:
     """Close the loop of ``scenario`` with the target behind ``transport``; ``updates``: the
-    parameter updates of ``--set`` (:class:`rfpt.pil._updates.ParamUpdate`)."""
+    parameter updates of ``--set`` (``rfpt.pil._updates.ParamUpdate``)."""
     link = HostLink(transport, silent_after=v.number("pil.silent_after", silent_after, gt=0.0))
     info = link.hello()
     _check_target(scenario, info, precision)
@@ -73,8 +72,8 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
             qemu: str = "qemu-system-arm", updates: list[ParamUpdate] | None = None) -> PilRun:
     """Processor in the loop on QEMU ``mps2-an500``: export the scenario's ``rfpt_config.h``,
     build the target image (arm-none-eabi-gcc), start QEMU with UART0 on a loopback TCP socket
-    and run the loop; writes the results into ``out`` (:func:`write_outputs`).  ``updates``:
-    parameter updates sent at their cycles (``--set``, :mod:`rfpt.pil._updates`)."""
+    and run the loop; writes the results into ``out`` (``write_outputs``).  ``updates``:
+    parameter updates sent at their cycles (``--set``, ``rfpt.pil._updates``)."""
     v.choice("pil.precision", precision, ("double", "float"))
     check_options(cycles, timeout, silent_after)
     check_builtin_model(scenario)

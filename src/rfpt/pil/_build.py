@@ -31,7 +31,7 @@ FUZZ_CFLAGS = ("-std=c99", "-O1", "-g", "-Wall", "-Wextra", "-Werror", "-pedanti
 
 
 def need_tool(name: str, package: str) -> str:
-    """Path of the program ``name``; a one-line :class:`FileNotFoundError` naming the Debian
+    """Path of the program ``name``; a one-line ``FileNotFoundError`` naming the Debian
     package when it is not installed."""
     path = shutil.which(name)
     if path is None:
@@ -118,8 +118,8 @@ def build_host_link(header: str | Path, precision: Precision, build_dir: str | P
 
 def build_fuzzer(header: str | Path, build_dir: str | Path, *, sanitize: bool = True) -> Path:
     """The frame-parser fuzzer (``firmware/link/fuzz_link.c``) under AddressSanitizer and
-    UndefinedBehaviorSanitizer (:data:`FUZZ_CFLAGS`); with ``sanitize=False`` the optimized
-    build (:data:`HOST_CFLAGS` without ``-shared``) for the long measurement of the frame check
+    UndefinedBehaviorSanitizer (``FUZZ_CFLAGS``); with ``sanitize=False`` the optimized
+    build (``HOST_CFLAGS`` without ``-shared``) for the long measurement of the frame check
     (``fuzz_link --corrupt``)."""
     cc = need_tool("gcc", "gcc")
     fw = firmware_dir()

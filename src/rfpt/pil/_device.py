@@ -124,7 +124,7 @@ class DeviceSimulator:
     library : str or Path
         A host build of ``firmware/link`` with the scenario's ``rfpt_config.h``.
     fd : int
-        Read and write end, e.g. the master of :func:`os.openpty`.
+        Read and write end, e.g. the master of ``os.openpty``.
     n_joints : int, optional
         Joints the device controls (default and the only one accepted: the compiled
         controller's).

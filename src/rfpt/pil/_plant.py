@@ -1,9 +1,9 @@
 """The plant side of the loop on the host: the one place where PIL touches the simulation.
 
-Everything the host needs from the simulator goes through :class:`HostPlant`: sample the plant,
+Everything the host needs from the simulator goes through ``HostPlant``: sample the plant,
 advance it over an interval with the input held (zero-order hold), and the sensor noise stream
 of the compiled closed loop (so that a lockstep PIL run sees the very samples
-:func:`rfpt.simulate` sees).
+``rfpt.simulate`` sees).
 """
 
 from __future__ import annotations

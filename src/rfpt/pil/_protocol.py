@@ -3,7 +3,7 @@
 The C implementation is ``firmware/link/rfpt_link.c``; the tests check that the two agree
 byte for byte.  Frame: ``COBS(payload || crc32_le) 0x00``, CRC-32 of IEEE 802.3 / ISO-HDLC
 (``zlib.crc32``: reflected polynomial 0xEDB88320, initial and final XOR 0xFFFFFFFF; the C
-table is :func:`crc32_c_table` of this module); payload: ``u8 version, u8 type, u32 seq,
+table is ``crc32_c_table`` of this module); payload: ``u8 version, u8 type, u32 seq,
 body``, every number little-endian, reals IEEE-754 binary64.
 """
 
@@ -56,7 +56,7 @@ class ProtocolError(ValueError):
 
 CRC32_POLYNOMIAL = 0xEDB88320
 """The CRC-32 polynomial (IEEE 802.3, bit-reflected), the one definition of the frame check:
-``zlib.crc32`` computes it here, the table :func:`crc32_c_table` writes it for the C side."""
+``zlib.crc32`` computes it here, the table ``crc32_c_table`` writes it for the C side."""
 CRC_SIZE = 4
 """Bytes of the frame check on the wire (little-endian, after the payload)."""
 
@@ -68,7 +68,7 @@ def crc32(data: bytes) -> int:
 
 
 def crc32_table() -> tuple[int, ...]:
-    """The 256-entry byte table of :data:`CRC32_POLYNOMIAL` (Sarwate's table-driven CRC)."""
+    """The 256-entry byte table of ``CRC32_POLYNOMIAL`` (Sarwate's table-driven CRC)."""
     table = []
     for byte in range(256):
         c = byte
@@ -104,7 +104,7 @@ def cobs_encode(data: bytes) -> bytes:
 
 
 def cobs_decode(data: bytes) -> bytes:
-    """Inverse of :func:`cobs_encode`; raises :class:`ProtocolError` on an invalid encoding."""
+    """Inverse of ``cobs_encode``; raises ``ProtocolError`` on an invalid encoding."""
     out = bytearray()
     i, n = 0, len(data)
     while i < n:
@@ -164,7 +164,7 @@ class Cycle:
     joints: tuple[JointSample, ...]
     params: tuple[tuple[int, float], ...] = ()
     """Parameter updates, applied together before the cycle runs: ``(index in the packed
-    parameter order, value)`` each, at most :data:`MAX_PARAMS`."""
+    parameter order, value)`` each, at most ``MAX_PARAMS``."""
     derivatives: bool = False
     """Send the measured velocity and acceleration too (a ``measured`` controller)."""
 
@@ -215,7 +215,7 @@ class Info:
     dt: float
     fingerprint: str
     """Of the parameters in force: the compiled ``RFPT_CONFIG_FINGERPRINT`` until an update is
-    applied, then :func:`rfpt.export.fingerprint` of the updated block (``RESET`` restores the
+    applied, then ``rfpt.export.fingerprint`` of the updated block (``RESET`` restores the
     compiled one)."""
 
     @property
@@ -257,8 +257,8 @@ def encode_reply(r: Reply) -> bytes:
 
 
 def decode(payload: bytes) -> Cycle | Reply | Info | Error:
-    """A payload as its message; :class:`ProtocolError` for a bad one.  A version other than
-    :data:`VERSION` raises :class:`VersionMismatch`."""
+    """A payload as its message; ``ProtocolError`` for a bad one.  A version other than
+    ``VERSION`` raises ``VersionMismatch``."""
     if len(payload) < _HEADER.size:
         raise ProtocolError(f"payload too short ({len(payload)} bytes)")
     version, kind, seq = _HEADER.unpack_from(payload)

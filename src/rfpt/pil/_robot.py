@@ -2,8 +2,8 @@
 n joints on the target (built from the scenario's ``rfpt_config.h``), the robot plant on the
 host, one frame for all joints a cycle.
 
-The host loop is the Python robot loop of the scenario (:meth:`rfpt.robots.RobotScenario.
-simulate`) cycle for cycle, with the controller step replaced by the exchange with the target:
+The host loop is the Python robot loop of the scenario (``rfpt.robots.RobotScenario.
+simulate``) cycle for cycle, with the controller step replaced by the exchange with the target:
 
 - the closed-form arm (``plant.kind = "arm2"``): the one loop's sampling (``measure`` with
   the scenario's seeded noise, one draw per joint and cycle), the torques held over the
@@ -69,7 +69,7 @@ def robot_controller_config(scenario):
 
 class RobotHostPlant:
     """The robot plant of a scenario, stepped by the host as the scenario's Python loop does
-    (module docstring): :meth:`sample` at each control instant, :meth:`step` over a period."""
+    (module docstring): ``sample`` at each control instant, ``step`` over a period."""
 
     def __init__(self, scenario, config, n_cycles: int) -> None:
         from ..plants._arm2 import Arm2Parameters, arm2_rk4
@@ -150,7 +150,7 @@ class RobotPilRun:
     stopped: str = ""
     diverged: bool = False
     reference: Any = None
-    """The scenario's Python robot loop (:class:`rfpt.robots.RobotRun`), same seed."""
+    """The scenario's Python robot loop (``rfpt.robots.RobotRun``), same seed."""
     updates: list = field(default_factory=list)
     loop_seconds: float = 0.0
     """Wall time of the cycles (the loop alone) [s]."""
@@ -232,7 +232,7 @@ def run_robot_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | 
     scenario : rfpt.robots.RobotScenario
         The plant side (and the controller the target was built from).
     link : HostLink
-        A link whose :meth:`HostLink.hello` has returned ``info``.
+        A link whose ``HostLink.hello`` has returned ``info``.
     cycles : int, optional
         Default: the scenario's ``round(duration / dt)``.
     timeout : float

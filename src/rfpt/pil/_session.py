@@ -1,12 +1,12 @@
 """The host side of processor/hardware in the loop: one frame per control cycle.
 
-The host simulates the plant (:class:`~rfpt.pil._plant.HostPlant`), sends each cycle's sample
+The host simulates the plant (``HostPlant``), sends each cycle's sample
 and nominal values to the target and applies the command it answers.  Lockstep: the host waits
 for each answer (wall time does not matter), so the run is deterministic and, in the double
-build, equal to :func:`rfpt.simulate`'s closed loop.  Real time: cycles start at ``k dt`` on
+build, equal to ``rfpt.simulate``'s closed loop.  Real time: cycles start at ``k dt`` on
 the wall clock; an answer that misses its deadline (the next tick) is not applied, and the
 measured round-trip times and start jitter are recorded and fed back into the simulator's
-timing model (:class:`rfpt.sim.Timing`) for an offline comparison.
+timing model (``rfpt.sim.Timing``) for an offline comparison.
 """
 
 from __future__ import annotations
@@ -153,7 +153,7 @@ class LinkStats:
 
 
 class HostLink:
-    """The protocol over a :class:`Transport`: hello, one exchange per cycle, counters."""
+    """The protocol over a ``Transport``: hello, one exchange per cycle, counters."""
 
     def __init__(self, transport: Transport, silent_after: float = SILENT_AFTER_S) -> None:
         self.transport = transport
@@ -365,7 +365,7 @@ class PilRun:
     """Wall time of the cycles (the loop alone: no build, boot or reference run) [s]."""
     reference_updated: tuple[np.ndarray, np.ndarray] | None = None
     """With updates the target applied: ``(q, u)`` of the Python closed loop whose
-    :meth:`rfpt.Controller.update` runs at the same cycles (the reference then)."""
+    ``rfpt.Controller.update`` runs at the same cycles (the reference then)."""
 
     @property
     def cycles(self) -> int:
@@ -424,7 +424,7 @@ def link_fields(s: LinkStats, info: proto.Info, rtt: np.ndarray, target_cycles: 
                 dev: float, rel: float) -> dict[str, Any]:
     """The link's part of ``pil.json``: frames, losses, CRC errors, the deviation from the
     reference run, round-trip times [us], the target and its own cycle time [us], injected
-    faults and the counters of :class:`LinkStats`."""
+    faults and the counters of ``LinkStats``."""
     us_per_tick = 1e6 / info.clock_hz if info.clock_hz else math.nan
     return {
         "frames_sent": s.frames_sent,
@@ -507,7 +507,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     scenario : rfpt.experiments.Scenario
         The plant side (and the controller the target was built from).
     link : HostLink
-        A link whose :meth:`HostLink.hello` has returned ``info``.
+        A link whose ``HostLink.hello`` has returned ``info``.
     cycles : int, optional
         Default: the scenario's ``round(duration / dt)``.
     realtime : bool
@@ -663,7 +663,7 @@ def measured_timing(run: PilRun, dt: float) -> Timing:
 
 
 def offline_comparison(scenario, run: PilRun, n: int, error_bound: float) -> dict[str, Any]:
-    """Run the simulator with the timing measured in real time (:func:`measured_timing`):
+    """Run the simulator with the timing measured in real time (``measured_timing``):
     like for like with the real-time PIL run."""
     dt = float(scenario.controller.dt)
     timing = measured_timing(run, dt)

@@ -18,7 +18,7 @@ CONNECT_TIMEOUT_S = 20.0
 
 
 class Transport:
-    """A byte link: :meth:`send` all bytes, :meth:`recv` what arrives within a timeout."""
+    """A byte link: ``send`` all bytes, ``recv`` what arrives within a timeout."""
 
     name = "link"
 

@@ -45,7 +45,7 @@ class ParamUpdate:
 
 
 def parse_set(text: str) -> ParamUpdate:
-    """``"lambda=12@2000"`` as a :class:`ParamUpdate` (a one-line ``ValueError`` otherwise)."""
+    """``"lambda=12@2000"`` as a ``ParamUpdate`` (a one-line ``ValueError`` otherwise)."""
     m = _SET.match(str(text))
     if m is None:
         raise v.ConfigError("pil.set", "NAME=VALUE@CYCLE (e.g. lambda=12@2000)", text)
@@ -196,8 +196,8 @@ class UpdateSchedule:
 
 def python_reference(scenario, n: int, applied: list[tuple[int, str, float]],
                      error_bound: float = 1.0e6):
-    """The scenario's closed loop in Python with the same updates: :class:`HostPlant`, and an
-    :class:`rfpt.Controller` whose :meth:`~rfpt.Controller.update` runs at the cycles the
+    """The scenario's closed loop in Python with the same updates: ``HostPlant``, and an
+    ``rfpt.Controller`` whose ``update`` runs at the cycles the
     target applied them (before that cycle's step).  Returns ``(q, u)`` per cycle."""
     from ..controllers import Controller
     from ._plant import HostPlant
