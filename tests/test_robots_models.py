@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from rfpt.robots import Arm2Model, Arm2Parameters
 from rfpt.plants._arm2 import arm2_rk4
+from rfpt.robots import Arm2Model, Arm2Parameters
 from rfpt.robots._assets import asset_path
 from rfpt.robots._mujoco import MujocoPlant
 from rfpt.robots._pinocchio import PinocchioModel

@@ -20,6 +20,8 @@ from pathlib import Path
 import numpy as np
 
 from .. import _validate as check
+from .._output import write_text
+from ..blocks import MAX_ORDER as _BLOCKS_MAX_ORDER
 from ..controllers import CTCConfig, RFPTConfig
 from ..controllers._common import HISTORY, MAX_SUBSTITUTED
 from ..controllers._guards import GLOBAL_GUARDS, GUARD_INTEGER_FIELDS, INT32_MAX, JOINT_GUARDS
@@ -48,6 +50,7 @@ from ..controllers._rfpt_config import (
 
 MAX_ORDER = JOINT_PARAMS.width("gains")
 """Gains the firmware stores per joint (``RFPT_MAX_ORDER``)."""
+assert MAX_ORDER == _BLOCKS_MAX_ORDER
 
 INT_FIELDS = ("n_joints", "variant", "order", "deformation", "sigmoid", "filter_position",
               "filter_velocity", "derivatives", "adaptive", "anti_windup", "delay",
@@ -377,7 +380,7 @@ def export_c_header(config, path: str | Path, *, prefix: str = "RFPT_CONFIG",
                            model_fn=USER_MODEL_FN if model is not None else None)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text)
+    write_text(path, text)
     if model is not None:  # the prototype the user fills in, beside the header
         export_user_model_header(model, path.parent)
     return path

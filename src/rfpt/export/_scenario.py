@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 
 from .. import _validate as check
+from .._output import write_bytes
 from ..controllers import CTCConfig, RFPTConfig
 from ._entry import entry_config, record_entry_points
 from ._golden import GoldenVectors, record_golden, save_golden
@@ -167,9 +168,7 @@ def _export_robot(scenario: Any, out: Path, *, golden: bool, cycles: int | None,
         written["user_model"] = out / f"{USER_MODEL_FN}.h"
     if golden:
         v = np.concatenate([golden_run(cfg, 400 if cycles is None else cycles), np.zeros(1)])
-        path = out / VECTORS_NAME
-        v.astype("<f8").tofile(path)
-        written["vectors"] = path
+        written["vectors"] = write_bytes(out / VECTORS_NAME, v.astype("<f8").tobytes())
     return written
 
 
@@ -234,8 +233,9 @@ def export_golden_set(out: str | Path, scenarios: list[str] | None = None,
     from ..experiments import load_scenario
 
     folders = []
-    for ref in scenarios or firmware_scenarios():
-        sc = load_scenario(ref)
+    refs = list(scenarios or firmware_scenarios())
+    loaded = [load_scenario(ref) for ref in refs]  # all of them checked before any is written
+    for ref, sc in zip(refs, loaded, strict=True):
         folder = Path(out) / re.sub(r"[^A-Za-z0-9_]+", "_", sc.name)
         export_scenario(sc, folder, golden=True, cycles=cycles, source=str(ref),
                         entry_points=Path(str(ref)).name in ENTRY_POINT_SCENARIOS)
