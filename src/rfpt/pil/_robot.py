@@ -1,12 +1,13 @@
-"""Processor in the loop for robot scenarios: the n-joint controller (``firmware/src/
-rfpt_mimo.c``) on the target, the robot plant on the host, one frame for all joints a cycle.
+"""Processor in the loop for robot scenarios: the one controller of ``firmware/src/rfpt.c`` on
+n joints on the target (built from the scenario's ``rfpt_config.h``), the robot plant on the
+host, one frame for all joints a cycle.
 
-The host loop is the Python robot loop of the scenario (:meth:`rfpt.robots.RobotScenario.
-simulate`) cycle for cycle, with the controller step replaced by the exchange with the target:
+The host loop is the Python robot loop of the scenario (``rfpt.robots.RobotScenario.
+simulate``) cycle for cycle, with the controller step replaced by the exchange with the target:
 
-- the closed-form arm (``plant.kind = "arm2"``): the compiled loop's sampling (the SISO
-  ``measure`` with the scenario's seeded noise per joint), the torques held over the period
-  and the compiled RK4 with ``n_sub`` sub-steps (``arm2_closed_loop``), starting at rest at 0;
+- the closed-form arm (``plant.kind = "arm2"``): the one loop's sampling (``measure`` with
+  the scenario's seeded noise, one draw per joint and cycle), the torques held over the
+  period and the compiled RK4 with ``n_sub`` sub-steps, starting at rest at 0;
 - a MuJoCo or Pinocchio plant: the steps of ``simulate_robot`` (the plant reset to the
   nominal start, ``y = q + sigma noise``, floored to encoder counts), the plant's own
   ``step``.
@@ -43,17 +44,21 @@ MAX_ERROR_RAD = 10.0
 
 def robot_controller_config(scenario):
     """The scenario's n-joint controller config, refused in one line when the target cannot
-    run it: the firmware runs the RFPT step (or its CTC mode) with the closed-form arm model."""
-    from ..robots._controller import JointRFPTConfig
+    run it: the firmware runs the RFPT step (or its CTC mode); the image built from the
+    scenario alone has the closed-form arm model (a Pinocchio model is the user's C hook)."""
+    from ..controllers import RFPTConfig
+    from ..export._scenario import controller_of
 
     kind = scenario.model.get("kind", "arm2")
     if kind != "arm2":
         raise v.ConfigError("model.kind", "'arm2' for rfpt pil (the target image has the "
                             "closed-form arm model only, no Pinocchio or MuJoCo model)", kind)
-    model = scenario.build_model()
-    ctrl = scenario.build_controller(model, model.n_joints)
-    if not isinstance(ctrl, JointRFPTConfig):
-        raise v.ConfigError("controller.kind", "'rfpt' or 'ctc' for rfpt pil (the n-joint "
+    try:
+        ctrl = controller_of(scenario)
+    except v.ConfigError:
+        ctrl = None
+    if not isinstance(ctrl, RFPTConfig):
+        raise v.ConfigError("controller.kind", "'rfpt' or 'ctc' for rfpt pil (the "
                             "firmware runs the RFPT step and its CTC mode)",
                             scenario.controller.get("kind"))
     if ctrl.n_joints > proto.MAX_JOINTS:
@@ -64,12 +69,13 @@ def robot_controller_config(scenario):
 
 class RobotHostPlant:
     """The robot plant of a scenario, stepped by the host as the scenario's Python loop does
-    (module docstring): :meth:`sample` at each control instant, :meth:`step` over a period."""
+    (module docstring): ``sample`` at each control instant, ``step`` over a period."""
 
     def __init__(self, scenario, config, n_cycles: int) -> None:
         from ..plants._arm2 import Arm2Parameters, arm2_rk4
-        from ..robots._loop import _noise, _sensor
+        from ..robots._loop import _sensor
         from ..sim._loop import SENSOR_QUANTUM, measure
+        from ._plant import loop_noise
 
         s = scenario.sensor
         self.sigma = float(s.get("noise_sigma", 0.0))
@@ -79,8 +85,10 @@ class RobotHostPlant:
         if self.n_joints != config.n_joints:
             raise v.ConfigError("plant", f"a robot of {config.n_joints} joints (the model's)",
                                 self.n_joints)
-        self.noise = _noise(s.get("seed", 0), self.sigma, n_cycles, self.n_joints)
-        self.sensor = _sensor(self.sigma, s.get("encoder_counts", 0))
+        # the one loop's sensor draws: one standard normal per joint and cycle, in joint order
+        self.noise = loop_noise(int(s.get("seed", 0) or 0), n_cycles * self.n_joints).reshape(
+            n_cycles, self.n_joints)
+        self.sensor = _sensor(self.sigma, s.get("encoder_counts", 0)).pack()
         self.quantum = float(self.sensor[SENSOR_QUANTUM])
         self._measure = measure
         self.qn, self.dqn, self.ddqn = scenario.trajectory.sample(
@@ -142,7 +150,7 @@ class RobotPilRun:
     stopped: str = ""
     diverged: bool = False
     reference: Any = None
-    """The scenario's Python robot loop (:class:`rfpt.robots.RobotRun`), same seed."""
+    """The scenario's Python robot loop (``rfpt.robots.RobotRun``), same seed."""
     updates: list = field(default_factory=list)
     loop_seconds: float = 0.0
     """Wall time of the cycles (the loop alone) [s]."""
@@ -224,7 +232,7 @@ def run_robot_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | 
     scenario : rfpt.robots.RobotScenario
         The plant side (and the controller the target was built from).
     link : HostLink
-        A link whose :meth:`HostLink.hello` has returned ``info``.
+        A link whose ``HostLink.hello`` has returned ``info``.
     cycles : int, optional
         Default: the scenario's ``round(duration / dt)``.
     timeout : float

@@ -2,9 +2,10 @@
 
 An update names a field of the scenario's controller config (``lambda``, ``k_c``, ``a_c``,
 ``order`` ...).  The host turns it into the entries of the packed firmware parameters
-(``rfpt_config.h``'s order) it changes: the config with the new value, validated like at
-construction, packed, and compared with the current one (``lambda`` changes every gain of
-eq. 14 at once).  All of them go in the ``CYCLE`` frame of that cycle (docs/protocol.md §2),
+(``rfpt_config.h``'s order: the layouts of ``rfpt.controllers._rfpt_config``, one block per
+joint) it changes: the config with the new value, validated like at construction, packed, and
+compared with the current one (``lambda`` changes every gain of eq. 14 of every joint at
+once).  All of them go in the ``CYCLE`` frame of that cycle (docs/protocol.md §2),
 and the target applies them together, bumplessly (``rfpt_set_params``), or refuses them all:
 its reply says which.  A field whose new value the config itself refuses, but that is one
 packed entry (``order = 99``), is sent as it is, for the target to check.  A refused update is
@@ -44,7 +45,7 @@ class ParamUpdate:
 
 
 def parse_set(text: str) -> ParamUpdate:
-    """``"lambda=12@2000"`` as a :class:`ParamUpdate` (a one-line ``ValueError`` otherwise)."""
+    """``"lambda=12@2000"`` as a ``ParamUpdate`` (a one-line ``ValueError`` otherwise)."""
     m = _SET.match(str(text))
     if m is None:
         raise v.ConfigError("pil.set", "NAME=VALUE@CYCLE (e.g. lambda=12@2000)", text)
@@ -94,9 +95,8 @@ class PendingUpdate:
 
 def resolve(config, update: ParamUpdate) -> PendingUpdate:
     """The packed entries ``update`` changes against ``config`` (module docstring)."""
-    from ..controllers._rfpt import PARAMS
+    from ..controllers._rfpt_config import PARAMS
     from ..export import packed_parameters
-    from ..export._header import FIRMWARE_PARAMS
 
     name = _field(config, update.name)
     pending = PendingUpdate(update)
@@ -105,13 +105,17 @@ def resolve(config, update: ParamUpdate) -> PendingUpdate:
         new_config = dataclasses.replace(config, **{name: update.value})
         new = packed_parameters(new_config)
     except ValueError as exc:  # the config refuses it: one packed entry goes to the target
-        if name in PARAMS.fields and PARAMS.width(name) == 1 \
-                and PARAMS.offset(name) < FIRMWARE_PARAMS:
+        if name in PARAMS.fields and PARAMS.width(name) == 1:
             pending.entries = ((PARAMS.offset(name), float(update.value)),)
             pending.reason = f"sent as is (the config refuses it: {str(exc).splitlines()[0]})"
             return pending
         pending.accepted = False
         pending.reason = f"refused by the host: {str(exc).splitlines()[0]}"
+        return pending
+    if new.size != old.size:  # e.g. another joint count: never at run time
+        pending.accepted = False
+        pending.reason = (f"refused by the host: it changes the size of the packed parameters "
+                          f"({old.size} -> {new.size} entries)")
         return pending
     changed = [i for i in range(old.size)
                if not (old[i] == new[i] or (math.isnan(old[i]) and math.isnan(new[i])))]
@@ -192,8 +196,8 @@ class UpdateSchedule:
 
 def python_reference(scenario, n: int, applied: list[tuple[int, str, float]],
                      error_bound: float = 1.0e6):
-    """The scenario's closed loop in Python with the same updates: :class:`HostPlant`, and an
-    :class:`rfpt.Controller` whose :meth:`~rfpt.Controller.update` runs at the cycles the
+    """The scenario's closed loop in Python with the same updates: ``HostPlant``, and an
+    ``rfpt.Controller`` whose ``update`` runs at the cycles the
     target applied them (before that cycle's step).  Returns ``(q, u)`` per cycle."""
     from ..controllers import Controller
     from ._plant import HostPlant
