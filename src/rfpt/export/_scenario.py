@@ -68,21 +68,17 @@ VECTORS_NAME = "vectors.bin"
 
 
 def is_robot(scenario: Any) -> bool:
-    """Whether a loaded scenario is a robot scenario (``rfpt.robots.RobotScenario``)."""
-    return callable(getattr(scenario, "build_controller", None))
+    """Whether a loaded scenario drives more than one joint."""
+    return int(getattr(scenario, "n_joints", 1)) > 1
 
 
 def controller_of(scenario: Any) -> RFPTConfig | CTCConfig:
-    """The controller config the firmware runs for a loaded scenario (a robot scenario's for
-    its model and joints); a one-line error for a controller the C core does not implement."""
-    if not is_robot(scenario):
-        return scenario.controller
-    model = scenario.build_model()
-    cfg = scenario.build_controller(model, model.n_joints)
-    if not isinstance(cfg, RFPTConfig | CTCConfig):
+    """The controller config the firmware runs for a loaded scenario; a one-line error for a
+    robot controller the C core does not implement."""
+    cfg = scenario.controller
+    if is_robot(scenario) and not isinstance(cfg, RFPTConfig | CTCConfig):
         raise check.ConfigError("controller.kind", "'rfpt' or 'ctc' (the firmware runs the "
-                                "RFPT step and its CTC mode)",
-                                scenario.controller.get("kind"))
+                                "RFPT step and its CTC mode)", type(cfg).__name__)
     return cfg
 
 

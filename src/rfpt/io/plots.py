@@ -85,24 +85,34 @@ def plot_run(result, axes=None, title: str | None = None, unit: str = "m"):
 
 def _plot_joints(plt, result, axes, title: str | None, unit: str):
     """:func:`plot_run` of an n-joint run."""
+    return plot_joints(result.t, result.q_nominal, result.q, result.u_applied, axes=axes,
+                       title=title, unit="rad" if unit == "m" else unit)
+
+
+def plot_joints(t: np.ndarray, q_nominal: np.ndarray, q: np.ndarray, u: np.ndarray, *,
+                axes=None, title: str | None = None, unit: str = "rad",
+                input_label: str = "applied input"):
+    """An n-joint run: positions (dashed: nominal), the tracking error on a log scale and the
+    input, one line per joint (arrays of shape ``(N, n)``).  Returns the figure."""
+    plt = _plt()
     if axes is None:
         fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, constrained_layout=True)
     else:
         fig = np.ravel(axes)[0].figure
     ax = np.ravel(axes)
-    t = result.t
-    unit = "rad" if unit == "m" else unit
-    for j in range(result.n_joints):
-        line, = ax[0].plot(t, result.q[:, j], lw=1, label=f"joint {j + 1}")
-        ax[0].plot(t, result.q_nominal[:, j], "--", lw=0.8, color=line.get_color())
-        ax[1].semilogy(t, np.abs(result.error[:, j]) + 1e-12, lw=0.7, color=line.get_color())
-        ax[2].plot(t, result.u_applied[:, j], lw=0.7, color=line.get_color())
+    n = q.shape[1]
+    for j in range(n):
+        line, = ax[0].plot(t, q[:, j], lw=1, label=f"joint {j + 1}")
+        ax[0].plot(t, q_nominal[:, j], "--", lw=0.8, color=line.get_color())
+        ax[1].semilogy(t, np.abs(q_nominal[:, j] - q[:, j]) + 1e-12, lw=0.7,
+                       color=line.get_color())
+        ax[2].plot(t, u[:, j], lw=0.7, color=line.get_color())
     ax[0].set_ylabel(f"position [{unit}] (dashed: nominal)")
     ax[1].set_ylabel(f"|q^N - q| [{unit}]")
-    ax[2].set_ylim(*robust_limits(result.u_applied))
-    ax[2].set_ylabel("applied input")
+    ax[2].set_ylim(*robust_limits(u))
+    ax[2].set_ylabel(input_label)
     ax[2].set_xlabel("time [s]")
-    ax[0].legend(loc="upper right", fontsize=7, ncol=min(result.n_joints, 4))
+    ax[0].legend(loc="upper right", fontsize=7, ncol=min(n, 4))
     for a in ax:
         a.grid(alpha=0.3)
     if title:

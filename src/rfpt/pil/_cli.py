@@ -105,15 +105,14 @@ def _guard(fn):
 def cmd_pil(args: argparse.Namespace) -> int:
     """``rfpt pil SCENARIO --out DIR``."""
     from ..experiments import load_scenario
-    from ..robots._scenario import is_robot_scenario, load_robot_scenario
     from ._api import run_pil, run_pil_robot
 
     opts = _options(args)
-    if is_robot_scenario(args.scenario):  # n joints: the robot loop (docs/pil.md §6)
-        robot = load_robot_scenario(args.scenario)
-        run = _guard(lambda: run_pil_robot(robot, args.out, precision=args.precision, **opts))
-        return 1 if run is None else _report(run, args.out)
     scenario = load_scenario(args.scenario)
+    if scenario.n_joints > 1:  # n joints: the robot loop (docs/pil.md §6)
+        run = _guard(lambda: run_pil_robot(scenario, args.out, precision=args.precision,
+                                           **opts))
+        return 1 if run is None else _report(run, args.out)
     run = _guard(lambda: run_pil(scenario, args.out, precision=args.precision, **opts))
     return 1 if run is None else _report(run, args.out)
 
@@ -121,15 +120,13 @@ def cmd_pil(args: argparse.Namespace) -> int:
 def cmd_hil(args: argparse.Namespace) -> int:
     """``rfpt hil SCENARIO --port PORT --baud B --out DIR``."""
     from ..experiments import load_scenario
-    from ..robots._scenario import is_robot_scenario, load_robot_scenario
     from ._api import run_hil, run_hil_robot
 
     opts = _options(args)
-    if is_robot_scenario(args.scenario):  # a board running the n-joint controller
-        robot = load_robot_scenario(args.scenario)
-        run = _guard(lambda: run_hil_robot(robot, args.out, port=args.port, baud=args.baud,
-                                           **opts))
-        return 1 if run is None else _report(run, args.out)
     scenario = load_scenario(args.scenario)
+    if scenario.n_joints > 1:  # a board running the n-joint controller
+        run = _guard(lambda: run_hil_robot(scenario, args.out, port=args.port,
+                                           baud=args.baud, **opts))
+        return 1 if run is None else _report(run, args.out)
     run = _guard(lambda: run_hil(scenario, args.out, port=args.port, baud=args.baud, **opts))
     return 1 if run is None else _report(run, args.out)

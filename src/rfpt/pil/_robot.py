@@ -49,10 +49,6 @@ def robot_controller_config(scenario):
     from ..controllers import RFPTConfig
     from ..export._scenario import controller_of
 
-    kind = scenario.model.get("kind", "arm2")
-    if kind != "arm2":
-        raise v.ConfigError("model.kind", "'arm2' for rfpt pil (the target image has the "
-                            "closed-form arm model only, no Pinocchio or MuJoCo model)", kind)
     try:
         ctrl = controller_of(scenario)
     except v.ConfigError:
@@ -60,7 +56,11 @@ def robot_controller_config(scenario):
     if not isinstance(ctrl, RFPTConfig):
         raise v.ConfigError("controller.kind", "'rfpt' or 'ctc' for rfpt pil (the "
                             "firmware runs the RFPT step and its CTC mode)",
-                            scenario.controller.get("kind"))
+                            type(scenario.controller).__name__)
+    if ctrl.model != "arm2":
+        raise v.ConfigError("controller.model.kind", "'arm2' for rfpt pil (the target image "
+                            "has the closed-form arm model only, no Pinocchio or MuJoCo model)",
+                            getattr(ctrl.model, "name", type(ctrl.model).__name__))
     if ctrl.n_joints > proto.MAX_JOINTS:
         raise v.ConfigError("model", f"at most {proto.MAX_JOINTS} joints (the link's frame)",
                             ctrl.n_joints)
@@ -72,36 +72,35 @@ class RobotHostPlant:
     (module docstring): ``sample`` at each control instant, ``step`` over a period."""
 
     def __init__(self, scenario, config, n_cycles: int) -> None:
-        from ..plants._arm2 import Arm2Parameters, arm2_rk4
-        from ..robots._loop import _sensor
+        from ..plants._arm2 import arm2_rk4
+        from ..plants._dispatch import PLANT_ARM2
         from ..sim._loop import SENSOR_QUANTUM, measure
         from ._plant import loop_noise
 
-        s = scenario.sensor
-        self.sigma = float(s.get("noise_sigma", 0.0))
-        plant = scenario.build_plant()
-        self.compiled = isinstance(plant, Arm2Parameters)
-        self.n_joints = 2 if self.compiled else int(plant.n_joints)
+        self.sigma = float(scenario.sensor.noise_sigma)
+        plant = scenario.plant
+        self.compiled = plant.kind == PLANT_ARM2
+        self.n_joints = int(plant.n_joints)
         if self.n_joints != config.n_joints:
             raise v.ConfigError("plant", f"a robot of {config.n_joints} joints (the model's)",
                                 self.n_joints)
         # the one loop's sensor draws: one standard normal per joint and cycle, in joint order
-        self.noise = loop_noise(int(s.get("seed", 0) or 0), n_cycles * self.n_joints).reshape(
+        self.noise = loop_noise(int(scenario.seed), n_cycles * self.n_joints).reshape(
             n_cycles, self.n_joints)
-        self.sensor = _sensor(self.sigma, s.get("encoder_counts", 0)).pack()
+        self.sensor = scenario.sensor.pack()
         self.quantum = float(self.sensor[SENSOR_QUANTUM])
         self._measure = measure
         self.qn, self.dqn, self.ddqn = scenario.trajectory.sample(
             np.arange(n_cycles) * config.dt)
         if self.compiled:
             self._rk4 = arm2_rk4
-            self.p = plant.pack()
-            self.x = np.zeros(4)
-            self.h = config.dt / int(scenario.plant.get("n_sub", 4))
-            self.n_sub = int(scenario.plant.get("n_sub", 4))
+            self.p = np.asarray(plant.params, dtype=float)
+            self.x = np.array(plant.x0, dtype=float)
+            self.h = config.dt / int(scenario.substeps)
+            self.n_sub = int(scenario.substeps)
         else:
-            self.plant = plant
-            plant.reset(self.qn[0])
+            self.plant = plant.impl.stepper.plant  # the robot plant behind the loop's stepper
+            self.plant.reset(np.asarray(plant.x0[:self.n_joints]))
         self.unstable = False
 
     @property
@@ -302,7 +301,6 @@ def write_robot_outputs(run: RobotPilRun, out) -> dict:
     from pathlib import Path
 
     from .._output import atomic_path, inside, write_json
-    from ..robots._cli import _plot
     from ._api import _json_safe
 
     out = Path(out)
@@ -319,5 +317,13 @@ def write_robot_outputs(run: RobotPilRun, out) -> dict:
         np.savetxt(tmp, np.hstack([run.t[:, None], run.q_nominal, run.q, run.tau,
                                    run.fault.astype(float)]),
                    delimiter=",", header=header, comments="")
-    _plot(run, paths["figure"], f"{run.name} ({run.mode})")
+    from .._output import save_figure
+    from ..io.plots import plot_joints
+
+    fig = plot_joints(run.t, run.q_nominal, run.q, run.tau, title=f"{run.name} ({run.mode})",
+                      input_label="tau [N m]")
+    save_figure(fig, paths["figure"], dpi=110)
+    import matplotlib.pyplot as plt
+
+    plt.close(fig)
     return paths
