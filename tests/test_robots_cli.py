@@ -7,18 +7,11 @@ import json
 
 import numpy as np
 import pytest
-from rfpt.robots._controller import (
-    J_DDQ_DEF,
-    J_DDQ_DEF_USED,
-    J_DDQ_DES,
-    J_DDQ_REAL_USED,
-    S_JOINTS,
-    SJ_SIZE,
-    n_state,
-    projection_deformation,
-)
-
 from rfpt.cli import main
+from rfpt.controllers._common import D_DDQ_DEF, D_DDQ_DEF_USED, D_DDQ_DES, D_DDQ_REAL_USED
+from rfpt.controllers._rfpt import projection_deformation
+from rfpt.controllers._rfpt_config import SJ_SIZE, n_state
+from rfpt.experiments import SCENARIO_DIR
 from rfpt.robots import JointRFPTConfig
 from rfpt.robots import (
     contracting_gain_limit,
@@ -32,16 +25,16 @@ def _iterate(jac, b, x_des, cfg, n_iter):
     """The compiled projection deformation on the static response f(x) = J x + b."""
     p = cfg.pack()
     s = np.zeros(n_state(2))
-    idx = S_JOINTS + np.arange(2) * SJ_SIZE
+    idx = np.arange(2) * SJ_SIZE
     x = x_des.copy()
     dist = []
     x_star = np.linalg.solve(jac, x_des - b)
     for _ in range(n_iter):
-        s[idx + J_DDQ_DEF_USED] = x
-        s[idx + J_DDQ_REAL_USED] = jac @ x + b
-        s[idx + J_DDQ_DES] = x_des
+        s[idx + D_DDQ_DEF_USED] = x
+        s[idx + D_DDQ_REAL_USED] = jac @ x + b
+        s[idx + D_DDQ_DES] = x_des
         projection_deformation(p, s, 2)
-        x = s[idx + J_DDQ_DEF].copy()
+        x = s[idx + D_DDQ_DEF].copy()
         dist.append(np.linalg.norm(x - x_star))
     return np.array(dist)
 
@@ -66,8 +59,9 @@ def test_rho_predicts_the_contraction_of_the_projection_form():
 def test_run_and_convergence_on_robot_scenarios(tmp_path, capsys):
     assert main(["run", "arm2_mujoco_pinocchio", "--out", str(tmp_path / "run")]) == 0
     m = json.loads((tmp_path / "run" / "metrics.json").read_text())
-    assert len(m["steady_state_max_error"]) == 2 and not m["diverged"]
-    assert max(m["steady_state_max_error"]) < 0.02
+    assert m["n_joints"] == 2 and len(m["joints"]) == 2 and not m["diverged"]
+    worst = max(j["steady_state_max_error"] for j in m["joints"])
+    assert m["steady_state_max_error"] == worst < 0.02
     assert main(["analyze", "convergence", "--scenario", "arm2_benchmark", "--out",
                  str(tmp_path / "conv")]) == 0
     c = json.loads((tmp_path / "conv" / "convergence.json").read_text())
@@ -94,17 +88,15 @@ def test_reproduce_arm_shape(tmp_path):
 
 
 @pytest.mark.parametrize("edit, message", [
-    ('urdf = "arm2.urdf"', 'urdf = "nope.urdf"', ),
+    ('urdf = "arm2.urdf"', 'urdf = "nope.urdf"'),
     ('{ link = "link1", inertia_scale', '{ link = "link7", inertia_scale'),
     ('kind = "pinocchio"\nurdf = "arm2.urdf"', 'kind = "pinocchio"\nurdf = "arm6.urdf"'),
 ])
 def test_bad_robot_scenarios_exit_2(tmp_path, capsys, edit, message):
-    from rfpt.robots._scenario import SCENARIO_DIR
-
     text = (SCENARIO_DIR / "arm2_mujoco_pinocchio.toml").read_text()
     assert edit in text
     bad = tmp_path / "bad.toml"
     bad.write_text(text.replace(edit, message))
     assert main(["run", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("rfpt: error: model.")
+    assert len(err) == 1 and err[0].startswith("rfpt: error: controller.model")

@@ -4,11 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rfpt.robots._baselines import JointPIDConfig, SlotineLiConfig
+from rfpt.robots import JointPIDConfig, SlotineLiConfig
 
 from rfpt.robots import Arm2Model, Arm2Parameters, JointRFPTConfig
 from rfpt.robots import asset_path
-from rfpt.robots._loop import CosineTrajectory, PinocchioPlant, simulate_arm2, simulate_robot
+from rfpt.robots import CosineTrajectory, PinocchioPlant, simulate_arm2, simulate_robot
 from rfpt.robots import MujocoPlant
 from rfpt.robots import PinocchioModel
 from test_robots_models import EXACT_TO_APPROXIMATE

@@ -24,7 +24,6 @@ from rfpt.export import (
     export_scenario,
     load_golden,
 )
-from rfpt.plants import MODEL_USER_COMPILED, MODEL_USER_PYTHON
 from rfpt.plants._load import load_object
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -55,7 +54,7 @@ def _run(sc, controller=None):
 
 def test_scenario_names_user_model(scenario):
     m = scenario.controller.model
-    assert isinstance(m, rfpt.Model) and m.kind == MODEL_USER_COMPILED
+    assert isinstance(m, rfpt.Model) and m.compiled
     assert m.params.tolist() == list(TABLE1.values())
     assert m.param_names == tuple(TABLE1)
 
@@ -94,7 +93,7 @@ def test_configs_declare_that_model_takes_a_user_model(config):
 
 def test_python_user_model_equals_builtin_to_rounding(builtin):
     model = rfpt.Model.from_function(vdp_inverse, params=TABLE1, compiled=False)
-    assert model.kind == MODEL_USER_PYTHON
+    assert not model.compiled
     sc = dataclasses.replace(builtin, duration=0.3)
     ref = _run(sc)
     got = _run(sc, dataclasses.replace(sc.controller, model=model))
@@ -126,7 +125,7 @@ def test_batch_engine_with_user_model(scenario, builtin):
 def test_pendulum_example_model_loads():
     sc = load_scenario(EXAMPLE / "pendulum_model.toml")
     m = sc.controller.model
-    assert m.kind == MODEL_USER_COMPILED and m.param_names == ("m", "l", "b", "g")
+    assert m.compiled and m.param_names == ("m", "l", "b", "g")
     sys.path.insert(0, str(EXAMPLE))
     try:
         from pendulum import pendulum_inverse, pendulum_rhs
