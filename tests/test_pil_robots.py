@@ -10,10 +10,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rfpt.robots._scenario import SCENARIO_DIR, load_robot_scenario
 
 from rfpt.cli import main as cli_main
 from rfpt.pil import LinkFaults, QemuTarget, run_robot_on
-from rfpt.robots._scenario import SCENARIO_DIR, load_robot_scenario
 
 HAVE_QEMU = shutil.which("arm-none-eabi-gcc") is not None and \
     shutil.which("qemu-system-arm") is not None

@@ -29,8 +29,10 @@ from rfpt.plants._rigid_body import (  # noqa: E402
     work_size,
 )
 from rfpt.plants._urdf import example_robot_data_path, load_urdf  # noqa: E402
-from rfpt.robots import asset_path  # noqa: E402
-from rfpt.robots import PinocchioModel  # noqa: E402
+from rfpt.robots import (  # noqa: E402
+    PinocchioModel,
+    asset_path,
+)
 
 PINOCCHIO_RTOL = 1e-12
 """Table vs Pinocchio, relative to the largest entry of Pinocchio's vector (measured ~1e-14)."""

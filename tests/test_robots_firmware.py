@@ -315,9 +315,10 @@ def test_export_c_robot_header_compiles_to_the_packed_parameters(tmp_path, name)
     built in; Pinocchio's model: the vector model hook, its prototype written), compiled in
     double and float to the packed parameters bit for bit; the arm's golden vectors replay on
     the header's block."""
+    from rfpt.robots._scenario import load_robot_scenario
+
     from rfpt.cli import main
     from rfpt.export._scenario import controller_of
-    from rfpt.robots._scenario import load_robot_scenario
 
     golden = ["--golden"] if name == "arm2_benchmark" else []
     assert main(["export", "c", name, "--out", str(tmp_path), *golden]) == 0
@@ -357,8 +358,9 @@ def test_export_c_robot_header_compiles_to_the_packed_parameters(tmp_path, name)
     (["SLOTINE", "--golden"], "controller.kind must be 'rfpt' or 'ctc'"),
 ])
 def test_export_c_robot_bad_input_exit_2(tmp_path, capsys, args, message):
-    from rfpt.cli import main
     from rfpt.robots._scenario import SCENARIO_DIR
+
+    from rfpt.cli import main
 
     if args[0] == "SLOTINE":
         text = (SCENARIO_DIR / "arm2_benchmark.toml").read_text()

@@ -4,13 +4,21 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from rfpt.robots import JointPIDConfig, SlotineLiConfig
 
-from rfpt.robots import Arm2Model, Arm2Parameters, JointRFPTConfig
-from rfpt.robots import asset_path
-from rfpt.robots import CosineTrajectory, PinocchioPlant, simulate_arm2, simulate_robot
-from rfpt.robots import MujocoPlant
-from rfpt.robots import PinocchioModel
+from rfpt.robots import (
+    Arm2Model,
+    Arm2Parameters,
+    CosineTrajectory,
+    JointPIDConfig,
+    JointRFPTConfig,
+    MujocoPlant,
+    PinocchioModel,
+    PinocchioPlant,
+    SlotineLiConfig,
+    asset_path,
+    simulate_arm2,
+    simulate_robot,
+)
 from test_robots_models import EXACT_TO_APPROXIMATE
 
 SHORT = 3.0  # s: the steady state (last half) is already periodic after one period
@@ -72,7 +80,8 @@ def test_joint_count_mismatch_is_one_line_error():
     with pytest.raises(ValueError, match=r"^trajectory\.amplitude must be 2 values"):
         simulate_arm2(JointRFPTConfig(), 0.1, trajectory=CosineTrajectory((0.1, 0.2, 0.3)))
     plant = MujocoPlant(asset_path("arm2.xml"))
-    with pytest.raises(ValueError, match=r"^controller\.n_joints must be 2"):
+    mismatch = r"^n_joints must be 2 \(the joints of model .PinocchioModel.\), got 3$"
+    with pytest.raises(ValueError, match=mismatch):
         simulate_robot(JointRFPTConfig(n_joints=3, model="external"), plant,
                        model=PinocchioModel(asset_path("arm2.urdf")),
                        trajectory=CosineTrajectory(), duration=0.1)

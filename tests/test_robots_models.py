@@ -8,10 +8,7 @@ import numpy as np
 import pytest
 
 from rfpt.plants._arm2 import arm2_rk4
-from rfpt.robots import Arm2Model, Arm2Parameters
-from rfpt.robots import asset_path
-from rfpt.robots import MujocoPlant
-from rfpt.robots import PinocchioModel
+from rfpt.robots import Arm2Model, Arm2Parameters, MujocoPlant, PinocchioModel, asset_path
 
 MUJOCO_RTOL = 1e-9
 """MuJoCo's modelling tolerance here: with no contacts, no friction loss and armature 0 its

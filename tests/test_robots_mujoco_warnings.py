@@ -8,8 +8,11 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-from rfpt.robots import MujocoPlant, MujocoWarning  # noqa: E402
-from rfpt.robots import asset_path  # noqa: E402
+from rfpt.robots import (  # noqa: E402
+    MujocoPlant,
+    MujocoWarning,
+    asset_path,  # noqa: E402
+)
 
 
 @pytest.mark.parametrize("what, q0, dq0", [

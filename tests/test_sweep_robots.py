@@ -1,5 +1,6 @@
-"""Sweeps over robot scenarios (kind = "robot"): every point validated by the robot reader,
-the runs those of RobotScenario.simulate, in-process or on a real Dask LocalCluster."""
+"""Sweeps over robot scenarios (plants with n joints): every point validated by the one
+scenario reader, the runs those of Scenario.simulate, in-process or on a real Dask
+LocalCluster."""
 
 from __future__ import annotations
 
@@ -8,8 +9,7 @@ import pytest
 import xarray as xr
 
 from rfpt.cli import main as cli_main
-from rfpt.experiments import apply_overrides
-from rfpt.robots import load_robot_scenario, robot_scenario_from_dict
+from rfpt.experiments import apply_overrides, load_scenario, scenario_from_dict
 from rfpt.sweep import SweepError, run_sweep, sweep_from_dict
 from rfpt.sweep._runner import robot_metrics
 
@@ -25,9 +25,9 @@ ARM = {
 def _single(base: str, over: dict, seed: int):
     import tomllib
 
-    rs = load_robot_scenario(base)
-    doc = tomllib.loads(open(rs.base / f"{base}.toml", encoding="utf-8").read())
-    return robot_scenario_from_dict(apply_overrides(doc, over), rs.base).simulate(seed=seed)
+    rs = load_scenario(base)
+    doc = tomllib.loads(open(rs.base_dir / f"{base}.toml", encoding="utf-8").read())
+    return scenario_from_dict(apply_overrides(doc, over), rs.base_dir).simulate(seed=seed)
 
 
 def test_arm_sweep_is_the_single_runs(tmp_path):

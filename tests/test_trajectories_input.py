@@ -67,15 +67,22 @@ def test_every_kind_reads_from_a_table(files):
 
 
 def test_the_cosine_table_reads_like_todays_robot_scenarios():
-    """Same keys and units (degrees, Hz) as the shipped robot scenarios: the same samples."""
-    from rfpt.robots._scenario import load_robot_scenario
+    """Same keys and units (degrees, Hz) as the shipped robot scenarios: the samples of the
+    closed form q_N = offset + A (1 - cos 2 pi f t) in radians, through the scenario reader
+    and through trajectory_from_table alike."""
+    from rfpt.experiments import SCENARIO_DIR, load_scenario
+    from rfpt.robots import CosineTrajectory
 
-    path = ROOT / "src" / "rfpt" / "robots" / "scenarios" / "arm6_mujoco_pinocchio.toml"
+    path = SCENARIO_DIR / "arm6_mujoco_pinocchio.toml"
     table = tomllib.loads(path.read_text())["trajectory"]
     t = np.arange(3000) * 1e-3
-    old = load_robot_scenario(path).trajectory.sample(t)
-    for a, b in zip(old, trajectory_from_table(table, n_joints=6).sample(t), strict=True):
-        assert np.array_equal(a, b)
+    closed = CosineTrajectory(tuple(np.deg2rad(table["amplitude"])), table["frequency"],
+                              tuple(np.deg2rad(table["offset"]))).sample(t)
+    read = load_scenario(path).trajectory.sample(t)
+    direct = trajectory_from_table(table, n_joints=6).sample(t)
+    for a, b, c in zip(closed, read, direct, strict=True):
+        np.testing.assert_allclose(b, a, rtol=0, atol=1e-12)
+        assert np.array_equal(b, c)
 
 
 def test_the_sine_table_reads_like_todays_siso_scenarios():

@@ -21,8 +21,10 @@ from rfpt.plants._urdf import (  # noqa: E402
     load_urdf,
     package_folders,
 )
-from rfpt.robots import asset_path  # noqa: E402
-from rfpt.robots import MujocoPlant  # noqa: E402
+from rfpt.robots import (  # noqa: E402
+    MujocoPlant,
+    asset_path,
+)
 
 UR5 = "ur_description/urdf/ur5_robot.urdf"
 PANDA = "panda_description/urdf/panda.urdf"

@@ -87,8 +87,9 @@ def test_configs_declare_that_model_takes_a_user_model(config):
 
     hint = typing.get_type_hints(config)["model"]
     assert rfpt.Model in typing.get_args(hint)
-    assert typing.Literal["van_der_pol", "affine"] in typing.get_args(hint)
-    assert re.search(r'model : \{"van_der_pol", "affine"\} or Model\n', config.__doc__)
+    assert typing.Literal["van_der_pol", "affine", "arm2", "none"] in typing.get_args(hint)
+    assert re.search(r'model : \{"van_der_pol", "affine", "arm2", "none"\}, Arm2Parameters, '
+                     r'Model or robot model\n', config.__doc__)
 
 
 def test_python_user_model_equals_builtin_to_rounding(builtin):
@@ -163,7 +164,7 @@ def _bad_inverse_array(ddq, dq, q, p):
     (_bad_inverse_3, None, r"^model\.function must be .*4 arguments"),
     (_bad_inverse_nan, None, r"^model\.function must be .*finite"),
     (_bad_inverse_array, None, r"^model\.function must be .*one number"),
-    (vdp_inverse, [1.0] * 6, r"^model\.params must be .*at most 5"),
+    (vdp_inverse, [1.0] * 4097, r"^model\.params must be .*at most 4096"),
     (vdp_inverse, {"k": math.inf}, r"^model\.params\.k must be "),
     (42, None, r"^model\.function must be "),
 ])

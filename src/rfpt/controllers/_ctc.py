@@ -14,6 +14,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ..plants._arm2 import Arm2Parameters
+from ..plants._model import Model
 from ._rfpt_config import RFPTConfig, pack_rfpt
 
 
@@ -31,7 +32,7 @@ class CTCConfig:
         Control period [s].
     derivatives : {"backward_difference", "measured"}
         Velocity/acceleration source (eq. 32 or given).
-    model : str, Arm2Parameters, Model or robot model
+    model : {"van_der_pol", "affine", "arm2", "none"}, Arm2Parameters, Model or robot model
         The approximate inverse model Psi~, as in ``RFPTConfig``.
     model_params : dict or sequence of dict
         Parameters of a built-in one-axis model: ``k, a, b1, b2, m`` or ``a_m, b_m``.
@@ -45,7 +46,8 @@ class CTCConfig:
     order: int = 3
     dt: float = 1.0e-3
     derivatives: Literal["backward_difference", "measured"] = "backward_difference"
-    model: Any = "van_der_pol"
+    model: Literal["van_der_pol", "affine", "arm2", "none"] | Arm2Parameters | Model | object = (
+        "van_der_pol")
     model_params: Any = field(default_factory=lambda: {"k": 100.0, "a": 1.0, "b1": 1.0,
                                                         "b2": 2.0, "m": 1.0})
     arm: Arm2Parameters = field(default_factory=Arm2Parameters.approximate)

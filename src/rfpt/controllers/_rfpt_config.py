@@ -326,7 +326,7 @@ class RFPTConfig:
         §3.10); the van der Pol case filters both (§4), the motor only the velocity (§4.2).
     derivatives : {"backward_difference", "measured"}
         Velocity/acceleration from eq. 32 on the sampled position, or given each cycle.
-    model : str, Arm2Parameters, Model or robot model
+    model : {"van_der_pol", "affine", "arm2", "none"}, Arm2Parameters, Model or robot model
         The approximate inverse model Psi~: ``"van_der_pol"`` (eq. 31 inverted) or
         ``"affine"`` (eq. 33) on every joint with ``model_params``; ``"arm2"`` (the
         closed-form benchmark arm with ``arm``; an ``Arm2Parameters`` is the same with those
@@ -376,7 +376,8 @@ class RFPTConfig:
     filter_position: bool = True
     filter_velocity: bool = True
     derivatives: Literal["backward_difference", "measured"] = "backward_difference"
-    model: Any = "van_der_pol"
+    model: Literal["van_der_pol", "affine", "arm2", "none"] | Arm2Parameters | Model | object = (
+        "van_der_pol")
     model_params: Any = field(default_factory=lambda: {"k": 100.0, "a": 1.0, "b1": 1.0,
                                                         "b2": 2.0, "m": 1.0})
     arm: Arm2Parameters = field(default_factory=Arm2Parameters.approximate)
@@ -540,7 +541,8 @@ class JointRFPTConfig(RFPTConfig):
     controller; only the defaults differ."""
 
     n_joints: int | None = 2
-    model: Any = "arm2"
+    model: Literal["van_der_pol", "affine", "arm2", "none"] | Arm2Parameters | Model | object = (
+        "arm2")
     deformation: Literal["componentwise", "projection"] = "projection"
 
 

@@ -105,8 +105,8 @@ class Reference:
     as functions of time (SI: rad or m, s).
 
     Every kind has ``n_joints``, ``duration`` (``inf`` for the periodic kinds), ``pack()``
-    (the flat array the compiled loop evaluates with ``reference_at``), ``sample(t)`` and
-    ``check_limits``.
+    (the flat array the compiled loop evaluates with ``reference_at``) and ``sample(t)``;
+    ``rfpt.trajectories.check_limits(reference, ...)`` checks one against joint limits.
     """
 
     kind: str = ""
@@ -124,12 +124,6 @@ class Reference:
         out = np.empty((3, tt.size, self.n_joints))
         reference_sample(self._packed, tt, out[0], out[1], out[2])
         return out[0], out[1], out[2]
-
-    def check_limits(self, lower: Any, upper: Any, velocity: Any, **options: Any) -> None:
-        """``check_limits(self, lower, upper, velocity, **options)`` (see there)."""
-        from ._limits import check_limits
-
-        check_limits(self, lower, upper, velocity, **options)
 
 
 class Sine(Reference):
