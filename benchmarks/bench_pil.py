@@ -31,7 +31,6 @@ def run(cycles: int = 5000, robot: bool = True) -> dict:
     """Lockstep and real-time PIL runs of the van der Pol scenario, ``cycles`` each, and with
     ``robot`` a lockstep run of the 2-joint arm (``ROBOT_SCENARIO``, the n-joint target)."""
     from rfpt.pil._api import run_pil_robot
-    from rfpt.robots._scenario import load_robot_scenario
 
     sc = load_scenario(SCENARIO)
     out: dict = {"pil_scenario": SCENARIO, "pil_cycles": cycles,
@@ -51,7 +50,7 @@ def run(cycles: int = 5000, robot: bool = True) -> dict:
                 out["pil_realtime_start_jitter_us_p99"] = s.get("start_jitter_us_p99")
         if robot:
             t0 = time.perf_counter()
-            r = run_pil_robot(load_robot_scenario(ROBOT_SCENARIO), os.path.join(tmp, "arm2"),
+            r = run_pil_robot(load_scenario(ROBOT_SCENARIO), os.path.join(tmp, "arm2"),
                               cycles=cycles)
             s = r.summary()
             out["pil_arm2_scenario"] = ROBOT_SCENARIO

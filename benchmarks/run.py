@@ -6,7 +6,9 @@
   dt = 1 ms, 4 RK4 sub-steps, eq. 32 derivatives, noise), against the very same functions as
   plain Python (``NUMBA_DISABLE_JIT=1``, in a subprocess, shorter run, per step) and against a
   plain C loop (benchmarks/c/rfpt_loop.c, gcc -O2) whose final state is checked against rfpt's;
-* batch: control steps per second over 1000 seeds with 1 and 2 numba threads;
+* batch: control steps per second over 1000 seeds with 1 and 2 numba threads, against the
+  plain C loop over the same seeds with OpenMP on 1 and 2 threads (``batch_vs_c_openmp_*``;
+  each run's max error checked against rfpt's);
 * cold start: wall time of the CLI in a fresh process, JIT cache warm and empty;
 * memory: peak RSS of a 100,000-run summary-only sweep (1 s runs), in a subprocess;
 * per-step API: median ns of one ``Controller.step`` call;
@@ -233,22 +235,62 @@ def bench_c(repeats: int, reference: dict) -> dict:
     if gcc is None:
         return {"c_loop_ns_per_step": None, "c_loop_note": "gcc not found"}
     sc, n_steps, _ = _loop_args()
-    exe = Path(tempfile.mkdtemp(prefix="rfpt-bench-")) / "rfpt_loop"
-    subprocess.run([gcc, "-O2", "-o", str(exe), str(ROOT / "benchmarks" / "c" / "rfpt_loop.c"),
-                    "-lm"], check=True)
-    act = sc.actuator.pack()
-    ctrl, traj = legacy_c_arguments(sc.controller, sc.trajectory)
-    args = [repeats, sc.controller.dt, n_steps, sc.substeps, sc.seed, *sc.plant.params,
-            *ctrl, *traj, *sc.sensor.pack(),
-            max(act[0], -1e308), min(act[1], 1e308)]
-    out = subprocess.run([str(exe), *[str(a) if isinstance(a, int) else repr(float(a))
-                                      for a in args]], capture_output=True, text=True,
-                         check=True).stdout.split()
+    exe = _c_loop_exe()
+    out = subprocess.run([str(exe), *_c_arguments(sc, repeats, n_steps, sc.seed)],
+                         capture_output=True, text=True, check=True).stdout.split()
     ns, x0, x1 = float(out[0]), float(out[1]), float(out[2])
     ref = reference["final_state"]
     diff = max(abs(x0 - ref[0]), abs(x1 - ref[1]))
     return {"c_loop_ns_per_step": ns, "c_final_state": [x0, x1],
             "c_final_state_max_abs_diff": diff, "c_final_state_ok": diff <= 1e-9}
+
+
+def _c_loop_exe(openmp: bool = False) -> Path | None:
+    """benchmarks/c/rfpt_loop.c built with gcc -O2 (and -fopenmp); None without gcc."""
+    gcc = shutil.which("gcc")
+    if gcc is None:
+        return None
+    exe = Path(tempfile.mkdtemp(prefix="rfpt-bench-")) / "rfpt_loop"
+    flags = ["-fopenmp"] if openmp else []
+    subprocess.run([gcc, "-O2", *flags, "-o", str(exe),
+                    str(ROOT / "benchmarks" / "c" / "rfpt_loop.c"), "-lm"], check=True)
+    return exe
+
+
+def _c_arguments(sc, repeats: int, n_steps: int, seed: int) -> list[str]:
+    act = sc.actuator.pack()
+    ctrl, traj = legacy_c_arguments(sc.controller, sc.trajectory)
+    args = [repeats, sc.controller.dt, n_steps, sc.substeps, seed, *sc.plant.params,
+            *ctrl, *traj, *sc.sensor.pack(), max(act[0], -1e308), min(act[1], 1e308)]
+    return [str(a) if isinstance(a, int) else repr(float(a)) for a in args]
+
+
+def bench_c_batch(n_seeds: int, reference: dict) -> dict:
+    """The plain C loop as a batch over ``n_seeds`` seeds with OpenMP on 1 and 2 threads (the
+    baseline of the batch engine), each run's max error checked against rfpt's batch."""
+    exe = _c_loop_exe(openmp=True)
+    if exe is None:
+        return {"c_batch_note": "gcc not found"}
+    from rfpt.experiments import load_scenario
+
+    sc = load_scenario(SCENARIO)
+    n_steps = int(round(sc.duration / sc.controller.dt))
+    out: dict = {}
+    for threads in (1, 2):
+        res = subprocess.run([str(exe), *_c_arguments(sc, -n_seeds, n_steps, 0)],
+                             env={**os.environ, "OMP_NUM_THREADS": str(threads)},
+                             capture_output=True, text=True, check=True).stdout.split()
+        tag = f"{threads}_thread{'s' if threads > 1 else ''}"
+        out[f"c_openmp_batch_steps_per_second_{tag}"] = float(res[0])
+        max_e = np.array([float(v) for v in res[1:]])
+    ref = reference.get("batch_max_error")
+    if ref is not None:
+        out["c_openmp_batch_max_error_max_abs_diff"] = float(np.max(np.abs(max_e - ref)))
+    for tag in ("1_thread", "2_threads"):
+        mine = reference.get(f"batch_steps_per_second_{tag}")
+        if mine:
+            out[f"batch_vs_c_openmp_{tag}"] = mine / out[f"c_openmp_batch_steps_per_second_{tag}"]
+    return out
 
 
 def bench_batch(n_seeds: int) -> dict:
@@ -274,6 +316,9 @@ def bench_batch(n_seeds: int) -> dict:
         out[key] = steps_of(batch) / dt
     if len(results) == 2:
         out["batch_1_vs_2_threads_identical"] = bool(np.array_equal(results[1], results[2]))
+    from rfpt.sim._loop import M_MAX_ERROR
+
+    out["batch_max_error"] = results[1][:, M_MAX_ERROR]
     return out
 
 
@@ -381,9 +426,8 @@ def bench_robots(repeats: int) -> dict:
     MuJoCo + Pinocchio loops of the shipped arm2 / arm6 scenarios, with MuJoCo's default
     (semi-implicit Euler) integrator stepping once per control period, and with the scenarios'
     RK4 x 4 sub-steps."""
-    from rfpt.robots import JointRFPTConfig
-    from rfpt.robots._loop import simulate_arm2
-    from rfpt.robots._scenario import load_robot_scenario
+    from rfpt.experiments import load_scenario
+    from rfpt.robots import JointRFPTConfig, simulate_arm2
     from rfpt.sim import closed_loop
 
     cfg = JointRFPTConfig()
@@ -401,11 +445,11 @@ def bench_robots(repeats: int) -> dict:
     out: dict = {"arm2_compiled_ns_per_step": best, "siso_interleaved_ns_per_step": best_siso,
                  "arm2_compiled_vs_siso_ratio": best / best_siso}
     for key, name in (("arm2", "arm2_mujoco_pinocchio"), ("arm6", "arm6_mujoco_pinocchio")):
-        sc = load_robot_scenario(name)
-        sc.simulate(duration=0.1)
+        base = load_scenario(name)
+        base.simulate(duration=0.1)
         for suffix, integrator, n_sub in (("", "Euler", 1), ("_rk4x4", "RK4", 4)):
-            sc.plant["integrator"] = integrator
-            sc.plant["n_sub"] = n_sub
+            sc = base.with_overrides({"plant.integrator": integrator,
+                                      "simulation.substeps": n_sub})
             t = min(sc.simulate(duration=1.0).seconds for _ in range(max(repeats // 3, 2)))
             out[f"{key}_mujoco_pinocchio{suffix}_us_per_step"] = t / 1000 * 1e6
     return out
@@ -674,10 +718,19 @@ def main() -> int:
               f"{res['reference_eval_cosine6_ns']:.1f} ns", flush=True)
     if "batch" not in args.skip:
         res.update(bench_batch(100 if args.quick else 1000))
+        if "c" not in args.skip:
+            res.update(bench_c_batch(100 if args.quick else 1000, res))
+        res.pop("batch_max_error")  # the C batch's check used it; not a figure to keep
         s1, s2 = res["batch_steps_per_second_1_thread"], res["batch_steps_per_second_2_threads"]
         if s1 and s2:
             res["batch_scaling_1_to_2"] = s2 / s1
         print(f"batch: {s1:.3g} steps/s (1 thread), {s2:.3g} steps/s (2 threads)", flush=True)
+        if "batch_vs_c_openmp_2_threads" in res:
+            print(f"C + OpenMP batch: {res['c_openmp_batch_steps_per_second_1_thread']:.3g} / "
+                  f"{res['c_openmp_batch_steps_per_second_2_threads']:.3g} steps/s; rfpt / C "
+                  f"{res['batch_vs_c_openmp_1_thread']:.3f} (1 thread), "
+                  f"{res['batch_vs_c_openmp_2_threads']:.3f} (2 threads); max error differs by "
+                  f"{res['c_openmp_batch_max_error_max_abs_diff']:.3g}", flush=True)
     if "cold" not in args.skip:
         res.update(bench_cold_start())
         print(f"cold start ({res['cold_start_command']}): cache on "

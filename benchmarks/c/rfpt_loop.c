@@ -8,6 +8,9 @@
  *
  * usage: rfpt_loop REPEATS DT N_STEPS N_SUB SEED  PLANT[5] CTRL[33] TRAJ[6] SENSOR[2] ACT[2]
  * prints: ns_per_step x0 x1 max_error ss_max_error sum_sq_error
+ * A negative REPEATS = -N runs a batch of N runs with seeds SEED .. SEED + N - 1 (built with
+ * -fopenmp: the runs spread over OMP_NUM_THREADS threads, as rfpt's batch engine spreads
+ * them over numba's), and prints: steps_per_second, then each run's max_error.
  */
 #include <math.h>
 #include <stdint.h>
@@ -202,6 +205,26 @@ int main(int argc, char **argv) {
     for (int i = 0; i < 2; i++) sens[i] = strtod(argv[a++], NULL);
     for (int i = 0; i < 2; i++) act[i] = strtod(argv[a++], NULL);
     double best = 1e300, x[2], metrics[3];
+    if (repeats < 0) {  /* a batch of -repeats runs, one seed each */
+        long n_runs = -(long)repeats;
+        double *max_e = malloc(sizeof(double) * (size_t)n_runs);
+        if (max_e == NULL) return 1;
+        struct timespec t0, t1;
+        clock_gettime(CLOCK_MONOTONIC, &t0);
+#pragma omp parallel for schedule(dynamic, 4)
+        for (long i = 0; i < n_runs; i++) {
+            double xi[2] = {0.0, 0.0}, mi[3];
+            run(dt, n_steps, n_sub, seed + (uint32_t)i, pp, cp, tp, sens, act, xi, mi);
+            max_e[i] = mi[0];
+        }
+        clock_gettime(CLOCK_MONOTONIC, &t1);
+        double s = (t1.tv_sec - t0.tv_sec) + (t1.tv_nsec - t0.tv_nsec) * 1e-9;
+        printf("%.6g", (double)n_runs * (double)n_steps / s);
+        for (long i = 0; i < n_runs; i++) printf(" %.17g", max_e[i]);
+        printf("\n");
+        free(max_e);
+        return 0;
+    }
     for (int r = 0; r < repeats; r++) {
         x[0] = 0.0; x[1] = 0.0;
         struct timespec t0, t1;
