@@ -43,6 +43,7 @@ def test_arm_sweep_is_the_single_runs(tmp_path):
             assert float(row["max_error"]) == float(np.max(run.max_error)) == want[0]
             assert float(row["steady_state_max_error"]) == float(
                 np.max(run.steady_state_max_error))
+            assert float(row["rms_error"]) == run.metrics().rms_error  # one definition
             assert int(row["steps"]) == run.t.size == 500
             assert int(row["diverged"]) == 0
     # a larger Lambda tracks better on every seed (the sweep's numbers are real runs)

@@ -8,7 +8,6 @@ at once, so an interrupted sweep keeps what it did.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any
@@ -17,17 +16,8 @@ import numpy as np
 
 from ..sim._batch import PackedBatch, batch_key, pack_runs, run_packed, run_spec
 from ..sim._loop import (
-    M_DIVERGED,
-    M_DIVERGED_AT,
-    M_INPUT_TOTAL_VARIATION,
-    M_MAX_ERROR,
     M_RUN_ERROR,
-    M_SS_MAX_ERROR,
-    M_STEPS,
-    M_SUM_SQ_ERROR,
-    M_SUM_SQ_INPUT,
     N_METRICS,
-    init_metrics,
 )
 from ._spec import Sweep
 from ._store import SweepStore
@@ -44,8 +34,10 @@ class ChunkTask:
 
 @dataclass
 class RobotChunkTask:
-    """The runs of one chunk of a robot sweep: validated robot scenarios and their seeds (a
-    plain picklable object: plants are built where the chunk runs)."""
+    """The runs of one chunk of a sweep over a robot stepped in Python (MuJoCo, Pinocchio):
+    validated scenarios and their seeds, run one by one by ``Scenario.simulate``.  Robots with
+    a compiled plant (the closed-form arm, a user's n-joint rhs) go through the batch engine
+    like one-axis runs."""
 
     chunk: int
     runs: list[tuple[Any, int]]
@@ -56,38 +48,30 @@ class RobotChunkTask:
 
 
 def robot_metrics(run: Any) -> np.ndarray:
-    """The sweep's metrics row (layout ``M_*``) of an n-joint run (:class:`rfpt.robots.
-    RobotRun`): per cycle, ``e`` is the largest joint error ``max_j |q_N,j - q_j|`` [rad] and
-    ``u`` the largest joint torque ``max_j |tau_j|`` [N m]."""
-    m = np.zeros(N_METRICS)
-    init_metrics(m)
-    n = run.t.shape[0]
-    if n:
-        e = np.max(np.abs(run.q_nominal - run.q), axis=1)
-        u = np.max(np.abs(run.tau), axis=1)
-        finite = np.isfinite(e) & np.isfinite(u)
-        m[M_MAX_ERROR] = float(np.max(e)) if finite.all() else math.inf
-        m[M_SS_MAX_ERROR] = float(np.max(e[n // 2:])) if finite.all() else math.inf
-        m[M_SUM_SQ_ERROR] = float(np.sum(e * e))
-        m[M_SUM_SQ_INPUT] = float(np.sum(u * u))
-        m[M_INPUT_TOTAL_VARIATION] = float(np.sum(np.max(np.abs(np.diff(run.tau, axis=0)),
-                                                         axis=1))) if n > 1 else 0.0
-    m[M_STEPS] = n
-    if run.diverged:
-        m[M_DIVERGED] = 1.0
-        m[M_DIVERGED_AT] = float(run.t[-1]) if n else 0.0
-    return m
+    """The sweep's metrics row (layout ``M_*``) of a run of any number of joints: the run's
+    own metrics array, whose first entries hold the worst joint's accumulators (each metric
+    its own worst, as ``SimulationResult.metrics()``), the same in the batch engine."""
+    return np.array(run.metrics_array[:N_METRICS], dtype=float)
+
+
+def stepped_in_python(scenario: Any) -> bool:
+    """A scenario whose robot plant is stepped in Python (MuJoCo, Pinocchio ABA): its runs go
+    one by one through ``Scenario.simulate`` (the batch engine takes compiled plants, user
+    Python plants and FMUs)."""
+    from ..experiments._toml_plants import ROBOT_PLANTS
+
+    kind = scenario.source.get("plant", {}).get("kind") if isinstance(scenario.source, dict) \
+        else None
+    return kind in ROBOT_PLANTS and kind != "arm2"
 
 
 def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask | RobotChunkTask:
     """Pack the runs of chunk ``chunk`` of a validated sweep."""
-    rng = sweep.chunk_range(chunk)
-    if sweep.robot:
-        return RobotChunkTask(chunk, [sweep.scenario_of(flat) for flat in rng])
-    specs = []
-    for flat in rng:
-        sc, seed = sweep.scenario_of(flat)
-        specs.append(run_spec(sc, seed, sweep.error_bound))
+    runs = [sweep.scenario_of(flat) for flat in sweep.chunk_range(chunk)]
+    if any(stepped_in_python(sc) for sc, _ in runs):
+        return RobotChunkTask(chunk, runs)
+    specs = [run_spec(sc, seed, sc.error_bound if sweep.error_bound is None
+                      else sweep.error_bound) for sc, seed in runs]
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(specs):
         groups.setdefault(batch_key(s), []).append(i)
@@ -103,8 +87,7 @@ def run_chunk(task: ChunkTask | RobotChunkTask,
     An exception never escapes: a group whose batch call raises is re-run one run at a time,
     and a run that raises on its own gets NaN metrics with ``M_RUN_ERROR = 1``
     (:func:`run_errors` has the messages), so one bad run costs only itself.  A robot chunk
-    runs :meth:`rfpt.robots.RobotScenario.simulate` run by run (the compiled loop for the
-    closed-form arm, the Python loop for MuJoCo/Pinocchio).
+    (a robot stepped in Python: MuJoCo, Pinocchio) runs ``Scenario.simulate`` run by run.
     """
     metrics = np.full((task.n_runs, N_METRICS), np.nan)
     errors: dict[int, str] = {}
@@ -119,14 +102,14 @@ def run_chunk(task: ChunkTask | RobotChunkTask,
         return task.chunk, metrics
     for idx, batch in task.groups:
         try:
-            metrics[idx] = run_packed(batch, threads=threads).metrics_array
+            metrics[idx] = run_packed(batch, threads=threads).metrics_array[:, :N_METRICS]
             continue
         except Exception:  # noqa: BLE001 -- recorded per run below
             pass
         for j, row in enumerate(idx):
             try:
                 metrics[row] = run_packed(batch.take(np.array([j])),
-                                          threads=threads).metrics_array[0]
+                                          threads=threads).metrics_array[0, :N_METRICS]
             except Exception as exc:  # noqa: BLE001 -- a failed run is data, not a crash
                 metrics[row] = np.nan
                 metrics[row, M_RUN_ERROR] = 1.0

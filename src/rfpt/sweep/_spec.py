@@ -15,6 +15,7 @@ A sweep file (TOML)::
     seed = 0                                # default seed of the random axes
     chunk_size = 256                        # runs per chunk (one task, one file)
     error_bound = 1.0e6                     # |e| beyond it: the run is diverged and stops
+                                            # (default: the scenario's simulation.error_bound)
 
     [axes]                                  # dotted scenario paths, plus `seed`
     "controller.tau" = [0.5e-3, 1.0e-3, 2.0e-3]                 # a list
@@ -33,10 +34,10 @@ Every point is validated through the scenario reader (``scenario_from_dict(apply
 base, point))``) before any run starts: an unknown parameter, an empty range, a negative
 ``tau`` fail with a one-line message naming the axis and the value.
 
-The base may also be a robot scenario (``kind = "robot"``, :mod:`rfpt.robots`; a shipped
-robot scenario by name): its points are read by
-:func:`rfpt.robots.robot_scenario_from_dict` and checked by building plant, model and
-controller; the runs go through :meth:`rfpt.robots.RobotScenario.simulate`.
+The base may also be a robot scenario (a plant of n joints; a shipped one by name): its
+points are read and checked the same way; runs of a compiled plant (the closed-form arm)
+go through the batch engine, runs of a robot stepped in Python (MuJoCo, Pinocchio) one by
+one through ``Scenario.simulate``.  The metrics are the worst joint's.
 """
 
 from __future__ import annotations
@@ -119,7 +120,8 @@ class Sweep:
     samples: int
     chunk_size: int
     source: dict[str, Any] = field(repr=False, default_factory=dict)
-    error_bound: float = 1.0e6
+    error_bound: float | None = None
+    """``sweep.error_bound``; ``None``: each run's scenario's (``simulation.error_bound``)."""
     base_dir: Path | None = field(default=None, repr=False)
     _combos: list[Any] = field(default_factory=list, repr=False)
     _combo_of: np.ndarray | None = field(default=None, repr=False)
@@ -180,7 +182,7 @@ class Sweep:
         """Hash of everything that defines the runs and their chunking."""
         doc = {"base": self.base, "axes": [[a.name, list(a.values), a.random] for a in self.axes],
                "mode": self.mode, "samples": self.samples, "chunk_size": self.chunk_size}
-        if self.error_bound != 1.0e6:  # (absent by default: old fingerprints stay valid)
+        if self.error_bound is not None:  # (absent by default: old fingerprints stay valid)
             doc["error_bound"] = self.error_bound
         return hashlib.sha256(json.dumps(doc, sort_keys=True, default=str).encode()).hexdigest()
 
@@ -395,8 +397,8 @@ def sweep_from_dict(doc: Mapping[str, Any], base_dir: Path | None = None,
             samples = check.integer("sweep.samples", samples, ge=1, le=MAX_AXIS_VALUES)
         seed = check.integer("sweep.seed", st.get("seed", 0), ge=0)
         chunk = check.integer("sweep.chunk_size", st.get("chunk_size", 256), ge=1)
-        bound = check.number("sweep.error_bound", st.get("error_bound", 1.0e6), gt=0.0,
-                             finite=False)  # inf: no bound
+        bound = None if "error_bound" not in st else check.number(
+            "sweep.error_bound", st["error_bound"], gt=0.0, finite=False)  # inf: no bound
         axes_doc = check.mapping("axes", doc.get("axes"), nonempty=True, what="an [axes] table")
     if mode == "grid" and "samples" in st:
         raise SweepError(f"sweep.samples: only for mode = \"monte_carlo\", got {samples!r}")
@@ -406,8 +408,8 @@ def sweep_from_dict(doc: Mapping[str, Any], base_dir: Path | None = None,
         raise SweepError("axes: a monte_carlo sweep needs at least one random axis (uniform, "
                          "loguniform, normal, integers)")
     sweep = Sweep(name, base, axes, mode, int(samples or 0), chunk,
-                  source=copy.deepcopy(dict(doc)), error_bound=float(bound),
-                  base_dir=found_in)
+                  source=copy.deepcopy(dict(doc)),
+                  error_bound=None if bound is None else float(bound), base_dir=found_in)
     size = math.prod(sweep.shape)
     if size > MAX_RUNS:
         raise SweepError(f"axes: at most {MAX_RUNS} runs per sweep, got {size} (shape "
