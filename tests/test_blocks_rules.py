@@ -161,4 +161,7 @@ def test_prescription_gains_that_underflow_are_a_one_line_error():
 
     with pytest.raises(ValueError, match=r"lambda_ must be large enough .* got 1e-70"):
         RFPTConfig(lambda_=1e-70, order=5)
-    assert RFPTConfig(lambda_=1e-70, order=3).pack()[17] > 0  # 1e-210: still a number
+    from rfpt.controllers._rfpt_config import P_JOINTS, PJ_GAINS
+
+    gains = RFPTConfig(lambda_=1e-70, order=3).pack()[P_JOINTS + PJ_GAINS:][:3]
+    assert gains[2] > 0  # 1e-210: still a number

@@ -78,7 +78,7 @@ def test_a_name_that_is_not_a_file_name_is_refused_and_nothing_is_written(tmp_pa
     robot = _write(work, {"kind": "robot", "name": name, "duration": 0.1}, "robot.toml")
     before[str(robot.relative_to(tmp_path))] = robot.read_bytes()
     assert main(["run", str(robot), "--out", str(work / "out")]) == 2
-    assert _one_line(capsys).startswith("name must be a plain file name")
+    assert _one_line(capsys).startswith("name: must be a plain file name")  # one reader
     assert _tree(tmp_path) == before  # nothing written anywhere, inside --out or out of it
     assert not Path("/abs/path").exists()
     with pytest.raises(ValueError, match="must be a plain file name"):

@@ -55,8 +55,8 @@ def _drive(siso: Controller, mimo: JointController, n: int = 1500, noise: float 
 def test_componentwise_one_joint_equals_siso_bit_for_bit(variant):
     siso = Controller(RFPTConfig(variant=variant, model="affine", model_params=AFFINE))
     mimo = JointController(JointRFPTConfig(n_joints=1, variant=variant,
-                                           deformation="componentwise", model="siso",
-                                           siso_model="affine", siso_params=AFFINE))
+                                           deformation="componentwise", model="affine",
+                                           model_params=AFFINE))
     r = _drive(siso, mimo)
     assert np.array_equal(r["u_siso"], r["u_mimo"])
     assert np.array_equal(r["siso_def"], r["mimo_def"])
@@ -66,7 +66,7 @@ def test_componentwise_one_joint_equals_siso_bit_for_bit(variant):
 def test_projection_one_joint_within_o_x_over_kc_of_siso():
     kc, ac = 1.0e5, 0.9e-5
     cfg = JointRFPTConfig(n_joints=1, variant="double_compartment", deformation="projection",
-                          model="siso", siso_model="affine", siso_params=AFFINE, k_c=kc,
+                          model="affine", model_params=AFFINE, k_c=kc,
                           a_c=ac)
     siso = Controller(RFPTConfig(variant="double_compartment", model="affine",
                                  model_params=AFFINE, k_c=kc, a_c=ac))
@@ -91,11 +91,12 @@ def test_two_joint_vectors_and_bad_input():
     assert tau.shape == (2,)
     with pytest.raises(ValueError, match=r"^q must be a vector of 2 joint values"):
         ctrl.step(np.zeros(3), np.zeros(2), np.zeros(2), np.zeros(2))
-    with pytest.raises(ValueError, match=r"controller\.n_joints must be 2 for model 'arm2'"):
+    with pytest.raises(ValueError,
+                       match=r"^n_joints must be 2 \(the joints of model 'arm2'\), got 3$"):
         JointRFPTConfig(n_joints=3)
-    with pytest.raises(ValueError, match=r"controller\.lambda_\[1\] must be"):
+    with pytest.raises(ValueError, match=r"^lambda_\[1\] must be"):
         JointRFPTConfig(lambda_=(16.0, -1.0))
-    with pytest.raises(ValueError, match=r"controller\.deformation must be one of"):
+    with pytest.raises(ValueError, match=r"^deformation must be one of"):
         JointRFPTConfig(deformation="matrix")
 
 
@@ -136,8 +137,8 @@ def test_guards_fall_back_to_computed_torque_and_bridge_jumps():
         ctrl.step(np.array([1e-3 * k, 0.0]), z, z, z)
     ctrl.step(np.array([0.5, 0.0]), z, z, z)
     assert ctrl.fault[0] == 4 and ctrl.joint_diagnostics["fault"].tolist() == [4.0, 0.0]
-    with pytest.raises(ValueError, match=r"^controller\.guards\.u_limit must be inf"):
-        JointRFPTConfig(model="external", guards=Guards(u_limit=10.0))
+    # the torque guard works with every model (also one the cycle calls in Python)
+    assert JointRFPTConfig(model="external", guards=Guards(u_limit=10.0)).guards.u_limit == 10.0
 
 
 @pytest.mark.parametrize("order", [1, 2, 4, 5])
@@ -146,7 +147,7 @@ def test_componentwise_equals_siso_for_every_prescription_order(order):
                                  lambda_=10.0, model="affine", model_params=AFFINE))
     mimo = JointController(JointRFPTConfig(n_joints=1, variant="double_compartment_aligned",
                                            order=order, lambda_=10.0,
-                                           deformation="componentwise", model="siso",
-                                           siso_model="affine", siso_params=AFFINE))
+                                           deformation="componentwise", model="affine",
+                                           model_params=AFFINE))
     r = _drive(siso, mimo, n=600)
     assert np.array_equal(r["u_siso"], r["u_mimo"])

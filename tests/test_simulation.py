@@ -152,17 +152,17 @@ def test_result_exports(tmp_path):
 
 
 def test_the_loop_inlines_each_controller_call_at_one_site():
-    """``controller_step`` and ``controller_applied`` are inlined into ``closed_loop``, and
-    numba compiles an inlined function again at every call site, in the shipped loop and in
-    every specialized copy of it (user plants and models).  One call site each keeps the
-    loop's compilation at half its former time (docs/benchmarks.md, test suite time)."""
+    """``controller_step`` and ``controller_applied`` are inlined into the loop's cycles
+    (``_cycles``, which ``closed_loop`` calls), and numba compiles an inlined function again at
+    every call site.  One call site each keeps the loop's compilation at half its former time
+    (docs/benchmarks.md, test suite time)."""
     import ast
     from pathlib import Path
 
     from rfpt.sim import _kernel
 
     tree = ast.parse(Path(_kernel.__file__).read_text())
-    loop = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "closed_loop")
+    loop = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "_cycles")
     names = [n.func.id for n in ast.walk(loop)
              if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)]
     assert names.count("controller_step") == 1

@@ -45,8 +45,12 @@ not_boolean = st.one_of(st.none(), st.integers(-2, 2), st.floats(), st.text(max_
 not_string = st.one_of(st.none(), st.booleans(), st.integers(), st.floats(),
                        st.lists(st.text(max_size=2), max_size=2))
 
+PER_JOINT = {"controller.tau"}
+"""Fields that take one number per joint: a list of one positive number is valid here."""
+
 SCENARIO_FIELDS = {
-    "controller.tau": not_positive,
+    "controller.tau": not_positive.filter(
+        lambda v: not (isinstance(v, list) and len(v) == 1 and v[0] > 0)),
     "controller.k_c": not_positive,
     "sensor.noise_sigma": not_non_negative,
     "controller.order": not_in(1, 5),
@@ -71,6 +75,10 @@ def _set(doc, path, value):
 def _assert_names(exc, path, value):
     msg = str(exc)
     assert "\n" not in msg, msg
+    if isinstance(value, list) and path in PER_JOINT and exc.path.startswith(path + "["):
+        # a per-joint list of the right length: its bad entry is named
+        i = int(exc.path[len(path) + 1:-1])
+        path, value = exc.path, value[i]
     assert msg.startswith(path + ": "), msg
     assert exc.path == path
     shown = repr(value)

@@ -110,7 +110,7 @@ class Table:
                                allow_inf=allow_inf)
         if len(v) != n:
             raise ScenarioError(f"{self._name(key)}: must have {n} values (one per joint of "
-                                f"the plant), got {len(v)}")
+                                f"the plant), got {len(v)} ({v!r})")
         with check.raising(ScenarioError):
             return tuple(check.number(f"{self._name(key)}[{i}]", x,
                                       gt=min if min_exclusive else None,
