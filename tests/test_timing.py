@@ -35,14 +35,22 @@ def _reference_fixed_cycle(sc, n_steps, seed):
     sensor, act, traj = sc.sensor.pack(), sc.actuator.pack(), sc.trajectory.pack()
     rng = np.random.RandomState(seed)  # numba's np.random is the same MT19937 stream  # noqa: NPY002
     h = DT / sc.substeps
-    u_applied, qs, us = 0.0, [], []
+    from rfpt.plants._model import model_function
+
+    model_fn = model_function(getattr(sc.controller, "model", None))
+    u_applied, qs, us, u = 0.0, [], [], np.zeros(1)
+
+    def one(v):
+        return np.array([v], dtype=float)
+
     for k in range(n_steps):
         t = k * DT
         plant_derivative(sc.plant.kind, sc.plant.params, x, u_applied, t, dx)
         y = measure(sensor, x[0], rng.standard_normal())
         qn, dqn, ddqn = nominal(traj, t)
-        u = controller_step(kind, p, s, y, x[1], dx[1], qn, dqn, ddqn)
-        u_applied = saturate(act, u)
+        controller_step(kind, p, s, one(y), one(x[1]), one(dx[1]), one(qn), one(dqn),
+                        one(ddqn), u, model_fn)
+        u_applied = saturate(act, u[0])
         qs.append(x[0])
         us.append(u_applied)
         for j in range(sc.substeps):

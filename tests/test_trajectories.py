@@ -28,7 +28,7 @@ from rfpt.trajectories import (
 from rfpt.trajectories._packed import COSINE, HEADER, KIND_CODES, PPOLY, SINE
 
 ROOT = Path(__file__).resolve().parents[1]
-ARM6 = ROOT / "src" / "rfpt" / "robots" / "assets" / "arm6.urdf"
+ARM6 = ROOT / "src" / "rfpt" / "plants" / "robots" / "arm6.urdf"
 POINTS6 = [[0.0, 0.0, 0.0, 0.0, 0.0, 0.0], [0.5, -0.4, 0.8, 0.3, -0.6, 0.2],
            [1.0, 0.2, -0.3, -0.5, 0.4, 0.9], [0.2, 0.6, 0.1, 0.2, 0.0, -0.3]]
 V6 = np.array([1.5, 1.5, 1.8, 2.0, 2.0, 2.5])

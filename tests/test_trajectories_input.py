@@ -210,3 +210,38 @@ def test_a_reference_beyond_a_limit_names_joint_time_and_limit():
         check_limits(Cosine([0.1]), -1.0, 1.0, 1.0)
     with pytest.raises(FieldError, match=r"^upper\[0\]: must be a number >= lower\[0\]"):
         check_limits(traj, [1.0, 0.0], [0.0, 1.0], 1.0)
+
+
+def test_a_python_reference_runs_as_its_values_at_the_control_instants():
+    """A Python callable (and any object with n_joints and sample(t)) is sampled at the
+    control instants and joined by quintic Hermite pieces: the loop sees its values there, so
+    a run on it equals the run on the same motion compiled (to the rounding of cos)."""
+    from rfpt.robots import CosineTrajectory, JointRFPTConfig, simulate_arm2
+    from rfpt.trajectories import PythonReference
+    from rfpt.trajectories._base import compiled_reference
+
+    cos = CosineTrajectory((0.4, -0.3), 0.5)
+    ref = simulate_arm2(JointRFPTConfig(), 1.0, trajectory=cos)
+    for traj in (PythonReference(cos.sample, 2, vectorized=True), cos_object(cos)):
+        got = simulate_arm2(JointRFPTConfig(), 1.0, trajectory=traj)
+        assert not got.diverged and got.q.shape == ref.q.shape
+        np.testing.assert_allclose(got.q_nominal, ref.q_nominal, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(got.q, ref.q, rtol=0, atol=1e-9)
+    t = np.arange(11) * 1e-3
+    pp = compiled_reference(PythonReference(cos.sample, 2, vectorized=True), 1e-3, 10)
+    for a, b in zip(pp.sample(t), cos.sample(t), strict=True):
+        np.testing.assert_allclose(a, b, rtol=1e-12, atol=1e-15)  # its values at the instants
+    mid = pp.sample(t[:-1] + 0.5e-3)[0]
+    assert np.max(np.abs(mid - cos.sample(t[:-1] + 0.5e-3)[0])) < 1e-15 + 1e-12
+    with pytest.raises(ValueError, match=r"^trajectory must be a reference"):
+        compiled_reference(object(), 1e-3, 10)
+
+
+def cos_object(cos):
+    """A duck-typed reference: only n_joints and sample(t)."""
+    class Duck:
+        n_joints = 2
+
+        def sample(self, t):
+            return cos.sample(t)
+    return Duck()

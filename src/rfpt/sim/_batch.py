@@ -28,6 +28,7 @@ import numpy as np
 from .. import _validate as check
 from ..controllers import controller_kind
 from ..plants._user import plant_identity
+from ..trajectories._base import compiled_reference
 from ._faults import Faults, pad_schedules
 from ._loop import n_log as log_columns
 from ._loop import n_metrics
@@ -58,6 +59,13 @@ class RunSpec:
     error_bound: float = DEFAULT_ERROR_BOUND
     timing: Any = None
     faults: Faults | None = None
+
+    def __post_init__(self) -> None:
+        # a Python-callable reference is sampled at the run's control instants, once
+        n_steps = _n_steps(float(self.duration), float(self.controller.dt))
+        object.__setattr__(self, "trajectory",
+                           compiled_reference(self.trajectory, float(self.controller.dt),
+                                              n_steps))
 
 
 def run_spec(scenario: Any, seed: int | None = None,

@@ -30,6 +30,7 @@ from ..plants._user import (
     python_function,
     rhs_form,
 )
+from ..trajectories._base import compiled_reference
 from ._faults import Faults, injected_schedule, merge_schedules
 from ._loop import n_log, n_metrics
 from ._result import SimulationResult
@@ -508,6 +509,7 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     check.integer("substeps", substeps, ge=1)
     check.integer("seed", seed, ge=0, le=2**32 - 1)
     n_steps = int(round(duration / dt))
+    trajectory = compiled_reference(trajectory, dt, n_steps)  # a Python callable: sampled
     kind, size = controller_kind(controller)
     params = controller.pack()
     state = np.zeros(size)

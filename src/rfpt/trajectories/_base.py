@@ -327,6 +327,46 @@ class PythonReference(Reference):
         return out[0], out[1], out[2]
 
 
+def quintic_hermite(t: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, *,
+                    field: str = "trajectory") -> PiecewisePolynomial:
+    """The piecewise quintic through samples at the instants ``t`` (m + 1, increasing) that
+    matches position, velocity and acceleration at every instant (``(m + 1, n)`` each): at an
+    instant it evaluates to the samples exactly (its constant, linear and quadratic
+    coefficients are ``q``, ``dq``, ``ddq / 2``); between two it is the unique quintic with
+    those end values (continuous in position, velocity and acceleration)."""
+    h = np.diff(t)[:, None]
+    p0, p1, v0, v1, a0, a1 = q[:-1], q[1:], dq[:-1], dq[1:], ddq[:-1], ddq[1:]
+    c3 = (20.0 * (p1 - p0) - (8.0 * v1 + 12.0 * v0) * h - (3.0 * a0 - a1) * h * h) / (2.0 * h**3)
+    c4 = (30.0 * (p0 - p1) + (14.0 * v1 + 16.0 * v0) * h + (3.0 * a0 - 2.0 * a1) * h * h) / (
+        2.0 * h**4)
+    c5 = (12.0 * (p1 - p0) - 6.0 * (v1 + v0) * h - (a0 - a1) * h * h) / (2.0 * h**5)
+    return PiecewisePolynomial(t, np.stack([c5, c4, c3, 0.5 * a0, v0, p0]), field=field)
+
+
+def compiled_reference(trajectory: Any, dt: float, n_steps: int) -> Any:
+    """The reference the compiled loop evaluates for ``trajectory``: itself when it is
+    compiled (every kind but ``python``); a Python callable (``PythonReference``, or any
+    object with ``n_joints`` and a vectorized ``sample(t) -> (q, dq, ddq)``) is called once at
+    the control instants ``k dt``, ``k = 0 .. n_steps + 1`` (one beyond the run's end, so that
+    the end's hold at rest starts after it) and joined by ``quintic_hermite``, so the loop sees
+    the callable's values at every instant (to rounding) and a smooth reference between
+    them."""
+    if getattr(trajectory, "kind", None) != "python" and callable(getattr(trajectory, "pack",
+                                                                          None)):
+        return trajectory
+    if not isinstance(trajectory, PythonReference):
+        if not (callable(getattr(trajectory, "sample", None)) and hasattr(trajectory,
+                                                                          "n_joints")):
+            raise ConfigError("trajectory", "a reference (rfpt.trajectories) or an object "
+                              "with n_joints and sample(t) -> (q, dq, ddq)",
+                              type(trajectory).__name__)
+        trajectory = PythonReference(trajectory.sample, int(trajectory.n_joints),
+                                     vectorized=True)
+    t = np.arange(int(n_steps) + 2) * float(dt)
+    q, dq, ddq = trajectory.sample(t)
+    return quintic_hermite(t, q, dq, ddq, field="trajectory.function")
+
+
 def stack_joint_ppolys(pieces: Sequence[Any], field: str) -> tuple[np.ndarray, np.ndarray]:
     """One ``(breakpoints, coefficients)`` from one scipy ``PPoly`` per joint with the same
     breakpoints (zero-width pieces, as at a B-spline's repeated end knots, dropped)."""
