@@ -87,6 +87,10 @@ def test_configs_declare_that_model_takes_a_user_model(config):
 
     hint = typing.get_type_hints(config)["model"]
     assert rfpt.Model in typing.get_args(hint)
+    if config is SMCConfig:  # one axis only
+        assert typing.Literal["van_der_pol", "affine"] in typing.get_args(hint)
+        assert re.search(r'model : \{"van_der_pol", "affine"\} or Model\n', config.__doc__)
+        return
     assert typing.Literal["van_der_pol", "affine", "arm2", "none"] in typing.get_args(hint)
     assert re.search(r'model : \{"van_der_pol", "affine", "arm2", "none"\}, Arm2Parameters, '
                      r'Model or robot model\n', config.__doc__)
@@ -110,7 +114,11 @@ def test_per_step_controller_with_user_model(scenario, builtin):
         a = ref.step(q, math.sin(10 * t), 10 * math.cos(10 * t), -100 * math.sin(10 * t))
         b = usr.step(q, math.sin(10 * t), 10 * math.cos(10 * t), -100 * math.sin(10 * t))
         assert abs(a - b) <= 1e-12 * max(1.0, abs(a))
-    assert np.array_equal(ref.state, usr.state)
+    # the controller's state (not the scratch of the user model's calls) is the same
+    from rfpt.controllers._rfpt_config import scratch_offset
+
+    end = scratch_offset(1)
+    assert np.array_equal(ref.state[:end], usr.state[:end], equal_nan=True)
 
 
 def test_batch_engine_with_user_model(scenario, builtin):

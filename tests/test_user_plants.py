@@ -80,9 +80,10 @@ def test_user_vdp_rhs_gives_the_builtin_trajectory(vdp, rhs):
 
 
 def test_a_new_process_loads_the_compiled_copy_from_the_cache(vdp):
-    """A sweep process, a Dask worker or the next session loads a user plant's copy of the
-    loop from numba's disk cache instead of compiling it again (tens of seconds): the generated
-    module's name, path and text are the same in every process."""
+    """A sweep process, a Dask worker or the next session loads the loop compiled for a user
+    plant from numba's disk cache instead of compiling it again (tens of seconds): the one
+    loop takes the user's compiled rhs as a first-class argument, and its specialization for
+    that function is cached like any other signature."""
     import os
     import subprocess
 
@@ -94,18 +95,18 @@ def test_a_new_process_loads_the_compiled_copy_from_the_cache(vdp):
         f"sys.path.insert(0, {str(Path(__file__).parent)!r})\n"
         "import numpy as np, rfpt\n"
         "from rfpt.experiments import load_scenario\n"
-        "from rfpt.sim._specialize import kernel_for\n"
+        "from rfpt.sim._kernel import closed_loop\n"
         "from test_user_plants import _run, vdp_in_place\n"
         "sc = dataclasses.replace(load_scenario('vdp_double_compartment_noisy'), duration=0.05)\n"
         "p = rfpt.Plant.from_function(vdp_in_place, x0=sc.plant.x0, params=sc.plant.params)\n"
         "q = _run(sc, p).q\n"
-        "stats = kernel_for(p.kind, p.impl).closed_loop.stats\n"
+        "stats = closed_loop.stats\n"
         "print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))\n"
         "print(q.tobytes().hex())\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          env=dict(os.environ), timeout=600, check=True).stdout.split()
     hits, misses, q_hex = int(out[0]), int(out[1]), out[2]
-    assert (hits, misses) == (1, 0)
+    assert hits >= 1 and misses == 0  # loaded from the disk cache, not compiled
     assert q_hex == q.tobytes().hex()
 
 
