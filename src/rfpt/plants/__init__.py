@@ -27,23 +27,19 @@ from ._motor import (
     torsional_stiffness,
 )
 from ._motor_checks import steady_state
-from ._rigid_body import (
-    JOINT_CONTINUOUS,
-    JOINT_PRISMATIC,
-    JOINT_REVOLUTE,
-    MAX_TABLE_JOINTS,
+from ._rigid_body_layout import JOINT_CONTINUOUS, JOINT_PRISMATIC, JOINT_REVOLUTE, MAX_TABLE_JOINTS
+from ._rigid_body_model import RigidBodyModel
+from ._rigid_body_pinocchio import pinocchio_configuration, table_from_pinocchio
+from ._rigid_body_table import RigidBodyTable
+from ._rk4_stiffness import (
     RK4_REAL_AXIS_BOUND,
     RK4_STIFFNESS_MARGIN,
-    RigidBodyModel,
-    RigidBodyTable,
     Rk4Stiffness,
-    coulomb_shape,
     damping_rate,
-    pinocchio_configuration,
     rk4_stiffness,
     rk4_substeps_for_rate,
-    table_from_pinocchio,
 )
+from ._rnea import coulomb_shape
 from ._urdf import UrdfNote, UrdfRobot, example_robot_data_path, load_urdf, package_folders
 from ._user import (
     FORM_IN_PLACE,
@@ -115,4 +111,4 @@ __all__ = [
 # (plant_derivative, rk4_step, rk4_steps, inverse_model, inverse_model_at) and the built-in
 # state sizes (MAX_PLANT_STATE, PLANT_STATE_SIZE).  The rigid-body table's compiled kernels
 # (rnea_into, crba_into, forward_dynamics_into and their batches) are in
-# rfpt.plants._rigid_body.
+# rfpt.plants._rigid_body (from rfpt.plants._rnea and rfpt.plants._crba).

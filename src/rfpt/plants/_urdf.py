@@ -46,7 +46,8 @@ from typing import Any
 import numpy as np
 
 from .._validate import ConfigError, choice, number, string
-from ._rigid_body import RigidBodyTable, table_from_pinocchio
+from ._rigid_body_pinocchio import table_from_pinocchio
+from ._rigid_body_table import RigidBodyTable
 
 __all__ = ["UrdfNote", "UrdfRobot", "example_robot_data_path", "load_urdf", "package_folders"]
 

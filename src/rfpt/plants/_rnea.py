@@ -1,0 +1,337 @@
+"""The rigid-body table's compiled inverse dynamics: RNEA (Featherstone's recursive
+Newton-Euler algorithm, local frames) over a packed table (``rfpt.plants._rigid_body_layout``)::
+
+    tau = M(q) ddq + C(q, dq) dq + g(q)                          (rigid bodies, gravity)
+        + armature * ddq                                         (rotor inertia)
+        + damping * dq + coulomb * phi(dq, coulomb_velocity)     (joint friction)
+
+    phi(v, v_c) = v / sqrt(v^2 + v_c^2)     (v_c > 0: a smoothed sign)
+    phi(v, 0)   = sign(v)                   (sign(0) = 0)
+
+The first two lines are ``pinocchio.rnea`` (which adds the armature and ignores friction); the
+friction line is this table's own (Pinocchio reads ``<dynamics damping friction>`` into
+``model.damping`` / ``model.friction`` and applies neither).
+
+Every compiled function works in caller-owned arrays: ``work`` of ``work_size(n)`` entries is
+the scratch, allocated once (no allocation per call).
+"""
+
+from __future__ import annotations
+
+import math
+
+from numba import njit
+
+from .._trig import sincos
+from ._rigid_body_layout import (
+    H_G,
+    H_N,
+    HW,
+    J_ARMATURE,
+    J_AXIS,
+    J_COM,
+    J_COULOMB,
+    J_COULOMB_V,
+    J_DAMPING,
+    J_INERTIA,
+    J_MASS,
+    J_PARENT,
+    J_POS,
+    J_ROT,
+    J_TYPE,
+    JOINT_PRISMATIC,
+    JW,
+    W_ACC,
+    W_ALPHA,
+    W_FORCE,
+    W_MOMENT,
+    W_OMEGA,
+    W_POS,
+    W_ROT,
+    W_VEL,
+    WW,
+)
+
+__all__ = ["coulomb_shape", "rnea_batch", "rnea_into"]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def coulomb_shape(v: float, v_c: float) -> float:
+    """``phi(v, v_c)`` of the module docstring: ``v / sqrt(v^2 + v_c^2)``, ``sign(v)`` for
+    ``v_c = 0`` (0 at ``v = 0``)."""
+    if v_c > 0.0:
+        return v / math.sqrt(v * v + v_c * v_c)
+    if v > 0.0:
+        return 1.0
+    if v < 0.0:
+        return -1.0
+    return 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def _place(table, q, work):  # pragma: no cover - compiled
+    """Each joint's frame in its parent's: ``R = E R_axis(q)`` (revolute, continuous) or
+    ``p = r + E axis q`` (prismatic), ``E, r`` the placement; into ``work``."""
+    n = int(table[H_N])
+    for i in range(n):
+        b = HW + i * JW
+        w = i * WW
+        ax = table[b + J_AXIS]
+        ay = table[b + J_AXIS + 1]
+        az = table[b + J_AXIS + 2]
+        e00 = table[b + J_ROT]
+        e01 = table[b + J_ROT + 1]
+        e02 = table[b + J_ROT + 2]
+        e10 = table[b + J_ROT + 3]
+        e11 = table[b + J_ROT + 4]
+        e12 = table[b + J_ROT + 5]
+        e20 = table[b + J_ROT + 6]
+        e21 = table[b + J_ROT + 7]
+        e22 = table[b + J_ROT + 8]
+        if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
+            d = q[i]
+            dx = ax * d
+            dy = ay * d
+            dz = az * d
+            work[w + W_ROT] = e00
+            work[w + W_ROT + 1] = e01
+            work[w + W_ROT + 2] = e02
+            work[w + W_ROT + 3] = e10
+            work[w + W_ROT + 4] = e11
+            work[w + W_ROT + 5] = e12
+            work[w + W_ROT + 6] = e20
+            work[w + W_ROT + 7] = e21
+            work[w + W_ROT + 8] = e22
+            work[w + W_POS] = table[b + J_POS] + (e00 * dx + e01 * dy + e02 * dz)
+            work[w + W_POS + 1] = table[b + J_POS + 1] + (e10 * dx + e11 * dy + e12 * dz)
+            work[w + W_POS + 2] = table[b + J_POS + 2] + (e20 * dx + e21 * dy + e22 * dz)
+        else:
+            s, c = sincos(q[i])
+            t = 1.0 - c
+            # Rodrigues: R_axis = c E + s [a]x + (1 - c) a a^T
+            r00 = c + t * ax * ax
+            r01 = t * ax * ay - s * az
+            r02 = t * ax * az + s * ay
+            r10 = t * ay * ax + s * az
+            r11 = c + t * ay * ay
+            r12 = t * ay * az - s * ax
+            r20 = t * az * ax - s * ay
+            r21 = t * az * ay + s * ax
+            r22 = c + t * az * az
+            work[w + W_ROT] = e00 * r00 + e01 * r10 + e02 * r20
+            work[w + W_ROT + 1] = e00 * r01 + e01 * r11 + e02 * r21
+            work[w + W_ROT + 2] = e00 * r02 + e01 * r12 + e02 * r22
+            work[w + W_ROT + 3] = e10 * r00 + e11 * r10 + e12 * r20
+            work[w + W_ROT + 4] = e10 * r01 + e11 * r11 + e12 * r21
+            work[w + W_ROT + 5] = e10 * r02 + e11 * r12 + e12 * r22
+            work[w + W_ROT + 6] = e20 * r00 + e21 * r10 + e22 * r20
+            work[w + W_ROT + 7] = e20 * r01 + e21 * r11 + e22 * r21
+            work[w + W_ROT + 8] = e20 * r02 + e21 * r12 + e22 * r22
+            work[w + W_POS] = table[b + J_POS]
+            work[w + W_POS + 1] = table[b + J_POS + 1]
+            work[w + W_POS + 2] = table[b + J_POS + 2]
+
+
+@njit(cache=True, error_model="numpy")
+def _rnea_placed(table, dq, ddq, tau, work):  # pragma: no cover - compiled
+    """RNEA after ``_place``: forward pass (velocities, accelerations, body forces), backward
+    pass (joint torques, forces to the parents), then armature and friction."""
+    n = int(table[H_N])
+    for i in range(n):
+        b = HW + i * JW
+        w = i * WW
+        par = int(table[b + J_PARENT])
+        r00 = work[w + W_ROT]
+        r01 = work[w + W_ROT + 1]
+        r02 = work[w + W_ROT + 2]
+        r10 = work[w + W_ROT + 3]
+        r11 = work[w + W_ROT + 4]
+        r12 = work[w + W_ROT + 5]
+        r20 = work[w + W_ROT + 6]
+        r21 = work[w + W_ROT + 7]
+        r22 = work[w + W_ROT + 8]
+        px = work[w + W_POS]
+        py = work[w + W_POS + 1]
+        pz = work[w + W_POS + 2]
+        if par < 0:  # the world: at rest, accelerating upwards against gravity
+            wpx = 0.0
+            wpy = 0.0
+            wpz = 0.0
+            vpx = 0.0
+            vpy = 0.0
+            vpz = 0.0
+            lpx = 0.0
+            lpy = 0.0
+            lpz = 0.0
+            apx = -table[H_G]
+            apy = -table[H_G + 1]
+            apz = -table[H_G + 2]
+        else:
+            u = par * WW
+            wpx = work[u + W_OMEGA]
+            wpy = work[u + W_OMEGA + 1]
+            wpz = work[u + W_OMEGA + 2]
+            vpx = work[u + W_VEL]
+            vpy = work[u + W_VEL + 1]
+            vpz = work[u + W_VEL + 2]
+            lpx = work[u + W_ALPHA]
+            lpy = work[u + W_ALPHA + 1]
+            lpz = work[u + W_ALPHA + 2]
+            apx = work[u + W_ACC]
+            apy = work[u + W_ACC + 1]
+            apz = work[u + W_ACC + 2]
+        # the parent's motion at this joint's origin, in this joint's frame: R^T (v + w x p)
+        tx = vpx + (wpy * pz - wpz * py)
+        ty = vpy + (wpz * px - wpx * pz)
+        tz = vpz + (wpx * py - wpy * px)
+        wx = r00 * wpx + r10 * wpy + r20 * wpz
+        wy = r01 * wpx + r11 * wpy + r21 * wpz
+        wz = r02 * wpx + r12 * wpy + r22 * wpz
+        vx = r00 * tx + r10 * ty + r20 * tz
+        vy = r01 * tx + r11 * ty + r21 * tz
+        vz = r02 * tx + r12 * ty + r22 * tz
+        tx = apx + (lpy * pz - lpz * py)
+        ty = apy + (lpz * px - lpx * pz)
+        tz = apz + (lpx * py - lpy * px)
+        lx = r00 * lpx + r10 * lpy + r20 * lpz
+        ly = r01 * lpx + r11 * lpy + r21 * lpz
+        lz = r02 * lpx + r12 * lpy + r22 * lpz
+        aax = r00 * tx + r10 * ty + r20 * tz
+        aay = r01 * tx + r11 * ty + r21 * tz
+        aaz = r02 * tx + r12 * ty + r22 * tz
+        # plus the joint's own motion S dq, S ddq and the velocity product v x S dq
+        ax = table[b + J_AXIS]
+        ay = table[b + J_AXIS + 1]
+        az = table[b + J_AXIS + 2]
+        sx = ax * dq[i]
+        sy = ay * dq[i]
+        sz = az * dq[i]
+        if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
+            vx = vx + sx
+            vy = vy + sy
+            vz = vz + sz
+            aax = aax + ax * ddq[i] + (wy * sz - wz * sy)
+            aay = aay + ay * ddq[i] + (wz * sx - wx * sz)
+            aaz = aaz + az * ddq[i] + (wx * sy - wy * sx)
+        else:
+            wx = wx + sx
+            wy = wy + sy
+            wz = wz + sz
+            lx = lx + ax * ddq[i] + (wy * sz - wz * sy)
+            ly = ly + ay * ddq[i] + (wz * sx - wx * sz)
+            lz = lz + az * ddq[i] + (wx * sy - wy * sx)
+            aax = aax + (vy * sz - vz * sy)
+            aay = aay + (vz * sx - vx * sz)
+            aaz = aaz + (vx * sy - vy * sx)
+        work[w + W_OMEGA] = wx
+        work[w + W_OMEGA + 1] = wy
+        work[w + W_OMEGA + 2] = wz
+        work[w + W_VEL] = vx
+        work[w + W_VEL + 1] = vy
+        work[w + W_VEL + 2] = vz
+        work[w + W_ALPHA] = lx
+        work[w + W_ALPHA + 1] = ly
+        work[w + W_ALPHA + 2] = lz
+        work[w + W_ACC] = aax
+        work[w + W_ACC + 1] = aay
+        work[w + W_ACC + 2] = aaz
+        # the body's force f = I a + v x* (I v), I: mass m, centre of mass c, I_c about it
+        m = table[b + J_MASS]
+        cx = table[b + J_COM]
+        cy = table[b + J_COM + 1]
+        cz = table[b + J_COM + 2]
+        ixx = table[b + J_INERTIA]
+        ixy = table[b + J_INERTIA + 1]
+        ixz = table[b + J_INERTIA + 2]
+        iyy = table[b + J_INERTIA + 3]
+        iyz = table[b + J_INERTIA + 4]
+        izz = table[b + J_INERTIA + 5]
+        flx = m * (aax + (ly * cz - lz * cy))  # I a, linear: m (a + alpha x c)
+        fly = m * (aay + (lz * cx - lx * cz))
+        flz = m * (aaz + (lx * cy - ly * cx))
+        fax = (ixx * lx + ixy * ly + ixz * lz) + (cy * flz - cz * fly)  # I_c alpha + c x f
+        fay = (ixy * lx + iyy * ly + iyz * lz) + (cz * flx - cx * flz)
+        faz = (ixz * lx + iyz * ly + izz * lz) + (cx * fly - cy * flx)
+        hlx = m * (vx + (wy * cz - wz * cy))  # I v: momentum h, angular momentum k
+        hly = m * (vy + (wz * cx - wx * cz))
+        hlz = m * (vz + (wx * cy - wy * cx))
+        hax = (ixx * wx + ixy * wy + ixz * wz) + (cy * hlz - cz * hly)
+        hay = (ixy * wx + iyy * wy + iyz * wz) + (cz * hlx - cx * hlz)
+        haz = (ixz * wx + iyz * wy + izz * wz) + (cx * hly - cy * hlx)
+        # v x* (k, h) = (w x k + v x h, w x h)
+        work[w + W_MOMENT] = fax + ((wy * haz - wz * hay) + (vy * hlz - vz * hly))
+        work[w + W_MOMENT + 1] = fay + ((wz * hax - wx * haz) + (vz * hlx - vx * hlz))
+        work[w + W_MOMENT + 2] = faz + ((wx * hay - wy * hax) + (vx * hly - vy * hlx))
+        work[w + W_FORCE] = flx + (wy * hlz - wz * hly)
+        work[w + W_FORCE + 1] = fly + (wz * hlx - wx * hlz)
+        work[w + W_FORCE + 2] = flz + (wx * hly - wy * hlx)
+    for i in range(n - 1, -1, -1):
+        b = HW + i * JW
+        w = i * WW
+        ax = table[b + J_AXIS]
+        ay = table[b + J_AXIS + 1]
+        az = table[b + J_AXIS + 2]
+        nx = work[w + W_MOMENT]
+        ny = work[w + W_MOMENT + 1]
+        nz = work[w + W_MOMENT + 2]
+        fx = work[w + W_FORCE]
+        fy = work[w + W_FORCE + 1]
+        fz = work[w + W_FORCE + 2]
+        if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
+            t = ax * fx + ay * fy + az * fz
+        else:
+            t = ax * nx + ay * ny + az * nz
+        t = t + table[b + J_ARMATURE] * ddq[i]
+        t = t + table[b + J_DAMPING] * dq[i]
+        t = t + table[b + J_COULOMB] * coulomb_shape(dq[i], table[b + J_COULOMB_V])
+        tau[i] = t
+        par = int(table[b + J_PARENT])
+        if par >= 0:
+            r00 = work[w + W_ROT]
+            r01 = work[w + W_ROT + 1]
+            r02 = work[w + W_ROT + 2]
+            r10 = work[w + W_ROT + 3]
+            r11 = work[w + W_ROT + 4]
+            r12 = work[w + W_ROT + 5]
+            r20 = work[w + W_ROT + 6]
+            r21 = work[w + W_ROT + 7]
+            r22 = work[w + W_ROT + 8]
+            px = work[w + W_POS]
+            py = work[w + W_POS + 1]
+            pz = work[w + W_POS + 2]
+            gx = r00 * fx + r01 * fy + r02 * fz  # R f
+            gy = r10 * fx + r11 * fy + r12 * fz
+            gz = r20 * fx + r21 * fy + r22 * fz
+            u = par * WW
+            work[u + W_MOMENT] += (r00 * nx + r01 * ny + r02 * nz) + (py * gz - pz * gy)
+            work[u + W_MOMENT + 1] += (r10 * nx + r11 * ny + r12 * nz) + (pz * gx - px * gz)
+            work[u + W_MOMENT + 2] += (r20 * nx + r21 * ny + r22 * nz) + (px * gy - py * gx)
+            work[u + W_FORCE] += gx
+            work[u + W_FORCE + 1] += gy
+            work[u + W_FORCE + 2] += gz
+
+
+@njit(cache=True, error_model="numpy")
+def rnea_into(table, q, dq, ddq, tau, work):  # pragma: no cover - compiled
+    """Inverse dynamics (module docstring) into ``tau`` [N m or N].
+
+    Parameters
+    ----------
+    table : ndarray
+        A packed table (``RigidBodyTable.data``).
+    q, dq, ddq : ndarray
+        Joint positions [rad or m], velocities, accelerations (``n_joints`` each).
+    tau : ndarray
+        Output, ``n_joints`` entries.
+    work : ndarray
+        Scratch of ``work_size(n_joints)`` entries.
+    """
+    _place(table, q, work)
+    _rnea_placed(table, dq, ddq, tau, work)
+
+
+@njit(cache=True, error_model="numpy")
+def rnea_batch(table, q, dq, ddq, tau, work):  # pragma: no cover - compiled
+    """``rnea_into`` for each row of the ``(k, n)`` arrays ``q, dq, ddq`` into ``tau``."""
+    for r in range(q.shape[0]):
+        rnea_into(table, q[r], dq[r], ddq[r], tau[r], work)
