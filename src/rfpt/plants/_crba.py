@@ -31,6 +31,171 @@ from ._rnea import _place, _rnea_placed
 __all__ = ["crba_into", "forward_dynamics_batch", "forward_dynamics_into", "mass_matrix_batch"]
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _crba_body(table, work, cb, i):  # pragma: no cover - compiled
+    """CRBA, joint ``i``: the body it carries as a composite body (mass, first moment,
+    inertia about the joint origin) into its slot of the CRBA section ``cb`` of ``work``."""
+    b = HW + i * JW
+    k = cb + i * COMPOSITE
+    m = table[b + J_MASS]
+    cx = table[b + J_COM]
+    cy = table[b + J_COM + 1]
+    cz = table[b + J_COM + 2]
+    cc = cx * cx + cy * cy + cz * cz
+    work[k] = m  # mass, first moment m c, inertia about the origin I_c + m (|c|^2 E - c c^T)
+    work[k + 1] = m * cx
+    work[k + 2] = m * cy
+    work[k + 3] = m * cz
+    work[k + 4] = table[b + J_INERTIA] + m * (cc - cx * cx)
+    work[k + 5] = table[b + J_INERTIA + 1] - m * (cx * cy)
+    work[k + 6] = table[b + J_INERTIA + 2] - m * (cx * cz)
+    work[k + 7] = table[b + J_INERTIA + 3] + m * (cc - cy * cy)
+    work[k + 8] = table[b + J_INERTIA + 4] - m * (cy * cz)
+    work[k + 9] = table[b + J_INERTIA + 5] + m * (cc - cz * cz)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _crba_column(table, work, hm, ldh, cb, i):  # pragma: no cover - compiled
+    """CRBA, joint ``i``: ``F = I S`` of its composite body, ``H[i, i]`` (with the armature)
+    and ``H[i, j] = H[j, i]`` for each ancestor ``j`` into ``hm``."""
+    b = HW + i * JW
+    k = cb + i * COMPOSITE
+    m = work[k]
+    hx = work[k + 1]
+    hy = work[k + 2]
+    hz = work[k + 3]
+    ixx = work[k + 4]
+    ixy = work[k + 5]
+    ixz = work[k + 6]
+    iyy = work[k + 7]
+    iyz = work[k + 8]
+    izz = work[k + 9]
+    ax = table[b + J_AXIS]
+    ay = table[b + J_AXIS + 1]
+    az = table[b + J_AXIS + 2]
+    # F = I S: revolute S = (a, 0): (I_o a, a x h); prismatic S = (0, a): (h x a, m a)
+    if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
+        nx = hy * az - hz * ay
+        ny = hz * ax - hx * az
+        nz = hx * ay - hy * ax
+        fx = m * ax
+        fy = m * ay
+        fz = m * az
+        hm[i * ldh + i] = (ax * fx + ay * fy + az * fz) + table[b + J_ARMATURE]
+    else:
+        nx = ixx * ax + ixy * ay + ixz * az
+        ny = ixy * ax + iyy * ay + iyz * az
+        nz = ixz * ax + iyz * ay + izz * az
+        fx = ay * hz - az * hy
+        fy = az * hx - ax * hz
+        fz = ax * hy - ay * hx
+        hm[i * ldh + i] = (ax * nx + ay * ny + az * nz) + table[b + J_ARMATURE]
+    j = i
+    par = int(table[b + J_PARENT])
+    while par >= 0:  # F to each ancestor's frame: H[i, j] = S_j^T F
+        w = j * WW
+        r00 = work[w + W_ROT]
+        r01 = work[w + W_ROT + 1]
+        r02 = work[w + W_ROT + 2]
+        r10 = work[w + W_ROT + 3]
+        r11 = work[w + W_ROT + 4]
+        r12 = work[w + W_ROT + 5]
+        r20 = work[w + W_ROT + 6]
+        r21 = work[w + W_ROT + 7]
+        r22 = work[w + W_ROT + 8]
+        px = work[w + W_POS]
+        py = work[w + W_POS + 1]
+        pz = work[w + W_POS + 2]
+        gx = r00 * fx + r01 * fy + r02 * fz
+        gy = r10 * fx + r11 * fy + r12 * fz
+        gz = r20 * fx + r21 * fy + r22 * fz
+        ex = (r00 * nx + r01 * ny + r02 * nz) + (py * gz - pz * gy)
+        ey = (r10 * nx + r11 * ny + r12 * nz) + (pz * gx - px * gz)
+        ez = (r20 * nx + r21 * ny + r22 * nz) + (px * gy - py * gx)
+        nx = ex
+        ny = ey
+        nz = ez
+        fx = gx
+        fy = gy
+        fz = gz
+        j = par
+        bj = HW + j * JW
+        if int(table[bj + J_TYPE]) == JOINT_PRISMATIC:
+            v = table[bj + J_AXIS] * fx + table[bj + J_AXIS + 1] * fy \
+                + table[bj + J_AXIS + 2] * fz
+        else:
+            v = table[bj + J_AXIS] * nx + table[bj + J_AXIS + 1] * ny \
+                + table[bj + J_AXIS + 2] * nz
+        hm[i * ldh + j] = v
+        hm[j * ldh + i] = v
+        par = int(table[bj + J_PARENT])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _crba_fold(table, work, cb, i):  # pragma: no cover - compiled
+    """CRBA, joint ``i``: its composite body added to its parent's (in the parent's frame)."""
+    b = HW + i * JW
+    k = cb + i * COMPOSITE
+    m = work[k]
+    hx = work[k + 1]
+    hy = work[k + 2]
+    hz = work[k + 3]
+    ixx = work[k + 4]
+    ixy = work[k + 5]
+    ixz = work[k + 6]
+    iyy = work[k + 7]
+    iyz = work[k + 8]
+    izz = work[k + 9]
+    par = int(table[b + J_PARENT])
+    if par >= 0:  # the composite body into the parent's (frame of the parent)
+        w = i * WW
+        r00 = work[w + W_ROT]
+        r01 = work[w + W_ROT + 1]
+        r02 = work[w + W_ROT + 2]
+        r10 = work[w + W_ROT + 3]
+        r11 = work[w + W_ROT + 4]
+        r12 = work[w + W_ROT + 5]
+        r20 = work[w + W_ROT + 6]
+        r21 = work[w + W_ROT + 7]
+        r22 = work[w + W_ROT + 8]
+        px = work[w + W_POS]
+        py = work[w + W_POS + 1]
+        pz = work[w + W_POS + 2]
+        gx = r00 * hx + r01 * hy + r02 * hz  # R h
+        gy = r10 * hx + r11 * hy + r12 * hz
+        gz = r20 * hx + r21 * hy + r22 * hz
+        # R I R^T: T = R I, then T R^T (symmetric: six entries)
+        t00 = r00 * ixx + r01 * ixy + r02 * ixz
+        t01 = r00 * ixy + r01 * iyy + r02 * iyz
+        t02 = r00 * ixz + r01 * iyz + r02 * izz
+        t10 = r10 * ixx + r11 * ixy + r12 * ixz
+        t11 = r10 * ixy + r11 * iyy + r12 * iyz
+        t12 = r10 * ixz + r11 * iyz + r12 * izz
+        t20 = r20 * ixx + r21 * ixy + r22 * ixz
+        t21 = r20 * ixy + r21 * iyy + r22 * iyz
+        t22 = r20 * ixz + r21 * iyz + r22 * izz
+        jxx = t00 * r00 + t01 * r01 + t02 * r02
+        jxy = t00 * r10 + t01 * r11 + t02 * r12
+        jxz = t00 * r20 + t01 * r21 + t02 * r22
+        jyy = t10 * r10 + t11 * r11 + t12 * r12
+        jyz = t10 * r20 + t11 * r21 + t12 * r22
+        jzz = t20 * r20 + t21 * r21 + t22 * r22
+        # about the parent's origin: + m (|p|^2 E - p p^T) + 2 (p . h) E - p h^T - h p^T
+        pp = px * px + py * py + pz * pz
+        ph = px * gx + py * gy + pz * gz
+        k = cb + par * COMPOSITE
+        work[k] += m
+        work[k + 1] += gx + m * px
+        work[k + 2] += gy + m * py
+        work[k + 3] += gz + m * pz
+        work[k + 4] += jxx + m * (pp - px * px) + (2.0 * ph - 2.0 * (px * gx))
+        work[k + 5] += jxy - m * (px * py) - (px * gy + gx * py)
+        work[k + 6] += jxz - m * (px * pz) - (px * gz + gx * pz)
+        work[k + 7] += jyy + m * (pp - py * py) + (2.0 * ph - 2.0 * (py * gy))
+        work[k + 8] += jyz - m * (py * pz) - (py * gz + gy * pz)
+        work[k + 9] += jzz + m * (pp - pz * pz) + (2.0 * ph - 2.0 * (pz * gz))
+
+
 @njit(cache=True, error_model="numpy")
 def _crba_placed(table, work, hm, ldh):  # pragma: no cover - compiled
     """CRBA after ``_place``: the joint-space inertia matrix (armature on the diagonal) into
@@ -41,143 +206,10 @@ def _crba_placed(table, work, hm, ldh):  # pragma: no cover - compiled
         for j in range(n):
             hm[i * ldh + j] = 0.0
     for i in range(n):
-        b = HW + i * JW
-        k = cb + i * COMPOSITE
-        m = table[b + J_MASS]
-        cx = table[b + J_COM]
-        cy = table[b + J_COM + 1]
-        cz = table[b + J_COM + 2]
-        cc = cx * cx + cy * cy + cz * cz
-        work[k] = m  # mass, first moment m c, inertia about the origin I_c + m (|c|^2 E - c c^T)
-        work[k + 1] = m * cx
-        work[k + 2] = m * cy
-        work[k + 3] = m * cz
-        work[k + 4] = table[b + J_INERTIA] + m * (cc - cx * cx)
-        work[k + 5] = table[b + J_INERTIA + 1] - m * (cx * cy)
-        work[k + 6] = table[b + J_INERTIA + 2] - m * (cx * cz)
-        work[k + 7] = table[b + J_INERTIA + 3] + m * (cc - cy * cy)
-        work[k + 8] = table[b + J_INERTIA + 4] - m * (cy * cz)
-        work[k + 9] = table[b + J_INERTIA + 5] + m * (cc - cz * cz)
+        _crba_body(table, work, cb, i)
     for i in range(n - 1, -1, -1):
-        b = HW + i * JW
-        k = cb + i * COMPOSITE
-        m = work[k]
-        hx = work[k + 1]
-        hy = work[k + 2]
-        hz = work[k + 3]
-        ixx = work[k + 4]
-        ixy = work[k + 5]
-        ixz = work[k + 6]
-        iyy = work[k + 7]
-        iyz = work[k + 8]
-        izz = work[k + 9]
-        ax = table[b + J_AXIS]
-        ay = table[b + J_AXIS + 1]
-        az = table[b + J_AXIS + 2]
-        # F = I S: revolute S = (a, 0): (I_o a, a x h); prismatic S = (0, a): (h x a, m a)
-        if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
-            nx = hy * az - hz * ay
-            ny = hz * ax - hx * az
-            nz = hx * ay - hy * ax
-            fx = m * ax
-            fy = m * ay
-            fz = m * az
-            hm[i * ldh + i] = (ax * fx + ay * fy + az * fz) + table[b + J_ARMATURE]
-        else:
-            nx = ixx * ax + ixy * ay + ixz * az
-            ny = ixy * ax + iyy * ay + iyz * az
-            nz = ixz * ax + iyz * ay + izz * az
-            fx = ay * hz - az * hy
-            fy = az * hx - ax * hz
-            fz = ax * hy - ay * hx
-            hm[i * ldh + i] = (ax * nx + ay * ny + az * nz) + table[b + J_ARMATURE]
-        j = i
-        par = int(table[b + J_PARENT])
-        while par >= 0:  # F to each ancestor's frame: H[i, j] = S_j^T F
-            w = j * WW
-            r00 = work[w + W_ROT]
-            r01 = work[w + W_ROT + 1]
-            r02 = work[w + W_ROT + 2]
-            r10 = work[w + W_ROT + 3]
-            r11 = work[w + W_ROT + 4]
-            r12 = work[w + W_ROT + 5]
-            r20 = work[w + W_ROT + 6]
-            r21 = work[w + W_ROT + 7]
-            r22 = work[w + W_ROT + 8]
-            px = work[w + W_POS]
-            py = work[w + W_POS + 1]
-            pz = work[w + W_POS + 2]
-            gx = r00 * fx + r01 * fy + r02 * fz
-            gy = r10 * fx + r11 * fy + r12 * fz
-            gz = r20 * fx + r21 * fy + r22 * fz
-            ex = (r00 * nx + r01 * ny + r02 * nz) + (py * gz - pz * gy)
-            ey = (r10 * nx + r11 * ny + r12 * nz) + (pz * gx - px * gz)
-            ez = (r20 * nx + r21 * ny + r22 * nz) + (px * gy - py * gx)
-            nx = ex
-            ny = ey
-            nz = ez
-            fx = gx
-            fy = gy
-            fz = gz
-            j = par
-            bj = HW + j * JW
-            if int(table[bj + J_TYPE]) == JOINT_PRISMATIC:
-                v = table[bj + J_AXIS] * fx + table[bj + J_AXIS + 1] * fy \
-                    + table[bj + J_AXIS + 2] * fz
-            else:
-                v = table[bj + J_AXIS] * nx + table[bj + J_AXIS + 1] * ny \
-                    + table[bj + J_AXIS + 2] * nz
-            hm[i * ldh + j] = v
-            hm[j * ldh + i] = v
-            par = int(table[bj + J_PARENT])
-        par = int(table[b + J_PARENT])
-        if par >= 0:  # the composite body into the parent's (frame of the parent)
-            w = i * WW
-            r00 = work[w + W_ROT]
-            r01 = work[w + W_ROT + 1]
-            r02 = work[w + W_ROT + 2]
-            r10 = work[w + W_ROT + 3]
-            r11 = work[w + W_ROT + 4]
-            r12 = work[w + W_ROT + 5]
-            r20 = work[w + W_ROT + 6]
-            r21 = work[w + W_ROT + 7]
-            r22 = work[w + W_ROT + 8]
-            px = work[w + W_POS]
-            py = work[w + W_POS + 1]
-            pz = work[w + W_POS + 2]
-            gx = r00 * hx + r01 * hy + r02 * hz  # R h
-            gy = r10 * hx + r11 * hy + r12 * hz
-            gz = r20 * hx + r21 * hy + r22 * hz
-            # R I R^T: T = R I, then T R^T (symmetric: six entries)
-            t00 = r00 * ixx + r01 * ixy + r02 * ixz
-            t01 = r00 * ixy + r01 * iyy + r02 * iyz
-            t02 = r00 * ixz + r01 * iyz + r02 * izz
-            t10 = r10 * ixx + r11 * ixy + r12 * ixz
-            t11 = r10 * ixy + r11 * iyy + r12 * iyz
-            t12 = r10 * ixz + r11 * iyz + r12 * izz
-            t20 = r20 * ixx + r21 * ixy + r22 * ixz
-            t21 = r20 * ixy + r21 * iyy + r22 * iyz
-            t22 = r20 * ixz + r21 * iyz + r22 * izz
-            jxx = t00 * r00 + t01 * r01 + t02 * r02
-            jxy = t00 * r10 + t01 * r11 + t02 * r12
-            jxz = t00 * r20 + t01 * r21 + t02 * r22
-            jyy = t10 * r10 + t11 * r11 + t12 * r12
-            jyz = t10 * r20 + t11 * r21 + t12 * r22
-            jzz = t20 * r20 + t21 * r21 + t22 * r22
-            # about the parent's origin: + m (|p|^2 E - p p^T) + 2 (p . h) E - p h^T - h p^T
-            pp = px * px + py * py + pz * pz
-            ph = px * gx + py * gy + pz * gz
-            k = cb + par * COMPOSITE
-            work[k] += m
-            work[k + 1] += gx + m * px
-            work[k + 2] += gy + m * py
-            work[k + 3] += gz + m * pz
-            work[k + 4] += jxx + m * (pp - px * px) + (2.0 * ph - 2.0 * (px * gx))
-            work[k + 5] += jxy - m * (px * py) - (px * gy + gx * py)
-            work[k + 6] += jxz - m * (px * pz) - (px * gz + gx * pz)
-            work[k + 7] += jyy + m * (pp - py * py) + (2.0 * ph - 2.0 * (py * gy))
-            work[k + 8] += jyz - m * (py * pz) - (py * gz + gy * pz)
-            work[k + 9] += jzz + m * (pp - pz * pz) + (2.0 * ph - 2.0 * (pz * gz))
+        _crba_column(table, work, hm, ldh, cb, i)
+        _crba_fold(table, work, cb, i)
 
 
 @njit(cache=True, error_model="numpy")

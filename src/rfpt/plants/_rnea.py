@@ -132,15 +132,184 @@ def _place(table, q, work):  # pragma: no cover - compiled
             work[w + W_POS + 2] = table[b + J_POS + 2]
 
 
-@njit(cache=True, error_model="numpy")
-def _rnea_placed(table, dq, ddq, tau, work):  # pragma: no cover - compiled
-    """RNEA after ``_place``: forward pass (velocities, accelerations, body forces), backward
-    pass (joint torques, forces to the parents), then armature and friction."""
-    n = int(table[H_N])
-    for i in range(n):
-        b = HW + i * JW
-        w = i * WW
-        par = int(table[b + J_PARENT])
+@njit(cache=True, error_model="numpy", inline="always")
+def _rnea_motion(table, dq, ddq, work, i):  # pragma: no cover - compiled
+    """RNEA forward pass, joint ``i``: its spatial velocity and acceleration (the parent's
+    moved to this joint's frame, plus the joint's own motion) into ``work``."""
+    b = HW + i * JW
+    w = i * WW
+    par = int(table[b + J_PARENT])
+    r00 = work[w + W_ROT]
+    r01 = work[w + W_ROT + 1]
+    r02 = work[w + W_ROT + 2]
+    r10 = work[w + W_ROT + 3]
+    r11 = work[w + W_ROT + 4]
+    r12 = work[w + W_ROT + 5]
+    r20 = work[w + W_ROT + 6]
+    r21 = work[w + W_ROT + 7]
+    r22 = work[w + W_ROT + 8]
+    px = work[w + W_POS]
+    py = work[w + W_POS + 1]
+    pz = work[w + W_POS + 2]
+    if par < 0:  # the world: at rest, accelerating upwards against gravity
+        wpx = 0.0
+        wpy = 0.0
+        wpz = 0.0
+        vpx = 0.0
+        vpy = 0.0
+        vpz = 0.0
+        lpx = 0.0
+        lpy = 0.0
+        lpz = 0.0
+        apx = -table[H_G]
+        apy = -table[H_G + 1]
+        apz = -table[H_G + 2]
+    else:
+        u = par * WW
+        wpx = work[u + W_OMEGA]
+        wpy = work[u + W_OMEGA + 1]
+        wpz = work[u + W_OMEGA + 2]
+        vpx = work[u + W_VEL]
+        vpy = work[u + W_VEL + 1]
+        vpz = work[u + W_VEL + 2]
+        lpx = work[u + W_ALPHA]
+        lpy = work[u + W_ALPHA + 1]
+        lpz = work[u + W_ALPHA + 2]
+        apx = work[u + W_ACC]
+        apy = work[u + W_ACC + 1]
+        apz = work[u + W_ACC + 2]
+    # the parent's motion at this joint's origin, in this joint's frame: R^T (v + w x p)
+    tx = vpx + (wpy * pz - wpz * py)
+    ty = vpy + (wpz * px - wpx * pz)
+    tz = vpz + (wpx * py - wpy * px)
+    wx = r00 * wpx + r10 * wpy + r20 * wpz
+    wy = r01 * wpx + r11 * wpy + r21 * wpz
+    wz = r02 * wpx + r12 * wpy + r22 * wpz
+    vx = r00 * tx + r10 * ty + r20 * tz
+    vy = r01 * tx + r11 * ty + r21 * tz
+    vz = r02 * tx + r12 * ty + r22 * tz
+    tx = apx + (lpy * pz - lpz * py)
+    ty = apy + (lpz * px - lpx * pz)
+    tz = apz + (lpx * py - lpy * px)
+    lx = r00 * lpx + r10 * lpy + r20 * lpz
+    ly = r01 * lpx + r11 * lpy + r21 * lpz
+    lz = r02 * lpx + r12 * lpy + r22 * lpz
+    aax = r00 * tx + r10 * ty + r20 * tz
+    aay = r01 * tx + r11 * ty + r21 * tz
+    aaz = r02 * tx + r12 * ty + r22 * tz
+    # plus the joint's own motion S dq, S ddq and the velocity product v x S dq
+    ax = table[b + J_AXIS]
+    ay = table[b + J_AXIS + 1]
+    az = table[b + J_AXIS + 2]
+    sx = ax * dq[i]
+    sy = ay * dq[i]
+    sz = az * dq[i]
+    if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
+        vx = vx + sx
+        vy = vy + sy
+        vz = vz + sz
+        aax = aax + ax * ddq[i] + (wy * sz - wz * sy)
+        aay = aay + ay * ddq[i] + (wz * sx - wx * sz)
+        aaz = aaz + az * ddq[i] + (wx * sy - wy * sx)
+    else:
+        wx = wx + sx
+        wy = wy + sy
+        wz = wz + sz
+        lx = lx + ax * ddq[i] + (wy * sz - wz * sy)
+        ly = ly + ay * ddq[i] + (wz * sx - wx * sz)
+        lz = lz + az * ddq[i] + (wx * sy - wy * sx)
+        aax = aax + (vy * sz - vz * sy)
+        aay = aay + (vz * sx - vx * sz)
+        aaz = aaz + (vx * sy - vy * sx)
+    work[w + W_OMEGA] = wx
+    work[w + W_OMEGA + 1] = wy
+    work[w + W_OMEGA + 2] = wz
+    work[w + W_VEL] = vx
+    work[w + W_VEL + 1] = vy
+    work[w + W_VEL + 2] = vz
+    work[w + W_ALPHA] = lx
+    work[w + W_ALPHA + 1] = ly
+    work[w + W_ALPHA + 2] = lz
+    work[w + W_ACC] = aax
+    work[w + W_ACC + 1] = aay
+    work[w + W_ACC + 2] = aaz
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rnea_body_force(table, work, i):  # pragma: no cover - compiled
+    """RNEA forward pass, joint ``i``: the spatial force on the body it carries,
+    ``f = I a + v x* (I v)``, from its velocity and acceleration in ``work``."""
+    b = HW + i * JW
+    w = i * WW
+    wx = work[w + W_OMEGA]
+    wy = work[w + W_OMEGA + 1]
+    wz = work[w + W_OMEGA + 2]
+    vx = work[w + W_VEL]
+    vy = work[w + W_VEL + 1]
+    vz = work[w + W_VEL + 2]
+    lx = work[w + W_ALPHA]
+    ly = work[w + W_ALPHA + 1]
+    lz = work[w + W_ALPHA + 2]
+    aax = work[w + W_ACC]
+    aay = work[w + W_ACC + 1]
+    aaz = work[w + W_ACC + 2]
+    # the body's force f = I a + v x* (I v), I: mass m, centre of mass c, I_c about it
+    m = table[b + J_MASS]
+    cx = table[b + J_COM]
+    cy = table[b + J_COM + 1]
+    cz = table[b + J_COM + 2]
+    ixx = table[b + J_INERTIA]
+    ixy = table[b + J_INERTIA + 1]
+    ixz = table[b + J_INERTIA + 2]
+    iyy = table[b + J_INERTIA + 3]
+    iyz = table[b + J_INERTIA + 4]
+    izz = table[b + J_INERTIA + 5]
+    flx = m * (aax + (ly * cz - lz * cy))  # I a, linear: m (a + alpha x c)
+    fly = m * (aay + (lz * cx - lx * cz))
+    flz = m * (aaz + (lx * cy - ly * cx))
+    fax = (ixx * lx + ixy * ly + ixz * lz) + (cy * flz - cz * fly)  # I_c alpha + c x f
+    fay = (ixy * lx + iyy * ly + iyz * lz) + (cz * flx - cx * flz)
+    faz = (ixz * lx + iyz * ly + izz * lz) + (cx * fly - cy * flx)
+    hlx = m * (vx + (wy * cz - wz * cy))  # I v: momentum h, angular momentum k
+    hly = m * (vy + (wz * cx - wx * cz))
+    hlz = m * (vz + (wx * cy - wy * cx))
+    hax = (ixx * wx + ixy * wy + ixz * wz) + (cy * hlz - cz * hly)
+    hay = (ixy * wx + iyy * wy + iyz * wz) + (cz * hlx - cx * hlz)
+    haz = (ixz * wx + iyz * wy + izz * wz) + (cx * hly - cy * hlx)
+    # v x* (k, h) = (w x k + v x h, w x h)
+    work[w + W_MOMENT] = fax + ((wy * haz - wz * hay) + (vy * hlz - vz * hly))
+    work[w + W_MOMENT + 1] = fay + ((wz * hax - wx * haz) + (vz * hlx - vx * hlz))
+    work[w + W_MOMENT + 2] = faz + ((wx * hay - wy * hax) + (vx * hly - vy * hlx))
+    work[w + W_FORCE] = flx + (wy * hlz - wz * hly)
+    work[w + W_FORCE + 1] = fly + (wz * hlx - wx * hlz)
+    work[w + W_FORCE + 2] = flz + (wx * hly - wy * hlx)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _rnea_transmit(table, dq, ddq, tau, work, i):  # pragma: no cover - compiled
+    """RNEA backward pass, joint ``i``: its torque (plus armature and friction) into ``tau``,
+    its force added to its parent's in ``work``."""
+    b = HW + i * JW
+    w = i * WW
+    ax = table[b + J_AXIS]
+    ay = table[b + J_AXIS + 1]
+    az = table[b + J_AXIS + 2]
+    nx = work[w + W_MOMENT]
+    ny = work[w + W_MOMENT + 1]
+    nz = work[w + W_MOMENT + 2]
+    fx = work[w + W_FORCE]
+    fy = work[w + W_FORCE + 1]
+    fz = work[w + W_FORCE + 2]
+    if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
+        t = ax * fx + ay * fy + az * fz
+    else:
+        t = ax * nx + ay * ny + az * nz
+    t = t + table[b + J_ARMATURE] * ddq[i]
+    t = t + table[b + J_DAMPING] * dq[i]
+    t = t + table[b + J_COULOMB] * coulomb_shape(dq[i], table[b + J_COULOMB_V])
+    tau[i] = t
+    par = int(table[b + J_PARENT])
+    if par >= 0:
         r00 = work[w + W_ROT]
         r01 = work[w + W_ROT + 1]
         r02 = work[w + W_ROT + 2]
@@ -153,162 +322,28 @@ def _rnea_placed(table, dq, ddq, tau, work):  # pragma: no cover - compiled
         px = work[w + W_POS]
         py = work[w + W_POS + 1]
         pz = work[w + W_POS + 2]
-        if par < 0:  # the world: at rest, accelerating upwards against gravity
-            wpx = 0.0
-            wpy = 0.0
-            wpz = 0.0
-            vpx = 0.0
-            vpy = 0.0
-            vpz = 0.0
-            lpx = 0.0
-            lpy = 0.0
-            lpz = 0.0
-            apx = -table[H_G]
-            apy = -table[H_G + 1]
-            apz = -table[H_G + 2]
-        else:
-            u = par * WW
-            wpx = work[u + W_OMEGA]
-            wpy = work[u + W_OMEGA + 1]
-            wpz = work[u + W_OMEGA + 2]
-            vpx = work[u + W_VEL]
-            vpy = work[u + W_VEL + 1]
-            vpz = work[u + W_VEL + 2]
-            lpx = work[u + W_ALPHA]
-            lpy = work[u + W_ALPHA + 1]
-            lpz = work[u + W_ALPHA + 2]
-            apx = work[u + W_ACC]
-            apy = work[u + W_ACC + 1]
-            apz = work[u + W_ACC + 2]
-        # the parent's motion at this joint's origin, in this joint's frame: R^T (v + w x p)
-        tx = vpx + (wpy * pz - wpz * py)
-        ty = vpy + (wpz * px - wpx * pz)
-        tz = vpz + (wpx * py - wpy * px)
-        wx = r00 * wpx + r10 * wpy + r20 * wpz
-        wy = r01 * wpx + r11 * wpy + r21 * wpz
-        wz = r02 * wpx + r12 * wpy + r22 * wpz
-        vx = r00 * tx + r10 * ty + r20 * tz
-        vy = r01 * tx + r11 * ty + r21 * tz
-        vz = r02 * tx + r12 * ty + r22 * tz
-        tx = apx + (lpy * pz - lpz * py)
-        ty = apy + (lpz * px - lpx * pz)
-        tz = apz + (lpx * py - lpy * px)
-        lx = r00 * lpx + r10 * lpy + r20 * lpz
-        ly = r01 * lpx + r11 * lpy + r21 * lpz
-        lz = r02 * lpx + r12 * lpy + r22 * lpz
-        aax = r00 * tx + r10 * ty + r20 * tz
-        aay = r01 * tx + r11 * ty + r21 * tz
-        aaz = r02 * tx + r12 * ty + r22 * tz
-        # plus the joint's own motion S dq, S ddq and the velocity product v x S dq
-        ax = table[b + J_AXIS]
-        ay = table[b + J_AXIS + 1]
-        az = table[b + J_AXIS + 2]
-        sx = ax * dq[i]
-        sy = ay * dq[i]
-        sz = az * dq[i]
-        if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
-            vx = vx + sx
-            vy = vy + sy
-            vz = vz + sz
-            aax = aax + ax * ddq[i] + (wy * sz - wz * sy)
-            aay = aay + ay * ddq[i] + (wz * sx - wx * sz)
-            aaz = aaz + az * ddq[i] + (wx * sy - wy * sx)
-        else:
-            wx = wx + sx
-            wy = wy + sy
-            wz = wz + sz
-            lx = lx + ax * ddq[i] + (wy * sz - wz * sy)
-            ly = ly + ay * ddq[i] + (wz * sx - wx * sz)
-            lz = lz + az * ddq[i] + (wx * sy - wy * sx)
-            aax = aax + (vy * sz - vz * sy)
-            aay = aay + (vz * sx - vx * sz)
-            aaz = aaz + (vx * sy - vy * sx)
-        work[w + W_OMEGA] = wx
-        work[w + W_OMEGA + 1] = wy
-        work[w + W_OMEGA + 2] = wz
-        work[w + W_VEL] = vx
-        work[w + W_VEL + 1] = vy
-        work[w + W_VEL + 2] = vz
-        work[w + W_ALPHA] = lx
-        work[w + W_ALPHA + 1] = ly
-        work[w + W_ALPHA + 2] = lz
-        work[w + W_ACC] = aax
-        work[w + W_ACC + 1] = aay
-        work[w + W_ACC + 2] = aaz
-        # the body's force f = I a + v x* (I v), I: mass m, centre of mass c, I_c about it
-        m = table[b + J_MASS]
-        cx = table[b + J_COM]
-        cy = table[b + J_COM + 1]
-        cz = table[b + J_COM + 2]
-        ixx = table[b + J_INERTIA]
-        ixy = table[b + J_INERTIA + 1]
-        ixz = table[b + J_INERTIA + 2]
-        iyy = table[b + J_INERTIA + 3]
-        iyz = table[b + J_INERTIA + 4]
-        izz = table[b + J_INERTIA + 5]
-        flx = m * (aax + (ly * cz - lz * cy))  # I a, linear: m (a + alpha x c)
-        fly = m * (aay + (lz * cx - lx * cz))
-        flz = m * (aaz + (lx * cy - ly * cx))
-        fax = (ixx * lx + ixy * ly + ixz * lz) + (cy * flz - cz * fly)  # I_c alpha + c x f
-        fay = (ixy * lx + iyy * ly + iyz * lz) + (cz * flx - cx * flz)
-        faz = (ixz * lx + iyz * ly + izz * lz) + (cx * fly - cy * flx)
-        hlx = m * (vx + (wy * cz - wz * cy))  # I v: momentum h, angular momentum k
-        hly = m * (vy + (wz * cx - wx * cz))
-        hlz = m * (vz + (wx * cy - wy * cx))
-        hax = (ixx * wx + ixy * wy + ixz * wz) + (cy * hlz - cz * hly)
-        hay = (ixy * wx + iyy * wy + iyz * wz) + (cz * hlx - cx * hlz)
-        haz = (ixz * wx + iyz * wy + izz * wz) + (cx * hly - cy * hlx)
-        # v x* (k, h) = (w x k + v x h, w x h)
-        work[w + W_MOMENT] = fax + ((wy * haz - wz * hay) + (vy * hlz - vz * hly))
-        work[w + W_MOMENT + 1] = fay + ((wz * hax - wx * haz) + (vz * hlx - vx * hlz))
-        work[w + W_MOMENT + 2] = faz + ((wx * hay - wy * hax) + (vx * hly - vy * hlx))
-        work[w + W_FORCE] = flx + (wy * hlz - wz * hly)
-        work[w + W_FORCE + 1] = fly + (wz * hlx - wx * hlz)
-        work[w + W_FORCE + 2] = flz + (wx * hly - wy * hlx)
+        gx = r00 * fx + r01 * fy + r02 * fz  # R f
+        gy = r10 * fx + r11 * fy + r12 * fz
+        gz = r20 * fx + r21 * fy + r22 * fz
+        u = par * WW
+        work[u + W_MOMENT] += (r00 * nx + r01 * ny + r02 * nz) + (py * gz - pz * gy)
+        work[u + W_MOMENT + 1] += (r10 * nx + r11 * ny + r12 * nz) + (pz * gx - px * gz)
+        work[u + W_MOMENT + 2] += (r20 * nx + r21 * ny + r22 * nz) + (px * gy - py * gx)
+        work[u + W_FORCE] += gx
+        work[u + W_FORCE + 1] += gy
+        work[u + W_FORCE + 2] += gz
+
+
+@njit(cache=True, error_model="numpy")
+def _rnea_placed(table, dq, ddq, tau, work):  # pragma: no cover - compiled
+    """RNEA after ``_place``: forward pass (velocities, accelerations, body forces), backward
+    pass (joint torques, forces to the parents), then armature and friction."""
+    n = int(table[H_N])
+    for i in range(n):
+        _rnea_motion(table, dq, ddq, work, i)
+        _rnea_body_force(table, work, i)
     for i in range(n - 1, -1, -1):
-        b = HW + i * JW
-        w = i * WW
-        ax = table[b + J_AXIS]
-        ay = table[b + J_AXIS + 1]
-        az = table[b + J_AXIS + 2]
-        nx = work[w + W_MOMENT]
-        ny = work[w + W_MOMENT + 1]
-        nz = work[w + W_MOMENT + 2]
-        fx = work[w + W_FORCE]
-        fy = work[w + W_FORCE + 1]
-        fz = work[w + W_FORCE + 2]
-        if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
-            t = ax * fx + ay * fy + az * fz
-        else:
-            t = ax * nx + ay * ny + az * nz
-        t = t + table[b + J_ARMATURE] * ddq[i]
-        t = t + table[b + J_DAMPING] * dq[i]
-        t = t + table[b + J_COULOMB] * coulomb_shape(dq[i], table[b + J_COULOMB_V])
-        tau[i] = t
-        par = int(table[b + J_PARENT])
-        if par >= 0:
-            r00 = work[w + W_ROT]
-            r01 = work[w + W_ROT + 1]
-            r02 = work[w + W_ROT + 2]
-            r10 = work[w + W_ROT + 3]
-            r11 = work[w + W_ROT + 4]
-            r12 = work[w + W_ROT + 5]
-            r20 = work[w + W_ROT + 6]
-            r21 = work[w + W_ROT + 7]
-            r22 = work[w + W_ROT + 8]
-            px = work[w + W_POS]
-            py = work[w + W_POS + 1]
-            pz = work[w + W_POS + 2]
-            gx = r00 * fx + r01 * fy + r02 * fz  # R f
-            gy = r10 * fx + r11 * fy + r12 * fz
-            gz = r20 * fx + r21 * fy + r22 * fz
-            u = par * WW
-            work[u + W_MOMENT] += (r00 * nx + r01 * ny + r02 * nz) + (py * gz - pz * gy)
-            work[u + W_MOMENT + 1] += (r10 * nx + r11 * ny + r12 * nz) + (pz * gx - px * gz)
-            work[u + W_MOMENT + 2] += (r20 * nx + r21 * ny + r22 * nz) + (px * gy - py * gx)
-            work[u + W_FORCE] += gx
-            work[u + W_FORCE + 1] += gy
-            work[u + W_FORCE + 2] += gz
+        _rnea_transmit(table, dq, ddq, tau, work, i)
 
 
 @njit(cache=True, error_model="numpy")
