@@ -10,8 +10,8 @@ import pytest
 
 from rfpt.cli import main
 from rfpt.controllers._common import D_DDQ_DEF, D_DDQ_DEF_USED, D_DDQ_DES, D_DDQ_REAL_USED
-from rfpt.controllers._rfpt import projection_deformation
 from rfpt.controllers._rfpt_config import SJ_SIZE, n_state
+from rfpt.controllers._rfpt_deformation import projection_deformation
 from rfpt.experiments import SCENARIO_DIR
 from rfpt.robots import (
     JointRFPTConfig,

@@ -24,7 +24,7 @@ from ..plants._dispatch import inverse_model_at, model_acceleration_at
 from ..plants._model import Model
 from ..plants._pymodel import key_of, python_model_call
 from ._common import D_DDQ_DEF, D_DQ_USED, D_Q_USED
-from ._rfpt_config import (
+from ._rfpt_layout import (
     DL_SIZE,
     G_SIZE,
     JOINT_MODELS,

@@ -25,7 +25,7 @@ from ._common import (
     HISTORY,
 )
 from ._models import model_accelerations
-from ._rfpt_config import (
+from ._rfpt_layout import (
     DL_DEF,
     DL_DQ,
     DL_Q,

@@ -31,7 +31,7 @@ from rfpt.controllers._dispatch import (
     controller_step,
     diagnostics_offset,
 )
-from rfpt.controllers._rfpt_config import P_ANTI_WINDUP, P_DERIVATIVES, P_SPACING
+from rfpt.controllers._rfpt_layout import P_ANTI_WINDUP, P_DERIVATIVES, P_SPACING
 from rfpt.plants._loop_plants import loop_plant_advance, loop_plant_derivative
 from rfpt.sim._faults import apply_faults
 from rfpt.sim._loop import (
