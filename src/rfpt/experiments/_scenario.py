@@ -70,7 +70,8 @@ import numpy as np
 from .. import _validate as check
 from ..sim import Actuator, Plant, Sensor, SimulationResult, Timing, Trajectory, simulate
 from ..sim._faults import FAULT_KINDS, Faults, InjectedFault
-from ..sim._simulate import log_bytes, max_noise_sigma
+from ..sim._sensor_actuator import max_noise_sigma
+from ..sim._simulate import log_bytes
 from ._toml import BuildContext, ScenarioError, Table
 from ._toml_controllers import CONTROLLERS
 from ._toml_plants import _LOAD_USER_CODE, PLANTS, ROBOT_PLANTS, names_user_code

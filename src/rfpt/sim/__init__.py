@@ -11,18 +11,12 @@ from ._loop import N_METRICS as N_METRICS
 from ._loop import N_TIMING as N_TIMING
 from ._loop import measure as measure
 from ._loop import saturate as saturate
+from ._plant import Plant, arm2_plant, dc_motor_plant, van_der_pol_plant
 from ._result import COLUMN_DOCS, COLUMNS, FaultEvent, Metrics, SimulationResult
 from ._result import metrics_from_array as metrics_from_array
-from ._simulate import (
-    Actuator,
-    Plant,
-    Sensor,
-    arm2_plant,
-    dc_motor_plant,
-    simulate,
-    van_der_pol_plant,
-)
+from ._sensor_actuator import Actuator, Sensor
 from ._simulate import controller_dt_index as controller_dt_index
+from ._simulate import simulate
 from ._timing import Timing
 from ._trajectory import Trajectory
 from ._trajectory import nominal as nominal

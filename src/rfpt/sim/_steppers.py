@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._simulate import Plant
+from ._plant import Plant
 
 
 class RobotStepper:
