@@ -307,6 +307,93 @@ def _lock_positions(lock: Any, field: str) -> dict[str, Any]:
     return {string(f"{field}.lock[{i}]", k, nonempty=True): 0.0 for i, k in enumerate(lock)}
 
 
+def _read_urdf(path: Path, text: str | None, field: str) -> ET.Element:
+    """The URDF's root element (a copy: the caller edits it)."""
+    try:
+        root = ET.fromstring(text) if text is not None else ET.parse(str(path)).getroot()
+    except (OSError, ET.ParseError) as err:
+        raise ConfigError(f"{field}.urdf", f"a readable URDF file ({type(err).__name__}: "
+                          f"{str(err).splitlines()[0]})", str(path)) from None
+    if root.tag != "robot":
+        raise ConfigError(f"{field}.urdf", "a URDF file (root element <robot>)", str(path))
+    root = copy.deepcopy(root)
+    return root
+
+
+def _check_locks(lock: Sequence[str] | Mapping[str, float], moving: dict, field: str
+                 ) -> dict[str, float]:
+    """The lock positions, each a moving joint within its limits; every mimic joint locked."""
+    locked = _lock_positions(lock, field)
+    for name, value in locked.items():
+        if name not in moving:
+            what = "a moving joint of the URDF (" + ", ".join(moving) + ")"
+            raise ConfigError(f"{field}.lock", what, name)
+        pos = number(f"{field}.lock.{name}", value)
+        limit = moving[name].find("limit")
+        if moving[name].get("type") != "continuous" and limit is not None \
+                and limit.get("lower") is not None and limit.get("upper") is not None:
+            lo, hi = float(limit.get("lower")), float(limit.get("upper"))
+            if not lo <= pos <= hi:
+                raise ConfigError(f"{field}.lock.{name}", f"within the joint's limits "
+                                  f"[{lo:g}, {hi:g}]", pos)
+        locked[name] = pos
+    for name, joint in moving.items():
+        mimic = joint.find("mimic")
+        if mimic is not None and name not in locked:
+            raise ConfigError(f"{field}.lock", f"a list naming the mimic joint {name!r} (it "
+                              f"follows {mimic.get('joint')!r}; the models have no mimic "
+                              "coupling)", sorted(locked))
+    return locked
+
+
+def _place_meshes(root: ET.Element, meshes: str, path: Path,
+                  packages: Mapping[str, str | Path] | None, field: str) -> int:
+    """Resolve (or drop) the mesh files of every visual and collision; the dropped count."""
+    pkgs = package_folders(packages)
+    n_dropped = 0
+    for link in root.findall("link"):
+        for tag in ("visual", "collision"):
+            for el in link.findall(tag):
+                mesh = el.find("geometry/mesh")
+                if mesh is None:
+                    continue
+                if meshes == "drop":
+                    link.remove(el)
+                    n_dropped += 1
+                    continue
+                uri = mesh.get("filename", "")
+                got = _resolve(uri, path.parent, pkgs)
+                if isinstance(got, str):
+                    raise ConfigError(f"{field}.meshes", f"resolvable mesh paths (link "
+                                      f"{link.get('name')!r}: {got}; give packages= or "
+                                      "meshes='drop')", uri)
+                mesh.set("filename", str(got))
+    return n_dropped
+
+
+def _friction_notes(moving: dict, locked: dict[str, float], friction: str) -> list[str]:
+    """Apply ``friction`` to the moving joints' ``<dynamics friction>``; what differs."""
+    notes: list[str] = []
+    with_friction = []
+    for name, joint in moving.items():
+        dyn = joint.find("dynamics")
+        if dyn is None or name in locked:
+            continue
+        if float(dyn.get("friction", "0") or 0.0) != 0.0:
+            if friction == "drop":
+                dyn.set("friction", "0")
+            else:
+                with_friction.append(name)
+    if friction == "drop":
+        notes.append("<dynamics friction> set to 0 in every model")
+    elif with_friction:
+        notes.append("differs: Coulomb friction (<dynamics friction>) of "
+                     + ", ".join(with_friction) + " is MuJoCo's frictionloss (a constraint "
+                     "with stiction) but the table's coulomb * phi(dq) (no stiction) and not "
+                     "applied by PinocchioModel; friction='drop' removes it from all")
+    return notes
+
+
 def load_urdf(path: str | Path, *, lock: Sequence[str] | Mapping[str, float] = (),
               packages: Mapping[str, str | Path] | None = None, meshes: str = "resolve",
               friction: str = "apply", collisions: bool = False, field: str = "model",
@@ -347,14 +434,7 @@ def load_urdf(path: str | Path, *, lock: Sequence[str] | Mapping[str, float] = (
     choice(f"{field}.meshes", meshes, ("resolve", "drop"))
     choice(f"{field}.friction", friction, ("apply", "drop"))
     path = Path(path)
-    try:
-        root = ET.fromstring(text) if text is not None else ET.parse(str(path)).getroot()
-    except (OSError, ET.ParseError) as err:
-        raise ConfigError(f"{field}.urdf", f"a readable URDF file ({type(err).__name__}: "
-                          f"{str(err).splitlines()[0]})", str(path)) from None
-    if root.tag != "robot":
-        raise ConfigError(f"{field}.urdf", "a URDF file (root element <robot>)", str(path))
-    root = copy.deepcopy(root)
+    root = _read_urdf(path, text, field)
     joints = {j.get("name"): j for j in root.findall("joint")}
     moving = {n: j for n, j in joints.items() if j.get("type") in MOVING}
     for name, joint in joints.items():
@@ -362,68 +442,13 @@ def load_urdf(path: str | Path, *, lock: Sequence[str] | Mapping[str, float] = (
         if kind not in (*MOVING, "fixed"):
             raise ConfigError(f"{field}.urdf", "a robot of revolute, continuous, prismatic and "
                               f"fixed joints (joint {name!r} is {kind!r})", str(path))
-    locked = _lock_positions(lock, field)
+    locked = _check_locks(lock, moving, field)
     notes: list[str] = []
-    for name, value in locked.items():
-        if name not in moving:
-            what = "a moving joint of the URDF (" + ", ".join(moving) + ")"
-            raise ConfigError(f"{field}.lock", what, name)
-        pos = number(f"{field}.lock.{name}", value)
-        limit = moving[name].find("limit")
-        if moving[name].get("type") != "continuous" and limit is not None \
-                and limit.get("lower") is not None and limit.get("upper") is not None:
-            lo, hi = float(limit.get("lower")), float(limit.get("upper"))
-            if not lo <= pos <= hi:
-                raise ConfigError(f"{field}.lock.{name}", f"within the joint's limits "
-                                  f"[{lo:g}, {hi:g}]", pos)
-        locked[name] = pos
-    for name, joint in moving.items():
-        mimic = joint.find("mimic")
-        if mimic is not None and name not in locked:
-            raise ConfigError(f"{field}.lock", f"a list naming the mimic joint {name!r} (it "
-                              f"follows {mimic.get('joint')!r}; the models have no mimic "
-                              "coupling)", sorted(locked))
-    # meshes
-    pkgs = package_folders(packages)
-    n_dropped = 0
-    for link in root.findall("link"):
-        for tag in ("visual", "collision"):
-            for el in link.findall(tag):
-                mesh = el.find("geometry/mesh")
-                if mesh is None:
-                    continue
-                if meshes == "drop":
-                    link.remove(el)
-                    n_dropped += 1
-                    continue
-                uri = mesh.get("filename", "")
-                got = _resolve(uri, path.parent, pkgs)
-                if isinstance(got, str):
-                    raise ConfigError(f"{field}.meshes", f"resolvable mesh paths (link "
-                                      f"{link.get('name')!r}: {got}; give packages= or "
-                                      "meshes='drop')", uri)
-                mesh.set("filename", str(got))
+    n_dropped = _place_meshes(root, meshes, path, packages, field)
     if n_dropped:
         notes.append(f"dropped {n_dropped} mesh geometries (visual and collision) for the "
                      "MuJoCo conversion: the dynamics come from <inertial> alone")
-    # friction
-    with_friction = []
-    for name, joint in moving.items():
-        dyn = joint.find("dynamics")
-        if dyn is None or name in locked:
-            continue
-        if float(dyn.get("friction", "0") or 0.0) != 0.0:
-            if friction == "drop":
-                dyn.set("friction", "0")
-            else:
-                with_friction.append(name)
-    if friction == "drop":
-        notes.append("<dynamics friction> set to 0 in every model")
-    elif with_friction:
-        notes.append("differs: Coulomb friction (<dynamics friction>) of "
-                     + ", ".join(with_friction) + " is MuJoCo's frictionloss (a constraint "
-                     "with stiction) but the table's coulomb * phi(dq) (no stiction) and not "
-                     "applied by PinocchioModel; friction='drop' removes it from all")
+    notes += _friction_notes(moving, locked, friction)
     limited = [n for n, j in moving.items() if n not in locked
                and j.get("type") != "continuous" and j.find("limit") is not None
                and j.find("limit").get("lower") is not None]
