@@ -5,29 +5,33 @@ See ``docs/analysis.md``.
 """
 
 from ._convergence import (
+    DeformationRecommendation,
+    g_prime_along_run,
+    recommend_deformation,
+    response_slope_along_run,
+    share_abs_ge_1,
+    slope_range_from_mass_error,
+)
+from ._convergence_maps import (
     CONVERGED,
     DIVERGED,
     FALSE_FIXED_POINT,
     ORBIT_CODE_NAMES,
     OSCILLATING,
     BasinMap,
-    DeformationRecommendation,
     basin_map_bc_ac,
     basin_map_gain_slope,
     basin_start,
     bifurcation_diagram,
     classify_orbit,
-    filtered_loop_poles,
-    filtered_loop_spectral_radius,
-    g_prime_along_run,
-    iterate_filtered,
     iterate_map,
     lyapunov_exponent,
+)
+from ._filtered_loop import (
+    filtered_loop_poles,
+    filtered_loop_spectral_radius,
+    iterate_filtered,
     measurement_response,
-    recommend_deformation,
-    response_slope_along_run,
-    share_abs_ge_1,
-    slope_range_from_mass_error,
 )
 from ._filters import (
     PAPER_DT,

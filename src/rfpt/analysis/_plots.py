@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 
 from .._output import save_figure
-from . import _convergence as cv
+from . import _convergence_maps as cm
 from . import _filters as fl
 
 
@@ -247,7 +247,7 @@ def filter_figures(tau: float, n: int, dt: float, out: Path, seed: int = 0) -> l
 _CODE_COLORS = ["#4c9a4c", "#d9a400", "#7f7fd6", "#c0392b"]
 
 
-def _codes_mesh(ax, bm: cv.BasinMap, logy: bool = False, logx: bool = False):
+def _codes_mesh(ax, bm: cm.BasinMap, logy: bool = False, logx: bool = False):
     from matplotlib.colors import BoundaryNorm, ListedColormap
     from matplotlib.patches import Patch
 
@@ -259,14 +259,14 @@ def _codes_mesh(ax, bm: cv.BasinMap, logy: bool = False, logx: bool = False):
         ax.set_yscale("log")
     if logx:
         ax.set_xscale("log")
-    handles = [Patch(color=c, label=cv.ORBIT_CODE_NAMES[i]) for i, c in enumerate(_CODE_COLORS)]
+    handles = [Patch(color=c, label=cm.ORBIT_CODE_NAMES[i]) for i, c in enumerate(_CODE_COLORS)]
     from matplotlib.lines import Line2D
 
     handles.append(Line2D([], [], color="k", label=r"predicted $|G'(q_\star)|=1$"))
     return handles
 
 
-def plot_basin_gain_slope(bm: cv.BasinMap, path: Path, marks: list[tuple[float, float, str]],
+def plot_basin_gain_slope(bm: cm.BasinMap, path: Path, marks: list[tuple[float, float, str]],
                           rho_of_g=None) -> Path:
     """Basin map over ``(A_c K_c, F')`` with the predicted boundary and the marked settings."""
     plt = _plt()
@@ -296,7 +296,7 @@ def plot_basin_gain_slope(bm: cv.BasinMap, path: Path, marks: list[tuple[float, 
     return _save(fig, path)
 
 
-def plot_basin_bc_ac(bm: cv.BasinMap, path: Path, marks: list[tuple[float, float, str]]) -> Path:
+def plot_basin_bc_ac(bm: cm.BasinMap, path: Path, marks: list[tuple[float, float, str]]) -> Path:
     """Basin map over ``(B_c, A_c)``."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 5.5))
