@@ -14,7 +14,13 @@ Constraint (eq. 19-21, :func:`rfpt.analysis.recommend_deformation`): the simple 
 the fixed point iff ``|G'| < 1``, ``G' = 1 + B_c A_c (x* + K_c) F'``; the constraint value is
 ``max |G'| - 1`` over the response slopes ``F'`` of the training plants (measured along a 1 s
 run by :func:`rfpt.analysis.response_slope_along_run`) and the fixed points ``x*`` within
-``+- A omega^2`` (the trajectory's peak acceleration), feasible when ``<= 0``.
+the trajectory's peak acceleration ``+- max |ddq_N|``, feasible when ``<= 0``.
+
+Robots (a plant of ``n > 1`` joints, :mod:`rfpt.tune._robots`): the objectives are the metrics
+of the worst joint (``SimulationResult.metrics()``), the held-out check adds each joint's; the
+draws of ``robust`` perturb the robot's bodies, and the constraint is the spectral radius of
+the linearized n-joint deformation, ``max rho(I + B_c K_c A_c H^-1 H~) - 1`` (docs/robots.md
+§2).
 """
 
 from __future__ import annotations
@@ -31,6 +37,8 @@ import numpy as np
 from .. import _validate
 from ..sim import Plant, simulate
 from ..sim._batch import RunSpec, simulate_batch
+from ..sim._result import joint_metrics_array, metrics_from_array
+from ._robots import b_c_of, draw_robot_plants, is_robot, jacobian_eigenvalues, rho_margin
 from ._space import ParamRange, overrides_for
 
 TRAINING_SEEDS = (1001, 1002, 1003)
@@ -123,6 +131,8 @@ class Problem:
     constraint_note: str = ""
     threads: int | None = None
     settings: dict[str, Any] = field(default_factory=dict)
+    eigenvalues: np.ndarray | None = None
+    """Robots: the eigenvalues of ``J = H^-1 H~`` along the training runs (the constraint)."""
 
     @property
     def k_c(self) -> float:
@@ -137,10 +147,13 @@ class Problem:
         return self.scenario.with_overrides(self.overrides(params))
 
     def margin(self, params: Mapping[str, float]) -> float | None:
-        """The constraint value ``max |G'| - 1`` (``None`` when it cannot be computed)."""
+        """The constraint value ``max |G'| - 1`` (robots: ``max rho - 1``; ``None`` when it
+        cannot be computed)."""
+        kc_ac = params.get("kc_ac", self.k_c * self.scenario.controller.a_c)
+        if self.eigenvalues is not None:
+            return rho_margin(self.eigenvalues, kc_ac, self.b_c)
         if self.slope_range is None:
             return None
-        kc_ac = params.get("kc_ac", self.k_c * self.scenario.controller.a_c)
         return g_prime_margin(self.slope_range, self.k_c, self.fixed_point_range,
                               kc_ac / self.k_c)
 
@@ -151,7 +164,14 @@ class Problem:
         specs = [RunSpec(p, sc.controller, sc.trajectory, sc.sensor, sc.actuator,
                          float(sc.duration), int(s), int(sc.substeps), timing=sc.timing,
                          faults=sc.faults) for p, s in zip(plants, seeds, strict=True)]
-        return simulate_batch(specs, threads=self.threads).metrics_columns()
+        res = simulate_batch(specs, threads=self.threads)
+        cols = res.metrics_columns()
+        n = int(self.scenario.n_joints)
+        if n > 1:  # each joint's steady-state max error, (runs, joints)
+            cols["joint_steady_state_max_error"] = np.array(
+                [[metrics_from_array(joint_metrics_array(m, j)).steady_state_max_error
+                  for j in range(n)] for m in res.metrics_array])
+        return cols
 
     def evaluate(self, params: Mapping[str, float]) -> tuple[list[float], int]:
         """Objective values of ``params`` on the training runs, and how many runs diverged."""
@@ -169,8 +189,8 @@ class Problem:
         out = _summary(self.run_metrics(params, [self.scenario.plant] * len(seeds), seeds))
         n = self.settings.get("robust", 0)
         if n:
-            plants = draw_mismatch(self.scenario.plant, n, self.settings["seed"] + 1,
-                                   self.settings["spread"])
+            plants = draw_plants(self.scenario, n, self.settings["seed"] + 1,
+                                 self.settings["spread"])
             out["draws"] = _summary(self.run_metrics(
                 params, plants, [HELD_OUT_DRAW_SEED + i for i in range(n)]))
         return out
@@ -182,7 +202,31 @@ def _summary(cols: dict[str, np.ndarray]) -> dict[str, Any]:
         v = cols[key]
         out[key] = {"mean": float(np.mean(v)), "max": float(np.max(v)),
                     "per_seed": [float(x) for x in v]}
+    if "joint_steady_state_max_error" in cols:  # a robot: each joint's, over the runs
+        v = cols["joint_steady_state_max_error"]
+        out["joints"] = {"steady_state_max_error": {"mean": [float(x) for x in v.mean(axis=0)],
+                                                    "max": [float(x) for x in v.max(axis=0)]}}
     return out
+
+
+def draw_plants(scenario: Any, n: int, seed: int, spread: float) -> list[Plant]:
+    """The ``n`` mismatch draws of ``robust`` for ``scenario`` (one axis:
+    :func:`draw_mismatch`; robots: :func:`rfpt.tune._robots.draw_robot_plants`)."""
+    if is_robot(scenario):
+        return [p for p, _ in draw_robot_plants(scenario, n, seed, spread)]
+    return draw_mismatch(scenario.plant, n, seed, spread)
+
+
+def peak_acceleration(scenario: Any) -> float:
+    """``max |ddq_N|`` of the scenario's trajectory over its duration (every joint)."""
+    from ..sim import Trajectory
+
+    traj = scenario.trajectory
+    if isinstance(traj, Trajectory):  # one axis: A omega^2
+        return float(abs(traj.amplitude) * traj.omega ** 2)
+    dt = float(scenario.controller.dt)
+    t = np.arange(0.0, float(scenario.duration) + dt / 2, dt)
+    return float(np.max(np.abs(np.asarray(traj.sample(t)[2]))))
 
 
 def make_problem(scenario: Any, space: list[ParamRange], objectives: tuple[str, ...], *,
@@ -201,6 +245,8 @@ def make_problem(scenario: Any, space: list[ParamRange], objectives: tuple[str, 
     """
     robust = _validate.integer("--robust", robust, ge=0, le=10_000)
     spread = _validate.number("--spread", spread, ge=0.0, lt=1.0)
+    if is_robot(scenario):
+        return _robot_problem(scenario, space, objectives, robust, spread, seed, threads)
     if robust:
         plants = draw_mismatch(scenario.plant, robust, seed, spread)
         seeds = [TRAINING_SEEDS[0] + i for i in range(robust)]
@@ -221,7 +267,36 @@ def make_problem(scenario: Any, space: list[ParamRange], objectives: tuple[str, 
     except ValueError as exc:
         slope_range = None
         note = f"no convergence constraint: {str(exc).splitlines()[0]}"
-    amp = abs(scenario.trajectory.amplitude) * scenario.trajectory.omega ** 2
+    amp = peak_acceleration(scenario)
     fixed = (-amp, amp)
     return Problem(scenario, space, objectives, plants, seeds, b_c, slope_range, fixed, note,
                    threads, {"robust": robust, "spread": spread, "seed": seed})
+
+
+def _robot_problem(scenario: Any, space: list[ParamRange], objectives: tuple[str, ...],
+                   robust: int, spread: float, seed: int, threads: int | None) -> Problem:
+    """The :class:`Problem` of a robot scenario (module docstring)."""
+    if robust:
+        drawn = draw_robot_plants(scenario, robust, seed, spread)
+        plants = [p for p, _ in drawn]
+        seeds = [TRAINING_SEEDS[0] + i for i in range(robust)]
+    else:
+        drawn = []
+        plants = [scenario.plant] * len(TRAINING_SEEDS)
+        seeds = list(TRAINING_SEEDS)
+    b_c = float(scenario.controller.b_c)
+    note = ""
+    eig: np.ndarray | None = None
+    try:
+        eig = jacobian_eigenvalues(scenario, [(scenario.plant, scenario.dynamics[0]), *drawn])
+        b = b_c_of(eig)
+        if not math.isfinite(b):
+            raise ValueError("the real parts of the eigenvalues of H^-1 H~ change sign along "
+                             "the run")
+        b_c = b
+    except ValueError as exc:
+        eig = None
+        note = f"no convergence constraint: {str(exc).splitlines()[0]}"
+    amp = peak_acceleration(scenario)
+    return Problem(scenario, space, objectives, plants, seeds, b_c, None, (-amp, amp), note,
+                   threads, {"robust": robust, "spread": spread, "seed": seed}, eig)

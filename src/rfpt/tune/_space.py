@@ -16,7 +16,13 @@ Parameters (of an RFPT scenario's ``[controller]``):
     log space; only for the variants that filter (not ``exact_delay``).
 
 ``B_c`` is not searched: its sign is fixed by the convergence analysis
-(:func:`rfpt.analysis.recommend_deformation`, ``B_c = -sign(F')``).
+(:func:`rfpt.analysis.recommend_deformation`, ``B_c = -sign(F')``; robots: the sign of the
+eigenvalues of ``H^-1 H~``, :mod:`rfpt.tune._robots`).
+
+Robots (``n`` joints): every parameter is one number shared by all joints (the tuned scenario
+writes it as a number, which the scenario reader broadcasts to every joint); a scenario with
+per-joint values starts from their geometric mean.  One shared ``Lambda`` keeps the joints at
+one closed-loop bandwidth and the search space four-dimensional whatever ``n``.
 """
 
 from __future__ import annotations
@@ -25,6 +31,8 @@ import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any
+
+import numpy as np
 
 from .. import _validate
 
@@ -54,11 +62,20 @@ class ParamRange:
                 "start": self.start}
 
 
+def shared(value: Any) -> float:
+    """One number for a parameter given for all joints or per joint (a robot's per-joint
+    values: their geometric mean, the start of the shared value)."""
+    v = np.atleast_1d(np.asarray(value, dtype=float))
+    return float(v[0]) if np.all(v == v[0]) else float(np.exp(np.mean(np.log(v))))
+
+
 def start_values(controller: Any) -> dict[str, float]:
-    """The tunable parameters of an RFPT controller config, as the scenario sets them."""
+    """The tunable parameters of an RFPT controller config, as the scenario sets them (a
+    robot's per-joint values as one shared number: :func:`shared`)."""
     tau_acc = controller.tau if controller.tau_acc is None else controller.tau_acc
-    return {"lambda": float(controller.lambda_), "kc_ac": float(controller.k_c * controller.a_c),
-            "tau": float(controller.tau), "tau_acc": float(tau_acc)}
+    return {"lambda": shared(controller.lambda_),
+            "kc_ac": float(controller.k_c * controller.a_c),
+            "tau": shared(controller.tau), "tau_acc": shared(tau_acc)}
 
 
 def default_ranges(start: Mapping[str, float]) -> dict[str, tuple[float, float]]:

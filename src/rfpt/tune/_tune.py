@@ -82,21 +82,22 @@ def _config(problem: Problem) -> dict[str, Any]:
             "space": [r.to_dict() for r in problem.space], **problem.settings}
 
 
-def _problem_of(doc: Mapping[str, Any], options: Mapping[str, Any], threads: int | None) -> Problem:
+def _problem_of(doc: Mapping[str, Any], options: Mapping[str, Any], threads: int | None,
+                base_dir: str | None = None) -> Problem:
     from ..experiments import scenario_from_dict
 
-    sc = scenario_from_dict(doc)
+    sc = scenario_from_dict(doc, base_dir)  # base_dir: a robot's files next to the scenario
     space = search_space(sc.controller, options["ranges"], options["parameters"])
     return make_problem(sc, space, tuple(options["objectives"]), robust=options["robust"],
                         spread=options["spread"], seed=options["seed"], threads=threads)
 
 
 def _worker(parent: int, doc: dict, options: dict, storage_url: str, study_name: str,
-            n_trials: int, sampler_seed: int) -> None:
+            n_trials: int, sampler_seed: int, base_dir: str | None = None) -> None:
     """One parallel worker process: adds ``n_trials`` trials to the shared study; ends with
     its parent ``parent``."""
     die_with_parent(parent)
-    problem = _problem_of(doc, options, threads=1)
+    problem = _problem_of(doc, options, threads=1, base_dir=base_dir)
     study = open_study(open_storage(storage_url), study_name,
                        ["minimize"] * len(problem.objectives), _config(problem))
     study.sampler = make_sampler(options["sampler"], sampler_seed)
@@ -196,8 +197,9 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
     study.sampler = make_sampler(sampler, stream_seed(seed, stream))
     shares = split_trials(trials, workers)
     if workers > 1:
+        base = None if sc.base_dir is None else str(sc.base_dir)
         start_workers(_worker, [(sc.source, options, storage, name, shares[k],
-                                 stream_seed(seed, stream + k))
+                                 stream_seed(seed, stream + k), base)
                                 for k in range(1, workers) if shares[k]])
     try:
         done = (lambda: n_trials_in(study) - n_before) if workers > 1 else None
