@@ -48,12 +48,13 @@ from ..controllers import DIAGNOSTIC_NAMES, Guards, RFPTConfig
 from ..controllers._rfpt_config import (
     P_JOINTS,
     PJ_FILTER_QV,
+    PJ_SIZE,
     VARIANT_DOUBLE_COMPARTMENT_ALIGNED,
     VARIANTS,
 )
 from ..sim import Faults
 from ..sim._batch import run_spec, simulate_batch
-from ..sim._loop import L_DQN, L_QN, L_T, L_U, L_Y, N_LOG_BASE
+from ..sim._loop import L_DQN, L_QN, L_T, L_U, L_Y, N_LOG_BASE, log_column
 
 JUMP_MARGIN = 2.0
 DEFORMATION_MARGIN = 2.0
@@ -121,10 +122,14 @@ class Calibration:
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready record (calibration.json)."""
-        ext = {k: {"max": float(np.max(v)), "median": float(np.median(v)),
-                   "per_seed": [float(x) for x in v]} for k, v in self.extremes.items()}
-        g = {n: (getattr(self.guards, n) if math.isfinite(getattr(self.guards, n))
-                 else "inf") for n in Guards.__dataclass_fields__}
+        ext = {}
+        for k, v in self.extremes.items():
+            a = np.array(v, dtype=float)  # (seeds,) or, n joints, (seeds, n)
+            ext[k] = {"max": float(np.max(a)), "median": float(np.median(a)),
+                      "per_seed": [x.tolist() if a.ndim > 1 else float(x) for x in a]}
+            if a.ndim > 1:
+                ext[k]["joint_max"] = a.max(axis=0).tolist()
+        g = {n: _json_bound(getattr(self.guards, n)) for n in Guards.__dataclass_fields__}
         return {"scenario": self.scenario, "variant": self.variant, "seeds": self.seeds,
                 "rules": RULES, "margins": {
                     "jump": JUMP_MARGIN, "deformation": DEFORMATION_MARGIN,
@@ -132,6 +137,12 @@ class Calibration:
                     "u": U_MARGIN},
                 "actuator_limit": self.actuator_limit, "quantum": self.quantum,
                 "healthy_extremes": ext, "guards": g, "notes": list(self.notes)}
+
+
+def _json_bound(v: Any) -> Any:
+    if isinstance(v, tuple | list):
+        return [_json_bound(x) for x in v]
+    return v if math.isfinite(v) else "inf"
 
 
 @njit(cache=True, error_model="numpy")
@@ -182,8 +193,28 @@ def actuator_limit(actuator: Any) -> float | None:
     return None
 
 
+def _joint_extremes(log: np.ndarray, j: int, p: np.ndarray, aligned: bool,
+                    limit: float | None) -> dict[str, Any]:
+    """Joint ``j``'s healthy extremes of one run's full-rate log (module docstring)."""
+    y = log[:, log_column(L_Y, j)]
+    qn = np.ascontiguousarray(log[:, log_column(L_QN, j)])
+    ref = _filtered(p, P_JOINTS + j * PJ_SIZE + PJ_FILTER_QV, qn) if aligned else qn
+    u = np.abs(log[:, log_column(L_U, j)])
+    deviation = np.abs(log[:, log_column(_DEF, j)] - log[:, log_column(_DES, j)])
+    return {"speed": float(np.max(np.abs(log[:, log_column(L_DQN, j)]))),
+            "jump": float(np.max(np.abs(np.diff(y, 2)))) if y.size > 2 else 0.0,
+            "deviation": float(np.max(deviation)), "deviation_series": deviation,
+            "error": float(np.max(np.abs(ref - log[:, log_column(_QUSED, j)]))),
+            "u": float(np.max(u)), "saturated": u >= limit if limit else None}
+
+
 def calibrate(scenario: Any, seeds: int = 20, *, threads: int | None = None) -> Calibration:
     """Calibrate the guards of an RFPT scenario on ``seeds`` healthy runs (module docstring).
+
+    A robot (``n`` joints): the per-joint bounds (``max_jump``, ``max_deformation``,
+    ``max_error``, ``u_limit`` without an actuator limit) from each joint's own extremes, the
+    growth floor from ``max_j |q_def_j - q_des_j|`` (the growth guard watches that maximum), a
+    cycle saturated when any joint is; ``extremes`` then hold one list of ``n`` per seed.
 
     Parameters
     ----------
@@ -199,6 +230,7 @@ def calibrate(scenario: Any, seeds: int = 20, *, threads: int | None = None) -> 
     if not isinstance(cfg, RFPTConfig):
         raise ValueError(f"controller.kind must be 'rfpt' to calibrate guards, got "
                          f"{type(cfg).__name__}")
+    n = int(getattr(scenario, "n_joints", 1))
     healthy = dataclasses.replace(scenario, faults=Faults(),
                                   controller=dataclasses.replace(cfg, guards=Guards()))
     p = healthy.controller.pack()
@@ -207,8 +239,9 @@ def calibrate(scenario: Any, seeds: int = 20, *, threads: int | None = None) -> 
     limit = actuator_limit(scenario.actuator)
     quantum = float(getattr(scenario.sensor, "quantum", 0.0) or 0.0)
     seed_list = list(range(CALIBRATION_SEEDS_START, CALIBRATION_SEEDS_START + seeds))
-    ext: dict[str, list[float]] = {k: [] for k in ("jump", "deviation", "error", "u",
-                                                   "saturated_run", "growth_run", "speed")}
+    keys = ("jump", "deviation", "error", "u", "speed")
+    per: dict[str, list[np.ndarray]] = {k: [] for k in keys}  # (n,) per seed
+    saturated_run: list[float] = []
     deviations = []
     notes: list[str] = []
     for i in range(0, seeds, CHUNK):
@@ -218,51 +251,64 @@ def calibrate(scenario: Any, seeds: int = 20, *, threads: int | None = None) -> 
         for j, s in enumerate(chunk):
             log = res.log[j]
             log = log[np.isfinite(log[:, L_T])]
-            faults = log[:, _FAULT]
+            faults = log[:, [log_column(_FAULT, k) for k in range(n)]]
             if np.any(faults != 0):
                 raise ValueError(f"{scenario.name}: the healthy run of seed {s} raised fault "
                                  f"code {int(faults[faults != 0][0])} without guards; "
                                  f"calibrate a scenario that runs cleanly")
-            y = log[:, L_Y]
-            ref = _filtered(p, P_JOINTS + PJ_FILTER_QV, np.ascontiguousarray(log[:, L_QN])) \
-                if aligned else log[:, L_QN]
-            u = np.abs(log[:, L_U])
-            ext["speed"].append(float(np.max(np.abs(log[:, L_DQN]))))
-            ext["jump"].append(float(np.max(np.abs(np.diff(y, 2)))) if y.size > 2 else 0.0)
-            deviation = np.abs(log[:, _DEF] - log[:, _DES])
-            deviations.append(deviation)
-            ext["deviation"].append(float(np.max(deviation)))
-            ext["error"].append(float(np.max(np.abs(ref - log[:, _QUSED]))))
-            ext["u"].append(float(np.max(u)))
-            ext["saturated_run"].append(float(_longest_run(u >= limit)) if limit else 0.0)
-    jump = max(ext["jump"])
+            joints = [_joint_extremes(log, k, p, aligned, limit) for k in range(n)]
+            for k in keys:
+                per[k].append(np.array([jx[k] for jx in joints]))
+            deviations.append(np.max([jx["deviation_series"] for jx in joints], axis=0))
+            saturated_run.append(float(_longest_run(np.any(
+                [jx["saturated"] for jx in joints], axis=0))) if limit else 0.0)
+    arr = {k: np.array(v) for k, v in per.items()}  # (seeds, n)
+    jump = arr["jump"].max(axis=0)
     if float(getattr(scenario.timing, "miss_probability", 0.0) or 0.0) > 0.0:
-        skipped = max(ext["speed"]) * float(cfg.dt)
-        if skipped > jump:
-            notes.append(f"timing skips cycles: max_jump from max |dq_N| dt = {skipped:.4g} "
-                         f"(healthy max residual {jump:.4g})")
-            jump = skipped
-    dev = max(ext["deviation"])
-    floor = _round_up(GROWTH_FLOOR_FRACTION * dev)
-    ext["growth_run"] = [float(_longest_growth(d, floor)) for d in deviations]
-    growth_cycles = max(2 * int(max(ext["growth_run"])) + 2, GROWTH_CYCLES)
-    err = max(ext["error"])
+        skipped = arr["speed"].max(axis=0) * float(cfg.dt)
+        if np.any(skipped > jump):
+            notes.append(f"timing skips cycles: max_jump from max |dq_N| dt = "
+                         f"{_fmt_values(skipped)} (healthy max residual {_fmt_values(jump)})")
+            jump = np.maximum(jump, skipped)
+    dev = arr["deviation"].max(axis=0)
+    floor = _round_up(GROWTH_FLOOR_FRACTION * float(dev.max()))
+    growth_run = [float(_longest_growth(d, floor)) for d in deviations]
+    growth_cycles = max(2 * int(max(growth_run)) + 2, GROWTH_CYCLES)
+    err = arr["error"].max(axis=0)
     if limit is not None:
-        u_limit = limit
-        sat = max(2 * int(max(ext["saturated_run"])), SATURATED_CYCLES_MIN)
+        u_limit: Any = float(limit)
+        sat = max(2 * int(max(saturated_run)), SATURATED_CYCLES_MIN)
     else:
-        u_limit = U_MARGIN * max(ext["u"])
+        u_limit = _joint_bound([_round_up(U_MARGIN * x) for x in arr["u"].max(axis=0)])
         sat = SATURATED_CYCLES_MIN
         notes.append("no actuator limit: u_limit from the healthy peak output")
-    rearm = int(math.ceil(REARM_TIME_CONSTANTS / (cfg.lambda_ * cfg.dt) - 1e-9))
-    guards = Guards(max_jump=_round_up(JUMP_MARGIN * jump + quantum),
-                    max_deformation=_round_up(DEFORMATION_MARGIN * dev),
+    lam = max(np.atleast_1d(np.asarray(cfg.lambda_, dtype=float)))
+    rearm = int(math.ceil(REARM_TIME_CONSTANTS / (lam * cfg.dt) - 1e-9))
+    guards = Guards(max_jump=_joint_bound([_round_up(JUMP_MARGIN * x + quantum) for x in jump]),
+                    max_deformation=_joint_bound([_round_up(DEFORMATION_MARGIN * x)
+                                                  for x in dev]),
                     growth_floor=floor, growth_cycles=growth_cycles,
-                    max_error=_round_up(ERROR_MARGIN * err),
-                    u_limit=_round_up(u_limit) if limit is None else float(u_limit),
-                    max_saturated_cycles=sat, rearm_cycles=max(rearm, 1))
+                    max_error=_joint_bound([_round_up(ERROR_MARGIN * x) for x in err]),
+                    u_limit=u_limit, max_saturated_cycles=sat, rearm_cycles=max(rearm, 1))
+    ext: dict[str, list[Any]] = {k: [_plain_joints(v) for v in arr[k]] for k in keys}
+    ext["saturated_run"] = saturated_run
+    ext["growth_run"] = growth_run
     return Calibration(scenario.name, cfg.variant, seed_list, ext, guards, limit, quantum,
                        notes, float(cfg.dt))
+
+
+def _joint_bound(values: list[float]) -> float | tuple[float, ...]:
+    """One joint: the number; ``n`` joints: one number per joint."""
+    return float(values[0]) if len(values) == 1 else tuple(float(v) for v in values)
+
+
+def _plain_joints(v: np.ndarray) -> float | list[float]:
+    return float(v[0]) if v.size == 1 else [float(x) for x in v]
+
+
+def _fmt_values(v: Any) -> str:
+    a = np.atleast_1d(np.asarray(v, dtype=float))
+    return f"{a[0]:.4g}" if a.size == 1 else "[" + ", ".join(f"{x:.4g}" for x in a) + "]"
 
 
 def _round_up(x: float) -> float:
@@ -273,31 +319,40 @@ def _round_up(x: float) -> float:
     return float(f"{math.ceil(x / 10.0**e - 1e-9) * 10.0**e:.6g}")
 
 
-def _fmt(x: float) -> str:
+def _fmt(x: Any) -> str:
+    """A bound in TOML: a number, or a list of one per joint."""
+    if isinstance(x, tuple | list):
+        return "[" + ", ".join(_fmt(v) for v in x) + "]"
     return repr(float(f"{x:.6g}")) if math.isfinite(x) else "inf"
+
+
+def _joint_max(values: list[Any]) -> Any:
+    """The maximum over the seeds (per joint for lists of per-joint values)."""
+    a = np.array(values, dtype=float)
+    return float(a.max()) if a.ndim == 1 else a.max(axis=0)
 
 
 def guards_table(cal: Calibration) -> str:
     """The ``[controller.guards]`` TOML table, each bound commented with its derivation."""
-    g, e = cal.guards, {k: max(v) for k, v in cal.extremes.items()}
+    g, e = cal.guards, {k: _joint_max(v) for k, v in cal.extremes.items()}
     n = len(cal.seeds)
     src = f"{n} healthy seeds"
     lines = [
         f"[controller.guards]              # rfpt calibrate: {src} "
         f"({cal.seeds[0]}..{cal.seeds[-1]}), variant {cal.variant} (docs/guards.md)",
         f"max_jump = {_fmt(g.max_jump)}"
-        f"  # {RULES['max_jump']}: healthy max {e['jump']:.4g}, max |dq_N| dt "
-        f"{e['speed'] * cal.dt:.4g}, count {cal.quantum:.4g}",
+        f"  # {RULES['max_jump']}: healthy max {_fmt_values(e['jump'])}, max |dq_N| dt "
+        f"{_fmt_values(e['speed'] * cal.dt)}, count {cal.quantum:.4g}",
         f"max_deformation = {_fmt(g.max_deformation)}"
-        f"  # {RULES['max_deformation']}: healthy max {e['deviation']:.4g}",
+        f"  # {RULES['max_deformation']}: healthy max {_fmt_values(e['deviation'])}",
         f"growth_floor = {_fmt(g.growth_floor)}"
         f"  # {RULES['growth_floor']}",
         f"growth_cycles = {g.growth_cycles}"
         f"  # {RULES['growth_cycles']}: L = {int(e['growth_run'])}",
         f"max_error = {_fmt(g.max_error)}"
-        f"  # {RULES['max_error']}: healthy max {e['error']:.4g}",
+        f"  # {RULES['max_error']}: healthy max {_fmt_values(e['error'])}",
         f"u_limit = {_fmt(g.u_limit)}"
-        f"  # {RULES['u_limit']}: healthy max |Q| {e['u']:.4g}",
+        f"  # {RULES['u_limit']}: healthy max |Q| {_fmt_values(e['u'])}",
         f"max_saturated_cycles = {g.max_saturated_cycles}"
         f"  # {RULES['max_saturated_cycles']}: healthy longest {int(e['saturated_run'])}",
         f"rearm_cycles = {g.rearm_cycles}  # {RULES['rearm_cycles']}",

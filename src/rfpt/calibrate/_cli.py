@@ -26,7 +26,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from .._output import check_out
     from ..experiments import load_scenario
     from ..experiments._scenario import SCENARIO_DIR
-    from ._calibrate import calibrate, write_calibration
+    from ._calibrate import _fmt_values, calibrate, write_calibration
 
     path = Path(args.scenario)
     if not path.exists():
@@ -37,7 +37,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     written = write_calibration(cal, path.read_text(encoding="utf-8"), args.out,
                                 f"{path.stem}.toml")
     g = cal.guards
-    print(f"{sc.name} ({cal.variant}, {args.seeds} seeds): max_jump {g.max_jump:.4g}, "
-          f"max_deformation {g.max_deformation:.4g}, max_error {g.max_error:.4g}, u_limit "
-          f"{g.u_limit:.4g}; wrote {written['scenario']}, {written['calibration']}")
+    print(f"{sc.name} ({cal.variant}, {args.seeds} seeds): max_jump {_fmt_values(g.max_jump)}, "
+          f"max_deformation {_fmt_values(g.max_deformation)}, max_error "
+          f"{_fmt_values(g.max_error)}, u_limit {_fmt_values(g.u_limit)}; wrote "
+          f"{written['scenario']}, {written['calibration']}")
     return 0

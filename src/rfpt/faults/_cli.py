@@ -25,6 +25,8 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="fault kinds (default: all)")
     p.add_argument("--actuator-limit", type=float, default=None, metavar="U",
                    help="symmetric actuator limits [-U, U] for a scenario without limits")
+    p.add_argument("--joints", nargs="+", type=int, default=None, metavar="J",
+                   help="a robot's joints the faults act on, one at a time (default: all)")
     p.add_argument("--threads", type=int, default=None, help="numba threads")
     p.set_defaults(func=cmd_faults)
 
@@ -42,11 +44,13 @@ def cmd_faults(args: argparse.Namespace) -> int:
     default = (sc.controller.variant,) if guarded else VARIANTS
     rows, notes = fault_table(sc, variants=args.variants or default, start=args.start,
                               duration=args.duration, kinds=args.kinds, seed=args.seed,
-                              actuator_limit=args.actuator_limit, threads=args.threads)
+                              actuator_limit=args.actuator_limit, threads=args.threads,
+                              joints=args.joints)
     out = write_fault_report(rows, notes, args.out, title=sc.name,
                              meta={"scenario": sc.name, "start": args.start,
                                    "duration": args.duration, "seed": args.seed,
-                                   "actuator_limit": args.actuator_limit})
+                                   "actuator_limit": args.actuator_limit,
+                                   "n_joints": sc.n_joints, "joints": args.joints})
     n_flag = sum(r["fault_flagged"] for r in rows)
     n_rec = sum(r["recovered"] for r in rows)
     print(f"{sc.name}: {len(rows)} fault runs, {n_flag} flagged, {n_rec} recovered; wrote "

@@ -32,9 +32,15 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
+def _on(row: dict[str, Any]) -> str:
+    """`` on joint j`` for a robot's row, else nothing."""
+    return f" on joint {row['joint']}" if "joint" in row else ""
+
+
 def markdown(rows: list[dict[str, Any]], notes: list[str], title: str) -> str:
     """The report: definitions, the table, and the faults never flagged."""
-    cols = ("fault", "severity", "variant", "output_finite", "max_abs_output",
+    cols = ("fault", "severity", *(("joint",) if any("joint" in r for r in rows) else ()),
+            "variant", "output_finite", "max_abs_output",
             "fault_flagged", "flag_delay_cycles", "recovered", "recovery_time_s",
             "max_error_during", "max_error_after", "band")
     lines = [f"# Fault report: {title}", "",
@@ -54,14 +60,15 @@ def markdown(rows: list[dict[str, Any]], notes: list[str], title: str) -> str:
     unflagged = sorted({r["fault"] for r in rows if not r["fault_flagged"]})
     never = sorted({f for f in unflagged
                     if not any(r["fault_flagged"] for r in rows if r["fault"] == f)})
-    lost = sorted(f"{r['fault']} {r['severity']:g} ({r['variant']})" for r in rows
+    lost = sorted(f"{r['fault']} {r['severity']:g}{_on(r)} ({r['variant']})" for r in rows
                   if not r["recovered"])
     lines += ["", f"Faults never flagged (any severity, any variant): {', '.join(never) or '-'}",
               "", f"Not recovered: {', '.join(lost) or '-'}", ""]
     top = {k: max(v[0]) for k, v in SEVERITIES.items()}
     worst = [r for r in rows if r["severity"] == top.get(r["fault"])]
     if worst:
-        missed = [f"{r['fault']} ({r['variant']})" for r in worst if not r["fault_flagged"]]
+        missed = [f"{r['fault']}{_on(r)} ({r['variant']})" for r in worst
+                  if not r["fault_flagged"]]
         delays = [r["flag_delay_cycles"] for r in worst if r["fault_flagged"]]
         lines += [f"Highest severities: {len(worst) - len(missed)} of {len(worst)} flagged"
                   + (f", within {max(delays)} cycles" if delays else "")
@@ -69,8 +76,8 @@ def markdown(rows: list[dict[str, Any]], notes: list[str], title: str) -> str:
     why = [r for r in rows if not r["fault_flagged"] and r.get("why_not_flagged")]
     if why:
         lines += ["## Not flagged, and why", ""]
-        lines += [f"- {r['fault']} {r['severity']:g} ({r['variant']}): {r['why_not_flagged']}"
-                  for r in why]
+        lines += [f"- {r['fault']} {r['severity']:g}{_on(r)} ({r['variant']}): "
+                  f"{r['why_not_flagged']}" for r in why]
         lines.append("")
     return "\n".join(lines)
 
@@ -89,7 +96,8 @@ def figures(rows: list[dict[str, Any]], out: Path) -> list[Path]:
                               ("recovery_time_s", "recovery time [s] (missing: not recovered)",
                                "faults_recovery.png")):
         fig, ax = plt.subplots(figsize=(10, 4.5), constrained_layout=True)
-        labels = [f"{r['fault']}\n{r['severity']:g}" for r in rows if r["variant"] == variants[0]]
+        labels = [f"{r['fault']}\n{r['severity']:g}" + (f" j{r['joint']}" if "joint" in r else "")
+                  for r in rows if r["variant"] == variants[0]]
         x = np.arange(len(labels))
         w = 0.8 / max(len(variants), 1)
         for j, v in enumerate(variants):

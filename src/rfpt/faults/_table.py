@@ -39,7 +39,7 @@ from ..controllers import DIAGNOSTIC_NAMES, FAULT_REASONS, Guards
 from ..sim import Actuator, Faults, InjectedFault
 from ..sim._batch import BatchResult, run_spec, simulate_batch
 from ..sim._faults import F_START
-from ..sim._loop import L_DQN, L_Q, L_QN, L_T, L_U, L_UA, M_DIVERGED, N_LOG_BASE
+from ..sim._loop import L_DQN, L_Q, L_QN, L_T, L_U, L_UA, M_DIVERGED, N_LOG_BASE, log_column
 from ..sim._simulate import log_bytes
 
 VARIANTS = ("exact_delay", "double_compartment", "double_compartment_aligned")
@@ -84,14 +84,29 @@ SEVERITIES: dict[str, tuple[tuple[float, ...], str]] = {
 """Default severities of the fault table per kind, and what the number means."""
 
 
+def joint_amplitude(trajectory: Any, j: int = 0, duration: float = 10.0) -> float:
+    """Joint ``j``'s trajectory amplitude (a trajectory without one: half the range of its
+    positions over ``duration``), 1 when that is 0."""
+    amp = getattr(trajectory, "amplitude", None)
+    if amp is not None:
+        a = np.atleast_1d(np.asarray(amp, dtype=float))
+        value = abs(float(a[j if a.size > 1 else 0]))
+    else:
+        q = np.asarray(trajectory.sample(np.linspace(0.0, duration, 2001))[0]).reshape(2001, -1)
+        value = 0.5 * float(np.ptp(q[:, j]))
+    return value or 1.0
+
+
 def fault_cases(scenario: Any, start: float, reference_q: Callable[[float], float],
-                kinds: Sequence[str] | None = None) -> tuple[list[FaultCase], list[str]]:
+                kinds: Sequence[str] | None = None, joint: int = 0
+                ) -> tuple[list[FaultCase], list[str]]:
     """The fault cases for ``scenario`` starting at ``start`` [s], and notes on skipped kinds.
 
-    ``reference_q(t)`` is the true position of the fault-free run at ``t`` (for ``stuck``).
+    ``reference_q(t)`` is the true position of the fault-free run at ``t`` (for ``stuck``);
+    ``joint``: the joint the faults act on (a robot; its amplitude scales the magnitudes).
     """
     dt = float(scenario.controller.dt)
-    amp = abs(float(scenario.trajectory.amplitude)) or 1.0
+    amp = joint_amplitude(scenario.trajectory, joint, float(scenario.duration))
     act = scenario.actuator
     notes = []
     cases: list[FaultCase] = []
@@ -111,51 +126,55 @@ def fault_cases(scenario: Any, start: float, reference_q: Callable[[float], floa
                         "overrun"):
                 ev = InjectedFault(kind, start, duration=s * dt,
                                    value=1.0 if kind == "actuator_saturated" else
-                                   (0.0 if kind == "actuator_stuck" else math.nan))
+                                   (0.0 if kind == "actuator_stuck" else math.nan),
+                                   joint=joint)
             elif kind == "stuck":
                 ev = InjectedFault(kind, start, duration=WINDOW_CYCLES * dt,
-                                   value=reference_q(start) + s * amp)
+                                   value=reference_q(start) + s * amp, joint=joint)
             elif kind == "spike":
                 ev = InjectedFault(kind, start, duration=WINDOW_CYCLES * dt, value=s * amp,
-                                   count=SPIKES)
+                                   count=SPIKES, joint=joint)
             else:  # encoder_counts
-                ev = InjectedFault(kind, start, value=float(s))
+                ev = InjectedFault(kind, start, value=float(s), joint=joint)
             cases.append(FaultCase(kind, float(s), unit, ev))
     return cases, notes
 
 
 def why_not_flagged(kind: str, severity: float, scenario: Any, ref_log: np.ndarray,
-                    k_on: int) -> str:
+                    k_on: int, joint: int = 0) -> str:
     """Why a fault at this severity is below what the guards can tell from the healthy run's
-    motion and noise (numbers from the reference run at the fault's start)."""
+    motion and noise (numbers from the reference run at the fault's start, on the faulted
+    ``joint``)."""
     g = getattr(scenario.controller, "guards", None)
     if g is None or not g.active:
         return "the scenario carries no guards ([controller.guards]; rfpt calibrate)"
     dt = float(scenario.controller.dt)
     k = min(max(k_on, 0), ref_log.shape[0] - 1)
-    v = abs(float(ref_log[k, L_DQN]))
-    ddq = ref_log[:, N_LOG_BASE + DIAGNOSTIC_NAMES.index("ddq_raw")]
+    v = abs(float(ref_log[k, log_column(L_DQN, joint)]))
+    ddq = ref_log[:, log_column(N_LOG_BASE + DIAGNOSTIC_NAMES.index("ddq_raw"), joint)]
     ddq_noise = float(np.nanstd(np.diff(ddq[np.isfinite(ddq)]))) / math.sqrt(2.0)
-    amp = float(getattr(scenario.trajectory, "amplitude", 1.0))
+    amp = joint_amplitude(scenario.trajectory, joint, float(scenario.duration))
+    max_jump = g.joint_bound("max_jump", joint)
+    max_def = g.joint_bound("max_deformation", joint)
     if kind in ("spike", "stuck", "encoder_counts"):
         jump = severity * (scenario.sensor.quantum if kind == "encoder_counts" else amp)
-        return (f"a jump of {jump:.3g} is below max_jump = {g.max_jump:.3g} (the healthy "
+        return (f"a jump of {jump:.3g} is below max_jump = {max_jump:.3g} (the healthy "
                 f"sample-to-sample change, motion and noise, with margin), and the "
                 f"deformation it causes stays inside max_deformation = "
-                f"{g.max_deformation:.3g} and below sustained growth")
+                f"{max_def:.3g} and below sustained growth")
     if kind in ("dropout", "overrun"):
         n = int(severity)
         return (f"{n} held or missed cycles at |dq_N| = {v:.3g}: a held sample departs from "
                 f"the extrapolation by about {v * dt:.3g} and the sample after the gap by "
-                f"about {v * n * dt:.3g}, against max_jump = {g.max_jump:.3g}; the frozen "
+                f"about {v * n * dt:.3g}, against max_jump = {max_jump:.3g}; the frozen "
                 f"estimates move q_def less than the healthy noise of the realized "
                 f"acceleration (about {ddq_noise:.3g} per cycle)")
     if kind in ("actuator_stuck", "actuator_saturated"):
-        u = abs(float(ref_log[k, L_U]))
+        u = abs(float(ref_log[k, log_column(L_U, joint)]))
         return (f"the input differs from the command by about {u:.3g} at the start, a "
                 f"change of the realized acceleration below its healthy noise (about "
                 f"{ddq_noise:.3g} per cycle) for {int(severity)} cycles, so the deformation "
-                f"stays inside its bounds (max_deformation = {g.max_deformation:.3g}, growth "
+                f"stays inside its bounds (max_deformation = {max_def:.3g}, growth "
                 f"above {g.growth_floor:.3g} for {g.growth_cycles} cycles)")
     return "no guard watches this fault"
 
@@ -171,16 +190,39 @@ def with_variant(scenario: Any, variant: str) -> Any:
                                                               variant=variant))
 
 
+def _columns(log: np.ndarray, column: int, n_joints: int) -> np.ndarray:
+    """Column ``column`` of every joint, ``(N, n)`` (one axis ``(N, 1)``)."""
+    return log[:, [log_column(column, j) for j in range(n_joints)]]
+
+
+def _cycle_codes(log: np.ndarray, n_joints: int) -> np.ndarray:
+    """The fault code of every cycle: the largest over the joints (a NaN row stays NaN)."""
+    codes = _columns(log, N_LOG_BASE + _F, n_joints)
+    if n_joints == 1:
+        return codes[:, 0]
+    return np.where(np.isfinite(codes), codes, 0.0).max(axis=1) * np.where(
+        np.isfinite(codes[:, 0]), 1.0, np.nan)
+
+
+def _worst_error(log: np.ndarray, n_joints: int) -> np.ndarray:
+    """``max_j |q_N,j - q_j|`` of every cycle (one axis: ``|e|``)."""
+    e = np.abs(_columns(log, L_QN, n_joints) - _columns(log, L_Q, n_joints))
+    return e[:, 0] if n_joints == 1 else e.max(axis=1)
+
+
 def evaluate(log: np.ndarray, ref_log: np.ndarray, k0: int, k1: int, dt: float,
-             offset: float, diverged: bool, k_flag: int | None = None) -> dict[str, Any]:
+             offset: float, diverged: bool, k_flag: int | None = None,
+             n_joints: int = 1) -> dict[str, Any]:
     """The table's columns for one faulted run (``log``) against its reference run
-    (``k_flag``: first cycle of the flag window, default ``k0``)."""
+    (``k_flag``: first cycle of the flag window, default ``k0``); ``n_joints`` joints: the
+    fault code of a cycle is the largest of the joints', the error the worst joint's, the
+    outputs every joint's."""
     n = int(np.count_nonzero(np.isfinite(log[:, L_T])))
     log = log[:n]
-    u_cmd, u_app = log[:, L_U], log[:, L_UA]
+    u_cmd, u_app = _columns(log, L_U, n_joints), _columns(log, L_UA, n_joints)
     finite = bool(np.all(np.isfinite(u_cmd)) and np.all(np.isfinite(u_app)))
-    codes = log[:, N_LOG_BASE + _F]
-    ref_codes = ref_log[:, N_LOG_BASE + _F]
+    codes = _cycle_codes(log, n_joints)
+    ref_codes = _cycle_codes(ref_log, n_joints)
     kf = k0 if k_flag is None else int(k_flag)
     stop = min(max(kf + FLAG_WINDOW, k1), n, ref_log.shape[0])
     window = codes[kf:stop]
@@ -188,8 +230,8 @@ def evaluate(log: np.ndarray, ref_log: np.ndarray, k0: int, k1: int, dt: float,
     # there, e.g. a permanent fallback, does not flag this fault)
     hits = np.flatnonzero((window != 0) & ~(ref_codes[kf:stop] != 0))
     first_code = int(window[hits[0]]) if hits.size else 0
-    e = np.abs(log[:, L_QN] - log[:, L_Q])
-    e_ref = np.abs(ref_log[:, L_QN] - ref_log[:, L_Q])
+    e = _worst_error(log, n_joints)
+    e_ref = _worst_error(ref_log, n_joints)
     band = BAND_FACTOR * float(np.max(e_ref[k1:])) + abs(offset) if k1 < e_ref.shape[0] \
         else math.nan
     recovered, t_rec = False, None
@@ -221,8 +263,13 @@ def evaluate(log: np.ndarray, ref_log: np.ndarray, k0: int, k1: int, dt: float,
 def fault_table(scenario: Any, *, variants: Sequence[str] = VARIANTS, start: float = 3.0,
                 duration: float | None = 6.0, kinds: Sequence[str] | None = None,
                 seed: int | None = None, actuator_limit: float | None = None,
-                threads: int | None = None) -> tuple[list[dict[str, Any]], list[str]]:
+                threads: int | None = None, joints: Sequence[int] | None = None
+                ) -> tuple[list[dict[str, Any]], list[str]]:
     """Run the fault table of ``scenario`` (module docstring); ``(rows, notes)``.
+
+    A robot (``n`` joints): every fault acts on one joint (``joints``, default every joint; a
+    row per joint, its ``joint`` key); the flag is any joint's fault code, the error and the
+    recovery band the worst joint's.
 
     Parameters
     ----------
@@ -239,11 +286,20 @@ def fault_table(scenario: Any, *, variants: Sequence[str] = VARIANTS, start: flo
     actuator_limit : float, optional
         Symmetric limits ``[-U, U]`` for a scenario whose actuator has none (needed by
         ``actuator_saturated``).
+    joints : sequence of int, optional
+        The joints the faults act on (a robot; default all).
     """
+    n_joints = int(getattr(scenario, "n_joints", 1))
+    if joints is None:
+        joints = list(range(n_joints))
+    joints = [check.integer("--joints", j, ge=0, le=n_joints - 1) for j in joints]
+    if not joints:
+        raise ValueError("--joints: give at least one joint")
     if duration is not None:
         duration = check.number("--duration", duration, gt=0.0, unit="s")
         cycles = int(round(duration / float(scenario.controller.dt)))
-        check.fits_in_memory("--duration", duration, 4 * log_bytes(cycles),
+        check.fits_in_memory("--duration", duration,
+                             4 * log_bytes(cycles, 1, int(getattr(scenario, "n_joints", 1))),
                              f"the time series of its runs, {cycles} cycles each")
         scenario = dataclasses.replace(scenario, duration=duration)
     dt = float(scenario.controller.dt)
@@ -285,12 +341,13 @@ def fault_table(scenario: Any, *, variants: Sequence[str] = VARIANTS, start: flo
     notes: list[str] = []
     k_start = int(math.ceil(start / dt - 1e-9))
     for v in variants:
-        q_start = float(ref_log[v][k_start, L_Q])
-        cases, notes = fault_cases(scenario, start, lambda t, q=q_start: q, kinds)
-        for c in cases:
-            sc = dataclasses.replace(healthy[v], faults=Faults((c.event,), seed=seed))
-            runs.append(run_spec(sc, seed, DIVERGED_ERROR_BOUND))
-            meta.append((v, c))
+        for j in joints:
+            q_start = float(ref_log[v][k_start, log_column(L_Q, j)])
+            cases, notes = fault_cases(scenario, start, lambda t, q=q_start: q, kinds, j)
+            for c in cases:
+                sc = dataclasses.replace(healthy[v], faults=Faults((c.event,), seed=seed))
+                runs.append(run_spec(sc, seed, DIVERGED_ERROR_BOUND))
+                meta.append((v, c))
     bar = start_bar(len(runs), "faults", unit="run")  # in parts, for the progress bar
     step = max(16, -(-len(runs) // 20))
     parts = []
@@ -313,10 +370,12 @@ def fault_table(scenario: Any, *, variants: Sequence[str] = VARIANTS, start: flo
         k_flag = k1 if c.fault == "overrun" else k_on
         offset = c.event.value * scenario.sensor.quantum if c.fault == "encoder_counts" else 0.0
         row = {"fault": c.fault, "severity": c.severity, "variant": v}
+        if n_joints > 1:
+            row["joint"] = int(c.event.joint)
         row.update(evaluate(res.log[i], ref_log[v], k0, k1, dt, offset,
-                            bool(res.metrics_array[i][M_DIVERGED]), k_flag))
+                            bool(res.metrics_array[i][M_DIVERGED]), k_flag, n_joints))
         if not row["fault_flagged"]:
             row["why_not_flagged"] = why_not_flagged(c.fault, c.severity, healthy[v],
-                                                     ref_log[v], k_flag)
+                                                     ref_log[v], k_flag, int(c.event.joint))
         rows.append(row)
     return rows, pre_notes + notes
