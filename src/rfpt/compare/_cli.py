@@ -15,7 +15,9 @@ def _cmd(args: argparse.Namespace) -> int:
         raise ValueError(f"--budget must be >= 1, got {args.budget}")
     run_comparison(args.plant, Path(args.out), quick=args.quick, budget=args.budget,
                    monte_carlo_runs=args.monte_carlo, mc_seed=args.seed,
-                   converged_below=args.converged_below)
+                   converged_below=args.converged_below,
+                   controllers=None if args.controllers is None else
+                   [c.strip() for c in args.controllers.split(",") if c.strip()])
     return 0
 
 
@@ -24,7 +26,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("compare", help="tune and compare RFPT against PID, CTC, ADRC and SMC "
                                        "on the same plant, trajectories and noise seeds")
     p.add_argument("--plant", default="vdp",
-                   help="vdp, motor, or an RFPT scenario file (.toml) whose plant to use")
+                   help="vdp, motor, a shipped scenario's name or an RFPT scenario file "
+                        "(.toml) whose plant to use (a robot: the n-joint roster)")
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--quick", action="store_true",
                    help="one seed, short runs, small tuning budget (smoke test)")
@@ -36,4 +39,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--converged-below", type=float, default=None,
                    help="steady-state max error counted as converged (default 5 %% of the "
                         "trajectory amplitude)")
+    p.add_argument("--controllers", default=None, metavar="NAMES",
+                   help="comma-separated subset of the roster (default: every controller)")
     p.set_defaults(func=_cmd)

@@ -90,12 +90,55 @@ def plot_traces(traces: dict, out: Path, plant: str) -> list[str]:
     return files
 
 
+def _numbers(v) -> str:
+    a = np.atleast_1d(np.asarray(v, dtype=float))
+    return f"{a[0]:g}" if a.size == 1 else "[" + ", ".join(f"{x:g}" for x in a) + "]"
+
+
+def trajectory_text(t) -> str:
+    """``kind A=.. ω=..`` of a one-axis trajectory, ``cosine A=[..] f=[..] Hz`` of a robot's."""
+    if hasattr(t, "omega"):
+        return (f"{t.kind} A={_numbers(t.amplitude)} ω={_numbers(t.omega)}"
+                + (f" ramp {_numbers(t.ramp_time)} s" if t.kind == "smooth_sine" else ""))
+    return f"{t.kind} A={_numbers(t.amplitude)} f={_numbers(t.frequency)} Hz"
+
+
+def summarize_joints(rows: list[dict]) -> dict[tuple[str, str], list[dict]]:
+    """A robot's rows: per (controller, trajectory/noise) each joint's metrics (the median
+    over the noisy seeds)."""
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in rows:
+        if "joints" not in r:
+            continue
+        traj, noise = r["scenario"].split("/")
+        key = "noise_free" if noise == "noise_free" else "noisy"
+        groups.setdefault((r["controller"], f"{traj}/{key}"), []).append(r)
+    out = {}
+    for key, rs in groups.items():
+        n = len(rs[0]["joints"])
+        out[key] = [{k: float(np.median([r["joints"][j][k] for r in rs]))
+                     for k in METRIC_KEYS if k != "diverged"} for j in range(n)]
+    return out
+
+
+def _joint_table(per_joint: dict, controllers: list[str], case: str) -> list[str]:
+    keys = [k for k in COLUMNS if k != "diverged"]
+    lines = ["| controller | joint | " + " | ".join(COLUMNS[k] for k in keys) + " |",
+             "|" + "---|" * (len(keys) + 2)]
+    for c in controllers:
+        for j, m in enumerate(per_joint.get((c, case), [])):
+            lines.append(f"| {c} | {j} | " + " | ".join(_fmt(m[k]) for k in keys) + " |")
+    return lines
+
+
 def write_report(out: Path, *, plant: str, ctx, rows: list[dict], tuning: list[dict],
                  procedure: str, plots: list[str], controllers: list[str],
                  monte_carlo: dict | None, mc_info: dict | None, seeds, duration: float,
-                 elapsed: float) -> Path:
-    """Write ``out/report.md``."""
+                 elapsed: float, notes: list[str] | None = None) -> Path:
+    """Write ``out/report.md`` (a robot's: the worst joint's metrics per controller, then a
+    table per joint)."""
     summary = summarize(rows)
+    per_joint = summarize_joints(rows)
     base = ctx.base
     lines = [f"# Controller comparison: {plant}", "",
              f"Base scenario `{base.name}` (plant, approximate model, dt = {ctx.dt:g} s, "
@@ -105,12 +148,13 @@ def write_report(out: Path, *, plant: str, ctx, rows: list[dict], tuning: list[d
              f"Errors on the true position; steady state = last half of the run. "
              f"Best value per column in **bold** (lowest; for TV and rms u too, which rewards "
              f"a quiet input). Wall time {elapsed:.1f} s.", "",
-             "Trajectories: " + "; ".join(
-                 f"`{n}` = {t.kind} A={t.amplitude:g} ω={t.omega:g}"
-                 + (f" ramp {t.ramp_time:g} s" if t.kind == "smooth_sine" else "")
-                 for n, t in ctx.trajectories.items())
-             + f". Training trajectory (tuning only): {ctx.training.kind} "
-               f"A={ctx.training.amplitude:g} ω={ctx.training.omega:g}.", ""]
+             "Trajectories: " + "; ".join(f"`{n}` = {trajectory_text(t)}"
+                                          for n, t in ctx.trajectories.items())
+             + f". Training trajectory (tuning only): {trajectory_text(ctx.training)}.", ""]
+    if ctx.n_joints > 1:
+        lines += [f"A robot of {ctx.n_joints} joints: every metric is the worst joint's "
+                  f"(each its own worst); the tables per joint follow each case.", ""]
+    lines += [f"Note: {n}" for n in notes or ()] + ([""] if notes else [])
     if plant == "vdp":
         lines += [PAPER_VDP, ""]
     lines += ["## How each controller was tuned", "", procedure.strip(), "",
@@ -130,6 +174,9 @@ def write_report(out: Path, *, plant: str, ctx, rows: list[dict], tuning: list[d
         what = "noise-free" if noise == "noise_free" else \
             f"noisy, median over seeds {list(seeds)}"
         lines += [f"## `{traj}`, {what}", ""] + _table(summary, controllers, case) + [""]
+        if per_joint:
+            lines += [f"Per joint (`{traj}`, {what}):", ""]
+            lines += _joint_table(per_joint, controllers, case) + [""]
     if monte_carlo:
         lines += ["## Robustness Monte Carlo", "",
                   f"{mc_info['runs']} plants, every nonzero parameter uniform within ±50 % of "

@@ -52,7 +52,7 @@ class PlantContext:
     Attributes
     ----------
     plant_name : str
-        ``"vdp"`` or ``"motor"``.
+        ``"vdp"``, ``"motor"`` or the scenario given.
     base : Scenario
         The shipped RFPT scenario the plant, sensor, actuator, duration and paper values come
         from.
@@ -73,6 +73,19 @@ class PlantContext:
     @property
     def rfpt(self) -> RFPTConfig:
         return self.base.controller
+
+    @property
+    def n_joints(self) -> int:
+        """Joints of the plant (``> 1``: a robot, :mod:`rfpt.compare._robots`)."""
+        return int(self.base.n_joints)
+
+    @property
+    def error_bound(self) -> float:
+        """Error bound of every run: a robot scenario's own (``simulation.error_bound``), the
+        loop's default for one axis."""
+        from ..sim._batch import DEFAULT_ERROR_BOUND
+
+        return float(self.base.error_bound) if self.n_joints > 1 else DEFAULT_ERROR_BOUND
 
     @property
     def dt(self) -> float:
@@ -122,7 +135,12 @@ def _span(name: str, start: float, factor: float = 20.0) -> Tunable:
 
 
 def roster(ctx: PlantContext) -> list[Entry]:
-    """The controllers compared on ``ctx``'s plant, in report order."""
+    """The controllers compared on ``ctx``'s plant, in report order (a robot:
+    :func:`rfpt.compare._robots.robot_roster`, without the controllers it leaves out)."""
+    if ctx.n_joints > 1:
+        from ._robots import robot_roster
+
+        return robot_roster(ctx)[0]
     # the paper's controllers, tuned over tau and A_c: without the scenario's guards, which
     # are calibrated for its own variant and tau (docs/guards.md); the baselines have none
     base = dataclasses.replace(ctx.rfpt, guards=Guards())
@@ -210,9 +228,19 @@ def plant_context(plant: str) -> PlantContext:
         scenarios = [load_scenario(n) for n in _plant_scenarios(plant)]
     elif Path(plant).suffix == ".toml" and Path(plant).is_file():
         scenarios = [load_scenario(plant)]  # a user's RFPT scenario (e.g. a user plant)
+    elif plant in shipped_scenarios():
+        scenarios = [load_scenario(plant)]  # a shipped scenario by name (e.g. a robot's)
     else:
-        raise ValueError(f"--plant must be 'vdp', 'motor' or an RFPT scenario file (.toml), "
-                         f"got {plant!r}")
+        raise ValueError(f"--plant must be 'vdp', 'motor', a shipped scenario's name or an "
+                         f"RFPT scenario file (.toml), got {plant!r}")
+    if len(scenarios) == 1 and scenarios[0].n_joints > 1:
+        if not isinstance(scenarios[0].controller, RFPTConfig):
+            raise ValueError(f"--plant {plant}: controller.kind must be 'rfpt' (the roster "
+                             f"starts from the scenario's RFPT), got "
+                             f"{type(scenarios[0].controller).__name__}")
+        from ._robots import robot_context
+
+        return robot_context(scenarios[0], plant)
     rfpt = [s for s in scenarios if isinstance(s.controller, RFPTConfig)]
     if not rfpt:
         raise ValueError(f"--plant {plant}: no shipped '{plant}_*' RFPT scenario found (the "

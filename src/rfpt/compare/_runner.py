@@ -3,8 +3,9 @@
 Evaluation cases per plant: each shipped trajectory of the plant plus ``"unseen"`` (a faster
 one the tuning never saw), each once noise-free and once per evaluation noise seed (the same
 seeds for every controller, none used by the tuning).  The robustness Monte Carlo draws every
-nonzero plant parameter uniformly within +-50 % of its nominal value (seeded), and runs every
-controller on each draw with the noisy sensor and the base scenario's trajectory.
+nonzero plant parameter uniformly within +-50 % of its nominal value (seeded; a robot: its
+bodies, :mod:`rfpt.tune._robots`), and runs every controller on each draw with the noisy
+sensor and the base scenario's trajectory.
 """
 
 from __future__ import annotations
@@ -50,13 +51,18 @@ def run_case(ctx: PlantContext, config: object, case: Case, duration: float,
     return simulate(plant or ctx.base.plant, config, ctx.trajectories[case.trajectory],
                     duration, sensor=sensor, actuator=ctx.base.actuator,
                     seed=0 if case.seed is None else case.seed, substeps=ctx.base.substeps,
-                    log_every=log_every)
+                    log_every=log_every, error_bound=ctx.error_bound)
 
 
 def row(controller: str, scenario: str, result: SimulationResult) -> dict:
-    """One row of ``comparison.json``."""
+    """One row of ``comparison.json`` (a robot: the worst joint's metrics, and every joint's
+    under ``"joints"``)."""
     m = result.metrics().to_dict()
-    return {"controller": controller, "scenario": scenario, **{k: m[k] for k in METRIC_KEYS}}
+    out = {"controller": controller, "scenario": scenario, **{k: m[k] for k in METRIC_KEYS}}
+    if result.n_joints > 1:
+        out["joints"] = [{k: jm.to_dict()[k] for k in METRIC_KEYS}
+                         for jm in result.joint_metrics()]
+    return out
 
 
 def draw_plants(plant: Plant, n: int, seed: int, spread: float = 0.5) -> list[Plant]:
@@ -81,12 +87,18 @@ def monte_carlo(ctx: PlantContext, configs: dict[str, object], n: int, seed: int
     converge (not diverged, steady-state max error below ``converged_below``) and quantiles of
     the steady-state max error.
     """
-    plants = draw_plants(ctx.base.plant, n, seed)
+    if ctx.n_joints > 1:  # a robot: its bodies drawn (rfpt.tune._robots)
+        from ..tune._robots import draw_robot_plants
+
+        plants = [p for p, _ in draw_robot_plants(ctx.base, n, seed, 0.5)]
+    else:
+        plants = draw_plants(ctx.base.plant, n, seed)
     traj = ctx.base.trajectory
     out: dict[str, dict] = {}
     for name, cfg in track(configs.items(), "compare: Monte Carlo", unit="controller"):
         specs = [RunSpec(plant, cfg, traj, ctx.noisy_sensor, ctx.base.actuator, duration,
-                         seed + 1 + i, ctx.base.substeps) for i, plant in enumerate(plants)]
+                         seed + 1 + i, ctx.base.substeps, error_bound=ctx.error_bound)
+                 for i, plant in enumerate(plants)]
         batch = simulate_batch(specs) if specs else None
         ss = np.empty(n)
         for i in range(n):

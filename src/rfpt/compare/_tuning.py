@@ -65,7 +65,7 @@ def training_cost(entry: Entry, values: dict[str, float], ctx: PlantContext, dur
     for sensor, seed in runs:
         m = simulate(ctx.base.plant, cfg, ctx.training, duration, sensor=sensor,
                      actuator=ctx.base.actuator, seed=seed, substeps=ctx.base.substeps,
-                     log_every=10**9).metrics()
+                     log_every=10**9, error_bound=ctx.error_bound).metrics()
         if m.diverged or not math.isfinite(m.rms_error + m.steady_state_max_error):
             return math.inf
         total += m.rms_error + m.steady_state_max_error
