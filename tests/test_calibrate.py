@@ -27,7 +27,10 @@ from rfpt.sim._batch import run_spec, simulate_batch
 from rfpt.sim._loop import M_N_FAULTS
 
 RFPT_SHIPPED = [n for n in shipped_scenarios()
-                if isinstance(load_scenario(n).controller, RFPTConfig)]
+                if isinstance(load_scenario(n).controller, RFPTConfig)
+                and load_scenario(n).n_joints == 1]
+"""The shipped one-axis RFPT scenarios (they carry calibrated guards; the robot scenarios ship
+without, calibrate and faults on them: tests/test_tools_robots.py)."""
 FALSE_ALARM_SEEDS = list(range(1000, 1100))
 """100 healthy seeds, none of them a calibration seed."""
 
