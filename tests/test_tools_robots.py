@@ -214,3 +214,28 @@ def test_compare_robot_needs_a_cosine_trajectory(tmp_path, capsys):
                  str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "compare" in err[0] and "cosine" in err[0]
+
+
+def test_robust_draws_of_mujoco_and_pinocchio_bodies(tmp_path, arm6_short):
+    """MuJoCo: each body's mass and inertia times one seeded factor within the spread;
+    Pinocchio: a mass_scale per link; the inertia matrices move with them."""
+    sc = load_scenario(arm6_short)
+    mj = sc.dynamics[0]
+    q = np.full(6, 0.3)
+    draws = draw_robot_plants(sc, 2, 7, 0.3)
+    again = draw_robot_plants(sc, 2, 7, 0.3)
+    for (_, d), (_, e) in zip(draws, again, strict=True):
+        f = d.model.body_mass[1:] / mj.model.body_mass[1:]
+        assert np.all((f >= 0.7) & (f <= 1.3)) and np.ptp(f) > 0
+        np.testing.assert_allclose(d.model.body_inertia[1:],
+                                   mj.model.body_inertia[1:] * f[:, None], rtol=1e-14)
+        np.testing.assert_array_equal(d.mass_matrix(q), e.mass_matrix(q))
+        assert not np.allclose(d.mass_matrix(q), mj.mass_matrix(q))
+    text = arm6_short.read_text().replace(
+        'kind = "mujoco"\npath = "arm6.urdf"\nintegrator = "RK4"',
+        'kind = "pinocchio"\nurdf = "arm6.urdf"')
+    pin_path = tmp_path / "arm6_pinocchio.toml"
+    pin_path.write_text(text)
+    pin = load_scenario(pin_path)
+    drawn = draw_robot_plants(pin, 1, 7, 0.3)[0][1]
+    assert not np.allclose(drawn.mass_matrix(q), pin.dynamics[0].mass_matrix(q))

@@ -162,7 +162,8 @@ class Problem:
         """Metrics of ``params`` on the runs ``zip(plants, seeds)`` (one batch call)."""
         sc = self.scenario_at(params)
         specs = [RunSpec(p, sc.controller, sc.trajectory, sc.sensor, sc.actuator,
-                         float(sc.duration), int(s), int(sc.substeps), timing=sc.timing,
+                         float(sc.duration), int(s), int(sc.substeps),
+                         error_bound=float(sc.error_bound), timing=sc.timing,
                          faults=sc.faults) for p, s in zip(plants, seeds, strict=True)]
         res = simulate_batch(specs, threads=self.threads)
         cols = res.metrics_columns()
