@@ -179,7 +179,11 @@ def write_report(out: Path, *, plant: str, ctx, rows: list[dict], tuning: list[d
             lines += _joint_table(per_joint, controllers, case) + [""]
     if monte_carlo:
         lines += ["## Robustness Monte Carlo", "",
-                  f"{mc_info['runs']} plants, every nonzero parameter uniform within ±50 % of "
+                  f"{mc_info['runs']} plants, "
+                  + ("the robot's bodies (the arm's physical parameters, MuJoCo body masses "
+                     "and inertias, Pinocchio links) each" if ctx.n_joints > 1 else
+                     "every nonzero parameter")
+                  + " uniform within ±50 % of "
                   f"its nominal value (seed {mc_info['seed']}), noisy sensor, trajectory of "
                   f"`{base.name}`, {mc_info['duration']:g} s; converged = not diverged and "
                   f"steady-state max abs(e) < {mc_info['converged_below']:g}. "
