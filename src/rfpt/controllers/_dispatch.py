@@ -3,7 +3,7 @@
 Every controller takes vectors of ``n`` joints (``n = 1``: one axis) and writes its outputs
 into ``u``.  RFPT (and CTC, which is RFPT with the deformation off) is one controller for any
 ``n``; the one-axis baselines (PID, ADRC, SMC) run joint by joint, each joint with its own
-parameter and state block; Slotine-Li is the benchmark arm's adaptive baseline.  Every state
+parameter and state block; Slotine-Li is the adaptive baseline for n joints.  Every state
 holds one diagnostics block per joint (``N_DIAG`` entries, joint ``j``'s at
 :func:`diagnostics_offset`).
 """
@@ -31,7 +31,8 @@ CONTROLLER_ADRC = 2
 CONTROLLER_SMC = 3
 """Sliding-mode control, boundary layer or super-twisting (baseline), per joint."""
 CONTROLLER_SLOTINE_LI = 4
-"""The Slotine-Li adaptive controller of the benchmark arm (baseline)."""
+"""The Slotine-Li adaptive controller (baseline): the closed-form benchmark arm or any
+rigid-body table (``rfpt.controllers._slotine_li``)."""
 
 JOINT_STATE_SIZE = {CONTROLLER_PID: _pid.N_STATE, CONTROLLER_ADRC: _adrc.N_STATE,
                     CONTROLLER_SMC: _smc.N_STATE}
@@ -100,8 +101,7 @@ def controller_step(kind: int, p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: 
     if kind == CONTROLLER_RFPT:
         return rfpt_step(p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn)
     if kind == CONTROLLER_SLOTINE_LI:
-        slotine_li_step(p, s, q, q_nom, dq_nom, ddq_nom, u)
-        return FAULT_NONE
+        return slotine_li_step(p, s, q, q_nom, dq_nom, ddq_nom, u)
     return _per_joint(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn)
 
 

@@ -7,14 +7,27 @@ every one-axis baseline joint by joint).  Slotine-Li (docs/robots.md §3; Slotin
 
     tau = Y(q, dq, dq_r, ddq_r) a^ - K_D s,       da^/dt = -Gamma Y^T s
 
-on the benchmark arm's lumped parameters ``a^ = (a1, a2, a3, a4)``, integrated once per control
-period (explicit Euler).  ``dq`` is the eq. 32a estimate on the sampled angles, as for every
-other controller of the benchmark.
+integrated once per control period (explicit Euler).  ``dq`` is the eq. 32a estimate on the
+sampled angles, as for every other controller of the benchmark.  Two forms of ``Y a^``:
+
+* the closed-form benchmark arm (``model = None``): its lumped parameters
+  ``a^ = (a1, a2, a3, a4)`` (docs/robots.md §3), friction not in the regressor;
+* any rigid-body table (``model`` a ``RigidBodyTable``, ``RigidBodyModel`` or
+  ``PinocchioModel``): ``a^`` the table's dynamic parameters (10 per body, then armature,
+  viscous and Coulomb friction per joint; ``rfpt.plants._regressor``) starting from the
+  model's; the columns of the groups in ``adapt`` adapt, the others stay at the model's
+  values.  Projection: every adapted mass is kept at or above ``mass_floor`` times its
+  initial value (after each Euler step, the estimate is clipped to that bound: the
+  projection onto a box, which keeps the Lyapunov argument for a diagonal ``Gamma``).  A
+  non-finite sample or result holds the previous torques and leaves ``a^`` unchanged.
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numba import njit
@@ -24,6 +37,17 @@ from .._trig import sincos
 from .._validate import ConfigError, number
 from ..blocks import backward_velocity
 from ..plants._arm2 import Arm2Parameters, arm2_mass_matrix
+from ..plants._regressor import (
+    BODY_PARAMETERS,
+    JOINT_PARAMETERS,
+    REGRESSOR_JOINT,
+    n_parameters,
+    parameter_names,
+    parameter_vector,
+    regressor_products_into,
+    regressor_work_size,
+)
+from ..plants._rigid_body import RigidBodyModel, RigidBodyTable, table_from_pinocchio
 from ._common import (
     D_DDQ_DES,
     D_DQ_RAW,
@@ -31,6 +55,8 @@ from ._common import (
     D_FAULT,
     D_Q_USED,
     FAULT_NONE,
+    FAULT_NONFINITE_MEASUREMENT,
+    FAULT_NONFINITE_OUTPUT,
     HISTORY,
     N_DIAG,
     push_position_at,
@@ -72,77 +98,253 @@ class JointPIDConfig:
         return self.n_joints * N_PID_STATE
 
 
-SLP = Layout(("lambda_s", 1), ("k_d", 2), ("gamma", 4), ("dt", 1), ("a0", 4))
-SL_LAMBDA, SL_KD, SL_GAMMA, SL_DT, SL_A0 = SLP.offsets(*SLP.fields)
+SL_FORM_ARM2 = 0
+"""The closed-form benchmark arm's four lumped parameters."""
+SL_FORM_TABLE = 1
+"""A rigid-body table's dynamic parameters (``rfpt.plants._regressor``)."""
+SLP = Layout(("form", 1), ("lambda_s", 1), ("k_d", 2), ("gamma", 4), ("dt", 1), ("a0", 4))
+"""Parameters of the closed-form arm."""
+SL_FORM, SL_LAMBDA, SL_KD, SL_GAMMA, SL_DT, SL_A0 = SLP.offsets(*SLP.fields)
 SLS = Layout(("a_hat", 4), ("hist", 2 * HISTORY), ("started", 1), start=2 * N_DIAG)
-"""Slotine-Li state after the two joints' diagnostics blocks."""
+"""Slotine-Li state of the closed-form arm after the two joints' diagnostics blocks."""
 SLS_A, SLS_HIST, SLS_STARTED = SLS.offsets(*SLS.fields)
+SLT = Layout(("form", 1), ("n_joints", 1), ("n_parameters", 1), ("dt", 1), ("table_size", 1),
+             ("leakage", 1))
+"""Parameters of the table form, then ``lambda_s`` and ``k_d`` (``n`` each), ``gamma``, the
+initial estimate ``a0`` and the projection's lower bounds (``n_parameters`` each), then the
+table (``table_size``): ``table_form_offsets``."""
+SLT_N, SLT_P, SLT_DT, SLT_TABLE_SIZE, SLT_LEAKAGE = SLT.offsets(
+    "n_joints", "n_parameters", "dt", "table_size", "leakage")
+SLT_SIZE = SLT.size
+ADAPT_GROUPS = ("inertia", "armature", "damping", "coulomb")
+"""Parameter groups of the table form: the 10 inertial parameters of every body, and each
+joint's armature, viscous and Coulomb friction."""
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def table_form_offsets(n: int, m: int) -> tuple[int, int, int, int, int, int]:
+    """Offsets of ``lambda_s, k_d, gamma, a0, lower, table`` in the table form's parameters
+    (``n`` joints, ``m`` parameters)."""
+    lam = SLT_SIZE
+    return lam, lam + n, lam + 2 * n, lam + 2 * n + m, lam + 2 * n + 2 * m, lam + 2 * n + 3 * m
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def table_state_offsets(n: int, m: int) -> tuple[int, int, int, int, int, int, int]:
+    """Offsets of the table form's state after the ``n`` diagnostics blocks: the estimate
+    ``a^`` (``m``), the positions (``HISTORY`` per joint), ``started``, the last torques, five
+    vectors of ``n`` (``dq``, ``dq_r``, ``ddq_r``, ``s``, ``tau``), ``Y^T s`` (``m``) and the
+    regressor's scratch."""
+    a = n * N_DIAG
+    hist = a + m
+    started = hist + n * HISTORY
+    u_last = started + 1
+    vec = u_last + n
+    yts = vec + 5 * n
+    return a, hist, started, u_last, vec, yts, yts + m
+
+
+def _table_of(model: Any, path: str = "controller.model") -> RigidBodyTable:
+    """The rigid-body table of a model: a table, a ``RigidBodyModel``, or a Pinocchio robot
+    model (``PinocchioModel``: its Pinocchio model with the URDF damping)."""
+    if isinstance(model, RigidBodyTable):
+        return model
+    if isinstance(model, RigidBodyModel):
+        return model.table
+    pin_model = getattr(model, "model", None)
+    if pin_model is not None and hasattr(pin_model, "njoints"):
+        return table_from_pinocchio(pin_model, field=path)
+    raise ConfigError(path, "None (the closed-form benchmark arm), a RigidBodyTable, a "
+                      "RigidBodyModel or a PinocchioModel", type(model).__name__)
+
+
+def _values(path: str, value: Any, count: int, what: str, **rule: Any) -> tuple[float, ...]:
+    """One number for all, or ``count`` numbers."""
+    if isinstance(value, Sequence | np.ndarray) and not isinstance(value, str):
+        values = list(value)
+        if len(values) != count:
+            raise ConfigError(path, f"a number or {count} numbers ({what})", value)
+        return tuple(number(f"{path}[{i}]", v, **rule) for i, v in enumerate(values))
+    return (number(path, value, **rule),) * count
 
 
 @dataclass(frozen=True)
 class SlotineLiConfig:
-    """Parameters of the Slotine-Li adaptive controller on the benchmark arm.
+    """Parameters of the Slotine-Li adaptive controller (module docstring).
 
     Attributes
     ----------
-    lambda_s : float
-        ``Lambda_s`` [1/s] of the sliding variable.
-    k_d : tuple of 2 floats
-        ``K_D`` [N m s/rad], diagonal.
-    gamma : tuple of 4 floats
-        Adaptation gains ``Gamma`` (diagonal) for ``a1..a4``.
+    lambda_s : float or sequence of float
+        ``Lambda_s`` [1/s] of the sliding variable; the closed-form arm takes one, a table one
+        or one per joint.
+    k_d : float, sequence of float or None
+        ``K_D`` [N m s/rad], diagonal: one per joint (or one for all); ``None``: 0.
+    gamma : float or sequence of float
+        Adaptation gains ``Gamma`` (diagonal): one for all, or one per parameter (4 for the
+        closed-form arm, ``n_parameters`` for a table; ``rfpt.plants._regressor``).
     dt : float
         Control period [s].
     initial : Arm2Parameters
-        The model whose lumped parameters start ``a^`` (the approximate arm).
+        Closed-form arm: the model whose lumped parameters start ``a^`` (the approximate arm).
+    model : RigidBodyTable, RigidBodyModel, PinocchioModel or None
+        ``None``: the closed-form benchmark arm; otherwise the approximate model whose table
+        starts ``a^`` (stored as its ``RigidBodyTable``).
+    adapt : sequence of str
+        Table form: the parameter groups that adapt (``ADAPT_GROUPS``); the others keep the
+        model's values.
+    mass_floor : float
+        Table form: every adapted mass stays at or above this share (0..1) of its initial
+        value (projection, module docstring).
     """
 
-    lambda_s: float = 16.0
-    k_d: tuple[float, float] = (0.0, 0.0)
-    gamma: tuple[float, float, float, float] = (0.5, 0.5, 0.5, 0.5)
+    lambda_s: float | Sequence[float] = 16.0
+    k_d: float | Sequence[float] | None = None
+    gamma: float | Sequence[float] = 0.5
     dt: float = 1e-3
     initial: Arm2Parameters = field(default_factory=Arm2Parameters.approximate)
+    model: Any = None
+    adapt: Sequence[str] = ("inertia", "damping")
+    mass_floor: float = 0.1
+    leakage: float = 0.0
 
     def __post_init__(self) -> None:
-        number("controller.lambda_s", self.lambda_s, gt=0.0)
         number("controller.dt", self.dt, gt=0.0)
-        if len(self.k_d) != 2:
-            raise ConfigError("controller.k_d", "2 numbers", self.k_d)
-        for i, v in enumerate(self.k_d):
-            number(f"controller.k_d[{i}]", v, ge=0.0)
-        if len(self.gamma) != 4:
-            raise ConfigError("controller.gamma", "4 numbers", self.gamma)
-        for i, v in enumerate(self.gamma):
-            number(f"controller.gamma[{i}]", v, ge=0.0)
+        if self.model is not None:
+            object.__setattr__(self, "model", _table_of(self.model))
+        n = self.n_joints
+        if self.model is None:
+            number("controller.lambda_s", self.lambda_s, gt=0.0)
+        else:
+            _values("controller.lambda_s", self.lambda_s, n, "one per joint", gt=0.0)
+        if self.k_d is not None:
+            _values("controller.k_d", self.k_d, n, f"one per joint of the {self._robot()}",
+                    ge=0.0)
+        _values("controller.gamma", self.gamma, self.n_parameters,
+                f"one per parameter of the {self._robot()}", ge=0.0)
+        if not isinstance(self.initial, Arm2Parameters):
+            raise ConfigError("controller.initial", "an Arm2Parameters", self.initial)
+        if isinstance(self.adapt, str) or not isinstance(self.adapt, Sequence) or any(
+                a not in ADAPT_GROUPS for a in self.adapt):
+            raise ConfigError("controller.adapt", "a list of groups out of " + ", ".join(
+                ADAPT_GROUPS), self.adapt)
+        number("controller.mass_floor", self.mass_floor, ge=0.0, le=1.0)
+        number("controller.leakage", self.leakage, ge=0.0, unit="1/s")
+
+    def _robot(self) -> str:
+        return "closed-form arm" if self.model is None else f"{self.n_joints}-joint table"
+
+    @property
+    def n_joints(self) -> int:
+        """Number of joints (2 for the closed-form arm, the table's otherwise)."""
+        return 2 if self.model is None else self.model.n_joints
+
+    @property
+    def n_parameters(self) -> int:
+        """Entries of the estimate ``a^`` (4 lumped parameters, or the table's 13 per joint)."""
+        return 4 if self.model is None else n_parameters(self.n_joints)
+
+    def parameter_names(self) -> list[str]:
+        """Names of the entries of ``a^``."""
+        if self.model is None:
+            return ["a1", "a2", "a3", "a4"]
+        return parameter_names(self.model)
+
+    def initial_estimate(self) -> np.ndarray:
+        """``a^`` before the first cycle: the initial model's parameters."""
+        if self.model is None:
+            return self.initial.lumped()
+        return parameter_vector(self.model)
+
+    def estimate(self, state: np.ndarray) -> np.ndarray:
+        """``a^`` in a controller state (``rfpt.Controller.state``; before the first cycle:
+        zeros)."""
+        if self.model is None:
+            return np.asarray(state[SLS_A:SLS_A + 4], dtype=float).copy()
+        a = table_state_offsets(self.n_joints, self.n_parameters)[0]
+        return np.asarray(state[a:a + self.n_parameters], dtype=float).copy()
 
     @classmethod
-    def same_bandwidth(cls, lambda_: float, gamma: float, initial: Arm2Parameters | None = None,
-                       dt: float = 1e-3) -> SlotineLiConfig:
+    def same_bandwidth(cls, lambda_: float, gamma: float | Sequence[float],
+                       initial: Arm2Parameters | None = None, dt: float = 1e-3, *,
+                       model: Any = None, q0: Any = None, **options: Any) -> SlotineLiConfig:
         """Gains at the bandwidth of the eq. 14 prescription with ``Lambda``: ``Lambda_s =
-        Lambda`` and ``K_D = 2 Lambda H~_jj(q = 0)`` so that, with the model right, each joint's
-        error ``H~_jj (dq~' + Lambda q~)' = -K_D s`` has its poles at ``-Lambda`` (once) and
-        ``-2 Lambda``; ``Gamma = gamma I``."""
-        initial = initial if initial is not None else Arm2Parameters.approximate()
-        p = np.concatenate([initial.lumped(), [0.0]])
-        h11, _, h22 = arm2_mass_matrix(p, 0, 0.0)
-        return cls(lambda_s=lambda_, k_d=(2 * lambda_ * h11, 2 * lambda_ * h22),
-                   gamma=(gamma,) * 4, dt=dt, initial=initial)
-
-    n_joints = 2
+        Lambda`` and ``K_D = 2 Lambda diag(H~(q0))`` (the model's inertia matrix at ``q0``,
+        zeros by default) so that, with the model right, each joint's error ``H~_jj (dq~' +
+        Lambda q~)' = -K_D s`` has its poles at ``-Lambda`` (once) and ``-2 Lambda``;
+        ``Gamma = gamma I`` (or ``gamma`` per parameter).  ``model``: a table model (the
+        closed-form arm with ``initial`` otherwise); ``options``: further fields
+        (``adapt``, ``mass_floor``)."""
+        lam = number("controller.lambda", lambda_, gt=0.0)
+        if model is None:
+            initial = initial if initial is not None else Arm2Parameters.approximate()
+            p = np.concatenate([initial.lumped(), [0.0]])
+            q2 = 0.0 if q0 is None else float(np.asarray(q0, dtype=float)[1])
+            h11, _, h22 = arm2_mass_matrix(p, 0, q2)
+            g = gamma if isinstance(gamma, Sequence | np.ndarray) else (gamma,) * 4
+            return cls(lambda_s=lam, k_d=(2 * lam * h11, 2 * lam * h22), gamma=tuple(g),
+                       dt=dt, initial=initial, **options)
+        table = _table_of(model)
+        n = table.n_joints
+        q = np.zeros(n) if q0 is None else q0
+        h = RigidBodyModel(table).mass_matrix(q)
+        return cls(lambda_s=lam, k_d=tuple(float(v) for v in 2.0 * lam * np.diag(h)), gamma=gamma, dt=dt,
+                   model=table, **options)
 
     def pack(self) -> np.ndarray:
-        """Flat parameters (layout ``SLP``)."""
-        p = np.zeros(SLP.size)
-        p[SL_LAMBDA] = self.lambda_s
-        p[SLP.slice("k_d")] = self.k_d
-        p[SLP.slice("gamma")] = self.gamma
-        p[SL_DT] = self.dt
-        p[SLP.slice("a0")] = self.initial.lumped()
+        """Flat parameters (layout ``SLP``, or ``SLT`` and ``table_form_offsets``)."""
+        n = self.n_joints
+        kd = np.zeros(n) if self.k_d is None else np.array(_values(
+            "controller.k_d", self.k_d, n, "one per joint"))
+        gamma = np.array(_values("controller.gamma", self.gamma, self.n_parameters, ""))
+        if self.model is None:
+            p = np.zeros(SLP.size)
+            p[SL_FORM] = SL_FORM_ARM2
+            p[SL_LAMBDA] = self.lambda_s
+            p[SLP.slice("k_d")] = kd
+            p[SLP.slice("gamma")] = gamma
+            p[SL_DT] = self.dt
+            p[SLP.slice("a0")] = self.initial.lumped()
+            return p
+        m = self.n_parameters
+        table = self.model.data
+        lam, kd0, g0, a0, lo0, t0 = table_form_offsets(n, m)
+        p = np.zeros(t0 + table.size)
+        p[SL_FORM] = SL_FORM_TABLE
+        p[SLT_N] = n
+        p[SLT_P] = m
+        p[SLT_DT] = self.dt
+        p[SLT_TABLE_SIZE] = table.size
+        p[SLT_LEAKAGE] = self.leakage
+        p[lam:lam + n] = _values("controller.lambda_s", self.lambda_s, n, "")
+        p[kd0:kd0 + n] = kd
+        p[g0:g0 + m] = gamma * self._adapted()
+        a = self.initial_estimate()
+        p[a0:a0 + m] = a
+        lower = np.full(m, -np.inf)
+        if "inertia" in self.adapt:
+            masses = np.arange(n) * BODY_PARAMETERS
+            lower[masses] = self.mass_floor * a[masses]
+        p[lo0:lo0 + m] = lower
+        p[t0:] = table
         return p
+
+    def _adapted(self) -> np.ndarray:
+        """1 for the columns of the adapted groups, 0 for the others (table form)."""
+        n = self.n_joints
+        mask = np.zeros(self.n_parameters)
+        if "inertia" in self.adapt:
+            mask[:n * BODY_PARAMETERS] = 1.0
+        for k, name in enumerate(REGRESSOR_JOINT.fields):
+            if name in self.adapt:
+                mask[n * BODY_PARAMETERS + k::JOINT_PARAMETERS] = 1.0
+        return mask
 
     def state_size(self) -> int:
         """Length of the state array."""
-        return SLS.end
+        if self.model is None:
+            return SLS.end
+        n = self.n_joints
+        return table_state_offsets(n, self.n_parameters)[-1] + regressor_work_size(n)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -161,8 +363,10 @@ def slotine_li_regressor(q2: float, dq1: float, dq2: float, dqr1: float, dqr2: f
 
 @njit(cache=True, error_model="numpy")
 def slotine_li_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarray,
-                    dq_nom: np.ndarray, ddq_nom: np.ndarray, tau: np.ndarray) -> None:
-    """One Slotine-Li cycle (module docstring); torques into ``tau``."""
+                    dq_nom: np.ndarray, ddq_nom: np.ndarray, tau: np.ndarray) -> int:
+    """One Slotine-Li cycle (module docstring); torques into ``tau``; returns the fault code."""
+    if p[SL_FORM] == SL_FORM_TABLE:
+        return _table_step(p, s, q, q_nom, dq_nom, ddq_nom, tau)
     dt = p[SL_DT]
     if s[SLS_STARTED] == 0.0:
         for i in range(4):
@@ -197,14 +401,84 @@ def slotine_li_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarr
     a[1] -= dt * p[SL_GAMMA + 1] * (y12 * s1 + y22 * s2)
     a[2] -= dt * p[SL_GAMMA + 2] * (y13 * s1 + y23 * s2)
     a[3] -= dt * p[SL_GAMMA + 3] * (y14 * s1 + y24 * s2)
-    _diagnostics(s, 0, q[0], dq1, ddqr1)
-    _diagnostics(s, 1, q[1], dq2, ddqr2)
+    _diagnostics(s, 0, q[0], dq1, ddqr1, FAULT_NONE)
+    _diagnostics(s, 1, q[1], dq2, ddqr2, FAULT_NONE)
+    return FAULT_NONE
+
+
+@njit(cache=True, error_model="numpy")
+def _table_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarray,
+                dq_nom: np.ndarray, ddq_nom: np.ndarray, tau: np.ndarray) -> int:
+    """One cycle of the table form (module docstring): ``Y a^`` and ``Y^T s`` in one pass of
+    the two-velocity regressor (``regressor_products_into``), the scratch in the state."""
+    n = int(p[SLT_N])
+    m = int(p[SLT_P])
+    dt = p[SLT_DT]
+    leak = p[SLT_LEAKAGE]
+    lam0, kd0, g0, a00, lo0, t0 = table_form_offsets(n, m)
+    sa, sh, st, su, sv, sy, sw = table_state_offsets(n, m)
+    finite = True
+    for j in range(n):
+        if not math.isfinite(q[j]):
+            finite = False
+    if not finite:  # hold the previous torques (0 before the first sample), a^ unchanged
+        for j in range(n):
+            tau[j] = s[su + j]
+            _diagnostics(s, j, q[j], math.nan, math.nan, FAULT_NONFINITE_MEASUREMENT)
+        return FAULT_NONFINITE_MEASUREMENT
+    if s[st] == 0.0:
+        for k in range(m):
+            s[sa + k] = p[a00 + k]
+        for j in range(n):
+            for i in range(HISTORY):
+                s[sh + j * HISTORY + i] = q[j]
+        s[st] = 1.0
+    dq = s[sv:sv + n]
+    dq_r = s[sv + n:sv + 2 * n]
+    ddq_r = s[sv + 2 * n:sv + 3 * n]
+    sl = s[sv + 3 * n:sv + 4 * n]
+    tq = s[sv + 4 * n:sv + 5 * n]
+    for j in range(n):
+        o = sh + j * HISTORY
+        push_position_at(s, o, q[j])
+        v = backward_velocity(s[o], s[o + 1], s[o + 2], dt)
+        lam = p[lam0 + j]
+        e = q[j] - q_nom[j]
+        de = v - dq_nom[j]
+        dq[j] = v
+        sl[j] = de + lam * e
+        dq_r[j] = dq_nom[j] - lam * e
+        ddq_r[j] = ddq_nom[j] - lam * de
+    regressor_products_into(p[t0:t0 + int(p[SLT_TABLE_SIZE])], s[sa:sa + m], q, dq, dq_r,
+                            ddq_r, sl, tq, s[sy:sy + m], s[sw:])
+    ok = True
+    for j in range(n):
+        tq[j] -= p[kd0 + j] * sl[j]
+        ok = ok and math.isfinite(tq[j])
+    for k in range(m):
+        ok = ok and math.isfinite(s[sy + k])
+    if not ok:
+        for j in range(n):
+            tau[j] = s[su + j]
+            _diagnostics(s, j, q[j], dq[j], ddq_r[j], FAULT_NONFINITE_OUTPUT)
+        return FAULT_NONFINITE_OUTPUT
+    for k in range(m):
+        g = p[g0 + k]
+        if g != 0.0:
+            a = s[sa + k] - dt * (g * s[sy + k] + leak * (s[sa + k] - p[a00 + k]))
+            s[sa + k] = a if a >= p[lo0 + k] else p[lo0 + k]
+    for j in range(n):
+        tau[j] = tq[j]
+        s[su + j] = tq[j]
+        _diagnostics(s, j, q[j], dq[j], ddq_r[j], FAULT_NONE)
+    return FAULT_NONE
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _diagnostics(s: np.ndarray, j: int, q: float, dq: float, ddq_r: float) -> None:
+def _diagnostics(s: np.ndarray, j: int, q: float, dq: float, ddq_r: float,
+                 fault: int) -> None:
     """Joint ``j``'s diagnostics block: the sample, the eq. 32a velocity, the reference
-    acceleration as the desired one (the rest NaN)."""
+    acceleration as the desired one, the fault (the rest NaN)."""
     d = j * N_DIAG
     for i in range(N_DIAG):
         s[d + i] = np.nan
@@ -212,4 +486,4 @@ def _diagnostics(s: np.ndarray, j: int, q: float, dq: float, ddq_r: float) -> No
     s[d + D_DQ_RAW] = dq
     s[d + D_DQ_USED] = dq
     s[d + D_DDQ_DES] = ddq_r
-    s[d + D_FAULT] = FAULT_NONE
+    s[d + D_FAULT] = fault

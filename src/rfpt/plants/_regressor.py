@@ -1,0 +1,581 @@
+"""The joint-torque regressor of a rigid-body table, with two velocities (docs/robots.md, "The
+joint-torque regressor").
+
+The inverse dynamics of a table (``rfpt.plants._rigid_body``) are linear in its dynamic
+parameters.  With ``pi`` the parameter vector of ``parameter_vector`` (layouts
+``REGRESSOR_BODY`` per body, then ``REGRESSOR_JOINT`` per joint)::
+
+    Y(q, dq, dq_r, ddq_r) pi = H(q) ddq_r + C(q, dq) dq_r + g(q)
+                               + armature ddq_r + damping dq_r + coulomb phi(dq_r, v_c)
+
+* ``pi`` per body ``j`` (the body joint ``j`` carries, in joint ``j``'s frame), Pinocchio's
+  ordering (``pinocchio.Inertia.toDynamicParameters``, the columns of
+  ``pinocchio.computeJointTorqueRegressor``): ``m``, ``m c_x, m c_y, m c_z`` (first moment),
+  ``I_xx, I_xy, I_yy, I_xz, I_yz, I_zz`` of the rotational inertia about the joint frame's
+  *origin*, ``I_o = I_c + m (|c|^2 E - c c^T)``; then per joint ``i``: ``armature_i``,
+  ``damping_i`` (viscous), ``coulomb_i``.  ``10 n + 3 n`` entries.
+* ``C(q, dq)`` is the Coriolis matrix of the Christoffel symbols of ``H`` (the one of
+  ``pinocchio.computeCoriolisMatrix``), so that ``dH/dt - 2 C`` is skew-symmetric, the property
+  Slotine and Li's adaptive controller needs (docs/robots.md §3); ``phi`` the table's Coulomb
+  shape (``coulomb_shape``) and ``v_c`` its ``coulomb_velocity``.
+
+With ``dq_r = dq`` and ``ddq_r = ddq`` this is the table's RNEA (``rnea_into``) and its first
+``10 n`` columns are ``pinocchio.computeJointTorqueRegressor`` (which leaves out armature and
+friction).
+
+The two-velocity recursion (after Niemeyer & Slotine, "Performance in adaptive manipulator
+control", IJRR 10(2), 1991, who made Newton-Euler compute ``H ddq_r + C dq_r + g`` with two
+velocities).  RNEA's velocity products are quadratic forms ``Q(v)`` in the joint velocities;
+the Christoffel ``C`` is the one whose bilinear form ``C(q, v) w`` is *symmetric* in ``v, w``
+(its symbols ``Gamma_ijk`` are symmetric in ``j, k``), i.e. the polarization
+``B(v, w) = (Q(v + w) - Q(v) - Q(w)) / 2`` of RNEA's own products.  Polarizing each product
+of the recursion (spatial vectors, Featherstone's notation, body frames) gives::
+
+    v_i   = X_i v_p + S_i dq_i,          w_i = X_i w_p + S_i dq_r_i     (two velocities)
+    a_i   = X_i a_p + S_i ddq_r_i + (v_i x S_i dq_r_i + w_i x S_i dq_i) / 2,   a_0 = -gravity
+    f_i   = I_i a_i + (v_i x* I_i w_i + w_i x* I_i v_i) / 2
+    tau_i = S_i^T (f_i + sum over the children c of X_c^* f_c)
+
+and, linear in the body's parameters, ``f_i = Yb_i pi_i`` with (``v = (w, v_l)``,
+``w = (w_r, u)``, ``a = (alpha, a_l)`` angular then linear, ``A = a_l + (w x u + w_r x v_l)/2``)::
+
+    column m:        n = 0,          f = A
+    column m c_k:    n = e_k x A,    f = alpha x e_k + (w_r w_k + w w_r,k) / 2 - (w . w_r) e_k
+    column I_o(E):   n = E alpha + (w x E w_r + w_r x E w) / 2,     f = 0
+
+(for ``w = v`` these are RNEA's ``m A``, ``alpha x h + w x (w x h)``, ``I_o alpha +
+w x I_o w``).  A column of body ``j`` enters the torque of every joint ``i`` on its path to
+the root as ``S_i^T X^*_{i<-j} Yb_j`` (``regressor_into``).
+
+For the adaptive controller the products ``Y pi`` and ``Y^T s`` are what it needs, both in one
+pass of O(n) without forming ``Y`` (``regressor_products_into``): ``Y pi`` by summing each
+body's columns with its parameters and the backward pass of RNEA, ``Y^T s`` as
+``(Y^T s)_{body j} = Yb_j^T z_j`` with ``z_j`` the body velocity the joint rates ``s`` would
+give (``z_i = X_i z_p + S_i s_i``: the same projection, transposed).
+
+Every compiled function works in caller-owned arrays (``regressor_work_size(n)`` entries of
+scratch; no allocation per call).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .._layout import Layout
+from ._rigid_body import (
+    H_G,
+    H_N,
+    HW,
+    J_AXIS,
+    J_COULOMB_V,
+    J_PARENT,
+    J_TYPE,
+    JOINT_PRISMATIC,
+    JW,
+    W_POS,
+    W_ROT,
+    WW,
+    RigidBodyTable,
+    _place,
+    coulomb_shape,
+)
+
+__all__ = ["BODY_PARAMETERS", "JOINT_PARAMETERS", "REGRESSOR_BODY", "REGRESSOR_JOINT",
+           "n_parameters", "parameter_names", "parameter_vector", "regressor", "regressor_into",
+           "regressor_products_into", "regressor_work_size", "table_with_parameters"]
+
+REGRESSOR_BODY = Layout(("mass", 1), ("first_moment", 3), ("inertia", 6))
+"""One body's dynamic parameters (Pinocchio's order): ``m`` [kg], ``m c`` [kg m], the
+rotational inertia about the joint frame's origin ``xx xy yy xz yz zz`` [kg m^2]."""
+REGRESSOR_JOINT = Layout(("armature", 1), ("damping", 1), ("coulomb", 1))
+"""One joint's parameters after the ``n`` body blocks: armature, viscous and Coulomb friction."""
+BODY_PARAMETERS = REGRESSOR_BODY.size
+JOINT_PARAMETERS = REGRESSOR_JOINT.size
+INERTIA_ORDER = ("xx", "xy", "yy", "xz", "yz", "zz")
+"""The order of the six inertia entries (Pinocchio's, not the table's ``xx xy xz yy yz zz``)."""
+
+TWO_VELOCITY = Layout(("omega", 3), ("velocity", 3), ("omega_r", 3), ("velocity_r", 3),
+                      ("alpha", 3), ("accel", 3), ("adjoint", 6), ("force", 6))
+"""Scratch of one joint after the placements: the two body velocities, the acceleration, the
+body velocity of the rates ``s`` (``Y^T s``), the spatial force (moment, force) it transmits."""
+(T_OMEGA, T_VEL, T_OMEGA_R, T_VEL_R, T_ALPHA, T_ACC, T_ADJ, T_FORCE) = TWO_VELOCITY.offsets(
+    *TWO_VELOCITY.fields)
+TW = TWO_VELOCITY.size
+BLOCK = 6 * BODY_PARAMETERS
+"""Scratch of one body's regressor block moving up the tree (``regressor_into``)."""
+
+
+def n_parameters(n: int) -> int:
+    """Entries of the parameter vector of ``n`` joints."""
+    return n * (BODY_PARAMETERS + JOINT_PARAMETERS)
+
+
+def regressor_work_size(n: int) -> int:
+    """Entries of the scratch of the compiled regressor functions for ``n`` joints."""
+    return n * (WW + TW) + BLOCK
+
+
+def parameter_names(table: RigidBodyTable) -> list[str]:
+    """Names of the entries of the parameter vector (``link.m``, ``link.mc_x``, ...,
+    ``link.I_zz``, then ``joint.armature``, ``joint.damping``, ``joint.coulomb``)."""
+    names = []
+    for link in table.link_names:
+        names += [f"{link}.m", f"{link}.mc_x", f"{link}.mc_y", f"{link}.mc_z"]
+        names += [f"{link}.I_{k}" for k in INERTIA_ORDER]
+    for joint in table.joint_names:
+        names += [f"{joint}.{k}" for k in REGRESSOR_JOINT.fields]
+    return names
+
+
+def parameter_vector(table: RigidBodyTable) -> np.ndarray:
+    """The table's own parameters ``pi`` (module docstring): ``Y(q, dq, dq, ddq) pi`` is its
+    RNEA."""
+    n = table.n_joints
+    pi = np.zeros(n_parameters(n))
+    for j, (m, c, ic) in enumerate(zip(table.masses, table.coms, table.inertias, strict=True)):
+        io = ic + m * (float(c @ c) * np.eye(3) - np.outer(c, c))
+        b = j * BODY_PARAMETERS
+        pi[b] = m
+        pi[b + 1:b + 4] = m * c
+        pi[b + 4:b + 10] = [io[0, 0], io[0, 1], io[1, 1], io[0, 2], io[1, 2], io[2, 2]]
+    b = n * BODY_PARAMETERS
+    pi[b::JOINT_PARAMETERS] = table.armature
+    pi[b + 1::JOINT_PARAMETERS] = table.damping
+    pi[b + 2::JOINT_PARAMETERS] = table.coulomb
+    return pi
+
+
+def table_with_parameters(table: RigidBodyTable, pi: np.ndarray,
+                          field: str = "parameters") -> RigidBodyTable:
+    """The table with the dynamic parameters ``pi`` (its geometry kept): the inverse of
+    ``parameter_vector`` for a physically consistent ``pi`` (mass > 0 where the first moment
+    is not 0).
+
+    Raises
+    ------
+    ConfigError
+        A body whose parameters are not a rigid body (one line naming it).
+    """
+    from .._validate import ConfigError, finite_array
+
+    n = table.n_joints
+    pi = finite_array(field, pi, shape=(n_parameters(n),))
+    masses, coms, inertias = [], [], []
+    for j in range(n):
+        b = j * BODY_PARAMETERS
+        m = float(pi[b])
+        h = pi[b + 1:b + 4]
+        xx, xy, yy, xz, yz, zz = pi[b + 4:b + 10]
+        io = np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+        if m > 0.0:
+            c = h / m
+        elif np.all(h == 0.0):
+            c = np.zeros(3)
+        else:
+            raise ConfigError(f"{field}[{b}]", f"a mass > 0 for body {table.link_names[j]!r} "
+                              "(its first moment is not 0) [kg]", m)
+        masses.append(m)
+        coms.append(c)
+        inertias.append(io - m * (float(c @ c) * np.eye(3) - np.outer(c, c)))
+    b = n * BODY_PARAMETERS
+    return RigidBodyTable.from_arrays(
+        types=list(table.types), parents=list(table.parents), axes=table.axes,
+        rotations=table.rotations, translations=table.translations,
+        masses=np.array(masses), coms=np.array(coms), inertias=np.array(inertias),
+        armature=pi[b::JOINT_PARAMETERS], damping=pi[b + 1::JOINT_PARAMETERS],
+        coulomb=pi[b + 2::JOINT_PARAMETERS], coulomb_velocity=table.coulomb_velocity,
+        gravity=table.gravity, joint_names=table.joint_names, link_names=table.link_names,
+        frames=table.frames, field=field)
+
+
+# ---- compiled kernels --------------------------------------------------------------------
+
+
+@njit(cache=True, error_model="numpy")
+def _forward(table, dq, dq_r, ddq_r, s, use_s, work):  # pragma: no cover - compiled
+    """The forward pass after ``_place``: each body's two velocities, its acceleration (module
+    docstring) and, with ``use_s``, the body velocity ``z`` of the rates ``s``; forces zeroed."""
+    n = int(table[H_N])
+    t0 = n * WW
+    for i in range(n):
+        b = HW + i * JW
+        w = i * WW
+        o = t0 + i * TW
+        par = int(table[b + J_PARENT])
+        r00 = work[w + W_ROT]
+        r01 = work[w + W_ROT + 1]
+        r02 = work[w + W_ROT + 2]
+        r10 = work[w + W_ROT + 3]
+        r11 = work[w + W_ROT + 4]
+        r12 = work[w + W_ROT + 5]
+        r20 = work[w + W_ROT + 6]
+        r21 = work[w + W_ROT + 7]
+        r22 = work[w + W_ROT + 8]
+        px = work[w + W_POS]
+        py = work[w + W_POS + 1]
+        pz = work[w + W_POS + 2]
+        ax = table[b + J_AXIS]
+        ay = table[b + J_AXIS + 1]
+        az = table[b + J_AXIS + 2]
+        prismatic = int(table[b + J_TYPE]) == JOINT_PRISMATIC
+        # each motion (omega, v) of the parent into this frame: (R^T omega, R^T (v + omega x p))
+        for k in range(4):  # v, w, a, z
+            if k == 0:
+                src = T_OMEGA
+                rate = dq[i]
+            elif k == 1:
+                src = T_OMEGA_R
+                rate = dq_r[i]
+            elif k == 2:
+                src = T_ALPHA
+                rate = ddq_r[i]
+            else:
+                if not use_s:
+                    break
+                src = T_ADJ
+                rate = s[i]
+            if par < 0:
+                ox = 0.0
+                oy = 0.0
+                oz = 0.0
+                lx = 0.0
+                ly = 0.0
+                lz = 0.0
+                if k == 2:  # the world accelerates upwards against gravity
+                    lx = -table[H_G]
+                    ly = -table[H_G + 1]
+                    lz = -table[H_G + 2]
+            else:
+                u = t0 + par * TW + src
+                ox = work[u]
+                oy = work[u + 1]
+                oz = work[u + 2]
+                lx = work[u + 3]
+                ly = work[u + 4]
+                lz = work[u + 5]
+            tx = lx + (oy * pz - oz * py)
+            ty = ly + (oz * px - ox * pz)
+            tz = lz + (ox * py - oy * px)
+            wx = r00 * ox + r10 * oy + r20 * oz
+            wy = r01 * ox + r11 * oy + r21 * oz
+            wz = r02 * ox + r12 * oy + r22 * oz
+            vx = r00 * tx + r10 * ty + r20 * tz
+            vy = r01 * tx + r11 * ty + r21 * tz
+            vz = r02 * tx + r12 * ty + r22 * tz
+            if prismatic:
+                vx = vx + ax * rate
+                vy = vy + ay * rate
+                vz = vz + az * rate
+            else:
+                wx = wx + ax * rate
+                wy = wy + ay * rate
+                wz = wz + az * rate
+            d = o + src
+            work[d] = wx
+            work[d + 1] = wy
+            work[d + 2] = wz
+            work[d + 3] = vx
+            work[d + 4] = vy
+            work[d + 5] = vz
+        # the polarized velocity product (v x S dq_r + w x S dq) / 2, after both velocities
+        sx = ax * dq[i]
+        sy = ay * dq[i]
+        sz = az * dq[i]
+        rx = ax * dq_r[i]
+        ry = ay * dq_r[i]
+        rz = az * dq_r[i]
+        wx = work[o + T_OMEGA]
+        wy = work[o + T_OMEGA + 1]
+        wz = work[o + T_OMEGA + 2]
+        qx = work[o + T_OMEGA_R]
+        qy = work[o + T_OMEGA_R + 1]
+        qz = work[o + T_OMEGA_R + 2]
+        if prismatic:  # S = (0, a): v x (0, a r) = (0, omega x a r)
+            work[o + T_ACC] += 0.5 * ((wy * rz - wz * ry) + (qy * sz - qz * sy))
+            work[o + T_ACC + 1] += 0.5 * ((wz * rx - wx * rz) + (qz * sx - qx * sz))
+            work[o + T_ACC + 2] += 0.5 * ((wx * ry - wy * rx) + (qx * sy - qy * sx))
+        else:  # S = (a, 0): v x (a r, 0) = (omega x a r, v_l x a r)
+            vx = work[o + T_VEL]
+            vy = work[o + T_VEL + 1]
+            vz = work[o + T_VEL + 2]
+            ux = work[o + T_VEL_R]
+            uy = work[o + T_VEL_R + 1]
+            uz = work[o + T_VEL_R + 2]
+            work[o + T_ALPHA] += 0.5 * ((wy * rz - wz * ry) + (qy * sz - qz * sy))
+            work[o + T_ALPHA + 1] += 0.5 * ((wz * rx - wx * rz) + (qz * sx - qx * sz))
+            work[o + T_ALPHA + 2] += 0.5 * ((wx * ry - wy * rx) + (qx * sy - qy * sx))
+            work[o + T_ACC] += 0.5 * ((vy * rz - vz * ry) + (uy * sz - uz * sy))
+            work[o + T_ACC + 1] += 0.5 * ((vz * rx - vx * rz) + (uz * sx - ux * sz))
+            work[o + T_ACC + 2] += 0.5 * ((vx * ry - vy * rx) + (ux * sy - uy * sx))
+        for k in range(6):
+            work[o + T_FORCE + k] = 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _column(k, wx, wy, wz, qx, qy, qz, lx, ly, lz, cx, cy, cz, dot):  # pragma: no cover
+    """Column ``k`` (0..9) of a body's regressor block (module docstring): the spatial force
+    ``(n, f)`` per unit of parameter ``k``; ``w``, ``q`` the two angular velocities,
+    ``l`` = alpha, ``c`` = A, ``dot = w . w_r``."""
+    if k == 0:
+        return 0.0, 0.0, 0.0, cx, cy, cz
+    if k <= 3:
+        if k == 1:
+            return (0.0, -cz, cy, 0.5 * (qx * wx + wx * qx) - dot,
+                    lz + 0.5 * (qy * wx + wy * qx), -ly + 0.5 * (qz * wx + wz * qx))
+        if k == 2:
+            return (cz, 0.0, -cx, -lz + 0.5 * (qx * wy + wx * qy),
+                    0.5 * (qy * wy + wy * qy) - dot, lx + 0.5 * (qz * wy + wz * qy))
+        return (-cy, cx, 0.0, ly + 0.5 * (qx * wz + wx * qz),
+                -lx + 0.5 * (qy * wz + wy * qz), 0.5 * (qz * wz + wz * qz) - dot)
+    # E z for the unit inertia entry (Pinocchio's order xx, xy, yy, xz, yz, zz)
+    if k == 4:
+        ex, ey, ez = lx, 0.0, 0.0
+        fx, fy, fz = qx, 0.0, 0.0  # E w_r
+        gx, gy, gz = wx, 0.0, 0.0  # E w
+    elif k == 5:
+        ex, ey, ez = ly, lx, 0.0
+        fx, fy, fz = qy, qx, 0.0
+        gx, gy, gz = wy, wx, 0.0
+    elif k == 6:
+        ex, ey, ez = 0.0, ly, 0.0
+        fx, fy, fz = 0.0, qy, 0.0
+        gx, gy, gz = 0.0, wy, 0.0
+    elif k == 7:
+        ex, ey, ez = lz, 0.0, lx
+        fx, fy, fz = qz, 0.0, qx
+        gx, gy, gz = wz, 0.0, wx
+    elif k == 8:
+        ex, ey, ez = 0.0, lz, ly
+        fx, fy, fz = 0.0, qz, qy
+        gx, gy, gz = 0.0, wz, wy
+    else:
+        ex, ey, ez = 0.0, 0.0, lz
+        fx, fy, fz = 0.0, 0.0, qz
+        gx, gy, gz = 0.0, 0.0, wz
+    nx = ex + 0.5 * ((wy * fz - wz * fy) + (qy * gz - qz * gy))
+    ny = ey + 0.5 * ((wz * fx - wx * fz) + (qz * gx - qx * gz))
+    nz = ez + 0.5 * ((wx * fy - wy * fx) + (qx * gy - qy * gx))
+    return nx, ny, nz, 0.0, 0.0, 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _body_terms(work, o):  # pragma: no cover - compiled
+    """A body's velocities, alpha, ``A = a_l + (w x u + w_r x v_l) / 2`` and ``w . w_r``."""
+    wx = work[o + T_OMEGA]
+    wy = work[o + T_OMEGA + 1]
+    wz = work[o + T_OMEGA + 2]
+    vx = work[o + T_VEL]
+    vy = work[o + T_VEL + 1]
+    vz = work[o + T_VEL + 2]
+    qx = work[o + T_OMEGA_R]
+    qy = work[o + T_OMEGA_R + 1]
+    qz = work[o + T_OMEGA_R + 2]
+    ux = work[o + T_VEL_R]
+    uy = work[o + T_VEL_R + 1]
+    uz = work[o + T_VEL_R + 2]
+    cx = work[o + T_ACC] + 0.5 * ((wy * uz - wz * uy) + (qy * vz - qz * vy))
+    cy = work[o + T_ACC + 1] + 0.5 * ((wz * ux - wx * uz) + (qz * vx - qx * vz))
+    cz = work[o + T_ACC + 2] + 0.5 * ((wx * uy - wy * ux) + (qx * vy - qy * vx))
+    dot = wx * qx + wy * qy + wz * qz
+    return (wx, wy, wz, qx, qy, qz, work[o + T_ALPHA], work[o + T_ALPHA + 1],
+            work[o + T_ALPHA + 2], cx, cy, cz, dot)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _to_parent(work, w, nx, ny, nz, fx, fy, fz):  # pragma: no cover - compiled
+    """A spatial force of joint ``w / WW``'s frame in its parent's: ``(R n + p x R f, R f)``."""
+    r00 = work[w + W_ROT]
+    r01 = work[w + W_ROT + 1]
+    r02 = work[w + W_ROT + 2]
+    r10 = work[w + W_ROT + 3]
+    r11 = work[w + W_ROT + 4]
+    r12 = work[w + W_ROT + 5]
+    r20 = work[w + W_ROT + 6]
+    r21 = work[w + W_ROT + 7]
+    r22 = work[w + W_ROT + 8]
+    px = work[w + W_POS]
+    py = work[w + W_POS + 1]
+    pz = work[w + W_POS + 2]
+    gx = r00 * fx + r01 * fy + r02 * fz
+    gy = r10 * fx + r11 * fy + r12 * fz
+    gz = r20 * fx + r21 * fy + r22 * fz
+    mx = (r00 * nx + r01 * ny + r02 * nz) + (py * gz - pz * gy)
+    my = (r10 * nx + r11 * ny + r12 * nz) + (pz * gx - px * gz)
+    mz = (r20 * nx + r21 * ny + r22 * nz) + (px * gy - py * gx)
+    return mx, my, mz, gx, gy, gz
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _project(table, b, nx, ny, nz, fx, fy, fz):  # pragma: no cover - compiled
+    """``S^T (n, f)`` of the joint at table offset ``b``."""
+    if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
+        return table[b + J_AXIS] * fx + table[b + J_AXIS + 1] * fy + table[b + J_AXIS + 2] * fz
+    return table[b + J_AXIS] * nx + table[b + J_AXIS + 1] * ny + table[b + J_AXIS + 2] * nz
+
+
+@njit(cache=True, error_model="numpy")
+def regressor_into(table, q, dq, dq_r, ddq_r, y, work):  # pragma: no cover - compiled
+    """The regressor ``Y(q, dq, dq_r, ddq_r)`` (module docstring) into ``y``.
+
+    Parameters
+    ----------
+    table : ndarray
+        A packed table (``RigidBodyTable.data``); its dynamic parameters are not read (the
+        geometry, joint types and ``coulomb_velocity`` are).
+    q, dq, dq_r, ddq_r : ndarray
+        Positions, the velocity of the Coriolis matrix, the velocity and the acceleration it
+        multiplies (``n`` each).
+    y : ndarray
+        Output, ``(n, n_parameters(n))``, C-contiguous.
+    work : ndarray
+        Scratch of ``regressor_work_size(n)`` entries.
+    """
+    n = int(table[H_N])
+    _place(table, q, work)
+    _forward(table, dq, dq_r, ddq_r, dq, False, work)
+    t0 = n * WW
+    blk = n * (WW + TW)
+    for i in range(n):
+        for k in range(y.shape[1]):
+            y[i, k] = 0.0
+    for j in range(n):
+        (wx, wy, wz, qx, qy, qz, lx, ly, lz, cx, cy, cz,
+         dot) = _body_terms(work, t0 + j * TW)
+        bj = HW + j * JW
+        for k in range(BODY_PARAMETERS):
+            nx, ny, nz, fx, fy, fz = _column(k, wx, wy, wz, qx, qy, qz, lx, ly, lz, cx, cy,
+                                             cz, dot)
+            y[j, j * BODY_PARAMETERS + k] = _project(table, bj, nx, ny, nz, fx, fy, fz)
+            d = blk + 6 * k
+            work[d] = nx
+            work[d + 1] = ny
+            work[d + 2] = nz
+            work[d + 3] = fx
+            work[d + 4] = fy
+            work[d + 5] = fz
+        i = j
+        par = int(table[bj + J_PARENT])
+        while par >= 0:  # the block up the path to the root
+            bp = HW + par * JW
+            for k in range(BODY_PARAMETERS):
+                d = blk + 6 * k
+                nx, ny, nz, fx, fy, fz = _to_parent(work, i * WW, work[d], work[d + 1],
+                                                    work[d + 2], work[d + 3], work[d + 4],
+                                                    work[d + 5])
+                work[d] = nx
+                work[d + 1] = ny
+                work[d + 2] = nz
+                work[d + 3] = fx
+                work[d + 4] = fy
+                work[d + 5] = fz
+                y[par, j * BODY_PARAMETERS + k] = _project(table, bp, nx, ny, nz, fx, fy, fz)
+            i = par
+            par = int(table[bp + J_PARENT])
+    c0 = n * BODY_PARAMETERS
+    for i in range(n):
+        b = HW + i * JW
+        y[i, c0 + i * JOINT_PARAMETERS] = ddq_r[i]
+        y[i, c0 + i * JOINT_PARAMETERS + 1] = dq_r[i]
+        y[i, c0 + i * JOINT_PARAMETERS + 2] = coulomb_shape(dq_r[i], table[b + J_COULOMB_V])
+
+
+@njit(cache=True, error_model="numpy")
+def regressor_products_into(table, pi, q, dq, dq_r, ddq_r, s, tau, yts,
+                            work):  # pragma: no cover - compiled
+    """``tau = Y(q, dq, dq_r, ddq_r) pi`` and ``yts = Y^T s`` in one O(n) pass, without
+    forming ``Y`` (module docstring).
+
+    Parameters
+    ----------
+    table : ndarray
+        A packed table (geometry, joint types, ``coulomb_velocity``).
+    pi : ndarray
+        Parameters (``n_parameters(n)``, layout of the module docstring).
+    q, dq, dq_r, ddq_r, s : ndarray
+        As ``regressor_into``; ``s`` the joint rates of ``Y^T s`` (``n`` each).
+    tau, yts : ndarray
+        Outputs, ``n`` and ``n_parameters(n)`` entries.
+    work : ndarray
+        Scratch of ``regressor_work_size(n)`` entries.
+    """
+    n = int(table[H_N])
+    _place(table, q, work)
+    _forward(table, dq, dq_r, ddq_r, s, True, work)
+    t0 = n * WW
+    for j in range(n):
+        o = t0 + j * TW
+        (wx, wy, wz, qx, qy, qz, lx, ly, lz, cx, cy, cz, dot) = _body_terms(work, o)
+        zwx = work[o + T_ADJ]
+        zwy = work[o + T_ADJ + 1]
+        zwz = work[o + T_ADJ + 2]
+        zlx = work[o + T_ADJ + 3]
+        zly = work[o + T_ADJ + 4]
+        zlz = work[o + T_ADJ + 5]
+        sn0 = 0.0
+        sn1 = 0.0
+        sn2 = 0.0
+        sf0 = 0.0
+        sf1 = 0.0
+        sf2 = 0.0
+        p0 = j * BODY_PARAMETERS
+        for k in range(BODY_PARAMETERS):
+            nx, ny, nz, fx, fy, fz = _column(k, wx, wy, wz, qx, qy, qz, lx, ly, lz, cx, cy,
+                                             cz, dot)
+            yts[p0 + k] = (zwx * nx + zwy * ny + zwz * nz) + (zlx * fx + zly * fy + zlz * fz)
+            pk = pi[p0 + k]
+            sn0 += pk * nx
+            sn1 += pk * ny
+            sn2 += pk * nz
+            sf0 += pk * fx
+            sf1 += pk * fy
+            sf2 += pk * fz
+        work[o + T_FORCE] += sn0
+        work[o + T_FORCE + 1] += sn1
+        work[o + T_FORCE + 2] += sn2
+        work[o + T_FORCE + 3] += sf0
+        work[o + T_FORCE + 4] += sf1
+        work[o + T_FORCE + 5] += sf2
+    c0 = n * BODY_PARAMETERS
+    for i in range(n - 1, -1, -1):
+        b = HW + i * JW
+        o = t0 + i * TW
+        nx = work[o + T_FORCE]
+        ny = work[o + T_FORCE + 1]
+        nz = work[o + T_FORCE + 2]
+        fx = work[o + T_FORCE + 3]
+        fy = work[o + T_FORCE + 4]
+        fz = work[o + T_FORCE + 5]
+        phi = coulomb_shape(dq_r[i], table[b + J_COULOMB_V])
+        pj = c0 + i * JOINT_PARAMETERS
+        tau[i] = (_project(table, b, nx, ny, nz, fx, fy, fz)
+                  + (pi[pj] * ddq_r[i] + pi[pj + 1] * dq_r[i] + pi[pj + 2] * phi))
+        yts[pj] = s[i] * ddq_r[i]
+        yts[pj + 1] = s[i] * dq_r[i]
+        yts[pj + 2] = s[i] * phi
+        par = int(table[b + J_PARENT])
+        if par >= 0:
+            mx, my, mz, gx, gy, gz = _to_parent(work, i * WW, nx, ny, nz, fx, fy, fz)
+            u = t0 + par * TW + T_FORCE
+            work[u] += mx
+            work[u + 1] += my
+            work[u + 2] += mz
+            work[u + 3] += gx
+            work[u + 4] += gy
+            work[u + 5] += gz
+
+
+def regressor(table: RigidBodyTable, q: np.ndarray, dq: np.ndarray, dq_r: np.ndarray | None
+              = None, ddq_r: np.ndarray | None = None) -> np.ndarray:
+    """``Y(q, dq, dq_r, ddq_r)`` from Python (``dq_r = dq`` and ``ddq_r = 0`` by default), an
+    ``(n, n_parameters(n))`` array."""
+    n = table.n_joints
+    q = np.ascontiguousarray(q, dtype=float)
+    dq = np.ascontiguousarray(dq, dtype=float)
+    dq_r = dq if dq_r is None else np.ascontiguousarray(dq_r, dtype=float)
+    ddq_r = np.zeros(n) if ddq_r is None else np.ascontiguousarray(ddq_r, dtype=float)
+    y = np.zeros((n, n_parameters(n)))
+    regressor_into(np.ascontiguousarray(table.data), q, dq, dq_r, ddq_r, y,
+                   np.zeros(regressor_work_size(n)))
+    return y
+
