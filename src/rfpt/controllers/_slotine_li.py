@@ -41,6 +41,7 @@ from ..plants._regressor import (
     BODY_PARAMETERS,
     JOINT_PARAMETERS,
     REGRESSOR_JOINT,
+    adaptation_scales,
     n_parameters,
     parameter_names,
     parameter_vector,
@@ -266,14 +267,19 @@ class SlotineLiConfig:
     @classmethod
     def same_bandwidth(cls, lambda_: float, gamma: float | Sequence[float],
                        initial: Arm2Parameters | None = None, dt: float = 1e-3, *,
-                       model: Any = None, q0: Any = None, **options: Any) -> SlotineLiConfig:
+                       model: Any = None, q0: Any = None, reference: Any = None,
+                       **options: Any) -> SlotineLiConfig:
         """Gains at the bandwidth of the eq. 14 prescription with ``Lambda``: ``Lambda_s =
         Lambda`` and ``K_D = 2 Lambda diag(H~(q0))`` (the model's inertia matrix at ``q0``,
         zeros by default) so that, with the model right, each joint's error ``H~_jj (dq~' +
-        Lambda q~)' = -K_D s`` has its poles at ``-Lambda`` (once) and ``-2 Lambda``;
-        ``Gamma = gamma I`` (or ``gamma`` per parameter).  ``model``: a table model (the
-        closed-form arm with ``initial`` otherwise); ``options``: further fields
-        (``adapt``, ``mass_floor``)."""
+        Lambda q~)' = -K_D s`` has its poles at ``-Lambda`` (once) and ``-2 Lambda``.
+
+        ``Gamma = gamma I`` on the closed-form arm (``model = None``, the model ``initial``).
+        On a table ``model`` with ``reference = (q, dq, ddq)`` (arrays ``(k, n)``, samples of
+        the reference), ``Gamma = gamma diag(adaptation_scales(...))``: every parameter's
+        adaptation loop at the same speed (``gamma`` [1/s^2], ``adaptation_scales``); without
+        a reference ``gamma`` is taken as it is (one, or one per parameter).  ``options``:
+        further fields (``adapt``, ``mass_floor``, ``leakage``)."""
         lam = number("controller.lambda", lambda_, gt=0.0)
         if model is None:
             initial = initial if initial is not None else Arm2Parameters.approximate()
@@ -285,10 +291,12 @@ class SlotineLiConfig:
                        dt=dt, initial=initial, **options)
         table = _table_of(model)
         n = table.n_joints
-        q = np.zeros(n) if q0 is None else q0
-        h = RigidBodyModel(table).mass_matrix(q)
-        return cls(lambda_s=lam, k_d=tuple(float(v) for v in 2.0 * lam * np.diag(h)), gamma=gamma, dt=dt,
-                   model=table, **options)
+        h = RigidBodyModel(table).mass_matrix(np.zeros(n) if q0 is None else q0)
+        if reference is not None:
+            gamma = tuple(number("controller.gamma", gamma, ge=0.0, unit="1/s^2")
+                          * adaptation_scales(table, *reference))
+        return cls(lambda_s=lam, k_d=tuple(float(v) for v in 2.0 * lam * np.diag(h)),
+                   gamma=gamma, dt=dt, model=table, **options)
 
     def pack(self) -> np.ndarray:
         """Flat parameters (layout ``SLP``, or ``SLT`` and ``table_form_offsets``)."""

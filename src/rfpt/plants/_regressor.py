@@ -76,14 +76,16 @@ from ._rigid_body import (
     W_POS,
     W_ROT,
     WW,
+    RigidBodyModel,
     RigidBodyTable,
     _place,
     coulomb_shape,
 )
 
 __all__ = ["BODY_PARAMETERS", "JOINT_PARAMETERS", "REGRESSOR_BODY", "REGRESSOR_JOINT",
-           "n_parameters", "parameter_names", "parameter_vector", "regressor", "regressor_into",
-           "regressor_products_into", "regressor_work_size", "table_with_parameters"]
+           "SCALE_FLOOR", "adaptation_scales", "n_parameters", "parameter_names",
+           "parameter_vector", "regressor", "regressor_into", "regressor_products_into",
+           "regressor_work_size", "table_with_parameters"]
 
 REGRESSOR_BODY = Layout(("mass", 1), ("first_moment", 3), ("inertia", 6))
 """One body's dynamic parameters (Pinocchio's order): ``m`` [kg], ``m c`` [kg m], the
@@ -579,3 +581,36 @@ def regressor(table: RigidBodyTable, q: np.ndarray, dq: np.ndarray, dq_r: np.nda
                    np.zeros(regressor_work_size(n)))
     return y
 
+
+SCALE_FLOOR = 1e-12
+"""A parameter whose ``E_k`` is below this share of the largest is not excited by the
+reference (``adaptation_scales`` gives it 0: it does not adapt)."""
+
+
+def adaptation_scales(table: RigidBodyTable, q: np.ndarray, dq: np.ndarray,
+                      ddq: np.ndarray) -> np.ndarray:
+    """``1 / E_k`` per parameter, ``E_k`` the mean of ``Y_k^T H~^-1 Y_k`` over the samples
+    ``(q, dq, ddq)`` of a reference (``Y = Y(q, dq, dq, ddq)``, column ``k``; ``H~`` the
+    table's inertia matrix); 0 for a parameter the reference does not excite (``E_k`` below
+    ``SCALE_FLOOR`` of the largest).
+
+    With ``Gamma = gamma diag(1 / E_k)`` the loop of one parameter, ``H~ ds/dt = Y_k a~_k``
+    and ``da~_k/dt = -Gamma_k Y_k^T s``, has ``omega^2 = gamma`` on average along the
+    reference, whatever the parameter's unit and the size of the body it belongs to: the
+    generalization of ``Gamma = gamma I`` to parameters of kg, kg m and kg m^2 on links from
+    the base to the wrist.
+    """
+    from .._validate import ConfigError
+
+    model = RigidBodyModel(table)
+    rows = [np.atleast_2d(np.asarray(v, dtype=float)) for v in (q, dq, ddq)]
+    n = table.n_joints
+    if any(r.ndim != 2 or r.shape[1] != n or r.shape[0] != rows[0].shape[0] for r in rows):
+        raise ConfigError("reference", f"three arrays (q, dq, ddq) of shape (k, {n})",
+                          [r.shape for r in rows])
+    e = np.zeros(n_parameters(n))
+    for qk, dqk, ddqk in zip(*rows, strict=True):
+        y = regressor(table, qk, dqk, dqk, ddqk)
+        e += np.einsum("ik,ik->k", y, np.linalg.solve(model.mass_matrix(qk), y))
+    e /= rows[0].shape[0]
+    return np.where(e > SCALE_FLOOR * np.max(e), 1.0 / np.where(e > 0.0, e, 1.0), 0.0)
