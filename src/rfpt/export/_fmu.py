@@ -1,7 +1,7 @@
 """The C99 controller as a self-contained co-simulation FMU (FMI 2.0 or FMI 3.0).
 
 ``rfpt export fmu SCENARIO --out DIR`` compiles the firmware controller (``firmware/src/rfpt.c``)
-with the scenario's configuration header (:func:`rfpt.export.export_c_header`) and the FMI
+with the scenario's configuration header (``rfpt.export.export_c_header``) and the FMI
 wrapper of ``firmware/fmu/`` into ``DIR/<name>.fmu``:
 
 - ``modelDescription.xml``: inputs ``q_measured``, ``q_nominal``, ``dq_nominal``,
@@ -49,7 +49,7 @@ from .. import __version__
 from .._layout import Layout
 from .._validate import choice
 from ..controllers._common import DIAGNOSTIC_NAMES, FAULT_REASONS
-from ..controllers._rfpt import (
+from ..controllers._rfpt_config import (
     MODEL_PARAMETERS,
     MODELS,
     P_A_C,
@@ -59,7 +59,7 @@ from ..controllers._rfpt import (
     P_K_C,
     VARIANTS,
 )
-from ._header import c_literal, fingerprint, packed_parameters, render_c_header
+from ._header import c_literal, fingerprint, limits_needed, packed_parameters, render_c_header
 from ._host import firmware_dir
 from ._scenario import HEADER_NAME, drive_of
 
@@ -95,7 +95,7 @@ VR_OUTPUTS = Layout(("u", 1), ("fault", 1), ("pwm", 1), start=10)
 VR_DIAG = Layout(*((name, 1) for name in DIAGNOSTIC_NAMES[:8]), start=20)
 """Internal signals of the latest cycle, in the order of ``rfpt_diag_t``."""
 VR_PARAM_REAL = 100
-"""First calculated real parameter (:func:`fmu_parameters`)."""
+"""First calculated real parameter (``fmu_parameters``)."""
 VR_PARAM_INT = 200
 """First calculated integer parameter."""
 
@@ -137,7 +137,7 @@ FAULT_DESCRIPTION = "fault code of the latest cycle (enum rfpt_fault): " + "; ".
 class FmuParameter:
     """One parameter of the FMU: name, value, description, whether an importer may set it
     (a tunable parameter, derived and armed in C) or only read it (a calculated parameter),
-    and the range a tunable one may take (:data:`TUNING_RANGE`; a fixed one: its value)."""
+    and the range a tunable one may take (``TUNING_RANGE``; a fixed one: its value)."""
 
     name: str
     value: float | int
@@ -155,7 +155,7 @@ class FmuParameter:
 
 
 def _ranged(par: FmuParameter, dt: float) -> FmuParameter:
-    """A tunable parameter with its :data:`TUNING_RANGE` bounds."""
+    """A tunable parameter with its ``TUNING_RANGE`` bounds."""
     if not par.tunable:
         return par
     v = float(par.value)
@@ -189,7 +189,7 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
     binary is compiled with; ``lambda``, ``tau``, ``tau_acc`` are the config's (the binary holds
     the gains of eq. 7 and the compartment coefficients of eq. 22, 30 computed from them).
     Tunable (settable before initialization and between communication steps, derived in C
-    and armed bumpless), each within its :data:`TUNING_RANGE` bounds: ``lambda``, ``k_c``,
+    and armed bumpless), each within its ``TUNING_RANGE`` bounds: ``lambda``, ``k_c``,
     ``a_c``, the model's parameters, and ``tau``/``tau_acc`` with the exact discretization;
     ``dt``, ``b_c`` and the integers are fixed.
     """
@@ -201,13 +201,22 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
                           "is built from the scenario alone, without C code for a user "
                           "model)", config.model.name)
     p = packed_parameters(config)
+    if getattr(config, "n_joints", 1) != 1 or not isinstance(config.model, str) \
+            or config.model not in MODELS:
+        what = (f"{config.n_joints} joints" if getattr(config, "n_joints", 1) != 1
+                else getattr(config.model, "name", config.model))
+        raise ConfigError("controller.model", "a one-axis controller with a built-in model "
+                          f"({', '.join(repr(m) for m in MODELS)}) for rfpt export fmu (the "
+                          "FMU's variables are one axis's)", what)
     real = [FmuParameter("dt", float(p[P_DT]), "control period [s]"),
             FmuParameter("lambda", float(config.lambda_), "Lambda of eq. 14 [1/s]",
                          tunable=True)]
     adaptive = int(p[P_ADAPTIVE])  # 0 for CTCConfig (no deformation, no compartments)
     if hasattr(config, "k_c"):
         tau_acc = config.tau if config.tau_acc is None else config.tau_acc
-        exact = config.discretization == "exact"  # rfpt_compartment_coefficients: exact only
+        # rfpt_compartment_coefficients: the exact double compartment only (not the euler
+        # discretization, not the low-passes of lowpass_delay)
+        exact = config.discretization == "exact" and config.variant != "lowpass_delay"
         follows = " (follows tau until set)" if config.tau_acc is None else ""
         real += [FmuParameter("k_c", float(p[P_K_C]), "K_c of eq. 15", tunable=True),
                  FmuParameter("b_c", float(p[P_B_C]), "B_c of eq. 15 (-1 or +1)"),
@@ -225,7 +234,7 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
     variant = getattr(config, "variant", "exact_delay")
     ints = [FmuParameter("order", int(config.order), "prescription order (eq. 7; 3: eq. 14)"),
             FmuParameter("variant", int(VARIANTS[variant]),
-                         "0 exact_delay, 1 double_compartment, 2 double_compartment_aligned"),
+                         ", ".join(f"{v} {k}" for k, v in VARIANTS.items())),
             FmuParameter("adaptive", adaptive, "1: RFPT deformation eq. 15; 0: plain CTC"),
             FmuParameter("model_kind", int(MODELS[config.model]),
                          "0 van_der_pol (eq. 31), 1 affine (eq. 33)")]
@@ -272,12 +281,17 @@ def tunable_macros(real: list[FmuParameter], tau_acc_follows: bool) -> list[str]
 
 def render_model_header(identifier: str, token: str, precision: str,
                         real: list[FmuParameter], ints: list[FmuParameter], *,
-                        tau_acc_follows: bool = False) -> str:
-    """Text of ``rfpt_fmu_model.h``: identifier, token, precision and parameter values."""
+                        tau_acc_follows: bool = False,
+                        limits: dict[str, int] | None = None) -> str:
+    """Text of ``rfpt_fmu_model.h``: identifier, token, precision, the compile-time limits of
+    ``rfpt.h`` the configuration needs (``limits``: ``rfpt.export._header.limits_needed``;
+    the FMU is one translation unit that includes this file first) and parameter values."""
     lines = ["/* rfpt_fmu_model.h: this FMU, generated by `rfpt export fmu`.  Do not edit. */",
              "#ifndef RFPT_FMU_MODEL_H", "#define RFPT_FMU_MODEL_H", ""]
     if precision == "float":
         lines += ["#ifndef RFPT_USE_FLOAT", "#define RFPT_USE_FLOAT", "#endif", ""]
+    for name, value in sorted((limits or {}).items()):
+        lines += [f"#define {name} {value}"]
     lines += [f'#define RFPT_FMU_MODEL_IDENTIFIER "{identifier}"',
               f'#define RFPT_FMU_TOKEN "{token}"',
               "", "/* value references (rfpt.export._fmu) */", *value_reference_macros(), "",
@@ -482,7 +496,8 @@ def export_fmu(scenario: Any, out: str | Path, *, fmi: str = "2", precision: str
     token = instantiation_token(params, fmi, precision, _source_hash(fw, fmi))
     real, ints = fmu_parameters(config)
     model_h = render_model_header(identifier, token, precision, real, ints,
-                                  tau_acc_follows=getattr(config, "tau_acc", 0.0) is None)
+                                  tau_acc_follows=getattr(config, "tau_acc", 0.0) is None,
+                                  limits=limits_needed(params))
     description = (f"RFPT controller of scenario {scenario.name} "
                    f"({precision}, C99 firmware port)")
     md = render_model_description(fmi, identifier, token, description, real, ints,

@@ -6,8 +6,6 @@ import math
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from .. import _validate as v
 from .._output import check_out, inside, output_folder, save_figure, write_json
 from ..export import export_scenario, fingerprint, packed_parameters
@@ -38,7 +36,7 @@ def _check_target(scenario, info, precision: str | None) -> None:
 
 def check_builtin_model(scenario) -> None:
     """``rfpt pil`` builds the target from the scenario alone: a user approximate model
-    (:class:`rfpt.Model`) has no C code there, so it is refused in one line."""
+    (``rfpt.Model``) has no C code there, so it is refused in one line."""
     from ..plants._model import Model
 
     model = getattr(scenario.controller, "model", None)
@@ -63,7 +61,7 @@ def run_on(transport: Transport, scenario, *, mode: str, cycles: int | None = No
            silent_after: float = SILENT_AFTER_S, faults: LinkFaults | None = None,
            precision: str | None = None, updates: list[ParamUpdate] | None = None) -> PilRun:
     """Close the loop of ``scenario`` with the target behind ``transport``; ``updates``: the
-    parameter updates of ``--set`` (:class:`rfpt.pil._updates.ParamUpdate`)."""
+    parameter updates of ``--set`` (``rfpt.pil._updates.ParamUpdate``)."""
     link = HostLink(transport, silent_after=v.number("pil.silent_after", silent_after, gt=0.0))
     info = link.hello()
     _check_target(scenario, info, precision)
@@ -77,8 +75,8 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
             qemu: str = "qemu-system-arm", updates: list[ParamUpdate] | None = None) -> PilRun:
     """Processor in the loop on QEMU ``mps2-an500``: export the scenario's ``rfpt_config.h``,
     build the target image (arm-none-eabi-gcc), start QEMU with UART0 on a loopback TCP socket
-    and run the loop; writes the results into ``out`` (:func:`write_outputs`).  ``updates``:
-    parameter updates sent at their cycles (``--set``, :mod:`rfpt.pil._updates`)."""
+    and run the loop; writes the results into ``out`` (``write_outputs``).  ``updates``:
+    parameter updates sent at their cycles (``--set``, ``rfpt.pil._updates``)."""
     v.choice("pil.precision", precision, ("double", "float"))
     check_options(cycles, timeout, silent_after)
     check_builtin_model(scenario)
@@ -98,9 +96,7 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
 
 
 def _check_robot_target(config, info, precision: str | None) -> None:
-    from ..export._header import fingerprint as fp_of
-
-    fp = fp_of(np.asarray(config.pack(), dtype=float))[:16]
+    fp = fingerprint(packed_parameters(config))[:16]
     if info.fingerprint and info.fingerprint != fp:
         raise LinkError(f"the target runs configuration {info.fingerprint}, the scenario's is "
                         f"{fp} (rebuild the target from this scenario: rfpt export c)")
@@ -129,28 +125,25 @@ def run_pil_robot(scenario, out: str | Path, *, cycles: int | None = None,
                   timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
                   faults: LinkFaults | None = None, qemu: str = "qemu-system-arm",
                   updates: list[ParamUpdate] | None = None) -> RobotPilRun:
-    """Processor in the loop of a robot scenario (:class:`rfpt.robots.RobotScenario`) on QEMU
-    ``mps2-an500``: export its ``rfpt_mimo_config.h``, build the target with the n-joint
-    controller (``firmware/src/rfpt_mimo.c``, the closed-form arm model), step the robot plant
-    on the host and compare with the scenario's Python robot loop; writes the results into
-    ``out`` (:func:`rfpt.pil._robot.write_robot_outputs`)."""
-    from ..export._robot import export_robot_scenario
-
+    """Processor in the loop of a robot scenario (``rfpt.robots.RobotScenario``) on QEMU
+    ``mps2-an500``: export its ``rfpt_config.h``, build the target with the one controller on
+    its joints (``firmware/src/rfpt.c``, the closed-form arm model), step the robot plant on
+    the host and compare with the scenario's Python robot loop; writes the results into
+    ``out`` (``rfpt.pil._robot.write_robot_outputs``)."""
     v.choice("pil.precision", precision, ("double", "float"))
     check_options(cycles, timeout, silent_after)
     if realtime:
         raise v.ConfigError("pil.realtime", "off for a robot scenario (lockstep only)", True)
     if updates:
-        raise v.ConfigError("pil.set", "left out for a robot scenario (the n-joint target's "
-                            "parameters are fixed)", f"{updates[0].name}={updates[0].value}"
+        raise v.ConfigError("pil.set", "left out for a robot scenario (the robot loop sends "
+                            "no parameter updates)", f"{updates[0].name}={updates[0].value}"
                             f"@{updates[0].cycle}")
     robot_controller_config(scenario)  # refuse what the target cannot run before building
     need_tool(qemu, "qemu-system-arm")
     check_out(out)
     with output_folder(out, command="rfpt pil") as folder:  # replaces out when complete
-        header = export_robot_scenario(scenario, folder / "target",
-                                       source=scenario.name)["header"]
-        elf = build_target(header, precision, folder / "build", mimo=True)
+        header = export_scenario(scenario, folder / "target", source=scenario.name)["header"]
+        elf = build_target(header, precision, folder / "build")
         with QemuTarget(elf, qemu=qemu) as target:
             run = run_robot_on(target, scenario, mode="pil-lockstep", cycles=cycles,
                                timeout=timeout, silent_after=silent_after, faults=faults,
@@ -164,12 +157,12 @@ def run_hil_robot(scenario, out: str | Path, *, port: str, baud: int = 115200,
                   timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
                   faults: LinkFaults | None = None,
                   updates: list[ParamUpdate] | None = None) -> RobotPilRun:
-    """Hardware in the loop of a robot scenario: a board running the n-joint controller
-    behind rfpt_link (``rfpt_link_mimo.h``) on a serial port; lockstep only."""
+    """Hardware in the loop of a robot scenario: a board running the controller of the
+    scenario's ``rfpt_config.h`` behind rfpt_link on a serial port; lockstep only."""
     check_options(cycles, timeout, silent_after)
     if updates:
-        raise v.ConfigError("pil.set", "left out for a robot scenario (the n-joint target's "
-                            "parameters are fixed)", f"{updates[0].name}={updates[0].value}"
+        raise v.ConfigError("pil.set", "left out for a robot scenario (the robot loop sends "
+                            "no parameter updates)", f"{updates[0].name}={updates[0].value}"
                             f"@{updates[0].cycle}")
     robot_controller_config(scenario)
     check_out(out)
