@@ -157,6 +157,15 @@ def _values(path: str, value: Any, count: int, what: str, **rule: Any) -> tuple[
     return (number(path, value, **rule),) * count
 
 
+def joint_gammas(gamma: float | Sequence[float], n: int,
+                 path: str = "controller.gamma") -> np.ndarray:
+    """One adaptation speed [1/s^2] per parameter of an ``n``-joint table from one number or
+    one per joint: body ``j``'s ``BODY_PARAMETERS`` entries and joint ``j``'s
+    ``JOINT_PARAMETERS`` entries take ``gamma[j]`` (layout of ``rfpt.plants._regressor``)."""
+    g = np.array(_values(path, gamma, n, "one per joint", ge=0.0))
+    return np.concatenate([np.repeat(g, BODY_PARAMETERS), np.repeat(g, JOINT_PARAMETERS)])
+
+
 @dataclass(frozen=True)
 class SlotineLiConfig:
     """Parameters of the Slotine-Li adaptive controller (module docstring).
@@ -184,6 +193,9 @@ class SlotineLiConfig:
     mass_floor : float
         Table form: every adapted mass stays at or above this share (0..1) of its initial
         value (projection, module docstring).
+    leakage : float
+        Table form: ``sigma`` [1/s] of the sigma-modification ``da^/dt = -Gamma Y^T s -
+        sigma (a^ - a0)`` (0: the plain law; > 0 keeps ``a^`` bounded under noise).
     """
 
     lambda_s: float | Sequence[float] = 16.0
@@ -253,23 +265,26 @@ class SlotineLiConfig:
         return np.asarray(state[a:a + self.n_parameters], dtype=float).copy()
 
     @classmethod
-    def same_bandwidth(cls, lambda_: float, gamma: float | Sequence[float],
+    def same_bandwidth(cls, lambda_: float | Sequence[float], gamma: float | Sequence[float],
                        initial: Arm2Parameters | None = None, dt: float = 1e-3, *,
                        model: Any = None, q0: Any = None, reference: Any = None,
                        **options: Any) -> SlotineLiConfig:
-        """Gains at the bandwidth of the eq. 14 prescription with ``Lambda``: ``Lambda_s =
-        Lambda`` and ``K_D = 2 Lambda diag(H~(q0))`` (the model's inertia matrix at ``q0``,
-        zeros by default) so that, with the model right, each joint's error ``H~_jj (dq~' +
-        Lambda q~)' = -K_D s`` has its poles at ``-Lambda`` (once) and ``-2 Lambda``.
+        """Gains at the bandwidth of the eq. 14 prescription with ``Lambda`` (one number; on a
+        table one or one per joint): ``Lambda_s = Lambda`` and ``K_D = 2 Lambda diag(H~(q0))``
+        (the model's inertia matrix at ``q0``, zeros by default) so that, with the model
+        right, each joint's error ``H~_jj (dq~' + Lambda q~)' = -K_D s`` has its poles at
+        ``-Lambda`` (once) and ``-2 Lambda``.
 
         ``Gamma = gamma I`` on the closed-form arm (``model = None``, the model ``initial``).
         On a table ``model`` with ``reference = (q, dq, ddq)`` (arrays ``(k, n)``, samples of
-        the reference), ``Gamma = gamma diag(adaptation_scales(...))``: every parameter's
-        adaptation loop at the same speed (``gamma`` [1/s^2], ``adaptation_scales``); without
-        a reference ``gamma`` is taken as it is (one, or one per parameter).  ``options``:
+        the reference), ``Gamma = diag(gamma_k adaptation_scales(...)_k)``: every parameter's
+        adaptation loop at the speed ``gamma`` [1/s^2] (``adaptation_scales``); ``gamma`` one
+        number, or one per joint (``joint_gammas``: body ``j``'s 10 parameters and joint
+        ``j``'s friction take ``gamma[j]``); without a reference ``gamma`` is taken as it is
+        (one, or one per parameter).  ``options``:
         further fields (``adapt``, ``mass_floor``, ``leakage``)."""
-        lam = number("controller.lambda", lambda_, gt=0.0)
         if model is None:
+            lam = number("controller.lambda", lambda_, gt=0.0)
             initial = initial if initial is not None else Arm2Parameters.approximate()
             p = np.concatenate([initial.lumped(), [0.0]])
             q2 = 0.0 if q0 is None else float(np.asarray(q0, dtype=float)[1])
@@ -279,12 +294,13 @@ class SlotineLiConfig:
                        dt=dt, initial=initial, **options)
         table = _table_of(model)
         n = table.n_joints
+        lam = np.array(_values("controller.lambda", lambda_, n, "one per joint", gt=0.0))
         h = RigidBodyModel(table).mass_matrix(np.zeros(n) if q0 is None else q0)
         if reference is not None:
-            gamma = tuple(number("controller.gamma", gamma, ge=0.0, unit="1/s^2")
-                          * adaptation_scales(table, *reference))
-        return cls(lambda_s=lam, k_d=tuple(float(v) for v in 2.0 * lam * np.diag(h)),
-                   gamma=gamma, dt=dt, model=table, **options)
+            gamma = tuple(joint_gammas(gamma, n) * adaptation_scales(table, *reference))
+        return cls(lambda_s=tuple(float(v) for v in lam),
+                   k_d=tuple(float(v) for v in 2.0 * lam * np.diag(h)), gamma=gamma, dt=dt,
+                   model=table, **options)
 
     def pack(self) -> np.ndarray:
         """Flat parameters (layout ``SLP``, or ``SLT`` and ``table_form_offsets``)."""

@@ -283,6 +283,7 @@ def _read_scenario(doc: Mapping[str, Any], base_dir: Path | None) -> Scenario:
     check.fits_in_memory("duration", duration, log_bytes(n_cycles, 1, n),
                          f"the time series of its {n_cycles} cycles", error=ScenarioError)
     trajectory = _read_trajectory(top.table("trajectory"), n, base_dir)
+    ctx.extras["reference"] = (trajectory, duration)  # for gains set along it (slotine_li)
     ctx.q_start = np.atleast_1d(np.asarray(trajectory.sample(np.zeros(1))[0],
                                            dtype=float)).reshape(-1)[:n]
     if pkind in ROBOT_PLANTS and "initial" not in pt.data:  # at rest at the reference's start

@@ -11,6 +11,7 @@ A builder is ``builder(table, ctx) -> config``; :func:`register_controller_build
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any
 
@@ -266,19 +267,52 @@ def _build_smc(t: Table, ctx: BuildContext) -> SMCConfig | JointsConfig:
                        for j in range(ctx.n_joints)])
 
 
+SLOTINE_LI_SAMPLES = 200
+"""Reference samples over the run that set the table form's adaptation scales
+(``rfpt.plants._regressor.adaptation_scales``)."""
+
+
 def _build_slotine_li(t: Table, ctx: BuildContext) -> Any:
-    """``lambda`` (the bandwidth), ``gamma`` (the adaptation gain), the model's parameters as
-    the initial estimate (``[controller.model] kind = "arm2"``)."""
+    """``[controller.model] kind = "arm2"`` (the default on a 2-joint plant): the closed-form
+    arm's four lumped parameters, ``lambda`` and ``gamma`` one number each.
+    ``kind = "pinocchio"`` (any URDF robot): the rigid-body table's parameters (10 per body,
+    friction per joint) from the model, gains per joint (a number or one per joint):
+    ``lambda`` [1/s], ``k_d`` [N m s/rad] (default ``2 lambda H~_jj`` at the reference's
+    start), ``gamma`` [1/s^2] (default 10; scaled per parameter along the reference,
+    ``SlotineLiConfig.same_bandwidth``), and ``adapt``, ``mass_floor``, ``leakage``."""
     from ..controllers import SlotineLiConfig
 
-    lam = t.number("lambda", min=0.0, min_exclusive=True)
-    gamma = t.number("gamma", 3.0, min=0.0)
-    model = read_model(t, ctx) if t.has("model") else {"model": "arm2", "arm": None}
-    if model["model"] != "arm2":
-        raise ScenarioError(f"controller.model.kind: 'arm2' for controller.kind 'slotine_li' "
-                            f"(its regressor is the benchmark arm's), got "
+    n = ctx.n_joints
+    if not t.has("model"):
+        if n != 2:
+            raise ScenarioError(f"controller.model: controller.kind 'slotine_li' on a plant "
+                                f"of {n} joints needs [controller.model] kind = 'pinocchio' "
+                                "(the robot whose regressor it adapts)")
+        return SlotineLiConfig.same_bandwidth(t.number("lambda", min=0.0, min_exclusive=True),
+                                              t.number("gamma", 3.0, min=0.0), None, ctx.dt)
+    model = read_model(t, ctx)
+    if model["model"] == "arm2":
+        return SlotineLiConfig.same_bandwidth(t.number("lambda", min=0.0, min_exclusive=True),
+                                              t.number("gamma", 3.0, min=0.0),
+                                              model.get("arm"), ctx.dt)
+    if isinstance(model["model"], str | Model):
+        raise ScenarioError(f"controller.model.kind: 'arm2' or 'pinocchio' for controller.kind "
+                            f"'slotine_li' (its regressor is a rigid-body robot's), got "
                             f"{t.data['model'].get('kind')!r}")
-    return SlotineLiConfig.same_bandwidth(lam, gamma, model.get("arm"), ctx.dt)
+    lam = t.numbers("lambda", n, min=0.0, min_exclusive=True)
+    gamma = t.numbers("gamma", n, 10.0, min=0.0)
+    k_d = t.numbers("k_d", n, min=0.0) if t.has("k_d") else None
+    adapt = t.raw("adapt", ["inertia", "damping"])
+    options = {"mass_floor": t.number("mass_floor", 0.1, min=0.0, max=1.0),
+               "leakage": t.number("leakage", 0.0, min=0.0),
+               "adapt": tuple(adapt) if isinstance(adapt, list) else adapt}
+    trajectory, duration = ctx.extras["reference"]
+    reference = trajectory.sample(np.linspace(0.0, duration, SLOTINE_LI_SAMPLES))
+    with check.raising(ScenarioError):
+        cfg = SlotineLiConfig.same_bandwidth(
+            lam, gamma, dt=ctx.dt, model=model["model"], reference=reference,
+            q0=np.zeros(n) if ctx.q_start is None else ctx.q_start, **options)
+        return cfg if k_d is None else dataclasses.replace(cfg, k_d=k_d)
 
 
 for _name, _builder in (("rfpt", _build_rfpt), ("ctc", _build_ctc), ("pid", _build_pid),
