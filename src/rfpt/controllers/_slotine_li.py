@@ -8,7 +8,12 @@ every one-axis baseline joint by joint).  Slotine-Li (docs/robots.md §3; Slotin
     tau = Y(q, dq, dq_r, ddq_r) a^ - K_D s,       da^/dt = -Gamma Y^T s
 
 integrated once per control period (explicit Euler).  ``dq`` is the eq. 32a estimate on the
-sampled angles, as for every other controller of the benchmark.  Two forms of ``Y a^``:
+sampled angles, as for every other controller of the benchmark; the table form can low-pass
+it, ``v_f += (1 - exp(-dt / tau_v)) (v - v_f)`` (``velocity_filter_tau``): sensor noise in
+``dq`` enters both ``Y`` (through ``ddq_r = ddq_N - Lambda_s dq~``) and ``s``, so ``Y^T s``
+has a mean of order ``Lambda_s sigma_v^2`` that drifts the inertia estimates upwards; the
+filter shrinks ``sigma_v``.  The table form's law can also leak towards the initial
+estimate, ``da^/dt = -Gamma Y^T s - sigma (a^ - a0)`` (``leakage``).  Two forms of ``Y a^``:
 
 * the closed-form benchmark arm (``model = None``): its lumped parameters
   ``a^ = (a1, a2, a3, a4)`` (docs/robots.md §3), friction not in the regressor;
@@ -98,12 +103,12 @@ SLS = Layout(("a_hat", 4), ("hist", 2 * HISTORY), ("started", 1), start=2 * N_DI
 """Slotine-Li state of the closed-form arm after the two joints' diagnostics blocks."""
 SLS_A, SLS_HIST, SLS_STARTED = SLS.offsets(*SLS.fields)
 SLT = Layout(("form", 1), ("n_joints", 1), ("n_parameters", 1), ("dt", 1), ("table_size", 1),
-             ("leakage", 1))
+             ("leakage", 1), ("velocity_gain", 1))
 """Parameters of the table form, then ``lambda_s`` and ``k_d`` (``n`` each), ``gamma``, the
 initial estimate ``a0`` and the projection's lower bounds (``n_parameters`` each), then the
 table (``table_size``): ``table_form_offsets``."""
-SLT_N, SLT_P, SLT_DT, SLT_TABLE_SIZE, SLT_LEAKAGE = SLT.offsets(
-    "n_joints", "n_parameters", "dt", "table_size", "leakage")
+SLT_N, SLT_P, SLT_DT, SLT_TABLE_SIZE, SLT_LEAKAGE, SLT_VGAIN = SLT.offsets(
+    "n_joints", "n_parameters", "dt", "table_size", "leakage", "velocity_gain")
 SLT_SIZE = SLT.size
 ADAPT_GROUPS = ("inertia", "armature", "damping", "coulomb")
 """Parameter groups of the table form: the 10 inertial parameters of every body, and each
@@ -166,6 +171,13 @@ def joint_gammas(gamma: float | Sequence[float], n: int,
     return np.concatenate([np.repeat(g, BODY_PARAMETERS), np.repeat(g, JOINT_PARAMETERS)])
 
 
+def velocity_filter_gain(tau: float, dt: float) -> float:
+    """The gain ``1 - exp(-dt / tau)`` of the velocity low-pass ``v_f += gain (v - v_f)``
+    (the exact discretization of ``tau dv_f/dt = v - v_f`` for ``v`` held over a period;
+    1 for ``tau = 0``: no filter)."""
+    return 1.0 if tau == 0.0 else -math.expm1(-dt / tau)
+
+
 @dataclass(frozen=True)
 class SlotineLiConfig:
     """Parameters of the Slotine-Li adaptive controller (module docstring).
@@ -196,6 +208,9 @@ class SlotineLiConfig:
     leakage : float
         Table form: ``sigma`` [1/s] of the sigma-modification ``da^/dt = -Gamma Y^T s -
         sigma (a^ - a0)`` (0: the plain law; > 0 keeps ``a^`` bounded under noise).
+    velocity_filter_tau : float
+        Table form: time constant [s] of a first-order low-pass on the eq. 32a velocity
+        (exact discretization, module docstring); 0: none.
     """
 
     lambda_s: float | Sequence[float] = 16.0
@@ -207,6 +222,7 @@ class SlotineLiConfig:
     adapt: Sequence[str] = ("inertia", "damping")
     mass_floor: float = 0.1
     leakage: float = 0.0
+    velocity_filter_tau: float = 0.0
 
     def __post_init__(self) -> None:
         number("controller.dt", self.dt, gt=0.0)
@@ -230,6 +246,7 @@ class SlotineLiConfig:
                 ADAPT_GROUPS), self.adapt)
         number("controller.mass_floor", self.mass_floor, ge=0.0, le=1.0)
         number("controller.leakage", self.leakage, ge=0.0, unit="1/s")
+        number("controller.velocity_filter_tau", self.velocity_filter_tau, ge=0.0, unit="s")
 
     def _robot(self) -> str:
         return "closed-form arm" if self.model is None else f"{self.n_joints}-joint table"
@@ -282,7 +299,7 @@ class SlotineLiConfig:
         number, or one per joint (``joint_gammas``: body ``j``'s 10 parameters and joint
         ``j``'s friction take ``gamma[j]``); without a reference ``gamma`` is taken as it is
         (one, or one per parameter).  ``options``:
-        further fields (``adapt``, ``mass_floor``, ``leakage``)."""
+        further fields (``adapt``, ``mass_floor``, ``leakage``, ``velocity_filter_tau``)."""
         if model is None:
             lam = number("controller.lambda", lambda_, gt=0.0)
             initial = initial if initial is not None else Arm2Parameters.approximate()
@@ -327,6 +344,7 @@ class SlotineLiConfig:
         p[SLT_DT] = self.dt
         p[SLT_TABLE_SIZE] = table.size
         p[SLT_LEAKAGE] = self.leakage
+        p[SLT_VGAIN] = velocity_filter_gain(self.velocity_filter_tau, self.dt)
         p[lam:lam + n] = _values("controller.lambda_s", self.lambda_s, n, "")
         p[kd0:kd0 + n] = kd
         p[g0:g0 + m] = gamma * self._adapted()
@@ -427,6 +445,7 @@ def _table_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarray,
     m = int(p[SLT_P])
     dt = p[SLT_DT]
     leak = p[SLT_LEAKAGE]
+    vgain = p[SLT_VGAIN]
     lam0, kd0, g0, a00, lo0, t0 = table_form_offsets(n, m)
     sa, sh, st, su, sv, sy, sw = table_state_offsets(n, m)
     finite = True
@@ -454,6 +473,8 @@ def _table_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, q_nom: np.ndarray,
         o = sh + j * HISTORY
         push_position_at(s, o, q[j])
         v = backward_velocity(s[o], s[o + 1], s[o + 2], dt)
+        if vgain < 1.0:  # the low-pass from the previous cycle's velocity (0 at the start)
+            v = dq[j] + vgain * (v - dq[j])
         lam = p[lam0 + j]
         e = q[j] - q_nom[j]
         de = v - dq_nom[j]

@@ -279,7 +279,8 @@ def _build_slotine_li(t: Table, ctx: BuildContext) -> Any:
     friction per joint) from the model, gains per joint (a number or one per joint):
     ``lambda`` [1/s], ``k_d`` [N m s/rad] (default ``2 lambda H~_jj`` at the reference's
     start), ``gamma`` [1/s^2] (default 10; scaled per parameter along the reference,
-    ``SlotineLiConfig.same_bandwidth``), and ``adapt``, ``mass_floor``, ``leakage``."""
+    ``SlotineLiConfig.same_bandwidth``), and ``adapt``, ``mass_floor``, ``leakage``,
+    ``velocity_filter_tau``."""
     from ..controllers import SlotineLiConfig
 
     n = ctx.n_joints
@@ -305,6 +306,7 @@ def _build_slotine_li(t: Table, ctx: BuildContext) -> Any:
     adapt = t.raw("adapt", ["inertia", "damping"])
     options = {"mass_floor": t.number("mass_floor", 0.1, min=0.0, max=1.0),
                "leakage": t.number("leakage", 0.0, min=0.0),
+               "velocity_filter_tau": t.number("velocity_filter_tau", 0.0, min=0.0),
                "adapt": tuple(adapt) if isinstance(adapt, list) else adapt}
     trajectory, duration = ctx.extras["reference"]
     reference = trajectory.sample(np.linspace(0.0, duration, SLOTINE_LI_SAMPLES))
