@@ -282,6 +282,7 @@ def _build_slotine_li(t: Table, ctx: BuildContext) -> Any:
     ``SlotineLiConfig.same_bandwidth``), and ``adapt``, ``mass_floor``, ``leakage``,
     ``velocity_filter_tau``."""
     from ..controllers import SlotineLiConfig
+    from ..controllers._slotine_li import ADAPT_GROUPS, joint_gammas
 
     n = ctx.n_joints
     if not t.has("model"):
@@ -304,12 +305,19 @@ def _build_slotine_li(t: Table, ctx: BuildContext) -> Any:
     gamma = t.numbers("gamma", n, 10.0, min=0.0)
     k_d = t.numbers("k_d", n, min=0.0) if t.has("k_d") else None
     adapt = t.raw("adapt", ["inertia", "damping"])
+    if not isinstance(adapt, list) or any(a not in ADAPT_GROUPS for a in adapt):
+        raise ScenarioError(f"{t._name('adapt')}: must be a list of groups out of "
+                            f"{', '.join(ADAPT_GROUPS)}, got {adapt!r}")
     options = {"mass_floor": t.number("mass_floor", 0.1, min=0.0, max=1.0),
                "leakage": t.number("leakage", 0.0, min=0.0),
                "velocity_filter_tau": t.number("velocity_filter_tau", 0.0, min=0.0),
-               "adapt": tuple(adapt) if isinstance(adapt, list) else adapt}
-    trajectory, duration = ctx.extras["reference"]
-    reference = trajectory.sample(np.linspace(0.0, duration, SLOTINE_LI_SAMPLES))
+               "adapt": tuple(adapt)}
+    reference = None  # without the reference (a builder called on its own): Gamma = gamma
+    if "reference" in ctx.extras:
+        trajectory, duration = ctx.extras["reference"]
+        reference = trajectory.sample(np.linspace(0.0, duration, SLOTINE_LI_SAMPLES))
+    else:
+        gamma = tuple(joint_gammas(gamma, n))
     with check.raising(ScenarioError):
         cfg = SlotineLiConfig.same_bandwidth(
             lam, gamma, dt=ctx.dt, model=model["model"], reference=reference,
