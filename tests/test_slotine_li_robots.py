@@ -14,6 +14,7 @@ pin = pytest.importorskip("pinocchio")
 pytest.importorskip("mujoco")
 
 from rfpt.controllers import Controller  # noqa: E402
+from rfpt.controllers._common import FAULT_NONFINITE_MEASUREMENT  # noqa: E402
 from rfpt.experiments import load_scenario, scenario_from_dict  # noqa: E402
 from rfpt.experiments._toml import ScenarioError  # noqa: E402
 from rfpt.plants._regressor import (  # noqa: E402
@@ -199,3 +200,35 @@ def test_same_bandwidth_gains_per_joint():
     assert np.all(g[BODY_PARAMETERS:2 * BODY_PARAMETERS] == 0.0)
     assert np.max(g[:BODY_PARAMETERS]) > 0.0  # body 1's mass does not act on a vertical axis
     assert g[6 * BODY_PARAMETERS + 3 + 1] == 0.0  # joint 2's damping
+
+
+def test_slotine_li_mass_floor_and_non_finite_sample():
+    """A very fast adaptation (gamma = 1e4) drives masses down: the projection holds each
+    adapted mass at ``mass_floor`` times the model's; a NaN sample holds the previous torques
+    and the estimate, with the fault flagged."""
+    base = load_scenario(ARM6)
+    ctl = dict(ARM6_CONTROLLER, gamma=1e4, mass_floor=0.5,
+               model=base.source["controller"]["model"])
+    sc = base.with_overrides({"controller": ctl})
+    cfg, plant = sc.controller, PinocchioModel(asset_path("arm6.urdf"))
+    ctrl = Controller(cfg)
+    masses = np.arange(6) * BODY_PARAMETERS
+    a0 = cfg.initial_estimate()[masses]
+    qn, dqn, ddqn = sc.trajectory.sample(np.arange(300) * 1e-3)
+    q, dq = qn[0].copy(), np.zeros(6)
+    lowest = np.inf
+    for k in range(300):
+        u = ctrl.step(q, qn[k], dqn[k], ddqn[k])
+        lowest = min(lowest, float(np.min(cfg.estimate(ctrl.state)[masses] / a0)))
+        for _ in range(4):
+            dq = dq + 2.5e-4 * plant.forward_dynamics(q, dq, u)
+            q = q + 2.5e-4 * dq
+    assert lowest == 0.5  # reached (measured) and never crossed
+    assert np.max(np.abs(q - qn[-1])) < 0.05
+    before = cfg.estimate(ctrl.state)
+    bad = q.copy()
+    bad[2] = np.nan
+    held = ctrl.step(bad, qn[-1], dqn[-1], ddqn[-1])
+    assert ctrl.fault is not None and ctrl.fault.code == FAULT_NONFINITE_MEASUREMENT
+    np.testing.assert_array_equal(held, u)
+    np.testing.assert_array_equal(cfg.estimate(ctrl.state), before)
