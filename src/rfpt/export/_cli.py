@@ -64,17 +64,15 @@ def cmd_export_c(args: argparse.Namespace) -> int:
     axis or a robot scenario (one ``rfpt_config.h`` of the one C core)."""
     from .._validate import ConfigError
     from ..experiments import load_scenario
-    from ..robots._scenario import is_robot_scenario, load_robot_scenario
-    from ._scenario import export_scenario
+    from ._scenario import export_scenario, is_robot
 
-    robot = is_robot_scenario(args.scenario)
-    if robot:
+    scenario = load_scenario(args.scenario)
+    if is_robot(scenario):
         for flag, value in (("--pwm-max", args.pwm_max), ("--polarity", args.polarity),
                             ("--entry-points", args.entry_points or None)):
             if value is not None:
                 raise ConfigError(flag, "left out for a robot scenario (PWM drive of eq. 34 "
                                   "and entry-point vectors: one-axis scenarios only)", value)
-    scenario = load_robot_scenario(args.scenario) if robot else load_scenario(args.scenario)
     check_out(args.out)
     with output_folder(args.out, command="rfpt export c") as folder:
         written = export_scenario(scenario, folder, golden=args.golden or args.entry_points,
@@ -101,13 +99,11 @@ def cmd_export_golden_set(args: argparse.Namespace) -> int:
 def cmd_export_fmu(args: argparse.Namespace) -> int:
     """``rfpt export fmu``: build the FMU and print its path."""
     from ..experiments import load_scenario
-    from ..robots._scenario import is_robot_scenario, load_robot_scenario
     from ._fmu import export_fmu, fmu_parameters
     from ._scenario import controller_of
 
-    if is_robot_scenario(args.scenario):  # one axis only: refused by the FMU's parameters
-        fmu_parameters(controller_of(load_robot_scenario(args.scenario)))
     scenario = load_scenario(args.scenario)
+    fmu_parameters(controller_of(scenario))  # one axis only: a robot is refused in one line
     check_out(args.out)
     with output_folder(args.out, command="rfpt export fmu") as folder:
         fmu = export_fmu(scenario, folder, fmi=args.fmi, precision=args.precision,

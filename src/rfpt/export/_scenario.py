@@ -68,21 +68,20 @@ VECTORS_NAME = "vectors.bin"
 
 
 def is_robot(scenario: Any) -> bool:
-    """Whether a loaded scenario is a robot scenario (``rfpt.robots.RobotScenario``)."""
-    return callable(getattr(scenario, "build_controller", None))
+    """Whether a loaded scenario is a robot scenario (its plant has more than one joint)."""
+    return int(getattr(scenario, "n_joints", 1)) > 1
 
 
 def controller_of(scenario: Any) -> RFPTConfig | CTCConfig:
-    """The controller config the firmware runs for a loaded scenario (a robot scenario's for
-    its model and joints); a one-line error for a controller the C core does not implement."""
-    if not is_robot(scenario):
-        return scenario.controller
-    model = scenario.build_model()
-    cfg = scenario.build_controller(model, model.n_joints)
+    """The controller config the firmware runs for a loaded scenario (one axis or n joints);
+    a one-line error for a controller the C core does not implement."""
+    cfg = scenario.controller
     if not isinstance(cfg, RFPTConfig | CTCConfig):
         raise check.ConfigError("controller.kind", "'rfpt' or 'ctc' (the firmware runs the "
                                 "RFPT step and its CTC mode)",
-                                scenario.controller.get("kind"))
+                                (scenario.source.get("controller") or {}).get("kind")
+                                if isinstance(getattr(scenario, "source", None), dict)
+                                else type(cfg).__name__)
     return cfg
 
 
@@ -95,8 +94,8 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
 
     Parameters
     ----------
-    scenario : rfpt.experiments.Scenario or rfpt.robots.RobotScenario
-        A loaded scenario.
+    scenario : rfpt.experiments.Scenario
+        A loaded scenario (one axis, or a robot: a plant of n joints).
     out : str or Path
         Output folder.
     golden : bool

@@ -1,15 +1,8 @@
 """Processor- and hardware-in-the-loop: the C controller on a target, the plant on the host,
-one frame of the rfpt_link protocol per control cycle (docs/pil.md, docs/protocol.md)."""
+one frame of the rfpt_link protocol per control cycle, one loop for one axis and robots
+(docs/pil.md, docs/protocol.md)."""
 
-from ._api import (
-    run_hil,
-    run_hil_robot,
-    run_on,
-    run_pil,
-    run_pil_robot,
-    run_robot_on,
-    write_outputs,
-)
+from ._api import run_hil, run_on, run_pil, write_outputs
 from ._build import build_fuzzer, build_host_link, build_target
 from ._device import DeviceSimulator
 from ._plant import HostPlant, loop_noise
@@ -30,7 +23,6 @@ from ._protocol import (
     frame,
     unframe,
 )
-from ._robot import RobotHostPlant, RobotPilRun, run_robot_loop, write_robot_outputs
 from ._session import HostLink, LinkError, LinkFaults, LinkStats, PilRun, TargetSilent, run_loop
 from ._transport import QemuTarget, SerialPort, Transport
 from ._updates import ParamUpdate, parse_set
@@ -53,8 +45,6 @@ __all__ = [
     "ProtocolError",
     "QemuTarget",
     "Reply",
-    "RobotHostPlant",
-    "RobotPilRun",
     "SerialPort",
     "TargetSilent",
     "Transport",
@@ -70,14 +60,9 @@ __all__ = [
     "loop_noise",
     "parse_set",
     "run_hil",
-    "run_hil_robot",
     "run_loop",
     "run_on",
     "run_pil",
-    "run_pil_robot",
-    "run_robot_loop",
-    "run_robot_on",
     "unframe",
     "write_outputs",
-    "write_robot_outputs",
 ]

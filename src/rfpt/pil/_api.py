@@ -11,7 +11,6 @@ from .._output import check_out, inside, output_folder, save_figure, write_json
 from ..export import export_scenario, fingerprint, packed_parameters
 from ..sim._simulate import log_bytes
 from ._build import build_target, need_tool
-from ._robot import RobotPilRun, robot_controller_config, run_robot_loop, write_robot_outputs
 from ._session import (
     LOCKSTEP_TIMEOUT_S,
     SILENT_AFTER_S,
@@ -35,22 +34,34 @@ def _check_target(scenario, info, precision: str | None) -> None:
 
 
 def check_builtin_model(scenario) -> None:
-    """``rfpt pil`` builds the target from the scenario alone: a user approximate model
-    (``rfpt.Model``) has no C code there, so it is refused in one line."""
-    from ..plants._model import Model
+    """``rfpt pil`` builds the target from the scenario alone: the controller must be one the
+    C core runs (RFPT or its CTC mode) on at most ``MAX_JOINTS`` joints (the link's frame),
+    with a built-in model (one axis: van der Pol, affine; a robot: the closed-form arm, none);
+    a user approximate model (``rfpt.Model``, a Pinocchio model) has no C code there.  Each
+    refused in one line."""
+    from ..export._scenario import controller_of
+    from ..export._user_model import user_model_of
+    from . import _protocol as proto
 
-    model = getattr(scenario.controller, "model", None)
-    if isinstance(model, Model):
+    config = controller_of(scenario)
+    model = user_model_of(config)
+    if model is not None:
         raise v.ConfigError("controller.model", "a built-in model for rfpt pil (the target "
                             "image has no C code for a user model; build your firmware with "
-                            "rfpt_user_model.h of rfpt export c and run rfpt hil)", model.name)
+                            "rfpt_user_model.h of rfpt export c and run rfpt hil)",
+                            getattr(model, "name", type(model).__name__))
+    n = int(getattr(config, "n_joints", 1))
+    if n > proto.MAX_JOINTS:
+        raise v.ConfigError("controller.n_joints", f"at most {proto.MAX_JOINTS} joints for "
+                            "rfpt pil (the link's frame)", n)
 
 
-def check_options(cycles: int | None, timeout: float, silent_after: float) -> None:
+def check_options(cycles: int | None, timeout: float, silent_after: float,
+                  n_joints: int = 1) -> None:
     """Validate the run options before anything is built or opened."""
     if cycles is not None:
         v.integer("pil.cycles", cycles, ge=1)
-        v.fits_in_memory("pil.cycles", cycles, 3 * log_bytes(cycles),
+        v.fits_in_memory("pil.cycles", cycles, 3 * log_bytes(cycles, 1, n_joints),
                          f"the time series of {cycles} cycles (the run and its simulation)")
     v.number("pil.timeout", timeout, gt=0.0)
     v.number("pil.silent_after", silent_after, gt=0.0)
@@ -78,7 +89,7 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
     and run the loop; writes the results into ``out`` (``write_outputs``).  ``updates``:
     parameter updates sent at their cycles (``--set``, ``rfpt.pil._updates``)."""
     v.choice("pil.precision", precision, ("double", "float"))
-    check_options(cycles, timeout, silent_after)
+    check_options(cycles, timeout, silent_after, scenario.n_joints)
     check_builtin_model(scenario)
     check_updates(scenario.controller, updates or [])
     need_tool(qemu, "qemu-system-arm")  # before building: fail fast
@@ -95,92 +106,12 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
     return run
 
 
-def _check_robot_target(config, info, precision: str | None) -> None:
-    fp = fingerprint(packed_parameters(config))[:16]
-    if info.fingerprint and info.fingerprint != fp:
-        raise LinkError(f"the target runs configuration {info.fingerprint}, the scenario's is "
-                        f"{fp} (rebuild the target from this scenario: rfpt export c)")
-    if precision is not None and info.precision != precision:
-        raise LinkError(f"the target is a {info.precision} build, {precision} was asked for")
-
-
-def run_robot_on(transport: Transport, scenario, *, mode: str, cycles: int | None = None,
-                 realtime: bool = False, timeout: float = LOCKSTEP_TIMEOUT_S,
-                 silent_after: float = SILENT_AFTER_S, faults: LinkFaults | None = None,
-                 precision: str | None = None) -> RobotPilRun:
-    """Close the loop of the robot ``scenario`` with the n-joint target behind ``transport``
-    (lockstep only)."""
-    if realtime:
-        raise v.ConfigError("pil.realtime", "off for a robot scenario (lockstep only)", True)
-    config = robot_controller_config(scenario)
-    link = HostLink(transport, silent_after=v.number("pil.silent_after", silent_after, gt=0.0))
-    info = link.hello()
-    _check_robot_target(config, info, precision)
-    return run_robot_loop(scenario, link, info, cycles=cycles, timeout=timeout, faults=faults,
-                          mode=mode)
-
-
-def run_pil_robot(scenario, out: str | Path, *, cycles: int | None = None,
-                  realtime: bool = False, precision: str = "double",
-                  timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
-                  faults: LinkFaults | None = None, qemu: str = "qemu-system-arm",
-                  updates: list[ParamUpdate] | None = None) -> RobotPilRun:
-    """Processor in the loop of a robot scenario (``rfpt.robots.RobotScenario``) on QEMU
-    ``mps2-an500``: export its ``rfpt_config.h``, build the target with the one controller on
-    its joints (``firmware/src/rfpt.c``, the closed-form arm model), step the robot plant on
-    the host and compare with the scenario's Python robot loop; writes the results into
-    ``out`` (``rfpt.pil._robot.write_robot_outputs``)."""
-    v.choice("pil.precision", precision, ("double", "float"))
-    check_options(cycles, timeout, silent_after)
-    if realtime:
-        raise v.ConfigError("pil.realtime", "off for a robot scenario (lockstep only)", True)
-    if updates:
-        raise v.ConfigError("pil.set", "left out for a robot scenario (the robot loop sends "
-                            "no parameter updates)", f"{updates[0].name}={updates[0].value}"
-                            f"@{updates[0].cycle}")
-    robot_controller_config(scenario)  # refuse what the target cannot run before building
-    need_tool(qemu, "qemu-system-arm")
-    check_out(out)
-    with output_folder(out, command="rfpt pil") as folder:  # replaces out when complete
-        header = export_scenario(scenario, folder / "target", source=scenario.name)["header"]
-        elf = build_target(header, precision, folder / "build")
-        with QemuTarget(elf, qemu=qemu) as target:
-            run = run_robot_on(target, scenario, mode="pil-lockstep", cycles=cycles,
-                               timeout=timeout, silent_after=silent_after, faults=faults,
-                               precision=precision)
-        write_robot_outputs(run, folder)
-    return run
-
-
-def run_hil_robot(scenario, out: str | Path, *, port: str, baud: int = 115200,
-                  cycles: int | None = None, realtime: bool = False,
-                  timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
-                  faults: LinkFaults | None = None,
-                  updates: list[ParamUpdate] | None = None) -> RobotPilRun:
-    """Hardware in the loop of a robot scenario: a board running the controller of the
-    scenario's ``rfpt_config.h`` behind rfpt_link on a serial port; lockstep only."""
-    check_options(cycles, timeout, silent_after)
-    if updates:
-        raise v.ConfigError("pil.set", "left out for a robot scenario (the robot loop sends "
-                            "no parameter updates)", f"{updates[0].name}={updates[0].value}"
-                            f"@{updates[0].cycle}")
-    robot_controller_config(scenario)
-    check_out(out)
-    with SerialPort(port, baud) as target:
-        run = run_robot_on(target, scenario, mode="hil-lockstep", cycles=cycles,
-                           realtime=realtime, timeout=timeout, silent_after=silent_after,
-                           faults=faults)
-    with output_folder(out, command="rfpt hil") as folder:
-        write_robot_outputs(run, folder)
-    return run
-
-
 def run_hil(scenario, out: str | Path, *, port: str, baud: int = 115200,
             cycles: int | None = None, realtime: bool = False,
             timeout: float = LOCKSTEP_TIMEOUT_S, silent_after: float = SILENT_AFTER_S,
             faults: LinkFaults | None = None, updates: list[ParamUpdate] | None = None) -> PilRun:
     """Hardware in the loop: the same host code on a real serial port (pyserial)."""
-    check_options(cycles, timeout, silent_after)
+    check_options(cycles, timeout, silent_after, scenario.n_joints)
     check_updates(scenario.controller, updates or [])
     check_out(out)
     with SerialPort(port, baud) as target:

@@ -71,7 +71,7 @@ def _options(args: argparse.Namespace) -> dict:
 
 def _report(run, out) -> int:
     s = run.summary()
-    name = run.name if hasattr(run, "name") else run.result.meta.get("scenario")
+    name = run.result.meta.get("scenario")
     print(f"{name}: {s['mode']}, {s['cycles']} cycles, frames sent "
           f"{s['frames_sent']}, lost {s['frames_lost']}, CRC errors {s['crc_errors']}, max "
           f"deviation vs simulation {s['max_abs_deviation_vs_simulation']:.3g} "
@@ -103,16 +103,11 @@ def _guard(fn):
 
 
 def cmd_pil(args: argparse.Namespace) -> int:
-    """``rfpt pil SCENARIO --out DIR``."""
+    """``rfpt pil SCENARIO --out DIR`` (one axis or a robot: the one loop)."""
     from ..experiments import load_scenario
-    from ..robots._scenario import is_robot_scenario, load_robot_scenario
-    from ._api import run_pil, run_pil_robot
+    from ._api import run_pil
 
     opts = _options(args)
-    if is_robot_scenario(args.scenario):  # n joints: the robot loop (docs/pil.md §6)
-        robot = load_robot_scenario(args.scenario)
-        run = _guard(lambda: run_pil_robot(robot, args.out, precision=args.precision, **opts))
-        return 1 if run is None else _report(run, args.out)
     scenario = load_scenario(args.scenario)
     run = _guard(lambda: run_pil(scenario, args.out, precision=args.precision, **opts))
     return 1 if run is None else _report(run, args.out)
@@ -121,15 +116,9 @@ def cmd_pil(args: argparse.Namespace) -> int:
 def cmd_hil(args: argparse.Namespace) -> int:
     """``rfpt hil SCENARIO --port PORT --baud B --out DIR``."""
     from ..experiments import load_scenario
-    from ..robots._scenario import is_robot_scenario, load_robot_scenario
-    from ._api import run_hil, run_hil_robot
+    from ._api import run_hil
 
     opts = _options(args)
-    if is_robot_scenario(args.scenario):  # a board running the n-joint controller
-        robot = load_robot_scenario(args.scenario)
-        run = _guard(lambda: run_hil_robot(robot, args.out, port=args.port, baud=args.baud,
-                                           **opts))
-        return 1 if run is None else _report(run, args.out)
     scenario = load_scenario(args.scenario)
     run = _guard(lambda: run_hil(scenario, args.out, port=args.port, baud=args.baud, **opts))
     return 1 if run is None else _report(run, args.out)

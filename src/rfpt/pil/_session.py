@@ -22,6 +22,7 @@ from .. import _validate as v
 from ..controllers._common import D_FAULT
 from ..sim import N_METRICS, SimulationResult, Timing, simulate
 from ..sim._loop import (
+    JOINT_LOG_SIZE,
     L_DDQ,
     L_DDQN,
     L_DQ,
@@ -43,9 +44,11 @@ from ..sim._loop import (
     M_STEPS,
     M_SUM_SQ_ERROR,
     M_SUM_SQ_INPUT,
-    N_LOG,
+    N_JOINT_METRICS,
     N_LOG_BASE,
     init_metrics,
+    n_log,
+    n_metrics,
 )
 from . import _protocol as proto
 from ._plant import HostPlant
@@ -383,12 +386,31 @@ class PilRun:
         scale = float(np.max(np.abs(q_ref))) if n else 0.0
         return dev, dev / scale if scale > 0 else dev
 
+    def command_comparison(self) -> dict[str, Any]:
+        """The commands against the reference's (the updated Python loop's with updates,
+        else ``rfpt.simulate``'s): the largest deviation and whether every one is bit-equal
+        (every joint, every cycle)."""
+        if self.reference is None and self.reference_updated is None:
+            return {}
+        n = self.cycles
+        u = np.asarray(self.result.u_command[:n], dtype=float)
+        u_ref = np.asarray(self.reference_updated[1] if self.reference_updated is not None
+                           else self.reference.u_command, dtype=float)[:n]
+        if u.shape != u_ref.shape:
+            return {"max_abs_command_deviation_vs_reference": math.nan,
+                    "commands_bit_equal": False}
+        return {"max_abs_command_deviation_vs_reference":
+                float(np.max(np.abs(u - u_ref))) if n else 0.0,
+                "commands_bit_equal": bool(np.array_equal(u.view(np.int64),
+                                                          u_ref.view(np.int64)))}
+
     def summary(self) -> dict[str, Any]:
         """The content of ``pil.json``."""
         dev, rel = self.deviation()
         out: dict[str, Any] = {
             "mode": self.mode,
             "cycles": self.cycles,
+            "n_joints": self.result.n_joints,
             **link_fields(self.stats, self.info, self.rtt_us, self.target_cycles, dev, rel),
             "loop_seconds": self.loop_seconds,
             "cycles_per_second": self.cycles / self.loop_seconds if self.loop_seconds > 0
@@ -403,14 +425,10 @@ class PilRun:
         if self.updates:
             out["parameter_updates"] = self.updates
         if self.reference_updated is not None:
-            n = self.cycles
-            u, u_ref = self.result.u_command[:n], self.reference_updated[1][:n]
             out["reference"] = ("the Python closed loop (rfpt.Controller, rfpt.pil.HostPlant) "
                                 "with Controller.update at the cycles the target applied the "
                                 "updates; reference_metrics: rfpt.simulate without them")
-            out["max_abs_command_deviation_vs_reference"] = float(np.max(np.abs(u - u_ref)))
-            out["commands_bit_equal"] = bool(np.array_equal(u.view(np.int64),
-                                                            u_ref.view(np.int64)))
+        out.update(self.command_comparison())
         if self.start_jitter_us.size:
             j = self.start_jitter_us
             out["start_jitter_us_median"] = float(np.median(j))
@@ -456,21 +474,26 @@ def link_fields(s: LinkStats, info: proto.Info, rtt: np.ndarray, target_cycles: 
     }
 
 
-def _metrics(log: np.ndarray, n: int, diverged_at: float, n_faults: int,
+def _metrics(log: np.ndarray, n: int, n_joints: int, diverged_at: float, n_faults: int,
              first_fault: tuple[float, int]) -> np.ndarray:
-    """The loop's metrics array (layout ``M_*`` of the compiled loop) of ``n`` logged cycles."""
-    m = np.zeros(N_METRICS)
+    """The loop's metrics array (layout ``M_*`` of the compiled loop, then each joint's five
+    accumulators; the first five entries the worst joint's) of ``n`` logged cycles."""
+    m = np.zeros(n_metrics(n_joints))
     init_metrics(m)
-    e = np.abs(log[:n, L_QN] - log[:n, L_Q])
-    ua = log[:n, L_UA]
     m[M_STEPS] = n
     if n:
-        m[M_MAX_ERROR] = float(np.max(e))
-        ss = e[n // 2:] if diverged_at < 0 else e[log.shape[0] // 2:n]
-        m[M_SS_MAX_ERROR] = float(np.max(ss)) if ss.size else 0.0
-        m[M_SUM_SQ_ERROR] = float(np.sum(e * e))
-        m[M_SUM_SQ_INPUT] = float(np.sum(ua * ua))
-        m[M_INPUT_TOTAL_VARIATION] = float(np.sum(np.abs(np.diff(ua))))
+        for j in range(n_joints):
+            o = j * JOINT_LOG_SIZE
+            e = np.abs(log[:n, o + L_QN] - log[:n, o + L_Q])
+            ua = log[:n, o + L_UA]
+            ss = e[n // 2:] if diverged_at < 0 else e[log.shape[0] // 2:n]
+            acc = (float(np.max(e)), float(np.max(ss)) if ss.size else 0.0,
+                   float(np.sum(e * e)), float(np.sum(ua * ua)),
+                   float(np.sum(np.abs(np.diff(ua)))))
+            m[N_METRICS + j * N_JOINT_METRICS:N_METRICS + (j + 1) * N_JOINT_METRICS] = acc
+        for i, at in enumerate((M_MAX_ERROR, M_SS_MAX_ERROR, M_SUM_SQ_ERROR, M_SUM_SQ_INPUT,
+                                M_INPUT_TOTAL_VARIATION)):
+            m[at] = max(m[N_METRICS + j * N_JOINT_METRICS + i] for j in range(n_joints))
     if diverged_at >= 0:
         m[M_DIVERGED] = 1.0
         m[M_DIVERGED_AT] = diverged_at
@@ -498,9 +521,10 @@ def run_cycles(info: proto.Info, dt: float, n_joints: int, duration: float,
 def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None = None,
              realtime: bool = False, timeout: float = LOCKSTEP_TIMEOUT_S,
              faults: LinkFaults | None = None, mode: str | None = None,
-             error_bound: float = 1.0e6, reference: bool = True,
+             error_bound: float | None = None, reference: bool = True,
              updates: list | None = None) -> PilRun:
-    """Close the loop over ``link`` for ``cycles`` control cycles.
+    """Close the loop over ``link`` for ``cycles`` control cycles: one loop for one axis and
+    for robots (a plant of ``n`` joints, one frame for all joints a cycle).
 
     Parameters
     ----------
@@ -516,22 +540,28 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         Lockstep: how long to wait for an answer [s] (real time: the next tick).
     faults : LinkFaults, optional
         Host-side injection on the frames sent.
+    error_bound : float, optional
+        A tracking error beyond it (on any joint) stops the run as diverged (default the
+        scenario's ``simulation.error_bound``).
     updates : list of rfpt.pil._updates.ParamUpdate, optional
         Parameter updates sent with the frames of their cycles (``--set``).
     """
     from ._updates import UpdateSchedule, python_reference
 
     dt = float(scenario.controller.dt)
-    n = run_cycles(info, dt, 1, scenario.duration, cycles, timeout, "plant")
+    nj = int(getattr(scenario, "n_joints", 1))
+    if error_bound is None:
+        error_bound = float(getattr(scenario, "error_bound", 1.0e6))
+    n = run_cycles(info, dt, nj, scenario.duration, cycles, timeout, "plant")
     faults = faults or LinkFaults()
     actions = faults.schedule(n)
     rng = np.random.default_rng(faults.seed + 1)
     measured = getattr(scenario.controller, "derivatives", "") == "measured"
     plant = HostPlant(scenario, n)
     schedule = UpdateSchedule(scenario.controller, updates)
-    log = np.full((n, N_LOG), np.nan)
+    log = np.full((n, n_log(nj)), np.nan)
     jitter, ticks = [], []
-    u_cmd = 0.0
+    u_cmd = np.zeros(nj)
     diverged_at = -1.0
     n_faults, first_fault = 0, (-1.0, 0)
     stopped = ""
@@ -562,8 +592,10 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
         y, q, dq, ddq = plant.sample(k, t)
         qn, dqn, ddqn = plant.nominal(t)
         cqn, cdqn, cddqn = (qn, dqn, ddqn) if t == k * dt else plant.nominal(k * dt)
-        cycle = proto.Cycle(k, k * dt, dt, (proto.JointSample(y, cqn, cdqn, cddqn, dq, ddq),),
-                            schedule.entries(k), derivatives=measured)
+        joints = tuple(proto.JointSample(float(y[j]), float(cqn[j]), float(cdqn[j]),
+                                         float(cddqn[j]), float(dq[j]), float(ddq[j]))
+                       for j in range(nj))
+        cycle = proto.Cycle(k, k * dt, dt, joints, schedule.entries(k), derivatives=measured)
         try:
             skipped = realtime and link.busy(timeout)
             if skipped:
@@ -574,13 +606,15 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
                                                timeout)
         except TargetSilent as exc:
             stopped = f"cycle {k}: {exc}; the plant was stopped (input 0)"
-            plant.u_applied = 0.0
+            plant.u_applied = np.zeros(nj)
             break
         fault = 0
+        joint_faults = (0,) * nj
         schedule.answer(k, reply)
         if reply is not None:
             ticks.append(reply.cycles)
-            fault = reply.fault[0]
+            joint_faults = tuple(reply.fault[:nj])
+            fault = next((int(f) for f in joint_faults if f), 0)  # the first joint's with one
         elif realtime and not skipped:
             link.stats.deadline_misses += 1
         if realtime:  # each command acts from its arrival on, late ones too if newest
@@ -593,33 +627,37 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
                 t_apply = max(t + min(max(at - wake, 0.0), 0.999 * dt), t_plant)
                 plant.advance(t_plant, t_apply)
                 t_plant = t_apply
-                u_cmd = r.u[0]
+                u_cmd = np.array(r.u[:nj], dtype=float)
                 plant.u_applied = plant.actuate(u_cmd)
                 last_applied = seq_r
                 if r is not reply:
                     link.stats.late_applied += 1
             u_new = plant.u_applied
         elif reply is not None:
-            u_cmd = reply.u[0]
+            u_cmd = np.array(reply.u[:nj], dtype=float)
             u_new = plant.actuate(u_cmd)
         else:
             u_new = plant.u_applied
         row = log[k]
-        row[L_T], row[L_Q], row[L_DQ], row[L_DDQ], row[L_Y] = t, q, dq, ddq, y
-        row[L_QN], row[L_DQN], row[L_DDQN] = qn, dqn, ddqn
-        row[L_U], row[L_UA] = u_cmd, u_new
-        row[N_LOG_BASE + D_FAULT] = fault
+        row[L_T] = t
+        for j in range(nj):
+            o = j * JOINT_LOG_SIZE
+            row[o + L_Q], row[o + L_DQ], row[o + L_DDQ], row[o + L_Y] = q[j], dq[j], ddq[j], y[j]
+            row[o + L_QN], row[o + L_DQN], row[o + L_DDQN] = qn[j], dqn[j], ddqn[j]
+            row[o + L_U], row[o + L_UA] = u_cmd[j], u_new[j]
+            row[o + N_LOG_BASE + D_FAULT] = joint_faults[j]
         if fault:
             if n_faults == 0:
                 first_fault = (t, fault)
             n_faults += 1
         done = k + 1
-        e = abs(qn - q)
-        if not (math.isfinite(e) and math.isfinite(dq) and math.isfinite(u_new)) \
-                or e > error_bound:
+        e = np.abs(qn - q)
+        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(dq))
+                and np.all(np.isfinite(u_new))) or np.any(e > error_bound):
             diverged_at = t
-            stopped = f"cycle {k}: diverged (|e| = {e:g}); the plant was stopped (input 0)"
-            plant.u_applied = 0.0
+            stopped = (f"cycle {k}: diverged (|e| = {float(np.max(e)):g}); the plant was "
+                       f"stopped (input 0)")
+            plant.u_applied = np.zeros(nj)
             break
         if not realtime:
             plant.u_applied = u_new
@@ -627,9 +665,9 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     loop_seconds = time.perf_counter() - loop_start
     link.drain(0.05)
     stats = link.finish()
-    metrics = _metrics(log, done, diverged_at, n_faults, first_fault)
+    metrics = _metrics(log, done, nj, diverged_at, n_faults, first_fault)
     meta = {"scenario": scenario.name, "mode": mode or ("realtime" if realtime else "lockstep"),
-            "dt": dt, "seed": int(scenario.seed)}
+            "dt": dt, "seed": int(scenario.seed), "n_joints": nj}
     result = SimulationResult(log[:done] if done < n else log, metrics, meta)
     run = PilRun(meta["mode"], result, stats, info, np.asarray(link.rtt_s, dtype=float) * 1e6,
                  np.asarray(jitter, dtype=float), np.asarray(ticks, dtype=float), stopped,

@@ -198,27 +198,35 @@ def python_reference(scenario, n: int, applied: list[tuple[int, str, float]],
                      error_bound: float = 1.0e6):
     """The scenario's closed loop in Python with the same updates: ``HostPlant``, and an
     ``rfpt.Controller`` whose ``update`` runs at the cycles the
-    target applied them (before that cycle's step).  Returns ``(q, u)`` per cycle."""
+    target applied them (before that cycle's step).  Returns ``(q, u)`` per cycle (one axis:
+    ``(n,)`` each; ``n_joints``: ``(n, n_joints)``)."""
     from ..controllers import Controller
     from ._plant import HostPlant
 
     ctrl = Controller(scenario.controller)
     plant = HostPlant(scenario, n)
+    nj = plant.n_joints
     dt = float(scenario.controller.dt)
     at: dict[int, list[tuple[str, float]]] = {}
     for k, name, value in applied:
         at.setdefault(k, []).append((name, value))
-    q_log, u_log = np.full(n, np.nan), np.full(n, np.nan)
+    q_log, u_log = np.full((n, nj), np.nan), np.full((n, nj), np.nan)
     for k in range(n):
         t = k * dt
         y, q, dq, ddq = plant.sample(k, t)
         qn, dqn, ddqn = plant.nominal(t)
         for name, value in at.get(k, []):
             ctrl.update(**{name: value})
-        u = ctrl.step(y, qn, dqn, ddqn, dq=dq, ddq=ddq)
+        if nj == 1:
+            u = np.array([ctrl.step(float(y[0]), float(qn[0]), float(dqn[0]), float(ddqn[0]),
+                                    dq=float(dq[0]), ddq=float(ddq[0]))])
+        else:
+            u = np.asarray(ctrl.step(y, qn, dqn, ddqn, dq=dq, ddq=ddq), dtype=float)
         plant.u_applied = plant.actuate(u)
         q_log[k], u_log[k] = q, u
-        if not (math.isfinite(q) and abs(qn - q) <= error_bound):
+        if not (np.all(np.isfinite(q)) and np.all(np.abs(qn - q) <= error_bound)):
             break
         plant.period(t)
+    if nj == 1:
+        return q_log[:, 0], u_log[:, 0]
     return q_log, u_log
