@@ -1,6 +1,8 @@
 """Processor in the loop for robot scenarios (docs/pil.md §6): the one controller of
 firmware/src/rfpt.c on two joints (the closed-form arm model) on QEMU's Cortex-M7, the arm on
-the host, one frame for both joints a cycle over the real TCP serial link."""
+the host, one frame for both joints a cycle over the real TCP serial link -- the one PIL
+session of one-axis scenarios (rfpt.pil.run_loop), compared with the one loop
+(rfpt.simulate)."""
 
 from __future__ import annotations
 
@@ -11,9 +13,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from rfpt import Controller
 from rfpt.cli import main as cli_main
-from rfpt.pil import LinkFaults, QemuTarget, run_robot_on
-from rfpt.robots._scenario import SCENARIO_DIR, load_robot_scenario
+from rfpt.experiments import SCENARIO_DIR, load_scenario
+from rfpt.pil import HostPlant, LinkFaults, QemuTarget, run_on, run_pil
 
 HAVE_QEMU = shutil.which("arm-none-eabi-gcc") is not None and \
     shutil.which("qemu-system-arm") is not None
@@ -26,11 +29,11 @@ def _noisy_arm(folder: Path) -> Path:
     """arm2_benchmark with seeded sensor noise and a 16-bit encoder (the sampling path)."""
     text = (SCENARIO_DIR / "arm2_benchmark.toml").read_text()
     text = text.replace('name = "arm2_benchmark"', 'name = "arm2_noisy"')
-    text = text.replace("noise_sigma = 0.0", "noise_sigma = 2.0e-4")
-    text = text.replace("encoder_counts = 0 ", "encoder_counts = 65536 ")
+    text = text.replace("noise_sigma = 0.0 ", "noise_sigma = 2.0e-4\ncounts_per_revolution = "
+                        "65536 ")
     path = folder / "arm2_noisy.toml"
     path.write_text(text)
-    assert "noise_sigma = 2.0e-4" in text and "encoder_counts = 65536" in text
+    assert "noise_sigma = 2.0e-4" in text and "counts_per_revolution = 65536" in text
     return path
 
 
@@ -45,55 +48,58 @@ def clean_run(tmp_path_factory):
 
 
 @NEEDS_QEMU
-def test_robot_pil_lockstep_is_the_python_robot_loop_bit_for_bit(clean_run):
+def test_robot_pil_lockstep_is_the_one_loop_bit_for_bit(clean_run):
+    """The target's commands and the host's samples equal rfpt.simulate's in double, every
+    joint and cycle (the host draws the loop's noise: one per joint and cycle)."""
     _, out, s = clean_run
     assert s["mode"] == "pil-lockstep" and s["n_joints"] == 2
     assert s["target"]["n_joints"] == 2 and s["target"]["precision"] == "double"
     assert s["cycles"] == CYCLES and s["frames_sent"] == CYCLES
     assert s["frames_lost"] == 0 and s["crc_errors"] == 0 and not s["stopped"]
     assert s["max_abs_deviation_vs_simulation"] == 0.0
-    assert s["torques_bit_equal"] is True
-    assert s["max_abs_torque_deviation_vs_simulation"] == 0.0
-    assert s["metrics"]["max_error"] == s["reference_metrics"]["max_error"]
+    assert s["commands_bit_equal"] is True
+    assert s["max_abs_command_deviation_vs_reference"] == 0.0
+    assert s["metrics"]["max_error"] == s["reference_metrics"]["max_error"] > 0.0
     assert s["rtt_us_median"] > 0 and s["target_cycle_us_median"] > 0
-    series = np.loadtxt(out / "arm2_noisy.csv", delimiter=",", skiprows=1)
-    assert series.shape == (CYCLES, 1 + 4 * 2)
-    assert np.abs(series[:, 5:7]).max() > 1.0  # torques [N m] were applied
+    with open(out / "arm2_noisy.csv") as f:
+        header = f.readline().strip().split(",")
+    series = np.genfromtxt(out / "arm2_noisy.csv", delimiter=",", skip_header=1)
+    assert series.shape == (CYCLES, len(header))
+    u = series[:, [header.index("u_applied[0]"), header.index("u_applied[1]")]]
+    assert np.abs(u).max() > 1.0  # torques [N m] were applied to both joints
+    y = series[:, header.index("q_measured[1]")]
+    q = series[:, header.index("q[1]")]
+    assert 0.0 < np.abs(y - q).max() < 1e-2  # the sensor's noise and counts were sampled
     assert (out / "metrics.json").is_file() and (out / "arm2_noisy.png").is_file()
+    assert sorted(p.name for p in out.iterdir()) == sorted(
+        ["arm2_noisy.csv", "arm2_noisy.png", "build", "metrics.json", "pil.json", "target"])
 
 
 def _replay_with_lost_frames(scenario, cycles: int, lost: set[int]) -> tuple:
-    """The Python robot loop of the compiled arm with the link's loss semantics: a lost
-    cycle holds the torques; the next frame's cycle first runs the controller on a NaN sample
-    with the previous frame's nominal values (docs/protocol.md §3), its output unused."""
-    from rfpt.controllers import Controller
-    from rfpt.pil._plant import loop_noise
-    from rfpt.plants._arm2 import arm2_rk4
-    from rfpt.robots._loop import _sensor
-    from rfpt.sim._loop import measure
-
-    model = scenario.build_model()
-    ctrl = Controller(scenario.build_controller(model, 2))
-    dt = ctrl.config.dt
-    sens = scenario.sensor
-    noise = loop_noise(sens["seed"], 2 * cycles).reshape(cycles, 2)
-    sensor = _sensor(sens["noise_sigma"], sens["encoder_counts"]).pack()
-    qn, dqn, ddqn = scenario.trajectory.sample(np.arange(cycles) * dt)
-    arm, x = scenario.build_plant().pack(), np.zeros(4)
+    """The Python closed loop (rfpt.Controller on the host's plant) with the link's loss
+    semantics: a lost cycle holds the torques; the next frame's cycle first runs the
+    controller on a NaN sample with the previous frame's nominal values (docs/protocol.md
+    §3), its output unused."""
+    ctrl = Controller(scenario.controller)
+    dt = scenario.controller.dt
+    plant = HostPlant(scenario, cycles)
     tau = np.zeros(2)
     qs, taus, last = [], [], 0
     nan = np.full(2, np.nan)
     for k in range(cycles):
-        qs.append(x[:2].copy())
+        t = k * dt
+        y, q, _, _ = plant.sample(k, t)
+        qn, dqn, ddqn = plant.nominal(t)
+        qs.append(q.copy())
         if k not in lost:
             if k - last > 1:  # frames last+1 .. k-1 were lost: one NaN cycle each
                 for _ in range(k - last - 1):
-                    ctrl.step(nan, qn[last], dqn[last], ddqn[last])
-            y = np.array([measure(sensor, x[j], noise[k, j]) for j in range(2)])
-            tau = ctrl.step(y, qn[k], dqn[k], ddqn[k])
+                    ctrl.step(nan, *plant.nominal(last * dt))
+            tau = np.asarray(ctrl.step(y, qn, dqn, ddqn), dtype=float)
             last = k
         taus.append(tau.copy())
-        arm2_rk4(arm, x, tau[0], tau[1], dt / 4, 4)
+        plant.u_applied = plant.actuate(tau)
+        plant.period(t)
     return np.array(qs), np.array(taus)
 
 
@@ -104,65 +110,67 @@ def test_robot_pil_survives_corrupted_frames_as_the_link_semantics_say(clean_run
     loop replaying those semantics (a NaN controller cycle per lost frame)."""
     from rfpt.pil._session import ACTION_CORRUPT
 
-    scenario_path, out, clean = clean_run
+    scenario_path, out, _ = clean_run
     elf = next((out / "build").glob("pil-double-*/pil.elf"))
-    scenario = load_robot_scenario(scenario_path)
+    scenario = load_scenario(scenario_path)
     faults = LinkFaults(corrupt=0.02, seed=3)
     with QemuTarget(elf) as target:
-        run = run_robot_on(target, scenario, mode="pil-lockstep", cycles=CYCLES,
-                           faults=faults, precision="double")
+        run = run_on(target, scenario, mode="pil-lockstep", cycles=CYCLES, faults=faults,
+                     precision="double")
     s = run.summary()
     n_bad = s["injected"]["corrupt"]
     assert n_bad > 3 and not s["stopped"] and s["cycles"] == CYCLES
     assert s["crc_errors"] == s["target_rejected"] == s["frames_lost"] == n_bad
     assert s["gap_replies"] == n_bad
-    assert s["torques_bit_equal"] is False  # the lost cycles changed the run
+    assert s["commands_bit_equal"] is False  # the lost cycles changed the run
     lost = {int(k) for k in np.flatnonzero(faults.schedule(CYCLES) == ACTION_CORRUPT)}
     assert len(lost) == n_bad
     q, tau = _replay_with_lost_frames(scenario, CYCLES, lost)
-    assert np.array_equal(run.q, q) and np.array_equal(run.tau, tau)
+    assert np.array_equal(run.result.q, q) and np.array_equal(run.result.u_command, tau)
 
 
 @NEEDS_QEMU
 def test_robot_pil_float_build_tracks_like_the_double_controller(clean_run, tmp_path):
     """The float build of the n-joint controller (single precision on the Cortex-M7) against
-    the Python loop in double: tracking errors within 5 % per joint (docs/robots.md's
+    the one loop in double: tracking errors within 5 % per joint (docs/robots.md's
     closed-loop float criterion), the state within 1e-3 rad."""
     scenario_path, _, _ = clean_run
-    out = tmp_path / "float"
-    assert cli_main(["pil", str(scenario_path), "--out", str(out), "--cycles", str(CYCLES),
-                     "--precision", "float"]) == 0
-    s = json.loads((out / "pil.json").read_text())
+    run = run_pil(load_scenario(scenario_path), tmp_path / "float", cycles=CYCLES,
+                  precision="float")
+    s = json.loads((tmp_path / "float" / "pil.json").read_text())
     assert s["target"]["precision"] == "float" and s["frames_lost"] == 0
     assert 0 < s["max_abs_deviation_vs_simulation"] < 1e-3
-    for key in ("max_error", "steady_state_max_error"):
-        got, ref = np.array(s["metrics"][key]), np.array(s["reference_metrics"][key])
-        assert np.all(np.abs(got - ref) <= 0.05 * ref), key
+    got, ref = run.result.joint_metrics(), run.reference.joint_metrics()
+    assert len(got) == len(ref) == 2
+    for g, r in zip(got, ref, strict=True):
+        for key in ("max_error", "steady_state_max_error"):
+            assert abs(getattr(g, key) - getattr(r, key)) <= 0.05 * getattr(r, key), key
 
 
 @NEEDS_QEMU
 def test_robot_pil_with_a_mujoco_plant_on_the_host(clean_run, tmp_path):
-    """The arm simulated by MuJoCo on the host (the closed-form model on the target): the run
-    is the scenario's Python loop (simulate_robot) bit for bit."""
+    """The arm simulated by MuJoCo on the host (the closed-form model on the target, the same
+    image): the run is the one loop with that plant (rfpt.simulate) bit for bit."""
     pytest.importorskip("mujoco")
     scenario_path, out, _ = clean_run
     text = scenario_path.read_text()
     text = text[:text.index("[plant]")] + ('[plant]\nkind = "mujoco"\npath = "arm2.xml"\n'
-                                           'n_sub = 4\nintegrator = "RK4"\n\n') \
-        + text[text.index("[model]"):]
+                                           'integrator = "RK4"\n\n') \
+        + text[text.index("[controller]"):]
     path = tmp_path / "arm2_mujoco_plant.toml"
     path.write_text(text)
-    scenario = load_robot_scenario(path)
+    scenario = load_scenario(path)
+    assert scenario.n_joints == 2
     elf = next((out / "build").glob("pil-double-*/pil.elf"))  # the same controller
     with QemuTarget(elf) as target:
-        run = run_robot_on(target, scenario, mode="pil-lockstep", cycles=300)
+        run = run_on(target, scenario, mode="pil-lockstep", cycles=300)
     s = run.summary()
     assert s["frames_lost"] == 0 and s["cycles"] == 300
-    assert s["max_abs_deviation_vs_simulation"] == 0.0 and s["torques_bit_equal"] is True
+    assert s["max_abs_deviation_vs_simulation"] == 0.0 and s["commands_bit_equal"] is True
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
-def test_robot_hil_over_a_pseudo_terminal_equals_python(tmp_path):
+def test_robot_hil_over_a_pseudo_terminal_equals_the_one_loop(tmp_path):
     """`rfpt hil ROBOT.toml`: the same host side on a serial port, here a pseudo-terminal with
     the host-compiled target (the one controller on two joints) on the other end."""
     import os
@@ -171,7 +179,7 @@ def test_robot_hil_over_a_pseudo_terminal_equals_python(tmp_path):
     from rfpt.pil import DeviceSimulator, build_host_link
 
     path = _noisy_arm(tmp_path)
-    header = export_scenario(load_robot_scenario(path), tmp_path / "hdr")["header"]
+    header = export_scenario(load_scenario(path), tmp_path / "hdr")["header"]
     lib = build_host_link(header, "double", tmp_path / "build")
     master, slave = os.openpty()
     try:
@@ -180,27 +188,42 @@ def test_robot_hil_over_a_pseudo_terminal_equals_python(tmp_path):
             assert cli_main(["hil", str(path), "--port", os.ttyname(slave), "--baud",
                              "921600", "--out", str(out), "--cycles", "1000"]) == 0
             assert dev.counters()["frames"] == 1000
+            # real time: the one session's clocked loop with n joints (inputs applied on
+            # arrival); how well 1 ms holds depends on the machine's load
+            rt = tmp_path / "rt"
+            assert cli_main(["hil", str(path), "--port", os.ttyname(slave), "--baud",
+                             "921600", "--out", str(rt), "--cycles", "300",
+                             "--realtime"]) in (0, 1)
     finally:
         os.close(master)
         os.close(slave)
     s = json.loads((out / "pil.json").read_text())
     assert s["mode"] == "hil-lockstep" and s["n_joints"] == 2 and s["frames_lost"] == 0
-    assert s["max_abs_deviation_vs_simulation"] == 0.0 and s["torques_bit_equal"] is True
+    assert s["max_abs_deviation_vs_simulation"] == 0.0 and s["commands_bit_equal"] is True
+    r = json.loads((rt / "pil.json").read_text())
+    assert r["mode"] == "hil-realtime" and r["n_joints"] == 2
+    assert r["cycles"] == 300 or "diverged" in r["stopped"]
+    assert r["frames_lost"] == r["deadline_misses"] + r["busy_skips"]
+    assert "max_error" in r["offline"]["metrics"]
 
 
 def test_robot_pil_refuses_a_pinocchio_model_in_one_line(tmp_path, capsys):
-    assert cli_main(["pil", "arm2_mujoco_pinocchio", "--out", str(tmp_path)]) == 2
+    pytest.importorskip("pinocchio")
+    out = tmp_path / "o"
+    assert cli_main(["pil", "arm2_mujoco_pinocchio", "--out", str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("rfpt: error: model.kind") and "closed-form arm" in err
-    assert len(err.splitlines()) == 1 and not (tmp_path / "build").exists()
+    assert err.startswith("rfpt: error: controller.model") and "closed-form arm" in err
+    assert len(err.splitlines()) == 1 and not out.exists()
 
 
-def test_robot_pil_refuses_a_baseline_controller_and_real_time(tmp_path, capsys):
+def test_robot_pil_refuses_a_baseline_controller_in_one_line(tmp_path, capsys):
     text = (SCENARIO_DIR / "arm2_benchmark.toml").read_text()
-    pid = tmp_path / "pid.toml"
-    pid.write_text(text.replace('kind = "rfpt"', 'kind = "pid"').split("variant")[0]
-                   + "lambda = 16.0\ndt = 0.001\n" + text[text.index("[trajectory]"):])
-    assert cli_main(["pil", str(pid), "--out", str(tmp_path / "o")]) == 2
-    assert capsys.readouterr().err.strip().startswith("rfpt: error: controller.kind")
-    assert cli_main(["pil", "arm2_benchmark", "--out", str(tmp_path / "o"), "--realtime"]) == 2
-    assert capsys.readouterr().err.strip().startswith("rfpt: error: pil.realtime")
+    head, rest = text.split("[controller]\n")
+    pid = tmp_path / "pid.toml"  # PID by pole placement on the model's inertia, per joint
+    pid.write_text(head + '[controller]\nkind = "pid"\nlambda = 16.0\ndt = 0.001\n\n'
+                   + rest[rest.index("[controller.model]"):])
+    out = tmp_path / "o"
+    assert cli_main(["pil", str(pid), "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("rfpt: error: controller.kind") and len(err.splitlines()) == 1
+    assert not out.exists()

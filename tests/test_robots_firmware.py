@@ -317,7 +317,7 @@ def test_export_c_robot_header_compiles_to_the_packed_parameters(tmp_path, name)
     the header's block."""
     from rfpt.cli import main
     from rfpt.export._scenario import controller_of
-    from rfpt.robots._scenario import load_robot_scenario
+    from rfpt.robots import load_robot_scenario
 
     golden = ["--golden"] if name == "arm2_benchmark" else []
     assert main(["export", "c", name, "--out", str(tmp_path), *golden]) == 0
@@ -358,7 +358,7 @@ def test_export_c_robot_header_compiles_to_the_packed_parameters(tmp_path, name)
 ])
 def test_export_c_robot_bad_input_exit_2(tmp_path, capsys, args, message):
     from rfpt.cli import main
-    from rfpt.robots._scenario import SCENARIO_DIR
+    from rfpt.experiments import SCENARIO_DIR
 
     if args[0] == "SLOTINE":
         text = (SCENARIO_DIR / "arm2_benchmark.toml").read_text()

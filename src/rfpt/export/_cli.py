@@ -64,10 +64,10 @@ def cmd_export_c(args: argparse.Namespace) -> int:
     axis or a robot scenario (one ``rfpt_config.h`` of the one C core)."""
     from .._validate import ConfigError
     from ..experiments import load_scenario
-    from ._scenario import export_scenario, is_robot
+    from ._scenario import export_scenario
 
     scenario = load_scenario(args.scenario)
-    if is_robot(scenario):
+    if scenario.n_joints > 1:
         for flag, value in (("--pwm-max", args.pwm_max), ("--polarity", args.polarity),
                             ("--entry-points", args.entry_points or None)):
             if value is not None:
@@ -103,7 +103,8 @@ def cmd_export_fmu(args: argparse.Namespace) -> int:
     from ._scenario import controller_of
 
     scenario = load_scenario(args.scenario)
-    fmu_parameters(controller_of(scenario))  # one axis only: a robot is refused in one line
+    if scenario.n_joints > 1:  # one axis only: refused by the FMU's parameters
+        fmu_parameters(controller_of(scenario))
     check_out(args.out)
     with output_folder(args.out, command="rfpt export fmu") as folder:
         fmu = export_fmu(scenario, folder, fmi=args.fmi, precision=args.precision,

@@ -68,20 +68,17 @@ VECTORS_NAME = "vectors.bin"
 
 
 def is_robot(scenario: Any) -> bool:
-    """Whether a loaded scenario is a robot scenario (its plant has more than one joint)."""
+    """Whether a loaded scenario drives more than one joint."""
     return int(getattr(scenario, "n_joints", 1)) > 1
 
 
 def controller_of(scenario: Any) -> RFPTConfig | CTCConfig:
-    """The controller config the firmware runs for a loaded scenario (one axis or n joints);
-    a one-line error for a controller the C core does not implement."""
+    """The controller config the firmware runs for a loaded scenario; a one-line error for a
+    robot controller the C core does not implement."""
     cfg = scenario.controller
-    if not isinstance(cfg, RFPTConfig | CTCConfig):
+    if is_robot(scenario) and not isinstance(cfg, RFPTConfig | CTCConfig):
         raise check.ConfigError("controller.kind", "'rfpt' or 'ctc' (the firmware runs the "
-                                "RFPT step and its CTC mode)",
-                                (scenario.source.get("controller") or {}).get("kind")
-                                if isinstance(getattr(scenario, "source", None), dict)
-                                else type(cfg).__name__)
+                                "RFPT step and its CTC mode)", type(cfg).__name__)
     return cfg
 
 
@@ -94,8 +91,8 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
 
     Parameters
     ----------
-    scenario : rfpt.experiments.Scenario
-        A loaded scenario (one axis, or a robot: a plant of n joints).
+    scenario : rfpt.experiments.Scenario or rfpt.robots.RobotScenario
+        A loaded scenario.
     out : str or Path
         Output folder.
     golden : bool

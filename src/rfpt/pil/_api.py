@@ -46,9 +46,11 @@ def check_builtin_model(scenario) -> None:
     config = controller_of(scenario)
     model = user_model_of(config)
     if model is not None:
-        raise v.ConfigError("controller.model", "a built-in model for rfpt pil (the target "
-                            "image has no C code for a user model; build your firmware with "
-                            "rfpt_user_model.h of rfpt export c and run rfpt hil)",
+        raise v.ConfigError("controller.model", "a built-in model for rfpt pil (one axis: "
+                            "van_der_pol, affine; a robot: the closed-form arm, arm2; the "
+                            "target image has no C code for a user or Pinocchio model; build "
+                            "your firmware with rfpt_user_model.h of rfpt export c and run "
+                            "rfpt hil)",
                             getattr(model, "name", type(model).__name__))
     n = int(getattr(config, "n_joints", 1))
     if n > proto.MAX_JOINTS:
