@@ -71,7 +71,7 @@ def test_robot_pil_lockstep_is_the_one_loop_bit_for_bit(clean_run):
     q = series[:, header.index("q[1]")]
     assert 0.0 < np.abs(y - q).max() < 1e-2  # the sensor's noise and counts were sampled
     assert (out / "metrics.json").is_file() and (out / "arm2_noisy.png").is_file()
-    assert sorted(p.name for p in out.iterdir()) == sorted(
+    assert sorted(p.name for p in out.iterdir() if not p.name.startswith(".")) == sorted(
         ["arm2_noisy.csv", "arm2_noisy.png", "build", "metrics.json", "pil.json", "target"])
 
 
