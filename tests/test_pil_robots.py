@@ -16,7 +16,7 @@ import pytest
 from rfpt import Controller
 from rfpt.cli import main as cli_main
 from rfpt.experiments import SCENARIO_DIR, load_scenario
-from rfpt.pil import HostPlant, LinkFaults, QemuTarget, run_on, run_pil
+from rfpt.pil import HostPlant, LinkFaults, ParamUpdate, QemuTarget, run_on, run_pil
 
 HAVE_QEMU = shutil.which("arm-none-eabi-gcc") is not None and \
     shutil.which("qemu-system-arm") is not None
@@ -127,6 +127,26 @@ def test_robot_pil_survives_corrupted_frames_as_the_link_semantics_say(clean_run
     assert len(lost) == n_bad
     q, tau = _replay_with_lost_frames(scenario, CYCLES, lost)
     assert np.array_equal(run.result.q, q) and np.array_equal(run.result.u_command, tau)
+
+
+@NEEDS_QEMU
+def test_robot_pil_parameter_update_is_the_python_update(clean_run):
+    """`--set lambda=12@200` on two joints: the host packs the changed gains of both joints
+    into cycle 200's frame, the target applies them; the run equals, bit for bit, the Python
+    loop whose Controller.update runs at that cycle, and the plain one loop before it."""
+    scenario_path, out, _ = clean_run
+    elf = next((out / "build").glob("pil-double-*/pil.elf"))
+    scenario = load_scenario(scenario_path)
+    with QemuTarget(elf) as target:
+        run = run_on(target, scenario, mode="pil-lockstep", cycles=CYCLES,
+                     updates=[ParamUpdate("lambda", 12.0, 200)])
+    s = run.summary()
+    (rec,) = s["parameter_updates"]
+    assert rec["accepted"] is True and rec["applied_at"] == 200 and len(rec["packed"]) > 2
+    assert s["frames_lost"] == 0 and s["cycles"] == CYCLES
+    assert s["commands_bit_equal"] is True and s["max_abs_deviation_vs_simulation"] == 0.0
+    u, u0 = run.result.u_command, run.reference.u_command  # reference: without the update
+    assert np.array_equal(u[:200], u0[:200]) and not np.array_equal(u[200], u0[200])
 
 
 @NEEDS_QEMU

@@ -56,7 +56,8 @@ def test_set_errors_are_one_line_before_anything_is_built(tmp_path, capsys):
         assert cli_main(["pil", VDP, "--out", str(tmp_path), "--set", bad]) == 2
         err = capsys.readouterr().err.strip()
         assert err.startswith(f"rfpt: error: {field}") and len(err.splitlines()) == 1
+    # a robot scenario: the same checks (the one session for 1..n joints)
     assert cli_main(["pil", "arm2_benchmark", "--out", str(tmp_path), "--set",
-                     "lambda=12@3"]) == 2
-    assert capsys.readouterr().err.strip().startswith("rfpt: error: pil.set")
+                     "nonsense=1@3"]) == 2
+    assert capsys.readouterr().err.strip().startswith("rfpt: error: pil.set.nonsense")
     assert not (tmp_path / "build").exists()

@@ -364,7 +364,7 @@ def test_export_c_robot_bad_input_exit_2(tmp_path, capsys, args, message):
         text = (SCENARIO_DIR / "arm2_benchmark.toml").read_text()
         head, rest = text.split("[controller]")
         bad = tmp_path / "slotine.toml"
-        bad.write_text(head + '[controller]\nkind = "slotine_li"\nlambda = 16.0\n\n'
+        bad.write_text(head + '[controller]\nkind = "slotine_li"\nlambda = 16.0\ndt = 0.001\n\n'
                        + rest[rest.index("[trajectory]"):])
         args = [str(bad), *args[1:]]
     assert main(["export", "c", *args, "--out", str(tmp_path / "o")]) == 2
