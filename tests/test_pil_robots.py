@@ -59,7 +59,7 @@ def test_robot_pil_lockstep_is_the_one_loop_bit_for_bit(clean_run):
     assert s["max_abs_deviation_vs_simulation"] == 0.0
     assert s["commands_bit_equal"] is True
     assert s["max_abs_command_deviation_vs_reference"] == 0.0
-    assert s["metrics"]["max_error"] == s["reference_metrics"]["max_error"] > 0.0
+    assert s["metrics"] == s["reference_metrics"] and s["metrics"]["max_error"] > 0.0
     assert s["rtt_us_median"] > 0 and s["target_cycle_us_median"] > 0
     with open(out / "arm2_noisy.csv") as f:
         header = f.readline().strip().split(",")

@@ -474,6 +474,12 @@ def link_fields(s: LinkStats, info: proto.Info, rtt: np.ndarray, target_cycles: 
     }
 
 
+def _running_sum(x: np.ndarray) -> float:
+    """The sum of ``x`` in order, one term after the other (as the compiled loop accumulates:
+    the same bits; ``np.sum`` adds pairwise)."""
+    return float(np.cumsum(x)[-1]) if x.size else 0.0
+
+
 def _metrics(log: np.ndarray, n: int, n_joints: int, diverged_at: float, n_faults: int,
              first_fault: tuple[float, int]) -> np.ndarray:
     """The loop's metrics array (layout ``M_*`` of the compiled loop, then each joint's five
@@ -488,8 +494,8 @@ def _metrics(log: np.ndarray, n: int, n_joints: int, diverged_at: float, n_fault
             ua = log[:n, o + L_UA]
             ss = e[n // 2:] if diverged_at < 0 else e[log.shape[0] // 2:n]
             acc = (float(np.max(e)), float(np.max(ss)) if ss.size else 0.0,
-                   float(np.sum(e * e)), float(np.sum(ua * ua)),
-                   float(np.sum(np.abs(np.diff(ua)))))
+                   _running_sum(e * e), _running_sum(ua * ua),
+                   _running_sum(np.abs(np.diff(ua))))
             m[N_METRICS + j * N_JOINT_METRICS:N_METRICS + (j + 1) * N_JOINT_METRICS] = acc
         for i, at in enumerate((M_MAX_ERROR, M_SS_MAX_ERROR, M_SUM_SQ_ERROR, M_SUM_SQ_INPUT,
                                 M_INPUT_TOTAL_VARIATION)):
