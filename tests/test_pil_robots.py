@@ -115,8 +115,10 @@ def test_robot_pil_survives_corrupted_frames_as_the_link_semantics_say(clean_run
     scenario = load_scenario(scenario_path)
     faults = LinkFaults(corrupt=0.02, seed=3)
     with QemuTarget(elf) as target:
+        # each rejected frame waits out the timeout: 0.5 s, 7x the largest round trip
+        # measured here on a loaded machine (67 ms), instead of the default 2 s
         run = run_on(target, scenario, mode="pil-lockstep", cycles=CYCLES, faults=faults,
-                     precision="double")
+                     precision="double", timeout=0.5)
     s = run.summary()
     n_bad = s["injected"]["corrupt"]
     assert n_bad > 3 and not s["stopped"] and s["cycles"] == CYCLES
