@@ -524,6 +524,90 @@ def run_cycles(info: proto.Info, dt: float, n_joints: int, duration: float,
     return n
 
 
+class _Clock:
+    """Real time: the cycles' ticks on the wall clock (the plant advanced to each), and the
+    commands applied from their arrival on."""
+
+    def __init__(self, dt: float, plant: HostPlant, link: HostLink) -> None:
+        self.dt, self.plant, self.link = dt, plant, link
+        self.start = time.monotonic() + 0.02
+        self.t_plant = 0.0
+        self.last_applied = -1
+        self.jitter: list[float] = []
+        """Lateness of each cycle's start against its tick [us]."""
+
+    def wait(self, k: int) -> tuple[float, float, float]:
+        """Sleep until cycle ``k``'s tick: ``(t, wake, deadline)``, the plant's instant of the
+        sample [s], the wall-clock wake-up and the cycle's deadline."""
+        dt = self.dt
+        tick = self.start + k * dt
+        _sleep_until(tick)
+        wake = time.monotonic()
+        if wake - tick > dt:  # the host overran a whole period: re-anchor its clock
+            self.link.stats.host_overruns += 1
+            self.start = wake - k * dt
+            tick = wake
+        eps = min(max(wake - tick, 0.0), 0.45 * dt)
+        self.jitter.append((wake - tick) * 1e6)
+        t = k * dt + eps
+        self.plant.advance(self.t_plant, t)
+        self.t_plant = t
+        return t, wake, self.start + (k + 1) * dt
+
+    def apply(self, reply, arrived: float, t: float, wake: float, n_joints: int):
+        """Apply, in sequence order, the late answers and this cycle's ``reply`` (arrived at
+        ``arrived``) newer than the last applied, each from its arrival on; returns the last
+        command applied (``None``: none)."""
+        events = [(r.seq, at, r) for r, at in self.link.take_late()]
+        if reply is not None:
+            events.append((reply.seq, arrived, reply))
+        u_cmd = None
+        for seq_r, at, r in sorted(events, key=lambda e: e[0]):
+            if seq_r <= self.last_applied:
+                continue
+            t_apply = max(t + min(max(at - wake, 0.0), 0.999 * self.dt), self.t_plant)
+            self.plant.advance(self.t_plant, t_apply)
+            self.t_plant = t_apply
+            u_cmd = np.array(r.u[:n_joints], dtype=float)
+            self.plant.u_applied = self.plant.actuate(u_cmd)
+            self.last_applied = seq_r
+            if r is not reply:
+                self.link.stats.late_applied += 1
+        return u_cmd
+
+
+def _cycle_frame(k: int, dt: float, y: np.ndarray, nominal: tuple, dq: np.ndarray,
+                 ddq: np.ndarray, entries: tuple, measured: bool) -> proto.Cycle:
+    """Cycle ``k``'s ``CYCLE`` frame: every joint's sample and nominal values at ``k dt``."""
+    qn, dqn, ddqn = nominal
+    joints = tuple(proto.JointSample(float(y[j]), float(qn[j]), float(dqn[j]), float(ddqn[j]),
+                                     float(dq[j]), float(ddq[j])) for j in range(y.shape[0]))
+    return proto.Cycle(k, k * dt, dt, joints, entries, derivatives=measured)
+
+
+def _diverged(e: np.ndarray, dq: np.ndarray, u: np.ndarray, error_bound: float) -> bool:
+    """Whether a cycle ends the run: a tracking error ``e`` beyond ``error_bound`` on any
+    joint, or a non-finite error, velocity or input."""
+    e = np.abs(e)
+    return not (np.all(np.isfinite(e)) and np.all(np.isfinite(dq))
+                and np.all(np.isfinite(u))) or bool(np.any(e > error_bound))
+
+
+def _log_row(row: np.ndarray, t: float, sample: tuple, nominal: tuple, u_cmd: np.ndarray,
+             u_new: np.ndarray, joint_faults: tuple) -> None:
+    """One log row (the compiled loop's layout, ``rfpt.sim._loop``): ``t``, then each
+    joint's sample ``(y, q, dq, ddq)``, nominal values, command, applied input and fault."""
+    y, q, dq, ddq = sample
+    qn, dqn, ddqn = nominal
+    row[L_T] = t
+    for j in range(q.shape[0]):
+        o = j * JOINT_LOG_SIZE
+        row[o + L_Q], row[o + L_DQ], row[o + L_DDQ], row[o + L_Y] = q[j], dq[j], ddq[j], y[j]
+        row[o + L_QN], row[o + L_DQN], row[o + L_DDQN] = qn[j], dqn[j], ddqn[j]
+        row[o + L_U], row[o + L_UA] = u_cmd[j], u_new[j]
+        row[o + N_LOG_BASE + D_FAULT] = joint_faults[j]
+
+
 def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None = None,
              realtime: bool = False, timeout: float = LOCKSTEP_TIMEOUT_S,
              faults: LinkFaults | None = None, mode: str | None = None,
@@ -552,7 +636,7 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     updates : list of rfpt.pil._updates.ParamUpdate, optional
         Parameter updates sent with the frames of their cycles (``--set``).
     """
-    from ._updates import UpdateSchedule, python_reference
+    from ._updates import UpdateSchedule
 
     dt = float(scenario.controller.dt)
     nj = int(getattr(scenario, "n_joints", 1))
@@ -566,42 +650,23 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
     plant = HostPlant(scenario, n)
     schedule = UpdateSchedule(scenario.controller, updates)
     log = np.full((n, n_log(nj)), np.nan)
-    jitter, ticks = [], []
+    ticks: list[int] = []
     u_cmd = np.zeros(nj)
     diverged_at = -1.0
     n_faults, first_fault = 0, (-1.0, 0)
     stopped = ""
     done = 0
-    t_plant = 0.0
-    last_applied = -1
-    start = time.monotonic() + 0.02
+    clock = _Clock(dt, plant, link) if realtime else None
     loop_start = time.perf_counter()
     for k in range(n):
-        if realtime:
-            tick = start + k * dt
-            _sleep_until(tick)
-            wake = time.monotonic()
-            if wake - tick > dt:  # the host overran a whole period: re-anchor its clock
-                link.stats.host_overruns += 1
-                start = wake - k * dt
-                tick = wake
-            eps = min(max(wake - tick, 0.0), 0.45 * dt)
-            jitter.append((wake - tick) * 1e6)
-            t = k * dt + eps
-            plant.advance(t_plant, t)
-            t_plant = t
-            deadline = start + (k + 1) * dt
+        if clock is not None:
+            t, wake, deadline = clock.wait(k)
         else:
-            t = k * dt
-            wake = time.monotonic()
-            deadline = None
+            t, wake, deadline = k * dt, time.monotonic(), None
         y, q, dq, ddq = plant.sample(k, t)
         qn, dqn, ddqn = plant.nominal(t)
-        cqn, cdqn, cddqn = (qn, dqn, ddqn) if t == k * dt else plant.nominal(k * dt)
-        joints = tuple(proto.JointSample(float(y[j]), float(cqn[j]), float(cdqn[j]),
-                                         float(cddqn[j]), float(dq[j]), float(ddq[j]))
-                       for j in range(nj))
-        cycle = proto.Cycle(k, k * dt, dt, joints, schedule.entries(k), derivatives=measured)
+        nominal = (qn, dqn, ddqn) if t == k * dt else plant.nominal(k * dt)
+        cycle = _cycle_frame(k, dt, y, nominal, dq, ddq, schedule.entries(k), measured)
         try:
             skipped = realtime and link.busy(timeout)
             if skipped:
@@ -623,46 +688,25 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
             fault = next((int(f) for f in joint_faults if f), 0)  # the first joint's with one
         elif realtime and not skipped:
             link.stats.deadline_misses += 1
-        if realtime:  # each command acts from its arrival on, late ones too if newest
-            events = [(r.seq, at, r) for r, at in link.take_late()]
-            if reply is not None:
-                events.append((reply.seq, arrived, reply))
-            for seq_r, at, r in sorted(events, key=lambda e: e[0]):
-                if seq_r <= last_applied:
-                    continue
-                t_apply = max(t + min(max(at - wake, 0.0), 0.999 * dt), t_plant)
-                plant.advance(t_plant, t_apply)
-                t_plant = t_apply
-                u_cmd = np.array(r.u[:nj], dtype=float)
-                plant.u_applied = plant.actuate(u_cmd)
-                last_applied = seq_r
-                if r is not reply:
-                    link.stats.late_applied += 1
+        if clock is not None:  # each command acts from its arrival on, late ones too
+            newest = clock.apply(reply, arrived, t, wake, nj)
+            u_cmd = u_cmd if newest is None else newest
             u_new = plant.u_applied
         elif reply is not None:
             u_cmd = np.array(reply.u[:nj], dtype=float)
             u_new = plant.actuate(u_cmd)
         else:
             u_new = plant.u_applied
-        row = log[k]
-        row[L_T] = t
-        for j in range(nj):
-            o = j * JOINT_LOG_SIZE
-            row[o + L_Q], row[o + L_DQ], row[o + L_DDQ], row[o + L_Y] = q[j], dq[j], ddq[j], y[j]
-            row[o + L_QN], row[o + L_DQN], row[o + L_DDQN] = qn[j], dqn[j], ddqn[j]
-            row[o + L_U], row[o + L_UA] = u_cmd[j], u_new[j]
-            row[o + N_LOG_BASE + D_FAULT] = joint_faults[j]
+        _log_row(log[k], t, (y, q, dq, ddq), (qn, dqn, ddqn), u_cmd, u_new, joint_faults)
         if fault:
             if n_faults == 0:
                 first_fault = (t, fault)
             n_faults += 1
         done = k + 1
-        e = np.abs(qn - q)
-        if not (np.all(np.isfinite(e)) and np.all(np.isfinite(dq))
-                and np.all(np.isfinite(u_new))) or np.any(e > error_bound):
+        if _diverged(qn - q, dq, u_new, error_bound):
             diverged_at = t
-            stopped = (f"cycle {k}: diverged (|e| = {float(np.max(e)):g}); the plant was "
-                       f"stopped (input 0)")
+            stopped = (f"cycle {k}: diverged (|e| = {float(np.max(np.abs(qn - q))):g}); the "
+                       f"plant was stopped (input 0)")
             plant.u_applied = np.zeros(nj)
             break
         if not realtime:
@@ -676,20 +720,29 @@ def run_loop(scenario, link: HostLink, info: proto.Info, *, cycles: int | None =
             "dt": dt, "seed": int(scenario.seed), "n_joints": nj}
     result = SimulationResult(log[:done] if done < n else log, metrics, meta)
     run = PilRun(meta["mode"], result, stats, info, np.asarray(link.rtt_s, dtype=float) * 1e6,
-                 np.asarray(jitter, dtype=float), np.asarray(ticks, dtype=float), stopped,
-                 loop_seconds=loop_seconds)
+                 np.asarray(clock.jitter if clock else [], dtype=float),
+                 np.asarray(ticks, dtype=float), stopped, loop_seconds=loop_seconds)
     run.updates = schedule.records()
-    applied = schedule.applied()
-    if reference and done and applied:
-        run.reference_updated = python_reference(scenario, done, applied, error_bound)
     if reference and done:
-        run.reference = simulate(scenario.plant, scenario.controller, scenario.trajectory,
-                                 done * dt, sensor=scenario.sensor, actuator=scenario.actuator,
-                                 seed=scenario.seed, substeps=scenario.substeps,
-                                 error_bound=error_bound)
-    if realtime and reference and done and run.rtt_us.size:
-        run.offline = offline_comparison(scenario, run, done, error_bound)
+        _add_references(run, scenario, done, schedule.applied(), realtime, error_bound)
     return run
+
+
+def _add_references(run: PilRun, scenario, n: int, applied: list, realtime: bool,
+                    error_bound: float) -> None:
+    """The runs a PIL run is compared with: ``rfpt.simulate`` of its ``n`` cycles, the Python
+    loop with the updates the target applied (if any), and in real time the simulator with
+    the measured timing."""
+    from ._updates import python_reference
+
+    if applied:
+        run.reference_updated = python_reference(scenario, n, applied, error_bound)
+    run.reference = simulate(scenario.plant, scenario.controller, scenario.trajectory,
+                             n * float(scenario.controller.dt), sensor=scenario.sensor,
+                             actuator=scenario.actuator, seed=scenario.seed,
+                             substeps=scenario.substeps, error_bound=error_bound)
+    if realtime and run.rtt_us.size:
+        run.offline = offline_comparison(scenario, run, n, error_bound)
 
 
 def measured_timing(run: PilRun, dt: float) -> Timing:
