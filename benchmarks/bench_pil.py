@@ -30,8 +30,6 @@ ROBOT_SCENARIO = "arm2_benchmark"
 def run(cycles: int = 5000, robot: bool = True) -> dict:
     """Lockstep and real-time PIL runs of the van der Pol scenario, ``cycles`` each, and with
     ``robot`` a lockstep run of the 2-joint arm (``ROBOT_SCENARIO``, the n-joint target)."""
-    from rfpt.pil._api import run_pil_robot
-
     sc = load_scenario(SCENARIO)
     out: dict = {"pil_scenario": SCENARIO, "pil_cycles": cycles,
                  "pil_loadavg_at_start": os.getloadavg()}
@@ -50,14 +48,14 @@ def run(cycles: int = 5000, robot: bool = True) -> dict:
                 out["pil_realtime_start_jitter_us_p99"] = s.get("start_jitter_us_p99")
         if robot:
             t0 = time.perf_counter()
-            r = run_pil_robot(load_scenario(ROBOT_SCENARIO), os.path.join(tmp, "arm2"),
-                              cycles=cycles)
+            r = run_pil(load_scenario(ROBOT_SCENARIO), os.path.join(tmp, "arm2"),
+                        cycles=cycles)
             s = r.summary()
             out["pil_arm2_scenario"] = ROBOT_SCENARIO
             out["pil_arm2_lockstep_wall_s"] = time.perf_counter() - t0
             out["pil_arm2_lockstep_cycles_per_s"] = s["cycles_per_second"]
             for key in ("rtt_us_median", "rtt_us_p99", "frames_lost",
-                        "max_abs_deviation_vs_simulation", "torques_bit_equal",
+                        "max_abs_deviation_vs_simulation", "commands_bit_equal",
                         "target_cycle_us_median"):
                 out[f"pil_arm2_lockstep_{key}"] = s[key]
     out["pil_loadavg"] = os.getloadavg()
