@@ -56,7 +56,7 @@ def robot_context(scenario: Any, plant_name: str) -> Any:
         copies of it).
     """
     from ..trajectories import Cosine
-    from ._roster import PlantContext
+    from ._entries import PlantContext
 
     ref = scenario.trajectory
     if not isinstance(ref, Cosine):
@@ -98,7 +98,7 @@ def _slotine_li(ctx: Any, lam: float) -> tuple[Callable[[float], Any] | None, st
 
 def robot_roster(ctx: Any) -> tuple[list[Any], list[str]]:
     """The n-joint roster of ``ctx`` (module docstring) and notes on left-out controllers."""
-    from ._roster import Entry, Tunable, _span
+    from ._entries import Entry, Tunable, _span
 
     base = dataclasses.replace(ctx.rfpt, guards=Guards())
     lam_j = np.atleast_1d(np.asarray(base.lambda_, dtype=float))

@@ -29,7 +29,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
 from typing import Any
 
 from ..blocks import VELOCITY_NOISE_GAIN
@@ -37,101 +36,13 @@ from ..controllers import ADRCConfig, CTCConfig, Guards, PIDConfig, RFPTConfig, 
 from ..experiments import load_scenario
 from ..experiments._scenario import Scenario, shipped_scenarios
 from ..sim import Sensor, Trajectory
+from ._entries import Entry, PlantContext, Tunable, _span
 
 CONTROLLER_NAMES = (
     "pid", "ctc", "adrc", "smc", "rfpt_exact_delay", "rfpt_lowpass_delay",
     "rfpt_double_compartment", "rfpt_double_compartment_aligned", "rfpt_exact_delay_paper",
     "rfpt_double_compartment_paper",
 )
-
-
-@dataclass(frozen=True)
-class PlantContext:
-    """What every controller of the comparison shares on one plant.
-
-    Attributes
-    ----------
-    plant_name : str
-        ``"vdp"``, ``"motor"`` or the scenario given.
-    base : Scenario
-        The shipped RFPT scenario the plant, sensor, actuator, duration and paper values come
-        from.
-    trajectories : dict
-        Evaluation trajectories by name: the shipped ones plus ``"unseen"``.
-    training : Trajectory
-        The trajectory the tuning uses (never evaluated).
-    noisy_sensor : Sensor
-        The sensor of the noisy runs (noise-free runs use an ideal sensor).
-    """
-
-    plant_name: str
-    base: Scenario
-    trajectories: dict[str, Trajectory]
-    training: Trajectory
-    noisy_sensor: Sensor
-
-    @property
-    def rfpt(self) -> RFPTConfig:
-        return self.base.controller
-
-    @property
-    def n_joints(self) -> int:
-        """Joints of the plant (``> 1``: a robot, :mod:`rfpt.compare._robots`)."""
-        return int(self.base.n_joints)
-
-    @property
-    def error_bound(self) -> float:
-        """Error bound of every run: a robot scenario's own (``simulation.error_bound``), the
-        loop's default for one axis."""
-        from ..sim._batch import DEFAULT_ERROR_BOUND
-
-        return float(self.base.error_bound) if self.n_joints > 1 else DEFAULT_ERROR_BOUND
-
-    @property
-    def dt(self) -> float:
-        return float(self.rfpt.dt)
-
-    def linear_model(self) -> tuple[float, float, float]:
-        """``(mass, damping, stiffness)`` of the approximate model linearized at ``q = 0``."""
-        mp = self.rfpt.model_params
-        if self.rfpt.model == "van_der_pol":
-            return mp["m"], mp["b2"] - mp["b1"] * mp["a"] ** 2, mp["k"]
-        return mp["a_m"], 0.0, 0.0
-
-    def position_noise(self) -> float:
-        """Standard deviation of the position measurement error [position units]."""
-        s = self.noisy_sensor
-        return math.hypot(s.noise_sigma, s.quantum / math.sqrt(12.0))
-
-    def limits(self) -> dict[str, float]:
-        return {"u_min": self.base.actuator.u_min, "u_max": self.base.actuator.u_max}
-
-
-@dataclass(frozen=True)
-class Tunable:
-    """One tunable parameter, searched in log space within ``[low, high]``."""
-
-    name: str
-    start: float
-    low: float
-    high: float
-
-
-@dataclass(frozen=True)
-class Entry:
-    """A controller of the comparison: how to build it from its tunable parameter values."""
-
-    name: str
-    tunables: tuple[Tunable, ...]
-    build: Callable[[dict[str, float]], Any]
-    description: str
-
-    def start(self) -> dict[str, float]:
-        return {t.name: t.start for t in self.tunables}
-
-
-def _span(name: str, start: float, factor: float = 20.0) -> Tunable:
-    return Tunable(name, start, start / factor, start * factor)
 
 
 def roster(ctx: PlantContext) -> list[Entry]:

@@ -250,8 +250,8 @@ class Sweep:
             raise SweepError(f"axes.{named[0]}: point {desc}: {msg}") from None
 
     def scenario_of(self, flat: int) -> tuple[Any, int]:
-        """The validated scenario of run ``flat`` (a :class:`~rfpt.experiments.Scenario`, or
-        a :class:`~rfpt.robots.RobotScenario`) and its noise seed."""
+        """The validated scenario of run ``flat`` (an ``rfpt.experiments.Scenario``, of one
+        axis or n joints) and its noise seed."""
         if self._combo_of is None:
             self.validate()
         sc = self._combos[int(self._combo_of[flat])]

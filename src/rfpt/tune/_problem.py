@@ -25,7 +25,6 @@ the linearized n-joint deformation, ``max rho(I + B_c K_c A_c H^-1 H~) - 1`` (do
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import warnings
 from collections.abc import Mapping, Sequence
@@ -38,6 +37,7 @@ from .. import _validate
 from ..sim import Plant, simulate
 from ..sim._batch import RunSpec, simulate_batch
 from ..sim._result import joint_metrics_array, metrics_from_array
+from ._draws import draw_mismatch
 from ._robots import b_c_of, draw_robot_plants, is_robot, jacobian_eigenvalues, rho_margin
 from ._space import ParamRange, overrides_for
 
@@ -65,18 +65,6 @@ def parse_objectives(text: str | Sequence[str]) -> tuple[str, ...]:
     out = tuple(_validate.choice("--objective", n, OBJECTIVES) for n in names)
     if len(set(out)) != len(out):
         raise _validate.ConfigError("--objective", "names without repeats", text)
-    return out
-
-
-def draw_mismatch(plant: Plant, n: int, seed: int, spread: float) -> list[Plant]:
-    """``n`` plants, every nonzero parameter times ``U(1 - spread, 1 + spread)`` (seeded)."""
-    rng = np.random.default_rng(seed)
-    out = []
-    for _ in range(n):
-        f = rng.uniform(1.0 - spread, 1.0 + spread, plant.params.size)
-        # replace keeps a user plant's implementation (and n_joints, parameter names)
-        out.append(dataclasses.replace(plant, params=plant.params * f, x0=plant.x0.copy(),
-                                       info={**plant.info, "factors": f.tolist()}))
     return out
 
 

@@ -83,7 +83,7 @@ def draw_robot_plants(scenario: Any, n: int, seed: int, spread: float
             sc = scenario_from_dict(doc, scenario.base_dir)
             out.append((sc.plant, sc.dynamics[0]))
         else:
-            from ._problem import draw_mismatch
+            from ._draws import draw_mismatch
 
             out.append((draw_mismatch(plant, 1, int(rng.integers(2**31)), spread)[0], None))
     return out
