@@ -1,7 +1,7 @@
 """Flat array layouts declared once, as data.
 
 Compiled code reads parameters and states from flat float64 arrays at integer offsets.  A
-:class:`Layout` lists the fields in order with their widths; the integer constants numba needs,
+``Layout`` lists the fields in order with their widths; the integer constants numba needs,
 the names of every entry, the sizes and the C struct order are all derived from it, so Python,
 the C header and the docs share one source.
 

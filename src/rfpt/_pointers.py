@@ -1,10 +1,10 @@
 """Raw array operations for compiled code: addresses of arrays, for calls into Python from
 code compiled without numba's reference counting (the closed loop's cycles,
-:mod:`rfpt.sim._kernel`), and a block copy.
+``rfpt.sim._kernel``), and a block copy.
 
 Object mode boxes arrays through numba's runtime; a plant or model that runs in Python is
 therefore handed the addresses and lengths of its float64 arrays instead, and sees them as
-numpy arrays over the same memory (:func:`array_at`; no copy).  The compiled caller keeps the
+numpy arrays over the same memory (``array_at``; no copy).  The compiled caller keeps the
 arrays alive for the call.
 """
 

@@ -1,10 +1,10 @@
 """Progress bars with an ETA for the long commands (reproduce, compare, faults, sweep, tune).
 
-One helper for every command: :func:`progress` (a context manager giving a bar with
-``update(n)``), :func:`track` (an iterator wrapper) and :func:`start_bar` (a bar to close by
+One helper for every command: ``progress`` (a context manager giving a bar with
+``update(n)``), ``track`` (an iterator wrapper) and ``start_bar`` (a bar to close by
 hand).  A bar is drawn with tqdm on standard
 error only when standard error is a terminal and the command was not asked to be quiet
-(``--quiet``, which :func:`rfpt.cli.main` passes on through :func:`set_quiet`); otherwise the
+(``--quiet``, which ``rfpt.cli.main`` passes on through ``set_quiet``); otherwise the
 helpers do nothing and print nothing, so pipes, logs and CI output stay clean.
 """
 
@@ -22,14 +22,14 @@ _QUIET = False
 
 
 def set_quiet(quiet: bool) -> None:
-    """Default of the ``quiet`` argument of :func:`progress` and :func:`track` (the CLI sets
+    """Default of the ``quiet`` argument of ``progress`` and ``track`` (the CLI sets
     it from ``--quiet`` at every invocation)."""
     global _QUIET
     _QUIET = bool(quiet)
 
 
 def is_quiet() -> bool:
-    """The current default set by :func:`set_quiet`."""
+    """The current default set by ``set_quiet``."""
     return _QUIET
 
 
@@ -45,7 +45,7 @@ def enabled(quiet: bool | None = None, file: IO[str] | None = None) -> bool:
 
 
 class _NoBar:
-    """What :func:`progress` gives when no bar is drawn: the same methods, doing nothing."""
+    """What ``progress`` gives when no bar is drawn: the same methods, doing nothing."""
 
     def __init__(self, initial: float = 0) -> None:
         self.n = initial
@@ -68,7 +68,7 @@ class _NoBar:
 
 def start_bar(total: float | None, desc: str = "", *, quiet: bool | None = None,
               unit: str = "it", file: IO[str] | None = None, initial: float = 0) -> Any:
-    """A bar as :func:`progress` yields it, for loops that cannot sit in a ``with`` block:
+    """A bar as ``progress`` yields it, for loops that cannot sit in a ``with`` block:
     call ``update(n)`` as work finishes and ``close()`` at the end."""
     if not enabled(quiet, file):
         return _NoBar(initial)
@@ -98,7 +98,7 @@ def progress(total: float | None, desc: str = "", *, quiet: bool | None = None,
     desc : str
         Label in front of the bar.
     quiet : bool, optional
-        No bar when true (default: the setting of :func:`set_quiet`).
+        No bar when true (default: the setting of ``set_quiet``).
     unit : str
         Name of one unit (``"run"``, ``"trial"``).
     file : text stream, optional
@@ -122,7 +122,7 @@ def progress(total: float | None, desc: str = "", *, quiet: bool | None = None,
 def track(iterable: Iterable[T], desc: str = "", *, total: float | None = None,
           quiet: bool | None = None, unit: str = "it",
           file: IO[str] | None = None) -> Iterator[T]:
-    """Iterate ``iterable`` with a progress bar (see :func:`progress`)."""
+    """Iterate ``iterable`` with a progress bar (see ``progress``)."""
     if total is None:
         try:
             total = len(iterable)  # type: ignore[arg-type]

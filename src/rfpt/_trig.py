@@ -133,11 +133,11 @@ def sincos(x: float) -> tuple[float, float]:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def sin(x: float) -> float:
-    """``sin x`` [-], ``x`` [rad] (:func:`sincos`)."""
+    """``sin x`` [-], ``x`` [rad] (``sincos``)."""
     return sincos(x)[0]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def cos(x: float) -> float:
-    """``cos x`` [-], ``x`` [rad] (:func:`sincos`)."""
+    """``cos x`` [-], ``x`` [rad] (``sincos``)."""
     return sincos(x)[1]

@@ -1,14 +1,14 @@
 """One place for input validation: every config, scenario and sweep reader calls these.
 
-Each check returns the validated value or raises :class:`ConfigError`, a ``ValueError`` whose
+Each check returns the validated value or raises ``ConfigError``, a ``ValueError`` whose
 one-line message names the dotted field path and the offending value (the CLI turns it into
 ``rfpt: error: ...`` and exit code 2).  Limits come from the constants of the code that imposes
 them (``MAX_ORDER``, ``MAX_DELAY_SAMPLES``, ...), never from literals restated here.
 
-The readers of files (scenarios, sweeps, fault tables) raise a :class:`FieldError`, whose
+The readers of files (scenarios, sweeps, fault tables) raise a ``FieldError``, whose
 message puts a colon after the path (``controller.tau: must be ..., got ...``) and which also
 carries the readers' one-line messages about several fields (``plant.function: give either
-...``); :func:`raising` re-raises the checks' errors as such a class.
+...``); ``raising`` re-raises the checks' errors as such a class.
 """
 
 from __future__ import annotations
@@ -68,7 +68,7 @@ class FieldError(ConfigError):
 
 @contextmanager
 def raising(error: type[ConfigError], prefix: str = "") -> Iterator[None]:
-    """Re-raise a :class:`ConfigError` of the checks inside as ``error`` (a subclass), its
+    """Re-raise a ``ConfigError`` of the checks inside as ``error`` (a subclass), its
     path prefixed by ``prefix``; other exceptions pass unchanged."""
     try:
         yield

@@ -28,8 +28,8 @@ def response_slope_along_run(result, plant, controller, actuator=None,
     The control input is the controller's approximate model (``Psi~``, eq. 3b) of the deformed
     acceleration, evaluated with the position and velocity the controller used; the plant's
     acceleration answers it at the recorded true state.  Central differences of width ``step``
-    (default ``1e-6 K_c``) through :func:`rfpt.plants.inverse_model` and
-    :func:`rfpt.plants.plant_derivative`; a saturated actuator (``actuator``) gives ``F' = 0``.
+    (default ``1e-6 K_c``) through ``rfpt.plants.inverse_model`` and
+    ``rfpt.plants.plant_derivative``; a saturated actuator (``actuator``) gives ``F' = 0``.
     For the van der Pol plant with its approximate model this is ``m~ / m`` [dimensionless].
 
     Parameters
@@ -77,7 +77,7 @@ def g_prime_along_run(result, controller, response_slope) -> np.ndarray:
 
     Evaluated with the pair the deformation actually used (``ddq_def_used``,
     ``ddq_real_used``), the desired acceleration and ``response_slope`` (scalar or per cycle,
-    e.g. from :func:`response_slope_along_run`).
+    e.g. from ``response_slope_along_run``).
     """
     slope = np.broadcast_to(np.asarray(response_slope, dtype=float), result.t.shape)
     g = np.full(result.t.shape, np.nan)
@@ -176,7 +176,7 @@ def recommend_deformation(slope_range: tuple[float, float], k_c: float,
     Parameters
     ----------
     slope_range : (float, float)
-        Bounds of the response slope ``F'`` (e.g. :func:`slope_range_from_mass_error`); they
+        Bounds of the response slope ``F'`` (e.g. ``slope_range_from_mass_error``); they
         must have one sign.
     k_c : float
         ``K_c`` [acceleration units] > 0.
@@ -187,7 +187,7 @@ def recommend_deformation(slope_range: tuple[float, float], k_c: float,
     a_c : float, optional
         An ``A_c`` to check: warns when ``|G'| >= 1`` is possible with it.
     loop : dict, optional
-        Keyword arguments of :func:`filtered_loop_poles` (``tau_acc``, ``dt``, ``n``,
+        Keyword arguments of ``filtered_loop_poles`` (``tau_acc``, ``dt``, ``n``,
         ``method``, ``measurement``, ``filtered``) to give the range where the filtered loop
         contracts too (docs/conventions.md §4).
     """

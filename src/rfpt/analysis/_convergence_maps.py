@@ -3,7 +3,7 @@ classification, basin maps, the bifurcation diagram and the Lyapunov exponent (c
 
 The *simple map* is the paper's eq. 17: ``x[k+1] = G(x[k], F(x[k]), q_des)`` with a static
 response ``F`` (here affine, ``F(x) = slope x + offset``, ``slope = F'`` of eq. 16) and ``G`` of
-eq. 15 (:func:`rfpt.blocks.deformation`).  Near its fixed point it contracts iff
+eq. 15 (``rfpt.blocks.deformation``).  Near its fixed point it contracts iff
 ``|G'| < 1`` (eq. 19-21), ``G' = 1 + B_c A_c (x* + K_c) F'``.
 """
 
@@ -66,8 +66,8 @@ def iterate_map(slope: float, offset: float, q_des: float, k_c: float, b_c: floa
 
 
 def classify_orbit(orbit: np.ndarray, x_star: float, k_c: float) -> int:
-    """Classify an orbit: :data:`CONVERGED`, :data:`FALSE_FIXED_POINT`, :data:`OSCILLATING` or
-    :data:`DIVERGED`.
+    """Classify an orbit: ``CONVERGED``, ``FALSE_FIXED_POINT``, ``OSCILLATING`` or
+    ``DIVERGED``.
 
     Converged: the largest distance to ``x_star`` over the last quarter is below half of that
     over the second quarter (still contracting) or below ``1e-9 K_c``.  False fixed point: the
@@ -103,7 +103,7 @@ class BasinMap:
     x, y : ndarray
         Grid values.
     codes : ndarray of int, shape (len(y), len(x))
-        Orbit codes (:data:`ORBIT_CODE_NAMES`) from direct iteration.
+        Orbit codes (``ORBIT_CODE_NAMES``) from direct iteration.
     g_prime : ndarray, shape (len(y), len(x))
         Predicted ``G'`` at the dynamic fixed point (eq. 21 with ``tanh = 0``).
     params : dict
@@ -163,8 +163,8 @@ def basin_map_gain_slope(a_k_values, slope_values, *, q_des: float = 150.0,
                          n_iter: int = 400) -> BasinMap:
     """Basin map of the simple map over ``(A_c K_c, F')`` (``A_c K_c`` dimensionless).
 
-    Zero slopes are skipped (code :data:`DIVERGED`, ``G' = 1``): the system is not controllable.
-    Orbits start at :func:`basin_start`.
+    Zero slopes are skipped (code ``DIVERGED``, ``G' = 1``): the system is not controllable.
+    Orbits start at ``basin_start``.
     """
     ak = _check_grid("a_k_values", a_k_values)
     sl = _check_grid("slope_values", slope_values)
@@ -185,7 +185,7 @@ def basin_map_bc_ac(b_c_values, a_c_values, *, slope: float = 1.0 / 1.5, q_des: 
     """Basin map of the simple map over ``(B_c, A_c)`` (``A_c`` in [s**2/m]).
 
     ``B_c`` is +-1 in the paper; intermediate values show how the sign decides.  Orbits start at
-    :func:`basin_start`.
+    ``basin_start``.
     """
     bc = _check_grid("b_c_values", b_c_values)
     ac = _check_grid("a_c_values", a_c_values)

@@ -9,8 +9,8 @@ compartments, and the realized acceleration is estimated from sampled positions 
     x[k] = G(H[x[k-1]], H[M[a]][k], q_des),   a[j] = F(x[j])  held over [t_j, t_{j+1})
 
 ``H`` is the compartment chain as the controller runs it and ``M`` the measurement (exact
-kinematics of the held acceleration + eq. 32b).  :func:`filtered_loop_poles` linearizes it;
-:func:`iterate_filtered` runs it without linearizing.
+kinematics of the held acceleration + eq. 32b).  ``filtered_loop_poles`` linearizes it;
+``iterate_filtered`` runs it without linearizing.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ def measurement_response(dt: float, measurement: Measurement = "backward_differe
 
     ``"backward_difference"``: a unit acceleration held over ``[t_0, t_1)`` moves the position
     (exact kinematics), which is sampled and put through eq. 32b
-    (:func:`rfpt.blocks.backward_acceleration`); this gives ``[0, 1, 1/2, -1/2, 0, ...]``.
+    (``rfpt.blocks.backward_acceleration``); this gives ``[0, 1, 1/2, -1/2, 0, ...]``.
     ``"ideal"``: the true acceleration answering the previous input, ``[0, 1, 0, ...]``.
     """
     if measurement not in ("backward_difference", "ideal"):
@@ -107,7 +107,7 @@ def filtered_loop_poles(g_prime: float, *, tau_acc: float = 1e-3, dt: float = 1e
     method : {"exact", "euler"}
         Their discretization.
     measurement : {"backward_difference", "ideal"}
-        How the realized acceleration is obtained (:func:`measurement_response`).
+        How the realized acceleration is obtained (``measurement_response``).
     filtered : bool
         ``False``: the exact-delay variant (pair unfiltered, one cycle old).
 
@@ -121,7 +121,7 @@ def filtered_loop_poles(g_prime: float, *, tau_acc: float = 1e-3, dt: float = 1e
 
 
 def filtered_loop_spectral_radius(g_prime, **kwargs) -> np.ndarray | float:
-    """Largest pole modulus of :func:`filtered_loop_poles` (vectorized over ``g_prime``)."""
+    """Largest pole modulus of ``filtered_loop_poles`` (vectorized over ``g_prime``)."""
     g = np.asarray(g_prime, dtype=float)
     r = np.array([np.max(np.abs(filtered_loop_poles(x, **kwargs))) for x in g.ravel()])
     return float(r[0]) if g.ndim == 0 else r.reshape(g.shape)

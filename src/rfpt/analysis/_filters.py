@@ -1,8 +1,8 @@
 """Frequency response, delay and noise gain of the compartment filters (paper §3, Figs. 2-3).
 
-Everything here is built from :func:`rfpt.blocks.compartment_chain_matrices` and
-:func:`rfpt.blocks.discretize_compartments` (eq. 22, 29, 30) and from the difference formulas
-:func:`rfpt.blocks.backward_velocity` / :func:`rfpt.blocks.backward_acceleration` (eq. 32);
+Everything here is built from ``rfpt.blocks.compartment_chain_matrices`` and
+``rfpt.blocks.discretize_compartments`` (eq. 22, 29, 30) and from the difference formulas
+``rfpt.blocks.backward_velocity`` / ``rfpt.blocks.backward_acceleration`` (eq. 32);
 no equation is typed again.  The systems are ``control`` (python-control) objects.
 
 Two discrete-time conventions exist for the same coefficients ``(Phi, Gamma)``:
@@ -108,7 +108,7 @@ def compartment_discrete_state_space(tau: float, dt: float, n: int = 2,
     n : int
         Number of compartments.
     method : {"exact", "euler"}
-        Coefficients of :func:`rfpt.blocks.discretize_compartments`.
+        Coefficients of ``rfpt.blocks.discretize_compartments``.
     convention : {"zoh", "controller"}
         Sample alignment (module docstring).
     """
@@ -126,7 +126,7 @@ def compartment_discrete_transfer_function(tau: float, dt: float, n: int = 2,
                                            method: Discretization = "exact",
                                            convention: Convention = "zoh"
                                            ) -> control.TransferFunction:
-    """Discrete transfer function of the chain; see :func:`compartment_discrete_state_space`."""
+    """Discrete transfer function of the chain; see ``compartment_discrete_state_space``."""
     return _to_tf(compartment_discrete_state_space(tau, dt, n, method, convention))
 
 
@@ -135,7 +135,7 @@ def difference_filter(dt: float, which: Literal["velocity", "acceleration"]
     """The backward difference of eq. 32a (``"velocity"``) or 32b (``"acceleration"``) as a FIR.
 
     The taps are read off the block functions by feeding them unit impulses, so the formula
-    lives only in :mod:`rfpt.blocks._differences`.  ``dt`` [s].
+    lives only in ``rfpt.blocks._differences``.  ``dt`` [s].
     """
     dt = check.number("dt", dt, gt=0.0)
     check.choice("which", which, ("velocity", "acceleration"))
@@ -299,11 +299,11 @@ def noise_gain(tau: float, dt: float, n: int = 2, method: Discretization = "exac
 def simulated_noise_gain(tau: float, dt: float, n: int = 2, method: Discretization = "exact",
                          source: NoiseSource = "white", n_samples: int = 200_000,
                          seed: int = 0) -> float:
-    """The noise gain of :func:`noise_gain` measured on a seeded simulation.
+    """The noise gain of ``noise_gain`` measured on a seeded simulation.
 
     Unit Gaussian noise (``numpy.random.default_rng(seed)``) goes through eq. 32 (for
     ``source`` other than ``"white"``, using the block functions) and through
-    :func:`rfpt.blocks.filter_signal`; the sample standard deviation of the output after a
+    ``rfpt.blocks.filter_signal``; the sample standard deviation of the output after a
     start-up of ``50 n tau / dt`` samples is returned.
     """
     check.integer("n_samples", n_samples, ge=1000)

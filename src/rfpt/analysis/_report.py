@@ -16,7 +16,7 @@ from . import _filtered_loop as floop
 from . import _filters as fl
 
 DEFAULT_SCENARIO = "vdp_double_compartment_noisy"
-"""The paper's van der Pol case (§4.1, Fig. 6) as shipped by :mod:`rfpt.experiments`."""
+"""The paper's van der Pol case (§4.1, Fig. 6) as shipped by ``rfpt.experiments``."""
 
 
 def _json_safe(obj):
@@ -43,7 +43,7 @@ def filter_analysis(out: str | Path, tau: float = fl.PAPER_TAU, n: int = 2,
                     figures: bool = True) -> dict:
     """Filter analysis into folder ``out``: ``filter.json`` and the PNG figures.
 
-    Besides :func:`rfpt.analysis.filter_summary`, the JSON holds the seeded-simulation check of
+    Besides ``rfpt.analysis.filter_summary``, the JSON holds the seeded-simulation check of
     every noise gain (``noise_gain_simulated_by_source``, ``seed``, ``n_samples``) and the
     list of figures.
     """
@@ -188,7 +188,7 @@ def convergence_analysis(out: str | Path, scenario: str | Path = DEFAULT_SCENARI
     out : path
         Output folder.
     scenario : path or shipped name
-        Scenario file (:func:`rfpt.experiments.load_scenario`); default the paper's van der
+        Scenario file (``rfpt.experiments.load_scenario``); default the paper's van der
         Pol case with noise.
     seed : int, optional
         Noise seed of the run (default: the scenario's).

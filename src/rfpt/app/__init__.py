@@ -3,7 +3,7 @@ mismatch; every change reruns the compiled simulation and redraws the tracking e
 control input, the deformed vs desired acceleration, ``G'`` along the run and the compartment
 filter's Bode plot; "save scenario" downloads the settings as a scenario TOML.
 
-Panel and Bokeh (the ``app`` extra) are imported only by :class:`TuningPage` and :func:`serve`.
+Panel and Bokeh (the ``app`` extra) are imported only by ``TuningPage`` and ``serve``.
 See ``docs/app.md``.
 """
 

@@ -1,8 +1,8 @@
-"""The tuning page: Panel widgets and Bokeh figures around a :class:`TuningSession`.
+"""The tuning page: Panel widgets and Bokeh figures around a ``TuningSession``.
 
 Every slider release (``value_throttled``) or variant change reruns the compiled simulation and
 replaces the data of the figures' ``ColumnDataSource`` objects; the time from the change to the
-updated data is shown on the page (``redraw ... ms``) and kept in :attr:`TuningPage.redraw_ms`.
+updated data is shown on the page (``redraw ... ms``) and kept in ``TuningPage.redraw_ms``.
 """
 
 from __future__ import annotations
@@ -111,7 +111,7 @@ class TuningPage:
 
     # ---------------------------------------------------------------------------------------
     def settings(self) -> Settings:
-        """The current widget values as :class:`Settings`."""
+        """The current widget values as ``Settings``."""
         w = self.widgets
         return Settings(lambda_=float(w["lambda"].value), log10_k_c=float(w["log10_k_c"].value),
                         a_c_k_c=float(w["a_c_k_c"].value), tau=float(w["tau_ms"].value) * 1e-3,

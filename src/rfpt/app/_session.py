@@ -1,8 +1,8 @@
 """The model behind the tuning page: slider settings -> scenario -> run -> plot data.
 
 Nothing here imports Panel or Bokeh, so the redraw path is testable and measurable without a
-server: :class:`TuningSession` turns a :class:`Settings` into a validated scenario (through
-:meth:`rfpt.Scenario.with_overrides`), runs the compiled closed loop, evaluates ``G'`` along
+server: ``TuningSession`` turns a ``Settings`` into a validated scenario (through
+``rfpt.Scenario.with_overrides``), runs the compiled closed loop, evaluates ``G'`` along
 the run (eq. 21) and the compartment filter's frequency response (eq. 29, exact ZOH), and
 writes the settings back as a scenario TOML that ``rfpt run`` accepts.
 """
@@ -54,7 +54,7 @@ class Settings:
         Factor on the approximate model's inertia (``m`` or ``a_m``) relative to the scenario's
         [dimensionless]; 1 is the scenario as loaded.
     variant : str
-        One of :data:`VARIANTS`.
+        One of ``VARIANTS``.
     """
 
     lambda_: float
@@ -81,7 +81,7 @@ class Settings:
 
 @dataclass
 class PlotData:
-    """One run, ready to draw: curves decimated to at most :data:`MAX_POINTS` points."""
+    """One run, ready to draw: curves decimated to at most ``MAX_POINTS`` points."""
 
     t: np.ndarray
     error: np.ndarray
@@ -111,7 +111,7 @@ class TuningSession:
     Parameters
     ----------
     scenario : Scenario
-        An RFPT scenario (``controller.kind = "rfpt"``), e.g. from :func:`rfpt.load_scenario`.
+        An RFPT scenario (``controller.kind = "rfpt"``), e.g. from ``rfpt.load_scenario``.
     max_points : int
         Points per plotted curve.
 
@@ -138,7 +138,7 @@ class TuningSession:
             variant=str(c.variant))
 
     def overrides(self, settings: Settings) -> dict[str, Any]:
-        """Dotted-path overrides of the base scenario (:meth:`rfpt.Scenario.with_overrides`)."""
+        """Dotted-path overrides of the base scenario (``rfpt.Scenario.with_overrides``)."""
         k_c = 10.0 ** settings.log10_k_c
         out: dict[str, Any] = {
             "controller.variant": settings.variant,
@@ -175,7 +175,7 @@ class TuningSession:
         """Simulate the settings and evaluate what the page plots.
 
         ``G'`` (eq. 21) is evaluated at the logged cycles with the response slope ``F'`` of
-        :func:`rfpt.analysis.response_slope_along_run` (eq. 16); the Bode plot is the
+        ``rfpt.analysis.response_slope_along_run`` (eq. 16); the Bode plot is the
         two-compartment chain (eq. 29, ``n = 2``) at the controller's ``tau``, ``dt`` and
         ``discretization``.
         """

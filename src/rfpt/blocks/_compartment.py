@@ -150,7 +150,7 @@ def double_compartment_update(phi00: float, phi10: float, phi11: float, gamma0: 
     """Advance the double compartment (eq. 22) by one period and return ``S_2 / tau`` (eq. 29).
 
     ``[S_1, S_2]`` are ``x[i0]``, ``x[i0 + 1]`` (updated in place) with the input ``u`` held
-    over the period; the coefficients are those of :func:`discretize_compartments`
+    over the period; the coefficients are those of ``discretize_compartments``
     (``phi01 = 0``).  The offset form lets a controller keep its compartments inside one
     state array without slicing on the hot path.
     """
@@ -164,7 +164,7 @@ def double_compartment_update(phi00: float, phi10: float, phi11: float, gamma0: 
 @njit(cache=True, error_model="numpy")
 def double_compartment_step(phi00: float, phi10: float, phi11: float, gamma0: float,
                             gamma1: float, inv_tau: float, x: np.ndarray, u: float) -> float:
-    """:func:`double_compartment_update` on ``x = [S_1, S_2]`` (eq. 22, 29)."""
+    """``double_compartment_update`` on ``x = [S_1, S_2]`` (eq. 22, 29)."""
     return double_compartment_update(phi00, phi10, phi11, gamma0, gamma1, inv_tau, x, 0, u)
 
 

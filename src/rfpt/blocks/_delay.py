@@ -22,7 +22,7 @@ def delay_line_state(n_samples: int, initial: float = 0.0) -> np.ndarray:
 def delay_line_step(state: np.ndarray, u: float) -> float:
     """Push ``u`` and return the sample that entered ``n`` steps ago: ``y[k] = u[k - n]``.
 
-    ``state`` comes from :func:`delay_line_state` and is updated in place; ``n = 0`` passes
+    ``state`` comes from ``delay_line_state`` and is updated in place; ``n = 0`` passes
     ``u`` through.
     """
     n = state.shape[0] - 1

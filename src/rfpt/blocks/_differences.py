@@ -60,7 +60,7 @@ def backward_acceleration_unequal(q0: float, q1: float, q2: float, q3: float, h1
     ``h1, h2, h3`` [s] are the spacings ``t_0 - t_1``, ``t_1 - t_2``, ``t_2 - t_3``.  With the
     offsets ``d_j = t_j - t_0`` the weight of ``q_j`` is the second derivative at 0 of its
     Lagrange polynomial, ``-2 (sum_{m != j} d_m) / prod_{m != j} (d_j - d_m)`` (Fornberg 1988,
-    as :func:`backward_velocity_unequal`); exact on cubics, and eq. 32b when
+    as ``backward_velocity_unequal``); exact on cubics, and eq. 32b when
     ``h1 = h2 = h3 = dt``.
 
     The controllers do not use it in the loop: weights that change from cycle to cycle turn

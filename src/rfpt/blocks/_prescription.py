@@ -69,7 +69,7 @@ def desired_acceleration_at(nominal_acc: float, de: float, e: float, s: np.ndarr
                             i_integrals: int, p: np.ndarray, i_gains: int, order: int) -> float:
     """Desired acceleration of the kinematic prescription, eq. 14 (any order, eq. 7).
 
-    Offset form: the gains of :func:`prescription_gains` are ``p[i_gains:i_gains + order]``
+    Offset form: the gains of ``prescription_gains`` are ``p[i_gains:i_gains + order]``
     and the error integrals ``int e, int int e, ...`` are ``s[i_integrals:]``.
     """
     acc = nominal_acc + p[i_gains] * de
@@ -85,7 +85,7 @@ def desired_acceleration(nominal_acc: float, de: float, e: float, integrals: np.
                          gains: np.ndarray) -> float:
     """Desired acceleration of the kinematic prescription, eq. 14 (any order, eq. 7).
 
-    ``gains`` from :func:`prescription_gains` (length ``n``); ``integrals`` holds
+    ``gains`` from ``prescription_gains`` (length ``n``); ``integrals`` holds
     ``int e, int int e, ...`` (at least ``n - 2`` entries).
     """
     return desired_acceleration_at(nominal_acc, de, e, integrals, 0, gains, 0, gains.shape[0])
@@ -105,5 +105,5 @@ def integrate_error_at(s: np.ndarray, i0: int, e: float, dt: float, n_integrals:
 
 @njit(cache=True, error_model="numpy")
 def integrate_error(integrals: np.ndarray, e: float, dt: float, n_integrals: int) -> None:
-    """:func:`integrate_error_at` on an array of its own."""
+    """``integrate_error_at`` on an array of its own."""
     integrate_error_at(integrals, 0, e, dt, n_integrals)

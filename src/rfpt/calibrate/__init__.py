@@ -2,7 +2,7 @@
 
 ``rfpt calibrate SCENARIO.toml --seeds N --out DIR`` runs the healthy scenario over ``N``
 seeds in the batch engine, takes each guarded signal's extreme over every cycle of every seed,
-applies the stated margin (:data:`RULES`) and writes the scenario back with a
+applies the stated margin (``RULES``) and writes the scenario back with a
 ``[controller.guards]`` table whose comments say how each bound was derived, plus
 ``calibration.json`` (docs/guards.md, "Calibrated guards").
 """

@@ -1,6 +1,6 @@
 """Healthy extremes of the guarded signals over many seeds, and the guard bounds they give.
 
-The rule (:data:`RULES`), the same for every variant, applied to that variant's own healthy
+The rule (``RULES``), the same for every variant, applied to that variant's own healthy
 runs (the filtering of a variant changes the noise the deformation sees, so the bounds differ):
 
 - ``max_jump = JUMP_MARGIN * max |y_k - (2 y_(k-1) - y_(k-2))| + quantum``: the largest
@@ -13,7 +13,7 @@ runs (the filtering of a variant changes the noise the deformation sees, so the 
 - ``growth_floor = GROWTH_FLOOR_FRACTION * max |q_def - q_des|`` and ``growth_cycles =
   max(2 L + 2, GROWTH_CYCLES)``, ``L`` the longest healthy run of cycles in which
   ``|q_def - q_des|`` grew while above that floor (the rule of
-  :func:`rfpt.controllers._guards.growth_count`): sustained growth well inside the bound, which
+  ``rfpt.controllers._guards.growth_count``): sustained growth well inside the bound, which
   catches a slow drift of the iteration (a stuck actuator, a wrong ``B_c``) before it reaches
   ``max_deformation``;
 - ``max_error = ERROR_MARGIN * max |e|``, ``e`` the controller's own error (``q_ref - q_used``:
@@ -163,7 +163,7 @@ def _filtered(p: np.ndarray, off: int, u: np.ndarray) -> np.ndarray:
 
 @njit(cache=True, error_model="numpy")
 def _longest_growth(deviation: np.ndarray, floor: float) -> int:
-    """Longest count of :func:`rfpt.controllers._guards.growth_count` over a healthy run."""
+    """Longest count of ``rfpt.controllers._guards.growth_count`` over a healthy run."""
     count = 0
     longest = 0
     for k in range(1, deviation.shape[0]):

@@ -1,7 +1,7 @@
 """Fair side-by-side comparison of RFPT with the controllers users would pick instead.
 
 ``rfpt compare --plant vdp --out DIR`` tunes every controller by one procedure
-(:mod:`rfpt.compare._tuning`), runs all of them on the same scenarios and noise seeds and
+(``rfpt.compare._tuning``), runs all of them on the same scenarios and noise seeds and
 writes ``DIR/comparison.json``, ``DIR/report.md`` and overlay plots of the tracking errors.
 """
 

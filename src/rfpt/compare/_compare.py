@@ -36,7 +36,7 @@ def run_comparison(plant: str, out: Path, *, quick: bool = False, budget: int | 
 
     ``quick``: one evaluation seed, short runs and a small budget (for tests);
     ``controllers``: a subset of the roster (default: all of it).  A robot scenario
-    (``n`` joints, :mod:`rfpt.compare._robots`): the n-joint roster, worst-joint metrics and a
+    (``n`` joints, ``rfpt.compare._robots``): the n-joint roster, worst-joint metrics and a
     table per joint.
     """
     t0 = time.perf_counter()

@@ -44,7 +44,7 @@ class PlantContext:
 
     @property
     def n_joints(self) -> int:
-        """Joints of the plant (``> 1``: a robot, :mod:`rfpt.compare._robots`)."""
+        """Joints of the plant (``> 1``: a robot, ``rfpt.compare._robots``)."""
         return int(self.base.n_joints)
 
     @property

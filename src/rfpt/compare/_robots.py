@@ -6,7 +6,7 @@ axis):
 
 - ``pid``: independent PID per joint, each joint's loop ``H~_jj q'' = u`` at a triple pole
   ``-Lambda`` on the model's inertia at the reference's start
-  (:meth:`rfpt.controllers.JointPIDConfig.pole_placement`); tuned: the derivative filter, from
+  (``rfpt.controllers.JointPIDConfig.pole_placement``); tuned: the derivative filter, from
   ``T_f = T_d / 10``;
 - ``ctc``: computed torque with the approximate model, no adaptation; nothing to tune;
 - ``slotine_li``: the Slotine-Li adaptive controller (``lambda = Lambda``), where
@@ -47,7 +47,7 @@ ROBOT_CONTROLLER_NAMES = (
 
 
 def robot_context(scenario: Any, plant_name: str) -> Any:
-    """The :class:`~rfpt.compare.PlantContext` of a robot scenario (module docstring).
+    """The ``PlantContext`` of a robot scenario (module docstring).
 
     Raises
     ------

@@ -4,12 +4,12 @@ Every controller gets the approximate model, control period, actuator and sensor
 plant's base scenario, and the same closed-loop bandwidth, ``Lambda`` of the paper's
 kinematic prescription (eq. 14), wherever the law has one; the bandwidth is *not* tuned (with
 a free bandwidth and no effort penalty every search ran to the upper bound of its bandwidth,
-see docs/comparison.md).  The remaining parameters are tuned (:mod:`._tuning`) from these
+see docs/comparison.md).  The remaining parameters are tuned (``._tuning``) from these
 starting points:
 
 - ``ctc``: ``Lambda`` (eq. 14 is a triple pole at ``-Lambda``); nothing left to tune;
 - ``pid``: ``K_p, K_i, K_d`` put the triple pole ``-Lambda`` on the approximate model
-  linearized at ``q = 0`` (:meth:`~rfpt.controllers.PIDConfig.pole_placement`); tuned: the
+  linearized at ``q = 0`` (``pole_placement``); tuned: the
   derivative filter, from ``T_f = T_d / 10`` (Åström & Hägglund 2006, §3.3);
 - ``adrc``: ``omega_c = Lambda``, ``b0 = 1 / m~``; tuned: ``omega_o`` from ``5 omega_c``
   within Gao's (2003) rule ``3..10 omega_c`` (the observer bandwidth acts as a loop
@@ -47,7 +47,7 @@ CONTROLLER_NAMES = (
 
 def roster(ctx: PlantContext) -> list[Entry]:
     """The controllers compared on ``ctx``'s plant, in report order (a robot:
-    :func:`rfpt.compare._robots.robot_roster`, without the controllers it leaves out)."""
+    ``rfpt.compare._robots.robot_roster``, without the controllers it leaves out)."""
     if ctx.n_joints > 1:
         from ._robots import robot_roster
 

@@ -4,7 +4,7 @@ Evaluation cases per plant: each shipped trajectory of the plant plus ``"unseen"
 one the tuning never saw), each once noise-free and once per evaluation noise seed (the same
 seeds for every controller, none used by the tuning).  The robustness Monte Carlo draws every
 nonzero plant parameter uniformly within +-50 % of its nominal value (seeded; a robot: its
-bodies, :mod:`rfpt.tune._robots`), and runs every controller on each draw with the noisy
+bodies, ``rfpt.tune._robots``), and runs every controller on each draw with the noisy
 sensor and the base scenario's trajectory.
 """
 
@@ -82,7 +82,7 @@ def monte_carlo(ctx: PlantContext, configs: dict[str, object], n: int, seed: int
     """Robustness Monte Carlo (module docstring), in the compiled batch engine.
 
     Every controller runs on the same ``n`` drawn plants with the same noise seeds, all runs of
-    a controller in one :func:`~rfpt.sim.simulate_batch` call (parallel over cores; each run
+    a controller in one ``simulate_batch`` call (parallel over cores; each run
     equals the single run ``simulate(...)``).  Returns, per controller, the share of runs that
     converge (not diverged, steady-state max error below ``converged_below``) and quantiles of
     the steady-state max error.

@@ -3,9 +3,9 @@
 Procedure (the same for every controller, RFPT included):
 
 1. fix the closed-loop bandwidth at the paper's ``Lambda`` and start the other parameters at
-   the points of :mod:`._roster` (the paper's values for RFPT);
+   the points of ``._roster`` (the paper's values for RFPT);
 2. search those parameters in log space with the tuner of ``rfpt tune``
-   (:func:`rfpt.tune.minimize`: optuna's seeded multivariate TPE sampler, the first 10
+   (``rfpt.tune.minimize``: optuna's seeded multivariate TPE sampler, the first 10
    evaluations random) within ``[start / 20, 20 start]`` (``/ 4``, ``4 x`` for ``A_c K_c``,
    ``/ 8``, ``8 x`` for ``tau``, ``[3 Lambda, 10 Lambda]`` for the ADRC observer bandwidth),
    for a fixed ``budget`` of cost evaluations, the start point counting as the first;

@@ -76,9 +76,9 @@ class Fault(NamedTuple):
 class Controller:
     """A controller for a real-time loop: ``u = ctrl.step(q, q_nom, dq_nom, ddq_nom)``.
 
-    The same compiled step function runs here and in :func:`rfpt.simulate`.  Call
-    :meth:`step` once per control period with the sampled position(s) and the nominal
-    trajectory sample; :meth:`reset` returns to the initial state.  One axis takes and returns
+    The same compiled step function runs here and in ``rfpt.simulate``.  Call
+    ``step`` once per control period with the sampled position(s) and the nominal
+    trajectory sample; ``reset`` returns to the initial state.  One axis takes and returns
     numbers; ``n`` joints take and return vectors of ``n``.
 
     Parameters
@@ -120,7 +120,7 @@ class Controller:
         return self.n
 
     def reset(self) -> None:
-        """Forget every past sample: the next :meth:`step` starts like the first one."""
+        """Forget every past sample: the next ``step`` starts like the first one."""
         self._state[:] = 0.0
 
     def _vector(self, name: str, value: object, row: int, broadcast: bool = False) -> None:
@@ -162,7 +162,7 @@ class Controller:
         Notes
         -----
         A NaN or infinite measurement never gives a NaN output: the last valid output is
-        returned and :attr:`fault` says why.
+        returned and ``fault`` says why.
         """
         if spacing is not None:
             if self._kind != CONTROLLER_RFPT:
@@ -181,7 +181,7 @@ class Controller:
 
     def applied(self, u_applied: Any) -> None:
         """Tell the controller the input(s) its actuators applied after the latest
-        :meth:`step`.
+        ``step``.
 
         A real system reads them back from its actuator (the clipped command, or what a faulty
         drive delivers).  RFPT with ``anti_windup = True`` then starts the next deformation
@@ -197,12 +197,12 @@ class Controller:
                    u_prev: Any = None) -> float | np.ndarray:
         """Take over mid-motion from another controller without a jump (bumpless start).
 
-        Call it at the switch instant instead of :meth:`step`, with the other controller's
+        Call it at the switch instant instead of ``step``, with the other controller's
         output ``u_now`` of that instant, the sampled position ``q`` and a velocity estimate
         ``dq`` (e.g. eq. 32a on the last three samples) and, if known, the realized
         acceleration ``ddq`` (eq. 32b on the last four; ``None``: the approximate model's for
         ``u_now``) and the other controller's output of the previous cycle ``u_prev`` (``None``:
-        unknown); :meth:`step` continues from the next cycle.  RFPT starts where its own run
+        unknown); ``step`` continues from the next cycle.  RFPT starts where its own run
         along this motion would be: its eq. 32 history is the motion at (``dq``, ``ddq``), the
         compartments are in their steady state under the ramps of their inputs, ``q_def`` is
         the acceleration the approximate model maps ``u_now`` to, and the error integral

@@ -131,10 +131,10 @@ def estimate_derivatives_timed_at(s: np.ndarray, i0: int, h0: int,
     """Velocity and acceleration of the newest sample of the history at ``s[i0:]`` whose
     measured spacings ``t_0 - t_1, t_1 - t_2`` [s] are ``s[h0:h0 + 2]`` (measured instants,
     docs/conventions.md §3.11): eq. 32a on the unequally spaced samples
-    (:func:`rfpt.blocks.backward_velocity_unequal`) and eq. 32b per nominal cycle ``dt`` [s].
+    (``rfpt.blocks.backward_velocity_unequal``) and eq. 32b per nominal cycle ``dt`` [s].
 
     Why not eq. 32b on the unequal spacing too
-    (:func:`rfpt.blocks.backward_acceleration_unequal`): its weights change from cycle to
+    (``rfpt.blocks.backward_acceleration_unequal``): its weights change from cycle to
     cycle, so a sample's error no longer cancels over the four cycles it enters (fixed weights
     sum to zero), and part of the encoder's quantization error turns into low-frequency
     acceleration error --
@@ -148,7 +148,7 @@ def estimate_derivatives_timed_at(s: np.ndarray, i0: int, h0: int,
 @njit(cache=True, error_model="numpy")
 def estimate_derivatives(hist: np.ndarray, dt: float, source: int, dq_meas: float,
                          ddq_meas: float) -> tuple[float, float]:
-    """:func:`estimate_derivatives_at` on a history array of its own."""
+    """``estimate_derivatives_at`` on a history array of its own."""
     return estimate_derivatives_at(hist, 0, dt, source, dq_meas, ddq_meas)
 
 

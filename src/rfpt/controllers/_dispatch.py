@@ -5,7 +5,7 @@ into ``u``.  RFPT (and CTC, which is RFPT with the deformation off) is one contr
 ``n``; the one-axis baselines (PID, ADRC, SMC) run joint by joint, each joint with its own
 parameter and state block; Slotine-Li is the adaptive baseline for n joints.  Every state
 holds one diagnostics block per joint (``N_DIAG`` entries, joint ``j``'s at
-:func:`diagnostics_offset`).
+``diagnostics_offset``).
 """
 
 from __future__ import annotations

@@ -32,7 +32,7 @@ controller can see, each rule one function here:
 Reaction to a divergence fault (the last four): the controller falls back to plain computed
 torque with its approximate model (``q_def = q_des``, no adaptation), a bounded law that needs
 no realized acceleration, and stays there, flagging ``FAULT_ADAPTATION_OFF`` every cycle,
-until :meth:`~rfpt.controllers.Controller.reset` — or, with ``rearm_cycles > 0``, for that
+until ``reset`` — or, with ``rearm_cycles > 0``, for that
 many cycles, after which the deformation starts again from ``q_def = q_des`` (and trips again
 if the cause persists).  The cycle that trips a guard already
 outputs the fallback.  Every guard is off by default (infinite bounds); a guard that never
@@ -167,8 +167,8 @@ GUARD_FIELDS = Layout(
     ("max_jump", 1), ("max_deformation", 1), ("growth_floor", 1), ("growth_cycles", 1),
     ("max_error", 1), ("u_limit", 1), ("max_saturated_cycles", 1), ("rearm_cycles", 1),
 )
-"""The eight guards of one axis in one list (:meth:`Guards.pack`; the names are the
-:class:`Guards` attributes)."""
+"""The eight guards of one axis in one list (``Guards.pack``; the names are the
+``Guards`` attributes)."""
 (G_MAX_JUMP, G_MAX_DEFORMATION, G_GROWTH_FLOOR, G_GROWTH_CYCLES, G_MAX_ERROR, G_U_LIMIT,
  G_MAX_SATURATED, G_REARM_CYCLES) = GUARD_FIELDS.offsets(*GUARD_FIELDS.fields)
 N_GUARDS = GUARD_FIELDS.size
@@ -213,5 +213,5 @@ def is_saturated(u: float, u_limit: float) -> bool:
 @njit(cache=True, error_model="numpy", inline="always")
 def saturation_count(saturated: bool, count: float) -> float:
     """Consecutive saturated cycles (a cycle is saturated when any joint's output is,
-    :func:`is_saturated`)."""
+    ``is_saturated``)."""
     return count + 1.0 if saturated else 0.0

@@ -2,7 +2,7 @@
 
 ``model_inputs`` maps the deformed accelerations to control inputs,
 ``Q = Psi~(q_def, dq, q)``, for every kind of ``MODEL_*``
-(:mod:`rfpt.controllers._rfpt_config`): a built-in one-axis model per joint (eq. 31 inverted,
+(``rfpt.controllers._rfpt_config``): a built-in one-axis model per joint (eq. 31 inverted,
 eq. 33), the closed-form benchmark arm, a user's compiled model through the cycle's
 ``model_fn`` argument (vectors in, vectors out), a model called in Python, or none.
 ``model_accelerations`` is the inverse, the accelerations the model maps given inputs to
@@ -101,7 +101,7 @@ def model_inputs(p: np.ndarray, s: np.ndarray, n: int, u: np.ndarray, model_fn) 
 @njit(cache=True, error_model="numpy", inline="always")
 def _vector_model_inputs(p: np.ndarray, s: np.ndarray, n: int, u: np.ndarray,
                          model_fn) -> None:
-    """:func:`model_inputs` of a user's or a Python model, through the scratch vectors."""
+    """``model_inputs`` of a user's or a Python model, through the scratch vectors."""
     x0 = n * (SJ_SIZE + DL_SIZE) + G_SIZE
     for j in range(n):
         o = j * SJ_SIZE
@@ -159,7 +159,7 @@ def _newton(p: np.ndarray, n: int, target: np.ndarray, dq: np.ndarray, q: np.nda
             x: np.ndarray, w: np.ndarray, model_fn) -> bool:
     """n joints: eq. 3b solved for the accelerations by Newton's method from ``x`` with the
     Jacobian by unit forward differences (``J_ij = u_i(x + e_j) - u_i(x)``) and Gaussian
-    elimination with partial pivoting; stopping rule as :func:`_secant`; the result in
+    elimination with partial pivoting; stopping rule as ``_secant``; the result in
     ``x``; ``w``: ``4 n + n^2`` entries of workspace."""
     u0 = w[0:n]
     u1 = w[n:2 * n]

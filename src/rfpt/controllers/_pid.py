@@ -81,7 +81,7 @@ class PIDConfig:
     1/s, the paper's) on the approximate van der Pol model linearized at ``q = 0``
     (``m~ q'' + (b2~ - b1~ a~^2) q' + k~ q = Q``, Table 1):
     ``K_p = 3 Lambda^2 m~ - k~``, ``K_i = Lambda^3 m~``, ``K_d = 3 Lambda m~ - (b2~ - b1~ a~^2)``
-    (:meth:`pole_placement`).
+    (``pole_placement``).
 
     Attributes
     ----------

@@ -27,7 +27,7 @@ then, over the joints,
    initialized with ``q_def(0) = q_des(0)``;
 6. control inputs from the approximate model, ``Q = Psi~(q_def, dq, q)`` (eq. 3b): a built-in
    one-axis model per joint, the closed-form arm, a user's model (vectors in, vectors out) or
-   none (:mod:`rfpt.controllers._models`).
+   none (``rfpt.controllers._models``).
 
 A non-finite measurement never reaches the output.  For up to ``MAX_SUBSTITUTED``
 consecutive cycles a joint's missing sample is replaced by the linear extrapolation of its last
@@ -37,7 +37,7 @@ history keeps its time grid; that joint's deformation is held (the whole vector 
 realized acceleration), and the cycle is flagged ``FAULT_NONFINITE_MEASUREMENT``.  Beyond that
 (or before any valid sample) every joint holds its last valid output (0 before the first one),
 ``FAULT_MEASUREMENT_LOST`` is flagged and the controller restarts at the next complete sample,
-each joint's eq. 32 history seeded with its last velocity estimate (:func:`restart_history`;
+each joint's eq. 32 history seeded with its last velocity estimate (``restart_history``;
 the quiet past at the very first start).  A cycle whose result is not finite is rolled back,
 the last valid outputs held and ``FAULT_NONFINITE_OUTPUT`` flagged.
 
@@ -404,7 +404,7 @@ def rfpt_applied(p: np.ndarray, s: np.ndarray, u_applied: np.ndarray, model_fn) 
     Saturation-aware deformation (RFPT anti-windup): when ``anti_windup`` is on and the applied
     inputs differ from the cycle's outputs, the previous deformed accelerations of the next
     cycle are the approximate model's accelerations for what was applied
-    (:func:`rfpt.controllers._models.model_accelerations`) -- the realized accelerations then
+    (``rfpt.controllers._models.model_accelerations``) -- the realized accelerations then
     answer what was applied, and the iteration (eq. 15) does not integrate the part of
     ``q_def`` the actuator never delivered (which parks it at ``-K_c`` under a long
     saturation).  Equal or non-finite inputs, a controller not started, or ``anti_windup`` off

@@ -3,7 +3,7 @@
 One configuration serves a single axis (``n_joints = 1``: the paper's controller) and a robot
 (``n_joints = n``): the per-joint stages of docs/robots.md §1 run on each joint, the deformation
 is eq. 15 per joint (``componentwise``; with one joint exactly the paper's) or the MIMO
-``projection`` form.  The compiled cycle (:mod:`rfpt.controllers._rfpt`) reads the packed
+``projection`` form.  The compiled cycle (``rfpt.controllers._rfpt``) reads the packed
 parameters and its state from flat float64 arrays whose layouts are
 ``rfpt.controllers._rfpt_layout`` (every name of it is importable from here too).
 """
@@ -219,7 +219,7 @@ class RFPTConfig:
     ----------
     variant : {"exact_delay", "double_compartment", "double_compartment_aligned", \
 "lowpass_delay"}
-        Feedback treatment, the same on every joint (see :mod:`rfpt.controllers._rfpt`).
+        Feedback treatment, the same on every joint (see ``rfpt.controllers._rfpt``).
     lambda_ : float or sequence of float
         Prescription parameter Lambda [1/s] (eq. 14), > 0; one for all joints or one each.
     order : int
@@ -392,7 +392,7 @@ def vector_model_params(cfg: RFPTConfig) -> np.ndarray:
 
 
 def pack_rfpt(cfg: RFPTConfig) -> np.ndarray:
-    """Flat parameter array of an :class:`RFPTConfig` (module docstring)."""
+    """Flat parameter array of an ``RFPTConfig`` (module docstring)."""
     n = cfg.n_joints
     mp = vector_model_params(cfg)
     p = np.zeros(n_params(n, mp.size))

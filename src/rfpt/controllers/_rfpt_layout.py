@@ -57,7 +57,7 @@ MODEL_ARM2 = 1
 MODEL_USER = 2
 """A user's compiled model, called through the cycle's ``model_fn`` argument."""
 MODEL_PYTHON = 3
-"""A model called in Python from the compiled cycle (a :class:`rfpt.Model` numba cannot
+"""A model called in Python from the compiled cycle (a ``rfpt.Model`` numba cannot
 compile, or a robot model object with ``inverse_dynamics``, e.g. Pinocchio)."""
 MODEL_NONE = 4
 """No model: the cycle outputs the deformed accelerations (the caller applies its model)."""
@@ -71,7 +71,7 @@ MODEL_PARAMETERS = {"van_der_pol": ("k", "a", "b1", "b2", "m"), "affine": ("a_m"
 MAX_MODEL_PARAMS = 5
 MODEL_INVERSION_ITERATIONS = 20
 """Most secant (one joint) or Newton (n joints) steps solving a model's inverse for the
-acceleration (:func:`rfpt.controllers._models.model_accelerations`;
+acceleration (``rfpt.controllers._models.model_accelerations``;
 ``RFPT_MODEL_INVERSION_ITERATIONS`` in rfpt.h)."""
 MODEL_INVERSION_TOLERANCE = 1.0e-9
 """Its stopping rule: every joint's model input within this times ``1 + |u_j|`` of ``u_j``

@@ -116,7 +116,7 @@ def _lowpass_delay_ramp(p: np.ndarray, off: int, s: np.ndarray, soff: int, doff:
                         u0: float, rate: float) -> float:
     """The low-pass (one compartment, eq. 22a) and delay line of ``lowpass_delay`` in the
     steady state of the sampled ramp ``u0 + rate (j - k) dt`` just after its input ``u0``
-    (as :func:`_ramp`); returns the delay line's output of that instant."""
+    (as ``_ramp``); returns the delay line's output of that instant."""
     phi = p[off]
     d = p[off + 1] / (1.0 - phi)
     b = d * rate * p[P_DT]
@@ -206,10 +206,10 @@ def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: np.ndarray, q: np.ndarr
     left it (docs/guards.md, "Bumpless start"):
 
     - the eq. 32 history is the motion through ``q`` whose eq. 32a/32b estimates are ``dq``
-      and ``ddq``, changing its acceleration at the rate ``r`` (below; :func:`motion_history`);
+      and ``ddq``, changing its acceleration at the rate ``r`` (below; ``motion_history``);
     - every compartment (low-pass and delay line of ``lowpass_delay``) is in the steady state
-      of its own discrete recursion under the ramp of its input (:func:`_ramp`,
-      :func:`_lowpass_delay_ramp`): position at ``dq``, velocity at ``ddq``, the nominal
+      of its own discrete recursion under the ramp of its input (``_ramp``,
+      ``_lowpass_delay_ramp``): position at ``dq``, velocity at ``ddq``, the nominal
       ones at ``dq_nom``, ``ddq_nom``, the (deformed, realized) acceleration pair at the rate
       ``r`` of the model's acceleration of the output (below);
     - the previous deformed accelerations ``q_def`` are the ones the approximate model maps

@@ -73,7 +73,7 @@ from ._pid import PIDConfig
 
 @dataclass(frozen=True)
 class JointPIDConfig(JointsConfig):
-    """Independent PID per joint (``joints``: one :class:`rfpt.controllers.PIDConfig` each)."""
+    """Independent PID per joint (``joints``: one ``rfpt.controllers.PIDConfig`` each)."""
 
     joints: tuple[PIDConfig, ...]
 

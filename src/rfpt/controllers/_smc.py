@@ -102,7 +102,7 @@ class SMCConfig:
         Velocity from eq. 32a on the sampled position, or given each cycle.
     model : {"van_der_pol", "affine"} or Model
         The approximate inverse model Psi~ (eq. 31 inverted, or eq. 33), or a user's
-        (:meth:`rfpt.Model.from_function`), as in :class:`~rfpt.controllers.RFPTConfig`.
+        (``rfpt.Model.from_function``), as in ``RFPTConfig``.
     model_params : dict
         Its parameters: ``k, a, b1, b2, m`` or ``a_m, b_m`` (not used with a ``Model``,
         which carries its own).

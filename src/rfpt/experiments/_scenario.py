@@ -1,4 +1,4 @@
-"""Scenarios as data: a TOML file -> a validated :class:`Scenario`.
+"""Scenarios as data: a TOML file -> a validated ``Scenario``.
 
 A scenario names the plant and its true parameters, the controller with its gains, filters and
 approximate model, the nominal trajectory, the sensor, the actuator, the duration and the seed.
@@ -6,7 +6,7 @@ One schema serves one axis and robots: a robot is a scenario whose plant has ``n
 (``[plant] kind = "arm2" | "mujoco" | "pinocchio"``, or a user plant with ``n_joints``), with
 per-joint fields as lists (docs/scenarios.md).
 Every field is checked; an unknown key, a value of the wrong type or out of range raises a
-:class:`ScenarioError` (a ``ValueError``) whose one-line message names the field (dotted path)
+``ScenarioError`` (a ``ValueError``) whose one-line message names the field (dotted path)
 and the value.  Plants and controllers are looked up in registries, so further kinds plug in
 with ``register_plant`` and ``register_controller_builder`` (``rfpt.experiments``).  The
 robot files of earlier releases (``kind = "robot"``, a top-level ``[model]``,
@@ -78,7 +78,7 @@ from ._toml_plants import _LOAD_USER_CODE, PLANTS, ROBOT_PLANTS, names_user_code
 
 MAX_CYCLES = float(2**53)
 """Most control cycles a run may have: cycle numbers are float64 in the fault schedule
-(:mod:`rfpt.sim._faults`), exact up to 2**53."""
+(``rfpt.sim._faults``), exact up to 2**53."""
 
 
 def resolve_paths(doc: dict[str, Any], base_dir: Path | None) -> dict[str, Any]:
@@ -443,7 +443,7 @@ SCENARIO_DIR = Path(__file__).parent / "scenarios"
 
 
 def shipped_scenarios() -> list[str]:
-    """Names of the scenario files shipped with rfpt (usable with :func:`load_scenario`)."""
+    """Names of the scenario files shipped with rfpt (usable with ``load_scenario``)."""
     return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
 
 

@@ -1,5 +1,5 @@
-"""Reading a scenario document: :class:`Table` hands out checked fields by dotted path, and
-:class:`BuildContext` carries what the plant and controller builders need to know of the rest
+"""Reading a scenario document: ``Table`` hands out checked fields by dotted path, and
+``BuildContext`` carries what the plant and controller builders need to know of the rest
 of the scenario (control period, sub-steps, joint count, the reference's start)."""
 
 from __future__ import annotations
@@ -22,14 +22,14 @@ class ScenarioError(check.FieldError):
 _MISSING = object()
 MAX_CYCLES = float(2**53)
 """Most control cycles a run may have: cycle numbers are float64 in the fault schedule
-(:mod:`rfpt.sim._faults`), exact up to 2**53."""
+(``rfpt.sim._faults``), exact up to 2**53."""
 
 
 class Table:
     """A TOML table being read: hands out fields by name, remembers which were read.
 
-    Every access checks its field with :mod:`rfpt._validate` and names the field's dotted path
-    in its error message (a :class:`ScenarioError`); :meth:`done` rejects the keys nobody asked
+    Every access checks its field with ``rfpt._validate`` and names the field's dotted path
+    in its error message (a ``ScenarioError``); ``done`` rejects the keys nobody asked
     for.
     """
 
@@ -65,7 +65,7 @@ class Table:
 
     def _checked(self, fn: Callable[..., Any], key: str, default: Any, *args: Any,
                  **kwargs: Any) -> Any:
-        """``fn(dotted path, value, ...)`` of :mod:`rfpt._validate`, raising ScenarioError."""
+        """``fn(dotted path, value, ...)`` of ``rfpt._validate``, raising ScenarioError."""
         v = self.raw(key, default)
         with check.raising(ScenarioError):
             return fn(self._name(key), v, *args, **kwargs)
@@ -103,7 +103,7 @@ class Table:
                 max: float | None = None, min_exclusive: bool = False,
                 allow_inf: bool = False) -> float | tuple[float, ...]:
         """A number for every joint, or a list of ``n`` numbers (one per joint), each as
-        :meth:`number`; a list of another length is an error naming both counts."""
+        ``number``; a list of another length is an error naming both counts."""
         v = self.raw(key, default)
         if not isinstance(v, list | tuple):
             return self.number(key, default, min=min, max=max, min_exclusive=min_exclusive,

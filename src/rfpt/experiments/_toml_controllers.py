@@ -6,7 +6,7 @@ Kinds: ``rfpt``, ``ctc``, ``pid``, ``adrc``, ``smc``, ``slotine_li``.  Per-joint
 joint or a list of one per joint.  ``[controller.model]`` is the approximate model:
 ``van_der_pol`` / ``affine`` (one-axis models, on every joint), ``python`` (a user's
 ``rfpt.Model``), ``arm2`` (the closed-form benchmark arm), ``pinocchio`` (a URDF, perturbed).
-A builder is ``builder(table, ctx) -> config``; :func:`register_controller_builder` adds a kind.
+A builder is ``builder(table, ctx) -> config``; ``register_controller_builder`` adds a kind.
 """
 
 from __future__ import annotations

@@ -4,10 +4,10 @@ One-axis plants: ``van_der_pol``, ``dc_motor``; user plants: ``python`` (a right
 a simulator class, any number of joints), ``fmu``; robots: ``arm2`` (the closed-form benchmark
 arm, compiled), ``mujoco`` (an MJCF or URDF stepped by MuJoCo), ``pinocchio`` (a URDF's forward
 dynamics by Pinocchio's ABA).  A builder is ``builder(table, ctx) -> rfpt.Plant``
-(:class:`~rfpt.experiments._toml.BuildContext`); :func:`register_plant` adds a kind.
+(``BuildContext``); ``register_plant`` adds a kind.
 
 User code (a Python module, an FMU) is imported only in the second pass of the reader
-(:func:`user_code_allowed`): the first pass checks every field with stand-ins.
+(``user_code_allowed``): the first pass checks every field with stand-ins.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
-"""One-axis identification: a model of :mod:`rfpt.identify._models` by least squares on the
-filtered signals (:mod:`rfpt.identify._signals`), with the transport delay, the sensor noise
+"""One-axis identification: a model of ``rfpt.identify._models`` by least squares on the
+filtered signals (``rfpt.identify._signals``), with the transport delay, the sensor noise
 and the cycle timing of the log.
 
 The transport delay: the filtered command is shifted by ``delta`` (interpolated) on a grid of
@@ -35,7 +35,7 @@ DEFAULT_CUTOFF_AXIS = 10.0
 
 @dataclass
 class AxisIdentification:
-    """The result of :func:`identify_axis`.
+    """The result of ``identify_axis``.
 
     Attributes
     ----------
@@ -168,7 +168,7 @@ def physical_parameters(kind: str, fit: LinearFit, prior: dict[str, Any]) -> dic
 def identify_axis(sig: Signals, kind: str, *, cutoff: float | None = None,
                   holdout: float = 0.3, dt: float | None = None,
                   prior: dict[str, Any] | None = None) -> AxisIdentification:
-    """Identify one axis (module docstring) from mapped :class:`rfpt.logs.Signals`.
+    """Identify one axis (module docstring) from mapped ``rfpt.logs.Signals``.
 
     Raises
     ------

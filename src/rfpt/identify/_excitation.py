@@ -32,7 +32,7 @@ REFINE_ITERATIONS = 150
 @dataclass(frozen=True)
 class FourierTrajectory:
     """A finite Fourier series per joint (module docstring); a robot trajectory for
-    :func:`rfpt.robots.simulate_robot` (``n_joints``, ``sample``)."""
+    ``rfpt.robots.simulate_robot`` (``n_joints``, ``sample``)."""
 
     q0: tuple[float, ...]
     a: tuple[tuple[float, ...], ...]

@@ -66,7 +66,7 @@ def unidentifiable(y_mat: np.ndarray, names: list[str] | tuple[str, ...]) -> lis
 
 def check_identifiable(y_mat: np.ndarray, names: list[str] | tuple[str, ...],
                        what: str) -> None:
-    """Raise :class:`RankDeficient` naming the parameters the log does not excite."""
+    """Raise ``RankDeficient`` naming the parameters the log does not excite."""
     bad = unidentifiable(y_mat, names)
     if bad:
         raise RankDeficient(f"identify: the log does not excite {what} parameter(s) "

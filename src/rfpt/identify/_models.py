@@ -6,10 +6,10 @@ model          equation (u the logged command)                      parameters (
 =============  ===================================================  ===========================
 affine         ``u = m q'' + d q' + c tanh(q'/w_c) + o``            m, d, c, o
                (viscous and Coulomb friction as                     (q'', q', tanh(q'/w_c), 1)
-               :func:`rfpt.plants.friction_torque`, an offset)
+               ``rfpt.plants.friction_torque``, an offset)
 van_der_pol    eq. 31: ``u = m q'' + k q - b1 (a^2 - q^2) q' +      m, k, c1 = b2 - b1 a^2, b1
                b2 q'``                                              (q'', q, q', q^2 q')
-dc_motor       the H-bridge motor of :mod:`rfpt.plants` (``L = 0``)  a = R J/(k_t g_v),
+dc_motor       the H-bridge motor of ``rfpt.plants`` (``L = 0``)  a = R J/(k_t g_v),
                in PWM counts: ``u = a q'' + d q' + c tanh(q'/w_c)    d, c, s, o
                + s q + o``, with ``g_v = U_s / u_max``, so ``J =    (q'', q', tanh(q'/w_c), q, 1)
                a k_t g_v / R``, ``b = d k_t g_v / R - k_t k_e / R``,

@@ -14,7 +14,7 @@ friction loss; Pinocchio's ``rnea`` adds the armature term itself).
 (``scipy.linalg.qr(pivoting=True)``): the first ``r`` pivoted columns (``|R_ii| >
 STRUCTURAL_TOLERANCE |R_00|``) are the base columns; the base parameters are
 ``beta = theta_b + K theta_d`` with ``K = R_11^-1 R_12``.  They are fitted by least squares on
-the log's filtered regressor (:mod:`rfpt.identify._lsq`: standard errors, condition number,
+the log's filtered regressor (``rfpt.identify._lsq``: standard errors, condition number,
 the one-line error naming base parameters the log does not excite).  A base parameter counts
 as *excited* when its standard error is below ``EXCITED_SE`` of its value.
 
@@ -186,7 +186,7 @@ class IdentifiedRobotModel:
     """A robot model for the controller: ``tau = RNEA(q, q', q'') + I_a q'' + F_v q' +
     F_c tanh(q' / w_c)`` (module docstring) on a URDF's kinematics with the parameters
     ``theta`` (``RobotRegressor.names`` order); ``inverse_dynamics`` like
-    :class:`rfpt.robots.PinocchioModel`."""
+    ``rfpt.robots.PinocchioModel``."""
 
     def __init__(self, reg: RobotRegressor, theta: np.ndarray) -> None:
         pin = reg._pin
@@ -347,7 +347,7 @@ def _extent_all(pin: Any, theta: np.ndarray, n: int) -> np.ndarray:
 
 @dataclass
 class RobotIdentification:
-    """The result of :func:`identify_robot`."""
+    """The result of ``identify_robot``."""
 
     regressor: RobotRegressor
     base: BaseParameters
@@ -412,7 +412,7 @@ def phys_slice(theta: np.ndarray, n: int, block: int) -> list[float]:
 def identify_robot(sig: Signals, urdf: str | Path, *, cutoff: float | None = None,
                    holdout: float = 0.3, dt: float | None = None,
                    seed: int = 0) -> RobotIdentification:
-    """Identify a robot (module docstring) from mapped :class:`rfpt.logs.Signals` whose joints
+    """Identify a robot (module docstring) from mapped ``rfpt.logs.Signals`` whose joints
     are the URDF's, in its order (by name when the log names them).  Linear algebra runs on
     one BLAS thread (``BLAS_THREADS``).
 

@@ -1,7 +1,7 @@
 """The signal treatment of identification, in one place.
 
 1. **Uniform grid.**  The samples are put on the grid ``t_0 + k dt`` of the fitted period
-   (:func:`rfpt.logs.fit_timing`): positions by linear interpolation in their stamps, the
+   (``rfpt.logs.fit_timing``): positions by linear interpolation in their stamps, the
    command as the zero-order hold it is (each command held from its stamp to the next),
    averaged exactly over each grid cell -- so the command sample ``k`` stands for the cell
    centred half a period after ``t_k``.
@@ -95,7 +95,7 @@ class Filtered:
     """Signals on the uniform grid for the regression (module docstring).
 
     ``q``, ``dq``, ``ddq`` (N, n): the states from the state filter, on the full grid; ``u``
-    (N, n) the command through the state filter.  :meth:`rows` applies the main filter to
+    (N, n) the command through the state filter.  ``rows`` applies the main filter to
     regressor columns and the command alike and keeps the decimated rows ``keep``.
     """
 

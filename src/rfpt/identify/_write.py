@@ -36,7 +36,7 @@ def motor_datasheet(prior_sheet: dict[str, float], b: float, tc: float,
     """A datasheet (the TOML table's fields) with the prior's rated voltage, stall torque,
     stall current and gear ratio -- so the same ``R``, ``k_t`` -- whose no-load current and
     speed give the prior's ``k_e`` and the identified viscous ``b`` and Coulomb ``tc``
-    friction through :func:`rfpt.plants.derive_motor_parameters`; returns it and its
+    friction through ``rfpt.plants.derive_motor_parameters``; returns it and its
     ``coulomb_fraction``."""
     from ..plants import KG_CM, RPM
 
@@ -156,11 +156,11 @@ def identified_urdf(ident: Any) -> str:
 def robot_scenario(ident: Any, template: dict[str, Any] | None,
                    urdf_name: str = "identified.urdf") -> dict[str, Any]:
     """The identified robot scenario document (docs/scenarios.md): MuJoCo plant and Pinocchio
-    model on ``urdf_name`` (written beside it by :func:`identified_urdf`), the plant's
+    model on ``urdf_name`` (written beside it by ``identified_urdf``), the plant's
     armature, damping and friction loss the identified ones.  The Pinocchio model reads the
     URDF's damping but not its ``friction`` nor an armature: the controller's model in this
     file lacks the Coulomb friction and the armature (the report says so;
-    :meth:`RobotIdentification.model` has them)."""
+    ``RobotIdentification.model`` has them)."""
     n = ident.regressor.n
     th = ident.theta
     doc = copy.deepcopy(template) if template else {}

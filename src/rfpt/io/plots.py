@@ -84,7 +84,7 @@ def plot_run(result, axes=None, title: str | None = None, unit: str = "m"):
 
 
 def _plot_joints(plt, result, axes, title: str | None, unit: str):
-    """:func:`plot_run` of an n-joint run."""
+    """``plot_run`` of an n-joint run."""
     return plot_joints(result.t, result.q_nominal, result.q, result.u_applied, axes=axes,
                        title=title, unit="rad" if unit == "m" else unit)
 

@@ -26,7 +26,7 @@ def add_mapping_options(p: argparse.ArgumentParser) -> None:
 
 
 def mapping_from_args(args: argparse.Namespace):
-    """The :class:`rfpt.logs.LogMapping` of ``--map`` and the options."""
+    """The ``rfpt.logs.LogMapping`` of ``--map`` and the options."""
     from ._mapping import ROLES, load_mapping, mapping_from_dict
 
     table: dict = {}

@@ -1,6 +1,6 @@
 """One in-memory representation of a measured run: topics of time-stamped numeric fields.
 
-A :class:`Log` holds :class:`Topic` objects by name.  A topic has its log (receive) times ``t``
+A ``Log`` holds ``Topic`` objects by name.  A topic has its log (receive) times ``t``
 [s] and numeric fields by path (``position``, ``header.stamp``, ``pose.position.x``); a field is
 an array of shape ``(N,)`` or ``(N, k)`` (one column per element of a message array, e.g. one
 per joint of ``sensor_msgs/JointState.position``), with column ``labels`` where the message

@@ -100,7 +100,7 @@ class LogMapping:
 
 
 def mapping_from_dict(table: Mapping[str, Any], path: str = "log") -> LogMapping:
-    """Validate a ``[log]`` table (a parsed TOML mapping) into a :class:`LogMapping`."""
+    """Validate a ``[log]`` table (a parsed TOML mapping) into a ``LogMapping``."""
     check.mapping(path, table)
     for k in table:
         if k not in KEYS:
@@ -267,7 +267,7 @@ def _on(t_q: np.ndarray, tp: Topic, values: np.ndarray, mapping: LogMapping,
 
 
 def select(log: Log, mapping: LogMapping) -> Signals:
-    """The mapped :class:`Signals` of ``log`` (module docstring).
+    """The mapped ``Signals`` of ``log`` (module docstring).
 
     Raises
     ------

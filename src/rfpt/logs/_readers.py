@@ -1,4 +1,4 @@
-"""Readers of measured runs into a :class:`rfpt.logs.Log`, each through the field's library.
+"""Readers of measured runs into a ``rfpt.logs.Log``, each through the field's library.
 
 ====================  ===========================================================  =========
 what                  recognised by                                                library
@@ -59,7 +59,7 @@ def detect_format(path: Path) -> str:
 
 
 def read_log(path: str | Path, format: str | None = None) -> Log:
-    """Read a measured run (module docstring) into a :class:`Log`.
+    """Read a measured run (module docstring) into a ``Log``.
 
     Parameters
     ----------
@@ -156,7 +156,7 @@ def _flatten(obj: Any, prefix: str, out: dict[str, Any], labels: dict[str, list[
 
 
 class _Collector:
-    """Messages of one topic, flattened, stacked into a :class:`Topic` at the end."""
+    """Messages of one topic, flattened, stacked into a ``Topic`` at the end."""
 
     def __init__(self, name: str, msgtype: str) -> None:
         self.name = name

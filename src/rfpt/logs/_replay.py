@@ -9,7 +9,7 @@ stamp in the timing fit, ``dt`` the scenario's period: a controller that believe
 ``timing.controller_dt = "measured"`` also gets each sample's measured spacing.  Every cycle
 records what the controller would have commanded, its desired and deformed accelerations
 (eq. 14, eq. 15), its fault code and whether a guard had the adaptation off; beside them the
-logged command, and the cycle timing fitted to the stamps (:func:`rfpt.logs.fit_timing`).
+logged command, and the cycle timing fitted to the stamps (``rfpt.logs.fit_timing``).
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The simulator's timing model (:class:`rfpt.Timing`) fitted to the sample stamps of a log.
+"""The simulator's timing model (``rfpt.Timing``) fitted to the sample stamps of a log.
 
 With ``dt`` the nominal period (given, or the median spacing of the stamps), each stamp gets
 its tick ``k_i = round((t_i - t_0) / dt)``; a step of ``k`` by more than one is a missed cycle
@@ -12,7 +12,7 @@ The jitter ``eps`` is the timer residual or the spacing deviation; its distribut
 "uniform" (half-width ``sqrt(3)`` x its standard deviation) when its excess kurtosis is below
 -0.6 (uniform: -1.2, normal: 0), else "normal" (standard deviation); "none" below
 ``JITTER_FLOOR`` x dt.  Latencies are not visible in stamps: the transport delay is identified
-from the response (:mod:`rfpt.identify`).
+from the response (``rfpt.identify``).
 """
 
 from __future__ import annotations
@@ -79,7 +79,7 @@ def _kurtosis(x: np.ndarray) -> float:
 
 
 def fit_timing(t: np.ndarray, dt: float | None = None) -> TimingFit:
-    """Fit :class:`rfpt.Timing` to sample stamps ``t`` [s] (module docstring).
+    """Fit ``rfpt.Timing`` to sample stamps ``t`` [s] (module docstring).
 
     Raises
     ------

@@ -123,7 +123,7 @@ def arm2_bias_cs(p: np.ndarray, i0: int, c2: float, s2: float, dq1: float,
 
 @njit(cache=True, error_model="numpy", inline="always")
 def arm2_bias(p: np.ndarray, i0: int, q2: float, dq1: float, dq2: float) -> tuple[float, float]:
-    """Velocity terms of the torques [N m] (:func:`arm2_bias_cs` at ``q2``)."""
+    """Velocity terms of the torques [N m] (``arm2_bias_cs`` at ``q2``)."""
     s2, c2 = sincos(q2)
     return arm2_bias_cs(p, i0, c2, s2, dq1, dq2)
 
@@ -161,7 +161,7 @@ def arm2_forward_dynamics(p: np.ndarray, i0: int, q2: float, dq1: float, dq2: fl
 
 
 SHIFT_TAYLOR_LIMIT = 1.0e-3
-"""Largest angle step [rad] for which :func:`rotate` uses its series (the first omitted term,
+"""Largest angle step [rad] for which ``rotate`` uses its series (the first omitted term,
 ``d^8 / 8!``, is below 1e-28: exact in double precision)."""
 
 
@@ -169,7 +169,7 @@ SHIFT_TAYLOR_LIMIT = 1.0e-3
 def rotate(c: float, s: float, q: float, d: float) -> tuple[float, float]:
     """``(cos(q + d), sin(q + d))`` from ``c = cos q``, ``s = sin q`` by the angle-addition
     formulas; for ``|d| < SHIFT_TAYLOR_LIMIT`` ``cos d`` and ``sin d`` by their Taylor series
-    (exact to rounding), else by :func:`~rfpt.robots._trig.sincos` of ``q + d``."""
+    (exact to rounding), else by ``sincos`` of ``q + d``."""
     if abs(d) < SHIFT_TAYLOR_LIMIT:
         d2 = d * d
         cd = 1.0 - d2 * (0.5 - d2 * (1.0 / 24.0 - d2 * (1.0 / 720.0)))
@@ -184,7 +184,7 @@ def arm2_rk4(p: np.ndarray, x: np.ndarray, tau1: float, tau2: float, h: float,
              n_sub: int) -> None:
     """Advance the arm's state ``x = [q1, q2, dq1, dq2]`` by ``n_sub`` classical RK4 steps of
     ``h`` [s] with the torques held (zero-order hold), in place.  ``cos``/``sin`` of the stage
-    angles come from the step's start angle by :func:`rotate` (two trigonometric calls per
+    angles come from the step's start angle by ``rotate`` (two trigonometric calls per
     control period; the sub-steps chain the same way)."""
     s0, c0 = sincos(x[1])
     for _ in range(n_sub):
@@ -214,7 +214,7 @@ def arm2_rk4(p: np.ndarray, x: np.ndarray, tau1: float, tau2: float, h: float,
 class Arm2Model:
     """The closed-form arm as a robot model: inverse and forward dynamics, inertia matrix.
 
-    Same interface as :class:`~rfpt.robots.PinocchioModel` (vectors of 2 joints).
+    Same interface as ``PinocchioModel`` (vectors of 2 joints).
     """
 
     n_joints = 2

@@ -104,17 +104,17 @@ def rk4_steps(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float, h: fl
 def plant_advance(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float, h: float,
                   n_steps: int, work: np.ndarray) -> None:
     """Advance a built-in plant by ``n_steps`` RK4 steps of ``h`` [s] with ``u`` held
-    (:func:`rk4_steps`); ``work`` (the scratch a user plant's integrator needs) is unused.
+    (``rk4_steps``); ``work`` (the scratch a user plant's integrator needs) is unused.
 
-    With :func:`plant_derivative`, the plant hook of the compiled loop
-    (:mod:`rfpt.sim._kernel`).
+    With ``plant_derivative``, the plant hook of the compiled loop
+    (``rfpt.sim._kernel``).
     """
     rk4_steps(kind, p, x, u, t, h, n_steps)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
 def rk4_step(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float, h: float) -> None:
-    """One classical Runge-Kutta step of length ``h`` [s] with ``u`` held (:func:`rk4_steps`)."""
+    """One classical Runge-Kutta step of length ``h`` [s] with ``u`` held (``rk4_steps``)."""
     rk4_steps(kind, p, x, u, t, h, 1)
 
 
@@ -135,7 +135,7 @@ def inverse_model_at(kind: int, p: np.ndarray, i0: int, ddq: float, dq: float,
 def model_acceleration_at(kind: int, p: np.ndarray, i0: int, u: float, dq: float,
                           q: float) -> float:
     """Acceleration the approximate model (Psi~, eq. 3b) maps the input ``u`` to: the inverse
-    of :func:`inverse_model_at` (eq. 31 for the van der Pol model, ``(Q - B_m) / A_m`` for the
+    of ``inverse_model_at`` (eq. 31 for the van der Pol model, ``(Q - B_m) / A_m`` for the
     quasi model-free eq. 33); its parameters are ``p[i0:]``."""
     if kind == MODEL_VAN_DER_POL:
         return van_der_pol_acceleration(p[i0], p[i0 + 1], p[i0 + 2], p[i0 + 3], p[i0 + 4], q, dq,

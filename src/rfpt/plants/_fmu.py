@@ -7,7 +7,7 @@ second are the position and the velocity; a third output, if named, is the accel
 each run's initialization, from the plant's parameter array, so a sweep can vary them.
 
 Before anything is loaded, every named variable is checked against the model description
-(:data:`ROLES`): its causality, its type (a scalar ``Real``/``Float64``) and its size; the FMU
+(``ROLES``): its causality, its type (a scalar ``Real``/``Float64``) and its size; the FMU
 must offer co-simulation and carry a binary for this platform.  Each mismatch is a one-line
 error naming the field and the variable.
 """
@@ -39,8 +39,8 @@ the parameters are set before initialization (``fixed`` or ``tunable``)."""
 
 
 def check_variable(field: str, var: Any) -> None:
-    """One named variable against :data:`ROLES` and :data:`REAL_TYPES`; a one-line
-    :class:`ConfigError` naming ``field`` and the variable otherwise."""
+    """One named variable against ``ROLES`` and ``REAL_TYPES``; a one-line
+    ``ConfigError`` naming ``field`` and the variable otherwise."""
     name = var.name
     if var.causality not in ROLES[field]:
         want = " or ".join(ROLES[field])
@@ -89,7 +89,7 @@ def _names(path: str, value: Any, counts: tuple[int, ...]) -> tuple[str, ...]:
 
 
 class FmuStepper:
-    """A co-simulation FMU behind the :class:`rfpt.plants.Stepper` protocol.
+    """A co-simulation FMU behind the ``rfpt.plants.Stepper`` protocol.
 
     Parameters
     ----------
@@ -220,7 +220,7 @@ class FmuStepper:
         return self.state()
 
     def acceleration(self) -> float:
-        """The acceleration output, or NaN when none was named (see :class:`StepperPlant`)."""
+        """The acceleration output, or NaN when none was named (see ``StepperPlant``)."""
         if len(self._vr_out) < 3:
             return float("nan")
         return self._get(self._vr_out[2:3])[0]

@@ -2,8 +2,8 @@
 
 A dotted module is imported as usual (it must be on ``sys.path``); a path ending in ``.py`` is
 loaded from that file (relative paths are resolved against the scenario file's folder before
-validation, :func:`rfpt.experiments._scenario.resolve_paths`).  Every failure is one
-:class:`~rfpt._validate.ConfigError` naming the field and the value.
+validation, ``rfpt.experiments._scenario.resolve_paths``).  Every failure is one
+``ConfigError`` naming the field and the value.
 """
 
 from __future__ import annotations

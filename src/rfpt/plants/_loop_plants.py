@@ -4,9 +4,9 @@ Built-in plants (the one-axis van der Pol and DC motors, the closed-form benchma
 integer kinds dispatched inline.  A user's compiled right-hand side reaches the loop through two
 first-class function arguments (``PLANT_ADVANCE``, ``PLANT_DERIVATIVE``): small wrappers
 compiled per process around the user's function (its RK4 with the function inlined,
-:func:`plant_functions`), while the loop itself is one compiled, disk-cached code for every
+``plant_functions``), while the loop itself is one compiled, disk-cached code for every
 plant.  Python plants (Python right-hand sides, steppers such as FMUs and MuJoCo) are called
-in numba object mode through their registry key (:mod:`rfpt.plants._pyplant`).
+in numba object mode through their registry key (``rfpt.plants._pyplant``).
 """
 
 from __future__ import annotations

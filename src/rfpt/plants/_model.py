@@ -10,7 +10,7 @@ When numba compiles the function, the controller calls it through one first-clas
 argument of the compiled cycle (``MODEL_FUNCTION``): a small wrapper compiled per process
 around the user's function, while the controller and the loop stay one compiled, disk-cached
 code for every model (docs/architecture.md, "User functions").  Otherwise the compiled cycle
-calls it in Python (numba object mode, :mod:`rfpt.plants._pymodel`).  Its parameters follow the
+calls it in Python (numba object mode, ``rfpt.plants._pymodel``).  Its parameters follow the
 joint blocks of the controller's packed parameters.
 """
 
@@ -217,7 +217,7 @@ class _Inverse:
 
 
 class CompiledInverse(_Inverse):
-    """An inverse numba compiles: the controller calls it through :meth:`function`."""
+    """An inverse numba compiles: the controller calls it through ``function``."""
 
     def key(self) -> str:
         """Identifies the function (same function, same parameter count: same model)."""
@@ -240,8 +240,8 @@ class PythonInverse(_Inverse):
 class Model:
     """An approximate inverse model Psi~ (eq. 2a/3b) written by the user.
 
-    Use as ``RFPTConfig(model=Model.from_function(...))`` (also :class:`CTCConfig`,
-    :class:`SMCConfig` for one axis); the config's ``model_params`` are then not used.
+    Use as ``RFPTConfig(model=Model.from_function(...))`` (also ``CTCConfig``,
+    ``SMCConfig`` for one axis); the config's ``model_params`` are then not used.
 
     Attributes
     ----------
@@ -282,7 +282,7 @@ class Model:
             Defaults to the function's name.
         compiled : bool, optional
             ``None``: compiled when numba compiles the function, Python otherwise; ``False``:
-            always Python; ``True``: compiled, a :class:`ValueError` if numba cannot.
+            always Python; ``True``: compiled, a ``ValueError`` if numba cannot.
         path : str
             Dotted name of the field in error messages.
         n_joints : int
@@ -329,7 +329,7 @@ class Model:
 
 
 def is_user_model(model: object) -> bool:
-    """True for a :class:`Model` (not one of the built-in model names)."""
+    """True for a ``Model`` (not one of the built-in model names)."""
     return isinstance(model, Model)
 
 

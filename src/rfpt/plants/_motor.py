@@ -2,7 +2,7 @@
 
 The experiment's FIT0185 12 V gear motor (1:131) is modelled at the **output shaft**; the
 plant's input is the signed 8-bit PWM duty ``u`` that the drive of eq. 34 produces (see
-:func:`rfpt.plants.pwm_signed`).  A BTS7960-like H-bridge from a supply ``U_s`` averages the
+``rfpt.plants.pwm_signed``).  A BTS7960-like H-bridge from a supply ``U_s`` averages the
 PWM to the armature voltage (the PWM period, tens of microseconds, is far below every time
 constant here)::
 
@@ -25,7 +25,7 @@ The spring of §4.2 (k = 0.822 N/mm) acts on a lever arm ``r`` on the shaft; for
 angles of the experiment it is linearized to a torsional stiffness ``k_spring = k r^2``
 [N m/rad].
 
-Parameters come from the datasheet (Table 2) through :func:`derive_motor_parameters` for a
+Parameters come from the datasheet (Table 2) through ``derive_motor_parameters`` for a
 linear motor at the rated voltage: ``R = U_N / I_s``, ``k_e = (U_N - R I_0) / w_0``,
 ``k_t = T_s / I_s`` (at stall the smooth friction vanishes), and the no-load friction torque
 ``k_t I_0`` split into a Coulomb part (fraction ``coulomb_fraction``) and a viscous part at
@@ -157,7 +157,7 @@ def derive_motor_parameters(datasheet: MotorDatasheet = FIT0185, *, rotor_inerti
     coulomb_speed : float
         Smoothing speed ``w_c`` of the Coulomb friction [rad/s], > 0.
     spring_stiffness : float
-        Torsional load stiffness [N m/rad] (see :func:`torsional_stiffness`).
+        Torsional load stiffness [N m/rad] (see ``torsional_stiffness``).
     spring_rest_angle : float
         Angle of zero spring torque [rad].
     supply_voltage : float, optional

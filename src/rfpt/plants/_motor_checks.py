@@ -1,7 +1,7 @@
 """Open-loop checks of the DC motor model against its datasheet (steady speed, current,
 torque), integrated with the plant dispatch.
 
-Kept apart from :mod:`rfpt.plants._motor` so that the dispatch (which calls the motor's
+Kept apart from ``rfpt.plants._motor`` so that the dispatch (which calls the motor's
 right-hand side) and the motor model do not import each other.
 """
 

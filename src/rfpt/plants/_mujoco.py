@@ -5,11 +5,11 @@ The plant applies the torque through the model's motor actuators when it has one
 (MJCF with ``<motor>``; ``ctrlrange`` limits honoured by MuJoCo), otherwise as generalized
 forces (``qfrc_applied``; a URDF).  Joint damping, friction loss and armature come from the
 file or are set here; ``torque_limit`` saturates the applied torque (the actuator's physical
-limit, reported per cycle in :attr:`MujocoPlant.saturated`).
+limit, reported per cycle in ``MujocoPlant.saturated``).
 
 MuJoCo's warnings (an unstable simulation, a bad value) would go to a ``MUJOCO_LOG.TXT`` in the
 current folder and to the console; every MuJoCo call of the plant routes them to Python's
-:mod:`warnings` instead, as a :class:`MujocoWarning` (the user's own MuJoCo warning callback is
+``warnings`` instead, as a ``MujocoWarning`` (the user's own MuJoCo warning callback is
 put back after each call).
 """
 
@@ -36,7 +36,7 @@ exception must not unwind through MuJoCo's C code)."""
 
 
 def _mujoco_call(mujoco: Any, fn: Callable[..., Any], *args: Any) -> Any:
-    """``fn(*args)`` with MuJoCo's warnings collected, then raised as :class:`MujocoWarning`."""
+    """``fn(*args)`` with MuJoCo's warnings collected, then raised as ``MujocoWarning``."""
     previous = mujoco.get_mju_user_warning()
     mujoco.set_mju_user_warning(_pending.append)
     try:

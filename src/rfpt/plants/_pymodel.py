@@ -1,9 +1,9 @@
 """Approximate models that run in Python, called from the compiled controller cycle.
 
-A model numba cannot compile (a :class:`rfpt.Model` of a Python function, or a robot model
+A model numba cannot compile (a ``rfpt.Model`` of a Python function, or a robot model
 object with ``inverse_dynamics(q, dq, ddq)`` such as Pinocchio's) is registered here under an
 integer key, which the controller's packed parameters carry (``model_ref``); the compiled cycle
-calls :func:`python_model_call` with that key, which runs the model in numba object mode.  The
+calls ``python_model_call`` with that key, which runs the model in numba object mode.  The
 entry lives as long as its owner (the controller or the run that registered it), so several
 controllers with Python models can step in one process at once.
 """
@@ -51,7 +51,7 @@ def key_of(model: Any) -> int:
 
 
 def adapter_of(model: Any) -> Adapter:
-    """The registry adapter of a model: a :class:`rfpt.Model` of a Python function, or an
+    """The registry adapter of a model: a ``rfpt.Model`` of a Python function, or an
     object with ``inverse_dynamics(q, dq, ddq) -> tau``."""
     impl = getattr(model, "impl", None)
     if impl is not None:
@@ -79,7 +79,7 @@ def _call(key: int, p: int, n_p: int, ddq: int, dq: int, q: int, u: int, n: int)
 def python_model_call(key: int, p: np.ndarray, ddq: np.ndarray, dq: np.ndarray,
                       q: np.ndarray, u: np.ndarray) -> None:
     """``u = Psi~(ddq, dq, q)`` of the Python model registered under ``key`` (object mode;
-    the arrays by address, :mod:`rfpt._pointers`)."""
+    the arrays by address, ``rfpt._pointers``)."""
     ap, addq, adq, aq, au = array_address(p), array_address(ddq), array_address(dq), \
         array_address(q), array_address(u)
     n_p, n = p.shape[0], u.shape[0]

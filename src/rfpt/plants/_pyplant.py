@@ -1,9 +1,9 @@
 """Plants that run in Python, called from the compiled closed loop.
 
-A Python right-hand side (:class:`rfpt.plants._user.PythonRhs`) or a self-advancing plant
-(:class:`rfpt.plants._user.StepperPlant`: an FMU, a MuJoCo model, a simulator object) is
+A Python right-hand side (``rfpt.plants._user.PythonRhs``) or a self-advancing plant
+(``rfpt.plants._user.StepperPlant``: an FMU, a MuJoCo model, a simulator object) is
 registered here under an integer key that the loop receives with the plant; the loop calls
-:func:`python_plant_derivative` and :func:`python_plant_advance` with it, which run the plant in
+``python_plant_derivative`` and ``python_plant_advance`` with it, which run the plant in
 numba object mode, while the controller step and everything else stay compiled.  A plant with
 state of its own (a stepper) runs one run at a time: such runs are not run in the parallel
 batch kernel.
@@ -57,7 +57,7 @@ def _advance(key: int, x: int, nx: int, u: int, nu: int, t: float, h: float, n_s
 def python_plant_derivative(key: int, plant_p: np.ndarray, x: np.ndarray, u: np.ndarray,
                             t: float, dx: np.ndarray) -> None:
     """Derivative of the Python plant registered under ``key`` into ``dx`` (object mode; the
-    arrays by address, :mod:`rfpt._pointers`)."""
+    arrays by address, ``rfpt._pointers``)."""
     ax, au, ap, adx = array_address(x), array_address(u), array_address(plant_p), \
         array_address(dx)
     nx, nu, npp = x.shape[0], u.shape[0], plant_p.shape[0]

@@ -13,6 +13,6 @@ ASSETS = ("arm2.urdf", "arm2.xml", "arm6.urdf")
 
 
 def asset_path(name: str) -> Path:
-    """Path of a shipped robot file (one of :data:`ASSETS`)."""
+    """Path of a shipped robot file (one of ``ASSETS``)."""
     choice("asset", name, ASSETS)
     return Path(str(resources.files("rfpt.plants") / "robots" / name))

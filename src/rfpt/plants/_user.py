@@ -1,18 +1,18 @@
 """User plants: a right-hand side the user writes (compiled or Python) and self-advancing
 "stepper" plants (an FMU, a simulator object).
 
-Three implementations, each the ``impl`` of a :class:`rfpt.Plant` of its kind:
+Three implementations, each the ``impl`` of a ``rfpt.Plant`` of its kind:
 
 * ``CompiledRhs`` (``PLANT_COMPILED``): ``rhs(t, x, u, p) -> dx`` (returning) or
   ``rhs(t, x, u, p, dx)`` (in place), compiled with numba into two small first-class functions
   the one loop calls (``rfpt.plants._loop_plants.plant_functions``), integrated with the
   loop's classical RK4; ``u`` is a number for one joint, a vector for ``n``;
-* :class:`PythonRhs` (``PLANT_PYTHON``): the same two forms for a function numba cannot
+* ``PythonRhs`` (``PLANT_PYTHON``): the same two forms for a function numba cannot
   compile (or ``compiled=False``); the controller step stays compiled, the plant is called in
   Python (numba object mode), with the same RK4 arithmetic;
-* :class:`StepperPlant` (``PLANT_STEPPER``): an object that advances itself over each control
+* ``StepperPlant`` (``PLANT_STEPPER``): an object that advances itself over each control
   period with the input held (``reset``, ``advance``, optionally ``acceleration``), e.g. an FMU
-  (:mod:`rfpt.plants._fmu`) or a MuJoCo model.
+  (``rfpt.plants._fmu``) or a MuJoCo model.
 
 The state vector starts with position and velocity; any number of further entries follow.
 """
@@ -299,7 +299,7 @@ class PythonRhs(_RhsPlant):
 
     def advance(self, x: np.ndarray, u: float, t: float, h: float, n_steps: int,
                 p: np.ndarray, work: np.ndarray) -> None:
-        """RK4 over ``n_steps`` steps of ``h`` [s], ``x`` in place (:func:`rk4_advance`)."""
+        """RK4 over ``n_steps`` steps of ``h`` [s], ``x`` in place (``rk4_advance``)."""
         rk4_advance(self.derivative, x, u, t, h, n_steps, p, work)
 
 
@@ -320,7 +320,7 @@ class Stepper(Protocol):
 
 
 class StepperPlant:
-    """Adapts a :class:`Stepper` to the loop's plant hook (called from object mode)."""
+    """Adapts a ``Stepper`` to the loop's plant hook (called from object mode)."""
 
     def __init__(self, stepper: Any, n_state: int) -> None:
         for name in ("reset", "advance"):

@@ -1,14 +1,14 @@
 """Robots: n-joint RFPT control with closed-form, Pinocchio and MuJoCo models (docs/robots.md).
 
 The names of the robot side in one place.  The controller is the one of
-:mod:`rfpt.controllers` (``JointController`` is ``rfpt.Controller``, ``JointRFPTConfig`` the
-``RFPTConfig`` with the robot defaults), the plants and models live in :mod:`rfpt.plants`,
+``rfpt.controllers`` (``JointController`` is ``rfpt.Controller``, ``JointRFPTConfig`` the
+``RFPTConfig`` with the robot defaults), the plants and models live in ``rfpt.plants``,
 a robot scenario is an ``rfpt.experiments.Scenario`` whose plant has ``n`` joints
 (``load_robot_scenario`` is ``rfpt.load_scenario``), a robot run an ``rfpt.SimulationResult``.
 This package adds the benchmark helpers and the arm reproduction.
 
 Pinocchio (``pin``) and MuJoCo (``mujoco``) are the ``robots`` extra; they are imported only
-when a :class:`PinocchioModel` or a :class:`MujocoPlant` is built.
+when a ``PinocchioModel`` or a ``MujocoPlant`` is built.
 """
 
 from ..analysis._robot_convergence import (

@@ -1,6 +1,6 @@
 """Golden vectors of the n-joint controller for the C core (firmware/src/rfpt.c, rfpt_step_n).
 
-A run drives :class:`~rfpt.robots.Controller` on the closed-form benchmark arm with seeded
+A run drives ``Controller`` on the closed-form benchmark arm with seeded
 noise and injected NaN samples (one joint bridged, then both lost), and records each cycle's
 inputs and what the compiled step returned (the torques of the closed-form arm model, or, for
 ``model = "external"``, the deformed accelerations the caller's model maps) with the fault
@@ -96,7 +96,7 @@ def golden_vectors(configs: list[JointRFPTConfig] | None = None, n_cycles: int =
 
 
 def save_golden_vectors(path: str | Path, n_cycles: int = 400) -> Path:
-    """Write :func:`golden_vectors` as little-endian float64 (``vectors.bin``)."""
+    """Write ``golden_vectors`` as little-endian float64 (``vectors.bin``)."""
     from .._output import write_bytes
 
     path = Path(path)

@@ -1,7 +1,7 @@
 """Robot runs through the one closed loop: the closed-form arm compiled, MuJoCo and Pinocchio
 plants called in Python from the same compiled loop.
 
-The loop is :func:`rfpt.sim._kernel.closed_loop` (docs/architecture.md, "Sampled-data loop"):
+The loop is ``rfpt.sim._kernel.closed_loop`` (docs/architecture.md, "Sampled-data loop"):
 at each control instant ``t_k = k dt`` every joint angle is sampled (seeded Gaussian noise per
 joint, optional encoder quantization), the controller computes the torques, and the plant
 integrates over the period with the torques held (zero-order hold): classical RK4 with
@@ -34,7 +34,7 @@ from ..sim._steppers import RobotStepper, robot_plant
 from ..trajectories import Cosine
 
 LOG_FIELDS = ("q", "tau", "ddq_des", "ddq_def")
-"""Per-cycle series of a :class:`RobotRun`: each an (n_cycles, n_joints) array."""
+"""Per-cycle series of a ``RobotRun``: each an (n_cycles, n_joints) array."""
 _DDQ_DES = N_LOG_BASE + 5  # the diagnostics' ddq_des and ddq_def columns (DIAGNOSTIC_NAMES)
 _DDQ_DEF = N_LOG_BASE + 6
 
@@ -172,7 +172,7 @@ def simulate_arm2_batch(controllers: list, duration: float = 10.0, *,
     config and seed, in parallel.
 
     Returns ``(metrics, diverged)``: ``metrics[r] = [max_error, steady_state_max_error]`` per
-    joint [rad] (shape (R, 2, 2)), ``diverged[r]`` bool; bit-equal to :func:`simulate_arm2`
+    joint [rad] (shape (R, 2, 2)), ``diverged[r]`` bool; bit-equal to ``simulate_arm2``
     run by run (tested).
     """
     from ..sim._batch import RunSpec, simulate_batch

@@ -2,8 +2,8 @@
 
 The procedure of the project's controller comparison (docs/comparison.md), applied to the
 adaptation gain: ``Lambda_s = Lambda`` and ``K_D`` fixed by
-:meth:`~rfpt.robots.SlotineLiConfig.same_bandwidth` (the bandwidth), ``Gamma = gamma I``
-searched in log space by the tuner of ``rfpt tune`` (:func:`rfpt.tune.minimize`: optuna's
+``same_bandwidth`` (the bandwidth), ``Gamma = gamma I``
+searched in log space by the tuner of ``rfpt tune`` (``rfpt.tune.minimize``: optuna's
 seeded multivariate TPE sampler, the start point evaluated first) within
 ``[start / 20, 20 start]`` for a fixed budget of cost evaluations.  Cost: the mean over the
 training runs of ``rms error + steady-state max error`` [rad] (both joints summed); a

@@ -4,7 +4,7 @@ Controllers on the closed-form Slotine-Li arm (exact values) with the approximat
 RFPT in the variants ``exact_delay``, ``double_compartment`` and ``double_compartment_aligned``,
 each with the ``projection`` and the ``componentwise`` deformation; computed torque (CTC, the
 same model, no adaptation); independent-joint PID at the same bandwidth; Slotine-Li adaptive
-control tuned at the same bandwidth (:mod:`rfpt.robots._tuning`).  Noise cases: noise-free,
+control tuned at the same bandwidth (``rfpt.robots._tuning``).  Noise cases: noise-free,
 sigma = 1e-4 and 5e-4 rad (seeds 1-5); an 8384-count encoder (noise-free).  Writes
 ``metrics.json``, ``report.md`` and the figures.
 """

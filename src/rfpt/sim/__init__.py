@@ -1,5 +1,5 @@
 """Sampled-data simulation: plants, sensor, actuator, timing, faults, single runs
-(:func:`simulate`) and batches (:func:`simulate_batch`), and their results."""
+(``simulate``) and batches (``simulate_batch``), and their results."""
 
 from ._batch import BatchResult, RunSpec, simulate_batch
 from ._faults import FAULT_KINDS, FaultError, Faults, InjectedFault

@@ -4,9 +4,9 @@ Runs that share the plant kind and the controller kind (the integer codes and th
 their packed arrays) form one batch.  Their packed parameter arrays are stacked row by row
 (plant parameters ``N x P``, initial states ``N x S``, controller parameters ``N x C``,
 trajectories, sensors, actuators, timing, control periods, step counts, sub-steps, seeds) and
-:func:`~rfpt.sim._kernel.batch_closed_loop` calls the very
-:func:`~rfpt.sim._kernel.closed_loop` of the single run on each row, in a numba ``prange``
-(a user's compiled plant and model as first-class arguments, :mod:`rfpt.sim._run`; Python
+``batch_closed_loop`` calls the very
+``closed_loop`` of the single run on each row, in a numba ``prange``
+(a user's compiled plant and model as first-class arguments, ``rfpt.sim._run``; Python
 plants and models run row by row).  Every run gets its own state arrays; ``closed_loop``
 seeds numba's per-thread random generator at the start of the run, so a run's result does not
 depend on the thread it lands on, nor on the other runs of the batch.
@@ -36,16 +36,16 @@ from ._result import Metrics, metrics_from_array
 from ._run import model_identity, plant_arguments, run_closed_loop, runs_in_python
 
 DEFAULT_ERROR_BOUND = 1.0e6
-"""Error bound of a run (the default of :func:`rfpt.simulate`)."""
+"""Error bound of a run (the default of ``rfpt.simulate``)."""
 
 
 @dataclass(frozen=True)
 class RunSpec:
-    """One run of a batch: what :func:`rfpt.simulate` takes, as plain objects.
+    """One run of a batch: what ``rfpt.simulate`` takes, as plain objects.
 
     ``plant``, ``controller``, ``trajectory``, ``sensor``, ``actuator``, ``timing`` and
-    ``faults`` are those of :func:`rfpt.simulate`; a :class:`rfpt.experiments.Scenario`
-    converts with :func:`run_spec`.
+    ``faults`` are those of ``rfpt.simulate``; a ``rfpt.experiments.Scenario``
+    converts with ``run_spec``.
     """
 
     plant: Any
@@ -70,7 +70,7 @@ class RunSpec:
 
 def run_spec(scenario: Any, seed: int | None = None,
              error_bound: float = DEFAULT_ERROR_BOUND) -> RunSpec:
-    """The :class:`RunSpec` of a scenario (with its own seed unless ``seed`` is given)."""
+    """The ``RunSpec`` of a scenario (with its own seed unless ``seed`` is given)."""
     return RunSpec(scenario.plant, scenario.controller, scenario.trajectory, scenario.sensor,
                    scenario.actuator, float(scenario.duration),
                    int(scenario.seed if seed is None else seed), int(scenario.substeps),
@@ -151,7 +151,7 @@ def _n_steps(duration: float, dt: float) -> int:
 
 
 def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
-    """Stack the packed arrays of runs that share one :func:`batch_key`.
+    """Stack the packed arrays of runs that share one ``batch_key``.
 
     Raises
     ------
@@ -209,7 +209,7 @@ class BatchResult:
     Attributes
     ----------
     metrics_array : ndarray, shape (N, n_metrics(n))
-        On-the-fly metrics of each run (layout ``M_*``); :meth:`metrics` names them.
+        On-the-fly metrics of each run (layout ``M_*``); ``metrics`` names them.
     final_state : ndarray, shape (N, S_max)
         Plant state at the end of each run (NaN-padded to the longest state).
     log : ndarray or None, shape (N, n_log, n_log_columns(n))
@@ -246,7 +246,7 @@ def _check_log_every(log_every: object) -> None:
 def _run_rows_in_python(batch: PackedBatch, log: np.ndarray, log_every: int,
                         metrics: np.ndarray, final: np.ndarray) -> None:
     """The batch kernel's loop for plants called in Python: the runs one after the other,
-    each through the same closed loop as :func:`rfpt.simulate` (parallelism: processes or
+    each through the same closed loop as ``rfpt.simulate`` (parallelism: processes or
     Dask workers, one chunk each)."""
     for i in range(len(batch)):
         x = batch.x0[i].copy()
@@ -267,7 +267,7 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
     Parameters
     ----------
     batch : PackedBatch
-        From :func:`pack_runs`.
+        From ``pack_runs``.
     log_every : int
         ``0``: summary only; ``k >= 1``: keep every ``k``-th cycle of each run.
     n_log : int, optional
@@ -313,7 +313,7 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
 
 def simulate_batch(runs: Sequence[Any], *, seeds: Sequence[int] | None = None,
                    log_every: int = 0, threads: int | None = None) -> BatchResult:
-    """Run many closed loops (scenarios or :class:`RunSpec`) in compiled, parallel code.
+    """Run many closed loops (scenarios or ``RunSpec``) in compiled, parallel code.
 
     Parameters
     ----------

@@ -1,13 +1,13 @@
 """Fault injection in the simulated loop: sensor, actuator and timing faults as a schedule.
 
-A run's faults are a list of :class:`InjectedFault` events (scenario table ``[faults]``, see
+A run's faults are a list of ``InjectedFault`` events (scenario table ``[faults]``, see
 ``docs/faults.md``).  Before the run they are compiled into a small **schedule**, a float64
 array of shape ``(n_events, N_FAULT_FIELDS)`` sorted by start cycle, one row per event::
 
     op, start_cycle, end_cycle, value, joint  (active in cycles start <= k < end)
 
-The loop (:func:`rfpt.sim._kernel.closed_loop`) keeps two cursors into it and, each cycle,
-visits only the events that have started and not ended (:func:`apply_faults`), so a run without
+The loop (``rfpt.sim._kernel.closed_loop``) keeps two cursors into it and, each cycle,
+visits only the events that have started and not ended (``apply_faults``), so a run without
 faults costs one comparison per cycle and no allocation.  Five operations cover every kind:
 
 ========================  ==========================================================  =========
@@ -107,7 +107,7 @@ class InjectedFault:
     Attributes
     ----------
     kind : str
-        One of :data:`FAULT_KINDS` (see the module docstring).
+        One of ``FAULT_KINDS`` (see the module docstring).
     start : float
         Start time [s]; the first active cycle is the first with ``k dt >= start``.
     duration : float or None
@@ -196,7 +196,7 @@ class Faults:
         quantum : float
             Sensor quantum (position per encoder count), for ``encoder_counts``.
         actuator : ndarray, optional
-            Packed actuator (:meth:`rfpt.sim.Actuator.pack`), for the limits of
+            Packed actuator (``rfpt.sim.Actuator.pack``), for the limits of
             ``actuator_saturated`` and the range of ``actuator_stuck``.
         """
         if not self.active:

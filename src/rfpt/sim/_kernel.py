@@ -6,15 +6,15 @@ Gaussian noise and optionally quantized, as an encoder), computes its outputs, a
 are held (zero-order hold) while the plant is advanced over the period (``n_sub`` classical
 RK4 sub-steps for a plant given by its right-hand side).  Each actuator saturates, or, as the
 PWM drive of eq. 34, turns the command into a signed whole duty.  The ``timing`` array switches
-on digital-controller effects (jitter, latencies, missed cycles; see :mod:`rfpt.sim._timing`);
-all zero is the ideal fixed-cycle loop.  A fault schedule (:mod:`rfpt.sim._faults`) injects
+on digital-controller effects (jitter, latencies, missed cycles; see ``rfpt.sim._timing``);
+all zero is the ideal fixed-cycle loop.  A fault schedule (``rfpt.sim._faults``) injects
 sensor, actuator and timing faults; an empty one is the healthy loop, bit for bit.  The loop
 calls the very step functions of the per-step API.
 
 One compiled code serves every plant (docs/architecture.md, "One loop"): built-in plants are
 integer kinds, a user's compiled plant and model arrive as first-class function arguments,
 Python plants and models are called in object mode through their registry keys
-(:mod:`rfpt.plants._loop_plants`).  The loop is compiled once and cached on disk.
+(``rfpt.plants._loop_plants``).  The loop is compiled once and cached on disk.
 """
 
 from __future__ import annotations
@@ -115,16 +115,16 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndar
     Parameters
     ----------
     plant_ref : int
-        A Python plant's registry key (:mod:`rfpt.plants._pyplant`); 0 otherwise.
+        A Python plant's registry key (``rfpt.plants._pyplant``); 0 otherwise.
     outputs : ndarray of int64, shape (n, 2)
         The state indices of each joint's position and velocity (``n`` joints; one axis
         ``[[0, 1]]``).
     timing : ndarray, shape (N_TIMING,)
-        Digital-controller timing effects, layout ``T_*`` of :mod:`rfpt.sim._timing` (zeros:
+        Digital-controller timing effects, layout ``T_*`` of ``rfpt.sim._timing`` (zeros:
         fixed cycle, fresh sample every cycle, output applied at once).  ``ctrl_p`` is never
         written: with a measured dt the loop works on a private copy.
     faults : ndarray, shape (n_events, N_FAULT_FIELDS)
-        Fault schedule sorted by start cycle (:mod:`rfpt.sim._faults`): sensor faults act on
+        Fault schedule sorted by start cycle (``rfpt.sim._faults``): sensor faults act on
         the sample after noise and quantization, actuator faults on the input the plant
         receives, overruns miss cycles like ``timing``'s random misses.  No rows: healthy.
     error_bound : float
@@ -161,7 +161,7 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
             dt: float, n_steps: int, n_sub: int, seed: int, faults: np.ndarray,
             error_bound: float, log: np.ndarray, log_every: int, metrics: np.ndarray,
             advance_fn, derivative_fn, model_fn, scratch: tuple, p_ctrl: np.ndarray) -> None:
-    """The cycles of :func:`closed_loop` on its work arrays.  Compiled without numba's
+    """The cycles of ``closed_loop`` on its work arrays.  Compiled without numba's
     reference counting (``_nrt=False``; it allocates nothing): the arrays it hands to the
     inlined controller, plant and trajectory would otherwise cost two atomic operations each
     per cycle, more than the controller's arithmetic (docs/architecture.md, "Hot path")."""
@@ -329,7 +329,7 @@ def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x0: 
     dt, n_steps, n_sub, seeds, error_bound : ndarray, shape (N,)
         Control period [s], control cycles, RK4 sub-steps, noise seed, error bound of each run.
     faults : ndarray, shape (N, E, N_FAULT_FIELDS)
-        Fault schedule of each run (:func:`rfpt.sim._faults.pad_schedules`; padding rows never
+        Fault schedule of each run (``rfpt.sim._faults.pad_schedules``; padding rows never
         start).
     log : ndarray, shape (N, n_log, n_log_columns)
         Decimated time series (``n_log = 0``: summary only).

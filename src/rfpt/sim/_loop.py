@@ -1,12 +1,12 @@
-"""Layouts and small parts of the compiled sampled-data closed loop (:mod:`rfpt.sim._kernel`).
+"""Layouts and small parts of the compiled sampled-data closed loop (``rfpt.sim._kernel``).
 
 Every ``dt`` the controller samples the plant, computes its output, and the output is held
 (zero-order hold) while the plant is integrated with ``n_sub`` classical RK4 sub-steps.  The
 sensor adds seeded Gaussian noise and, optionally, quantizes (an encoder).  The actuator
 saturates, or, as the PWM drive of eq. 34, turns the command into a signed whole duty.  The
 ``timing`` array switches on digital-controller effects (jitter, latencies, missed cycles;
-see :mod:`rfpt.sim._timing`); all zero is the ideal fixed-cycle loop.  A fault schedule
-(:mod:`rfpt.sim._faults`) injects sensor, actuator and timing faults; an empty one is the
+see ``rfpt.sim._timing``); all zero is the ideal fixed-cycle loop.  A fault schedule
+(``rfpt.sim._faults``) injects sensor, actuator and timing faults; an empty one is the
 healthy loop, bit for bit.  The loop calls the very step functions of the per-step API.
 """
 
@@ -73,7 +73,7 @@ def measure(sensor: np.ndarray, q_true: float, noise: float) -> float:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def measure_at(sensor: np.ndarray, j: int, q_true: float, noise: float) -> float:
-    """:func:`measure` with joint ``j``'s sensor (``sensor[j * N_SENSOR:]``; a sensor array of
+    """``measure`` with joint ``j``'s sensor (``sensor[j * N_SENSOR:]``; a sensor array of
     one joint serves every joint)."""
     o = j * N_SENSOR if sensor.shape[0] > N_SENSOR else 0
     y = q_true + sensor[o + SENSOR_NOISE_SIGMA] * noise
@@ -88,7 +88,7 @@ def saturate(actuator: np.ndarray, u: float) -> float:
     """Input the plant receives for command ``u``: clipped to the actuator limits.
 
     With a PWM drive (``actuator[ACTUATOR_PWM_MAX] > 0``) the clipped command becomes the
-    signed whole duty of eq. 34 (:func:`rfpt.plants.pwm_signed`, with the drive's polarity),
+    signed whole duty of eq. 34 (``rfpt.plants.pwm_signed``, with the drive's polarity),
     zero inside the dead band.
     """
     return saturate_at(actuator, 0, u)
@@ -102,7 +102,7 @@ def _actuator_offset(actuator: np.ndarray, j: int) -> int:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def saturate_at(actuator: np.ndarray, j: int, u: float) -> float:
-    """:func:`saturate` with joint ``j``'s actuator."""
+    """``saturate`` with joint ``j``'s actuator."""
     o = _actuator_offset(actuator, j)
     v = min(max(u, actuator[o + ACTUATOR_MIN]), actuator[o + ACTUATOR_MAX])
     if actuator.shape[0] > o + ACTUATOR_PWM_MAX and actuator[o + ACTUATOR_PWM_MAX] > 0.0:
@@ -124,7 +124,7 @@ def applied_command(actuator: np.ndarray, u: float, forced: bool, forced_value: 
 @njit(cache=True, error_model="numpy", inline="always")
 def applied_command_at(actuator: np.ndarray, j: int, u: float, forced: bool,
                        forced_value: float) -> float:
-    """:func:`applied_command` with joint ``j``'s actuator."""
+    """``applied_command`` with joint ``j``'s actuator."""
     o = _actuator_offset(actuator, j)
     pwm = actuator.shape[0] > o + ACTUATOR_PWM_MAX and actuator[o + ACTUATOR_PWM_MAX] > 0.0
     if forced:
@@ -148,7 +148,7 @@ METRICS_LAYOUT = Layout(
  M_FIRST_FAULT_CODE, M_RUN_ERROR) = METRICS_LAYOUT.offsets(*METRICS_LAYOUT.fields)
 N_METRICS = METRICS_LAYOUT.size
 """Metrics of a run; with ``n`` joints the five per-joint accumulators (``JOINT_METRICS``) hold
-the worst joint's value, and every joint's follow (:func:`n_metrics`)."""
+the worst joint's value, and every joint's follow (``n_metrics``)."""
 JOINT_METRICS = Layout(("max_error", 1), ("ss_max_error", 1), ("sum_sq_error", 1),
                        ("sum_sq_input", 1), ("input_total_variation", 1))
 """A joint's accumulators, joint ``j``'s at ``N_METRICS + j * N_JOINT_METRICS`` (the same order

@@ -36,9 +36,9 @@ __all__ = ["Plant", "arm2_plant", "dc_motor_plant", "van_der_pol_plant"]
 class Plant:
     """A plant: its kind code, parameter array and initial state.
 
-    Built-in plants come from :func:`van_der_pol_plant` and :func:`dc_motor_plant`; a user's
-    own plant from :meth:`from_function` (a right-hand side, compiled or Python),
-    :meth:`from_stepper` (an object that advances itself) or :meth:`from_fmu` (a Functional
+    Built-in plants come from ``van_der_pol_plant`` and ``dc_motor_plant``; a user's
+    own plant from ``from_function`` (a right-hand side, compiled or Python),
+    ``from_stepper`` (an object that advances itself) or ``from_fmu`` (a Functional
     Mock-up Unit).  The state vector starts with position and velocity; any number of further
     entries follow.
 
@@ -236,7 +236,7 @@ class Plant:
                 ) -> np.ndarray:
         """The state ``length`` [s] after state ``x`` at time ``t`` [s] with the input ``u``
         held (per-step API): ``substeps`` classical RK4 steps, the arithmetic of the compiled
-        loop, or one call of a stepper (started with :meth:`reset`)."""
+        loop, or one call of a stepper (started with ``reset``)."""
         check.integer("substeps", substeps, ge=1)
         xa = np.array(x, dtype=float)
         h = float(length) / substeps
@@ -338,7 +338,7 @@ def dc_motor_plant(params: MotorParameters | None = None, q0: float = 0.0, dq0: 
     Parameters
     ----------
     params : MotorParameters, optional
-        Default: the FIT0185 of Table 2 through :func:`rfpt.plants.derive_motor_parameters`
+        Default: the FIT0185 of Table 2 through ``rfpt.plants.derive_motor_parameters``
         with the assumed values of the shipped motor scenarios (rotor inertia 3e-6 kg m^2,
         load inertia 1e-4 kg m^2, inductance 1 mH, 60 % Coulomb friction, w_c = 0.02 rad/s).
     q0, dq0 : float

@@ -82,7 +82,7 @@ class Metrics:
 
 
 def metrics_from_array(m: np.ndarray) -> Metrics:
-    """:class:`Metrics` from the loop's on-the-fly metrics array (layout ``M_*``)."""
+    """``Metrics`` from the loop's on-the-fly metrics array (layout ``M_*``)."""
     steps = max(float(m[M_STEPS]), 1.0)
     diverged = bool(m[M_DIVERGED] != 0.0)
     return Metrics(
@@ -107,7 +107,7 @@ class FaultEvent:
 
 def joint_metrics_array(m: np.ndarray, j: int) -> np.ndarray:
     """The metrics array of joint ``j`` alone: its five accumulators in the first five
-    entries, the run's counters after them (:func:`metrics_from_array` reads it)."""
+    entries, the run's counters after them (``metrics_from_array`` reads it)."""
     out = np.array(m[:N_METRICS], dtype=float)
     o = N_METRICS + j * N_JOINT_METRICS
     out[:N_JOINT_METRICS] = m[o:o + N_JOINT_METRICS]
@@ -162,7 +162,7 @@ class SimulationResult:
         return metrics_from_array(joint_metrics_array(self.metrics_array, joint))
 
     def joint_metrics(self) -> list[Metrics]:
-        """Every joint's :class:`Metrics`."""
+        """Every joint's ``Metrics``."""
         return [self.metrics(j) for j in range(self.n_joints)]
 
     @property

@@ -1,10 +1,10 @@
 """Calling the one compiled loop: the plant's and the model's arguments, Python plants
 started, runs that must go one by one.
 
-The loop (:mod:`rfpt.sim._kernel`) is one compiled, disk-cached code for every plant and model
+The loop (``rfpt.sim._kernel``) is one compiled, disk-cached code for every plant and model
 (docs/architecture.md, "One loop"): a built-in plant is a kind code; a user's compiled
 right-hand side and model arrive as first-class function arguments made per process
-(:func:`rfpt.plants._loop_plants.plant_functions`, :func:`rfpt.plants._model.model_function`);
+(``rfpt.plants._loop_plants.plant_functions``, ``rfpt.plants._model.model_function``);
 a Python plant or model is called in object mode through its registry key.  No source is
 generated and nothing but the loop itself is compiled per process beyond these small wrappers.
 """
@@ -66,7 +66,7 @@ def model_identity(controller: Any) -> Any:
 def run_closed_loop(kind: int, impl: Any, plant_p: np.ndarray, x: np.ndarray,
                     outputs: np.ndarray, ctrl_kind: int, ctrl_p: np.ndarray,
                     ctrl_s: np.ndarray, *rest: Any, controller: Any = None) -> None:
-    """Run :func:`rfpt.sim._kernel.closed_loop` for the plant (kind, implementation,
+    """Run ``rfpt.sim._kernel.closed_loop`` for the plant (kind, implementation,
     parameters) from state ``x`` with the loop's arguments after ``ctrl_s``; a Python plant
     is started first."""
     from ._kernel import closed_loop

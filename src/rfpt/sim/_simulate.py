@@ -56,7 +56,7 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     Parameters
     ----------
     plant : Plant
-        E.g. :func:`van_der_pol_plant`.
+        E.g. ``van_der_pol_plant``.
     controller : RFPTConfig or CTCConfig
         Its ``dt`` is the control period.
     trajectory : Trajectory
@@ -78,9 +78,9 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     timing : Timing, optional
         Digital-controller timing effects (default: none, the ideal fixed cycle).  A measured
         ``controller_dt`` needs a controller that says where its ``dt`` lives
-        (:func:`controller_dt_index`).
+        (``controller_dt_index``).
     faults : Faults, optional
-        Injected sensor, actuator and timing faults (:mod:`rfpt.sim._faults`); with
+        Injected sensor, actuator and timing faults (``rfpt.sim._faults``); with
         ``injected`` both apply.  None (or disabled): the healthy run, bit for bit.
     """
     sensor = sensor or Sensor()

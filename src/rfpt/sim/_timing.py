@@ -18,9 +18,9 @@ the ideal fixed-cycle loop, bit for bit.
   cycles, is written into a private copy of the controller's parameter array at index
   ``dt_index``.  RFPT/CTC instead receive each sample's own spacing ``t_k - t_{k-1}`` and
   keep the spacings of their eq. 32 history: eq. 32a is evaluated on the unequally spaced
-  samples (:func:`rfpt.blocks.backward_velocity_unequal`), eq. 32b stays per nominal cycle
+  samples (``rfpt.blocks.backward_velocity_unequal``), eq. 32b stays per nominal cycle
   (docs/conventions.md §3.11: eq. 32b's own unequal-spacing weights,
-  :func:`rfpt.blocks.backward_acceleration_unequal`, turn quantization error into
+  ``rfpt.blocks.backward_acceleration_unequal``, turn quantization error into
   low-frequency acceleration error); the error integral and the compartments keep the
   nominal ``dt``, as a firmware with precomputed coefficients does (integrating over the
   measured spacing was measured worse on the jittered motor).  (Eq. 32 with one dt for

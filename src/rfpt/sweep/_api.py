@@ -38,9 +38,9 @@ def run_sweep(sweep: Sweep | str | Path, out: str | Path, *, resume: bool = Fals
         Stop after this many chunks (the rest with ``resume=True``); the partial Dataset
         is written all the same.
     progress : bool or stream
-        A progress bar (runs done/total, rate, ETA; :mod:`rfpt._progress`) on standard error,
+        A progress bar (runs done/total, rate, ETA; ``rfpt._progress``) on standard error,
         or on the given stream, when that is a terminal and rfpt is not quiet
-        (:func:`rfpt._progress.set_quiet`, the CLI's ``--quiet``); ``False``: none.
+        (``rfpt._progress.set_quiet``, the CLI's ``--quiet``); ``False``: none.
     report : bool
         Also write the summary (CSV, markdown) and the plot.
     """

@@ -1,6 +1,6 @@
 """Chunks of runs as tasks on a Dask distributed cluster.
 
-Each task is :func:`rfpt.sweep._runner.run_chunk` on one packed chunk (plain numpy arrays):
+Each task is ``rfpt.sweep._runner.run_chunk`` on one packed chunk (plain numpy arrays):
 the worker runs the compiled batch engine on it with one numba thread (a worker process per
 core).  Results come back as they finish and are stored at once by the caller.
 """
@@ -89,7 +89,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
 
 
 def on_client(sweep: Sweep, client: Any, threads: int = 1, in_flight: int | None = None):
-    """A ``submit`` for :func:`rfpt.sweep._runner.execute` that runs chunks on ``client``.
+    """A ``submit`` for ``rfpt.sweep._runner.execute`` that runs chunks on ``client``.
 
     At most ``in_flight`` chunks (default: twice the workers, plus two) are packed and
     submitted ahead, so memory stays bounded however long the sweep.

@@ -1,8 +1,8 @@
 """Running a sweep: chunks of runs through the batch engine, in-process or on Dask workers.
 
 A chunk is a contiguous range of flat run indices.  It is packed here (plain numpy arrays,
-grouped by plant/controller kind) and run by :func:`run_chunk`, the same function in-process
-and on a Dask worker; every finished chunk goes to the :class:`~rfpt.sweep._store.SweepStore`
+grouped by plant/controller kind) and run by ``run_chunk``, the same function in-process
+and on a Dask worker; every finished chunk goes to the ``SweepStore``
 at once, so an interrupted sweep keeps what it did.
 """
 
@@ -86,7 +86,7 @@ def run_chunk(task: ChunkTask | RobotChunkTask,
 
     An exception never escapes: a group whose batch call raises is re-run one run at a time,
     and a run that raises on its own gets NaN metrics with ``M_RUN_ERROR = 1``
-    (:func:`run_errors` has the messages), so one bad run costs only itself.  A robot chunk
+    (``run_errors`` has the messages), so one bad run costs only itself.  A robot chunk
     (a robot stepped in Python: MuJoCo, Pinocchio) runs ``Scenario.simulate`` run by run.
     """
     metrics = np.full((task.n_runs, N_METRICS), np.nan)
@@ -137,7 +137,7 @@ def execute(sweep: Sweep, store: SweepStore, *, chunks: Iterable[int],
             progress: Any = None) -> int:
     """Hand ``chunks`` to ``submit`` (which yields finished chunks) and store each one.
 
-    ``progress`` (a bar of :mod:`rfpt._progress`) is advanced by the runs of every stored
+    ``progress`` (a bar of ``rfpt._progress``) is advanced by the runs of every stored
     chunk.  Returns the number of chunks stored.
     """
     todo = list(chunks)

@@ -2,21 +2,21 @@
 convergence constraint.
 
 Training runs (never used for the held-out check): the scenario's plant with noise seeds
-:data:`TRAINING_SEEDS`, or, with ``robust = N``, ``N`` Monte Carlo draws of model mismatch (every
+``TRAINING_SEEDS``, or, with ``robust = N``, ``N`` Monte Carlo draws of model mismatch (every
 nonzero parameter of the simulated plant times ``U(1 - spread, 1 + spread)``, seeded; the
 controller's approximate model unchanged) each with its own noise seed ``1001 + i``.  All runs of
-a trial go through the compiled batch engine (:func:`rfpt.sim._batch.simulate_batch`) in one call.
+a trial go through the compiled batch engine (``rfpt.sim._batch.simulate_batch``) in one call.
 
 Objective value of a parameter set: the mean of the metric over the training runs; a run that
 diverges makes it ``inf``.
 
-Constraint (eq. 19-21, :func:`rfpt.analysis.recommend_deformation`): the simple map contracts at
+Constraint (eq. 19-21, ``rfpt.analysis.recommend_deformation``): the simple map contracts at
 the fixed point iff ``|G'| < 1``, ``G' = 1 + B_c A_c (x* + K_c) F'``; the constraint value is
 ``max |G'| - 1`` over the response slopes ``F'`` of the training plants (measured along a 1 s
-run by :func:`rfpt.analysis.response_slope_along_run`) and the fixed points ``x*`` within
+run by ``rfpt.analysis.response_slope_along_run``) and the fixed points ``x*`` within
 the trajectory's peak acceleration ``+- max |ddq_N|``, feasible when ``<= 0``.
 
-Robots (a plant of ``n > 1`` joints, :mod:`rfpt.tune._robots`): the objectives are the metrics
+Robots (a plant of ``n > 1`` joints, ``rfpt.tune._robots``): the objectives are the metrics
 of the worst joint (``SimulationResult.metrics()``), the held-out check adds each joint's; the
 draws of ``robust`` perturb the robot's bodies, and the constraint is the spectral radius of
 the linearized n-joint deformation, ``max rho(I + B_c K_c A_c H^-1 H~) - 1`` (docs/robots.md
@@ -58,7 +58,7 @@ DEFAULT_OBJECTIVES = ("ss_max_error", "control_total_variation")
 
 
 def parse_objectives(text: str | Sequence[str]) -> tuple[str, ...]:
-    """``--objective``: comma-separated names of :data:`OBJECTIVES` (no repeats)."""
+    """``--objective``: comma-separated names of ``OBJECTIVES`` (no repeats)."""
     names = [s.strip() for s in text.split(",")] if isinstance(text, str) else list(text)
     if not names or any(not n for n in names):
         raise _validate.ConfigError("--objective", "one or more comma-separated names", text)
@@ -105,7 +105,7 @@ def g_prime_margin(slope_range: tuple[float, float], k_c: float,
 class Problem:
     """The tuning problem of one scenario (module docstring).
 
-    Build it with :func:`make_problem`.
+    Build it with ``make_problem``.
     """
 
     scenario: Any
@@ -200,7 +200,7 @@ def _summary(cols: dict[str, np.ndarray]) -> dict[str, Any]:
 
 def draw_plants(scenario: Any, n: int, seed: int, spread: float) -> list[Plant]:
     """The ``n`` mismatch draws of ``robust`` for ``scenario`` (one axis:
-    :func:`draw_mismatch`; robots: :func:`rfpt.tune._robots.draw_robot_plants`)."""
+    ``draw_mismatch``; robots: ``rfpt.tune._robots.draw_robot_plants``)."""
     if is_robot(scenario):
         return [p for p, _ in draw_robot_plants(scenario, n, seed, spread)]
     return draw_mismatch(scenario.plant, n, seed, spread)
@@ -221,12 +221,12 @@ def peak_acceleration(scenario: Any) -> float:
 def make_problem(scenario: Any, space: list[ParamRange], objectives: tuple[str, ...], *,
                  robust: int = 0, spread: float = 0.3, seed: int = 0,
                  threads: int | None = None) -> Problem:
-    """The :class:`Problem` of ``scenario`` (module docstring).
+    """The ``Problem`` of ``scenario`` (module docstring).
 
     Parameters
     ----------
     robust : int
-        ``0``: the scenario's plant with :data:`TRAINING_SEEDS`; ``N >= 1``: ``N`` drawn plants.
+        ``0``: the scenario's plant with ``TRAINING_SEEDS``; ``N >= 1``: ``N`` drawn plants.
     spread : float
         Half-width of the relative model mismatch of the draws, in ``[0, 1)``.
     seed : int
@@ -264,7 +264,7 @@ def make_problem(scenario: Any, space: list[ParamRange], objectives: tuple[str, 
 
 def _robot_problem(scenario: Any, space: list[ParamRange], objectives: tuple[str, ...],
                    robust: int, spread: float, seed: int, threads: int | None) -> Problem:
-    """The :class:`Problem` of a robot scenario (module docstring)."""
+    """The ``Problem`` of a robot scenario (module docstring)."""
     if robust:
         drawn = draw_robot_plants(scenario, robust, seed, spread)
         plants = [p for p, _ in drawn]

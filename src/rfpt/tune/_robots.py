@@ -13,7 +13,7 @@ Mismatch draws (each seeded, the controller's model unchanged):
   scenario's ``plant.perturbations``);
 - any other plant: every nonzero plant parameter, as for one axis.
 
-Constraint (docs/robots.md §2, :mod:`rfpt.analysis._robot_convergence`): the deformation
+Constraint (docs/robots.md §2, ``rfpt.analysis._robot_convergence``): the deformation
 contracts locally iff ``rho(I + B_c c J) < 1`` with ``c = K_c A_c`` and ``J = H(q)^-1 H~(q)``;
 the constraint value is ``max rho - 1`` over the eigenvalues of ``J`` along a 1 s run of the
 scenario's controller on each training plant (every ``STRIDE``-th cycle), feasible when

@@ -16,8 +16,8 @@ Parameters (of an RFPT scenario's ``[controller]``):
     log space; only for the variants that filter (not ``exact_delay``).
 
 ``B_c`` is not searched: its sign is fixed by the convergence analysis
-(:func:`rfpt.analysis.recommend_deformation`, ``B_c = -sign(F')``; robots: the sign of the
-eigenvalues of ``H^-1 H~``, :mod:`rfpt.tune._robots`).
+(``rfpt.analysis.recommend_deformation``, ``B_c = -sign(F')``; robots: the sign of the
+eigenvalues of ``H^-1 H~``, ``rfpt.tune._robots``).
 
 Robots (``n`` joints): every parameter is one number shared by all joints (the tuned scenario
 writes it as a number, which the scenario reader broadcasts to every joint); a scenario with
@@ -42,7 +42,7 @@ PARAMETERS = ("lambda", "kc_ac", "tau", "tau_acc")
 
 @dataclass(frozen=True)
 class ParamRange:
-    """One searched parameter: ``name`` (one of :data:`PARAMETERS`), its range and start.
+    """One searched parameter: ``name`` (one of ``PARAMETERS``), its range and start.
 
     ``start`` is the scenario's own value (evaluated as the first trial of a new study).
     """
@@ -71,7 +71,7 @@ def shared(value: Any) -> float:
 
 def start_values(controller: Any) -> dict[str, float]:
     """The tunable parameters of an RFPT controller config, as the scenario sets them (a
-    robot's per-joint values as one shared number: :func:`shared`)."""
+    robot's per-joint values as one shared number: ``shared``)."""
     tau_acc = controller.tau if controller.tau_acc is None else controller.tau_acc
     return {"lambda": shared(controller.lambda_),
             "kc_ac": float(controller.k_c * controller.a_c),

@@ -359,7 +359,7 @@ def minimize(cost: Callable[[dict[str, float]], float], space: Sequence[Any], bu
              seed: int = 0, start: bool = True,
              on_trial: Callable[[float], None] | None = None) -> tuple[dict[str, float], float,
                                                                         list[float]]:
-    """Minimize ``cost(params)`` over ``space`` (:class:`~rfpt.tune.ParamRange` s) with
+    """Minimize ``cost(params)`` over ``space`` (``ParamRange`` s) with
     ``budget`` evaluations: seeded multivariate TPE in an in-memory study, the ranges' start
     point evaluated first (when ``start`` and inside the ranges).
 

@@ -47,7 +47,7 @@ def make_objective(problem: Problem) -> Callable[[Any], list[float]]:
     """The optuna objective of ``problem``: a trial's parameters -> objective values.
 
     The constraint value is set as the trial's ``convergence_margin`` constraint (optuna's
-    samplers and :func:`~rfpt.tune.best_trial` honour it); a trial that violates it is not
+    samplers and ``best_trial`` honour it); a trial that violates it is not
     simulated (its values are ``inf``), nor one the controller rejects.
     """
     k = len(problem.objectives)
@@ -128,7 +128,7 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
     storage : str or None
         optuna storage URL; ``"default"``: ``sqlite:///<out>/study.db``; ``None``: in memory.
     objectives : str or sequence of str
-        Names from :data:`rfpt.tune.OBJECTIVES` (two or more: a multi-objective study and its
+        Names from ``rfpt.tune.OBJECTIVES`` (two or more: a multi-objective study and its
         Pareto front).
     robust : int
         Monte Carlo draws of model mismatch and noise per trial (``0``: nominal plant, three
@@ -143,7 +143,7 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
         Default: the scenario's name.
     sampler : {"tpe", "nsga2"}
     ranges : mapping, optional
-        ``name -> (low, high)`` replacing default ranges (:mod:`rfpt.tune._space`).
+        ``name -> (low, high)`` replacing default ranges (``rfpt.tune._space``).
     parameters : sequence of str, optional
         The parameters to search (default: all that apply).
 
