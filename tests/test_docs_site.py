@@ -65,6 +65,19 @@ def test_every_public_name_is_in_the_api_reference(site):
     assert not missing, f"public names missing from the API reference: {missing}"
 
 
+def test_the_api_reference_reads_as_written(site):
+    """No Sphinx role shows as literal text (the docstrings use plain backticks), and no
+    internal member is listed beside the public names."""
+    raw, internal = [], []
+    for package, page in API_PAGES.items():
+        text = re.sub(r"<[^>]+>", "", (site / page).read_text("utf-8"))
+        raw += [f"{page}: {m}" for m in re.findall(r":(?:class|func|meth|mod|attr|obj):`", text)]
+        internal += [i for i in _ids(site, package)
+                     if i.rsplit(".", 1)[-1] in ("__post_init__", "state_size", "_state_size")]
+    assert not raw, raw[:10]
+    assert not internal, internal[:10]
+
+
 def test_every_public_subpackage_has_a_page():
     import rfpt
 

@@ -45,9 +45,9 @@ def controller_kind(config: object) -> tuple[int, int]:
     if type(config) in _ONE_AXIS:
         return _ONE_AXIS[type(config)]
     if isinstance(config, JointsConfig):
-        return _ONE_AXIS[config.baseline][0], config.state_size()
+        return _ONE_AXIS[config.baseline][0], config._state_size()
     if isinstance(config, SlotineLiConfig):
-        return CONTROLLER_SLOTINE_LI, config.state_size()
+        return CONTROLLER_SLOTINE_LI, config._state_size()
     known = sorted(c.__name__ for c in (RFPTConfig, CTCConfig, PIDConfig, ADRCConfig,
                                          SMCConfig, JointsConfig, SlotineLiConfig))
     raise TypeError(f"unknown controller config type {type(config).__name__}; known: {known}")

@@ -56,6 +56,6 @@ class JointsConfig:
         """The joints' parameter arrays one after another."""
         return np.concatenate([j.pack() for j in self.joints])
 
-    def state_size(self) -> int:
+    def _state_size(self) -> int:
         """Length of the state array."""
         return self.n_joints * ONE_AXIS_BASELINES[self.baseline]

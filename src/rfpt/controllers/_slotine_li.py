@@ -369,7 +369,7 @@ class SlotineLiConfig:
                 mask[n * BODY_PARAMETERS + k::JOINT_PARAMETERS] = 1.0
         return mask
 
-    def state_size(self) -> int:
+    def _state_size(self) -> int:
         """Length of the state array."""
         if self.model is None:
             return SLS.end
