@@ -5,6 +5,7 @@ one frame of the rfpt_link protocol per control cycle, one loop for one axis and
 from ._api import run_hil, run_on, run_pil, write_outputs
 from ._build import build_fuzzer, build_host_link, build_target
 from ._device import DeviceSimulator
+from ._loop import PilRun, run_loop
 from ._plant import HostPlant, loop_noise
 from ._protocol import (
     VERSION,
@@ -23,7 +24,7 @@ from ._protocol import (
     frame,
     unframe,
 )
-from ._session import HostLink, LinkError, LinkFaults, LinkStats, PilRun, TargetSilent, run_loop
+from ._session import HostLink, LinkError, LinkFaults, LinkStats, TargetSilent
 from ._transport import QemuTarget, SerialPort, Transport
 from ._updates import ParamUpdate, parse_set
 

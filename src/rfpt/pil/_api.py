@@ -11,15 +11,8 @@ from .._output import check_out, inside, output_folder, save_figure, write_json
 from ..export import export_scenario, fingerprint, packed_parameters
 from ..sim._simulate import log_bytes
 from ._build import build_target, need_tool
-from ._session import (
-    LOCKSTEP_TIMEOUT_S,
-    SILENT_AFTER_S,
-    HostLink,
-    LinkError,
-    LinkFaults,
-    PilRun,
-    run_loop,
-)
+from ._loop import PilRun, run_loop
+from ._session import LOCKSTEP_TIMEOUT_S, SILENT_AFTER_S, HostLink, LinkError, LinkFaults
 from ._transport import QemuTarget, SerialPort, Transport
 from ._updates import ParamUpdate, check_updates
 
