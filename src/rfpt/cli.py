@@ -25,11 +25,13 @@ def _registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
     from .identify import _cli as identify_cli
     from .logs import _cli as logs_cli
     from .pil import _cli as pil_cli
+    from .robots import _cli as robots_cli
     from .sweep import _cli as sweep_cli
     from .tune import _cli as tune_cli
 
-    return [experiments_cli.register, analysis_cli.register, sweep_cli.register,
-            export_cli.register, compare_cli.register, faults_cli.register, tune_cli.register,
+    # robots first: it adds its case to `rfpt reproduce` before experiments builds that command
+    return [robots_cli.register, experiments_cli.register, analysis_cli.register,
+            sweep_cli.register, export_cli.register, compare_cli.register, faults_cli.register, tune_cli.register,
             app_cli.register, pil_cli.register, calibrate_cli.register, logs_cli.register,
             identify_cli.register]
 

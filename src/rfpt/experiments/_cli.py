@@ -16,9 +16,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=_commands.cmd_run)
 
     r = sub.add_parser("reproduce", help="reproduce a result of the paper")
-    r.add_argument("case", choices=["vdp", "motor", "arm"],
-                   help="which result: vdp (§4.1, Figs. 4-6), motor (§4.2, Figs. 8-10), arm "
-                        "(the benchmark arm, docs/robots.md)")
+    r.add_argument("case", choices=list(_commands.REPRODUCTIONS),
+                   help="which result: " + ", ".join(h for _, h in
+                                                      _commands.REPRODUCTIONS.values()))
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--seeds", type=int, default=5,
                    help="seeds per case where randomness enters (noise, timing effects)")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 
 from .._output import check_out, inside, output_folder, save_figure, write_json
@@ -43,20 +44,37 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_reproduce(args: argparse.Namespace) -> int:
-    """``rfpt reproduce vdp|motor --out DIR``."""
-    if args.seeds < 1:
-        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
-    if args.case == "arm":
-        from ..robots._cli import cmd_reproduce_arm
+REPRODUCTIONS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {}
+"""``rfpt reproduce`` cases: name -> (command, help); the paper's two here, others register
+(``register_reproduction``) from the package that holds them."""
 
-        return cmd_reproduce_arm(args)
-    if args.case == "motor":
-        from .reproduce_motor import reproduce_motor
 
-        reproduce_motor(Path(args.out), n_seeds=args.seeds, duration=args.duration)
-        return 0
+def register_reproduction(name: str, command: Callable[[argparse.Namespace], int],
+                          help: str) -> None:
+    """Make ``rfpt reproduce NAME`` run ``command(args)`` (before the parser is built)."""
+    REPRODUCTIONS[name] = (command, help)
+
+
+def _reproduce_vdp(args: argparse.Namespace) -> int:
     from .reproduce_vdp import reproduce_vdp
 
     reproduce_vdp(Path(args.out), n_seeds=args.seeds)
     return 0
+
+
+def _reproduce_motor(args: argparse.Namespace) -> int:
+    from .reproduce_motor import reproduce_motor
+
+    reproduce_motor(Path(args.out), n_seeds=args.seeds, duration=args.duration)
+    return 0
+
+
+register_reproduction("vdp", _reproduce_vdp, "vdp (§4.1, Figs. 4-6)")
+register_reproduction("motor", _reproduce_motor, "motor (§4.2, Figs. 8-10)")
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    """``rfpt reproduce CASE --out DIR``."""
+    if args.seeds < 1:
+        raise ValueError(f"--seeds must be >= 1, got {args.seeds}")
+    return REPRODUCTIONS[args.case][0](args)

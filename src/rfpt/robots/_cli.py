@@ -1,5 +1,5 @@
-"""Command-line entry point of the robots package: ``rfpt reproduce arm`` (hooked into
-``rfpt reproduce``)."""
+"""Command-line entry point of the robots package: ``rfpt reproduce arm`` (registered as a case
+of ``rfpt reproduce``)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from pathlib import Path
 
 from .._validate import number
 
-__all__ = ["cmd_reproduce_arm"]
+__all__ = ["cmd_reproduce_arm", "register"]
 
 
 def cmd_reproduce_arm(args: argparse.Namespace) -> int:
@@ -21,3 +21,10 @@ def cmd_reproduce_arm(args: argparse.Namespace) -> int:
     print(f"reproduce arm: {len(doc['cases'])} runs + {len(doc['encoder_cases'])} encoder runs "
           f"in {doc['seconds']:.1f} s; wrote {args.out}/metrics.json, report.md, figures")
     return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``arm`` to the cases of ``rfpt reproduce`` (called before ``reproduce`` is built)."""
+    from ..experiments._commands import register_reproduction
+
+    register_reproduction("arm", cmd_reproduce_arm, "arm (the benchmark arm, docs/robots.md)")
