@@ -31,7 +31,8 @@ def _registrars() -> list[Callable[[argparse._SubParsersAction], None]]:
 
     # robots first: it adds its case to `rfpt reproduce` before experiments builds that command
     return [robots_cli.register, experiments_cli.register, analysis_cli.register,
-            sweep_cli.register, export_cli.register, compare_cli.register, faults_cli.register, tune_cli.register,
+            sweep_cli.register, export_cli.register, compare_cli.register, faults_cli.register,
+            tune_cli.register,
             app_cli.register, pil_cli.register, calibrate_cli.register, logs_cli.register,
             identify_cli.register]
 
