@@ -123,8 +123,8 @@ def test_base_parameters_within_5_percent_where_excited(ur5_logs, identified):
     from rfpt.robots import load_robot_scenario
 
     sc = load_robot_scenario(identified["mcap"][0] / "identified.toml")
-    sc.validate()  # the identified robot scenario builds (MuJoCo plant, Pinocchio model)
-    assert sc.build_plant().n_joints == 6
+    # the identified robot scenario reads and builds (MuJoCo plant, Pinocchio model)
+    assert sc.n_joints == 6 and sc.plant.n_joints == 6
 
 
 def test_rfpt_and_ctc_with_the_identified_model(ur5_logs, identified):

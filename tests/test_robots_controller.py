@@ -30,8 +30,8 @@ def _drive(siso: Controller, mimo: JointController, n: int = 1500, noise: float 
         ddqn = 0.5 * (2 * math.pi) ** 2 * math.cos(2 * math.pi * t)
         w = noise * rng.standard_normal()
         u_s = siso.step(xs[0] + w, qn, dqn, ddqn)
-        u_m = mimo.step(np.array([xm[0] + w]), np.array([qn]), np.array([dqn]),
-                        np.array([ddqn]))[0]
+        u_m = float(np.atleast_1d(mimo.step(np.array([xm[0] + w]), np.array([qn]),
+                                            np.array([dqn]), np.array([ddqn])))[0])
         out["siso_def"].append(siso.diagnostics["ddq_def"])
         d = mimo.joint_diagnostics
         out["mimo_def"].append(d["ddq_def"][0])
