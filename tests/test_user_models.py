@@ -335,3 +335,15 @@ def test_rfpt_tune_runs_on_a_user_plant(tmp_path, capsys):
                  "1", "--robust", "1", "--quiet", "--storage", "memory"]) == 0
     doc = __import__("json").loads((out / "result" / "tune.json").read_text())
     assert doc["n_trials"] == 1
+
+
+def test_compare_linearizes_a_user_model():
+    """rfpt compare sets its baselines from the model's linearization at rest: for a user's
+    model, the central differences of its inverse (it was a KeyError 'a_m')."""
+    from rfpt.compare import plant_context
+
+    mass, damping, stiffness = plant_context(str(EXAMPLE / "vdp_model.toml")).linear_model()
+    p = TABLE1
+    assert mass == pytest.approx(p["m"], rel=1e-6)
+    assert damping == pytest.approx(p["b2"] - p["b1"] * p["a"] ** 2, rel=1e-6)
+    assert stiffness == pytest.approx(p["k"], rel=1e-6)

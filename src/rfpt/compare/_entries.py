@@ -60,11 +60,31 @@ class PlantContext:
         return float(self.rfpt.dt)
 
     def linear_model(self) -> tuple[float, float, float]:
-        """``(mass, damping, stiffness)`` of the approximate model linearized at ``q = 0``."""
+        """``(mass, damping, stiffness)`` of the approximate model linearized at ``q = 0``:
+        in closed form for the built-in models; for a user's one-axis ``rfpt.Model`` the
+        central differences ``du/d(ddq)``, ``du/d(dq)``, ``du/dq`` of its inverse at rest."""
+        model = self.rfpt.model
         mp = self.rfpt.model_params
-        if self.rfpt.model == "van_der_pol":
+        if model == "van_der_pol":
             return mp["m"], mp["b2"] - mp["b1"] * mp["a"] ** 2, mp["k"]
-        return mp["a_m"], 0.0, 0.0
+        if model == "affine":
+            return mp["a_m"], 0.0, 0.0
+        impl, p = getattr(model, "impl", None), getattr(model, "params", None)
+        if impl is None or getattr(model, "n_joints", 1) != 1:
+            raise ValueError(f"compare: the PID/ADRC/SMC baselines are set from the one-axis "
+                             f"model's linearization; controller.model {model!r} has none")
+        h = 1.0e-6
+
+        def slope(i: int) -> float:
+            up, down = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+            up[i], down[i] = h, -h
+            return (impl(*up, p) - impl(*down, p)) / (2.0 * h)
+
+        mass, damping, stiffness = slope(0), slope(1), slope(2)
+        if not (math.isfinite(mass) and mass > 0.0):
+            raise ValueError(f"compare: the user model's du/d(ddq) at rest must be a finite "
+                             f"number > 0 (its mass), got {mass!r}")
+        return mass, damping, stiffness
 
     def position_noise(self) -> float:
         """Standard deviation of the position measurement error [position units]."""
