@@ -29,7 +29,8 @@ plugins:
           paths: [src]
           options:
             docstring_style: numpy
-            filters: public
+            # public names only: no private, no dunder (__post_init__), but __version__
+            filters: ["!^_", "^__version__$"]
             show_if_no_docstring: true
             show_root_heading: true
             show_root_full_path: true
