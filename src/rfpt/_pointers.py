@@ -50,10 +50,24 @@ def copy_within(typingctx, arr, dst, src, n):  # type: ignore[no-untyped-def]  #
 
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
+_VIEWS: dict[tuple[int, int], np.ndarray] = {}
+"""Views made before, by (address, length): a loop calls into Python with the same work
+arrays every cycle, and making a view through ctypes costs ~6 us (13 per cycle of a
+MuJoCo robot: most of its cycle).  A view is only a pointer and a length, so handing out the
+one made earlier for the same memory is the same as making it again."""
+MAX_VIEWS = 4096
+"""Views kept before the memo starts afresh."""
 
 
 def array_at(address: int, n: int) -> np.ndarray:
     """The ``n`` float64 values at ``address`` as a numpy array over that memory (Python)."""
     if n == 0:
         return np.zeros(0)
-    return np.ctypeslib.as_array(ctypes.cast(int(address), _DOUBLE_P), shape=(int(n),))
+    key = (int(address), int(n))
+    view = _VIEWS.get(key)
+    if view is None:
+        if len(_VIEWS) >= MAX_VIEWS:
+            _VIEWS.clear()
+        view = _VIEWS[key] = np.ctypeslib.as_array(ctypes.cast(key[0], _DOUBLE_P),
+                                                   shape=(key[1],))
+    return view
