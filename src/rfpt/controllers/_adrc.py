@@ -43,18 +43,10 @@ from numba import njit
 
 from .._validate import ConfigError, number
 from ._common import (
-    D_DDQ_DEF,
-    D_DDQ_DEF_USED,
-    D_DDQ_DES,
-    D_DDQ_RAW,
-    D_DDQ_REAL_USED,
-    D_DQ_RAW,
-    D_DQ_USED,
     D_FAULT,
-    D_Q_USED,
     FAULT_MEASUREMENT_LOST,
-    FAULT_NONE,
     N_DIAG,
+    baseline_diagnostics,
     check_output_limits,
 )
 
@@ -164,13 +156,5 @@ def adrc_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_m
     a = ddq_nom + p[P_KP] * (q_nom - z[0]) + p[P_KD] * (dq_nom - z[1])
     u = min(max((a - z[2]) / p[P_B0], p[P_UMIN]), p[P_UMAX])
     s[S_U_LAST] = u
-    s[D_Q_USED] = z[0]
-    s[D_DQ_RAW] = np.nan
-    s[D_DQ_USED] = z[1]
-    s[D_DDQ_RAW] = np.nan
-    s[D_DDQ_REAL_USED] = np.nan
-    s[D_DDQ_DES] = a
-    s[D_DDQ_DEF] = a - z[2]
-    s[D_DDQ_DEF_USED] = np.nan
-    s[D_FAULT] = FAULT_NONE
+    baseline_diagnostics(s, z[0], np.nan, z[1], a, a - z[2])
     return u

@@ -152,6 +152,23 @@ def estimate_derivatives(hist: np.ndarray, dt: float, source: int, dq_meas: floa
     return estimate_derivatives_at(hist, 0, dt, source, dq_meas, ddq_meas)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def baseline_diagnostics(s: np.ndarray, q_used: float, dq_raw: float, dq_used: float,
+                         ddq_des: float, ddq_def: float) -> None:
+    """The diagnostics block of a one-axis baseline's healthy cycle (PID, ADRC, SMC): the
+    signals it has, NaN for the RFPT-only ones (raw and realized acceleration, the used
+    deformation), no fault."""
+    s[D_Q_USED] = q_used
+    s[D_DQ_RAW] = dq_raw
+    s[D_DQ_USED] = dq_used
+    s[D_DDQ_RAW] = np.nan
+    s[D_DDQ_REAL_USED] = np.nan
+    s[D_DDQ_DES] = ddq_des
+    s[D_DDQ_DEF] = ddq_def
+    s[D_DDQ_DEF_USED] = np.nan
+    s[D_FAULT] = FAULT_NONE
+
+
 def check_output_limits(u_min: object, u_max: object) -> None:
     """Validate a controller's output limits: numbers (``+-inf`` allowed), ``u_min < u_max``."""
     lo = number("u_min", u_min, finite=False)

@@ -42,18 +42,10 @@ from numba import njit
 from .._validate import choice, number
 from ..blocks import integrate_error
 from ._common import (
-    D_DDQ_DEF,
-    D_DDQ_DEF_USED,
-    D_DDQ_DES,
-    D_DDQ_RAW,
-    D_DDQ_REAL_USED,
-    D_DQ_RAW,
-    D_DQ_USED,
     D_FAULT,
-    D_Q_USED,
     FAULT_MEASUREMENT_LOST,
-    FAULT_NONE,
     N_DIAG,
+    baseline_diagnostics,
     check_output_limits,
 )
 
@@ -189,13 +181,6 @@ def pid_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_me
         elif aw == 2 and e * (v - u) > 0.0:
             integral[0] -= e * h
     s[S_U_LAST] = u
-    s[D_Q_USED] = q_meas
-    s[D_DQ_RAW] = np.nan
-    s[D_DQ_USED] = s[S_D] / p[P_KD] if p[P_KD] > 0.0 else np.nan
-    s[D_DDQ_RAW] = np.nan
-    s[D_DDQ_REAL_USED] = np.nan
-    s[D_DDQ_DES] = np.nan
-    s[D_DDQ_DEF] = np.nan
-    s[D_DDQ_DEF_USED] = np.nan
-    s[D_FAULT] = FAULT_NONE
+    baseline_diagnostics(s, q_meas, np.nan, s[S_D] / p[P_KD] if p[P_KD] > 0.0 else np.nan,
+                         np.nan, np.nan)
     return u

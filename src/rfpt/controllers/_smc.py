@@ -37,20 +37,12 @@ from .._validate import choice, number
 from ..blocks import compartment_chain_step, discretize_compartments
 from ..plants._model import Model
 from ._common import (
-    D_DDQ_DEF,
-    D_DDQ_DEF_USED,
-    D_DDQ_DES,
-    D_DDQ_RAW,
-    D_DDQ_REAL_USED,
-    D_DQ_RAW,
-    D_DQ_USED,
     D_FAULT,
-    D_Q_USED,
     DERIVATIVE_SOURCES,
     FAULT_MEASUREMENT_LOST,
-    FAULT_NONE,
     HISTORY,
     N_DIAG,
+    baseline_diagnostics,
     check_output_limits,
     estimate_derivatives,
     push_position,
@@ -198,13 +190,5 @@ def smc_step(p: np.ndarray, s: np.ndarray, q_meas: float, dq_meas: float, ddq_me
     u = min(max(u, p[P_UMIN]), p[P_UMAX])
     s[S_SIGMA] = sigma
     s[S_U_LAST] = u
-    s[D_Q_USED] = q_meas
-    s[D_DQ_RAW] = dq_raw
-    s[D_DQ_USED] = dq
-    s[D_DDQ_RAW] = np.nan
-    s[D_DDQ_REAL_USED] = np.nan
-    s[D_DDQ_DES] = a
-    s[D_DDQ_DEF] = np.nan
-    s[D_DDQ_DEF_USED] = np.nan
-    s[D_FAULT] = FAULT_NONE
+    baseline_diagnostics(s, q_meas, dq_raw, dq, a, np.nan)
     return u
