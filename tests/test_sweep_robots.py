@@ -33,6 +33,8 @@ def _single(base: str, over: dict, seed: int):
 def test_arm_sweep_is_the_single_runs(tmp_path):
     ds = run_sweep(sweep_from_dict(ARM), tmp_path / "arm", progress=False, report=False)
     assert ds["max_error"].dims == ("controller.lambda", "seed")
+    assert ds["joint_max_error"].dims == ("controller.lambda", "seed", "joint")
+    assert ds["joint"].values.tolist() == [0, 1]
     assert ds.attrs["complete"] == 1 and int(ds["run_done"].sum()) == 6
     for lam in (12.0, 16.0):
         for seed in (1, 2, 3):
@@ -44,6 +46,10 @@ def test_arm_sweep_is_the_single_runs(tmp_path):
             assert float(row["steady_state_max_error"]) == float(
                 np.max(run.steady_state_max_error))
             assert float(row["rms_error"]) == run.metrics().rms_error  # one definition
+            # every joint's metrics along a joint dimension
+            assert np.array_equal(row["joint_max_error"].values, run.max_error)
+            assert np.array_equal(row["joint_rms_error"].values,
+                                  [m.rms_error for m in run.joint_metrics()])
             assert int(row["steps"]) == run.t.size == 500
             assert int(row["diverged"]) == 0
     # a larger Lambda tracks better on every seed (the sweep's numbers are real runs)

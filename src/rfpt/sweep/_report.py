@@ -23,7 +23,7 @@ def summary_frame(ds: Any):
     import pandas as pd
 
     spread = [d for d in (SEED_AXIS, SAMPLE_DIM) if d in ds.dims]
-    keys = [d for d in ds.dims if d not in spread]
+    keys = [d for d in ds["max_error"].dims if d not in spread]  # not a robot's joint
     cols: dict[str, Any] = {}
     for m in SUMMARY_METRICS:
         v = ds[m].where(np.isfinite(ds[m]))
@@ -63,7 +63,7 @@ def plot_dataset(ds: Any, metric: str = "steady_state_max_error"):
     import matplotlib.pyplot as plt
 
     spread = [d for d in (SEED_AXIS, SAMPLE_DIM) if d in ds.dims]
-    keys = [d for d in ds.dims if d not in spread]
+    keys = [d for d in ds["max_error"].dims if d not in spread]  # not a robot's joint
     v = ds[metric].where(np.isfinite(ds[metric]))
     med = v.median(spread) if spread else v
     fig, ax = plt.subplots(figsize=(6.4, 4.8))

@@ -30,6 +30,8 @@ class ChunkTask:
     chunk: int
     n_runs: int
     groups: list[tuple[np.ndarray, PackedBatch]]
+    width: int = N_METRICS
+    """Entries of each run's metrics row (``Sweep.metrics_width``)."""
 
 
 @dataclass
@@ -41,6 +43,8 @@ class RobotChunkTask:
 
     chunk: int
     runs: list[tuple[Any, int]]
+    width: int = N_METRICS
+    """Entries of each run's metrics row (``Sweep.metrics_width``)."""
 
     @property
     def n_runs(self) -> int:
@@ -48,10 +52,11 @@ class RobotChunkTask:
 
 
 def robot_metrics(run: Any) -> np.ndarray:
-    """The sweep's metrics row (layout ``M_*``) of a run of any number of joints: the run's
-    own metrics array, whose first entries hold the worst joint's accumulators (each metric
-    its own worst, as ``SimulationResult.metrics()``), the same in the batch engine."""
-    return np.array(run.metrics_array[:N_METRICS], dtype=float)
+    """The sweep's metrics row of a run of any number of joints: the run's own metrics array
+    (layout ``M_*``, the first entries the worst joint's accumulators, each metric its own
+    worst, as ``SimulationResult.metrics()``; for n joints each joint's after them), the same
+    as the batch engine's."""
+    return np.array(run.metrics_array, dtype=float)
 
 
 def stepped_in_python(scenario: Any) -> bool:
@@ -68,8 +73,9 @@ def stepped_in_python(scenario: Any) -> bool:
 def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask | RobotChunkTask:
     """Pack the runs of chunk ``chunk`` of a validated sweep."""
     runs = [sweep.scenario_of(flat) for flat in sweep.chunk_range(chunk)]
+    width = sweep.metrics_width
     if any(stepped_in_python(sc) for sc, _ in runs):
-        return RobotChunkTask(chunk, runs)
+        return RobotChunkTask(chunk, runs, width)
     specs = [run_spec(sc, seed, sc.error_bound if sweep.error_bound is None
                       else sweep.error_bound) for sc, seed in runs]
     groups: dict[tuple, list[int]] = {}
@@ -77,7 +83,7 @@ def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask | RobotChunkTask:
         groups.setdefault(batch_key(s), []).append(i)
     packed = [(np.array(idx, dtype=np.int64), pack_runs([specs[i] for i in idx]))
               for idx in groups.values()]
-    return ChunkTask(chunk, len(specs), packed)
+    return ChunkTask(chunk, len(specs), packed, width)
 
 
 def run_chunk(task: ChunkTask | RobotChunkTask,
@@ -89,12 +95,13 @@ def run_chunk(task: ChunkTask | RobotChunkTask,
     (``run_errors`` has the messages), so one bad run costs only itself.  A robot chunk
     (a robot stepped in Python: MuJoCo, Pinocchio) runs ``Scenario.simulate`` run by run.
     """
-    metrics = np.full((task.n_runs, N_METRICS), np.nan)
+    metrics = np.full((task.n_runs, task.width), np.nan)
     errors: dict[int, str] = {}
     if isinstance(task, RobotChunkTask):
         for row, (scenario, seed) in enumerate(task.runs):
             try:
-                metrics[row] = robot_metrics(scenario.simulate(seed=seed))
+                m = robot_metrics(scenario.simulate(seed=seed))[:task.width]
+                metrics[row, :m.size] = m
             except Exception as exc:  # noqa: BLE001 -- a failed run is data, not a crash
                 metrics[row, M_RUN_ERROR] = 1.0
                 errors[row] = _one_line(exc)
@@ -102,14 +109,16 @@ def run_chunk(task: ChunkTask | RobotChunkTask,
         return task.chunk, metrics
     for idx, batch in task.groups:
         try:
-            metrics[idx] = run_packed(batch, threads=threads).metrics_array[:, :N_METRICS]
+            m = run_packed(batch, threads=threads).metrics_array[:, :task.width]
+            metrics[idx, :m.shape[1]] = m
             continue
         except Exception:  # noqa: BLE001 -- recorded per run below
             pass
         for j, row in enumerate(idx):
             try:
-                metrics[row] = run_packed(batch.take(np.array([j])),
-                                          threads=threads).metrics_array[0, :N_METRICS]
+                m = run_packed(batch.take(np.array([j])),
+                               threads=threads).metrics_array[0, :task.width]
+                metrics[row, :m.size] = m
             except Exception as exc:  # noqa: BLE001 -- a failed run is data, not a crash
                 metrics[row] = np.nan
                 metrics[row, M_RUN_ERROR] = 1.0

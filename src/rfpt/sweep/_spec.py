@@ -137,6 +137,22 @@ class Sweep:
                                             or plant.get("n_joints", 1) != 1)
 
     @property
+    def n_joints(self) -> int:
+        """Joints of the sweep's plant (the largest over its points; 1: one axis)."""
+        if self._combo_of is None:
+            self.validate()
+        return max((int(getattr(sc, "n_joints", 1)) for sc in self._combos), default=1)
+
+    @property
+    def metrics_width(self) -> int:
+        """Entries of a run's stored metrics row: the run's metrics (layout ``M_*``), for
+        n joints followed by each joint's accumulators (``rfpt.sim._loop.n_metrics``)."""
+        from ..sim._loop import N_METRICS, n_metrics
+
+        n = self.n_joints
+        return N_METRICS if n == 1 else n_metrics(n)
+
+    @property
     def grid_axes(self) -> tuple[Axis, ...]:
         return tuple(a for a in self.axes if not (a.random and self.mode == "monte_carlo"))
 

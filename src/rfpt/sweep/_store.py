@@ -33,9 +33,10 @@ from ..sim._loop import (
     M_N_FAULTS,
     M_RUN_ERROR,
     M_STEPS,
+    N_JOINT_METRICS,
     N_METRICS,
 )
-from ..sim._result import Metrics, metrics_from_array
+from ..sim._result import Metrics, joint_metrics_array, metrics_from_array
 from ._spec import Sweep, SweepError
 
 METRIC_DOCS = {
@@ -133,7 +134,7 @@ class SweepStore:
     def write_chunk(self, c: int, metrics: np.ndarray,
                     errors: dict[int, str] | None = None) -> None:
         """Store the metrics of chunk ``c`` (atomically), and the messages of failed runs."""
-        expected = (len(self.sweep.chunk_range(c)), N_METRICS)
+        expected = (len(self.sweep.chunk_range(c)), self.sweep.metrics_width)
         if metrics.shape != expected:
             raise ValueError(f"chunk {c}: metrics of shape {metrics.shape}, expected {expected}")
         if errors:
@@ -172,13 +173,15 @@ class SweepStore:
         return out
 
     def metrics_array(self) -> tuple[np.ndarray, np.ndarray]:
-        """``(metrics size x N_METRICS, done mask size)``: NaN rows for chunks not run yet."""
+        """``(metrics size x Sweep.metrics_width, done mask size)``: NaN rows for chunks not
+        run yet."""
         size = self.sweep.size
-        m = np.full((size, N_METRICS), np.nan)
+        m = np.full((size, self.sweep.metrics_width), np.nan)
         done = np.zeros(size, dtype=bool)
         for c in self.done_chunks():
             r = self.sweep.chunk_range(c)
-            m[r.start:r.stop] = np.load(self.chunk_path(c))
+            rows = np.load(self.chunk_path(c))
+            m[r.start:r.stop, :rows.shape[1]] = rows[:, :m.shape[1]]
             done[r.start:r.stop] = True
         return m, done
 
@@ -217,6 +220,26 @@ def _named_metrics(m: np.ndarray, done: np.ndarray) -> dict[str, np.ndarray]:
     return cols
 
 
+JOINT_METRICS = ("max_error", "steady_state_max_error", "rms_error", "control_effort",
+                 "control_total_variation")
+"""Metrics a robot sweep also keeps per joint (variables ``joint_<name>``, dimension
+``joint``)."""
+
+
+def _joint_metrics(m: np.ndarray, done: np.ndarray, n: int) -> dict[str, np.ndarray]:
+    """Each joint's metrics of every run, ``(runs, n)`` per name (NaN: not run, or raised)."""
+    cols = {name: np.full((m.shape[0], n), np.nan) for name in JOINT_METRICS} if n else {}
+    if not n:
+        return cols
+    ok = done & ~(m[:, M_RUN_ERROR] == 1.0)
+    for i in np.flatnonzero(ok):
+        for j in range(n):
+            d = metrics_from_array(joint_metrics_array(m[i], j)).to_dict()
+            for name in JOINT_METRICS:
+                cols[name][i, j] = float(d[name])
+    return cols
+
+
 def _coord(values: tuple[Any, ...]) -> np.ndarray:
     if all(isinstance(v, bool) for v in values):
         return np.array(values, dtype=np.int8)
@@ -238,9 +261,16 @@ def build_dataset(sweep: Sweep, metrics: np.ndarray, done: np.ndarray):
     for name, arr in cols.items():
         desc, unit = METRIC_DOCS[name]
         data[name] = (dims, arr.reshape(shape), {"description": desc, "units": unit})
+    n_joints = (metrics.shape[1] - N_METRICS) // N_JOINT_METRICS
+    for name, arr in _joint_metrics(metrics, done, n_joints).items():
+        desc, unit = METRIC_DOCS[name]
+        data[f"joint_{name}"] = ((*dims, "joint"), arr.reshape((*shape, n_joints)),
+                                 {"description": f"{desc}, per joint", "units": unit})
     data["run_done"] = (dims, done.reshape(shape).astype(np.int8),
                         {"description": "1: the run is in the dataset; 0: not run yet"})
     coords: dict[str, Any] = {}
+    if n_joints:
+        coords["joint"] = ("joint", np.arange(n_joints), {"description": "joint index"})
     for a in sweep.grid_axes:
         coords[a.name] = (a.name, _coord(a.values), {"description": f"axis {a.name}"})
     if sweep.mode == "monte_carlo":
