@@ -581,13 +581,13 @@ def test_lowpass_delay_fmu_replays_bit_for_bit(tmp_path):
 @pytest.mark.parametrize("case", ["robot", "fmi", "precision", "cc", "no_gcc"])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, case):
     argv = ["export", "fmu", SCENARIO, "--out", str(tmp_path / "out")]
-    expect = {"robot": "controller.model must be a one-axis controller",
+    expect = {"robot": "controller.model must be a model the FMU computes from the scenario",
               "fmi": "fmi must be one of '2', '3', got '1'",
               "precision": "precision must be one of 'double', 'float', got 'half'",
               "cc": "CC: C compiler 'no-such-cc' not found",
               "no_gcc": "CC (unset: gcc): C compiler 'gcc' not found"}[case]
-    if case == "robot":
-        argv[2] = "arm2_benchmark"
+    if case == "robot":  # a robot whose model is Pinocchio's, called in Python
+        argv[2] = "arm6_mujoco_pinocchio"
     elif case == "fmi":
         argv += ["--fmi", "1"]
     elif case == "precision":

@@ -25,9 +25,13 @@
 /* Value references: RFPT_FMU_VR_TIME, RFPT_FMU_VR_Q_MEASURED .. RFPT_FMU_VR_DDQ_MEASURED
  * (RFPT_FMU_N_INPUTS consecutive inputs), RFPT_FMU_VR_U, RFPT_FMU_VR_FAULT, RFPT_FMU_VR_PWM
  * (outputs), RFPT_FMU_VR_DIAG (RFPT_FMU_N_DIAG locals, the order of rfpt_diag_t),
- * RFPT_FMU_VR_PARAM_REAL and RFPT_FMU_VR_PARAM_INT (calculated parameters) come from the
- * generated rfpt_fmu_model.h, written from the same declaration as modelDescription.xml
- * (rfpt.export._fmu). */
+ * RFPT_FMU_VR_PARAM_REAL and RFPT_FMU_VR_PARAM_INT (parameters) come from the generated
+ * rfpt_fmu_model.h, written from the same declaration as modelDescription.xml
+ * (rfpt.export._fmu).  A controller of RFPT_FMU_N_JOINTS > 1 joints has the inputs, u, fault
+ * and the diagnostics of joint j at those value references + j RFPT_FMU_JOINT_STRIDE; time,
+ * pwm and the parameters are joint 0's only.  Each real parameter has a role
+ * (RFPT_FMU_ROLE_*: what a retune recomputes) and a joint (RFPT_FMU_PARAM_REAL_ROLE,
+ * RFPT_FMU_PARAM_REAL_JOINT, RFPT_FMU_PARAM_REAL_INDEX). */
 #include "rfpt_fmu_model.h"
 
 /* The FMI state machine of an instance (both wrappers). */
@@ -42,10 +46,10 @@ typedef struct {
     rfpt_params_t params[2];      /* the armed block [active] and the spare a retune fills */
     int active;
     double param_real[RFPT_FMU_N_PARAM_REAL]; /* current values of the real parameters */
-    int tau_acc_follows;          /* 1: tau_acc was never set, it follows tau (as in Python) */
+    int32_t tau_acc_follows[RFPT_FMU_N_JOINTS]; /* 1: joint's tau_acc never set, follows tau */
     rfpt_state_t state;
-    double in[RFPT_FMU_N_INPUTS]; /* indexed by value reference - RFPT_FMU_VR_Q_MEASURED */
-    double u;                     /* output held since the latest cycle */
+    double in[RFPT_FMU_N_JOINTS][RFPT_FMU_N_INPUTS]; /* [joint][vr - RFPT_FMU_VR_Q_MEASURED] */
+    double u[RFPT_FMU_N_JOINTS];  /* outputs held since the latest cycle */
     int32_t pwm;
     double t_start;               /* first control instant [s] */
     double t;                     /* current communication point [s] */
@@ -83,12 +87,13 @@ void rfpt_fmu_rearm(rfpt_fmu_t *c);
  * must not be used). */
 int rfpt_fmu_adopt(rfpt_fmu_t *c);
 
-/* Advance from communication point t over h > 0 [s]: one rfpt_step per control instant in
+/* Advance from communication point t over h > 0 [s]: one rfpt_step_n per control instant in
  * [t, t + h).  Returns 0, or -1 if t is not the current communication point or h <= 0. */
 int rfpt_fmu_do_step(rfpt_fmu_t *c, double t, double h);
 
 /* Real variable of value reference vr; returns 0, or -1 for an unknown reference.  The output
- * u is the latest cycle's command clamped to +-u_limit (guards.u_limit, when finite). */
+ * u (of each joint) is the latest cycle's command clamped to +-u_limit (guards.u_limit, when
+ * finite). */
 int rfpt_fmu_get_real(const rfpt_fmu_t *c, uint32_t vr, double *value);
 
 /* Set a real input or a tunable parameter; returns 0, -1 if vr is neither, or -2 if the
@@ -99,7 +104,8 @@ int rfpt_fmu_get_real(const rfpt_fmu_t *c, uint32_t vr, double *value);
  * (rfpt_prescription_gains, rfpt_compartment_coefficients). */
 int rfpt_fmu_set_real(rfpt_fmu_t *c, uint32_t vr, double value);
 
-/* Integer variable of value reference vr (fault, pwm, integer parameters); 0 or -1. */
+/* Integer variable of value reference vr (each joint's fault, pwm, integer parameters); 0 or
+ * -1. */
 int rfpt_fmu_get_integer(const rfpt_fmu_t *c, uint32_t vr, int32_t *value);
 
 #endif /* RFPT_FMU_CORE_H */

@@ -20,6 +20,10 @@ wrapper of ``firmware/fmu/`` into ``DIR/<name>.fmu``:
   FMI 3 ``sources/buildDescription.xml``;
 - ``documentation/LICENSE-FMI.txt``: the licence of the FMI headers (2-clause BSD).
 
+A robot scenario of ``n`` joints gives the same variables once per joint, ``name[j]``
+(``j = 1..n``, value references ``+ (j - 1) JOINT_STRIDE``), and per-joint tunable Λ, τ, τ_acc
+(docs/fmu.md, "n joints").
+
 Time grid (``firmware/fmu/rfpt_fmu_core.h``): one controller cycle per control instant
 ``t_start + k dt`` inside a communication step, with the inputs set before the step; with
 communication step ``dt`` the outputs read after ``doStep(t_k, dt)`` are the command computed
@@ -97,7 +101,20 @@ VR_DIAG = Layout(*((name, 1) for name in DIAGNOSTIC_NAMES[:8]), start=20)
 VR_PARAM_REAL = 100
 """First calculated real parameter (``fmu_parameters``)."""
 VR_PARAM_INT = 200
-"""First calculated integer parameter."""
+"""First calculated integer parameter (one axis; ``VR_PARAM_INT_JOINTS`` for n joints)."""
+VR_PARAM_INT_JOINTS = 900
+"""First integer parameter of an n-joint FMU (its real parameters may pass 100 entries)."""
+JOINT_STRIDE = 1000
+"""An n-joint FMU: joint ``j``'s inputs, ``u``, ``fault`` and diagnostics sit at the one-axis
+value references plus ``j * JOINT_STRIDE`` (joint 0's are the one-axis ones); time, ``pwm`` and
+the parameters are in joint 0's block."""
+
+ROLES = {"fixed": 0, "lambda": 1, "k_c": 2, "a_c": 3, "tau": 4, "tau_acc": 5,
+         "joint_model": 6}
+"""What a retune of a real parameter recomputes in ``firmware/fmu/rfpt_fmu_core.c``
+(``RFPT_FMU_ROLE_*``): the joint's gains of eq. 7 (``lambda``), K_c, A_c, the joint's
+compartment coefficients of eq. 22, 30 (``tau``, ``tau_acc``), an entry of the joint's
+built-in model; ``fixed``: compiled in."""
 
 INPUT_DESCRIPTIONS = {
     "q_measured": "sampled position at the control instant [m or rad, the scenario's unit]; "
@@ -110,14 +127,27 @@ INPUT_DESCRIPTIONS = {
 }
 
 
-def value_reference_macros() -> list[str]:
+def param_int_start(n_joints: int) -> int:
+    """First value reference of the integer parameters of an FMU of ``n_joints`` joints."""
+    return VR_PARAM_INT if n_joints == 1 else VR_PARAM_INT_JOINTS
+
+
+def joint_name(name: str, j: int, n_joints: int) -> str:
+    """A per-joint variable's name: ``name`` for one axis, ``name[j+1]`` for n joints (FMI
+    structured naming, 1-based like Modelica arrays)."""
+    return name if n_joints == 1 else f"{name}[{j + 1}]"
+
+
+def value_reference_macros(n_joints: int = 1) -> list[str]:
     """``#define RFPT_FMU_VR_*`` lines of every value reference (and the block sizes)."""
     consts = {"RFPT_FMU_VR_TIME": VR_TIME}
     for layout in (VR_INPUTS, VR_OUTPUTS):
         consts.update(layout.constants("RFPT_FMU_VR_"))
     consts.update({"RFPT_FMU_N_INPUTS": VR_INPUTS.size, "RFPT_FMU_VR_DIAG": VR_DIAG.start,
                    "RFPT_FMU_N_DIAG": VR_DIAG.size, "RFPT_FMU_VR_PARAM_REAL": VR_PARAM_REAL,
-                   "RFPT_FMU_VR_PARAM_INT": VR_PARAM_INT})
+                   "RFPT_FMU_VR_PARAM_INT": param_int_start(n_joints),
+                   "RFPT_FMU_N_JOINTS": n_joints, "RFPT_FMU_JOINT_STRIDE": JOINT_STRIDE})
+    consts.update({f"RFPT_FMU_ROLE_{k.upper()}": v for k, v in ROLES.items()})
     return [f"#define {name} {value}" for name, value in consts.items()]
 
 
@@ -137,7 +167,8 @@ FAULT_DESCRIPTION = "fault code of the latest cycle (enum rfpt_fault): " + "; ".
 class FmuParameter:
     """One parameter of the FMU: name, value, description, whether an importer may set it
     (a tunable parameter, derived and armed in C) or only read it (a calculated parameter),
-    and the range a tunable one may take (``TUNING_RANGE``; a fixed one: its value)."""
+    the range a tunable one may take (``TUNING_RANGE``; a fixed one: its value), and what a
+    retune recomputes (``role``, one of ``ROLES``) for which joint and model entry."""
 
     name: str
     value: float | int
@@ -145,6 +176,9 @@ class FmuParameter:
     tunable: bool = False
     min: float | None = None
     max: float | None = None
+    role: str = "fixed"
+    joint: int = 0
+    index: int = 0
 
     @property
     def bounds(self) -> tuple[float, float]:
@@ -159,27 +193,25 @@ def _ranged(par: FmuParameter, dt: float) -> FmuParameter:
     if not par.tunable:
         return par
     v = float(par.value)
-    if par.name.startswith("model_"):
+    if par.role == "joint_model":
         m = TUNING_RANGE * max(abs(v), 1.0)
         lo, hi = -m, m
     else:
         lo, hi = v / TUNING_RANGE, v * TUNING_RANGE
-        if par.name == "lambda":
+        if par.role == "lambda":
             hi = max(v, min(hi, 1.0 / dt))
     return dataclasses.replace(par, min=lo, max=hi)
-
-
-TUNABLE_MACROS = {"lambda": "RFPT_FMU_PR_LAMBDA", "k_c": "RFPT_FMU_PR_K_C",
-                  "a_c": "RFPT_FMU_PR_A_C", "tau": "RFPT_FMU_PR_TAU",
-                  "tau_acc": "RFPT_FMU_PR_TAU_ACC"}
-"""Index macros (into the real parameters) of the tunable parameters that
-``firmware/fmu/rfpt_fmu_core.c`` derives from; the model's are ``RFPT_FMU_PR_MODEL + i``."""
 
 
 def model_identifier(name: str) -> str:
     """C identifier (and file name) of the FMU for a scenario name."""
     ident = re.sub(r"[^A-Za-z0-9_]+", "_", name).strip("_") or "rfpt"
     return ident if not ident[0].isdigit() else "rfpt_" + ident
+
+
+def _per_joint(value: Any, n: int) -> np.ndarray:
+    """A scalar or per-joint setting as ``n`` floats."""
+    return np.broadcast_to(np.asarray(value, dtype=float), (n,)).astype(float)
 
 
 def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]:
@@ -190,10 +222,21 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
     the gains of eq. 7 and the compartment coefficients of eq. 22, 30 computed from them).
     Tunable (settable before initialization and between communication steps, derived in C
     and armed bumpless), each within its ``TUNING_RANGE`` bounds: ``lambda``, ``k_c``,
-    ``a_c``, the model's parameters, and ``tau``/``tau_acc`` with the exact discretization;
-    ``dt``, ``b_c`` and the integers are fixed.
+    ``a_c``, the built-in models' parameters, and ``tau``/``tau_acc`` with the exact
+    discretization; ``dt``, ``b_c``, the closed-form arm's parameters and the integers are
+    fixed.  With ``n > 1`` joints the per-joint ones are named ``lambda[1]`` .. ``lambda[n]``
+    (likewise ``tau``, ``tau_acc``, ``model_<name>``).
     """
     from .._validate import ConfigError
+    from ..controllers._rfpt_layout import (
+        MODEL_ARM2,
+        MODEL_JOINTS,
+        MODEL_KINDS,
+        P_JOINTS,
+        P_MODEL_KIND,
+        PJ_MODEL,
+        PJ_SIZE,
+    )
     from ..plants._model import Model
 
     if isinstance(getattr(config, "model", None), Model):
@@ -201,44 +244,84 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
                           "is built from the scenario alone, without C code for a user "
                           "model)", config.model.name)
     p = packed_parameters(config)
-    if getattr(config, "n_joints", 1) != 1 or not isinstance(config.model, str) \
-            or config.model not in MODELS:
-        what = (f"{config.n_joints} joints" if getattr(config, "n_joints", 1) != 1
-                else getattr(config.model, "name", config.model))
+    n = int(getattr(config, "n_joints", 1) or 1)
+    kind = int(p[P_MODEL_KIND])
+    if n == 1 and not (isinstance(config.model, str) and config.model in MODELS):
         raise ConfigError("controller.model", "a one-axis controller with a built-in model "
-                          f"({', '.join(repr(m) for m in MODELS)}) for rfpt export fmu (the "
-                          "FMU's variables are one axis's)", what)
-    real = [FmuParameter("dt", float(p[P_DT]), "control period [s]"),
-            FmuParameter("lambda", float(config.lambda_), "Lambda of eq. 14 [1/s]",
-                         tunable=True)]
+                          f"({', '.join(repr(m) for m in MODELS)}) for rfpt export fmu",
+                          getattr(config.model, "name", config.model))
+    if n > 1 and kind not in (MODEL_JOINTS, MODEL_ARM2, MODEL_KINDS["none"]):
+        raise ConfigError("controller.model", "a model the FMU computes from the scenario "
+                          "alone for rfpt export fmu (per-joint built-in models, the "
+                          "closed-form arm 'arm2', or 'none'), not a model called in Python "
+                          "or a user's C function", getattr(config.model, "name",
+                                                            type(config.model).__name__))
+    dt = float(p[P_DT])
+    per = "" if n == 1 else " of joint {j}"
+    real = [FmuParameter("dt", dt, "control period [s]")]
+    lam = _per_joint(config.lambda_, n)
+    real += [FmuParameter(joint_name("lambda", j, n), float(lam[j]),
+                          "Lambda of eq. 14 [1/s]" + per.format(j=j + 1), tunable=True,
+                          role="lambda", joint=j) for j in range(n)]
     adaptive = int(p[P_ADAPTIVE])  # 0 for CTCConfig (no deformation, no compartments)
     if hasattr(config, "k_c"):
-        tau_acc = config.tau if config.tau_acc is None else config.tau_acc
+        follows = config.tau_acc is None
+        tau = _per_joint(config.tau, n)
+        tau_acc = tau if follows else _per_joint(config.tau_acc, n)
         # rfpt_compartment_coefficients: the exact double compartment only (not the euler
         # discretization, not the low-passes of lowpass_delay)
         exact = config.discretization == "exact" and config.variant != "lowpass_delay"
-        follows = " (follows tau until set)" if config.tau_acc is None else ""
-        real += [FmuParameter("k_c", float(p[P_K_C]), "K_c of eq. 15", tunable=True),
+        note = " (follows tau until set)" if follows else ""
+        real += [FmuParameter("k_c", float(p[P_K_C]), "K_c of eq. 15", tunable=True,
+                              role="k_c"),
                  FmuParameter("b_c", float(p[P_B_C]), "B_c of eq. 15 (-1 or +1)"),
-                 FmuParameter("a_c", float(p[P_A_C]), "A_c of eq. 15", tunable=True),
-                 FmuParameter("tau", float(config.tau),
-                              "compartment time constant of eq. 22 on q, dq [s]",
-                              tunable=exact),
-                 FmuParameter("tau_acc", float(tau_acc),
-                              f"compartment time constant on the accelerations [s]{follows}",
-                              tunable=exact)]
-    for name in MODEL_PARAMETERS[config.model]:
-        real.append(FmuParameter(f"model_{name}", float(config.model_params[name]),
-                                 f"approximate model ({config.model}) parameter {name}",
-                                 tunable=True))
+                 FmuParameter("a_c", float(p[P_A_C]), "A_c of eq. 15", tunable=True,
+                              role="a_c")]
+        for j in range(n):
+            real += [FmuParameter(joint_name("tau", j, n), float(tau[j]),
+                                  "compartment time constant of eq. 22 on q, dq [s]"
+                                  + per.format(j=j + 1), tunable=exact, role="tau", joint=j),
+                     FmuParameter(joint_name("tau_acc", j, n), float(tau_acc[j]),
+                                  "compartment time constant on the accelerations [s]"
+                                  + per.format(j=j + 1) + note, tunable=exact,
+                                  role="tau_acc", joint=j)]
+    if n == 1:
+        for i, name in enumerate(MODEL_PARAMETERS[config.model]):
+            real.append(FmuParameter(f"model_{name}", float(config.model_params[name]),
+                                     f"approximate model ({config.model}) parameter {name}",
+                                     tunable=True, role="joint_model", index=i))
+    elif kind == MODEL_JOINTS:
+        names = MODEL_PARAMETERS[config.model]
+        for j in range(n):
+            base = P_JOINTS + j * PJ_SIZE + PJ_MODEL
+            for i, name in enumerate(names):
+                real.append(FmuParameter(
+                    joint_name(f"model_{name}", j, n), float(p[base + i]),
+                    f"approximate model ({config.model}) parameter {name} of joint {j + 1}",
+                    tunable=True, role="joint_model", joint=j, index=i))
+    elif kind == MODEL_ARM2:
+        arm = config.arm
+        for f in dataclasses.fields(arm):
+            real.append(FmuParameter(f"arm_{f.name}", float(getattr(arm, f.name)),
+                                     f"closed-form arm model parameter {f.name} (SI units; "
+                                     "compiled in)"))
     variant = getattr(config, "variant", "exact_delay")
     ints = [FmuParameter("order", int(config.order), "prescription order (eq. 7; 3: eq. 14)"),
             FmuParameter("variant", int(VARIANTS[variant]),
                          ", ".join(f"{v} {k}" for k, v in VARIANTS.items())),
-            FmuParameter("adaptive", adaptive, "1: RFPT deformation eq. 15; 0: plain CTC"),
-            FmuParameter("model_kind", int(MODELS[config.model]),
-                         "0 van_der_pol (eq. 31), 1 affine (eq. 33)")]
-    return [_ranged(x, float(p[P_DT])) for x in real], ints
+            FmuParameter("adaptive", adaptive, "1: RFPT deformation eq. 15; 0: plain CTC")]
+    if n == 1:
+        ints.append(FmuParameter("model_kind", int(MODELS[config.model]),
+                                 "0 van_der_pol (eq. 31), 1 affine (eq. 33)"))
+    else:
+        ints += [FmuParameter("n_joints", n, "joints of the controller"),
+                 FmuParameter("model_kind", kind, ", ".join(
+                     f"{v} {k}" for k, v in MODEL_KINDS.items()))]
+    top = VR_PARAM_REAL + len(real)
+    if top > param_int_start(n):
+        raise ConfigError("controller", f"at most {param_int_start(n) - VR_PARAM_REAL} real "
+                          "parameters in an FMU", len(real))
+    return [_ranged(x, dt) for x in real], ints
 
 
 def _source_hash(fw: Path, version: str) -> str:
@@ -265,15 +348,13 @@ def _c_array(name: str, items: list[str]) -> list[str]:
 
 
 def tunable_macros(real: list[FmuParameter], tau_acc_follows: bool) -> list[str]:
-    """``#define`` lines that tell ``rfpt_fmu_core.c`` where the tunable parameters are."""
-    lines = [f"#define RFPT_FMU_N_PARAM_REAL {len(real)}"]
-    names = [x.name for x in real]
-    for name, macro in TUNABLE_MACROS.items():
-        if name in names and real[names.index(name)].tunable:
-            lines.append(f"#define {macro} {names.index(name)}")
-    model = [i for i, x in enumerate(real) if x.name.startswith("model_")]
-    if model:
-        lines += [f"#define RFPT_FMU_PR_MODEL {model[0]}", f"#define RFPT_FMU_N_MODEL {len(model)}"]
+    """``#define`` lines that tell ``rfpt_fmu_core.c`` what each real parameter is: its role
+    (``ROLES``), joint and model entry."""
+    lines = [f"#define RFPT_FMU_N_PARAM_REAL {len(real)}",
+             *_c_array("RFPT_FMU_PARAM_REAL_ROLE",
+                       [f"{ROLES[x.role] if x.tunable else 0} /* {x.name} */" for x in real]),
+             *_c_array("RFPT_FMU_PARAM_REAL_JOINT", [f"{x.joint} /* {x.name} */" for x in real]),
+             *_c_array("RFPT_FMU_PARAM_REAL_INDEX", [f"{x.index} /* {x.name} */" for x in real])]
     if tau_acc_follows:
         lines.append("#define RFPT_FMU_TAU_ACC_FOLLOWS 1 /* tau_acc = tau until set itself */")
     return lines
@@ -282,7 +363,7 @@ def tunable_macros(real: list[FmuParameter], tau_acc_follows: bool) -> list[str]
 def render_model_header(identifier: str, token: str, precision: str,
                         real: list[FmuParameter], ints: list[FmuParameter], *,
                         tau_acc_follows: bool = False,
-                        limits: dict[str, int] | None = None) -> str:
+                        limits: dict[str, int] | None = None, n_joints: int = 1) -> str:
     """Text of ``rfpt_fmu_model.h``: identifier, token, precision, the compile-time limits of
     ``rfpt.h`` the configuration needs (``limits``: ``rfpt.export._header.limits_needed``;
     the FMU is one translation unit that includes this file first) and parameter values."""
@@ -294,7 +375,8 @@ def render_model_header(identifier: str, token: str, precision: str,
         lines += [f"#define {name} {value}"]
     lines += [f'#define RFPT_FMU_MODEL_IDENTIFIER "{identifier}"',
               f'#define RFPT_FMU_TOKEN "{token}"',
-              "", "/* value references (rfpt.export._fmu) */", *value_reference_macros(), "",
+              "", "/* value references (rfpt.export._fmu) */",
+              *value_reference_macros(n_joints), "",
               "/* real parameters, value references RFPT_FMU_VR_PARAM_REAL.. */",
               *_c_array("RFPT_FMU_PARAM_REAL_VALUES",
                         [f"{c_literal(x.value)} /* {x.name} = {x.value!r} */" for x in real]),
@@ -334,30 +416,43 @@ def _xml_real(version: str, name: str, vr: int, causality: str, variability: str
 
 def render_model_description(version: str, identifier: str, token: str, description: str,
                              real: list[FmuParameter], ints: list[FmuParameter], *,
-                             has_pwm: bool, dt: float, stop_time: float) -> str:
-    """Text of ``modelDescription.xml`` (FMI 2.0 or 3.0 co-simulation)."""
+                             has_pwm: bool, dt: float, stop_time: float,
+                             n_joints: int = 1) -> str:
+    """Text of ``modelDescription.xml`` (FMI 2.0 or 3.0 co-simulation); ``n_joints > 1``:
+    the per-joint variables ``name[j]`` (``JOINT_STRIDE``, structured naming)."""
+    n = n_joints
     variables: list[tuple[int, str]] = []  # (value reference, xml)
-    for name, vr, _ in VR_INPUTS.items():
-        variables.append((vr, _xml_real(version, name, vr, "input", "continuous",
-                                        INPUT_DESCRIPTIONS[name], start=0.0)))
     vr_u, vr_fault, vr_pwm = VR_OUTPUTS.offsets("u", "fault", "pwm")
+    outputs: list[int] = []
     out_init = "exact"
-    variables.append((vr_u, _xml_real(
-        version, "u", vr_u, "output", "discrete",
-        "control input Q of the latest cycle (eq. 3: force [N], torque, or the command of "
-        "eq. 33), held until the next control instant, clamped to +-guards.u_limit",
-        start=0.0, initial=out_init)))
-    variables.append((vr_fault, _xml_real(
-        version, "fault", vr_fault, "output", "discrete", FAULT_DESCRIPTION, start=0,
-        initial=out_init, integer=True, bounds=(min(FAULT_REASONS), max(FAULT_REASONS)))))
-    if has_pwm:
-        variables.append((vr_pwm, _xml_real(
-            version, "pwm", vr_pwm, "output", "discrete",
-            "signed PWM duty of eq. 34 for u", start=0, initial=out_init, integer=True)))
-    for name, vr, _ in VR_DIAG.items():
-        variables.append((vr, _xml_real(
-            version, name, vr, "local", "discrete",
-            f"internal signal {name} of the latest cycle", start=0.0, initial="exact")))
+    for j in range(n):
+        off = j * JOINT_STRIDE
+        of = "" if n == 1 else f" (joint {j + 1})"
+        for name, vr, _ in VR_INPUTS.items():
+            variables.append((vr + off, _xml_real(
+                version, joint_name(name, j, n), vr + off, "input", "continuous",
+                INPUT_DESCRIPTIONS[name] + of, start=0.0)))
+        variables.append((vr_u + off, _xml_real(
+            version, joint_name("u", j, n), vr_u + off, "output", "discrete",
+            "control input Q of the latest cycle (eq. 3: force [N], torque, or the command "
+            "of eq. 33), held until the next control instant, clamped to +-guards.u_limit"
+            + of, start=0.0, initial=out_init)))
+        variables.append((vr_fault + off, _xml_real(
+            version, joint_name("fault", j, n), vr_fault + off, "output", "discrete",
+            FAULT_DESCRIPTION + of, start=0, initial=out_init, integer=True,
+            bounds=(min(FAULT_REASONS), max(FAULT_REASONS)))))
+        outputs += [vr_u + off, vr_fault + off]
+        if has_pwm and j == 0:
+            variables.append((vr_pwm, _xml_real(
+                version, "pwm", vr_pwm, "output", "discrete",
+                "signed PWM duty of eq. 34 for u", start=0, initial=out_init, integer=True)))
+            outputs.append(vr_pwm)
+        for name, vr, _ in VR_DIAG.items():
+            variables.append((vr + off, _xml_real(
+                version, joint_name(name, j, n), vr + off, "local", "discrete",
+                f"internal signal {name} of the latest cycle{of}", start=0.0,
+                initial="exact")))
+    vr_int = param_int_start(n)
     for i, par in enumerate(real):
         if par.tunable:
             variables.append((VR_PARAM_REAL + i, _xml_real(
@@ -370,23 +465,23 @@ def render_model_description(version: str, identifier: str, token: str, descript
                 version, par.name, VR_PARAM_REAL + i, "calculatedParameter", "fixed",
                 f"{par.description}; compiled in: {par.value!r}", initial="calculated")))
     for i, par in enumerate(ints):
-        variables.append((VR_PARAM_INT + i, _xml_real(
-            version, par.name, VR_PARAM_INT + i, "calculatedParameter", "fixed",
+        variables.append((vr_int + i, _xml_real(
+            version, par.name, vr_int + i, "calculatedParameter", "fixed",
             f"{par.description}; compiled in: {par.value!r}", initial="calculated",
             integer=True)))
-    outputs = [vr_u, vr_fault] + ([vr_pwm] if has_pwm else [])
     initial_unknowns = [VR_PARAM_REAL + i for i, x in enumerate(real) if not x.tunable] + \
-        [VR_PARAM_INT + i for i in range(len(ints))]
+        [vr_int + i for i in range(len(ints))]
     index = {vr: k + 1 for k, (vr, _) in enumerate(variables)}
     gen = f"rfpt {__version__}"
     exp = f"  <DefaultExperiment startTime=\"0.0\" stopTime=\"{stop_time!r}\" " \
           f"stepSize=\"{dt!r}\"/>"
     head = ['<?xml version="1.0" encoding="UTF-8"?>']
+    naming = "flat" if n == 1 else "structured"
     if version == "2":
         head.append(
             f'<fmiModelDescription fmiVersion="2.0" modelName={quoteattr(identifier)} '
             f'guid="{token}" description={quoteattr(description)} generationTool="{gen}" '
-            f'variableNamingConvention="flat" numberOfEventIndicators="0">')
+            f'variableNamingConvention="{naming}" numberOfEventIndicators="0">')
         head += [f'  <CoSimulation modelIdentifier="{identifier}" '
                  'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUstate="true" '
                  'canSerializeFMUstate="true" canNotUseMemoryManagementFunctions="false">',
@@ -403,7 +498,7 @@ def render_model_description(version: str, identifier: str, token: str, descript
         head.append(
             f'<fmiModelDescription fmiVersion="3.0" modelName={quoteattr(identifier)} '
             f'instantiationToken="{token}" description={quoteattr(description)} '
-            f'generationTool="{gen}" variableNamingConvention="flat">')
+            f'generationTool="{gen}" variableNamingConvention="{naming}">')
         head += [f'  <CoSimulation modelIdentifier="{identifier}" '
                  'canHandleVariableCommunicationStepSize="true" canGetAndSetFMUState="true" '
                  'canSerializeFMUState="true" providesIntermediateUpdate="false" '
@@ -497,12 +592,14 @@ def export_fmu(scenario: Any, out: str | Path, *, fmi: str = "2", precision: str
     real, ints = fmu_parameters(config)
     model_h = render_model_header(identifier, token, precision, real, ints,
                                   tau_acc_follows=getattr(config, "tau_acc", 0.0) is None,
-                                  limits=limits_needed(params))
+                                  limits=limits_needed(params),
+                                  n_joints=int(getattr(config, "n_joints", 1) or 1))
     description = (f"RFPT controller of scenario {scenario.name} "
                    f"({precision}, C99 firmware port)")
     md = render_model_description(fmi, identifier, token, description, real, ints,
                                   has_pwm=drive is not None, dt=float(config.dt),
-                                  stop_time=float(scenario.duration))
+                                  stop_time=float(scenario.duration),
+                                  n_joints=int(getattr(config, "n_joints", 1) or 1))
     sources = {
         "rfpt.c": (fw / "src" / "rfpt.c").read_text(),
         "rfpt.h": (fw / "include" / "rfpt.h").read_text(),
