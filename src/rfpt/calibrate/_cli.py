@@ -19,6 +19,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--threads", type=int, default=None, help="numba threads")
     p.set_defaults(func=cmd_calibrate)
+    s = sub.add_parser(
+        "setup", help="pick a robot's per-joint gains within its torque limits",
+        description="From the scenario's sensor noise, torque limits (plant.torque_limit or the "
+                    "URDF's effort limits) and model, pick per joint lambda, tau, tau_acc and "
+                    "the variant so that the predicted RMS torque (the reference's and the "
+                    "noise-driven part) stays within 30 %% of each limit (docs/robots.md, the "
+                    "setup rule); print the prediction beside the measured value and write "
+                    "DIR/SCENARIO.toml and DIR/setup.json.")
+    s.add_argument("scenario", help="robot scenario TOML file or shipped scenario name")
+    s.add_argument("--out", required=True, help="output folder")
+    s.add_argument("--measure", type=float, default=None, metavar="SECONDS",
+                   help="simulated seconds of the measuring runs (default: the scenario's "
+                        "duration; 0: predict only)")
+    s.set_defaults(func=cmd_setup)
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
@@ -41,4 +55,19 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
           f"max_deformation {_fmt_values(g.max_deformation)}, max_error "
           f"{_fmt_values(g.max_error)}, u_limit {_fmt_values(g.u_limit)}; wrote "
           f"{written['scenario']}, {written['calibration']}")
+    return 0
+
+
+def cmd_setup(args: argparse.Namespace) -> int:
+    """``rfpt setup SCENARIO --out DIR [--measure SECONDS]``."""
+    from .._output import check_out
+    from .._validate import number
+    from ._setup import print_setup, setup_scenario
+
+    measure = None if args.measure is None else number("--measure", args.measure, ge=0.0,
+                                                        unit="s")
+    check_out(args.out)
+    result, written = setup_scenario(args.scenario, args.out, measure=measure)
+    print_setup(result)
+    print(f"wrote {written['scenario']}, {written['setup']}")
     return 0

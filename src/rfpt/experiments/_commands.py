@@ -18,6 +18,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     result = scenario.simulate()
     metrics = result.metrics().to_dict()
     doc = {"scenario": scenario.name, "n_joints": scenario.n_joints, **metrics}
+    saturation = _saturation(scenario, result)
+    if saturation is not None:
+        doc["saturated_share"] = saturation
     if scenario.n_joints > 1:  # the worst joint's above, every joint's here
         doc["joints"] = [m.to_dict() for m in result.joint_metrics()]
     faults = [f.__dict__ for f in result.faults]
@@ -42,6 +45,26 @@ def cmd_run(args: argparse.Namespace) -> int:
           f"{' (diverged)' if metrics['diverged'] else ''}; wrote "
           f"{out / f'{scenario.name}.{args.format}'}, {out / 'metrics.json'}")
     return 0
+
+
+def _saturation(scenario, result) -> float | None:
+    """The share of cycles whose commanded torque saturates (some joint at or beyond its
+    limit), warned on standard error above ``SATURATION_WARN_SHARE``; ``None`` without
+    limits."""
+    import sys
+
+    from ..calibrate._setup import SATURATION_WARN_SHARE, saturated_share, torque_limits
+
+    limits = torque_limits(scenario)
+    if limits is None:
+        return None
+    share = saturated_share(result.u_command, limits[1], limits[0])
+    if share > SATURATION_WARN_SHARE:
+        print(f"rfpt: warning: {share:.1%} of the cycles of {scenario.name} saturate (a joint's "
+              f"commanded torque at its limit; more than {SATURATION_WARN_SHARE:.0%}): the "
+              f"plant received less than the controller asked (rfpt setup picks gains within "
+              f"the limits)", file=sys.stderr)
+    return share
 
 
 REPRODUCTIONS: dict[str, tuple[Callable[[argparse.Namespace], int], str]] = {}

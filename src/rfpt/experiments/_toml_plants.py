@@ -235,10 +235,18 @@ def robot_file(t: Table, key: str, ctx: BuildContext) -> Path:
 
 
 def find_robot_file(path: str, value: str, base_dir: Path | None) -> Path:
-    """The robot file ``value`` of field ``path``: relative to ``base_dir`` (the scenario's
+    """The robot file ``value`` of field ``path``: ``package://NAME/...`` (a ROS package:
+    ``example-robot-data``, ``ROS_PACKAGE_PATH``), relative to ``base_dir`` (the scenario's
     folder), as given, or a shipped robot file (``rfpt.robots.ASSETS``)."""
     from ..plants._robot_files import ASSETS, asset_path
 
+    if value.startswith("package://"):
+        from ..plants._urdf import _resolve, package_folders
+
+        found = _resolve(value, Path.cwd(), package_folders())
+        if isinstance(found, str):
+            raise check.ConfigError(path, f"a file of a ROS package ({found})", value)
+        return found
     p = Path(value).expanduser()
     if not p.is_absolute() and base_dir is not None and (base_dir / p).exists():
         return base_dir / p

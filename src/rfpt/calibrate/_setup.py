@@ -1,0 +1,737 @@
+"""Realistic defaults for a robot: ``rfpt setup SCENARIO --out DIR`` (docs/robots.md,
+"Realistic defaults: the setup rule").
+
+From a robot scenario's sensor noise sigma, the joints' torque limits (the plant's
+``torque_limit``, else the model URDF's effort limits) and its model, the setup rule
+(``SETUP_RULE``) picks per joint the prescription's Lambda, the compartments' tau and
+tau_acc, and one feedback variant, so that the **predicted** RMS torque -- the reference's own
+(the model's inverse dynamics along it) and the noise-driven part (the noise-propagation
+equation, ``noise_torque``) -- stays under ``TORQUE_SHARE`` of each joint's limit.
+
+The noise-propagation equation (docs/robots.md, "The noise-propagation equation") linearizes one
+joint's closed loop: the plant a double integrator answering the deformed acceleration
+(``J = H^-1 H~ = 1``), eq. 32 on the noisy samples, the variant's filters, eq. 14 and the
+linear part of eq. 15.  Its steady-state covariance ``P = A P A^T + B B^T sigma^2`` (a discrete
+Lyapunov equation) gives each joint's deformed-acceleration variance ``s_x,k^2``, and the
+torque ``tau = H~(q) x`` maps them through the model's mass matrix:
+``sigma_tau,j^2 = sum_k mean_q(H~_jk(q)^2) s_x,k^2``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+import re
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._validate import ConfigError
+from ..blocks import discretize_compartments, prescription_gains
+
+TORQUE_SHARE = 0.3
+"""The RMS torque of every joint (reference and noise) stays at most this share of the joint's
+torque limit."""
+DESIGN_MARGIN = 0.8
+"""The rule keeps the predicted RMS torque within this share of ``TORQUE_SHARE`` (room for the
+prediction's error: the linearization, the noise through the model's bias terms)."""
+SATURATION_WARN_SHARE = 0.01
+"""``rfpt run`` warns when more than this share of a run's cycles saturate (some joint's
+commanded torque at or beyond its limit)."""
+MODEL_ERROR = 0.3
+"""The model error the rule ranks candidates under: the plant needs ``1 + delta`` times the
+model's torque, ``delta = +-MODEL_ERROR`` (``J = 1 / (1 + delta)``)."""
+LAMBDAS = (6.0, 10.0, 16.0, 24.0)
+"""Candidate Lambda [1/s] (eq. 14)."""
+TAUS = (1e-3, 3e-3)
+"""Candidate tau [s] of the position/velocity compartments."""
+TAU_ACCS = (1e-3, 2e-3, 3e-3, 5e-3, 8e-3, 12e-3, 20e-3, 30e-3)
+"""Candidate tau_acc [s] of the compartments on the (deformed, realized) acceleration pair."""
+SETUP_VARIANTS = ("double_compartment_aligned", "lowpass_delay")
+"""Variants the rule chooses between (the paper's ``double_compartment`` is lag-limited: its
+reference passes unfiltered while the measured position is delayed, so it is predicted and
+printed, not chosen)."""
+MAX_RADIUS = 0.9995
+"""A candidate is admissible when the linearized loop's spectral radius stays below this for
+``J = 1 / (1 +- MODEL_ERROR)`` and ``J = 1``."""
+PEAK_FACTOR = 3.0
+"""The predicted steady-state error adds this many noise-driven position standard deviations
+to the reference-driven error."""
+REFERENCE_STRIDE = 10
+"""The model's mass matrix and bias torque are evaluated on every this-many-th control instant
+of the reference (linear interpolation between)."""
+
+SETUP_RULE = (
+    "per joint j: feasible (Lambda, tau, tau_acc) = linearized loop stable (spectral radius < "
+    f"{MAX_RADIUS}) for J in {{1, 1/(1 + {MODEL_ERROR}), 1/(1 - {MODEL_ERROR})}}; "
+    "budget: sqrt(rms(tau_ref,j)^2 + sigma_tau,j^2) <= "
+    f"{DESIGN_MARGIN} * {TORQUE_SHARE} L_j (tau_ref the model's inverse dynamics along the "
+    "reference, sigma_tau "
+    "the noise-propagation equation); among feasible candidates the smallest predicted "
+    "steady-state error (the linear loop's reference-driven error under the model error, plus "
+    f"{PEAK_FACTOR} noise-driven position deviations); joints coupled through H~ are relaxed "
+    "greedily (the joint contributing most to an over-budget joint takes its next quieter "
+    "candidate); the variant with the smaller worst-joint predicted error/CTC ratio")
+"""The setup rule in one sentence (printed by ``rfpt setup``)."""
+
+INPUTS = ("noise", "q_nominal", "dq_nominal", "ddq_nominal", "disturbance")
+"""Inputs of the linearized joint loop: position noise [rad], reference, an acceleration
+disturbance [rad/s^2] (the model error's bias)."""
+OUTPUTS = ("x", "error", "q")
+"""Outputs: the deformed acceleration (the torque's source), e = q_N - q (true), q."""
+
+
+@dataclass(frozen=True)
+class JointLoop:
+    """One joint's controller for the linearized loop (docs/robots.md, "The
+    noise-propagation equation")."""
+
+    variant: str
+    lambda_: float
+    tau: float
+    tau_acc: float
+    dt: float = 1e-3
+    order: int = 3
+    gain: float = 0.9
+    """``-B_c A_c K_c`` (> 0 for a contracting iteration)."""
+    adaptive: bool = True
+    delay_samples: int = 1
+    filter_position: bool = True
+    filter_velocity: bool = True
+
+
+class _Filter:
+    """A linear filter of the variant as (state size, update): ``y, s' = f(s, u)``."""
+
+    def __init__(self, variant: str, tau: float, dt: float, delay: int) -> None:
+        self.variant = variant
+        self.delay = delay
+        if variant == "lowpass_delay":
+            c = discretize_compartments(tau, dt, 1)
+            self.phi, self.gamma, self.inv_tau = c.phi, c.gamma, 1.0 / tau
+            self.size = 1 + delay
+        elif variant == "exact_delay":
+            self.size = 0
+        else:
+            c = discretize_compartments(tau, dt, 2)
+            self.phi, self.gamma, self.inv_tau = c.phi, c.gamma, 1.0 / tau
+            self.size = 2
+
+    def __call__(self, s: np.ndarray, u: float) -> tuple[float, np.ndarray]:
+        if self.size == 0:
+            return u, s
+        if self.variant == "lowpass_delay":  # eq. 22a alone, then an exact delay line
+            s1 = self.phi[0, 0] * s[0] + self.gamma[0] * u
+            y = s1 * self.inv_tau
+            if self.delay == 0:
+                return y, np.array([s1])
+            line = s[1:]
+            return line[-1], np.concatenate([[s1, y], line[:-1]])
+        s_new = self.phi @ s + self.gamma * u  # eq. 22, exact ZOH (eq. 30)
+        return s_new[1] * self.inv_tau, s_new
+
+
+@functools.lru_cache(maxsize=4096)
+def _loop_at(loop: JointLoop, response: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    dt = loop.dt
+    filt = loop.variant != "exact_delay"
+    fqv = _Filter(loop.variant, loop.tau, dt, loop.delay_samples)
+    facc = _Filter(loop.variant, loop.tau_acc, dt, loop.delay_samples)
+    aligned = loop.variant == "double_compartment_aligned"
+    fq = fqv if filt and loop.filter_position else _Filter("exact_delay", 1.0, dt, 0)
+    fdq = fqv if filt and loop.filter_velocity else _Filter("exact_delay", 1.0, dt, 0)
+    fqn = fq if aligned else _Filter("exact_delay", 1.0, dt, 0)
+    fdqn = fdq if aligned else _Filter("exact_delay", 1.0, dt, 0)
+    pair = facc if loop.adaptive else _Filter("exact_delay", 1.0, dt, 0)
+    n_int = max(loop.order - 2, 0)
+    gains = prescription_gains(loop.lambda_, loop.order)
+    sizes = [("q", 1), ("v", 1), ("hist", 3), ("fq", fq.size), ("fdq", fdq.size),
+             ("fqn", fqn.size), ("fdqn", fdqn.size), ("int", n_int), ("xprev", 1),
+             ("fa", pair.size), ("fr", pair.size)]
+    off, pos = {}, 0
+    for name, k in sizes:
+        off[name] = slice(pos, pos + k)
+        pos += k
+    nz = pos
+
+    def step(z: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        noise, qn, dqn, ddqn, w = u
+        z2 = z.copy()
+        q, v = z[off["q"]][0], z[off["v"]][0]
+        h1, h2, h3 = z[off["hist"]]
+        y = q + noise  # the sample
+        dq_raw = (3.0 * y - 4.0 * h1 + h2) / (2.0 * dt)  # eq. 32a
+        ddq_raw = (2.0 * y - 5.0 * h1 + 4.0 * h2 - h3) / (dt * dt)  # eq. 32b
+        q_used, z2[off["fq"]] = fq(z[off["fq"]], y)
+        dq_used, z2[off["fdq"]] = fdq(z[off["fdq"]], dq_raw)
+        q_ref, z2[off["fqn"]] = fqn(z[off["fqn"]], qn)
+        dq_ref, z2[off["fdqn"]] = fdqn(z[off["fdqn"]], dqn)
+        e, de = q_ref - q_used, dq_ref - dq_used
+        integrals = z[off["int"]].copy()
+        prev = e
+        for i in range(n_int):  # rectangle rule, newest sample included
+            integrals[i] += prev * dt
+            prev = integrals[i]
+        z2[off["int"]] = integrals
+        d = ddqn + gains[0] * de + (gains[1] * e if loop.order >= 2 else 0.0)
+        for ell in range(2, loop.order):
+            d += gains[ell] * integrals[ell - 2]  # eq. 14 (eq. 7)
+        if loop.adaptive:  # eq. 15 to first order: x = a + B_c A_c K_c (r - d)
+            a, z2[off["fa"]] = pair(z[off["fa"]], z[off["xprev"]][0])
+            r, z2[off["fr"]] = pair(z[off["fr"]], ddq_raw)
+            x = a - loop.gain * (r - d)
+        else:
+            x = d
+        acc = response * x + w  # the plant: a double integrator, torque held (ZOH)
+        z2[off["q"]] = q + dt * v + 0.5 * dt * dt * acc
+        z2[off["v"]] = v + dt * acc
+        z2[off["hist"]] = (y, h1, h2)
+        z2[off["xprev"]] = x
+        return z2, np.array([x, qn - q, q])
+
+    zero_z, zero_u = np.zeros(nz), np.zeros(len(INPUTS))
+    a_mat = np.empty((nz, nz))
+    c_mat = np.empty((len(OUTPUTS), nz))
+    for i in range(nz):
+        zi = np.zeros(nz)
+        zi[i] = 1.0
+        a_mat[:, i], c_mat[:, i] = step(zi, zero_u)
+    b_mat = np.empty((nz, len(INPUTS)))
+    d_mat = np.empty((len(OUTPUTS), len(INPUTS)))
+    for i in range(len(INPUTS)):
+        ui = np.zeros(len(INPUTS))
+        ui[i] = 1.0
+        b_mat[:, i], d_mat[:, i] = step(zero_z, ui)
+    return a_mat, b_mat, c_mat, d_mat
+
+
+def loop_matrices(loop: JointLoop, response: float = 1.0
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C, D)`` of one joint's linearized closed loop, ``z' = A z + B u``,
+    ``y = C z + D u`` (inputs ``INPUTS``, outputs ``OUTPUTS``); ``response`` is J, the
+    plant's acceleration per unit deformed acceleration (1: the model right).  The loop is
+    affine in J (only the plant's rows hold it): built at J = 0 and 1, combined."""
+    m0 = _loop_at(loop, 0.0)
+    m1 = _loop_at(loop, 1.0)
+    return tuple(a + response * (b - a) for a, b in zip(m0, m1, strict=True))
+
+
+def spectral_radius(loop: JointLoop, response: float = 1.0) -> float:
+    """The linearized loop's spectral radius (< 1: stable)."""
+    return float(np.max(np.abs(np.linalg.eigvals(loop_matrices(loop, response)[0]))))
+
+
+def noise_gains(loop: JointLoop) -> tuple[float, float]:
+    """``(s_x, s_q)``: the standard deviations of the deformed acceleration [rad/s^2] and of
+    the true position [rad] per unit white position noise (sigma = 1), from the steady-state
+    covariance ``P = A P A^T + b b^T`` (the noise-propagation equation); ``inf`` when the loop
+    is unstable."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    a, b, c, d = loop_matrices(loop)
+    if np.max(np.abs(np.linalg.eigvals(a))) >= 1.0:
+        return math.inf, math.inf
+    bn = b[:, :1]
+    with warnings.catch_warnings():  # states of very different scales (eq. 32b: 1/dt^2)
+        warnings.simplefilter("ignore")
+        p = solve_discrete_lyapunov(a, bn @ bn.T, method="bilinear")
+    var = np.einsum("oi,ij,oj->o", c, p, c) + d[:, 0] ** 2
+    return float(math.sqrt(max(var[0], 0.0))), float(math.sqrt(max(var[2], 0.0)))
+
+
+def noise_torque(coupling: np.ndarray, s_x: Sequence[float], sigma: float) -> np.ndarray:
+    """The predicted noise-driven RMS torque per joint [N m]:
+    ``sigma_tau,j = sigma sqrt(sum_k M_jk s_x,k^2)``, ``M_jk = mean_q H~_jk(q)^2`` along the
+    reference (``coupling``), ``s_x`` per joint from ``noise_gains``."""
+    sx = np.asarray(s_x, dtype=float)
+    return sigma * np.sqrt(np.asarray(coupling, dtype=float) @ (sx * sx))
+
+
+IMPULSE_TOLERANCE = 1e-7
+"""The impulse response is cut where the loop's state has decayed below this share of its
+start."""
+MAX_IMPULSE = 8192
+"""At most this many samples of an impulse response (8.2 s at 1 kHz)."""
+
+
+def _impulse(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, max_len: int,
+             tol: float) -> np.ndarray:
+    """``D, C B, C A B, ...`` until every column of ``A^k B`` decays below ``tol`` of its
+    start (checked every 256 steps)."""
+    zs = np.empty((max_len,) + b.shape)
+    z = b.copy()
+    z0 = np.maximum(np.max(np.abs(z), axis=0), 1e-300)  # per input: their scales differ
+    k = 0
+    while k < max_len - 1:
+        zs[k] = z
+        z = a @ z
+        k += 1
+        if k % 256 == 0 and np.all(np.max(np.abs(z), axis=0) <= tol * z0):
+            break
+    return np.concatenate([d[None], np.einsum("or,kri->koi", c, zs[:k])])
+
+
+@functools.lru_cache(maxsize=4096)
+def impulse_response(loop: JointLoop, response: float = 1.0) -> np.ndarray:
+    """``h[k] = C A^(k-1) B`` (``h[0] = D``), shape ``(K, outputs, inputs)``: the loop's
+    impulse response, cut where the state has decayed (``IMPULSE_TOLERANCE``, at most
+    ``MAX_IMPULSE`` samples); empty when the loop is unstable."""
+    a, b, c, d = loop_matrices(loop, response)
+    if np.max(np.abs(np.linalg.eigvals(a))) >= 1.0:
+        return np.zeros((0,) + d.shape)
+    return _impulse(a, b, c, d, MAX_IMPULSE, IMPULSE_TOLERANCE)
+
+
+class ReferenceInputs:
+    """One joint's reference as the loop's inputs, transformed once (FFT of length ``nfft``)
+    for the convolutions of ``reference_error``: ``q - q[0]``, ``dq``, ``ddq`` and the
+    model's bias acceleration ``bias``."""
+
+    def __init__(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray,
+                 bias: np.ndarray) -> None:
+        from scipy.fft import next_fast_len, rfft
+
+        self.n = q.shape[0]
+        self.nfft = next_fast_len(self.n + MAX_IMPULSE, real=True)
+        self.spectra = {i: rfft(u, self.nfft) for i, u in
+                        ((1, q - q[0]), (2, dq), (3, ddq), (4, bias))}
+
+
+@functools.lru_cache(maxsize=4096)
+def _error_spectra(loop: JointLoop, response: float, nfft: int) -> tuple[np.ndarray, ...] | None:
+    from scipy.fft import rfft
+
+    h = impulse_response(loop, response)
+    if h.shape[0] == 0:
+        return None
+    e_out = OUTPUTS.index("error")
+    return tuple(rfft(h[:, e_out, i], nfft) for i in range(len(INPUTS)))
+
+
+def reference_error(loop: JointLoop, ref: ReferenceInputs, delta: float) -> float:
+    """Steady-state max |e| (second half) of the linearized loop following one joint's
+    reference when the plant needs ``1 + delta`` times the model's torque (``J = 1/(1 +
+    delta)`` and the disturbance ``-delta/(1 + delta)`` times the model's bias acceleration);
+    the loop starts on the reference at rest (deviations from ``q[0]``), the response is the
+    convolution of the inputs with the impulse response."""
+    from scipy.fft import irfft
+
+    hs = _error_spectra(loop, 1.0 / (1.0 + delta), ref.nfft)
+    if hs is None:
+        return math.inf
+    total = (hs[1] * ref.spectra[1] + hs[2] * ref.spectra[2] + hs[3] * ref.spectra[3]
+             - delta / (1.0 + delta) * hs[4] * ref.spectra[4])
+    e = irfft(total, ref.nfft)[:ref.n]
+    tail = e[ref.n // 2:]
+    return float(np.max(np.abs(tail))) if np.all(np.isfinite(tail)) else math.inf
+
+
+@dataclass
+class Candidate:
+    """One joint's candidate and its predictions."""
+
+    lambda_: float
+    tau: float
+    tau_acc: float
+    s_x: float
+    s_q: float
+    error: float = math.nan
+
+
+@dataclass
+class SetupResult:
+    """What the setup rule picked, with its predictions (per joint lists)."""
+
+    variant: str
+    lambda_: list[float]
+    tau: list[float]
+    tau_acc: list[float]
+    torque_limit: list[float]
+    reference_rms: list[float]
+    predicted_noise_rms: list[float]
+    predicted_rms: list[float]
+    predicted_error: list[float]
+    predicted_ctc_error: list[float]
+    sigma: float
+    joint_names: list[str] = field(default_factory=list)
+    variants: dict[str, float] = field(default_factory=dict)
+    """Worst-joint predicted error / CTC's, per variant considered."""
+    measured: dict[str, Any] = field(default_factory=dict)
+    """``measure``'s numbers for the picks (empty: not measured)."""
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready."""
+        return dict(self.__dict__)
+
+
+def _joint_limits(scenario: Any) -> np.ndarray:
+    plant, model = scenario.dynamics
+    n = scenario.n_joints
+    lim = np.asarray(getattr(plant, "torque_limit", np.full(n, math.inf)), dtype=float)
+    if lim.shape != (n,):
+        lim = np.full(n, math.inf)
+    pin_model = getattr(model, "model", None)
+    effort = np.asarray(getattr(pin_model, "effortLimit", np.full(n, math.inf)), dtype=float)
+    if effort.shape == (n,):
+        effort = np.where(effort > 0.0, effort, math.inf)
+        lim = np.where(np.isfinite(lim), lim, effort)
+    return lim
+
+
+def _along_reference(scenario: Any) -> dict[str, np.ndarray]:
+    """The reference at every control instant and the model's quantities along it."""
+    _, model = scenario.dynamics
+    dt = float(scenario.controller.dt)
+    steps = int(round(scenario.duration / dt))
+    t = np.arange(steps) * dt
+    q, dq, ddq = (np.asarray(a, dtype=float).reshape(steps, -1)
+                  for a in scenario.trajectory.sample(t))
+    idx = np.unique(np.r_[np.arange(0, steps, REFERENCE_STRIDE), steps - 1])
+    n = q.shape[1]
+    tau = np.empty((idx.size, n))
+    bias = np.empty((idx.size, n))
+    coupling = np.zeros((n, n))
+    for i, k in enumerate(idx):
+        h = np.asarray(model.mass_matrix(q[k]), dtype=float)
+        nb = np.asarray(model.inverse_dynamics(q[k], dq[k], np.zeros(n)), dtype=float)
+        tau[i] = h @ ddq[k] + nb
+        bias[i] = np.linalg.solve(h, nb)
+        coupling += h * h
+    coupling /= idx.size
+    bias_full = np.stack([np.interp(np.arange(steps), idx, bias[:, j]) for j in range(n)], 1)
+    inputs = [ReferenceInputs(q[:, j], dq[:, j], ddq[:, j], bias_full[:, j]) for j in range(n)]
+    return {"q": q, "dq": dq, "ddq": ddq, "tau": tau, "bias": bias_full,
+            "coupling": coupling, "inputs": inputs}
+
+
+def _gain(controller: Any) -> float:
+    return float(-controller.b_c * controller.a_c * controller.k_c)
+
+
+def _candidates(variant: str, dt: float, order: int, gain: float) -> list[Candidate]:
+    """The admissible candidates of a variant (stable under the model error), with their
+    noise gains (the same for every joint)."""
+    out = []
+    for lam in LAMBDAS:
+        for tau in TAUS:
+            for tau_acc in TAU_ACCS:
+                loop = JointLoop(variant, lam, tau, tau_acc, dt, order, gain)
+                if any(spectral_radius(loop, r) >= MAX_RADIUS
+                       for r in (1.0, 1.0 / (1.0 + MODEL_ERROR), 1.0 / (1.0 - MODEL_ERROR))):
+                    continue
+                s_x, s_q = noise_gains(loop)
+                out.append(Candidate(lam, tau, tau_acc, s_x, s_q))
+    return out
+
+
+def _score(variant: str, cand: Candidate, ref: dict[str, np.ndarray], j: int, dt: float,
+           order: int, gain: float, sigma: float) -> float:
+    """The predicted steady-state error of joint ``j`` with a candidate."""
+    loop = JointLoop(variant, cand.lambda_, cand.tau, cand.tau_acc, dt, order, gain)
+    det = max(reference_error(loop, ref["inputs"][j], d) for d in (MODEL_ERROR, -MODEL_ERROR))
+    return det + PEAK_FACTOR * sigma * cand.s_q
+
+
+def _ctc_error(ref: dict[str, np.ndarray], j: int, lam: float, dt: float, order: int,
+               sigma: float) -> float:
+    loop = JointLoop("exact_delay", lam, dt, dt, dt, order, 0.0, adaptive=False)
+    _, s_q = noise_gains(loop)
+    det = max(reference_error(loop, ref["inputs"][j], d) for d in (MODEL_ERROR, -MODEL_ERROR))
+    return det + PEAK_FACTOR * sigma * s_q
+
+
+def _pick(variant: str, scenario: Any, ref: dict[str, np.ndarray], limits: np.ndarray,
+          sigma: float) -> SetupResult:
+    ctrl = scenario.controller
+    dt, order, gain = float(ctrl.dt), int(ctrl.order), _gain(ctrl)
+    n = scenario.n_joints
+    ref_rms = np.sqrt(np.mean(ref["tau"] ** 2, axis=0))
+    over = np.flatnonzero(ref_rms > TORQUE_SHARE * DESIGN_MARGIN * limits)
+    if over.size:
+        j = int(over[0])
+        raise ConfigError(f"trajectory (joint {j})",
+                          f"a reference whose RMS torque (the model's inverse dynamics) stays "
+                          f"within {TORQUE_SHARE * DESIGN_MARGIN:.0%} of the torque limit "
+                          f"{limits[j]:g} N m; "
+                          f"slow it down", f"{ref_rms[j]:.4g} N m")
+    share = TORQUE_SHARE * DESIGN_MARGIN
+    budget = np.sqrt(np.maximum((share * limits) ** 2 - ref_rms ** 2, 0.0))
+    base = _candidates(variant, dt, order, gain)
+    if not base:
+        raise ConfigError("controller", "a loop the rule's candidates stabilize under the "
+                          "model error", variant)
+    lists = []
+    own = sigma * np.sqrt(np.diag(ref["coupling"]))
+    for j in range(n):
+        # a candidate whose noise alone, through the joint's own inertia, is over the budget
+        # can never be picked for this joint: not scored (the quietest always is)
+        quiet = min(c.s_x for c in base)
+        cands = [dataclasses.replace(c) for c in base
+                 if own[j] * c.s_x <= budget[j] or c.s_x == quiet]
+        for c in cands:
+            c.error = _score(variant, c, ref, j, dt, order, gain, sigma)
+        cands.sort(key=lambda c: (c.error, c.s_x))
+        # the front: each next candidate quieter than every better one (stepping down the
+        # list trades the least error for less noise)
+        front, quietest = [], math.inf
+        for c in cands:
+            if c.s_x < quietest:
+                front.append(c)
+                quietest = c.s_x
+        lists.append(front)
+    pick = [0] * n
+    while True:
+        sx = np.array([lists[j][pick[j]].s_x for j in range(n)])
+        pred = noise_torque(ref["coupling"], sx, sigma)
+        bad = np.flatnonzero(pred > budget * (1.0 + 1e-12))
+        if not bad.size:
+            break
+        j = int(bad[np.argmax(pred[bad] / np.maximum(budget[bad], 1e-300))])
+        contrib = ref["coupling"][j] * (sigma * sx) ** 2
+        for k in np.argsort(-contrib):
+            if pick[k] + 1 < len(lists[k]):
+                pick[k] += 1
+                break
+        else:
+            raise ConfigError("sensor.noise_sigma",
+                              f"a noise the rule can filter within "
+                              f"{TORQUE_SHARE * DESIGN_MARGIN:.0%} of the "
+                              f"torque limits (joint {j}: {pred[j]:.3g} N m noise-driven "
+                              f"against a budget of {budget[j]:.3g} N m at the quietest "
+                              f"candidate)", sigma)
+    chosen = [lists[j][pick[j]] for j in range(n)]
+    noise = noise_torque(ref["coupling"], [c.s_x for c in chosen], sigma)
+    ctc = [_ctc_error(ref, j, chosen[j].lambda_, dt, order, sigma) for j in range(n)]
+    names = list(getattr(scenario.dynamics[1], "joint_names", []) or [])
+    return SetupResult(
+        variant=variant, lambda_=[c.lambda_ for c in chosen], tau=[c.tau for c in chosen],
+        tau_acc=[c.tau_acc for c in chosen], torque_limit=[float(v) for v in limits],
+        reference_rms=[float(v) for v in ref_rms], predicted_noise_rms=[float(v) for v in noise],
+        predicted_rms=[float(v) for v in np.sqrt(ref_rms ** 2 + noise ** 2)],
+        predicted_error=[c.error for c in chosen], predicted_ctc_error=ctc, sigma=sigma,
+        joint_names=names)
+
+
+def setup_rule(scenario: Any, variants: Sequence[str] = SETUP_VARIANTS) -> SetupResult:
+    """Apply the setup rule (``SETUP_RULE``) to a robot scenario (an RFPT controller with a
+    robot model: ``[controller.model] kind = "pinocchio"`` or ``arm2``).
+
+    Raises
+    ------
+    ConfigError
+        Not a robot RFPT scenario, a joint without a finite torque limit, a reference that
+        alone needs more than ``TORQUE_SHARE`` of a limit, or noise no candidate filters
+        within the budget (one line naming the field).
+    """
+    from ..controllers import RFPTConfig
+
+    plant, model = scenario.dynamics
+    if model is None or plant is None or not isinstance(scenario.controller, RFPTConfig):
+        raise ConfigError("controller", "an rfpt controller with a robot model "
+                          "([controller.model] kind = 'pinocchio' or 'arm2') on a robot plant",
+                          type(scenario.controller).__name__)
+    limits = _joint_limits(scenario)
+    bad = np.flatnonzero(~np.isfinite(limits))
+    if bad.size:
+        raise ConfigError(f"plant.torque_limit[{int(bad[0])}]",
+                          "a finite torque limit (the plant's torque_limit or the URDF's "
+                          "effort limit)", float(limits[bad[0]]))
+    sigma = float(scenario.sensor.noise_sigma)
+    ref = _along_reference(scenario)
+    results, errors = {}, []
+    for v in variants:  # a variant no candidate fits within the budget drops out
+        try:
+            results[v] = _pick(v, scenario, ref, limits, sigma)
+        except ConfigError as exc:
+            errors.append(exc)
+    if not results:
+        raise errors[0]
+    ratios = {v: max(e / c for e, c in zip(r.predicted_error, r.predicted_ctc_error,
+                                            strict=True))
+              for v, r in results.items()}
+    best = min(ratios, key=ratios.get)
+    out = results[best]
+    out.variants = {v: float(x) for v, x in ratios.items()}
+    return out
+
+
+# --- the scenario text --------------------------------------------------------------------------
+def _toml_value(value: Any) -> str:
+    if isinstance(value, str):
+        return f'"{value}"'
+    if isinstance(value, list | tuple):
+        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
+    return repr(float(value))
+
+
+def set_keys(text: str, table: str, values: dict[str, Any], note: str) -> str:
+    """``text`` (a TOML document) with ``key = value`` set in ``[table]`` for every entry of
+    ``values`` (an existing one-line assignment replaced, else added after the header), each
+    line commented with ``note``; comments and everything else kept."""
+    lines = text.splitlines()
+    header = re.compile(r"^\s*\[\s*([^\]\s]+)\s*\]")
+    start, end = None, len(lines)
+    for i, line in enumerate(lines):
+        m = header.match(line)
+        if m and start is None and m.group(1) == table:
+            start = i
+        elif m and start is not None:
+            end = i
+            break
+    if start is None:
+        raise ConfigError(table, "a table of the scenario file", "missing")
+    for key, value in values.items():
+        new = f"{key} = {_toml_value(value)}  # {note}"
+        pat = re.compile(rf"^\s*{re.escape(key)}\s*=")
+        for i in range(start + 1, end):
+            if pat.match(lines[i]):
+                stop = i
+                if lines[i].count("[") > lines[i].count("]"):  # a value over several lines
+                    while stop + 1 < end and "]" not in lines[stop]:
+                        stop += 1
+                lines[i:stop + 1] = [new]
+                end -= stop - i
+                break
+        else:
+            lines.insert(start + 1, new)
+            end += 1
+    return "\n".join(lines) + "\n"
+
+
+def setup_text(result: SetupResult, source_text: str) -> str:
+    """The scenario text with the rule's picks (``[controller]`` variant, lambda, tau,
+    tau_acc; ``[plant]`` torque_limit)."""
+    note = "rfpt setup (docs/robots.md, the setup rule)"
+    text = set_keys(source_text, "controller", {
+        "variant": result.variant, "lambda": result.lambda_, "tau": result.tau,
+        "tau_acc": result.tau_acc}, note)
+    return set_keys(text, "plant", {"torque_limit": result.torque_limit}, note)
+
+
+def measure(scenario: Any, duration: float | None = None) -> dict[str, Any]:
+    """Run ``scenario`` with its noise and noise-free (``duration`` [s], default its own):
+    per joint the measured noise-driven RMS torque (``measured_noise_torque``'s rule), the RMS
+    applied torque, the steady-state max error, and the share of saturated cycles."""
+    noisy = scenario.simulate(duration=duration)
+    clean = scenario.with_overrides({"sensor.noise_sigma": 0.0}).simulate(duration=duration)
+    d = (noisy.u_applied - clean.u_applied).reshape(noisy.u_applied.shape[0], -1)
+    u = noisy.u_applied.reshape(d.shape)
+    limits = torque_limits(scenario)
+    return {
+        "duration": float(scenario.duration if duration is None else duration),
+        "noise_rms": [float(v) for v in np.sqrt(np.nanmean(d[d.shape[0] // 2:] ** 2, axis=0))],
+        "rms": [float(v) for v in np.sqrt(np.nanmean(u ** 2, axis=0))],
+        "steady_state_max_error": [float(v) for v in noisy.steady_state_max_error],
+        "saturated_share": 0.0 if limits is None else saturated_share(
+            noisy.u_command, limits[1], limits[0]),
+        "diverged": bool(noisy.diverged),
+    }
+
+
+def measured_noise_torque(scenario: Any, duration: float | None = None) -> np.ndarray:
+    """The measured noise-driven RMS torque per joint [N m] (what ``noise_torque`` predicts):
+    the RMS over the run's second half of the applied torque with the scenario's noise minus
+    that of the same run noise-free."""
+    return np.array(measure(scenario, duration)["noise_rms"])
+
+
+def setup_scenario(path: str | Path, out: str | Path, *, measure: float | None = None
+                   ) -> tuple[SetupResult, dict[str, Path]]:
+    """Apply the rule to the scenario file (or shipped name) ``path``, measure the result
+    (``measure`` simulated seconds, default the scenario's duration, 0: none) and write
+    ``out/NAME.toml`` and ``out/setup.json`` (the folder replaced as a whole)."""
+    import json
+    import tomllib
+
+    from .._output import output_folder, write_text
+    from ..experiments import load_scenario
+    from ..experiments._scenario import SCENARIO_DIR, scenario_from_dict
+
+    p = Path(path)
+    if not p.exists():
+        p = SCENARIO_DIR / f"{p.name.removesuffix('.toml')}.toml"
+    scenario = load_scenario(path)
+    result = setup_rule(scenario)
+    text = setup_text(result, p.read_text(encoding="utf-8"))
+    picked = scenario_from_dict(tomllib.loads(text), p.parent)  # the written file reads
+    if measure is None or measure > 0.0:
+        result.measured = globals()["measure"](picked, measure)
+    out = Path(out)
+    name = f"{p.stem}.toml"
+    with output_folder(out, command="rfpt setup") as folder:
+        write_text(folder / name, text)
+        write_text(folder / "setup.json", json.dumps(result.to_dict(), indent=2) + "\n")
+    return result, {"scenario": out / name, "setup": out / "setup.json"}
+
+
+def print_setup(result: SetupResult) -> None:
+    """The rule's picks per joint, the prediction beside the measured value."""
+    m = result.measured
+    print(f"setup rule: variant {result.variant} (worst joint's predicted error / CTC's: "
+          + ", ".join(f"{v} {r:.2f}" for v, r in result.variants.items())
+          + f"); sigma = {result.sigma:g} rad; RMS torque within {TORQUE_SHARE:.0%} of each "
+          f"limit (predicted within {DESIGN_MARGIN:g} of it)")
+    head = (f"{'joint':<22} {'lambda':>6} {'tau':>6} {'tau_acc':>7} {'limit':>7} {'ref rms':>8} "
+            f"{'noise rms pred':>14}" + (f" {'meas':>8}" if m else "")
+            + f" {'rms pred':>9}" + (f" {'meas':>8} {'share':>6}" if m else ""))
+    print(head)
+    for j in range(len(result.lambda_)):
+        name = result.joint_names[j] if j < len(result.joint_names) else f"joint {j}"
+        row = (f"{name[:22]:<22} {result.lambda_[j]:>6g} {result.tau[j] * 1e3:>4g}ms "
+               f"{result.tau_acc[j] * 1e3:>5g}ms {result.torque_limit[j]:>7g} "
+               f"{result.reference_rms[j]:>8.3g} {result.predicted_noise_rms[j]:>14.3g}")
+        if m:
+            row += f" {m['noise_rms'][j]:>8.3g}"
+        row += f" {result.predicted_rms[j]:>9.3g}"
+        if m:
+            row += f" {m['rms'][j]:>8.3g} {m['rms'][j] / result.torque_limit[j]:>6.1%}"
+        print(row)
+    if m:
+        print(f"measured ({m['duration']:g} s): saturated cycles {m['saturated_share']:.2%}, "
+              f"steady-state max error per joint "
+              + ", ".join(f"{e:.3g}" for e in m["steady_state_max_error"]) + " rad"
+              + (" (diverged)" if m["diverged"] else ""))
+
+
+def torque_limits(scenario: Any) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(lower, upper)``: the torques a run's command saturates at, per joint -- the plant's
+    ``torque_limit`` (MuJoCo: +-), tightened by ``[actuator] u_min, u_max``; ``None`` when
+    every bound is infinite."""
+    n = scenario.n_joints
+    plant = scenario.dynamics[0]
+    lim = np.asarray(getattr(plant, "torque_limit", np.full(n, math.inf)), dtype=float)
+    if lim.shape != (n,):
+        lim = np.full(n, math.inf)
+    act = scenario.actuator
+    upper, lower = np.minimum(lim, act.u_max), np.maximum(-lim, act.u_min)
+    if not (np.any(np.isfinite(upper)) or np.any(np.isfinite(lower))):
+        return None
+    return lower, upper
+
+
+def saturated_share(u_command: np.ndarray, upper: Sequence[float] | np.ndarray,
+                    lower: Sequence[float] | np.ndarray | None = None) -> float:
+    """The share of cycles in which some joint's commanded torque is at or beyond its limit
+    (``u_j >= upper_j`` or ``u_j <= lower_j``, ``lower = -upper`` by default; the rows of a
+    run stopped early, NaN, not counted)."""
+    u = np.asarray(u_command, dtype=float)
+    u = u.reshape(u.shape[0], -1)
+    ran = np.all(np.isfinite(u), axis=1)
+    if not ran.any():
+        return 0.0
+    hi = np.broadcast_to(np.asarray(upper, dtype=float), u.shape[1:])
+    lo = -hi if lower is None else np.broadcast_to(np.asarray(lower, dtype=float), u.shape[1:])
+    hit = (u[ran] >= hi) | (u[ran] <= lo)
+    return float(np.mean(np.any(hit, axis=1)))
+
+
+__all__ = ["DESIGN_MARGIN", "JointLoop", "MODEL_ERROR", "SATURATION_WARN_SHARE", "SETUP_RULE",
+           "SetupResult", "TORQUE_SHARE", "loop_matrices", "measure", "measured_noise_torque",
+           "noise_gains", "noise_torque", "print_setup", "reference_error", "saturated_share",
+           "setup_rule", "setup_scenario", "setup_text", "spectral_radius", "torque_limits"]

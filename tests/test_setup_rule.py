@@ -1,0 +1,175 @@
+"""Realistic defaults (docs/robots.md, "Realistic defaults: the setup rule"): the
+noise-propagation equation against the linear loop's impulse response and against the compiled
+closed loop on the UR5 of example-robot-data (MuJoCo plant, perturbed Pinocchio model), the
+shipped UR5 and Panda scenarios hold the rule's picks and their must-show numbers on a shortened
+run, `rfpt setup` writes a scenario that reads, `rfpt run` warns when a run saturates."""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+
+import numpy as np
+import pytest
+
+pytest.importorskip("pinocchio")
+pytest.importorskip("mujoco")
+
+from rfpt.calibrate import _setup as S  # noqa: E402
+from rfpt.experiments import load_scenario, scenario_from_dict  # noqa: E402
+from rfpt.experiments._scenario import SCENARIO_DIR  # noqa: E402
+
+SHORT = 4.0
+"""Simulated seconds of the shortened runs (the full numbers: docs/robots.md)."""
+
+
+def _ctc_of(sc, lambda_):
+    """The scenario with CTC: the same model, the rule's Lambda, no adaptation."""
+    doc = dict(sc.source)
+    c = doc["controller"]
+    doc["controller"] = {"kind": "ctc", "lambda": list(lambda_),
+                         **{k: c[k] for k in ("order", "dt", "model") if k in c}}
+    return scenario_from_dict(doc, sc.base_dir)
+
+
+# --- the equation --------------------------------------------------------------------------
+@pytest.mark.parametrize("loop", [
+    S.JointLoop("double_compartment_aligned", 16.0, 1e-3, 5e-3),
+    S.JointLoop("double_compartment", 24.0, 3e-3, 2e-3),
+    S.JointLoop("lowpass_delay", 10.0, 1e-3, 12e-3),
+    S.JointLoop("exact_delay", 16.0, 1e-3, 1e-3, adaptive=False),
+])
+def test_lyapunov_equals_the_impulse_response_energy(loop):
+    s_x, s_q = S.noise_gains(loop)
+    h = S.impulse_response(loop)
+    assert math.isclose(s_x, math.sqrt(np.sum(h[:, 0, 0] ** 2)), rel_tol=1e-6)
+    assert math.isclose(s_q, math.sqrt(np.sum(h[:, 2, 0] ** 2)), rel_tol=1e-6)
+
+
+def test_filters_trade_noise_for_lag():
+    """tau_acc quiets the deformed acceleration by orders of magnitude (what the UR5 needs);
+    the paper's variant and the aligned one filter noise alike (their difference is the
+    reference's lag); the unfiltered exact delay fails the rule's stability test."""
+    dc1 = S.noise_gains(S.JointLoop("double_compartment_aligned", 16.0, 1e-3, 1e-3))[0]
+    dc5 = S.noise_gains(S.JointLoop("double_compartment_aligned", 16.0, 1e-3, 5e-3))[0]
+    paper = S.noise_gains(S.JointLoop("double_compartment", 16.0, 1e-3, 5e-3))[0]
+    assert dc1 > 10 * dc5 and math.isclose(paper, dc5, rel_tol=1e-9)
+    assert S.spectral_radius(S.JointLoop("exact_delay", 16.0, 1e-3, 1e-3),
+                             1.0 / (1.0 - S.MODEL_ERROR)) > 1.0
+
+
+# --- the shipped arms ----------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def ur5():
+    sc = load_scenario("ur5_waypoints")
+    return sc, S.setup_rule(sc)
+
+
+def _shipped_values(name):
+    doc = tomllib.loads((SCENARIO_DIR / f"{name}.toml").read_text())
+    c = doc["controller"]
+    n = len(doc["plant"]["torque_limit"])
+    per = {k: (c[k] if isinstance(c[k], list) else [c[k]] * n)
+           for k in ("lambda", "tau", "tau_acc")}
+    return c["variant"], per, doc["plant"]["torque_limit"]
+
+
+@pytest.mark.parametrize("name", ["ur5_waypoints", "panda_waypoints"])
+def test_shipped_scenarios_hold_the_rules_picks(name, ur5):
+    sc, picked = ur5 if name == "ur5_waypoints" else (load_scenario(name), None)
+    picked = picked or S.setup_rule(sc)
+    variant, per, limit = _shipped_values(name)
+    assert variant == picked.variant
+    assert per["lambda"] == picked.lambda_ and per["tau"] == picked.tau
+    assert per["tau_acc"] == picked.tau_acc
+    assert limit == picked.torque_limit  # the URDF's effort limits
+    assert max(r / lim for r, lim in zip(picked.predicted_rms, limit, strict=True)) \
+        <= S.TORQUE_SHARE * S.DESIGN_MARGIN + 1e-12
+
+
+def test_ur5_prediction_beside_measurement_and_must_show(ur5):
+    """The noise-propagation equation against the compiled loop (MuJoCo plant, Pinocchio
+    model, the rule's picks), and the shortened run's must-show numbers."""
+    sc, picked = ur5
+    m = S.measure(sc, SHORT)
+    assert not m["diverged"]
+    ratio = np.array(m["noise_rms"]) / np.array(picked.predicted_noise_rms)
+    assert np.all((ratio > 0.6) & (ratio < 1.5)), ratio
+    limit = np.array(picked.torque_limit)
+    assert np.all(np.array(m["rms"]) <= S.TORQUE_SHARE * limit)
+    assert m["saturated_share"] <= 0.01
+    ctc = _ctc_of(sc, picked.lambda_).simulate(duration=SHORT)
+    assert not ctc.diverged
+    assert np.all(5.0 * np.array(m["steady_state_max_error"]) < ctc.steady_state_max_error)
+
+
+def test_panda_shortened_must_show():
+    sc = load_scenario("panda_waypoints")
+    assert sc.n_joints == 7  # the fingers locked
+    variant, per, limit = _shipped_values("panda_waypoints")
+    m = S.measure(sc, SHORT)
+    assert not m["diverged"]
+    assert np.all(np.array(m["rms"]) <= S.TORQUE_SHARE * np.array(limit))
+    assert m["saturated_share"] <= 0.01
+    ctc = _ctc_of(sc, per["lambda"]).simulate(duration=SHORT)
+    assert np.all(5.0 * np.array(m["steady_state_max_error"]) < ctc.steady_state_max_error)
+
+
+# --- the commands --------------------------------------------------------------------------
+def test_set_keys_keeps_comments_and_replaces_values():
+    text = ('name = "x"\n[plant]\nkind = "mujoco"  # the engine\n[controller]\n'
+            'tau = 0.001  # s\nlambda = [1.0,\n  2.0]\n# a comment\n[sensor]\nnoise_sigma = 1e-4\n')
+    out = S.set_keys(text, "controller", {"tau": [0.002, 0.003], "lambda": 5.0,
+                                          "tau_acc": 0.004}, "note")
+    doc = tomllib.loads(out)
+    assert doc["controller"] == {"tau": [0.002, 0.003], "lambda": 5.0, "tau_acc": 0.004}
+    assert "# the engine" in out and "# a comment" in out and doc["sensor"]["noise_sigma"] == 1e-4
+    with pytest.raises(ValueError, match="guards"):
+        S.set_keys(text, "guards", {"x": 1.0}, "note")
+
+
+def test_rfpt_setup_cli_bad_input(tmp_path, capsys):
+    from rfpt.cli import main
+
+    assert main(["setup", "vdp_double_compartment", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "controller" in err[0]
+    assert main(["setup", "ur5_waypoints", "--measure", "-1", "--out",
+                 str(tmp_path / "o")]) == 2
+    assert "--measure" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
+
+
+def test_rfpt_setup_cli_writes_a_scenario(tmp_path, capsys, monkeypatch):
+    """`rfpt setup` on a copy of the UR5 scenario with a tighter wrist: the written file reads,
+    holds the picks, and the table prints the prediction beside the measured value."""
+    from rfpt.cli import main
+
+    text = (SCENARIO_DIR / "ur5_waypoints.toml").read_text()
+    src = tmp_path / "ur5.toml"
+    src.write_text(text.replace("duration = 10.0", "duration = 1.0"))
+    assert main(["setup", str(src), "--measure", "0.5", "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    assert "noise rms pred" in out and "meas" in out and "setup rule" in out
+    written = tmp_path / "o" / "ur5.toml"
+    doc = tomllib.loads(written.read_text())
+    info = json.loads((tmp_path / "o" / "setup.json").read_text())
+    assert doc["controller"]["tau_acc"] == info["tau_acc"]
+    assert "# the URDF's effort limits" not in written.read_text().split("torque_limit")[0]
+    assert load_scenario(str(written)).n_joints == 6
+    assert len(info["measured"]["noise_rms"]) == 6
+
+
+def test_rfpt_run_warns_when_a_run_saturates(tmp_path, capsys):
+    from rfpt.cli import main
+
+    text = (SCENARIO_DIR / "arm2_benchmark.toml").read_text()
+    src = tmp_path / "tight.toml"
+    src.write_text(text + "\n[actuator]\nu_min = -3.0\nu_max = 3.0\n"
+                   if "[actuator]" not in text else text)
+    assert main(["run", str(src), "--out", str(tmp_path / "o")]) == 0
+    err = capsys.readouterr().err
+    assert "warning" in err and "saturate" in err
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert metrics["saturated_share"] > S.SATURATION_WARN_SHARE
