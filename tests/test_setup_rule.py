@@ -116,6 +116,34 @@ def test_panda_shortened_must_show():
     assert np.all(5.0 * np.array(m["steady_state_max_error"]) < ctc.steady_state_max_error)
 
 
+def test_ur5_toppra_path_respects_the_torque_limits_in_the_plant(ur5):
+    """A toppra path (velocity, acceleration and the model's torque limits) on the UR5 with the
+    rule's picks: no saturated cycle in the MuJoCo plant; per-joint error reported."""
+    import dataclasses
+
+    from rfpt.trajectories import JointPath
+
+    sc, picked = ur5
+    model = sc.dynamics[1]
+    limit = np.array(picked.torque_limit)
+    points = tomllib.loads((SCENARIO_DIR / "ur5_waypoints.toml").read_text())[
+        "trajectory"]["waypoints"][:3]
+    path = JointPath(points, [1.5] * 6, [4.0] * 6, max_torque=list(0.5 * limit),
+                     inverse_dynamics=model.inverse_dynamics)
+    t = np.arange(0.0, path.duration, 1e-3)
+    q, dq, ddq = path.sample(t)
+    need = np.array([model.inverse_dynamics(*x) for x in zip(q, dq, ddq, strict=True)])
+    assert np.all(np.abs(need).max(axis=0) <= 0.5 * limit * 1.02)  # toppra's own limit
+    run = dataclasses.replace(sc, trajectory=path).simulate(duration=path.duration + 0.5)
+    assert not run.diverged
+    assert S.saturated_share(run.u_command, limit) == 0.0
+    err = run.max_error
+    print("toppra path on the UR5:", f"{path.duration:.2f} s,", "max |e| per joint",
+          np.array2string(err, precision=6), "steady state",
+          np.array2string(run.steady_state_max_error, precision=6))
+    assert np.all(err < 0.01)
+
+
 # --- the commands --------------------------------------------------------------------------
 def test_set_keys_keeps_comments_and_replaces_values():
     text = ('name = "x"\n[plant]\nkind = "mujoco"  # the engine\n[controller]\n'
@@ -156,7 +184,7 @@ def test_rfpt_setup_cli_writes_a_scenario(tmp_path, capsys, monkeypatch):
     doc = tomllib.loads(written.read_text())
     info = json.loads((tmp_path / "o" / "setup.json").read_text())
     assert doc["controller"]["tau_acc"] == info["tau_acc"]
-    assert "# the URDF's effort limits" not in written.read_text().split("torque_limit")[0]
+    assert "# rfpt setup" in written.read_text() and "# a 1.5 kg gripper" in written.read_text()
     assert load_scenario(str(written)).n_joints == 6
     assert len(info["measured"]["noise_rms"]) == 6
 

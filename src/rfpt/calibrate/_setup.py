@@ -607,7 +607,7 @@ def set_keys(text: str, table: str, values: dict[str, Any], note: str) -> str:
 def setup_text(result: SetupResult, source_text: str) -> str:
     """The scenario text with the rule's picks (``[controller]`` variant, lambda, tau,
     tau_acc; ``[plant]`` torque_limit)."""
-    note = "rfpt setup (docs/robots.md, the setup rule)"
+    note = "rfpt setup"
     text = set_keys(source_text, "controller", {
         "variant": result.variant, "lambda": result.lambda_, "tau": result.tau,
         "tau_acc": result.tau_acc}, note)

@@ -1,0 +1,156 @@
+"""The setup rule on further arms of example-robot-data (docs/robots.md, "The setup rule on
+other arms"): for each arm a scenario like the shipped UR5's -- MuJoCo plant from the URDF
+(grippers locked), a perturbed Pinocchio model (a payload on the last link, one link 20 % light,
+one 50 % more inertia), a ruckig waypoint motion inside the URDF's limits, sigma = 1e-4 rad --
+the rule's picks, then RFPT with them and CTC (the same model and Lambda): per joint the RMS
+torque against the effort limit, the share of saturated cycles, the steady-state max error and
+its ratio to CTC's.
+
+    python benchmarks/setup_arms.py [--duration 10] [--json FILE] [ARM ...]
+
+(ARM: kinova, z1, so100, ur5, panda; default the first three).  The scenario files it builds
+are written beside the JSON (or into a temporary folder) so that any run can be repeated with
+``rfpt setup`` / ``rfpt run``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ARMS = {
+    # name: (URDF under example-robot-data/robots, joints to lock, payload link, mass)
+    "kinova": ("kinova_description/robots/kinova.urdf", [], "j2s6s200_link_6", 0.4),
+    "z1": ("z1_description/urdf/z1.urdf", ["jointGripper"], "link06", 0.3),
+    "so100": ("so_arm_description/urdf/so100.urdf", ["gripper"], "gripper", 0.1),
+}
+
+
+def arm_scenario(name: str, duration: float) -> dict:
+    """The scenario document of one arm (the one schema; TOML-ready)."""
+    import pinocchio as pin
+
+    from rfpt.plants._urdf import example_robot_data_path, load_urdf
+
+    rel, lock, payload_link, mass = ARMS[name]
+    urdf = f"package://example-robot-data/robots/{rel}"
+    robot = load_urdf(example_robot_data_path(rel), lock=lock, meshes="drop")
+    m = robot.pinocchio_model()
+    n = int(m.nv)
+    links = [m.frames[i].name for i in range(m.nframes)
+             if m.frames[i].type == pin.FrameType.BODY]
+    lo, hi, vel = [], [], []
+    for j in range(1, m.njoints):
+        jm = m.joints[j]
+        iq, iv = jm.idx_q, jm.idx_v
+        if jm.nq == 2:  # continuous: an angle without limits
+            lo.append(-0.6)
+            hi.append(0.6)
+        else:
+            lo.append(float(m.lowerPositionLimit[iq]))
+            hi.append(float(m.upperPositionLimit[iq]))
+        vel.append(float(m.velocityLimit[iv]))
+    lo, hi = np.array(lo), np.array(hi)
+    mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+    rng = np.random.default_rng(7)  # seeded waypoints inside the middle 40 % of each range
+    points = [mid] + [mid + half * rng.uniform(-0.4, 0.4, n) for _ in range(4)] + [mid]
+    vmax = [round(min(1.0, 0.5 * v), 3) for v in vel]
+    perts = [{"link": payload_link, "payload": {"mass": mass, "com": [0.0, 0.0, 0.03],
+                                                "inertia": [mass * 2e-3] * 3}}]
+    body = [link for link in links if link != payload_link]
+    if len(body) > 3:
+        perts.append({"link": body[len(body) // 2], "mass_scale": 0.8})
+        perts.append({"link": body[-1], "inertia_scale": 1.5})
+    limits = [float(v) for v in m.effortLimit]
+    return {
+        "name": f"{name}_waypoints", "duration": duration, "seed": 1,
+        "plant": {"kind": "mujoco", "path": urdf, "integrator": "RK4", "lock": lock,
+                  "torque_limit": limits},
+        "controller": {"kind": "rfpt", "variant": "double_compartment_aligned",
+                       "deformation": "projection", "lambda": 16.0, "order": 3,
+                       "k_c": 1.0e5, "b_c": -1.0, "a_c": 9.0e-6, "dt": 0.001, "tau": 0.001,
+                       "tau_acc": 0.005,
+                       "model": {"kind": "pinocchio", "urdf": urdf, "lock": lock,
+                                 "perturbations": perts}},
+        "trajectory": {"kind": "waypoints", "mode": "pass",
+                       "waypoints": [[round(float(x), 4) for x in p] for p in points],
+                       "max_velocity": vmax, "max_acceleration": [2.0 * v for v in vmax],
+                       "max_jerk": [10.0 * v for v in vmax]},
+        "sensor": {"noise_sigma": 1.0e-4},
+        "simulation": {"substeps": 4},
+    }
+
+
+def measure_arm(path: Path) -> dict:
+    """The rule on the scenario file ``path``, then RFPT with its picks and CTC."""
+    import tomllib
+
+    from rfpt.calibrate import _setup as S
+    from rfpt.experiments import load_scenario, scenario_from_dict
+
+    sc = load_scenario(str(path))
+    t0 = time.perf_counter()
+    rule = S.setup_rule(sc)
+    rule_s = time.perf_counter() - t0
+    text = S.setup_text(rule, path.read_text())
+    path.write_text(text)
+    picked = scenario_from_dict(tomllib.loads(text), path.parent)
+    m = S.measure(picked)
+    doc = tomllib.loads(text)
+    c = doc["controller"]
+    doc["controller"] = {"kind": "ctc", "lambda": rule.lambda_, "order": c["order"],
+                         "dt": c["dt"], "model": c["model"]}
+    ctc = scenario_from_dict(doc, path.parent).simulate()
+    limit = np.array(rule.torque_limit)
+    return {
+        "arm": path.stem, "n_joints": sc.n_joints, "rule_seconds": rule_s,
+        "variant": rule.variant, "lambda": rule.lambda_, "tau": rule.tau,
+        "tau_acc": rule.tau_acc, "torque_limit": rule.torque_limit,
+        "predicted_rms": rule.predicted_rms, "measured_rms": m["rms"],
+        "predicted_noise_rms": rule.predicted_noise_rms, "measured_noise_rms": m["noise_rms"],
+        "rms_share": list(np.array(m["rms"]) / limit),
+        "saturated_share": m["saturated_share"],
+        "ctc_saturated_share": S.saturated_share(ctc.u_command, limit),
+        "steady_state_max_error": m["steady_state_max_error"],
+        "ctc_steady_state_max_error": list(ctc.steady_state_max_error),
+        "ratio": list(ctc.steady_state_max_error / np.array(m["steady_state_max_error"])),
+        "diverged": m["diverged"] or bool(ctc.diverged),
+    }
+
+
+def main() -> None:
+    import tomli_w
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("arms", nargs="*", default=list(ARMS))
+    ap.add_argument("--duration", type=float, default=10.0)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    folder = Path(args.json).parent if args.json else Path(tempfile.mkdtemp())
+    out = []
+    for name in args.arms:
+        if name in ("ur5", "panda"):
+            from rfpt.experiments._scenario import SCENARIO_DIR
+
+            path = folder / f"{name}_waypoints.toml"
+            path.write_text((SCENARIO_DIR / f"{name}_waypoints.toml").read_text())
+        else:
+            path = folder / f"{name}_waypoints.toml"
+            path.write_text(tomli_w.dumps(arm_scenario(name, args.duration)))
+        r = measure_arm(path)
+        out.append(r)
+        print(json.dumps(r))
+        print(f"{name}: RMS share max {max(r['rms_share']):.3f}, saturated "
+              f"{r['saturated_share']:.4f}, worst ratio to CTC {min(r['ratio']):.2f}",
+              flush=True)
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
