@@ -1,6 +1,7 @@
 """The setup rule on further arms of example-robot-data (docs/robots.md, "The setup rule on
 other arms"): for each arm a scenario like the shipped UR5's -- MuJoCo plant from the URDF
-(grippers locked), a perturbed Pinocchio model (a payload on the last link, one link 20 % light,
+(grippers locked; Collada meshes, which MuJoCo does not read, dropped), a perturbed Pinocchio
+model (a payload on the last link, one link 20 % light,
 one 50 % more inertia), a ruckig waypoint motion inside the URDF's limits, sigma = 1e-4 rad --
 the rule's picks, then RFPT with them and CTC (the same model and Lambda): per joint the RMS
 torque against the effort limit, the share of saturated cycles, the steady-state max error and
@@ -31,14 +32,35 @@ ARMS = {
 }
 
 
-def arm_scenario(name: str, duration: float) -> dict:
+def _without_collada(rel: str, folder: Path) -> str:
+    """The URDF as a ``package://`` name, or, when it has Collada (.dae) meshes, which MuJoCo
+    does not read, a copy without its visual and collision geometry in ``folder`` (the
+    dynamics come from ``<inertial>`` alone)."""
+    import xml.etree.ElementTree as ET
+
+    from rfpt.plants._urdf import example_robot_data_path
+
+    path = example_robot_data_path(rel)
+    if ".dae" not in path.read_text():
+        return f"package://example-robot-data/robots/{rel}"
+    root = ET.parse(path).getroot()
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for el in link.findall(tag):
+                link.remove(el)
+    out = folder / f"{path.stem}_no_meshes.urdf"
+    ET.ElementTree(root).write(out)
+    return str(out)
+
+
+def arm_scenario(name: str, duration: float, folder: Path) -> dict:
     """The scenario document of one arm (the one schema; TOML-ready)."""
     import pinocchio as pin
 
     from rfpt.plants._urdf import example_robot_data_path, load_urdf
 
     rel, lock, payload_link, mass = ARMS[name]
-    urdf = f"package://example-robot-data/robots/{rel}"
+    urdf = _without_collada(rel, folder)
     robot = load_urdf(example_robot_data_path(rel), lock=lock, meshes="drop")
     m = robot.pinocchio_model()
     n = int(m.nv)
@@ -57,8 +79,21 @@ def arm_scenario(name: str, duration: float) -> dict:
         vel.append(float(m.velocityLimit[iv]))
     lo, hi = np.array(lo), np.array(hi)
     mid, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
-    rng = np.random.default_rng(7)  # seeded waypoints inside the middle 40 % of each range
-    points = [mid] + [mid + half * rng.uniform(-0.4, 0.4, n) for _ in range(4)] + [mid]
+    limits = np.array([float(v) for v in m.effortLimit])
+    # the centre: of 400 seeded configurations in the middle 60 % of the ranges, the one whose
+    # gravity torques are the smallest share of the limits (an arm at ease, as a user would
+    # start); the waypoints: seeded, within +-25 % of the half-ranges around it
+    from rfpt.plants._pinocchio import PinocchioModel
+
+    local = urdf if not urdf.startswith("package://") else str(example_robot_data_path(rel))
+    model = PinocchioModel(local, lock=lock)
+    rng = np.random.default_rng(7)
+    configs = mid + half * rng.uniform(-0.6, 0.6, (400, n))
+    load = [np.max(np.abs(model.inverse_dynamics(q, np.zeros(n), np.zeros(n))) / limits)
+            for q in configs]
+    centre = configs[int(np.argmin(load))]
+    points = [centre] + [centre + half * rng.uniform(-0.25, 0.25, n) for _ in range(4)] + [
+        centre]
     vmax = [round(min(1.0, 0.5 * v), 3) for v in vel]
     perts = [{"link": payload_link, "payload": {"mass": mass, "com": [0.0, 0.0, 0.03],
                                                 "inertia": [mass * 2e-3] * 3}}]
@@ -66,11 +101,10 @@ def arm_scenario(name: str, duration: float) -> dict:
     if len(body) > 3:
         perts.append({"link": body[len(body) // 2], "mass_scale": 0.8})
         perts.append({"link": body[-1], "inertia_scale": 1.5})
-    limits = [float(v) for v in m.effortLimit]
     return {
         "name": f"{name}_waypoints", "duration": duration, "seed": 1,
         "plant": {"kind": "mujoco", "path": urdf, "integrator": "RK4", "lock": lock,
-                  "torque_limit": limits},
+                  "torque_limit": [float(v) for v in limits]},
         "controller": {"kind": "rfpt", "variant": "double_compartment_aligned",
                        "deformation": "projection", "lambda": 16.0, "order": 3,
                        "k_c": 1.0e5, "b_c": -1.0, "a_c": 9.0e-6, "dt": 0.001, "tau": 0.001,
@@ -141,7 +175,7 @@ def main() -> None:
             path.write_text((SCENARIO_DIR / f"{name}_waypoints.toml").read_text())
         else:
             path = folder / f"{name}_waypoints.toml"
-            path.write_text(tomli_w.dumps(arm_scenario(name, args.duration)))
+            path.write_text(tomli_w.dumps(arm_scenario(name, args.duration, folder)))
         r = measure_arm(path)
         out.append(r)
         print(json.dumps(r))

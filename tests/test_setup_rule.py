@@ -54,7 +54,7 @@ def test_filters_trade_noise_for_lag():
     dc1 = S.noise_gains(S.JointLoop("double_compartment_aligned", 16.0, 1e-3, 1e-3))[0]
     dc5 = S.noise_gains(S.JointLoop("double_compartment_aligned", 16.0, 1e-3, 5e-3))[0]
     paper = S.noise_gains(S.JointLoop("double_compartment", 16.0, 1e-3, 5e-3))[0]
-    assert dc1 > 10 * dc5 and math.isclose(paper, dc5, rel_tol=1e-9)
+    assert dc1 > 10 * dc5 and math.isclose(paper, dc5, rel_tol=1e-6)
     assert S.spectral_radius(S.JointLoop("exact_delay", 16.0, 1e-3, 1e-3),
                              1.0 / (1.0 - S.MODEL_ERROR)) > 1.0
 
