@@ -1,17 +1,17 @@
-"""The setup rule on further arms of example-robot-data (docs/robots.md, "The setup rule on
+"""The setup rule on further arms of example-robot-data (docs/robots.md §5, "The setup rule on
 other arms"): for each arm a scenario like the shipped UR5's -- MuJoCo plant from the URDF
-(grippers locked; Collada meshes, which MuJoCo does not read, dropped), a perturbed Pinocchio
-model (a payload on the last link, one link 20 % light,
-one 50 % more inertia), a ruckig waypoint motion inside the URDF's limits, sigma = 1e-4 rad --
-the rule's picks, then RFPT with them and CTC (the same model and Lambda): per joint the RMS
-torque against the effort limit, the share of saturated cycles, the steady-state max error and
-its ratio to CTC's.
+(grippers locked; RK4 sub-steps by the RK4 step rule; Collada meshes, which MuJoCo does not
+read, dropped), a perturbed Pinocchio model (a payload on the last link, one link 20 % light,
+one 50 % more inertia), a ruckig waypoint motion near the arm's configuration of least gravity
+torque, sigma = 1e-4 rad -- the rule's picks, then RFPT with them and CTC (the same model and
+Lambda): per joint the RMS torque against the effort limit, the share of saturated cycles,
+the steady-state max error and its ratio to CTC's.
 
     python benchmarks/setup_arms.py [--duration 10] [--json FILE] [ARM ...]
 
-(ARM: kinova, z1, so100, ur5, panda; default the first three).  The scenario files it builds
-are written beside the JSON (or into a temporary folder) so that any run can be repeated with
-``rfpt setup`` / ``rfpt run``.
+(ARM: kinova, z1, xarm7, z1_no_stiction, ur5, panda; default the first three.)  The scenario
+files it builds are written beside the JSON (or into a temporary folder), so that any run can
+be repeated with ``rfpt setup`` / ``rfpt run``.
 """
 
 from __future__ import annotations
@@ -28,8 +28,11 @@ ARMS = {
     # name: (URDF under example-robot-data/robots, joints to lock, payload link, mass)
     "kinova": ("kinova_description/robots/kinova.urdf", [], "j2s6s200_link_6", 0.4),
     "z1": ("z1_description/urdf/z1.urdf", ["jointGripper"], "link06", 0.3),
-    "so100": ("so_arm_description/urdf/so100.urdf", ["gripper"], "gripper", 0.1),
+    "xarm7": ("xarm_description/urdf/xarm7.urdf", [], "link7", 0.5),
 }
+PLANT_OVERRIDES = {"z1_no_stiction": ("z1", {"frictionloss": 0.0})}
+"""Variants of an arm: the same scenario with ``[plant]`` keys set (the z1 without MuJoCo's
+friction loss, to show what its stiction costs)."""
 
 
 def _without_collada(rel: str, folder: Path) -> str:
@@ -57,9 +60,11 @@ def arm_scenario(name: str, duration: float, folder: Path) -> dict:
     """The scenario document of one arm (the one schema; TOML-ready)."""
     import pinocchio as pin
 
+    from rfpt.plants import rk4_stiffness
     from rfpt.plants._urdf import example_robot_data_path, load_urdf
 
-    rel, lock, payload_link, mass = ARMS[name]
+    base, plant_keys = PLANT_OVERRIDES.get(name, (name, {}))
+    rel, lock, payload_link, mass = ARMS[base]
     urdf = _without_collada(rel, folder)
     robot = load_urdf(example_robot_data_path(rel), lock=lock, meshes="drop")
     m = robot.pinocchio_model()
@@ -101,10 +106,11 @@ def arm_scenario(name: str, duration: float, folder: Path) -> dict:
     if len(body) > 3:
         perts.append({"link": body[len(body) // 2], "mass_scale": 0.8})
         perts.append({"link": body[-1], "inertia_scale": 1.5})
+    substeps = max(4, rk4_stiffness(robot.table(), 1e-3).n_sub)  # docs/robots.md, the RK4 rule
     return {
         "name": f"{name}_waypoints", "duration": duration, "seed": 1,
         "plant": {"kind": "mujoco", "path": urdf, "integrator": "RK4", "lock": lock,
-                  "torque_limit": [float(v) for v in limits]},
+                  "torque_limit": [float(v) for v in limits], **plant_keys},
         "controller": {"kind": "rfpt", "variant": "double_compartment_aligned",
                        "deformation": "projection", "lambda": 16.0, "order": 3,
                        "k_c": 1.0e5, "b_c": -1.0, "a_c": 9.0e-6, "dt": 0.001, "tau": 0.001,
@@ -116,7 +122,7 @@ def arm_scenario(name: str, duration: float, folder: Path) -> dict:
                        "max_velocity": vmax, "max_acceleration": [2.0 * v for v in vmax],
                        "max_jerk": [10.0 * v for v in vmax]},
         "sensor": {"noise_sigma": 1.0e-4},
-        "simulation": {"substeps": 4},
+        "simulation": {"substeps": substeps},
     }
 
 

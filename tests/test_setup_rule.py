@@ -1,4 +1,4 @@
-"""Realistic defaults (docs/robots.md, "Realistic defaults: the setup rule"): the
+"""Realistic defaults (docs/robots.md §5): the
 noise-propagation equation against the linear loop's impulse response and against the compiled
 closed loop on the UR5 of example-robot-data (MuJoCo plant, perturbed Pinocchio model), the
 shipped UR5 and Panda scenarios hold the rule's picks and their must-show numbers on a shortened

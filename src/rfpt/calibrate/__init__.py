@@ -5,6 +5,10 @@ seeds in the batch engine, takes each guarded signal's extreme over every cycle 
 applies the stated margin (``RULES``) and writes the scenario back with a
 ``[controller.guards]`` table whose comments say how each bound was derived, plus
 ``calibration.json`` (docs/guards.md, "Calibrated guards").
+
+``rfpt setup SCENARIO --out DIR`` picks a robot's per-joint Lambda, tau, tau_acc and the variant
+within its torque limits from the noise-propagation equation (``noise_gains``,
+``noise_torque``; docs/robots.md §5) and writes the scenario with them.
 """
 
 from ._calibrate import (
@@ -23,20 +27,52 @@ from ._calibrate import (
     guards_table,
     write_calibration,
 )
+from ._setup import (
+    DESIGN_MARGIN,
+    MODEL_ERROR,
+    SATURATION_WARN_SHARE,
+    SETUP_RULE,
+    TORQUE_SHARE,
+    JointLoop,
+    SetupResult,
+    loop_matrices,
+    noise_gains,
+    noise_torque,
+    saturated_share,
+    setup_rule,
+    setup_scenario,
+    setup_text,
+    torque_limits,
+)
 
 __all__ = [
     "CALIBRATION_SEEDS_START",
     "Calibration",
     "DEFORMATION_MARGIN",
+    "DESIGN_MARGIN",
     "ERROR_MARGIN",
     "GROWTH_CYCLES",
     "GROWTH_FLOOR_FRACTION",
     "JUMP_MARGIN",
+    "JointLoop",
+    "MODEL_ERROR",
     "REARM_TIME_CONSTANTS",
     "RULES",
     "SATURATED_CYCLES_MIN",
+    "SATURATION_WARN_SHARE",
+    "SETUP_RULE",
+    "SetupResult",
+    "TORQUE_SHARE",
     "U_MARGIN",
     "calibrate",
     "guards_table",
+    "loop_matrices",
+    "noise_gains",
+    "noise_torque",
+    "saturated_share",
+    "setup_rule",
+    "setup_scenario",
+    "setup_text",
+    "torque_limits",
     "write_calibration",
 ]

@@ -24,8 +24,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="From the scenario's sensor noise, torque limits (plant.torque_limit or the "
                     "URDF's effort limits) and model, pick per joint lambda, tau, tau_acc and "
                     "the variant so that the predicted RMS torque (the reference's and the "
-                    "noise-driven part) stays within 30 %% of each limit (docs/robots.md, the "
-                    "setup rule); print the prediction beside the measured value and write "
+                    "noise-driven part) stays within 30 %% of each limit (docs/robots.md §5); "
+                    "print the prediction beside the measured value and write "
                     "DIR/SCENARIO.toml and DIR/setup.json.")
     s.add_argument("scenario", help="robot scenario TOML file or shipped scenario name")
     s.add_argument("--out", required=True, help="output folder")

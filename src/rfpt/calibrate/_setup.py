@@ -1,5 +1,4 @@
-"""Realistic defaults for a robot: ``rfpt setup SCENARIO --out DIR`` (docs/robots.md,
-"Realistic defaults: the setup rule").
+"""Realistic defaults for a robot: ``rfpt setup SCENARIO --out DIR`` (docs/robots.md §5).
 
 From a robot scenario's sensor noise sigma, the joints' torque limits (the plant's
 ``torque_limit``, else the model URDF's effort limits) and its model, the setup rule
@@ -8,8 +7,9 @@ tau_acc, and one feedback variant, so that the **predicted** RMS torque -- the r
 (the model's inverse dynamics along it) and the noise-driven part (the noise-propagation
 equation, ``noise_torque``) -- stays under ``TORQUE_SHARE`` of each joint's limit.
 
-The noise-propagation equation (docs/robots.md, "The noise-propagation equation") linearizes one
-joint's closed loop: the plant a double integrator answering the deformed acceleration
+The noise-propagation equation (docs/robots.md §5, "The noise-propagation equation")
+linearizes one joint's closed loop: the plant a double integrator answering the deformed
+acceleration
 (``J = H^-1 H~ = 1``), eq. 32 on the noisy samples, the variant's filters, eq. 14 and the
 linear part of eq. 15.  Its steady-state covariance ``P = A P A^T + B B^T sigma^2`` (a discrete
 Lyapunov equation) gives each joint's deformed-acceleration variance ``s_x,k^2``, and the
@@ -32,7 +32,6 @@ from typing import Any
 import numpy as np
 
 from .._validate import ConfigError
-from ..blocks import discretize_compartments, prescription_gains
 
 TORQUE_SHARE = 0.3
 """The RMS torque of every joint (reference and noise) stays at most this share of the joint's
@@ -88,7 +87,7 @@ OUTPUTS = ("x", "error", "q")
 
 @dataclass(frozen=True)
 class JointLoop:
-    """One joint's controller for the linearized loop (docs/robots.md, "The
+    """One joint's controller for the linearized loop (docs/robots.md §5, "The
     noise-propagation equation")."""
 
     variant: str
@@ -109,6 +108,8 @@ class _Filter:
     """A linear filter of the variant as (state size, update): ``y, s' = f(s, u)``."""
 
     def __init__(self, variant: str, tau: float, dt: float, delay: int) -> None:
+        from ..blocks import discretize_compartments  # (numba: not at import, for the CLI)
+
         self.variant = variant
         self.delay = delay
         if variant == "lowpass_delay":
@@ -139,6 +140,8 @@ class _Filter:
 @functools.lru_cache(maxsize=4096)
 def _loop_at(loop: JointLoop, response: float
              ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    from ..blocks import prescription_gains
+
     dt = loop.dt
     filt = loop.variant != "exact_delay"
     fqv = _Filter(loop.variant, loop.tau, dt, loop.delay_samples)
