@@ -75,9 +75,9 @@ def arm_scenario(name: str, duration: float, folder: Path) -> dict:
     for j in range(1, m.njoints):
         jm = m.joints[j]
         iq, iv = jm.idx_q, jm.idx_v
-        if jm.nq == 2:  # continuous: an angle without limits
-            lo.append(-0.6)
-            hi.append(0.6)
+        if jm.nq == 2:  # continuous: an angle without limits (a range of +-1.5 rad here)
+            lo.append(-1.5)
+            hi.append(1.5)
         else:
             lo.append(float(m.lowerPositionLimit[iq]))
             hi.append(float(m.upperPositionLimit[iq]))
