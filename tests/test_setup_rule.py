@@ -155,6 +155,13 @@ def test_set_keys_keeps_comments_and_replaces_values():
     assert "# the engine" in out and "# a comment" in out and doc["sensor"]["noise_sigma"] == 1e-4
     with pytest.raises(ValueError, match="guards"):
         S.set_keys(text, "guards", {"x": 1.0}, "note")
+    picked = S.SetupResult("lowpass_delay", [6.0], [1e-3], [2e-3], [10.0], [1.0], [2.0],
+                           [2.2], [1e-4], [1e-3], 1e-4)
+    mujoco = tomllib.loads(S.setup_text(picked, text))
+    assert mujoco["plant"]["torque_limit"] == [10.0]
+    assert mujoco["controller"]["variant"] == "lowpass_delay"
+    pin = tomllib.loads(S.setup_text(picked, text.replace('"mujoco"', '"pinocchio"')))
+    assert "torque_limit" not in pin["plant"]  # a Pinocchio plant takes none
 
 
 def test_rfpt_setup_cli_bad_input(tmp_path, capsys):

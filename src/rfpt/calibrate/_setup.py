@@ -609,11 +609,15 @@ def set_keys(text: str, table: str, values: dict[str, Any], note: str) -> str:
 
 def setup_text(result: SetupResult, source_text: str) -> str:
     """The scenario text with the rule's picks (``[controller]`` variant, lambda, tau,
-    tau_acc; ``[plant]`` torque_limit)."""
+    tau_acc; ``[plant]`` torque_limit for a MuJoCo plant, the plant kind that takes one)."""
+    import tomllib
+
     note = "rfpt setup"
     text = set_keys(source_text, "controller", {
         "variant": result.variant, "lambda": result.lambda_, "tau": result.tau,
         "tau_acc": result.tau_acc}, note)
+    if tomllib.loads(source_text).get("plant", {}).get("kind") != "mujoco":
+        return text
     return set_keys(text, "plant", {"torque_limit": result.torque_limit}, note)
 
 
