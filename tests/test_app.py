@@ -142,3 +142,63 @@ def test_page_redraws_the_bode_plot_only_when_the_filter_changes(session):
     page.set("tau_ms", 2.0)
     assert page.src_bode.data is not bode
     assert page.src_bode.data["mag"][-1] < bode["mag"][-1]  # a slower filter attenuates more
+
+
+@pytest.fixture(scope="module")
+def arm_session() -> TuningSession:
+    return TuningSession(rfpt.load_scenario("arm2_benchmark").with_overrides({"duration": 2.0}))
+
+
+def test_robot_scenario_joint_by_joint(arm_session):
+    s = arm_session
+    assert s.n_joints == 2 and s.joint_names == ["joint 1", "joint 2"]
+    d = s.run(s.defaults)
+    full = s.scenario(s.defaults).simulate()
+    every = math.ceil(len(full.t) / s.max_points)
+    assert d.metrics == full.metrics().to_dict()  # the worst joint's, over every cycle
+    for j in range(2):  # each joint's curves: the full run's, decimated; its own metrics
+        c = d.joint(j)
+        np.testing.assert_array_equal(c["error"], full.error[::every, j])
+        np.testing.assert_array_equal(c["u"], full.u_applied[::every, j])
+        np.testing.assert_array_equal(c["ddq_def"], full.ddq_def[::every, j])
+        assert d.joint_metrics[j] == full.metrics(j).to_dict()
+    assert d.joint_metrics[0] != d.joint_metrics[1]
+    assert np.isnan(d.g_prime).all() and math.isnan(d.share_g_ge_1)
+
+    page = TuningPage(s)
+    assert page.joint == 0 and list(page.joint_select.options) == s.joint_names
+    np.testing.assert_array_equal(page.src_time.data["error"], page.data.joint(0)["error"])
+    shown = page.data
+    page.set("joint", "joint 2")  # a new joint: its curves and metrics, no rerun
+    assert page.joint == 1 and page.data is shown
+    np.testing.assert_array_equal(page.src_time.data["error"], shown.joint(1)["error"])
+    np.testing.assert_array_equal(page.src_time.data["u"], shown.joint(1)["u"])
+    assert page.figures["error"].title.text.endswith("— joint 2")
+    m1 = shown.joint_metrics[1]
+    assert f'<span class="rfpt-max-error">{m1["max_error"]:.6g}</span>' in page.status.object
+    assert "rfpt-joint-name\">joint 2<" in page.status.object
+    for jn, m in zip(s.joint_names, shown.joint_metrics, strict=True):
+        assert f"<td>{jn}</td><td>{m['max_error']:.4g}</td>" in page.joint_table.object
+    page.set("lambda", 25.0)  # a slider reruns every joint and keeps the selected one
+    assert page.joint == 1 and page.data is not shown
+    np.testing.assert_array_equal(page.src_time.data["error"], page.data.joint(1)["error"])
+    assert page.data.joint_metrics[1] != m1
+    with pytest.raises(ValueError, match=r"^joint must be an integer in 0\.\.1, got 2"):
+        page.set("joint", 2)
+
+
+def test_joint_labels_are_the_urdf_joints_and_one_axis_has_no_selector(session):
+    import pinocchio as pin
+
+    from rfpt.app._session import joint_labels
+    from rfpt.robots import asset_path
+
+    sc = rfpt.load_scenario("arm6_mujoco_pinocchio")
+    names = [str(n) for n in pin.buildModelFromUrdf(str(asset_path("arm6.urdf"))).names[1:]]
+    assert len(names) == 6 and joint_labels(sc, 6) == names
+    arm6 = TuningSession(sc)
+    assert arm6.n_joints == 6 and arm6.joint_names == names
+    page = TuningPage(session)
+    assert page.joint_select is None and page.joint == 0 and page.joint_table.object == ""
+    with pytest.raises(ValueError, match="one axis"):
+        page.set("joint", 0)

@@ -174,3 +174,18 @@ def test_dc_motor_from_its_csv_log(motor_csv, tmp_path, capsys):
                                                            rel=1e-6)
     assert ident.plant.params[MP_COULOMB] == pytest.approx(ph["coulomb_friction"], rel=1e-6)
     assert "report.md" in {p.name for p in out.iterdir()}
+
+
+def test_nan_rows_are_dropped_and_counted_in_the_report(motor_csv, tmp_path):
+    path, _ = motor_csv
+    df = pd.read_csv(path).iloc[:10000]  # 10 s are enough here
+    df.loc[[500, 501, 7000], "q_measured"] = np.nan
+    df.loc[[3000], "u_applied"] = np.nan
+    df.to_csv(tmp_path / "gaps.csv", index=False, float_format="%.17g")
+    out = tmp_path / "id"
+    assert main(["identify", str(tmp_path / "gaps.csv"), "--model", "dc_motor", "--scenario",
+                 "motor_double_compartment_spring_jitter", "--out", str(out)]) == 0
+    doc = json.loads((out / "identification.json").read_text())
+    assert doc["samples"] == {"rows": 10000, "dropped_nan_rows": 4}
+    assert "(NaN rows dropped: 4)" in (out / "report.md").read_text()
+    assert all(math.isfinite(v["value"]) for v in doc["parameters"].values())

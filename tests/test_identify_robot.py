@@ -3,6 +3,9 @@ joint friction (viscous damping) and armature, sensor noise 1e-4 rad, 1 kHz, 60 
 generated excitation, written as ROS 2 bags of JointState (sqlite3 and MCAP storage) and
 identified by ``rfpt identify``: base parameters within 5 % where excited, held-out torque
 NRMSE <= 5 %; RFPT and CTC with the identified model against a 30 %-perturbed one.
+The suite runs a 20 s log (``DURATION``); ``RFPT_UR5_LOG_SECONDS=60`` runs the must-show's
+60 s (docs/logs.md gives both).  A log that leaves a joint still names the parameters it
+cannot identify (exit 2, nothing written).
 
 Fixture notes: MuJoCo cannot open the URDF's ``package://`` meshes, so the geometry is
 stripped here (inertias and kinematics are untouched; the rbtable branch resolves meshes).
@@ -16,6 +19,7 @@ friction and armature, and the Coulomb columns are identified as (near) zero.
 from __future__ import annotations
 
 import json
+import os
 import time
 
 import numpy as np
@@ -31,7 +35,9 @@ ARMATURE = [0.4, 0.4, 0.3, 0.1, 0.1, 0.1]  # kg m^2
 DAMPING = [2.0, 2.0, 1.5, 0.5, 0.5, 0.3]  # N m s/rad
 FRICTION = [0.0] * 6  # N m (module docstring)
 SIGMA = 1e-4  # rad
-DURATION = 60.0  # s
+DURATION = float(os.environ.get("RFPT_UR5_LOG_SECONDS", "20"))
+"""Length of the UR5 log [s]: the must-show's 60 s (``RFPT_UR5_LOG_SECONDS=60``, measured in
+docs/logs.md with the date and CPU) or 20 s in the suite (the same checks)."""
 
 
 def _ur5_urdf(folder) -> str:
@@ -119,7 +125,12 @@ def test_base_parameters_within_5_percent_where_excited(ur5_logs, identified):
         assert not bad, bad
         assert max(doc["holdout"]["nrmse"]) <= 0.05
         assert doc["noise"][0]["sigma"] == pytest.approx(SIGMA, rel=0.05)
-        assert "excited" in (o / "report.md").read_text()
+        # the report lists which base parameters are excited, as identification.json does
+        report = (o / "report.md").read_text()
+        for name, v in base.items():
+            assert f"| {name} | {v['value']:.6g} | {v['se']:.3g} | " \
+                f"{'yes' if v['excited'] else 'no'} |" in report, name
+        assert f"excited {int(excited.sum())} (standard error below 1 %" in report
     from rfpt.robots import load_robot_scenario
 
     sc = load_robot_scenario(identified["mcap"][0] / "identified.toml")
@@ -176,3 +187,40 @@ def test_excitation_trajectory_within_limits(tmp_path, capsys):
     assert np.all(np.abs(dq) <= np.array(reg.model.velocityLimit) + 1e-9)
     cond = json.loads((tmp_path / "exc" / "excitation.json").read_text())["condition_number"]
     assert np.isfinite(cond) and "condition number" in capsys.readouterr().out
+
+
+def test_a_joint_the_log_leaves_still_is_named_exit_2(tmp_path, capsys):
+    """A rank-deficient regressor: joint 2 of the two-link arm never moves, so its armature
+    and friction (and what only it excites) cannot be identified; the torques are the URDF's
+    inverse dynamics (Pinocchio's RNEA) with viscous friction."""
+    import pandas as pd
+    import pinocchio as pin
+
+    from rfpt.robots import asset_path
+
+    urdf = str(asset_path("arm2.urdf"))
+    model = pin.buildModelFromUrdf(urdf)
+    data = model.createData()
+    t = np.arange(4000) * 1e-3
+    w = 2 * np.pi * np.array([0.7, 1.9])
+    a = np.array([0.5, 0.2])
+    q1 = np.sin(np.outer(t, w)) @ a
+    dq1 = np.cos(np.outer(t, w)) @ (a * w)
+    ddq1 = -np.sin(np.outer(t, w)) @ (a * w * w)
+    q = np.column_stack([q1, np.full(t.size, 0.3)])
+    dq = np.column_stack([dq1, np.zeros(t.size)])
+    ddq = np.column_stack([ddq1, np.zeros(t.size)])
+    tau = np.array([pin.rnea(model, data, q[k], dq[k], ddq[k]) for k in range(t.size)])
+    tau += 0.5 * dq
+    pd.DataFrame({"t": t, "q[0]": q[:, 0], "q[1]": q[:, 1], "tau[0]": tau[:, 0],
+                  "tau[1]": tau[:, 1]}).to_csv(tmp_path / "still.csv", index=False)
+    out = tmp_path / "out"
+    assert main(["identify", str(tmp_path / "still.csv"), "--model", "robot", "--urdf", urdf,
+                 "--q", "q", "--u", "tau", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("rfpt: error: "), err
+    assert "does not excite the robot's base parameter(s) " in err
+    for name in ("joint2.armature", "joint2.viscous", "joint2.coulomb"):
+        assert name in err, (name, err)
+    assert "joint1.viscous" not in err.split("parameter(s)")[1].split("(their")[0]
+    assert not out.exists()

@@ -109,31 +109,73 @@ def test_inspect_lists_topics_fields_rates_span_and_gaps(tmp_path, motion, capsy
     assert "position[2] (shoulder, elbow)" in out and "header.stamp" in out
 
 
-def _csv(tmp_path, t, q, u):
-    pd.DataFrame({"t": t, "q": q, "u": u}).to_csv(tmp_path / "run.csv", index=False)
-    return str(tmp_path / "run.csv")
+def _csv(folder, t, q, u, name="run.csv"):
+    pd.DataFrame({"t": t, "q": q, "u": u}).to_csv(folder / name, index=False)
+    return str(folder / name)
 
 
-def test_bad_input_one_line_exit_2_nothing_written(tmp_path, capsys):
+def _command(command, path, out, *mapping):
+    if command == "replay":
+        return ["replay", str(path), "--scenario", "vdp_double_compartment", "--out", str(out),
+                *mapping]
+    return ["identify", str(path), "--model", "affine", "--out", str(out), *mapping]
+
+
+def _tree(folder):
+    return {p.relative_to(folder): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+@pytest.fixture(scope="module")
+def earlier_result(tmp_path_factory):
+    """An earlier rfpt result (written as every command writes one) that a failing command
+    must leave as it was."""
+    from rfpt._output import output_folder
+
+    out = tmp_path_factory.mktemp("earlier") / "out"
+    with output_folder(out, command="rfpt replay") as folder:
+        (folder / "report.md").write_text("an earlier result\n")
+    return out
+
+
+@pytest.mark.parametrize("command", ["replay", "identify"])
+def test_bad_input_one_line_exit_2_nothing_written(command, tmp_path, capsys, motion,
+                                                   earlier_result):
+    def one_line(argv):
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert err.count("\n") == 0 and err.startswith("rfpt: error: "), err
+        return err
+
     t = np.arange(100) * 1e-3
     path = _csv(tmp_path, t, np.sin(t), np.cos(t))
-    out = tmp_path / "out"
-    assert main(["replay", path, "--scenario", "vdp_double_compartment", "--out", str(out),
-                 "--q", "position", "--u", "u"]) == 2
-    err = capsys.readouterr().err.strip()
-    assert err.count("\n") == 0 and "field 'position' is not in topic (table)" in err
-    assert "available: (table): t, q, u" in err
-    assert main(["replay", path, "--scenario", "vdp_double_compartment", "--out", str(out),
-                 "--q", "/js:q"]) == 2
-    assert "topic '/js' is not in the log" in capsys.readouterr().err
-    t2 = t.copy()
-    t2[40] = t2[38]
-    path = _csv(tmp_path, t2, np.sin(t), np.cos(t))
-    assert main(["replay", path, "--scenario", "vdp_double_compartment", "--out", str(out),
-                 "--q", "q"]) == 2
-    err = capsys.readouterr().err
-    assert "log.stamps: must increase strictly; 1 of 99" in err and "row 40" in err
-    assert not out.exists()
+    new = tmp_path / "out"
+    old = shutil.copytree(earlier_result, tmp_path / "earlier")
+    before = _tree(old)
+    for out in (new, old):  # a new folder stays absent, an earlier result as it was
+        # a missing field: the line lists every topic's fields
+        err = one_line(_command(command, path, out, "--q", "position", "--u", "u"))
+        assert "log.q: field 'position' is not in topic (table)" in err
+        assert err.endswith("available: (table): t, q, u")
+        # a missing topic, in a bag: the line lists the bag's topics and their fields
+        bag = tmp_path / "bag"
+        if not bag.exists():
+            write_rosbag2(bag, motion[0][:20], NAMES, motion[1][:20], motion[2][:20])
+        err = one_line(_command(command, bag, out, "--q", "/js:position",
+                                "--u", "/joint_states:effort"))
+        assert "log.q: topic '/js' is not in the log; available: /joint_states: " in err
+        assert "header.stamp" in err and "position[2]" in err and "effort[2]" in err
+        err = one_line(_command(command, bag, out, "--q", "/joint_states:position",
+                                "--u", "/joint_states:torque"))
+        assert "log.u: field 'torque' is not in topic /joint_states" in err
+        # stamps that do not increase strictly: the first offending row
+        t2 = t.copy()
+        t2[40] = t2[38]
+        bad = _csv(tmp_path, t2, np.sin(t), np.cos(t), "unordered.csv")
+        err = one_line(_command(command, bad, out, "--q", "q", "--u", "u"))
+        assert "log.stamps: must increase strictly; 1 of 99" in err and "row 40" in err
+    assert not new.exists()
+    assert _tree(old) == before
 
 
 def test_nan_rows_are_dropped_and_counted(tmp_path):

@@ -4,7 +4,9 @@ Nothing here imports Panel or Bokeh, so the redraw path is testable and measurab
 server: ``TuningSession`` turns a ``Settings`` into a validated scenario (through
 ``rfpt.Scenario.with_overrides``), runs the compiled closed loop, evaluates ``G'`` along
 the run (eq. 21) and the compartment filter's frequency response (eq. 29, exact ZOH), and
-writes the settings back as a scenario TOML that ``rfpt run`` accepts.
+writes the settings back as a scenario TOML that ``rfpt run`` accepts.  A robot scenario
+(``n`` joints) runs the same way; its curves are ``(N, n)`` and its metrics come per joint
+(``PlotData.joint``, ``PlotData.joint_metrics``), which the page shows one joint at a time.
 """
 
 from __future__ import annotations
@@ -79,9 +81,18 @@ class Settings:
         return asdict(self)
 
 
+#: The per-joint curves of ``PlotData`` (``(N,)`` for one axis, ``(N, n)`` for n joints).
+JOINT_CURVES = ("error", "u", "ddq_des", "ddq_def")
+
+
 @dataclass
 class PlotData:
-    """One run, ready to draw: curves decimated to at most ``MAX_POINTS`` points."""
+    """One run, ready to draw: curves decimated to at most ``MAX_POINTS`` points.
+
+    ``error``, ``u``, ``ddq_des`` and ``ddq_def`` are ``(N,)`` for one axis and ``(N, n)``
+    for a robot of ``n`` joints; ``metrics`` are the run's (for a robot each metric its worst
+    joint's) and ``joint_metrics`` every joint's (one entry for one axis).
+    """
 
     t: np.ndarray
     error: np.ndarray
@@ -94,9 +105,22 @@ class PlotData:
     phase_deg: np.ndarray
     metrics: dict[str, Any]
     #: share of the plotted cycles with ``|G'| >= 1``; NaN when ``G'`` is not available (a
-    #: plant with more than two states: no response slope from the run)
+    #: plant with more than two states or a robot: no response slope from the run)
     share_g_ge_1: float
     compute_ms: float
+    joint_metrics: list[dict[str, Any]]
+    joint_names: list[str]
+
+    @property
+    def n_joints(self) -> int:
+        """Joints of the run (1: one axis)."""
+        return len(self.joint_names)
+
+    def joint(self, j: int) -> dict[str, np.ndarray]:
+        """Joint ``j``'s curves (``JOINT_CURVES``), each ``(N,)``."""
+        j = v.integer("joint", j, ge=0, le=self.n_joints - 1)
+        return {k: (a if a.ndim == 1 else a[:, j]) for k in JOINT_CURVES
+                for a in (getattr(self, k),)}
 
 
 def _check_rfpt(scenario: Scenario) -> None:
@@ -127,6 +151,9 @@ class TuningSession:
         _check_rfpt(scenario)
         self.base = scenario
         self.max_points = v.integer("max_points", max_points, ge=2)
+        #: joints of the scenario's plant (1: one axis) and their labels on the page
+        self.n_joints = int(getattr(scenario, "n_joints", 1))
+        self.joint_names = joint_labels(scenario, self.n_joints)
         c = scenario.controller
         model = scenario.source["controller"]["model"]
         self.inertia_key = MODEL_INERTIA.get(model.get("kind"))
@@ -203,16 +230,51 @@ class TuningSession:
         with np.errstate(divide="ignore"):
             mag_db = 20.0 * np.log10(fr.magnitude)
         metrics = r.metrics().to_dict()
+        joints = ([m.to_dict() for m in r.joint_metrics()] if self.n_joints > 1
+                  else [metrics])
         return PlotData(
             t=r.t, error=r.error, u=r.u_applied, ddq_des=r.ddq_des, ddq_def=r.ddq_def,
             g_prime=g, omega=omega, magnitude_db=mag_db, phase_deg=np.degrees(fr.phase),
             metrics=metrics,
             share_g_ge_1=an.share_abs_ge_1(g) if np.isfinite(g).any() else math.nan,
-            compute_ms=(time.perf_counter() - t0) * 1e3)
+            compute_ms=(time.perf_counter() - t0) * 1e3, joint_metrics=joints,
+            joint_names=list(self.joint_names))
 
     def with_settings(self, settings: Settings, **changes: Any) -> Settings:
         """A copy of ``settings`` with fields changed (validated)."""
         return replace(settings, **changes)
+
+
+def joint_labels(scenario: Scenario, n: int) -> list[str]:
+    """Labels of a scenario's joints: the URDF's joint names when the plant or the
+    controller's model reads a URDF (its movable joints in file order, as Pinocchio and
+    MuJoCo number them), else ``joint 1`` .. ``joint n``."""
+    if n > 1:
+        for section in (scenario.source.get("plant", {}),
+                        scenario.source.get("controller", {}).get("model", {})):
+            if not isinstance(section, dict):
+                continue
+            for key in ("urdf", "path"):
+                urdf = section.get(key)
+                if isinstance(urdf, str) and urdf.endswith(".urdf"):
+                    names = _urdf_joint_names(scenario, urdf)
+                    if len(names) == n:
+                        return names
+    return [f"joint {j + 1}" for j in range(n)] if n > 1 else ["q"]
+
+
+def _urdf_joint_names(scenario: Scenario, urdf: str) -> list[str]:
+    import xml.etree.ElementTree as ET
+
+    from ..experiments._toml_plants import find_robot_file
+
+    try:
+        path = find_robot_file("plant.urdf", urdf, scenario.base_dir)
+        root = ET.parse(path).getroot()
+    except (ValueError, OSError, ET.ParseError):
+        return []
+    return [str(el.get("name")) for el in root.iter("joint")
+            if el.get("type") not in ("fixed", "floating", "planar")]
 
 
 def _toml_safe(obj: Any) -> Any:
