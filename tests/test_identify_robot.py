@@ -3,9 +3,8 @@ joint friction (viscous damping) and armature, sensor noise 1e-4 rad, 1 kHz, 60 
 generated excitation, written as ROS 2 bags of JointState (sqlite3 and MCAP storage) and
 identified by ``rfpt identify``: base parameters within 5 % where excited, held-out torque
 NRMSE <= 5 %; RFPT and CTC with the identified model against a 30 %-perturbed one.
-The suite runs a 20 s log (``DURATION``); ``RFPT_UR5_LOG_SECONDS=60`` runs the must-show's
-60 s (docs/logs.md gives both).  A log that leaves a joint still names the parameters it
-cannot identify (exit 2, nothing written).
+A log that leaves a joint still names the parameters it cannot identify (exit 2, nothing
+written).
 
 Fixture notes: MuJoCo cannot open the URDF's ``package://`` meshes, so the geometry is
 stripped here (inertias and kinematics are untouched; the rbtable branch resolves meshes).
@@ -19,7 +18,6 @@ friction and armature, and the Coulomb columns are identified as (near) zero.
 from __future__ import annotations
 
 import json
-import os
 import time
 
 import numpy as np
@@ -35,9 +33,10 @@ ARMATURE = [0.4, 0.4, 0.3, 0.1, 0.1, 0.1]  # kg m^2
 DAMPING = [2.0, 2.0, 1.5, 0.5, 0.5, 0.3]  # N m s/rad
 FRICTION = [0.0] * 6  # N m (module docstring)
 SIGMA = 1e-4  # rad
-DURATION = float(os.environ.get("RFPT_UR5_LOG_SECONDS", "20"))
-"""Length of the UR5 log [s]: the must-show's 60 s (``RFPT_UR5_LOG_SECONDS=60``, measured in
-docs/logs.md with the date and CPU) or 20 s in the suite (the same checks)."""
+DURATION = 60.0
+"""Length of the UR5 log [s], the must-show's.  A 20 s log was tried to save suite time: the
+base parameters and the held-out NRMSE pass, but RFPT with its model then had 0.64 (not <= 1/2)
+of the perturbed model's steady-state error (docs/logs.md), so the suite keeps 60 s."""
 
 
 def _ur5_urdf(folder) -> str:

@@ -79,7 +79,7 @@ class TuningPage:
         self.joint_select = None
         if session.n_joints > 1:
             self.joint_select = pn.widgets.Select(
-                name="joint", options={jn: j for j, jn in enumerate(session.joint_names)},
+                label="joint", options={jn: j for j, jn in enumerate(session.joint_names)},
                 value=0, css_classes=["rfpt-joint"], sizing_mode="stretch_width")
 
         self.src_time = ColumnDataSource({k: [] for k in
