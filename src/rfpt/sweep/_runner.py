@@ -37,14 +37,17 @@ class ChunkTask:
 @dataclass
 class RobotChunkTask:
     """The runs of one chunk of a sweep over a robot stepped in Python (MuJoCo, Pinocchio):
-    validated scenarios and their seeds, run one by one by ``Scenario.simulate``.  Robots with
-    a compiled plant (the closed-form arm, a user's n-joint rhs) go through the batch engine
-    like one-axis runs."""
+    validated scenarios and their seeds.  MuJoCo runs on the fixed cycle go through MuJoCo's
+    batch (``rfpt.sim._mujoco_batch``), the others one by one by ``Scenario.simulate``.  Robots
+    with a compiled plant (the closed-form arm, a user's n-joint rhs) go through the batch
+    engine like one-axis runs."""
 
     chunk: int
     runs: list[tuple[Any, int]]
     width: int = N_METRICS
     """Entries of each run's metrics row (``Sweep.metrics_width``)."""
+    error_bound: float | None = None
+    """``sweep.error_bound`` (``None``: each run's scenario's)."""
 
     @property
     def n_runs(self) -> int:
@@ -75,7 +78,7 @@ def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask | RobotChunkTask:
     runs = [sweep.scenario_of(flat) for flat in sweep.chunk_range(chunk)]
     width = sweep.metrics_width
     if any(stepped_in_python(sc) for sc, _ in runs):
-        return RobotChunkTask(chunk, runs, width)
+        return RobotChunkTask(chunk, runs, width, sweep.error_bound)
     specs = [run_spec(sc, seed, sc.error_bound if sweep.error_bound is None
                       else sweep.error_bound) for sc, seed in runs]
     groups: dict[tuple, list[int]] = {}
@@ -93,14 +96,21 @@ def run_chunk(task: ChunkTask | RobotChunkTask,
     An exception never escapes: a group whose batch call raises is re-run one run at a time,
     and a run that raises on its own gets NaN metrics with ``M_RUN_ERROR = 1``
     (``run_errors`` has the messages), so one bad run costs only itself.  A robot chunk
-    (a robot stepped in Python: MuJoCo, Pinocchio) runs ``Scenario.simulate`` run by run.
+    (a robot stepped in Python: MuJoCo, Pinocchio) runs its MuJoCo runs in MuJoCo's batch
+    and the others ``Scenario.simulate`` run by run.
     """
     metrics = np.full((task.n_runs, task.width), np.nan)
     errors: dict[int, str] = {}
     if isinstance(task, RobotChunkTask):
+        from ..sim._mujoco_batch import batch_robot_runs
+
+        done = batch_robot_runs(task.runs, task.error_bound, threads, metrics, errors)
         for row, (scenario, seed) in enumerate(task.runs):
+            if row in done:
+                continue
             try:
-                m = robot_metrics(scenario.simulate(seed=seed))[:task.width]
+                m = robot_metrics(scenario.simulate(seed=seed, error_bound=task.error_bound)
+                                  )[:task.width]
                 metrics[row, :m.size] = m
             except Exception as exc:  # noqa: BLE001 -- a failed run is data, not a crash
                 metrics[row, M_RUN_ERROR] = 1.0
