@@ -29,6 +29,10 @@
   (``reference_eval_ns``), beside the same loop on the one-axis sine through today's
   ``nominal``, through ``reference_at`` and through the scalar path ``reference_scalar``, and
   the 6-joint cosine (interleaved, best of each).
+* MuJoCo batch (``mujoco_batch_*``): a 16-run sweep of ``arm6_mujoco_pinocchio`` (seeds varied,
+  0.5 s each) through ``mujoco.batch`` on 2 threads (``rfpt.sim._mujoco_batch``) against the
+  same runs through the one loop run by run, interleaved, best of each; the metrics bit-equal
+  (``mujoco_batch_speedup_2threads``, ``mujoco_batch_bit_equal``).
 
 ``--only NAME ...`` runs only the named parts (``single`` is the single-run figure the others
 are compared with), e.g. ``--only pil``.
@@ -455,6 +459,35 @@ def bench_robots(repeats: int) -> dict:
     return out
 
 
+def bench_mujoco_batch(repeats: int, runs: int = 16, duration: float = 0.5) -> dict:
+    """``mujoco_batch_speedup_2threads``: the serial loop's wall time over the MuJoCo batch's on
+    2 threads, the same runs of ``arm6_mujoco_pinocchio`` (MuJoCo RK4 x 4, the Pinocchio model
+    in object mode), interleaved so that both see the same load, best of ``repeats`` each."""
+    from rfpt.experiments import load_scenario
+    from rfpt.sim._batch import run_spec
+    from rfpt.sim._mujoco_batch import run_mujoco_batch
+
+    base = load_scenario("arm6_mujoco_pinocchio").with_overrides({"duration": duration})
+    seeds = list(range(1, runs + 1))
+    specs = [run_spec(base, s, base.error_bound) for s in seeds]
+    base.simulate(seed=1, duration=0.01)  # compile / load the caches
+    run_mujoco_batch(specs[:2], threads=2)
+    serial_best, batch_best, equal = np.inf, np.inf, True
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        serial = np.array([base.simulate(seed=s).metrics_array for s in seeds])
+        serial_best = min(serial_best, time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        res = run_mujoco_batch(specs, threads=2)
+        batch_best = min(batch_best, time.perf_counter() - t0)
+        equal = equal and bool(np.array_equal(serial, res.metrics_array[:, :serial.shape[1]]))
+    cycles = runs * round(duration / float(base.controller.dt))
+    return {"mujoco_batch_speedup_2threads": serial_best / batch_best,
+            "mujoco_batch_bit_equal": equal, "mujoco_batch_runs": runs,
+            "mujoco_batch_serial_us_per_cycle": serial_best / cycles * 1e6,
+            "mujoco_batch_2threads_us_per_cycle": batch_best / cycles * 1e6}
+
+
 def _rigid_body_loops():
     """Compiled loops of ``n`` calls of the table RNEA / forward dynamics (one position moved a
     little each call, so that nothing is hoisted out of the loop)."""
@@ -638,7 +671,7 @@ def main() -> int:
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
     parts = ["single", "python", "c", "batch", "cold", "memory", "api", "app", "robots", "user",
-             "model", "pil", "rigid_body", "trajectories"]
+             "model", "pil", "rigid_body", "trajectories", "mujoco_batch"]
     ap.add_argument("--skip", nargs="*", default=[], choices=parts[1:])
     ap.add_argument("--only", nargs="*", default=None, choices=parts,
                     help="run only these parts (e.g. --only pil)")
@@ -716,6 +749,13 @@ def main() -> int:
               f"{res['reference_eval_sine_ns']:.1f} ns (scalar path "
               f"{res['reference_eval_scalar_sine_ns']:.1f} ns), 6-joint cosine "
               f"{res['reference_eval_cosine6_ns']:.1f} ns", flush=True)
+    if "mujoco_batch" not in args.skip:
+        res.update(bench_mujoco_batch(2 if args.quick else 5))
+        print(f"MuJoCo batch (arm6, {res['mujoco_batch_runs']} runs): "
+              f"{res['mujoco_batch_speedup_2threads']:.2f}x the serial loop on 2 threads "
+              f"({res['mujoco_batch_2threads_us_per_cycle']:.1f} vs "
+              f"{res['mujoco_batch_serial_us_per_cycle']:.1f} us per run-cycle), bit-equal: "
+              f"{res['mujoco_batch_bit_equal']}", flush=True)
     if "batch" not in args.skip:
         res.update(bench_batch(100 if args.quick else 1000))
         if "c" not in args.skip:
