@@ -118,3 +118,16 @@ def test_which_runs_are_batched_and_the_sweep_rows(arm2):
     assert done == {0, 2} and not errors and np.all(np.isnan(metrics[1]))
     assert np.array_equal(metrics[0], serial[0].metrics_array)
     assert np.array_equal(metrics[2], serial[5].metrics_array)
+
+
+def test_a_compiled_model_and_a_python_model_in_one_call_are_the_serial_loop(arm2):
+    """The closed-form arm model (compiled, MODEL_ARM2) beside the Pinocchio model (Python,
+    object mode): two groups of one call each, both the serial loop."""
+    runs, serial = arm2
+    compiled = [(sc.with_overrides({"controller.model": {"kind": "arm2"}}), seed)
+                for sc, seed in runs[:2]]
+    mixed = [compiled[0], runs[0], compiled[1]]
+    res = run_mujoco_batch([run_spec(s, k, s.error_bound) for s, k in mixed], threads=2)
+    _assert_equal([compiled[0][0].simulate(seed=compiled[0][1]), serial[0],
+                   compiled[1][0].simulate(seed=compiled[1][1])], res)
+    assert res.metrics_array[0, 0] != res.metrics_array[1, 0]  # another model, another run
