@@ -472,20 +472,25 @@ def bench_mujoco_batch(repeats: int, runs: int = 16, duration: float = 0.5) -> d
     specs = [run_spec(base, s, base.error_bound) for s in seeds]
     base.simulate(seed=1, duration=0.01)  # compile / load the caches
     run_mujoco_batch(specs[:2], threads=2)
-    serial_best, batch_best, equal = np.inf, np.inf, True
+    serial_best, equal = np.inf, True
+    best = {1: np.inf, 2: np.inf}
     for _ in range(repeats):
         t0 = time.perf_counter()
         serial = np.array([base.simulate(seed=s).metrics_array for s in seeds])
         serial_best = min(serial_best, time.perf_counter() - t0)
-        t0 = time.perf_counter()
-        res = run_mujoco_batch(specs, threads=2)
-        batch_best = min(batch_best, time.perf_counter() - t0)
-        equal = equal and bool(np.array_equal(serial, res.metrics_array[:, :serial.shape[1]]))
+        for threads in (2, 1):
+            t0 = time.perf_counter()
+            res = run_mujoco_batch(specs, threads=threads)
+            best[threads] = min(best[threads], time.perf_counter() - t0)
+            equal = equal and bool(np.array_equal(serial,
+                                                  res.metrics_array[:, :serial.shape[1]]))
     cycles = runs * round(duration / float(base.controller.dt))
-    return {"mujoco_batch_speedup_2threads": serial_best / batch_best,
+    return {"mujoco_batch_speedup_2threads": serial_best / best[2],
+            "mujoco_batch_speedup_1thread": serial_best / best[1],
             "mujoco_batch_bit_equal": equal, "mujoco_batch_runs": runs,
             "mujoco_batch_serial_us_per_cycle": serial_best / cycles * 1e6,
-            "mujoco_batch_2threads_us_per_cycle": batch_best / cycles * 1e6}
+            "mujoco_batch_2threads_us_per_cycle": best[2] / cycles * 1e6,
+            "mujoco_batch_1thread_us_per_cycle": best[1] / cycles * 1e6}
 
 
 def _rigid_body_loops():
@@ -752,7 +757,8 @@ def main() -> int:
     if "mujoco_batch" not in args.skip:
         res.update(bench_mujoco_batch(2 if args.quick else 5))
         print(f"MuJoCo batch (arm6, {res['mujoco_batch_runs']} runs): "
-              f"{res['mujoco_batch_speedup_2threads']:.2f}x the serial loop on 2 threads "
+              f"{res['mujoco_batch_speedup_2threads']:.2f}x the serial loop on 2 threads, "
+              f"{res['mujoco_batch_speedup_1thread']:.2f}x on 1 "
               f"({res['mujoco_batch_2threads_us_per_cycle']:.1f} vs "
               f"{res['mujoco_batch_serial_us_per_cycle']:.1f} us per run-cycle), bit-equal: "
               f"{res['mujoco_batch_bit_equal']}", flush=True)
