@@ -43,7 +43,8 @@ def _assert_equal(serial, batch):
 
 
 ARM2 = [{}, {"plant.damping": 0.8}, {"controller.lambda": 12.0}, {"duration": 0.2},
-        {"plant.damping": [0.3, 0.6]}, {}, {"controller.tau": 2.0e-3}, {"plant.armature": 0.01}]
+        {"plant.damping": [0.3, 0.6]}, {}, {"controller.tau": 2.0e-3},
+        {"plant.armature": 0.01, "plant.torque_limit": [20.0, 3.0]}]
 
 
 @pytest.fixture(scope="module")
