@@ -296,23 +296,46 @@ class MujocoBatchResult:
     ``M_RUN_ERROR = 1``."""
 
 
-def group_key(spec: Any) -> tuple[Any, ...]:
+class _Packs:
+    """Each controller's packed parameters and each model's layout, made once per object
+    (runs of one sweep point share them; packing a robot controller costs milliseconds)."""
+
+    def __init__(self) -> None:
+        self._ctrl: dict[int, tuple[Any, np.ndarray]] = {}
+        self._layout: dict[int, tuple[Any, tuple[int, ...]]] = {}
+
+    def controller(self, cfg: Any) -> np.ndarray:
+        got = self._ctrl.get(id(cfg))
+        if got is None:
+            got = self._ctrl[id(cfg)] = (cfg, cfg.pack())  # cfg kept: its id stays its own
+        return got[1]
+
+    def layout(self, model: Any) -> tuple[int, ...]:
+        got = self._layout.get(id(model))
+        if got is None:
+            got = self._layout[id(model)] = (model, _layout(model))
+        return got[1]
+
+
+def group_key(spec: Any, packs: _Packs | None = None) -> tuple[Any, ...]:
     """Runs with equal keys share one batch: MjData's layout, sub-steps, joints, controller
     kind and sizes, and the compiled model function (a Python model is reached by its key in
     each run's packed parameters, so any Python models share)."""
     from ..controllers import controller_kind
     from ._run import model_identity, model_in_python
 
+    packs = packs or _Packs()
     robot = mujoco_plant_of(spec.plant)
     kind, size = controller_kind(spec.controller)
     model = "python" if model_in_python(spec.controller) else model_identity(spec.controller)
-    return (_layout(robot.model), bool(robot._use_ctrl), int(spec.substeps),
+    return (packs.layout(robot.model), bool(robot._use_ctrl), int(spec.substeps),
             int(spec.plant.n_joints), tuple(map(tuple, spec.plant.output_indices.tolist())),
-            kind, size, len(spec.controller.pack()), len(spec.trajectory.pack()),
+            kind, size, len(packs.controller(spec.controller)), len(spec.trajectory.pack()),
             len(spec.sensor.pack()), len(spec.actuator.pack()), len(spec.plant.x0), model)
 
 
-def run_mujoco_batch(specs: Sequence[Any], threads: int = 0) -> MujocoBatchResult:
+def run_mujoco_batch(specs: Sequence[Any], threads: int = 0,
+                     packs: _Packs | None = None) -> MujocoBatchResult:
     """Run ``RunSpec`` s with MuJoCo plants (``batchable``) as MuJoCo batches, one per
     ``group_key``; row ``i`` equals ``rfpt.simulate`` of run ``i`` bit for bit.
 
@@ -322,7 +345,10 @@ def run_mujoco_batch(specs: Sequence[Any], threads: int = 0) -> MujocoBatchResul
         The runs (``rfpt.sim._batch.run_spec`` of a scenario and seed).
     threads : int
         MuJoCo batch threads (0: all CPUs).
+    packs : optional
+        Packed controllers and model layouts already made (``batch_robot_runs``).
     """
+    packs = packs or _Packs()
     joints = max((s.plant.n_joints for s in specs), default=1)
     width = max((len(s.plant.x0) for s in specs), default=0)
     metrics = np.full((len(specs), n_metrics(joints)), np.nan)
@@ -330,13 +356,13 @@ def run_mujoco_batch(specs: Sequence[Any], threads: int = 0) -> MujocoBatchResul
     errors: dict[int, str] = {}
     groups: dict[tuple, list[int]] = {}
     for i, s in enumerate(specs):
-        groups.setdefault(group_key(s), []).append(i)
+        groups.setdefault(group_key(s, packs), []).append(i)
     for idx in groups.values():
         per_run = max(_n_steps(specs[i]) for i in idx) * specs[idx[0]].plant.n_joints * 8
         size = max(1, NOISE_BYTES // max(per_run, 1))
         for start in range(0, len(idx), size):
             part = idx[start:start + size]
-            m, f, e = _run_group([specs[i] for i in part], threads)
+            m, f, e = _run_group([specs[i] for i in part], threads, packs)
             metrics[part, :m.shape[1]] = m
             final[part, :f.shape[1]] = f
             errors.update({part[row]: msg for row, msg in e.items()})
@@ -347,8 +373,8 @@ def _n_steps(spec: Any) -> int:
     return int(round(float(spec.duration) / float(spec.controller.dt)))
 
 
-def _run_group(specs: Sequence[Any], threads: int) -> tuple[np.ndarray, np.ndarray,
-                                                              dict[int, str]]:
+def _run_group(specs: Sequence[Any], threads: int,
+               packs: _Packs) -> tuple[np.ndarray, np.ndarray, dict[int, str]]:
     """One batch of runs sharing a ``group_key``: ``(metrics, final states, errors)``."""
     import mujoco
     from mujoco import batch as mjbatch
@@ -367,7 +393,7 @@ def _run_group(specs: Sequence[Any], threads: int) -> tuple[np.ndarray, np.ndarr
         check_joint_counts(s.plant, s.controller, s.trajectory)
         integer("seed", s.seed, ge=0, le=2**32 - 1)
         n_steps = _n_steps(s)
-        runs.append(_Run(s, mujoco_plant_of(s.plant), s.controller.pack(),
+        runs.append(_Run(s, mujoco_plant_of(s.plant), packs.controller(s.controller),
                          fault_schedule(s.faults, float(s.controller.dt), n_steps, s.sensor,
                                         s.actuator), n_steps))
     r_count = len(runs)
@@ -470,15 +496,16 @@ def batch_robot_runs(runs: Sequence[tuple[Any, int]], error_bound: float | None,
                                   else error_bound)
         except Exception:  # noqa: BLE001, S112 -- the run-by-run path reports it
             continue
+    packs = _Packs()
     groups: dict[tuple, list[int]] = {}
     for row, spec in specs.items():
-        groups.setdefault(group_key(spec), []).append(row)
+        groups.setdefault(group_key(spec, packs), []).append(row)
     nthread = int(threads) if threads else numba.get_num_threads()
     done: set[int] = set()
     width = metrics.shape[1]
     for rows in groups.values():
         try:
-            res = run_mujoco_batch([specs[r] for r in rows], threads=nthread)
+            res = run_mujoco_batch([specs[r] for r in rows], threads=nthread, packs=packs)
         except Exception:  # noqa: BLE001, S112 -- run by run instead: one bad run costs itself
             continue
         for j, row in enumerate(rows):
