@@ -131,16 +131,19 @@ def _start(x: np.ndarray, dx: np.ndarray, acc: np.ndarray, v: np.ndarray,
 
 @njit(cache=True, error_model="numpy")
 def _cycle_all(k: int, going: np.ndarray, stepped: np.ndarray, x: np.ndarray,
-               dx: np.ndarray, acc: np.ndarray, target: np.ndarray, torque_limit: np.ndarray,
+               dx: np.ndarray, acc: np.ndarray, state: np.ndarray, at_input: int,
+               torque_limit: np.ndarray,
                outputs: np.ndarray, ctrl_kind: int, ctrl_p: np.ndarray, ctrl_s: np.ndarray,
                traj_p: np.ndarray, sensor: np.ndarray, actuator: np.ndarray,
                dt: np.ndarray, n_steps: np.ndarray, noise: np.ndarray, faults: np.ndarray,
                error_bound: np.ndarray, metrics: np.ndarray, vin: np.ndarray, v: np.ndarray,
                forced: np.ndarray, cursor: np.ndarray, steps: np.ndarray, model_fn) -> int:
     """Cycle ``k`` of every run still ``going``, up to the plant (the fixed cycle of
-    ``rfpt.sim._kernel._cycles``: same steps, same order); the held torques into ``target``
-    (the batch's ``ctrl`` or ``qfrc_applied`` rows), ``stepped[r]``: run ``r``'s simulation is
-    to be advanced.  Returns how many are."""
+    ``rfpt.sim._kernel._cycles``: same steps, same order); the held torques into the batch's
+    state rows ``state`` at column ``at_input`` (its ``ctrl`` or ``qfrc_applied``),
+    ``stepped[r]``: run ``r``'s simulation is to be advanced.  Returns how many are.  (The
+    whole C-contiguous state array and column offsets, not views of it: a view of one row
+    would be typed otherwise and compile a second copy.)"""
     n = outputs.shape[0]
     has_faults = faults.shape[1] > 0
     count = 0
@@ -201,20 +204,20 @@ def _cycle_all(k: int, going: np.ndarray, stepped: np.ndarray, x: np.ndarray,
             u = vr[V_UOUT, j]
             vinr[V_UAPP, j] = u
             lim = torque_limit[r, j]
-            target[r, j] = min(max(u, -lim), lim) if lim < np.inf else u
+            state[r, at_input + j] = min(max(u, -lim), lim) if lim < np.inf else u
         stepped[r] = True
         count += 1
     return count
 
 
 @njit(cache=True, error_model="numpy")
-def _read_back(stepped: np.ndarray, x: np.ndarray, acc: np.ndarray, qpos: np.ndarray,
-               qvel: np.ndarray, warning: np.ndarray, bad: np.ndarray, length: np.ndarray,
-               unstable: np.ndarray) -> None:
+def _read_back(stepped: np.ndarray, x: np.ndarray, acc: np.ndarray, state: np.ndarray,
+               at_qpos: int, at_qvel: int, warning: np.ndarray, bad: np.ndarray,
+               length: np.ndarray, unstable: np.ndarray) -> None:
     """The state of every stepped run after its period: ``[q, dq]`` (NaN once MuJoCo reset a
     blown-up state, ``RobotStepper``) and the stepper's acceleration estimate
     ``(dq_1 new - dq_1 old) / period`` (``StepperPlant.advance``)."""
-    nq = qpos.shape[1]
+    nq = x.shape[1] // 2
     for r in range(x.shape[0]):
         if not stepped[r]:
             continue
@@ -223,8 +226,8 @@ def _read_back(stepped: np.ndarray, x: np.ndarray, acc: np.ndarray, qpos: np.nda
                 unstable[r] = True
         old = x[r, 1]
         for i in range(nq):
-            x[r, i] = np.nan if unstable[r] else qpos[r, i]
-            x[r, nq + i] = np.nan if unstable[r] else qvel[r, i]
+            x[r, i] = np.nan if unstable[r] else state[r, at_qpos + i]
+            x[r, nq + i] = np.nan if unstable[r] else state[r, at_qvel + i]
         acc[r] = (x[r, 1] - old) / length[r] if length[r] > 0 else acc[r]
 
 
@@ -369,6 +372,13 @@ def run_mujoco_batch(specs: Sequence[Any], threads: int = 0,
     return MujocoBatchResult(metrics, final, errors)
 
 
+def _column(state: np.ndarray, view: np.ndarray) -> int:
+    """The first column of ``state`` that the bound field ``view`` (its rows' columns) is."""
+    offset = view.__array_interface__["data"][0] - state.__array_interface__["data"][0]
+    assert state.flags.c_contiguous and view.strides[0] == state.strides[0]  # noqa: S101
+    return offset // state.itemsize
+
+
 def _n_steps(spec: Any) -> int:
     return int(round(float(spec.duration) / float(spec.controller.dt)))
 
@@ -405,6 +415,8 @@ def _run_group(specs: Sequence[Any], threads: int,
         b.set_models(models[0])
     qpos, qvel = b.bind("qpos"), b.bind("qvel")
     target = b.bind("ctrl" if runs[0].robot._use_ctrl else "qfrc_applied")
+    state = b.state  # (nsim, nstate), C-contiguous; the bound fields are column ranges of it
+    at_qpos, at_qvel, at_input = (_column(state, a) for a in (qpos, qvel, target))
     # the start (RobotStepper.reset -> MujocoPlant.reset): reset, the state, mj_forward
     b.reset(stage=mujoco.mjtStage.mjSTAGE_NONE)
     x = np.ascontiguousarray(np.stack([np.asarray(r.spec.plant.x0, dtype=float)
@@ -447,7 +459,7 @@ def _run_group(specs: Sequence[Any], threads: int,
     errors: dict[int, str] = {}
     _start(x, dx, acc, v, first.plant.output_indices, metrics)
     for k in range(longest):
-        count = _cycle_all(k, going, stepped, x, dx, acc, target, limit,
+        count = _cycle_all(k, going, stepped, x, dx, acc, state, at_input, limit,
                            first.plant.output_indices, kind, ctrl_p, ctrl_s, traj_p, sensor,
                            actuator, dt, steps_of, noise, faults, bound, metrics, vin, v,
                            forced, cursor, steps, model_fn)
@@ -461,7 +473,8 @@ def _run_group(specs: Sequence[Any], threads: int,
                 errors[int(i)] = f"{type(exc).__name__}: {b.error(int(i))}"[:500]
                 going[int(i)] = False
                 stepped[int(i)] = False
-        _read_back(stepped, x, acc, qpos, qvel, b.warning, bad, length, unstable)
+        _read_back(stepped, x, acc, state, at_qpos, at_qvel, b.warning, bad, length,
+                   unstable)
     _finish(metrics, v, steps)
     for i in errors:
         metrics[i] = np.nan
