@@ -13,7 +13,9 @@
  * mismatches per call.  Prints one line; exits 0 only if every cycle matched.
  *
  * n joints (rfpt.robots._golden, magic 4835): runs of packed parameter blocks (unpacked with
- * rfpt_params_unpack, built with -DRFPT_MAX_JOINTS >= their joint count) and their cycles;
+ * rfpt_params_unpack, built with -DRFPT_MAX_JOINTS >= their joint count; a block of model kind
+ * RFPT_MODEL_USER takes the header's model hook, e.g. rfpt_rnea_model on the rigid-body table
+ * of rfpt_rnea_table.h, checked once with rfpt_rnea_table_check) and their cycles;
  * rfpt_step_n on every cycle.  Prints one line per run (cycles whose outputs and fault code
  * equal Python's bit for bit, the first that does not, the largest output error relative to
  * the run's full scale, the deepest stack of rfpt_step_n) and a summary; exits 0 if every
@@ -237,6 +239,11 @@ __attribute__((noinline)) static int replay_runs(const double *v)
         double scale = 0.0, run_worst = 0.0;
         uint32_t run_stack = 0;
         rc = rfpt_params_unpack(&run_params, v + 8, n_params);
+        if (rc == RFPT_OK && run_params.model_kind == RFPT_MODEL_USER) {
+            /* the model hook is C only: the header's (the rigid-body table's rfpt_rnea_model) */
+            run_params.model_fn = params.model_fn;
+            run_params.model_ctx = params.model_ctx;
+        }
         if (rc == RFPT_OK)
             rc = rfpt_init(&run_state, &run_params);
         if (rc != RFPT_OK || n != run_params.n_joints) {
@@ -358,6 +365,13 @@ int main(void)
     char *p = line;
 
     if (golden_vectors[H_MAGIC] == JOINTS_MAGIC) { /* n-joint runs */
+#ifdef RFPT_CONFIG_MODEL_TABLE_SIZE /* the model is the rigid-body table: check it once */
+        if (rfpt_rnea_table_check((const RFPT_REAL *)params.model_ctx,
+                                  RFPT_CONFIG_MODEL_TABLE_SIZE) != RFPT_RNEA_OK) {
+            semihost_write0(RFPT_SCENARIO_LABEL ": rfpt_rnea_table_check refused the table\n");
+            return 2;
+        }
+#endif
         paint_stack();
         return replay_runs(golden_vectors);
     }

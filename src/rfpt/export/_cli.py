@@ -19,7 +19,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         description="Write rfpt_config.h (the packed controller parameters as exact C99 "
                     "literals, compartment coefficients included) for the C library in "
                     "firmware/; with --golden also the golden vectors of the scenario's Python "
-                    "run (golden.npz, vectors.bin).")
+                    "run (golden.npz, vectors.bin).  A robot whose model is a URDF "
+                    "([controller.model] kind = 'pinocchio') gets its rigid-body table "
+                    "(rfpt_rnea_table.h) and the firmware's RNEA as its model.")
     c.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
     c.add_argument("--out", required=True, help="output folder")
     c.add_argument("--golden", action="store_true",
@@ -30,6 +32,10 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "segment; docs/firmware.md)")
     c.add_argument("--cycles", type=int, default=None,
                    help="keep only the first N control cycles of the golden run")
+    c.add_argument("--report", action="store_true",
+                   help="build the controller for the Cortex-M7 (arm-none-eabi-gcc) in double "
+                        "and float and print the text size and the worst stack of the step, "
+                        "with the header's model (also OUT/report.json; docs/firmware.md)")
     c.add_argument("--pwm-max", type=int, default=None, help="PWM full scale of eq. 34")
     c.add_argument("--polarity", type=int, default=None, choices=[-1, 1],
                    help="PWM polarity (+1: a positive command drives positively)")
@@ -73,14 +79,35 @@ def cmd_export_c(args: argparse.Namespace) -> int:
             if value is not None:
                 raise ConfigError(flag, "left out for a robot scenario (PWM drive of eq. 34 "
                                   "and entry-point vectors: one-axis scenarios only)", value)
+    if args.report:
+        import shutil
+
+        from ._target import CC, SIZE
+
+        for tool in (CC, SIZE):
+            if shutil.which(tool) is None:
+                raise ConfigError("--report", f"a Cortex-M7 toolchain on PATH ({tool}: apt-get "
+                                  "install gcc-arm-none-eabi libnewlib-arm-none-eabi)", tool)
     check_out(args.out)
+    lines = []
     with output_folder(args.out, command="rfpt export c") as folder:
         written = export_scenario(scenario, folder, golden=args.golden or args.entry_points,
                                   cycles=args.cycles, pwm_max=args.pwm_max,
                                   polarity=args.polarity, source=str(args.scenario),
                                   entry_points=args.entry_points)
+        if args.report:
+            from .._output import write_json
+            from ._target import firmware_report
+
+            reports = [firmware_report(written["header"], precision)
+                       for precision in ("double", "float")]
+            written["report"] = write_json(folder / "report.json",
+                                           [r.to_dict() for r in reports], indent=2)
+            lines = [line for r in reports for line in r.lines()]
     for path in written.values():
         print(Path(args.out) / path.relative_to(folder))
+    for line in lines:
+        print(line)
     return 0
 
 

@@ -244,7 +244,7 @@ def _check_packed(p: np.ndarray) -> tuple[int, int]:
 
 def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str = "",
                     drive: DriveSettings | None = None, quantum: float = 0.0,
-                    model_fn: str | None = None) -> str:
+                    model_fn: str | None = None, rnea_joints: int | None = None) -> str:
     """Text of the configuration header for the packed parameters ``p``.
 
     Parameters
@@ -263,6 +263,13 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     model_fn : str, optional
         The C function of a user approximate model (``rfpt_user_model``): the header includes
         its prototype header and sets ``.model_fn`` to it (else ``NULL``).
+    rnea_joints : int, optional
+        The model is the rigid-body table of ``rnea_joints`` joints in the companion header
+        ``rfpt_rnea_table.h`` (``rfpt.export._rigid_body``, prefix ``RFPT_RNEA_CONFIG``):
+        the header includes it, sets ``.model_fn = rfpt_rnea_model`` with the table as
+        ``.model_ctx`` (a file-scope compound literal, ``PREFIX_MODEL_TABLE``, in flash),
+        names ``PREFIX_MODEL_TABLE_SIZE`` for ``rfpt_rnea_table_check``, the source to link
+        (``PREFIX_SOURCES``) and ``-DRFPT_RNEA_MAX_JOINTS`` in ``PREFIX_CFLAGS``.
     """
     if not re.fullmatch(r"[A-Z][A-Z0-9_]*", prefix):
         raise ValueError(f"prefix must be an upper-case C identifier, got {prefix!r}")
@@ -270,6 +277,14 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     n, m = _check_packed(p)
     guard = f"{prefix}_H"
     limits = limits_needed(p)
+    flags = limit_flags(limits)
+    if rnea_joints is not None:
+        from ._rigid_body import RNEA_SOURCE, TABLE_HEADER_NAME
+
+        if model_fn is not None or int(p[P_MODEL_KIND]) != MODEL_USER:
+            raise ValueError("rnea_joints: the table is the model hook of a block of model "
+                             "kind RFPT_MODEL_USER without another model_fn")
+        flags.append(f"-DRFPT_RNEA_MAX_JOINTS={int(rnea_joints)}")
     fp = fingerprint(p)
     kind = {v: k for k, v in MODEL_KINDS.items()}.get(int(p[P_MODEL_KIND]), "?")
     lines = [
@@ -286,16 +301,24 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
         "/* The compile-time limits of rfpt.h this configuration needs: build every file of the",
         f" * firmware with {prefix}_CFLAGS (rfpt_params_check refuses the block, RFPT_ERR_LAYOUT,",
         " * when rfpt.c was built with other limits). */",
-        f'#define {prefix}_CFLAGS "{" ".join(limit_flags(limits))}"',
+        f'#define {prefix}_CFLAGS "{" ".join(flags)}"',
     ]
     for name, value in sorted(limits.items()):
         lines += [f"#ifndef {name}", f"#define {name} {value}", "#endif"]
+    if rnea_joints is not None:
+        lines += ["#ifndef RFPT_RNEA_MAX_JOINTS", f"#define RFPT_RNEA_MAX_JOINTS {rnea_joints}",
+                  "#endif",
+                  "/* The firmware sources this configuration links besides src/rfpt.c (the",
+                  " * rigid-body table's inverse dynamics, its model). */",
+                  f'#define {prefix}_SOURCES "{RNEA_SOURCE}"']
     lines += [
         "",
         "#include <math.h> /* INFINITY: a guard switched off */",
         '#include "rfpt.h"',
         *([f'#include "{model_fn}.h" /* the user approximate model (fill it in) */']
           if model_fn else []),
+        *([f'#include "{TABLE_HEADER_NAME}" /* the model: the rigid-body table (rfpt_rnea.h) */']
+          if rnea_joints is not None else []),
         "",
         f"#if RFPT_HISTORY != {HISTORY} || RFPT_MAX_ORDER != {MAX_ORDER} || "
         f"RFPT_MAX_MODEL_PARAMS != {MAX_MODEL_PARAMS} || "
@@ -317,6 +340,21 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     if drive is not None:
         lines += [f"#define {prefix}_PWM_MAX {int(drive.pwm_max)} /* eq. 34 */",
                   f"#define {prefix}_PWM_POLARITY {int(drive.polarity)}"]
+    if rnea_joints is not None:
+        lines += [
+            "",
+            "/* The model: rfpt_rnea_model (firmware/src/rfpt_rnea.c) on the rigid-body table of",
+            " * rfpt_rnea_table.h, the table a constant in flash (a file-scope compound literal:",
+            " * one copy per file that uses PREFIX_INIT).  Check it once before rfpt_init:",
+            " *   rfpt_rnea_table_check((const RFPT_REAL *)params.model_ctx,",
+            f" *                         {prefix}_MODEL_TABLE_SIZE) == RFPT_RNEA_OK */",
+            f"#if RFPT_RNEA_CONFIG_N_JOINTS != {n}",
+            f'#error "{prefix}: rfpt_rnea_table.h is not the table of this configuration"',
+            "#endif",
+            f"#define {prefix}_MODEL_TABLE_SIZE RFPT_RNEA_CONFIG_SIZE",
+            f"#define {prefix}_MODEL_TABLE \\",
+            "    ((const RFPT_REAL[RFPT_RNEA_CONFIG_SIZE])RFPT_RNEA_CONFIG_INIT)",
+        ]
     if quantum > 0:
         lines.append(f"#define {prefix}_POSITION_PER_COUNT {c_literal(quantum)} "
                      f"/* encoder resolution per count ({quantum!r}) */")
@@ -336,7 +374,11 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
         m0 = P_JOINTS + n * PJ_SIZE
         body.append("    .vector_model = {" + ", ".join(c_literal(x) for x in p[m0:m0 + m])
                     + "}, \\")
-    body.append(f"    .model_fn = {model_fn or 'NULL'}, .model_ctx = NULL }}")
+    if rnea_joints is not None:
+        body.append(f"    .model_fn = rfpt_rnea_model, .model_ctx = (void *){prefix}_MODEL_TABLE"
+                    " }")
+    else:
+        body.append(f"    .model_fn = {model_fn or 'NULL'}, .model_ctx = NULL }}")
     lines += ["", f"/* static const rfpt_params_t params = {prefix}_INIT; */",
               f"#define {prefix}_INIT {{ \\", *body, "",
               "/* The packed parameter array itself (rfpt.controllers._rfpt_config layouts; "
@@ -361,7 +403,10 @@ def export_c_header(config, path: str | Path, *, prefix: str = "RFPT_CONFIG",
     config : RFPTConfig or CTCConfig
         The controller configuration (one axis or ``n`` joints); its ``pack()`` is written
         verbatim.  With a user model (``rfpt.Model``) ``rfpt_user_model.h``, its C prototype,
-        is written beside ``path``.
+        is written beside ``path``; a robot model with a rigid-body table (``RigidBodyModel``,
+        ``PinocchioModel``: ``rfpt.export._rigid_body.model_table``) is carried by the
+        firmware instead: ``rfpt_rnea_table.h`` beside ``path`` and ``rfpt_rnea_model`` as the
+        hook (``render_c_header``'s ``rnea_joints``).
     path : str or Path
         Header file to write (its folder is created).
     prefix, source, drive, quantum
@@ -372,15 +417,24 @@ def export_c_header(config, path: str | Path, *, prefix: str = "RFPT_CONFIG",
     Path
         The written file.
     """
+    from ._rigid_body import TABLE_HEADER_NAME, model_table, render_rnea_table
     from ._user_model import USER_MODEL_FN, export_user_model_header, user_model_of
 
     model = user_model_of(config)
-    text = render_c_header(packed_parameters(config), prefix=prefix, source=source,
-                           drive=drive, quantum=quantum,
-                           model_fn=USER_MODEL_FN if model is not None else None)
+    table = None if model is None or prefix != "RFPT_CONFIG" else model_table(model)
+    p = packed_parameters(config)
+    if table is not None:  # the firmware carries the model: the table and the C RNEA
+        table_text = render_rnea_table(table, source=source or "(a controller config)")
+        text = render_c_header(p, prefix=prefix, source=source, drive=drive, quantum=quantum,
+                               rnea_joints=table.n_joints)
+    else:
+        text = render_c_header(p, prefix=prefix, source=source, drive=drive, quantum=quantum,
+                               model_fn=USER_MODEL_FN if model is not None else None)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
+    if table is not None:
+        write_text(path.parent / TABLE_HEADER_NAME, table_text)
     write_text(path, text)
-    if model is not None:  # the prototype the user fills in, beside the header
+    if model is not None and table is None:  # the prototype the user fills in
         export_user_model_header(model, path.parent)
     return path

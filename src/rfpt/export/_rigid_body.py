@@ -24,11 +24,44 @@ from ..plants._rigid_body import (
 )
 from ._header import c_literal, fingerprint
 
-__all__ = ["C_JOINT_TYPES", "render_rnea_table", "write_rnea_table"]
+__all__ = ["C_JOINT_TYPES", "RNEA_SOURCE", "TABLE_HEADER_NAME", "model_table",
+           "render_rnea_table", "write_rnea_table"]
+
+TABLE_HEADER_NAME = "rfpt_rnea_table.h"
+"""File name of the table header ``rfpt export c`` writes beside ``rfpt_config.h`` (prefix
+``RFPT_RNEA_CONFIG``), included by it."""
+
+RNEA_SOURCE = "src/rfpt_rnea.c"
+"""The firmware source (relative to ``firmware/``) a configuration with the table model links:
+named by ``rfpt_config.h``'s ``RFPT_CONFIG_SOURCES``."""
 
 C_JOINT_TYPES = {"revolute": "RFPT_RNEA_REVOLUTE", "prismatic": "RFPT_RNEA_PRISMATIC",
                  "continuous": "RFPT_RNEA_CONTINUOUS"}
 """The joint types ``rfpt_rnea.c`` computes, by URDF name, with their C macro."""
+
+
+def model_table(model: object, field: str = "controller.model") -> RigidBodyTable | None:
+    """The rigid-body table a robot model object computes, or ``None`` for another model.
+
+    A ``RigidBodyModel`` has its table; a ``PinocchioModel`` (a URDF after its perturbations
+    and locked joints) gives ``table_from_pinocchio`` of its Pinocchio model with the Coulomb
+    friction left out, as ``PinocchioModel.inverse_dynamics`` (``RNEA + D dq``) leaves it out.
+
+    Raises
+    ------
+    ConfigError
+        A joint type the table lacks (one line naming ``field``).
+    """
+    from ..plants._pinocchio import PinocchioModel
+    from ..plants._rigid_body_model import RigidBodyModel
+    from ..plants._rigid_body_pinocchio import table_from_pinocchio
+
+    if isinstance(model, RigidBodyModel):
+        return model.table
+    if isinstance(model, PinocchioModel):
+        table = table_from_pinocchio(model.model, field=field)
+        return table.replace(coulomb=0.0) if np.any(table.coulomb != 0.0) else table
+    return None
 
 
 def _entry_names(table: RigidBodyTable) -> list[str]:

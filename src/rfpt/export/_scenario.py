@@ -4,6 +4,7 @@ the one C core, the arm's golden vectors of ``rfpt.robots._golden``)."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import re
 from pathlib import Path
@@ -17,6 +18,7 @@ from ..controllers import CTCConfig, RFPTConfig
 from ._entry import entry_config, record_entry_points
 from ._golden import GoldenVectors, record_golden, save_golden
 from ._header import DriveSettings, export_c_header
+from ._rigid_body import TABLE_HEADER_NAME, model_table
 from ._user_model import USER_MODEL_FN, user_model_of
 
 HEADER_NAME = "rfpt_config.h"
@@ -97,9 +99,11 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
         Output folder.
     golden : bool
         Also run the scenario in Python and write its golden vectors: ``golden.npz`` and
-        ``vectors.bin`` for one axis; for a robot, ``vectors.bin`` of its controller on the
-        closed-form benchmark arm (``rfpt.robots._golden.golden_run``: seeded noise, NaN
-        samples; a 2-joint controller).
+        ``vectors.bin`` for one axis; for a robot whose model is a rigid-body table (a URDF:
+        ``[controller.model] kind = "pinocchio"``), ``vectors.bin`` of the scenario's own loop
+        with the table model the firmware carries (``rfpt.robots._golden.scenario_golden_run``);
+        for another 2-joint robot, of its controller on the closed-form benchmark arm
+        (``rfpt.robots._golden.golden_run``: seeded noise, NaN samples).
     cycles : int, optional
         Keep only the first ``cycles`` control cycles of the golden run (entry-point
         vectors: ``cycles`` per segment, at least 40; a robot's run: 400 by default).
@@ -143,7 +147,8 @@ def _export_robot(scenario: Any, out: Path, *, golden: bool, cycles: int | None,
                   pwm_max: int | None, polarity: int | None, source: str,
                   entry_points: bool) -> dict[str, Path]:
     """``export_scenario`` of a robot scenario."""
-    from ..robots._golden import golden_run
+    from ..plants._rigid_body_model import RigidBodyModel
+    from ..robots._golden import golden_run, scenario_golden_run
 
     for name, value in (("pwm_max", pwm_max), ("polarity", polarity)):
         if value is not None:
@@ -155,15 +160,27 @@ def _export_robot(scenario: Any, out: Path, *, golden: bool, cycles: int | None,
     if cycles is not None and golden:
         check.integer("cycles", cycles, ge=4)
     cfg = controller_of(scenario)
-    if golden and cfg.n_joints != 2:
-        raise check.ConfigError("model", "a 2-joint robot for --golden (the golden run drives "
-                                "the closed-form benchmark arm)", f"{cfg.n_joints} joints")
+    model = user_model_of(cfg)
+    table = None if model is None else model_table(model)
+    if golden and table is None and cfg.n_joints != 2:
+        raise check.ConfigError("model", "a 2-joint robot or a rigid-body table model "
+                                "([controller.model] kind = 'pinocchio') for --golden (the "
+                                "golden run drives the closed-form benchmark arm, or the "
+                                "scenario's plant with the model the firmware carries)",
+                                f"{cfg.n_joints} joints")
     written = {"header": export_c_header(cfg, out / HEADER_NAME,
                                          source=source or scenario.name)}
-    if user_model_of(cfg) is not None:
+    if table is not None:
+        written["model_table"] = out / TABLE_HEADER_NAME
+    elif model is not None:
         written["user_model"] = out / f"{USER_MODEL_FN}.h"
     if golden:
-        v = np.concatenate([golden_run(cfg, 400 if cycles is None else cycles), np.zeros(1)])
+        if table is not None:  # the scenario's loop with the table model, as the firmware
+            fw_cfg = dataclasses.replace(cfg, model=RigidBodyModel(table))
+            run = scenario_golden_run(scenario, fw_cfg, 400 if cycles is None else cycles)
+        else:
+            run = golden_run(cfg, 400 if cycles is None else cycles)
+        v = np.concatenate([run, np.zeros(1)])
         written["vectors"] = write_bytes(out / VECTORS_NAME, v.astype("<f8").tobytes())
     return written
 

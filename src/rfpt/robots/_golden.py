@@ -54,6 +54,79 @@ def golden_configs() -> list[JointRFPTConfig]:
     return out
 
 
+def _block(cfg, rows: np.ndarray) -> np.ndarray:
+    """A run's block: header, packed parameters (as the firmware runs them), rows."""
+    from ..export._header import packed_parameters
+
+    p = packed_parameters(cfg)
+    header = np.array([MAGIC, VERSION, cfg.n_joints, rows.shape[0], p.size, 0, 0, 0],
+                      dtype=float)
+    return np.concatenate([header, p, rows.ravel()])
+
+
+def _fault(ctrl: Controller) -> int:
+    """The fault code ``rfpt_step_n`` returns for the cycle just stepped."""
+    return ctrl.fault[0] if ctrl.fault else 0
+
+
+def scenario_golden_run(scenario, config, n_cycles: int | None = None) -> np.ndarray:
+    """One run's block of the golden file from a robot scenario's own closed loop.
+
+    The scenario runs (its plant, trajectory, sensor noise of its seed, faults) with
+    ``config`` as its controller, for ``n_cycles`` control cycles (default: its duration);
+    its log gives each cycle's sampled positions and nominal samples.  The per-step
+    ``Controller`` of ``config`` is stepped on them and must return the logged commands bit
+    for bit (the one loop and the per-step controller are the same code); its outputs and
+    fault codes are the rows.
+
+    Parameters
+    ----------
+    scenario : rfpt.experiments.Scenario
+        A robot scenario.
+    config : RFPTConfig or CTCConfig
+        The controller the firmware runs, e.g. the scenario's with the rigid-body table model
+        (``RigidBodyModel``) in place of Pinocchio's.
+    n_cycles : int, optional
+        Control cycles of the run.
+
+    Raises
+    ------
+    ConfigError
+        A controller that reads measured derivatives (``derivatives = "measured"``: the golden
+        rows carry positions only).
+    RuntimeError
+        The per-step controller does not reproduce the logged run (a cycle the firmware's
+        ``rfpt_step_n`` alone does not make: saturation fed back by ``applied``, timing).
+    """
+    import dataclasses
+
+    from .._validate import ConfigError
+
+    if getattr(config, "derivatives", "backward_difference") != "backward_difference":
+        raise ConfigError("controller.derivatives", "'backward_difference' for robot golden "
+                          "vectors (the rows carry sampled positions only)",
+                          config.derivatives)
+    n = config.n_joints
+    duration = None if n_cycles is None else n_cycles * float(config.dt)
+    result = dataclasses.replace(scenario, controller=config).simulate(duration=duration)
+    keep = np.isfinite(result.data[:, 0])
+    if n_cycles is not None:
+        keep[n_cycles:] = False
+    qm, qn, dqn, ddqn, u = (result.column(c)[keep].reshape(-1, n) for c in
+                            ("q_measured", "q_nominal", "dq_nominal", "ddq_nominal",
+                             "u_command"))
+    ctrl = Controller(config)
+    rows = np.zeros((qm.shape[0], 5 * n + 1))
+    for k in range(qm.shape[0]):
+        out = np.asarray(ctrl.step(qm[k], qn[k], dqn[k], ddqn[k]), dtype=float)
+        same = (out == u[k]) | (np.isnan(out) & np.isnan(u[k]))
+        if not np.all(same):
+            raise RuntimeError(f"the per-step controller does not replay the logged run of "
+                               f"{scenario.name!r}: cycle {k}, {out!r} != {u[k]!r}")
+        rows[k] = np.concatenate([qm[k], qn[k], dqn[k], ddqn[k], out, [_fault(ctrl)]])
+    return _block(config, rows)
+
+
 def golden_run(cfg: JointRFPTConfig, n_cycles: int = 400, seed: int = 1,
                sigma: float = 1e-4) -> np.ndarray:
     """One run's block of the golden file (module docstring)."""
