@@ -83,8 +83,14 @@ for dir in "${dirs[@]}"; do
         defs+=("${limits[@]}")
         [ "$precision" = float ] && defs+=(-DRFPT_USE_FLOAT)
         inc=(-I"$HERE/include" -I"$dir" -I"$HERE/target")
+        # the firmware sources the configuration links besides rfpt.c (the rigid-body table's
+        # RNEA when its model is a URDF robot's: RFPT_CONFIG_SOURCES)
+        read -r -a extra <<<"$(sed -n 's/^#define RFPT_CONFIG_SOURCES "\(.*\)"$/\1/p' \
+            "$dir/rfpt_config.h")"
+        srcs=("$HERE/src/rfpt.c")
+        for s in "${extra[@]}"; do srcs+=("$HERE/$s"); done
         objs=()
-        for src in "$HERE/src/rfpt.c" "$HERE/target/main.c" "$HERE/target/startup.c" \
+        for src in "${srcs[@]}" "$HERE/target/main.c" "$HERE/target/startup.c" \
                    "$HERE/target/semihost.c"; do
             obj="$out/$(basename "${src%.c}").o"
             (cd "$out" && "$CC" "${ARCH[@]}" "${CFLAGS[@]}" "${defs[@]}" "${inc[@]}" \

@@ -177,27 +177,25 @@ def test_export_refuses_a_joint_type_the_c_side_lacks(ur5, tmp_path):
 
 def test_c_controller_with_the_c_rnea_equals_python_with_the_table_model(ur5, tmp_path):
     """The one C core on 6 joints with the C RNEA as its vector model hook (RFPT_MODEL_USER,
-    the table as the hook's context) against the Python controller with the table model."""
+    the table as the hook's context) against the Python controller with the table model: the
+    exported header carries the table and selects rfpt_rnea_model (nothing hand-written), and
+    a block from packed parameters takes the hook and a table from the caller."""
     from rfpt.export import HostController, build_host_library, export_c_header
     from rfpt.robots import JointController, JointRFPTConfig
 
     cfg = JointRFPTConfig(n_joints=6, model="none", lambda_=8.0, tau=0.005, tau_acc=0.005)
     ctrl = JointController(cfg, RigidBodyModel(ur5))
-    header = export_c_header(ctrl.config, tmp_path / "rfpt_config.h")  # the hook's prototype
-    assert ".model_fn = rfpt_user_model" in header.read_text()
-    (tmp_path / "hook.c").write_text(
-        '#include "rfpt_rnea.h"\n#include "rfpt_user_model.h"\n'
-        "void rfpt_user_model(const RFPT_REAL *p, int n, const RFPT_REAL *ddq, const RFPT_REAL "
-        "*dq, const RFPT_REAL *q, RFPT_REAL *u, void *ctx)\n"
-        "{ rfpt_rnea_model(p, n, ddq, dq, q, u, ctx); }\n")
+    header = export_c_header(ctrl.config, tmp_path / "rfpt_config.h")
+    assert ".model_fn = rfpt_rnea_model" in header.read_text()
+    assert not (tmp_path / "rfpt_user_model.h").exists()
     host = HostController(build_host_library(
-        header, "double", tmp_path / "build", extra_flags=(f"-I{FW / 'include'}",),
-        extra_sources=(FW / "src" / "rfpt_rnea.c", tmp_path / "hook.c")))
+        header, "double", tmp_path / "build", extra_sources=(FW / "src" / "rfpt_rnea.c",)))
+    s = host.new_state()  # the header's block: the table compiled in
     table = np.ascontiguousarray(ur5.data)
     block = host.block(host.params())
     block.set_model_pointer(ctypes.cast(host._lib.rfpt_rnea_model, ctypes.c_void_p),
                             table.ctypes.data_as(ctypes.c_void_p))
-    s = host.new_state(block)
+    s_block = host.new_state(block)
     rng = np.random.default_rng(4)
     for k in range(200):
         t = k * 1e-3
@@ -206,8 +204,9 @@ def test_c_controller_with_the_c_rnea_equals_python_with_the_table_model(ur5, tm
         ddqn = -1.2 * np.sin(2.0 * t + np.arange(6))
         y = qn + 1e-3 * rng.standard_normal(6)
         want = ctrl.step(y, qn, dqn, ddqn)
-        tau, _, _ = host.step_n(s, y, qn, dqn, ddqn)
-        assert np.array_equal(tau.view(np.uint64), want.view(np.uint64)), k
+        for state in (s, s_block):
+            tau, _, _ = host.step_n(state, y, qn, dqn, ddqn)
+            assert np.array_equal(tau.view(np.uint64), want.view(np.uint64)), k
 
 
 @pytest.mark.skipif(not HAVE_ARM or shutil.which("arm-none-eabi-objdump") is None,

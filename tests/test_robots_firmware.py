@@ -296,25 +296,12 @@ def test_float_build_tracks_like_double_in_closed_loop(float_lib, lib, variant):
         assert np.all(np.abs(e_f - e_d) <= 0.05 * e_d), (deformation, sigma, e_f, e_d)
 
 
-STUB_MODEL = r"""
-#include "rfpt_user_model.h"
-void rfpt_user_model(const RFPT_REAL *p, int n, const RFPT_REAL *ddq, const RFPT_REAL *dq,
-                     const RFPT_REAL *q, RFPT_REAL *u, void *ctx)
-{
-    int j;
-    (void)p; (void)dq; (void)q; (void)ctx;
-    for (j = 0; j < n; ++j)
-        u[j] = ddq[j];
-}
-"""
-
-
 @pytest.mark.parametrize("name", ["arm2_benchmark", "arm6_mujoco_pinocchio"])
 def test_export_c_robot_header_compiles_to_the_packed_parameters(tmp_path, name):
     """`rfpt export c` of a robot scenario: one rfpt_config.h of the one core (the arm model
-    built in; Pinocchio's model: the vector model hook, its prototype written), compiled in
-    double and float to the packed parameters bit for bit; the arm's golden vectors replay on
-    the header's block."""
+    built in; Pinocchio's model: its rigid-body table and the firmware's RNEA as the vector
+    model hook), compiled in double and float to the packed parameters bit for bit; the arm's
+    golden vectors replay on the header's block."""
     from rfpt.cli import main
     from rfpt.export._scenario import controller_of
     from rfpt.robots import load_robot_scenario
@@ -328,9 +315,8 @@ def test_export_c_robot_header_compiles_to_the_packed_parameters(tmp_path, name)
     assert f'#define RFPT_CONFIG_CFLAGS "-DRFPT_MAX_JOINTS={cfg.n_joints}"' in text
     extra = ()
     if name == "arm6_mujoco_pinocchio":
-        assert ".model_fn = rfpt_user_model" in text and (tmp_path / "rfpt_user_model.h").is_file()
-        (tmp_path / "stub.c").write_text(STUB_MODEL)
-        extra = (tmp_path / "stub.c",)
+        assert ".model_fn = rfpt_rnea_model" in text and (tmp_path / "rfpt_rnea_table.h").is_file()
+        extra = (FW / "src" / "rfpt_rnea.c",)
     for precision, dtype in (("double", np.float64), ("float", np.float32)):
         host = HostController(build_host_library(tmp_path / "rfpt_config.h", precision,
                                                  tmp_path / "build", extra_sources=extra))
@@ -353,13 +339,19 @@ def test_export_c_robot_header_compiles_to_the_packed_parameters(tmp_path, name)
 @pytest.mark.parametrize("args, message", [
     (["arm2_benchmark", "--pwm-max", "255"], "--pwm-max must be left out"),
     (["arm2_benchmark", "--entry-points"], "--entry-points must be left out"),
-    (["arm6_mujoco_pinocchio", "--golden"], "model must be a 2-joint robot"),
+    (["MEASURED", "--golden"], "controller.derivatives must be 'backward_difference'"),
     (["SLOTINE", "--golden"], "controller.kind must be 'rfpt' or 'ctc'"),
 ])
 def test_export_c_robot_bad_input_exit_2(tmp_path, capsys, args, message):
     from rfpt.cli import main
     from rfpt.experiments import SCENARIO_DIR
 
+    if args[0] == "MEASURED":  # the robot golden rows carry sampled positions only
+        text = (SCENARIO_DIR / "arm6_mujoco_pinocchio.toml").read_text()
+        bad = tmp_path / "measured.toml"
+        bad.write_text(text.replace("order = 3\n", 'order = 3\nderivatives = "measured"\n'))
+        assert 'derivatives = "measured"' in bad.read_text()
+        args = [str(bad), *args[1:]]
     if args[0] == "SLOTINE":
         text = (SCENARIO_DIR / "arm2_benchmark.toml").read_text()
         head, rest = text.split("[controller]")

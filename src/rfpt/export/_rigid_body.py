@@ -52,6 +52,8 @@ def model_table(model: object, field: str = "controller.model") -> RigidBodyTabl
     ConfigError
         A joint type the table lacks (one line naming ``field``).
     """
+    if isinstance(model, str) or not hasattr(model, "inverse_dynamics"):
+        return None  # a built-in model, an rfpt.Model
     from ..plants._pinocchio import PinocchioModel
     from ..plants._rigid_body_model import RigidBodyModel
     from ..plants._rigid_body_pinocchio import table_from_pinocchio

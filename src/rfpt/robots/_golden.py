@@ -8,6 +8,12 @@ code.  The C replay must
 reproduce them bit for bit in double precision (host and emulated Cortex-M7:
 firmware/target/main.c, which unpacks each run's parameters with rfpt_params_unpack).
 
+A robot scenario's run (``scenario_golden_run``, ``rfpt export c --golden`` of a URDF robot)
+has the same layout: the scenario's own closed loop with the controller the firmware runs (the
+rigid-body table model in place of Pinocchio's; in C ``rfpt_rnea_model``, the hook the target
+gives a block of model kind ``RFPT_MODEL_USER``), its logged inputs stepped through the
+per-step ``Controller``.
+
 File layout (little-endian float64): per run a header ``[MAGIC, VERSION, n_joints, n_cycles,
 n_params, 0, 0, 0]``, the parameters, then ``n_cycles`` rows ``q[n], q_nom[n], dq_nom[n],
 ddq_nom[n], tau[n], fault``; after the last run one word ``0``.
