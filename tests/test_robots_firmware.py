@@ -312,7 +312,8 @@ def test_export_c_robot_header_compiles_to_the_packed_parameters(tmp_path, name)
     p = packed_parameters(cfg)
     text = (tmp_path / "rfpt_config.h").read_text()
     assert f"#define RFPT_CONFIG_N_JOINTS {cfg.n_joints}" in text
-    assert f'#define RFPT_CONFIG_CFLAGS "-DRFPT_MAX_JOINTS={cfg.n_joints}"' in text
+    rnea = " -DRFPT_RNEA_MAX_JOINTS=6" if name == "arm6_mujoco_pinocchio" else ""
+    assert f'#define RFPT_CONFIG_CFLAGS "-DRFPT_MAX_JOINTS={cfg.n_joints}{rnea}"' in text
     extra = ()
     if name == "arm6_mujoco_pinocchio":
         assert ".model_fn = rfpt_rnea_model" in text and (tmp_path / "rfpt_rnea_table.h").is_file()
