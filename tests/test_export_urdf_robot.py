@@ -1,10 +1,10 @@
 """`rfpt export c` of a URDF robot in one command: the UR5 of example-robot-data with a perturbed
-Pinocchio model (a test-local scenario).  The header carries the rigid-body table and selects
-the firmware's RNEA as the model; the golden vectors of the scenario's loop with the table
-model replay bit for bit in double on the host (gcc) and on the emulated Cortex-M7 (QEMU
-mps2-an500), the float build within its stated share of full scale; `--report` prints the
-text size and worst stack of a real Cortex-M7 build; a joint type the C side lacks is refused
-at export."""
+Pinocchio model (a test-local scenario).  The header carries the rigid-body table (the vector
+model's parameters) and selects the firmware's RNEA as the model; the golden vectors of the
+scenario's loop with the table model replay bit for bit in double on the host (gcc) and on the
+emulated Cortex-M7 (QEMU mps2-an500), the float build within its stated share of full scale;
+`--report` prints the text size and worst stack of a real Cortex-M7 build; a joint type the C
+side lacks is refused at export."""
 
 from __future__ import annotations
 
@@ -84,7 +84,7 @@ substeps = 4
 HARNESS = r"""
 #include "rfpt_config.h"
 static const rfpt_params_t config = RFPT_CONFIG_INIT;
-const RFPT_REAL *config_table(void) { return (const RFPT_REAL *)config.model_ctx; }
+const RFPT_REAL *config_table(void) { return config.vector_model; }
 int config_table_size(void) { return RFPT_CONFIG_MODEL_TABLE_SIZE; }
 int config_table_check(void)
 {
@@ -144,14 +144,16 @@ def test_header_carries_the_perturbed_table_and_selects_the_c_rnea(exported, hos
 
     toml, out, printed = exported
     text = (out / "rfpt_config.h").read_text()
-    assert '#include "rfpt_rnea_table.h"' in text
-    assert ".model_fn = rfpt_rnea_model, .model_ctx = (void *)RFPT_CONFIG_MODEL_TABLE" in text
-    assert '#define RFPT_CONFIG_CFLAGS "-DRFPT_MAX_JOINTS=6 -DRFPT_RNEA_MAX_JOINTS=6"' in text
+    assert '#include "rfpt_rnea.h"' in text
+    assert ".model_fn = rfpt_rnea_model, .model_ctx = NULL" in text
+    assert ('#define RFPT_CONFIG_CFLAGS "-DRFPT_MAX_JOINTS=6 -DRFPT_MAX_MODEL_SIZE=190 '
+            '-DRFPT_RNEA_MAX_JOINTS=6"') in text
+    assert '#define RFPT_CONFIG_SOURCES "src/rfpt_rnea.c"' in text
     assert not (out / "rfpt_user_model.h").exists()  # nothing for the user to write
-    assert {p.name for p in out.iterdir()} >= {"rfpt_config.h", "rfpt_rnea_table.h",
-                                               "vectors.bin", "report.json"}
-    assert str(out / "rfpt_rnea_table.h") in printed.splitlines()
-    # the compiled table is the perturbed model's, bit for bit, and passes the C check
+    assert {p.name for p in out.iterdir()} >= {"rfpt_config.h", "vectors.bin", "report.json"}
+    assert str(out / "rfpt_config.h") in printed.splitlines()
+    # the compiled table (the block's vector model) is the perturbed model's, bit for bit, and
+    # passes the C check
     want = model_table(load_scenario(toml).controller.model).data
     lib = ctypes.CDLL(str(hosts["double"].path))
     lib.config_table.restype = ctypes.POINTER(ctypes.c_double)

@@ -312,11 +312,13 @@ def test_export_c_robot_header_compiles_to_the_packed_parameters(tmp_path, name)
     p = packed_parameters(cfg)
     text = (tmp_path / "rfpt_config.h").read_text()
     assert f"#define RFPT_CONFIG_N_JOINTS {cfg.n_joints}" in text
-    rnea = " -DRFPT_RNEA_MAX_JOINTS=6" if name == "arm6_mujoco_pinocchio" else ""
+    rnea = " -DRFPT_MAX_MODEL_SIZE=190 -DRFPT_RNEA_MAX_JOINTS=6" \
+        if name == "arm6_mujoco_pinocchio" else ""  # the table as the vector model
     assert f'#define RFPT_CONFIG_CFLAGS "-DRFPT_MAX_JOINTS={cfg.n_joints}{rnea}"' in text
     extra = ()
     if name == "arm6_mujoco_pinocchio":
-        assert ".model_fn = rfpt_rnea_model" in text and (tmp_path / "rfpt_rnea_table.h").is_file()
+        assert ".model_fn = rfpt_rnea_model" in text
+        assert not (tmp_path / "rfpt_user_model.h").exists()
         extra = (FW / "src" / "rfpt_rnea.c",)
     for precision, dtype in (("double", np.float64), ("float", np.float32)):
         host = HostController(build_host_library(tmp_path / "rfpt_config.h", precision,

@@ -24,7 +24,9 @@
  * Precision: RFPT_REAL as in rfpt.h (double unless RFPT_USE_FLOAT; the table is then the
  * float rounding of the Python table).
  *
- * Use as the n-joint controller's model (the vector model hook, RFPT_MODEL_USER):
+ * `rfpt export c` of a URDF robot writes the table as the block's vector_model and
+ * .model_fn = rfpt_rnea_model, .model_ctx = NULL (docs/firmware.md); by hand, with a table of
+ * rfpt.export._rigid_body.write_rnea_table as the hook's context:
  *   static const RFPT_REAL table[] = RFPT_RNEA_CONFIG_INIT;         // generated
  *   static rfpt_params_t params = RFPT_CONFIG_INIT;                 // model kind USER
  *   if (rfpt_rnea_table_check(table, sizeof table / sizeof table[0]) != RFPT_RNEA_OK) halt();
@@ -102,9 +104,9 @@ int rfpt_rnea_table_check(const RFPT_REAL *table, size_t size);
 int rfpt_rnea(const RFPT_REAL *table, const RFPT_REAL *q, const RFPT_REAL *dq,
               const RFPT_REAL *ddq, RFPT_REAL *tau);
 
-/* rfpt_rnea as the controller's vector model hook (rfpt_model_fn): ctx is the table (params,
- * the block's vector_model, unused); n must be its joint count (tau is left unchanged
- * otherwise). */
+/* rfpt_rnea as the controller's vector model hook (rfpt_model_fn): the table is ctx, or, when
+ * ctx is NULL, params (the block's vector_model: what `rfpt export c` writes for a URDF
+ * robot); n must be its joint count (tau is left unchanged otherwise). */
 void rfpt_rnea_model(const RFPT_REAL *params, int n, const RFPT_REAL *ddq, const RFPT_REAL *dq,
                      const RFPT_REAL *q, RFPT_REAL *tau, void *ctx);
 

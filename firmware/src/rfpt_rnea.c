@@ -328,8 +328,7 @@ int rfpt_rnea(const real *table, const real *q, const real *dq, const real *ddq,
 void rfpt_rnea_model(const real *params, int n, const real *ddq, const real *dq, const real *q,
                      real *tau, void *ctx)
 {
-    const real *table = (const real *)ctx;
-    (void)params;
+    const real *table = ctx != NULL ? (const real *)ctx : params;
     if (table == NULL || joint_count(table) != n)
         return;
     (void)rfpt_rnea(table, q, dq, ddq, tau);

@@ -15,7 +15,8 @@
  * n joints (rfpt.robots._golden, magic 4835): runs of packed parameter blocks (unpacked with
  * rfpt_params_unpack, built with -DRFPT_MAX_JOINTS >= their joint count; a block of model kind
  * RFPT_MODEL_USER takes the header's model hook, e.g. rfpt_rnea_model on the rigid-body table
- * of rfpt_rnea_table.h, checked once with rfpt_rnea_table_check) and their cycles;
+ * in the block's vector_model, the header's checked once with rfpt_rnea_table_check) and their
+ * cycles;
  * rfpt_step_n on every cycle.  Prints one line per run (cycles whose outputs and fault code
  * equal Python's bit for bit, the first that does not, the largest output error relative to
  * the run's full scale, the deepest stack of rfpt_step_n) and a summary; exits 0 if every
@@ -240,7 +241,8 @@ __attribute__((noinline)) static int replay_runs(const double *v)
         uint32_t run_stack = 0;
         rc = rfpt_params_unpack(&run_params, v + 8, n_params);
         if (rc == RFPT_OK && run_params.model_kind == RFPT_MODEL_USER) {
-            /* the model hook is C only: the header's (the rigid-body table's rfpt_rnea_model) */
+            /* the model hook is C only: the header's (a URDF robot's rfpt_rnea_model, which
+             * reads the table from the run's own vector_model) */
             run_params.model_fn = params.model_fn;
             run_params.model_ctx = params.model_ctx;
         }
@@ -366,8 +368,8 @@ int main(void)
 
     if (golden_vectors[H_MAGIC] == JOINTS_MAGIC) { /* n-joint runs */
 #ifdef RFPT_CONFIG_MODEL_TABLE_SIZE /* the model is the rigid-body table: check it once */
-        if (rfpt_rnea_table_check((const RFPT_REAL *)params.model_ctx,
-                                  RFPT_CONFIG_MODEL_TABLE_SIZE) != RFPT_RNEA_OK) {
+        if (rfpt_rnea_table_check(params.vector_model, RFPT_CONFIG_MODEL_TABLE_SIZE) !=
+            RFPT_RNEA_OK) {
             semihost_write0(RFPT_SCENARIO_LABEL ": rfpt_rnea_table_check refused the table\n");
             return 2;
         }

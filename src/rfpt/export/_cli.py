@@ -21,7 +21,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                     "firmware/; with --golden also the golden vectors of the scenario's Python "
                     "run (golden.npz, vectors.bin).  A robot whose model is a URDF "
                     "([controller.model] kind = 'pinocchio') gets its rigid-body table "
-                    "(rfpt_rnea_table.h) and the firmware's RNEA as its model.")
+                    "(the vector model's parameters) and the firmware's RNEA as its model.")
     c.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
     c.add_argument("--out", required=True, help="output folder")
     c.add_argument("--golden", action="store_true",

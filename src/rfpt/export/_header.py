@@ -160,7 +160,8 @@ def packed_parameters(config) -> np.ndarray:
     its ``pack()`` (one axis or ``n`` joints), a model called in Python (an ``rfpt.Model``
     numba does not compile, a robot model object) being the C model hook (``MODEL_USER``, the
     user's C function ``rfpt_user_model``; ``rfpt.export._user_model``) like a compiled
-    ``rfpt.Model``.
+    ``rfpt.Model``; a robot model with a rigid-body table (``config_table``: a URDF's) is the
+    hook ``rfpt_rnea_model`` with the table as the vector model's parameters.
 
     Raises
     ------
@@ -172,10 +173,25 @@ def packed_parameters(config) -> np.ndarray:
         raise ValueError(f"controller config must be an RFPTConfig or CTCConfig, got "
                          f"{type(config).__name__}")
     p = np.array(pack(), dtype=float)
-    if int(p[P_MODEL_KIND]) == MODEL_PYTHON:  # in C: the user's function, like any model hook
+    table = config_table(config)
+    if table is not None:  # in C: rfpt_rnea_model on the table, the vector model's parameters
+        p = np.concatenate([p[:P_JOINTS + int(p[P_N]) * PJ_SIZE], table.data])
+        p[P_MODEL_KIND] = MODEL_USER
+        p[P_MODEL_REF] = 0.0
+        p[P_MODEL_SIZE] = table.data.size
+    elif int(p[P_MODEL_KIND]) == MODEL_PYTHON:  # in C: the user's function, like any hook
         p[P_MODEL_KIND] = MODEL_USER
         p[P_MODEL_REF] = 0.0
     return p
+
+
+def config_table(config) -> object | None:
+    """The rigid-body table a controller config's robot model computes
+    (``rfpt.export._rigid_body.model_table``), or ``None``."""
+    from ._rigid_body import model_table
+
+    model = getattr(config, "model", None)
+    return None if model is None or isinstance(model, str) else model_table(model)
 
 
 def fingerprint(p: np.ndarray) -> str:
@@ -264,12 +280,12 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
         The C function of a user approximate model (``rfpt_user_model``): the header includes
         its prototype header and sets ``.model_fn`` to it (else ``NULL``).
     rnea_joints : int, optional
-        The model is the rigid-body table of ``rnea_joints`` joints in the companion header
-        ``rfpt_rnea_table.h`` (``rfpt.export._rigid_body``, prefix ``RFPT_RNEA_CONFIG``):
-        the header includes it, sets ``.model_fn = rfpt_rnea_model`` with the table as
-        ``.model_ctx`` (a file-scope compound literal, ``PREFIX_MODEL_TABLE``, in flash),
-        names ``PREFIX_MODEL_TABLE_SIZE`` for ``rfpt_rnea_table_check``, the source to link
-        (``PREFIX_SOURCES``) and ``-DRFPT_RNEA_MAX_JOINTS`` in ``PREFIX_CFLAGS``.
+        The vector model's parameters are the rigid-body table of ``rnea_joints`` joints
+        (``packed_parameters`` of a URDF robot): the header includes ``rfpt_rnea.h``, sets
+        ``.model_fn = rfpt_rnea_model`` (``.model_ctx = NULL``: the hook reads the table from
+        ``vector_model``), names ``PREFIX_MODEL_TABLE_SIZE`` for ``rfpt_rnea_table_check``,
+        the source to link (``PREFIX_SOURCES``) and ``-DRFPT_RNEA_MAX_JOINTS`` in
+        ``PREFIX_CFLAGS``.
     """
     if not re.fullmatch(r"[A-Z][A-Z0-9_]*", prefix):
         raise ValueError(f"prefix must be an upper-case C identifier, got {prefix!r}")
@@ -279,10 +295,12 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     limits = limits_needed(p)
     flags = limit_flags(limits)
     if rnea_joints is not None:
-        from ._rigid_body import RNEA_SOURCE, TABLE_HEADER_NAME
+        from ..plants._rigid_body import table_size
+        from ._rigid_body import RNEA_SOURCE
 
-        if model_fn is not None or int(p[P_MODEL_KIND]) != MODEL_USER:
-            raise ValueError("rnea_joints: the table is the model hook of a block of model "
+        if model_fn is not None or int(p[P_MODEL_KIND]) != MODEL_USER or \
+                m != table_size(int(rnea_joints)):
+            raise ValueError("rnea_joints: the table is the vector model of a block of model "
                              "kind RFPT_MODEL_USER without another model_fn")
         flags.append(f"-DRFPT_RNEA_MAX_JOINTS={int(rnea_joints)}")
     fp = fingerprint(p)
@@ -317,7 +335,7 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
         '#include "rfpt.h"',
         *([f'#include "{model_fn}.h" /* the user approximate model (fill it in) */']
           if model_fn else []),
-        *([f'#include "{TABLE_HEADER_NAME}" /* the model: the rigid-body table (rfpt_rnea.h) */']
+        *(['#include "rfpt_rnea.h" /* the model: rfpt_rnea_model on the rigid-body table */']
           if rnea_joints is not None else []),
         "",
         f"#if RFPT_HISTORY != {HISTORY} || RFPT_MAX_ORDER != {MAX_ORDER} || "
@@ -343,17 +361,15 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
     if rnea_joints is not None:
         lines += [
             "",
-            "/* The model: rfpt_rnea_model (firmware/src/rfpt_rnea.c) on the rigid-body table of",
-            " * rfpt_rnea_table.h, the table a constant in flash (a file-scope compound literal:",
-            " * one copy per file that uses PREFIX_INIT).  Check it once before rfpt_init:",
-            " *   rfpt_rnea_table_check((const RFPT_REAL *)params.model_ctx,",
-            f" *                         {prefix}_MODEL_TABLE_SIZE) == RFPT_RNEA_OK */",
-            f"#if RFPT_RNEA_CONFIG_N_JOINTS != {n}",
-            f'#error "{prefix}: rfpt_rnea_table.h is not the table of this configuration"',
+            "/* The model: rfpt_rnea_model (firmware/src/rfpt_rnea.c) on the rigid-body table",
+            " * (rfpt_rnea.h layout) in .vector_model, model_ctx NULL.  Check it once before",
+            " * rfpt_init:",
+            " *   rfpt_rnea_table_check(params.vector_model, "
+            f"{prefix}_MODEL_TABLE_SIZE) == RFPT_RNEA_OK */",
+            f"#if RFPT_RNEA_SIZE({n}) != {m}",
+            f'#error "{prefix}: generated for another table layout (rfpt_rnea.h)"',
             "#endif",
-            f"#define {prefix}_MODEL_TABLE_SIZE RFPT_RNEA_CONFIG_SIZE",
-            f"#define {prefix}_MODEL_TABLE \\",
-            "    ((const RFPT_REAL[RFPT_RNEA_CONFIG_SIZE])RFPT_RNEA_CONFIG_INIT)",
+            f"#define {prefix}_MODEL_TABLE_SIZE {m}",
         ]
     if quantum > 0:
         lines.append(f"#define {prefix}_POSITION_PER_COUNT {c_literal(quantum)} "
@@ -375,8 +391,7 @@ def render_c_header(p: np.ndarray, *, prefix: str = "RFPT_CONFIG", source: str =
         body.append("    .vector_model = {" + ", ".join(c_literal(x) for x in p[m0:m0 + m])
                     + "}, \\")
     if rnea_joints is not None:
-        body.append(f"    .model_fn = rfpt_rnea_model, .model_ctx = (void *){prefix}_MODEL_TABLE"
-                    " }")
+        body.append("    .model_fn = rfpt_rnea_model, .model_ctx = NULL }")
     else:
         body.append(f"    .model_fn = {model_fn or 'NULL'}, .model_ctx = NULL }}")
     lines += ["", f"/* static const rfpt_params_t params = {prefix}_INIT; */",
@@ -404,9 +419,9 @@ def export_c_header(config, path: str | Path, *, prefix: str = "RFPT_CONFIG",
         The controller configuration (one axis or ``n`` joints); its ``pack()`` is written
         verbatim.  With a user model (``rfpt.Model``) ``rfpt_user_model.h``, its C prototype,
         is written beside ``path``; a robot model with a rigid-body table (``RigidBodyModel``,
-        ``PinocchioModel``: ``rfpt.export._rigid_body.model_table``) is carried by the
-        firmware instead: ``rfpt_rnea_table.h`` beside ``path`` and ``rfpt_rnea_model`` as the
-        hook (``render_c_header``'s ``rnea_joints``).
+        ``PinocchioModel``: ``config_table``) is carried by the firmware instead: the table as
+        the vector model's parameters and ``rfpt_rnea_model`` as the hook
+        (``render_c_header``'s ``rnea_joints``).
     path : str or Path
         Header file to write (its folder is created).
     prefix, source, drive, quantum
@@ -417,14 +432,14 @@ def export_c_header(config, path: str | Path, *, prefix: str = "RFPT_CONFIG",
     Path
         The written file.
     """
-    from ._rigid_body import TABLE_HEADER_NAME, model_table, render_rnea_table
+    from ._rigid_body import check_c_joint_types
     from ._user_model import USER_MODEL_FN, export_user_model_header, user_model_of
 
     model = user_model_of(config)
-    table = None if model is None or prefix != "RFPT_CONFIG" else model_table(model)
+    table = config_table(config)
     p = packed_parameters(config)
     if table is not None:  # the firmware carries the model: the table and the C RNEA
-        table_text = render_rnea_table(table, source=source or "(a controller config)")
+        check_c_joint_types(table)
         text = render_c_header(p, prefix=prefix, source=source, drive=drive, quantum=quantum,
                                rnea_joints=table.n_joints)
     else:
@@ -432,8 +447,6 @@ def export_c_header(config, path: str | Path, *, prefix: str = "RFPT_CONFIG",
                                model_fn=USER_MODEL_FN if model is not None else None)
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    if table is not None:
-        write_text(path.parent / TABLE_HEADER_NAME, table_text)
     write_text(path, text)
     if model is not None and table is None:  # the prototype the user fills in
         export_user_model_header(model, path.parent)

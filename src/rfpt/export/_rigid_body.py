@@ -24,12 +24,8 @@ from ..plants._rigid_body import (
 )
 from ._header import c_literal, fingerprint
 
-__all__ = ["C_JOINT_TYPES", "RNEA_SOURCE", "TABLE_HEADER_NAME", "model_table",
+__all__ = ["C_JOINT_TYPES", "RNEA_SOURCE", "check_c_joint_types", "model_table",
            "render_rnea_table", "write_rnea_table"]
-
-TABLE_HEADER_NAME = "rfpt_rnea_table.h"
-"""File name of the table header ``rfpt export c`` writes beside ``rfpt_config.h`` (prefix
-``RFPT_RNEA_CONFIG``), included by it."""
 
 RNEA_SOURCE = "src/rfpt_rnea.c"
 """The firmware source (relative to ``firmware/``) a configuration with the table model links:
@@ -43,15 +39,18 @@ C_JOINT_TYPES = {"revolute": "RFPT_RNEA_REVOLUTE", "prismatic": "RFPT_RNEA_PRISM
 def model_table(model: object, field: str = "controller.model") -> RigidBodyTable | None:
     """The rigid-body table a robot model object computes, or ``None`` for another model.
 
-    A ``RigidBodyModel`` has its table; a ``PinocchioModel`` (a URDF after its perturbations
-    and locked joints) gives ``table_from_pinocchio`` of its Pinocchio model with the Coulomb
-    friction left out, as ``PinocchioModel.inverse_dynamics`` (``RNEA + D dq``) leaves it out.
+    A ``RigidBodyModel`` has its table (a ``RigidBodyTable`` is one); a ``PinocchioModel``
+    (a URDF after its perturbations and locked joints) gives ``table_from_pinocchio`` of its
+    Pinocchio model with the Coulomb friction left out, as ``PinocchioModel.inverse_dynamics``
+    (``RNEA + D dq``) leaves it out.
 
     Raises
     ------
     ConfigError
         A joint type the table lacks (one line naming ``field``).
     """
+    if isinstance(model, RigidBodyTable):
+        return model
     if isinstance(model, str) or not hasattr(model, "inverse_dynamics"):
         return None  # a built-in model, an rfpt.Model
     from ..plants._pinocchio import PinocchioModel
@@ -71,6 +70,33 @@ def _entry_names(table: RigidBodyTable) -> list[str]:
     for j, joint in enumerate(table.joint_names):
         names += [f"joint {j} ({joint}) {e}" for e in TABLE_JOINT.entry_names()]
     return names
+
+
+def check_c_joint_types(table: RigidBodyTable, field: str = "model") -> np.ndarray:
+    """The table's data, checked for the C RNEA: its size, joint types ``rfpt_rnea.c``
+    computes (``C_JOINT_TYPES``), finite entries.
+
+    Raises
+    ------
+    ConfigError
+        One line naming the joint or the entry.
+    """
+    data = np.asarray(table.data, dtype=float)
+    n = table.n_joints
+    if data.size != table_size(n):
+        raise ConfigError(f"{field}.table", f"{table_size(n)} entries for {n} joints",
+                          data.size)
+    codes = {JOINT_TYPES[k]: k for k in C_JOINT_TYPES}
+    for j, t in enumerate(table.types):
+        if int(t) not in codes:
+            raise ConfigError(f"{field}.joints[{j}]", "a joint type the C RNEA computes ("
+                              + ", ".join(C_JOINT_TYPES) + f"; joint {table.joint_names[j]!r})",
+                              int(t))
+    bad = np.flatnonzero(~np.isfinite(data))
+    if bad.size:
+        raise ConfigError(f"{field}.table[{int(bad[0])}]", "a finite number",
+                          float(data[bad[0]]))
+    return data
 
 
 def render_rnea_table(table: RigidBodyTable, *, prefix: str = "RFPT_RNEA_CONFIG",
@@ -95,21 +121,8 @@ def render_rnea_table(table: RigidBodyTable, *, prefix: str = "RFPT_RNEA_CONFIG"
         A joint type the C RNEA does not compute, or a non-finite entry: one line naming the
         joint.
     """
-    data = np.asarray(table.data, dtype=float)
+    data = check_c_joint_types(table, field)
     n = table.n_joints
-    if data.size != table_size(n):
-        raise ConfigError(f"{field}.table", f"{table_size(n)} entries for {n} joints",
-                          data.size)
-    codes = {JOINT_TYPES[k]: k for k in C_JOINT_TYPES}
-    for j, t in enumerate(table.types):
-        if int(t) not in codes:
-            raise ConfigError(f"{field}.joints[{j}]", "a joint type the C RNEA computes ("
-                              + ", ".join(C_JOINT_TYPES) + f"; joint {table.joint_names[j]!r})",
-                              int(t))
-    bad = np.flatnonzero(~np.isfinite(data))
-    if bad.size:
-        raise ConfigError(f"{field}.table[{int(bad[0])}]", "a finite number",
-                          float(data[bad[0]]))
     names = _entry_names(table)
     fp = fingerprint(data)
     guard = f"{prefix}_H"

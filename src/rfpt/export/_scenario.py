@@ -17,8 +17,7 @@ from .._output import write_bytes
 from ..controllers import CTCConfig, RFPTConfig
 from ._entry import entry_config, record_entry_points
 from ._golden import GoldenVectors, record_golden, save_golden
-from ._header import DriveSettings, export_c_header
-from ._rigid_body import TABLE_HEADER_NAME, model_table
+from ._header import DriveSettings, config_table, export_c_header
 from ._user_model import USER_MODEL_FN, user_model_of
 
 HEADER_NAME = "rfpt_config.h"
@@ -161,7 +160,7 @@ def _export_robot(scenario: Any, out: Path, *, golden: bool, cycles: int | None,
         check.integer("cycles", cycles, ge=4)
     cfg = controller_of(scenario)
     model = user_model_of(cfg)
-    table = None if model is None else model_table(model)
+    table = config_table(cfg)
     if golden and table is None and cfg.n_joints != 2:
         raise check.ConfigError("model", "a 2-joint robot or a rigid-body table model "
                                 "([controller.model] kind = 'pinocchio') for --golden (the "
@@ -170,9 +169,7 @@ def _export_robot(scenario: Any, out: Path, *, golden: bool, cycles: int | None,
                                 f"{cfg.n_joints} joints")
     written = {"header": export_c_header(cfg, out / HEADER_NAME,
                                          source=source or scenario.name)}
-    if table is not None:
-        written["model_table"] = out / TABLE_HEADER_NAME
-    elif model is not None:
+    if table is None and model is not None:
         written["user_model"] = out / f"{USER_MODEL_FN}.h"
     if golden:
         if table is not None:  # the scenario's loop with the table model, as the firmware
