@@ -16,6 +16,7 @@ import pytest
 pytest.importorskip("pinocchio")
 pytest.importorskip("mujoco")
 
+from rfpt.calibrate import _noise_loop as N  # noqa: E402
 from rfpt.calibrate import _setup as S  # noqa: E402
 from rfpt.experiments import load_scenario, scenario_from_dict  # noqa: E402
 from rfpt.experiments._scenario import SCENARIO_DIR  # noqa: E402
@@ -42,7 +43,7 @@ def _ctc_of(sc, lambda_):
 ])
 def test_lyapunov_equals_the_impulse_response_energy(loop):
     s_x, s_q = S.noise_gains(loop)
-    h = S.impulse_response(loop)
+    h = N.impulse_response(loop)
     assert math.isclose(s_x, math.sqrt(np.sum(h[:, 0, 0] ** 2)), rel_tol=1e-6)
     assert math.isclose(s_q, math.sqrt(np.sum(h[:, 2, 0] ** 2)), rel_tol=1e-6)
 

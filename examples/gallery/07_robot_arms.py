@@ -15,7 +15,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rfpt.calibrate._setup import saturated_share
+from rfpt.calibrate import saturated_share
 from rfpt.experiments import load_scenario, scenario_from_dict
 
 DURATION = 3.0  # s (short: the gallery runs at every docs build)

@@ -1,0 +1,276 @@
+"""The noise-propagation equation of the setup rule (docs/robots.md §5, "The
+noise-propagation equation"): one joint's closed loop linearized -- the plant a double
+integrator answering the deformed acceleration (``J = H^-1 H~ = 1``), eq. 32 on the noisy
+samples, the variant's filters, eq. 14 and the linear part of eq. 15 -- as a discrete
+state-space system (``loop_matrices``).  Its steady-state covariance ``P = A P A^T + B B^T
+sigma^2`` (a discrete Lyapunov equation) gives each joint's deformed-acceleration variance
+``s_x,k^2`` (``noise_gains``), and the torque ``tau = H~(q) x`` maps them through the model's
+mass matrix: ``sigma_tau,j^2 = sum_k mean_q(H~_jk(q)^2) s_x,k^2`` (``noise_torque``).  The
+same loop's response to the reference gives the predicted tracking error
+(``reference_error``)."""
+
+from __future__ import annotations
+
+import functools
+import math
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+INPUTS = ("noise", "q_nominal", "dq_nominal", "ddq_nominal", "disturbance")
+"""Inputs of the linearized joint loop: position noise [rad], reference, an acceleration
+disturbance [rad/s^2] (the model error's bias)."""
+OUTPUTS = ("x", "error", "q")
+"""Outputs: the deformed acceleration (the torque's source), e = q_N - q (true), q."""
+
+
+@dataclass(frozen=True)
+class JointLoop:
+    """One joint's controller for the linearized loop (docs/robots.md §5, "The
+    noise-propagation equation")."""
+
+    variant: str
+    lambda_: float
+    tau: float
+    tau_acc: float
+    dt: float = 1e-3
+    order: int = 3
+    gain: float = 0.9
+    """``-B_c A_c K_c`` (> 0 for a contracting iteration)."""
+    adaptive: bool = True
+    delay_samples: int = 1
+    filter_position: bool = True
+    filter_velocity: bool = True
+
+
+class _Filter:
+    """A linear filter of the variant as (state size, update): ``y, s' = f(s, u)``."""
+
+    def __init__(self, variant: str, tau: float, dt: float, delay: int) -> None:
+        from ..blocks import discretize_compartments  # (numba: not at import, for the CLI)
+
+        self.variant = variant
+        self.delay = delay
+        if variant == "lowpass_delay":
+            c = discretize_compartments(tau, dt, 1)
+            self.phi, self.gamma, self.inv_tau = c.phi, c.gamma, 1.0 / tau
+            self.size = 1 + delay
+        elif variant == "exact_delay":
+            self.size = 0
+        else:
+            c = discretize_compartments(tau, dt, 2)
+            self.phi, self.gamma, self.inv_tau = c.phi, c.gamma, 1.0 / tau
+            self.size = 2
+
+    def __call__(self, s: np.ndarray, u: float) -> tuple[float, np.ndarray]:
+        if self.size == 0:
+            return u, s
+        if self.variant == "lowpass_delay":  # eq. 22a alone, then an exact delay line
+            s1 = self.phi[0, 0] * s[0] + self.gamma[0] * u
+            y = s1 * self.inv_tau
+            if self.delay == 0:
+                return y, np.array([s1])
+            line = s[1:]
+            return line[-1], np.concatenate([[s1, y], line[:-1]])
+        s_new = self.phi @ s + self.gamma * u  # eq. 22, exact ZOH (eq. 30)
+        return s_new[1] * self.inv_tau, s_new
+
+
+@functools.lru_cache(maxsize=4096)
+def _loop_at(loop: JointLoop, response: float
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    from ..blocks import prescription_gains
+
+    dt = loop.dt
+    filt = loop.variant != "exact_delay"
+    fqv = _Filter(loop.variant, loop.tau, dt, loop.delay_samples)
+    facc = _Filter(loop.variant, loop.tau_acc, dt, loop.delay_samples)
+    aligned = loop.variant == "double_compartment_aligned"
+    fq = fqv if filt and loop.filter_position else _Filter("exact_delay", 1.0, dt, 0)
+    fdq = fqv if filt and loop.filter_velocity else _Filter("exact_delay", 1.0, dt, 0)
+    fqn = fq if aligned else _Filter("exact_delay", 1.0, dt, 0)
+    fdqn = fdq if aligned else _Filter("exact_delay", 1.0, dt, 0)
+    pair = facc if loop.adaptive else _Filter("exact_delay", 1.0, dt, 0)
+    n_int = max(loop.order - 2, 0)
+    gains = prescription_gains(loop.lambda_, loop.order)
+    sizes = [("q", 1), ("v", 1), ("hist", 3), ("fq", fq.size), ("fdq", fdq.size),
+             ("fqn", fqn.size), ("fdqn", fdqn.size), ("int", n_int), ("xprev", 1),
+             ("fa", pair.size), ("fr", pair.size)]
+    off, pos = {}, 0
+    for name, k in sizes:
+        off[name] = slice(pos, pos + k)
+        pos += k
+    nz = pos
+
+    def step(z: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        noise, qn, dqn, ddqn, w = u
+        z2 = z.copy()
+        q, v = z[off["q"]][0], z[off["v"]][0]
+        h1, h2, h3 = z[off["hist"]]
+        y = q + noise  # the sample
+        dq_raw = (3.0 * y - 4.0 * h1 + h2) / (2.0 * dt)  # eq. 32a
+        ddq_raw = (2.0 * y - 5.0 * h1 + 4.0 * h2 - h3) / (dt * dt)  # eq. 32b
+        q_used, z2[off["fq"]] = fq(z[off["fq"]], y)
+        dq_used, z2[off["fdq"]] = fdq(z[off["fdq"]], dq_raw)
+        q_ref, z2[off["fqn"]] = fqn(z[off["fqn"]], qn)
+        dq_ref, z2[off["fdqn"]] = fdqn(z[off["fdqn"]], dqn)
+        e, de = q_ref - q_used, dq_ref - dq_used
+        integrals = z[off["int"]].copy()
+        prev = e
+        for i in range(n_int):  # rectangle rule, newest sample included
+            integrals[i] += prev * dt
+            prev = integrals[i]
+        z2[off["int"]] = integrals
+        d = ddqn + gains[0] * de + (gains[1] * e if loop.order >= 2 else 0.0)
+        for ell in range(2, loop.order):
+            d += gains[ell] * integrals[ell - 2]  # eq. 14 (eq. 7)
+        if loop.adaptive:  # eq. 15 to first order: x = a + B_c A_c K_c (r - d)
+            a, z2[off["fa"]] = pair(z[off["fa"]], z[off["xprev"]][0])
+            r, z2[off["fr"]] = pair(z[off["fr"]], ddq_raw)
+            x = a - loop.gain * (r - d)
+        else:
+            x = d
+        acc = response * x + w  # the plant: a double integrator, torque held (ZOH)
+        z2[off["q"]] = q + dt * v + 0.5 * dt * dt * acc
+        z2[off["v"]] = v + dt * acc
+        z2[off["hist"]] = (y, h1, h2)
+        z2[off["xprev"]] = x
+        return z2, np.array([x, qn - q, q])
+
+    zero_z, zero_u = np.zeros(nz), np.zeros(len(INPUTS))
+    a_mat = np.empty((nz, nz))
+    c_mat = np.empty((len(OUTPUTS), nz))
+    for i in range(nz):
+        zi = np.zeros(nz)
+        zi[i] = 1.0
+        a_mat[:, i], c_mat[:, i] = step(zi, zero_u)
+    b_mat = np.empty((nz, len(INPUTS)))
+    d_mat = np.empty((len(OUTPUTS), len(INPUTS)))
+    for i in range(len(INPUTS)):
+        ui = np.zeros(len(INPUTS))
+        ui[i] = 1.0
+        b_mat[:, i], d_mat[:, i] = step(zero_z, ui)
+    return a_mat, b_mat, c_mat, d_mat
+
+
+def loop_matrices(loop: JointLoop, response: float = 1.0
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C, D)`` of one joint's linearized closed loop, ``z' = A z + B u``,
+    ``y = C z + D u`` (inputs ``INPUTS``, outputs ``OUTPUTS``); ``response`` is J, the
+    plant's acceleration per unit deformed acceleration (1: the model right).  The loop is
+    affine in J (only the plant's rows hold it): built at J = 0 and 1, combined."""
+    m0 = _loop_at(loop, 0.0)
+    m1 = _loop_at(loop, 1.0)
+    return tuple(a + response * (b - a) for a, b in zip(m0, m1, strict=True))
+
+
+def spectral_radius(loop: JointLoop, response: float = 1.0) -> float:
+    """The linearized loop's spectral radius (< 1: stable)."""
+    return float(np.max(np.abs(np.linalg.eigvals(loop_matrices(loop, response)[0]))))
+
+
+def noise_gains(loop: JointLoop) -> tuple[float, float]:
+    """``(s_x, s_q)``: the standard deviations of the deformed acceleration [rad/s^2] and of
+    the true position [rad] per unit white position noise (sigma = 1), from the steady-state
+    covariance ``P = A P A^T + b b^T`` (the noise-propagation equation); ``inf`` when the loop
+    is unstable."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    a, b, c, d = loop_matrices(loop)
+    if np.max(np.abs(np.linalg.eigvals(a))) >= 1.0:
+        return math.inf, math.inf
+    bn = b[:, :1]
+    with warnings.catch_warnings():  # states of very different scales (eq. 32b: 1/dt^2)
+        warnings.simplefilter("ignore")
+        p = solve_discrete_lyapunov(a, bn @ bn.T, method="bilinear")
+    var = np.einsum("oi,ij,oj->o", c, p, c) + d[:, 0] ** 2
+    return float(math.sqrt(max(var[0], 0.0))), float(math.sqrt(max(var[2], 0.0)))
+
+
+def noise_torque(coupling: np.ndarray, s_x: Sequence[float], sigma: float) -> np.ndarray:
+    """The predicted noise-driven RMS torque per joint [N m]:
+    ``sigma_tau,j = sigma sqrt(sum_k M_jk s_x,k^2)``, ``M_jk = mean_q H~_jk(q)^2`` along the
+    reference (``coupling``), ``s_x`` per joint from ``noise_gains``."""
+    sx = np.asarray(s_x, dtype=float)
+    return sigma * np.sqrt(np.asarray(coupling, dtype=float) @ (sx * sx))
+
+
+IMPULSE_TOLERANCE = 1e-7
+"""The impulse response is cut where the loop's state has decayed below this share of its
+start."""
+MAX_IMPULSE = 8192
+"""At most this many samples of an impulse response (8.2 s at 1 kHz)."""
+
+
+def _impulse(a: np.ndarray, b: np.ndarray, c: np.ndarray, d: np.ndarray, max_len: int,
+             tol: float) -> np.ndarray:
+    """``D, C B, C A B, ...`` until every column of ``A^k B`` decays below ``tol`` of its
+    start (checked every 256 steps)."""
+    zs = np.empty((max_len,) + b.shape)
+    z = b.copy()
+    z0 = np.maximum(np.max(np.abs(z), axis=0), 1e-300)  # per input: their scales differ
+    k = 0
+    while k < max_len - 1:
+        zs[k] = z
+        z = a @ z
+        k += 1
+        if k % 256 == 0 and np.all(np.max(np.abs(z), axis=0) <= tol * z0):
+            break
+    return np.concatenate([d[None], np.einsum("or,kri->koi", c, zs[:k])])
+
+
+@functools.lru_cache(maxsize=4096)
+def impulse_response(loop: JointLoop, response: float = 1.0) -> np.ndarray:
+    """``h[k] = C A^(k-1) B`` (``h[0] = D``), shape ``(K, outputs, inputs)``: the loop's
+    impulse response, cut where the state has decayed (``IMPULSE_TOLERANCE``, at most
+    ``MAX_IMPULSE`` samples); empty when the loop is unstable."""
+    a, b, c, d = loop_matrices(loop, response)
+    if np.max(np.abs(np.linalg.eigvals(a))) >= 1.0:
+        return np.zeros((0,) + d.shape)
+    return _impulse(a, b, c, d, MAX_IMPULSE, IMPULSE_TOLERANCE)
+
+
+class ReferenceInputs:
+    """One joint's reference as the loop's inputs, transformed once (FFT of length ``nfft``)
+    for the convolutions of ``reference_error``: ``q - q[0]``, ``dq``, ``ddq`` and the
+    model's bias acceleration ``bias``."""
+
+    def __init__(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray,
+                 bias: np.ndarray) -> None:
+        from scipy.fft import next_fast_len, rfft
+
+        self.n = q.shape[0]
+        self.nfft = next_fast_len(self.n + MAX_IMPULSE, real=True)
+        self.spectra = {i: rfft(u, self.nfft) for i, u in
+                        ((1, q - q[0]), (2, dq), (3, ddq), (4, bias))}
+
+
+@functools.lru_cache(maxsize=4096)
+def _error_spectra(loop: JointLoop, response: float, nfft: int) -> tuple[np.ndarray, ...] | None:
+    from scipy.fft import rfft
+
+    h = impulse_response(loop, response)
+    if h.shape[0] == 0:
+        return None
+    e_out = OUTPUTS.index("error")
+    return tuple(rfft(h[:, e_out, i], nfft) for i in range(len(INPUTS)))
+
+
+def reference_error(loop: JointLoop, ref: ReferenceInputs, delta: float) -> float:
+    """Steady-state max |e| (second half) of the linearized loop following one joint's
+    reference when the plant needs ``1 + delta`` times the model's torque (``J = 1/(1 +
+    delta)`` and the disturbance ``-delta/(1 + delta)`` times the model's bias acceleration);
+    the loop starts on the reference at rest (deviations from ``q[0]``), the response is the
+    convolution of the inputs with the impulse response."""
+    from scipy.fft import irfft
+
+    hs = _error_spectra(loop, 1.0 / (1.0 + delta), ref.nfft)
+    if hs is None:
+        return math.inf
+    total = (hs[1] * ref.spectra[1] + hs[2] * ref.spectra[2] + hs[3] * ref.spectra[3]
+             - delta / (1.0 + delta) * hs[4] * ref.spectra[4])
+    e = irfft(total, ref.nfft)[:ref.n]
+    tail = e[ref.n // 2:]
+    return float(np.max(np.abs(tail))) if np.all(np.isfinite(tail)) else math.inf
