@@ -8,27 +8,34 @@ from ._jit_cache import configure as _configure_jit_cache
 
 _configure_jit_cache()
 
-from . import blocks, controllers, experiments, plants, sim  # noqa: E402
-from .controllers import Controller, CTCConfig, RFPTConfig  # noqa: E402
-from .experiments import Scenario, load_scenario  # noqa: E402
-from .plants import Model, Stepper  # noqa: E402
-from .sim import (  # noqa: E402
-    Actuator,
-    BatchResult,
-    Faults,
-    InjectedFault,
-    Plant,
-    RunSpec,
-    Sensor,
-    SimulationResult,
-    Timing,
-    Trajectory,
-    arm2_plant,
-    dc_motor_plant,
-    simulate,
-    simulate_batch,
-    van_der_pol_plant,
-)
+from typing import TYPE_CHECKING  # noqa: E402
+
+from ._lazy import attach  # noqa: E402
+
+if TYPE_CHECKING:  # imported when first used (rfpt._lazy): `import rfpt` stays light
+    from . import blocks, controllers, experiments, plants, sim
+    from .controllers import Controller, CTCConfig, RFPTConfig
+    from .experiments import Scenario, load_scenario
+    from .plants import Model, Stepper
+    from .sim import (
+        Actuator,
+        BatchResult,
+        Faults,
+        InjectedFault,
+        Plant,
+        RunSpec,
+        Sensor,
+        SimulationResult,
+        Timing,
+        Trajectory,
+        arm2_plant,
+        dc_motor_plant,
+        simulate,
+        simulate_batch,
+        van_der_pol_plant,
+    )
+
+__getattr__, __dir__ = attach(__name__, __file__)
 
 __version__ = "0.1.0"
 

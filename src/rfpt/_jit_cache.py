@@ -30,6 +30,9 @@ import tempfile
 from pathlib import Path
 
 _CHOSEN: Path | None = None
+_SET_BY_RFPT = "RFPT_NUMBA_CACHE_DIR"
+"""Where ``configure`` records the ``NUMBA_CACHE_DIR`` it set itself (a child process, which
+inherits both, then chooses its own folder as if none were given)."""
 
 
 def _source_key(root: Path) -> str:
@@ -109,9 +112,9 @@ def configure() -> None:
     ``NUMBA_CACHE_DIR``, if private too); warn once on standard error when a folder is
     refused."""
     global _CHOSEN
-    import numba
-
     numba_dir = os.environ.get("NUMBA_CACHE_DIR")
+    if numba_dir and numba_dir == os.environ.get(_SET_BY_RFPT):
+        numba_dir = None  # set by rfpt in a parent process, not by the user: choose afresh
     if numba_dir:
         folder, why = private_folder(numba_dir, own=False)
         where = f"NUMBA_CACHE_DIR {numba_dir!r}"
@@ -127,4 +130,7 @@ def configure() -> None:
         print(f"rfpt: warning: {where} not used ({why}); compiled code is kept in {folder}, "
               "private to this process", file=sys.stderr)
     _CHOSEN = folder
-    numba.config.CACHE_DIR = str(folder)
+    if "numba" in sys.modules:
+        sys.modules["numba"].config.CACHE_DIR = str(folder)
+    else:  # numba reads it when imported: `import rfpt` does not import numba (rfpt._lazy)
+        os.environ["NUMBA_CACHE_DIR"] = os.environ[_SET_BY_RFPT] = str(folder)

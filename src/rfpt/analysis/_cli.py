@@ -100,7 +100,7 @@ def _convergence_joints(args: argparse.Namespace, scenario) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``analyze filter`` and ``analyze convergence`` to the ``rfpt`` command line."""
-    from ._report import DEFAULT_SCENARIO
+    from ..experiments._commands import DEFAULT_SCENARIO
 
     p = sub.add_parser("analyze", help="analyse the compartment filters or the convergence of "
                                        "the deformation (paper §2.2, §3)")

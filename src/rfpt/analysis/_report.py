@@ -10,13 +10,11 @@ import numpy as np
 
 from .. import _output
 from .. import _validate as check
+from ..experiments._commands import DEFAULT_SCENARIO
 from . import _convergence as cv
 from . import _convergence_maps as cm
 from . import _filtered_loop as floop
 from . import _filters as fl
-
-DEFAULT_SCENARIO = "vdp_double_compartment_noisy"
-"""The paper's van der Pol case (§4.1, Fig. 6) as shipped by ``rfpt.experiments``."""
 
 
 def _json_safe(obj):

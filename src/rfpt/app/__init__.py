@@ -7,9 +7,16 @@ Panel and Bokeh (the ``app`` extra) are imported only by ``TuningPage`` and ``se
 See ``docs/app.md``.
 """
 
-from ._page import SLIDERS, TuningPage, build_page
-from ._serve import DEFAULT_SCENARIO, check_port, serve
-from ._session import MAX_POINTS, MODEL_INERTIA, VARIANTS, PlotData, Settings, TuningSession
+from typing import TYPE_CHECKING
+
+from .._lazy import attach
+
+if TYPE_CHECKING:
+    from ._page import SLIDERS, TuningPage, build_page
+    from ._serve import DEFAULT_SCENARIO, check_port, serve
+    from ._session import MAX_POINTS, MODEL_INERTIA, VARIANTS, PlotData, Settings, TuningSession
+
+__getattr__, __dir__ = attach(__name__, __file__)
 
 __all__ = [
     "DEFAULT_SCENARIO",

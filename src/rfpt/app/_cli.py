@@ -13,7 +13,7 @@ def _cmd_app(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``app`` sub-command."""
-    from ._serve import DEFAULT_SCENARIO
+    from ..experiments._commands import DEFAULT_SCENARIO
 
     p = sub.add_parser(
         "app", help="serve the browser tuning page on 127.0.0.1",

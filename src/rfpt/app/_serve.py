@@ -8,11 +8,8 @@ from pathlib import Path
 
 from .. import _validate as v
 from ..experiments import load_scenario
+from ..experiments._commands import DEFAULT_SCENARIO  # the paper's van der Pol with noise
 from ._session import TuningSession
-
-#: The scenario the page opens without an argument: the paper's van der Pol case with noise
-#: (§4.1, Fig. 6).
-DEFAULT_SCENARIO = "vdp_double_compartment_noisy"
 
 ADDRESS = "127.0.0.1"
 

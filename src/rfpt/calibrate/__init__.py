@@ -7,22 +7,29 @@ applies the stated margin (``RULES``) and writes the scenario back with a
 ``calibration.json`` (docs/guards.md, "Calibrated guards").
 """
 
-from ._calibrate import (
-    CALIBRATION_SEEDS_START,
-    DEFORMATION_MARGIN,
-    ERROR_MARGIN,
-    GROWTH_CYCLES,
-    GROWTH_FLOOR_FRACTION,
-    JUMP_MARGIN,
-    REARM_TIME_CONSTANTS,
-    RULES,
-    SATURATED_CYCLES_MIN,
-    U_MARGIN,
-    Calibration,
-    calibrate,
-    guards_table,
-    write_calibration,
-)
+from typing import TYPE_CHECKING
+
+from .._lazy import attach
+
+if TYPE_CHECKING:
+    from ._calibrate import (
+        CALIBRATION_SEEDS_START,
+        DEFORMATION_MARGIN,
+        ERROR_MARGIN,
+        GROWTH_CYCLES,
+        GROWTH_FLOOR_FRACTION,
+        JUMP_MARGIN,
+        REARM_TIME_CONSTANTS,
+        RULES,
+        SATURATED_CYCLES_MIN,
+        U_MARGIN,
+        Calibration,
+        calibrate,
+        guards_table,
+        write_calibration,
+    )
+
+__getattr__, __dir__ = attach(__name__, __file__)
 
 __all__ = [
     "CALIBRATION_SEEDS_START",

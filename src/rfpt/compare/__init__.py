@@ -5,10 +5,17 @@
 writes ``DIR/comparison.json``, ``DIR/report.md`` and overlay plots of the tracking errors.
 """
 
-from ._compare import run_comparison
-from ._roster import CONTROLLER_NAMES, PlantContext, plant_context, roster
-from ._runner import EVALUATION_SEEDS, draw_plants, monte_carlo
-from ._tuning import DEFAULT_BUDGET, TRAINING_SEEDS, TuningResult, training_cost, tune
+from typing import TYPE_CHECKING
+
+from .._lazy import attach
+
+if TYPE_CHECKING:
+    from ._compare import run_comparison
+    from ._roster import CONTROLLER_NAMES, PlantContext, plant_context, roster
+    from ._runner import EVALUATION_SEEDS, draw_plants, monte_carlo
+    from ._tuning import DEFAULT_BUDGET, TRAINING_SEEDS, TuningResult, training_cost, tune
+
+__getattr__, __dir__ = attach(__name__, __file__)
 
 __all__ = [
     "CONTROLLER_NAMES",

@@ -6,13 +6,17 @@ import argparse
 from collections.abc import Callable
 from pathlib import Path
 
-from .._output import check_out, inside, output_folder, save_figure, write_json
-from ._scenario import load_scenario
+DEFAULT_SCENARIO = "vdp_double_compartment_noisy"
+"""The shipped scenario ``rfpt app`` and ``rfpt analyze convergence`` open by default: the
+paper's van der Pol case with noise (§4.1, Fig. 6)."""
 
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``rfpt run SCENARIO --out DIR``: one run, its time series, metrics and figure (the
     folder replaced as a whole when all are written: rfpt._output)."""
+    from .._output import check_out, inside, output_folder, save_figure, write_json
+    from ._scenario import load_scenario
+
     scenario = load_scenario(args.scenario)
     check_out(args.out)
     result = scenario.simulate()

@@ -70,6 +70,7 @@ import numpy as np
 from .. import _validate as check
 from ..sim import Actuator, Plant, Sensor, SimulationResult, Timing, Trajectory, simulate
 from ..sim._faults import FAULT_KINDS, Faults, InjectedFault
+from ..sim._plant import check_relative_degree
 from ..sim._sensor_actuator import max_noise_sigma
 from ..sim._simulate import log_bytes
 from ._toml import BuildContext, ScenarioError, Table
@@ -284,6 +285,8 @@ def _read_scenario(doc: Mapping[str, Any], base_dir: Path | None) -> Scenario:
     check.fits_in_memory("duration", duration, log_bytes(n_cycles, 1, n),
                          f"the time series of its {n_cycles} cycles", error=ScenarioError)
     trajectory = _read_trajectory(top.table("trajectory"), n, base_dir)
+    with check.raising(ScenarioError):  # the input acts on the output's acceleration
+        check_relative_degree(plant, trajectory, duration)
     ctx.extras["reference"] = (trajectory, duration)  # for gains set along it (slotine_li)
     ctx.q_start = np.atleast_1d(np.asarray(trajectory.sample(np.zeros(1))[0],
                                            dtype=float)).reshape(-1)[:n]

@@ -178,10 +178,40 @@ def _joint_layout(t: Table) -> tuple[int, Any]:
     return n, outputs
 
 
+def _output_choice(t: Table, n: int, outputs: Any, key: str) -> tuple[Any, Any]:
+    """``output`` (one axis: the controlled state, an index or a name of ``states``) and
+    ``states`` (the state names) of a user plant, checked for their form."""
+    output = t.raw("output", None)
+    states = t.raw("states", None)
+    with check.raising(ScenarioError):
+        if states is not None:
+            names = check.sequence("plant.states", states, what="a list of state names")
+            states = [check.string(f"plant.states[{i}]", v) for i, v in enumerate(names)]
+        if output is None:
+            return None, states
+        if key != "function":
+            raise check.ConfigError("plant.output", "given with plant.function (a stepper's "
+                                    "outputs: plant.outputs = [[position, velocity]])", output)
+        if outputs is not None:
+            raise check.ConfigError("plant.output", "left out when plant.outputs is given",
+                                    output)
+        if n != 1:
+            raise check.ConfigError("plant.output", "one axis only (n_joints = 1; for n "
+                                    "joints give plant.outputs)", output)
+        if isinstance(output, str):
+            if states is None or output not in states:
+                raise check.ConfigError("plant.output", "a state index or a name in "
+                                        "plant.states", output)
+        else:
+            check.integer("plant.output", output, ge=0)
+    return output, states
+
+
 def _build_python(t: Table, ctx: BuildContext) -> Plant:
     """``[plant] kind = "python"``: ``function = "module:rhs"`` (a right-hand side) or
     ``stepper = "module:Class"`` (a simulator object made with no arguments), ``x0``,
-    ``[plant.params]``, ``n_joints``, ``outputs``; ``compiled`` (default: when numba can)."""
+    ``[plant.params]``, ``n_joints``, ``outputs`` (or, one axis, ``output``: a state index or
+    a name of ``states``), ``states``; ``compiled`` (default: when numba can)."""
     from ..plants._load import check_reference, load_object
     from ..plants._user import check_x0
 
@@ -194,6 +224,7 @@ def _build_python(t: Table, ctx: BuildContext) -> Plant:
                             "or plant.stepper (a simulator class), got "
                             f"{'both' if t.has('function') else 'neither'}")
     key = "function" if t.has("function") else "stepper"
+    output, states = _output_choice(t, n, outputs, key)
     compiled = None
     if key == "function" and t.raw("compiled", None) is not None:
         compiled = t.boolean("compiled")
@@ -204,8 +235,10 @@ def _build_python(t: Table, ctx: BuildContext) -> Plant:
         return _stand_in_plant(n)
     obj = load_object(f"plant.{key}", ref)
     if key == "function":
-        return Plant.from_function(obj, x0=x0, params=params, name=name, compiled=compiled,
-                                   n_joints=n, outputs=outputs)
+        with check.raising(ScenarioError):
+            return Plant.from_function(obj, x0=x0, params=params, name=name,
+                                       compiled=compiled, n_joints=n, outputs=outputs,
+                                       output=output, states=states)
     try:
         stepper = obj()
     except Exception as exc:  # noqa: BLE001 -- the user's class: one line

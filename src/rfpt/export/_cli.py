@@ -6,8 +6,6 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .._output import check_out, output_folder
-
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``export c`` to the ``rfpt`` command line."""
@@ -73,6 +71,8 @@ def cmd_export_c(args: argparse.Namespace) -> int:
             if value is not None:
                 raise ConfigError(flag, "left out for a robot scenario (PWM drive of eq. 34 "
                                   "and entry-point vectors: one-axis scenarios only)", value)
+    from .._output import check_out, output_folder
+
     check_out(args.out)
     with output_folder(args.out, command="rfpt export c") as folder:
         written = export_scenario(scenario, folder, golden=args.golden or args.entry_points,
@@ -86,6 +86,7 @@ def cmd_export_c(args: argparse.Namespace) -> int:
 
 def cmd_export_golden_set(args: argparse.Namespace) -> int:
     """``rfpt export golden-set``: one folder per scenario."""
+    from .._output import check_out, output_folder
     from ._scenario import export_golden_set
 
     check_out(args.out)
@@ -105,6 +106,8 @@ def cmd_export_fmu(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     if scenario.n_joints > 1:  # one axis only: refused by the FMU's parameters
         fmu_parameters(controller_of(scenario))
+    from .._output import check_out, output_folder
+
     check_out(args.out)
     with output_folder(args.out, command="rfpt export fmu") as folder:
         fmu = export_fmu(scenario, folder, fmi=args.fmi, precision=args.precision,

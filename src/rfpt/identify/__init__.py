@@ -6,27 +6,34 @@ transport delay; the identified scenario.
 Pinocchio is the ``robots`` extra, imported only for robots.
 """
 
-from ._axis import AxisIdentification, identify_axis
-from ._excitation import FourierTrajectory, excitation_trajectory
-from ._lsq import LinearFit, RankDeficient, linear_fit
-from ._models import (
-    COULOMB_SPEED,
-    MODEL_COLUMNS,
-    affine_friction_inverse,
-    affine_friction_rhs,
-    motor_pwm_inverse,
-    regressor,
-)
-from ._robot import (
-    BaseParameters,
-    IdentifiedRobotModel,
-    RobotIdentification,
-    RobotRegressor,
-    base_parameters,
-    identify_robot,
-)
-from ._signals import Filtered, Noise, filtered_signals, sensor_noise
-from ._write import axis_scenario, identified_urdf, robot_scenario
+from typing import TYPE_CHECKING
+
+from .._lazy import attach
+
+if TYPE_CHECKING:
+    from ._axis import AxisIdentification, identify_axis
+    from ._excitation import FourierTrajectory, excitation_trajectory
+    from ._lsq import LinearFit, RankDeficient, linear_fit
+    from ._models import (
+        COULOMB_SPEED,
+        MODEL_COLUMNS,
+        affine_friction_inverse,
+        affine_friction_rhs,
+        motor_pwm_inverse,
+        regressor,
+    )
+    from ._robot import (
+        BaseParameters,
+        IdentifiedRobotModel,
+        RobotIdentification,
+        RobotRegressor,
+        base_parameters,
+        identify_robot,
+    )
+    from ._signals import Filtered, Noise, filtered_signals, sensor_noise
+    from ._write import axis_scenario, identified_urdf, robot_scenario
+
+__getattr__, __dir__ = attach(__name__, __file__)
 
 __all__ = [
     "COULOMB_SPEED",

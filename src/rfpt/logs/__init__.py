@@ -5,13 +5,20 @@ The readers are the ``logs`` extra (rosbags, mcap, mcap-ros2-support, pyulog); t
 imported only when a log of their format is read.
 """
 
-from ._adapter import Stepper, controller_stepper
-from ._inspect import inspect_log, render_inspection
-from ._log import GAP_FACTOR, Log, LogError, Topic, stamp_stats
-from ._mapping import LogMapping, Signals, load_mapping, mapping_from_dict, select
-from ._readers import FORMATS, detect_format, read_log
-from ._replay import ReplayResult, replay, write_replay
-from ._timing import TimingFit, fit_timing
+from typing import TYPE_CHECKING
+
+from .._lazy import attach
+
+if TYPE_CHECKING:
+    from ._adapter import Stepper, controller_stepper
+    from ._inspect import inspect_log, render_inspection
+    from ._log import GAP_FACTOR, Log, LogError, Topic, stamp_stats
+    from ._mapping import LogMapping, Signals, load_mapping, mapping_from_dict, select
+    from ._readers import FORMATS, detect_format, read_log
+    from ._replay import ReplayResult, replay, write_replay
+    from ._timing import TimingFit, fit_timing
+
+__getattr__, __dir__ = attach(__name__, __file__)
 
 __all__ = [
     "FORMATS",

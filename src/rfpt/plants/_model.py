@@ -25,7 +25,15 @@ import numpy as np
 from numba import njit, types
 
 from .._validate import ConfigError
-from ._user import _rebuild_function, check_params, function_fingerprint, python_function
+from ._user import (
+    _rebuild_function,
+    check_params,
+    compile_notice,
+    function_fingerprint,
+    numba_reason,
+    python_function,
+    warn_python_fallback,
+)
 
 MODEL_FUNCTION = types.void(types.float64[::1], types.float64[::1], types.float64[::1],
                             types.float64[::1], types.float64[::1])
@@ -128,6 +136,7 @@ def numba_compiles_inverse(func: Any, params: np.ndarray, n_joints: int = 1) -> 
     form = inverse_form(f, n_joints)
     key = (function_fingerprint(f), form)
     if key not in _COMPILES:
+        compile_notice(getattr(f, "__qualname__", None) or getattr(f, "__name__", "model"))
         try:
             fj = njit(error_model="numpy")(f)
             z = np.zeros(n_joints)
@@ -142,9 +151,15 @@ def numba_compiles_inverse(func: Any, params: np.ndarray, n_joints: int = 1) -> 
                 out = fj(z, z.copy(), z.copy(), p)
                 ok = np.asarray(out).shape == (n_joints,)
             _COMPILES[key] = bool(ok)
-        except (NumbaError, TypeError, ValueError, NotImplementedError):
+            _REASONS[key] = "" if ok else "it returns the wrong type or shape when compiled"
+        except (NumbaError, TypeError, ValueError, NotImplementedError) as exc:
             _COMPILES[key] = False
+            _REASONS[key] = numba_reason(exc)
     return _COMPILES[key]
+
+
+_REASONS: dict[tuple[str, str], str] = {}
+"""Why numba does not compile an inverse (``numba_compiles_inverse``'s key)."""
 
 
 @functools.cache
@@ -306,6 +321,10 @@ class Model:
         f = python_function(inverse)
         if compiled is None:
             compiled = numba_compiles_inverse(f, p, n)
+            if not compiled:
+                warn_python_fallback(f"{path}.function", getattr(f, "__name__", "model"),
+                                     _REASONS.get((function_fingerprint(f),
+                                                   inverse_form(f, n)), ""))
         elif compiled and not numba_compiles_inverse(f, p, n):
             raise ConfigError(f"{path}.function", "a function numba compiles (compiled=True)",
                               getattr(f, "__name__", f))

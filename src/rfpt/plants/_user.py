@@ -22,6 +22,8 @@ from __future__ import annotations
 import hashlib
 import inspect
 import math
+import sys
+import warnings
 from typing import Any, Protocol
 
 import numpy as np
@@ -161,23 +163,68 @@ def check_rhs(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
                           f"returned {got.tolist()}", getattr(f, "__name__", f))
 
 
-_COMPILES: dict[str, bool] = {}
+_COMPILES: dict[str, str] = {}
+"""Per function and form: ``""`` (numba compiles it) or why numba does not."""
+
+FIRST_USE_SECONDS = 3
+"""About how long a user function's first use in a process compiles (numba: the trial
+compile, then the loop's RK4 with the function inlined), measured on a 2-core AMD EPYC (say so
+in ``compile_notice``)."""
+
+
+class PythonFallbackWarning(UserWarning):
+    """A user function numba cannot compile runs in Python (about 100x slower per step)."""
+
+
+def compile_notice(what: str) -> None:
+    """``rfpt: compiling a loop for `what` (first use, ~N s)`` on standard error, unless
+    rfpt is quiet (the CLI's ``--quiet``, ``rfpt._progress.set_quiet``)."""
+    from .. import _progress
+
+    if not _progress.is_quiet():
+        print(f"rfpt: compiling a loop for `{what}` (first use in this process, "
+              f"~{FIRST_USE_SECONDS} s)", file=sys.stderr, flush=True)
+
+
+def warn_python_fallback(path: str, what: str, reason: str) -> None:
+    """Warn once per function (``PythonFallbackWarning``) that ``what`` runs in Python
+    because numba cannot compile it, with numba's ``reason``."""
+    if (path, what, reason) in _WARNED:
+        return
+    _WARNED.add((path, what, reason))
+    warnings.warn(f"{path}: numba cannot compile `{what}` ({reason}); it runs in Python, "
+                  "about 100x slower per step (compiled=False silences this)",
+                  PythonFallbackWarning, stacklevel=3)
+
+
+_WARNED: set[tuple[str, str, str]] = set()
+
+
+def numba_reason(exc: BaseException) -> str:
+    """The first informative line of a numba (or other) compile error."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    skip = ("Failed in nopython mode pipeline", "During:", "File ", "^", "<source")
+    useful = [ln for ln in lines if not ln.startswith(skip)] or lines or [""]
+    text = useful[0][:160]
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
 
 
 def _copy(u: Any) -> Any:
     return u.copy() if isinstance(u, np.ndarray) else u
 
 
-def numba_compiles(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
-                   u: Any = 0.0) -> bool:
-    """Whether numba compiles ``func`` for the loop's argument types (tried once per
-    function and process; numba's typing and lowering errors mean no)."""
+def numba_compile_error(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
+                        u: Any = 0.0) -> str:
+    """Why numba does not compile ``func`` for the loop's argument types (``""``: it does;
+    tried once per function and process, announced by ``compile_notice``; numba's typing and
+    lowering errors mean no)."""
     from numba import njit
     from numba.core.errors import NumbaError
 
     f = python_function(func)
     key = f"{form}-{np.ndim(u)}-{function_fingerprint(f)}"
     if key not in _COMPILES:
+        compile_notice(getattr(f, "__qualname__", None) or getattr(f, "__name__", "rhs"))
         try:
             jf = njit(error_model="numpy")(f)
             x = np.ascontiguousarray(x0, dtype=float)
@@ -186,10 +233,17 @@ def numba_compiles(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
                 jf(0.0, x.copy(), _copy(u), p, np.zeros(x.shape[0]))
             else:
                 np.asarray(jf(0.0, x.copy(), _copy(u), p), dtype=float)
-            _COMPILES[key] = True
-        except (NumbaError, TypeError, ValueError, NotImplementedError):
-            _COMPILES[key] = False
+            _COMPILES[key] = ""
+        except (NumbaError, TypeError, ValueError, NotImplementedError) as exc:
+            _COMPILES[key] = numba_reason(exc)
     return _COMPILES[key]
+
+
+def numba_compiles(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
+                   u: Any = 0.0) -> bool:
+    """Whether numba compiles ``func`` for the loop's argument types
+    (``numba_compile_error``)."""
+    return not numba_compile_error(func, form, x0, params, u)
 
 
 def plant_identity(impl: Any) -> str:

@@ -11,32 +11,39 @@ Pinocchio (``pin``) and MuJoCo (``mujoco``) are the ``robots`` extra; they are i
 when a ``PinocchioModel`` or a ``MujocoPlant`` is built.
 """
 
-from ..analysis._robot_convergence import (
-    contracting_gain_limit,
-    contraction_matrix,
-    convergence_summary,
-    model_error_gain_limit,
-    response_jacobian,
-    rho_along_run,
-    spectral_radius,
-)
-from ..controllers import MAX_JOINTS, JointPIDConfig, JointRFPTConfig, SlotineLiConfig
-from ..controllers import Controller as JointController
-from ..experiments import Scenario as RobotScenario
-from ..experiments import load_scenario as load_robot_scenario
-from ..plants._arm2 import Arm2Model, Arm2Parameters, lumped_parameters
-from ..plants._mujoco import MujocoPlant, MujocoWarning
-from ..plants._pinocchio import PinocchioModel, apply_perturbations
-from ..plants._robot_files import ASSETS, asset_path
-from ..plants._robot_plants import Arm2Plant, PinocchioPlant
-from ._loop import (
-    CosineTrajectory,
-    RobotRun,
-    simulate_arm2,
-    simulate_arm2_batch,
-    simulate_robot,
-)
-from ._tuning import tune_slotine_li
+from typing import TYPE_CHECKING
+
+from .._lazy import attach
+
+if TYPE_CHECKING:
+    from ..analysis._robot_convergence import (
+        contracting_gain_limit,
+        contraction_matrix,
+        convergence_summary,
+        model_error_gain_limit,
+        response_jacobian,
+        rho_along_run,
+        spectral_radius,
+    )
+    from ..controllers import MAX_JOINTS, JointPIDConfig, JointRFPTConfig, SlotineLiConfig
+    from ..controllers import Controller as JointController
+    from ..experiments import Scenario as RobotScenario
+    from ..experiments import load_scenario as load_robot_scenario
+    from ..plants._arm2 import Arm2Model, Arm2Parameters, lumped_parameters
+    from ..plants._mujoco import MujocoPlant, MujocoWarning
+    from ..plants._pinocchio import PinocchioModel, apply_perturbations
+    from ..plants._robot_files import ASSETS, asset_path
+    from ..plants._robot_plants import Arm2Plant, PinocchioPlant
+    from ._loop import (
+        CosineTrajectory,
+        RobotRun,
+        simulate_arm2,
+        simulate_arm2_batch,
+        simulate_robot,
+    )
+    from ._tuning import tune_slotine_li
+
+__getattr__, __dir__ = attach(__name__, __file__)
 
 __all__ = [
     "ASSETS",

@@ -6,13 +6,12 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from .._validate import number
-
 __all__ = ["cmd_reproduce_arm", "register"]
 
 
 def cmd_reproduce_arm(args: argparse.Namespace) -> int:
     """``rfpt reproduce arm --out DIR``."""
+    from .._validate import number
     from .reproduce_arm import reproduce_arm
 
     duration = 10.0 if getattr(args, "duration", None) is None else args.duration

@@ -33,10 +33,17 @@ from ._faults import Faults, pad_schedules
 from ._loop import n_log as log_columns
 from ._loop import n_metrics
 from ._result import Metrics, metrics_from_array
-from ._run import model_identity, plant_arguments, run_closed_loop, runs_in_python
+from ._run import (
+    divergence_bound,
+    model_identity,
+    plant_arguments,
+    run_closed_loop,
+    runs_in_python,
+)
 
 DEFAULT_ERROR_BOUND = 1.0e6
-"""Error bound of a run (the default of ``rfpt.simulate``)."""
+"""Error bound of a run (the default of ``rfpt.simulate``); the loop stops a run already at
+``DIVERGENCE_FACTOR`` times the reference's scale (``rfpt.sim._run.divergence_bound``)."""
 
 
 @dataclass(frozen=True)
@@ -192,7 +199,9 @@ def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
         rows["faults"].append(fault_schedule(s.faults, dt, n_steps, s.sensor, s.actuator))
         rows["n_sub"].append(int(s.substeps))
         rows["seeds"].append(int(s.seed))
-        rows["error_bound"].append(float(s.error_bound))
+        rows["error_bound"].append(divergence_bound(float(s.error_bound), rows["traj_p"][-1], dt,
+                                                    n_steps, s.plant.x0,
+                                                    s.plant.output_indices))
     ints = {"n_steps", "n_sub", "seeds"}
     arrays = {k: np.ascontiguousarray(np.array(v, dtype=np.int64 if k in ints else float))
               for k, v in rows.items() if k != "faults"}

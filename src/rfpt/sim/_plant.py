@@ -24,9 +24,10 @@ from ..plants._user import (
     check_params,
     check_rhs,
     check_x0,
-    numba_compiles,
+    numba_compile_error,
     python_function,
     rhs_form,
+    warn_python_fallback,
 )
 
 __all__ = ["Plant", "arm2_plant", "dc_motor_plant", "van_der_pol_plant"]
@@ -113,7 +114,8 @@ class Plant:
     def from_function(cls, rhs: Callable[..., Any], *, x0: Any, params: Any = None,
                       name: str = "", compiled: bool | None = None,
                       info: dict[str, Any] | None = None, n_joints: int = 1,
-                      outputs: Any = None) -> Plant:
+                      outputs: Any = None, output: int | str | None = None,
+                      states: Any = None) -> Plant:
         """A plant given by its right-hand side ``dx/dt = f(t, x, u, p)``.
 
         Parameters
@@ -139,12 +141,19 @@ class Plant:
         outputs : sequence of (int, int), optional
             Each joint's position and velocity state entries (default ``(0, 1)`` for one
             joint, ``(j, n + j)`` for ``n``).
+        output : int or str, optional
+            One axis: the controlled output, a state index or a name of ``states``; its
+            velocity is the state whose value ``rhs`` returns as the output's derivative
+            (``output_velocity``).  Instead of ``outputs``.
+        states : sequence of str, optional
+            Names of the state entries (``len(x0)``), for ``output`` and messages.
 
         Raises
         ------
         ValueError
             A wrong signature, a bad ``x0`` or ``params``, an ``rhs`` that raises at ``x0``
-            or returns the wrong shape or non-finite values (message naming the field).
+            or returns the wrong shape or non-finite values, an ``output`` that is no state
+            or has no velocity state (message naming the field).
         """
         form = rhs_form(rhs)
         x = check_x0(x0)
@@ -154,16 +163,25 @@ class Plant:
         check_rhs(rhs, form, x, p, u=u0)
         use_numba = compiled
         if use_numba is None or use_numba:
-            ok = numba_compiles(rhs, form, x, p, u=u0)
-            if use_numba and not ok:
-                raise ValueError(f"plant.function: numba cannot compile "
-                                 f"{getattr(rhs, '__name__', rhs)!r} (use compiled=False)")
-            use_numba = ok
+            why = numba_compile_error(rhs, form, x, p, u=u0)
+            fname = getattr(python_function(rhs), "__name__", repr(rhs))
+            if use_numba and why:
+                raise ValueError(f"plant.function: numba cannot compile {fname!r} ({why}; "
+                                 "use compiled=False)")
+            if why:
+                warn_python_fallback("plant.function", fname, why)
+            use_numba = not why
         impl = (CompiledRhs if use_numba else PythonRhs)(rhs, form, x.shape[0])
         fname = getattr(python_function(rhs), "__name__", "plant")
+        names_x = _state_names(states, x.shape[0])
+        pairs = _outputs(outputs)
+        if output is not None:
+            pairs = _chosen_output(output, outputs, names_x, n, x, p,
+                                   lambda xx: _rhs_at(impl, xx, u0, p))
+        extra = {"states": names_x} if names_x else {}
         return cls(PLANT_COMPILED if use_numba else PLANT_PYTHON, p, x,
-                   name=name or fname, info={**_named(names, p), **(info or {})},
-                   n_joints=n, impl=impl, param_names=names, outputs=_outputs(outputs))
+                   name=name or fname, info={**_named(names, p), **extra, **(info or {})},
+                   n_joints=n, impl=impl, param_names=names, outputs=pairs)
 
     @classmethod
     def from_stepper(cls, stepper: Any, *, x0: Any, params: Any = None, name: str = "",
@@ -298,6 +316,139 @@ def _outputs(outputs: Any) -> tuple[tuple[int, int], ...] | None:
         raise check.ConfigError("plant.outputs", "pairs (position, velocity) of state "
                                 "indices, one per joint", outputs) from None
     return pairs
+
+
+def _state_names(states: Any, n_state: int) -> tuple[str, ...]:
+    """``states``: ``len(x0)`` distinct names (empty: none given)."""
+    if states is None:
+        return ()
+    names = check.sequence("plant.states", states, length=n_state,
+                           what=f"a list of {n_state} state names (len(x0))")
+    out = tuple(check.string(f"plant.states[{i}]", v) for i, v in enumerate(names))
+    if len(set(out)) != len(out):
+        raise check.ConfigError("plant.states", "distinct names", list(out))
+    return out
+
+
+def _rhs_at(impl: Any, x: np.ndarray, u: Any, p: np.ndarray) -> np.ndarray:
+    dx = np.zeros(x.shape[0])
+    impl.derivative(0.0, np.array(x, dtype=float), u, p, dx)
+    return dx
+
+
+def output_velocity(i: int, x0: np.ndarray, rhs: Callable[[np.ndarray], np.ndarray],
+                    names: tuple[str, ...] = ()) -> int:
+    """The velocity of state ``i``: the state ``j != i`` with ``dx_i = x_j`` at ``x0`` and at
+    three states around it (``rhs(x) -> dx``, input 0).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``plant.output`` when no state (or more than one) is the derivative of
+        state ``i``.
+    """
+    n = x0.shape[0]
+    probes = [x0] + [x0 + s * (1.0 + np.arange(n)) for s in (0.37, -1.13, 2.71)]
+    candidates = set(range(n)) - {i}
+    for x in probes:
+        d = rhs(x)[i]
+        candidates = {j for j in candidates
+                      if abs(d - x[j]) <= 1e-12 * max(abs(d), abs(x[j]), 1e-300)}
+    label = names[i] if names else i
+    if len(candidates) != 1:
+        found = "none is" if not candidates else f"states {sorted(candidates)} all are"
+        raise check.ConfigError("plant.output", f"a state whose derivative is another state "
+                                f"(its velocity): {found} the derivative of state {label!r}; "
+                                "give plant.outputs = [[position, velocity]]", label)
+    return candidates.pop()
+
+
+def _chosen_output(output: Any, outputs: Any, names: tuple[str, ...], n: int, x0: np.ndarray,
+                   p: np.ndarray, rhs: Callable[[np.ndarray], np.ndarray]
+                   ) -> tuple[tuple[int, int], ...]:
+    """``plant.output`` (one axis; an index or a name of ``plant.states``) with its velocity
+    state as the one ``(position, velocity)`` pair."""
+    if outputs is not None:
+        raise check.ConfigError("plant.output", "left out when plant.outputs is given",
+                                output)
+    if n != 1:
+        raise check.ConfigError("plant.output", "one axis only (n_joints = 1; for n joints "
+                                "give plant.outputs)", output)
+    if isinstance(output, str):
+        if output not in names:
+            raise check.ConfigError("plant.output", "a state index or one of plant.states "
+                                    f"{list(names)}" if names else "a state index (name "
+                                    "states with plant.states)", output)
+        i = names.index(output)
+    else:
+        i = check.integer("plant.output", output, ge=0, le=x0.shape[0] - 1)
+    return ((i, output_velocity(i, x0, rhs, names)),)
+
+
+RELATIVE_DEGREE_SAMPLES = 9
+"""Instants of the reference (evenly spread over the run) at which
+``check_relative_degree`` tries the input's effect on the outputs' accelerations."""
+
+
+def check_relative_degree(plant: Plant, trajectory: Any, duration: float) -> None:
+    """The input must act on each controlled output's acceleration (relative degree 2, what
+    RFPT, CTC and the other controllers assume): at ``RELATIVE_DEGREE_SAMPLES`` instants of
+    the reference, the state ``x0`` with the outputs' positions and velocities on the
+    reference, the acceleration ``dx[velocity]`` is compared under the inputs ``+1`` and
+    ``-1`` (each joint's in turn); an input whose change moves no output's acceleration
+    beyond rounding (``|a(+1) - a(-1)| <= 1e-12 (|a(+1)| + |a(-1)|)``) at every instant, or
+    an input matrix ``d qdd / d u`` that is singular at every instant, is refused.  Plants
+    given by a right-hand side only (a stepper cannot be asked; the built-in plants are
+    known).
+
+    Raises
+    ------
+    ConfigError
+        Naming ``plant.output`` (one axis) or ``plant.outputs``: not relative degree 2.
+    """
+    if plant.kind not in (PLANT_COMPILED, PLANT_PYTHON):
+        return
+    idx = plant.output_indices
+    n = plant.n_joints
+    t = np.linspace(0.0, float(duration), RELATIVE_DEGREE_SAMPLES)
+    q, dq, _ = trajectory.sample(t)
+    q = np.asarray(q, dtype=float).reshape(t.shape[0], n)
+    dq = np.asarray(dq, dtype=float).reshape(t.shape[0], n)
+    p = np.asarray(plant.params, dtype=float)
+    acts = np.zeros((t.shape[0], n, n), dtype=bool)
+    gain = np.zeros((t.shape[0], n, n))
+    for k in range(t.shape[0]):
+        x = np.array(plant.x0, dtype=float)
+        if np.all(np.isfinite(q[k])) and np.all(np.isfinite(dq[k])):
+            x[idx[:, 0]] = q[k]
+            x[idx[:, 1]] = dq[k]
+        for c in range(n):
+            acc = []
+            for sign in (1.0, -1.0):
+                u = sign if n == 1 else np.where(np.arange(n) == c, sign, 0.0)
+                dx = np.zeros(x.shape[0])
+                with np.errstate(all="ignore"):
+                    plant.impl.derivative(float(t[k]), x.copy(), u, p, dx)
+                acc.append(dx[idx[:, 1]])
+            diff = acc[0] - acc[1]
+            gain[k, :, c] = diff / 2.0
+            acts[k, :, c] = np.isfinite(diff) & (np.abs(diff) > 1e-12 * (
+                np.abs(acc[0]) + np.abs(acc[1])))
+    ok = [bool(np.all(acts[k].any(axis=0)) and np.all(acts[k].any(axis=1))
+               and (n == 1 or np.linalg.matrix_rank(gain[k]) == n)) for k in range(t.shape[0])]
+    if any(ok):
+        return
+    names = plant.info.get("states", ())
+    pos = [names[i] if names else int(i) for i in idx[:, 0]]
+    if n == 1:
+        raise check.ConfigError("plant.output", "a state whose acceleration the input drives "
+                                "(relative degree 2): the input does not act on the "
+                                f"acceleration of state {pos[0]!r} along the reference "
+                                "(d qdd / d u = 0; it reaches it only through other states, "
+                                "relative degree > 2)", pos[0])
+    raise check.ConfigError("plant.outputs", "positions whose accelerations the inputs drive "
+                            "(relative degree 2): d qdd / d u is singular along the reference",
+                            pos)
 
 
 def arm2_plant(params: Any = None, q0: Any = (0.0, 0.0), dq0: Any = (0.0, 0.0)) -> Plant:

@@ -23,6 +23,49 @@ from ..plants._user import PLANT_COMPILED, PLANT_PYTHON, PLANT_STEPPER
 ONE_AXIS_OUTPUTS = np.array([[0, 1]], dtype=np.int64)
 """A one-axis plant's position and velocity: state entries 0 and 1."""
 
+DIVERGENCE_FACTOR = 10.0
+"""A run is diverged (and stops) once some joint's tracking error ``|e|`` exceeds this many
+times the reference's scale (``divergence_bound``; docs/faults.md, "Diverged")."""
+SCALE_SAMPLES = 4097
+"""Instants (evenly spread over the run, both ends included) at which ``divergence_bound``
+reads the reference."""
+_BOUNDS: dict[tuple[bytes, float, int, bytes], float] = {}
+
+
+def reference_scale(traj_p: np.ndarray, dt: float, n_steps: int, x0: Any,
+                    outputs: np.ndarray) -> float:
+    """The reference's scale ``S`` of a run: the largest over its joints of the reference's
+    peak ``max |q_N|``, its range ``max q_N - min q_N`` and the initial error
+    ``|q(0) - q_N(0)|``, read at ``SCALE_SAMPLES`` instants of ``[0, n_steps dt]``
+    (NaN for a reference the loop does not evaluate itself)."""
+    from ..trajectories._packed import reference_sample
+
+    t = np.linspace(0.0, n_steps * dt, min(n_steps + 1, SCALE_SAMPLES))
+    n = outputs.shape[0]
+    q, dq, ddq = (np.empty((t.shape[0], n)) for _ in range(3))
+    reference_sample(np.ascontiguousarray(traj_p, dtype=float), t, q, dq, ddq)
+    start = np.abs(np.asarray(x0, dtype=float)[outputs[:, 0]] - q[0])
+    return float(max(np.max(np.abs(q)), np.max(np.ptp(q, axis=0)), np.max(start)))
+
+
+def divergence_bound(error_bound: float, traj_p: np.ndarray, dt: float, n_steps: int,
+                     x0: Any, outputs: np.ndarray) -> float:
+    """The ``|e|`` beyond which the loop stops a run as diverged: ``min(error_bound,
+    DIVERGENCE_FACTOR x S)`` with ``S`` the reference's scale (``reference_scale``), or
+    ``error_bound`` alone when ``S`` is 0 or not known (a plant resting on a zero
+    reference cannot leave it by a multiple of its size)."""
+    key = (np.asarray(traj_p, dtype=float).tobytes(), float(dt), int(n_steps),
+           np.asarray(x0, dtype=float)[outputs[:, 0]].tobytes())
+    if key not in _BOUNDS:
+        if len(_BOUNDS) > 4096:
+            _BOUNDS.clear()
+        with np.errstate(invalid="ignore"):
+            _BOUNDS[key] = reference_scale(traj_p, dt, n_steps, x0, outputs)
+    scale = _BOUNDS[key]
+    if not (np.isfinite(scale) and scale > 0.0):
+        return float(error_bound)
+    return float(min(error_bound, DIVERGENCE_FACTOR * scale))
+
 
 def plant_arguments(kind: int, impl: Any, n_inputs: int) -> tuple[int, Any, Any]:
     """``(registry key, advance, derivative)`` of a plant for the loop: a Python plant's key

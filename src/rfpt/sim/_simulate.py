@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import warnings
 from dataclasses import replace
 
 import numpy as np
@@ -13,9 +15,9 @@ from ..plants._user import PLANT_COMPILED, PLANT_PYTHON, PythonRhs, UserCodeErro
 from ..trajectories._base import compiled_reference
 from ._faults import Faults, injected_schedule, merge_schedules
 from ._loop import n_log, n_metrics
-from ._plant import Plant
+from ._plant import Plant, check_relative_degree
 from ._result import SimulationResult
-from ._run import run_closed_loop
+from ._run import divergence_bound, run_closed_loop
 from ._sensor_actuator import Actuator, Sensor
 from ._timing import Timing
 from ._trajectory import Trajectory
@@ -72,7 +74,9 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     injected : dict, optional
         ``{cycle: value}``: replace the sampled position at those cycles (fault injection).
     error_bound : float
-        A tracking error beyond it (or a non-finite state) marks the run diverged and stops it.
+        A tracking error beyond it (or a non-finite state) marks the run diverged and stops it;
+        the run stops already at ``DIVERGENCE_FACTOR`` (10) times the reference's scale
+        (``rfpt.sim._run.divergence_bound``, docs/faults.md "Diverged").
     log_every : int
         Keep every ``log_every``-th cycle in the time series (metrics use every cycle).
     timing : Timing, optional
@@ -87,6 +91,9 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     actuator = actuator or Actuator()
     timing = timing or Timing()
     check_joint_counts(plant, controller, trajectory)
+    check.number("duration", duration, gt=0.0)  # s
+    check_relative_degree(plant, trajectory, duration)
+    warn_default_model(plant, controller)
     dt = float(controller.dt)
     timing.check(dt)
     fastest = plant.info.get("fastest_time_constant")
@@ -95,7 +102,6 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
                          f"longer than the plant's fastest time constant {fastest:.3g} s "
                          f"({plant.info.get('fastest_time_constant_name', 'plant')}); use at "
                          f"least {math.ceil(dt / fastest)} sub-steps")
-    check.number("duration", duration, gt=0.0)  # s
     check.integer("substeps", substeps, ge=1)
     check.integer("seed", seed, ge=0, le=2**32 - 1)
     n_steps = int(round(duration / dt))
@@ -112,11 +118,13 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     log = np.full(((n_steps + log_every - 1) // log_every, n_log(n)), np.nan)
     metrics = np.zeros(n_metrics(n))
     dt_index = controller_dt_index(controller) if timing.controller_dt == "measured" else -1
+    traj_p = trajectory.pack()
+    bound = divergence_bound(float(error_bound), traj_p, dt, n_steps, x, plant.output_indices)
     try:
         run_closed_loop(plant.kind, plant.impl, np.ascontiguousarray(plant.params, dtype=float),
-                        x, plant.output_indices, kind, params, state, trajectory.pack(),
+                        x, plant.output_indices, kind, params, state, traj_p,
                         sensor.pack(), actuator.pack(), timing.pack(dt_index), dt, n_steps,
-                        substeps, int(seed), schedule, float(error_bound), log, log_every,
+                        substeps, int(seed), schedule, bound, log, log_every,
                         metrics, controller=controller)
     except UserCodeError:
         raise
@@ -144,6 +152,33 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     if faults is not None and faults.active:
         meta["faults"] = [ev.__dict__ for ev in faults.events]
     return SimulationResult(log, metrics, meta)
+
+
+class DefaultModelWarning(UserWarning):
+    """A controller left at its default approximate model (the paper's van der Pol, eq. 31
+    with Table 1's approximate values) drives another plant."""
+
+
+def warn_default_model(plant: Plant, controller: object) -> None:
+    """Warn (``DefaultModelWarning``) when ``controller``'s model and its parameters are the
+    defaults of its config (the paper's van der Pol model) and ``plant`` is not the van der
+    Pol oscillator: the controller was probably meant to get ``model=``."""
+    from ..plants import PLANT_VAN_DER_POL
+
+    if plant.kind == PLANT_VAN_DER_POL or not dataclasses.is_dataclass(controller):
+        return
+    defaults = {f.name: f.default if f.default is not dataclasses.MISSING else
+                f.default_factory() if f.default_factory is not dataclasses.MISSING else None
+                for f in dataclasses.fields(controller) if f.name in ("model", "model_params")}
+    if len(defaults) < 2 or not isinstance(getattr(controller, "model", None), str):
+        return
+    if controller.model == defaults["model"] == "van_der_pol" and \
+            controller.model_params == defaults["model_params"]:
+        warnings.warn(f"controller.model: not given, so {type(controller).__name__} uses its "
+                      f"default, the paper's van der Pol model {defaults['model_params']}, "
+                      f"on plant {plant.name!r}; pass model= (e.g. an rfpt.Model of your "
+                      "plant, or model='affine' with model_params)", DefaultModelWarning,
+                      stacklevel=3)
 
 
 def check_joint_counts(plant: Plant, controller: object, trajectory: object) -> None:

@@ -4,10 +4,17 @@
 >>> ds = run_sweep(load_sweep("examples/tau_noise_sweep.toml"), "out/")  # doctest: +SKIP
 """
 
-from ._api import run_sweep
-from ._runner import ChunkTask, pack_chunk, run_chunk
-from ._spec import Axis, Sweep, SweepError, load_sweep, sweep_from_dict
-from ._store import METRIC_DOCS, SweepStore, build_dataset, netcdf_engine
+from typing import TYPE_CHECKING
+
+from .._lazy import attach
+
+if TYPE_CHECKING:
+    from ._api import run_sweep
+    from ._runner import ChunkTask, pack_chunk, run_chunk
+    from ._spec import Axis, Sweep, SweepError, load_sweep, sweep_from_dict
+    from ._store import METRIC_DOCS, SweepStore, build_dataset, netcdf_engine
+
+__getattr__, __dir__ = attach(__name__, __file__)
 
 __all__ = [
     "Axis",
