@@ -166,7 +166,7 @@ def check_rhs(func: Any, form: str, x0: np.ndarray, params: np.ndarray,
 _COMPILES: dict[str, str] = {}
 """Per function and form: ``""`` (numba compiles it) or why numba does not."""
 
-FIRST_USE_SECONDS = 3
+FIRST_USE_SECONDS = 10
 """About how long a user function's first use in a process compiles (numba: the trial
 compile, then the loop's RK4 with the function inlined), measured on a 2-core AMD EPYC (say so
 in ``compile_notice``)."""
