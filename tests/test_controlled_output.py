@@ -5,6 +5,7 @@ warning (item 6); the default model warning (item 7)."""
 
 from __future__ import annotations
 
+import math
 import warnings
 
 import numpy as np
@@ -97,7 +98,10 @@ def test_output_2_the_load_mass_is_a_one_line_error_before_any_simulation(output
     path.write_text(tomli_w.dumps(_doc(output=output, states=NAMES)))
     out = tmp_path / "out"
     capsys.readouterr()
-    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 2
+    try:
+        assert main(["run", str(path), "--out", str(out), "--quiet"]) == 2
+    finally:
+        _progress.set_quiet(False)  # main leaves it set for the process
     err_lines = capsys.readouterr().err.strip().splitlines()
     assert len(err_lines) == 1 and "plant.output" in err_lines[0] \
         and "relative degree" in err_lines[0]
@@ -236,3 +240,14 @@ def test_leaving_out_the_model_warns_that_the_van_der_pol_model_is_used():
         warnings.simplefilter("error", DefaultModelWarning)
         simulate(rfpt.van_der_pol_plant(), RFPTConfig(), REFERENCE, 0.01)  # its own plant
         simulate(plant, CONTROLLER, REFERENCE, 0.01)  # a model given
+
+
+def test_trajectory_evaluate_at_one_time_gives_numbers_the_controller_takes():
+    """Issue 22: ``Trajectory.evaluate(float)`` returned 1-element arrays that
+    ``Controller.step`` rejected (fixed before this session; kept by this test)."""
+    qn, dqn, ddqn = REFERENCE.evaluate(0.7)
+    assert all(type(v) is float for v in (qn, dqn, ddqn))
+    q, dq, ddq = REFERENCE.evaluate(np.array([0.7]))
+    assert (qn, dqn, ddqn) == (q[0], dq[0], ddq[0])
+    u = rfpt.Controller(CONTROLLER).step(0.0, qn, dqn, ddqn)
+    assert math.isfinite(u)

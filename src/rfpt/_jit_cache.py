@@ -132,5 +132,7 @@ def configure() -> None:
     _CHOSEN = folder
     if "numba" in sys.modules:
         sys.modules["numba"].config.CACHE_DIR = str(folder)
-    else:  # numba reads it when imported: `import rfpt` does not import numba (rfpt._lazy)
+    elif not (numba_dir and str(folder) == os.path.abspath(numba_dir)):
+        # numba reads it when imported (`import rfpt` does not import numba: rfpt._lazy);
+        # marked as rfpt's own, unlike a folder the user named
         os.environ["NUMBA_CACHE_DIR"] = os.environ[_SET_BY_RFPT] = str(folder)

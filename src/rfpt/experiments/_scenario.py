@@ -133,6 +133,9 @@ class Scenario:
     base_dir: Path | None = field(default=None, repr=False, compare=False)
     dynamics: tuple[Any, Any] = field(default=(None, None), repr=False, compare=False)
     """(plant, model) rigid-body dynamics of a robot scenario (``mass_matrix(q)``), or None."""
+    path: Path | None = field(default=None, repr=False, compare=False)
+    """The TOML file it was read from (``load_scenario``; its text keeps the comments that
+    ``source`` lost), or None."""
 
     @property
     def n_joints(self) -> int:
@@ -286,7 +289,7 @@ def _read_scenario(doc: Mapping[str, Any], base_dir: Path | None) -> Scenario:
                          f"the time series of its {n_cycles} cycles", error=ScenarioError)
     trajectory = _read_trajectory(top.table("trajectory"), n, base_dir)
     with check.raising(ScenarioError):  # the input acts on the output's acceleration
-        check_relative_degree(plant, trajectory, duration)
+        check_relative_degree(plant, trajectory, duration, dt)
     ctx.extras["reference"] = (trajectory, duration)  # for gains set along it (slotine_li)
     ctx.q_start = np.atleast_1d(np.asarray(trajectory.sample(np.zeros(1))[0],
                                            dtype=float)).reshape(-1)[:n]
@@ -469,4 +472,5 @@ def load_scenario(path: str | Path) -> Scenario:
             raise FileNotFoundError(f"scenario file not found: {str(path)!r} (shipped: "
                                     f"{', '.join(shipped_scenarios())})")
     doc = check.read_toml(p, "scenario", ScenarioError)
-    return scenario_from_dict(resolve_paths(doc, p.parent), p.parent)
+    sc = scenario_from_dict(resolve_paths(doc, p.parent), p.parent)
+    return dataclasses.replace(sc, path=p.resolve())

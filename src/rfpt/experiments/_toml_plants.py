@@ -235,10 +235,8 @@ def _build_python(t: Table, ctx: BuildContext) -> Plant:
         return _stand_in_plant(n)
     obj = load_object(f"plant.{key}", ref)
     if key == "function":
-        with check.raising(ScenarioError):
-            return Plant.from_function(obj, x0=x0, params=params, name=name,
-                                       compiled=compiled, n_joints=n, outputs=outputs,
-                                       output=output, states=states)
+        return Plant.from_function(obj, x0=x0, params=params, name=name, compiled=compiled,
+                                   n_joints=n, outputs=outputs, output=output, states=states)
     try:
         stepper = obj()
     except Exception as exc:  # noqa: BLE001 -- the user's class: one line

@@ -388,18 +388,50 @@ def _chosen_output(output: Any, outputs: Any, names: tuple[str, ...], n: int, x0
 RELATIVE_DEGREE_SAMPLES = 9
 """Instants of the reference (evenly spread over the run) at which
 ``check_relative_degree`` tries the input's effect on the outputs' accelerations."""
+RELATIVE_DEGREE_PERIODS = 10
+"""The horizon (control periods) the one-period response is compared with."""
+RELATIVE_DEGREE_SHARE = 0.2
+"""The least share of its largest effect over ``RELATIVE_DEGREE_PERIODS`` periods that the
+input must have on an output's acceleration after one period."""
 
 
-def check_relative_degree(plant: Plant, trajectory: Any, duration: float) -> None:
-    """The input must act on each controlled output's acceleration (relative degree 2, what
-    RFPT, CTC and the other controllers assume): at ``RELATIVE_DEGREE_SAMPLES`` instants of
-    the reference, the state ``x0`` with the outputs' positions and velocities on the
-    reference, the acceleration ``dx[velocity]`` is compared under the inputs ``+1`` and
-    ``-1`` (each joint's in turn); an input whose change moves no output's acceleration
-    beyond rounding (``|a(+1) - a(-1)| <= 1e-12 (|a(+1)| + |a(-1)|)``) at every instant, or
-    an input matrix ``d qdd / d u`` that is singular at every instant, is refused.  Plants
-    given by a right-hand side only (a stepper cannot be asked; the built-in plants are
-    known).
+def _acceleration_response(plant: Plant, x: np.ndarray, t: float, c: int, dt: float,
+                           p: np.ndarray) -> np.ndarray:
+    """``(RELATIVE_DEGREE_PERIODS + 1, n)``: the change of every output's acceleration
+    between the inputs +1 and -1 on joint ``c``, held from state ``x`` at ``t``, at 0, 1,
+    ... periods ``dt`` (RK4, 4 sub-steps a period)."""
+    from ..plants._user import rk4_advance
+
+    n = plant.n_joints
+    idx = plant.output_indices
+    out = np.zeros((RELATIVE_DEGREE_PERIODS + 1, n))
+    for sign in (1.0, -1.0):
+        u = sign if n == 1 else np.where(np.arange(n) == c, sign, 0.0)
+        xs = x.copy()
+        work = np.empty((5, xs.shape[0]))
+        for k in range(RELATIVE_DEGREE_PERIODS + 1):
+            if k:
+                rk4_advance(plant.impl.derivative, xs, u, t + (k - 1) * dt, dt / 4, 4, p, work)
+            dx = np.zeros(xs.shape[0])
+            plant.impl.derivative(t + k * dt, xs.copy(), u, p, dx)
+            out[k] += sign * dx[idx[:, 1]]
+    return out
+
+
+def check_relative_degree(plant: Plant, trajectory: Any, duration: float,
+                          dt: float = 1.0e-3) -> None:
+    """The input must act on each controlled output's acceleration within a control period
+    (relative degree 2, what RFPT, CTC and the other controllers assume).
+
+    At ``RELATIVE_DEGREE_SAMPLES`` instants of the reference, from the state ``x0`` with the
+    outputs' positions and velocities on the reference, the inputs ``+1`` and ``-1`` are held
+    and the outputs' accelerations compared: directly (``d qdd / d u``; any change beyond
+    rounding, ``|a(+1) - a(-1)| > 1e-12 (|a(+1)| + |a(-1)|)``, passes), else after one
+    period ``dt`` against their largest change over ``RELATIVE_DEGREE_PERIODS`` periods,
+    which must be at least ``RELATIVE_DEGREE_SHARE`` of it (an actuator lag of a few periods
+    passes; a load behind a spring, whose acceleration the input reaches only through other
+    states, does not).  An output no input reaches so at any instant is refused.  Plants given
+    by a right-hand side only (a stepper cannot be asked; the built-in plants are known).
 
     Raises
     ------
@@ -415,40 +447,44 @@ def check_relative_degree(plant: Plant, trajectory: Any, duration: float) -> Non
     q = np.asarray(q, dtype=float).reshape(t.shape[0], n)
     dq = np.asarray(dq, dtype=float).reshape(t.shape[0], n)
     p = np.asarray(plant.params, dtype=float)
-    acts = np.zeros((t.shape[0], n, n), dtype=bool)
-    gain = np.zeros((t.shape[0], n, n))
+    reached = np.zeros(n, dtype=bool)
     for k in range(t.shape[0]):
         x = np.array(plant.x0, dtype=float)
         if np.all(np.isfinite(q[k])) and np.all(np.isfinite(dq[k])):
             x[idx[:, 0]] = q[k]
             x[idx[:, 1]] = dq[k]
         for c in range(n):
-            acc = []
-            for sign in (1.0, -1.0):
-                u = sign if n == 1 else np.where(np.arange(n) == c, sign, 0.0)
-                dx = np.zeros(x.shape[0])
-                with np.errstate(all="ignore"):
+            with np.errstate(all="ignore"):
+                direct = np.zeros((2, n))
+                for i, sign in enumerate((1.0, -1.0)):
+                    u = sign if n == 1 else np.where(np.arange(n) == c, sign, 0.0)
+                    dx = np.zeros(x.shape[0])
                     plant.impl.derivative(float(t[k]), x.copy(), u, p, dx)
-                acc.append(dx[idx[:, 1]])
-            diff = acc[0] - acc[1]
-            gain[k, :, c] = diff / 2.0
-            acts[k, :, c] = np.isfinite(diff) & (np.abs(diff) > 1e-12 * (
-                np.abs(acc[0]) + np.abs(acc[1])))
-    ok = [bool(np.all(acts[k].any(axis=0)) and np.all(acts[k].any(axis=1))
-               and (n == 1 or np.linalg.matrix_rank(gain[k]) == n)) for k in range(t.shape[0])]
-    if any(ok):
-        return
+                    direct[i] = dx[idx[:, 1]]
+                diff = direct[0] - direct[1]
+                now = np.isfinite(diff) & (np.abs(diff) > 1e-12 * (np.abs(direct[0])
+                                                                    + np.abs(direct[1])))
+                if not now.all():
+                    r = np.abs(_acceleration_response(plant, x, float(t[k]), c, dt, p))
+                    peak = np.max(r, axis=0)
+                    now |= np.isfinite(r[1]) & (peak > 0) & \
+                        (r[1] >= RELATIVE_DEGREE_SHARE * peak)
+            reached |= now
+        if reached.all():
+            return
     names = plant.info.get("states", ())
-    pos = [names[i] if names else int(i) for i in idx[:, 0]]
+    pos = [names[i] if names else int(i) for i in idx[~reached, 0]]
     if n == 1:
         raise check.ConfigError("plant.output", "a state whose acceleration the input drives "
                                 "(relative degree 2): the input does not act on the "
                                 f"acceleration of state {pos[0]!r} along the reference "
-                                "(d qdd / d u = 0; it reaches it only through other states, "
-                                "relative degree > 2)", pos[0])
+                                "(d qdd / d u = 0 and after one control period under "
+                                f"{RELATIVE_DEGREE_SHARE:g} of its effect over "
+                                f"{RELATIVE_DEGREE_PERIODS}; it reaches it only through other "
+                                "states, relative degree > 2)", pos[0])
     raise check.ConfigError("plant.outputs", "positions whose accelerations the inputs drive "
-                            "(relative degree 2): d qdd / d u is singular along the reference",
-                            pos)
+                            "(relative degree 2): no input acts on the acceleration of "
+                            f"states {pos} along the reference", pos)
 
 
 def arm2_plant(params: Any = None, q0: Any = (0.0, 0.0), dq0: Any = (0.0, 0.0)) -> Plant:

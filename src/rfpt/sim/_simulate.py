@@ -92,9 +92,9 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     timing = timing or Timing()
     check_joint_counts(plant, controller, trajectory)
     check.number("duration", duration, gt=0.0)  # s
-    check_relative_degree(plant, trajectory, duration)
-    warn_default_model(plant, controller)
     dt = float(controller.dt)
+    check_relative_degree(plant, trajectory, duration, dt)
+    warn_default_model(plant, controller)
     timing.check(dt)
     fastest = plant.info.get("fastest_time_constant")
     if fastest is not None and dt / substeps > fastest:

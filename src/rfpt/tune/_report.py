@@ -3,13 +3,14 @@
 from __future__ import annotations
 
 import math
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from .._output import inside, save_figure, write_json, write_toml
+from .._output import inside, save_figure, write_json, write_text
 
 
 def feasible(trial: Any) -> bool:
@@ -44,6 +45,69 @@ def best_trial(trials: Sequence[Any]) -> Any | None:
     with several objectives it is the front's end point of the first one."""
     ok = [t for t in trials if feasible(t)]
     return min(ok, key=lambda t: (*t.values, t.number)) if ok else None
+
+
+USER_FILE_KEYS = (("plant", "function"), ("plant", "stepper"), ("plant", "path"),
+                  ("plant", "urdf"), ("controller", "model", "function"),
+                  ("controller", "model", "urdf"))
+"""Fields of a scenario that name a file of the user (``"file.py:name"``, an FMU, a robot
+file)."""
+
+
+def _relative_reference(ref: Any, base: Path | None, out: Path) -> Any:
+    """The file reference ``ref`` (relative to ``base``, or absolute) relative to ``out``,
+    the folder of the tuned scenario, so that it runs from there and names no absolute
+    path of the machine it was tuned on."""
+    if not isinstance(ref, str):
+        return ref
+    module, sep, name = ref.rpartition(":") if ref.count(":") == 1 and ".py:" in ref \
+        else (ref, "", "")
+    file = Path(module)
+    if not file.is_absolute():
+        if base is None or not (base / file).exists():  # e.g. a shipped robot file's name
+            return ref
+        file = base / file
+    elif not file.exists():
+        return ref
+    rel = os.path.relpath(os.path.abspath(file), os.path.abspath(out))
+    return f"{Path(rel).as_posix()}{sep}{name}"
+
+
+def tuned_toml(problem: Any, params: dict[str, float], out: Path) -> str:
+    """The tuned scenario as TOML text for a file in folder ``out``: the scenario file's own
+    text with the tuned values, name and description set (its comments and layout kept, by
+    tomlkit), its file references relative to ``out``; a scenario not read from a file is
+    written from its document (``tuned_document``)."""
+    import tomlkit
+
+    sc = problem.scenario
+    path = getattr(sc, "path", None)
+    if path is None or not Path(path).is_file():
+        doc: Any = tuned_document(problem, params)
+        base = None
+    else:
+        doc = tomlkit.parse(Path(path).read_text(encoding="utf-8"))
+        for dotted, value in problem.overrides(params).items():
+            table = doc
+            *parents, key = dotted.split(".")
+            for part in parents:
+                if part not in table:
+                    table[part] = tomlkit.table()
+                table = table[part]
+            table[key] = value
+        new = tuned_document(problem, params)
+        doc["name"] = new["name"]
+        doc["description"] = new["description"]
+        base = Path(path).parent
+    for keys in USER_FILE_KEYS:
+        table = doc
+        for part in keys[:-1]:
+            table = table.get(part) if hasattr(table, "get") else None
+            if table is None:
+                break
+        if table is not None and keys[-1] in table:
+            table[keys[-1]] = _relative_reference(table[keys[-1]], base, out)
+    return tomlkit.dumps(doc)
 
 
 def tuned_document(problem: Any, params: dict[str, float]) -> dict[str, Any]:
@@ -132,9 +196,11 @@ def _plot_importances(study: Any, problem: Any, path: Path) -> str | None:
     return None
 
 
-def write_outputs(out: Path, study: Any, problem: Any, result: dict[str, Any]) -> None:
+def write_outputs(out: Path, study: Any, problem: Any, result: dict[str, Any],
+                  final: Path | None = None) -> None:
     """``tune.json``, ``<name>_tuned.toml`` and the figures into ``out`` (adds their names to
-    ``result``)."""
+    ``result``); ``final``: the folder ``out`` becomes (the tuned TOML's file references are
+    relative to it)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -142,7 +208,7 @@ def write_outputs(out: Path, study: Any, problem: Any, result: dict[str, Any]) -
     files = {}
     if result["best"] is not None:
         toml = inside(out, f"{problem.scenario.name}_tuned.toml")
-        write_toml(toml, tuned_document(problem, result["best"]["params"]))
+        write_text(toml, tuned_toml(problem, result["best"]["params"], final or out))
         files["scenario"] = toml.name
     if len(problem.objectives) > 1:
         _plot_front(study, problem, out / "pareto_front.png")

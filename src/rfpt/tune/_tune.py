@@ -213,7 +213,7 @@ def tune_scenario(scenario: str | Path | Any, out: str | Path, *, trials: int = 
                       sampler)
     result["elapsed_s"] = time.perf_counter() - t0
     with _output.output_folder(out / RESULT, command="rfpt tune") as folder:
-        write_outputs(folder, study, problem, result)
+        write_outputs(folder, study, problem, result, final=Path(out) / RESULT)
     b = result["best"]
     if b is not None:
         ho = result["held_out"]
