@@ -202,7 +202,8 @@ def _write(tmp_path, doc, name="s.toml"):
 def test_scenario_user_plant_errors_exit_2(tmp_path, capsys, plant, match):
     path = _write(tmp_path, _pendulum_doc(**plant))
     assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
-    err = capsys.readouterr().err.strip()
+    err = "\n".join(line for line in capsys.readouterr().err.strip().splitlines()
+                    if not line.startswith("rfpt: compiling a loop for "))  # the notice
     assert err.startswith("rfpt: error: ") and "\n" not in err
     assert re.search(match, err.removeprefix("rfpt: error: ")), err
 
