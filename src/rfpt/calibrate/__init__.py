@@ -11,39 +11,46 @@ within its torque limits from the noise-propagation equation (``noise_gains``,
 ``noise_torque``; docs/robots.md §5) and writes the scenario with them.
 """
 
-from ._calibrate import (
-    CALIBRATION_SEEDS_START,
-    DEFORMATION_MARGIN,
-    ERROR_MARGIN,
-    GROWTH_CYCLES,
-    GROWTH_FLOOR_FRACTION,
-    JUMP_MARGIN,
-    REARM_TIME_CONSTANTS,
-    RULES,
-    SATURATED_CYCLES_MIN,
-    U_MARGIN,
-    Calibration,
-    calibrate,
-    guards_table,
-    write_calibration,
-)
-from ._setup import (
-    DESIGN_MARGIN,
-    MODEL_ERROR,
-    SATURATION_WARN_SHARE,
-    SETUP_RULE,
-    TORQUE_SHARE,
-    JointLoop,
-    SetupResult,
-    loop_matrices,
-    noise_gains,
-    noise_torque,
-    saturated_share,
-    setup_rule,
-    setup_scenario,
-    setup_text,
-    torque_limits,
-)
+from typing import TYPE_CHECKING
+
+from .._lazy import attach
+
+if TYPE_CHECKING:
+    from ._calibrate import (
+        CALIBRATION_SEEDS_START,
+        DEFORMATION_MARGIN,
+        ERROR_MARGIN,
+        GROWTH_CYCLES,
+        GROWTH_FLOOR_FRACTION,
+        JUMP_MARGIN,
+        REARM_TIME_CONSTANTS,
+        RULES,
+        SATURATED_CYCLES_MIN,
+        U_MARGIN,
+        Calibration,
+        calibrate,
+        guards_table,
+        write_calibration,
+    )
+    from ._setup import (
+        DESIGN_MARGIN,
+        MODEL_ERROR,
+        SATURATION_WARN_SHARE,
+        SETUP_RULE,
+        TORQUE_SHARE,
+        JointLoop,
+        SetupResult,
+        loop_matrices,
+        noise_gains,
+        noise_torque,
+        saturated_share,
+        setup_rule,
+        setup_scenario,
+        setup_text,
+        torque_limits,
+    )
+
+__getattr__, __dir__ = attach(__name__, __file__)
 
 __all__ = [
     "CALIBRATION_SEEDS_START",
