@@ -35,7 +35,7 @@ BEHAVIOURS = [
     "NonFinitePositiveParametersRejected", "UnknownVariantAndModelRejected",
     "GuardBoundsChecked", "StepWithAnotherBlockRefused",
     "SetParamsRejectsBadBlockAndKeepsState", "SetParamsSwitchesBlockAndDropsUnusedIntegrals",
-    "ImplausibleJumpBridged", "WrongBcSignFallsBackBeforeSaturating",
+    "ImplausibleJumpBridged", "UnusableSpacingBridged", "WrongBcSignFallsBackBeforeSaturating",
     "SaturationFallsBackAndRearms", "ZeroOrNegativeGainRejected", "ExtremeTauCoefficientsRefused",
     "PwmBadArgumentsGiveZero",
     # n joints
@@ -163,6 +163,7 @@ def test_python_layouts_match_rfpt_h():
     assert re.search(r"hist_dt\[RFPT_HISTORY - 1\]", text)
     assert c.STATE.width("hist_dt") == macros["RFPT_HISTORY"] - 1
     assert macros["RFPT_MAX_SUBSTITUTED"] == _common.MAX_SUBSTITUTED
+    assert macros["RFPT_SPACING_RATIO"] == _common.SPACING_RATIO
     assert macros["RFPT_MODEL_INVERSION_ITERATIONS"] == c.MODEL_INVERSION_ITERATIONS
     tol = re.search(r"#else\n#define RFPT_MODEL_INVERSION_TOLERANCE (\S+)\n#endif", text)
     assert tol and float(tol.group(1)) == c.MODEL_INVERSION_TOLERANCE  # the double build's

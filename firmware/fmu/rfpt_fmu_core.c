@@ -95,7 +95,7 @@ static int rfpt_fmu_finite(const RFPT_REAL *x, int n)
 
 static int rfpt_fmu_fault_ok(int32_t f)
 {
-    return f >= RFPT_FAULT_NONE && f <= RFPT_FAULT_INVALID_PARAMETERS;
+    return f >= RFPT_FAULT_NONE && f <= RFPT_FAULT_MAX;
 }
 
 /* the controller state of a block that passed the check: what a step can have left (the one
@@ -110,7 +110,8 @@ static int rfpt_fmu_state_ok(const rfpt_state_t *s, const rfpt_params_t *p)
     int i;
     if (!(g->started == 0 || g->started == 1) || !(g->error_hold == 0 || g->error_hold == 1)
         || !(g->substituted == 0 || g->substituted == 1) || k->missed < 0 || g->fallback < 0
-        || g->growth < 0 || g->saturated < 0 || !rfpt_fmu_fault_ok(d->fault)
+        || g->growth < 0 || g->saturated < 0 || k->nominal_missed < 0
+        || !rfpt_fmu_fault_ok(d->fault)
         || !rfpt_fmu_fault_ok(g->fault) || !rfpt_fmu_fault_ok(k->sample_fault))
         return 0;
     if (!rfpt_fmu_finite(k->hist, RFPT_HISTORY) || !isfinite(k->u_last)
@@ -119,7 +120,8 @@ static int rfpt_fmu_state_ok(const rfpt_state_t *s, const rfpt_params_t *p)
         || !rfpt_fmu_finite(k->f_qn, 2) || !rfpt_fmu_finite(k->f_dqn, 2)
         || !rfpt_fmu_finite(k->f_def, 2) || !rfpt_fmu_finite(k->f_real, 2)
         || !isfinite(g->deviation) || !isfinite(k->e_last) || !isfinite(k->de_last)
-        || !isfinite(g->h_norm) || !rfpt_fmu_finite(diag, 8))
+        || !isfinite(g->h_norm) || !rfpt_fmu_finite(diag, 8)
+        || !rfpt_fmu_finite(k->qn_hist, 2) || !isfinite(k->dqn_in) || !isfinite(k->ddqn_in))
         return 0;
     for (i = 0; i < RFPT_HISTORY - 1; ++i)
         if (!(isfinite(g->hist_dt[i]) && g->hist_dt[i] > RFPT_C(0.0)))

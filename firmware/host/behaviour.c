@@ -226,6 +226,41 @@ static int ImplausibleJumpBridged(void)
     return 0;
 }
 
+static int UnusableSpacingBridged(void)
+{
+    /* a timed step's dt_k outside [dt / RFPT_SPACING_RATIO, RFPT_SPACING_RATIO dt], 0,
+     * negative or NaN: every sample bridged (as for dt_k = INFINITY), flagged, finite */
+    static const double bad[] = {0.0, -1e-3, 1e-300, 1.0, INFINITY, NAN};
+    rfpt_params_t p;
+    rfpt_state_t s;
+    RFPT_REAL u, reference = RFPT_C(0.0);
+    size_t i;
+    int k;
+    util_vdp_params(&p);
+    for (i = 0; i < sizeof bad / sizeof bad[0]; ++i) {
+        CHECK(rfpt_init(&s, &p) == RFPT_OK);
+        for (k = 0; k < 100; ++k) {
+            RFPT_REAL t = (RFPT_REAL)k * p.dt, qn = (RFPT_REAL)sin((double)t);
+            rfpt_step_timed(&p, &s, p.dt, qn * RFPT_C(0.99), 0, 0, qn, (RFPT_REAL)cos((double)t),
+                            -qn);
+        }
+        u = rfpt_step_timed(&p, &s, (RFPT_REAL)bad[i], RFPT_C(0.1), 0, 0, RFPT_C(0.1), 0, 0);
+        CHECK(isfinite(u) && J0(s).diag.fault == RFPT_FAULT_IMPLAUSIBLE_SPACING);
+        CHECK(s.core.global.hist_dt[0] == p.dt && J0(s).diag.ddq_def == J0(s).def_prev);
+        if (i == 0)
+            reference = u;
+        CHECK(u == reference);
+    }
+    /* the band's edges are plausible */
+    CHECK(rfpt_init(&s, &p) == RFPT_OK);
+    run(&p, &s, 10, 0);
+    rfpt_step_timed(&p, &s, p.dt / (RFPT_REAL)RFPT_SPACING_RATIO, 0, 0, 0, 0, 0, 0);
+    CHECK(J0(s).diag.fault == RFPT_FAULT_NONE);
+    rfpt_step_timed(&p, &s, p.dt * (RFPT_REAL)RFPT_SPACING_RATIO, 0, 0, 0, 0, 0, 0);
+    CHECK(J0(s).diag.fault == RFPT_FAULT_NONE);
+    return 0;
+}
+
 static int WrongBcSignFallsBackBeforeSaturating(void)
 {
     /* B_c = +1 on the van der Pol plant model repels the iteration (docs/guards.md): the
@@ -642,6 +677,7 @@ static const struct {
     {"SetParamsSwitchesBlockAndDropsUnusedIntegrals",
      SetParamsSwitchesBlockAndDropsUnusedIntegrals},
     {"ImplausibleJumpBridged", ImplausibleJumpBridged},
+    {"UnusableSpacingBridged", UnusableSpacingBridged},
     {"WrongBcSignFallsBackBeforeSaturating", WrongBcSignFallsBackBeforeSaturating},
     {"SaturationFallsBackAndRearms", SaturationFallsBackAndRearms},
     {"ZeroOrNegativeGainRejected", ZeroOrNegativeGainRejected},

@@ -49,7 +49,12 @@
  * RFPT_FAULT_MEASUREMENT_LOST and the next complete sample restarts the controller, each
  * joint's eq. 32 history seeded with its last velocity estimate (a quiet past at the very first
  * start).  A cycle whose result is not finite is rolled back (state as before the cycle, last
- * valid outputs, RFPT_FAULT_NONFINITE_OUTPUT).
+ * valid outputs, RFPT_FAULT_NONFINITE_OUTPUT).  A joint's non-finite nominal (q_N, dq_N or
+ * ddq_N) is bridged the same way, apart from its sample: q_N by the extrapolation of its last
+ * two, dq_N and ddq_N by the last plausible ones, its deformation held
+ * (RFPT_FAULT_NONFINITE_NOMINAL; the same limit of RFPT_MAX_SUBSTITUTED cycles, counted
+ * apart); a timed step's spacing dt_k outside [dt / RFPT_SPACING_RATIO, RFPT_SPACING_RATIO dt]
+ * (or not finite and > 0) bridges every joint's sample (RFPT_FAULT_IMPLAUSIBLE_SPACING).
  *
  * Checked API.  rfpt_params_check() validates a parameter block with the rules of the Python
  * RFPTConfig (joint count 1..RFPT_MAX_JOINTS, order 1..RFPT_MAX_ORDER, B_c = +-1, finite
@@ -64,7 +69,9 @@
  * pass it to rfpt_set_params().
  *
  * Runtime guards (rfpt.controllers._guards, docs/guards.md): the same rules and fault codes as
- * Python.  A joint's implausible jump (its guards.max_jump) is bridged like a NaN sample; a
+ * Python.  A joint's implausible jump (its guards.max_jump) is bridged like a NaN sample, and
+ * a jump of its nominal q_N beyond the same bound like a NaN nominal
+ * (RFPT_FAULT_IMPLAUSIBLE_NOMINAL); a
  * joint's deformation beyond its max_deformation, the largest deviation growing for
  * growth_cycles cycles above growth_floor, a joint's tracking error beyond its max_error, or
  * more than max_saturated_cycles cycles with some |u_j| >= its u_limit switch the adaptation
@@ -110,6 +117,7 @@ typedef double RFPT_REAL;
 #define RFPT_MAX_ORDER 5   /* largest prescription order (eq. 7) */
 #define RFPT_MAX_MODEL_PARAMS 5 /* parameters of a joint's built-in model */
 #define RFPT_MAX_SUBSTITUTED 5 /* consecutive non-finite samples bridged by extrapolation */
+#define RFPT_SPACING_RATIO 16  /* plausible timed spacing: dt / 16 <= dt_k <= 16 dt */
 /* a vector model's inverse solved for the accelerations (rfpt_applied, rfpt_start_from): at
  * most this many secant (one joint) or Newton (n joints) steps, until every joint's model input
  * is within the tolerance times 1 + |u_j| of u_j (MODEL_INVERSION_* of _rfpt_config.py; the
@@ -218,8 +226,12 @@ enum rfpt_fault {
     RFPT_FAULT_TRACKING_ERROR = 7,
     RFPT_FAULT_SATURATED = 8,
     RFPT_FAULT_ADAPTATION_OFF = 9,
-    RFPT_FAULT_INVALID_PARAMETERS = 10
+    RFPT_FAULT_INVALID_PARAMETERS = 10,
+    RFPT_FAULT_IMPLAUSIBLE_SPACING = 11,
+    RFPT_FAULT_NONFINITE_NOMINAL = 12,
+    RFPT_FAULT_IMPLAUSIBLE_NOMINAL = 13
 };
+#define RFPT_FAULT_MAX RFPT_FAULT_IMPLAUSIBLE_NOMINAL /* the largest fault code */
 
 /* What rfpt_params_check() found wrong (the first field that fails), RFPT_OK otherwise. */
 enum rfpt_status {
@@ -357,6 +369,9 @@ typedef struct {
     RFPT_REAL de_last;            /* de = dq_ref - dq_used of the latest cycle */
     RFPT_REAL q_in, dq_in, ddq_in; /* the cycle's sample, or its substitute */
     int32_t sample_fault;         /* the joint's front-end fault of the cycle */
+    RFPT_REAL qn_hist[2];         /* nominal q_N of the cycle and the previous (or substitutes) */
+    RFPT_REAL dqn_in, ddqn_in;    /* the cycle's nominal dq_N, ddq_N (or the last plausible) */
+    int32_t nominal_missed;       /* consecutive non-finite (or implausible) nominal samples */
 } rfpt_joint_state_t;
 
 /* The state over all joints; field order = STATE. */
@@ -460,8 +475,10 @@ int rfpt_step_n(const rfpt_params_t *p, rfpt_state_t *s, const RFPT_REAL *q,
  * 32a is evaluated on the unequally spaced history (the state keeps the last three spacings),
  * eq. 32b per nominal cycle (docs/conventions.md §3.11); the error integral and the
  * compartments keep the block's nominal dt.  The Python Controller.step(..., spacing=dt_k).
- * dt_k not finite and > 0: the last valid outputs are held and RFPT_FAULT_INVALID_PARAMETERS
- * flagged.  Use one of the plain and the timed step for a state, not both.
+ * dt_k outside [dt / RFPT_SPACING_RATIO, RFPT_SPACING_RATIO dt], or not finite and > 0: the
+ * instant is not to be trusted; every joint's sample is bridged (as a NaN sample, the history
+ * records dt for it) and RFPT_FAULT_IMPLAUSIBLE_SPACING flagged.  Use one of the plain and the
+ * timed step for a state, not both.
  */
 int rfpt_step_timed_n(const rfpt_params_t *p, rfpt_state_t *s, RFPT_REAL dt_k,
                       const RFPT_REAL *q, const RFPT_REAL *dq, const RFPT_REAL *ddq,

@@ -997,6 +997,32 @@ static int implausible_jump(REAL q, REAL q_prev, REAL q_prev2, REAL max_jump)
     return FABS(q - (L(2.0) * q_prev - q_prev2)) > max_jump;
 }
 
+/* a timed step's measured spacing within [dt / RFPT_SPACING_RATIO, RFPT_SPACING_RATIO dt]
+ * (never NaN; plausible_spacing) */
+static int plausible_spacing(REAL spacing, REAL dt)
+{
+    return dt / (REAL)RFPT_SPACING_RATIO <= spacing && spacing <= (REAL)RFPT_SPACING_RATIO * dt;
+}
+
+/* the nominal's fault: not finite, or (once started) q_N's implausible jump (nominal_fault) */
+static int nominal_fault(REAL q_nom, REAL dq_nom, REAL ddq_nom, REAL qn_prev, REAL qn_prev2,
+                         REAL max_jump, int started)
+{
+    if (!(isfinite(q_nom) && isfinite(dq_nom) && isfinite(ddq_nom)))
+        return RFPT_FAULT_NONFINITE_NOMINAL;
+    if (started && implausible_jump(q_nom, qn_prev, qn_prev2, max_jump))
+        return RFPT_FAULT_IMPLAUSIBLE_NOMINAL;
+    return RFPT_FAULT_NONE;
+}
+
+/* a front-end fault: a joint's sample or nominal bridged (is_substitution) */
+static int is_substitution(int fault)
+{
+    return fault == RFPT_FAULT_NONFINITE_MEASUREMENT || fault == RFPT_FAULT_IMPLAUSIBLE_MEASUREMENT
+           || fault == RFPT_FAULT_IMPLAUSIBLE_SPACING || fault == RFPT_FAULT_NONFINITE_NOMINAL
+           || fault == RFPT_FAULT_IMPLAUSIBLE_NOMINAL;
+}
+
 static int deformation_out_of_bounds(REAL q_def, REAL q_des, REAL max_deformation)
 {
     return FABS(q_def - q_des) > max_deformation;
@@ -1062,9 +1088,51 @@ static void feed_pair(const rfpt_params_t *p, rfpt_core_t *c, int j, REAL def_in
     }
 }
 
-/* stage 1 per joint: accept the sample or substitute it (_front_end); *substituted, *lost */
+/* the nominal's state of a joint at a (re)start: its history the motion at its velocity
+ * (seed_nominal) */
+static void seed_nominal(joint_t *js, REAL dt, REAL q_nom, REAL dq_nom, REAL ddq_nom)
+{
+    js->qn_hist[0] = q_nom;
+    js->qn_hist[1] = q_nom - dt * dq_nom;
+    js->dqn_in = dq_nom;
+    js->ddqn_in = ddq_nom;
+    js->nominal_missed = 0;
+}
+
+/* joint j's nominal into its state, or its substitute (accept_nominal); *lost: it cannot be
+ * bridged (before the start, or more than RFPT_MAX_SUBSTITUTED cycles in a row) */
+static int accept_nominal(const rfpt_params_t *p, joint_t *js, int j, int started, REAL q_nom,
+                          REAL dq_nom, REAL ddq_nom, int *lost)
+{
+    REAL extrapolated;
+    int fault = nominal_fault(q_nom, dq_nom, ddq_nom, js->qn_hist[0], js->qn_hist[1],
+                              p->joint[j].guards.max_jump, started);
+    *lost = 0;
+    if (fault == RFPT_FAULT_NONE) {
+        if (started) {
+            js->qn_hist[1] = js->qn_hist[0];
+            js->qn_hist[0] = q_nom;
+            js->dqn_in = dq_nom;
+            js->ddqn_in = ddq_nom;
+            js->nominal_missed = 0;
+        } else {
+            seed_nominal(js, p->dt, q_nom, dq_nom, ddq_nom);
+        }
+        return fault;
+    }
+    js->nominal_missed = increment(js->nominal_missed);
+    extrapolated = L(2.0) * js->qn_hist[0] - js->qn_hist[1];
+    js->qn_hist[1] = js->qn_hist[0];
+    js->qn_hist[0] = extrapolated;
+    *lost = !started || js->nominal_missed > RFPT_MAX_SUBSTITUTED;
+    return fault;
+}
+
+/* stage 1 per joint: accept the sample or substitute it, the nominal likewise (_front_end);
+ * *substituted, *lost */
 static int front_end(const rfpt_params_t *p, rfpt_core_t *c, int n, const REAL *q,
-                     const REAL *dq, const REAL *ddq, int *substituted, int *lost)
+                     const REAL *dq, const REAL *ddq, const REAL *q_nom, const REAL *dq_nom,
+                     const REAL *ddq_nom, int spacing_ok, int *substituted, int *lost)
 {
     int j, fault = RFPT_FAULT_NONE, started = c->global.started != 0;
     *substituted = 0;
@@ -1072,17 +1140,26 @@ static int front_end(const rfpt_params_t *p, rfpt_core_t *c, int n, const REAL *
     for (j = 0; j < n; ++j) {
         joint_t *js = &c->joint[j];
         REAL dqj = dq != NULL ? dq[j] : L(0.0), ddqj = ddq != NULL ? ddq[j] : L(0.0);
-        int finite = measurement_is_finite(p->derivatives, q[j], dqj, ddqj);
-        if (finite && !(started && implausible_jump(q[j], js->hist[0], js->hist[1],
-                                                    p->joint[j].guards.max_jump))) {
+        int nominal_lost, finite;
+        int nominal = accept_nominal(p, js, j, started, q_nom[j], dq_nom[j], ddq_nom[j],
+                                     &nominal_lost);
+        if (nominal != RFPT_FAULT_NONE) {
+            *lost = *lost || nominal_lost;
+            *substituted = 1;
+            fault = nominal;
+        }
+        finite = measurement_is_finite(p->derivatives, q[j], dqj, ddqj);
+        if (finite && spacing_ok && !(started && implausible_jump(q[j], js->hist[0], js->hist[1],
+                                                                  p->joint[j].guards.max_jump))) {
             js->missed = 0;
             js->q_in = q[j];
             js->dq_in = dqj;
             js->ddq_in = ddqj;
-            js->sample_fault = RFPT_FAULT_NONE;
+            js->sample_fault = nominal;
         } else {
-            int jf = !finite ? RFPT_FAULT_NONFINITE_MEASUREMENT
-                             : RFPT_FAULT_IMPLAUSIBLE_MEASUREMENT;
+            int jf = !finite      ? RFPT_FAULT_NONFINITE_MEASUREMENT
+                     : !spacing_ok ? RFPT_FAULT_IMPLAUSIBLE_SPACING
+                                   : RFPT_FAULT_IMPLAUSIBLE_MEASUREMENT;
             js->missed = increment(js->missed);
             if (!started || js->missed > RFPT_MAX_SUBSTITUTED)
                 *lost = 1;
@@ -1125,9 +1202,9 @@ static void quiet_past(const rfpt_params_t *p, rfpt_core_t *c, int n, const REAL
         c->global.hist_dt[i] = p->dt;
 }
 
-/* stages 1-3 per joint: eq. 32, the feedback treatment, eq. 14 (_error_rule) */
-static void error_rule(const rfpt_params_t *p, rfpt_core_t *c, int n, REAL spacing,
-                       const REAL *q_nom, const REAL *dq_nom, const REAL *ddq_nom)
+/* stages 1-3 per joint: eq. 32, the feedback treatment, eq. 14 (_error_rule), on each joint's
+ * nominal of the cycle or its substitute (accept_nominal) */
+static void error_rule(const rfpt_params_t *p, rfpt_core_t *c, int n, REAL spacing)
 {
     const int source = p->derivatives, order = p->order;
     const REAL dt = p->dt;
@@ -1172,18 +1249,18 @@ static void error_rule(const rfpt_params_t *p, rfpt_core_t *c, int n, REAL spaci
             q_used = filter_q ? compartment_step(&jp->filter_qv, js->f_q, qm) : qm;
             dq_used = filter_dq ? compartment_step(&jp->filter_qv, js->f_dq, dq_raw) : dq_raw;
         }
-        q_ref = q_nom[j];
-        dq_ref = dq_nom[j];
+        q_ref = js->qn_hist[0];
+        dq_ref = js->dqn_in;
         if (aligned) {
             if (filter_q)
-                q_ref = compartment_step(&jp->filter_qv, js->f_qn, q_nom[j]);
+                q_ref = compartment_step(&jp->filter_qv, js->f_qn, js->qn_hist[0]);
             if (filter_dq)
-                dq_ref = compartment_step(&jp->filter_qv, js->f_dqn, dq_nom[j]);
+                dq_ref = compartment_step(&jp->filter_qv, js->f_dqn, js->dqn_in);
         }
         e = q_ref - q_used;
         de = dq_ref - dq_used;
         integrate_error(js->integrals, e, dt, order - 2 > 0 ? order - 2 : 0);
-        js->diag.ddq_des = desired_acceleration(ddq_nom[j], de, e, js->integrals, jp->gains,
+        js->diag.ddq_des = desired_acceleration(js->ddqn_in, de, e, js->integrals, jp->gains,
                                                 order);
         js->diag.q_used = q_used;
         js->diag.dq_raw = dq_raw;
@@ -1313,8 +1390,7 @@ static int saturation(const rfpt_params_t *p, rfpt_core_t *c, int n, const REAL 
 
 static void commit(rfpt_core_t *c, int n, int fault, int substituted, const REAL *u)
 {
-    const int substitution = fault == RFPT_FAULT_NONFINITE_MEASUREMENT
-                             || fault == RFPT_FAULT_IMPLAUSIBLE_MEASUREMENT;
+    const int substitution = is_substitution(fault);
     int j;
     c->global.started = 1;
     c->global.substituted = substituted ? 1 : 0;
@@ -1364,8 +1440,13 @@ static int step(const rfpt_params_t *p, rfpt_state_t *s, REAL spacing, const REA
     rfpt_core_t *c = &s->core;
     const int n = p->n_joints;
     const int lowpass = IS_LOWPASS(p);
+    /* a timed step's spacing outside the band: the samples are bridged, the history records
+     * dt for them (plausible_spacing) */
+    const int spacing_ok = !(spacing > L(0.0) && p->derivatives != RFPT_DERIVATIVES_MEASURED)
+                           || plausible_spacing(spacing, p->dt);
     int fault, substituted, lost, first, attempt, j;
-    fault = front_end(p, c, n, q, dq, ddq, &substituted, &lost);
+    fault = front_end(p, c, n, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing_ok, &substituted,
+                      &lost);
     if (lost) {
         c->global.started = 0; /* restart at the next complete sample */
         return hold(c, n, RFPT_FAULT_MEASUREMENT_LOST, u);
@@ -1374,7 +1455,7 @@ static int step(const rfpt_params_t *p, rfpt_state_t *s, REAL spacing, const REA
     if (first)
         quiet_past(p, c, n, q_nom, dq_nom);
     copy_core(&s->backup, c, n, lowpass); /* the pre-cycle state, for a rollback */
-    error_rule(p, c, n, spacing, q_nom, dq_nom, ddq_nom);
+    error_rule(p, c, n, spacing_ok ? spacing : p->dt);
     fault = deform(p, c, n, first, fault, substituted);
     for (attempt = 0; attempt < 2; ++attempt) {
         model_inputs(p, s, n, u);
@@ -1411,11 +1492,13 @@ int rfpt_step_timed_n(const rfpt_params_t *p, rfpt_state_t *s, REAL dt_k, const 
 {
     if (s == NULL || u == NULL)
         return RFPT_FAULT_INVALID_PARAMETERS;
-    if (!(isfinite(dt_k) && dt_k > L(0.0)) || p == NULL || s->armed != p || q == NULL
-        || q_nom == NULL || dq_nom == NULL || ddq_nom == NULL
+    if (p == NULL || s->armed != p || q == NULL || q_nom == NULL || dq_nom == NULL
+        || ddq_nom == NULL
         || (p->derivatives == RFPT_DERIVATIVES_MEASURED && (dq == NULL || ddq == NULL)))
-        return refuse(p, s, u); /* no usable spacing, or not the armed block: hold, flag */
-    return step(p, s, dt_k, q, dq, ddq, q_nom, dq_nom, ddq_nom, u);
+        return refuse(p, s, u); /* not the armed block: hold, flag */
+    /* not > 0 (or NaN): outside the band as well (the samples bridged; Controller.step) */
+    return step(p, s, dt_k > L(0.0) ? dt_k : (REAL)INFINITY, q, dq, ddq, q_nom, dq_nom, ddq_nom,
+                u);
 }
 
 /* ---- saturation-aware deformation (controllers/_rfpt.py: rfpt_applied) ------------------ */
@@ -1656,6 +1739,7 @@ int rfpt_start_from_n(const rfpt_params_t *p, rfpt_state_t *s, const REAL *u_now
         js->diag.ddq_def = ddq0;
         js->diag.ddq_def_used = ddq0;
         js->diag.fault = RFPT_FAULT_NONE;
+        seed_nominal(js, dt, q_nom[j], dq_nom[j], ddq_nom[j]); /* the nominal's jump check */
     }
     for (i = 0; i < RFPT_HISTORY - 1; ++i)
         c->global.hist_dt[i] = dt;

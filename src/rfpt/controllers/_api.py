@@ -158,6 +158,9 @@ class Controller:
             spaced samples and eq. 32b per nominal cycle (docs/conventions.md §3.11;
             ``timing.controller_dt = "measured"`` of the simulator; C: ``rfpt_step_timed``);
             the error integral keeps the nominal ``dt``.  Pass it on every call or never.
+            A spacing outside ``[dt / 16, 16 dt]`` (``SPACING_RATIO``; also 0, negative, NaN
+            or inf) is implausible: the samples are bridged and ``FAULT_IMPLAUSIBLE_SPACING``
+            flagged (docs/guards.md).
 
         Notes
         -----
@@ -167,7 +170,11 @@ class Controller:
         if spacing is not None:
             if self._kind != CONTROLLER_RFPT:
                 raise ConfigError("spacing", "given only to RFPT/CTC", spacing)
-            self._params[P_SPACING] = number("spacing", spacing, gt=0.0)
+            h = number("spacing", spacing, finite=False, nan=True)
+            # a measurement: outside [dt / SPACING_RATIO, SPACING_RATIO dt] the samples are
+            # bridged and FAULT_IMPLAUSIBLE_SPACING flagged; not > 0 (or NaN) is outside too
+            # (passed as inf, as C's rfpt_step_timed_n does)
+            self._params[P_SPACING] = h if h > 0.0 else math.inf
         elif self._kind == CONTROLLER_RFPT:
             self._params[P_SPACING] = 0.0  # a plain step: eq. 32 at the nominal dt (C rfpt_step)
         for row, (name, v) in enumerate((("q", q), ("dq", dq), ("ddq", ddq),

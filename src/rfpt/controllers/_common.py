@@ -56,6 +56,20 @@ FAULT_ADAPTATION_OFF = 9
 FAULT_INVALID_PARAMETERS = 10
 """Raised only by the C library: ``rfpt_step`` called with a parameter block its state was not
 armed with by ``rfpt_init``/``rfpt_set_params`` (Python validates every config up front)."""
+FAULT_IMPLAUSIBLE_SPACING = 11
+"""A timed step's measured spacing outside ``[dt / SPACING_RATIO, SPACING_RATIO dt]``: every
+joint's sample is bridged like a non-finite one (``rfpt.controllers._guards``)."""
+SPACING_RATIO = 16.0
+"""Plausible measured spacing of a timed step: ``dt / SPACING_RATIO <= spacing <=
+SPACING_RATIO dt`` (a power of two: both bounds are exact in binary; ``RFPT_SPACING_RATIO`` of
+rfpt.h).  The simulator's own jitter keeps every spacing at ``0.1 dt`` or more, and a spacing
+this far above ``dt`` means more than ``SPACING_RATIO - 1`` missed cycles or a clock error."""
+FAULT_NONFINITE_NOMINAL = 12
+"""A joint's nominal ``q_N``, ``dq_N`` or ``ddq_N`` not finite: the nominal is bridged
+(``rfpt.controllers._guards``)."""
+FAULT_IMPLAUSIBLE_NOMINAL = 13
+"""A joint's nominal ``q_N`` farther than ``guards.max_jump`` from the extrapolation of its last
+two: the nominal is bridged (``rfpt.controllers._guards``)."""
 DIVERGENCE_FAULTS = (FAULT_DEFORMATION_BOUND, FAULT_DEFORMATION_DIVERGING, FAULT_TRACKING_ERROR,
                      FAULT_SATURATED)
 """Faults that switch the adaptation off until ``reset()`` (see ``_guards``)."""
@@ -84,9 +98,25 @@ FAULT_REASONS = {
     FAULT_INVALID_PARAMETERS: "C library only: parameter block not armed by rfpt_init or "
                               "rfpt_set_params (rfpt_params_check failed): last valid output "
                               "held",
+    FAULT_IMPLAUSIBLE_SPACING: f"measured sample spacing outside [dt / {SPACING_RATIO:g}, "
+                               f"{SPACING_RATIO:g} dt]: every "
+                               "sample replaced by the linear extrapolation of the last two "
+                               "samples",
+    FAULT_NONFINITE_NOMINAL: "non-finite nominal trajectory (q_N, dq_N or ddq_N NaN or inf): "
+                             "replaced by the linear extrapolation of the last two nominal "
+                             "samples",
+    FAULT_IMPLAUSIBLE_NOMINAL: "implausible jump of the nominal position away from the "
+                               "extrapolation of the last two (guards.max_jump): replaced by "
+                               "the linear extrapolation of the last two nominal samples",
 }
 MAX_SUBSTITUTED = 5
-"""Consecutive non-finite samples bridged by extrapolation before the output is held."""
+"""Consecutive non-finite samples bridged by extrapolation before the output is held (the
+nominal trajectory's substitutes are counted apart, with the same limit)."""
+SUBSTITUTION_FAULTS = (FAULT_NONFINITE_MEASUREMENT, FAULT_IMPLAUSIBLE_MEASUREMENT,
+                       FAULT_IMPLAUSIBLE_SPACING, FAULT_NONFINITE_NOMINAL,
+                       FAULT_IMPLAUSIBLE_NOMINAL)
+"""A joint's front-end faults: its sample or nominal bridged by extrapolation, its deformation
+held (the joint's own diagnostics show its code)."""
 
 # --- derivative sources --------------------------------------------------------------------
 DERIVATIVES_BACKWARD = 0

@@ -29,6 +29,23 @@ controller can see, each rule one function here:
     ``|Q| >= u_limit`` for more than ``max_saturated_cycles`` consecutive cycles ->
     ``FAULT_SATURATED``.
 
+Plausibility of the inputs besides the sample (always on; the jump rule only with a finite
+``max_jump``), each bridged like a bad sample -- the substitute is the linear extrapolation of
+the last two, the joint's deformation held, at most ``MAX_SUBSTITUTED`` consecutive cycles
+(then the output is held and the controller restarts, ``FAULT_MEASUREMENT_LOST``):
+
+``spacing`` (a timed step's measured spacing)
+    Outside ``[dt / SPACING_RATIO, SPACING_RATIO dt]`` (``plausible_spacing``): the instant of
+    the sample is not to be trusted (a clock glitch, a counter wrap, wrong units), so every
+    joint's sample is bridged and the history records ``dt`` for it ->
+    ``FAULT_IMPLAUSIBLE_SPACING``.
+the nominal ``q_N``, ``dq_N``, ``ddq_N``
+    Any of them not finite -> ``FAULT_NONFINITE_NOMINAL``; ``q_N`` farther than ``max_jump``
+    from the extrapolation of its last two (``nominal_fault``; a reference the plant could
+    not follow either) -> ``FAULT_IMPLAUSIBLE_NOMINAL``.  The joint's nominal is bridged: ``q_N``
+    by the extrapolation, ``dq_N``, ``ddq_N`` by the last plausible ones (its measured sample is
+    used as usual).
+
 Reaction to a divergence fault (the last four): the controller falls back to plain computed
 torque with its approximate model (``q_def = q_des``, no adaptation), a bounded law that needs
 no realized acceleration, and stays there, flagging ``FAULT_ADAPTATION_OFF`` every cycle,
@@ -50,6 +67,15 @@ from numba import njit
 
 from .._layout import Layout
 from .._validate import ConfigError, integer, number
+from ._common import (
+    FAULT_IMPLAUSIBLE_MEASUREMENT,
+    FAULT_IMPLAUSIBLE_NOMINAL,
+    FAULT_IMPLAUSIBLE_SPACING,
+    FAULT_NONE,
+    FAULT_NONFINITE_MEASUREMENT,
+    FAULT_NONFINITE_NOMINAL,
+    SPACING_RATIO,
+)
 
 INT32_MAX = 2**31 - 1
 """Largest cycle count a guard takes (an ``int32_t`` in the firmware)."""
@@ -181,6 +207,36 @@ def implausible_jump(q: float, q_prev: float, q_prev2: float, max_jump: float) -
     """The sample is farther from the linear extrapolation ``2 q_prev - q_prev2`` of the last
     two than any physical acceleration takes it in one period."""
     return abs(q - (2.0 * q_prev - q_prev2)) > max_jump
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def plausible_spacing(spacing: float, dt: float) -> bool:
+    """A timed step's measured spacing [s] lies in ``[dt / SPACING_RATIO, SPACING_RATIO dt]``
+    (never for NaN)."""
+    return dt / SPACING_RATIO <= spacing <= SPACING_RATIO * dt
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def nominal_fault(q_nom: float, dq_nom: float, ddq_nom: float, qn_prev: float,
+                  qn_prev2: float, max_jump: float, started: bool) -> int:
+    """The joint's nominal trajectory sample: ``FAULT_NONFINITE_NOMINAL`` when ``q_N``,
+    ``dq_N`` or ``ddq_N`` is not finite, ``FAULT_IMPLAUSIBLE_NOMINAL`` when (once started)
+    ``q_N`` jumps beyond ``max_jump`` away from the extrapolation of the last two
+    (``implausible_jump``), else ``FAULT_NONE``."""
+    if not (math.isfinite(q_nom) and math.isfinite(dq_nom) and math.isfinite(ddq_nom)):
+        return FAULT_NONFINITE_NOMINAL
+    if started and implausible_jump(q_nom, qn_prev, qn_prev2, max_jump):
+        return FAULT_IMPLAUSIBLE_NOMINAL
+    return FAULT_NONE
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def is_substitution(fault: int) -> bool:
+    """A front-end fault (``rfpt.controllers._common.SUBSTITUTION_FAULTS``): a joint's sample
+    or nominal bridged, which each joint's diagnostics show as its own."""
+    return (fault == FAULT_NONFINITE_MEASUREMENT or fault == FAULT_IMPLAUSIBLE_MEASUREMENT
+            or fault == FAULT_IMPLAUSIBLE_SPACING or fault == FAULT_NONFINITE_NOMINAL
+            or fault == FAULT_IMPLAUSIBLE_NOMINAL)
 
 
 @njit(cache=True, error_model="numpy", inline="always")

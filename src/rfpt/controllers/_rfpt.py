@@ -69,6 +69,7 @@ from ._common import (
     FAULT_DEFORMATION_BOUND,
     FAULT_DEFORMATION_DIVERGING,
     FAULT_IMPLAUSIBLE_MEASUREMENT,
+    FAULT_IMPLAUSIBLE_SPACING,
     FAULT_MEASUREMENT_LOST,
     FAULT_NONE,
     FAULT_NONFINITE_MEASUREMENT,
@@ -91,12 +92,14 @@ from ._guards import (
     growth_count,
     implausible_jump,
     is_saturated,
+    is_substitution,
+    plausible_spacing,
     saturation_count,
     tracking_error_trips,
 )
 from ._models import model_accelerations, model_inputs
 from ._rfpt_deformation import _joint_deformation, projection_deformation
-from ._rfpt_feedback import _joint_feedback, _quiet_past
+from ._rfpt_feedback import _joint_feedback, _quiet_past, accept_nominal
 from ._rfpt_layout import (
     DEFORMATION_PROJECTION,
     DL_SIZE,
@@ -116,6 +119,7 @@ from ._rfpt_layout import (
     P_ANTI_WINDUP,
     P_DEFORMATION,
     P_DERIVATIVES,
+    P_DT,
     P_GUARDS,
     P_JOINTS,
     P_MODEL_KIND,
@@ -127,11 +131,14 @@ from ._rfpt_layout import (
     PJ_MODEL_KIND,
     PJ_SIZE,
     SJ_DDQ_IN,
+    SJ_DDQN_IN,
     SJ_DEF_PREV,
     SJ_DQ_IN,
+    SJ_DQN_IN,
     SJ_HIST,
     SJ_MISSED,
     SJ_Q_IN,
+    SJ_QN_HIST,
     SJ_SAMPLE_FAULT,
     SJ_SIZE,
     SJ_U_LAST,
@@ -141,9 +148,11 @@ from ._rfpt_layout import (
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _front_end(p: np.ndarray, s: np.ndarray, n: int, g0: int, q: np.ndarray, dq: np.ndarray,
-               ddq: np.ndarray) -> tuple[int, bool, bool]:
-    """Stage 1 per joint: accept the sample or substitute it (module docstring); returns
-    ``(fault, substituted, lost)``."""
+               ddq: np.ndarray, q_nom: np.ndarray, dq_nom: np.ndarray, ddq_nom: np.ndarray,
+               spacing_ok: bool) -> tuple[int, bool, bool]:
+    """Stage 1 per joint: accept the sample or substitute it, and the nominal likewise
+    (module docstring; ``rfpt.controllers._guards``); returns ``(fault, substituted,
+    lost)``."""
     source = int(p[P_DERIVATIVES])
     started = s[g0 + G_STARTED] != 0.0
     fault = FAULT_NONE
@@ -151,15 +160,21 @@ def _front_end(p: np.ndarray, s: np.ndarray, n: int, g0: int, q: np.ndarray, dq:
     lost = False
     for j in range(n):
         o = j * SJ_SIZE
+        nominal, nominal_lost = accept_nominal(p, s, j, started, q_nom[j], dq_nom[j],
+                                               ddq_nom[j])
+        if nominal != FAULT_NONE:
+            lost = lost or nominal_lost
+            substituted = True
+            fault = nominal
         finite = measurement_is_finite(source, q[j], dq[j], ddq[j])
-        if finite and not (started and implausible_jump(
+        if finite and spacing_ok and not (started and implausible_jump(
                 q[j], s[o + SJ_HIST], s[o + SJ_HIST + 1],
                 p[P_JOINTS + j * PJ_SIZE + PJ_GUARDS + JG_MAX_JUMP])):
             s[o + SJ_MISSED] = 0.0
             s[o + SJ_Q_IN] = q[j]
             s[o + SJ_DQ_IN] = dq[j]
             s[o + SJ_DDQ_IN] = ddq[j]
-            s[o + SJ_SAMPLE_FAULT] = FAULT_NONE
+            s[o + SJ_SAMPLE_FAULT] = nominal
         else:
             s[o + SJ_MISSED] += 1.0
             if not started or s[o + SJ_MISSED] > MAX_SUBSTITUTED:
@@ -167,7 +182,8 @@ def _front_end(p: np.ndarray, s: np.ndarray, n: int, g0: int, q: np.ndarray, dq:
             s[o + SJ_Q_IN] = 2.0 * s[o + SJ_HIST] - s[o + SJ_HIST + 1]
             s[o + SJ_DQ_IN] = s[o + D_DQ_RAW]
             s[o + SJ_DDQ_IN] = s[o + D_DDQ_RAW]
-            jf = FAULT_NONFINITE_MEASUREMENT if not finite else FAULT_IMPLAUSIBLE_MEASUREMENT
+            jf = FAULT_NONFINITE_MEASUREMENT if not finite else \
+                FAULT_IMPLAUSIBLE_SPACING if not spacing_ok else FAULT_IMPLAUSIBLE_MEASUREMENT
             s[o + SJ_SAMPLE_FAULT] = jf
             substituted = True
             fault = jf
@@ -257,7 +273,7 @@ def _commit(s: np.ndarray, n: int, g0: int, fault: int, substituted: bool,
     s[g0 + G_STARTED] = 1.0
     s[g0 + G_SUBSTITUTED] = 1.0 if substituted else 0.0
     s[g0 + G_FAULT] = fault
-    substitution = fault == FAULT_NONFINITE_MEASUREMENT or fault == FAULT_IMPLAUSIBLE_MEASUREMENT
+    substitution = is_substitution(fault)
     for j in range(n):
         o = j * SJ_SIZE
         s[o + SJ_DEF_PREV] = s[o + D_DDQ_DEF]
@@ -309,7 +325,10 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
     """
     n = int(p[P_N])
     g0 = n * SJ_SIZE
-    fault, substituted, lost = _front_end(p, s, n, g0, q, dq, ddq)
+    timed = p[P_SPACING] > 0.0 and int(p[P_DERIVATIVES]) != DERIVATIVES_MEASURED
+    spacing_ok = not timed or plausible_spacing(p[P_SPACING], p[P_DT])
+    fault, substituted, lost = _front_end(p, s, n, g0, q, dq, ddq, q_nom, dq_nom, ddq_nom,
+                                          spacing_ok)
     if lost:
         s[g0 + G_STARTED] = 0.0
         return _hold(s, n, g0, FAULT_MEASUREMENT_LOST, u)
@@ -322,14 +341,13 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
     n_backup = g0 + G_SIZE + (n * DL_SIZE if lowpass else 0)
     b0 = g0 + G_SIZE + n * DL_SIZE + 8 * n + n * n  # backup_offset(n)
     copy_within(s, b0, 0, n_backup)
-    timed = p[P_SPACING] > 0.0 and int(p[P_DERIVATIVES]) != DERIVATIVES_MEASURED
     if timed:
         # measured instants: eq. 32a on the unequal spacing, eq. 32b per nominal cycle (the
         # error integral keeps the nominal dt too: integrating over the measured spacing made
         # the jittered motor loop worse; docs/conventions.md §3.11)
         s[g0 + G_HIST_DT + 2] = s[g0 + G_HIST_DT + 1]
         s[g0 + G_HIST_DT + 1] = s[g0 + G_HIST_DT]
-        s[g0 + G_HIST_DT] = p[P_SPACING]
+        s[g0 + G_HIST_DT] = p[P_SPACING] if spacing_ok else p[P_DT]  # substitutes: on dt
     fallback = s[g0 + G_FALLBACK] != 0.0
     ctc = first or p[P_ADAPTIVE] == 0.0 or fallback
     projection = int(p[P_DEFORMATION]) == DEFORMATION_PROJECTION
@@ -346,7 +364,8 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
     for j in range(n):  # stages 1-6 of every joint, in one pass
         o = j * SJ_SIZE
         pg = P_JOINTS + j * PJ_SIZE + PJ_GUARDS
-        e = _joint_feedback(p, s, j, g0, timed, q_nom[j], dq_nom[j], ddq_nom[j])
+        e = _joint_feedback(p, s, j, g0, timed, s[o + SJ_QN_HIST], s[o + SJ_DQN_IN],
+                            s[o + SJ_DDQN_IN])  # the nominal or its substitute
         _joint_deformation(p, s, j, g0, ctc, fallback,
                            s[o + SJ_SAMPLE_FAULT] != FAULT_NONE or (projection and substituted),
                            projection)

@@ -22,11 +22,14 @@ from ._common import (
     D_DQ_RAW,
     D_DQ_USED,
     D_Q_USED,
+    FAULT_NONE,
     HISTORY,
+    MAX_SUBSTITUTED,
     estimate_derivatives_at,
     estimate_derivatives_timed_at,
     push_position_at,
 )
+from ._guards import JG_MAX_JUMP, nominal_fault
 from ._rfpt_layout import (
     DL_DEF,
     DL_DQ,
@@ -46,12 +49,15 @@ from ._rfpt_layout import (
     PJ_FILTER_ACC,
     PJ_FILTER_QV,
     PJ_GAINS,
+    PJ_GUARDS,
     PJ_LOWPASS_ACC,
     PJ_LOWPASS_QV,
     PJ_SIZE,
     SJ_DDQ_IN,
+    SJ_DDQN_IN,
     SJ_DE_LAST,
     SJ_DQ_IN,
+    SJ_DQN_IN,
     SJ_E_LAST,
     SJ_F_DEF,
     SJ_F_DQ,
@@ -61,14 +67,16 @@ from ._rfpt_layout import (
     SJ_F_REAL,
     SJ_HIST,
     SJ_INTEGRALS,
+    SJ_NOMINAL_MISSED,
     SJ_Q_IN,
+    SJ_QN_HIST,
     SJ_SIZE,
     VARIANT_DOUBLE_COMPARTMENT_ALIGNED,
     VARIANT_EXACT_DELAY,
     VARIANT_LOWPASS_DELAY,
 )
 
-__all__ = ["feed_pair", "restart_history"]
+__all__ = ["accept_nominal", "feed_pair", "restart_history", "seed_nominal"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -112,6 +120,50 @@ def restart_history(q: float, dq_last: float, dt: float, i: int) -> float:
     acceleration on the first cycle (a gentle restart after a measurement loss; the quiet past
     of docs/conventions.md §3.5 when ``dq_last = 0``)."""
     return q - float(i + 1) * dt * dq_last
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def seed_nominal(s: np.ndarray, o: int, dt: float, q_nom: float, dq_nom: float,
+                 ddq_nom: float) -> None:
+    """The nominal's state of the joint at ``o`` at a (re)start: the cycle's nominal, its
+    history the motion at its velocity (``q_N - dt dq_N`` one cycle back)."""
+    s[o + SJ_QN_HIST] = q_nom
+    s[o + SJ_QN_HIST + 1] = q_nom - dt * dq_nom
+    s[o + SJ_DQN_IN] = dq_nom
+    s[o + SJ_DDQN_IN] = ddq_nom
+    s[o + SJ_NOMINAL_MISSED] = 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def accept_nominal(p: np.ndarray, s: np.ndarray, j: int, started: bool, q_nom: float,
+                   dq_nom: float, ddq_nom: float) -> tuple[int, bool]:
+    """Joint ``j``'s nominal of the cycle into its state (``SJ_QN_HIST[0]``, ``SJ_DQN_IN``,
+    ``SJ_DDQN_IN``, which the error rule reads), or its substitute when it is not plausible
+    (``rfpt.controllers._guards.nominal_fault``): ``q_N`` the linear extrapolation of the
+    last two, ``dq_N`` and ``ddq_N`` the last plausible ones.  Before the start (or at a
+    restart) a plausible nominal seeds the history with the motion at its velocity,
+    ``q_N - dt dq_N``.  Returns ``(fault, lost)``: the nominal's fault code, and whether it
+    cannot be bridged (before the start, or more than ``MAX_SUBSTITUTED`` cycles in a
+    row)."""
+    o = j * SJ_SIZE
+    h = o + SJ_QN_HIST
+    fault = nominal_fault(q_nom, dq_nom, ddq_nom, s[h], s[h + 1],
+                          p[P_JOINTS + j * PJ_SIZE + PJ_GUARDS + JG_MAX_JUMP], started)
+    if fault == FAULT_NONE:
+        if started:
+            s[h + 1] = s[h]
+            s[h] = q_nom
+            s[o + SJ_DQN_IN] = dq_nom
+            s[o + SJ_DDQN_IN] = ddq_nom
+            s[o + SJ_NOMINAL_MISSED] = 0.0
+        else:
+            seed_nominal(s, o, p[P_DT], q_nom, dq_nom, ddq_nom)
+        return fault, False
+    s[o + SJ_NOMINAL_MISSED] += 1.0
+    extrapolated = 2.0 * s[h] - s[h + 1]
+    s[h + 1] = s[h]
+    s[h] = extrapolated
+    return fault, not started or s[o + SJ_NOMINAL_MISSED] > MAX_SUBSTITUTED
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -125,11 +125,15 @@ JOINT_STATE = Layout(
     ("de_last", 1),  # de = dq_ref - dq_used of the latest cycle
     ("q_in", 1), ("dq_in", 1), ("ddq_in", 1),  # the cycle's sample, or its substitute
     ("sample_fault", 1),  # the joint's front-end fault of the cycle (substituted sample)
+    ("qn_hist", 2),  # the nominal q_N of the cycle and of the previous one (or substitutes)
+    ("dqn_in", 1), ("ddqn_in", 1),  # the cycle's nominal dq_N, ddq_N (or the last plausible)
+    ("nominal_missed", 1),  # consecutive non-finite (or implausible) nominal samples
 )
 """State of one joint, at ``j * SJ_SIZE`` (``rfpt_joint_state_t``)."""
 (SJ_HIST, SJ_U_LAST, SJ_DEF_PREV, SJ_INTEGRALS, SJ_F_Q, SJ_F_DQ, SJ_F_QN, SJ_F_DQN, SJ_F_DEF,
  SJ_F_REAL, SJ_MISSED, SJ_E_LAST, SJ_DE_LAST, SJ_Q_IN, SJ_DQ_IN, SJ_DDQ_IN,
- SJ_SAMPLE_FAULT) = JOINT_STATE.offsets(*JOINT_STATE.fields[N_DIAG:])
+ SJ_SAMPLE_FAULT, SJ_QN_HIST, SJ_DQN_IN, SJ_DDQN_IN,
+ SJ_NOMINAL_MISSED) = JOINT_STATE.offsets(*JOINT_STATE.fields[N_DIAG:])
 SJ_SIZE = JOINT_STATE.size
 
 STATE = Layout(

@@ -25,6 +25,7 @@ from ._common import (
     HISTORY,
 )
 from ._models import model_accelerations
+from ._rfpt_feedback import seed_nominal
 from ._rfpt_layout import (
     DL_DEF,
     DL_DQ,
@@ -305,6 +306,7 @@ def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: np.ndarray, q: np.ndarr
         s[o + D_DDQ_DEF] = ddq0
         s[o + D_DDQ_DEF_USED] = ddq0
         s[o + D_FAULT] = FAULT_NONE
+        seed_nominal(s, o, dt, q_nom[j], dq_nom[j], ddq_nom[j])  # the nominal's jump check
     for i in range(HISTORY - 1):
         s[g0 + G_HIST_DT + i] = dt
     s[g0 + G_STARTED] = 1.0

@@ -48,7 +48,7 @@ class UserCodeError(ValueError):
     state (``.path``, ``.function``, ``.t``, ``.x``; the exception is chained)."""
 
     def __init__(self, path: str, function: str, exc: BaseException | str,
-                 t: float | None = None, x: Any = None) -> None:
+                 t: float | None = None, x: Any = None, *, verb: str = "raised") -> None:
         self.path, self.function, self.t = path, function, t
         self.x = None if x is None else np.array(x, dtype=float)
         if isinstance(exc, BaseException):
@@ -58,7 +58,7 @@ class UserCodeError(ValueError):
             what = exc
         where = "" if t is None else f", at t = {t:.9g} s, x = [" + ", ".join(
             f"{v:.6g}" for v in self.x.tolist()) + "]"
-        super().__init__(f"{path}: {function} raised {what}{where}")
+        super().__init__(f"{path}: {function} {verb} {what}{where}")
 
 
 def _name_of(obj: Any) -> str:
@@ -263,6 +263,18 @@ class _RhsPlant:
         except Exception as exc:  # noqa: BLE001 -- the user's function: one line
             raise UserCodeError("plant.function", _name_of(self.func), exc, t, x) from exc
 
+    def derivative_checked(self, t: float, x: np.ndarray, u: float, p: np.ndarray,
+                           dx: np.ndarray) -> None:
+        """``derivative``, and a ``UserCodeError`` (the function, ``t``, ``x``) when it
+        returns a non-finite derivative at a finite state (NaN or inf from a finite state is
+        the function's doing; from a state that already overflowed it is not)."""
+        _RhsPlant.derivative(self, t, x, u, p, dx)
+        if not np.all(np.isfinite(dx)) and np.all(np.isfinite(x)):
+            raise UserCodeError("plant.function", _name_of(self.func),
+                                "a non-finite derivative dx = [" + ", ".join(
+                                    f"{v:.6g}" for v in np.asarray(dx, float).tolist()) + "]",
+                                t, x, verb="returned")
+
 
 class CompiledRhs(_RhsPlant):
     """A right-hand side compiled with numba into its own copy of the closed loop."""
@@ -301,6 +313,21 @@ class PythonRhs(_RhsPlant):
                 p: np.ndarray, work: np.ndarray) -> None:
         """RK4 over ``n_steps`` steps of ``h`` [s], ``x`` in place (``rk4_advance``)."""
         rk4_advance(self.derivative, x, u, t, h, n_steps, p, work)
+
+
+class CheckedRhs(PythonRhs):
+    """A right-hand side called in Python that refuses a non-finite derivative at a finite
+    state (``derivative_checked``): the run that locates where a loop's state turned
+    non-finite (``rfpt.simulate``, the batch engine)."""
+
+    def key(self) -> str:
+        """Identifies the function (as ``PythonRhs``, checked)."""
+        return "checked-" + super().key()
+
+    def derivative(self, t: float, x: np.ndarray, u: float, p: np.ndarray,
+                   dx: np.ndarray) -> None:
+        """``derivative_checked``."""
+        self.derivative_checked(t, x, u, p, dx)
 
 
 class Stepper(Protocol):

@@ -27,7 +27,7 @@ import numpy as np
 
 from .. import _validate as check
 from ..controllers import controller_kind
-from ..plants._user import plant_identity
+from ..plants._user import PLANT_COMPILED, PLANT_PYTHON, CheckedRhs, plant_identity
 from ..trajectories._base import compiled_reference
 from ._faults import Faults, pad_schedules
 from ._loop import n_log as log_columns
@@ -308,7 +308,23 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
                               model_function(getattr(batch.controller, "model", None)))
     finally:
         numba.set_num_threads(old)
+    if n and batch.plant_kind in (PLANT_PYTHON, PLANT_COMPILED):
+        _locate_nonfinite_rhs(batch, final)
     return BatchResult(metrics, final, log if log_every else None, int(log_every))
+
+
+def _locate_nonfinite_rhs(batch: PackedBatch, final: np.ndarray) -> None:
+    """A run whose state turned non-finite is run again in Python with the user's derivative
+    checked (``CheckedRhs``): a derivative that is NaN or inf at a finite state raises the
+    ``UserCodeError`` naming the function, the time and the state (a sweep records it as that
+    run's error); a plain divergence stays as recorded."""
+    for i in np.flatnonzero(~np.isfinite(final).all(axis=1)):
+        one = batch.take(np.array([i]))
+        impl = batch.plant_impl
+        one.plant_kind = PLANT_PYTHON
+        one.plant_impl = CheckedRhs(impl.func, impl.form, impl.n_state)
+        _run_rows_in_python(one, np.full((1, 1, log_columns(one.n_joints)), np.nan), 1,
+                            np.zeros((1, n_metrics(one.n_joints))), np.zeros_like(one.x0))
 
 
 def simulate_batch(runs: Sequence[Any], *, seeds: Sequence[int] | None = None,

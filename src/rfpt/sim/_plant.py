@@ -255,7 +255,8 @@ class Plant:
         else:
             from ..plants._user import rk4_advance
 
-            rk4_advance(self.impl.derivative, xa, u, float(t), h, substeps, p,
+            # a non-finite derivative at a finite state: a one-line error naming the function
+            rk4_advance(self.impl.derivative_checked, xa, u, float(t), h, substeps, p,
                         np.empty((5, xa.shape[0])))
         return xa
 
@@ -264,8 +265,9 @@ class Plant:
         xa = np.array(x, dtype=float)
         dx = np.zeros(xa.shape[0])
         u = _input(u, self.n_joints)
-        if self.impl is not None:
-            self.impl.derivative(float(t), xa, u, np.asarray(self.params, float), dx)
+        if self.impl is not None:  # a right-hand side: checked (``derivative_checked``)
+            getattr(self.impl, "derivative_checked", self.impl.derivative)(
+                float(t), xa, u, np.asarray(self.params, float), dx)
         elif self.n_joints > 1:
             from ..plants._arm2 import arm2_forward_dynamics
 

@@ -9,7 +9,13 @@ import numpy as np
 
 from .. import _validate as check
 from ..controllers import ControllerConfig, controller_kind
-from ..plants._user import PLANT_COMPILED, PLANT_PYTHON, PythonRhs, UserCodeError
+from ..plants._user import (
+    PLANT_COMPILED,
+    PLANT_PYTHON,
+    CheckedRhs,
+    PythonRhs,
+    UserCodeError,
+)
 from ..trajectories._base import compiled_reference
 from ._faults import Faults, injected_schedule, merge_schedules
 from ._loop import n_log, n_metrics
@@ -137,6 +143,16 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
             raise located from exc
         raise UserCodeError("plant.function", getattr(plant.impl.func, "__qualname__", "rhs"),
                             exc) from exc
+    if plant.kind in (PLANT_PYTHON, PLANT_COMPILED) and not isinstance(plant.impl, CheckedRhs) \
+            and not np.all(np.isfinite(x)):
+        # the state turned non-finite: a right-hand side that returned NaN or inf at a finite
+        # state is the user's fault -- run again in Python with the derivative checked, which
+        # names the function, the time and the state (otherwise: a divergence, as recorded)
+        checked = replace(plant, kind=PLANT_PYTHON, impl=CheckedRhs(
+            plant.impl.func, plant.impl.form, plant.impl.n_state))
+        simulate(checked, controller, trajectory, duration, sensor=sensor, actuator=actuator,
+                 seed=seed, substeps=substeps, injected=injected, error_bound=error_bound,
+                 log_every=log_every, timing=timing, faults=faults)
     meta = {"plant": plant.name, "controller": type(controller).__name__,
             "variant": getattr(controller, "variant", "ctc"), "dt": dt, "seed": int(seed),
             "noise_sigma": sensor.noise_sigma, "duration": float(duration),
