@@ -107,7 +107,7 @@ class Guards:
     ----------
     max_jump : float or sequence of float
         Largest plausible distance of a sample from the linear extrapolation of the last two
-        [m or rad].
+        [m or rad]; the nominal ``q_N`` is held to the same bound.
     max_deformation : float or sequence of float
         Largest plausible ``|q_def - q_des|`` [acceleration units].
     growth_floor : float

@@ -39,7 +39,9 @@ realized acceleration), and the cycle is flagged ``FAULT_NONFINITE_MEASUREMENT``
 ``FAULT_MEASUREMENT_LOST`` is flagged and the controller restarts at the next complete sample,
 each joint's eq. 32 history seeded with its last velocity estimate (``restart_history``;
 the quiet past at the very first start).  A cycle whose result is not finite is rolled back,
-the last valid outputs held and ``FAULT_NONFINITE_OUTPUT`` flagged.
+the last valid outputs held and ``FAULT_NONFINITE_OUTPUT`` flagged.  A timed step's spacing
+outside its band, a joint's non-finite nominal and a nominal jump beyond ``max_jump`` are
+bridged the same way (``rfpt.controllers._guards``; the nominal by ``accept_nominal``).
 
 The cycle's fault is in the global state (``G_FAULT``) and in every joint's diagnostics, except
 that a joint's own substituted sample shows in its diagnostics alone when the cycle's fault is

@@ -88,6 +88,12 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     faults : Faults, optional
         Injected sensor, actuator and timing faults (``rfpt.sim._faults``); with
         ``injected`` both apply.  None (or disabled): the healthy run, bit for bit.
+
+    Raises
+    ------
+    UserCodeError
+        A user's right-hand side raised, or returned NaN or inf at a finite state (the run
+        is repeated in Python to name the function, the time and the state).
     """
     sensor = sensor or Sensor()
     actuator = actuator or Actuator()
