@@ -371,3 +371,32 @@ def test_a_genuine_divergence_is_not_blamed_on_the_rhs():
         x0=[0.0, 0.0], compiled=False)
     res = dataclasses.replace(sc, plant=plant).simulate(seed=1)
     assert res.metrics().diverged
+
+
+def test_the_cli_reports_a_rhs_returning_nan_in_one_line(tmp_path, capsys):
+    import tomllib
+
+    import tomli_w
+
+    from rfpt.cli import main
+    from rfpt.experiments._scenario import SCENARIO_DIR
+
+    (tmp_path / "nan_plant.py").write_text(
+        "import math\n"
+        "def _nan_after(t, x, u, p, dx):\n"
+        "    dx[0] = x[1]\n"
+        "    dx[1] = (u - 0.1 * x[1] - 4.905 * math.sin(x[0])) / 0.25 if t <= 0.05 "
+        "else math.nan\n")
+    doc = tomllib.loads((SCENARIO_DIR / "vdp_double_compartment.toml").read_text())
+    doc["duration"] = 0.1
+    doc["plant"] = {"kind": "python", "function": "nan_plant.py:_nan_after",
+                    "compiled": False, "x0": [0.0, 0.0]}
+    doc["controller"]["model"] = {"kind": "affine", "a_m": 0.2, "b_m": 0.0}
+    doc["controller"].pop("guards", None)
+    path = tmp_path / "s.toml"
+    path.write_text(tomli_w.dumps(doc))
+    assert main(["run", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("rfpt: error: ") and "\n" not in err, err
+    _check_message(err.removeprefix("rfpt: error: "))
+    assert not (tmp_path / "out").exists()
