@@ -117,7 +117,7 @@ static int rfpt_fmu_finite_double(const double *x, int n)
 
 static int rfpt_fmu_fault_ok(int32_t f)
 {
-    return f >= RFPT_FAULT_NONE && f <= RFPT_FAULT_INVALID_PARAMETERS;
+    return f >= RFPT_FAULT_NONE && f <= RFPT_FAULT_MAX;
 }
 
 /* the controller state of a block that passed the check: what a step can have left (each
@@ -129,14 +129,16 @@ static int rfpt_fmu_joint_ok(const rfpt_state_t *s, const rfpt_params_t *p, int 
     const RFPT_REAL diag[8] = {d->q_used, d->dq_raw, d->dq_used, d->ddq_raw, d->ddq_real_used,
                                d->ddq_des, d->ddq_def, d->ddq_def_used};
     int i;
-    if (k->missed < 0 || !rfpt_fmu_fault_ok(d->fault) || !rfpt_fmu_fault_ok(k->sample_fault))
+    if (k->missed < 0 || k->nominal_missed < 0 || !rfpt_fmu_fault_ok(d->fault)
+        || !rfpt_fmu_fault_ok(k->sample_fault))
         return 0;
     if (!rfpt_fmu_finite(k->hist, RFPT_HISTORY) || !isfinite(k->u_last)
         || !isfinite(k->def_prev) || !rfpt_fmu_finite(k->integrals, RFPT_MAX_ORDER - 2)
         || !rfpt_fmu_finite(k->f_q, 2) || !rfpt_fmu_finite(k->f_dq, 2)
         || !rfpt_fmu_finite(k->f_qn, 2) || !rfpt_fmu_finite(k->f_dqn, 2)
         || !rfpt_fmu_finite(k->f_def, 2) || !rfpt_fmu_finite(k->f_real, 2)
-        || !isfinite(k->e_last) || !isfinite(k->de_last) || !rfpt_fmu_finite(diag, 8))
+        || !isfinite(k->e_last) || !isfinite(k->de_last) || !rfpt_fmu_finite(diag, 8)
+        || !rfpt_fmu_finite(k->qn_hist, 2) || !isfinite(k->dqn_in) || !isfinite(k->ddqn_in))
         return 0;
     if (p->variant == RFPT_VARIANT_LOWPASS_DELAY) {
         const rfpt_delays_t *dl = &s->core.delays[j];
