@@ -197,7 +197,8 @@ enum rfpt_model_kind {
                               fv) */
     RFPT_MODEL_USER = 2,   /* the vector model hook model_fn (vector_model: its parameters) */
     RFPT_MODEL_PYTHON = 3, /* Python only (refused) */
-    RFPT_MODEL_NONE = 4    /* no model: the outputs are the deformed accelerations */
+    RFPT_MODEL_NONE = 4,   /* no model: the outputs are the deformed accelerations */
+    RFPT_MODEL_TABLE = 5   /* a rigid-body table's RNEA (Python for now: refused) */
 };
 
 /* A joint's built-in model (rfpt.plants.MODEL_*; JOINT_MODELS). */

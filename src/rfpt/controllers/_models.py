@@ -3,13 +3,16 @@
 ``model_inputs`` maps the deformed accelerations to control inputs,
 ``Q = Psi~(q_def, dq, q)``, for every kind of ``MODEL_*``
 (``rfpt.controllers._rfpt_config``): a built-in one-axis model per joint (eq. 31 inverted,
-eq. 33), the closed-form benchmark arm, a user's compiled model through the cycle's
-``model_fn`` argument (vectors in, vectors out), a model called in Python, or none.
+eq. 33), the closed-form benchmark arm, a rigid-body table (its compiled RNEA,
+``rfpt.plants._rnea``, on the scratch at the end of the state), a user's compiled model
+through the cycle's ``model_fn`` argument (vectors in, vectors out), a model called in
+Python, or none.
 ``model_accelerations`` is the inverse, the accelerations the model maps given inputs to
 (anti-windup, bumpless start): in closed form where the model has one, else solved
 numerically -- the secant method for one joint, Newton's method with a finite-difference
 Jacobian for n joints (exact in one step, to rounding, for models affine in the acceleration,
-as rigid bodies are).
+as rigid bodies are); a table's is its forward dynamics (CRBA and Cholesky,
+``rfpt.plants._crba``).
 """
 
 from __future__ import annotations
@@ -20,9 +23,11 @@ import numpy as np
 from numba import njit
 
 from ..plants._arm2 import arm2_forward_dynamics, arm2_inverse_dynamics
+from ..plants._crba import forward_dynamics_into
 from ..plants._dispatch import inverse_model_at, model_acceleration_at
 from ..plants._model import Model
 from ..plants._pymodel import key_of, python_model_call
+from ..plants._rnea import rnea_into
 from ._common import D_DDQ_DEF, D_DQ_USED, D_Q_USED
 from ._rfpt_layout import (
     DL_SIZE,
@@ -35,7 +40,9 @@ from ._rfpt_layout import (
     MODEL_NONE,
     MODEL_PARAMETERS,
     MODEL_PYTHON,
+    MODEL_TABLE,
     MODEL_USER,
+    N_SCRATCH,
     P_JOINTS,
     P_MODEL_KIND,
     P_MODEL_REF,
@@ -99,16 +106,31 @@ def model_inputs(p: np.ndarray, s: np.ndarray, n: int, u: np.ndarray, model_fn) 
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _model_work(n: int) -> int:
+    """Offset of the table model's scratch in the state (``model_work_offset(n)`` of
+    ``rfpt.controllers._rfpt_layout``: after the rollback copy; to the end of the state)."""
+    x0 = n * (SJ_SIZE + DL_SIZE) + G_SIZE
+    return 2 * x0 + (N_SCRATCH + 4) * n + n * n
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _vector_model_inputs(p: np.ndarray, s: np.ndarray, n: int, u: np.ndarray,
                          model_fn) -> None:
-    """``model_inputs`` of a user's or a Python model, through the scratch vectors."""
+    """``model_inputs`` of a table, a user's or a Python model, through the scratch
+    vectors."""
     x0 = n * (SJ_SIZE + DL_SIZE) + G_SIZE
     for j in range(n):
         o = j * SJ_SIZE
         s[x0 + j] = s[o + D_DDQ_DEF]
         s[x0 + n + j] = s[o + D_DQ_USED]
         s[x0 + 2 * n + j] = s[o + D_Q_USED]
-    if int(p[P_MODEL_KIND]) == MODEL_USER:  # the user's compiled model, straight
+    kind = int(p[P_MODEL_KIND])
+    if kind == MODEL_TABLE:  # the table's compiled RNEA
+        m0 = P_JOINTS + n * PJ_SIZE
+        rnea_into(p[m0:m0 + int(p[P_MODEL_SIZE])], s[x0 + 2 * n:x0 + 3 * n],
+                  s[x0 + n:x0 + 2 * n], s[x0:x0 + n], s[x0 + 3 * n:x0 + 4 * n],
+                  s[_model_work(n):])
+    elif kind == MODEL_USER:  # the user's compiled model, straight
         m0 = P_JOINTS + n * PJ_SIZE
         model_fn(p[m0:m0 + int(p[P_MODEL_SIZE])], s[x0:x0 + n], s[x0 + n:x0 + 2 * n],
                  s[x0 + 2 * n:x0 + 3 * n], s[x0 + 3 * n:x0 + 4 * n])
@@ -252,6 +274,13 @@ def model_accelerations(p: np.ndarray, s: np.ndarray, n: int, model_fn) -> bool:
         for j in range(n):
             x[j] = u[j]
         return True
+    if kind == MODEL_TABLE:  # the table's forward dynamics (CRBA, Cholesky)
+        m0 = P_JOINTS + n * PJ_SIZE
+        forward_dynamics_into(p[m0:m0 + int(p[P_MODEL_SIZE])], q, dq, u, x, s[_model_work(n):])
+        ok = True
+        for j in range(n):
+            ok = ok and math.isfinite(x[j])
+        return ok
     if kind != MODEL_USER and kind != MODEL_PYTHON:
         return False
     if n == 1:

@@ -60,6 +60,7 @@ from ._rfpt_layout import (  # noqa: F401 - the layouts, importable from here to
     MODEL_NONE,
     MODEL_PARAMETERS,
     MODEL_PYTHON,
+    MODEL_TABLE,
     MODEL_USER,
     MODELS,
     N_SCRATCH,
@@ -151,6 +152,15 @@ def _joint_count(value: object) -> int | None:
     return None
 
 
+def is_table_model(model: object) -> bool:
+    """A rigid-body table model (``RigidBodyTable`` or ``RigidBodyModel``): ``MODEL_TABLE``,
+    compiled RNEA in the cycle."""
+    from ..plants._rigid_body_model import RigidBodyModel
+    from ..plants._rigid_body_table import RigidBodyTable
+
+    return isinstance(model, RigidBodyTable | RigidBodyModel)
+
+
 def model_joints(model: object) -> int | None:
     """Joint count a model fixes (``None``: any)."""
     if model == "arm2" or isinstance(model, Arm2Parameters):
@@ -169,17 +179,18 @@ def model_kind_of(model: object) -> int:
         return MODEL_USER if model.compiled else MODEL_PYTHON
     if model == "arm2" or isinstance(model, Arm2Parameters):
         return MODEL_ARM2
-    if model in ("none", "external"):
-        return MODEL_NONE
     if isinstance(model, str):
-        return MODEL_JOINTS
+        return MODEL_NONE if model in ("none", "external") else MODEL_JOINTS
+    if is_table_model(model):
+        return MODEL_TABLE
     return MODEL_PYTHON
 
 
 def check_model(model: object, model_params: object, n: int = 1,
                 path: str = "model") -> None:
     """Validate an approximate model and its parameters (errors name the field)."""
-    if isinstance(model, Model | Arm2Parameters) or model in ("arm2", "none", "external"):
+    if isinstance(model, Model | Arm2Parameters) or is_table_model(model) or \
+            model in ("arm2", "none", "external"):
         return
     if not isinstance(model, str):
         if not callable(getattr(model, "inverse_dynamics", None)):
@@ -388,6 +399,8 @@ def vector_model_params(cfg: RFPTConfig) -> np.ndarray:
         return cfg.arm.pack()
     if isinstance(model, Model):
         return np.asarray(model.params, dtype=float)
+    if is_table_model(model):
+        return np.array(getattr(model, "table", model).data, dtype=float)
     return np.zeros(0)
 
 

@@ -19,6 +19,7 @@ import numpy as np
 from .._layout import Layout
 from ..blocks import MAX_ORDER
 from ..plants import MODEL_AFFINE, MODEL_VAN_DER_POL
+from ..plants._rigid_body_layout import work_size
 from ._common import DIAGNOSTICS, HISTORY, N_DIAG
 from ._guards import GLOBAL_GUARDS, JOINT_GUARDS
 
@@ -61,8 +62,11 @@ MODEL_PYTHON = 3
 compile, or a robot model object with ``inverse_dynamics``, e.g. Pinocchio)."""
 MODEL_NONE = 4
 """No model: the cycle outputs the deformed accelerations (the caller applies its model)."""
+MODEL_TABLE = 5
+"""A rigid-body table (``rfpt.plants._rigid_body``): its packed data are the vector model's
+parameters, the compiled RNEA its inverse, CRBA and Cholesky its forward dynamics."""
 MODEL_KINDS = {"joints": MODEL_JOINTS, "arm2": MODEL_ARM2, "user": MODEL_USER,
-               "python": MODEL_PYTHON, "none": MODEL_NONE}
+               "python": MODEL_PYTHON, "none": MODEL_NONE, "table": MODEL_TABLE}
 
 JOINT_MODELS = {"van_der_pol": MODEL_VAN_DER_POL, "affine": MODEL_AFFINE}
 """The built-in one-axis models (their parameters per joint, ``MAX_MODEL_PARAMS`` entries)."""
@@ -185,9 +189,20 @@ def backup_offset(n: int) -> int:
     return scratch_offset(n) + scratch_size(n)
 
 
+def model_work_offset(n: int) -> int:
+    """Offset of the table model's scratch (``model_work_size(n)`` entries; Python only)."""
+    return backup_offset(n) + scratch_offset(n)
+
+
+def model_work_size(n: int) -> int:
+    """Entries of the table model's scratch for ``n`` joints (``MODEL_TABLE``: the compiled
+    RNEA's and forward dynamics' ``work_size(n)`` of ``rfpt.plants._rigid_body_layout``)."""
+    return work_size(n)
+
+
 def n_state(n: int) -> int:
     """Length of the state array for ``n`` joints."""
-    return backup_offset(n) + scratch_offset(n)
+    return model_work_offset(n) + model_work_size(n)
 
 
 def n_params(n: int, model_size: int = 0) -> int:

@@ -174,20 +174,40 @@ class Scenario:
 
 
 def apply_overrides(doc: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict[str, Any]:
-    """Copy of a scenario document with dotted-path keys set (tables are created as needed)."""
+    """Copy of a scenario document with dotted-path keys set (tables are created as needed; a
+    number indexes a list: ``plant.perturbations.0.payload.mass``)."""
     out = copy.deepcopy(dict(doc))
     for path, value in overrides.items():
         parts = path.split(".")
-        node = out
+        node: Any = out
         for p in parts[:-1]:
+            if isinstance(node, list):
+                node = _list_entry(node, p, path)
+                continue
             nxt = node.get(p)
             if nxt is None:
                 nxt = node[p] = {}
-            elif not isinstance(nxt, dict):
+            elif not isinstance(nxt, dict | list):
                 raise ScenarioError(f"{path}: {p!r} is not a table")
             node = nxt
-        node[parts[-1]] = value
+        if isinstance(node, list):
+            node[_list_index(node, parts[-1], path)] = value
+        else:
+            node[parts[-1]] = value
     return out
+
+
+def _list_index(node: list, part: str, path: str) -> int:
+    if not part.isdigit() or int(part) >= len(node):
+        raise ScenarioError(f"{path}: {part!r} is not an index of the list (0..{len(node) - 1})")
+    return int(part)
+
+
+def _list_entry(node: list, part: str, path: str) -> Any:
+    entry = node[_list_index(node, part, path)]
+    if not isinstance(entry, dict | list):
+        raise ScenarioError(f"{path}: entry {part} is not a table")
+    return entry
 
 
 LEGACY_ROBOT_KEYS = ("kind", "name", "description", "duration", "plant", "model", "controller",

@@ -5,7 +5,9 @@ Kinds: ``rfpt``, ``ctc``, ``pid``, ``adrc``, ``smc``, ``slotine_li``.  Per-joint
 (``lambda``, ``tau``, ``tau_acc``, the PID gains, the guards' bounds) take one number for every
 joint or a list of one per joint.  ``[controller.model]`` is the approximate model:
 ``van_der_pol`` / ``affine`` (one-axis models, on every joint), ``python`` (a user's
-``rfpt.Model``), ``arm2`` (the closed-form benchmark arm), ``pinocchio`` (a URDF, perturbed).
+``rfpt.Model``), ``arm2`` (the closed-form benchmark arm), ``pinocchio`` (a URDF, perturbed;
+``engine = "compiled"``, the default: its rigid-body table's compiled RNEA in the cycle;
+``"pinocchio"``: ``pinocchio.rnea`` called from the cycle in Python).
 A builder is ``builder(table, ctx) -> config``; ``register_controller_builder`` adds a kind.
 """
 
@@ -32,7 +34,7 @@ from ..controllers import (
 from ..controllers._guards import JOINT_BOUNDS
 from ..plants._model import Model
 from ._toml import BuildContext, ControllerBuilder, ScenarioError, Table
-from ._toml_plants import arm_parameters, robot_file, user_code_allowed, user_params
+from ._toml_plants import ENGINES, arm_parameters, robot_file, user_code_allowed, user_params
 
 CONTROLLERS: dict[str, ControllerBuilder] = {}
 MODEL_PARAMS = {"van_der_pol": ("k", "a", "b1", "b2", "m"), "affine": ("a_m", "b_m")}
@@ -99,11 +101,18 @@ def read_model(t: Table, ctx: BuildContext) -> dict[str, Any]:
         perts = m.raw("perturbations", [])
         if not isinstance(perts, list):
             raise check.ConfigError("controller.model.perturbations", "a list of tables", perts)
+        engine = m.choice("engine", ENGINES, "compiled")
         model = PinocchioModel(robot_file(m, "urdf", ctx), perts, m.raw("gravity", None),
                                lock=m.raw("lock", ()), field="controller.model")
         m.done()
         _joints_of("pinocchio", model.n_joints, ctx)
         ctx.extras["model_dynamics"] = model
+        ctx.extras["pinocchio_model"] = model
+        if engine == "compiled":  # the same equation (RNEA + D dq) as the table's RNEA
+            from ..plants._rigid_body_model import RigidBodyModel
+            from ..plants._rigid_body_pinocchio import table_of_model
+
+            return {"model": RigidBodyModel(table_of_model(model, field="controller.model"))}
         return {"model": model}
     positive = ("m",) if kind == "van_der_pol" else ()  # the mass of eq. 31
     params = {n: m.number(n, min=0.0 if n in positive else None, min_exclusive=True)
@@ -293,6 +302,8 @@ def _build_slotine_li(t: Table, ctx: BuildContext) -> Any:
         return SlotineLiConfig.same_bandwidth(t.number("lambda", min=0.0, min_exclusive=True),
                                               t.number("gamma", 3.0, min=0.0), None, ctx.dt)
     model = read_model(t, ctx)
+    if "pinocchio_model" in ctx.extras:  # the regressor is Pinocchio's, whatever the engine
+        model["model"] = ctx.extras["pinocchio_model"]
     if model["model"] == "arm2":
         return SlotineLiConfig.same_bandwidth(t.number("lambda", min=0.0, min_exclusive=True),
                                               t.number("gamma", 3.0, min=0.0),

@@ -317,16 +317,51 @@ def _build_mujoco(t: Table, ctx: BuildContext) -> Plant:
     return _robot(plant, t, ctx)
 
 
-def _build_pinocchio(t: Table, ctx: BuildContext) -> Plant:
-    """``[plant] kind = "pinocchio"``: ``urdf``, ``perturbations``, ``gravity``, ``lock``; RK4
-    on Pinocchio's ABA with ``simulation.substeps`` sub-steps per period."""
-    from ..plants._pinocchio import PinocchioModel
-    from ..plants._robot_plants import PinocchioPlant
+ENGINES = ("compiled", "pinocchio")
+"""``engine`` of ``[plant]`` / ``[controller.model]`` of kind ``pinocchio``: ``compiled`` (the
+default: the robot's rigid-body table in the compiled loop and its batch) or ``pinocchio``
+(Pinocchio's ABA / RNEA called from Python each step; docs/robots.md)."""
 
+
+def check_table_substeps(table: Any, dt: float, substeps: int) -> None:
+    """Refuse RK4 sub-steps the plant's joint damping makes unstable: ``h * max eig(H^-1 D)``
+    beyond RK4's bound 2.785 (``rfpt.plants._rk4_stiffness``); the message names
+    ``simulation.substeps`` and the count the sub-step rule chooses."""
+    from ..plants._rk4_stiffness import RK4_REAL_AXIS_BOUND, rk4_stiffness
+
+    stiff = rk4_stiffness(table, dt)
+    if not stiff.stable_at(substeps):
+        raise ScenarioError(
+            f"simulation.substeps: must be at least {stiff.n_sub} for this plant (its joint "
+            f"damping gives h * max eig(H^-1 D) = {stiff.h_rate_at(substeps):.3g} at "
+            f"{substeps} RK4 sub-steps per {dt:g} s, beyond RK4's stability bound "
+            f"{RK4_REAL_AXIS_BOUND}), got {substeps!r}")
+
+
+def _build_pinocchio(t: Table, ctx: BuildContext) -> Plant:
+    """``[plant] kind = "pinocchio"``: ``urdf``, ``perturbations``, ``gravity``, ``lock``,
+    ``engine`` (``ENGINES``); RK4 with ``simulation.substeps`` sub-steps per period on the
+    forward dynamics of Pinocchio's model of the URDF (``RNEA + D dq`` inverted): by default
+    its rigid-body table in the compiled loop, with ``engine = "pinocchio"`` Pinocchio's ABA
+    from Python.  Sub-steps the joint damping makes unstable for RK4 are refused
+    (``check_table_substeps``)."""
+    from ..plants._pinocchio import PinocchioModel
+    from ..plants._rigid_body_pinocchio import table_of_model
+    from ..plants._robot_plants import PinocchioPlant
+    from ..sim import table_plant
+
+    engine = t.choice("engine", ENGINES, "compiled")
     model = PinocchioModel(robot_file(t, "urdf", ctx), t.raw("perturbations", []),
                            t.raw("gravity", None), lock=_names(t, "lock"), field="plant")
     ctx.plant_dynamics = model
-    return _robot(PinocchioPlant(model, dt=ctx.dt, n_sub=ctx.substeps), t, ctx)
+    table = table_of_model(model, field="plant")
+    check_table_substeps(table, ctx.dt, ctx.substeps)
+    if engine == "pinocchio":
+        return _robot(PinocchioPlant(model, dt=ctx.dt, n_sub=ctx.substeps), t, ctx)
+    start = _initial(t, table.n_joints)
+    plant = table_plant(table, None if start is None else start[0],
+                        None if start is None else start[1], name="PinocchioPlant")
+    return plant
 
 
 for _name, _builder in (("van_der_pol", _build_van_der_pol), ("dc_motor", _build_dc_motor),

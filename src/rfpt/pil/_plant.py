@@ -18,7 +18,11 @@ import math
 import numpy as np
 from numba import njit
 
-from ..plants._loop_plants import loop_plant_advance, loop_plant_derivative
+from ..plants._loop_plants import (
+    loop_plant_advance,
+    loop_plant_derivative,
+    loop_plant_work_rows,
+)
 from ..plants._user import PLANT_PYTHON, PLANT_STEPPER
 from ..sim._loop import measure_at, saturate_at
 from ..sim._run import plant_arguments
@@ -65,7 +69,8 @@ class HostPlant:
         if self.kind in (PLANT_PYTHON, PLANT_STEPPER):  # started as the loop starts it
             plant.impl.start(self.x, self.params)
         self.dx = np.zeros(self.x.shape[0])
-        self.work = np.empty((5, self.x.shape[0]))
+        nx = self.x.shape[0]
+        self.work = np.empty((loop_plant_work_rows(self.kind, nx), nx))
         self.dt = float(scenario.controller.dt)
         self.n_sub = int(scenario.substeps)
         self.h = self.dt / self.n_sub
@@ -83,11 +88,11 @@ class HostPlant:
         if self.kind in (PLANT_PYTHON, PLANT_STEPPER):
             x = self.x  # a stepper's state lives in the stepper: nothing is advanced here
             loop_plant_derivative(self.kind, self.params, self.ref, x, self.u_applied, 0.0,
-                                  self.dx.copy(), self._derivative_fn)
+                                  self.dx.copy(), self.work, self._derivative_fn)
         else:
             x = self.x.copy()
             loop_plant_derivative(self.kind, self.params, self.ref, x, self.u_applied, 0.0,
-                                  self.dx.copy(), self._derivative_fn)
+                                  self.dx.copy(), self.work, self._derivative_fn)
             loop_plant_advance(self.kind, self.params, self.ref, x, self.u_applied, 0.0,
                                self.h, 1, self.work, self._advance_fn)
         self.nominal(0.0)
@@ -105,7 +110,7 @@ class HostPlant:
         positions (noise and quantization) and the true positions, velocities and
         accelerations."""
         loop_plant_derivative(self.kind, self.params, self.ref, self.x, self.u_applied, t,
-                              self.dx, self._derivative_fn)
+                              self.dx, self.work, self._derivative_fn)
         pos, vel = self.outputs[:, 0], self.outputs[:, 1]
         q = self.x[pos]
         y = np.array([measure_at(self.sensor, j, q[j], self.noise[k, j])

@@ -27,9 +27,15 @@ PLANT_ARM2 = 3
 """Kind code of the closed-form benchmark arm (docs/robots.md §3); parameters ``[a1, a2, a3,
 a4, fv]`` (layout ``ARM2``); state ``[q1, q2, dq1, dq2]``; inputs: the two joint torques."""
 
+PLANT_TABLE = 4
+"""Kind code of a rigid-body table plant (docs/robots.md, "The rigid-body table"): parameters
+the table's packed ``data`` (``rfpt.plants._rigid_body_layout``), state ``[q, dq]`` of
+``2 n`` entries, inputs the ``n`` joint torques; forward dynamics by the table's CRBA and
+Cholesky (``rfpt.plants._table_loop``)."""
+
 PLANT_STATE_SIZE = {PLANT_VAN_DER_POL: 2, PLANT_DC_MOTOR: 2, PLANT_DC_MOTOR_INDUCTIVE: 3,
                     PLANT_ARM2: 4}
-"""Length of the state vector of each plant kind."""
+"""Length of the state vector of each plant kind (a table plant's: ``2 n``, from its table)."""
 
 MAX_PLANT_STATE = 3
 """Largest plant state vector (position, velocity and one more, e.g. a motor current)."""

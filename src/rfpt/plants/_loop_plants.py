@@ -1,12 +1,13 @@
 """How the one compiled closed loop reaches a plant of any kind, with inputs of n joints.
 
-Built-in plants (the one-axis van der Pol and DC motors, the closed-form benchmark arm) are
-integer kinds dispatched inline.  A user's compiled right-hand side reaches the loop through two
-first-class function arguments (``PLANT_ADVANCE``, ``PLANT_DERIVATIVE``): small wrappers
-compiled per process around the user's function (its RK4 with the function inlined,
-``plant_functions``), while the loop itself is one compiled, disk-cached code for every
-plant.  Python plants (Python right-hand sides, steppers such as FMUs and MuJoCo) are called
-in numba object mode through their registry key (``rfpt.plants._pyplant``).
+Built-in plants (the one-axis van der Pol and DC motors, the closed-form benchmark arm, a
+rigid-body table: ``rfpt.plants._table_loop``) are integer kinds dispatched inline.  A user's
+compiled right-hand side reaches the loop through two first-class function arguments
+(``PLANT_ADVANCE``, ``PLANT_DERIVATIVE``): small wrappers compiled per process around the
+user's function (its RK4 with the function inlined, ``plant_functions``), while the loop
+itself is one compiled, disk-cached code for every plant.  Python plants (Python right-hand
+sides, steppers such as FMUs and MuJoCo) are called in numba object mode through their
+registry key (``rfpt.plants._pyplant``).
 """
 
 from __future__ import annotations
@@ -18,8 +19,15 @@ import numpy as np
 from numba import njit, types
 
 from ._arm2 import arm2_forward_dynamics, arm2_rk4
-from ._dispatch import PLANT_ARM2, PLANT_DC_MOTOR_INDUCTIVE, plant_derivative, rk4_steps
+from ._dispatch import (
+    PLANT_ARM2,
+    PLANT_DC_MOTOR_INDUCTIVE,
+    PLANT_TABLE,
+    plant_derivative,
+    rk4_steps,
+)
 from ._pyplant import python_plant_advance, python_plant_derivative
+from ._table_loop import TABLE_RK4_ROWS, table_derivative, table_rk4, table_work_rows
 from ._user import FORM_IN_PLACE, PLANT_COMPILED
 
 PLANT_ADVANCE = types.void(types.float64[::1], types.float64[::1], types.float64[::1],
@@ -43,13 +51,25 @@ def _arm2_derivative(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def loop_plant_work_rows(kind: int, n_state: int) -> int:
+    """Rows of ``n_state`` entries of the loop's plant work array (allocated once per run):
+    RK4's five, plus a table plant's forward-dynamics scratch."""
+    if kind == PLANT_TABLE:
+        return table_work_rows(n_state)
+    return TABLE_RK4_ROWS
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def loop_plant_derivative(kind: int, p: np.ndarray, ref: int, x: np.ndarray, u: np.ndarray,
-                          t: float, dx: np.ndarray, derivative_fn) -> None:
-    """The time derivative of the plant state ``x`` under inputs ``u`` into ``dx``."""
+                          t: float, dx: np.ndarray, work: np.ndarray, derivative_fn) -> None:
+    """The time derivative of the plant state ``x`` under inputs ``u`` into ``dx``
+    (``work``: the loop's plant work array, ``loop_plant_work_rows``)."""
     if kind <= PLANT_DC_MOTOR_INDUCTIVE:
         plant_derivative(kind, p, x, u[0], t, dx)
     elif kind == PLANT_ARM2:
         _arm2_derivative(p, x, u, dx)
+    elif kind == PLANT_TABLE:
+        table_derivative(p, x, u, dx, work)
     elif kind == PLANT_COMPILED:
         derivative_fn(p, x, u, t, dx)
     else:
@@ -64,6 +84,8 @@ def loop_plant_advance(kind: int, p: np.ndarray, ref: int, x: np.ndarray, u: np.
         rk4_steps(kind, p, x, u[0], t, h, n_steps)
     elif kind == PLANT_ARM2:
         arm2_rk4(p, x, u[0], u[1], h, n_steps)
+    elif kind == PLANT_TABLE:
+        table_rk4(p, x, u, h, n_steps, work)
     elif kind == PLANT_COMPILED:
         advance_fn(p, x, u, t, h, n_steps, work)
     else:

@@ -72,6 +72,7 @@ from ._rigid_body_pinocchio import (  # noqa: F401
     _pin_body_type,
     pinocchio_configuration,
     table_from_pinocchio,
+    table_of_model,
 )
 from ._rigid_body_table import (  # noqa: F401
     RigidBodyTable,
@@ -123,5 +124,6 @@ __all__ = [
     "rnea_batch",
     "rnea_into",
     "table_from_pinocchio",
+    "table_of_model",
     "work_size",
 ]

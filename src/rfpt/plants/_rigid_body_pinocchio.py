@@ -11,7 +11,7 @@ from .._validate import ConfigError
 from ._rigid_body_layout import JOINT_CONTINUOUS, JOINT_PRISMATIC, JOINT_REVOLUTE
 from ._rigid_body_table import RigidBodyTable
 
-__all__ = ["pinocchio_configuration", "table_from_pinocchio"]
+__all__ = ["pinocchio_configuration", "table_from_pinocchio", "table_of_model"]
 
 
 def _axis_of(joint: Any) -> tuple[int, np.ndarray] | None:
@@ -119,3 +119,30 @@ def pinocchio_configuration(table: RigidBodyTable, q: np.ndarray) -> np.ndarray:
         else:
             cols.append(q[..., i])
     return np.stack(cols, axis=-1)
+
+
+def table_of_model(model: Any, field: str = "model") -> RigidBodyTable:
+    """The table of a robot model: a ``RigidBodyTable`` as it is, a ``RigidBodyModel``'s table,
+    a ``pinocchio.Model``'s (``table_from_pinocchio``), or the table of the equation of an
+    ``rfpt.robots.PinocchioModel`` (``RNEA + D dq``: its Pinocchio model's table, perturbations
+    applied, with the Coulomb friction it does not apply set to 0).
+
+    Raises
+    ------
+    ConfigError
+        Another object, or a robot with a joint the table lacks: one line naming ``field``.
+    """
+    from ._pinocchio import PinocchioModel
+    from ._rigid_body_model import RigidBodyModel
+
+    if isinstance(model, RigidBodyTable):
+        return model
+    if isinstance(model, RigidBodyModel):
+        return model.table
+    if isinstance(model, PinocchioModel):
+        return table_from_pinocchio(model.model, field=field).replace(field=field,
+                                                                       coulomb=0.0)
+    if type(model).__name__ == "Model" and hasattr(model, "jointPlacements"):
+        return table_from_pinocchio(model, field=field)
+    raise ConfigError(field, "a RigidBodyTable, RigidBodyModel, rfpt.robots.PinocchioModel or "
+                      "pinocchio.Model", type(model).__name__)

@@ -11,7 +11,7 @@ from ._loop import N_METRICS as N_METRICS
 from ._loop import N_TIMING as N_TIMING
 from ._loop import measure as measure
 from ._loop import saturate as saturate
-from ._plant import Plant, arm2_plant, dc_motor_plant, van_der_pol_plant
+from ._plant import Plant, arm2_plant, dc_motor_plant, table_plant, van_der_pol_plant
 from ._result import COLUMN_DOCS, COLUMNS, FaultEvent, Metrics, SimulationResult
 from ._result import metrics_from_array as metrics_from_array
 from ._sensor_actuator import Actuator, Sensor
@@ -43,6 +43,7 @@ __all__ = [
     "dc_motor_plant",
     "simulate",
     "simulate_batch",
+    "table_plant",
     "van_der_pol_plant",
 ]
 # Also importable here for rfpt's own use, not public API: closed_loop, measure, saturate,

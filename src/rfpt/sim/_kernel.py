@@ -30,7 +30,11 @@ from rfpt.controllers._dispatch import (
     controller_step,
 )
 from rfpt.controllers._rfpt_layout import P_ANTI_WINDUP, P_DERIVATIVES, P_SPACING
-from rfpt.plants._loop_plants import loop_plant_advance, loop_plant_derivative
+from rfpt.plants._loop_plants import (
+    loop_plant_advance,
+    loop_plant_derivative,
+    loop_plant_work_rows,
+)
 from rfpt.sim._cycle_steps import (
     N_V,
     N_VIN,
@@ -145,7 +149,8 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndar
     np.random.seed(seed)  # noqa: NPY002 -- numba: per-thread legacy MT19937, seeded per run
     init_metrics(metrics)
     n = outputs.shape[0]
-    scratch = (np.empty(x.shape[0]), np.empty((5, x.shape[0])), np.zeros((N_VIN, n)),
+    work_rows = loop_plant_work_rows(plant_kind, x.shape[0])
+    scratch = (np.empty(x.shape[0]), np.empty((work_rows, x.shape[0])), np.zeros((N_VIN, n)),
                np.zeros((N_V, n)), np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64),
                np.empty(1, dtype=np.uint64))
     p_ctrl = ctrl_p.copy() if timing[T_MEASURED_DT] != 0.0 else ctrl_p
@@ -191,7 +196,7 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
     t_exec2 = -2.0 * dt
     t_exec3 = -3.0 * dt
     # the sample of cycle 0 is taken at -read_latency: the plant is at rest before t = 0
-    loop_plant_derivative(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], 0.0, dx,
+    loop_plant_derivative(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], 0.0, dx, work,
                           derivative_fn)
     _take_sample(v, x, dx, outputs)
     steps = 0
@@ -206,7 +211,7 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
     for k in range(n_steps):
         if measured or (log_countdown == 0 and log_row < n_log):
             loop_plant_derivative(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], t, dx,
-                                  derivative_fn)
+                                  work, derivative_fn)
         _reference(traj_p, t, vin[V_QN], vin[V_DQN], vin[V_DDQN])
         _sample_all(sensor, v, vin, x, dx, outputs, delayed)
         overrun = False
@@ -304,7 +309,7 @@ def _events(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
                            sample_at - pos, h, work, advance_fn)
             pos = sample_at
             loop_plant_derivative(plant_kind, plant_p, plant_ref, x, u_applied, t + pos, dx,
-                                  derivative_fn)
+                                  work, derivative_fn)
             _take_sample(v, x, dx, outputs)
             sample_at = -1.0
     integrate_held(plant_kind, plant_p, plant_ref, x, u_applied, t + pos, length - pos, h,

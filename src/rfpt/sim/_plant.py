@@ -1,6 +1,6 @@
 """The plant of a simulation: ``Plant`` (kind code, parameters, initial state; built-in,
 compiled user rhs, Python rhs or stepper) and the built-in plants' constructors
-(``van_der_pol_plant``, ``dc_motor_plant``, ``arm2_plant``)."""
+(``van_der_pol_plant``, ``dc_motor_plant``, ``arm2_plant``, ``table_plant``)."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ from ..plants._user import (
     rhs_form,
 )
 
-__all__ = ["Plant", "arm2_plant", "dc_motor_plant", "van_der_pol_plant"]
+__all__ = ["Plant", "arm2_plant", "dc_motor_plant", "table_plant", "van_der_pol_plant"]
 
 
 @dataclass(frozen=True)
@@ -94,6 +94,8 @@ class Plant:
             check_x0(self.x0, "plant.x0", getattr(self.impl, "n_state", None))
         else:
             size = PLANT_STATE_SIZE.get(self.kind)
+            if self.kind == _plant_table():
+                size = 2 * int(np.asarray(self.params)[0])
             if size is None:
                 raise ValueError(f"unknown plant kind {self.kind!r}")
             if np.asarray(self.x0).shape != (size,):
@@ -242,7 +244,12 @@ class Plant:
         h = float(length) / substeps
         p = np.ascontiguousarray(self.params, dtype=float)
         u = _input(u, self.n_joints)
-        if self.impl is None and self.n_joints > 1:
+        if self.kind == _plant_table():
+            from ..plants._table_loop import table_rk4, table_work_rows
+
+            table_rk4(p, xa, u, h, substeps, np.empty((table_work_rows(xa.shape[0]),
+                                                       xa.shape[0])))
+        elif self.impl is None and self.n_joints > 1:
             from ..plants._arm2 import arm2_rk4
 
             arm2_rk4(p, xa, float(u[0]), float(u[1]), h, substeps)
@@ -266,6 +273,11 @@ class Plant:
         u = _input(u, self.n_joints)
         if self.impl is not None:
             self.impl.derivative(float(t), xa, u, np.asarray(self.params, float), dx)
+        elif self.kind == _plant_table():
+            from ..plants._table_loop import table_derivative, table_work_rows
+
+            table_derivative(np.ascontiguousarray(self.params, dtype=float), xa, u, dx,
+                             np.empty((table_work_rows(xa.shape[0]), xa.shape[0])))
         elif self.n_joints > 1:
             from ..plants._arm2 import arm2_forward_dynamics
 
@@ -312,6 +324,42 @@ def arm2_plant(params: Any = None, q0: Any = (0.0, 0.0), dq0: Any = (0.0, 0.0)) 
     x0 = np.concatenate([np.asarray(q0, dtype=float), np.asarray(dq0, dtype=float)])
     return Plant(PLANT_ARM2, params.pack(), x0, name="arm2", n_joints=2,
                  outputs=((0, 2), (1, 3)), info={"arm": params})
+
+
+def _plant_table() -> int:
+    from ..plants._dispatch import PLANT_TABLE
+
+    return PLANT_TABLE
+
+
+def table_plant(table: Any, q0: Any = None, dq0: Any = None, name: str = "") -> Plant:
+    """A rigid-body table as a compiled plant of the one loop (docs/robots.md, "The
+    rigid-body table"): parameters the table's packed ``data``, state ``[q, dq]``, inputs
+    the joint torques [N m or N]; forward dynamics by the table's CRBA and Cholesky, RK4
+    sub-steps as the loop does (``rfpt.plants._table_loop``).
+
+    Parameters
+    ----------
+    table : RigidBodyTable or RigidBodyModel
+        The robot (``rfpt.plants._rigid_body``; e.g. ``load_urdf(path).table()``).
+    q0, dq0 : array_like, optional
+        Initial positions and velocities (default: at rest at 0).
+    name : str
+        Shown in results (default ``"table"``).
+    """
+    from ..plants._rigid_body_model import RigidBodyModel
+    from ..plants._rigid_body_table import RigidBodyTable
+
+    if isinstance(table, RigidBodyModel):
+        table = table.table
+    if not isinstance(table, RigidBodyTable):
+        raise check.ConfigError("plant.table", "a RigidBodyTable (rfpt.plants._rigid_body)",
+                                type(table).__name__)
+    n = table.n_joints
+    q = np.zeros(n) if q0 is None else check.finite_array("plant.q0", q0, shape=(n,))
+    dq = np.zeros(n) if dq0 is None else check.finite_array("plant.dq0", dq0, shape=(n,))
+    return Plant(_plant_table(), np.array(table.data, dtype=float), np.concatenate([q, dq]),
+                 name=name or "table", n_joints=n, info={"table": table})
 
 
 def _named(names: tuple[str, ...], p: np.ndarray) -> dict[str, float]:

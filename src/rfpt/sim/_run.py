@@ -55,11 +55,15 @@ def runs_in_python(kind: int, controller: Any = None) -> bool:
 
 def model_identity(controller: Any) -> Any:
     """What a batch of runs must share about the controller's model (its function)."""
+    from ..controllers._rfpt_config import is_table_model
+
     model = getattr(controller, "model", None)
     if isinstance(model, Model):
         return model.identity()
     if model is None or isinstance(model, str):
         return model
+    if is_table_model(model):  # its data are in the controller's parameters
+        return ("table", int(model.n_joints))
     return ("python", id(model))
 
 

@@ -36,10 +36,10 @@ class ChunkTask:
 
 @dataclass
 class RobotChunkTask:
-    """The runs of one chunk of a sweep over a robot stepped in Python (MuJoCo, Pinocchio):
+    """The runs of one chunk of a sweep over a robot stepped in Python (MuJoCo, Pinocchio ABA):
     validated scenarios and their seeds, run one by one by ``Scenario.simulate``.  Robots with
-    a compiled plant (the closed-form arm, a user's n-joint rhs) go through the batch engine
-    like one-axis runs."""
+    a compiled plant (the closed-form arm, a URDF robot's table, a user's n-joint rhs) go
+    through the batch engine like one-axis runs."""
 
     chunk: int
     runs: list[tuple[Any, int]]
@@ -60,14 +60,16 @@ def robot_metrics(run: Any) -> np.ndarray:
 
 
 def stepped_in_python(scenario: Any) -> bool:
-    """A scenario whose robot plant is stepped in Python (MuJoCo, Pinocchio ABA): its runs go
-    one by one through ``Scenario.simulate`` (the batch engine takes compiled plants, user
-    Python plants and FMUs)."""
+    """A scenario whose robot plant is stepped in Python (MuJoCo, Pinocchio ABA with
+    ``engine = "pinocchio"``): its runs go one by one through ``Scenario.simulate`` (the batch
+    engine takes compiled plants -- the closed-form arm, a URDF robot's rigid-body table --,
+    user Python plants and FMUs)."""
     from ..experiments._toml_plants import ROBOT_PLANTS
+    from ..plants._user import PLANT_STEPPER
 
     kind = scenario.source.get("plant", {}).get("kind") if isinstance(scenario.source, dict) \
         else None
-    return kind in ROBOT_PLANTS and kind != "arm2"
+    return kind in ROBOT_PLANTS and int(scenario.plant.kind) == PLANT_STEPPER
 
 
 def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask | RobotChunkTask:

@@ -35,9 +35,11 @@ base, point))``) before any run starts: an unknown parameter, an empty range, a 
 ``tau`` fail with a one-line message naming the axis and the value.
 
 The base may also be a robot scenario (a plant of n joints; a shipped one by name): its
-points are read and checked the same way; runs of a compiled plant (the closed-form arm)
-go through the batch engine, runs of a robot stepped in Python (MuJoCo, Pinocchio) one by
-one through ``Scenario.simulate``.  The metrics are the worst joint's.
+points are read and checked the same way; runs of a compiled plant (the closed-form arm, a
+URDF robot's rigid-body table: ``kind = "pinocchio"``) go through the batch engine, runs of a
+robot stepped in Python (MuJoCo, Pinocchio with ``engine = "pinocchio"``) one by one through
+``Scenario.simulate``.  A list entry is addressed by its index
+(``"plant.perturbations.0.payload.mass"``).  The metrics are the worst joint's.
 """
 
 from __future__ import annotations

@@ -1,0 +1,87 @@
+"""A rigid-body table as a plant of the one compiled loop (kind ``PLANT_TABLE``).
+
+The plant's parameters are the table's packed ``data`` (``rfpt.plants._rigid_body_layout``),
+its state ``x = [q, dq]`` (``2 n`` entries), its inputs the ``n`` joint torques, and its state
+derivative ``[dq, ddq]`` with ``ddq`` the table's forward dynamics
+(``rfpt.plants._crba.forward_dynamics_into``: CRBA and Cholesky on the equation of
+``rfpt.plants._rnea``).  The loop integrates it by classical RK4 with the torque held, the
+arithmetic of ``rfpt.plants._robot_plants.PinocchioPlant.step`` (same stages, same order of
+operations), so a run with the table plant equals a run with the Pinocchio-stepped plant of
+the same robot to the rounding of the two forward-dynamics algorithms.
+
+Scratch: the loop's work array of ``table_work_rows(2 n)`` rows of ``2 n`` entries, allocated
+once per run: rows 0-4 are RK4's stages, the rest the forward dynamics' ``work_size(n)``
+entries.  Nothing is allocated per cycle.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._crba import forward_dynamics_into
+from ._rigid_body_layout import COMPOSITE, WW
+
+__all__ = ["TABLE_RK4_ROWS", "table_derivative", "table_rk4", "table_work_rows"]
+
+TABLE_RK4_ROWS = 5
+"""Rows of the work array RK4 uses (four stages and the trial state), as for any plant."""
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def table_work_rows(n_state: int) -> int:
+    """Rows of ``n_state = 2 n`` entries a table plant's work array needs: RK4's, then the
+    forward dynamics' scratch (``work_size(n)`` of ``rfpt.plants._rigid_body_layout``)."""
+    n = n_state // 2
+    need = n * (WW + COMPOSITE + n + 2)
+    return TABLE_RK4_ROWS + (need + n_state - 1) // n_state
+
+
+@njit(cache=True, error_model="numpy")
+def table_derivative(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray,
+                     work: np.ndarray) -> None:
+    """``dx = [dq, ddq]``: the table's forward dynamics under the torques ``u``."""
+    m = x.shape[0]
+    n = m // 2
+    flat = work.reshape(work.shape[0] * work.shape[1])
+    for i in range(n):
+        dx[i] = x[n + i]
+    forward_dynamics_into(p, x[:n], x[n:], u, dx[n:], flat[TABLE_RK4_ROWS * m:])
+
+
+@njit(cache=True, error_model="numpy")
+def table_rk4(p: np.ndarray, x: np.ndarray, u: np.ndarray, h: float, n_steps: int,
+              work: np.ndarray) -> None:
+    """``n_steps`` classical RK4 steps of ``h`` [s] with the torques ``u`` held, ``x`` in
+    place (``PinocchioPlant.step``'s arithmetic: the module docstring)."""
+    m = x.shape[0]
+    n = m // 2
+    flat = work.reshape(work.shape[0] * work.shape[1])
+    k1 = flat[0:m]
+    k2 = flat[m:2 * m]
+    k3 = flat[2 * m:3 * m]
+    k4 = flat[3 * m:4 * m]
+    xt = flat[4 * m:5 * m]
+    fd = flat[TABLE_RK4_ROWS * m:]
+    hh = 0.5 * h
+    for _ in range(n_steps):
+        for i in range(n):
+            k1[i] = x[n + i]
+        forward_dynamics_into(p, x[:n], x[n:], u, k1[n:], fd)
+        for i in range(m):
+            xt[i] = x[i] + hh * k1[i]
+        for i in range(n):
+            k2[i] = xt[n + i]
+        forward_dynamics_into(p, xt[:n], xt[n:], u, k2[n:], fd)
+        for i in range(m):
+            xt[i] = x[i] + hh * k2[i]
+        for i in range(n):
+            k3[i] = xt[n + i]
+        forward_dynamics_into(p, xt[:n], xt[n:], u, k3[n:], fd)
+        for i in range(m):
+            xt[i] = x[i] + h * k3[i]
+        for i in range(n):
+            k4[i] = xt[n + i]
+        forward_dynamics_into(p, xt[:n], xt[n:], u, k4[n:], fd)
+        for i in range(m):
+            x[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
