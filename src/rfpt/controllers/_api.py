@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
 
 from .._validate import ConfigError, number
 from . import _adrc, _pid, _smc
@@ -66,6 +68,36 @@ def model_argument(config: object) -> Any:
     return model_function(getattr(config, "model", None))
 
 
+@njit(cache=True, error_model="numpy")
+def _controller_step_call(kind: int, p: np.ndarray, s: np.ndarray, q: np.ndarray,
+                          dq: np.ndarray, ddq: np.ndarray, q_nom: np.ndarray,
+                          dq_nom: np.ndarray, ddq_nom: np.ndarray, u: np.ndarray,
+                          model_fn) -> int:  # pragma: no cover - compiled
+    """``controller_step`` compiled once (disk-cached) for the per-step API."""
+    return controller_step(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn)
+
+
+@functools.cache
+def _stepper(model_fn: Any) -> Any:
+    """The per-step entry point with the model argument bound: ``step(kind, p, s, q, dq, ddq,
+    q_nom, dq_nom, ddq_nom, u)``.  A first-class function passed from Python costs ~17 us
+    of numba's argument typing per call; bound here as a global of a small wrapper (compiled
+    once per process and model, in about a second), the call costs what its arrays do."""
+    fn = model_fn
+
+    @njit(error_model="numpy")
+    def step(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u):  # pragma: no cover
+        return _controller_step_call(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, fn)
+
+    return step
+
+
+_NAMES = ("q", "dq", "ddq", "q_nominal", "dq_nominal", "ddq_nominal")
+_BROADCAST = (False, True, True, False, True, True)
+"""Inputs a number may give for every joint (the measured and nominal derivatives)."""
+_FLOATS = (float, np.float64)
+
+
 class Fault(NamedTuple):
     """A fault the controller raised in its latest cycle."""
 
@@ -110,9 +142,11 @@ class Controller:
         self._params = config.pack()
         self._state = np.zeros(self._size)
         self._model_fn = model_argument(config)
+        self._step = _stepper(self._model_fn)
         n = self.n
         self._in = np.zeros((6, n))
         self._u = np.zeros(n)
+        self._shape = (n,)
 
     @property
     def n_joints(self) -> int:
@@ -170,13 +204,22 @@ class Controller:
             self._params[P_SPACING] = number("spacing", spacing, gt=0.0)
         elif self._kind == CONTROLLER_RFPT:
             self._params[P_SPACING] = 0.0  # a plain step: eq. 32 at the nominal dt (C rfpt_step)
-        for row, (name, v) in enumerate((("q", q), ("dq", dq), ("ddq", ddq),
-                                         ("q_nominal", q_nominal), ("dq_nominal", dq_nominal),
-                                         ("ddq_nominal", ddq_nominal))):
-            self._vector(name, v, row, broadcast=row in (1, 2, 4, 5))
-        i = self._in
-        controller_step(self._kind, self._params, self._state, i[0], i[1], i[2], i[3], i[4],
-                        i[5], self._u, self._model_fn)
+        args = [q, dq, ddq, q_nominal, dq_nominal, ddq_nominal]
+        rows = self._in
+        one = self.n == 1
+        for r in range(6):  # float64 vectors go as they are, numbers fill a row
+            v = args[r]
+            if type(v) is np.ndarray:
+                if v.dtype == np.float64 and v.shape == self._shape and v.flags.c_contiguous:
+                    continue
+            elif type(v) in _FLOATS and (one or _BROADCAST[r]):
+                rows[r].fill(v)
+                args[r] = rows[r]
+                continue
+            self._vector(_NAMES[r], v, r, broadcast=_BROADCAST[r])
+            args[r] = rows[r]
+        self._step(self._kind, self._params, self._state, args[0], args[1], args[2], args[3],
+                   args[4], args[5], self._u)
         return self._output(self._u)
 
     def applied(self, u_applied: Any) -> None:

@@ -118,6 +118,11 @@ def apply_perturbations(tree: ET.ElementTree, perturbations: Sequence[dict],
                                shape=(3,))
             inr = finite_array(f"{path}.payload.inertia", pl.get("inertia", [0.0, 0.0, 0.0]),
                                shape=(3,))
+            lo, hi = float(np.min(inr)), float(np.max(inr))
+            if lo < 0.0 or hi > float(np.sum(inr)) - hi + 1e-12 * max(1.0, hi):
+                raise ConfigError(f"{path}.payload.inertia", "a physically consistent inertia "
+                                  "(principal moments >= 0, each <= the sum of the other two) "
+                                  "[kg m^2]", pl.get("inertia"))
             pname = f"{name}_payload_{i}"
             link = ET.SubElement(root, "link", name=pname)
             inn = ET.SubElement(link, "inertial")
