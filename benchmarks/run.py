@@ -24,6 +24,13 @@
 * rigid-body table (``ur5_*``): ns per call of the table RNEA (``ur5_model_call_ns``) and
   forward dynamics on the UR5, inside a compiled loop and from Python, beside Pinocchio's
   RNEA/ABA called from Python.
+* URDF robots compiled (``ur5_compiled_*``, ``ur5_batch_*``, ``joint_controller_step_us_ur5*``,
+  docs/robots.md): us per closed-loop cycle of a UR5 scenario (RFPT with a perturbed model of
+  the robot, RK4 x 4 per 1 ms) with the rigid-body table as plant and model in the compiled
+  loop, beside the same scenario Pinocchio-stepped (``engine = "pinocchio"``) and with a
+  MuJoCo plant (RK4 x 4), interleaved in the same run; the batch of such runs on 2 threads
+  against 1 (bit-equal metrics checked); ``Controller.step`` with the table model of the UR5
+  (median and 99th percentile).
 * trajectories (``reference_eval_*``): ns per ``rfpt.trajectories.reference_at`` call inside a
   compiled loop stepping through a 6-joint ruckig waypoint trajectory at 1 ms
   (``reference_eval_ns``), beside the same loop on the one-axis sine through today's
@@ -540,6 +547,130 @@ def bench_rigid_body(repeats: int, calls: int = 20_000) -> dict:
     return {k: float(np.median(v)) for k, v in times.items()}
 
 
+def _ur5_doc(engine: str = "compiled", plant: str = "pinocchio") -> dict:
+    """The UR5 benchmark scenario (example-robot-data): RFPT (projection form) with a model
+    carrying a 0.5 kg payload the arm does not, a 20 % light forearm and a shifted upper-arm
+    centre of mass; RK4 x 4 per 1 ms."""
+    from rfpt.plants._urdf import example_robot_data_path
+
+    ur5 = str(example_robot_data_path("ur_description/urdf/ur5_robot.urdf"))
+    plant_t = {"kind": "pinocchio", "urdf": ur5, "engine": engine} if plant == "pinocchio" \
+        else {"kind": "mujoco", "path": ur5, "integrator": "RK4"}
+    return {
+        "name": "ur5_bench", "duration": 1.0, "seed": 3, "plant": plant_t,
+        "controller": {
+            "kind": "rfpt", "variant": "double_compartment_aligned",
+            "deformation": "projection", "lambda": 16.0, "order": 3, "k_c": 1.0e5, "b_c": -1,
+            "a_c": 9.0e-6, "dt": 0.001, "tau": 0.001,
+            "model": {"kind": "pinocchio", "urdf": ur5, "engine": engine, "perturbations": [
+                {"link": "wrist_3_link", "payload": {"mass": 0.5, "com": [0.0, 0.0, 0.05],
+                                                     "inertia": [4e-4, 4e-4, 2e-4]}},
+                {"link": "forearm_link", "mass_scale": 0.8},
+                {"link": "upper_arm_link", "com_shift": [0.01, 0.0, -0.02]}]}},
+        "trajectory": {"kind": "cosine", "amplitude": [30.0, 20.0, 25.0, 30.0, 30.0, 45.0],
+                       "offset": [0.0, -60.0, 60.0, 0.0, 30.0, 0.0], "frequency": 0.5},
+        "sensor": {"noise_sigma": 1.0e-4},
+        "simulation": {"substeps": 4},
+    }
+
+
+def bench_urdf(repeats: int, n_runs: int = 32) -> dict:
+    """URDF robots compiled (module docstring): the UR5 scenario's whole closed-loop cycle
+    with the table plant and model, against the Pinocchio-stepped and the MuJoCo-plant loops of
+    the same scenario (interleaved, best of each); its batch of ``n_runs`` payload variants on
+    1 and 2 threads; ``Controller.step`` with the UR5 table model."""
+    import copy
+
+    from rfpt.controllers import Controller
+    from rfpt.experiments._scenario import scenario_from_dict
+    from rfpt.sim import simulate_batch
+    from rfpt.sim._batch import pack_runs, run_packed, run_spec
+    from rfpt.sim._kernel import closed_loop
+
+    compiled = scenario_from_dict(_ur5_doc(), None)
+    stepped = scenario_from_dict(_ur5_doc("pinocchio"), None)
+    spec = run_spec(compiled)
+    batch1 = pack_runs([spec])
+    n_steps = int(batch1.n_steps[0])
+    _, n_siso, make = _loop_args(plant=compiled.plant, controller=compiled.controller)
+
+    def make_ur5():
+        a = list(make())
+        a[3] = compiled.plant.x0.copy()
+        a[8] = spec.trajectory.pack()
+        a[9], a[10] = compiled.sensor.pack(), compiled.actuator.pack()
+        a[13], a[15] = n_steps, compiled.seed
+        a[18] = np.zeros((0, a[18].shape[1]))
+        return a
+
+    closed_loop(*make_ur5())  # compile / load the cache
+    cases = {"ur5_compiled": (lambda: closed_loop(*make_ur5()), n_steps),
+             "ur5_pinocchio_stepped": (lambda: stepped.simulate(duration=0.2), 200)}
+    try:
+        mujoco = scenario_from_dict(_ur5_doc(plant="mujoco"), None)
+        mujoco.simulate(duration=0.01)
+        cases["ur5_mujoco_pinocchio_rk4x4"] = (lambda: mujoco.simulate(duration=0.2), 200)
+    except Exception as exc:  # noqa: BLE001 -- a note in the results, not a failure
+        mujoco_note = f"{type(exc).__name__}: {str(exc).splitlines()[0][:120]}"
+    else:
+        mujoco_note = ""
+    stepped.simulate(duration=0.01)
+    # wall time and this process's CPU time (the machine may be shared: CPU time is what
+    # the cycle costs on a core of its own)
+    best = {f"{k}_{c}us_per_step": np.inf for k in cases for c in ("", "cpu_")}
+    for _ in range(repeats):
+        for key, (fn, cycles) in cases.items():
+            c0, t0 = time.process_time(), time.perf_counter()
+            fn()
+            wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+            best[f"{key}_us_per_step"] = min(best[f"{key}_us_per_step"], wall / cycles * 1e6)
+            best[f"{key}_cpu_us_per_step"] = min(best[f"{key}_cpu_us_per_step"],
+                                                 cpu / cycles * 1e6)
+    out: dict = dict(best)
+    for c in ("", "cpu_"):
+        slow = [v for k, v in best.items() if k.endswith(f"_{c}us_per_step")
+                and not k.startswith("ur5_compiled") and (c or "_cpu_" not in k)]
+        out[f"ur5_compiled_{c}speedup_vs_python_stepped"] = min(slow) / best[
+            f"ur5_compiled_{c}us_per_step"]
+    if mujoco_note:
+        out["ur5_mujoco_note"] = mujoco_note
+    # the batch: payload variants, bit-equal to the single runs, 1 vs 2 threads
+    scs = []
+    for i in range(n_runs):
+        d = _ur5_doc()
+        d["plant"]["perturbations"] = [{"link": "tool0", "payload": {"mass": 0.1 + 0.05 * i}}]
+        scs.append(scenario_from_dict(copy.deepcopy(d), None))
+    packed = pack_runs([run_spec(s) for s in scs])
+    run_packed(packed.take(np.arange(2)), threads=2)
+    wall = {1: np.inf, 2: np.inf}
+    for _ in range(max(repeats // 2, 2)):  # interleaved: both see the same load
+        for threads in (1, 2):
+            t0 = time.perf_counter()
+            res = run_packed(packed, threads=threads)
+            wall[threads] = min(wall[threads], time.perf_counter() - t0)
+    single = simulate_batch(scs[:2], threads=1).metrics_array
+    out["ur5_batch_runs"] = n_runs
+    out["ur5_batch_us_per_step_1_thread"] = wall[1] / (n_runs * n_steps) * 1e6
+    out["ur5_batch_us_per_step_2_threads"] = wall[2] / (n_runs * n_steps) * 1e6
+    out["ur5_batch_speedup_2threads"] = wall[1] / wall[2]
+    out["ur5_batch_bit_equal"] = bool(np.array_equal(res.metrics_array[:2], single))
+    # the per-step controller with the table model
+    ctrl = Controller(compiled.controller)
+    q, qn, z = np.zeros(6), np.full(6, 0.1), np.zeros(6)
+    for _ in range(200):
+        ctrl.step(q, qn, z, z)
+    times = np.empty(20000)
+    clock = time.perf_counter_ns
+    for i in range(times.size):
+        q[0] = 1e-5 * (i % 100)
+        t0 = clock()
+        ctrl.step(q, qn, z, z)
+        times[i] = clock() - t0
+    out["joint_controller_step_us_ur5"] = float(np.median(times)) / 1e3
+    out["joint_controller_step_us_ur5_p99"] = float(np.percentile(times, 99)) / 1e3
+    return out
+
+
 def bench_trajectories(repeats: int) -> dict:
     """The trajectory evaluator in a compiled loop (module docstring): 6-joint ruckig
     waypoints (8 seeded waypoints, UR5-like limits), the SISO sine by today's ``nominal`` and
@@ -638,7 +769,7 @@ def main() -> int:
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
     parts = ["single", "python", "c", "batch", "cold", "memory", "api", "app", "robots", "user",
-             "model", "pil", "rigid_body", "trajectories"]
+             "model", "pil", "rigid_body", "trajectories", "urdf"]
     ap.add_argument("--skip", nargs="*", default=[], choices=parts[1:])
     ap.add_argument("--only", nargs="*", default=None, choices=parts,
                     help="run only these parts (e.g. --only pil)")
@@ -707,6 +838,18 @@ def main() -> int:
               f"{res['ur5_forward_dynamics_python_call_ns']:.0f} ns (pinocchio.rnea "
               f"{res['ur5_pinocchio_rnea_python_call_ns']:.0f}, pinocchio.aba "
               f"{res['ur5_pinocchio_aba_python_call_ns']:.0f} ns)", flush=True)
+    if "urdf" not in args.skip:
+        res.update(bench_urdf(3 if args.quick else 7))
+        print(f"URDF robots (UR5, RK4 x 4 per 1 ms): compiled {res['ur5_compiled_us_per_step']:.1f}"
+              f" us/cycle (CPU {res['ur5_compiled_cpu_us_per_step']:.1f}), Pinocchio-stepped "
+              f"{res['ur5_pinocchio_stepped_us_per_step']:.1f}, MuJoCo plant "
+              f"{res.get('ur5_mujoco_pinocchio_rk4x4_us_per_step', float('nan')):.1f} "
+              f"({res['ur5_compiled_speedup_vs_python_stepped']:.1f}x; CPU "
+              f"{res['ur5_compiled_cpu_speedup_vs_python_stepped']:.1f}x); batch 2 threads "
+              f"{res['ur5_batch_speedup_2threads']:.2f}x 1 (bit-equal "
+              f"{res['ur5_batch_bit_equal']}); Controller.step median "
+              f"{res['joint_controller_step_us_ur5']:.2f} us, p99 "
+              f"{res['joint_controller_step_us_ur5_p99']:.2f} us", flush=True)
     if "trajectories" not in args.skip:
         res.update(bench_trajectories(3 if args.quick else 15))
         print(f"trajectories: 6-joint ruckig {res['reference_eval_ns']:.1f} ns/eval "

@@ -90,9 +90,13 @@ def draw_robot_plants(scenario: Any, n: int, seed: int, spread: float
 
 
 def _pinocchio_links(model: Any) -> list[str]:
-    """The links moved by the joints of a Pinocchio model (its body frames)."""
+    """The links moved by the joints of a Pinocchio model (its body frames), without the
+    payload links its perturbations added (``NAME_payload_I``, not links of the URDF)."""
+    import re
+
     return list(dict.fromkeys(str(f.name) for f in model.model.frames
-                              if int(f.parentJoint) > 0 and str(f.type).endswith("BODY")))
+                              if int(f.parentJoint) > 0 and str(f.type).endswith("BODY")
+                              and not re.fullmatch(r".+_payload_\d+", str(f.name))))
 
 
 def jacobian_eigenvalues(scenario: Any, plants: Sequence[tuple[Plant, Any]],
