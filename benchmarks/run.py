@@ -642,17 +642,20 @@ def bench_urdf(repeats: int, n_runs: int = 32) -> dict:
         scs.append(scenario_from_dict(copy.deepcopy(d), None))
     packed = pack_runs([run_spec(s) for s in scs])
     run_packed(packed.take(np.arange(2)), threads=2)
-    wall = {1: np.inf, 2: np.inf}
+    wall, cpu = {1: np.inf, 2: np.inf}, {1: np.inf, 2: np.inf}
     for _ in range(max(repeats // 2, 2)):  # interleaved: both see the same load
         for threads in (1, 2):
-            t0 = time.perf_counter()
+            c0, t0 = time.process_time(), time.perf_counter()
             res = run_packed(packed, threads=threads)
             wall[threads] = min(wall[threads], time.perf_counter() - t0)
+            cpu[threads] = min(cpu[threads], time.process_time() - c0)
     single = simulate_batch(scs[:2], threads=1).metrics_array
     out["ur5_batch_runs"] = n_runs
     out["ur5_batch_us_per_step_1_thread"] = wall[1] / (n_runs * n_steps) * 1e6
     out["ur5_batch_us_per_step_2_threads"] = wall[2] / (n_runs * n_steps) * 1e6
     out["ur5_batch_speedup_2threads"] = wall[1] / wall[2]
+    # CPU time of both threads over that of one: 1.0 is perfect scaling given 2 free cores
+    out["ur5_batch_cpu_2threads_over_1"] = cpu[2] / cpu[1]
     out["ur5_batch_bit_equal"] = bool(np.array_equal(res.metrics_array[:2], single))
     # the per-step controller with the table model
     ctrl = Controller(compiled.controller)

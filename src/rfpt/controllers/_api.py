@@ -147,6 +147,8 @@ class Controller:
         self._in = np.zeros((6, n))
         self._u = np.zeros(n)
         self._shape = (n,)
+        self._filled: list[Any] = [None] * 6
+        """The number object each row of ``_in`` was last filled with (``None``: a vector)."""
 
     @property
     def n_joints(self) -> int:
@@ -158,6 +160,7 @@ class Controller:
         self._state[:] = 0.0
 
     def _vector(self, name: str, value: object, row: int, broadcast: bool = False) -> None:
+        self._filled[row] = None
         if np.ndim(value) == 0 and (self.n == 1 or broadcast):
             self._in[row, :] = value
             return
@@ -207,13 +210,16 @@ class Controller:
         args = [q, dq, ddq, q_nominal, dq_nominal, ddq_nominal]
         rows = self._in
         one = self.n == 1
+        filled = self._filled
         for r in range(6):  # float64 vectors go as they are, numbers fill a row
             v = args[r]
             if type(v) is np.ndarray:
                 if v.dtype == np.float64 and v.shape == self._shape and v.flags.c_contiguous:
                     continue
             elif type(v) in _FLOATS and (one or _BROADCAST[r]):
-                rows[r].fill(v)
+                if filled[r] is not v:  # the same number object as last time: row as it is
+                    rows[r].fill(v)
+                    filled[r] = v
                 args[r] = rows[r]
                 continue
             self._vector(_NAMES[r], v, r, broadcast=_BROADCAST[r])

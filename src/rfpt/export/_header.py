@@ -31,6 +31,7 @@ from ..controllers._rfpt_config import (
     MAX_MODEL_PARAMS,
     MODEL_KINDS,
     MODEL_PYTHON,
+    MODEL_TABLE,
     MODEL_USER,
     P_DELAY,
     P_DT,
@@ -172,6 +173,10 @@ def packed_parameters(config) -> np.ndarray:
         raise ValueError(f"controller config must be an RFPTConfig or CTCConfig, got "
                          f"{type(config).__name__}")
     p = np.array(pack(), dtype=float)
+    if int(p[P_MODEL_KIND]) == MODEL_TABLE:  # a table model: the C hook as for a Python one
+        p = p[:p.size - int(p[P_MODEL_SIZE])]  # (the C side does not take the table yet)
+        p[P_MODEL_KIND] = MODEL_PYTHON
+        p[P_MODEL_SIZE] = 0.0
     if int(p[P_MODEL_KIND]) == MODEL_PYTHON:  # in C: the user's function, like any model hook
         p[P_MODEL_KIND] = MODEL_USER
         p[P_MODEL_REF] = 0.0
