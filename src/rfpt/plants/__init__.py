@@ -29,7 +29,7 @@ from ._motor import (
 from ._motor_checks import steady_state
 from ._rigid_body_layout import JOINT_CONTINUOUS, JOINT_PRISMATIC, JOINT_REVOLUTE, MAX_TABLE_JOINTS
 from ._rigid_body_model import RigidBodyModel
-from ._rigid_body_pinocchio import pinocchio_configuration, table_from_pinocchio
+from ._rigid_body_pinocchio import pinocchio_configuration, table_from_pinocchio, table_of_model
 from ._rigid_body_table import RigidBodyTable
 from ._rk4_stiffness import (
     RK4_REAL_AXIS_BOUND,
@@ -79,6 +79,7 @@ __all__ = [
     "rk4_stiffness",
     "rk4_substeps_for_rate",
     "table_from_pinocchio",
+    "table_of_model",
     "FORM_IN_PLACE",
     "FORM_RETURNING",
     "KG_CM",
