@@ -582,6 +582,7 @@ def bench_urdf(repeats: int, n_runs: int = 32) -> dict:
     import copy
 
     from rfpt.controllers import Controller
+    from rfpt.experiments import load_scenario
     from rfpt.experiments._scenario import scenario_from_dict
     from rfpt.sim import simulate_batch
     from rfpt.sim._batch import pack_runs, run_packed, run_spec
@@ -642,13 +643,22 @@ def bench_urdf(repeats: int, n_runs: int = 32) -> dict:
         scs.append(scenario_from_dict(copy.deepcopy(d), None))
     packed = pack_runs([run_spec(s) for s in scs])
     run_packed(packed.take(np.arange(2)), threads=2)
+    # the same for the SISO batch (64 seeds x 4 s of the benchmark scenario): on a shared
+    # machine its scaling, measured interleaved, says what the cores allowed
+    siso = load_scenario(SCENARIO).with_overrides({"duration": 4.0})
+    siso_packed = pack_runs([run_spec(siso, seed=i) for i in range(64)])
+    run_packed(siso_packed.take(np.arange(2)), threads=2)
     wall, cpu = {1: np.inf, 2: np.inf}, {1: np.inf, 2: np.inf}
+    siso_wall = {1: np.inf, 2: np.inf}
     for _ in range(max(repeats // 2, 2)):  # interleaved: both see the same load
         for threads in (1, 2):
             c0, t0 = time.process_time(), time.perf_counter()
             res = run_packed(packed, threads=threads)
             wall[threads] = min(wall[threads], time.perf_counter() - t0)
             cpu[threads] = min(cpu[threads], time.process_time() - c0)
+            t0 = time.perf_counter()
+            run_packed(siso_packed, threads=threads)
+            siso_wall[threads] = min(siso_wall[threads], time.perf_counter() - t0)
     single = simulate_batch(scs[:2], threads=1).metrics_array
     out["ur5_batch_runs"] = n_runs
     out["ur5_batch_us_per_step_1_thread"] = wall[1] / (n_runs * n_steps) * 1e6
@@ -656,6 +666,7 @@ def bench_urdf(repeats: int, n_runs: int = 32) -> dict:
     out["ur5_batch_speedup_2threads"] = wall[1] / wall[2]
     # CPU time of both threads over that of one: 1.0 is perfect scaling given 2 free cores
     out["ur5_batch_cpu_2threads_over_1"] = cpu[2] / cpu[1]
+    out["siso_batch_speedup_2threads_same_run"] = siso_wall[1] / siso_wall[2]
     out["ur5_batch_bit_equal"] = bool(np.array_equal(res.metrics_array[:2], single))
     # the per-step controller with the table model
     ctrl = Controller(compiled.controller)
@@ -849,7 +860,8 @@ def main() -> int:
               f"{res.get('ur5_mujoco_pinocchio_rk4x4_us_per_step', float('nan')):.1f} "
               f"({res['ur5_compiled_speedup_vs_python_stepped']:.1f}x; CPU "
               f"{res['ur5_compiled_cpu_speedup_vs_python_stepped']:.1f}x); batch 2 threads "
-              f"{res['ur5_batch_speedup_2threads']:.2f}x 1 (bit-equal "
+              f"{res['ur5_batch_speedup_2threads']:.2f}x 1 (SISO batch in the same run "
+              f"{res['siso_batch_speedup_2threads_same_run']:.2f}x; bit-equal "
               f"{res['ur5_batch_bit_equal']}); Controller.step median "
               f"{res['joint_controller_step_us_ur5']:.2f} us, p99 "
               f"{res['joint_controller_step_us_ur5_p99']:.2f} us", flush=True)
