@@ -22,11 +22,9 @@ from ._rigid_body_layout import (
     J_TYPE,
     JOINT_PRISMATIC,
     JW,
-    W_POS,
-    W_ROT,
     WW,
 )
-from ._rnea import _place, _rnea_placed
+from ._rnea import _place, _rnea_placed, force_to_parent, joint_projection, placement, vec3
 
 __all__ = ["crba_into", "forward_dynamics_batch", "forward_dynamics_into", "mass_matrix_batch"]
 
@@ -38,9 +36,7 @@ def _crba_body(table, work, cb, i):  # pragma: no cover - compiled
     b = HW + i * JW
     k = cb + i * COMPOSITE
     m = table[b + J_MASS]
-    cx = table[b + J_COM]
-    cy = table[b + J_COM + 1]
-    cz = table[b + J_COM + 2]
+    cx, cy, cz = vec3(table, b + J_COM)
     cc = cx * cx + cy * cy + cz * cz
     work[k] = m  # mass, first moment m c, inertia about the origin I_c + m (|c|^2 E - c c^T)
     work[k + 1] = m * cx
@@ -55,24 +51,21 @@ def _crba_body(table, work, cb, i):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _composite(work, k):  # pragma: no cover - compiled
+    """The composite body at ``work[k]`` (``_crba_body``'s layout): mass, first moment,
+    inertia about the joint's origin (``xx xy xz yy yz zz``)."""
+    return (work[k], work[k + 1], work[k + 2], work[k + 3], work[k + 4], work[k + 5],
+            work[k + 6], work[k + 7], work[k + 8], work[k + 9])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _crba_column(table, work, hm, ldh, cb, i):  # pragma: no cover - compiled
     """CRBA, joint ``i``: ``F = I S`` of its composite body, ``H[i, i]`` (with the armature)
     and ``H[i, j] = H[j, i]`` for each ancestor ``j`` into ``hm``."""
     b = HW + i * JW
     k = cb + i * COMPOSITE
-    m = work[k]
-    hx = work[k + 1]
-    hy = work[k + 2]
-    hz = work[k + 3]
-    ixx = work[k + 4]
-    ixy = work[k + 5]
-    ixz = work[k + 6]
-    iyy = work[k + 7]
-    iyz = work[k + 8]
-    izz = work[k + 9]
-    ax = table[b + J_AXIS]
-    ay = table[b + J_AXIS + 1]
-    az = table[b + J_AXIS + 2]
+    m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = _composite(work, k)
+    ax, ay, az = vec3(table, b + J_AXIS)
     # F = I S: revolute S = (a, 0): (I_o a, a x h); prismatic S = (0, a): (h x a, m a)
     if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
         nx = hy * az - hz * ay
@@ -81,7 +74,6 @@ def _crba_column(table, work, hm, ldh, cb, i):  # pragma: no cover - compiled
         fx = m * ax
         fy = m * ay
         fz = m * az
-        hm[i * ldh + i] = (ax * fx + ay * fy + az * fz) + table[b + J_ARMATURE]
     else:
         nx = ixx * ax + ixy * ay + ixz * az
         ny = ixy * ax + iyy * ay + iyz * az
@@ -89,43 +81,15 @@ def _crba_column(table, work, hm, ldh, cb, i):  # pragma: no cover - compiled
         fx = ay * hz - az * hy
         fy = az * hx - ax * hz
         fz = ax * hy - ay * hx
-        hm[i * ldh + i] = (ax * nx + ay * ny + az * nz) + table[b + J_ARMATURE]
+    hm[i * ldh + i] = joint_projection(table, b, nx, ny, nz, fx, fy, fz) + table[b + J_ARMATURE]
     j = i
     par = int(table[b + J_PARENT])
     while par >= 0:  # F to each ancestor's frame: H[i, j] = S_j^T F
-        w = j * WW
-        r00 = work[w + W_ROT]
-        r01 = work[w + W_ROT + 1]
-        r02 = work[w + W_ROT + 2]
-        r10 = work[w + W_ROT + 3]
-        r11 = work[w + W_ROT + 4]
-        r12 = work[w + W_ROT + 5]
-        r20 = work[w + W_ROT + 6]
-        r21 = work[w + W_ROT + 7]
-        r22 = work[w + W_ROT + 8]
-        px = work[w + W_POS]
-        py = work[w + W_POS + 1]
-        pz = work[w + W_POS + 2]
-        gx = r00 * fx + r01 * fy + r02 * fz
-        gy = r10 * fx + r11 * fy + r12 * fz
-        gz = r20 * fx + r21 * fy + r22 * fz
-        ex = (r00 * nx + r01 * ny + r02 * nz) + (py * gz - pz * gy)
-        ey = (r10 * nx + r11 * ny + r12 * nz) + (pz * gx - px * gz)
-        ez = (r20 * nx + r21 * ny + r22 * nz) + (px * gy - py * gx)
-        nx = ex
-        ny = ey
-        nz = ez
-        fx = gx
-        fy = gy
-        fz = gz
+        nx, ny, nz, fx, fy, fz = force_to_parent(placement(work, j * WW), nx, ny, nz, fx, fy,
+                                                 fz)
         j = par
         bj = HW + j * JW
-        if int(table[bj + J_TYPE]) == JOINT_PRISMATIC:
-            v = table[bj + J_AXIS] * fx + table[bj + J_AXIS + 1] * fy \
-                + table[bj + J_AXIS + 2] * fz
-        else:
-            v = table[bj + J_AXIS] * nx + table[bj + J_AXIS + 1] * ny \
-                + table[bj + J_AXIS + 2] * nz
+        v = joint_projection(table, bj, nx, ny, nz, fx, fy, fz)
         hm[i * ldh + j] = v
         hm[j * ldh + i] = v
         par = int(table[bj + J_PARENT])
@@ -136,31 +100,10 @@ def _crba_fold(table, work, cb, i):  # pragma: no cover - compiled
     """CRBA, joint ``i``: its composite body added to its parent's (in the parent's frame)."""
     b = HW + i * JW
     k = cb + i * COMPOSITE
-    m = work[k]
-    hx = work[k + 1]
-    hy = work[k + 2]
-    hz = work[k + 3]
-    ixx = work[k + 4]
-    ixy = work[k + 5]
-    ixz = work[k + 6]
-    iyy = work[k + 7]
-    iyz = work[k + 8]
-    izz = work[k + 9]
+    m, hx, hy, hz, ixx, ixy, ixz, iyy, iyz, izz = _composite(work, k)
     par = int(table[b + J_PARENT])
     if par >= 0:  # the composite body into the parent's (frame of the parent)
-        w = i * WW
-        r00 = work[w + W_ROT]
-        r01 = work[w + W_ROT + 1]
-        r02 = work[w + W_ROT + 2]
-        r10 = work[w + W_ROT + 3]
-        r11 = work[w + W_ROT + 4]
-        r12 = work[w + W_ROT + 5]
-        r20 = work[w + W_ROT + 6]
-        r21 = work[w + W_ROT + 7]
-        r22 = work[w + W_ROT + 8]
-        px = work[w + W_POS]
-        py = work[w + W_POS + 1]
-        pz = work[w + W_POS + 2]
+        r00, r01, r02, r10, r11, r12, r20, r21, r22, px, py, pz = placement(work, i * WW)
         gx = r00 * hx + r01 * hy + r02 * hz  # R h
         gy = r10 * hx + r11 * hy + r12 * hz
         gz = r20 * hx + r21 * hy + r22 * hz

@@ -73,14 +73,13 @@ from ._rigid_body import (
     J_TYPE,
     JOINT_PRISMATIC,
     JW,
-    W_POS,
-    W_ROT,
     WW,
     RigidBodyModel,
     RigidBodyTable,
     _place,
     coulomb_shape,
 )
+from ._rnea import force_to_parent, joint_projection, motion_to_child, placement, vec3
 
 __all__ = ["BODY_PARAMETERS", "JOINT_PARAMETERS", "REGRESSOR_BODY", "REGRESSOR_JOINT",
            "SCALE_FLOOR", "adaptation_scales", "n_parameters", "parameter_names",
@@ -205,21 +204,8 @@ def _forward(table, dq, dq_r, ddq_r, s, use_s, work):  # pragma: no cover - comp
         w = i * WW
         o = t0 + i * TW
         par = int(table[b + J_PARENT])
-        r00 = work[w + W_ROT]
-        r01 = work[w + W_ROT + 1]
-        r02 = work[w + W_ROT + 2]
-        r10 = work[w + W_ROT + 3]
-        r11 = work[w + W_ROT + 4]
-        r12 = work[w + W_ROT + 5]
-        r20 = work[w + W_ROT + 6]
-        r21 = work[w + W_ROT + 7]
-        r22 = work[w + W_ROT + 8]
-        px = work[w + W_POS]
-        py = work[w + W_POS + 1]
-        pz = work[w + W_POS + 2]
-        ax = table[b + J_AXIS]
-        ay = table[b + J_AXIS + 1]
-        az = table[b + J_AXIS + 2]
+        pl = placement(work, w)
+        ax, ay, az = vec3(table, b + J_AXIS)
         prismatic = int(table[b + J_TYPE]) == JOINT_PRISMATIC
         # each motion (omega, v) of the parent into this frame: (R^T omega, R^T (v + omega x p))
         for k in range(4):  # v, w, a, z
@@ -250,21 +236,9 @@ def _forward(table, dq, dq_r, ddq_r, s, use_s, work):  # pragma: no cover - comp
                     lz = -table[H_G + 2]
             else:
                 u = t0 + par * TW + src
-                ox = work[u]
-                oy = work[u + 1]
-                oz = work[u + 2]
-                lx = work[u + 3]
-                ly = work[u + 4]
-                lz = work[u + 5]
-            tx = lx + (oy * pz - oz * py)
-            ty = ly + (oz * px - ox * pz)
-            tz = lz + (ox * py - oy * px)
-            wx = r00 * ox + r10 * oy + r20 * oz
-            wy = r01 * ox + r11 * oy + r21 * oz
-            wz = r02 * ox + r12 * oy + r22 * oz
-            vx = r00 * tx + r10 * ty + r20 * tz
-            vy = r01 * tx + r11 * ty + r21 * tz
-            vz = r02 * tx + r12 * ty + r22 * tz
+                ox, oy, oz = vec3(work, u)
+                lx, ly, lz = vec3(work, u + 3)
+            wx, wy, wz, vx, vy, vz = motion_to_child(pl, ox, oy, oz, lx, ly, lz)
             if prismatic:
                 vx = vx + ax * rate
                 vy = vy + ay * rate
@@ -287,23 +261,15 @@ def _forward(table, dq, dq_r, ddq_r, s, use_s, work):  # pragma: no cover - comp
         rx = ax * dq_r[i]
         ry = ay * dq_r[i]
         rz = az * dq_r[i]
-        wx = work[o + T_OMEGA]
-        wy = work[o + T_OMEGA + 1]
-        wz = work[o + T_OMEGA + 2]
-        qx = work[o + T_OMEGA_R]
-        qy = work[o + T_OMEGA_R + 1]
-        qz = work[o + T_OMEGA_R + 2]
+        wx, wy, wz = vec3(work, o + T_OMEGA)
+        qx, qy, qz = vec3(work, o + T_OMEGA_R)
         if prismatic:  # S = (0, a): v x (0, a r) = (0, omega x a r)
             work[o + T_ACC] += 0.5 * ((wy * rz - wz * ry) + (qy * sz - qz * sy))
             work[o + T_ACC + 1] += 0.5 * ((wz * rx - wx * rz) + (qz * sx - qx * sz))
             work[o + T_ACC + 2] += 0.5 * ((wx * ry - wy * rx) + (qx * sy - qy * sx))
         else:  # S = (a, 0): v x (a r, 0) = (omega x a r, v_l x a r)
-            vx = work[o + T_VEL]
-            vy = work[o + T_VEL + 1]
-            vz = work[o + T_VEL + 2]
-            ux = work[o + T_VEL_R]
-            uy = work[o + T_VEL_R + 1]
-            uz = work[o + T_VEL_R + 2]
+            vx, vy, vz = vec3(work, o + T_VEL)
+            ux, uy, uz = vec3(work, o + T_VEL_R)
             work[o + T_ALPHA] += 0.5 * ((wy * rz - wz * ry) + (qy * sz - qz * sy))
             work[o + T_ALPHA + 1] += 0.5 * ((wz * rx - wx * rz) + (qz * sx - qx * sz))
             work[o + T_ALPHA + 2] += 0.5 * ((wx * ry - wy * rx) + (qx * sy - qy * sx))
@@ -364,56 +330,16 @@ def _column(k, wx, wy, wz, qx, qy, qz, lx, ly, lz, cx, cy, cz, dot):  # pragma: 
 @njit(cache=True, error_model="numpy", inline="always")
 def _body_terms(work, o):  # pragma: no cover - compiled
     """A body's velocities, alpha, ``A = a_l + (w x u + w_r x v_l) / 2`` and ``w . w_r``."""
-    wx = work[o + T_OMEGA]
-    wy = work[o + T_OMEGA + 1]
-    wz = work[o + T_OMEGA + 2]
-    vx = work[o + T_VEL]
-    vy = work[o + T_VEL + 1]
-    vz = work[o + T_VEL + 2]
-    qx = work[o + T_OMEGA_R]
-    qy = work[o + T_OMEGA_R + 1]
-    qz = work[o + T_OMEGA_R + 2]
-    ux = work[o + T_VEL_R]
-    uy = work[o + T_VEL_R + 1]
-    uz = work[o + T_VEL_R + 2]
+    wx, wy, wz = vec3(work, o + T_OMEGA)
+    vx, vy, vz = vec3(work, o + T_VEL)
+    qx, qy, qz = vec3(work, o + T_OMEGA_R)
+    ux, uy, uz = vec3(work, o + T_VEL_R)
     cx = work[o + T_ACC] + 0.5 * ((wy * uz - wz * uy) + (qy * vz - qz * vy))
     cy = work[o + T_ACC + 1] + 0.5 * ((wz * ux - wx * uz) + (qz * vx - qx * vz))
     cz = work[o + T_ACC + 2] + 0.5 * ((wx * uy - wy * ux) + (qx * vy - qy * vx))
     dot = wx * qx + wy * qy + wz * qz
     return (wx, wy, wz, qx, qy, qz, work[o + T_ALPHA], work[o + T_ALPHA + 1],
             work[o + T_ALPHA + 2], cx, cy, cz, dot)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _to_parent(work, w, nx, ny, nz, fx, fy, fz):  # pragma: no cover - compiled
-    """A spatial force of joint ``w / WW``'s frame in its parent's: ``(R n + p x R f, R f)``."""
-    r00 = work[w + W_ROT]
-    r01 = work[w + W_ROT + 1]
-    r02 = work[w + W_ROT + 2]
-    r10 = work[w + W_ROT + 3]
-    r11 = work[w + W_ROT + 4]
-    r12 = work[w + W_ROT + 5]
-    r20 = work[w + W_ROT + 6]
-    r21 = work[w + W_ROT + 7]
-    r22 = work[w + W_ROT + 8]
-    px = work[w + W_POS]
-    py = work[w + W_POS + 1]
-    pz = work[w + W_POS + 2]
-    gx = r00 * fx + r01 * fy + r02 * fz
-    gy = r10 * fx + r11 * fy + r12 * fz
-    gz = r20 * fx + r21 * fy + r22 * fz
-    mx = (r00 * nx + r01 * ny + r02 * nz) + (py * gz - pz * gy)
-    my = (r10 * nx + r11 * ny + r12 * nz) + (pz * gx - px * gz)
-    mz = (r20 * nx + r21 * ny + r22 * nz) + (px * gy - py * gx)
-    return mx, my, mz, gx, gy, gz
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _project(table, b, nx, ny, nz, fx, fy, fz):  # pragma: no cover - compiled
-    """``S^T (n, f)`` of the joint at table offset ``b``."""
-    if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
-        return table[b + J_AXIS] * fx + table[b + J_AXIS + 1] * fy + table[b + J_AXIS + 2] * fz
-    return table[b + J_AXIS] * nx + table[b + J_AXIS + 1] * ny + table[b + J_AXIS + 2] * nz
 
 
 @njit(cache=True, error_model="numpy")
@@ -448,7 +374,7 @@ def regressor_into(table, q, dq, dq_r, ddq_r, y, work):  # pragma: no cover - co
         for k in range(BODY_PARAMETERS):
             nx, ny, nz, fx, fy, fz = _column(k, wx, wy, wz, qx, qy, qz, lx, ly, lz, cx, cy,
                                              cz, dot)
-            y[j, j * BODY_PARAMETERS + k] = _project(table, bj, nx, ny, nz, fx, fy, fz)
+            y[j, j * BODY_PARAMETERS + k] = joint_projection(table, bj, nx, ny, nz, fx, fy, fz)
             d = blk + 6 * k
             work[d] = nx
             work[d + 1] = ny
@@ -462,16 +388,17 @@ def regressor_into(table, q, dq, dq_r, ddq_r, y, work):  # pragma: no cover - co
             bp = HW + par * JW
             for k in range(BODY_PARAMETERS):
                 d = blk + 6 * k
-                nx, ny, nz, fx, fy, fz = _to_parent(work, i * WW, work[d], work[d + 1],
-                                                    work[d + 2], work[d + 3], work[d + 4],
-                                                    work[d + 5])
+                nx, ny, nz, fx, fy, fz = force_to_parent(placement(work, i * WW), work[d],
+                                                         work[d + 1], work[d + 2], work[d + 3],
+                                                         work[d + 4], work[d + 5])
                 work[d] = nx
                 work[d + 1] = ny
                 work[d + 2] = nz
                 work[d + 3] = fx
                 work[d + 4] = fy
                 work[d + 5] = fz
-                y[par, j * BODY_PARAMETERS + k] = _project(table, bp, nx, ny, nz, fx, fy, fz)
+                y[par, j * BODY_PARAMETERS + k] = joint_projection(table, bp, nx, ny, nz, fx,
+                                                                   fy, fz)
             i = par
             par = int(table[bp + J_PARENT])
     c0 = n * BODY_PARAMETERS
@@ -508,12 +435,8 @@ def regressor_products_into(table, pi, q, dq, dq_r, ddq_r, s, tau, yts,
     for j in range(n):
         o = t0 + j * TW
         (wx, wy, wz, qx, qy, qz, lx, ly, lz, cx, cy, cz, dot) = _body_terms(work, o)
-        zwx = work[o + T_ADJ]
-        zwy = work[o + T_ADJ + 1]
-        zwz = work[o + T_ADJ + 2]
-        zlx = work[o + T_ADJ + 3]
-        zly = work[o + T_ADJ + 4]
-        zlz = work[o + T_ADJ + 5]
+        zwx, zwy, zwz = vec3(work, o + T_ADJ)
+        zlx, zly, zlz = vec3(work, o + T_ADJ + 3)
         sn0 = 0.0
         sn1 = 0.0
         sn2 = 0.0
@@ -542,22 +465,19 @@ def regressor_products_into(table, pi, q, dq, dq_r, ddq_r, s, tau, yts,
     for i in range(n - 1, -1, -1):
         b = HW + i * JW
         o = t0 + i * TW
-        nx = work[o + T_FORCE]
-        ny = work[o + T_FORCE + 1]
-        nz = work[o + T_FORCE + 2]
-        fx = work[o + T_FORCE + 3]
-        fy = work[o + T_FORCE + 4]
-        fz = work[o + T_FORCE + 5]
+        nx, ny, nz = vec3(work, o + T_FORCE)
+        fx, fy, fz = vec3(work, o + T_FORCE + 3)
         phi = coulomb_shape(dq_r[i], table[b + J_COULOMB_V])
         pj = c0 + i * JOINT_PARAMETERS
-        tau[i] = (_project(table, b, nx, ny, nz, fx, fy, fz)
+        tau[i] = (joint_projection(table, b, nx, ny, nz, fx, fy, fz)
                   + (pi[pj] * ddq_r[i] + pi[pj + 1] * dq_r[i] + pi[pj + 2] * phi))
         yts[pj] = s[i] * ddq_r[i]
         yts[pj + 1] = s[i] * dq_r[i]
         yts[pj + 2] = s[i] * phi
         par = int(table[b + J_PARENT])
         if par >= 0:
-            mx, my, mz, gx, gy, gz = _to_parent(work, i * WW, nx, ny, nz, fx, fy, fz)
+            mx, my, mz, gx, gy, gz = force_to_parent(placement(work, i * WW), nx, ny, nz, fx, fy,
+                                                     fz)
             u = t0 + par * TW + T_FORCE
             work[u] += mx
             work[u + 1] += my

@@ -52,7 +52,8 @@ from ._rigid_body_layout import (
     WW,
 )
 
-__all__ = ["coulomb_shape", "rnea_batch", "rnea_into"]
+__all__ = ["coulomb_shape", "force_to_parent", "joint_projection", "motion_to_child",
+           "placement", "rnea_batch", "rnea_into", "vec3"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -68,6 +69,12 @@ def coulomb_shape(v: float, v_c: float) -> float:
     return 0.0
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def vec3(a, o):  # pragma: no cover - compiled
+    """The three entries ``a[o], a[o + 1], a[o + 2]`` (a vector of a packed layout)."""
+    return a[o], a[o + 1], a[o + 2]
+
+
 @njit(cache=True, error_model="numpy")
 def _place(table, q, work):  # pragma: no cover - compiled
     """Each joint's frame in its parent's: ``R = E R_axis(q)`` (revolute, continuous) or
@@ -76,18 +83,10 @@ def _place(table, q, work):  # pragma: no cover - compiled
     for i in range(n):
         b = HW + i * JW
         w = i * WW
-        ax = table[b + J_AXIS]
-        ay = table[b + J_AXIS + 1]
-        az = table[b + J_AXIS + 2]
-        e00 = table[b + J_ROT]
-        e01 = table[b + J_ROT + 1]
-        e02 = table[b + J_ROT + 2]
-        e10 = table[b + J_ROT + 3]
-        e11 = table[b + J_ROT + 4]
-        e12 = table[b + J_ROT + 5]
-        e20 = table[b + J_ROT + 6]
-        e21 = table[b + J_ROT + 7]
-        e22 = table[b + J_ROT + 8]
+        ax, ay, az = vec3(table, b + J_AXIS)
+        e00, e01, e02 = vec3(table, b + J_ROT)
+        e10, e11, e12 = vec3(table, b + J_ROT + 3)
+        e20, e21, e22 = vec3(table, b + J_ROT + 6)
         if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
             d = q[i]
             dx = ax * d
@@ -133,74 +132,73 @@ def _place(table, q, work):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def placement(work, w):  # pragma: no cover - compiled
+    """The placement ``_place`` wrote at ``work[w]`` (joint ``w / WW`` in its parent's frame):
+    ``(r00, r01, ..., r22, px, py, pz)``, ``R`` row by row, then ``p``."""
+    r00, r01, r02 = vec3(work, w + W_ROT)
+    r10, r11, r12 = vec3(work, w + W_ROT + 3)
+    r20, r21, r22 = vec3(work, w + W_ROT + 6)
+    px, py, pz = vec3(work, w + W_POS)
+    return r00, r01, r02, r10, r11, r12, r20, r21, r22, px, py, pz
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def motion_to_child(pl, ox, oy, oz, lx, ly, lz):  # pragma: no cover - compiled
+    """A motion of the parent (angular ``o``, linear ``l`` at the parent's origin) at the
+    joint's origin, in the joint's frame: ``(R^T o, R^T (l + o x p))``, ``pl`` a
+    ``placement``."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22, px, py, pz = pl
+    tx = lx + (oy * pz - oz * py)
+    ty = ly + (oz * px - ox * pz)
+    tz = lz + (ox * py - oy * px)
+    return (r00 * ox + r10 * oy + r20 * oz, r01 * ox + r11 * oy + r21 * oz,
+            r02 * ox + r12 * oy + r22 * oz, r00 * tx + r10 * ty + r20 * tz,
+            r01 * tx + r11 * ty + r21 * tz, r02 * tx + r12 * ty + r22 * tz)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def force_to_parent(pl, nx, ny, nz, fx, fy, fz):  # pragma: no cover - compiled
+    """A spatial force (moment ``n`` about the joint's origin, force ``f``) of the joint's
+    frame in its parent's: ``(R n + p x R f, R f)``, ``pl`` a ``placement``."""
+    r00, r01, r02, r10, r11, r12, r20, r21, r22, px, py, pz = pl
+    gx = r00 * fx + r01 * fy + r02 * fz
+    gy = r10 * fx + r11 * fy + r12 * fz
+    gz = r20 * fx + r21 * fy + r22 * fz
+    return ((r00 * nx + r01 * ny + r02 * nz) + (py * gz - pz * gy),
+            (r10 * nx + r11 * ny + r12 * nz) + (pz * gx - px * gz),
+            (r20 * nx + r21 * ny + r22 * nz) + (px * gy - py * gx), gx, gy, gz)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def joint_projection(table, b, nx, ny, nz, fx, fy, fz):  # pragma: no cover - compiled
+    """``S^T (n, f)`` of the joint at table offset ``b``: ``a . f`` (prismatic) or ``a . n``."""
+    if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
+        return table[b + J_AXIS] * fx + table[b + J_AXIS + 1] * fy + table[b + J_AXIS + 2] * fz
+    return table[b + J_AXIS] * nx + table[b + J_AXIS + 1] * ny + table[b + J_AXIS + 2] * nz
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _rnea_motion(table, dq, ddq, work, i):  # pragma: no cover - compiled
     """RNEA forward pass, joint ``i``: its spatial velocity and acceleration (the parent's
     moved to this joint's frame, plus the joint's own motion) into ``work``."""
     b = HW + i * JW
     w = i * WW
     par = int(table[b + J_PARENT])
-    r00 = work[w + W_ROT]
-    r01 = work[w + W_ROT + 1]
-    r02 = work[w + W_ROT + 2]
-    r10 = work[w + W_ROT + 3]
-    r11 = work[w + W_ROT + 4]
-    r12 = work[w + W_ROT + 5]
-    r20 = work[w + W_ROT + 6]
-    r21 = work[w + W_ROT + 7]
-    r22 = work[w + W_ROT + 8]
-    px = work[w + W_POS]
-    py = work[w + W_POS + 1]
-    pz = work[w + W_POS + 2]
+    pl = placement(work, w)
     if par < 0:  # the world: at rest, accelerating upwards against gravity
-        wpx = 0.0
-        wpy = 0.0
-        wpz = 0.0
-        vpx = 0.0
-        vpy = 0.0
-        vpz = 0.0
-        lpx = 0.0
-        lpy = 0.0
-        lpz = 0.0
-        apx = -table[H_G]
-        apy = -table[H_G + 1]
-        apz = -table[H_G + 2]
+        wx, wy, wz, vx, vy, vz = motion_to_child(pl, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+        lx, ly, lz, aax, aay, aaz = motion_to_child(pl, 0.0, 0.0, 0.0, -table[H_G],
+                                                    -table[H_G + 1], -table[H_G + 2])
     else:
         u = par * WW
-        wpx = work[u + W_OMEGA]
-        wpy = work[u + W_OMEGA + 1]
-        wpz = work[u + W_OMEGA + 2]
-        vpx = work[u + W_VEL]
-        vpy = work[u + W_VEL + 1]
-        vpz = work[u + W_VEL + 2]
-        lpx = work[u + W_ALPHA]
-        lpy = work[u + W_ALPHA + 1]
-        lpz = work[u + W_ALPHA + 2]
-        apx = work[u + W_ACC]
-        apy = work[u + W_ACC + 1]
-        apz = work[u + W_ACC + 2]
-    # the parent's motion at this joint's origin, in this joint's frame: R^T (v + w x p)
-    tx = vpx + (wpy * pz - wpz * py)
-    ty = vpy + (wpz * px - wpx * pz)
-    tz = vpz + (wpx * py - wpy * px)
-    wx = r00 * wpx + r10 * wpy + r20 * wpz
-    wy = r01 * wpx + r11 * wpy + r21 * wpz
-    wz = r02 * wpx + r12 * wpy + r22 * wpz
-    vx = r00 * tx + r10 * ty + r20 * tz
-    vy = r01 * tx + r11 * ty + r21 * tz
-    vz = r02 * tx + r12 * ty + r22 * tz
-    tx = apx + (lpy * pz - lpz * py)
-    ty = apy + (lpz * px - lpx * pz)
-    tz = apz + (lpx * py - lpy * px)
-    lx = r00 * lpx + r10 * lpy + r20 * lpz
-    ly = r01 * lpx + r11 * lpy + r21 * lpz
-    lz = r02 * lpx + r12 * lpy + r22 * lpz
-    aax = r00 * tx + r10 * ty + r20 * tz
-    aay = r01 * tx + r11 * ty + r21 * tz
-    aaz = r02 * tx + r12 * ty + r22 * tz
+        wx, wy, wz, vx, vy, vz = motion_to_child(
+            pl, work[u + W_OMEGA], work[u + W_OMEGA + 1], work[u + W_OMEGA + 2],
+            work[u + W_VEL], work[u + W_VEL + 1], work[u + W_VEL + 2])
+        lx, ly, lz, aax, aay, aaz = motion_to_child(
+            pl, work[u + W_ALPHA], work[u + W_ALPHA + 1], work[u + W_ALPHA + 2],
+            work[u + W_ACC], work[u + W_ACC + 1], work[u + W_ACC + 2])
     # plus the joint's own motion S dq, S ddq and the velocity product v x S dq
-    ax = table[b + J_AXIS]
-    ay = table[b + J_AXIS + 1]
-    az = table[b + J_AXIS + 2]
+    ax, ay, az = vec3(table, b + J_AXIS)
     sx = ax * dq[i]
     sy = ay * dq[i]
     sz = az * dq[i]
@@ -241,29 +239,15 @@ def _rnea_body_force(table, work, i):  # pragma: no cover - compiled
     ``f = I a + v x* (I v)``, from its velocity and acceleration in ``work``."""
     b = HW + i * JW
     w = i * WW
-    wx = work[w + W_OMEGA]
-    wy = work[w + W_OMEGA + 1]
-    wz = work[w + W_OMEGA + 2]
-    vx = work[w + W_VEL]
-    vy = work[w + W_VEL + 1]
-    vz = work[w + W_VEL + 2]
-    lx = work[w + W_ALPHA]
-    ly = work[w + W_ALPHA + 1]
-    lz = work[w + W_ALPHA + 2]
-    aax = work[w + W_ACC]
-    aay = work[w + W_ACC + 1]
-    aaz = work[w + W_ACC + 2]
+    wx, wy, wz = vec3(work, w + W_OMEGA)
+    vx, vy, vz = vec3(work, w + W_VEL)
+    lx, ly, lz = vec3(work, w + W_ALPHA)
+    aax, aay, aaz = vec3(work, w + W_ACC)
     # the body's force f = I a + v x* (I v), I: mass m, centre of mass c, I_c about it
     m = table[b + J_MASS]
-    cx = table[b + J_COM]
-    cy = table[b + J_COM + 1]
-    cz = table[b + J_COM + 2]
-    ixx = table[b + J_INERTIA]
-    ixy = table[b + J_INERTIA + 1]
-    ixz = table[b + J_INERTIA + 2]
-    iyy = table[b + J_INERTIA + 3]
-    iyz = table[b + J_INERTIA + 4]
-    izz = table[b + J_INERTIA + 5]
+    cx, cy, cz = vec3(table, b + J_COM)
+    ixx, ixy, ixz = vec3(table, b + J_INERTIA)
+    iyy, iyz, izz = vec3(table, b + J_INERTIA + 3)
     flx = m * (aax + (ly * cz - lz * cy))  # I a, linear: m (a + alpha x c)
     fly = m * (aay + (lz * cx - lx * cz))
     flz = m * (aaz + (lx * cy - ly * cx))
@@ -291,44 +275,20 @@ def _rnea_transmit(table, dq, ddq, tau, work, i):  # pragma: no cover - compiled
     its force added to its parent's in ``work``."""
     b = HW + i * JW
     w = i * WW
-    ax = table[b + J_AXIS]
-    ay = table[b + J_AXIS + 1]
-    az = table[b + J_AXIS + 2]
-    nx = work[w + W_MOMENT]
-    ny = work[w + W_MOMENT + 1]
-    nz = work[w + W_MOMENT + 2]
-    fx = work[w + W_FORCE]
-    fy = work[w + W_FORCE + 1]
-    fz = work[w + W_FORCE + 2]
-    if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
-        t = ax * fx + ay * fy + az * fz
-    else:
-        t = ax * nx + ay * ny + az * nz
+    nx, ny, nz = vec3(work, w + W_MOMENT)
+    fx, fy, fz = vec3(work, w + W_FORCE)
+    t = joint_projection(table, b, nx, ny, nz, fx, fy, fz)
     t = t + table[b + J_ARMATURE] * ddq[i]
     t = t + table[b + J_DAMPING] * dq[i]
     t = t + table[b + J_COULOMB] * coulomb_shape(dq[i], table[b + J_COULOMB_V])
     tau[i] = t
     par = int(table[b + J_PARENT])
     if par >= 0:
-        r00 = work[w + W_ROT]
-        r01 = work[w + W_ROT + 1]
-        r02 = work[w + W_ROT + 2]
-        r10 = work[w + W_ROT + 3]
-        r11 = work[w + W_ROT + 4]
-        r12 = work[w + W_ROT + 5]
-        r20 = work[w + W_ROT + 6]
-        r21 = work[w + W_ROT + 7]
-        r22 = work[w + W_ROT + 8]
-        px = work[w + W_POS]
-        py = work[w + W_POS + 1]
-        pz = work[w + W_POS + 2]
-        gx = r00 * fx + r01 * fy + r02 * fz  # R f
-        gy = r10 * fx + r11 * fy + r12 * fz
-        gz = r20 * fx + r21 * fy + r22 * fz
+        mx, my, mz, gx, gy, gz = force_to_parent(placement(work, w), nx, ny, nz, fx, fy, fz)
         u = par * WW
-        work[u + W_MOMENT] += (r00 * nx + r01 * ny + r02 * nz) + (py * gz - pz * gy)
-        work[u + W_MOMENT + 1] += (r10 * nx + r11 * ny + r12 * nz) + (pz * gx - px * gz)
-        work[u + W_MOMENT + 2] += (r20 * nx + r21 * ny + r22 * nz) + (px * gy - py * gx)
+        work[u + W_MOMENT] += mx
+        work[u + W_MOMENT + 1] += my
+        work[u + W_MOMENT + 2] += mz
         work[u + W_FORCE] += gx
         work[u + W_FORCE + 1] += gy
         work[u + W_FORCE + 2] += gz
