@@ -433,17 +433,26 @@ def bench_robots(repeats: int) -> dict:
     cfg = JointRFPTConfig()
     simulate_arm2(cfg, 0.1, noise_sigma=1e-4, seed=1)  # compile / load the cache
     _, n_siso, make = _loop_args()
+    n_arm, make_arm = _arm2_loop_args(cfg)
     closed_loop(*make())
-    best, best_siso = np.inf, np.inf
+    best, best_siso, best_sim = np.inf, np.inf, np.inf
     for _ in range(repeats):  # interleaved with the SISO loop: both see the same load
         a = make()
         t0 = time.perf_counter()
         closed_loop(*a)
         best_siso = min(best_siso, (time.perf_counter() - t0) / n_siso * 1e9)
-        best = min(best, simulate_arm2(cfg, 10.0, noise_sigma=1e-4, seed=1).seconds
-                   / 10_000 * 1e9)
+        a = make_arm()  # the compiled loop alone, as the SISO figure (no log, packed before)
+        t0 = time.perf_counter()
+        closed_loop(*a)
+        best = min(best, (time.perf_counter() - t0) / n_arm * 1e9)
+        t0 = time.perf_counter()  # the whole rfpt.robots.simulate_arm2 call, with its full log
+        run = simulate_arm2(cfg, 10.0, noise_sigma=1e-4, seed=1)
+        best_sim = min(best_sim, (time.perf_counter() - t0) / n_arm * 1e9)
     out: dict = {"arm2_compiled_ns_per_step": best, "siso_interleaved_ns_per_step": best_siso,
-                 "arm2_compiled_vs_siso_ratio": best / best_siso}
+                 "arm2_compiled_vs_siso_ratio": best / best_siso,
+                 "arm2_simulate_ns_per_step": best_sim,
+                 "arm2_compiled_metrics_identical": bool(np.array_equal(
+                     a[20], run.metrics_array))}
     for key, name in (("arm2", "arm2_mujoco_pinocchio"), ("arm6", "arm6_mujoco_pinocchio")):
         base = load_scenario(name)
         base.simulate(duration=0.1)
@@ -453,6 +462,35 @@ def bench_robots(repeats: int) -> dict:
             t = min(sc.simulate(duration=1.0).seconds for _ in range(max(repeats // 3, 2)))
             out[f"{key}_mujoco_pinocchio{suffix}_us_per_step"] = t / 1000 * 1e6
     return out
+
+
+def _arm2_loop_args(cfg):
+    """``(n_steps, make)`` of the one compiled loop on the closed-form arm: the arguments
+    ``rfpt.robots.simulate_arm2(cfg, 10.0, noise_sigma=1e-4, seed=1)`` passes, but without the
+    log (as ``_loop_args``: the figure is the loop's, its arguments packed outside the timer)."""
+    from rfpt.controllers import controller_kind
+    from rfpt.plants._arm2 import Arm2Parameters
+    from rfpt.plants._model import model_function
+    from rfpt.robots._loop import CosineTrajectory
+    from rfpt.sim import N_FAULT_FIELDS, N_TIMING, Actuator, Sensor, arm2_plant
+    from rfpt.sim._loop import n_log, n_metrics
+    from rfpt.sim._run import plant_arguments
+
+    plant = arm2_plant(Arm2Parameters())
+    kind, size = controller_kind(cfg)
+    n_steps = int(round(10.0 / cfg.dt))
+    ref, advance, derivative = plant_arguments(plant.kind, plant.impl, plant.n_joints)
+    model_fn = model_function(getattr(cfg, "model", None))
+    traj, sensor, actuator = (CosineTrajectory().pack(), Sensor(noise_sigma=1e-4).pack(),
+                              Actuator().pack())
+
+    def make():
+        return (plant.kind, plant.params, ref, plant.x0.copy(), plant.output_indices, kind,
+                cfg.pack(), np.zeros(size), traj, sensor, actuator, np.zeros(N_TIMING),
+                float(cfg.dt), n_steps, 4, 1, np.zeros((0, N_FAULT_FIELDS)), 10.0,
+                np.zeros((0, n_log(plant.n_joints))), 1, np.zeros(n_metrics(plant.n_joints)),
+                advance, derivative, model_fn)
+    return n_steps, make
 
 
 def _rigid_body_loops():
@@ -694,7 +732,9 @@ def main() -> int:
     if "robots" not in args.skip:
         res.update(bench_robots(3 if args.quick else 15))
         print(f"robots: arm2 compiled {res['arm2_compiled_ns_per_step']:.0f} ns/step "
-              f"({res['arm2_compiled_vs_siso_ratio']:.2f}x the SISO loop); MuJoCo + Pinocchio "
+              f"({res['arm2_compiled_vs_siso_ratio']:.2f}x the SISO loop; simulate_arm2 "
+              f"{res['arm2_simulate_ns_per_step']:.0f} ns/step, metrics identical: "
+              f"{res['arm2_compiled_metrics_identical']}); MuJoCo + Pinocchio "
               f"arm2 {res['arm2_mujoco_pinocchio_us_per_step']:.1f} us/step, arm6 "
               f"{res['arm6_mujoco_pinocchio_us_per_step']:.1f} us/step (RK4 x 4: "
               f"{res['arm2_mujoco_pinocchio_rk4x4_us_per_step']:.1f}, "

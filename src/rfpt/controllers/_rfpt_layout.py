@@ -22,6 +22,8 @@ from ..plants import MODEL_AFFINE, MODEL_VAN_DER_POL
 from ._common import DIAGNOSTICS, HISTORY, N_DIAG
 from ._guards import GLOBAL_GUARDS, JOINT_GUARDS
 
+_IMPORTED = frozenset(globals())
+
 Variant = Literal["exact_delay", "double_compartment", "double_compartment_aligned",
                   "lowpass_delay"]
 
@@ -213,3 +215,6 @@ FIRMWARE_JOINT_FIELDS = JOINT_PARAMS.fields[:JOINT_PARAMS.fields.index("lowpass_
     "model_kind", "model", "guards"]
 """Per-joint parameter fields of ``rfpt_joint_params_t`` (the low-passes of ``lowpass_delay``
 are Python only)."""
+
+__all__ = sorted(name for name in globals() if name not in _IMPORTED and not name.startswith("_"))
+"""Every name this module defines (``rfpt.controllers._rfpt_config`` re-exports them)."""

@@ -15,7 +15,10 @@ import functools
 from typing import Any
 
 import numpy as np
+from llvmlite import ir
 from numba import njit, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from ._arm2 import arm2_forward_dynamics, arm2_rk4
 from ._dispatch import PLANT_ARM2, PLANT_DC_MOTOR_INDUCTIVE, plant_derivative, rk4_steps
@@ -29,6 +32,36 @@ PLANT_ADVANCE = types.void(types.float64[::1], types.float64[::1], types.float64
 PLANT_DERIVATIVE = types.void(types.float64[::1], types.float64[::1], types.float64[::1],
                               types.float64, types.float64[::1])
 """``derivative(p, x, u, t, dx)``: the time derivative at ``(t, x, u)`` into ``dx``."""
+
+
+MAX_STACK_STATE = 64
+"""Longest state a user plant's RK4 keeps on the stack (``stack_array``); a longer one works in
+the loop's ``work`` rows (the stack of a batch's worker thread is small)."""
+
+
+@intrinsic
+def stack_array(typingctx, n):  # type: ignore[no-untyped-def]  # noqa: ARG001
+    """A float64 array of the compile-time length ``n`` on the stack of the compiled function
+    (no allocation, no reference count; it lives until the function returns): scratch that
+    the compiler can keep in registers once the code using it is inlined."""
+    if not isinstance(n, types.IntegerLiteral):
+        return None
+    size = n.literal_value
+    array_type = types.Array(types.float64, 1, "C")
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        double = context.get_value_type(types.float64)
+        intp = context.get_value_type(types.intp)
+        buf = cgutils.alloca_once(builder, ir.ArrayType(double, size))
+        zero = ir.Constant(ir.IntType(32), 0)
+        array = context.make_array(array_type)(context, builder)
+        context.populate_array(array, data=builder.gep(buf, [zero, zero]),
+                               shape=cgutils.pack_array(builder, [ir.Constant(intp, size)]),
+                               strides=cgutils.pack_array(builder, [ir.Constant(intp, 8)]),
+                               itemsize=ir.Constant(intp, 8), meminfo=None)
+        return array._getvalue()
+
+    return array_type(n), codegen
 
 
 @njit(cache=True, error_model="numpy")
@@ -70,6 +103,14 @@ def loop_plant_advance(kind: int, p: np.ndarray, ref: int, x: np.ndarray, u: np.
         python_plant_advance(ref, p, x, u, t, h, n_steps, work)
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def loop_plant_in_python(kind: int) -> bool:
+    """Whether the plant of ``kind`` runs in Python (each call enters object mode; the loop
+    then advances it and takes the next cycle's derivative in one call,
+    ``python_plant_advance_derivative``)."""
+    return kind > PLANT_COMPILED
+
+
 @functools.cache
 def plant_functions(func: Any, form: str, n_state: int, n_inputs: int) -> tuple[Any, Any]:
     """``(advance, derivative)`` first-class functions of a user's compiled right-hand side:
@@ -109,12 +150,27 @@ def plant_functions(func: Any, form: str, n_state: int, n_inputs: int) -> tuple[
     def derivative(p, x, u, t, dx):  # pragma: no cover -- compiled
         deriv(p, x, u, t, dx)
 
-    def advance(p, x, u, t, h, n_steps, work):  # pragma: no cover -- compiled
-        k1 = work[0]
-        k2 = work[1]
-        k3 = work[2]
-        k4 = work[3]
-        xt = work[4]
+    def advance_on_stack(p, x, u, t, h, n_steps, work):  # pragma: no cover -- compiled
+        # the stages and the state in stack arrays of the constant length n: with the user's
+        # function inlined, the compiler keeps them in registers, as the built-in plants'
+        # RK4 on scalars (``rk4_steps``); the same arithmetic, so the same bits
+        k1 = stack_array(n)
+        k2 = stack_array(n)
+        k3 = stack_array(n)
+        k4 = stack_array(n)
+        xt = stack_array(n)
+        xs = stack_array(n)
+        for i in range(n):
+            xs[i] = x[i]
+        _rk4(p, xs, u, t, h, n_steps, k1, k2, k3, k4, xt)
+        for i in range(n):
+            x[i] = xs[i]
+
+    def advance_in_work(p, x, u, t, h, n_steps, work):  # pragma: no cover -- compiled
+        _rk4(p, x, u, t, h, n_steps, work[0], work[1], work[2], work[3], work[4])
+
+    @njit(error_model="numpy", inline="always")
+    def _rk4(p, x, u, t, h, n_steps, k1, k2, k3, k4, xt):  # pragma: no cover -- compiled
         hh = 0.5 * h
         for j in range(n_steps):
             tj = t + j * h
@@ -131,6 +187,7 @@ def plant_functions(func: Any, form: str, n_state: int, n_inputs: int) -> tuple[
             for i in range(n):
                 x[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
+    advance = advance_on_stack if n <= MAX_STACK_STATE else advance_in_work
     return (cfunc(PLANT_ADVANCE, error_model="numpy")(advance),
             cfunc(PLANT_DERIVATIVE, error_model="numpy")(derivative))
 

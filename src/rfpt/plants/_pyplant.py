@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 from numba import njit, objmode
 
-from .._pointers import array_address, array_at
+from .._pointers import MAX_VIEWS, array_address, array_at
 
 _REGISTRY: dict[int, Any] = {}
 _KEYS = itertools.count(1)
@@ -47,10 +47,32 @@ def _derivative(key: int, t: float, x: int, nx: int, u: int, nu: int, p: int, np
                               array_at(dx, nx))
 
 
+_WORK: dict[tuple[int, int], np.ndarray] = {}
+"""The ``(5, nx)`` work views handed out before, by (address, length) (``array_at``'s memo,
+reshaped once)."""
+
+
+def _work(work: int, nx: int) -> np.ndarray:
+    key = (work, nx)
+    view = _WORK.get(key)
+    if view is None:
+        if len(_WORK) >= MAX_VIEWS:
+            _WORK.clear()
+        view = _WORK[key] = array_at(work, 5 * nx).reshape(5, nx)
+    return view
+
+
 def _advance(key: int, x: int, nx: int, u: int, nu: int, t: float, h: float, n_steps: int,
              p: int, np_: int, work: int) -> None:
     _REGISTRY[key].advance(array_at(x, nx), _input(array_at(u, nu)), t, h, n_steps,
-                           array_at(p, np_), array_at(work, 5 * nx).reshape(5, nx))
+                           array_at(p, np_), _work(work, nx))
+
+
+def _advance_derivative(key: int, x: int, nx: int, u: int, nu: int, t: float, h: float,
+                        n_steps: int, p: int, np_: int, work: int, t_next: float,
+                        dx: int) -> None:
+    _advance(key, x, nx, u, nu, t, h, n_steps, p, np_, work)
+    _derivative(key, t_next, x, nx, u, nu, p, np_, dx)
 
 
 @njit(cache=True, error_model="numpy")
@@ -75,3 +97,17 @@ def python_plant_advance(key: int, plant_p: np.ndarray, x: np.ndarray, u: np.nda
     nx, nu, npp = x.shape[0], u.shape[0], plant_p.shape[0]
     with objmode():
         _advance(key, ax, nx, au, nu, t, h, n_steps, ap, npp, aw)
+
+
+@njit(cache=True, error_model="numpy")
+def python_plant_advance_derivative(key: int, plant_p: np.ndarray, x: np.ndarray,
+                                    u: np.ndarray, t: float, h: float, n_steps: int,
+                                    work: np.ndarray, t_next: float, dx: np.ndarray) -> None:
+    """``python_plant_advance`` then ``python_plant_derivative`` at ``t_next`` (the end of the
+    period, ``u`` still held) in one object-mode call: the loop's cycle needs both when it
+    logs or measures the acceleration, and each entry into object mode costs microseconds."""
+    ax, au, ap, aw, adx = array_address(x), array_address(u), array_address(plant_p), \
+        array_address(work), array_address(dx)
+    nx, nu, npp = x.shape[0], u.shape[0], plant_p.shape[0]
+    with objmode():
+        _advance_derivative(key, ax, nx, au, nu, t, h, n_steps, ap, npp, aw, t_next, adx)

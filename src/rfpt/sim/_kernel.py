@@ -30,7 +30,12 @@ from rfpt.controllers._dispatch import (
     controller_step,
 )
 from rfpt.controllers._rfpt_layout import P_ANTI_WINDUP, P_DERIVATIVES, P_SPACING
-from rfpt.plants._loop_plants import loop_plant_advance, loop_plant_derivative
+from rfpt.plants._loop_plants import (
+    loop_plant_advance,
+    loop_plant_derivative,
+    loop_plant_in_python,
+)
+from rfpt.plants._pyplant import python_plant_advance_derivative
 from rfpt.sim._cycle_steps import (
     N_V,
     N_VIN,
@@ -203,10 +208,13 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
     # the state derivative at the instant: for a measured acceleration and the log's column
     # (skipped otherwise: a Python plant's call costs microseconds)
     measured = ctrl_kind == CONTROLLER_RFPT and ctrl_p[P_DERIVATIVES] != 0.0 and not delayed
+    in_python = loop_plant_in_python(plant_kind)
+    fresh = False  # dx holds this cycle's derivative already (a Python plant's last call)
     for k in range(n_steps):
-        if measured or (log_countdown == 0 and log_row < n_log):
+        if (measured or (log_countdown == 0 and log_row < n_log)) and not fresh:
             loop_plant_derivative(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], t, dx,
                                   derivative_fn)
+        fresh = False
         _reference(traj_p, t, vin[V_QN], vin[V_DQN], vin[V_DDQN])
         _sample_all(sensor, v, vin, x, dx, outputs, delayed)
         overrun = False
@@ -260,9 +268,17 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
         if not any_timing:  # the fixed cycle: n_sub equal sub-steps, output applied at once
             for j in range(n):
                 vin[V_UAPP, j] = v[V_UOUT, j]
-            loop_plant_advance(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], t, h, n_sub,
-                               work, advance_fn)
-            t = (k + 1) * dt
+            t_next = (k + 1) * dt
+            if in_python and k + 1 < n_steps and (measured or (log_countdown == 0
+                                                              and log_row < n_log)):
+                # the next cycle's derivative in the same object-mode call
+                python_plant_advance_derivative(plant_ref, plant_p, x, vin[V_UAPP], t, h, n_sub,
+                                                work, t_next, dx)
+                fresh = True
+            else:
+                loop_plant_advance(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], t, h,
+                                   n_sub, work, advance_fn)
+            t = t_next
             continue
         eps_next, length, t_next = _next_instant(jitter_kind, timer_model, jitter_scale,
                                                  offset_limit, dt, k, t, eps, rng)
