@@ -79,7 +79,7 @@ from ._rigid_body import (
     _place,
     coulomb_shape,
 )
-from ._rnea import force_to_parent, joint_projection, motion_to_child, placement, vec3
+from ._rnea import force_to_parent, joint_projection, motion_to_child, placement, put6, vec3
 
 __all__ = ["BODY_PARAMETERS", "JOINT_PARAMETERS", "REGRESSOR_BODY", "REGRESSOR_JOINT",
            "SCALE_FLOOR", "adaptation_scales", "n_parameters", "parameter_names",
@@ -194,9 +194,11 @@ def table_with_parameters(table: RigidBodyTable, pi: np.ndarray,
 
 
 @njit(cache=True, error_model="numpy")
-def _forward(table, dq, dq_r, ddq_r, s, use_s, work):  # pragma: no cover - compiled
-    """The forward pass after ``_place``: each body's two velocities, its acceleration (module
-    docstring) and, with ``use_s``, the body velocity ``z`` of the rates ``s``; forces zeroed."""
+def _forward(table, q, dq, dq_r, ddq_r, s, use_s, work):  # pragma: no cover - compiled
+    """The placements (``_place``) and the forward pass: each body's two velocities, its
+    acceleration (module docstring) and, with ``use_s``, the body velocity ``z`` of the rates
+    ``s``; forces zeroed.  Returns the offset of the two-velocity scratch in ``work``."""
+    _place(table, q, work)
     n = int(table[H_N])
     t0 = n * WW
     for i in range(n):
@@ -248,12 +250,7 @@ def _forward(table, dq, dq_r, ddq_r, s, use_s, work):  # pragma: no cover - comp
                 wy = wy + ay * rate
                 wz = wz + az * rate
             d = o + src
-            work[d] = wx
-            work[d + 1] = wy
-            work[d + 2] = wz
-            work[d + 3] = vx
-            work[d + 4] = vy
-            work[d + 5] = vz
+            put6(work, d, wx, wy, wz, vx, vy, vz)
         # the polarized velocity product (v x S dq_r + w x S dq) / 2, after both velocities
         sx = ax * dq[i]
         sy = ay * dq[i]
@@ -278,6 +275,7 @@ def _forward(table, dq, dq_r, ddq_r, s, use_s, work):  # pragma: no cover - comp
             work[o + T_ACC + 2] += 0.5 * ((vx * ry - vy * rx) + (ux * sy - uy * sx))
         for k in range(6):
             work[o + T_FORCE + k] = 0.0
+    return t0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -360,9 +358,7 @@ def regressor_into(table, q, dq, dq_r, ddq_r, y, work):  # pragma: no cover - co
         Scratch of ``regressor_work_size(n)`` entries.
     """
     n = int(table[H_N])
-    _place(table, q, work)
-    _forward(table, dq, dq_r, ddq_r, dq, False, work)
-    t0 = n * WW
+    t0 = _forward(table, q, dq, dq_r, ddq_r, dq, False, work)
     blk = n * (WW + TW)
     for i in range(n):
         for k in range(y.shape[1]):
@@ -376,12 +372,7 @@ def regressor_into(table, q, dq, dq_r, ddq_r, y, work):  # pragma: no cover - co
                                              cz, dot)
             y[j, j * BODY_PARAMETERS + k] = joint_projection(table, bj, nx, ny, nz, fx, fy, fz)
             d = blk + 6 * k
-            work[d] = nx
-            work[d + 1] = ny
-            work[d + 2] = nz
-            work[d + 3] = fx
-            work[d + 4] = fy
-            work[d + 5] = fz
+            put6(work, d, nx, ny, nz, fx, fy, fz)
         i = j
         par = int(table[bj + J_PARENT])
         while par >= 0:  # the block up the path to the root
@@ -391,12 +382,7 @@ def regressor_into(table, q, dq, dq_r, ddq_r, y, work):  # pragma: no cover - co
                 nx, ny, nz, fx, fy, fz = force_to_parent(placement(work, i * WW), work[d],
                                                          work[d + 1], work[d + 2], work[d + 3],
                                                          work[d + 4], work[d + 5])
-                work[d] = nx
-                work[d + 1] = ny
-                work[d + 2] = nz
-                work[d + 3] = fx
-                work[d + 4] = fy
-                work[d + 5] = fz
+                put6(work, d, nx, ny, nz, fx, fy, fz)
                 y[par, j * BODY_PARAMETERS + k] = joint_projection(table, bp, nx, ny, nz, fx,
                                                                    fy, fz)
             i = par
@@ -429,9 +415,7 @@ def regressor_products_into(table, pi, q, dq, dq_r, ddq_r, s, tau, yts,
         Scratch of ``regressor_work_size(n)`` entries.
     """
     n = int(table[H_N])
-    _place(table, q, work)
-    _forward(table, dq, dq_r, ddq_r, s, True, work)
-    t0 = n * WW
+    t0 = _forward(table, q, dq, dq_r, ddq_r, s, True, work)
     for j in range(n):
         o = t0 + j * TW
         (wx, wy, wz, qx, qy, qz, lx, ly, lz, cx, cy, cz, dot) = _body_terms(work, o)

@@ -53,7 +53,7 @@ from ._rigid_body_layout import (
 )
 
 __all__ = ["coulomb_shape", "force_to_parent", "joint_projection", "motion_to_child",
-           "placement", "rnea_batch", "rnea_into", "vec3"]
+           "placement", "put6", "rnea_batch", "rnea_into", "vec3"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -73,6 +73,17 @@ def coulomb_shape(v: float, v_c: float) -> float:
 def vec3(a, o):  # pragma: no cover - compiled
     """The three entries ``a[o], a[o + 1], a[o + 2]`` (a vector of a packed layout)."""
     return a[o], a[o + 1], a[o + 2]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def put6(a, o, v0, v1, v2, v3, v4, v5):  # pragma: no cover - compiled
+    """Store the six entries of a spatial vector at ``a[o:o + 6]``."""
+    a[o] = v0
+    a[o + 1] = v1
+    a[o + 2] = v2
+    a[o + 3] = v3
+    a[o + 4] = v4
+    a[o + 5] = v5
 
 
 @njit(cache=True, error_model="numpy")
@@ -178,6 +189,21 @@ def joint_projection(table, b, nx, ny, nz, fx, fy, fz):  # pragma: no cover - co
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _parent_motion(table, work, par):  # pragma: no cover - compiled
+    """The velocity and acceleration ``(omega, v, alpha, a)`` of joint ``par``'s frame from
+    ``work``; the world's (``par < 0``): at rest, accelerating upwards against gravity."""
+    if par < 0:
+        return (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, -table[H_G], -table[H_G + 1],
+                -table[H_G + 2])
+    u = par * WW
+    wx, wy, wz = vec3(work, u + W_OMEGA)
+    vx, vy, vz = vec3(work, u + W_VEL)
+    lx, ly, lz = vec3(work, u + W_ALPHA)
+    ax, ay, az = vec3(work, u + W_ACC)
+    return wx, wy, wz, vx, vy, vz, lx, ly, lz, ax, ay, az
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _rnea_motion(table, dq, ddq, work, i):  # pragma: no cover - compiled
     """RNEA forward pass, joint ``i``: its spatial velocity and acceleration (the parent's
     moved to this joint's frame, plus the joint's own motion) into ``work``."""
@@ -185,18 +211,10 @@ def _rnea_motion(table, dq, ddq, work, i):  # pragma: no cover - compiled
     w = i * WW
     par = int(table[b + J_PARENT])
     pl = placement(work, w)
-    if par < 0:  # the world: at rest, accelerating upwards against gravity
-        wx, wy, wz, vx, vy, vz = motion_to_child(pl, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
-        lx, ly, lz, aax, aay, aaz = motion_to_child(pl, 0.0, 0.0, 0.0, -table[H_G],
-                                                    -table[H_G + 1], -table[H_G + 2])
-    else:
-        u = par * WW
-        wx, wy, wz, vx, vy, vz = motion_to_child(
-            pl, work[u + W_OMEGA], work[u + W_OMEGA + 1], work[u + W_OMEGA + 2],
-            work[u + W_VEL], work[u + W_VEL + 1], work[u + W_VEL + 2])
-        lx, ly, lz, aax, aay, aaz = motion_to_child(
-            pl, work[u + W_ALPHA], work[u + W_ALPHA + 1], work[u + W_ALPHA + 2],
-            work[u + W_ACC], work[u + W_ACC + 1], work[u + W_ACC + 2])
+    (wpx, wpy, wpz, vpx, vpy, vpz, lpx, lpy, lpz, apx, apy,
+     apz) = _parent_motion(table, work, par)
+    wx, wy, wz, vx, vy, vz = motion_to_child(pl, wpx, wpy, wpz, vpx, vpy, vpz)
+    lx, ly, lz, aax, aay, aaz = motion_to_child(pl, lpx, lpy, lpz, apx, apy, apz)
     # plus the joint's own motion S dq, S ddq and the velocity product v x S dq
     ax, ay, az = vec3(table, b + J_AXIS)
     sx = ax * dq[i]
@@ -219,18 +237,8 @@ def _rnea_motion(table, dq, ddq, work, i):  # pragma: no cover - compiled
         aax = aax + (vy * sz - vz * sy)
         aay = aay + (vz * sx - vx * sz)
         aaz = aaz + (vx * sy - vy * sx)
-    work[w + W_OMEGA] = wx
-    work[w + W_OMEGA + 1] = wy
-    work[w + W_OMEGA + 2] = wz
-    work[w + W_VEL] = vx
-    work[w + W_VEL + 1] = vy
-    work[w + W_VEL + 2] = vz
-    work[w + W_ALPHA] = lx
-    work[w + W_ALPHA + 1] = ly
-    work[w + W_ALPHA + 2] = lz
-    work[w + W_ACC] = aax
-    work[w + W_ACC + 1] = aay
-    work[w + W_ACC + 2] = aaz
+    put6(work, w + W_OMEGA, wx, wy, wz, vx, vy, vz)  # spatial velocity (omega, v)
+    put6(work, w + W_ALPHA, lx, ly, lz, aax, aay, aaz)  # spatial acceleration (alpha, a)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -261,12 +269,11 @@ def _rnea_body_force(table, work, i):  # pragma: no cover - compiled
     hay = (ixy * wx + iyy * wy + iyz * wz) + (cz * hlx - cx * hlz)
     haz = (ixz * wx + iyz * wy + izz * wz) + (cx * hly - cy * hlx)
     # v x* (k, h) = (w x k + v x h, w x h)
-    work[w + W_MOMENT] = fax + ((wy * haz - wz * hay) + (vy * hlz - vz * hly))
-    work[w + W_MOMENT + 1] = fay + ((wz * hax - wx * haz) + (vz * hlx - vx * hlz))
-    work[w + W_MOMENT + 2] = faz + ((wx * hay - wy * hax) + (vx * hly - vy * hlx))
-    work[w + W_FORCE] = flx + (wy * hlz - wz * hly)
-    work[w + W_FORCE + 1] = fly + (wz * hlx - wx * hlz)
-    work[w + W_FORCE + 2] = flz + (wx * hly - wy * hlx)
+    put6(work, w + W_MOMENT,  # spatial force (moment, force)
+         fax + ((wy * haz - wz * hay) + (vy * hlz - vz * hly)),
+         fay + ((wz * hax - wx * haz) + (vz * hlx - vx * hlz)),
+         faz + ((wx * hay - wy * hax) + (vx * hly - vy * hlx)),
+         flx + (wy * hlz - wz * hly), fly + (wz * hlx - wx * hlz), flz + (wx * hly - wy * hlx))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
