@@ -31,7 +31,6 @@ from ..controllers._rfpt_config import (
     MAX_MODEL_PARAMS,
     MODEL_KINDS,
     MODEL_PYTHON,
-    MODEL_TABLE,
     MODEL_USER,
     P_DELAY,
     P_DT,
