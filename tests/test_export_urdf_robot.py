@@ -25,8 +25,8 @@ pytest.importorskip("pinocchio")
 from rfpt.cli import main  # noqa: E402
 from rfpt.export import HostController, build_host_library  # noqa: E402
 from rfpt.export._host import firmware_dir  # noqa: E402
+from rfpt.export._robot_golden import MAGIC  # noqa: E402
 from rfpt.plants._urdf import example_robot_data_path  # noqa: E402
-from rfpt.robots._golden import MAGIC  # noqa: E402
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
 FW = firmware_dir()

@@ -24,8 +24,8 @@ from rfpt.controllers._rfpt_config import (
     PJ_SIZE,
 )
 from rfpt.export import HostController, build_host_library, export_c_header, packed_parameters
+from rfpt.export._robot_golden import MAGIC, golden_configs, golden_vectors, save_golden_vectors
 from rfpt.robots import Arm2Model, JointController, JointRFPTConfig
-from rfpt.robots._golden import MAGIC, golden_configs, golden_vectors, save_golden_vectors
 from rfpt.robots._loop import Arm2Plant, CosineTrajectory
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")

@@ -12,7 +12,7 @@
  * golden_row.h, shared with the host replay): the line then counts the calls made, and the
  * mismatches per call.  Prints one line; exits 0 only if every cycle matched.
  *
- * n joints (rfpt.robots._golden, magic 4835): runs of packed parameter blocks (unpacked with
+ * n joints (rfpt.export._robot_golden, magic 4835): runs of packed parameter blocks (unpacked with
  * rfpt_params_unpack, built with -DRFPT_MAX_JOINTS >= their joint count; a block of model kind
  * RFPT_MODEL_USER takes the header's model hook, e.g. rfpt_rnea_model on the rigid-body table
  * in the block's vector_model, the header's checked once with rfpt_rnea_table_check) and their
@@ -207,7 +207,7 @@ __attribute__((noinline)) static void replay(const double *h, replay_result_t *r
     }
 }
 
-/* ---- n joints (rfpt.robots._golden: runs of header, parameters, cycles; a 0 word ends) --- */
+/* ---- n joints (rfpt.export._robot_golden: runs of header, parameters, cycles; a 0 word ends) --- */
 
 #define JOINTS_MAGIC 4835.0
 

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from .._validate import ConfigError
+from ..sim._saturation import SATURATION_WARN_SHARE, saturated_share, torque_limits
 from ._noise_loop import (
     JointLoop,
     ReferenceInputs,
@@ -46,9 +47,6 @@ torque limit."""
 DESIGN_MARGIN = 0.8
 """The rule keeps the predicted RMS torque within this share of ``TORQUE_SHARE`` (room for the
 prediction's error: the linearization, the noise through the model's bias terms)."""
-SATURATION_WARN_SHARE = 0.01
-"""``rfpt run`` warns when more than this share of a run's cycles saturate (some joint's
-commanded torque at or beyond its limit)."""
 MODEL_ERROR = 0.3
 """The model error the rule ranks candidates under: the plant needs ``1 + delta`` times the
 model's torque, ``delta = +-MODEL_ERROR`` (``J = 1 / (1 + delta)``)."""
@@ -454,38 +452,6 @@ def print_setup(result: SetupResult) -> None:
               f"steady-state max error per joint "
               + ", ".join(f"{e:.3g}" for e in m["steady_state_max_error"]) + " rad"
               + (" (diverged)" if m["diverged"] else ""))
-
-
-def torque_limits(scenario: Any) -> tuple[np.ndarray, np.ndarray] | None:
-    """``(lower, upper)``: the torques a run's command saturates at, per joint -- the plant's
-    ``torque_limit`` (MuJoCo: +-), tightened by ``[actuator] u_min, u_max``; ``None`` when
-    every bound is infinite."""
-    n = scenario.n_joints
-    plant = scenario.dynamics[0]
-    lim = np.asarray(getattr(plant, "torque_limit", np.full(n, math.inf)), dtype=float)
-    if lim.shape != (n,):
-        lim = np.full(n, math.inf)
-    act = scenario.actuator
-    upper, lower = np.minimum(lim, act.u_max), np.maximum(-lim, act.u_min)
-    if not (np.any(np.isfinite(upper)) or np.any(np.isfinite(lower))):
-        return None
-    return lower, upper
-
-
-def saturated_share(u_command: np.ndarray, upper: Sequence[float] | np.ndarray,
-                    lower: Sequence[float] | np.ndarray | None = None) -> float:
-    """The share of cycles in which some joint's commanded torque is at or beyond its limit
-    (``u_j >= upper_j`` or ``u_j <= lower_j``, ``lower = -upper`` by default; the rows of a
-    run stopped early, NaN, not counted)."""
-    u = np.asarray(u_command, dtype=float)
-    u = u.reshape(u.shape[0], -1)
-    ran = np.all(np.isfinite(u), axis=1)
-    if not ran.any():
-        return 0.0
-    hi = np.broadcast_to(np.asarray(upper, dtype=float), u.shape[1:])
-    lo = -hi if lower is None else np.broadcast_to(np.asarray(lower, dtype=float), u.shape[1:])
-    hit = (u[ran] >= hi) | (u[ran] <= lo)
-    return float(np.mean(np.any(hit, axis=1)))
 
 
 __all__ = ["DESIGN_MARGIN", "JointLoop", "MODEL_ERROR", "SATURATION_WARN_SHARE", "SETUP_RULE",

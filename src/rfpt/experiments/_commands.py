@@ -57,7 +57,7 @@ def _saturation(scenario, result) -> float | None:
     limits."""
     import sys
 
-    from ..calibrate._setup import SATURATION_WARN_SHARE, saturated_share, torque_limits
+    from ..sim._saturation import SATURATION_WARN_SHARE, saturated_share, torque_limits
 
     limits = torque_limits(scenario)
     if limits is None:

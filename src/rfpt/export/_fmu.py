@@ -253,7 +253,8 @@ def fmu_parameters(config: Any) -> tuple[list[FmuParameter], list[FmuParameter]]
     if n > 1 and kind not in (MODEL_JOINTS, MODEL_ARM2, MODEL_KINDS["none"]):
         raise ConfigError("controller.model", "a model the FMU computes from the scenario "
                           "alone for rfpt export fmu (per-joint built-in models, the "
-                          "closed-form arm 'arm2', or 'none'), not a model called in Python "
+                          "closed-form arm 'arm2', or 'none'; a URDF robot's rigid-body "
+                          "table goes to C by rfpt export c), not a model called in Python "
                           "or a user's C function", getattr(config.model, "name",
                                                             type(config.model).__name__))
     dt = float(p[P_DT])

@@ -11,7 +11,6 @@ itself and the compile-time limits the configuration needs (``RFPT_MAX_JOINTS`` 
 
 from __future__ import annotations
 
-import hashlib
 import math
 import re
 from dataclasses import dataclass
@@ -47,6 +46,7 @@ from ..controllers._rfpt_config import (
     VARIANT_LOWPASS_DELAY,
     n_params,
 )
+from ._c_text import c_literal, fingerprint
 
 MAX_ORDER = JOINT_PARAMS.width("gains")
 """Gains the firmware stores per joint (``RFPT_MAX_ORDER``)."""
@@ -89,16 +89,6 @@ class DriveSettings:
     def __post_init__(self) -> None:
         check.integer("pwm_max", self.pwm_max, ge=1, le=INT32_MAX)
         check.sign("polarity", self.polarity)
-
-
-def c_literal(x: float) -> str:
-    """Exact C99 literal of a float64 (hexadecimal floating constant; ``NAN``/``INFINITY``)."""
-    x = float(x)
-    if math.isnan(x):
-        return "NAN"
-    if math.isinf(x):
-        return "INFINITY" if x > 0 else "(-INFINITY)"
-    return x.hex()
 
 
 def layout_macros() -> str:
@@ -192,11 +182,6 @@ def config_table(config) -> object | None:
 
     model = getattr(config, "model", None)
     return None if model is None or isinstance(model, str) else model_table(model)
-
-
-def fingerprint(p: np.ndarray) -> str:
-    """Short SHA-256 of the packed parameters (little-endian float64): names a configuration."""
-    return hashlib.sha256(np.asarray(p, dtype="<f8").tobytes()).hexdigest()[:16]
 
 
 def _int_value(p: np.ndarray, index: int, name: str) -> int:

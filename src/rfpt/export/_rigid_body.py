@@ -22,7 +22,7 @@ from ..plants._rigid_body import (
     RigidBodyTable,
     table_size,
 )
-from ._header import c_literal, fingerprint
+from ._c_text import c_literal, fingerprint
 
 __all__ = ["C_JOINT_TYPES", "RNEA_SOURCE", "check_c_joint_types", "model_table",
            "render_rnea_table", "write_rnea_table"]

@@ -1,6 +1,6 @@
 """Export a scenario for the firmware: its configuration header and its golden vectors, for one
 axis and for a robot (a scenario whose controller drives n joints: one ``rfpt_config.h`` of
-the one C core, the arm's golden vectors of ``rfpt.robots._golden``)."""
+the one C core, the arm's golden vectors of ``rfpt.export._robot_golden``)."""
 
 from __future__ import annotations
 
@@ -100,9 +100,10 @@ def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
         Also run the scenario in Python and write its golden vectors: ``golden.npz`` and
         ``vectors.bin`` for one axis; for a robot whose model is a rigid-body table (a URDF:
         ``[controller.model] kind = "pinocchio"``), ``vectors.bin`` of the scenario's own loop
-        with the table model the firmware carries (``rfpt.robots._golden.scenario_golden_run``);
+        with the table model the firmware carries
+        (``rfpt.export._robot_golden.scenario_golden_run``);
         for another 2-joint robot, of its controller on the closed-form benchmark arm
-        (``rfpt.robots._golden.golden_run``: seeded noise, NaN samples).
+        (``rfpt.export._robot_golden.golden_run``: seeded noise, NaN samples).
     cycles : int, optional
         Keep only the first ``cycles`` control cycles of the golden run (entry-point
         vectors: ``cycles`` per segment, at least 40; a robot's run: 400 by default).
@@ -147,7 +148,7 @@ def _export_robot(scenario: Any, out: Path, *, golden: bool, cycles: int | None,
                   entry_points: bool) -> dict[str, Path]:
     """``export_scenario`` of a robot scenario."""
     from ..plants._rigid_body_model import RigidBodyModel
-    from ..robots._golden import golden_run, scenario_golden_run
+    from ._robot_golden import golden_run, scenario_golden_run
 
     for name, value in (("pwm_max", pwm_max), ("polarity", polarity)):
         if value is not None:

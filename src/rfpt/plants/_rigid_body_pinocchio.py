@@ -121,6 +121,11 @@ def pinocchio_configuration(table: RigidBodyTable, q: np.ndarray) -> np.ndarray:
     return np.stack(cols, axis=-1)
 
 
+def _is_pinocchio_model(obj: Any) -> bool:
+    """Whether ``obj`` is a ``pinocchio.Model``."""
+    return type(obj).__name__ == "Model" and hasattr(obj, "jointPlacements")
+
+
 def table_of_model(model: Any, field: str = "model") -> RigidBodyTable:
     """The table of a robot model: a ``RigidBodyTable`` as it is, a ``RigidBodyModel``'s table,
     a ``pinocchio.Model``'s (``table_from_pinocchio``), or the table of the equation of an
@@ -132,17 +137,19 @@ def table_of_model(model: Any, field: str = "model") -> RigidBodyTable:
     ConfigError
         Another object, or a robot with a joint the table lacks: one line naming ``field``.
     """
-    from ._pinocchio import PinocchioModel
     from ._rigid_body_model import RigidBodyModel
 
     if isinstance(model, RigidBodyTable):
         return model
     if isinstance(model, RigidBodyModel):
         return model.table
-    if isinstance(model, PinocchioModel):
+    if _is_pinocchio_model(getattr(model, "model", None)) and hasattr(model,
+                                                                     "inverse_dynamics"):
+        # an rfpt.robots.PinocchioModel (known by its pinocchio.Model: plants/_pinocchio.py
+        # imports this module)
         return table_from_pinocchio(model.model, field=field).replace(field=field,
                                                                        coulomb=0.0)
-    if type(model).__name__ == "Model" and hasattr(model, "jointPlacements"):
+    if _is_pinocchio_model(model):
         return table_from_pinocchio(model, field=field)
     raise ConfigError(field, "a RigidBodyTable, RigidBodyModel, rfpt.robots.PinocchioModel or "
                       "pinocchio.Model", type(model).__name__)

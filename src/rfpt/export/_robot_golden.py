@@ -29,7 +29,7 @@ import numpy as np
 from ..controllers import Controller, JointRFPTConfig
 from ..controllers._guards import Guards
 from ..plants._arm2 import Arm2Model, Arm2Parameters
-from ._loop import Arm2Plant, CosineTrajectory
+from ..robots._loop import Arm2Plant, CosineTrajectory
 
 MAGIC = 4835.0
 VERSION = 1.0
@@ -62,7 +62,7 @@ def golden_configs() -> list[JointRFPTConfig]:
 
 def _block(cfg, rows: np.ndarray) -> np.ndarray:
     """A run's block: header, packed parameters (as the firmware runs them), rows."""
-    from ..export._header import packed_parameters
+    from ._header import packed_parameters
 
     p = packed_parameters(cfg)
     header = np.array([MAGIC, VERSION, cfg.n_joints, rows.shape[0], p.size, 0, 0, 0],
