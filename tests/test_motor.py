@@ -133,9 +133,13 @@ def test_paper_b_c_needs_the_reversed_polarity():
         wrong_sc.controller, guards=Guards())).simulate()  # unguarded: it runs away
     paper = sc.with_overrides({"controller.b_c": 1, "actuator.polarity": -1}).simulate()
     half = len(wrong.t) // 2
-    assert np.mean(np.abs(wrong.u_applied[half:]) == 255) > 0.9
-    assert wrong.metrics().steady_state_max_error > 1.0
-    assert np.all(wrong.ddq_def[half:] < -1e5)  # the false fixed point -K_c
+    # it runs away until |e| leaves the reference's band and the run stops as diverged
+    # (docs/faults.md, "Diverged"); the cycles it ran are saturated at the false fixed point
+    k = int(np.count_nonzero(np.isfinite(wrong.u_applied)))
+    assert wrong.metrics().diverged and half < k < len(wrong.t)
+    assert np.mean(np.abs(wrong.u_applied[half:k]) == 255) > 0.9
+    assert np.nanmax(np.abs(wrong.error)) > 1.0
+    assert np.all(wrong.ddq_def[half:k] < -1e5)  # the false fixed point -K_c
     assert paper.metrics().steady_state_max_error == pytest.approx(
         good.steady_state_max_error, rel=0.3)
     # with the shipped (calibrated) guards the wrong sign is flagged before the PWM limit

@@ -101,12 +101,12 @@ def test_a_failing_run_leaves_the_earlier_result_byte_identical(tmp_path, capsys
                                         "nominal acceleration finite")
     assert _tree(out) == earlier
     # a failure while the new files are written: the half-written folder is discarded
-    from rfpt.experiments import _commands
+    from rfpt import _output  # rfpt run imports its writers from here when it runs
 
     def disk_full(*args, **kwargs):
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr(_commands, "save_figure", disk_full)
+    monkeypatch.setattr(_output, "save_figure", disk_full)
     with pytest.raises(OSError, match="No space left"):
         main(["run", str(other), "--out", str(out)])
     assert _tree(out) == earlier

@@ -367,7 +367,8 @@ def test_a_genuine_divergence_is_not_blamed_on_the_rhs():
 
     sc = _python_case()
     plant = rfpt.Plant.from_function(
-        lambda t, x, u, p, dx: (dx.__setitem__(0, x[1]), dx.__setitem__(1, 1e8 * x[0] + 1e3)),
+        lambda t, x, u, p, dx: (dx.__setitem__(0, x[1]),
+                                dx.__setitem__(1, 1e8 * x[0] + 1e3 + u)),
         x0=[0.0, 0.0], compiled=False)
     res = dataclasses.replace(sc, plant=plant).simulate(seed=1)
     assert res.metrics().diverged

@@ -39,14 +39,8 @@ from ._guards import Guards
 from ._joints import JointsConfig
 from ._pid import PIDConfig, pid_step
 from ._rfpt import rfpt_step
-from ._rfpt_config import (
-    MAX_JOINTS,
-    VARIANTS,
-    JointRFPTConfig,
-    RFPTConfig,
-    pack_rfpt,
-    rfpt_initial_state,
-)
+from ._rfpt_config import JointRFPTConfig, RFPTConfig, pack_rfpt
+from ._rfpt_layout import MAX_JOINTS, VARIANTS, rfpt_initial_state
 from ._slotine_li import JointPIDConfig, SlotineLiConfig
 from ._smc import SMCConfig, smc_step
 
