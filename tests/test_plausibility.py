@@ -306,11 +306,11 @@ def _nan_after(t, x, u, p, dx):
     dx[1] = (u - 0.1 * x[1] - 4.905 * math.sin(x[0])) / 0.25 if t <= 0.05 else math.nan
 
 
-def _python_case():
+def _python_case(compiled: bool = False):
     import dataclasses
 
     sc = rfpt.load_scenario("vdp_double_compartment")
-    plant = rfpt.Plant.from_function(_nan_after, x0=[0.0, 0.0], compiled=False)
+    plant = rfpt.Plant.from_function(_nan_after, x0=[0.0, 0.0], compiled=compiled)
     cfg = dataclasses.replace(sc.controller, model="affine",
                               model_params={"a_m": 0.2, "b_m": 0.0},
                               guards=Guards())
@@ -334,6 +334,17 @@ def test_a_rhs_returning_nan_is_a_one_line_error_with_name_time_and_state():
     from rfpt.plants._user import UserCodeError
 
     sc = _python_case()
+    with pytest.raises(UserCodeError) as info:
+        sc.simulate(seed=1)
+    _check_message(info.value)
+
+
+def test_a_compiled_rhs_returning_nan_is_the_same_error():
+    """The rhs compiled into the loop (numba): the loop's non-finite state sends the run back
+    through the checked Python derivative, which names the function, the time and the state."""
+    from rfpt.plants._user import UserCodeError
+
+    sc = _python_case(compiled=True)
     with pytest.raises(UserCodeError) as info:
         sc.simulate(seed=1)
     _check_message(info.value)

@@ -15,7 +15,7 @@ import ctypes
 import numpy as np
 from numba import types
 from numba.core import cgutils
-from numba.extending import intrinsic
+from numba.extending import intrinsic, overload
 
 
 @intrinsic
@@ -31,7 +31,7 @@ def array_address(typingctx, arr):  # type: ignore[no-untyped-def]  # noqa: ARG0
 
 
 @intrinsic
-def copy_within(typingctx, arr, dst, src, n):  # type: ignore[no-untyped-def]  # noqa: ARG001
+def _copy_within(typingctx, arr, dst, src, n):  # type: ignore[no-untyped-def]  # noqa: ARG001
     """Copy ``arr[src:src + n]`` to ``arr[dst:dst + n]`` with one ``memcpy`` (compiled code;
     the two ranges must not overlap).  A loop over a runtime range of one array compiles to
     a scalar copy (the compiler cannot prove the ranges apart): 4x slower for the controller's
@@ -47,6 +47,20 @@ def copy_within(typingctx, arr, dst, src, n):  # type: ignore[no-untyped-def]  #
         return context.get_dummy_value()
 
     return sig, codegen
+
+
+def copy_within(arr: np.ndarray, dst: int, src: int, n: int) -> None:
+    """Copy ``arr[src:src + n]`` to ``arr[dst:dst + n]`` (the ranges must not overlap): one
+    ``memcpy`` in compiled code (``_copy_within``), a slice copy in Python
+    (``NUMBA_DISABLE_JIT=1``, the plain-Python baseline of benchmarks/run.py)."""
+    arr[dst:dst + n] = arr[src:src + n]
+
+
+@overload(copy_within, inline="always")
+def _copy_within_compiled(arr, dst, src, n):  # type: ignore[no-untyped-def]
+    def impl(arr, dst, src, n):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
+        _copy_within(arr, dst, src, n)
+    return impl
 
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
