@@ -13,9 +13,9 @@ from __future__ import annotations
 import ctypes
 
 import numpy as np
-from numba import types
+from numba import config, types
 from numba.core import cgutils
-from numba.extending import intrinsic, overload
+from numba.extending import intrinsic
 
 
 @intrinsic
@@ -31,7 +31,7 @@ def array_address(typingctx, arr):  # type: ignore[no-untyped-def]  # noqa: ARG0
 
 
 @intrinsic
-def _copy_within(typingctx, arr, dst, src, n):  # type: ignore[no-untyped-def]  # noqa: ARG001
+def copy_within(typingctx, arr, dst, src, n):  # type: ignore[no-untyped-def]  # noqa: ARG001
     """Copy ``arr[src:src + n]`` to ``arr[dst:dst + n]`` with one ``memcpy`` (compiled code;
     the two ranges must not overlap).  A loop over a runtime range of one array compiles to
     a scalar copy (the compiler cannot prove the ranges apart): 4x slower for the controller's
@@ -49,18 +49,10 @@ def _copy_within(typingctx, arr, dst, src, n):  # type: ignore[no-untyped-def]  
     return sig, codegen
 
 
-def copy_within(arr: np.ndarray, dst: int, src: int, n: int) -> None:
-    """Copy ``arr[src:src + n]`` to ``arr[dst:dst + n]`` (the ranges must not overlap): one
-    ``memcpy`` in compiled code (``_copy_within``), a slice copy in Python
-    (``NUMBA_DISABLE_JIT=1``, the plain-Python baseline of benchmarks/run.py)."""
-    arr[dst:dst + n] = arr[src:src + n]
-
-
-@overload(copy_within, inline="always")
-def _copy_within_compiled(arr, dst, src, n):  # type: ignore[no-untyped-def]
-    def impl(arr, dst, src, n):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-        _copy_within(arr, dst, src, n)
-    return impl
+if config.DISABLE_JIT:  # plain Python (NUMBA_DISABLE_JIT=1: benchmarks/run.py's baseline)
+    def copy_within(arr: np.ndarray, dst: int, src: int, n: int) -> None:  # noqa: F811
+        """``arr[dst:dst + n] = arr[src:src + n]``: the intrinsic's meaning in Python."""
+        arr[dst:dst + n] = arr[src:src + n]
 
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)
