@@ -23,6 +23,7 @@ from ..plants import KG_CM, RPM, MotorDatasheet, derive_motor_parameters, torsio
 from ..sim import Plant
 from ..sim import dc_motor_plant as _motor_plant
 from ..sim import van_der_pol_plant as _vdp_plant
+from ..sim._plant import output_index
 from ._toml import BuildContext, PlantBuilder, ScenarioError, Table
 
 PLANTS: dict[str, PlantBuilder] = {}
@@ -192,18 +193,7 @@ def _output_choice(t: Table, n: int, outputs: Any, key: str) -> tuple[Any, Any]:
         if key != "function":
             raise check.ConfigError("plant.output", "given with plant.function (a stepper's "
                                     "outputs: plant.outputs = [[position, velocity]])", output)
-        if outputs is not None:
-            raise check.ConfigError("plant.output", "left out when plant.outputs is given",
-                                    output)
-        if n != 1:
-            raise check.ConfigError("plant.output", "one axis only (n_joints = 1; for n "
-                                    "joints give plant.outputs)", output)
-        if isinstance(output, str):
-            if states is None or output not in states:
-                raise check.ConfigError("plant.output", "a state index or a name in "
-                                        "plant.states", output)
-        else:
-            check.integer("plant.output", output, ge=0)
+        output_index(output, outputs, states, n)  # before the user's module is imported
     return output, states
 
 

@@ -377,25 +377,37 @@ def output_velocity(i: int, x0: np.ndarray, rhs: Callable[[np.ndarray], np.ndarr
     return candidates.pop()
 
 
-def _chosen_output(output: Any, outputs: Any, names: tuple[str, ...], n: int, x0: np.ndarray,
-                   p: np.ndarray, rhs: Callable[[np.ndarray], np.ndarray]
-                   ) -> tuple[tuple[int, int], ...]:
-    """``plant.output`` (one axis; an index or a name of ``plant.states``) with its velocity
-    state as the one ``(position, velocity)`` pair."""
+def output_index(output: Any, outputs: Any, names: Any, n: int,
+                 n_state: int | None = None) -> int:
+    """The state index ``plant.output`` names (one axis: an index, or a name of
+    ``plant.states``), checked for its form: not beside ``plant.outputs``, one joint only,
+    a known name, an index ``>= 0`` (below ``n_state`` when that is known).  The scenario
+    reader calls it before it imports the user's module; ``Plant.from_function`` again with
+    the state's length."""
     if outputs is not None:
         raise check.ConfigError("plant.output", "left out when plant.outputs is given",
                                 output)
     if n != 1:
         raise check.ConfigError("plant.output", "one axis only (n_joints = 1; for n joints "
                                 "give plant.outputs)", output)
+    names = tuple(names or ())
     if isinstance(output, str):
         if output not in names:
-            raise check.ConfigError("plant.output", "a state index or one of plant.states "
-                                    f"{list(names)}" if names else "a state index (name "
-                                    "states with plant.states)", output)
-        i = names.index(output)
-    else:
-        i = check.integer("plant.output", output, ge=0, le=x0.shape[0] - 1)
+            raise check.ConfigError("plant.output", f"a state index or one of plant.states "
+                                    f"{list(names)}" if names else "a state index or a name "
+                                    "of plant.states (none named: give plant.states)", output)
+        return names.index(output)
+    if n_state is None:
+        return check.integer("plant.output", output, ge=0)
+    return check.integer("plant.output", output, ge=0, le=n_state - 1)
+
+
+def _chosen_output(output: Any, outputs: Any, names: tuple[str, ...], n: int, x0: np.ndarray,
+                   p: np.ndarray, rhs: Callable[[np.ndarray], np.ndarray]
+                   ) -> tuple[tuple[int, int], ...]:
+    """``plant.output`` (``output_index``) with its velocity state as the one ``(position,
+    velocity)`` pair."""
+    i = output_index(output, outputs, names, n, x0.shape[0])
     return ((i, output_velocity(i, x0, rhs, names)),)
 
 
