@@ -15,18 +15,20 @@ pytest.importorskip("mujoco")
 from rfpt._validate import ConfigError  # noqa: E402
 from rfpt.plants._rigid_body import (  # noqa: E402
     JOINT_CONTINUOUS,
-    RK4_REAL_AXIS_BOUND,
     RigidBodyModel,
     RigidBodyTable,
     coulomb_shape,
     forward_dynamics_batch,
     mass_matrix_batch,
     pinocchio_configuration,
-    rk4_stiffness,
-    rk4_substeps_for_rate,
     rnea_batch,
     table_from_pinocchio,
     work_size,
+)
+from rfpt.plants._rk4_stiffness import (  # noqa: E402
+    RK4_REAL_AXIS_BOUND,
+    rk4_stiffness,
+    rk4_substeps_for_rate,
 )
 from rfpt.plants._urdf import example_robot_data_path, load_urdf  # noqa: E402
 from rfpt.robots import (  # noqa: E402

@@ -31,6 +31,7 @@ import contextlib
 import ctypes
 import errno
 import json
+import math
 import os
 import re
 import shutil
@@ -42,8 +43,8 @@ from typing import Any
 
 from ._validate import ConfigError, file_stem
 
-__all__ = ["MARKER", "OutputError", "atomic_path", "check_out", "inside", "output_folder",
-           "save_figure", "write_bytes", "write_json", "write_text", "write_toml"]
+__all__ = ["MARKER", "OutputError", "atomic_path", "check_out", "inside", "json_safe",
+           "output_folder", "save_figure", "write_bytes", "write_json", "write_text", "write_toml"]
 
 MARKER = ".rfpt-output"
 """The file that marks a folder as an rfpt result (written last, with the command's name)."""
@@ -324,6 +325,21 @@ def write_bytes(path: str | os.PathLike[str], data: bytes) -> Path:
 def write_text(path: str | os.PathLike[str], text: str) -> Path:
     """Write UTF-8 ``text`` to ``path`` atomically."""
     return write_bytes(path, text.encode("utf-8"))
+
+
+def json_safe(x: Any) -> Any:
+    """``x`` (dicts, lists, tuples, numpy arrays and scalars of numbers and strings) as plain
+    JSON values: keys as strings, arrays as lists, every non-finite float as ``None`` (JSON
+    has no NaN or infinity)."""
+    if isinstance(x, dict):
+        return {str(k): json_safe(v) for k, v in x.items()}
+    if isinstance(x, list | tuple):
+        return [json_safe(v) for v in x]
+    if callable(getattr(x, "tolist", None)):  # a numpy array or scalar (numpy not imported)
+        return json_safe(x.tolist())
+    if isinstance(x, float) and not math.isfinite(x):
+        return None
+    return x
 
 
 def write_json(path: str | os.PathLike[str], obj: Any, **kwargs: Any) -> Path:

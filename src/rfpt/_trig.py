@@ -78,6 +78,17 @@ def kernel_cos(x: float, y: float) -> float:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _next_part(r: float, fn: float, part: float, tail: float) -> tuple[float, float, float]:
+    """``reduce_pio2``'s step after a cancellation: ``fn`` times the next 33-bit ``part`` of
+    pi/2 (and its ``tail``) subtracted from ``r``; the new ``(r, w, y0)``."""
+    u = r
+    w = fn * part
+    r = u - w
+    w = fn * tail - ((u - r) - w)
+    return r, w, r - w
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def reduce_pio2(x: float) -> tuple[int, float, float]:
     """``(n, y0, y1)`` with ``x = n pi/2 + y0 + y1``, ``|y0 + y1| <~ pi/4`` (fdlibm
     ``e_rem_pio2.c``, medium range, for ``pi/4 < |x| <= REDUCTION_LIMIT``): Cody–Waite
@@ -90,17 +101,9 @@ def reduce_pio2(x: float) -> tuple[int, float, float]:
     w = fn * PIO2_1T
     y0 = r - w
     if abs(y0) < t * CANCEL_2:
-        u = r
-        w = fn * PIO2_2
-        r = u - w
-        w = fn * PIO2_2T - ((u - r) - w)
-        y0 = r - w
+        r, w, y0 = _next_part(r, fn, PIO2_2, PIO2_2T)
         if abs(y0) < t * CANCEL_3:
-            u = r
-            w = fn * PIO2_3
-            r = u - w
-            w = fn * PIO2_3T - ((u - r) - w)
-            y0 = r - w
+            r, w, y0 = _next_part(r, fn, PIO2_3, PIO2_3T)
     y1 = (r - y0) - w
     if x < 0.0:
         return -n, -y0, -y1

@@ -11,7 +11,7 @@ import argparse
 import sys
 from collections.abc import Callable, Sequence
 
-EXIT_BAD_INPUT = 2
+from ._cli_common import EXIT_BAD_INPUT
 
 
 def _registrars() -> list[Callable[[argparse._SubParsersAction], None]]:

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import math
 
+from .._cli_common import EXIT_OK, add_command, finished
+
 
 def _positive_float(name: str):
     def parse(text: str) -> float:
@@ -26,6 +28,8 @@ def _check_int(name: str, v: int, lo: int) -> int:
 
 
 def _cmd_filter(args: argparse.Namespace) -> int:
+    """Frequency response, delay and noise gain of a chain of n compartments (paper §2.2,
+    Figs. 2-3); writes filter.json and PNG figures."""
     from ._report import filter_analysis
 
     tau = _positive_float("--tau")(args.tau)
@@ -33,14 +37,16 @@ def _cmd_filter(args: argparse.Namespace) -> int:
     n = _check_int("--n", args.n, 1)
     s = filter_analysis(args.out, tau=tau, n=n, dt=dt, seed=args.seed,
                         n_samples=_check_int("--samples", args.samples, 1000))
-    print(f"filter: {n} compartments, tau = {tau:g} s: low-frequency delay "
-          f"{s['low_frequency_delay_s']:.4g} s, noise gain {s['noise_gain']:.4g} "
-          f"(white), {s['noise_gain_by_source']['acceleration']:.4g} (eq. 32b); wrote "
-          f"{args.out}/filter.json and {len(s.get('figures', []))} figures")
-    return 0
+    return finished(f"filter: {n} compartments, tau = {tau:g} s: low-frequency delay "
+                    f"{s['low_frequency_delay_s']:.4g} s, noise gain {s['noise_gain']:.4g} "
+                    f"(white), {s['noise_gain_by_source']['acceleration']:.4g} (eq. 32b)",
+                    f"{args.out}/filter.json and {len(s.get('figures', []))} figures")
 
 
 def _cmd_convergence(args: argparse.Namespace) -> int:
+    """G' along a run, basin maps, chaos, the filtered loop and the recommended B_c and A_c
+    (paper §3; a robot: the spectral radius along a run, docs/robots.md §2); writes
+    convergence.json and PNG figures."""
     from ..experiments import load_scenario
     from ._report import convergence_analysis
 
@@ -60,14 +66,14 @@ def _cmd_convergence(args: argparse.Namespace) -> int:
                              contraction=args.contraction,
                              grid=_check_int("--grid", args.grid, 5))
     lo, hi = s["a_c_range"]
-    print(f"convergence: {s['scenario']}: share |G'| >= 1 = {s['share_abs_g_prime_ge_1']:.3%}, "
-          f"G'* = {s['g_prime_at_fixed_point']:.3g}, filtered-loop spectral radius "
-          f"{s['filtered_loop_spectral_radius']:.3g}; recommended B_c = "
-          f"{s['recommended_b_c_sign']:+d}, A_c in [{lo}, {hi}]; wrote "
-          f"{args.out}/convergence.json")
+    finished(f"convergence: {s['scenario']}: share |G'| >= 1 = {s['share_abs_g_prime_ge_1']:.3%}"
+             f", G'* = {s['g_prime_at_fixed_point']:.3g}, filtered-loop spectral radius "
+             f"{s['filtered_loop_spectral_radius']:.3g}; recommended B_c = "
+             f"{s['recommended_b_c_sign']:+d}, A_c in [{lo}, {hi}]",
+             f"{args.out}/convergence.json")
     for w in s["warnings"]:
         print(f"warning: {w}")
-    return 0
+    return EXIT_OK
 
 
 def _convergence_joints(args: argparse.Namespace, scenario) -> int:
@@ -91,11 +97,10 @@ def _convergence_joints(args: argparse.Namespace, scenario) -> int:
     with output_folder(args.out, command="rfpt analyze convergence") as folder:
         write_json(folder / "convergence.json", summary, indent=2)
     lo, hi = summary["a_c_range"]
-    print(f"convergence: {scenario.name}: rho in [{summary['rho_min']:.3g}, "
-          f"{summary['rho_max']:.3g}], share rho >= 1 = {summary['share_rho_ge_1']:.3%}; "
-          f"A_c in ({lo:.3g}, {hi:.3g}) contracts on the run; wrote "
-          f"{args.out}/convergence.json")
-    return 0
+    return finished(f"convergence: {scenario.name}: rho in [{summary['rho_min']:.3g}, "
+                    f"{summary['rho_max']:.3g}], share rho >= 1 = "
+                    f"{summary['share_rho_ge_1']:.3%}; A_c in ({lo:.3g}, {hi:.3g}) contracts "
+                    "on the run", f"{args.out}/convergence.json")
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -106,20 +111,18 @@ def register(sub: argparse._SubParsersAction) -> None:
                                        "the deformation (paper §2.2, §3)")
     asub = p.add_subparsers(dest="analysis", metavar="ANALYSIS", required=True)
 
-    f = asub.add_parser("filter", help="frequency response, delay and noise gain of the "
-                                       "compartments (Figs. 2-3)")
-    f.add_argument("--out", required=True, help="output folder (filter.json, PNG figures)")
+    f = add_command(asub, "filter", _cmd_filter, "frequency response, delay and noise gain of "
+                    "the compartments (Figs. 2-3)", out="output folder (filter.json, PNG figures)")
     f.add_argument("--tau", default="1e-3", help="compartment time constant [s] (1e-3)")
     f.add_argument("--n", type=int, default=2, help="number of compartments (2: the paper's)")
     f.add_argument("--dt", default="1e-3", help="control period [s] (1e-3)")
     f.add_argument("--seed", type=int, default=0, help="seed of the noise-gain simulation")
     f.add_argument("--samples", type=int, default=200_000,
                    help="samples of the noise-gain simulation")
-    f.set_defaults(func=_cmd_filter)
 
-    c = asub.add_parser("convergence", help="G' along a run, basin maps, chaos, filtered loop, "
-                                            "recommended B_c and A_c")
-    c.add_argument("--out", required=True, help="output folder (convergence.json, PNG figures)")
+    c = add_command(asub, "convergence", _cmd_convergence, "G' along a run, basin maps, chaos, "
+                    "filtered loop, recommended B_c and A_c",
+                    out="output folder (convergence.json, PNG figures)")
     c.add_argument("--scenario", default=DEFAULT_SCENARIO,
                    help=f"scenario file or shipped name (default {DEFAULT_SCENARIO})")
     c.add_argument("--seed", type=int, default=None, help="noise seed (default: the scenario's)")
@@ -130,4 +133,3 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--contraction", type=float, default=0.9,
                    help="required contraction factor of the recommendation (0.9)")
     c.add_argument("--grid", type=int, default=61, help="points per axis of the basin maps")
-    c.set_defaults(func=_cmd_convergence)

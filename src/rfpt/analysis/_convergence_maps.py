@@ -138,10 +138,11 @@ def basin_start(q_des: float, x_star: float, k_c: float) -> float:
     return q_des if abs(q_des - x_star) > 1e-6 * k_c else x_star + 1e-3 * k_c
 
 
-def _basin(points, q_des, offset, k_c, n_iter):
-    """points: iterable of (i, j, slope, b_c, a_c)."""
-    codes = {}
-    gp = {}
+def _basin(points, shape, q_des, offset, k_c, n_iter):
+    """``(codes, G'*)`` arrays of ``shape`` with the orbits of ``points``, an iterable of
+    ``(i, j, slope, b_c, a_c)``; a point not in it: ``DIVERGED`` and ``G' = 1``."""
+    codes = np.full(shape, DIVERGED)
+    gp = np.ones(shape)
     buf = np.empty(n_iter + 1)
     for i, j, slope, b_c, a_c in points:
         x_star = linear_response_fixed_point(q_des, slope, offset)
@@ -168,13 +169,8 @@ def basin_map_gain_slope(a_k_values, slope_values, *, q_des: float = 150.0,
     """
     ak = _check_grid("a_k_values", a_k_values)
     sl = _check_grid("slope_values", slope_values)
-    codes = np.full((sl.size, ak.size), DIVERGED)
-    gp = np.ones((sl.size, ak.size))
     pts = [(i, j, s, b_c, a / k_c) for i, s in enumerate(sl) for j, a in enumerate(ak) if s != 0]
-    c, g = _basin(pts, q_des, offset, k_c, n_iter)
-    for key in c:
-        codes[key] = c[key]
-        gp[key] = g[key]
+    codes, gp = _basin(pts, (sl.size, ak.size), q_des, offset, k_c, n_iter)
     return BasinMap("A_c K_c [-]", ak, "F' [-]", sl, codes, gp,
                     {"q_des": q_des, "offset": offset, "k_c": k_c, "b_c": b_c,
                      "n_iter": n_iter})
@@ -192,12 +188,7 @@ def basin_map_bc_ac(b_c_values, a_c_values, *, slope: float = 1.0 / 1.5, q_des: 
     if slope == 0:
         raise ValueError("slope (F') must be nonzero: the system is not controllable")
     pts = [(i, j, slope, b, a) for i, a in enumerate(ac) for j, b in enumerate(bc)]
-    c, g = _basin(pts, q_des, offset, k_c, n_iter)
-    codes = np.empty((ac.size, bc.size), dtype=int)
-    gp = np.empty((ac.size, bc.size))
-    for key in c:
-        codes[key] = c[key]
-        gp[key] = g[key]
+    codes, gp = _basin(pts, (ac.size, bc.size), q_des, offset, k_c, n_iter)
     return BasinMap("B_c [-]", bc, "A_c [s^2/m]", ac, codes, gp,
                     {"slope": slope, "q_des": q_des, "offset": offset, "k_c": k_c,
                      "n_iter": n_iter})

@@ -280,12 +280,8 @@ def noise_gain(tau: float, dt: float, n: int = 2, method: Discretization = "exac
 
     Parameters
     ----------
-    tau, dt : float
-        Time constant and control period [s].
-    n : int
-        Number of compartments.
-    method : {"exact", "euler"}
-        Discretization.
+    tau, dt, n, method
+        The chain and its discretization, as for ``compartment_discrete_state_space``.
     source : {"white", "velocity", "acceleration"}
         ``"white"``: unit-variance white noise at the filter's input (result dimensionless).
         ``"velocity"`` / ``"acceleration"``: unit white *position* noise passed through eq. 32a /

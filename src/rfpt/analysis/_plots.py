@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -266,6 +267,14 @@ def _codes_mesh(ax, bm: cm.BasinMap, logy: bool = False, logx: bool = False):
     return handles
 
 
+def _mark_settings(ax: Any, marks: list[tuple[float, float, str]]) -> None:
+    """The marked settings ``(x, y, label)`` of a basin map: white stars, labelled."""
+    for x, y, label in marks:
+        ax.plot(x, y, "w*", ms=14, mec="k")
+        ax.annotate(label, (x, y), xytext=(6, 6), textcoords="offset points", fontsize=8,
+                    color="w", bbox={"fc": "k", "alpha": 0.5, "pad": 1})
+
+
 def plot_basin_gain_slope(bm: cm.BasinMap, path: Path, marks: list[tuple[float, float, str]],
                           rho_of_g=None) -> Path:
     """Basin map over ``(A_c K_c, F')`` with the predicted boundary and the marked settings."""
@@ -282,10 +291,7 @@ def plot_basin_gain_slope(bm: cm.BasinMap, path: Path, marks: list[tuple[float, 
 
             handles.append(Line2D([], [], color="w", ls="--",
                                   label="filtered loop: spectral radius 1"))
-    for x, y, label in marks:
-        ax.plot(x, y, "w*", ms=14, mec="k")
-        ax.annotate(label, (x, y), xytext=(6, 6), textcoords="offset points", fontsize=8,
-                    color="w", bbox={"fc": "k", "alpha": 0.5, "pad": 1})
+    _mark_settings(ax, marks)
     ax.set_xlabel(r"$A_c K_c$ [-]")
     ax.set_ylabel(r"response slope $F' = \partial\ddot q^R/\partial\ddot q^{Def}$ [-]")
     p = bm.params
@@ -301,10 +307,7 @@ def plot_basin_bc_ac(bm: cm.BasinMap, path: Path, marks: list[tuple[float, float
     plt = _plt()
     fig, ax = plt.subplots(figsize=(7.5, 5.5))
     handles = _codes_mesh(ax, bm, logy=True)
-    for x, y, label in marks:
-        ax.plot(x, y, "w*", ms=14, mec="k")
-        ax.annotate(label, (x, y), xytext=(6, 6), textcoords="offset points", fontsize=8,
-                    color="w", bbox={"fc": "k", "alpha": 0.5, "pad": 1})
+    _mark_settings(ax, marks)
     ax.set_xlabel(r"$B_c$ [-]")
     ax.set_ylabel(r"$A_c$ [s$^2$/m]")
     p = bm.params

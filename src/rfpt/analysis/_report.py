@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 from pathlib import Path
 
 import numpy as np
@@ -17,23 +16,9 @@ from . import _filtered_loop as floop
 from . import _filters as fl
 
 
-def _json_safe(obj):
-    if isinstance(obj, dict):
-        return {str(k): _json_safe(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_json_safe(v) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _json_safe(obj.tolist())
-    if isinstance(obj, np.generic):
-        return _json_safe(obj.item())
-    if isinstance(obj, float) and not math.isfinite(obj):
-        return None
-    return obj
-
-
 def write_json(path: Path, data: dict) -> Path:
     """Write ``data`` as JSON (non-finite numbers become ``null``), atomically."""
-    return _output.write_text(path, json.dumps(_json_safe(data), indent=2) + "\n")
+    return _output.write_text(path, json.dumps(_output.json_safe(data), indent=2) + "\n")
 
 
 def filter_analysis(out: str | Path, tau: float = fl.PAPER_TAU, n: int = 2,

@@ -5,38 +5,28 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .._cli_common import EXIT_OK, add_command, finished
+
 
 def register(sub: argparse._SubParsersAction) -> None:
-    """Add ``calibrate`` to the ``rfpt`` command line."""
-    p = sub.add_parser(
-        "calibrate", help="derive the runtime-guard bounds from healthy runs",
-        description="Run the healthy scenario over N seeds (batch engine), derive every guard "
-                    "bound from the healthy extremes with the stated margins (docs/guards.md) "
-                    "and write DIR/SCENARIO.toml with a commented [controller.guards] table "
-                    "plus DIR/calibration.json.")
-    p.add_argument("scenario", help="scenario TOML file or shipped scenario name")
+    """Add ``calibrate`` and ``setup`` to the ``rfpt`` command line."""
+    p = add_command(sub, "calibrate", cmd_calibrate,
+                    "derive the runtime-guard bounds from healthy runs", scenario=True,
+                    out=True, threads=True)
     p.add_argument("--seeds", type=int, default=20, help="healthy seeds 1..N (default 20)")
-    p.add_argument("--out", required=True, help="output folder")
-    p.add_argument("--threads", type=int, default=None, help="numba threads")
-    p.set_defaults(func=cmd_calibrate)
-    s = sub.add_parser(
-        "setup", help="pick a robot's per-joint gains within its torque limits",
-        description="From the scenario's sensor noise, torque limits (plant.torque_limit or the "
-                    "URDF's effort limits) and model, pick per joint lambda, tau, tau_acc and "
-                    "the variant so that the predicted RMS torque (the reference's and the "
-                    "noise-driven part) stays within 30 %% of each limit (docs/robots.md §5); "
-                    "print the prediction beside the measured value and write "
-                    "DIR/SCENARIO.toml and DIR/setup.json.")
-    s.add_argument("scenario", help="robot scenario TOML file or shipped scenario name")
-    s.add_argument("--out", required=True, help="output folder")
+    s = add_command(sub, "setup", cmd_setup,
+                    "pick a robot's per-joint gains within its torque limits",
+                    scenario="robot scenario TOML file or the name of a shipped scenario",
+                    out=True)
     s.add_argument("--measure", type=float, default=None, metavar="SECONDS",
                    help="simulated seconds of the measuring runs (default: the scenario's "
                         "duration; 0: predict only)")
-    s.set_defaults(func=cmd_setup)
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    """``rfpt calibrate SCENARIO --seeds N --out DIR``."""
+    """Run the healthy scenario over N seeds (batch engine), derive every guard bound from the
+    healthy extremes with the stated margins (docs/guards.md) and write DIR/SCENARIO.toml with
+    a commented [controller.guards] table plus DIR/calibration.json."""
     from .._output import check_out
     from ..experiments import load_scenario
     from ..experiments._scenario import SCENARIO_DIR
@@ -51,15 +41,18 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     written = write_calibration(cal, path.read_text(encoding="utf-8"), args.out,
                                 f"{path.stem}.toml")
     g = cal.guards
-    print(f"{sc.name} ({cal.variant}, {args.seeds} seeds): max_jump {_fmt_values(g.max_jump)}, "
-          f"max_deformation {_fmt_values(g.max_deformation)}, max_error "
-          f"{_fmt_values(g.max_error)}, u_limit {_fmt_values(g.u_limit)}; wrote "
-          f"{written['scenario']}, {written['calibration']}")
-    return 0
+    bounds = ", ".join(f"{name} {_fmt_values(getattr(g, name))}"
+                       for name in ("max_jump", "max_deformation", "max_error", "u_limit"))
+    return finished(f"{sc.name} ({cal.variant}, {args.seeds} seeds): {bounds}",
+                    written["scenario"], written["calibration"])
 
 
 def cmd_setup(args: argparse.Namespace) -> int:
-    """``rfpt setup SCENARIO --out DIR [--measure SECONDS]``."""
+    """From the scenario's sensor noise, torque limits (plant.torque_limit or the URDF's effort
+    limits) and model, pick per joint lambda, tau, tau_acc and the variant so that the
+    predicted RMS torque (the reference's and the noise-driven part) stays within 30 % of each
+    limit (docs/robots.md §5); print the prediction beside the measured value and write
+    DIR/SCENARIO.toml and DIR/setup.json."""
     from .._output import check_out
     from .._validate import number
     from ._setup import print_setup, setup_scenario
@@ -70,4 +63,4 @@ def cmd_setup(args: argparse.Namespace) -> int:
     result, written = setup_scenario(args.scenario, args.out, measure=measure)
     print_setup(result)
     print(f"wrote {written['scenario']}, {written['setup']}")
-    return 0
+    return EXIT_OK

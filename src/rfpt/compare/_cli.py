@@ -5,8 +5,13 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .._cli_common import EXIT_OK, OUT_HELP, add_command
+
 
 def _cmd(args: argparse.Namespace) -> int:
+    """Tune every controller of the roster on the same plant, trajectories and noise seeds,
+    compare them (optionally under Monte Carlo draws of the plant) and write the comparison
+    (docs/comparison.md)."""
     from ._compare import run_comparison
 
     if args.monte_carlo < 0:
@@ -18,17 +23,17 @@ def _cmd(args: argparse.Namespace) -> int:
                    converged_below=args.converged_below,
                    controllers=None if args.controllers is None else
                    [c.strip() for c in args.controllers.split(",") if c.strip()])
-    return 0
+    return EXIT_OK
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``compare`` to the ``rfpt`` command line."""
-    p = sub.add_parser("compare", help="tune and compare RFPT against PID, CTC, ADRC and SMC "
-                                       "on the same plant, trajectories and noise seeds")
+    p = add_command(sub, "compare", _cmd, "tune and compare RFPT against PID, CTC, ADRC and "
+                    "SMC on the same plant, trajectories and noise seeds")
     p.add_argument("--plant", default="vdp",
                    help="vdp, motor, a shipped scenario's name or an RFPT scenario file "
                         "(.toml) whose plant to use (a robot: the n-joint roster)")
-    p.add_argument("--out", required=True, help="output folder")
+    p.add_argument("--out", required=True, help=OUT_HELP)
     p.add_argument("--quick", action="store_true",
                    help="one seed, short runs, small tuning budget (smoke test)")
     p.add_argument("--budget", type=int, default=None,
@@ -41,4 +46,3 @@ def register(sub: argparse._SubParsersAction) -> None:
                         "trajectory amplitude)")
     p.add_argument("--controllers", default=None, metavar="NAMES",
                    help="comma-separated subset of the roster (default: every controller)")
-    p.set_defaults(func=_cmd)

@@ -3,6 +3,7 @@ tunable parameter and a roster entry (used by the one-axis and the robot rosters
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -120,3 +121,41 @@ class Entry:
 
 def _span(name: str, start: float, factor: float = 20.0) -> Tunable:
     return Tunable(name, start, start / factor, start * factor)
+
+
+def rfpt_entries(base: RFPTConfig, tau0: float, values: str, *, reset_tau_acc: bool = False,
+                 remarks: dict[str, str] | None = None) -> list[Entry]:
+    """The RFPT part of a roster, from the scenario's ``base``: the four variants with
+    ``A_c K_c`` tuned (and ``tau`` from ``tau0`` for the three that filter; with
+    ``reset_tau_acc`` their ``tau_acc`` then follows ``tau``), and ``exact_delay`` and
+    ``double_compartment`` at ``base``'s own values (``values``: whose they are, e.g. "the
+    paper's").  ``remarks``: words added to a variant's description."""
+    remarks = remarks or {}
+
+    def rfpt(variant: str, tuned_tau: bool) -> Callable[[dict[str, float]], RFPTConfig]:
+        def build(v: dict[str, float]) -> RFPTConfig:
+            kw: dict[str, Any] = {"variant": variant, "a_c": v["ac_kc"] / base.k_c}
+            if tuned_tau:
+                kw["tau"] = v["tau"]
+                if reset_tau_acc:
+                    kw["tau_acc"] = None
+            return dataclasses.replace(base, **kw)
+        return build
+
+    def fixed(variant: str) -> Callable[[dict[str, float]], RFPTConfig]:
+        return lambda v: dataclasses.replace(base, variant=variant)
+
+    rf = (_span("ac_kc", base.a_c * base.k_c, 4.0),)
+    tau = _span("tau", tau0, 8.0)
+    described = {"exact_delay": "RFPT, raw signals, one-cycle-old pair",
+                 "lowpass_delay": "RFPT, first-order low-pass + exact delay",
+                 "double_compartment": "RFPT, double compartment",
+                 "double_compartment_aligned": "RFPT, double compartment, nominal filtered alike"}
+    entries = [Entry(f"rfpt_{v}", rf if v == "exact_delay" else (*rf, tau),
+                     rfpt(v, v != "exact_delay"), text + remarks.get(v, ""))
+               for v, text in described.items()]
+    return entries + [
+        Entry("rfpt_exact_delay_paper", (), fixed("exact_delay"),
+              f"RFPT exact delay, {values} values (not tuned)"),
+        Entry("rfpt_double_compartment_paper", (), fixed("double_compartment"),
+              f"RFPT double compartment, {values} values (not tuned)")]

@@ -33,7 +33,7 @@ from typing import Any
 
 import numpy as np
 
-from ..controllers import CTCConfig, Guards, JointPIDConfig, RFPTConfig
+from ..controllers import CTCConfig, Guards, JointPIDConfig
 from ..sim import Sensor
 
 ROBOT_NOISE_SIGMA = 1.0e-4
@@ -98,7 +98,7 @@ def _slotine_li(ctx: Any, lam: float) -> tuple[Callable[[float], Any] | None, st
 
 def robot_roster(ctx: Any) -> tuple[list[Any], list[str]]:
     """The n-joint roster of ``ctx`` (module docstring) and notes on left-out controllers."""
-    from ._entries import Entry, Tunable, _span
+    from ._entries import Entry, Tunable, _span, rfpt_entries
 
     base = dataclasses.replace(ctx.rfpt, guards=Guards())
     lam_j = np.atleast_1d(np.asarray(base.lambda_, dtype=float))
@@ -124,18 +124,7 @@ def robot_roster(ctx: Any) -> tuple[list[Any], list[str]]:
                          model_params=base.model_params, arm=base.arm,
                          n_joints=base.n_joints)
 
-    def rfpt(variant: str, tuned_tau: bool) -> Callable[[dict[str, float]], RFPTConfig]:
-        def build(v: dict[str, float]) -> RFPTConfig:
-            kw: dict[str, Any] = {"variant": variant, "a_c": v["ac_kc"] / base.k_c}
-            if tuned_tau:
-                kw["tau"] = v["tau"]
-                kw["tau_acc"] = None
-            return dataclasses.replace(base, **kw)
-        return build
-
     tau0 = float(np.max(np.atleast_1d(np.asarray(base.tau, dtype=float))))
-    rf = [_span("ac_kc", base.a_c * base.k_c, 4.0)]
-    tau = _span("tau", tau0, 8.0)
     entries = [
         Entry("pid", (_span("derivative_filter_tau", t_f0),), pid,
               "PID per joint, triple pole -Lambda on the model's inertia, filtered derivative"),
@@ -148,21 +137,6 @@ def robot_roster(ctx: Any) -> tuple[list[Any], list[str]]:
         entries.append(Entry("slotine_li", (Tunable("gamma", 3.0, 3.0 / 20.0, 60.0),),
                              lambda v: sl(v["gamma"]),
                              "Slotine-Li adaptive, same bandwidth, model as initial estimate"))
-    entries += [
-        Entry("rfpt_exact_delay", tuple(rf), rfpt("exact_delay", False),
-              "RFPT, raw signals, one-cycle-old pair"),
-        Entry("rfpt_lowpass_delay", (*rf, tau), rfpt("lowpass_delay", True),
-              "RFPT, first-order low-pass + exact delay"),
-        Entry("rfpt_double_compartment", (*rf, tau), rfpt("double_compartment", True),
-              "RFPT, double compartment"),
-        Entry("rfpt_double_compartment_aligned", (*rf, tau),
-              rfpt("double_compartment_aligned", True),
-              "RFPT, double compartment, nominal filtered alike"),
-        Entry("rfpt_exact_delay_paper", (), lambda v: dataclasses.replace(
-            base, variant="exact_delay"), "RFPT exact delay, the scenario's values (not tuned)"),
-        Entry("rfpt_double_compartment_paper", (), lambda v: dataclasses.replace(
-            base, variant="double_compartment"),
-            "RFPT double compartment, the scenario's values (not tuned)"),
-    ]
+    entries += rfpt_entries(base, tau0, "the scenario's", reset_tau_acc=True)
     assert {e.name for e in entries} <= set(ROBOT_CONTROLLER_NAMES)
     return entries, notes

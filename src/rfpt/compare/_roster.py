@@ -28,15 +28,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Callable
-from typing import Any
 
 from ..blocks import VELOCITY_NOISE_GAIN
 from ..controllers import ADRCConfig, CTCConfig, Guards, PIDConfig, RFPTConfig, SMCConfig
 from ..experiments import load_scenario
 from ..experiments._scenario import Scenario, shipped_scenarios
 from ..sim import Sensor, Trajectory
-from ._entries import Entry, PlantContext, Tunable, _span
+from ._entries import Entry, PlantContext, Tunable, _span, rfpt_entries
 
 CONTROLLER_NAMES = (
     "pid", "ctc", "adrc", "smc", "rfpt_exact_delay", "rfpt_lowpass_delay",
@@ -80,16 +78,6 @@ def roster(ctx: PlantContext) -> list[Entry]:
         return SMCConfig(lambda_=lam, k=lam * v["phi"], phi=v["phi"], dt=ctx.dt,
                          derivatives=base.derivatives, **model, **lim)
 
-    def rfpt(variant: str, tuned_tau: bool) -> Callable[[dict[str, float]], RFPTConfig]:
-        def build(v: dict[str, float]) -> RFPTConfig:
-            kw: dict[str, Any] = {"variant": variant, "a_c": v["ac_kc"] / base.k_c}
-            if tuned_tau:
-                kw["tau"] = v["tau"]
-            return dataclasses.replace(base, **kw)
-        return build
-
-    rf = [_span("ac_kc", base.a_c * base.k_c, 4.0)]
-    tau = _span("tau", float(base.tau), 8.0)
     entries = [
         Entry("pid", (_span("derivative_filter_tau", t_f0),), pid,
               "PID on the measured position, filtered derivative, back-calculation"),
@@ -98,21 +86,9 @@ def roster(ctx: PlantContext) -> list[Entry]:
               "linear ADRC, b0 = 1/m~"),
         Entry("smc", (_span("phi", phi0),),
               smc, "sliding mode, boundary layer, approximate model"),
-        Entry("rfpt_exact_delay", tuple(rf), rfpt("exact_delay", False),
-              "RFPT, raw signals, one-cycle-old pair"),
-        Entry("rfpt_lowpass_delay", (*rf, tau), rfpt("lowpass_delay", True),
-              "RFPT, first-order low-pass + exact delay (formerly used)"),
-        Entry("rfpt_double_compartment", (*rf, tau), rfpt("double_compartment", True),
-              "RFPT, double compartment (the paper's)"),
-        Entry("rfpt_double_compartment_aligned", (*rf, tau),
-              rfpt("double_compartment_aligned", True),
-              "RFPT, double compartment, nominal filtered alike"),
-        Entry("rfpt_exact_delay_paper", (), lambda v: dataclasses.replace(
-            base, variant="exact_delay"), "RFPT exact delay, the paper's values (not tuned)"),
-        Entry("rfpt_double_compartment_paper", (), lambda v: dataclasses.replace(
-            base, variant="double_compartment"),
-            "RFPT double compartment, the paper's values (not tuned)"),
-    ]
+    ] + rfpt_entries(base, float(base.tau), "the paper's",
+                     remarks={"lowpass_delay": " (formerly used)",
+                              "double_compartment": " (the paper's)"})
     assert tuple(e.name for e in entries) == CONTROLLER_NAMES
     return entries
 

@@ -19,7 +19,7 @@ from ._common import D_FAULT, FAULT_NONE, N_DIAG
 from ._pid import pid_step
 from ._rfpt import rfpt_applied, rfpt_step
 from ._rfpt_config import G_FAULT, SJ_SIZE
-from ._slotine_li import slotine_li_step
+from ._slotine_li_step import slotine_li_step
 from ._smc import smc_step
 
 CONTROLLER_RFPT = 0
@@ -32,7 +32,7 @@ CONTROLLER_SMC = 3
 """Sliding-mode control, boundary layer or super-twisting (baseline), per joint."""
 CONTROLLER_SLOTINE_LI = 4
 """The Slotine-Li adaptive controller (baseline): the closed-form benchmark arm or any
-rigid-body table (``rfpt.controllers._slotine_li``)."""
+rigid-body table (``rfpt.controllers._slotine_li_step``)."""
 
 JOINT_STATE_SIZE = {CONTROLLER_PID: _pid.N_STATE, CONTROLLER_ADRC: _adrc.N_STATE,
                     CONTROLLER_SMC: _smc.N_STATE}

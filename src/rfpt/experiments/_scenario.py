@@ -70,7 +70,7 @@ import numpy as np
 from .. import _validate as check
 from ..sim import Actuator, Plant, Sensor, SimulationResult, Timing, Trajectory, simulate
 from ..sim._faults import FAULT_KINDS, Faults, InjectedFault
-from ..sim._plant import check_relative_degree
+from ..sim._plant_outputs import check_relative_degree
 from ..sim._sensor_actuator import max_noise_sigma
 from ..sim._simulate import log_bytes
 from ._toml import BuildContext, ScenarioError, Table

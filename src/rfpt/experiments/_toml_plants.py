@@ -23,7 +23,7 @@ from ..plants import KG_CM, RPM, MotorDatasheet, derive_motor_parameters, torsio
 from ..sim import Plant
 from ..sim import dc_motor_plant as _motor_plant
 from ..sim import van_der_pol_plant as _vdp_plant
-from ..sim._plant import output_index
+from ..sim._plant_outputs import output_index
 from ._toml import BuildContext, PlantBuilder, ScenarioError, Table
 
 PLANTS: dict[str, PlantBuilder] = {}

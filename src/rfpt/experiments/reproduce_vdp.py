@@ -101,50 +101,68 @@ def _zoom(res, t0=5.0, t1=5.6):
     return (res.t >= t0) & (res.t <= t1)
 
 
+def _figure(*shape: int, **kw: Any) -> tuple[Any, Any]:
+    """``(fig, axes)`` of a reproduction figure (constrained layout)."""
+    from ..io.plots import _plt
+
+    return _plt().subplots(*shape, constrained_layout=True, **kw)
+
+
+def _finish(fig: Any, axes: Any, title: str, path: Path, legend_size: float = 8) -> None:
+    """Grid and legend on every panel, the title; saved to ``path`` and closed."""
+    from ..io.plots import _plt
+
+    for a in np.ravel(axes):
+        a.grid(alpha=0.3)
+        a.legend(fontsize=legend_size, loc="upper right")
+    fig.suptitle(title)
+    save_figure(fig, path, dpi=110)
+    _plt().close(fig)
+
+
+def _filtered_panel(a: Any, t: np.ndarray, raw: tuple[np.ndarray, str, dict], used: np.ndarray,
+                    nominal: np.ndarray, **labels: str) -> None:
+    """One signal as the controller saw it (``raw``: values, label, line style), the double
+    compartment's output and the nominal, then ``a.set(**labels)``."""
+    a.plot(t, raw[0], label=raw[1], **raw[2])
+    a.plot(t, used, lw=1, label="double compartment output")
+    a.plot(t, nominal, "k--", lw=1, label="nominal")
+    a.set(xlabel="time [s]", **labels)
+
+
 def figure_4(examples, path: Path) -> None:
     """Fig. 4 manner: q, dq, ddq (measured vs filtered) and desired vs deformed, noise-free."""
-    from ..io.plots import _plt, robust_limits
+    from ..io.plots import robust_limits
 
-    plt = _plt()
     r = examples[("double_compartment", 0.0)]
-    fig, ax = plt.subplots(2, 2, figsize=(12, 7), constrained_layout=True)
+    fig, ax = _figure(2, 2, figsize=(12, 7))
     z = _zoom(r)
     a = ax[0, 0]
     a.plot(r.t, r.q_nominal, "k--", lw=1, label="nominal $q^N$")
     a.plot(r.t, r.q, lw=1, label="realized $q^R$")
     a.plot(r.t, r.q_used, lw=1, ls=":", label="compartment output $S_2/\\tau$")
     a.set(xlabel="time [s]", ylabel="position [m]", title="(a) generalized coordinate")
-    a = ax[0, 1]
-    a.plot(r.t[z], r.dq_nominal[z], "k--", lw=1, label="nominal")
-    a.plot(r.t[z], r.dq_raw[z], lw=1, label="eq. 32a estimate")
-    a.plot(r.t[z], r.dq_used[z], lw=1, label="double compartment output")
-    a.set(xlabel="time [s]", ylabel="velocity [m/s]",
-          title="(b) first derivative (zoom 5.0-5.6 s)")
-    a = ax[1, 0]
-    a.plot(r.t[z], r.ddq_raw[z], lw=1, label="eq. 32b estimate")
-    a.plot(r.t[z], r.ddq_real_used[z], lw=1, label="double compartment output")
-    a.plot(r.t[z], r.ddq_nominal[z], "k--", lw=1, label="nominal")
-    a.set(xlabel="time [s]", ylabel="acceleration [m/s²]", title="(c) second derivative (zoom)")
+    _filtered_panel(ax[0, 1], r.t[z], (r.dq_raw[z], "eq. 32a estimate", {"lw": 1}),
+                    r.dq_used[z], r.dq_nominal[z], ylabel="velocity [m/s]",
+                    title="(b) first derivative (zoom 5.0-5.6 s)")
+    _filtered_panel(ax[1, 0], r.t[z], (r.ddq_raw[z], "eq. 32b estimate", {"lw": 1}),
+                    r.ddq_real_used[z], r.ddq_nominal[z], ylabel="acceleration [m/s²]",
+                    title="(c) second derivative (zoom)")
     a = ax[1, 1]
     a.plot(r.t, r.ddq_des, lw=1, label=r"desired $\ddot q^{Des}$")
     a.plot(r.t, r.ddq_def, lw=0.8, label=r"deformed $\ddot q^{Def}$")
     a.plot(r.t, r.ddq, lw=0.8, ls=":", label=r"realized $\ddot q^{R}$ (true)")
     a.set_ylim(*robust_limits(r.ddq_des, r.ddq_def, pct=99.8))
     a.set(xlabel="time [s]", ylabel="acceleration [m/s²]", title="(d) desired and deformed")
-    for a in ax.ravel():
-        a.grid(alpha=0.3)
-        a.legend(fontsize=8, loc="upper right")
-    fig.suptitle("Fig. 4 (reproduction): RFPT + double compartment, van der Pol, noise-free")
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
+    _finish(fig, ax, "Fig. 4 (reproduction): RFPT + double compartment, van der Pol, noise-free",
+            path)
 
 
 def figure_5(examples, path: Path) -> None:
     """Fig. 5 manner: control force and tracking error, noise-free, every variant."""
-    from ..io.plots import _plt, robust_limits
+    from ..io.plots import robust_limits
 
-    plt = _plt()
-    fig, ax = plt.subplots(2, 1, figsize=(11, 7), sharex=True, constrained_layout=True)
+    fig, ax = _figure(2, 1, figsize=(11, 7), sharex=True)
     res = [examples[(v, 0.0)] for v in VARIANTS]
     for v, r in zip(VARIANTS, res, strict=True):
         ax[0].plot(r.t, r.u_applied, lw=0.8, color=COLORS[v], label=LABELS[v])
@@ -153,69 +171,48 @@ def figure_5(examples, path: Path) -> None:
     ax[0].set(ylabel="control force Q [N]", title="(a) control force")
     ax[1].set(xlabel="time [s]", ylabel="error $q^N - q^R$ [m]", title="(b) tracking error")
     ax[1].axvspan(10, 20, color="0.9", zorder=-1, label="steady state (last half)")
-    for a in ax:
-        a.grid(alpha=0.3)
-        a.legend(fontsize=8, loc="upper right")
-    fig.suptitle("Fig. 5 (reproduction): van der Pol, noise-free")
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
+    _finish(fig, ax, "Fig. 5 (reproduction): van der Pol, noise-free", path)
 
 
 def figure_6(examples, path: Path) -> None:
     """Fig. 6 manner: noisy measurement, raw vs filtered derivatives, accelerations, error, Q."""
-    from ..io.plots import _plt, robust_limits
+    from ..io.plots import robust_limits
 
-    plt = _plt()
     r = examples[("double_compartment", NOISE_SIGMA)]
     re = examples[("exact_delay", NOISE_SIGMA)]
     z = _zoom(r)
-    fig, ax = plt.subplots(3, 2, figsize=(12, 10), constrained_layout=True)
-    a = ax[0, 0]
-    a.plot(r.t[z], r.q_measured[z], lw=0.6, color="0.5", label="measured (σ = 5e-4 m)")
-    a.plot(r.t[z], r.q_used[z], lw=1, label="double compartment output")
-    a.plot(r.t[z], r.q_nominal[z], "k--", lw=1, label="nominal")
-    a.set(xlabel="time [s]", ylabel="position [m]", title="(a) position measurement (zoom)")
-    a = ax[0, 1]
-    a.plot(r.t[z], r.dq_raw[z], lw=0.5, color="0.5", label="eq. 32a estimate")
-    a.plot(r.t[z], r.dq_used[z], lw=1, label="double compartment output")
-    a.plot(r.t[z], r.dq_nominal[z], "k--", lw=1, label="nominal")
-    a.set(xlabel="time [s]", ylabel="velocity [m/s]", title="(b) velocity (zoom)")
-    a = ax[1, 0]
-    a.plot(r.t[z], r.ddq_raw[z], lw=0.5, color="0.5", label="eq. 32b estimate")
-    a.plot(r.t[z], r.ddq_real_used[z], lw=1, label="double compartment output")
-    a.plot(r.t[z], r.ddq_nominal[z], "k--", lw=1, label="nominal")
-    a.set(xlabel="time [s]", ylabel="acceleration [m/s²]", title="(c) acceleration (zoom)")
+    fig, ax = _figure(3, 2, figsize=(12, 10))
+    grey = {"lw": 0.5, "color": "0.5"}
+    _filtered_panel(ax[0, 0], r.t[z], (r.q_measured[z], "measured (σ = 5e-4 m)",
+                                       {**grey, "lw": 0.6}), r.q_used[z], r.q_nominal[z],
+                    ylabel="position [m]", title="(a) position measurement (zoom)")
+    _filtered_panel(ax[0, 1], r.t[z], (r.dq_raw[z], "eq. 32a estimate", grey), r.dq_used[z],
+                    r.dq_nominal[z], ylabel="velocity [m/s]", title="(b) velocity (zoom)")
+    _filtered_panel(ax[1, 0], r.t[z], (r.ddq_raw[z], "eq. 32b estimate", grey),
+                    r.ddq_real_used[z], r.ddq_nominal[z], ylabel="acceleration [m/s²]",
+                    title="(c) acceleration (zoom)")
     a = ax[1, 1]
     a.plot(r.t[z], r.ddq_def[z], lw=0.6, color="0.5", label=r"deformed $\ddot q^{Def}$")
     a.plot(r.t[z], r.ddq_def_used[z], lw=1, label=r"filtered deformed $\ddot q^{SDef}$")
     a.plot(r.t[z], r.ddq_des[z], lw=1, label=r"desired $\ddot q^{Des}$")
     a.set(xlabel="time [s]", ylabel="acceleration [m/s²]",
           title="(d) desired and deformed (zoom)")
-    a = ax[2, 0]
-    a.plot(re.t, re.error, lw=0.8, color=COLORS["exact_delay"], label=LABELS["exact_delay"])
-    a.plot(r.t, r.error, lw=0.8, color=COLORS["double_compartment"],
-           label=LABELS["double_compartment"])
-    a.set(xlabel="time [s]", ylabel="error [m]", title="(e) trajectory tracking error")
-    a = ax[2, 1]
-    a.plot(re.t, re.u_applied, lw=0.4, color=COLORS["exact_delay"], label=LABELS["exact_delay"])
-    a.plot(r.t, r.u_applied, lw=0.4, color=COLORS["double_compartment"],
-           label=LABELS["double_compartment"])
-    a.set_ylim(*robust_limits(re.u_applied, r.u_applied, pct=99.0))
-    a.set(xlabel="time [s]", ylabel="control force Q [N]", title="(f) applied control force")
-    for a in ax.ravel():
-        a.grid(alpha=0.3)
-        a.legend(fontsize=7, loc="upper right")
-    fig.suptitle("Fig. 6 (reproduction): van der Pol with position noise σ = 5e-4 m (seed 1)")
-    save_figure(fig, path, dpi=110)
-    plt.close(fig)
+    for a, key, lw in ((ax[2, 0], "error", 0.8), (ax[2, 1], "u_applied", 0.4)):
+        for v, res in (("exact_delay", re), ("double_compartment", r)):
+            a.plot(res.t, getattr(res, key), lw=lw, color=COLORS[v], label=LABELS[v])
+    ax[2, 0].set(xlabel="time [s]", ylabel="error [m]", title="(e) trajectory tracking error")
+    ax[2, 1].set_ylim(*robust_limits(re.u_applied, r.u_applied, pct=99.0))
+    ax[2, 1].set(xlabel="time [s]", ylabel="control force Q [N]",
+                 title="(f) applied control force")
+    _finish(fig, ax, "Fig. 6 (reproduction): van der Pol with position noise σ = 5e-4 m "
+            "(seed 1)", path, legend_size=7)
 
 
 def figure_summary(summary, path: Path) -> None:
     """Steady-state max error per case with the seed spread, next to the paper's."""
     from ..io.plots import _plt
 
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(10, 4.5), constrained_layout=True)
+    fig, ax = _figure(figsize=(10, 4.5))
     x = np.arange(len(VARIANTS))
     for j, (sigma, hatch) in enumerate(((0.0, ""), (NOISE_SIGMA, "//"))):
         med = [summary[(v, sigma)]["steady_state_max_error_median"] for v in VARIANTS]
@@ -235,7 +232,7 @@ def figure_summary(summary, path: Path) -> None:
     ax.grid(alpha=0.3, axis="y")
     ax.set_title("van der Pol: steady-state tracking error, reproduction vs paper")
     save_figure(fig, path, dpi=110)
-    plt.close(fig)
+    _plt().close(fig)
 
 
 # --- report ----------------------------------------------------------------------------------

@@ -4,16 +4,14 @@ from __future__ import annotations
 
 import argparse
 
+from .._cli_common import add_command, finished
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``faults`` to the ``rfpt`` command line."""
-    p = sub.add_parser("faults", help="run a scenario under injected faults, write a report",
-                       description="Run an RFPT scenario under each fault kind (sensor dropout, "
-                                   "stuck, spikes, encoder counts, NaN, actuator stuck and "
-                                   "saturated, overruns) at a few severities, for each RFPT "
-                                   "variant; write DIR/faults.json, DIR/report.md and figures.")
-    p.add_argument("scenario", help="scenario TOML file or shipped scenario name")
-    p.add_argument("--out", required=True, help="output folder")
+    p = add_command(sub, "faults", cmd_faults,
+                    "run a scenario under injected faults, write a report", scenario=True,
+                    out=True, threads=True)
     p.add_argument("--start", type=float, default=3.0, help="fault start [s] (default 3)")
     p.add_argument("--duration", type=float, default=6.0,
                    help="simulated time per run [s] (default 6)")
@@ -27,12 +25,12 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="symmetric actuator limits [-U, U] for a scenario without limits")
     p.add_argument("--joints", nargs="+", type=int, default=None, metavar="J",
                    help="a robot's joints the faults act on, one at a time (default: all)")
-    p.add_argument("--threads", type=int, default=None, help="numba threads")
-    p.set_defaults(func=cmd_faults)
 
 
 def cmd_faults(args: argparse.Namespace) -> int:
-    """``rfpt faults SCENARIO --out DIR``."""
+    """Run an RFPT scenario under each fault kind (sensor dropout, stuck, spikes, encoder
+    counts, NaN, actuator stuck and saturated, overruns) at a few severities, for each RFPT
+    variant; write DIR/faults.json, DIR/report.md and figures."""
     from .._output import check_out
     from ..experiments import load_scenario
     from ._report import write_fault_report
@@ -53,6 +51,5 @@ def cmd_faults(args: argparse.Namespace) -> int:
                                    "n_joints": sc.n_joints, "joints": args.joints})
     n_flag = sum(r["fault_flagged"] for r in rows)
     n_rec = sum(r["recovered"] for r in rows)
-    print(f"{sc.name}: {len(rows)} fault runs, {n_flag} flagged, {n_rec} recovered; wrote "
-          f"{out / 'faults.json'}, {out / 'report.md'}")
-    return 0
+    return finished(f"{sc.name}: {len(rows)} fault runs, {n_flag} flagged, {n_rec} recovered",
+                    out / "faults.json", out / "report.md")

@@ -23,7 +23,7 @@ from ..logs._mapping import Signals
 from ..logs._timing import TimingFit, fit_timing
 from ._lsq import LinearFit, linear_fit, nrmse
 from ._models import COULOMB_SPEED, MODEL_COLUMNS, regressor
-from ._signals import Filtered, Noise, filtered_signals, sensor_noise
+from ._signals import Filtered, FittedRun, Noise, filtered_signals, sensor_noise
 
 DELAY_STEP = 0.05
 """Resolution of the delay search, in periods."""
@@ -34,7 +34,7 @@ DEFAULT_CUTOFF_AXIS = 10.0
 
 
 @dataclass
-class AxisIdentification:
+class AxisIdentification(FittedRun):
     """The result of ``identify_axis``.
 
     Attributes
@@ -65,13 +65,6 @@ class AxisIdentification:
     timing: TimingFit
     holdout_nrmse: float
     fit_nrmse: float
-    cutoff: float
-    holdout: float
-    filtered: Filtered
-    split: int
-    prediction: np.ndarray
-    measured: np.ndarray
-    signals: Signals
     prior: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:

@@ -4,23 +4,18 @@ from __future__ import annotations
 
 import argparse
 
+from .._cli_common import add_command
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``identify`` to the ``rfpt`` command line."""
     from ..logs._cli import add_mapping_options
 
-    p = sub.add_parser(
-        "identify", help="identify a model, the sensor noise and the timing from a log",
-        description="Least squares on filtered signals (docs/logs.md): one-axis models "
-                    "(affine, van_der_pol, dc_motor) or a robot (Pinocchio's joint-torque "
-                    "regressor with friction and armature, base parameters, physically "
-                    "consistent values), the sensor noise, the cycle timing and the transport "
-                    "delay.  Writes identified.toml (a scenario ready for rfpt run / tune), "
-                    "identification.json and report.md with figures under --out.")
+    p = add_command(sub, "identify", cmd_identify,
+                    "identify a model, the sensor noise and the timing from a log", out=True)
     p.add_argument("log", nargs="?", help="the log file, or a ROS 2 bag folder")
     p.add_argument("--model", required=True, choices=["affine", "van_der_pol", "dc_motor",
                                                        "robot"], help="the model to identify")
-    p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--scenario", help="scenario whose controller, trajectory and actuator the "
                    "identified scenario keeps (dc_motor: also its datasheet, for the known "
                    "electrical constants; robot: its URDF for the kinematics)")
@@ -38,11 +33,14 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--duration", type=float, default=60.0, help="--excitation: length [s]")
     p.add_argument("--seed", type=int, default=0, help="--excitation: seed of the search")
     add_mapping_options(p)
-    p.set_defaults(func=cmd_identify)
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    """``rfpt identify LOG --model KIND --out DIR``."""
+    """Least squares on filtered signals (docs/logs.md): one-axis models (affine, van_der_pol,
+    dc_motor) or a robot (Pinocchio's joint-torque regressor with friction and armature, base
+    parameters, physically consistent values), the sensor noise, the cycle timing and the
+    transport delay.  Writes identified.toml (a scenario ready for rfpt run / tune),
+    identification.json and report.md with figures under --out."""
     from ._command import run_identify
 
     return run_identify(args)

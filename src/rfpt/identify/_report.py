@@ -9,8 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from .._output import json_safe
 from ..logs._output import staged
-from ..logs._replay import _json_safe
 
 
 def _figure(t: np.ndarray, measured: np.ndarray, predicted: np.ndarray, split: int,
@@ -112,7 +112,7 @@ def write_identification(ident: Any, doc: dict[str, Any], out: str | Path, *,
             + tomli_w.dumps(_json_safe_toml(doc)))
         if robot:
             (tmp / "identified.urdf").write_text(urdf_text)
-        (tmp / "identification.json").write_text(json.dumps(_json_safe(ident.to_dict()),
+        (tmp / "identification.json").write_text(json.dumps(json_safe(ident.to_dict()),
                                                              indent=1))
         f = ident.filtered
         if robot:

@@ -39,7 +39,7 @@ from ..logs._log import LogError
 from ..logs._mapping import Signals
 from ..logs._timing import TimingFit, fit_timing
 from ._lsq import LinearFit, linear_fit, nrmse
-from ._signals import Filtered, Noise, filtered_signals, sensor_noise
+from ._signals import FittedRun, Noise, filtered_signals, sensor_noise
 
 COULOMB_SPEED = 0.02
 """Smoothing speed ``w_c`` [rad/s] of the Coulomb columns."""
@@ -346,7 +346,7 @@ def _extent_all(pin: Any, theta: np.ndarray, n: int) -> np.ndarray:
 
 
 @dataclass
-class RobotIdentification:
+class RobotIdentification(FittedRun):
     """The result of ``identify_robot``."""
 
     regressor: RobotRegressor
@@ -360,13 +360,6 @@ class RobotIdentification:
     timing: TimingFit
     holdout_nrmse: np.ndarray
     holdout_nrmse_physical: np.ndarray
-    cutoff: float
-    holdout: float
-    filtered: Filtered
-    split: int
-    prediction: np.ndarray
-    measured: np.ndarray
-    signals: Signals
     urdf: str
     extra: dict[str, Any] = field(default_factory=dict)
 

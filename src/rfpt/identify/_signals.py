@@ -31,6 +31,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..logs._mapping import Signals
+
 FILTER_ORDER = 4
 """Order of the Butterworth low-pass (applied forward and backward: 2 x 4 poles, zero phase)."""
 EDGE_PERIODS = 3.0
@@ -204,3 +206,33 @@ def sensor_noise(q: np.ndarray) -> list[Noise]:
                 beyond = 0.0
         out.append(Noise(sigma, quantum, beyond))
     return out
+
+
+@dataclass
+class FittedRun:
+    """What an identification fitted and how (the common part of ``AxisIdentification`` and
+    ``RobotIdentification``).
+
+    Attributes
+    ----------
+    cutoff : float
+        Cutoff of the zero-phase filter [Hz].
+    holdout : float
+        The fraction of the log held out of the fit.
+    filtered : Filtered
+        The filtered signals of the regression.
+    split : int
+        The first held-out row.
+    prediction, measured : ndarray
+        The predicted and the measured command on the rows.
+    signals : Signals
+        The log's signals the identification read (``rfpt.logs``).
+    """
+
+    cutoff: float
+    holdout: float
+    filtered: Filtered
+    split: int
+    prediction: np.ndarray
+    measured: np.ndarray
+    signals: Signals

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import json
 
+from .._cli_common import EXIT_OK, add_command, finished
+
 
 def add_mapping_options(p: argparse.ArgumentParser) -> None:
     """The ``[log]`` mapping as options (docs/logs.md); ``--map FILE`` reads the table."""
@@ -60,46 +62,40 @@ def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("log", help="read measured runs (ROS 2/ROS 1 bags, MCAP, ULog, CSV, "
                        "Parquet, NPZ)", description="Commands on measured runs (docs/logs.md).")
     s = p.add_subparsers(dest="log_command", metavar="SUBCOMMAND")
-    i = s.add_parser("inspect", help="list topics, fields, rates, time span and gaps",
-                     description="List what a log holds: topics and message types, every "
-                                 "numeric field with its columns (joint names), message rates, "
-                                 "time span and gaps.")
+    i = add_command(s, "inspect", cmd_inspect, "list topics, fields, rates, time span and gaps")
     i.add_argument("log", help="the log file, or a ROS 2 bag folder")
     i.add_argument("--format", help="the log's format (default: by its name)")
     i.add_argument("--json", action="store_true", help="print JSON instead of text")
-    i.set_defaults(func=cmd_inspect)
-    r = sub.add_parser("replay", help="run a scenario's controller offline on a log",
-                       description="Run the scenario's controller on the logged measurements "
-                                   "(and the logged reference, or the scenario's): its commands, "
-                                   "q''_des / q''_def, faults and guards, the cycle timing of "
-                                   "the stamps, beside the logged command.  Writes report.md, "
-                                   "replay.json, replay.nc and replay.png under --out.")
+    r = add_command(sub, "replay", cmd_replay, "run a scenario's controller offline on a log",
+                    out=True)
     r.add_argument("log", help="the log file, or a ROS 2 bag folder")
     r.add_argument("--scenario", required=True, help="scenario TOML (one-axis or robot), or a "
                    "shipped scenario's name")
-    r.add_argument("--out", required=True, help="output folder")
     add_mapping_options(r)
-    r.set_defaults(func=cmd_replay)
 
 
 def cmd_inspect(args: argparse.Namespace) -> int:
-    """``rfpt log inspect LOG``."""
+    """List what a log holds: topics and message types, every numeric field with its columns
+    (joint names), message rates, time span and gaps."""
     from ._inspect import inspect_log, render_inspection
     from ._readers import read_log
 
     log = read_log(args.log, args.format)
     rows = inspect_log(log)
     if args.json:
-        from ._replay import _json_safe
+        from .._output import json_safe
 
-        print(json.dumps(_json_safe(rows), indent=1))
+        print(json.dumps(json_safe(rows), indent=1))
     else:
         print(render_inspection(log, rows))
-    return 0
+    return EXIT_OK
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    """``rfpt replay LOG --scenario S --out DIR``."""
+    """Run the scenario's controller on the logged measurements (and the logged reference, or
+    the scenario's): its commands, q''_des / q''_def, faults and guards, the cycle timing of
+    the stamps, beside the logged command.  Writes report.md, replay.json, replay.nc and
+    replay.png under --out."""
     from ._adapter import load_any_scenario
     from ._output import check_out
     from ._readers import read_log
@@ -116,6 +112,5 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if c["logged_command"]:
         tail = (f"; replayed vs logged command: bit-equal {c['bit_equal']}, max |diff| "
                 + ", ".join(f"{x:.3g}" for x in c["max_abs_difference"]))
-    print(f"{res.scenario}: replayed {res.t.size} cycles ({res.signals.dropped} NaN rows "
-          f"dropped){tail}; wrote {args.out}/report.md")
-    return 0
+    return finished(f"{res.scenario}: replayed {res.t.size} cycles ({res.signals.dropped} NaN "
+                    f"rows dropped){tail}", f"{args.out}/report.md")

@@ -206,14 +206,21 @@ def _read_rosbag2(path: Path) -> dict[str, Topic]:
     from rosbags.rosbag2 import Reader
     from rosbags.typesys import Stores, get_typestore
 
-    folder = path if path.is_dir() else path.parent
     store = get_typestore(Stores.LATEST)
+    return _read_bag(Reader(path if path.is_dir() else path.parent), store,
+                     store.deserialize_cdr)
+
+
+def _read_bag(reader: Any, store: Any, deserialize: Any) -> dict[str, Topic]:
+    """Every message of a ``rosbags`` bag ``reader`` (ROS 2 or ROS 1), its stamp [ns] in s,
+    by topic; ``deserialize(raw, msgtype)`` the bag's format (types it defines but the store
+    lacks registered first)."""
     collectors: dict[str, _Collector] = {}
-    with Reader(folder) as reader:
+    with reader:
         _register_bag_types(store, reader.connections)
         for conn, stamp, raw in reader.messages():
             c = collectors.setdefault(conn.topic, _Collector(conn.topic, conn.msgtype))
-            c.add(stamp * 1e-9, store.deserialize_cdr(raw, conn.msgtype))
+            c.add(stamp * 1e-9, deserialize(raw, conn.msgtype))
     return _finish(collectors)
 
 
@@ -238,13 +245,7 @@ def _read_rosbag1(path: Path) -> dict[str, Topic]:
     from rosbags.typesys import Stores, get_typestore
 
     store = get_typestore(Stores.ROS1_NOETIC)
-    collectors: dict[str, _Collector] = {}
-    with Reader(path) as reader:
-        _register_bag_types(store, reader.connections)
-        for conn, stamp, raw in reader.messages():
-            c = collectors.setdefault(conn.topic, _Collector(conn.topic, conn.msgtype))
-            c.add(stamp * 1e-9, store.deserialize_ros1(raw, conn.msgtype))
-    return _finish(collectors)
+    return _read_bag(Reader(path), store, store.deserialize_ros1)
 
 
 def _read_mcap(path: Path) -> dict[str, Topic]:

@@ -15,13 +15,13 @@ logged command, and the cycle timing fitted to the stamps (``rfpt.logs.fit_timin
 from __future__ import annotations
 
 import json
-import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .._output import json_safe
 from ..controllers._common import DIVERGENCE_FAULTS, FAULT_ADAPTATION_OFF, FAULT_REASONS
 from ._adapter import controller_stepper, scenario_dt, scenario_reference
 from ._log import Log, LogError
@@ -183,16 +183,6 @@ def replay(log: Log, mapping: LogMapping, scenario: Any) -> ReplayResult:
                         guard, tfit, sig, source, name, {"source": log.source})
 
 
-def _json_safe(x: Any) -> Any:
-    if isinstance(x, dict):
-        return {k: _json_safe(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [_json_safe(v) for v in x]
-    if isinstance(x, float) and not math.isfinite(x):
-        return None
-    return x
-
-
 def _figure(res: ReplayResult, path: Path) -> None:
     import matplotlib
 
@@ -260,7 +250,7 @@ def write_replay(res: ReplayResult, out: str | Path) -> dict[str, Path]:
     (atomically: all or nothing)."""
     names = ("report.md", "replay.json", "replay.nc", "replay.png")
     with staged(out, "rfpt replay") as tmp:
-        (tmp / "replay.json").write_text(json.dumps(_json_safe(res.summary()), indent=1))
+        (tmp / "replay.json").write_text(json.dumps(json_safe(res.summary()), indent=1))
         res.to_xarray().to_netcdf(tmp / "replay.nc")
         _figure(res, tmp / "replay.png")
         (tmp / "report.md").write_text(_report(res))

@@ -11,6 +11,7 @@ import numpy as np
 from numba import njit
 
 from ._motor import motor_rhs
+from ._rk4 import rk4, stack_array
 from ._vdp import van_der_pol_acceleration, van_der_pol_inverse
 
 PLANT_VAN_DER_POL = 0
@@ -76,34 +77,34 @@ def plant_derivative(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _stage(data: tuple, x: np.ndarray, t: float, dx: np.ndarray) -> None:
+    """``rk4``'s derivative of a built-in plant, ``data = (kind, p, u)``: ``plant_rhs`` on
+    the ``MAX_PLANT_STATE`` entries of ``x`` (a two-state plant's third stays 0)."""
+    kind, p, u = data
+    dx[0], dx[1], dx[2] = plant_rhs(kind, p, x[0], x[1], x[2], u, t)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def rk4_steps(kind: int, p: np.ndarray, x: np.ndarray, u: float, t: float, h: float,
               n_steps: int) -> None:
-    """``n_steps`` classical Runge-Kutta steps of length ``h`` [s] from time ``t`` with ``u``
-    held; ``x`` updated in place.
+    """``n_steps`` classical Runge-Kutta steps (``rfpt.plants._rk4``) of length ``h`` [s] from
+    time ``t`` with ``u`` held; ``x`` updated in place.
 
-    Written on scalars (states of up to ``MAX_PLANT_STATE`` entries), the state kept in
-    registers between the steps: no allocation, no array views on the hot path.
+    The state and the stages in stack arrays of ``MAX_PLANT_STATE`` entries, which the
+    compiler keeps in registers: no allocation on the hot path.
     """
     n = x.shape[0]
-    a0 = x[0]
-    a1 = x[1]
-    a2 = x[2] if n > 2 else 0.0
-    hh = 0.5 * h
-    for j in range(n_steps):
-        tj = t + j * h
-        k10, k11, k12 = plant_rhs(kind, p, a0, a1, a2, u, tj)
-        k20, k21, k22 = plant_rhs(kind, p, a0 + hh * k10, a1 + hh * k11, a2 + hh * k12, u,
-                                  tj + hh)
-        k30, k31, k32 = plant_rhs(kind, p, a0 + hh * k20, a1 + hh * k21, a2 + hh * k22, u,
-                                  tj + hh)
-        k40, k41, k42 = plant_rhs(kind, p, a0 + h * k30, a1 + h * k31, a2 + h * k32, u, tj + h)
-        a0 = a0 + h / 6.0 * (k10 + 2.0 * k20 + 2.0 * k30 + k40)
-        a1 = a1 + h / 6.0 * (k11 + 2.0 * k21 + 2.0 * k31 + k41)
-        a2 = a2 + h / 6.0 * (k12 + 2.0 * k22 + 2.0 * k32 + k42)
-    x[0] = a0
-    x[1] = a1
+    xs = stack_array(MAX_PLANT_STATE)
+    xs[0] = x[0]
+    xs[1] = x[1]
+    xs[2] = x[2] if n > 2 else 0.0
+    rk4(_stage, (kind, p, u), xs, t, h, n_steps, stack_array(MAX_PLANT_STATE),
+        stack_array(MAX_PLANT_STATE), stack_array(MAX_PLANT_STATE),
+        stack_array(MAX_PLANT_STATE), stack_array(MAX_PLANT_STATE))
+    x[0] = xs[0]
+    x[1] = xs[1]
     if n > 2:
-        x[2] = a2
+        x[2] = xs[2]
 
 
 @njit(cache=True, error_model="numpy", inline="always")

@@ -16,10 +16,7 @@ import functools
 from typing import Any
 
 import numpy as np
-from llvmlite import ir
 from numba import njit, types
-from numba.core import cgutils
-from numba.extending import intrinsic
 
 from ._arm2 import arm2_forward_dynamics, arm2_rk4
 from ._dispatch import (
@@ -30,7 +27,8 @@ from ._dispatch import (
     rk4_steps,
 )
 from ._pyplant import python_plant_advance, python_plant_derivative
-from ._table_loop import TABLE_RK4_ROWS, table_derivative, table_rk4, table_work_rows
+from ._rk4 import RK4_ROWS, rk4, stack_array
+from ._table_loop import table_derivative, table_rk4, table_work_rows
 from ._user import FORM_IN_PLACE, PLANT_COMPILED
 
 PLANT_ADVANCE = types.void(types.float64[::1], types.float64[::1], types.float64[::1],
@@ -45,31 +43,6 @@ PLANT_DERIVATIVE = types.void(types.float64[::1], types.float64[::1], types.floa
 MAX_STACK_STATE = 64
 """Longest state a user plant's RK4 keeps on the stack (``stack_array``); a longer one works in
 the loop's ``work`` rows (the stack of a batch's worker thread is small)."""
-
-
-@intrinsic
-def stack_array(typingctx, n):  # type: ignore[no-untyped-def]  # noqa: ARG001
-    """A float64 array of the compile-time length ``n`` on the stack of the compiled function
-    (no allocation, no reference count; it lives until the function returns): scratch that
-    the compiler can keep in registers once the code using it is inlined."""
-    if not isinstance(n, types.IntegerLiteral):
-        return None
-    size = n.literal_value
-    array_type = types.Array(types.float64, 1, "C")
-
-    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
-        double = context.get_value_type(types.float64)
-        intp = context.get_value_type(types.intp)
-        buf = cgutils.alloca_once(builder, ir.ArrayType(double, size))
-        zero = ir.Constant(ir.IntType(32), 0)
-        array = context.make_array(array_type)(context, builder)
-        context.populate_array(array, data=builder.gep(buf, [zero, zero]),
-                               shape=cgutils.pack_array(builder, [ir.Constant(intp, size)]),
-                               strides=cgutils.pack_array(builder, [ir.Constant(intp, 8)]),
-                               itemsize=ir.Constant(intp, 8), meminfo=None)
-        return array._getvalue()
-
-    return array_type(n), codegen
 
 
 @njit(cache=True, error_model="numpy")
@@ -89,7 +62,7 @@ def loop_plant_work_rows(kind: int, n_state: int) -> int:
     RK4's five, plus a table plant's forward-dynamics scratch."""
     if kind == PLANT_TABLE:
         return table_work_rows(n_state)
-    return TABLE_RK4_ROWS
+    return RK4_ROWS
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -136,11 +109,10 @@ def loop_plant_in_python(kind: int) -> bool:
 @functools.cache
 def plant_functions(func: Any, form: str, n_state: int, n_inputs: int) -> tuple[Any, Any]:
     """``(advance, derivative)`` first-class functions of a user's compiled right-hand side:
-    classical RK4 with the user's function inlined and the state's length a constant (its
-    loops unroll), the same arithmetic as the loop's RK4 for the built-in plants.  A one-input
-    plant's function takes the input as a number, an n-input plant's as the vector.  Made once
-    per function and process (about a second), not cached on disk: the loop they are passed
-    to is."""
+    the one RK4 (``rfpt.plants._rk4``) with the user's function inlined and the state's length
+    a constant (its loops unroll).  A one-input plant's function takes the input as a number,
+    an n-input plant's as the vector.  Made once per function and process (about a second),
+    not cached on disk: the loop they are passed to is."""
     from numba import cfunc
 
     rhs = njit(error_model="numpy", inline="always")(func)
@@ -172,42 +144,24 @@ def plant_functions(func: Any, form: str, n_state: int, n_inputs: int) -> tuple[
     def derivative(p, x, u, t, dx):  # pragma: no cover -- compiled
         deriv(p, x, u, t, dx)
 
+    @njit(error_model="numpy", inline="always")
+    def stage(data, x, t, dx):  # pragma: no cover -- compiled
+        p, u = data
+        deriv(p, x, u, t, dx)
+
     def advance_on_stack(p, x, u, t, h, n_steps, work):  # pragma: no cover -- compiled
         # the stages and the state in stack arrays of the constant length n: with the user's
-        # function inlined, the compiler keeps them in registers, as the built-in plants'
-        # RK4 on scalars (``rk4_steps``); the same arithmetic, so the same bits
-        k1 = stack_array(n)
-        k2 = stack_array(n)
-        k3 = stack_array(n)
-        k4 = stack_array(n)
-        xt = stack_array(n)
+        # function inlined, the compiler keeps them in registers, as for the built-in plants
         xs = stack_array(n)
         for i in range(n):
             xs[i] = x[i]
-        _rk4(p, xs, u, t, h, n_steps, k1, k2, k3, k4, xt)
+        rk4(stage, (p, u), xs, t, h, n_steps, stack_array(n), stack_array(n), stack_array(n),
+            stack_array(n), stack_array(n))
         for i in range(n):
             x[i] = xs[i]
 
     def advance_in_work(p, x, u, t, h, n_steps, work):  # pragma: no cover -- compiled
-        _rk4(p, x, u, t, h, n_steps, work[0], work[1], work[2], work[3], work[4])
-
-    @njit(error_model="numpy", inline="always")
-    def _rk4(p, x, u, t, h, n_steps, k1, k2, k3, k4, xt):  # pragma: no cover -- compiled
-        hh = 0.5 * h
-        for j in range(n_steps):
-            tj = t + j * h
-            deriv(p, x, u, tj, k1)
-            for i in range(n):
-                xt[i] = x[i] + hh * k1[i]
-            deriv(p, xt, u, tj + hh, k2)
-            for i in range(n):
-                xt[i] = x[i] + hh * k2[i]
-            deriv(p, xt, u, tj + hh, k3)
-            for i in range(n):
-                xt[i] = x[i] + h * k3[i]
-            deriv(p, xt, u, tj + h, k4)
-            for i in range(n):
-                x[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        rk4(stage, (p, u), x, t, h, n_steps, work[0], work[1], work[2], work[3], work[4])
 
     advance = advance_on_stack if n <= MAX_STACK_STATE else advance_in_work
     return (cfunc(PLANT_ADVANCE, error_model="numpy")(advance),

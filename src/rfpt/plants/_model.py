@@ -17,7 +17,6 @@ joint blocks of the controller's packed parameters.
 from __future__ import annotations
 
 import functools
-import inspect
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,15 +24,8 @@ import numpy as np
 from numba import njit, types
 
 from .._validate import ConfigError
-from ._user import (
-    _rebuild_function,
-    check_params,
-    compile_notice,
-    function_fingerprint,
-    numba_reason,
-    python_function,
-    warn_python_fallback,
-)
+from ._user import check_params, compile_notice, numba_reason, warn_python_fallback
+from ._user_function import function_fingerprint, positional_arity, python_function, reduce_around
 
 MODEL_FUNCTION = types.void(types.float64[::1], types.float64[::1], types.float64[::1],
                             types.float64[::1], types.float64[::1])
@@ -54,23 +46,15 @@ FORM_IN_PLACE = "in_place"
 
 def inverse_form(func: Any, n_joints: int, path: str = "model.function") -> str:
     """The form of a user's inverse, told apart by its arity and the joint count."""
-    f = python_function(func)
-    if not callable(f):
-        raise ConfigError(path, "a function inverse(ddq_def, dq, q, p) -> u", func)
-    try:
-        sig = inspect.signature(f)
-    except (TypeError, ValueError):
-        raise ConfigError(path, "a function with an inspectable signature", func) from None
-    params = [p for p in sig.parameters.values()
-              if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
-    name = getattr(f, "__name__", f)
-    if len(params) == 4:
+    what = "a function inverse(ddq_def, dq, q, p) -> u"
+    arity = positional_arity(func, path, what)
+    if arity == 4:
         return FORM_SCALAR if n_joints == 1 else FORM_RETURNING
-    if len(params) == 5 and n_joints > 1:
+    if arity == 5 and n_joints > 1:
         return FORM_IN_PLACE
     want = "4 arguments" if n_joints == 1 else "4 or 5 arguments"
-    raise ConfigError(path, f"a function inverse(ddq_def, dq, q, p) -> u ({want}; {name} "
-                      f"takes {len(params)})", func)
+    raise ConfigError(path, f"{what} ({want}; {getattr(python_function(func), '__name__', func)}"
+                      f" takes {arity})", func)
 
 
 def check_inverse_signature(func: Any, path: str = "model.function") -> None:
@@ -195,11 +179,6 @@ def no_model() -> Any:
     return cfunc(MODEL_FUNCTION, cache=True, error_model="numpy")(model)
 
 
-def _rebuild_inverse(cls: type, module: str, qualname: str, file: str | None,
-                     n_params: int, form: str = FORM_SCALAR) -> Any:
-    return cls(_rebuild_function(module, qualname, file), n_params, form)
-
-
 class _Inverse:
     """The user's inverse; pickles by reference to its module (like the user plants)."""
 
@@ -209,18 +188,7 @@ class _Inverse:
         self.form = form
 
     def __reduce__(self) -> Any:
-        f = self.func
-        module = getattr(f, "__module__", None)
-        qualname = getattr(f, "__qualname__", "")
-        if module and module != "__main__" and "<locals>" not in qualname \
-                and "<lambda>" not in qualname:
-            try:
-                file = inspect.getsourcefile(f)
-            except TypeError:
-                file = None
-            return (_rebuild_inverse, (type(self), module, qualname, file, self.n_params,
-                                       self.form))
-        return (type(self), (f, self.n_params, self.form))
+        return reduce_around(self, self.func, (self.n_params, self.form))
 
     def __call__(self, ddq: float, dq: float, q: float, p: np.ndarray) -> float:
         return float(self.func(ddq, dq, q, p))

@@ -38,18 +38,6 @@ from ._rigid_body_layout import (
     H_G,
     H_N,
     HW,
-    J_ARMATURE,
-    J_AXIS,
-    J_COM,
-    J_COULOMB,
-    J_COULOMB_V,
-    J_DAMPING,
-    J_INERTIA,
-    J_MASS,
-    J_PARENT,
-    J_POS,
-    J_ROT,
-    J_TYPE,
     JOINT_TYPES,
     JW,
     MAX_TABLE_JOINTS,
@@ -276,18 +264,11 @@ class RigidBodyTable:
                     or np.linalg.eigvalsh(0.5 * (inr + inr.T))[0] < -1e-12:
                 raise ConfigError(f"{field}.inertia[{i}]", "a symmetric positive semi-definite "
                                   "3 x 3 matrix [kg m^2]", inr.tolist())
-            data[b + J_TYPE] = t
-            data[b + J_PARENT] = p
-            data[b + J_AXIS:b + J_AXIS + 3] = a
-            data[b + J_ROT:b + J_ROT + 9] = rot.reshape(9)
-            data[b + J_POS:b + J_POS + 3] = arrays["translation"][i]
-            data[b + J_MASS] = m
-            data[b + J_COM:b + J_COM + 3] = arrays["com"][i]
-            data[b + J_INERTIA:b + J_INERTIA + 6] = _sym6(0.5 * (inr + inr.T))
-            data[b + J_ARMATURE] = arrays["armature"][i]
-            data[b + J_DAMPING] = arrays["damping"][i]
-            data[b + J_COULOMB] = arrays["coulomb"][i]
-            data[b + J_COULOMB_V] = arrays["coulomb_velocity"][i]
+            fields = {"type": t, "parent": p, "axis": a, "rotation": rot.reshape(9),
+                      "mass": m, "inertia": _sym6(0.5 * (inr + inr.T))}
+            for name in TABLE_JOINT.fields:
+                value = fields[name] if name in fields else arrays[name][i]
+                data[b:b + JW][TABLE_JOINT.slice(name)] = value
         jn = tuple(joint_names) if joint_names is not None else tuple(
             f"joint{i + 1}" for i in range(n))
         ln = tuple(link_names) if link_names is not None else tuple(f"link{i + 1}"

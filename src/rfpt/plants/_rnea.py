@@ -204,6 +204,16 @@ def _parent_motion(table, work, par):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _joint_rates(px: float, py: float, pz: float, qx: float, qy: float, qz: float, sx: float,
+                 sy: float, sz: float, ex: float, ey: float, ez: float, ddq: float, wx: float,
+                 wy: float, wz: float) -> tuple[float, float, float, float, float, float]:
+    """A joint's own motion added to its body's: ``(p + s, q + e ddq + w x s)`` with ``s = e
+    dq`` (``e`` the axis) and ``w`` the body's angular velocity."""
+    return (px + sx, py + sy, pz + sz, qx + ex * ddq + (wy * sz - wz * sy),
+            qy + ey * ddq + (wz * sx - wx * sz), qz + ez * ddq + (wx * sy - wy * sx))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _rnea_motion(table, dq, ddq, work, i):  # pragma: no cover - compiled
     """RNEA forward pass, joint ``i``: its spatial velocity and acceleration (the parent's
     moved to this joint's frame, plus the joint's own motion) into ``work``."""
@@ -220,20 +230,12 @@ def _rnea_motion(table, dq, ddq, work, i):  # pragma: no cover - compiled
     sx = ax * dq[i]
     sy = ay * dq[i]
     sz = az * dq[i]
-    if int(table[b + J_TYPE]) == JOINT_PRISMATIC:
-        vx = vx + sx
-        vy = vy + sy
-        vz = vz + sz
-        aax = aax + ax * ddq[i] + (wy * sz - wz * sy)
-        aay = aay + ay * ddq[i] + (wz * sx - wx * sz)
-        aaz = aaz + az * ddq[i] + (wx * sy - wy * sx)
-    else:
-        wx = wx + sx
-        wy = wy + sy
-        wz = wz + sz
-        lx = lx + ax * ddq[i] + (wy * sz - wz * sy)
-        ly = ly + ay * ddq[i] + (wz * sx - wx * sz)
-        lz = lz + az * ddq[i] + (wx * sy - wy * sx)
+    if int(table[b + J_TYPE]) == JOINT_PRISMATIC:  # linear: v += S dq, a += S ddq + w x S dq
+        vx, vy, vz, aax, aay, aaz = _joint_rates(vx, vy, vz, aax, aay, aaz, sx, sy, sz,
+                                                 ax, ay, az, ddq[i], wx, wy, wz)
+    else:  # angular: w += S dq, alpha += S ddq + w x S dq (the new w), a += v x S dq
+        wx, wy, wz, lx, ly, lz = _joint_rates(wx, wy, wz, lx, ly, lz, sx, sy, sz, ax, ay, az,
+                                              ddq[i], wx + sx, wy + sy, wz + sz)
         aax = aax + (vy * sz - vz * sy)
         aay = aay + (vz * sx - vx * sz)
         aaz = aaz + (vx * sy - vy * sx)

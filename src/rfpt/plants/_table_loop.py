@@ -21,10 +21,11 @@ from numba import njit
 
 from ._crba import forward_dynamics_into
 from ._rigid_body_layout import COMPOSITE, WW
+from ._rk4 import RK4_ROWS, rk4
 
 __all__ = ["TABLE_RK4_ROWS", "table_derivative", "table_rk4", "table_work_rows"]
 
-TABLE_RK4_ROWS = 5
+TABLE_RK4_ROWS = RK4_ROWS
 """Rows of the work array RK4 uses (four stages and the trial state), as for any plant."""
 
 
@@ -37,51 +38,32 @@ def table_work_rows(n_state: int) -> int:
     return TABLE_RK4_ROWS + (need + n_state - 1) // n_state
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _stage(data: tuple, x: np.ndarray, t: float, dx: np.ndarray) -> None:
+    """``dx = [dq, ddq]`` under the torques ``u`` (``data = (p, u, scratch)``)."""
+    p, u, fd = data
+    n = x.shape[0] // 2
+    for i in range(n):
+        dx[i] = x[n + i]
+    forward_dynamics_into(p, x[:n], x[n:], u, dx[n:], fd)
+
+
 @njit(cache=True, error_model="numpy")
 def table_derivative(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray,
                      work: np.ndarray) -> None:
     """``dx = [dq, ddq]``: the table's forward dynamics under the torques ``u``."""
     m = x.shape[0]
-    n = m // 2
     flat = work.reshape(work.shape[0] * work.shape[1])
-    for i in range(n):
-        dx[i] = x[n + i]
-    forward_dynamics_into(p, x[:n], x[n:], u, dx[n:], flat[TABLE_RK4_ROWS * m:])
+    _stage((p, u, flat[TABLE_RK4_ROWS * m:]), x, 0.0, dx)
 
 
 @njit(cache=True, error_model="numpy")
 def table_rk4(p: np.ndarray, x: np.ndarray, u: np.ndarray, h: float, n_steps: int,
               work: np.ndarray) -> None:
-    """``n_steps`` classical RK4 steps of ``h`` [s] with the torques ``u`` held, ``x`` in
-    place (``PinocchioPlant.step``'s arithmetic: the module docstring)."""
+    """``n_steps`` classical RK4 steps (``rfpt.plants._rk4``) of ``h`` [s] with the torques
+    ``u`` held, ``x`` in place (``PinocchioPlant.step``'s arithmetic: the module
+    docstring)."""
     m = x.shape[0]
-    n = m // 2
     flat = work.reshape(work.shape[0] * work.shape[1])
-    k1 = flat[0:m]
-    k2 = flat[m:2 * m]
-    k3 = flat[2 * m:3 * m]
-    k4 = flat[3 * m:4 * m]
-    xt = flat[4 * m:5 * m]
-    fd = flat[TABLE_RK4_ROWS * m:]
-    hh = 0.5 * h
-    for _ in range(n_steps):
-        for i in range(n):
-            k1[i] = x[n + i]
-        forward_dynamics_into(p, x[:n], x[n:], u, k1[n:], fd)
-        for i in range(m):
-            xt[i] = x[i] + hh * k1[i]
-        for i in range(n):
-            k2[i] = xt[n + i]
-        forward_dynamics_into(p, xt[:n], xt[n:], u, k2[n:], fd)
-        for i in range(m):
-            xt[i] = x[i] + hh * k2[i]
-        for i in range(n):
-            k3[i] = xt[n + i]
-        forward_dynamics_into(p, xt[:n], xt[n:], u, k3[n:], fd)
-        for i in range(m):
-            xt[i] = x[i] + h * k3[i]
-        for i in range(n):
-            k4[i] = xt[n + i]
-        forward_dynamics_into(p, xt[:n], xt[n:], u, k4[n:], fd)
-        for i in range(m):
-            x[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    rk4(_stage, (p, u, flat[TABLE_RK4_ROWS * m:]), x, 0.0, h, n_steps, flat[0:m],
+        flat[m:2 * m], flat[2 * m:3 * m], flat[3 * m:4 * m], flat[4 * m:5 * m])

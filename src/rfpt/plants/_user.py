@@ -19,8 +19,6 @@ The state vector starts with position and velocity; any number of further entrie
 
 from __future__ import annotations
 
-import hashlib
-import inspect
 import math
 import sys
 import warnings
@@ -29,6 +27,11 @@ from typing import Any, Protocol
 import numpy as np
 
 from .._validate import ConfigError
+from ._rk4 import rk4
+from ._user_function import function_fingerprint, positional_arity, python_function, reduce_around
+
+_RK4_IN_PYTHON = getattr(rk4, "py_func", rk4)
+"""``rk4`` as Python (the function itself when numba is disabled)."""
 
 PLANT_COMPILED = 10
 """Kind code of a user plant whose right-hand side runs compiled in the closed loop."""
@@ -67,11 +70,6 @@ def _name_of(obj: Any) -> str:
     return getattr(python_function(obj), "__qualname__", None) or type(obj).__name__
 
 
-def python_function(func: Any) -> Any:
-    """The plain Python function behind ``func`` (a numba dispatcher's ``py_func``)."""
-    return getattr(func, "py_func", func)
-
-
 def rhs_form(func: Any, path: str = "plant.function") -> str:
     """Which of the two right-hand-side forms ``func`` has, told apart by its signature.
 
@@ -80,42 +78,14 @@ def rhs_form(func: Any, path: str = "plant.function") -> str:
     ConfigError
         If ``func`` is not callable or takes neither 4 nor 5 positional arguments.
     """
-    f = python_function(func)
-    if not callable(f):
-        raise ConfigError(path, "a function rhs(t, x, u, p) or rhs(t, x, u, p, dx)", func)
-    try:
-        sig = inspect.signature(f)
-    except (TypeError, ValueError):
-        raise ConfigError(path, "a function with an inspectable signature", func) from None
-    params = [p for p in sig.parameters.values()
-              if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD)]
-    if len(params) == 4:
+    what = "a function rhs(t, x, u, p) or rhs(t, x, u, p, dx)"
+    arity = positional_arity(func, path, what)
+    if arity == 4:
         return FORM_RETURNING
-    if len(params) == 5:
+    if arity == 5:
         return FORM_IN_PLACE
-    raise ConfigError(path, "a function rhs(t, x, u, p) or rhs(t, x, u, p, dx) (4 or 5 "
-                      f"arguments; {getattr(f, '__name__', f)} takes {len(params)})", func)
-
-
-def function_fingerprint(func: Any) -> str:
-    """A hash of what a compiled copy of ``func`` depends on: its name, its code and the
-    source file it lives in (so an edit of the user's module makes a new copy)."""
-    f = python_function(func)
-    h = hashlib.sha1()
-    h.update(f"{getattr(f, '__module__', '')}:{getattr(f, '__qualname__', '')}".encode())
-    code = getattr(f, "__code__", None)
-    if code is not None:
-        h.update(code.co_code)
-        h.update(repr(code.co_consts).encode())
-        h.update(repr(code.co_names).encode())
-    try:
-        src = inspect.getsourcefile(f)
-        if src:
-            with open(src, "rb") as fh:
-                h.update(fh.read())
-    except (OSError, TypeError):
-        pass
-    return h.hexdigest()[:16]
+    raise ConfigError(path, f"{what} (4 or 5 arguments; "
+                      f"{getattr(python_function(func), '__name__', func)} takes {arity})", func)
 
 
 def call_rhs(func: Any, form: str, t: float, x: np.ndarray, u: float, p: np.ndarray,
@@ -252,36 +222,6 @@ def plant_identity(impl: Any) -> str:
     return key() if callable(key) else f"{type(impl).__name__}-{id(impl)}"
 
 
-def _rebuild_function(module: str, qualname: str, file: str | None) -> Any:
-    """Find a user function again in another process: by module name, else by file."""
-    import importlib
-    import importlib.util
-    import sys
-
-    mod = sys.modules.get(module)
-    if mod is None:
-        try:
-            mod = importlib.import_module(module)
-        except ImportError:
-            if not file:
-                raise
-            spec = importlib.util.spec_from_file_location(module, file)
-            if spec is None or spec.loader is None:
-                raise
-            mod = importlib.util.module_from_spec(spec)
-            sys.modules[module] = mod
-            spec.loader.exec_module(mod)
-    obj: Any = mod
-    for part in qualname.split("."):
-        obj = getattr(obj, part)
-    return obj
-
-
-def _rebuild_rhs(cls: type, module: str, qualname: str, file: str | None, form: str,
-                 n_state: int) -> Any:
-    return cls(_rebuild_function(module, qualname, file), form, n_state)
-
-
 class _RhsPlant:
     """Common part of the two right-hand-side plants: pickles by reference to the user's
     module (by name, else by file), so a worker process finds the same function."""
@@ -292,18 +232,7 @@ class _RhsPlant:
         self.n_state = int(n_state)
 
     def __reduce__(self) -> Any:
-        f = self.func
-        module = getattr(f, "__module__", None)
-        qualname = getattr(f, "__qualname__", "")
-        if module and module != "__main__" and "<locals>" not in qualname \
-                and "<lambda>" not in qualname:
-            try:
-                file = inspect.getsourcefile(f)
-            except TypeError:
-                file = None
-            return (_rebuild_rhs, (type(self), module, qualname, file, self.form,
-                                   self.n_state))
-        return (type(self), (f, self.form, self.n_state))
+        return reduce_around(self, self.func, (self.form, self.n_state))
 
     def start(self, x: np.ndarray, p: np.ndarray) -> None:
         """Nothing to prepare before a run."""
@@ -338,22 +267,20 @@ class CompiledRhs(_RhsPlant):
         return f"{self.form}-{self.n_state}-{function_fingerprint(self.func)}"
 
 
+def _python_stage(data: tuple[Any, Any, np.ndarray], x: np.ndarray, t: float,
+                  dx: np.ndarray) -> None:
+    """``rk4``'s derivative of a right-hand side called in Python, ``data = (rhs, u, p)``."""
+    rhs, u, p = data
+    rhs(t, x, u, p, dx)
+
+
 def rk4_advance(rhs: Any, x: np.ndarray, u: float, t: float, h: float, n_steps: int,
                 p: np.ndarray, work: np.ndarray) -> None:
     """``n_steps`` classical Runge-Kutta steps of ``h`` [s] from ``t`` with ``u`` held, in
-    place: the arithmetic of the compiled loop's RK4, in Python.  ``rhs(t, x, u, p, dx)``."""
-    k1, k2, k3, k4, xt = work[0], work[1], work[2], work[3], work[4]
-    hh = 0.5 * h
-    for j in range(n_steps):
-        tj = t + j * h
-        rhs(tj, x, u, p, k1)
-        xt[:] = x + hh * k1
-        rhs(tj + hh, xt, u, p, k2)
-        xt[:] = x + hh * k2
-        rhs(tj + hh, xt, u, p, k3)
-        xt[:] = x + h * k3
-        rhs(tj + h, xt, u, p, k4)
-        x[:] = x + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    place: the compiled loop's RK4 (``rfpt.plants._rk4``) run in Python, on the rows of
+    ``work`` (5 x len(x)).  ``rhs(t, x, u, p, dx)``."""
+    _RK4_IN_PYTHON(_python_stage, (rhs, u, p), x, t, h, n_steps, work[0], work[1], work[2],
+                   work[3], work[4])
 
 
 class PythonRhs(_RhsPlant):

@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .._cli_common import finished
+
 __all__ = ["cmd_reproduce_arm", "register"]
 
 
@@ -17,9 +19,9 @@ def cmd_reproduce_arm(args: argparse.Namespace) -> int:
     duration = 10.0 if getattr(args, "duration", None) is None else args.duration
     number("--duration", duration, gt=0.0, unit="s")
     doc = reproduce_arm(Path(args.out), n_seeds=args.seeds, duration=duration)
-    print(f"reproduce arm: {len(doc['cases'])} runs + {len(doc['encoder_cases'])} encoder runs "
-          f"in {doc['seconds']:.1f} s; wrote {args.out}/metrics.json, report.md, figures")
-    return 0
+    return finished(f"reproduce arm: {len(doc['cases'])} runs + {len(doc['encoder_cases'])} "
+                    f"encoder runs in {doc['seconds']:.1f} s", f"{args.out}/metrics.json",
+                    "report.md", "figures")
 
 
 def register(sub: argparse._SubParsersAction) -> None:

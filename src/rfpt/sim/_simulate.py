@@ -21,7 +21,8 @@ from ..plants._user import (
 from ..trajectories._base import compiled_reference
 from ._faults import Faults, injected_schedule, merge_schedules
 from ._loop import n_log, n_metrics
-from ._plant import Plant, check_relative_degree
+from ._plant import Plant
+from ._plant_outputs import check_relative_degree
 from ._result import SimulationResult
 from ._run import divergence_bound, run_closed_loop
 from ._sensor_actuator import Actuator, Sensor

@@ -4,15 +4,14 @@ from __future__ import annotations
 
 import argparse
 
+from .._cli_common import add_command, finished
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``sweep`` to the ``rfpt`` command line."""
-    p = sub.add_parser("sweep", help="run a parameter sweep / Monte Carlo study to NetCDF",
-                       description="Run every point of a sweep file (grid or Monte Carlo) in "
-                                   "the compiled batch engine; write DIR/sweep.nc, a summary "
-                                   "(CSV, markdown) and a plot.")
+    p = add_command(sub, "sweep", cmd_sweep, "run a parameter sweep / Monte Carlo study to "
+                    "NetCDF", out=True)
     p.add_argument("sweep", help="sweep TOML file (base scenario + [axes])")
-    p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--resume", action="store_true",
                    help="continue an interrupted sweep in --out (runs only missing chunks)")
     where = p.add_mutually_exclusive_group()
@@ -29,11 +28,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--no-progress", action="store_true",
                    help="no progress bar on stderr (as --quiet)")
     p.add_argument("--no-report", action="store_true", help="no summary table / plot")
-    p.set_defaults(func=cmd_sweep)
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
-    """``rfpt sweep SWEEP.toml --out DIR``."""
+    """Run every point of a sweep file (grid or Monte Carlo) in the compiled batch engine;
+    write DIR/sweep.nc, a summary (CSV, markdown) and a plot."""
     from pathlib import Path
 
     from ._api import run_sweep
@@ -58,6 +57,5 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     failed = json.loads(ds.attrs.get("failed_chunks", "{}"))
     extra = (f"; {len(errors)} runs raised (run_error = 1)" if errors else "") + \
         (f"; {len(failed)} chunks failed (rerun with --resume)" if failed else "")
-    print(f"{sweep.name}: {state}; wrote {out / 'sweep.nc'} (dims: "
-          f"{', '.join(f'{d}={n}' for d, n in ds.sizes.items())}){extra}")
-    return 0
+    dims = ", ".join(f"{d}={n}" for d, n in ds.sizes.items())
+    return finished(f"{sweep.name}: {state}", f"{out / 'sweep.nc'} (dims: {dims}){extra}")

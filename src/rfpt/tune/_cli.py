@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import argparse
 
+from .._cli_common import EXIT_OK, add_command
+
 
 def _cmd(args: argparse.Namespace) -> int:
+    """Tune the scenario's RFPT gains with optuna (one or more objectives, optionally robust
+    over Monte Carlo draws); the study lives in a database and resumes (docs/tuning.md)."""
     from ._space import parse_range
     from ._tune import tune_scenario
 
@@ -18,16 +22,14 @@ def _cmd(args: argparse.Namespace) -> int:
                   objectives=args.objective, robust=args.robust, spread=args.spread,
                   workers=args.workers, seed=args.seed, study_name=args.study_name,
                   sampler=args.sampler, ranges=ranges)
-    return 0
+    return EXIT_OK
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``tune`` to the ``rfpt`` command line."""
-    p = sub.add_parser(
-        "tune", help="tune an RFPT scenario (Lambda, Kc*Ac, tau, tau_acc) with optuna in a "
-                     "resumable study database; writes tune.json, the tuned scenario, figures")
-    p.add_argument("scenario", help="scenario TOML file or a shipped scenario's name")
-    p.add_argument("--out", required=True, help="output folder")
+    p = add_command(sub, "tune", _cmd, "tune an RFPT scenario (Lambda, Kc*Ac, tau, tau_acc) "
+                    "with optuna in a resumable study database; writes tune.json, the tuned "
+                    "scenario, figures", scenario=True, out=True)
     p.add_argument("--trials", type=int, default=60,
                    help="trials to add in this invocation (default 60)")
     p.add_argument("--storage", default="default",
@@ -48,4 +50,3 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--sampler", default="tpe", help="tpe (default) or nsga2")
     p.add_argument("--range", action="append", metavar="NAME=LOW:HIGH",
                    help="search range of lambda, kc_ac, tau or tau_acc (repeatable)")
-    p.set_defaults(func=_cmd)
