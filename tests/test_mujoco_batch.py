@@ -21,8 +21,9 @@ from rfpt.plants._mujoco import MujocoWarning  # noqa: E402
 from rfpt.sim import Faults, InjectedFault  # noqa: E402
 from rfpt.sim._batch import run_spec  # noqa: E402
 from rfpt.sim._loop import M_DIVERGED, M_MISSED_CYCLES, M_N_FAULTS, M_STEPS  # noqa: E402
-from rfpt.sim._mujoco_batch import batch_robot_runs, batchable, run_mujoco_batch  # noqa: E402
+from rfpt.sim._mujoco_batch import batchable, run_mujoco_batch  # noqa: E402
 from rfpt.sim._timing import Timing  # noqa: E402
+from rfpt.sweep._runner import batch_robot_runs  # noqa: E402
 
 
 def _runs(name: str, overrides: list[dict]) -> list[tuple]:

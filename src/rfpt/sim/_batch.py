@@ -368,9 +368,6 @@ def simulate_batch(runs: Sequence[Any], *, seeds: Sequence[int] | None = None,
             specs.append(r if seed is None else RunSpec(**{**r.__dict__, "seed": int(seed)}))
         else:
             specs.append(run_spec(r, seed))
-    groups: dict[tuple, list[int]] = {}
-    for i, s in enumerate(specs):
-        groups.setdefault(batch_key(s), []).append(i)
     n = len(specs)
     s_max = max((len(s.plant.x0) for s in specs), default=0)
     joints = max((s.plant.n_joints for s in specs), default=1)
@@ -383,6 +380,13 @@ def simulate_batch(runs: Sequence[Any], *, seeds: Sequence[int] | None = None,
                              2.0 * n * n_log * log_columns(joints) * 8,
                              f"the time series of {n} runs of up to {longest} cycles")
     log = np.full((n, n_log, log_columns(joints)), np.nan) if log_every else None
+    from ._mujoco_batch import simulate_mujoco
+
+    done = simulate_mujoco(specs, log_every, n_log, threads, metrics, final, log)  # mujoco.batch
+    groups: dict[tuple, list[int]] = {}
+    for i, s in enumerate(specs):
+        if i not in done:
+            groups.setdefault(batch_key(s), []).append(i)
     for idx in groups.values():
         res = run_packed(pack_runs([specs[i] for i in idx]), log_every=log_every,
                          n_log=n_log, threads=threads)

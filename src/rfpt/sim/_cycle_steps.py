@@ -1,6 +1,10 @@
 """The steps of one cycle of the compiled closed loop (``rfpt.sim._kernel``; most are inlined
 into its cycles) and the rows of its per-joint work arrays: the samples, the actuators and the
-divergence check, the next instant, the metrics on the fly and the log row."""
+divergence check, the next instant, the metrics on the fly and the log row.
+
+``control_cycle`` is the controller's cycle itself, from the reference to the log row: the one
+loop's cycles (``rfpt.sim._kernel._cycles``) and the MuJoCo batch's (``rfpt.sim._mujoco_cycles``)
+both inline it, so a batch's run is the one loop's run by construction."""
 
 from __future__ import annotations
 
@@ -11,8 +15,11 @@ from numba import njit
 
 from rfpt.controllers._common import N_DIAG
 from rfpt.controllers._dispatch import (
+    controller_applied,
+    controller_step,
     diagnostics_offset,
 )
+from rfpt.sim._faults import apply_faults
 from rfpt.sim._loop import (
     JOINT_LOG_SIZE,
     L_DDQ,
@@ -25,10 +32,13 @@ from rfpt.sim._loop import (
     L_U,
     L_UA,
     L_Y,
+    M_DIVERGED,
+    M_DIVERGED_AT,
     M_FIRST_FAULT_AT,
     M_FIRST_FAULT_CODE,
     M_INPUT_TOTAL_VARIATION,
     M_MAX_ERROR,
+    M_MISSED_CYCLES,
     M_N_FAULTS,
     M_SS_MAX_ERROR,
     M_STEPS,
@@ -46,12 +56,14 @@ from rfpt.sim._timing import (
     JITTER_NONE,
     draw_jitter,
 )
+from rfpt.trajectories import reference_at
 
 # rows of the loop's per-joint work arrays: ``vin`` holds the vectors handed to the controller,
 # the trajectory, the faults and the plant (each row passed whole: rows are built once per run,
-# so no array view is made per cycle), ``v`` the element-wise ones
+# so no array view is made per cycle), ``v`` the element-wise ones; ``V_NOISE``: the cycle's
+# sensor noise drawn beforehand (a batch's runs; the one loop draws its own in the cycle)
 (V_Y, V_DQS, V_DDQS, V_QN, V_DQN, V_DDQN, V_CQ, V_CDQ, V_CDDQ, V_U, V_YLAST, V_UAPP, V_FVAL,
- V_APPLIED, N_VIN) = range(15)
+ V_APPLIED, V_NOISE, N_VIN) = range(16)
 (V_USAT, V_UOUT, V_SQ, V_SDQ, V_SDDQ, V_UPREV, V_MAXE, V_SSMAXE, V_SSQE, V_SSQU, V_TVU,
  N_V) = range(12)
 
@@ -67,13 +79,15 @@ def _take_sample(v: np.ndarray, x: np.ndarray, dx: np.ndarray, outputs: np.ndarr
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _sample_joint(sensor: np.ndarray, j: int, v: np.ndarray, x: np.ndarray, dx: np.ndarray,
-                  outputs: np.ndarray, delayed: bool) -> tuple[float, float, float]:
+def _sample_joint(sensor: np.ndarray, j: int, v: np.ndarray, vin: np.ndarray, x: np.ndarray,
+                  dx: np.ndarray, outputs: np.ndarray, delayed: bool,
+                  draw: bool) -> tuple[float, float, float]:
     """Joint ``j``'s sample: its position output plus seeded noise (one standard normal per
-    joint and cycle, in joint order), quantized; the true velocity and acceleration (read by
+    joint and cycle, in joint order; ``draw``: from numba's generator now, else the one drawn
+    beforehand, ``vin[V_NOISE, j]``), quantized; the true velocity and acceleration (read by
     controllers with measured derivatives); ``delayed``: the values taken before the instant
     (read latency)."""
-    noise = np.random.standard_normal()  # noqa: NPY002
+    noise = np.random.standard_normal() if draw else vin[V_NOISE, j]  # noqa: NPY002
     if delayed:
         return measure_at(sensor, j, v[V_SQ, j], noise), v[V_SDQ, j], v[V_SDDQ, j]
     return (measure_at(sensor, j, x[outputs[j, 0]], noise), x[outputs[j, 1]],
@@ -153,14 +167,14 @@ def _store_metrics(metrics: np.ndarray, v: np.ndarray, n: int, steps: int) -> No
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _sample_all(sensor: np.ndarray, v: np.ndarray, vin: np.ndarray, x: np.ndarray,
-                dx: np.ndarray, outputs: np.ndarray, delayed: bool) -> None:
+                dx: np.ndarray, outputs: np.ndarray, delayed: bool, draw: bool) -> None:
     """One cycle's inputs per joint: the previous output, the samples, and the nominal the
     controller believes is now (the reference at ``t``; replaced for a controller at its
     tick)."""
     for j in range(outputs.shape[0]):
         v[V_UPREV, j] = v[V_UOUT, j]
-        vin[V_Y, j], vin[V_DQS, j], vin[V_DDQS, j] = _sample_joint(sensor, j, v, x, dx,
-                                                                   outputs, delayed)
+        vin[V_Y, j], vin[V_DQS, j], vin[V_DDQS, j] = _sample_joint(sensor, j, v, vin, x, dx,
+                                                                   outputs, delayed, draw)
         vin[V_CQ, j] = vin[V_QN, j]
         vin[V_CDQ, j] = vin[V_DQN, j]
         vin[V_CDDQ, j] = vin[V_DDQN, j]
@@ -225,3 +239,59 @@ def _any_forced(forced: np.ndarray) -> bool:
     for j in range(forced.shape[0]):
         forced_any = forced_any or forced[j]
     return forced_any
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def control_cycle(k: int, t: float, t_ctrl: float, ctrl_kind: int, p_ctrl: np.ndarray,
+                  ctrl_s: np.ndarray, traj_p: np.ndarray, sensor: np.ndarray,
+                  actuator: np.ndarray, faults: np.ndarray, error_bound: float,
+                  outputs: np.ndarray, x: np.ndarray, dx: np.ndarray, v: np.ndarray,
+                  vin: np.ndarray, forced: np.ndarray, cursor: np.ndarray,
+                  metrics: np.ndarray, log: np.ndarray, log_row: int, log_countdown: int,
+                  log_every: int, ss_start: int, delayed: bool, draw: bool,
+                  missed_random: bool, anti_windup: bool,
+                  model_fn) -> tuple[bool, bool, int, int]:
+    """Cycle ``k`` of one run at its instant ``t``, up to the plant: the reference, the
+    samples (``_sample_all``), the faults, the controller's step (skipped in a missed cycle),
+    the actuators and the divergence check, the metrics on the fly and the log row.
+
+    ``t_ctrl``: the instant the controller believes it runs at (its tick; ``t`` with a
+    measured dt), ``missed_random``: a random missed cycle of the timing model (an overrun
+    fault misses the cycle as well, from cycle 1 on), ``anti_windup``: the controller is told
+    the applied input.  ``dx`` is the plant's state derivative at ``t`` when the controller
+    measures derivatives or the cycle is logged; ``log_row``, ``log_countdown``: the next log
+    row and the cycles until it (every ``log_every``-th cycle is logged while rows are left).
+    The held output is ``v[V_UOUT]``.  Returns ``(missed, diverged, log_row,
+    log_countdown)``; a diverged run stops here (``M_DIVERGED``, its instant)."""
+    reference_at(traj_p, t, vin[V_QN], vin[V_DQN], vin[V_DDQN])
+    _sample_all(sensor, v, vin, x, dx, outputs, delayed, draw)
+    overrun = False
+    if faults.shape[0] > 0:
+        overrun = apply_faults(faults, cursor, k, vin[V_Y], vin[V_YLAST], forced, vin[V_FVAL])
+    missed = missed_random or (overrun and k > 0)
+    fault = 0
+    if missed:
+        metrics[M_MISSED_CYCLES] += 1.0
+    else:
+        if t_ctrl != t:  # the controller believes it runs at its tick
+            reference_at(traj_p, t_ctrl, vin[V_CQ], vin[V_CDQ], vin[V_CDDQ])
+        # one call site: the controller step is inlined once into each loop (compile time,
+        # docs/benchmarks.md)
+        fault = controller_step(ctrl_kind, p_ctrl, ctrl_s, vin[V_Y], vin[V_DQS], vin[V_DDQS],
+                                vin[V_CQ], vin[V_CDQ], vin[V_CDDQ], vin[V_U], model_fn)
+    diverged = _actuate(actuator, v, vin, forced, x, outputs, missed, anti_windup,
+                        error_bound)
+    if anti_windup and not missed:
+        controller_applied(ctrl_kind, p_ctrl, ctrl_s, vin[V_APPLIED], model_fn)
+    _accumulate(vin[V_QN], v, x, outputs, k, ss_start, diverged)
+    if diverged:
+        metrics[M_DIVERGED] = 1.0
+        metrics[M_DIVERGED_AT] = t
+    else:
+        if not missed and fault != 0:
+            _count_fault(metrics, t, fault)
+        if log_countdown == 0 and log_row < log.shape[0]:
+            _log(log, log_row, vin, v, x, dx, outputs, t, ctrl_kind, ctrl_s)
+            log_row += 1
+        log_countdown = log_every - 1 if log_countdown == 0 else log_countdown - 1
+    return missed, diverged, log_row, log_countdown

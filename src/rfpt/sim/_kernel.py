@@ -24,11 +24,7 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from rfpt.controllers._dispatch import (
-    CONTROLLER_RFPT,
-    controller_applied,
-    controller_step,
-)
+from rfpt.controllers._dispatch import CONTROLLER_RFPT
 from rfpt.controllers._rfpt_layout import P_ANTI_WINDUP, P_DERIVATIVES, P_SPACING
 from rfpt.plants._loop_plants import (
     loop_plant_advance,
@@ -40,38 +36,15 @@ from rfpt.plants._pyplant import python_plant_advance_derivative
 from rfpt.sim._cycle_steps import (
     N_V,
     N_VIN,
-    V_APPLIED,
-    V_CDDQ,
-    V_CDQ,
-    V_CQ,
-    V_DDQN,
-    V_DDQS,
-    V_DQN,
-    V_DQS,
-    V_FVAL,
-    V_QN,
-    V_U,
     V_UAPP,
     V_UOUT,
-    V_Y,
-    V_YLAST,
-    _accumulate,
-    _actuate,
     _any_forced,
-    _count_fault,
-    _log,
     _next_instant,
-    _sample_all,
     _store_metrics,
     _take_sample,
+    control_cycle,
 )
-from rfpt.sim._faults import apply_faults
-from rfpt.sim._loop import (
-    M_DIVERGED,
-    M_DIVERGED_AT,
-    M_MISSED_CYCLES,
-    init_metrics,
-)
+from rfpt.sim._loop import init_metrics
 from rfpt.sim._timing import (
     JITTER_NONE,
     MODEL_TIMER,
@@ -87,7 +60,6 @@ from rfpt.sim._timing import (
     rng_seed,
     rng_uniform,
 )
-from rfpt.trajectories import reference_at
 
 
 @njit(cache=True, error_model="numpy")
@@ -101,12 +73,6 @@ def integrate_held(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.n
     m = max(int(math.ceil(length / h_max - 1e-9)), 1)
     loop_plant_advance(plant_kind, plant_p, plant_ref, x, u, t0, length / m, m, work,
                        advance_fn)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _reference(traj_p: np.ndarray, t: float, q: np.ndarray, dq: np.ndarray,
-               ddq: np.ndarray) -> None:
-    reference_at(traj_p, t, q, dq, ddq)
 
 
 @njit(cache=True, error_model="numpy")
@@ -177,7 +143,6 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
     dx, work, vin, v, forced, cursor, rng = scratch
     h = dt / n_sub
     ss_start = n_steps // 2
-    has_faults = faults.shape[0] > 0
     jitter_kind = int(timing[T_JITTER_KIND])
     jitter_scale = timing[T_JITTER_SCALE]
     timer_model = int(timing[T_JITTER_MODEL]) == MODEL_TIMER
@@ -217,56 +182,25 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
             loop_plant_derivative(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], t, dx,
                                   work, derivative_fn)
         fresh = False
-        _reference(traj_p, t, vin[V_QN], vin[V_DQN], vin[V_DDQN])
-        _sample_all(sensor, v, vin, x, dx, outputs, delayed)
-        overrun = False
-        if has_faults:
-            overrun = apply_faults(faults, cursor, k, vin[V_Y], vin[V_YLAST], forced,
-                                   vin[V_FVAL])
-        missed = p_miss > 0.0 and k > 0 and rng_uniform(rng) < p_miss
-        if overrun and k > 0:
-            missed = True
-        fault = 0
-        if missed:
-            metrics[M_MISSED_CYCLES] += 1.0
-        else:
-            if measured_dt:
-                if timestamps:
-                    p_ctrl[P_SPACING] = t - t_exec  # this sample's spacing
-                else:
-                    p_ctrl[dt_index] = (t - t_exec3) / 3.0  # mean period over eq. 32b's stencil
+        missed_random = p_miss > 0.0 and k > 0 and rng_uniform(rng) < p_miss
+        if measured_dt:  # the controller's period from the executed cycles' instants
+            if timestamps:
+                p_ctrl[P_SPACING] = t - t_exec  # this sample's spacing
             else:
-                t_ctrl = k * dt
-                if t_ctrl != t:  # the controller believes it runs at its tick
-                    _reference(traj_p, t_ctrl, vin[V_CQ], vin[V_CDQ], vin[V_CDDQ])
-            # one call site: the controller step is inlined once (compile time,
-            # docs/benchmarks.md), into code without reference counting (_cycles)
-            fault = controller_step(ctrl_kind, p_ctrl, ctrl_s, vin[V_Y], vin[V_DQS],
-                                    vin[V_DDQS], vin[V_CQ], vin[V_CDQ], vin[V_CDDQ], vin[V_U],
-                                    model_fn)
+                p_ctrl[dt_index] = (t - t_exec3) / 3.0  # mean period over eq. 32b's stencil
+        # the controller's cycle (rfpt.sim._cycle_steps; one call site: inlined once)
+        missed, diverged, log_row, log_countdown = control_cycle(
+            k, t, t if measured_dt else k * dt, ctrl_kind, p_ctrl, ctrl_s, traj_p, sensor,
+            actuator, faults, error_bound, outputs, x, dx, v, vin, forced, cursor, metrics, log,
+            log_row, log_countdown, log_every, ss_start, delayed, True, missed_random,
+            anti_windup, model_fn)
+        steps = k + 1
+        if diverged:
+            break
+        if not missed:
             t_exec3 = t_exec2
             t_exec2 = t_exec
             t_exec = t
-        diverged = _actuate(actuator, v, vin, forced, x, outputs, missed, anti_windup,
-                            error_bound)
-        if anti_windup and not missed:
-            controller_applied(ctrl_kind, p_ctrl, ctrl_s, vin[V_APPLIED], model_fn)
-
-        # metrics on the fly
-        steps = k + 1
-        if diverged:
-            metrics[M_DIVERGED] = 1.0
-            metrics[M_DIVERGED_AT] = t
-            _accumulate(vin[V_QN], v, x, outputs, k, ss_start, True)
-            break
-        _accumulate(vin[V_QN], v, x, outputs, k, ss_start, False)
-        if not missed and fault != 0:
-            _count_fault(metrics, t, fault)
-        if log_countdown == 0 and log_row < n_log:
-            _log(log, log_row, vin, v, x, dx, outputs, t, ctrl_kind, ctrl_s)
-            log_row += 1
-        log_countdown = log_every - 1 if log_countdown == 0 else log_countdown - 1
-
         if not any_timing:  # the fixed cycle: n_sub equal sub-steps, output applied at once
             for j in range(n):
                 vin[V_UAPP, j] = v[V_UOUT, j]

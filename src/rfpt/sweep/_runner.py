@@ -8,7 +8,7 @@ at once, so an interrupted sweep keeps what it did.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -91,6 +91,38 @@ def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask | RobotChunkTask:
     return ChunkTask(chunk, len(specs), packed, width)
 
 
+def batch_robot_runs(runs: Sequence[tuple[Any, int]], error_bound: float | None,
+                     threads: int | None, metrics: np.ndarray,
+                     errors: dict[int, str]) -> set[int]:
+    """A robot chunk's runs ``(scenario, seed)`` that are MuJoCo-``batchable``, run as MuJoCo
+    batches (``rfpt.sim._mujoco_batch.simulate_mujoco``) into rows of ``metrics``
+    (``errors``: the messages of runs that raised in MuJoCo); returns the rows done, the others
+    are left to the run-by-run path, where each run reports for itself.
+
+    ``error_bound``: the sweep's (``None``: each run's scenario's); ``threads``: MuJoCo's batch
+    threads (``None``: numba's current thread count, as the batch engine)."""
+    from ..sim._mujoco_batch import batchable, simulate_mujoco
+
+    rows, specs = [], []
+    for row, (scenario, seed) in enumerate(runs):
+        if not batchable(scenario):
+            continue
+        try:
+            specs.append(run_spec(scenario, seed, scenario.error_bound if error_bound is None
+                                  else error_bound))
+        except Exception:  # noqa: BLE001, S112 -- the run-by-run path reports it
+            continue
+        rows.append(row)
+    part = np.full((len(specs), metrics.shape[1]), np.nan)
+    final = np.full((len(specs), max((len(s.plant.x0) for s in specs), default=0)), np.nan)
+    found: dict[int, str] = {}
+    done = simulate_mujoco(specs, 0, 0, threads, part, final, None, found)
+    for j in done:
+        metrics[rows[j]] = part[j]
+    errors.update({rows[j]: msg for j, msg in found.items()})
+    return {rows[j] for j in done}
+
+
 def run_chunk(task: ChunkTask | RobotChunkTask,
               threads: int | None = None) -> tuple[int, np.ndarray]:
     """Run a packed chunk in the compiled batch engine; ``(chunk, metrics N x N_METRICS)``.
@@ -104,8 +136,6 @@ def run_chunk(task: ChunkTask | RobotChunkTask,
     metrics = np.full((task.n_runs, task.width), np.nan)
     errors: dict[int, str] = {}
     if isinstance(task, RobotChunkTask):
-        from ..sim._mujoco_batch import batch_robot_runs
-
         done = batch_robot_runs(task.runs, task.error_bound, threads, metrics, errors)
         for row, (scenario, seed) in enumerate(task.runs):
             if row in done:
