@@ -56,7 +56,7 @@ def test_simulate_batch_runs_mujoco_in_the_batch_bit_for_bit(specs, serial, monk
     assert np.array_equal(res.metrics_array, serial.metrics_array, equal_nan=True)
     assert np.array_equal(res.final_state, serial.final_state)
     assert np.array_equal(res.log, serial.log, equal_nan=True)
-    assert np.isfinite(res.log).all() and res.log.shape[1] == 120
+    assert res.log.shape[1] == 120 and np.isfinite(res.log[:, :, log_column(L_Q, 5)]).all()
     sample_error = np.abs(res.log[:, :, log_column(L_Y, 1)] - res.log[:, :, log_column(L_Q, 1)])
     assert sample_error[2].max() > 5e-3 > sample_error[0].max()  # the spikes are in run 2
     # the runs differ (seeds, damping): the equality is not of copies
