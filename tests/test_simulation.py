@@ -153,17 +153,22 @@ def test_result_exports(tmp_path):
 
 def test_the_loop_inlines_each_controller_call_at_one_site():
     """``controller_step`` and ``controller_applied`` are inlined into the loop's cycles
-    (``_cycles``, which ``closed_loop`` calls), and numba compiles an inlined function again at
-    every call site.  One call site each keeps the loop's compilation at half its former time
-    (docs/benchmarks.md, test suite time)."""
+    (``_cycles``, which ``closed_loop`` calls, through the one controller cycle
+    ``control_cycle``), and numba compiles an inlined function again at every call site.  One
+    call site each keeps the loop's compilation at half its former time (docs/benchmarks.md,
+    test suite time)."""
     import ast
     from pathlib import Path
 
-    from rfpt.sim import _kernel
+    from rfpt.sim import _cycle_steps, _kernel
 
-    tree = ast.parse(Path(_kernel.__file__).read_text())
-    loop = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == "_cycles")
-    names = [n.func.id for n in ast.walk(loop)
-             if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)]
+    def calls(module, name):
+        tree = ast.parse(Path(module.__file__).read_text())
+        fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == name)
+        return [n.func.id for n in ast.walk(fn)
+                if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)]
+
+    assert calls(_kernel, "_cycles").count("control_cycle") == 1
+    names = calls(_cycle_steps, "control_cycle")
     assert names.count("controller_step") == 1
     assert names.count("controller_applied") == 1
