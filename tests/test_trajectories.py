@@ -240,6 +240,47 @@ def test_toppra_paths_keep_velocity_acceleration_and_torque_limits(paths6, arm6)
     assert paths6["torque"].duration > paths6["free"].duration
 
 
+def test_a_toml_path_with_max_torque_uses_the_controllers_robot_model():
+    """``[trajectory] kind = "path"`` with ``max_torque`` in a scenario file: toppra's torque
+    constraint with the controller's (perturbed Pinocchio) model, the path the same as the
+    Python API's with that model; without a robot model, one line naming the field."""
+    import tomllib
+
+    pytest.importorskip("toppra")
+    pytest.importorskip("pinocchio")
+    from rfpt.experiments import scenario_from_dict
+    from rfpt.experiments._scenario import SCENARIO_DIR, ScenarioError
+
+    doc = tomllib.loads((SCENARIO_DIR / "arm6_mujoco_pinocchio.toml").read_text())
+    doc["trajectory"] = {"kind": "path", "waypoints": POINTS6, "max_velocity": 1.5,
+                         "max_acceleration": 3.0}
+    free = scenario_from_dict(doc, SCENARIO_DIR)
+    model = free.dynamics[1]
+    t = np.linspace(0.0, free.trajectory.duration, 1001)
+    q, dq, ddq = free.trajectory.sample(t)
+    need = np.abs([model.inverse_dynamics(*x) for x in zip(q, dq, ddq, strict=True)]).max(0)
+    hold = np.abs([model.inverse_dynamics(x, 0 * x, 0 * x) for x in q]).max(0)  # gravity
+    torque = 3.0 * need  # shoulder and elbow below what the free path needs, the rest free
+    torque[1:3] = hold[1:3] + 0.5 * (need[1:3] - hold[1:3])
+    torque = [float(v) for v in torque]
+    doc["trajectory"]["max_torque"] = torque
+    sc = scenario_from_dict(doc, SCENARIO_DIR)
+    traj = sc.trajectory
+    assert isinstance(traj, JointPath) and np.array_equal(traj.max_torque, torque)
+    t = np.linspace(0.0, traj.duration, 1001)
+    q, dq, ddq = traj.sample(t)
+    tau = np.array([model.inverse_dynamics(*x) for x in zip(q, dq, ddq, strict=True)])
+    ratio = np.max(np.abs(tau) / torque, axis=0)
+    assert np.all(ratio <= 1 + 1e-6) and ratio.max() > 0.99  # the model's torque limit acts
+    same = JointPath(POINTS6, 1.5, 3.0, max_torque=torque,
+                     inverse_dynamics=model.inverse_dynamics)
+    assert traj.duration == same.duration > free.trajectory.duration
+    doc["controller"] = {"kind": "pid", "dt": 0.001, "kp": 100.0, "kd": 10.0}
+    with pytest.raises(ScenarioError, match=r"^trajectory\.max_torque: toppra's torque limit "
+                       r"needs a robot model \(\[controller\.model\]"):
+        scenario_from_dict(doc, SCENARIO_DIR)
+
+
 def test_the_path_equals_toppras_constant_acceleration_output(paths6):
     import toppra
     from toppra.parametrizer import ParametrizeConstAccel

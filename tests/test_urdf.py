@@ -90,6 +90,19 @@ def test_panda_fingers_locked_in_both_models():
                            robot.table().data)
 
 
+def test_so100_gripper_joint_named_like_its_link_locks_in_both_models():
+    # the SO-100's joint 'gripper' moves the link 'jaw' and shares its name with the link
+    # 'gripper': Pinocchio's reduced model refuses the name unless the loader renames it
+    path = example_robot_data_path("so_arm_description/urdf/so100.urdf")
+    robot = load_urdf(path, lock={"gripper": 0.3})
+    assert robot.joint_names == ("shoulder_pan", "shoulder_lift", "elbow_flex", "wrist_flex",
+                                 "wrist_roll")
+    assert robot.pinocchio_model().nv == 5
+    assert _mujoco_matches_table(robot) <= MUJOCO_RTOL
+    open_jaw = load_urdf(path, lock={"gripper": 0.0}).table()
+    assert not np.allclose(open_jaw.data, robot.table().data)  # the jaw's position counts
+
+
 def test_continuous_joints_are_angles_in_every_model():
     robot = load_urdf(example_robot_data_path(PENDULUM))
     assert robot.pinocchio_model().nq == 4 and robot.table().n_joints == 2

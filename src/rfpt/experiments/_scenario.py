@@ -307,7 +307,8 @@ def _read_scenario(doc: Mapping[str, Any], base_dir: Path | None) -> Scenario:
     n_cycles = int(round(duration / dt))
     check.fits_in_memory("duration", duration, log_bytes(n_cycles, 1, n),
                          f"the time series of its {n_cycles} cycles", error=ScenarioError)
-    trajectory = _read_trajectory(top.table("trajectory"), n, base_dir)
+    tt = top.table("trajectory")
+    trajectory = _read_trajectory(tt, n, base_dir, _path_inverse_dynamics(tt, ct, ctx))
     with check.raising(ScenarioError):  # the input acts on the output's acceleration
         check_relative_degree(plant, trajectory, duration, dt)
     ctx.extras["reference"] = (trajectory, duration)  # for gains set along it (slotine_li)
@@ -354,9 +355,34 @@ def _check_duration(duration: float, dt: float) -> None:
                             f"({MAX_CYCLES * dt:.3g} s), got {duration!r}")
 
 
-def _read_trajectory(tt: Table, n: int, base_dir: Path | None) -> Any:
+def _path_inverse_dynamics(tt: Table, ct: Table, ctx: BuildContext) -> Any:
+    """The inverse dynamics ``tau(q, dq, ddq)`` toppra's torque constraint uses for a ``path``
+    with ``max_torque`` (None for any other trajectory): the controller's robot model
+    (``[controller.model]`` of kind ``pinocchio`` or ``arm2``, the model the user has, built
+    as the controller gets it), else the plant's own (a ``pinocchio`` or ``arm2`` plant)."""
+    if tt.raw("kind", None) != "path" or "max_torque" not in tt.data:
+        return None
+    from ._toml_controllers import read_model
+
+    table = ct.data.get("model")
+    if isinstance(table, Mapping) and table.get("kind") in ("pinocchio", "arm2"):
+        probe = BuildContext(dt=ctx.dt, substeps=ctx.substeps, base_dir=ctx.base_dir,
+                             n_joints=ctx.n_joints)
+        read_model(Table(ct.data, "controller"), probe)
+        return probe.extras["model_dynamics"].inverse_dynamics
+    dynamics = getattr(ctx.plant_dynamics, "inverse_dynamics", None)
+    if dynamics is None:
+        raise ScenarioError(f"trajectory.max_torque: toppra's torque limit needs a robot model "
+                            f"([controller.model] kind = 'pinocchio' or 'arm2', or a pinocchio "
+                            f"or arm2 plant), got {tt.data['max_torque']!r}")
+    return dynamics
+
+
+def _read_trajectory(tt: Table, n: int, base_dir: Path | None,
+                     inverse_dynamics: Any = None) -> Any:
     """``[trajectory]``: ``sine`` / ``smooth_sine`` of one axis as ``rfpt.Trajectory``, every
-    other kind (and any n) by ``rfpt.trajectories.trajectory_from_table``."""
+    other kind (and any n) by ``rfpt.trajectories.trajectory_from_table`` (``inverse_dynamics``:
+    a ``path``'s torque limit, ``_path_inverse_dynamics``)."""
     from ..trajectories import Cosine, trajectory_from_table
     from ._toml_plants import user_code_allowed
 
@@ -377,7 +403,8 @@ def _read_trajectory(tt: Table, n: int, base_dir: Path | None) -> Any:
         check_reference("trajectory.function", tt.data.get("function"))
         return Cosine([0.0] * n)
     with check.raising(ScenarioError):
-        return trajectory_from_table(tt.data, "trajectory", base_dir, n_joints=n)
+        return trajectory_from_table(tt.data, "trajectory", base_dir, n_joints=n,
+                                     inverse_dynamics=inverse_dynamics)
 
 
 def _read_sensor(st: Table, dt: float) -> Sensor:

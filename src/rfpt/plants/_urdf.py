@@ -56,6 +56,9 @@ EXAMPLE_ROBOT_DATA = "example-robot-data"
 
 MOVING = ("revolute", "continuous", "prismatic")
 """URDF joint types the models keep as joints (``fixed`` joints merge their links)."""
+LOCKED_SUFFIX = "__locked"
+"""Appended to a locked joint's name that a link also carries, in Pinocchio's input only
+(``UrdfRobot.pinocchio_model``)."""
 
 
 class UrdfNote(UserWarning):
@@ -221,13 +224,14 @@ class UrdfRobot:
         at their positions); friction in ``model.damping`` / ``model.friction``."""
         import pinocchio as pin
 
-        model = pin.buildModelFromXML(self.text)
         if not self.locked:
-            return model
+            return pin.buildModelFromXML(self.text)
+        model = pin.buildModelFromXML(self._locks_renamed())
         q_ref = pin.neutral(model)
         ids = []
         for name, pos in self.locked.items():
-            j = model.getJointId(name)
+            j = model.getJointId(f"{name}{LOCKED_SUFFIX}" if model.existJointName(
+                f"{name}{LOCKED_SUFFIX}") else name)
             ids.append(j)
             iq = model.idx_qs[j]
             if model.nqs[j] == 2:  # continuous: cos, sin
@@ -235,6 +239,19 @@ class UrdfRobot:
             else:
                 q_ref[iq] = pos
         return pin.buildReducedModel(model, sorted(ids), q_ref)
+
+    def _locks_renamed(self) -> str:
+        """The URDF text with every locked joint that shares its name with a link renamed
+        (``LOCKED_SUFFIX``): ``pinocchio.buildReducedModel`` looks a removed joint's frame up
+        by name and refuses a name two frames carry (the SO-100's ``gripper`` joint and link)."""
+        root = ET.fromstring(self.text)
+        links = {link.get("name") for link in root.findall("link")}
+        hit = False
+        for joint in root.findall("joint"):
+            if joint.get("name") in self.locked and joint.get("name") in links:
+                joint.set("name", f"{joint.get('name')}{LOCKED_SUFFIX}")
+                hit = True
+        return ET.tostring(root, encoding="unicode") if hit else self.text
 
     def table(self, coulomb_velocity: float = 0.0) -> RigidBodyTable:
         """The rigid-body table of ``pinocchio_model`` (``table_from_pinocchio``)."""
