@@ -36,6 +36,9 @@
   (``reference_eval_ns``), beside the same loop on the one-axis sine through today's
   ``nominal``, through ``reference_at`` and through the scalar path ``reference_scalar``, and
   the 6-joint cosine (interleaved, best of each).
+* warm run (``warm_run_s``): wall time of ``rfpt run`` of shipped scenarios (van der Pol,
+  arm2, UR5) in a fresh process on a warm JIT cache, median of 3, and its CPU time
+  (``warm_run_cpu_s_*``); the key is the slowest scenario's.
 * MuJoCo batch (``mujoco_batch_*``): a 16-run sweep of ``arm6_mujoco_pinocchio`` (seeds varied,
   0.5 s each) through ``mujoco.batch`` on 2 threads (``rfpt.sim._mujoco_batch``) against the
   same runs through the one loop run by run, interleaved, best of each; the metrics bit-equal
@@ -366,6 +369,41 @@ def bench_cold_start() -> dict:
         subprocess.run(cmd, env=env, capture_output=True, check=True)
         out[f"cold_start_s_cache_{name}"] = time.perf_counter() - t0
     out["cold_start_s"] = out["cold_start_s_cache_on"]
+    shutil.rmtree(tmp, ignore_errors=True)
+    return out
+
+
+WARM_RUN_SCENARIOS = ("vdp_double_compartment_noisy", "arm2_benchmark", "ur5_waypoints")
+"""Shipped scenarios ``warm_run_s`` times: the paper's one-axis case, the closed-form arm and the
+UR5 (MuJoCo plant, Pinocchio model, ruckig waypoints)."""
+
+
+def bench_warm_run(repeats: int = 3) -> dict:
+    """``warm_run_s``: wall time of ``rfpt run SCENARIO --out TMP --quiet`` in a fresh process
+    on a warm JIT cache (one untimed run first), median of ``repeats``, for each of
+    ``WARM_RUN_SCENARIOS``; the key is the slowest scenario's median (issue 22: every shipped
+    scenario <= 3 s). Beside it per scenario the wall and the CPU time (user + system of the
+    child, ``resource.getrusage``) and the load average at the start."""
+    import resource
+
+    out: dict = {"warm_run_loadavg": os.getloadavg() if hasattr(os, "getloadavg") else None}
+    tmp = Path(tempfile.mkdtemp(prefix="rfpt-warm-"))
+    for name in WARM_RUN_SCENARIOS:
+        cmd = [sys.executable, "-m", "rfpt.cli", "run", name, "--out", str(tmp / name),
+               "--quiet"]
+        subprocess.run(cmd, env=_env(), capture_output=True, check=True)  # the cache warm
+        wall, cpu = [], []
+        for _ in range(repeats):
+            r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            t0 = time.perf_counter()
+            subprocess.run(cmd, env=_env(), capture_output=True, check=True)
+            wall.append(time.perf_counter() - t0)
+            r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+            cpu.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)
+        out[f"warm_run_s_{name}"] = float(np.median(wall))
+        out[f"warm_run_cpu_s_{name}"] = float(np.median(cpu))
+    out["warm_run_s"] = max(out[f"warm_run_s_{n}"] for n in WARM_RUN_SCENARIOS)
+    out["warm_run_cpu_s"] = max(out[f"warm_run_cpu_s_{n}"] for n in WARM_RUN_SCENARIOS)
     shutil.rmtree(tmp, ignore_errors=True)
     return out
 
@@ -859,7 +897,7 @@ def main() -> int:
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
     parts = ["single", "python", "c", "batch", "cold", "memory", "api", "app", "robots", "user",
-             "model", "pil", "rigid_body", "trajectories", "mujoco_batch", "urdf"]
+             "model", "pil", "rigid_body", "trajectories", "mujoco_batch", "urdf", "warm_run"]
     ap.add_argument("--skip", nargs="*", default=[], choices=parts[1:])
     ap.add_argument("--only", nargs="*", default=None, choices=parts,
                     help="run only these parts (e.g. --only pil)")
@@ -980,6 +1018,12 @@ def main() -> int:
         print(f"cold start ({res['cold_start_command']}): cache on "
               f"{res['cold_start_s_cache_on']:.2f} s, off {res['cold_start_s_cache_off']:.2f} s",
               flush=True)
+    if "warm_run" not in args.skip:
+        res.update(bench_warm_run())
+        print("warm rfpt run (median of 3): " + ", ".join(
+            f"{n} {res[f'warm_run_s_{n}']:.2f} s (CPU {res[f'warm_run_cpu_s_{n}']:.2f} s)"
+            for n in WARM_RUN_SCENARIOS) + f"; load average {res['warm_run_loadavg']}",
+            flush=True)
     if "memory" not in args.skip:
         res.update(bench_memory(10_000 if args.quick else 100_000, args.mem_duration))
         print(f"sweep of {res['sweep_100k_runs']} runs: peak RSS "

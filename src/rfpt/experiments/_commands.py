@@ -28,16 +28,15 @@ def cmd_run(args: argparse.Namespace) -> int:
     if scenario.n_joints > 1:  # the worst joint's above, every joint's here
         doc["joints"] = [m.to_dict() for m in result.joint_metrics()]
     faults = [f.__dict__ for f in result.faults]
-    fig = result.plot(title=scenario.name)
+    from ..io.plots import run_figure
+
+    fig = run_figure(result, title=scenario.name)  # lines drawn as their envelope (decimated)
     with output_folder(args.out, command="rfpt run") as folder:
         result.save(inside(folder, f"{scenario.name}.{args.format}"))
         write_json(folder / "metrics.json", {**doc, "seconds": result.seconds,
                                              "faults": faults[:100], "n_faults": len(faults)},
                    indent=2)
         save_figure(fig, inside(folder, f"{scenario.name}.png"), dpi=110)
-    import matplotlib.pyplot as plt
-
-    plt.close(fig)
     out = Path(args.out)
     if scenario.n_joints > 1:
         errors = ", ".join(f"{m.steady_state_max_error:.3g}" for m in result.joint_metrics())

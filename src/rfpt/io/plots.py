@@ -33,6 +33,39 @@ def robust_limits(*series: np.ndarray, pct: float = 99.5, pad: float = 0.1) -> t
     return float(low), float(high)
 
 
+PLOT_BUCKETS = 1500
+"""A line of more than twice this many samples is drawn as its envelope over this many
+equal buckets of samples (``envelope``): more than the pixel columns of a run's figure
+(9 in at 110 dpi), so the figure shows every extreme; the data saved stays full."""
+
+
+def envelope(t: np.ndarray, y: np.ndarray, buckets: int = PLOT_BUCKETS
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """``(t, y)`` reduced for drawing: of every bucket of ``ceil(N / buckets)`` consecutive
+    samples its smallest and its largest, in time order (the line's min/max envelope per
+    pixel column; NaN samples count for neither, a bucket of NaN alone stays a gap).  A
+    series of at most ``2 * buckets`` samples is returned as it is."""
+    t, y = np.asarray(t), np.asarray(y)
+    n = t.shape[0]
+    if n <= 2 * buckets:
+        return t, y
+    size = -(-n // buckets)
+    full = n // size * size
+    block = y[:full].reshape(-1, size)
+    finite = np.isfinite(block)
+    lo = np.argmin(np.where(finite, block, np.inf), axis=1)
+    hi = np.argmax(np.where(finite, block, -np.inf), axis=1)
+    start = np.arange(block.shape[0]) * size
+    idx = np.stack([start + np.minimum(lo, hi), start + np.maximum(lo, hi)], axis=1).ravel()
+    idx = np.concatenate([idx, np.arange(full, n)])
+    return t[idx], y[idx]
+
+
+def _line(ax, t: np.ndarray, y: np.ndarray, *args, **kw):
+    """``ax.plot`` of the series' ``envelope``."""
+    return ax.plot(*envelope(t, y), *args, **kw)
+
+
 def window(result, t0: float, t1: float) -> np.ndarray:
     """Boolean mask of the samples of ``result`` with ``t0 <= t <= t1`` [s]."""
     return (result.t >= t0) & (result.t <= t1)
@@ -44,33 +77,33 @@ def plot_run(result, axes=None, title: str | None = None, unit: str = "m"):
 
     Returns the matplotlib figure.
     """
-    plt = _plt()
     if getattr(result, "n_joints", 1) > 1:
-        return _plot_joints(plt, result, axes, title, unit)
+        return _plot_joints(result, axes, title, unit)
     if axes is None:
-        fig, axes = plt.subplots(5, 1, figsize=(9, 11), sharex=True, constrained_layout=True)
+        fig, axes = _plt().subplots(5, 1, figsize=RUN_FIGSIZE, sharex=True,
+                                    constrained_layout=True)
     else:
         fig = np.ravel(axes)[0].figure
     ax = np.ravel(axes)
     t = result.t
-    ax[0].plot(t, result.q_measured, lw=0.5, color="0.6", label="measured")
-    ax[0].plot(t, result.q_nominal, "k--", lw=1, label="nominal $q^N$")
-    ax[0].plot(t, result.q, lw=1, label="true $q^R$")
+    _line(ax[0], t, result.q_measured, lw=0.5, color="0.6", label="measured")
+    _line(ax[0], t, result.q_nominal, "k--", lw=1, label="nominal $q^N$")
+    _line(ax[0], t, result.q, lw=1, label="true $q^R$")
     ax[0].set_ylabel(f"position [{unit}]")
-    ax[1].plot(t, result.dq_raw, lw=0.4, color="0.6", label="eq. 32a estimate")
-    ax[1].plot(t, result.dq_used, lw=1, label="used by the error rule")
-    ax[1].plot(t, result.dq_nominal, "k--", lw=1, label="nominal")
+    _line(ax[1], t, result.dq_raw, lw=0.4, color="0.6", label="eq. 32a estimate")
+    _line(ax[1], t, result.dq_used, lw=1, label="used by the error rule")
+    _line(ax[1], t, result.dq_nominal, "k--", lw=1, label="nominal")
     ax[1].set_ylim(*robust_limits(result.dq_nominal, result.dq_used))
     ax[1].set_ylabel(f"velocity [{unit}/s]")
-    ax[2].plot(t, result.ddq_des, lw=1, label=r"desired $\ddot q^{Des}$")
-    ax[2].plot(t, result.ddq_def, lw=0.7, label=r"deformed $\ddot q^{Def}$")
-    ax[2].plot(t, result.ddq_real_used, lw=0.7, label=r"realized (used) $\ddot q^{R}$")
+    _line(ax[2], t, result.ddq_des, lw=1, label=r"desired $\ddot q^{Des}$")
+    _line(ax[2], t, result.ddq_def, lw=0.7, label=r"deformed $\ddot q^{Def}$")
+    _line(ax[2], t, result.ddq_real_used, lw=0.7, label=r"realized (used) $\ddot q^{R}$")
     ax[2].set_ylim(*robust_limits(result.ddq_des, result.ddq_def))
     ax[2].set_ylabel(f"acceleration [{unit}/s²]")
-    ax[3].plot(t, result.u_applied, lw=0.7)
+    _line(ax[3], t, result.u_applied, lw=0.7)
     ax[3].set_ylim(*robust_limits(result.u_applied))
     ax[3].set_ylabel("control input")
-    ax[4].plot(t, result.error, lw=1)
+    _line(ax[4], t, result.error, lw=1)
     ax[4].axhline(0, color="k", lw=0.5)
     ax[4].set_ylabel(f"error $q^N - q^R$ [{unit}]")
     ax[4].set_xlabel("time [s]")
@@ -83,10 +116,27 @@ def plot_run(result, axes=None, title: str | None = None, unit: str = "m"):
     return fig
 
 
-def _plot_joints(plt, result, axes, title: str | None, unit: str):
+def _plot_joints(result, axes, title: str | None, unit: str):
     """``plot_run`` of an n-joint run."""
     return plot_joints(result.t, result.q_nominal, result.q, result.u_applied, axes=axes,
                        title=title, unit="rad" if unit == "m" else unit)
+
+
+RUN_FIGSIZE = (9, 11)
+"""Size [in] of ``plot_run``'s one-axis figure (five panels)."""
+JOINTS_FIGSIZE = (9, 8)
+"""Size [in] of ``plot_joints``' figure (three panels)."""
+
+
+def run_figure(result, title: str | None = None):
+    """``plot_run``'s figure as a bare ``matplotlib.figure.Figure``, outside pyplot (nothing
+    to close; ``rfpt run`` saves it without importing pyplot)."""
+    from matplotlib.figure import Figure
+
+    one = getattr(result, "n_joints", 1) == 1
+    fig = Figure(figsize=RUN_FIGSIZE if one else JOINTS_FIGSIZE, layout="constrained")
+    axes = fig.subplots(5 if one else 3, 1, sharex=True)
+    return plot_run(result, axes=axes, title=title)
 
 
 def plot_joints(t: np.ndarray, q_nominal: np.ndarray, q: np.ndarray, u: np.ndarray, *,
@@ -94,19 +144,20 @@ def plot_joints(t: np.ndarray, q_nominal: np.ndarray, q: np.ndarray, u: np.ndarr
                 input_label: str = "applied input"):
     """An n-joint run: positions (dashed: nominal), the tracking error on a log scale and the
     input, one line per joint (arrays of shape ``(N, n)``).  Returns the figure."""
-    plt = _plt()
     if axes is None:
-        fig, axes = plt.subplots(3, 1, figsize=(9, 8), sharex=True, constrained_layout=True)
+        fig, axes = _plt().subplots(3, 1, figsize=JOINTS_FIGSIZE, sharex=True,
+                                    constrained_layout=True)
     else:
         fig = np.ravel(axes)[0].figure
     ax = np.ravel(axes)
     n = q.shape[1]
     for j in range(n):
-        line, = ax[0].plot(t, q[:, j], lw=1, label=f"joint {j + 1}")
-        ax[0].plot(t, q_nominal[:, j], "--", lw=0.8, color=line.get_color())
-        ax[1].semilogy(t, np.abs(q_nominal[:, j] - q[:, j]) + 1e-12, lw=0.7,
-                       color=line.get_color())
-        ax[2].plot(t, u[:, j], lw=0.7, color=line.get_color())
+        line, = _line(ax[0], t, q[:, j], lw=1, label=f"joint {j + 1}")
+        _line(ax[0], t, q_nominal[:, j], "--", lw=0.8, color=line.get_color())
+        _line(ax[1], t, np.abs(q_nominal[:, j] - q[:, j]) + 1e-12, lw=0.7,
+              color=line.get_color())
+        _line(ax[2], t, u[:, j], lw=0.7, color=line.get_color())
+    ax[1].set_yscale("log")
     ax[0].set_ylabel(f"position [{unit}] (dashed: nominal)")
     ax[1].set_ylabel(f"|q^N - q| [{unit}]")
     ax[2].set_ylim(*robust_limits(u))

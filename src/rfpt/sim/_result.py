@@ -249,9 +249,37 @@ class SimulationResult:
             raise ValueError(f"output format: use a .csv or .nc file name, got {str(path)!r}")
         with atomic_path(path) as tmp:
             if str(path).endswith(".nc"):
-                self.to_xarray().to_netcdf(tmp)
+                self._write_netcdf(tmp)
             else:
                 self.to_pandas().to_csv(tmp)
+
+    def _write_netcdf(self, path) -> None:
+        """The file ``to_xarray().to_netcdf(path)`` writes (NETCDF4: the same dimensions,
+        variables, values, ``_FillValue`` NaN on the floats, attributes, in the same order),
+        written by netCDF4 directly: ``rfpt run`` need not import xarray and pandas (1-2 s;
+        tests/test_run_speed.py compares the two files)."""
+        import netCDF4
+
+        n = self.n_joints
+        dims = ("t",) if n == 1 else ("t", "joint")
+        with netCDF4.Dataset(path, "w", format="NETCDF4") as ds:
+            ds.createDimension("t", self.data.shape[0])
+            if n > 1:
+                ds.createDimension("joint", n)
+            for i, c in enumerate(COLUMNS):
+                if c == "t":
+                    continue
+                values = self.data[:, i] if n == 1 else self.column(c)
+                var = ds.createVariable(c, "f8", dims, fill_value=np.nan)
+                var.setncattr("description", COLUMN_DOCS.get(c, c))
+                var[:] = values
+            var = ds.createVariable("t", "f8", ("t",), fill_value=np.nan)
+            var.setncattr("units", "s")
+            var[:] = self.t
+            if n > 1:
+                ds.createVariable("joint", "i8", ("joint",))[:] = np.arange(n)
+            for k, v in self.meta.items():
+                ds.setncattr(k, v if isinstance(v, str | int | float) else repr(v))
 
     def plot(self, axes=None, title: str | None = None):
         """Overview figure: positions, velocities, accelerations, input, error."""
