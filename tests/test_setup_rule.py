@@ -60,11 +60,36 @@ def test_filters_trade_noise_for_lag():
                              1.0 / (1.0 - S.MODEL_ERROR)) > 1.0
 
 
+def test_unmodelled_friction_enters_the_predicted_error():
+    """A friction that flips with the reference's velocity is an acceleration disturbance of
+    the linear loop: more predicted error than without, none when it is zero."""
+    t = np.arange(6000) * 1e-3
+    q = 0.3 * np.sin(2.0 * t)
+    dq, ddq = 0.6 * np.cos(2.0 * t), -1.2 * np.sin(2.0 * t)
+    zero = np.zeros_like(t)
+    friction = -20.0 * np.sign(dq)  # rad/s^2
+    for loop in (S.JointLoop("double_compartment_aligned", 24.0, 3e-3, 3e-3),
+                 S.JointLoop("exact_delay", 24.0, 1e-3, 1e-3, 1e-3, 3, 0.0, adaptive=False)):
+        plain = N.reference_error(loop, N.ReferenceInputs(q, dq, ddq, zero), 0.3)
+        assert N.reference_error(loop, N.ReferenceInputs(q, dq, ddq, zero, zero), 0.3) == plain
+        with_f = N.reference_error(loop, N.ReferenceInputs(q, dq, ddq, zero, friction), 0.3)
+        assert with_f > 1.5 * plain
+
+
 # --- the shipped arms ----------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def ur5():
     sc = load_scenario("ur5_waypoints")
     return sc, S.setup_rule(sc)
+
+
+def test_the_rule_reads_the_plants_friction_the_model_leaves_out(ur5):
+    sc, _ = ur5
+    plant, model = sc.dynamics
+    coulomb, viscous = S.unmodelled_friction(sc)
+    assert np.array_equal(coulomb, plant.model.dof_frictionloss)
+    assert np.allclose(viscous, plant.model.dof_damping - model.damping)
+    assert np.any(coulomb > 0.0) or np.any(viscous != 0.0)  # the UR5 plant has friction
 
 
 def _shipped_values(name):

@@ -234,17 +234,20 @@ def impulse_response(loop: JointLoop, response: float = 1.0) -> np.ndarray:
 
 class ReferenceInputs:
     """One joint's reference as the loop's inputs, transformed once (FFT of length ``nfft``)
-    for the convolutions of ``reference_error``: ``q - q[0]``, ``dq``, ``ddq`` and the
-    model's bias acceleration ``bias``."""
+    for the convolutions of ``reference_error``: ``q - q[0]``, ``dq``, ``ddq``, the
+    model's bias acceleration ``bias`` and (optional) ``friction``, the acceleration
+    disturbance of the plant's joint friction that the model leaves out [rad/s^2]."""
 
     def __init__(self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray,
-                 bias: np.ndarray) -> None:
+                 bias: np.ndarray, friction: np.ndarray | None = None) -> None:
         from scipy.fft import next_fast_len, rfft
 
         self.n = q.shape[0]
         self.nfft = next_fast_len(self.n + MAX_IMPULSE, real=True)
         self.spectra = {i: rfft(u, self.nfft) for i, u in
                         ((1, q - q[0]), (2, dq), (3, ddq), (4, bias))}
+        self.friction = None if friction is None or not np.any(friction) else rfft(
+            friction, self.nfft)
 
 
 @functools.lru_cache(maxsize=4096)
@@ -261,9 +264,10 @@ def _error_spectra(loop: JointLoop, response: float, nfft: int) -> tuple[np.ndar
 def reference_error(loop: JointLoop, ref: ReferenceInputs, delta: float) -> float:
     """Steady-state max |e| (second half) of the linearized loop following one joint's
     reference when the plant needs ``1 + delta`` times the model's torque (``J = 1/(1 +
-    delta)`` and the disturbance ``-delta/(1 + delta)`` times the model's bias acceleration);
-    the loop starts on the reference at rest (deviations from ``q[0]``), the response is the
-    convolution of the inputs with the impulse response."""
+    delta)`` and the disturbance ``-delta/(1 + delta)`` times the model's bias acceleration,
+    plus the unmodelled friction's acceleration ``ref.friction`` when given); the loop starts
+    on the reference at rest (deviations from ``q[0]``), the response is the convolution of the
+    inputs with the impulse response."""
     from scipy.fft import irfft
 
     hs = _error_spectra(loop, 1.0 / (1.0 + delta), ref.nfft)
@@ -271,6 +275,8 @@ def reference_error(loop: JointLoop, ref: ReferenceInputs, delta: float) -> floa
         return math.inf
     total = (hs[1] * ref.spectra[1] + hs[2] * ref.spectra[2] + hs[3] * ref.spectra[3]
              - delta / (1.0 + delta) * hs[4] * ref.spectra[4])
+    if ref.friction is not None:
+        total = total + hs[4] * ref.friction
     e = irfft(total, ref.nfft)[:ref.n]
     tail = e[ref.n // 2:]
     return float(np.max(np.abs(tail))) if np.all(np.isfinite(tail)) else math.inf

@@ -14,7 +14,9 @@ acceleration
 linear part of eq. 15.  Its steady-state covariance ``P = A P A^T + B B^T sigma^2`` (a discrete
 Lyapunov equation) gives each joint's deformed-acceleration variance ``s_x,k^2``, and the
 torque ``tau = H~(q) x`` maps them through the model's mass matrix:
-``sigma_tau,j^2 = sum_k mean_q(H~_jk(q)^2) s_x,k^2``.
+``sigma_tau,j^2 = sum_k mean_q(H~_jk(q)^2) s_x,k^2``.  The predicted tracking error adds
+the plant's joint friction that the model leaves out (``unmodelled_friction``) as the
+acceleration disturbance ``-H~(q_N)^-1 (F sign(dq_N) + (D - D~) dq_N)`` along the reference.
 """
 
 from __future__ import annotations
@@ -77,7 +79,8 @@ SETUP_RULE = (
     f"{DESIGN_MARGIN} * {TORQUE_SHARE} L_j (tau_ref the model's inverse dynamics along the "
     "reference, sigma_tau "
     "the noise-propagation equation); among feasible candidates the smallest predicted "
-    "steady-state error (the linear loop's reference-driven error under the model error, plus "
+    "steady-state error (the linear loop's reference-driven error under the model error and "
+    "the plant's joint friction the model leaves out, plus "
     f"{PEAK_FACTOR} noise-driven position deviations); joints coupled through H~ are relaxed "
     "greedily (the joint contributing most to an over-budget joint takes its next quieter "
     "candidate); the variant with the smaller worst-joint predicted error/CTC ratio")
@@ -135,6 +138,22 @@ def _joint_limits(scenario: Any) -> np.ndarray:
     return lim
 
 
+def unmodelled_friction(scenario: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``(coulomb, viscous)`` per joint: the plant's joint friction the controller's model
+    leaves out -- a MuJoCo plant's friction loss [N m] (``dof_frictionloss``, with stiction)
+    and its damping (``dof_damping``) less the model's (``damping``) [N m s]; zeros for other
+    plants."""
+    plant, model = scenario.dynamics
+    n = scenario.n_joints
+    mj = getattr(plant, "model", None)
+    coulomb, viscous = np.zeros(n), np.zeros(n)
+    if mj is not None and hasattr(mj, "dof_frictionloss") and mj.nv == n:
+        coulomb = np.array(mj.dof_frictionloss, dtype=float)
+        viscous = np.array(mj.dof_damping, dtype=float)
+    own = np.asarray(getattr(model, "damping", np.zeros(n)), dtype=float)
+    return coulomb, viscous - (own if own.shape == (n,) else 0.0)
+
+
 def _along_reference(scenario: Any) -> dict[str, np.ndarray]:
     """The reference at every control instant and the model's quantities along it."""
     _, model = scenario.dynamics
@@ -147,16 +166,24 @@ def _along_reference(scenario: Any) -> dict[str, np.ndarray]:
     n = q.shape[1]
     tau = np.empty((idx.size, n))
     bias = np.empty((idx.size, n))
+    friction = np.empty((idx.size, n))
+    coulomb, viscous = unmodelled_friction(scenario)
     coupling = np.zeros((n, n))
     for i, k in enumerate(idx):
         h = np.asarray(model.mass_matrix(q[k]), dtype=float)
         nb = np.asarray(model.inverse_dynamics(q[k], dq[k], np.zeros(n)), dtype=float)
         tau[i] = h @ ddq[k] + nb
         bias[i] = np.linalg.solve(h, nb)
+        friction[i] = -np.linalg.solve(h, coulomb * np.sign(dq[k]) + viscous * dq[k])
         coupling += h * h
     coupling /= idx.size
-    bias_full = np.stack([np.interp(np.arange(steps), idx, bias[:, j]) for j in range(n)], 1)
-    inputs = [ReferenceInputs(q[:, j], dq[:, j], ddq[:, j], bias_full[:, j]) for j in range(n)]
+
+    def full(a: np.ndarray) -> np.ndarray:
+        return np.stack([np.interp(np.arange(steps), idx, a[:, j]) for j in range(n)], 1)
+
+    bias_full, friction_full = full(bias), full(friction)
+    inputs = [ReferenceInputs(q[:, j], dq[:, j], ddq[:, j], bias_full[:, j],
+                              friction_full[:, j]) for j in range(n)]
     return {"q": q, "dq": dq, "ddq": ddq, "tau": tau, "bias": bias_full,
             "coupling": coupling, "inputs": inputs}
 
@@ -457,4 +484,5 @@ def print_setup(result: SetupResult) -> None:
 __all__ = ["DESIGN_MARGIN", "JointLoop", "MODEL_ERROR", "SATURATION_WARN_SHARE", "SETUP_RULE",
            "SetupResult", "TORQUE_SHARE", "loop_matrices", "measure", "measured_noise_torque",
            "noise_gains", "noise_torque", "print_setup", "reference_error", "saturated_share",
-           "setup_rule", "setup_scenario", "setup_text", "spectral_radius", "torque_limits"]
+           "setup_rule", "setup_scenario", "setup_text", "spectral_radius", "torque_limits",
+           "unmodelled_friction"]
