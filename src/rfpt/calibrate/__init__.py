@@ -48,6 +48,7 @@ if TYPE_CHECKING:
         setup_scenario,
         setup_text,
         torque_limits,
+        unmodelled_friction,
     )
 
 __getattr__, __dir__ = attach(__name__, __file__)
@@ -81,5 +82,6 @@ __all__ = [
     "setup_scenario",
     "setup_text",
     "torque_limits",
+    "unmodelled_friction",
     "write_calibration",
 ]
