@@ -22,11 +22,11 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
+from _ur5 import UR5, write_ur5_scenario  # noqa: E402
 from rfpt.cli import main  # noqa: E402
 from rfpt.export import HostController, build_host_library  # noqa: E402
 from rfpt.export._host import firmware_dir  # noqa: E402
 from rfpt.export._robot_golden import MAGIC  # noqa: E402
-from rfpt.plants._urdf import example_robot_data_path  # noqa: E402
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
 FW = firmware_dir()
@@ -39,47 +39,6 @@ URDF_FLOAT_TOLERANCE = 2e-2
 torque error of the open-loop replay of the 400-cycle golden run relative to its full scale
 (the largest torque)."""
 
-SCENARIO = """
-name = "ur5_table_firmware"
-description = "test-local: the UR5 (Pinocchio plant), RFPT with a perturbed URDF model"
-duration = 0.4
-seed = 3
-[plant]
-kind = "pinocchio"
-urdf = "{urdf}"
-[controller]
-kind = "rfpt"
-variant = "double_compartment_aligned"
-deformation = "projection"
-lambda = 12.0
-order = 3
-k_c = 1.0e4
-b_c = -1
-a_c = 2.0e-5
-dt = 0.001
-tau = 0.002
-[controller.model]
-kind = "pinocchio"
-urdf = "{model_urdf}"
-[[controller.model.perturbations]]
-link = "forearm_link"
-mass_scale = 0.85
-[[controller.model.perturbations]]
-link = "upper_arm_link"
-com_shift = [0.0, 0.01, 0.02]
-[[controller.model.perturbations]]
-link = "wrist_3_link"
-payload = {{ mass = 0.8, com = [0.0, 0.05, 0.0], inertia = [5e-4, 5e-4, 3e-4] }}
-[trajectory]
-kind = "cosine"
-amplitude = [20.0, 15.0, 20.0, 25.0, 25.0, 30.0]
-offset = [0.0, -60.0, 60.0, 0.0, 30.0, 0.0]
-frequency = 0.5
-[sensor]
-noise_sigma = 1.0e-4
-[simulation]
-substeps = 4
-"""
 
 HARNESS = r"""
 #include "rfpt_config.h"
@@ -92,13 +51,8 @@ int config_table_check(void)
 }
 """
 
-UR5 = example_robot_data_path("ur_description/urdf/ur5_robot.urdf")
-
-
 def _scenario(folder: Path, model_urdf: Path = UR5) -> Path:
-    path = folder / "ur5_table_firmware.toml"
-    path.write_text(SCENARIO.format(urdf=UR5, model_urdf=model_urdf))
-    return path
+    return write_ur5_scenario(folder, model_urdf)
 
 
 @pytest.fixture(scope="module")

@@ -581,13 +581,20 @@ def test_lowpass_delay_fmu_replays_bit_for_bit(tmp_path):
 @pytest.mark.parametrize("case", ["robot", "fmi", "precision", "cc", "no_gcc"])
 def test_bad_input_is_one_line_and_exit_2(tmp_path, capsys, monkeypatch, case):
     argv = ["export", "fmu", SCENARIO, "--out", str(tmp_path / "out")]
-    expect = {"robot": "controller.model must be a model the FMU computes from the scenario",
+    expect = {"robot": "controller.model.urdf must be a robot of revolute, continuous, "
+                       "prismatic and fixed joints (joint 'elbow_joint' is 'planar')",
               "fmi": "fmi must be one of '2', '3', got '1'",
               "precision": "precision must be one of 'double', 'float', got 'half'",
               "cc": "CC: C compiler 'no-such-cc' not found",
               "no_gcc": "CC (unset: gcc): C compiler 'gcc' not found"}[case]
-    if case == "robot":  # a robot whose model is Pinocchio's, called in Python
-        argv[2] = "arm6_mujoco_pinocchio"
+    if case == "robot":  # a URDF robot whose joint the C RNEA does not compute
+        pytest.importorskip("pinocchio")
+        from _ur5 import UR5, write_ur5_scenario
+
+        bad = tmp_path / "ur5_planar.urdf"
+        bad.write_text(UR5.read_text().replace('<joint name="elbow_joint" type="revolute">',
+                                               '<joint name="elbow_joint" type="planar">'))
+        argv[2] = str(write_ur5_scenario(tmp_path, model_urdf=bad))
     elif case == "fmi":
         argv += ["--fmi", "1"]
     elif case == "precision":
@@ -808,7 +815,7 @@ def test_start_values_before_initialization_take_effect(fmus, lambda20_fmus, gol
 @pytest.mark.parametrize("fmi", ["2", "3"])
 def test_every_tunable_parameter_has_min_and_max(fmus, fmi):
     """The range the C core enforces is the one the model description states."""
-    from rfpt.export._fmu import TUNING_RANGE
+    from rfpt.export._fmu_parameters import TUNING_RANGE
 
     md = read_model_description(str(fmus(fmi)))
     tunable = [v for v in md.modelVariables if v.variability == "tunable"]

@@ -18,7 +18,7 @@ from fmpy.validation import validate_fmu  # noqa: E402
 from rfpt.controllers import Controller  # noqa: E402
 from rfpt.experiments import load_scenario  # noqa: E402
 from rfpt.export import export_fmu  # noqa: E402
-from rfpt.export._fmu import JOINT_STRIDE  # noqa: E402
+from rfpt.export._fmu_parameters import JOINT_STRIDE  # noqa: E402
 from rfpt.export._robot_golden import HEADER, golden_run  # noqa: E402
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")

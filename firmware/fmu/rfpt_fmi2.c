@@ -20,6 +20,9 @@
 #include "fmi2Functions.h"
 
 #include "rfpt.c"
+#ifdef RFPT_FMU_RNEA /* a URDF robot: its rigid-body table's RNEA is the model */
+#include "rfpt_rnea.c"
+#endif
 #include "rfpt_fmu_core.c"
 
 typedef struct {

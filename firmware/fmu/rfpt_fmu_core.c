@@ -191,6 +191,14 @@ int rfpt_fmu_adopt(rfpt_fmu_t *c)
         if (rfpt_params_check(&c->params[i]) != RFPT_OK
             || c->params[i].n_joints != RFPT_FMU_N_JOINTS)
             return -1;
+#ifdef RFPT_FMU_RNEA
+        /* the rigid-body table is compiled in, never tuned: a block with another one (whose
+         * parent indices rfpt_rnea would follow unchecked) is not this FMU's */
+        if (c->params[i].model_size != rfpt_fmu_params.model_size
+            || memcmp(c->params[i].vector_model, rfpt_fmu_params.vector_model,
+                      (size_t)rfpt_fmu_params.model_size * sizeof(RFPT_REAL)) != 0)
+            return -1;
+#endif
     }
     for (i = 0; i < RFPT_FMU_N_PARAM_REAL; ++i)
         if (!(c->param_real[i] >= rfpt_fmu_param_min[i]

@@ -80,7 +80,8 @@ void rfpt_fmu_rearm(rfpt_fmu_t *c);
 
 /* A struct read from outside (an FMU state saved by another instance, or deserialized): the
  * model hook of the compiled block (never a pointer from outside), both parameter blocks
- * checked (rfpt_params_check), the tunable values within their bounds, the controller state
+ * checked (rfpt_params_check; with RFPT_FMU_RNEA, a URDF robot's FMU, the rigid-body table
+ * equal to the compiled one), the tunable values within their bounds, the controller state
  * plausible (finite signals, counters in range), the time grid consistent (t_start and t
  * finite, next_cycle the first control instant at or after t), a known mode; the state armed
  * with the active block.  Returns 0, or -1 if the data is not a state of this FMU (then *c

@@ -83,6 +83,19 @@ def controller_of(scenario: Any) -> RFPTConfig | CTCConfig:
     return cfg
 
 
+def firmware_config(config: Any) -> Any:
+    """The controller the firmware runs for a scenario's controller config: a URDF robot's
+    model (``[controller.model] kind = "pinocchio"``) as its rigid-body table
+    (``RigidBodyModel``; in C ``rfpt_rnea_model``), bit for bit the C controller's; any other
+    config as it is."""
+    table = config_table(config)
+    if table is None:
+        return config
+    from ..plants._rigid_body_model import RigidBodyModel
+
+    return dataclasses.replace(config, model=RigidBodyModel(table))
+
+
 def export_scenario(scenario: Any, out: str | Path, *, golden: bool = False,
                     cycles: int | None = None, pwm_max: int | None = None,
                     polarity: int | None = None, source: str = "",
@@ -147,7 +160,6 @@ def _export_robot(scenario: Any, out: Path, *, golden: bool, cycles: int | None,
                   pwm_max: int | None, polarity: int | None, source: str,
                   entry_points: bool) -> dict[str, Path]:
     """``export_scenario`` of a robot scenario."""
-    from ..plants._rigid_body_model import RigidBodyModel
     from ._robot_golden import golden_run, scenario_golden_run
 
     for name, value in (("pwm_max", pwm_max), ("polarity", polarity)):
@@ -174,8 +186,8 @@ def _export_robot(scenario: Any, out: Path, *, golden: bool, cycles: int | None,
         written["user_model"] = out / f"{USER_MODEL_FN}.h"
     if golden:
         if table is not None:  # the scenario's loop with the table model, as the firmware
-            fw_cfg = dataclasses.replace(cfg, model=RigidBodyModel(table))
-            run = scenario_golden_run(scenario, fw_cfg, 400 if cycles is None else cycles)
+            run = scenario_golden_run(scenario, firmware_config(cfg),
+                                      400 if cycles is None else cycles)
         else:
             run = golden_run(cfg, 400 if cycles is None else cycles)
         v = np.concatenate([run, np.zeros(1)])

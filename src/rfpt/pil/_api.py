@@ -29,19 +29,22 @@ def _check_target(scenario, info, precision: str | None) -> None:
 def check_builtin_model(scenario) -> None:
     """``rfpt pil`` builds the target from the scenario alone: the controller must be one the
     C core runs (RFPT or its CTC mode) on at most ``MAX_JOINTS`` joints (the link's frame),
-    with a built-in model (one axis: van der Pol, affine; a robot: the closed-form arm, none);
-    a user approximate model (``rfpt.Model``, a Pinocchio model) has no C code there.  Each
-    refused in one line."""
+    with a built-in model (one axis: van der Pol, affine; a robot: the closed-form arm, none)
+    or a URDF robot's (its rigid-body table and the firmware's RNEA, ``rfpt export c``); a
+    user approximate model (``rfpt.Model``, a model object without a table) has no C code
+    there.  Each refused in one line."""
+    from ..export._header import config_table
     from ..export._scenario import controller_of
     from ..export._user_model import user_model_of
     from . import _protocol as proto
 
     config = controller_of(scenario)
     model = user_model_of(config)
-    if model is not None:
+    if model is not None and config_table(config) is None:  # a table: the C RNEA carries it
         raise v.ConfigError("controller.model", "a built-in model for rfpt pil (one axis: "
-                            "van_der_pol, affine; a robot: the closed-form arm, arm2; the "
-                            "target image has no C code for a user or Pinocchio model; build "
+                            "van_der_pol, affine; a robot: the closed-form arm, arm2, or a URDF "
+                            "robot's rigid-body table; the target image has no C code for a "
+                            "user model; build "
                             "your firmware with rfpt_user_model.h of rfpt export c and run "
                             "rfpt hil)",
                             getattr(model, "name", type(model).__name__))
@@ -49,6 +52,20 @@ def check_builtin_model(scenario) -> None:
     if n > proto.MAX_JOINTS:
         raise v.ConfigError("controller.n_joints", f"at most {proto.MAX_JOINTS} joints for "
                             "rfpt pil (the link's frame)", n)
+
+
+def firmware_scenario(scenario):
+    """The scenario with the controller the firmware runs (``rfpt.export._scenario.
+    firmware_config``: a URDF robot's model as its rigid-body table), so that the loop's
+    reference (``rfpt.simulate``) and parameter updates are the target's controller bit for
+    bit."""
+    import dataclasses
+
+    from ..export._scenario import firmware_config
+
+    config = firmware_config(scenario.controller)
+    return scenario if config is scenario.controller else dataclasses.replace(
+        scenario, controller=config)
 
 
 def check_options(cycles: int | None, timeout: float, silent_after: float,
@@ -86,6 +103,7 @@ def run_pil(scenario, out: str | Path, *, cycles: int | None = None, realtime: b
     v.choice("pil.precision", precision, ("double", "float"))
     check_options(cycles, timeout, silent_after, scenario.n_joints)
     check_builtin_model(scenario)
+    scenario = firmware_scenario(scenario)
     check_updates(scenario.controller, updates or [])
     need_tool(qemu, "qemu-system-arm")  # before building: fail fast
     check_out(out)
@@ -107,6 +125,7 @@ def run_hil(scenario, out: str | Path, *, port: str, baud: int = 115200,
             faults: LinkFaults | None = None, updates: list[ParamUpdate] | None = None) -> PilRun:
     """Hardware in the loop: the same host code on a real serial port (pyserial)."""
     check_options(cycles, timeout, silent_after, scenario.n_joints)
+    scenario = firmware_scenario(scenario)
     check_updates(scenario.controller, updates or [])
     check_out(out)
     with SerialPort(port, baud) as target:

@@ -15,6 +15,7 @@ from typing import Literal
 
 from .. import _validate as check
 from ..export import firmware_dir, header_flags
+from ..export._target import config_sources
 
 Precision = Literal["double", "float"]
 
@@ -62,15 +63,18 @@ def build_target(header: str | Path, precision: Precision, build_dir: str | Path
     """The PIL image for QEMU ``mps2-an500``: ``firmware/pil/main.c``, the link and the
     controller with ``header`` (an ``rfpt_config.h`` of one axis or a robot's n joints, built
     with the limits it names), linked with the start-up code and the linker script of
-    ``firmware/target/``.  Returns the ELF file."""
+    ``firmware/target/``; the sources the header names (``RFPT_CONFIG_SOURCES``: the rigid-body
+    table's RNEA of a URDF robot) are compiled in.  Returns the ELF file."""
     cc = need_tool("arm-none-eabi-gcc", "gcc-arm-none-eabi libnewlib-arm-none-eabi")
     fw = firmware_dir()
     header = Path(header)
-    sources = [fw / "src" / "rfpt.c", fw / "link" / "rfpt_link.c", fw / "pil" / "main.c",
+    # the controller's sources: rfpt.c and those the header names (a URDF robot's rigid-body
+    # table: src/rfpt_rnea.c, its model)
+    sources = [*config_sources(header), fw / "link" / "rfpt_link.c", fw / "pil" / "main.c",
                fw / "target" / "startup.c", fw / "target" / "semihost.c"]
     flags = [*ARM_ARCH, *ARM_CFLAGS, *_precision_flags(precision), *header_flags(header)]
-    deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h",
-            fw / "target" / "mps2_an500.ld", header]
+    deps = [*sources, fw / "include" / "rfpt.h", fw / "include" / "rfpt_rnea.h",
+            fw / "link" / "rfpt_link.h", fw / "target" / "mps2_an500.ld", header]
     out = Path(build_dir) / f"pil-{precision}-{_key(deps, flags)}"
     elf = out / "pil.elf"
     if elf.is_file():
