@@ -2,14 +2,22 @@
 # run-qemu-tests.sh - build the RFPT controller for the Cortex-M7 and replay the golden vectors
 # of each scenario on QEMU's mps2-an500 board, in double and in float.
 #
-# usage: firmware/run-qemu-tests.sh [--vectors DIR] [--build DIR] [--verbose]
+# usage: firmware/run-qemu-tests.sh [--vectors DIR] [--build DIR] [--joints-tolerance X]
+#                                   [--verbose]
 #
 #   --vectors DIR  one sub-folder per scenario holding rfpt_config.h and vectors.bin, as
-#                  written by `rfpt export c SCENARIO --out DIR/NAME --golden`.  Default:
-#                  firmware/build/vectors, generated for the shipped van der Pol and motor
-#                  scenarios when absent (needs python3 with rfpt importable; src/ is put on
-#                  PYTHONPATH).
+#                  written by `rfpt export c SCENARIO --out DIR/NAME --golden` (one axis, or a
+#                  robot: n-joint vectors, the header's RFPT_CONFIG_N_JOINTS > 1).  Default:
+#                  firmware/build/vectors, generated when absent (needs python3 with rfpt
+#                  importable; src/ is put on PYTHONPATH): the one-axis set of
+#                  `rfpt export golden-set`, the benchmark arm (arm2_benchmark) and, when
+#                  pinocchio and example-robot-data are installed, the UR5 with its rigid-body
+#                  table (firmware/scenarios/ur5_table_model.toml).
 #   --build DIR    where the ELF files go (default firmware/build/target).
+#   --joints-tolerance X
+#                  the float build's tolerance for n-joint vectors, of each run's full-scale
+#                  torque (default 2e-2, rfpt.export._robot_golden.URDF_FLOAT_TOLERANCE); the
+#                  double build must be bit-equal.
 #   --verbose      print each run's line (scenario, precision, error, stack, fingerprint).
 #
 # Prints one line "N vectors matched, max relative error E (...)" and exits 0 when every cycle
@@ -22,12 +30,14 @@ ROOT="$(cd "$HERE/.." && pwd)"
 VECTORS=""
 BUILD="$HERE/build/target"
 VERBOSE=0
+JOINTS_TOLERANCE=2e-2
 while [ $# -gt 0 ]; do
     case "$1" in
         --vectors) VECTORS="$2"; shift 2 ;;
         --build) BUILD="$2"; shift 2 ;;
+        --joints-tolerance) JOINTS_TOLERANCE="$2"; shift 2 ;;
         --verbose|-v) VERBOSE=1; shift ;;
-        -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
+        -h|--help) sed -n '2,26p' "$0"; exit 0 ;;
         *) echo "run-qemu-tests.sh: unknown argument $1" >&2; exit 2 ;;
     esac
 done
@@ -46,8 +56,20 @@ done
 if [ -z "$VECTORS" ]; then
     VECTORS="$HERE/build/vectors"
     if [ ! -d "$VECTORS" ]; then
-        PYTHONPATH="$ROOT/src${PYTHONPATH:+:$PYTHONPATH}" python3 -m rfpt.cli export \
-            golden-set --out "$VECTORS" >/dev/null || exit 2
+        export PYTHONPATH="$ROOT/src${PYTHONPATH:+:$PYTHONPATH}"
+        python3 -m rfpt.cli export golden-set --out "$VECTORS" >/dev/null || exit 2
+        robots="$VECTORS.robots"  # the robots' folders, moved in once all are written
+        rm -rf "$robots"
+        mkdir -p "$robots"
+        python3 -m rfpt.cli export c arm2_benchmark --out "$robots/arm2_benchmark" \
+            --golden >/dev/null || exit 2
+        if python3 -c "import pinocchio, example_robot_data" 2>/dev/null; then
+            python3 -m rfpt.cli export c "$HERE/scenarios/ur5_table_model.toml" \
+                --out "$robots/ur5_table_model" --golden >/dev/null || exit 2
+        else
+            echo "run-qemu-tests.sh: pinocchio or example-robot-data absent: no UR5 vectors" >&2
+        fi
+        mv "$robots"/* "$VECTORS"/ && rmdir "$robots"
     fi
 fi
 
@@ -73,10 +95,15 @@ for dir in "${dirs[@]}"; do
         echo "run-qemu-tests.sh: $dir lacks rfpt_config.h or vectors.bin" >&2
         exit 2
     fi
+    joints="$(sed -n 's/^#define RFPT_CONFIG_N_JOINTS \([0-9]*\)$/\1/p' "$dir/rfpt_config.h")"
     for precision in double float; do
         out="$BUILD/$name/$precision"
         mkdir -p "$out"
         defs=(-DRFPT_SCENARIO_LABEL="\"$name\"")
+        # n-joint vectors: the float build passes within the tolerance (exit 0), the double
+        # build only bit-equal
+        [ "${joints:-1}" -gt 1 ] && [ "$precision" = float ] && \
+            defs+=(-DRFPT_JOINTS_TOLERANCE="$JOINTS_TOLERANCE")
         # the compile-time limits the configuration needs (RFPT_MAX_JOINTS ...), every file
         read -r -a limits <<<"$(sed -n 's/^#define RFPT_CONFIG_CFLAGS "\(.*\)"$/\1/p' \
             "$dir/rfpt_config.h")"
@@ -114,12 +141,19 @@ for dir in "${dirs[@]}"; do
             echo "run-qemu-tests.sh: QEMU failed on $name $precision (exit $rc): $line" >&2
             exit 2
         fi
-        if [ $rc -ne 0 ] || ! grep -q "vectors matched" <<<"$line"; then
+        if [ "${joints:-1}" -gt 1 ]; then  # "NAME: E of N vectors bit-equal, ..." (last line)
+            line="$(tail -n 1 <<<"$line")"
+            summary="$(sed -n "s/^$name: [0-9]* of \([0-9]*\) vectors bit-equal.*/\1/p" \
+                <<<"$line")"
+        else
+            summary="$(sed -n 's/.*: \([0-9]*\) vectors matched.*/\1/p' <<<"$line")"
+        fi
+        if [ $rc -ne 0 ] || [ -z "$summary" ]; then
             failed=1
             [ "$VERBOSE" = 1 ] || echo "$line" >&2
             continue
         fi
-        n="$(sed -n 's/.*: \([0-9]*\) vectors matched.*/\1/p' <<<"$line")"
+        n="$summary"
         e="$(sed -n 's/.*max relative error \([^,]*\),.*/\1/p' <<<"$line")"
         total=$((total + n))
         if [ "$precision" = double ]; then

@@ -26,7 +26,7 @@ from _ur5 import UR5, write_ur5_scenario  # noqa: E402
 from rfpt.cli import main  # noqa: E402
 from rfpt.export import HostController, build_host_library  # noqa: E402
 from rfpt.export._host import firmware_dir  # noqa: E402
-from rfpt.export._robot_golden import MAGIC  # noqa: E402
+from rfpt.export._robot_golden import MAGIC, URDF_FLOAT_TOLERANCE  # noqa: E402
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
 FW = firmware_dir()
@@ -34,10 +34,6 @@ HAVE_ARM = all(shutil.which(t) for t in ("arm-none-eabi-gcc", "arm-none-eabi-siz
 HAVE_QEMU = HAVE_ARM and shutil.which("qemu-system-arm") is not None
 CYCLES = 400
 
-URDF_FLOAT_TOLERANCE = 2e-2
-"""The float build's stated tolerance for the UR5 table model (docs/firmware.md): the largest
-torque error of the open-loop replay of the 400-cycle golden run relative to its full scale
-(the largest torque)."""
 
 
 HARNESS = r"""
@@ -226,3 +222,28 @@ def test_a_joint_type_the_c_side_lacks_is_refused_at_export(tmp_path, capsys):
                                                "robot of revolute, continuous, prismatic"), err
     assert "'elbow_joint' is 'planar'" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.skipif(not HAVE_QEMU, reason="arm-none-eabi-gcc or qemu-system-arm absent")
+def test_run_qemu_tests_script_replays_the_ur5_vectors(exported, tmp_path):
+    """firmware/run-qemu-tests.sh on a folder of the UR5's export: the n-joint vectors in
+    double (bit-equal) and float (within URDF_FLOAT_TOLERANCE, the script's default)."""
+    _, out, _ = exported
+    script = FW / "run-qemu-tests.sh"
+    assert re.search(r"^JOINTS_TOLERANCE=(\S+)$", script.read_text(), re.M)[1] == \
+        f"{URDF_FLOAT_TOLERANCE:g}"
+    vectors = tmp_path / "vectors"
+    shutil.copytree(out, vectors / "ur5_table_model")
+    proc = subprocess.run(["bash", str(script), "--vectors", str(vectors), "--build",
+                           str(tmp_path / "build"), "--verbose"], capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    last = proc.stdout.strip().splitlines()[-1]
+    m = re.match(r"(\d+) vectors matched, max relative error \S+ \(double (\S+), float "
+                 r"(\S+); 1 scenarios", last)
+    assert m, last
+    assert int(m[1]) == 2 * CYCLES and m[2] == "0"
+    assert 1e-9 < float(m[3]) <= URDF_FLOAT_TOLERANCE
+    for precision in ("double", "float"):
+        assert re.search(rf"ur5_table_model: \d+ of {CYCLES} vectors bit-equal, .*"
+                         rf"\(1 runs, {precision}, qemu", proc.stdout), proc.stdout

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import shutil
 import struct
 
@@ -262,3 +263,25 @@ def test_cli_export_c_entry_points(tmp_path, capsys):
     assert cli_main(["export", "c", str(SCENARIO), "--out", str(tmp_path / "f"),
                      "--entry-points", "--cycles", "10"]) == 2
     assert "cycles must be an integer >= 40, got 10" in capsys.readouterr().err
+
+
+def test_golden_vectors_of_a_run_the_step_alone_does_not_make_is_one_line(tmp_path, capsys):
+    """`rfpt export c --golden` (plain vectors, no --entry-points) of the entry-point scenario:
+    its run feeds the saturation back (anti_windup under a +-600 N actuator), which the
+    vectors' rows do not carry, so the golden check's replay differs; a one-line error naming
+    --golden and the first cycle, exit 2, nothing written."""
+    from rfpt.cli import main
+
+    path = firmware_dir() / "scenarios" / "entry_points_vdp.toml"
+    out = tmp_path / "out"
+    assert main(["export", "c", str(path), "--out", str(out), "--golden"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith("rfpt: error: --golden must be a run that the per-step "
+                             "controller replays bit for bit"), err
+    assert re.search(r"got 'cycle \d+: -?\d+\.\d+(e[+-]\d+)? != -?\d+\.\d+(e[+-]\d+)?'$",
+                     err[0]), err
+    assert not out.exists()
+    # with --entry-points the same scenario records its calls and replays (the header's config)
+    assert main(["export", "c", str(path), "--out", str(out), "--entry-points",
+                 "--cycles", "400"]) == 0

@@ -229,12 +229,22 @@ def test_robot_hil_over_a_pseudo_terminal_equals_the_one_loop(tmp_path):
     assert "max_error" in r["offline"]["metrics"]
 
 
-def test_robot_pil_refuses_a_pinocchio_model_in_one_line(tmp_path, capsys):
+def test_robot_pil_refuses_a_urdf_joint_the_c_rnea_lacks_in_one_line(tmp_path, capsys):
+    """A URDF robot's model goes to the target as its rigid-body table
+    (tests/test_pil_urdf_robot.py); one with a joint the C RNEA does not compute is refused
+    before anything is built."""
     pytest.importorskip("pinocchio")
+    from _ur5 import UR5, write_ur5_scenario
+
+    bad = tmp_path / "ur5_planar.urdf"
+    bad.write_text(UR5.read_text().replace('<joint name="elbow_joint" type="revolute">',
+                                           '<joint name="elbow_joint" type="planar">'))
     out = tmp_path / "o"
-    assert cli_main(["pil", "arm2_mujoco_pinocchio", "--out", str(out)]) == 2
+    assert cli_main(["pil", str(write_ur5_scenario(tmp_path, model_urdf=bad)), "--out",
+                     str(out)]) == 2
     err = capsys.readouterr().err.strip()
-    assert err.startswith("rfpt: error: controller.model") and "closed-form arm" in err
+    assert err.startswith("rfpt: error: controller.model.urdf must be a robot of revolute")
+    assert "'elbow_joint' is 'planar'" in err
     assert len(err.splitlines()) == 1 and not out.exists()
 
 

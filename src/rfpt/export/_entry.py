@@ -233,7 +233,7 @@ def record_entry_points(scenario: Any, *, name: str | None = None,
     ------
     ValueError
         A controller, model or plant the vectors cannot be recorded for (names the field).
-    RuntimeError
+    GoldenReplayError
         If the recorded calls, replayed on a fresh controller, do not give the outputs.
     """
     cfg = _check(scenario)
@@ -253,7 +253,7 @@ def record_entry_points(scenario: Any, *, name: str | None = None,
                       pwm=pwm_of(u, drive), dt=float(cfg.dt),
                       meta={"scenario": scenario.name, "schedule": dataclasses.asdict(sched)},
                       calls=calls)
-    require_replay(replay_calls(cfg, g), u, "the recorded calls do not replay the run: row")
+    require_replay(replay_calls(cfg, g), u, "row")
     return g
 
 

@@ -144,7 +144,7 @@ def record_golden(config, result, *, name: str = "run",
 
     Raises
     ------
-    RuntimeError
+    GoldenReplayError
         If the per-step ``Controller`` does not replay the logged outputs exactly.
     """
     if int(getattr(result, "log_every", 1) or 1) != 1:
@@ -154,7 +154,7 @@ def record_golden(config, result, *, name: str = "run",
     u = np.array(result.u_command[rows], dtype=float)
     ctrl = Controller(config)
     replay = np.array([ctrl.step(r[0], r[3], r[4], r[5], dq=r[1], ddq=r[2]) for r in inputs])
-    require_replay(replay, u, "the per-step controller does not replay the logged run: cycle")
+    require_replay(replay, u, "cycle")
     return GoldenVectors(name=name, params=packed_parameters(config), inputs=inputs, u=u,
                          ddq_def=np.array(result.ddq_def[rows], dtype=float),
                          fault=np.array(result.fault[rows], dtype=np.int32), drive=drive,
@@ -162,13 +162,33 @@ def record_golden(config, result, *, name: str = "run",
                          meta=dict(getattr(result, "meta", {})))
 
 
+REPLAY_REQUIREMENT = ("a run that the per-step controller replays bit for bit from the rows "
+                      "alone (the replay's output != the logged one at the first cycle that "
+                      "differs; a cycle the C step does not make from them: saturation fed "
+                      "back with anti_windup, jittered timing, an update mid-run)")
+"""What ``--golden`` needs of a scenario's run (``GoldenReplayError``)."""
+
+
+class GoldenReplayError(check.ConfigError, RuntimeError):
+    """The golden vectors' own check failed: the per-step controller (the reference of the C
+    replay) does not reproduce the run's outputs from its rows.  A one-line ``ConfigError``
+    on ``--golden`` naming the first row that differs (exit 2 from the CLI); also a
+    ``RuntimeError``, what this check raised before."""
+
+    def __init__(self, what: str, row: int, got: float, want: float) -> None:
+        super().__init__("--golden", REPLAY_REQUIREMENT,
+                         f"{what} {row}: {float(got)!r} != {float(want)!r}")
+        self.row = row
+
+
 def require_replay(replay: np.ndarray, u: np.ndarray, what: str) -> None:
-    """Raise ``RuntimeError("<what> k, replay != u")`` at the first row where a replay differs
-    from the recorded outputs (bit for bit; NaN equals NaN)."""
+    """Raise ``GoldenReplayError`` (``"<what> k: replay != u"``, ``what`` a short name of the
+    row: ``cycle``) at the first row where a replay differs from the recorded outputs (bit for
+    bit; NaN equals NaN)."""
     same = (replay == u) | (np.isnan(replay) & np.isnan(u))
     if not np.all(same):
         k = int(np.flatnonzero(~same)[0])
-        raise RuntimeError(f"{what} {k}, {replay[k]!r} != {u[k]!r}")
+        raise GoldenReplayError(what, k, replay[k], u[k])
 
 
 def pwm_of(u: np.ndarray, drive: DriveSettings | None) -> np.ndarray:

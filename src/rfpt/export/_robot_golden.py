@@ -35,6 +35,17 @@ MAGIC = 4835.0
 VERSION = 1.0
 HEADER = 8
 
+URDF_FLOAT_TOLERANCE = 2e-2
+"""The float build's stated tolerance for a URDF robot's vectors (the UR5 table model,
+docs/firmware.md): the largest torque error of the open-loop replay relative to the run's full
+scale (its largest torque); ``firmware/run-qemu-tests.sh --joints-tolerance`` defaults to it."""
+
+URDF_FLOAT_CLOSED_LOOP_SHARE = 5e-3
+"""The float firmware's stated closed-loop error for a URDF robot (the UR5 table model,
+docs/firmware.md): each joint's largest ``|u_float - u_double|`` over the scenario's closed
+loop (the float build in the loop, the double one's reference), relative to that joint's torque
+limit (the URDF's effort limit)."""
+
 
 def golden_configs() -> list[JointRFPTConfig]:
     """The configurations the firmware tests replay: every variant in both forms, the rational
@@ -107,6 +118,7 @@ def scenario_golden_run(scenario, config, n_cycles: int | None = None) -> np.nda
     import dataclasses
 
     from .._validate import ConfigError
+    from ._golden import GoldenReplayError
 
     if getattr(config, "derivatives", "backward_difference") != "backward_difference":
         raise ConfigError("controller.derivatives", "'backward_difference' for robot golden "
@@ -127,8 +139,8 @@ def scenario_golden_run(scenario, config, n_cycles: int | None = None) -> np.nda
         out = np.asarray(ctrl.step(qm[k], qn[k], dqn[k], ddqn[k]), dtype=float)
         same = (out == u[k]) | (np.isnan(out) & np.isnan(u[k]))
         if not np.all(same):
-            raise RuntimeError(f"the per-step controller does not replay the logged run of "
-                               f"{scenario.name!r}: cycle {k}, {out!r} != {u[k]!r}")
+            j = int(np.flatnonzero(~same)[0])
+            raise GoldenReplayError(f"joint {j}, cycle", k, out[j], u[k][j])
         rows[k] = np.concatenate([qm[k], qn[k], dqn[k], ddqn[k], out, [_fault(ctrl)]])
     return _block(config, rows)
 

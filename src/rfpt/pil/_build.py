@@ -100,13 +100,15 @@ def build_host_link(header: str | Path, precision: Precision, build_dir: str | P
     """Shared library of the link and the controller for the host (``firmware/link/
     host_link.c``): the codecs and the device simulator, loaded through ctypes;
     ``extra_flags`` go to the compiler (e.g. ``-DRFPT_LINK_VERSION=9``).  ``header`` is the
-    scenario's ``rfpt_config.h`` (one axis or n joints; the device runs its controller)."""
+    scenario's ``rfpt_config.h`` (one axis or n joints, with the sources it names; the device
+    runs its controller)."""
     cc = need_tool("gcc", "gcc")
     fw = firmware_dir()
     header = Path(header)
-    sources = [fw / "src" / "rfpt.c", fw / "link" / "rfpt_link.c", fw / "link" / "host_link.c"]
+    sources = [*config_sources(header), fw / "link" / "rfpt_link.c", fw / "link" / "host_link.c"]
     flags = [*HOST_CFLAGS, *_precision_flags(precision), *header_flags(header), *extra_flags]
-    deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h", header]
+    deps = [*sources, fw / "include" / "rfpt.h", fw / "include" / "rfpt_rnea.h",
+            fw / "link" / "rfpt_link.h", header]
     out = Path(build_dir) / f"link-{precision}-{_key(deps, flags)}"
     lib = out / "libpil_host.so"
     if lib.is_file():
@@ -128,7 +130,7 @@ def build_fuzzer(header: str | Path, build_dir: str | Path, *, sanitize: bool = 
     cc = need_tool("gcc", "gcc")
     fw = firmware_dir()
     header = Path(header)
-    sources = [fw / "src" / "rfpt.c", fw / "link" / "rfpt_link.c", fw / "link" / "fuzz_link.c"]
+    sources = [*config_sources(header), fw / "link" / "rfpt_link.c", fw / "link" / "fuzz_link.c"]
     flags = (list(FUZZ_CFLAGS) if sanitize else
              [f for f in HOST_CFLAGS if f not in ("-fPIC", "-shared")]) + header_flags(header)
     deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h", header]

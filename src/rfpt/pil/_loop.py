@@ -106,8 +106,8 @@ class PilRun:
 
     def command_comparison(self) -> dict[str, Any]:
         """The commands against the reference's (the updated Python loop's with updates,
-        else ``rfpt.simulate``'s): the largest deviation and whether every one is bit-equal
-        (every joint, every cycle)."""
+        else ``rfpt.simulate``'s): the largest deviation, each joint's, and whether every one
+        is bit-equal (every joint, every cycle)."""
         if self.reference is None and self.reference_updated is None:
             return {}
         n = self.cycles
@@ -117,8 +117,11 @@ class PilRun:
         if u.shape != u_ref.shape:
             return {"max_abs_command_deviation_vs_reference": math.nan,
                     "commands_bit_equal": False}
+        per_joint = np.max(np.abs(u - u_ref).reshape(n, -1), axis=0) if n else \
+            np.zeros(1)
         return {"max_abs_command_deviation_vs_reference":
                 float(np.max(np.abs(u - u_ref))) if n else 0.0,
+                "max_abs_command_deviation_per_joint": [float(x) for x in per_joint],
                 "commands_bit_equal": bool(np.array_equal(u.view(np.int64),
                                                           u_ref.view(np.int64)))}
 
