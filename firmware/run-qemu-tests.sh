@@ -63,7 +63,8 @@ if [ -z "$VECTORS" ]; then
         mkdir -p "$robots"
         python3 -m rfpt.cli export c arm2_benchmark --out "$robots/arm2_benchmark" \
             --golden >/dev/null || exit 2
-        if python3 -c "import pinocchio, example_robot_data" 2>/dev/null; then
+        if python3 -c "import pinocchio; from rfpt.plants._urdf import example_robot_data_path
+example_robot_data_path('ur_description/urdf/ur5_robot.urdf')" 2>/dev/null; then
             python3 -m rfpt.cli export c "$HERE/scenarios/ur5_table_model.toml" \
                 --out "$robots/ur5_table_model" --golden >/dev/null || exit 2
         else

@@ -230,8 +230,8 @@ def test_run_qemu_tests_script_replays_the_ur5_vectors(exported, tmp_path):
     double (bit-equal) and float (within URDF_FLOAT_TOLERANCE, the script's default)."""
     _, out, _ = exported
     script = FW / "run-qemu-tests.sh"
-    assert re.search(r"^JOINTS_TOLERANCE=(\S+)$", script.read_text(), re.M)[1] == \
-        f"{URDF_FLOAT_TOLERANCE:g}"
+    assert float(re.search(r"^JOINTS_TOLERANCE=(\S+)$", script.read_text(), re.M)[1]) == \
+        URDF_FLOAT_TOLERANCE
     vectors = tmp_path / "vectors"
     shutil.copytree(out, vectors / "ur5_table_model")
     proc = subprocess.run(["bash", str(script), "--vectors", str(vectors), "--build",
