@@ -22,11 +22,11 @@ import pytest
 
 pytest.importorskip("pinocchio")
 
+from _ur5 import UR5, write_ur5_scenario  # noqa: E402
 from rfpt.cli import main  # noqa: E402
 from rfpt.export import HostController, build_host_library  # noqa: E402
 from rfpt.export._host import firmware_dir  # noqa: E402
-from rfpt.export._robot_golden import MAGIC  # noqa: E402
-from rfpt.plants._urdf import example_robot_data_path  # noqa: E402
+from rfpt.export._robot_golden import MAGIC, URDF_FLOAT_TOLERANCE  # noqa: E402
 
 pytestmark = pytest.mark.skipif(shutil.which("gcc") is None, reason="host C compiler absent")
 FW = firmware_dir()
@@ -34,52 +34,7 @@ HAVE_ARM = all(shutil.which(t) for t in ("arm-none-eabi-gcc", "arm-none-eabi-siz
 HAVE_QEMU = HAVE_ARM and shutil.which("qemu-system-arm") is not None
 CYCLES = 400
 
-URDF_FLOAT_TOLERANCE = 2e-2
-"""The float build's stated tolerance for the UR5 table model (docs/firmware.md): the largest
-torque error of the open-loop replay of the 400-cycle golden run relative to its full scale
-(the largest torque)."""
 
-SCENARIO = """
-name = "ur5_table_firmware"
-description = "test-local: the UR5 (Pinocchio plant), RFPT with a perturbed URDF model"
-duration = 0.4
-seed = 3
-[plant]
-kind = "pinocchio"
-urdf = "{urdf}"
-[controller]
-kind = "rfpt"
-variant = "double_compartment_aligned"
-deformation = "projection"
-lambda = 12.0
-order = 3
-k_c = 1.0e4
-b_c = -1
-a_c = 2.0e-5
-dt = 0.001
-tau = 0.002
-[controller.model]
-kind = "pinocchio"
-urdf = "{model_urdf}"
-[[controller.model.perturbations]]
-link = "forearm_link"
-mass_scale = 0.85
-[[controller.model.perturbations]]
-link = "upper_arm_link"
-com_shift = [0.0, 0.01, 0.02]
-[[controller.model.perturbations]]
-link = "wrist_3_link"
-payload = {{ mass = 0.8, com = [0.0, 0.05, 0.0], inertia = [5e-4, 5e-4, 3e-4] }}
-[trajectory]
-kind = "cosine"
-amplitude = [20.0, 15.0, 20.0, 25.0, 25.0, 30.0]
-offset = [0.0, -60.0, 60.0, 0.0, 30.0, 0.0]
-frequency = 0.5
-[sensor]
-noise_sigma = 1.0e-4
-[simulation]
-substeps = 4
-"""
 
 HARNESS = r"""
 #include "rfpt_config.h"
@@ -92,13 +47,8 @@ int config_table_check(void)
 }
 """
 
-UR5 = example_robot_data_path("ur_description/urdf/ur5_robot.urdf")
-
-
 def _scenario(folder: Path, model_urdf: Path = UR5) -> Path:
-    path = folder / "ur5_table_firmware.toml"
-    path.write_text(SCENARIO.format(urdf=UR5, model_urdf=model_urdf))
-    return path
+    return write_ur5_scenario(folder, model_urdf)
 
 
 @pytest.fixture(scope="module")
@@ -272,3 +222,28 @@ def test_a_joint_type_the_c_side_lacks_is_refused_at_export(tmp_path, capsys):
                                                "robot of revolute, continuous, prismatic"), err
     assert "'elbow_joint' is 'planar'" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.skipif(not HAVE_QEMU, reason="arm-none-eabi-gcc or qemu-system-arm absent")
+def test_run_qemu_tests_script_replays_the_ur5_vectors(exported, tmp_path):
+    """firmware/run-qemu-tests.sh on a folder of the UR5's export: the n-joint vectors in
+    double (bit-equal) and float (within URDF_FLOAT_TOLERANCE, the script's default)."""
+    _, out, _ = exported
+    script = FW / "run-qemu-tests.sh"
+    assert float(re.search(r"^JOINTS_TOLERANCE=(\S+)$", script.read_text(), re.M)[1]) == \
+        URDF_FLOAT_TOLERANCE
+    vectors = tmp_path / "vectors"
+    shutil.copytree(out, vectors / "ur5_table_model")
+    proc = subprocess.run(["bash", str(script), "--vectors", str(vectors), "--build",
+                           str(tmp_path / "build"), "--verbose"], capture_output=True,
+                          text=True, timeout=600)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    last = proc.stdout.strip().splitlines()[-1]
+    m = re.match(r"(\d+) vectors matched, max relative error \S+ \(double (\S+), float "
+                 r"(\S+); 1 scenarios", last)
+    assert m, last
+    assert int(m[1]) == 2 * CYCLES and m[2] == "0"
+    assert 1e-9 < float(m[3]) <= URDF_FLOAT_TOLERANCE
+    for precision in ("double", "float"):
+        assert re.search(rf"ur5_table_model: \d+ of {CYCLES} vectors bit-equal, .*"
+                         rf"\(1 runs, {precision}, qemu", proc.stdout), proc.stdout

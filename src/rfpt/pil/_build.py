@@ -15,6 +15,7 @@ from typing import Literal
 
 from .. import _validate as check
 from ..export import firmware_dir, header_flags
+from ..export._target import config_sources
 
 Precision = Literal["double", "float"]
 
@@ -62,15 +63,18 @@ def build_target(header: str | Path, precision: Precision, build_dir: str | Path
     """The PIL image for QEMU ``mps2-an500``: ``firmware/pil/main.c``, the link and the
     controller with ``header`` (an ``rfpt_config.h`` of one axis or a robot's n joints, built
     with the limits it names), linked with the start-up code and the linker script of
-    ``firmware/target/``.  Returns the ELF file."""
+    ``firmware/target/``; the sources the header names (``RFPT_CONFIG_SOURCES``: the rigid-body
+    table's RNEA of a URDF robot) are compiled in.  Returns the ELF file."""
     cc = need_tool("arm-none-eabi-gcc", "gcc-arm-none-eabi libnewlib-arm-none-eabi")
     fw = firmware_dir()
     header = Path(header)
-    sources = [fw / "src" / "rfpt.c", fw / "link" / "rfpt_link.c", fw / "pil" / "main.c",
+    # the controller's sources: rfpt.c and those the header names (a URDF robot's rigid-body
+    # table: src/rfpt_rnea.c, its model)
+    sources = [*config_sources(header), fw / "link" / "rfpt_link.c", fw / "pil" / "main.c",
                fw / "target" / "startup.c", fw / "target" / "semihost.c"]
     flags = [*ARM_ARCH, *ARM_CFLAGS, *_precision_flags(precision), *header_flags(header)]
-    deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h",
-            fw / "target" / "mps2_an500.ld", header]
+    deps = [*sources, fw / "include" / "rfpt.h", fw / "include" / "rfpt_rnea.h",
+            fw / "link" / "rfpt_link.h", fw / "target" / "mps2_an500.ld", header]
     out = Path(build_dir) / f"pil-{precision}-{_key(deps, flags)}"
     elf = out / "pil.elf"
     if elf.is_file():
@@ -96,13 +100,15 @@ def build_host_link(header: str | Path, precision: Precision, build_dir: str | P
     """Shared library of the link and the controller for the host (``firmware/link/
     host_link.c``): the codecs and the device simulator, loaded through ctypes;
     ``extra_flags`` go to the compiler (e.g. ``-DRFPT_LINK_VERSION=9``).  ``header`` is the
-    scenario's ``rfpt_config.h`` (one axis or n joints; the device runs its controller)."""
+    scenario's ``rfpt_config.h`` (one axis or n joints, with the sources it names; the device
+    runs its controller)."""
     cc = need_tool("gcc", "gcc")
     fw = firmware_dir()
     header = Path(header)
-    sources = [fw / "src" / "rfpt.c", fw / "link" / "rfpt_link.c", fw / "link" / "host_link.c"]
+    sources = [*config_sources(header), fw / "link" / "rfpt_link.c", fw / "link" / "host_link.c"]
     flags = [*HOST_CFLAGS, *_precision_flags(precision), *header_flags(header), *extra_flags]
-    deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h", header]
+    deps = [*sources, fw / "include" / "rfpt.h", fw / "include" / "rfpt_rnea.h",
+            fw / "link" / "rfpt_link.h", header]
     out = Path(build_dir) / f"link-{precision}-{_key(deps, flags)}"
     lib = out / "libpil_host.so"
     if lib.is_file():
@@ -124,7 +130,7 @@ def build_fuzzer(header: str | Path, build_dir: str | Path, *, sanitize: bool = 
     cc = need_tool("gcc", "gcc")
     fw = firmware_dir()
     header = Path(header)
-    sources = [fw / "src" / "rfpt.c", fw / "link" / "rfpt_link.c", fw / "link" / "fuzz_link.c"]
+    sources = [*config_sources(header), fw / "link" / "rfpt_link.c", fw / "link" / "fuzz_link.c"]
     flags = (list(FUZZ_CFLAGS) if sanitize else
              [f for f in HOST_CFLAGS if f not in ("-fPIC", "-shared")]) + header_flags(header)
     deps = [*sources, fw / "include" / "rfpt.h", fw / "link" / "rfpt_link.h", header]
