@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 import math
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
 
 from .._validate import ConfigError, number
 from . import _adrc, _pid, _smc
 from ._adrc import ADRCConfig
+from ._api_step import NOT_STEPPED, W_SIZE, scalar_step, vector_step
 from ._common import DIAGNOSTIC_NAMES, FAULT_NONE, FAULT_REASONS, N_DIAG
 from ._ctc import CTCConfig
 from ._dispatch import (
@@ -23,12 +22,11 @@ from ._dispatch import (
     CONTROLLER_SMC,
     controller_applied,
     controller_fault,
-    controller_step,
     diagnostics_offset,
 )
 from ._joints import JointsConfig
 from ._pid import PIDConfig
-from ._rfpt_config import G_H_NORM, P_SPACING, SJ_SIZE, RFPTConfig, n_state
+from ._rfpt_config import G_H_NORM, SJ_SIZE, RFPTConfig, n_state
 from ._rfpt_start import rfpt_rederive, rfpt_start_from
 from ._slotine_li import SlotineLiConfig
 from ._smc import SMCConfig
@@ -68,34 +66,10 @@ def model_argument(config: object) -> Any:
     return model_function(getattr(config, "model", None))
 
 
-@njit(cache=True, error_model="numpy")
-def _controller_step_call(kind: int, p: np.ndarray, s: np.ndarray, q: np.ndarray,
-                          dq: np.ndarray, ddq: np.ndarray, q_nom: np.ndarray,
-                          dq_nom: np.ndarray, ddq_nom: np.ndarray, u: np.ndarray,
-                          model_fn) -> int:  # pragma: no cover - compiled
-    """``controller_step`` compiled once (disk-cached) for the per-step API."""
-    return controller_step(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn)
-
-
-@functools.cache
-def _stepper(model_fn: Any) -> Any:
-    """The per-step entry point with the model argument bound: ``step(kind, p, s, q, dq, ddq,
-    q_nom, dq_nom, ddq_nom, u)``.  A first-class function passed from Python costs ~17 us
-    of numba's argument typing per call; bound here as a global of a small wrapper (compiled
-    once per process and model, in about a second), the call costs what its arrays do."""
-    fn = model_fn
-
-    @njit(error_model="numpy")
-    def step(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u):  # pragma: no cover
-        return _controller_step_call(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, fn)
-
-    return step
-
-
 _NAMES = ("q", "dq", "ddq", "q_nominal", "dq_nominal", "ddq_nominal")
 _BROADCAST = (False, True, True, False, True, True)
 """Inputs a number may give for every joint (the measured and nominal derivatives)."""
-_FLOATS = (float, np.float64)
+_ROWS = range(6)
 
 
 class Fault(NamedTuple):
@@ -142,13 +116,17 @@ class Controller:
         self._params = config.pack()
         self._state = np.zeros(self._size)
         self._model_fn = model_argument(config)
-        self._step = _stepper(self._model_fn)
         n = self.n
         self._in = np.zeros((6, n))
+        self._rows = tuple(self._in[r] for r in _ROWS)
+        """Views of the rows of ``_in``, one per input of ``step``."""
         self._u = np.zeros(n)
-        self._shape = (n,)
         self._filled: list[Any] = [None] * 6
         """The number object each row of ``_in`` was last filled with (``None``: a vector)."""
+        # one entry point, compiled for one signature: the call types its arguments and runs
+        self._w = np.zeros(W_SIZE) if n == 1 else None
+        self._scalar = scalar_step(self._model_fn) if n == 1 else None
+        self._vector_step = vector_step(self._model_fn) if n > 1 else None
 
     @property
     def n_joints(self) -> int:
@@ -160,15 +138,23 @@ class Controller:
         self._state[:] = 0.0
 
     def _vector(self, name: str, value: object, row: int, broadcast: bool = False) -> None:
+        """Validate one input and copy it into row ``row`` of ``_in`` (a number: every joint,
+        for one axis or when ``broadcast``)."""
         self._filled[row] = None
-        if np.ndim(value) == 0 and (self.n == 1 or broadcast):
-            self._in[row, :] = value
-            return
-        a = np.asarray(value, dtype=float)
-        if a.shape != (self.n,) and not (self.n == 1 and a.shape == (1,)):
-            what = "a number" if self.n == 1 else f"a vector of {self.n} joint values"
+        n = self.n
+        what = "a number" if n == 1 else f"a vector of {n} joint values"
+        try:
+            a = np.asarray(value)
+        except (TypeError, ValueError):  # ragged or unconvertible sequences
+            raise ConfigError(name, what, value) from None
+        if a.dtype.kind not in "biuf":  # None, strings, complex or objects: no silent NaN
             raise ConfigError(name, what, value)
-        self._in[row, :] = a.reshape(self.n)
+        if a.ndim == 0 and (n == 1 or broadcast):
+            self._in[row, :] = a
+            return
+        if a.shape != (n,) and not (n == 1 and a.shape == (1,)):
+            raise ConfigError(name, what, value)
+        self._in[row, :] = a.reshape(n)
 
     def _output(self, u: np.ndarray) -> float | np.ndarray:
         return float(u[0]) if self.n == 1 else u.copy()
@@ -204,36 +190,75 @@ class Controller:
         A NaN or infinite measurement never gives a NaN output: the last valid output is
         returned and ``fault`` says why.
         """
-        if spacing is not None:
-            if self._kind != CONTROLLER_RFPT:
-                raise ConfigError("spacing", "given only to RFPT/CTC", spacing)
-            h = number("spacing", spacing, finite=False, nan=True)
-            # a measurement: outside [dt / SPACING_RATIO, SPACING_RATIO dt] the samples are
-            # bridged and FAULT_IMPLAUSIBLE_SPACING flagged; not > 0 (or NaN) is outside too
-            # (passed as inf, as C's rfpt_step_timed_n does)
-            self._params[P_SPACING] = h if h > 0.0 else math.inf
-        elif self._kind == CONTROLLER_RFPT:
-            self._params[P_SPACING] = 0.0  # a plain step: eq. 32 at the nominal dt (C rfpt_step)
-        args = [q, dq, ddq, q_nominal, dq_nominal, ddq_nominal]
-        rows = self._in
-        one = self.n == 1
-        filled = self._filled
-        for r in range(6):  # float64 vectors go as they are, numbers fill a row
+        h = 0.0 if spacing is None else self._spacing(spacing)
+        scalar = self._scalar
+        if scalar is not None:  # one axis: numbers in, a number out
+            if (type(q) is float and type(q_nominal) is float and type(dq_nominal) is float
+                    and type(ddq_nominal) is float and type(dq) is float
+                    and type(ddq) is float):
+                return scalar(self._kind, self._params, self._state, self._w, q, dq, ddq,
+                              q_nominal, dq_nominal, ddq_nominal, h)
+            return scalar(self._kind, self._params, self._state, self._w,
+                          *self._numbers((q, dq, ddq, q_nominal, dq_nominal, ddq_nominal)),
+                          h)
+        # n joints: float64 vectors go as they are, a float fills its row (the derivatives)
+        if type(dq) is float:
+            dq = self._broadcast(1, dq)
+        if type(ddq) is float:
+            ddq = self._broadcast(2, ddq)
+        if type(dq_nominal) is float:
+            dq_nominal = self._broadcast(4, dq_nominal)
+        if type(ddq_nominal) is float:
+            ddq_nominal = self._broadcast(5, ddq_nominal)
+        u = self._u
+        try:
+            code = self._vector_step(self._kind, self._params, self._state, q, dq, ddq,
+                                     q_nominal, dq_nominal, ddq_nominal, u, h)
+        except TypeError:  # not a float64 C-contiguous vector: converted below
+            code = NOT_STEPPED
+        if code == NOT_STEPPED:
+            self._vector_step(self._kind, self._params, self._state,
+                              *self._vectors((q, dq, ddq, q_nominal, dq_nominal,
+                                              ddq_nominal)), u, h)
+        return u.copy()
+
+    def _spacing(self, spacing: Any) -> float:
+        """The ``P_SPACING`` entry for a measured ``spacing`` (validated)."""
+        if self._kind != CONTROLLER_RFPT:
+            raise ConfigError("spacing", "given only to RFPT/CTC", spacing)
+        h = number("spacing", spacing, finite=False, nan=True)
+        # a measurement: outside [dt / SPACING_RATIO, SPACING_RATIO dt] the samples are
+        # bridged and FAULT_IMPLAUSIBLE_SPACING flagged; not > 0 (or NaN) is outside too
+        # (passed as inf, as C's rfpt_step_timed_n does); a plain step passes 0: eq. 32 at
+        # the nominal dt (C rfpt_step)
+        return h if h > 0.0 else math.inf
+
+    def _broadcast(self, row: int, value: float) -> np.ndarray:
+        """Row ``row`` of ``_in`` filled with the number ``value`` (every joint)."""
+        if self._filled[row] is not value:  # the same number object as last time: as it is
+            self._rows[row].fill(value)
+            self._filled[row] = value
+        return self._rows[row]
+
+    def _numbers(self, args: tuple) -> list[float]:
+        """One axis: the six inputs of ``step`` as numbers (validated)."""
+        out = []
+        for r in _ROWS:
             v = args[r]
-            if type(v) is np.ndarray:
-                if v.dtype == np.float64 and v.shape == self._shape and v.flags.c_contiguous:
-                    continue
-            elif type(v) in _FLOATS and (one or _BROADCAST[r]):
-                if filled[r] is not v:  # the same number object as last time: row as it is
-                    rows[r].fill(v)
-                    filled[r] = v
-                args[r] = rows[r]
-                continue
-            self._vector(_NAMES[r], v, r, broadcast=_BROADCAST[r])
-            args[r] = rows[r]
-        self._step(self._kind, self._params, self._state, args[0], args[1], args[2], args[3],
-                   args[4], args[5], self._u)
-        return self._output(self._u)
+            if type(v) is not float:
+                self._vector(_NAMES[r], v, r)
+                v = float(self._rows[r][0])
+            out.append(v)
+        return out
+
+    def _vectors(self, args: tuple) -> tuple[np.ndarray, ...]:
+        """``n`` joints: the six inputs of ``step`` copied into the rows of ``_in``
+        (validated; a number for the derivatives fills the row)."""
+        for r in _ROWS:
+            v = args[r]
+            if v is not self._rows[r]:
+                self._vector(_NAMES[r], v, r, broadcast=_BROADCAST[r])
+        return self._rows
 
     def applied(self, u_applied: Any) -> None:
         """Tell the controller the input(s) its actuators applied after the latest
