@@ -11,7 +11,8 @@
   each run's max error checked against rfpt's);
 * cold start: wall time of the CLI in a fresh process, JIT cache warm and empty;
 * memory: peak RSS of a 100,000-run summary-only sweep (1 s runs), in a subprocess;
-* per-step API: median ns of one ``Controller.step`` call;
+* per-step API: ns of one ``Controller.step`` call on one axis (median, p99), beside its
+  compiled cycle called from a compiled loop (``per_step_api_over_cycle``);
 * user plants: ns per control step of the same van der Pol run with the built-in plant and the
   plant written as a user's right-hand side, in place and returning (each in its compiled copy
   of the loop, interleaved in the same run), and called in Python (object mode);
@@ -29,8 +30,9 @@
   the robot, RK4 x 4 per 1 ms) with the rigid-body table as plant and model in the compiled
   loop, beside the same scenario Pinocchio-stepped (``engine = "pinocchio"``) and with a
   MuJoCo plant (RK4 x 4), interleaved in the same run; the batch of such runs on 2 threads
-  against 1 (bit-equal metrics checked); ``Controller.step`` with the table model of the UR5
-  (median and 99th percentile).
+  against 1 (bit-equal metrics checked); in its own part (``ur5_step``), ``Controller.step``
+  with the table model of the UR5 (median and 99th percentile) beside its compiled cycle
+  called from a compiled loop.
 * trajectories (``reference_eval_*``): ns per ``rfpt.trajectories.reference_at`` call inside a
   compiled loop stepping through a 6-joint ruckig waypoint trajectory at 1 ms
   (``reference_eval_ns``), beside the same loop on the one-axis sine through today's
@@ -389,20 +391,82 @@ def bench_memory(runs: int, duration: float) -> dict:
             "sweep_100k_run_duration_s": duration, "sweep_100k_wall_s": r["wall"]}
 
 
-def bench_api(n: int = 20000) -> dict:
-    from rfpt.controllers import Controller, RFPTConfig
+def _cycle_alone_ns(ctrl, q, q_nom, calls: int = 20000, repeats: int = 5) -> float:
+    """ns per cycle of a ``Controller``'s compiled step called from a compiled loop, no Python
+    between the calls: the baseline of the per-step API timed in the same run (the position
+    varied like the timed calls; best of ``repeats``)."""
+    from numba import njit
 
-    ctrl = Controller(RFPTConfig())
-    for _ in range(100):
-        ctrl.step(0.0, 0.0, 0.0, 0.0)
+    from rfpt.controllers._api_step import _controller_step_call
+
+    fn = ctrl._model_fn
+    scale = 1e-4 if q.size == 1 else 1e-5
+
+    @njit(error_model="numpy")
+    def loop(kind, p, s, q, q_nom, calls):
+        nan, z, u = np.full(q.size, np.nan), np.zeros(q.size), np.zeros(q.size)
+        for k in range(calls):
+            q[0] = scale * (k % 100)
+            _controller_step_call(kind, p, s, q, nan, nan, q_nom, z, z, u, fn)
+        return u[0]
+
+    p, s = ctrl._params.copy(), ctrl._state.copy()
+    loop(ctrl._kind, p, s, q.copy(), q_nom, 200)
+    best = np.inf
+    for _ in range(repeats):
+        t0 = time.perf_counter_ns()
+        loop(ctrl._kind, p, s, q.copy(), q_nom, calls)
+        best = min(best, (time.perf_counter_ns() - t0) / calls)
+    return best
+
+
+def _step_times(step, n: int) -> np.ndarray:
+    """ns of each of ``n`` calls ``step(i)`` (after 200 untimed)."""
+    for i in range(200):
+        step(i)
     times = np.empty(n)
     clock = time.perf_counter_ns
     for i in range(n):
-        q = 1.0e-4 * (i % 100)
         t0 = clock()
-        ctrl.step(q, 0.0, 0.0, 0.0)
+        step(i)
         times[i] = clock() - t0
-    return {"per_step_api_median_ns": float(np.median(times))}
+    return times
+
+
+def bench_api(n: int = 20000) -> dict:
+    """``Controller.step`` on one axis, numbers in and out (median, p99), beside its compiled
+    cycle alone (``_cycle_alone_ns``) in the same run."""
+    from rfpt.controllers import Controller, RFPTConfig
+
+    ctrl = Controller(RFPTConfig())
+    times = _step_times(lambda i: ctrl.step(1.0e-4 * (i % 100), 0.0, 0.0, 0.0), n)
+    alone = _cycle_alone_ns(ctrl, np.zeros(1), np.zeros(1))
+    median = float(np.median(times))
+    return {"per_step_api_median_ns": median,
+            "per_step_api_p99_ns": float(np.percentile(times, 99)),
+            "per_step_api_cycle_alone_ns": alone, "per_step_api_over_cycle": median / alone}
+
+
+def bench_ur5_step(n: int = 20000) -> dict:
+    """``Controller.step`` with the UR5's table model (the ``urdf`` part's scenario), vectors
+    of 6 in and out (median, p99), beside its compiled cycle alone in the same run."""
+    from rfpt.controllers import Controller
+    from rfpt.experiments._scenario import scenario_from_dict
+
+    ctrl = Controller(scenario_from_dict(_ur5_doc(), None).controller)
+    q, qn, z = np.zeros(6), np.full(6, 0.1), np.zeros(6)
+
+    def step(i):
+        q[0] = 1e-5 * (i % 100)
+        ctrl.step(q, qn, z, z)
+
+    times = _step_times(step, n)
+    alone = _cycle_alone_ns(ctrl, np.zeros(6), qn)
+    median = float(np.median(times))
+    return {"joint_controller_step_us_ur5": median / 1e3,
+            "joint_controller_step_us_ur5_p99": float(np.percentile(times, 99)) / 1e3,
+            "joint_controller_step_us_ur5_cycle_alone": alone / 1e3,
+            "joint_controller_step_ur5_over_cycle": median / alone}
 
 
 def bench_app(n_rounds: int) -> dict:
@@ -657,7 +721,6 @@ def bench_urdf(repeats: int, n_runs: int = 32) -> dict:
     1 and 2 threads; ``Controller.step`` with the UR5 table model."""
     import copy
 
-    from rfpt.controllers import Controller
     from rfpt.experiments import load_scenario
     from rfpt.experiments._scenario import scenario_from_dict
     from rfpt.sim import simulate_batch
@@ -744,20 +807,6 @@ def bench_urdf(repeats: int, n_runs: int = 32) -> dict:
     out["ur5_batch_cpu_2threads_over_1"] = cpu[2] / cpu[1]
     out["siso_batch_speedup_2threads_same_run"] = siso_wall[1] / siso_wall[2]
     out["ur5_batch_bit_equal"] = bool(np.array_equal(res.metrics_array[:2], single))
-    # the per-step controller with the table model
-    ctrl = Controller(compiled.controller)
-    q, qn, z = np.zeros(6), np.full(6, 0.1), np.zeros(6)
-    for _ in range(200):
-        ctrl.step(q, qn, z, z)
-    times = np.empty(20000)
-    clock = time.perf_counter_ns
-    for i in range(times.size):
-        q[0] = 1e-5 * (i % 100)
-        t0 = clock()
-        ctrl.step(q, qn, z, z)
-        times[i] = clock() - t0
-    out["joint_controller_step_us_ur5"] = float(np.median(times)) / 1e3
-    out["joint_controller_step_us_ur5_p99"] = float(np.percentile(times, 99)) / 1e3
     return out
 
 
@@ -859,7 +908,8 @@ def main() -> int:
     ap.add_argument("--json", help="write the results to this JSON file")
     ap.add_argument("--quick", action="store_true", help="fewer seeds and runs (smoke test)")
     parts = ["single", "python", "c", "batch", "cold", "memory", "api", "app", "robots", "user",
-             "model", "pil", "rigid_body", "trajectories", "mujoco_batch", "urdf"]
+             "model", "pil", "rigid_body", "trajectories", "mujoco_batch", "urdf",
+             "ur5_step"]
     ap.add_argument("--skip", nargs="*", default=[], choices=parts[1:])
     ap.add_argument("--only", nargs="*", default=None, choices=parts,
                     help="run only these parts (e.g. --only pil)")
@@ -906,7 +956,10 @@ def main() -> int:
               f"{res['user_model_final_state_identical']}", flush=True)
     if "api" not in args.skip:
         res.update(bench_api())
-        print(f"Controller.step: median {res['per_step_api_median_ns']:.0f} ns", flush=True)
+        print(f"Controller.step (one axis): median {res['per_step_api_median_ns']:.0f} ns, p99 "
+              f"{res['per_step_api_p99_ns']:.0f} ns ({res['per_step_api_over_cycle']:.2f}x "
+              f"its compiled cycle alone, {res['per_step_api_cycle_alone_ns']:.0f} ns)",
+              flush=True)
     if "app" not in args.skip:
         res.update(bench_app(1 if args.quick else 3))
         print(f"rfpt app redraw: median {res['app_redraw_ms']:.1f} ms, max "
@@ -940,9 +993,14 @@ def main() -> int:
               f"{res['ur5_compiled_cpu_speedup_vs_python_stepped']:.1f}x); batch 2 threads "
               f"{res['ur5_batch_speedup_2threads']:.2f}x 1 (SISO batch in the same run "
               f"{res['siso_batch_speedup_2threads_same_run']:.2f}x; bit-equal "
-              f"{res['ur5_batch_bit_equal']}); Controller.step median "
+              f"{res['ur5_batch_bit_equal']})", flush=True)
+    if "ur5_step" not in args.skip:
+        res.update(bench_ur5_step())
+        print(f"Controller.step (UR5 table model): median "
               f"{res['joint_controller_step_us_ur5']:.2f} us, p99 "
-              f"{res['joint_controller_step_us_ur5_p99']:.2f} us", flush=True)
+              f"{res['joint_controller_step_us_ur5_p99']:.2f} us "
+              f"({res['joint_controller_step_ur5_over_cycle']:.2f}x its compiled cycle alone, "
+              f"{res['joint_controller_step_us_ur5_cycle_alone']:.2f} us)", flush=True)
     if "trajectories" not in args.skip:
         res.update(bench_trajectories(3 if args.quick else 15))
         print(f"trajectories: 6-joint ruckig {res['reference_eval_ns']:.1f} ns/eval "

@@ -72,6 +72,12 @@ _BROADCAST = (False, True, True, False, True, True)
 _ROWS = range(6)
 
 
+def _packed(config: ControllerConfig) -> np.ndarray:
+    """The config's packed parameters as the compiled entry points take them (float64,
+    C-contiguous, writeable: ``scalar_step`` does not check)."""
+    return np.require(config.pack(), np.float64, ("C", "A", "W"))
+
+
 class Fault(NamedTuple):
     """A fault the controller raised in its latest cycle."""
 
@@ -113,7 +119,7 @@ class Controller:
         self.config = config
         self._kind, self._size = controller_kind(config)
         self.n = controller_joints(config)
-        self._params = config.pack()
+        self._params = _packed(config)
         self._state = np.zeros(self._size)
         self._model_fn = model_argument(config)
         n = self.n
@@ -350,7 +356,7 @@ class Controller:
                 raise ConfigError(name, "unchanged at run time (build a new Controller)",
                                   changes[name])
         new = dataclasses.replace(self.config, **changes)
-        p_new = new.pack()
+        p_new = _packed(new)
         if self._kind == CONTROLLER_RFPT:
             rfpt_rederive(self._params, p_new, self._state)
         self.config = new

@@ -8,7 +8,9 @@ any other argument type raises ``TypeError`` and the caller converts):
 
 * ``scalar_step`` for one axis: the six inputs and the sample spacing as numbers, the output
   returned as a number; the inputs go into a work vector inside the compiled code, so no
-  numpy array is made or filled in Python.
+  numpy array is made or filled in Python.  Its compiled entry point itself is called (no
+  dispatcher: it converts each number with ``float()`` and never checks an array), so the
+  caller passes Python floats and the controller's own float64 arrays only.
 * ``vector_step`` for ``n`` joints: float64 C-contiguous vectors as the caller gives them; a
   vector whose length is not the controller's is refused (``NOT_STEPPED``) before anything
   is written, so the caller's checks run only on that path.
@@ -55,7 +57,8 @@ def _controller_step_call(kind: int, p: np.ndarray, s: np.ndarray, q: np.ndarray
 
 @functools.cache
 def scalar_step(model_fn: Any) -> Any:
-    """The one-axis entry point with the model argument bound (``SCALAR_ARGS``)."""
+    """The one-axis entry point with the model argument bound: the compiled function of
+    ``SCALAR_ARGS`` itself (no type dispatch; module docstring)."""
     fn = model_fn
 
     def step(kind, p, s, w, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing):  # pragma: no cover
@@ -71,7 +74,7 @@ def scalar_step(model_fn: Any) -> Any:
                               w[6:7], fn)
         return w[6]
 
-    return njit(SCALAR_ARGS, error_model="numpy")(step)
+    return njit(SCALAR_ARGS, error_model="numpy")(step).get_overload(SCALAR_ARGS)
 
 
 @functools.cache
