@@ -391,10 +391,11 @@ def bench_memory(runs: int, duration: float) -> dict:
             "sweep_100k_run_duration_s": duration, "sweep_100k_wall_s": r["wall"]}
 
 
-def _cycle_alone_ns(ctrl, q, q_nom, calls: int = 20000, repeats: int = 5) -> float:
+def _cycle_alone_ns(ctrl, q, q_nom, calls: int = 100, chunks: int = 400) -> float:
     """ns per cycle of a ``Controller``'s compiled step called from a compiled loop, no Python
     between the calls: the baseline of the per-step API timed in the same run (the position
-    varied like the timed calls; best of ``repeats``)."""
+    varied like the timed calls; the median over ``chunks`` loops of ``calls`` cycles, so that
+    on a loaded machine it is as robust as the median of the timed calls)."""
     from numba import njit
 
     from rfpt.controllers._api_step import _controller_step_call
@@ -410,27 +411,15 @@ def _cycle_alone_ns(ctrl, q, q_nom, calls: int = 20000, repeats: int = 5) -> flo
             _controller_step_call(kind, p, s, q, nan, nan, q_nom, z, z, u, fn)
         return u[0]
 
-    p, s = ctrl._params.copy(), ctrl._state.copy()
-    loop(ctrl._kind, p, s, q.copy(), q_nom, 200)
-    best = np.inf
-    for _ in range(repeats):
-        t0 = time.perf_counter_ns()
-        loop(ctrl._kind, p, s, q.copy(), q_nom, calls)
-        best = min(best, (time.perf_counter_ns() - t0) / calls)
-    return best
-
-
-def _step_times(step, n: int) -> np.ndarray:
-    """ns of each of ``n`` calls ``step(i)`` (after 200 untimed)."""
-    for i in range(200):
-        step(i)
-    times = np.empty(n)
+    p, s, q = ctrl._params.copy(), ctrl._state.copy(), q.copy()
+    loop(ctrl._kind, p, s, q, q_nom, 200)
+    times = np.empty(chunks)
     clock = time.perf_counter_ns
-    for i in range(n):
+    for i in range(chunks):
         t0 = clock()
-        step(i)
-        times[i] = clock() - t0
-    return times
+        loop(ctrl._kind, p, s, q, q_nom, calls)
+        times[i] = (clock() - t0) / calls
+    return float(np.median(times))
 
 
 def bench_api(n: int = 20000) -> dict:
@@ -439,7 +428,15 @@ def bench_api(n: int = 20000) -> dict:
     from rfpt.controllers import Controller, RFPTConfig
 
     ctrl = Controller(RFPTConfig())
-    times = _step_times(lambda i: ctrl.step(1.0e-4 * (i % 100), 0.0, 0.0, 0.0), n)
+    for _ in range(100):
+        ctrl.step(0.0, 0.0, 0.0, 0.0)
+    times = np.empty(n)
+    clock = time.perf_counter_ns
+    for i in range(n):
+        q = 1.0e-4 * (i % 100)
+        t0 = clock()
+        ctrl.step(q, 0.0, 0.0, 0.0)
+        times[i] = clock() - t0
     alone = _cycle_alone_ns(ctrl, np.zeros(1), np.zeros(1))
     median = float(np.median(times))
     return {"per_step_api_median_ns": median,
@@ -455,12 +452,15 @@ def bench_ur5_step(n: int = 20000) -> dict:
 
     ctrl = Controller(scenario_from_dict(_ur5_doc(), None).controller)
     q, qn, z = np.zeros(6), np.full(6, 0.1), np.zeros(6)
-
-    def step(i):
-        q[0] = 1e-5 * (i % 100)
+    for _ in range(200):
         ctrl.step(q, qn, z, z)
-
-    times = _step_times(step, n)
+    times = np.empty(n)
+    clock = time.perf_counter_ns
+    for i in range(n):
+        q[0] = 1e-5 * (i % 100)
+        t0 = clock()
+        ctrl.step(q, qn, z, z)
+        times[i] = clock() - t0
     alone = _cycle_alone_ns(ctrl, np.zeros(6), qn)
     median = float(np.median(times))
     return {"joint_controller_step_us_ur5": median / 1e3,

@@ -32,18 +32,19 @@ def _samples(n: int) -> list[tuple[np.ndarray, ...]]:
     return out
 
 
-def _reference(ctrl: Controller, samples: list, spacing: list | None = None) -> np.ndarray:
+def _reference(ctrl: Controller, samples: list, spacing: list | None = None,
+               measured: tuple | None = None) -> np.ndarray:
     """The compiled cycle itself on float64 arrays from the initial state: the outputs
     ``step`` must reproduce."""
     from rfpt.controllers._rfpt_config import P_SPACING
 
     p, s = ctrl._params.copy(), np.zeros_like(ctrl._state)
-    nan = np.full(ctrl.n, np.nan)
+    dq, ddq = measured or (np.full(ctrl.n, np.nan), np.full(ctrl.n, np.nan))
     u, out = np.zeros(ctrl.n), []
     for k, (q, qn, dqn, ddqn) in enumerate(samples):
         if spacing is not None:
             p[P_SPACING] = spacing[k]
-        _controller_step_call(ctrl._kind, p, s, q.copy(), nan, nan, qn.copy(), dqn.copy(),
+        _controller_step_call(ctrl._kind, p, s, q.copy(), dq, ddq, qn.copy(), dqn.copy(),
                               ddqn.copy(), u, ctrl._model_fn)
         out.append(u.copy())
     return np.array(out)
@@ -137,6 +138,16 @@ def test_n_joints_numbers_for_the_derivatives_fill_every_joint(two_joints):
     for k, (q, qn, _, _) in enumerate(samples):
         dqn = 0.25 if k % 2 else np.float64(0.25)
         u = ctrl.step(q, qn, dqn, -1.5)
+        assert np.array_equal(_bits(u), _bits(ref[k]))
+
+
+def test_n_joints_measured_derivatives_vectors_and_numbers():
+    ctrl = Controller(JointRFPTConfig(derivatives="measured"))
+    samples = _samples(2)
+    dq, ddq = np.array([0.1, -0.2]), np.full(2, 0.5)
+    ref = _reference(ctrl, samples, measured=(dq, ddq))
+    for k, (q, qn, dqn, ddqn) in enumerate(samples):
+        u = ctrl.step(q, qn, dqn, ddqn, dq=dq, ddq=0.5 if k % 2 else ddq)
         assert np.array_equal(_bits(u), _bits(ref[k]))
 
 

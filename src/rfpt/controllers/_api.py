@@ -11,7 +11,14 @@ import numpy as np
 from .._validate import ConfigError, number
 from . import _adrc, _pid, _smc
 from ._adrc import ADRCConfig
-from ._api_step import NOT_STEPPED, W_SIZE, scalar_step, vector_step
+from ._api_step import (
+    N_INPUTS,
+    NOT_STEPPED,
+    buffer_offsets,
+    new_buffer,
+    scalar_step,
+    vector_step,
+)
 from ._common import DIAGNOSTIC_NAMES, FAULT_NONE, FAULT_REASONS, N_DIAG
 from ._ctc import CTCConfig
 from ._dispatch import (
@@ -69,7 +76,9 @@ def model_argument(config: object) -> Any:
 _NAMES = ("q", "dq", "ddq", "q_nominal", "dq_nominal", "ddq_nominal")
 _BROADCAST = (False, True, True, False, True, True)
 """Inputs a number may give for every joint (the measured and nominal derivatives)."""
-_ROWS = range(6)
+_ROWS = range(N_INPUTS)
+_NAN = math.nan
+"""The default of the measured derivatives (not given: tested by identity)."""
 
 
 def _packed(config: ControllerConfig) -> np.ndarray:
@@ -119,20 +128,29 @@ class Controller:
         self.config = config
         self._kind, self._size = controller_kind(config)
         self.n = controller_joints(config)
-        self._params = _packed(config)
-        self._state = np.zeros(self._size)
         self._model_fn = model_argument(config)
+        self._filled: list[Any] = [None] * N_INPUTS
+        """The number object each input row was last filled with (``None``: a vector)."""
+        self._bind(_packed(config), np.zeros(self._size))
+        # one entry point, compiled for one signature (controllers/_api_step.py)
+        self._scalar = scalar_step(self._model_fn) if self.n == 1 else None
+        self._vector_step, self._nominal_step = vector_step(self._model_fn) if self.n > 1 \
+            else (None, None)
+
+    def _bind(self, params: np.ndarray, state: np.ndarray) -> None:
+        """Hold ``params``, ``state`` and the inputs and outputs in one buffer (the entry
+        points' argument) and name its parts (views)."""
         n = self.n
-        self._in = np.zeros((6, n))
+        buf = new_buffer(self._kind, n, params, state.shape[0])
+        i0, u0, nan0, p0, s0 = buffer_offsets(n, params.shape[0])
+        if hasattr(self, "_buf"):
+            buf[i0:u0] = self._buf[i0:u0]
+        buf[s0:] = state
+        self._buf = buf
+        self._params, self._state, self._u = buf[p0:s0], buf[s0:], buf[u0:nan0]
+        self._in = buf[i0:u0].reshape(N_INPUTS, n)
         self._rows = tuple(self._in[r] for r in _ROWS)
-        """Views of the rows of ``_in``, one per input of ``step``."""
-        self._u = np.zeros(n)
-        self._filled: list[Any] = [None] * 6
-        """The number object each row of ``_in`` was last filled with (``None``: a vector)."""
-        # one entry point, compiled for one signature: the call types its arguments and runs
-        self._w = np.zeros(W_SIZE) if n == 1 else None
-        self._scalar = scalar_step(self._model_fn) if n == 1 else None
-        self._vector_step = vector_step(self._model_fn) if n > 1 else None
+        """Views of the input rows, one per input of ``step``."""
 
     @property
     def n_joints(self) -> int:
@@ -166,7 +184,7 @@ class Controller:
         return float(u[0]) if self.n == 1 else u.copy()
 
     def step(self, q: Any, q_nominal: Any, dq_nominal: Any = 0.0, ddq_nominal: Any = 0.0, *,
-             dq: Any = math.nan, ddq: Any = math.nan,
+             dq: Any = _NAN, ddq: Any = _NAN,
              spacing: float | None = None) -> float | np.ndarray:
         """Run one control cycle and return the control input(s) (force, torque or PWM
         command; a number for one axis, a vector of ``n`` for ``n`` joints).
@@ -199,15 +217,25 @@ class Controller:
         h = 0.0 if spacing is None else self._spacing(spacing)
         scalar = self._scalar
         if scalar is not None:  # one axis: numbers in, a number out
-            if (type(q) is float and type(q_nominal) is float and type(dq_nominal) is float
-                    and type(ddq_nominal) is float and type(dq) is float
-                    and type(ddq) is float):
-                return scalar(self._kind, self._params, self._state, self._w, q, dq, ddq,
-                              q_nominal, dq_nominal, ddq_nominal, h)
-            return scalar(self._kind, self._params, self._state, self._w,
+            # every input a Python float (one chained comparison: the cheapest check)
+            if type(q) is float is type(q_nominal) is type(dq_nominal) is type(ddq_nominal) \
+                    is type(dq) is type(ddq):
+                return scalar(self._buf, q, dq, ddq, q_nominal, dq_nominal, ddq_nominal, h)
+            return scalar(self._buf,
                           *self._numbers((q, dq, ddq, q_nominal, dq_nominal, ddq_nominal)),
                           h)
         # n joints: float64 vectors go as they are, a float fills its row (the derivatives)
+        if dq is _NAN and ddq is _NAN:  # no measured derivatives: two vectors fewer to pass
+            if type(dq_nominal) is float:
+                dq_nominal = self._broadcast(4, dq_nominal)
+            if type(ddq_nominal) is float:
+                ddq_nominal = self._broadcast(5, ddq_nominal)
+            try:
+                code = self._nominal_step(self._buf, q, q_nominal, dq_nominal, ddq_nominal, h)
+            except TypeError:  # not a float64 C-contiguous vector: converted below
+                code = NOT_STEPPED
+            if code != NOT_STEPPED:
+                return self._u.copy()
         if type(dq) is float:
             dq = self._broadcast(1, dq)
         if type(ddq) is float:
@@ -216,17 +244,15 @@ class Controller:
             dq_nominal = self._broadcast(4, dq_nominal)
         if type(ddq_nominal) is float:
             ddq_nominal = self._broadcast(5, ddq_nominal)
-        u = self._u
         try:
-            code = self._vector_step(self._kind, self._params, self._state, q, dq, ddq,
-                                     q_nominal, dq_nominal, ddq_nominal, u, h)
+            code = self._vector_step(self._buf, q, dq, ddq, q_nominal, dq_nominal,
+                                     ddq_nominal, h)
         except TypeError:  # not a float64 C-contiguous vector: converted below
             code = NOT_STEPPED
         if code == NOT_STEPPED:
-            self._vector_step(self._kind, self._params, self._state,
-                              *self._vectors((q, dq, ddq, q_nominal, dq_nominal,
-                                              ddq_nominal)), u, h)
-        return u.copy()
+            self._vector_step(self._buf, *self._vectors((q, dq, ddq, q_nominal, dq_nominal,
+                                                         ddq_nominal)), h)
+        return self._u.copy()
 
     def _spacing(self, spacing: Any) -> float:
         """The ``P_SPACING`` entry for a measured ``spacing`` (validated)."""
@@ -251,7 +277,7 @@ class Controller:
         out = []
         for r in _ROWS:
             v = args[r]
-            if type(v) is not float:
+            if type(v) is not float and type(v) is not np.float64:  # both exact as float()
                 self._vector(_NAMES[r], v, r)
                 v = float(self._rows[r][0])
             out.append(v)
@@ -360,7 +386,10 @@ class Controller:
         if self._kind == CONTROLLER_RFPT:
             rfpt_rederive(self._params, p_new, self._state)
         self.config = new
-        self._params = p_new
+        if p_new.shape == self._params.shape:
+            self._params[:] = p_new
+        else:
+            self._bind(p_new, self._state.copy())
 
     @property
     def fault(self) -> Fault | None:

@@ -1,19 +1,28 @@
 """The per-step API's compiled entry points (``rfpt.Controller.step``): one call per cycle.
 
-A call from Python pays for every argument numba's dispatcher types and unboxes, and for
-every numpy operation of the glue around it; at 1 kHz in a ROS node that is most of the cycle
-(docs/benchmarks.md, "The per-step API").  So the per-step API calls one of two entry points,
-compiled eagerly for one signature (the dispatcher then only matches types, never compiles;
-any other argument type raises ``TypeError`` and the caller converts):
+A call from Python pays for every argument numba types and unboxes (an array costs far more
+than a number) and for every numpy operation of the glue around it; at 1 kHz in a ROS node
+that is most of the cycle (docs/benchmarks.md, "The per-step API").  So a controller keeps
+everything the compiled cycle reads and writes in one float64 buffer:
 
-* ``scalar_step`` for one axis: the six inputs and the sample spacing as numbers, the output
-  returned as a number; the inputs go into a work vector inside the compiled code, so no
-  numpy array is made or filled in Python.  Its compiled entry point itself is called (no
-  dispatcher: it converts each number with ``float()`` and never checks an array), so the
-  caller passes Python floats and the controller's own float64 arrays only.
-* ``vector_step`` for ``n`` joints: float64 C-contiguous vectors as the caller gives them; a
-  vector whose length is not the controller's is refused (``NOT_STEPPED``) before anything
-  is written, so the caller's checks run only on that path.
+    [kind, n, m] [inputs: 6 rows of n] [outputs: n] [NaN: n] [parameters: m] [state]
+
+(the header as numbers: controller kind, joints ``n``, parameter count ``m``; the inputs in
+the order ``q, dq, ddq, q_nom, dq_nom, ddq_nom``; the NaN row the derivatives not measured),
+and the per-step call passes that buffer,
+the caller's inputs and the sample spacing:
+
+* ``scalar_step`` for one axis: the six inputs as numbers, the output returned as a number;
+  the inputs go into the buffer inside the compiled code, so no numpy array is made or
+  filled in Python.  Its compiled entry point itself is called (no dispatcher: it converts
+  each number with ``float()`` and never checks an array), so the caller passes Python floats
+  and a buffer of ``new_buffer`` only.
+* ``vector_step`` for ``n`` joints: float64 C-contiguous vectors as the caller gives them,
+  through numba's dispatcher compiled for that one signature (it matches the types and never
+  compiles; any other type raises ``TypeError``); a vector whose length is not ``n`` is
+  refused (``NOT_STEPPED``) before anything is written, so the caller's checks and
+  conversions run only on that path.  Without measured derivatives (the usual call) a
+  second entry takes the four nominal-trajectory inputs only.
 
 Both write the spacing into the parameters (``P_SPACING``, RFPT/CTC only) and run the same
 ``controller_step`` as ``rfpt.simulate``.  The model argument is bound as a global of the
@@ -29,21 +38,47 @@ from typing import Any
 
 import numpy as np
 from numba import njit, types
+from numba.extending import register_jitable
 
 from ._dispatch import CONTROLLER_RFPT, controller_step
 from ._rfpt_config import P_SPACING
 
+B_KIND, B_JOINTS, B_PARAMS, HEADER = 0, 1, 2, 3
+"""The buffer's header: controller kind, joints ``n``, parameter count ``m``; its length."""
+
+N_INPUTS = 6
+"""Input rows of the buffer: ``q, dq, ddq, q_nom, dq_nom, ddq_nom``."""
+
 NOT_STEPPED = -1
 """``vector_step``'s return when an input's length is not the controller's (nothing done)."""
 
-W_SIZE = 7
-"""Length of ``scalar_step``'s work vector: the six inputs and the output."""
-
 _VECTOR = types.float64[::1]
-SCALAR_ARGS = (types.int64, _VECTOR, _VECTOR, _VECTOR) + (types.float64,) * 7
-"""``scalar_step(kind, p, s, w, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing) -> u``."""
-VECTOR_ARGS = (types.int64,) + (_VECTOR,) * 9 + (types.float64,)
-"""``vector_step(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, spacing) -> fault``."""
+SCALAR_ARGS = (_VECTOR,) + (types.float64,) * 7
+"""``scalar_step(buffer, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing) -> u``."""
+VECTOR_ARGS = (_VECTOR,) * 7 + (types.float64,)
+"""``vector_step(buffer, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing) -> fault``."""
+NOMINAL_ARGS = (_VECTOR,) * 5 + (types.float64,)
+"""``vector_step``'s second entry: ``(buffer, q, q_nom, dq_nom, ddq_nom, spacing) -> fault``."""
+
+
+@register_jitable
+def buffer_offsets(n: int, m: int) -> tuple[int, int, int, int, int]:
+    """Offsets of the inputs, outputs, NaN row, parameters and state in a buffer of ``n``
+    joints and ``m`` parameters (module docstring; Python and compiled)."""
+    u0 = HEADER + N_INPUTS * n
+    return HEADER, u0, u0 + n, u0 + 2 * n, u0 + 2 * n + m
+
+
+def new_buffer(kind: int, n: int, params: np.ndarray, state_size: int) -> np.ndarray:
+    """A zeroed buffer for a controller of ``kind`` on ``n`` joints with the packed
+    ``params`` (module docstring)."""
+    m = params.shape[0]
+    _, _, nan0, p0, s0 = buffer_offsets(n, m)
+    buf = np.zeros(s0 + state_size)
+    buf[B_KIND], buf[B_JOINTS], buf[B_PARAMS] = kind, n, m
+    buf[nan0:p0] = np.nan
+    buf[p0:s0] = params
+    return buf
 
 
 @njit(cache=True, error_model="numpy")
@@ -61,34 +96,50 @@ def scalar_step(model_fn: Any) -> Any:
     ``SCALAR_ARGS`` itself (no type dispatch; module docstring)."""
     fn = model_fn
 
-    def step(kind, p, s, w, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing):  # pragma: no cover
+    def step(buf, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing):  # pragma: no cover
+        kind, m = int(buf[B_KIND]), int(buf[B_PARAMS])
+        i0, u0, nan0, p0, s0 = buffer_offsets(1, m)
+        p = buf[p0:s0]
         if kind == CONTROLLER_RFPT:
             p[P_SPACING] = spacing
-        w[0] = q
-        w[1] = dq
-        w[2] = ddq
-        w[3] = q_nom
-        w[4] = dq_nom
-        w[5] = ddq_nom
-        _controller_step_call(kind, p, s, w[0:1], w[1:2], w[2:3], w[3:4], w[4:5], w[5:6],
-                              w[6:7], fn)
-        return w[6]
+        buf[i0] = q
+        buf[i0 + 1] = dq
+        buf[i0 + 2] = ddq
+        buf[i0 + 3] = q_nom
+        buf[i0 + 4] = dq_nom
+        buf[i0 + 5] = ddq_nom
+        _controller_step_call(kind, p, buf[s0:], buf[i0:i0 + 1], buf[i0 + 1:i0 + 2],
+                              buf[i0 + 2:i0 + 3], buf[i0 + 3:i0 + 4], buf[i0 + 4:i0 + 5],
+                              buf[i0 + 5:u0], buf[u0:nan0], fn)
+        return buf[u0]
 
     return njit(SCALAR_ARGS, error_model="numpy")(step).get_overload(SCALAR_ARGS)
 
 
 @functools.cache
-def vector_step(model_fn: Any) -> Any:
-    """The ``n``-joint entry point with the model argument bound (``VECTOR_ARGS``)."""
+def vector_step(model_fn: Any) -> tuple[Any, Any]:
+    """The ``n``-joint entry points with the model argument bound: ``VECTOR_ARGS``, and
+    ``NOMINAL_ARGS`` for a cycle without measured derivatives (``dq``, ``ddq`` the buffer's
+    NaN row: two vectors fewer to pass)."""
     fn = model_fn
 
-    def step(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, spacing):  # pragma: no cover
-        n = u.shape[0]
+    def step(buf, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing):  # pragma: no cover
+        kind, n, m = int(buf[B_KIND]), int(buf[B_JOINTS]), int(buf[B_PARAMS])
         if (q.shape[0] != n or dq.shape[0] != n or ddq.shape[0] != n or q_nom.shape[0] != n
                 or dq_nom.shape[0] != n or ddq_nom.shape[0] != n):
             return NOT_STEPPED
+        _, u0, nan0, p0, s0 = buffer_offsets(n, m)
+        p = buf[p0:s0]
         if kind == CONTROLLER_RFPT:
             p[P_SPACING] = spacing
-        return _controller_step_call(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, fn)
+        return _controller_step_call(kind, p, buf[s0:], q, dq, ddq, q_nom, dq_nom, ddq_nom,
+                                     buf[u0:nan0], fn)
 
-    return njit(VECTOR_ARGS, error_model="numpy")(step)
+    full = njit(VECTOR_ARGS, error_model="numpy")(step)
+
+    def nominal(buf, q, q_nom, dq_nom, ddq_nom, spacing):  # pragma: no cover
+        _, _, nan0, p0, _ = buffer_offsets(int(buf[B_JOINTS]), int(buf[B_PARAMS]))
+        nan = buf[nan0:p0]
+        return full(buf, q, nan, nan, q_nom, dq_nom, ddq_nom, spacing)
+
+    return full, njit(NOMINAL_ARGS, error_model="numpy")(nominal)
