@@ -371,21 +371,33 @@ def bench_cold_start() -> dict:
 
 
 def bench_memory(runs: int, duration: float) -> dict:
+    """Peak RSS of a fresh process running a ``runs``-run summary-only sweep.  The peak is the
+    process's own high-water mark (``VmHWM`` of /proc/self/status), not ``ru_maxrss``: on
+    Linux a child's ``ru_maxrss`` starts from its parent's peak at ``exec`` (the kernel keeps
+    the larger of the two), so it reported this benchmark process's own 1.1 GB
+    (docs/benchmarks.md, "Sweep memory")."""
     code = textwrap.dedent(f"""
-        import json, resource, sys, tempfile, time
+        import json, re, resource, sys, tempfile, time
         from rfpt.sweep import run_sweep, sweep_from_dict
         doc = {{"name": "mem", "base": {SCENARIO!r}, "fixed": {{"duration": {duration!r}}},
                "sweep": {{"chunk_size": 5000}}, "axes": {{"seed": {{"range": [0, {runs}]}}}}}}
         t0 = time.perf_counter()
         ds = run_sweep(sweep_from_dict(doc), tempfile.mkdtemp(), progress=False, report=False)
         wall = time.perf_counter() - t0
-        rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
-        print(json.dumps({{"rss": rss, "wall": wall, "done": int(ds.attrs["runs_done"])}}))
+        maxrss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+        try:
+            with open("/proc/self/status") as f:
+                rss = int(re.search(r"VmHWM:\\s+(\\d+) kB", f.read()).group(1)) / 1024.0
+        except (OSError, AttributeError):  # not Linux: ru_maxrss (own peak there)
+            rss = maxrss
+        print(json.dumps({{"rss": rss, "maxrss": maxrss, "wall": wall,
+                          "done": int(ds.attrs["runs_done"])}}))
     """)
     out = subprocess.run([sys.executable, "-c", code], env=_env(), capture_output=True,
                          text=True, check=True)
     r = json.loads(out.stdout.strip().splitlines()[-1])
-    return {"sweep_100k_peak_rss_mb": r["rss"], "sweep_100k_runs": r["done"],
+    return {"sweep_100k_peak_rss_mb": r["rss"], "sweep_100k_ru_maxrss_mb": r["maxrss"],
+            "sweep_100k_runs": r["done"],
             "sweep_100k_run_duration_s": duration, "sweep_100k_wall_s": r["wall"]}
 
 

@@ -41,6 +41,10 @@ from ._run import (
     runs_in_python,
 )
 
+RUNS_PER_CHUNK = 1
+"""Runs a thread takes at a time from the batch (``numba.parallel_chunksize``): a run is at
+least thousands of cycles, so taking them one by one costs nothing and balances the threads."""
+
 DEFAULT_ERROR_BOUND = 1.0e6
 """Error bound of a run (the default of ``rfpt.simulate``); the loop stops a run already at
 ``DIVERGENCE_FACTOR`` times the reference's scale (``rfpt.sim._run.divergence_bound``)."""
@@ -153,6 +157,34 @@ def batch_key(spec: RunSpec) -> tuple[Any, ...]:
             outputs)
 
 
+def batch_keys(specs: Sequence[RunSpec]) -> list[tuple[Any, ...]]:
+    """``batch_key`` of every run, computed once per distinct plant and controller object
+    (the runs of a sweep share them: packing a controller costs a millisecond)."""
+    seen: dict[tuple[int, int], tuple[Any, ...]] = {}
+    out = []
+    for s in specs:
+        ident = (id(s.plant), id(s.controller))
+        if ident not in seen:
+            seen[ident] = batch_key(s)
+        out.append(seen[ident])
+    return out
+
+
+class _Once:
+    """Values computed once per distinct object for one ``pack_runs`` call (the objects are
+    alive for the whole call, so their ``id`` is stable): a sweep's runs share their
+    scenario's controller, trajectory, sensor, actuator and timing, and packing those per run
+    cost milliseconds (docs/benchmarks.md, "Batch engine on two threads")."""
+
+    def __init__(self) -> None:
+        self._values: dict[tuple[Any, ...], Any] = {}
+
+    def __call__(self, key: tuple[Any, ...], make: Any) -> Any:
+        if key not in self._values:
+            self._values[key] = make()
+        return self._values[key]
+
+
 def _n_steps(duration: float, dt: float) -> int:
     return int(round(duration / dt))
 
@@ -170,38 +202,45 @@ def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
     from ._simulate import controller_dt_index, fault_schedule
     from ._timing import Timing
 
-    key = batch_key(specs[0])
+    keys = batch_keys(specs)
+    key = keys[0]
     rows: dict[str, list[Any]] = {k: [] for k in _ROW_FIELDS}
-    packed_ctrl: dict[int, np.ndarray] = {}
+    once = _Once()
     for j, s in enumerate(specs):
-        if batch_key(s) != key:
-            raise ValueError(f"run {j}: plant/controller kind {batch_key(s)} differs from the "
+        if keys[j] != key:
+            raise ValueError(f"run {j}: plant/controller kind {keys[j]} differs from the "
                              f"batch's {key}; group runs with batch_key()")
         check.integer(f"specs[{j}].seed", s.seed, ge=0, le=2**32 - 1)
-        cid = id(s.controller)
-        if cid not in packed_ctrl:
-            packed_ctrl[cid] = s.controller.pack()
         dt = float(s.controller.dt)
+        n_steps = _n_steps(s.duration, dt)
+        traj_p = once(("traj", id(s.trajectory)), s.trajectory.pack)
         rows["plant_p"].append(s.plant.params)
         rows["x0"].append(s.plant.x0)
-        rows["ctrl_p"].append(packed_ctrl[cid])
-        rows["traj_p"].append(s.trajectory.pack())
-        rows["sensor"].append(s.sensor.pack())
-        rows["actuator"].append(s.actuator.pack())
-        timing = s.timing if s.timing is not None else Timing()
-        timing.check(dt)
-        dt_index = controller_dt_index(s.controller) if timing.controller_dt == "measured" \
-            else -1
-        rows["timing"].append(timing.pack(dt_index))
+        rows["ctrl_p"].append(once(("ctrl", id(s.controller)), s.controller.pack))
+        rows["traj_p"].append(traj_p)
+        rows["sensor"].append(once(("sensor", id(s.sensor)), s.sensor.pack))
+        rows["actuator"].append(once(("actuator", id(s.actuator)), s.actuator.pack))
+
+        def timing_row(s: RunSpec = s, dt: float = dt) -> np.ndarray:
+            timing = s.timing if s.timing is not None else Timing()
+            timing.check(dt)
+            dt_index = controller_dt_index(s.controller) \
+                if timing.controller_dt == "measured" else -1
+            return timing.pack(dt_index)
+        rows["timing"].append(once(("timing", id(s.timing), id(s.controller), dt), timing_row))
         rows["dt"].append(dt)
-        n_steps = _n_steps(s.duration, dt)
         rows["n_steps"].append(n_steps)
-        rows["faults"].append(fault_schedule(s.faults, dt, n_steps, s.sensor, s.actuator))
+        rows["faults"].append(once(
+            ("faults", id(s.faults), dt, n_steps, id(s.sensor), id(s.actuator)),
+            lambda s=s, dt=dt, n_steps=n_steps: fault_schedule(s.faults, dt, n_steps, s.sensor,
+                                                               s.actuator)))
         rows["n_sub"].append(int(s.substeps))
         rows["seeds"].append(int(s.seed))
-        rows["error_bound"].append(divergence_bound(float(s.error_bound), rows["traj_p"][-1], dt,
-                                                    n_steps, s.plant.x0,
-                                                    s.plant.output_indices))
+        rows["error_bound"].append(once(
+            ("bound", float(s.error_bound), id(s.trajectory), id(s.plant), dt, n_steps),
+            lambda s=s, traj_p=traj_p, dt=dt, n_steps=n_steps: divergence_bound(
+                float(s.error_bound), traj_p, dt, n_steps, s.plant.x0,
+                s.plant.output_indices)))
     ints = {"n_steps", "n_sub", "seeds"}
     arrays = {k: np.ascontiguousarray(np.array(v, dtype=np.int64 if k in ints else float))
               for k, v in rows.items() if k != "faults"}
@@ -308,13 +347,17 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
 
             ref, advance, derivative = plant_arguments(batch.plant_kind, batch.plant_impl,
                                                        batch.n_joints)
-            batch_closed_loop(batch.plant_kind, batch.plant_p, ref, batch.x0, batch.outputs,
-                              batch.ctrl_kind, batch.ctrl_p, batch.ctrl_state_size,
-                              batch.traj_p, batch.sensor, batch.actuator, batch.timing,
-                              batch.dt, batch.n_steps, batch.n_sub, batch.seeds, batch.faults,
-                              batch.error_bound, log, max(log_every, 1), metrics, final,
-                              advance, derivative,
-                              model_function(getattr(batch.controller, "model", None)))
+            # one run per chunk, handed to whichever thread is free (numba's default splits
+            # the runs into one equal block per thread up front: on a shared machine the
+            # batch then waits for the thread that was descheduled most)
+            with numba.parallel_chunksize(RUNS_PER_CHUNK):
+                batch_closed_loop(batch.plant_kind, batch.plant_p, ref, batch.x0, batch.outputs,
+                                  batch.ctrl_kind, batch.ctrl_p, batch.ctrl_state_size,
+                                  batch.traj_p, batch.sensor, batch.actuator, batch.timing,
+                                  batch.dt, batch.n_steps, batch.n_sub, batch.seeds, batch.faults,
+                                  batch.error_bound, log, max(log_every, 1), metrics, final,
+                                  advance, derivative,
+                                  model_function(getattr(batch.controller, "model", None)))
     finally:
         numba.set_num_threads(old)
     if n and batch.plant_kind in (PLANT_PYTHON, PLANT_COMPILED):
@@ -369,8 +412,8 @@ def simulate_batch(runs: Sequence[Any], *, seeds: Sequence[int] | None = None,
         else:
             specs.append(run_spec(r, seed))
     groups: dict[tuple, list[int]] = {}
-    for i, s in enumerate(specs):
-        groups.setdefault(batch_key(s), []).append(i)
+    for i, k in enumerate(batch_keys(specs)):
+        groups.setdefault(k, []).append(i)
     n = len(specs)
     s_max = max((len(s.plant.x0) for s in specs), default=0)
     joints = max((s.plant.n_joints for s in specs), default=1)

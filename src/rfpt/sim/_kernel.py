@@ -360,10 +360,19 @@ def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x0: 
     """
     n = plant_p.shape[0]
     for i in prange(n):
+        # every run on private copies of its rows: a row view shares the stacked array's
+        # reference count, which the plant's and model's compiled functions update at every
+        # slice they take -- from all threads at once, one cache line bouncing between the
+        # cores (docs/benchmarks.md, "Batch engine on two threads")
         x = x0[i].copy()
         state = np.zeros(ctrl_state_size)
-        closed_loop(plant_kind, plant_p[i], plant_ref, x, outputs, ctrl_kind, ctrl_p[i], state,
-                    traj_p[i], sensor[i], actuator[i], timing[i], dt[i], n_steps[i], n_sub[i],
-                    seeds[i], faults[i], error_bound[i], log[i], log_every, metrics[i],
-                    advance_fn, derivative_fn, model_fn)
+        run_log = log[i].copy()
+        run_metrics = metrics[i].copy()
+        closed_loop(plant_kind, plant_p[i].copy(), plant_ref, x, outputs.copy(), ctrl_kind,
+                    ctrl_p[i].copy(), state, traj_p[i].copy(), sensor[i].copy(),
+                    actuator[i].copy(), timing[i].copy(), dt[i], n_steps[i], n_sub[i],
+                    seeds[i], faults[i].copy(), error_bound[i], run_log, log_every,
+                    run_metrics, advance_fn, derivative_fn, model_fn)
+        log[i] = run_log
+        metrics[i] = run_metrics
         final_state[i] = x
