@@ -61,3 +61,19 @@ def test_bad_batch_input_is_named(scenarios):
         simulate_batch(scenarios[:1], log_every=-1)
     with pytest.raises(ValueError, match="seed"):
         simulate_batch(scenarios[:1], seeds=[-1])
+
+
+def test_packing_shared_objects_once_packs_each_run_as_alone(scenarios):
+    """pack_runs packs an object shared by many runs once (a sweep's runs share their
+    scenario's controller, trajectory, sensor...): every row equals the run packed alone."""
+    mixed = scenarios[:7]  # same plant kind, controllers / trajectories / sensors differ
+    specs = [run_spec(mixed[i % len(mixed)], seed=i) for i in range(3 * len(mixed))]
+    batch = pack_runs(specs)
+    for i, spec in enumerate(specs):
+        alone = pack_runs([spec])
+        for field in ("plant_p", "x0", "ctrl_p", "traj_p", "sensor", "actuator", "timing",
+                      "dt", "n_steps", "n_sub", "seeds", "error_bound"):
+            np.testing.assert_array_equal(getattr(batch, field)[i], getattr(alone, field)[0],
+                                          err_msg=f"run {i}: {field}")
+        rows = alone.faults[0].shape[0]
+        np.testing.assert_array_equal(batch.faults[i][:rows], alone.faults[0])
