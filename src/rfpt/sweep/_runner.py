@@ -79,7 +79,8 @@ def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask | RobotChunkTask:
     """Pack the runs of chunk ``chunk`` of a validated sweep."""
     runs = [sweep.scenario_of(flat) for flat in sweep.chunk_range(chunk)]
     width = sweep.metrics_width
-    if any(stepped_in_python(sc) for sc, _ in runs):
+    distinct = {id(sc): sc for sc, _ in runs}.values()  # a chunk's runs share scenarios
+    if any(stepped_in_python(sc) for sc in distinct):
         return RobotChunkTask(chunk, runs, width, sweep.error_bound)
     specs = [run_spec(sc, seed, sc.error_bound if sweep.error_bound is None
                       else sweep.error_bound) for sc, seed in runs]

@@ -186,7 +186,8 @@ class Sweep:
 
     def point(self, flat: int) -> dict[str, Any]:
         """Overrides of run ``flat`` (C order over ``dims``)."""
-        idx = np.unravel_index(flat, self.shape) if self.shape else ()
+        shape = self.shape
+        idx = np.unravel_index(flat, shape) if shape else ()
         out: dict[str, Any] = {}
         for a, i in zip(self.grid_axes, idx, strict=False):
             out[a.name] = a.values[int(i)]
