@@ -95,12 +95,12 @@ def test_a_new_process_loads_the_compiled_copy_from_the_cache(vdp):
         f"sys.path.insert(0, {str(Path(__file__).parent)!r})\n"
         "import numpy as np, rfpt\n"
         "from rfpt.experiments import load_scenario\n"
-        "from rfpt.sim._kernel import closed_loop\n"
+        "from rfpt.sim._kernel import _cycles\n"
         "from test_user_plants import _run, vdp_in_place\n"
         "sc = dataclasses.replace(load_scenario('vdp_double_compartment_noisy'), duration=0.05)\n"
         "p = rfpt.Plant.from_function(vdp_in_place, x0=sc.plant.x0, params=sc.plant.params)\n"
         "q = _run(sc, p).q\n"
-        "stats = closed_loop.stats\n"
+        "stats = _cycles.stats\n"
         "print(sum(stats.cache_hits.values()), sum(stats.cache_misses.values()))\n"
         "print(q.tobytes().hex())\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,

@@ -154,17 +154,18 @@ def _secant(p: np.ndarray, target: float, dq: np.ndarray, q: np.ndarray, x: np.n
     Mirrors ``model_acceleration`` of firmware/src/rfpt.c with a ``model_fn`` hook."""
     a = w[0:1]
     out = w[1:2]
+    one = a.shape[0]  # 1, not a literal: the model compiled once, as for n joints
     a[0] = x[0]
-    evaluate_model(p, 1, a, dq, q, out, model_fn)
+    evaluate_model(p, one, a, dq, q, out, model_fn)
     xa = a[0]
     ua = out[0]
     a[0] = xa + 1.0
-    evaluate_model(p, 1, a, dq, q, out, model_fn)
+    evaluate_model(p, one, a, dq, q, out, model_fn)
     xb = a[0]
     ub = out[0]
     for _ in range(MODEL_INVERSION_ITERATIONS):
         a[0] = xa + (target - ua) * (xb - xa) / (ub - ua)
-        evaluate_model(p, 1, a, dq, q, out, model_fn)
+        evaluate_model(p, one, a, dq, q, out, model_fn)
         if abs(out[0] - target) <= MODEL_INVERSION_TOLERANCE * (1.0 + abs(target)):
             x[0] = a[0]
             return True

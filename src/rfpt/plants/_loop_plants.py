@@ -38,8 +38,9 @@ PLANT_ADVANCE = types.void(types.float64[::1], types.float64[::1], types.float64
 """``advance(p, x, u, t, h, n_steps, work)``: ``n_steps`` RK4 steps of ``h`` from ``t`` with
 ``u`` held, ``x`` in place; ``work``: 5 x len(x) scratch."""
 PLANT_DERIVATIVE = types.void(types.float64[::1], types.float64[::1], types.float64[::1],
-                              types.float64, types.float64[::1])
-"""``derivative(p, x, u, t, dx)``: the time derivative at ``(t, x, u)`` into ``dx``."""
+                              types.float64, types.float64[::1], types.float64[:, ::1])
+"""``derivative(p, x, u, t, dx, work)``: the time derivative at ``(t, x, u)`` into ``dx``
+(``work``: the loop's plant work array, as for ``advance``)."""
 
 
 MAX_STACK_STATE = 64
@@ -99,12 +100,8 @@ def loop_plant_derivative(kind: int, p: np.ndarray, ref: int, x: np.ndarray, u: 
     (``work``: the loop's plant work array, ``loop_plant_work_rows``)."""
     if kind <= PLANT_DC_MOTOR_INDUCTIVE:
         plant_derivative(kind, p, x, u[0], t, dx)
-    elif kind == PLANT_ARM2:
-        _arm2_derivative(p, x, u, dx)
-    elif kind == PLANT_TABLE:
-        table_derivative(p, x, u, dx, work)
-    elif kind == PLANT_COMPILED:
-        derivative_fn(p, x, u, t, dx)
+    elif kind <= PLANT_COMPILED:  # the arm, a table, a user's: first-class functions
+        derivative_fn(p, x, u, t, dx, work)
     else:
         python_plant_derivative(ref, p, x, u, t, dx)
 
@@ -115,11 +112,7 @@ def loop_plant_advance(kind: int, p: np.ndarray, ref: int, x: np.ndarray, u: np.
     """Advance the plant by ``n_steps`` steps of ``h`` [s] from ``t`` with ``u`` held."""
     if kind <= PLANT_DC_MOTOR_INDUCTIVE:
         rk4_steps(kind, p, x, u[0], t, h, n_steps)
-    elif kind == PLANT_ARM2:
-        arm2_rk4(p, x, u[0], u[1], h, n_steps)
-    elif kind == PLANT_TABLE:
-        table_rk4(p, x, u, h, n_steps, work)
-    elif kind == PLANT_COMPILED:
+    elif kind <= PLANT_COMPILED:  # the arm, a table, a user's: first-class functions
         advance_fn(p, x, u, t, h, n_steps, work)
     else:
         python_plant_advance(ref, p, x, u, t, h, n_steps, work)
@@ -169,7 +162,7 @@ def plant_functions(func: Any, form: str, n_state: int, n_inputs: int) -> tuple[
                 for i in range(n):
                     dx[i] = d[i]
 
-    def derivative(p, x, u, t, dx):  # pragma: no cover -- compiled
+    def derivative(p, x, u, t, dx, work):  # pragma: no cover -- compiled
         deriv(p, x, u, t, dx)
 
     def advance_on_stack(p, x, u, t, h, n_steps, work):  # pragma: no cover -- compiled
@@ -223,9 +216,41 @@ def no_plant_functions() -> tuple[Any, Any]:
         for i in range(x.shape[0]):
             x[i] = np.nan
 
-    def derivative(p, x, u, t, dx):  # pragma: no cover -- compiled
+    def derivative(p, x, u, t, dx, work):  # pragma: no cover -- compiled
         for i in range(dx.shape[0]):
             dx[i] = np.nan
 
+    return (cfunc(PLANT_ADVANCE, cache=True, error_model="numpy")(advance),
+            cfunc(PLANT_DERIVATIVE, cache=True, error_model="numpy")(derivative))
+
+
+def _arm2_advance(p, x, u, t, h, n_steps, work):  # pragma: no cover -- compiled
+    arm2_rk4(p, x, u[0], u[1], h, n_steps)
+
+
+def _arm2_derivative_fn(p, x, u, t, dx, work):  # pragma: no cover -- compiled
+    _arm2_derivative(p, x, u, dx)
+
+
+def _table_advance(p, x, u, t, h, n_steps, work):  # pragma: no cover -- compiled
+    table_rk4(p, x, u, h, n_steps, work)
+
+
+def _table_derivative(p, x, u, t, dx, work):  # pragma: no cover -- compiled
+    table_derivative(p, x, u, dx, work)
+
+
+@functools.cache
+def builtin_plant_functions(kind: int) -> tuple[Any, Any]:
+    """``(advance, derivative)`` first-class functions of the closed-form arm
+    (``PLANT_ARM2``) or a rigid-body table (``PLANT_TABLE``): their own RK4 and derivative,
+    compiled once and cached on disk, passed to the loop as a user's compiled plant is.  The
+    loop's own compiled code thus holds only the one-axis plants inline; the arm's and the
+    table's code is compiled in a process that runs them, not in every one (and not again
+    into each function that calls the loop: docs/benchmarks.md, "Cold compile")."""
+    from numba import cfunc
+
+    advance, derivative = ((_arm2_advance, _arm2_derivative_fn) if kind == PLANT_ARM2
+                           else (_table_advance, _table_derivative))
     return (cfunc(PLANT_ADVANCE, cache=True, error_model="numpy")(advance),
             cfunc(PLANT_DERIVATIVE, cache=True, error_model="numpy")(derivative))

@@ -20,6 +20,7 @@ Python plants and models are called in object mode through their registry keys
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 from numba import njit, prange
@@ -30,6 +31,7 @@ from rfpt.controllers._dispatch import (
     controller_step,
 )
 from rfpt.controllers._rfpt_layout import P_ANTI_WINDUP, P_DERIVATIVES, P_SPACING
+from rfpt.plants._dispatch import PLANT_TABLE
 from rfpt.plants._loop_plants import (
     loop_plant_advance,
     loop_plant_derivative,
@@ -37,6 +39,7 @@ from rfpt.plants._loop_plants import (
     loop_plant_work_rows,
 )
 from rfpt.plants._pyplant import python_plant_advance_derivative
+from rfpt.plants._table_loop import TABLE_RK4_ROWS, table_work_rows
 from rfpt.sim._cycle_steps import (
     N_V,
     N_VIN,
@@ -109,7 +112,7 @@ def _reference(traj_p: np.ndarray, t: float, q: np.ndarray, dq: np.ndarray,
     reference_at(traj_p, t, q, dq, ddq)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")  # compile time: into the batch kernel
 def closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
                 outputs: np.ndarray, ctrl_kind: int, ctrl_p: np.ndarray, ctrl_s: np.ndarray,
                 traj_p: np.ndarray, sensor: np.ndarray, actuator: np.ndarray,
@@ -148,8 +151,6 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndar
         A user's compiled plant and model (``rfpt.plants._loop_plants.plant_functions``,
         ``rfpt.plants._model.model_function``); placeholders otherwise.
     """
-    np.random.seed(seed)  # noqa: NPY002 -- numba: per-thread legacy MT19937, seeded per run
-    init_metrics(metrics)
     n = outputs.shape[0]
     work_rows = loop_plant_work_rows(plant_kind, x.shape[0])
     scratch = (np.empty(x.shape[0]), np.empty((work_rows, x.shape[0])), np.zeros((N_VIN, n)),
@@ -159,6 +160,30 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndar
     _cycles(plant_kind, plant_p, plant_ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, traj_p,
             sensor, actuator, timing, dt, n_steps, n_sub, seed, faults, error_bound, log,
             log_every, metrics, advance_fn, derivative_fn, model_fn, scratch, p_ctrl)
+
+
+def run_cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
+               outputs: np.ndarray, ctrl_kind: int, ctrl_p: np.ndarray, ctrl_s: np.ndarray,
+               traj_p: np.ndarray, sensor: np.ndarray, actuator: np.ndarray,
+               timing: np.ndarray, dt: float, n_steps: int, n_sub: int, seed: int,
+               faults: np.ndarray, error_bound: float, log: np.ndarray, log_every: int,
+               metrics: np.ndarray, advance_fn: Any, derivative_fn: Any,
+               model_fn: Any) -> None:
+    """``closed_loop`` called from Python: the same work arrays made here, then the same
+    compiled cycles.  A single run thus compiles ``_cycles`` alone; ``closed_loop`` (which
+    links and optimizes all of ``_cycles`` again) only where a compiled batch calls it
+    (docs/benchmarks.md, "Cold compile")."""
+    n = outputs.shape[0]
+    m = x.shape[0]
+    rows = table_work_rows.py_func(m) if plant_kind == PLANT_TABLE else TABLE_RK4_ROWS
+    scratch = (np.empty(m), np.empty((rows, m)), np.zeros((N_VIN, n)), np.zeros((N_V, n)),
+               np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64),
+               np.empty(1, dtype=np.uint64))
+    p_ctrl = ctrl_p.copy() if timing[T_MEASURED_DT] != 0.0 else ctrl_p
+    _cycles(plant_kind, plant_p, plant_ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, traj_p,
+            sensor, actuator, timing, float(dt), int(n_steps), int(n_sub), int(seed), faults,
+            float(error_bound), log, int(log_every), metrics, advance_fn, derivative_fn,
+            model_fn, scratch, p_ctrl)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -174,6 +199,8 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
     per cycle, more than the controller's arithmetic (docs/architecture.md, "Hot path")."""
     n = outputs.shape[0]
     n_log = log.shape[0]
+    np.random.seed(seed)  # noqa: NPY002 -- numba: per-thread legacy MT19937, seeded per run
+    init_metrics(metrics)
     dx, work, vin, v, forced, cursor, rng = scratch
     h = dt / n_sub
     ss_start = n_steps // 2
@@ -202,7 +229,7 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
                           derivative_fn)
     _take_sample(v, x, dx, outputs)
     steps = 0
-    log_row = 0
+    log_row = np.int64(0)  # not a literal 0: _log compiled once
     log_countdown = 0
     any_timing = (jitter_kind != JITTER_NONE or read_latency > 0.0 or output_latency > 0.0
                   or p_miss > 0.0)

@@ -15,7 +15,8 @@ from typing import Any
 
 import numpy as np
 
-from ..plants._loop_plants import no_plant_functions, plant_functions
+from ..plants._dispatch import PLANT_ARM2, PLANT_TABLE
+from ..plants._loop_plants import builtin_plant_functions, no_plant_functions, plant_functions
 from ..plants._model import Model, model_function
 from ..plants._pyplant import key_of
 from ..plants._user import PLANT_COMPILED, PLANT_PYTHON, PLANT_STEPPER
@@ -69,10 +70,12 @@ def divergence_bound(error_bound: float, traj_p: np.ndarray, dt: float, n_steps:
 
 def plant_arguments(kind: int, impl: Any, n_inputs: int) -> tuple[int, Any, Any]:
     """``(registry key, advance, derivative)`` of a plant for the loop: a Python plant's key
-    (0 otherwise) and a compiled user plant's first-class functions (placeholders
-    otherwise)."""
+    (0 otherwise) and the first-class functions of a compiled user plant, the closed-form
+    arm or a table (placeholders otherwise)."""
     if kind == PLANT_COMPILED:
         return (0, *plant_functions(impl.func, impl.form, impl.n_state, n_inputs))
+    if kind in (PLANT_ARM2, PLANT_TABLE):
+        return (0, *builtin_plant_functions(kind))
     if kind in (PLANT_PYTHON, PLANT_STEPPER):
         return (key_of(impl), *no_plant_functions())
     return (0, *no_plant_functions())
@@ -115,12 +118,12 @@ def run_closed_loop(kind: int, impl: Any, plant_p: np.ndarray, x: np.ndarray,
                     ctrl_s: np.ndarray, *rest: Any, controller: Any = None) -> None:
     """Run ``rfpt.sim._kernel.closed_loop`` for the plant (kind, implementation,
     parameters) from state ``x`` with the loop's arguments after ``ctrl_s``; a Python plant
-    is started first."""
-    from ._kernel import closed_loop
+    is started first (``run_cycles``: the same loop, its work arrays made in Python)."""
+    from ._kernel import run_cycles
 
     ref, advance, derivative = plant_arguments(kind, impl, outputs.shape[0])
     if kind in (PLANT_PYTHON, PLANT_STEPPER):
         impl.start(x, plant_p)
     model_fn = model_function(getattr(controller, "model", None))
-    closed_loop(kind, plant_p, ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, *rest, advance,
-                derivative, model_fn)
+    run_cycles(kind, plant_p, ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, *rest, advance,
+               derivative, model_fn)
