@@ -4,15 +4,15 @@
 ``Q = Psi~(q_def, dq, q)``, for every kind of ``MODEL_*``
 (``rfpt.controllers._rfpt_config``): a built-in one-axis model per joint (eq. 31 inverted,
 eq. 33), the closed-form benchmark arm, a rigid-body table (its compiled RNEA,
-``rfpt.plants._rnea``, on the scratch at the end of the state), a user's compiled model
-through the cycle's ``model_fn`` argument (vectors in, vectors out), a model called in
-Python, or none.
+``rfpt.plants._rnea``, on the scratch at the end of the state, through the cycle's
+``model_fn`` argument: ``rfpt.plants._model.table_model_function``), a user's compiled model
+through the same argument (vectors in, vectors out), a model called in Python, or none.
 ``model_accelerations`` is the inverse, the accelerations the model maps given inputs to
 (anti-windup, bumpless start): in closed form where the model has one, else solved
 numerically -- the secant method for one joint, Newton's method with a finite-difference
 Jacobian for n joints (exact in one step, to rounding, for models affine in the acceleration,
 as rigid bodies are); a table's is its forward dynamics (CRBA and Cholesky,
-``rfpt.plants._crba``).
+``rfpt.plants._crba``, ``model_fn`` with ``forward = 1``).
 """
 
 from __future__ import annotations
@@ -23,11 +23,9 @@ import numpy as np
 from numba import njit
 
 from ..plants._arm2 import arm2_forward_dynamics, arm2_inverse_dynamics
-from ..plants._crba import forward_dynamics_into
 from ..plants._dispatch import inverse_model_at, model_acceleration_at
 from ..plants._model import Model
 from ..plants._pymodel import key_of, python_model_call
-from ..plants._rnea import rnea_into
 from ._common import D_DDQ_DEF, D_DQ_USED, D_Q_USED
 from ._rfpt_layout import (
     DL_SIZE,
@@ -70,7 +68,7 @@ def evaluate_model(p: np.ndarray, n: int, ddq: np.ndarray, dq: np.ndarray, q: np
         u[0] = t1
         u[1] = t2
     elif kind == MODEL_USER:
-        model_fn(p[m0:m0 + int(p[P_MODEL_SIZE])], ddq, dq, q, u)
+        model_fn(p[m0:m0 + int(p[P_MODEL_SIZE])], ddq, dq, q, u, u[:0], 0)
     elif kind == MODEL_PYTHON:
         python_model_call(int(p[P_MODEL_REF]), p[m0:m0 + int(p[P_MODEL_SIZE])], ddq, dq, q, u)
     else:  # MODEL_NONE: the deformed accelerations themselves
@@ -125,15 +123,10 @@ def _vector_model_inputs(p: np.ndarray, s: np.ndarray, n: int, u: np.ndarray,
         s[x0 + n + j] = s[o + D_DQ_USED]
         s[x0 + 2 * n + j] = s[o + D_Q_USED]
     kind = int(p[P_MODEL_KIND])
-    if kind == MODEL_TABLE:  # the table's compiled RNEA
-        m0 = P_JOINTS + n * PJ_SIZE
-        rnea_into(p[m0:m0 + int(p[P_MODEL_SIZE])], s[x0 + 2 * n:x0 + 3 * n],
-                  s[x0 + n:x0 + 2 * n], s[x0:x0 + n], s[x0 + 3 * n:x0 + 4 * n],
-                  s[_model_work(n):])
-    elif kind == MODEL_USER:  # the user's compiled model, straight
+    if kind == MODEL_TABLE or kind == MODEL_USER:  # a table's RNEA or the user's model
         m0 = P_JOINTS + n * PJ_SIZE
         model_fn(p[m0:m0 + int(p[P_MODEL_SIZE])], s[x0:x0 + n], s[x0 + n:x0 + 2 * n],
-                 s[x0 + 2 * n:x0 + 3 * n], s[x0 + 3 * n:x0 + 4 * n])
+                 s[x0 + 2 * n:x0 + 3 * n], s[x0 + 3 * n:x0 + 4 * n], s[_model_work(n):], 0)
     else:
         evaluate_model(p, n, s[x0:x0 + n], s[x0 + n:x0 + 2 * n], s[x0 + 2 * n:x0 + 3 * n],
                        s[x0 + 3 * n:x0 + 4 * n], model_fn)
@@ -277,7 +270,7 @@ def model_accelerations(p: np.ndarray, s: np.ndarray, n: int, model_fn) -> bool:
         return True
     if kind == MODEL_TABLE:  # the table's forward dynamics (CRBA, Cholesky)
         m0 = P_JOINTS + n * PJ_SIZE
-        forward_dynamics_into(p[m0:m0 + int(p[P_MODEL_SIZE])], q, dq, u, x, s[_model_work(n):])
+        model_fn(p[m0:m0 + int(p[P_MODEL_SIZE])], u, dq, q, x, s[_model_work(n):], 1)
         ok = True
         for j in range(n):
             ok = ok and math.isfinite(x[j])
@@ -327,7 +320,7 @@ def one_axis_input(p: np.ndarray, kind_at: int, size_at: int, params_at: int, re
     v[2] = q
     mp = p[params_at:params_at + int(p[size_at])]
     if kind == ONE_AXIS_USER:
-        model_fn(mp, v[0:1], v[1:2], v[2:3], v[3:4])
+        model_fn(mp, v[0:1], v[1:2], v[2:3], v[3:4], v[4:4], 0)
     else:
         python_model_call(int(p[ref_at]), mp, v[0:1], v[1:2], v[2:3], v[3:4])
     return v[3]

@@ -316,8 +316,8 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
     u : ndarray, shape (n,)
         Output: the control inputs (model ``"none"``: the deformed accelerations).
     model_fn : first-class function
-        A user's compiled model (``rfpt.plants._model.MODEL_FUNCTION``), called for
-        ``MODEL_USER``; any other kind ignores it.
+        A user's compiled model or a table's (``rfpt.plants._model.MODEL_FUNCTION``),
+        called for ``MODEL_USER`` and ``MODEL_TABLE``; any other kind ignores it.
 
     Notes
     -----

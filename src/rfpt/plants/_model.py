@@ -25,6 +25,8 @@ import numpy as np
 from numba import njit, types
 
 from .._validate import ConfigError
+from ._crba import forward_dynamics_into
+from ._rnea import rnea_into
 from ._user import (
     _rebuild_function,
     check_params,
@@ -36,9 +38,15 @@ from ._user import (
 )
 
 MODEL_FUNCTION = types.void(types.float64[::1], types.float64[::1], types.float64[::1],
-                            types.float64[::1], types.float64[::1])
-"""Signature of a compiled model as the controller cycle calls it: ``(p, ddq, dq, q, u)``,
-``u`` written (first-class function type of numba)."""
+                            types.float64[::1], types.float64[::1], types.float64[::1],
+                            types.int64)
+"""Signature of a compiled model as the controller cycle calls it (first-class function type
+of numba): ``(p, ddq, dq, q, u, work, forward)``, ``u`` written with the inputs for the
+accelerations ``ddq``; ``work``: the controller's scratch for the model.  A model with
+closed-form forward dynamics (a rigid-body table, ``table_model_function``) is also called
+with ``forward = 1``: then the second argument holds the inputs and the accelerations they
+give are written into the fifth; a user's model is only called with ``forward = 0`` (its
+inverse is solved numerically, ``rfpt.controllers._models``)."""
 
 MAX_USER_MODEL_PARAMS = 4096
 """Most parameters of a user's model (they follow the joint blocks of the packed
@@ -170,13 +178,13 @@ def _wrapper(func: Any, form: str) -> Any:
 
     user = njit(error_model="numpy", inline="always")(func)
     if form == FORM_SCALAR:
-        def model(p, ddq, dq, q, u):  # pragma: no cover -- compiled
+        def model(p, ddq, dq, q, u, work, forward):  # pragma: no cover -- compiled
             u[0] = user(ddq[0], dq[0], q[0], p)
     elif form == FORM_IN_PLACE:
-        def model(p, ddq, dq, q, u):  # pragma: no cover -- compiled
+        def model(p, ddq, dq, q, u, work, forward):  # pragma: no cover -- compiled
             user(ddq, dq, q, p, u)
     else:
-        def model(p, ddq, dq, q, u):  # pragma: no cover -- compiled
+        def model(p, ddq, dq, q, u, work, forward):  # pragma: no cover -- compiled
             out = user(ddq, dq, q, p)
             for j in range(u.shape[0]):
                 u[j] = out[j]
@@ -189,10 +197,29 @@ def no_model() -> Any:
     called; writes NaN)."""
     from numba import cfunc
 
-    def model(p, ddq, dq, q, u):  # pragma: no cover -- compiled
+    def model(p, ddq, dq, q, u, work, forward):  # pragma: no cover -- compiled
         for j in range(u.shape[0]):
             u[j] = np.nan
     return cfunc(MODEL_FUNCTION, cache=True, error_model="numpy")(model)
+
+
+def _table_model(p, a, dq, q, b, work, forward):  # type: ignore[no-untyped-def]  # pragma: no cover
+    if forward:
+        forward_dynamics_into(p, q, dq, a, b, work)  # b = the accelerations under inputs a
+    else:
+        rnea_into(p, q, dq, a, b, work)  # b = the inputs for the accelerations a
+
+
+@functools.cache
+def table_model_function() -> Any:
+    """The model argument of a cycle whose model is a rigid-body table: its compiled RNEA
+    (``forward = 0``) and forward dynamics (CRBA and Cholesky, ``forward = 1``) on the table
+    packed in the controller's parameters, compiled once and cached on disk.  Through this
+    argument, not linked into the loop, the table's code is compiled in the processes that
+    use a table model only (docs/benchmarks.md, "Cold compile")."""
+    from numba import cfunc
+
+    return cfunc(MODEL_FUNCTION, cache=True, error_model="numpy")(_table_model)
 
 
 def _rebuild_inverse(cls: type, module: str, qualname: str, file: str | None,
@@ -354,9 +381,14 @@ def is_user_model(model: object) -> bool:
 
 def model_function(model: object) -> Any:
     """The first-class model argument of the compiled cycle for a configured model."""
+    from ..controllers._rfpt_config import is_table_model
+
     if isinstance(model, Model) and model.compiled:
         return model.impl.function()
+    if is_table_model(model):
+        return table_model_function()
     return no_model()
 
 
-__all__ = ["MODEL_FUNCTION", "Model", "is_user_model", "model_function", "no_model"]
+__all__ = ["MODEL_FUNCTION", "Model", "is_user_model", "model_function", "no_model",
+           "table_model_function"]
