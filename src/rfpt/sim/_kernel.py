@@ -175,7 +175,8 @@ def run_cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarr
     (docs/benchmarks.md, "Cold compile")."""
     n = outputs.shape[0]
     m = x.shape[0]
-    rows = table_work_rows.py_func(m) if plant_kind == PLANT_TABLE else TABLE_RK4_ROWS
+    rows_of = getattr(table_work_rows, "py_func", table_work_rows)  # NUMBA_DISABLE_JIT: plain
+    rows = rows_of(m) if plant_kind == PLANT_TABLE else TABLE_RK4_ROWS
     scratch = (np.empty(m), np.empty((rows, m)), np.zeros((N_VIN, n)), np.zeros((N_V, n)),
                np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64),
                np.empty(1, dtype=np.uint64))
