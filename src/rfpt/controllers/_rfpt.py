@@ -298,8 +298,7 @@ def _hold(s: np.ndarray, n: int, g0: int, fault: int, u: np.ndarray) -> int:
 def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray,
               q_nom: np.ndarray, dq_nom: np.ndarray, ddq_nom: np.ndarray, u: np.ndarray,
               model_fn) -> int:
-    """One cycle of RFPT control (module docstring); writes the control inputs into ``u`` and
-    returns the cycle's fault code.
+    """One cycle of RFPT control (module docstring): the inputs into ``u``; returns the fault.
 
     Parameters
     ----------

@@ -6,22 +6,17 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from .._cli_common import add_command
+
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``export c`` to the ``rfpt`` command line."""
     p = sub.add_parser("export", help="export a scenario for another realization")
     targets = p.add_subparsers(dest="target", metavar="TARGET")
     targets.required = True
-    c = targets.add_parser(
-        "c", help="C configuration header for the firmware controller (firmware/)",
-        description="Write rfpt_config.h (the packed controller parameters as exact C99 "
-                    "literals, compartment coefficients included) for the C library in "
-                    "firmware/; with --golden also the golden vectors of the scenario's Python "
-                    "run (golden.npz, vectors.bin).  A robot whose model is a URDF "
-                    "([controller.model] kind = 'pinocchio') gets its rigid-body table "
-                    "(the vector model's parameters) and the firmware's RNEA as its model.")
-    c.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
-    c.add_argument("--out", required=True, help="output folder")
+    c = add_command(targets, "c", cmd_export_c,
+                    "C configuration header for the firmware controller (firmware/)",
+                    scenario=True, out=True)
     c.add_argument("--golden", action="store_true",
                    help="also run the scenario in Python and write its golden vectors")
     c.add_argument("--entry-points", action="store_true",
@@ -37,35 +32,26 @@ def register(sub: argparse._SubParsersAction) -> None:
     c.add_argument("--pwm-max", type=int, default=None, help="PWM full scale of eq. 34")
     c.add_argument("--polarity", type=int, default=None, choices=[-1, 1],
                    help="PWM polarity (+1: a positive command drives positively)")
-    c.set_defaults(func=cmd_export_c)
 
-    gs = targets.add_parser(
-        "golden-set", help="headers and golden vectors of the firmware replay's scenarios",
-        description="Write OUT/NAME/{rfpt_config.h, golden.npz, vectors.bin} for each scenario "
-                    "(default: the van der Pol, the motor, the fault and the entry-point "
-                    "scenarios of the firmware tests, rfpt.export.firmware_scenarios).")
+    gs = add_command(targets, "golden-set", cmd_export_golden_set,
+                     "headers and golden vectors of the firmware replay's scenarios", out=True)
     gs.add_argument("scenarios", nargs="*", help="scenario files or shipped names")
-    gs.add_argument("--out", required=True, help="output folder")
     gs.add_argument("--cycles", type=int, default=None,
                     help="keep only the first N control cycles of each run")
-    gs.set_defaults(func=cmd_export_golden_set)
 
-    f = targets.add_parser(
-        "fmu", help="co-simulation FMU (FMI 2 or 3) of the C controller",
-        description="Build OUT/NAME.fmu: the C99 controller of firmware/ with the scenario's "
-                    "configuration compiled in (host C compiler: $CC or gcc, Linux x86-64), "
-                    "its modelDescription.xml and its sources (docs/fmu.md).")
-    f.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
-    f.add_argument("--out", required=True, help="output folder")
+    f = add_command(targets, "fmu", cmd_export_fmu,
+                    "co-simulation FMU (FMI 2 or 3) of the C controller", scenario=True, out=True)
     f.add_argument("--fmi", default="2", help="FMI version: 2 (default) or 3")
     f.add_argument("--precision", default="double",
                    help="RFPT_REAL of the compiled controller: double (default) or float")
-    f.set_defaults(func=cmd_export_fmu)
 
 
 def cmd_export_c(args: argparse.Namespace) -> int:
-    """``rfpt export c``: write the header (and golden vectors) and list what was written; one
-    axis or a robot scenario (one ``rfpt_config.h`` of the one C core)."""
+    """Write rfpt_config.h (the packed controller parameters as exact C99 literals, compartment
+    coefficients included) for the C library in firmware/; with --golden also the golden
+    vectors of the scenario's Python run (golden.npz, vectors.bin).  A robot whose model is
+    a URDF ([controller.model] kind = 'pinocchio') gets its rigid-body table (the vector
+    model's parameters) and the firmware's RNEA as its model."""
     from .._validate import ConfigError
     from ..experiments import load_scenario
     from ._scenario import export_scenario
@@ -112,7 +98,9 @@ def cmd_export_c(args: argparse.Namespace) -> int:
 
 
 def cmd_export_golden_set(args: argparse.Namespace) -> int:
-    """``rfpt export golden-set``: one folder per scenario."""
+    """Write OUT/NAME/{rfpt_config.h, golden.npz, vectors.bin} for each scenario (default: the van
+    der Pol, the motor, the fault and the entry-point scenarios of the firmware tests,
+    rfpt.export.firmware_scenarios)."""
     from .._output import check_out, output_folder
     from ._scenario import export_golden_set
 
@@ -125,7 +113,9 @@ def cmd_export_golden_set(args: argparse.Namespace) -> int:
 
 
 def cmd_export_fmu(args: argparse.Namespace) -> int:
-    """``rfpt export fmu``: build the FMU and print its path."""
+    """Build OUT/NAME.fmu: the C99 controller of firmware/ with the scenario's configuration
+    compiled in (host C compiler: $CC or gcc, Linux x86-64), its modelDescription.xml and
+    its sources (docs/fmu.md)."""
     from ..experiments import load_scenario
     from ._fmu import export_fmu, fmu_parameters
     from ._scenario import controller_of

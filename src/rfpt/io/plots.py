@@ -71,6 +71,17 @@ def window(result, t0: float, t1: float) -> np.ndarray:
     return (result.t >= t0) & (result.t <= t1)
 
 
+
+def _figure_axes(axes, rows: int, figsize: tuple[float, float]):  # type: ignore[no-untyped-def]
+    """``(figure, flat axes)``: the given axes and their figure, or a new pyplot figure of
+    ``rows`` axes above each other (shared time axis)."""
+    if axes is None:
+        fig, axes = _plt().subplots(rows, 1, figsize=figsize, sharex=True,
+                                    constrained_layout=True)
+    else:
+        fig = np.ravel(axes)[0].figure
+    return fig, np.ravel(axes)
+
 def plot_run(result, axes=None, title: str | None = None, unit: str = "m"):
     """Overview of one run: position, velocity, accelerations, input and tracking error (with
     ``n`` joints: positions, the error on a log scale and the input, one line per joint).
@@ -79,12 +90,7 @@ def plot_run(result, axes=None, title: str | None = None, unit: str = "m"):
     """
     if getattr(result, "n_joints", 1) > 1:
         return _plot_joints(result, axes, title, unit)
-    if axes is None:
-        fig, axes = _plt().subplots(5, 1, figsize=RUN_FIGSIZE, sharex=True,
-                                    constrained_layout=True)
-    else:
-        fig = np.ravel(axes)[0].figure
-    ax = np.ravel(axes)
+    fig, ax = _figure_axes(axes, 5, RUN_FIGSIZE)
     t = result.t
     _line(ax[0], t, result.q_measured, lw=0.5, color="0.6", label="measured")
     _line(ax[0], t, result.q_nominal, "k--", lw=1, label="nominal $q^N$")
@@ -144,12 +150,7 @@ def plot_joints(t: np.ndarray, q_nominal: np.ndarray, q: np.ndarray, u: np.ndarr
                 input_label: str = "applied input"):
     """An n-joint run: positions (dashed: nominal), the tracking error on a log scale and the
     input, one line per joint (arrays of shape ``(N, n)``).  Returns the figure."""
-    if axes is None:
-        fig, axes = _plt().subplots(3, 1, figsize=JOINTS_FIGSIZE, sharex=True,
-                                    constrained_layout=True)
-    else:
-        fig = np.ravel(axes)[0].figure
-    ax = np.ravel(axes)
+    fig, ax = _figure_axes(axes, 3, JOINTS_FIGSIZE)
     n = q.shape[1]
     for j in range(n):
         line, = _line(ax[0], t, q[:, j], lw=1, label=f"joint {j + 1}")

@@ -5,10 +5,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from .._cli_common import add_command
+
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scenario", help="scenario TOML file, or the name of a shipped scenario")
-    p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--cycles", type=int, default=None,
                    help="control cycles to run (default: the scenario's duration / dt)")
     p.add_argument("--realtime", action="store_true",
@@ -34,26 +34,18 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``pil`` and ``hil`` to the ``rfpt`` command line."""
-    p = sub.add_parser(
-        "pil", help="processor in the loop: the C controller on QEMU's Cortex-M7 over a UART",
-        description="Build the firmware controller for QEMU mps2-an500 with the scenario's "
-                    "rfpt_config.h, start QEMU with UART0 on a loopback TCP socket, simulate "
-                    "the plant on the host and exchange one frame per control cycle "
-                    "(docs/pil.md).  Writes pil.json, metrics.json, the time series and a "
-                    "figure.")
+    p = add_command(sub, "pil", cmd_pil,
+                    "processor in the loop: the C controller on QEMU's Cortex-M7 over a UART",
+                    scenario=True, out=True)
     _common(p)
     p.add_argument("--precision", choices=["double", "float"], default="double",
                    help="RFPT_REAL of the target build")
-    p.set_defaults(func=cmd_pil)
-    h = sub.add_parser(
-        "hil", help="hardware in the loop: the same host side on a real serial port",
-        description="Close the loop with a board running firmware/link (rfpt_link) on a "
-                    "serial port; the board must run the scenario's configuration "
-                    "(rfpt export c).  Writes the same files as rfpt pil.")
+    h = add_command(sub, "hil", cmd_hil,
+                    "hardware in the loop: the same host side on a real serial port",
+                    scenario=True, out=True)
     _common(h)
     h.add_argument("--port", required=True, help="serial port, e.g. /dev/ttyACM0")
     h.add_argument("--baud", type=int, default=115200, help="baud rate (default 115200)")
-    h.set_defaults(func=cmd_hil)
 
 
 def _options(args: argparse.Namespace) -> dict:
@@ -103,7 +95,10 @@ def _guard(fn):
 
 
 def cmd_pil(args: argparse.Namespace) -> int:
-    """``rfpt pil SCENARIO --out DIR`` (one axis or a robot: the one loop)."""
+    """Build the firmware controller for QEMU mps2-an500 with the scenario's rfpt_config.h, start
+    QEMU with UART0 on a loopback TCP socket, simulate the plant on the host and exchange
+    one frame per control cycle (docs/pil.md).  Writes pil.json, metrics.json, the time
+    series and a figure."""
     from ..experiments import load_scenario
     from ._api import run_pil
 
@@ -114,7 +109,9 @@ def cmd_pil(args: argparse.Namespace) -> int:
 
 
 def cmd_hil(args: argparse.Namespace) -> int:
-    """``rfpt hil SCENARIO --port PORT --baud B --out DIR``."""
+    """Close the loop with a board running firmware/link (rfpt_link) on a serial port; the board
+    must run the scenario's configuration (rfpt export c).  Writes the same files as rfpt
+    pil."""
     from ..experiments import load_scenario
     from ._api import run_hil
 
