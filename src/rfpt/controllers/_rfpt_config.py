@@ -19,7 +19,7 @@ import numpy as np
 from .._validate import ConfigError, boolean, choice, integer, number, sign
 from ..blocks import MAX_ORDER, discretize_compartments, prescription_gains
 from ..plants._arm2 import Arm2Parameters
-from ..plants._model import Model
+from ..plants._model import Model, is_table_model
 from ..plants._pymodel import key_of
 from ._common import DERIVATIVE_SOURCES
 from ._guards import GLOBAL_GUARDS, JOINT_GUARDS, Guards
@@ -88,15 +88,6 @@ def _joint_count(value: object) -> int | None:
     if isinstance(value, Sequence | np.ndarray) and not isinstance(value, str):
         return len(value)
     return None
-
-
-def is_table_model(model: object) -> bool:
-    """A rigid-body table model (``RigidBodyTable`` or ``RigidBodyModel``): ``MODEL_TABLE``,
-    compiled RNEA in the cycle."""
-    from ..plants._rigid_body_model import RigidBodyModel
-    from ..plants._rigid_body_table import RigidBodyTable
-
-    return isinstance(model, RigidBodyTable | RigidBodyModel)
 
 
 def model_joints(model: object) -> int | None:

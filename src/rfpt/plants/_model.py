@@ -194,6 +194,15 @@ def _table_model(p, a, dq, q, b, work, forward):  # type: ignore[no-untyped-def]
         rnea_into(p, q, dq, a, b, work)  # b = the inputs for the accelerations a
 
 
+def is_table_model(model: object) -> bool:
+    """A rigid-body table model (``RigidBodyTable`` or ``RigidBodyModel``): ``MODEL_TABLE``,
+    compiled RNEA in the cycle."""
+    from ..plants._rigid_body_model import RigidBodyModel
+    from ..plants._rigid_body_table import RigidBodyTable
+
+    return isinstance(model, RigidBodyTable | RigidBodyModel)
+
+
 @functools.cache
 def table_model_function() -> Any:
     """The model argument of a cycle whose model is a rigid-body table: its compiled RNEA
@@ -349,7 +358,6 @@ def is_user_model(model: object) -> bool:
 
 def model_function(model: object) -> Any:
     """The first-class model argument of the compiled cycle for a configured model."""
-    from ..controllers._rfpt_config import is_table_model
 
     if isinstance(model, Model) and model.compiled:
         return model.impl.function()

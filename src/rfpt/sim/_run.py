@@ -101,7 +101,7 @@ def runs_in_python(kind: int, controller: Any = None) -> bool:
 
 def model_identity(controller: Any) -> Any:
     """What a batch of runs must share about the controller's model (its function)."""
-    from ..controllers._rfpt_config import is_table_model
+    from ..plants._model import is_table_model
 
     model = getattr(controller, "model", None)
     if isinstance(model, Model):
