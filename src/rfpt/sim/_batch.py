@@ -426,10 +426,10 @@ def simulate_batch(runs: Sequence[Any], *, seeds: Sequence[int] | None = None,
     from ._mujoco_batch import simulate_mujoco
 
     done = simulate_mujoco(specs, log_every, n_log, threads, metrics, final, log)  # mujoco.batch
+    rest = [i for i in range(n) if i not in done]  # the runs MuJoCo's batch did not take
     groups: dict[tuple, list[int]] = {}
-    for i, k in enumerate(batch_keys(specs)):
-        if i not in done:
-            groups.setdefault(k, []).append(i)
+    for i, k in zip(rest, batch_keys([specs[i] for i in rest]), strict=True):
+        groups.setdefault(k, []).append(i)
     for idx in groups.values():
         res = run_packed(pack_runs([specs[i] for i in idx]), log_every=log_every,
                          n_log=n_log, threads=threads)
