@@ -77,3 +77,30 @@ def test_packing_shared_objects_once_packs_each_run_as_alone(scenarios):
                                           err_msg=f"run {i}: {field}")
         rows = alone.faults[0].shape[0]
         np.testing.assert_array_equal(batch.faults[i][:rows], alone.faults[0])
+
+
+def test_runs_are_claimed_once_each_longest_first():
+    """The batch's threads claim runs from one atomic counter (rfpt.sim._batch_kernel): two
+    threads racing on it get every value exactly once, and the costliest runs go first."""
+    import numba
+    from numba import njit, prange
+
+    from rfpt._pointers import fetch_add
+    from rfpt.sim._batch_kernel import run_order
+
+    @njit(parallel=True)
+    def claim_all(workers, n, taken, counter):
+        for w in prange(workers):
+            while True:
+                c = fetch_add(counter, 0)
+                if c >= n:
+                    break
+                taken[c] += w + 1  # one writer per slot: a lost or doubled claim shows here
+
+    n, workers = 200_000, min(2, numba.config.NUMBA_NUM_THREADS)
+    taken, counter = np.zeros(n, dtype=np.int64), np.zeros(1, dtype=np.int64)
+    claim_all(workers, n, taken, counter)
+    assert counter[0] == n + workers  # each worker's last claim found none
+    assert ((taken >= 1) & (taken <= workers)).all()
+    order = run_order(np.array([100, 400, 100, 250]), np.array([4, 1, 8, 4]))
+    assert order.tolist() == [3, 2, 0, 1]  # costs 400, 400, 800, 1000: costliest first, ties kept

@@ -1,6 +1,6 @@
 """Raw array operations for compiled code: addresses of arrays, for calls into Python from
 code compiled without numba's reference counting (the closed loop's cycles,
-``rfpt.sim._kernel``), and a block copy.
+``rfpt.sim._kernel``), a block copy, and an atomic counter (the batch's run claiming).
 
 Object mode boxes arrays through numba's runtime; a plant or model that runs in Python is
 therefore handed the addresses and lengths of its float64 arrays instead, and sees them as
@@ -49,10 +49,33 @@ def copy_within(typingctx, arr, dst, src, n):  # type: ignore[no-untyped-def]  #
     return sig, codegen
 
 
+@intrinsic
+def fetch_add(typingctx, arr, i):  # type: ignore[no-untyped-def]  # noqa: ARG001
+    """Atomically add 1 to the int64 ``arr[i]`` and return its value before (compiled code;
+    one ``lock xadd``).  The threads of a parallel region that share ``arr`` each get a value
+    no other thread gets: the batch's threads claim its runs this way
+    (``rfpt.sim._batch_kernel``)."""
+    sig = types.int64(arr, types.intp)
+
+    def codegen(context, builder, signature, args):  # type: ignore[no-untyped-def]
+        ary = context.make_array(signature.args[0])(context, builder, args[0])
+        ptr = cgutils.get_item_pointer(context, builder, signature.args[0], ary, [args[1]])
+        one = context.get_constant(types.int64, 1)
+        return builder.atomic_rmw("add", ptr, one, "monotonic")
+
+    return sig, codegen
+
+
 if config.DISABLE_JIT:  # plain Python (NUMBA_DISABLE_JIT=1: benchmarks/run.py's baseline)
     def copy_within(arr: np.ndarray, dst: int, src: int, n: int) -> None:  # noqa: F811
         """``arr[dst:dst + n] = arr[src:src + n]``: the intrinsic's meaning in Python."""
         arr[dst:dst + n] = arr[src:src + n]
+
+    def fetch_add(arr: np.ndarray, i: int) -> int:  # noqa: F811
+        """``arr[i] += 1``, returning the value before: the intrinsic's meaning in Python."""
+        old = int(arr[i])
+        arr[i] = old + 1
+        return old
 
 
 _DOUBLE_P = ctypes.POINTER(ctypes.c_double)

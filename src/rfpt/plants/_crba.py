@@ -1,7 +1,8 @@
 """The rigid-body table's compiled joint-space inertia matrix (CRBA, the composite rigid body
 algorithm) and forward dynamics: ``ddq = H(q)^-1 (tau - RNEA(q, dq, 0))`` with ``H`` the
 joint-space inertia matrix (armature on its diagonal) and a Cholesky factorization; RNEA and
-the equation it solves are ``rfpt.plants._rnea``'s."""
+the equation it solves are ``rfpt.plants._rnea``'s.  Compiled without numba's reference counting
+(``_nrt=False``; nothing is allocated), as ``rfpt.plants._table_loop`` says why."""
 
 from __future__ import annotations
 
@@ -139,7 +140,7 @@ def _crba_fold(table, work, cb, i):  # pragma: no cover - compiled
         work[k + 9] += jzz + m * (pp - pz * pz) + (2.0 * ph - 2.0 * (pz * gz))
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _crba_placed(table, work, hm, ldh):  # pragma: no cover - compiled
     """CRBA after ``_place``: the joint-space inertia matrix (armature on the diagonal) into
     ``hm[i * ldh + j]``; the composite bodies go to the CRBA section of ``work``."""
@@ -155,7 +156,7 @@ def _crba_placed(table, work, hm, ldh):  # pragma: no cover - compiled
         _crba_fold(table, work, cb, i)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def crba_into(table, q, hm, work):  # pragma: no cover - compiled
     """Joint-space inertia matrix ``H(q)`` (armature on the diagonal) into the ``n x n`` array
     ``hm``; ``work`` as for ``rnea_into``."""
@@ -164,7 +165,7 @@ def crba_into(table, q, hm, work):  # pragma: no cover - compiled
     _crba_placed(table, work, hm.reshape(n * n), n)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def forward_dynamics_into(table, q, dq, tau, ddq, work):  # pragma: no cover - compiled
     """Forward dynamics into ``ddq``: ``H(q)^-1 (tau - RNEA(q, dq, 0))`` by CRBA and an in-place
     Cholesky factorization (module docstring); ``work`` as for ``rnea_into``.  A matrix that
@@ -208,14 +209,14 @@ def forward_dynamics_into(table, q, dq, tau, ddq, work):  # pragma: no cover - c
         ddq[i] = s * h[i * n + i]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def forward_dynamics_batch(table, q, dq, tau, ddq, work):  # pragma: no cover - compiled
     """``forward_dynamics_into`` for each row of the ``(k, n)`` arrays into ``ddq``."""
     for r in range(q.shape[0]):
         forward_dynamics_into(table, q[r], dq[r], tau[r], ddq[r], work)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def mass_matrix_batch(table, q, hm, work):  # pragma: no cover - compiled
     """``crba_into`` for each row of the ``(k, n)`` array ``q`` into ``hm`` (``(k, n, n)``)."""
     for r in range(q.shape[0]):

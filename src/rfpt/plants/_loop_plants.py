@@ -206,5 +206,5 @@ def builtin_plant_functions(kind: int) -> tuple[Any, Any]:
 
     advance, derivative = ((_arm2_advance, _arm2_derivative_fn) if kind == PLANT_ARM2
                            else (_table_advance, _table_derivative))
-    return (cfunc(PLANT_ADVANCE, cache=True, error_model="numpy")(advance),
-            cfunc(PLANT_DERIVATIVE, cache=True, error_model="numpy")(derivative))
+    return (cfunc(PLANT_ADVANCE, cache=True, error_model="numpy", _nrt=False)(advance),
+            cfunc(PLANT_DERIVATIVE, cache=True, error_model="numpy", _nrt=False)(derivative))

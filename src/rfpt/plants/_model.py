@@ -212,7 +212,7 @@ def table_model_function() -> Any:
     use a table model only (docs/benchmarks.md, "Cold compile")."""
     from numba import cfunc
 
-    return cfunc(MODEL_FUNCTION, cache=True, error_model="numpy")(_table_model)
+    return cfunc(MODEL_FUNCTION, cache=True, error_model="numpy", _nrt=False)(_table_model)
 
 
 class _Inverse:

@@ -13,7 +13,8 @@ friction line is this table's own (Pinocchio reads ``<dynamics damping friction>
 ``model.damping`` / ``model.friction`` and applies neither).
 
 Every compiled function works in caller-owned arrays: ``work`` of ``work_size(n)`` entries is
-the scratch, allocated once (no allocation per call).
+the scratch, allocated once (no allocation per call); they are compiled without numba's
+reference counting (``_nrt=False``), as ``rfpt.plants._table_loop`` says why.
 """
 
 from __future__ import annotations
@@ -86,7 +87,7 @@ def put6(a, o, v0, v1, v2, v3, v4, v5):  # pragma: no cover - compiled
     a[o + 5] = v5
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _place(table, q, work):  # pragma: no cover - compiled
     """Each joint's frame in its parent's: ``R = E R_axis(q)`` (revolute, continuous) or
     ``p = r + E axis q`` (prismatic), ``E, r`` the placement; into ``work``."""
@@ -303,7 +304,7 @@ def _rnea_transmit(table, dq, ddq, tau, work, i):  # pragma: no cover - compiled
         work[u + W_FORCE + 2] += gz
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def _rnea_placed(table, dq, ddq, tau, work):  # pragma: no cover - compiled
     """RNEA after ``_place``: forward pass (velocities, accelerations, body forces), backward
     pass (joint torques, forces to the parents), then armature and friction."""
@@ -315,7 +316,7 @@ def _rnea_placed(table, dq, ddq, tau, work):  # pragma: no cover - compiled
         _rnea_transmit(table, dq, ddq, tau, work, i)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def rnea_into(table, q, dq, ddq, tau, work):  # pragma: no cover - compiled
     """Inverse dynamics (module docstring) into ``tau`` [N m or N].
 
@@ -334,7 +335,7 @@ def rnea_into(table, q, dq, ddq, tau, work):  # pragma: no cover - compiled
     _rnea_placed(table, dq, ddq, tau, work)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def rnea_batch(table, q, dq, ddq, tau, work):  # pragma: no cover - compiled
     """``rnea_into`` for each row of the ``(k, n)`` arrays ``q, dq, ddq`` into ``tau``."""
     for r in range(q.shape[0]):

@@ -11,7 +11,10 @@ the same robot to the rounding of the two forward-dynamics algorithms.
 
 Scratch: the loop's work array of ``table_work_rows(2 n)`` rows of ``2 n`` entries, allocated
 once per run: rows 0-4 are RK4's stages, the rest the forward dynamics' ``work_size(n)``
-entries.  Nothing is allocated per cycle.
+entries.  Nothing is allocated per cycle, and the functions are compiled without numba's
+reference counting (``_nrt=False``): each slice of ``x``, ``dx`` or the work array would
+otherwise cost an atomic add and subtract, ≈ 6 % of the UR5 cycle (docs/benchmarks.md, "The
+UR5 batch on two threads").
 """
 
 from __future__ import annotations
@@ -48,7 +51,7 @@ def _stage(data: tuple, x: np.ndarray, t: float, dx: np.ndarray) -> None:
     forward_dynamics_into(p, x[:n], x[n:], u, dx[n:], fd)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def table_derivative(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray,
                      work: np.ndarray) -> None:
     """``dx = [dq, ddq]``: the table's forward dynamics under the torques ``u``."""
@@ -57,7 +60,7 @@ def table_derivative(p: np.ndarray, x: np.ndarray, u: np.ndarray, dx: np.ndarray
     _stage((p, u, flat[TABLE_RK4_ROWS * m:]), x, 0.0, dx)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def table_rk4(p: np.ndarray, x: np.ndarray, u: np.ndarray, h: float, n_steps: int,
               work: np.ndarray) -> None:
     """``n_steps`` classical RK4 steps (``rfpt.plants._rk4``) of ``h`` [s] with the torques

@@ -4,11 +4,11 @@ Runs that share the plant kind and the controller kind (the integer codes and th
 their packed arrays) form one batch.  Their packed parameter arrays are stacked row by row
 (plant parameters ``N x P``, initial states ``N x S``, controller parameters ``N x C``,
 trajectories, sensors, actuators, timing, control periods, step counts, sub-steps, seeds) and
-``batch_closed_loop`` calls the very
-``closed_loop`` of the single run on each row, in a numba ``prange``
-(a user's compiled plant and model as first-class arguments, ``rfpt.sim._run``; Python
-plants and models run row by row).  Every run gets its own state arrays; ``closed_loop``
-seeds numba's per-thread random generator at the start of the run, so a run's result does not
+``batch_closed_loop`` (``rfpt.sim._batch_kernel``) calls the very ``closed_loop`` of the single
+run on each row, one thread per core, each thread claiming the next run when it is done with
+one (a user's compiled plant and model as first-class arguments, ``rfpt.sim._run``; Python
+plants and models run row by row).  Every run gets its own state arrays; ``closed_loop`` seeds
+numba's per-thread random generator at the start of the run, so a run's result does not
 depend on the thread it lands on, nor on the other runs of the batch.
 
 Metrics are accumulated on the fly by ``closed_loop``; time series are kept only when asked
@@ -40,10 +40,6 @@ from ._run import (
     run_closed_loop,
     runs_in_python,
 )
-
-RUNS_PER_CHUNK = 1
-"""Runs a thread takes at a time from the batch (``numba.parallel_chunksize``): a run is at
-least thousands of cycles, so taking them one by one costs nothing and balances the threads."""
 
 DEFAULT_ERROR_BOUND = 1.0e6
 """Error bound of a run (the default of ``rfpt.simulate``); the loop stops a run already at
@@ -343,20 +339,21 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
             _run_rows_in_python(batch, log, max(log_every, 1), metrics, final)
         elif n:
             from ..plants._model import model_function
-            from ._kernel import batch_closed_loop
+            from ._batch_kernel import batch_closed_loop, run_order
 
             ref, advance, derivative = plant_arguments(batch.plant_kind, batch.plant_impl,
                                                        batch.n_joints)
-            # one run per chunk, handed to whichever thread is free (numba's default splits
-            # the runs into one equal block per thread up front: on a shared machine the
-            # batch then waits for the thread that was descheduled most)
-            with numba.parallel_chunksize(RUNS_PER_CHUNK):
-                batch_closed_loop(batch.plant_kind, batch.plant_p, ref, batch.x0, batch.outputs,
-                                  batch.ctrl_kind, batch.ctrl_p, batch.ctrl_state_size,
-                                  batch.traj_p, batch.sensor, batch.actuator, batch.timing,
-                                  batch.dt, batch.n_steps, batch.n_sub, batch.seeds, batch.faults,
-                                  batch.error_bound, log, max(log_every, 1), metrics, final,
-                                  advance, derivative,
+            # one parallel iteration per thread, each claiming runs until none is left (the
+            # parallel loop's own schedule is static: rfpt.sim._batch_kernel)
+            workers = min(numba.get_num_threads(), n)
+            with numba.parallel_chunksize(1):
+                batch_closed_loop(workers, run_order(batch.n_steps, batch.n_sub),
+                                  np.zeros(1, dtype=np.int64), batch.plant_kind, batch.plant_p,
+                                  ref, batch.x0, batch.outputs, batch.ctrl_kind, batch.ctrl_p,
+                                  batch.ctrl_state_size, batch.traj_p, batch.sensor,
+                                  batch.actuator, batch.timing, batch.dt, batch.n_steps,
+                                  batch.n_sub, batch.seeds, batch.faults, batch.error_bound, log,
+                                  max(log_every, 1), metrics, final, advance, derivative,
                                   model_function(getattr(batch.controller, "model", None)))
     finally:
         numba.set_num_threads(old)
