@@ -385,20 +385,27 @@ def bench_warm_run(repeats: int = 3) -> dict:
     on a warm JIT cache (one untimed run first), median of ``repeats``, for each of
     ``WARM_RUN_SCENARIOS``; the key is the slowest scenario's median (issue 22: every shipped
     scenario <= 3 s). Beside it per scenario the wall and the CPU time (user + system of the
-    child, ``resource.getrusage``) and the load average at the start."""
+    child, ``resource.getrusage``) and the load average at the start.
+
+    Warm includes Python's own cache: the children write and read bytecode (in a private
+    ``PYTHONPYCACHEPREFIX``, whatever ``PYTHONDONTWRITEBYTECODE`` says), as an installed rfpt
+    or a second run of a source tree does; without it every run compiles rfpt's 211 source
+    files again (0.2-0.3 s)."""
     import resource
 
     out: dict = {"warm_run_loadavg": os.getloadavg() if hasattr(os, "getloadavg") else None}
     tmp = Path(tempfile.mkdtemp(prefix="rfpt-warm-"))
+    env = _env(PYTHONPYCACHEPREFIX=str(tmp / "pycache"))
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     for name in WARM_RUN_SCENARIOS:
         cmd = [sys.executable, "-m", "rfpt.cli", "run", name, "--out", str(tmp / name),
                "--quiet"]
-        subprocess.run(cmd, env=_env(), capture_output=True, check=True)  # the cache warm
+        subprocess.run(cmd, env=env, capture_output=True, check=True)  # the caches warm
         wall, cpu = [], []
         for _ in range(repeats):
             r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
             t0 = time.perf_counter()
-            subprocess.run(cmd, env=_env(), capture_output=True, check=True)
+            subprocess.run(cmd, env=env, capture_output=True, check=True)
             wall.append(time.perf_counter() - t0)
             r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
             cpu.append(r1.ru_utime - r0.ru_utime + r1.ru_stime - r0.ru_stime)

@@ -5,6 +5,7 @@ and the run imports neither xarray, pandas nor pyplot."""
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 
@@ -93,3 +94,46 @@ def test_rfpt_run_imports_neither_xarray_pandas_nor_pyplot(tmp_path):
     assert out.stdout.strip().splitlines()[-1] == "0 []"
     assert sorted(p.suffix for p in (tmp_path / "o").iterdir()
                   if not p.name.startswith(".")) == [".json", ".nc", ".png"]
+
+
+def test_the_controllers_import_without_scipy_special():
+    # scipy.special (gammainc, the exact compartment discretization) is imported when a
+    # controller is discretized, not with the package: a CTC run never imports it
+    code = ("import sys; import rfpt.controllers, rfpt.experiments._scenario; "
+            "print('scipy.special' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.split()[-1] == "False"
+
+
+def test_the_command_line_keeps_mujoco_off_opengl():
+    pytest.importorskip("mujoco")
+    code = ("import os, sys; from rfpt.cli import main\n"
+            "try:\n    main(['--version'])\nexcept SystemExit:\n    pass\n"
+            "import mujoco\n"
+            "print(os.environ['MUJOCO_GL'], 'glfw' in sys.modules)")
+    env = {k: v for k, v in os.environ.items() if k != "MUJOCO_GL"}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env=env)
+    assert out.stdout.split()[-2:] == ["disable", "False"]
+    # a setting of the user's stays
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, env={**env, "MUJOCO_GL": "egl"})
+    assert out.stdout.split()[-2] == "egl"
+
+
+def test_the_run_figure_has_fixed_margins_that_hold_its_labels(tmp_path):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    for n in (1, 3):
+        res = _result(n, 4000)
+        fig = run_figure(res, title="a title")
+        assert fig.get_layout_engine() is None  # no measuring draw before the one that renders
+        renderer = FigureCanvasAgg(fig).get_renderer()
+        box = fig.bbox
+        for ax in fig.axes:  # every label and tick label inside the figure
+            tight = ax.get_tightbbox(renderer)
+            assert tight.x0 >= box.x0 and tight.y0 >= box.y0 and tight.x1 <= box.x1 \
+                and tight.y1 <= box.y1, (n, ax.get_ylabel(), tight, box)
+        above = fig.axes[0].get_tightbbox(renderer).y1
+        assert fig._suptitle.get_window_extent(renderer).y0 >= above  # the title clear of it

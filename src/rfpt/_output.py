@@ -354,10 +354,19 @@ def write_toml(path: str | os.PathLike[str], doc: Any) -> Path:
     return write_text(path, tomli_w.dumps(doc))
 
 
+PNG_COMPRESS_LEVEL = 3
+"""zlib level of the PNG files ``save_figure`` writes (Pillow's default is 6): the same pixels,
+files about 7 % larger, written in half the time (0.05 s instead of 0.11 s for ``rfpt run``'s
+figure; docs/benchmarks.md, "Warm rfpt run")."""
+
+
 def save_figure(fig: Any, path: str | os.PathLike[str], **kwargs: Any) -> Path:
-    """``fig.savefig`` to ``path`` atomically (the format from the suffix)."""
+    """``fig.savefig`` to ``path`` atomically (the format from the suffix; a PNG at
+    ``PNG_COMPRESS_LEVEL`` unless ``pil_kwargs`` say otherwise)."""
     path = Path(path)
     kwargs.setdefault("format", path.suffix.lstrip(".") or "png")
+    if kwargs["format"] == "png":
+        kwargs.setdefault("pil_kwargs", {"compress_level": PNG_COMPRESS_LEVEL})
     with atomic_path(path) as tmp:
         fig.savefig(tmp, **kwargs)
     return path

@@ -59,8 +59,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``rfpt`` console script."""
+    import os
+
     from . import _progress
 
+    # rfpt draws nothing with MuJoCo: without a setting, `import mujoco` loads its OpenGL
+    # context (glfw, which starts a process to read its version), 0.25 s of a MuJoCo run
+    os.environ.setdefault("MUJOCO_GL", "disable")
     parser = build_parser()
     args = parser.parse_args(argv)
     _progress.set_quiet(getattr(args, "quiet", False))

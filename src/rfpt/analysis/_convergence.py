@@ -13,8 +13,10 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from ..blocks import deformation_slope
+from ..plants._dispatch import PLANT_DC_MOTOR_INDUCTIVE, inverse_model, plant_derivative
 from ._filtered_loop import filtered_loop_spectral_radius
 
 # --------------------------------------------------------------------------------------------
@@ -55,12 +57,17 @@ def response_slope_along_run(result, plant, controller, actuator=None,
     user = getattr(controller, "model", None)  # a user's rfpt.Model: its function, in Python
     user_inverse = None if isinstance(user, str) else getattr(user, "impl", None)
     h = 1e-6 * float(controller.k_c) if step is None else float(step)
-    u_min = -math.inf if actuator is None else actuator.u_min
-    u_max = math.inf if actuator is None else actuator.u_max
-    out = np.empty(len(result.t))
-    for k, (t, q, dq, x, q_used, dq_used) in enumerate(zip(
-            result.t, result.q, result.dq, result.ddq_def, result.q_used, result.dq_used,
-            strict=True)):
+    u_min = -math.inf if actuator is None else float(actuator.u_min)
+    u_max = math.inf if actuator is None else float(actuator.u_max)
+    columns = [np.ascontiguousarray(c, dtype=float) for c in (
+        result.t, result.q, result.dq, result.ddq_def, result.q_used, result.dq_used)]
+    out = np.empty(len(columns[0]))
+    if user_inverse is None and plant.impl is None and plant.kind <= PLANT_DC_MOTOR_INDUCTIVE:
+        # a built-in plant and model: the whole run in one compiled call, the same arithmetic
+        _response_slopes(int(plant.kind), np.ascontiguousarray(plant.params, dtype=float),
+                         kind, np.ascontiguousarray(mp), *columns, h, u_min, u_max, out)
+        return out
+    for k, (t, q, dq, x, q_used, dq_used) in enumerate(zip(*columns, strict=True)):
         acc = []
         for sgn in (1.0, -1.0):
             u = user_inverse(x + sgn * h, dq_used, q_used, user.params) \
@@ -72,6 +79,35 @@ def response_slope_along_run(result, plant, controller, actuator=None,
     return out
 
 
+@njit(cache=True, error_model="numpy")
+def _response_slopes(plant_kind: int, plant_p: np.ndarray, model_kind: int, mp: np.ndarray,
+                     t: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq_def: np.ndarray,
+                     q_used: np.ndarray, dq_used: np.ndarray, h: float, u_min: float,
+                     u_max: float, out: np.ndarray) -> None:
+    """``response_slope_along_run`` of a built-in one-axis plant and model into ``out``: per
+    cycle the central difference of the plant's acceleration (``plant_derivative``) at the
+    true state under the model's input (``inverse_model``) for ``ddq_def +- h``, saturated
+    at ``[u_min, u_max]`` as Python's ``min(max(u, u_min), u_max)`` does."""
+    x = np.empty(2)
+    dx = np.zeros(2)
+    for k in range(t.shape[0]):
+        x[0] = q[k]
+        x[1] = dq[k]
+        acc_plus = 0.0
+        for i in range(2):
+            sgn = 1.0 if i == 0 else -1.0
+            u = inverse_model(model_kind, mp, ddq_def[k] + sgn * h, dq_used[k], q_used[k])
+            u = u_min if u_min > u else u
+            u = u_max if u_max < u else u
+            dx[0] = 0.0
+            dx[1] = 0.0
+            plant_derivative(plant_kind, plant_p, x, u, t[k], dx)
+            if i == 0:
+                acc_plus = dx[1]
+            else:
+                out[k] = (acc_plus - dx[1]) / (2 * h)
+
+
 def g_prime_along_run(result, controller, response_slope) -> np.ndarray:
     """``G'`` of eq. 21 at every cycle of a run (NaN at the first cycle, which does not deform).
 
@@ -79,13 +115,24 @@ def g_prime_along_run(result, controller, response_slope) -> np.ndarray:
     ``ddq_real_used``), the desired acceleration and ``response_slope`` (scalar or per cycle,
     e.g. from ``response_slope_along_run``).
     """
-    slope = np.broadcast_to(np.asarray(response_slope, dtype=float), result.t.shape)
-    g = np.full(result.t.shape, np.nan)
-    for k in range(1, len(g)):
-        g[k] = deformation_slope(result.ddq_def_used[k], result.ddq_real_used[k],
-                                 result.ddq_des[k], slope[k], controller.k_c, controller.b_c,
-                                 controller.a_c)
+    t = result.t
+    slope = np.ascontiguousarray(np.broadcast_to(np.asarray(response_slope, dtype=float),
+                                                 t.shape))
+    g = np.full(t.shape, np.nan)
+    _g_primes(*(np.ascontiguousarray(c, dtype=float) for c in (
+        result.ddq_def_used, result.ddq_real_used, result.ddq_des)), slope,
+        float(controller.k_c), float(controller.b_c), float(controller.a_c), g)
     return g
+
+
+@njit(cache=True, error_model="numpy")
+def _g_primes(ddq_def_used: np.ndarray, ddq_real_used: np.ndarray, ddq_des: np.ndarray,
+              slope: np.ndarray, k_c: float, b_c: float, a_c: float, g: np.ndarray) -> None:
+    """``g_prime_along_run`` into ``g`` from cycle 1 on: ``deformation_slope`` (eq. 21) of
+    every cycle, in one compiled call."""
+    for k in range(1, g.shape[0]):
+        g[k] = deformation_slope(ddq_def_used[k], ddq_real_used[k], ddq_des[k], slope[k], k_c,
+                                 b_c, a_c)
 
 
 def share_abs_ge_1(g_prime: np.ndarray) -> float:

@@ -30,7 +30,6 @@ from typing import Literal, NamedTuple
 
 import numpy as np
 from numba import njit
-from scipy.special import gammainc
 
 Discretization = Literal["exact", "euler"]
 
@@ -126,6 +125,8 @@ def discretize_compartments(
         for i in range(n):
             for j in range(i + 1):
                 phi[i, j] = math.exp(-a) * a ** (i - j) / math.factorial(i - j)
+        from scipy.special import gammainc  # here: `import rfpt.controllers` without it
+
         gamma = tau * gammainc(np.arange(1, n + 1), a)
     elif method == "euler":
         a_mat, b_mat, _ = compartment_chain_matrices(tau, n)

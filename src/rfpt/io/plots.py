@@ -134,14 +134,31 @@ JOINTS_FIGSIZE = (9, 8)
 """Size [in] of ``plot_joints``' figure (three panels)."""
 
 
+RUN_MARGINS_IN = {"left": 0.95, "right": 0.15, "bottom": 0.55, "top": 0.5, "between": 0.12}
+"""Margins [in] of ``run_figure``'s panels: left (tick labels and the axis label), right,
+bottom (time ticks and label), top (the title) and the gap between the stacked panels (their
+shared time axis labelled on the last one only)."""
+
+
 def run_figure(result, title: str | None = None):
     """``plot_run``'s figure as a bare ``matplotlib.figure.Figure``, outside pyplot (nothing
-    to close; ``rfpt run`` saves it without importing pyplot)."""
+    to close; ``rfpt run`` saves it without importing pyplot).
+
+    The panels sit at fixed margins (``RUN_MARGINS_IN``), not in a constrained layout: the
+    layout engine measures every text of the figure in a draw of its own before the draw that
+    renders, a third of the cost of writing the PNG (docs/benchmarks.md, "Warm rfpt run")."""
     from matplotlib.figure import Figure
 
     one = getattr(result, "n_joints", 1) == 1
-    fig = Figure(figsize=RUN_FIGSIZE if one else JOINTS_FIGSIZE, layout="constrained")
-    axes = fig.subplots(5 if one else 3, 1, sharex=True)
+    width, height = RUN_FIGSIZE if one else JOINTS_FIGSIZE
+    rows = 5 if one else 3
+    m = RUN_MARGINS_IN
+    panel = (height - m["top"] - m["bottom"] - (rows - 1) * m["between"]) / rows
+    fig = Figure(figsize=(width, height))
+    fig.subplots_adjust(left=m["left"] / width, right=1.0 - m["right"] / width,
+                        bottom=m["bottom"] / height, top=1.0 - m["top"] / height,
+                        hspace=m["between"] / panel)
+    axes = fig.subplots(rows, 1, sharex=True)
     return plot_run(result, axes=axes, title=title)
 
 

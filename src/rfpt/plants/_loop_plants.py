@@ -6,8 +6,8 @@ compiled right-hand side reaches the loop through two first-class function argum
 (``PLANT_ADVANCE``, ``PLANT_DERIVATIVE``): small wrappers compiled per process around the
 user's function (its RK4 with the function inlined, ``plant_functions``), while the loop
 itself is one compiled, disk-cached code for every plant.  Python plants (Python right-hand
-sides, steppers such as FMUs and MuJoCo) are called in numba object mode through their
-registry key (``rfpt.plants._pyplant``).
+sides, steppers such as FMUs and MuJoCo) are called through C callbacks with their registry
+key (``rfpt.plants._pyplant``).
 """
 
 from __future__ import annotations
@@ -93,7 +93,7 @@ def loop_plant_advance(kind: int, p: np.ndarray, ref: int, x: np.ndarray, u: np.
 
 @njit(cache=True, error_model="numpy", inline="always")
 def loop_plant_in_python(kind: int) -> bool:
-    """Whether the plant of ``kind`` runs in Python (each call enters object mode; the loop
+    """Whether the plant of ``kind`` runs in Python (each call enters Python; the loop
     then advances it and takes the next cycle's derivative in one call,
     ``python_plant_advance_derivative``)."""
     return kind > PLANT_COMPILED

@@ -9,7 +9,7 @@ Three implementations, each the ``impl`` of a ``rfpt.Plant`` of its kind:
   loop's classical RK4; ``u`` is a number for one joint, a vector for ``n``;
 * ``PythonRhs`` (``PLANT_PYTHON``): the same two forms for a function numba cannot
   compile (or ``compiled=False``); the controller step stays compiled, the plant is called in
-  Python (numba object mode), with the same RK4 arithmetic;
+  Python (a C callback, ``rfpt.plants._pyplant``), with the same RK4 arithmetic;
 * ``StepperPlant`` (``PLANT_STEPPER``): an object that advances itself over each control
   period with the input held (``reset``, ``advance``, optionally ``acceleration``), e.g. an FMU
   (``rfpt.plants._fmu``) or a MuJoCo model.
@@ -284,7 +284,7 @@ def rk4_advance(rhs: Any, x: np.ndarray, u: float, t: float, h: float, n_steps: 
 
 
 class PythonRhs(_RhsPlant):
-    """A right-hand side called in Python from the compiled loop (numba object mode)."""
+    """A right-hand side called in Python from the compiled loop (``rfpt.plants._pyplant``)."""
 
     def key(self) -> str:
         """Identifies the function (runs of the same function share a batch)."""
@@ -328,7 +328,7 @@ class Stepper(Protocol):
 
 
 class StepperPlant:
-    """Adapts a ``Stepper`` to the loop's plant hook (called from object mode)."""
+    """Adapts a ``Stepper`` to the loop's plant hook (called through ``rfpt.plants._pyplant``)."""
 
     def __init__(self, stepper: Any, n_state: int) -> None:
         for name in ("reset", "advance"):

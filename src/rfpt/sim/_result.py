@@ -23,6 +23,8 @@ from ._loop import (
 )
 
 COLUMNS = LOG_COLUMNS + DIAGNOSTIC_NAMES
+_COLUMN_INDEX = {name: i for i, name in enumerate(COLUMNS)}
+"""Each column's index in a one-axis row (``t`` first, at 0)."""
 
 COLUMN_DOCS = {
     "t": "control instant [s]",
@@ -143,11 +145,12 @@ class SimulationResult:
         return self.data[:, cols[joint]] if joint is not None else self.data[:, cols]
 
     def __getattr__(self, name: str) -> np.ndarray:
-        if name in COLUMNS:
-            if self.n_joints == 1 or name == "t":
-                return self.data[:, COLUMNS.index(name)]
-            return self.column(name)
-        raise AttributeError(name)
+        i = _COLUMN_INDEX.get(name)
+        if i is None:
+            raise AttributeError(name)
+        if self.n_joints == 1 or i == 0:
+            return self.data[:, i]
+        return self.column(name)
 
     @property
     def error(self) -> np.ndarray:

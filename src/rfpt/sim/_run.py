@@ -5,7 +5,9 @@ The loop (``rfpt.sim._kernel``) is one compiled, disk-cached code for every plan
 (docs/architecture.md, "One loop"): a built-in plant is a kind code; a user's compiled
 right-hand side and model arrive as first-class function arguments made per process
 (``rfpt.plants._loop_plants.plant_functions``, ``rfpt.plants._model.model_function``);
-a Python plant or model is called in object mode through its registry key.  No source is
+a Python plant is called through C callbacks with its registry key
+(``rfpt.plants._pyplant``; what it raises is raised here when the loop returns), a Python
+model in object mode.  No source is
 generated and nothing but the loop itself is compiled per process beyond these small wrappers.
 """
 
@@ -18,7 +20,7 @@ import numpy as np
 from ..plants._dispatch import PLANT_ARM2, PLANT_TABLE
 from ..plants._loop_plants import builtin_plant_functions, no_plant_functions, plant_functions
 from ..plants._model import Model, model_function
-from ..plants._pyplant import key_of
+from ..plants._pyplant import discard_pending, key_of, raise_pending
 from ..plants._user import PLANT_COMPILED, PLANT_PYTHON, PLANT_STEPPER
 
 ONE_AXIS_OUTPUTS = np.array([[0, 1]], dtype=np.int64)
@@ -122,8 +124,12 @@ def run_closed_loop(kind: int, impl: Any, plant_p: np.ndarray, x: np.ndarray,
     from ._kernel import run_cycles
 
     ref, advance, derivative = plant_arguments(kind, impl, outputs.shape[0])
-    if kind in (PLANT_PYTHON, PLANT_STEPPER):
+    in_python = kind in (PLANT_PYTHON, PLANT_STEPPER)
+    if in_python:
         impl.start(x, plant_p)
+        discard_pending()
     model_fn = model_function(getattr(controller, "model", None))
     run_cycles(kind, plant_p, ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, *rest, advance,
                derivative, model_fn)
+    if in_python:  # what the Python plant raised in the loop (which stopped the run)
+        raise_pending()
