@@ -137,3 +137,17 @@ def test_the_run_figure_has_fixed_margins_that_hold_its_labels(tmp_path):
                 and tight.y1 <= box.y1, (n, ax.get_ylabel(), tight, box)
         above = fig.axes[0].get_tightbbox(renderer).y1
         assert fig._suptitle.get_window_extent(renderer).y0 >= above  # the title clear of it
+
+
+def test_the_program_ends_without_teardown_but_with_its_exit_handlers_and_output(tmp_path):
+    # rfpt.cli.console: after the command, atexit handlers, flushed streams, os._exit(code)
+    code = ("import atexit, sys; import rfpt.cli as c\n"
+            "atexit.register(lambda: print('handler ran'))\n"
+            "print('buffered', end='')\n"
+            f"sys.argv = ['rfpt', 'run', 'no_such_scenario', '--out', {str(tmp_path)!r}]\n"
+            "c.console()\n"
+            "print('not reached')")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 2
+    assert out.stdout == "bufferedhandler ran\n"
+    assert out.stderr.startswith("rfpt: error:") and "no_such_scenario" in out.stderr

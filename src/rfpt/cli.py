@@ -80,5 +80,33 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
 
 
+def console() -> None:
+    """The ``rfpt`` program (the console script, ``python -m rfpt.cli``): ``main``, then the
+    end of the process without the interpreter's teardown.
+
+    At exit the interpreter frees what the command made object by object (numba's compiled
+    code, matplotlib's, MuJoCo's and Pinocchio's objects): 0.3-0.5 s of a warm ``rfpt run``
+    (docs/benchmarks.md, "Warm rfpt run").  Once the command has returned, every file it wrote
+    is closed and in place (``rfpt._output``), so the process then ends at once: the ``atexit``
+    handlers run (child processes joined, logs flushed), standard output and error are flushed,
+    and ``os._exit`` ends it.  A command that left a thread running, or an error, takes the
+    ordinary exit."""
+    import atexit
+    import os
+    import threading
+
+    code = main()
+    run_exitfuncs = getattr(atexit, "_run_exitfuncs", None)  # CPython's
+    if threading.active_count() > 1 or run_exitfuncs is None:
+        sys.exit(code)
+    run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # a closed or broken pipe: nothing more to say
+            pass
+    os._exit(code)
+
+
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    console()
