@@ -389,8 +389,8 @@ def bench_warm_run(repeats: int = 3) -> dict:
 
     Warm includes Python's own cache: the children write and read bytecode (in a private
     ``PYTHONPYCACHEPREFIX``, whatever ``PYTHONDONTWRITEBYTECODE`` says), as an installed rfpt
-    or a second run of a source tree does; without it every run compiles rfpt's 211 source
-    files again (0.2-0.3 s)."""
+    or a second run of a source tree does; without it every run compiles each rfpt module it
+    imports again (0.3-0.5 s CPU at load 6)."""
     import resource
 
     out: dict = {"warm_run_loadavg": os.getloadavg() if hasattr(os, "getloadavg") else None}
