@@ -154,6 +154,8 @@ def measure_arm(path: Path) -> dict:
         "predicted_rms": rule.predicted_rms, "measured_rms": m["rms"],
         "predicted_noise_rms": rule.predicted_noise_rms, "measured_noise_rms": m["noise_rms"],
         "rms_share": list(np.array(m["rms"]) / limit),
+        "predicted_peak": rule.predicted_peak, "measured_peak": m["peak"],
+        "peak_share": list(np.array(m["peak"]) / limit),
         "saturated_share": m["saturated_share"],
         "ctc_saturated_share": S.saturated_share(ctc.u_command, limit),
         "steady_state_max_error": m["steady_state_max_error"],

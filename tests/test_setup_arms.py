@@ -32,7 +32,7 @@ def _setup_arms():
 @pytest.mark.slow
 @pytest.mark.skipif(not os.environ.get("RFPT_SLOW"),
                     reason="the rule and three 10 s MuJoCo runs per arm: set RFPT_SLOW=1")
-@pytest.mark.parametrize("arm", ["z1"])  # the Kinova's base joint stays at 2.0x (robots.md)
+@pytest.mark.parametrize("arm", ["z1"])  # the Kinova's base: 2.3x, why in robots.md
 def test_the_setup_rule_beats_ctc_3x_within_the_limits_on_other_arms(arm, tmp_path):
     import tomli_w
 

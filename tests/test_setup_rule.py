@@ -76,6 +76,27 @@ def test_unmodelled_friction_enters_the_predicted_error():
         assert with_f > 1.5 * plain
 
 
+@pytest.mark.parametrize(("rho", "tol"), [(0.0, 0.05), (0.5, 0.05), (0.95, 0.05),
+                                        (0.996, 0.15)])
+def test_rice_peak_is_the_expected_peak_of_a_gaussian_sequence(rho, tol):
+    """``peak_factor`` (Rice's formula, sampled) against the mean peak of ``|w|`` over 5000
+    samples of seeded AR(1) sequences of that lag-one correlation (within 5 %; 15 % for a slow
+    sequence, rho -> 1, where crossings are few and the level crossed once on average sits
+    above the mean peak); ``peak_level`` with a moving mean against the same."""
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(3)
+    e = rng.standard_normal((300, 7000))
+    w = lfilter([math.sqrt(1.0 - rho * rho)], [1.0, -rho], e, axis=1)[:, 2000:]
+    mc = float(np.mean(np.max(np.abs(w), axis=1)))
+    k = N.peak_factor(rho, w.shape[1])
+    assert abs(k - mc) <= tol * mc
+    assert math.isclose(N.peak_level(np.zeros(w.shape[1]), 1.0, rho), k, rel_tol=1e-9)
+    m = 3.0 * np.sin(np.linspace(0.0, 6.0, w.shape[1]))
+    moving = float(np.mean(np.max(np.abs(m + w), axis=1)))
+    assert abs(N.peak_level(m, 1.0, rho) - moving) <= tol * moving
+
+
 # --- the shipped arms ----------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def ur5():
@@ -112,6 +133,8 @@ def test_shipped_scenarios_hold_the_rules_picks(name, ur5):
     assert limit == picked.torque_limit  # the URDF's effort limits
     assert max(r / lim for r, lim in zip(picked.predicted_rms, limit, strict=True)) \
         <= S.TORQUE_SHARE * S.DESIGN_MARGIN + 1e-12
+    assert all(picked.reference_peak[j] < picked.predicted_peak[j]
+               <= S.PEAK_TORQUE_SHARE * limit[j] for j in range(len(limit)))
 
 
 def test_ur5_prediction_beside_measurement_and_must_show(ur5):
@@ -122,6 +145,9 @@ def test_ur5_prediction_beside_measurement_and_must_show(ur5):
     assert not m["diverged"]
     ratio = np.array(m["noise_rms"]) / np.array(picked.predicted_noise_rms)
     assert np.all((ratio > 0.6) & (ratio < 1.5)), ratio
+    peak = np.array(m["peak"]) / np.array(picked.predicted_peak)  # 4 s of the 10 s predicted
+    print("UR5 peak measured / predicted", np.round(peak, 2))
+    assert np.all((peak > 0.6) & (peak < 1.3)), peak
     limit = np.array(picked.torque_limit)
     assert np.all(np.array(m["rms"]) <= S.TORQUE_SHARE * limit)
     assert m["saturated_share"] <= 0.01

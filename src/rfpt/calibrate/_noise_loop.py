@@ -171,22 +171,88 @@ def spectral_radius(loop: JointLoop, response: float = 1.0) -> float:
     return float(np.max(np.abs(np.linalg.eigvals(loop_matrices(loop, response)[0]))))
 
 
+@functools.lru_cache(maxsize=4096)
+def _noise_covariance(loop: JointLoop) -> tuple[np.ndarray, ...] | None:
+    """``(A, b, C, d, P)``: the loop, its noise column and the steady-state covariance ``P = A P
+    A^T + b b^T`` (per unit sigma); None when the loop is unstable."""
+    from scipy.linalg import solve_discrete_lyapunov
+
+    a, b, c, d = loop_matrices(loop)
+    if np.max(np.abs(np.linalg.eigvals(a))) >= 1.0:
+        return None
+    bn = b[:, :1]
+    with warnings.catch_warnings():  # states of very different scales (eq. 32b: 1/dt^2)
+        warnings.simplefilter("ignore")
+        p = solve_discrete_lyapunov(a, bn @ bn.T, method="bilinear")
+    return a, bn[:, 0], c, d[:, 0], p
+
+
+def noise_statistics(loop: JointLoop) -> tuple[float, float, float, float]:
+    """``(s_x, s_q, rho_x, rho_q)``: the standard deviations of the deformed acceleration
+    [rad/s^2] and of the true position [rad] per unit white position noise (the
+    noise-propagation equation), and their correlations between consecutive samples
+    (``rho = (c A P c^T + c b d) / (c P c^T + d^2)``, what ``peak_level`` needs); ``inf, inf,
+    0, 0`` when the loop is unstable."""
+    cov = _noise_covariance(loop)
+    if cov is None:
+        return math.inf, math.inf, 0.0, 0.0
+    a, b, c, d, p = cov
+    var = np.einsum("oi,ij,oj->o", c, p, c) + d ** 2
+    lag = np.einsum("oi,ij,oj->o", c, a @ p, c) + (c @ b) * d
+    s = np.sqrt(np.maximum(var, 0.0))
+    rho = np.clip(lag / np.maximum(var, 1e-300), -1.0, 1.0)
+    x, q = OUTPUTS.index("x"), OUTPUTS.index("q")
+    return float(s[x]), float(s[q]), float(rho[x]), float(rho[q])
+
+
 def noise_gains(loop: JointLoop) -> tuple[float, float]:
     """``(s_x, s_q)``: the standard deviations of the deformed acceleration [rad/s^2] and of
     the true position [rad] per unit white position noise (sigma = 1), from the steady-state
     covariance ``P = A P A^T + b b^T`` (the noise-propagation equation); ``inf`` when the loop
     is unstable."""
-    from scipy.linalg import solve_discrete_lyapunov
+    s_x, s_q, _, _ = noise_statistics(loop)
+    return s_x, s_q
 
-    a, b, c, d = loop_matrices(loop)
-    if np.max(np.abs(np.linalg.eigvals(a))) >= 1.0:
-        return math.inf, math.inf
-    bn = b[:, :1]
-    with warnings.catch_warnings():  # states of very different scales (eq. 32b: 1/dt^2)
-        warnings.simplefilter("ignore")
-        p = solve_discrete_lyapunov(a, bn @ bn.T, method="bilinear")
-    var = np.einsum("oi,ij,oj->o", c, p, c) + d[:, 0] ** 2
-    return float(math.sqrt(max(var[0], 0.0))), float(math.sqrt(max(var[2], 0.0)))
+
+def crossing_rate(rho: float) -> float:
+    """Expected crossings of one level per sample, in one direction, by a sampled Gaussian
+    sequence with lag-one correlation ``rho`` at its mean: ``arccos(rho) / 2 pi`` (Rice's
+    formula, sampled); at a level ``u`` standard deviations away it is this times
+    ``exp(-u^2 / 2)``."""
+    return math.acos(min(max(rho, -1.0), 1.0)) / (2.0 * math.pi)
+
+
+def peak_factor(rho: float, samples: int) -> float:
+    """The expected peak of ``|w|`` over ``samples`` samples of a stationary Gaussian sequence
+    ``w`` (lag-one correlation ``rho``), in standard deviations: the level crossed once on
+    average (Rice's formula, ``2 N crossing_rate(rho) exp(-k^2 / 2) = 1``), at least 1."""
+    n = 2.0 * samples * crossing_rate(rho)
+    return math.sqrt(2.0 * math.log(n)) if n > math.exp(0.5) else 1.0
+
+
+def peak_level(mean: np.ndarray, s: float, rho: float) -> float:
+    """The expected peak of ``|m_k + w_k|`` over the samples of ``mean`` (``m``), ``w`` a
+    Gaussian sequence of standard deviation ``s`` and lag-one correlation ``rho``: the level
+    ``u`` whose expected number of crossings is one, ``sum_k r (exp(-(u - m_k)^2 / 2 s^2) +
+    exp(-(u + m_k)^2 / 2 s^2)) = 1`` (``r = crossing_rate(rho)``; Rice's formula with the mean
+    moving), found by bisection; at least ``max |m|`` (``peak_factor`` for ``m = 0``)."""
+    m = np.abs(np.asarray(mean, dtype=float).ravel())
+    top = float(np.max(m)) if m.size else 0.0
+    if not s > 0.0 or not m.size:
+        return top
+    r = crossing_rate(rho)
+
+    def crossings(u: float) -> float:
+        return float(r * np.sum(np.exp(-0.5 * ((u - m) / s) ** 2)
+                                + np.exp(-0.5 * ((u + m) / s) ** 2)))
+
+    lo, hi = top, top + 12.0 * s
+    if crossings(lo) <= 1.0:
+        return lo
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if crossings(mid) > 1.0 else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 def noise_torque(coupling: np.ndarray, s_x: Sequence[float], sigma: float) -> np.ndarray:
@@ -195,6 +261,15 @@ def noise_torque(coupling: np.ndarray, s_x: Sequence[float], sigma: float) -> np
     reference (``coupling``), ``s_x`` per joint from ``noise_gains``."""
     sx = np.asarray(s_x, dtype=float)
     return sigma * np.sqrt(np.asarray(coupling, dtype=float) @ (sx * sx))
+
+
+def noise_torque_correlation(coupling: np.ndarray, s_x: Sequence[float],
+                             rho_x: Sequence[float]) -> np.ndarray:
+    """The lag-one correlation of each joint's noise-driven torque ``sum_k H~_jk x_k`` (the
+    joints' ``x`` independent): ``sum_k M_jk s_x,k^2 rho_x,k / sum_k M_jk s_x,k^2``."""
+    m = np.asarray(coupling, dtype=float)
+    w = np.asarray(s_x, dtype=float) ** 2
+    return (m @ (w * np.asarray(rho_x, dtype=float))) / np.maximum(m @ w, 1e-300)
 
 
 IMPULSE_TOLERANCE = 1e-7

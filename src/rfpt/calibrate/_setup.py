@@ -17,6 +17,10 @@ torque ``tau = H~(q) x`` maps them through the model's mass matrix:
 ``sigma_tau,j^2 = sum_k mean_q(H~_jk(q)^2) s_x,k^2``.  The predicted tracking error adds
 the plant's joint friction that the model leaves out (``unmodelled_friction``) as the
 acceleration disturbance ``-H~(q_N)^-1 (F sign(dq_N) + (D - D~) dq_N)`` along the reference.
+The noise's peaks -- of the position over the steady-state half and of each joint's torque
+(the reference's own plus the noise) over the run -- are Rice's expected peaks from the same
+covariance (``peak_factor``, ``peak_level``); the predicted peak torque stays within
+``PEAK_TORQUE_SHARE`` of each limit.
 """
 
 from __future__ import annotations
@@ -38,7 +42,11 @@ from ._noise_loop import (
     ReferenceInputs,
     loop_matrices,
     noise_gains,
+    noise_statistics,
     noise_torque,
+    noise_torque_correlation,
+    peak_factor,
+    peak_level,
     reference_error,
     spectral_radius,
 )
@@ -65,9 +73,10 @@ printed, not chosen)."""
 MAX_RADIUS = 0.9995
 """A candidate is admissible when the linearized loop's spectral radius stays below this for
 ``J = 1 / (1 +- MODEL_ERROR)`` and ``J = 1``."""
-PEAK_FACTOR = 3.0
-"""The predicted steady-state error adds this many noise-driven position standard deviations
-to the reference-driven error."""
+PEAK_TORQUE_SHARE = 1.0
+"""The predicted peak torque of every joint (``peak_level``: the expected maximum of
+``|tau_ref(t) + noise|`` over the run, Rice's formula) stays at most this share of the joint's
+torque limit."""
 REFERENCE_STRIDE = 10
 """The model's mass matrix and bias torque are evaluated on every this-many-th control instant
 of the reference (linear interpolation between)."""
@@ -80,9 +89,11 @@ SETUP_RULE = (
     "reference, sigma_tau "
     "the noise-propagation equation); among feasible candidates the smallest predicted "
     "steady-state error (the linear loop's reference-driven error under the model error and "
-    "the plant's joint friction the model leaves out, plus "
-    f"{PEAK_FACTOR} noise-driven position deviations); joints coupled through H~ are relaxed "
-    "greedily (the joint contributing most to an over-budget joint takes its next quieter "
+    "the plant's joint friction the model leaves out, plus the expected peak of the "
+    "noise-driven position over the steady-state half (Rice's formula: "
+    "sqrt(2 ln(N arccos(rho_q) / pi)) s_q sigma)); peak: the expected peak of "
+    f"|tau_ref + noise| over the run <= {PEAK_TORQUE_SHARE} L_j; joints coupled through H~ are "
+    "relaxed greedily (the joint contributing most to an over-budget joint takes its next quieter "
     "candidate); the variant with the smaller worst-joint predicted error/CTC ratio")
 """The setup rule in one sentence (printed by ``rfpt setup``)."""
 
@@ -95,6 +106,8 @@ class Candidate:
     tau_acc: float
     s_x: float
     s_q: float
+    rho_x: float = 0.0
+    rho_q: float = 0.0
     error: float = math.nan
 
 
@@ -113,6 +126,11 @@ class SetupResult:
     predicted_error: list[float]
     predicted_ctc_error: list[float]
     sigma: float
+    reference_peak: list[float] = field(default_factory=list)
+    """``max |tau_ref|`` per joint [N m] (the model's inverse dynamics along the reference)."""
+    predicted_peak: list[float] = field(default_factory=list)
+    """The expected peak of ``|tau_ref + noise|`` over the run per joint [N m]
+    (``peak_level``)."""
     joint_names: list[str] = field(default_factory=list)
     variants: dict[str, float] = field(default_factory=dict)
     """Worst-joint predicted error / CTC's, per variant considered."""
@@ -184,8 +202,8 @@ def _along_reference(scenario: Any) -> dict[str, np.ndarray]:
     bias_full, friction_full = full(bias), full(friction)
     inputs = [ReferenceInputs(q[:, j], dq[:, j], ddq[:, j], bias_full[:, j],
                               friction_full[:, j]) for j in range(n)]
-    return {"q": q, "dq": dq, "ddq": ddq, "tau": tau, "bias": bias_full,
-            "coupling": coupling, "inputs": inputs}
+    return {"q": q, "dq": dq, "ddq": ddq, "tau": tau, "tau_full": full(tau),
+            "bias": bias_full, "coupling": coupling, "inputs": inputs}
 
 
 def _gain(controller: Any) -> float:
@@ -203,8 +221,7 @@ def _candidates(variant: str, dt: float, order: int, gain: float) -> list[Candid
                 if any(spectral_radius(loop, r) >= MAX_RADIUS
                        for r in (1.0, 1.0 / (1.0 + MODEL_ERROR), 1.0 / (1.0 - MODEL_ERROR))):
                     continue
-                s_x, s_q = noise_gains(loop)
-                out.append(Candidate(lam, tau, tau_acc, s_x, s_q))
+                out.append(Candidate(lam, tau, tau_acc, *noise_statistics(loop)))
     return out
 
 
@@ -213,15 +230,32 @@ def _score(variant: str, cand: Candidate, ref: dict[str, np.ndarray], j: int, dt
     """The predicted steady-state error of joint ``j`` with a candidate."""
     loop = JointLoop(variant, cand.lambda_, cand.tau, cand.tau_acc, dt, order, gain)
     det = max(reference_error(loop, ref["inputs"][j], d) for d in (MODEL_ERROR, -MODEL_ERROR))
-    return det + PEAK_FACTOR * sigma * cand.s_q
+    return det + _steady_peak(cand.rho_q, ref) * sigma * cand.s_q
+
+
+def _steady_peak(rho_q: float, ref: dict[str, np.ndarray]) -> float:
+    """The expected peak of the noise-driven position over the steady-state half, in its
+    standard deviations (``peak_factor``)."""
+    return peak_factor(rho_q, ref["q"].shape[0] - ref["q"].shape[0] // 2)
+
+
+def _predicted_peaks(ref: dict[str, np.ndarray], chosen: Sequence[Candidate],
+                     sigma: float) -> np.ndarray:
+    """Per joint the expected peak of ``|tau_ref(t) + noise|`` over the run [N m]
+    (``peak_level``, the noise torque's correlation ``noise_torque_correlation``)."""
+    sx = [c.s_x for c in chosen]
+    noise = noise_torque(ref["coupling"], sx, sigma)
+    rho = noise_torque_correlation(ref["coupling"], sx, [c.rho_x for c in chosen])
+    return np.array([peak_level(ref["tau_full"][:, j], float(noise[j]), float(rho[j]))
+                     for j in range(len(chosen))])
 
 
 def _ctc_error(ref: dict[str, np.ndarray], j: int, lam: float, dt: float, order: int,
                sigma: float) -> float:
     loop = JointLoop("exact_delay", lam, dt, dt, dt, order, 0.0, adaptive=False)
-    _, s_q = noise_gains(loop)
+    _, s_q, _, rho_q = noise_statistics(loop)
     det = max(reference_error(loop, ref["inputs"][j], d) for d in (MODEL_ERROR, -MODEL_ERROR))
-    return det + PEAK_FACTOR * sigma * s_q
+    return det + _steady_peak(rho_q, ref) * sigma * s_q
 
 
 def _pick(variant: str, scenario: Any, ref: dict[str, np.ndarray], limits: np.ndarray,
@@ -238,6 +272,14 @@ def _pick(variant: str, scenario: Any, ref: dict[str, np.ndarray], limits: np.nd
                           f"within {TORQUE_SHARE * DESIGN_MARGIN:.0%} of the torque limit "
                           f"{limits[j]:g} N m; "
                           f"slow it down", f"{ref_rms[j]:.4g} N m")
+    ref_peak = np.max(np.abs(ref["tau_full"]), axis=0)
+    over = np.flatnonzero(ref_peak > PEAK_TORQUE_SHARE * limits)
+    if over.size:
+        j = int(over[0])
+        raise ConfigError(f"trajectory (joint {j})",
+                          f"a reference whose peak torque (the model's inverse dynamics) stays "
+                          f"within {PEAK_TORQUE_SHARE:.0%} of the torque limit {limits[j]:g} N m; "
+                          f"slow it down", f"{ref_peak[j]:.4g} N m")
     share = TORQUE_SHARE * DESIGN_MARGIN
     budget = np.sqrt(np.maximum((share * limits) ** 2 - ref_rms ** 2, 0.0))
     base = _candidates(variant, dt, order, gain)
@@ -267,10 +309,13 @@ def _pick(variant: str, scenario: Any, ref: dict[str, np.ndarray], limits: np.nd
     while True:
         sx = np.array([lists[j][pick[j]].s_x for j in range(n)])
         pred = noise_torque(ref["coupling"], sx, sigma)
-        bad = np.flatnonzero(pred > budget * (1.0 + 1e-12))
+        peak = _predicted_peaks(ref, [lists[j][pick[j]] for j in range(n)], sigma)
+        over = np.maximum(pred / np.maximum(budget, 1e-300),
+                          peak / (PEAK_TORQUE_SHARE * limits))
+        bad = np.flatnonzero(over > 1.0 + 1e-12)
         if not bad.size:
             break
-        j = int(bad[np.argmax(pred[bad] / np.maximum(budget[bad], 1e-300))])
+        j = int(bad[np.argmax(over[bad])])
         contrib = ref["coupling"][j] * (sigma * sx) ** 2
         for k in np.argsort(-contrib):
             if pick[k] + 1 < len(lists[k]):
@@ -281,8 +326,9 @@ def _pick(variant: str, scenario: Any, ref: dict[str, np.ndarray], limits: np.nd
                               f"a noise the rule can filter within "
                               f"{TORQUE_SHARE * DESIGN_MARGIN:.0%} of the "
                               f"torque limits (joint {j}: {pred[j]:.3g} N m noise-driven "
-                              f"against a budget of {budget[j]:.3g} N m at the quietest "
-                              f"candidate)", sigma)
+                              f"against a budget of {budget[j]:.3g} N m, peak {peak[j]:.3g} "
+                              f"N m against {PEAK_TORQUE_SHARE:.0%} of {limits[j]:g} N m, at "
+                              f"the quietest candidate)", sigma)
     chosen = [lists[j][pick[j]] for j in range(n)]
     noise = noise_torque(ref["coupling"], [c.s_x for c in chosen], sigma)
     ctc = [_ctc_error(ref, j, chosen[j].lambda_, dt, order, sigma) for j in range(n)]
@@ -293,6 +339,8 @@ def _pick(variant: str, scenario: Any, ref: dict[str, np.ndarray], limits: np.nd
         reference_rms=[float(v) for v in ref_rms], predicted_noise_rms=[float(v) for v in noise],
         predicted_rms=[float(v) for v in np.sqrt(ref_rms ** 2 + noise ** 2)],
         predicted_error=[c.error for c in chosen], predicted_ctc_error=ctc, sigma=sigma,
+        reference_peak=[float(v) for v in ref_peak],
+        predicted_peak=[float(v) for v in _predicted_peaks(ref, chosen, sigma)],
         joint_names=names)
 
 
@@ -399,7 +447,8 @@ def setup_text(result: SetupResult, source_text: str) -> str:
 def measure(scenario: Any, duration: float | None = None) -> dict[str, Any]:
     """Run ``scenario`` with its noise and noise-free (``duration`` [s], default its own):
     per joint the measured noise-driven RMS torque (``measured_noise_torque``'s rule), the RMS
-    applied torque, the steady-state max error, and the share of saturated cycles."""
+    applied torque, the peak commanded torque (``peak``: what ``predicted_peak`` predicts), the
+    steady-state max error, and the share of saturated cycles."""
     noisy = scenario.simulate(duration=duration)
     clean = scenario.with_overrides({"sensor.noise_sigma": 0.0}).simulate(duration=duration)
     d = (noisy.u_applied - clean.u_applied).reshape(noisy.u_applied.shape[0], -1)
@@ -409,6 +458,8 @@ def measure(scenario: Any, duration: float | None = None) -> dict[str, Any]:
         "duration": float(scenario.duration if duration is None else duration),
         "noise_rms": [float(v) for v in np.sqrt(np.nanmean(d[d.shape[0] // 2:] ** 2, axis=0))],
         "rms": [float(v) for v in np.sqrt(np.nanmean(u ** 2, axis=0))],
+        "peak": [float(v) for v in np.nanmax(np.abs(
+            noisy.u_command.reshape(d.shape)), axis=0)],
         "steady_state_max_error": [float(v) for v in noisy.steady_state_max_error],
         "saturated_share": 0.0 if limits is None else saturated_share(
             noisy.u_command, limits[1], limits[0]),
@@ -458,10 +509,12 @@ def print_setup(result: SetupResult) -> None:
     print(f"setup rule: variant {result.variant} (worst joint's predicted error / CTC's: "
           + ", ".join(f"{v} {r:.2f}" for v, r in result.variants.items())
           + f"); sigma = {result.sigma:g} rad; RMS torque within {TORQUE_SHARE:.0%} of each "
-          f"limit (predicted within {DESIGN_MARGIN:g} of it)")
+          f"limit (predicted within {DESIGN_MARGIN:g} of it), predicted peak within "
+          f"{PEAK_TORQUE_SHARE:.0%}")
     head = (f"{'joint':<22} {'lambda':>6} {'tau':>6} {'tau_acc':>7} {'limit':>7} {'ref rms':>8} "
             f"{'noise rms pred':>14}" + (f" {'meas':>8}" if m else "")
-            + f" {'rms pred':>9}" + (f" {'meas':>8} {'share':>6}" if m else ""))
+            + f" {'rms pred':>9}" + (f" {'meas':>8} {'share':>6}" if m else "")
+            + f" {'peak pred':>9}" + (f" {'meas':>8} {'share':>6}" if m and "peak" in m else ""))
     print(head)
     for j in range(len(result.lambda_)):
         name = result.joint_names[j] if j < len(result.joint_names) else f"joint {j}"
@@ -473,6 +526,10 @@ def print_setup(result: SetupResult) -> None:
         row += f" {result.predicted_rms[j]:>9.3g}"
         if m:
             row += f" {m['rms'][j]:>8.3g} {m['rms'][j] / result.torque_limit[j]:>6.1%}"
+        if result.predicted_peak:
+            row += f" {result.predicted_peak[j]:>9.3g}"
+        if m and "peak" in m:
+            row += f" {m['peak'][j]:>8.3g} {m['peak'][j] / result.torque_limit[j]:>6.1%}"
         print(row)
     if m:
         print(f"measured ({m['duration']:g} s): saturated cycles {m['saturated_share']:.2%}, "
@@ -481,8 +538,10 @@ def print_setup(result: SetupResult) -> None:
               + (" (diverged)" if m["diverged"] else ""))
 
 
-__all__ = ["DESIGN_MARGIN", "JointLoop", "MODEL_ERROR", "SATURATION_WARN_SHARE", "SETUP_RULE",
+__all__ = ["DESIGN_MARGIN", "JointLoop", "MODEL_ERROR", "PEAK_TORQUE_SHARE",
+           "SATURATION_WARN_SHARE", "SETUP_RULE",
            "SetupResult", "TORQUE_SHARE", "loop_matrices", "measure", "measured_noise_torque",
-           "noise_gains", "noise_torque", "print_setup", "reference_error", "saturated_share",
+           "noise_gains", "noise_statistics", "noise_torque", "peak_factor", "peak_level",
+           "print_setup", "reference_error", "saturated_share",
            "setup_rule", "setup_scenario", "setup_text", "spectral_radius", "torque_limits",
            "unmodelled_friction"]
