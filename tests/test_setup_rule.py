@@ -97,6 +97,22 @@ def test_rice_peak_is_the_expected_peak_of_a_gaussian_sequence(rho, tol):
     assert abs(N.peak_level(m, 1.0, rho) - moving) <= tol * moving
 
 
+def test_rfpt_position_noise_floor_is_set_by_tau_acc_not_lambda():
+    """Why the Kinova's base joint stays short of 3x CTC (docs/robots.md §5, "The Kinova's
+    base joint"): RFPT's noise-driven position s_q is set by tau_acc (the acceleration loop
+    follows eq. 32b's estimate of the noisy samples), about the same for every Lambda of the
+    grid, and stays above CTC's own at Lambda = 24 even at the quietest tau_acc."""
+    def s_q(lam, tau_acc):
+        return S.noise_gains(S.JointLoop("double_compartment_aligned", lam, 3e-3, tau_acc))[1]
+
+    at_1ms = [s_q(lam, 1e-3) for lam in S.LAMBDAS]
+    assert min(at_1ms) > 0.5 and max(at_1ms) < 1.1 * min(at_1ms)
+    ctc = S.noise_gains(S.JointLoop("exact_delay", 24.0, 1e-3, 1e-3, adaptive=False,
+                                    gain=0.0))[1]
+    assert ctc < s_q(24.0, max(S.TAU_ACCS)) < s_q(24.0, 3e-3) < s_q(24.0, 1e-3)
+    assert min(at_1ms) > 2.0 * ctc
+
+
 # --- the shipped arms ----------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def ur5():
