@@ -76,6 +76,43 @@ def test_unmodelled_friction_enters_the_predicted_error():
         assert with_f > 1.5 * plain
 
 
+@pytest.mark.parametrize(("rho", "tol"), [(0.0, 0.05), (0.5, 0.05), (0.95, 0.05),
+                                        (0.996, 0.15)])
+def test_rice_peak_is_the_expected_peak_of_a_gaussian_sequence(rho, tol):
+    """``peak_factor`` (Rice's formula, sampled) against the mean peak of ``|w|`` over 5000
+    samples of seeded AR(1) sequences of that lag-one correlation (within 5 %; 15 % for a slow
+    sequence, rho -> 1, where crossings are few and the level crossed once on average sits
+    above the mean peak); ``peak_level`` with a moving mean against the same."""
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(3)
+    e = rng.standard_normal((300, 7000))
+    w = lfilter([math.sqrt(1.0 - rho * rho)], [1.0, -rho], e, axis=1)[:, 2000:]
+    mc = float(np.mean(np.max(np.abs(w), axis=1)))
+    k = N.peak_factor(rho, w.shape[1])
+    assert abs(k - mc) <= tol * mc
+    assert math.isclose(N.peak_level(np.zeros(w.shape[1]), 1.0, rho), k, rel_tol=1e-9)
+    m = 3.0 * np.sin(np.linspace(0.0, 6.0, w.shape[1]))
+    moving = float(np.mean(np.max(np.abs(m + w), axis=1)))
+    assert abs(N.peak_level(m, 1.0, rho) - moving) <= tol * moving
+
+
+def test_rfpt_position_noise_floor_is_set_by_tau_acc_not_lambda():
+    """Why the Kinova's base joint stays short of 3x CTC (docs/robots.md §5, "The Kinova's
+    base joint"): RFPT's noise-driven position s_q is set by tau_acc (the acceleration loop
+    follows eq. 32b's estimate of the noisy samples), about the same for every Lambda of the
+    grid, and stays above CTC's own at Lambda = 24 even at the quietest tau_acc."""
+    def s_q(lam, tau_acc):
+        return S.noise_gains(S.JointLoop("double_compartment_aligned", lam, 3e-3, tau_acc))[1]
+
+    at_1ms = [s_q(lam, 1e-3) for lam in S.LAMBDAS]
+    assert min(at_1ms) > 0.5 and max(at_1ms) < 1.1 * min(at_1ms)
+    ctc = S.noise_gains(S.JointLoop("exact_delay", 24.0, 1e-3, 1e-3, adaptive=False,
+                                    gain=0.0))[1]
+    assert ctc < s_q(24.0, max(S.TAU_ACCS)) < s_q(24.0, 3e-3) < s_q(24.0, 1e-3)
+    assert min(at_1ms) > 2.0 * ctc
+
+
 # --- the shipped arms ----------------------------------------------------------------------
 @pytest.fixture(scope="module")
 def ur5():
@@ -112,6 +149,8 @@ def test_shipped_scenarios_hold_the_rules_picks(name, ur5):
     assert limit == picked.torque_limit  # the URDF's effort limits
     assert max(r / lim for r, lim in zip(picked.predicted_rms, limit, strict=True)) \
         <= S.TORQUE_SHARE * S.DESIGN_MARGIN + 1e-12
+    assert all(picked.reference_peak[j] < picked.predicted_peak[j]
+               <= S.PEAK_TORQUE_SHARE * limit[j] for j in range(len(limit)))
 
 
 def test_ur5_prediction_beside_measurement_and_must_show(ur5):
@@ -122,6 +161,9 @@ def test_ur5_prediction_beside_measurement_and_must_show(ur5):
     assert not m["diverged"]
     ratio = np.array(m["noise_rms"]) / np.array(picked.predicted_noise_rms)
     assert np.all((ratio > 0.6) & (ratio < 1.5)), ratio
+    peak = np.array(m["peak"]) / np.array(picked.predicted_peak)  # 4 s of the 10 s predicted
+    print("UR5 peak measured / predicted", np.round(peak, 2))
+    assert np.all((peak > 0.6) & (peak < 1.3)), peak
     limit = np.array(picked.torque_limit)
     assert np.all(np.array(m["rms"]) <= S.TORQUE_SHARE * limit)
     assert m["saturated_share"] <= 0.01
