@@ -19,7 +19,6 @@ Nothing about what is compiled or how changes: the same code is compiled, once.
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import hashlib
 import threading
 from collections.abc import Iterator
@@ -36,6 +35,8 @@ def _file_lock(folder: Path, key: str) -> Iterator[None]:
     if key in held:  # re-entered in this thread: a second flock would wait for itself
         yield
         return
+    import fcntl
+
     path = folder / (hashlib.sha1(key.encode()).hexdigest()[:24] + ".lock")
     with open(path, "a") as f:
         fcntl.flock(f, fcntl.LOCK_EX)
@@ -48,7 +49,12 @@ def _file_lock(folder: Path, key: str) -> Iterator[None]:
 
 
 def install() -> None:
-    """Patch numba's ``Dispatcher.compile`` and index save (this process only)."""
+    """Patch numba's ``Dispatcher.compile`` and index save (this process only; nothing where
+    there is no ``fcntl``, Windows: the workers then compile as before)."""
+    try:
+        import fcntl  # noqa: F401 -- POSIX only
+    except ImportError:
+        return
     from rfpt._jit_cache import cache_dir  # first: rfpt points numba at its folder (env)
 
     folder = cache_dir() / "xdist-compile-locks"
