@@ -36,14 +36,14 @@ HEAVY_FIRST = (
     "test_blocks_compartment.py",
     # the long ones that compile the loop (and the batch kernel, MuJoCo, QEMU)
     "test_fmu.py",
-    "test_tools_robots.py",
+    "test_tools_robots.py",  # the MuJoCo batch's cycle_all (minutes cold)
     "test_pil.py",
-    "test_sweep_robots.py",
     "test_pil_robots.py",
     "test_user_models.py",
     "test_docs_site.py",
     "test_analysis_cli.py",
     "test_user_plants.py",
+    "test_sweep_robots.py",  # cycle_all too: late enough to load it, not to wait for it
     "test_table_loop.py",
     "test_mujoco_batch.py",
     "test_user_model_start.py",
