@@ -68,7 +68,7 @@ def install() -> None:
 
     def compile(self, sig):  # numba's own signature
         py = self.py_func
-        if (not getattr(py, "__module__", "").startswith("rfpt")
+        if (not (getattr(py, "__module__", None) or "").startswith("rfpt")
                 or isinstance(self._cache, caching.NullCache)):
             return compile_(self, sig)
         args, _ = sigutils.normalize_signature(sig)
