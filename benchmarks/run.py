@@ -84,6 +84,7 @@ def _loop_args(duration: float | None = None, plant=None, controller=None):
     with another plant or controller config): ``(scenario, n_steps, make)``, ``make()`` building
     fresh arrays each time."""
     from rfpt.controllers import controller_kind
+    from rfpt.controllers._dispatch import controller_function
     from rfpt.experiments import load_scenario
     from rfpt.plants._model import model_function
     from rfpt.sim import N_FAULT_FIELDS, N_TIMING
@@ -99,6 +100,7 @@ def _loop_args(duration: float | None = None, plant=None, controller=None):
     n_steps = int(round(sc.duration / sc.controller.dt))
     ref, advance, derivative = plant_arguments(plant.kind, plant.impl, plant.n_joints)
     model_fn = model_function(getattr(ctrl, "model", None))
+    controller_fn = controller_function(kind, ctrl.pack())
 
     def make():
         return (plant.kind, plant.params, ref, plant.x0.copy(), plant.output_indices, kind,
@@ -106,7 +108,7 @@ def _loop_args(duration: float | None = None, plant=None, controller=None):
                 sc.actuator.pack(), np.zeros(N_TIMING), float(sc.controller.dt), n_steps,
                 sc.substeps, sc.seed, np.zeros((0, N_FAULT_FIELDS)), 1.0e6,
                 np.zeros((0, n_log(plant.n_joints))), 1, np.zeros(n_metrics(plant.n_joints)),
-                advance, derivative, model_fn)
+                advance, derivative, model_fn, controller_fn)
     return sc, n_steps, make
 
 
@@ -450,7 +452,7 @@ def _cycle_alone_ns(ctrl, q, q_nom, calls: int = 100, chunks: int = 400) -> floa
 
     from rfpt.controllers._api_step import _controller_step_call
 
-    fn = ctrl._model_fn
+    fn, cfn = ctrl._model_fn, ctrl._controller_fn
     scale = 1e-4 if q.size == 1 else 1e-5
 
     @njit(error_model="numpy")
@@ -458,7 +460,7 @@ def _cycle_alone_ns(ctrl, q, q_nom, calls: int = 100, chunks: int = 400) -> floa
         nan, z, u = np.full(q.size, np.nan), np.zeros(q.size), np.zeros(q.size)
         for k in range(calls):
             q[0] = scale * (k % 100)
-            _controller_step_call(kind, p, s, q, nan, nan, q_nom, z, z, u, fn)
+            _controller_step_call(kind, p, s, q, nan, nan, q_nom, z, z, u, fn, cfn)
         return u[0]
 
     p, s, q = ctrl._params.copy(), ctrl._state.copy(), q.copy()
@@ -628,6 +630,7 @@ def _arm2_loop_args(cfg):
     ``rfpt.robots.simulate_arm2(cfg, 10.0, noise_sigma=1e-4, seed=1)`` passes, but without the
     log (as ``_loop_args``: the figure is the loop's, its arguments packed outside the timer)."""
     from rfpt.controllers import controller_kind
+    from rfpt.controllers._dispatch import controller_function
     from rfpt.plants._arm2 import Arm2Parameters
     from rfpt.plants._model import model_function
     from rfpt.robots._loop import CosineTrajectory
@@ -640,6 +643,7 @@ def _arm2_loop_args(cfg):
     n_steps = int(round(10.0 / cfg.dt))
     ref, advance, derivative = plant_arguments(plant.kind, plant.impl, plant.n_joints)
     model_fn = model_function(getattr(cfg, "model", None))
+    controller_fn = controller_function(kind, cfg.pack())
     traj, sensor, actuator = (CosineTrajectory().pack(), Sensor(noise_sigma=1e-4).pack(),
                               Actuator().pack())
 
@@ -648,7 +652,7 @@ def _arm2_loop_args(cfg):
                 cfg.pack(), np.zeros(size), traj, sensor, actuator, np.zeros(N_TIMING),
                 float(cfg.dt), n_steps, 4, 1, np.zeros((0, N_FAULT_FIELDS)), 10.0,
                 np.zeros((0, n_log(plant.n_joints))), 1, np.zeros(n_metrics(plant.n_joints)),
-                advance, derivative, model_fn)
+                advance, derivative, model_fn, controller_fn)
     return n_steps, make
 
 

@@ -45,7 +45,7 @@ def _reference(ctrl: Controller, samples: list, spacing: list | None = None,
         if spacing is not None:
             p[P_SPACING] = spacing[k]
         _controller_step_call(ctrl._kind, p, s, q.copy(), dq, ddq, qn.copy(), dqn.copy(),
-                              ddqn.copy(), u, ctrl._model_fn)
+                              ddqn.copy(), u, ctrl._model_fn, ctrl._controller_fn)
         out.append(u.copy())
     return np.array(out)
 

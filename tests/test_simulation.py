@@ -168,7 +168,32 @@ def test_the_loop_inlines_each_controller_call_at_one_site():
         return [n.func.id for n in ast.walk(fn)
                 if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)]
 
-    assert calls(_kernel, "_cycles").count("control_cycle") == 1
+    cycles = calls(_kernel, "_cycles")
+    assert cycles.count("control_cycle") == 1
+    assert cycles.count("loop_plant_derivative") == 1  # the one-axis plants' derivative
     names = calls(_cycle_steps, "control_cycle")
     assert names.count("controller_step") == 1
     assert names.count("controller_applied") == 1
+    assert names.count("reference_at") == 1  # at t and, at its tick, at the controller's
+
+
+def test_a_baseline_is_not_compiled_into_the_loop():
+    """The baselines (PID, ADRC, SMC, Slotine-Li) and RFPT's numerical model inverses reach the
+    loop through its controller argument (``controller_function``), compiled where a run
+    uses them: the dispatch the loop inlines names none of them (docs/benchmarks.md,
+    "Cold compile")."""
+    import ast
+    from pathlib import Path
+
+    from rfpt.controllers import _dispatch, _models
+
+    def called(module, name):
+        tree = ast.parse(Path(module.__file__).read_text())
+        fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == name)
+        return {n.func.id for n in ast.walk(fn)
+                if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
+
+    step = called(_dispatch, "controller_step")
+    assert step == {"rfpt_step", "controller_fn"}
+    inverse = called(_models, "model_accelerations")
+    assert not inverse & {"_secant", "_newton", "evaluate_model", "arm2_forward_dynamics"}

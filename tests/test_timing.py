@@ -8,6 +8,7 @@ import pytest
 from scipy import integrate, stats
 
 from rfpt.controllers import Guards, controller_kind, controller_step
+from rfpt.controllers._dispatch import controller_function
 from rfpt.experiments import load_scenario
 from rfpt.plants import plant_derivative, rk4_step
 from rfpt.sim import Timing, measure, nominal, saturate, simulate
@@ -38,6 +39,7 @@ def _reference_fixed_cycle(sc, n_steps, seed):
     from rfpt.plants._model import model_function
 
     model_fn = model_function(getattr(sc.controller, "model", None))
+    controller_fn = controller_function(kind, p)
     u_applied, qs, us, u = 0.0, [], [], np.zeros(1)
 
     def one(v):
@@ -49,7 +51,7 @@ def _reference_fixed_cycle(sc, n_steps, seed):
         y = measure(sensor, x[0], rng.standard_normal())
         qn, dqn, ddqn = nominal(traj, t)
         controller_step(kind, p, s, one(y), one(x[1]), one(dx[1]), one(qn), one(dqn),
-                        one(ddqn), u, model_fn)
+                        one(ddqn), u, model_fn, controller_fn)
         u_applied = saturate(act, u[0])
         qs.append(x[0])
         us.append(u_applied)

@@ -29,6 +29,7 @@ from ._dispatch import (
     CONTROLLER_SMC,
     controller_applied,
     controller_fault,
+    controller_function,
     diagnostics_offset,
 )
 from ._joints import JointsConfig
@@ -132,10 +133,12 @@ class Controller:
         self._filled: list[Any] = [None] * N_INPUTS
         """The number object each input row was last filled with (``None``: a vector)."""
         self._bind(_packed(config), np.zeros(self._size))
+        self._controller_fn = controller_function(self._kind, self._params)
         # one entry point, compiled for one signature (controllers/_api_step.py)
-        self._scalar = scalar_step(self._model_fn) if self.n == 1 else None
-        self._vector_step, self._nominal_step = vector_step(self._model_fn) if self.n > 1 \
-            else (None, None)
+        self._scalar = scalar_step(self._model_fn, self._controller_fn) if self.n == 1 \
+            else None
+        self._vector_step, self._nominal_step = vector_step(
+            self._model_fn, self._controller_fn) if self.n > 1 else (None, None)
 
     def _bind(self, params: np.ndarray, state: np.ndarray) -> None:
         """Hold ``params``, ``state`` and the inputs and outputs in one buffer (the entry
@@ -303,7 +306,7 @@ class Controller:
         """
         self._vector("u_applied", u_applied, 0)
         controller_applied(self._kind, self._params, self._state, self._in[0].copy(),
-                           self._model_fn)
+                           self._model_fn, self._controller_fn)
 
     def start_from(self, u_now: Any, q: Any, dq: Any, q_nominal: Any, dq_nominal: Any = 0.0,
                    ddq_nominal: Any = 0.0, *, ddq: Any = None,
@@ -348,7 +351,8 @@ class Controller:
             vec[name] = self._in[0].copy()
         ok = rfpt_start_from(self._params, self._state, vec["u_now"], vec["q"], vec["dq"],
                              vec["ddq"], vec["q_nominal"], vec["dq_nominal"],
-                             vec["ddq_nominal"], vec["u_prev"], self._model_fn)
+                             vec["ddq_nominal"], vec["u_prev"], self._model_fn,
+                             self._controller_fn)
         if not ok:
             raise ConfigError("u_now", "an input the approximate model reaches (its inverse, "
                               f"solved for the acceleration, did not converge to it; "

@@ -25,10 +25,10 @@ the caller's inputs and the sample spacing:
   second entry takes the four nominal-trajectory inputs only.
 
 Both write the spacing into the parameters (``P_SPACING``, RFPT/CTC only) and run the same
-``controller_step`` as ``rfpt.simulate``.  The model argument is bound as a global of the
-entry point (a first-class function passed from Python costs ~17 us of typing per call), so
-the entry points are compiled once per process and model (about a second); the cycle they
-call is disk-cached.
+``controller_step`` as ``rfpt.simulate``.  The model and controller arguments are bound as
+globals of the entry point (a first-class function passed from Python costs ~17 us of typing
+per call), so the entry points are compiled once per process and model (about a second); the
+cycle they call is disk-cached.
 """
 
 from __future__ import annotations
@@ -85,16 +85,19 @@ def new_buffer(kind: int, n: int, params: np.ndarray, state_size: int) -> np.nda
 def _controller_step_call(kind: int, p: np.ndarray, s: np.ndarray, q: np.ndarray,
                           dq: np.ndarray, ddq: np.ndarray, q_nom: np.ndarray,
                           dq_nom: np.ndarray, ddq_nom: np.ndarray, u: np.ndarray,
-                          model_fn) -> int:  # pragma: no cover - compiled
+                          model_fn, controller_fn) -> int:  # pragma: no cover - compiled
     """``controller_step`` compiled once (disk-cached) for the per-step API."""
-    return controller_step(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn)
+    return controller_step(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn,
+                           controller_fn)
 
 
 @functools.cache
-def scalar_step(model_fn: Any) -> Any:
-    """The one-axis entry point with the model argument bound: the compiled function of
+def scalar_step(model_fn: Any, controller_fn: Any) -> Any:
+    """The one-axis entry point with the model and controller arguments bound
+    (``rfpt.controllers._dispatch.controller_function``): the compiled function of
     ``SCALAR_ARGS`` itself (no type dispatch; module docstring)."""
     fn = model_fn
+    cfn = controller_fn
 
     def step(buf, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing):  # pragma: no cover
         kind, m = int(buf[B_KIND]), int(buf[B_PARAMS])
@@ -110,18 +113,19 @@ def scalar_step(model_fn: Any) -> Any:
         buf[i0 + 5] = ddq_nom
         _controller_step_call(kind, p, buf[s0:], buf[i0:i0 + 1], buf[i0 + 1:i0 + 2],
                               buf[i0 + 2:i0 + 3], buf[i0 + 3:i0 + 4], buf[i0 + 4:i0 + 5],
-                              buf[i0 + 5:u0], buf[u0:nan0], fn)
+                              buf[i0 + 5:u0], buf[u0:nan0], fn, cfn)
         return buf[u0]
 
     return njit(SCALAR_ARGS, error_model="numpy")(step).get_overload(SCALAR_ARGS)
 
 
 @functools.cache
-def vector_step(model_fn: Any) -> tuple[Any, Any]:
-    """The ``n``-joint entry points with the model argument bound: ``VECTOR_ARGS``, and
-    ``NOMINAL_ARGS`` for a cycle without measured derivatives (``dq``, ``ddq`` the buffer's
-    NaN row: two vectors fewer to pass)."""
+def vector_step(model_fn: Any, controller_fn: Any) -> tuple[Any, Any]:
+    """The ``n``-joint entry points with the model and controller arguments bound:
+    ``VECTOR_ARGS``, and ``NOMINAL_ARGS`` for a cycle without measured derivatives (``dq``,
+    ``ddq`` the buffer's NaN row: two vectors fewer to pass)."""
     fn = model_fn
+    cfn = controller_fn
 
     def step(buf, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing):  # pragma: no cover
         kind, n, m = int(buf[B_KIND]), int(buf[B_JOINTS]), int(buf[B_PARAMS])
@@ -133,7 +137,7 @@ def vector_step(model_fn: Any) -> tuple[Any, Any]:
         if kind == CONTROLLER_RFPT:
             p[P_SPACING] = spacing
         return _controller_step_call(kind, p, buf[s0:], q, dq, ddq, q_nom, dq_nom, ddq_nom,
-                                     buf[u0:nan0], fn)
+                                     buf[u0:nan0], fn, cfn)
 
     full = njit(VECTOR_ARGS, error_model="numpy")(step)
 

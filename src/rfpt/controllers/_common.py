@@ -43,6 +43,13 @@ N_DIAG = DIAGNOSTICS.end
 DIAGNOSTIC_NAMES = tuple(DIAGNOSTICS.fields)
 
 # --- fault codes ---------------------------------------------------------------------------
+OP_CYCLE = 0
+"""The controller argument's operation (``rfpt.controllers._dispatch.CONTROLLER_FUNCTION``):
+one cycle of a baseline."""
+OP_MODEL_ACCELERATIONS = 1
+"""The controller argument's operation: RFPT's model accelerations without a closed form in the
+cycle (``rfpt.controllers._models.other_model_accelerations``)."""
+
 FAULT_NONE = 0
 FAULT_NONFINITE_MEASUREMENT = 1
 FAULT_NONFINITE_OUTPUT = 2

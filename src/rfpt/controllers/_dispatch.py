@@ -6,19 +6,31 @@ into ``u``.  RFPT (and CTC, which is RFPT with the deformation off) is one contr
 parameter and state block; Slotine-Li is the adaptive baseline for n joints.  Every state
 holds one diagnostics block per joint (``N_DIAG`` entries, joint ``j``'s at
 ``diagnostics_offset``).
+
+RFPT's cycle is inlined into the loop; the baselines' cycles and RFPT's model accelerations
+without a closed form (a user's or a Python model, the closed-form arm) reach it through one
+first-class function argument (``CONTROLLER_FUNCTION``, ``controller_function``: cached
+cfuncs), so that a loop compiles only the code its run uses (docs/benchmarks.md, "Cold
+compile").
 """
 
 from __future__ import annotations
 
-import numpy as np
-from numba import njit
+import functools
+from typing import Any
 
+import numpy as np
+from numba import njit, types
+
+from ..plants._model import MODEL_FUNCTION
 from . import _adrc, _pid, _smc
 from ._adrc import adrc_step
-from ._common import D_FAULT, FAULT_NONE, N_DIAG
+from ._common import D_FAULT, FAULT_NONE, N_DIAG, OP_CYCLE
+from ._models import other_model_accelerations
 from ._pid import pid_step
 from ._rfpt import rfpt_applied, rfpt_step
 from ._rfpt_config import G_FAULT, SJ_SIZE
+from ._rfpt_layout import MODEL_ARM2, MODEL_PYTHON, MODEL_USER, P_MODEL_KIND
 from ._slotine_li_step import slotine_li_step
 from ._smc import smc_step
 
@@ -56,53 +68,128 @@ def diagnostics_offset(kind: int, j: int) -> int:
     return j * N_DIAG
 
 
+CONTROLLER_FUNCTION = types.int64(types.int64, *(types.float64[::1],) * 9,
+                                   types.FunctionType(MODEL_FUNCTION))
+"""The controller argument of the loop and the per-step API (first-class function type of
+numba): ``(op, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn) -> int``.  With
+``op = OP_CYCLE`` a baseline's cycle (the one-axis baselines joint by joint, Slotine-Li):
+outputs into ``u``, returns the fault code.  With ``op = OP_MODEL_ACCELERATIONS`` RFPT's
+model's accelerations where they have no closed form in the cycle
+(``rfpt.controllers._models.model_accelerations``): returns 1 when found.  RFPT's own cycle
+is inlined into the loop (speed); what only some runs need is compiled in the processes that
+run it, once, not into every loop (docs/benchmarks.md, "Test suite time")."""
+
+
 @njit(cache=True, error_model="numpy", inline="always")
-def _per_joint(kind: int, p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray,
-               ddq: np.ndarray, q_nom: np.ndarray, dq_nom: np.ndarray, ddq_nom: np.ndarray,
-               u: np.ndarray, model_fn) -> int:
-    """A one-axis baseline on every joint; returns the first joint fault (0: none)."""
-    if q.shape[0] == 1:  # one axis: the blocks themselves, no views
-        if kind == CONTROLLER_PID:
-            u[0] = pid_step(p, s, q[0], dq[0], ddq[0], q_nom[0], dq_nom[0], ddq_nom[0])
-        elif kind == CONTROLLER_ADRC:
-            u[0] = adrc_step(p, s, q[0], dq[0], ddq[0], q_nom[0], dq_nom[0], ddq_nom[0])
-        else:
-            u[0] = smc_step(p, s, q[0], dq[0], ddq[0], q_nom[0], dq_nom[0], ddq_nom[0],
-                            model_fn)
+def _first_fault(fault: int, sj: np.ndarray) -> int:
+    """The first joint fault of a cycle: ``fault`` unless it is none, else joint's own."""
+    return int(sj[D_FAULT]) if fault == FAULT_NONE else fault
+
+
+def _pid_cycle(op, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
+    """PID on every joint (one axis: its blocks themselves, no views)."""
+    if q.shape[0] == 1:
+        u[0] = pid_step(p, s, q[0], dq[0], ddq[0], q_nom[0], dq_nom[0], ddq_nom[0])
         return int(s[D_FAULT])
     fault = FAULT_NONE
     for j in range(q.shape[0]):
-        if kind == CONTROLLER_PID:
-            pj = p[j * _pid.N_PARAMS:(j + 1) * _pid.N_PARAMS]
-            sj = s[j * _pid.N_STATE:(j + 1) * _pid.N_STATE]
-            u[j] = pid_step(pj, sj, q[j], dq[j], ddq[j], q_nom[j], dq_nom[j], ddq_nom[j])
-        elif kind == CONTROLLER_ADRC:
-            pj = p[j * _adrc.N_PARAMS:(j + 1) * _adrc.N_PARAMS]
-            sj = s[j * _adrc.N_STATE:(j + 1) * _adrc.N_STATE]
-            u[j] = adrc_step(pj, sj, q[j], dq[j], ddq[j], q_nom[j], dq_nom[j], ddq_nom[j])
-        else:
-            pj = p[j * _smc.N_PARAMS:(j + 1) * _smc.N_PARAMS]
-            sj = s[j * _smc.N_STATE:(j + 1) * _smc.N_STATE]
-            u[j] = smc_step(pj, sj, q[j], dq[j], ddq[j], q_nom[j], dq_nom[j], ddq_nom[j],
-                            model_fn)
-        jf = int(sj[D_FAULT])
-        if fault == FAULT_NONE:
-            fault = jf
+        pj = p[j * _pid.N_PARAMS:(j + 1) * _pid.N_PARAMS]
+        sj = s[j * _pid.N_STATE:(j + 1) * _pid.N_STATE]
+        u[j] = pid_step(pj, sj, q[j], dq[j], ddq[j], q_nom[j], dq_nom[j], ddq_nom[j])
+        fault = _first_fault(fault, sj)
     return fault
+
+
+def _adrc_cycle(op, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
+    """ADRC on every joint."""
+    if q.shape[0] == 1:
+        u[0] = adrc_step(p, s, q[0], dq[0], ddq[0], q_nom[0], dq_nom[0], ddq_nom[0])
+        return int(s[D_FAULT])
+    fault = FAULT_NONE
+    for j in range(q.shape[0]):
+        pj = p[j * _adrc.N_PARAMS:(j + 1) * _adrc.N_PARAMS]
+        sj = s[j * _adrc.N_STATE:(j + 1) * _adrc.N_STATE]
+        u[j] = adrc_step(pj, sj, q[j], dq[j], ddq[j], q_nom[j], dq_nom[j], ddq_nom[j])
+        fault = _first_fault(fault, sj)
+    return fault
+
+
+def _smc_cycle(op, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
+    """Sliding-mode control on every joint (its model through ``model_fn``)."""
+    if q.shape[0] == 1:
+        u[0] = smc_step(p, s, q[0], dq[0], ddq[0], q_nom[0], dq_nom[0], ddq_nom[0], model_fn)
+        return int(s[D_FAULT])
+    fault = FAULT_NONE
+    for j in range(q.shape[0]):
+        pj = p[j * _smc.N_PARAMS:(j + 1) * _smc.N_PARAMS]
+        sj = s[j * _smc.N_STATE:(j + 1) * _smc.N_STATE]
+        u[j] = smc_step(pj, sj, q[j], dq[j], ddq[j], q_nom[j], dq_nom[j], ddq_nom[j],
+                        model_fn)
+        fault = _first_fault(fault, sj)
+    return fault
+
+
+def _slotine_li_cycle(op, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
+    """Slotine-Li (positions only)."""
+    return slotine_li_step(p, s, q, q_nom, dq_nom, ddq_nom, u)
+
+
+def _rfpt_model_accelerations(op, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
+    """RFPT's model accelerations solved numerically or the arm's (``q``: the result's
+    vector, its length the joints)."""
+    return 1 if other_model_accelerations(p, s, q.shape[0], model_fn) else 0
+
+
+def _no_controller(op, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
+    """RFPT with a model the cycle handles itself: never called (NaN outputs, no result)."""
+    for j in range(u.shape[0]):
+        u[j] = np.nan
+    return 0
+
+
+_CYCLES = {CONTROLLER_PID: _pid_cycle, CONTROLLER_ADRC: _adrc_cycle,
+           CONTROLLER_SMC: _smc_cycle, CONTROLLER_SLOTINE_LI: _slotine_li_cycle}
+_RFPT_NUMERICAL = -1
+"""``_compiled``'s key of RFPT's model accelerations."""
+
+
+@functools.cache
+def _compiled(which: int) -> Any:
+    """The cached first-class function (``CONTROLLER_FUNCTION``) ``which`` names: a
+    baseline's kind, ``_RFPT_NUMERICAL``, or RFPT's placeholder (``CONTROLLER_RFPT``)."""
+    from numba import cfunc
+
+    py = (_CYCLES.get(which) or
+          (_rfpt_model_accelerations if which == _RFPT_NUMERICAL else _no_controller))
+    return cfunc(CONTROLLER_FUNCTION, cache=True, error_model="numpy")(py)
+
+
+def controller_function(kind: int, params: np.ndarray) -> Any:
+    """The controller argument (``CONTROLLER_FUNCTION``) of a controller of ``kind`` with the
+    packed ``params`` (one run's, or the rows of a batch: its runs share the model's kind):
+    the baseline's cycle, RFPT's model accelerations for a model without a closed form in the
+    cycle (a user's or a Python model, the closed-form arm), or a placeholder."""
+    if kind != CONTROLLER_RFPT:
+        return _compiled(int(kind))
+    p = np.asarray(params)
+    row = p.reshape(-1, p.shape[-1])[0] if p.size else p
+    if p.size and int(row[P_MODEL_KIND]) in (MODEL_USER, MODEL_PYTHON, MODEL_ARM2):
+        return _compiled(_RFPT_NUMERICAL)
+    return _compiled(CONTROLLER_RFPT)
 
 
 @njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loop
 def controller_step(kind: int, p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray,
                     ddq: np.ndarray, q_nom: np.ndarray, dq_nom: np.ndarray,
-                    ddq_nom: np.ndarray, u: np.ndarray, model_fn) -> int:
+                    ddq_nom: np.ndarray, u: np.ndarray, model_fn, controller_fn) -> int:
     """One control cycle of the controller of kind ``kind``: outputs into ``u``, returns the
     cycle's fault code.  ``dq``, ``ddq``: measured derivatives (read by controllers that take
-    them); ``model_fn``: a user's compiled model (``rfpt.plants._model.MODEL_FUNCTION``)."""
+    them); ``model_fn``: a user's compiled model (``rfpt.plants._model.MODEL_FUNCTION``);
+    ``controller_fn``: ``controller_function(kind, p)`` (RFPT's cycle is inlined here, the
+    baselines' behind it)."""
     if kind == CONTROLLER_RFPT:
         return rfpt_step(p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn)
-    if kind == CONTROLLER_SLOTINE_LI:
-        return slotine_li_step(p, s, q, q_nom, dq_nom, ddq_nom, u)
-    return _per_joint(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn)
+    return controller_fn(OP_CYCLE, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -119,9 +206,9 @@ def controller_fault(kind: int, p: np.ndarray, s: np.ndarray, n: int) -> int:
 
 @njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loop
 def controller_applied(kind: int, p: np.ndarray, s: np.ndarray, u_applied: np.ndarray,
-                       model_fn) -> None:
+                       model_fn, controller_fn) -> None:
     """Tell the controller of kind ``kind`` the inputs its actuators applied after the latest
     cycle (RFPT's saturation-aware deformation, ``rfpt_applied``; the baselines clip their
     own output and ignore it)."""
     if kind == CONTROLLER_RFPT:
-        rfpt_applied(p, s, u_applied, model_fn)
+        rfpt_applied(p, s, u_applied, model_fn, controller_fn)

@@ -26,7 +26,7 @@ from ..plants._arm2 import arm2_forward_dynamics, arm2_inverse_dynamics
 from ..plants._dispatch import inverse_model_at, model_acceleration_at
 from ..plants._model import Model
 from ..plants._pymodel import key_of, python_model_call
-from ._common import D_DDQ_DEF, D_DQ_USED, D_Q_USED
+from ._common import D_DDQ_DEF, D_DQ_USED, D_Q_USED, OP_MODEL_ACCELERATIONS
 from ._rfpt_layout import (
     DL_SIZE,
     G_SIZE,
@@ -127,9 +127,11 @@ def _vector_model_inputs(p: np.ndarray, s: np.ndarray, n: int, u: np.ndarray,
         m0 = P_JOINTS + n * PJ_SIZE
         model_fn(p[m0:m0 + int(p[P_MODEL_SIZE])], s[x0:x0 + n], s[x0 + n:x0 + 2 * n],
                  s[x0 + 2 * n:x0 + 3 * n], s[x0 + 3 * n:x0 + 4 * n], s[_model_work(n):], 0)
-    else:
-        evaluate_model(p, n, s[x0:x0 + n], s[x0 + n:x0 + 2 * n], s[x0 + 2 * n:x0 + 3 * n],
-                       s[x0 + 3 * n:x0 + 4 * n], model_fn)
+    else:  # MODEL_PYTHON (evaluate_model's branch; the others never come here)
+        m0 = P_JOINTS + n * PJ_SIZE
+        python_model_call(int(p[P_MODEL_REF]), p[m0:m0 + int(p[P_MODEL_SIZE])], s[x0:x0 + n],
+                          s[x0 + n:x0 + 2 * n], s[x0 + 2 * n:x0 + 3 * n],
+                          s[x0 + 3 * n:x0 + 4 * n])
     for j in range(n):
         u[j] = s[x0 + 3 * n + j]
 
@@ -236,19 +238,29 @@ def solve_in_place(a: np.ndarray, b: np.ndarray, n: int) -> bool:
     return True
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _accelerations_vectors(s: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray,
+                                                            np.ndarray, np.ndarray,
+                                                            np.ndarray]:
+    """The scratch vectors of ``model_accelerations``: the result (and a numerical inverse's
+    start), the velocities, the positions, the inputs, the workspace."""
+    x0 = n * (SJ_SIZE + DL_SIZE) + G_SIZE
+    return (s[x0:x0 + n], s[x0 + n:x0 + 2 * n], s[x0 + 2 * n:x0 + 3 * n],
+            s[x0 + 3 * n:x0 + 4 * n], s[x0 + 4 * n:x0 + 8 * n + n * n])
+
+
 @njit(cache=True, error_model="numpy")
-def model_accelerations(p: np.ndarray, s: np.ndarray, n: int, model_fn) -> bool:
+def model_accelerations(p: np.ndarray, s: np.ndarray, n: int, model_fn,
+                        controller_fn) -> bool:
     """The accelerations the approximate model maps given inputs to (eq. 3b inverted), on the
     scratch vectors of the state: inputs ``u`` in the fourth, the velocities and positions in
     the second and third, the start of a numerical inverse in the first, which receives the
-    result.  Closed form for the built-in one-axis models and the arm, numerical otherwise
-    (module docstring); returns False (the result NaN) when it does not converge."""
-    x0 = n * (SJ_SIZE + DL_SIZE) + G_SIZE
-    x = s[x0:x0 + n]
-    dq = s[x0 + n:x0 + 2 * n]
-    q = s[x0 + 2 * n:x0 + 3 * n]
-    u = s[x0 + 3 * n:x0 + 4 * n]
-    w = s[x0 + 4 * n:x0 + 8 * n + n * n]
+    result.  Closed form for the built-in one-axis models and a table here; the arm's and the
+    numerical ones (module docstring) through ``controller_fn``
+    (``rfpt.controllers._dispatch.controller_function``: compiled only where a model needs
+    them, ``other_model_accelerations``); returns False (the result NaN) when it does not
+    converge."""
+    x, dq, q, u, w = _accelerations_vectors(s, n)
     kind = int(p[P_MODEL_KIND])
     if kind == MODEL_JOINTS:
         ok = True
@@ -258,12 +270,6 @@ def model_accelerations(p: np.ndarray, s: np.ndarray, n: int, model_fn) -> bool:
                                          dq[j], q[j])
             ok = ok and math.isfinite(x[j])
         return ok
-    if kind == MODEL_ARM2:
-        a1, a2 = arm2_forward_dynamics(p, P_JOINTS + 2 * PJ_SIZE, q[1], dq[0], dq[1], u[0],
-                                       u[1])
-        x[0] = a1
-        x[1] = a2
-        return math.isfinite(a1) and math.isfinite(a2)
     if kind == MODEL_NONE:
         for j in range(n):
             x[j] = u[j]
@@ -275,8 +281,22 @@ def model_accelerations(p: np.ndarray, s: np.ndarray, n: int, model_fn) -> bool:
         for j in range(n):
             ok = ok and math.isfinite(x[j])
         return ok
-    if kind != MODEL_USER and kind != MODEL_PYTHON:
+    if kind != MODEL_USER and kind != MODEL_PYTHON and kind != MODEL_ARM2:
         return False
+    return controller_fn(OP_MODEL_ACCELERATIONS, p, s, x, dq, q, u, w, w, w, model_fn) != 0
+
+
+@njit(cache=True, error_model="numpy")
+def other_model_accelerations(p: np.ndarray, s: np.ndarray, n: int, model_fn) -> bool:
+    """``model_accelerations`` of the closed-form arm (its forward dynamics) and of a user's or
+    a Python model (the secant method for one joint, Newton's for n)."""
+    x, dq, q, u, w = _accelerations_vectors(s, n)
+    if int(p[P_MODEL_KIND]) == MODEL_ARM2:
+        a1, a2 = arm2_forward_dynamics(p, P_JOINTS + 2 * PJ_SIZE, q[1], dq[0], dq[1], u[0],
+                                       u[1])
+        x[0] = a1
+        x[1] = a2
+        return math.isfinite(a1) and math.isfinite(a2)
     if n == 1:
         return _secant(p, u[0], dq, q, x, w, model_fn)
     return _newton(p, n, u, dq, q, x, w, model_fn)

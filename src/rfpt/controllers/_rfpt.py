@@ -418,7 +418,8 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
 
 
 @njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loop
-def rfpt_applied(p: np.ndarray, s: np.ndarray, u_applied: np.ndarray, model_fn) -> None:
+def rfpt_applied(p: np.ndarray, s: np.ndarray, u_applied: np.ndarray, model_fn,
+                 controller_fn) -> None:
     """Tell the controller the inputs the actuators applied after its latest cycle.
 
     Saturation-aware deformation (RFPT anti-windup): when ``anti_windup`` is on and the applied
@@ -449,7 +450,7 @@ def rfpt_applied(p: np.ndarray, s: np.ndarray, u_applied: np.ndarray, model_fn) 
         s[x0 + n + j] = s[o + D_DQ_USED]
         s[x0 + 2 * n + j] = s[o + D_Q_USED]
         s[x0 + 3 * n + j] = u_applied[j]
-    if model_accelerations(p, s, n, model_fn):
+    if model_accelerations(p, s, n, model_fn, controller_fn):
         for j in range(n):
             s[j * SJ_SIZE + SJ_DEF_PREV] = s[x0 + j]
 

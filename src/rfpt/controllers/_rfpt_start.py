@@ -199,7 +199,8 @@ def _pair_ramps(p: np.ndarray, s: np.ndarray, j: int, n: int, ddq0: float, real:
 @njit(cache=True, error_model="numpy")
 def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: np.ndarray, q: np.ndarray,
                     dq: np.ndarray, ddq: np.ndarray, q_nom: np.ndarray, dq_nom: np.ndarray,
-                    ddq_nom: np.ndarray, u_prev: np.ndarray, model_fn) -> bool:
+                    ddq_nom: np.ndarray, u_prev: np.ndarray, model_fn,
+                    controller_fn) -> bool:
     """Bumpless start: the state of a controller that has been running and output ``u_now``
     at this instant (switching from another controller mid-motion), per joint.
 
@@ -251,7 +252,8 @@ def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: np.ndarray, q: np.ndarr
         s[x0 + n + j] = dq_used
         s[x0 + 2 * n + j] = q_used
         s[x0 + 3 * n + j] = u_now[j]
-    if not model_accelerations(p, s, n, model_fn):  # a model that does not reach u_now
+    # a model that does not reach u_now
+    if not model_accelerations(p, s, n, model_fn, controller_fn):
         s[:] = 0.0
         return False
     for j in range(n):
@@ -266,7 +268,7 @@ def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: np.ndarray, q: np.ndarr
         s[x0 + n + j] = s[o + D_DQ_USED] - dt * rate
         s[x0 + 2 * n + j] = s[o + D_Q_USED] - dt * dq[j]
         s[x0 + 3 * n + j] = u_prev[j]
-    prev_known = prev_known and model_accelerations(p, s, n, model_fn)
+    prev_known = prev_known and model_accelerations(p, s, n, model_fn, controller_fn)
     deviation = 0.0
     for j in range(n):
         o = j * SJ_SIZE

@@ -342,6 +342,7 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
         if n and runs_in_python(batch.plant_kind, batch.controller):
             _run_rows_in_python(batch, log, max(log_every, 1), metrics, final)
         elif n:
+            from ..controllers._dispatch import controller_function
             from ..plants._model import model_function
             from ._kernel import batch_closed_loop
 
@@ -357,7 +358,8 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
                                   batch.dt, batch.n_steps, batch.n_sub, batch.seeds, batch.faults,
                                   batch.error_bound, log, max(log_every, 1), metrics, final,
                                   advance, derivative,
-                                  model_function(getattr(batch.controller, "model", None)))
+                                  model_function(getattr(batch.controller, "model", None)),
+                                  controller_function(batch.ctrl_kind, batch.ctrl_p))
     finally:
         numba.set_num_threads(old)
     if n and batch.plant_kind in (PLANT_PYTHON, PLANT_COMPILED):

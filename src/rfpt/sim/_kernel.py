@@ -25,9 +25,8 @@ from typing import Any
 import numpy as np
 from numba import njit, prange
 
-from rfpt.controllers._dispatch import CONTROLLER_RFPT
+from rfpt.controllers._dispatch import CONTROLLER_RFPT, controller_function
 from rfpt.controllers._rfpt_layout import P_ANTI_WINDUP, P_DERIVATIVES, P_SPACING
-from rfpt.plants._dispatch import PLANT_TABLE
 from rfpt.plants._loop_plants import (
     loop_plant_advance,
     loop_plant_derivative,
@@ -35,7 +34,6 @@ from rfpt.plants._loop_plants import (
     loop_plant_work_rows,
 )
 from rfpt.plants._pyplant import python_plant_advance_derivative
-from rfpt.plants._table_loop import TABLE_RK4_ROWS, table_work_rows
 from rfpt.sim._cycle_steps import (
     N_V,
     N_VIN,
@@ -84,7 +82,8 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndar
                 traj_p: np.ndarray, sensor: np.ndarray, actuator: np.ndarray,
                 timing: np.ndarray, dt: float, n_steps: int, n_sub: int, seed: int,
                 faults: np.ndarray, error_bound: float, log: np.ndarray, log_every: int,
-                metrics: np.ndarray, advance_fn, derivative_fn, model_fn) -> None:
+                metrics: np.ndarray, advance_fn, derivative_fn, model_fn,
+                controller_fn) -> None:
     """Run ``n_steps`` control cycles from plant state ``x`` (updated in place).
 
     Parameters
@@ -116,16 +115,28 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndar
     advance_fn, derivative_fn, model_fn : first-class functions
         A user's compiled plant and model (``rfpt.plants._loop_plants.plant_functions``,
         ``rfpt.plants._model.model_function``); placeholders otherwise.
+    controller_fn : first-class function
+        The controller argument (``rfpt.controllers._dispatch.controller_function``): a
+        baseline's cycle, RFPT's model accelerations where a model needs them, or a
+        placeholder.
     """
-    n = outputs.shape[0]
-    work_rows = loop_plant_work_rows(plant_kind, x.shape[0])
-    scratch = (np.empty(x.shape[0]), np.empty((work_rows, x.shape[0])), np.zeros((N_VIN, n)),
-               np.zeros((N_V, n)), np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64),
-               np.empty(1, dtype=np.uint64))
+    scratch = work_arrays(plant_kind, x.shape[0], outputs.shape[0])
     p_ctrl = ctrl_p.copy() if timing[T_MEASURED_DT] != 0.0 else ctrl_p
     _cycles(plant_kind, plant_p, plant_ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, traj_p,
             sensor, actuator, timing, dt, n_steps, n_sub, seed, faults, error_bound, log,
-            log_every, metrics, advance_fn, derivative_fn, model_fn, scratch, p_ctrl)
+            log_every, metrics, advance_fn, derivative_fn, model_fn, controller_fn, scratch,
+            p_ctrl)
+
+
+@njit(cache=True, error_model="numpy")
+def work_arrays(plant_kind: int, n_state: int, n: int) -> tuple:
+    """The work arrays of one run of the loop (``_cycles``'s ``scratch``) for a plant of
+    ``n_state`` states and ``n`` joints: the state derivative, the plant's work rows
+    (``loop_plant_work_rows``), the per-joint rows ``vin`` and ``v``, the forced outputs, the
+    fault cursors, the timing generator's state."""
+    return (np.empty(n_state), np.empty((loop_plant_work_rows(plant_kind, n_state), n_state)),
+            np.zeros((N_VIN, n)), np.zeros((N_V, n)), np.zeros(n, dtype=np.bool_),
+            np.zeros(2, dtype=np.int64), np.empty(1, dtype=np.uint64))
 
 
 def run_cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
@@ -135,22 +146,17 @@ def run_cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarr
                faults: np.ndarray, error_bound: float, log: np.ndarray, log_every: int,
                metrics: np.ndarray, advance_fn: Any, derivative_fn: Any,
                model_fn: Any) -> None:
-    """``closed_loop`` called from Python: the same work arrays made here, then the same
+    """``closed_loop`` called from Python: the same work arrays (``work_arrays``) and
+    controller argument (``controller_function`` of the kind and parameters), then the same
     compiled cycles.  A single run thus compiles ``_cycles`` alone; ``closed_loop`` (which
     links and optimizes all of ``_cycles`` again) only where a compiled batch calls it
     (docs/benchmarks.md, "Cold compile")."""
-    n = outputs.shape[0]
-    m = x.shape[0]
-    rows_of = getattr(table_work_rows, "py_func", table_work_rows)  # NUMBA_DISABLE_JIT: plain
-    rows = rows_of(m) if plant_kind == PLANT_TABLE else TABLE_RK4_ROWS
-    scratch = (np.empty(m), np.empty((rows, m)), np.zeros((N_VIN, n)), np.zeros((N_V, n)),
-               np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64),
-               np.empty(1, dtype=np.uint64))
+    scratch = work_arrays(int(plant_kind), x.shape[0], outputs.shape[0])
     p_ctrl = ctrl_p.copy() if timing[T_MEASURED_DT] != 0.0 else ctrl_p
     _cycles(plant_kind, plant_p, plant_ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, traj_p,
             sensor, actuator, timing, float(dt), int(n_steps), int(n_sub), int(seed), faults,
             float(error_bound), log, int(log_every), metrics, advance_fn, derivative_fn,
-            model_fn, scratch, p_ctrl)
+            model_fn, controller_function(ctrl_kind, ctrl_p), scratch, p_ctrl)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -159,7 +165,8 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
             traj_p: np.ndarray, sensor: np.ndarray, actuator: np.ndarray, timing: np.ndarray,
             dt: float, n_steps: int, n_sub: int, seed: int, faults: np.ndarray,
             error_bound: float, log: np.ndarray, log_every: int, metrics: np.ndarray,
-            advance_fn, derivative_fn, model_fn, scratch: tuple, p_ctrl: np.ndarray) -> None:
+            advance_fn, derivative_fn, model_fn, controller_fn, scratch: tuple,
+            p_ctrl: np.ndarray) -> None:
     """The cycles of ``closed_loop`` on its work arrays.  Compiled without numba's
     reference counting (``_nrt=False``; it allocates nothing): the arrays it hands to the
     inlined controller, plant and trajectory would otherwise cost two atomic operations each
@@ -190,10 +197,6 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
     t_exec = -dt  # instants of the three latest executed cycles (measured dt)
     t_exec2 = -2.0 * dt
     t_exec3 = -3.0 * dt
-    # the sample of cycle 0 is taken at -read_latency: the plant is at rest before t = 0
-    loop_plant_derivative(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], 0.0, dx, work,
-                          derivative_fn)
-    _take_sample(v, x, dx, outputs)
     steps = 0
     log_row = np.int64(0)  # not a literal 0: _log compiled once
     log_countdown = 0
@@ -206,9 +209,11 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
     in_python = loop_plant_in_python(plant_kind)
     fresh = False  # dx holds this cycle's derivative already (a Python plant's last call)
     for k in range(n_steps):
-        if (measured or (log_countdown == 0 and log_row < n_log)) and not fresh:
+        if (k == 0 or measured or (log_countdown == 0 and log_row < n_log)) and not fresh:
             loop_plant_derivative(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], t, dx,
-                                  work, derivative_fn)
+                                  work, derivative_fn)  # one call site: inlined once
+        if k == 0:  # the sample of cycle 0 is taken at -read_latency: the plant at rest
+            _take_sample(v, x, dx, outputs)
         fresh = False
         missed_random = p_miss > 0.0 and k > 0 and rng_uniform(rng) < p_miss
         if measured_dt:  # the controller's period from the executed cycles' instants
@@ -221,7 +226,7 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
             k, t, t if measured_dt else k * dt, ctrl_kind, p_ctrl, ctrl_s, traj_p, sensor,
             actuator, faults, error_bound, outputs, x, dx, v, vin, forced, cursor, metrics, log,
             log_row, log_countdown, log_every, ss_start, delayed, True, missed_random,
-            anti_windup, model_fn)
+            anti_windup, model_fn, controller_fn)
         steps = k + 1
         if diverged:
             break
@@ -299,7 +304,7 @@ def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x0: 
                       n_steps: np.ndarray, n_sub: np.ndarray, seeds: np.ndarray,
                       faults: np.ndarray, error_bound: np.ndarray, log: np.ndarray,
                       log_every: int, metrics: np.ndarray, final_state: np.ndarray,
-                      advance_fn, derivative_fn, model_fn) -> None:
+                      advance_fn, derivative_fn, model_fn, controller_fn) -> None:
     """Run ``N`` closed loops, row ``i`` of every stacked array being run ``i``.
 
     Parameters
@@ -334,7 +339,7 @@ def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x0: 
                     ctrl_p[i].copy(), state, traj_p[i].copy(), sensor[i].copy(),
                     actuator[i].copy(), timing[i].copy(), dt[i], n_steps[i], n_sub[i],
                     seeds[i], faults[i].copy(), error_bound[i], run_log, log_every,
-                    run_metrics, advance_fn, derivative_fn, model_fn)
+                    run_metrics, advance_fn, derivative_fn, model_fn, controller_fn)
         log[i] = run_log
         metrics[i] = run_metrics
         final_state[i] = x

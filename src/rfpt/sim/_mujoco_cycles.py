@@ -80,7 +80,7 @@ def cycle_all(k: int, going: np.ndarray, stepped: np.ndarray, x: np.ndarray,
               faults: np.ndarray, error_bound: np.ndarray, metrics: np.ndarray,
               vin: np.ndarray, v: np.ndarray, forced: np.ndarray, cursor: np.ndarray,
               steps: np.ndarray, log: np.ndarray, log_at: np.ndarray, log_every: int,
-              model_fn) -> int:
+              model_fn, controller_fn) -> int:
     """Cycle ``k`` of every run still ``going``, up to the plant (``control_cycle``, the one
     loop's fixed cycle); the held torques into the batch's state rows ``state`` at column
     ``at_input`` (its ``ctrl`` or ``qfrc_applied``), ``stepped[r]``: run ``r``'s simulation is
@@ -110,7 +110,7 @@ def cycle_all(k: int, going: np.ndarray, stepped: np.ndarray, x: np.ndarray,
             k, t, t, ctrl_kind, p, ctrl_s[r], traj_p[r], sensor[r], actuator[r], faults[r],
             error_bound[r], outputs, x[r], dx[r], v[r], vinr, forced[r], cursor[r],
             metrics[r], log[r], log_row, log_countdown, log_every, n_steps[r] // 2, False,
-            False, False, anti_windup, model_fn)
+            False, False, anti_windup, model_fn, controller_fn)
         log_at[r, 0] = log_row
         log_at[r, 1] = log_countdown
         steps[r] = k + 1
