@@ -174,7 +174,6 @@ def test_the_loop_inlines_each_controller_call_at_one_site():
     names = calls(_cycle_steps, "control_cycle")
     assert names.count("controller_step") == 1
     assert names.count("controller_applied") == 1
-    assert names.count("reference_at") == 1  # at t and, at its tick, at the controller's
 
 
 def test_a_baseline_is_not_compiled_into_the_loop():
@@ -190,7 +189,7 @@ def test_a_baseline_is_not_compiled_into_the_loop():
     def called(module, name):
         tree = ast.parse(Path(module.__file__).read_text())
         fn = next(n for n in tree.body if isinstance(n, ast.FunctionDef) and n.name == name)
-        return {n.func.id for n in ast.walk(fn)
+        return {n.func.id for stmt in fn.body for n in ast.walk(stmt)
                 if isinstance(n, ast.Call) and isinstance(n.func, ast.Name)}
 
     step = called(_dispatch, "controller_step")

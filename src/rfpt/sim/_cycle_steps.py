@@ -167,19 +167,17 @@ def _store_metrics(metrics: np.ndarray, v: np.ndarray, n: int, steps: int) -> No
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _sample_all(sensor: np.ndarray, v: np.ndarray, vin: np.ndarray, x: np.ndarray,
-                dx: np.ndarray, outputs: np.ndarray, delayed: bool, draw: bool,
-                ticked: bool) -> None:
+                dx: np.ndarray, outputs: np.ndarray, delayed: bool, draw: bool) -> None:
     """One cycle's inputs per joint: the previous output, the samples, and the nominal the
-    controller believes is now (the reference at ``t``; ``ticked``: a controller at its tick
-    has its own already)."""
+    controller believes is now (the reference at ``t``; replaced for a controller at its
+    tick)."""
     for j in range(outputs.shape[0]):
         v[V_UPREV, j] = v[V_UOUT, j]
         vin[V_Y, j], vin[V_DQS, j], vin[V_DDQS, j] = _sample_joint(sensor, j, v, vin, x, dx,
                                                                    outputs, delayed, draw)
-        if not ticked:
-            vin[V_CQ, j] = vin[V_QN, j]
-            vin[V_CDQ, j] = vin[V_DQN, j]
-            vin[V_CDDQ, j] = vin[V_DDQN, j]
+        vin[V_CQ, j] = vin[V_QN, j]
+        vin[V_CDQ, j] = vin[V_DQN, j]
+        vin[V_CDDQ, j] = vin[V_DDQN, j]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -266,13 +264,8 @@ def control_cycle(k: int, t: float, t_ctrl: float, ctrl_kind: int, p_ctrl: np.nd
     The held output is ``v[V_UOUT]``; ``model_fn``, ``controller_fn``: the loop's model and
     controller arguments.  Returns ``(missed, diverged, log_row,
     log_countdown)``; a diverged run stops here (``M_DIVERGED``, its instant)."""
-    # the reference at t, and at t_ctrl when the controller believes it runs at its tick
-    # (one call site: the reference is inlined once into each loop, compile time)
-    ticked = t_ctrl != t
-    for i in range(2 if ticked else 1):
-        r = V_QN if i == 0 else V_CQ
-        reference_at(traj_p, t if i == 0 else t_ctrl, vin[r], vin[r + 1], vin[r + 2])
-    _sample_all(sensor, v, vin, x, dx, outputs, delayed, draw, ticked)
+    reference_at(traj_p, t, vin[V_QN], vin[V_DQN], vin[V_DDQN])
+    _sample_all(sensor, v, vin, x, dx, outputs, delayed, draw)
     overrun = False
     if faults.shape[0] > 0:
         overrun = apply_faults(faults, cursor, k, vin[V_Y], vin[V_YLAST], forced, vin[V_FVAL])
@@ -281,6 +274,10 @@ def control_cycle(k: int, t: float, t_ctrl: float, ctrl_kind: int, p_ctrl: np.nd
     if missed:
         metrics[M_MISSED_CYCLES] += 1.0
     else:
+        if t_ctrl != t:  # the controller believes it runs at its tick (a second call site of
+            # the reference: one call site in a loop over the two instants cost the fixed
+            # cycle 2-6 % of its run time, docs/benchmarks.md "Cold compile, continued")
+            reference_at(traj_p, t_ctrl, vin[V_CQ], vin[V_CDQ], vin[V_CDDQ])
         # one call site: the controller step is inlined once into each loop (compile time,
         # docs/benchmarks.md)
         fault = controller_step(ctrl_kind, p_ctrl, ctrl_s, vin[V_Y], vin[V_DQS], vin[V_DDQS],

@@ -63,7 +63,7 @@ from rfpt.sim._timing import (
 )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")  # one call site: _events
 def integrate_held(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
                    u: np.ndarray, t0: float, length: float, h_max: float, work: np.ndarray,
                    advance_fn) -> None:
@@ -276,24 +276,25 @@ def _events(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
             u_applied[j] = v[V_UOUT, j]
         apply_at = -1.0
     pos = 0.0
-    for _ in range(2):
-        if apply_at >= 0.0 and (sample_at < 0.0 or apply_at <= sample_at):
-            integrate_held(plant_kind, plant_p, plant_ref, x, u_applied, t + pos,
-                           apply_at - pos, h, work, advance_fn)
-            pos = apply_at
+    for _ in range(3):  # the next event (the output, the sample, the period's end): one
+        # call site of the integration, inlined once
+        applying = apply_at >= 0.0 and (sample_at < 0.0 or apply_at <= sample_at)
+        sampling = not applying and sample_at >= 0.0
+        end = apply_at if applying else (sample_at if sampling else length)
+        integrate_held(plant_kind, plant_p, plant_ref, x, u_applied, t + pos, end - pos, h,
+                       work, advance_fn)
+        pos = end
+        if applying:
             for j in range(n):
                 u_applied[j] = v[V_UOUT, j]
             apply_at = -1.0
-        elif sample_at >= 0.0:
-            integrate_held(plant_kind, plant_p, plant_ref, x, u_applied, t + pos,
-                           sample_at - pos, h, work, advance_fn)
-            pos = sample_at
+        elif sampling:
             loop_plant_derivative(plant_kind, plant_p, plant_ref, x, u_applied, t + pos, dx,
                                   work, derivative_fn)
             _take_sample(v, x, dx, outputs)
             sample_at = -1.0
-    integrate_held(plant_kind, plant_p, plant_ref, x, u_applied, t + pos, length - pos, h,
-                   work, advance_fn)
+        else:
+            break
 
 
 @njit(parallel=True, cache=True, error_model="numpy")
