@@ -41,7 +41,8 @@ def batch_closed_loop(workers: int, order: np.ndarray, claimed: np.ndarray, plan
                       dt: np.ndarray, n_steps: np.ndarray, n_sub: np.ndarray,
                       seeds: np.ndarray, faults: np.ndarray, error_bound: np.ndarray,
                       log: np.ndarray, log_every: int, metrics: np.ndarray,
-                      final_state: np.ndarray, advance_fn, derivative_fn, model_fn) -> None:
+                      final_state: np.ndarray, advance_fn, derivative_fn, model_fn,
+                      controller_fn) -> None:
     """Run ``N`` closed loops, row ``i`` of every stacked array being run ``i``.
 
     Parameters
@@ -89,7 +90,7 @@ def batch_closed_loop(workers: int, order: np.ndarray, claimed: np.ndarray, plan
                         ctrl_p[i].copy(), state, traj_p[i].copy(), sensor[i].copy(),
                         actuator[i].copy(), timing[i].copy(), dt[i], n_steps[i], n_sub[i],
                         seeds[i], faults[i].copy(), error_bound[i], run_log, log_every,
-                        run_metrics, advance_fn, derivative_fn, model_fn)
+                        run_metrics, advance_fn, derivative_fn, model_fn, controller_fn)
             log[i] = run_log
             metrics[i] = run_metrics
             final_state[i] = x

@@ -249,8 +249,8 @@ def control_cycle(k: int, t: float, t_ctrl: float, ctrl_kind: int, p_ctrl: np.nd
                   vin: np.ndarray, forced: np.ndarray, cursor: np.ndarray,
                   metrics: np.ndarray, log: np.ndarray, log_row: int, log_countdown: int,
                   log_every: int, ss_start: int, delayed: bool, draw: bool,
-                  missed_random: bool, anti_windup: bool,
-                  model_fn) -> tuple[bool, bool, int, int]:
+                  missed_random: bool, anti_windup: bool, model_fn,
+                  controller_fn) -> tuple[bool, bool, int, int]:
     """Cycle ``k`` of one run at its instant ``t``, up to the plant: the reference, the
     samples (``_sample_all``), the faults, the controller's step (skipped in a missed cycle),
     the actuators and the divergence check, the metrics on the fly and the log row.
@@ -261,7 +261,8 @@ def control_cycle(k: int, t: float, t_ctrl: float, ctrl_kind: int, p_ctrl: np.nd
     the applied input.  ``dx`` is the plant's state derivative at ``t`` when the controller
     measures derivatives or the cycle is logged; ``log_row``, ``log_countdown``: the next log
     row and the cycles until it (every ``log_every``-th cycle is logged while rows are left).
-    The held output is ``v[V_UOUT]``.  Returns ``(missed, diverged, log_row,
+    The held output is ``v[V_UOUT]``; ``model_fn``, ``controller_fn``: the loop's model and
+    controller arguments.  Returns ``(missed, diverged, log_row,
     log_countdown)``; a diverged run stops here (``M_DIVERGED``, its instant)."""
     reference_at(traj_p, t, vin[V_QN], vin[V_DQN], vin[V_DDQN])
     _sample_all(sensor, v, vin, x, dx, outputs, delayed, draw)
@@ -273,16 +274,20 @@ def control_cycle(k: int, t: float, t_ctrl: float, ctrl_kind: int, p_ctrl: np.nd
     if missed:
         metrics[M_MISSED_CYCLES] += 1.0
     else:
-        if t_ctrl != t:  # the controller believes it runs at its tick
+        if t_ctrl != t:  # the controller believes it runs at its tick (a second call site of
+            # the reference: one call site in a loop over the two instants cost the fixed
+            # cycle 2-6 % of its run time, docs/benchmarks.md "Cold compile, continued")
             reference_at(traj_p, t_ctrl, vin[V_CQ], vin[V_CDQ], vin[V_CDDQ])
         # one call site: the controller step is inlined once into each loop (compile time,
         # docs/benchmarks.md)
         fault = controller_step(ctrl_kind, p_ctrl, ctrl_s, vin[V_Y], vin[V_DQS], vin[V_DDQS],
-                                vin[V_CQ], vin[V_CDQ], vin[V_CDDQ], vin[V_U], model_fn)
+                                vin[V_CQ], vin[V_CDQ], vin[V_CDDQ], vin[V_U], model_fn,
+                                controller_fn)
     diverged = _actuate(actuator, v, vin, forced, x, outputs, missed, anti_windup,
                         error_bound)
     if anti_windup and not missed:
-        controller_applied(ctrl_kind, p_ctrl, ctrl_s, vin[V_APPLIED], model_fn)
+        controller_applied(ctrl_kind, p_ctrl, ctrl_s, vin[V_APPLIED], model_fn,
+                           controller_fn)
     _accumulate(vin[V_QN], v, x, outputs, k, ss_start, diverged)
     if diverged:
         metrics[M_DIVERGED] = 1.0

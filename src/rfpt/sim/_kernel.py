@@ -13,7 +13,8 @@ calls the very step functions of the per-step API.
 
 One compiled code serves every plant (docs/architecture.md, "One loop"): built-in plants are
 integer kinds, a user's compiled plant and model arrive as first-class function arguments,
-Python plants and models are called in object mode through their registry keys
+Python plants are called through C callbacks (``rfpt.plants._pyplant``) and Python models in
+object mode (``rfpt.plants._pymodel``), both by their registry keys
 (``rfpt.plants._loop_plants``).  The loop is compiled once and cached on disk.
 """
 
@@ -23,11 +24,10 @@ import math
 from typing import Any
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
-from rfpt.controllers._dispatch import CONTROLLER_RFPT
+from rfpt.controllers._dispatch import CONTROLLER_RFPT, controller_function
 from rfpt.controllers._rfpt_layout import P_ANTI_WINDUP, P_DERIVATIVES, P_SPACING
-from rfpt.plants._dispatch import PLANT_TABLE
 from rfpt.plants._loop_plants import (
     loop_plant_advance,
     loop_plant_derivative,
@@ -35,7 +35,6 @@ from rfpt.plants._loop_plants import (
     loop_plant_work_rows,
 )
 from rfpt.plants._pyplant import python_plant_advance_derivative
-from rfpt.plants._table_loop import TABLE_RK4_ROWS, table_work_rows
 from rfpt.sim._cycle_steps import (
     N_V,
     N_VIN,
@@ -65,7 +64,7 @@ from rfpt.sim._timing import (
 )
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")  # one call site: _events
 def integrate_held(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
                    u: np.ndarray, t0: float, length: float, h_max: float, work: np.ndarray,
                    advance_fn) -> None:
@@ -84,7 +83,8 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndar
                 traj_p: np.ndarray, sensor: np.ndarray, actuator: np.ndarray,
                 timing: np.ndarray, dt: float, n_steps: int, n_sub: int, seed: int,
                 faults: np.ndarray, error_bound: float, log: np.ndarray, log_every: int,
-                metrics: np.ndarray, advance_fn, derivative_fn, model_fn) -> None:
+                metrics: np.ndarray, advance_fn, derivative_fn, model_fn,
+                controller_fn) -> None:
     """Run ``n_steps`` control cycles from plant state ``x`` (updated in place).
 
     Parameters
@@ -116,16 +116,28 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndar
     advance_fn, derivative_fn, model_fn : first-class functions
         A user's compiled plant and model (``rfpt.plants._loop_plants.plant_functions``,
         ``rfpt.plants._model.model_function``); placeholders otherwise.
+    controller_fn : first-class function
+        The controller argument (``rfpt.controllers._dispatch.controller_function``): a
+        baseline's cycle, RFPT's model accelerations where a model needs them, or a
+        placeholder.
     """
-    n = outputs.shape[0]
-    work_rows = loop_plant_work_rows(plant_kind, x.shape[0])
-    scratch = (np.empty(x.shape[0]), np.empty((work_rows, x.shape[0])), np.zeros((N_VIN, n)),
-               np.zeros((N_V, n)), np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64),
-               np.empty(1, dtype=np.uint64))
+    scratch = work_arrays(plant_kind, x.shape[0], outputs.shape[0])
     p_ctrl = ctrl_p.copy() if timing[T_MEASURED_DT] != 0.0 else ctrl_p
     _cycles(plant_kind, plant_p, plant_ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, traj_p,
             sensor, actuator, timing, dt, n_steps, n_sub, seed, faults, error_bound, log,
-            log_every, metrics, advance_fn, derivative_fn, model_fn, scratch, p_ctrl)
+            log_every, metrics, advance_fn, derivative_fn, model_fn, controller_fn, scratch,
+            p_ctrl)
+
+
+@njit(cache=True, error_model="numpy")
+def work_arrays(plant_kind: int, n_state: int, n: int) -> tuple:
+    """The work arrays of one run of the loop (``_cycles``'s ``scratch``) for a plant of
+    ``n_state`` states and ``n`` joints: the state derivative, the plant's work rows
+    (``loop_plant_work_rows``), the per-joint rows ``vin`` and ``v``, the forced outputs, the
+    fault cursors, the timing generator's state."""
+    return (np.empty(n_state), np.empty((loop_plant_work_rows(plant_kind, n_state), n_state)),
+            np.zeros((N_VIN, n)), np.zeros((N_V, n)), np.zeros(n, dtype=np.bool_),
+            np.zeros(2, dtype=np.int64), np.empty(1, dtype=np.uint64))
 
 
 def run_cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
@@ -135,22 +147,17 @@ def run_cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarr
                faults: np.ndarray, error_bound: float, log: np.ndarray, log_every: int,
                metrics: np.ndarray, advance_fn: Any, derivative_fn: Any,
                model_fn: Any) -> None:
-    """``closed_loop`` called from Python: the same work arrays made here, then the same
+    """``closed_loop`` called from Python: the same work arrays (``work_arrays``) and
+    controller argument (``controller_function`` of the kind and parameters), then the same
     compiled cycles.  A single run thus compiles ``_cycles`` alone; ``closed_loop`` (which
     links and optimizes all of ``_cycles`` again) only where a compiled batch calls it
     (docs/benchmarks.md, "Cold compile")."""
-    n = outputs.shape[0]
-    m = x.shape[0]
-    rows_of = getattr(table_work_rows, "py_func", table_work_rows)  # NUMBA_DISABLE_JIT: plain
-    rows = rows_of(m) if plant_kind == PLANT_TABLE else TABLE_RK4_ROWS
-    scratch = (np.empty(m), np.empty((rows, m)), np.zeros((N_VIN, n)), np.zeros((N_V, n)),
-               np.zeros(n, dtype=np.bool_), np.zeros(2, dtype=np.int64),
-               np.empty(1, dtype=np.uint64))
+    scratch = work_arrays(int(plant_kind), x.shape[0], outputs.shape[0])
     p_ctrl = ctrl_p.copy() if timing[T_MEASURED_DT] != 0.0 else ctrl_p
     _cycles(plant_kind, plant_p, plant_ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, traj_p,
             sensor, actuator, timing, float(dt), int(n_steps), int(n_sub), int(seed), faults,
             float(error_bound), log, int(log_every), metrics, advance_fn, derivative_fn,
-            model_fn, scratch, p_ctrl)
+            model_fn, controller_function(ctrl_kind, ctrl_p), scratch, p_ctrl)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -159,7 +166,8 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
             traj_p: np.ndarray, sensor: np.ndarray, actuator: np.ndarray, timing: np.ndarray,
             dt: float, n_steps: int, n_sub: int, seed: int, faults: np.ndarray,
             error_bound: float, log: np.ndarray, log_every: int, metrics: np.ndarray,
-            advance_fn, derivative_fn, model_fn, scratch: tuple, p_ctrl: np.ndarray) -> None:
+            advance_fn, derivative_fn, model_fn, controller_fn, scratch: tuple,
+            p_ctrl: np.ndarray) -> None:
     """The cycles of ``closed_loop`` on its work arrays.  Compiled without numba's
     reference counting (``_nrt=False``; it allocates nothing): the arrays it hands to the
     inlined controller, plant and trajectory would otherwise cost two atomic operations each
@@ -190,10 +198,6 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
     t_exec = -dt  # instants of the three latest executed cycles (measured dt)
     t_exec2 = -2.0 * dt
     t_exec3 = -3.0 * dt
-    # the sample of cycle 0 is taken at -read_latency: the plant is at rest before t = 0
-    loop_plant_derivative(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], 0.0, dx, work,
-                          derivative_fn)
-    _take_sample(v, x, dx, outputs)
     steps = 0
     log_row = np.int64(0)  # not a literal 0: _log compiled once
     log_countdown = 0
@@ -206,9 +210,11 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
     in_python = loop_plant_in_python(plant_kind)
     fresh = False  # dx holds this cycle's derivative already (a Python plant's last call)
     for k in range(n_steps):
-        if (measured or (log_countdown == 0 and log_row < n_log)) and not fresh:
+        if (k == 0 or measured or (log_countdown == 0 and log_row < n_log)) and not fresh:
             loop_plant_derivative(plant_kind, plant_p, plant_ref, x, vin[V_UAPP], t, dx,
-                                  work, derivative_fn)
+                                  work, derivative_fn)  # one call site: inlined once
+        if k == 0:  # the sample of cycle 0 is taken at -read_latency: the plant at rest
+            _take_sample(v, x, dx, outputs)
         fresh = False
         missed_random = p_miss > 0.0 and k > 0 and rng_uniform(rng) < p_miss
         if measured_dt:  # the controller's period from the executed cycles' instants
@@ -221,7 +227,7 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
             k, t, t if measured_dt else k * dt, ctrl_kind, p_ctrl, ctrl_s, traj_p, sensor,
             actuator, faults, error_bound, outputs, x, dx, v, vin, forced, cursor, metrics, log,
             log_row, log_countdown, log_every, ss_start, delayed, True, missed_random,
-            anti_windup, model_fn)
+            anti_windup, model_fn, controller_fn)
         steps = k + 1
         if diverged:
             break
@@ -235,7 +241,7 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
             t_next = (k + 1) * dt
             if in_python and k + 1 < n_steps and (measured or (log_countdown == 0
                                                               and log_row < n_log)):
-                # the next cycle's derivative in the same object-mode call
+                # the next cycle's derivative in the same call into Python
                 python_plant_advance_derivative(plant_ref, plant_p, x, vin[V_UAPP], t, h, n_sub,
                                                 work, t_next, dx)
                 fresh = True
@@ -271,70 +277,22 @@ def _events(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
             u_applied[j] = v[V_UOUT, j]
         apply_at = -1.0
     pos = 0.0
-    for _ in range(2):
-        if apply_at >= 0.0 and (sample_at < 0.0 or apply_at <= sample_at):
-            integrate_held(plant_kind, plant_p, plant_ref, x, u_applied, t + pos,
-                           apply_at - pos, h, work, advance_fn)
-            pos = apply_at
+    for _ in range(3):  # the next event (the output, the sample, the period's end): one
+        # call site of the integration, inlined once
+        applying = apply_at >= 0.0 and (sample_at < 0.0 or apply_at <= sample_at)
+        sampling = not applying and sample_at >= 0.0
+        end = apply_at if applying else (sample_at if sampling else length)
+        integrate_held(plant_kind, plant_p, plant_ref, x, u_applied, t + pos, end - pos, h,
+                       work, advance_fn)
+        pos = end
+        if applying:
             for j in range(n):
                 u_applied[j] = v[V_UOUT, j]
             apply_at = -1.0
-        elif sample_at >= 0.0:
-            integrate_held(plant_kind, plant_p, plant_ref, x, u_applied, t + pos,
-                           sample_at - pos, h, work, advance_fn)
-            pos = sample_at
+        elif sampling:
             loop_plant_derivative(plant_kind, plant_p, plant_ref, x, u_applied, t + pos, dx,
                                   work, derivative_fn)
             _take_sample(v, x, dx, outputs)
             sample_at = -1.0
-    integrate_held(plant_kind, plant_p, plant_ref, x, u_applied, t + pos, length - pos, h,
-                   work, advance_fn)
-
-
-@njit(parallel=True, cache=True, error_model="numpy")
-def batch_closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x0: np.ndarray,
-                      outputs: np.ndarray, ctrl_kind: int, ctrl_p: np.ndarray,
-                      ctrl_state_size: int, traj_p: np.ndarray, sensor: np.ndarray,
-                      actuator: np.ndarray, timing: np.ndarray, dt: np.ndarray,
-                      n_steps: np.ndarray, n_sub: np.ndarray, seeds: np.ndarray,
-                      faults: np.ndarray, error_bound: np.ndarray, log: np.ndarray,
-                      log_every: int, metrics: np.ndarray, final_state: np.ndarray,
-                      advance_fn, derivative_fn, model_fn) -> None:
-    """Run ``N`` closed loops, row ``i`` of every stacked array being run ``i``.
-
-    Parameters
-    ----------
-    plant_p, x0, ctrl_p, traj_p, sensor, actuator, timing : ndarray, shape (N, ...)
-        Stacked packed arrays, one row per run.
-    dt, n_steps, n_sub, seeds, error_bound : ndarray, shape (N,)
-        Control period [s], control cycles, RK4 sub-steps, noise seed, error bound of each run.
-    faults : ndarray, shape (N, E, N_FAULT_FIELDS)
-        Fault schedule of each run (``rfpt.sim._faults.pad_schedules``; padding rows never
-        start).
-    log : ndarray, shape (N, n_log, n_log_columns)
-        Decimated time series (``n_log = 0``: summary only).
-    log_every : int
-        Keep every ``log_every``-th cycle in ``log``.
-    metrics : ndarray, shape (N, n_metrics(n))
-        Output: the metrics of each run (layout ``M_*`` of the loop).
-    final_state : ndarray, shape (N, S)
-        Output: the plant state at the end of each run.
-    """
-    n = plant_p.shape[0]
-    for i in prange(n):
-        # every run on private copies of its rows: a row view shares the stacked array's
-        # reference count, which the plant's and model's compiled functions update at every
-        # slice they take -- from all threads at once, one cache line bouncing between the
-        # cores (docs/benchmarks.md, "Batch engine on two threads")
-        x = x0[i].copy()
-        state = np.zeros(ctrl_state_size)
-        run_log = log[i].copy()
-        run_metrics = metrics[i].copy()
-        closed_loop(plant_kind, plant_p[i].copy(), plant_ref, x, outputs.copy(), ctrl_kind,
-                    ctrl_p[i].copy(), state, traj_p[i].copy(), sensor[i].copy(),
-                    actuator[i].copy(), timing[i].copy(), dt[i], n_steps[i], n_sub[i],
-                    seeds[i], faults[i].copy(), error_bound[i], run_log, log_every,
-                    run_metrics, advance_fn, derivative_fn, model_fn)
-        log[i] = run_log
-        metrics[i] = run_metrics
-        final_state[i] = x
+        else:
+            break
