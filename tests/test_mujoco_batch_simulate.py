@@ -17,7 +17,7 @@ import rfpt.sim._mujoco_batch as mjb  # noqa: E402
 from rfpt.experiments import load_scenario  # noqa: E402
 from rfpt.sim import Faults, InjectedFault, simulate_batch  # noqa: E402
 from rfpt.sim._batch import pack_runs, run_packed, run_spec  # noqa: E402
-from rfpt.sim._loop import L_Q, L_Y, log_column  # noqa: E402
+from rfpt.sim._loop import L_Q, L_U, L_UA, L_Y, log_column  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -70,3 +70,25 @@ def test_decimated_and_summary_batches_are_the_serial_rows(specs, serial, monkey
     summary = simulate_batch(specs[1:], seeds=[4, 5], threads=2)
     assert summary.log is None and calls == [2, 2]
     assert np.array_equal(summary.metrics_array, serial.metrics_array[1:], equal_nan=True)
+
+
+def test_applied_torque_is_what_the_plant_received(monkeypatch):
+    """A MuJoCo plant saturates the held torque at its own torque_limit: the log's u_applied
+    is the command clipped there -- run by run, in the MuJoCo batch and from
+    Scenario.simulate -- while u_command keeps the controller's value."""
+    limit = 2.0
+    sc = load_scenario("arm6_mujoco_pinocchio").with_overrides(
+        {"duration": 0.12, "plant.torque_limit": limit})
+    specs = [run_spec(sc, 3), run_spec(sc, 4)]
+    serial = np.concatenate([run_packed(pack_runs([s]), log_every=1).log for s in specs])
+    calls = _through_mujoco_batch(monkeypatch)
+    batch = simulate_batch(specs, log_every=1, threads=2)
+    assert calls == [2]
+    n = sc.n_joints
+    u = serial[:, :, [log_column(L_U, j) for j in range(n)]]
+    applied = serial[:, :, [log_column(L_UA, j) for j in range(n)]]
+    assert np.nanmax(np.abs(u)) > 2 * limit  # the runs saturate
+    assert np.array_equal(applied, np.clip(u, -limit, limit), equal_nan=True)
+    assert np.array_equal(batch.log, serial, equal_nan=True)
+    run = sc.simulate(seed=3)
+    assert np.nanmax(np.abs(run.u_applied)) <= limit < np.nanmax(np.abs(run.u_command))

@@ -30,6 +30,7 @@ from ._faults import pad_schedules
 from ._loop import M_RUN_ERROR, n_metrics
 from ._loop import n_log as log_columns
 from ._mujoco_cycles import cycle_all, draw_noise, finish, read_back, start
+from ._saturation import applied_at_plant
 from ._timing import (
     JITTER_NONE,
     T_JITTER_KIND,
@@ -369,6 +370,9 @@ def _run_group(specs: Sequence[Any], threads: int, packs: _Packs, log_every: int
                 stepped[int(i)] = False
         read_back(stepped, x, acc, state, at_qpos, at_qvel, b.warning, bad, length, unstable)
     finish(metrics, v, steps)
+    if log.shape[1]:  # the plants' own torque limits: what each received
+        for i in range(r_count):
+            applied_at_plant(log[i], a["limit"][i])
     for i in errors:
         metrics[i] = np.nan
         metrics[i, M_RUN_ERROR] = 1.0

@@ -133,3 +133,16 @@ def run_closed_loop(kind: int, impl: Any, plant_p: np.ndarray, x: np.ndarray,
                derivative, model_fn)
     if in_python:  # what the Python plant raised in the loop (which stopped the run)
         raise_pending()
+        _applied_at_plant(impl, rest[-3])  # rest: ..., log, log_every, metrics
+
+
+def _applied_at_plant(impl: Any, log: np.ndarray) -> None:
+    """A MuJoCo plant saturates the held torque at its own ``torque_limit``, after the loop's
+    actuator: the log's ``u_applied`` becomes what the plant received
+    (``rfpt.sim._saturation.applied_at_plant``; the MuJoCo batch does the same)."""
+    from ..plants._mujoco import MujocoPlant
+    from ._saturation import applied_at_plant
+
+    robot = getattr(getattr(impl, "stepper", None), "plant", None)
+    if isinstance(robot, MujocoPlant) and log.shape[0]:
+        applied_at_plant(log, robot.torque_limit)

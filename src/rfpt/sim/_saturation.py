@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SATURATION_WARN_SHARE", "saturated_share", "torque_limits"]
+__all__ = ["SATURATION_WARN_SHARE", "applied_at_plant", "saturated_share", "torque_limits"]
 
 SATURATION_WARN_SHARE = 0.01
 """``rfpt run`` warns when more than this share of a run's cycles saturate (some joint's
@@ -47,3 +47,17 @@ def saturated_share(u_command: np.ndarray, upper: Sequence[float] | np.ndarray,
     lo = -hi if lower is None else np.broadcast_to(np.asarray(lower, dtype=float), u.shape[1:])
     hit = (u[ran] >= hi) | (u[ran] <= lo)
     return float(np.mean(np.any(hit, axis=1)))
+
+
+def applied_at_plant(log: np.ndarray, limit: Sequence[float] | np.ndarray) -> None:
+    """The log's ``u_applied`` columns clipped, in place, at a plant's own per-joint torque
+    limit ``limit`` [N m] (a MuJoCo plant saturates the held torque itself, after the loop's
+    actuator): what the plant received.  ``log``: one run's rows ``(n_log, columns)`` or a
+    batch's ``(runs, n_log, columns)``; NaN rows stay NaN."""
+    from ._loop import L_UA, log_column
+
+    lim = np.asarray(limit, dtype=float)
+    for j in range(lim.shape[0]):
+        if math.isfinite(lim[j]):
+            col = log[..., log_column(L_UA, j)]
+            np.clip(col, -lim[j], lim[j], out=col)
