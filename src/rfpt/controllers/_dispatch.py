@@ -86,47 +86,52 @@ def _first_fault(fault: int, sj: np.ndarray) -> int:
     return int(sj[D_FAULT]) if fault == FAULT_NONE else fault
 
 
-def _pid_cycle(op, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
-    """PID on every joint (one axis: its blocks themselves, no views)."""
+@njit(cache=True, error_model="numpy", inline="always")
+def _pid_joint(p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
+    """PID on one joint (``_joint_by_joint``'s step; PID takes no model)."""
+    return pid_step(p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _adrc_joint(p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
+    """ADRC on one joint (``_joint_by_joint``'s step; ADRC takes no model)."""
+    return adrc_step(p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _joint_by_joint(step, n_params, n_state, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u,  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
+                    model_fn):
+    """A one-axis baseline's ``step`` on every joint, each with its own ``n_params``
+    parameter and ``n_state`` state block (one axis: the blocks themselves, no views);
+    returns the first joint fault."""
     if q.shape[0] == 1:
-        u[0] = pid_step(p, s, q[0], dq[0], ddq[0], q_nom[0], dq_nom[0], ddq_nom[0])
+        u[0] = step(p, s, q[0], dq[0], ddq[0], q_nom[0], dq_nom[0], ddq_nom[0], model_fn)
         return int(s[D_FAULT])
     fault = FAULT_NONE
     for j in range(q.shape[0]):
-        pj = p[j * _pid.N_PARAMS:(j + 1) * _pid.N_PARAMS]
-        sj = s[j * _pid.N_STATE:(j + 1) * _pid.N_STATE]
-        u[j] = pid_step(pj, sj, q[j], dq[j], ddq[j], q_nom[j], dq_nom[j], ddq_nom[j])
+        pj = p[j * n_params:(j + 1) * n_params]
+        sj = s[j * n_state:(j + 1) * n_state]
+        u[j] = step(pj, sj, q[j], dq[j], ddq[j], q_nom[j], dq_nom[j], ddq_nom[j], model_fn)
         fault = _first_fault(fault, sj)
     return fault
+
+
+def _pid_cycle(op, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
+    """PID on every joint."""
+    return _joint_by_joint(_pid_joint, _pid.N_PARAMS, _pid.N_STATE, p, s, q, dq, ddq, q_nom,
+                           dq_nom, ddq_nom, u, model_fn)
 
 
 def _adrc_cycle(op, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
     """ADRC on every joint."""
-    if q.shape[0] == 1:
-        u[0] = adrc_step(p, s, q[0], dq[0], ddq[0], q_nom[0], dq_nom[0], ddq_nom[0])
-        return int(s[D_FAULT])
-    fault = FAULT_NONE
-    for j in range(q.shape[0]):
-        pj = p[j * _adrc.N_PARAMS:(j + 1) * _adrc.N_PARAMS]
-        sj = s[j * _adrc.N_STATE:(j + 1) * _adrc.N_STATE]
-        u[j] = adrc_step(pj, sj, q[j], dq[j], ddq[j], q_nom[j], dq_nom[j], ddq_nom[j])
-        fault = _first_fault(fault, sj)
-    return fault
+    return _joint_by_joint(_adrc_joint, _adrc.N_PARAMS, _adrc.N_STATE, p, s, q, dq, ddq, q_nom,
+                           dq_nom, ddq_nom, u, model_fn)
 
 
 def _smc_cycle(op, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
     """Sliding-mode control on every joint (its model through ``model_fn``)."""
-    if q.shape[0] == 1:
-        u[0] = smc_step(p, s, q[0], dq[0], ddq[0], q_nom[0], dq_nom[0], ddq_nom[0], model_fn)
-        return int(s[D_FAULT])
-    fault = FAULT_NONE
-    for j in range(q.shape[0]):
-        pj = p[j * _smc.N_PARAMS:(j + 1) * _smc.N_PARAMS]
-        sj = s[j * _smc.N_STATE:(j + 1) * _smc.N_STATE]
-        u[j] = smc_step(pj, sj, q[j], dq[j], ddq[j], q_nom[j], dq_nom[j], ddq_nom[j],
-                        model_fn)
-        fault = _first_fault(fault, sj)
-    return fault
+    return _joint_by_joint(smc_step, _smc.N_PARAMS, _smc.N_STATE, p, s, q, dq, ddq, q_nom,
+                           dq_nom, ddq_nom, u, model_fn)
 
 
 def _slotine_li_cycle(op, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn):  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
