@@ -199,8 +199,7 @@ def _pair_ramps(p: np.ndarray, s: np.ndarray, j: int, n: int, ddq0: float, real:
 @njit(cache=True, error_model="numpy")
 def rfpt_start_from(p: np.ndarray, s: np.ndarray, u_now: np.ndarray, q: np.ndarray,
                     dq: np.ndarray, ddq: np.ndarray, q_nom: np.ndarray, dq_nom: np.ndarray,
-                    ddq_nom: np.ndarray, u_prev: np.ndarray, model_fn,
-                    controller_fn) -> bool:
+                    ddq_nom: np.ndarray, u_prev: np.ndarray, model_fn, controller_fn) -> bool:
     """Bumpless start: the state of a controller that has been running and output ``u_now``
     at this instant (switching from another controller mid-motion), per joint.
 
