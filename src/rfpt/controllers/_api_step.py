@@ -40,6 +40,7 @@ import numpy as np
 from numba import njit, types
 from numba.extending import register_jitable
 
+from ..plants._rnea import put6
 from ._dispatch import CONTROLLER_RFPT, controller_step
 from ._rfpt_config import P_SPACING
 
@@ -105,12 +106,7 @@ def scalar_step(model_fn: Any, controller_fn: Any) -> Any:
         p = buf[p0:s0]
         if kind == CONTROLLER_RFPT:
             p[P_SPACING] = spacing
-        buf[i0] = q
-        buf[i0 + 1] = dq
-        buf[i0 + 2] = ddq
-        buf[i0 + 3] = q_nom
-        buf[i0 + 4] = dq_nom
-        buf[i0 + 5] = ddq_nom
+        put6(buf, i0, q, dq, ddq, q_nom, dq_nom, ddq_nom)  # the six inputs' row
         _controller_step_call(kind, p, buf[s0:], buf[i0:i0 + 1], buf[i0 + 1:i0 + 2],
                               buf[i0 + 2:i0 + 3], buf[i0 + 3:i0 + 4], buf[i0 + 4:i0 + 5],
                               buf[i0 + 5:u0], buf[u0:nan0], fn, cfn)

@@ -78,7 +78,8 @@ def vec3(a, o):  # pragma: no cover - compiled
 
 @njit(cache=True, error_model="numpy", inline="always")
 def put6(a, o, v0, v1, v2, v3, v4, v5):  # pragma: no cover - compiled
-    """Store the six entries of a spatial vector at ``a[o:o + 6]``."""
+    """Store six entries at ``a[o:o + 6]`` (a spatial vector here; also the per-step
+    controller's row of six inputs, ``rfpt.controllers._api_step``)."""
     a[o] = v0
     a[o + 1] = v1
     a[o + 2] = v2
