@@ -92,3 +92,11 @@ def test_applied_torque_is_what_the_plant_received(monkeypatch):
     assert np.array_equal(batch.log, serial, equal_nan=True)
     run = sc.simulate(seed=3)
     assert np.nanmax(np.abs(run.u_applied)) <= limit < np.nanmax(np.abs(run.u_command))
+    # the effort metrics are of the applied torque too (the loop saturates at the plant's
+    # limit), run by run and in the batch alike
+    assert np.array_equal(batch.metrics_array, np.concatenate(
+        [run_packed(pack_runs([s])).metrics_array for s in specs]), equal_nan=True)
+    for j in range(n):
+        effort = run.metrics(joint=j).control_effort
+        assert effort == pytest.approx(np.sqrt(np.mean(run.u_applied[:, j] ** 2)), rel=1e-9)
+        assert effort <= limit

@@ -195,6 +195,7 @@ def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
     """
     if not specs:
         raise ValueError("pack_runs: no runs given")
+    from ._saturation import loop_actuator
     from ._simulate import controller_dt_index, fault_schedule
     from ._timing import Timing
 
@@ -215,7 +216,8 @@ def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
         rows["ctrl_p"].append(once(("ctrl", id(s.controller)), s.controller.pack))
         rows["traj_p"].append(traj_p)
         rows["sensor"].append(once(("sensor", id(s.sensor)), s.sensor.pack))
-        rows["actuator"].append(once(("actuator", id(s.actuator)), s.actuator.pack))
+        rows["actuator"].append(once(("actuator", id(s.actuator), id(s.plant)),
+                                     lambda s=s: loop_actuator(s.actuator, s.plant)))
 
         def timing_row(s: RunSpec = s, dt: float = dt) -> np.ndarray:
             timing = s.timing if s.timing is not None else Timing()

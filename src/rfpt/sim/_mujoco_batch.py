@@ -30,7 +30,7 @@ from ._faults import pad_schedules
 from ._loop import M_RUN_ERROR, n_metrics
 from ._loop import n_log as log_columns
 from ._mujoco_cycles import cycle_all, draw_noise, finish, read_back, start
-from ._saturation import applied_at_plant
+from ._saturation import applied_at_plant, loop_actuator
 from ._timing import (
     JITTER_NONE,
     T_JITTER_KIND,
@@ -150,7 +150,8 @@ def group_key(spec: Any, packs: _Packs | None = None) -> tuple[Any, ...]:
     return (packs.layout(robot.model), bool(robot._use_ctrl), int(spec.substeps),
             int(spec.plant.n_joints), tuple(map(tuple, spec.plant.output_indices.tolist())),
             kind, size, len(packs.controller(spec.controller)), len(spec.trajectory.pack()),
-            len(spec.sensor.pack()), len(spec.actuator.pack()), len(spec.plant.x0), model)
+            len(spec.sensor.pack()), len(loop_actuator(spec.actuator, spec.plant)),
+            len(spec.plant.x0), model)
 
 
 def run_mujoco_batch(specs: Sequence[Any], threads: int = 0, packs: _Packs | None = None,
@@ -285,7 +286,7 @@ def _stacked(runs: Sequence[_Run]) -> dict[str, np.ndarray]:
     return {
         "ctrl_p": rows([r.ctrl_p for r in runs]), "traj_p": traj_p,
         "sensor": rows([r.spec.sensor.pack() for r in runs]),
-        "actuator": rows([r.spec.actuator.pack() for r in runs]),
+        "actuator": rows([loop_actuator(r.spec.actuator, r.spec.plant) for r in runs]),
         "faults": pad_schedules([r.schedule for r in runs]), "dt": dt,
         "n_steps": np.array([r.n_steps for r in runs], dtype=np.int64),
         "bound": np.array([divergence_bound(float(r.spec.error_bound), traj_p[i], dt[i],

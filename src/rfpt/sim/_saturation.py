@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["SATURATION_WARN_SHARE", "applied_at_plant", "saturated_share", "torque_limits"]
+__all__ = ["SATURATION_WARN_SHARE", "applied_at_plant", "loop_actuator", "saturated_share",
+           "torque_limits"]
 
 SATURATION_WARN_SHARE = 0.01
 """``rfpt run`` warns when more than this share of a run's cycles saturate (some joint's
@@ -47,6 +48,30 @@ def saturated_share(u_command: np.ndarray, upper: Sequence[float] | np.ndarray,
     lo = -hi if lower is None else np.broadcast_to(np.asarray(lower, dtype=float), u.shape[1:])
     hit = (u[ran] >= hi) | (u[ran] <= lo)
     return float(np.mean(np.any(hit, axis=1)))
+
+
+def loop_actuator(actuator: Any, plant: Any) -> np.ndarray:
+    """The loop's actuator array of a run: ``actuator.pack()``, or -- when the plant saturates
+    the torque itself at a per-joint ``torque_limit`` (a MuJoCo plant) -- one block per joint
+    with the limits tightened to ``[max(u_min, -limit_j), min(u_max, limit_j)]`` (one block
+    per joint whatever the limits, so runs of one plant kind and joint count stack).  The
+    loop's saturation is then the plant's: ``u_applied``, the effort metrics (RMS and total
+    variation of the applied input) and the anti-windup read-back are what the plant
+    receives.  Unsaturated runs are unchanged to the bit."""
+    from ._loop import ACTUATOR_MAX, ACTUATOR_MIN, N_ACTUATOR
+    from ._mujoco_batch import mujoco_plant_of
+
+    one = actuator.pack()
+    robot = mujoco_plant_of(plant)
+    if robot is None:
+        return one
+    lim = np.asarray(robot.torque_limit, dtype=float)
+    blocks = np.tile(one, lim.shape[0])
+    for j in range(lim.shape[0]):
+        o = j * N_ACTUATOR
+        blocks[o + ACTUATOR_MIN] = max(one[ACTUATOR_MIN], -lim[j])
+        blocks[o + ACTUATOR_MAX] = min(one[ACTUATOR_MAX], lim[j])
+    return blocks
 
 
 def applied_at_plant(log: np.ndarray, limit: Sequence[float] | np.ndarray) -> None:

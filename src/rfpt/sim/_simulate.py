@@ -25,6 +25,7 @@ from ._plant import Plant
 from ._plant_outputs import check_relative_degree
 from ._result import SimulationResult
 from ._run import divergence_bound, run_closed_loop
+from ._saturation import loop_actuator
 from ._sensor_actuator import Actuator, Sensor
 from ._timing import Timing
 from ._trajectory import Trajectory
@@ -135,8 +136,8 @@ def simulate(plant: Plant, controller: ControllerConfig, trajectory: Trajectory,
     bound = divergence_bound(float(error_bound), traj_p, dt, n_steps, x, plant.output_indices)
     try:
         run_closed_loop(plant.kind, plant.impl, np.ascontiguousarray(plant.params, dtype=float),
-                        x, plant.output_indices, kind, params, state, traj_p,
-                        sensor.pack(), actuator.pack(), timing.pack(dt_index), dt, n_steps,
+                        x, plant.output_indices, kind, params, state, traj_p, sensor.pack(),
+                        loop_actuator(actuator, plant), timing.pack(dt_index), dt, n_steps,
                         substeps, int(seed), schedule, bound, log, log_every,
                         metrics, controller=controller)
     except UserCodeError:
