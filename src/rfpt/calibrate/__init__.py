@@ -8,7 +8,9 @@ applies the stated margin (``RULES``) and writes the scenario back with a
 
 ``rfpt setup SCENARIO --out DIR`` picks a robot's per-joint Lambda, tau, tau_acc and the variant
 within its torque limits from the noise-propagation equation (``noise_gains``,
-``noise_torque``; docs/robots.md §5) and writes the scenario with them.
+``noise_torque``; docs/robots.md §5) and writes the scenario with them; with ``--log LOG`` or
+``--probe SECONDS`` it ranks under the per-joint model error identified from a recorded run
+(``model_error_from_log``, ``probe_run``).
 """
 
 from typing import TYPE_CHECKING
@@ -54,6 +56,14 @@ if TYPE_CHECKING:
         torque_limits,
         unmodelled_friction,
     )
+    from ._setup_model_error import (
+        PROBE_SEED_OFFSET,
+        JointRange,
+        joint_ranges,
+        model_error_from_log,
+        probe_run,
+        stability_responses,
+    )
 
 __getattr__, __dir__ = attach(__name__, __file__)
 
@@ -67,8 +77,10 @@ __all__ = [
     "GROWTH_FLOOR_FRACTION",
     "JUMP_MARGIN",
     "JointLoop",
+    "JointRange",
     "MODEL_ERROR",
     "PEAK_TORQUE_SHARE",
+    "PROBE_SEED_OFFSET",
     "REARM_TIME_CONSTANTS",
     "RULES",
     "SATURATED_CYCLES_MIN",
@@ -79,16 +91,20 @@ __all__ = [
     "U_MARGIN",
     "calibrate",
     "guards_table",
+    "joint_ranges",
     "loop_matrices",
+    "model_error_from_log",
     "noise_gains",
     "noise_statistics",
     "noise_torque",
     "peak_factor",
     "peak_level",
+    "probe_run",
     "saturated_share",
     "setup_rule",
     "setup_scenario",
     "setup_text",
+    "stability_responses",
     "torque_limits",
     "unmodelled_friction",
     "write_calibration",

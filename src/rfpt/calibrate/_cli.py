@@ -21,6 +21,20 @@ def register(sub: argparse._SubParsersAction) -> None:
     s.add_argument("--measure", type=float, default=None, metavar="SECONDS",
                    help="simulated seconds of the measuring runs (default: the scenario's "
                         "duration; 0: predict only)")
+    g = s.add_mutually_exclusive_group()
+    g.add_argument("--log", metavar="LOG", help="a recorded run on the robot (rfpt run's CSV, "
+                   "a bag, ...; the mapping options below): the rule ranks under the per-joint "
+                   "model error identified from it instead of +-30 %% (docs/robots.md §5)")
+    g.add_argument("--probe", type=float, default=None, metavar="SECONDS",
+                   help="record a probe run of SECONDS first (the rule's +-30 %% picks on the "
+                        "plant, written as DIR/probe.csv) and rank under the model error "
+                        "identified from it")
+    s.add_argument("--cutoff", type=float, default=None, metavar="HZ",
+                   help="--log/--probe: cutoff of the identification's zero-phase filter "
+                        "(default 5 Hz)")
+    from ..logs._cli import add_mapping_options
+
+    add_mapping_options(s)
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
@@ -59,8 +73,21 @@ def cmd_setup(args: argparse.Namespace) -> int:
 
     measure = None if args.measure is None else number("--measure", args.measure, ge=0.0,
                                                         unit="s")
+    probe = None if args.probe is None else number("--probe", args.probe, gt=0.0, unit="s")
+    mapping = None
+    if args.log is not None and (args.q is not None or args.map):
+        from ..logs._cli import mapping_from_args
+
+        mapping = mapping_from_args(args)
     check_out(args.out)
-    result, written = setup_scenario(args.scenario, args.out, measure=measure)
+    result, written = setup_scenario(args.scenario, args.out, measure=measure, log=args.log,
+                                     mapping=mapping, probe=probe, cutoff=args.cutoff,
+                                     fmt=args.format)
+    if result.model_error:
+        from ..identify._model_error import ModelErrorEstimate
+        from ._setup_model_error import print_model_error
+
+        print_model_error(ModelErrorEstimate(**result.model_error))
     print_setup(result)
-    print(f"wrote {written['scenario']}, {written['setup']}")
+    print("wrote " + ", ".join(str(p) for p in written.values()))
     return EXIT_OK

@@ -230,12 +230,13 @@ def peak_factor(rho: float, samples: int) -> float:
     return math.sqrt(2.0 * math.log(n)) if n > math.exp(0.5) else 1.0
 
 
-def peak_level(mean: np.ndarray, s: float, rho: float) -> float:
+def peak_level(mean: np.ndarray, s: float, rho: float, tol: float | None = None) -> float:
     """The expected peak of ``|m_k + w_k|`` over the samples of ``mean`` (``m``), ``w`` a
     Gaussian sequence of standard deviation ``s`` and lag-one correlation ``rho``: the level
     ``u`` whose expected number of crossings is one, ``sum_k r (exp(-(u - m_k)^2 / 2 s^2) +
     exp(-(u + m_k)^2 / 2 s^2)) = 1`` (``r = crossing_rate(rho)``; Rice's formula with the mean
-    moving), found by bisection; at least ``max |m|`` (``peak_factor`` for ``m = 0``)."""
+    moving), found by bisection (to ``tol`` times ``s`` when given); at least ``max |m|``
+    (``peak_factor`` for ``m = 0``)."""
     m = np.abs(np.asarray(mean, dtype=float).ravel())
     top = float(np.max(m)) if m.size else 0.0
     if not s > 0.0 or not m.size:
@@ -252,6 +253,8 @@ def peak_level(mean: np.ndarray, s: float, rho: float) -> float:
     for _ in range(60):
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if crossings(mid) > 1.0 else (lo, mid)
+        if tol is not None and hi - lo <= tol * s:
+            break
     return 0.5 * (lo + hi)
 
 
@@ -336,22 +339,32 @@ def _error_spectra(loop: JointLoop, response: float, nfft: int) -> tuple[np.ndar
     return tuple(rfft(h[:, e_out, i], nfft) for i in range(len(INPUTS)))
 
 
-def reference_error(loop: JointLoop, ref: ReferenceInputs, delta: float) -> float:
-    """Steady-state max |e| (second half) of the linearized loop following one joint's
-    reference when the plant needs ``1 + delta`` times the model's torque (``J = 1/(1 +
-    delta)`` and the disturbance ``-delta/(1 + delta)`` times the model's bias acceleration,
-    plus the unmodelled friction's acceleration ``ref.friction`` when given); the loop starts
-    on the reference at rest (deviations from ``q[0]``), the response is the convolution of the
-    inputs with the impulse response."""
+def reference_error(loop: JointLoop, ref: ReferenceInputs, delta: float,
+                    bias_delta: float | None = None) -> float:
+    """Steady-state max |e| (second half) of ``reference_error_tail``."""
+    tail = reference_error_tail(loop, ref, delta, bias_delta)
+    return float(np.max(np.abs(tail))) if np.all(np.isfinite(tail)) else math.inf
+
+
+def reference_error_tail(loop: JointLoop, ref: ReferenceInputs, delta: float,
+                         bias_delta: float | None = None) -> np.ndarray:
+    """The error ``e`` over the second half of the linearized loop following one joint's
+    reference when the plant needs ``1 + delta`` times the model's inertia torque and ``1 +
+    gamma`` times its bias torque (``gamma = bias_delta``, default ``delta``: the whole torque
+    scaled): ``J = 1/(1 + delta)`` and the disturbance ``-gamma/(1 + delta)`` times the
+    model's bias acceleration (``rfpt.identify._model_error``), plus the unmodelled friction's
+    acceleration ``ref.friction`` when given; the loop starts on the reference at rest
+    (deviations from ``q[0]``), the response is the convolution of the inputs with the impulse
+    response (``[inf]`` when the loop is unstable)."""
     from scipy.fft import irfft
 
     hs = _error_spectra(loop, 1.0 / (1.0 + delta), ref.nfft)
     if hs is None:
-        return math.inf
+        return np.array([math.inf])
+    gamma = delta if bias_delta is None else bias_delta
     total = (hs[1] * ref.spectra[1] + hs[2] * ref.spectra[2] + hs[3] * ref.spectra[3]
-             - delta / (1.0 + delta) * hs[4] * ref.spectra[4])
+             - gamma / (1.0 + delta) * hs[4] * ref.spectra[4])
     if ref.friction is not None:
         total = total + hs[4] * ref.friction
     e = irfft(total, ref.nfft)[:ref.n]
-    tail = e[ref.n // 2:]
-    return float(np.max(np.abs(tail))) if np.all(np.isfinite(tail)) else math.inf
+    return e[ref.n // 2:]

@@ -27,7 +27,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,8 +47,11 @@ from ._noise_loop import (
     peak_factor,
     peak_level,
     reference_error,
+    reference_error_tail,
     spectral_radius,
 )
+from ._setup_model_error import MODEL_ERROR, JointRange, joint_ranges, stability_responses
+from ._setup_text import set_keys, setup_text
 
 TORQUE_SHARE = 0.3
 """The RMS torque of every joint (reference and noise) stays at most this share of the joint's
@@ -57,9 +59,6 @@ torque limit."""
 DESIGN_MARGIN = 0.8
 """The rule keeps the predicted RMS torque within this share of ``TORQUE_SHARE`` (room for the
 prediction's error: the linearization, the noise through the model's bias terms)."""
-MODEL_ERROR = 0.3
-"""The model error the rule ranks candidates under: the plant needs ``1 + delta`` times the
-model's torque, ``delta = +-MODEL_ERROR`` (``J = 1 / (1 + delta)``)."""
 LAMBDAS = (6.0, 10.0, 16.0, 24.0)
 """Candidate Lambda [1/s] (eq. 14)."""
 TAUS = (1e-3, 3e-3)
@@ -77,21 +76,26 @@ PEAK_TORQUE_SHARE = 1.0
 """The predicted peak torque of every joint (``peak_level``: the expected maximum of
 ``|tau_ref(t) + noise|`` over the run, Rice's formula) stays at most this share of the joint's
 torque limit."""
+PEAK_TOLERANCE = 1e-3
+"""The predicted error's peak (``peak_level``) is found to this share of the noise's standard
+deviation."""
 REFERENCE_STRIDE = 10
 """The model's mass matrix and bias torque are evaluated on every this-many-th control instant
 of the reference (linear interpolation between)."""
 
 SETUP_RULE = (
     "per joint j: feasible (Lambda, tau, tau_acc) = linearized loop stable (spectral radius < "
-    f"{MAX_RADIUS}) for J in {{1, 1/(1 + {MODEL_ERROR}), 1/(1 - {MODEL_ERROR})}}; "
+    f"{MAX_RADIUS}) for J in {{1, 1/(1 + {MODEL_ERROR}), 1/(1 - {MODEL_ERROR})}} (and the ends "
+    "of a recorded run's identified range); "
     "budget: sqrt(rms(tau_ref,j)^2 + sigma_tau,j^2) <= "
     f"{DESIGN_MARGIN} * {TORQUE_SHARE} L_j (tau_ref the model's inverse dynamics along the "
     "reference, sigma_tau "
     "the noise-propagation equation); among feasible candidates the smallest predicted "
-    "steady-state error (the linear loop's reference-driven error under the model error and "
-    "the plant's joint friction the model leaves out, plus the expected peak of the "
-    "noise-driven position over the steady-state half (Rice's formula: "
-    "sqrt(2 ln(N arccos(rho_q) / pi)) s_q sigma)); peak: the expected peak of "
+    "steady-state error: the expected peak over the steady-state half of |e_ref(t) + noise| "
+    "(Rice's formula with a moving mean), e_ref the linear loop's reference-driven error under "
+    f"the model error (+-{MODEL_ERROR}, or per joint the range identified from a recorded run) "
+    "and the plant's joint friction the model leaves out, the noise-driven position of "
+    "standard deviation s_q sigma; peak: the expected peak of "
     f"|tau_ref + noise| over the run <= {PEAK_TORQUE_SHARE} L_j; joints coupled through H~ are "
     "relaxed greedily (the joint contributing most to an over-budget joint takes its next quieter "
     "candidate); the variant with the smaller worst-joint predicted error/CTC ratio")
@@ -136,6 +140,9 @@ class SetupResult:
     """Worst-joint predicted error / CTC's, per variant considered."""
     measured: dict[str, Any] = field(default_factory=dict)
     """``measure``'s numbers for the picks (empty: not measured)."""
+    model_error: dict[str, Any] = field(default_factory=dict)
+    """The identified model error the rule ranked under (``ModelErrorEstimate.to_dict``;
+    empty: +-``MODEL_ERROR``)."""
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-ready."""
@@ -210,16 +217,16 @@ def _gain(controller: Any) -> float:
     return float(-controller.b_c * controller.a_c * controller.k_c)
 
 
-def _candidates(variant: str, dt: float, order: int, gain: float) -> list[Candidate]:
-    """The admissible candidates of a variant (stable under the model error), with their
-    noise gains (the same for every joint)."""
+def _candidates(variant: str, dt: float, order: int, gain: float,
+                responses: Sequence[float]) -> list[Candidate]:
+    """The admissible candidates of a variant (stable at every response ``J`` of
+    ``responses``), with their noise gains (the same for every joint)."""
     out = []
     for lam in LAMBDAS:
         for tau in TAUS:
             for tau_acc in TAU_ACCS:
                 loop = JointLoop(variant, lam, tau, tau_acc, dt, order, gain)
-                if any(spectral_radius(loop, r) >= MAX_RADIUS
-                       for r in (1.0, 1.0 / (1.0 + MODEL_ERROR), 1.0 / (1.0 - MODEL_ERROR))):
+                if any(spectral_radius(loop, r) >= MAX_RADIUS for r in responses):
                     continue
                 out.append(Candidate(lam, tau, tau_acc, *noise_statistics(loop)))
     return out
@@ -229,14 +236,22 @@ def _score(variant: str, cand: Candidate, ref: dict[str, np.ndarray], j: int, dt
            order: int, gain: float, sigma: float) -> float:
     """The predicted steady-state error of joint ``j`` with a candidate."""
     loop = JointLoop(variant, cand.lambda_, cand.tau, cand.tau_acc, dt, order, gain)
-    det = max(reference_error(loop, ref["inputs"][j], d) for d in (MODEL_ERROR, -MODEL_ERROR))
-    return det + _steady_peak(cand.rho_q, ref) * sigma * cand.s_q
+    return _worst(loop, ref, j, sigma * cand.s_q, cand.rho_q)
 
 
-def _steady_peak(rho_q: float, ref: dict[str, np.ndarray]) -> float:
-    """The expected peak of the noise-driven position over the steady-state half, in its
-    standard deviations (``peak_factor``)."""
-    return peak_factor(rho_q, ref["q"].shape[0] - ref["q"].shape[0] // 2)
+def _worst(loop: JointLoop, ref: dict[str, Any], j: int, s_q: float, rho_q: float) -> float:
+    """The expected peak of |e_ref(t) + noise| of joint ``j`` over the steady-state half
+    (``peak_level``: the linear loop's reference-driven error ``e_ref`` as the moving mean,
+    the noise-driven position of standard deviation ``s_q``, correlation ``rho_q``) at the
+    worst corner of its model error."""
+    r: JointRange = ref["ranges"][j]
+    worst = 0.0
+    for d, g in r.corners:
+        tail = reference_error_tail(loop, ref["inputs"][j], d, g)
+        if not np.all(np.isfinite(tail)):
+            return math.inf
+        worst = max(worst, peak_level(tail, s_q, rho_q, tol=PEAK_TOLERANCE))
+    return worst
 
 
 def _predicted_peaks(ref: dict[str, np.ndarray], chosen: Sequence[Candidate],
@@ -254,8 +269,7 @@ def _ctc_error(ref: dict[str, np.ndarray], j: int, lam: float, dt: float, order:
                sigma: float) -> float:
     loop = JointLoop("exact_delay", lam, dt, dt, dt, order, 0.0, adaptive=False)
     _, s_q, _, rho_q = noise_statistics(loop)
-    det = max(reference_error(loop, ref["inputs"][j], d) for d in (MODEL_ERROR, -MODEL_ERROR))
-    return det + _steady_peak(rho_q, ref) * sigma * s_q
+    return _worst(loop, ref, j, sigma * s_q, rho_q)
 
 
 def _pick(variant: str, scenario: Any, ref: dict[str, np.ndarray], limits: np.ndarray,
@@ -282,7 +296,7 @@ def _pick(variant: str, scenario: Any, ref: dict[str, np.ndarray], limits: np.nd
                           f"slow it down", f"{ref_peak[j]:.4g} N m")
     share = TORQUE_SHARE * DESIGN_MARGIN
     budget = np.sqrt(np.maximum((share * limits) ** 2 - ref_rms ** 2, 0.0))
-    base = _candidates(variant, dt, order, gain)
+    base = _candidates(variant, dt, order, gain, stability_responses(ref["ranges"]))
     if not base:
         raise ConfigError("controller", "a loop the rule's candidates stabilize under the "
                           "model error", variant)
@@ -344,9 +358,12 @@ def _pick(variant: str, scenario: Any, ref: dict[str, np.ndarray], limits: np.nd
         joint_names=names)
 
 
-def setup_rule(scenario: Any, variants: Sequence[str] = SETUP_VARIANTS) -> SetupResult:
+def setup_rule(scenario: Any, variants: Sequence[str] = SETUP_VARIANTS,
+               model_error: Any = None) -> SetupResult:
     """Apply the setup rule (``SETUP_RULE``) to a robot scenario (an RFPT controller with a
-    robot model: ``[controller.model] kind = "pinocchio"`` or ``arm2``).
+    robot model: ``[controller.model] kind = "pinocchio"`` or ``arm2``); ``model_error``: a
+    ``rfpt.identify.ModelErrorEstimate`` from a recorded run (the rule then ranks each joint
+    under its identified range instead of +-``MODEL_ERROR``; ``_setup_model_error``).
 
     Raises
     ------
@@ -370,6 +387,7 @@ def setup_rule(scenario: Any, variants: Sequence[str] = SETUP_VARIANTS) -> Setup
                           "effort limit)", float(limits[bad[0]]))
     sigma = float(scenario.sensor.noise_sigma)
     ref = _along_reference(scenario)
+    ref["ranges"] = joint_ranges(model_error, scenario.n_joints)
     results, errors = {}, []
     for v in variants:  # a variant no candidate fits within the budget drops out
         try:
@@ -384,64 +402,8 @@ def setup_rule(scenario: Any, variants: Sequence[str] = SETUP_VARIANTS) -> Setup
     best = min(ratios, key=ratios.get)
     out = results[best]
     out.variants = {v: float(x) for v, x in ratios.items()}
+    out.model_error = {} if model_error is None else model_error.to_dict()
     return out
-
-
-# --- the scenario text --------------------------------------------------------------------------
-def _toml_value(value: Any) -> str:
-    if isinstance(value, str):
-        return f'"{value}"'
-    if isinstance(value, list | tuple):
-        return "[" + ", ".join(_toml_value(v) for v in value) + "]"
-    return repr(float(value))
-
-
-def set_keys(text: str, table: str, values: dict[str, Any], note: str) -> str:
-    """``text`` (a TOML document) with ``key = value`` set in ``[table]`` for every entry of
-    ``values`` (an existing one-line assignment replaced, else added after the header), each
-    line commented with ``note``; comments and everything else kept."""
-    lines = text.splitlines()
-    header = re.compile(r"^\s*\[\s*([^\]\s]+)\s*\]")
-    start, end = None, len(lines)
-    for i, line in enumerate(lines):
-        m = header.match(line)
-        if m and start is None and m.group(1) == table:
-            start = i
-        elif m and start is not None:
-            end = i
-            break
-    if start is None:
-        raise ConfigError(table, "a table of the scenario file", "missing")
-    for key, value in values.items():
-        new = f"{key} = {_toml_value(value)}  # {note}"
-        pat = re.compile(rf"^\s*{re.escape(key)}\s*=")
-        for i in range(start + 1, end):
-            if pat.match(lines[i]):
-                stop = i
-                if lines[i].count("[") > lines[i].count("]"):  # a value over several lines
-                    while stop + 1 < end and "]" not in lines[stop]:
-                        stop += 1
-                lines[i:stop + 1] = [new]
-                end -= stop - i
-                break
-        else:
-            lines.insert(start + 1, new)
-            end += 1
-    return "\n".join(lines) + "\n"
-
-
-def setup_text(result: SetupResult, source_text: str) -> str:
-    """The scenario text with the rule's picks (``[controller]`` variant, lambda, tau,
-    tau_acc; ``[plant]`` torque_limit for a MuJoCo plant, the plant kind that takes one)."""
-    import tomllib
-
-    note = "rfpt setup"
-    text = set_keys(source_text, "controller", {
-        "variant": result.variant, "lambda": result.lambda_, "tau": result.tau,
-        "tau_acc": result.tau_acc}, note)
-    if tomllib.loads(source_text).get("plant", {}).get("kind") != "mujoco":
-        return text
-    return set_keys(text, "plant", {"torque_limit": result.torque_limit}, note)
 
 
 def measure(scenario: Any, duration: float | None = None) -> dict[str, Any]:
@@ -474,24 +436,40 @@ def measured_noise_torque(scenario: Any, duration: float | None = None) -> np.nd
     return np.array(measure(scenario, duration)["noise_rms"])
 
 
-def setup_scenario(path: str | Path, out: str | Path, *, measure: float | None = None
+def setup_scenario(path: str | Path, out: str | Path, *, measure: float | None = None,
+                   log: str | Path | None = None, mapping: Any = None,
+                   probe: float | None = None, cutoff: float | None = None, fmt: str | None = None
                    ) -> tuple[SetupResult, dict[str, Path]]:
     """Apply the rule to the scenario file (or shipped name) ``path``, measure the result
     (``measure`` simulated seconds, default the scenario's duration, 0: none) and write
-    ``out/NAME.toml`` and ``out/setup.json`` (the folder replaced as a whole)."""
+    ``out/NAME.toml`` and ``out/setup.json`` (the folder replaced as a whole).  With ``log``
+    (a recorded run, ``mapping`` its ``rfpt.logs.LogMapping``, ``fmt`` its format) or
+    ``probe`` (seconds of a probe run recorded first, written as ``out/probe.csv``) the rule
+    ranks under the model error identified from it (``cutoff`` [Hz] of its filter)."""
     import json
+    import tempfile
     import tomllib
 
     from .._output import output_folder, write_text
     from ..experiments import load_scenario
     from ..experiments._scenario import SCENARIO_DIR, scenario_from_dict
+    from ._setup_model_error import model_error_from_log, probe_run
 
     p = Path(path)
     if not p.exists():
         p = SCENARIO_DIR / f"{p.name.removesuffix('.toml')}.toml"
     scenario = load_scenario(path)
-    result = setup_rule(scenario)
-    text = setup_text(result, p.read_text(encoding="utf-8"))
+    source = p.read_text(encoding="utf-8")
+    with tempfile.TemporaryDirectory() as tmp:
+        if probe is not None:
+            log = probe_run(scenario, source, p.parent, probe, Path(tmp) / "probe.csv")
+        estimate = None if log is None else model_error_from_log(scenario, log, mapping,
+                                                                 cutoff, fmt)
+        if probe is not None:
+            estimate.source = "probe.csv"
+            probe_text = Path(log).read_text(encoding="utf-8")
+    result = setup_rule(scenario, model_error=estimate)
+    text = setup_text(result, source)
     picked = scenario_from_dict(tomllib.loads(text), p.parent)  # the written file reads
     if measure is None or measure > 0.0:
         result.measured = globals()["measure"](picked, measure)
@@ -500,7 +478,10 @@ def setup_scenario(path: str | Path, out: str | Path, *, measure: float | None =
     with output_folder(out, command="rfpt setup") as folder:
         write_text(folder / name, text)
         write_text(folder / "setup.json", json.dumps(result.to_dict(), indent=2) + "\n")
-    return result, {"scenario": out / name, "setup": out / "setup.json"}
+        if probe is not None:
+            write_text(folder / "probe.csv", probe_text)
+    written = {"scenario": out / name, "setup": out / "setup.json"}
+    return result, written | ({"probe": out / "probe.csv"} if probe is not None else {})
 
 
 def print_setup(result: SetupResult) -> None:
@@ -542,6 +523,6 @@ __all__ = ["DESIGN_MARGIN", "JointLoop", "MODEL_ERROR", "PEAK_TORQUE_SHARE",
            "SATURATION_WARN_SHARE", "SETUP_RULE",
            "SetupResult", "TORQUE_SHARE", "loop_matrices", "measure", "measured_noise_torque",
            "noise_gains", "noise_statistics", "noise_torque", "peak_factor", "peak_level",
-           "print_setup", "reference_error", "saturated_share",
+           "print_setup", "reference_error", "saturated_share", "set_keys",
            "setup_rule", "setup_scenario", "setup_text", "spectral_radius", "torque_limits",
            "unmodelled_friction"]

@@ -14,6 +14,7 @@ if TYPE_CHECKING:
     from ._axis import AxisIdentification, identify_axis
     from ._excitation import FourierTrajectory, excitation_trajectory
     from ._lsq import LinearFit, RankDeficient, linear_fit
+    from ._model_error import ModelErrorEstimate, estimate_model_error
     from ._models import (
         COULOMB_SPEED,
         MODEL_COLUMNS,
@@ -44,6 +45,7 @@ __all__ = [
     "FourierTrajectory",
     "IdentifiedRobotModel",
     "LinearFit",
+    "ModelErrorEstimate",
     "Noise",
     "RankDeficient",
     "RobotIdentification",
@@ -52,6 +54,7 @@ __all__ = [
     "affine_friction_rhs",
     "axis_scenario",
     "base_parameters",
+    "estimate_model_error",
     "excitation_trajectory",
     "filtered_signals",
     "identified_urdf",
