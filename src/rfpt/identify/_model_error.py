@@ -10,7 +10,8 @@ the controller computes from the deformed acceleration ``x`` (eq. 15) then drive
     (1 + delta_j) (H~(q) q'')_j + (1 + gamma_j) n~_j(q, q') + friction_j = tau_j
 
 so that ``q''_j = J x_j - gamma_j / (1 + delta_j) (H~^-1 n~)_j``, ``J = 1 / (1 + delta_j)``
-(the loop's response to the deformed acceleration, eq. 25's ``H^-1 H~`` per joint).
+(the loop's response to the deformed acceleration: per joint, the ``J = H^-1 H~`` of
+docs/robots.md §2).
 Per joint, ``delta_j`` (the effective inertia scale ``1 + delta_j`` of the plant against the
 model) and ``gamma_j`` (the bias scale: gravity, Coriolis and centrifugal terms, the model's
 damping) are found by least squares on the recorded applied torque, with the joint's viscous
