@@ -157,3 +157,18 @@ def test_rfpt_setup_with_a_log(log_csv, tmp_path, capsys):
     assert main(["setup", str(src), "--probe", "-1", "--out", str(bad)]) == 2
     assert "--probe" in capsys.readouterr().err
     assert not bad.exists()
+
+
+def test_a_range_the_log_does_not_pin_down_stays_the_default():
+    """A joint whose scale the log leaves uncertain (wider than +-MODEL_ERROR, or reaching a
+    scale of 0) keeps +-MODEL_ERROR; a pinned-down one is rounded outwards to RANGE_STEP."""
+    est = E.ModelErrorEstimate(
+        inertia_scale=[0.874, 1.07], inertia_se=[0.003, 0.53], bias_scale=[0.89, 0.95],
+        bias_se=[0.01, 0.12], delta_range=[[-0.176, -0.076], [-1.52, 1.66]],
+        gamma_range=[[-0.16, -0.06], [-0.41, 0.31]], residual_share=[0.01, 0.4],
+        joints=["a", "b"], seconds=4.0, rows=56, cutoff=5.0)
+    r = ME.joint_ranges(est, 2)
+    assert r[0].delta == pytest.approx((-0.18, -0.07)) and r[0].gamma == pytest.approx(
+        (-0.16, -0.06))
+    assert r[1] == ME.DEFAULT_RANGE and len(r[1].corners) == 2
+    assert ME.stability_responses(r)[-1] == pytest.approx(1.0 / (1.0 - 0.3))

@@ -66,7 +66,10 @@ def cmd_setup(args: argparse.Namespace) -> int:
     limits) and model, pick per joint lambda, tau, tau_acc and the variant so that the
     predicted RMS torque (the reference's and the noise-driven part) stays within 30 % of each
     limit (docs/robots.md §5); print the prediction beside the measured value and write
-    DIR/SCENARIO.toml and DIR/setup.json."""
+    DIR/SCENARIO.toml and DIR/setup.json.  With --log (a recorded run) or --probe (a probe
+    run recorded first, DIR/probe.csv) the rule ranks each joint under the model error
+    identified from it (the plant's inertia and bias torque per unit of the model's) instead
+    of +-30 %."""
     from .._output import check_out
     from .._validate import number
     from ._setup import print_setup, setup_scenario

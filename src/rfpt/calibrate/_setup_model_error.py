@@ -60,8 +60,9 @@ DEFAULT_RANGE = JointRange((-MODEL_ERROR, MODEL_ERROR), (-MODEL_ERROR, MODEL_ERR
 
 
 def _outward(lo: float, hi: float) -> tuple[float, float]:
-    return (math.floor(lo / RANGE_STEP - 1e-9) * RANGE_STEP,
-            math.ceil(hi / RANGE_STEP + 1e-9) * RANGE_STEP)
+    # outwards; an end already on the grid (to rounding) stays there
+    return (math.floor(lo / RANGE_STEP + 1e-9) * RANGE_STEP,
+            math.ceil(hi / RANGE_STEP - 1e-9) * RANGE_STEP)
 
 
 def _identified(lo: float, hi: float) -> bool:
