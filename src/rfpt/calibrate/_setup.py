@@ -17,10 +17,13 @@ torque ``tau = H~(q) x`` maps them through the model's mass matrix:
 ``sigma_tau,j^2 = sum_k mean_q(H~_jk(q)^2) s_x,k^2``.  The predicted tracking error adds
 the plant's joint friction that the model leaves out (``unmodelled_friction``) as the
 acceleration disturbance ``-H~(q_N)^-1 (F sign(dq_N) + (D - D~) dq_N)`` along the reference.
-The noise's peaks -- of the position over the steady-state half and of each joint's torque
-(the reference's own plus the noise) over the run -- are Rice's expected peaks from the same
-covariance (``peak_factor``, ``peak_level``); the predicted peak torque stays within
-``PEAK_TORQUE_SHARE`` of each limit.
+The peaks -- of the error (the linear loop's reference-driven error plus the noise-driven
+position) over the steady-state half and of each joint's torque (the reference's own plus the
+noise) over the run -- are Rice's expected peaks with a moving mean from the same covariance
+(``peak_level``); the predicted peak torque stays within ``PEAK_TORQUE_SHARE`` of each limit.
+The model error the error is predicted under is +-``MODEL_ERROR`` on every joint, or per joint
+the range identified from a recorded run (``setup_rule(..., model_error=...)``,
+``_setup_model_error``).
 """
 
 from __future__ import annotations
