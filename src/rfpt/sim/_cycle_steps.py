@@ -51,6 +51,7 @@ from rfpt.sim._loop import (
     measure_at,
     saturate_at,
 )
+from rfpt.sim._noise import standard_normal
 from rfpt.sim._timing import (
     FREE_RUNNING_MIN_PERIOD,
     JITTER_NONE,
@@ -83,11 +84,11 @@ def _sample_joint(sensor: np.ndarray, j: int, v: np.ndarray, vin: np.ndarray, x:
                   dx: np.ndarray, outputs: np.ndarray, delayed: bool,
                   draw: bool) -> tuple[float, float, float]:
     """Joint ``j``'s sample: its position output plus seeded noise (one standard normal per
-    joint and cycle, in joint order; ``draw``: from numba's generator now, else the one drawn
-    beforehand, ``vin[V_NOISE, j]``), quantized; the true velocity and acceleration (read by
-    controllers with measured derivatives); ``delayed``: the values taken before the instant
-    (read latency)."""
-    noise = np.random.standard_normal() if draw else vin[V_NOISE, j]  # noqa: NPY002
+    joint and cycle, in joint order; ``draw``: from numba's generator now (inlined,
+    ``rfpt.sim._noise``), else the one drawn beforehand, ``vin[V_NOISE, j]``), quantized;
+    the true velocity and acceleration (read by controllers with measured derivatives);
+    ``delayed``: the values taken before the instant (read latency)."""
+    noise = standard_normal() if draw else vin[V_NOISE, j]
     if delayed:
         return measure_at(sensor, j, v[V_SQ, j], noise), v[V_SDQ, j], v[V_SDDQ, j]
     return (measure_at(sensor, j, x[outputs[j, 0]], noise), x[outputs[j, 1]],
