@@ -8,7 +8,7 @@
   plain C loop (benchmarks/c/rfpt_loop.c, gcc -O2) whose final state is checked against rfpt's;
 * batch: control steps per second over 1000 seeds with 1 and 2 numba threads, against the
   plain C loop over the same seeds with OpenMP on 1 and 2 threads (``batch_vs_c_openmp_*``;
-  each run's max error checked against rfpt's);
+  each run's max error checked against rfpt's; interleaved, best of 3 each);
 * cold start: wall time of the CLI in a fresh process, JIT cache warm and empty;
 * memory: peak RSS of a 100,000-run summary-only sweep (1 s runs), in a subprocess;
 * per-step API: ns of one ``Controller.step`` call on one axis (median, p99), beside its
@@ -283,60 +283,62 @@ def _c_arguments(sc, repeats: int, n_steps: int, seed: int) -> list[str]:
     return [str(a) if isinstance(a, int) else repr(float(a)) for a in args]
 
 
-def bench_c_batch(n_seeds: int, reference: dict) -> dict:
-    """The plain C loop as a batch over ``n_seeds`` seeds with OpenMP on 1 and 2 threads (the
-    baseline of the batch engine), each run's max error checked against rfpt's batch."""
-    exe = _c_loop_exe(openmp=True)
-    if exe is None:
-        return {"c_batch_note": "gcc not found"}
-    from rfpt.experiments import load_scenario
-
-    sc = load_scenario(SCENARIO)
-    n_steps = int(round(sc.duration / sc.controller.dt))
-    out: dict = {}
-    for threads in (1, 2):
-        res = subprocess.run([str(exe), *_c_arguments(sc, -n_seeds, n_steps, 0)],
-                             env={**os.environ, "OMP_NUM_THREADS": str(threads)},
-                             capture_output=True, text=True, check=True).stdout.split()
-        tag = f"{threads}_thread{'s' if threads > 1 else ''}"
-        out[f"c_openmp_batch_steps_per_second_{tag}"] = float(res[0])
-        max_e = np.array([float(v) for v in res[1:]])
-    ref = reference.get("batch_max_error")
-    if ref is not None:
-        out["c_openmp_batch_max_error_max_abs_diff"] = float(np.max(np.abs(max_e - ref)))
-    for tag in ("1_thread", "2_threads"):
-        mine = reference.get(f"batch_steps_per_second_{tag}")
-        if mine:
-            out[f"batch_vs_c_openmp_{tag}"] = mine / out[f"c_openmp_batch_steps_per_second_{tag}"]
-    return out
+def _c_batch_once(exe: Path, sc, n_seeds: int, n_steps: int,
+                  threads: int) -> tuple[float, np.ndarray]:
+    """One run of the plain C loop as a batch over ``n_seeds`` seeds with OpenMP on
+    ``threads`` threads: ``(steps per second, each run's max error)``."""
+    res = subprocess.run([str(exe), *_c_arguments(sc, -n_seeds, n_steps, 0)],
+                         env={**os.environ, "OMP_NUM_THREADS": str(threads)},
+                         capture_output=True, text=True, check=True).stdout.split()
+    return float(res[0]), np.array([float(v) for v in res[1:]])
 
 
-def bench_batch(n_seeds: int) -> dict:
+def bench_batch(n_seeds: int, with_c: bool = True, rounds: int = 3) -> dict:
+    """The batch engine over ``n_seeds`` seeds of the benchmark scenario on 1 and 2 numba
+    threads and, interleaved with it (both see the same load), the plain C loop as a batch
+    over the same seeds with OpenMP on 1 and 2 threads (its baseline; each run's max error
+    checked against rfpt's); best of ``rounds`` each."""
     import numba
 
     from rfpt.experiments import load_scenario
     from rfpt.sim._batch import pack_runs, run_packed, run_spec, steps_of
+    from rfpt.sim._loop import M_MAX_ERROR
 
     sc = load_scenario(SCENARIO)
     batch = pack_runs([run_spec(sc, seed=s) for s in range(n_seeds)])
     run_packed(batch.take(np.arange(2)), threads=1)  # compile / load the cache
-    out = {"batch_runs": n_seeds, "batch_steps": steps_of(batch)}
-    results = {}
+    n_steps = int(round(sc.duration / sc.controller.dt))
+    exe = _c_loop_exe(openmp=True) if with_c else None
+    steps = steps_of(batch)
+    out: dict = {"batch_runs": n_seeds, "batch_steps": steps}
+    best = {("rfpt", t): 0.0 for t in (1, 2)} | {("c", t): 0.0 for t in (1, 2)}
+    results, c_max_e = {}, None
+    for _ in range(rounds):
+        for threads in (1, 2):
+            if threads > numba.config.NUMBA_NUM_THREADS:
+                continue
+            t0 = time.perf_counter()
+            res = run_packed(batch, threads=threads)
+            best["rfpt", threads] = max(best["rfpt", threads],
+                                        steps / (time.perf_counter() - t0))
+            results[threads] = res.metrics_array
+            if exe is not None:
+                rate, c_max_e = _c_batch_once(exe, sc, n_seeds, n_steps, threads)
+                best["c", threads] = max(best["c", threads], rate)
     for threads in (1, 2):
-        if threads > numba.config.NUMBA_NUM_THREADS:
-            out[f"batch_steps_per_second_{threads}_thread{'s' if threads > 1 else ''}"] = None
-            continue
-        t0 = time.perf_counter()
-        res = run_packed(batch, threads=threads)
-        dt = time.perf_counter() - t0
-        results[threads] = res.metrics_array
-        key = f"batch_steps_per_second_{threads}_thread{'s' if threads > 1 else ''}"
-        out[key] = steps_of(batch) / dt
+        tag = f"{threads}_thread{'s' if threads > 1 else ''}"
+        out[f"batch_steps_per_second_{tag}"] = best["rfpt", threads] or None
+        if exe is not None:
+            out[f"c_openmp_batch_steps_per_second_{tag}"] = best["c", threads]
+            if best["rfpt", threads]:
+                out[f"batch_vs_c_openmp_{tag}"] = best["rfpt", threads] / best["c", threads]
     if len(results) == 2:
         out["batch_1_vs_2_threads_identical"] = bool(np.array_equal(results[1], results[2]))
-    from rfpt.sim._loop import M_MAX_ERROR
-
-    out["batch_max_error"] = results[1][:, M_MAX_ERROR]
+    if c_max_e is not None:
+        out["c_openmp_batch_max_error_max_abs_diff"] = float(np.max(np.abs(
+            c_max_e - results[1][:, M_MAX_ERROR])))
+    elif with_c:
+        out["c_batch_note"] = "gcc not found"
     return out
 
 
@@ -1080,10 +1082,8 @@ def main() -> int:
               f"{res['mujoco_batch_serial_us_per_cycle']:.1f} us per run-cycle), bit-equal: "
               f"{res['mujoco_batch_bit_equal']}", flush=True)
     if "batch" not in args.skip:
-        res.update(bench_batch(100 if args.quick else 1000))
-        if "c" not in args.skip:
-            res.update(bench_c_batch(100 if args.quick else 1000, res))
-        res.pop("batch_max_error")  # the C batch's check used it; not a figure to keep
+        res.update(bench_batch(100 if args.quick else 1000, with_c="c" not in args.skip,
+                               rounds=1 if args.quick else 3))
         s1, s2 = res["batch_steps_per_second_1_thread"], res["batch_steps_per_second_2_threads"]
         if s1 and s2:
             res["batch_scaling_1_to_2"] = s2 / s1

@@ -185,8 +185,12 @@ def _n_steps(duration: float, dt: float) -> int:
     return int(round(duration / dt))
 
 
-def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
+def pack_runs(specs: Sequence[RunSpec],
+              keys: Sequence[tuple[Any, ...]] | None = None) -> PackedBatch:
     """Stack the packed arrays of runs that share one ``batch_key``.
+
+    ``keys``: the runs' ``batch_keys``, when the caller has them already (it grouped the runs
+    by them).
 
     Raises
     ------
@@ -198,7 +202,7 @@ def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
     from ._simulate import controller_dt_index, fault_schedule
     from ._timing import Timing
 
-    keys = batch_keys(specs)
+    keys = batch_keys(specs) if keys is None else keys
     key = keys[0]
     rows: dict[str, list[Any]] = {k: [] for k in _ROW_FIELDS}
     once = _Once()
@@ -347,16 +351,15 @@ def run_packed(batch: PackedBatch, *, log_every: int = 0, n_log: int | None = No
             # one parallel iteration per thread, each claiming runs until none is left (the
             # parallel loop's own schedule is static: rfpt.sim._batch_kernel)
             workers = min(numba.get_num_threads(), n)
-            with numba.parallel_chunksize(1):
-                batch_closed_loop(workers, run_order(batch.n_steps, batch.n_sub),
-                                  np.zeros(1, dtype=np.int64), batch.plant_kind, batch.plant_p,
-                                  ref, batch.x0, batch.outputs, batch.ctrl_kind, batch.ctrl_p,
-                                  batch.ctrl_state_size, batch.traj_p, batch.sensor,
-                                  batch.actuator, batch.timing, batch.dt, batch.n_steps,
-                                  batch.n_sub, batch.seeds, batch.faults, batch.error_bound, log,
-                                  max(log_every, 1), metrics, final, advance, derivative,
-                                  model_function(getattr(batch.controller, "model", None)),
-                                  controller_function(batch.ctrl_kind, batch.ctrl_p))
+            batch_closed_loop(workers, run_order(batch.n_steps, batch.n_sub),
+                              np.zeros(1, dtype=np.int64), batch.plant_kind, batch.plant_p,
+                              ref, batch.x0, batch.outputs, batch.ctrl_kind, batch.ctrl_p,
+                              batch.ctrl_state_size, batch.traj_p, batch.sensor,
+                              batch.actuator, batch.timing, batch.dt, batch.n_steps,
+                              batch.n_sub, batch.seeds, batch.faults, batch.error_bound, log,
+                              max(log_every, 1), metrics, final, advance, derivative,
+                              model_function(getattr(batch.controller, "model", None)),
+                              controller_function(batch.ctrl_kind, batch.ctrl_p))
     finally:
         numba.set_num_threads(old)
     if n and batch.plant_kind in (PLANT_PYTHON, PLANT_COMPILED):
@@ -429,9 +432,9 @@ def simulate_batch(runs: Sequence[Any], *, seeds: Sequence[int] | None = None,
     groups: dict[tuple, list[int]] = {}
     for i, k in zip(rest, batch_keys([specs[i] for i in rest]), strict=True):
         groups.setdefault(k, []).append(i)
-    for idx in groups.values():
-        res = run_packed(pack_runs([specs[i] for i in idx]), log_every=log_every,
-                         n_log=n_log, threads=threads)
+    for key, idx in groups.items():
+        res = run_packed(pack_runs([specs[i] for i in idx], [key] * len(idx)),
+                         log_every=log_every, n_log=n_log, threads=threads)
         metrics[idx, :res.metrics_array.shape[1]] = res.metrics_array
         final[idx, :res.final_state.shape[1]] = res.final_state
         if log is not None:

@@ -121,23 +121,25 @@ def closed_loop(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndar
         baseline's cycle, RFPT's model accelerations where a model needs them, or a
         placeholder.
     """
-    scratch = work_arrays(plant_kind, x.shape[0], outputs.shape[0])
-    p_ctrl = ctrl_p.copy() if timing[T_MEASURED_DT] != 0.0 else ctrl_p
+    scratch = work_arrays(plant_kind, x.shape[0], outputs.shape[0], ctrl_p, timing)
     _cycles(plant_kind, plant_p, plant_ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, traj_p,
             sensor, actuator, timing, dt, n_steps, n_sub, seed, faults, error_bound, log,
-            log_every, metrics, advance_fn, derivative_fn, model_fn, controller_fn, scratch,
-            p_ctrl)
+            log_every, metrics, advance_fn, derivative_fn, model_fn, controller_fn, scratch)
 
 
 @njit(cache=True, error_model="numpy")
-def work_arrays(plant_kind: int, n_state: int, n: int) -> tuple:
+def work_arrays(plant_kind: int, n_state: int, n: int, ctrl_p: np.ndarray,
+                timing: np.ndarray) -> tuple:
     """The work arrays of one run of the loop (``_cycles``'s ``scratch``) for a plant of
     ``n_state`` states and ``n`` joints: the state derivative, the plant's work rows
     (``loop_plant_work_rows``), the per-joint rows ``vin`` and ``v``, the forced outputs, the
-    fault cursors, the timing generator's state."""
+    fault cursors, the timing generator's state, and the parameters the controller runs on
+    (``ctrl_p`` itself, or with a measured dt a private copy the loop writes its periods
+    into)."""
     return (np.empty(n_state), np.empty((loop_plant_work_rows(plant_kind, n_state), n_state)),
             np.zeros((N_VIN, n)), np.zeros((N_V, n)), np.zeros(n, dtype=np.bool_),
-            np.zeros(2, dtype=np.int64), np.empty(1, dtype=np.uint64))
+            np.zeros(2, dtype=np.int64), np.empty(1, dtype=np.uint64),
+            ctrl_p.copy() if timing[T_MEASURED_DT] != 0.0 else ctrl_p)
 
 
 def run_cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
@@ -152,12 +154,11 @@ def run_cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarr
     compiled cycles.  A single run thus compiles ``_cycles`` alone; ``closed_loop`` (which
     links and optimizes all of ``_cycles`` again) only where a compiled batch calls it
     (docs/benchmarks.md, "Cold compile")."""
-    scratch = work_arrays(int(plant_kind), x.shape[0], outputs.shape[0])
-    p_ctrl = ctrl_p.copy() if timing[T_MEASURED_DT] != 0.0 else ctrl_p
+    scratch = work_arrays(int(plant_kind), x.shape[0], outputs.shape[0], ctrl_p, timing)
     _cycles(plant_kind, plant_p, plant_ref, x, outputs, ctrl_kind, ctrl_p, ctrl_s, traj_p,
             sensor, actuator, timing, float(dt), int(n_steps), int(n_sub), int(seed), faults,
             float(error_bound), log, int(log_every), metrics, advance_fn, derivative_fn,
-            model_fn, controller_function(ctrl_kind, ctrl_p), scratch, p_ctrl)
+            model_fn, controller_function(ctrl_kind, ctrl_p), scratch)
 
 
 @njit(cache=True, error_model="numpy", _nrt=False)
@@ -166,8 +167,7 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
             traj_p: np.ndarray, sensor: np.ndarray, actuator: np.ndarray, timing: np.ndarray,
             dt: float, n_steps: int, n_sub: int, seed: int, faults: np.ndarray,
             error_bound: float, log: np.ndarray, log_every: int, metrics: np.ndarray,
-            advance_fn, derivative_fn, model_fn, controller_fn, scratch: tuple,
-            p_ctrl: np.ndarray) -> None:
+            advance_fn, derivative_fn, model_fn, controller_fn, scratch: tuple) -> None:
     """The cycles of ``closed_loop`` on its work arrays.  Compiled without numba's
     reference counting (``_nrt=False``; it allocates nothing): the arrays it hands to the
     inlined controller, plant and trajectory would otherwise cost two atomic operations each
@@ -176,7 +176,7 @@ def _cycles(plant_kind: int, plant_p: np.ndarray, plant_ref: int, x: np.ndarray,
     n_log = log.shape[0]
     np.random.seed(seed)  # noqa: NPY002 -- numba: per-thread legacy MT19937, seeded per run
     init_metrics(metrics)
-    dx, work, vin, v, forced, cursor, rng = scratch
+    dx, work, vin, v, forced, cursor, rng, p_ctrl = scratch
     h = dt / n_sub
     ss_start = n_steps // 2
     jitter_kind = int(timing[T_JITTER_KIND])

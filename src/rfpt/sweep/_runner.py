@@ -87,8 +87,8 @@ def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask | RobotChunkTask:
     groups: dict[tuple, list[int]] = {}
     for i, k in enumerate(batch_keys(specs)):
         groups.setdefault(k, []).append(i)
-    packed = [(np.array(idx, dtype=np.int64), pack_runs([specs[i] for i in idx]))
-              for idx in groups.values()]
+    packed = [(np.array(idx, dtype=np.int64), pack_runs([specs[i] for i in idx], [k] * len(idx)))
+              for k, idx in groups.items()]
     return ChunkTask(chunk, len(specs), packed, width)
 
 
