@@ -457,9 +457,9 @@ def _cycle_alone_ns(ctrl, q, q_nom, calls: int = 100, chunks: int = 400) -> floa
     on a loaded machine it is as robust as the median of the timed calls)."""
     from numba import njit
 
-    from rfpt.controllers._api_step import _controller_step_call
+    from rfpt.controllers._dispatch import controller_step_function
 
-    fn, cfn = ctrl._model_fn, ctrl._controller_fn
+    fn, cfn, step = ctrl._model_fn, ctrl._controller_fn, controller_step_function()
     scale = 1e-4 if q.size == 1 else 1e-5
 
     @njit(error_model="numpy")
@@ -467,7 +467,7 @@ def _cycle_alone_ns(ctrl, q, q_nom, calls: int = 100, chunks: int = 400) -> floa
         nan, z, u = np.full(q.size, np.nan), np.zeros(q.size), np.zeros(q.size)
         for k in range(calls):
             q[0] = scale * (k % 100)
-            _controller_step_call(kind, p, s, q, nan, nan, q_nom, z, z, u, fn, cfn)
+            step(kind, p, s, q, nan, nan, q_nom, z, z, u, fn, cfn)
         return u[0]
 
     p, s, q = ctrl._params.copy(), ctrl._state.copy(), q.copy()

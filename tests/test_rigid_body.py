@@ -82,15 +82,16 @@ def _check_against_pinocchio(model, table, k, seed):
     q, dq, ddq = _states(n, k, seed)
     qp = pinocchio_configuration(table, q)
     work = np.zeros(work_size(n))
+    data = np.array(table.data)  # writable, as the loop's: one compiled signature
     tau = np.zeros((k, n))
-    rnea_batch(table.data, q, dq, ddq, tau, work)
+    rnea_batch(data, q, dq, ddq, tau, work)
     assert _rel(tau, _pin(pin.rnea, model, qp, dq, ddq)) <= PINOCCHIO_RTOL
     torques = np.random.default_rng(seed + 1).uniform(-50.0, 50.0, (k, n))
     acc = np.zeros((k, n))
-    forward_dynamics_batch(table.data, q, dq, torques, acc, work)
+    forward_dynamics_batch(data, q, dq, torques, acc, work)
     assert _rel(acc, _pin(pin.aba, model, qp, dq, torques)) <= PINOCCHIO_RTOL
     hm = np.zeros((k, n, n))
-    mass_matrix_batch(table.data, q, hm, work)
+    mass_matrix_batch(data, q, hm, work)
     ref = _pin(pin.crba, model, qp)
     ref = np.triu(ref) + np.transpose(np.triu(ref, 1), (0, 2, 1))
     assert _rel(hm.reshape(k, -1), ref.reshape(k, -1)) <= PINOCCHIO_RTOL

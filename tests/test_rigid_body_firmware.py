@@ -119,13 +119,13 @@ def test_exported_table_compiles_to_the_python_table(lib, ur5):
 def test_host_rnea_bit_equal_to_numba_at_1000_ur5_states(lib, ur5):
     q, dq, ddq = _states(6)
     want = np.zeros_like(q)
-    rnea_batch(ur5.data, q, dq, ddq, want, np.zeros(work_size(6)))
+    rnea_batch(np.array(ur5.data), q, dq, ddq, want, np.zeros(work_size(6)))  # writable
     got = np.zeros_like(q)
     assert lib.batch(len(q), np.ascontiguousarray(ur5.data), q, dq, ddq, got) == 0
     assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
     # every term is exercised: friction (both Coulomb forms, dq = 0 included) and armature
     bare = np.zeros_like(q)
-    rnea_batch(ur5.without_friction().replace(armature=0.0).data, q, dq, ddq, bare,
+    rnea_batch(np.array(ur5.without_friction().replace(armature=0.0).data), q, dq, ddq, bare,
                np.zeros(work_size(6)))
     assert np.all(np.median(np.abs(want - bare)[100:], axis=0) > 1e-2)
 
@@ -134,7 +134,7 @@ def test_float_build_within_stated_tolerance(tmp_path, ur5):
     flib = _build(tmp_path, ur5, "float")
     q, dq, ddq = _states(6)
     want = np.zeros_like(q)
-    rnea_batch(ur5.data, q, dq, ddq, want, np.zeros(work_size(6)))
+    rnea_batch(np.array(ur5.data), q, dq, ddq, want, np.zeros(work_size(6)))  # writable
     f32 = np.float32
     got = np.zeros(q.shape, f32)
     assert flib.batch(len(q), ur5.data.astype(f32), q.astype(f32), dq.astype(f32),

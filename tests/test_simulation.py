@@ -154,7 +154,7 @@ def test_result_exports(tmp_path):
 def test_the_loop_inlines_each_controller_call_at_one_site():
     """``controller_step`` and ``controller_applied`` are inlined into the loop's cycles
     (``_cycles``, which ``closed_loop`` calls, through the one controller cycle
-    ``control_cycle``), and numba compiles an inlined function again at every call site.  One
+    ``control_cycle_with``), and numba compiles an inlined function again at every call site.  One
     call site each keeps the loop's compilation at half its former time (docs/benchmarks.md,
     test suite time)."""
     import ast
@@ -171,9 +171,10 @@ def test_the_loop_inlines_each_controller_call_at_one_site():
     cycles = calls(_kernel, "_cycles")
     assert cycles.count("control_cycle") == 1
     assert cycles.count("loop_plant_derivative") == 1  # the one-axis plants' derivative
-    names = calls(_cycle_steps, "control_cycle")
-    assert names.count("controller_step") == 1
+    names = calls(_cycle_steps, "control_cycle_with")
+    assert names.count("step") == 1  # the step passed in: controller_step, inlined
     assert names.count("controller_applied") == 1
+    assert calls(_cycle_steps, "control_cycle").count("control_cycle_with") == 1
 
 
 def test_a_baseline_is_not_compiled_into_the_loop():

@@ -135,8 +135,8 @@ class Controller:
         self._bind(_packed(config), np.zeros(self._size))
         self._controller_fn = controller_function(self._kind, self._params)
         # one entry point, compiled for one signature (controllers/_api_step.py)
-        self._scalar = scalar_step(self._model_fn, self._controller_fn) if self.n == 1 \
-            else None
+        self._scalar, self._scalar_nominal = scalar_step(
+            self._model_fn, self._controller_fn) if self.n == 1 else (None, None)
         self._vector_step, self._nominal_step = vector_step(
             self._model_fn, self._controller_fn) if self.n > 1 else (None, None)
 
@@ -217,6 +217,11 @@ class Controller:
         A NaN or infinite measurement never gives a NaN output: the last valid output is
         returned and ``fault`` says why.
         """
+        if (dq is _NAN and ddq is _NAN and spacing is None
+                and type(q) is float is type(q_nominal) is type(dq_nominal)
+                is type(ddq_nominal) and self._scalar_nominal is not None):
+            # the usual call on one axis: four Python floats (the cheapest checks)
+            return self._scalar_nominal(self._buf, q, q_nominal, dq_nominal, ddq_nominal)
         h = 0.0 if spacing is None else self._spacing(spacing)
         scalar = self._scalar
         if scalar is not None:  # one axis: numbers in, a number out

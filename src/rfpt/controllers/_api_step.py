@@ -16,7 +16,8 @@ the caller's inputs and the sample spacing:
   the inputs go into the buffer inside the compiled code, so no numpy array is made or
   filled in Python.  Its compiled entry point itself is called (no dispatcher: it converts
   each number with ``float()`` and never checks an array), so the caller passes Python floats
-  and a buffer of ``new_buffer`` only.
+  and a buffer of ``new_buffer`` only.  Without measured derivatives and spacing (the usual
+  call) a second entry takes the position and the three nominal inputs only.
 * ``vector_step`` for ``n`` joints: float64 C-contiguous vectors as the caller gives them,
   through numba's dispatcher compiled for that one signature (it matches the types and never
   compiles; any other type raises ``TypeError``); a vector whose length is not ``n`` is
@@ -25,10 +26,14 @@ the caller's inputs and the sample spacing:
   second entry takes the four nominal-trajectory inputs only.
 
 Both write the spacing into the parameters (``P_SPACING``, RFPT/CTC only) and run the same
-``controller_step`` as ``rfpt.simulate``.  The model and controller arguments are bound as
-globals of the entry point (a first-class function passed from Python costs ~17 us of typing
-per call), so the entry points are compiled once per process and model (about a second); the
-cycle they call is disk-cached.
+``controller_step`` as ``rfpt.simulate``, compiled by itself once and disk-cached
+(``rfpt.controllers._dispatch.controller_step_function``) and called through its address.  The
+model and controller arguments are bound as globals of the entry points (a first-class
+function passed from Python costs ~17 us of typing per call), so the entry points are
+compiled once per process and model, but small: they call the cycle, they do not contain it
+(numba's cache cannot keep them: they hold the functions' addresses).  All are compiled
+without numba's reference counting (``_nrt=False``; they allocate nothing): the views of the
+buffer would otherwise cost two atomic operations each per call.
 """
 
 from __future__ import annotations
@@ -41,7 +46,7 @@ from numba import njit, types
 from numba.extending import register_jitable
 
 from ..plants._rnea import put6
-from ._dispatch import CONTROLLER_RFPT, controller_step
+from ._dispatch import CONTROLLER_RFPT, controller_step_function
 from ._rfpt_config import P_SPACING
 
 B_KIND, B_JOINTS, B_PARAMS, HEADER = 0, 1, 2, 3
@@ -56,6 +61,9 @@ NOT_STEPPED = -1
 _VECTOR = types.float64[::1]
 SCALAR_ARGS = (_VECTOR,) + (types.float64,) * 7
 """``scalar_step(buffer, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing) -> u``."""
+SCALAR_NOMINAL_ARGS = (_VECTOR,) + (types.float64,) * 4
+"""``scalar_step``'s second entry: ``(buffer, q, q_nom, dq_nom, ddq_nom) -> u`` (no measured
+derivatives, no spacing)."""
 VECTOR_ARGS = (_VECTOR,) * 7 + (types.float64,)
 """``vector_step(buffer, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing) -> fault``."""
 NOMINAL_ARGS = (_VECTOR,) * 5 + (types.float64,)
@@ -82,23 +90,15 @@ def new_buffer(kind: int, n: int, params: np.ndarray, state_size: int) -> np.nda
     return buf
 
 
-@njit(cache=True, error_model="numpy")
-def _controller_step_call(kind: int, p: np.ndarray, s: np.ndarray, q: np.ndarray,
-                          dq: np.ndarray, ddq: np.ndarray, q_nom: np.ndarray,
-                          dq_nom: np.ndarray, ddq_nom: np.ndarray, u: np.ndarray,
-                          model_fn, controller_fn) -> int:  # pragma: no cover - compiled
-    """``controller_step`` compiled once (disk-cached) for the per-step API."""
-    return controller_step(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn,
-                           controller_fn)
-
-
 @functools.cache
-def scalar_step(model_fn: Any, controller_fn: Any) -> Any:
-    """The one-axis entry point with the model and controller arguments bound
-    (``rfpt.controllers._dispatch.controller_function``): the compiled function of
-    ``SCALAR_ARGS`` itself (no type dispatch; module docstring)."""
+def scalar_step(model_fn: Any, controller_fn: Any) -> tuple[Any, Any]:
+    """The one-axis entry points with the model and controller arguments bound
+    (``rfpt.controllers._dispatch.controller_function``): the compiled functions of
+    ``SCALAR_ARGS`` and of ``SCALAR_NOMINAL_ARGS`` (the usual call: NaN derivatives, no
+    spacing; three numbers fewer to pass) themselves (no type dispatch; module docstring)."""
     fn = model_fn
     cfn = controller_fn
+    call = controller_step_function()
 
     def step(buf, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing):  # pragma: no cover
         kind, m = int(buf[B_KIND]), int(buf[B_PARAMS])
@@ -107,12 +107,18 @@ def scalar_step(model_fn: Any, controller_fn: Any) -> Any:
         if kind == CONTROLLER_RFPT:
             p[P_SPACING] = spacing
         put6(buf, i0, q, dq, ddq, q_nom, dq_nom, ddq_nom)  # the six inputs' row
-        _controller_step_call(kind, p, buf[s0:], buf[i0:i0 + 1], buf[i0 + 1:i0 + 2],
-                              buf[i0 + 2:i0 + 3], buf[i0 + 3:i0 + 4], buf[i0 + 4:i0 + 5],
-                              buf[i0 + 5:u0], buf[u0:nan0], fn, cfn)
+        call(kind, p, buf[s0:], buf[i0:i0 + 1], buf[i0 + 1:i0 + 2], buf[i0 + 2:i0 + 3],
+             buf[i0 + 3:i0 + 4], buf[i0 + 4:i0 + 5], buf[i0 + 5:u0], buf[u0:nan0], fn, cfn)
         return buf[u0]
 
-    return njit(SCALAR_ARGS, error_model="numpy")(step).get_overload(SCALAR_ARGS)
+    full = njit(SCALAR_ARGS, error_model="numpy", _nrt=False)(step)
+
+    def nominal(buf, q, q_nom, dq_nom, ddq_nom):  # pragma: no cover
+        return full(buf, q, np.nan, np.nan, q_nom, dq_nom, ddq_nom, 0.0)
+
+    return (full.get_overload(SCALAR_ARGS),
+            njit(SCALAR_NOMINAL_ARGS, error_model="numpy", _nrt=False)(nominal).get_overload(
+                SCALAR_NOMINAL_ARGS))
 
 
 @functools.cache
@@ -122,6 +128,7 @@ def vector_step(model_fn: Any, controller_fn: Any) -> tuple[Any, Any]:
     ``ddq`` the buffer's NaN row: two vectors fewer to pass)."""
     fn = model_fn
     cfn = controller_fn
+    call = controller_step_function()
 
     def step(buf, q, dq, ddq, q_nom, dq_nom, ddq_nom, spacing):  # pragma: no cover
         kind, n, m = int(buf[B_KIND]), int(buf[B_JOINTS]), int(buf[B_PARAMS])
@@ -132,14 +139,14 @@ def vector_step(model_fn: Any, controller_fn: Any) -> tuple[Any, Any]:
         p = buf[p0:s0]
         if kind == CONTROLLER_RFPT:
             p[P_SPACING] = spacing
-        return _controller_step_call(kind, p, buf[s0:], q, dq, ddq, q_nom, dq_nom, ddq_nom,
-                                     buf[u0:nan0], fn, cfn)
+        return call(kind, p, buf[s0:], q, dq, ddq, q_nom, dq_nom, ddq_nom, buf[u0:nan0], fn,
+                    cfn)
 
-    full = njit(VECTOR_ARGS, error_model="numpy")(step)
+    full = njit(VECTOR_ARGS, error_model="numpy", _nrt=False)(step)
 
     def nominal(buf, q, q_nom, dq_nom, ddq_nom, spacing):  # pragma: no cover
         _, _, nan0, p0, _ = buffer_offsets(int(buf[B_JOINTS]), int(buf[B_PARAMS]))
         nan = buf[nan0:p0]
         return full(buf, q, nan, nan, q_nom, dq_nom, ddq_nom, spacing)
 
-    return full, njit(NOMINAL_ARGS, error_model="numpy")(nominal)
+    return full, njit(NOMINAL_ARGS, error_model="numpy", _nrt=False)(nominal)

@@ -197,6 +197,34 @@ def controller_step(kind: int, p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: 
     return controller_fn(OP_CYCLE, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn)
 
 
+CONTROLLER_STEP = types.int64(types.int64, *(types.float64[::1],) * 9,
+                              types.FunctionType(MODEL_FUNCTION),
+                              types.FunctionType(CONTROLLER_FUNCTION))
+"""``controller_step`` as a first-class function (``controller_step_function``):
+``(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn, controller_fn) -> fault``."""
+
+
+def _controller_step_cfunc(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn,  # type: ignore[no-untyped-def]  # pragma: no cover -- compiled
+                           controller_fn):
+    """``controller_step`` compiled by itself (``controller_step_function``)."""
+    return controller_step(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn,
+                           controller_fn)
+
+
+@functools.cache
+def controller_step_function() -> Any:
+    """``controller_step`` compiled once by itself, a cached cfunc (``CONTROLLER_STEP``): the
+    per-step API (``rfpt.controllers._api_step``) and the MuJoCo batch's cycle
+    (``rfpt.sim._mujoco_cycles``) call it through its address, so that neither compiles the
+    controller's cycle into its own code again (the one loop inlines ``controller_step``
+    instead, for speed; docs/benchmarks.md, "Test suite time").  Without numba's reference
+    counting, as the loop (``_nrt=False``: it allocates nothing)."""
+    from numba import cfunc
+
+    return cfunc(CONTROLLER_STEP, cache=True, error_model="numpy", _nrt=False)(
+        _controller_step_cfunc)
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def controller_fault(kind: int, p: np.ndarray, s: np.ndarray, n: int) -> int:
     """The fault code of the controller's latest cycle."""

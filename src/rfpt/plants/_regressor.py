@@ -407,8 +407,8 @@ def regressor(table: RigidBodyTable, q: np.ndarray, dq: np.ndarray, dq_r: np.nda
     dq_r = dq if dq_r is None else np.ascontiguousarray(dq_r, dtype=float)
     ddq_r = np.zeros(n) if ddq_r is None else np.ascontiguousarray(ddq_r, dtype=float)
     y = np.zeros((n, n_parameters(n)))
-    regressor_into(np.ascontiguousarray(table.data), q, dq, dq_r, ddq_r, y,
-                   np.zeros(regressor_work_size(n)))
+    data = np.array(table.data, dtype=float)  # writable, as the loop's (one signature)
+    regressor_into(data, q, dq, dq_r, ddq_r, y, np.zeros(regressor_work_size(n)))
     return y
 
 

@@ -35,7 +35,9 @@ class RigidBodyModel:
         self.n_joints = table.n_joints
         self.joint_names = list(table.joint_names)
         self.damping = table.damping
-        self._data = np.ascontiguousarray(table.data)
+        # a writable private copy: the table's own data is read-only, a second array type to
+        # numba, which would compile crba_into and its callees once more for it
+        self._data = np.array(table.data, dtype=float)
         self._work = np.zeros(work_size(self.n_joints))
 
     def _vec(self, name: str, v: Any) -> np.ndarray:

@@ -2,9 +2,10 @@
 into its cycles) and the rows of its per-joint work arrays: the samples, the actuators and the
 divergence check, the next instant, the metrics on the fly and the log row.
 
-``control_cycle`` is the controller's cycle itself, from the reference to the log row: the one
-loop's cycles (``rfpt.sim._kernel._cycles``) and the MuJoCo batch's (``rfpt.sim._mujoco_cycles``)
-both inline it, so a batch's run is the one loop's run by construction."""
+``control_cycle_with`` is the controller's cycle itself, from the reference to the log row: the
+one loop's cycles (``rfpt.sim._kernel._cycles``, through ``control_cycle``) and the MuJoCo
+batch's (``rfpt.sim._mujoco_cycles``) both inline it, so a batch's run is the one loop's run by
+construction."""
 
 from __future__ import annotations
 
@@ -242,15 +243,15 @@ def _any_forced(forced: np.ndarray) -> bool:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def control_cycle(k: int, t: float, t_ctrl: float, ctrl_kind: int, p_ctrl: np.ndarray,
-                  ctrl_s: np.ndarray, traj_p: np.ndarray, sensor: np.ndarray,
-                  actuator: np.ndarray, faults: np.ndarray, error_bound: float,
-                  outputs: np.ndarray, x: np.ndarray, dx: np.ndarray, v: np.ndarray,
-                  vin: np.ndarray, forced: np.ndarray, cursor: np.ndarray,
-                  metrics: np.ndarray, log: np.ndarray, log_row: int, log_countdown: int,
-                  log_every: int, ss_start: int, delayed: bool, draw: bool,
-                  missed_random: bool, anti_windup: bool, model_fn,
-                  controller_fn) -> tuple[bool, bool, int, int]:
+def control_cycle_with(step, k: int, t: float, t_ctrl: float, ctrl_kind: int,
+                       p_ctrl: np.ndarray, ctrl_s: np.ndarray, traj_p: np.ndarray,
+                       sensor: np.ndarray, actuator: np.ndarray, faults: np.ndarray,
+                       error_bound: float, outputs: np.ndarray, x: np.ndarray,
+                       dx: np.ndarray, v: np.ndarray, vin: np.ndarray, forced: np.ndarray,
+                       cursor: np.ndarray, metrics: np.ndarray, log: np.ndarray,
+                       log_at: tuple[int, int], log_every: int, ss_start: int,
+                       delayed: bool, draw: bool, missed_random: bool, anti_windup: bool,
+                       model_fn, controller_fn) -> tuple[bool, bool, int, int]:
     """Cycle ``k`` of one run at its instant ``t``, up to the plant: the reference, the
     samples (``_sample_all``), the faults, the controller's step (skipped in a missed cycle),
     the actuators and the divergence check, the metrics on the fly and the log row.
@@ -259,11 +260,17 @@ def control_cycle(k: int, t: float, t_ctrl: float, ctrl_kind: int, p_ctrl: np.nd
     measured dt), ``missed_random``: a random missed cycle of the timing model (an overrun
     fault misses the cycle as well, from cycle 1 on), ``anti_windup``: the controller is told
     the applied input.  ``dx`` is the plant's state derivative at ``t`` when the controller
-    measures derivatives or the cycle is logged; ``log_row``, ``log_countdown``: the next log
-    row and the cycles until it (every ``log_every``-th cycle is logged while rows are left).
+    measures derivatives or the cycle is logged; ``log_at``: ``(log_row, log_countdown)``, the
+    next log row and the cycles until it (every ``log_every``-th cycle is logged while rows
+    are left; one argument: a call of more than 30 arguments is made through ``*args`` in
+    Python 3.11+, which numba cannot inline).
     The held output is ``v[V_UOUT]``; ``model_fn``, ``controller_fn``: the loop's model and
-    controller arguments.  Returns ``(missed, diverged, log_row,
+    controller arguments; ``step``: the controller's step, ``controller_step`` (inlined: the
+    one loop, ``control_cycle``) or its compiled first-class function
+    (``rfpt.controllers._dispatch.controller_step_function``: the MuJoCo batch, which then
+    does not compile the controller again).  Returns ``(missed, diverged, log_row,
     log_countdown)``; a diverged run stops here (``M_DIVERGED``, its instant)."""
+    log_row, log_countdown = log_at
     reference_at(traj_p, t, vin[V_QN], vin[V_DQN], vin[V_DDQN])
     _sample_all(sensor, v, vin, x, dx, outputs, delayed, draw)
     overrun = False
@@ -280,9 +287,8 @@ def control_cycle(k: int, t: float, t_ctrl: float, ctrl_kind: int, p_ctrl: np.nd
             reference_at(traj_p, t_ctrl, vin[V_CQ], vin[V_CDQ], vin[V_CDDQ])
         # one call site: the controller step is inlined once into each loop (compile time,
         # docs/benchmarks.md)
-        fault = controller_step(ctrl_kind, p_ctrl, ctrl_s, vin[V_Y], vin[V_DQS], vin[V_DDQS],
-                                vin[V_CQ], vin[V_CDQ], vin[V_CDDQ], vin[V_U], model_fn,
-                                controller_fn)
+        fault = step(ctrl_kind, p_ctrl, ctrl_s, vin[V_Y], vin[V_DQS], vin[V_DDQS], vin[V_CQ],
+                     vin[V_CDQ], vin[V_CDDQ], vin[V_U], model_fn, controller_fn)
     diverged = _actuate(actuator, v, vin, forced, x, outputs, missed, anti_windup,
                         error_bound)
     if anti_windup and not missed:
@@ -300,3 +306,22 @@ def control_cycle(k: int, t: float, t_ctrl: float, ctrl_kind: int, p_ctrl: np.nd
             log_row += 1
         log_countdown = log_every - 1 if log_countdown == 0 else log_countdown - 1
     return missed, diverged, log_row, log_countdown
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def control_cycle(k: int, t: float, t_ctrl: float, ctrl_kind: int, p_ctrl: np.ndarray,
+                  ctrl_s: np.ndarray, traj_p: np.ndarray, sensor: np.ndarray,
+                  actuator: np.ndarray, faults: np.ndarray, error_bound: float,
+                  outputs: np.ndarray, x: np.ndarray, dx: np.ndarray, v: np.ndarray,
+                  vin: np.ndarray, forced: np.ndarray, cursor: np.ndarray,
+                  metrics: np.ndarray, log: np.ndarray, log_row: int, log_countdown: int,
+                  log_every: int, ss_start: int, delayed: bool, draw: bool,
+                  missed_random: bool, anti_windup: bool, model_fn,
+                  controller_fn) -> tuple[bool, bool, int, int]:
+    """``control_cycle_with`` the controller's step ``controller_step`` inlined (the one loop,
+    ``rfpt.sim._kernel._cycles``)."""
+    return control_cycle_with(controller_step, k, t, t_ctrl, ctrl_kind, p_ctrl, ctrl_s, traj_p,
+                              sensor, actuator, faults, error_bound, outputs, x, dx, v, vin,
+                              forced, cursor, metrics, log, (log_row, log_countdown),
+                              log_every, ss_start, delayed, draw, missed_random, anti_windup,
+                              model_fn, controller_fn)

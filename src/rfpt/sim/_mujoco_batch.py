@@ -303,7 +303,7 @@ def _run_group(specs: Sequence[Any], threads: int, packs: _Packs, log_every: int
     from mujoco import batch as mjbatch
 
     from ..controllers import controller_kind
-    from ..controllers._dispatch import controller_function
+    from ..controllers._dispatch import controller_function, controller_step_function
     from ..plants._model import model_function
     from ..plants._mujoco import _mujoco_call
 
@@ -350,6 +350,7 @@ def _run_group(specs: Sequence[Any], threads: int, packs: _Packs, log_every: int
     bad = np.array(_BAD_STATE, dtype=np.int64)
     model_fn = model_function(getattr(first.controller, "model", None))
     controller_fn = controller_function(kind, a["ctrl_p"])
+    step_fn = controller_step_function()
     errors: dict[int, str] = {}
     start(x, dx, acc, v, outputs, metrics)
     for k in range(longest):
@@ -357,7 +358,7 @@ def _run_group(specs: Sequence[Any], threads: int, packs: _Packs, log_every: int
                           outputs, kind, a["ctrl_p"], ctrl_s, a["traj_p"], a["sensor"],
                           a["actuator"], a["dt"], a["n_steps"], noise, a["faults"],
                           a["bound"], metrics, vin, v, forced, cursor, steps, log, log_at,
-                          max(int(log_every), 1), model_fn, controller_fn)
+                          max(int(log_every), 1), model_fn, controller_fn, step_fn)
         if count == 0:
             break
         ids = None if count == r_count else np.flatnonzero(stepped).astype(np.int32)

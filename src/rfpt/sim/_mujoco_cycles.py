@@ -5,7 +5,7 @@ noise each run's loop would have drawn.
 Per control cycle ``k``:
 
 1. ``cycle_all``: for every run still going, the one loop's cycle up to the plant, the very
-   ``control_cycle`` that ``rfpt.sim._kernel._cycles`` inlines (reference, samples, faults,
+   ``control_cycle_with`` that ``rfpt.sim._kernel._cycles`` inlines (reference, samples, faults,
    the controller's compiled step, actuators, divergence check, metrics on the fly, the log
    row) over a leading run axis; the held torques go straight into the batch's state rows
    (``ctrl`` or ``qfrc_applied``, saturated at the plant's ``torque_limit`` as
@@ -31,7 +31,7 @@ from ._cycle_steps import (
     V_UAPP,
     V_UOUT,
     _store_metrics,
-    control_cycle,
+    control_cycle_with,
 )
 from ._loop import init_metrics
 
@@ -71,7 +71,7 @@ def start(x: np.ndarray, dx: np.ndarray, acc: np.ndarray, v: np.ndarray,
             v[r, V_SDDQ, j] = dx[r, outputs[j, 1]]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", _nrt=False)
 def cycle_all(k: int, going: np.ndarray, stepped: np.ndarray, x: np.ndarray,
               dx: np.ndarray, acc: np.ndarray, state: np.ndarray, at_input: int,
               torque_limit: np.ndarray, outputs: np.ndarray, ctrl_kind: int,
@@ -80,13 +80,15 @@ def cycle_all(k: int, going: np.ndarray, stepped: np.ndarray, x: np.ndarray,
               faults: np.ndarray, error_bound: np.ndarray, metrics: np.ndarray,
               vin: np.ndarray, v: np.ndarray, forced: np.ndarray, cursor: np.ndarray,
               steps: np.ndarray, log: np.ndarray, log_at: np.ndarray, log_every: int,
-              model_fn, controller_fn) -> int:
+              model_fn, controller_fn, step_fn) -> int:
     """Cycle ``k`` of every run still ``going``, up to the plant (``control_cycle``, the one
     loop's fixed cycle); the held torques into the batch's state rows ``state`` at column
     ``at_input`` (its ``ctrl`` or ``qfrc_applied``), ``stepped[r]``: run ``r``'s simulation is
     to be advanced.  Returns how many are.  ``log_at[r]``: run ``r``'s next log row and the
     cycles until it.  (The whole C-contiguous state array and column offsets, not views of it:
-    a view of one row would be typed otherwise and compile a second copy.)"""
+    a view of one row would be typed otherwise and compile a second copy.)  ``step_fn``: the
+    controller's step compiled by itself (``controller_step_function``), called through its
+    address: the one loop inlines the step, this cycle compiles none of it."""
     n = outputs.shape[0]
     count = 0
     for r in range(x.shape[0]):
@@ -106,10 +108,10 @@ def cycle_all(k: int, going: np.ndarray, stepped: np.ndarray, x: np.ndarray,
         for j in range(n):  # the run's own noise, drawn beforehand
             vinr[V_NOISE, j] = noise[r, k * n + j]
         anti_windup = ctrl_kind == CONTROLLER_RFPT and p[P_ANTI_WINDUP] != 0.0
-        _, diverged, log_row, log_countdown = control_cycle(
-            k, t, t, ctrl_kind, p, ctrl_s[r], traj_p[r], sensor[r], actuator[r], faults[r],
-            error_bound[r], outputs, x[r], dx[r], v[r], vinr, forced[r], cursor[r],
-            metrics[r], log[r], log_row, log_countdown, log_every, n_steps[r] // 2, False,
+        _, diverged, log_row, log_countdown = control_cycle_with(
+            step_fn, k, t, t, ctrl_kind, p, ctrl_s[r], traj_p[r], sensor[r], actuator[r],
+            faults[r], error_bound[r], outputs, x[r], dx[r], v[r], vinr, forced[r], cursor[r],
+            metrics[r], log[r], (log_row, log_countdown), log_every, n_steps[r] // 2, False,
             False, False, anti_windup, model_fn, controller_fn)
         log_at[r, 0] = log_row
         log_at[r, 1] = log_countdown
