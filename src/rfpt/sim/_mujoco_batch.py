@@ -153,6 +153,15 @@ def group_key(spec: Any, packs: _Packs | None = None) -> tuple[Any, ...]:
             len(spec.sensor.pack()), len(spec.actuator.pack()), len(spec.plant.x0), model)
 
 
+def _entry_point(dispatcher: Any, args: Sequence[Any]) -> Any:
+    """The compiled function of ``dispatcher`` for the types of ``args`` itself (compiled or
+    loaded once): called once per control cycle with the same objects, it skips numba's typing
+    of every argument at every call (three first-class functions: tens of microseconds)."""
+    sig = tuple(dispatcher.typeof_pyval(a) for a in args)
+    dispatcher.compile(sig)  # nothing when compiled already
+    return dispatcher.get_overload(sig)
+
+
 def run_mujoco_batch(specs: Sequence[Any], threads: int = 0, packs: _Packs | None = None,
                      log_every: int = 0, n_log: int | None = None) -> MujocoBatchResult:
     """Run ``RunSpec`` s with MuJoCo plants (``batchable``) as MuJoCo batches, one per
@@ -353,12 +362,14 @@ def _run_group(specs: Sequence[Any], threads: int, packs: _Packs, log_every: int
     step_fn = controller_step_function()
     errors: dict[int, str] = {}
     start(x, dx, acc, v, outputs, metrics)
+    args = [0, going, stepped, x, dx, acc, state, at_input, a["limit"], outputs, kind,
+            a["ctrl_p"], ctrl_s, a["traj_p"], a["sensor"], a["actuator"], a["dt"], a["n_steps"],
+            noise, a["faults"], a["bound"], metrics, vin, v, forced, cursor, steps, log, log_at,
+            max(int(log_every), 1), model_fn, controller_fn, step_fn]
+    cycle = _entry_point(cycle_all, args)
     for k in range(longest):
-        count = cycle_all(k, going, stepped, x, dx, acc, state, at_input, a["limit"],
-                          outputs, kind, a["ctrl_p"], ctrl_s, a["traj_p"], a["sensor"],
-                          a["actuator"], a["dt"], a["n_steps"], noise, a["faults"],
-                          a["bound"], metrics, vin, v, forced, cursor, steps, log, log_at,
-                          max(int(log_every), 1), model_fn, controller_fn, step_fn)
+        args[0] = k
+        count = cycle(*args)
         if count == 0:
             break
         ids = None if count == r_count else np.flatnonzero(stepped).astype(np.int32)
