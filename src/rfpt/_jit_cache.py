@@ -16,17 +16,26 @@ names (``RFPT_CACHE_DIR``, ``NUMBA_CACHE_DIR``) is never changed: it must be the
 writable by group or others.  Anything else is refused, and compiled code then lives in a
 fresh private temporary folder for the process (deleted at exit), never in a shared ``/tmp``
 path.
+
+Processes that compile at the same time (rfpt's tuning workers, Dask workers, a test suite's
+workers) share the folder, but numba looks into it only before it starts a compile, and it
+saves a function's index of signatures without a lock (read, extend, replace: two processes
+saving two signatures at once lose one).  ``share_compiles`` makes such processes compile each
+function once between them (file locks in the cache folder).
 """
 
 from __future__ import annotations
 
 import atexit
+import contextlib
 import hashlib
 import os
 import shutil
 import stat
 import sys
 import tempfile
+import threading
+from collections.abc import Iterator
 from pathlib import Path
 
 _CHOSEN: Path | None = None
@@ -136,3 +145,78 @@ def configure() -> None:
         # numba reads it when imported (`import rfpt` does not import numba: rfpt._lazy);
         # marked as rfpt's own, unlike a folder the user named
         os.environ["NUMBA_CACHE_DIR"] = os.environ[_SET_BY_RFPT] = str(folder)
+
+
+_HELD = threading.local()
+_SHARING = False
+
+
+@contextlib.contextmanager
+def _file_lock(folder: Path, key: str) -> Iterator[None]:
+    """An exclusive ``flock`` on ``folder``'s lock file for ``key`` (re-entrant per thread)."""
+    held = getattr(_HELD, "keys", None)
+    if held is None:
+        held = _HELD.keys = set()
+    if key in held:  # re-entered in this thread: a second flock would wait for itself
+        yield
+        return
+    import fcntl
+
+    path = folder / (hashlib.sha1(key.encode()).hexdigest()[:24] + ".lock")
+    with open(path, "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        held.add(key)
+        try:
+            yield
+        finally:
+            held.discard(key)
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
+def share_compiles() -> None:
+    """Compile each of rfpt's disk-cached numba functions once between the processes that
+    share this cache folder and compile at the same time (this process's part; idempotent).
+
+    A compile of an rfpt function for a signature not yet compiled in this process takes a
+    file lock named after the function and the signature (folder ``compile-locks`` of the
+    cache folder); a process that finds it held waits, then loads what the other saved
+    (numba's own compile looks into the disk cache first).  numba's save of a function's
+    index is serialized by a second lock.  The locks are taken while holding numba's
+    (re-entrant, per-process) compiler lock, and callers lock before callees, so they form no
+    cycle.  What is compiled, and how, does not change.  POSIX only (``fcntl``; elsewhere
+    nothing changes)."""
+    global _SHARING
+    if _SHARING:
+        return
+    try:
+        import fcntl  # noqa: F401 -- POSIX only
+    except ImportError:
+        return
+    from numba.core import caching, sigutils
+    from numba.core.compiler_lock import global_compiler_lock
+    from numba.core.dispatcher import Dispatcher
+
+    folder = cache_dir() / "compile-locks"
+    folder.mkdir(mode=0o700, exist_ok=True)
+    compile_ = Dispatcher.compile
+    save_ = caching.IndexDataCacheFile.save
+
+    def compile(self, sig):  # type: ignore[no-untyped-def]  # numba's own signature
+        py = self.py_func
+        if (not (getattr(py, "__module__", None) or "").startswith("rfpt")
+                or isinstance(self._cache, caching.NullCache)):
+            return compile_(self, sig)
+        args, _ = sigutils.normalize_signature(sig)
+        if tuple(args) in self.overloads:
+            return compile_(self, sig)
+        with global_compiler_lock, _file_lock(
+                folder, f"compile {py.__module__}.{py.__qualname__} {args}"):
+            return compile_(self, sig)
+
+    def save(self, key, data):  # type: ignore[no-untyped-def]
+        with _file_lock(folder, f"index {self._index_path}"):
+            return save_(self, key, data)
+
+    Dispatcher.compile = compile
+    caching.IndexDataCacheFile.save = save
+    _SHARING = True

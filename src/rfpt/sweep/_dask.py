@@ -55,6 +55,9 @@ def connect_scheduler(address: Any) -> Any:
 
 
 def _task(task, threads: int) -> tuple[int, np.ndarray, dict[int, str]]:
+    from .._jit_cache import share_compiles
+
+    share_compiles()  # workers starting cold compile each function once between them
     chunk, metrics = run_chunk(task, threads=threads)
     return chunk, metrics, run_errors(chunk)
 

@@ -97,6 +97,9 @@ def _worker(parent: int, doc: dict, options: dict, storage_url: str, study_name:
     """One parallel worker process: adds ``n_trials`` trials to the shared study; ends with
     its parent ``parent``."""
     die_with_parent(parent)
+    from .._jit_cache import share_compiles
+
+    share_compiles()  # the workers start at once, cold: each function compiled once
     problem = _problem_of(doc, options, threads=1, base_dir=base_dir)
     study = open_study(open_storage(storage_url), study_name,
                        ["minimize"] * len(problem.objectives), _config(problem))
