@@ -8,12 +8,11 @@ import math
 
 import numpy as np
 import pytest
-from numba import njit
 
+from _step_call import step_call
 from rfpt import Controller, RFPTConfig
 from rfpt._validate import ConfigError
 from rfpt.controllers import PIDConfig
-from rfpt.controllers._dispatch import controller_step_function
 from rfpt.robots import JointRFPTConfig
 
 N_CYCLES = 120
@@ -33,17 +32,6 @@ def _samples(n: int) -> list[tuple[np.ndarray, ...]]:
     return out
 
 
-@njit(error_model="numpy")
-def _call(step, kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn, controller_fn):
-    return step(kind, p, s, q, dq, ddq, q_nom, dq_nom, ddq_nom, u, model_fn, controller_fn)
-
-
-def _step_call(*args):
-    """``controller_step`` compiled by itself (the cfunc the loop's callers share), called
-    from Python."""
-    return _call(controller_step_function(), *args)
-
-
 def _reference(ctrl: Controller, samples: list, spacing: list | None = None,
                measured: tuple | None = None) -> np.ndarray:
     """The compiled cycle itself on float64 arrays from the initial state: the outputs
@@ -56,8 +44,8 @@ def _reference(ctrl: Controller, samples: list, spacing: list | None = None,
     for k, (q, qn, dqn, ddqn) in enumerate(samples):
         if spacing is not None:
             p[P_SPACING] = spacing[k]
-        _step_call(ctrl._kind, p, s, q.copy(), dq, ddq, qn.copy(), dqn.copy(), ddqn.copy(), u,
-                   ctrl._model_fn, ctrl._controller_fn)
+        step_call(ctrl._kind, p, s, q.copy(), dq, ddq, qn.copy(), dqn.copy(), ddqn.copy(), u,
+                  ctrl._model_fn, ctrl._controller_fn)
         out.append(u.copy())
     return np.array(out)
 

@@ -401,8 +401,9 @@ def test_parameter_update_is_the_python_parameter_of_that_index(clib, index, val
     carried over bumplessly (rfpt_rederive, as Controller.update does; for the gains, the
     error integral absorbs the change, which needs the previous block readable on the
     target: the link builds the update in a second copy)."""
+    from _step_call import step_call
     from rfpt.controllers._api import model_argument
-    from rfpt.controllers._rfpt import rfpt_step
+    from rfpt.controllers._dispatch import CONTROLLER_RFPT
     from rfpt.controllers._rfpt_config import rfpt_initial_state
     from rfpt.controllers._rfpt_start import rfpt_rederive
 
@@ -427,7 +428,8 @@ def test_parameter_update_is_the_python_parameter_of_that_index(clib, index, val
             rfpt_rederive(p, p_new, s)  # the bumpless carry-over of Controller.update
             p = p_new
         z = np.zeros(1)
-        rfpt_step(p, s, np.array([y]), z, z, *(np.array([x]) for x in nom), u, fn)
+        step_call(CONTROLLER_RFPT, p, s, np.array([y]), z, z, *(np.array([x]) for x in nom), u,
+                  fn)
         assert r.u[0] == u[0], (index, k)
 
 

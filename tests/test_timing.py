@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 from scipy import integrate, stats
 
-from rfpt.controllers import Guards, controller_kind, controller_step
+from _step_call import step_call
+from rfpt.controllers import Guards, controller_kind
 from rfpt.controllers._dispatch import controller_function
 from rfpt.experiments import load_scenario
 from rfpt.plants import plant_derivative, rk4_step
@@ -50,8 +51,8 @@ def _reference_fixed_cycle(sc, n_steps, seed):
         plant_derivative(sc.plant.kind, sc.plant.params, x, u_applied, t, dx)
         y = measure(sensor, x[0], rng.standard_normal())
         qn, dqn, ddqn = nominal(traj, t)
-        controller_step(kind, p, s, one(y), one(x[1]), one(dx[1]), one(qn), one(dqn),
-                        one(ddqn), u, model_fn, controller_fn)
+        step_call(kind, p, s, one(y), one(x[1]), one(dx[1]), one(qn), one(dqn), one(ddqn), u,
+                  model_fn, controller_fn)
         u_applied = saturate(act, u[0])
         qs.append(x[0])
         us.append(u_applied)

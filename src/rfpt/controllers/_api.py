@@ -217,9 +217,8 @@ class Controller:
         A NaN or infinite measurement never gives a NaN output: the last valid output is
         returned and ``fault`` says why.
         """
-        if (dq is _NAN and ddq is _NAN and spacing is None
-                and type(q) is float is type(q_nominal) is type(dq_nominal)
-                is type(ddq_nominal) and self._scalar_nominal is not None):
+        if (type(q) is float is type(q_nominal) is type(dq_nominal) is type(ddq_nominal)
+                and dq is ddq is _NAN and spacing is None and self.n == 1):
             # the usual call on one axis: four Python floats (the cheapest checks)
             return self._scalar_nominal(self._buf, q, q_nominal, dq_nominal, ddq_nominal)
         h = 0.0 if spacing is None else self._spacing(spacing)
