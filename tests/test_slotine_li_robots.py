@@ -83,7 +83,7 @@ def test_regressor_equals_pinocchio(robot):
         worst["two_velocity"] = max(worst["two_velocity"], _rel(
             y2 @ pi, h @ ddq_r + c @ dq_r + g + table.damping * dq_r))
         tq, yts = np.zeros(n), np.zeros(n_parameters(n))
-        regressor_products_into(np.ascontiguousarray(table.data), pi, q, dq, dq_r, ddq_r, s,
+        regressor_products_into(np.array(table.data), pi, q, dq, dq_r, ddq_r, s,  # writable
                                 tq, yts, work)
         worst["products"] = max(worst["products"], _rel(tq, y2 @ pi), _rel(yts, y2.T @ s))
     assert max(worst.values()) < REGRESSOR_RTOL, (name, worst)
