@@ -149,6 +149,7 @@ def configure() -> None:
 
 _HELD = threading.local()
 _SHARING = False
+_SHARING_LOCK = threading.Lock()
 
 
 @contextlib.contextmanager
@@ -186,12 +187,19 @@ def share_compiles() -> None:
     cycle.  What is compiled, and how, does not change.  POSIX only (``fcntl``; elsewhere
     nothing changes)."""
     global _SHARING
-    if _SHARING:
-        return
-    try:
-        import fcntl  # noqa: F401 -- POSIX only
-    except ImportError:
-        return
+    with _SHARING_LOCK:  # Dask runs tasks on threads: patch once
+        if _SHARING:
+            return
+        try:
+            import fcntl  # noqa: F401 -- POSIX only
+        except ImportError:
+            return
+        _install_locks()
+        _SHARING = True
+
+
+def _install_locks() -> None:
+    """``share_compiles``' patches of numba's ``Dispatcher.compile`` and index save."""
     from numba.core import caching, sigutils
     from numba.core.compiler_lock import global_compiler_lock
     from numba.core.dispatcher import Dispatcher
@@ -219,4 +227,3 @@ def share_compiles() -> None:
 
     Dispatcher.compile = compile
     caching.IndexDataCacheFile.save = save
-    _SHARING = True
