@@ -9,10 +9,10 @@ import math
 import numpy as np
 import pytest
 
+from _step_call import step_call
 from rfpt import Controller, RFPTConfig
 from rfpt._validate import ConfigError
 from rfpt.controllers import PIDConfig
-from rfpt.controllers._api_step import _controller_step_call
 from rfpt.robots import JointRFPTConfig
 
 N_CYCLES = 120
@@ -44,8 +44,8 @@ def _reference(ctrl: Controller, samples: list, spacing: list | None = None,
     for k, (q, qn, dqn, ddqn) in enumerate(samples):
         if spacing is not None:
             p[P_SPACING] = spacing[k]
-        _controller_step_call(ctrl._kind, p, s, q.copy(), dq, ddq, qn.copy(), dqn.copy(),
-                              ddqn.copy(), u, ctrl._model_fn, ctrl._controller_fn)
+        step_call(ctrl._kind, p, s, q.copy(), dq, ddq, qn.copy(), dqn.copy(), ddqn.copy(), u,
+                  ctrl._model_fn, ctrl._controller_fn)
         out.append(u.copy())
     return np.array(out)
 
