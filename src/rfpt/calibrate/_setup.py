@@ -465,7 +465,8 @@ def setup_scenario(path: str | Path, out: str | Path, *, measure: float | None =
     source = p.read_text(encoding="utf-8")
     with tempfile.TemporaryDirectory() as tmp:
         if probe is not None:
-            log = probe_run(scenario, source, p.parent, probe, Path(tmp) / "probe.csv")
+            log = probe_run(scenario, setup_text(setup_rule(scenario), source), p.parent,
+                            probe, Path(tmp) / "probe.csv")
         estimate = None if log is None else model_error_from_log(scenario, log, mapping,
                                                                  cutoff, fmt)
         if probe is not None:

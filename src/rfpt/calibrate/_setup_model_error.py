@@ -95,18 +95,16 @@ def stability_responses(ranges: Sequence[JointRange]) -> tuple[float, ...]:
     return tuple(sorted(out))
 
 
-def probe_run(scenario: Any, source_text: str, base_dir: Path, seconds: float,
+def probe_run(scenario: Any, picked_text: str, base_dir: Path, seconds: float,
               path: Path) -> Path:
-    """Record the probe (module docstring) to ``path`` (a ``.csv``): the rule's picks under
-    ``+-MODEL_ERROR`` on ``scenario`` for ``seconds`` [s]."""
+    """Record the probe (module docstring) to ``path`` (a ``.csv``): ``picked_text``, the
+    scenario's TOML with the rule's picks under ``+-MODEL_ERROR``, run for ``seconds`` [s]
+    (noise seed: the scenario's + ``PROBE_SEED_OFFSET``)."""
     import tomllib
 
     from ..experiments._scenario import scenario_from_dict
-    from ._setup import setup_rule
-    from ._setup_text import setup_text
 
-    robust = setup_rule(scenario)
-    picked = scenario_from_dict(tomllib.loads(setup_text(robust, source_text)), base_dir)
+    picked = scenario_from_dict(tomllib.loads(picked_text), base_dir)
     run = picked.simulate(seed=int(scenario.seed) + PROBE_SEED_OFFSET, duration=seconds)
     run.save(path)
     return path

@@ -31,6 +31,7 @@ from ._loop import M_RUN_ERROR, n_metrics
 from ._loop import n_log as log_columns
 from ._mujoco_cycles import cycle_all, draw_noise, finish, read_back, start
 from ._saturation import applied_at_plant, loop_actuator
+from ._steppers import mujoco_plant_of
 from ._timing import (
     JITTER_NONE,
     T_JITTER_KIND,
@@ -47,15 +48,6 @@ groups are run in parts."""
 _BAD_STATE = (3, 4, 5)
 """``mjtWarning`` codes of a non-finite or huge position, velocity, acceleration
 (``mjWARN_BADQPOS``, ``mjWARN_BADQVEL``, ``mjWARN_BADQACC``): MuJoCo reset the state."""
-
-
-def mujoco_plant_of(plant: Any) -> Any:
-    """The ``MujocoPlant`` a loop plant steps (``rfpt.sim._steppers.robot_plant``), or None."""
-    from ..plants._mujoco import MujocoPlant
-
-    stepper = getattr(getattr(plant, "impl", None), "stepper", None)
-    robot = getattr(stepper, "plant", None)
-    return robot if isinstance(robot, MujocoPlant) else None
 
 
 def ideal_timing(timing: Any) -> bool:

@@ -59,7 +59,7 @@ def loop_actuator(actuator: Any, plant: Any) -> np.ndarray:
     variation of the applied input) and the anti-windup read-back are what the plant
     receives.  Unsaturated runs are unchanged to the bit."""
     from ._loop import ACTUATOR_MAX, ACTUATOR_MIN, N_ACTUATOR
-    from ._mujoco_batch import mujoco_plant_of
+    from ._steppers import mujoco_plant_of
 
     one = actuator.pack()
     robot = mujoco_plant_of(plant)

@@ -4,6 +4,8 @@ stepper whose state is ``[q, dq]``."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ._plant import Plant
@@ -43,4 +45,13 @@ def robot_plant(plant: object, q0: np.ndarray | None = None) -> Plant:
                               name=type(plant).__name__, n_joints=n)
 
 
-__all__ = ["RobotStepper", "robot_plant"]
+def mujoco_plant_of(plant: Any) -> Any:
+    """The ``MujocoPlant`` a loop plant steps (``rfpt.sim._steppers.robot_plant``), or None."""
+    from ..plants._mujoco import MujocoPlant
+
+    stepper = getattr(getattr(plant, "impl", None), "stepper", None)
+    robot = getattr(stepper, "plant", None)
+    return robot if isinstance(robot, MujocoPlant) else None
+
+
+__all__ = ["RobotStepper", "mujoco_plant_of", "robot_plant"]
