@@ -140,9 +140,17 @@ seed = { range = [0, 3] }
 
 
 def test_shipped_examples_are_valid():
+    """Every shipped sweep reads and validates; a Monte Carlo's points are validated over its
+    first 32 draws (the UR5's 1,000 would take 20 s here: each builds two Pinocchio models)."""
+    import tomllib
+
     files = sorted(EXAMPLES.glob("*.toml"))
     assert files
     for f in files:
-        s = load_sweep(f)
+        s = load_sweep(f, validate=False)
         assert s.size > 0
         assert "axes" in s.source
+        doc = tomllib.loads(f.read_text(encoding="utf-8"))
+        if doc["sweep"].get("mode") == "monte_carlo":
+            doc["sweep"]["samples"] = min(int(doc["sweep"]["samples"]), 32)
+        sweep_from_dict(doc, base_dir=f.parent)  # validates every (remaining) point
