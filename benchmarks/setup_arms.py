@@ -7,7 +7,7 @@ torque, sigma = 1e-4 rad -- the rule's picks, then RFPT with them and CTC (the s
 Lambda): per joint the RMS torque against the effort limit, the share of saturated cycles,
 the steady-state max error and its ratio to CTC's.
 
-    python benchmarks/setup_arms.py [--duration 10] [--json FILE] [ARM ...]
+    python benchmarks/setup_arms.py [--duration 10] [--probe SECONDS] [--json FILE] [ARM ...]
 
 (ARM: kinova, z1, xarm7, z1_no_stiction, ur5, panda; default the first three.)  The scenario
 files it builds are written beside the JSON (or into a temporary folder), so that any run can
@@ -126,16 +126,24 @@ def arm_scenario(name: str, duration: float, folder: Path) -> dict:
     }
 
 
-def measure_arm(path: Path) -> dict:
-    """The rule on the scenario file ``path``, then RFPT with its picks and CTC."""
+def measure_arm(path: Path, probe: float | None = None) -> dict:
+    """The rule on the scenario file ``path``, then RFPT with its picks and CTC; with
+    ``probe`` [s], the rule ranks under the model error identified from a probe run first
+    (as ``rfpt setup --probe``)."""
     import tomllib
 
     from rfpt.calibrate import _setup as S
+    from rfpt.calibrate._setup_model_error import model_error_from_log, probe_run
     from rfpt.experiments import load_scenario, scenario_from_dict
 
     sc = load_scenario(str(path))
     t0 = time.perf_counter()
-    rule = S.setup_rule(sc)
+    estimate = None
+    if probe is not None:
+        log = probe_run(sc, S.setup_text(S.setup_rule(sc), path.read_text()), path.parent,
+                        probe, path.with_suffix(".probe.csv"))
+        estimate = model_error_from_log(sc, log)
+    rule = S.setup_rule(sc, model_error=estimate)
     rule_s = time.perf_counter() - t0
     text = S.setup_text(rule, path.read_text())
     path.write_text(text)
@@ -148,7 +156,7 @@ def measure_arm(path: Path) -> dict:
     ctc = scenario_from_dict(doc, path.parent).simulate()
     limit = np.array(rule.torque_limit)
     return {
-        "arm": path.stem, "n_joints": sc.n_joints, "rule_seconds": rule_s,
+        "arm": path.stem, "n_joints": sc.n_joints, "rule_seconds": rule_s, "probe_s": probe,
         "variant": rule.variant, "lambda": rule.lambda_, "tau": rule.tau,
         "tau_acc": rule.tau_acc, "torque_limit": rule.torque_limit,
         "predicted_rms": rule.predicted_rms, "measured_rms": m["rms"],
@@ -172,6 +180,9 @@ def main() -> None:
     ap.add_argument("arms", nargs="*", default=list(ARMS))
     ap.add_argument("--duration", type=float, default=10.0)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--probe", type=float, default=None, metavar="SECONDS",
+                    help="rank under the model error identified from a probe run of SECONDS "
+                         "(as rfpt setup --probe; docs/robots.md section 5)")
     args = ap.parse_args()
     folder = Path(args.json).parent if args.json else Path(tempfile.mkdtemp())
     out = []
@@ -184,7 +195,7 @@ def main() -> None:
         else:
             path = folder / f"{name}_waypoints.toml"
             path.write_text(tomli_w.dumps(arm_scenario(name, args.duration, folder)))
-        r = measure_arm(path)
+        r = measure_arm(path, args.probe)
         out.append(r)
         print(json.dumps(r))
         print(f"{name}: RMS share max {max(r['rms_share']):.3f}, saturated "
