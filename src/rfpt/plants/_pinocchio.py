@@ -64,9 +64,13 @@ def _floats(text: str | None) -> list[float]:
 
 
 def apply_perturbations(tree: ET.ElementTree, perturbations: Sequence[dict],
-                        field: str = "model.perturbations") -> ET.ElementTree:
-    """A copy of the URDF ``tree`` with the perturbations of the module docstring applied."""
-    tree = copy.deepcopy(tree)
+                        field: str = "model.perturbations", *,
+                        in_place: bool = False) -> ET.ElementTree:
+    """A copy of the URDF ``tree`` with the perturbations of the module docstring applied
+    (``in_place``: ``tree`` itself, edited -- for a tree just parsed, which nobody else holds;
+    a deep copy of the UR5's tree costs 1.6 ms, most of a sweep point's reading)."""
+    if not in_place:
+        tree = copy.deepcopy(tree)
     root = tree.getroot()
     links = {link.get("name"): link for link in root.findall("link")}
     joints = {joint.get("name"): joint for joint in root.findall("joint")}
@@ -168,7 +172,7 @@ class PinocchioModel:
         from ..plants._urdf import load_urdf
 
         tree = apply_perturbations(_load_urdf_tree(urdf, f"{field}.urdf"), perturbations,
-                                   f"{field}.perturbations")
+                                   f"{field}.perturbations", in_place=True)  # just parsed
         text = ET.tostring(tree.getroot(), encoding="unicode")
         self.model = load_urdf(urdf, lock=lock, meshes="drop", field=field,
                                text=text).pinocchio_model()

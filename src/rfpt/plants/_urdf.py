@@ -33,7 +33,6 @@ is also warned as a ``UrdfNote`` when the MuJoCo model is built).
 
 from __future__ import annotations
 
-import copy
 import dataclasses
 import os
 import warnings
@@ -325,7 +324,8 @@ def _lock_positions(lock: Any, field: str) -> dict[str, Any]:
 
 
 def _read_urdf(path: Path, text: str | None, field: str) -> ET.Element:
-    """The URDF's root element (a copy: the caller edits it)."""
+    """The URDF's root element, parsed afresh from ``text`` or the file (the caller's own
+    tree: it edits it)."""
     try:
         root = ET.fromstring(text) if text is not None else ET.parse(str(path)).getroot()
     except (OSError, ET.ParseError) as err:
@@ -333,7 +333,6 @@ def _read_urdf(path: Path, text: str | None, field: str) -> ET.Element:
                           f"{str(err).splitlines()[0]})", str(path)) from None
     if root.tag != "robot":
         raise ConfigError(f"{field}.urdf", "a URDF file (root element <robot>)", str(path))
-    root = copy.deepcopy(root)
     return root
 
 
