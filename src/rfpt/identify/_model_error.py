@@ -46,12 +46,13 @@ import numpy as np
 from ..logs._log import LogError
 from ..logs._mapping import Signals
 from ._lsq import LinearFit, RankDeficient, linear_fit
+from ._robot import COULOMB_SPEED, DEFAULT_CUTOFF_ROBOT
 from ._signals import filtered_signals
 
-DEFAULT_CUTOFF = 5.0
-"""Cutoff of the main zero-phase filter [Hz] (the robot default of ``rfpt identify``)."""
-COULOMB_SPEED = 0.02
-"""Smoothing speed ``w_c`` [rad/s] of the Coulomb column (as ``rfpt identify``'s robots)."""
+DEFAULT_CUTOFF = DEFAULT_CUTOFF_ROBOT
+"""Cutoff of the main zero-phase filter [Hz]: the robot default of ``rfpt identify``.  The
+Coulomb column's smoothing speed ``w_c`` is ``rfpt identify``'s robots' too
+(``COULOMB_SPEED``)."""
 SE_FACTOR = 3.0
 """The range's half-width is at least this many standard errors."""
 RANGE_FLOOR = 0.05
