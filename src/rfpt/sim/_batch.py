@@ -18,7 +18,7 @@ summary-only batches.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -185,12 +185,8 @@ def _n_steps(duration: float, dt: float) -> int:
     return int(round(duration / dt))
 
 
-def pack_runs(specs: Sequence[RunSpec],
-              keys: Sequence[tuple[Any, ...]] | None = None) -> PackedBatch:
+def pack_runs(specs: Sequence[RunSpec]) -> PackedBatch:
     """Stack the packed arrays of runs that share one ``batch_key``.
-
-    ``keys``: the runs' ``batch_keys``, when the caller has them already (it grouped the runs
-    by them).
 
     Raises
     ------
@@ -199,18 +195,35 @@ def pack_runs(specs: Sequence[RunSpec],
     """
     if not specs:
         raise ValueError("pack_runs: no runs given")
+    keys = batch_keys(specs)
+    key = keys[0]
+    for j in range(len(specs)):
+        if keys[j] != key:
+            raise ValueError(f"run {j}: plant/controller kind {keys[j]} differs from the "
+                             f"batch's {key}; group runs with batch_key()")
+    return _pack(specs, key)
+
+
+def packed_groups(specs: Sequence[RunSpec]) -> Iterator[tuple[np.ndarray, PackedBatch]]:
+    """The runs grouped by ``batch_key`` (in the order each key first appears), each group
+    packed as ``pack_runs`` packs it: ``(indices of its runs in specs, packed batch)``, one
+    group at a time."""
+    groups: dict[tuple, list[int]] = {}
+    for i, k in enumerate(batch_keys(specs)):
+        groups.setdefault(k, []).append(i)
+    for k, idx in groups.items():
+        yield np.array(idx, dtype=np.int64), _pack([specs[i] for i in idx], k)
+
+
+def _pack(specs: Sequence[RunSpec], key: tuple[Any, ...]) -> PackedBatch:
+    """``pack_runs`` of runs whose ``batch_key`` is ``key``."""
     from ._saturation import loop_actuator
     from ._simulate import controller_dt_index, fault_schedule
     from ._timing import Timing
 
-    keys = batch_keys(specs) if keys is None else keys
-    key = keys[0]
     rows: dict[str, list[Any]] = {k: [] for k in _ROW_FIELDS}
     once = _Once()
     for j, s in enumerate(specs):
-        if keys[j] != key:
-            raise ValueError(f"run {j}: plant/controller kind {keys[j]} differs from the "
-                             f"batch's {key}; group runs with batch_key()")
         check.integer(f"specs[{j}].seed", s.seed, ge=0, le=2**32 - 1)
         dt = float(s.controller.dt)
         n_steps = _n_steps(s.duration, dt)
@@ -430,13 +443,10 @@ def simulate_batch(runs: Sequence[Any], *, seeds: Sequence[int] | None = None,
     from ._mujoco_batch import simulate_mujoco
 
     done = simulate_mujoco(specs, log_every, n_log, threads, metrics, final, log)  # mujoco.batch
-    rest = [i for i in range(n) if i not in done]  # the runs MuJoCo's batch did not take
-    groups: dict[tuple, list[int]] = {}
-    for i, k in zip(rest, batch_keys([specs[i] for i in rest]), strict=True):
-        groups.setdefault(k, []).append(i)
-    for key, idx in groups.items():
-        res = run_packed(pack_runs([specs[i] for i in idx], [key] * len(idx)),
-                         log_every=log_every, n_log=n_log, threads=threads)
+    rest = np.array([i for i in range(n) if i not in done], dtype=np.int64)  # MuJoCo's left
+    for group, batch in packed_groups([specs[i] for i in rest]):
+        idx = rest[group]
+        res = run_packed(batch, log_every=log_every, n_log=n_log, threads=threads)
         metrics[idx, :res.metrics_array.shape[1]] = res.metrics_array
         final[idx, :res.final_state.shape[1]] = res.final_state
         if log is not None:

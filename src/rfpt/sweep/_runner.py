@@ -14,7 +14,7 @@ from typing import Any
 
 import numpy as np
 
-from ..sim._batch import PackedBatch, batch_keys, pack_runs, run_packed, run_spec
+from ..sim._batch import PackedBatch, packed_groups, run_packed, run_spec
 from ..sim._loop import (
     M_RUN_ERROR,
     N_METRICS,
@@ -84,12 +84,7 @@ def pack_chunk(sweep: Sweep, chunk: int) -> ChunkTask | RobotChunkTask:
         return RobotChunkTask(chunk, runs, width, sweep.error_bound)
     specs = [run_spec(sc, seed, sc.error_bound if sweep.error_bound is None
                       else sweep.error_bound) for sc, seed in runs]
-    groups: dict[tuple, list[int]] = {}
-    for i, k in enumerate(batch_keys(specs)):
-        groups.setdefault(k, []).append(i)
-    packed = [(np.array(idx, dtype=np.int64), pack_runs([specs[i] for i in idx], [k] * len(idx)))
-              for k, idx in groups.items()]
-    return ChunkTask(chunk, len(specs), packed, width)
+    return ChunkTask(chunk, len(specs), list(packed_groups(specs)), width)
 
 
 def batch_robot_runs(runs: Sequence[tuple[Any, int]], error_bound: float | None,
