@@ -140,9 +140,9 @@ def _applied_at_plant(impl: Any, log: np.ndarray) -> None:
     """A MuJoCo plant saturates the held torque at its own ``torque_limit``, after the loop's
     actuator: the log's ``u_applied`` becomes what the plant received
     (``rfpt.sim._saturation.applied_at_plant``; the MuJoCo batch does the same)."""
-    from ..plants._mujoco import MujocoPlant
     from ._saturation import applied_at_plant
+    from ._steppers import stepped_mujoco_plant
 
-    robot = getattr(getattr(impl, "stepper", None), "plant", None)
-    if isinstance(robot, MujocoPlant) and log.shape[0]:
+    robot = stepped_mujoco_plant(impl)
+    if robot is not None and log.shape[0]:
         applied_at_plant(log, robot.torque_limit)

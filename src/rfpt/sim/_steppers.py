@@ -46,12 +46,17 @@ def robot_plant(plant: object, q0: np.ndarray | None = None) -> Plant:
 
 
 def mujoco_plant_of(plant: Any) -> Any:
-    """The ``MujocoPlant`` a loop plant steps (``rfpt.sim._steppers.robot_plant``), or None."""
+    """The ``MujocoPlant`` a loop plant steps (``robot_plant``), or None."""
+    return stepped_mujoco_plant(getattr(plant, "impl", None))
+
+
+def stepped_mujoco_plant(impl: Any) -> Any:
+    """The ``MujocoPlant`` behind a loop plant's implementation ``impl`` (a ``RobotStepper``),
+    or None."""
     from ..plants._mujoco import MujocoPlant
 
-    stepper = getattr(getattr(plant, "impl", None), "stepper", None)
-    robot = getattr(stepper, "plant", None)
+    robot = getattr(getattr(impl, "stepper", None), "plant", None)
     return robot if isinstance(robot, MujocoPlant) else None
 
 
-__all__ = ["RobotStepper", "mujoco_plant_of", "robot_plant"]
+__all__ = ["RobotStepper", "mujoco_plant_of", "robot_plant", "stepped_mujoco_plant"]
