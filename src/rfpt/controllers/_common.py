@@ -42,7 +42,7 @@ N_DIAG = DIAGNOSTICS.end
 
 DIAGNOSTIC_NAMES = tuple(DIAGNOSTICS.fields)
 
-# --- fault codes ---------------------------------------------------------------------------
+# --- the controller argument's operations ------------------------------------------------
 OP_CYCLE = 0
 """The controller argument's operation (``rfpt.controllers._dispatch.CONTROLLER_FUNCTION``):
 one cycle of a baseline."""
@@ -50,6 +50,7 @@ OP_MODEL_ACCELERATIONS = 1
 """The controller argument's operation: RFPT's model accelerations without a closed form in the
 cycle (``rfpt.controllers._models.other_model_accelerations``)."""
 
+# --- fault codes ---------------------------------------------------------------------------
 FAULT_NONE = 0
 FAULT_NONFINITE_MEASUREMENT = 1
 FAULT_NONFINITE_OUTPUT = 2

@@ -81,8 +81,8 @@ def cycle_all(k: int, going: np.ndarray, stepped: np.ndarray, x: np.ndarray,
               vin: np.ndarray, v: np.ndarray, forced: np.ndarray, cursor: np.ndarray,
               steps: np.ndarray, log: np.ndarray, log_at: np.ndarray, log_every: int,
               model_fn, controller_fn, step_fn) -> int:
-    """Cycle ``k`` of every run still ``going``, up to the plant (``control_cycle``, the one
-    loop's fixed cycle); the held torques into the batch's state rows ``state`` at column
+    """Cycle ``k`` of every run still ``going``, up to the plant (``control_cycle_with``, the
+    one loop's fixed cycle); the held torques into the batch's state rows ``state`` at column
     ``at_input`` (its ``ctrl`` or ``qfrc_applied``), ``stepped[r]``: run ``r``'s simulation is
     to be advanced.  Returns how many are.  ``log_at[r]``: run ``r``'s next log row and the
     cycles until it.  (The whole C-contiguous state array and column offsets, not views of it:
