@@ -218,6 +218,24 @@ def test_bad_tables_are_one_line_errors():
         ({"axes": np.tile([0.0, 0.0, 2.0], (6, 1))}, "table.axis[0] must be a unit vector"),
         ({"masses": [1.0, -2.0, 1.0, 1.0, 1.0, 1.0]}, "table.mass[1] must be a finite number"),
         ({"coulomb_velocity": -1.0}, "table.coulomb_velocity[0] must be a finite number >= 0"),
+        ({"damping": [0.1, 0.1, 0.1, -0.5, 0.1, -1.0]},
+         "table.damping[3] must be a finite number >= 0, got -0.5"),
+        ({"rotations": np.stack([np.eye(3)] * 4 + [2.0 * np.eye(3), -np.eye(3)])},
+         "table.rotation[4] must be a rotation matrix"),
+        ({"rotations": np.stack([np.eye(3)] * 5 + [-np.eye(3)])},
+         "table.rotation[5] must be a rotation matrix"),
+        # each joint's checks in order, the joints in order: joint 1's inertia before joint
+        # 3's mass; on one joint the axis before the inertia
+        ({"inertias": np.stack([np.eye(3), np.diag([1.0, -1.0, 1.0])] + [np.eye(3)] * 4),
+          "masses": [1.0, 1.0, 1.0, -1.0, 1.0, 1.0]},
+         "table.inertia[1] must be a symmetric positive semi-definite 3 x 3 matrix"),
+        ({"inertias": np.stack([np.eye(3)] * 2 + [np.array([[1.0, 0.5, 0.0], [0.0, 1.0, 0.0],
+                                                            [0.0, 0.0, 1.0]])] * 4),
+          "axes": np.array([[0.0, 0.0, 1.0]] * 5 + [[0.0, 0.0, 1.5]])},
+         "table.inertia[2] must be a symmetric positive semi-definite 3 x 3 matrix"),
+        ({"inertias": np.stack([np.eye(3)] * 5 + [-np.eye(3)]),
+          "axes": np.array([[0.0, 0.0, 1.0]] * 5 + [[0.0, 0.0, 1.5]])},
+         "table.axis[5] must be a unit vector"),
     ]:
         with pytest.raises(ConfigError) as err:
             table.replace(**change)

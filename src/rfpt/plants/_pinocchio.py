@@ -173,9 +173,8 @@ class PinocchioModel:
 
         tree = apply_perturbations(_load_urdf_tree(urdf, f"{field}.urdf"), perturbations,
                                    f"{field}.perturbations", in_place=True)  # just parsed
-        text = ET.tostring(tree.getroot(), encoding="unicode")
-        self.model = load_urdf(urdf, lock=lock, meshes="drop", field=field,
-                               text=text).pinocchio_model()
+        robot = load_urdf(urdf, lock=lock, meshes="drop", field=field, root=tree.getroot())
+        self.model = robot.pinocchio_model()
         if gravity is not None:
             self.model.gravity.linear = finite_array(f"{field}.gravity", gravity, shape=(3,))
         # continuous joints: angle -> (cos, sin) at these configuration indices
@@ -187,7 +186,7 @@ class PinocchioModel:
         self.n_joints = int(self.model.nv)
         self.damping = np.array(self.model.damping, dtype=float)
         self.joint_names = [str(n) for n in self.model.names[1:]]
-        self.urdf_text = text
+        self.urdf_text = robot.text  # the perturbed URDF Pinocchio read (meshes dropped)
         self._pin = pin
 
     def _q(self, q: np.ndarray) -> np.ndarray:

@@ -61,6 +61,12 @@ def table_from_pinocchio(model: Any, *, coulomb_velocity: float = 0.0, field: st
     ConfigError
         A joint of another type (free flyer, spherical, planar, mimic, ...): one line naming it.
     """
+    return RigidBodyTable.from_arrays(**_table_arrays(model, coulomb_velocity, field, source))
+
+
+def _table_arrays(model: Any, coulomb_velocity: float, field: str, source: str) -> dict:
+    """``RigidBodyTable.from_arrays``'s arguments for a Pinocchio model
+    (``table_from_pinocchio``; ``table_of_model`` sets the Coulomb friction to 0)."""
     types, parents, axes, rots, poss, ms, cs, ins = [], [], [], [], [], [], [], []
     for i in range(1, model.njoints):
         got = _axis_of(model.joints[i])
@@ -90,7 +96,7 @@ def table_from_pinocchio(model: Any, *, coulomb_velocity: float = 0.0, field: st
     for i in range(1, model.njoints):
         first = next((name for name, (j, _, _) in frames.items() if j == i - 1), None)
         link_names.append(first if first is not None else f"{model.names[i]}_body")
-    return RigidBodyTable.from_arrays(
+    return dict(
         types=types, parents=parents, axes=np.array(axes), rotations=np.array(rots),
         translations=np.array(poss), masses=np.array(ms), coms=np.array(cs),
         inertias=np.array(ins), armature=np.array(model.armature)[idx_v],
@@ -147,8 +153,8 @@ def table_of_model(model: Any, field: str = "model") -> RigidBodyTable:
                                                                      "inverse_dynamics"):
         # an rfpt.robots.PinocchioModel (known by its pinocchio.Model: plants/_pinocchio.py
         # imports this module)
-        return table_from_pinocchio(model.model, field=field).replace(field=field,
-                                                                       coulomb=0.0)
+        return RigidBodyTable.from_arrays(**{**_table_arrays(model.model, 0.0, field, ""),
+                                             "coulomb": 0.0})
     if _is_pinocchio_model(model):
         return table_from_pinocchio(model, field=field)
     raise ConfigError(field, "a RigidBodyTable, RigidBodyModel, rfpt.robots.PinocchioModel or "

@@ -57,6 +57,40 @@ def _mat3(v: np.ndarray) -> np.ndarray:
     return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]], dtype=float)
 
 
+_JOINT_SLICES = tuple((name, TABLE_JOINT.slice(name)) for name in TABLE_JOINT.fields)
+
+
+def _joints_wrong(arrays: Mapping[str, np.ndarray]) -> np.ndarray:
+    """Per joint, whether its axis is not a unit vector, its rotation not a rotation matrix,
+    its mass negative or its inertia not symmetric positive semi-definite (all joints at
+    once: ``_raise_joint_error`` names the first)."""
+    axes, rot, inr = arrays["axis"], arrays["rotation"], arrays["inertia"]
+    not_unit = np.abs(np.linalg.norm(axes, axis=1) - 1.0) > 1e-12
+    orth = np.max(np.abs(rot @ np.swapaxes(rot, 1, 2) - np.eye(3)), axis=(1, 2))
+    not_rotation = (orth > 1e-12) | (np.linalg.det(rot) < 0.0)
+    asym = np.max(np.abs(inr - np.swapaxes(inr, 1, 2)), axis=(1, 2))
+    scale = np.maximum(1.0, np.max(np.abs(inr), axis=(1, 2)))
+    low = np.linalg.eigvalsh(0.5 * (inr + np.swapaxes(inr, 1, 2)))[:, 0]
+    return not_unit | not_rotation | (arrays["mass"] < 0.0) | (asym > 1e-12 * scale) \
+        | (low < -1e-12)
+
+
+def _raise_joint_error(field: str, i: int, a: np.ndarray, rot: np.ndarray, m: float,
+                       inr: np.ndarray) -> None:
+    """The one-line error of joint ``i``'s first wrong value (``_joints_wrong`` flagged it;
+    the checks one by one, as a single joint's values give them)."""
+    if abs(float(np.linalg.norm(a)) - 1.0) > 1e-12:
+        raise ConfigError(f"{field}.axis[{i}]", "a unit vector", a.tolist())
+    if np.max(np.abs(rot @ rot.T - np.eye(3))) > 1e-12 or np.linalg.det(rot) < 0.0:
+        raise ConfigError(f"{field}.rotation[{i}]", "a rotation matrix", rot.tolist())
+    if m < 0.0:
+        raise ConfigError(f"{field}.mass[{i}]", "a finite number >= 0 [kg]", m)
+    if np.max(np.abs(inr - inr.T)) > 1e-12 * max(1.0, np.max(np.abs(inr))) \
+            or np.linalg.eigvalsh(0.5 * (inr + inr.T))[0] < -1e-12:
+        raise ConfigError(f"{field}.inertia[{i}]", "a symmetric positive semi-definite "
+                          "3 x 3 matrix [kg m^2]", inr.tolist())
+
+
 def _inertia_value(path: str, value: Any) -> np.ndarray:
     """A rotational inertia [kg m^2] given as 3 principal values, 6 values or a 3 x 3 matrix."""
     arr = np.asarray(value, dtype=float) if isinstance(value, list | tuple | np.ndarray) \
@@ -238,9 +272,10 @@ class RigidBodyTable:
                             ("coulomb_velocity", coulomb_velocity)):
             arr = np.broadcast_to(finite_array(f"{field}.{name}", value), (n,)) \
                 if np.ndim(value) == 0 else finite_array(f"{field}.{name}", value, shape=(n,))
-            for i, v in enumerate(arr):
-                number(f"{field}.{name}[{i}]", float(v), ge=0.0)
+            for i in np.flatnonzero(~(arr >= 0.0))[:1]:  # the first one below 0: its message
+                number(f"{field}.{name}[{i}]", float(arr[i]), ge=0.0)
             arrays[name] = np.asarray(arr, dtype=float)
+        bad = _joints_wrong(arrays)  # each joint's checks at once, reported in joint order
         for i in range(n):
             b = HW + i * JW
             t = types[i]
@@ -251,24 +286,16 @@ class RigidBodyTable:
             if not (isinstance(p, int | np.integer) and -1 <= p < i):
                 raise ConfigError(f"{field}.parent[{i}]", f"a joint before it (-1..{i - 1})", p)
             a = arrays["axis"][i]
-            if abs(float(np.linalg.norm(a)) - 1.0) > 1e-12:
-                raise ConfigError(f"{field}.axis[{i}]", "a unit vector", a.tolist())
             rot = arrays["rotation"][i]
-            if np.max(np.abs(rot @ rot.T - np.eye(3))) > 1e-12 or np.linalg.det(rot) < 0.0:
-                raise ConfigError(f"{field}.rotation[{i}]", "a rotation matrix", rot.tolist())
             m = float(arrays["mass"][i])
             inr = arrays["inertia"][i]
-            if m < 0.0:
-                raise ConfigError(f"{field}.mass[{i}]", "a finite number >= 0 [kg]", m)
-            if np.max(np.abs(inr - inr.T)) > 1e-12 * max(1.0, np.max(np.abs(inr))) \
-                    or np.linalg.eigvalsh(0.5 * (inr + inr.T))[0] < -1e-12:
-                raise ConfigError(f"{field}.inertia[{i}]", "a symmetric positive semi-definite "
-                                  "3 x 3 matrix [kg m^2]", inr.tolist())
+            if bad[i]:
+                _raise_joint_error(field, i, a, rot, m, inr)
             fields = {"type": t, "parent": p, "axis": a, "rotation": rot.reshape(9),
                       "mass": m, "inertia": _sym6(0.5 * (inr + inr.T))}
-            for name in TABLE_JOINT.fields:
-                value = fields[name] if name in fields else arrays[name][i]
-                data[b:b + JW][TABLE_JOINT.slice(name)] = value
+            row = data[b:b + JW]
+            for name, where in _JOINT_SLICES:
+                row[where] = fields[name] if name in fields else arrays[name][i]
         jn = tuple(joint_names) if joint_names is not None else tuple(
             f"joint{i + 1}" for i in range(n))
         ln = tuple(link_names) if link_names is not None else tuple(f"link{i + 1}"

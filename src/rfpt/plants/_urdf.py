@@ -217,12 +217,17 @@ class UrdfRobot:
     notes: tuple[str, ...]
     collisions: bool = False
     field: str = "model"
+    _built: list = dataclasses.field(default_factory=list, repr=False, compare=False)
 
     def pinocchio_model(self) -> Any:
         """The Pinocchio model with the locked joints removed (``pinocchio.buildReducedModel``
-        at their positions); friction in ``model.damping`` / ``model.friction``."""
+        at their positions); friction in ``model.damping`` / ``model.friction``.  Each call
+        returns a model of its own (the first, the one ``load_urdf`` built to check the
+        URDF)."""
         import pinocchio as pin
 
+        if self._built:
+            return self._built.pop()
         if not self.locked:
             return pin.buildModelFromXML(self.text)
         model = pin.buildModelFromXML(self._locks_renamed())
@@ -323,9 +328,14 @@ def _lock_positions(lock: Any, field: str) -> dict[str, Any]:
     return {string(f"{field}.lock[{i}]", k, nonempty=True): 0.0 for i, k in enumerate(lock)}
 
 
-def _read_urdf(path: Path, text: str | None, field: str) -> ET.Element:
-    """The URDF's root element, parsed afresh from ``text`` or the file (the caller's own
-    tree: it edits it)."""
+def _read_urdf(path: Path, text: str | None, field: str,
+               root: ET.Element | None = None) -> ET.Element:
+    """The URDF's root element: ``root`` as given, else parsed afresh from ``text`` or the
+    file (the caller's own tree: it edits it)."""
+    if root is not None:
+        if root.tag != "robot":
+            raise ConfigError(f"{field}.urdf", "a URDF file (root element <robot>)", str(path))
+        return root
     try:
         root = ET.fromstring(text) if text is not None else ET.parse(str(path)).getroot()
     except (OSError, ET.ParseError) as err:
@@ -413,7 +423,7 @@ def _friction_notes(moving: dict, locked: dict[str, float], friction: str) -> li
 def load_urdf(path: str | Path, *, lock: Sequence[str] | Mapping[str, float] = (),
               packages: Mapping[str, str | Path] | None = None, meshes: str = "resolve",
               friction: str = "apply", collisions: bool = False, field: str = "model",
-              text: str | None = None) -> UrdfRobot:
+              text: str | None = None, root: ET.Element | None = None) -> UrdfRobot:
     """Read a URDF for Pinocchio, the table and MuJoCo alike (module docstring).
 
     Parameters
@@ -435,6 +445,8 @@ def load_urdf(path: str | Path, *, lock: Sequence[str] | Mapping[str, float] = (
     text : str, optional
         The URDF's content, if already read (and e.g. perturbed); ``path`` then only places
         relative meshes and names the file in messages.
+    root : xml.etree.ElementTree.Element, optional
+        The URDF already parsed (and e.g. perturbed), instead of ``text``; edited in place.
 
     Returns
     -------
@@ -450,7 +462,7 @@ def load_urdf(path: str | Path, *, lock: Sequence[str] | Mapping[str, float] = (
     choice(f"{field}.meshes", meshes, ("resolve", "drop"))
     choice(f"{field}.friction", friction, ("apply", "drop"))
     path = Path(path)
-    root = _read_urdf(path, text, field)
+    root = _read_urdf(path, text, field, root)
     joints = {j.get("name"): j for j in root.findall("joint")}
     moving = {n: j for n, j in joints.items() if j.get("type") in MOVING}
     for name, joint in joints.items():
@@ -481,4 +493,5 @@ def load_urdf(path: str | Path, *, lock: Sequence[str] | Mapping[str, float] = (
         raise ConfigError(f"{field}.urdf", f"a URDF Pinocchio can read ({err})",
                           str(path)) from None
     table_from_pinocchio(model, field=field, source=str(path))  # joint types the table has
-    return dataclasses.replace(robot, joint_names=tuple(str(n) for n in model.names[1:]))
+    return dataclasses.replace(robot, joint_names=tuple(str(n) for n in model.names[1:]),
+                               _built=[model])
