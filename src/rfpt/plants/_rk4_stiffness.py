@@ -37,11 +37,15 @@ def damping_rate(table: RigidBodyTable, q: Any) -> float:
     """``max eig(H(q)^-1 D)`` [1/s]: the fastest decay rate the joint friction gives the
     velocities at ``q`` (``D`` of ``_damping_matrix``; a generalized symmetric eigenproblem,
     real and >= 0)."""
+    return _damping_rate(RigidBodyModel(table), _damping_matrix(table), q)
+
+
+def _damping_rate(model: RigidBodyModel, damping: np.ndarray, q: Any) -> float:
+    """``damping_rate`` of the table's model and damping matrix (built once for many ``q``)."""
     import scipy.linalg
 
-    model = RigidBodyModel(table)
-    h = model.mass_matrix(finite_array("q", q, shape=(table.n_joints,)))
-    return float(np.max(scipy.linalg.eigh(_damping_matrix(table), h, eigvals_only=True)))
+    h = model.mass_matrix(finite_array("q", q, shape=(model.n_joints,)))
+    return float(np.max(scipy.linalg.eigh(damping, h, eigvals_only=True)))
 
 
 def rk4_substeps_for_rate(rate: float, dt: float,
@@ -133,7 +137,8 @@ def rk4_stiffness(table: RigidBodyTable, dt: float, q: Any = None, *, n_random: 
         if qs.ndim != 2 or qs.shape[1] != n:
             raise ConfigError("q", f"configurations of {n} joints, shape (k, {n})",
                               qs.shape)
-    rates = [damping_rate(table, row) for row in qs]
+    model, damping = RigidBodyModel(table), _damping_matrix(table)
+    rates = [_damping_rate(model, damping, row) for row in qs]
     k = int(np.argmax(rates))
     rate = float(rates[k])
     n_sub = rk4_substeps_for_rate(rate, dt, margin)

@@ -34,6 +34,7 @@ is also warned as a ``UrdfNote`` when the MuJoCo model is built).
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import warnings
 import xml.etree.ElementTree as ET
@@ -65,8 +66,10 @@ class UrdfNote(UserWarning):
     built (e.g. Coulomb friction with and without stiction, position limits)."""
 
 
+@functools.cache  # the package's place does not change while the process runs
 def _example_robot_data_share() -> Path | None:
-    """The folder of the ``example-robot-data`` ROS package, if the pip package is installed."""
+    """The folder of the ``example-robot-data`` ROS package, if the pip package is installed
+    (looked up once per process: a scenario of a Monte Carlo sweep asks for it per point)."""
     from importlib.metadata import PackageNotFoundError, distribution
 
     try:
