@@ -401,8 +401,11 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
     for j in range(n):  # stages 1-6 of every joint, in one pass
         o = j * SJ_SIZE
         pg = P_JOINTS + j * PJ_SIZE + PJ_GUARDS
-        e = _joint_feedback(p, s, j, g0, timed, s[o + SJ_QN_HIST], s[o + SJ_DQN_IN],
-                            s[o + SJ_DDQN_IN])  # the nominal or its substitute
+        # the sample itself where the front end took it (SJ_Q_IN holds a copy): a store and a
+        # reload fewer on the cycle's path; the nominal or its substitute
+        qm = q[j] if s[o + SJ_MISSED] == 0.0 else s[o + SJ_Q_IN]
+        e = _joint_feedback(p, s, j, g0, timed, qm, s[o + SJ_QN_HIST], s[o + SJ_DQN_IN],
+                            s[o + SJ_DDQN_IN])
         _joint_deformation(p, s, j, g0, ctc, fallback,
                            s[o + SJ_SAMPLE_FAULT] != FAULT_NONE or (projection and substituted),
                            projection)

@@ -210,10 +210,11 @@ def _quiet_past(p: np.ndarray, s: np.ndarray, n: int, g0: int, q_nom: np.ndarray
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _joint_feedback(p: np.ndarray, s: np.ndarray, j: int, g0: int, timed: bool,
+def _joint_feedback(p: np.ndarray, s: np.ndarray, j: int, g0: int, timed: bool, qm: float,
                     q_nom: float, dq_nom: float, ddq_nom: float) -> float:
-    """Stages 1-3 of joint ``j``: eq. 32, the feedback treatment, eq. 14 (the diagnostics
-    and the errors into the state); returns the error ``e``."""
+    """Stages 1-3 of joint ``j`` on its sample ``qm`` (``SJ_Q_IN``): eq. 32, the feedback
+    treatment, eq. 14 (the diagnostics and the errors into the state); returns the error
+    ``e``."""
     variant = int(p[P_VARIANT])
     source = int(p[P_DERIVATIVES])
     dt = p[P_DT]
@@ -223,7 +224,6 @@ def _joint_feedback(p: np.ndarray, s: np.ndarray, j: int, g0: int, timed: bool,
     filter_dq = filtered and p[P_FILTER_VELOCITY] != 0.0
     o = j * SJ_SIZE
     pj = P_JOINTS + j * PJ_SIZE
-    qm = s[o + SJ_Q_IN]
     push_position_at(s, o + SJ_HIST, qm)
     if timed:
         dq_raw, ddq_raw = estimate_derivatives_timed_at(s, o + SJ_HIST, g0 + G_HIST_DT, dt)
