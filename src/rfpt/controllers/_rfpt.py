@@ -404,18 +404,18 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
         # the sample itself where the front end took it (SJ_Q_IN holds a copy): a store and a
         # reload fewer on the cycle's path; the nominal or its substitute
         qm = q[j] if s[o + SJ_MISSED] == 0.0 else s[o + SJ_Q_IN]
-        e = _joint_feedback(p, s, j, g0, timed, qm, s[o + SJ_QN_HIST], s[o + SJ_DQN_IN],
-                            s[o + SJ_DDQN_IN])
-        _joint_deformation(p, s, j, g0, ctc, fallback,
-                           s[o + SJ_SAMPLE_FAULT] != FAULT_NONE or (projection and substituted),
-                           projection)
+        e, ddq_des, q_used, dq_used, ddq_raw = _joint_feedback(
+            p, s, j, g0, timed, qm, s[o + SJ_QN_HIST], s[o + SJ_DQN_IN], s[o + SJ_DDQN_IN])
+        ddq_def = _joint_deformation(
+            p, s, j, g0, ctc, fallback,
+            s[o + SJ_SAMPLE_FAULT] != FAULT_NONE or (projection and substituted), projection,
+            ddq_des, ddq_raw)  # the stages' values handed on in registers, not the state
         if guarded:
             if not projection:
-                d = abs(s[o + D_DDQ_DEF] - s[o + D_DDQ_DES])
+                d = abs(ddq_def - ddq_des)
                 if not d <= deviation:
                     deviation = d
-                if deformation_out_of_bounds(s[o + D_DDQ_DEF], s[o + D_DDQ_DES],
-                                             p[pg + JG_MAX_DEFORMATION]):
+                if deformation_out_of_bounds(ddq_def, ddq_des, p[pg + JG_MAX_DEFORMATION]):
                     out_of_bounds = True
             if tracking_error_trips(e, p[pg + JG_MAX_ERROR], hold):
                 trips = True
@@ -423,11 +423,12 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
                 within = False
         if joint_models:  # stage 6 for a one-axis model per joint (the paper's case)
             pj = P_JOINTS + j * PJ_SIZE
-            u[j] = inverse_model_at(int(p[pj + PJ_MODEL_KIND]), p, pj + PJ_MODEL,
-                                    s[o + D_DDQ_DEF], s[o + D_DQ_USED], s[o + D_Q_USED])
-            if is_saturated(u[j], p[pg + JG_U_LIMIT]):
+            uj = inverse_model_at(int(p[pj + PJ_MODEL_KIND]), p, pj + PJ_MODEL, ddq_def,
+                                  dq_used, q_used)
+            u[j] = uj
+            if is_saturated(uj, p[pg + JG_U_LIMIT]):
                 saturated = True
-            if not (math.isfinite(u[j]) and math.isfinite(s[o + D_DDQ_DEF])):
+            if not (math.isfinite(uj) and math.isfinite(ddq_def)):
                 finite = False
     if later:  # the MIMO deformation mixes the joints
         s[g0 + G_H_NORM] = projection_deformation(p, s, n)

@@ -211,10 +211,12 @@ def _quiet_past(p: np.ndarray, s: np.ndarray, n: int, g0: int, q_nom: np.ndarray
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _joint_feedback(p: np.ndarray, s: np.ndarray, j: int, g0: int, timed: bool, qm: float,
-                    q_nom: float, dq_nom: float, ddq_nom: float) -> float:
+                    q_nom: float, dq_nom: float,
+                    ddq_nom: float) -> tuple[float, float, float, float, float]:
     """Stages 1-3 of joint ``j`` on its sample ``qm`` (``SJ_Q_IN``): eq. 32, the feedback
-    treatment, eq. 14 (the diagnostics and the errors into the state); returns the error
-    ``e``."""
+    treatment, eq. 14 (the diagnostics and the errors into the state); returns ``(e,
+    ddq_des, q_used, dq_used, ddq_raw)``, the values the state got, for the next stages to
+    take from registers rather than reload from the state."""
     variant = int(p[P_VARIANT])
     source = int(p[P_DERIVATIVES])
     dt = p[P_DT]
@@ -250,12 +252,13 @@ def _joint_feedback(p: np.ndarray, s: np.ndarray, j: int, g0: int, timed: bool, 
     e = q_ref - q_used
     de = dq_ref - dq_used
     integrate_error_at(s, o + SJ_INTEGRALS, e, dt, max(order - 2, 0))
-    s[o + D_DDQ_DES] = desired_acceleration_at(ddq_nom, de, e, s, o + SJ_INTEGRALS, p,
-                                               pj + PJ_GAINS, order)
+    ddq_des = desired_acceleration_at(ddq_nom, de, e, s, o + SJ_INTEGRALS, p, pj + PJ_GAINS,
+                                      order)
+    s[o + D_DDQ_DES] = ddq_des
     s[o + D_Q_USED] = q_used
     s[o + D_DQ_RAW] = dq_raw
     s[o + D_DQ_USED] = dq_used
     s[o + D_DDQ_RAW] = ddq_raw
     s[o + SJ_E_LAST] = e
     s[o + SJ_DE_LAST] = de
-    return e
+    return e, ddq_des, q_used, dq_used, ddq_raw
