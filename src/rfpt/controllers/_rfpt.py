@@ -101,7 +101,7 @@ from ._guards import (
 )
 from ._models import model_accelerations, model_inputs
 from ._rfpt_deformation import _joint_deformation, projection_deformation
-from ._rfpt_feedback import _joint_feedback, _quiet_past, accept_nominal
+from ._rfpt_feedback import _joint_feedback, _quiet_past, accept_nominal, mirror_front_end
 from ._rfpt_layout import (
     DEFORMATION_PROJECTION,
     DL_SIZE,
@@ -139,7 +139,6 @@ from ._rfpt_layout import (
     SJ_DQN_IN,
     SJ_HIST,
     SJ_MISSED,
-    SJ_NOMINAL_MISSED,
     SJ_Q_IN,
     SJ_QN_HIST,
     SJ_SAMPLE_FAULT,
@@ -155,7 +154,7 @@ def _front_end(p: np.ndarray, s: np.ndarray, n: int, g0: int, b0: int, q: np.nda
                ddq_nom: np.ndarray, spacing_ok: bool) -> tuple[int, bool, bool]:
     """Stage 1 per joint: accept the sample or substitute it, and the nominal likewise
     (module docstring; ``rfpt.controllers._guards``), each joint's writes into the rollback
-    copy at ``b0`` too (``_mirror_front_end``); returns ``(fault, substituted, lost)``."""
+    copy at ``b0`` too (``mirror_front_end``); returns ``(fault, substituted, lost)``."""
     source = int(p[P_DERIVATIVES])
     started = s[g0 + G_STARTED] != 0.0
     fault = FAULT_NONE
@@ -190,38 +189,8 @@ def _front_end(p: np.ndarray, s: np.ndarray, n: int, g0: int, b0: int, q: np.nda
             s[o + SJ_SAMPLE_FAULT] = jf
             substituted = True
             fault = jf
-        _mirror_front_end(s, o, b0)
+        mirror_front_end(s, o, b0)
     return fault, substituted, lost
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _mirror_front_end(s: np.ndarray, o: int, b0: int) -> None:
-    """The front end's writes of the joint at ``o`` (its sample's and nominal's fields) into
-    the rollback copy at ``b0`` as well: the copy, taken before the front end, then holds the
-    state after it.  Every value is read before any is written (the copy's offset is not
-    known when compiling: a write there could be a write of ``s[o + ...]``), so that the
-    compiler takes them from the front end's registers."""
-    missed = s[o + SJ_MISSED]
-    q_in = s[o + SJ_Q_IN]
-    dq_in = s[o + SJ_DQ_IN]
-    ddq_in = s[o + SJ_DDQ_IN]
-    sample_fault = s[o + SJ_SAMPLE_FAULT]
-    qn0 = s[o + SJ_QN_HIST]
-    qn1 = s[o + SJ_QN_HIST + 1]
-    dqn_in = s[o + SJ_DQN_IN]
-    ddqn_in = s[o + SJ_DDQN_IN]
-    nominal_missed = s[o + SJ_NOMINAL_MISSED]
-    c = b0 + o
-    s[c + SJ_MISSED] = missed
-    s[c + SJ_Q_IN] = q_in
-    s[c + SJ_DQ_IN] = dq_in
-    s[c + SJ_DDQ_IN] = ddq_in
-    s[c + SJ_SAMPLE_FAULT] = sample_fault
-    s[c + SJ_QN_HIST] = qn0
-    s[c + SJ_QN_HIST + 1] = qn1
-    s[c + SJ_DQN_IN] = dqn_in
-    s[c + SJ_DDQN_IN] = ddqn_in
-    s[c + SJ_NOMINAL_MISSED] = nominal_missed
 
 
 @njit(cache=True, error_model="numpy")
@@ -326,6 +295,24 @@ def _hold(s: np.ndarray, n: int, g0: int, fault: int, u: np.ndarray) -> int:
     return fault
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _back_up(p: np.ndarray, s: np.ndarray, n: int, g0: int) -> tuple[int, int]:
+    """Keep the pre-cycle state to roll back to if the cycle's result is not finite (no
+    allocation; the delay lines only where the variant has them); returns the copy's offset
+    (``backup_offset(n)``) and length.
+
+    Taken before the front end, whose writes go into the copy too
+    (``rfpt.controllers._rfpt_feedback.mirror_front_end``), so that the copy holds the state
+    as the front end leaves it, and reads only what the last cycle wrote long before; taken
+    after the front end, it read what the front end had just written, in wider loads than
+    those 8-byte writes, which wait for them."""
+    lowpass = int(p[P_VARIANT]) == VARIANT_LOWPASS_DELAY
+    n_backup = g0 + G_SIZE + (n * DL_SIZE if lowpass else 0)
+    b0 = g0 + G_SIZE + n * DL_SIZE + 8 * n + n * n  # backup_offset(n)
+    copy_within(s, b0, 0, n_backup)
+    return b0, n_backup
+
+
 @njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loop
 def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray,
               q_nom: np.ndarray, dq_nom: np.ndarray, ddq_nom: np.ndarray, u: np.ndarray,
@@ -360,15 +347,7 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
     g0 = n * SJ_SIZE
     timed = p[P_SPACING] > 0.0 and int(p[P_DERIVATIVES]) != DERIVATIVES_MEASURED
     spacing_ok = not timed or plausible_spacing(p[P_SPACING], p[P_DT])
-    # keep the pre-cycle state (as the front end leaves it) to roll back if the result is not
-    # finite (no allocation; the delay lines only where the variant has them).  Copied
-    # before the front end, whose writes go into the copy too: the copy then reads only what
-    # the last cycle wrote long ago (copied after the front end, it read what the front end
-    # had just written, in wider loads than those writes, which wait for them: 8 ns a cycle)
-    lowpass = int(p[P_VARIANT]) == VARIANT_LOWPASS_DELAY
-    n_backup = g0 + G_SIZE + (n * DL_SIZE if lowpass else 0)
-    b0 = g0 + G_SIZE + n * DL_SIZE + 8 * n + n * n  # backup_offset(n)
-    copy_within(s, b0, 0, n_backup)
+    b0, n_backup = _back_up(p, s, n, g0)
     fault, substituted, lost = _front_end(p, s, n, g0, b0, q, dq, ddq, q_nom, dq_nom, ddq_nom,
                                           spacing_ok)
     if lost:
