@@ -12,10 +12,9 @@ from numba import njit
 from ..blocks import (
     compartment_chain_step,
     delay_line_step,
-    desired_acceleration_at,
     double_compartment_update,
-    integrate_error_at,
 )
+from ..blocks._prescription import integrate_and_desire_at
 from ._common import (
     D_DDQ_DES,
     D_DDQ_RAW,
@@ -285,9 +284,8 @@ def _joint_feedback(p: np.ndarray, s: np.ndarray, j: int, g0: int, timed: bool, 
             dq_ref = _filt(p, pj + PJ_FILTER_QV, s, o + SJ_F_DQN, dq_nom)
     e = q_ref - q_used
     de = dq_ref - dq_used
-    integrate_error_at(s, o + SJ_INTEGRALS, e, dt, max(order - 2, 0))
-    ddq_des = desired_acceleration_at(ddq_nom, de, e, s, o + SJ_INTEGRALS, p, pj + PJ_GAINS,
-                                      order)
+    ddq_des = integrate_and_desire_at(ddq_nom, de, e, dt, s, o + SJ_INTEGRALS, p,
+                                      pj + PJ_GAINS, order)
     s[o + D_DDQ_DES] = ddq_des
     s[o + D_Q_USED] = q_used
     s[o + D_DQ_RAW] = dq_raw
