@@ -101,7 +101,7 @@ from ._guards import (
 )
 from ._models import model_accelerations, model_inputs
 from ._rfpt_deformation import _joint_deformation, projection_deformation
-from ._rfpt_feedback import _joint_feedback, _quiet_past, accept_nominal, mirror_front_end
+from ._rfpt_feedback import _joint_feedback, _quiet_past, accept_nominal
 from ._rfpt_layout import (
     DEFORMATION_PROJECTION,
     DL_SIZE,
@@ -137,8 +137,10 @@ from ._rfpt_layout import (
     SJ_DEF_PREV,
     SJ_DQ_IN,
     SJ_DQN_IN,
+    SJ_E_LAST,
     SJ_HIST,
     SJ_MISSED,
+    SJ_NOMINAL_MISSED,
     SJ_Q_IN,
     SJ_QN_HIST,
     SJ_SAMPLE_FAULT,
@@ -149,12 +151,12 @@ from ._rfpt_layout import (
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _front_end(p: np.ndarray, s: np.ndarray, n: int, g0: int, b0: int, q: np.ndarray,
-               dq: np.ndarray, ddq: np.ndarray, q_nom: np.ndarray, dq_nom: np.ndarray,
-               ddq_nom: np.ndarray, spacing_ok: bool) -> tuple[int, bool, bool]:
+def _front_end(p: np.ndarray, s: np.ndarray, n: int, g0: int, q: np.ndarray, dq: np.ndarray,
+               ddq: np.ndarray, q_nom: np.ndarray, dq_nom: np.ndarray, ddq_nom: np.ndarray,
+               spacing_ok: bool) -> tuple[int, bool, bool]:
     """Stage 1 per joint: accept the sample or substitute it, and the nominal likewise
-    (module docstring; ``rfpt.controllers._guards``), each joint's writes into the rollback
-    copy at ``b0`` too (``mirror_front_end``); returns ``(fault, substituted, lost)``."""
+    (module docstring; ``rfpt.controllers._guards``): the joint's fields ``SJ_MISSED``,
+    ``SJ_Q_IN`` to ``SJ_NOMINAL_MISSED``; returns ``(fault, substituted, lost)``."""
     source = int(p[P_DERIVATIVES])
     started = s[g0 + G_STARTED] != 0.0
     fault = FAULT_NONE
@@ -189,7 +191,6 @@ def _front_end(p: np.ndarray, s: np.ndarray, n: int, g0: int, b0: int, q: np.nda
             s[o + SJ_SAMPLE_FAULT] = jf
             substituted = True
             fault = jf
-        mirror_front_end(s, o, b0)
     return fault, substituted, lost
 
 
@@ -301,16 +302,29 @@ def _back_up(p: np.ndarray, s: np.ndarray, n: int, g0: int) -> tuple[int, int]:
     allocation; the delay lines only where the variant has them); returns the copy's offset
     (``backup_offset(n)``) and length.
 
-    Taken before the front end, whose writes go into the copy too
-    (``rfpt.controllers._rfpt_feedback.mirror_front_end``), so that the copy holds the state
-    as the front end leaves it, and reads only what the last cycle wrote long before; taken
-    after the front end, it read what the front end had just written, in wider loads than
-    those 8-byte writes, which wait for them."""
+    Taken before the front end (``_front_end``), whose fields the rollback leaves as the
+    front end wrote them (``_roll_back``): the copy reads only what the last cycle wrote long
+    before (taken after the front end, it read what the front end had just written, in wider
+    loads than those 8-byte writes, which wait for them)."""
     lowpass = int(p[P_VARIANT]) == VARIANT_LOWPASS_DELAY
     n_backup = g0 + G_SIZE + (n * DL_SIZE if lowpass else 0)
     b0 = g0 + G_SIZE + n * DL_SIZE + 8 * n + n * n  # backup_offset(n)
     copy_within(s, b0, 0, n_backup)
     return b0, n_backup
+
+
+@njit(cache=True, error_model="numpy")
+def _roll_back(s: np.ndarray, n: int, g0: int, b0: int, n_backup: int) -> None:
+    """Back to the copy of ``_back_up``, except for each joint's front-end fields
+    (``SJ_MISSED``, ``SJ_Q_IN`` to ``SJ_NOMINAL_MISSED``, which the cycle after the front end
+    does not write): the state as the front end left it."""
+    for j in range(n):
+        o = j * SJ_SIZE
+        copy_within(s, o, b0 + o, SJ_MISSED)
+        copy_within(s, o + SJ_E_LAST, b0 + o + SJ_E_LAST, SJ_Q_IN - SJ_E_LAST)
+        after = SJ_NOMINAL_MISSED + 1  # (none today)
+        copy_within(s, o + after, b0 + o + after, SJ_SIZE - after)
+    copy_within(s, g0, b0 + g0, n_backup - g0)
 
 
 @njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loop
@@ -430,7 +444,7 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
         _fallback(p, s, n, g0)
         saturated, finite = _inputs_again(p, s, n, u, model_fn)
     if not finite:
-        copy_within(s, 0, b0, n_backup)
+        _roll_back(s, n, g0, b0, n_backup)
         return _hold(s, n, g0, FAULT_NONFINITE_OUTPUT, u)
     _commit(s, n, g0, fault, substituted, u)
     return fault
