@@ -66,19 +66,16 @@ from ._rfpt_layout import (
     SJ_F_REAL,
     SJ_HIST,
     SJ_INTEGRALS,
-    SJ_MISSED,
     SJ_NOMINAL_MISSED,
     SJ_Q_IN,
     SJ_QN_HIST,
-    SJ_SAMPLE_FAULT,
     SJ_SIZE,
     VARIANT_DOUBLE_COMPARTMENT_ALIGNED,
     VARIANT_EXACT_DELAY,
     VARIANT_LOWPASS_DELAY,
 )
 
-__all__ = ["accept_nominal", "feed_pair", "mirror_front_end", "restart_history",
-           "seed_nominal"]
+__all__ = ["accept_nominal", "feed_pair", "restart_history", "seed_nominal"]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -166,37 +163,6 @@ def accept_nominal(p: np.ndarray, s: np.ndarray, j: int, started: bool, q_nom: f
     s[h + 1] = s[h]
     s[h] = extrapolated
     return fault, not started or s[o + SJ_NOMINAL_MISSED] > MAX_SUBSTITUTED
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def mirror_front_end(s: np.ndarray, o: int, b0: int) -> None:
-    """The front end's writes of the joint at ``o`` (its sample's and nominal's fields:
-    ``rfpt.controllers._rfpt._front_end``, ``accept_nominal``) into the rollback copy at
-    ``b0`` as well: the copy, taken before the front end, then holds the state after it.
-    Every value is read before any is written (the copy's offset is not known when
-    compiling: a write there could be a write of ``s[o + ...]``), so that the compiler takes
-    them from the front end's registers."""
-    missed = s[o + SJ_MISSED]
-    q_in = s[o + SJ_Q_IN]
-    dq_in = s[o + SJ_DQ_IN]
-    ddq_in = s[o + SJ_DDQ_IN]
-    sample_fault = s[o + SJ_SAMPLE_FAULT]
-    qn0 = s[o + SJ_QN_HIST]
-    qn1 = s[o + SJ_QN_HIST + 1]
-    dqn_in = s[o + SJ_DQN_IN]
-    ddqn_in = s[o + SJ_DDQN_IN]
-    nominal_missed = s[o + SJ_NOMINAL_MISSED]
-    c = b0 + o
-    s[c + SJ_MISSED] = missed
-    s[c + SJ_Q_IN] = q_in
-    s[c + SJ_DQ_IN] = dq_in
-    s[c + SJ_DDQ_IN] = ddq_in
-    s[c + SJ_SAMPLE_FAULT] = sample_fault
-    s[c + SJ_QN_HIST] = qn0
-    s[c + SJ_QN_HIST + 1] = qn1
-    s[c + SJ_DQN_IN] = dqn_in
-    s[c + SJ_DDQN_IN] = ddqn_in
-    s[c + SJ_NOMINAL_MISSED] = nominal_missed
 
 
 @njit(cache=True, error_model="numpy", inline="always")
