@@ -362,7 +362,7 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
     timed = p[P_SPACING] > 0.0 and int(p[P_DERIVATIVES]) != DERIVATIVES_MEASURED
     spacing_ok = not timed or plausible_spacing(p[P_SPACING], p[P_DT])
     b0, n_backup = _back_up(p, s, n, g0)
-    fault, substituted, lost = _front_end(p, s, n, g0, b0, q, dq, ddq, q_nom, dq_nom, ddq_nom,
+    fault, substituted, lost = _front_end(p, s, n, g0, q, dq, ddq, q_nom, dq_nom, ddq_nom,
                                           spacing_ok)
     if lost:
         s[g0 + G_STARTED] = 0.0
