@@ -182,3 +182,49 @@ def test_one_axis_bad_input_is_one_line(one_axis, kwargs, field):
     args = {"q": 0.0, "q_nominal": 0.0} | kwargs
     with pytest.raises(ConfigError, match=rf"^{field} must be a number, got [^\n]*$"):
         ctrl.step(**args)
+
+
+@pytest.mark.parametrize("fixture", ["one_axis", "two_joints"])
+def test_a_rolled_back_cycle_keeps_only_the_front_ends_writes(fixture, request):
+    """A finite sample whose cycle has a non-finite result (a 1e300 spike) is rolled back: the
+    state is the one before the cycle but for the front end's fields (the sample and the
+    nominal taken: ``SJ_MISSED``, ``SJ_Q_IN`` to ``SJ_NOMINAL_MISSED``) and the fault codes
+    (the rollback copy is taken before the front end, which the rollback leaves alone)."""
+    from rfpt.controllers._common import D_FAULT, FAULT_NONFINITE_OUTPUT
+    from rfpt.controllers._rfpt_config import (
+        G_FAULT,
+        SJ_MISSED,
+        SJ_NOMINAL_MISSED,
+        SJ_Q_IN,
+        SJ_QN_HIST,
+        SJ_SIZE,
+        scratch_offset,
+    )
+
+    ctrl, samples, _ = request.getfixturevalue(fixture)
+    ctrl.reset()
+    n = ctrl.n
+
+    def step(q, qn, dqn, ddqn):
+        values = (q, qn, dqn, ddqn) if n > 1 else (float(v[0]) for v in (q, qn, dqn, ddqn))
+        return ctrl.step(*values)
+
+    for sample in samples[:60]:
+        step(*sample)
+    before = ctrl.state
+    q, qn, dqn, ddqn = samples[60]
+    spike = q.copy()
+    spike[-1] = 1e300
+    step(spike, qn, dqn, ddqn)
+    after = ctrl.state
+    g0 = n * SJ_SIZE
+    assert after[g0 + G_FAULT] == FAULT_NONFINITE_OUTPUT
+    written = {g0 + G_FAULT}
+    for j in range(n):
+        o = j * SJ_SIZE
+        written |= {o + D_FAULT, o + SJ_MISSED, *range(o + SJ_Q_IN, o + SJ_NOMINAL_MISSED + 1)}
+        assert after[o + SJ_Q_IN] == spike[j]
+        assert after[o + SJ_QN_HIST] == qn[j]
+        assert after[o + SJ_QN_HIST + 1] == before[o + SJ_QN_HIST]
+    kept = [i for i in range(scratch_offset(n)) if i not in written]
+    assert np.array_equal(_bits(after[kept]), _bits(before[kept]))
