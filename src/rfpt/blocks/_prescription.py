@@ -65,26 +65,6 @@ def equivalent_pid_gains(lambda_: float) -> PIDGains:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _prescription_at(nominal_acc: float, de: float, e: float, s: np.ndarray, i_integrals: int,
-                     p: np.ndarray, i_gains: int, order: int, dt: float,
-                     integrate: bool) -> float:
-    """Eq. 14 on the integrals ``s[i_integrals:]``, each first advanced by one period
-    (``integrate_error_at``'s rule, in the same pass) when ``integrate``."""
-    acc = nominal_acc + p[i_gains] * de
-    if order >= 2:
-        acc += p[i_gains + 1] * e
-    prev = e
-    for l in range(2, order):
-        integral = s[i_integrals + l - 2]
-        if integrate:
-            integral += prev * dt
-            s[i_integrals + l - 2] = integral
-            prev = integral
-        acc += p[i_gains + l] * integral
-    return acc
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def desired_acceleration_at(nominal_acc: float, de: float, e: float, s: np.ndarray,
                             i_integrals: int, p: np.ndarray, i_gains: int, order: int) -> float:
     """Desired acceleration of the kinematic prescription, eq. 14 (any order, eq. 7).
@@ -92,18 +72,12 @@ def desired_acceleration_at(nominal_acc: float, de: float, e: float, s: np.ndarr
     Offset form: the gains of ``prescription_gains`` are ``p[i_gains:i_gains + order]``
     and the error integrals ``int e, int int e, ...`` are ``s[i_integrals:]``.
     """
-    return _prescription_at(nominal_acc, de, e, s, i_integrals, p, i_gains, order, 0.0, False)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def integrate_and_desire_at(nominal_acc: float, de: float, e: float, dt: float, s: np.ndarray,
-                            i_integrals: int, p: np.ndarray, i_gains: int,
-                            order: int) -> float:
-    """``integrate_error_at`` (the ``order - 2`` integrals at ``s[i_integrals:]``) then
-    ``desired_acceleration_at`` in one pass: the same operations in the same order, each new
-    integral taken on in a register, not reloaded from ``s`` after the integration's loop
-    (the cycle's path from the error to eq. 14)."""
-    return _prescription_at(nominal_acc, de, e, s, i_integrals, p, i_gains, order, dt, True)
+    acc = nominal_acc + p[i_gains] * de
+    if order >= 2:
+        acc += p[i_gains + 1] * e
+    for l in range(2, order):
+        acc += p[i_gains + l] * s[i_integrals + l - 2]
+    return acc
 
 
 @njit(cache=True, error_model="numpy")

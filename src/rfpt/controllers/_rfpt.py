@@ -137,10 +137,8 @@ from ._rfpt_layout import (
     SJ_DEF_PREV,
     SJ_DQ_IN,
     SJ_DQN_IN,
-    SJ_E_LAST,
     SJ_HIST,
     SJ_MISSED,
-    SJ_NOMINAL_MISSED,
     SJ_Q_IN,
     SJ_QN_HIST,
     SJ_SAMPLE_FAULT,
@@ -155,8 +153,8 @@ def _front_end(p: np.ndarray, s: np.ndarray, n: int, g0: int, q: np.ndarray, dq:
                ddq: np.ndarray, q_nom: np.ndarray, dq_nom: np.ndarray, ddq_nom: np.ndarray,
                spacing_ok: bool) -> tuple[int, bool, bool]:
     """Stage 1 per joint: accept the sample or substitute it, and the nominal likewise
-    (module docstring; ``rfpt.controllers._guards``): the joint's fields ``SJ_MISSED``,
-    ``SJ_Q_IN`` to ``SJ_NOMINAL_MISSED``; returns ``(fault, substituted, lost)``."""
+    (module docstring; ``rfpt.controllers._guards``); returns ``(fault, substituted,
+    lost)``."""
     source = int(p[P_DERIVATIVES])
     started = s[g0 + G_STARTED] != 0.0
     fault = FAULT_NONE
@@ -296,37 +294,6 @@ def _hold(s: np.ndarray, n: int, g0: int, fault: int, u: np.ndarray) -> int:
     return fault
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _back_up(p: np.ndarray, s: np.ndarray, n: int, g0: int) -> tuple[int, int]:
-    """Keep the pre-cycle state to roll back to if the cycle's result is not finite (no
-    allocation; the delay lines only where the variant has them); returns the copy's offset
-    (``backup_offset(n)``) and length.
-
-    Taken before the front end (``_front_end``), whose fields the rollback leaves as the
-    front end wrote them (``_roll_back``): the copy reads only what the last cycle wrote long
-    before (taken after the front end, it read what the front end had just written, in wider
-    loads than those 8-byte writes, which wait for them)."""
-    lowpass = int(p[P_VARIANT]) == VARIANT_LOWPASS_DELAY
-    n_backup = g0 + G_SIZE + (n * DL_SIZE if lowpass else 0)
-    b0 = g0 + G_SIZE + n * DL_SIZE + 8 * n + n * n  # backup_offset(n)
-    copy_within(s, b0, 0, n_backup)
-    return b0, n_backup
-
-
-@njit(cache=True, error_model="numpy")
-def _roll_back(s: np.ndarray, n: int, g0: int, b0: int, n_backup: int) -> None:
-    """Back to the copy of ``_back_up``, except for each joint's front-end fields
-    (``SJ_MISSED``, ``SJ_Q_IN`` to ``SJ_NOMINAL_MISSED``, which the cycle after the front end
-    does not write): the state as the front end left it."""
-    for j in range(n):
-        o = j * SJ_SIZE
-        copy_within(s, o, b0 + o, SJ_MISSED)
-        copy_within(s, o + SJ_E_LAST, b0 + o + SJ_E_LAST, SJ_Q_IN - SJ_E_LAST)
-        after = SJ_NOMINAL_MISSED + 1  # (none today)
-        copy_within(s, o + after, b0 + o + after, SJ_SIZE - after)
-    copy_within(s, g0, b0 + g0, n_backup - g0)
-
-
 @njit(cache=True, error_model="numpy", inline="always")  # performance: inlined into the loop
 def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray,
               q_nom: np.ndarray, dq_nom: np.ndarray, ddq_nom: np.ndarray, u: np.ndarray,
@@ -361,7 +328,6 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
     g0 = n * SJ_SIZE
     timed = p[P_SPACING] > 0.0 and int(p[P_DERIVATIVES]) != DERIVATIVES_MEASURED
     spacing_ok = not timed or plausible_spacing(p[P_SPACING], p[P_DT])
-    b0, n_backup = _back_up(p, s, n, g0)
     fault, substituted, lost = _front_end(p, s, n, g0, q, dq, ddq, q_nom, dq_nom, ddq_nom,
                                           spacing_ok)
     if lost:
@@ -370,7 +336,12 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
     first = s[g0 + G_STARTED] == 0.0
     if first:
         _quiet_past(p, s, n, g0, q_nom, dq_nom)
-        copy_within(s, b0, 0, n_backup)  # the quiet past belongs to the pre-cycle state
+    # keep the pre-cycle state to roll back if the result is not finite (no allocation; the
+    # delay lines only where the variant has them)
+    lowpass = int(p[P_VARIANT]) == VARIANT_LOWPASS_DELAY
+    n_backup = g0 + G_SIZE + (n * DL_SIZE if lowpass else 0)
+    b0 = g0 + G_SIZE + n * DL_SIZE + 8 * n + n * n  # backup_offset(n)
+    copy_within(s, b0, 0, n_backup)
     if timed:
         # measured instants: eq. 32a on the unequal spacing, eq. 32b per nominal cycle (the
         # error integral keeps the nominal dt too: integrating over the measured spacing made
@@ -394,21 +365,18 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
     for j in range(n):  # stages 1-6 of every joint, in one pass
         o = j * SJ_SIZE
         pg = P_JOINTS + j * PJ_SIZE + PJ_GUARDS
-        # the sample itself where the front end took it (SJ_Q_IN holds a copy): a store and a
-        # reload fewer on the cycle's path; the nominal or its substitute
-        qm = q[j] if s[o + SJ_MISSED] == 0.0 else s[o + SJ_Q_IN]
-        e, ddq_des, q_used, dq_used, ddq_raw = _joint_feedback(
-            p, s, j, g0, timed, qm, s[o + SJ_QN_HIST], s[o + SJ_DQN_IN], s[o + SJ_DDQN_IN])
-        ddq_def = _joint_deformation(
-            p, s, j, g0, ctc, fallback,
-            s[o + SJ_SAMPLE_FAULT] != FAULT_NONE or (projection and substituted), projection,
-            ddq_des, ddq_raw)  # the stages' values handed on in registers, not the state
+        e = _joint_feedback(p, s, j, g0, timed, s[o + SJ_QN_HIST], s[o + SJ_DQN_IN],
+                            s[o + SJ_DDQN_IN])  # the nominal or its substitute
+        _joint_deformation(p, s, j, g0, ctc, fallback,
+                           s[o + SJ_SAMPLE_FAULT] != FAULT_NONE or (projection and substituted),
+                           projection)
         if guarded:
             if not projection:
-                d = abs(ddq_def - ddq_des)
+                d = abs(s[o + D_DDQ_DEF] - s[o + D_DDQ_DES])
                 if not d <= deviation:
                     deviation = d
-                if deformation_out_of_bounds(ddq_def, ddq_des, p[pg + JG_MAX_DEFORMATION]):
+                if deformation_out_of_bounds(s[o + D_DDQ_DEF], s[o + D_DDQ_DES],
+                                             p[pg + JG_MAX_DEFORMATION]):
                     out_of_bounds = True
             if tracking_error_trips(e, p[pg + JG_MAX_ERROR], hold):
                 trips = True
@@ -416,12 +384,11 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
                 within = False
         if joint_models:  # stage 6 for a one-axis model per joint (the paper's case)
             pj = P_JOINTS + j * PJ_SIZE
-            uj = inverse_model_at(int(p[pj + PJ_MODEL_KIND]), p, pj + PJ_MODEL, ddq_def,
-                                  dq_used, q_used)
-            u[j] = uj
-            if is_saturated(uj, p[pg + JG_U_LIMIT]):
+            u[j] = inverse_model_at(int(p[pj + PJ_MODEL_KIND]), p, pj + PJ_MODEL,
+                                    s[o + D_DDQ_DEF], s[o + D_DQ_USED], s[o + D_Q_USED])
+            if is_saturated(u[j], p[pg + JG_U_LIMIT]):
                 saturated = True
-            if not (math.isfinite(uj) and math.isfinite(ddq_def)):
+            if not (math.isfinite(u[j]) and math.isfinite(s[o + D_DDQ_DEF])):
                 finite = False
     if later:  # the MIMO deformation mixes the joints
         s[g0 + G_H_NORM] = projection_deformation(p, s, n)
@@ -444,7 +411,7 @@ def rfpt_step(p: np.ndarray, s: np.ndarray, q: np.ndarray, dq: np.ndarray, ddq: 
         _fallback(p, s, n, g0)
         saturated, finite = _inputs_again(p, s, n, u, model_fn)
     if not finite:
-        _roll_back(s, n, g0, b0, n_backup)
+        copy_within(s, 0, b0, n_backup)
         return _hold(s, n, g0, FAULT_NONFINITE_OUTPUT, u)
     _commit(s, n, g0, fault, substituted, u)
     return fault

@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 
 from ..blocks import deformation
-from ._common import D_DDQ_DEF, D_DDQ_DEF_USED, D_DDQ_DES, D_DDQ_REAL_USED
+from ._common import D_DDQ_DEF, D_DDQ_DEF_USED, D_DDQ_DES, D_DDQ_RAW, D_DDQ_REAL_USED
 from ._rfpt_feedback import feed_pair
 from ._rfpt_layout import (
     DL_SIZE,
@@ -70,32 +70,27 @@ def projection_deformation(p: np.ndarray, s: np.ndarray, n: int) -> float:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _joint_deformation(p: np.ndarray, s: np.ndarray, j: int, g0: int, ctc: bool,
-                       fallback: bool, held: bool, projection: bool, ddq_des: float,
-                       ddq_raw: float) -> float:
-    """Stages 4-5 of joint ``j`` (``ddq_des``, ``ddq_raw``: its ``D_DDQ_DES``, ``D_DDQ_RAW``
-    of the cycle): the pair and eq. 15 (componentwise), or computed torque (``ctc``: first
-    cycle, CTC, the fallback after a divergence fault; the fallback keeps the pair's filters
-    current for a re-arm), or the deformation held (``held``: a substituted sample).  Returns
-    the ``D_DDQ_DEF`` written (NaN where the projection form deforms after the pass)."""
+                       fallback: bool, held: bool, projection: bool) -> None:
+    """Stages 4-5 of joint ``j``: the pair and eq. 15 (componentwise), or computed torque
+    (``ctc``: first cycle, CTC, the fallback after a divergence fault; the fallback keeps the
+    pair's filters current for a re-arm), or the deformation held (``held``: a substituted
+    sample)."""
     o = j * SJ_SIZE
     if ctc:
         if fallback:
             feed_pair(p, P_JOINTS + j * PJ_SIZE, s, o, g0 + G_SIZE + j * DL_SIZE,
-                      int(p[P_VARIANT]), s[o + SJ_DEF_PREV], ddq_raw)
-        s[o + D_DDQ_DEF] = ddq_des
-        s[o + D_DDQ_DEF_USED] = ddq_des
-        s[o + D_DDQ_REAL_USED] = ddq_raw
-        return ddq_des
+                      int(p[P_VARIANT]), s[o + SJ_DEF_PREV], s[o + D_DDQ_RAW])
+        s[o + D_DDQ_DEF] = s[o + D_DDQ_DES]
+        s[o + D_DDQ_DEF_USED] = s[o + D_DDQ_DES]
+        s[o + D_DDQ_REAL_USED] = s[o + D_DDQ_RAW]
+        return
     if held:  # a substitute tells nothing about the realized acceleration: the pair as it was
-        ddq_def = s[o + SJ_DEF_PREV]
-        s[o + D_DDQ_DEF] = ddq_def
-        return ddq_def
+        s[o + D_DDQ_DEF] = s[o + SJ_DEF_PREV]
+        return
     def_used, real_used = feed_pair(p, P_JOINTS + j * PJ_SIZE, s, o, g0 + G_SIZE + j * DL_SIZE,
-                                    int(p[P_VARIANT]), s[o + SJ_DEF_PREV], ddq_raw)
+                                    int(p[P_VARIANT]), s[o + SJ_DEF_PREV], s[o + D_DDQ_RAW])
     s[o + D_DDQ_DEF_USED] = def_used
     s[o + D_DDQ_REAL_USED] = real_used
-    if projection:
-        return math.nan
-    ddq_def = deformation(def_used, real_used, ddq_des, p[P_K_C], p[P_B_C], p[P_A_C])  # eq. 15
-    s[o + D_DDQ_DEF] = ddq_def
-    return ddq_def
+    if not projection:  # eq. 15 per joint
+        s[o + D_DDQ_DEF] = deformation(def_used, real_used, s[o + D_DDQ_DES], p[P_K_C],
+                                       p[P_B_C], p[P_A_C])

@@ -12,9 +12,10 @@ from numba import njit
 from ..blocks import (
     compartment_chain_step,
     delay_line_step,
+    desired_acceleration_at,
     double_compartment_update,
+    integrate_error_at,
 )
-from ..blocks._prescription import integrate_and_desire_at
 from ._common import (
     D_DDQ_DES,
     D_DDQ_RAW,
@@ -209,13 +210,10 @@ def _quiet_past(p: np.ndarray, s: np.ndarray, n: int, g0: int, q_nom: np.ndarray
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _joint_feedback(p: np.ndarray, s: np.ndarray, j: int, g0: int, timed: bool, qm: float,
-                    q_nom: float, dq_nom: float,
-                    ddq_nom: float) -> tuple[float, float, float, float, float]:
-    """Stages 1-3 of joint ``j`` on its sample ``qm`` (``SJ_Q_IN``): eq. 32, the feedback
-    treatment, eq. 14 (the diagnostics and the errors into the state); returns ``(e,
-    ddq_des, q_used, dq_used, ddq_raw)``, the values the state got, for the next stages to
-    take from registers rather than reload from the state."""
+def _joint_feedback(p: np.ndarray, s: np.ndarray, j: int, g0: int, timed: bool,
+                    q_nom: float, dq_nom: float, ddq_nom: float) -> float:
+    """Stages 1-3 of joint ``j``: eq. 32, the feedback treatment, eq. 14 (the diagnostics
+    and the errors into the state); returns the error ``e``."""
     variant = int(p[P_VARIANT])
     source = int(p[P_DERIVATIVES])
     dt = p[P_DT]
@@ -225,6 +223,7 @@ def _joint_feedback(p: np.ndarray, s: np.ndarray, j: int, g0: int, timed: bool, 
     filter_dq = filtered and p[P_FILTER_VELOCITY] != 0.0
     o = j * SJ_SIZE
     pj = P_JOINTS + j * PJ_SIZE
+    qm = s[o + SJ_Q_IN]
     push_position_at(s, o + SJ_HIST, qm)
     if timed:
         dq_raw, ddq_raw = estimate_derivatives_timed_at(s, o + SJ_HIST, g0 + G_HIST_DT, dt)
@@ -250,13 +249,13 @@ def _joint_feedback(p: np.ndarray, s: np.ndarray, j: int, g0: int, timed: bool, 
             dq_ref = _filt(p, pj + PJ_FILTER_QV, s, o + SJ_F_DQN, dq_nom)
     e = q_ref - q_used
     de = dq_ref - dq_used
-    ddq_des = integrate_and_desire_at(ddq_nom, de, e, dt, s, o + SJ_INTEGRALS, p,
-                                      pj + PJ_GAINS, order)
-    s[o + D_DDQ_DES] = ddq_des
+    integrate_error_at(s, o + SJ_INTEGRALS, e, dt, max(order - 2, 0))
+    s[o + D_DDQ_DES] = desired_acceleration_at(ddq_nom, de, e, s, o + SJ_INTEGRALS, p,
+                                               pj + PJ_GAINS, order)
     s[o + D_Q_USED] = q_used
     s[o + D_DQ_RAW] = dq_raw
     s[o + D_DQ_USED] = dq_used
     s[o + D_DDQ_RAW] = ddq_raw
     s[o + SJ_E_LAST] = e
     s[o + SJ_DE_LAST] = de
-    return e, ddq_des, q_used, dq_used, ddq_raw
+    return e
