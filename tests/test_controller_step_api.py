@@ -188,8 +188,8 @@ def test_one_axis_bad_input_is_one_line(one_axis, kwargs, field):
 def test_a_rolled_back_cycle_keeps_only_the_front_ends_writes(fixture, request):
     """A finite sample whose cycle has a non-finite result (a 1e300 spike) is rolled back: the
     state is the one before the cycle but for the front end's fields (the sample and the
-    nominal taken: ``SJ_MISSED``, ``SJ_Q_IN`` to ``SJ_NOMINAL_MISSED``) and the fault codes
-    (the rollback copy is taken before the front end, which the rollback leaves alone)."""
+    nominal taken: ``SJ_MISSED``, ``SJ_Q_IN`` to ``SJ_NOMINAL_MISSED``) and the fault codes:
+    the front end's writes belong to the state the cycle rolls back to."""
     from rfpt.controllers._common import D_FAULT, FAULT_NONFINITE_OUTPUT
     from rfpt.controllers._rfpt_config import (
         G_FAULT,
