@@ -34,17 +34,6 @@ from .._validate import ConfigError, finite_array, number
 PERTURBATION_KEYS = ("mass_scale", "inertia_scale", "com_shift", "payload", "damping")
 
 
-def _load_urdf_tree(path: str | Path, field: str) -> ET.ElementTree:
-    try:
-        tree = ET.parse(str(path))
-    except (OSError, ET.ParseError) as err:
-        raise ConfigError(field, f"a readable URDF file ({type(err).__name__}: "
-                          f"{str(err).splitlines()[0]})", str(path)) from None
-    if tree.getroot().tag != "robot":
-        raise ConfigError(field, "a URDF file (root element <robot>)", str(path))
-    return tree
-
-
 def _inertial(link: ET.Element) -> ET.Element:
     inertial = link.find("inertial")
     if inertial is None:
@@ -169,10 +158,11 @@ class PinocchioModel:
                  lock: Sequence[str] | dict[str, float] = (), field: str = "model") -> None:
         import pinocchio as pin
 
-        from ..plants._urdf import load_urdf
+        from ..plants._urdf import _read_urdf, load_urdf
 
-        tree = apply_perturbations(_load_urdf_tree(urdf, f"{field}.urdf"), perturbations,
-                                   f"{field}.perturbations", in_place=True)  # just parsed
+        tree = apply_perturbations(ET.ElementTree(_read_urdf(Path(urdf), None, field)),
+                                   perturbations, f"{field}.perturbations",
+                                   in_place=True)  # just parsed
         robot = load_urdf(urdf, lock=lock, meshes="drop", field=field, root=tree.getroot())
         self.model = robot.pinocchio_model()
         if gravity is not None:

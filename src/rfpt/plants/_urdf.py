@@ -335,15 +335,12 @@ def _read_urdf(path: Path, text: str | None, field: str,
                root: ET.Element | None = None) -> ET.Element:
     """The URDF's root element: ``root`` as given, else parsed afresh from ``text`` or the
     file (the caller's own tree: it edits it)."""
-    if root is not None:
-        if root.tag != "robot":
-            raise ConfigError(f"{field}.urdf", "a URDF file (root element <robot>)", str(path))
-        return root
-    try:
-        root = ET.fromstring(text) if text is not None else ET.parse(str(path)).getroot()
-    except (OSError, ET.ParseError) as err:
-        raise ConfigError(f"{field}.urdf", f"a readable URDF file ({type(err).__name__}: "
-                          f"{str(err).splitlines()[0]})", str(path)) from None
+    if root is None:
+        try:
+            root = ET.fromstring(text) if text is not None else ET.parse(str(path)).getroot()
+        except (OSError, ET.ParseError) as err:
+            raise ConfigError(f"{field}.urdf", f"a readable URDF file ({type(err).__name__}: "
+                              f"{str(err).splitlines()[0]})", str(path)) from None
     if root.tag != "robot":
         raise ConfigError(f"{field}.urdf", "a URDF file (root element <robot>)", str(path))
     return root
