@@ -60,35 +60,19 @@ def _mat3(v: np.ndarray) -> np.ndarray:
 _JOINT_SLICES = tuple((name, TABLE_JOINT.slice(name)) for name in TABLE_JOINT.fields)
 
 
-def _joints_wrong(arrays: Mapping[str, np.ndarray]) -> np.ndarray:
-    """Per joint, whether its axis is not a unit vector, its rotation not a rotation matrix,
-    its mass negative or its inertia not symmetric positive semi-definite (all joints at
-    once: ``_raise_joint_error`` names the first)."""
+def _joints_wrong(arrays: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """Per check, which joints fail it, all joints at once: an axis not a unit vector, a
+    rotation not a rotation matrix, a negative mass, an inertia not symmetric positive
+    semi-definite (``from_arrays`` names the first failure in joint order)."""
     axes, rot, inr = arrays["axis"], arrays["rotation"], arrays["inertia"]
-    not_unit = np.abs(np.linalg.norm(axes, axis=1) - 1.0) > 1e-12
     orth = np.max(np.abs(rot @ np.swapaxes(rot, 1, 2) - np.eye(3)), axis=(1, 2))
-    not_rotation = (orth > 1e-12) | (np.linalg.det(rot) < 0.0)
     asym = np.max(np.abs(inr - np.swapaxes(inr, 1, 2)), axis=(1, 2))
     scale = np.maximum(1.0, np.max(np.abs(inr), axis=(1, 2)))
     low = np.linalg.eigvalsh(0.5 * (inr + np.swapaxes(inr, 1, 2)))[:, 0]
-    return not_unit | not_rotation | (arrays["mass"] < 0.0) | (asym > 1e-12 * scale) \
-        | (low < -1e-12)
-
-
-def _raise_joint_error(field: str, i: int, a: np.ndarray, rot: np.ndarray, m: float,
-                       inr: np.ndarray) -> None:
-    """The one-line error of joint ``i``'s first wrong value (``_joints_wrong`` flagged it;
-    the checks one by one, as a single joint's values give them)."""
-    if abs(float(np.linalg.norm(a)) - 1.0) > 1e-12:
-        raise ConfigError(f"{field}.axis[{i}]", "a unit vector", a.tolist())
-    if np.max(np.abs(rot @ rot.T - np.eye(3))) > 1e-12 or np.linalg.det(rot) < 0.0:
-        raise ConfigError(f"{field}.rotation[{i}]", "a rotation matrix", rot.tolist())
-    if m < 0.0:
-        raise ConfigError(f"{field}.mass[{i}]", "a finite number >= 0 [kg]", m)
-    if np.max(np.abs(inr - inr.T)) > 1e-12 * max(1.0, np.max(np.abs(inr))) \
-            or np.linalg.eigvalsh(0.5 * (inr + inr.T))[0] < -1e-12:
-        raise ConfigError(f"{field}.inertia[{i}]", "a symmetric positive semi-definite "
-                          "3 x 3 matrix [kg m^2]", inr.tolist())
+    return {"axis": np.abs(np.linalg.norm(axes, axis=1) - 1.0) > 1e-12,
+            "rotation": (orth > 1e-12) | (np.linalg.det(rot) < 0.0),
+            "mass": arrays["mass"] < 0.0,
+            "inertia": (asym > 1e-12 * scale) | (low < -1e-12)}
 
 
 def _inertia_value(path: str, value: Any) -> np.ndarray:
@@ -272,10 +256,11 @@ class RigidBodyTable:
                             ("coulomb_velocity", coulomb_velocity)):
             arr = np.broadcast_to(finite_array(f"{field}.{name}", value), (n,)) \
                 if np.ndim(value) == 0 else finite_array(f"{field}.{name}", value, shape=(n,))
-            for i in np.flatnonzero(~(arr >= 0.0))[:1]:  # the first one below 0: its message
-                number(f"{field}.{name}[{i}]", float(arr[i]), ge=0.0)
+            negative = np.flatnonzero(~(arr >= 0.0))
+            if negative.size:  # the first one below 0: its message
+                number(f"{field}.{name}[{negative[0]}]", float(arr[negative[0]]), ge=0.0)
             arrays[name] = np.asarray(arr, dtype=float)
-        bad = _joints_wrong(arrays)  # each joint's checks at once, reported in joint order
+        wrong = _joints_wrong(arrays)  # each check on all joints at once, named in joint order
         for i in range(n):
             b = HW + i * JW
             t = types[i]
@@ -289,8 +274,15 @@ class RigidBodyTable:
             rot = arrays["rotation"][i]
             m = float(arrays["mass"][i])
             inr = arrays["inertia"][i]
-            if bad[i]:
-                _raise_joint_error(field, i, a, rot, m, inr)
+            if wrong["axis"][i]:
+                raise ConfigError(f"{field}.axis[{i}]", "a unit vector", a.tolist())
+            if wrong["rotation"][i]:
+                raise ConfigError(f"{field}.rotation[{i}]", "a rotation matrix", rot.tolist())
+            if wrong["mass"][i]:
+                raise ConfigError(f"{field}.mass[{i}]", "a finite number >= 0 [kg]", m)
+            if wrong["inertia"][i]:
+                raise ConfigError(f"{field}.inertia[{i}]", "a symmetric positive semi-definite "
+                                  "3 x 3 matrix [kg m^2]", inr.tolist())
             fields = {"type": t, "parent": p, "axis": a, "rotation": rot.reshape(9),
                       "mass": m, "inertia": _sym6(0.5 * (inr + inr.T))}
             row = data[b:b + JW]
