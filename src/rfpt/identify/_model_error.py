@@ -81,7 +81,7 @@ class ModelErrorEstimate:
     delta_range, gamma_range : list of [float, float]
         The range the setup rule takes for ``delta_j`` and ``gamma_j``.
     residual_share : list of float
-        The fit's residual RMS over the RMS of the filtered torque, per joint.
+        The fit's residual RMS over the standard deviation of the filtered torque, per joint.
     joints : list of str
         The log's joint names.
     seconds, rows, cutoff : float, int, float
@@ -192,11 +192,11 @@ def estimate_model_error(signals: Signals, model: Any, dt: float, *,
         cols = {"inertia": ci[:, j], "bias": cb[:, j], "viscous": v[:, j],
                 "coulomb": np.tanh(v[:, j] / COULOMB_SPEED), "offset": np.ones(rows)}
         excitation = float(np.sqrt(np.mean(ci[:, j] ** 2)))
-        if not excitation > MIN_EXCITATION * float(np.sqrt(np.mean(tau[:, j] ** 2))):
+        tau_rms = float(np.sqrt(np.mean(tau[:, j] ** 2)))
+        if not excitation > MIN_EXCITATION * tau_rms:
             raise LogError(f"log.q[{name}]: the log does not excite joint {j}'s inertia torque "
-                           f"(its RMS {excitation:.3g} N m, the torque's "
-                           f"{float(np.sqrt(np.mean(tau[:, j] ** 2))):.3g} N m): record a "
-                           "motion of every joint")
+                           f"(its RMS {excitation:.3g} N m, the torque's {tau_rms:.3g} N m): "
+                           "record a motion of every joint")
         fit, dropped = _joint_fit(cols, tau[:, j], j, name)
         out["si"].append(float(fit.theta[0]))
         out["sei"].append(float(fit.se[0]))
