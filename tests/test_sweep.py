@@ -141,7 +141,7 @@ seed = { range = [0, 3] }
 
 def test_shipped_examples_are_valid():
     """Every shipped sweep reads and validates; a Monte Carlo's points are validated over its
-    first 32 draws (the UR5's 1,000 would take 20 s here: each builds two Pinocchio models)."""
+    first 32 draws (the UR5's 1,000 would take 8-12 s here: each builds two Pinocchio models)."""
     import tomllib
 
     files = sorted(EXAMPLES.glob("*.toml"))
